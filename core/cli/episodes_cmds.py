@@ -1,0 +1,153 @@
+"""CLI commands for workspaces and episodes: init, record, episodes, frame, export, import."""
+
+import argparse
+import time
+from pathlib import Path
+
+from core.cli.output import emit_json, table
+from core.envs import validate_env
+from core.episodes import (
+    EpisodeInfo,
+    export_episode,
+    get_episode,
+    import_episode,
+    list_episodes,
+    record,
+)
+from core.errors import PrimerError
+from core.frames import write_frame_png
+from core.paths import resolve_workspace
+from core.progress import Progress
+from core.workspace import Workspace
+
+
+def open_ws(args: argparse.Namespace) -> Workspace:
+    return Workspace.open(resolve_workspace(args.workspace))
+
+
+def cmd_init(args: argparse.Namespace) -> int:
+    root = resolve_workspace(args.workspace)
+    info = validate_env(args.env)
+    ws = Workspace.create(root, info.env_id)
+    ws.close()
+    if args.json:
+        emit_json({"workspace": str(root), "env_id": info.env_id})
+    else:
+        print(f"created workspace {root} for {info.env_id}")
+    return 0
+
+
+def record_with_progress(ws: Workspace, episodes: int, seed: int | None, quiet: bool = False) -> list[EpisodeInfo]:
+    with Progress(episodes, "recording", enabled=False if quiet else None) as bar:
+        return record(
+            ws,
+            episodes,
+            seed=seed,
+            on_episode=lambda e: bar.advance(note=f"episode {e.id}: {e.length} steps"),
+        )
+
+
+def cmd_record(args: argparse.Namespace) -> int:
+    if args.policy != "random":
+        raise PrimerError(f"unknown policy {args.policy!r}; this workspace knows: random")
+    with open_ws(args) as ws:
+        t0 = time.monotonic()
+        infos = record_with_progress(ws, args.episodes, args.seed, quiet=args.json)
+        dt = time.monotonic() - t0
+    if args.json:
+        emit_json([e.to_json() for e in infos])
+    else:
+        steps = sum(e.length for e in infos)
+        print(f"recorded {len(infos)} episodes ({steps} steps) in {dt:.1f}s: ids {infos[0].id}..{infos[-1].id}")
+    return 0
+
+
+def cmd_episodes(args: argparse.Namespace) -> int:
+    with open_ws(args) as ws:
+        infos = list_episodes(ws)
+    if args.json:
+        emit_json([e.to_json() for e in infos])
+        return 0
+    if not infos:
+        print("no episodes yet: `primer record --episodes 20`")
+        return 0
+    rows = [(e.id, e.env_id, e.seed, e.length, e.ret, e.source, e.policy,
+             "terminated" if e.terminated else "truncated" if e.truncated else "") for e in infos]
+    print(table(rows, ["id", "env_id", "seed", "length", "return", "source", "policy", "end"]))
+    return 0
+
+
+def cmd_frame(args: argparse.Namespace) -> int:
+    with open_ws(args) as ws:
+        out = write_frame_png(ws, args.episode, args.step, Path(args.out), width=args.width)
+    if args.json:
+        emit_json({"episode": args.episode, "step": args.step, "out": str(out)})
+    else:
+        print(f"wrote {out}")
+    return 0
+
+
+def cmd_export_episode(args: argparse.Namespace) -> int:
+    with open_ws(args) as ws:
+        info = export_episode(ws, args.episode, Path(args.out))
+    if args.json:
+        emit_json({"episode": info.id, "out": args.out})
+    else:
+        print(f"wrote episode {info.id} ({info.length} steps) to {args.out}")
+    return 0
+
+
+def cmd_import_episode(args: argparse.Namespace) -> int:
+    with open_ws(args) as ws:
+        info = import_episode(ws, Path(args.file))
+    if args.json:
+        emit_json(info.to_json())
+    else:
+        print(f"imported {args.file} as episode {info.id} ({info.length} steps)")
+    return 0
+
+
+def cmd_show_episode(args: argparse.Namespace) -> int:
+    with open_ws(args) as ws:
+        info = get_episode(ws, args.episode)
+    if args.json:
+        emit_json(info.to_json())
+    else:
+        for k, v in info.to_json().items():
+            print(f"{k:>11}: {v}")
+    return 0
+
+
+def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser("init", parents=[common], help="create a workspace for an environment")
+    p.add_argument("--env", required=True, metavar="ENV_ID", help="Gymnasium id, e.g. LunarLander-v3")
+    p.set_defaults(func=cmd_init)
+
+    p = sub.add_parser("record", parents=[common], help="record episodes")
+    p.add_argument("--episodes", type=int, required=True, metavar="N")
+    p.add_argument("--seed", type=int, metavar="S", help="first reset seed (default: after the last used)")
+    p.add_argument("--policy", default="random", help="policy to act with (default: random)")
+    p.set_defaults(func=cmd_record)
+
+    p = sub.add_parser("episodes", parents=[common], help="list episodes")
+    p.set_defaults(func=cmd_episodes)
+
+    p = sub.add_parser("episode", parents=[common], help="show one episode")
+    p.add_argument("episode", type=int, metavar="ID")
+    p.set_defaults(func=cmd_show_episode)
+
+    p = sub.add_parser("frame", parents=[common], help="write one frame as a PNG (regenerated by replay)")
+    p.add_argument("episode", type=int, metavar="EPISODE")
+    p.add_argument("step", type=int, metavar="STEP")
+    p.add_argument("--out", required=True, metavar="FILE.png")
+    p.add_argument("--width", type=int, metavar="PX", help="scale to this width")
+    p.set_defaults(func=cmd_frame)
+
+    p = sub.add_parser("export-episode", parents=[common], help="write an episode as .npz")
+    p.add_argument("episode", type=int, metavar="ID")
+    p.add_argument("--out", required=True, metavar="FILE.npz")
+    p.set_defaults(func=cmd_export_episode)
+
+    p = sub.add_parser("import-episode", parents=[common], help="read an exported episode, checking it replays")
+    p.add_argument("file", metavar="FILE.npz")
+    p.set_defaults(func=cmd_import_episode)

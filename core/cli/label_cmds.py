@@ -1,0 +1,167 @@
+"""CLI commands for goals and labels: goal add, goals, label, unlabel, labels, label-auto, effort."""
+
+import argparse
+from pathlib import Path
+
+from core.autolabel import label_auto
+from core.cli.episodes_cmds import open_ws
+from core.cli.output import emit_json, table
+from core.effort import effort_summary
+from core.errors import PrimerError
+from core.goals import FEATURES, add_goal, list_goals
+from core.labels import (
+    export_labels,
+    import_labels,
+    label_counts,
+    list_labels,
+    parse_steps,
+    set_labels,
+)
+
+
+def cmd_goal_add(args: argparse.Namespace) -> int:
+    with open_ws(args) as ws:
+        goal = add_goal(ws, args.name, args.features, args.description or "")
+    if args.json:
+        emit_json(goal.to_json())
+    else:
+        print(f"added goal {goal.name!r} ({goal.features})")
+    return 0
+
+
+def cmd_goals(args: argparse.Namespace) -> int:
+    with open_ws(args) as ws:
+        goals = [(g, label_counts(ws, g.name)) for g in list_goals(ws)]
+    if args.json:
+        emit_json([{**g.to_json(), "labels": c} for g, c in goals])
+        return 0
+    if not goals:
+        print("no goals yet: `primer goal add NAME`")
+        return 0
+    rows = [(g.name, g.features, c["positive"], c["negative"], g.preset or "", g.description) for g, c in goals]
+    print(table(rows, ["goal", "features", "positive", "negative", "preset", "description"]))
+    return 0
+
+
+def _label(args: argparse.Namespace, positive: bool | None) -> int:
+    start, end = parse_steps(args.steps)
+    steps = list(range(start, end + 1))
+    with open_ws(args) as ws:
+        set_labels(ws, args.goal, args.episode, steps, positive)
+    verb = "unlabelled" if positive is None else "positive" if positive else "negative"
+    if args.json:
+        emit_json({"goal": args.goal, "episode": args.episode, "steps": [start, end],
+                   "positive": positive, "count": len(steps)})
+    else:
+        print(f"{args.goal}: episode {args.episode} steps {start}..{end} ({len(steps)}) {verb}")
+    return 0
+
+
+def cmd_label(args: argparse.Namespace) -> int:
+    return _label(args, args.positive)
+
+
+def cmd_unlabel(args: argparse.Namespace) -> int:
+    return _label(args, None)
+
+
+def cmd_labels(args: argparse.Namespace) -> int:
+    what = args.what
+    if what and what[0] == "import":
+        if len(what) != 2:
+            raise PrimerError("usage: primer labels import FILE.jsonl")
+        with open_ws(args) as ws:
+            n = import_labels(ws, Path(what[1]))
+        if args.json:
+            emit_json({"imported": n})
+        else:
+            print(f"imported {n} labels from {what[1]}")
+        return 0
+    if len(what) != 1:
+        raise PrimerError("usage: primer labels GOAL [--json] [--export FILE] | primer labels import FILE")
+    goal = what[0]
+    with open_ws(args) as ws:
+        if args.export:
+            n = export_labels(ws, goal, Path(args.export))
+            if args.json:
+                emit_json({"exported": n, "out": args.export})
+            else:
+                print(f"wrote {n} labels of {goal!r} to {args.export}")
+            return 0
+        labels = list_labels(ws, goal)
+    if args.json:
+        emit_json([lab.to_json() for lab in labels])
+    elif not labels:
+        print(f"no labels for {goal!r} yet")
+    else:
+        print(table([(lab.episode, lab.step, "+" if lab.positive else "-", lab.source) for lab in labels],
+                    ["episode", "step", "label", "source"]))
+    return 0
+
+
+def cmd_label_auto(args: argparse.Namespace) -> int:
+    with open_ws(args) as ws:
+        counts = label_auto(ws, args.goal, args.preset, args.count, seed=args.seed)
+    if args.json:
+        emit_json({"goal": args.goal, "preset": args.preset, **counts})
+    else:
+        print(f"{args.goal}: labelled {counts['total']} frames by {args.preset} "
+              f"({counts['positive']} positive, {counts['negative']} negative)")
+    return 0
+
+
+def cmd_effort(args: argparse.Namespace) -> int:
+    with open_ws(args) as ws:
+        summary = effort_summary(ws)
+    if args.json:
+        emit_json(summary)
+        return 0
+    print(f"labels by a person: {summary['human_labels']}")
+    for goal, by in summary["labels"].items():
+        print(f"  {goal}: " + ", ".join(f"{src} {n}" for src, n in by.items()))
+    for kind in ("seconds", "keystrokes"):
+        for ctx, total in summary[kind].items():
+            print(f"{kind} ({ctx}): {total:.0f}")
+    return 0
+
+
+def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:  # type: ignore[type-arg]
+    goal = sub.add_parser("goal", parents=[common], help="manage goals")
+    goal_sub = goal.add_subparsers(dest="goal_cmd", required=True, metavar="add")
+    p = goal_sub.add_parser("add", parents=[common], help="add a named goal state")
+    p.add_argument("name", metavar="NAME")
+    p.add_argument("--features", default="obs", choices=FEATURES,
+                   help="what the goal is about: what the agent sees, or also what it does")
+    p.add_argument("--description", metavar="TEXT")
+    p.set_defaults(func=cmd_goal_add)
+
+    p = sub.add_parser("goals", parents=[common], help="list goals with label counts")
+    p.set_defaults(func=cmd_goals)
+
+    for name, func, hlp in (("label", cmd_label, "label frames of a goal"),
+                            ("unlabel", cmd_unlabel, "remove labels")):
+        p = sub.add_parser(name, parents=[common], help=hlp)
+        p.add_argument("goal", metavar="GOAL")
+        p.add_argument("episode", type=int, metavar="EPISODE")
+        p.add_argument("steps", metavar="STEP[:END]", help="one step or an inclusive range")
+        if name == "label":
+            sign = p.add_mutually_exclusive_group(required=True)
+            sign.add_argument("--positive", dest="positive", action="store_true")
+            sign.add_argument("--negative", dest="positive", action="store_false")
+        p.set_defaults(func=func)
+
+    p = sub.add_parser("labels", parents=[common], help="list, export or import labels",
+                       usage="primer labels GOAL [--json] [--export FILE] | primer labels import FILE")
+    p.add_argument("what", nargs="+", metavar="GOAL | import FILE")
+    p.add_argument("--export", metavar="FILE.jsonl")
+    p.set_defaults(func=cmd_labels)
+
+    p = sub.add_parser("label-auto", parents=[common], help="label frames with a scripted labeller")
+    p.add_argument("goal", metavar="GOAL")
+    p.add_argument("--preset", required=True, metavar="FILE:GOAL", help="e.g. lunarlander:stable")
+    p.add_argument("--count", type=int, required=True, metavar="N")
+    p.add_argument("--seed", type=int, default=0, help="which frames are picked (default 0)")
+    p.set_defaults(func=cmd_label_auto)
+
+    p = sub.add_parser("effort", parents=[common], help="human effort counted so far")
+    p.set_defaults(func=cmd_effort)

@@ -1,0 +1,72 @@
+"""`primer tui`: prepare the workspace, then hand over to the Textual app.
+
+The app is imported only here, lazily, so the engine and every other command
+stay free of textual. On first use the default workspace is created for
+LunarLander-v3 with 20 random episodes, so `make run` opens something to label.
+"""
+
+import argparse
+import importlib
+
+from core.cli.episodes_cmds import record_with_progress
+from core.envs import validate_env
+from core.errors import PrimerError
+from core.paths import DEFAULT_WORKSPACE, resolve_workspace
+from core.workspace import Workspace
+
+DEFAULT_ENV = "LunarLander-v3"
+DEFAULT_EPISODES = 20
+PROTOCOLS = ("auto", "kitty", "sixel", "halfcell", "unicode")
+SCREENS = ("episodes", "label")
+
+
+def ensure_default_workspace(root: object) -> None:
+    if Workspace.exists(DEFAULT_WORKSPACE) or root != DEFAULT_WORKSPACE:
+        return
+    print(f"first run: creating {DEFAULT_WORKSPACE} for {DEFAULT_ENV} with {DEFAULT_EPISODES} random episodes")
+    info = validate_env(DEFAULT_ENV)
+    with Workspace.create(DEFAULT_WORKSPACE, info.env_id) as ws:
+        record_with_progress(ws, DEFAULT_EPISODES, seed=0)
+
+
+def cmd_tui(args: argparse.Namespace) -> int:
+    root = resolve_workspace(args.workspace)
+    ensure_default_workspace(root)
+    ws = Workspace.open(root)  # fails clearly before the screen is taken over
+    try:
+        if args.screen == "label" and args.episode is None:
+            from core.episodes import list_episodes
+
+            eps = list_episodes(ws)
+            if not eps:
+                raise PrimerError("no episodes to label yet: `primer record --episodes 20`")
+            args.episode = eps[0].id
+        if args.episode is not None:
+            from core.episodes import get_episode
+
+            get_episode(ws, args.episode)
+        if args.goal is not None:
+            from core.goals import get_goal
+
+            get_goal(ws, args.goal)
+    finally:
+        ws.close()
+    launch = importlib.import_module("tui.launch")
+    result: int = launch.run(
+        root,
+        screen=args.screen,
+        goal=args.goal,
+        episode=args.episode,
+        image_protocol=args.image_protocol,
+    )
+    return result
+
+
+def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser("tui", parents=[common], help="open the terminal app")
+    p.add_argument("--screen", choices=SCREENS, default="episodes")
+    p.add_argument("--goal", metavar="G", help="goal to label (label screen)")
+    p.add_argument("--episode", type=int, metavar="ID", help="episode to open")
+    p.add_argument("--image-protocol", choices=PROTOCOLS, default="auto",
+                   help="how frames are drawn; auto detects the terminal (halfcell under tmux/SSH)")
+    p.set_defaults(func=cmd_tui)

@@ -1,0 +1,77 @@
+"""Which Gymnasium environments Primer can work with, and how to make them.
+
+Primer needs three things of an env: pictures (`rgb_array`), a flat vector
+observation for goal discriminators, and an action space PPO can drive. Checking
+them up front turns a deep stack trace later into one clear sentence now.
+"""
+
+import difflib
+import warnings
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from core.errors import PrimerError
+
+MAX_OBS_SIZE = 4096
+
+
+@dataclass(frozen=True)
+class EnvInfo:
+    """What Primer knows about a validated environment."""
+
+    env_id: str
+    obs_shape: tuple[int, ...]
+    action_kind: str  # "discrete" or "box"
+    n_actions: int  # number of discrete actions, or the Box dimension
+    max_episode_steps: int | None
+
+
+def make_env(env_id: str, kwargs: dict[str, Any] | None = None, render: bool = False) -> gym.Env[Any, Any]:
+    """A fresh env; `render=True` gives an `rgb_array` one for pictures only."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return gym.make(env_id, render_mode="rgb_array" if render else None, **(kwargs or {}))
+
+
+def validate_env(env_id: str, kwargs: dict[str, Any] | None = None) -> EnvInfo:
+    """Check `env_id` is usable by Primer or raise a `PrimerError` that says why."""
+    registry = gym.envs.registry
+    if env_id not in registry:
+        close = difflib.get_close_matches(env_id, list(registry), n=3, cutoff=0.5)
+        hint = f"; did you mean {', '.join(close)}?" if close else ""
+        raise PrimerError(f"unknown environment {env_id!r}{hint}")
+    try:
+        env = make_env(env_id, kwargs)
+    except Exception as exc:  # an env's constructor can fail in many ways
+        raise PrimerError(f"cannot create environment {env_id!r}: {exc}") from None
+    try:
+        modes = env.metadata.get("render_modes", [])
+        if "rgb_array" not in modes:
+            raise PrimerError(
+                f"environment {env_id!r} has no 'rgb_array' render mode (it offers "
+                f"{modes or 'none'}), so its frames cannot be shown for labelling"
+            )
+        obs_space = env.observation_space
+        if not isinstance(obs_space, spaces.Box) or int(np.prod(obs_space.shape)) > MAX_OBS_SIZE:
+            raise PrimerError(
+                f"environment {env_id!r} has observation space {obs_space}; Primer needs a "
+                f"Box of at most {MAX_OBS_SIZE} numbers for its goal discriminators"
+            )
+        act = env.action_space
+        if isinstance(act, spaces.Discrete):
+            kind, n = "discrete", int(act.n)
+        elif isinstance(act, spaces.Box) and len(act.shape) == 1:
+            kind, n = "box", int(act.shape[0])
+        else:
+            raise PrimerError(
+                f"environment {env_id!r} has action space {act}; Primer's PPO drives "
+                "Discrete or one-dimensional Box actions"
+            )
+        steps = env.spec.max_episode_steps if env.spec else None
+        return EnvInfo(env_id, tuple(obs_space.shape), kind, n, steps)
+    finally:
+        env.close()

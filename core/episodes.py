@@ -1,0 +1,338 @@
+"""Recorded episodes: rollouts, their storage, listing, export and import.
+
+An episode is stored as its reset seed and action sequence (enough to replay it
+exactly) plus observations and rewards (so nothing has to be replayed to train).
+Arrays go to one compressed .npz per episode, metadata to one SQLite row; the
+row is written only after the file is complete, in its own transaction, so a
+crash loses at most the episode being recorded.
+"""
+
+import time
+import uuid
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+from gymnasium import spaces
+
+from core.envs import make_env
+from core.errors import PrimerError
+from core.workspace import Workspace, read_npz, write_npz_atomic
+
+
+@dataclass(frozen=True)
+class EpisodeInfo:
+    """One row of the episode table."""
+
+    id: int
+    uid: str
+    env_id: str
+    seed: int
+    policy_seed: int | None
+    length: int
+    ret: float
+    terminated: bool
+    truncated: bool
+    source: str
+    policy: str
+    created_at: float
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "id": self.id,
+            "uid": self.uid,
+            "env_id": self.env_id,
+            "seed": self.seed,
+            "length": self.length,
+            "return": self.ret,
+            "terminated": self.terminated,
+            "truncated": self.truncated,
+            "source": self.source,
+            "policy": self.policy,
+            "created_at": self.created_at,
+        }
+
+
+@dataclass(frozen=True)
+class Rollout:
+    """The arrays of one episode: T actions, T+1 observations, T rewards."""
+
+    env_id: str
+    seed: int
+    actions: np.ndarray
+    observations: np.ndarray
+    rewards: np.ndarray
+    terminated: bool
+    truncated: bool
+
+    @property
+    def length(self) -> int:
+        return int(len(self.actions))
+
+
+class Policy(Protocol):
+    """Anything that picks actions; its RNG must be its own so replays stay exact."""
+
+    name: str
+
+    def reset(self, seed: int) -> None: ...
+
+    def act(self, obs: np.ndarray) -> Any: ...
+
+
+class RandomPolicy:
+    """Uniform random actions from a generator seeded per episode."""
+
+    name = "random"
+
+    def __init__(self, action_space: spaces.Space[Any]) -> None:
+        self.space = action_space
+        self.rng = np.random.default_rng(0)
+
+    def reset(self, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def act(self, obs: np.ndarray) -> Any:
+        if isinstance(self.space, spaces.Discrete):
+            return int(self.space.start + self.rng.integers(int(self.space.n)))
+        if isinstance(self.space, spaces.Box):
+            low, high = self.space.low, self.space.high
+            return self.rng.uniform(low, high).astype(self.space.dtype)
+        raise PrimerError(f"random policy cannot sample from {self.space}")
+
+
+def policy_seed_for(seed: int) -> int:
+    """The policy RNG seed paired with an env reset seed (kept apart from it)."""
+    return (seed * 2654435761 + 97) % (2**31)
+
+
+def rollout(
+    env_id: str,
+    env_kwargs: dict[str, Any],
+    policy: Policy,
+    seed: int,
+    policy_seed: int,
+    max_steps: int | None = None,
+) -> Rollout:
+    env = make_env(env_id, env_kwargs)
+    try:
+        obs, _ = env.reset(seed=seed)
+        policy.reset(policy_seed)
+        observations, actions, rewards = [obs], [], []
+        terminated = truncated = False
+        while not (terminated or truncated):
+            action = policy.act(obs)
+            obs, reward, terminated, truncated, _ = env.step(action)
+            actions.append(action)
+            observations.append(obs)
+            rewards.append(float(reward))
+            if max_steps is not None and len(actions) >= max_steps:
+                truncated = truncated or not terminated
+                break
+        act_dtype = np.int64 if isinstance(env.action_space, spaces.Discrete) else np.float32
+        return Rollout(
+            env_id=env_id,
+            seed=seed,
+            actions=np.asarray(actions, dtype=act_dtype),
+            observations=np.asarray(observations, dtype=np.float32),
+            rewards=np.asarray(rewards, dtype=np.float64),
+            terminated=bool(terminated),
+            truncated=bool(truncated),
+        )
+    finally:
+        env.close()
+
+
+def store_episode(
+    ws: Workspace,
+    ro: Rollout,
+    source: str,
+    policy: str,
+    policy_seed: int | None,
+) -> EpisodeInfo:
+    uid = uuid.uuid4().hex
+    rel = f"episodes/{uid}.npz"
+    write_npz_atomic(ws.path(rel), rollout_arrays(ro))
+    now = time.time()
+    with ws.transaction() as db:
+        cur = db.execute(
+            "INSERT INTO episodes (uid, env_id, seed, policy_seed, length, return, terminated,"
+            " truncated, source, policy, created_at, path) VALUES (?,?,?,?,?,?,?,?,?,?,?,?)",
+            (
+                uid,
+                ro.env_id,
+                ro.seed,
+                policy_seed,
+                ro.length,
+                float(ro.rewards.sum()),
+                int(ro.terminated),
+                int(ro.truncated),
+                source,
+                policy,
+                now,
+                rel,
+            ),
+        )
+        episode_id = int(cur.lastrowid or 0)
+    return get_episode(ws, episode_id)
+
+
+def rollout_arrays(ro: Rollout) -> dict[str, np.ndarray]:
+    return {
+        "env_id": np.asarray(ro.env_id),
+        "seed": np.asarray(ro.seed, dtype=np.int64),
+        "actions": ro.actions,
+        "observations": ro.observations,
+        "rewards": ro.rewards,
+        "terminated": np.asarray(ro.terminated),
+        "truncated": np.asarray(ro.truncated),
+    }
+
+
+def next_seed(ws: Workspace) -> int:
+    row = ws.query("SELECT MAX(seed) AS s FROM episodes")
+    return 0 if row[0]["s"] is None else int(row[0]["s"]) + 1
+
+
+def record(
+    ws: Workspace,
+    episodes: int,
+    seed: int | None = None,
+    policy: Policy | None = None,
+    source: str = "record",
+    on_episode: Callable[[EpisodeInfo], None] | None = None,
+) -> list[EpisodeInfo]:
+    """Record `episodes` rollouts with consecutive reset seeds, one transaction each."""
+    if episodes < 1:
+        raise PrimerError("--episodes must be at least 1")
+    start = next_seed(ws) if seed is None else seed
+    if policy is None:
+        env = make_env(ws.env_id, ws.env_kwargs)
+        policy = RandomPolicy(env.action_space)
+        env.close()
+    out = []
+    for i in range(episodes):
+        s = start + i
+        ps = policy_seed_for(s)
+        ro = rollout(ws.env_id, ws.env_kwargs, policy, s, ps)
+        info = store_episode(ws, ro, source=source, policy=policy.name, policy_seed=ps)
+        out.append(info)
+        if on_episode:
+            on_episode(info)
+    return out
+
+
+_COLUMNS = (
+    "id, uid, env_id, seed, policy_seed, length, return, terminated, truncated, source,"
+    " policy, created_at"
+)
+
+
+def _info(row: Any) -> EpisodeInfo:
+    return EpisodeInfo(
+        id=int(row["id"]),
+        uid=row["uid"],
+        env_id=row["env_id"],
+        seed=int(row["seed"]),
+        policy_seed=None if row["policy_seed"] is None else int(row["policy_seed"]),
+        length=int(row["length"]),
+        ret=float(row["return"]),
+        terminated=bool(row["terminated"]),
+        truncated=bool(row["truncated"]),
+        source=row["source"],
+        policy=row["policy"],
+        created_at=float(row["created_at"]),
+    )
+
+
+def list_episodes(ws: Workspace) -> list[EpisodeInfo]:
+    return [_info(r) for r in ws.query(f"SELECT {_COLUMNS} FROM episodes ORDER BY id")]
+
+
+def get_episode(ws: Workspace, episode_id: int) -> EpisodeInfo:
+    rows = ws.query(f"SELECT {_COLUMNS} FROM episodes WHERE id = ?", (episode_id,))
+    if not rows:
+        count = ws.query("SELECT COUNT(*) AS n, MIN(id) AS lo, MAX(id) AS hi FROM episodes")[0]
+        known = f"ids {count['lo']}..{count['hi']}" if count["n"] else "none recorded yet"
+        raise PrimerError(f"no episode {episode_id} in {ws.root} ({known})")
+    return _info(rows[0])
+
+
+def load_rollout(ws: Workspace, episode_id: int) -> Rollout:
+    get_episode(ws, episode_id)
+    path = ws.query("SELECT path FROM episodes WHERE id = ?", (episode_id,))[0]["path"]
+    arrays = read_npz(ws.path(path))
+    return Rollout(
+        env_id=str(arrays["env_id"]),
+        seed=int(arrays["seed"]),
+        actions=arrays["actions"],
+        observations=arrays["observations"],
+        rewards=arrays["rewards"],
+        terminated=bool(arrays["terminated"]),
+        truncated=bool(arrays["truncated"]),
+    )
+
+
+def export_episode(ws: Workspace, episode_id: int, out: Path) -> EpisodeInfo:
+    info = get_episode(ws, episode_id)
+    arrays = rollout_arrays(load_rollout(ws, episode_id))
+    arrays["source"] = np.asarray(info.source)
+    arrays["policy"] = np.asarray(info.policy)
+    write_npz_atomic(Path(out), arrays)
+    return info
+
+
+def import_episode(ws: Workspace, path: Path) -> EpisodeInfo:
+    """Read an exported episode, check it is complete and replays exactly, store it."""
+    from core.replay import first_mismatch  # replay imports this module
+
+    if not Path(path).exists():
+        raise PrimerError(f"no such file: {path}")
+    arrays = read_npz(Path(path))
+    ro = _validated_rollout(ws, arrays, path)
+    bad = first_mismatch(ws.env_id, ws.env_kwargs, ro)
+    if bad is not None:
+        raise PrimerError(
+            f"{path}: observation {bad} does not match a replay of the actions from seed "
+            f"{ro.seed}; the file is not an episode of {ws.env_id} with these settings"
+        )
+    return store_episode(ws, ro, source="import", policy=_str(arrays, "policy", "imported"), policy_seed=None)
+
+
+def _str(arrays: dict[str, np.ndarray], key: str, default: str) -> str:
+    return str(arrays[key]) if key in arrays and arrays[key].shape == () else default
+
+
+def _validated_rollout(ws: Workspace, a: dict[str, np.ndarray], path: Path) -> Rollout:
+    for key in ("env_id", "seed", "actions", "observations", "rewards"):
+        if key not in a:
+            raise PrimerError(f"{path}: missing array {key!r} (has {', '.join(sorted(a)) or 'none'})")
+    env_id = str(a["env_id"])
+    if env_id != ws.env_id:
+        raise PrimerError(f"{path}: episode of {env_id!r}, but this workspace is for {ws.env_id!r}")
+    if a["seed"].shape != () or a["seed"].dtype.kind not in "iu":
+        raise PrimerError(f"{path}: 'seed' must be one integer")
+    actions, obs, rewards = a["actions"], a["observations"], a["rewards"]
+    n = len(actions)
+    if n < 1:
+        raise PrimerError(f"{path}: the episode has no actions")
+    if len(obs) != n + 1:
+        raise PrimerError(f"{path}: {len(obs)} observations for {n} actions (need {n + 1})")
+    if rewards.shape != (n,):
+        raise PrimerError(f"{path}: rewards have shape {rewards.shape}, expected ({n},)")
+    for key in ("actions", "observations", "rewards"):
+        if a[key].dtype.kind not in "iuf":
+            raise PrimerError(f"{path}: {key!r} must be numeric, not {a[key].dtype}")
+    terminated = bool(a["terminated"]) if "terminated" in a else False
+    truncated = bool(a["truncated"]) if "truncated" in a else not terminated
+    return Rollout(
+        env_id=env_id,
+        seed=int(a["seed"]),
+        actions=actions,
+        observations=obs.astype(np.float32),
+        rewards=rewards.astype(np.float64),
+        terminated=terminated,
+        truncated=truncated,
+    )

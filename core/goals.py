@@ -1,0 +1,106 @@
+"""Named goal states that frames are labelled against.
+
+A goal is about what the agent sees (`obs`) or also what it does
+(`obs+action`, for goals like "engines off"). For an `obs+action` goal only
+steps that have an action (all but the last frame) can be labelled.
+"""
+
+import re
+import time
+from dataclasses import dataclass
+from typing import Any
+
+from core.errors import PrimerError
+from core.workspace import Workspace
+
+FEATURES = ("obs", "obs+action")
+_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_.-]{0,63}$")
+
+
+@dataclass(frozen=True)
+class Goal:
+    id: int
+    name: str
+    features: str
+    description: str
+    preset: str | None
+    created_at: float
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "id": self.id,
+            "name": self.name,
+            "features": self.features,
+            "description": self.description,
+            "preset": self.preset,
+            "created_at": self.created_at,
+        }
+
+
+RESERVED = ("import",)  # `primer labels import FILE` reads a file
+
+
+def check_name(name: str) -> str:
+    if name in RESERVED:
+        raise PrimerError(f"{name!r} is reserved; pick another goal name")
+    if not _NAME.match(name):
+        raise PrimerError(
+            f"goal name {name!r} must start with a letter and use only letters, digits, "
+            "'_', '-' or '.' (at most 64)"
+        )
+    return name
+
+
+def add_goal(
+    ws: Workspace,
+    name: str,
+    features: str = "obs",
+    description: str = "",
+    preset: str | None = None,
+) -> Goal:
+    check_name(name)
+    if features not in FEATURES:
+        raise PrimerError(f"--features must be one of {', '.join(FEATURES)}, not {features!r}")
+    with ws.transaction() as db:
+        if db.execute("SELECT 1 FROM goals WHERE name = ?", (name,)).fetchone():
+            raise PrimerError(f"goal {name!r} already exists")
+        db.execute(
+            "INSERT INTO goals (name, features, description, preset, created_at) VALUES (?,?,?,?,?)",
+            (name, features, description, preset, time.time()),
+        )
+    return get_goal(ws, name)
+
+
+def _goal(row: Any) -> Goal:
+    return Goal(
+        id=int(row["id"]),
+        name=row["name"],
+        features=row["features"],
+        description=row["description"],
+        preset=row["preset"],
+        created_at=float(row["created_at"]),
+    )
+
+
+def get_goal(ws: Workspace, name: str) -> Goal:
+    rows = ws.query("SELECT * FROM goals WHERE name = ?", (name,))
+    if not rows:
+        names = [g.name for g in list_goals(ws)]
+        known = ", ".join(names) if names else "none yet"
+        raise PrimerError(f"no goal {name!r} (goals: {known}); add it with `primer goal add {name}`")
+    return _goal(rows[0])
+
+
+def list_goals(ws: Workspace) -> list[Goal]:
+    return [_goal(r) for r in ws.query("SELECT * FROM goals ORDER BY id")]
+
+
+def set_preset(ws: Workspace, goal: Goal, preset: str) -> Goal:
+    with ws.transaction() as db:
+        db.execute("UPDATE goals SET preset = ? WHERE id = ?", (preset, goal.id))
+    return get_goal(ws, goal.name)
+
+
+def labelable_steps(goal: Goal, length: int) -> range:
+    """Steps of an episode of `length` actions that can carry a label for `goal`."""
+    return range(length) if goal.features == "obs+action" else range(length + 1)

@@ -1,0 +1,221 @@
+"""Frame labels: positive or negative examples of a goal, one per (goal, episode, step).
+
+Setting a label replaces any earlier one for that frame. Every label records its
+source ("person", or the preset that produced it) so human effort can be
+counted. Imports are validated in full before anything is written.
+"""
+
+import json
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from core.episodes import get_episode
+from core.errors import PrimerError
+from core.goals import Goal, get_goal, labelable_steps
+from core.workspace import Workspace
+
+PERSON = "person"
+
+
+@dataclass(frozen=True)
+class Label:
+    goal: str
+    episode: int
+    step: int
+    positive: bool
+    source: str
+    created_at: float
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "goal": self.goal,
+            "episode": self.episode,
+            "step": self.step,
+            "positive": self.positive,
+            "source": self.source,
+            "created_at": self.created_at,
+        }
+
+
+# What a frame held before a change: None means "unlabelled". Undo replays these.
+Previous = dict[int, tuple[bool, str] | None]
+
+
+def parse_steps(text: str) -> tuple[int, int]:
+    """`STEP` or `START:END` (inclusive) into a (start, end) pair."""
+    try:
+        if ":" in text:
+            a, b = text.split(":", 1)
+            start, end = int(a), int(b)
+        else:
+            start = end = int(text)
+    except ValueError:
+        raise PrimerError(f"steps must be STEP or START:END with integers, not {text!r}") from None
+    if start < 0 or end < start:
+        raise PrimerError(f"bad step range {text!r}: need 0 <= START <= END")
+    return start, end
+
+
+def _check_steps(ws: Workspace, goal: Goal, episode: int, steps: Sequence[int]) -> None:
+    info = get_episode(ws, episode)
+    ok = labelable_steps(goal, info.length)
+    bad = [s for s in steps if s not in ok]
+    if bad:
+        what = "actions" if goal.features == "obs+action" else "frames"
+        raise PrimerError(
+            f"episode {episode} has {what} at steps {ok.start}..{ok.stop - 1}; "
+            f"step {bad[0]} cannot be labelled for {goal.name!r}"
+        )
+
+
+def set_labels(
+    ws: Workspace,
+    goal_name: str,
+    episode: int,
+    steps: Sequence[int],
+    positive: bool | None,
+    source: str = PERSON,
+) -> Previous:
+    """Label (or with `positive=None`, unlabel) frames; returns what they held before."""
+    goal = get_goal(ws, goal_name)
+    _check_steps(ws, goal, episode, steps)
+    now = time.time()
+    prev: Previous = {}
+    with ws.transaction() as db:
+        for step in steps:
+            row = db.execute(
+                "SELECT positive, source FROM labels WHERE goal_id=? AND episode_id=? AND step=?",
+                (goal.id, episode, step),
+            ).fetchone()
+            prev[step] = None if row is None else (bool(row["positive"]), row["source"])
+            if positive is None:
+                db.execute(
+                    "DELETE FROM labels WHERE goal_id=? AND episode_id=? AND step=?",
+                    (goal.id, episode, step),
+                )
+            else:
+                db.execute(
+                    "INSERT OR REPLACE INTO labels VALUES (?,?,?,?,?,?)",
+                    (goal.id, episode, step, int(positive), source, now),
+                )
+    return prev
+
+
+def restore_labels(ws: Workspace, goal_name: str, episode: int, prev: Previous) -> None:
+    """Put frames back to what `set_labels` reported they held (undo)."""
+    goal = get_goal(ws, goal_name)
+    now = time.time()
+    with ws.transaction() as db:
+        for step, old in prev.items():
+            if old is None:
+                db.execute(
+                    "DELETE FROM labels WHERE goal_id=? AND episode_id=? AND step=?",
+                    (goal.id, episode, step),
+                )
+            else:
+                db.execute(
+                    "INSERT OR REPLACE INTO labels VALUES (?,?,?,?,?,?)",
+                    (goal.id, episode, step, int(old[0]), old[1], now),
+                )
+
+
+def list_labels(ws: Workspace, goal_name: str, episode: int | None = None) -> list[Label]:
+    goal = get_goal(ws, goal_name)
+    sql = "SELECT * FROM labels WHERE goal_id = ?"
+    params: tuple[Any, ...] = (goal.id,)
+    if episode is not None:
+        sql += " AND episode_id = ?"
+        params += (episode,)
+    rows = ws.query(sql + " ORDER BY episode_id, step", params)
+    return [
+        Label(goal.name, int(r["episode_id"]), int(r["step"]), bool(r["positive"]), r["source"],
+              float(r["created_at"]))
+        for r in rows
+    ]
+
+
+def label_counts(ws: Workspace, goal_name: str) -> dict[str, int]:
+    goal = get_goal(ws, goal_name)
+    row = ws.query(
+        "SELECT COALESCE(SUM(positive), 0) AS pos, COUNT(*) AS n FROM labels WHERE goal_id = ?",
+        (goal.id,),
+    )[0]
+    return {"positive": int(row["pos"]), "negative": int(row["n"]) - int(row["pos"]), "total": int(row["n"])}
+
+
+def export_labels(ws: Workspace, goal_name: str, out: Path) -> int:
+    labels = list_labels(ws, goal_name)
+    out = Path(out)
+    tmp = out.with_name(f".{out.name}.tmp")
+    with open(tmp, "w", encoding="utf-8") as fh:
+        for lab in labels:
+            fh.write(json.dumps(lab.to_json()) + "\n")
+    tmp.replace(out)
+    return len(labels)
+
+
+def import_labels(ws: Workspace, path: Path) -> int:
+    """Apply a JSONL label file all or nothing; errors name the line."""
+    rows = list(_parse_label_file(ws, Path(path)))
+    goals: dict[str, Goal] = {}
+    lengths: dict[int, int] = {}
+    for lineno, row in rows:
+        try:
+            goal = goals.get(row["goal"]) or get_goal(ws, row["goal"])
+            goals[goal.name] = goal
+            if row["episode"] not in lengths:
+                lengths[row["episode"]] = get_episode(ws, row["episode"]).length
+        except PrimerError as exc:
+            raise PrimerError(f"{path}:{lineno}: {exc}") from None
+        if row["step"] not in labelable_steps(goal, lengths[row["episode"]]):
+            raise PrimerError(
+                f"{path}:{lineno}: step {row['step']} is outside episode {row['episode']} "
+                f"for goal {goal.name!r}"
+            )
+    now = time.time()
+    with ws.transaction() as db:
+        for _, row in rows:
+            db.execute(
+                "INSERT OR REPLACE INTO labels VALUES (?,?,?,?,?,?)",
+                (goals[row["goal"]].id, row["episode"], row["step"], int(row["positive"]),
+                 row["source"], row.get("created_at", now)),
+            )
+    return len(rows)
+
+
+def _parse_label_file(ws: Workspace, path: Path) -> Iterable[tuple[int, dict[str, Any]]]:
+    if not path.exists():
+        raise PrimerError(f"no such file: {path}")
+    with open(path, encoding="utf-8") as fh:
+        for lineno, line in enumerate(fh, 1):
+            if not line.strip():
+                continue
+            try:
+                row = json.loads(line)
+            except json.JSONDecodeError as exc:
+                raise PrimerError(f"{path}:{lineno}: not valid JSON ({exc.msg})") from None
+            yield lineno, _check_row(row, f"{path}:{lineno}")
+
+
+def _check_row(row: Any, where: str) -> dict[str, Any]:
+    if not isinstance(row, dict):
+        raise PrimerError(f"{where}: expected a JSON object")
+    spec = {"goal": str, "episode": int, "step": int, "positive": bool}
+    for key, typ in spec.items():
+        if key not in row:
+            raise PrimerError(f"{where}: missing field {key!r}")
+        val = row[key]
+        if typ is int and (isinstance(val, bool) or not isinstance(val, int)):
+            raise PrimerError(f"{where}: {key!r} must be an integer, not {val!r}")
+        if not isinstance(val, typ):
+            raise PrimerError(f"{where}: {key!r} must be {typ.__name__}, not {val!r}")
+    source = row.get("source", PERSON)
+    if not isinstance(source, str) or not source:
+        raise PrimerError(f"{where}: 'source' must be a non-empty string")
+    created = row.get("created_at", time.time())
+    if isinstance(created, bool) or not isinstance(created, int | float):
+        raise PrimerError(f"{where}: 'created_at' must be a number")
+    return {**{k: row[k] for k in spec}, "source": source, "created_at": float(created)}

@@ -1,0 +1,104 @@
+"""Exact env state restore by replaying actions from the reset seed.
+
+`copy.deepcopy` of a Box2D env returns a broken env, so an env state is
+`(env_id, seed, action prefix)`: reset with the seed and step the actions.
+Box2D is deterministic, so this is exact, and without a render mode it runs at
+tens of thousands of steps per second.
+"""
+
+from typing import Any
+
+import numpy as np
+
+from core.envs import make_env
+from core.episodes import Rollout
+
+
+def age_decorations(env: Any) -> None:
+    """Do the state-changing part of a render without drawing.
+
+    LunarLander's flame particles age only inside `render()`. A replay that renders
+    just its last step would otherwise draw every particle of the flight at full
+    brightness; aging them per skipped step makes a jump look exactly like playback.
+    """
+    base = env.unwrapped
+    particles = getattr(base, "particles", None)
+    if particles is None or not hasattr(base, "_clean_particles"):
+        return
+    for p in particles:
+        p.ttl -= 0.15
+    base._clean_particles(False)
+
+
+class ReplayEnv:
+    """One env that can be put at any step of any episode of one env id.
+
+    It remembers where it is, so moving forward by a few steps costs only those
+    steps; moving back, or to another episode, resets and replays.
+    """
+
+    def __init__(self, env_id: str, env_kwargs: dict[str, Any], render: bool = False) -> None:
+        self.env = make_env(env_id, env_kwargs, render=render)
+        self.render = render
+        self._key: object = None
+        self._step = -1
+        self.obs: np.ndarray | None = None
+        self.steps_replayed = 0
+
+    def goto(self, key: object, seed: int, actions: np.ndarray, step: int) -> np.ndarray:
+        """Put the env at `step` (after `actions[:step]`) of the episode called `key`."""
+        if not 0 <= step <= len(actions):
+            raise IndexError(f"step {step} outside 0..{len(actions)}")
+        if key != self._key or step < self._step:
+            self.obs, _ = self.env.reset(seed=int(seed))
+            self._key, self._step = key, 0
+            self._rendered_at = -1
+        while self._step < step:
+            if self.render and self._rendered_at != self._step:
+                age_decorations(self.env)
+            self.obs, *_ = self.env.step(_action(actions[self._step]))
+            self._step += 1
+            self.steps_replayed += 1
+        assert self.obs is not None
+        return self.obs
+
+    def frame(self) -> np.ndarray:
+        """The picture at the current step (needs `render=True`)."""
+        # Rendering ages decorations, so a second render at one step would differ.
+        if self._rendered_at != self._step or self._last_frame is None:
+            self._last_frame = np.asarray(self.env.render())
+            self._rendered_at = self._step
+        return self._last_frame
+
+    _rendered_at = -1
+    _last_frame: np.ndarray | None = None
+
+    def close(self) -> None:
+        self.env.close()
+
+
+def _action(a: np.ndarray) -> Any:
+    return int(a) if a.ndim == 0 and a.dtype.kind in "iu" else a
+
+
+def restore(env_id: str, env_kwargs: dict[str, Any], seed: int, actions: np.ndarray) -> tuple[Any, np.ndarray]:
+    """A fresh env in the exact state after `actions` from `reset(seed)`."""
+    r = ReplayEnv(env_id, env_kwargs)
+    obs = r.goto(None, seed, actions, len(actions))
+    return r.env, obs
+
+
+def first_mismatch(env_id: str, env_kwargs: dict[str, Any], ro: Rollout) -> int | None:
+    """The first step whose replayed observation differs bit for bit, or None."""
+    env = make_env(env_id, env_kwargs)
+    try:
+        obs, _ = env.reset(seed=int(ro.seed))
+        if not np.array_equal(np.asarray(obs, dtype=np.float32), ro.observations[0]):
+            return 0
+        for t, a in enumerate(ro.actions):
+            obs, *_ = env.step(_action(a))
+            if not np.array_equal(np.asarray(obs, dtype=np.float32), ro.observations[t + 1]):
+                return t + 1
+        return None
+    finally:
+        env.close()
