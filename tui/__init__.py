@@ -1,0 +1,1 @@
+"""Primer's terminal app. It talks to the engine only through `core`'s public API."""

@@ -1,0 +1,45 @@
+"""The Primer Textual app: owns the workspace and the frame service for its screens."""
+
+from pathlib import Path
+from typing import Any
+
+from textual.app import App
+
+from core.frames import FrameService
+from core.workspace import Workspace
+from tui.screens.episodes import EpisodesScreen
+from tui.screens.label import LabelScreen
+
+
+class PrimerApp(App[None]):
+    """Browse episodes and label goal states; `screen="label"` opens straight to labelling."""
+
+    CSS_PATH = "primer.tcss"
+    TITLE = "Primer"
+    ENABLE_COMMAND_PALETTE = False
+
+    def __init__(
+        self,
+        workspace: Path,
+        image_cls: type[Any],
+        screen: str = "episodes",
+        goal: str | None = None,
+        episode: int | None = None,
+        step: int = 0,
+    ) -> None:
+        super().__init__()
+        self.ws = Workspace.open(workspace)
+        self.frames = FrameService(self.ws)
+        self.image_cls = image_cls
+        self.goal = goal
+        self._start = (screen, episode, step)
+
+    def on_mount(self) -> None:
+        self.push_screen(EpisodesScreen())
+        screen, episode, step = self._start
+        if screen == "label" and episode is not None:
+            self.push_screen(LabelScreen(episode, self.goal, step))
+
+    def on_unmount(self) -> None:
+        self.frames.close()
+        self.ws.close()

@@ -1,0 +1,70 @@
+"""Pick a goal to label, or create one, without leaving the keyboard."""
+
+from textual import on
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Vertical
+from textual.screen import ModalScreen
+from textual.widgets import Checkbox, Input, Label, OptionList
+from textual.widgets.option_list import Option
+
+from core.errors import PrimerError
+from core.goals import add_goal, list_goals
+from core.labels import label_counts
+from core.workspace import Workspace
+
+
+class GoalPicker(ModalScreen[str | None]):
+    """Dismisses with the chosen or newly created goal's name, or None."""
+
+    BINDINGS = [Binding("escape", "cancel", "cancel")]
+
+    def __init__(self, ws: Workspace, current: str | None = None) -> None:
+        super().__init__()
+        self.ws = ws
+        self.current = current
+
+    def compose(self) -> ComposeResult:
+        goals = list_goals(self.ws)
+        with Vertical(id="goal-picker"):
+            yield Label("Goal to label  (enter: choose · type a new name below · esc: cancel)")
+            options = []
+            for g in goals:
+                c = label_counts(self.ws, g.name)
+                options.append(Option(f"{g.name:<16} {g.features:<10} +{c['positive']} −{c['negative']}", id=g.name))
+            yield OptionList(*options, id="goal-list")
+            yield Input(placeholder="new goal name, then enter", id="goal-name")
+            yield Checkbox("about what the agent does too (obs+action)", id="goal-action")
+
+    def on_mount(self) -> None:
+        goal_list = self.query_one(OptionList)
+        if goal_list.option_count == 0:
+            self.query_one(Input).focus()
+            return
+        goal_list.focus()
+        if self.current:
+            try:
+                goal_list.highlighted = goal_list.get_option_index(self.current)
+            except Exception:  # unknown id: keep the default highlight
+                pass
+
+    @on(OptionList.OptionSelected)
+    def chosen(self, event: OptionList.OptionSelected) -> None:
+        self.dismiss(event.option.id)
+
+    @on(Input.Submitted)
+    def create(self, event: Input.Submitted) -> None:
+        name = event.value.strip()
+        if not name:
+            return
+        features = "obs+action" if self.query_one(Checkbox).value else "obs"
+        try:
+            add_goal(self.ws, name, features)
+        except PrimerError as exc:
+            if "already exists" not in str(exc):
+                self.notify(str(exc), severity="error")
+                return
+        self.dismiss(name)
+
+    def action_cancel(self) -> None:
+        self.dismiss(None)

@@ -1,0 +1,306 @@
+"""The label screen: a frame large, its neighbours, and the goal's labels on a timeline.
+
+Labels are written the moment their key is pressed; the undo stack holds what
+each frame held before. Frames come from the engine's cache; missing ones are
+rendered in a worker thread, and a window around the cursor is prefetched so
+that stepping through frames stays instant.
+"""
+
+import time
+from typing import Any
+
+from textual import work
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.events import Key
+from textual.screen import Screen
+from textual.widgets import Footer, Static
+from textual.worker import get_current_worker
+
+from core.effort import KEYSTROKES, SECONDS, log_effort
+from core.episodes import EpisodeInfo, get_episode, list_episodes
+from core.errors import PrimerError
+from core.goals import Goal, get_goal, labelable_steps
+from core.labels import Previous, label_counts, list_labels, restore_labels, set_labels
+from tui.widgets.filmstrip import Filmstrip
+from tui.widgets.frame_view import FrameView
+from tui.widgets.timeline import Timeline
+
+MAIN_SIZE = (480, 320)
+THUMB_SIZE = (120, 80)
+PREFETCH_BEHIND = 30
+PREFETCH_AHEAD = 60
+IDLE_CAP_S = 30.0  # a pause longer than this is not counted as labelling time
+
+
+class LabelScreen(Screen[None]):
+    """Label frames of one episode for one goal."""
+
+    BINDINGS = [
+        Binding("right", "move(1)", "next"),
+        Binding("left", "move(-1)", "prev", show=False),
+        Binding("shift+right,]", "move(10)", "+10"),
+        Binding("shift+left,[", "move(-10)", "-10", show=False),
+        Binding("home", "jump(0)", "first", show=False),
+        Binding("end", "jump(-1)", "last", show=False),
+        Binding("p", "label(True)", "positive"),
+        Binding("n", "label(False)", "negative"),
+        Binding("x,delete", "unlabel", "clear", show=False),
+        Binding("space", "toggle_range", "range"),
+        Binding("escape", "cancel_range", "no range", show=False),
+        Binding("u", "undo", "undo"),
+        Binding("g", "pick_goal", "goal"),
+        Binding("pagedown,greater_than_sign", "episode(1)", "next ep"),
+        Binding("pageup,less_than_sign", "episode(-1)", "prev ep", show=False),
+        Binding("q", "back", "back"),
+    ]
+
+    def __init__(self, episode: int, goal: str | None, step: int = 0) -> None:
+        super().__init__()
+        self.episode_id = episode
+        self.goal_name = goal
+        self.step = step
+        self.labels: dict[int, bool] = {}
+        self.undo_stack: list[tuple[str, int, Previous]] = []
+        self.range_start: int | None = None
+        self.info: EpisodeInfo | None = None
+        self._last_key = time.monotonic()
+        self._seconds = 0.0
+        self._keys = 0
+
+    @property
+    def ws(self) -> Any:
+        return self.app.ws  # type: ignore[attr-defined]
+
+    @property
+    def frames(self) -> Any:
+        return self.app.frames  # type: ignore[attr-defined]
+
+    def compose(self) -> ComposeResult:
+        image_cls = self.app.image_cls  # type: ignore[attr-defined]
+        yield Static(id="label-title")
+        yield FrameView(image_cls, id="main-frame")
+        yield Filmstrip(image_cls, id="filmstrip")
+        yield Timeline(id="timeline")
+        yield Static(id="label-status")
+        yield Footer()
+
+    def on_mount(self) -> None:
+        self.load_episode(self.episode_id, self.step)
+        if self.goal_name is None:
+            self.action_pick_goal()
+
+    # -- state ---------------------------------------------------------------------
+
+    def goal(self) -> Goal | None:
+        return get_goal(self.ws, self.goal_name) if self.goal_name else None
+
+    def load_episode(self, episode: int, step: int = 0) -> None:
+        self.info = get_episode(self.ws, episode)
+        self.episode_id = episode
+        self.step = max(0, min(step, self.info.length))
+        self.range_start = None
+        self.query_one(Timeline).length = self.info.length
+        self.reload_labels()
+
+    def reload_labels(self) -> None:
+        if self.goal_name:
+            self.labels = {lab.step: lab.positive for lab in list_labels(self.ws, self.goal_name, self.episode_id)}
+        else:
+            self.labels = {}
+        self.query_one(Timeline).set_labels(self.labels)
+        self.refresh_view()
+
+    def refresh_view(self) -> None:
+        assert self.info is not None
+        timeline = self.query_one(Timeline)
+        timeline.cursor = self.step
+        timeline.range_start = self.range_start
+        self.query_one("#label-title", Static).update(self._title())
+        self.query_one("#label-status", Static).update(self._status())
+        self.show_frames()
+
+    def _title(self) -> str:
+        assert self.info is not None
+        goal = self.goal()
+        g = f"[b]{goal.name}[/b] ({goal.features})" if goal else "[i]no goal: press g[/i]"
+        return (f" {g}  ·  episode {self.info.id} of {self.info.source}/{self.info.policy}, "
+                f"seed {self.info.seed}, return {self.info.ret:.1f}  ·  step {self.step}/{self.info.length}")
+
+    def _status(self) -> str:
+        here = self.labels.get(self.step)
+        mark = "[#3fb950]positive[/]" if here else "[#f85149]negative[/]" if here is False else "unlabelled"
+        parts = [f" this frame: {mark}"]
+        if self.goal_name:
+            c = label_counts(self.ws, self.goal_name)
+            ep_pos = sum(self.labels.values())
+            parts.append(f"goal +{c['positive']} −{c['negative']}")
+            parts.append(f"this episode +{ep_pos} −{len(self.labels) - ep_pos}")
+        if self.range_start is not None:
+            lo, hi = sorted((self.range_start, self.step))
+            parts.append(f"[b]range {lo}..{hi}[/b] ({hi - lo + 1} frames): p/n to label, esc to cancel")
+        return "  ·  ".join(parts)
+
+    # -- frames --------------------------------------------------------------------
+
+    def show_frames(self) -> None:
+        """Put cached frames on screen now; render the missing ones in a worker."""
+        assert self.info is not None
+        missing_main: list[int] = []
+        missing_thumbs: list[int] = []
+        main = self.query_one("#main-frame", FrameView)
+        img = self.frames.cached(self.episode_id, self.step, MAIN_SIZE)
+        main.show(img)
+        if img is None:
+            missing_main.append(self.step)
+        strip = self.query_one(Filmstrip)
+        for view, offset in zip(strip.views(), strip.offsets(), strict=True):
+            s = self.step + offset
+            if not 0 <= s <= self.info.length:
+                view.show(None, "")
+                view.query_one(".frame-placeholder", Static).update("")
+                continue
+            thumb = self.frames.cached(self.episode_id, s, THUMB_SIZE)
+            view.show(thumb, self._thumb_caption(s))
+            if thumb is None:
+                view.query_one(".frame-placeholder", Static).update("…")
+                missing_thumbs.append(s)
+        self.render_frames(self.episode_id, self.step, self.info.length, missing_main, missing_thumbs)
+
+    def _thumb_caption(self, step: int) -> str:
+        lab = self.labels.get(step)
+        mark = "[#3fb950]+[/]" if lab else "[#f85149]−[/]" if lab is False else "·"
+        return f"{step} {mark}"
+
+    @work(thread=True, exclusive=True, group="frames")
+    def render_frames(self, episode: int, step: int, length: int, main: list[int], thumbs: list[int]) -> None:
+        worker = get_current_worker()
+        if main or thumbs:
+            self.frames.prefetch(episode, main, MAIN_SIZE)
+            self.frames.prefetch(episode, thumbs, THUMB_SIZE)
+            if not worker.is_cancelled:
+                self.app.call_from_thread(self._frames_ready, episode)
+        # Fill the cache around the cursor, nearest first, in small chunks so that a
+        # newer request (which cancels this worker) is served without waiting long.
+        ahead = list(range(step + 1, min(length, step + PREFETCH_AHEAD) + 1))
+        behind = list(range(max(0, step - PREFETCH_BEHIND), step))
+        for chunk in (ahead[:10], behind, ahead[10:]):
+            for i in range(0, len(chunk), 10):
+                if worker.is_cancelled:
+                    return
+                part = chunk[i : i + 10]
+                self.frames.prefetch(episode, part, MAIN_SIZE)
+                self.frames.prefetch(episode, part, THUMB_SIZE)
+
+    def _frames_ready(self, episode: int) -> None:
+        if episode == self.episode_id and self.is_mounted:
+            self.show_frames()
+
+    # -- effort --------------------------------------------------------------------
+
+    def on_key(self, event: Key) -> None:
+        now = time.monotonic()
+        self._seconds += min(now - self._last_key, IDLE_CAP_S)
+        self._last_key = now
+        self._keys += 1
+
+    def flush_effort(self) -> None:
+        if self._seconds or self._keys:
+            log_effort(self.ws, SECONDS, self._seconds, context="label")
+            log_effort(self.ws, KEYSTROKES, self._keys, context="label")
+            self._seconds, self._keys = 0.0, 0
+
+    def on_unmount(self) -> None:
+        self.flush_effort()
+
+    # -- actions -------------------------------------------------------------------
+
+    def action_move(self, delta: int) -> None:
+        assert self.info is not None
+        self.step = max(0, min(self.info.length, self.step + delta))
+        self.refresh_view()
+
+    def action_jump(self, step: int) -> None:
+        assert self.info is not None
+        self.step = self.info.length if step < 0 else min(step, self.info.length)
+        self.refresh_view()
+
+    def action_toggle_range(self) -> None:
+        self.range_start = None if self.range_start is not None else self.step
+        self.refresh_view()
+
+    def action_cancel_range(self) -> None:
+        self.range_start = None
+        self.refresh_view()
+
+    def _apply(self, positive: bool | None) -> None:
+        goal = self.goal()
+        if goal is None or self.info is None:
+            self.notify("pick a goal first (g)", severity="warning")
+            return
+        lo, hi = (self.step, self.step) if self.range_start is None else sorted((self.range_start, self.step))
+        allowed = labelable_steps(goal, self.info.length)
+        steps = [s for s in range(lo, hi + 1) if s in allowed]
+        if not steps:
+            self.notify(f"the last frame has no action, so {goal.name!r} cannot label it", severity="warning")
+            return
+        try:
+            prev = set_labels(self.ws, goal.name, self.episode_id, steps, positive)
+        except PrimerError as exc:
+            self.notify(str(exc), severity="error")
+            return
+        self.undo_stack.append((goal.name, self.episode_id, prev))
+        for s in steps:
+            if positive is None:
+                self.labels.pop(s, None)
+            else:
+                self.labels[s] = positive
+        self.range_start = None
+        self.query_one(Timeline).set_labels(self.labels)
+        self.flush_effort()
+        self.refresh_view()
+
+    def action_label(self, positive: bool) -> None:
+        self._apply(positive)
+
+    def action_unlabel(self) -> None:
+        self._apply(None)
+
+    def action_undo(self) -> None:
+        if not self.undo_stack:
+            self.notify("nothing to undo")
+            return
+        goal, episode, prev = self.undo_stack.pop()
+        restore_labels(self.ws, goal, episode, prev)
+        if goal != self.goal_name:
+            self.goal_name = goal
+        if episode != self.episode_id:
+            self.load_episode(episode, min(prev))
+        else:
+            self.step = min(prev)
+        self.reload_labels()
+        self.notify(f"undone: {len(prev)} frame(s) of {goal!r} restored")
+
+    def action_pick_goal(self) -> None:
+        from tui.screens.goal_picker import GoalPicker
+
+        def picked(name: str | None) -> None:
+            if name:
+                self.goal_name = name
+                self.app.goal = name  # type: ignore[attr-defined]
+                self.reload_labels()
+
+        self.app.push_screen(GoalPicker(self.ws, self.goal_name), picked)
+
+    def action_episode(self, delta: int) -> None:
+        ids = [e.id for e in list_episodes(self.ws)]
+        i = ids.index(self.episode_id) if self.episode_id in ids else 0
+        j = max(0, min(len(ids) - 1, i + delta))
+        if ids[j] != self.episode_id:
+            self.load_episode(ids[j], 0)
+
+    def action_back(self) -> None:
+        if len(self.app.screen_stack) > 2:
+            self.app.pop_screen()
+        else:
+            self.app.exit()

@@ -1,0 +1,1 @@
+"""Reusable widgets of the Primer app."""
