@@ -49,7 +49,7 @@ class ReplayEnv:
         """Put the env at `step` (after `actions[:step]`) of the episode called `key`."""
         if not 0 <= step <= len(actions):
             raise IndexError(f"step {step} outside 0..{len(actions)}")
-        if key != self._key or step < self._step:
+        if self._step < 0 or key != self._key or step < self._step:
             self.obs, _ = self.env.reset(seed=int(seed))
             self._key, self._step = key, 0
             self._rendered_at = -1

@@ -109,6 +109,10 @@ class EpisodesScreen(Screen[None]):
         self.play_step = 0
         self.show_episode()
 
+    @on(DataTable.RowSelected)
+    def selected(self, event: DataTable.RowSelected) -> None:
+        self.action_label()
+
     def strip_steps(self) -> list[int]:
         assert self.current is not None
         n = self.current.length

@@ -22,6 +22,7 @@ from core.episodes import EpisodeInfo, get_episode, list_episodes
 from core.errors import PrimerError
 from core.goals import Goal, get_goal, labelable_steps
 from core.labels import Previous, label_counts, list_labels, restore_labels, set_labels
+from tui.images import halfcell_lines
 from tui.widgets.filmstrip import Filmstrip
 from tui.widgets.frame_view import FrameView
 from tui.widgets.timeline import Timeline
@@ -85,6 +86,10 @@ class LabelScreen(Screen[None]):
         yield Static(id="label-status")
         yield Footer()
 
+    def on_resize(self) -> None:
+        # Small terminals give the space to the main frame; the strip shrinks first.
+        self.query_one(Filmstrip).styles.height = max(4, min(8, self.size.height // 5))
+
     def on_mount(self) -> None:
         self.load_episode(self.episode_id, self.step)
         if self.goal_name is None:
@@ -116,8 +121,8 @@ class LabelScreen(Screen[None]):
         timeline = self.query_one(Timeline)
         timeline.cursor = self.step
         timeline.range_start = self.range_start
-        self.query_one("#label-title", Static).update(self._title())
-        self.query_one("#label-status", Static).update(self._status())
+        self.query_one("#label-title", Static).update(self._title(), layout=False)
+        self.query_one("#label-status", Static).update(self._status(), layout=False)
         self.show_frames()
 
     def _title(self) -> str:
@@ -158,22 +163,52 @@ class LabelScreen(Screen[None]):
             s = self.step + offset
             if not 0 <= s <= self.info.length:
                 view.show(None, "")
-                view.query_one(".frame-placeholder", Static).update("")
+                view.query_one(".frame-placeholder", Static).update("", layout=False)
                 continue
             thumb = self.frames.cached(self.episode_id, s, THUMB_SIZE)
             view.show(thumb, self._thumb_caption(s))
             if thumb is None:
-                view.query_one(".frame-placeholder", Static).update("…")
+                view.query_one(".frame-placeholder", Static).update("…", layout=False)
                 missing_thumbs.append(s)
-        self.render_frames(self.episode_id, self.step, self.info.length, missing_main, missing_thumbs)
+        fits = (self._fit(main), self._fit(strip.views()[0]))
+        self.render_frames(self.episode_id, self.step, self.info.length, missing_main, missing_thumbs, fits)
+
+    @staticmethod
+    def _fit(view: FrameView) -> tuple[int, int] | None:
+        """The cell size a half-block picture takes in `view`, for warming its rows."""
+        widget = view.query_one(".frame-image")
+        fitted = getattr(widget, "fitted", None)
+        if fitted is None or not widget.size.area:
+            return None
+        w, h = fitted(*widget.size)
+        return (w, h) if w and h else None
 
     def _thumb_caption(self, step: int) -> str:
         lab = self.labels.get(step)
         mark = "[#3fb950]+[/]" if lab else "[#f85149]−[/]" if lab is False else "·"
         return f"{step} {mark}"
 
+    def _warm(self, episode: int, steps: list[int], fits: tuple[tuple[int, int] | None, ...]) -> None:
+        """Render `steps` into the cache and pre-build their half-block rows."""
+        main_fit, thumb_fit = fits
+        self.frames.prefetch(episode, steps, MAIN_SIZE)
+        self.frames.prefetch(episode, steps, THUMB_SIZE)
+        for s in steps:
+            if main_fit:
+                halfcell_lines(self.frames.frame(episode, s, MAIN_SIZE), *main_fit)
+            if thumb_fit:
+                halfcell_lines(self.frames.frame(episode, s, THUMB_SIZE), *thumb_fit)
+
     @work(thread=True, exclusive=True, group="frames")
-    def render_frames(self, episode: int, step: int, length: int, main: list[int], thumbs: list[int]) -> None:
+    def render_frames(
+        self,
+        episode: int,
+        step: int,
+        length: int,
+        main: list[int],
+        thumbs: list[int],
+        fits: tuple[tuple[int, int] | None, ...],
+    ) -> None:
         worker = get_current_worker()
         if main or thumbs:
             self.frames.prefetch(episode, main, MAIN_SIZE)
@@ -188,9 +223,7 @@ class LabelScreen(Screen[None]):
             for i in range(0, len(chunk), 10):
                 if worker.is_cancelled:
                     return
-                part = chunk[i : i + 10]
-                self.frames.prefetch(episode, part, MAIN_SIZE)
-                self.frames.prefetch(episode, part, THUMB_SIZE)
+                self._warm(episode, chunk[i : i + 10], fits)
 
     def _frames_ready(self, episode: int) -> None:
         if episode == self.episode_id and self.is_mounted:

@@ -18,6 +18,7 @@ class FrameView(Vertical):
     DEFAULT_CSS = """
     FrameView > .frame-box { width: 100%; height: 1fr; align: center middle; }
     FrameView .frame-image { width: auto; height: auto; }
+    FrameView .frame-image.fills { width: 100%; height: 100%; }
     FrameView .frame-placeholder { width: 100%; height: 100%; content-align: center middle; color: $text-muted; }
     FrameView > .frame-caption { width: 100%; height: 1; content-align: center middle; }
     """
@@ -30,7 +31,8 @@ class FrameView(Vertical):
 
     def compose(self) -> ComposeResult:
         with Container(classes="frame-box"):
-            img = self._image_cls(classes="frame-image")
+            fills = getattr(self._image_cls, "FILLS_BOX", False)
+            img = self._image_cls(classes="frame-image fills" if fills else "frame-image")
             img.display = False
             yield img
             yield Static("rendering…", classes="frame-placeholder")
@@ -42,8 +44,10 @@ class FrameView(Vertical):
         if image is not self.image:
             self.image = image
             widget.image = image  # type: ignore[attr-defined]
-        widget.display = image is not None
-        placeholder.display = image is None
+        # Toggling display costs a layout pass, so only do it on a change.
+        if widget.display != (image is not None):
+            widget.display = image is not None
+            placeholder.display = image is None
         if caption is not None:
             self.caption = caption
 
@@ -54,4 +58,4 @@ class FrameView(Vertical):
     @caption.setter
     def caption(self, text: str) -> None:
         self._caption = text
-        self.query_one(".frame-caption", Static).update(text)
+        self.query_one(".frame-caption", Static).update(text, layout=False)

@@ -2,17 +2,24 @@
 
 Each cell stands for a bucket of steps; its colour says what labels the bucket
 holds (green positive, red negative, yellow both, grey none), so a person sees
-where they have and have not labelled without scrolling.
+where they have and have not labelled without scrolling. Drawn through the
+line API with equal cells merged, because it repaints on every key press.
 """
 
-from rich.text import Text
+from itertools import groupby
+
+from rich.segment import Segment
+from rich.style import Style
 from textual.reactive import reactive
+from textual.strip import Strip
 from textual.widget import Widget
 
 POSITIVE = "#3fb950"
 NEGATIVE = "#f85149"
 MIXED = "#d29922"
 EMPTY = "#484f58"
+_STYLE = {c: Style(color=c) for c in (POSITIVE, NEGATIVE, MIXED, EMPTY)}
+_MARK = Style(bold=True)
 
 
 class Timeline(Widget):
@@ -27,17 +34,21 @@ class Timeline(Widget):
     def __init__(self, **kwargs: object) -> None:
         super().__init__(**kwargs)  # type: ignore[arg-type]
         self.labels: dict[int, bool] = {}
+        self._bar: tuple[int, Strip] | None = None
 
     def set_labels(self, labels: dict[int, bool]) -> None:
         self.labels = dict(labels)
+        self._bar = None
         self.refresh()
+
+    def watch_length(self) -> None:
+        self._bar = None
 
     def bucket_of(self, step: int, width: int) -> int:
         frames = self.length + 1
         return min(width - 1, step * width // frames) if frames else 0
 
-    def render(self) -> Text:
-        width = max(1, self.size.width)
+    def colours(self, width: int) -> list[str]:
         frames = self.length + 1
         pos = [0] * width
         neg = [0] * width
@@ -45,16 +56,28 @@ class Timeline(Widget):
             if 0 <= step < frames:
                 b = self.bucket_of(step, width)
                 (pos if positive else neg)[b] += 1
-        text = Text(no_wrap=True, overflow="crop")
-        for b in range(width):
-            colour = MIXED if pos[b] and neg[b] else POSITIVE if pos[b] else NEGATIVE if neg[b] else EMPTY
-            text.append("▆" if (pos[b] or neg[b]) else "▁", style=colour)
-        text.append("\n")
-        marks = [" "] * width
+        return [MIXED if p and n else POSITIVE if p else NEGATIVE if n else EMPTY
+                for p, n in zip(pos, neg, strict=True)]
+
+    def marks(self, width: int) -> str:
+        cells = [" "] * width
         if self.range_start is not None:
             lo, hi = sorted((self.range_start, self.cursor))
             for b in range(self.bucket_of(lo, width), self.bucket_of(hi, width) + 1):
-                marks[b] = "─"
-        marks[self.bucket_of(self.cursor, width)] = "▲"
-        text.append("".join(marks), style="bold")
-        return text
+                cells[b] = "─"
+        cells[self.bucket_of(self.cursor, width)] = "▲"
+        return "".join(cells)
+
+    def render_line(self, y: int) -> Strip:
+        width = max(1, self.size.width)
+        if y == 0:
+            if self._bar is None or self._bar[0] != width:
+                segments = [
+                    Segment(("▁" if colour == EMPTY else "▆") * len(list(run)), _STYLE[colour])
+                    for colour, run in groupby(self.colours(width))
+                ]
+                self._bar = (width, Strip(segments, width))
+            return self._bar[1]
+        if y == 1:
+            return Strip([Segment(self.marks(width), _MARK)], width)
+        return Strip.blank(width)

@@ -1,0 +1,51 @@
+"""Shared fixtures: small real LunarLander workspaces, copied from one template per session."""
+
+import shutil
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+from core.episodes import record
+from core.goals import add_goal
+from core.workspace import Workspace
+
+ENV_ID = "LunarLander-v3"
+
+
+@pytest.fixture(scope="session")
+def template_ws(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("template") / "ws"
+    with Workspace.create(root, ENV_ID) as ws:
+        record(ws, 6, seed=100)
+        add_goal(ws, "stable")
+        add_goal(ws, "off", features="obs+action")
+    return root
+
+
+@pytest.fixture
+def ws_path(template_ws: Path, tmp_path: Path) -> Path:
+    """A fresh copy of a workspace with 6 random episodes and goals `stable`, `off`."""
+    dest = tmp_path / "ws"
+    shutil.copytree(template_ws, dest)
+    return dest
+
+
+@pytest.fixture
+def ws(ws_path: Path) -> Workspace:
+    w = Workspace.open(ws_path)
+    yield w  # type: ignore[misc]
+    w.close()
+
+
+@pytest.fixture
+def run_cli(ws_path: Path, capsys: pytest.CaptureFixture[str]) -> Callable[..., tuple[int, str, str]]:
+    """Run `primer ARGS -w ws_path` in-process; returns (exit code, stdout, stderr)."""
+    from core.cli import main
+
+    def run(*args: str) -> tuple[int, str, str]:
+        code = main([*args, "-w", str(ws_path)])
+        out, err = capsys.readouterr()
+        return code, out, err
+
+    return run

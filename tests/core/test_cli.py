@@ -1,0 +1,107 @@
+"""The CLI's commands, their --json shapes, and its errors (exit 2, one line, no traceback)."""
+
+import json
+import subprocess
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+Run = Callable[..., tuple[int, str, str]]
+
+
+def test_episodes_json_shape(run_cli: Run) -> None:
+    code, out, _ = run_cli("episodes", "--json")
+    rows = json.loads(out)
+    assert code == 0 and len(rows) == 6
+    assert {"id", "env_id", "seed", "length", "return", "source"} <= set(rows[0])
+
+
+def test_record_json(run_cli: Run) -> None:
+    code, out, _ = run_cli("record", "--episodes", "2", "--seed", "7", "--json")
+    rows = json.loads(out)
+    assert code == 0 and [r["seed"] for r in rows] == [7, 8]
+    code, out, _ = run_cli("record", "--episodes", "1")
+    assert code == 0 and "recorded 1 episodes" in out
+
+
+def test_goal_label_flow_json(run_cli: Run, tmp_path: Path) -> None:
+    assert run_cli("goal", "add", "left", "--description", "fly left")[0] == 0
+    code, out, _ = run_cli("goals", "--json")
+    goals = {g["name"]: g for g in json.loads(out)}
+    assert goals["left"]["features"] == "obs" and goals["left"]["labels"]["total"] == 0
+    assert run_cli("label", "left", "1", "2:4", "--positive")[0] == 0
+    assert run_cli("label", "left", "1", "3", "--negative")[0] == 0
+    assert run_cli("unlabel", "left", "1", "2")[0] == 0
+    code, out, _ = run_cli("labels", "left", "--json")
+    labels = json.loads(out)
+    assert [(r["episode"], r["step"], r["positive"], r["source"]) for r in labels] == [
+        (1, 3, False, "person"), (1, 4, True, "person")]
+    f = tmp_path / "l.jsonl"
+    assert run_cli("labels", "left", "--export", str(f))[0] == 0
+    assert run_cli("unlabel", "left", "1", "0:10")[0] == 0
+    code, out, _ = run_cli("labels", "import", str(f), "--json")
+    assert code == 0 and json.loads(out) == {"imported": 2}
+
+
+def test_label_auto_and_effort_json(run_cli: Run) -> None:
+    code, out, _ = run_cli("label-auto", "stable", "--preset", "lunarlander:stable", "--count", "40", "--json")
+    assert code == 0 and json.loads(out)["total"] == 40
+    run_cli("label", "stable", "2", "0", "--positive")
+    code, out, _ = run_cli("effort", "--json")
+    assert json.loads(out)["human_labels"] == 1
+
+
+def test_frame_and_episode_files(run_cli: Run, tmp_path: Path) -> None:
+    png = tmp_path / "f.png"
+    code, out, _ = run_cli("frame", "1", "3", "--out", str(png), "--json")
+    assert code == 0 and json.loads(out)["out"] == str(png) and png.stat().st_size > 0
+    ep = tmp_path / "ep.npz"
+    assert run_cli("export-episode", "2", "--out", str(ep))[0] == 0
+    with np.load(ep, allow_pickle=False) as data:
+        assert len(data["observations"]) == len(data["actions"]) + 1
+    code, out, _ = run_cli("import-episode", str(ep), "--json")
+    assert code == 0 and json.loads(out)["id"] == 7
+
+
+def test_errors_are_one_line_exit_2(run_cli: Run, tmp_path: Path) -> None:
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text('{"goal": "stable", "episode": 1, "step": 0, "positive": true}\nnot json\n')
+    cases = [
+        (("episode", "99"), "no episode 99"),
+        (("frame", "99", "0", "--out", str(tmp_path / "x.png")), "no episode 99"),
+        (("labels", "import", str(bad)), "bad.jsonl:2"),
+        (("labels", "import", str(tmp_path / "missing.jsonl")), "no such file"),
+        (("label", "stable", "1", "5:2", "--positive"), "bad step range"),
+        (("label-auto", "stable", "--preset", "lunarlander:nope", "--count", "5"), "no preset"),
+        (("record", "--episodes", "1", "--policy", "genius"), "unknown policy"),
+        (("goal", "add", "stable"), "already exists"),
+    ]
+    for args, message in cases:
+        code, out, err = run_cli(*args)
+        assert code == 2, args
+        assert message in err and err.count("\n") == 1 and "Traceback" not in err, (args, err)
+
+
+def _primer(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "core", *args], capture_output=True, text=True, timeout=120)
+
+
+def test_bad_env_id_in_a_real_process(tmp_path: Path) -> None:
+    r = _primer("init", "--env", "LunarLandr-v3", "-w", str(tmp_path / "w"))
+    assert r.returncode == 2
+    assert "LunarLander-v3" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "w").exists()
+    r = _primer("episodes", "-w", str(tmp_path / "nowhere"))
+    assert r.returncode == 2 and "primer init" in r.stderr
+
+
+def test_workspace_from_environment(tmp_path: Path) -> None:
+    import os
+
+    env = {**os.environ, "PRIMER_WORKSPACE": str(tmp_path / "envws")}
+    r = subprocess.run([sys.executable, "-m", "core", "init", "--env", "CartPole-v1", "--json"],
+                       capture_output=True, text=True, env=env, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["workspace"] == str(tmp_path / "envws")

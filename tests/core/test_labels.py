@@ -1,0 +1,98 @@
+import json
+from pathlib import Path
+
+import pytest
+
+from core.errors import PrimerError
+from core.goals import add_goal, list_goals
+from core.labels import (
+    export_labels,
+    import_labels,
+    label_counts,
+    list_labels,
+    parse_steps,
+    restore_labels,
+    set_labels,
+)
+from core.workspace import Workspace
+
+
+def test_parse_steps() -> None:
+    assert parse_steps("4") == (4, 4)
+    assert parse_steps("3:7") == (3, 7)
+    for bad in ("x", "5:2", "-1", "1:y"):
+        with pytest.raises(PrimerError):
+            parse_steps(bad)
+
+
+def test_label_relabel_unlabel(ws: Workspace) -> None:
+    set_labels(ws, "stable", 1, [3, 4, 5], True)
+    prev = set_labels(ws, "stable", 1, [5], False)
+    assert prev == {5: (True, "person")}
+    labs = {(lab.step, lab.positive) for lab in list_labels(ws, "stable")}
+    assert labs == {(3, True), (4, True), (5, False)}
+    set_labels(ws, "stable", 1, [4], None)
+    assert label_counts(ws, "stable") == {"positive": 1, "negative": 1, "total": 2}
+
+
+def test_undo_restores_exactly(ws: Workspace) -> None:
+    set_labels(ws, "stable", 2, [1], False, source="preset:x")
+    prev = set_labels(ws, "stable", 2, [0, 1, 2], True)
+    restore_labels(ws, "stable", 2, prev)
+    assert [(lab.step, lab.positive, lab.source) for lab in list_labels(ws, "stable")] == [(1, False, "preset:x")]
+
+
+def test_steps_are_checked_against_the_episode_and_goal(ws: Workspace) -> None:
+    length = ws.query("SELECT length FROM episodes WHERE id = 1")[0][0]
+    set_labels(ws, "stable", 1, [length], True)  # the last frame has an observation
+    with pytest.raises(PrimerError, match="cannot be labelled for 'off'"):
+        set_labels(ws, "off", 1, [length], True)  # but no action
+    with pytest.raises(PrimerError, match="cannot be labelled"):
+        set_labels(ws, "stable", 1, [length + 1], True)
+    with pytest.raises(PrimerError, match="no goal 'nope'"):
+        set_labels(ws, "nope", 1, [0], True)
+    with pytest.raises(PrimerError, match="no episode 42"):
+        set_labels(ws, "stable", 42, [0], True)
+
+
+def test_goal_names_and_features(ws: Workspace) -> None:
+    with pytest.raises(PrimerError, match="already exists"):
+        add_goal(ws, "stable")
+    for bad in ("1abc", "has space", "import", ""):
+        with pytest.raises(PrimerError):
+            add_goal(ws, bad)
+    with pytest.raises(PrimerError, match="features"):
+        add_goal(ws, "x", features="pixels")
+    assert [g.name for g in list_goals(ws)] == ["stable", "off"]
+
+
+def test_export_import_roundtrip(ws: Workspace, tmp_path: Path) -> None:
+    set_labels(ws, "stable", 1, [1, 2], True)
+    set_labels(ws, "stable", 3, [0], False)
+    out = tmp_path / "l.jsonl"
+    assert export_labels(ws, "stable", out) == 3
+    rows = [json.loads(line) for line in out.read_text().splitlines()]
+    assert rows[0]["goal"] == "stable" and rows[0]["positive"] is True
+    set_labels(ws, "stable", 1, [1, 2], None)
+    set_labels(ws, "stable", 3, [0], None)
+    assert import_labels(ws, out) == 3
+    assert label_counts(ws, "stable")["total"] == 3
+
+
+def test_import_is_all_or_nothing_with_line_numbers(ws: Workspace, tmp_path: Path) -> None:
+    good = {"goal": "stable", "episode": 1, "step": 1, "positive": True}
+    cases = {
+        "not valid JSON": "{",
+        "missing field 'positive'": json.dumps({"goal": "stable", "episode": 1, "step": 1}),
+        "'step' must be an integer": json.dumps({**good, "step": "1"}),
+        "'positive' must be bool": json.dumps({**good, "positive": 1}),
+        "no goal 'ghost'": json.dumps({**good, "goal": "ghost"}),
+        "no episode 77": json.dumps({**good, "episode": 77}),
+        "outside episode": json.dumps({**good, "step": 100000}),
+    }
+    for message, bad_line in cases.items():
+        path = tmp_path / "in.jsonl"
+        path.write_text(json.dumps(good) + "\n\n" + bad_line + "\n")
+        with pytest.raises(PrimerError, match=f"in.jsonl:3: .*{message}"):
+            import_labels(ws, path)
+        assert label_counts(ws, "stable")["total"] == 0

@@ -1,0 +1,79 @@
+import sqlite3
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from core.errors import PrimerError
+from core.schema import SCHEMA_VERSION
+from core.workspace import Workspace, read_npz, write_npz_atomic
+
+
+def test_create_then_open_keeps_env(tmp_path: Path) -> None:
+    Workspace.create(tmp_path / "w", "CartPole-v1", {"sutton_barto_reward": True}).close()
+    with Workspace.open(tmp_path / "w") as ws:
+        assert ws.env_id == "CartPole-v1"
+        assert ws.env_kwargs == {"sutton_barto_reward": True}
+        mode = ws.query("PRAGMA journal_mode")[0][0]
+        assert mode == "wal"
+
+
+def test_create_refuses_existing(tmp_path: Path) -> None:
+    Workspace.create(tmp_path, "CartPole-v1").close()
+    with pytest.raises(PrimerError, match="already a workspace"):
+        Workspace.create(tmp_path, "CartPole-v1")
+
+
+def test_open_missing_says_how_to_create(tmp_path: Path) -> None:
+    with pytest.raises(PrimerError, match="primer init"):
+        Workspace.open(tmp_path / "nope")
+
+
+def test_newer_schema_is_refused(tmp_path: Path) -> None:
+    Workspace.create(tmp_path, "CartPole-v1").close()
+    db = sqlite3.connect(tmp_path / "primer.sqlite")
+    db.execute("UPDATE meta SET value = ? WHERE key = 'schema_version'", (str(SCHEMA_VERSION + 1),))
+    db.commit()
+    db.close()
+    with pytest.raises(PrimerError, match="newer Primer"):
+        Workspace.open(tmp_path)
+
+
+def test_foreign_sqlite_and_garbage_are_refused(tmp_path: Path) -> None:
+    a = tmp_path / "a"
+    a.mkdir()
+    db = sqlite3.connect(a / "primer.sqlite")
+    db.execute("CREATE TABLE meta (key TEXT, value TEXT)")
+    db.commit()
+    db.close()
+    with pytest.raises(PrimerError, match="not a Primer workspace"):
+        Workspace.open(a)
+    b = tmp_path / "b"
+    b.mkdir()
+    (b / "primer.sqlite").write_bytes(b"this is not a database at all" * 100)
+    with pytest.raises(PrimerError, match="not a Primer workspace"):
+        Workspace.open(b)
+
+
+def test_transaction_rolls_back_on_error(tmp_path: Path) -> None:
+    with Workspace.create(tmp_path, "CartPole-v1") as ws:
+        with pytest.raises(RuntimeError), ws.transaction() as db:
+            db.execute("INSERT INTO meta VALUES ('x', 'y')")
+            raise RuntimeError
+        assert not ws.query("SELECT * FROM meta WHERE key = 'x'")
+
+
+def test_npz_is_atomic_and_never_pickles(tmp_path: Path) -> None:
+    path = tmp_path / "a.npz"
+    write_npz_atomic(path, {"x": np.arange(3)})
+    assert list(tmp_path.iterdir()) == [path]
+    assert read_npz(path)["x"].tolist() == [0, 1, 2]
+    with pytest.raises(ValueError, match="pickling"):
+        write_npz_atomic(path, {"x": np.array([{}], dtype=object)})
+    np.save(tmp_path / "evil.npy", np.array([{"a": 1}], dtype=object), allow_pickle=True)
+    import zipfile
+
+    with zipfile.ZipFile(tmp_path / "evil.npz", "w") as z:
+        z.write(tmp_path / "evil.npy", "x.npy")
+    with pytest.raises(PrimerError):
+        read_npz(tmp_path / "evil.npz")

@@ -1,0 +1,39 @@
+from collections.abc import Callable
+
+from core.labels import list_labels
+from core.workspace import Workspace
+from tests.tui.conftest import settle
+from tui.app import PrimerApp
+from tui.screens.episodes import EpisodesScreen
+from tui.screens.label import LabelScreen
+from tui.widgets.frame_view import FrameView
+
+
+async def test_browse_play_and_open_label(make_app: Callable[..., PrimerApp], ws_path: object) -> None:
+    app = make_app()
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        screen = app.screen
+        assert isinstance(screen, EpisodesScreen)
+        assert screen.current is not None and screen.current.id == 1
+        assert all(v.image is not None for v in screen.query(".thumb").results(FrameView))
+        await pilot.press("down")
+        assert screen.current.id == 2
+        await pilot.press("space")
+        await pilot.pause(0.6)
+        assert screen.play_step > 0
+        await pilot.press("space", "plus", "plus")
+        assert not screen.playing
+        step = screen.play_step
+        await pilot.press("enter")
+        await pilot.pause()
+        # No goal chosen yet: the picker asks; enter takes the first goal.
+        await pilot.press("enter")
+        await pilot.pause()
+        label = app.screen
+        assert isinstance(label, LabelScreen)
+        assert (label.episode_id, label.step, label.goal_name) == (2, step, "stable")
+        await pilot.press("n", "q")
+        assert app.screen is screen
+    with Workspace.open(ws_path) as ws:  # type: ignore[arg-type]
+        assert [(lab.episode, lab.step, lab.positive) for lab in list_labels(ws, "stable")] == [(2, step, False)]

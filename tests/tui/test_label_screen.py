@@ -1,0 +1,108 @@
+"""Pilot tests of the labelling flow, asserting on what was saved."""
+
+from collections.abc import Callable
+from pathlib import Path
+
+from core.effort import effort_summary
+from core.labels import list_labels
+from core.workspace import Workspace
+from tests.tui.conftest import settle
+from tui.app import PrimerApp
+from tui.screens.label import LabelScreen
+from tui.widgets.frame_view import FrameView
+
+MakeApp = Callable[..., PrimerApp]
+
+
+def saved(ws_path: Path, goal: str) -> list[tuple[int, int, bool]]:
+    with Workspace.open(ws_path) as ws:
+        return [(lab.episode, lab.step, lab.positive) for lab in list_labels(ws, goal)]
+
+
+async def test_p_right_p_right_n(make_app: MakeApp, ws_path: Path) -> None:
+    app = make_app(screen="label", goal="stable", episode=2)
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        assert app.screen.query_one("#main-frame", FrameView).image is not None
+        await pilot.press("p", "right", "p", "right", "n")
+        # Saved the moment the key was pressed, before the app closes.
+        assert saved(ws_path, "stable") == [(2, 0, True), (2, 1, True), (2, 2, False)]
+    with Workspace.open(ws_path) as ws:
+        effort = effort_summary(ws)
+    assert effort["human_labels"] == 3
+    assert effort["keystrokes"]["label"] >= 5
+
+
+async def test_range_relabel_undo(make_app: MakeApp, ws_path: Path) -> None:
+    app = make_app(screen="label", goal="stable", episode=1)
+    async with app.run_test(size=(120, 40)) as pilot:
+        await pilot.press("right", "space", "right", "right", "right", "p")
+        assert saved(ws_path, "stable") == [(1, s, True) for s in (1, 2, 3, 4)]
+        await pilot.press("left", "n")
+        assert (1, 3, False) in saved(ws_path, "stable")
+        await pilot.press("u")
+        assert saved(ws_path, "stable") == [(1, s, True) for s in (1, 2, 3, 4)]
+        await pilot.press("u")
+        assert saved(ws_path, "stable") == []
+        await pilot.press("x")  # clearing an unlabelled frame is harmless
+        # Undo moved the cursor back to the first restored frame.
+        screen = app.screen
+        assert isinstance(screen, LabelScreen) and screen.step == 1
+        await pilot.press("space", "escape", "p")
+        assert saved(ws_path, "stable") == [(1, 1, True)]
+
+
+async def test_navigation_keys(make_app: MakeApp) -> None:
+    app = make_app(screen="label", goal="stable", episode=1)
+    async with app.run_test(size=(120, 40)) as pilot:
+        screen = app.screen
+        assert isinstance(screen, LabelScreen) and screen.info is not None
+        await pilot.press("shift+right")
+        assert screen.step == 10
+        await pilot.press("]", "]")
+        assert screen.step == 30
+        await pilot.press("[", "shift+left", "left")
+        assert screen.step == 9
+        await pilot.press("end")
+        assert screen.step == screen.info.length
+        await pilot.press("right")
+        assert screen.step == screen.info.length
+        await pilot.press("home", "left")
+        assert screen.step == 0
+        await pilot.press("pagedown")
+        assert screen.episode_id == 2 and screen.step == 0
+        await pilot.press("pageup", "pageup")
+        assert screen.episode_id == 1
+
+
+async def test_action_goal_cannot_label_last_frame(make_app: MakeApp, ws_path: Path) -> None:
+    app = make_app(screen="label", goal="off", episode=1)
+    async with app.run_test(size=(120, 40)) as pilot:
+        await pilot.press("end", "p", "left", "n")
+        screen = app.screen
+        assert isinstance(screen, LabelScreen) and screen.info is not None
+        assert saved(ws_path, "off") == [(1, screen.info.length - 1, False)]
+
+
+async def test_goal_picker_creates_and_switches(make_app: MakeApp, ws_path: Path) -> None:
+    app = make_app(screen="label", goal="stable", episode=1)
+    async with app.run_test(size=(120, 40)) as pilot:
+        await pilot.press("g")
+        await pilot.pause()
+        await pilot.click("#goal-name")
+        await pilot.press(*"hover", "enter")
+        await pilot.pause()
+        screen = app.screen
+        assert isinstance(screen, LabelScreen) and screen.goal_name == "hover"
+        await pilot.press("p")
+    assert saved(ws_path, "hover") == [(1, 0, True)]
+    assert saved(ws_path, "stable") == []
+
+
+async def test_quit_from_label_returns_to_episodes(make_app: MakeApp) -> None:
+    app = make_app(screen="label", goal="stable", episode=1)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.press("q")
+        assert type(app.screen).__name__ == "EpisodesScreen"
+        await pilot.press("q")
+    assert app.return_code == 0

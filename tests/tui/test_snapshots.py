@@ -1,0 +1,42 @@
+"""Snapshot tests of the screens, images drawn as half-block cells.
+
+Update after an intended change with `pytest tests/tui/test_snapshots.py --snapshot-update`
+and look at the report before committing.
+"""
+
+from collections.abc import Callable
+from typing import Any
+
+from textual.pilot import Pilot
+
+from tests.tui.conftest import settle
+from tui.app import PrimerApp
+
+MakeApp = Callable[..., PrimerApp]
+
+
+def test_episodes_screen(make_app: MakeApp, snap_compare: Any) -> None:
+    assert snap_compare(make_app(), terminal_size=(120, 40), run_before=settle)
+
+
+def test_label_screen(make_app: MakeApp, snap_compare: Any) -> None:
+    async def labelled(pilot: Pilot[Any]) -> None:
+        await pilot.press("]", "p", "right", "space", "right", "right", "n", "right", "right")
+        await settle(pilot)
+
+    app = make_app(screen="label", goal="stable", episode=3)
+    assert snap_compare(app, terminal_size=(120, 40), run_before=labelled)
+
+
+def test_label_screen_small_terminal(make_app: MakeApp, snap_compare: Any) -> None:
+    app = make_app(screen="label", goal="off", episode=2, step=5)
+    assert snap_compare(app, terminal_size=(80, 24), run_before=settle)
+
+
+def test_goal_picker(make_app: MakeApp, snap_compare: Any) -> None:
+    async def picker(pilot: Pilot[Any]) -> None:
+        await settle(pilot)
+        await pilot.press("g")
+        await pilot.pause()
+
+    assert snap_compare(make_app(), terminal_size=(80, 24), run_before=picker)

@@ -1,0 +1,87 @@
+"""Drive the app inside tmux as a person would, and time what they would see.
+
+Used by the tmux smoke test and the key-to-frame latency benchmark. A sample is
+the wall time from `tmux send-keys` until `capture-pane` shows the new step, so
+it includes tmux itself and the polling (a few ms); it is an upper bound.
+"""
+
+import re
+import shlex
+import shutil
+import statistics
+import subprocess
+import time
+from collections.abc import Sequence
+
+STEP = re.compile(r"step (\d+)/(\d+)")
+
+
+def available() -> bool:
+    return shutil.which("tmux") is not None
+
+
+class TmuxSession:
+    """One detached tmux session running `command` at a fixed size."""
+
+    def __init__(self, command: Sequence[str], width: int = 120, height: int = 40,
+                 name: str | None = None) -> None:
+        self.name = name or f"primer-probe-{time.monotonic_ns()}"
+        # Keep the pane open after the app exits so its last screen can be read.
+        script = shlex.join(command) + "; echo PRIMER-EXIT=$?; sleep 600"
+        subprocess.run(["tmux", "new-session", "-d", "-s", self.name, "-x", str(width), "-y", str(height),
+                        script], check=True)
+
+    def capture(self) -> str:
+        return subprocess.run(["tmux", "capture-pane", "-p", "-t", self.name],
+                              capture_output=True, text=True, check=False).stdout
+
+    def send(self, *keys: str) -> None:
+        subprocess.run(["tmux", "send-keys", "-t", self.name, *keys], check=True)
+
+    def wait_for(self, pattern: str, timeout: float = 30.0) -> str:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            screen = self.capture()
+            if re.search(pattern, screen):
+                return screen
+            time.sleep(0.02)
+        raise TimeoutError(f"{pattern!r} never appeared; screen was:\n{self.capture()}")
+
+    def step(self) -> int:
+        m = STEP.search(self.capture())
+        return int(m.group(1)) if m else -1
+
+    def close(self) -> None:
+        subprocess.run(["tmux", "kill-session", "-t", self.name], capture_output=True, check=False)
+
+    def __enter__(self) -> "TmuxSession":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def key_to_frame_latency(session: TmuxSession, presses: int = 30, warm: int = 40) -> dict[str, float]:
+    """Step through `warm` frames to fill the cache, go back, then time `presses` Right keys."""
+    session.wait_for(r"step 0/")
+    for _ in range(warm):
+        session.send("Right")
+        time.sleep(0.03)
+    time.sleep(1.5)
+    session.send("Home")
+    session.wait_for(r"step 0/")
+    time.sleep(0.3)
+    samples = []
+    for i in range(1, presses + 1):
+        t0 = time.perf_counter()
+        session.send("Right")
+        while session.step() != i:
+            pass
+        samples.append(time.perf_counter() - t0)
+    samples.sort()
+    return {
+        "presses": float(len(samples)),
+        "median_ms": 1000 * statistics.median(samples),
+        "p90_ms": 1000 * samples[int(0.9 * (len(samples) - 1))],
+        "max_ms": 1000 * samples[-1],
+    }
