@@ -69,7 +69,7 @@ class Rollout:
 
     @property
     def length(self) -> int:
-        return int(len(self.actions))
+        return len(self.actions)
 
 
 class Policy(Protocol):
@@ -225,8 +225,7 @@ def record(
 
 
 _COLUMNS = (
-    "id, uid, env_id, seed, policy_seed, length, return, terminated, truncated, source,"
-    " policy, created_at"
+    "id, uid, env_id, seed, policy_seed, length, return, terminated, truncated, source, policy, created_at"
 )
 
 

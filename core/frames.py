@@ -102,9 +102,7 @@ class FrameService:
             ro = self._rollout_locked(episode_id)
             for step in wanted:
                 if not 0 <= step <= ro.length:
-                    raise PrimerError(
-                        f"episode {episode_id} has steps 0..{ro.length}; {step} is outside"
-                    )
+                    raise PrimerError(f"episode {episode_id} has steps 0..{ro.length}; {step} is outside")
             for step in wanted:
                 key = (episode_id, step, size)
                 img = self.cache.get(key)

@@ -131,8 +131,14 @@ def list_labels(ws: Workspace, goal_name: str, episode: int | None = None) -> li
         params += (episode,)
     rows = ws.query(sql + " ORDER BY episode_id, step", params)
     return [
-        Label(goal.name, int(r["episode_id"]), int(r["step"]), bool(r["positive"]), r["source"],
-              float(r["created_at"]))
+        Label(
+            goal.name,
+            int(r["episode_id"]),
+            int(r["step"]),
+            bool(r["positive"]),
+            r["source"],
+            float(r["created_at"]),
+        )
         for r in rows
     ]
 
@@ -143,7 +149,11 @@ def label_counts(ws: Workspace, goal_name: str) -> dict[str, int]:
         "SELECT COALESCE(SUM(positive), 0) AS pos, COUNT(*) AS n FROM labels WHERE goal_id = ?",
         (goal.id,),
     )[0]
-    return {"positive": int(row["pos"]), "negative": int(row["n"]) - int(row["pos"]), "total": int(row["n"])}
+    return {
+        "positive": int(row["pos"]),
+        "negative": int(row["n"]) - int(row["pos"]),
+        "total": int(row["n"]),
+    }
 
 
 def export_labels(ws: Workspace, goal_name: str, out: Path) -> int:
@@ -180,8 +190,14 @@ def import_labels(ws: Workspace, path: Path) -> int:
         for _, row in rows:
             db.execute(
                 "INSERT OR REPLACE INTO labels VALUES (?,?,?,?,?,?)",
-                (goals[row["goal"]].id, row["episode"], row["step"], int(row["positive"]),
-                 row["source"], row.get("created_at", now)),
+                (
+                    goals[row["goal"]].id,
+                    row["episode"],
+                    row["step"],
+                    int(row["positive"]),
+                    row["source"],
+                    row.get("created_at", now),
+                ),
             )
     return len(rows)
 

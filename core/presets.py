@@ -16,7 +16,7 @@ import numpy as np
 from core.errors import PrimerError
 from core.paths import PRESETS_DIR
 
-_OPS = ("lt", "gt", "le", "ge", "eq", "abs_lt", "abs_gt")
+_OPS = ("lt", "gt", "le", "ge", "eq", "abs_lt", "abs_gt", "abs_le", "abs_ge")
 
 
 @dataclass(frozen=True)
@@ -30,16 +30,18 @@ class Clause:
         x = obs[:, self.index] if self.source == "obs" else _action_component(actions, self.index)
         x = x.astype(np.float64)
         v = self.value
-        ops = {
-            "lt": lambda: x < v,
-            "gt": lambda: x > v,
-            "le": lambda: x <= v,
-            "ge": lambda: x >= v,
-            "eq": lambda: x == v,
-            "abs_lt": lambda: np.abs(x) < v,
-            "abs_gt": lambda: np.abs(x) > v,
-        }
-        result: np.ndarray = ops[self.op]()
+        if self.op.startswith("abs_"):
+            x = np.abs(x)
+        op = self.op.removeprefix("abs_")
+        if op == "lt":
+            return x < v
+        if op == "gt":
+            return x > v
+        if op == "le":
+            return x <= v
+        if op == "ge":
+            return x >= v
+        result: np.ndarray = x == v
         return result
 
 
@@ -64,9 +66,8 @@ class Preset:
     def holds(self, obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
         """Per-step truth for rows of `obs` (and the matching `actions`)."""
         obs = np.atleast_2d(obs)
-        if self.uses_action:
-            if actions is None or len(actions) != len(obs):
-                raise PrimerError(f"preset {self.name} needs one action per observation")
+        if self.uses_action and (actions is None or len(actions) != len(obs)):
+            raise PrimerError(f"preset {self.name} needs one action per observation")
         acts = np.zeros(len(obs)) if actions is None else np.asarray(actions)
         out = np.ones(len(obs), dtype=bool)
         for clause in self.clauses:

@@ -55,7 +55,7 @@ class Progress:
 
     def line(self) -> str:
         frac = self.done / self.total if self.total else 1.0
-        filled = int(round(frac * self.width))
+        filled = round(frac * self.width)
         bar = "█" * filled + "░" * (self.width - filled)
         elapsed = time.monotonic() - self._start
         eta = ""

@@ -81,7 +81,9 @@ def _action(a: np.ndarray) -> Any:
     return int(a) if a.ndim == 0 and a.dtype.kind in "iu" else a
 
 
-def restore(env_id: str, env_kwargs: dict[str, Any], seed: int, actions: np.ndarray) -> tuple[Any, np.ndarray]:
+def restore(
+    env_id: str, env_kwargs: dict[str, Any], seed: int, actions: np.ndarray
+) -> tuple[Any, np.ndarray]:
     """A fresh env in the exact state after `actions` from `reset(seed)`."""
     r = ReplayEnv(env_id, env_kwargs)
     obs = r.goto(None, seed, actions, len(actions))

@@ -70,9 +70,7 @@ class Workspace:
         root = Path(root)
         db = root / DB_NAME
         if not db.exists():
-            raise PrimerError(
-                f"no workspace at {root}: create one with `primer init --env ENV_ID -w {root}`"
-            )
+            raise PrimerError(f"no workspace at {root}: create one with `primer init --env ENV_ID -w {root}`")
         try:
             conn = _connect(db)
             meta = dict(conn.execute("SELECT key, value FROM meta").fetchall())

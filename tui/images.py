@@ -14,7 +14,6 @@ from collections import OrderedDict
 from typing import Any
 
 import numpy as np
-
 from PIL import Image as PILImage
 from rich.color import Color
 from rich.segment import Segment
@@ -52,7 +51,9 @@ def halfcell_lines(image: PILImage.Image, width: int, height: int) -> list[list[
         starts = np.flatnonzero(change[y]).tolist()
         ends = [*starts[1:], width]
         t, b = top[y].tolist(), bottom[y].tolist()
-        lines.append([Segment("▀" * (e - s0), _style(t[s0], b[s0])) for s0, e in zip(starts, ends, strict=True)])
+        lines.append(
+            [Segment("▀" * (e - s0), _style(t[s0], b[s0])) for s0, e in zip(starts, ends, strict=True)]
+        )
     with _LINES_LOCK:
         _LINES[key] = (image, lines)
         while len(_LINES) > 1024:
@@ -66,8 +67,10 @@ _STYLES: dict[tuple[int, int], Style] = {}
 def _style(top: int, bottom: int) -> Style:
     style = _STYLES.get((top, bottom))
     if style is None:
-        style = Style(color=Color.from_rgb(top >> 16, (top >> 8) & 255, top & 255),
-                      bgcolor=Color.from_rgb(bottom >> 16, (bottom >> 8) & 255, bottom & 255))
+        style = Style(
+            color=Color.from_rgb(top >> 16, (top >> 8) & 255, top & 255),
+            bgcolor=Color.from_rgb(bottom >> 16, (bottom >> 8) & 255, bottom & 255),
+        )
         if len(_STYLES) < 65536:
             _STYLES[(top, bottom)] = style
     return style

@@ -23,17 +23,35 @@ def available() -> bool:
 class TmuxSession:
     """One detached tmux session running `command` at a fixed size."""
 
-    def __init__(self, command: Sequence[str], width: int = 120, height: int = 40,
-                 name: str | None = None) -> None:
+    def __init__(
+        self, command: Sequence[str], width: int = 120, height: int = 40, name: str | None = None
+    ) -> None:
         self.name = name or f"primer-probe-{time.monotonic_ns()}"
         # Keep the pane open after the app exits so its last screen can be read.
         script = shlex.join(command) + "; echo PRIMER-EXIT=$?; sleep 600"
-        subprocess.run(["tmux", "new-session", "-d", "-s", self.name, "-x", str(width), "-y", str(height),
-                        script], check=True)
+        subprocess.run(
+            [
+                "tmux",
+                "new-session",
+                "-d",
+                "-s",
+                self.name,
+                "-x",
+                str(width),
+                "-y",
+                str(height),
+                script,
+            ],
+            check=True,
+        )
 
     def capture(self) -> str:
-        return subprocess.run(["tmux", "capture-pane", "-p", "-t", self.name],
-                              capture_output=True, text=True, check=False).stdout
+        return subprocess.run(
+            ["tmux", "capture-pane", "-p", "-t", self.name],
+            capture_output=True,
+            text=True,
+            check=False,
+        ).stdout
 
     def send(self, *keys: str) -> None:
         subprocess.run(["tmux", "send-keys", "-t", self.name, *keys], check=True)

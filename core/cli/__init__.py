@@ -16,18 +16,29 @@ from core.errors import PrimerError
 def build_parser() -> argparse.ArgumentParser:
     # Subcommands take -w/--json too; SUPPRESS keeps them from overwriting the top-level value.
     common = argparse.ArgumentParser(add_help=False)
-    common.add_argument("-w", "--workspace", metavar="DIR", default=argparse.SUPPRESS,
-                        help="workspace folder (default: $PRIMER_WORKSPACE, else data/workspace)")
-    common.add_argument("--json", action="store_true", default=argparse.SUPPRESS,
-                        help="print machine-readable JSON")
+    common.add_argument(
+        "-w",
+        "--workspace",
+        metavar="DIR",
+        default=argparse.SUPPRESS,
+        help="workspace folder (default: $PRIMER_WORKSPACE, else data/workspace)",
+    )
+    common.add_argument(
+        "--json", action="store_true", default=argparse.SUPPRESS, help="print machine-readable JSON"
+    )
     parser = argparse.ArgumentParser(
         prog="primer",
         description="Design reinforcement-learning agents by interaction: record episodes, "
         "label goal states, and (soon) train primitives from them.",
     )
     parser.add_argument("--version", action="version", version=f"primer {__version__}")
-    parser.add_argument("-w", "--workspace", metavar="DIR", default=None,
-                        help="workspace folder (default: $PRIMER_WORKSPACE, else data/workspace)")
+    parser.add_argument(
+        "-w",
+        "--workspace",
+        metavar="DIR",
+        default=None,
+        help="workspace folder (default: $PRIMER_WORKSPACE, else data/workspace)",
+    )
     parser.add_argument("--json", action="store_true", default=False, help="print machine-readable JSON")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     episodes_cmds.register(sub, common)

@@ -37,7 +37,9 @@ def cmd_init(args: argparse.Namespace) -> int:
     return 0
 
 
-def record_with_progress(ws: Workspace, episodes: int, seed: int | None, quiet: bool = False) -> list[EpisodeInfo]:
+def record_with_progress(
+    ws: Workspace, episodes: int, seed: int | None, quiet: bool = False
+) -> list[EpisodeInfo]:
     with Progress(episodes, "recording", enabled=False if quiet else None) as bar:
         return record(
             ws,
@@ -58,7 +60,9 @@ def cmd_record(args: argparse.Namespace) -> int:
         emit_json([e.to_json() for e in infos])
     else:
         steps = sum(e.length for e in infos)
-        print(f"recorded {len(infos)} episodes ({steps} steps) in {dt:.1f}s: ids {infos[0].id}..{infos[-1].id}")
+        print(
+            f"recorded {len(infos)} episodes ({steps} steps) in {dt:.1f}s: ids {infos[0].id}..{infos[-1].id}"
+        )
     return 0
 
 
@@ -71,8 +75,19 @@ def cmd_episodes(args: argparse.Namespace) -> int:
     if not infos:
         print("no episodes yet: `primer record --episodes 20`")
         return 0
-    rows = [(e.id, e.env_id, e.seed, e.length, e.ret, e.source, e.policy,
-             "terminated" if e.terminated else "truncated" if e.truncated else "") for e in infos]
+    rows = [
+        (
+            e.id,
+            e.env_id,
+            e.seed,
+            e.length,
+            e.ret,
+            e.source,
+            e.policy,
+            "terminated" if e.terminated else "truncated" if e.truncated else "",
+        )
+        for e in infos
+    ]
     print(table(rows, ["id", "env_id", "seed", "length", "return", "source", "policy", "end"]))
     return 0
 
@@ -148,6 +163,8 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument("--out", required=True, metavar="FILE.npz")
     p.set_defaults(func=cmd_export_episode)
 
-    p = sub.add_parser("import-episode", parents=[common], help="read an exported episode, checking it replays")
+    p = sub.add_parser(
+        "import-episode", parents=[common], help="read an exported episode, checking it replays"
+    )
     p.add_argument("file", metavar="FILE.npz")
     p.set_defaults(func=cmd_import_episode)

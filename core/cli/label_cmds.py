@@ -38,7 +38,9 @@ def cmd_goals(args: argparse.Namespace) -> int:
     if not goals:
         print("no goals yet: `primer goal add NAME`")
         return 0
-    rows = [(g.name, g.features, c["positive"], c["negative"], g.preset or "", g.description) for g, c in goals]
+    rows = [
+        (g.name, g.features, c["positive"], c["negative"], g.preset or "", g.description) for g, c in goals
+    ]
     print(table(rows, ["goal", "features", "positive", "negative", "preset", "description"]))
     return 0
 
@@ -50,8 +52,15 @@ def _label(args: argparse.Namespace, positive: bool | None) -> int:
         set_labels(ws, args.goal, args.episode, steps, positive)
     verb = "unlabelled" if positive is None else "positive" if positive else "negative"
     if args.json:
-        emit_json({"goal": args.goal, "episode": args.episode, "steps": [start, end],
-                   "positive": positive, "count": len(steps)})
+        emit_json(
+            {
+                "goal": args.goal,
+                "episode": args.episode,
+                "steps": [start, end],
+                "positive": positive,
+                "count": len(steps),
+            }
+        )
     else:
         print(f"{args.goal}: episode {args.episode} steps {start}..{end} ({len(steps)}) {verb}")
     return 0
@@ -94,8 +103,12 @@ def cmd_labels(args: argparse.Namespace) -> int:
     elif not labels:
         print(f"no labels for {goal!r} yet")
     else:
-        print(table([(lab.episode, lab.step, "+" if lab.positive else "-", lab.source) for lab in labels],
-                    ["episode", "step", "label", "source"]))
+        print(
+            table(
+                [(lab.episode, lab.step, "+" if lab.positive else "-", lab.source) for lab in labels],
+                ["episode", "step", "label", "source"],
+            )
+        )
     return 0
 
 
@@ -105,8 +118,10 @@ def cmd_label_auto(args: argparse.Namespace) -> int:
     if args.json:
         emit_json({"goal": args.goal, "preset": args.preset, **counts})
     else:
-        print(f"{args.goal}: labelled {counts['total']} frames by {args.preset} "
-              f"({counts['positive']} positive, {counts['negative']} negative)")
+        print(
+            f"{args.goal}: labelled {counts['total']} frames by {args.preset} "
+            f"({counts['positive']} positive, {counts['negative']} negative)"
+        )
     return 0
 
 
@@ -130,16 +145,22 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     goal_sub = goal.add_subparsers(dest="goal_cmd", required=True, metavar="add")
     p = goal_sub.add_parser("add", parents=[common], help="add a named goal state")
     p.add_argument("name", metavar="NAME")
-    p.add_argument("--features", default="obs", choices=FEATURES,
-                   help="what the goal is about: what the agent sees, or also what it does")
+    p.add_argument(
+        "--features",
+        default="obs",
+        choices=FEATURES,
+        help="what the goal is about: what the agent sees, or also what it does",
+    )
     p.add_argument("--description", metavar="TEXT")
     p.set_defaults(func=cmd_goal_add)
 
     p = sub.add_parser("goals", parents=[common], help="list goals with label counts")
     p.set_defaults(func=cmd_goals)
 
-    for name, func, hlp in (("label", cmd_label, "label frames of a goal"),
-                            ("unlabel", cmd_unlabel, "remove labels")):
+    for name, func, hlp in (
+        ("label", cmd_label, "label frames of a goal"),
+        ("unlabel", cmd_unlabel, "remove labels"),
+    ):
         p = sub.add_parser(name, parents=[common], help=hlp)
         p.add_argument("goal", metavar="GOAL")
         p.add_argument("episode", type=int, metavar="EPISODE")
@@ -150,8 +171,12 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
             sign.add_argument("--negative", dest="positive", action="store_false")
         p.set_defaults(func=func)
 
-    p = sub.add_parser("labels", parents=[common], help="list, export or import labels",
-                       usage="primer labels GOAL [--json] [--export FILE] | primer labels import FILE")
+    p = sub.add_parser(
+        "labels",
+        parents=[common],
+        help="list, export or import labels",
+        usage="primer labels GOAL [--json] [--export FILE] | primer labels import FILE",
+    )
     p.add_argument("what", nargs="+", metavar="GOAL | import FILE")
     p.add_argument("--export", metavar="FILE.jsonl")
     p.set_defaults(func=cmd_labels)

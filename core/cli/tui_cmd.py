@@ -23,7 +23,9 @@ SCREENS = ("episodes", "label")
 def ensure_default_workspace(root: object) -> None:
     if Workspace.exists(DEFAULT_WORKSPACE) or root != DEFAULT_WORKSPACE:
         return
-    print(f"first run: creating {DEFAULT_WORKSPACE} for {DEFAULT_ENV} with {DEFAULT_EPISODES} random episodes")
+    print(
+        f"first run: creating {DEFAULT_WORKSPACE} for {DEFAULT_ENV} with {DEFAULT_EPISODES} random episodes"
+    )
     info = validate_env(DEFAULT_ENV)
     with Workspace.create(DEFAULT_WORKSPACE, info.env_id) as ws:
         record_with_progress(ws, DEFAULT_EPISODES, seed=0)
@@ -67,6 +69,10 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument("--screen", choices=SCREENS, default="episodes")
     p.add_argument("--goal", metavar="G", help="goal to label (label screen)")
     p.add_argument("--episode", type=int, metavar="ID", help="episode to open")
-    p.add_argument("--image-protocol", choices=PROTOCOLS, default="auto",
-                   help="how frames are drawn; auto detects the terminal (halfcell under tmux/SSH)")
+    p.add_argument(
+        "--image-protocol",
+        choices=PROTOCOLS,
+        default="auto",
+        help="how frames are drawn; auto detects the terminal (halfcell under tmux/SSH)",
+    )
     p.set_defaults(func=cmd_tui)

@@ -37,7 +37,9 @@ def test_goal_label_flow_json(run_cli: Run, tmp_path: Path) -> None:
     code, out, _ = run_cli("labels", "left", "--json")
     labels = json.loads(out)
     assert [(r["episode"], r["step"], r["positive"], r["source"]) for r in labels] == [
-        (1, 3, False, "person"), (1, 4, True, "person")]
+        (1, 3, False, "person"),
+        (1, 4, True, "person"),
+    ]
     f = tmp_path / "l.jsonl"
     assert run_cli("labels", "left", "--export", str(f))[0] == 0
     assert run_cli("unlabel", "left", "1", "0:10")[0] == 0
@@ -46,7 +48,9 @@ def test_goal_label_flow_json(run_cli: Run, tmp_path: Path) -> None:
 
 
 def test_label_auto_and_effort_json(run_cli: Run) -> None:
-    code, out, _ = run_cli("label-auto", "stable", "--preset", "lunarlander:stable", "--count", "40", "--json")
+    code, out, _ = run_cli(
+        "label-auto", "stable", "--preset", "lunarlander:stable", "--count", "40", "--json"
+    )
     assert code == 0 and json.loads(out)["total"] == 40
     run_cli("label", "stable", "2", "0", "--positive")
     code, out, _ = run_cli("effort", "--json")
@@ -79,7 +83,7 @@ def test_errors_are_one_line_exit_2(run_cli: Run, tmp_path: Path) -> None:
         (("goal", "add", "stable"), "already exists"),
     ]
     for args, message in cases:
-        code, out, err = run_cli(*args)
+        code, _, err = run_cli(*args)
         assert code == 2, args
         assert message in err and err.count("\n") == 1 and "Traceback" not in err, (args, err)
 
@@ -101,7 +105,12 @@ def test_workspace_from_environment(tmp_path: Path) -> None:
     import os
 
     env = {**os.environ, "PRIMER_WORKSPACE": str(tmp_path / "envws")}
-    r = subprocess.run([sys.executable, "-m", "core", "init", "--env", "CartPole-v1", "--json"],
-                       capture_output=True, text=True, env=env, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "core", "init", "--env", "CartPole-v1", "--json"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)["workspace"] == str(tmp_path / "envws")

@@ -17,7 +17,8 @@ def test_kill_9_during_record_keeps_everything_saved(ws_path: Path) -> None:
         set_labels(ws, "stable", 1, [0, 1, 2], True)
     proc = subprocess.Popen(
         [sys.executable, "-m", "core", "record", "--episodes", "100000", "-w", str(ws_path)],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
     )
     try:
         deadline = time.monotonic() + 60

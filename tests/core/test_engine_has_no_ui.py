@@ -8,7 +8,9 @@ import core
 
 
 def test_core_never_loads_textual_or_rich() -> None:
-    modules = sorted(m.name for m in pkgutil.walk_packages(core.__path__, "core.") if m.name != "core.__main__")
+    modules = sorted(
+        m.name for m in pkgutil.walk_packages(core.__path__, "core.") if m.name != "core.__main__"
+    )
     code = (
         "import importlib, sys\n"
         f"for m in {modules!r}: importlib.import_module(m)\n"

@@ -16,7 +16,9 @@ class _Env(gym.Env[np.ndarray, Any]):
         self.render_mode = render_mode
         self.observation_space = spaces.Box(-1, 1, (3,), np.float32)
         self.action_space = (
-            spaces.Tuple((spaces.Discrete(2), spaces.Discrete(2))) if action == "tuple" else spaces.Discrete(2)
+            spaces.Tuple((spaces.Discrete(2), spaces.Discrete(2)))
+            if action == "tuple"
+            else spaces.Discrete(2)
         )
         if not modes:
             self.metadata = {"render_modes": ["human"]}
@@ -39,10 +41,10 @@ def test_unknown_env_suggests_close_matches() -> None:
 
 
 def test_env_without_rgb_array_is_refused() -> None:
-    with pytest.raises(PrimerError, match="PrimerTestNoRgb-v0.*rgb_array"):
+    with pytest.raises(PrimerError, match=r"PrimerTestNoRgb-v0.*rgb_array"):
         validate_env("PrimerTestNoRgb-v0")
 
 
 def test_action_space_ppo_cannot_drive_is_refused() -> None:
-    with pytest.raises(PrimerError, match="PrimerTestTuple-v0.*action space"):
+    with pytest.raises(PrimerError, match=r"PrimerTestTuple-v0.*action space"):
         validate_env("PrimerTestTuple-v0")

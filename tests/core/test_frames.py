@@ -22,7 +22,7 @@ def test_frames_are_cached_and_sized(ws: Workspace) -> None:
 
 def test_out_of_range_step_is_a_clear_error(ws: Workspace) -> None:
     svc = FrameService(ws)
-    with pytest.raises(PrimerError, match="steps 0.."):
+    with pytest.raises(PrimerError, match=r"steps 0\.\."):
         svc.frame(1, 10_000)
     svc.close()
 

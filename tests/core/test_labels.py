@@ -39,7 +39,9 @@ def test_undo_restores_exactly(ws: Workspace) -> None:
     set_labels(ws, "stable", 2, [1], False, source="preset:x")
     prev = set_labels(ws, "stable", 2, [0, 1, 2], True)
     restore_labels(ws, "stable", 2, prev)
-    assert [(lab.step, lab.positive, lab.source) for lab in list_labels(ws, "stable")] == [(1, False, "preset:x")]
+    assert [(lab.step, lab.positive, lab.source) for lab in list_labels(ws, "stable")] == [
+        (1, False, "preset:x")
+    ]
 
 
 def test_steps_are_checked_against_the_episode_and_goal(ws: Workspace) -> None:

@@ -15,14 +15,16 @@ def obs(**kw: float) -> np.ndarray:
 
 def test_lunarlander_presets_match_their_definitions() -> None:
     stable, left, right, off = (load_preset(f"lunarlander:{g}") for g in ("stable", "left", "right", "off"))
-    rows = np.stack([
-        obs(),                       # level, still: stable only
-        obs(vx=-0.3),                # flying left
-        obs(vx=0.3, vy=0.25),        # flying right, a bit fast vertically
-        obs(angle=0.3),              # tilted: nothing
-        obs(left_leg=1),             # touching down: nothing
-        obs(vx=-0.7),                # too fast left
-    ])
+    rows = np.stack(
+        [
+            obs(),  # level, still: stable only
+            obs(vx=-0.3),  # flying left
+            obs(vx=0.3, vy=0.25),  # flying right, a bit fast vertically
+            obs(angle=0.3),  # tilted: nothing
+            obs(left_leg=1),  # touching down: nothing
+            obs(vx=-0.7),  # too fast left
+        ]
+    )
     assert stable.holds(rows).tolist() == [True, False, False, False, False, False]
     assert left.holds(rows).tolist() == [False, True, False, False, False, False]
     assert right.holds(rows).tolist() == [False, False, True, False, False, False]

@@ -36,4 +36,6 @@ async def test_browse_play_and_open_label(make_app: Callable[..., PrimerApp], ws
         await pilot.press("n", "q")
         assert app.screen is screen
     with Workspace.open(ws_path) as ws:  # type: ignore[arg-type]
-        assert [(lab.episode, lab.step, lab.positive) for lab in list_labels(ws, "stable")] == [(2, step, False)]
+        assert [(lab.episode, lab.step, lab.positive) for lab in list_labels(ws, "stable")] == [
+            (2, step, False)
+        ]

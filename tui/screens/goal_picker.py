@@ -1,5 +1,7 @@
 """Pick a goal to label, or create one, without leaving the keyboard."""
 
+import contextlib
+
 from textual import on
 from textual.app import ComposeResult
 from textual.binding import Binding
@@ -31,7 +33,12 @@ class GoalPicker(ModalScreen[str | None]):
             options = []
             for g in goals:
                 c = label_counts(self.ws, g.name)
-                options.append(Option(f"{g.name:<16} {g.features:<10} +{c['positive']} −{c['negative']}", id=g.name))
+                options.append(
+                    Option(
+                        f"{g.name:<16} {g.features:<10} +{c['positive']} −{c['negative']}",
+                        id=g.name,
+                    )
+                )
             yield OptionList(*options, id="goal-list")
             yield Input(placeholder="new goal name, then enter", id="goal-name")
             yield Checkbox("about what the agent does too (obs+action)", id="goal-action")
@@ -43,10 +50,8 @@ class GoalPicker(ModalScreen[str | None]):
             return
         goal_list.focus()
         if self.current:
-            try:
+            with contextlib.suppress(Exception):  # an unknown id keeps the default highlight
                 goal_list.highlighted = goal_list.get_option_index(self.current)
-            except Exception:  # unknown id: keep the default highlight
-                pass
 
     @on(OptionList.OptionSelected)
     def chosen(self, event: OptionList.OptionSelected) -> None:

@@ -110,7 +110,9 @@ class LabelScreen(Screen[None]):
 
     def reload_labels(self) -> None:
         if self.goal_name:
-            self.labels = {lab.step: lab.positive for lab in list_labels(self.ws, self.goal_name, self.episode_id)}
+            self.labels = {
+                lab.step: lab.positive for lab in list_labels(self.ws, self.goal_name, self.episode_id)
+            }
         else:
             self.labels = {}
         self.query_one(Timeline).set_labels(self.labels)
@@ -129,8 +131,10 @@ class LabelScreen(Screen[None]):
         assert self.info is not None
         goal = self.goal()
         g = f"[b]{goal.name}[/b] ({goal.features})" if goal else "[i]no goal: press g[/i]"
-        return (f" {g}  ·  episode {self.info.id} of {self.info.source}/{self.info.policy}, "
-                f"seed {self.info.seed}, return {self.info.ret:.1f}  ·  step {self.step}/{self.info.length}")
+        return (
+            f" {g}  ·  episode {self.info.id} of {self.info.source}/{self.info.policy}, "
+            f"seed {self.info.seed}, return {self.info.ret:.1f}  ·  step {self.step}/{self.info.length}"
+        )
 
     def _status(self) -> str:
         here = self.labels.get(self.step)
@@ -275,7 +279,10 @@ class LabelScreen(Screen[None]):
         allowed = labelable_steps(goal, self.info.length)
         steps = [s for s in range(lo, hi + 1) if s in allowed]
         if not steps:
-            self.notify(f"the last frame has no action, so {goal.name!r} cannot label it", severity="warning")
+            self.notify(
+                f"the last frame has no action, so {goal.name!r} cannot label it",
+                severity="warning",
+            )
             return
         try:
             prev = set_labels(self.ws, goal.name, self.episode_id, steps, positive)

@@ -19,7 +19,9 @@ class FrameView(Vertical):
     FrameView > .frame-box { width: 100%; height: 1fr; align: center middle; }
     FrameView .frame-image { width: auto; height: auto; }
     FrameView .frame-image.fills { width: 100%; height: 100%; }
-    FrameView .frame-placeholder { width: 100%; height: 100%; content-align: center middle; color: $text-muted; }
+    FrameView .frame-placeholder {
+        width: 100%; height: 100%; content-align: center middle; color: $text-muted;
+    }
     FrameView > .frame-caption { width: 100%; height: 1; content-align: center middle; }
     """
 

@@ -56,8 +56,10 @@ class Timeline(Widget):
             if 0 <= step < frames:
                 b = self.bucket_of(step, width)
                 (pos if positive else neg)[b] += 1
-        return [MIXED if p and n else POSITIVE if p else NEGATIVE if n else EMPTY
-                for p, n in zip(pos, neg, strict=True)]
+        return [
+            MIXED if p and n else POSITIVE if p else NEGATIVE if n else EMPTY
+            for p, n in zip(pos, neg, strict=True)
+        ]
 
     def marks(self, width: int) -> str:
         cells = [" "] * width
