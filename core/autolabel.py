@@ -6,6 +6,7 @@ as a person in the TUI. Its labels carry the preset as their source, so they are
 never counted as human effort.
 """
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,14 +28,19 @@ class Candidates:
     truth: np.ndarray
 
 
-def candidates(ws: Workspace, goal_name: str, preset: Preset) -> Candidates:
+def candidates(
+    ws: Workspace, goal_name: str, preset: Preset, episodes: Iterable[int] | None = None
+) -> Candidates:
     goal = get_goal(ws, goal_name)
     labelled = {
         (int(r["episode_id"]), int(r["step"]))
         for r in ws.query("SELECT episode_id, step FROM labels WHERE goal_id = ?", (goal.id,))
     }
     eps, steps, truth = [], [], []
+    allowed = None if episodes is None else set(episodes)
     for info in list_episodes(ws):
+        if allowed is not None and info.id not in allowed:
+            continue
         ro = load_rollout(ws, info.id)
         idx = np.fromiter(labelable_steps(goal, ro.length), dtype=np.int64)
         acts = ro.actions[idx] if preset.uses_action else None
@@ -48,8 +54,15 @@ def candidates(ws: Workspace, goal_name: str, preset: Preset) -> Candidates:
     return Candidates(np.concatenate(eps), np.concatenate(steps), np.concatenate(truth))
 
 
-def label_auto(ws: Workspace, goal_name: str, preset_name: str, count: int, seed: int = 0) -> dict[str, int]:
-    """Label `count` unlabelled frames of `goal_name` by `preset_name`'s predicate."""
+def label_auto(
+    ws: Workspace,
+    goal_name: str,
+    preset_name: str,
+    count: int,
+    seed: int = 0,
+    episodes: Iterable[int] | None = None,
+) -> dict[str, int]:
+    """Label `count` unlabelled frames of `goal_name` (from `episodes`, default all) by a preset."""
     if count < 1:
         raise PrimerError("--count must be at least 1")
     preset = load_preset(preset_name)
@@ -61,7 +74,7 @@ def label_auto(ws: Workspace, goal_name: str, preset_name: str, count: int, seed
             f"preset {preset_name} judges actions, but goal {goal.name!r} has features "
             f"{goal.features!r}; create the goal with --features obs+action"
         )
-    cand = candidates(ws, goal_name, preset)
+    cand = candidates(ws, goal_name, preset, episodes)
     if len(cand.steps) == 0:
         raise PrimerError(f"no unlabelled frames left for goal {goal_name!r}; record more episodes")
     rng = np.random.default_rng(seed)

@@ -1,10 +1,11 @@
 """The workspace's SQLite schema, in one place so its version is honest.
 
-Bump `SCHEMA_VERSION` with every change and add a migration step; opening a
-workspace with a newer version is refused rather than guessed at.
+Bump `SCHEMA_VERSION` with every change and add its step to `MIGRATIONS`; a
+workspace is created at version 1 and migrated forward, so new and upgraded
+workspaces go through the same statements. A newer version is refused.
 """
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 APP_ID = "primer-workspace"
 
 SCHEMA = """
@@ -54,3 +55,48 @@ CREATE TABLE effort (
     created_at REAL NOT NULL
 );
 """
+
+# version -> statements that bring a workspace from version-1 to version.
+MIGRATIONS: dict[int, str] = {
+    2: """
+CREATE TABLE discriminators (
+    id         INTEGER PRIMARY KEY,
+    goal_id    INTEGER NOT NULL REFERENCES goals(id) ON DELETE CASCADE,
+    version    INTEGER NOT NULL,
+    path       TEXT NOT NULL,
+    config     TEXT NOT NULL,
+    metrics    TEXT NOT NULL,
+    created_at REAL NOT NULL,
+    UNIQUE (goal_id, version)
+);
+CREATE TABLE jobs (
+    id          INTEGER PRIMARY KEY,
+    kind        TEXT NOT NULL,
+    name        TEXT NOT NULL,
+    state       TEXT NOT NULL CHECK (state IN ('queued', 'running', 'done', 'failed', 'cancelled')),
+    config      TEXT NOT NULL,
+    pid         INTEGER,
+    step        INTEGER NOT NULL DEFAULT 0,
+    total       INTEGER NOT NULL DEFAULT 0,
+    metrics     TEXT NOT NULL DEFAULT '{}',
+    result      TEXT NOT NULL DEFAULT '{}',
+    error       TEXT NOT NULL DEFAULT '',
+    created_at  REAL NOT NULL,
+    started_at  REAL,
+    finished_at REAL
+);
+CREATE TABLE primitives (
+    id         INTEGER PRIMARY KEY,
+    name       TEXT NOT NULL UNIQUE,
+    kind       TEXT NOT NULL,
+    goal_id    INTEGER REFERENCES goals(id),
+    disc_id    INTEGER REFERENCES discriminators(id),
+    job_id     INTEGER REFERENCES jobs(id),
+    path       TEXT NOT NULL,
+    config     TEXT NOT NULL,
+    steps      INTEGER NOT NULL,
+    seconds    REAL NOT NULL,
+    created_at REAL NOT NULL
+);
+""",
+}

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from core.errors import PrimerError
-from core.schema import APP_ID, SCHEMA, SCHEMA_VERSION
+from core.schema import APP_ID, MIGRATIONS, SCHEMA, SCHEMA_VERSION
 
 DB_NAME = "primer.sqlite"
 
@@ -51,12 +51,13 @@ class Workspace:
             conn.executescript(SCHEMA)
             rows = {
                 "app": APP_ID,
-                "schema_version": str(SCHEMA_VERSION),
+                "schema_version": "1",
                 "env_id": env_id,
                 "env_kwargs": json.dumps(env_kwargs or {}, sort_keys=True),
                 "created_at": repr(time.time()),
             }
             conn.executemany("INSERT INTO meta VALUES (?, ?)", rows.items())
+        _migrate(conn, 1)
         conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
         conn.close()
         # The database appears under its real name only once complete.
@@ -89,6 +90,7 @@ class Workspace:
         if version < 1:
             conn.close()
             raise PrimerError(f"{db} has an unknown schema version {version!r}")
+        _migrate(conn, version)
         return cls(root, conn)
 
     @classmethod
@@ -125,6 +127,21 @@ class Workspace:
 
     def path(self, relative: str) -> Path:
         return self.root / relative
+
+
+def _migrate(conn: sqlite3.Connection, version: int) -> None:
+    """Apply every migration after `version`, each in one transaction."""
+    for target in range(version + 1, SCHEMA_VERSION + 1):
+        conn.execute("BEGIN IMMEDIATE")
+        try:
+            for statement in MIGRATIONS[target].split(";"):
+                if statement.strip():
+                    conn.execute(statement)
+            conn.execute("UPDATE meta SET value = ? WHERE key = 'schema_version'", (str(target),))
+        except BaseException:
+            conn.execute("ROLLBACK")
+            raise
+        conn.execute("COMMIT")
 
 
 def _connect(path: Path) -> sqlite3.Connection:

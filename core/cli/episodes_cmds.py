@@ -14,7 +14,6 @@ from core.episodes import (
     list_episodes,
     record,
 )
-from core.errors import PrimerError
 from core.frames import write_frame_png
 from core.paths import resolve_workspace
 from core.progress import Progress
@@ -38,23 +37,27 @@ def cmd_init(args: argparse.Namespace) -> int:
 
 
 def record_with_progress(
-    ws: Workspace, episodes: int, seed: int | None, quiet: bool = False
+    ws: Workspace, episodes: int, seed: int | None, quiet: bool = False, policy: str = "random"
 ) -> list[EpisodeInfo]:
+    chosen = None
+    if policy != "random":
+        from core.primitives import load_policy
+
+        chosen = load_policy(ws, policy)
     with Progress(episodes, "recording", enabled=False if quiet else None) as bar:
         return record(
             ws,
             episodes,
             seed=seed,
+            policy=chosen,
             on_episode=lambda e: bar.advance(note=f"episode {e.id}: {e.length} steps"),
         )
 
 
 def cmd_record(args: argparse.Namespace) -> int:
-    if args.policy != "random":
-        raise PrimerError(f"unknown policy {args.policy!r}; this workspace knows: random")
     with open_ws(args) as ws:
         t0 = time.monotonic()
-        infos = record_with_progress(ws, args.episodes, args.seed, quiet=args.json)
+        infos = record_with_progress(ws, args.episodes, args.seed, quiet=args.json, policy=args.policy)
         dt = time.monotonic() - t0
     if args.json:
         emit_json([e.to_json() for e in infos])
@@ -141,7 +144,9 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p = sub.add_parser("record", parents=[common], help="record episodes")
     p.add_argument("--episodes", type=int, required=True, metavar="N")
     p.add_argument("--seed", type=int, metavar="S", help="first reset seed (default: after the last used)")
-    p.add_argument("--policy", default="random", help="policy to act with (default: random)")
+    p.add_argument(
+        "--policy", default="random", metavar="NAME", help="random (default) or a primitive's name"
+    )
     p.set_defaults(func=cmd_record)
 
     p = sub.add_parser("episodes", parents=[common], help="list episodes")

@@ -114,7 +114,11 @@ def cmd_labels(args: argparse.Namespace) -> int:
 
 def cmd_label_auto(args: argparse.Namespace) -> int:
     with open_ws(args) as ws:
-        counts = label_auto(ws, args.goal, args.preset, args.count, seed=args.seed)
+        episodes = None
+        if args.episodes:
+            lo, hi = parse_steps(args.episodes)
+            episodes = range(lo, hi + 1)
+        counts = label_auto(ws, args.goal, args.preset, args.count, seed=args.seed, episodes=episodes)
     if args.json:
         emit_json({"goal": args.goal, "preset": args.preset, **counts})
     else:
@@ -186,6 +190,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument("--preset", required=True, metavar="FILE:GOAL", help="e.g. lunarlander:stable")
     p.add_argument("--count", type=int, required=True, metavar="N")
     p.add_argument("--seed", type=int, default=0, help="which frames are picked (default 0)")
+    p.add_argument("--episodes", metavar="FIRST:LAST", help="label only frames of these episode ids")
     p.set_defaults(func=cmd_label_auto)
 
     p = sub.add_parser("effort", parents=[common], help="human effort counted so far")

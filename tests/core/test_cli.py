@@ -79,7 +79,7 @@ def test_errors_are_one_line_exit_2(run_cli: Run, tmp_path: Path) -> None:
         (("labels", "import", str(tmp_path / "missing.jsonl")), "no such file"),
         (("label", "stable", "1", "5:2", "--positive"), "bad step range"),
         (("label-auto", "stable", "--preset", "lunarlander:nope", "--count", "5"), "no preset"),
-        (("record", "--episodes", "1", "--policy", "genius"), "unknown policy"),
+        (("record", "--episodes", "1", "--policy", "genius"), "no primitive 'genius'"),
         (("goal", "add", "stable"), "already exists"),
     ]
     for args, message in cases:

@@ -77,3 +77,20 @@ def test_npz_is_atomic_and_never_pickles(tmp_path: Path) -> None:
         z.write(tmp_path / "evil.npy", "x.npy")
     with pytest.raises(PrimerError):
         read_npz(tmp_path / "evil.npz")
+
+
+def test_version_1_workspace_is_migrated(tmp_path: Path) -> None:
+    from core.schema import SCHEMA
+
+    tmp_path.mkdir(exist_ok=True)
+    db = sqlite3.connect(tmp_path / "primer.sqlite")
+    db.executescript(SCHEMA)
+    db.executemany(
+        "INSERT INTO meta VALUES (?, ?)",
+        [("app", "primer-workspace"), ("schema_version", "1"), ("env_id", "CartPole-v1")],
+    )
+    db.commit()
+    db.close()
+    with Workspace.open(tmp_path) as ws:
+        assert ws.query("SELECT value FROM meta WHERE key = 'schema_version'")[0][0] == str(SCHEMA_VERSION)
+        assert ws.query("SELECT COUNT(*) FROM jobs")[0][0] == 0

@@ -1,0 +1,308 @@
+"""CLI commands for discriminators, jobs and primitives."""
+
+import argparse
+import json
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+from core.cli.episodes_cmds import open_ws
+from core.cli.output import emit_json, table
+from core.discriminator import get_discriminator_info, list_discriminators, score_episode
+from core.errors import PrimerError
+from core.evaluate import EvalConfig, evaluate
+from core.goals import get_goal
+from core.jobs import Job, cancel_job, get_job, list_jobs, pump, read_events, resume_job, submit, wait_job
+from core.ppo import PPOConfig
+from core.primitives import check_new_primitive, export_primitive, list_primitives
+from core.progress import Progress
+from core.workspace import Workspace
+
+
+def wait_with_progress(ws: Workspace, job: Job, quiet: bool) -> Job:
+    with Progress(
+        max(job.total, 1), f"job {job.id} {job.kind} {job.name}", enabled=False if quiet else None
+    ) as bar:
+
+        def update(j: Job) -> None:
+            bar.total = max(j.total, 1)
+            bar.done = j.step
+            note = j.state
+            if "env_return" in j.metrics and j.metrics["env_return"] is not None:
+                note += f"  env return {j.metrics['env_return']:.1f}"
+            if "learned_reward_per_step" in j.metrics:
+                note += f"  reward/step {j.metrics['learned_reward_per_step']:.3f}"
+            bar.advance(0, note=note)
+
+        return wait_job(ws, job.id, update)
+
+
+def finish(job: Job, args: argparse.Namespace) -> int:
+    if args.json:
+        emit_json(job.to_json())
+    elif job.state == "done":
+        print(f"job {job.id} done in {job.seconds:.1f}s: {json.dumps(job.result)[:300]}")
+    else:
+        print(f"job {job.id} {job.state}: {job.error.splitlines()[0] if job.error else ''}", file=sys.stderr)
+    return 0 if job.state == "done" else 1
+
+
+def cmd_train_discriminator(args: argparse.Namespace) -> int:
+    with open_ws(args) as ws:
+        get_goal(ws, args.goal)
+        job = submit(ws, "discriminator", args.goal, {"goal": args.goal}, total=1)
+        job = wait_job(ws, job.id)
+        if job.state != "done":
+            error = job.error.splitlines()[0] if job.error else job.state
+            raise PrimerError(f"training the discriminator of {args.goal!r} failed: {error}")
+        info = get_discriminator_info(ws, args.goal)
+    if args.json:
+        emit_json({**info.to_json(), "job": job.id})
+    else:
+        m = info.metrics
+        print(
+            f"{args.goal} v{info.version}: held-out accuracy {m['accuracy']:.3f},"
+            f" precision {m['precision']:.3f},"
+            f" recall {m['recall']:.3f}, Brier {m['brier']:.3f}, ECE {m['ece']:.3f}"
+            f" ({int(m['n_train'])} train / {int(m['n_holdout'])} held out)"
+        )
+    return 0
+
+
+def cmd_discriminators(args: argparse.Namespace) -> int:
+    with open_ws(args) as ws:
+        infos = list_discriminators(ws)
+    if args.json:
+        emit_json([d.to_json() for d in infos])
+    elif not infos:
+        print("no discriminators yet: `primer train-discriminator GOAL`")
+    else:
+        print(
+            table(
+                [
+                    (
+                        d.goal,
+                        d.version,
+                        d.metrics["accuracy"],
+                        d.metrics["brier"],
+                        int(d.metrics["n_train"]),
+                        int(d.metrics["n_holdout"]),
+                    )
+                    for d in infos
+                ],
+                ["goal", "version", "accuracy", "brier", "train", "held out"],
+            )
+        )
+    return 0
+
+
+def cmd_score(args: argparse.Namespace) -> int:
+    with open_ws(args) as ws:
+        probs = score_episode(ws, args.goal, args.episode)
+    if args.json:
+        emit_json(
+            {"goal": args.goal, "episode": args.episode, "probability": [round(float(p), 5) for p in probs]}
+        )
+    else:
+        for step, p in enumerate(probs):
+            print(f"{step:5d}  {p:.3f}  {'█' * round(p * 40)}")
+    return 0
+
+
+def cmd_train_primitive(args: argparse.Namespace) -> int:
+    if args.steps < 1:
+        raise PrimerError("--steps must be at least 1")
+    with open_ws(args) as ws:
+        check_new_primitive(ws, args.name)
+        if args.goal is None:
+            raise PrimerError("--goal GOAL is required (the goal whose discriminator is the reward)")
+        disc = get_discriminator_info(ws, args.goal)
+        cfg = PPOConfig()
+        if args.n_envs:
+            cfg = replace(cfg, n_envs=args.n_envs)
+        if args.n_steps:
+            cfg = replace(cfg, n_steps=args.n_steps)
+        cfg = replace(cfg, seed=args.seed)
+        if any(
+            j.name == args.name and j.kind == "ppo" and j.state in ("queued", "running")
+            for j in list_jobs(ws)
+        ):
+            raise PrimerError(f"a job is already training {args.name!r}")
+        job = submit(
+            ws,
+            "ppo",
+            args.name,
+            {
+                "primitive": args.name,
+                "goal": args.goal,
+                "disc_version": disc.version,
+                "steps": args.steps,
+                "ppo": cfg.to_json(),
+            },
+            total=args.steps,
+        )
+        if not args.wait:
+            if args.json:
+                emit_json(job.to_json())
+            else:
+                print(
+                    f"started job {job.id} ({job.state}): `primer job show {job.id}`, or watch it in the TUI"
+                )
+            return 0
+        job = wait_with_progress(ws, job, args.json)
+    return finish(job, args)
+
+
+def cmd_jobs(args: argparse.Namespace) -> int:
+    with open_ws(args) as ws:
+        pump(ws)
+        jobs = list_jobs(ws)
+    if args.json:
+        emit_json([j.to_json() for j in jobs])
+    elif not jobs:
+        print("no jobs yet")
+    else:
+        print(
+            table(
+                [(j.id, j.kind, j.name, j.state, f"{j.step}/{j.total}", f"{j.seconds:.0f}s") for j in jobs],
+                ["id", "kind", "name", "state", "progress", "time"],
+            )
+        )
+    return 0
+
+
+def cmd_job(args: argparse.Namespace) -> int:
+    with open_ws(args) as ws:
+        if args.action == "show":
+            pump(ws)
+            job = get_job(ws, args.id)
+        elif args.action == "cancel":
+            job = cancel_job(ws, args.id)
+        elif args.action == "resume":
+            job = resume_job(ws, args.id)
+            if args.wait:
+                job = wait_with_progress(ws, job, args.json)
+                return finish(job, args)
+        else:
+            events = read_events(ws, args.id)
+            if args.json:
+                emit_json(events)
+            else:
+                for e in events:
+                    print(json.dumps(e))
+            return 0
+    if args.json:
+        emit_json(job.to_json())
+    else:
+        for k, v in job.to_json().items():
+            if k != "error" or v:
+                print(f"{k:>11}: {v}")
+    return 0
+
+
+def cmd_primitives(args: argparse.Namespace) -> int:
+    with open_ws(args) as ws:
+        prims = list_primitives(ws)
+    if args.json:
+        emit_json([p.to_json() for p in prims])
+    elif not prims:
+        print("no primitives yet: `primer train-primitive NAME --goal GOAL --steps 300000 --wait`")
+    else:
+        print(
+            table(
+                [(p.name, p.kind, p.goal or "", p.steps, f"{p.seconds:.0f}s") for p in prims],
+                ["name", "kind", "goal", "PPO steps", "train time"],
+            )
+        )
+    return 0
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    cfg = EvalConfig(episodes=args.episodes, deterministic=not args.stochastic)
+    if args.seed is not None:
+        cfg = replace(cfg, seed=args.seed)
+    with open_ws(args) as ws:
+        report = evaluate(ws, args.name, cfg)
+    if args.json:
+        emit_json(report)
+        return 0
+    r = report["return"]
+    print(f"{args.name}: {report['episodes']} episodes, seeds {report['seeds'][0]}..{report['seeds'][1]}")
+    print(f"  return           {r['mean']:8.1f}  [{r['ci95'][0]:.1f}, {r['ci95'][1]:.1f}]")
+    if "discriminator_score" in report:
+        d = report["discriminator_score"]
+        print(f"  {report['goal']} score       {d['mean']:8.3f}  [{d['ci95'][0]:.3f}, {d['ci95'][1]:.3f}]")
+    if "hold_rate" in report:
+        h = report["hold_rate"]
+        print(
+            f"  hold rate        {h['mean']:8.3f}  [{h['ci95'][0]:.3f}, {h['ci95'][1]:.3f}]  "
+            f"({h['preset']}, steps {h['window'][0]}-{h['window'][1]})"
+        )
+    if "landing" in report:
+        lnd = report["landing"]
+        print(f"  landing success  {lnd['rate']:8.3f}  [{lnd['ci95'][0]:.3f}, {lnd['ci95'][1]:.3f}]")
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    with open_ws(args) as ws:
+        info = export_primitive(ws, args.name, Path(args.out))
+    if args.json:
+        emit_json({"primitive": info.name, "out": args.out})
+    else:
+        print(
+            f"wrote {args.out}: stable_baselines3.PPO.load({args.out!r}) acts in the env's own action space"
+        )
+    return 0
+
+
+def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "train-discriminator", parents=[common], help="train a goal's discriminator (as a job)"
+    )
+    p.add_argument("goal", metavar="GOAL")
+    p.set_defaults(func=cmd_train_discriminator)
+
+    p = sub.add_parser("discriminators", parents=[common], help="list discriminator versions")
+    p.set_defaults(func=cmd_discriminators)
+
+    p = sub.add_parser("score", parents=[common], help="the discriminator's probability at every step")
+    p.add_argument("goal", metavar="GOAL")
+    p.add_argument("episode", type=int, metavar="EPISODE")
+    p.set_defaults(func=cmd_score)
+
+    p = sub.add_parser("train-primitive", parents=[common], help="train a PPO primitive (as a job)")
+    p.add_argument("name", metavar="NAME")
+    p.add_argument("--goal", metavar="GOAL", help="reward = this goal's discriminator probability")
+    p.add_argument("--steps", type=int, required=True, metavar="N", help="PPO env steps")
+    p.add_argument(
+        "--wait", action="store_true", help="block with a progress bar; exit with the job's status"
+    )
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--n-envs", type=int, metavar="K", help="parallel envs (default 16)")
+    p.add_argument("--n-steps", type=int, metavar="T", help="steps per env per rollout (default 1024)")
+    p.set_defaults(func=cmd_train_primitive)
+
+    p = sub.add_parser("jobs", parents=[common], help="list jobs")
+    p.set_defaults(func=cmd_jobs)
+
+    p = sub.add_parser("job", parents=[common], help="show, follow, cancel or resume a job")
+    p.add_argument("action", choices=("show", "logs", "cancel", "resume"))
+    p.add_argument("id", type=int, metavar="ID")
+    p.add_argument("--wait", action="store_true", help="with resume: block until it ends")
+    p.set_defaults(func=cmd_job)
+
+    p = sub.add_parser("primitives", parents=[common], help="list primitives")
+    p.set_defaults(func=cmd_primitives)
+
+    p = sub.add_parser("eval", parents=[common], help="evaluate a primitive on unseen seeds")
+    p.add_argument("name", metavar="NAME")
+    p.add_argument("--episodes", type=int, default=50, metavar="N")
+    p.add_argument("--seed", type=int, metavar="S", help="first seed (default: the unseen evaluation range)")
+    p.add_argument("--stochastic", action="store_true", help="sample actions instead of the most likely")
+    p.set_defaults(func=cmd_eval)
+
+    p = sub.add_parser("export", parents=[common], help="write a primitive as an SB3 zip")
+    p.add_argument("name", metavar="NAME")
+    p.add_argument("--out", required=True, metavar="FILE.zip")
+    p.set_defaults(func=cmd_export)

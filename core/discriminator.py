@@ -1,0 +1,303 @@
+"""Goal discriminators: from labelled frames, the probability that a state is the goal.
+
+A discriminator is a small ensemble of MLPs (input normalisation, class-weighted
+loss, early stopping on a validation split) whose members see bootstrap samples,
+so their disagreement can tell active labelling where to ask next. Reported
+metrics come from a stratified held-out split it never trained on. Each
+training run is saved as a new version of the goal's discriminator.
+"""
+
+import json
+import time
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+import torch
+
+from core.envs import validate_env
+from core.episodes import load_rollout
+from core.errors import PrimerError
+from core.features import goal_features
+from core.goals import Goal, get_goal
+from core.labels import list_labels
+from core.nets import MLP, EnsembleSpec, build, load_ensemble, save_ensemble
+from core.workspace import Workspace
+
+
+@dataclass(frozen=True)
+class DiscriminatorConfig:
+    """How a goal discriminator is trained (saved beside the weights)."""
+
+    hidden: tuple[int, ...] = (64, 64)
+    """Hidden layer widths of each member."""
+    members: int = 3
+    """Ensemble members, each fitted on a bootstrap sample of the training split."""
+    lr: float = 3e-3
+    """Adam learning rate."""
+    weight_decay: float = 1e-4
+    """L2 penalty (Adam weight decay)."""
+    max_epochs: int = 400
+    """Upper bound on passes over the training data."""
+    patience: int = 40
+    """Epochs without a better validation loss before a member stops."""
+    holdout: float = 0.2
+    """Stratified fraction of labels held out for the reported metrics."""
+    val: float = 0.15
+    """Fraction of the training split used for early stopping."""
+    min_labels: int = 10
+    """Fewer labels than this is an error: there is nothing to learn from."""
+    seed: int = 0
+    """Seed of the split, the bootstrap and the initial weights."""
+
+
+@dataclass(frozen=True)
+class DiscriminatorInfo:
+    id: int
+    goal: str
+    version: int
+    path: str
+    config: dict[str, Any]
+    metrics: dict[str, float]
+    created_at: float
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def labelled_dataset(ws: Workspace, goal: Goal) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Features, labels (0/1) and (episode, step) of every labelled frame of `goal`."""
+    info = validate_env(ws.env_id, ws.env_kwargs)
+    by_episode: dict[int, list[tuple[int, bool]]] = {}
+    for lab in list_labels(ws, goal.name):
+        by_episode.setdefault(lab.episode, []).append((lab.step, lab.positive))
+    xs, ys, refs = [], [], []
+    for episode, items in by_episode.items():
+        ro = load_rollout(ws, episode)
+        steps = np.array([s for s, _ in items])
+        acts = ro.actions[steps] if goal.features == "obs+action" else None
+        xs.append(goal_features(goal.features, ro.observations[steps], acts, info.n_actions))
+        ys.append(np.array([p for _, p in items], dtype=np.float32))
+        refs.append(np.stack([np.full(len(steps), episode), steps], axis=1))
+    if not xs:
+        return np.zeros((0, 1), np.float32), np.zeros(0, np.float32), np.zeros((0, 2), np.int64)
+    return np.concatenate(xs), np.concatenate(ys), np.concatenate(refs)
+
+
+def stratified_split(y: np.ndarray, frac: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Indices (rest, held) with `frac` of each class held out (at least one of each)."""
+    held = []
+    for cls in (0.0, 1.0):
+        idx = rng.permutation(np.flatnonzero(y == cls))
+        held.append(idx[: max(1, round(frac * len(idx)))])
+    held_idx = np.concatenate(held)
+    rest = np.setdiff1d(np.arange(len(y)), held_idx)
+    return rng.permutation(rest), held_idx
+
+
+def _fit_member(
+    model: MLP, x: np.ndarray, y: np.ndarray, cfg: DiscriminatorConfig, rng: np.random.Generator
+) -> int:
+    train, val = stratified_split(y, cfg.val, rng)
+    model.norm.fit(x[train])
+    xt, yt = torch.as_tensor(x[train]), torch.as_tensor(y[train])
+    xv, yv = torch.as_tensor(x[val]), torch.as_tensor(y[val])
+    n_pos = float(yt.sum())
+    pos_weight = torch.tensor((len(yt) - n_pos) / max(n_pos, 1.0))
+    loss_fn = torch.nn.BCEWithLogitsLoss(pos_weight=pos_weight)
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    best, best_state, since, epoch = float("inf"), None, 0, 0
+    batch = 512
+    for epoch in range(cfg.max_epochs):  # noqa: B007 - the last epoch is reported
+        model.train()
+        order = torch.as_tensor(rng.permutation(len(xt)))
+        for i in range(0, len(xt), batch):
+            idx = order[i : i + batch]
+            opt.zero_grad()
+            loss_fn(model(xt[idx]), yt[idx]).backward()
+            opt.step()
+        model.eval()
+        with torch.no_grad():
+            v = float(loss_fn(model(xv), yv))
+        if v < best - 1e-5:
+            best, since = v, 0
+            best_state = {k: t.clone() for k, t in model.state_dict().items()}
+        else:
+            since += 1
+            if since >= cfg.patience:
+                break
+    if best_state is not None:
+        model.load_state_dict(best_state)
+    model.eval()
+    return epoch + 1
+
+
+def fit_ensemble(x: np.ndarray, y: np.ndarray, cfg: DiscriminatorConfig) -> tuple[list[MLP], int]:
+    """Members fitted on bootstrap samples; returns them and the mean epochs used."""
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    members = build(EnsembleSpec(x.shape[1], cfg.hidden, cfg.members))
+    epochs = []
+    for m in members:
+        boot = _balanced_bootstrap(y, rng)
+        epochs.append(_fit_member(m, x[boot], y[boot], cfg, rng))
+    return members, int(np.mean(epochs))
+
+
+def _balanced_bootstrap(y: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    # Resample within each class so every member sees both classes in their proportions.
+    parts = [rng.choice(np.flatnonzero(y == c), size=int((y == c).sum()), replace=True) for c in (0.0, 1.0)]
+    return np.concatenate(parts)
+
+
+def ensemble_probs(members: list[MLP], x: np.ndarray) -> np.ndarray:
+    """(members, rows) probabilities, in one forward pass per member."""
+    with torch.no_grad():
+        xt = torch.as_tensor(np.asarray(x, dtype=np.float32))
+        return np.stack([torch.sigmoid(m(xt)).numpy() for m in members])
+
+
+def classification_metrics(p: np.ndarray, y: np.ndarray) -> dict[str, float]:
+    pred = p >= 0.5
+    truth = y >= 0.5
+    tp = float(np.sum(pred & truth))
+    metrics = {
+        "accuracy": float(np.mean(pred == truth)),
+        "precision": tp / max(float(pred.sum()), 1.0),
+        "recall": tp / max(float(truth.sum()), 1.0),
+        "brier": float(np.mean((p - y) ** 2)),
+    }
+    bins = np.minimum((p * 10).astype(int), 9)
+    ece = sum(
+        abs(float(p[bins == b].mean()) - float(y[bins == b].mean())) * float(np.mean(bins == b))
+        for b in range(10)
+        if np.any(bins == b)
+    )
+    metrics["ece"] = float(ece)
+    return metrics
+
+
+def check_trainable(y: np.ndarray, goal: str, cfg: DiscriminatorConfig) -> None:
+    n_pos, n = int(y.sum()), len(y)
+    if n < cfg.min_labels:
+        raise PrimerError(f"goal {goal!r} has {n} labels; label at least {cfg.min_labels} frames first")
+    if n_pos < 3 or n - n_pos < 3:
+        raise PrimerError(
+            f"goal {goal!r} has {n_pos} positive and {n - n_pos} negative labels; "
+            "a discriminator needs at least 3 of each"
+        )
+
+
+def train_discriminator(
+    ws: Workspace, goal_name: str, cfg: DiscriminatorConfig | None = None
+) -> DiscriminatorInfo:
+    cfg = cfg or DiscriminatorConfig()
+    goal = get_goal(ws, goal_name)
+    x, y, _ = labelled_dataset(ws, goal)
+    check_trainable(y, goal_name, cfg)
+    t0 = time.monotonic()
+    rng = np.random.default_rng(cfg.seed)
+    train, held = stratified_split(y, cfg.holdout, rng)
+    members, epochs = fit_ensemble(x[train], y[train], cfg)
+    p = ensemble_probs(members, x[held]).mean(axis=0)
+    metrics = classification_metrics(p, y[held])
+    metrics.update(
+        n_train=float(len(train)),
+        n_holdout=float(len(held)),
+        positives=float(y.sum()),
+        negatives=float(len(y) - y.sum()),
+        epochs=float(epochs),
+        seconds=time.monotonic() - t0,
+    )
+    return _save(ws, goal, members, cfg, metrics)
+
+
+def _save(
+    ws: Workspace, goal: Goal, members: list[MLP], cfg: DiscriminatorConfig, metrics: dict[str, float]
+) -> DiscriminatorInfo:
+    info = validate_env(ws.env_id, ws.env_kwargs)
+    row = ws.query("SELECT COALESCE(MAX(version), 0) AS v FROM discriminators WHERE goal_id = ?", (goal.id,))
+    version = int(row[0]["v"]) + 1
+    rel = f"models/discriminators/{goal.name}/v{version}"
+    spec = EnsembleSpec(members[0].norm.mean.shape[0], cfg.hidden, cfg.members)
+    save_ensemble(
+        ws.path(rel),
+        spec,
+        members,
+        {
+            "features": goal.features,
+            "obs_dim": int(np.prod(info.obs_shape)),
+            "n_actions": info.n_actions,
+        },
+    )
+    (ws.path(rel) / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
+    (ws.path(rel) / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    with ws.transaction() as db:
+        db.execute(
+            "INSERT INTO discriminators (goal_id, version, path, config, metrics, created_at)"
+            " VALUES (?,?,?,?,?,?)",
+            (goal.id, version, rel, json.dumps(asdict(cfg)), json.dumps(metrics), time.time()),
+        )
+    return get_discriminator_info(ws, goal.name, version)
+
+
+def _info(row: Any) -> DiscriminatorInfo:
+    return DiscriminatorInfo(
+        int(row["id"]),
+        row["goal"],
+        int(row["version"]),
+        row["path"],
+        json.loads(row["config"]),
+        json.loads(row["metrics"]),
+        float(row["created_at"]),
+    )
+
+
+_SELECT = "SELECT d.*, g.name AS goal FROM discriminators d JOIN goals g ON g.id = d.goal_id"
+
+
+def list_discriminators(ws: Workspace) -> list[DiscriminatorInfo]:
+    return [_info(r) for r in ws.query(_SELECT + " ORDER BY g.id, d.version")]
+
+
+def get_discriminator_info(ws: Workspace, goal_name: str, version: int | None = None) -> DiscriminatorInfo:
+    goal = get_goal(ws, goal_name)
+    if version is None:
+        rows = ws.query(_SELECT + " WHERE d.goal_id = ? ORDER BY d.version DESC LIMIT 1", (goal.id,))
+    else:
+        rows = ws.query(_SELECT + " WHERE d.goal_id = ? AND d.version = ?", (goal.id, version))
+    if not rows:
+        which = "any discriminator" if version is None else f"discriminator version {version}"
+        raise PrimerError(f"goal {goal_name!r} has no {which}: `primer train-discriminator {goal_name}`")
+    return _info(rows[0])
+
+
+class Discriminator:
+    """A loaded discriminator: features in, goal probability out (mean over members)."""
+
+    def __init__(self, ws: Workspace, info: DiscriminatorInfo) -> None:
+        self.info = info
+        _, self.members, meta = load_ensemble(ws.path(info.path))
+        self.features: str = meta["features"]
+        self.n_actions: int = meta["n_actions"]
+        self.obs_dim: int = meta["obs_dim"]
+
+    def featurize(self, obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
+        return goal_features(self.features, obs, actions, self.n_actions)
+
+    def prob(self, obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
+        p: np.ndarray = ensemble_probs(self.members, self.featurize(obs, actions)).mean(axis=0)
+        return p
+
+
+def load_discriminator(ws: Workspace, goal_name: str, version: int | None = None) -> Discriminator:
+    return Discriminator(ws, get_discriminator_info(ws, goal_name, version))
+
+
+def score_episode(ws: Workspace, goal_name: str, episode: int) -> np.ndarray:
+    """The discriminator's probability at every labelable step of an episode."""
+    disc = load_discriminator(ws, goal_name)
+    ro = load_rollout(ws, episode)
+    if disc.features == "obs+action":
+        return disc.prob(ro.observations[:-1], ro.actions)
+    return disc.prob(ro.observations)

@@ -1,0 +1,79 @@
+"""PPO settings and environments for training primitives.
+
+Defaults are the rl-zoo LunarLander-v3 hyperparameters, on the CPU with one
+torch thread. Training envs run without a render mode and are seeded from a
+range that recording and evaluation never use.
+"""
+
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+
+from core.envs import make_env
+
+TRAIN_SEED_BASE = 500_000
+EVAL_SEED_BASE = 1_000_000
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """PPO hyperparameters of a primitive (saved beside the model)."""
+
+    n_envs: int = 16
+    """Parallel envs in the DummyVecEnv (stepped in one process)."""
+    n_steps: int = 1024
+    """Steps per env per rollout."""
+    batch_size: int = 64
+    """Minibatch size of each gradient step."""
+    n_epochs: int = 4
+    """Passes over each rollout."""
+    gamma: float = 0.999
+    """Discount factor."""
+    gae_lambda: float = 0.98
+    """GAE lambda."""
+    ent_coef: float = 0.01
+    """Entropy bonus."""
+    learning_rate: float = 3e-4
+    """Adam learning rate."""
+    clip_range: float = 0.2
+    """PPO clipping."""
+    net_arch: tuple[int, ...] = (64, 64)
+    """Hidden layers of the policy and value networks."""
+    seed: int = 0
+    """Seed of PPO and of the training envs (offset by TRAIN_SEED_BASE)."""
+    checkpoint_every: int = 50_000
+    """Env steps between checkpoints (a resumed job continues from the last one)."""
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_json(cls, raw: dict[str, Any]) -> "PPOConfig":
+        known = {f.name for f in fields(cls)}
+        values: dict[str, Any] = {k: tuple(v) if k == "net_arch" else v for k, v in raw.items() if k in known}
+        return cls(**values)
+
+
+def make_vec_env(env_id: str, env_kwargs: dict[str, Any], cfg: PPOConfig) -> VecEnv:
+    venv = DummyVecEnv([lambda: Monitor(make_env(env_id, env_kwargs)) for _ in range(cfg.n_envs)])
+    venv.seed(TRAIN_SEED_BASE + 1000 * cfg.seed)
+    return venv
+
+
+def ppo_kwargs(cfg: PPOConfig) -> dict[str, Any]:
+    return {
+        "n_steps": cfg.n_steps,
+        "batch_size": cfg.batch_size,
+        "n_epochs": cfg.n_epochs,
+        "gamma": cfg.gamma,
+        "gae_lambda": cfg.gae_lambda,
+        "ent_coef": cfg.ent_coef,
+        "learning_rate": cfg.learning_rate,
+        "clip_range": cfg.clip_range,
+        "policy_kwargs": {"net_arch": list(cfg.net_arch)},
+        "seed": cfg.seed,
+        "device": "cpu",
+        "verbose": 0,
+    }

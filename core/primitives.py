@@ -1,0 +1,154 @@
+"""Behavioral primitives: trained PPO policies, their storage, use and export.
+
+A primitive acts in the env's own action space, so its SB3 zip is usable
+outside Primer. Sampling goes through a numpy generator of its own (not
+torch's global one), so a recording with a seed can be repeated exactly.
+"""
+
+import json
+import shutil
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from stable_baselines3 import PPO
+
+from core.errors import PrimerError
+from core.goals import check_name, get_goal
+from core.workspace import Workspace
+
+
+@dataclass(frozen=True)
+class PrimitiveInfo:
+    id: int
+    name: str
+    kind: str
+    goal: str | None
+    path: str
+    config: dict[str, Any]
+    steps: int
+    seconds: float
+    job_id: int | None
+    created_at: float
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+_SELECT = "SELECT p.*, g.name AS goal FROM primitives p LEFT JOIN goals g ON g.id = p.goal_id"
+
+
+def _info(row: Any) -> PrimitiveInfo:
+    return PrimitiveInfo(
+        int(row["id"]),
+        row["name"],
+        row["kind"],
+        row["goal"],
+        row["path"],
+        json.loads(row["config"]),
+        int(row["steps"]),
+        float(row["seconds"]),
+        row["job_id"],
+        float(row["created_at"]),
+    )
+
+
+def list_primitives(ws: Workspace) -> list[PrimitiveInfo]:
+    return [_info(r) for r in ws.query(_SELECT + " ORDER BY p.id")]
+
+
+def get_primitive(ws: Workspace, name: str) -> PrimitiveInfo:
+    rows = ws.query(_SELECT + " WHERE p.name = ?", (name,))
+    if not rows:
+        known = ", ".join(p.name for p in list_primitives(ws)) or "none yet"
+        raise PrimerError(f"no primitive {name!r} (primitives: {known})")
+    return _info(rows[0])
+
+
+def check_new_primitive(ws: Workspace, name: str) -> None:
+    check_name(name)
+    if name == "random":
+        raise PrimerError("'random' is the built-in random policy; pick another name")
+    if ws.query("SELECT 1 FROM primitives WHERE name = ?", (name,)):
+        raise PrimerError(f"primitive {name!r} already exists")
+
+
+def register_primitive(
+    ws: Workspace,
+    model: PPO,
+    name: str,
+    kind: str,
+    goal: str | None,
+    disc_id: int | None,
+    job_id: int | None,
+    config: dict[str, Any],
+    steps: int,
+    seconds: float,
+) -> PrimitiveInfo:
+    rel = f"models/primitives/{name}"
+    directory = ws.path(rel)
+    directory.mkdir(parents=True, exist_ok=True)
+    model.save(directory / "model.tmp.zip")
+    (directory / "model.tmp.zip").replace(directory / "model.zip")
+    (directory / "config.json").write_text(json.dumps(config, indent=2))
+    goal_id = get_goal(ws, goal).id if goal else None
+    with ws.transaction() as db:
+        db.execute(
+            "INSERT INTO primitives (name, kind, goal_id, disc_id, job_id, path, config, steps, seconds,"
+            " created_at) VALUES (?,?,?,?,?,?,?,?,?,?)",
+            (name, kind, goal_id, disc_id, job_id, rel, json.dumps(config), steps, seconds, time.time()),
+        )
+    return get_primitive(ws, name)
+
+
+class PrimitivePolicy:
+    """A primitive as a `Policy`: batched, with its own sampling RNG."""
+
+    def __init__(self, ws: Workspace, info: PrimitiveInfo, deterministic: bool = False) -> None:
+        self.info = info
+        self.name = info.name
+        self.model = PPO.load(ws.path(info.path) / "model.zip", device="cpu")
+        self.deterministic = deterministic
+        self.rng = np.random.default_rng(0)
+
+    def reset(self, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def probs(self, obs: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            t = torch.as_tensor(np.asarray(obs, dtype=np.float32).reshape(len(obs), -1))
+            dist: Any = self.model.policy.get_distribution(t).distribution
+            if not hasattr(dist, "probs"):
+                raise PrimerError(f"primitive {self.name!r} does not have discrete actions")
+            return np.asarray(dist.probs.numpy(), dtype=np.float64)
+
+    def act_batch(self, obs: np.ndarray) -> np.ndarray:
+        p = self.probs(obs)
+        if self.deterministic:
+            best: np.ndarray = p.argmax(axis=1)
+            return best
+        u = self.rng.random((len(p), 1))
+        sampled: np.ndarray = np.minimum((p.cumsum(axis=1) < u).sum(axis=1), p.shape[1] - 1)
+        return sampled
+
+    def act(self, obs: np.ndarray) -> Any:
+        return int(self.act_batch(np.asarray(obs)[None])[0])
+
+
+def load_policy(ws: Workspace, name: str, deterministic: bool = False) -> PrimitivePolicy:
+    return PrimitivePolicy(ws, get_primitive(ws, name), deterministic)
+
+
+def export_primitive(ws: Workspace, name: str, out: Path) -> PrimitiveInfo:
+    info = get_primitive(ws, name)
+    out = Path(out)
+    if out.suffix != ".zip":
+        raise PrimerError(f"--out must end in .zip (SB3 adds it otherwise): {out}")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp")
+    shutil.copyfile(ws.path(info.path) / "model.zip", tmp)
+    tmp.replace(out)
+    return info
