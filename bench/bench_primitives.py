@@ -18,17 +18,17 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from core.autolabel import candidates, label_auto  # noqa: E402
-from core.discriminator import get_discriminator_info  # noqa: E402
-from core.discriminator_job import run_discriminator_job  # noqa: E402, F401 (import check)
-from core.episodes import list_episodes, record  # noqa: E402
-from core.evaluate import EvalConfig, evaluate  # noqa: E402
-from core.goals import add_goal  # noqa: E402
-from core.jobs import Job, submit, wait_job  # noqa: E402
-from core.ppo import PPOConfig  # noqa: E402
-from core.presets import load_preset  # noqa: E402
-from core.primitives import get_primitive, load_policy  # noqa: E402
-from core.workspace import Workspace  # noqa: E402
+from core.autolabel import candidates, label_auto
+from core.discriminator import get_discriminator_info
+from core.discriminator_job import run_discriminator_job  # noqa: F401 (import check)
+from core.episodes import list_episodes, record
+from core.evaluate import EvalConfig, evaluate
+from core.goals import add_goal
+from core.jobs import Job, submit, wait_job
+from core.ppo import PPOConfig
+from core.presets import load_preset
+from core.primitives import get_primitive, load_policy
+from core.workspace import Workspace
 
 LABELS = 400
 

@@ -49,6 +49,10 @@ class DiscriminatorConfig:
     """Fewer labels than this is an error: there is nothing to learn from."""
     seed: int = 0
     """Seed of the split, the bootstrap and the initial weights."""
+    support_decay: float = 10.0
+    """Outside the labelled data's range a network's output is a guess; the probability is
+    multiplied by exp(-support_decay * distance outside, in units of each feature's range),
+    so PPO cannot farm states nobody labelled. 0 turns this off."""
 
 
 @dataclass(frozen=True)
@@ -199,6 +203,7 @@ def train_discriminator(
     rng = np.random.default_rng(cfg.seed)
     train, held = stratified_split(y, cfg.holdout, rng)
     members, epochs = fit_ensemble(x[train], y[train], cfg)
+    support = {"lo": x.min(axis=0).tolist(), "hi": x.max(axis=0).tolist()}
     p = ensemble_probs(members, x[held]).mean(axis=0)
     metrics = classification_metrics(p, y[held])
     metrics.update(
@@ -209,11 +214,16 @@ def train_discriminator(
         epochs=float(epochs),
         seconds=time.monotonic() - t0,
     )
-    return _save(ws, goal, members, cfg, metrics)
+    return _save(ws, goal, members, cfg, metrics, support)
 
 
 def _save(
-    ws: Workspace, goal: Goal, members: list[MLP], cfg: DiscriminatorConfig, metrics: dict[str, float]
+    ws: Workspace,
+    goal: Goal,
+    members: list[MLP],
+    cfg: DiscriminatorConfig,
+    metrics: dict[str, float],
+    support: dict[str, list[float]],
 ) -> DiscriminatorInfo:
     info = validate_env(ws.env_id, ws.env_kwargs)
     row = ws.query("SELECT COALESCE(MAX(version), 0) AS v FROM discriminators WHERE goal_id = ?", (goal.id,))
@@ -228,6 +238,8 @@ def _save(
             "features": goal.features,
             "obs_dim": int(np.prod(info.obs_shape)),
             "n_actions": info.n_actions,
+            "support": support,
+            "support_decay": cfg.support_decay,
         },
     )
     (ws.path(rel) / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
@@ -267,7 +279,7 @@ def get_discriminator_info(ws: Workspace, goal_name: str, version: int | None = 
     else:
         rows = ws.query(_SELECT + " WHERE d.goal_id = ? AND d.version = ?", (goal.id, version))
     if not rows:
-        which = "any discriminator" if version is None else f"discriminator version {version}"
+        which = "discriminator yet" if version is None else f"discriminator version {version}"
         raise PrimerError(f"goal {goal_name!r} has no {which}: `primer train-discriminator {goal_name}`")
     return _info(rows[0])
 
@@ -281,13 +293,27 @@ class Discriminator:
         self.features: str = meta["features"]
         self.n_actions: int = meta["n_actions"]
         self.obs_dim: int = meta["obs_dim"]
+        support = meta.get("support")
+        self.decay = float(meta.get("support_decay", 0.0)) if support else 0.0
+        if support:
+            self.lo = np.asarray(support["lo"], dtype=np.float32)
+            self.width = np.asarray(support["hi"], dtype=np.float32) - self.lo + 1e-6
 
     def featurize(self, obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
         return goal_features(self.features, obs, actions, self.n_actions)
 
     def prob(self, obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
-        p: np.ndarray = ensemble_probs(self.members, self.featurize(obs, actions)).mean(axis=0)
+        x = self.featurize(obs, actions)
+        p: np.ndarray = ensemble_probs(self.members, x).mean(axis=0)
+        if self.decay:
+            p = p * np.exp(-self.decay * self.outside(x))
         return p
+
+    def outside(self, x: np.ndarray) -> np.ndarray:
+        """How far each row lies outside the labelled range, in units of each feature's range."""
+        rel = (x - self.lo) / self.width
+        excess: np.ndarray = (np.maximum(0.0, -rel) + np.maximum(0.0, rel - 1.0)).sum(axis=1)
+        return excess
 
 
 def load_discriminator(ws: Workspace, goal_name: str, version: int | None = None) -> Discriminator:

@@ -45,6 +45,15 @@ class PPOConfig:
     """Seed of PPO and of the training envs (offset by TRAIN_SEED_BASE)."""
     checkpoint_every: int = 50_000
     """Env steps between checkpoints (a resumed job continues from the last one)."""
+    reward: str = "log_prob"
+    """"prob": reward = P(goal); "log_prob": reward = log(max(P(goal), prob_floor)), a cost
+    that still ranks states the discriminator calls unlikely (and, with the support
+    decay, grows with the distance from labelled states), instead of a flat zero."""
+    prob_floor: float = 1e-4
+    """Smallest probability the log reward sees (so one step costs at most ~9.2)."""
+    absorbing: bool = True
+    """Value a terminated episode as staying in its last state until the time limit
+    (see `core.rewards`); False ends the reward with the episode."""
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)

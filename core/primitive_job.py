@@ -16,6 +16,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 
 from core.discriminator import Discriminator, get_discriminator_info
+from core.envs import validate_env
 from core.ppo import PPOConfig, make_vec_env, ppo_kwargs
 from core.primitives import register_primitive
 from core.rewards import DiscriminatorReward
@@ -64,8 +65,14 @@ def run_ppo_job(ctx: "JobContext") -> dict[str, Any]:
     cfg = PPOConfig.from_json(conf.get("ppo", {}))
     total = int(conf["steps"])
     info = get_discriminator_info(ctx.ws, conf["goal"], conf.get("disc_version"))
+    horizon = validate_env(ctx.ws.env_id, ctx.ws.env_kwargs).max_episode_steps or 1000
     venv = DiscriminatorReward(
-        make_vec_env(ctx.ws.env_id, ctx.ws.env_kwargs, cfg), Discriminator(ctx.ws, info)
+        make_vec_env(ctx.ws.env_id, ctx.ws.env_kwargs, cfg),
+        Discriminator(ctx.ws, info),
+        absorbing=cfg.absorbing,
+        gamma=cfg.gamma,
+        horizon=horizon,
+        log_floor=cfg.prob_floor if cfg.reward == "log_prob" else None,
     )
     ckpt = ctx.dir / "checkpoint"
     tb = str(ctx.dir / "tensorboard")

@@ -5,6 +5,14 @@ probability for all envs at once (a per-env reward wrapper would call the
 network once per env step and runs about 3x slower here). It uses the true
 terminal observation SB3 keeps in `infos`, and keeps the env's own reward in
 `infos[i]["env_reward"]` for logging.
+
+Termination: a reward in [0, 1] per step makes every early end a loss, so a
+primitive whose goal ends episodes ("drop") would learn to fire its engines
+just to live longer. With `absorbing=True` a terminated episode is treated as
+staying in its last state until the time limit: the final step also earns the
+discounted sum of that state's reward over the steps left. A crash that is not
+the goal is then worth what it is (nothing), and a goal that ends the episode
+is not punished for ending it. Truncation (the time limit) adds nothing.
 """
 
 from typing import Any
@@ -17,16 +25,31 @@ from core.discriminator import Discriminator
 
 
 class DiscriminatorReward(VecEnvWrapper):
-    """reward_t = P(goal | s_{t+1}) for `obs` goals, P(goal | s_t, a_t) for `obs+action` goals."""
+    """reward_t = P(goal | s_{t+1}) for `obs` goals, P(goal | s_t, a_t) for `obs+action` goals,
+    or its log (floored at `log_floor`) when `log_floor` is set."""
 
-    def __init__(self, venv: VecEnv, disc: Discriminator) -> None:
+    def __init__(
+        self,
+        venv: VecEnv,
+        disc: Discriminator,
+        absorbing: bool = False,
+        gamma: float = 0.999,
+        horizon: int = 1000,
+        log_floor: float | None = None,
+    ) -> None:
         super().__init__(venv)
         self.disc = disc
+        self.log_floor = log_floor
+        self.absorbing = absorbing
+        self.gamma = gamma
+        self.horizon = horizon
         self._obs: np.ndarray | None = None
         self._actions: np.ndarray | None = None
+        self._t = np.zeros(venv.num_envs, dtype=np.int64)
 
     def reset(self) -> Any:
         obs = self.venv.reset()
+        self._t[:] = 0
         self._obs = np.asarray(obs)
         return obs
 
@@ -44,7 +67,19 @@ class DiscriminatorReward(VecEnvWrapper):
             for i in np.flatnonzero(dones).tolist():
                 reached[i] = infos[i]["terminal_observation"]
             reward = self.disc.prob(reached)
+        if self.log_floor is not None:
+            reward = np.log(np.maximum(reward, self.log_floor))
+        self._t += 1
         for i, info in enumerate(infos):
             info["env_reward"] = float(env_reward[i])
+            if dones[i]:
+                if self.absorbing and not info.get("TimeLimit.truncated", False):
+                    reward[i] += reward[i] * self.tail(int(self._t[i]))
+                self._t[i] = 0
         self._obs = np.asarray(obs)
         return obs, reward.astype(np.float32), dones, infos
+
+    def tail(self, t: int) -> float:
+        """sum_{k=1}^{horizon - t} gamma^k: the discounted steps an absorbed end stands for."""
+        n = max(0, self.horizon - t)
+        return float(self.gamma * (1 - self.gamma**n) / (1 - self.gamma))

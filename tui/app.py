@@ -39,6 +39,14 @@ class PrimerApp(App[None]):
         screen, episode, step = self._start
         if screen == "label" and episode is not None:
             self.push_screen(LabelScreen(episode, self.goal, step))
+        elif screen == "goals":
+            from tui.screens.goals import GoalsScreen
+
+            self.push_screen(GoalsScreen())
+        elif screen == "jobs":
+            from tui.screens.jobs import JobsScreen
+
+            self.push_screen(JobsScreen())
 
     def on_unmount(self) -> None:
         self.frames.close()

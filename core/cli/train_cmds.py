@@ -109,6 +109,23 @@ def cmd_score(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_suggest(args: argparse.Namespace) -> int:
+    from core.suggest import suggest
+
+    with open_ws(args) as ws:
+        picks = suggest(ws, args.goal, args.count, seed=args.seed)
+    if args.json:
+        emit_json([s.to_json() for s in picks])
+    else:
+        print(
+            table(
+                [(s.episode, s.step, s.probability, s.disagreement, s.score) for s in picks],
+                ["episode", "step", "p(goal)", "disagreement", "score"],
+            )
+        )
+    return 0
+
+
 def cmd_train_primitive(args: argparse.Namespace) -> int:
     if args.steps < 1:
         raise PrimerError("--steps must be at least 1")
@@ -270,6 +287,14 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument("goal", metavar="GOAL")
     p.add_argument("episode", type=int, metavar="EPISODE")
     p.set_defaults(func=cmd_score)
+
+    p = sub.add_parser(
+        "suggest", parents=[common], help="frames whose labels would teach the discriminator most"
+    )
+    p.add_argument("goal", metavar="GOAL")
+    p.add_argument("--count", type=int, default=10, metavar="K")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=cmd_suggest)
 
     p = sub.add_parser("train-primitive", parents=[common], help="train a PPO primitive (as a job)")
     p.add_argument("name", metavar="NAME")

@@ -17,7 +17,7 @@ from core.workspace import Workspace
 DEFAULT_ENV = "LunarLander-v3"
 DEFAULT_EPISODES = 20
 PROTOCOLS = ("auto", "kitty", "sixel", "halfcell", "unicode")
-SCREENS = ("episodes", "label")
+SCREENS = ("episodes", "label", "goals", "jobs")
 
 
 def ensure_default_workspace(root: object) -> None:

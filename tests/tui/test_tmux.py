@@ -1,6 +1,7 @@
 """The app in a real terminal (tmux, 120x40): pictures, keys, saved labels, latency."""
 
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -38,3 +39,37 @@ def test_key_to_frame_within_50ms_warm(ws_path: Path) -> None:
     with TmuxSession(primer(ws_path, "--screen", "label", "--goal", "stable", "--episode", "2")) as tmux:
         result = tmuxprobe.key_to_frame_latency(tmux, presses=25, warm=30)
     assert result["median_ms"] < 50, result
+
+
+def test_ui_responsive_while_ppo_trains(ws_path: Path) -> None:
+    """A key is handled (its frame on screen) within 100 ms while a PPO job runs."""
+    from core.autolabel import label_auto
+    from core.discriminator import DiscriminatorConfig, train_discriminator
+    from core.jobs import cancel_job, get_job, submit, wait_job
+    from core.ppo import PPOConfig
+
+    with Workspace.open(ws_path) as ws:
+        label_auto(ws, "stable", "lunarlander:stable", 80, seed=0)
+        info = train_discriminator(ws, "stable", DiscriminatorConfig(max_epochs=30, patience=10))
+        conf = {
+            "primitive": "busy",
+            "goal": "stable",
+            "disc_version": info.version,
+            "steps": 10**7,
+            "ppo": PPOConfig().to_json(),
+        }
+        job = submit(ws, "ppo", "busy", conf, total=10**7)
+    try:
+        with Workspace.open(ws_path) as ws:
+            deadline = time.monotonic() + 60
+            while get_job(ws, job.id).step == 0 and time.monotonic() < deadline:
+                time.sleep(0.2)  # PPO is really stepping
+        with TmuxSession(primer(ws_path, "--screen", "label", "--goal", "stable", "--episode", "2")) as tmux:
+            result = tmuxprobe.key_to_frame_latency(tmux, presses=25, warm=30)
+        with Workspace.open(ws_path) as ws:
+            assert get_job(ws, job.id).state == "running"
+    finally:
+        with Workspace.open(ws_path) as ws:
+            cancel_job(ws, job.id)
+            wait_job(ws, job.id)
+    assert result["p90_ms"] < 100, result

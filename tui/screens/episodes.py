@@ -37,6 +37,8 @@ class EpisodesScreen(Screen[None]):
         Binding("r", "restart", "restart"),
         Binding("enter,l", "label", "label"),
         Binding("g", "pick_goal", "goal"),
+        Binding("G", "goals", "goals & primitives"),
+        Binding("J", "jobs", "jobs"),
         Binding("q", "quit_app", "quit"),
     ]
 
@@ -219,6 +221,16 @@ class EpisodesScreen(Screen[None]):
                 self._title()
 
         self.app.push_screen(GoalPicker(self.ws, self.app.goal), picked)  # type: ignore[attr-defined]
+
+    def action_goals(self) -> None:
+        from tui.screens.goals import GoalsScreen
+
+        self.app.push_screen(GoalsScreen())
+
+    def action_jobs(self) -> None:
+        from tui.screens.jobs import JobsScreen
+
+        self.app.push_screen(JobsScreen())
 
     def action_quit_app(self) -> None:
         self.app.exit()

@@ -51,6 +51,7 @@ class LabelScreen(Screen[None]):
         Binding("escape", "cancel_range", "no range", show=False),
         Binding("u", "undo", "undo"),
         Binding("g", "pick_goal", "goal"),
+        Binding("s", "suggested", "suggested frame"),
         Binding("pagedown,greater_than_sign", "episode(1)", "next ep"),
         Binding("pageup,less_than_sign", "episode(-1)", "prev ep", show=False),
         Binding("q", "back", "back"),
@@ -65,6 +66,8 @@ class LabelScreen(Screen[None]):
         self.undo_stack: list[tuple[str, int, Previous]] = []
         self.range_start: int | None = None
         self.info: EpisodeInfo | None = None
+        self.probs: list[float] | None = None
+        self.suggestions: list[tuple[int, int]] = []
         self._last_key = time.monotonic()
         self._seconds = 0.0
         self._keys = 0
@@ -116,7 +119,20 @@ class LabelScreen(Screen[None]):
         else:
             self.labels = {}
         self.query_one(Timeline).set_labels(self.labels)
+        self.load_probs()
         self.refresh_view()
+
+    def load_probs(self) -> None:
+        from core.discriminator import score_episode
+
+        probs = None
+        if self.goal_name:
+            try:
+                probs = [float(p) for p in score_episode(self.ws, self.goal_name, self.episode_id)]
+            except PrimerError:
+                probs = None
+        self.probs = probs
+        self.query_one(Timeline).set_probs(probs)
 
     def refresh_view(self) -> None:
         assert self.info is not None
@@ -145,6 +161,8 @@ class LabelScreen(Screen[None]):
             ep_pos = sum(self.labels.values())
             parts.append(f"goal +{c['positive']} −{c['negative']}")
             parts.append(f"this episode +{ep_pos} −{len(self.labels) - ep_pos}")
+        if self.probs is not None and self.step < len(self.probs):
+            parts.append(f"p(goal) {self.probs[self.step]:.2f}")
         if self.range_start is not None:
             lo, hi = sorted((self.range_start, self.step))
             parts.append(f"[b]range {lo}..{hi}[/b] ({hi - lo + 1} frames): p/n to label, esc to cancel")
@@ -320,6 +338,41 @@ class LabelScreen(Screen[None]):
             self.step = min(prev)
         self.reload_labels()
         self.notify(f"undone: {len(prev)} frame(s) of {goal!r} restored")
+
+    def action_suggested(self) -> None:
+        """Jump to the next frame active labelling suggests (computed in a worker)."""
+        if not self.goal_name:
+            self.notify("pick a goal first (g)", severity="warning")
+            return
+        while self.suggestions:
+            episode, step = self.suggestions.pop(0)
+            if episode == self.episode_id and step in self.labels:
+                continue
+            if episode != self.episode_id:
+                self.load_episode(episode, step)
+            else:
+                self.step = step
+                self.refresh_view()
+            self.notify(f"suggested: episode {episode} step {step} ({len(self.suggestions)} more)", timeout=2)
+            return
+        self.notify("finding the frames that would teach the discriminator most…", timeout=2)
+        self.find_suggestions(self.goal_name)
+
+    @work(thread=True, exclusive=True, group="suggest")
+    def find_suggestions(self, goal: str) -> None:
+        from core.suggest import suggest
+
+        try:
+            picks = [(s.episode, s.step) for s in suggest(self.ws, goal, 20)]
+        except PrimerError as exc:
+            self.app.call_from_thread(self.notify, str(exc), severity="warning")
+            return
+        self.app.call_from_thread(self._suggested, picks)
+
+    def _suggested(self, picks: list[tuple[int, int]]) -> None:
+        self.suggestions = picks
+        if picks:
+            self.action_suggested()
 
     def action_pick_goal(self) -> None:
         from tui.screens.goal_picker import GoalPicker

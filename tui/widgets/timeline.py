@@ -20,12 +20,16 @@ MIXED = "#d29922"
 EMPTY = "#484f58"
 _STYLE = {c: Style(color=c) for c in (POSITIVE, NEGATIVE, MIXED, EMPTY)}
 _MARK = Style(bold=True)
+_PROB = Style(color="#58a6ff")
+_DIM = Style(color="#6e7681", italic=True)
+_LEVELS = " ▁▂▃▄▅▆▇█"
 
 
 class Timeline(Widget):
-    """Two lines: label colours per bucket of steps, then the cursor and range."""
+    """Three lines: label colours per bucket of steps, the cursor and range, and the
+    discriminator's probability (the highest in each bucket)."""
 
-    DEFAULT_CSS = "Timeline { height: 2; width: 100%; }"
+    DEFAULT_CSS = "Timeline { height: 3; width: 100%; }"
 
     length: reactive[int] = reactive(0)
     cursor: reactive[int] = reactive(0)
@@ -34,12 +38,28 @@ class Timeline(Widget):
     def __init__(self, **kwargs: object) -> None:
         super().__init__(**kwargs)  # type: ignore[arg-type]
         self.labels: dict[int, bool] = {}
+        self.probs: list[float] | None = None
         self._bar: tuple[int, Strip] | None = None
 
     def set_labels(self, labels: dict[int, bool]) -> None:
         self.labels = dict(labels)
         self._bar = None
         self.refresh()
+
+    def set_probs(self, probs: list[float] | None) -> None:
+        """The discriminator's probability per step, drawn as a third line (None: hide)."""
+        self.probs = probs
+        self.refresh()
+
+    def prob_line(self, width: int) -> Strip:
+        if not self.probs:
+            return Strip([Segment("no discriminator yet (train one on the Goals screen)", _DIM)], width)
+        cells = []
+        for b in range(width):
+            lo = b * len(self.probs) // width
+            hi = max(lo + 1, (b + 1) * len(self.probs) // width)
+            cells.append(_LEVELS[min(8, round(8 * max(self.probs[lo:hi])))])
+        return Strip([Segment("".join(cells), _PROB)], width)
 
     def watch_length(self) -> None:
         self._bar = None
@@ -82,4 +102,6 @@ class Timeline(Widget):
             return self._bar[1]
         if y == 1:
             return Strip([Segment(self.marks(width), _MARK)], width)
+        if y == 2:
+            return self.prob_line(width)
         return Strip.blank(width)

@@ -1,0 +1,76 @@
+"""One primitive-training experiment: a discriminator and PPO variant on a copy of a workspace.
+
+    python bench/exp_primitive.py --base WS --goal stable --name stabilize --out DIR
+        [--decay 10] [--reward prob|log_prob] [--absorbing 0|1] [--n-steps 1024] [--steps 300000]
+
+Prints the hold rate (deterministic and sampled) on 50 unseen seeds. Every
+attempt and its figure is recorded in docs/primitives.md.
+"""
+
+import argparse
+import json
+import shutil
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from core.discriminator import DiscriminatorConfig, train_discriminator
+from core.evaluate import EvalConfig, evaluate
+from core.jobs import submit, wait_job
+from core.ppo import PPOConfig
+from core.workspace import Workspace
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--base", required=True)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--goal", default="stable")
+    ap.add_argument("--name", default="exp")
+    ap.add_argument("--decay", type=float, default=10.0)
+    ap.add_argument("--reward", default="prob")
+    ap.add_argument("--absorbing", type=int, default=1)
+    ap.add_argument("--n-steps", type=int, default=1024)
+    ap.add_argument("--n-epochs", type=int, default=4)
+    ap.add_argument("--steps", type=int, default=300_000)
+    args = ap.parse_args()
+    out = Path(args.out)
+    shutil.rmtree(out, ignore_errors=True)
+    shutil.copytree(args.base, out, ignore=shutil.ignore_patterns("jobs", "primitives"))
+    ws = Workspace.open(out)
+    with ws.transaction() as db:
+        db.execute("DELETE FROM primitives")
+        db.execute("DELETE FROM jobs")
+    info = train_discriminator(ws, args.goal, DiscriminatorConfig(support_decay=args.decay))
+    cfg = replace(
+        PPOConfig(),
+        reward=args.reward,
+        absorbing=bool(args.absorbing),
+        n_steps=args.n_steps,
+        n_epochs=args.n_epochs,
+    )
+    conf = {
+        "primitive": args.name,
+        "goal": args.goal,
+        "disc_version": info.version,
+        "steps": args.steps,
+        "ppo": cfg.to_json(),
+    }
+    job = wait_job(ws, submit(ws, "ppo", args.name, conf, total=args.steps).id)
+    assert job.state == "done", job.error
+    res = {"args": vars(args), "accuracy": info.metrics["accuracy"], "seconds": job.seconds}
+    for det in (True, False):
+        r = evaluate(ws, args.name, EvalConfig(episodes=50, deterministic=det))
+        res["deterministic" if det else "sampled"] = {
+            "hold": r["hold_rate"]["mean"],
+            "ci95": r["hold_rate"]["ci95"],
+            "return": r["return"]["mean"],
+            "length": r["episode_length"],
+        }
+    print(json.dumps(res))
+
+
+if __name__ == "__main__":
+    main()

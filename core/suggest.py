@@ -1,0 +1,112 @@
+"""Active labelling: which unlabelled frames would teach a goal's discriminator most.
+
+A frame scores high where the discriminator is unsure (probability near 0.5)
+and where its ensemble members disagree. Picks are spread out: at most a few
+per episode and never two within `min_gap` steps, because neighbouring frames
+are nearly the same example. Before a discriminator can be trained (too few
+labels, or one class only) suggestions are random frames spread over episodes.
+"""
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from core.discriminator import (
+    DiscriminatorConfig,
+    check_trainable,
+    ensemble_probs,
+    fit_ensemble,
+    labelled_dataset,
+)
+from core.envs import validate_env
+from core.episodes import list_episodes, load_rollout
+from core.errors import PrimerError
+from core.features import goal_features
+from core.goals import get_goal, labelable_steps
+from core.nets import MLP
+from core.workspace import Workspace
+
+QUICK = DiscriminatorConfig(max_epochs=150, patience=20)
+
+
+@dataclass(frozen=True)
+class Suggestion:
+    episode: int
+    step: int
+    probability: float
+    disagreement: float
+    score: float
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def unlabelled_frames(ws: Workspace, goal_name: str) -> tuple[np.ndarray, np.ndarray]:
+    """(episode, step) refs and features of every labelable, unlabelled frame."""
+    goal = get_goal(ws, goal_name)
+    n_actions = validate_env(ws.env_id, ws.env_kwargs).n_actions
+    labelled = {
+        (int(r[0]), int(r[1]))
+        for r in ws.query("SELECT episode_id, step FROM labels WHERE goal_id = ?", (goal.id,))
+    }
+    refs, feats = [], []
+    for info in list_episodes(ws):
+        ro = load_rollout(ws, info.id)
+        steps = np.array([s for s in labelable_steps(goal, ro.length) if (info.id, s) not in labelled])
+        if len(steps) == 0:
+            continue
+        acts = ro.actions[steps] if goal.features == "obs+action" else None
+        feats.append(goal_features(goal.features, ro.observations[steps], acts, n_actions))
+        refs.append(np.stack([np.full(len(steps), info.id), steps], axis=1))
+    if not refs:
+        return np.zeros((0, 2), np.int64), np.zeros((0, 1), np.float32)
+    return np.concatenate(refs), np.concatenate(feats)
+
+
+def spread_pick(refs: np.ndarray, score: np.ndarray, count: int, min_gap: int = 5) -> list[int]:
+    """Indices of the best-scoring rows, spread over episodes and apart within one."""
+    n_eps = len(np.unique(refs[:, 0]))
+    per_episode = max(1, math.ceil(2 * count / max(n_eps, 1)))
+    taken: dict[int, list[int]] = {}
+    picks: list[int] = []
+    for i in np.argsort(-score, kind="stable"):
+        ep, step = int(refs[i, 0]), int(refs[i, 1])
+        mine = taken.setdefault(ep, [])
+        if len(mine) >= per_episode or any(abs(step - s) < min_gap for s in mine):
+            continue
+        mine.append(step)
+        picks.append(int(i))
+        if len(picks) == count:
+            break
+    return picks
+
+
+def suggest(
+    ws: Workspace, goal_name: str, count: int, seed: int = 0, members: list[MLP] | None = None
+) -> list[Suggestion]:
+    """`count` frames to label next, best first."""
+    if count < 1:
+        raise PrimerError("--count must be at least 1")
+    refs, feats = unlabelled_frames(ws, goal_name)
+    if len(refs) == 0:
+        raise PrimerError(f"every frame is labelled for {goal_name!r}; record more episodes")
+    if members is None:
+        x, y, _ = labelled_dataset(ws, get_goal(ws, goal_name))
+        try:
+            check_trainable(y, goal_name, QUICK)
+        except PrimerError:
+            rng = np.random.default_rng(seed)
+            picks = spread_pick(refs, rng.random(len(refs)), count)
+            return [
+                Suggestion(int(refs[i, 0]), int(refs[i, 1]), float("nan"), float("nan"), 0.0) for i in picks
+            ]
+        members, _ = fit_ensemble(x, y, QUICK)
+    probs = ensemble_probs(members, feats)
+    p, spread = probs.mean(axis=0), probs.std(axis=0)
+    score = (1.0 - np.abs(2.0 * p - 1.0)) + 2.0 * spread
+    return [
+        Suggestion(int(refs[i, 0]), int(refs[i, 1]), float(p[i]), float(spread[i]), float(score[i]))
+        for i in spread_pick(refs, score, count)
+    ]

@@ -1,0 +1,79 @@
+import json
+
+import numpy as np
+import pytest
+
+from core.autolabel import label_auto
+from core.discriminator import (
+    DiscriminatorConfig,
+    classification_metrics,
+    list_discriminators,
+    load_discriminator,
+    score_episode,
+    stratified_split,
+    train_discriminator,
+)
+from core.episodes import load_rollout
+from core.errors import PrimerError
+from core.features import goal_features
+from core.labels import set_labels
+from core.workspace import Workspace
+
+FAST = DiscriminatorConfig(max_epochs=60, patience=15)
+
+
+def test_features_one_hot_actions() -> None:
+    obs = np.zeros((3, 2), np.float32)
+    f = goal_features("obs+action", obs, np.array([0, 3, 1]), 4)
+    assert f.shape == (3, 6) and f[1, 2 + 3] == 1 and f[1].sum() == 1
+    assert goal_features("obs", obs, None, 4).shape == (3, 2)
+
+
+def test_stratified_split_keeps_both_classes() -> None:
+    y = np.array([1.0] * 10 + [0.0] * 30)
+    rest, held = stratified_split(y, 0.2, np.random.default_rng(0))
+    assert len(set(rest) & set(held)) == 0 and len(rest) + len(held) == 40
+    assert y[held].sum() == 2 and (y[held] == 0).sum() == 6
+
+
+def test_metrics() -> None:
+    m = classification_metrics(np.array([0.9, 0.8, 0.2, 0.6]), np.array([1.0, 1.0, 0.0, 0.0]))
+    assert m["accuracy"] == 0.75 and m["precision"] == pytest.approx(2 / 3) and m["recall"] == 1.0
+    assert 0 <= m["brier"] <= 1 and 0 <= m["ece"] <= 1
+
+
+def test_train_save_load_score(ws: Workspace) -> None:
+    label_auto(ws, "stable", "lunarlander:stable", 200, seed=0)
+    info = train_discriminator(ws, "stable", FAST)
+    assert info.version == 1 and info.metrics["accuracy"] > 0.8
+    assert {"accuracy", "precision", "recall", "brier", "ece"} <= set(info.metrics)
+    files = {p.name for p in ws.path(info.path).iterdir()}
+    assert {"model.safetensors", "spec.json", "config.json", "metrics.json"} <= files
+    assert json.loads((ws.path(info.path) / "config.json").read_text())["members"] == 3
+    again = train_discriminator(ws, "stable", FAST)
+    assert again.version == 2 and [d.version for d in list_discriminators(ws)] == [1, 2]
+    disc = load_discriminator(ws, "stable")
+    ro = load_rollout(ws, 1)
+    p = score_episode(ws, "stable", 1)
+    assert p.shape == (ro.length + 1,) and np.all((p >= 0) & (p <= 1))
+    assert np.allclose(disc.prob(ro.observations), p)
+
+
+def test_action_goal_scores_actions(ws: Workspace) -> None:
+    label_auto(ws, "off", "lunarlander:off", 120, seed=0)
+    info = train_discriminator(ws, "off", FAST)
+    assert info.metrics["accuracy"] >= 0.95
+    ro = load_rollout(ws, 2)
+    p = score_episode(ws, "off", 2)
+    assert p.shape == (ro.length,)
+    assert np.mean((p > 0.5) == (ro.actions == 0)) > 0.95
+
+
+def test_too_few_or_one_class_is_a_clear_error(ws: Workspace) -> None:
+    with pytest.raises(PrimerError, match="has 0 labels"):
+        train_discriminator(ws, "stable", FAST)
+    set_labels(ws, "stable", 1, list(range(20)), True)
+    with pytest.raises(PrimerError, match="20 positive and 0 negative"):
+        train_discriminator(ws, "stable", FAST)
+    with pytest.raises(PrimerError, match="has no discriminator yet"):
+        load_discriminator(ws, "stable")

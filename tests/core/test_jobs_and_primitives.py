@@ -1,0 +1,141 @@
+"""Jobs end to end with tiny PPO budgets: train, evaluate, export, record, kill -9, cancel, resume."""
+
+import json
+import os
+import signal
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+from stable_baselines3 import PPO
+
+from core.autolabel import label_auto
+from core.discriminator import DiscriminatorConfig, get_discriminator_info, train_discriminator
+from core.envs import make_env
+from core.episodes import list_episodes, load_rollout
+from core.errors import PrimerError
+from core.jobs import cancel_job, get_job, pump, resume_job, submit, wait_job
+from core.ppo import PPOConfig
+from core.primitives import get_primitive, list_primitives
+from core.workspace import Workspace
+
+TINY = PPOConfig(n_envs=2, n_steps=256, batch_size=64, n_epochs=1, checkpoint_every=1024)
+Run = Callable[..., tuple[int, str, str]]
+
+
+@pytest.fixture
+def trained(ws: Workspace) -> Workspace:
+    label_auto(ws, "stable", "lunarlander:stable", 150, seed=0)
+    train_discriminator(ws, "stable", DiscriminatorConfig(max_epochs=50, patience=10))
+    return ws
+
+
+def ppo_config(ws: Workspace, name: str, steps: int) -> dict[str, object]:
+    v = get_discriminator_info(ws, "stable").version
+    return {"primitive": name, "goal": "stable", "disc_version": v, "steps": steps, "ppo": TINY.to_json()}
+
+
+def wait_until(pred: Callable[[], bool], timeout: float = 120.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not pred():
+        assert time.monotonic() < deadline, "timed out"
+        time.sleep(0.1)
+
+
+def test_train_eval_export_record_via_cli(trained: Workspace, run_cli: Run, tmp_path: Path) -> None:
+    code, out, err = run_cli("train-discriminator", "stable", "--json")
+    assert code == 0, err
+    assert json.loads(out)["metrics"]["accuracy"] > 0.8
+    code, out, err = run_cli(
+        "train-primitive",
+        "tiny",
+        "--goal",
+        "stable",
+        "--steps",
+        "1024",
+        "--n-envs",
+        "2",
+        "--n-steps",
+        "256",
+        "--wait",
+        "--json",
+    )
+    assert code == 0, err
+    job = json.loads(out)
+    assert job["state"] == "done" and job["step"] >= 1024 and job["result"]["primitive"] == "tiny"
+    assert (trained.root / job["log_path"]).exists()
+    assert any((trained.root / "jobs" / str(job["id"]) / "tensorboard").rglob("events.out.tfevents*"))
+    code, out, _ = run_cli("primitives", "--json")
+    assert [p["name"] for p in json.loads(out)] == ["tiny"]
+    code, out, _ = run_cli("eval", "tiny", "--episodes", "4", "--json")
+    report = json.loads(out)
+    assert code == 0 and report["episodes"] == 4
+    for key in ("return", "discriminator_score", "landing"):
+        assert len(report[key]["ci95"]) == 2
+    assert report["hold_rate"]["preset"] == "lunarlander:stable"
+    zip_path = tmp_path / "tiny.zip"
+    assert run_cli("export", "tiny", "--out", str(zip_path))[0] == 0
+    model = PPO.load(zip_path, device="cpu")
+    env = make_env("LunarLander-v3")
+    obs, _ = env.reset(seed=3)
+    action, _ = model.predict(obs, deterministic=True)
+    assert env.action_space.contains(int(action))
+    before = len(list_episodes(trained))
+    code, out, _ = run_cli("record", "--episodes", "2", "--policy", "tiny", "--json")
+    rows = json.loads(out)
+    assert code == 0 and [r["policy"] for r in rows] == ["tiny", "tiny"]
+    assert len(list_episodes(trained)) == before + 2
+    code, _, err = run_cli("train-primitive", "tiny", "--goal", "stable", "--steps", "10")
+    assert code == 2 and "already exists" in err
+
+
+def test_recording_with_a_primitive_is_repeatable(trained: Workspace, tmp_path: Path) -> None:
+    job = wait_job(trained, submit(trained, "ppo", "p", ppo_config(trained, "p", 512), total=512).id)
+    assert job.state == "done", job.error
+    from core.episodes import record
+    from core.primitives import load_policy
+
+    a = record(trained, 1, seed=77, policy=load_policy(trained, "p"))[0]
+    b = record(trained, 1, seed=77, policy=load_policy(trained, "p"))[0]
+    assert np.array_equal(load_rollout(trained, a.id).actions, load_rollout(trained, b.id).actions)
+
+
+def test_kill_9_marks_failed_and_resume_reaches_the_total(trained: Workspace) -> None:
+    total = 6144
+    job = submit(trained, "ppo", "k", ppo_config(trained, "k", total), total=total)
+    ckpt = trained.path(f"jobs/{job.id}/checkpoint/state.json")
+    wait_until(lambda: ckpt.exists())
+    os.kill(get_job(trained, job.id).pid or 0, signal.SIGKILL)
+    wait_until(lambda: (pump(trained), get_job(trained, job.id).state)[1] == "failed")
+    failed = get_job(trained, job.id)
+    assert "resume" in failed.error
+    done_before = json.loads(ckpt.read_text())["num_timesteps"]
+    assert 0 < done_before < total
+    resumed = wait_job(trained, resume_job(trained, job.id).id)
+    assert resumed.state == "done", resumed.error
+    prim = get_primitive(trained, "k")
+    rollout = TINY.n_envs * TINY.n_steps
+    assert total <= prim.steps < total + rollout
+
+
+def test_cancel_then_resume(trained: Workspace) -> None:
+    total = 20000
+    job = submit(trained, "ppo", "c", ppo_config(trained, "c", total), total=total)
+    wait_until(lambda: get_job(trained, job.id).step >= 1024)
+    cancel_job(trained, job.id)
+    cancelled = wait_job(trained, job.id)
+    assert cancelled.state == "cancelled" and cancelled.step < total
+    assert list_primitives(trained) == []
+    with pytest.raises(PrimerError, match="already cancelled"):
+        cancel_job(trained, job.id)
+    assert trained.path(f"jobs/{job.id}/checkpoint/model.zip").exists()
+
+
+def test_queued_jobs_wait_for_a_slot(trained: Workspace) -> None:
+    a = submit(trained, "ppo", "a", ppo_config(trained, "a", 1024), total=1024)
+    b = submit(trained, "ppo", "b", ppo_config(trained, "b", 1024), total=1024)
+    assert get_job(trained, a.id).state == "running" and get_job(trained, b.id).state == "queued"
+    assert wait_job(trained, b.id).state == "done"
+    assert get_job(trained, a.id).state == "done"

@@ -1,0 +1,72 @@
+"""Goals & Primitives and Jobs screens: start jobs with a key and watch them finish."""
+
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from core.autolabel import label_auto
+from core.discriminator import list_discriminators
+from core.jobs import list_jobs
+from core.labels import set_labels
+from core.workspace import Workspace
+from tests.tui.conftest import settle
+from tui.app import PrimerApp
+from tui.screens.goals import GoalsScreen
+from tui.screens.jobs import JobsScreen
+from tui.screens.label import LabelScreen
+from tui.widgets.timeline import Timeline
+
+
+def label_some(ws_path: Path) -> None:
+    with Workspace.open(ws_path) as ws:
+        label_auto(ws, "stable", "lunarlander:stable", 80, seed=0)
+
+
+async def test_train_discriminator_with_a_key(make_app: Callable[..., PrimerApp], ws_path: Path) -> None:
+    label_some(ws_path)
+    app = make_app(screen="goals")
+    async with app.run_test(size=(120, 40)) as pilot:
+        assert isinstance(app.screen, GoalsScreen)
+        await pilot.press("d")
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            await pilot.pause(0.3)
+            with Workspace.open(ws_path) as ws:
+                if list_discriminators(ws):
+                    break
+        await pilot.pause(0.8)
+        table = app.screen.query_one("#goal-table")
+        assert "v1" in str(table.get_row("stable"))  # type: ignore[attr-defined]
+        await pilot.press("J")
+        assert isinstance(app.screen, JobsScreen)
+        await pilot.press("q", "q")
+    with Workspace.open(ws_path) as ws:
+        assert [j.state for j in list_jobs(ws)] == ["done"]
+
+
+async def test_label_screen_shows_probability_and_suggestions(
+    make_app: Callable[..., PrimerApp], ws_path: Path
+) -> None:
+    label_some(ws_path)
+    with Workspace.open(ws_path) as ws:
+        from core.discriminator import DiscriminatorConfig, train_discriminator
+
+        train_discriminator(ws, "stable", DiscriminatorConfig(max_epochs=40, patience=10))
+        set_labels(ws, "stable", 3, [0], True)
+    app = make_app(screen="label", goal="stable", episode=3)
+    async with app.run_test(size=(120, 40)) as pilot:
+        screen = app.screen
+        assert isinstance(screen, LabelScreen)
+        probs = screen.query_one(Timeline).probs
+        assert probs is not None and len(probs) == screen.info.length + 1  # type: ignore[union-attr]
+        await pilot.press("s")
+        deadline = time.monotonic() + 30
+        while not screen.suggestions and time.monotonic() < deadline:
+            await pilot.pause(0.2)
+        await settle(pilot)
+        assert (screen.episode_id, screen.step) != (3, 0)
+        await pilot.press("p")
+    with Workspace.open(ws_path) as ws:
+        from core.labels import list_labels
+
+        assert len(list_labels(ws, "stable")) == 82

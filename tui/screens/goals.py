@@ -1,0 +1,291 @@
+"""Goals & Primitives: label counts, discriminators, PPO primitives, their jobs and evaluations.
+
+Every training starts a job (the same path as the CLI) and returns at once; the
+screen polls the workspace twice a second and draws the watched job's progress
+bar and training curve. Evaluation and recording run in worker threads.
+"""
+
+from typing import Any
+
+from textual import on, work
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Horizontal, Vertical
+from textual.screen import ModalScreen, Screen
+from textual.widgets import DataTable, Footer, Input, Label, ProgressBar, Sparkline, Static
+
+from core.discriminator import list_discriminators
+from core.episodes import list_episodes
+from core.errors import PrimerError
+from core.evaluate import EvalConfig, evaluate
+from core.goals import list_goals
+from core.jobs import Job, list_jobs, pump, read_events, submit
+from core.labels import label_counts
+from core.ppo import PPOConfig
+from core.primitives import check_new_primitive, list_primitives
+
+EVAL_EPISODES = 20
+RECORD_EPISODES = 10
+
+
+class TrainPrimitiveModal(ModalScreen[tuple[str, int] | None]):
+    """Ask for the new primitive's name and PPO steps."""
+
+    BINDINGS = [Binding("escape", "cancel", "cancel")]
+
+    def __init__(self, goal: str) -> None:
+        super().__init__()
+        self.goal = goal
+
+    def compose(self) -> ComposeResult:
+        with Vertical(id="train-modal"):
+            yield Label(f"Train a primitive on goal [b]{self.goal}[/b]  (enter: start · esc: cancel)")
+            yield Input(value=self.goal, placeholder="primitive name", id="prim-name")
+            yield Input(value="300000", placeholder="PPO env steps", id="prim-steps", type="integer")
+
+    @on(Input.Submitted)
+    def submitted(self) -> None:
+        name = self.query_one("#prim-name", Input).value.strip()
+        try:
+            steps = int(self.query_one("#prim-steps", Input).value)
+        except ValueError:
+            self.notify("steps must be a whole number", severity="error")
+            return
+        self.dismiss((name, steps))
+
+    def action_cancel(self) -> None:
+        self.dismiss(None)
+
+
+class GoalsScreen(Screen[None]):
+    BINDINGS = [
+        Binding("d", "train_discriminator", "train discriminator"),
+        Binding("t", "train_primitive", "train primitive"),
+        Binding("e", "evaluate", "evaluate"),
+        Binding("R", "record", "record with primitive"),
+        Binding("l", "label", "label goal"),
+        Binding("J", "jobs", "jobs"),
+        Binding("q,escape", "back", "back"),
+    ]
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.evals: dict[str, dict[str, Any]] = {}
+        self.watched: int | None = None
+
+    @property
+    def ws(self) -> Any:
+        return self.app.ws  # type: ignore[attr-defined]
+
+    def compose(self) -> ComposeResult:
+        yield Static(" [b]Goals & Primitives[/b]  ·  tab switches table", id="goals-title")
+        with Horizontal(id="goals-body"):
+            yield DataTable(id="goal-table", cursor_type="row", zebra_stripes=True)
+            yield DataTable(id="prim-table", cursor_type="row", zebra_stripes=True)
+        with Vertical(id="activity"):
+            yield Static(id="job-line")
+            yield ProgressBar(id="job-progress", total=1, show_eta=True)
+            yield Sparkline([], id="job-curve")
+            yield Static(id="eval-line")
+        yield Footer()
+
+    def on_mount(self) -> None:
+        self.query_one("#goal-table", DataTable).add_columns("goal", "features", "+", "−", "disc", "accuracy")
+        self.query_one("#prim-table", DataTable).add_columns(
+            "primitive", "goal", "steps", "time", "evaluation"
+        )
+        self.refresh_tables()
+        self.set_interval(0.5, self.poll)
+        self.query_one("#goal-table", DataTable).focus()
+
+    def on_screen_resume(self) -> None:
+        self.refresh_tables()
+
+    # -- data ----------------------------------------------------------------------
+
+    def _cursor_key(self, table_id: str) -> str | None:
+        table = self.query_one(table_id, DataTable)
+        if table.row_count == 0:
+            return None
+        return table.coordinate_to_cell_key(table.cursor_coordinate).row_key.value
+
+    def goal(self) -> str | None:
+        return self._cursor_key("#goal-table")
+
+    def primitive(self) -> str | None:
+        return self._cursor_key("#prim-table")
+
+    def refresh_tables(self) -> None:
+        latest = {d.goal: d for d in list_discriminators(self.ws)}
+        goals = self.query_one("#goal-table", DataTable)
+        row = goals.cursor_row
+        goals.clear()
+        for g in list_goals(self.ws):
+            c = label_counts(self.ws, g.name)
+            d = latest.get(g.name)
+            goals.add_row(
+                g.name,
+                g.features,
+                str(c["positive"]),
+                str(c["negative"]),
+                f"v{d.version}" if d else "—",
+                f"{d.metrics['accuracy']:.3f}" if d else "—",
+                key=g.name,
+            )
+        if goals.row_count:
+            goals.move_cursor(row=min(row, goals.row_count - 1))
+        prims = self.query_one("#prim-table", DataTable)
+        row = prims.cursor_row
+        prims.clear()
+        for p in list_primitives(self.ws):
+            prims.add_row(
+                p.name, p.goal or "", str(p.steps), f"{p.seconds:.0f}s", self._eval_text(p.name), key=p.name
+            )
+        if prims.row_count:
+            prims.move_cursor(row=min(row, prims.row_count - 1))
+
+    def _eval_text(self, name: str) -> str:
+        r = self.evals.get(name)
+        if r is None:
+            return "— (e)"
+        parts = []
+        if "hold_rate" in r:
+            parts.append(f"hold {r['hold_rate']['mean']:.2f}")
+        if "landing" in r:
+            parts.append(f"land {r['landing']['rate']:.2f}")
+        parts.append(f"ret {r['return']['mean']:.0f}")
+        return " ".join(parts)
+
+    def poll(self) -> None:
+        pump(self.ws)
+        jobs = list_jobs(self.ws)
+        job = self._watched_job(jobs)
+        if job is not None:
+            self.show_job(job)
+        if any(j.state == "done" and j.finished_at and j.id == self.watched for j in jobs):
+            self.refresh_tables()
+
+    def _watched_job(self, jobs: list[Job]) -> Job | None:
+        running = [j for j in jobs if j.state == "running"]
+        if running:
+            self.watched = running[-1].id
+        elif self.watched is None and jobs:
+            self.watched = jobs[-1].id
+        return next((j for j in jobs if j.id == self.watched), None)
+
+    def show_job(self, job: Job) -> None:
+        self.query_one("#job-line", Static).update(
+            f" job {job.id} · {job.kind} [b]{job.name}[/b] · {job.state} · {job.step}/{job.total}"
+            f" · {job.seconds:.0f}s" + (f" · {job.error.splitlines()[0]}" if job.error else "")
+        )
+        bar = self.query_one(ProgressBar)
+        bar.update(total=max(job.total, 1), progress=min(job.step, job.total))
+        if job.kind == "ppo":
+            curve = [e["metrics"].get("learned_reward_per_step") for e in read_events(self.ws, job.id)]
+            self.query_one(Sparkline).data = [float(v) for v in curve if isinstance(v, int | float)]
+
+    # -- actions -------------------------------------------------------------------
+
+    def action_train_discriminator(self) -> None:
+        goal = self.goal()
+        if goal is None:
+            self.notify("no goal yet: create one from the label screen (g)", severity="warning")
+            return
+        job = submit(self.ws, "discriminator", goal, {"goal": goal}, total=1)
+        self.watched = job.id
+        self.notify(f"job {job.id}: training the discriminator of {goal!r}")
+
+    def action_train_primitive(self) -> None:
+        goal = self.goal()
+        if goal is None:
+            self.notify("pick a goal first", severity="warning")
+            return
+        latest = {d.goal: d for d in list_discriminators(self.ws)}
+        if goal not in latest:
+            self.notify(f"{goal!r} has no discriminator yet: press d first", severity="warning")
+            return
+
+        def start(answer: tuple[str, int] | None) -> None:
+            if answer is None:
+                return
+            name, steps = answer
+            try:
+                check_new_primitive(self.ws, name)
+                if steps < 1:
+                    raise PrimerError("steps must be at least 1")
+            except PrimerError as exc:
+                self.notify(str(exc), severity="error")
+                return
+            conf = {
+                "primitive": name,
+                "goal": goal,
+                "disc_version": latest[goal].version,
+                "steps": steps,
+                "ppo": PPOConfig().to_json(),
+            }
+            job = submit(self.ws, "ppo", name, conf, total=steps)
+            self.watched = job.id
+            self.notify(f"job {job.id}: training primitive {name!r} ({job.state})")
+
+        self.app.push_screen(TrainPrimitiveModal(goal), start)
+
+    def action_evaluate(self) -> None:
+        name = self.primitive()
+        if name is None:
+            self.notify("no primitive yet", severity="warning")
+            return
+        self.query_one("#eval-line", Static).update(f" evaluating {name} on {EVAL_EPISODES} unseen seeds…")
+        self.run_eval(name)
+
+    @work(thread=True, exclusive=True, group="eval")
+    def run_eval(self, name: str) -> None:
+        report = evaluate(self.ws, name, EvalConfig(episodes=EVAL_EPISODES))
+        self.app.call_from_thread(self._eval_done, name, report)
+
+    def _eval_done(self, name: str, report: dict[str, Any]) -> None:
+        self.evals[name] = report
+        r = report["return"]
+        text = f" {name}: return {r['mean']:.1f} [{r['ci95'][0]:.1f}, {r['ci95'][1]:.1f}]"
+        if "hold_rate" in report:
+            h = report["hold_rate"]
+            text += f" · hold {h['mean']:.3f} [{h['ci95'][0]:.3f}, {h['ci95'][1]:.3f}]"
+        if "landing" in report:
+            lnd = report["landing"]
+            text += f" · landing {lnd['rate']:.2f} [{lnd['ci95'][0]:.2f}, {lnd['ci95'][1]:.2f}]"
+        self.query_one("#eval-line", Static).update(text)
+        self.refresh_tables()
+
+    def action_record(self) -> None:
+        name = self.primitive()
+        if name is None:
+            self.notify("no primitive yet", severity="warning")
+            return
+        self.notify(f"recording {RECORD_EPISODES} episodes with {name}…")
+        self.run_record(name)
+
+    @work(thread=True, exclusive=True, group="record")
+    def run_record(self, name: str) -> None:
+        from core.episodes import record
+        from core.primitives import load_policy
+
+        infos = record(self.ws, RECORD_EPISODES, policy=load_policy(self.ws, name))
+        self.app.call_from_thread(self.notify, f"recorded episodes {infos[0].id}..{infos[-1].id} with {name}")
+
+    def action_label(self) -> None:
+        goal = self.goal()
+        episodes = list_episodes(self.ws)
+        if goal is None or not episodes:
+            self.notify("need a goal and an episode", severity="warning")
+            return
+        from tui.screens.label import LabelScreen
+
+        self.app.goal = goal  # type: ignore[attr-defined]
+        self.app.push_screen(LabelScreen(episodes[-1].id, goal))
+
+    def action_jobs(self) -> None:
+        from tui.screens.jobs import JobsScreen
+
+        self.app.push_screen(JobsScreen())
+
+    def action_back(self) -> None:
+        self.app.pop_screen()
