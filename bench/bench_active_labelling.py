@@ -1,7 +1,8 @@
 """Labels the scripted labeller needs for 95% held-out accuracy: suggestions vs random frames.
 
-Pool: 50 random LunarLander episodes. Test set: 1,000 frames (half positive) from
-20 other random episodes, labelled by the preset. Both strategies start from the
+Pool: 50 random LunarLander episodes. Test set: every frame of 20 other random
+episodes, labelled by the preset (the states the discriminator will be asked
+about, in their natural proportions). Both strategies start from the
 same 20 random labels and add 10 per round; after each round a discriminator
 (the `primer suggest` ensemble settings) is fitted and scored on the test set.
 Goal: suggestions need at most half the labels of random choice, and at most
@@ -50,12 +51,7 @@ def test_set(preset_name: str, seed: int) -> tuple[np.ndarray, np.ndarray]:
         record(ws, 20, seed=10_000 + 100 * seed)
         obs = np.concatenate([load_rollout(ws, i).observations for i in range(1, 21)])
         ws.close()
-    y = load_preset(preset_name).holds(obs)
-    rng = np.random.default_rng(seed)
-    idx = np.concatenate(
-        [rng.choice(np.flatnonzero(y == c), 500, replace=c == 1 and y.sum() < 500) for c in (True, False)]
-    )
-    return obs[idx], y[idx].astype(float)
+    return obs, load_preset(preset_name).holds(obs).astype(float)
 
 
 def run(strategy: str, goal: str, preset: str, seed: int, tx: np.ndarray, ty: np.ndarray) -> int:

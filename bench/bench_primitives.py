@@ -20,7 +20,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from core.autolabel import candidates, label_auto
 from core.discriminator import get_discriminator_info
-from core.discriminator_job import run_discriminator_job  # noqa: F401 (import check)
 from core.episodes import list_episodes, record
 from core.evaluate import EvalConfig, evaluate
 from core.goals import add_goal

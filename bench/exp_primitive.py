@@ -24,17 +24,24 @@ from core.workspace import Workspace
 
 
 def main() -> None:
+    import torch
+
+    torch.set_num_threads(1)
     ap = argparse.ArgumentParser()
     ap.add_argument("--base", required=True)
     ap.add_argument("--out", required=True)
     ap.add_argument("--goal", default="stable")
     ap.add_argument("--name", default="exp")
     ap.add_argument("--decay", type=float, default=10.0)
-    ap.add_argument("--reward", default="prob")
-    ap.add_argument("--absorbing", type=int, default=1)
-    ap.add_argument("--n-steps", type=int, default=1024)
+    ap.add_argument("--margin", type=float, default=0.0)
+    ap.add_argument("--reward", default="prob")  # or log_prob
+    ap.add_argument("--absorbing", type=int, default=-1, help="1 on, 0 off, -1 by the goal's features")
+    ap.add_argument("--n-steps", type=int, default=128)
     ap.add_argument("--n-epochs", type=int, default=4)
     ap.add_argument("--steps", type=int, default=300_000)
+    ap.add_argument("--gamma", type=float, default=0.999)
+    ap.add_argument("--ent-coef", type=float, default=0.01)
+    ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
     out = Path(args.out)
     shutil.rmtree(out, ignore_errors=True)
@@ -43,13 +50,18 @@ def main() -> None:
     with ws.transaction() as db:
         db.execute("DELETE FROM primitives")
         db.execute("DELETE FROM jobs")
-    info = train_discriminator(ws, args.goal, DiscriminatorConfig(support_decay=args.decay))
+    info = train_discriminator(
+        ws, args.goal, DiscriminatorConfig(support_decay=args.decay, support_margin=args.margin)
+    )
     cfg = replace(
         PPOConfig(),
         reward=args.reward,
-        absorbing=bool(args.absorbing),
+        absorbing=None if args.absorbing < 0 else bool(args.absorbing),
         n_steps=args.n_steps,
         n_epochs=args.n_epochs,
+        gamma=args.gamma,
+        ent_coef=args.ent_coef,
+        seed=args.seed,
     )
     conf = {
         "primitive": args.name,

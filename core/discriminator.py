@@ -49,6 +49,10 @@ class DiscriminatorConfig:
     """Fewer labels than this is an error: there is nothing to learn from."""
     seed: int = 0
     """Seed of the split, the bootstrap and the initial weights."""
+    support_margin: float = 0.0
+    """The networks are trusted this far (a fraction of each feature's labelled range)
+    beyond the labelled states before the support decay starts. 0.25 helped `left`
+    (0.31 -> 0.47) but is not yet measured on the others (docs/primitives.md)."""
     support_decay: float = 10.0
     """Outside the labelled data's range a network's output is a guess; the probability is
     multiplied by exp(-support_decay * distance outside, in units of each feature's range),
@@ -203,7 +207,9 @@ def train_discriminator(
     rng = np.random.default_rng(cfg.seed)
     train, held = stratified_split(y, cfg.holdout, rng)
     members, epochs = fit_ensemble(x[train], y[train], cfg)
-    support = {"lo": x.min(axis=0).tolist(), "hi": x.max(axis=0).tolist()}
+    lo, hi = x.min(axis=0), x.max(axis=0)
+    pad = cfg.support_margin * (hi - lo)
+    support = {"lo": (lo - pad).tolist(), "hi": (hi + pad).tolist()}
     p = ensemble_probs(members, x[held]).mean(axis=0)
     metrics = classification_metrics(p, y[held])
     metrics.update(

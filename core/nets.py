@@ -14,6 +14,10 @@ import torch
 from safetensors.torch import load_file, save_file
 from torch import nn
 
+# Small MLPs run fastest on one thread, and this leaves the other cores to training
+# jobs and the UI (several torch threads per process fight over 2 cores here).
+torch.set_num_threads(1)
+
 
 class Normalizer(nn.Module):
     """Fixed input standardisation, fitted once on the training data."""

@@ -1,7 +1,7 @@
 """PPO settings and environments for training primitives.
 
-Defaults are the rl-zoo LunarLander-v3 hyperparameters, on the CPU with one
-torch thread. Training envs run without a render mode and are seeded from a
+Defaults are the rl-zoo LunarLander-v3 hyperparameters except `n_steps` (see
+its note), on the CPU with one torch thread. Training envs run without a render mode and are seeded from a
 range that recording and evaluation never use.
 """
 
@@ -23,8 +23,10 @@ class PPOConfig:
 
     n_envs: int = 16
     """Parallel envs in the DummyVecEnv (stepped in one process)."""
-    n_steps: int = 1024
-    """Steps per env per rollout."""
+    n_steps: int = 128
+    """Steps per env per rollout. rl-zoo's 1024 suits its 1M-step budget; at the 300k steps
+    a primitive gets, 128 gives 8x more policy updates and held `stable` on 0.73-0.77 of
+    steps against 0.00 (docs/primitives.md)."""
     batch_size: int = 64
     """Minibatch size of each gradient step."""
     n_epochs: int = 4
@@ -45,15 +47,22 @@ class PPOConfig:
     """Seed of PPO and of the training envs (offset by TRAIN_SEED_BASE)."""
     checkpoint_every: int = 50_000
     """Env steps between checkpoints (a resumed job continues from the last one)."""
-    reward: str = "log_prob"
+    reward: str = "prob"
     """"prob": reward = P(goal); "log_prob": reward = log(max(P(goal), prob_floor)), a cost
     that still ranks states the discriminator calls unlikely (and, with the support
     decay, grows with the distance from labelled states), instead of a flat zero."""
     prob_floor: float = 1e-4
     """Smallest probability the log reward sees (so one step costs at most ~9.2)."""
-    absorbing: bool = True
+    absorbing: bool | None = None
     """Value a terminated episode as staying in its last state until the time limit
-    (see `core.rewards`); False ends the reward with the episode."""
+    (see `core.rewards`); False ends the reward with the episode. None decides by the
+    goal: True for `obs+action` goals (a goal about what the agent does, like "engines
+    off", must not pay for living longer: `drop` held 0.67 without, 1.00 with), False
+    for `obs` goals (leaving the screen in a stable state must not be worth hovering
+    forever: `stabilize` held 0.73 with, 0.77 without)."""
+
+    def absorbing_for(self, features: str) -> bool:
+        return features == "obs+action" if self.absorbing is None else self.absorbing
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)

@@ -60,6 +60,12 @@ def save_checkpoint(model: PPO, ckpt: Path) -> None:
     (ckpt / "state.json").write_text(json.dumps({"num_timesteps": int(model.num_timesteps)}))
 
 
+def info_features(ctx: "JobContext", goal: str) -> str:
+    from core.goals import get_goal
+
+    return get_goal(ctx.ws, goal).features
+
+
 def run_ppo_job(ctx: "JobContext") -> dict[str, Any]:
     conf = ctx.job.config
     cfg = PPOConfig.from_json(conf.get("ppo", {}))
@@ -69,7 +75,7 @@ def run_ppo_job(ctx: "JobContext") -> dict[str, Any]:
     venv = DiscriminatorReward(
         make_vec_env(ctx.ws.env_id, ctx.ws.env_kwargs, cfg),
         Discriminator(ctx.ws, info),
-        absorbing=cfg.absorbing,
+        absorbing=cfg.absorbing_for(info_features(ctx, conf["goal"])),
         gamma=cfg.gamma,
         horizon=horizon,
         log_floor=cfg.prob_floor if cfg.reward == "log_prob" else None,

@@ -84,9 +84,19 @@ def spread_pick(refs: np.ndarray, score: np.ndarray, count: int, min_gap: int = 
 
 
 def suggest(
-    ws: Workspace, goal_name: str, count: int, seed: int = 0, members: list[MLP] | None = None
+    ws: Workspace,
+    goal_name: str,
+    count: int,
+    seed: int = 0,
+    members: list[MLP] | None = None,
+    explore: float = 0.2,
 ) -> list[Suggestion]:
-    """`count` frames to label next, best first."""
+    """`count` frames to label next, best first.
+
+    A share `explore` of them are random unlabelled frames: uncertainty alone only
+    refines the boundary the discriminator has already drawn, and never finds goal
+    states in a region it confidently calls negative.
+    """
     if count < 1:
         raise PrimerError("--count must be at least 1")
     refs, feats = unlabelled_frames(ws, goal_name)
@@ -106,7 +116,19 @@ def suggest(
     probs = ensemble_probs(members, feats)
     p, spread = probs.mean(axis=0), probs.std(axis=0)
     score = (1.0 - np.abs(2.0 * p - 1.0)) + 2.0 * spread
+    n_random = round(explore * count)
+    if n_random:
+        # Random picks rank after every scored one; spread_pick keeps them apart too.
+        rng = np.random.default_rng(seed)
+        chosen = rng.choice(len(score), size=min(n_random, len(score)), replace=False)
+        boosted = score.copy()
+        boosted[chosen] = score.max() + 1.0 + rng.random(len(chosen))
+        best = spread_pick(refs, score, count - n_random)
+        extra = [i for i in spread_pick(refs, boosted, n_random) if i not in best]
+        picks = best + extra[:n_random]
+    else:
+        picks = spread_pick(refs, score, count)
     return [
         Suggestion(int(refs[i, 0]), int(refs[i, 1]), float(p[i]), float(spread[i]), float(score[i]))
-        for i in spread_pick(refs, score, count)
+        for i in picks
     ]

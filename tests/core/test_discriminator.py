@@ -77,3 +77,24 @@ def test_too_few_or_one_class_is_a_clear_error(ws: Workspace) -> None:
         train_discriminator(ws, "stable", FAST)
     with pytest.raises(PrimerError, match="has no discriminator yet"):
         load_discriminator(ws, "stable")
+
+
+def test_probability_decays_outside_the_labelled_range(ws: Workspace) -> None:
+    label_auto(ws, "stable", "lunarlander:stable", 200, seed=0)
+    train_discriminator(ws, "stable", FAST)
+    disc = load_discriminator(ws, "stable")
+    level = np.zeros((1, 8), np.float32)
+    level[0, 1] = 1.0  # hovering level and still at mid height: labelled states look like this
+    high = level.copy()
+    high[0, 1] = 8.0  # far above anything recorded
+    assert disc.outside(disc.featurize(level))[0] == 0.0
+    assert disc.outside(disc.featurize(high))[0] > 3
+    assert disc.prob(high)[0] < 1e-6
+    raw = ensemble_probs_for(disc, level)
+    assert disc.prob(level)[0] == pytest.approx(raw)
+
+
+def ensemble_probs_for(disc: object, x: np.ndarray) -> float:
+    from core.discriminator import ensemble_probs
+
+    return float(ensemble_probs(disc.members, x).mean())  # type: ignore[attr-defined]

@@ -1,0 +1,77 @@
+"""PPO steps/s on a discriminator reward against PPO on the env reward, same settings, same run.
+
+Three runs of the same PPO (rl-zoo LunarLander settings, one torch thread):
+the env's own reward; the discriminator through `DiscriminatorReward` (one batched
+forward pass per vector step); and a naive per-env `gymnasium.RewardWrapper` that
+calls the discriminator once per env step. Goal: batched/env >= 0.9.
+"""
+
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import gymnasium as gym
+import numpy as np
+import torch
+from stable_baselines3 import PPO
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
+
+from core.autolabel import label_auto
+from core.discriminator import Discriminator, DiscriminatorConfig, train_discriminator
+from core.envs import make_env
+from core.episodes import record
+from core.goals import add_goal
+from core.ppo import PPOConfig, make_vec_env, ppo_kwargs
+from core.rewards import DiscriminatorReward
+from core.workspace import Workspace
+
+STEPS = 65_536
+
+
+class NaiveReward(gym.Wrapper[Any, Any, Any, Any]):
+    def __init__(self, env: gym.Env[Any, Any], disc: Discriminator) -> None:
+        super().__init__(env)
+        self.disc = disc
+
+    def step(self, action: Any) -> Any:
+        obs, _, term, trunc, info = self.env.step(action)
+        return obs, float(self.disc.prob(np.asarray(obs)[None])[0]), term, trunc, info
+
+
+def steps_per_s(venv: VecEnv, cfg: PPOConfig) -> float:
+    model = PPO("MlpPolicy", venv, **ppo_kwargs(cfg))
+    t0 = time.perf_counter()
+    model.learn(STEPS)
+    return model.num_timesteps / (time.perf_counter() - t0)
+
+
+def main() -> None:
+    torch.set_num_threads(1)
+    cfg = PPOConfig()
+    with tempfile.TemporaryDirectory() as tmp:
+        ws = Workspace.create(Path(tmp) / "ws", "LunarLander-v3")
+        record(ws, 30, seed=0)
+        add_goal(ws, "stable")
+        label_auto(ws, "stable", "lunarlander:stable", 300)
+        info = train_discriminator(ws, "stable", DiscriminatorConfig(max_epochs=50))
+        disc = Discriminator(ws, info)
+        env_rate = steps_per_s(make_vec_env(ws.env_id, {}, cfg), cfg)
+        batched = steps_per_s(DiscriminatorReward(make_vec_env(ws.env_id, {}, cfg), disc), cfg)
+        naive_env = DummyVecEnv(
+            [lambda: Monitor(NaiveReward(make_env(ws.env_id), disc)) for _ in range(cfg.n_envs)]
+        )
+        naive = steps_per_s(naive_env, cfg)
+    print(f"PPO, {STEPS} env steps, {cfg.n_envs} envs, one torch thread")
+    print(f"env reward                      {env_rate:8.0f} steps/s")
+    print(f"discriminator, batched wrapper  {batched:8.0f} steps/s   ratio {batched / env_rate:.2f}")
+    print(f"discriminator, naive per env    {naive:8.0f} steps/s   ratio {naive / env_rate:.2f}")
+    print("goal: batched ratio >= 0.9")
+
+
+if __name__ == "__main__":
+    main()
