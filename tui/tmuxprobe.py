@@ -28,22 +28,14 @@ class TmuxSession:
     ) -> None:
         self.name = name or f"primer-probe-{time.monotonic_ns()}"
         # Keep the pane open after the app exits so its last screen can be read.
-        script = shlex.join(command) + "; echo PRIMER-EXIT=$?; sleep 600"
-        subprocess.run(
-            [
-                "tmux",
-                "new-session",
-                "-d",
-                "-s",
-                self.name,
-                "-x",
-                str(width),
-                "-y",
-                str(height),
-                script,
-            ],
-            check=True,
-        )
+        # COLUMNS/LINES inherited from the caller (test runners set them) would override
+        # the pane's real size in the app; the pane must report its own.
+        script = "env -u COLUMNS -u LINES " + shlex.join(command) + "; echo PRIMER-EXIT=$?; sleep 600"
+        size = ["-x", str(width), "-y", str(height)]
+        subprocess.run(["tmux", "new-session", "-d", "-s", self.name, *size, "sleep 600"], check=True)
+        # A detached session may still get the server's default size: fix it, then start the app.
+        subprocess.run(["tmux", "resize-window", "-t", self.name, *size], check=True)
+        subprocess.run(["tmux", "respawn-pane", "-k", "-t", self.name, script], check=True)
 
     def capture(self) -> str:
         return subprocess.run(
