@@ -34,6 +34,11 @@ def main() -> None:
     ap.add_argument("--name", default="exp")
     ap.add_argument("--decay", type=float, default=10.0)
     ap.add_argument("--margin", type=float, default=0.0)
+    ap.add_argument(
+        "--relabel-all",
+        action="store_true",
+        help="replace the goal's labels by 400 scripted labels from every episode",
+    )
     ap.add_argument("--reward", default="prob")  # or log_prob
     ap.add_argument("--absorbing", type=int, default=-1, help="1 on, 0 off, -1 by the goal's features")
     ap.add_argument("--n-steps", type=int, default=128)
@@ -50,6 +55,13 @@ def main() -> None:
     with ws.transaction() as db:
         db.execute("DELETE FROM primitives")
         db.execute("DELETE FROM jobs")
+    if args.relabel_all:
+        from core.autolabel import label_auto
+        from core.goals import get_goal
+
+        with ws.transaction() as db:
+            db.execute("DELETE FROM labels WHERE goal_id = ?", (get_goal(ws, args.goal).id,))
+        label_auto(ws, args.goal, f"lunarlander:{args.goal}", 400, seed=1)
     info = train_discriminator(
         ws, args.goal, DiscriminatorConfig(support_decay=args.decay, support_margin=args.margin)
     )

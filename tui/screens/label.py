@@ -118,6 +118,7 @@ class LabelScreen(Screen[None]):
             }
         else:
             self.labels = {}
+        self._goal_counts = None
         self.query_one(Timeline).set_labels(self.labels)
         self.load_probs()
         self.refresh_view()
@@ -152,12 +153,20 @@ class LabelScreen(Screen[None]):
             f"seed {self.info.seed}, return {self.info.ret:.1f}  ·  step {self.step}/{self.info.length}"
         )
 
+    def _counts(self) -> dict[str, int]:
+        # Counted once per labelling change, not on every key: the status line repaints per key.
+        if self._goal_counts is None:
+            self._goal_counts = label_counts(self.ws, self.goal_name) if self.goal_name else {}
+        return self._goal_counts
+
+    _goal_counts: dict[str, int] | None = None
+
     def _status(self) -> str:
         here = self.labels.get(self.step)
         mark = "[#3fb950]positive[/]" if here else "[#f85149]negative[/]" if here is False else "unlabelled"
         parts = [f" this frame: {mark}"]
         if self.goal_name:
-            c = label_counts(self.ws, self.goal_name)
+            c = self._counts()
             ep_pos = sum(self.labels.values())
             parts.append(f"goal +{c['positive']} −{c['negative']}")
             parts.append(f"this episode +{ep_pos} −{len(self.labels) - ep_pos}")
@@ -314,6 +323,7 @@ class LabelScreen(Screen[None]):
             else:
                 self.labels[s] = positive
         self.range_start = None
+        self._goal_counts = None
         self.query_one(Timeline).set_labels(self.labels)
         self.flush_effort()
         self.refresh_view()

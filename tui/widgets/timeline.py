@@ -40,6 +40,7 @@ class Timeline(Widget):
         self.labels: dict[int, bool] = {}
         self.probs: list[float] | None = None
         self._bar: tuple[int, Strip] | None = None
+        self._prob_strip: tuple[int, Strip] | None = None
 
     def set_labels(self, labels: dict[int, bool]) -> None:
         self.labels = dict(labels)
@@ -49,9 +50,15 @@ class Timeline(Widget):
     def set_probs(self, probs: list[float] | None) -> None:
         """The discriminator's probability per step, drawn as a third line (None: hide)."""
         self.probs = probs
+        self._prob_strip = None
         self.refresh()
 
     def prob_line(self, width: int) -> Strip:
+        if self._prob_strip is None or self._prob_strip[0] != width:
+            self._prob_strip = (width, self._build_prob_line(width))
+        return self._prob_strip[1]
+
+    def _build_prob_line(self, width: int) -> Strip:
         if not self.probs:
             return Strip([Segment("no discriminator yet (train one on the Goals screen)", _DIM)], width)
         cells = []
