@@ -13,6 +13,7 @@ import argparse
 import json
 import os
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -73,11 +74,11 @@ def positives(ws: Workspace, goal: str, preset: str, episodes: range) -> int:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--steps", type=int, default=300_000)
-    ap.add_argument("--workspace", default="/tmp/primer-bench-primitives")
+    ap.add_argument("--workspace", help="where to build it (default: a new temporary folder, kept)")
     ap.add_argument("--jobs", type=int, default=2)
     args = ap.parse_args()
     os.environ["PRIMER_MAX_JOBS"] = str(args.jobs)
-    root = Path(args.workspace)
+    root = Path(args.workspace) if args.workspace else Path(tempfile.mkdtemp(prefix="primer-bench-")) / "ws"
     if root.exists():
         raise SystemExit(f"{root} exists; remove it or pass --workspace")
     t0 = time.monotonic()
@@ -113,6 +114,7 @@ def main() -> None:
     results += [finish(ws, left), finish(ws, right)]
     out["primitives"] = results
     out["wall_seconds"] = round(time.monotonic() - t0)
+    out["workspace"] = str(root)
     print(json.dumps(out, indent=2))
     for r in results:
         h = r["hold_rate"]

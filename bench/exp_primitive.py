@@ -34,6 +34,7 @@ def main() -> None:
     ap.add_argument("--name", default="exp")
     ap.add_argument("--decay", type=float, default=10.0)
     ap.add_argument("--margin", type=float, default=0.0)
+    ap.add_argument("--ignore", default="", help="observation components the discriminator ignores, e.g. 0")
     ap.add_argument(
         "--relabel-all",
         action="store_true",
@@ -63,7 +64,13 @@ def main() -> None:
             db.execute("DELETE FROM labels WHERE goal_id = ?", (get_goal(ws, args.goal).id,))
         label_auto(ws, args.goal, f"lunarlander:{args.goal}", 400, seed=1)
     info = train_discriminator(
-        ws, args.goal, DiscriminatorConfig(support_decay=args.decay, support_margin=args.margin)
+        ws,
+        args.goal,
+        DiscriminatorConfig(
+            support_decay=args.decay,
+            support_margin=args.margin,
+            ignore=tuple(int(i) for i in args.ignore.split(",") if i),
+        ),
     )
     cfg = replace(
         PPOConfig(),

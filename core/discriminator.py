@@ -49,6 +49,9 @@ class DiscriminatorConfig:
     """Fewer labels than this is an error: there is nothing to learn from."""
     seed: int = 0
     """Seed of the split, the bootstrap and the initial weights."""
+    ignore: tuple[int, ...] = ()
+    """Observation components the discriminator never sees (set to 0), for goals that do
+    not depend on them: "fly left" is the same anywhere, so (0,) drops the x position."""
     support_margin: float = 0.0
     """The networks are trusted this far (a fraction of each feature's labelled range)
     beyond the labelled states before the support decay starts. 0.25 helped `left`
@@ -158,6 +161,15 @@ def _balanced_bootstrap(y: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return np.concatenate(parts)
 
 
+def mask_features(x: np.ndarray, ignore: tuple[int, ...]) -> np.ndarray:
+    """`x` with the ignored observation components set to 0 (a copy if any)."""
+    if not ignore:
+        return x
+    out = np.array(x, copy=True)
+    out[:, list(ignore)] = 0.0
+    return out
+
+
 def ensemble_probs(members: list[MLP], x: np.ndarray) -> np.ndarray:
     """(members, rows) probabilities, in one forward pass per member."""
     with torch.no_grad():
@@ -203,6 +215,7 @@ def train_discriminator(
     goal = get_goal(ws, goal_name)
     x, y, _ = labelled_dataset(ws, goal)
     check_trainable(y, goal_name, cfg)
+    x = mask_features(x, cfg.ignore)
     t0 = time.monotonic()
     rng = np.random.default_rng(cfg.seed)
     train, held = stratified_split(y, cfg.holdout, rng)
@@ -245,6 +258,7 @@ def _save(
             "obs_dim": int(np.prod(info.obs_shape)),
             "n_actions": info.n_actions,
             "support": support,
+            "ignore": list(cfg.ignore),
             "support_decay": cfg.support_decay,
         },
     )
@@ -299,6 +313,7 @@ class Discriminator:
         self.features: str = meta["features"]
         self.n_actions: int = meta["n_actions"]
         self.obs_dim: int = meta["obs_dim"]
+        self.ignore: tuple[int, ...] = tuple(meta.get("ignore", ()))
         support = meta.get("support")
         self.decay = float(meta.get("support_decay", 0.0)) if support else 0.0
         if support:
@@ -306,7 +321,7 @@ class Discriminator:
             self.width = np.asarray(support["hi"], dtype=np.float32) - self.lo + 1e-6
 
     def featurize(self, obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
-        return goal_features(self.features, obs, actions, self.n_actions)
+        return mask_features(goal_features(self.features, obs, actions, self.n_actions), self.ignore)
 
     def prob(self, obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
         x = self.featurize(obs, actions)

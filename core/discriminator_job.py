@@ -11,7 +11,9 @@ if TYPE_CHECKING:
 
 def config_from(raw: dict[str, Any]) -> DiscriminatorConfig:
     known = {f.name for f in fields(DiscriminatorConfig)}
-    values: dict[str, Any] = {k: tuple(v) if k == "hidden" else v for k, v in raw.items() if k in known}
+    values: dict[str, Any] = {
+        k: tuple(v) if k in ("hidden", "ignore") else v for k, v in raw.items() if k in known
+    }
     return DiscriminatorConfig(**values)
 
 

@@ -9,6 +9,7 @@ from pathlib import Path
 from core.cli.episodes_cmds import open_ws
 from core.cli.output import emit_json, table
 from core.discriminator import get_discriminator_info, list_discriminators, score_episode
+from core.envs import validate_env
 from core.errors import PrimerError
 from core.evaluate import EvalConfig, evaluate
 from core.goals import get_goal
@@ -50,7 +51,19 @@ def finish(job: Job, args: argparse.Namespace) -> int:
 def cmd_train_discriminator(args: argparse.Namespace) -> int:
     with open_ws(args) as ws:
         get_goal(ws, args.goal)
-        job = submit(ws, "discriminator", args.goal, {"goal": args.goal}, total=1)
+        conf: dict[str, object] = {"goal": args.goal}
+        if args.ignore:
+            try:
+                ignore = [int(i) for i in args.ignore.split(",")]
+            except ValueError:
+                raise PrimerError(
+                    f"--ignore takes observation indices like 0,1, not {args.ignore!r}"
+                ) from None
+            dim = validate_env(ws.env_id, ws.env_kwargs).obs_shape[0]
+            if any(not 0 <= i < dim for i in ignore):
+                raise PrimerError(f"--ignore indices must be in 0..{dim - 1}")
+            conf["discriminator"] = {"ignore": ignore}
+        job = submit(ws, "discriminator", args.goal, conf, total=1)
         job = wait_job(ws, job.id)
         if job.state != "done":
             error = job.error.splitlines()[0] if job.error else job.state
@@ -278,6 +291,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         "train-discriminator", parents=[common], help="train a goal's discriminator (as a job)"
     )
     p.add_argument("goal", metavar="GOAL")
+    p.add_argument("--ignore", metavar="I,J", help="observation components the goal does not depend on")
     p.set_defaults(func=cmd_train_discriminator)
 
     p = sub.add_parser("discriminators", parents=[common], help="list discriminator versions")

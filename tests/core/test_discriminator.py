@@ -98,3 +98,17 @@ def ensemble_probs_for(disc: object, x: np.ndarray) -> float:
     from core.discriminator import ensemble_probs
 
     return float(ensemble_probs(disc.members, x).mean())  # type: ignore[attr-defined]
+
+
+def test_ignored_components_do_not_matter(ws: Workspace, run_cli: object) -> None:
+    label_auto(ws, "stable", "lunarlander:stable", 150, seed=0)
+    code, _out, err = run_cli("train-discriminator", "stable", "--ignore", "0", "--json")  # type: ignore[operator]
+    assert code == 0, err
+    disc = load_discriminator(ws, "stable")
+    assert disc.ignore == (0,)
+    obs = load_rollout(ws, 1).observations
+    moved = obs.copy()
+    moved[:, 0] += 0.7
+    assert np.allclose(disc.prob(obs), disc.prob(moved))
+    code, _, err = run_cli("train-discriminator", "stable", "--ignore", "9")  # type: ignore[operator]
+    assert code == 2 and "0..7" in err
