@@ -15,6 +15,7 @@ import os
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
@@ -33,20 +34,28 @@ from core.workspace import Workspace
 LABELS = 400
 
 
-def disc(ws: Workspace, goal: str) -> float:
-    job = wait_job(ws, submit(ws, "discriminator", goal, {"goal": goal}, total=1).id)
+# "Fly left/right" does not depend on where the lander is, and flying off the side is its
+# natural end: the person says so with `--ignore 0` and `--absorbing` (docs/primitives.md).
+SIDEWAYS_IGNORE = [0]
+
+
+def disc(ws: Workspace, goal: str, ignore: list[int] | None = None) -> float:
+    conf: dict[str, object] = {"goal": goal}
+    if ignore:
+        conf["discriminator"] = {"ignore": ignore}
+    job = wait_job(ws, submit(ws, "discriminator", goal, conf, total=1).id)
     assert job.state == "done", job.error
     return float(get_discriminator_info(ws, goal).metrics["accuracy"])
 
 
-def start_ppo(ws: Workspace, name: str, goal: str, steps: int) -> Job:
+def start_ppo(ws: Workspace, name: str, goal: str, steps: int, absorbing: bool | None = None) -> Job:
     info = get_discriminator_info(ws, goal)
     conf = {
         "primitive": name,
         "goal": goal,
         "disc_version": info.version,
         "steps": steps,
-        "ppo": PPOConfig().to_json(),
+        "ppo": replace(PPOConfig(), absorbing=absorbing).to_json(),
     }
     return submit(ws, "ppo", name, conf, total=steps)
 
@@ -107,9 +116,10 @@ def main() -> None:
         needed_random[side] = int(pos < LABELS // 4)
         label_auto(ws, side, preset, LABELS, seed=1, episodes=None if needed_random[side] else stab)
         out[f"{side}_positives_in_stabilize_episodes"] = pos
-        out[f"{side}_accuracy"] = disc(ws, side)
+        out[f"{side}_accuracy"] = disc(ws, side, SIDEWAYS_IGNORE)
     out["random_episodes_added_for"] = needed_random
-    left, right = start_ppo(ws, "left", "left", args.steps), start_ppo(ws, "right", "right", args.steps)
+    left = start_ppo(ws, "left", "left", args.steps, absorbing=True)
+    right = start_ppo(ws, "right", "right", args.steps, absorbing=True)
     results.append(finish(ws, drop))
     results += [finish(ws, left), finish(ws, right)]
     out["primitives"] = results

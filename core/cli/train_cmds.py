@@ -152,7 +152,7 @@ def cmd_train_primitive(args: argparse.Namespace) -> int:
             cfg = replace(cfg, n_envs=args.n_envs)
         if args.n_steps:
             cfg = replace(cfg, n_steps=args.n_steps)
-        cfg = replace(cfg, seed=args.seed)
+        cfg = replace(cfg, seed=args.seed, absorbing=args.absorbing)
         if any(
             j.name == args.name and j.kind == "ppo" and j.state in ("queued", "running")
             for j in list_jobs(ws)
@@ -319,7 +319,14 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--n-envs", type=int, metavar="K", help="parallel envs (default 16)")
-    p.add_argument("--n-steps", type=int, metavar="T", help="steps per env per rollout (default 1024)")
+    p.add_argument("--n-steps", type=int, metavar="T", help="steps per env per rollout (default 128)")
+    p.add_argument(
+        "--absorbing",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="value an episode's end as staying in its last state (default: only for "
+        "obs+action goals); use it for goals that end episodes, like flying off the side",
+    )
     p.set_defaults(func=cmd_train_primitive)
 
     p = sub.add_parser("jobs", parents=[common], help="list jobs")

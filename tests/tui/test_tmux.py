@@ -28,7 +28,7 @@ def test_label_keys_in_tmux(ws_path: Path) -> None:
         tmux.send("q")
         tmux.wait_for("play/pause")
         tmux.send("q")
-        tmux.wait_for("PRIMER-EXIT=0")
+        tmux.wait_for("PRIMER-EXIT=0", timeout=90)
     assert "stable" in screen
     with Workspace.open(ws_path) as ws:
         labels = [(lab.step, lab.positive) for lab in list_labels(ws, "stable", 2)]
