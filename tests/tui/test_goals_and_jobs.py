@@ -70,3 +70,34 @@ async def test_label_screen_shows_probability_and_suggestions(
         from core.labels import list_labels
 
         assert len(list_labels(ws, "stable")) == 82
+
+
+async def test_train_a_primitive_from_the_dialog(make_app: Callable[..., PrimerApp], ws_path: Path) -> None:
+    from core.discriminator import DiscriminatorConfig, train_discriminator
+    from core.jobs import wait_job
+    from core.primitives import list_primitives
+
+    label_some(ws_path)
+    with Workspace.open(ws_path) as ws:
+        train_discriminator(ws, "stable", DiscriminatorConfig(max_epochs=30, patience=10))
+    app = make_app(screen="goals")
+    async with app.run_test(size=(120, 40)) as pilot:
+        await pilot.press("t")
+        await pilot.pause()
+        await pilot.click("#prim-steps")
+        await pilot.press("end", *["backspace"] * 6, *"2048", "enter")
+        await pilot.pause()
+        with Workspace.open(ws_path) as ws:
+            [job] = list_jobs(ws)
+            assert job.kind == "ppo" and job.name == "stable" and job.total == 2048
+            assert job.config["ppo"]["absorbing"] is None
+            assert wait_job(ws, job.id).state == "done"
+            assert [p.name for p in list_primitives(ws)] == ["stable"]
+        await pilot.pause(0.6)
+        await pilot.press("tab", "e")
+        deadline = time.monotonic() + 60
+        screen = app.screen
+        assert isinstance(screen, GoalsScreen)
+        while "stable" not in screen.evals and time.monotonic() < deadline:
+            await pilot.pause(0.3)
+        assert "hold_rate" in screen.evals["stable"]

@@ -5,6 +5,7 @@ screen polls the workspace twice a second and draws the watched job's progress
 bar and training curve. Evaluation and recording run in worker threads.
 """
 
+from dataclasses import replace
 from typing import Any
 
 from textual import on, work
@@ -12,7 +13,7 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.screen import ModalScreen, Screen
-from textual.widgets import DataTable, Footer, Input, Label, ProgressBar, Sparkline, Static
+from textual.widgets import Checkbox, DataTable, Footer, Input, Label, ProgressBar, Sparkline, Static
 
 from core.discriminator import list_discriminators
 from core.episodes import list_episodes
@@ -28,8 +29,8 @@ EVAL_EPISODES = 20
 RECORD_EPISODES = 10
 
 
-class TrainPrimitiveModal(ModalScreen[tuple[str, int] | None]):
-    """Ask for the new primitive's name and PPO steps."""
+class TrainPrimitiveModal(ModalScreen[tuple[str, int, bool | None] | None]):
+    """Ask for the new primitive's name, PPO steps and how episode ends are valued."""
 
     BINDINGS = [Binding("escape", "cancel", "cancel")]
 
@@ -42,6 +43,9 @@ class TrainPrimitiveModal(ModalScreen[tuple[str, int] | None]):
             yield Label(f"Train a primitive on goal [b]{self.goal}[/b]  (enter: start · esc: cancel)")
             yield Input(value=self.goal, placeholder="primitive name", id="prim-name")
             yield Input(value="300000", placeholder="PPO env steps", id="prim-steps", type="integer")
+            yield Checkbox(
+                "its goal ends episodes (absorbing end; default: obs+action goals)", id="prim-absorbing"
+            )
 
     @on(Input.Submitted)
     def submitted(self) -> None:
@@ -51,7 +55,8 @@ class TrainPrimitiveModal(ModalScreen[tuple[str, int] | None]):
         except ValueError:
             self.notify("steps must be a whole number", severity="error")
             return
-        self.dismiss((name, steps))
+        absorbing = True if self.query_one(Checkbox).value else None
+        self.dismiss((name, steps, absorbing))
 
     def action_cancel(self) -> None:
         self.dismiss(None)
@@ -205,10 +210,10 @@ class GoalsScreen(Screen[None]):
             self.notify(f"{goal!r} has no discriminator yet: press d first", severity="warning")
             return
 
-        def start(answer: tuple[str, int] | None) -> None:
+        def start(answer: tuple[str, int, bool | None] | None) -> None:
             if answer is None:
                 return
-            name, steps = answer
+            name, steps, absorbing = answer
             try:
                 check_new_primitive(self.ws, name)
                 if steps < 1:
@@ -221,7 +226,7 @@ class GoalsScreen(Screen[None]):
                 "goal": goal,
                 "disc_version": latest[goal].version,
                 "steps": steps,
-                "ppo": PPOConfig().to_json(),
+                "ppo": replace(PPOConfig(), absorbing=absorbing).to_json(),
             }
             job = submit(self.ws, "ppo", name, conf, total=steps)
             self.watched = job.id
