@@ -5,18 +5,16 @@ into the cache in order, and the player's timer shows the next frame once it is
 there, so a slow render just slows the video down.
 """
 
-from typing import Any
-
 from textual import on, work
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
-from textual.screen import Screen
 from textual.timer import Timer
 from textual.widgets import DataTable, Footer, Static
 from textual.worker import get_current_worker
 
 from core.episodes import EpisodeInfo, list_episodes
+from tui.screens.base import PrimerScreen
 from tui.screens.label import MAIN_SIZE, THUMB_SIZE
 from tui.widgets.frame_view import FrameView
 
@@ -25,7 +23,7 @@ BASE_FPS = 25.0
 STRIP = 6
 
 
-class EpisodesScreen(Screen[None]):
+class EpisodesScreen(PrimerScreen[None]):
     """Browse episodes; enter opens the label screen at the player's frame."""
 
     BINDINGS = [
@@ -51,16 +49,8 @@ class EpisodesScreen(Screen[None]):
         self.speed_index = SPEEDS.index(1.0)
         self._timer: Timer | None = None
 
-    @property
-    def ws(self) -> Any:
-        return self.app.ws  # type: ignore[attr-defined]
-
-    @property
-    def frames(self) -> Any:
-        return self.app.frames  # type: ignore[attr-defined]
-
     def compose(self) -> ComposeResult:
-        image_cls = self.app.image_cls  # type: ignore[attr-defined]
+        image_cls = self.image_cls
         yield Static(id="episodes-title")
         with Horizontal(id="episodes-body"):
             yield DataTable(id="episode-table", cursor_type="row", zebra_stripes=True)
@@ -94,7 +84,7 @@ class EpisodesScreen(Screen[None]):
             self.query_one("#player", FrameView).show(None, "no episodes yet: primer record --episodes 20")
 
     def _title(self) -> None:
-        goal = self.app.goal or "none (g to pick)"  # type: ignore[attr-defined]
+        goal = self.primer.goal or "none (g to pick)"
         speed = SPEEDS[self.speed_index]
         state = "playing" if self.playing else "paused"
         self.query_one("#episodes-title", Static).update(
@@ -210,17 +200,17 @@ class EpisodesScreen(Screen[None]):
 
         self.playing = False
         self._restart_timer()
-        self.app.push_screen(LabelScreen(self.current.id, self.app.goal, self.play_step))  # type: ignore[attr-defined]
+        self.app.push_screen(LabelScreen(self.current.id, self.primer.goal, self.play_step))
 
     def action_pick_goal(self) -> None:
         from tui.screens.goal_picker import GoalPicker
 
         def picked(name: str | None) -> None:
             if name:
-                self.app.goal = name  # type: ignore[attr-defined]
+                self.primer.goal = name
                 self._title()
 
-        self.app.push_screen(GoalPicker(self.ws, self.app.goal), picked)  # type: ignore[attr-defined]
+        self.app.push_screen(GoalPicker(self.ws, self.primer.goal), picked)
 
     def action_goals(self) -> None:
         from tui.screens.goals import GoalsScreen

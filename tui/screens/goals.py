@@ -12,7 +12,7 @@ from textual import on, work
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
-from textual.screen import ModalScreen, Screen
+from textual.screen import ModalScreen
 from textual.widgets import Checkbox, DataTable, Footer, Input, Label, ProgressBar, Sparkline, Static
 
 from core.discriminator import list_discriminators
@@ -24,6 +24,7 @@ from core.jobs import Job, list_jobs, pump, read_events, submit
 from core.labels import label_counts
 from core.ppo import PPOConfig
 from core.primitives import check_new_primitive, list_primitives
+from tui.screens.base import PrimerScreen
 
 EVAL_EPISODES = 20
 RECORD_EPISODES = 10
@@ -62,7 +63,7 @@ class TrainPrimitiveModal(ModalScreen[tuple[str, int, bool | None] | None]):
         self.dismiss(None)
 
 
-class GoalsScreen(Screen[None]):
+class GoalsScreen(PrimerScreen[None]):
     BINDINGS = [
         Binding("d", "train_discriminator", "train discriminator"),
         Binding("t", "train_primitive", "train primitive"),
@@ -77,10 +78,6 @@ class GoalsScreen(Screen[None]):
         super().__init__()
         self.evals: dict[str, dict[str, Any]] = {}
         self.watched: int | None = None
-
-    @property
-    def ws(self) -> Any:
-        return self.app.ws  # type: ignore[attr-defined]
 
     def compose(self) -> ComposeResult:
         yield Static(" [b]Goals & Primitives[/b]  ·  tab switches table", id="goals-title")
@@ -284,7 +281,7 @@ class GoalsScreen(Screen[None]):
             return
         from tui.screens.label import LabelScreen
 
-        self.app.goal = goal  # type: ignore[attr-defined]
+        self.primer.goal = goal
         self.app.push_screen(LabelScreen(episodes[-1].id, goal))
 
     def action_jobs(self) -> None:

@@ -9,11 +9,11 @@ from typing import Any
 
 from textual.app import ComposeResult
 from textual.binding import Binding
-from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Static
 
 from core.errors import PrimerError
 from core.jobs import Job, cancel_job, list_jobs, pump, read_events, resume_job
+from tui.screens.base import PrimerScreen
 
 
 def bar(step: int, total: int, width: int = 20) -> str:
@@ -22,16 +22,12 @@ def bar(step: int, total: int, width: int = 20) -> str:
     return "█" * filled + "░" * (width - filled) + f" {100 * frac:3.0f}%"
 
 
-class JobsScreen(Screen[None]):
+class JobsScreen(PrimerScreen[None]):
     BINDINGS = [
         Binding("c", "cancel", "cancel"),
         Binding("r", "resume", "resume"),
         Binding("q,escape", "back", "back"),
     ]
-
-    @property
-    def ws(self) -> Any:
-        return self.app.ws  # type: ignore[attr-defined]
 
     def compose(self) -> ComposeResult:
         yield Static(" [b]Jobs[/b]  ·  c cancel · r resume (failed or cancelled) · q back", id="jobs-title")

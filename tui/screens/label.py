@@ -7,13 +7,11 @@ that stepping through frames stays instant.
 """
 
 import time
-from typing import Any
 
 from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.events import Key
-from textual.screen import Screen
 from textual.widgets import Footer, Static
 from textual.worker import get_current_worker
 
@@ -23,6 +21,7 @@ from core.errors import PrimerError
 from core.goals import Goal, get_goal, labelable_steps
 from core.labels import Previous, label_counts, list_labels, restore_labels, set_labels
 from tui.images import halfcell_lines
+from tui.screens.base import PrimerScreen
 from tui.widgets.filmstrip import Filmstrip
 from tui.widgets.frame_view import FrameView
 from tui.widgets.timeline import Timeline
@@ -34,7 +33,7 @@ PREFETCH_AHEAD = 60
 IDLE_CAP_S = 30.0  # a pause longer than this is not counted as labelling time
 
 
-class LabelScreen(Screen[None]):
+class LabelScreen(PrimerScreen[None]):
     """Label frames of one episode for one goal."""
 
     BINDINGS = [
@@ -72,16 +71,8 @@ class LabelScreen(Screen[None]):
         self._seconds = 0.0
         self._keys = 0
 
-    @property
-    def ws(self) -> Any:
-        return self.app.ws  # type: ignore[attr-defined]
-
-    @property
-    def frames(self) -> Any:
-        return self.app.frames  # type: ignore[attr-defined]
-
     def compose(self) -> ComposeResult:
-        image_cls = self.app.image_cls  # type: ignore[attr-defined]
+        image_cls = self.image_cls
         yield Static(id="label-title")
         yield FrameView(image_cls, id="main-frame")
         yield Filmstrip(image_cls, id="filmstrip")
@@ -390,7 +381,7 @@ class LabelScreen(Screen[None]):
         def picked(name: str | None) -> None:
             if name:
                 self.goal_name = name
-                self.app.goal = name  # type: ignore[attr-defined]
+                self.primer.goal = name
                 self.reload_labels()
 
         self.app.push_screen(GoalPicker(self.ws, self.goal_name), picked)
