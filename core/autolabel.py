@@ -11,10 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.episodes import list_episodes, load_rollout
 from core.errors import PrimerError
-from core.goals import get_goal, labelable_steps, set_preset
-from core.labels import set_labels
+from core.goals import get_goal, set_preset
+from core.labels import set_labels, unlabelled_steps
 from core.presets import Preset, load_preset
 from core.workspace import Workspace
 
@@ -31,24 +30,12 @@ class Candidates:
 def candidates(
     ws: Workspace, goal_name: str, preset: Preset, episodes: Iterable[int] | None = None
 ) -> Candidates:
-    goal = get_goal(ws, goal_name)
-    labelled = {
-        (int(r["episode_id"]), int(r["step"]))
-        for r in ws.query("SELECT episode_id, step FROM labels WHERE goal_id = ?", (goal.id,))
-    }
     eps, steps, truth = [], [], []
-    allowed = None if episodes is None else set(episodes)
-    for info in list_episodes(ws):
-        if allowed is not None and info.id not in allowed:
-            continue
-        ro = load_rollout(ws, info.id)
-        idx = np.fromiter(labelable_steps(goal, ro.length), dtype=np.int64)
+    for episode, ro, idx in unlabelled_steps(ws, get_goal(ws, goal_name), episodes):
         acts = ro.actions[idx] if preset.uses_action else None
-        verdict = preset.holds(ro.observations[idx], acts)
-        keep = np.array([(info.id, int(s)) not in labelled for s in idx], dtype=bool)
-        eps.append(np.full(int(keep.sum()), info.id))
-        steps.append(idx[keep])
-        truth.append(verdict[keep])
+        eps.append(np.full(len(idx), episode))
+        steps.append(idx)
+        truth.append(preset.holds(ro.observations[idx], acts))
     if not eps:
         return Candidates(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, bool))
     return Candidates(np.concatenate(eps), np.concatenate(steps), np.concatenate(truth))

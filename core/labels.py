@@ -7,12 +7,14 @@ counted. Imports are validated in full before anything is written.
 
 import json
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from core.episodes import get_episode
+import numpy as np
+
+from core.episodes import Rollout, get_episode, list_episodes, load_rollout
 from core.errors import PrimerError
 from core.goals import Goal, get_goal, labelable_steps
 from core.workspace import Workspace
@@ -141,6 +143,23 @@ def list_labels(ws: Workspace, goal_name: str, episode: int | None = None) -> li
         )
         for r in rows
     ]
+
+
+def unlabelled_steps(
+    ws: Workspace, goal: Goal, episodes: Iterable[int] | None = None
+) -> Iterator[tuple[int, Rollout, np.ndarray]]:
+    """Per episode (of `episodes`, default all): its id, arrays, and labelable steps with no label yet."""
+    labelled: dict[int, set[int]] = {}
+    for r in ws.query("SELECT episode_id, step FROM labels WHERE goal_id = ?", (goal.id,)):
+        labelled.setdefault(int(r["episode_id"]), set()).add(int(r["step"]))
+    allowed = None if episodes is None else set(episodes)
+    for info in list_episodes(ws):
+        if allowed is not None and info.id not in allowed:
+            continue
+        done = labelled.get(info.id, set())
+        steps = np.array([s for s in labelable_steps(goal, info.length) if s not in done], dtype=np.int64)
+        if len(steps):
+            yield info.id, load_rollout(ws, info.id), steps
 
 
 def label_counts(ws: Workspace, goal_name: str) -> dict[str, int]:

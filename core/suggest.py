@@ -21,10 +21,10 @@ from core.discriminator import (
     labelled_dataset,
 )
 from core.envs import validate_env
-from core.episodes import list_episodes, load_rollout
 from core.errors import PrimerError
 from core.features import goal_features
-from core.goals import get_goal, labelable_steps
+from core.goals import get_goal
+from core.labels import unlabelled_steps
 from core.nets import MLP
 from core.workspace import Workspace
 
@@ -47,19 +47,11 @@ def unlabelled_frames(ws: Workspace, goal_name: str) -> tuple[np.ndarray, np.nda
     """(episode, step) refs and features of every labelable, unlabelled frame."""
     goal = get_goal(ws, goal_name)
     n_actions = validate_env(ws.env_id, ws.env_kwargs).n_actions
-    labelled = {
-        (int(r[0]), int(r[1]))
-        for r in ws.query("SELECT episode_id, step FROM labels WHERE goal_id = ?", (goal.id,))
-    }
     refs, feats = [], []
-    for info in list_episodes(ws):
-        ro = load_rollout(ws, info.id)
-        steps = np.array([s for s in labelable_steps(goal, ro.length) if (info.id, s) not in labelled])
-        if len(steps) == 0:
-            continue
+    for episode, ro, steps in unlabelled_steps(ws, goal):
         acts = ro.actions[steps] if goal.features == "obs+action" else None
         feats.append(goal_features(goal.features, ro.observations[steps], acts, n_actions))
-        refs.append(np.stack([np.full(len(steps), info.id), steps], axis=1))
+        refs.append(np.stack([np.full(len(steps), episode), steps], axis=1))
     if not refs:
         return np.zeros((0, 2), np.int64), np.zeros((0, 1), np.float32)
     return np.concatenate(refs), np.concatenate(feats)
