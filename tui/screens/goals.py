@@ -78,6 +78,8 @@ class GoalsScreen(PrimerScreen[None]):
         super().__init__()
         self.evals: dict[str, dict[str, Any]] = {}
         self.watched: int | None = None
+        self._states: dict[int, str] = {}
+        self._curve_at: tuple[int, int] | None = None
 
     def compose(self) -> ComposeResult:
         yield Static(" [b]Goals & Primitives[/b]  ·  tab switches table", id="goals-title")
@@ -164,8 +166,11 @@ class GoalsScreen(PrimerScreen[None]):
         job = self._watched_job(jobs)
         if job is not None:
             self.show_job(job)
-        if any(j.state == "done" and j.finished_at and j.id == self.watched for j in jobs):
+        # Tables change when a job ends (a new discriminator or primitive), not on every poll.
+        states = {j.id: j.state for j in jobs}
+        if any(s == "done" and self._states.get(i) != "done" for i, s in states.items()) and self._states:
             self.refresh_tables()
+        self._states = states
 
     def _watched_job(self, jobs: list[Job]) -> Job | None:
         running = [j for j in jobs if j.state == "running"]
@@ -182,7 +187,8 @@ class GoalsScreen(PrimerScreen[None]):
         )
         bar = self.query_one(ProgressBar)
         bar.update(total=max(job.total, 1), progress=min(job.step, job.total))
-        if job.kind == "ppo":
+        if job.kind == "ppo" and self._curve_at != (job.id, job.step):
+            self._curve_at = (job.id, job.step)  # the events file grows only with the step
             curve = [e["metrics"].get("learned_reward_per_step") for e in read_events(self.ws, job.id)]
             self.query_one(Sparkline).data = [float(v) for v in curve if isinstance(v, int | float)]
 

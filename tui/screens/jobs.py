@@ -12,7 +12,7 @@ from textual.binding import Binding
 from textual.widgets import DataTable, Footer, Static
 
 from core.errors import PrimerError
-from core.jobs import Job, cancel_job, list_jobs, pump, read_events, resume_job
+from core.jobs import Job, cancel_job, list_jobs, pump, resume_job
 from tui.screens.base import PrimerScreen
 
 
@@ -42,12 +42,12 @@ class JobsScreen(PrimerScreen[None]):
         self.set_interval(0.5, self.refresh_jobs)
         table.focus()
 
-    def selected(self) -> Job | None:
+    def selected(self, jobs: list[Job] | None = None) -> Job | None:
         table = self.query_one(DataTable)
         if table.row_count == 0:
             return None
         key = table.coordinate_to_cell_key(table.cursor_coordinate).row_key.value
-        return next((j for j in list_jobs(self.ws) if str(j.id) == key), None)
+        return next((j for j in (jobs if jobs is not None else list_jobs(self.ws)) if str(j.id) == key), None)
 
     def refresh_jobs(self) -> None:
         pump(self.ws)
@@ -69,7 +69,7 @@ class JobsScreen(PrimerScreen[None]):
             )
         if jobs:
             table.move_cursor(row=min(keep, len(jobs) - 1))
-        job = self.selected()
+        job = self.selected(jobs)
         detail = ""
         if job is not None:
             detail = f" job {job.id}: {job.state}"
@@ -77,9 +77,7 @@ class JobsScreen(PrimerScreen[None]):
                 detail += f" — {job.error.splitlines()[0]}"
             elif job.result:
                 detail += f" — {job.result}"
-            events = read_events(self.ws, job.id)
-            if events:
-                detail += f"  ·  {len(events)} progress events"
+            detail += f"  ·  log {job.log_path}"
         self.query_one("#job-detail", Static).update(detail[:400])
 
     def action_cancel(self) -> None:

@@ -7,6 +7,7 @@ that stepping through frames stays instant.
 """
 
 import time
+from typing import TYPE_CHECKING
 
 from textual import work
 from textual.app import ComposeResult
@@ -25,6 +26,9 @@ from tui.screens.base import PrimerScreen
 from tui.widgets.filmstrip import Filmstrip
 from tui.widgets.frame_view import FrameView
 from tui.widgets.timeline import Timeline
+
+if TYPE_CHECKING:
+    from core.discriminator import Discriminator
 
 MAIN_SIZE = (480, 320)
 THUMB_SIZE = (120, 80)
@@ -66,6 +70,7 @@ class LabelScreen(PrimerScreen[None]):
         self.range_start: int | None = None
         self.info: EpisodeInfo | None = None
         self.probs: list[float] | None = None
+        self._disc: Discriminator | None = None  # loaded lazily: torch is slow to import
         self.suggestions: list[tuple[int, int]] = []
         self._last_key = time.monotonic()
         self._seconds = 0.0
@@ -115,14 +120,24 @@ class LabelScreen(PrimerScreen[None]):
         self.refresh_view()
 
     def load_probs(self) -> None:
-        from core.discriminator import score_episode
+        """The goal's latest discriminator on this episode; the model is loaded once per version."""
+        from core.discriminator import Discriminator, get_discriminator_info
 
         probs = None
         if self.goal_name:
             try:
-                probs = [float(p) for p in score_episode(self.ws, self.goal_name, self.episode_id)]
+                info = get_discriminator_info(self.ws, self.goal_name)
             except PrimerError:
-                probs = None
+                info = None
+            if info is not None:
+                if self._disc is None or self._disc.info.id != info.id:
+                    self._disc = Discriminator(self.ws, info)
+                ro = self.frames.rollout(self.episode_id)
+                if self._disc.features == "obs+action":
+                    p = self._disc.prob(ro.observations[:-1], ro.actions)
+                else:
+                    p = self._disc.prob(ro.observations)
+                probs = [float(v) for v in p]
         self.probs = probs
         self.query_one(Timeline).set_probs(probs)
 
