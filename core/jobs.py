@@ -204,9 +204,8 @@ def reconcile(ws: Workspace, backend: JobBackend | None = None) -> list[Job]:
     failed = []
     for job in list_jobs(ws):
         if job.state == "running" and not backend.alive(job):
-            time.sleep(0.2)  # a process that just wrote its end may still be exiting
-            fresh = get_job(ws, job.id)
-            if fresh.state == "running" and not backend.alive(fresh):
+            fresh = get_job(ws, job.id)  # it may have ended between the two reads
+            if fresh.state == "running":
                 update_job(
                     ws,
                     job.id,
