@@ -17,6 +17,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from core.discriminator import Discriminator, get_discriminator_info
 from core.envs import validate_env
+from core.goals import get_goal
 from core.ppo import PPOConfig, make_vec_env, ppo_kwargs
 from core.primitives import register_primitive
 from core.rewards import DiscriminatorReward
@@ -60,12 +61,6 @@ def save_checkpoint(model: PPO, ckpt: Path) -> None:
     (ckpt / "state.json").write_text(json.dumps({"num_timesteps": int(model.num_timesteps)}))
 
 
-def info_features(ctx: "JobContext", goal: str) -> str:
-    from core.goals import get_goal
-
-    return get_goal(ctx.ws, goal).features
-
-
 def run_ppo_job(ctx: "JobContext") -> dict[str, Any]:
     conf = ctx.job.config
     cfg = PPOConfig.from_json(conf.get("ppo", {}))
@@ -75,7 +70,7 @@ def run_ppo_job(ctx: "JobContext") -> dict[str, Any]:
     venv = DiscriminatorReward(
         make_vec_env(ctx.ws.env_id, ctx.ws.env_kwargs, cfg),
         Discriminator(ctx.ws, info),
-        absorbing=cfg.absorbing_for(info_features(ctx, conf["goal"])),
+        absorbing=cfg.absorbing_for(get_goal(ctx.ws, conf["goal"]).features),
         gamma=cfg.gamma,
         horizon=horizon,
         log_floor=cfg.prob_floor if cfg.reward == "log_prob" else None,
