@@ -99,6 +99,8 @@ class GoalsScreen(PrimerScreen[None]):
             "primitive", "goal", "steps", "time", "evaluation"
         )
         self.refresh_tables()
+        # Jobs already done are in the tables; only a job that ends from now on refreshes them.
+        self._states = {j.id: j.state for j in list_jobs(self.ws)}
         self.set_interval(0.5, self.poll)
         self.query_one("#goal-table", DataTable).focus()
 
@@ -168,7 +170,7 @@ class GoalsScreen(PrimerScreen[None]):
             self.show_job(job)
         # Tables change when a job ends (a new discriminator or primitive), not on every poll.
         states = {j.id: j.state for j in jobs}
-        if any(s == "done" and self._states.get(i) != "done" for i, s in states.items()) and self._states:
+        if any(s == "done" and self._states.get(i) != "done" for i, s in states.items()):
             self.refresh_tables()
         self._states = states
 
