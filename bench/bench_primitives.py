@@ -37,6 +37,9 @@ LABELS = 400
 # "Fly left/right" does not depend on where the lander is, and flying off the side is its
 # natural end: the person says so with `--ignore 0` and `--absorbing` (docs/primitives.md).
 SIDEWAYS_IGNORE = [0]
+# One 300k-step run of a sideways goal is a coin toss (seed spread in docs/primitives.md): train
+# three seeds and keep the best by its own discriminator on validation seeds.
+SIDEWAYS_CANDIDATES = 3
 
 
 def disc(ws: Workspace, goal: str, ignore: list[int] | None = None) -> float:
@@ -48,16 +51,19 @@ def disc(ws: Workspace, goal: str, ignore: list[int] | None = None) -> float:
     return float(get_discriminator_info(ws, goal).metrics["accuracy"])
 
 
-def start_ppo(ws: Workspace, name: str, goal: str, steps: int, absorbing: bool | None = None) -> Job:
+def start_ppo(
+    ws: Workspace, name: str, goal: str, steps: int, absorbing: bool | None = None, candidates: int = 1
+) -> Job:
     info = get_discriminator_info(ws, goal)
     conf = {
         "primitive": name,
         "goal": goal,
         "disc_version": info.version,
         "steps": steps,
+        "candidates": candidates,
         "ppo": replace(PPOConfig(), absorbing=absorbing).to_json(),
     }
-    return submit(ws, "ppo", name, conf, total=steps)
+    return submit(ws, "ppo", name, conf, total=steps * candidates)
 
 
 def finish(ws: Workspace, job: Job) -> dict[str, object]:
@@ -68,7 +74,9 @@ def finish(ws: Workspace, job: Job) -> dict[str, object]:
     return {
         "primitive": prim.name,
         "goal": prim.goal,
-        "ppo_steps": prim.steps,
+        "ppo_steps": prim.steps * len(prim.config.get("candidates", [None])),
+        "candidates": prim.config.get("candidates"),
+        "chosen_seed": prim.config["ppo"]["seed"],
         "train_seconds": round(prim.seconds),
         "hold_rate": report["hold_rate"],
         "return": report["return"],
@@ -118,8 +126,8 @@ def main() -> None:
         out[f"{side}_positives_in_stabilize_episodes"] = pos
         out[f"{side}_accuracy"] = disc(ws, side, SIDEWAYS_IGNORE)
     out["random_episodes_added_for"] = needed_random
-    left = start_ppo(ws, "left", "left", args.steps, absorbing=True)
-    right = start_ppo(ws, "right", "right", args.steps, absorbing=True)
+    left = start_ppo(ws, "left", "left", args.steps, absorbing=True, candidates=SIDEWAYS_CANDIDATES)
+    right = start_ppo(ws, "right", "right", args.steps, absorbing=True, candidates=SIDEWAYS_CANDIDATES)
     results.append(finish(ws, drop))
     results += [finish(ws, left), finish(ws, right)]
     out["primitives"] = results

@@ -59,6 +59,7 @@ def run_episodes(ws: Workspace, policy: Any, cfg: EvalConfig) -> list[dict[str, 
             obs[i] = o
             if term or trunc:
                 ep["landed"] = landed(envs[i], term, o)
+                ep["terminated"] = bool(term)
                 ep["length"] = len(ep["actions"])
             else:
                 still.append(i)
@@ -83,7 +84,7 @@ def evaluate(ws: Workspace, name: str, cfg: EvalConfig | None = None) -> dict[st
         "return": {"mean": m, "ci95": [lo, hi]},
         "episode_length": float(np.mean([e["length"] for e in episodes])),
     }
-    goal_name = policy.info.goal
+    goal_name = policy.info.goal if policy.info else None
     if goal_name:
         goal = get_goal(ws, goal_name)
         report["goal"] = goal_name

@@ -3,11 +3,14 @@
 Checkpoints every `checkpoint_every` env steps; a resumed job loads the last
 checkpoint and trains only the remaining steps, so it ends at the right total.
 A cancel (SIGTERM) stops at the next env step and saves a checkpoint first.
+With `candidates > 1` the job trains that many seeds one after another (each
+with its own checkpoint folder) and keeps the best (`core.selection`).
 """
 
 import json
 import os
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -19,17 +22,23 @@ from core.discriminator import Discriminator, get_discriminator_info
 from core.envs import validate_env
 from core.goals import get_goal
 from core.ppo import PPOConfig, make_vec_env, ppo_kwargs
-from core.primitives import register_primitive
+from core.primitives import PrimitivePolicy, register_primitive
 from core.rewards import DiscriminatorReward
+from core.selection import objective_score
 
 if TYPE_CHECKING:
     from core.jobrunner import JobContext
 
 
 class _Progress(BaseCallback):
-    def __init__(self, ctx: "JobContext", total: int, ckpt: Path, every: int) -> None:
+    """Reports a candidate's steps as `offset + steps` of the job's `grand_total`."""
+
+    def __init__(
+        self, ctx: "JobContext", total: int, ckpt: Path, every: int, offset: int = 0, grand_total: int = 0
+    ) -> None:
         super().__init__()
         self.ctx, self.total, self.ckpt, self.every = ctx, total, ckpt, every
+        self.offset, self.grand_total = offset, grand_total or total
         self.rewards: list[float] = []
         self.next_ckpt = 0
 
@@ -48,7 +57,7 @@ class _Progress(BaseCallback):
             "episode_length": float(np.mean([e["l"] for e in buf])) if buf else None,
         }
         self.rewards = []
-        self.ctx.progress(self.num_timesteps, self.total, **metrics)
+        self.ctx.progress(self.offset + self.num_timesteps, self.grand_total, **metrics)
         if self.num_timesteps >= self.next_ckpt:
             save_checkpoint(self.model, self.ckpt)  # type: ignore[arg-type]
             self.next_ckpt += self.every
@@ -62,20 +71,75 @@ def save_checkpoint(model: PPO, ckpt: Path) -> None:
 
 
 def run_ppo_job(ctx: "JobContext") -> dict[str, Any]:
+    """Train `candidates` PPO runs (seeds `seed`, `seed + 1`, ...) of `steps` each; keep the one
+    whose own objective is best on validation seeds (`core.selection`)."""
     conf = ctx.job.config
     cfg = PPOConfig.from_json(conf.get("ppo", {}))
-    total = int(conf["steps"])
+    steps = int(conf["steps"])
+    n = int(conf.get("candidates", 1))
     info = get_discriminator_info(ctx.ws, conf["goal"], conf.get("disc_version"))
+    disc = Discriminator(ctx.ws, info)
+    features = get_goal(ctx.ws, conf["goal"]).features
+    absorbing = cfg.absorbing_for(features)
     horizon = validate_env(ctx.ws.env_id, ctx.ws.env_kwargs).max_episode_steps or 1000
-    venv = DiscriminatorReward(
-        make_vec_env(ctx.ws.env_id, ctx.ws.env_kwargs, cfg),
-        Discriminator(ctx.ws, info),
-        absorbing=cfg.absorbing_for(get_goal(ctx.ws, conf["goal"]).features),
-        gamma=cfg.gamma,
-        horizon=horizon,
-        log_floor=cfg.prob_floor if cfg.reward == "log_prob" else None,
+    t0 = time.monotonic()
+    models: list[PPO] = []
+    for i in range(n):
+        c = replace(cfg, seed=cfg.seed + i)
+        venv = DiscriminatorReward(
+            make_vec_env(ctx.ws.env_id, ctx.ws.env_kwargs, c),
+            disc,
+            absorbing=absorbing,
+            gamma=c.gamma,
+            horizon=horizon,
+            log_floor=c.prob_floor if c.reward == "log_prob" else None,
+        )
+        # Candidate 0 keeps the plain `checkpoint` folder, so a one-candidate job looks as before.
+        ckpt = ctx.dir / ("checkpoint" if i == 0 else f"checkpoint-{i}")
+        model = _train(ctx, venv, c, steps, ckpt, offset=i * steps, grand_total=n * steps)
+        if ctx.cancel_requested:
+            return {"steps": i * steps + int(model.num_timesteps)}
+        venv.close()
+        models.append(model)
+    scores: list[float] = []
+    if n > 1:
+        for i, model in enumerate(models):
+            policy = PrimitivePolicy(model, conf["primitive"], deterministic=True)
+            scores.append(objective_score(ctx.ws, policy, disc, features == "obs+action", absorbing, horizon))
+            ctx.progress(n * steps, n * steps, force=True, candidate=i, seed=cfg.seed + i, score=scores[i])
+    best = int(np.argmax(scores)) if scores else 0
+    seconds = time.monotonic() - t0 + float(conf.get("seconds_before", 0.0))
+    config: dict[str, Any] = {
+        "ppo": replace(cfg, seed=cfg.seed + best).to_json(),
+        "steps": steps,
+        "goal": conf["goal"],
+        "discriminator_version": info.version,
+    }
+    if n > 1:
+        config["candidates"] = [{"seed": cfg.seed + i, "score": s} for i, s in enumerate(scores)]
+    prim = register_primitive(
+        ctx.ws,
+        models[best],
+        name=conf["primitive"],
+        kind="goal",
+        goal=conf["goal"],
+        disc_id=info.id,
+        job_id=ctx.job.id,
+        config=config,
+        steps=int(models[best].num_timesteps),
+        seconds=seconds,
     )
-    ckpt = ctx.dir / "checkpoint"
+    out: dict[str, Any] = {"primitive": prim.name, "steps": prim.steps, "seconds": round(seconds, 1)}
+    if n > 1:
+        out["candidates"] = config["candidates"]
+        out["chosen_seed"] = cfg.seed + best
+    return out
+
+
+def _train(
+    ctx: "JobContext", venv: Any, cfg: PPOConfig, total: int, ckpt: Path, offset: int, grand_total: int
+) -> PPO:
+    """One PPO run to `total` steps, resuming from `ckpt` if it holds a checkpoint."""
     tb = str(ctx.dir / "tensorboard")
     done = 0
     if (ckpt / "state.json").exists():
@@ -83,34 +147,15 @@ def run_ppo_job(ctx: "JobContext") -> dict[str, Any]:
         model = PPO.load(ckpt / "model.zip", env=venv, device="cpu", tensorboard_log=tb)
     else:
         model = PPO("MlpPolicy", venv, tensorboard_log=tb, **ppo_kwargs(cfg))
-    t0 = time.monotonic()
-    ctx.progress(done, total, force=True)
-    callback = _Progress(ctx, total, ckpt, cfg.checkpoint_every)
+    ctx.progress(offset + done, grand_total, force=True)
+    callback = _Progress(ctx, total, ckpt, cfg.checkpoint_every, offset, grand_total)
     if total > done:
         model.learn(
-            total_timesteps=total - done, callback=callback, reset_num_timesteps=done == 0, tb_log_name="ppo"
+            total_timesteps=total - done,
+            callback=callback,
+            reset_num_timesteps=done == 0,
+            tb_log_name=f"ppo-seed{cfg.seed}",
         )
-    ctx.progress(model.num_timesteps, total, force=True)
-    if ctx.cancel_requested:
-        save_checkpoint(model, ckpt)
-        return {"steps": int(model.num_timesteps)}
-    seconds = time.monotonic() - t0 + float(conf.get("seconds_before", 0.0))
-    prim = register_primitive(
-        ctx.ws,
-        model,
-        name=conf["primitive"],
-        kind="goal",
-        goal=conf["goal"],
-        disc_id=info.id,
-        job_id=ctx.job.id,
-        config={
-            "ppo": cfg.to_json(),
-            "steps": total,
-            "goal": conf["goal"],
-            "discriminator_version": info.version,
-        },
-        steps=int(model.num_timesteps),
-        seconds=seconds,
-    )
-    venv.close()
-    return {"primitive": prim.name, "steps": prim.steps, "seconds": round(seconds, 1)}
+        save_checkpoint(model, ckpt)  # cancelled or finished: a resumed job picks up from here
+    ctx.progress(offset + model.num_timesteps, grand_total, force=True)
+    return model

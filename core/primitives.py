@@ -107,10 +107,12 @@ def register_primitive(
 class PrimitivePolicy:
     """A primitive as a `Policy`: batched, with its own sampling RNG."""
 
-    def __init__(self, ws: Workspace, info: PrimitiveInfo, deterministic: bool = False) -> None:
+    def __init__(
+        self, model: PPO, name: str, deterministic: bool = False, info: PrimitiveInfo | None = None
+    ) -> None:
         self.info = info
-        self.name = info.name
-        self.model = PPO.load(ws.path(info.path) / "model.zip", device="cpu")
+        self.name = name
+        self.model = model
         self.deterministic = deterministic
         self.rng = np.random.default_rng(0)
 
@@ -139,7 +141,9 @@ class PrimitivePolicy:
 
 
 def load_policy(ws: Workspace, name: str, deterministic: bool = False) -> PrimitivePolicy:
-    return PrimitivePolicy(ws, get_primitive(ws, name), deterministic)
+    info = get_primitive(ws, name)
+    model = PPO.load(ws.path(info.path) / "model.zip", device="cpu")
+    return PrimitivePolicy(model, info.name, deterministic, info)
 
 
 def export_primitive(ws: Workspace, name: str, out: Path) -> PrimitiveInfo:

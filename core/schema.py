@@ -5,7 +5,7 @@ workspace is created at version 1 and migrated forward, so new and upgraded
 workspaces go through the same statements. A newer version is refused.
 """
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 APP_ID = "primer-workspace"
 
 SCHEMA = """
@@ -96,6 +96,58 @@ CREATE TABLE primitives (
     config     TEXT NOT NULL,
     steps      INTEGER NOT NULL,
     seconds    REAL NOT NULL,
+    created_at REAL NOT NULL
+);
+""",
+    3: """
+CREATE TABLE demonstrations (
+    id           INTEGER PRIMARY KEY,
+    env_id       TEXT NOT NULL,
+    seed         INTEGER NOT NULL,
+    start_episode INTEGER REFERENCES episodes(id),
+    start_step   INTEGER NOT NULL,
+    segment      INTEGER NOT NULL,
+    menu         TEXT NOT NULL,
+    policy_seed  INTEGER NOT NULL,
+    who          TEXT NOT NULL,
+    pid          INTEGER,
+    state        TEXT NOT NULL CHECK (state IN ('open', 'ended', 'stopped')),
+    episode_id   INTEGER REFERENCES episodes(id),
+    choices      INTEGER NOT NULL DEFAULT 0,
+    return       REAL NOT NULL DEFAULT 0,
+    landed       INTEGER NOT NULL DEFAULT 0,
+    seconds      REAL NOT NULL DEFAULT 0,
+    created_at   REAL NOT NULL,
+    ended_at     REAL
+);
+CREATE TABLE segments (
+    id         INTEGER PRIMARY KEY,
+    env_id     TEXT NOT NULL,
+    seed       INTEGER NOT NULL,
+    start_step INTEGER NOT NULL,
+    length     INTEGER NOT NULL,
+    terminated INTEGER NOT NULL,
+    truncated  INTEGER NOT NULL,
+    return     REAL NOT NULL,
+    label      TEXT NOT NULL,
+    rng_seed   INTEGER,
+    demo_id    INTEGER REFERENCES demonstrations(id) ON DELETE CASCADE,
+    decision   INTEGER,
+    option     INTEGER,
+    path       TEXT NOT NULL,
+    key        TEXT NOT NULL,
+    created_at REAL NOT NULL
+);
+CREATE INDEX segments_by_demo ON segments (demo_id, decision);
+CREATE TABLE comparisons (
+    id         INTEGER PRIMARY KEY,
+    better_id  INTEGER NOT NULL REFERENCES segments(id) ON DELETE CASCADE,
+    worse_id   INTEGER NOT NULL REFERENCES segments(id) ON DELETE CASCADE,
+    source     TEXT NOT NULL CHECK (source IN ('demo', 'judge', 'rule')),
+    who        TEXT NOT NULL,
+    seconds    REAL,
+    demo_id    INTEGER REFERENCES demonstrations(id) ON DELETE CASCADE,
+    decision   INTEGER,
     created_at REAL NOT NULL
 );
 """,

@@ -142,6 +142,8 @@ def cmd_suggest(args: argparse.Namespace) -> int:
 def cmd_train_primitive(args: argparse.Namespace) -> int:
     if args.steps < 1:
         raise PrimerError("--steps must be at least 1")
+    if args.candidates < 1:
+        raise PrimerError("--candidates must be at least 1")
     with open_ws(args) as ws:
         check_new_primitive(ws, args.name)
         if args.goal is None:
@@ -167,9 +169,10 @@ def cmd_train_primitive(args: argparse.Namespace) -> int:
                 "goal": args.goal,
                 "disc_version": disc.version,
                 "steps": args.steps,
+                "candidates": args.candidates,
                 "ppo": cfg.to_json(),
             },
-            total=args.steps,
+            total=args.steps * args.candidates,
         )
         if not args.wait:
             if args.json:
@@ -317,7 +320,15 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument(
         "--wait", action="store_true", help="block with a progress bar; exit with the job's status"
     )
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="PPO seed (candidates use seed, seed+1, ...)")
+    p.add_argument(
+        "--candidates",
+        type=int,
+        default=1,
+        metavar="K",
+        help="train K seeds of --steps each and keep the one its own discriminator scores best "
+        "on validation seeds (one run can be a coin toss for some goals)",
+    )
     p.add_argument("--n-envs", type=int, metavar="K", help="parallel envs (default 16)")
     p.add_argument("--n-steps", type=int, metavar="T", help="steps per env per rollout (default 128)")
     p.add_argument(

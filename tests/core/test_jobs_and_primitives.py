@@ -3,7 +3,6 @@
 import json
 import os
 import signal
-import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -11,37 +10,15 @@ import numpy as np
 import pytest
 from stable_baselines3 import PPO
 
-from core.autolabel import label_auto
-from core.discriminator import DiscriminatorConfig, get_discriminator_info, train_discriminator
 from core.envs import make_env
 from core.episodes import list_episodes, load_rollout
 from core.errors import PrimerError
 from core.jobs import cancel_job, get_job, pump, resume_job, submit, wait_job
-from core.ppo import PPOConfig
 from core.primitives import get_primitive, list_primitives
 from core.workspace import Workspace
+from tests.core.ppo_helpers import TINY, ppo_config, wait_until
 
-TINY = PPOConfig(n_envs=2, n_steps=256, batch_size=64, n_epochs=1, checkpoint_every=1024)
 Run = Callable[..., tuple[int, str, str]]
-
-
-@pytest.fixture
-def trained(ws: Workspace) -> Workspace:
-    label_auto(ws, "stable", "lunarlander:stable", 150, seed=0)
-    train_discriminator(ws, "stable", DiscriminatorConfig(max_epochs=50, patience=10))
-    return ws
-
-
-def ppo_config(ws: Workspace, name: str, steps: int) -> dict[str, object]:
-    v = get_discriminator_info(ws, "stable").version
-    return {"primitive": name, "goal": "stable", "disc_version": v, "steps": steps, "ppo": TINY.to_json()}
-
-
-def wait_until(pred: Callable[[], bool], timeout: float = 120.0) -> None:
-    deadline = time.monotonic() + timeout
-    while not pred():
-        assert time.monotonic() < deadline, "timed out"
-        time.sleep(0.1)
 
 
 def test_train_eval_export_record_via_cli(trained: Workspace, run_cli: Run, tmp_path: Path) -> None:

@@ -30,8 +30,8 @@ EVAL_EPISODES = 20
 RECORD_EPISODES = 10
 
 
-class TrainPrimitiveModal(ModalScreen[tuple[str, int, bool | None] | None]):
-    """Ask for the new primitive's name, PPO steps and how episode ends are valued."""
+class TrainPrimitiveModal(ModalScreen[tuple[str, int, int, bool | None] | None]):
+    """Ask for the new primitive's name, PPO steps, candidate seeds and how episode ends are valued."""
 
     BINDINGS = [Binding("escape", "cancel", "cancel")]
 
@@ -42,8 +42,12 @@ class TrainPrimitiveModal(ModalScreen[tuple[str, int, bool | None] | None]):
     def compose(self) -> ComposeResult:
         with Vertical(id="train-modal"):
             yield Label(f"Train a primitive on goal [b]{self.goal}[/b]  (enter: start · esc: cancel)")
+            yield Label("name")
             yield Input(value=self.goal, placeholder="primitive name", id="prim-name")
+            yield Label("PPO env steps (per candidate)")
             yield Input(value="300000", placeholder="PPO env steps", id="prim-steps", type="integer")
+            yield Label("candidate seeds: train K, keep the one its own discriminator scores best")
+            yield Input(value="1", placeholder="candidates", id="prim-candidates", type="integer")
             yield Checkbox(
                 "its goal ends episodes (absorbing end; default: obs+action goals)", id="prim-absorbing"
             )
@@ -53,11 +57,12 @@ class TrainPrimitiveModal(ModalScreen[tuple[str, int, bool | None] | None]):
         name = self.query_one("#prim-name", Input).value.strip()
         try:
             steps = int(self.query_one("#prim-steps", Input).value)
+            candidates = int(self.query_one("#prim-candidates", Input).value)
         except ValueError:
-            self.notify("steps must be a whole number", severity="error")
+            self.notify("steps and candidates must be whole numbers", severity="error")
             return
         absorbing = True if self.query_one(Checkbox).value else None
-        self.dismiss((name, steps, absorbing))
+        self.dismiss((name, steps, candidates, absorbing))
 
     def action_cancel(self) -> None:
         self.dismiss(None)
@@ -215,14 +220,14 @@ class GoalsScreen(PrimerScreen[None]):
             self.notify(f"{goal!r} has no discriminator yet: press d first", severity="warning")
             return
 
-        def start(answer: tuple[str, int, bool | None] | None) -> None:
+        def start(answer: tuple[str, int, int, bool | None] | None) -> None:
             if answer is None:
                 return
-            name, steps, absorbing = answer
+            name, steps, candidates, absorbing = answer
             try:
                 check_new_primitive(self.ws, name)
-                if steps < 1:
-                    raise PrimerError("steps must be at least 1")
+                if steps < 1 or candidates < 1:
+                    raise PrimerError("steps and candidates must be at least 1")
             except PrimerError as exc:
                 self.notify(str(exc), severity="error")
                 return
@@ -231,9 +236,10 @@ class GoalsScreen(PrimerScreen[None]):
                 "goal": goal,
                 "disc_version": latest[goal].version,
                 "steps": steps,
+                "candidates": candidates,
                 "ppo": replace(PPOConfig(), absorbing=absorbing).to_json(),
             }
-            job = submit(self.ws, "ppo", name, conf, total=steps)
+            job = submit(self.ws, "ppo", name, conf, total=steps * candidates)
             self.watched = job.id
             self.notify(f"job {job.id}: training primitive {name!r} ({job.state})")
 

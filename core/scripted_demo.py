@@ -1,0 +1,164 @@
+"""The scripted demonstrator: a stand-in for a person who sees where each preview is heading.
+
+A plan (`FILE:PLAN` in `data/presets/FILE.json`, e.g. `lunarlander:land`) names a
+controller and a bonus. A preview's value is its env return plus an estimate of
+what is still to come from its last state: the controller flown from there to
+the episode's end, plus the bonus if that end (or the preview's own) is a
+landing. With `depth` 2 the estimate first takes the best next menu item from
+the preview's end, then the controller (greedy on the segment's own return
+hovers to the time limit; one level of look-ahead is fooled by noisy
+primitives). The demonstrator picks the preview of highest value.
+"""
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from core.comparisons import list_comparisons
+from core.demos import DemoSession
+from core.errors import PrimerError
+from core.lunar import landed
+from core.paths import PRESETS_DIR
+from core.previews import MenuItem, PreviewRunner, Segment, rng_seed_for
+from core.workspace import Workspace
+
+
+def _lunar_heuristic(env: Any, obs: np.ndarray) -> int:
+    from gymnasium.envs.box2d.lunar_lander import heuristic
+
+    return int(heuristic(env.unwrapped, obs))  # type: ignore[no-untyped-call]
+
+
+CONTROLLERS: dict[str, Callable[[Any, np.ndarray], int]] = {"lunarlander-heuristic": _lunar_heuristic}
+
+
+@dataclass(frozen=True)
+class Plan:
+    name: str
+    env_id: str
+    controller: str
+    landing_bonus: float
+    depth: int
+    description: str
+
+
+def load_plan(name: str) -> Plan:
+    if ":" not in name:
+        raise PrimerError(f"a plan is FILE:PLAN, for example lunarlander:land, not {name!r}")
+    file, plan = name.split(":", 1)
+    path = PRESETS_DIR / f"{file}.json"
+    data = json.loads(path.read_text(encoding="utf-8")) if path.exists() else {}
+    spec = data.get("plans", {}).get(plan)
+    if spec is None:
+        known = [
+            f"{p.stem}:{k}"
+            for p in sorted(PRESETS_DIR.glob("*.json"))
+            for k in json.loads(p.read_text()).get("plans", {})
+        ]
+        raise PrimerError(f"no plan {name!r} (plans: {', '.join(known) or 'none'})")
+    if spec["controller"] not in CONTROLLERS:
+        raise PrimerError(f"plan {name!r}: unknown controller {spec['controller']!r}")
+    return Plan(
+        name=name,
+        env_id=data.get("env_id", ""),
+        controller=spec["controller"],
+        landing_bonus=float(spec.get("landing_bonus", 0.0)),
+        depth=int(spec.get("depth", 1)),
+        description=spec.get("description", ""),
+    )
+
+
+class ScriptedDemonstrator:
+    """Chooses among a session's previews by look-ahead value."""
+
+    def __init__(self, runner: PreviewRunner, plan: Plan, depth: int | None = None, seed: int = 0) -> None:
+        self.runner, self.plan = runner, plan
+        self.depth = plan.depth if depth is None else depth
+        if self.depth < 1:
+            raise PrimerError("the look-ahead depth must be at least 1")
+        self.controller = CONTROLLERS[plan.controller]
+        self.seed = seed
+        self._calls = 0
+
+    def value(self, seg: Segment, depth: int) -> float:
+        if seg.ended:
+            return seg.ret + (self.plan.landing_bonus if seg.landed else 0.0)
+        if depth <= 1:
+            return seg.ret + self.rollout(seg)
+        self._calls += 1
+        seeds = [rng_seed_for(self.seed, self._calls, i, 0) for i in range(len(self.runner.menu))]
+        nexts = self.runner.run(seg.seed, seg.end_prefix, len(seg.actions), seeds)
+        return seg.ret + max(self.value(n, depth - 1) for n in nexts)
+
+    def rollout(self, seg: Segment) -> float:
+        """The controller from the segment's end to the episode's end: its return plus the bonus."""
+        env, obs = self.runner.pool.take(seg.seed, seg.end_prefix)
+        total, term = 0.0, False
+        try:
+            while True:
+                obs, r, term, trunc, _ = env.step(self.controller(env, obs))
+                total += float(r)
+                if term or trunc:
+                    break
+            return total + (self.plan.landing_bonus if landed(env, bool(term), obs) else 0.0)
+        finally:
+            env.close()
+
+    def choose(self, previews: list[Segment]) -> int:
+        return int(np.argmax([self.value(s, self.depth) for s in previews]))
+
+
+def run_scripted(
+    ws: Workspace,
+    plan_name: str,
+    menu: list[MenuItem],
+    episodes: int,
+    seed: int | None = None,
+    segment: int = 20,
+    depth: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> dict[str, Any]:
+    """Run `episodes` scripted demonstrations from consecutive reset seeds; a summary."""
+    from core.episodes import next_seed
+
+    if episodes < 1:
+        raise PrimerError("--episodes must be at least 1")
+    plan = load_plan(plan_name)
+    if plan.env_id and plan.env_id != ws.env_id:
+        raise PrimerError(f"plan {plan_name!r} is for {plan.env_id}, this workspace is {ws.env_id}")
+    first = next_seed(ws) if seed is None else seed
+    runner = PreviewRunner(ws, menu)
+    who = f"scripted:{plan_name}"
+    t0 = time.monotonic()
+    demos = []
+    try:
+        chooser = ScriptedDemonstrator(runner, plan, depth, seed=first)
+        for k in range(episodes):
+            session = DemoSession(ws, menu, segment, seed=first + k, who=who, previewer=runner)
+            while not session.done:
+                t = time.monotonic()
+                previews = session.previews(prefetch=False)
+                option = chooser.choose(previews)
+                session.choose(option, seconds=time.monotonic() - t)
+            demos.append(session.stop())
+            if progress:
+                progress(k + 1, episodes)
+    finally:
+        runner.close()
+    choices = sum(d.choices for d in demos)
+    return {
+        "plan": plan_name,
+        "depth": depth if depth is not None else plan.depth,
+        "segment": segment,
+        "menu": [m.label for m in menu],
+        "episodes": episodes,
+        "landed": sum(d.landed for d in demos),
+        "choices": choices,
+        "comparisons": sum(len(list_comparisons(ws, demo_id=d.id)) for d in demos),
+        "seconds": round(time.monotonic() - t0, 1),
+        "demos": [d.to_json() for d in demos],
+    }

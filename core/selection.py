@@ -1,0 +1,46 @@
+"""Pick the best of several PPO candidates by the objective they were trained on.
+
+One PPO run of a few hundred thousand steps is a coin toss for some goals: the
+same labels and settings held `left` on 0.68, 0.82 and 0.24 of steps with three
+seeds (docs/primitives.md). A person would train a few and keep the one that
+does best; so does a job with `candidates > 1`. The score uses only what the
+person gave (the goal's discriminator), never the preset predicate: it is the
+primitive's own reward per step of the time limit on validation seeds, with the
+same absorbing end as in training, under the most likely actions that
+evaluation and export use.
+"""
+
+from typing import Any
+
+import numpy as np
+
+from core.discriminator import Discriminator
+from core.evaluate import EvalConfig, run_episodes
+from core.workspace import Workspace
+
+VALIDATION_SEED_BASE = 750_000
+"""Reset seeds of the selection episodes: apart from training (500,000 up) and evaluation (1,000,000 up)."""
+
+
+def objective_score(
+    ws: Workspace,
+    policy: Any,
+    disc: Discriminator,
+    with_action: bool,
+    absorbing: bool,
+    horizon: int,
+    episodes: int = 20,
+    seed: int = VALIDATION_SEED_BASE,
+) -> float:
+    """Mean reward per step of the horizon: sum of P(goal) over the episode, plus, if it
+    terminated and ends are absorbing, its last reward for every step left; over `horizon`."""
+    runs = run_episodes(ws, policy, EvalConfig(episodes=episodes, seed=seed, deterministic=True))
+    scores = []
+    for e in runs:
+        obs = np.asarray(e["obs"])
+        p = disc.prob(obs[:-1], np.asarray(e["actions"])) if with_action else disc.prob(obs[1:])
+        total = float(p.sum())
+        if absorbing and e["terminated"] and len(p):
+            total += float(p[-1]) * max(horizon - len(p), 0)
+        scores.append(total / horizon)
+    return float(np.mean(scores))

@@ -1,0 +1,15 @@
+"""Fixtures of the core tests."""
+
+import pytest
+
+from core.autolabel import label_auto
+from core.discriminator import DiscriminatorConfig, train_discriminator
+from core.workspace import Workspace
+
+
+@pytest.fixture
+def trained(ws: Workspace) -> Workspace:
+    """The test workspace with 150 `stable` labels and a discriminator."""
+    label_auto(ws, "stable", "lunarlander:stable", 150, seed=0)
+    train_discriminator(ws, "stable", DiscriminatorConfig(max_epochs=50, patience=10))
+    return ws

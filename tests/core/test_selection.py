@@ -1,0 +1,93 @@
+"""Choosing among PPO candidates by their own objective."""
+
+import json
+import os
+import signal
+import time
+
+import numpy as np
+
+from core.discriminator import load_discriminator
+from core.jobs import get_job, pump, resume_job, submit, wait_job
+from core.primitives import get_primitive, load_policy
+from core.selection import objective_score
+from core.workspace import Workspace
+from tests.core.ppo_helpers import ppo_config, wait_until
+
+
+class Half:
+    """A stand-in discriminator that calls every state half a goal."""
+
+    def prob(self, obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
+        return np.full(len(obs), 0.5)
+
+
+class FullThrottle:
+    """Main engine only: flies up and never ends before a short time limit."""
+
+    def reset(self, seed: int) -> None: ...
+
+    def act_batch(self, obs: np.ndarray) -> np.ndarray:
+        return np.full(len(obs), 2)
+
+
+class EnginesOff:
+    """Falls and crashes (terminates) within about 100 steps."""
+
+    def reset(self, seed: int) -> None: ...
+
+    def act_batch(self, obs: np.ndarray) -> np.ndarray:
+        return np.zeros(len(obs), dtype=np.int64)
+
+
+def test_objective_counts_the_absorbing_tail_only_when_asked(ws: Workspace) -> None:
+    disc = Half()
+    horizon = 1000
+    kw = {"with_action": False, "horizon": horizon, "episodes": 3}
+    crash_absorbing = objective_score(ws, EnginesOff(), disc, absorbing=True, **kw)  # type: ignore[arg-type]
+    crash_plain = objective_score(ws, EnginesOff(), disc, absorbing=False, **kw)  # type: ignore[arg-type]
+    assert crash_absorbing == 0.5  # every step of the horizon earns the last state's 0.5
+    assert 0.0 < crash_plain < 0.1  # only the ~100 steps it lived
+
+
+def test_candidates_keep_the_best_by_their_own_objective(trained: Workspace) -> None:
+    conf = ppo_config(trained, "best", 1024) | {"candidates": 2}
+    job = wait_job(trained, submit(trained, "ppo", "best", conf, total=2048).id)
+    assert job.state == "done", job.error
+    cands = job.result["candidates"]
+    assert [c["seed"] for c in cands] == [0, 1]
+    scores = [c["score"] for c in cands]
+    assert job.result["chosen_seed"] == int(np.argmax(scores))
+    prim = get_primitive(trained, "best")
+    assert prim.config["ppo"]["seed"] == job.result["chosen_seed"]
+    assert prim.config["candidates"] == cands
+    # The kept model is the chosen one: its score, measured again, is the chosen score.
+    again = objective_score(
+        trained,
+        load_policy(trained, "best", deterministic=True),
+        load_discriminator(trained, "stable"),
+        with_action=False,
+        absorbing=False,
+        horizon=1000,
+    )
+    assert again == max(scores)
+    assert job.step >= 2048
+
+
+def test_resume_skips_finished_candidates(trained: Workspace) -> None:
+    conf = ppo_config(trained, "r", 2048) | {"candidates": 2}
+    job = submit(trained, "ppo", "r", conf, total=4096)
+    second = trained.path(f"jobs/{job.id}/checkpoint-1/state.json")
+    wait_until(lambda: second.exists())
+    os.kill(get_job(trained, job.id).pid or 0, signal.SIGKILL)
+    wait_until(lambda: (pump(trained), get_job(trained, job.id).state)[1] == "failed")
+    first = trained.path(f"jobs/{job.id}/checkpoint/model.zip")
+    before = first.stat().st_mtime_ns
+    assert (
+        json.loads(trained.path(f"jobs/{job.id}/checkpoint/state.json").read_text())["num_timesteps"] >= 2048
+    )
+    time.sleep(0.05)
+    resumed = wait_job(trained, resume_job(trained, job.id).id)
+    assert resumed.state == "done", resumed.error
+    assert first.stat().st_mtime_ns == before  # candidate 0 was not trained again
+    assert len(resumed.result["candidates"]) == 2
