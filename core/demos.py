@@ -19,16 +19,13 @@ from typing import Any
 import numpy as np
 
 from core.comparisons import insert_comparison, insert_segment, load_segment, segment_arrays
-from core.effort import SECONDS, log_effort
+from core.effort import CHOICES, SECONDS, log_effort
 from core.episodes import Rollout, get_episode, load_rollout, store_episode
 from core.errors import PrimerError
 from core.labels import PERSON
 from core.previews import MenuItem, Previewer, PreviewRunner, Segment, rng_seed_for
 from core.replay import _action
 from core.workspace import Workspace, write_npz_atomic
-
-CHOICES = "choices"
-"""Effort kind: one per demonstration choice a person makes."""
 
 
 @dataclass(frozen=True)

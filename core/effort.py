@@ -13,6 +13,8 @@ from core.workspace import Workspace
 
 SECONDS = "seconds"
 KEYSTROKES = "keystrokes"
+CHOICES = "choices"
+"""One per demonstration choice."""
 
 
 def log_effort(ws: Workspace, kind: str, amount: float, source: str = PERSON, context: str = "") -> None:
@@ -44,4 +46,5 @@ def effort_summary(ws: Workspace) -> dict[str, Any]:
         "human_labels": human_labels,
         "seconds": events.get(SECONDS, {}),
         "keystrokes": events.get(KEYSTROKES, {}),
+        "choices": events.get(CHOICES, {}),
     }

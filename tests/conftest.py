@@ -49,3 +49,38 @@ def run_cli(ws_path: Path, capsys: pytest.CaptureFixture[str]) -> Callable[..., 
         return code, out, err
 
     return run
+
+
+MENU = ["p1", "p2", "p3", "p4"]
+
+
+@pytest.fixture(scope="session")
+def demo_template(template_ws: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The template plus four untrained (random-network) primitives, `p1`..`p4`: real
+    stochastic discrete policies, instant to make, enough to demonstrate with."""
+    from stable_baselines3 import PPO
+
+    from core.envs import make_env
+    from core.primitives import register_primitive
+
+    root = tmp_path_factory.mktemp("demo-template") / "ws"
+    shutil.copytree(template_ws, root)
+    with Workspace.open(root) as ws:
+        for i, name in enumerate(MENU):
+            model = PPO("MlpPolicy", make_env(ENV_ID), seed=i, device="cpu", n_steps=64, batch_size=64)
+            register_primitive(ws, model, name, "goal", None, None, None, {}, steps=0, seconds=0.0)
+    return root
+
+
+@pytest.fixture
+def demo_ws_path(demo_template: Path, tmp_path: Path) -> Path:
+    dest = tmp_path / "demo-ws"
+    shutil.copytree(demo_template, dest)
+    return dest
+
+
+@pytest.fixture
+def demo_ws(demo_ws_path: Path) -> Workspace:
+    w = Workspace.open(demo_ws_path)
+    yield w  # type: ignore[misc]
+    w.close()

@@ -26,6 +26,9 @@ class PrimerApp(App[None]):
         goal: str | None = None,
         episode: int | None = None,
         step: int = 0,
+        primitives: list[str] | None = None,
+        segment: int = 20,
+        seed: int | None = None,
     ) -> None:
         super().__init__()
         self.ws = Workspace.open(workspace)
@@ -33,6 +36,7 @@ class PrimerApp(App[None]):
         self.image_cls = image_cls
         self.goal = goal
         self._start = (screen, episode, step)
+        self._demo = (primitives or [], segment, seed)
 
     def on_mount(self) -> None:
         self.push_screen(EpisodesScreen())
@@ -47,6 +51,10 @@ class PrimerApp(App[None]):
             from tui.screens.jobs import JobsScreen
 
             self.push_screen(JobsScreen())
+        elif screen == "demo":
+            from tui.screens.demo import DemoScreen
+
+            self.push_screen(DemoScreen(*self._demo))
 
     def on_unmount(self) -> None:
         self.frames.close()

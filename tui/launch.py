@@ -11,10 +11,22 @@ def run(
     goal: str | None = None,
     episode: int | None = None,
     image_protocol: str = "auto",
+    primitives: list[str] | None = None,
+    segment: int = 20,
+    seed: int | None = None,
 ) -> int:
     image_cls = image_class(image_protocol)  # must precede App.run()
     from tui.app import PrimerApp
 
-    app = PrimerApp(workspace, image_cls, screen=screen, goal=goal, episode=episode)
+    app = PrimerApp(
+        workspace,
+        image_cls,
+        screen=screen,
+        goal=goal,
+        episode=episode,
+        primitives=primitives,
+        segment=segment,
+        seed=seed,
+    )
     app.run()
     return int(app.return_code or 0)

@@ -9,7 +9,7 @@ import sys
 from collections.abc import Sequence
 
 from core import __version__
-from core.cli import episodes_cmds, label_cmds, train_cmds, tui_cmd
+from core.cli import demo_cmds, episodes_cmds, label_cmds, train_cmds, tui_cmd
 from core.errors import PrimerError
 
 
@@ -29,7 +29,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="primer",
         description="Design reinforcement-learning agents by interaction: record episodes, "
-        "label goal states, and train discriminators and PPO primitives from them.",
+        "label goal states, train discriminators and PPO primitives from them, and demonstrate "
+        "tasks with those primitives.",
     )
     parser.add_argument("--version", action="version", version=f"primer {__version__}")
     parser.add_argument(
@@ -44,6 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
     episodes_cmds.register(sub, common)
     label_cmds.register(sub, common)
     train_cmds.register(sub, common)
+    demo_cmds.register(sub, common)
     tui_cmd.register(sub, common)
     return parser
 

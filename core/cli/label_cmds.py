@@ -138,7 +138,7 @@ def cmd_effort(args: argparse.Namespace) -> int:
     print(f"labels by a person: {summary['human_labels']}")
     for goal, by in summary["labels"].items():
         print(f"  {goal}: " + ", ".join(f"{src} {n}" for src, n in by.items()))
-    for kind in ("seconds", "keystrokes"):
+    for kind in ("seconds", "keystrokes", "choices"):
         for ctx, total in summary[kind].items():
             print(f"{kind} ({ctx}): {total:.0f}")
     return 0

@@ -17,7 +17,7 @@ from core.workspace import Workspace
 DEFAULT_ENV = "LunarLander-v3"
 DEFAULT_EPISODES = 20
 PROTOCOLS = ("auto", "kitty", "sixel", "halfcell", "unicode")
-SCREENS = ("episodes", "label", "goals", "jobs")
+SCREENS = ("episodes", "label", "goals", "jobs", "demo")
 
 
 def ensure_default_workspace(root: object) -> None:
@@ -51,6 +51,17 @@ def cmd_tui(args: argparse.Namespace) -> int:
             from core.goals import get_goal
 
             get_goal(ws, args.goal)
+        primitives = None
+        if args.screen == "demo":
+            from core.demos import close_stale_demos
+            from core.previews import parse_menu
+
+            if args.primitives is None:
+                raise PrimerError("--screen demo needs --primitives a,b,c (the menu)")
+            if not 1 <= args.segment <= 1000:
+                raise PrimerError("--segment must be between 1 and 1000 steps")
+            primitives = [m.label for m in parse_menu(ws, args.primitives)]
+            close_stale_demos(ws)
     finally:
         ws.close()
     launch = importlib.import_module("tui.launch")
@@ -60,6 +71,9 @@ def cmd_tui(args: argparse.Namespace) -> int:
         goal=args.goal,
         episode=args.episode,
         image_protocol=args.image_protocol,
+        primitives=primitives,
+        segment=args.segment,
+        seed=args.seed,
     )
     return result
 
@@ -69,6 +83,9 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument("--screen", choices=SCREENS, default="episodes")
     p.add_argument("--goal", metavar="G", help="goal to label (label screen)")
     p.add_argument("--episode", type=int, metavar="ID", help="episode to open")
+    p.add_argument("--primitives", metavar="A,B,C", help="demonstration menu (demo screen)")
+    p.add_argument("--segment", type=int, default=20, metavar="N", help="steps per choice (demo screen)")
+    p.add_argument("--seed", type=int, help="reset seed of the demonstration (demo screen)")
     p.add_argument(
         "--image-protocol",
         choices=PROTOCOLS,

@@ -73,3 +73,25 @@ def test_ui_responsive_while_ppo_trains(ws_path: Path) -> None:
             cancel_job(ws, job.id)
             wait_job(ws, job.id)
     assert result["p90_ms"] < 100, result
+
+
+def test_demo_screen_in_tmux(demo_ws_path: Path) -> None:
+    from core.comparisons import list_comparisons
+    from core.demos import list_demos
+
+    args = primer(demo_ws_path, "--screen", "demo", "--primitives", "p1,p2,p3,p4", "--seed", "60")
+    with TmuxSession(args) as tmux:
+        screen = tmux.wait_for(r"previews in \d+ ms", timeout=60)
+        for k in range(3):
+            tmux.send("1")
+            screen = tmux.wait_for(rf"decision {k + 2} (.*\n)*.*previews in \d+ ms", timeout=30)
+        assert screen.count("▀") > 1000  # the current frame and four previews, as half-block cells
+        for label in ("1 p1", "2 p2", "3 p3", "4 p4"):
+            assert label in screen
+        tmux.send("q")
+        tmux.wait_for("play/pause")
+        tmux.send("q")
+        tmux.wait_for("PRIMER-EXIT=0", timeout=90)
+    with Workspace.open(demo_ws_path) as ws:
+        [demo] = list_demos(ws)
+        assert demo.choices == 3 and len(list_comparisons(ws, demo_id=demo.id)) == 9

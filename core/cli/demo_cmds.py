@@ -1,0 +1,171 @@
+"""CLI commands for demonstrations and comparisons: demo, demos, comparisons."""
+
+import argparse
+import importlib
+from pathlib import Path
+
+from core.cli.episodes_cmds import open_ws
+from core.cli.output import emit_json, table
+from core.comparisons import SOURCES, export_comparisons, import_comparisons, list_comparisons
+from core.demos import close_stale_demos, list_demos, verify_demo
+from core.errors import PrimerError
+from core.paths import resolve_workspace
+from core.previews import parse_menu
+from core.progress import Progress
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    if args.primitives is None:
+        raise PrimerError("--primitives a,b,c names the menu, e.g. --primitives stabilize,left,right,drop")
+    if not 1 <= args.segment <= 1000:
+        raise PrimerError("--segment must be between 1 and 1000 steps")
+    with open_ws(args) as ws:
+        close_stale_demos(ws)
+        menu = parse_menu(ws, args.primitives)
+        if args.scripted is None:
+            if args.episodes is not None:
+                raise PrimerError(
+                    "--episodes is for --scripted demonstrations; a person demonstrates one at a time"
+                )
+        else:
+            from core.scripted_demo import run_scripted
+
+            episodes = args.episodes if args.episodes is not None else 1
+            with Progress(
+                episodes, f"scripted demonstrations ({args.scripted})", enabled=False if args.json else None
+            ) as bar:
+                report = run_scripted(
+                    ws,
+                    args.scripted,
+                    menu,
+                    episodes,
+                    seed=args.seed,
+                    segment=args.segment,
+                    depth=args.depth,
+                    progress=lambda k, n: bar.advance(),
+                )
+            if args.json:
+                emit_json(report)
+            else:
+                print(
+                    f"{report['episodes']} demonstrations, {report['landed']} landed, "
+                    f"{report['choices']} choices, {report['comparisons']} comparisons, {report['seconds']} s"
+                )
+            return 0
+    launch = importlib.import_module("tui.launch")
+    result: int = launch.run(
+        resolve_workspace(args.workspace),
+        screen="demo",
+        primitives=[m.label for m in menu],
+        segment=args.segment,
+        seed=args.seed,
+        image_protocol=args.image_protocol,
+    )
+    return result
+
+
+def cmd_demos(args: argparse.Namespace) -> int:
+    with open_ws(args) as ws:
+        close_stale_demos(ws)
+        if args.verify is not None:
+            problems = verify_demo(ws, args.verify)
+            if args.json:
+                emit_json({"demo": args.verify, "exact": not problems, "problems": problems})
+            else:
+                print("\n".join(problems) if problems else f"demonstration {args.verify} replays exactly")
+            return 1 if problems else 0
+        demos = list_demos(ws)
+    if args.json:
+        emit_json([d.to_json() for d in demos])
+    elif not demos:
+        print("no demonstrations yet: `primer demo --primitives a,b,c`")
+    else:
+        print(
+            table(
+                [
+                    (
+                        d.id,
+                        d.seed,
+                        d.who,
+                        d.state,
+                        d.choices,
+                        f"{d.ret:.1f}",
+                        "yes" if d.landed else "",
+                        d.episode_id,
+                    )
+                    for d in demos
+                ],
+                ["id", "seed", "who", "state", "choices", "return", "landed", "episode"],
+            )
+        )
+    return 0
+
+
+def cmd_comparisons(args: argparse.Namespace) -> int:
+    sources = tuple(args.source.split(",")) if args.source else None
+    if sources and any(s not in SOURCES for s in sources):
+        raise PrimerError(f"--source takes {', '.join(SOURCES)} (comma-separated)")
+    with open_ws(args) as ws:
+        if args.action == "import":
+            if not args.file:
+                raise PrimerError("usage: primer comparisons import FILE.jsonl")
+            n = import_comparisons(ws, Path(args.file), verify=not args.no_verify)
+            print(f"imported {n} comparisons")
+            return 0
+        if args.action == "export":
+            if not args.file:
+                raise PrimerError("usage: primer comparisons export FILE.jsonl")
+            n = export_comparisons(ws, Path(args.file), sources)
+            print(f"wrote {n} comparisons to {args.file}")
+            return 0
+        comps = list_comparisons(ws, sources, args.demo)
+    if args.json:
+        emit_json([c.to_json() for c in comps])
+    elif not comps:
+        print("no comparisons yet: they come from demonstrations (`primer demo`)")
+    else:
+        print(
+            table(
+                [
+                    (c.id, c.source, c.who, c.demo_id, c.decision, c.better_label, c.worse_label)
+                    for c in comps
+                ],
+                ["id", "source", "who", "demo", "decision", "better", "worse"],
+            )
+        )
+    return 0
+
+
+def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:  # type: ignore[type-arg]
+    from core.cli.tui_cmd import PROTOCOLS
+
+    p = sub.add_parser(
+        "demo",
+        parents=[common],
+        help="demonstrate by choosing primitives (opens the TUI), or run the scripted demonstrator",
+    )
+    p.add_argument("--primitives", metavar="A,B,C", help="the menu: primitive names, or repeat:ACTION")
+    p.add_argument("--segment", type=int, default=20, metavar="N", help="steps per choice (default 20)")
+    p.add_argument("--seed", type=int, help="reset seed (scripted: of the first demonstration)")
+    p.add_argument("--scripted", metavar="PLAN", help="run the scripted demonstrator, e.g. lunarlander:land")
+    p.add_argument("--episodes", type=int, metavar="K", help="scripted demonstrations to run (default 1)")
+    p.add_argument("--depth", type=int, metavar="D", help="scripted look-ahead depth (default: the plan's)")
+    p.add_argument("--image-protocol", choices=PROTOCOLS, default="auto", help="how frames are drawn")
+    p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("demos", parents=[common], help="list demonstrations, or check one replays exactly")
+    p.add_argument("--verify", type=int, metavar="ID", help="recompute demonstration ID from what is stored")
+    p.set_defaults(func=cmd_demos)
+
+    p = sub.add_parser(
+        "comparisons",
+        parents=[common],
+        help="list comparisons, or export/import them as JSONL",
+        usage="primer comparisons [--source S] [--demo ID] [--json] | primer comparisons export|import FILE",
+    )
+    p.add_argument("action", nargs="?", choices=("list", "export", "import"), default="list")
+    p.add_argument("file", nargs="?", metavar="FILE.jsonl")
+    p.add_argument("--source", metavar="S", help=f"only these sources ({', '.join(SOURCES)})")
+    p.add_argument("--demo", type=int, metavar="ID", help="only this demonstration's")
+    p.add_argument("--no-verify", action="store_true", help="import without replaying each segment")
+    p.set_defaults(func=cmd_comparisons)

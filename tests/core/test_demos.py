@@ -1,0 +1,207 @@
+"""Demonstrations: previews from the exact state, choices, comparisons, episodes, exact replay."""
+
+import json
+import sqlite3
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from core.comparisons import export_comparisons, import_comparisons, list_comparisons, load_segment
+from core.demos import DemoSession, close_stale_demos, get_demo, verify_demo
+from core.effort import effort_summary
+from core.episodes import get_episode, load_rollout
+from core.errors import PrimerError
+from core.previews import PreviewRunner, parse_menu
+from core.replay import restore
+from core.workspace import Workspace
+
+
+def test_menu_parsing(demo_ws: Workspace) -> None:
+    menu = parse_menu(demo_ws, "p1, p2,repeat:0")
+    assert [m.label for m in menu] == ["p1", "p2", "repeat:0"]
+    for bad, msg in [
+        ("p1,nope", "no primitive 'nope'"),
+        ("repeat:7", "not an action"),
+        ("p1,p1", "twice"),
+        ("", "empty"),
+    ]:
+        with pytest.raises(PrimerError, match=msg):
+            parse_menu(demo_ws, bad)
+
+
+def test_previews_start_at_the_exact_state(demo_ws: Workspace) -> None:
+    menu = parse_menu(demo_ws, "p1,p2,repeat:2")
+    s = DemoSession(demo_ws, menu, segment=15, seed=11)
+    s.previews()
+    chosen = s.choose(0)
+    segs = s.previews()
+    env, obs = restore(demo_ws.env_id, {}, 11, chosen.end_prefix)
+    env.close()
+    for seg in segs:
+        assert np.array_equal(seg.observations[0], np.asarray(obs, dtype=np.float32))
+        assert seg.seed == 11 and np.array_equal(seg.prefix, chosen.end_prefix)
+    assert all(a == 2 for a in segs[2].actions)
+    s.stop()
+    s.close()
+
+
+def test_choices_store_comparisons_and_an_episode_that_replays(demo_ws: Workspace) -> None:
+    menu = parse_menu(demo_ws, "p1,p2,p3,p4")
+    s = DemoSession(demo_ws, menu, segment=10, seed=21)
+    picks = [0, 3, 1]
+    chosen = []
+    for k in picks:
+        s.previews()
+        chosen.append(s.choose(k, seconds=1.5))
+    info = s.stop()
+    s.close()
+    assert info.state == "stopped" and info.choices == 3
+    comps = list_comparisons(demo_ws, demo_id=s.id)
+    assert len(comps) == 9 and {c.source for c in comps} == {"demo"}
+    for d, k in enumerate(picks):
+        mine = [c for c in comps if c.decision == d]
+        assert {c.better_label for c in mine} == {menu[k].label}
+        assert {c.worse_label for c in mine} == {m.label for i, m in enumerate(menu) if i != k}
+        assert all(c.seconds == 1.5 and c.who == "person" for c in mine)
+    ep = get_episode(demo_ws, info.episode_id or 0)
+    assert ep.source == "demo" and ep.length == sum(len(c.actions) for c in chosen)
+    ro = load_rollout(demo_ws, ep.id)
+    assert np.array_equal(ro.actions, np.concatenate([c.actions for c in chosen]))
+    t = 0
+    for c in chosen:  # the stored segments are exactly the episode's steps
+        assert np.array_equal(ro.observations[t : t + len(c.actions) + 1], c.observations)
+        t += len(c.actions)
+    assert verify_demo(demo_ws, s.id) == []
+    effort = effort_summary(demo_ws)
+    assert effort["choices"]["demo"] == 3 and effort["seconds"]["demo"] == pytest.approx(4.5)
+
+
+def test_verify_catches_a_changed_segment(demo_ws: Workspace) -> None:
+    menu = parse_menu(demo_ws, "p1,p2")
+    s = DemoSession(demo_ws, menu, segment=10, seed=5)
+    s.previews()
+    s.choose(1)
+    s.stop()
+    with demo_ws.transaction() as db:  # a sampling seed that does not match what was stored
+        db.execute("UPDATE segments SET rng_seed = rng_seed + 1 WHERE demo_id = ? AND option = 0", (s.id,))
+    assert any("option 1" in p for p in verify_demo(demo_ws, s.id))
+
+
+def test_sampling_is_seeded_per_preview(demo_ws: Workspace) -> None:
+    menu = parse_menu(demo_ws, "p1,p2")
+    a = DemoSession(demo_ws, menu, segment=30, seed=3, policy_seed=99)
+    b = DemoSession(demo_ws, menu, segment=30, seed=3, policy_seed=99)
+    pa, pb = a.previews(), b.previews()
+    assert all(np.array_equal(x.actions, y.actions) for x, y in zip(pa, pb, strict=True))
+    resampled = a.resample()
+    assert any(not np.array_equal(x.actions, y.actions) for x, y in zip(pa, resampled, strict=True))
+    for s in (a, b):
+        s.stop()
+        s.close()
+
+
+def test_start_from_a_recorded_step(demo_ws: Workspace) -> None:
+    ro = load_rollout(demo_ws, 2)
+    s = DemoSession(demo_ws, parse_menu(demo_ws, "p1,repeat:0"), segment=5, start=(2, 20))
+    assert s.seed == ro.seed and s.step == 20
+    first = s.previews()[0]
+    assert np.array_equal(first.observations[0], ro.observations[20])
+    s.choose(0)
+    info = s.stop()
+    s.close()
+    assert info.start_episode == 2 and info.start_step == 20
+    saved = load_rollout(demo_ws, info.episode_id or 0)
+    assert np.array_equal(saved.actions[:20], ro.actions[:20]) and saved.length == 20 + len(first.actions)
+    with pytest.raises(PrimerError, match="not a state"):
+        DemoSession(demo_ws, parse_menu(demo_ws, "p1"), start=(2, ro.length))
+
+
+def test_a_demonstration_ends_with_the_episode(demo_ws: Workspace) -> None:
+    s = DemoSession(demo_ws, parse_menu(demo_ws, "repeat:0,repeat:2"), segment=400, seed=8)
+    seg = s.previews()[0]
+    assert seg.terminated  # engines off: the lander falls and the episode ends inside the segment
+    s.choose(0)
+    assert s.done and get_demo(demo_ws, s.id).state == "ended"
+    with pytest.raises(PrimerError, match="ended"):
+        s.previews()
+    s.close()
+
+
+def test_a_dead_process_leaves_its_choices_and_the_next_start_saves_its_episode(demo_ws: Workspace) -> None:
+    s = DemoSession(demo_ws, parse_menu(demo_ws, "p1,p2"), segment=10, seed=9)
+    s.previews()
+    s.choose(0)
+    s.previews()
+    s.choose(1)
+    with demo_ws.transaction() as db:  # as if the app that ran it had been killed
+        db.execute("UPDATE demonstrations SET pid = 999999999 WHERE id = ?", (s.id,))
+    assert close_stale_demos(demo_ws) == [s.id]
+    info = get_demo(demo_ws, s.id)
+    assert info.state == "stopped" and info.choices == 2
+    assert load_rollout(demo_ws, info.episode_id or 0).length == 20
+    assert len(list_comparisons(demo_ws, demo_id=s.id)) == 2
+
+
+def test_comparisons_round_trip_as_jsonl(demo_ws: Workspace, tmp_path: Path, template_ws: Path) -> None:
+    import shutil
+
+    s = DemoSession(demo_ws, parse_menu(demo_ws, "p1,p2,p3"), segment=8, seed=4)
+    for k in (2, 0):
+        s.previews()
+        s.choose(k)
+    s.stop()
+    out = tmp_path / "c.jsonl"
+    assert export_comparisons(demo_ws, out) == 4
+    other_root = tmp_path / "other"
+    shutil.copytree(template_ws, other_root)
+    with Workspace.open(other_root) as other:
+        assert import_comparisons(other, out) == 4
+        a, b = list_comparisons(demo_ws), list_comparisons(other)
+        assert [(c.source, c.better_label, c.worse_label) for c in a] == [
+            (c.source, c.better_label, c.worse_label) for c in b
+        ]
+        x, y = load_segment(demo_ws, a[0].better), load_segment(other, b[0].better)
+        assert np.array_equal(x.observations, y.observations) and np.array_equal(x.prefix, y.prefix)
+        lines = out.read_text().splitlines()
+        bad = json.loads(lines[1])
+        bad["worse"]["observations"][3][0] += 0.5
+        tampered = tmp_path / "bad.jsonl"
+        tampered.write_text("\n".join([lines[0], json.dumps(bad)]) + "\n")
+        with pytest.raises(PrimerError, match=r"bad.jsonl:2: worse: step 2 does not replay"):
+            import_comparisons(other, tampered)
+        (tmp_path / "junk.jsonl").write_text(lines[0] + "\n{nope\n")
+        with pytest.raises(PrimerError, match=r"junk.jsonl:2: not JSON"):
+            import_comparisons(other, tmp_path / "junk.jsonl")
+        assert len(list_comparisons(other)) == 4  # all or nothing
+
+
+def test_worker_processes_give_the_same_previews(demo_ws: Workspace) -> None:
+    from core.preview_worker import PreviewPool
+
+    menu = parse_menu(demo_ws, "p1,p2,p3,repeat:1")
+    seeds = [11, 12, 13, 14]
+    prefix = np.asarray(load_rollout(demo_ws, 1).actions[:30])
+    local = PreviewRunner(demo_ws, menu)
+    pool = PreviewPool(demo_ws.root, menu, workers=2)
+    try:
+        a = local.run(101, prefix, 20, seeds, thumb_width=120)
+        b = pool.run(101, prefix, 20, seeds, thumb_width=120)
+        pool.prefetch([(101, s.end_prefix) for s in b])
+        c = pool.run(101, prefix, 20, seeds, thumb_width=120)
+    finally:
+        local.close()
+        pool.close()
+    for x, y, z in zip(a, b, c, strict=True):
+        assert x.label == y.label and np.array_equal(x.actions, y.actions)
+        assert np.array_equal(x.observations, y.observations) and np.array_equal(
+            y.observations, z.observations
+        )
+        assert x.frames is not None and y.frames is not None and np.array_equal(x.frames, y.frames)
+        assert x.frames.shape == (len(x.actions) + 1, 80, 120, 3)
+
+
+def test_schema_has_the_demonstration_tables(demo_ws_path: Path) -> None:
+    db = sqlite3.connect(demo_ws_path / "primer.sqlite")
+    names = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+    assert {"demonstrations", "segments", "comparisons"} <= names

@@ -1,0 +1,80 @@
+"""The demonstration screen driven with keys: previews, choices, comparisons, the saved episode."""
+
+import time
+from pathlib import Path
+from typing import Any
+
+from textual.pilot import Pilot
+
+from core.comparisons import list_comparisons
+from core.demos import list_demos
+from core.episodes import get_episode
+from core.workspace import Workspace
+from tui.app import PrimerApp
+from tui.screens.demo import DemoScreen
+from tui.widgets.frame_view import FrameView
+
+
+async def wait_previews(pilot: Pilot[Any], screen: DemoScreen, timeout: float = 60) -> None:
+    deadline = time.monotonic() + timeout
+    while (not screen.previews or screen.busy) and time.monotonic() < deadline:
+        await pilot.pause(0.05)
+    assert screen.previews, f"no previews after {timeout} s ({screen.busy})"
+
+
+async def test_choose_resample_and_leave(demo_ws_path: Path, halfcell: type[Any]) -> None:
+    app = PrimerApp(
+        demo_ws_path, halfcell, screen="demo", primitives=["p1", "p2", "repeat:0"], segment=10, seed=40
+    )
+    async with app.run_test(size=(120, 40)) as pilot:
+        screen = app.screen
+        assert isinstance(screen, DemoScreen)
+        await wait_previews(pilot, screen)
+        assert [s.label for s in screen.previews] == ["p1", "p2", "repeat:0"]
+        preview = screen.query_one("#preview-1", FrameView)
+        first = preview.image
+        await pilot.pause(0.3)
+        assert preview.image is not None and preview.image is not first  # it plays
+        assert "p2" in preview.caption
+        before = [s.actions.tolist() for s in screen.previews]
+        await pilot.press("r")
+        await wait_previews(pilot, screen)
+        assert [s.actions.tolist() for s in screen.previews] != before
+        for key in ("1", "2", "3"):
+            await pilot.press(key)
+            await wait_previews(pilot, screen)
+        await pilot.press("9")  # not in the menu: nothing happens
+        assert screen.session is not None and screen.session.decision == 3
+        assert "decision 4" in str(screen.query_one("#demo-title").render())
+        await pilot.press("q")
+        await pilot.pause()
+    with Workspace.open(demo_ws_path) as ws:
+        [demo] = list_demos(ws)
+        assert demo.state == "stopped" and demo.choices == 3 and demo.who == "person"
+        comps = list_comparisons(ws, demo_id=demo.id)
+        assert len(comps) == 6
+        assert [c.better_label for c in comps[::2]] == ["p1", "p2", "repeat:0"]
+        assert get_episode(ws, demo.episode_id or 0).source == "demo"
+
+
+async def test_end_then_start_another(demo_ws_path: Path, halfcell: type[Any]) -> None:
+    app = PrimerApp(demo_ws_path, halfcell, screen="demo", primitives=["p1", "p2"], segment=10, seed=50)
+    async with app.run_test(size=(80, 24)) as pilot:
+        screen = app.screen
+        assert isinstance(screen, DemoScreen)
+        await wait_previews(pilot, screen)
+        await pilot.press("2")
+        await wait_previews(pilot, screen)
+        await pilot.press("e")
+        await pilot.pause()
+        assert screen.session is not None and screen.session.done
+        assert "n: new demonstration" in str(screen.query_one("#demo-status").render())
+        await pilot.press("n")
+        await wait_previews(pilot, screen)
+        assert screen.session.seed == 51
+        await pilot.press("q")
+        await pilot.pause()
+    with Workspace.open(demo_ws_path) as ws:
+        demos = list_demos(ws)
+        assert [(d.seed, d.choices, d.state) for d in demos] == [(50, 1, "stopped"), (51, 0, "stopped")]
+        assert demos[1].episode_id is None  # nothing chosen, nothing saved

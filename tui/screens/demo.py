@@ -1,0 +1,259 @@
+"""The demonstration screen: the current frame and one looping preview per menu item.
+
+Previews are computed in worker processes (`core.preview_worker`), waited on
+in a thread worker, so keys are handled while they run; the status line says
+what is being computed. `1`-`9` choose, `r` resamples, `e` ends the episode
+here (saved, and `n` starts another), `q` leaves (what was chosen is kept).
+"""
+
+import time
+from typing import Any
+
+from PIL import Image as PILImage
+from textual import work
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Grid, Horizontal
+from textual.widgets import Footer, Static
+
+from core.demos import DemoSession
+from core.errors import PrimerError
+from core.labels import PERSON
+from core.previews import MenuItem, Previewer, PreviewRunner, Segment, parse_menu
+from tui.images import HalfcellImage
+from tui.screens.base import PrimerScreen
+from tui.widgets.frame_view import FrameView
+
+FPS = 12.5
+HOLD_TICKS = 6  # the last frame of a preview stays this many ticks before it loops
+
+
+def thumb_width(image_cls: type[Any]) -> int:
+    """Half-block cells show a picture at a few dozen pixels; real image protocols get more."""
+    return 120 if image_cls is HalfcellImage else 240
+
+
+class DemoScreen(PrimerScreen[None]):
+    """Demonstrate a task by choosing, every `segment` steps, which menu item runs next."""
+
+    BINDINGS = [
+        *[Binding(str(k), f"choose({k - 1})", f"choose {k}", show=k == 1) for k in range(1, 10)],
+        Binding("r", "resample", "resample"),
+        Binding("e", "end", "end episode"),
+        Binding("n", "new", "new demonstration"),
+        Binding("q,escape", "back", "leave"),
+    ]
+
+    def __init__(self, primitives: list[str], segment: int = 20, seed: int | None = None) -> None:
+        super().__init__()
+        self.labels = primitives
+        self.segment = segment
+        self.first_seed = seed
+        self.menu: list[MenuItem] = []
+        self.previewer: Previewer | None = None
+        self.session: DemoSession | None = None
+        self.previews: list[Segment] = []
+        self.busy = "starting preview workers…"
+        self.tick = 0
+        self.started = time.monotonic()
+        self.demos_done = 0
+        self._images: dict[int, list[PILImage.Image]] = {}
+
+    def compose(self) -> ComposeResult:
+        yield Static(id="demo-title")
+        with Horizontal(id="demo-body"):
+            yield FrameView(self.image_cls, "current state", id="demo-current")
+            yield Grid(id="demo-previews")
+        yield Static(id="demo-status")
+        yield Footer()
+
+    def on_mount(self) -> None:
+        self.menu = parse_menu(self.ws, self.labels)
+        grid = self.query_one("#demo-previews", Grid)
+        grid.styles.grid_size_columns = 2 if len(self.menu) <= 4 else 3
+        for i, item in enumerate(self.menu):
+            grid.mount(FrameView(self.image_cls, f"[b]{i + 1}[/b] {item.label}", id=f"preview-{i}"))
+        self.set_interval(1 / FPS, self.play_previews)
+        self.set_interval(1.0, self.show_title)
+        self.show_title()
+        self.start_workers()
+
+    # -- workers -------------------------------------------------------------------
+
+    @work(thread=True, exclusive=True, group="demo")
+    def start_workers(self) -> None:
+        from core.preview_worker import PreviewPool
+
+        try:
+            previewer: Previewer = PreviewPool(self.ws.root, self.menu, workers=2)
+        except Exception as exc:  # no processes here: compute previews in this process instead
+            self.app.call_from_thread(self.notify, f"previews in-process ({exc})", severity="warning")
+            previewer = PreviewRunner(self.ws, self.menu)
+        self.app.call_from_thread(self._workers_ready, previewer)
+
+    def _workers_ready(self, previewer: Previewer) -> None:
+        if not self.is_attached:
+            previewer.close()
+            return
+        self.previewer = previewer
+        self.new_session()
+
+    def new_session(self) -> None:
+        assert self.previewer is not None
+        seed = None if self.first_seed is None else self.first_seed + self.demos_done
+        self.session = DemoSession(
+            self.ws, self.menu, self.segment, seed=seed, who=PERSON, previewer=self.previewer
+        )
+        self.started = time.monotonic()
+        self.previews = []
+        self.compute(resample=False)
+
+    def compute(self, resample: bool) -> None:
+        self.busy = "resampling previews…" if resample else "computing previews…"
+        self.previews = []
+        self.show_status()
+        self.run_previews(resample)
+
+    @work(thread=True, exclusive=True, group="demo")
+    def run_previews(self, resample: bool) -> None:
+        session = self.session
+        assert session is not None
+        width = thumb_width(self.image_cls)
+        t0 = time.perf_counter()
+        try:
+            segs = session.resample(width) if resample else session.previews(width)
+        except (PrimerError, EOFError, OSError) as exc:  # OSError/EOF: the screen closed the workers
+            if self.is_attached:
+                self.app.call_from_thread(self.notify, str(exc), severity="error")
+            return
+        images = {
+            i: [PILImage.fromarray(f) for f in s.frames] for i, s in enumerate(segs) if s.frames is not None
+        }
+        ms = (time.perf_counter() - t0) * 1000
+        self.app.call_from_thread(self._previews_ready, session, segs, images, ms)
+
+    def _previews_ready(
+        self, session: DemoSession, segs: list[Segment], images: dict[int, list[PILImage.Image]], ms: float
+    ) -> None:
+        if session is not self.session:
+            return
+        self.previews, self._images = segs, images
+        self.busy = ""
+        self.tick = 0
+        session.shown_at = time.monotonic()  # a choice's time counts from when the previews are seen
+        for i, seg in enumerate(segs):
+            self.query_one(f"#preview-{i}", FrameView).caption = self._caption(i, seg)
+        if 0 in images:
+            self.query_one("#demo-current", FrameView).show(images[0][0], self._current_caption())
+        self.show_status(f"previews in {ms:.0f} ms")
+
+    # -- display -------------------------------------------------------------------
+
+    def _caption(self, i: int, seg: Segment) -> str:
+        end = ""
+        if seg.ended:
+            end = " · [green]lands[/green]" if seg.landed else " · [red]ends[/red]"
+        return f"[b]{i + 1}[/b] {seg.label} · {seg.ret:+.1f}{end}"
+
+    def _current_caption(self) -> str:
+        s = self.session
+        return f"step {s.step}" if s else ""
+
+    def play_previews(self) -> None:
+        if not self._images:
+            return
+        self.tick += 1
+        for i, frames in self._images.items():
+            k = self.tick % (len(frames) + HOLD_TICKS)
+            self.query_one(f"#preview-{i}", FrameView).show(frames[min(k, len(frames) - 1)])
+
+    def show_title(self) -> None:
+        s = self.session
+        if s is None:
+            text = " [b]Demonstration[/b] · starting…"
+        else:
+            elapsed = time.monotonic() - self.started
+            text = (
+                f" [b]Demonstration {s.id}[/b] · seed {s.seed} · decision {s.decision + 1} · step {s.step}"
+                f" · return {s.ret:+.1f} · {int(elapsed) // 60:02d}:{int(elapsed) % 60:02d}"
+                f" · N = {self.segment}"
+            )
+        self.query_one("#demo-title", Static).update(text)
+
+    def show_status(self, note: str = "") -> None:
+        s = self.session
+        if self.busy:
+            text = f" [yellow]⏳ {self.busy}[/yellow]"
+        elif s is not None and s.done:
+            how = "[green]landed[/green]" if s.landed else "ended"
+            text = (
+                f" episode {how} · return {s.ret:+.1f} · {s.decision} choices saved"
+                " · n: new demonstration · q: leave"
+            )
+        else:
+            text = f" choose 1-{len(self.menu)} · r resample · e end here · q leave" + (
+                f" · {note}" if note else ""
+            )
+        self.query_one("#demo-status", Static).update(text)
+
+    # -- actions -------------------------------------------------------------------
+
+    def action_choose(self, option: int) -> None:
+        s = self.session
+        if s is None or s.done:
+            return
+        if option >= len(self.menu):
+            return
+        if not self.previews:
+            self.notify("previews are still being computed", severity="warning")
+            return
+        chosen = s.choose(option)
+        last = self._images.get(option)
+        self._images = {}
+        if last:
+            self.query_one("#demo-current", FrameView).show(last[-1], self._current_caption())
+        self.show_title()
+        if s.done:
+            self.previews = []
+            self.demos_done += 1
+            self.show_status()
+            self.notify(
+                f"demonstration {s.id} ended: return {s.ret:+.1f}" + (" · landed" if chosen.landed else "")
+            )
+            return
+        self.compute(resample=False)
+
+    def action_resample(self) -> None:
+        # One request at a time: the worker processes answer in order.
+        if self.session is None or self.session.done or not self.previews or self.busy:
+            return
+        self.compute(resample=True)
+
+    def action_end(self) -> None:
+        s = self.session
+        if s is None or s.done:
+            return
+        info = s.stop()
+        self.previews, self._images = [], {}
+        self.demos_done += 1
+        self.busy = ""
+        self.show_status()
+        self.notify(f"demonstration {info.id} saved ({info.choices} choices)")
+
+    def action_new(self) -> None:
+        if self.session is not None and self.session.done and self.previewer is not None:
+            self.new_session()
+
+    def action_back(self) -> None:
+        self.close_session()
+        self.app.pop_screen()
+
+    def close_session(self) -> None:
+        if self.session is not None and not self.session.done:
+            self.session.stop()
+        if self.previewer is not None:
+            self.previewer.close()
+            self.previewer = None
+
+    def on_unmount(self) -> None:
+        self.close_session()
