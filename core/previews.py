@@ -49,10 +49,19 @@ class MenuItem:
         return cls(str(raw["kind"]), str(raw.get("name", "")), int(raw.get("action", 0)))
 
 
-def parse_menu(ws: Workspace, spec: str | list[str]) -> list[MenuItem]:
-    """`"stabilize,left,repeat:0"` -> menu items, checked against the workspace."""
-    from core.primitives import get_primitive
+def parse_menu(ws: Workspace, spec: str | list[str] | None) -> list[MenuItem]:
+    """`"stabilize,left,repeat:0"` -> menu items, checked against the workspace; None: every
+    primitive of the workspace."""
+    from core.primitives import get_primitive, list_primitives
 
+    if spec is None:
+        spec = [p.name for p in list_primitives(ws)]
+        if not spec:
+            raise PrimerError("no primitives yet to demonstrate with: train some (`primer train-primitive`)")
+        if len(spec) > MAX_MENU:
+            raise PrimerError(
+                f"the workspace has {len(spec)} primitives; pick at most {MAX_MENU} with --primitives"
+            )
     parts = [p.strip() for p in (spec.split(",") if isinstance(spec, str) else spec) if p.strip()]
     if not parts:
         raise PrimerError("the menu is empty: name primitives, e.g. --primitives stabilize,left,right,drop")

@@ -15,8 +15,6 @@ from core.progress import Progress
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    if args.primitives is None:
-        raise PrimerError("--primitives a,b,c names the menu, e.g. --primitives stabilize,left,right,drop")
     if not 1 <= args.segment <= 1000:
         raise PrimerError("--segment must be between 1 and 1000 steps")
     with open_ws(args) as ws:
@@ -144,7 +142,11 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         parents=[common],
         help="demonstrate by choosing primitives (opens the TUI), or run the scripted demonstrator",
     )
-    p.add_argument("--primitives", metavar="A,B,C", help="the menu: primitive names, or repeat:ACTION")
+    p.add_argument(
+        "--primitives",
+        metavar="A,B,C",
+        help="the menu: primitive names, or repeat:ACTION (default: every primitive, at most 9)",
+    )
     p.add_argument("--segment", type=int, default=20, metavar="N", help="steps per choice (default 20)")
     p.add_argument("--seed", type=int, help="reset seed (scripted: of the first demonstration)")
     p.add_argument("--scripted", metavar="PLAN", help="run the scripted demonstrator, e.g. lunarlander:land")

@@ -56,8 +56,6 @@ def cmd_tui(args: argparse.Namespace) -> int:
             from core.demos import close_stale_demos
             from core.previews import parse_menu
 
-            if args.primitives is None:
-                raise PrimerError("--screen demo needs --primitives a,b,c (the menu)")
             if not 1 <= args.segment <= 1000:
                 raise PrimerError("--segment must be between 1 and 1000 steps")
             primitives = [m.label for m in parse_menu(ws, args.primitives)]
@@ -83,7 +81,9 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument("--screen", choices=SCREENS, default="episodes")
     p.add_argument("--goal", metavar="G", help="goal to label (label screen)")
     p.add_argument("--episode", type=int, metavar="ID", help="episode to open")
-    p.add_argument("--primitives", metavar="A,B,C", help="demonstration menu (demo screen)")
+    p.add_argument(
+        "--primitives", metavar="A,B,C", help="demonstration menu (demo screen; default: every primitive)"
+    )
     p.add_argument("--segment", type=int, default=20, metavar="N", help="steps per choice (demo screen)")
     p.add_argument("--seed", type=int, help="reset seed of the demonstration (demo screen)")
     p.add_argument(

@@ -64,7 +64,7 @@ def test_scripted_demonstrations_via_cli(demo_ws: Workspace) -> None:
     [
         (["demo", "--scripted", "lunarlander:fly", "--primitives", "p1"], "no plan 'lunarlander:fly'"),
         (["demo", "--scripted", "lunarlander:land", "--primitives", "p1,zz"], "no primitive 'zz'"),
-        (["demo", "--scripted", "lunarlander:land"], "--primitives"),
+        (["demo", "--scripted", "lunarlander:land", "--primitives", "p1,p2,p3,p4,p1"], "twice"),
         (["demo", "--scripted", "lunarlander:land", "--primitives", "p1", "--segment", "0"], "--segment"),
         (["demos", "--verify", "42"], "no demonstration 42"),
         (["comparisons", "import", "/nonexistent.jsonl"], "no such file"),

@@ -78,3 +78,24 @@ async def test_end_then_start_another(demo_ws_path: Path, halfcell: type[Any]) -
         demos = list_demos(ws)
         assert [(d.seed, d.choices, d.state) for d in demos] == [(50, 1, "stopped"), (51, 0, "stopped")]
         assert demos[1].episode_id is None  # nothing chosen, nothing saved
+
+
+async def test_reached_from_the_goals_screen(demo_ws_path: Path, halfcell: type[Any]) -> None:
+    from tui.screens.demo_setup import DemoSetup
+
+    app = PrimerApp(demo_ws_path, halfcell, screen="goals")
+    async with app.run_test(size=(120, 40)) as pilot:
+        await pilot.press("D")
+        await pilot.pause()
+        assert isinstance(app.screen, DemoSetup)
+        await pilot.press("down", "space")  # drop p2 from the menu
+        await pilot.click("#demo-segment")
+        await pilot.press("end", "backspace", "backspace", *"15", "enter")
+        await pilot.pause()
+        screen = app.screen
+        assert isinstance(screen, DemoScreen)
+        assert screen.labels == ["p1", "p3", "p4"] and screen.segment == 15
+        await wait_previews(pilot, screen)
+        assert all(len(s.actions) == 15 for s in screen.previews)
+        await pilot.press("q")
+        await pilot.pause()

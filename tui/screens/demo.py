@@ -68,7 +68,12 @@ class DemoScreen(PrimerScreen[None]):
         yield Footer()
 
     def on_mount(self) -> None:
-        self.menu = parse_menu(self.ws, self.labels)
+        try:
+            self.menu = parse_menu(self.ws, self.labels)
+        except PrimerError as exc:
+            self.notify(str(exc), severity="error")
+            self.app.pop_screen()
+            return
         grid = self.query_one("#demo-previews", Grid)
         grid.styles.grid_size_columns = 2 if len(self.menu) <= 4 else 3
         for i, item in enumerate(self.menu):

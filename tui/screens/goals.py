@@ -75,6 +75,7 @@ class GoalsScreen(PrimerScreen[None]):
         Binding("e", "evaluate", "evaluate"),
         Binding("R", "record", "record with primitive"),
         Binding("l", "label", "label goal"),
+        Binding("D", "demonstrate", "demonstrate"),
         Binding("J", "jobs", "jobs"),
         Binding("q,escape", "back", "back"),
     ]
@@ -297,6 +298,20 @@ class GoalsScreen(PrimerScreen[None]):
 
         self.primer.goal = goal
         self.app.push_screen(LabelScreen(episodes[-1].id, goal))
+
+    def action_demonstrate(self) -> None:
+        names = [p.name for p in list_primitives(self.ws)]
+        if not names:
+            self.notify("no primitives yet: train one with t", severity="warning")
+            return
+        from tui.screens.demo import DemoScreen
+        from tui.screens.demo_setup import DemoSetup
+
+        def start(answer: tuple[list[str], int] | None) -> None:
+            if answer is not None:
+                self.app.push_screen(DemoScreen(answer[0], answer[1]))
+
+        self.app.push_screen(DemoSetup(names), start)
 
     def action_jobs(self) -> None:
         from tui.screens.jobs import JobsScreen

@@ -1,0 +1,51 @@
+"""Pick a demonstration's menu of primitives and its segment length N."""
+
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Vertical
+from textual.screen import ModalScreen
+from textual.widgets import Input, Label, SelectionList
+
+from core.previews import MAX_MENU
+
+
+class DemoSetup(ModalScreen[tuple[list[str], int] | None]):
+    """Dismisses with (menu, N), or None. Space toggles a primitive, enter starts."""
+
+    BINDINGS = [Binding("escape", "cancel", "cancel"), Binding("enter", "start", "start", priority=True)]
+
+    def __init__(self, primitives: list[str], segment: int = 20) -> None:
+        super().__init__()
+        self.primitives = primitives
+        self.segment = segment
+
+    def compose(self) -> ComposeResult:
+        with Vertical(id="demo-setup"):
+            yield Label("Demonstrate with  (space: toggle · enter: start · esc: cancel)")
+            yield SelectionList[str](
+                *[(p, p, i < MAX_MENU) for i, p in enumerate(self.primitives)], id="demo-menu"
+            )
+            yield Label("steps per choice (N)")
+            yield Input(str(self.segment), id="demo-segment", type="integer")
+
+    def on_mount(self) -> None:
+        self.query_one(SelectionList).focus()
+
+    def action_start(self) -> None:
+        menu = list(self.query_one(SelectionList).selected)
+        try:
+            n = int(self.query_one(Input).value)
+        except ValueError:
+            self.notify("N must be a whole number", severity="error")
+            return
+        if not menu:
+            self.notify("pick at least one primitive", severity="error")
+        elif len(menu) > MAX_MENU:
+            self.notify(f"at most {MAX_MENU} primitives (keys 1-{MAX_MENU})", severity="error")
+        elif not 1 <= n <= 1000:
+            self.notify("N must be between 1 and 1000 steps", severity="error")
+        else:
+            self.dismiss((menu, n))
+
+    def action_cancel(self) -> None:
+        self.dismiss(None)
