@@ -38,8 +38,18 @@ typecheck: setup ## mypy
 
 check: lint typecheck test ## ruff, mypy and the tests
 
+BENCH_WS ?= data/bench-workspace
+
 bench: setup ## run the benchmarks; each prints its figures and a ratio
-	@for b in bench/bench_*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
+	@for b in replay label_latency ui_under_training reward_throughput active_labelling; do \
+		echo "== bench/bench_$$b.py"; $(BIN)/python bench/bench_$$b.py || exit 1; done
+	@echo "== bench/bench_primitives.py ($(BENCH_WS))"
+	@if [ -d $(BENCH_WS) ]; then echo "reusing $(BENCH_WS) (remove it to rebuild)"; \
+		else $(BIN)/python bench/bench_primitives.py --workspace $(BENCH_WS) || exit 1; fi
+	@echo "== bench/bench_preview_latency.py"
+	@$(BIN)/python bench/bench_preview_latency.py --workspace $(BENCH_WS)
+	@echo "== bench/bench_scripted_demo.py"
+	@$(BIN)/python bench/bench_scripted_demo.py --workspace $(BENCH_WS)
 
 clean: ## remove caches (keeps .venv and workspaces)
 	rm -rf .pytest_cache .mypy_cache .ruff_cache

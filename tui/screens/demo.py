@@ -179,9 +179,9 @@ class DemoScreen(PrimerScreen[None]):
         else:
             elapsed = time.monotonic() - self.started
             text = (
-                f" [b]Demonstration {s.id}[/b] · seed {s.seed} · decision {s.decision + 1} · step {s.step}"
+                f" [b]Demonstration {s.id}[/b] · decision {s.decision + 1} · step {s.step}"
                 f" · return {s.ret:+.1f} · {int(elapsed) // 60:02d}:{int(elapsed) % 60:02d}"
-                f" · N = {self.segment}"
+                f" · N {self.segment} · seed {s.seed}"
             )
         self.query_one("#demo-title", Static).update(text)
 
