@@ -330,6 +330,10 @@ class Discriminator:
             p = p * np.exp(-self.decay * self.outside(x))
         return p
 
+    def score(self, obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
+        """The probability as a per-step reward (`core.rewards.StepScorer`)."""
+        return self.prob(obs, actions)
+
     def outside(self, x: np.ndarray) -> np.ndarray:
         """How far each row lies outside the labelled range, in units of each feature's range."""
         rel = (x - self.lo) / self.width

@@ -42,7 +42,7 @@ def run_episodes(ws: Workspace, policy: Any, cfg: EvalConfig) -> list[dict[str, 
     envs = [make_env(ws.env_id, ws.env_kwargs) for _ in range(cfg.episodes)]
     obs = [env.reset(seed=cfg.seed + i)[0] for i, env in enumerate(envs)]
     out: list[dict[str, Any]] = [
-        {"seed": cfg.seed + i, "obs": [o], "actions": [], "return": 0.0, "landed": False}
+        {"seed": cfg.seed + i, "obs": [o], "actions": [], "rewards": [], "return": 0.0, "landed": False}
         for i, o in enumerate(obs)
     ]
     active = list(range(len(envs)))
@@ -55,6 +55,7 @@ def run_episodes(ws: Workspace, policy: Any, cfg: EvalConfig) -> list[dict[str, 
             ep = out[i]
             ep["actions"].append(int(a))
             ep["obs"].append(o)
+            ep["rewards"].append(float(r))
             ep["return"] += float(r)
             obs[i] = o
             if term or trunc:

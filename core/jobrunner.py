@@ -56,9 +56,10 @@ Runner = Callable[[JobContext], dict[str, Any]]
 
 def runners() -> dict[str, Runner]:
     from core.discriminator_job import run_discriminator_job
+    from core.preference_job import run_preference_job
     from core.primitive_job import run_ppo_job
 
-    return {"discriminator": run_discriminator_job, "ppo": run_ppo_job}
+    return {"discriminator": run_discriminator_job, "ppo": run_ppo_job, "preference": run_preference_job}
 
 
 def main(root: str, job_id: int) -> int:

@@ -1,8 +1,9 @@
 """Learned rewards inside PPO: one batched forward pass per vector step.
 
-`DiscriminatorReward` replaces the env's reward by the goal discriminator's
-probability for all envs at once (a per-env reward wrapper would call the
-network once per env step and runs about 3x slower here). It uses the true
+`LearnedReward` replaces the env's reward by a learned per-step reward (a goal
+discriminator's probability, or a reward model's output) for all envs at once
+(a per-env reward wrapper would call the network once per env step and runs
+about 3x slower here). It uses the true
 terminal observation SB3 keeps in `infos`, and keeps the env's own reward in
 `infos[i]["env_reward"]` for logging.
 
@@ -15,23 +16,29 @@ the goal is then worth what it is (nothing), and a goal that ends the episode
 is not punished for ending it. Truncation (the time limit) adds nothing.
 """
 
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
-from core.discriminator import Discriminator
+
+class StepScorer(Protocol):
+    """A learned per-step reward: a goal discriminator's probability or a reward model's output."""
+
+    features: str
+
+    def score(self, obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray: ...
 
 
-class DiscriminatorReward(VecEnvWrapper):
-    """reward_t = P(goal | s_{t+1}) for `obs` goals, P(goal | s_t, a_t) for `obs+action` goals,
-    or its log (floored at `log_floor`) when `log_floor` is set."""
+class LearnedReward(VecEnvWrapper):
+    """reward_t = score(s_{t+1}) for `obs` features, score(s_t, a_t) for `obs+action` ones, or
+    its log (floored at `log_floor`) when `log_floor` is set (for probabilities)."""
 
     def __init__(
         self,
         venv: VecEnv,
-        disc: Discriminator,
+        disc: StepScorer,
         absorbing: bool = False,
         gamma: float = 0.999,
         horizon: int = 1000,
@@ -61,12 +68,12 @@ class DiscriminatorReward(VecEnvWrapper):
         obs, env_reward, dones, infos = self.venv.step_wait()
         if self.disc.features == "obs+action":
             assert self._obs is not None and self._actions is not None
-            reward = self.disc.prob(self._obs, self._actions)
+            reward = self.disc.score(self._obs, self._actions)
         else:
             reached = np.array(obs, copy=True)
             for i in np.flatnonzero(dones).tolist():
                 reached[i] = infos[i]["terminal_observation"]
-            reward = self.disc.prob(reached)
+            reward = self.disc.score(reached)
         if self.log_floor is not None:
             reward = np.log(np.maximum(reward, self.log_floor))
         self._t += 1
@@ -83,3 +90,6 @@ class DiscriminatorReward(VecEnvWrapper):
         """sum_{k=1}^{horizon - t} gamma^k: the discounted steps an absorbed end stands for."""
         n = max(0, self.horizon - t)
         return float(self.gamma * (1 - self.gamma**n) / (1 - self.gamma))
+
+
+DiscriminatorReward = LearnedReward

@@ -5,7 +5,7 @@ workspace is created at version 1 and migrated forward, so new and upgraded
 workspaces go through the same statements. A newer version is refused.
 """
 
-SCHEMA_VERSION = 3
+SCHEMA_VERSION = 4
 APP_ID = "primer-workspace"
 
 SCHEMA = """
@@ -149,6 +149,18 @@ CREATE TABLE comparisons (
     demo_id    INTEGER REFERENCES demonstrations(id) ON DELETE CASCADE,
     decision   INTEGER,
     created_at REAL NOT NULL
+);
+""",
+    4: """
+CREATE TABLE reward_models (
+    id         INTEGER PRIMARY KEY,
+    name       TEXT NOT NULL,
+    version    INTEGER NOT NULL,
+    path       TEXT NOT NULL,
+    config     TEXT NOT NULL,
+    metrics    TEXT NOT NULL,
+    created_at REAL NOT NULL,
+    UNIQUE (name, version)
 );
 """,
 }

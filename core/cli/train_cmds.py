@@ -140,40 +140,24 @@ def cmd_suggest(args: argparse.Namespace) -> int:
 
 
 def cmd_train_primitive(args: argparse.Namespace) -> int:
-    if args.steps < 1:
-        raise PrimerError("--steps must be at least 1")
+    if args.steps < 1 and not (args.bc and args.reward is None):
+        raise PrimerError("--steps N is required (PPO env steps, at least 1)")
     if args.candidates < 1:
         raise PrimerError("--candidates must be at least 1")
+    if args.bc and args.reward is None:
+        return clone_demonstrations(args)
+    if (args.goal is None) == (args.reward is None):
+        raise PrimerError(
+            "give --goal GOAL (a discriminator reward) or --reward NAME (a learned reward model)"
+        )
     with open_ws(args) as ws:
         check_new_primitive(ws, args.name)
-        if args.goal is None:
-            raise PrimerError("--goal GOAL is required (the goal whose discriminator is the reward)")
-        disc = get_discriminator_info(ws, args.goal)
-        cfg = PPOConfig()
-        if args.n_envs:
-            cfg = replace(cfg, n_envs=args.n_envs)
-        if args.n_steps:
-            cfg = replace(cfg, n_steps=args.n_steps)
-        cfg = replace(cfg, seed=args.seed, absorbing=args.absorbing)
         if any(
-            j.name == args.name and j.kind == "ppo" and j.state in ("queued", "running")
+            j.name == args.name and j.kind in ("ppo", "preference") and j.state in ("queued", "running")
             for j in list_jobs(ws)
         ):
             raise PrimerError(f"a job is already training {args.name!r}")
-        job = submit(
-            ws,
-            "ppo",
-            args.name,
-            {
-                "primitive": args.name,
-                "goal": args.goal,
-                "disc_version": disc.version,
-                "steps": args.steps,
-                "candidates": args.candidates,
-                "ppo": cfg.to_json(),
-            },
-            total=args.steps * args.candidates,
-        )
+        job = submit_reward_job(ws, args) if args.reward else submit_goal_job(ws, args)
         if not args.wait:
             if args.json:
                 emit_json(job.to_json())
@@ -184,6 +168,72 @@ def cmd_train_primitive(args: argparse.Namespace) -> int:
             return 0
         job = wait_with_progress(ws, job, args.json)
     return finish(job, args)
+
+
+def clone_demonstrations(args: argparse.Namespace) -> int:
+    if args.goal is not None:
+        raise PrimerError("--bc clones the demonstrations; it takes no --goal")
+    from core.bc import train_bc
+
+    with open_ws(args) as ws:
+        prim = train_bc(ws, args.name, seed=args.seed)
+    if args.json:
+        emit_json(prim.to_json())
+    else:
+        bc = prim.config["bc"]
+        print(
+            f"primitive {prim.name}: cloned {bc['steps']} steps of {bc['demonstrations']} demonstrations"
+            f" (training accuracy {bc['train_accuracy']:.3f}); `primer eval {prim.name}` measures it"
+        )
+    return 0
+
+
+def _ppo_config(args: argparse.Namespace, base: PPOConfig) -> PPOConfig:
+    cfg = base
+    if args.n_envs:
+        cfg = replace(cfg, n_envs=args.n_envs)
+    if args.n_steps:
+        cfg = replace(cfg, n_steps=args.n_steps)
+    cfg = replace(cfg, seed=args.seed)
+    return replace(cfg, absorbing=args.absorbing) if args.absorbing is not None else cfg
+
+
+def submit_goal_job(ws: Workspace, args: argparse.Namespace) -> Job:
+    disc = get_discriminator_info(ws, args.goal)
+    cfg = _ppo_config(args, PPOConfig())
+    conf = {
+        "primitive": args.name,
+        "goal": args.goal,
+        "disc_version": disc.version,
+        "steps": args.steps,
+        "candidates": args.candidates,
+        "ppo": cfg.to_json(),
+    }
+    return submit(ws, "ppo", args.name, conf, total=args.steps * args.candidates)
+
+
+def submit_reward_job(ws: Workspace, args: argparse.Namespace) -> Job:
+    from core.preference_job import land_ppo_config
+    from core.reward_model import get_reward_model_info
+
+    if args.candidates != 1:
+        raise PrimerError("--candidates is for goal primitives; a reward job keeps its best round")
+    if args.rounds < 1 or args.judge_pairs < 0:
+        raise PrimerError("--rounds must be at least 1 and --judge-pairs at least 0")
+    info = get_reward_model_info(ws, args.reward)
+    cfg = _ppo_config(args, land_ppo_config())
+    conf = {
+        "primitive": args.name,
+        "reward": args.reward,
+        "reward_version": info.version,
+        "steps": args.steps,
+        "rounds": args.rounds,
+        "judge_pairs": args.judge_pairs,
+        "bc_init": bool(args.bc),
+        "reward_config": info.config,
+        "ppo": cfg.to_json(),
+    }
+    return submit(ws, "preference", args.name, conf, total=args.steps)
 
 
 def cmd_jobs(args: argparse.Namespace) -> int:
@@ -316,7 +366,24 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p = sub.add_parser("train-primitive", parents=[common], help="train a PPO primitive (as a job)")
     p.add_argument("name", metavar="NAME")
     p.add_argument("--goal", metavar="GOAL", help="reward = this goal's discriminator probability")
-    p.add_argument("--steps", type=int, required=True, metavar="N", help="PPO env steps")
+    p.add_argument("--reward", metavar="NAME", help="reward = this learned reward model (train-reward)")
+    p.add_argument(
+        "--rounds",
+        type=int,
+        default=1,
+        metavar="R",
+        help="with --reward: rounds of PPO; between rounds the scripted judge compares the learner's"
+        " segments and the reward model is refitted (default 1: no refits)",
+    )
+    p.add_argument(
+        "--judge-pairs", type=int, default=0, metavar="P", help="with --reward: judged pairs per round"
+    )
+    p.add_argument(
+        "--bc",
+        action="store_true",
+        help="behavioural cloning of the demonstrations' actions; with --reward, start PPO from it",
+    )
+    p.add_argument("--steps", type=int, default=0, metavar="N", help="PPO env steps")
     p.add_argument(
         "--wait", action="store_true", help="block with a progress bar; exit with the job's status"
     )

@@ -42,7 +42,7 @@ class FakeDisc:
         self.calls = 0
         self.rows: list[np.ndarray] = []
 
-    def prob(self, obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
+    def score(self, obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
         self.calls += 1
         self.rows.append(np.array(obs))
         return (np.asarray(obs)[:, 0] > 0).astype(np.float64)

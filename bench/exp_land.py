@@ -1,0 +1,93 @@
+"""One `land` experiment: a reward model from a workspace's comparisons, PPO on it in rounds.
+
+    python bench/exp_land.py --base WS --out DIR [--steps 1000000] [--rounds 5]
+        [--judge-pairs 200] [--sources demo,judge] [--true-reward]
+
+WS holds demonstrations (e.g. 8 from `primer demo --scripted lunarlander:land`).
+Prints each round (reward-model accuracy, validation landing rate) and the kept
+policy's landing success on 100 unseen seeds with a 95% interval.
+`--true-reward` trains the same PPO on the env's own reward instead: the baseline.
+Every attempt and its figure is recorded in docs/land.md.
+"""
+
+import argparse
+import json
+import shutil
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from core.evaluate import EvalConfig, evaluate, run_episodes
+from core.jobs import submit, wait_job
+from core.ppo import make_vec_env, ppo_kwargs
+from core.preference_job import land_ppo_config
+from core.reward_model import RewardConfig, train_reward_model
+from core.stats import wilson
+from core.workspace import Workspace
+
+
+def main() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--base", required=True)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--steps", type=int, default=1_000_000)
+    ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--judge-pairs", type=int, default=200)
+    ap.add_argument("--feedback-episodes", type=int, default=20)
+    ap.add_argument("--sources", default="demo,judge")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--no-absorbing", action="store_true")
+    ap.add_argument("--true-reward", action="store_true")
+    args = ap.parse_args()
+    out = Path(args.out)
+    if out.exists():
+        shutil.rmtree(out)
+    shutil.copytree(args.base, out, ignore=shutil.ignore_patterns("jobs"))
+    ws = Workspace.open(out)
+    cfg = replace(land_ppo_config(), seed=args.seed, absorbing=not args.no_absorbing)
+    t0 = time.monotonic()
+    if args.true_reward:
+        from stable_baselines3 import PPO
+
+        from core.primitives import PrimitivePolicy
+
+        model = PPO("MlpPolicy", make_vec_env(ws.env_id, ws.env_kwargs, cfg), **ppo_kwargs(cfg))
+        model.learn(args.steps)
+        runs = run_episodes(ws, PrimitivePolicy(model, "true", deterministic=True), EvalConfig(episodes=100))
+        k = sum(e["landed"] for e in runs)
+        print(json.dumps({"true_reward": True, "steps": args.steps, "landed": k, "ci95": wilson(k, 100),
+                          "return": sum(e["return"] for e in runs) / 100, "seconds": round(time.monotonic() - t0)}))
+        return
+    rcfg = RewardConfig(sources=tuple(args.sources.split(",")), seed=args.seed)
+    info = train_reward_model(ws, "land", rcfg)
+    print("reward model v1:", json.dumps(info.metrics), flush=True)
+    conf = {
+        "primitive": "land",
+        "reward": "land",
+        "reward_version": info.version,
+        "steps": args.steps,
+        "rounds": args.rounds,
+        "judge_pairs": args.judge_pairs if "judge" in rcfg.sources else 0,
+        "feedback_episodes": args.feedback_episodes,
+        "reward_config": rcfg.to_json(),
+        "ppo": cfg.to_json(),
+    }
+    job = wait_job(ws, submit(ws, "preference", "land", conf, total=args.steps).id)
+    if job.state != "done":
+        raise SystemExit(f"job {job.state}: {job.error}")
+    for row in job.result["rounds"]:
+        print(json.dumps(row))
+    report = evaluate(ws, "land", EvalConfig(episodes=100))
+    print(json.dumps({"kept_round": job.result["kept_round"], "landing": report["landing"],
+                      "return": report["return"], "episode_length": report["episode_length"],
+                      "seconds": round(time.monotonic() - t0)}))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,83 @@
+"""CLI commands for reward models learned from comparisons: train-reward, reward-models."""
+
+import argparse
+from dataclasses import replace
+
+from core.cli.episodes_cmds import open_ws
+from core.cli.output import emit_json, table
+from core.comparisons import SOURCES
+from core.errors import PrimerError
+from core.reward_model import RewardConfig, list_reward_models, train_reward_model
+
+
+def sources_of(args: argparse.Namespace) -> tuple[str, ...]:
+    if args.from_demos and args.comparisons:
+        raise PrimerError("--from-demos and --comparisons exclude each other")
+    if args.from_demos:
+        return ("demo",)
+    if args.comparisons:
+        chosen = tuple(s.strip() for s in args.comparisons.split(",") if s.strip())
+        bad = [s for s in chosen if s not in SOURCES]
+        if bad or not chosen:
+            raise PrimerError(f"--comparisons takes sources among {', '.join(SOURCES)}, e.g. demo,judge")
+        return chosen
+    return SOURCES
+
+
+def cmd_train_reward(args: argparse.Namespace) -> int:
+    cfg = replace(RewardConfig(), sources=sources_of(args), seed=args.seed)
+    if args.members is not None:
+        if args.members < 1:
+            raise PrimerError("--members must be at least 1")
+        cfg = replace(cfg, members=args.members)
+    with open_ws(args) as ws:
+        info = train_reward_model(ws, args.name, cfg)
+    if args.json:
+        emit_json(info.to_json())
+    else:
+        m = info.metrics
+        print(
+            f"reward model {info.name} v{info.version}: held-out accuracy {m['accuracy']:.3f} on"
+            f" {m['n_holdout']:.0f} comparisons (train {m['train_accuracy']:.3f}, {m['n_train']:.0f});"
+            f" sources {', '.join(cfg.sources)}"
+        )
+    return 0
+
+
+def cmd_reward_models(args: argparse.Namespace) -> int:
+    with open_ws(args) as ws:
+        models = list_reward_models(ws)
+    if args.json:
+        emit_json([m.to_json() for m in models])
+    elif not models:
+        print("no reward models yet: `primer train-reward NAME --from-demos`")
+    else:
+        print(
+            table(
+                [
+                    (
+                        m.name,
+                        f"v{m.version}",
+                        f"{m.metrics['accuracy']:.3f}",
+                        int(m.metrics["n_train"]),
+                        ",".join(m.config["sources"]),
+                    )
+                    for m in models
+                ],
+                ["name", "version", "accuracy", "comparisons", "sources"],
+            )
+        )
+    return 0
+
+
+def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser("train-reward", parents=[common], help="learn a reward model from comparisons")
+    p.add_argument("name", metavar="NAME")
+    p.add_argument("--from-demos", action="store_true", help="only comparisons from demonstration choices")
+    p.add_argument("--comparisons", metavar="SOURCES", help=f"sources to learn from ({', '.join(SOURCES)})")
+    p.add_argument("--members", type=int, metavar="K", help="ensemble members (default 3)")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=cmd_train_reward)
+
+    p = sub.add_parser("reward-models", parents=[common], help="list reward models")
+    p.set_defaults(func=cmd_reward_models)

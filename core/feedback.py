@@ -1,0 +1,105 @@
+"""Feedback on the learner's own behaviour: its segments, and a scripted judge comparing them.
+
+A reward model learned only from comparisons near the demonstrations says
+little about the states PPO visits on its way (DESIGN.md); each round of a
+preference job therefore rolls out the learner, cuts its episodes into
+segments, and asks a judge which of two segments is better. The scripted judge
+stands in for a person watching both clips: the one with the higher env return
+wins, a landing between the flags counts `landing_bonus` more (as the scripted
+demonstrator values it). Its comparisons have source `judge` and count as
+human effort.
+"""
+
+import uuid
+from typing import Any
+
+import numpy as np
+
+from core.comparisons import insert_comparison, insert_segment, segment_arrays
+from core.previews import Segment
+from core.workspace import Workspace, write_npz_atomic
+
+JUDGE = "scripted:judge"
+FEEDBACK_SEED_BASE = 600_000
+"""Reset seeds of the learner rollouts shown to the judge (apart from training, validation, evaluation)."""
+
+
+def learner_segments(
+    ws: Workspace, policy: Any, episodes: int, seed: int, length: int
+) -> tuple[list[Segment], list[dict[str, Any]]]:
+    """Roll out `policy` (a batched `Policy`) and cut each episode into segments of `length`."""
+    from core.evaluate import EvalConfig, run_episodes
+
+    runs = run_episodes(ws, policy, EvalConfig(episodes=episodes, seed=seed))
+    segs: list[Segment] = []
+    for e in runs:
+        acts = np.asarray(e["actions"], dtype=np.int64)
+        obs = np.asarray(e["obs"], dtype=np.float32)
+        rewards = np.asarray(e["rewards"], dtype=np.float64)
+        for start in range(0, len(acts), length):
+            end = min(start + length, len(acts))
+            last = end == len(acts)
+            segs.append(
+                Segment(
+                    env_id=ws.env_id,
+                    seed=int(e["seed"]),
+                    prefix=acts[:start],
+                    actions=acts[start:end],
+                    observations=obs[start : end + 1],
+                    rewards=rewards[start:end],
+                    terminated=last and bool(e["terminated"]),
+                    truncated=last and not bool(e["terminated"]),
+                    label="learner",
+                    landed=last and bool(e["landed"]),
+                )
+            )
+    return segs, runs
+
+
+def judge_value(seg: Segment, landing_bonus: float) -> float:
+    return seg.ret + (landing_bonus if seg.landed else 0.0)
+
+
+def judge(
+    segments: list[Segment],
+    pairs: int,
+    rng: np.random.Generator,
+    landing_bonus: float = 200.0,
+    choose: Any = None,
+) -> list[tuple[Segment, Segment]]:
+    """`pairs` judged (better, worse) pairs; `choose(candidates)` picks which pairs to show
+    (default: at random); ties are not judged."""
+    candidates = [(int(i), int(j)) for i, j in rng.integers(0, len(segments), size=(pairs * 4, 2)) if i != j]
+    shown = choose(candidates) if choose is not None else candidates
+    out = []
+    for i, j in shown:
+        a, b = segments[i], segments[j]
+        va, vb = judge_value(a, landing_bonus), judge_value(b, landing_bonus)
+        if va != vb:
+            out.append((a, b) if va > vb else (b, a))
+        if len(out) >= pairs:
+            break
+    return out
+
+
+def store_judged(
+    ws: Workspace, judged: list[tuple[Segment, Segment]], who: str = JUDGE, seconds: float | None = None
+) -> int:
+    """Store judged pairs as `judge` comparisons (segments in one new file); returns how many."""
+    if not judged:
+        return 0
+    rel = f"segments/judge-{uuid.uuid4().hex}.npz"
+    arrays: dict[str, np.ndarray] = {}
+    for k, (b, w) in enumerate(judged):
+        arrays |= segment_arrays(f"c{k}b_", b) | segment_arrays(f"c{k}w_", w)
+    write_npz_atomic(ws.path(rel), arrays)
+    with ws.transaction() as db:
+        for k, (b, w) in enumerate(judged):
+            bi = insert_segment(db, b, rel, f"c{k}b_")
+            wi = insert_segment(db, w, rel, f"c{k}w_")
+            insert_comparison(db, bi, wi, "judge", who, seconds)
+    return len(judged)
+
+
+def landing_rate(runs: list[dict[str, Any]]) -> float:
+    return float(np.mean([e["landed"] for e in runs])) if runs else 0.0

@@ -1,0 +1,150 @@
+"""The PPO job on a learned reward model, in rounds (Christiano et al. 2017; Ibarz et al. 2018).
+
+Each round trains PPO for `steps / rounds` env steps on the current reward
+model; then, if feedback is on, rolls out the learner, has the scripted judge
+compare `judge_pairs` pairs of its segments (`core.feedback`), refits the
+reward model on every enabled source, and swaps it into the running PPO. With
+`bc_init` PPO starts from a policy cloned from the demonstrations. Each
+round logs the reward model's held-out accuracy and the policy's landing rate
+on validation seeds; the round whose policy did best there is the one kept
+(a person would keep the round that looked best). A resumed job continues
+after its last finished round.
+"""
+
+import json
+import time
+from dataclasses import replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from stable_baselines3 import PPO
+
+from core.envs import validate_env
+from core.evaluate import EvalConfig, run_episodes
+from core.feedback import FEEDBACK_SEED_BASE, judge, learner_segments, store_judged
+from core.ppo import PPOConfig, make_vec_env, ppo_kwargs
+from core.primitive_job import _Progress
+from core.primitives import PrimitivePolicy, register_primitive
+from core.reward_model import RewardConfig, get_reward_model_info, load_reward_model, train_reward_model
+from core.rewards import LearnedReward
+from core.selection import VALIDATION_SEED_BASE
+
+if TYPE_CHECKING:
+    from core.jobrunner import JobContext
+
+
+def land_ppo_config() -> PPOConfig:
+    """rl-zoo's LunarLander settings: a whole task, with the 1M-step budget they are tuned for."""
+    return replace(PPOConfig(), n_steps=1024, absorbing=True)
+
+
+def run_preference_job(ctx: "JobContext") -> dict[str, Any]:
+    conf = ctx.job.config
+    cfg = PPOConfig.from_json(conf.get("ppo", {}))
+    rcfg = RewardConfig.from_json(conf.get("reward_config", {}))
+    total = int(conf["steps"])
+    rounds = max(1, int(conf.get("rounds", 1)))
+    pairs = int(conf.get("judge_pairs", 0))
+    feedback_episodes = int(conf.get("feedback_episodes", 20))
+    segment = int(conf.get("segment", 20))
+    val_episodes = int(conf.get("validation_episodes", 20))
+    name = conf["reward"]
+    info = get_reward_model_info(ctx.ws, name, conf.get("reward_version"))
+    horizon = validate_env(ctx.ws.env_id, ctx.ws.env_kwargs).max_episode_steps or 1000
+    venv = LearnedReward(
+        make_vec_env(ctx.ws.env_id, ctx.ws.env_kwargs, cfg),
+        load_reward_model(ctx.ws, name, info.version),
+        absorbing=bool(cfg.absorbing if cfg.absorbing is not None else True),
+        gamma=cfg.gamma,
+        horizon=horizon,
+    )
+    state_path = ctx.dir / "rounds.json"
+    state: dict[str, Any] = {"done": 0, "rounds": [], "reward_version": info.version}
+    tb = str(ctx.dir / "tensorboard")
+    if state_path.exists():
+        state = json.loads(state_path.read_text())
+        info = get_reward_model_info(ctx.ws, name, state["reward_version"])
+        venv.disc = load_reward_model(ctx.ws, name, info.version)
+        model = PPO.load(ctx.dir / f"round-{state['done']}.zip", env=venv, device="cpu", tensorboard_log=tb)
+    else:
+        model = PPO("MlpPolicy", venv, tensorboard_log=tb, **ppo_kwargs(cfg))
+        if conf.get("bc_init"):
+            from core.bc import bc_model, demo_dataset
+
+            obs, actions, _ = demo_dataset(ctx.ws)
+            model.policy.load_state_dict(bc_model(ctx.ws, obs, actions, cfg).policy.state_dict())
+    per_round = total // rounds
+    t0 = time.monotonic()
+    rng = np.random.default_rng(cfg.seed + 17)
+    for r in range(state["done"], rounds):
+        goal = per_round * (r + 1) if r < rounds - 1 else total
+        callback = _Progress(ctx, total, ctx.dir / "checkpoint", 10**12)
+        if goal > model.num_timesteps:
+            model.learn(
+                total_timesteps=goal - model.num_timesteps,
+                callback=callback,
+                reset_num_timesteps=False,
+                tb_log_name="preference",
+            )
+        if ctx.cancel_requested:
+            break
+        policy = PrimitivePolicy(model, conf["primitive"], deterministic=True)
+        val = run_episodes(ctx.ws, policy, EvalConfig(episodes=val_episodes, seed=VALIDATION_SEED_BASE))
+        row: dict[str, Any] = {
+            "round": r + 1,
+            "steps": int(model.num_timesteps),
+            "reward_version": info.version,
+            "reward_accuracy": info.metrics.get("accuracy"),
+            "landing": float(np.mean([e["landed"] for e in val])),
+            "return": float(np.mean([e["return"] for e in val])),
+            "episode_length": float(np.mean([len(e["actions"]) for e in val])),
+        }
+        model.save(ctx.dir / f"round-{r + 1}.zip")
+        if pairs and r < rounds - 1:
+            sampled = PrimitivePolicy(model, conf["primitive"], deterministic=False)
+            sampled.reset(cfg.seed * 1000 + r)
+            segs, _ = learner_segments(
+                ctx.ws, sampled, feedback_episodes, FEEDBACK_SEED_BASE + 1000 * r + 100 * cfg.seed, segment
+            )
+            row["judged"] = store_judged(ctx.ws, judge(segs, pairs, rng))
+            info = train_reward_model(ctx.ws, name, replace(rcfg, seed=rcfg.seed + r + 1))
+            venv.disc = load_reward_model(ctx.ws, name, info.version)
+            row["next_reward_accuracy"] = info.metrics["accuracy"]
+        state["rounds"].append(row)
+        state["done"] = r + 1
+        state["reward_version"] = info.version
+        state_path.write_text(json.dumps(state, indent=2))
+        ctx.progress(
+            int(model.num_timesteps), total, force=True, **{k: v for k, v in row.items() if v is not None}
+        )
+    if ctx.cancel_requested:
+        return {"steps": int(model.num_timesteps), "rounds": state["rounds"]}
+    best = max(state["rounds"], key=lambda x: (x["landing"], x["return"]))
+    kept = PPO.load(ctx.dir / f"round-{best['round']}.zip", device="cpu")
+    seconds = time.monotonic() - t0 + float(conf.get("seconds_before", 0.0))
+    prim = register_primitive(
+        ctx.ws,
+        kept,
+        name=conf["primitive"],
+        kind="reward",
+        goal=None,
+        disc_id=None,
+        job_id=ctx.job.id,
+        config={
+            "ppo": cfg.to_json(),
+            "steps": total,
+            "reward": name,
+            "reward_version": best["reward_version"],
+            "rounds": state["rounds"],
+            "kept_round": best["round"],
+        },
+        steps=int(best["steps"]),
+        seconds=seconds,
+    )
+    venv.close()
+    return {
+        "primitive": prim.name,
+        "steps": prim.steps,
+        "rounds": state["rounds"],
+        "kept_round": best["round"],
+    }

@@ -1,0 +1,345 @@
+"""Reward models from comparisons, in the style of Christiano et al. 2017.
+
+A per-step reward r(features) (an ensemble of small MLPs); a segment's value is
+the sum of r over the states it reaches; P(a ≻ b) follows Bradley-Terry with a
+`noise` chance of a random answer. Each member trains on a bootstrap of the
+training comparisons with L2 weight decay; held-out comparison accuracy is
+reported. The output is normalised over the states of the training data (mean
+0, std 1), so its scale means the same for every model.
+
+A segment that ended the episode by termination is padded to the common length
+with its last state (`absorbing`), the same treatment PPO gives an absorbed end,
+so that a short segment ending in a crash is compared on equal terms.
+"""
+
+import json
+import time
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+import numpy as np
+import torch
+
+from core.comparisons import HUMAN_SOURCES, SOURCES, Comparison, list_comparisons, load_segment
+from core.errors import PrimerError
+from core.goals import check_name
+from core.nets import MLP, EnsembleSpec, load_ensemble, save_ensemble
+from core.previews import Segment
+from core.workspace import Workspace
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Hyperparameters of a reward model (saved beside it)."""
+
+    sources: tuple[str, ...] = SOURCES
+    """Comparison sources it learns from (`demo`, `judge`, `rule`)."""
+    members: int = 3
+    """Ensemble members, each on its own bootstrap of the training comparisons."""
+    hidden: tuple[int, ...] = (64, 64)
+    """Hidden layers of each member."""
+    noise: float = 0.1
+    """Chance that an answer was random (Bradley-Terry with a floor)."""
+    weight_decay: float = 1e-4
+    """L2 penalty (Adam weight decay)."""
+    lr: float = 1e-3
+    """Adam learning rate."""
+    epochs: int = 60
+    """Passes over the training comparisons."""
+    batch_size: int = 64
+    """Comparisons per gradient step."""
+    holdout: float = 0.2
+    """Fraction of comparisons held out for the accuracy."""
+    absorbing: bool = True
+    """Pad a terminated segment with its last state (see the module note)."""
+    support_decay: float = 10.0
+    """Outside the range of the states in the comparisons, the reward decays towards the lowest
+    reward seen on the data, at this rate per feature range (0: off). States nobody compared are
+    not trusted, least of all as the end of an episode, which an absorbing end multiplies."""
+    seed: int = 0
+    """Seed of the split, the bootstraps and the initial weights."""
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_json(cls, raw: dict[str, Any]) -> "RewardConfig":
+        known = {f.name for f in fields(cls)}
+        vals: dict[str, Any] = {
+            k: tuple(v) if k in ("sources", "hidden") else v for k, v in raw.items() if k in known
+        }
+        return cls(**vals)
+
+
+@dataclass(frozen=True)
+class RewardModelInfo:
+    id: int
+    name: str
+    version: int
+    path: str
+    config: dict[str, Any]
+    metrics: dict[str, float]
+    created_at: float
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "id": self.id,
+            "name": self.name,
+            "version": self.version,
+            "config": self.config,
+            "metrics": self.metrics,
+            "created_at": self.created_at,
+        }
+
+
+def pack(segments: list[Segment], length: int, absorbing: bool) -> tuple[np.ndarray, np.ndarray]:
+    """States reached by each segment as [n, length, d] and per-step weights [n, length]."""
+    d = segments[0].observations.shape[1]
+    x = np.zeros((len(segments), length, d), dtype=np.float32)
+    w = np.zeros((len(segments), length), dtype=np.float32)
+    for i, s in enumerate(segments):
+        reached = s.observations[1:][:length]
+        x[i, : len(reached)] = reached
+        w[i, : len(reached)] = 1.0
+        if absorbing and s.terminated and len(reached) < length:
+            x[i, len(reached) :] = reached[-1]
+            w[i, len(reached) :] = 1.0
+    return x, w
+
+
+def bt_loss(rb: torch.Tensor, rw: torch.Tensor, noise: float) -> torch.Tensor:
+    """-log P(b ≻ w) with P = noise/2 + (1 - noise) * sigmoid(Rb - Rw)."""
+    p = noise / 2 + (1 - noise) * torch.sigmoid(rb - rw)
+    return -torch.log(p).mean()
+
+
+def fit_members(
+    xb: np.ndarray, wb: np.ndarray, xw: np.ndarray, ww: np.ndarray, cfg: RewardConfig
+) -> list[MLP]:
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    d = xb.shape[2]
+    states = np.concatenate([xb[wb > 0], xw[ww > 0]])
+    tb, tw = torch.as_tensor(xb), torch.as_tensor(xw)
+    mb, mw = torch.as_tensor(wb), torch.as_tensor(ww)
+    members = []
+    for _ in range(cfg.members):
+        net = MLP(d, cfg.hidden)
+        net.norm.fit(states)
+        opt = torch.optim.Adam(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+        boot = rng.integers(0, len(xb), len(xb))
+        for _ in range(cfg.epochs):
+            order = boot[rng.permutation(len(boot))]
+            for k in range(0, len(order), cfg.batch_size):
+                idx = torch.as_tensor(order[k : k + cfg.batch_size])
+                rb = (net(tb[idx]) * mb[idx]).sum(dim=1)
+                rw = (net(tw[idx]) * mw[idx]).sum(dim=1)
+                loss = bt_loss(rb, rw, cfg.noise)
+                opt.zero_grad()
+                loss.backward()  # type: ignore[no-untyped-call]
+                opt.step()
+        net.eval()
+        members.append(net)
+    return members
+
+
+def member_rewards(members: list[MLP], x: np.ndarray) -> np.ndarray:
+    """[members, rows] raw per-step rewards."""
+    with torch.no_grad():
+        t = torch.as_tensor(np.asarray(x, dtype=np.float32).reshape(-1, x.shape[-1]))
+        return np.stack([m(t).numpy() for m in members])
+
+
+def comparison_data(ws: Workspace, comps: list[Comparison]) -> tuple[list[Segment], list[Segment]]:
+    cache: dict[int, Segment] = {}
+
+    def seg(i: int) -> Segment:
+        if i not in cache:
+            cache[i] = load_segment(ws, i)
+        return cache[i]
+
+    return [seg(c.better) for c in comps], [seg(c.worse) for c in comps]
+
+
+def fit_reward(
+    better: list[Segment], worse: list[Segment], cfg: RewardConfig
+) -> tuple["RewardModel", dict[str, float]]:
+    """Fit on (better, worse) pairs; the model and its held-out and training accuracy."""
+    length = max(len(s.actions) for s in better + worse)
+    xb, wb = pack(better, length, cfg.absorbing)
+    xw, ww = pack(worse, length, cfg.absorbing)
+    rng = np.random.default_rng(cfg.seed)
+    order = rng.permutation(len(better))
+    n_hold = max(1, round(cfg.holdout * len(better)))
+    held, train = order[:n_hold], order[n_hold:]
+    members = fit_members(xb[train], wb[train], xw[train], ww[train], cfg)
+    # Normalise the ensemble's mean over the training states.
+    states = np.concatenate([xb[train][wb[train] > 0], xw[train][ww[train] > 0]])
+    mean_r = member_rewards(members, states).mean(axis=0)
+    shift, scale = float(mean_r.mean()), float(mean_r.std() + 1e-8)
+    support = Support(
+        states.min(axis=0), states.max(axis=0), cfg.support_decay, float(((mean_r - shift) / scale).min())
+    )
+    model = RewardModel(members, shift, scale, length, support)
+
+    def accuracy(rows: np.ndarray) -> float:
+        rb = (model.score(xb[rows].reshape(-1, xb.shape[2])).reshape(wb[rows].shape) * wb[rows]).sum(axis=1)
+        rw = (model.score(xw[rows].reshape(-1, xw.shape[2])).reshape(ww[rows].shape) * ww[rows]).sum(axis=1)
+        return float(np.mean(rb > rw))
+
+    metrics = {
+        "accuracy": accuracy(held),
+        "train_accuracy": accuracy(train),
+        "n_train": float(len(train)),
+        "n_holdout": float(len(held)),
+    }
+    return model, metrics
+
+
+def train_reward_model(
+    ws: Workspace, name: str, cfg: RewardConfig | None = None, comps: list[Comparison] | None = None
+) -> RewardModelInfo:
+    """Fit a new version of reward model `name` on the workspace's comparisons of `cfg.sources`."""
+    cfg = cfg or RewardConfig()
+    check_name(name)
+    bad = [s for s in cfg.sources if s not in SOURCES]
+    if bad or not cfg.sources:
+        raise PrimerError(f"comparison sources are {', '.join(SOURCES)}; got {', '.join(bad) or 'none'}")
+    comps = comps if comps is not None else list_comparisons(ws, tuple(cfg.sources))
+    if len(comps) < 10:
+        raise PrimerError(
+            f"{len(comps)} comparisons from {', '.join(cfg.sources)}: a reward model needs at least 10"
+            " (demonstrate with `primer demo`)"
+        )
+    t0 = time.monotonic()
+    better, worse = comparison_data(ws, comps)
+    model, metrics = fit_reward(better, worse, cfg)
+    counts = {s: sum(c.source == s for c in comps) for s in SOURCES}
+    metrics |= {
+        "human_comparisons": float(sum(counts[s] for s in HUMAN_SOURCES)),
+        **{f"comparisons_{s}": float(n) for s, n in counts.items()},
+        "seconds": time.monotonic() - t0,
+    }
+    return _save(ws, name, model, cfg, metrics)
+
+
+def _save(
+    ws: Workspace, name: str, model: "RewardModel", cfg: RewardConfig, metrics: dict[str, float]
+) -> RewardModelInfo:
+    row = ws.query("SELECT COALESCE(MAX(version), 0) AS v FROM reward_models WHERE name = ?", (name,))
+    version = int(row[0]["v"]) + 1
+    rel = f"models/rewards/{name}/v{version}"
+    spec = EnsembleSpec(int(model.members[0].norm.mean.shape[0]), cfg.hidden, cfg.members)
+    extra = {
+        "features": "obs",
+        "shift": model.shift,
+        "scale": model.scale,
+        "segment_length": model.length,
+        "support": model.support.to_json() if model.support else None,
+    }
+    save_ensemble(ws.path(rel), spec, model.members, extra)
+    (ws.path(rel) / "config.json").write_text(json.dumps(cfg.to_json(), indent=2))
+    (ws.path(rel) / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    with ws.transaction() as db:
+        db.execute(
+            "INSERT INTO reward_models (name, version, path, config, metrics, created_at)"
+            " VALUES (?,?,?,?,?,?)",
+            (name, version, rel, json.dumps(cfg.to_json()), json.dumps(metrics), time.time()),
+        )
+    return get_reward_model_info(ws, name, version)
+
+
+def _info(r: Any) -> RewardModelInfo:
+    return RewardModelInfo(
+        r["id"],
+        r["name"],
+        r["version"],
+        r["path"],
+        json.loads(r["config"]),
+        json.loads(r["metrics"]),
+        r["created_at"],
+    )
+
+
+def list_reward_models(ws: Workspace) -> list[RewardModelInfo]:
+    return [_info(r) for r in ws.query("SELECT * FROM reward_models ORDER BY name, version")]
+
+
+def get_reward_model_info(ws: Workspace, name: str, version: int | None = None) -> RewardModelInfo:
+    if version is None:
+        rows = ws.query("SELECT * FROM reward_models WHERE name = ? ORDER BY version DESC LIMIT 1", (name,))
+    else:
+        rows = ws.query("SELECT * FROM reward_models WHERE name = ? AND version = ?", (name, version))
+    if not rows:
+        known = ", ".join(sorted({m.name for m in list_reward_models(ws)})) or "none yet"
+        raise PrimerError(
+            f"no reward model {name!r}{'' if version is None else f' v{version}'} (models: {known})"
+        )
+    return _info(rows[0])
+
+
+@dataclass(frozen=True)
+class Support:
+    """The range of the states a model was fitted on, and how fast to stop trusting it outside."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    decay: float
+    floor: float
+
+    def outside(self, x: np.ndarray) -> np.ndarray:
+        """How far each row lies outside the range, in units of each feature's range (summed)."""
+        width = np.maximum(self.hi - self.lo, 1e-6)
+        rel = (x - self.lo) / width
+        out: np.ndarray = (np.maximum(0.0, -rel) + np.maximum(0.0, rel - 1.0)).sum(axis=1)
+        return out
+
+    def apply(self, x: np.ndarray, r: np.ndarray) -> np.ndarray:
+        if not self.decay:
+            return r
+        keep = np.exp(-self.decay * self.outside(x))
+        out: np.ndarray = self.floor + (r - self.floor) * keep
+        return out
+
+    def to_json(self) -> dict[str, Any]:
+        return {"lo": self.lo.tolist(), "hi": self.hi.tolist(), "decay": self.decay, "floor": self.floor}
+
+    @classmethod
+    def from_json(cls, raw: dict[str, Any]) -> "Support":
+        return cls(np.asarray(raw["lo"]), np.asarray(raw["hi"]), float(raw["decay"]), float(raw["floor"]))
+
+
+class RewardModel:
+    """States in, normalised reward out (`core.rewards.StepScorer`)."""
+
+    features = "obs"
+
+    def __init__(
+        self,
+        members: list[MLP],
+        shift: float,
+        scale: float,
+        length: int,
+        support: Support | None = None,
+        info: RewardModelInfo | None = None,
+    ) -> None:
+        self.members, self.shift, self.scale, self.length = members, shift, scale, length
+        self.support, self.info = support, info
+
+    def members_reward(self, obs: np.ndarray) -> np.ndarray:
+        """[members, rows], each normalised like the mean (no support decay)."""
+        return (member_rewards(self.members, np.atleast_2d(obs)) - self.shift) / self.scale
+
+    def score(self, obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
+        x = np.atleast_2d(np.asarray(obs, dtype=np.float32))
+        r: np.ndarray = self.members_reward(x).mean(axis=0)
+        return self.support.apply(x, r) if self.support is not None else r
+
+
+def load_reward_model(ws: Workspace, name: str, version: int | None = None) -> RewardModel:
+    info = get_reward_model_info(ws, name, version)
+    _, members, meta = load_ensemble(ws.path(info.path))
+    support = Support.from_json(meta["support"]) if meta.get("support") else None
+    return RewardModel(
+        members, float(meta["shift"]), float(meta["scale"]), int(meta["segment_length"]), support, info
+    )

@@ -1,0 +1,81 @@
+"""PPO on a learned reward in rounds with the scripted judge, and behavioural cloning."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from core.comparisons import comparison_counts
+from core.demos import DemoSession
+from core.jobs import submit, wait_job
+from core.ppo import PPOConfig
+from core.previews import parse_menu
+from core.primitives import get_primitive, load_policy
+from core.reward_model import RewardConfig, train_reward_model
+from core.workspace import Workspace
+
+TINY = PPOConfig(n_envs=2, n_steps=64, batch_size=64, n_epochs=1, absorbing=True)
+
+
+def demonstrate(ws: Workspace, demos: int = 2) -> None:
+    menu = parse_menu(ws, "p1,p2,repeat:0,repeat:2")
+    for k in range(demos):
+        s = DemoSession(ws, menu, segment=10, seed=70 + k, who="person")
+        for i in range(4):
+            s.previews()
+            s.choose(i % 4)
+            if s.done:
+                break
+        s.stop()
+        s.close()
+
+
+@pytest.fixture
+def demos(demo_ws: Workspace) -> Workspace:
+    demonstrate(demo_ws)
+    return demo_ws
+
+
+def test_rounds_refit_the_reward_on_judged_learner_segments(demos: Workspace) -> None:
+    info = train_reward_model(demos, "land", RewardConfig(epochs=5))
+    conf = {
+        "primitive": "land",
+        "reward": "land",
+        "steps": 512,
+        "rounds": 2,
+        "judge_pairs": 15,
+        "feedback_episodes": 2,
+        "validation_episodes": 2,
+        "reward_config": RewardConfig(epochs=5).to_json(),
+        "ppo": TINY.to_json(),
+    }
+    job = wait_job(demos, submit(demos, "preference", "land", conf, total=512).id)
+    assert job.state == "done", job.error
+    rounds = job.result["rounds"]
+    assert [r["round"] for r in rounds] == [1, 2]
+    assert rounds[0]["reward_version"] == info.version and rounds[1]["reward_version"] == info.version + 1
+    assert rounds[0]["judged"] == 15 and 0.0 <= rounds[1]["landing"] <= 1.0
+    assert comparison_counts(demos)["judge"] == 15
+    prim = get_primitive(demos, "land")
+    assert prim.kind == "reward" and prim.config["kept_round"] in (1, 2)
+    events = [json.loads(line) for line in (demos.root / job.log_path).parent.joinpath("events.jsonl").open()]
+    assert any("reward_accuracy" in e["metrics"] and "landing" in e["metrics"] for e in events)
+
+
+def test_behavioural_cloning(demos: Workspace, tmp_path: Path) -> None:
+    from core.cli import main
+
+    assert main(["train-primitive", "bc", "--bc", "-w", str(demos.root)]) == 0
+    prim = get_primitive(demos, "bc")
+    assert prim.kind == "bc" and prim.config["bc"]["demonstrations"] == 2
+    policy = load_policy(demos, "bc", deterministic=True)
+    assert policy.act_batch(np.zeros((3, 8), dtype=np.float32)).shape == (3,)
+    assert main(["export", "bc", "--out", str(tmp_path / "bc.zip"), "-w", str(demos.root)]) == 0
+
+
+def test_cloning_needs_demonstrations(demo_ws: Workspace, capsys: pytest.CaptureFixture[str]) -> None:
+    from core.cli import main
+
+    assert main(["train-primitive", "bc", "--bc", "-w", str(demo_ws.root)]) == 2
+    assert "no demonstrations" in capsys.readouterr().err
