@@ -44,6 +44,10 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--no-absorbing", action="store_true")
     ap.add_argument("--true-reward", action="store_true")
+    ap.add_argument("--bc-init", action="store_true", help="start PPO from behavioural cloning")
+    ap.add_argument("--support-decay", type=float, default=10.0)
+    ap.add_argument("--features", default="obs", choices=("obs", "obs+action"))
+    ap.add_argument("--stochastic", action="store_true", help="also report sampled actions")
     args = ap.parse_args()
     out = Path(args.out)
     if out.exists():
@@ -61,10 +65,36 @@ def main() -> None:
         model.learn(args.steps)
         runs = run_episodes(ws, PrimitivePolicy(model, "true", deterministic=True), EvalConfig(episodes=100))
         k = sum(e["landed"] for e in runs)
-        print(json.dumps({"true_reward": True, "steps": args.steps, "landed": k, "ci95": wilson(k, 100),
-                          "return": sum(e["return"] for e in runs) / 100, "seconds": round(time.monotonic() - t0)}))
+        print(
+            json.dumps(
+                {
+                    "true_reward": True,
+                    "steps": args.steps,
+                    "landed": k,
+                    "ci95": wilson(k, 100),
+                    "return": sum(e["return"] for e in runs) / 100,
+                    "seconds": round(time.monotonic() - t0),
+                }
+            )
+        )
         return
-    rcfg = RewardConfig(sources=tuple(args.sources.split(",")), seed=args.seed)
+    if "demo" not in args.sources.split(","):
+        # No demonstration comparisons: the first reward model learns from the judge's view of the
+        # starting policy (cloned from the demonstrations with --bc-init, else random).
+        from core.bc import bc_model, demo_dataset
+        from core.feedback import FEEDBACK_SEED_BASE, judge, learner_segments, store_judged
+        from core.primitives import PrimitivePolicy
+
+        obs, actions, _ = demo_dataset(ws)
+        start = bc_model(ws, obs, actions, cfg)
+        policy = PrimitivePolicy(start, "start", deterministic=False)
+        segs, _ = learner_segments(ws, policy, args.feedback_episodes, FEEDBACK_SEED_BASE + 999_000, 20)
+        import numpy as np
+
+        print("judged first:", store_judged(ws, judge(segs, args.judge_pairs, np.random.default_rng(1))))
+    rcfg = RewardConfig(
+        sources=tuple(args.sources.split(",")), seed=args.seed, support_decay=args.support_decay
+    )
     info = train_reward_model(ws, "land", rcfg)
     print("reward model v1:", json.dumps(info.metrics), flush=True)
     conf = {
@@ -75,6 +105,7 @@ def main() -> None:
         "rounds": args.rounds,
         "judge_pairs": args.judge_pairs if "judge" in rcfg.sources else 0,
         "feedback_episodes": args.feedback_episodes,
+        "bc_init": args.bc_init,
         "reward_config": rcfg.to_json(),
         "ppo": cfg.to_json(),
     }
@@ -84,9 +115,17 @@ def main() -> None:
     for row in job.result["rounds"]:
         print(json.dumps(row))
     report = evaluate(ws, "land", EvalConfig(episodes=100))
-    print(json.dumps({"kept_round": job.result["kept_round"], "landing": report["landing"],
-                      "return": report["return"], "episode_length": report["episode_length"],
-                      "seconds": round(time.monotonic() - t0)}))
+    print(
+        json.dumps(
+            {
+                "kept_round": job.result["kept_round"],
+                "landing": report["landing"],
+                "return": report["return"],
+                "episode_length": report["episode_length"],
+                "seconds": round(time.monotonic() - t0),
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -21,7 +21,9 @@ import numpy as np
 import torch
 
 from core.comparisons import HUMAN_SOURCES, SOURCES, Comparison, list_comparisons, load_segment
+from core.envs import validate_env
 from core.errors import PrimerError
+from core.features import goal_features
 from core.goals import check_name
 from core.nets import MLP, EnsembleSpec, load_ensemble, save_ensemble
 from core.previews import Segment
@@ -34,6 +36,9 @@ class RewardConfig:
 
     sources: tuple[str, ...] = SOURCES
     """Comparison sources it learns from (`demo`, `judge`, `rule`)."""
+    features: str = "obs"
+    """What a step's reward sees: the state reached (`obs`), or the state and the action taken
+    there (`obs+action`, which sees what the agent does, e.g. firing an engine)."""
     members: int = 3
     """Ensemble members, each on its own bootstrap of the training comparisons."""
     hidden: tuple[int, ...] = (64, 64)
@@ -92,13 +97,23 @@ class RewardModelInfo:
         }
 
 
-def pack(segments: list[Segment], length: int, absorbing: bool) -> tuple[np.ndarray, np.ndarray]:
-    """States reached by each segment as [n, length, d] and per-step weights [n, length]."""
-    d = segments[0].observations.shape[1]
+def step_features(seg: Segment, features: str, n_actions: int) -> np.ndarray:
+    """One row per step: the state reached, or the state and the action taken in it."""
+    if features == "obs+action":
+        return goal_features(features, seg.observations[:-1], np.asarray(seg.actions), n_actions)
+    return np.asarray(seg.observations[1:], dtype=np.float32)
+
+
+def pack(
+    segments: list[Segment], length: int, absorbing: bool, features: str = "obs", n_actions: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each segment's step features as [n, length, d] and per-step weights [n, length]."""
+    rows = [step_features(s, features, n_actions) for s in segments]
+    d = rows[0].shape[1]
     x = np.zeros((len(segments), length, d), dtype=np.float32)
     w = np.zeros((len(segments), length), dtype=np.float32)
     for i, s in enumerate(segments):
-        reached = s.observations[1:][:length]
+        reached = rows[i][:length]
         x[i, : len(reached)] = reached
         w[i, : len(reached)] = 1.0
         if absorbing and s.terminated and len(reached) < length:
@@ -162,12 +177,14 @@ def comparison_data(ws: Workspace, comps: list[Comparison]) -> tuple[list[Segmen
 
 
 def fit_reward(
-    better: list[Segment], worse: list[Segment], cfg: RewardConfig
+    better: list[Segment], worse: list[Segment], cfg: RewardConfig, n_actions: int = 0
 ) -> tuple["RewardModel", dict[str, float]]:
     """Fit on (better, worse) pairs; the model and its held-out and training accuracy."""
+    if cfg.features not in ("obs", "obs+action"):
+        raise PrimerError(f"reward features are obs or obs+action, not {cfg.features!r}")
     length = max(len(s.actions) for s in better + worse)
-    xb, wb = pack(better, length, cfg.absorbing)
-    xw, ww = pack(worse, length, cfg.absorbing)
+    xb, wb = pack(better, length, cfg.absorbing, cfg.features, n_actions)
+    xw, ww = pack(worse, length, cfg.absorbing, cfg.features, n_actions)
     rng = np.random.default_rng(cfg.seed)
     order = rng.permutation(len(better))
     n_hold = max(1, round(cfg.holdout * len(better)))
@@ -180,11 +197,15 @@ def fit_reward(
     support = Support(
         states.min(axis=0), states.max(axis=0), cfg.support_decay, float(((mean_r - shift) / scale).min())
     )
-    model = RewardModel(members, shift, scale, length, support)
+    model = RewardModel(members, shift, scale, length, support, features=cfg.features, n_actions=n_actions)
 
     def accuracy(rows: np.ndarray) -> float:
-        rb = (model.score(xb[rows].reshape(-1, xb.shape[2])).reshape(wb[rows].shape) * wb[rows]).sum(axis=1)
-        rw = (model.score(xw[rows].reshape(-1, xw.shape[2])).reshape(ww[rows].shape) * ww[rows]).sum(axis=1)
+        rb = (model.score_features(xb[rows].reshape(-1, xb.shape[2])).reshape(wb[rows].shape) * wb[rows]).sum(
+            1
+        )
+        rw = (model.score_features(xw[rows].reshape(-1, xw.shape[2])).reshape(ww[rows].shape) * ww[rows]).sum(
+            1
+        )
         return float(np.mean(rb > rw))
 
     metrics = {
@@ -213,7 +234,8 @@ def train_reward_model(
         )
     t0 = time.monotonic()
     better, worse = comparison_data(ws, comps)
-    model, metrics = fit_reward(better, worse, cfg)
+    n_actions = validate_env(ws.env_id, ws.env_kwargs).n_actions or 0
+    model, metrics = fit_reward(better, worse, cfg, n_actions)
     counts = {s: sum(c.source == s for c in comps) for s in SOURCES}
     metrics |= {
         "human_comparisons": float(sum(counts[s] for s in HUMAN_SOURCES)),
@@ -231,7 +253,8 @@ def _save(
     rel = f"models/rewards/{name}/v{version}"
     spec = EnsembleSpec(int(model.members[0].norm.mean.shape[0]), cfg.hidden, cfg.members)
     extra = {
-        "features": "obs",
+        "features": model.features,
+        "n_actions": model.n_actions,
         "shift": model.shift,
         "scale": model.scale,
         "segment_length": model.length,
@@ -310,9 +333,7 @@ class Support:
 
 
 class RewardModel:
-    """States in, normalised reward out (`core.rewards.StepScorer`)."""
-
-    features = "obs"
+    """Steps in, normalised reward out (`core.rewards.StepScorer`)."""
 
     def __init__(
         self,
@@ -322,18 +343,27 @@ class RewardModel:
         length: int,
         support: Support | None = None,
         info: RewardModelInfo | None = None,
+        features: str = "obs",
+        n_actions: int = 0,
     ) -> None:
         self.members, self.shift, self.scale, self.length = members, shift, scale, length
-        self.support, self.info = support, info
+        self.support, self.info, self.features, self.n_actions = support, info, features, n_actions
 
-    def members_reward(self, obs: np.ndarray) -> np.ndarray:
-        """[members, rows], each normalised like the mean (no support decay)."""
-        return (member_rewards(self.members, np.atleast_2d(obs)) - self.shift) / self.scale
+    def featurize(self, obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
+        return goal_features(self.features, np.atleast_2d(obs), actions, self.n_actions)
 
-    def score(self, obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
-        x = np.atleast_2d(np.asarray(obs, dtype=np.float32))
+    def members_reward(self, x: np.ndarray) -> np.ndarray:
+        """[members, rows] for feature rows, each normalised like the mean (no support decay)."""
+        return (member_rewards(self.members, np.atleast_2d(x)) - self.shift) / self.scale
+
+    def score_features(self, x: np.ndarray) -> np.ndarray:
+        x = np.atleast_2d(np.asarray(x, dtype=np.float32))
         r: np.ndarray = self.members_reward(x).mean(axis=0)
         return self.support.apply(x, r) if self.support is not None else r
+
+    def score(self, obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
+        """Per-step reward of states reached (`obs`), or of states and the actions taken there."""
+        return self.score_features(self.featurize(obs, actions))
 
 
 def load_reward_model(ws: Workspace, name: str, version: int | None = None) -> RewardModel:
@@ -341,5 +371,12 @@ def load_reward_model(ws: Workspace, name: str, version: int | None = None) -> R
     _, members, meta = load_ensemble(ws.path(info.path))
     support = Support.from_json(meta["support"]) if meta.get("support") else None
     return RewardModel(
-        members, float(meta["shift"]), float(meta["scale"]), int(meta["segment_length"]), support, info
+        members,
+        float(meta["shift"]),
+        float(meta["scale"]),
+        int(meta["segment_length"]),
+        support,
+        info,
+        meta.get("features", "obs"),
+        int(meta.get("n_actions") or 0),
     )

@@ -1,0 +1,316 @@
+"""The paper's LunarLander case study, headless, with scripted users; resumable phase by phase.
+
+random episodes -> `stable` -> `stabilize`; episodes of `stabilize` -> `left`,
+`right`; random episodes -> `off` -> `drop`; scripted demonstrations with those
+four -> reward model -> `land` (PPO in rounds with scripted judging); BC beside
+it. Every phase first looks at what the workspace already holds and does only
+what is missing, so an interrupted run picks up where it stopped (a training
+job that died is resumed from its checkpoint). Two jobs run at a time.
+"""
+
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import Any
+
+from core.autolabel import candidates, label_auto
+from core.comparisons import list_comparisons
+from core.demos import list_demos
+from core.discriminator import get_discriminator_info, list_discriminators
+from core.episodes import list_episodes, record
+from core.errors import PrimerError
+from core.evaluate import EvalConfig, evaluate
+from core.goals import add_goal, list_goals
+from core.jobs import Job, list_jobs, resume_job, submit, wait_job
+from core.labels import label_counts
+from core.ppo import PPOConfig
+from core.presets import load_preset
+from core.primitives import get_primitive, list_primitives, load_policy
+from core.workspace import Workspace
+
+Progress = Callable[[str, int, int], None]
+"""progress(phase, done, total)."""
+
+
+@dataclass(frozen=True)
+class CaseStudyConfig:
+    seed: int = 0
+    """Seed of the random episodes (and of everything seeded after them)."""
+    random_episodes: int = 50
+    labels: int = 400
+    """Scripted labels per goal (the paper needed about 400)."""
+    primitive_steps: int = 300_000
+    sideways_candidates: int = 3
+    """PPO seeds trained for `left` and `right`; the best by its own discriminator is kept."""
+    stabilize_episodes: int = 30
+    demonstrations: int = 8
+    land_steps: int = 1_000_000
+    land_rounds: int = 5
+    judge_pairs: int = 200
+    """Learner segment pairs the scripted judge compares between rounds (human effort, counted)."""
+    eval_episodes: int = 100
+
+
+GOALS = {
+    "stable": ("obs", "lunarlander:stable"),
+    "left": ("obs", "lunarlander:left"),
+    "right": ("obs", "lunarlander:right"),
+    "off": ("obs+action", "lunarlander:off"),
+}
+PRIMITIVES = {"stabilize": "stable", "left": "left", "right": "right", "drop": "off"}
+SIDEWAYS = ("left", "right")
+DEMO_WHO = "scripted:lunarlander:land"
+
+
+def _job_for(ws: Workspace, name: str) -> Job | None:
+    jobs = [j for j in list_jobs(ws) if j.name == name and j.kind in ("ppo", "preference", "discriminator")]
+    return jobs[-1] if jobs else None
+
+
+def _ensure_job(ws: Workspace, name: str, kind: str, conf: dict[str, Any], total: int) -> Job:
+    """The job that makes primitive `name`: the running one, a resumed failed one, or a new one."""
+    job = _job_for(ws, name)
+    if job is not None and job.kind == kind and job.state != "done":
+        return resume_job(ws, job.id) if job.state in ("failed", "cancelled") else job
+    return submit(ws, kind, name, conf, total=total)
+
+
+def _wait(ws: Workspace, job: Job, phase: str, progress: Progress) -> Job:
+    job = wait_job(ws, job.id, on_update=lambda j: progress(phase, j.step, max(j.total, 1)))
+    if job.state != "done":
+        raise PrimerError(
+            f"{phase}: job {job.id} {job.state}: {job.error.splitlines()[0] if job.error else ''}"
+        )
+    return job
+
+
+class CaseStudy:
+    def __init__(self, ws: Workspace, cfg: CaseStudyConfig, progress: Progress) -> None:
+        self.ws, self.cfg, self.progress = ws, cfg, progress
+        self.phases: list[dict[str, Any]] = []
+
+    def _phase(self, name: str, t0: float, **figures: Any) -> None:
+        self.phases.append({"phase": name, "seconds": round(time.monotonic() - t0, 1), **figures})
+
+    # -- labels and discriminators ---------------------------------------------------
+
+    def labels_for(self, goal: str, episodes: range | None) -> dict[str, Any]:
+        features, preset = GOALS[goal]
+        if goal not in {g.name for g in list_goals(self.ws)}:
+            add_goal(self.ws, goal, features=features, description=load_preset(preset).description)
+        have = sum(label_counts(self.ws, goal).values())
+        extra_random = False
+        if episodes is not None and int(
+            candidates(self.ws, goal, load_preset(preset), episodes).truth.sum()
+        ) < (self.cfg.labels // 4):
+            episodes, extra_random = None, True  # the stabilize episodes lack positives: add random ones
+        if have < self.cfg.labels:
+            label_auto(
+                self.ws, goal, preset, self.cfg.labels - have, seed=self.cfg.seed + 1, episodes=episodes
+            )
+        return {"labels": sum(label_counts(self.ws, goal).values()), "random_episodes_added": extra_random}
+
+    def discriminator(self, goal: str) -> float:
+        if not any(d.goal == goal for d in list_discriminators(self.ws)):
+            conf: dict[str, Any] = {"goal": goal}
+            if goal in SIDEWAYS:  # "fly left" is the same at any x (docs/primitives.md)
+                conf["discriminator"] = {"ignore": [0]}
+            _wait(
+                self.ws,
+                submit(self.ws, "discriminator", goal, conf, total=1),
+                f"discriminator {goal}",
+                self.progress,
+            )
+        return float(get_discriminator_info(self.ws, goal).metrics["accuracy"])
+
+    def start_primitive(self, name: str) -> Job | None:
+        if name in {p.name for p in list_primitives(self.ws)}:
+            return None
+        goal = PRIMITIVES[name]
+        sideways = name in SIDEWAYS
+        n = self.cfg.sideways_candidates if sideways else 1
+        conf: dict[str, Any] = {
+            "primitive": name,
+            "goal": goal,
+            "disc_version": get_discriminator_info(self.ws, goal).version,
+            "steps": self.cfg.primitive_steps,
+            "candidates": n,
+            "ppo": replace(PPOConfig(), absorbing=True if sideways else None).to_json(),
+        }
+        return _ensure_job(self.ws, name, "ppo", conf, self.cfg.primitive_steps * n)
+
+    def finish_primitive(self, name: str, job: Job | None) -> dict[str, Any]:
+        if job is not None:
+            _wait(self.ws, job, f"primitive {name}", self.progress)
+        prim = get_primitive(self.ws, name)
+        report = evaluate(self.ws, name, EvalConfig(episodes=50))
+        n = len(prim.config.get("candidates") or [None])
+        return {
+            "primitive": name,
+            "ppo_steps": prim.steps * n,
+            "train_seconds": round(prim.seconds),
+            "hold_rate": report["hold_rate"]["mean"],
+            "hold_rate_ci95": report["hold_rate"]["ci95"],
+        }
+
+    # -- the phases -------------------------------------------------------------------
+
+    def iterations(self) -> None:
+        cfg = self.cfg
+        t0 = time.monotonic()
+        random_eps = [e for e in list_episodes(self.ws) if e.source == "record" and e.policy == "random"]
+        if len(random_eps) < cfg.random_episodes:
+            record(self.ws, cfg.random_episodes - len(random_eps), seed=cfg.seed + len(random_eps))
+        self._phase("random episodes", t0, episodes=cfg.random_episodes)
+        t0 = time.monotonic()
+        stable = self.labels_for("stable", None)
+        off = self.labels_for("off", None)
+        acc = {"stable": self.discriminator("stable"), "off": self.discriminator("off")}
+        self._phase("labels stable, off", t0, labels=stable["labels"] + off["labels"], accuracy=acc)
+        t0 = time.monotonic()
+        jobs = {n: self.start_primitive(n) for n in ("stabilize", "drop")}
+        results = [self.finish_primitive("stabilize", jobs["stabilize"])]
+        self._phase("primitive stabilize", t0, **results[0])
+        t0 = time.monotonic()
+        mine = [e for e in list_episodes(self.ws) if e.policy == "stabilize"]
+        if len(mine) < cfg.stabilize_episodes:
+            record(
+                self.ws,
+                cfg.stabilize_episodes - len(mine),
+                seed=cfg.seed + 200,
+                policy=load_policy(self.ws, "stabilize"),
+            )
+        mine = [e for e in list_episodes(self.ws) if e.policy == "stabilize"]
+        span = range(mine[0].id, mine[-1].id + 1)
+        side = {g: self.labels_for(g, span) for g in SIDEWAYS}
+        acc = {g: self.discriminator(g) for g in SIDEWAYS}
+        self._phase(
+            "labels left, right",
+            t0,
+            labels=sum(s["labels"] for s in side.values()),
+            accuracy=acc,
+            random_episodes_added={g: s["random_episodes_added"] for g, s in side.items()},
+        )
+        t0 = time.monotonic()
+        jobs |= {n: self.start_primitive(n) for n in SIDEWAYS}
+        for name in ("drop", *SIDEWAYS):
+            r = self.finish_primitive(name, jobs[name])
+            self._phase(f"primitive {name}", t0, **r)
+            t0 = time.monotonic()
+
+    def demonstrations(self) -> None:
+        from core.previews import parse_menu
+        from core.scripted_demo import run_scripted
+
+        t0 = time.monotonic()
+        done = [d for d in list_demos(self.ws) if d.who == DEMO_WHO and d.state == "ended"]
+        need = self.cfg.demonstrations - len(done)
+        if need > 0:
+            menu = parse_menu(self.ws, list(PRIMITIVES))
+            run_scripted(
+                self.ws,
+                "lunarlander:land",
+                menu,
+                need,
+                seed=10_000 + self.cfg.seed * 100 + len(done),
+                progress=lambda k, n: self.progress("demonstrations", k, n),
+            )
+        demos = [d for d in list_demos(self.ws) if d.who == DEMO_WHO and d.state == "ended"]
+        self._phase(
+            "demonstrations",
+            t0,
+            demonstrations=len(demos),
+            landed=sum(d.landed for d in demos),
+            choices=sum(d.choices for d in demos),
+            comparisons=len(list_comparisons(self.ws, ("demo",))),
+        )
+
+    def land(self) -> None:
+        from core.preference_job import land_ppo_config
+        from core.reward_model import (
+            RewardConfig,
+            get_reward_model_info,
+            list_reward_models,
+            train_reward_model,
+        )
+
+        t0 = time.monotonic()
+        rcfg = RewardConfig(sources=("demo", "judge"), seed=self.cfg.seed)
+        if not any(m.name == "land" for m in list_reward_models(self.ws)):
+            train_reward_model(self.ws, "land", rcfg)
+        first = get_reward_model_info(self.ws, "land", 1)
+        if "land" not in {p.name for p in list_primitives(self.ws)}:
+            conf = {
+                "primitive": "land",
+                "reward": "land",
+                "reward_version": 1,
+                "steps": self.cfg.land_steps,
+                "rounds": self.cfg.land_rounds,
+                "judge_pairs": self.cfg.judge_pairs,
+                "bc_init": True,
+                "reward_config": rcfg.to_json(),
+                "ppo": replace(land_ppo_config(), seed=self.cfg.seed).to_json(),
+            }
+            job = _ensure_job(self.ws, "land", "preference", conf, self.cfg.land_steps)
+            _wait(self.ws, job, "primitive land", self.progress)
+        prim = get_primitive(self.ws, "land")
+        self._phase(
+            "primitive land",
+            t0,
+            ppo_steps=prim.config["steps"],
+            reward_accuracy=first.metrics["accuracy"],
+            judge_comparisons=len(list_comparisons(self.ws, ("judge",))),
+            rounds=prim.config["rounds"],
+            kept_round=prim.config["kept_round"],
+        )
+
+    def bc(self) -> None:
+        from core.bc import train_bc
+
+        t0 = time.monotonic()
+        if "bc" not in {p.name for p in list_primitives(self.ws)}:
+            train_bc(self.ws, "bc", seed=self.cfg.seed)
+        self._phase("behavioural cloning", t0)
+
+    def evaluate(self) -> dict[str, Any]:
+        out = {}
+        for name in ("land", "bc"):
+            self.progress(f"evaluate {name}", 0, 1)
+            r = evaluate(self.ws, name, EvalConfig(episodes=self.cfg.eval_episodes))
+            out[name] = {
+                "landing": r["landing"],
+                "return": r["return"],
+                "episode_length": r["episode_length"],
+            }
+            self.progress(f"evaluate {name}", 1, 1)
+        return out
+
+
+def run_casestudy(ws: Workspace, cfg: CaseStudyConfig, progress: Progress) -> dict[str, Any]:
+    if ws.env_id != "LunarLander-v3":
+        raise PrimerError(f"the lunarlander case study needs a LunarLander-v3 workspace, not {ws.env_id}")
+    os.environ.setdefault("PRIMER_MAX_JOBS", "2")
+    t0 = time.monotonic()
+    cs = CaseStudy(ws, cfg, progress)
+    cs.iterations()
+    cs.demonstrations()
+    cs.land()
+    cs.bc()
+    final = cs.evaluate()
+    comps = {s: len(list_comparisons(ws, (s,))) for s in ("demo", "judge", "rule")}
+    return {
+        "seed": cfg.seed,
+        "phases": cs.phases,
+        "labels_per_goal": {g: sum(label_counts(ws, g).values()) for g in GOALS},
+        "demonstrations": cfg.demonstrations,
+        "comparisons": comps,
+        "feedback": {
+            "labels": sum(sum(label_counts(ws, g).values()) for g in GOALS),
+            "demonstration_choices": sum(d.choices for d in list_demos(ws) if d.who == DEMO_WHO),
+            "judged_pairs": comps["judge"],
+        },
+        "land": final["land"],
+        "bc": final["bc"],
+        "wall_seconds": round(time.monotonic() - t0),
+    }

@@ -1,0 +1,72 @@
+"""`primer casestudy lunarlander`: the paper's case study end to end, with scripted users."""
+
+import argparse
+import sys
+
+from core.cli.output import emit_json
+from core.paths import resolve_workspace
+from core.progress import Progress
+from core.workspace import Workspace
+
+STUDIES = ("lunarlander",)
+
+
+class PhaseProgress:
+    """One progress bar per phase, on stderr (silent when stderr is not a terminal)."""
+
+    def __init__(self, enabled: bool | None) -> None:
+        self.enabled = enabled
+        self.phase: str | None = None
+        self.bar: Progress | None = None
+
+    def __call__(self, phase: str, done: int, total: int) -> None:
+        if phase != self.phase:
+            self.close()
+            self.phase = phase
+            self.bar = Progress(total, phase, enabled=self.enabled).__enter__()
+        assert self.bar is not None
+        self.bar.total = max(total, 1)
+        self.bar.advance(done - self.bar.done)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.__exit__(None, None, None)
+            self.bar = None
+
+
+def cmd_casestudy(args: argparse.Namespace) -> int:
+    from core.casestudy import CaseStudyConfig, run_casestudy
+
+    root = resolve_workspace(args.workspace)
+    ws = Workspace.open(root) if Workspace.exists(root) else Workspace.create(root, "LunarLander-v3")
+    bar = PhaseProgress(False if args.json else None)
+    try:
+        with ws:
+            report = run_casestudy(ws, CaseStudyConfig(seed=args.seed), bar)
+    finally:
+        bar.close()
+    if args.json:
+        emit_json(report)
+        return 0
+    for p in report["phases"]:
+        extra = ", ".join(f"{k} {v}" for k, v in p.items() if k not in ("phase", "seconds", "rounds"))
+        print(f"{p['phase']:>22}: {p['seconds']:.0f}s  {extra}")
+    for name in ("land", "bc"):
+        lnd = report[name]["landing"]
+        print(
+            f"{name}: landing {lnd['rate']:.2f} [{lnd['ci95'][0]:.2f}, {lnd['ci95'][1]:.2f}]"
+            " on 100 unseen seeds"
+        )
+    print(f"wall time {report['wall_seconds']}s", file=sys.stderr)
+    return 0
+
+
+def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "casestudy",
+        parents=[common],
+        help="run the paper's case study headlessly with scripted users (resumes if interrupted)",
+    )
+    p.add_argument("study", choices=STUDIES)
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=cmd_casestudy)
