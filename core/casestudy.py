@@ -11,7 +11,7 @@ job that died is resumed from its checkpoint). Two jobs run at a time.
 import os
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from core.autolabel import candidates, label_auto
@@ -50,6 +50,12 @@ class CaseStudyConfig:
     judge_pairs: int = 200
     """Learner segment pairs the scripted judge compares between rounds (human effort, counted)."""
     eval_episodes: int = 100
+    validation_episodes: int = 20
+    """Validation episodes a round of `land` is judged by (the best round is kept)."""
+    feedback_episodes: int = 20
+    """Learner episodes cut into segments for the judge, per round."""
+    ppo: dict[str, Any] = field(default_factory=dict)
+    """PPO settings that override the defaults of every primitive (small budgets for tests)."""
 
 
 GOALS = {
@@ -99,7 +105,7 @@ class CaseStudy:
         features, preset = GOALS[goal]
         if goal not in {g.name for g in list_goals(self.ws)}:
             add_goal(self.ws, goal, features=features, description=load_preset(preset).description)
-        have = sum(label_counts(self.ws, goal).values())
+        have = label_counts(self.ws, goal)["total"]
         extra_random = False
         if episodes is not None and int(
             candidates(self.ws, goal, load_preset(preset), episodes).truth.sum()
@@ -109,7 +115,7 @@ class CaseStudy:
             label_auto(
                 self.ws, goal, preset, self.cfg.labels - have, seed=self.cfg.seed + 1, episodes=episodes
             )
-        return {"labels": sum(label_counts(self.ws, goal).values()), "random_episodes_added": extra_random}
+        return {"labels": label_counts(self.ws, goal)["total"], "random_episodes_added": extra_random}
 
     def discriminator(self, goal: str) -> float:
         if not any(d.goal == goal for d in list_discriminators(self.ws)):
@@ -136,7 +142,7 @@ class CaseStudy:
             "disc_version": get_discriminator_info(self.ws, goal).version,
             "steps": self.cfg.primitive_steps,
             "candidates": n,
-            "ppo": replace(PPOConfig(), absorbing=True if sideways else None).to_json(),
+            "ppo": replace(PPOConfig(), absorbing=True if sideways else None).to_json() | self.cfg.ppo,
         }
         return _ensure_job(self.ws, name, "ppo", conf, self.cfg.primitive_steps * n)
 
@@ -144,7 +150,7 @@ class CaseStudy:
         if job is not None:
             _wait(self.ws, job, f"primitive {name}", self.progress)
         prim = get_primitive(self.ws, name)
-        report = evaluate(self.ws, name, EvalConfig(episodes=50))
+        report = evaluate(self.ws, name, EvalConfig(episodes=min(50, self.cfg.eval_episodes)))
         n = len(prim.config.get("candidates") or [None])
         return {
             "primitive": name,
@@ -249,8 +255,10 @@ class CaseStudy:
                 "rounds": self.cfg.land_rounds,
                 "judge_pairs": self.cfg.judge_pairs,
                 "bc_init": True,
+                "feedback_episodes": self.cfg.feedback_episodes,
+                "validation_episodes": self.cfg.validation_episodes,
                 "reward_config": rcfg.to_json(),
-                "ppo": replace(land_ppo_config(), seed=self.cfg.seed).to_json(),
+                "ppo": replace(land_ppo_config(), seed=self.cfg.seed).to_json() | self.cfg.ppo,
             }
             job = _ensure_job(self.ws, "land", "preference", conf, self.cfg.land_steps)
             _wait(self.ws, job, "primitive land", self.progress)
@@ -302,11 +310,11 @@ def run_casestudy(ws: Workspace, cfg: CaseStudyConfig, progress: Progress) -> di
     return {
         "seed": cfg.seed,
         "phases": cs.phases,
-        "labels_per_goal": {g: sum(label_counts(ws, g).values()) for g in GOALS},
+        "labels_per_goal": {g: label_counts(ws, g)["total"] for g in GOALS},
         "demonstrations": cfg.demonstrations,
         "comparisons": comps,
         "feedback": {
-            "labels": sum(sum(label_counts(ws, g).values()) for g in GOALS),
+            "labels": sum(label_counts(ws, g)["total"] for g in GOALS),
             "demonstration_choices": sum(d.choices for d in list_demos(ws) if d.who == DEMO_WHO),
             "judged_pairs": comps["judge"],
         },

@@ -1,0 +1,67 @@
+"""The case study end to end on tiny budgets: every phase, its figures, and resuming after a stop."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from core.casestudy import CaseStudyConfig, run_casestudy
+from core.demos import list_demos
+from core.primitives import list_primitives
+from core.workspace import Workspace
+
+TINY = CaseStudyConfig(
+    random_episodes=20,
+    labels=60,
+    primitive_steps=256,
+    sideways_candidates=2,
+    stabilize_episodes=3,
+    demonstrations=1,
+    land_steps=512,
+    land_rounds=2,
+    judge_pairs=10,
+    eval_episodes=4,
+    validation_episodes=2,
+    feedback_episodes=2,
+    ppo={"n_envs": 2, "n_steps": 64, "batch_size": 64, "n_epochs": 1},
+)
+
+
+class Stop(Exception):
+    pass
+
+
+def test_every_phase_and_resume(tmp_path: Path) -> None:
+    root = tmp_path / "cs"
+    phases: list[str] = []
+
+    def stop_at_demonstrations(phase: str, done: int, total: int) -> None:
+        phases.append(phase)
+        if phase == "demonstrations":
+            raise Stop
+
+    with Workspace.create(root, "LunarLander-v3") as ws, pytest.raises(Stop):
+        run_casestudy(ws, TINY, stop_at_demonstrations)
+    with Workspace.open(root) as ws:
+        assert {p.name for p in list_primitives(ws)} == {"stabilize", "left", "right", "drop"}
+        report = run_casestudy(ws, TINY, lambda *a: None)
+        names = [p["phase"] for p in report["phases"]]
+        assert names[:2] == ["random episodes", "labels stable, off"] and names[-2:] == [
+            "primitive land",
+            "behavioural cloning",
+        ]
+        assert all(p["seconds"] < 30 for p in report["phases"][:6])  # done before the stop: not redone
+        assert report["labels_per_goal"] == {"stable": 60, "left": 60, "right": 60, "off": 60}
+        assert len(list_demos(ws)) == 1 and report["comparisons"]["demo"] == 3 * list_demos(ws)[0].choices
+        assert report["comparisons"]["judge"] == 10
+        assert 0 <= report["land"]["landing"]["rate"] <= 1 and "landing" in report["bc"]
+        json.dumps(report)  # the --json output is plain JSON
+
+
+def test_casestudy_needs_lunarlander(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from core.cli import main
+
+    root = tmp_path / "cp"
+    Workspace.create(root, "CartPole-v1").close()
+    assert main(["casestudy", "lunarlander", "-w", str(root)]) == 2
+    assert "needs a LunarLander-v3 workspace" in capsys.readouterr().err
