@@ -99,3 +99,44 @@ async def test_reached_from_the_goals_screen(demo_ws_path: Path, halfcell: type[
         assert all(len(s.actions) == 15 for s in screen.previews)
         await pilot.press("q")
         await pilot.pause()
+
+
+async def test_reward_model_and_a_primitive_on_it_from_the_goals_screen(
+    demo_ws_path: Path, halfcell: type[Any]
+) -> None:
+    from core.jobs import list_jobs
+    from core.previews import parse_menu
+    from tui.screens.goals import GoalsScreen
+    from tui.screens.reward_setup import RewardPrimitiveModal
+
+    with Workspace.open(demo_ws_path) as ws:
+        from core.demos import DemoSession
+
+        s = DemoSession(ws, parse_menu(ws, "p1,p2,p3"), segment=10, seed=3)
+        for k in range(6):
+            s.previews()
+            s.choose(k % 3)
+        s.stop()
+        s.close()
+    app = PrimerApp(demo_ws_path, halfcell, screen="goals")
+    async with app.run_test(size=(120, 40)) as pilot:
+        screen = app.screen
+        assert isinstance(screen, GoalsScreen)
+        await pilot.press("W")
+        deadline = time.monotonic() + 60
+        while "held-out accuracy" not in str(screen.query_one("#eval-line").render()):
+            assert time.monotonic() < deadline
+            await pilot.pause(0.2)
+        await pilot.press("P")
+        await pilot.pause()
+        assert isinstance(app.screen, RewardPrimitiveModal)
+        await pilot.click("#rw-steps")
+        await pilot.press("end", *["backspace"] * 7, *"512", "enter")
+        await pilot.pause()
+        with Workspace.open(demo_ws_path) as ws:
+            [job] = list_jobs(ws)
+        assert job.kind == "preference" and job.total == 512 and job.config["bc_init"] is True
+        from core.jobs import cancel_job
+
+        with Workspace.open(demo_ws_path) as ws:
+            cancel_job(ws, job.id)

@@ -76,6 +76,8 @@ class GoalsScreen(PrimerScreen[None]):
         Binding("R", "record", "record with primitive"),
         Binding("l", "label", "label goal"),
         Binding("D", "demonstrate", "demonstrate"),
+        Binding("W", "train_reward", "reward from demos"),
+        Binding("P", "reward_primitive", "primitive on reward"),
         Binding("J", "jobs", "jobs"),
         Binding("q,escape", "back", "back"),
     ]
@@ -195,7 +197,7 @@ class GoalsScreen(PrimerScreen[None]):
         )
         bar = self.query_one(ProgressBar)
         bar.update(total=max(job.total, 1), progress=min(job.step, job.total))
-        if job.kind == "ppo" and self._curve_at != (job.id, job.step):
+        if job.kind in ("ppo", "preference") and self._curve_at != (job.id, job.step):
             self._curve_at = (job.id, job.step)  # the events file grows only with the step
             curve = [e["metrics"].get("learned_reward_per_step") for e in read_events(self.ws, job.id)]
             self.query_one(Sparkline).data = [float(v) for v in curve if isinstance(v, int | float)]
@@ -312,6 +314,64 @@ class GoalsScreen(PrimerScreen[None]):
                 self.app.push_screen(DemoScreen(answer[0], answer[1]))
 
         self.app.push_screen(DemoSetup(names), start)
+
+    def action_train_reward(self) -> None:
+        self.query_one("#eval-line", Static).update(" training reward model 'land' from the demonstrations…")
+        self.run_train_reward()
+
+    @work(thread=True, exclusive=True, group="reward")
+    def run_train_reward(self) -> None:
+        from core.reward_model import RewardConfig, train_reward_model
+
+        try:
+            info = train_reward_model(self.ws, "land", RewardConfig(sources=("demo", "judge")))
+        except PrimerError as exc:
+            self.app.call_from_thread(self.query_one("#eval-line", Static).update, f" [red]{exc}[/red]")
+            return
+        m = info.metrics
+        text = (
+            f" reward model {info.name} v{info.version}: held-out accuracy {m['accuracy']:.3f}"
+            f" on {m['n_holdout']:.0f} of {m['n_train'] + m['n_holdout']:.0f} comparisons"
+            " · P trains a primitive on it"
+        )
+        self.app.call_from_thread(self.query_one("#eval-line", Static).update, text)
+
+    def action_reward_primitive(self) -> None:
+        from core.preference_job import land_ppo_config
+        from core.reward_model import list_reward_models
+        from tui.screens.reward_setup import RewardJob, RewardPrimitiveModal
+
+        models = list_reward_models(self.ws)
+        if not models:
+            self.notify("no reward model yet: demonstrate (D), then W", severity="warning")
+            return
+        info = models[-1]
+
+        def start(answer: RewardJob | None) -> None:
+            if answer is None:
+                return
+            name, steps, rounds, pairs, bc = answer
+            try:
+                check_new_primitive(self.ws, name)
+            except PrimerError as exc:
+                self.notify(str(exc), severity="error")
+                return
+            conf = {
+                "primitive": name,
+                "reward": info.name,
+                "reward_version": info.version,
+                "steps": steps,
+                "rounds": rounds,
+                "judge_pairs": pairs,
+                "bc_init": bc,
+                "reward_config": info.config,
+                "ppo": land_ppo_config().to_json(),
+            }
+            job = submit(self.ws, "preference", name, conf, total=steps)
+            self.watched = job.id
+            self.notify(f"job {job.id}: training {name!r} on reward model {info.name} v{info.version}")
+
+        self.app.push_screen(RewardPrimitiveModal(info.name, float(info.metrics["accuracy"])), start)
 
     def action_jobs(self) -> None:
         from tui.screens.jobs import JobsScreen
