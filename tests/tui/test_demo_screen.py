@@ -140,3 +140,27 @@ async def test_reward_model_and_a_primitive_on_it_from_the_goals_screen(
 
         with Workspace.open(demo_ws_path) as ws:
             cancel_job(ws, job.id)
+
+
+async def test_evaluation_view_reports_and_plays(demo_ws_path: Path, halfcell: type[Any]) -> None:
+    from tui.screens.evaluation import EvaluationScreen
+
+    app = PrimerApp(demo_ws_path, halfcell, screen="goals")
+    async with app.run_test(size=(120, 40)) as pilot:
+        await pilot.press("tab", "v")
+        await pilot.pause()
+        screen = app.screen
+        assert isinstance(screen, EvaluationScreen) and screen.primitive == "p1"
+        deadline = time.monotonic() + 90
+        while not screen.recorded or screen.step < 3:
+            assert time.monotonic() < deadline, "no playback"
+            await pilot.pause(0.2)
+        report = str(screen.query_one("#eval-report").render())
+        assert "landing" in report and "return" in report and "unseen seeds" in report
+        assert screen.query_one(FrameView).image is not None
+        await pilot.press("q")
+        await pilot.pause()
+    with Workspace.open(demo_ws_path) as ws:
+        from core.episodes import list_episodes
+
+        assert [e.source for e in list_episodes(ws)][-3:] == ["eval"] * 3

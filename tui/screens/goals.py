@@ -73,6 +73,7 @@ class GoalsScreen(PrimerScreen[None]):
         Binding("d", "train_discriminator", "train discriminator"),
         Binding("t", "train_primitive", "train primitive"),
         Binding("e", "evaluate", "evaluate"),
+        Binding("v", "evaluation_view", "evaluation view"),
         Binding("R", "record", "record with primitive"),
         Binding("l", "label", "label goal"),
         Binding("D", "demonstrate", "demonstrate"),
@@ -273,6 +274,15 @@ class GoalsScreen(PrimerScreen[None]):
             text += f" · landing {lnd['rate']:.2f} [{lnd['ci95'][0]:.2f}, {lnd['ci95'][1]:.2f}]"
         self.query_one("#eval-line", Static).update(text)
         self.refresh_tables()
+
+    def action_evaluation_view(self) -> None:
+        name = self.primitive()
+        if name is None:
+            self.notify("no primitive yet", severity="warning")
+            return
+        from tui.screens.evaluation import EvaluationScreen
+
+        self.app.push_screen(EvaluationScreen(name))
 
     def action_record(self) -> None:
         name = self.primitive()

@@ -1,0 +1,130 @@
+"""A primitive's evaluation: landing success and return with their intervals, and episodes to watch.
+
+The numbers come from `core.evaluate` on unseen seeds (DESIGN.md's definitions).
+A few of those evaluation episodes are recorded (source `eval`) so they can be
+played back here, and browsed and labelled like any other episode later.
+"""
+
+from typing import Any
+
+from textual import work
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Horizontal, Vertical
+from textual.widgets import Footer, OptionList, Static
+from textual.widgets.option_list import Option
+from textual.worker import get_current_worker
+
+from core.episodes import EpisodeInfo, record
+from core.evaluate import EvalConfig, evaluate
+from core.ppo import EVAL_SEED_BASE
+from core.primitives import load_policy
+from tui.screens.base import PrimerScreen
+from tui.widgets.frame_view import FrameView
+
+EPISODES = 20
+PLAYBACK = 3
+SIZE = (480, 320)
+FPS = 25.0
+
+
+class EvaluationScreen(PrimerScreen[None]):
+    BINDINGS = [
+        Binding("space", "play", "play/pause"),
+        Binding("r", "restart", "restart"),
+        Binding("q,escape", "back", "back"),
+    ]
+
+    def __init__(self, primitive: str, episodes: int = EPISODES) -> None:
+        super().__init__()
+        self.primitive, self.episodes = primitive, episodes
+        self.recorded: list[EpisodeInfo] = []
+        self.current: EpisodeInfo | None = None
+        self.step = 0
+        self.playing = True
+
+    def compose(self) -> ComposeResult:
+        yield Static(f" [b]Evaluation of {self.primitive}[/b]", id="eval-title")
+        with Horizontal(id="eval-body"):
+            with Vertical(id="eval-side"):
+                yield Static(f" evaluating on {self.episodes} unseen seeds…", id="eval-report")
+                yield OptionList(id="eval-episodes")
+            yield FrameView(self.image_cls, "", id="eval-player")
+        yield Footer()
+
+    def on_mount(self) -> None:
+        self.set_interval(1 / FPS, self.tick)
+        self.run_eval()
+
+    @work(thread=True, exclusive=True, group="evaluation")
+    def run_eval(self) -> None:
+        report = evaluate(self.ws, self.primitive, EvalConfig(episodes=self.episodes))
+        self.app.call_from_thread(self.show_report, report)
+        policy = load_policy(self.ws, self.primitive, deterministic=True)
+        eps = record(self.ws, PLAYBACK, seed=EVAL_SEED_BASE, policy=policy, source="eval")
+        self.app.call_from_thread(self.show_episodes, eps)
+
+    def show_report(self, report: dict[str, Any]) -> None:
+        r = report["return"]
+        lines = [
+            f" {report['episodes']} unseen seeds from {report['seeds'][0]:,}",
+            f" return {r['mean']:.1f}  [{r['ci95'][0]:.1f}, {r['ci95'][1]:.1f}]",
+            f" episode length {report['episode_length']:.0f}",
+        ]
+        if "landing" in report:
+            lnd = report["landing"]
+            lines.insert(
+                1,
+                f" [b]landing {lnd['rate']:.0%}[/b]  [{lnd['ci95'][0]:.0%}, {lnd['ci95'][1]:.0%}]"
+                f"  ({lnd['landed']})",
+            )
+        if "hold_rate" in report:
+            h = report["hold_rate"]
+            lines.append(f" hold {h['mean']:.3f}  [{h['ci95'][0]:.3f}, {h['ci95'][1]:.3f}]")
+        self.query_one("#eval-report", Static).update("\n".join(lines))
+
+    def show_episodes(self, eps: list[EpisodeInfo]) -> None:
+        self.recorded = eps
+        ol = self.query_one(OptionList)
+        ol.add_options(
+            [Option(f"episode {e.id} · return {e.ret:.0f} · {e.length} steps", id=str(e.id)) for e in eps]
+        )
+        ol.highlighted = 0
+        ol.focus()
+        self.play(eps[0])
+
+    def on_option_list_option_highlighted(self, event: OptionList.OptionHighlighted) -> None:
+        chosen = next((e for e in self.recorded if str(e.id) == event.option.id), None)
+        if chosen is not None and chosen is not self.current:
+            self.play(chosen)
+
+    def play(self, ep: EpisodeInfo) -> None:
+        self.current, self.step, self.playing = ep, 0, True
+        self.render_frames(ep)
+
+    @work(thread=True, exclusive=True, group="eval-frames")
+    def render_frames(self, ep: EpisodeInfo) -> None:
+        worker = get_current_worker()
+        for start in range(0, ep.length + 1, 20):
+            if worker.is_cancelled:
+                return
+            self.frames.prefetch(ep.id, range(start, min(ep.length, start + 19) + 1), SIZE)
+
+    def tick(self) -> None:
+        ep = self.current
+        if ep is None or not self.playing:
+            return
+        img = self.frames.cached(ep.id, self.step, SIZE)
+        if img is None:
+            return
+        self.query_one(FrameView).show(img, f"episode {ep.id} · step {self.step}/{ep.length}")
+        self.step = self.step + 1 if self.step < ep.length else 0
+
+    def action_play(self) -> None:
+        self.playing = not self.playing
+
+    def action_restart(self) -> None:
+        self.step = 0
+
+    def action_back(self) -> None:
+        self.app.pop_screen()
