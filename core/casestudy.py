@@ -47,8 +47,10 @@ class CaseStudyConfig:
     demonstrations: int = 8
     land_steps: int = 1_000_000
     land_rounds: int = 5
-    judge_pairs: int = 200
-    """Learner segment pairs the scripted judge compares between rounds (human effort, counted)."""
+    judge_pairs: int = 0
+    """Learner segment pairs the scripted judge compares between rounds (human effort, counted).
+    0: the 8 demonstrations are all the comparisons, as in the paper; with PPO started from
+    cloning them that landed 100/100, and so did 200 judged pairs a round (docs/land.md)."""
     eval_episodes: int = 100
     validation_episodes: int = 20
     """Validation episodes a round of `land` is judged by (the best round is kept)."""
@@ -242,7 +244,9 @@ class CaseStudy:
         )
 
         t0 = time.monotonic()
-        rcfg = RewardConfig(sources=("demo", "judge"), seed=self.cfg.seed)
+        rcfg = RewardConfig(
+            sources=("demo", "judge") if self.cfg.judge_pairs else ("demo",), seed=self.cfg.seed
+        )
         if not any(m.name == "land" for m in list_reward_models(self.ws)):
             train_reward_model(self.ws, "land", rcfg)
         first = get_reward_model_info(self.ws, "land", 1)
