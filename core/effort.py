@@ -47,4 +47,14 @@ def effort_summary(ws: Workspace) -> dict[str, Any]:
         "seconds": events.get(SECONDS, {}),
         "keystrokes": events.get(KEYSTROKES, {}),
         "choices": events.get(CHOICES, {}),
+        "comparisons": _comparisons(ws),
     }
+
+
+def _comparisons(ws: Workspace) -> dict[str, int]:
+    """Comparisons by source; `human` counts demonstration choices and judgements, not rules."""
+    by = {
+        r["source"]: int(r["n"])
+        for r in ws.query("SELECT source, COUNT(*) AS n FROM comparisons GROUP BY source")
+    }
+    return {**by, "human": by.get("demo", 0) + by.get("judge", 0)}

@@ -82,24 +82,51 @@ def judge(
     return out
 
 
-def store_judged(
-    ws: Workspace, judged: list[tuple[Segment, Segment]], who: str = JUDGE, seconds: float | None = None
-) -> int:
-    """Store judged pairs as `judge` comparisons (segments in one new file); returns how many."""
-    if not judged:
-        return 0
-    rel = f"segments/judge-{uuid.uuid4().hex}.npz"
-    arrays: dict[str, np.ndarray] = {}
-    for k, (b, w) in enumerate(judged):
-        arrays |= segment_arrays(f"c{k}b_", b) | segment_arrays(f"c{k}w_", w)
-    write_npz_atomic(ws.path(rel), arrays)
-    with ws.transaction() as db:
-        for k, (b, w) in enumerate(judged):
-            bi = insert_segment(db, b, rel, f"c{k}b_")
-            wi = insert_segment(db, w, rel, f"c{k}w_")
-            insert_comparison(db, bi, wi, "judge", who, seconds)
-    return len(judged)
+def store_judged(ws: Workspace, judged: list[tuple[Segment, Segment]], who: str = JUDGE) -> int:
+    """Store judged pairs as `judge` comparisons; returns how many."""
+    return store_pairs(ws, judged, "judge", who)
 
 
 def landing_rate(runs: list[dict[str, Any]]) -> float:
     return float(np.mean([e["landed"] for e in runs])) if runs else 0.0
+
+
+RULE = "rule:demonstration-over-learner"
+
+
+def demonstrated_segments(ws: Workspace) -> list[Segment]:
+    """Every chosen preview of every demonstration (the segments a person picked)."""
+    from core.comparisons import load_segment
+
+    rows = ws.query("SELECT DISTINCT better_id FROM comparisons WHERE source = 'demo' ORDER BY better_id")
+    return [load_segment(ws, int(r["better_id"])) for r in rows]
+
+
+def rule_pairs(
+    demonstrated: list[Segment], learner: list[Segment], pairs: int, rng: np.random.Generator
+) -> list[tuple[Segment, Segment]]:
+    """The rule of Ibarz et al. 2018, applied with no person: a demonstrated segment is better
+    than one of the learner's. It keeps ranking the learner below the demonstrations even once
+    the learner is as good (docs/land.md), so it is off unless asked for."""
+    if not demonstrated or not learner:
+        return []
+    d = rng.integers(0, len(demonstrated), pairs)
+    k = rng.integers(0, len(learner), pairs)
+    return [(demonstrated[i], learner[j]) for i, j in zip(d, k, strict=True)]
+
+
+def store_pairs(ws: Workspace, pairs: list[tuple[Segment, Segment]], source: str, who: str) -> int:
+    """Store (better, worse) pairs as comparisons of `source` (segments in one new file)."""
+    if not pairs:
+        return 0
+    rel = f"segments/{source}-{uuid.uuid4().hex}.npz"
+    arrays: dict[str, np.ndarray] = {}
+    for k, (b, w) in enumerate(pairs):
+        arrays |= segment_arrays(f"c{k}b_", b) | segment_arrays(f"c{k}w_", w)
+    write_npz_atomic(ws.path(rel), arrays)
+    with ws.transaction() as db:
+        for k, (b, w) in enumerate(pairs):
+            bi = insert_segment(db, b, rel, f"c{k}b_")
+            wi = insert_segment(db, w, rel, f"c{k}w_")
+            insert_comparison(db, bi, wi, source, who)
+    return len(pairs)

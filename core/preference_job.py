@@ -21,7 +21,16 @@ from stable_baselines3 import PPO
 
 from core.envs import validate_env
 from core.evaluate import EvalConfig, run_episodes
-from core.feedback import FEEDBACK_SEED_BASE, judge, learner_segments, store_judged
+from core.feedback import (
+    FEEDBACK_SEED_BASE,
+    RULE,
+    demonstrated_segments,
+    judge,
+    learner_segments,
+    rule_pairs,
+    store_judged,
+    store_pairs,
+)
 from core.ppo import PPOConfig, make_vec_env, ppo_kwargs
 from core.primitive_job import _Progress
 from core.primitives import PrimitivePolicy, register_primitive
@@ -45,6 +54,7 @@ def run_preference_job(ctx: "JobContext") -> dict[str, Any]:
     total = int(conf["steps"])
     rounds = max(1, int(conf.get("rounds", 1)))
     pairs = int(conf.get("judge_pairs", 0))
+    rules = int(conf.get("rule_pairs", 0))
     feedback_episodes = int(conf.get("feedback_episodes", 20))
     segment = int(conf.get("segment", 20))
     val_episodes = int(conf.get("validation_episodes", 20))
@@ -100,13 +110,17 @@ def run_preference_job(ctx: "JobContext") -> dict[str, Any]:
             "episode_length": float(np.mean([len(e["actions"]) for e in val])),
         }
         model.save(ctx.dir / f"round-{r + 1}.zip")
-        if pairs and r < rounds - 1:
+        if (pairs or rules) and r < rounds - 1:
             sampled = PrimitivePolicy(model, conf["primitive"], deterministic=False)
             sampled.reset(cfg.seed * 1000 + r)
             segs, _ = learner_segments(
                 ctx.ws, sampled, feedback_episodes, FEEDBACK_SEED_BASE + 1000 * r + 100 * cfg.seed, segment
             )
-            row["judged"] = store_judged(ctx.ws, judge(segs, pairs, rng))
+            if pairs:
+                row["judged"] = store_judged(ctx.ws, judge(segs, pairs, rng))
+            if rules:
+                made = rule_pairs(demonstrated_segments(ctx.ws), segs, rules, rng)
+                row["rule_comparisons"] = store_pairs(ctx.ws, made, "rule", RULE)
             info = train_reward_model(ctx.ws, name, replace(rcfg, seed=rcfg.seed + r + 1))
             venv.disc = load_reward_model(ctx.ws, name, info.version)
             row["next_reward_accuracy"] = info.metrics["accuracy"]

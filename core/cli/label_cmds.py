@@ -141,6 +141,10 @@ def cmd_effort(args: argparse.Namespace) -> int:
     for kind in ("seconds", "keystrokes", "choices"):
         for ctx, total in summary[kind].items():
             print(f"{kind} ({ctx}): {total:.0f}")
+    comps = summary["comparisons"]
+    if len(comps) > 1:
+        by = ", ".join(f"{s} {n}" for s, n in comps.items() if s != "human")
+        print(f"comparisons: {by} (human effort: {comps['human']})")
     return 0
 
 

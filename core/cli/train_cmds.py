@@ -218,8 +218,8 @@ def submit_reward_job(ws: Workspace, args: argparse.Namespace) -> Job:
 
     if args.candidates != 1:
         raise PrimerError("--candidates is for goal primitives; a reward job keeps its best round")
-    if args.rounds < 1 or args.judge_pairs < 0:
-        raise PrimerError("--rounds must be at least 1 and --judge-pairs at least 0")
+    if args.rounds < 1 or args.judge_pairs < 0 or args.rule_pairs < 0:
+        raise PrimerError("--rounds must be at least 1, --judge-pairs and --rule-pairs at least 0")
     info = get_reward_model_info(ws, args.reward)
     cfg = _ppo_config(args, land_ppo_config())
     conf = {
@@ -229,6 +229,7 @@ def submit_reward_job(ws: Workspace, args: argparse.Namespace) -> Job:
         "steps": args.steps,
         "rounds": args.rounds,
         "judge_pairs": args.judge_pairs,
+        "rule_pairs": args.rule_pairs,
         "bc_init": bool(args.bc),
         "reward_config": info.config,
         "ppo": cfg.to_json(),
@@ -377,6 +378,13 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     )
     p.add_argument(
         "--judge-pairs", type=int, default=0, metavar="P", help="with --reward: judged pairs per round"
+    )
+    p.add_argument(
+        "--rule-pairs",
+        type=int,
+        default=0,
+        metavar="P",
+        help="with --reward: 'a demonstrated segment beats the learner's' comparisons per round (no person)",
     )
     p.add_argument(
         "--bc",

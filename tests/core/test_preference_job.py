@@ -45,6 +45,7 @@ def test_rounds_refit_the_reward_on_judged_learner_segments(demos: Workspace) ->
         "steps": 512,
         "rounds": 2,
         "judge_pairs": 15,
+        "rule_pairs": 5,
         "feedback_episodes": 2,
         "validation_episodes": 2,
         "reward_config": RewardConfig(epochs=5).to_json(),
@@ -56,7 +57,11 @@ def test_rounds_refit_the_reward_on_judged_learner_segments(demos: Workspace) ->
     assert [r["round"] for r in rounds] == [1, 2]
     assert rounds[0]["reward_version"] == info.version and rounds[1]["reward_version"] == info.version + 1
     assert rounds[0]["judged"] == 15 and 0.0 <= rounds[1]["landing"] <= 1.0
-    assert comparison_counts(demos)["judge"] == 15
+    assert comparison_counts(demos)["judge"] == 15 and comparison_counts(demos)["rule"] == 5
+    from core.effort import effort_summary
+
+    counted = effort_summary(demos)["comparisons"]
+    assert counted["human"] == counted["demo"] + 15  # rule comparisons are no one's effort
     prim = get_primitive(demos, "land")
     assert prim.kind == "reward" and prim.config["kept_round"] in (1, 2)
     events = [json.loads(line) for line in (demos.root / job.log_path).parent.joinpath("events.jsonl").open()]
