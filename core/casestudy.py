@@ -302,7 +302,16 @@ class CaseStudy:
 def run_casestudy(ws: Workspace, cfg: CaseStudyConfig, progress: Progress) -> dict[str, Any]:
     if ws.env_id != "LunarLander-v3":
         raise PrimerError(f"the lunarlander case study needs a LunarLander-v3 workspace, not {ws.env_id}")
-    os.environ.setdefault("PRIMER_MAX_JOBS", "2")
+    before = os.environ.get("PRIMER_MAX_JOBS")
+    os.environ["PRIMER_MAX_JOBS"] = before or "2"  # two cores: two jobs at a time, unless told
+    try:
+        return _run(ws, cfg, progress)
+    finally:
+        if before is None:
+            os.environ.pop("PRIMER_MAX_JOBS", None)
+
+
+def _run(ws: Workspace, cfg: CaseStudyConfig, progress: Progress) -> dict[str, Any]:
     t0 = time.monotonic()
     cs = CaseStudy(ws, cfg, progress)
     cs.iterations()
