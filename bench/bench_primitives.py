@@ -3,8 +3,8 @@
 random episodes -> `stable` (400 labels) -> primitive `stabilize`;
 episodes of `stabilize` -> `left`, `right` (400 labels each; random episodes are
 added only if the stabilize episodes lack positives) -> primitives `left`,
-`right` (3 PPO seeds each, the best by its own discriminator kept);
-random episodes -> `off` (obs+action, 400 labels) -> primitive `drop`.
+`right`; random episodes -> `off` (obs+action, 400 labels) -> primitive `drop`;
+each primitive from 3 PPO seeds, the best by its own discriminator kept.
 Each primitive is evaluated on 50 unseen seeds: its preset's hold rate over
 steps 50-200, PPO steps and wall time. Usage:
     python bench/bench_primitives.py [--steps 300000] [--workspace DIR] [--jobs 2]

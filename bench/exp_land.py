@@ -93,7 +93,10 @@ def main() -> None:
 
         print("judged first:", store_judged(ws, judge(segs, args.judge_pairs, np.random.default_rng(1))))
     rcfg = RewardConfig(
-        sources=tuple(args.sources.split(",")), seed=args.seed, support_decay=args.support_decay
+        sources=tuple(args.sources.split(",")),
+        seed=args.seed,
+        support_decay=args.support_decay,
+        features=args.features,
     )
     info = train_reward_model(ws, "land", rcfg)
     print("reward model v1:", json.dumps(info.metrics), flush=True)

@@ -41,8 +41,9 @@ class CaseStudyConfig:
     labels: int = 400
     """Scripted labels per goal (the paper needed about 400)."""
     primitive_steps: int = 300_000
-    sideways_candidates: int = 3
-    """PPO seeds trained for `left` and `right`; the best by its own discriminator is kept."""
+    candidates: int = 3
+    """PPO seeds trained per primitive; the best by its own discriminator is kept (one run of
+    300k steps is a coin toss for some goals: docs/primitives.md)."""
     stabilize_episodes: int = 30
     demonstrations: int = 8
     land_steps: int = 1_000_000
@@ -137,7 +138,7 @@ class CaseStudy:
             return None
         goal = PRIMITIVES[name]
         sideways = name in SIDEWAYS
-        n = self.cfg.sideways_candidates if sideways else 1
+        n = self.cfg.candidates
         conf: dict[str, Any] = {
             "primitive": name,
             "goal": goal,
