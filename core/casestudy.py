@@ -48,10 +48,10 @@ class CaseStudyConfig:
     demonstrations: int = 8
     land_steps: int = 1_000_000
     land_rounds: int = 5
-    judge_pairs: int = 0
+    judge_pairs: int = 200
     """Learner segment pairs the scripted judge compares between rounds (human effort, counted).
-    0: the 8 demonstrations are all the comparisons, as in the paper; with PPO started from
-    cloning them that landed 100/100, and so did 200 judged pairs a round (docs/land.md)."""
+    Without them `land` landed 100% on one workspace and 45% on another; with them 100% on both
+    (docs/land.md)."""
     eval_episodes: int = 100
     validation_episodes: int = 20
     """Validation episodes a round of `land` is judged by (the best round is kept)."""
