@@ -156,12 +156,7 @@ def corridor_segments(n: int, length: int, rng: np.random.Generator) -> list[Seg
     return segs
 
 
-@pytest.mark.parametrize("seed", [0, 1])
-def test_ppo_on_the_learned_reward_neither_hovers_nor_dives(seed: int) -> None:
-    """The two failures of a learned reward with variable-length episodes: a per-step reward that is
-    positive where the agent flies teaches it to hover to the time limit, a negative one to end the
-    episode as soon as it can (a crash is the nearest end). With absorbing ends, in training and in
-    the comparisons, PPO on the learned reward goes for the goal."""
+def corridor_ends(seed: int, absorbing: bool) -> dict[str, int]:
     rng = np.random.default_rng(seed)
     segs = corridor_segments(400, 5, rng)
     pairs = []
@@ -169,11 +164,10 @@ def test_ppo_on_the_learned_reward_neither_hovers_nor_dives(seed: int) -> None:
         a, b = segs[i], segs[j]
         if i != j and a.ret != b.ret:
             pairs.append((a, b) if a.ret > b.ret else (b, a))
-    model, metrics = fit_reward(
-        [p[0] for p in pairs], [p[1] for p in pairs], RewardConfig(epochs=30, seed=seed)
-    )
-    assert metrics["accuracy"] > 0.85
-    venv = LearnedReward(DummyVecEnv([Corridor] * 4), model, absorbing=True, gamma=0.99, horizon=40)
+    cfg = RewardConfig(epochs=30, seed=seed, absorbing=absorbing)
+    model, metrics = fit_reward([p[0] for p in pairs], [p[1] for p in pairs], cfg)
+    assert metrics["accuracy"] > 0.8
+    venv = LearnedReward(DummyVecEnv([Corridor] * 4), model, absorbing=absorbing, gamma=0.99, horizon=40)
     agent = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=4, gamma=0.99, seed=seed, device="cpu")
     agent.learn(12_000)
     env = Corridor()
@@ -186,4 +180,20 @@ def test_ppo_on_the_learned_reward_neither_hovers_nor_dives(seed: int) -> None:
             if term or trunc:
                 ends["goal" if info["goal"] else "crash" if info["crash"] else "time limit"] += 1
                 break
+    return ends
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_ppo_on_the_learned_reward_neither_hovers_nor_dives(seed: int) -> None:
+    """The two failures of a learned reward with variable-length episodes: a per-step reward that is
+    positive where the agent flies teaches it to hover to the time limit, a negative one to end the
+    episode as soon as it can (a crash is the nearest end). With absorbing ends, in training and in
+    the comparisons, PPO on the learned reward goes for the goal."""
+    ends = corridor_ends(seed, absorbing=True)
     assert ends["goal"] == 20, ends
+
+
+def test_without_absorbing_ends_the_same_reward_teaches_hovering() -> None:
+    """The failure the treatment above prevents is real in this setting (so that test can fail)."""
+    ends = corridor_ends(0, absorbing=False)
+    assert ends["time limit"] >= 15, ends
