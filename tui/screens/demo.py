@@ -140,8 +140,8 @@ class DemoScreen(PrimerScreen[None]):
     def _previews_ready(
         self, session: DemoSession, segs: list[Segment], images: dict[int, list[PILImage.Image]], ms: float
     ) -> None:
-        if session is not self.session:
-            return
+        if session is not self.session or session.done:
+            return  # a newer demonstration, or this one ended while its previews were computed
         self.previews, self._images = segs, images
         self.busy = ""
         self.tick = 0
