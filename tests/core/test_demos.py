@@ -205,3 +205,16 @@ def test_schema_has_the_demonstration_tables(demo_ws_path: Path) -> None:
     db = sqlite3.connect(demo_ws_path / "primer.sqlite")
     names = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
     assert {"demonstrations", "segments", "comparisons"} <= names
+
+
+def test_previews_of_other_envs_use_their_own_renderer(tmp_path: Path) -> None:
+    with Workspace.create(tmp_path / "cp", "CartPole-v1") as ws:
+        menu = parse_menu(ws, "repeat:0,repeat:1")
+        runner = PreviewRunner(ws, menu)
+        try:
+            left, right = runner.run(3, np.zeros(0, dtype=np.int64), 5, [0, 0], thumb_width=120)
+        finally:
+            runner.close()
+    assert left.frames is not None and left.frames.shape == (6, 80, 120, 3)
+    assert left.observations[-1][0] < right.observations[-1][0]  # pushed left vs right
+    assert not np.array_equal(left.frames[-1], right.frames[-1])
