@@ -22,6 +22,7 @@ from core.features import goal_features
 from core.goals import Goal, get_goal
 from core.labels import list_labels
 from core.nets import MLP, EnsembleSpec, build, load_ensemble, save_ensemble
+from core.support import Support
 from core.workspace import Workspace
 
 
@@ -220,9 +221,7 @@ def train_discriminator(
     rng = np.random.default_rng(cfg.seed)
     train, held = stratified_split(y, cfg.holdout, rng)
     members, epochs = fit_ensemble(x[train], y[train], cfg)
-    lo, hi = x.min(axis=0), x.max(axis=0)
-    pad = cfg.support_margin * (hi - lo)
-    support = {"lo": (lo - pad).tolist(), "hi": (hi + pad).tolist()}
+    support = Support.of(x, cfg.support_decay, cfg.support_margin).to_json()
     p = ensemble_probs(members, x[held]).mean(axis=0)
     metrics = classification_metrics(p, y[held])
     metrics.update(
@@ -314,11 +313,9 @@ class Discriminator:
         self.n_actions: int = meta["n_actions"]
         self.obs_dim: int = meta["obs_dim"]
         self.ignore: tuple[int, ...] = tuple(meta.get("ignore", ()))
-        support = meta.get("support")
-        self.decay = float(meta.get("support_decay", 0.0)) if support else 0.0
-        if support:
-            self.lo = np.asarray(support["lo"], dtype=np.float32)
-            self.width = np.asarray(support["hi"], dtype=np.float32) - self.lo + 1e-6
+        raw = meta.get("support")
+        # Older versions kept the decay beside the range; 0 without a range.
+        self.support = Support.from_json(raw, float(meta.get("support_decay", 0.0))) if raw else None
 
     def featurize(self, obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
         return mask_features(goal_features(self.features, obs, actions, self.n_actions), self.ignore)
@@ -326,19 +323,13 @@ class Discriminator:
     def prob(self, obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
         x = self.featurize(obs, actions)
         p: np.ndarray = ensemble_probs(self.members, x).mean(axis=0)
-        if self.decay:
-            p = p * np.exp(-self.decay * self.outside(x))
+        if self.support is not None:
+            p = p * self.support.keep(x)
         return p
 
     def score(self, obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
         """The probability as a per-step reward (`core.rewards.StepScorer`)."""
         return self.prob(obs, actions)
-
-    def outside(self, x: np.ndarray) -> np.ndarray:
-        """How far each row lies outside the labelled range, in units of each feature's range."""
-        rel = (x - self.lo) / self.width
-        excess: np.ndarray = (np.maximum(0.0, -rel) + np.maximum(0.0, rel - 1.0)).sum(axis=1)
-        return excess
 
 
 def load_discriminator(ws: Workspace, goal_name: str, version: int | None = None) -> Discriminator:

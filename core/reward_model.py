@@ -27,6 +27,7 @@ from core.features import goal_features
 from core.goals import check_name
 from core.nets import MLP, EnsembleSpec, load_ensemble, save_ensemble
 from core.previews import Segment
+from core.support import Support
 from core.workspace import Workspace
 
 
@@ -194,9 +195,7 @@ def fit_reward(
     states = np.concatenate([xb[train][wb[train] > 0], xw[train][ww[train] > 0]])
     mean_r = member_rewards(members, states).mean(axis=0)
     shift, scale = float(mean_r.mean()), float(mean_r.std() + 1e-8)
-    support = Support(
-        states.min(axis=0), states.max(axis=0), cfg.support_decay, float(((mean_r - shift) / scale).min())
-    )
+    support = Decay(Support.of(states, cfg.support_decay), float(((mean_r - shift) / scale).min()))
     model = RewardModel(members, shift, scale, length, support, features=cfg.features, n_actions=n_actions)
 
     def accuracy(rows: np.ndarray) -> float:
@@ -302,34 +301,23 @@ def get_reward_model_info(ws: Workspace, name: str, version: int | None = None) 
 
 
 @dataclass(frozen=True)
-class Support:
-    """The range of the states a model was fitted on, and how fast to stop trusting it outside."""
+class Decay:
+    """The support decay of a reward model: outside the range of the compared states the
+    reward moves towards `floor`, the lowest reward seen on the data."""
 
-    lo: np.ndarray
-    hi: np.ndarray
-    decay: float
+    support: Support
     floor: float
 
-    def outside(self, x: np.ndarray) -> np.ndarray:
-        """How far each row lies outside the range, in units of each feature's range (summed)."""
-        width = np.maximum(self.hi - self.lo, 1e-6)
-        rel = (x - self.lo) / width
-        out: np.ndarray = (np.maximum(0.0, -rel) + np.maximum(0.0, rel - 1.0)).sum(axis=1)
-        return out
-
     def apply(self, x: np.ndarray, r: np.ndarray) -> np.ndarray:
-        if not self.decay:
-            return r
-        keep = np.exp(-self.decay * self.outside(x))
-        out: np.ndarray = self.floor + (r - self.floor) * keep
+        out: np.ndarray = self.floor + (r - self.floor) * self.support.keep(x)
         return out
 
     def to_json(self) -> dict[str, Any]:
-        return {"lo": self.lo.tolist(), "hi": self.hi.tolist(), "decay": self.decay, "floor": self.floor}
+        return {**self.support.to_json(), "floor": self.floor}
 
     @classmethod
-    def from_json(cls, raw: dict[str, Any]) -> "Support":
-        return cls(np.asarray(raw["lo"]), np.asarray(raw["hi"]), float(raw["decay"]), float(raw["floor"]))
+    def from_json(cls, raw: dict[str, Any]) -> "Decay":
+        return cls(Support.from_json(raw), float(raw["floor"]))
 
 
 class RewardModel:
@@ -341,7 +329,7 @@ class RewardModel:
         shift: float,
         scale: float,
         length: int,
-        support: Support | None = None,
+        support: Decay | None = None,
         info: RewardModelInfo | None = None,
         features: str = "obs",
         n_actions: int = 0,
@@ -369,7 +357,7 @@ class RewardModel:
 def load_reward_model(ws: Workspace, name: str, version: int | None = None) -> RewardModel:
     info = get_reward_model_info(ws, name, version)
     _, members, meta = load_ensemble(ws.path(info.path))
-    support = Support.from_json(meta["support"]) if meta.get("support") else None
+    support = Decay.from_json(meta["support"]) if meta.get("support") else None
     return RewardModel(
         members,
         float(meta["shift"]),

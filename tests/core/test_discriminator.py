@@ -87,8 +87,9 @@ def test_probability_decays_outside_the_labelled_range(ws: Workspace) -> None:
     level[0, 1] = 1.0  # hovering level and still at mid height: labelled states look like this
     high = level.copy()
     high[0, 1] = 8.0  # far above anything recorded
-    assert disc.outside(disc.featurize(level))[0] == 0.0
-    assert disc.outside(disc.featurize(high))[0] > 3
+    assert disc.support is not None
+    assert disc.support.outside(disc.featurize(level))[0] == 0.0
+    assert disc.support.outside(disc.featurize(high))[0] > 3
     assert disc.prob(high)[0] < 1e-6
     raw = ensemble_probs_for(disc, level)
     assert disc.prob(level)[0] == pytest.approx(raw)
