@@ -23,7 +23,7 @@ import numpy as np
 
 from core.errors import PrimerError
 from core.previews import Segment
-from core.replay import _action
+from core.replay import env_action
 from core.workspace import Workspace, read_npz, write_npz_atomic
 
 SOURCES = ("demo", "judge", "rule")
@@ -265,13 +265,23 @@ def import_comparisons(ws: Workspace, path: Path, verify: bool = True) -> int:
             rows.append((source, who, seconds, segs[0], segs[1]))
     if not rows:
         raise PrimerError(f"{path}: no comparisons in the file")
-    rel = f"segments/import-{uuid.uuid4().hex}.npz"
+    return store_comparisons(ws, [(b, w, src, who, sec) for src, who, sec, b, w in rows], "import")
+
+
+def store_comparisons(
+    ws: Workspace, rows: list[tuple[Segment, Segment, str, str, float | None]], kind: str
+) -> int:
+    """Store (better, worse, source, who, seconds) rows: their segments in one new file named
+    after `kind`, then every row in one transaction. Returns how many."""
+    if not rows:
+        return 0
+    rel = f"segments/{kind}-{uuid.uuid4().hex}.npz"
     arrays: dict[str, np.ndarray] = {}
-    for i, (_, _, _, better, worse) in enumerate(rows):
+    for i, (better, worse, *_) in enumerate(rows):
         arrays |= segment_arrays(f"c{i}b_", better) | segment_arrays(f"c{i}w_", worse)
     write_npz_atomic(ws.path(rel), arrays)
     with ws.transaction() as db:
-        for i, (source, who, seconds, better, worse) in enumerate(rows):
+        for i, (better, worse, source, who, seconds) in enumerate(rows):
             b = insert_segment(db, better, rel, f"c{i}b_")
             w = insert_segment(db, worse, rel, f"c{i}w_")
             insert_comparison(db, b, w, source, who, seconds)
@@ -316,7 +326,7 @@ def _verify(ws: Workspace, seg: Segment, where: str) -> None:
     try:
         obs, _ = env.reset(seed=seg.seed)
         for a in seg.prefix:
-            obs, *_ = env.step(_action(a))
+            obs, *_ = env.step(env_action(a))
         if not np.array_equal(np.asarray(obs, dtype=np.float32), seg.observations[0]):
             raise PrimerError(f"{where}: the start state does not replay from its seed and prefix")
         for t, a in enumerate(seg.actions):

@@ -20,11 +20,11 @@ import numpy as np
 
 from core.comparisons import insert_comparison, insert_segment, load_segment, segment_arrays
 from core.effort import CHOICES, SECONDS, log_effort
-from core.episodes import Rollout, get_episode, load_rollout, store_episode
+from core.episodes import get_episode, load_rollout, store_episode
 from core.errors import PrimerError
 from core.labels import PERSON
 from core.previews import MenuItem, Previewer, PreviewRunner, Segment, rng_seed_for
-from core.replay import _action
+from core.replay import replay_rollout
 from core.workspace import Workspace, write_npz_atomic
 
 
@@ -254,7 +254,7 @@ def finish_demo(ws: Workspace, demo_id: int, state: str = "stopped") -> DemoInfo
     actions = demo_actions(ws, demo_id)
     episode_id = None
     if len(actions) > demo.start_step:
-        ro = replay_rollout(ws, demo.seed, actions)
+        ro = replay_rollout(ws.env_id, ws.env_kwargs, demo.seed, actions)
         episode_id = store_episode(
             ws, ro, source="demo", policy=f"demo:{demo_id}", policy_seed=demo.policy_seed
         ).id
@@ -313,29 +313,6 @@ def demo_actions(ws: Workspace, demo_id: int) -> np.ndarray:
     return load_segment(ws, int(chosen[-1]["id"])).end_prefix
 
 
-def replay_rollout(ws: Workspace, seed: int, actions: np.ndarray) -> Rollout:
-    from core.envs import make_env
-
-    env = make_env(ws.env_id, ws.env_kwargs)
-    obs, _ = env.reset(seed=int(seed))
-    observations, rewards = [np.asarray(obs, dtype=np.float32)], []
-    term = trunc = False
-    for a in actions:
-        obs, r, term, trunc, _ = env.step(_action(a))
-        observations.append(np.asarray(obs, dtype=np.float32))
-        rewards.append(float(r))
-    env.close()
-    return Rollout(
-        env_id=ws.env_id,
-        seed=int(seed),
-        actions=np.asarray(actions),
-        observations=np.asarray(observations),
-        rewards=np.asarray(rewards, dtype=np.float64),
-        terminated=bool(term),
-        truncated=bool(trunc),
-    )
-
-
 def verify_demo(ws: Workspace, demo_id: int) -> list[str]:
     """Recompute every stored preview from its start state and sampling seed, and the
     episode from the seed; return what differs (empty: the demonstration replays exactly)."""
@@ -359,7 +336,7 @@ def verify_demo(ws: Workspace, demo_id: int) -> list[str]:
         runner.close()
     if demo.episode_id is not None:
         ro = load_rollout(ws, demo.episode_id)
-        again_ro = replay_rollout(ws, demo.seed, demo_actions(ws, demo_id))
+        again_ro = replay_rollout(ws.env_id, ws.env_kwargs, demo.seed, demo_actions(ws, demo_id))
         if not np.array_equal(ro.observations, again_ro.observations):
             problems.append(f"episode {demo.episode_id} does not match its replay")
     return problems

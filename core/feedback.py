@@ -10,14 +10,13 @@ demonstrator values it). Its comparisons have source `judge` and count as
 human effort.
 """
 
-import uuid
 from typing import Any
 
 import numpy as np
 
-from core.comparisons import insert_comparison, insert_segment, segment_arrays
+from core.comparisons import store_comparisons
 from core.previews import Segment
-from core.workspace import Workspace, write_npz_atomic
+from core.workspace import Workspace
 
 JUDGE = "scripted:judge"
 FEEDBACK_SEED_BASE = 600_000
@@ -116,17 +115,5 @@ def rule_pairs(
 
 
 def store_pairs(ws: Workspace, pairs: list[tuple[Segment, Segment]], source: str, who: str) -> int:
-    """Store (better, worse) pairs as comparisons of `source` (segments in one new file)."""
-    if not pairs:
-        return 0
-    rel = f"segments/{source}-{uuid.uuid4().hex}.npz"
-    arrays: dict[str, np.ndarray] = {}
-    for k, (b, w) in enumerate(pairs):
-        arrays |= segment_arrays(f"c{k}b_", b) | segment_arrays(f"c{k}w_", w)
-    write_npz_atomic(ws.path(rel), arrays)
-    with ws.transaction() as db:
-        for k, (b, w) in enumerate(pairs):
-            bi = insert_segment(db, b, rel, f"c{k}b_")
-            wi = insert_segment(db, w, rel, f"c{k}w_")
-            insert_comparison(db, bi, wi, source, who)
-    return len(pairs)
+    """Store (better, worse) pairs as comparisons of `source`; returns how many."""
+    return store_comparisons(ws, [(b, w, source, who, None) for b, w in pairs], source)

@@ -32,7 +32,7 @@ from core.feedback import (
     store_pairs,
 )
 from core.ppo import PPOConfig, make_vec_env, ppo_kwargs
-from core.primitive_job import _Progress
+from core.primitive_job import PPOProgress
 from core.primitives import PrimitivePolicy, register_primitive
 from core.reward_model import RewardConfig, get_reward_model_info, load_reward_model, train_reward_model
 from core.rewards import LearnedReward
@@ -88,7 +88,7 @@ def run_preference_job(ctx: "JobContext") -> dict[str, Any]:
     rng = np.random.default_rng(cfg.seed + 17)
     for r in range(state["done"], rounds):
         goal = per_round * (r + 1) if r < rounds - 1 else total
-        callback = _Progress(ctx, total, ctx.dir / "checkpoint", 10**12)
+        callback = PPOProgress(ctx, total, ctx.dir / "checkpoint", 10**12)
         if goal > model.num_timesteps:
             model.learn(
                 total_timesteps=goal - model.num_timesteps,

@@ -29,7 +29,7 @@ def _serve(root: str, menu: list[dict[str, Any]], items: list[int], conn: Connec
     conn.send(("ready", os.getpid()))
     while True:
         # Idle: build spare envs, checking for a request between each one.
-        while not conn.poll(0 if runner._pending else None):
+        while not conn.poll(0 if runner.has_pending else None):
             if not runner.work():
                 break
         try:

@@ -22,7 +22,7 @@ from gymnasium import spaces
 
 from core.envs import make_env
 from core.errors import PrimerError
-from core.replay import _action, age_decorations
+from core.replay import age_decorations, env_action
 from core.thumbs import Thumbnailer, thumbnailer_for
 from core.workspace import Workspace
 
@@ -175,7 +175,7 @@ class EnvPool:
         for a in prefix:
             if self.render:
                 age_decorations(env)
-            obs, *_ = env.step(_action(a))
+            obs, *_ = env.step(env_action(a))
         self.replayed_steps += len(prefix)
         return env, obs
 
@@ -272,6 +272,10 @@ class PreviewRunner:
         else:
             self.pool.give(seed, seg.end_prefix, env, obs)
         return seg
+
+    @property
+    def has_pending(self) -> bool:
+        return bool(self._pending)
 
     def prefetch(self, states: list[tuple[int, np.ndarray]]) -> None:
         """Remember states a next decision may start from; `work` builds envs there."""

@@ -30,7 +30,7 @@ if TYPE_CHECKING:
     from core.jobrunner import JobContext
 
 
-class _Progress(BaseCallback):
+class PPOProgress(BaseCallback):
     """Reports a candidate's steps as `offset + steps` of the job's `grand_total`."""
 
     def __init__(
@@ -148,7 +148,7 @@ def _train(
     else:
         model = PPO("MlpPolicy", venv, tensorboard_log=tb, **ppo_kwargs(cfg))
     ctx.progress(offset + done, grand_total, force=True)
-    callback = _Progress(ctx, total, ckpt, cfg.checkpoint_every, offset, grand_total)
+    callback = PPOProgress(ctx, total, ckpt, cfg.checkpoint_every, offset, grand_total)
     if total > done:
         model.learn(
             total_timesteps=total - done,

@@ -56,7 +56,7 @@ class ReplayEnv:
         while self._step < step:
             if self.render and self._rendered_at != self._step:
                 age_decorations(self.env)
-            self.obs, *_ = self.env.step(_action(actions[self._step]))
+            self.obs, *_ = self.env.step(env_action(actions[self._step]))
             self._step += 1
             self.steps_replayed += 1
         assert self.obs is not None
@@ -77,7 +77,8 @@ class ReplayEnv:
         self.env.close()
 
 
-def _action(a: np.ndarray) -> Any:
+def env_action(a: np.ndarray) -> Any:
+    """A stored action as the env takes it: a plain int for discrete actions."""
     return int(a) if a.ndim == 0 and a.dtype.kind in "iu" else a
 
 
@@ -90,6 +91,30 @@ def restore(
     return r.env, obs
 
 
+def replay_rollout(env_id: str, env_kwargs: dict[str, Any], seed: int, actions: np.ndarray) -> Rollout:
+    """The whole episode that `actions` make from `reset(seed)`: observations, rewards, end."""
+    env = make_env(env_id, env_kwargs)
+    try:
+        obs, _ = env.reset(seed=int(seed))
+        observations, rewards = [np.asarray(obs, dtype=np.float32)], []
+        term = trunc = False
+        for a in actions:
+            obs, r, term, trunc, _ = env.step(env_action(a))
+            observations.append(np.asarray(obs, dtype=np.float32))
+            rewards.append(float(r))
+    finally:
+        env.close()
+    return Rollout(
+        env_id=env_id,
+        seed=int(seed),
+        actions=np.asarray(actions),
+        observations=np.asarray(observations),
+        rewards=np.asarray(rewards, dtype=np.float64),
+        terminated=bool(term),
+        truncated=bool(trunc),
+    )
+
+
 def first_mismatch(env_id: str, env_kwargs: dict[str, Any], ro: Rollout) -> int | None:
     """The first step whose replayed observation differs bit for bit, or None."""
     env = make_env(env_id, env_kwargs)
@@ -98,7 +123,7 @@ def first_mismatch(env_id: str, env_kwargs: dict[str, Any], ro: Rollout) -> int 
         if not np.array_equal(np.asarray(obs, dtype=np.float32), ro.observations[0]):
             return 0
         for t, a in enumerate(ro.actions):
-            obs, *_ = env.step(_action(a))
+            obs, *_ = env.step(env_action(a))
             if not np.array_equal(np.asarray(obs, dtype=np.float32), ro.observations[t + 1]):
                 return t + 1
         return None

@@ -58,6 +58,7 @@ class DemoScreen(PrimerScreen[None]):
         self.started = time.monotonic()
         self.demos_done = 0
         self._images: dict[int, list[PILImage.Image]] = {}
+        self.views: list[FrameView] = []  # the previews' boxes, looked up once, not on every tick
 
     def compose(self) -> ComposeResult:
         yield Static(id="demo-title")
@@ -77,7 +78,9 @@ class DemoScreen(PrimerScreen[None]):
         grid = self.query_one("#demo-previews", Grid)
         grid.styles.grid_size_columns = 2 if len(self.menu) <= 4 else 3
         for i, item in enumerate(self.menu):
-            grid.mount(FrameView(self.image_cls, f"[b]{i + 1}[/b] {item.label}", id=f"preview-{i}"))
+            view = FrameView(self.image_cls, f"[b]{i + 1}[/b] {item.label}", id=f"preview-{i}")
+            self.views.append(view)
+            grid.mount(view)
         self.set_interval(1 / FPS, self.play_previews)
         self.set_interval(1.0, self.show_title)
         self.show_title()
@@ -147,7 +150,7 @@ class DemoScreen(PrimerScreen[None]):
         self.tick = 0
         session.shown_at = time.monotonic()  # a choice's time counts from when the previews are seen
         for i, seg in enumerate(segs):
-            self.query_one(f"#preview-{i}", FrameView).caption = self._caption(i, seg)
+            self.views[i].caption = self._caption(i, seg)
         if 0 in images:
             self.query_one("#demo-current", FrameView).show(images[0][0], self._current_caption())
         self.show_status(f"previews in {ms:.0f} ms")
@@ -170,7 +173,7 @@ class DemoScreen(PrimerScreen[None]):
         self.tick += 1
         for i, frames in self._images.items():
             k = self.tick % (len(frames) + HOLD_TICKS)
-            self.query_one(f"#preview-{i}", FrameView).show(frames[min(k, len(frames) - 1)])
+            self.views[i].show(frames[min(k, len(frames) - 1)])
 
     def show_title(self) -> None:
         s = self.session
