@@ -26,6 +26,7 @@ from core.jobs import Job, list_jobs, resume_job, submit, wait_job
 from core.labels import label_counts
 from core.ppo import PPOConfig
 from core.presets import load_preset
+from core.primitive_job import submit_goal_primitive
 from core.primitives import get_primitive, list_primitives, load_policy
 from core.workspace import Workspace
 
@@ -77,12 +78,12 @@ def _job_for(ws: Workspace, name: str) -> Job | None:
     return jobs[-1] if jobs else None
 
 
-def _ensure_job(ws: Workspace, name: str, kind: str, conf: dict[str, Any], total: int) -> Job:
-    """The job that makes primitive `name`: the running one, a resumed failed one, or a new one."""
+def _ensure_job(ws: Workspace, name: str, kind: str, start: Callable[[], Job]) -> Job:
+    """The job that makes primitive `name`: the running one, a resumed failed one, or `start()`."""
     job = _job_for(ws, name)
     if job is not None and job.kind == kind and job.state != "done":
         return resume_job(ws, job.id) if job.state in ("failed", "cancelled") else job
-    return submit(ws, kind, name, conf, total=total)
+    return start()
 
 
 def _wait(ws: Workspace, job: Job, phase: str, progress: Progress) -> Job:
@@ -136,18 +137,17 @@ class CaseStudy:
     def start_primitive(self, name: str) -> Job | None:
         if name in {p.name for p in list_primitives(self.ws)}:
             return None
-        goal = PRIMITIVES[name]
-        sideways = name in SIDEWAYS
-        n = self.cfg.candidates
-        conf: dict[str, Any] = {
-            "primitive": name,
-            "goal": goal,
-            "disc_version": get_discriminator_info(self.ws, goal).version,
-            "steps": self.cfg.primitive_steps,
-            "candidates": n,
-            "ppo": replace(PPOConfig(), absorbing=True if sideways else None).to_json() | self.cfg.ppo,
-        }
-        return _ensure_job(self.ws, name, "ppo", conf, self.cfg.primitive_steps * n)
+        # Sideways goals end episodes by flying off the side: absorbing ends (docs/primitives.md).
+        absorbing = True if name in SIDEWAYS else None
+        ppo = PPOConfig.from_json(replace(PPOConfig(), absorbing=absorbing).to_json() | self.cfg.ppo)
+        return _ensure_job(
+            self.ws,
+            name,
+            "ppo",
+            lambda: submit_goal_primitive(
+                self.ws, name, PRIMITIVES[name], self.cfg.primitive_steps, ppo, self.cfg.candidates
+            ),
+        )
 
     def finish_primitive(self, name: str, job: Job | None) -> dict[str, Any]:
         if job is not None:
@@ -236,7 +236,7 @@ class CaseStudy:
         )
 
     def land(self) -> None:
-        from core.preference_job import land_ppo_config
+        from core.preference_job import land_ppo_config, submit_reward_primitive
         from core.reward_model import (
             RewardConfig,
             get_reward_model_info,
@@ -252,20 +252,24 @@ class CaseStudy:
             train_reward_model(self.ws, "land", rcfg)
         first = get_reward_model_info(self.ws, "land", 1)
         if "land" not in {p.name for p in list_primitives(self.ws)}:
-            conf = {
-                "primitive": "land",
-                "reward": "land",
-                "reward_version": 1,
-                "steps": self.cfg.land_steps,
-                "rounds": self.cfg.land_rounds,
-                "judge_pairs": self.cfg.judge_pairs,
-                "bc_init": True,
-                "feedback_episodes": self.cfg.feedback_episodes,
-                "validation_episodes": self.cfg.validation_episodes,
-                "reward_config": rcfg.to_json(),
-                "ppo": replace(land_ppo_config(), seed=self.cfg.seed).to_json() | self.cfg.ppo,
-            }
-            job = _ensure_job(self.ws, "land", "preference", conf, self.cfg.land_steps)
+            ppo = PPOConfig.from_json(replace(land_ppo_config(), seed=self.cfg.seed).to_json() | self.cfg.ppo)
+            job = _ensure_job(
+                self.ws,
+                "land",
+                "preference",
+                lambda: submit_reward_primitive(
+                    self.ws,
+                    "land",
+                    "land",
+                    self.cfg.land_steps,
+                    rounds=self.cfg.land_rounds,
+                    judge_pairs=self.cfg.judge_pairs,
+                    bc_init=True,
+                    cfg=ppo,
+                    feedback_episodes=self.cfg.feedback_episodes,
+                    validation_episodes=self.cfg.validation_episodes,
+                ),
+            )
             _wait(self.ws, job, "primitive land", self.progress)
         prim = get_primitive(self.ws, "land")
         self._phase(

@@ -20,6 +20,7 @@ import numpy as np
 from stable_baselines3 import PPO
 
 from core.envs import validate_env
+from core.errors import PrimerError
 from core.evaluate import EvalConfig, run_episodes
 from core.feedback import (
     FEEDBACK_SEED_BASE,
@@ -31,12 +32,14 @@ from core.feedback import (
     store_judged,
     store_pairs,
 )
+from core.jobs import Job, submit
 from core.ppo import PPOConfig, make_vec_env, ppo_kwargs
 from core.primitive_job import PPOProgress
 from core.primitives import PrimitivePolicy, register_primitive
 from core.reward_model import RewardConfig, get_reward_model_info, load_reward_model, train_reward_model
 from core.rewards import LearnedReward
 from core.selection import VALIDATION_SEED_BASE
+from core.workspace import Workspace
 
 if TYPE_CHECKING:
     from core.jobrunner import JobContext
@@ -45,6 +48,39 @@ if TYPE_CHECKING:
 def land_ppo_config() -> PPOConfig:
     """rl-zoo's LunarLander settings: a whole task, with the 1M-step budget they are tuned for."""
     return replace(PPOConfig(), n_steps=1024, absorbing=True)
+
+
+def submit_reward_primitive(
+    ws: Workspace,
+    name: str,
+    reward: str,
+    steps: int,
+    rounds: int = 1,
+    judge_pairs: int = 0,
+    rule_pairs: int = 0,
+    bc_init: bool = False,
+    cfg: PPOConfig | None = None,
+    **extra: Any,
+) -> Job:
+    """Start the job that trains primitive `name` on reward model `reward` (its latest version);
+    `extra` goes into the job's config (feedback and validation episodes)."""
+    if steps < 1 or rounds < 1 or judge_pairs < 0 or rule_pairs < 0:
+        raise PrimerError("steps and rounds must be at least 1, judged and rule pairs at least 0")
+    info = get_reward_model_info(ws, reward)
+    conf = {
+        "primitive": name,
+        "reward": reward,
+        "reward_version": info.version,
+        "steps": steps,
+        "rounds": rounds,
+        "judge_pairs": judge_pairs,
+        "rule_pairs": rule_pairs,
+        "bc_init": bc_init,
+        "reward_config": info.config,
+        "ppo": (cfg or land_ppo_config()).to_json(),
+        **extra,
+    }
+    return submit(ws, "preference", name, conf, total=steps)
 
 
 def run_preference_job(ctx: "JobContext") -> dict[str, Any]:

@@ -20,11 +20,14 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from core.discriminator import Discriminator, get_discriminator_info
 from core.envs import validate_env
+from core.errors import PrimerError
 from core.goals import get_goal
+from core.jobs import Job, submit
 from core.ppo import PPOConfig, make_vec_env, ppo_kwargs
 from core.primitives import PrimitivePolicy, register_primitive
 from core.rewards import DiscriminatorReward
 from core.selection import objective_score
+from core.workspace import Workspace
 
 if TYPE_CHECKING:
     from core.jobrunner import JobContext
@@ -68,6 +71,23 @@ def save_checkpoint(model: PPO, ckpt: Path) -> None:
     model.save(ckpt / "model.tmp.zip")
     os.replace(ckpt / "model.tmp.zip", ckpt / "model.zip")
     (ckpt / "state.json").write_text(json.dumps({"num_timesteps": int(model.num_timesteps)}))
+
+
+def submit_goal_primitive(
+    ws: Workspace, name: str, goal: str, steps: int, cfg: PPOConfig | None = None, candidates: int = 1
+) -> Job:
+    """Start the job that trains primitive `name` on goal `goal`'s latest discriminator."""
+    if steps < 1 or candidates < 1:
+        raise PrimerError("steps and candidates must be at least 1")
+    conf = {
+        "primitive": name,
+        "goal": goal,
+        "disc_version": get_discriminator_info(ws, goal).version,
+        "steps": steps,
+        "candidates": candidates,
+        "ppo": (cfg or PPOConfig()).to_json(),
+    }
+    return submit(ws, "ppo", name, conf, total=steps * candidates)
 
 
 def run_ppo_job(ctx: "JobContext") -> dict[str, Any]:

@@ -199,42 +199,29 @@ def _ppo_config(args: argparse.Namespace, base: PPOConfig) -> PPOConfig:
 
 
 def submit_goal_job(ws: Workspace, args: argparse.Namespace) -> Job:
-    disc = get_discriminator_info(ws, args.goal)
+    from core.primitive_job import submit_goal_primitive
+
     cfg = _ppo_config(args, PPOConfig())
-    conf = {
-        "primitive": args.name,
-        "goal": args.goal,
-        "disc_version": disc.version,
-        "steps": args.steps,
-        "candidates": args.candidates,
-        "ppo": cfg.to_json(),
-    }
-    return submit(ws, "ppo", args.name, conf, total=args.steps * args.candidates)
+    return submit_goal_primitive(ws, args.name, args.goal, args.steps, cfg, args.candidates)
 
 
 def submit_reward_job(ws: Workspace, args: argparse.Namespace) -> Job:
-    from core.preference_job import land_ppo_config
-    from core.reward_model import get_reward_model_info
+    from core.preference_job import land_ppo_config, submit_reward_primitive
 
     if args.candidates != 1:
         raise PrimerError("--candidates is for goal primitives; a reward job keeps its best round")
-    if args.rounds < 1 or args.judge_pairs < 0 or args.rule_pairs < 0:
-        raise PrimerError("--rounds must be at least 1, --judge-pairs and --rule-pairs at least 0")
-    info = get_reward_model_info(ws, args.reward)
     cfg = _ppo_config(args, land_ppo_config())
-    conf = {
-        "primitive": args.name,
-        "reward": args.reward,
-        "reward_version": info.version,
-        "steps": args.steps,
-        "rounds": args.rounds,
-        "judge_pairs": args.judge_pairs,
-        "rule_pairs": args.rule_pairs,
-        "bc_init": bool(args.bc),
-        "reward_config": info.config,
-        "ppo": cfg.to_json(),
-    }
-    return submit(ws, "preference", args.name, conf, total=args.steps)
+    return submit_reward_primitive(
+        ws,
+        args.name,
+        args.reward,
+        args.steps,
+        args.rounds,
+        args.judge_pairs,
+        args.rule_pairs,
+        bool(args.bc),
+        cfg,
+    )
 
 
 def cmd_jobs(args: argparse.Namespace) -> int:

@@ -235,15 +235,10 @@ class GoalsScreen(PrimerScreen[None]):
             except PrimerError as exc:
                 self.notify(str(exc), severity="error")
                 return
-            conf = {
-                "primitive": name,
-                "goal": goal,
-                "disc_version": latest[goal].version,
-                "steps": steps,
-                "candidates": candidates,
-                "ppo": replace(PPOConfig(), absorbing=absorbing).to_json(),
-            }
-            job = submit(self.ws, "ppo", name, conf, total=steps * candidates)
+            from core.primitive_job import submit_goal_primitive
+
+            cfg = replace(PPOConfig(), absorbing=absorbing)
+            job = submit_goal_primitive(self.ws, name, goal, steps, cfg, candidates)
             self.watched = job.id
             self.notify(f"job {job.id}: training primitive {name!r} ({job.state})")
 
@@ -347,7 +342,7 @@ class GoalsScreen(PrimerScreen[None]):
         self.app.call_from_thread(self.query_one("#eval-line", Static).update, text)
 
     def action_reward_primitive(self) -> None:
-        from core.preference_job import land_ppo_config
+        from core.preference_job import submit_reward_primitive
         from core.reward_model import list_reward_models
         from tui.screens.reward_setup import RewardJob, RewardPrimitiveModal
 
@@ -366,18 +361,9 @@ class GoalsScreen(PrimerScreen[None]):
             except PrimerError as exc:
                 self.notify(str(exc), severity="error")
                 return
-            conf = {
-                "primitive": name,
-                "reward": info.name,
-                "reward_version": info.version,
-                "steps": steps,
-                "rounds": rounds,
-                "judge_pairs": pairs,
-                "bc_init": bc,
-                "reward_config": info.config,
-                "ppo": land_ppo_config().to_json(),
-            }
-            job = submit(self.ws, "preference", name, conf, total=steps)
+            job = submit_reward_primitive(
+                self.ws, name, info.name, steps, rounds=rounds, judge_pairs=pairs, bc_init=bc
+            )
             self.watched = job.id
             self.notify(f"job {job.id}: training {name!r} on reward model {info.name} v{info.version}")
 
