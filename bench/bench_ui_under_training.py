@@ -16,8 +16,8 @@ from core.autolabel import label_auto
 from core.discriminator import DiscriminatorConfig, train_discriminator
 from core.episodes import record
 from core.goals import add_goal
-from core.jobs import cancel_job, get_job, submit, wait_job
-from core.ppo import PPOConfig
+from core.jobs import cancel_job, get_job, wait_job
+from core.primitive_job import submit_goal_primitive
 from core.workspace import Workspace
 from tui import tmuxprobe
 from tui.tmuxprobe import TmuxSession
@@ -52,17 +52,10 @@ def main() -> None:
             record(ws, 10, seed=0)
             add_goal(ws, "stable")
             label_auto(ws, "stable", "lunarlander:stable", 100)
-            info = train_discriminator(ws, "stable", DiscriminatorConfig(max_epochs=50))
+            train_discriminator(ws, "stable", DiscriminatorConfig(max_epochs=50))
         idle = measure(root)
         with Workspace.open(root) as ws:
-            conf = {
-                "primitive": "busy",
-                "goal": "stable",
-                "disc_version": info.version,
-                "steps": 10**7,
-                "ppo": PPOConfig().to_json(),
-            }
-            job = submit(ws, "ppo", "busy", conf, total=10**7)
+            job = submit_goal_primitive(ws, "busy", "stable", 10**7)
             while get_job(ws, job.id).step == 0:
                 time.sleep(0.2)
         busy = measure(root)

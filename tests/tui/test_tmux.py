@@ -45,20 +45,13 @@ def test_ui_responsive_while_ppo_trains(ws_path: Path) -> None:
     """A key is handled (its frame on screen) within 100 ms while a PPO job runs."""
     from core.autolabel import label_auto
     from core.discriminator import DiscriminatorConfig, train_discriminator
-    from core.jobs import cancel_job, get_job, submit, wait_job
-    from core.ppo import PPOConfig
+    from core.jobs import cancel_job, get_job, wait_job
+    from core.primitive_job import submit_goal_primitive
 
     with Workspace.open(ws_path) as ws:
         label_auto(ws, "stable", "lunarlander:stable", 80, seed=0)
-        info = train_discriminator(ws, "stable", DiscriminatorConfig(max_epochs=30, patience=10))
-        conf = {
-            "primitive": "busy",
-            "goal": "stable",
-            "disc_version": info.version,
-            "steps": 10**7,
-            "ppo": PPOConfig().to_json(),
-        }
-        job = submit(ws, "ppo", "busy", conf, total=10**7)
+        train_discriminator(ws, "stable", DiscriminatorConfig(max_epochs=30, patience=10))
+        job = submit_goal_primitive(ws, "busy", "stable", 10**7)
     try:
         with Workspace.open(ws_path) as ws:
             deadline = time.monotonic() + 60
