@@ -59,7 +59,7 @@ def cmd_reward_models(args: argparse.Namespace) -> int:
                         m.name,
                         f"v{m.version}",
                         f"{m.metrics['accuracy']:.3f}",
-                        int(m.metrics["n_train"]),
+                        int(m.metrics["n_train"] + m.metrics["n_holdout"]),
                         ",".join(m.config["sources"]),
                     )
                     for m in models
