@@ -16,7 +16,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from core.discriminator import DiscriminatorConfig, train_discriminator
+from core.discriminator import DiscriminatorConfig, load_discriminator, train_discriminator
 from core.evaluate import EvalConfig, evaluate
 from core.jobs import submit, wait_job
 from core.ppo import PPOConfig
@@ -48,6 +48,8 @@ def main() -> None:
     ap.add_argument("--gamma", type=float, default=0.999)
     ap.add_argument("--ent-coef", type=float, default=0.01)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--episode-steps", type=int, default=0, help="cut training episodes (0: env's limit)")
+    ap.add_argument("--keep-disc", action="store_true", help="use the goal's current discriminator as it is")
     args = ap.parse_args()
     out = Path(args.out)
     shutil.rmtree(out, ignore_errors=True)
@@ -63,14 +65,18 @@ def main() -> None:
         with ws.transaction() as db:
             db.execute("DELETE FROM labels WHERE goal_id = ?", (get_goal(ws, args.goal).id,))
         label_auto(ws, args.goal, f"lunarlander:{args.goal}", 400, seed=1)
-    info = train_discriminator(
-        ws,
-        args.goal,
-        DiscriminatorConfig(
-            support_decay=args.decay,
-            support_margin=args.margin,
-            ignore=tuple(int(i) for i in args.ignore.split(",") if i),
-        ),
+    info = (
+        load_discriminator(ws, args.goal).info
+        if args.keep_disc
+        else train_discriminator(
+            ws,
+            args.goal,
+            DiscriminatorConfig(
+                support_decay=args.decay,
+                support_margin=args.margin,
+                ignore=tuple(int(i) for i in args.ignore.split(",") if i),
+            ),
+        )
     )
     cfg = replace(
         PPOConfig(),
@@ -81,6 +87,7 @@ def main() -> None:
         gamma=args.gamma,
         ent_coef=args.ent_coef,
         seed=args.seed,
+        episode_steps=args.episode_steps or None,
     )
     conf = {
         "primitive": args.name,

@@ -1,8 +1,9 @@
 """The scripted labeller: a stand-in for a person that labels by a preset predicate.
 
 It chooses unlabelled frames at random (seeded), balanced between classes where
-the data allows, so that headless runs and tests exercise the same labelling path
-as a person in the TUI. Its labels carry the preset as their source, so they are
+the data allows, or, like a person following `primer suggest`, the frames the
+tool suggests round by round, so that headless runs and tests exercise the same
+labelling path as a person in the TUI. Its labels carry the preset as their source, so they are
 never counted as human effort.
 """
 
@@ -11,9 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from core.episodes import load_rollout
 from core.errors import PrimerError
 from core.goals import get_goal, set_preset
-from core.labels import set_labels, unlabelled_steps
+from core.labels import list_labels, set_labels, unlabelled_steps
 from core.presets import Preset, load_preset
 from core.workspace import Workspace
 
@@ -81,3 +83,48 @@ def label_auto(
     if goal.preset is None:
         set_preset(ws, goal, preset_name)
     return {"positive": int(n_pos), "negative": int(n_neg), "total": int(n_pos + n_neg)}
+
+
+def label_suggested(
+    ws: Workspace,
+    goal_name: str,
+    preset_name: str,
+    count: int,
+    seed: int = 0,
+    start: int = 40,
+    per_round: int = 40,
+    ignore: tuple[int, ...] | None = None,
+) -> dict[str, int]:
+    """Label `count` frames as a person following the tool's suggestions would: balanced
+    random frames until the goal has `start` labels (there is nothing to be unsure about
+    before), then rounds of `per_round` frames from `suggest` (its ensemble blind to
+    `ignore`, default the goal's latest discriminator's), each by the preset.
+
+    Random frames of random episodes are mostly far from the goal's boundary; suggestions
+    are the close calls (for `stable`, climbing just too fast), which a discriminator needs
+    to draw the boundary where the goal has it (docs/primitives.md, S5)."""
+    from core.suggest import suggest  # suggest imports the discriminator, which is heavy
+
+    if count < 1 or per_round < 1:
+        raise PrimerError("--count and --per-round must be at least 1")
+    preset = load_preset(preset_name)
+    first = min(count, start - len(list_labels(ws, goal_name)))
+    counts = {"positive": 0, "negative": 0, "total": 0}
+    if first > 0:
+        counts = label_auto(ws, goal_name, preset_name, first, seed=seed)
+    n, rounds = counts["total"], 0
+    while n < count:
+        picks = suggest(ws, goal_name, min(per_round, count - n), seed=seed + n, ignore=ignore)
+        if not picks:
+            break
+        for p in picks:
+            ro = load_rollout(ws, p.episode)
+            acts = ro.actions[p.step : p.step + 1] if preset.uses_action else None
+            value = bool(preset.holds(ro.observations[p.step : p.step + 1], acts)[0])
+            set_labels(ws, goal_name, p.episode, [p.step], value, source=f"preset:{preset.name}")
+            counts["positive" if value else "negative"] += 1
+        n += len(picks)
+        rounds += 1
+    counts["total"] = n
+    counts["rounds"] = rounds
+    return counts

@@ -14,7 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from core.autolabel import candidates, label_auto
+from core.autolabel import candidates, label_auto, label_suggested
 from core.comparisons import list_comparisons
 from core.demos import list_demos
 from core.discriminator import get_discriminator_info, list_discriminators
@@ -41,6 +41,12 @@ class CaseStudyConfig:
     random_episodes: int = 50
     labels: int = 400
     """Scripted labels per goal (the paper needed about 400)."""
+    suggested: tuple[str, ...] = ("stable",)
+    """Goals whose scripted labeller follows `primer suggest` (40 random frames, then rounds
+    of 40 suggested ones) instead of labelling balanced random frames: random episodes are
+    `stable` only at the spawn point, and only suggestions find the close calls that teach
+    the discriminator "slow" rather than "high up" (stabilize 0.747 -> 0.804 mean of three
+    seeds, docs/primitives.md S5)."""
     primitive_steps: int = 300_000
     candidates: int = 3
     """PPO seeds trained per primitive; the best by its own discriminator is kept (one run of
@@ -70,6 +76,9 @@ GOALS = {
 }
 PRIMITIVES = {"stabilize": "stable", "left": "left", "right": "right", "drop": "off"}
 SIDEWAYS = ("left", "right")
+IGNORE = {"stable": [0, 1], "left": [0], "right": [0]}
+"""Observation components each goal's discriminator ignores: "fly left" is the same at any x,
+and "level, slow, in the air" at any x and height (docs/primitives.md L6, S2)."""
 DEMO_WHO = "scripted:lunarlander:land"
 
 
@@ -115,7 +124,16 @@ class CaseStudy:
             candidates(self.ws, goal, load_preset(preset), episodes).truth.sum()
         ) < (self.cfg.labels // 4):
             episodes, extra_random = None, True  # the stabilize episodes lack positives: add random ones
-        if have < self.cfg.labels:
+        if have < self.cfg.labels and goal in self.cfg.suggested and episodes is None:
+            label_suggested(
+                self.ws,
+                goal,
+                preset,
+                self.cfg.labels - have,
+                seed=self.cfg.seed + 1,
+                ignore=tuple(IGNORE.get(goal, ())),
+            )
+        elif have < self.cfg.labels:
             label_auto(
                 self.ws, goal, preset, self.cfg.labels - have, seed=self.cfg.seed + 1, episodes=episodes
             )
@@ -124,8 +142,8 @@ class CaseStudy:
     def discriminator(self, goal: str) -> float:
         if not any(d.goal == goal for d in list_discriminators(self.ws)):
             conf: dict[str, Any] = {"goal": goal}
-            if goal in SIDEWAYS:  # "fly left" is the same at any x (docs/primitives.md)
-                conf["discriminator"] = {"ignore": [0]}
+            if goal in IGNORE:
+                conf["discriminator"] = {"ignore": IGNORE[goal]}
             _wait(
                 self.ws,
                 submit(self.ws, "discriminator", goal, conf, total=1),

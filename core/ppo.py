@@ -8,6 +8,7 @@ range that recording and evaluation never use.
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
+from gymnasium.wrappers import TimeLimit
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
@@ -45,6 +46,9 @@ class PPOConfig:
     """Hidden layers of the policy and value networks."""
     seed: int = 0
     """Seed of PPO and of the training envs (offset by TRAIN_SEED_BASE)."""
+    episode_steps: int | None = None
+    """Cut training episodes after this many steps (SB3 bootstraps the value at the cut, as at
+    any time limit); None keeps the env's own limit. Evaluation always uses the env's limit."""
     checkpoint_every: int = 50_000
     """Env steps between checkpoints (a resumed job continues from the last one)."""
     reward: str = "prob"
@@ -75,7 +79,11 @@ class PPOConfig:
 
 
 def make_vec_env(env_id: str, env_kwargs: dict[str, Any], cfg: PPOConfig) -> VecEnv:
-    venv = DummyVecEnv([lambda: Monitor(make_env(env_id, env_kwargs)) for _ in range(cfg.n_envs)])
+    def one() -> Monitor:
+        env = make_env(env_id, env_kwargs)
+        return Monitor(TimeLimit(env, cfg.episode_steps) if cfg.episode_steps else env)
+
+    venv = DummyVecEnv([one for _ in range(cfg.n_envs)])
     venv.seed(TRAIN_SEED_BASE + 1000 * cfg.seed)
     return venv
 

@@ -19,6 +19,8 @@ from core.discriminator import (
     ensemble_probs,
     fit_ensemble,
     labelled_dataset,
+    list_discriminators,
+    mask_features,
 )
 from core.envs import validate_env
 from core.errors import PrimerError
@@ -41,6 +43,12 @@ class Suggestion:
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
+
+
+def goal_ignore(ws: Workspace, goal_name: str) -> tuple[int, ...]:
+    """Observation components the goal's latest discriminator ignores (none before there is one)."""
+    infos = [d for d in list_discriminators(ws) if d.goal == goal_name]
+    return tuple(max(infos, key=lambda d: d.version).config.get("ignore", ())) if infos else ()
 
 
 def unlabelled_frames(ws: Workspace, goal_name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -82,20 +90,27 @@ def suggest(
     seed: int = 0,
     members: list[MLP] | None = None,
     explore: float = 0.2,
+    ignore: tuple[int, ...] | None = None,
 ) -> list[Suggestion]:
     """`count` frames to label next, best first.
 
     A share `explore` of them are random unlabelled frames: uncertainty alone only
     refines the boundary the discriminator has already drawn, and never finds goal
-    states in a region it confidently calls negative.
+    states in a region it confidently calls negative. The ensemble ignores the same
+    observation components as the goal's latest discriminator (or `ignore`), so it is
+    unsure where that discriminator would be.
     """
     if count < 1:
         raise PrimerError("--count must be at least 1")
+    if ignore is None:
+        ignore = goal_ignore(ws, goal_name)
     refs, feats = unlabelled_frames(ws, goal_name)
     if len(refs) == 0:
         raise PrimerError(f"every frame is labelled for {goal_name!r}; record more episodes")
+    feats = mask_features(feats, ignore)
     if members is None:
         x, y, _ = labelled_dataset(ws, get_goal(ws, goal_name))
+        x = mask_features(x, ignore)
         try:
             check_trainable(y, goal_name, QUICK)
         except PrimerError:

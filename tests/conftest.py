@@ -1,5 +1,6 @@
 """Shared fixtures: small real LunarLander workspaces, copied from one template per session."""
 
+import os
 import shutil
 from collections.abc import Callable
 from pathlib import Path
@@ -11,6 +12,12 @@ from core.goals import add_goal
 from core.workspace import Workspace
 
 ENV_ID = "LunarLander-v3"
+
+
+@pytest.fixture(scope="session", autouse=True)
+def sb3_log_dir(tmp_path_factory: pytest.TempPathFactory) -> None:
+    """A PPO run without a TensorBoard folder logs to a new SB3-* folder in /tmp; keep those here."""
+    os.environ.setdefault("SB3_LOGDIR", str(tmp_path_factory.mktemp("sb3")))
 
 
 @pytest.fixture(scope="session")

@@ -3,7 +3,7 @@
 import argparse
 from pathlib import Path
 
-from core.autolabel import label_auto
+from core.autolabel import label_auto, label_suggested
 from core.cli.episodes_cmds import open_ws
 from core.cli.output import emit_json, table
 from core.effort import effort_summary
@@ -118,13 +118,21 @@ def cmd_label_auto(args: argparse.Namespace) -> int:
         if args.episodes:
             lo, hi = parse_steps(args.episodes)
             episodes = range(lo, hi + 1)
-        counts = label_auto(ws, args.goal, args.preset, args.count, seed=args.seed, episodes=episodes)
+        if args.suggested:
+            if episodes is not None:
+                raise PrimerError("--suggested picks from every episode; leave out --episodes")
+            counts = label_suggested(
+                ws, args.goal, args.preset, args.count, args.seed, start=args.start, per_round=args.per_round
+            )
+        else:
+            counts = label_auto(ws, args.goal, args.preset, args.count, seed=args.seed, episodes=episodes)
     if args.json:
         emit_json({"goal": args.goal, "preset": args.preset, **counts})
     else:
         print(
             f"{args.goal}: labelled {counts['total']} frames by {args.preset} "
             f"({counts['positive']} positive, {counts['negative']} negative)"
+            + (f", {counts['rounds']} rounds of suggestions" if args.suggested else "")
         )
     return 0
 
@@ -195,6 +203,25 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument("--count", type=int, required=True, metavar="N")
     p.add_argument("--seed", type=int, default=0, help="which frames are picked (default 0)")
     p.add_argument("--episodes", metavar="FIRST:LAST", help="label only frames of these episode ids")
+    p.add_argument(
+        "--suggested",
+        action="store_true",
+        help="label the frames `primer suggest` names, round by round, as a person following it would",
+    )
+    p.add_argument(
+        "--start",
+        type=int,
+        default=40,
+        metavar="N",
+        help="with --suggested: random frames first (default 40)",
+    )
+    p.add_argument(
+        "--per-round",
+        type=int,
+        default=40,
+        metavar="N",
+        help="with --suggested: frames per round (default 40)",
+    )
     p.set_defaults(func=cmd_label_auto)
 
     p = sub.add_parser("effort", parents=[common], help="human effort counted so far")

@@ -116,3 +116,14 @@ def test_queued_jobs_wait_for_a_slot(trained: Workspace) -> None:
     assert get_job(trained, a.id).state == "running" and get_job(trained, b.id).state == "queued"
     assert wait_job(trained, b.id).state == "done"
     assert get_job(trained, a.id).state == "done"
+
+
+def test_training_episodes_can_be_cut_short() -> None:
+    from core.ppo import PPOConfig, make_vec_env
+
+    venv = make_vec_env("LunarLander-v3", {}, PPOConfig(n_envs=1, episode_steps=5))
+    venv.reset()
+    for t in range(5):
+        _, _, dones, infos = venv.step(np.array([0]))
+        assert bool(dones[0]) == (t == 4)
+    assert infos[0]["TimeLimit.truncated"]

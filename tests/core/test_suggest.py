@@ -1,0 +1,79 @@
+import json
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+
+from core import autolabel
+from core.autolabel import label_auto, label_suggested
+from core.discriminator import (
+    DiscriminatorConfig,
+    ensemble_probs,
+    fit_ensemble,
+    labelled_dataset,
+    mask_features,
+    train_discriminator,
+)
+from core.episodes import load_rollout
+from core.goals import get_goal
+from core.labels import list_labels
+from core.presets import load_preset
+from core.suggest import QUICK, goal_ignore, suggest, unlabelled_frames
+from core.workspace import Workspace
+
+Run = Callable[..., tuple[int, str, str]]
+
+
+def test_suggestions_ignore_what_the_discriminator_ignores(ws: Workspace) -> None:
+    label_auto(ws, "stable", "lunarlander:stable", 60, seed=0)
+    assert goal_ignore(ws, "stable") == ()
+    train_discriminator(ws, "stable", DiscriminatorConfig(max_epochs=20, patience=5, ignore=(0, 1)))
+    assert goal_ignore(ws, "stable") == (0, 1)
+    x, y, _ = labelled_dataset(ws, get_goal(ws, "stable"))
+    members, _ = fit_ensemble(mask_features(x, (0, 1)), y, QUICK)
+    picks = suggest(ws, "stable", 10, members=members, explore=0.0)
+    refs, feats = unlabelled_frames(ws, "stable")
+    where = {(int(e), int(s)): i for i, (e, s) in enumerate(refs)}
+    p = ensemble_probs(members, mask_features(feats, (0, 1))).mean(axis=0)
+    assert np.allclose(
+        [s.probability for s in picks], [p[where[(s.episode, s.step)]] for s in picks], atol=1e-6
+    )
+
+
+def test_label_suggested_starts_random_then_follows_suggestions(
+    ws: Workspace, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    counts = label_suggested(ws, "stable", "lunarlander:stable", 50, seed=0, start=20, per_round=15)
+    assert counts["total"] == 50 and counts["positive"] + counts["negative"] == 50
+    assert counts["rounds"] >= 2  # 20 random, then rounds of up to 15 suggested (spread over episodes)
+    pred = load_preset("lunarlander:stable")
+    labs = list_labels(ws, "stable")
+    assert len(labs) == 50
+    for lab in labs:
+        assert bool(pred.holds(load_rollout(ws, lab.episode).observations[lab.step])[0]) == lab.positive
+        assert lab.source == "preset:lunarlander:stable"
+    # Resumed past its random start, it goes straight to suggestions.
+    monkeypatch.setattr(autolabel, "label_auto", None)
+    more = label_suggested(ws, "stable", "lunarlander:stable", 10, seed=0, start=20, per_round=10)
+    assert more["rounds"] >= 1 and len(list_labels(ws, "stable")) == 60
+
+
+def test_label_auto_suggested_via_cli(run_cli: Run) -> None:
+    code, out, err = run_cli(
+        "label-auto", "stable", "--preset", "lunarlander:stable", "--count", "30",
+        "--suggested", "--start", "20", "--per-round", "10", "--json",
+    )  # fmt: skip
+    assert code == 0, err
+    assert json.loads(out)["total"] == 30 and json.loads(out)["rounds"] == 1
+    code, _, err = run_cli(
+        "label-auto",
+        "stable",
+        "--preset",
+        "lunarlander:stable",
+        "--count",
+        "5",
+        "--suggested",
+        "--episodes",
+        "1:2",
+    )
+    assert code == 2 and "--episodes" in err
