@@ -1,6 +1,7 @@
 """The paper's iterations 1-3, headless with the scripted labeller (`core.casestudy`'s first phases).
 
-random episodes -> `stable` (400 labels) -> primitive `stabilize`;
+random episodes -> `stable` (400 labels following `primer suggest`, its discriminator
+blind to position) -> primitive `stabilize`;
 episodes of `stabilize` -> `left`, `right` (400 labels each; random episodes are
 added only if the stabilize episodes lack positives) -> primitives `left`,
 `right`; random episodes -> `off` (obs+action, 400 labels) -> primitive `drop`;

@@ -23,6 +23,7 @@ import numpy as np
 
 from core.autolabel import label_auto, label_suggested
 from core.discriminator import DiscriminatorConfig, labelled_dataset, train_discriminator
+from core.episodes import list_episodes
 from core.goals import get_goal
 from core.presets import load_preset
 from core.workspace import Workspace
@@ -42,6 +43,7 @@ def main() -> None:
     ap.add_argument("--per-round", type=int, default=40)
     ap.add_argument("--ignore", default="", help="observation components the discriminator ignores, e.g. 0,1")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--random-only", action="store_true", help="label frames of random episodes only")
     args = ap.parse_args()
     ignore = tuple(int(i) for i in args.ignore.split(",") if i)
     out = Path(args.out)
@@ -56,11 +58,12 @@ def main() -> None:
         db.execute("DELETE FROM jobs")
         db.execute("DELETE FROM labels WHERE goal_id = ?", (goal.id,))
         db.execute("DELETE FROM discriminators WHERE goal_id = ?", (goal.id,))
+    episodes = [e.id for e in list_episodes(ws) if e.policy == "random"] if args.random_only else None
     if args.strategy == "random":
-        counts = label_auto(ws, args.goal, preset_name, args.count, seed=args.seed)
+        counts = label_auto(ws, args.goal, preset_name, args.count, seed=args.seed, episodes=episodes)
     else:
         counts = label_suggested(
-            ws, args.goal, preset_name, args.count, args.seed, args.start, args.per_round, ignore
+            ws, args.goal, preset_name, args.count, args.seed, args.start, args.per_round, ignore, episodes
         )
     x, y, _ = labelled_dataset(ws, get_goal(ws, args.goal))
     info = train_discriminator(ws, args.goal, DiscriminatorConfig(ignore=ignore))

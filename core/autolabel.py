@@ -94,11 +94,13 @@ def label_suggested(
     start: int = 40,
     per_round: int = 40,
     ignore: tuple[int, ...] | None = None,
+    episodes: Iterable[int] | None = None,
 ) -> dict[str, int]:
-    """Label `count` frames as a person following the tool's suggestions would: balanced
-    random frames until the goal has `start` labels (there is nothing to be unsure about
-    before), then rounds of `per_round` frames from `suggest` (its ensemble blind to
-    `ignore`, default the goal's latest discriminator's), each by the preset.
+    """Label `count` frames (of `episodes`, default all) as a person following the tool's
+    suggestions would: balanced random frames until the goal has `start` labels (there is
+    nothing to be unsure about before), then rounds of `per_round` frames from `suggest`
+    (its ensemble blind to `ignore`, default the goal's latest discriminator's), each
+    labelled by the preset.
 
     Random frames of random episodes are mostly far from the goal's boundary; suggestions
     are the close calls (for `stable`, climbing just too fast), which a discriminator needs
@@ -111,10 +113,12 @@ def label_suggested(
     first = min(count, start - len(list_labels(ws, goal_name)))
     counts = {"positive": 0, "negative": 0, "total": 0}
     if first > 0:
-        counts = label_auto(ws, goal_name, preset_name, first, seed=seed)
+        counts = label_auto(ws, goal_name, preset_name, first, seed=seed, episodes=episodes)
     n, rounds = counts["total"], 0
     while n < count:
-        picks = suggest(ws, goal_name, min(per_round, count - n), seed=seed + n, ignore=ignore)
+        picks = suggest(
+            ws, goal_name, min(per_round, count - n), seed=seed + n, ignore=ignore, episodes=episodes
+        )
         if not picks:
             break
         for p in picks:

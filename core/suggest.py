@@ -8,6 +8,7 @@ labels, or one class only) suggestions are random frames spread over episodes.
 """
 
 import math
+from collections.abc import Iterable
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -51,12 +52,14 @@ def goal_ignore(ws: Workspace, goal_name: str) -> tuple[int, ...]:
     return tuple(max(infos, key=lambda d: d.version).config.get("ignore", ())) if infos else ()
 
 
-def unlabelled_frames(ws: Workspace, goal_name: str) -> tuple[np.ndarray, np.ndarray]:
-    """(episode, step) refs and features of every labelable, unlabelled frame."""
+def unlabelled_frames(
+    ws: Workspace, goal_name: str, episodes: Iterable[int] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(episode, step) refs and features of every labelable, unlabelled frame (of `episodes`)."""
     goal = get_goal(ws, goal_name)
     n_actions = validate_env(ws.env_id, ws.env_kwargs).n_actions
     refs, feats = [], []
-    for episode, ro, steps in unlabelled_steps(ws, goal):
+    for episode, ro, steps in unlabelled_steps(ws, goal, episodes):
         acts = ro.actions[steps] if goal.features == "obs+action" else None
         feats.append(goal_features(goal.features, ro.observations[steps], acts, n_actions))
         refs.append(np.stack([np.full(len(steps), episode), steps], axis=1))
@@ -91,6 +94,7 @@ def suggest(
     members: list[MLP] | None = None,
     explore: float = 0.2,
     ignore: tuple[int, ...] | None = None,
+    episodes: Iterable[int] | None = None,
 ) -> list[Suggestion]:
     """`count` frames to label next, best first.
 
@@ -98,13 +102,13 @@ def suggest(
     refines the boundary the discriminator has already drawn, and never finds goal
     states in a region it confidently calls negative. The ensemble ignores the same
     observation components as the goal's latest discriminator (or `ignore`), so it is
-    unsure where that discriminator would be.
+    unsure where that discriminator would be. `episodes` limits the frames to those episodes.
     """
     if count < 1:
         raise PrimerError("--count must be at least 1")
     if ignore is None:
         ignore = goal_ignore(ws, goal_name)
-    refs, feats = unlabelled_frames(ws, goal_name)
+    refs, feats = unlabelled_frames(ws, goal_name, episodes)
     if len(refs) == 0:
         raise PrimerError(f"every frame is labelled for {goal_name!r}; record more episodes")
     feats = mask_features(feats, ignore)

@@ -119,10 +119,15 @@ def cmd_label_auto(args: argparse.Namespace) -> int:
             lo, hi = parse_steps(args.episodes)
             episodes = range(lo, hi + 1)
         if args.suggested:
-            if episodes is not None:
-                raise PrimerError("--suggested picks from every episode; leave out --episodes")
             counts = label_suggested(
-                ws, args.goal, args.preset, args.count, args.seed, start=args.start, per_round=args.per_round
+                ws,
+                args.goal,
+                args.preset,
+                args.count,
+                args.seed,
+                start=args.start,
+                per_round=args.per_round,
+                episodes=episodes,
             )
         else:
             counts = label_auto(ws, args.goal, args.preset, args.count, seed=args.seed, episodes=episodes)

@@ -65,15 +65,15 @@ def test_label_auto_suggested_via_cli(run_cli: Run) -> None:
     )  # fmt: skip
     assert code == 0, err
     assert json.loads(out)["total"] == 30 and json.loads(out)["rounds"] == 1
-    code, _, err = run_cli(
-        "label-auto",
-        "stable",
-        "--preset",
-        "lunarlander:stable",
-        "--count",
-        "5",
-        "--suggested",
-        "--episodes",
-        "1:2",
-    )
-    assert code == 2 and "--episodes" in err
+    code, out, err = run_cli(
+        "label-auto", "off", "--preset", "lunarlander:off", "--count", "30",
+        "--suggested", "--episodes", "2:3", "--json",
+    )  # fmt: skip
+    assert code == 0, err
+    assert json.loads(out)["total"] == 30
+
+
+def test_suggestions_stay_in_the_episodes_asked_for(ws: Workspace) -> None:
+    label_suggested(ws, "stable", "lunarlander:stable", 40, seed=0, start=20, per_round=10, episodes=[2, 3])
+    labs = list_labels(ws, "stable")
+    assert len(labs) == 40 and {lab.episode for lab in labs} <= {2, 3}
