@@ -1,9 +1,12 @@
 """Landing success of an exported SB3 zip, outside Primer: `PPO.load` + `predict` on unseen seeds.
 
     python bench/eval_zip.py land.zip [--episodes 100] [--seed 1000000] [--stochastic]
+        [--preset lunarlander:stable]
 
 Landing success as DESIGN.md defines it (terminated at rest, not crashed,
-between the flags), with a 95% Wilson interval.
+between the flags), with a 95% Wilson interval; with `--preset`, also the
+preset's hold rate over steps 50-200 (as `primer eval`, 95% interval by
+resampling episodes).
 """
 
 import argparse
@@ -16,8 +19,12 @@ from stable_baselines3 import PPO
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from core.evaluate import EvalConfig, cluster_ci
 from core.lunar import landed
+from core.presets import load_preset
 from core.stats import wilson
+
+WARMUP, HORIZON = EvalConfig.warmup, EvalConfig.horizon
 
 
 def main() -> None:
@@ -26,18 +33,31 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--seed", type=int, default=1_000_000)
     ap.add_argument("--stochastic", action="store_true")
+    ap.add_argument("--preset", help="also the hold rate of this preset predicate, e.g. lunarlander:stable")
     args = ap.parse_args()
+    preset = load_preset(args.preset) if args.preset else None
+    held, counted = [], []
     model = PPO.load(args.zip, device="cpu")
     env = gym.make("LunarLander-v3")
     wins, returns = 0, []
     for i in range(args.episodes):
         obs, _ = env.reset(seed=args.seed + i)
         total, done = 0.0, False
+        seen, acts = [obs], []
         while not done:
             action, _ = model.predict(obs, deterministic=not args.stochastic)
             obs, r, term, trunc, _ = env.step(int(action))
+            seen.append(obs)
+            acts.append(int(action))
             total += float(r)
             done = term or trunc
+        if preset is not None:
+            last = len(acts) if preset.uses_action else len(seen)
+            steps = np.arange(WARMUP, min(HORIZON, last))
+            if len(steps):
+                o, a = np.asarray(seen)[steps], np.asarray([*acts, 0])[steps]
+                held.append(int(preset.holds(o, a if preset.uses_action else None).sum()))
+                counted.append(len(steps))
         wins += landed(env, term, obs)
         returns.append(total)
     lo, hi = wilson(wins, args.episodes)
@@ -45,6 +65,13 @@ def main() -> None:
         f"{args.zip}: landed {wins}/{args.episodes} ({wins / args.episodes:.0%}, 95% [{lo:.0%}, {hi:.0%}]),"
         f" mean return {np.mean(returns):.1f}, {'sampled' if args.stochastic else 'most likely'} actions"
     )
+    if preset is not None:
+        k, n = np.asarray(held), np.asarray(counted)
+        lo, hi = cluster_ci(k, n)
+        print(
+            f"{args.preset} held on {k.sum() / n.sum():.3f} of steps {WARMUP}-{HORIZON}"
+            f" (95% [{lo:.3f}, {hi:.3f}])"
+        )
 
 
 if __name__ == "__main__":

@@ -24,7 +24,7 @@ from core.evaluate import EvalConfig, evaluate
 from core.goals import add_goal, list_goals
 from core.jobs import Job, list_jobs, resume_job, submit, wait_job
 from core.labels import label_counts
-from core.ppo import PPOConfig
+from core.ppo import DEFAULT_CANDIDATES, PPOConfig
 from core.presets import load_preset
 from core.primitive_job import submit_goal_primitive
 from core.primitives import get_primitive, list_primitives, load_policy
@@ -48,7 +48,7 @@ class CaseStudyConfig:
     the discriminator "slow" rather than "high up" (stabilize 0.747 -> 0.804 mean of three
     seeds, docs/primitives.md S5)."""
     primitive_steps: int = 300_000
-    candidates: int = 3
+    candidates: int = DEFAULT_CANDIDATES
     """PPO seeds trained per primitive; the best by its own discriminator is kept (one run of
     300k steps is a coin toss for some goals: docs/primitives.md)."""
     stabilize_episodes: int = 30

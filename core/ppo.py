@@ -14,6 +14,11 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from core.envs import make_env
 
+DEFAULT_CANDIDATES = 3
+"""PPO seeds a goal primitive trains by default, keeping the best by its own discriminator: one
+300k-step run is a coin toss (`stabilize` held 0.00, 0.41 and 0.93 with seeds 0-2 of the same
+labels; `left` 0.68, 0.82, 0.24: docs/primitives.md), three cost three times the steps."""
+
 TRAIN_SEED_BASE = 500_000
 EVAL_SEED_BASE = 1_000_000
 

@@ -23,7 +23,7 @@ from core.envs import validate_env
 from core.errors import PrimerError
 from core.goals import get_goal
 from core.jobs import Job, submit
-from core.ppo import PPOConfig, make_vec_env, ppo_kwargs
+from core.ppo import DEFAULT_CANDIDATES, PPOConfig, make_vec_env, ppo_kwargs
 from core.primitives import PrimitivePolicy, register_primitive
 from core.rewards import DiscriminatorReward
 from core.selection import objective_score
@@ -74,7 +74,12 @@ def save_checkpoint(model: PPO, ckpt: Path) -> None:
 
 
 def submit_goal_primitive(
-    ws: Workspace, name: str, goal: str, steps: int, cfg: PPOConfig | None = None, candidates: int = 1
+    ws: Workspace,
+    name: str,
+    goal: str,
+    steps: int,
+    cfg: PPOConfig | None = None,
+    candidates: int = DEFAULT_CANDIDATES,
 ) -> Job:
     """Start the job that trains primitive `name` on goal `goal`'s latest discriminator."""
     if steps < 1 or candidates < 1:

@@ -14,7 +14,7 @@ from core.errors import PrimerError
 from core.evaluate import EvalConfig, evaluate
 from core.goals import get_goal
 from core.jobs import Job, cancel_job, get_job, list_jobs, pump, read_events, resume_job, submit, wait_job
-from core.ppo import PPOConfig
+from core.ppo import DEFAULT_CANDIDATES, PPOConfig
 from core.primitives import check_new_primitive, export_primitive, list_primitives
 from core.progress import Progress
 from core.workspace import Workspace
@@ -142,7 +142,7 @@ def cmd_suggest(args: argparse.Namespace) -> int:
 def cmd_train_primitive(args: argparse.Namespace) -> int:
     if args.steps < 1 and not (args.bc and args.reward is None):
         raise PrimerError("--steps N is required (PPO env steps, at least 1)")
-    if args.candidates < 1:
+    if args.candidates is not None and args.candidates < 1:
         raise PrimerError("--candidates must be at least 1")
     if args.bc and args.reward is None:
         return clone_demonstrations(args)
@@ -202,13 +202,15 @@ def submit_goal_job(ws: Workspace, args: argparse.Namespace) -> Job:
     from core.primitive_job import submit_goal_primitive
 
     cfg = _ppo_config(args, PPOConfig())
-    return submit_goal_primitive(ws, args.name, args.goal, args.steps, cfg, args.candidates)
+    return submit_goal_primitive(
+        ws, args.name, args.goal, args.steps, cfg, args.candidates or DEFAULT_CANDIDATES
+    )
 
 
 def submit_reward_job(ws: Workspace, args: argparse.Namespace) -> Job:
     from core.preference_job import land_ppo_config, submit_reward_primitive
 
-    if args.candidates != 1:
+    if args.candidates is not None and args.candidates != 1:
         raise PrimerError("--candidates is for goal primitives; a reward job keeps its best round")
     cfg = _ppo_config(args, land_ppo_config())
     return submit_reward_primitive(
@@ -386,10 +388,9 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument(
         "--candidates",
         type=int,
-        default=1,
         metavar="K",
         help="train K seeds of --steps each and keep the one its own discriminator scores best "
-        "on validation seeds (one run can be a coin toss for some goals)",
+        f"on validation seeds (default {DEFAULT_CANDIDATES}: one run can be a coin toss; 1 is quickest)",
     )
     p.add_argument("--n-envs", type=int, metavar="K", help="parallel envs (default 16)")
     p.add_argument("--n-steps", type=int, metavar="T", help="steps per env per rollout (default 128)")

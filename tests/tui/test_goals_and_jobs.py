@@ -89,7 +89,7 @@ async def test_train_a_primitive_from_the_dialog(make_app: Callable[..., PrimerA
         await pilot.pause()
         with Workspace.open(ws_path) as ws:
             [job] = list_jobs(ws)
-            assert job.kind == "ppo" and job.name == "stable" and job.total == 2048
+            assert job.kind == "ppo" and job.name == "stable" and job.total == 3 * 2048  # 3 seeds by default
             assert job.config["ppo"]["absorbing"] is None
             assert wait_job(ws, job.id).state == "done"
             assert [p.name for p in list_primitives(ws)] == ["stable"]

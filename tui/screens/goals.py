@@ -22,7 +22,7 @@ from core.evaluate import EvalConfig, evaluate
 from core.goals import list_goals
 from core.jobs import Job, list_jobs, pump, read_events, submit
 from core.labels import label_counts
-from core.ppo import PPOConfig
+from core.ppo import DEFAULT_CANDIDATES, PPOConfig
 from core.primitives import check_new_primitive, list_primitives
 from tui.screens.base import PrimerScreen
 
@@ -47,7 +47,9 @@ class TrainPrimitiveModal(ModalScreen[tuple[str, int, int, bool | None] | None])
             yield Label("PPO env steps (per candidate)")
             yield Input(value="300000", placeholder="PPO env steps", id="prim-steps", type="integer")
             yield Label("candidate seeds: train K, keep the one its own discriminator scores best")
-            yield Input(value="1", placeholder="candidates", id="prim-candidates", type="integer")
+            yield Input(
+                value=str(DEFAULT_CANDIDATES), placeholder="candidates", id="prim-candidates", type="integer"
+            )
             yield Checkbox(
                 "its goal ends episodes (absorbing end; default: obs+action goals)", id="prim-absorbing"
             )
