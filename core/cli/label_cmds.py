@@ -6,6 +6,7 @@ from pathlib import Path
 from core.autolabel import label_auto, label_suggested
 from core.cli.episodes_cmds import open_ws
 from core.cli.output import emit_json, table
+from core.cli.train_cmds import parse_ignore
 from core.effort import effort_summary
 from core.errors import PrimerError
 from core.goals import FEATURES, add_goal, list_goals
@@ -118,6 +119,8 @@ def cmd_label_auto(args: argparse.Namespace) -> int:
         if args.episodes:
             lo, hi = parse_steps(args.episodes)
             episodes = range(lo, hi + 1)
+        if args.ignore and not args.suggested:
+            raise PrimerError("--ignore is for --suggested (random frames do not depend on a model)")
         if args.suggested:
             counts = label_suggested(
                 ws,
@@ -127,6 +130,7 @@ def cmd_label_auto(args: argparse.Namespace) -> int:
                 args.seed,
                 start=args.start,
                 per_round=args.per_round,
+                ignore=parse_ignore(ws, args.ignore) if args.ignore else None,
                 episodes=episodes,
             )
         else:
@@ -226,6 +230,12 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         default=40,
         metavar="N",
         help="with --suggested: frames per round (default 40)",
+    )
+    p.add_argument(
+        "--ignore",
+        metavar="I,J",
+        help="with --suggested: observation components the suggestions ignore (default: as the goal's "
+        "latest discriminator; pass what you will train it with, e.g. 0,1)",
     )
     p.set_defaults(func=cmd_label_auto)
 

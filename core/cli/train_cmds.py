@@ -48,21 +48,24 @@ def finish(job: Job, args: argparse.Namespace) -> int:
     return 0 if job.state == "done" else 1
 
 
+def parse_ignore(ws: Workspace, text: str) -> tuple[int, ...]:
+    """`--ignore I,J`: observation indices, checked against the workspace's env."""
+    try:
+        ignore = tuple(int(i) for i in text.split(","))
+    except ValueError:
+        raise PrimerError(f"--ignore takes observation indices like 0,1, not {text!r}") from None
+    dim = validate_env(ws.env_id, ws.env_kwargs).obs_shape[0]
+    if any(not 0 <= i < dim for i in ignore):
+        raise PrimerError(f"--ignore indices must be in 0..{dim - 1}")
+    return ignore
+
+
 def cmd_train_discriminator(args: argparse.Namespace) -> int:
     with open_ws(args) as ws:
         get_goal(ws, args.goal)
         conf: dict[str, object] = {"goal": args.goal}
         if args.ignore:
-            try:
-                ignore = [int(i) for i in args.ignore.split(",")]
-            except ValueError:
-                raise PrimerError(
-                    f"--ignore takes observation indices like 0,1, not {args.ignore!r}"
-                ) from None
-            dim = validate_env(ws.env_id, ws.env_kwargs).obs_shape[0]
-            if any(not 0 <= i < dim for i in ignore):
-                raise PrimerError(f"--ignore indices must be in 0..{dim - 1}")
-            conf["discriminator"] = {"ignore": ignore}
+            conf["discriminator"] = {"ignore": list(parse_ignore(ws, args.ignore))}
         job = submit(ws, "discriminator", args.goal, conf, total=1)
         job = wait_job(ws, job.id)
         if job.state != "done":

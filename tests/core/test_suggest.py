@@ -77,3 +77,22 @@ def test_suggestions_stay_in_the_episodes_asked_for(ws: Workspace) -> None:
     label_suggested(ws, "stable", "lunarlander:stable", 40, seed=0, start=20, per_round=10, episodes=[2, 3])
     labs = list_labels(ws, "stable")
     assert len(labs) == 40 and {lab.episode for lab in labs} <= {2, 3}
+
+
+def test_label_auto_ignore_needs_suggested(run_cli: Run) -> None:
+    code, _, err = run_cli(
+        "label-auto", "stable", "--preset", "lunarlander:stable", "--count", "4", "--ignore", "0"
+    )
+    assert code == 2 and "--suggested" in err
+    code, _, err = run_cli(
+        "label-auto",
+        "stable",
+        "--preset",
+        "lunarlander:stable",
+        "--count",
+        "4",
+        "--suggested",
+        "--ignore",
+        "x",
+    )
+    assert code == 2 and "indices" in err
