@@ -3,8 +3,8 @@
 It chooses unlabelled frames at random (seeded), balanced between classes where
 the data allows, or, like a person following `primer suggest`, the frames the
 tool suggests round by round, so that headless runs and tests exercise the same
-labelling path as a person in the TUI. Its labels carry the preset as their source, so they are
-never counted as human effort.
+labelling path as a person in the TUI. Its labels carry the preset as their
+source, so they are never counted as human effort.
 """
 
 from collections.abc import Iterable
@@ -104,7 +104,7 @@ def label_suggested(
 
     Random frames of random episodes are mostly far from the goal's boundary; suggestions
     are the close calls (for `stable`, climbing just too fast), which a discriminator needs
-    to draw the boundary where the goal has it (docs/primitives.md, S5)."""
+    to draw the boundary where the goal has it (docs/primitives.md, S6)."""
     from core.suggest import suggest  # suggest imports the discriminator, which is heavy
 
     if count < 1 or per_round < 1:

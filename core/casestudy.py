@@ -45,8 +45,8 @@ class CaseStudyConfig:
     """Goals whose scripted labeller follows `primer suggest` (40 random frames, then rounds
     of 40 suggested ones) instead of labelling balanced random frames: random episodes are
     `stable` only at the spawn point, and only suggestions find the close calls that teach
-    the discriminator "slow" rather than "high up" (stabilize 0.747 -> 0.804 mean of three
-    seeds, docs/primitives.md S5)."""
+    the discriminator "slow" rather than "high up" (the kept stabilize held 0.899 and 0.930
+    on two label draws, against 0.742 and 0.629 with random frames: docs/primitives.md S6)."""
     primitive_steps: int = 300_000
     candidates: int = DEFAULT_CANDIDATES
     """PPO seeds trained per primitive; the best by its own discriminator is kept (one run of

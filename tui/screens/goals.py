@@ -46,12 +46,12 @@ class TrainPrimitiveModal(ModalScreen[tuple[str, int, int, bool | None] | None])
             yield Input(value=self.goal, placeholder="primitive name", id="prim-name")
             yield Label("PPO env steps (per candidate)")
             yield Input(value="300000", placeholder="PPO env steps", id="prim-steps", type="integer")
-            yield Label("candidate seeds: train K, keep the one its own discriminator scores best")
+            yield Label("candidate seeds (K): the one its own discriminator scores best is kept")
             yield Input(
                 value=str(DEFAULT_CANDIDATES), placeholder="candidates", id="prim-candidates", type="integer"
             )
             yield Checkbox(
-                "its goal ends episodes (absorbing end; default: obs+action goals)", id="prim-absorbing"
+                "its goal ends episodes (absorbing end; default for obs+action goals)", id="prim-absorbing"
             )
 
     @on(Input.Submitted)
