@@ -19,12 +19,10 @@ from stable_baselines3 import PPO
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from core.evaluate import EvalConfig, cluster_ci
+from core.evaluate import EvalConfig, cluster_ci, hold_window
 from core.lunar import landed
 from core.presets import load_preset
 from core.stats import wilson
-
-WARMUP, HORIZON = EvalConfig.warmup, EvalConfig.horizon
 
 
 def main() -> None:
@@ -52,12 +50,10 @@ def main() -> None:
             total += float(r)
             done = term or trunc
         if preset is not None:
-            last = len(acts) if preset.uses_action else len(seen)
-            steps = np.arange(WARMUP, min(HORIZON, last))
-            if len(steps):
-                o, a = np.asarray(seen)[steps], np.asarray([*acts, 0])[steps]
+            o, a = hold_window({"obs": seen, "actions": acts}, EvalConfig(), preset.uses_action)
+            if len(o):
                 held.append(int(preset.holds(o, a if preset.uses_action else None).sum()))
-                counted.append(len(steps))
+                counted.append(len(o))
         wins += landed(env, term, obs)
         returns.append(total)
     lo, hi = wilson(wins, args.episodes)
@@ -68,8 +64,9 @@ def main() -> None:
     if preset is not None:
         k, n = np.asarray(held), np.asarray(counted)
         lo, hi = cluster_ci(k, n)
+        window = EvalConfig()
         print(
-            f"{args.preset} held on {k.sum() / n.sum():.3f} of steps {WARMUP}-{HORIZON}"
+            f"{args.preset} held on {k.sum() / n.sum():.3f} of steps {window.warmup}-{window.horizon}"
             f" (95% [{lo:.3f}, {hi:.3f}])"
         )
 

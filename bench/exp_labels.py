@@ -13,7 +13,6 @@ on it. Every attempt is recorded in docs/primitives.md.
 
 import argparse
 import json
-import shutil
 import sys
 from pathlib import Path
 
@@ -21,12 +20,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import numpy as np
 
+from bench._workspace import copy_without_training
 from core.autolabel import label_auto, label_suggested
 from core.discriminator import DiscriminatorConfig, labelled_dataset, train_discriminator
 from core.episodes import list_episodes
 from core.goals import get_goal
 from core.presets import load_preset
-from core.workspace import Workspace
 
 
 def main() -> None:
@@ -46,16 +45,11 @@ def main() -> None:
     ap.add_argument("--random-only", action="store_true", help="label frames of random episodes only")
     args = ap.parse_args()
     ignore = tuple(int(i) for i in args.ignore.split(",") if i)
-    out = Path(args.out)
-    shutil.rmtree(out, ignore_errors=True)
-    shutil.copytree(args.base, out, ignore=shutil.ignore_patterns("jobs", "primitives"))
-    ws = Workspace.open(out)
+    ws = copy_without_training(args.base, args.out)
     goal = get_goal(ws, args.goal)
     preset_name = goal.preset or f"lunarlander:{args.goal}"
     preset = load_preset(preset_name)
     with ws.transaction() as db:
-        db.execute("DELETE FROM primitives")
-        db.execute("DELETE FROM jobs")
         db.execute("DELETE FROM labels WHERE goal_id = ?", (goal.id,))
         db.execute("DELETE FROM discriminators WHERE goal_id = ?", (goal.id,))
     episodes = [e.id for e in list_episodes(ws) if e.policy == "random"] if args.random_only else None

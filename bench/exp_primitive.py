@@ -9,18 +9,17 @@ attempt and its figure is recorded in docs/primitives.md.
 
 import argparse
 import json
-import shutil
 import sys
 from dataclasses import replace
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from bench._workspace import copy_without_training
 from core.discriminator import DiscriminatorConfig, load_discriminator, train_discriminator
 from core.evaluate import EvalConfig, evaluate
 from core.jobs import submit, wait_job
 from core.ppo import PPOConfig
-from core.workspace import Workspace
 
 
 def main() -> None:
@@ -51,13 +50,7 @@ def main() -> None:
     ap.add_argument("--episode-steps", type=int, default=0, help="cut training episodes (0: env's limit)")
     ap.add_argument("--keep-disc", action="store_true", help="use the goal's current discriminator as it is")
     args = ap.parse_args()
-    out = Path(args.out)
-    shutil.rmtree(out, ignore_errors=True)
-    shutil.copytree(args.base, out, ignore=shutil.ignore_patterns("jobs", "primitives"))
-    ws = Workspace.open(out)
-    with ws.transaction() as db:
-        db.execute("DELETE FROM primitives")
-        db.execute("DELETE FROM jobs")
+    ws = copy_without_training(args.base, args.out)
     if args.relabel_all:
         from core.autolabel import label_auto
         from core.goals import get_goal

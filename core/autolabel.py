@@ -54,15 +54,7 @@ def label_auto(
     """Label `count` unlabelled frames of `goal_name` (from `episodes`, default all) by a preset."""
     if count < 1:
         raise PrimerError("--count must be at least 1")
-    preset = load_preset(preset_name)
-    goal = get_goal(ws, goal_name)
-    if preset.env_id and preset.env_id != ws.env_id:
-        raise PrimerError(f"preset {preset_name} is for {preset.env_id}, this workspace is {ws.env_id}")
-    if preset.uses_action and goal.features != "obs+action":
-        raise PrimerError(
-            f"preset {preset_name} judges actions, but goal {goal.name!r} has features "
-            f"{goal.features!r}; create the goal with --features obs+action"
-        )
+    preset = _checked_preset(ws, goal_name, preset_name)
     cand = candidates(ws, goal_name, preset, episodes)
     if len(cand.steps) == 0:
         raise PrimerError(f"no unlabelled frames left for goal {goal_name!r}; record more episodes")
@@ -73,16 +65,48 @@ def label_auto(
     n_neg = min(len(neg), count - n_pos)
     n_pos = min(len(pos), count - n_neg)  # top up from positives when negatives ran short
     chosen = np.concatenate([rng.choice(pos, n_pos, replace=False), rng.choice(neg, n_neg, replace=False)])
-    source = f"preset:{preset_name}"
+    _store(ws, goal_name, preset, cand, chosen)
+    return {"positive": int(n_pos), "negative": int(n_neg), "total": int(n_pos + n_neg)}
+
+
+def _checked_preset(ws: Workspace, goal_name: str, preset_name: str) -> Preset:
+    """The preset, if it can label this goal in this workspace."""
+    preset = load_preset(preset_name)
+    goal = get_goal(ws, goal_name)
+    if preset.env_id and preset.env_id != ws.env_id:
+        raise PrimerError(f"preset {preset_name} is for {preset.env_id}, this workspace is {ws.env_id}")
+    if preset.uses_action and goal.features != "obs+action":
+        raise PrimerError(
+            f"preset {preset_name} judges actions, but goal {goal.name!r} has features "
+            f"{goal.features!r}; create the goal with --features obs+action"
+        )
+    return preset
+
+
+def _store(ws: Workspace, goal_name: str, preset: Preset, cand: Candidates, chosen: np.ndarray) -> None:
+    """Label the `chosen` frames of `cand` by the preset's verdict, one call per episode and value."""
     for episode in np.unique(cand.episodes[chosen]):
         mine = chosen[cand.episodes[chosen] == episode]
         for value in (True, False):
             steps = [int(s) for s in cand.steps[mine][cand.truth[mine] == value]]
             if steps:
-                set_labels(ws, goal_name, int(episode), steps, value, source=source)
+                set_labels(ws, goal_name, int(episode), steps, value, source=f"preset:{preset.name}")
+    goal = get_goal(ws, goal_name)
     if goal.preset is None:
-        set_preset(ws, goal, preset_name)
-    return {"positive": int(n_pos), "negative": int(n_neg), "total": int(n_pos + n_neg)}
+        set_preset(ws, goal, preset.name)
+
+
+def _judged(ws: Workspace, preset: Preset, refs: list[tuple[int, int]]) -> Candidates:
+    """The preset's verdict on (episode, step) frames, reading each episode once."""
+    eps = np.array([e for e, _ in refs], np.int64)
+    steps = np.array([t for _, t in refs], np.int64)
+    truth = np.zeros(len(refs), bool)
+    for episode in np.unique(eps):
+        at = np.flatnonzero(eps == episode)
+        ro = load_rollout(ws, int(episode))
+        acts = ro.actions[steps[at]] if preset.uses_action else None
+        truth[at] = preset.holds(ro.observations[steps[at]], acts)
+    return Candidates(eps, steps, truth)
 
 
 def label_suggested(
@@ -109,7 +133,7 @@ def label_suggested(
 
     if count < 1 or per_round < 1:
         raise PrimerError("--count and --per-round must be at least 1")
-    preset = load_preset(preset_name)
+    preset = _checked_preset(ws, goal_name, preset_name)
     first = min(count, start - len(list_labels(ws, goal_name)))
     counts = {"positive": 0, "negative": 0, "total": 0}
     if first > 0:
@@ -121,12 +145,10 @@ def label_suggested(
         )
         if not picks:
             break
-        for p in picks:
-            ro = load_rollout(ws, p.episode)
-            acts = ro.actions[p.step : p.step + 1] if preset.uses_action else None
-            value = bool(preset.holds(ro.observations[p.step : p.step + 1], acts)[0])
-            set_labels(ws, goal_name, p.episode, [p.step], value, source=f"preset:{preset.name}")
-            counts["positive" if value else "negative"] += 1
+        cand = _judged(ws, preset, [(p.episode, p.step) for p in picks])
+        _store(ws, goal_name, preset, cand, np.arange(len(picks)))
+        counts["positive"] += int(cand.truth.sum())
+        counts["negative"] += int(len(picks) - cand.truth.sum())
         n += len(picks)
         rounds += 1
     counts["total"] = n

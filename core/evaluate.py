@@ -107,7 +107,8 @@ def cluster_ci(k: np.ndarray, n: np.ndarray, resamples: int = 2000) -> tuple[flo
     return (float(np.quantile(rates, 0.025)), float(np.quantile(rates, 0.975)))
 
 
-def _window(e: dict[str, Any], cfg: EvalConfig, with_action: bool) -> tuple[np.ndarray, np.ndarray]:
+def hold_window(e: dict[str, Any], cfg: EvalConfig, with_action: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Observations and actions of episode `e` at the steps a hold rate counts."""
     last = len(e["actions"]) if with_action else len(e["obs"])
     steps = np.arange(cfg.warmup, min(cfg.horizon, last))
     return np.asarray(e["obs"])[steps], np.asarray(e["actions"] + [0])[steps]
@@ -134,7 +135,7 @@ def _goal_scores(
         preset = load_preset(preset_name)
         held, counted = [], []
         for e in episodes:
-            obs, acts = _window(e, cfg, with_action)
+            obs, acts = hold_window(e, cfg, with_action)
             if len(obs):
                 held.append(int(preset.holds(obs, acts if preset.uses_action else None).sum()))
                 counted.append(len(obs))

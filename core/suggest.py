@@ -19,8 +19,8 @@ from core.discriminator import (
     check_trainable,
     ensemble_probs,
     fit_ensemble,
+    get_discriminator_info,
     labelled_dataset,
-    list_discriminators,
     mask_features,
 )
 from core.envs import validate_env
@@ -48,8 +48,11 @@ class Suggestion:
 
 def goal_ignore(ws: Workspace, goal_name: str) -> tuple[int, ...]:
     """Observation components the goal's latest discriminator ignores (none before there is one)."""
-    infos = [d for d in list_discriminators(ws) if d.goal == goal_name]
-    return tuple(max(infos, key=lambda d: d.version).config.get("ignore", ())) if infos else ()
+    get_goal(ws, goal_name)  # an unknown goal is an error, not "ignores nothing"
+    try:
+        return tuple(get_discriminator_info(ws, goal_name).config.get("ignore", ()))
+    except PrimerError:
+        return ()
 
 
 def unlabelled_frames(

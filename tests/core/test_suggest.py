@@ -15,6 +15,7 @@ from core.discriminator import (
     train_discriminator,
 )
 from core.episodes import load_rollout
+from core.errors import PrimerError
 from core.goals import get_goal
 from core.labels import list_labels
 from core.presets import load_preset
@@ -27,6 +28,8 @@ Run = Callable[..., tuple[int, str, str]]
 def test_suggestions_ignore_what_the_discriminator_ignores(ws: Workspace) -> None:
     label_auto(ws, "stable", "lunarlander:stable", 60, seed=0)
     assert goal_ignore(ws, "stable") == ()
+    with pytest.raises(PrimerError, match="nope"):
+        goal_ignore(ws, "nope")
     train_discriminator(ws, "stable", DiscriminatorConfig(max_epochs=20, patience=5, ignore=(0, 1)))
     assert goal_ignore(ws, "stable") == (0, 1)
     x, y, _ = labelled_dataset(ws, get_goal(ws, "stable"))
