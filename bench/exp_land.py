@@ -12,7 +12,6 @@ Every attempt and its figure is recorded in docs/land.md.
 
 import argparse
 import json
-import shutil
 import sys
 import time
 from dataclasses import replace
@@ -20,13 +19,13 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from bench._workspace import copy_demonstrated
 from core.evaluate import EvalConfig, evaluate, run_episodes
 from core.jobs import submit, wait_job
 from core.ppo import make_vec_env, ppo_kwargs
 from core.preference_job import land_ppo_config
 from core.reward_model import RewardConfig, train_reward_model
 from core.stats import wilson
-from core.workspace import Workspace
 
 
 def main() -> None:
@@ -47,14 +46,13 @@ def main() -> None:
     ap.add_argument("--bc-init", action="store_true", help="start PPO from behavioural cloning")
     ap.add_argument("--support-decay", type=float, default=10.0)
     ap.add_argument("--features", default="obs", choices=("obs", "obs+action"))
+    ap.add_argument("--demo-starts", type=float, default=0.0, help="fraction of demonstration starts")
     ap.add_argument("--stochastic", action="store_true", help="also report sampled actions")
     args = ap.parse_args()
-    out = Path(args.out)
-    if out.exists():
-        shutil.rmtree(out)
-    shutil.copytree(args.base, out, ignore=shutil.ignore_patterns("jobs"))
-    ws = Workspace.open(out)
-    cfg = replace(land_ppo_config(), seed=args.seed, absorbing=not args.no_absorbing)
+    ws = copy_demonstrated(args.base, args.out)
+    cfg = replace(
+        land_ppo_config(), seed=args.seed, absorbing=not args.no_absorbing, demo_starts=args.demo_starts
+    )
     t0 = time.monotonic()
     if args.true_reward:
         from stable_baselines3 import PPO

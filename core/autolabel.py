@@ -50,10 +50,13 @@ def label_auto(
     count: int,
     seed: int = 0,
     episodes: Iterable[int] | None = None,
+    noise: float = 0.0,
 ) -> dict[str, int]:
-    """Label `count` unlabelled frames of `goal_name` (from `episodes`, default all) by a preset."""
+    """Label `count` unlabelled frames of `goal_name` (from `episodes`, default all) by a preset;
+    each label is wrong with probability `noise` (a labeller's slips)."""
     if count < 1:
         raise PrimerError("--count must be at least 1")
+    _check_noise(noise)
     preset = _checked_preset(ws, goal_name, preset_name)
     cand = candidates(ws, goal_name, preset, episodes)
     if len(cand.steps) == 0:
@@ -65,8 +68,24 @@ def label_auto(
     n_neg = min(len(neg), count - n_pos)
     n_pos = min(len(pos), count - n_neg)  # top up from positives when negatives ran short
     chosen = np.concatenate([rng.choice(pos, n_pos, replace=False), rng.choice(neg, n_neg, replace=False)])
-    _store(ws, goal_name, preset, cand, chosen)
-    return {"positive": int(n_pos), "negative": int(n_neg), "total": int(n_pos + n_neg)}
+    stored = _store(ws, goal_name, preset, _slips(cand, chosen, noise, seed), chosen)
+    return {"positive": stored, "negative": len(chosen) - stored, "total": len(chosen)}
+
+
+def _check_noise(noise: float) -> None:
+    if not 0.0 <= noise <= 1.0:
+        raise PrimerError(f"a label-noise rate is in [0, 1], not {noise}")
+
+
+def _slips(cand: Candidates, chosen: np.ndarray, noise: float, seed: int) -> Candidates:
+    """`cand` with the verdict on each `chosen` frame flipped with probability `noise` (drawn from
+    a generator of its own, so the frames chosen do not depend on it)."""
+    if noise <= 0:
+        return cand
+    truth = cand.truth.copy()
+    flip = chosen[np.random.default_rng([seed, 104729]).random(len(chosen)) < noise]
+    truth[flip] = ~truth[flip]
+    return Candidates(cand.episodes, cand.steps, truth)
 
 
 def _checked_preset(ws: Workspace, goal_name: str, preset_name: str) -> Preset:
@@ -83,8 +102,9 @@ def _checked_preset(ws: Workspace, goal_name: str, preset_name: str) -> Preset:
     return preset
 
 
-def _store(ws: Workspace, goal_name: str, preset: Preset, cand: Candidates, chosen: np.ndarray) -> None:
-    """Label the `chosen` frames of `cand` by the preset's verdict, one call per episode and value."""
+def _store(ws: Workspace, goal_name: str, preset: Preset, cand: Candidates, chosen: np.ndarray) -> int:
+    """Label the `chosen` frames of `cand` by its verdict, one call per episode and value; the
+    number labelled positive."""
     for episode in np.unique(cand.episodes[chosen]):
         mine = chosen[cand.episodes[chosen] == episode]
         for value in (True, False):
@@ -94,6 +114,7 @@ def _store(ws: Workspace, goal_name: str, preset: Preset, cand: Candidates, chos
     goal = get_goal(ws, goal_name)
     if goal.preset is None:
         set_preset(ws, goal, preset.name)
+    return int(cand.truth[chosen].sum())
 
 
 def _judged(ws: Workspace, preset: Preset, refs: list[tuple[int, int]]) -> Candidates:
@@ -119,6 +140,7 @@ def label_suggested(
     per_round: int = 40,
     ignore: tuple[int, ...] | None = None,
     episodes: Iterable[int] | None = None,
+    noise: float = 0.0,
 ) -> dict[str, int]:
     """Label `count` frames (of `episodes`, default all) as a person following the tool's
     suggestions would: balanced random frames until the goal has `start` labels (there is
@@ -128,16 +150,18 @@ def label_suggested(
 
     Random frames of random episodes are mostly far from the goal's boundary; suggestions
     are the close calls (for `stable`, climbing just too fast), which a discriminator needs
-    to draw the boundary where the goal has it (docs/primitives.md, S6)."""
+    to draw the boundary where the goal has it (docs/primitives.md, S6). Each label is wrong
+    with probability `noise`."""
     from core.suggest import suggest  # suggest imports the discriminator, which is heavy
 
     if count < 1 or per_round < 1:
         raise PrimerError("--count and --per-round must be at least 1")
+    _check_noise(noise)
     preset = _checked_preset(ws, goal_name, preset_name)
     first = min(count, start - len(list_labels(ws, goal_name)))
     counts = {"positive": 0, "negative": 0, "total": 0}
     if first > 0:
-        counts = label_auto(ws, goal_name, preset_name, first, seed=seed, episodes=episodes)
+        counts = label_auto(ws, goal_name, preset_name, first, seed=seed, episodes=episodes, noise=noise)
     n, rounds = counts["total"], 0
     while n < count:
         picks = suggest(
@@ -145,10 +169,11 @@ def label_suggested(
         )
         if not picks:
             break
-        cand = _judged(ws, preset, [(p.episode, p.step) for p in picks])
-        _store(ws, goal_name, preset, cand, np.arange(len(picks)))
-        counts["positive"] += int(cand.truth.sum())
-        counts["negative"] += int(len(picks) - cand.truth.sum())
+        chosen = np.arange(len(picks))
+        cand = _slips(_judged(ws, preset, [(p.episode, p.step) for p in picks]), chosen, noise, seed + n)
+        positive = _store(ws, goal_name, preset, cand, chosen)
+        counts["positive"] += positive
+        counts["negative"] += len(picks) - positive
         n += len(picks)
         rounds += 1
     counts["total"] = n

@@ -10,11 +10,13 @@ demonstrator values it). Its comparisons have source `judge` and count as
 human effort.
 """
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from core.comparisons import store_comparisons
+from core.errors import PrimerError
 from core.previews import Segment
 from core.workspace import Workspace
 
@@ -55,8 +57,31 @@ def learner_segments(
     return segs, runs
 
 
+@dataclass(frozen=True)
+class Teacher:
+    """How the scripted judge answers, after B-Pref's simulated teachers (Lee et al. 2021)."""
+
+    landing_bonus: float = 200.0
+    """Value of a segment that ends in a landing between the flags, on top of its return."""
+    mistake: float = 0.0
+    """Chance of giving the wrong answer (1 inverts every answer)."""
+    discount: float = 1.0
+    """Myopia: a step `k` steps before the segment's end counts `discount**k` (1: all alike)."""
+    skip: float = 0.0
+    """No answer when the two values differ by at most this much (0: only exact ties)."""
+
+    def __post_init__(self) -> None:
+        if not (0.0 <= self.mistake <= 1.0 and 0.0 < self.discount <= 1.0 and self.skip >= 0.0):
+            raise PrimerError("a judge's mistake rate is in [0, 1], its discount in (0, 1], its skip >= 0")
+
+    def value(self, seg: Segment) -> float:
+        r = np.asarray(seg.rewards, dtype=np.float64)
+        weights = self.discount ** np.arange(len(r) - 1, -1, -1)
+        return float((weights * r).sum()) + (self.landing_bonus if seg.landed else 0.0)
+
+
 def judge_value(seg: Segment, landing_bonus: float) -> float:
-    return seg.ret + (landing_bonus if seg.landed else 0.0)
+    return Teacher(landing_bonus).value(seg)
 
 
 def judge(
@@ -65,17 +90,26 @@ def judge(
     rng: np.random.Generator,
     landing_bonus: float = 200.0,
     choose: Any = None,
+    teacher: Teacher | None = None,
 ) -> list[tuple[Segment, Segment]]:
-    """`pairs` judged (better, worse) pairs; `choose(candidates)` picks which pairs to show
-    (default: at random); ties are not judged."""
+    """`pairs` judged (better, worse) pairs; `choose(candidates)` orders the pairs to show
+    (default: at random); pairs the teacher skips are not answered. Mistakes draw from a
+    generator of their own, so a mistake rate changes answers, never which pairs are shown."""
+    teacher = teacher or Teacher(landing_bonus)
     candidates = [(int(i), int(j)) for i, j in rng.integers(0, len(segments), size=(pairs * 4, 2)) if i != j]
+    # Drawn after the candidates, and only when needed: a perfect judge's stream stays as it was.
+    mistakes = np.random.default_rng(int(rng.integers(2**62))) if teacher.mistake > 0 else None
     shown = choose(candidates) if choose is not None else candidates
     out = []
     for i, j in shown:
         a, b = segments[i], segments[j]
-        va, vb = judge_value(a, landing_bonus), judge_value(b, landing_bonus)
-        if va != vb:
-            out.append((a, b) if va > vb else (b, a))
+        va, vb = teacher.value(a), teacher.value(b)
+        if abs(va - vb) <= teacher.skip or va == vb:
+            continue
+        better_first = va > vb
+        if mistakes is not None and mistakes.random() < teacher.mistake:
+            better_first = not better_first
+        out.append((a, b) if better_first else (b, a))
         if len(out) >= pairs:
             break
     return out
@@ -117,3 +151,27 @@ def rule_pairs(
 def store_pairs(ws: Workspace, pairs: list[tuple[Segment, Segment]], source: str, who: str) -> int:
     """Store (better, worse) pairs as comparisons of `source`; returns how many."""
     return store_comparisons(ws, [(b, w, source, who, None) for b, w in pairs], source)
+
+
+QUERIES = ("random", "disagreement")
+"""How the pairs shown to the judge are chosen: at random, or where the reward ensemble's members
+disagree most about which segment is better (Christiano et al. 2017)."""
+
+
+def by_disagreement(model: Any, segments: list[Segment]) -> Any:
+    """A `choose` for `judge`: the candidate pairs ordered by the variance, over the reward model's
+    members, of the predicted probability that the first segment is better."""
+    from core.reward_model import pack
+
+    x, w = pack(segments, max(len(s.actions) for s in segments), True, model.features, model.n_actions)
+    per_step = model.members_reward(x.reshape(-1, x.shape[2])).reshape(len(model.members), *w.shape)
+    values = (per_step * w[None]).sum(axis=2)  # [members, segments]
+
+    def choose(candidates: list[tuple[int, int]]) -> list[tuple[int, int]]:
+        i = np.array([c[0] for c in candidates])
+        j = np.array([c[1] for c in candidates])
+        p = 1.0 / (1.0 + np.exp(-np.clip(values[:, i] - values[:, j], -50, 50)))
+        order = np.argsort(-p.var(axis=0), kind="stable")
+        return [candidates[k] for k in order]
+
+    return choose

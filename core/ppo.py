@@ -8,11 +8,14 @@ range that recording and evaluation never use.
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
+import gymnasium as gym
 from gymnasium.wrappers import TimeLimit
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
+from core.demo_starts import DemoStarts, StartState
 from core.envs import make_env
+from core.errors import PrimerError
 
 DEFAULT_CANDIDATES = 3
 """PPO seeds a goal primitive trains by default, keeping the best by its own discriminator: one
@@ -54,6 +57,10 @@ class PPOConfig:
     episode_steps: int | None = None
     """Cut training episodes after this many steps (SB3 bootstraps the value at the cut, as at
     any time limit); None keeps the env's own limit. Evaluation always uses the env's limit."""
+    demo_starts: float = 0.0
+    """Fraction of training episodes that start from a random state along the demonstrations
+    (`core.demo_starts`); the rest start as the env does. Evaluation always starts as the env
+    does."""
     checkpoint_every: int = 50_000
     """Env steps between checkpoints (a resumed job continues from the last one)."""
     reward: str = "prob"
@@ -83,9 +90,17 @@ class PPOConfig:
         return cls(**values)
 
 
-def make_vec_env(env_id: str, env_kwargs: dict[str, Any], cfg: PPOConfig) -> VecEnv:
+def make_vec_env(
+    env_id: str, env_kwargs: dict[str, Any], cfg: PPOConfig, starts: "list[StartState] | None" = None
+) -> VecEnv:
+    """`cfg.n_envs` training envs; with `cfg.demo_starts` some episodes start from `starts`."""
+    if cfg.demo_starts and not starts:
+        raise PrimerError("demonstration starts need demonstrations: `primer demo`")
+
     def one() -> Monitor:
-        env = make_env(env_id, env_kwargs)
+        env: gym.Env[Any, Any] = make_env(env_id, env_kwargs)
+        if cfg.demo_starts and starts:
+            env = DemoStarts(env, starts, cfg.demo_starts)
         return Monitor(TimeLimit(env, cfg.episode_steps) if cfg.episode_steps else env)
 
     venv = DummyVecEnv([one for _ in range(cfg.n_envs)])

@@ -19,12 +19,16 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from stable_baselines3 import PPO
 
+from core.demo_starts import demonstration_starts
 from core.envs import validate_env
 from core.errors import PrimerError
 from core.evaluate import EvalConfig, run_episodes
 from core.feedback import (
     FEEDBACK_SEED_BASE,
+    QUERIES,
     RULE,
+    Teacher,
+    by_disagreement,
     demonstrated_segments,
     judge,
     learner_segments,
@@ -66,6 +70,8 @@ def submit_reward_primitive(
     `extra` goes into the job's config (feedback and validation episodes)."""
     if steps < 1 or rounds < 1 or judge_pairs < 0 or rule_pairs < 0:
         raise PrimerError("steps and rounds must be at least 1, judged and rule pairs at least 0")
+    if extra.get("query", "random") not in QUERIES:
+        raise PrimerError(f"the judge's pairs are chosen by {' or '.join(QUERIES)}, not {extra['query']!r}")
     info = get_reward_model_info(ws, reward)
     conf = {
         "primitive": name,
@@ -94,11 +100,14 @@ def run_preference_job(ctx: "JobContext") -> dict[str, Any]:
     feedback_episodes = int(conf.get("feedback_episodes", 20))
     segment = int(conf.get("segment", 20))
     val_episodes = int(conf.get("validation_episodes", 20))
+    query = str(conf.get("query", "random"))
+    teacher = Teacher(**conf.get("teacher", {}))
     name = conf["reward"]
     info = get_reward_model_info(ctx.ws, name, conf.get("reward_version"))
     horizon = validate_env(ctx.ws.env_id, ctx.ws.env_kwargs).max_episode_steps or 1000
+    starts = demonstration_starts(ctx.ws) if cfg.demo_starts else None
     venv = LearnedReward(
-        make_vec_env(ctx.ws.env_id, ctx.ws.env_kwargs, cfg),
+        make_vec_env(ctx.ws.env_id, ctx.ws.env_kwargs, cfg, starts),
         load_reward_model(ctx.ws, name, info.version),
         absorbing=bool(cfg.absorbing if cfg.absorbing is not None else True),
         gamma=cfg.gamma,
@@ -153,7 +162,8 @@ def run_preference_job(ctx: "JobContext") -> dict[str, Any]:
                 ctx.ws, sampled, feedback_episodes, FEEDBACK_SEED_BASE + 1000 * r + 100 * cfg.seed, segment
             )
             if pairs:
-                row["judged"] = store_judged(ctx.ws, judge(segs, pairs, rng))
+                choose = by_disagreement(venv.disc, segs) if query == "disagreement" else None
+                row["judged"] = store_judged(ctx.ws, judge(segs, pairs, rng, choose=choose, teacher=teacher))
             if rules:
                 made = rule_pairs(demonstrated_segments(ctx.ws), segs, rules, rng)
                 row["rule_comparisons"] = store_pairs(ctx.ws, made, "rule", RULE)

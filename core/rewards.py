@@ -81,7 +81,9 @@ class LearnedReward(VecEnvWrapper):
             info["env_reward"] = float(env_reward[i])
             if dones[i]:
                 if self.absorbing and not info.get("TimeLimit.truncated", False):
-                    reward[i] += reward[i] * self.tail(int(self._t[i]))
+                    # An episode started along a demonstration had spent part of its limit.
+                    elapsed = int(self._t[i]) + int(info.get("start_step", 0))
+                    reward[i] += reward[i] * self.tail(elapsed)
                 self._t[i] = 0
         self._obs = np.asarray(obs)
         return obs, reward.astype(np.float32), dones, infos

@@ -75,11 +75,23 @@ def load_plan(name: str) -> Plan:
 class ScriptedDemonstrator:
     """Chooses among a session's previews by look-ahead value."""
 
-    def __init__(self, runner: PreviewRunner, plan: Plan, depth: int | None = None, seed: int = 0) -> None:
+    def __init__(
+        self,
+        runner: PreviewRunner,
+        plan: Plan,
+        depth: int | None = None,
+        seed: int = 0,
+        mistake: float = 0.0,
+    ) -> None:
         self.runner, self.plan = runner, plan
         self.depth = plan.depth if depth is None else depth
         if self.depth < 1:
             raise PrimerError("the look-ahead depth must be at least 1")
+        if not 0.0 <= mistake <= 1.0:
+            raise PrimerError(f"a demonstrator's mistake rate is in [0, 1], not {mistake}")
+        self.mistake = mistake
+        """Chance that a choice is another item than the best, drawn uniformly (a person's slip)."""
+        self._slips = np.random.default_rng([seed, 15485863])
         self.controller = CONTROLLERS[plan.controller]
         self.seed = seed
         self._calls = 0
@@ -109,7 +121,11 @@ class ScriptedDemonstrator:
             env.close()
 
     def choose(self, previews: list[Segment]) -> int:
-        return int(np.argmax([self.value(s, self.depth) for s in previews]))
+        best = int(np.argmax([self.value(s, self.depth) for s in previews]))
+        if len(previews) > 1 and self.mistake > 0 and self._slips.random() < self.mistake:
+            other = int(self._slips.integers(len(previews) - 1))
+            return other if other < best else other + 1
+        return best
 
 
 def run_scripted(
@@ -121,8 +137,10 @@ def run_scripted(
     segment: int = 20,
     depth: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    mistake: float = 0.0,
 ) -> dict[str, Any]:
-    """Run `episodes` scripted demonstrations from consecutive reset seeds; a summary."""
+    """Run `episodes` scripted demonstrations from consecutive reset seeds (each choice a slip
+    with probability `mistake`); a summary."""
     from core.episodes import next_seed
 
     if episodes < 1:
@@ -136,7 +154,7 @@ def run_scripted(
     t0 = time.monotonic()
     demos = []
     try:
-        chooser = ScriptedDemonstrator(runner, plan, depth, seed=first)
+        chooser = ScriptedDemonstrator(runner, plan, depth, seed=first, mistake=mistake)
         for k in range(episodes):
             session = DemoSession(ws, menu, segment, seed=first + k, who=who, previewer=runner)
             while not session.done:

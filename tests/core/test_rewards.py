@@ -94,3 +94,20 @@ def test_log_reward_is_floored() -> None:
     assert reward[0] == pytest.approx(np.log(1e-4))  # back at x = 0: not > 0
     _, reward, _, _ = env.step(np.array([1]))
     assert reward[0] == pytest.approx(0.0)
+
+
+class LateLine(Line):
+    """Line whose episodes start 4 steps into the time limit (as a demonstration start does)."""
+
+    def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict]:
+        obs, r, term, trunc, info = super().step(action)
+        return obs, r, term, trunc, {**info, "start_step": 4}
+
+
+def test_absorbing_end_counts_the_steps_a_started_episode_had_spent() -> None:
+    env = DiscriminatorReward(DummyVecEnv([LateLine]), FakeDisc(), absorbing=True, gamma=0.9, horizon=10)  # type: ignore[arg-type]
+    env.reset()
+    for _ in range(3):
+        _, reward, _, _ = env.step(np.array([1]))
+    tail = sum(0.9**k for k in range(1, 4))  # ended at step 4 + 3 of 10: 3 steps left
+    assert reward[0] == pytest.approx(1.0 + tail)
