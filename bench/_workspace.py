@@ -3,6 +3,7 @@
 import shutil
 from pathlib import Path
 
+from core.compare.workspaces import copy_demonstrated
 from core.workspace import Workspace
 
 
@@ -17,15 +18,4 @@ def copy_without_training(base: str | Path, out: str | Path) -> Workspace:
     return ws
 
 
-def copy_demonstrated(base: str | Path, out: str | Path) -> Workspace:
-    """`out` (replaced) as a copy of `base` as it stood after its demonstrations: without `land`
-    and `bc`, reward models, judged and rule comparisons, or jobs; opened."""
-    shutil.rmtree(out, ignore_errors=True)
-    shutil.copytree(base, out, ignore=shutil.ignore_patterns("jobs"))
-    ws = Workspace.open(Path(out))
-    with ws.transaction() as db:
-        db.execute("DELETE FROM primitives WHERE name IN ('land', 'bc')")
-        db.execute("DELETE FROM reward_models")
-        db.execute("DELETE FROM comparisons WHERE source != 'demo'")
-        db.execute("DELETE FROM jobs")
-    return ws
+__all__ = ["copy_demonstrated", "copy_without_training"]

@@ -39,7 +39,7 @@ from core.feedback import (
 from core.jobs import Job, submit
 from core.ppo import PPOConfig, make_vec_env, ppo_kwargs
 from core.primitive_job import PPOProgress
-from core.primitives import PrimitivePolicy, register_primitive
+from core.primitives import PrimitivePolicy, check_new_primitive, register_primitive
 from core.reward_model import RewardConfig, get_reward_model_info, load_reward_model, train_reward_model
 from core.rewards import LearnedReward
 from core.selection import VALIDATION_SEED_BASE
@@ -89,6 +89,25 @@ def submit_reward_primitive(
     return submit(ws, "preference", name, conf, total=steps)
 
 
+def submit_true_reward_primitive(
+    ws: Workspace, name: str, steps: int, rounds: int = 1, cfg: PPOConfig | None = None, **extra: Any
+) -> Job:
+    """Start the job that trains primitive `name` on the env's own reward, in rounds judged and
+    kept like a learned reward's: the reward-engineering anchor, with no feedback at all."""
+    if steps < 1 or rounds < 1:
+        raise PrimerError("steps and rounds must be at least 1")
+    check_new_primitive(ws, name)
+    conf = {
+        "primitive": name,
+        "true_reward": True,
+        "steps": steps,
+        "rounds": rounds,
+        "ppo": (cfg or land_ppo_config()).to_json(),
+        **extra,
+    }
+    return submit(ws, "preference", name, conf, total=steps)
+
+
 def run_preference_job(ctx: "JobContext") -> dict[str, Any]:
     conf = ctx.job.config
     cfg = PPOConfig.from_json(conf.get("ppo", {}))
@@ -102,24 +121,29 @@ def run_preference_job(ctx: "JobContext") -> dict[str, Any]:
     val_episodes = int(conf.get("validation_episodes", 20))
     query = str(conf.get("query", "random"))
     teacher = Teacher(**conf.get("teacher", {}))
-    name = conf["reward"]
-    info = get_reward_model_info(ctx.ws, name, conf.get("reward_version"))
+    true_reward = bool(conf.get("true_reward"))
+    name = str(conf.get("reward", ""))
+    info = None if true_reward else get_reward_model_info(ctx.ws, name, conf.get("reward_version"))
     horizon = validate_env(ctx.ws.env_id, ctx.ws.env_kwargs).max_episode_steps or 1000
     starts = demonstration_starts(ctx.ws) if cfg.demo_starts else None
-    venv = LearnedReward(
-        make_vec_env(ctx.ws.env_id, ctx.ws.env_kwargs, cfg, starts),
-        load_reward_model(ctx.ws, name, info.version),
-        absorbing=bool(cfg.absorbing if cfg.absorbing is not None else True),
-        gamma=cfg.gamma,
-        horizon=horizon,
-    )
+    envs = make_vec_env(ctx.ws.env_id, ctx.ws.env_kwargs, cfg, starts)
+    venv: Any = envs
+    if info is not None:
+        venv = LearnedReward(
+            envs,
+            load_reward_model(ctx.ws, name, info.version),
+            absorbing=bool(cfg.absorbing if cfg.absorbing is not None else True),
+            gamma=cfg.gamma,
+            horizon=horizon,
+        )
     state_path = ctx.dir / "rounds.json"
-    state: dict[str, Any] = {"done": 0, "rounds": [], "reward_version": info.version}
+    state: dict[str, Any] = {"done": 0, "rounds": [], "reward_version": info.version if info else None}
     tb = str(ctx.dir / "tensorboard")
     if state_path.exists():
         state = json.loads(state_path.read_text())
-        info = get_reward_model_info(ctx.ws, name, state["reward_version"])
-        venv.disc = load_reward_model(ctx.ws, name, info.version)
+        if info is not None:
+            info = get_reward_model_info(ctx.ws, name, state["reward_version"])
+            venv.disc = load_reward_model(ctx.ws, name, info.version)
         model = PPO.load(ctx.dir / f"round-{state['done']}.zip", env=venv, device="cpu", tensorboard_log=tb)
     else:
         model = PPO("MlpPolicy", venv, tensorboard_log=tb, **ppo_kwargs(cfg))
@@ -148,14 +172,14 @@ def run_preference_job(ctx: "JobContext") -> dict[str, Any]:
         row: dict[str, Any] = {
             "round": r + 1,
             "steps": int(model.num_timesteps),
-            "reward_version": info.version,
-            "reward_accuracy": info.metrics.get("accuracy"),
+            "reward_version": info.version if info else None,
+            "reward_accuracy": info.metrics.get("accuracy") if info else None,
             "landing": float(np.mean([e["landed"] for e in val])),
             "return": float(np.mean([e["return"] for e in val])),
             "episode_length": float(np.mean([len(e["actions"]) for e in val])),
         }
         model.save(ctx.dir / f"round-{r + 1}.zip")
-        if (pairs or rules) and r < rounds - 1:
+        if info is not None and (pairs or rules) and r < rounds - 1:
             sampled = PrimitivePolicy(model, conf["primitive"], deterministic=False)
             sampled.reset(cfg.seed * 1000 + r)
             segs, _ = learner_segments(
@@ -172,7 +196,7 @@ def run_preference_job(ctx: "JobContext") -> dict[str, Any]:
             row["next_reward_accuracy"] = info.metrics["accuracy"]
         state["rounds"].append(row)
         state["done"] = r + 1
-        state["reward_version"] = info.version
+        state["reward_version"] = info.version if info else None
         state_path.write_text(json.dumps(state, indent=2))
         ctx.progress(
             int(model.num_timesteps), total, force=True, **{k: v for k, v in row.items() if v is not None}
@@ -186,14 +210,14 @@ def run_preference_job(ctx: "JobContext") -> dict[str, Any]:
         ctx.ws,
         kept,
         name=conf["primitive"],
-        kind="reward",
+        kind="true-reward" if true_reward else "reward",
         goal=None,
         disc_id=None,
         job_id=ctx.job.id,
         config={
             "ppo": cfg.to_json(),
             "steps": total,
-            "reward": name,
+            "reward": name if info else "env",
             "reward_version": best["reward_version"],
             "rounds": state["rounds"],
             "kept_round": best["round"],

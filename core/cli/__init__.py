@@ -9,7 +9,16 @@ import sys
 from collections.abc import Sequence
 
 from core import __version__
-from core.cli import casestudy_cmd, demo_cmds, episodes_cmds, label_cmds, reward_cmds, train_cmds, tui_cmd
+from core.cli import (
+    casestudy_cmd,
+    compare_cmd,
+    demo_cmds,
+    episodes_cmds,
+    label_cmds,
+    reward_cmds,
+    train_cmds,
+    tui_cmd,
+)
 from core.errors import PrimerError
 
 
@@ -48,6 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo_cmds.register(sub, common)
     reward_cmds.register(sub, common)
     casestudy_cmd.register(sub, common)
+    compare_cmd.register(sub, common)
     tui_cmd.register(sub, common)
     return parser
 

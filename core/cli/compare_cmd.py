@@ -1,0 +1,62 @@
+"""`primer compare lunarlander`: the method beside its baselines on the same feedback, over seeds."""
+
+import argparse
+import sys
+from pathlib import Path
+
+from core.cli.casestudy_cmd import PhaseProgress
+from core.cli.output import emit_json
+from core.errors import PrimerError
+
+
+def _seeds(text: str) -> tuple[int, ...]:
+    try:
+        return tuple(int(s) for s in text.split(",") if s.strip())
+    except ValueError:
+        raise PrimerError(f"--seeds takes numbers separated by commas, e.g. 0,1,2, not {text!r}") from None
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from core.compare.run import run_compare
+    from core.compare.spec import METHODS, CompareConfig
+
+    methods = tuple(m.strip() for m in args.methods.split(",") if m.strip()) if args.methods else METHODS
+    cfg = CompareConfig(seeds=_seeds(args.seeds), methods=methods)
+    bar = PhaseProgress(False if args.json else None)
+    try:
+        out = run_compare(Path(args.workspace or "data/compare"), cfg, bar)
+    finally:
+        bar.close()
+    if args.json:
+        emit_json(out)
+        return 0
+    for method, s in out["summary"].items():
+        land, samp = s["landing"], s["landing_sampled"]
+        spread = f"[{100 * land['min']:.0f}, {100 * land['max']:.0f}]"
+        print(
+            f"{method:>13}: landing {100 * land['median']:.0f}% {spread}"
+            f"  sampled {100 * samp['median']:.0f}%  feedback {s['feedback_items']['median']:.0f}"
+            f"  PPO steps {s['ppo_steps']['median']:,.0f}  seeds {s['seeds']}"
+        )
+    print(f"results: {args.workspace or 'data/compare'}/results.md and its plots", file=sys.stderr)
+    return 0
+
+
+def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "compare",
+        parents=[common],
+        help="the case study beside DRLHP, DAgger, BC and PPO on the true reward, over seeds (resumes)",
+        description="Run every method on every seed, one workspace each under -w DIR (default "
+        "data/compare), and write DIR/results.json, DIR/results.md and the plots. A stopped run "
+        "resumes without redoing finished methods. Methods that match primer's feedback run primer "
+        "on that seed first.",
+    )
+    p.add_argument("study", choices=("lunarlander",))
+    p.add_argument("--seeds", default="0,1,2", help="pipeline seeds (default 0,1,2)")
+    p.add_argument(
+        "--methods",
+        default=None,
+        help="comma-separated subset of primer,drlhp,drlhp-active,dagger,dagger-4x,bc,ppo-true (default all)",
+    )
+    p.set_defaults(func=cmd_compare)

@@ -1,0 +1,312 @@
+"""Each method of a comparison on one seed, from its workspace to its row.
+
+Every method is judged as the case study judges `land`: rounds, a validation landing rate
+after each, the best round kept (the validation episodes count as feedback), then landing
+success on the unseen evaluation seeds with most likely and with sampled actions.
+"""
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from core.casestudy import CaseStudyConfig, run_casestudy
+from core.errors import PrimerError
+from core.evaluate import EvalConfig, evaluate
+from core.jobs import Job, list_jobs, resume_job, wait_job
+from core.ppo import PPOConfig
+from core.primitives import PrimitiveInfo, get_primitive, list_primitives
+from core.stats import wilson
+from core.workspace import Workspace
+
+from .spec import Feedback, Row, seed_dir
+from .workspaces import copy_demonstrated, fresh
+
+Progress = Callable[[str, int, int], None]
+ENV_ID = "LunarLander-v3"
+
+
+@dataclass(frozen=True)
+class Unit:
+    """One method on one seed: where it runs and what it may use."""
+
+    root: Path
+    seed: int
+    casestudy: CaseStudyConfig
+    progress: Progress
+    primer: Row | None = None
+    """primer's row on this seed (the budget of the baselines that match it)."""
+    dagger_rounds: int = 5
+    expert_depth: int | None = None
+
+    def workspace(self, method: str) -> Path:
+        return seed_dir(self.root, self.seed) / method
+
+    def ppo(self, **changes: Any) -> PPOConfig:
+        from core.preference_job import land_ppo_config
+
+        base = replace(land_ppo_config(), seed=self.seed, **changes).to_json()
+        return PPOConfig.from_json(base | self.casestudy.ppo)
+
+
+def landing_row(
+    ws: Workspace,
+    unit: Unit,
+    method: str,
+    name: str,
+    feedback: Feedback,
+    ppo_steps: int,
+    t0: float,
+    **extra: Any,
+) -> Row:
+    """Evaluate primitive `name` both ways on the unseen seeds and make its row."""
+    n = unit.casestudy.eval_episodes
+    unit.progress(f"seed {unit.seed} {method}: evaluate", 0, 2)
+    det = evaluate(ws, name, EvalConfig(episodes=n))
+    unit.progress(f"seed {unit.seed} {method}: evaluate", 1, 2)
+    sampled = evaluate(ws, name, EvalConfig(episodes=n, deterministic=False))
+    unit.progress(f"seed {unit.seed} {method}: evaluate", 2, 2)
+    k, ks = det["landing"]["landed"], sampled["landing"]["landed"]
+    return Row(
+        method=method,
+        seed=unit.seed,
+        landing=k / n,
+        landing_ci95=wilson(k, n),
+        landing_sampled=ks / n,
+        landing_sampled_ci95=wilson(ks, n),
+        mean_return=float(det["return"]["mean"]),
+        episodes=n,
+        feedback=feedback,
+        ppo_steps=ppo_steps,
+        wall_seconds=round(time.monotonic() - t0, 1),
+        **extra,
+    )
+
+
+def primitive_steps(ws: Workspace, skip: tuple[str, ...] = ()) -> int:
+    """PPO steps of the workspace's goal primitives, every candidate seed counted."""
+    total = 0
+    for p in list_primitives(ws):
+        if p.kind == "goal" and p.name not in skip:
+            total += p.steps * len(p.config.get("candidates") or [None])
+    return total
+
+
+def rounds_curve(prim: PrimitiveInfo, offset: int = 0) -> tuple[tuple[int, float], ...]:
+    return tuple((offset + int(r["steps"]), float(r["landing"])) for r in prim.config.get("rounds", []))
+
+
+def _wait(ws: Workspace, job: Job, phase: str, progress: Progress) -> None:
+    job = wait_job(ws, job.id, on_update=lambda j: progress(phase, j.step, max(j.total, 1)))
+    if job.state != "done":
+        first = job.error.splitlines()[0] if job.error else ""
+        raise PrimerError(f"{phase}: job {job.id} {job.state}: {first}")
+
+
+def _job(ws: Workspace, name: str, start: Callable[[], Job]) -> Job:
+    """The unfinished job that trains `name` (resumed if it stopped), else `start()`."""
+    mine = [j for j in list_jobs(ws) if j.name == name and j.state != "done"]
+    if mine:
+        return resume_job(ws, mine[-1].id) if mine[-1].state in ("failed", "cancelled") else mine[-1]
+    return start()
+
+
+# -- the methods ---------------------------------------------------------------------
+
+
+def run_primer(unit: Unit) -> Row:
+    t0 = time.monotonic()
+    cfg = replace(unit.casestudy, seed=unit.seed)
+    with fresh(unit.workspace("primer"), ENV_ID) as ws:
+        report = run_casestudy(ws, cfg, lambda p, d, n: unit.progress(f"seed {unit.seed} primer: {p}", d, n))
+        land = get_primitive(ws, "land")
+        offset = primitive_steps(ws)
+        feedback = Feedback(
+            labels=report["feedback"]["labels"],
+            demonstration_choices=report["feedback"]["demonstration_choices"],
+            demonstration_comparisons=report["comparisons"]["demo"],
+            judged_pairs=report["comparisons"]["judge"],
+            validation_episodes=len(land.config["rounds"]) * cfg.validation_episodes,
+        )
+        return landing_row(
+            ws,
+            unit,
+            "primer",
+            "land",
+            feedback,
+            offset + int(land.config["steps"]),
+            t0,
+            curve=rounds_curve(land, offset),
+        )
+
+
+def run_bc(unit: Unit) -> Row:
+    t0 = time.monotonic()
+    assert unit.primer is not None
+    with Workspace.open(unit.workspace("primer")) as ws:
+        fb = unit.primer.feedback
+        feedback = Feedback(
+            labels=fb.labels,
+            demonstration_choices=fb.demonstration_choices,
+            demonstration_comparisons=fb.demonstration_comparisons,
+        )
+        return landing_row(
+            ws, unit, "bc", "bc", feedback, primitive_steps(ws), t0, notes="primer's demonstrations"
+        )
+
+
+def run_ppo_true(unit: Unit) -> Row:
+    from core.preference_job import submit_true_reward_primitive
+
+    t0 = time.monotonic()
+    cs = unit.casestudy
+    with fresh(unit.workspace("ppo-true"), ENV_ID) as ws:
+        if "ppo-true" not in {p.name for p in list_primitives(ws)}:
+            job = _job(
+                ws,
+                "ppo-true",
+                lambda: submit_true_reward_primitive(
+                    ws,
+                    "ppo-true",
+                    cs.land_steps,
+                    rounds=cs.land_rounds,
+                    cfg=unit.ppo(demo_starts=0.0),
+                    validation_episodes=cs.validation_episodes,
+                ),
+            )
+            _wait(ws, job, f"seed {unit.seed} ppo-true", unit.progress)
+        prim = get_primitive(ws, "ppo-true")
+        feedback = Feedback(validation_episodes=len(prim.config["rounds"]) * cs.validation_episodes)
+        return landing_row(
+            ws,
+            unit,
+            "ppo-true",
+            "ppo-true",
+            feedback,
+            int(prim.config["steps"]),
+            t0,
+            curve=rounds_curve(prim),
+        )
+
+
+class RandomActions:
+    """Uniform random actions for a batch of observations (the starting policy of DRLHP)."""
+
+    def __init__(self, n: int) -> None:
+        self.n, self.rng = n, np.random.default_rng(0)
+
+    def reset(self, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def act_batch(self, obs: np.ndarray) -> np.ndarray:
+        return self.rng.integers(self.n, size=len(obs))
+
+
+def drlhp_budget(primer: Row) -> int:
+    """All the comparisons primer learned from on that seed: its demonstrations' and the judge's."""
+    return primer.feedback.demonstration_comparisons + primer.feedback.judged_pairs
+
+
+def run_drlhp(unit: Unit, query: str) -> Row:
+    from core.feedback import FEEDBACK_SEED_BASE, judge, learner_segments, store_judged
+    from core.preference_job import submit_reward_primitive
+    from core.reward_model import RewardConfig, list_reward_models, train_reward_model
+
+    t0 = time.monotonic()
+    assert unit.primer is not None
+    method = "drlhp" if query == "random" else "drlhp-active"
+    cs = unit.casestudy
+    budget = drlhp_budget(unit.primer)
+    per_round = budget // cs.land_rounds
+    first = budget - per_round * (cs.land_rounds - 1)
+    with fresh(unit.workspace(method), ENV_ID) as ws:
+        if "drlhp" not in {m.name for m in list_reward_models(ws)}:
+            # The first answers are about the random policy PPO starts from.
+            unit.progress(f"seed {unit.seed} {method}: first judged pairs", 0, 1)
+            segs, _ = learner_segments(
+                ws, RandomActions(4), cs.feedback_episodes, FEEDBACK_SEED_BASE + 999_000 + unit.seed, 20
+            )
+            store_judged(ws, judge(segs, first, np.random.default_rng(unit.seed + 5)))
+            train_reward_model(ws, "drlhp", RewardConfig(sources=("judge",), seed=unit.seed))
+        if method not in {p.name for p in list_primitives(ws)}:
+            job = _job(
+                ws,
+                method,
+                lambda: submit_reward_primitive(
+                    ws,
+                    method,
+                    "drlhp",
+                    cs.land_steps,
+                    rounds=cs.land_rounds,
+                    judge_pairs=per_round,
+                    bc_init=False,
+                    cfg=unit.ppo(demo_starts=0.0),
+                    feedback_episodes=cs.feedback_episodes,
+                    validation_episodes=cs.validation_episodes,
+                    query=query,
+                ),
+            )
+            _wait(ws, job, f"seed {unit.seed} {method}", unit.progress)
+        prim = get_primitive(ws, method)
+        judged = int(ws.query("SELECT COUNT(*) AS n FROM comparisons WHERE source = 'judge'")[0]["n"])
+        feedback = Feedback(
+            judged_pairs=judged, validation_episodes=len(prim.config["rounds"]) * cs.validation_episodes
+        )
+        return landing_row(
+            ws, unit, method, method, feedback, int(prim.config["steps"]), t0, curve=rounds_curve(prim)
+        )
+
+
+def run_dagger(unit: Unit, multiple: int) -> Row:
+    from .dagger import train_dagger
+
+    t0 = time.monotonic()
+    assert unit.primer is not None
+    method = "dagger" if multiple == 1 else f"dagger-{multiple}x"
+    decisions = multiple * unit.primer.feedback.demonstration_choices
+    path = unit.workspace(method)
+    if not (path / "done").exists():
+        copy_demonstrated(unit.workspace("primer"), path).close()
+    with Workspace.open(path) as ws:
+        if method not in {p.name for p in list_primitives(ws)}:
+            train_dagger(
+                ws,
+                method,
+                decisions,
+                unit.dagger_rounds,
+                unit.seed,
+                unit.ppo(),
+                unit.casestudy.validation_episodes,
+                lambda d, n: unit.progress(f"seed {unit.seed} {method}", d, n),
+                depth=unit.expert_depth,
+            )
+            (path / "done").touch()
+        prim = get_primitive(ws, method)
+        feedback = Feedback(
+            expert_decisions=int(prim.config["dagger"]["decisions"]),
+            validation_episodes=len(prim.config["rounds"]) * unit.casestudy.validation_episodes,
+        )
+        return landing_row(
+            ws,
+            unit,
+            method,
+            method,
+            feedback,
+            primitive_steps(ws),
+            t0,
+            notes="expert: the scripted demonstrator",
+        )
+
+
+RUNNERS: dict[str, Callable[[Unit], Row]] = {
+    "primer": run_primer,
+    "drlhp": lambda u: run_drlhp(u, "random"),
+    "drlhp-active": lambda u: run_drlhp(u, "disagreement"),
+    "dagger": lambda u: run_dagger(u, 1),
+    "dagger-4x": lambda u: run_dagger(u, 4),
+    "bc": run_bc,
+    "ppo-true": run_ppo_true,
+}

@@ -1,0 +1,94 @@
+"""The comparison's plots as PNG: landing against PPO steps (median line and min-max band over
+seeds, from each run's validation rounds) and landing against the feedback a person gave."""
+
+from pathlib import Path
+from statistics import median
+
+from .report import feedback_items
+from .spec import METHODS, Row
+
+COLOURS = dict(
+    zip(METHODS, ["#1f77b4", "#d62728", "#ff7f0e", "#2ca02c", "#98df8a", "#9467bd", "#7f7f7f"], strict=True)
+)
+
+
+def curve_band(rows: list[Row]) -> tuple[list[int], list[float], list[float], list[float]]:
+    """Over seeds, at each round: median steps, median, min and max validation landing."""
+    curves = [r.curve for r in rows if r.curve]
+    n = min((len(c) for c in curves), default=0)
+    xs = [int(median(c[k][0] for c in curves)) for k in range(n)]
+    at = [[c[k][1] for c in curves] for k in range(n)]
+    return xs, [median(v) for v in at], [min(v) for v in at], [max(v) for v in at]
+
+
+def plot_all(root: Path, rows: list[Row]) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    paths = []
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for method in METHODS:
+        mine = [r for r in rows if r.method == method]
+        if not mine:
+            continue
+        xs, mid, lo, hi = curve_band(mine)
+        if xs:
+            ax.plot(
+                xs,
+                [100 * v for v in mid],
+                marker="o",
+                color=COLOURS[method],
+                label=f"{method} (n={len(mine)})",
+            )
+            ax.fill_between(
+                xs, [100 * v for v in lo], [100 * v for v in hi], color=COLOURS[method], alpha=0.2
+            )
+        else:  # no PPO rounds: its final landing as a level
+            ax.axhline(
+                100 * median(r.landing for r in mine),
+                color=COLOURS[method],
+                linestyle="--",
+                label=f"{method} (no rounds, final)",
+            )
+    ax.set_xlabel("PPO steps (primitives included)")
+    ax.set_ylabel("validation landing success (%)")
+    ax.set_ylim(-3, 103)
+    ax.set_title("Landing against PPO steps: median and min-max over seeds")
+    ax.legend(fontsize=8, loc="best")
+    ax.grid(alpha=0.3)
+    paths.append(root / "landing-vs-ppo-steps.png")
+    fig.tight_layout()
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for method in METHODS:
+        mine = [r for r in rows if r.method == method]
+        if not mine:
+            continue
+        x = [feedback_items(r) for r in mine]
+        y = [100 * r.landing for r in mine]
+        ax.scatter(x, y, color=COLOURS[method], alpha=0.5)
+        ym = median(y)
+        ax.errorbar(
+            [median(x)],
+            [ym],
+            yerr=[[ym - min(y)], [max(y) - ym]],
+            color=COLOURS[method],
+            marker="D",
+            capsize=4,
+            label=method,
+        )
+    ax.set_xlabel("feedback items a person gave (labels, choices, judged pairs, decisions, episodes watched)")
+    ax.set_ylabel("landing success on unseen seeds (%)")
+    ax.set_ylim(-3, 103)
+    ax.set_title("Landing against feedback: each seed, and median with range")
+    ax.legend(fontsize=8, loc="best")
+    ax.grid(alpha=0.3)
+    paths.append(root / "landing-vs-feedback.png")
+    fig.tight_layout()
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+    return paths

@@ -1,0 +1,121 @@
+"""A comparison's rows as results.json and results.md: every method and seed, and per method the
+median and range over seeds."""
+
+import json
+from dataclasses import asdict
+from pathlib import Path
+from statistics import median
+from typing import Any
+
+from .spec import METHODS, CompareConfig, Row
+
+FEEDBACK_KINDS = (
+    ("labels", "labels"),
+    ("demonstration_choices", "choices"),
+    ("judged_pairs", "judged"),
+    ("expert_decisions", "expert"),
+    ("validation_episodes", "watched"),
+)
+
+
+def feedback_items(row: Row) -> int:
+    """Everything a person gave, one item a label, choice, judged pair, expert decision or
+    validation episode watched (the comparisons a choice implies come with it)."""
+    fb = row.feedback
+    return (
+        fb.labels + fb.demonstration_choices + fb.judged_pairs + fb.expert_decisions + fb.validation_episodes
+    )
+
+
+def summary(rows: list[Row]) -> dict[str, dict[str, Any]]:
+    """Per method: median, min and max over seeds of landing (both ways), return and feedback."""
+    out: dict[str, dict[str, Any]] = {}
+    for method in METHODS:
+        mine = [r for r in rows if r.method == method]
+        if not mine:
+            continue
+
+        def spread(values: list[float]) -> dict[str, float]:
+            return {"median": float(median(values)), "min": float(min(values)), "max": float(max(values))}
+
+        out[method] = {
+            "seeds": [r.seed for r in mine],
+            "landing": spread([r.landing for r in mine]),
+            "landing_sampled": spread([r.landing_sampled for r in mine]),
+            "mean_return": spread([r.mean_return for r in mine]),
+            "feedback_items": spread([float(feedback_items(r)) for r in mine]),
+            "ppo_steps": spread([float(r.ppo_steps) for r in mine]),
+            "wall_seconds": spread([r.wall_seconds for r in mine]),
+        }
+    return out
+
+
+def results(cfg: CompareConfig, rows: list[Row]) -> dict[str, Any]:
+    return {"config": cfg.to_json(), "rows": [r.to_json() for r in rows], "summary": summary(rows)}
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.0f}%"
+
+
+def _with_ci(rate: float, ci: tuple[float, float]) -> str:
+    return f"{_pct(rate)} [{_pct(ci[0])}, {_pct(ci[1])}]"
+
+
+def markdown(cfg: CompareConfig, rows: list[Row]) -> str:
+    n = rows[0].episodes if rows else cfg.casestudy.eval_episodes
+    lines = [
+        "# Comparison on LunarLander-v3",
+        "",
+        f"Seeds {', '.join(map(str, cfg.seeds))}. Landing success on {n} unseen evaluation seeds "
+        "(at rest, not crashed, between the flags), with the policy's most likely actions and, "
+        "beside it, sampled ones; 95% Wilson intervals. Feedback is what a person gave: labels, "
+        "demonstration choices, judged pairs, expert decisions, and validation episodes watched to "
+        "keep the best round. PPO steps include every primitive a method was built from.",
+        "",
+        "## Per method (median [min, max] over seeds)",
+        "",
+        "| method | landing | sampled | return | feedback items | PPO steps |",
+        "|---|---|---|---|---|---|",
+    ]
+    for method, s in summary(rows).items():
+        land, samp, ret = s["landing"], s["landing_sampled"], s["mean_return"]
+        fb, steps = s["feedback_items"], s["ppo_steps"]
+        lines.append(
+            f"| {method} | {_pct(land['median'])} [{_pct(land['min'])}, {_pct(land['max'])}] "
+            f"| {_pct(samp['median'])} [{_pct(samp['min'])}, {_pct(samp['max'])}] "
+            f"| {ret['median']:.0f} [{ret['min']:.0f}, {ret['max']:.0f}] "
+            f"| {fb['median']:.0f} | {steps['median']:,.0f} |"
+        )
+    lines += [
+        "",
+        "## Every run",
+        "",
+        "| method | seed | landing [95%] | sampled [95%] | return | "
+        + " | ".join(h for _, h in FEEDBACK_KINDS)
+        + " | PPO steps | wall s |",
+        "|---|---" + "|---" * (4 + len(FEEDBACK_KINDS) + 2) + "|",
+    ]
+    for r in rows:
+        fb = asdict(r.feedback)
+        lines.append(
+            f"| {r.method} | {r.seed} | {_with_ci(r.landing, r.landing_ci95)} "
+            f"| {_with_ci(r.landing_sampled, r.landing_sampled_ci95)} | {r.mean_return:.0f} | "
+            + " | ".join(str(fb[k]) for k, _ in FEEDBACK_KINDS)
+            + f" | {r.ppo_steps:,} | {r.wall_seconds:.0f} |"
+        )
+    lines += ["", "Plots: landing-vs-ppo-steps.png, landing-vs-feedback.png.", ""]
+    return "\n".join(lines)
+
+
+def write(root: Path, cfg: CompareConfig, rows: list[Row]) -> dict[str, Any]:
+    """results.json, results.md and the plots in `root`; the results."""
+    from .plots import plot_all
+
+    out = results(cfg, rows)
+    for name, text in (("results.json", json.dumps(out, indent=2)), ("results.md", markdown(cfg, rows))):
+        tmp = root / f".{name}.tmp"
+        tmp.write_text(text, encoding="utf-8")
+        tmp.replace(root / name)
+    plot_all(root, rows)
+    return out

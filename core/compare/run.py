@@ -1,0 +1,66 @@
+"""Run a comparison: every method on every seed, primer first (the others take its budget), each
+row stored once finished, so a stopped comparison resumes where it stopped."""
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+from core.errors import PrimerError
+
+from .methods import RUNNERS, Progress, Unit
+from .report import write
+from .spec import NEEDS_PRIMER, CompareConfig, Row, load_row, save_row
+
+
+def run_order(methods: tuple[str, ...]) -> list[str]:
+    """primer first when anything needs it (then it runs even if not asked for), the rest as asked."""
+    rest = [m for m in methods if m != "primer"]
+    need = "primer" in methods or any(m in NEEDS_PRIMER for m in rest)
+    return (["primer"] if need else []) + rest
+
+
+def check_config(root: Path, cfg: CompareConfig) -> None:
+    """A folder holds one comparison: its settings are written once and must match on resume."""
+    path = root / "config.json"
+    mine = json.loads(json.dumps(cfg.to_json()))
+    if path.exists():
+        try:
+            theirs = json.loads(
+                json.dumps(CompareConfig.from_json(json.loads(path.read_text("utf-8"))).to_json())
+            )
+        except (ValueError, TypeError, KeyError) as exc:
+            raise PrimerError(f"{path} is not a comparison's settings ({exc})") from None
+        if {k: v for k, v in theirs.items() if k not in ("seeds", "methods")} != {
+            k: v for k, v in mine.items() if k not in ("seeds", "methods")
+        }:
+            raise PrimerError(f"{root} holds a comparison with other settings; use another folder")
+    root.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(mine, indent=2), encoding="utf-8")
+
+
+def run_compare(root: Path, cfg: CompareConfig, progress: Progress) -> dict[str, Any]:
+    if root.exists() and not root.is_dir():
+        raise PrimerError(f"{root} is a file; a comparison needs a folder")
+    check_config(root, cfg)
+    before = os.environ.get("PRIMER_MAX_JOBS")
+    os.environ["PRIMER_MAX_JOBS"] = before or "2"  # two cores: two jobs at a time, unless told
+    try:
+        rows: list[Row] = []
+        for seed in cfg.seeds:
+            primer: Row | None = None
+            for method in run_order(cfg.methods):
+                row = load_row(root, method, seed)
+                if row is None:
+                    unit = Unit(
+                        root, seed, cfg.casestudy, progress, primer, cfg.dagger_rounds, cfg.expert_depth
+                    )
+                    row = RUNNERS[method](unit)
+                    save_row(root, row)
+                if method == "primer":
+                    primer = row
+                rows.append(row)
+        return write(root, cfg, rows)
+    finally:
+        if before is None:
+            os.environ.pop("PRIMER_MAX_JOBS", None)

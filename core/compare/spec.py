@@ -1,0 +1,150 @@
+"""What a comparison runs: its methods, their budgets, and the row each (method, seed) gives."""
+
+import json
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from core.casestudy import CaseStudyConfig
+from core.errors import PrimerError
+
+METHODS = ("primer", "drlhp", "drlhp-active", "dagger", "dagger-4x", "bc", "ppo-true")
+"""primer: the case study. drlhp: PPO from scratch on a reward learned from a judge's answers on
+random pairs of the learner's own segments, with primer's comparison budget; drlhp-active: the
+same with the pairs the reward ensemble disagrees on most. dagger: the scripted demonstrator
+chooses a primitive at states the learner visits and the learner clones it, with as many
+decisions as primer's demonstrations made (dagger-4x: four times as many). bc: cloning primer's
+demonstrations. ppo-true: PPO on the env's own reward with land's budget, no feedback."""
+
+NEEDS_PRIMER = {"drlhp", "drlhp-active", "dagger", "dagger-4x", "bc"}
+"""Methods whose budget (or data) comes from primer's run on the same seed."""
+
+
+@dataclass(frozen=True)
+class CompareConfig:
+    """One comparison (saved beside its results)."""
+
+    seeds: tuple[int, ...] = (0, 1, 2)
+    """Seeds of the whole pipeline: each seed is one case study and one run of every baseline."""
+    methods: tuple[str, ...] = METHODS
+    """Methods to run (see `METHODS`)."""
+    casestudy: CaseStudyConfig = field(default_factory=CaseStudyConfig)
+    """primer's settings; the baselines take their PPO budget, rounds and evaluation from it."""
+    dagger_rounds: int = 5
+    """DAgger iterations: the first from the expert's own episodes, the rest at the learner's states."""
+    expert_depth: int | None = None
+    """Look-ahead of DAgger's expert (None: the demonstrator's plan, as in primer's demonstrations)."""
+
+    def __post_init__(self) -> None:
+        bad = [m for m in self.methods if m not in METHODS]
+        if bad or not self.methods:
+            raise PrimerError(f"methods are {', '.join(METHODS)}; got {', '.join(bad) or 'none'}")
+        if not self.seeds or any(s < 0 for s in self.seeds) or len(set(self.seeds)) != len(self.seeds):
+            raise PrimerError("seeds are distinct numbers >= 0, e.g. --seeds 0,1,2")
+        if self.dagger_rounds < 1:
+            raise PrimerError("DAgger needs at least one round")
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_json(cls, raw: dict[str, Any]) -> "CompareConfig":
+        cs_known = {f.name for f in fields(CaseStudyConfig)}
+        cs = CaseStudyConfig(**{k: v for k, v in raw.get("casestudy", {}).items() if k in cs_known})
+        return cls(
+            seeds=tuple(raw.get("seeds", (0, 1, 2))),
+            methods=tuple(raw.get("methods", METHODS)),
+            casestudy=cs,
+            dagger_rounds=int(raw.get("dagger_rounds", 5)),
+            expert_depth=raw.get("expert_depth"),
+        )
+
+
+@dataclass(frozen=True)
+class Feedback:
+    """What a person gave (or would have given) a method, by kind."""
+
+    labels: int = 0
+    demonstration_choices: int = 0
+    demonstration_comparisons: int = 0
+    """Comparisons the choices implied (not extra effort: they come with the choices)."""
+    judged_pairs: int = 0
+    expert_decisions: int = 0
+    validation_episodes: int = 0
+    """Episodes watched to keep the best round (a person judging rounds by eye)."""
+
+
+@dataclass(frozen=True)
+class Row:
+    """One method on one seed."""
+
+    method: str
+    seed: int
+    landing: float
+    """Landing success on the unseen evaluation seeds, most likely actions."""
+    landing_ci95: tuple[float, float]
+    landing_sampled: float
+    """The same with sampled actions."""
+    landing_sampled_ci95: tuple[float, float]
+    mean_return: float
+    episodes: int
+    feedback: Feedback
+    ppo_steps: int
+    """PPO steps of the learner and of every primitive it was built from."""
+    wall_seconds: float
+    curve: tuple[tuple[int, float], ...] = ()
+    """(PPO steps, validation landing) after each round, for the learning-curve plot."""
+    notes: str = ""
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_json(cls, raw: dict[str, Any]) -> "Row":
+        return cls(
+            method=str(raw["method"]),
+            seed=int(raw["seed"]),
+            landing=float(raw["landing"]),
+            landing_ci95=(float(raw["landing_ci95"][0]), float(raw["landing_ci95"][1])),
+            landing_sampled=float(raw["landing_sampled"]),
+            landing_sampled_ci95=(
+                float(raw["landing_sampled_ci95"][0]),
+                float(raw["landing_sampled_ci95"][1]),
+            ),
+            mean_return=float(raw["mean_return"]),
+            episodes=int(raw["episodes"]),
+            feedback=Feedback(**{k: int(v) for k, v in raw["feedback"].items()}),
+            ppo_steps=int(raw["ppo_steps"]),
+            wall_seconds=float(raw["wall_seconds"]),
+            curve=tuple((int(s), float(v)) for s, v in raw.get("curve", ())),
+            notes=str(raw.get("notes", "")),
+        )
+
+
+def seed_dir(root: Path, seed: int) -> Path:
+    return root / f"seed-{seed}"
+
+
+def row_path(root: Path, method: str, seed: int) -> Path:
+    return seed_dir(root, seed) / f"{method}.json"
+
+
+def load_row(root: Path, method: str, seed: int) -> Row | None:
+    """The stored row, or None if that method has not finished on that seed."""
+    path = row_path(root, method, seed)
+    if not path.exists():
+        return None
+    try:
+        return Row.from_json(json.loads(path.read_text(encoding="utf-8")))
+    except (ValueError, KeyError, TypeError) as exc:
+        raise PrimerError(
+            f"{path} is not a comparison row ({exc}); remove it to run that method again"
+        ) from None
+
+
+def save_row(root: Path, row: Row) -> None:
+    path = row_path(root, row.method, row.seed)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(row.to_json(), indent=2), encoding="utf-8")
+    tmp.replace(path)

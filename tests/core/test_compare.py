@@ -1,0 +1,79 @@
+"""`primer compare` on tiny budgets: every method writes its row, results and plots; a stopped
+comparison resumes without redoing finished methods."""
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from core.compare.run import run_compare, run_order
+from core.compare.spec import METHODS, CompareConfig, row_path
+from core.errors import PrimerError
+from tests.core.test_casestudy import TINY
+
+CFG = CompareConfig(seeds=(0,), casestudy=replace(TINY, judge_pairs=10), dagger_rounds=2, expert_depth=1)
+
+
+class Stop(Exception):
+    pass
+
+
+def test_every_method_writes_its_row_and_a_stopped_run_resumes(tmp_path: Path) -> None:
+    root = tmp_path / "cmp"
+
+    def stop_at_dagger(phase: str, done: int, total: int) -> None:
+        if "dagger" in phase:
+            raise Stop
+
+    with pytest.raises(Stop):
+        run_compare(root, CFG, stop_at_dagger)
+    finished = {m: row_path(root, m, 0).stat().st_mtime_ns for m in ("primer", "drlhp", "drlhp-active")}
+    assert not row_path(root, "dagger", 0).exists()
+    out = run_compare(root, CFG, lambda *a: None)
+    assert {m: row_path(root, m, 0).stat().st_mtime_ns for m in finished} == finished  # not redone
+    rows = {r["method"]: r for r in out["rows"]}
+    assert set(rows) == set(METHODS)
+    primer = rows["primer"]["feedback"]
+    budget = primer["demonstration_comparisons"] + primer["judged_pairs"]
+    assert rows["drlhp"]["feedback"]["judged_pairs"] == budget  # the same comparisons as primer
+    assert rows["drlhp-active"]["feedback"]["judged_pairs"] == budget
+    assert rows["dagger"]["feedback"]["expert_decisions"] == primer["demonstration_choices"]
+    assert rows["dagger-4x"]["feedback"]["expert_decisions"] == 4 * primer["demonstration_choices"]
+    assert (
+        rows["ppo-true"]["feedback"]["judged_pairs"] == 0 and rows["ppo-true"]["ppo_steps"] == TINY.land_steps
+    )
+    for r in rows.values():
+        assert (
+            0 <= r["landing"] <= 1 and 0 <= r["landing_sampled"] <= 1 and r["episodes"] == TINY.eval_episodes
+        )
+    assert len(rows["primer"]["curve"]) == TINY.land_rounds
+    saved = json.loads((root / "results.json").read_text())
+    assert set(saved["summary"]) == set(METHODS)
+    md = (root / "results.md").read_text()
+    assert all(f"| {m} |" in md for m in METHODS)
+    for png in ("landing-vs-ppo-steps.png", "landing-vs-feedback.png"):
+        assert (root / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_baselines_that_match_primer_run_it_first_and_bad_settings_are_refused(tmp_path: Path) -> None:
+    assert run_order(("ppo-true",)) == ["ppo-true"]
+    assert run_order(("dagger", "ppo-true")) == ["primer", "dagger", "ppo-true"]
+    with pytest.raises(PrimerError, match="methods are"):
+        CompareConfig(methods=("primer", "nope"))
+    with pytest.raises(PrimerError, match="seeds"):
+        CompareConfig(seeds=(0, 0))
+    root = tmp_path / "c"
+    root.mkdir()
+    (root / "config.json").write_text(json.dumps(replace(CFG, dagger_rounds=3).to_json()))
+    with pytest.raises(PrimerError, match="other settings"):
+        run_compare(root, CFG, lambda *a: None)
+
+
+def test_the_cli_refuses_bad_input_with_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from core.cli import main
+
+    assert main(["compare", "lunarlander", "-w", str(tmp_path / "x"), "--seeds", "a,b"]) == 2
+    assert main(["compare", "lunarlander", "-w", str(tmp_path / "x"), "--methods", "primer,magic"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all(line.startswith("primer: error:") for line in err)
