@@ -29,6 +29,7 @@ class PrimerApp(App[None]):
         primitives: list[str] | None = None,
         segment: int = 20,
         seed: int | None = None,
+        compare: Path = Path("data/compare"),
     ) -> None:
         super().__init__()
         self.ws = Workspace.open(workspace)
@@ -37,6 +38,8 @@ class PrimerApp(App[None]):
         self.goal = goal
         self._start = (screen, episode, step)
         self._demo = (primitives or [], segment, seed)
+        self.compare = compare
+        """Folder of the comparison the compare screen shows."""
 
     def on_mount(self) -> None:
         self.push_screen(EpisodesScreen())
@@ -55,6 +58,10 @@ class PrimerApp(App[None]):
             from tui.screens.demo import DemoScreen
 
             self.push_screen(DemoScreen(*self._demo))
+        elif screen == "compare":
+            from tui.screens.compare import CompareScreen
+
+            self.push_screen(CompareScreen(self.compare))
 
     def on_unmount(self) -> None:
         self.frames.close()

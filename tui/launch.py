@@ -14,6 +14,7 @@ def run(
     primitives: list[str] | None = None,
     segment: int = 20,
     seed: int | None = None,
+    compare: Path = Path("data/compare"),
 ) -> int:
     image_cls = image_class(image_protocol)  # must precede App.run()
     from tui.app import PrimerApp
@@ -27,6 +28,7 @@ def run(
         primitives=primitives,
         segment=segment,
         seed=seed,
+        compare=compare,
     )
     app.run()
     return int(app.return_code or 0)

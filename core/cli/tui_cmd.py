@@ -7,6 +7,7 @@ LunarLander-v3 with 20 random episodes, so `make run` opens something to label.
 
 import argparse
 import importlib
+from pathlib import Path
 
 from core.cli.episodes_cmds import record_with_progress
 from core.envs import validate_env
@@ -17,7 +18,7 @@ from core.workspace import Workspace
 DEFAULT_ENV = "LunarLander-v3"
 DEFAULT_EPISODES = 20
 PROTOCOLS = ("auto", "kitty", "sixel", "halfcell", "unicode")
-SCREENS = ("episodes", "label", "goals", "jobs", "demo")
+SCREENS = ("episodes", "label", "goals", "jobs", "demo", "compare")
 
 
 def ensure_default_workspace(root: object) -> None:
@@ -72,6 +73,7 @@ def cmd_tui(args: argparse.Namespace) -> int:
         primitives=primitives,
         segment=args.segment,
         seed=args.seed,
+        compare=Path(args.compare),
     )
     return result
 
@@ -86,6 +88,12 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     )
     p.add_argument("--segment", type=int, default=20, metavar="N", help="steps per choice (demo screen)")
     p.add_argument("--seed", type=int, help="reset seed of the demonstration (demo screen)")
+    p.add_argument(
+        "--compare",
+        metavar="DIR",
+        default="data/compare",
+        help="folder of a `primer compare` run to show (compare screen, C on the goals screen)",
+    )
     p.add_argument(
         "--image-protocol",
         choices=PROTOCOLS,

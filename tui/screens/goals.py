@@ -82,6 +82,7 @@ class GoalsScreen(PrimerScreen[None]):
         Binding("W", "train_reward", "reward from demos"),
         Binding("P", "reward_primitive", "primitive on reward"),
         Binding("J", "jobs", "jobs"),
+        Binding("C", "compare", "comparison"),
         Binding("q,escape", "back", "back"),
     ]
 
@@ -375,6 +376,11 @@ class GoalsScreen(PrimerScreen[None]):
         from tui.screens.jobs import JobsScreen
 
         self.app.push_screen(JobsScreen())
+
+    def action_compare(self) -> None:
+        from tui.screens.compare import CompareScreen
+
+        self.app.push_screen(CompareScreen(self.primer.compare))
 
     def action_back(self) -> None:
         self.app.pop_screen()

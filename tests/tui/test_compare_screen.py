@@ -1,0 +1,68 @@
+"""The compare screen: the per-method table and the terminal plots of a comparison's results."""
+
+from collections.abc import Callable
+from pathlib import Path
+
+from core.compare.report import write
+from core.compare.spec import CompareConfig, Feedback, Row
+from tui.app import PrimerApp
+from tui.screens.compare import ComparePlot, CompareScreen
+from tui.screens.goals import GoalsScreen
+
+
+def row(method: str, seed: int, landing: float, steps: int) -> Row:
+    return Row(
+        method=method,
+        seed=seed,
+        landing=landing,
+        landing_ci95=(max(0.0, landing - 0.05), min(1.0, landing + 0.05)),
+        landing_sampled=landing / 2,
+        landing_sampled_ci95=(0.0, 1.0),
+        mean_return=100.0 * landing,
+        episodes=100,
+        feedback=Feedback(labels=600, demonstration_choices=120, judged_pairs=200 * (method == "primer")),
+        ppo_steps=steps,
+        wall_seconds=60.0,
+        curve=((steps // 2, landing / 2), (steps, landing)) if method != "bc" else (),
+    )
+
+
+def results(folder: Path) -> None:
+    folder.mkdir()
+    rows = [
+        row(m, s, 0.9 - 0.3 * k + 0.02 * s, 1_000_000)
+        for k, m in enumerate(("primer", "drlhp", "bc"))
+        for s in (0, 1, 2)
+    ]
+    write(folder, CompareConfig(methods=("primer", "drlhp", "bc")), rows)
+
+
+async def test_the_table_and_both_plots(make_app: Callable[..., PrimerApp], tmp_path: Path) -> None:
+    results(tmp_path / "cmp")
+    app = make_app(screen="goals", compare=tmp_path / "cmp")
+    async with app.run_test(size=(120, 40)) as pilot:
+        assert isinstance(app.screen, GoalsScreen)
+        await pilot.press("C")
+        await pilot.pause(0.2)
+        assert isinstance(app.screen, CompareScreen)
+        table = app.screen.query_one("#cmp-table")
+        cells = [str(table.get_row_at(i)) for i in range(table.row_count)]  # type: ignore[attr-defined]
+        assert table.row_count == 3 and "primer" in cells[0] and "92%" in cells[0]  # median of 90, 92, 94
+        plot = app.screen.query_one(ComparePlot)
+        assert plot.which == 0 and len(plot.rows) == 9
+        await pilot.press("p")
+        await pilot.pause(0.1)
+        assert plot.which == 1
+        await pilot.press("q")
+        assert isinstance(app.screen, GoalsScreen)
+
+
+async def test_no_comparison_yet_says_how_to_make_one(
+    make_app: Callable[..., PrimerApp], tmp_path: Path
+) -> None:
+    app = make_app(screen="compare", compare=tmp_path / "none")
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.pause(0.2)
+        assert isinstance(app.screen, CompareScreen)
+        note = str(app.screen.query_one("#cmp-note").render())
+        assert "primer compare lunarlander" in note
