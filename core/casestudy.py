@@ -66,6 +66,10 @@ class CaseStudyConfig:
     """Learner episodes cut into segments for the judge, per round."""
     ppo: dict[str, Any] = field(default_factory=dict)
     """PPO settings that override the defaults of every primitive (small budgets for tests)."""
+    mistake: float = 0.0
+    """Chance that the scripted demonstrator or judge answers wrongly (B-Pref's noisy teacher)."""
+    label_noise: float = 0.0
+    """Chance that a scripted label is wrong."""
 
 
 GOALS = {
@@ -132,10 +136,17 @@ class CaseStudy:
                 self.cfg.labels - have,
                 seed=self.cfg.seed + 1,
                 ignore=tuple(IGNORE.get(goal, ())),
+                noise=self.cfg.label_noise,
             )
         elif have < self.cfg.labels:
             label_auto(
-                self.ws, goal, preset, self.cfg.labels - have, seed=self.cfg.seed + 1, episodes=episodes
+                self.ws,
+                goal,
+                preset,
+                self.cfg.labels - have,
+                seed=self.cfg.seed + 1,
+                episodes=episodes,
+                noise=self.cfg.label_noise,
             )
         return {"labels": label_counts(self.ws, goal)["total"], "random_episodes_added": extra_random}
 
@@ -242,6 +253,7 @@ class CaseStudy:
                 need,
                 seed=10_000 + self.cfg.seed * 100 + len(done),
                 progress=lambda k, n: self.progress("demonstrations", k, n),
+                mistake=self.cfg.mistake,
             )
         demos = [d for d in list_demos(self.ws) if d.who == DEMO_WHO and d.state == "ended"]
         self._phase(
@@ -286,6 +298,7 @@ class CaseStudy:
                     cfg=ppo,
                     feedback_episodes=self.cfg.feedback_episodes,
                     validation_episodes=self.cfg.validation_episodes,
+                    teacher={"mistake": self.cfg.mistake},
                 ),
             )
             _wait(self.ws, job, "primitive land", self.progress)

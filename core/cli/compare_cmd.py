@@ -2,6 +2,7 @@
 
 import argparse
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from core.cli.casestudy_cmd import PhaseProgress
@@ -17,11 +18,15 @@ def _seeds(text: str) -> tuple[int, ...]:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
+    from core.casestudy import CaseStudyConfig
     from core.compare.run import run_compare
     from core.compare.spec import METHODS, CompareConfig
 
     methods = tuple(m.strip() for m in args.methods.split(",") if m.strip()) if args.methods else METHODS
-    cfg = CompareConfig(seeds=_seeds(args.seeds), methods=methods)
+    if not 0.0 <= args.mistake <= 1.0:
+        raise PrimerError(f"--mistake is a probability in [0, 1], not {args.mistake}")
+    study = replace(CaseStudyConfig(), mistake=args.mistake)
+    cfg = CompareConfig(seeds=_seeds(args.seeds), methods=methods, casestudy=study)
     bar = PhaseProgress(False if args.json else None)
     try:
         out = run_compare(Path(args.workspace or "data/compare"), cfg, bar)
@@ -58,5 +63,12 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         "--methods",
         default=None,
         help="comma-separated subset of primer,drlhp,drlhp-active,dagger,dagger-4x,bc,ppo-true (default all)",
+    )
+    p.add_argument(
+        "--mistake",
+        type=float,
+        default=0.0,
+        metavar="P",
+        help="chance that the scripted demonstrator, judge and DAgger's expert answer wrongly (default 0)",
     )
     p.set_defaults(func=cmd_compare)

@@ -39,10 +39,10 @@ def split(total: int, parts: int) -> list[int]:
 class Expert:
     """The scripted demonstrator answering one decision at a time."""
 
-    def __init__(self, ws: Workspace, seed: int, depth: int | None = None) -> None:
+    def __init__(self, ws: Workspace, seed: int, depth: int | None = None, mistake: float = 0.0) -> None:
         menu = parse_menu(ws, [p.name for p in list_primitives(ws) if p.kind == "goal"])
         self.runner = PreviewRunner(ws, menu)
-        self.chooser = ScriptedDemonstrator(self.runner, load_plan(PLAN), depth, seed=seed)
+        self.chooser = ScriptedDemonstrator(self.runner, load_plan(PLAN), depth, seed=seed, mistake=mistake)
         self.seed, self.asked = seed, 0
 
     def decide(self, env_seed: int, prefix: np.ndarray) -> Segment:
@@ -94,9 +94,10 @@ def train_dagger(
     validation_episodes: int,
     progress: Callable[[int, int], None],
     depth: int | None = None,
+    mistake: float = 0.0,
 ) -> PrimitiveInfo:
     t0 = time.monotonic()
-    expert = Expert(ws, seed, depth)
+    expert = Expert(ws, seed, depth, mistake)
     answers: list[Segment] = []
     history: list[dict[str, float]] = []
     best: tuple[float, float, int] | None = None

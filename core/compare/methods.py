@@ -205,13 +205,19 @@ class RandomActions:
         return self.rng.integers(self.n, size=len(obs))
 
 
+def n_actions(ws: Workspace) -> int:
+    from core.envs import validate_env
+
+    return validate_env(ws.env_id, ws.env_kwargs).n_actions
+
+
 def drlhp_budget(primer: Row) -> int:
     """All the comparisons primer learned from on that seed: its demonstrations' and the judge's."""
     return primer.feedback.demonstration_comparisons + primer.feedback.judged_pairs
 
 
 def run_drlhp(unit: Unit, query: str) -> Row:
-    from core.feedback import FEEDBACK_SEED_BASE, judge, learner_segments, store_judged
+    from core.feedback import FEEDBACK_SEED_BASE, Teacher, judge, learner_segments, store_judged
     from core.preference_job import submit_reward_primitive
     from core.reward_model import RewardConfig, list_reward_models, train_reward_model
 
@@ -227,9 +233,14 @@ def run_drlhp(unit: Unit, query: str) -> Row:
             # The first answers are about the random policy PPO starts from.
             unit.progress(f"seed {unit.seed} {method}: first judged pairs", 0, 1)
             segs, _ = learner_segments(
-                ws, RandomActions(4), cs.feedback_episodes, FEEDBACK_SEED_BASE + 999_000 + unit.seed, 20
+                ws,
+                RandomActions(n_actions(ws)),
+                cs.feedback_episodes,
+                FEEDBACK_SEED_BASE + 999_000 + unit.seed,
+                20,
             )
-            store_judged(ws, judge(segs, first, np.random.default_rng(unit.seed + 5)))
+            teacher = Teacher(mistake=cs.mistake)
+            store_judged(ws, judge(segs, first, np.random.default_rng(unit.seed + 5), teacher=teacher))
             train_reward_model(ws, "drlhp", RewardConfig(sources=("judge",), seed=unit.seed))
         if method not in {p.name for p in list_primitives(ws)}:
             job = _job(
@@ -247,6 +258,7 @@ def run_drlhp(unit: Unit, query: str) -> Row:
                     feedback_episodes=cs.feedback_episodes,
                     validation_episodes=cs.validation_episodes,
                     query=query,
+                    teacher={"mistake": cs.mistake},
                 ),
             )
             _wait(ws, job, f"seed {unit.seed} {method}", unit.progress)
@@ -282,6 +294,7 @@ def run_dagger(unit: Unit, multiple: int) -> Row:
                 unit.casestudy.validation_episodes,
                 lambda d, n: unit.progress(f"seed {unit.seed} {method}", d, n),
                 depth=unit.expert_depth,
+                mistake=unit.casestudy.mistake,
             )
             (path / "done").touch()
         prim = get_primitive(ws, method)
