@@ -65,3 +65,66 @@ def test_casestudy_needs_lunarlander(tmp_path: Path, capsys: pytest.CaptureFixtu
     Workspace.create(root, "CartPole-v1").close()
     assert main(["casestudy", "lunarlander", "-w", str(root)]) == 2
     assert "needs a LunarLander-v3 workspace" in capsys.readouterr().err
+
+
+def fingerprint(ws: Workspace, report: dict) -> dict:
+    """Everything a seeded run made: labels, primitives' weights, demonstrations, reward models
+    and the figures (not the seconds)."""
+    import hashlib
+
+    import numpy as np
+
+    from core.episodes import load_rollout
+    from core.labels import list_labels
+    from core.primitives import load_policy
+    from core.reward_model import list_reward_models, load_reward_model
+
+    def digest(arrays: list[np.ndarray]) -> str:
+        h = hashlib.sha256()
+        for a in arrays:
+            h.update(np.ascontiguousarray(a).tobytes())
+        return h.hexdigest()[:16]
+
+    def no_seconds(x: object) -> object:
+        if isinstance(x, dict):
+            return {k: no_seconds(v) for k, v in x.items() if "seconds" not in k}
+        if isinstance(x, list):
+            return [no_seconds(v) for v in x]
+        return x
+
+    out: dict = {"figures": no_seconds(report)}
+    for goal in ("stable", "left", "right", "off"):
+        out[f"labels {goal}"] = [(x.episode, x.step, x.positive) for x in list_labels(ws, goal)]
+    for p in list_primitives(ws):
+        weights = load_policy(ws, p.name).model.policy.state_dict()
+        out[f"primitive {p.name}"] = digest([t.numpy() for t in weights.values()])
+    out["demonstrations"] = [
+        digest([load_rollout(ws, d.episode_id).actions]) for d in list_demos(ws) if d.episode_id
+    ]
+    for m in list_reward_models(ws):
+        model = load_reward_model(ws, m.name, m.version)
+        out[f"reward {m.name} v{m.version}"] = digest(
+            [t.numpy() for n in model.members for t in n.state_dict().values()]
+        )
+    return out
+
+
+def test_a_seeded_run_is_reproduced_exactly(tmp_path: Path) -> None:
+    """Two runs of the same seed, one stopped and resumed: the same labels, primitives,
+    demonstrations, reward models and figures."""
+    prints = []
+    for k, stop in enumerate(("primitive drop", None)):
+        root = tmp_path / f"cs{k}"
+
+        def stopper(phase: str, done: int, total: int, stop: str | None = stop) -> None:
+            if phase == stop and done > 0:
+                raise Stop
+
+        if stop:
+            with Workspace.create(root, "LunarLander-v3") as ws, pytest.raises(Stop):
+                run_casestudy(ws, TINY, stopper)
+        with Workspace.open(root) if root.exists() else Workspace.create(root, "LunarLander-v3") as ws:
+            prints.append(fingerprint(ws, run_casestudy(ws, TINY, lambda *a: None)))
+    assert prints[0].keys() == prints[1].keys()
+    for key in prints[0]:
+        assert prints[0][key] == prints[1][key], key
