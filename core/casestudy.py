@@ -55,10 +55,10 @@ class CaseStudyConfig:
     demonstrations: int = 8
     land_steps: int = 1_000_000
     land_rounds: int = 5
-    judge_pairs: int = 200
-    """Learner segment pairs the scripted judge compares between rounds (human effort, counted).
-    Without them `land` landed 100% on one workspace and 45% on another; with them 100% on both
-    (docs/land.md)."""
+    judge_pairs: int = 50
+    """Learner segment pairs the scripted judge compares between rounds (human effort, counted):
+    200 in all over 5 rounds. With half the training episodes started along the demonstrations
+    (`land_ppo_config`) they were enough where 800 had been needed (docs/land.md J1)."""
     eval_episodes: int = 100
     validation_episodes: int = 20
     """Validation episodes a round of `land` is judged by (the best round is kept)."""

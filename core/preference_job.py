@@ -50,8 +50,10 @@ if TYPE_CHECKING:
 
 
 def land_ppo_config() -> PPOConfig:
-    """rl-zoo's LunarLander settings: a whole task, with the 1M-step budget they are tuned for."""
-    return replace(PPOConfig(), n_steps=1024, absorbing=True)
+    """rl-zoo's LunarLander settings: a whole task, with the 1M-step budget they are tuned for;
+    half the training episodes start along the demonstrations (with 200 judged pairs in all,
+    `land` landed 100/100 with them and never left the hover without them: docs/land.md J0, J1)."""
+    return replace(PPOConfig(), n_steps=1024, absorbing=True, demo_starts=0.5)
 
 
 def submit_reward_primitive(
@@ -121,6 +123,7 @@ def run_preference_job(ctx: "JobContext") -> dict[str, Any]:
     val_episodes = int(conf.get("validation_episodes", 20))
     query = str(conf.get("query", "random"))
     teacher = Teacher(**conf.get("teacher", {}))
+    stop_at = conf.get("stop_at")  # stop after a round whose validation landing reaches it (None: never)
     true_reward = bool(conf.get("true_reward"))
     name = str(conf.get("reward", ""))
     info = None if true_reward else get_reward_model_info(ctx.ws, name, conf.get("reward_version"))
@@ -179,7 +182,9 @@ def run_preference_job(ctx: "JobContext") -> dict[str, Any]:
             "episode_length": float(np.mean([len(e["actions"]) for e in val])),
         }
         model.save(ctx.dir / f"round-{r + 1}.zip")
-        if info is not None and (pairs or rules) and r < rounds - 1:
+        # A person watching the rounds stops once the validation episodes land well enough.
+        reached = stop_at is not None and row["landing"] >= stop_at
+        if info is not None and (pairs or rules) and r < rounds - 1 and not reached:
             sampled = PrimitivePolicy(model, conf["primitive"], deterministic=False)
             sampled.reset(cfg.seed * 1000 + r)
             segs, _ = learner_segments(
@@ -201,6 +206,8 @@ def run_preference_job(ctx: "JobContext") -> dict[str, Any]:
         ctx.progress(
             int(model.num_timesteps), total, force=True, **{k: v for k, v in row.items() if v is not None}
         )
+        if reached:
+            break
     if ctx.cancel_requested:
         return {"steps": int(model.num_timesteps), "rounds": state["rounds"]}
     best = max(state["rounds"], key=lambda x: (x["landing"], x["return"]))
@@ -216,7 +223,8 @@ def run_preference_job(ctx: "JobContext") -> dict[str, Any]:
         job_id=ctx.job.id,
         config={
             "ppo": cfg.to_json(),
-            "steps": total,
+            "steps": int(model.num_timesteps),
+            "planned_steps": total,
             "reward": name if info else "env",
             "reward_version": best["reward_version"],
             "rounds": state["rounds"],

@@ -216,6 +216,10 @@ def submit_reward_job(ws: Workspace, args: argparse.Namespace) -> Job:
     if args.candidates is not None and args.candidates != 1:
         raise PrimerError("--candidates is for goal primitives; a reward job keeps its best round")
     cfg = _ppo_config(args, land_ppo_config())
+    if args.demo_starts is not None:
+        if not 0.0 <= args.demo_starts <= 1.0:
+            raise PrimerError(f"--demo-starts is a fraction in [0, 1], not {args.demo_starts}")
+        cfg = replace(cfg, demo_starts=args.demo_starts)
     return submit_reward_primitive(
         ws,
         args.name,
@@ -370,6 +374,14 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     )
     p.add_argument(
         "--judge-pairs", type=int, default=0, metavar="P", help="with --reward: judged pairs per round"
+    )
+    p.add_argument(
+        "--demo-starts",
+        type=float,
+        default=None,
+        metavar="F",
+        help="with --reward: fraction of training episodes that start at a random state along the"
+        " demonstrations (default 0.5)",
     )
     p.add_argument(
         "--rule-pairs",

@@ -30,7 +30,7 @@ class RewardPrimitiveModal(ModalScreen[RewardJob | None]):
             yield Label("rounds (the best one on validation seeds is kept)")
             yield Input("5", id="rw-rounds", type="integer")
             yield Label("judged learner pairs per round (scripted judge; 0: none)")
-            yield Input("200", id="rw-pairs", type="integer")
+            yield Input("50", id="rw-pairs", type="integer")
             yield Checkbox("start PPO from behavioural cloning of the demonstrations", True, id="rw-bc")
 
     def action_start(self) -> None:
