@@ -47,6 +47,7 @@ def main() -> None:
     ap.add_argument("--support-decay", type=float, default=10.0)
     ap.add_argument("--features", default="obs", choices=("obs", "obs+action"))
     ap.add_argument("--demo-starts", type=float, default=0.0, help="fraction of demonstration starts")
+    ap.add_argument("--query", default="random", choices=("random", "disagreement"))
     ap.add_argument("--stochastic", action="store_true", help="also report sampled actions")
     args = ap.parse_args()
     ws = copy_demonstrated(args.base, args.out)
@@ -107,6 +108,7 @@ def main() -> None:
         "judge_pairs": args.judge_pairs if "judge" in rcfg.sources else 0,
         "feedback_episodes": args.feedback_episodes,
         "bc_init": args.bc_init,
+        "query": args.query,
         "reward_config": rcfg.to_json(),
         "ppo": cfg.to_json(),
     }
