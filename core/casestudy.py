@@ -20,7 +20,7 @@ from core.demos import list_demos
 from core.discriminator import get_discriminator_info, list_discriminators
 from core.episodes import list_episodes, record
 from core.errors import PrimerError
-from core.evaluate import EvalConfig, evaluate
+from core.evaluate import EvalConfig, evaluate, evaluate_both
 from core.goals import add_goal, list_goals
 from core.jobs import Job, list_jobs, resume_job, submit, wait_job
 from core.labels import label_counts
@@ -325,9 +325,10 @@ class CaseStudy:
         out = {}
         for name in ("land", "bc"):
             self.progress(f"evaluate {name}", 0, 1)
-            r = evaluate(self.ws, name, EvalConfig(episodes=self.cfg.eval_episodes))
+            r = evaluate_both(self.ws, name, EvalConfig(episodes=self.cfg.eval_episodes))
             out[name] = {
                 "landing": r["landing"],
+                "landing_sampled": r["sampled"]["landing"],
                 "return": r["return"],
                 "episode_length": r["episode_length"],
             }

@@ -6,7 +6,7 @@ use. Hold rate is the fraction of steps in [warmup, horizon) at which the
 goal's preset predicate holds, averaged per episode.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -94,6 +94,15 @@ def evaluate(ws: Workspace, name: str, cfg: EvalConfig | None = None) -> dict[st
         k = sum(e["landed"] for e in episodes)
         lo, hi = wilson(k, cfg.episodes)
         report["landing"] = {"rate": k / cfg.episodes, "landed": k, "ci95": [lo, hi]}
+    return report
+
+
+def evaluate_both(ws: Workspace, name: str, cfg: EvalConfig | None = None) -> dict[str, Any]:
+    """`evaluate` with the most likely actions, and under "sampled" the same with sampled actions
+    (SB3's `predict` samples by default, and a policy can land 99% one way and 54% the other)."""
+    cfg = replace(cfg or EvalConfig(), deterministic=True)
+    report = evaluate(ws, name, cfg)
+    report["sampled"] = evaluate(ws, name, replace(cfg, deterministic=False))
     return report
 
 

@@ -52,10 +52,10 @@ def cmd_casestudy(args: argparse.Namespace) -> int:
         extra = ", ".join(f"{k} {v}" for k, v in p.items() if k not in ("phase", "seconds", "rounds"))
         print(f"{p['phase']:>22}: {p['seconds']:.0f}s  {extra}")
     for name in ("land", "bc"):
-        lnd = report[name]["landing"]
+        lnd, smp = report[name]["landing"], report[name]["landing_sampled"]
         print(
             f"{name}: landing {lnd['rate']:.2f} [{lnd['ci95'][0]:.2f}, {lnd['ci95'][1]:.2f}]"
-            " on 100 unseen seeds"
+            f" on 100 unseen seeds with its most likely actions, {smp['rate']:.2f} sampling them"
         )
     print(f"wall time {report['wall_seconds']}s", file=sys.stderr)
     return 0

@@ -5,6 +5,7 @@ import json
 import sys
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 from core.cli.episodes_cmds import open_ws
 from core.cli.output import emit_json, table
@@ -298,16 +299,25 @@ def cmd_primitives(args: argparse.Namespace) -> int:
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
+    from core.evaluate import evaluate_both
+
     cfg = EvalConfig(episodes=args.episodes, deterministic=not args.stochastic)
     if args.seed is not None:
         cfg = replace(cfg, seed=args.seed)
     with open_ws(args) as ws:
-        report = evaluate(ws, args.name, cfg)
+        report = evaluate(ws, args.name, cfg) if args.stochastic else evaluate_both(ws, args.name, cfg)
     if args.json:
         emit_json(report)
         return 0
+    print_eval(args.name, report, "most likely actions" if not args.stochastic else "sampled actions")
+    if "sampled" in report:
+        print_eval(args.name, report["sampled"], "sampled actions")
+    return 0
+
+
+def print_eval(name: str, report: dict[str, Any], how: str) -> None:
     r = report["return"]
-    print(f"{args.name}: {report['episodes']} episodes, seeds {report['seeds'][0]}..{report['seeds'][1]}")
+    print(f"{name}: {report['episodes']} episodes, seeds {report['seeds'][0]}..{report['seeds'][1]}, {how}")
     print(f"  return           {r['mean']:8.1f}  [{r['ci95'][0]:.1f}, {r['ci95'][1]:.1f}]")
     if "discriminator_score" in report:
         d = report["discriminator_score"]
@@ -321,7 +331,6 @@ def cmd_eval(args: argparse.Namespace) -> int:
     if "landing" in report:
         lnd = report["landing"]
         print(f"  landing success  {lnd['rate']:8.3f}  [{lnd['ci95'][0]:.3f}, {lnd['ci95'][1]:.3f}]")
-    return 0
 
 
 def cmd_export(args: argparse.Namespace) -> int:
