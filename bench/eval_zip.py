@@ -1,4 +1,7 @@
-"""Landing success of an exported SB3 zip, outside Primer: `PPO.load` + `predict` on unseen seeds.
+"""Landing success of an exported SB3 zip, as SB3 would act it: `predict` on unseen seeds.
+
+The zip is read without unpickling (`core.policy_store.read_sb3_zip`), so a zip
+from anywhere can be scored safely; the policy is the one `PPO.load` would give.
 
     python bench/eval_zip.py land.zip [--episodes 100] [--seed 1000000] [--stochastic]
         [--preset lunarlander:stable]
@@ -15,12 +18,12 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
-from stable_baselines3 import PPO
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from core.evaluate import EvalConfig, cluster_ci, hold_window
 from core.lunar import landed
+from core.policy_store import read_sb3_zip
 from core.presets import load_preset
 from core.stats import wilson
 
@@ -35,8 +38,8 @@ def main() -> None:
     args = ap.parse_args()
     preset = load_preset(args.preset) if args.preset else None
     held, counted = [], []
-    model = PPO.load(args.zip, device="cpu")
     env = gym.make("LunarLander-v3")
+    model = read_sb3_zip(Path(args.zip), (env.observation_space, env.action_space))
     wins, returns = 0, []
     for i in range(args.episodes):
         obs, _ = env.reset(seed=args.seed + i)

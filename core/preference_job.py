@@ -33,6 +33,7 @@ from core.feedback import (
     store_pairs,
 )
 from core.jobs import Job, submit
+from core.policy_store import load_ppo, save_policy
 from core.ppo import PPOConfig, make_vec_env, ppo_kwargs
 from core.primitive_job import PPOProgress
 from core.primitives import PrimitivePolicy, register_primitive
@@ -111,7 +112,7 @@ def run_preference_job(ctx: "JobContext") -> dict[str, Any]:
         state = json.loads(state_path.read_text())
         info = get_reward_model_info(ctx.ws, name, state["reward_version"])
         venv.disc = load_reward_model(ctx.ws, name, info.version)
-        model = PPO.load(ctx.dir / f"round-{state['done']}.zip", env=venv, device="cpu", tensorboard_log=tb)
+        model = load_ppo(ctx.dir / f"round-{state['done']}", env=venv, tensorboard_log=tb)
     else:
         model = PPO("MlpPolicy", venv, tensorboard_log=tb, **ppo_kwargs(cfg))
         if conf.get("bc_init"):
@@ -145,7 +146,7 @@ def run_preference_job(ctx: "JobContext") -> dict[str, Any]:
             "return": float(np.mean([e["return"] for e in val])),
             "episode_length": float(np.mean([len(e["actions"]) for e in val])),
         }
-        model.save(ctx.dir / f"round-{r + 1}.zip")
+        save_policy(model, ctx.dir / f"round-{r + 1}", optimizer=True)
         if (pairs or rules) and r < rounds - 1:
             sampled = PrimitivePolicy(model, conf["primitive"], deterministic=False)
             sampled.reset(cfg.seed * 1000 + r)
@@ -170,7 +171,7 @@ def run_preference_job(ctx: "JobContext") -> dict[str, Any]:
     if ctx.cancel_requested:
         return {"steps": int(model.num_timesteps), "rounds": state["rounds"]}
     best = max(state["rounds"], key=lambda x: (x["landing"], x["return"]))
-    kept = PPO.load(ctx.dir / f"round-{best['round']}.zip", device="cpu")
+    kept = load_ppo(ctx.dir / f"round-{best['round']}", env=venv)
     seconds = time.monotonic() - t0 + float(conf.get("seconds_before", 0.0))
     prim = register_primitive(
         ctx.ws,

@@ -8,7 +8,6 @@ with its own checkpoint folder) and keeps the best (`core.selection`).
 """
 
 import json
-import os
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -21,8 +20,10 @@ from stable_baselines3.common.callbacks import BaseCallback
 from core.discriminator import Discriminator, get_discriminator_info
 from core.envs import validate_env
 from core.errors import PrimerError
+from core.fileio import write_bytes_atomic
 from core.goals import get_goal
 from core.jobs import Job, submit
+from core.policy_store import load_ppo, save_policy
 from core.ppo import DEFAULT_CANDIDATES, PPOConfig, make_vec_env, ppo_kwargs
 from core.primitives import PrimitivePolicy, register_primitive
 from core.rewards import DiscriminatorReward
@@ -67,10 +68,8 @@ class PPOProgress(BaseCallback):
 
 
 def save_checkpoint(model: PPO, ckpt: Path) -> None:
-    ckpt.mkdir(parents=True, exist_ok=True)
-    model.save(ckpt / "model.tmp.zip")
-    os.replace(ckpt / "model.tmp.zip", ckpt / "model.zip")
-    (ckpt / "state.json").write_text(json.dumps({"num_timesteps": int(model.num_timesteps)}))
+    save_policy(model, ckpt, optimizer=True)
+    write_bytes_atomic(ckpt / "state.json", json.dumps({"num_timesteps": int(model.num_timesteps)}).encode())
 
 
 def submit_goal_primitive(
@@ -169,7 +168,7 @@ def _train(
     done = 0
     if (ckpt / "state.json").exists():
         done = int(json.loads((ckpt / "state.json").read_text())["num_timesteps"])
-        model = PPO.load(ckpt / "model.zip", env=venv, device="cpu", tensorboard_log=tb)
+        model = load_ppo(ckpt, env=venv, tensorboard_log=tb)
     else:
         model = PPO("MlpPolicy", venv, tensorboard_log=tb, **ppo_kwargs(cfg))
     ctx.progress(offset + done, grand_total, force=True)

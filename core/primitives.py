@@ -1,12 +1,12 @@
 """Behavioral primitives: trained PPO policies, their storage, use and export.
 
-A primitive acts in the env's own action space, so its SB3 zip is usable
-outside Primer. Sampling goes through a numpy generator of its own (not
-torch's global one), so a recording with a seed can be repeated exactly.
+A primitive acts in the env's own action space, so its exported SB3 zip is
+usable outside Primer; inside, it is kept in `core.policy_store`'s pickle-free
+form. Sampling goes through a numpy generator of its own (not torch's global
+one), so a recording with a seed can be repeated exactly.
 """
 
 import json
-import shutil
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -16,8 +16,11 @@ import numpy as np
 import torch
 from stable_baselines3 import PPO
 
+from core.envs import make_env
 from core.errors import PrimerError
+from core.fileio import check_output, write_bytes_atomic, write_with
 from core.goals import check_name, get_goal
+from core.policy_store import Spaces, export_zip, load_ppo, save_policy, stored
 from core.workspace import Workspace
 
 
@@ -91,9 +94,8 @@ def register_primitive(
     rel = f"models/primitives/{name}"
     directory = ws.path(rel)
     directory.mkdir(parents=True, exist_ok=True)
-    model.save(directory / "model.tmp.zip")
-    (directory / "model.tmp.zip").replace(directory / "model.zip")
-    (directory / "config.json").write_text(json.dumps(config, indent=2))
+    save_policy(model, directory)
+    write_bytes_atomic(directory / "config.json", json.dumps(config, indent=2).encode())
     goal_id = get_goal(ws, goal).id if goal else None
     with ws.transaction() as db:
         db.execute(
@@ -140,19 +142,30 @@ class PrimitivePolicy:
         return int(self.act_batch(np.asarray(obs)[None])[0])
 
 
+def env_spaces(ws: Workspace) -> Spaces:
+    env = make_env(ws.env_id, ws.env_kwargs)
+    try:
+        return env.observation_space, env.action_space
+    finally:
+        env.close()
+
+
+def load_model(ws: Workspace, info: PrimitiveInfo) -> PPO:
+    directory = ws.path(info.path)
+    # A primitive saved by an older Primer has only an SB3 zip, read against the env's spaces.
+    return load_ppo(directory, spaces_=None if stored(directory) else env_spaces(ws))
+
+
 def load_policy(ws: Workspace, name: str, deterministic: bool = False) -> PrimitivePolicy:
     info = get_primitive(ws, name)
-    model = PPO.load(ws.path(info.path) / "model.zip", device="cpu")
-    return PrimitivePolicy(model, info.name, deterministic, info)
+    return PrimitivePolicy(load_model(ws, info), info.name, deterministic, info)
 
 
-def export_primitive(ws: Workspace, name: str, out: Path) -> PrimitiveInfo:
+def export_primitive(ws: Workspace, name: str, out: Path, force: bool = False) -> PrimitiveInfo:
     info = get_primitive(ws, name)
-    out = Path(out)
+    out = check_output(out, force, ws.root)
     if out.suffix != ".zip":
         raise PrimerError(f"--out must end in .zip (SB3 adds it otherwise): {out}")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp")
-    shutil.copyfile(ws.path(info.path) / "model.zip", tmp)
-    tmp.replace(out)
+    model = load_model(ws, info)
+    write_with(out, lambda fh: export_zip(model, fh))
     return info

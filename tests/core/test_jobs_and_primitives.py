@@ -107,7 +107,7 @@ def test_cancel_then_resume(trained: Workspace) -> None:
     assert list_primitives(trained) == []
     with pytest.raises(PrimerError, match="already cancelled"):
         cancel_job(trained, job.id)
-    assert trained.path(f"jobs/{job.id}/checkpoint/model.zip").exists()
+    assert trained.path(f"jobs/{job.id}/checkpoint/policy.json").exists()
 
 
 def test_queued_jobs_wait_for_a_slot(trained: Workspace) -> None:

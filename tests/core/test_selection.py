@@ -81,7 +81,7 @@ def test_resume_skips_finished_candidates(trained: Workspace) -> None:
     wait_until(lambda: second.exists())
     os.kill(get_job(trained, job.id).pid or 0, signal.SIGKILL)
     wait_until(lambda: (pump(trained), get_job(trained, job.id).state)[1] == "failed")
-    first = trained.path(f"jobs/{job.id}/checkpoint/model.zip")
+    first = trained.path(f"jobs/{job.id}/checkpoint/policy.json")
     before = first.stat().st_mtime_ns
     assert (
         json.loads(trained.path(f"jobs/{job.id}/checkpoint/state.json").read_text())["num_timesteps"] >= 2048

@@ -1,0 +1,126 @@
+"""Writing files safely: atomically, exclusively, and never over what must not be overwritten.
+
+Every file Primer writes goes to a temporary file created exclusively
+(`O_EXCL`, by `tempfile`) in the target's own folder, so a symlink planted at a
+predictable name is never followed, and is then renamed into place: a reader
+sees the old file or the new one, never half of one. Temporary names carry the
+writer's pid, so a sweep can tell a dead writer's leftovers from a live one's.
+Output paths a user names are checked before any work: not a folder, not in a
+missing folder, not an existing file unless `force`, never inside a workspace.
+"""
+
+import hashlib
+import os
+import re
+import tempfile
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import IO
+
+from core.errors import PrimerError
+
+TMP_SUFFIX = ".tmp"
+_TMP_NAME = re.compile(r"^\..+\.(\d+)\.[A-Za-z0-9_]+\.tmp$")
+
+
+def sha256_bytes(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+@contextmanager
+def atomic_writer(path: Path) -> Iterator[IO[bytes]]:
+    """A binary file that becomes `path` when the block ends without an error (and is
+    removed otherwise)."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=TMP_SUFFIX, dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)  # replaces a symlink at `path` itself, never its target
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_bytes_atomic(path: Path, data: bytes) -> None:
+    with atomic_writer(path) as fh:
+        fh.write(data)
+
+
+def write_with(path: Path, write: Callable[[IO[bytes]], None]) -> None:
+    with atomic_writer(path) as fh:
+        write(fh)
+
+
+def check_output(out: Path | str, force: bool = False, workspace: Path | None = None) -> Path:
+    """`out` as a path it is safe to write a new file to, or a `PrimerError` saying why not."""
+    if not str(out).strip():
+        raise PrimerError("the output path is empty")
+    out = Path(out).expanduser()
+    if out.is_dir():
+        raise PrimerError(f"{out} is a folder; name a file to write")
+    parent = out.parent
+    if not parent.exists():
+        raise PrimerError(f"cannot write {out}: folder {parent} does not exist")
+    if not parent.is_dir():
+        raise PrimerError(f"cannot write {out}: {parent} is not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise PrimerError(f"cannot write {out}: folder {parent} is not writable")
+    if workspace is not None and _inside(out, Path(workspace)):
+        raise PrimerError(f"{out} is inside the workspace {workspace}; write exports somewhere else")
+    if out.exists() or out.is_symlink():
+        if not force:
+            raise PrimerError(f"{out} exists; pass --force to overwrite it")
+        if not out.is_file() and not out.is_symlink():
+            raise PrimerError(f"{out} is not a regular file; refusing to overwrite it")
+    return out
+
+
+def _inside(path: Path, root: Path) -> bool:
+    try:
+        path.resolve().relative_to(root.resolve())
+    except ValueError:
+        return False
+    return True
+
+
+def stale_temporaries(root: Path, min_age: float = 60.0) -> list[Path]:
+    """Temporary files under `root` whose writer is gone: its pid is dead, or the file is a
+    day old (a pid can be reused). Files younger than `min_age` seconds are left alone."""
+    now = time.time()
+    found = []
+    for path in Path(root).rglob(f".*{TMP_SUFFIX}"):
+        if not path.is_file() or path.is_symlink():
+            continue
+        try:
+            age = now - path.stat().st_mtime
+        except OSError:
+            continue
+        if age < min_age:
+            continue
+        m = _TMP_NAME.match(path.name)
+        if age > 86400 or m is None or not _alive(int(m.group(1))):
+            found.append(path)
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError):
+        return True
+    return True

@@ -1,0 +1,113 @@
+"""Policies stored without pickle: round trips, resumable optimizer state, and crafted SB3 zips refused."""
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from stable_baselines3 import PPO
+
+from core.cli import main
+from core.envs import make_env
+from core.errors import PrimerError
+from core.policy_store import CONFIG, load_ppo, read_sb3_zip, save_policy
+from core.primitives import get_primitive, load_policy
+from core.workspace import Workspace
+from tests.core.hostile import assert_refused, craft_zip, snapshot
+
+OBS = np.random.default_rng(0).normal(size=(6, 8)).astype(np.float32)
+
+
+def probs(model: PPO) -> torch.Tensor:
+    with torch.no_grad():
+        return model.policy.get_distribution(torch.as_tensor(OBS)).distribution.probs  # type: ignore[no-any-return]
+
+
+@pytest.fixture
+def model() -> PPO:
+    env = make_env("LunarLander-v3")
+    return PPO("MlpPolicy", env, seed=1, n_steps=64, batch_size=32, n_epochs=1, device="cpu")
+
+
+def test_round_trip_acts_the_same_and_keeps_the_optimizer(model: PPO, tmp_path: Path) -> None:
+    model.learn(64)
+    save_policy(model, tmp_path / "p", optimizer=True)
+    again = load_ppo(tmp_path / "p")
+    assert torch.equal(probs(model), probs(again)) and again.num_timesteps == model.num_timesteps
+    a = model.policy.optimizer.state_dict()["state"][0]["exp_avg"]
+    assert torch.equal(again.policy.optimizer.state_dict()["state"][0]["exp_avg"], a)
+    assert sorted(p.suffix for p in (tmp_path / "p").iterdir()) == [".json", ".safetensors"]
+
+
+def test_a_clean_sb3_zip_is_read_without_unpickling(model: PPO, tmp_path: Path) -> None:
+    model.save(tmp_path / "m.zip")
+    env = make_env("LunarLander-v3")
+    loaded = read_sb3_zip(tmp_path / "m.zip", (env.observation_space, env.action_space))
+    assert torch.equal(probs(model), probs(loaded))
+
+
+@pytest.mark.parametrize("entry", ["observation_space", "lr_schedule", "policy_class"])
+def test_a_crafted_zip_is_refused_and_runs_nothing(model: PPO, tmp_path: Path, entry: str) -> None:
+    model.save(tmp_path / "m.zip")
+    marker = tmp_path / "pwned"
+    crafted = craft_zip(tmp_path / "m.zip", tmp_path / "evil.zip", marker, entry)
+    env = make_env("LunarLander-v3")
+    with pytest.raises(PrimerError, match="would import"):
+        read_sb3_zip(crafted, (env.observation_space, env.action_space))
+    assert not marker.exists()
+
+
+def test_a_zip_for_another_env_is_refused(model: PPO, tmp_path: Path) -> None:
+    model.save(tmp_path / "m.zip")
+    env = make_env("CartPole-v1")
+    with pytest.raises(PrimerError, match="space"):
+        read_sb3_zip(tmp_path / "m.zip", (env.observation_space, env.action_space))
+
+
+def test_damaged_weights_are_refused(model: PPO, tmp_path: Path) -> None:
+    save_policy(model, tmp_path / "p")
+    weights = next((tmp_path / "p").glob("*.safetensors"))
+    raw = bytearray(weights.read_bytes())
+    raw[-10] ^= 0xFF
+    weights.write_bytes(bytes(raw))
+    with pytest.raises(PrimerError, match="checksum"):
+        load_ppo(tmp_path / "p")
+    (tmp_path / "p" / CONFIG).write_text("{not json")
+    with pytest.raises(PrimerError, match="cannot read"):
+        load_ppo(tmp_path / "p")
+
+
+def _as_legacy(ws: Workspace, name: str, zip_path: Path) -> Path:
+    """Make primitive `name` look as an older Primer stored it: only an SB3 zip."""
+    d = ws.path(get_primitive(ws, name).path)
+    for f in d.iterdir():
+        if f.name != "config.json":
+            f.unlink()
+    shutil.copyfile(zip_path, d / "model.zip")
+    return d
+
+
+def test_primitives_from_older_workspaces_still_load(demo_ws: Workspace, tmp_path: Path) -> None:
+    before = load_policy(demo_ws, "p1").model
+    before.save(tmp_path / "p1.zip")
+    _as_legacy(demo_ws, "p1", tmp_path / "p1.zip")
+    assert torch.equal(probs(load_policy(demo_ws, "p1").model), probs(before))
+
+
+def test_cli_refuses_a_crafted_primitive_zip(
+    demo_ws: Workspace, demo_ws_path: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    load_policy(demo_ws, "p2").model.save(tmp_path / "p2.zip")
+    marker = tmp_path / "pwned"
+    _as_legacy(demo_ws, "p2", craft_zip(tmp_path / "p2.zip", tmp_path / "evil.zip", marker))
+    before = snapshot(demo_ws_path)
+    for args in (
+        ["eval", "p2", "--episodes", "1"],
+        ["record", "--episodes", "1", "--policy", "p2"],
+        ["export", "p2", "--out", str(tmp_path / "out.zip")],
+    ):
+        code = main([*args, "-w", str(demo_ws_path)])
+        assert_refused((code, *capsys.readouterr()), "would import")
+    assert not marker.exists() and not (tmp_path / "out.zip").exists()
+    assert snapshot(demo_ws_path) == before
