@@ -13,17 +13,20 @@ whole segments, and an import is verified by replay and applied all or nothing.
 """
 
 import json
+import math
 import time
 import uuid
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeGuard
 
 import numpy as np
 
 from core.errors import PrimerError
+from core.fileio import atomic_writer, check_output
+from core.goals import check_text
+from core.jsonl import read_jsonl
 from core.previews import Segment
-from core.replay import env_action
 from core.workspace import Workspace, read_npz, write_npz_atomic
 
 SOURCES = ("demo", "judge", "rule")
@@ -210,11 +213,13 @@ def _segment_json(seg: Segment) -> dict[str, Any]:
     }
 
 
-def export_comparisons(ws: Workspace, out: Path, sources: tuple[str, ...] | None = None) -> int:
+def export_comparisons(
+    ws: Workspace, out: Path, sources: tuple[str, ...] | None = None, force: bool = False
+) -> int:
     """One JSON object per line: source, who, seconds, and both whole segments."""
+    out = check_output(out, force, ws.root)
     comps = list_comparisons(ws, sources)
-    tmp = Path(out).with_name(Path(out).name + ".tmp")
-    with open(tmp, "w", encoding="utf-8") as fh:
+    with atomic_writer(out) as fh:
         for c in comps:
             row = {
                 "source": c.source,
@@ -223,46 +228,48 @@ def export_comparisons(ws: Workspace, out: Path, sources: tuple[str, ...] | None
                 "better": _segment_json(load_segment(ws, c.better)),
                 "worse": _segment_json(load_segment(ws, c.worse)),
             }
-            fh.write(json.dumps(row) + "\n")
-    tmp.replace(out)
+            fh.write((json.dumps(row) + "\n").encode())
     return len(comps)
 
 
 def import_comparisons(ws: Workspace, path: Path, verify: bool = True) -> int:
-    """Read a JSONL file of comparisons; every line is checked (and, with `verify`, each
-    segment is replayed and must reproduce its observations bit for bit) before any is stored."""
+    """Read a JSONL file of comparisons; every line is checked (and, with `verify`, every
+    field of each segment must be what a replay from its seed and prefix gives, bit for
+    bit: observations, rewards, and how it ended) before any is stored."""
     path = Path(path)
-    if not path.exists():
-        raise PrimerError(f"no such file: {path}")
     rows: list[tuple[str, str, float | None, Segment, Segment]] = []
-    replayed: dict[tuple[int, bytes, bytes], None] = {}
-    with open(path, encoding="utf-8") as fh:
-        for lineno, line in enumerate(fh, 1):
-            if not line.strip():
-                continue
-            where = f"{path}:{lineno}"
-            try:
-                raw = json.loads(line)
-            except json.JSONDecodeError as exc:
-                raise PrimerError(f"{where}: not JSON ({exc.msg})") from None
-            if not isinstance(raw, dict):
-                raise PrimerError(f"{where}: expected an object")
-            source = raw.get("source")
-            if source not in SOURCES:
-                raise PrimerError(f"{where}: source must be one of {', '.join(SOURCES)}")
-            who = raw.get("who", "person")
-            seconds = raw.get("seconds")
-            if not isinstance(who, str) or (seconds is not None and not isinstance(seconds, int | float)):
-                raise PrimerError(f"{where}: 'who' must be text and 'seconds' a number")
-            segs = []
-            for side in ("better", "worse"):
-                seg = _parse_segment(ws, raw.get(side), f"{where}: {side}")
+    replays: dict[tuple[int, bytes, bytes], Segment] = {}
+    for lineno, raw in read_jsonl(path, bad="not JSON"):
+        where = f"{path}:{lineno}"
+        if not isinstance(raw, dict):
+            raise PrimerError(f"{where}: expected an object")
+        source = raw.get("source")
+        if source not in SOURCES:
+            raise PrimerError(f"{where}: source must be one of {', '.join(SOURCES)}")
+        who, seconds = raw.get("who", "person"), raw.get("seconds")
+        if not isinstance(who, str) or not who:
+            raise PrimerError(f"{where}: 'who' must be non-empty text")
+        try:
+            check_text(who, "'who'", 200)
+        except PrimerError as exc:
+            raise PrimerError(f"{where}: {exc}") from None
+        if seconds is not None and (
+            isinstance(seconds, bool)
+            or not isinstance(seconds, int | float)
+            or not math.isfinite(seconds)
+            or not 0 <= seconds <= MAX_SECONDS
+        ):
+            raise PrimerError(f"{where}: 'seconds' must be a number from 0 to {MAX_SECONDS} (or null)")
+        segs = []
+        for side in ("better", "worse"):
+            seg = _parse_segment(ws, raw.get(side), f"{where}: {side}")
+            if verify:
                 k = (seg.seed, seg.prefix.tobytes(), seg.actions.tobytes())
-                if verify and k not in replayed:
-                    _verify(ws, seg, f"{where}: {side}")
-                    replayed[k] = None
-                segs.append(seg)
-            rows.append((source, who, seconds, segs[0], segs[1]))
+                if k not in replays:
+                    replays[k] = _replay(ws, seg, f"{where}: {side}")
+                _same(seg, replays[k], f"{where}: {side}")
+            segs.append(seg)
+        rows.append((source, who, None if seconds is None else float(seconds), segs[0], segs[1]))
     if not rows:
         raise PrimerError(f"{path}: no comparisons in the file")
     return store_comparisons(ws, [(b, w, src, who, sec) for src, who, sec, b, w in rows], "import")
@@ -288,52 +295,112 @@ def store_comparisons(
     return len(rows)
 
 
+MAX_SECONDS = 86400.0
+MAX_STEPS = 100_000
+
+
 def _parse_segment(ws: Workspace, raw: Any, where: str) -> Segment:
     if not isinstance(raw, dict):
         raise PrimerError(f"{where}: expected a segment object")
     if raw.get("env_id") != ws.env_id:
         raise PrimerError(f"{where}: env {raw.get('env_id')!r} is not this workspace's {ws.env_id!r}")
+    seed, rng_seed = raw.get("seed"), raw.get("rng_seed")
+    if not _is_int(seed) or not 0 <= seed < 2**32:
+        raise PrimerError(f"{where}: 'seed' must be an integer from 0 to 2**32-1")
+    if rng_seed is not None and (not _is_int(rng_seed) or not 0 <= rng_seed < 2**63):
+        raise PrimerError(f"{where}: 'rng_seed' must be a non-negative integer or null")
+    for key in ("terminated", "truncated"):
+        if not isinstance(raw.get(key, False), bool):
+            raise PrimerError(f"{where}: {key!r} must be true or false")
+    label = raw.get("label", "imported")
     try:
-        seed = int(raw["seed"])
-        prefix = np.asarray(raw["prefix"], dtype=np.int64).reshape(-1)
-        actions = np.asarray(raw["actions"], dtype=np.int64).reshape(-1)
+        check_text(label, "'label'", 200)
+        prefix = _ints(raw.get("prefix"), "prefix")
+        actions = _ints(raw.get("actions"), "actions")
         obs = np.asarray(raw["observations"], dtype=np.float32)
         rewards = np.asarray(raw["rewards"], dtype=np.float64).reshape(-1)
+    except PrimerError as exc:
+        raise PrimerError(f"{where}: {exc}") from None
     except (KeyError, TypeError, ValueError) as exc:
         raise PrimerError(f"{where}: missing or malformed field ({exc})") from None
+    if len(prefix) + len(actions) > MAX_STEPS:
+        raise PrimerError(f"{where}: longer than {MAX_STEPS} steps")
     if obs.ndim != 2 or len(obs) != len(actions) + 1:
         raise PrimerError(f"{where}: observations must be one row more than actions")
     if len(rewards) != len(actions) or len(actions) == 0:
         raise PrimerError(f"{where}: rewards must match actions, and a segment needs at least one step")
+    if not (np.isfinite(obs).all() and np.isfinite(rewards).all()):
+        raise PrimerError(f"{where}: observations and rewards must be finite numbers")
     return Segment(
         env_id=ws.env_id,
-        seed=seed,
+        seed=int(seed),
         prefix=prefix,
         actions=actions,
         observations=obs,
         rewards=rewards,
         terminated=bool(raw.get("terminated", False)),
         truncated=bool(raw.get("truncated", False)),
-        label=str(raw.get("label", "imported")),
-        rng_seed=raw.get("rng_seed"),
+        label=label,
+        rng_seed=None if rng_seed is None else int(rng_seed),
     )
 
 
-def _verify(ws: Workspace, seg: Segment, where: str) -> None:
+def _is_int(x: Any) -> TypeGuard[int]:
+    return isinstance(x, int) and not isinstance(x, bool)
+
+
+def _ints(raw: Any, key: str) -> np.ndarray:
+    if not isinstance(raw, list) or not all(_is_int(a) and -(2**62) < a < 2**62 for a in raw):
+        raise PrimerError(f"{key!r} must be a list of integer actions")
+    return np.asarray(raw, dtype=np.int64).reshape(-1)
+
+
+def _replay(ws: Workspace, seg: Segment, where: str) -> Segment:
+    """What the env gives for `seg`'s seed, prefix and actions."""
     from core.envs import make_env
 
     env = make_env(ws.env_id, ws.env_kwargs)
     try:
         obs, _ = env.reset(seed=seg.seed)
-        for a in seg.prefix:
-            obs, *_ = env.step(env_action(a))
-        if not np.array_equal(np.asarray(obs, dtype=np.float32), seg.observations[0]):
-            raise PrimerError(f"{where}: the start state does not replay from its seed and prefix")
+        for t, a in enumerate(seg.prefix):
+            if not env.action_space.contains(int(a)):
+                raise PrimerError(f"{where}: prefix action {int(a)} at step {t} is not in {env.action_space}")
+            obs, _, term, trunc, _ = env.step(int(a))
+            if term or trunc:
+                raise PrimerError(f"{where}: the episode ends at step {t} of the prefix")
+        observations, rewards = [np.asarray(obs, dtype=np.float32)], []
+        term = trunc = False
         for t, a in enumerate(seg.actions):
+            if term or trunc:
+                raise PrimerError(f"{where}: the episode ends before step {t} of the segment")
             if not env.action_space.contains(int(a)):
                 raise PrimerError(f"{where}: action {int(a)} at step {t} is not in {env.action_space}")
-            obs, *_ = env.step(int(a))
-            if not np.array_equal(np.asarray(obs, dtype=np.float32), seg.observations[t + 1]):
-                raise PrimerError(f"{where}: step {t} does not replay to its stored observation")
+            obs, r, term, trunc, _ = env.step(int(a))
+            observations.append(np.asarray(obs, dtype=np.float32))
+            rewards.append(float(r))
     finally:
         env.close()
+    return replace(
+        seg,
+        observations=np.asarray(observations, dtype=np.float32),
+        rewards=np.asarray(rewards, dtype=np.float64),
+        terminated=bool(term),
+        truncated=bool(trunc),
+    )
+
+
+def _same(seg: Segment, replayed: Segment, where: str) -> None:
+    """Every field of `seg` equals the replay's."""
+    if not np.array_equal(seg.observations[0], replayed.observations[0]):
+        raise PrimerError(f"{where}: the start state does not replay from its seed and prefix")
+    for t in range(len(seg.actions)):
+        if not np.array_equal(seg.observations[t + 1], replayed.observations[t + 1]):
+            raise PrimerError(f"{where}: step {t} does not replay to its stored observation")
+    if not np.array_equal(seg.rewards, replayed.rewards):
+        t = int(np.flatnonzero(seg.rewards != replayed.rewards)[0])
+        raise PrimerError(f"{where}: the reward at step {t} is not what the replay gives")
+    if (seg.terminated, seg.truncated) != (replayed.terminated, replayed.truncated):
+        raise PrimerError(
+            f"{where}: terminated={seg.terminated}, truncated={seg.truncated}, but the replay gives "
+            f"terminated={replayed.terminated}, truncated={replayed.truncated}"
+        )

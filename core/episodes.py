@@ -19,6 +19,7 @@ from gymnasium import spaces
 
 from core.envs import make_env
 from core.errors import PrimerError
+from core.fileio import check_output
 from core.workspace import Workspace, read_npz, write_npz_atomic
 
 
@@ -274,7 +275,8 @@ def load_rollout(ws: Workspace, episode_id: int) -> Rollout:
     )
 
 
-def export_episode(ws: Workspace, episode_id: int, out: Path) -> EpisodeInfo:
+def export_episode(ws: Workspace, episode_id: int, out: Path, force: bool = False) -> EpisodeInfo:
+    out = check_output(out, force, ws.root)
     info = get_episode(ws, episode_id)
     arrays = rollout_arrays(load_rollout(ws, episode_id))
     arrays["source"] = np.asarray(info.source)

@@ -16,6 +16,7 @@ from PIL import Image
 
 from core.episodes import Rollout, load_rollout
 from core.errors import PrimerError
+from core.fileio import check_output, write_with
 from core.replay import ReplayEnv
 from core.workspace import Workspace
 
@@ -145,17 +146,21 @@ def fit(img: Image.Image, size: Size) -> Image.Image:
     return img.resize(target, Image.Resampling.BILINEAR)
 
 
-def write_frame_png(ws: Workspace, episode_id: int, step: int, out: Path, width: int | None = None) -> Path:
+MAX_WIDTH = 8192
+
+
+def write_frame_png(
+    ws: Workspace, episode_id: int, step: int, out: Path, width: int | None = None, force: bool = False
+) -> Path:
+    if width is not None and not 1 <= width <= MAX_WIDTH:
+        raise PrimerError(f"--width must be from 1 to {MAX_WIDTH} pixels, not {width}")
+    out = check_output(out, force, ws.root)
     svc = FrameService(ws)
     try:
         img = svc.frame(episode_id, step)
         if width:
             img = fit(img, (width, 10**6))
-        out = Path(out)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = out.with_name(f".{out.name}.tmp")
-        img.save(tmp, format="PNG")
-        tmp.replace(out)
+        write_with(out, lambda fh: img.save(fh, format="PNG"))
         return out
     finally:
         svc.close()

@@ -43,12 +43,21 @@ RESERVED = ("import",)  # `primer labels import FILE` reads a file
 def check_name(name: str) -> str:
     if name in RESERVED:
         raise PrimerError(f"{name!r} is reserved; pick another goal name")
-    if not _NAME.match(name):
+    if not isinstance(name, str) or not _NAME.fullmatch(name):
         raise PrimerError(
             f"goal name {name!r} must start with a letter and use only letters, digits, "
             "'_', '-' or '.' (at most 64)"
         )
     return name
+
+
+def check_text(text: str, what: str, limit: int = 1000) -> str:
+    """Free text stored in the workspace and shown in tables: printable, one line."""
+    if not isinstance(text, str) or len(text) > limit:
+        raise PrimerError(f"{what} must be text of at most {limit} characters")
+    if any(not ch.isprintable() for ch in text):
+        raise PrimerError(f"{what} must not contain newlines or control characters: {text!r}")
+    return text
 
 
 def add_goal(
@@ -59,6 +68,7 @@ def add_goal(
     preset: str | None = None,
 ) -> Goal:
     check_name(name)
+    check_text(description, "the description")
     if features not in FEATURES:
         raise PrimerError(f"--features must be one of {', '.join(FEATURES)}, not {features!r}")
     with ws.transaction() as db:

@@ -6,6 +6,7 @@ counted. Imports are validated in full before anything is written.
 """
 
 import json
+import math
 import time
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
@@ -16,7 +17,9 @@ import numpy as np
 
 from core.episodes import Rollout, get_episode, list_episodes, load_rollout
 from core.errors import PrimerError
-from core.goals import Goal, get_goal, labelable_steps
+from core.fileio import atomic_writer, check_output
+from core.goals import Goal, check_text, get_goal, labelable_steps
+from core.jsonl import read_jsonl
 from core.workspace import Workspace
 
 PERSON = "person"
@@ -175,14 +178,12 @@ def label_counts(ws: Workspace, goal_name: str) -> dict[str, int]:
     }
 
 
-def export_labels(ws: Workspace, goal_name: str, out: Path) -> int:
+def export_labels(ws: Workspace, goal_name: str, out: Path, force: bool = False) -> int:
     labels = list_labels(ws, goal_name)
-    out = Path(out)
-    tmp = out.with_name(f".{out.name}.tmp")
-    with open(tmp, "w", encoding="utf-8") as fh:
+    out = check_output(out, force, ws.root)
+    with atomic_writer(out) as fh:
         for lab in labels:
-            fh.write(json.dumps(lab.to_json()) + "\n")
-    tmp.replace(out)
+            fh.write((json.dumps(lab.to_json()) + "\n").encode())
     return len(labels)
 
 
@@ -222,17 +223,8 @@ def import_labels(ws: Workspace, path: Path) -> int:
 
 
 def _parse_label_file(ws: Workspace, path: Path) -> Iterable[tuple[int, dict[str, Any]]]:
-    if not path.exists():
-        raise PrimerError(f"no such file: {path}")
-    with open(path, encoding="utf-8") as fh:
-        for lineno, line in enumerate(fh, 1):
-            if not line.strip():
-                continue
-            try:
-                row = json.loads(line)
-            except json.JSONDecodeError as exc:
-                raise PrimerError(f"{path}:{lineno}: not valid JSON ({exc.msg})") from None
-            yield lineno, _check_row(row, f"{path}:{lineno}")
+    for lineno, row in read_jsonl(path):
+        yield lineno, _check_row(row, f"{path}:{lineno}")
 
 
 def _check_row(row: Any, where: str) -> dict[str, Any]:
@@ -247,10 +239,16 @@ def _check_row(row: Any, where: str) -> dict[str, Any]:
             raise PrimerError(f"{where}: {key!r} must be an integer, not {val!r}")
         if not isinstance(val, typ):
             raise PrimerError(f"{where}: {key!r} must be {typ.__name__}, not {val!r}")
+        if isinstance(val, int) and not 0 <= val < 2**62:
+            raise PrimerError(f"{where}: {key!r} is out of range: {val}")
     source = row.get("source", PERSON)
     if not isinstance(source, str) or not source:
         raise PrimerError(f"{where}: 'source' must be a non-empty string")
+    try:
+        check_text(source, "'source'", 200)
+    except PrimerError as exc:
+        raise PrimerError(f"{where}: {exc}") from None
     created = row.get("created_at", time.time())
-    if isinstance(created, bool) or not isinstance(created, int | float):
+    if isinstance(created, bool) or not isinstance(created, int | float) or not math.isfinite(created):
         raise PrimerError(f"{where}: 'created_at' must be a number")
     return {**{k: row[k] for k in spec}, "source": source, "created_at": float(created)}

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from core.errors import PrimerError
+from core.fileio import write_with
 from core.schema import APP_ID, MIGRATIONS, SCHEMA, SCHEMA_VERSION
 
 DB_NAME = "primer.sqlite"
@@ -159,12 +160,7 @@ def write_npz_atomic(path: Path, arrays: dict[str, np.ndarray]) -> None:
         if arr.dtype == object:
             raise ValueError(f"array {name!r} has dtype object; it would need pickling")
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as fh:
-        np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    write_with(path, lambda fh: np.savez_compressed(fh, **arrays))  # type: ignore[arg-type]
 
 
 def read_npz(path: Path) -> dict[str, np.ndarray]:

@@ -113,7 +113,7 @@ def cmd_comparisons(args: argparse.Namespace) -> int:
         if args.action == "export":
             if not args.file:
                 raise PrimerError("usage: primer comparisons export FILE.jsonl")
-            n = export_comparisons(ws, Path(args.file), sources)
+            n = export_comparisons(ws, Path(args.file), sources, force=args.force)
             print(f"wrote {n} comparisons to {args.file}")
             return 0
         comps = list_comparisons(ws, sources, args.demo)
@@ -170,4 +170,5 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument("--source", metavar="S", help=f"only these sources ({', '.join(SOURCES)})")
     p.add_argument("--demo", type=int, metavar="ID", help="only this demonstration's")
     p.add_argument("--no-verify", action="store_true", help="import without replaying each segment")
+    p.add_argument("--force", action="store_true", help="export: overwrite FILE if it exists")
     p.set_defaults(func=cmd_comparisons)

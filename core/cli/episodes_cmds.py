@@ -97,7 +97,7 @@ def cmd_episodes(args: argparse.Namespace) -> int:
 
 def cmd_frame(args: argparse.Namespace) -> int:
     with open_ws(args) as ws:
-        out = write_frame_png(ws, args.episode, args.step, Path(args.out), width=args.width)
+        out = write_frame_png(ws, args.episode, args.step, Path(args.out), width=args.width, force=args.force)
     if args.json:
         emit_json({"episode": args.episode, "step": args.step, "out": str(out)})
     else:
@@ -107,7 +107,7 @@ def cmd_frame(args: argparse.Namespace) -> int:
 
 def cmd_export_episode(args: argparse.Namespace) -> int:
     with open_ws(args) as ws:
-        info = export_episode(ws, args.episode, Path(args.out))
+        info = export_episode(ws, args.episode, Path(args.out), force=args.force)
     if args.json:
         emit_json({"episode": info.id, "out": args.out})
     else:
@@ -161,11 +161,13 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument("step", type=int, metavar="STEP")
     p.add_argument("--out", required=True, metavar="FILE.png")
     p.add_argument("--width", type=int, metavar="PX", help="scale to this width")
+    p.add_argument("--force", action="store_true", help="overwrite FILE if it exists")
     p.set_defaults(func=cmd_frame)
 
     p = sub.add_parser("export-episode", parents=[common], help="write an episode as .npz")
     p.add_argument("episode", type=int, metavar="ID")
     p.add_argument("--out", required=True, metavar="FILE.npz")
+    p.add_argument("--force", action="store_true", help="overwrite FILE if it exists")
     p.set_defaults(func=cmd_export_episode)
 
     p = sub.add_parser(

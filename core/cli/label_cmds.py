@@ -92,7 +92,7 @@ def cmd_labels(args: argparse.Namespace) -> int:
     goal = what[0]
     with open_ws(args) as ws:
         if args.export:
-            n = export_labels(ws, goal, Path(args.export))
+            n = export_labels(ws, goal, Path(args.export), force=args.force)
             if args.json:
                 emit_json({"exported": n, "out": args.export})
             else:
@@ -204,6 +204,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     )
     p.add_argument("what", nargs="+", metavar="GOAL | import FILE")
     p.add_argument("--export", metavar="FILE.jsonl")
+    p.add_argument("--force", action="store_true", help="with --export: overwrite FILE if it exists")
     p.set_defaults(func=cmd_labels)
 
     p = sub.add_parser("label-auto", parents=[common], help="label frames with a scripted labeller")

@@ -322,7 +322,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
 def cmd_export(args: argparse.Namespace) -> int:
     with open_ws(args) as ws:
-        info = export_primitive(ws, args.name, Path(args.out))
+        info = export_primitive(ws, args.name, Path(args.out), force=args.force)
     if args.json:
         emit_json({"primitive": info.name, "out": args.out})
     else:
@@ -428,4 +428,5 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p = sub.add_parser("export", parents=[common], help="write a primitive as an SB3 zip")
     p.add_argument("name", metavar="NAME")
     p.add_argument("--out", required=True, metavar="FILE.zip")
+    p.add_argument("--force", action="store_true", help="overwrite FILE if it exists")
     p.set_defaults(func=cmd_export)

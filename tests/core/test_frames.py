@@ -36,6 +36,6 @@ def test_cache_is_bounded_in_bytes() -> None:
 
 
 def test_png_is_written(ws: Workspace, tmp_path: Path) -> None:
-    out = write_frame_png(ws, 2, 5, tmp_path / "sub" / "f.png", width=300)
+    out = write_frame_png(ws, 2, 5, tmp_path / "f.png", width=300)
     img = Image.open(out)
     assert img.format == "PNG" and img.size == (300, 200)

@@ -1,0 +1,59 @@
+"""Reading JSON from files a user hands over: every way it can be malformed is one error.
+
+Strict JSON only: `NaN` and `Infinity` (which Python's `json` accepts by
+default) are refused, as are bytes that are not UTF-8, nesting deep enough to
+exhaust the parser, and lines too long to be a record. Errors name the line.
+"""
+
+import json
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from core.errors import PrimerError
+
+MAX_LINE = 64 * 2**20
+
+
+def _no_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a JSON number")
+
+
+def loads(text: str | bytes, where: str, bad: str = "not valid JSON") -> Any:
+    """One strict JSON value, or a `PrimerError` that starts with `where`."""
+    try:
+        return json.loads(text, parse_constant=_no_constant)
+    except json.JSONDecodeError as exc:
+        raise PrimerError(f"{where}: {bad} ({exc.msg})") from None
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise PrimerError(f"{where}: {bad} ({exc})") from None
+    except RecursionError:
+        raise PrimerError(f"{where}: JSON nested too deeply") from None
+
+
+def input_file(path: Path) -> Path:
+    path = Path(path)
+    if not path.exists():
+        raise PrimerError(f"no such file: {path}")
+    if not path.is_file():
+        raise PrimerError(f"{path} is not a file")
+    return path
+
+
+def read_jsonl(path: Path, bad: str = "not valid JSON") -> Iterator[tuple[int, Any]]:
+    """(line number, value) for every non-blank line of a JSONL file."""
+    path = input_file(path)
+    try:
+        with open(path, "rb") as fh:
+            for lineno, raw in enumerate(fh, 1):
+                where = f"{path}:{lineno}"
+                if len(raw) > MAX_LINE:
+                    raise PrimerError(f"{where}: line too long")
+                try:
+                    line = raw.decode("utf-8")
+                except UnicodeDecodeError:
+                    raise PrimerError(f"{where}: not UTF-8 text") from None
+                if line.strip():
+                    yield lineno, loads(line, where, bad)
+    except OSError as exc:
+        raise PrimerError(f"cannot read {path}: {exc.strerror or exc}") from None
