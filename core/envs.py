@@ -30,8 +30,18 @@ class EnvInfo:
     max_episode_steps: int | None
 
 
+def check_env_id(env_id: Any, kwargs: Any = None) -> None:
+    """Refuse an env id Gymnasium would act on beyond looking it up: `module:Env` imports
+    `module` (a workspace's stored id must never run code), and unregistered ids."""
+    if not isinstance(env_id, str) or ":" in env_id or env_id not in gym.envs.registry:
+        raise PrimerError(f"{env_id!r} is not a registered Gymnasium environment id")
+    if kwargs is not None and (not isinstance(kwargs, dict) or not all(isinstance(k, str) for k in kwargs)):
+        raise PrimerError(f"env settings must be a JSON object, not {kwargs!r}")
+
+
 def make_env(env_id: str, kwargs: dict[str, Any] | None = None, render: bool = False) -> gym.Env[Any, Any]:
     """A fresh env; `render=True` gives an `rgb_array` one for pictures only."""
+    check_env_id(env_id, kwargs)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return gym.make(env_id, render_mode="rgb_array" if render else None, **(kwargs or {}))
@@ -40,7 +50,7 @@ def make_env(env_id: str, kwargs: dict[str, Any] | None = None, render: bool = F
 def validate_env(env_id: str, kwargs: dict[str, Any] | None = None) -> EnvInfo:
     """Check `env_id` is usable by Primer or raise a `PrimerError` that says why."""
     registry = gym.envs.registry
-    if env_id not in registry:
+    if not isinstance(env_id, str) or ":" in env_id or env_id not in registry:
         close = difflib.get_close_matches(env_id, list(registry), n=3, cutoff=0.5)
         hint = f"; did you mean {', '.join(close)}?" if close else ""
         raise PrimerError(f"unknown environment {env_id!r}{hint}")

@@ -20,6 +20,7 @@ from gymnasium import spaces
 from core.envs import make_env
 from core.errors import PrimerError
 from core.fileio import check_output
+from core.jsonl import input_file
 from core.workspace import Workspace, read_npz, write_npz_atomic
 
 
@@ -261,18 +262,31 @@ def get_episode(ws: Workspace, episode_id: int) -> EpisodeInfo:
 
 
 def load_rollout(ws: Workspace, episode_id: int) -> Rollout:
-    get_episode(ws, episode_id)
-    path = ws.query("SELECT path FROM episodes WHERE id = ?", (episode_id,))[0]["path"]
-    arrays = read_npz(ws.path(path))
-    return Rollout(
-        env_id=str(arrays["env_id"]),
-        seed=int(arrays["seed"]),
-        actions=arrays["actions"],
-        observations=arrays["observations"],
-        rewards=arrays["rewards"],
-        terminated=bool(arrays["terminated"]),
-        truncated=bool(arrays["truncated"]),
-    )
+    info = get_episode(ws, episode_id)
+    path = ws.path(ws.query("SELECT path FROM episodes WHERE id = ?", (episode_id,))[0]["path"])
+    arrays = read_npz(path)
+    try:
+        ro = Rollout(
+            env_id=str(arrays["env_id"]),
+            seed=int(arrays["seed"]),
+            actions=arrays["actions"],
+            observations=arrays["observations"],
+            rewards=arrays["rewards"],
+            terminated=bool(arrays["terminated"]),
+            truncated=bool(arrays["truncated"]),
+        )
+        # The file must be the episode its row describes (a file cut short is not).
+        consistent = (
+            ro.seed == info.seed
+            and len(ro.actions) == info.length
+            and len(ro.observations) == info.length + 1
+            and ro.rewards.shape == (info.length,)
+        )
+    except (KeyError, TypeError, ValueError) as exc:
+        raise PrimerError(f"{path} is not a complete episode ({exc}); run `primer doctor`") from None
+    if not consistent:
+        raise PrimerError(f"{path} does not match episode {episode_id}'s record; run `primer doctor`")
+    return ro
 
 
 def export_episode(ws: Workspace, episode_id: int, out: Path, force: bool = False) -> EpisodeInfo:
@@ -289,9 +303,7 @@ def import_episode(ws: Workspace, path: Path) -> EpisodeInfo:
     """Read an exported episode, check it is complete and replays exactly, store it."""
     from core.replay import first_mismatch  # replay imports this module
 
-    if not Path(path).exists():
-        raise PrimerError(f"no such file: {path}")
-    arrays = read_npz(Path(path))
+    arrays = read_npz(input_file(Path(path)))
     ro = _validated_rollout(ws, arrays, path)
     bad = first_mismatch(ws.env_id, ws.env_kwargs, ro)
     if bad is not None:
@@ -302,6 +314,30 @@ def import_episode(ws: Workspace, path: Path) -> EpisodeInfo:
     return store_episode(ws, ro, source="import", policy=_str(arrays, "policy", "imported"), policy_seed=None)
 
 
+def _check_spaces(ws: Workspace, actions: np.ndarray, obs: np.ndarray, path: Path) -> None:
+    """Shapes and action values must be the env's before anything is replayed."""
+    env = make_env(ws.env_id, ws.env_kwargs)
+    try:
+        obs_space, act_space = env.observation_space, env.action_space
+    finally:
+        env.close()
+    if obs.shape[1:] != obs_space.shape:
+        raise PrimerError(
+            f"{path}: observations have shape {obs.shape[1:]} per step, the env's {obs_space.shape}"
+        )
+    if isinstance(act_space, spaces.Discrete):
+        if actions.ndim != 1 or actions.dtype.kind not in "iu":
+            raise PrimerError(f"{path}: actions must be one integer per step")
+        lo, hi = int(act_space.start), int(act_space.start + act_space.n)
+        bad = np.flatnonzero((actions < lo) | (actions >= hi))
+        if len(bad):
+            raise PrimerError(
+                f"{path}: action {int(actions[bad[0]])} at step {int(bad[0])} is not in {act_space}"
+            )
+    elif actions.shape[1:] != act_space.shape or not np.isfinite(actions).all():
+        raise PrimerError(f"{path}: actions must be finite rows of shape {act_space.shape}")
+
+
 def _str(arrays: dict[str, np.ndarray], key: str, default: str) -> str:
     return str(arrays[key]) if key in arrays and arrays[key].shape == () else default
 
@@ -310,12 +346,21 @@ def _validated_rollout(ws: Workspace, a: dict[str, np.ndarray], path: Path) -> R
     for key in ("env_id", "seed", "actions", "observations", "rewards"):
         if key not in a:
             raise PrimerError(f"{path}: missing array {key!r} (has {', '.join(sorted(a)) or 'none'})")
+    if a["env_id"].shape != () or a["env_id"].dtype.kind != "U":
+        raise PrimerError(f"{path}: 'env_id' must be one string")
     env_id = str(a["env_id"])
     if env_id != ws.env_id:
         raise PrimerError(f"{path}: episode of {env_id!r}, but this workspace is for {ws.env_id!r}")
     if a["seed"].shape != () or a["seed"].dtype.kind not in "iu":
         raise PrimerError(f"{path}: 'seed' must be one integer")
+    if not 0 <= int(a["seed"]) < 2**32:
+        raise PrimerError(f"{path}: 'seed' must be from 0 to 2**32-1")
     actions, obs, rewards = a["actions"], a["observations"], a["rewards"]
+    for key in ("actions", "observations", "rewards"):
+        if a[key].dtype.kind not in "iuf":
+            raise PrimerError(f"{path}: {key!r} must be numeric, not {a[key].dtype}")
+    if actions.ndim == 0 or obs.ndim == 0:
+        raise PrimerError(f"{path}: actions and observations must be arrays, one row per step")
     n = len(actions)
     if n < 1:
         raise PrimerError(f"{path}: the episode has no actions")
@@ -323,9 +368,10 @@ def _validated_rollout(ws: Workspace, a: dict[str, np.ndarray], path: Path) -> R
         raise PrimerError(f"{path}: {len(obs)} observations for {n} actions (need {n + 1})")
     if rewards.shape != (n,):
         raise PrimerError(f"{path}: rewards have shape {rewards.shape}, expected ({n},)")
-    for key in ("actions", "observations", "rewards"):
-        if a[key].dtype.kind not in "iuf":
-            raise PrimerError(f"{path}: {key!r} must be numeric, not {a[key].dtype}")
+    _check_spaces(ws, actions, obs, path)
+    for key in ("terminated", "truncated"):
+        if key in a and (a[key].shape != () or a[key].dtype.kind not in "biu"):
+            raise PrimerError(f"{path}: {key!r} must be one true/false value")
     terminated = bool(a["terminated"]) if "terminated" in a else False
     truncated = bool(a["truncated"]) if "truncated" in a else not terminated
     return Rollout(

@@ -298,9 +298,11 @@ def read_events(ws: Workspace, job_id: int) -> list[dict[str, Any]]:
     if not path.exists():
         return []
     events = []
-    for line in path.read_text(encoding="utf-8").splitlines():
+    for line in path.read_text(encoding="utf-8", errors="replace").splitlines():
         try:
-            events.append(json.loads(line))
-        except json.JSONDecodeError:
-            continue  # a line cut short by kill -9
+            event = json.loads(line)
+        except (json.JSONDecodeError, RecursionError):
+            continue  # a line cut short by kill -9 (or not written by the job at all)
+        if isinstance(event, dict):
+            events.append(event)
     return events

@@ -59,8 +59,8 @@ def parse_steps(text: str) -> tuple[int, int]:
             start = end = int(text)
     except ValueError:
         raise PrimerError(f"steps must be STEP or START:END with integers, not {text!r}") from None
-    if start < 0 or end < start:
-        raise PrimerError(f"bad step range {text!r}: need 0 <= START <= END")
+    if start < 0 or end < start or end >= 2**31:
+        raise PrimerError(f"bad step range {text!r}: need 0 <= START <= END < 2**31")
     return start, end
 
 

@@ -11,8 +11,15 @@ from typing import Any
 
 import numpy as np
 import torch
-from safetensors.torch import load_file, save_file
+from safetensors import SafetensorError
+from safetensors.torch import load, save
 from torch import nn
+
+from core.errors import PrimerError
+from core.fileio import sha256_bytes, write_bytes_atomic
+
+WEIGHTS = "model.safetensors"
+SPEC = "spec.json"
 
 # Small MLPs run fastest on one thread, and this leaves the other cores to training
 # jobs and the UI (several torch threads per process fight over 2 cores here).
@@ -78,21 +85,51 @@ def save_ensemble(directory: Path, spec: EnsembleSpec, members: list[MLP], extra
     tensors = {
         f"m{i}.{k}": v.detach().contiguous() for i, m in enumerate(members) for k, v in m.state_dict().items()
     }
-    tmp = directory / ".model.safetensors.tmp"
-    save_file(tensors, str(tmp))
-    tmp.replace(directory / "model.safetensors")
-    meta = {"spec": asdict(spec), **extra}
-    (directory / ".spec.json.tmp").write_text(json.dumps(meta, indent=2))
-    (directory / ".spec.json.tmp").replace(directory / "spec.json")
+    data = save(tensors)
+    write_bytes_atomic(directory / WEIGHTS, data)
+    # The spec, written last, holds the weights' checksum: a reader sees both or neither.
+    meta = {"spec": asdict(spec), **extra, "sha256": sha256_bytes(data)}
+    write_bytes_atomic(directory / SPEC, json.dumps(meta, indent=2).encode())
 
 
 def load_ensemble(directory: Path) -> tuple[EnsembleSpec, list[MLP], dict[str, Any]]:
-    meta = json.loads((directory / "spec.json").read_text())
-    raw = meta.pop("spec")
-    spec = EnsembleSpec(raw["dim"], tuple(raw["hidden"]), raw["members"], raw.get("dropout", 0.0))
+    try:
+        meta = json.loads((directory / SPEC).read_text(encoding="utf-8"))
+        raw = meta.pop("spec")
+        spec = EnsembleSpec(
+            int(raw["dim"]),
+            tuple(int(h) for h in raw["hidden"]),
+            int(raw["members"]),
+            float(raw.get("dropout", 0.0)),
+        )
+    except (
+        OSError,
+        UnicodeDecodeError,
+        ValueError,
+        RecursionError,
+        KeyError,
+        TypeError,
+        AttributeError,
+    ) as exc:
+        raise PrimerError(f"cannot read {directory / SPEC} ({exc}); run `primer doctor`") from None
+    if not (0 < spec.dim <= 2**16 and 0 < spec.members <= 64 and all(0 < h <= 4096 for h in spec.hidden)):
+        raise PrimerError(f"{directory / SPEC}: implausible network shape {spec}")
+    expected = meta.pop("sha256", None)
+    try:
+        data = (directory / WEIGHTS).read_bytes()
+    except OSError as exc:
+        raise PrimerError(f"cannot read {directory / WEIGHTS}: {exc.strerror or exc}") from None
+    if expected is not None and sha256_bytes(data) != expected:
+        raise PrimerError(
+            f"{directory / WEIGHTS} is damaged (its checksum does not match); run `primer doctor`"
+        )
     members = build(spec)
-    tensors = load_file(str(directory / "model.safetensors"))
-    for i, m in enumerate(members):
-        m.load_state_dict({k.split(".", 1)[1]: v for k, v in tensors.items() if k.startswith(f"m{i}.")})
-        m.eval()
+    try:
+        tensors = load(data)
+        for i, m in enumerate(members):
+            m.load_state_dict({k.split(".", 1)[1]: v for k, v in tensors.items() if k.startswith(f"m{i}.")})
+            m.eval()
+    except (SafetensorError, RuntimeError, ValueError) as exc:
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise PrimerError(f"{directory / WEIGHTS} does not hold this network ({first})") from None
     return spec, members, meta

@@ -13,6 +13,7 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from core.envs import make_env
+from core.errors import PrimerError
 
 DEFAULT_CANDIDATES = 3
 """PPO seeds a goal primitive trains by default, keeping the best by its own discriminator: one
@@ -70,6 +71,46 @@ class PPOConfig:
     for `obs` goals (leaving the screen in a stable state must not be worth hovering
     forever: `stabilize` held 0.73 with, 0.77 without)."""
 
+    def __post_init__(self) -> None:
+        """Settings PPO would fail on deep inside a job are refused when they are made."""
+
+        def number(name: str, lo: float, hi: float, integer: bool = False) -> None:
+            v = getattr(self, name)
+            kinds = (int,) if integer else (int, float)
+            if isinstance(v, bool) or not isinstance(v, kinds) or not (lo <= v <= hi):
+                raise PrimerError(
+                    f"PPO setting {name} must be {'an integer' if integer else 'a number'} "
+                    f"from {lo:g} to {hi:g}, not {v!r}"
+                )
+
+        number("n_envs", 1, 1024, integer=True)
+        number("n_steps", 1, 2**20, integer=True)
+        number("batch_size", 2, 2**24, integer=True)
+        number("n_epochs", 1, 1000, integer=True)
+        number("gamma", 1e-6, 1.0)
+        number("gae_lambda", 0.0, 1.0)
+        number("ent_coef", 0.0, 10.0)
+        number("learning_rate", 1e-12, 10.0)
+        number("clip_range", 1e-6, 10.0)
+        number("seed", 0, 2**32 - 1, integer=True)
+        number("checkpoint_every", 1, 2**62, integer=True)
+        number("prob_floor", 1e-300, 0.5)
+        if self.n_steps * self.n_envs < 2:
+            raise PrimerError("PPO needs n_steps * n_envs of at least 2 (one rollout of two steps)")
+        arch = self.net_arch
+        if (
+            not isinstance(arch, tuple)
+            or not 1 <= len(arch) <= 16
+            or not all(isinstance(w, int) and not isinstance(w, bool) and 1 <= w <= 4096 for w in arch)
+        ):
+            raise PrimerError(f"PPO net_arch must be 1 to 16 layer widths from 1 to 4096, not {arch!r}")
+        if self.episode_steps is not None:
+            number("episode_steps", 1, 2**31, integer=True)
+        if self.reward not in ("prob", "log_prob"):
+            raise PrimerError(f"PPO reward must be prob or log_prob, not {self.reward!r}")
+        if self.absorbing is not None and not isinstance(self.absorbing, bool):
+            raise PrimerError(f"PPO absorbing must be true, false or null, not {self.absorbing!r}")
+
     def absorbing_for(self, features: str) -> bool:
         return features == "obs+action" if self.absorbing is None else self.absorbing
 
@@ -79,7 +120,13 @@ class PPOConfig:
     @classmethod
     def from_json(cls, raw: dict[str, Any]) -> "PPOConfig":
         known = {f.name for f in fields(cls)}
-        values: dict[str, Any] = {k: tuple(v) if k == "net_arch" else v for k, v in raw.items() if k in known}
+        if not isinstance(raw, dict):
+            raise PrimerError(f"PPO settings must be an object, not {raw!r}")
+        values: dict[str, Any] = {
+            k: tuple(v) if k == "net_arch" and isinstance(v, list | tuple) else v
+            for k, v in raw.items()
+            if k in known
+        }
         return cls(**values)
 
 

@@ -7,6 +7,8 @@ loading one never executes anything.
 """
 
 import json
+import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,6 +29,11 @@ class Clause:
     value: float
 
     def holds(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        width = obs.shape[1] if self.source == "obs" else 1 if actions.ndim == 1 else actions.shape[1]
+        if self.index >= width:
+            raise PrimerError(
+                f"a preset clause reads {self.source} component {self.index}, but there are {width}"
+            )
         x = obs[:, self.index] if self.source == "obs" else _action_component(actions, self.index)
         x = x.astype(np.float64)
         v = self.value
@@ -75,41 +82,84 @@ class Preset:
         return out
 
 
+_FILE = re.compile(r"[a-z0-9][a-z0-9_-]{0,63}")
+_FEATURES = ("obs", "obs+action")
+MAX_INDEX = 4096
+
+
+def preset_file(file: str, directory: Path = PRESETS_DIR) -> Path:
+    """The shipped preset file `file` names (never a path of the user's choosing)."""
+    if not _FILE.fullmatch(file):
+        raise PrimerError(f"preset file must be the name of a shipped preset file, not {file!r}")
+    return directory / f"{file}.json"
+
+
+def read_preset_file(path: Path) -> dict[str, Any]:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"), parse_constant=_no_constant)
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
+        raise PrimerError(f"{path} is not valid JSON: {exc}") from None
+    if not isinstance(data, dict) or not isinstance(data.get("goals", {}), dict):
+        raise PrimerError(f"{path}: expected an object with a 'goals' object")
+    if not isinstance(data.get("env_id", ""), str):
+        raise PrimerError(f"{path}: 'env_id' must be text")
+    return data
+
+
+def _no_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a JSON number")
+
+
 def available_presets(directory: Path = PRESETS_DIR) -> list[str]:
     names = []
     for path in sorted(directory.glob("*.json")):
-        data = json.loads(path.read_text(encoding="utf-8"))
-        names += [f"{path.stem}:{g}" for g in data.get("goals", {})]
+        names += [f"{path.stem}:{g}" for g in read_preset_file(path).get("goals", {})]
     return names
 
 
 def load_preset(name: str, directory: Path = PRESETS_DIR) -> Preset:
-    if ":" not in name:
+    if not isinstance(name, str) or ":" not in name:
         raise PrimerError(f"preset must be FILE:GOAL, for example lunarlander:stable, not {name!r}")
     file, goal = name.split(":", 1)
-    path = directory / f"{file}.json"
-    known = ", ".join(available_presets(directory)) or "none"
-    if not path.exists():
+    path = preset_file(file, directory)
+    if not path.is_file():
+        known = ", ".join(available_presets(directory)) or "none"
         raise PrimerError(f"no preset file {path} (presets: {known})")
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise PrimerError(f"{path} is not valid JSON: {exc}") from None
+    data = read_preset_file(path)
     spec = data.get("goals", {}).get(goal)
     if spec is None:
+        known = ", ".join(available_presets(directory)) or "none"
         raise PrimerError(f"no preset {name!r} (presets: {known})")
+    where = f"{path}: goal {goal!r}"
+    if not isinstance(spec, dict) or set(spec) - {"features", "description", "all"}:
+        raise PrimerError(f"{where} must be an object with features, description and all")
+    features, description, clauses = spec.get("features", "obs"), spec.get("description", ""), spec.get("all")
+    if features not in _FEATURES or not isinstance(description, str):
+        raise PrimerError(f"{where}: features must be one of {', '.join(_FEATURES)}, description text")
+    if not isinstance(clauses, list) or not clauses:
+        raise PrimerError(f"{where}: 'all' must be a non-empty list of clauses")
+    parsed = tuple(_clause(c, where) for c in clauses)
+    if features == "obs" and any(c.source == "action" for c in parsed):
+        raise PrimerError(f"{where}: a clause judges the action, so features must be obs+action")
     return Preset(
         name=name,
         env_id=data.get("env_id", ""),
-        features=spec.get("features", "obs"),
-        description=spec.get("description", ""),
-        clauses=tuple(_clause(c, path, goal) for c in spec["all"]),
+        features=features,
+        description=description,
+        clauses=parsed,
     )
 
 
-def _clause(raw: dict[str, Any], path: Path, goal: str) -> Clause:
-    source = "obs" if "obs" in raw else "action" if "action" in raw else None
+def _clause(raw: Any, where: str) -> Clause:
+    if not isinstance(raw, dict):
+        raise PrimerError(f"{where} has a malformed clause {raw!r}")
+    sources = [k for k in raw if k in ("obs", "action")]
     ops = [k for k in raw if k in _OPS]
-    if source is None or len(ops) != 1:
-        raise PrimerError(f"{path}: goal {goal!r} has a malformed clause {raw}")
-    return Clause(source, int(raw[source]), ops[0], float(raw[ops[0]]))
+    if len(sources) != 1 or len(ops) != 1 or len(raw) != 2:
+        raise PrimerError(f"{where} has a malformed clause {raw}")
+    index, value = raw[sources[0]], raw[ops[0]]
+    if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < MAX_INDEX:
+        raise PrimerError(f"{where}: clause {raw} needs a component index from 0 to {MAX_INDEX - 1}")
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise PrimerError(f"{where}: clause {raw} needs a finite number")
+    return Clause(sources[0], index, ops[0], float(value))

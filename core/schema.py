@@ -7,6 +7,21 @@ workspaces go through the same statements. A newer version is refused.
 
 SCHEMA_VERSION = 4
 APP_ID = "primer-workspace"
+TABLES = (
+    "meta",
+    "episodes",
+    "goals",
+    "labels",
+    "effort",
+    "discriminators",
+    "jobs",
+    "primitives",
+    "demonstrations",
+    "segments",
+    "comparisons",
+    "reward_models",
+)
+"""Every table a workspace of `SCHEMA_VERSION` has (checked on open)."""
 
 SCHEMA = """
 CREATE TABLE meta (

@@ -10,7 +10,7 @@ hovers to the time limit; one level of look-ahead is fooled by noisy
 primitives). The demonstrator picks the preview of highest value.
 """
 
-import json
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -23,6 +23,7 @@ from core.demos import DemoSession
 from core.errors import PrimerError
 from core.lunar import landed
 from core.paths import PRESETS_DIR
+from core.presets import preset_file, read_preset_file
 from core.previews import MenuItem, PreviewRunner, Segment, rng_seed_for
 from core.workspace import Workspace
 
@@ -50,25 +51,38 @@ def load_plan(name: str) -> Plan:
     if ":" not in name:
         raise PrimerError(f"a plan is FILE:PLAN, for example lunarlander:land, not {name!r}")
     file, plan = name.split(":", 1)
-    path = PRESETS_DIR / f"{file}.json"
-    data = json.loads(path.read_text(encoding="utf-8")) if path.exists() else {}
-    spec = data.get("plans", {}).get(plan)
+    path = preset_file(file)
+    data = read_preset_file(path) if path.is_file() else {}
+    plans = data.get("plans", {})
+    spec = plans.get(plan) if isinstance(plans, dict) else None
     if spec is None:
         known = [
             f"{p.stem}:{k}"
             for p in sorted(PRESETS_DIR.glob("*.json"))
-            for k in json.loads(p.read_text()).get("plans", {})
+            for k in read_preset_file(p).get("plans", {})
         ]
         raise PrimerError(f"no plan {name!r} (plans: {', '.join(known) or 'none'})")
-    if spec["controller"] not in CONTROLLERS:
-        raise PrimerError(f"plan {name!r}: unknown controller {spec['controller']!r}")
+    if not isinstance(spec, dict) or spec.get("controller") not in CONTROLLERS:
+        controller = spec.get("controller") if isinstance(spec, dict) else spec
+        raise PrimerError(f"plan {name!r}: unknown controller {controller!r}")
+    bonus, depth, about = spec.get("landing_bonus", 0.0), spec.get("depth", 1), spec.get("description", "")
+    if (
+        isinstance(bonus, bool)
+        or not isinstance(bonus, int | float)
+        or not math.isfinite(bonus)
+        or isinstance(depth, bool)
+        or not isinstance(depth, int)
+        or not 1 <= depth <= 4
+        or not isinstance(about, str)
+    ):
+        raise PrimerError(f"plan {name!r}: landing_bonus must be a number, depth 1 to 4, description text")
     return Plan(
         name=name,
-        env_id=data.get("env_id", ""),
+        env_id=str(data.get("env_id", "")),
         controller=spec["controller"],
-        landing_bonus=float(spec.get("landing_bonus", 0.0)),
-        depth=int(spec.get("depth", 1)),
-        description=spec.get("description", ""),
+        landing_bonus=float(bonus),
+        depth=depth,
+        description=about,
     )
 
 

@@ -5,11 +5,14 @@ point leaves either the old or the new state, never a mix. The connection is
 shared between threads (the TUI renders frames in workers), guarded by a lock.
 """
 
+import hashlib
 import json
 import os
 import sqlite3
 import threading
 import time
+import zipfile
+import zlib
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -17,9 +20,10 @@ from typing import Any
 
 import numpy as np
 
+from core.envs import check_env_id
 from core.errors import PrimerError
 from core.fileio import write_with
-from core.schema import APP_ID, MIGRATIONS, SCHEMA, SCHEMA_VERSION
+from core.schema import APP_ID, MIGRATIONS, SCHEMA, SCHEMA_VERSION, TABLES
 
 DB_NAME = "primer.sqlite"
 
@@ -32,8 +36,16 @@ class Workspace:
         self._conn = conn
         self._lock = threading.RLock()
         meta = dict(conn.execute("SELECT key, value FROM meta").fetchall())
-        self.env_id: str = meta["env_id"]
-        self.env_kwargs: dict[str, Any] = json.loads(meta.get("env_kwargs", "{}"))
+        self.env_id: str = meta.get("env_id", "")
+        try:
+            self.env_kwargs: dict[str, Any] = json.loads(meta.get("env_kwargs", "{}"))
+        except (TypeError, ValueError, RecursionError):
+            self.env_kwargs = None  # type: ignore[assignment]
+        try:
+            check_env_id(self.env_id, self.env_kwargs)
+        except PrimerError as exc:
+            conn.close()
+            raise PrimerError(f"{root / DB_NAME}: its stored environment is unusable: {exc}") from None
 
     # -- lifecycle -----------------------------------------------------------------
 
@@ -73,15 +85,25 @@ class Workspace:
         db = root / DB_NAME
         if not db.exists():
             raise PrimerError(f"no workspace at {root}: create one with `primer init --env ENV_ID -w {root}`")
+        check_header(db)
         try:
             conn = _connect(db)
+            damage = quick_check(conn)
+            if damage:
+                conn.close()
+                raise PrimerError(f"{db} is damaged ({damage}); {RECOVER}")
             meta = dict(conn.execute("SELECT key, value FROM meta").fetchall())
         except sqlite3.DatabaseError as exc:
-            raise PrimerError(f"{db} is not a Primer workspace database ({exc})") from None
+            raise PrimerError(
+                f"{db} is not a readable Primer workspace database ({exc}); {RECOVER}"
+            ) from None
         if meta.get("app") != APP_ID:
             conn.close()
             raise PrimerError(f"{db} is an SQLite file but not a Primer workspace")
-        version = int(meta.get("schema_version", "0"))
+        try:
+            version = int(meta.get("schema_version", "0"))
+        except ValueError:
+            version = 0
         if version > SCHEMA_VERSION:
             conn.close()
             raise PrimerError(
@@ -92,6 +114,10 @@ class Workspace:
             conn.close()
             raise PrimerError(f"{db} has an unknown schema version {version!r}")
         _migrate(conn, version)
+        missing = sorted(set(TABLES) - {r[0] for r in conn.execute("SELECT name FROM sqlite_master")})
+        if missing:
+            conn.close()
+            raise PrimerError(f"{db} lacks the tables {', '.join(missing)}; {RECOVER}")
         return cls(root, conn)
 
     @classmethod
@@ -130,6 +156,33 @@ class Workspace:
         return self.root / relative
 
 
+RECOVER = (
+    "restore primer.sqlite from a backup, or salvage what is left with "
+    "`sqlite3 primer.sqlite .recover | sqlite3 recovered.sqlite`; `primer doctor` checks a workspace"
+)
+_HEADER = b"SQLite format 3\x00"
+
+
+def check_header(db: Path) -> None:
+    """Refuse, before SQLite touches it, a file that is not an SQLite database (an empty
+    one would otherwise be silently turned into a new, empty database)."""
+    try:
+        with open(db, "rb") as fh:
+            head = fh.read(len(_HEADER))
+    except OSError as exc:
+        raise PrimerError(f"cannot read {db}: {exc.strerror or exc}") from None
+    if not head:
+        raise PrimerError(f"{db} is empty (0 bytes), not a workspace database; {RECOVER}")
+    if head != _HEADER:
+        raise PrimerError(f"{db} is not a Primer workspace database (not SQLite at all); {RECOVER}")
+
+
+def quick_check(conn: sqlite3.Connection) -> str:
+    """'' if SQLite's quick check finds the database sound, else its first complaint."""
+    rows = [r[0] for r in conn.execute("PRAGMA quick_check(5)").fetchall()]
+    return "" if rows == ["ok"] else "; ".join(str(r) for r in rows)
+
+
 def _migrate(conn: sqlite3.Connection, version: int) -> None:
     """Apply every migration after `version`, each in one transaction."""
     for target in range(version + 1, SCHEMA_VERSION + 1):
@@ -154,19 +207,39 @@ def _connect(path: Path) -> sqlite3.Connection:
     return conn
 
 
+CHECKSUM = "_sha256"
+
+
+def arrays_digest(arrays: dict[str, np.ndarray]) -> str:
+    """A checksum of arrays' names, types, shapes and contents (not of their compressed bytes)."""
+    h = hashlib.sha256()
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        h.update(f"{name}\0{a.dtype.str}\0{a.shape}\0".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
 def write_npz_atomic(path: Path, arrays: dict[str, np.ndarray]) -> None:
-    """Write a compressed .npz under a temporary name, fsync, then rename into place."""
+    """Write a compressed .npz, with a checksum of its arrays inside, under a temporary name,
+    fsync, then rename into place."""
     for name, arr in arrays.items():
         if arr.dtype == object:
             raise ValueError(f"array {name!r} has dtype object; it would need pickling")
+    stored = {**arrays, CHECKSUM: np.asarray(arrays_digest(arrays))}
     path.parent.mkdir(parents=True, exist_ok=True)
-    write_with(path, lambda fh: np.savez_compressed(fh, **arrays))  # type: ignore[arg-type]
+    write_with(path, lambda fh: np.savez_compressed(fh, **stored))  # type: ignore[arg-type]
 
 
 def read_npz(path: Path) -> dict[str, np.ndarray]:
-    """Read every array of an .npz without ever unpickling."""
+    """Read every array of an .npz without ever unpickling; its checksum, if it has one (files
+    of older versions do not), must match."""
     try:
         with np.load(path, allow_pickle=False) as data:
-            return {k: data[k] for k in data.files}
-    except (OSError, ValueError) as exc:
-        raise PrimerError(f"cannot read {path}: {exc}") from None
+            arrays = {k: data[k] for k in data.files}
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+        raise PrimerError(f"cannot read {path}: {exc or type(exc).__name__}; run `primer doctor`") from None
+    digest = arrays.pop(CHECKSUM, None)
+    if digest is not None and str(digest) != arrays_digest(arrays):
+        raise PrimerError(f"{path} is damaged (its checksum does not match); run `primer doctor`")
+    return arrays

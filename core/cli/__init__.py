@@ -5,17 +5,42 @@ and exits 2, so users never see a traceback for a mistake of theirs.
 """
 
 import argparse
+import sqlite3
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
 from core import __version__
 from core.cli import casestudy_cmd, demo_cmds, episodes_cmds, label_cmds, reward_cmds, train_cmds, tui_cmd
 from core.errors import PrimerError
 
+MAX_INT = 2**62
+MAX_SEED = 2**32 - 1
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line (its subcommands are made of this class too)."""
+
+    def error(self, message: str) -> NoReturn:
+        print(f"primer: error: {message} (see `{self.prog} --help`)", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def check_numbers(args: argparse.Namespace) -> None:
+    """No number on the command line is negative or past what SQLite and the envs hold;
+    seeds fit Gymnasium's 32-bit seeding."""
+    for key, value in vars(args).items():
+        if not isinstance(value, int) or isinstance(value, bool):
+            continue
+        top = MAX_SEED if "seed" in key else MAX_INT - 1
+        if not 0 <= value <= top:
+            flag = key.replace("_", "-")
+            raise PrimerError(f"{flag} must be from 0 to {top}, not {value}")
+
 
 def build_parser() -> argparse.ArgumentParser:
     # Subcommands take -w/--json too; SUPPRESS keeps them from overwriting the top-level value.
-    common = argparse.ArgumentParser(add_help=False)
+    common = Parser(add_help=False)
     common.add_argument(
         "-w",
         "--workspace",
@@ -26,7 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
     common.add_argument(
         "--json", action="store_true", default=argparse.SUPPRESS, help="print machine-readable JSON"
     )
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="primer",
         description="Design reinforcement-learning agents by interaction: record episodes, "
         "label goal states, train discriminators and PPO primitives from them, and demonstrate "
@@ -56,16 +81,33 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        check_numbers(args)
         code: int = args.func(args)
         return code
     except PrimerError as exc:
-        print(f"primer: error: {exc}", file=sys.stderr)
-        return 2
+        return _fail(str(exc))
+    except BrokenPipeError:
+        return 0
+    except sqlite3.DatabaseError as exc:
+        if isinstance(exc, sqlite3.OperationalError) and ("locked" in str(exc) or "readonly" in str(exc)):
+            return _fail(f"the workspace database refused: {exc}")
+        # Damage found mid-command (the quick check on open passed): say how to recover.
+        return _fail(f"the workspace database is damaged ({exc}); run `primer doctor`")
+    except OSError as exc:
+        # The file system refused (permissions, a full disk): the user's to fix, not a bug.
+        where = f": {exc.filename}" if exc.filename else ""
+        return _fail(f"{exc.strerror or exc}{where}")
+    except MemoryError:
+        return _fail("out of memory")
     except KeyboardInterrupt:
         print("primer: interrupted", file=sys.stderr)
         return 130
-    except BrokenPipeError:
-        return 0
+
+
+def _fail(message: str) -> int:
+    line = " ".join(message.split()) or "failed"
+    print(f"primer: error: {line}", file=sys.stderr)
+    return 2
 
 
 if __name__ == "__main__":

@@ -8,6 +8,7 @@ from core.cli.episodes_cmds import open_ws
 from core.cli.output import emit_json, table
 from core.cli.train_cmds import parse_ignore
 from core.effort import effort_summary
+from core.episodes import get_episode
 from core.errors import PrimerError
 from core.goals import FEATURES, add_goal, list_goals
 from core.labels import (
@@ -48,8 +49,11 @@ def cmd_goals(args: argparse.Namespace) -> int:
 
 def _label(args: argparse.Namespace, positive: bool | None) -> int:
     start, end = parse_steps(args.steps)
-    steps = list(range(start, end + 1))
     with open_ws(args) as ws:
+        length = get_episode(ws, args.episode).length
+        if end > length:  # checked before the range is expanded into a list
+            raise PrimerError(f"episode {args.episode} has steps 0..{length}; {end} is outside")
+        steps = list(range(start, end + 1))
         set_labels(ws, args.goal, args.episode, steps, positive)
     verb = "unlabelled" if positive is None else "positive" if positive else "negative"
     if args.json:
@@ -118,7 +122,8 @@ def cmd_label_auto(args: argparse.Namespace) -> int:
         episodes = None
         if args.episodes:
             lo, hi = parse_steps(args.episodes)
-            episodes = range(lo, hi + 1)
+            last = ws.query("SELECT COALESCE(MAX(id), 0) AS n FROM episodes")[0]["n"]
+            episodes = range(lo, min(hi, int(last)) + 1)
         if args.ignore and not args.suggested:
             raise PrimerError("--ignore is for --suggested (random frames do not depend on a model)")
         if args.suggested:

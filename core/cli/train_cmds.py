@@ -193,9 +193,9 @@ def clone_demonstrations(args: argparse.Namespace) -> int:
 
 def _ppo_config(args: argparse.Namespace, base: PPOConfig) -> PPOConfig:
     cfg = base
-    if args.n_envs:
+    if args.n_envs is not None:
         cfg = replace(cfg, n_envs=args.n_envs)
-    if args.n_steps:
+    if args.n_steps is not None:
         cfg = replace(cfg, n_steps=args.n_steps)
     cfg = replace(cfg, seed=args.seed)
     return replace(cfg, absorbing=args.absorbing) if args.absorbing is not None else cfg
