@@ -65,8 +65,8 @@ def label_auto(
     n_neg = min(len(neg), count - n_pos)
     n_pos = min(len(pos), count - n_neg)  # top up from positives when negatives ran short
     chosen = np.concatenate([rng.choice(pos, n_pos, replace=False), rng.choice(neg, n_neg, replace=False)])
-    _store(ws, goal_name, preset, cand, chosen)
-    return {"positive": int(n_pos), "negative": int(n_neg), "total": int(n_pos + n_neg)}
+    new = _store(ws, goal_name, preset, cand, chosen)
+    return {"positive": int(n_pos), "negative": int(n_neg), "total": int(n_pos + n_neg), "new": new}
 
 
 def _checked_preset(ws: Workspace, goal_name: str, preset_name: str) -> Preset:
@@ -83,17 +83,21 @@ def _checked_preset(ws: Workspace, goal_name: str, preset_name: str) -> Preset:
     return preset
 
 
-def _store(ws: Workspace, goal_name: str, preset: Preset, cand: Candidates, chosen: np.ndarray) -> None:
-    """Label the `chosen` frames of `cand` by the preset's verdict, one call per episode and value."""
+def _store(ws: Workspace, goal_name: str, preset: Preset, cand: Candidates, chosen: np.ndarray) -> int:
+    """Label the `chosen` frames of `cand` by the preset's verdict, one call per episode and value;
+    returns how many had no label before (another labeller may have got there first)."""
+    new = 0
     for episode in np.unique(cand.episodes[chosen]):
         mine = chosen[cand.episodes[chosen] == episode]
         for value in (True, False):
             steps = [int(s) for s in cand.steps[mine][cand.truth[mine] == value]]
             if steps:
-                set_labels(ws, goal_name, int(episode), steps, value, source=f"preset:{preset.name}")
+                prev = set_labels(ws, goal_name, int(episode), steps, value, source=f"preset:{preset.name}")
+                new += sum(old is None for old in prev.values())
     goal = get_goal(ws, goal_name)
     if goal.preset is None:
         set_preset(ws, goal, preset.name)
+    return new
 
 
 def _judged(ws: Workspace, preset: Preset, refs: list[tuple[int, int]]) -> Candidates:
@@ -135,7 +139,7 @@ def label_suggested(
         raise PrimerError("--count and --per-round must be at least 1")
     preset = _checked_preset(ws, goal_name, preset_name)
     first = min(count, start - len(list_labels(ws, goal_name)))
-    counts = {"positive": 0, "negative": 0, "total": 0}
+    counts = {"positive": 0, "negative": 0, "total": 0, "new": 0}
     if first > 0:
         counts = label_auto(ws, goal_name, preset_name, first, seed=seed, episodes=episodes)
     n, rounds = counts["total"], 0
@@ -146,7 +150,7 @@ def label_suggested(
         if not picks:
             break
         cand = _judged(ws, preset, [(p.episode, p.step) for p in picks])
-        _store(ws, goal_name, preset, cand, np.arange(len(picks)))
+        counts["new"] += _store(ws, goal_name, preset, cand, np.arange(len(picks)))
         counts["positive"] += int(cand.truth.sum())
         counts["negative"] += int(len(picks) - cand.truth.sum())
         n += len(picks)

@@ -214,7 +214,7 @@ def _segment_json(seg: Segment) -> dict[str, Any]:
 
 
 def export_comparisons(
-    ws: Workspace, out: Path, sources: tuple[str, ...] | None = None, force: bool = False
+    ws: Workspace, out: Path | str, sources: tuple[str, ...] | None = None, force: bool = False
 ) -> int:
     """One JSON object per line: source, who, seconds, and both whole segments."""
     out = check_output(out, force, ws.root)

@@ -193,9 +193,34 @@ def rollout_arrays(ro: Rollout) -> dict[str, np.ndarray]:
     }
 
 
+MAX_SEED = 2**32 - 1
+
+
 def next_seed(ws: Workspace) -> int:
-    row = ws.query("SELECT MAX(seed) AS s FROM episodes")
-    return 0 if row[0]["s"] is None else int(row[0]["s"]) + 1
+    row = ws.query("SELECT MAX(seed) AS s FROM episodes WHERE seed <= ?", (MAX_SEED,))
+    top = row[0]["s"]
+    return 0 if top is None or top >= MAX_SEED else int(top) + 1
+
+
+def reserve_seeds(ws: Workspace, n: int) -> int:
+    """The first of `n` consecutive reset seeds no episode has, claimed in one write
+    transaction so that recordings running side by side never share a seed."""
+    with ws.transaction() as db:
+        row = db.execute("SELECT value FROM meta WHERE key = 'next_seed'").fetchone()
+        claimed = int(row[0]) if row is not None and str(row[0]).isdigit() else 0
+        top = db.execute("SELECT MAX(seed) FROM episodes WHERE seed <= ?", (MAX_SEED,)).fetchone()[0]
+        start = max(claimed, 0 if top is None else int(top) + 1)
+        if start + n - 1 > MAX_SEED:  # past the top: the lowest gap that holds n seeds
+            used = [int(r[0]) for r in db.execute("SELECT DISTINCT seed FROM episodes ORDER BY seed")]
+            start = 0
+            for s in used:
+                if s - start >= n:
+                    break
+                start = max(start, s + 1)
+            if start + n - 1 > MAX_SEED:
+                raise PrimerError("every reset seed is used; pass --seed S to record with one again")
+        db.execute("INSERT OR REPLACE INTO meta (key, value) VALUES ('next_seed', ?)", (str(start + n),))
+    return start
 
 
 def record(
@@ -209,7 +234,9 @@ def record(
     """Record `episodes` rollouts with consecutive reset seeds, one transaction each."""
     if episodes < 1:
         raise PrimerError("--episodes must be at least 1")
-    start = next_seed(ws) if seed is None else seed
+    if seed is not None and not 0 <= seed <= MAX_SEED - episodes + 1:
+        raise PrimerError(f"seeds must be from 0 to {MAX_SEED}; {seed}..{seed + episodes - 1} is not")
+    start = reserve_seeds(ws, episodes) if seed is None else seed
     if policy is None:
         env = make_env(ws.env_id, ws.env_kwargs)
         policy = RandomPolicy(env.action_space)
@@ -289,7 +316,7 @@ def load_rollout(ws: Workspace, episode_id: int) -> Rollout:
     return ro
 
 
-def export_episode(ws: Workspace, episode_id: int, out: Path, force: bool = False) -> EpisodeInfo:
+def export_episode(ws: Workspace, episode_id: int, out: Path | str, force: bool = False) -> EpisodeInfo:
     out = check_output(out, force, ws.root)
     info = get_episode(ws, episode_id)
     arrays = rollout_arrays(load_rollout(ws, episode_id))

@@ -150,7 +150,7 @@ MAX_WIDTH = 8192
 
 
 def write_frame_png(
-    ws: Workspace, episode_id: int, step: int, out: Path, width: int | None = None, force: bool = False
+    ws: Workspace, episode_id: int, step: int, out: Path | str, width: int | None = None, force: bool = False
 ) -> Path:
     if width is not None and not 1 <= width <= MAX_WIDTH:
         raise PrimerError(f"--width must be from 1 to {MAX_WIDTH} pixels, not {width}")

@@ -178,7 +178,7 @@ def label_counts(ws: Workspace, goal_name: str) -> dict[str, int]:
     }
 
 
-def export_labels(ws: Workspace, goal_name: str, out: Path, force: bool = False) -> int:
+def export_labels(ws: Workspace, goal_name: str, out: Path | str, force: bool = False) -> int:
     labels = list_labels(ws, goal_name)
     out = check_output(out, force, ws.root)
     with atomic_writer(out) as fh:

@@ -161,7 +161,7 @@ def load_policy(ws: Workspace, name: str, deterministic: bool = False) -> Primit
     return PrimitivePolicy(load_model(ws, info), info.name, deterministic, info)
 
 
-def export_primitive(ws: Workspace, name: str, out: Path, force: bool = False) -> PrimitiveInfo:
+def export_primitive(ws: Workspace, name: str, out: Path | str, force: bool = False) -> PrimitiveInfo:
     info = get_primitive(ws, name)
     out = check_output(out, force, ws.root)
     if out.suffix != ".zip":

@@ -38,10 +38,10 @@ class Workspace:
         meta = dict(conn.execute("SELECT key, value FROM meta").fetchall())
         self.env_id: str = meta.get("env_id", "")
         try:
-            self.env_kwargs: dict[str, Any] = json.loads(meta.get("env_kwargs", "{}"))
-        except (TypeError, ValueError, RecursionError):
-            self.env_kwargs = None  # type: ignore[assignment]
-        try:
+            try:
+                self.env_kwargs: dict[str, Any] = json.loads(meta.get("env_kwargs", "{}"))
+            except (TypeError, ValueError, RecursionError):
+                raise PrimerError("env settings are not JSON") from None
             check_env_id(self.env_id, self.env_kwargs)
         except PrimerError as exc:
             conn.close()

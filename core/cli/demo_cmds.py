@@ -113,7 +113,7 @@ def cmd_comparisons(args: argparse.Namespace) -> int:
         if args.action == "export":
             if not args.file:
                 raise PrimerError("usage: primer comparisons export FILE.jsonl")
-            n = export_comparisons(ws, Path(args.file), sources, force=args.force)
+            n = export_comparisons(ws, args.file, sources, force=args.force)
             print(f"wrote {n} comparisons to {args.file}")
             return 0
         comps = list_comparisons(ws, sources, args.demo)

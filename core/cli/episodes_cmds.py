@@ -97,7 +97,7 @@ def cmd_episodes(args: argparse.Namespace) -> int:
 
 def cmd_frame(args: argparse.Namespace) -> int:
     with open_ws(args) as ws:
-        out = write_frame_png(ws, args.episode, args.step, Path(args.out), width=args.width, force=args.force)
+        out = write_frame_png(ws, args.episode, args.step, args.out, width=args.width, force=args.force)
     if args.json:
         emit_json({"episode": args.episode, "step": args.step, "out": str(out)})
     else:
@@ -107,7 +107,7 @@ def cmd_frame(args: argparse.Namespace) -> int:
 
 def cmd_export_episode(args: argparse.Namespace) -> int:
     with open_ws(args) as ws:
-        info = export_episode(ws, args.episode, Path(args.out), force=args.force)
+        info = export_episode(ws, args.episode, args.out, force=args.force)
     if args.json:
         emit_json({"episode": info.id, "out": args.out})
     else:

@@ -96,7 +96,7 @@ def cmd_labels(args: argparse.Namespace) -> int:
     goal = what[0]
     with open_ws(args) as ws:
         if args.export:
-            n = export_labels(ws, goal, Path(args.export), force=args.force)
+            n = export_labels(ws, goal, args.export, force=args.force)
             if args.json:
                 emit_json({"exported": n, "out": args.export})
             else:
@@ -145,7 +145,13 @@ def cmd_label_auto(args: argparse.Namespace) -> int:
     else:
         print(
             f"{args.goal}: labelled {counts['total']} frames by {args.preset} "
-            f"({counts['positive']} positive, {counts['negative']} negative)"
+            f"({counts['positive']} positive, {counts['negative']} negative"
+            + (
+                f"; {counts['new']} were unlabelled, the rest already labelled"
+                if counts["new"] < counts["total"]
+                else ""
+            )
+            + ")"
             + (f", {counts['rounds']} rounds of suggestions" if args.suggested else "")
         )
     return 0

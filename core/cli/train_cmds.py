@@ -4,7 +4,6 @@ import argparse
 import json
 import sys
 from dataclasses import replace
-from pathlib import Path
 
 from core.cli.episodes_cmds import open_ws
 from core.cli.output import emit_json, table
@@ -322,7 +321,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
 def cmd_export(args: argparse.Namespace) -> int:
     with open_ws(args) as ws:
-        info = export_primitive(ws, args.name, Path(args.out), force=args.force)
+        info = export_primitive(ws, args.name, args.out, force=args.force)
     if args.json:
         emit_json({"primitive": info.name, "out": args.out})
     else:

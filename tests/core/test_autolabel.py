@@ -13,7 +13,7 @@ from core.workspace import Workspace
 
 def test_labels_follow_the_predicate_balanced(ws: Workspace) -> None:
     counts = label_auto(ws, "stable", "lunarlander:stable", 60, seed=1)
-    assert counts == {"positive": 30, "negative": 30, "total": 60}
+    assert counts == {"positive": 30, "negative": 30, "total": 60, "new": 60}
     pred = load_preset("lunarlander:stable")
     for lab in list_labels(ws, "stable"):
         o = load_rollout(ws, lab.episode).observations[lab.step]

@@ -1,0 +1,411 @@
+"""Hostile and broken input, by category: each is refused with one line and exit 2, no
+traceback, and the workspace exactly as it was."""
+
+import json
+import os
+import re
+import sqlite3
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from core.envs import make_env
+from core.workspace import DB_NAME, Workspace
+from tests.core.hostile import Run, assert_refused, refused_unchanged, snapshot
+
+# -- crafted comparison files -------------------------------------------------------
+
+
+def _segment(seed: int = 3, prefix: tuple[int, ...] = (0, 2), actions: tuple[int, ...] = (1, 2, 3)) -> dict:
+    env = make_env("LunarLander-v3")
+    obs, _ = env.reset(seed=seed)
+    for a in prefix:
+        obs, *_ = env.step(a)
+    observations, rewards, term, trunc = [obs.tolist()], [], False, False
+    for a in actions:
+        obs, r, term, trunc, _ = env.step(a)
+        observations.append(obs.tolist())
+        rewards.append(float(r))
+    env.close()
+    return {
+        "env_id": "LunarLander-v3",
+        "seed": seed,
+        "prefix": list(prefix),
+        "actions": list(actions),
+        "observations": observations,
+        "rewards": rewards,
+        "terminated": term,
+        "truncated": trunc,
+        "label": "p1",
+        "rng_seed": None,
+    }
+
+
+def _line(**change: object) -> dict:
+    return {
+        "source": "judge",
+        "who": "person",
+        "seconds": 1.5,
+        "better": _segment(),
+        "worse": _segment(4),
+    } | change
+
+
+def _write(path: Path, *rows: dict | str) -> Path:
+    path.write_text("".join((r if isinstance(r, str) else json.dumps(r)) + "\n" for r in rows))
+    return path
+
+
+def test_a_valid_comparison_file_imports(run_cli: Run, tmp_path: Path) -> None:
+    code, out, err = run_cli("comparisons", "import", str(_write(tmp_path / "ok.jsonl", _line())))
+    assert code == 0 and "imported 1" in out, err
+
+
+def test_crafted_comparison_files_are_refused(run_cli: Run, ws_path: Path, tmp_path: Path) -> None:
+    good = _line()
+    dup = json.loads(json.dumps(good))
+    dup["better"]["observations"][1][1] = 0.5  # a copy of a line already seen, one number changed
+    rewards = json.loads(json.dumps(good))
+    rewards["better"]["rewards"][0] = 1000.0
+    ended = json.loads(json.dumps(good))
+    ended["worse"]["terminated"] = True
+    bad_prefix = json.loads(json.dumps(good))
+    bad_prefix["better"]["prefix"] = [0, 9]
+    neg_prefix = json.loads(json.dumps(good))
+    neg_prefix["better"]["prefix"] = [-1]
+    label = json.loads(json.dumps(good))
+    label["worse"]["label"] = "p1\nfake"
+    cases: list[tuple[list[dict | str], str]] = [
+        ([good, dup], ":2: better: step 0 does not replay"),
+        ([rewards], "reward at step 0"),
+        ([ended], "terminated=True"),
+        ([json.dumps(good).replace('"seconds": 1.5', '"seconds": NaN')], "not JSON"),
+        ([_line(seconds=-3)], "'seconds'"),
+        ([_line(seconds=1e300)], "'seconds'"),
+        ([bad_prefix], "prefix action 9"),
+        ([neg_prefix], "prefix action -1"),
+        ([_line(better=_segment() | {"seed": -1})], "'seed'"),
+        ([_line(better=_segment() | {"seed": 2**70})], "'seed'"),
+        ([label], "control characters"),
+        ([_line(who="")], "'who'"),
+        (["[" * 100_000 + "]" * 100_000], "nested too deeply"),
+        ([], "no comparisons"),
+    ]
+    for i, (rows, words) in enumerate(cases):
+        path = _write(tmp_path / f"c{i}.jsonl", *rows)
+        refused_unchanged(run_cli, ws_path, ("comparisons", "import", str(path)), words)
+    (tmp_path / "latin1.jsonl").write_bytes(b'{"source": "judge", "who": "J\xe9r\xf4me"}\n')
+    refused_unchanged(run_cli, ws_path, ("comparisons", "import", str(tmp_path / "latin1.jsonl")), "UTF-8")
+    assert not list((ws_path / "segments").glob("*")) if (ws_path / "segments").exists() else True
+
+
+# -- overwrites and temporary files --------------------------------------------------------
+
+
+def test_outputs_never_overwrite_without_force_nor_the_workspace(
+    run_cli: Run, ws_path: Path, tmp_path: Path
+) -> None:
+    keep = tmp_path / "keep.txt"
+    keep.write_text("mine")
+    db = str(ws_path / DB_NAME)
+    cases = [
+        (("export-episode", "1", "--out", db), "inside the workspace"),
+        (("export-episode", "1", "--out", db, "--force"), "inside the workspace"),
+        (("frame", "1", "0", "--out", str(ws_path / "f.png")), "inside the workspace"),
+        (("export-episode", "1", "--out", str(keep)), "--force"),
+        (("frame", "1", "0", "--out", str(keep)), "--force"),
+        (("labels", "stable", "--export", str(keep)), "--force"),
+        (("comparisons", "export", str(keep)), "--force"),
+    ]
+    for args, words in cases:
+        refused_unchanged(run_cli, ws_path, args, words)
+    assert keep.read_text() == "mine"
+    code, _, err = run_cli("labels", "stable", "--export", str(keep), "--force")
+    assert code == 0 and keep.read_text() == "", err
+
+
+def test_planted_symlinks_are_never_written_through(run_cli: Run, tmp_path: Path) -> None:
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious")
+    out_dir = tmp_path / "d"
+    out_dir.mkdir()
+    for name in (".out.npz.tmp", f".out.npz.{os.getpid()}.tmp"):
+        (out_dir / name).symlink_to(victim)
+    assert run_cli("export-episode", "1", "--out", str(out_dir / "out.npz"))[0] == 0
+    (out_dir / "link.png").symlink_to(victim)
+    assert run_cli("frame", "1", "0", "--out", str(out_dir / "link.png"), "--force")[0] == 0
+    assert victim.read_text() == "precious"
+    assert not (out_dir / "link.png").is_symlink() and (out_dir / "out.npz").stat().st_size > 0
+
+
+# -- bad output paths ---------------------------------------------------------------------
+
+
+def test_bad_output_paths(run_cli: Run, ws_path: Path, tmp_path: Path) -> None:
+    a_file = tmp_path / "file"
+    a_file.write_text("x")
+    cases = [
+        (("frame", "1", "0", "--out", "."), "is a folder"),
+        (("frame", "1", "0", "--out", ""), "empty"),
+        (("frame", "1", "0", "--out", str(a_file / "x.png")), "not a folder"),
+        (("labels", "stable", "--export", "/nope/x.jsonl"), "does not exist"),
+        (("export-episode", "1", "--out", str(tmp_path / "missing" / "e.npz")), "does not exist"),
+    ]
+    for args, words in cases:
+        refused_unchanged(run_cli, ws_path, args, words)
+    from core.cli import main
+
+    code = main(["init", "--env", "LunarLander-v3", "-w", str(a_file)])
+    assert code == 2 and a_file.read_text() == "x"
+
+
+# -- numbers: negative, huge, and ranges checked before they are expanded -----------------
+
+
+def test_bad_numbers(run_cli: Run, ws_path: Path) -> None:
+    cases = [
+        (("record", "--episodes", "1", "--seed", "-1"), "seed"),
+        (("record", "--episodes", "1", "--seed", str(2**63)), "seed"),
+        (("record", "--episodes", "1", "--seed", "4294967296"), "seed"),
+        (("record", "--episodes", "-3"), "episodes"),
+        (("episode", "99999999999999999999"), "episode"),
+        (("episode", "-1"), "episode"),
+        (("label", "stable", "1", "0:1000000000", "--positive"), "outside"),
+        (("label", "stable", "1", "0:99999999999999999999", "--positive"), "step range"),
+        (("frame", "1", "0", "--width", "1000000000", "--out", "/tmp/never.png"), "width"),
+        (("label-auto", "stable", "--preset", "lunarlander:stable", "--count", "-5"), "count"),
+        (("record", "--episodes"), "expected one argument"),
+    ]
+    for args, words in cases:
+        refused_unchanged(run_cli, ws_path, args, words)
+    assert not Path("/tmp/never.png").exists()
+
+
+def test_the_largest_seed_leaves_record_working(run_cli: Run) -> None:
+    assert run_cli("record", "--episodes", "1", "--seed", "4294967295")[0] == 0
+    code, out, err = run_cli("record", "--episodes", "1", "--json")
+    assert code == 0, err
+    assert json.loads(out)[0]["seed"] < 2**32
+
+
+def test_bad_ppo_settings_are_refused_before_queueing(run_cli: Run, ws_path: Path) -> None:
+    base = ("train-primitive", "x", "--goal", "stable", "--steps", "100")
+    for extra, words in (
+        (("--n-envs", "-2"), "n-envs"),
+        (("--n-envs", "0"), "n_envs"),
+        (("--n-steps", "1", "--n-envs", "1"), "n_steps * n_envs"),
+        (("--n-steps", "0"), "n_steps"),
+    ):
+        refused_unchanged(run_cli, ws_path, (*base, *extra), words)
+
+
+# -- names ----------------------------------------------------------------------------------
+
+
+def test_names_with_newlines_or_control_characters(run_cli: Run, ws_path: Path) -> None:
+    for name in ("left\n", "le\nft", "a\tb", "x\x1b[31m", "", "import", "../up"):
+        refused_unchanged(
+            run_cli, ws_path, ("goal", "add", name), "goal name" if name != "import" else "reserved"
+        )
+    refused_unchanged(run_cli, ws_path, ("goal", "add", "left", "--description", "two\nlines"), "newlines")
+    assert not [p for p in ws_path.rglob("*") if "\n" in p.name]
+
+
+# -- presets -----------------------------------------------------------------------------
+
+
+def test_presets_are_only_shipped_files(run_cli: Run, ws_path: Path, tmp_path: Path) -> None:
+    evil = tmp_path / "evil.json"
+    evil.write_text(json.dumps({"goals": {"g": {"all": []}}}))
+    for preset in (f"{tmp_path}/evil:g", "../../../tmp/evil:g", "lunarlander:nope", "nocolon"):
+        args = ("label-auto", "stable", "--preset", preset, "--count", "5")
+        refused_unchanged(run_cli, ws_path, args, "preset")
+
+
+@pytest.mark.parametrize(
+    ("goal", "words"),
+    [
+        ({"all": []}, "non-empty"),
+        ({"all": [{"obs": 99, "lt": 1}]}, "component 99"),
+        ({"all": [{"obs": -1, "lt": 1}]}, "index"),
+        ({"all": [{"obs": 1, "lt": "x"}]}, "finite number"),
+        ({"all": [{"obs": 1, "lt": 1, "gt": 2}]}, "malformed"),
+        ({"all": [{"action": 0, "eq": 0}]}, "obs+action"),
+        ({"features": "pixels", "all": [{"obs": 1, "lt": 1}]}, "features"),
+        ({"all": "everything"}, "non-empty"),
+    ],
+)
+def test_malformed_presets(goal: dict, words: str, tmp_path: Path) -> None:
+    from core.errors import PrimerError
+    from core.presets import load_preset
+
+    (tmp_path / "mine.json").write_text(json.dumps({"env_id": "LunarLander-v3", "goals": {"g": goal}}))
+    with pytest.raises(PrimerError, match=re.escape(words)):
+        p = load_preset("mine:g", tmp_path)
+        p.holds(np.zeros((3, 8)), np.zeros(3))
+
+
+# -- stored env ids ---------------------------------------------------------------------
+
+
+def _set_meta(ws_path: Path, key: str, value: str) -> None:
+    db = sqlite3.connect(ws_path / DB_NAME)
+    db.execute("UPDATE meta SET value = ? WHERE key = ?", (value, key))
+    db.commit()
+    db.close()
+
+
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [
+        ("env_id", "this:LunarLander-v3"),
+        ("env_id", "NoSuchEnv-v0"),
+        ("env_kwargs", "[1, 2]"),
+        ("env_kwargs", "{nope"),
+    ],
+)
+def test_stored_env_ids_are_validated(
+    run_cli: Run, ws_path: Path, key: str, value: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    _set_meta(ws_path, key, value)
+    refused_unchanged(run_cli, ws_path, ("record", "--episodes", "1"), "environment")
+    assert "Zen of Python" not in capsys.readouterr().out
+
+
+# -- malformed imports -----------------------------------------------------------------------
+
+
+def test_malformed_episode_files(run_cli: Run, ws_path: Path, tmp_path: Path) -> None:
+    ok = tmp_path / "ok.npz"
+    assert run_cli("export-episode", "2", "--out", str(ok))[0] == 0
+    with np.load(ok) as data:
+        good = {k: data[k] for k in data.files if k != "_sha256"}
+
+    def variant(name: str, **change: np.ndarray) -> Path:
+        path = tmp_path / f"{name}.npz"
+        np.savez(path, **(good | change))
+        return path
+
+    n = len(good["actions"])
+    cases = [
+        (variant("range", actions=np.full(n, 7)), "action 7"),
+        (variant("neg", actions=np.full(n, -1)), "action -1"),
+        (variant("scalar", actions=np.asarray(1)), "arrays"),
+        (variant("twod", actions=np.zeros((n, 2), dtype=np.int64)), "one integer per step"),
+        (variant("obs", observations=np.zeros((n + 1, 3), dtype=np.float32)), "shape"),
+        (variant("seed", seed=np.asarray(-5)), "seed"),
+        (variant("flag", terminated=np.asarray([True, False])), "terminated"),
+    ]
+    truncated = tmp_path / "cut.npz"
+    truncated.write_bytes(ok.read_bytes()[:200])
+    empty = tmp_path / "empty.npz"
+    empty.write_bytes(b"")
+    cases += [(truncated, "cannot read"), (empty, "cannot read"), (tmp_path, "not a file")]
+    for path, words in cases:
+        refused_unchanged(run_cli, ws_path, ("import-episode", str(path)), words)
+
+
+def test_malformed_label_files(run_cli: Run, ws_path: Path, tmp_path: Path) -> None:
+    row = {"goal": "stable", "episode": 1, "step": 0, "positive": True}
+    cases = [
+        (json.dumps(row | {"created_at": 1.0}).replace("1.0", "NaN"), "not valid JSON"),
+        (json.dumps(row | {"episode": 2**70}), "out of range"),
+        (json.dumps(row | {"step": -1}), "out of range"),
+        ("[" * 100_000, "nested too deeply"),
+        (json.dumps(row | {"source": "me\r\nyou"}), "control characters"),
+    ]
+    for i, (text, words) in enumerate(cases):
+        path = tmp_path / f"l{i}.jsonl"
+        path.write_text(text + "\n")
+        refused_unchanged(run_cli, ws_path, ("labels", "import", str(path)), words)
+    (tmp_path / "bin.jsonl").write_bytes(b"\xff\xfe\x00garbage\n")
+    refused_unchanged(run_cli, ws_path, ("labels", "import", str(tmp_path / "bin.jsonl")), "UTF-8")
+
+
+# -- corrupt workspace files ---------------------------------------------------------------
+
+
+def _episode_file(ws_path: Path, episode: int) -> Path:
+    with Workspace.open(ws_path) as ws:
+        return ws.path(ws.query("SELECT path FROM episodes WHERE id = ?", (episode,))[0]["path"])
+
+
+def raw_snapshot(root: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def test_damaged_episode_files(run_cli: Run, ws_path: Path) -> None:
+    f = _episode_file(ws_path, 2)
+    f.write_bytes(f.read_bytes()[:300])
+    refused_unchanged(run_cli, ws_path, ("frame", "2", "0", "--out", "/tmp/never.png"), "run `primer doctor`")
+    refused_unchanged(run_cli, ws_path, ("import-episode", str(f)), "cannot read")
+    # An episode file replaced by a shorter, well-formed one.
+    g = _episode_file(ws_path, 3)
+    with np.load(g) as data:
+        arrays = {k: data[k] for k in data.files if k != "_sha256"}
+    arrays["actions"], arrays["rewards"] = arrays["actions"][:10], arrays["rewards"][:10]
+    arrays["observations"] = arrays["observations"][:11]
+    np.savez(g, **arrays)
+    refused_unchanged(run_cli, ws_path, ("frame", "3", "0", "--out", "/tmp/never.png"), "does not match")
+    assert code_ok(run_cli("frame", "1", "0", "--out", str(ws_path.parent / "one.png")))
+
+
+def code_ok(result: tuple[int, str, str]) -> bool:
+    return result[0] == 0
+
+
+@pytest.mark.parametrize(
+    ("damage", "words"),
+    [
+        ("empty", "empty"),
+        ("schema", "unknown schema version"),
+        ("table", "lacks the tables"),
+        ("pages", "damaged"),
+        ("garbage", "not a Primer workspace"),
+    ],
+)
+def test_damaged_databases(run_cli: Run, ws_path: Path, damage: str, words: str) -> None:
+    db = ws_path / DB_NAME
+    if damage == "empty":
+        db.write_bytes(b"")
+    elif damage == "schema":
+        _set_meta(ws_path, "schema_version", "abc")
+    elif damage == "table":
+        conn = sqlite3.connect(db)
+        conn.execute("DROP TABLE reward_models")
+        conn.commit()
+        conn.close()
+    elif damage == "pages":
+        conn = sqlite3.connect(db)
+        conn.execute("PRAGMA journal_mode=DELETE")
+        conn.close()
+        raw = bytearray(db.read_bytes())
+        for page in range(1, len(raw) // 4096):
+            raw[page * 4096 : page * 4096 + 100] = os.urandom(100)
+        db.write_bytes(bytes(raw))
+    else:
+        db.write_bytes(b"not a database " * 300)
+    before = raw_snapshot(ws_path)
+    for args in (("episodes",), ("record", "--episodes", "1"), ("goal", "add", "more")):
+        assert_refused(run_cli(*args), words)
+    assert raw_snapshot(ws_path) == before
+
+
+def test_damaged_discriminator_files(trained: Workspace, ws_path: Path, run_cli: Run) -> None:
+    from core.discriminator import get_discriminator_info
+
+    d = trained.path(get_discriminator_info(trained, "stable").path)
+    weights = d / "model.safetensors"
+    raw = bytearray(weights.read_bytes())
+    raw[-20:] = os.urandom(20)
+    weights.write_bytes(bytes(raw))
+    refused_unchanged(run_cli, ws_path, ("score", "stable", "1"), "checksum")
+    (d / "spec.json").write_text('{"spec": {"dim": "many"')
+    refused_unchanged(run_cli, ws_path, ("score", "stable", "1"), "cannot read")
+
+
+def test_snapshot_sees_changes(ws_path: Path, run_cli: Run) -> None:
+    before = snapshot(ws_path)
+    assert run_cli("goal", "add", "seen")[0] == 0
+    assert snapshot(ws_path) != before
