@@ -287,7 +287,7 @@ def store_comparisons(
     for i, (better, worse, *_) in enumerate(rows):
         arrays |= segment_arrays(f"c{i}b_", better) | segment_arrays(f"c{i}w_", worse)
     write_npz_atomic(ws.path(rel), arrays)
-    with ws.transaction() as db:
+    with ws.removed_on_failure(rel), ws.transaction() as db:
         for i, (better, worse, source, who, seconds) in enumerate(rows):
             b = insert_segment(db, better, rel, f"c{i}b_")
             w = insert_segment(db, worse, rel, f"c{i}w_")

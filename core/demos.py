@@ -206,7 +206,7 @@ class DemoSession:
         self.seconds += seconds
         self.done = chosen.ended
         self.landed = chosen.landed
-        with self.ws.transaction() as db:
+        with self.ws.removed_on_failure(rel), self.ws.transaction() as db:
             ids = [
                 insert_segment(db, seg, rel, f"o{i}_", self.id, self.decision, i)
                 for i, seg in enumerate(self.current)

@@ -158,7 +158,7 @@ def store_episode(
     rel = f"episodes/{uid}.npz"
     write_npz_atomic(ws.path(rel), rollout_arrays(ro))
     now = time.time()
-    with ws.transaction() as db:
+    with ws.removed_on_failure(rel), ws.transaction() as db:
         cur = db.execute(
             "INSERT INTO episodes (uid, env_id, seed, policy_seed, length, return, terminated,"
             " truncated, source, policy, created_at, path) VALUES (?,?,?,?,?,?,?,?,?,?,?,?)",

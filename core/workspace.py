@@ -22,7 +22,7 @@ import numpy as np
 
 from core.envs import check_env_id
 from core.errors import PrimerError
-from core.fileio import write_with
+from core.fileio import stale_temporaries, write_with
 from core.schema import APP_ID, MIGRATIONS, SCHEMA, SCHEMA_VERSION, TABLES
 
 DB_NAME = "primer.sqlite"
@@ -33,6 +33,8 @@ class Workspace:
 
     def __init__(self, root: Path, conn: sqlite3.Connection) -> None:
         self.root = root
+        self.swept: list[Path] = []
+        """Temporary files of dead writers removed when this workspace was opened."""
         self._conn = conn
         self._lock = threading.RLock()
         meta = dict(conn.execute("SELECT key, value FROM meta").fetchall())
@@ -118,7 +120,10 @@ class Workspace:
         if missing:
             conn.close()
             raise PrimerError(f"{db} lacks the tables {', '.join(missing)}; {RECOVER}")
-        return cls(root, conn)
+        swept = sweep_temporaries(root)
+        ws = cls(root, conn)
+        ws.swept = swept
+        return ws
 
     @classmethod
     def exists(cls, root: Path) -> bool:
@@ -148,6 +153,15 @@ class Workspace:
                 raise
             self._conn.execute("COMMIT")
 
+    @contextmanager
+    def removed_on_failure(self, relative: str) -> Iterator[None]:
+        """A file written for rows that fail to be stored is removed (nothing would refer to it)."""
+        try:
+            yield
+        except BaseException:
+            self.path(relative).unlink(missing_ok=True)
+            raise
+
     def query(self, sql: str, params: tuple[Any, ...] | dict[str, Any] = ()) -> list[sqlite3.Row]:
         with self._lock:
             return self._conn.execute(sql, params).fetchall()
@@ -161,6 +175,18 @@ RECOVER = (
     "`sqlite3 primer.sqlite .recover | sqlite3 recovered.sqlite`; `primer doctor` checks a workspace"
 )
 _HEADER = b"SQLite format 3\x00"
+
+
+def sweep_temporaries(root: Path) -> list[Path]:
+    """Remove the temporary files of writers that died (kill -9 mid-write); returns them."""
+    removed = []
+    for path in stale_temporaries(root):
+        try:
+            path.unlink()
+            removed.append(path)
+        except OSError:
+            pass  # a read-only workspace keeps them; `primer doctor` reports them
+    return removed
 
 
 def check_header(db: Path) -> None:

@@ -11,7 +11,16 @@ from collections.abc import Sequence
 from typing import NoReturn
 
 from core import __version__
-from core.cli import casestudy_cmd, demo_cmds, episodes_cmds, label_cmds, reward_cmds, train_cmds, tui_cmd
+from core.cli import (
+    casestudy_cmd,
+    demo_cmds,
+    doctor_cmd,
+    episodes_cmds,
+    label_cmds,
+    reward_cmds,
+    train_cmds,
+    tui_cmd,
+)
 from core.errors import PrimerError
 
 MAX_INT = 2**62
@@ -73,6 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo_cmds.register(sub, common)
     reward_cmds.register(sub, common)
     casestudy_cmd.register(sub, common)
+    doctor_cmd.register(sub, common)
     tui_cmd.register(sub, common)
     return parser
 

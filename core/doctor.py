@@ -1,0 +1,224 @@
+"""`primer doctor`: check a whole workspace, and repair what can be repaired safely.
+
+It checks the database in full (`PRAGMA integrity_check`, not the quick check
+every open does), then every file a row refers to: that it exists, reads,
+matches its checksum and, for episodes, its row. Files no row refers to
+(orphans, from a write that failed before its row was stored) and temporary
+files of dead writers are leftovers. With `repair` it removes leftovers old
+enough that no live command can still be writing them, and converts
+primitives stored as SB3 zips by an older Primer into the pickle-free form.
+Damaged files and a damaged database are reported with what to do; they are
+never "repaired" by guessing.
+"""
+
+import sqlite3
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from core.errors import PrimerError
+from core.fileio import TMP_SUFFIX, stale_temporaries
+from core.workspace import CHECKSUM, DB_NAME, RECOVER, Workspace, check_header, read_npz
+
+ORPHAN_AGE = 600.0
+"""Seconds an unreferenced file must be old before it counts as an orphan (a live command
+writes its file just before the row that refers to it)."""
+
+
+@dataclass
+class Finding:
+    kind: str  # "database", "damaged", "missing", "orphan", "leftover", "legacy", or "note" (no problem)
+    path: str
+    problem: str
+    repaired: bool = False
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass
+class Report:
+    workspace: str
+    checked: int
+    findings: list[Finding]
+
+    @property
+    def problems(self) -> list[Finding]:
+        """What is still wrong after any repair."""
+        return [f for f in self.findings if not f.repaired and f.kind != "note"]
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "workspace": self.workspace,
+            "checked": self.checked,
+            "ok": not self.problems,
+            "findings": [f.to_json() for f in self.findings],
+        }
+
+
+def doctor(root: Path, repair: bool = False) -> Report:
+    root = Path(root)
+    db = root / DB_NAME
+    if not db.exists():
+        raise PrimerError(f"no workspace at {root}")
+    report = Report(str(root), 0, [])
+    broken = _database(db)
+    if broken:
+        report.findings.append(Finding("database", DB_NAME, f"{broken}; {RECOVER}"))
+        return report
+    try:
+        ws = Workspace.open(root)
+    except PrimerError as exc:
+        report.findings.append(Finding("database", DB_NAME, str(exc)))
+        return report
+    with ws:
+        for path in ws.swept:
+            rel = str(path.relative_to(root))
+            report.findings.append(Finding("leftover", rel, "temporary file of a dead writer", repaired=True))
+        referenced = _referenced_files(ws, report)
+        _leftovers(ws, referenced, report, repair)
+    return report
+
+
+def _database(db: Path) -> str:
+    """'' if the database is sound, else what is wrong with it."""
+    try:
+        check_header(db)
+        conn = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
+        try:
+            rows = [str(r[0]) for r in conn.execute("PRAGMA integrity_check(20)").fetchall()]
+        finally:
+            conn.close()
+    except PrimerError as exc:
+        return str(exc).split(";")[0]
+    except sqlite3.DatabaseError as exc:
+        return f"the database cannot be read ({exc})"
+    return "" if rows == ["ok"] else "integrity check: " + "; ".join(rows[:5])
+
+
+def _referenced_files(ws: Workspace, report: Report) -> set[Path]:
+    """Check every file a row refers to; returns them all (resolved)."""
+    from core.episodes import load_rollout
+
+    seen: set[Path] = set()
+
+    def check(rel: str, what: str, read: Any) -> None:
+        path = ws.path(rel)
+        seen.add(path.resolve())
+        report.checked += 1
+        if not path.exists():
+            report.findings.append(Finding("missing", rel, f"{what} refers to it, but it is gone"))
+            return
+        try:
+            read()
+        except PrimerError as exc:
+            report.findings.append(Finding("damaged", rel, f"{what}: {exc}"))
+
+    for r in ws.query("SELECT id, path FROM episodes ORDER BY id"):
+        check(r["path"], f"episode {r['id']}", lambda r=r: load_rollout(ws, int(r["id"])))
+    for r in ws.query("SELECT DISTINCT path FROM segments ORDER BY path"):
+        check(r["path"], "segments", lambda r=r: read_npz(ws.path(r["path"])))
+    for table, what in (("discriminators", "discriminator"), ("reward_models", "reward model")):
+        for r in ws.query(f"SELECT id, path FROM {table} ORDER BY id"):
+            seen.update(p.resolve() for p in ws.path(r["path"]).glob("*"))
+            check(r["path"] + "/model.safetensors", f"{what} {r['id']}", lambda r=r: _ensemble(ws, r["path"]))
+    for r in ws.query("SELECT name, path FROM primitives ORDER BY id"):
+        _primitive(ws, r["name"], r["path"], report, seen)
+    return seen
+
+
+def _ensemble(ws: Workspace, rel: str) -> None:
+    from core.nets import load_ensemble
+
+    load_ensemble(ws.path(rel))
+
+
+def _primitive(ws: Workspace, name: str, rel: str, report: Report, seen: set[Path]) -> None:
+    from core.policy_store import LEGACY_ZIP, files_of, load_ppo, stored
+
+    directory = ws.path(rel)
+    seen.update(p.resolve() for p in directory.glob("*"))
+    report.checked += 1
+    if stored(directory):
+        try:
+            load_ppo(directory)
+        except PrimerError as exc:
+            report.findings.append(Finding("damaged", rel, f"primitive {name!r}: {exc}"))
+            return
+        seen.update(p.resolve() for p in files_of(directory))
+    elif (directory / LEGACY_ZIP).exists():
+        report.findings.append(
+            Finding(
+                "legacy", f"{rel}/{LEGACY_ZIP}", f"primitive {name!r} is an SB3 zip; --repair converts it"
+            )
+        )
+    else:
+        report.findings.append(Finding("missing", rel, f"primitive {name!r} has no stored policy"))
+
+
+def convert_legacy(ws: Workspace, finding: Finding) -> None:
+    """Rewrite a primitive's SB3 zip (read without unpickling) in the pickle-free form."""
+    from core.policy_store import read_sb3_zip, save_policy
+    from core.primitives import env_spaces
+
+    zip_path = ws.path(finding.path)
+    try:
+        model = read_sb3_zip(zip_path, env_spaces(ws))
+    except PrimerError as exc:
+        finding.problem = f"{finding.problem}; not converted: {exc}"
+        return
+    save_policy(model, zip_path.parent)
+    zip_path.unlink()
+    finding.repaired = True
+
+
+def _leftovers(ws: Workspace, referenced: set[Path], report: Report, repair: bool) -> None:
+    now = time.time()
+    stale = {p.resolve() for p in stale_temporaries(ws.root, min_age=ORPHAN_AGE)}
+    for path in sorted(stale):
+        f = Finding(
+            "leftover", str(path.relative_to(ws.root.resolve())), "temporary file of a writer that died"
+        )
+        report.findings.append(f)
+        if repair:
+            path.unlink(missing_ok=True)
+            f.repaired = True
+    for folder in ("episodes", "segments", "demos"):
+        for path in sorted(ws.path(folder).rglob("*.npz")) if ws.path(folder).exists() else []:
+            if path.resolve() in referenced or path.name.endswith(TMP_SUFFIX):
+                continue
+            if now - path.stat().st_mtime < ORPHAN_AGE:
+                continue
+            f = Finding("orphan", str(path.relative_to(ws.root)), "no row refers to this file")
+            report.findings.append(f)
+            if repair:
+                path.unlink(missing_ok=True)
+                f.repaired = True
+    for f in report.findings:
+        if f.kind == "legacy" and repair:
+            convert_legacy(ws, f)
+    unchecked = [
+        p
+        for p in ws.path("episodes").glob("*.npz")
+        if p.resolve() in referenced and CHECKSUM not in _names(p, CHECKSUM)
+    ]
+    if unchecked:
+        report.findings.append(
+            Finding(
+                "note",
+                "episodes/",
+                f"{len(unchecked)} episode files predate checksums (checked against their rows)",
+            )
+        )
+
+
+def _names(path: Path, default: str) -> set[str]:
+    """The arrays an .npz holds (`{default}` if it cannot be read: that is reported as damage)."""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            return {n.removesuffix(".npy") for n in z.namelist()}
+    except (OSError, zipfile.BadZipFile):
+        return {default}

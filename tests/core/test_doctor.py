@@ -1,0 +1,75 @@
+"""`primer doctor`: a sound workspace passes; leftovers are repaired, damage is reported."""
+
+import json
+import os
+import shutil
+import time
+from pathlib import Path
+
+from core.cli import main
+from core.primitives import get_primitive, load_policy
+from core.workspace import DB_NAME, Workspace
+from tests.core.hostile import Run, craft_zip
+
+OLD = time.time() - 3600
+
+
+def _doctor(run_cli: Run, *extra: str) -> tuple[int, dict]:
+    code, out, err = run_cli("doctor", "--json", *extra)
+    assert "Traceback" not in err
+    return code, json.loads(out)
+
+
+def test_a_sound_workspace_passes(run_cli: Run) -> None:
+    code, report = _doctor(run_cli)
+    assert code == 0 and report["ok"] and report["checked"] == 6
+    code, out, _ = run_cli("doctor")
+    assert code == 0 and "no problems" in out
+
+
+def test_leftovers_are_swept_and_orphans_repaired(run_cli: Run, ws_path: Path) -> None:
+    dead = ws_path / "episodes" / ".x.npz.999999999.abc.tmp"
+    dead.write_bytes(b"half")
+    os.utime(dead, (OLD, OLD))
+    orphan = ws_path / "episodes" / "orphan.npz"
+    shutil.copyfile(next((ws_path / "episodes").glob("*.npz")), orphan)
+    os.utime(orphan, (OLD, OLD))
+    code, report = _doctor(run_cli)
+    kinds = {f["kind"]: f for f in report["findings"]}
+    assert code == 1 and kinds["leftover"]["repaired"] and not dead.exists()
+    assert not kinds["orphan"]["repaired"] and orphan.exists()
+    code, report = _doctor(run_cli, "--repair")
+    assert code == 0 and report["ok"] and not orphan.exists()
+
+
+def test_damage_is_reported_not_guessed_at(run_cli: Run, ws_path: Path) -> None:
+    with Workspace.open(ws_path) as ws:
+        rel = ws.query("SELECT path FROM episodes WHERE id = 2")[0]["path"]
+    (ws_path / rel).write_bytes(b"garbage")
+    code, report = _doctor(run_cli, "--repair")
+    assert code == 1 and [f["kind"] for f in report["findings"]] == ["damaged"]
+    assert (ws_path / rel).read_bytes() == b"garbage"
+    (ws_path / DB_NAME).write_bytes((ws_path / DB_NAME).read_bytes()[:5000])
+    code, report = _doctor(run_cli)
+    assert code == 1 and report["findings"][0]["kind"] == "database"
+    assert "recover" in report["findings"][0]["problem"]
+
+
+def test_old_sb3_zips_are_converted_and_crafted_ones_refused(
+    demo_ws: Workspace, demo_ws_path: Path, tmp_path: Path
+) -> None:
+    for name in ("p1", "p2"):
+        d = demo_ws.path(get_primitive(demo_ws, name).path)
+        load_policy(demo_ws, name).model.save(tmp_path / f"{name}.zip")
+        for f in d.iterdir():
+            if f.name != "config.json":
+                f.unlink()
+        src = tmp_path / f"{name}.zip"
+        if name == "p2":
+            src = craft_zip(src, tmp_path / "evil.zip", tmp_path / "pwned")
+        shutil.copyfile(src, d / "model.zip")
+    assert main(["doctor", "--repair", "-w", str(demo_ws_path)]) == 1
+    assert (demo_ws.path(get_primitive(demo_ws, "p1").path) / "policy.json").exists()
+    assert not (demo_ws.path(get_primitive(demo_ws, "p1").path) / "model.zip").exists()
+    assert (demo_ws.path(get_primitive(demo_ws, "p2").path) / "model.zip").exists()
+    assert not (tmp_path / "pwned").exists()
