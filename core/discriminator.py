@@ -19,6 +19,7 @@ from core.envs import validate_env
 from core.episodes import load_rollout
 from core.errors import PrimerError
 from core.features import goal_features
+from core.fileio import write_bytes_atomic
 from core.goals import Goal, get_goal
 from core.labels import list_labels
 from core.nets import MLP, EnsembleSpec, build, load_ensemble, save_ensemble
@@ -261,8 +262,8 @@ def _save(
             "support_decay": cfg.support_decay,
         },
     )
-    (ws.path(rel) / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
-    (ws.path(rel) / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    write_bytes_atomic(ws.path(rel) / "config.json", json.dumps(asdict(cfg), indent=2).encode())
+    write_bytes_atomic(ws.path(rel) / "metrics.json", json.dumps(metrics, indent=2).encode())
     with ws.transaction() as db:
         db.execute(
             "INSERT INTO discriminators (goal_id, version, path, config, metrics, created_at)"

@@ -24,6 +24,7 @@ from core.comparisons import HUMAN_SOURCES, SOURCES, Comparison, list_comparison
 from core.envs import validate_env
 from core.errors import PrimerError
 from core.features import goal_features
+from core.fileio import write_bytes_atomic
 from core.goals import check_name
 from core.nets import MLP, EnsembleSpec, load_ensemble, save_ensemble
 from core.previews import Segment
@@ -260,8 +261,8 @@ def _save(
         "support": model.support.to_json() if model.support else None,
     }
     save_ensemble(ws.path(rel), spec, model.members, extra)
-    (ws.path(rel) / "config.json").write_text(json.dumps(cfg.to_json(), indent=2))
-    (ws.path(rel) / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    write_bytes_atomic(ws.path(rel) / "config.json", json.dumps(cfg.to_json(), indent=2).encode())
+    write_bytes_atomic(ws.path(rel) / "metrics.json", json.dumps(metrics, indent=2).encode())
     with ws.transaction() as db:
         db.execute(
             "INSERT INTO reward_models (name, version, path, config, metrics, created_at)"

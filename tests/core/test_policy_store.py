@@ -111,3 +111,17 @@ def test_cli_refuses_a_crafted_primitive_zip(
         assert_refused((code, *capsys.readouterr()), "would import")
     assert not marker.exists() and not (tmp_path / "out.zip").exists()
     assert snapshot(demo_ws_path) == before
+
+
+def test_a_crafted_checkpoint_is_refused_on_resume(model: PPO, tmp_path: Path) -> None:
+    """A job resumes from `checkpoint/`; one an older version left as an SB3 zip is read
+    against the training env, and a crafted one is refused before anything runs."""
+    model.save(tmp_path / "m.zip")
+    marker = tmp_path / "pwned"
+    (tmp_path / "checkpoint").mkdir()
+    craft_zip(tmp_path / "m.zip", tmp_path / "checkpoint" / "model.zip", marker, "lr_schedule")
+    with pytest.raises(PrimerError, match="would import"):
+        load_ppo(tmp_path / "checkpoint", env=make_env("LunarLander-v3"))
+    shutil.copyfile(tmp_path / "m.zip", tmp_path / "round-1.zip")
+    resumed = load_ppo(tmp_path / "round-1", env=make_env("LunarLander-v3"))
+    assert torch.equal(probs(resumed), probs(model)) and not marker.exists()

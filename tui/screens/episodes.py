@@ -14,6 +14,7 @@ from textual.widgets import DataTable, Footer, Static
 from textual.worker import get_current_worker
 
 from core.episodes import EpisodeInfo, list_episodes
+from core.errors import PrimerError
 from tui.screens.base import PrimerScreen
 from tui.screens.label import MAIN_SIZE, THUMB_SIZE
 from tui.widgets.frame_view import FrameView
@@ -131,6 +132,12 @@ class EpisodesScreen(PrimerScreen[None]):
 
     @work(thread=True, exclusive=True, group="episode-frames")
     def render_episode(self, episode: int, strip: list[int], length: int) -> None:
+        try:
+            self._render_episode(episode, strip, length)
+        except PrimerError as exc:  # a damaged episode file: say so, keep the app running
+            self.app.call_from_thread(self.notify, str(exc), severity="error", timeout=10)
+
+    def _render_episode(self, episode: int, strip: list[int], length: int) -> None:
         worker = get_current_worker()
         self.frames.prefetch(episode, strip, THUMB_SIZE)
         self.frames.prefetch(episode, [0], MAIN_SIZE)

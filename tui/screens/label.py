@@ -246,6 +246,20 @@ class LabelScreen(PrimerScreen[None]):
         thumbs: list[int],
         fits: tuple[tuple[int, int] | None, ...],
     ) -> None:
+        try:
+            self._render_frames(episode, step, length, main, thumbs, fits)
+        except PrimerError as exc:  # a damaged episode file: say so, keep the app running
+            self.app.call_from_thread(self.notify, str(exc), severity="error", timeout=10)
+
+    def _render_frames(
+        self,
+        episode: int,
+        step: int,
+        length: int,
+        main: list[int],
+        thumbs: list[int],
+        fits: tuple[tuple[int, int] | None, ...],
+    ) -> None:
         worker = get_current_worker()
         if main or thumbs:
             self.frames.prefetch(episode, main, MAIN_SIZE)
