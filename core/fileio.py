@@ -22,6 +22,9 @@ from typing import IO
 from core.errors import PrimerError
 
 TMP_SUFFIX = ".tmp"
+# mkstemp makes owner-only files; a finished file gets the mode `open` would have given it.
+_UMASK = os.umask(0)
+os.umask(_UMASK)
 _TMP_NAME = re.compile(r"^\..+\.(\d+)\.[A-Za-z0-9_]+\.tmp$")
 
 
@@ -44,6 +47,7 @@ def atomic_writer(path: Path) -> Iterator[IO[bytes]]:
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=TMP_SUFFIX, dir=path.parent)
     try:
+        os.fchmod(fd, 0o666 & ~_UMASK)
         with os.fdopen(fd, "wb") as fh:
             yield fh
             fh.flush()
