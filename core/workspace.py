@@ -96,9 +96,7 @@ class Workspace:
                 raise PrimerError(f"{db} is damaged ({damage}); {RECOVER}")
             meta = dict(conn.execute("SELECT key, value FROM meta").fetchall())
         except sqlite3.DatabaseError as exc:
-            raise PrimerError(
-                f"{db} is not a readable Primer workspace database ({exc}); {RECOVER}"
-            ) from None
+            raise PrimerError(f"{db} is not a Primer workspace database ({exc}); {RECOVER}") from None
         if meta.get("app") != APP_ID:
             conn.close()
             raise PrimerError(f"{db} is an SQLite file but not a Primer workspace")
@@ -174,7 +172,6 @@ RECOVER = (
     "restore primer.sqlite from a backup, or salvage what is left with "
     "`sqlite3 primer.sqlite .recover | sqlite3 recovered.sqlite`; `primer doctor` checks a workspace"
 )
-_HEADER = b"SQLite format 3\x00"
 
 
 def sweep_temporaries(root: Path) -> list[Path]:
@@ -190,17 +187,16 @@ def sweep_temporaries(root: Path) -> list[Path]:
 
 
 def check_header(db: Path) -> None:
-    """Refuse, before SQLite touches it, a file that is not an SQLite database (an empty
-    one would otherwise be silently turned into a new, empty database)."""
+    """Refuse, before SQLite touches it, an empty file (SQLite would silently turn it into a
+    new, empty database). Only `stat`: opening and closing the file here would drop the
+    POSIX locks of any connection this process has to it, and let writers corrupt it.
+    A file that is not SQLite at all SQLite refuses itself, before writing anything."""
     try:
-        with open(db, "rb") as fh:
-            head = fh.read(len(_HEADER))
+        size = db.stat().st_size
     except OSError as exc:
         raise PrimerError(f"cannot read {db}: {exc.strerror or exc}") from None
-    if not head:
+    if size == 0:
         raise PrimerError(f"{db} is empty (0 bytes), not a workspace database; {RECOVER}")
-    if head != _HEADER:
-        raise PrimerError(f"{db} is not a Primer workspace database (not SQLite at all); {RECOVER}")
 
 
 def quick_check(conn: sqlite3.Connection) -> str:
