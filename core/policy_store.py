@@ -10,7 +10,6 @@ complete policy, old or new. SB3 zips are written only for export; a zip is read
 only by `read_sb3_zip`, which never deserializes an entry (see there).
 """
 
-import io
 import json
 from pathlib import Path
 from typing import IO, Any
@@ -350,9 +349,3 @@ def read_sb3_zip(
     model.num_timesteps = content.num_timesteps
     model._n_updates = content.n_updates
     return model
-
-
-def zip_bytes(model: PPO) -> bytes:
-    buf = io.BytesIO()
-    export_zip(model, buf)
-    return buf.getvalue()
