@@ -125,3 +125,13 @@ def test_a_crafted_checkpoint_is_refused_on_resume(model: PPO, tmp_path: Path) -
     shutil.copyfile(tmp_path / "m.zip", tmp_path / "round-1.zip")
     resumed = load_ppo(tmp_path / "round-1", env=make_env("LunarLander-v3"))
     assert torch.equal(probs(resumed), probs(model)) and not marker.exists()
+
+
+def test_a_damaged_zip_is_refused(model: PPO, tmp_path: Path) -> None:
+    model.save(tmp_path / "m.zip")
+    raw = (tmp_path / "m.zip").read_bytes()
+    env = make_env("LunarLander-v3")
+    for i, damaged in enumerate((raw[: len(raw) // 2], b"", raw[:100] + bytes(200) + raw[300:])):
+        (tmp_path / f"d{i}.zip").write_bytes(damaged)
+        with pytest.raises(PrimerError):
+            read_sb3_zip(tmp_path / f"d{i}.zip", (env.observation_space, env.action_space))
