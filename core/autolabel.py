@@ -68,8 +68,10 @@ def label_auto(
     n_neg = min(len(neg), count - n_pos)
     n_pos = min(len(pos), count - n_neg)  # top up from positives when negatives ran short
     chosen = np.concatenate([rng.choice(pos, n_pos, replace=False), rng.choice(neg, n_neg, replace=False)])
-    stored = _store(ws, goal_name, preset, _slips(cand, chosen, noise, seed), chosen)
-    return {"positive": stored, "negative": len(chosen) - stored, "total": len(chosen)}
+    judged = _slips(cand, chosen, noise, seed)
+    new = _store(ws, goal_name, preset, judged, chosen)
+    positive = int(judged.truth[chosen].sum())
+    return {"positive": positive, "negative": len(chosen) - positive, "total": len(chosen), "new": new}
 
 
 def _check_noise(noise: float) -> None:
@@ -103,18 +105,20 @@ def _checked_preset(ws: Workspace, goal_name: str, preset_name: str) -> Preset:
 
 
 def _store(ws: Workspace, goal_name: str, preset: Preset, cand: Candidates, chosen: np.ndarray) -> int:
-    """Label the `chosen` frames of `cand` by its verdict, one call per episode and value; the
-    number labelled positive."""
+    """Label the `chosen` frames of `cand` by the preset's verdict, one call per episode and value;
+    returns how many had no label before (another labeller may have got there first)."""
+    new = 0
     for episode in np.unique(cand.episodes[chosen]):
         mine = chosen[cand.episodes[chosen] == episode]
         for value in (True, False):
             steps = [int(s) for s in cand.steps[mine][cand.truth[mine] == value]]
             if steps:
-                set_labels(ws, goal_name, int(episode), steps, value, source=f"preset:{preset.name}")
+                prev = set_labels(ws, goal_name, int(episode), steps, value, source=f"preset:{preset.name}")
+                new += sum(old is None for old in prev.values())
     goal = get_goal(ws, goal_name)
     if goal.preset is None:
         set_preset(ws, goal, preset.name)
-    return int(cand.truth[chosen].sum())
+    return new
 
 
 def _judged(ws: Workspace, preset: Preset, refs: list[tuple[int, int]]) -> Candidates:
@@ -159,7 +163,7 @@ def label_suggested(
     _check_noise(noise)
     preset = _checked_preset(ws, goal_name, preset_name)
     first = min(count, start - len(list_labels(ws, goal_name)))
-    counts = {"positive": 0, "negative": 0, "total": 0}
+    counts = {"positive": 0, "negative": 0, "total": 0, "new": 0}
     if first > 0:
         counts = label_auto(ws, goal_name, preset_name, first, seed=seed, episodes=episodes, noise=noise)
     n, rounds = counts["total"], 0
@@ -171,7 +175,8 @@ def label_suggested(
             break
         chosen = np.arange(len(picks))
         cand = _slips(_judged(ws, preset, [(p.episode, p.step) for p in picks]), chosen, noise, seed + n)
-        positive = _store(ws, goal_name, preset, cand, chosen)
+        counts["new"] += _store(ws, goal_name, preset, cand, chosen)
+        positive = int(cand.truth.sum())
         counts["positive"] += positive
         counts["negative"] += len(picks) - positive
         n += len(picks)

@@ -19,6 +19,8 @@ from gymnasium import spaces
 
 from core.envs import make_env
 from core.errors import PrimerError
+from core.fileio import check_output
+from core.jsonl import input_file
 from core.workspace import Workspace, read_npz, write_npz_atomic
 
 
@@ -156,7 +158,7 @@ def store_episode(
     rel = f"episodes/{uid}.npz"
     write_npz_atomic(ws.path(rel), rollout_arrays(ro))
     now = time.time()
-    with ws.transaction() as db:
+    with ws.removed_on_failure(rel), ws.transaction() as db:
         cur = db.execute(
             "INSERT INTO episodes (uid, env_id, seed, policy_seed, length, return, terminated,"
             " truncated, source, policy, created_at, path) VALUES (?,?,?,?,?,?,?,?,?,?,?,?)",
@@ -191,9 +193,34 @@ def rollout_arrays(ro: Rollout) -> dict[str, np.ndarray]:
     }
 
 
+MAX_SEED = 2**32 - 1
+
+
 def next_seed(ws: Workspace) -> int:
-    row = ws.query("SELECT MAX(seed) AS s FROM episodes")
-    return 0 if row[0]["s"] is None else int(row[0]["s"]) + 1
+    row = ws.query("SELECT MAX(seed) AS s FROM episodes WHERE seed <= ?", (MAX_SEED,))
+    top = row[0]["s"]
+    return 0 if top is None or top >= MAX_SEED else int(top) + 1
+
+
+def reserve_seeds(ws: Workspace, n: int) -> int:
+    """The first of `n` consecutive reset seeds no episode has, claimed in one write
+    transaction so that recordings running side by side never share a seed."""
+    with ws.transaction() as db:
+        row = db.execute("SELECT value FROM meta WHERE key = 'next_seed'").fetchone()
+        claimed = int(row[0]) if row is not None and str(row[0]).isdigit() else 0
+        top = db.execute("SELECT MAX(seed) FROM episodes WHERE seed <= ?", (MAX_SEED,)).fetchone()[0]
+        start = max(claimed, 0 if top is None else int(top) + 1)
+        if start + n - 1 > MAX_SEED:  # past the top: the lowest gap that holds n seeds
+            used = [int(r[0]) for r in db.execute("SELECT DISTINCT seed FROM episodes ORDER BY seed")]
+            start = 0
+            for s in used:
+                if s - start >= n:
+                    break
+                start = max(start, s + 1)
+            if start + n - 1 > MAX_SEED:
+                raise PrimerError("every reset seed is used; pass --seed S to record with one again")
+        db.execute("INSERT OR REPLACE INTO meta (key, value) VALUES ('next_seed', ?)", (str(start + n),))
+    return start
 
 
 def record(
@@ -207,7 +234,9 @@ def record(
     """Record `episodes` rollouts with consecutive reset seeds, one transaction each."""
     if episodes < 1:
         raise PrimerError("--episodes must be at least 1")
-    start = next_seed(ws) if seed is None else seed
+    if seed is not None and not 0 <= seed <= MAX_SEED - episodes + 1:
+        raise PrimerError(f"seeds must be from 0 to {MAX_SEED}; {seed}..{seed + episodes - 1} is not")
+    start = reserve_seeds(ws, episodes) if seed is None else seed
     if policy is None:
         env = make_env(ws.env_id, ws.env_kwargs)
         policy = RandomPolicy(env.action_space)
@@ -260,21 +289,35 @@ def get_episode(ws: Workspace, episode_id: int) -> EpisodeInfo:
 
 
 def load_rollout(ws: Workspace, episode_id: int) -> Rollout:
-    get_episode(ws, episode_id)
-    path = ws.query("SELECT path FROM episodes WHERE id = ?", (episode_id,))[0]["path"]
-    arrays = read_npz(ws.path(path))
-    return Rollout(
-        env_id=str(arrays["env_id"]),
-        seed=int(arrays["seed"]),
-        actions=arrays["actions"],
-        observations=arrays["observations"],
-        rewards=arrays["rewards"],
-        terminated=bool(arrays["terminated"]),
-        truncated=bool(arrays["truncated"]),
-    )
+    info = get_episode(ws, episode_id)
+    path = ws.path(ws.query("SELECT path FROM episodes WHERE id = ?", (episode_id,))[0]["path"])
+    arrays = read_npz(path)
+    try:
+        ro = Rollout(
+            env_id=str(arrays["env_id"]),
+            seed=int(arrays["seed"]),
+            actions=arrays["actions"],
+            observations=arrays["observations"],
+            rewards=arrays["rewards"],
+            terminated=bool(arrays["terminated"]),
+            truncated=bool(arrays["truncated"]),
+        )
+        # The file must be the episode its row describes (a file cut short is not).
+        consistent = (
+            ro.seed == info.seed
+            and len(ro.actions) == info.length
+            and len(ro.observations) == info.length + 1
+            and ro.rewards.shape == (info.length,)
+        )
+    except (KeyError, TypeError, ValueError) as exc:
+        raise PrimerError(f"{path} is not a complete episode ({exc}); run `primer doctor`") from None
+    if not consistent:
+        raise PrimerError(f"{path} does not match episode {episode_id}'s record; run `primer doctor`")
+    return ro
 
 
-def export_episode(ws: Workspace, episode_id: int, out: Path) -> EpisodeInfo:
+def export_episode(ws: Workspace, episode_id: int, out: Path | str, force: bool = False) -> EpisodeInfo:
+    out = check_output(out, force, ws.root)
     info = get_episode(ws, episode_id)
     arrays = rollout_arrays(load_rollout(ws, episode_id))
     arrays["source"] = np.asarray(info.source)
@@ -287,9 +330,7 @@ def import_episode(ws: Workspace, path: Path) -> EpisodeInfo:
     """Read an exported episode, check it is complete and replays exactly, store it."""
     from core.replay import first_mismatch  # replay imports this module
 
-    if not Path(path).exists():
-        raise PrimerError(f"no such file: {path}")
-    arrays = read_npz(Path(path))
+    arrays = read_npz(input_file(Path(path)))
     ro = _validated_rollout(ws, arrays, path)
     bad = first_mismatch(ws.env_id, ws.env_kwargs, ro)
     if bad is not None:
@@ -300,6 +341,30 @@ def import_episode(ws: Workspace, path: Path) -> EpisodeInfo:
     return store_episode(ws, ro, source="import", policy=_str(arrays, "policy", "imported"), policy_seed=None)
 
 
+def _check_spaces(ws: Workspace, actions: np.ndarray, obs: np.ndarray, path: Path) -> None:
+    """Shapes and action values must be the env's before anything is replayed."""
+    env = make_env(ws.env_id, ws.env_kwargs)
+    try:
+        obs_space, act_space = env.observation_space, env.action_space
+    finally:
+        env.close()
+    if obs.shape[1:] != obs_space.shape:
+        raise PrimerError(
+            f"{path}: observations have shape {obs.shape[1:]} per step, the env's {obs_space.shape}"
+        )
+    if isinstance(act_space, spaces.Discrete):
+        if actions.ndim != 1 or actions.dtype.kind not in "iu":
+            raise PrimerError(f"{path}: actions must be one integer per step")
+        lo, hi = int(act_space.start), int(act_space.start + act_space.n)
+        bad = np.flatnonzero((actions < lo) | (actions >= hi))
+        if len(bad):
+            raise PrimerError(
+                f"{path}: action {int(actions[bad[0]])} at step {int(bad[0])} is not in {act_space}"
+            )
+    elif actions.shape[1:] != act_space.shape or not np.isfinite(actions).all():
+        raise PrimerError(f"{path}: actions must be finite rows of shape {act_space.shape}")
+
+
 def _str(arrays: dict[str, np.ndarray], key: str, default: str) -> str:
     return str(arrays[key]) if key in arrays and arrays[key].shape == () else default
 
@@ -308,12 +373,21 @@ def _validated_rollout(ws: Workspace, a: dict[str, np.ndarray], path: Path) -> R
     for key in ("env_id", "seed", "actions", "observations", "rewards"):
         if key not in a:
             raise PrimerError(f"{path}: missing array {key!r} (has {', '.join(sorted(a)) or 'none'})")
+    if a["env_id"].shape != () or a["env_id"].dtype.kind != "U":
+        raise PrimerError(f"{path}: 'env_id' must be one string")
     env_id = str(a["env_id"])
     if env_id != ws.env_id:
         raise PrimerError(f"{path}: episode of {env_id!r}, but this workspace is for {ws.env_id!r}")
     if a["seed"].shape != () or a["seed"].dtype.kind not in "iu":
         raise PrimerError(f"{path}: 'seed' must be one integer")
+    if not 0 <= int(a["seed"]) < 2**32:
+        raise PrimerError(f"{path}: 'seed' must be from 0 to 2**32-1")
     actions, obs, rewards = a["actions"], a["observations"], a["rewards"]
+    for key in ("actions", "observations", "rewards"):
+        if a[key].dtype.kind not in "iuf":
+            raise PrimerError(f"{path}: {key!r} must be numeric, not {a[key].dtype}")
+    if actions.ndim == 0 or obs.ndim == 0:
+        raise PrimerError(f"{path}: actions and observations must be arrays, one row per step")
     n = len(actions)
     if n < 1:
         raise PrimerError(f"{path}: the episode has no actions")
@@ -321,9 +395,10 @@ def _validated_rollout(ws: Workspace, a: dict[str, np.ndarray], path: Path) -> R
         raise PrimerError(f"{path}: {len(obs)} observations for {n} actions (need {n + 1})")
     if rewards.shape != (n,):
         raise PrimerError(f"{path}: rewards have shape {rewards.shape}, expected ({n},)")
-    for key in ("actions", "observations", "rewards"):
-        if a[key].dtype.kind not in "iuf":
-            raise PrimerError(f"{path}: {key!r} must be numeric, not {a[key].dtype}")
+    _check_spaces(ws, actions, obs, path)
+    for key in ("terminated", "truncated"):
+        if key in a and (a[key].shape != () or a[key].dtype.kind not in "biu"):
+            raise PrimerError(f"{path}: {key!r} must be one true/false value")
     terminated = bool(a["terminated"]) if "terminated" in a else False
     truncated = bool(a["truncated"]) if "truncated" in a else not terminated
     return Rollout(

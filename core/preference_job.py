@@ -37,6 +37,7 @@ from core.feedback import (
     store_pairs,
 )
 from core.jobs import Job, submit
+from core.policy_store import load_ppo, save_policy
 from core.ppo import PPOConfig, make_vec_env, ppo_kwargs
 from core.primitive_job import PPOProgress
 from core.primitives import PrimitivePolicy, check_new_primitive, register_primitive
@@ -147,7 +148,7 @@ def run_preference_job(ctx: "JobContext") -> dict[str, Any]:
         if info is not None:
             info = get_reward_model_info(ctx.ws, name, state["reward_version"])
             venv.disc = load_reward_model(ctx.ws, name, info.version)
-        model = PPO.load(ctx.dir / f"round-{state['done']}.zip", env=venv, device="cpu", tensorboard_log=tb)
+        model = load_ppo(ctx.dir / f"round-{state['done']}", env=venv, tensorboard_log=tb)
     else:
         model = PPO("MlpPolicy", venv, tensorboard_log=tb, **ppo_kwargs(cfg))
         if conf.get("bc_init"):
@@ -181,7 +182,7 @@ def run_preference_job(ctx: "JobContext") -> dict[str, Any]:
             "return": float(np.mean([e["return"] for e in val])),
             "episode_length": float(np.mean([len(e["actions"]) for e in val])),
         }
-        model.save(ctx.dir / f"round-{r + 1}.zip")
+        save_policy(model, ctx.dir / f"round-{r + 1}", optimizer=True)
         # A person watching the rounds stops once the validation episodes land well enough.
         reached = stop_at is not None and row["landing"] >= stop_at
         if info is not None and (pairs or rules) and r < rounds - 1 and not reached:
@@ -211,7 +212,7 @@ def run_preference_job(ctx: "JobContext") -> dict[str, Any]:
     if ctx.cancel_requested:
         return {"steps": int(model.num_timesteps), "rounds": state["rounds"]}
     best = max(state["rounds"], key=lambda x: (x["landing"], x["return"]))
-    kept = PPO.load(ctx.dir / f"round-{best['round']}.zip", device="cpu")
+    kept = load_ppo(ctx.dir / f"round-{best['round']}", env=venv)
     seconds = time.monotonic() - t0 + float(conf.get("seconds_before", 0.0))
     prim = register_primitive(
         ctx.ws,

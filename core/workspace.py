@@ -5,11 +5,14 @@ point leaves either the old or the new state, never a mix. The connection is
 shared between threads (the TUI renders frames in workers), guarded by a lock.
 """
 
+import hashlib
 import json
 import os
 import sqlite3
 import threading
 import time
+import zipfile
+import zlib
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -17,8 +20,10 @@ from typing import Any
 
 import numpy as np
 
+from core.envs import check_env_id
 from core.errors import PrimerError
-from core.schema import APP_ID, MIGRATIONS, SCHEMA, SCHEMA_VERSION
+from core.fileio import stale_temporaries, write_with
+from core.schema import APP_ID, MIGRATIONS, SCHEMA, SCHEMA_VERSION, TABLES
 
 DB_NAME = "primer.sqlite"
 
@@ -28,11 +33,21 @@ class Workspace:
 
     def __init__(self, root: Path, conn: sqlite3.Connection) -> None:
         self.root = root
+        self.swept: list[Path] = []
+        """Temporary files of dead writers removed when this workspace was opened."""
         self._conn = conn
         self._lock = threading.RLock()
         meta = dict(conn.execute("SELECT key, value FROM meta").fetchall())
-        self.env_id: str = meta["env_id"]
-        self.env_kwargs: dict[str, Any] = json.loads(meta.get("env_kwargs", "{}"))
+        self.env_id: str = meta.get("env_id", "")
+        try:
+            try:
+                self.env_kwargs: dict[str, Any] = json.loads(meta.get("env_kwargs", "{}"))
+            except (TypeError, ValueError, RecursionError):
+                raise PrimerError("env settings are not JSON") from None
+            check_env_id(self.env_id, self.env_kwargs)
+        except PrimerError as exc:
+            conn.close()
+            raise PrimerError(f"{root / DB_NAME}: its stored environment is unusable: {exc}") from None
 
     # -- lifecycle -----------------------------------------------------------------
 
@@ -72,15 +87,23 @@ class Workspace:
         db = root / DB_NAME
         if not db.exists():
             raise PrimerError(f"no workspace at {root}: create one with `primer init --env ENV_ID -w {root}`")
+        check_header(db)
         try:
             conn = _connect(db)
+            damage = quick_check(conn)
+            if damage:
+                conn.close()
+                raise PrimerError(f"{db} is damaged ({damage}); {RECOVER}")
             meta = dict(conn.execute("SELECT key, value FROM meta").fetchall())
         except sqlite3.DatabaseError as exc:
-            raise PrimerError(f"{db} is not a Primer workspace database ({exc})") from None
+            raise PrimerError(f"{db} is not a Primer workspace database ({exc}); {RECOVER}") from None
         if meta.get("app") != APP_ID:
             conn.close()
             raise PrimerError(f"{db} is an SQLite file but not a Primer workspace")
-        version = int(meta.get("schema_version", "0"))
+        try:
+            version = int(meta.get("schema_version", "0"))
+        except ValueError:
+            version = 0
         if version > SCHEMA_VERSION:
             conn.close()
             raise PrimerError(
@@ -91,7 +114,14 @@ class Workspace:
             conn.close()
             raise PrimerError(f"{db} has an unknown schema version {version!r}")
         _migrate(conn, version)
-        return cls(root, conn)
+        missing = sorted(set(TABLES) - {r[0] for r in conn.execute("SELECT name FROM sqlite_master")})
+        if missing:
+            conn.close()
+            raise PrimerError(f"{db} lacks the tables {', '.join(missing)}; {RECOVER}")
+        swept = sweep_temporaries(root)
+        ws = cls(root, conn)
+        ws.swept = swept
+        return ws
 
     @classmethod
     def exists(cls, root: Path) -> bool:
@@ -121,12 +151,58 @@ class Workspace:
                 raise
             self._conn.execute("COMMIT")
 
+    @contextmanager
+    def removed_on_failure(self, relative: str) -> Iterator[None]:
+        """A file written for rows that fail to be stored is removed (nothing would refer to it)."""
+        try:
+            yield
+        except BaseException:
+            self.path(relative).unlink(missing_ok=True)
+            raise
+
     def query(self, sql: str, params: tuple[Any, ...] | dict[str, Any] = ()) -> list[sqlite3.Row]:
         with self._lock:
             return self._conn.execute(sql, params).fetchall()
 
     def path(self, relative: str) -> Path:
         return self.root / relative
+
+
+RECOVER = (
+    "restore primer.sqlite from a backup, or salvage what is left with "
+    "`sqlite3 primer.sqlite .recover | sqlite3 recovered.sqlite`; `primer doctor` checks a workspace"
+)
+
+
+def sweep_temporaries(root: Path) -> list[Path]:
+    """Remove the temporary files of writers that died (kill -9 mid-write); returns them."""
+    removed = []
+    for path in stale_temporaries(root):
+        try:
+            path.unlink()
+            removed.append(path)
+        except OSError:
+            pass  # a read-only workspace keeps them; `primer doctor` reports them
+    return removed
+
+
+def check_header(db: Path) -> None:
+    """Refuse, before SQLite touches it, an empty file (SQLite would silently turn it into a
+    new, empty database). Only `stat`: opening and closing the file here would drop the
+    POSIX locks of any connection this process has to it, and let writers corrupt it.
+    A file that is not SQLite at all SQLite refuses itself, before writing anything."""
+    try:
+        size = db.stat().st_size
+    except OSError as exc:
+        raise PrimerError(f"cannot read {db}: {exc.strerror or exc}") from None
+    if size == 0:
+        raise PrimerError(f"{db} is empty (0 bytes), not a workspace database; {RECOVER}")
+
+
+def quick_check(conn: sqlite3.Connection) -> str:
+    """'' if SQLite's quick check finds the database sound, else its first complaint."""
+    rows = [r[0] for r in conn.execute("PRAGMA quick_check(5)").fetchall()]
+    return "" if rows == ["ok"] else "; ".join(str(r) for r in rows)
 
 
 def _migrate(conn: sqlite3.Connection, version: int) -> None:
@@ -153,24 +229,39 @@ def _connect(path: Path) -> sqlite3.Connection:
     return conn
 
 
+CHECKSUM = "_sha256"
+
+
+def arrays_digest(arrays: dict[str, np.ndarray]) -> str:
+    """A checksum of arrays' names, types, shapes and contents (not of their compressed bytes)."""
+    h = hashlib.sha256()
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        h.update(f"{name}\0{a.dtype.str}\0{a.shape}\0".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
 def write_npz_atomic(path: Path, arrays: dict[str, np.ndarray]) -> None:
-    """Write a compressed .npz under a temporary name, fsync, then rename into place."""
+    """Write a compressed .npz, with a checksum of its arrays inside, under a temporary name,
+    fsync, then rename into place."""
     for name, arr in arrays.items():
         if arr.dtype == object:
             raise ValueError(f"array {name!r} has dtype object; it would need pickling")
+    stored = {**arrays, CHECKSUM: np.asarray(arrays_digest(arrays))}
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as fh:
-        np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    write_with(path, lambda fh: np.savez_compressed(fh, **stored))  # type: ignore[arg-type]
 
 
 def read_npz(path: Path) -> dict[str, np.ndarray]:
-    """Read every array of an .npz without ever unpickling."""
+    """Read every array of an .npz without ever unpickling; its checksum, if it has one (files
+    of older versions do not), must match."""
     try:
         with np.load(path, allow_pickle=False) as data:
-            return {k: data[k] for k in data.files}
-    except (OSError, ValueError) as exc:
-        raise PrimerError(f"cannot read {path}: {exc}") from None
+            arrays = {k: data[k] for k in data.files}
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+        raise PrimerError(f"cannot read {path}: {exc or type(exc).__name__}; run `primer doctor`") from None
+    digest = arrays.pop(CHECKSUM, None)
+    if digest is not None and str(digest) != arrays_digest(arrays):
+        raise PrimerError(f"{path} is damaged (its checksum does not match); run `primer doctor`")
+    return arrays

@@ -8,6 +8,7 @@ from core.cli.episodes_cmds import open_ws
 from core.cli.output import emit_json, table
 from core.cli.train_cmds import parse_ignore
 from core.effort import effort_summary
+from core.episodes import get_episode
 from core.errors import PrimerError
 from core.goals import FEATURES, add_goal, list_goals
 from core.labels import (
@@ -48,8 +49,11 @@ def cmd_goals(args: argparse.Namespace) -> int:
 
 def _label(args: argparse.Namespace, positive: bool | None) -> int:
     start, end = parse_steps(args.steps)
-    steps = list(range(start, end + 1))
     with open_ws(args) as ws:
+        length = get_episode(ws, args.episode).length
+        if end > length:  # checked before the range is expanded into a list
+            raise PrimerError(f"episode {args.episode} has steps 0..{length}; {end} is outside")
+        steps = list(range(start, end + 1))
         set_labels(ws, args.goal, args.episode, steps, positive)
     verb = "unlabelled" if positive is None else "positive" if positive else "negative"
     if args.json:
@@ -92,7 +96,7 @@ def cmd_labels(args: argparse.Namespace) -> int:
     goal = what[0]
     with open_ws(args) as ws:
         if args.export:
-            n = export_labels(ws, goal, Path(args.export))
+            n = export_labels(ws, goal, args.export, force=args.force)
             if args.json:
                 emit_json({"exported": n, "out": args.export})
             else:
@@ -118,7 +122,8 @@ def cmd_label_auto(args: argparse.Namespace) -> int:
         episodes = None
         if args.episodes:
             lo, hi = parse_steps(args.episodes)
-            episodes = range(lo, hi + 1)
+            last = ws.query("SELECT COALESCE(MAX(id), 0) AS n FROM episodes")[0]["n"]
+            episodes = range(lo, min(hi, int(last)) + 1)
         if args.ignore and not args.suggested:
             raise PrimerError("--ignore is for --suggested (random frames do not depend on a model)")
         if args.suggested:
@@ -140,7 +145,13 @@ def cmd_label_auto(args: argparse.Namespace) -> int:
     else:
         print(
             f"{args.goal}: labelled {counts['total']} frames by {args.preset} "
-            f"({counts['positive']} positive, {counts['negative']} negative)"
+            f"({counts['positive']} positive, {counts['negative']} negative"
+            + (
+                f"; {counts['new']} were unlabelled, the rest already labelled"
+                if counts["new"] < counts["total"]
+                else ""
+            )
+            + ")"
             + (f", {counts['rounds']} rounds of suggestions" if args.suggested else "")
         )
     return 0
@@ -204,6 +215,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     )
     p.add_argument("what", nargs="+", metavar="GOAL | import FILE")
     p.add_argument("--export", metavar="FILE.jsonl")
+    p.add_argument("--force", action="store_true", help="with --export: overwrite FILE if it exists")
     p.set_defaults(func=cmd_labels)
 
     p = sub.add_parser("label-auto", parents=[common], help="label frames with a scripted labeller")

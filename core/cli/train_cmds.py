@@ -4,7 +4,6 @@ import argparse
 import json
 import sys
 from dataclasses import replace
-from pathlib import Path
 from typing import Any
 
 from core.cli.episodes_cmds import open_ws
@@ -194,9 +193,9 @@ def clone_demonstrations(args: argparse.Namespace) -> int:
 
 def _ppo_config(args: argparse.Namespace, base: PPOConfig) -> PPOConfig:
     cfg = base
-    if args.n_envs:
+    if args.n_envs is not None:
         cfg = replace(cfg, n_envs=args.n_envs)
-    if args.n_steps:
+    if args.n_steps is not None:
         cfg = replace(cfg, n_steps=args.n_steps)
     cfg = replace(cfg, seed=args.seed)
     return replace(cfg, absorbing=args.absorbing) if args.absorbing is not None else cfg
@@ -335,7 +334,7 @@ def print_eval(name: str, report: dict[str, Any], how: str) -> None:
 
 def cmd_export(args: argparse.Namespace) -> int:
     with open_ws(args) as ws:
-        info = export_primitive(ws, args.name, Path(args.out))
+        info = export_primitive(ws, args.name, args.out, force=args.force)
     if args.json:
         emit_json({"primitive": info.name, "out": args.out})
     else:
@@ -449,4 +448,5 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p = sub.add_parser("export", parents=[common], help="write a primitive as an SB3 zip")
     p.add_argument("name", metavar="NAME")
     p.add_argument("--out", required=True, metavar="FILE.zip")
+    p.add_argument("--force", action="store_true", help="overwrite FILE if it exists")
     p.set_defaults(func=cmd_export)
