@@ -71,8 +71,14 @@ class TmuxSession:
         self.close()
 
 
-def key_to_frame_latency(session: TmuxSession, presses: int = 30, warm: int = 40) -> dict[str, float]:
-    """Step through `warm` frames to fill the cache, go back, then time `presses` Right keys."""
+def key_to_frame_latency(
+    session: TmuxSession, presses: int = 30, warm: int = 40, timeout: float = 10.0
+) -> dict[str, float]:
+    """Step through `warm` frames to fill the cache, go back, then time `presses` Right keys.
+
+    Every press must show its step within `timeout` seconds (else TimeoutError), so a
+    result means every key was handled and its frame drawn, however slow the machine.
+    """
     session.wait_for(r"step 0/")
     for _ in range(warm):
         session.send("Right")
@@ -86,7 +92,8 @@ def key_to_frame_latency(session: TmuxSession, presses: int = 30, warm: int = 40
         t0 = time.perf_counter()
         session.send("Right")
         while session.step() != i:
-            pass
+            if time.perf_counter() - t0 > timeout:
+                raise TimeoutError(f"step {i} never appeared; screen was:\n{session.capture()}")
         samples.append(time.perf_counter() - t0)
     samples.sort()
     return {

@@ -1,4 +1,4 @@
-"""The app in a real terminal (tmux, 120x40): pictures, keys, saved labels, latency."""
+"""The app in a real terminal (tmux, 120x40): pictures, keys, saved labels; latency in the slow tests."""
 
 import sys
 import time
@@ -35,14 +35,28 @@ def test_label_keys_in_tmux(ws_path: Path) -> None:
     assert labels == [(0, True), (1, True), (2, False)]
 
 
-def test_key_to_frame_within_50ms_warm(ws_path: Path) -> None:
+def label_screen_latency(ws_path: Path) -> tuple[dict[str, float], str]:
+    """25 timed Right presses on a warm label screen, and the screen after them."""
     with TmuxSession(primer(ws_path, "--screen", "label", "--goal", "stable", "--episode", "2")) as tmux:
         result = tmuxprobe.key_to_frame_latency(tmux, presses=25, warm=30)
+        return result, tmux.capture()
+
+
+def test_keys_step_frames_warm(ws_path: Path) -> None:
+    """Every key is handled and its frame drawn; how fast is for the slow test and bench/."""
+    result, screen = label_screen_latency(ws_path)
+    assert result["presses"] == 25
+    assert "step 25/" in screen and screen.count("▀") > 500
+
+
+@pytest.mark.slow
+def test_key_to_frame_within_50ms_warm(ws_path: Path) -> None:
+    result, _ = label_screen_latency(ws_path)
     assert result["median_ms"] < 50, result
 
 
-def test_ui_responsive_while_ppo_trains(ws_path: Path) -> None:
-    """A key is handled (its frame on screen) within 100 ms while a PPO job runs."""
+def latency_while_ppo_trains(ws_path: Path) -> tuple[dict[str, float], str]:
+    """The label screen's key-to-frame latency while a PPO job really steps beside it."""
     from core.autolabel import label_auto
     from core.discriminator import DiscriminatorConfig, train_discriminator
     from core.jobs import cancel_job, get_job, wait_job
@@ -57,14 +71,27 @@ def test_ui_responsive_while_ppo_trains(ws_path: Path) -> None:
             deadline = time.monotonic() + 60
             while get_job(ws, job.id).step == 0 and time.monotonic() < deadline:
                 time.sleep(0.2)  # PPO is really stepping
-        with TmuxSession(primer(ws_path, "--screen", "label", "--goal", "stable", "--episode", "2")) as tmux:
-            result = tmuxprobe.key_to_frame_latency(tmux, presses=25, warm=30)
+        result, screen = label_screen_latency(ws_path)
         with Workspace.open(ws_path) as ws:
             assert get_job(ws, job.id).state == "running"
     finally:
         with Workspace.open(ws_path) as ws:
             cancel_job(ws, job.id)
             wait_job(ws, job.id)
+    return result, screen
+
+
+def test_ui_handles_keys_while_ppo_trains(ws_path: Path) -> None:
+    """Every key is handled and its frame drawn while a PPO job runs."""
+    result, screen = latency_while_ppo_trains(ws_path)
+    assert result["presses"] == 25
+    assert "step 25/" in screen and screen.count("▀") > 500
+
+
+@pytest.mark.slow
+def test_ui_responsive_while_ppo_trains(ws_path: Path) -> None:
+    """A key is handled (its frame on screen) within 100 ms while a PPO job runs."""
+    result, _ = latency_while_ppo_trains(ws_path)
     assert result["p90_ms"] < 100, result
 
 
