@@ -6,13 +6,11 @@ range that recording and evaluation never use.
 """
 
 from dataclasses import asdict, dataclass, fields
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from gymnasium.wrappers import TimeLimit
-from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
-
-from core.envs import make_env
+if TYPE_CHECKING:
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import VecEnv
 
 DEFAULT_CANDIDATES = 3
 """PPO seeds a goal primitive trains by default, keeping the best by its own discriminator: one
@@ -83,8 +81,15 @@ class PPOConfig:
         return cls(**values)
 
 
-def make_vec_env(env_id: str, env_kwargs: dict[str, Any], cfg: PPOConfig) -> VecEnv:
-    def one() -> Monitor:
+def make_vec_env(env_id: str, env_kwargs: dict[str, Any], cfg: PPOConfig) -> "VecEnv":
+    # Imported here so the settings above load without torch (the CLI's help and listings use them).
+    from gymnasium.wrappers import TimeLimit
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from core.envs import make_env
+
+    def one() -> "Monitor":
         env = make_env(env_id, env_kwargs)
         return Monitor(TimeLimit(env, cfg.episode_steps) if cfg.episode_steps else env)
 

@@ -7,7 +7,6 @@ from core.cli.episodes_cmds import open_ws
 from core.cli.output import emit_json, table
 from core.comparisons import SOURCES
 from core.errors import PrimerError
-from core.reward_model import RewardConfig, list_reward_models, train_reward_model
 
 
 def sources_of(args: argparse.Namespace) -> tuple[str, ...]:
@@ -25,6 +24,8 @@ def sources_of(args: argparse.Namespace) -> tuple[str, ...]:
 
 
 def cmd_train_reward(args: argparse.Namespace) -> int:
+    from core.reward_model import RewardConfig, train_reward_model  # torch: only for this command
+
     cfg = replace(RewardConfig(), sources=sources_of(args), seed=args.seed)
     if args.members is not None:
         if args.members < 1:
@@ -45,6 +46,8 @@ def cmd_train_reward(args: argparse.Namespace) -> int:
 
 
 def cmd_reward_models(args: argparse.Namespace) -> int:
+    from core.reward_model import list_reward_models
+
     with open_ws(args) as ws:
         models = list_reward_models(ws)
     if args.json:

@@ -8,16 +8,16 @@ from pathlib import Path
 
 from core.cli.episodes_cmds import open_ws
 from core.cli.output import emit_json, table
-from core.discriminator import get_discriminator_info, list_discriminators, score_episode
 from core.envs import validate_env
 from core.errors import PrimerError
-from core.evaluate import EvalConfig, evaluate
 from core.goals import get_goal
 from core.jobs import Job, cancel_job, get_job, list_jobs, pump, read_events, resume_job, submit, wait_job
 from core.ppo import DEFAULT_CANDIDATES, PPOConfig
-from core.primitives import check_new_primitive, export_primitive, list_primitives
 from core.progress import Progress
 from core.workspace import Workspace
+
+# Modules that load torch or stable-baselines3 are imported inside the commands that use
+# them, so `--help` and the listings answer without paying seconds for them.
 
 
 def wait_with_progress(ws: Workspace, job: Job, quiet: bool) -> Job:
@@ -61,6 +61,8 @@ def parse_ignore(ws: Workspace, text: str) -> tuple[int, ...]:
 
 
 def cmd_train_discriminator(args: argparse.Namespace) -> int:
+    from core.discriminator import get_discriminator_info
+
     with open_ws(args) as ws:
         get_goal(ws, args.goal)
         conf: dict[str, object] = {"goal": args.goal}
@@ -86,6 +88,8 @@ def cmd_train_discriminator(args: argparse.Namespace) -> int:
 
 
 def cmd_discriminators(args: argparse.Namespace) -> int:
+    from core.discriminator import list_discriminators
+
     with open_ws(args) as ws:
         infos = list_discriminators(ws)
     if args.json:
@@ -113,6 +117,8 @@ def cmd_discriminators(args: argparse.Namespace) -> int:
 
 
 def cmd_score(args: argparse.Namespace) -> int:
+    from core.discriminator import score_episode
+
     with open_ws(args) as ws:
         probs = score_episode(ws, args.goal, args.episode)
     if args.json:
@@ -153,6 +159,8 @@ def cmd_train_primitive(args: argparse.Namespace) -> int:
         raise PrimerError(
             "give --goal GOAL (a discriminator reward) or --reward NAME (a learned reward model)"
         )
+    from core.primitives import check_new_primitive
+
     with open_ws(args) as ws:
         check_new_primitive(ws, args.name)
         if any(
@@ -277,6 +285,8 @@ def cmd_job(args: argparse.Namespace) -> int:
 
 
 def cmd_primitives(args: argparse.Namespace) -> int:
+    from core.primitives import list_primitives
+
     with open_ws(args) as ws:
         prims = list_primitives(ws)
     if args.json:
@@ -294,6 +304,8 @@ def cmd_primitives(args: argparse.Namespace) -> int:
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
+    from core.evaluate import EvalConfig, evaluate
+
     cfg = EvalConfig(episodes=args.episodes, deterministic=not args.stochastic)
     if args.seed is not None:
         cfg = replace(cfg, seed=args.seed)
@@ -321,6 +333,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
+    from core.primitives import export_primitive
+
     with open_ws(args) as ws:
         info = export_primitive(ws, args.name, Path(args.out))
     if args.json:
