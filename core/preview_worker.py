@@ -4,11 +4,19 @@ Box2D stepping and the policies' forward passes hold the GIL, so threads would
 not overlap; processes do. Workers are spawned (not forked: the caller may be
 a threaded TUI), load their primitives once, and between requests build spare
 envs at the states the next decision may start from (`PreviewRunner.work`).
+
+Inside a running Textual app `sys.stderr` is the app's stand-in, whose `fileno()`
+is -1. multiprocessing hands that number to the resource tracker it starts on the
+first spawn, and the spawn fails ("bad value(s) in fds_to_keep"); so the pool
+starts the tracker itself with a stderr that has a real descriptor, and its
+workers write nowhere, since the terminal belongs to the app.
 """
 
 import contextlib
 import multiprocessing as mp
 import os
+import sys
+from collections.abc import Iterator
 from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
@@ -18,7 +26,36 @@ import numpy as np
 from core.previews import MenuItem, PreviewRunner, Segment
 
 
-def _serve(root: str, menu: list[dict[str, Any]], items: list[int], conn: Connection) -> None:
+def _has_real_stderr() -> bool:
+    try:
+        return sys.stderr is not None and sys.stderr.fileno() >= 0
+    except (AttributeError, OSError, ValueError):
+        return False
+
+
+@contextlib.contextmanager
+def _real_stderr() -> Iterator[None]:
+    """`sys.stderr` with a valid descriptor while processes start (os.devnull if it has none)."""
+    if _has_real_stderr():
+        yield
+        return
+    with open(os.devnull, "w") as devnull, contextlib.redirect_stderr(devnull):
+        yield
+
+
+def _silence_stdio() -> None:
+    """Point this process's descriptors 1 and 2 at os.devnull (errors go back through the pipe)."""
+    fd = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(fd, 1)
+    os.dup2(fd, 2)
+    os.close(fd)
+
+
+def _serve(
+    root: str, menu: list[dict[str, Any]], items: list[int], conn: Connection, silent: bool = False
+) -> None:
+    if silent:
+        _silence_stdio()
     import torch
 
     torch.set_num_threads(1)
@@ -60,15 +97,19 @@ class PreviewPool:
         ctx = mp.get_context("spawn")
         self.conns: list[Connection] = []
         self.procs: list[Any] = []
-        for items in self.assign:
-            parent, child = ctx.Pipe()
-            p = ctx.Process(
-                target=_serve, args=(str(root), [m.to_json() for m in menu], items, child), daemon=True
-            )
-            p.start()
-            child.close()
-            self.conns.append(parent)
-            self.procs.append(p)
+        silent = not _has_real_stderr()  # someone else (the app) owns the terminal
+        with _real_stderr():
+            from multiprocessing import resource_tracker
+
+            resource_tracker.ensure_running()
+            for items in self.assign:
+                parent, child = ctx.Pipe()
+                args = (str(root), [m.to_json() for m in menu], items, child, silent)
+                p = ctx.Process(target=_serve, args=args, daemon=True)
+                p.start()
+                child.close()
+                self.conns.append(parent)
+                self.procs.append(p)
         for c in self.conns:
             msg = c.recv()
             if msg[0] != "ready":

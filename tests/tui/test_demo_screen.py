@@ -1,5 +1,6 @@
 """The demonstration screen driven with keys: previews, choices, comparisons, the saved episode."""
 
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -164,3 +165,30 @@ async def test_evaluation_view_reports_and_plays(demo_ws_path: Path, halfcell: t
         from core.episodes import list_episodes
 
         assert [e.source for e in list_episodes(ws)][-3:] == ["eval"] * 3
+
+
+async def test_preview_workers_start_inside_the_running_app(
+    demo_ws_path: Path, halfcell: type[Any], monkeypatch: Any
+) -> None:
+    """Inside the app sys.stderr is Textual's stand-in (fileno -1): the workers still start."""
+    from multiprocessing import resource_tracker
+
+    from core.preview_worker import PreviewPool
+
+    # A tracker that is not running yet: the pool's first spawn starts it, as in a fresh `primer tui`.
+    fresh = resource_tracker.ResourceTracker()
+    monkeypatch.setattr(resource_tracker, "_resource_tracker", fresh)
+    monkeypatch.setattr(resource_tracker, "ensure_running", fresh.ensure_running)
+    app = PrimerApp(demo_ws_path, halfcell, screen="demo", primitives=["p1", "p2"], segment=5, seed=70)
+    try:
+        async with app.run_test(size=(120, 40)) as pilot:
+            screen = app.screen
+            assert isinstance(screen, DemoScreen)
+            assert sys.stderr.fileno() == -1  # the app's stand-in, as in a real terminal
+            await wait_previews(pilot, screen)
+            assert isinstance(screen.previewer, PreviewPool)
+            assert not [n for n in app._notifications if "in-process" in n.message]
+            await pilot.press("q")
+            await pilot.pause()
+    finally:
+        fresh._stop()
