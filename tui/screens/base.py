@@ -2,6 +2,7 @@
 
 from typing import TYPE_CHECKING, Any, TypeVar
 
+from textual.binding import Binding
 from textual.screen import Screen
 
 from core.frames import FrameService
@@ -14,7 +15,20 @@ ResultT = TypeVar("ResultT")
 
 
 class PrimerScreen(Screen[ResultT]):
-    """A screen of the Primer app, with typed access to what the app owns."""
+    """A screen of the Primer app, with typed access to what the app owns.
+
+    `?` opens the list of all its keys; `HELP_TITLE` names the screen there and
+    `HELP_NOTES` says what its words and numbers mean.
+    """
+
+    BINDINGS = [Binding("question_mark", "help", "keys", key_display="?")]
+    HELP_TITLE = "Primer"
+    HELP_NOTES = ""
+
+    def action_help(self) -> None:
+        from tui.screens.help import KeysHelp, screen_keys
+
+        self.app.push_screen(KeysHelp(self.HELP_TITLE, screen_keys(self), self.HELP_NOTES))
 
     @property
     def primer(self) -> "PrimerApp":

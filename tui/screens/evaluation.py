@@ -34,6 +34,11 @@ class EvaluationScreen(PrimerScreen[None]):
         Binding("r", "restart", "restart"),
         Binding("q,escape", "back", "back"),
     ]
+    HELP_TITLE = "Evaluation"
+    HELP_NOTES = (
+        "Landing success and return with 95% intervals on seeds never used for training, with the "
+        "most likely actions; a few evaluation episodes are played back."
+    )
 
     def __init__(self, primitive: str, episodes: int = EPISODES) -> None:
         super().__init__()
