@@ -3,10 +3,28 @@
 from dataclasses import asdict, fields
 from typing import TYPE_CHECKING, Any
 
-from core.discriminator import DiscriminatorConfig, train_discriminator
+import numpy as np
+
+from core.discriminator import DiscriminatorConfig, check_trainable, train_discriminator
+from core.goals import get_goal
+from core.jobs import Job, submit
+from core.labels import label_counts
+from core.workspace import Workspace
 
 if TYPE_CHECKING:
     from core.jobrunner import JobContext
+
+
+def submit_discriminator(ws: Workspace, goal: str, ignore: tuple[int, ...] = ()) -> Job:
+    """Queue a discriminator job after the checks its training makes (enough labels of each
+    class), so a goal that cannot be trained is an error now, not a failed job later."""
+    get_goal(ws, goal)
+    c = label_counts(ws, goal)
+    check_trainable(np.array([1] * c["positive"] + [0] * c["negative"]), goal, DiscriminatorConfig())
+    conf: dict[str, Any] = {"goal": goal}
+    if ignore:
+        conf["discriminator"] = {"ignore": list(ignore)}
+    return submit(ws, "discriminator", goal, conf, total=1)
 
 
 def config_from(raw: dict[str, Any]) -> DiscriminatorConfig:

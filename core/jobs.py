@@ -22,6 +22,8 @@ from core.errors import PrimerError
 from core.workspace import Workspace
 
 TERMINAL = ("done", "failed", "cancelled")
+TRAINING_KINDS = ("ppo", "preference")
+"""The job kinds that train a primitive (its name is the job's name)."""
 
 
 @dataclass(frozen=True)
@@ -268,7 +270,7 @@ def resume_job(ws: Workspace, job_id: int, backend: JobBackend | None = None) ->
     job = get_job(ws, job_id)
     if job.state not in ("failed", "cancelled"):
         raise PrimerError(f"job {job_id} is {job.state}; only failed or cancelled jobs can be resumed")
-    update_job(ws, job_id, state="queued", finished_at=None, error="")
+    update_job(ws, job_id, state="queued", finished_at=None, error="", result={})  # no stale outcome
     pump(ws, backend)
     return get_job(ws, job_id)
 

@@ -76,6 +76,30 @@ def check_new_primitive(ws: Workspace, name: str) -> None:
         raise PrimerError(f"primitive {name!r} already exists")
 
 
+def check_free_name(ws: Workspace, name: str) -> None:
+    """A new primitive's name: valid, not taken, and no queued or running job is training one."""
+    from core.jobs import TRAINING_KINDS, list_jobs
+
+    check_new_primitive(ws, name)
+    if any(
+        j.name == name and j.kind in TRAINING_KINDS and j.state in ("queued", "running")
+        for j in list_jobs(ws)
+    ):
+        raise PrimerError(f"a job is already training {name!r}")
+
+
+def free_name(ws: Workspace, base: str) -> str:
+    """`base`, or `base-2`, `base-3`, ...: the first name `check_free_name` accepts."""
+    for k in range(1, 100):
+        name = base if k == 1 else f"{base}-{k}"
+        try:
+            check_free_name(ws, name)
+        except PrimerError:
+            continue
+        return name
+    return base
+
+
 def register_primitive(
     ws: Workspace,
     model: PPO,

@@ -10,8 +10,7 @@ from core.cli.episodes_cmds import open_ws
 from core.cli.output import emit_json, table
 from core.envs import validate_env
 from core.errors import PrimerError
-from core.goals import get_goal
-from core.jobs import Job, cancel_job, get_job, list_jobs, pump, read_events, resume_job, submit, wait_job
+from core.jobs import Job, cancel_job, get_job, list_jobs, pump, read_events, resume_job, wait_job
 from core.ppo import DEFAULT_CANDIDATES, PPOConfig
 from core.progress import Progress
 from core.workspace import Workspace
@@ -62,13 +61,11 @@ def parse_ignore(ws: Workspace, text: str) -> tuple[int, ...]:
 
 def cmd_train_discriminator(args: argparse.Namespace) -> int:
     from core.discriminator import get_discriminator_info
+    from core.discriminator_job import submit_discriminator
 
     with open_ws(args) as ws:
-        get_goal(ws, args.goal)
-        conf: dict[str, object] = {"goal": args.goal}
-        if args.ignore:
-            conf["discriminator"] = {"ignore": list(parse_ignore(ws, args.ignore))}
-        job = submit(ws, "discriminator", args.goal, conf, total=1)
+        ignore = parse_ignore(ws, args.ignore) if args.ignore else ()
+        job = submit_discriminator(ws, args.goal, ignore)
         job = wait_job(ws, job.id)
         if job.state != "done":
             error = job.error.splitlines()[0] if job.error else job.state
@@ -159,15 +156,10 @@ def cmd_train_primitive(args: argparse.Namespace) -> int:
         raise PrimerError(
             "give --goal GOAL (a discriminator reward) or --reward NAME (a learned reward model)"
         )
-    from core.primitives import check_new_primitive
+    from core.primitives import check_free_name
 
     with open_ws(args) as ws:
-        check_new_primitive(ws, args.name)
-        if any(
-            j.name == args.name and j.kind in ("ppo", "preference") and j.state in ("queued", "running")
-            for j in list_jobs(ws)
-        ):
-            raise PrimerError(f"a job is already training {args.name!r}")
+        check_free_name(ws, args.name)
         job = submit_reward_job(ws, args) if args.reward else submit_goal_job(ws, args)
         if not args.wait:
             if args.json:

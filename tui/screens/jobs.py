@@ -12,8 +12,37 @@ from textual.binding import Binding
 from textual.widgets import DataTable, Footer, Static
 
 from core.errors import PrimerError
-from core.jobs import Job, cancel_job, list_jobs, pump, resume_job
+from core.jobs import TERMINAL, Job, cancel_job, list_jobs, pump, resume_job
 from tui.screens.base import PrimerScreen
+
+
+def outcome(result: dict[str, Any]) -> str:
+    """A job's result in words: `steps 9,280`, numbers formatted, nested records by their name."""
+    parts = []
+    for k, v in result.items():
+        if isinstance(v, bool) or not isinstance(v, int | float | str | dict):
+            continue
+        if isinstance(v, dict):
+            if "name" in v:
+                parts.append(f"{k} {v['name']}" + (f" v{v['version']}" if "version" in v else ""))
+        elif isinstance(v, int):
+            parts.append(f"{k.replace('_', ' ')} {v:,}")
+        elif isinstance(v, float):
+            parts.append(f"{k.replace('_', ' ')} {v:.3g}")
+        else:
+            parts.append(f"{k.replace('_', ' ')} {v}")
+    return " · ".join(parts)
+
+
+def job_detail(job: Job) -> str:
+    """The selected job's line: its state, then why it ended (only once it has), then its log."""
+    text = f" job {job.id} ({job.kind} {job.name}): {job.state}"
+    if job.state in TERMINAL:
+        if job.error:
+            text += f" — {job.error.splitlines()[0][:200]}"
+        elif job.result:
+            text += f" — {outcome(job.result)}"
+    return text + f"  ·  log {job.log_path}"
 
 
 def bar(step: int, total: int, width: int = 20) -> str:
@@ -24,10 +53,15 @@ def bar(step: int, total: int, width: int = 20) -> str:
 
 class JobsScreen(PrimerScreen[None]):
     BINDINGS = [
-        Binding("c", "cancel", "cancel"),
-        Binding("r", "resume", "resume"),
+        Binding("c", "cancel", "cancel", tooltip="cancel the selected job (asks first)"),
+        Binding("r", "resume", "resume", tooltip="resume a failed or cancelled job from its checkpoint"),
         Binding("q,escape", "back", "back"),
     ]
+    HELP_TITLE = "Jobs"
+    HELP_NOTES = (
+        "Training runs as jobs in their own processes; this screen follows them from the workspace. "
+        "A resumed job continues from its last checkpoint to the same total."
+    )
 
     def compose(self) -> ComposeResult:
         yield Static(" [b]Jobs[/b]  ·  c cancel · r resume (failed or cancelled) · q back", id="jobs-title")
@@ -52,36 +86,43 @@ class JobsScreen(PrimerScreen[None]):
     def refresh_jobs(self) -> None:
         pump(self.ws)
         table = self.query_one(DataTable)
-        jobs = list_jobs(self.ws)
-        keep = table.cursor_row
-        table.clear()
-        for j in reversed(jobs):
-            latest = ", ".join(f"{k} {v:.3g}" for k, v in j.metrics.items() if isinstance(v, int | float))
-            table.add_row(
-                str(j.id),
-                j.kind,
-                j.name,
-                j.state,
-                bar(j.step, j.total),
-                f"{j.seconds:.0f}s",
-                latest[:60],
-                key=str(j.id),
-            )
-        if jobs:
-            table.move_cursor(row=min(keep, len(jobs) - 1))
+        jobs = list(reversed(list_jobs(self.ws)))
+        rows = [(str(j.id), self._row(j)) for j in jobs]
+        if [k for k, _ in rows] == [str(k.value) for k in table.rows]:
+            # The same jobs: change the cells in place (clearing redraws the table and leaves
+            # stray cells behind when a column narrows).
+            for key, cells in rows:
+                for col, value in zip(table.columns, cells, strict=True):
+                    if table.get_cell(key, col) != value:
+                        table.update_cell(key, col, value)
+        else:
+            keep = table.cursor_row
+            table.clear()
+            for key, cells in rows:
+                table.add_row(*cells, key=key)
+            if jobs:
+                table.move_cursor(row=min(keep, len(jobs) - 1))
         job = self.selected(jobs)
-        detail = ""
-        if job is not None:
-            detail = f" job {job.id}: {job.state}"
-            if job.error:
-                detail += f" — {job.error.splitlines()[0]}"
-            elif job.result:
-                detail += f" — {job.result}"
-            detail += f"  ·  log {job.log_path}"
-        self.query_one("#job-detail", Static).update(detail[:400])
+        self.query_one("#job-detail", Static).update(job_detail(job) if job else "")
+
+    @staticmethod
+    def _row(j: Job) -> tuple[str, ...]:
+        latest = ", ".join(f"{k} {v:.3g}" for k, v in j.metrics.items() if isinstance(v, int | float))
+        return (str(j.id), j.kind, j.name, j.state, bar(j.step, j.total), f"{j.seconds:.0f}s", latest[:60])
 
     def action_cancel(self) -> None:
-        self._act(cancel_job, "cancel requested")
+        job = self.selected()
+        if job is None or job.state in TERMINAL:
+            self.notify("no job to cancel here" if job is None else f"job {job.id} is already {job.state}")
+            return
+        from tui.screens.confirm import Confirm
+
+        def answer(yes: bool | None) -> None:
+            if yes:
+                self._act(cancel_job, "cancel requested")
+
+        question = f"Cancel job {job.id} ({job.kind} {job.name}, {job.state}, step {job.step}/{job.total})?"
+        self.app.push_screen(Confirm(question), answer)
 
     def action_resume(self) -> None:
         self._act(resume_job, "resumed")
@@ -93,9 +134,9 @@ class JobsScreen(PrimerScreen[None]):
         try:
             fn(self.ws, job.id)
         except PrimerError as exc:
-            self.notify(str(exc), severity="warning")
+            self.notify(str(exc), severity="warning", timeout=4)
             return
-        self.notify(f"job {job.id}: {done}")
+        self.notify(f"job {job.id}: {done}", timeout=3)
         self.refresh_jobs()
 
     def action_back(self) -> None:

@@ -1,0 +1,69 @@
+"""Ask for a new goal primitive's name, PPO steps, candidate seeds and how episode ends are valued.
+
+The dialog checks what it was given before it closes (a name in use, steps below 1)
+and stays open with the error, so nothing typed is lost and no job fails later.
+"""
+
+from textual import on
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Vertical
+from textual.screen import ModalScreen
+from textual.widgets import Checkbox, Input, Label, Static
+
+from core.errors import PrimerError
+from core.ppo import DEFAULT_CANDIDATES
+from core.primitives import check_free_name, free_name
+from core.workspace import Workspace
+
+GoalJob = tuple[str, int, int, bool | None]
+"""(primitive name, PPO steps per candidate, candidate seeds, absorbing end or None for the default)."""
+
+
+class TrainPrimitiveModal(ModalScreen[GoalJob | None]):
+    BINDINGS = [Binding("escape", "cancel", "cancel")]
+
+    def __init__(self, ws: Workspace, goal: str) -> None:
+        super().__init__()
+        self.ws, self.goal = ws, goal
+
+    def compose(self) -> ComposeResult:
+        with Vertical(id="train-modal"):
+            yield Label(f"Train a primitive on goal [b]{self.goal}[/b]  (enter: start · esc: cancel)")
+            yield Label("name")
+            yield Input(value=free_name(self.ws, self.goal), placeholder="primitive name", id="prim-name")
+            yield Label("PPO env steps (per candidate)")
+            yield Input(value="300000", placeholder="PPO env steps", id="prim-steps", type="integer")
+            yield Label("candidate seeds (K): the one its own discriminator scores best is kept")
+            yield Input(
+                value=str(DEFAULT_CANDIDATES), placeholder="candidates", id="prim-candidates", type="integer"
+            )
+            yield Checkbox(
+                "its goal ends episodes (absorbing end; default for obs+action goals)", id="prim-absorbing"
+            )
+            yield Static(id="train-error")
+
+    def answer(self) -> GoalJob:
+        """What was typed, checked; PrimerError says what is wrong."""
+        name = self.query_one("#prim-name", Input).value.strip()
+        try:
+            steps = int(self.query_one("#prim-steps", Input).value)
+            candidates = int(self.query_one("#prim-candidates", Input).value)
+        except ValueError:
+            raise PrimerError("steps and candidates must be whole numbers") from None
+        if steps < 1 or candidates < 1:
+            raise PrimerError("steps and candidates must be at least 1")
+        check_free_name(self.ws, name)
+        return name, steps, candidates, True if self.query_one(Checkbox).value else None
+
+    @on(Input.Submitted)
+    def submitted(self) -> None:
+        try:
+            answer = self.answer()
+        except PrimerError as exc:
+            self.query_one("#train-error", Static).update(f"[red]{exc}[/red]")
+            return
+        self.dismiss(answer)
+
+    def action_cancel(self) -> None:
+        self.dismiss(None)
