@@ -13,7 +13,7 @@ seed, so it can be browsed and labelled like any other.
 import json
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -234,23 +234,31 @@ class DemoSession:
     def stop(self) -> DemoInfo:
         """Leave: everything chosen so far is kept, and saved as an episode if anything was chosen."""
         if not self.done:
-            self._finish("stopped")
+            return self._finish("stopped")
         return get_demo(self.ws, self.id)
 
     def close(self) -> None:
         if self._own_previewer:
             self.previewer.close()
 
-    def _finish(self, state: str) -> None:
+    def _finish(self, state: str) -> DemoInfo:
         self.done = True
-        finish_demo(self.ws, self.id, state)
+        return finish_demo(self.ws, self.id, state)
 
 
 def finish_demo(ws: Workspace, demo_id: int, state: str = "stopped") -> DemoInfo:
-    """Close a demonstration: save its path as an episode (rebuilt by replay) and mark it."""
+    """Close a demonstration: save its path as an episode (rebuilt by replay) and mark it.
+
+    One in which nothing was chosen holds nothing and is removed (opening the screen and
+    leaving must not pile up empty demonstrations); its last state is returned.
+    """
     demo = get_demo(ws, demo_id)
     if demo.state != "open":
         return demo
+    if demo.choices == 0:
+        with ws.transaction() as db:
+            db.execute("DELETE FROM demonstrations WHERE id = ? AND choices = 0", (demo_id,))
+        return replace(demo, state=state)
     actions = demo_actions(ws, demo_id)
     episode_id = None
     if len(actions) > demo.start_step:

@@ -104,3 +104,22 @@ def set_preset(ws: Workspace, goal: Goal, preset: str) -> Goal:
 def labelable_steps(goal: Goal, length: int) -> range:
     """Steps of an episode of `length` actions that can carry a label for `goal`."""
     return range(length) if goal.features == "obs+action" else range(length + 1)
+
+
+LAST_GOAL = "last_goal"  # the meta key of the goal a person last worked on
+
+
+def remember_goal(ws: Workspace, name: str) -> None:
+    """Keep the goal a person picked, so the next start opens with it."""
+    get_goal(ws, name)
+    with ws.transaction() as db:
+        db.execute("INSERT OR REPLACE INTO meta (key, value) VALUES (?, ?)", (LAST_GOAL, name))
+
+
+def remembered_goal(ws: Workspace) -> str | None:
+    """The goal last picked, if it still exists."""
+    rows = ws.query("SELECT value FROM meta WHERE key = ?", (LAST_GOAL,))
+    if not rows:
+        return None
+    name = str(rows[0]["value"])
+    return name if any(g.name == name for g in list_goals(ws)) else None

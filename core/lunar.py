@@ -3,6 +3,15 @@
 from typing import Any
 
 PAD_HALF_WIDTH = 0.2
+ACTION_NAMES = ("noop", "left", "main", "right")
+"""The discrete actions: do nothing, fire the left engine, the main engine, the right engine."""
+
+
+def action_name(env_id: str, action: int) -> str | None:
+    """A discrete action's name where the env's kit knows it (LunarLander's four), else None."""
+    if is_lunar_lander(env_id) and 0 <= action < len(ACTION_NAMES):
+        return ACTION_NAMES[action]
+    return None
 
 
 def is_lunar_lander(env_id: str) -> bool:

@@ -22,6 +22,7 @@ from gymnasium import spaces
 
 from core.envs import make_env
 from core.errors import PrimerError
+from core.lunar import action_name
 from core.replay import age_decorations, env_action
 from core.thumbs import Thumbnailer, thumbnailer_for
 from core.workspace import Workspace
@@ -36,10 +37,16 @@ class MenuItem:
     kind: str
     name: str = ""
     action: int = 0
+    action_name: str = field(default="", compare=False)  # for people ("main" for repeat:2); not stored
 
     @property
     def label(self) -> str:
         return self.name if self.kind == "primitive" else f"repeat:{self.action}"
+
+    @property
+    def title(self) -> str:
+        """The label with the repeated action's name: `repeat:2 (main)`."""
+        return f"{self.label} ({self.action_name})" if self.action_name else self.label
 
     def to_json(self) -> dict[str, Any]:
         return {"kind": self.kind, "name": self.name, "action": self.action}
@@ -79,7 +86,7 @@ def parse_menu(ws: Workspace, spec: str | list[str] | None) -> list[MenuItem]:
                 raise PrimerError(f"{p!r}: repeat takes an action number, e.g. repeat:0") from None
             if not isinstance(space, spaces.Discrete) or not space.contains(a):
                 raise PrimerError(f"{p!r}: {a} is not an action of {ws.env_id} ({space})")
-            items.append(MenuItem("repeat", action=a))
+            items.append(MenuItem("repeat", action=a, action_name=action_name(ws.env_id, a) or ""))
         else:
             get_primitive(ws, p)  # a clear error naming the known primitives
             items.append(MenuItem("primitive", name=p))

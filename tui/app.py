@@ -1,11 +1,14 @@
 """The Primer Textual app: owns the workspace and the frame service for its screens."""
 
+import contextlib
 from pathlib import Path
 from typing import Any
 
 from textual.app import App
 
+from core.errors import PrimerError
 from core.frames import FrameService
+from core.goals import remember_goal, remembered_goal
 from core.workspace import Workspace
 from tui.screens.episodes import EpisodesScreen
 from tui.screens.label import LabelScreen
@@ -34,9 +37,21 @@ class PrimerApp(App[None]):
         self.ws = Workspace.open(workspace)
         self.frames = FrameService(self.ws)
         self.image_cls = image_cls
-        self.goal = goal
+        self._goal = goal or remembered_goal(self.ws)
         self._start = (screen, episode, step)
         self._demo = (primitives or [], segment, seed)
+
+    @property
+    def goal(self) -> str | None:
+        """The goal being labelled; remembered in the workspace for the next start."""
+        return self._goal
+
+    @goal.setter
+    def goal(self, name: str | None) -> None:
+        self._goal = name
+        if name is not None:
+            with contextlib.suppress(PrimerError):  # a goal removed meanwhile is simply not kept
+                remember_goal(self.ws, name)
 
     def on_mount(self) -> None:
         self.push_screen(EpisodesScreen())

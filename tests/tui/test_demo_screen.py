@@ -77,8 +77,7 @@ async def test_end_then_start_another(demo_ws_path: Path, halfcell: type[Any]) -
         await pilot.pause()
     with Workspace.open(demo_ws_path) as ws:
         demos = list_demos(ws)
-        assert [(d.seed, d.choices, d.state) for d in demos] == [(50, 1, "stopped"), (51, 0, "stopped")]
-        assert demos[1].episode_id is None  # nothing chosen, nothing saved
+        assert [(d.seed, d.choices, d.state) for d in demos] == [(50, 1, "stopped")]  # nothing chosen in 51
 
 
 async def test_reached_from_the_goals_screen(demo_ws_path: Path, halfcell: type[Any]) -> None:

@@ -37,12 +37,21 @@ class DemoScreen(PrimerScreen[None]):
     """Demonstrate a task by choosing, every `segment` steps, which menu item runs next."""
 
     BINDINGS = [
-        *[Binding(str(k), f"choose({k - 1})", f"choose {k}", show=k == 1) for k in range(1, 10)],
-        Binding("r", "resample", "resample"),
-        Binding("e", "end", "end episode"),
-        Binding("n", "new", "new demonstration"),
-        Binding("q,escape", "back", "leave"),
+        *[
+            Binding(str(k), f"choose({k - 1})", f"choose {k}", show=k == 1, tooltip="choose that preview")
+            for k in range(1, 10)
+        ],
+        Binding("r", "resample", "resample", tooltip="sample every preview again"),
+        Binding("e", "end", "end episode", tooltip="end the episode here (it is saved)"),
+        Binding("n", "new", "new demo", tooltip="start the next demonstration"),
+        Binding("q,escape", "back", "leave", tooltip="leave (what was chosen is kept)"),
     ]
+    HELP_TITLE = "Demonstration"
+    HELP_NOTES = (
+        "Each preview is what its menu item would do over the next N steps from the exact current "
+        "state, with its return so far. Choosing one appends its steps and stores 'chosen beats "
+        "rejected' for each other preview; choices and seconds count as human effort."
+    )
 
     def __init__(self, primitives: list[str], segment: int = 20, seed: int | None = None) -> None:
         super().__init__()
@@ -56,6 +65,7 @@ class DemoScreen(PrimerScreen[None]):
         self.busy = "starting preview workers…"
         self.tick = 0
         self.started = time.monotonic()
+        self.ended: float | None = None  # the clock stops when the episode ends
         self.demos_done = 0
         self._images: dict[int, list[PILImage.Image]] = {}
         self.views: list[FrameView] = []  # the previews' boxes, looked up once, not on every tick
@@ -78,7 +88,7 @@ class DemoScreen(PrimerScreen[None]):
         grid = self.query_one("#demo-previews", Grid)
         grid.styles.grid_size_columns = 2 if len(self.menu) <= 4 else 3
         for i, item in enumerate(self.menu):
-            view = FrameView(self.image_cls, f"[b]{i + 1}[/b] {item.label}", id=f"preview-{i}")
+            view = FrameView(self.image_cls, f"[b]{i + 1}[/b] {item.title}", id=f"preview-{i}")
             self.views.append(view)
             grid.mount(view)
         self.set_interval(1 / FPS, self.play_previews)
@@ -113,6 +123,7 @@ class DemoScreen(PrimerScreen[None]):
             self.ws, self.menu, self.segment, seed=seed, who=PERSON, previewer=self.previewer
         )
         self.started = time.monotonic()
+        self.ended = None
         self.previews = []
         self.compute(resample=False)
 
@@ -161,7 +172,7 @@ class DemoScreen(PrimerScreen[None]):
         end = ""
         if seg.ended:
             end = " · [green]lands[/green]" if seg.landed else " · [red]ends[/red]"
-        return f"[b]{i + 1}[/b] {seg.label} · {seg.ret:+.1f}{end}"
+        return f"[b]{i + 1}[/b] {self.menu[i].title} · {seg.ret:+.1f}{end}"
 
     def _current_caption(self) -> str:
         s = self.session
@@ -180,9 +191,9 @@ class DemoScreen(PrimerScreen[None]):
         if s is None:
             text = " [b]Demonstration[/b] · starting…"
         else:
-            elapsed = time.monotonic() - self.started
+            elapsed = (self.ended or time.monotonic()) - self.started
             text = (
-                f" [b]Demonstration {s.id}[/b] · decision {s.decision + 1} · step {s.step}"
+                f" [b]Demo {s.id}[/b] · decision {s.decision + 1} · step {s.step}"
                 f" · return {s.ret:+.1f} · {int(elapsed) // 60:02d}:{int(elapsed) % 60:02d}"
                 f" · N {self.segment} · seed {s.seed}"
             )
@@ -199,7 +210,8 @@ class DemoScreen(PrimerScreen[None]):
                 " · n: new demonstration · q: leave"
             )
         else:
-            text = f" choose 1-{len(self.menu)} · r resample · e end here · q leave" + (
+            one = " · [yellow]one item: choices make no comparisons[/yellow]" if len(self.menu) == 1 else ""
+            text = f" choose 1-{len(self.menu)} · r resample · e end here · q leave{one}" + (
                 f" · {note}" if note else ""
             )
         self.query_one("#demo-status", Static).update(text)
@@ -222,6 +234,7 @@ class DemoScreen(PrimerScreen[None]):
             self.query_one("#demo-current", FrameView).show(last[-1], self._current_caption())
         self.show_title()
         if s.done:
+            self.ended = time.monotonic()
             self.previews = []
             self.demos_done += 1
             self.show_status()
@@ -242,11 +255,16 @@ class DemoScreen(PrimerScreen[None]):
         if s is None or s.done:
             return
         info = s.stop()
+        self.ended = time.monotonic()
+        self.show_title()
         self.previews, self._images = [], {}
         self.demos_done += 1
         self.busy = ""
         self.show_status()
-        self.notify(f"demonstration {info.id} saved ({info.choices} choices)")
+        if info.choices:
+            self.notify(f"demonstration {info.id} saved ({info.choices} choices)")
+        else:
+            self.notify("nothing was chosen, so nothing was saved")
 
     def action_new(self) -> None:
         if self.session is not None and self.session.done and self.previewer is not None:

@@ -1,4 +1,8 @@
-"""Pick a goal to label, or create one, without leaving the keyboard."""
+"""Pick a goal to label, or create one, without leaving the keyboard.
+
+The name field has the focus, so typing a new name and enter creates it; with the
+field empty, up/down move through the goals and enter picks the highlighted one.
+"""
 
 import contextlib
 
@@ -19,7 +23,11 @@ from core.workspace import Workspace
 class GoalPicker(ModalScreen[str | None]):
     """Dismisses with the chosen or newly created goal's name, or None."""
 
-    BINDINGS = [Binding("escape", "cancel", "cancel")]
+    BINDINGS = [
+        Binding("escape", "cancel", "cancel"),
+        Binding("up", "highlight(-1)", "previous goal", show=False),
+        Binding("down", "highlight(1)", "next goal", show=False),
+    ]
 
     def __init__(self, ws: Workspace, current: str | None = None) -> None:
         super().__init__()
@@ -29,7 +37,7 @@ class GoalPicker(ModalScreen[str | None]):
     def compose(self) -> ComposeResult:
         goals = list_goals(self.ws)
         with Vertical(id="goal-picker"):
-            yield Label("Goal to label  (enter: choose · type a new name below · esc: cancel)")
+            yield Label("Goal to label  (↑/↓ then enter: choose · or type a new name · esc: cancel)")
             options = []
             for g in goals:
                 c = label_counts(self.ws, g.name)
@@ -40,16 +48,13 @@ class GoalPicker(ModalScreen[str | None]):
                     )
                 )
             yield OptionList(*options, id="goal-list")
-            yield Input(placeholder="new goal name, then enter", id="goal-name")
+            yield Input(placeholder="new goal name, then enter (empty: the highlighted goal)", id="goal-name")
             yield Checkbox("about what the agent does too (obs+action)", id="goal-action")
 
     def on_mount(self) -> None:
         goal_list = self.query_one(OptionList)
-        if goal_list.option_count == 0:
-            self.query_one(Input).focus()
-            return
-        goal_list.focus()
-        if self.current:
+        self.query_one(Input).focus()
+        if goal_list.option_count and self.current:
             with contextlib.suppress(Exception):  # an unknown id keeps the default highlight
                 goal_list.highlighted = goal_list.get_option_index(self.current)
 
@@ -57,10 +62,19 @@ class GoalPicker(ModalScreen[str | None]):
     def chosen(self, event: OptionList.OptionSelected) -> None:
         self.dismiss(event.option.id)
 
+    def action_highlight(self, delta: int) -> None:
+        goal_list = self.query_one(OptionList)
+        if goal_list.option_count:
+            now = goal_list.highlighted if goal_list.highlighted is not None else -delta
+            goal_list.highlighted = max(0, min(goal_list.option_count - 1, now + delta))
+
     @on(Input.Submitted)
     def create(self, event: Input.Submitted) -> None:
         name = event.value.strip()
         if not name:
+            goal_list = self.query_one(OptionList)
+            if goal_list.highlighted is not None:
+                self.dismiss(goal_list.get_option_at_index(goal_list.highlighted).id)
             return
         features = "obs+action" if self.query_one(Checkbox).value else "obs"
         try:

@@ -8,82 +8,49 @@ bar and training curve. Evaluation and recording run in worker threads.
 from dataclasses import replace
 from typing import Any
 
-from textual import on, work
+from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
-from textual.containers import Horizontal, Vertical
-from textual.screen import ModalScreen
-from textual.widgets import Checkbox, DataTable, Footer, Input, Label, ProgressBar, Sparkline, Static
+from textual.containers import Vertical
+from textual.widgets import DataTable, Footer, ProgressBar, Sparkline, Static
 
 from core.discriminator import list_discriminators
 from core.episodes import list_episodes
 from core.errors import PrimerError
 from core.evaluate import EvalConfig, evaluate
 from core.goals import list_goals
-from core.jobs import Job, list_jobs, pump, read_events, submit
+from core.jobs import Job, list_jobs, pump, read_events
 from core.labels import label_counts
-from core.ppo import DEFAULT_CANDIDATES, PPOConfig
-from core.primitives import check_new_primitive, list_primitives
+from core.ppo import PPOConfig
+from core.primitives import list_primitives
 from tui.screens.base import PrimerScreen
 
 EVAL_EPISODES = 20
 RECORD_EPISODES = 10
 
 
-class TrainPrimitiveModal(ModalScreen[tuple[str, int, int, bool | None] | None]):
-    """Ask for the new primitive's name, PPO steps, candidate seeds and how episode ends are valued."""
-
-    BINDINGS = [Binding("escape", "cancel", "cancel")]
-
-    def __init__(self, goal: str) -> None:
-        super().__init__()
-        self.goal = goal
-
-    def compose(self) -> ComposeResult:
-        with Vertical(id="train-modal"):
-            yield Label(f"Train a primitive on goal [b]{self.goal}[/b]  (enter: start · esc: cancel)")
-            yield Label("name")
-            yield Input(value=self.goal, placeholder="primitive name", id="prim-name")
-            yield Label("PPO env steps (per candidate)")
-            yield Input(value="300000", placeholder="PPO env steps", id="prim-steps", type="integer")
-            yield Label("candidate seeds (K): the one its own discriminator scores best is kept")
-            yield Input(
-                value=str(DEFAULT_CANDIDATES), placeholder="candidates", id="prim-candidates", type="integer"
-            )
-            yield Checkbox(
-                "its goal ends episodes (absorbing end; default for obs+action goals)", id="prim-absorbing"
-            )
-
-    @on(Input.Submitted)
-    def submitted(self) -> None:
-        name = self.query_one("#prim-name", Input).value.strip()
-        try:
-            steps = int(self.query_one("#prim-steps", Input).value)
-            candidates = int(self.query_one("#prim-candidates", Input).value)
-        except ValueError:
-            self.notify("steps and candidates must be whole numbers", severity="error")
-            return
-        absorbing = True if self.query_one(Checkbox).value else None
-        self.dismiss((name, steps, candidates, absorbing))
-
-    def action_cancel(self) -> None:
-        self.dismiss(None)
-
-
 class GoalsScreen(PrimerScreen[None]):
     BINDINGS = [
-        Binding("d", "train_discriminator", "train discriminator"),
-        Binding("t", "train_primitive", "train primitive"),
-        Binding("e", "evaluate", "evaluate"),
-        Binding("v", "evaluation_view", "evaluation view"),
-        Binding("R", "record", "record with primitive"),
-        Binding("l", "label", "label goal"),
-        Binding("D", "demonstrate", "demonstrate"),
-        Binding("W", "train_reward", "reward from demos"),
-        Binding("P", "reward_primitive", "primitive on reward"),
-        Binding("J", "jobs", "jobs"),
-        Binding("q,escape", "back", "back"),
+        Binding("d", "train_discriminator", "discriminator", tooltip="train the goal's discriminator"),
+        Binding("t", "train_primitive", "primitive", tooltip="train a PPO primitive on the goal"),
+        Binding("e", "evaluate", "evaluate", tooltip=f"evaluate the primitive on {EVAL_EPISODES} new seeds"),
+        Binding("D", "demonstrate", "demonstrate", tooltip="demonstrate with a menu of primitives"),
+        Binding("J", "jobs", "jobs", tooltip="the training jobs"),
+        Binding("v", "evaluation_view", "evaluation view", show=False),
+        Binding("R", "record", f"record {RECORD_EPISODES} episodes with the primitive", show=False),
+        Binding("l", "label", "label the goal", show=False),
+        Binding("W", "train_reward", "learn the reward model 'land' from the comparisons", show=False),
+        Binding("P", "reward_primitive", "train a primitive on the latest reward model", show=False),
+        Binding("q,escape", "back", "back", show=False),
     ]
+    HELP_TITLE = "Goals & Primitives"
+    HELP_NOTES = (
+        "tab switches between the goals and the primitives. accuracy is the discriminator's "
+        "held-out accuracy. A primitive's evaluation: hold is its goal hold rate, the fraction "
+        "of evaluation steps (after a warm-up) at which the goal's preset predicate holds; land "
+        "is landing success (at rest, not crashed, between the flags); ret is the mean env return. "
+        "All on unseen seeds with the most likely actions."
+    )
 
     def __init__(self) -> None:
         super().__init__()
@@ -93,8 +60,9 @@ class GoalsScreen(PrimerScreen[None]):
         self._curve_at: tuple[int, int] | None = None
 
     def compose(self) -> ComposeResult:
-        yield Static(" [b]Goals & Primitives[/b]  ·  tab switches table", id="goals-title")
-        with Horizontal(id="goals-body"):
+        yield Static(" [b]Goals & Primitives[/b]  ·  tab switches table  ·  ? all keys", id="goals-title")
+        # Stacked, each table as wide as the terminal: a number is never cut at a table's edge.
+        with Vertical(id="goals-body"):
             yield DataTable(id="goal-table", cursor_type="row", zebra_stripes=True)
             yield DataTable(id="prim-table", cursor_type="row", zebra_stripes=True)
         with Vertical(id="activity"):
@@ -212,7 +180,13 @@ class GoalsScreen(PrimerScreen[None]):
         if goal is None:
             self.notify("no goal yet: create one from the label screen (g)", severity="warning")
             return
-        job = submit(self.ws, "discriminator", goal, {"goal": goal}, total=1)
+        from core.discriminator_job import submit_discriminator
+
+        try:
+            job = submit_discriminator(self.ws, goal)
+        except PrimerError as exc:
+            self.notify(str(exc), severity="warning")
+            return
         self.watched = job.id
         self.notify(f"job {job.id}: training the discriminator of {goal!r}")
 
@@ -226,17 +200,12 @@ class GoalsScreen(PrimerScreen[None]):
             self.notify(f"{goal!r} has no discriminator yet: press d first", severity="warning")
             return
 
-        def start(answer: tuple[str, int, int, bool | None] | None) -> None:
+        from tui.screens.train_setup import GoalJob, TrainPrimitiveModal
+
+        def start(answer: GoalJob | None) -> None:
             if answer is None:
                 return
             name, steps, candidates, absorbing = answer
-            try:
-                check_new_primitive(self.ws, name)
-                if steps < 1 or candidates < 1:
-                    raise PrimerError("steps and candidates must be at least 1")
-            except PrimerError as exc:
-                self.notify(str(exc), severity="error")
-                return
             from core.primitive_job import submit_goal_primitive
 
             cfg = replace(PPOConfig(), absorbing=absorbing)
@@ -244,7 +213,7 @@ class GoalsScreen(PrimerScreen[None]):
             self.watched = job.id
             self.notify(f"job {job.id}: training primitive {name!r} ({job.state})")
 
-        self.app.push_screen(TrainPrimitiveModal(goal), start)
+        self.app.push_screen(TrainPrimitiveModal(self.ws, goal), start)
 
     def action_evaluate(self) -> None:
         name = self.primitive()
@@ -303,10 +272,16 @@ class GoalsScreen(PrimerScreen[None]):
         if goal is None or not episodes:
             self.notify("need a goal and an episode", severity="warning")
             return
+        from tui.screens.episodes import EpisodesScreen
         from tui.screens.label import LabelScreen
 
+        # The episode selected on the episodes screen below, where the person chose it.
+        browser = next((sc for sc in self.app.screen_stack if isinstance(sc, EpisodesScreen)), None)
+        episode, step = (episodes[-1].id, 0)
+        if browser is not None and browser.current is not None:
+            episode, step = browser.current.id, browser.play_step
         self.primer.goal = goal
-        self.app.push_screen(LabelScreen(episodes[-1].id, goal))
+        self.app.push_screen(LabelScreen(episode, goal, step))
 
     def action_demonstrate(self) -> None:
         names = [p.name for p in list_primitives(self.ws)]
@@ -358,18 +333,13 @@ class GoalsScreen(PrimerScreen[None]):
             if answer is None:
                 return
             name, steps, rounds, pairs, bc = answer
-            try:
-                check_new_primitive(self.ws, name)
-            except PrimerError as exc:
-                self.notify(str(exc), severity="error")
-                return
             job = submit_reward_primitive(
                 self.ws, name, info.name, steps, rounds=rounds, judge_pairs=pairs, bc_init=bc
             )
             self.watched = job.id
             self.notify(f"job {job.id}: training {name!r} on reward model {info.name} v{info.version}")
 
-        self.app.push_screen(RewardPrimitiveModal(info.name, float(info.metrics["accuracy"])), start)
+        self.app.push_screen(RewardPrimitiveModal(self.ws, info.name, float(info.metrics["accuracy"])), start)
 
     def action_jobs(self) -> None:
         from tui.screens.jobs import JobsScreen

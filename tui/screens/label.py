@@ -9,6 +9,7 @@ that stepping through frames stays instant.
 import time
 from typing import TYPE_CHECKING
 
+from rich.text import Text
 from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
@@ -37,28 +38,47 @@ PREFETCH_AHEAD = 60
 IDLE_CAP_S = 30.0  # a pause longer than this is not counted as labelling time
 
 
+def undo_summary(prev: Previous) -> str:
+    """What an undo returned frames to: `3 frames back to unlabelled, 1 back to positive`."""
+    back = {"unlabelled": 0, "positive": 0, "negative": 0}
+    for held in prev.values():
+        back["unlabelled" if held is None else "positive" if held[0] else "negative"] += 1
+    parts = [(n, f"back to {what}") for what, n in back.items() if n]
+    frames = f"{len(prev)} frame{'s' if len(prev) != 1 else ''}"
+    if len(parts) == 1:
+        return f"{frames} {parts[0][1]}"
+    return f"{frames}: " + ", ".join(f"{n} {what}" for n, what in parts)
+
+
 class LabelScreen(PrimerScreen[None]):
     """Label frames of one episode for one goal."""
 
     BINDINGS = [
-        Binding("right", "move(1)", "next"),
-        Binding("left", "move(-1)", "prev", show=False),
-        Binding("shift+right,]", "move(10)", "+10"),
-        Binding("shift+left,[", "move(-10)", "-10", show=False),
-        Binding("home", "jump(0)", "first", show=False),
-        Binding("end", "jump(-1)", "last", show=False),
-        Binding("p", "label(True)", "positive"),
-        Binding("n", "label(False)", "negative"),
-        Binding("x,delete", "unlabel", "clear", show=False),
-        Binding("space", "toggle_range", "range"),
-        Binding("escape", "cancel_range", "no range", show=False),
-        Binding("u", "undo", "undo"),
-        Binding("g", "pick_goal", "goal"),
-        Binding("s", "suggested", "suggested frame"),
-        Binding("pagedown,greater_than_sign", "episode(1)", "next ep"),
-        Binding("pageup,less_than_sign", "episode(-1)", "prev ep", show=False),
-        Binding("q", "back", "back"),
+        Binding("right", "move(1)", "next frame", show=False),
+        Binding("left", "move(-1)", "previous frame", show=False),
+        Binding("shift+right,]", "move(10)", "ten frames on", show=False),
+        Binding("shift+left,[", "move(-10)", "ten frames back", show=False),
+        Binding("home", "jump(0)", "first frame", show=False),
+        Binding("end", "jump(-1)", "last frame", show=False),
+        Binding("p", "label(True)", "positive", tooltip="label this frame (or the range) positive"),
+        Binding("n", "label(False)", "negative", tooltip="label this frame (or the range) negative"),
+        Binding("x,delete", "unlabel", "clear this frame's label", show=False),
+        Binding("space", "toggle_range", "range", tooltip="start a range: the next p or n labels all of it"),
+        Binding("escape", "cancel_range", "cancel the range", show=False),
+        Binding("u", "undo", "undo", tooltip="undo the last labelling (any number of times)"),
+        Binding("g", "pick_goal", "goal", tooltip="pick or create the goal to label"),
+        Binding("s", "suggested", "suggest", tooltip="jump to the next frame active labelling suggests"),
+        Binding("pagedown,greater_than_sign", "episode(1)", "next episode", show=False),
+        Binding("pageup,less_than_sign", "episode(-1)", "previous episode", show=False),
+        Binding("q", "back", "back", tooltip="back to the episodes"),
     ]
+    HELP_TITLE = "Label screen"
+    HELP_NOTES = (
+        "Labels are saved the moment a key is pressed. A range (space) labels every frame from "
+        "where it started to here with the next p or n. s jumps to the frame active labelling "
+        "suggests: where the goal's discriminator is least sure. p(goal) is that discriminator's "
+        "probability at this frame; the timeline's third line shows it along the episode."
+    )
 
     def __init__(self, episode: int, goal: str | None, step: int = 0) -> None:
         super().__init__()
@@ -147,17 +167,28 @@ class LabelScreen(PrimerScreen[None]):
         timeline.cursor = self.step
         timeline.range_start = self.range_start
         self.query_one("#label-title", Static).update(self._title(), layout=False)
-        self.query_one("#label-status", Static).update(self._status(), layout=False)
+        self._update_status(self._status())
         self.show_frames()
 
     def _title(self) -> str:
         assert self.info is not None
         goal = self.goal()
         g = f"[b]{goal.name}[/b] ({goal.features})" if goal else "[i]no goal: press g[/i]"
+        # Where you are first: a narrow terminal cuts the end of the line, not the step.
         return (
-            f" {g}  ·  episode {self.info.id} of {self.info.source}/{self.info.policy}, "
-            f"seed {self.info.seed}, return {self.info.ret:.1f}  ·  step {self.step}/{self.info.length}"
+            f" step {self.step}/{self.info.length}  ·  {g}  ·  episode {self.info.id}, seed {self.info.seed},"
+            f" return {self.info.ret:.1f}  ·  {self.info.source}/{self.info.policy}"
         )
+
+    def _update_status(self, text: str) -> None:
+        """Wrap the status line; lay the screen out again only when its number of rows changes."""
+        status = self.query_one("#label-status", Static)
+        width = max(1, status.size.width or self.size.width or 80)
+        rows = max(1, len(Text.from_markup(text).wrap(self.app.console, width)))
+        relayout = rows != status.styles.height.value if status.styles.height else True
+        if relayout:
+            status.styles.height = rows
+        status.update(text, layout=relayout)
 
     def _counts(self) -> dict[str, int]:
         # Counted once per labelling change, not on every key: the status line repaints per key.
@@ -168,20 +199,23 @@ class LabelScreen(PrimerScreen[None]):
     _goal_counts: dict[str, int] | None = None
 
     def _status(self) -> str:
+        # What this frame is first; the line wraps rather than cut what follows.
         here = self.labels.get(self.step)
         mark = "[#3fb950]positive[/]" if here else "[#f85149]negative[/]" if here is False else "unlabelled"
-        parts = [f" this frame: {mark}"]
+        parts = []
+        if self.range_start is not None:
+            lo, hi = sorted((self.range_start, self.step))
+            parts.append(f"[b]range {lo}..{hi}[/b] ({hi - lo + 1} frames): p/n to label, esc to cancel")
+        parts.append(f"this frame: {mark}")
+        if self.probs is not None and self.step < len(self.probs):
+            parts.append(f"p(goal) {self.probs[self.step]:.2f}")
         if self.goal_name:
             c = self._counts()
             ep_pos = sum(self.labels.values())
             parts.append(f"goal +{c['positive']} −{c['negative']}")
             parts.append(f"this episode +{ep_pos} −{len(self.labels) - ep_pos}")
-        if self.probs is not None and self.step < len(self.probs):
-            parts.append(f"p(goal) {self.probs[self.step]:.2f}")
-        if self.range_start is not None:
-            lo, hi = sorted((self.range_start, self.step))
-            parts.append(f"[b]range {lo}..{hi}[/b] ({hi - lo + 1} frames): p/n to label, esc to cancel")
-        return "  ·  ".join(parts)
+        parts.append("? all keys")
+        return " " + "  ·  ".join(parts)
 
     # -- frames --------------------------------------------------------------------
 
@@ -353,7 +387,7 @@ class LabelScreen(PrimerScreen[None]):
         else:
             self.step = min(prev)
         self.reload_labels()
-        self.notify(f"undone: {len(prev)} frame(s) of {goal!r} restored")
+        self.notify(f"undone: {undo_summary(prev)} ({goal!r}, episode {episode})")
 
     def action_suggested(self) -> None:
         """Jump to the next frame active labelling suggests (computed in a worker)."""
@@ -372,6 +406,7 @@ class LabelScreen(PrimerScreen[None]):
             self.notify(f"suggested: episode {episode} step {step} ({len(self.suggestions)} more)", timeout=2)
             return
         self.notify("finding the frames that would teach the discriminator most…", timeout=2)
+        self._asked_at = (self.goal_name, self.episode_id, self.step)
         self.find_suggestions(self.goal_name)
 
     @work(thread=True, exclusive=True, group="suggest")
@@ -385,9 +420,20 @@ class LabelScreen(PrimerScreen[None]):
             return
         self.app.call_from_thread(self._suggested, picks)
 
+    _asked_at: tuple[str, int, int] | None = None
+
     def _suggested(self, picks: list[tuple[int, int]]) -> None:
+        # A result that arrives after the person moved on (another frame, episode or goal, or a
+        # dialog open) must not move them: it waits for the next `s`.
+        asked, self._asked_at = self._asked_at, None
+        if asked is None or asked[0] != self.goal_name:
+            return
         self.suggestions = picks
-        if picks:
+        if not picks:
+            self.notify("no unlabelled frames to suggest")
+        elif self.app.screen is not self or asked[1:] != (self.episode_id, self.step):
+            self.notify(f"{len(picks)} suggested frames ready: press s to go to the first", timeout=4)
+        else:
             self.action_suggested()
 
     def action_pick_goal(self) -> None:

@@ -1,0 +1,224 @@
+"""What a newcomer meets: checks before a job starts, the picker, late results, the jobs screen,
+empty demonstrations, the undo message, the remembered goal."""
+
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from textual.widgets import Input, Static
+
+from core.jobs import create_job, list_jobs, update_job
+from core.workspace import Workspace
+from tests.tui.conftest import settle
+from tui.app import PrimerApp
+from tui.screens.confirm import Confirm
+from tui.screens.goal_picker import GoalPicker
+from tui.screens.goals import GoalsScreen
+from tui.screens.jobs import JobsScreen, job_detail
+from tui.screens.label import LabelScreen
+
+MakeApp = Callable[..., PrimerApp]
+
+
+async def test_discriminator_without_labels_is_refused_before_any_job(
+    make_app: MakeApp, ws_path: Path
+) -> None:
+    app = make_app(screen="goals")
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.press("d")
+        await pilot.pause()
+        assert any("label at least" in n.message for n in app._notifications)
+    with Workspace.open(ws_path) as ws:
+        assert list_jobs(ws) == []
+
+
+async def test_training_dialog_keeps_what_was_typed_on_an_error(
+    demo_ws_path: Path, halfcell: type[Any]
+) -> None:
+    from core.autolabel import label_auto
+    from core.discriminator import DiscriminatorConfig, train_discriminator
+
+    with Workspace.open(demo_ws_path) as ws:
+        label_auto(ws, "stable", "lunarlander:stable", 60, seed=0)
+        train_discriminator(ws, "stable", DiscriminatorConfig(max_epochs=10, patience=5))
+        create_job(ws, "ppo", "stable", {}, total=10)  # a job is already training `stable`
+    app = PrimerApp(demo_ws_path, halfcell, screen="goals")
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.press("t")
+        await pilot.pause()
+        dialog = app.screen
+        name = dialog.query_one("#prim-name", Input)
+        assert name.value == "stable-2"  # a free name, not one in use
+        name.value = "p1"  # a primitive of that name exists
+        name.focus()
+        await pilot.press("enter")
+        await pilot.pause()
+        assert app.screen is dialog  # still open, with the error in it
+        assert "already exists" in str(dialog.query_one("#train-error", Static).render())
+        assert dialog.query_one("#prim-name", Input).value == "p1"
+        await pilot.press("escape")
+    with Workspace.open(demo_ws_path) as ws:
+        assert len(list_jobs(ws)) == 1
+
+
+def hold_the_job_slot(ws: Workspace) -> tuple[int, subprocess.Popen[bytes]]:
+    """A job `running` in a process that looks like a job runner (and sleeps): reconcile keeps
+    it, and no queued job starts beside it."""
+    job = create_job(ws, "ppo", "busy", {}, total=100)
+    code = "import time; time.sleep(120)"
+    proc = subprocess.Popen([sys.executable, "-c", code, "core.jobrunner", str(job.id)])
+    cmdline = Path(f"/proc/{proc.pid}/cmdline")
+    deadline = time.monotonic() + 10
+    while b"core.jobrunner" not in cmdline.read_bytes() and time.monotonic() < deadline:
+        time.sleep(0.01)  # until the child has exec'd and looks like a runner
+    update_job(ws, job.id, state="running", pid=proc.pid, started_at=time.time())
+    return job.id, proc
+
+
+async def test_cancel_asks_first_and_details_are_words(make_app: MakeApp, ws_path: Path) -> None:
+    with Workspace.open(ws_path) as ws:
+        old = create_job(ws, "ppo", "old", {}, total=100)
+        update_job(ws, old.id, state="cancelled", result={"steps": 9280})
+        busy, proc = hold_the_job_slot(ws)
+    app = make_app(screen="jobs")
+    try:
+        async with app.run_test(size=(80, 24)) as pilot:
+            screen = app.screen
+            assert isinstance(screen, JobsScreen)
+            table = screen.query_one("#jobs-table")
+            table.move_cursor(row=1)  # type: ignore[attr-defined]
+            await pilot.pause(0.6)
+            detail = str(screen.query_one("#job-detail", Static).render())
+            assert "cancelled — steps 9,280" in detail and "{" not in detail
+            table.move_cursor(row=0)  # type: ignore[attr-defined]
+            await pilot.pause(0.6)
+            assert screen.selected() is not None and screen.selected().state == "running"  # type: ignore[union-attr]
+            await pilot.press("c")
+            await pilot.pause()
+            assert isinstance(app.screen, Confirm)
+            await pilot.press("n")
+            await pilot.pause()
+            assert app.screen is screen
+    finally:
+        with Workspace.open(ws_path) as ws:
+            states = {j.id: j.state for j in list_jobs(ws)}
+            update_job(ws, busy, state="cancelled")
+        proc.kill()
+        proc.wait()
+    assert states[busy] == "running"  # n kept it
+
+
+def test_a_resumed_job_shows_no_stale_outcome(ws_path: Path) -> None:
+    from core.jobs import get_job, resume_job
+
+    with Workspace.open(ws_path) as ws:
+        job = create_job(ws, "discriminator", "stable", {"goal": "stable"}, total=1)
+        update_job(ws, job.id, state="cancelled", result={"steps": 9280})
+        busy, proc = hold_the_job_slot(ws)
+        try:
+            resume_job(ws, job.id)
+            again = get_job(ws, job.id)
+        finally:
+            update_job(ws, busy, state="cancelled")
+            proc.kill()
+            proc.wait()
+    assert again.state == "queued" and again.result == {}
+    assert "9,280" not in job_detail(again)
+
+
+async def test_picker_sends_typed_text_to_the_name(make_app: MakeApp, ws_path: Path) -> None:
+    app = make_app(screen="label", goal="stable", episode=1)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.press("g")
+        await pilot.pause()
+        assert isinstance(app.screen, GoalPicker)
+        await pilot.press(*"hover", "enter")  # no click: typing goes to the name
+        await pilot.pause()
+        screen = app.screen
+        assert isinstance(screen, LabelScreen) and screen.goal_name == "hover"
+        await pilot.press("g")
+        await pilot.pause()
+        await pilot.press("up", "enter")  # empty name: the highlighted goal
+        await pilot.pause()
+        assert screen.goal_name != "hover"
+
+
+async def test_a_late_suggestion_does_not_move_the_person(make_app: MakeApp) -> None:
+    app = make_app(screen="label", goal="stable", episode=1)
+    async with app.run_test(size=(80, 24)) as pilot:
+        screen = app.screen
+        assert isinstance(screen, LabelScreen)
+        screen._asked_at = ("stable", 1, 0)  # `s` was pressed at step 0 ...
+        await pilot.press("right", "right")  # ... and the person moved on before the answer came
+        screen._suggested([(3, 7)])
+        await pilot.pause()
+        assert (screen.episode_id, screen.step) == (1, 2)
+        assert any("press s" in n.message for n in app._notifications)
+        await pilot.press("s")  # now it is wanted
+        await settle(pilot)
+        assert (screen.episode_id, screen.step) == (3, 7)
+
+
+async def test_undo_says_where_frames_went(make_app: MakeApp) -> None:
+    app = make_app(screen="label", goal="stable", episode=1)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.press("space", "right", "right", "p", "u")
+        await pilot.pause()
+        assert any("3 frames back to unlabelled" in n.message for n in app._notifications)
+
+
+async def test_the_goal_is_remembered_across_starts(make_app: MakeApp) -> None:
+    app = make_app(screen="label", goal=None, episode=1)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.pause()
+        assert isinstance(app.screen, GoalPicker)
+        await pilot.press(*"off", "enter")
+        await pilot.pause()
+    app = make_app()
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.pause()
+        assert app.goal == "off"
+
+
+async def test_l_on_goals_labels_the_episode_selected_below(make_app: MakeApp) -> None:
+    app = make_app()
+    async with app.run_test(size=(80, 24)) as pilot:
+        await settle(pilot)
+        await pilot.press("down", "down")
+        await settle(pilot)
+        browser = app.screen
+        chosen = browser.current.id  # type: ignore[attr-defined]
+        await pilot.press("G")
+        await pilot.pause()
+        assert isinstance(app.screen, GoalsScreen)
+        await pilot.press("l")
+        await pilot.pause()
+        screen = app.screen
+        assert isinstance(screen, LabelScreen) and screen.episode_id == chosen
+
+
+async def test_demonstrations_with_no_choice_leave_nothing(demo_ws_path: Path, halfcell: type[Any]) -> None:
+    from core.demos import list_demos
+    from tests.tui.test_demo_screen import wait_previews
+    from tui.screens.demo import DemoScreen
+
+    app = PrimerApp(demo_ws_path, halfcell, screen="demo", primitives=["repeat:2"], segment=5, seed=3)
+    async with app.run_test(size=(80, 24)) as pilot:
+        screen = app.screen
+        assert isinstance(screen, DemoScreen)
+        await wait_previews(pilot, screen)
+        assert "repeat:2 (main)" in screen.views[0].caption  # LunarLander's action names
+        assert "no comparisons" in str(screen.query_one("#demo-status", Static).render())
+        await pilot.press("e")
+        await pilot.pause()
+        shown = str(screen.query_one("#demo-title", Static).render())
+        time.sleep(1.2)
+        screen.show_title()
+        assert str(screen.query_one("#demo-title", Static).render()) == shown  # the clock stopped
+        await pilot.press("q")
+        await pilot.pause()
+    with Workspace.open(demo_ws_path) as ws:
+        assert list_demos(ws) == []
