@@ -70,10 +70,22 @@ def run_episodes(ws: Workspace, policy: Any, cfg: EvalConfig) -> list[dict[str, 
     return out
 
 
-def evaluate(ws: Workspace, name: str, cfg: EvalConfig | None = None) -> dict[str, Any]:
+def evaluate(ws: Workspace, name: str, cfg: EvalConfig | None = None, reuse: bool = False) -> dict[str, Any]:
+    """Evaluate and store the report with the primitive's version; with `reuse`, a report stored
+    for this version and these settings is returned instead of running it again."""
+    from core.evaluations import store_evaluation, stored_evaluation
+
     cfg = cfg or EvalConfig()
     if cfg.episodes < 1:
         raise PrimerError("--episodes must be at least 1")
+    if reuse and (kept := stored_evaluation(ws, name, cfg)) is not None:
+        return kept
+    report = _evaluate(ws, name, cfg)
+    store_evaluation(ws, name, cfg, report)
+    return report
+
+
+def _evaluate(ws: Workspace, name: str, cfg: EvalConfig) -> dict[str, Any]:
     policy = load_policy(ws, name, deterministic=cfg.deterministic)
     episodes = run_episodes(ws, policy, cfg)
     returns = [e["return"] for e in episodes]

@@ -15,7 +15,7 @@ from textual.widgets import Footer, OptionList, Static
 from textual.widgets.option_list import Option
 from textual.worker import get_current_worker
 
-from core.episodes import EpisodeInfo, record
+from core.episodes import EpisodeInfo, list_episodes, record
 from core.evaluate import EvalConfig, evaluate
 from core.ppo import EVAL_SEED_BASE
 from core.primitives import load_policy
@@ -63,11 +63,22 @@ class EvaluationScreen(PrimerScreen[None]):
 
     @work(thread=True, exclusive=True, group="evaluation")
     def run_eval(self) -> None:
-        report = evaluate(self.ws, self.primitive, EvalConfig(episodes=self.episodes))
+        # A stored evaluation of this primitive version is shown, not run again, and the
+        # episodes played back are recorded once per primitive.
+        report = evaluate(self.ws, self.primitive, EvalConfig(episodes=self.episodes), reuse=True)
         self.app.call_from_thread(self.show_report, report)
-        policy = load_policy(self.ws, self.primitive, deterministic=True)
-        eps = record(self.ws, PLAYBACK, seed=EVAL_SEED_BASE, policy=policy, source="eval")
-        self.app.call_from_thread(self.show_episodes, eps)
+        seeds = range(EVAL_SEED_BASE, EVAL_SEED_BASE + PLAYBACK)
+        kept = [
+            e
+            for e in list_episodes(self.ws)
+            if e.source == "eval" and e.policy == self.primitive and e.seed in seeds
+        ]
+        eps = {e.seed: e for e in kept}
+        if len(eps) < PLAYBACK:
+            policy = load_policy(self.ws, self.primitive, deterministic=True)
+            for e in record(self.ws, PLAYBACK, seed=EVAL_SEED_BASE, policy=policy, source="eval"):
+                eps.setdefault(e.seed, e)
+        self.app.call_from_thread(self.show_episodes, [eps[s] for s in seeds])
 
     def show_report(self, report: dict[str, Any]) -> None:
         r = report["return"]

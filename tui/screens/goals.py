@@ -130,7 +130,9 @@ class GoalsScreen(PrimerScreen[None]):
             prims.move_cursor(row=min(row, prims.row_count - 1))
 
     def _eval_text(self, name: str) -> str:
-        r = self.evals.get(name)
+        from core.evaluations import latest_evaluation
+
+        r = self.evals.get(name) or latest_evaluation(self.ws, name)  # kept across restarts
         if r is None:
             return "— (e)"
         parts = []
@@ -225,7 +227,7 @@ class GoalsScreen(PrimerScreen[None]):
 
     @work(thread=True, exclusive=True, group="eval")
     def run_eval(self, name: str) -> None:
-        report = evaluate(self.ws, name, EvalConfig(episodes=EVAL_EPISODES))
+        report = evaluate(self.ws, name, EvalConfig(episodes=EVAL_EPISODES), reuse=True)
         self.app.call_from_thread(self._eval_done, name, report)
 
     def _eval_done(self, name: str, report: dict[str, Any]) -> None:
