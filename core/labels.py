@@ -254,3 +254,14 @@ def _check_row(row: Any, where: str) -> dict[str, Any]:
     if isinstance(created, bool) or not isinstance(created, int | float):
         raise PrimerError(f"{where}: 'created_at' must be a number")
     return {**{k: row[k] for k in spec}, "source": source, "created_at": float(created)}
+
+
+def labels_fingerprint(ws: Workspace, goal_name: str, episode: int) -> tuple[int, int, float]:
+    """(count, positives, latest write) of one episode's labels for a goal: cheap to poll, and it
+    changes whenever another process labels or unlabels there."""
+    row = ws.query(
+        "SELECT COUNT(*) AS n, COALESCE(SUM(l.positive), 0) AS pos, COALESCE(MAX(l.created_at), 0) AS t"
+        " FROM labels l JOIN goals g ON g.id = l.goal_id WHERE g.name = ? AND l.episode_id = ?",
+        (goal_name, episode),
+    )[0]
+    return int(row["n"]), int(row["pos"]), float(row["t"])

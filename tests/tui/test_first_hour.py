@@ -222,3 +222,48 @@ async def test_demonstrations_with_no_choice_leave_nothing(demo_ws_path: Path, h
         await pilot.pause()
     with Workspace.open(demo_ws_path) as ws:
         assert list_demos(ws) == []
+
+
+async def test_evaluations_are_kept_with_the_primitive(demo_ws_path: Path, halfcell: type[Any]) -> None:
+    from core.episodes import list_episodes
+    from tui.screens.evaluation import EvaluationScreen
+
+    for _ in range(2):  # a second start shows what the first measured, and records nothing new
+        app = PrimerApp(demo_ws_path, halfcell, screen="goals")
+        async with app.run_test(size=(120, 40)) as pilot:
+            await pilot.press("tab", "v")
+            await pilot.pause()
+            screen = app.screen
+            assert isinstance(screen, EvaluationScreen)
+            deadline = time.monotonic() + 90
+            while not screen.recorded:
+                assert time.monotonic() < deadline, "no playback"
+                await pilot.pause(0.2)
+            await pilot.press("q")
+            await pilot.pause()
+            cells = [str(c) for c in app.screen.query_one("#prim-table").get_row("p1")]  # type: ignore[attr-defined]
+            assert any("ret " in c for c in cells), cells
+        with Workspace.open(demo_ws_path) as ws:
+            assert [e.source for e in list_episodes(ws)].count("eval") == 3
+    with Workspace.open(demo_ws_path) as ws:
+        from core.evaluations import latest_evaluation
+
+        kept = latest_evaluation(ws, "p1")
+        assert kept is not None and kept["episodes"] == 20
+
+
+async def test_labels_made_elsewhere_show_without_moving(make_app: MakeApp, ws_path: Path) -> None:
+    from core.labels import set_labels
+
+    app = make_app(screen="label", goal="stable", episode=1)
+    async with app.run_test(size=(80, 24)) as pilot:
+        screen = app.screen
+        assert isinstance(screen, LabelScreen)
+        await pilot.pause()
+        with Workspace.open(ws_path) as ws:  # another process's labels, as `primer label-auto`
+            set_labels(ws, "stable", 1, [0, 1, 2], True)
+        deadline = time.monotonic() + 10
+        while screen.labels != {0: True, 1: True, 2: True}:
+            assert time.monotonic() < deadline, screen.labels
+            await pilot.pause(0.2)
+        assert screen.step == 0

@@ -21,7 +21,14 @@ from core.effort import KEYSTROKES, SECONDS, log_effort
 from core.episodes import EpisodeInfo, get_episode, list_episodes
 from core.errors import PrimerError
 from core.goals import Goal, get_goal, labelable_steps
-from core.labels import Previous, label_counts, list_labels, restore_labels, set_labels
+from core.labels import (
+    Previous,
+    label_counts,
+    labels_fingerprint,
+    list_labels,
+    restore_labels,
+    set_labels,
+)
 from tui.images import halfcell_lines
 from tui.screens.base import PrimerScreen
 from tui.widgets.filmstrip import Filmstrip
@@ -91,6 +98,7 @@ class LabelScreen(PrimerScreen[None]):
         self.info: EpisodeInfo | None = None
         self.probs: list[float] | None = None
         self._disc: Discriminator | None = None  # loaded lazily: torch is slow to import
+        self._seen: tuple[int, int, float] | None = None  # the labels on screen, to notice other writers
         self.suggestions: list[tuple[int, int]] = []
         self._last_key = time.monotonic()
         self._seconds = 0.0
@@ -111,6 +119,7 @@ class LabelScreen(PrimerScreen[None]):
 
     def on_mount(self) -> None:
         self.load_episode(self.episode_id, self.step)
+        self.set_interval(1.5, self.notice_outside_labels)
         if self.goal_name is None:
             self.action_pick_goal()
 
@@ -127,7 +136,13 @@ class LabelScreen(PrimerScreen[None]):
         self.query_one(Timeline).length = self.info.length
         self.reload_labels()
 
+    def notice_outside_labels(self) -> None:
+        """Labels written by another process (`primer label-auto` in another shell) show up here."""
+        if self.goal_name and self._seen != labels_fingerprint(self.ws, self.goal_name, self.episode_id):
+            self.reload_labels()
+
     def reload_labels(self) -> None:
+        self._seen = labels_fingerprint(self.ws, self.goal_name, self.episode_id) if self.goal_name else None
         if self.goal_name:
             self.labels = {
                 lab.step: lab.positive for lab in list_labels(self.ws, self.goal_name, self.episode_id)
@@ -365,6 +380,7 @@ class LabelScreen(PrimerScreen[None]):
         self.range_start = None
         self._goal_counts = None
         self.query_one(Timeline).set_labels(self.labels)
+        self._seen = labels_fingerprint(self.ws, goal.name, self.episode_id)
         self.flush_effort()
         self.refresh_view()
 
