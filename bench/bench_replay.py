@@ -1,6 +1,6 @@
 """Exact-replay restore speed and episode disk size, against raw stepping.
 
-Restore = reset with the seed and replay the action prefix (DESIGN.md). The
+Restore = reset with the seed and replay the action prefix (docs/method.md). The
 baseline is stepping the same env with the same actions and no bookkeeping.
 Goal: >= 15k steps/s restore on LunarLander; <= 5 MB per 1,000-step episode.
 """

@@ -3,7 +3,7 @@
     python bench/eval_zip.py land.zip [--episodes 100] [--seed 1000000] [--stochastic]
         [--preset lunarlander:stable]
 
-Landing success as DESIGN.md defines it (terminated at rest, not crashed,
+Landing success as docs/method.md defines it (terminated at rest, not crashed,
 between the flags), with a 95% Wilson interval; with `--preset`, also the
 preset's hold rate over steps 50-200 (as `primer eval`, 95% interval by
 resampling episodes).

@@ -1,4 +1,4 @@
-"""Evaluate a primitive on unseen seeds with DESIGN.md's definitions.
+"""Evaluate a primitive on unseen seeds with the definitions of docs/method.md.
 
 Episodes run in lockstep so the policy (and the discriminator) see one batch
 per step. Seeds start at EVAL_SEED_BASE, a range recording and training never

@@ -1,7 +1,7 @@
 """Feedback on the learner's own behaviour: its segments, and a scripted judge comparing them.
 
 A reward model learned only from comparisons near the demonstrations says
-little about the states PPO visits on its way (DESIGN.md); each round of a
+little about the states PPO visits on its way (docs/method.md); each round of a
 preference job therefore rolls out the learner, cuts its episodes into
 segments, and asks a judge which of two segments is better. The scripted judge
 stands in for a person watching both clips: the one with the higher env return

@@ -1,4 +1,4 @@
-"""LunarLander-specific facts used by every report (DESIGN.md's definitions)."""
+"""LunarLander-specific facts used by every report (the definitions of docs/method.md)."""
 
 from typing import Any
 

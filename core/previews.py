@@ -1,6 +1,6 @@
 """Previews: what each primitive of a menu would do over the next N steps, from the exact state.
 
-A state is `(seed, action prefix)` (DESIGN.md); an env is put there by replay,
+A state is `(seed, action prefix)` (docs/method.md); an env is put there by replay,
 and a preview consumes it. `EnvPool` keeps spare envs at known states: the env
 a preview ends in is a spare at that preview's end, and `prefetch` builds more
 while nobody is waiting (a person watches previews for seconds), so the next

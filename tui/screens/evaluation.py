@@ -1,6 +1,6 @@
 """A primitive's evaluation: landing success and return with their intervals, and episodes to watch.
 
-The numbers come from `core.evaluate` on unseen seeds (DESIGN.md's definitions).
+The numbers come from `core.evaluate` on unseen seeds (the definitions of docs/method.md).
 A few of those evaluation episodes are recorded (source `eval`) so they can be
 played back here, and browsed and labelled like any other episode later.
 """
