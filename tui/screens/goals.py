@@ -12,7 +12,7 @@ from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Vertical
-from textual.widgets import DataTable, Footer, ProgressBar, Sparkline, Static
+from textual.widgets import DataTable, Footer, ProgressBar, Static
 
 from core.discriminator import list_discriminators
 from core.episodes import list_episodes
@@ -24,6 +24,7 @@ from core.labels import label_counts
 from core.ppo import PPOConfig
 from core.primitives import list_primitives
 from tui.screens.base import PrimerScreen
+from tui.widgets.curve import Curve
 
 EVAL_EPISODES = 20
 RECORD_EPISODES = 10
@@ -68,7 +69,7 @@ class GoalsScreen(PrimerScreen[None]):
         with Vertical(id="activity"):
             yield Static(id="job-line")
             yield ProgressBar(id="job-progress", total=1, show_eta=True)
-            yield Sparkline([], id="job-curve")
+            yield Curve("learned reward per step", id="job-curve")
             yield Static(id="eval-line")
         yield Footer()
 
@@ -172,8 +173,16 @@ class GoalsScreen(PrimerScreen[None]):
         bar.update(total=max(job.total, 1), progress=min(job.step, job.total))
         if job.kind in ("ppo", "preference") and self._curve_at != (job.id, job.step):
             self._curve_at = (job.id, job.step)  # the events file grows only with the step
-            curve = [e["metrics"].get("learned_reward_per_step") for e in read_events(self.ws, job.id)]
-            self.query_one(Sparkline).data = [float(v) for v in curve if isinstance(v, int | float)]
+            points = [
+                (int(e.get("step", 0)), float(v))
+                for e in read_events(self.ws, job.id)
+                if isinstance(v := e.get("metrics", {}).get("learned_reward_per_step"), int | float)
+            ]
+            self.query_one(Curve).set_points(
+                f"job {job.id}: learned reward per step, by PPO env step",
+                [p for p, _ in points],
+                [v for _, v in points],
+            )
 
     # -- actions -------------------------------------------------------------------
 

@@ -55,6 +55,7 @@ class JobsScreen(PrimerScreen[None]):
     BINDINGS = [
         Binding("c", "cancel", "cancel", tooltip="cancel the selected job (asks first)"),
         Binding("r", "resume", "resume", tooltip="resume a failed or cancelled job from its checkpoint"),
+        Binding("L", "log", "log", tooltip="the selected job's progress events and output"),
         Binding("q,escape", "back", "back"),
     ]
     HELP_TITLE = "Jobs"
@@ -64,7 +65,7 @@ class JobsScreen(PrimerScreen[None]):
     )
 
     def compose(self) -> ComposeResult:
-        yield Static(" [b]Jobs[/b]  ·  c cancel · r resume (failed or cancelled) · q back", id="jobs-title")
+        yield Static(" [b]Jobs[/b]  ·  c cancel · r resume · L log · ? all keys", id="jobs-title")
         yield DataTable(id="jobs-table", cursor_type="row", zebra_stripes=True)
         yield Static(id="job-detail")
         yield Footer()
@@ -123,6 +124,13 @@ class JobsScreen(PrimerScreen[None]):
 
         question = f"Cancel job {job.id} ({job.kind} {job.name}, {job.state}, step {job.step}/{job.total})?"
         self.app.push_screen(Confirm(question), answer)
+
+    def action_log(self) -> None:
+        job = self.selected()
+        if job is not None:
+            from tui.screens.job_log import JobLog
+
+            self.app.push_screen(JobLog(self.ws, job))
 
     def action_resume(self) -> None:
         self._act(resume_job, "resumed")

@@ -1,0 +1,52 @@
+"""The training curve has a name, a scale and its steps; a job's log opens in the app."""
+
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+
+from core.jobs import create_job, job_dir, update_job
+from core.workspace import Workspace
+from tui.app import PrimerApp
+from tui.screens.job_log import JobLog
+from tui.widgets.curve import plot
+
+
+def rendered(text: Any, width: int = 80) -> str:
+    console = Console(width=width, record=True, color_system=None)
+    console.print(text)
+    return console.export_text()
+
+
+def test_the_curve_shows_what_its_values_and_steps_are() -> None:
+    steps = list(range(0, 300_000, 2048))
+    values = [-733.6 + 0.005 * s for s in steps]
+    out = rendered(plot("learned reward per step", steps, values, width=80, height=4))
+    lines = out.splitlines()
+    assert lines[0].startswith("learned reward per step") and f"{steps[-1]:,}" in lines[0]
+    assert "-733.6" in out and f"{values[-1]:.1f}"[:5] in out  # the scale, numbers whole
+    assert lines[-1].strip().startswith("└step 0") and lines[-1].rstrip().endswith("299k")
+    assert all(len(line) <= 80 for line in lines)
+
+
+def test_an_empty_curve_says_so() -> None:
+    assert "no points yet" in rendered(plot("learned reward per step", [], [], width=80, height=4))
+
+
+async def test_the_job_log_opens_from_the_jobs_screen(ws_path: Path, halfcell: type[Any]) -> None:
+    with Workspace.open(ws_path) as ws:
+        job = create_job(ws, "ppo", "old", {}, total=100)
+        update_job(ws, job.id, state="failed", error="boom")
+        d = job_dir(ws, job.id)
+        d.mkdir(parents=True, exist_ok=True)
+        (d / "stderr.log").write_text("Traceback: something went wrong\n")
+        (ws.path(job.log_path)).write_text('{"step": 64, "total": 100, "metrics": {"env_return": -120.5}}\n')
+    app = PrimerApp(ws_path, halfcell, screen="jobs")
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.pause()
+        await pilot.press("L")
+        await pilot.pause()
+        assert isinstance(app.screen, JobLog)
+        text = str(app.screen.query_one("#job-log").render())
+        assert "step 64/100" in text and "env return -120.5" in text and "something went wrong" in text
+        await pilot.press("escape")

@@ -1,0 +1,58 @@
+"""A job's log in the app: its progress events in words and the tail of its process's output."""
+
+from typing import Any
+
+from rich.text import Text
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import VerticalScroll
+from textual.screen import ModalScreen
+from textual.widgets import Static
+
+from core.jobs import Job, job_dir, read_events
+from core.workspace import Workspace
+
+TAIL = 40
+
+
+def event_line(e: dict[str, Any]) -> str:
+    metrics = " ".join(
+        f"{k.replace('_', ' ')} {v:.4g}"
+        for k, v in e.get("metrics", {}).items()
+        if isinstance(v, int | float)
+    )
+    return f"step {e.get('step', 0):,}/{e.get('total', 0):,}  {metrics}".rstrip()
+
+
+def job_log_text(ws: Workspace, job: Job) -> Text:
+    out = Text()
+    out.append(f"job {job.id} · {job.kind} {job.name} · {job.state}\n", style="bold")
+    events = read_events(ws, job.id)
+    out.append(f"\nprogress ({len(events)} events, the last {min(TAIL, len(events))}):\n", style="bold")
+    for e in events[-TAIL:]:
+        out.append(event_line(e) + "\n")
+    stderr = job_dir(ws, job.id) / "stderr.log"
+    lines = stderr.read_text(encoding="utf-8", errors="replace").splitlines() if stderr.exists() else []
+    out.append(f"\n{stderr.name} (the last {min(TAIL, len(lines))} of {len(lines)} lines):\n", style="bold")
+    for line in lines[-TAIL:]:
+        out.append(line + "\n", style="dim")
+    return out
+
+
+class JobLog(ModalScreen[None]):
+    BINDINGS = [Binding("escape,q,L", "close", "close")]
+
+    def __init__(self, ws: Workspace, job: Job) -> None:
+        super().__init__()
+        self.ws, self.job = ws, job
+
+    def compose(self) -> ComposeResult:
+        with VerticalScroll(id="help-box"):
+            yield Static(job_log_text(self.ws, self.job), id="job-log")
+            yield Static("esc closes", classes="dim")
+
+    def on_mount(self) -> None:
+        self.query_one(VerticalScroll).scroll_end(animate=False)
+
+    def action_close(self) -> None:
+        self.dismiss(None)
