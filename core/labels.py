@@ -265,3 +265,15 @@ def labels_fingerprint(ws: Workspace, goal_name: str, episode: int) -> tuple[int
         (goal_name, episode),
     )[0]
     return int(row["n"]), int(row["pos"]), float(row["t"])
+
+
+def undo_summary(prev: Previous) -> str:
+    """What an undo returned frames to: `3 frames back to unlabelled, 1 back to positive`."""
+    back = {"unlabelled": 0, "positive": 0, "negative": 0}
+    for held in prev.values():
+        back["unlabelled" if held is None else "positive" if held[0] else "negative"] += 1
+    parts = [(n, f"back to {what}") for what, n in back.items() if n]
+    frames = f"{len(prev)} frame{'s' if len(prev) != 1 else ''}"
+    if len(parts) == 1:
+        return f"{frames} {parts[0][1]}"
+    return f"{frames}: " + ", ".join(f"{n} {what}" for n, what in parts)

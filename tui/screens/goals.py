@@ -245,7 +245,11 @@ class GoalsScreen(PrimerScreen[None]):
         text = f" {name}: return {r['mean']:.1f} [{r['ci95'][0]:.1f}, {r['ci95'][1]:.1f}]"
         if "hold_rate" in report:
             h = report["hold_rate"]
-            text += f" · hold {h['mean']:.3f} [{h['ci95'][0]:.3f}, {h['ci95'][1]:.3f}]"
+            w = h["window"]
+            text += (
+                f" · hold {h['mean']:.3f} [{h['ci95'][0]:.3f}, {h['ci95'][1]:.3f}]"
+                f" (share of steps {w[0]}-{w[1]} in the goal)"
+            )
         if "landing" in report:
             lnd = report["landing"]
             text += f" · landing {lnd['rate']:.2f} [{lnd['ci95'][0]:.2f}, {lnd['ci95'][1]:.2f}]"

@@ -9,7 +9,6 @@ that stepping through frames stays instant.
 import time
 from typing import TYPE_CHECKING
 
-from rich.text import Text
 from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
@@ -28,11 +27,13 @@ from core.labels import (
     list_labels,
     restore_labels,
     set_labels,
+    undo_summary,
 )
 from tui.images import halfcell_lines
 from tui.screens.base import PrimerScreen
 from tui.widgets.filmstrip import Filmstrip
 from tui.widgets.frame_view import FrameView
+from tui.widgets.status_line import StatusLine
 from tui.widgets.timeline import Timeline
 
 if TYPE_CHECKING:
@@ -43,18 +44,6 @@ THUMB_SIZE = (120, 80)
 PREFETCH_BEHIND = 30
 PREFETCH_AHEAD = 60
 IDLE_CAP_S = 30.0  # a pause longer than this is not counted as labelling time
-
-
-def undo_summary(prev: Previous) -> str:
-    """What an undo returned frames to: `3 frames back to unlabelled, 1 back to positive`."""
-    back = {"unlabelled": 0, "positive": 0, "negative": 0}
-    for held in prev.values():
-        back["unlabelled" if held is None else "positive" if held[0] else "negative"] += 1
-    parts = [(n, f"back to {what}") for what, n in back.items() if n]
-    frames = f"{len(prev)} frame{'s' if len(prev) != 1 else ''}"
-    if len(parts) == 1:
-        return f"{frames} {parts[0][1]}"
-    return f"{frames}: " + ", ".join(f"{n} {what}" for n, what in parts)
 
 
 class LabelScreen(PrimerScreen[None]):
@@ -110,7 +99,7 @@ class LabelScreen(PrimerScreen[None]):
         yield FrameView(image_cls, id="main-frame")
         yield Filmstrip(image_cls, id="filmstrip")
         yield Timeline(id="timeline")
-        yield Static(id="label-status")
+        yield StatusLine(id="label-status")
         yield Footer()
 
     def on_resize(self) -> None:
@@ -182,7 +171,7 @@ class LabelScreen(PrimerScreen[None]):
         timeline.cursor = self.step
         timeline.range_start = self.range_start
         self.query_one("#label-title", Static).update(self._title(), layout=False)
-        self._update_status(self._status())
+        self.query_one("#label-status", StatusLine).show(self._status())
         self.show_frames()
 
     def _title(self) -> str:
@@ -194,16 +183,6 @@ class LabelScreen(PrimerScreen[None]):
             f" step {self.step}/{self.info.length}  ·  {g}  ·  episode {self.info.id}, seed {self.info.seed},"
             f" return {self.info.ret:.1f}  ·  {self.info.source}/{self.info.policy}"
         )
-
-    def _update_status(self, text: str) -> None:
-        """Wrap the status line; lay the screen out again only when its number of rows changes."""
-        status = self.query_one("#label-status", Static)
-        width = max(1, status.size.width or self.size.width or 80)
-        rows = max(1, len(Text.from_markup(text).wrap(self.app.console, width)))
-        relayout = rows != status.styles.height.value if status.styles.height else True
-        if relayout:
-            status.styles.height = rows
-        status.update(text, layout=relayout)
 
     def _counts(self) -> dict[str, int]:
         # Counted once per labelling change, not on every key: the status line repaints per key.
