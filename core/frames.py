@@ -16,6 +16,7 @@ from PIL import Image
 
 from core.episodes import Rollout, load_rollout
 from core.errors import PrimerError
+from core.lunar import is_lunar_lander, lander_pixel
 from core.replay import ReplayEnv
 from core.workspace import Workspace
 
@@ -122,6 +123,8 @@ class FrameService:
             self._replay = ReplayEnv(self.ws.env_id, self.ws.env_kwargs, render=True)
         self._replay.goto(episode_id, ro.seed, ro.actions, step)
         full = Image.fromarray(np.ascontiguousarray(self._replay.frame()))
+        if size != FULL and size[0] <= THUMB_MAX_WIDTH and is_lunar_lander(self.ws.env_id):
+            full = around(full, lander_pixel(ro.observations[step]))
         img = full if size == FULL else fit(full, size)
         self.cache.put((episode_id, step, size), img)
         return img
@@ -135,6 +138,20 @@ class FrameService:
 
 def _nbytes(img: Image.Image) -> int:
     return img.width * img.height * len(img.getbands())
+
+
+THUMB_MAX_WIDTH = 160
+"""Pictures at most this wide are thumbnails: for an env whose kit knows where the action is
+(LunarLander: the lander), they show the part of the frame around it, zoomed in."""
+THUMB_ZOOM = 2.0
+
+
+def around(img: Image.Image, centre: tuple[float, float], zoom: float = THUMB_ZOOM) -> Image.Image:
+    """The `1/zoom` part of `img` centred on `centre` (kept inside the picture)."""
+    w, h = round(img.width / zoom), round(img.height / zoom)
+    left = min(max(0, round(centre[0] - w / 2)), img.width - w)
+    top = min(max(0, round(centre[1] - h / 2)), img.height - h)
+    return img.crop((left, top, left + w, top + h))
 
 
 def fit(img: Image.Image, size: Size) -> Image.Image:

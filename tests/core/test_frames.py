@@ -39,3 +39,22 @@ def test_png_is_written(ws: Workspace, tmp_path: Path) -> None:
     out = write_frame_png(ws, 2, 5, tmp_path / "sub" / "f.png", width=300)
     img = Image.open(out)
     assert img.format == "PNG" and img.size == (300, 200)
+
+
+def test_lunar_thumbnails_zoom_in_on_the_lander(ws: Workspace) -> None:
+    """A filmstrip thumbnail shows the part of the frame around the lander, not the whole sky."""
+    import numpy as np
+
+    from core.frames import THUMB_ZOOM, FrameService, fit
+
+    lander = np.array([128, 102, 230])  # the lander body's colour in the env's renderer
+    frames = FrameService(ws)
+    try:
+        for step in (0, 30):
+            thumb = np.asarray(frames.frame(1, step, (120, 80)))
+            whole = np.asarray(fit(frames.frame(1, step), (120, 80)))
+            near = lambda a: int((np.abs(a.astype(int) - lander).sum(axis=2) < 60).sum())  # noqa: E731
+            assert thumb.shape == whole.shape
+            assert near(thumb) >= THUMB_ZOOM * near(whole) > 0, (step, near(thumb), near(whole))
+    finally:
+        frames.close()
