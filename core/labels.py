@@ -252,3 +252,26 @@ def _check_row(row: Any, where: str) -> dict[str, Any]:
     if isinstance(created, bool) or not isinstance(created, int | float) or not math.isfinite(created):
         raise PrimerError(f"{where}: 'created_at' must be a number")
     return {**{k: row[k] for k in spec}, "source": source, "created_at": float(created)}
+
+
+def labels_fingerprint(ws: Workspace, goal_name: str, episode: int) -> tuple[int, int, float]:
+    """(count, positives, latest write) of one episode's labels for a goal: cheap to poll, and it
+    changes whenever another process labels or unlabels there."""
+    row = ws.query(
+        "SELECT COUNT(*) AS n, COALESCE(SUM(l.positive), 0) AS pos, COALESCE(MAX(l.created_at), 0) AS t"
+        " FROM labels l JOIN goals g ON g.id = l.goal_id WHERE g.name = ? AND l.episode_id = ?",
+        (goal_name, episode),
+    )[0]
+    return int(row["n"]), int(row["pos"]), float(row["t"])
+
+
+def undo_summary(prev: Previous) -> str:
+    """What an undo returned frames to: `3 frames back to unlabelled, 1 back to positive`."""
+    back = {"unlabelled": 0, "positive": 0, "negative": 0}
+    for held in prev.values():
+        back["unlabelled" if held is None else "positive" if held[0] else "negative"] += 1
+    parts = [(n, f"back to {what}") for what, n in back.items() if n]
+    frames = f"{len(prev)} frame{'s' if len(prev) != 1 else ''}"
+    if len(parts) == 1:
+        return f"{frames} {parts[0][1]}"
+    return f"{frames}: " + ", ".join(f"{n} {what}" for n, what in parts)

@@ -6,16 +6,15 @@ range that recording and evaluation never use.
 """
 
 from dataclasses import asdict, dataclass, fields
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import gymnasium as gym
-from gymnasium.wrappers import TimeLimit
-from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
-
-from core.demo_starts import DemoStarts, StartState
-from core.envs import make_env
 from core.errors import PrimerError
+
+if TYPE_CHECKING:
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import VecEnv
+
+    from core.demo_starts import StartState
 
 DEFAULT_CANDIDATES = 3
 """PPO seeds a goal primitive trains by default, keeping the best by its own discriminator: one
@@ -138,12 +137,21 @@ class PPOConfig:
 
 def make_vec_env(
     env_id: str, env_kwargs: dict[str, Any], cfg: PPOConfig, starts: "list[StartState] | None" = None
-) -> VecEnv:
+) -> "VecEnv":
     """`cfg.n_envs` training envs; with `cfg.demo_starts` some episodes start from `starts`."""
+    # Imported here so the settings above load without torch (the CLI's help and listings use them).
+    import gymnasium as gym
+    from gymnasium.wrappers import TimeLimit
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from core.demo_starts import DemoStarts
+    from core.envs import make_env
+
     if cfg.demo_starts and not starts:
         raise PrimerError("demonstration starts need demonstrations: `primer demo`")
 
-    def one() -> Monitor:
+    def one() -> "Monitor":
         env: gym.Env[Any, Any] = make_env(env_id, env_kwargs)
         if cfg.demo_starts and starts:
             env = DemoStarts(env, starts, cfg.demo_starts)

@@ -8,16 +8,15 @@ from typing import Any
 
 from core.cli.episodes_cmds import open_ws
 from core.cli.output import emit_json, table
-from core.discriminator import get_discriminator_info, list_discriminators, score_episode
 from core.envs import validate_env
 from core.errors import PrimerError
-from core.evaluate import EvalConfig, evaluate
-from core.goals import get_goal
-from core.jobs import Job, cancel_job, get_job, list_jobs, pump, read_events, resume_job, submit, wait_job
+from core.jobs import Job, cancel_job, get_job, list_jobs, pump, read_events, resume_job, wait_job
 from core.ppo import DEFAULT_CANDIDATES, PPOConfig
-from core.primitives import check_new_primitive, export_primitive, list_primitives
 from core.progress import Progress
 from core.workspace import Workspace
+
+# Modules that load torch or stable-baselines3 are imported inside the commands that use
+# them, so `--help` and the listings answer without paying seconds for them.
 
 
 def wait_with_progress(ws: Workspace, job: Job, quiet: bool) -> Job:
@@ -61,12 +60,12 @@ def parse_ignore(ws: Workspace, text: str) -> tuple[int, ...]:
 
 
 def cmd_train_discriminator(args: argparse.Namespace) -> int:
+    from core.discriminator import get_discriminator_info
+    from core.discriminator_job import submit_discriminator
+
     with open_ws(args) as ws:
-        get_goal(ws, args.goal)
-        conf: dict[str, object] = {"goal": args.goal}
-        if args.ignore:
-            conf["discriminator"] = {"ignore": list(parse_ignore(ws, args.ignore))}
-        job = submit(ws, "discriminator", args.goal, conf, total=1)
+        ignore = parse_ignore(ws, args.ignore) if args.ignore else ()
+        job = submit_discriminator(ws, args.goal, ignore)
         job = wait_job(ws, job.id)
         if job.state != "done":
             error = job.error.splitlines()[0] if job.error else job.state
@@ -86,6 +85,8 @@ def cmd_train_discriminator(args: argparse.Namespace) -> int:
 
 
 def cmd_discriminators(args: argparse.Namespace) -> int:
+    from core.discriminator import list_discriminators
+
     with open_ws(args) as ws:
         infos = list_discriminators(ws)
     if args.json:
@@ -113,6 +114,8 @@ def cmd_discriminators(args: argparse.Namespace) -> int:
 
 
 def cmd_score(args: argparse.Namespace) -> int:
+    from core.discriminator import score_episode
+
     with open_ws(args) as ws:
         probs = score_episode(ws, args.goal, args.episode)
     if args.json:
@@ -153,13 +156,10 @@ def cmd_train_primitive(args: argparse.Namespace) -> int:
         raise PrimerError(
             "give --goal GOAL (a discriminator reward) or --reward NAME (a learned reward model)"
         )
+    from core.primitives import check_free_name
+
     with open_ws(args) as ws:
-        check_new_primitive(ws, args.name)
-        if any(
-            j.name == args.name and j.kind in ("ppo", "preference") and j.state in ("queued", "running")
-            for j in list_jobs(ws)
-        ):
-            raise PrimerError(f"a job is already training {args.name!r}")
+        check_free_name(ws, args.name)
         job = submit_reward_job(ws, args) if args.reward else submit_goal_job(ws, args)
         if not args.wait:
             if args.json:
@@ -281,6 +281,8 @@ def cmd_job(args: argparse.Namespace) -> int:
 
 
 def cmd_primitives(args: argparse.Namespace) -> int:
+    from core.primitives import list_primitives
+
     with open_ws(args) as ws:
         prims = list_primitives(ws)
     if args.json:
@@ -298,7 +300,7 @@ def cmd_primitives(args: argparse.Namespace) -> int:
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
-    from core.evaluate import evaluate_both
+    from core.evaluate import EvalConfig, evaluate, evaluate_both
 
     cfg = EvalConfig(episodes=args.episodes, deterministic=not args.stochastic)
     if args.seed is not None:
@@ -333,6 +335,8 @@ def print_eval(name: str, report: dict[str, Any], how: str) -> None:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
+    from core.primitives import export_primitive
+
     with open_ws(args) as ws:
         info = export_primitive(ws, args.name, args.out, force=args.force)
     if args.json:

@@ -8,83 +8,51 @@ bar and training curve. Evaluation and recording run in worker threads.
 from dataclasses import replace
 from typing import Any
 
-from textual import on, work
+from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
-from textual.containers import Horizontal, Vertical
-from textual.screen import ModalScreen
-from textual.widgets import Checkbox, DataTable, Footer, Input, Label, ProgressBar, Sparkline, Static
+from textual.containers import Vertical
+from textual.widgets import DataTable, Footer, ProgressBar, Static
 
 from core.discriminator import list_discriminators
 from core.episodes import list_episodes
 from core.errors import PrimerError
 from core.evaluate import EvalConfig, evaluate
 from core.goals import list_goals
-from core.jobs import Job, list_jobs, pump, read_events, submit
+from core.jobs import Job, list_jobs, pump, read_events
 from core.labels import label_counts
-from core.ppo import DEFAULT_CANDIDATES, PPOConfig
-from core.primitives import check_new_primitive, list_primitives
+from core.ppo import PPOConfig
+from core.primitives import list_primitives
 from tui.screens.base import PrimerScreen
+from tui.widgets.curve import Curve
 
 EVAL_EPISODES = 20
 RECORD_EPISODES = 10
 
 
-class TrainPrimitiveModal(ModalScreen[tuple[str, int, int, bool | None] | None]):
-    """Ask for the new primitive's name, PPO steps, candidate seeds and how episode ends are valued."""
-
-    BINDINGS = [Binding("escape", "cancel", "cancel")]
-
-    def __init__(self, goal: str) -> None:
-        super().__init__()
-        self.goal = goal
-
-    def compose(self) -> ComposeResult:
-        with Vertical(id="train-modal"):
-            yield Label(f"Train a primitive on goal [b]{self.goal}[/b]  (enter: start · esc: cancel)")
-            yield Label("name")
-            yield Input(value=self.goal, placeholder="primitive name", id="prim-name")
-            yield Label("PPO env steps (per candidate)")
-            yield Input(value="300000", placeholder="PPO env steps", id="prim-steps", type="integer")
-            yield Label("candidate seeds (K): the one its own discriminator scores best is kept")
-            yield Input(
-                value=str(DEFAULT_CANDIDATES), placeholder="candidates", id="prim-candidates", type="integer"
-            )
-            yield Checkbox(
-                "its goal ends episodes (absorbing end; default for obs+action goals)", id="prim-absorbing"
-            )
-
-    @on(Input.Submitted)
-    def submitted(self) -> None:
-        name = self.query_one("#prim-name", Input).value.strip()
-        try:
-            steps = int(self.query_one("#prim-steps", Input).value)
-            candidates = int(self.query_one("#prim-candidates", Input).value)
-        except ValueError:
-            self.notify("steps and candidates must be whole numbers", severity="error")
-            return
-        absorbing = True if self.query_one(Checkbox).value else None
-        self.dismiss((name, steps, candidates, absorbing))
-
-    def action_cancel(self) -> None:
-        self.dismiss(None)
-
-
 class GoalsScreen(PrimerScreen[None]):
     BINDINGS = [
-        Binding("d", "train_discriminator", "train discriminator"),
-        Binding("t", "train_primitive", "train primitive"),
-        Binding("e", "evaluate", "evaluate"),
-        Binding("v", "evaluation_view", "evaluation view"),
-        Binding("R", "record", "record with primitive"),
-        Binding("l", "label", "label goal"),
-        Binding("D", "demonstrate", "demonstrate"),
-        Binding("W", "train_reward", "reward from demos"),
-        Binding("P", "reward_primitive", "primitive on reward"),
-        Binding("J", "jobs", "jobs"),
-        Binding("C", "compare", "comparison"),
-        Binding("q,escape", "back", "back"),
+        Binding("d", "train_discriminator", "discriminator", tooltip="train the goal's discriminator"),
+        Binding("t", "train_primitive", "primitive", tooltip="train a PPO primitive on the goal"),
+        Binding("e", "evaluate", "evaluate", tooltip=f"evaluate the primitive on {EVAL_EPISODES} new seeds"),
+        Binding("D", "demonstrate", "demonstrate", tooltip="demonstrate with a menu of primitives"),
+        Binding("J", "jobs", "jobs", tooltip="the training jobs"),
+        Binding("v", "evaluation_view", "evaluation view", show=False),
+        Binding("R", "record", f"record {RECORD_EPISODES} episodes with the primitive", show=False),
+        Binding("l", "label", "label the goal", show=False),
+        Binding("W", "train_reward", "learn the reward model 'land' from the comparisons", show=False),
+        Binding("P", "reward_primitive", "train a primitive on the latest reward model", show=False),
+        Binding("C", "compare", "the comparison of methods (primer compare)", show=False),
+        Binding("q,escape", "back", "back", show=False),
     ]
+    HELP_TITLE = "Goals & Primitives"
+    HELP_NOTES = (
+        "tab switches between the goals and the primitives. accuracy is the discriminator's "
+        "held-out accuracy. A primitive's evaluation: hold is its goal hold rate, the fraction "
+        "of evaluation steps (after a warm-up) at which the goal's preset predicate holds; land "
+        "is landing success (at rest, not crashed, between the flags); ret is the mean env return. "
+        "All on unseen seeds with the most likely actions."
+    )
 
     def __init__(self) -> None:
         super().__init__()
@@ -94,14 +62,15 @@ class GoalsScreen(PrimerScreen[None]):
         self._curve_at: tuple[int, int] | None = None
 
     def compose(self) -> ComposeResult:
-        yield Static(" [b]Goals & Primitives[/b]  ·  tab switches table", id="goals-title")
-        with Horizontal(id="goals-body"):
+        yield Static(" [b]Goals & Primitives[/b]  ·  tab switches table  ·  ? all keys", id="goals-title")
+        # Stacked, each table as wide as the terminal: a number is never cut at a table's edge.
+        with Vertical(id="goals-body"):
             yield DataTable(id="goal-table", cursor_type="row", zebra_stripes=True)
             yield DataTable(id="prim-table", cursor_type="row", zebra_stripes=True)
         with Vertical(id="activity"):
             yield Static(id="job-line")
             yield ProgressBar(id="job-progress", total=1, show_eta=True)
-            yield Sparkline([], id="job-curve")
+            yield Curve("learned reward per step", id="job-curve")
             yield Static(id="eval-line")
         yield Footer()
 
@@ -163,7 +132,9 @@ class GoalsScreen(PrimerScreen[None]):
             prims.move_cursor(row=min(row, prims.row_count - 1))
 
     def _eval_text(self, name: str) -> str:
-        r = self.evals.get(name)
+        from core.evaluations import latest_evaluation
+
+        r = self.evals.get(name) or latest_evaluation(self.ws, name)  # kept across restarts
         if r is None:
             return "— (e)"
         parts = []
@@ -203,8 +174,16 @@ class GoalsScreen(PrimerScreen[None]):
         bar.update(total=max(job.total, 1), progress=min(job.step, job.total))
         if job.kind in ("ppo", "preference") and self._curve_at != (job.id, job.step):
             self._curve_at = (job.id, job.step)  # the events file grows only with the step
-            curve = [e["metrics"].get("learned_reward_per_step") for e in read_events(self.ws, job.id)]
-            self.query_one(Sparkline).data = [float(v) for v in curve if isinstance(v, int | float)]
+            points = [
+                (int(e.get("step", 0)), float(v))
+                for e in read_events(self.ws, job.id)
+                if isinstance(v := e.get("metrics", {}).get("learned_reward_per_step"), int | float)
+            ]
+            self.query_one(Curve).set_points(
+                f"job {job.id}: learned reward per step, by PPO env step",
+                [p for p, _ in points],
+                [v for _, v in points],
+            )
 
     # -- actions -------------------------------------------------------------------
 
@@ -213,7 +192,13 @@ class GoalsScreen(PrimerScreen[None]):
         if goal is None:
             self.notify("no goal yet: create one from the label screen (g)", severity="warning")
             return
-        job = submit(self.ws, "discriminator", goal, {"goal": goal}, total=1)
+        from core.discriminator_job import submit_discriminator
+
+        try:
+            job = submit_discriminator(self.ws, goal)
+        except PrimerError as exc:
+            self.notify(str(exc), severity="warning")
+            return
         self.watched = job.id
         self.notify(f"job {job.id}: training the discriminator of {goal!r}")
 
@@ -227,17 +212,12 @@ class GoalsScreen(PrimerScreen[None]):
             self.notify(f"{goal!r} has no discriminator yet: press d first", severity="warning")
             return
 
-        def start(answer: tuple[str, int, int, bool | None] | None) -> None:
+        from tui.screens.train_setup import GoalJob, TrainPrimitiveModal
+
+        def start(answer: GoalJob | None) -> None:
             if answer is None:
                 return
             name, steps, candidates, absorbing = answer
-            try:
-                check_new_primitive(self.ws, name)
-                if steps < 1 or candidates < 1:
-                    raise PrimerError("steps and candidates must be at least 1")
-            except PrimerError as exc:
-                self.notify(str(exc), severity="error")
-                return
             from core.primitive_job import submit_goal_primitive
 
             cfg = replace(PPOConfig(), absorbing=absorbing)
@@ -245,7 +225,7 @@ class GoalsScreen(PrimerScreen[None]):
             self.watched = job.id
             self.notify(f"job {job.id}: training primitive {name!r} ({job.state})")
 
-        self.app.push_screen(TrainPrimitiveModal(goal), start)
+        self.app.push_screen(TrainPrimitiveModal(self.ws, goal), start)
 
     def action_evaluate(self) -> None:
         name = self.primitive()
@@ -257,7 +237,7 @@ class GoalsScreen(PrimerScreen[None]):
 
     @work(thread=True, exclusive=True, group="eval")
     def run_eval(self, name: str) -> None:
-        report = evaluate(self.ws, name, EvalConfig(episodes=EVAL_EPISODES))
+        report = evaluate(self.ws, name, EvalConfig(episodes=EVAL_EPISODES), reuse=True)
         self.app.call_from_thread(self._eval_done, name, report)
 
     def _eval_done(self, name: str, report: dict[str, Any]) -> None:
@@ -266,7 +246,11 @@ class GoalsScreen(PrimerScreen[None]):
         text = f" {name}: return {r['mean']:.1f} [{r['ci95'][0]:.1f}, {r['ci95'][1]:.1f}]"
         if "hold_rate" in report:
             h = report["hold_rate"]
-            text += f" · hold {h['mean']:.3f} [{h['ci95'][0]:.3f}, {h['ci95'][1]:.3f}]"
+            w = h["window"]
+            text += (
+                f" · hold {h['mean']:.3f} [{h['ci95'][0]:.3f}, {h['ci95'][1]:.3f}]"
+                f" (share of steps {w[0]}-{w[1]} in the goal)"
+            )
         if "landing" in report:
             lnd = report["landing"]
             text += f" · landing {lnd['rate']:.2f} [{lnd['ci95'][0]:.2f}, {lnd['ci95'][1]:.2f}]"
@@ -304,10 +288,16 @@ class GoalsScreen(PrimerScreen[None]):
         if goal is None or not episodes:
             self.notify("need a goal and an episode", severity="warning")
             return
+        from tui.screens.episodes import EpisodesScreen
         from tui.screens.label import LabelScreen
 
+        # The episode selected on the episodes screen below, where the person chose it.
+        browser = next((sc for sc in self.app.screen_stack if isinstance(sc, EpisodesScreen)), None)
+        episode, step = (episodes[-1].id, 0)
+        if browser is not None and browser.current is not None:
+            episode, step = browser.current.id, browser.play_step
         self.primer.goal = goal
-        self.app.push_screen(LabelScreen(episodes[-1].id, goal))
+        self.app.push_screen(LabelScreen(episode, goal, step))
 
     def action_demonstrate(self) -> None:
         names = [p.name for p in list_primitives(self.ws)]
@@ -359,18 +349,13 @@ class GoalsScreen(PrimerScreen[None]):
             if answer is None:
                 return
             name, steps, rounds, pairs, bc = answer
-            try:
-                check_new_primitive(self.ws, name)
-            except PrimerError as exc:
-                self.notify(str(exc), severity="error")
-                return
             job = submit_reward_primitive(
                 self.ws, name, info.name, steps, rounds=rounds, judge_pairs=pairs, bc_init=bc
             )
             self.watched = job.id
             self.notify(f"job {job.id}: training {name!r} on reward model {info.name} v{info.version}")
 
-        self.app.push_screen(RewardPrimitiveModal(info.name, float(info.metrics["accuracy"])), start)
+        self.app.push_screen(RewardPrimitiveModal(self.ws, info.name, float(info.metrics["accuracy"])), start)
 
     def action_jobs(self) -> None:
         from tui.screens.jobs import JobsScreen
