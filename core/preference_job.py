@@ -57,6 +57,11 @@ def land_ppo_config() -> PPOConfig:
     return replace(PPOConfig(), n_steps=1024, absorbing=True, demo_starts=0.5)
 
 
+def has_demonstrations(ws: Workspace) -> bool:
+    """Whether a saved demonstration has steps of its own (to clone, or to start along)."""
+    return bool(ws.query("SELECT 1 FROM demonstrations WHERE episode_id IS NOT NULL AND choices > 0 LIMIT 1"))
+
+
 def submit_reward_primitive(
     ws: Workspace,
     name: str,
@@ -76,6 +81,12 @@ def submit_reward_primitive(
     if extra.get("query", "random") not in QUERIES:
         raise PrimerError(f"the judge's pairs are chosen by {' or '.join(QUERIES)}, not {extra['query']!r}")
     info = get_reward_model_info(ws, reward)
+    cfg = cfg or land_ppo_config()
+    if (bc_init or cfg.demo_starts) and not has_demonstrations(ws):
+        raise PrimerError(
+            "starting from cloning or along the demonstrations needs a demonstration: `primer demo`"
+            " (or --demo-starts 0 without --bc)"
+        )
     conf = {
         "primitive": name,
         "reward": reward,
@@ -86,7 +97,7 @@ def submit_reward_primitive(
         "rule_pairs": rule_pairs,
         "bc_init": bc_init,
         "reward_config": info.config,
-        "ppo": (cfg or land_ppo_config()).to_json(),
+        "ppo": cfg.to_json(),
         **extra,
     }
     return submit(ws, "preference", name, conf, total=steps)
