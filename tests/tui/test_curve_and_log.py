@@ -50,3 +50,26 @@ async def test_the_job_log_opens_from_the_jobs_screen(ws_path: Path, halfcell: t
         text = str(app.screen.query_one("#job-log").render())
         assert "step 64/100" in text and "env return -120.5" in text and "something went wrong" in text
         await pilot.press("escape")
+
+
+async def test_the_goals_screen_plots_the_watched_job(ws_path: Path, halfcell: type[Any]) -> None:
+    from tui.widgets.curve import Curve
+
+    with Workspace.open(ws_path) as ws:
+        job = create_job(ws, "ppo", "stable", {}, total=4096)
+        update_job(ws, job.id, state="cancelled", step=4096)
+        lines = [
+            f'{{"step": {s}, "total": 4096, "metrics": {{"learned_reward_per_step": {0.1 * k:.2f}}}}}'
+            for k, s in enumerate(range(0, 4096, 512))
+        ]
+        ws.path(job.log_path).parent.mkdir(parents=True, exist_ok=True)
+        ws.path(job.log_path).write_text("\n".join(lines) + "\n")
+    app = PrimerApp(ws_path, halfcell, screen="goals")
+    async with app.run_test(size=(80, 24)) as pilot:
+        curve = app.screen.query_one(Curve)
+        for _ in range(30):
+            await pilot.pause(0.1)
+            if curve.display:
+                break
+        text = str(curve.render())
+        assert curve.display and "learned reward per step" in text and "0.700" in text and "3584" in text

@@ -62,8 +62,12 @@ class Curve(Static):
         self.name_text = name
         self.points: tuple[list[int], list[float]] = ([], [])
 
+    def on_mount(self) -> None:
+        self.display = False  # no room taken until there is something to plot
+
     def set_points(self, name: str, steps: list[int], values: list[float]) -> None:
         self.name_text, self.points = name, (steps, values)
+        self.display = bool(values)
         self._draw()
 
     def on_resize(self) -> None:
