@@ -8,6 +8,7 @@ from collections.abc import Callable
 from typing import Any
 
 from textual.pilot import Pilot
+from textual.widgets import Input
 
 from tests.tui.conftest import settle
 from tui.app import PrimerApp
@@ -37,6 +38,8 @@ def test_goal_picker(make_app: MakeApp, snap_compare: Any) -> None:
     async def picker(pilot: Pilot[Any]) -> None:
         await settle(pilot)
         await pilot.press("g")
+        await pilot.pause()
+        pilot.app.screen.query_one(Input).cursor_blink = False  # the name has the focus; no blink
         await pilot.pause()
 
     assert snap_compare(make_app(), terminal_size=(80, 24), run_before=picker)

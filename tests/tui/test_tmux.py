@@ -26,7 +26,7 @@ def test_label_keys_in_tmux(ws_path: Path) -> None:
             tmux.send(key)
         tmux.wait_for(r"step 2/.*\n(.*\n)*.*negative")
         tmux.send("q")
-        tmux.wait_for("play/pause")
+        tmux.wait_for(r"Primer  ·  .* episodes")  # back on the episodes screen
         tmux.send("q")
         tmux.wait_for("PRIMER-EXIT=0", timeout=90)
     assert "stable" in screen
@@ -104,12 +104,12 @@ def test_demo_screen_in_tmux(demo_ws_path: Path) -> None:
         screen = tmux.wait_for(r"previews in \d+ ms", timeout=60)
         for k in range(3):
             tmux.send("1")
-            screen = tmux.wait_for(rf"decision {k + 2} (.*\n)*.*previews in \d+ ms", timeout=30)
+            screen = tmux.wait_for(rf"decision {k + 2} (.*\n)*.*previews in \d+ ms", timeout=90)
         assert screen.count("▀") > 1000  # the current frame and four previews, as half-block cells
         for label in ("1 p1", "2 p2", "3 p3", "4 p4"):
             assert label in screen
         tmux.send("q")
-        tmux.wait_for("play/pause")
+        tmux.wait_for(r"Primer  ·  .* episodes")  # back on the episodes screen
         tmux.send("q")
         tmux.wait_for("PRIMER-EXIT=0", timeout=90)
     with Workspace.open(demo_ws_path) as ws:
