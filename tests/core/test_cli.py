@@ -114,3 +114,10 @@ def test_workspace_from_environment(tmp_path: Path) -> None:
     )
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)["workspace"] == str(tmp_path / "envws")
+
+
+def test_a_discriminator_without_labels_is_refused_before_a_job(run_cli: Run) -> None:
+    code, _, err = run_cli("train-discriminator", "off")
+    assert code == 2 and "label at least" in err and len(err.strip().splitlines()) == 1
+    code, out, _ = run_cli("jobs", "--json")
+    assert code == 0 and json.loads(out) == []
