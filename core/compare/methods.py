@@ -299,6 +299,7 @@ def run_dagger(unit: Unit, multiple: int) -> Row:
             (path / "done").touch()
         prim = get_primitive(ws, method)
         feedback = Feedback(
+            labels=unit.primer.feedback.labels,  # the expert's menu: primer's goal primitives
             expert_decisions=int(prim.config["dagger"]["decisions"]),
             validation_episodes=len(prim.config["rounds"]) * unit.casestudy.validation_episodes,
         )

@@ -94,7 +94,7 @@ def markdown(cfg: CompareConfig, rows: list[Row]) -> str:
         "| method | seed | landing [95%] | sampled [95%] | return | "
         + " | ".join(h for _, h in FEEDBACK_KINDS)
         + " | PPO steps | wall s |",
-        "|---|---" + "|---" * (4 + len(FEEDBACK_KINDS) + 2) + "|",
+        "|---|---" + "|---" * (3 + len(FEEDBACK_KINDS) + 2) + "|",
     ]
     for r in rows:
         fb = asdict(r.feedback)

@@ -39,6 +39,7 @@ def test_every_method_writes_its_row_and_a_stopped_run_resumes(tmp_path: Path) -
     assert rows["drlhp"]["feedback"]["judged_pairs"] == budget  # the same comparisons as primer
     assert rows["drlhp-active"]["feedback"]["judged_pairs"] == budget
     assert rows["dagger"]["feedback"]["expert_decisions"] == primer["demonstration_choices"]
+    assert rows["dagger"]["feedback"]["labels"] == primer["labels"]  # its expert uses primer's primitives
     assert rows["dagger-4x"]["feedback"]["expert_decisions"] == 4 * primer["demonstration_choices"]
     assert (
         rows["ppo-true"]["feedback"]["judged_pairs"] == 0 and rows["ppo-true"]["ppo_steps"] == TINY.land_steps
@@ -52,6 +53,10 @@ def test_every_method_writes_its_row_and_a_stopped_run_resumes(tmp_path: Path) -
     assert set(saved["summary"]) == set(METHODS)
     md = (root / "results.md").read_text()
     assert all(f"| {m} |" in md for m in METHODS)
+    tables = [line for line in md.splitlines() if line.startswith("|")]
+    header = tables[0].count("|")
+    assert all(line.count("|") == header for line in tables[:8])  # per-method table
+    assert len({line.count("|") for line in tables[8:]}) == 1  # every-run table, separator included
     for png in ("landing-vs-ppo-steps.png", "landing-vs-feedback.png"):
         assert (root / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
