@@ -53,10 +53,9 @@ def test_every_method_writes_its_row_and_a_stopped_run_resumes(tmp_path: Path) -
     assert set(saved["summary"]) == set(METHODS)
     md = (root / "results.md").read_text()
     assert all(f"| {m} |" in md for m in METHODS)
-    tables = [line for line in md.splitlines() if line.startswith("|")]
-    header = tables[0].count("|")
-    assert all(line.count("|") == header for line in tables[:8])  # per-method table
-    assert len({line.count("|") for line in tables[8:]}) == 1  # every-run table, separator included
+    per_method, every_run = md.split("## Every run")
+    for part in (per_method, every_run):  # each table's rows, separator included, as wide as its header
+        assert len({line.count("|") for line in part.splitlines() if line.startswith("|")}) == 1
     for png in ("landing-vs-ppo-steps.png", "landing-vs-feedback.png"):
         assert (root / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
