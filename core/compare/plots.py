@@ -3,6 +3,7 @@ seeds, from each run's validation rounds) and landing against the feedback a per
 
 from pathlib import Path
 from statistics import median
+from typing import Any
 
 from .report import feedback_items
 from .spec import METHODS, Row
@@ -52,16 +53,16 @@ def plot_all(root: Path, rows: list[Row]) -> list[Path]:
                 linestyle="--",
                 label=f"{method} (no rounds, final)",
             )
-    ax.set_xlabel("PPO steps (primitives included)")
-    ax.set_ylabel("validation landing success (%)")
-    ax.set_ylim(-3, 103)
-    ax.set_title("Landing against PPO steps: median and min-max over seeds")
-    ax.legend(fontsize=8, loc="best")
-    ax.grid(alpha=0.3)
-    paths.append(root / "landing-vs-ppo-steps.png")
-    fig.tight_layout()
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    paths.append(
+        _finish(
+            fig,
+            ax,
+            "PPO steps (primitives included)",
+            "validation landing success (%)",
+            "Landing against PPO steps: median and min-max over seeds",
+            root / "landing-vs-ppo-steps.png",
+        )
+    )
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for method in METHODS:
@@ -81,14 +82,30 @@ def plot_all(root: Path, rows: list[Row]) -> list[Path]:
             capsize=4,
             label=method,
         )
-    ax.set_xlabel("feedback items a person gave (labels, choices, judged pairs, decisions, episodes watched)")
-    ax.set_ylabel("landing success on unseen seeds (%)")
+    paths.append(
+        _finish(
+            fig,
+            ax,
+            "feedback items a person gave (labels, choices, judged pairs, decisions, episodes watched)",
+            "landing success on unseen seeds (%)",
+            "Landing against feedback: each seed, and median with range",
+            root / "landing-vs-feedback.png",
+        )
+    )
+    return paths
+
+
+def _finish(fig: Any, ax: Any, xlabel: str, ylabel: str, title: str, path: Path) -> Path:
+    """Axes, legend and grid as both plots have them; the figure saved to `path` and closed."""
+    import matplotlib.pyplot as plt
+
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
     ax.set_ylim(-3, 103)
-    ax.set_title("Landing against feedback: each seed, and median with range")
+    ax.set_title(title)
     ax.legend(fontsize=8, loc="best")
     ax.grid(alpha=0.3)
-    paths.append(root / "landing-vs-feedback.png")
     fig.tight_layout()
-    fig.savefig(paths[-1], dpi=110)
+    fig.savefig(path, dpi=110)
     plt.close(fig)
-    return paths
+    return path
