@@ -7,6 +7,7 @@ import pytest
 
 from core.casestudy import CaseStudyConfig, run_casestudy
 from core.demos import list_demos
+from core.jobs import list_jobs
 from core.primitives import list_primitives
 from core.workspace import Workspace
 
@@ -43,14 +44,19 @@ def test_every_phase_and_resume(tmp_path: Path) -> None:
     with Workspace.create(root, "LunarLander-v3") as ws, pytest.raises(Stop):
         run_casestudy(ws, TINY, stop_at_demonstrations)
     with Workspace.open(root) as ws:
-        assert {p.name for p in list_primitives(ws)} == {"stabilize", "left", "right", "drop"}
+        before = {p.name: p.id for p in list_primitives(ws)}
+        assert set(before) == {"stabilize", "left", "right", "drop"}
+        jobs_before = {j.id for j in list_jobs(ws)}
         report = run_casestudy(ws, TINY, lambda *a: None)
         names = [p["phase"] for p in report["phases"]]
         assert names[:2] == ["random episodes", "labels stable, off"] and names[-2:] == [
             "primitive land",
             "behavioural cloning",
         ]
-        assert all(p["seconds"] < 30 for p in report["phases"][:6])  # done before the stop: not redone
+        # Done before the stop, so not redone: the same primitives, and only land's job is new.
+        assert {p.name: p.id for p in list_primitives(ws) if p.name in before} == before
+        new_jobs = [j for j in list_jobs(ws) if j.id not in jobs_before]
+        assert [j.name for j in new_jobs] == ["land"]
         assert report["labels_per_goal"] == {"stable": 60, "left": 60, "right": 60, "off": 60}
         assert len(list_demos(ws)) == 1 and report["comparisons"]["demo"] == 3 * list_demos(ws)[0].choices
         assert report["comparisons"]["judge"] == 10
