@@ -91,7 +91,7 @@ def _job_for(ws: Workspace, name: str) -> Job | None:
     return jobs[-1] if jobs else None
 
 
-def _ensure_job(ws: Workspace, name: str, kind: str, start: Callable[[], Job]) -> Job:
+def ensure_job(ws: Workspace, name: str, kind: str, start: Callable[[], Job]) -> Job:
     """The job that makes primitive `name`: the running one, a resumed failed one, or `start()`."""
     job = _job_for(ws, name)
     if job is not None and job.kind == kind and job.state != "done":
@@ -99,7 +99,8 @@ def _ensure_job(ws: Workspace, name: str, kind: str, start: Callable[[], Job]) -
     return start()
 
 
-def _wait(ws: Workspace, job: Job, phase: str, progress: Progress) -> Job:
+def wait_done(ws: Workspace, job: Job, phase: str, progress: Progress) -> Job:
+    """Wait for `job`, reporting its progress as `phase`; an error unless it finished."""
     job = wait_job(ws, job.id, on_update=lambda j: progress(phase, j.step, max(j.total, 1)))
     if job.state != "done":
         raise PrimerError(
@@ -155,7 +156,7 @@ class CaseStudy:
             conf: dict[str, Any] = {"goal": goal}
             if goal in IGNORE:
                 conf["discriminator"] = {"ignore": IGNORE[goal]}
-            _wait(
+            wait_done(
                 self.ws,
                 submit(self.ws, "discriminator", goal, conf, total=1),
                 f"discriminator {goal}",
@@ -169,7 +170,7 @@ class CaseStudy:
         # Sideways goals end episodes by flying off the side: absorbing ends (docs/primitives.md).
         absorbing = True if name in SIDEWAYS else None
         ppo = PPOConfig.from_json(replace(PPOConfig(), absorbing=absorbing).to_json() | self.cfg.ppo)
-        return _ensure_job(
+        return ensure_job(
             self.ws,
             name,
             "ppo",
@@ -180,7 +181,7 @@ class CaseStudy:
 
     def finish_primitive(self, name: str, job: Job | None) -> dict[str, Any]:
         if job is not None:
-            _wait(self.ws, job, f"primitive {name}", self.progress)
+            wait_done(self.ws, job, f"primitive {name}", self.progress)
         prim = get_primitive(self.ws, name)
         report = evaluate(self.ws, name, EvalConfig(episodes=min(50, self.cfg.eval_episodes)))
         n = len(prim.config.get("candidates") or [None])
@@ -283,7 +284,7 @@ class CaseStudy:
         first = get_reward_model_info(self.ws, "land", 1)
         if "land" not in {p.name for p in list_primitives(self.ws)}:
             ppo = PPOConfig.from_json(replace(land_ppo_config(), seed=self.cfg.seed).to_json() | self.cfg.ppo)
-            job = _ensure_job(
+            job = ensure_job(
                 self.ws,
                 "land",
                 "preference",
@@ -301,7 +302,7 @@ class CaseStudy:
                     teacher={"mistake": self.cfg.mistake},
                 ),
             )
-            _wait(self.ws, job, "primitive land", self.progress)
+            wait_done(self.ws, job, "primitive land", self.progress)
         prim = get_primitive(self.ws, "land")
         self._phase(
             "primitive land",

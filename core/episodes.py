@@ -104,6 +104,16 @@ class RandomPolicy:
             return self.rng.uniform(low, high).astype(self.space.dtype)
         raise PrimerError(f"random policy cannot sample from {self.space}")
 
+    def act_batch(self, obs: np.ndarray) -> np.ndarray:
+        """One action per row of `obs`, drawn in one call (as batched evaluation asks)."""
+        n = len(obs)
+        if isinstance(self.space, spaces.Discrete):
+            return np.asarray(int(self.space.start) + self.rng.integers(int(self.space.n), size=n))
+        if isinstance(self.space, spaces.Box):
+            low, high = self.space.low, self.space.high
+            return self.rng.uniform(low, high, size=(n, *self.space.shape)).astype(self.space.dtype)
+        raise PrimerError(f"random policy cannot sample from {self.space}")
+
 
 def policy_seed_for(seed: int) -> int:
     """The policy RNG seed paired with an env reset seed (kept apart from it)."""

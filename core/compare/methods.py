@@ -13,10 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from core.casestudy import CaseStudyConfig, run_casestudy
-from core.errors import PrimerError
-from core.evaluate import EvalConfig, evaluate
-from core.jobs import Job, list_jobs, resume_job, wait_job
+from core.casestudy import CaseStudyConfig, ensure_job, run_casestudy, wait_done
+from core.evaluate import EvalConfig, evaluate_both
 from core.ppo import PPOConfig
 from core.primitives import PrimitiveInfo, get_primitive, list_primitives
 from core.stats import wilson
@@ -65,9 +63,8 @@ def landing_row(
     """Evaluate primitive `name` both ways on the unseen seeds and make its row."""
     n = unit.casestudy.eval_episodes
     unit.progress(f"seed {unit.seed} {method}: evaluate", 0, 2)
-    det = evaluate(ws, name, EvalConfig(episodes=n))
-    unit.progress(f"seed {unit.seed} {method}: evaluate", 1, 2)
-    sampled = evaluate(ws, name, EvalConfig(episodes=n, deterministic=False))
+    det = evaluate_both(ws, name, EvalConfig(episodes=n))
+    sampled = det["sampled"]
     unit.progress(f"seed {unit.seed} {method}: evaluate", 2, 2)
     k, ks = det["landing"]["landed"], sampled["landing"]["landed"]
     return Row(
@@ -97,21 +94,6 @@ def primitive_steps(ws: Workspace, skip: tuple[str, ...] = ()) -> int:
 
 def rounds_curve(prim: PrimitiveInfo, offset: int = 0) -> tuple[tuple[int, float], ...]:
     return tuple((offset + int(r["steps"]), float(r["landing"])) for r in prim.config.get("rounds", []))
-
-
-def _wait(ws: Workspace, job: Job, phase: str, progress: Progress) -> None:
-    job = wait_job(ws, job.id, on_update=lambda j: progress(phase, j.step, max(j.total, 1)))
-    if job.state != "done":
-        first = job.error.splitlines()[0] if job.error else ""
-        raise PrimerError(f"{phase}: job {job.id} {job.state}: {first}")
-
-
-def _job(ws: Workspace, name: str, start: Callable[[], Job]) -> Job:
-    """The unfinished job that trains `name` (resumed if it stopped), else `start()`."""
-    mine = [j for j in list_jobs(ws) if j.name == name and j.state != "done"]
-    if mine:
-        return resume_job(ws, mine[-1].id) if mine[-1].state in ("failed", "cancelled") else mine[-1]
-    return start()
 
 
 # -- the methods ---------------------------------------------------------------------
@@ -165,9 +147,10 @@ def run_ppo_true(unit: Unit) -> Row:
     cs = unit.casestudy
     with fresh(unit.workspace("ppo-true"), ENV_ID) as ws:
         if "ppo-true" not in {p.name for p in list_primitives(ws)}:
-            job = _job(
+            job = ensure_job(
                 ws,
                 "ppo-true",
+                "preference",
                 lambda: submit_true_reward_primitive(
                     ws,
                     "ppo-true",
@@ -177,7 +160,7 @@ def run_ppo_true(unit: Unit) -> Row:
                     validation_episodes=cs.validation_episodes,
                 ),
             )
-            _wait(ws, job, f"seed {unit.seed} ppo-true", unit.progress)
+            wait_done(ws, job, f"seed {unit.seed} ppo-true", unit.progress)
         prim = get_primitive(ws, "ppo-true")
         feedback = Feedback(validation_episodes=len(prim.config["rounds"]) * cs.validation_episodes)
         return landing_row(
@@ -192,31 +175,14 @@ def run_ppo_true(unit: Unit) -> Row:
         )
 
 
-class RandomActions:
-    """Uniform random actions for a batch of observations (the starting policy of DRLHP)."""
-
-    def __init__(self, n: int) -> None:
-        self.n, self.rng = n, np.random.default_rng(0)
-
-    def reset(self, seed: int) -> None:
-        self.rng = np.random.default_rng(seed)
-
-    def act_batch(self, obs: np.ndarray) -> np.ndarray:
-        return self.rng.integers(self.n, size=len(obs))
-
-
-def n_actions(ws: Workspace) -> int:
-    from core.envs import validate_env
-
-    return validate_env(ws.env_id, ws.env_kwargs).n_actions
-
-
 def drlhp_budget(primer: Row) -> int:
     """All the comparisons primer learned from on that seed: its demonstrations' and the judge's."""
     return primer.feedback.demonstration_comparisons + primer.feedback.judged_pairs
 
 
 def run_drlhp(unit: Unit, query: str) -> Row:
+    from core.envs import make_env
+    from core.episodes import RandomPolicy
     from core.feedback import FEEDBACK_SEED_BASE, Teacher, judge, learner_segments, store_judged
     from core.preference_job import submit_reward_primitive
     from core.reward_model import RewardConfig, list_reward_models, train_reward_model
@@ -234,7 +200,7 @@ def run_drlhp(unit: Unit, query: str) -> Row:
             unit.progress(f"seed {unit.seed} {method}: first judged pairs", 0, 1)
             segs, _ = learner_segments(
                 ws,
-                RandomActions(n_actions(ws)),
+                RandomPolicy(make_env(ws.env_id, ws.env_kwargs).action_space),
                 cs.feedback_episodes,
                 FEEDBACK_SEED_BASE + 999_000 + unit.seed,
                 20,
@@ -243,9 +209,10 @@ def run_drlhp(unit: Unit, query: str) -> Row:
             store_judged(ws, judge(segs, first, np.random.default_rng(unit.seed + 5), teacher=teacher))
             train_reward_model(ws, "drlhp", RewardConfig(sources=("judge",), seed=unit.seed))
         if method not in {p.name for p in list_primitives(ws)}:
-            job = _job(
+            job = ensure_job(
                 ws,
                 method,
+                "preference",
                 lambda: submit_reward_primitive(
                     ws,
                     method,
@@ -261,7 +228,7 @@ def run_drlhp(unit: Unit, query: str) -> Row:
                     teacher={"mistake": cs.mistake},
                 ),
             )
-            _wait(ws, job, f"seed {unit.seed} {method}", unit.progress)
+            wait_done(ws, job, f"seed {unit.seed} {method}", unit.progress)
         prim = get_primitive(ws, method)
         judged = int(ws.query("SELECT COUNT(*) AS n FROM comparisons WHERE source = 'judge'")[0]["n"])
         feedback = Feedback(

@@ -87,14 +87,15 @@ def test_cloning_needs_demonstrations(demo_ws: Workspace, capsys: pytest.Capture
 
 
 def test_starts_along_demonstrations_are_refused_before_queueing_without_any(ws_path: Path) -> None:
-    from core.compare.methods import RandomActions
+    from core.envs import make_env
+    from core.episodes import RandomPolicy
     from core.errors import PrimerError
     from core.feedback import judge, learner_segments, store_judged
     from core.jobs import list_jobs
     from core.preference_job import submit_reward_primitive
 
     with Workspace.open(ws_path) as ws:
-        segs, _ = learner_segments(ws, RandomActions(4), 3, 123, 20)
+        segs, _ = learner_segments(ws, RandomPolicy(make_env(ws.env_id).action_space), 3, 123, 20)
         store_judged(ws, judge(segs, 30, np.random.default_rng(0)))
         train_reward_model(ws, "r", RewardConfig(sources=("judge",), epochs=2))
         with pytest.raises(PrimerError, match="needs a demonstration"):
