@@ -45,6 +45,7 @@ async def test_the_table_and_both_plots(make_app: Callable[..., PrimerApp], tmp_
         await pilot.press("C")
         await pilot.pause(0.2)
         assert isinstance(app.screen, CompareScreen)
+        assert not app.screen.query_one("#cmp-body").has_class("-narrow")  # side by side
         table = app.screen.query_one("#cmp-table")
         cells = [str(table.get_row_at(i)) for i in range(table.row_count)]  # type: ignore[attr-defined]
         assert table.row_count == 3 and "primer" in cells[0] and "92%" in cells[0]  # median of 90, 92, 94
@@ -66,3 +67,4 @@ async def test_no_comparison_yet_says_how_to_make_one(
         assert isinstance(app.screen, CompareScreen)
         note = str(app.screen.query_one("#cmp-note").render())
         assert "primer compare lunarlander" in note
+        assert app.screen.query_one("#cmp-body").has_class("-narrow")  # the table above the plot

@@ -102,6 +102,10 @@ class CompareScreen(PrimerScreen[None]):
         table.add_columns("method", "landing", "range", "sampled", "feedback", "PPO steps", "seeds")
         self.action_reload()
 
+    def on_resize(self) -> None:
+        # Side by side the plot needs about 110 columns; below that the table goes above it.
+        self.query_one("#cmp-body").set_class(self.size.width < 110, "-narrow")
+
     def action_reload(self) -> None:
         loaded = load_results(self.folder)
         table = self.query_one(DataTable)
