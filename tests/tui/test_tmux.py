@@ -105,6 +105,11 @@ def test_demo_screen_in_tmux(demo_ws_path: Path) -> None:
         for k in range(3):
             tmux.send("1")
             screen = tmux.wait_for(rf"decision {k + 2} (.*\n)*.*previews in \d+ ms", timeout=90)
+        # The status line can arrive a frame before the pictures are painted: wait for them.
+        deadline = time.monotonic() + 30
+        while screen.count("▀") <= 1000 and time.monotonic() < deadline:
+            time.sleep(0.2)
+            screen = tmux.capture()
         assert screen.count("▀") > 1000  # the current frame and four previews, as half-block cells
         for label in ("1 p1", "2 p2", "3 p3", "4 p4"):
             assert label in screen
