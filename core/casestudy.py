@@ -18,11 +18,12 @@ from core.autolabel import candidates, label_auto, label_suggested
 from core.comparisons import list_comparisons
 from core.demos import list_demos
 from core.discriminator import get_discriminator_info, list_discriminators
+from core.discriminator_job import submit_discriminator
 from core.episodes import list_episodes, record
 from core.errors import PrimerError
 from core.evaluate import EvalConfig, evaluate, evaluate_both
-from core.goals import add_goal, list_goals
-from core.jobs import Job, list_jobs, resume_job, submit, wait_job
+from core.goals import add_goal_from_preset, get_goal, list_goals
+from core.jobs import Job, list_jobs, resume_job, wait_job
 from core.labels import label_counts
 from core.ppo import DEFAULT_CANDIDATES, PPOConfig
 from core.presets import load_preset
@@ -80,9 +81,10 @@ GOALS = {
 }
 PRIMITIVES = {"stabilize": "stable", "left": "left", "right": "right", "drop": "off"}
 SIDEWAYS = ("left", "right")
-IGNORE = {"stable": [0, 1], "left": [0], "right": [0]}
-"""Observation components each goal's discriminator ignores: "fly left" is the same at any x,
-and "level, slow, in the air" at any x and height (docs/primitives.md L6, S2)."""
+"""Goals labelled on episodes of `stabilize`. Each goal's settings come from its preset, as they
+do for a person who makes the goal with `--preset`: what its discriminator ignores ("fly left"
+is the same at any x, "level, slow, in the air" at any x and height: docs/primitives.md L6, S2)
+and the absorbing end of the sideways goals, whose episodes end by flying off the side."""
 DEMO_WHO = "scripted:lunarlander:land"
 
 
@@ -120,9 +122,10 @@ class CaseStudy:
     # -- labels and discriminators ---------------------------------------------------
 
     def labels_for(self, goal: str, episodes: range | None) -> dict[str, Any]:
-        features, preset = GOALS[goal]
+        preset = GOALS[goal][1]
         if goal not in {g.name for g in list_goals(self.ws)}:
-            add_goal(self.ws, goal, features=features, description=load_preset(preset).description)
+            add_goal_from_preset(self.ws, goal, preset)
+        ignore = get_goal(self.ws, goal).ignore
         have = label_counts(self.ws, goal)["total"]
         extra_random = False
         if episodes is not None and int(
@@ -136,7 +139,7 @@ class CaseStudy:
                 preset,
                 self.cfg.labels - have,
                 seed=self.cfg.seed + 1,
-                ignore=tuple(IGNORE.get(goal, ())),
+                ignore=ignore,
                 noise=self.cfg.label_noise,
             )
         elif have < self.cfg.labels:
@@ -153,23 +156,14 @@ class CaseStudy:
 
     def discriminator(self, goal: str) -> float:
         if not any(d.goal == goal for d in list_discriminators(self.ws)):
-            conf: dict[str, Any] = {"goal": goal}
-            if goal in IGNORE:
-                conf["discriminator"] = {"ignore": IGNORE[goal]}
-            wait_done(
-                self.ws,
-                submit(self.ws, "discriminator", goal, conf, total=1),
-                f"discriminator {goal}",
-                self.progress,
-            )
+            job = submit_discriminator(self.ws, goal)  # with the goal's ignored components
+            wait_done(self.ws, job, f"discriminator {goal}", self.progress)
         return float(get_discriminator_info(self.ws, goal).metrics["accuracy"])
 
     def start_primitive(self, name: str) -> Job | None:
         if name in {p.name for p in list_primitives(self.ws)}:
             return None
-        # Sideways goals end episodes by flying off the side: absorbing ends (docs/primitives.md).
-        absorbing = True if name in SIDEWAYS else None
-        ppo = PPOConfig.from_json(replace(PPOConfig(), absorbing=absorbing).to_json() | self.cfg.ppo)
+        ppo = PPOConfig.from_json(PPOConfig().to_json() | self.cfg.ppo)  # absorbing: the goal's
         return ensure_job(
             self.ws,
             name,

@@ -15,10 +15,13 @@ if TYPE_CHECKING:
     from core.jobrunner import JobContext
 
 
-def submit_discriminator(ws: Workspace, goal: str, ignore: tuple[int, ...] = ()) -> Job:
+def submit_discriminator(ws: Workspace, goal: str, ignore: tuple[int, ...] | None = None) -> Job:
     """Queue a discriminator job after the checks its training makes (enough labels of each
-    class), so a goal that cannot be trained is an error now, not a failed job later."""
-    get_goal(ws, goal)
+    class), so a goal that cannot be trained is an error now, not a failed job later. It
+    ignores the observation components the goal ignores, unless `ignore` says otherwise."""
+    settings = get_goal(ws, goal)
+    if ignore is None:
+        ignore = settings.ignore
     c = label_counts(ws, goal)
     check_trainable(np.array([1] * c["positive"] + [0] * c["negative"]), goal, DiscriminatorConfig())
     conf: dict[str, Any] = {"goal": goal}

@@ -5,6 +5,7 @@ A goal is about what the agent sees (`obs`) or also what it does
 steps that have an action (all but the last frame) can be labelled.
 """
 
+import json
 import re
 import time
 from dataclasses import dataclass
@@ -25,6 +26,12 @@ class Goal:
     description: str
     preset: str | None
     created_at: float
+    ignore: tuple[int, ...] = ()
+    """Observation components the goal does not depend on: its discriminator and the labelling
+    suggestions do not look at them ("fly left" is the same at any x)."""
+    absorbing: bool | None = None
+    """Whether the goal's primitive values an episode that ends as staying in its last state
+    (goals that end episodes, like flying off the side); None: only for obs+action goals."""
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -34,7 +41,21 @@ class Goal:
             "description": self.description,
             "preset": self.preset,
             "created_at": self.created_at,
+            "ignore": list(self.ignore),
+            "absorbing": self.absorbing,
         }
+
+    @property
+    def absorbing_end(self) -> bool:
+        """The absorbing end its primitive trains with when nothing else is asked for."""
+        return self.features == "obs+action" if self.absorbing is None else self.absorbing
+
+    def settings_text(self) -> str:
+        """Its settings in a few words, for tables: `ignores 0,1 · absorbing end`, or `-`."""
+        parts = [f"ignores {','.join(map(str, self.ignore))}"] if self.ignore else []
+        if self.absorbing_end:
+            parts.append("absorbing end")
+        return " · ".join(parts) or "-"
 
 
 RESERVED = ("import",)  # `primer labels import FILE` reads a file
@@ -66,19 +87,110 @@ def add_goal(
     features: str = "obs",
     description: str = "",
     preset: str | None = None,
+    ignore: tuple[int, ...] = (),
+    absorbing: bool | None = None,
 ) -> Goal:
     check_name(name)
     check_text(description, "the description")
     if features not in FEATURES:
         raise PrimerError(f"--features must be one of {', '.join(FEATURES)}, not {features!r}")
+    ignore = check_ignore(ignore, obs_width(ws)) if ignore else ()
+    _check_absorbing(absorbing)
     with ws.transaction() as db:
         if db.execute("SELECT 1 FROM goals WHERE name = ?", (name,)).fetchone():
             raise PrimerError(f"goal {name!r} already exists")
         db.execute(
-            "INSERT INTO goals (name, features, description, preset, created_at) VALUES (?,?,?,?,?)",
-            (name, features, description, preset, time.time()),
+            "INSERT INTO goals (name, features, description, preset, created_at, ignored, absorbing)"
+            " VALUES (?,?,?,?,?,?,?)",
+            (name, features, description, preset, time.time(), json.dumps(list(ignore)), _flag(absorbing)),
         )
     return get_goal(ws, name)
+
+
+def add_goal_from_preset(ws: Workspace, name: str, preset_name: str, description: str | None = None) -> Goal:
+    """A goal with a preset's features, description and settings (what `primer goal add
+    --preset` and the case study make)."""
+    from core.presets import load_preset
+
+    preset = load_preset(preset_name)
+    if preset.env_id and preset.env_id != ws.env_id:
+        raise PrimerError(f"preset {preset_name} is for {preset.env_id}, this workspace is {ws.env_id}")
+    return add_goal(
+        ws,
+        name,
+        preset.features,
+        preset.description if description is None else description,
+        preset=preset.name,
+        ignore=preset.ignore,
+        absorbing=preset.absorbing,
+    )
+
+
+_UNSET: Any = object()
+
+
+def set_goal_settings(
+    ws: Workspace, name: str, ignore: tuple[int, ...] = _UNSET, absorbing: bool | None = _UNSET
+) -> Goal:
+    """Change what a goal ignores or how its primitive values an ending; the goal's labels are
+    kept, and the next discriminator or primitive trained uses the new settings."""
+    goal = get_goal(ws, name)
+    if ignore is not _UNSET:
+        ignore = check_ignore(ignore, obs_width(ws)) if ignore else ()
+    if absorbing is not _UNSET:
+        _check_absorbing(absorbing)
+    with ws.transaction() as db:
+        if ignore is not _UNSET:
+            db.execute("UPDATE goals SET ignored = ? WHERE id = ?", (json.dumps(list(ignore)), goal.id))
+        if absorbing is not _UNSET:
+            db.execute("UPDATE goals SET absorbing = ? WHERE id = ?", (_flag(absorbing), goal.id))
+    return get_goal(ws, name)
+
+
+def obs_width(ws: Workspace) -> int:
+    from core.envs import validate_env
+
+    shape = validate_env(ws.env_id, ws.env_kwargs).obs_shape
+    return int(shape[0]) if len(shape) == 1 else 0
+
+
+def check_ignore(ignore: Any, width: int) -> tuple[int, ...]:
+    """Observation indices, each in 0..width-1, sorted and without repeats."""
+    if not isinstance(ignore, list | tuple) or any(
+        isinstance(i, bool) or not isinstance(i, int) for i in ignore
+    ):
+        raise PrimerError(f"ignored components must be a list of observation indices, not {ignore!r}")
+    if any(not 0 <= i < width for i in ignore):
+        raise PrimerError(
+            f"ignored components must be observation indices in 0..{width - 1}, not {list(ignore)}"
+            if width
+            else "this env's observations are not a flat vector; a goal cannot ignore components of it"
+        )
+    if ignore and len(set(ignore)) >= width:
+        raise PrimerError("a goal cannot ignore every observation component")
+    return tuple(sorted(set(ignore)))
+
+
+def _check_absorbing(absorbing: Any) -> None:
+    if absorbing is not None and not isinstance(absorbing, bool):
+        raise PrimerError(f"absorbing must be true, false or unset, not {absorbing!r}")
+
+
+def _flag(value: bool | None) -> int | None:
+    return None if value is None else int(value)
+
+
+def _stored_ignore(raw: Any, name: str) -> tuple[int, ...]:
+    """The stored list, checked: a workspace file may have been edited."""
+    try:
+        value = json.loads(raw)
+    except (TypeError, ValueError):
+        value = None
+    if not isinstance(value, list) or any(
+        isinstance(i, bool) or not isinstance(i, int) or not 0 <= i < 4096 for i in value
+    ):
+        raise PrimerError(f"goal {name!r} has a damaged list of ignored components ({str(raw)[:40]!r})")
+    return tuple(value)
 
 
 def _goal(row: Any) -> Goal:
@@ -89,6 +201,8 @@ def _goal(row: Any) -> Goal:
         description=row["description"],
         preset=row["preset"],
         created_at=float(row["created_at"]),
+        ignore=_stored_ignore(row["ignored"], row["name"]),
+        absorbing=None if row["absorbing"] is None else bool(row["absorbing"]),
     )
 
 

@@ -65,6 +65,10 @@ class Preset:
     features: str
     description: str
     clauses: tuple[Clause, ...]
+    ignore: tuple[int, ...] = ()
+    """Observation components a goal made from this preset does not depend on."""
+    absorbing: bool | None = None
+    """Whether its primitive values an episode's end as staying there (None: by features)."""
 
     @property
     def uses_action(self) -> bool:
@@ -131,8 +135,10 @@ def load_preset(name: str, directory: Path = PRESETS_DIR) -> Preset:
         known = ", ".join(available_presets(directory)) or "none"
         raise PrimerError(f"no preset {name!r} (presets: {known})")
     where = f"{path}: goal {goal!r}"
-    if not isinstance(spec, dict) or set(spec) - {"features", "description", "all"}:
-        raise PrimerError(f"{where} must be an object with features, description and all")
+    if not isinstance(spec, dict) or set(spec) - {"features", "description", "all", "ignore", "absorbing"}:
+        raise PrimerError(
+            f"{where} must be an object with features, description, all and optionally ignore, absorbing"
+        )
     features, description, clauses = spec.get("features", "obs"), spec.get("description", ""), spec.get("all")
     if features not in _FEATURES or not isinstance(description, str):
         raise PrimerError(f"{where}: features must be one of {', '.join(_FEATURES)}, description text")
@@ -141,13 +147,33 @@ def load_preset(name: str, directory: Path = PRESETS_DIR) -> Preset:
     parsed = tuple(_clause(c, where) for c in clauses)
     if features == "obs" and any(c.source == "action" for c in parsed):
         raise PrimerError(f"{where}: a clause judges the action, so features must be obs+action")
+    ignore, absorbing = spec.get("ignore", []), spec.get("absorbing")
+    if not isinstance(ignore, list) or any(
+        isinstance(i, bool) or not isinstance(i, int) or not 0 <= i < MAX_INDEX for i in ignore
+    ):
+        raise PrimerError(f"{where}: ignore must be a list of component indices from 0 to {MAX_INDEX - 1}")
+    if absorbing is not None and not isinstance(absorbing, bool):
+        raise PrimerError(f"{where}: absorbing must be true, false or absent")
     return Preset(
         name=name,
         env_id=data.get("env_id", ""),
         features=features,
         description=description,
         clauses=parsed,
+        ignore=tuple(sorted(set(ignore))),
+        absorbing=absorbing,
     )
+
+
+def matching_preset(env_id: str, goal: str, directory: Path = PRESETS_DIR) -> Preset | None:
+    """The shipped preset for `env_id` named `goal`, if there is one: what the tool proposes for a
+    new goal of that name (its features and settings)."""
+    for name in available_presets(directory):
+        if name.split(":", 1)[1] == goal:
+            preset = load_preset(name, directory)
+            if preset.env_id == env_id:
+                return preset
+    return None
 
 
 def _clause(raw: Any, where: str) -> Clause:

@@ -80,16 +80,20 @@ def submit_goal_primitive(
     cfg: PPOConfig | None = None,
     candidates: int = DEFAULT_CANDIDATES,
 ) -> Job:
-    """Start the job that trains primitive `name` on goal `goal`'s latest discriminator."""
+    """Start the job that trains primitive `name` on goal `goal`'s latest discriminator, with
+    the goal's absorbing end unless `cfg` sets one."""
     if steps < 1 or candidates < 1:
         raise PrimerError("steps and candidates must be at least 1")
+    cfg = cfg or PPOConfig()
+    if cfg.absorbing is None:
+        cfg = replace(cfg, absorbing=get_goal(ws, goal).absorbing)
     conf = {
         "primitive": name,
         "goal": goal,
         "disc_version": get_discriminator_info(ws, goal).version,
         "steps": steps,
         "candidates": candidates,
-        "ppo": (cfg or PPOConfig()).to_json(),
+        "ppo": cfg.to_json(),
     }
     return submit(ws, "ppo", name, conf, total=steps * candidates)
 

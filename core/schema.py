@@ -5,7 +5,7 @@ workspace is created at version 1 and migrated forward, so new and upgraded
 workspaces go through the same statements. A newer version is refused.
 """
 
-SCHEMA_VERSION = 4
+SCHEMA_VERSION = 5
 APP_ID = "primer-workspace"
 TABLES = (
     "meta",
@@ -177,5 +177,14 @@ CREATE TABLE reward_models (
     created_at REAL NOT NULL,
     UNIQUE (name, version)
 );
+""",
+    5: """
+ALTER TABLE goals ADD COLUMN ignored TEXT NOT NULL DEFAULT '[]';
+ALTER TABLE goals ADD COLUMN absorbing INTEGER CHECK (absorbing IN (0, 1));
+UPDATE goals SET ignored = COALESCE((
+    SELECT json_extract(d.config, '$.ignore') FROM discriminators d
+    WHERE d.goal_id = goals.id AND json_valid(d.config) AND json_type(d.config, '$.ignore') = 'array'
+    ORDER BY d.version DESC LIMIT 1
+), '[]')
 """,
 }

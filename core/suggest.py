@@ -19,7 +19,6 @@ from core.discriminator import (
     check_trainable,
     ensemble_probs,
     fit_ensemble,
-    get_discriminator_info,
     labelled_dataset,
     mask_features,
 )
@@ -47,12 +46,9 @@ class Suggestion:
 
 
 def goal_ignore(ws: Workspace, goal_name: str) -> tuple[int, ...]:
-    """Observation components the goal's latest discriminator ignores (none before there is one)."""
-    get_goal(ws, goal_name)  # an unknown goal is an error, not "ignores nothing"
-    try:
-        return tuple(get_discriminator_info(ws, goal_name).config.get("ignore", ()))
-    except PrimerError:
-        return ()
+    """Observation components the goal ignores (its own setting, which its discriminators train
+    with; a workspace made before goals had settings took its latest discriminator's)."""
+    return get_goal(ws, goal_name).ignore
 
 
 def unlabelled_frames(
@@ -104,8 +100,8 @@ def suggest(
     A share `explore` of them are random unlabelled frames: uncertainty alone only
     refines the boundary the discriminator has already drawn, and never finds goal
     states in a region it confidently calls negative. The ensemble ignores the same
-    observation components as the goal's latest discriminator (or `ignore`), so it is
-    unsure where that discriminator would be. `episodes` limits the frames to those episodes.
+    observation components as the goal's discriminator (the goal's setting, or `ignore`), so
+    it is unsure where that discriminator would be. `episodes` limits the frames to those episodes.
     """
     if count < 1:
         raise PrimerError("--count must be at least 1")

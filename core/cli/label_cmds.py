@@ -10,7 +10,7 @@ from core.cli.train_cmds import parse_ignore
 from core.effort import effort_summary
 from core.episodes import get_episode
 from core.errors import PrimerError
-from core.goals import FEATURES, add_goal, list_goals
+from core.goals import FEATURES, Goal, add_goal, get_goal, list_goals, set_goal_settings
 from core.labels import (
     export_labels,
     import_labels,
@@ -22,12 +22,57 @@ from core.labels import (
 
 
 def cmd_goal_add(args: argparse.Namespace) -> int:
+    from core.presets import load_preset, matching_preset
+
     with open_ws(args) as ws:
-        goal = add_goal(ws, args.name, args.features, args.description or "")
+        if args.preset and args.no_preset:
+            raise PrimerError("--preset and --no-preset contradict each other")
+        # A shipped preset of the same name for this env proposes the settings the method needs.
+        preset = (
+            load_preset(args.preset)
+            if args.preset
+            else None
+            if args.no_preset
+            else matching_preset(ws.env_id, args.name)
+        )
+        if preset is not None and preset.env_id and preset.env_id != ws.env_id:
+            raise PrimerError(f"preset {preset.name} is for {preset.env_id}, this workspace is {ws.env_id}")
+        features = args.features or (preset.features if preset else "obs")
+        ignore = parse_ignore(ws, args.ignore)
+        goal = add_goal(
+            ws,
+            args.name,
+            features,
+            args.description if args.description is not None else preset.description if preset else "",
+            preset=preset.name if preset else None,
+            ignore=ignore if ignore is not None else preset.ignore if preset else (),
+            absorbing=args.absorbing if args.absorbing is not None else preset.absorbing if preset else None,
+        )
     if args.json:
         emit_json(goal.to_json())
     else:
-        print(f"added goal {goal.name!r} ({goal.features})")
+        origin = f" with the settings of preset {preset.name} (--no-preset: none)" if preset else ""
+        settings = goal.settings_text()
+        extra = f", {settings}" if settings != "-" else ""
+        print(f"added goal {goal.name!r}{origin}: {goal.features}{extra}")
+    return 0
+
+
+def cmd_goal_set(args: argparse.Namespace) -> int:
+    with open_ws(args) as ws:
+        changes: dict[str, object] = {}
+        ignore = parse_ignore(ws, args.ignore)
+        if ignore is not None:
+            changes["ignore"] = ignore
+        if args.absorbing is not None:
+            changes["absorbing"] = None if args.absorbing == "default" else args.absorbing == "on"
+        if not changes:
+            raise PrimerError("nothing to change: give --ignore I,J|none or --absorbing on|off|default")
+        goal: Goal = set_goal_settings(ws, args.name, **changes)  # type: ignore[arg-type]
+    if args.json:
+        emit_json(goal.to_json())
+    else:
+        print(f"goal {goal.name!r}: {goal.settings_text()} (used by the next discriminator and primitive)")
     return 0
 
 
@@ -41,9 +86,10 @@ def cmd_goals(args: argparse.Namespace) -> int:
         print("no goals yet: `primer goal add NAME`")
         return 0
     rows = [
-        (g.name, g.features, c["positive"], c["negative"], g.preset or "", g.description) for g, c in goals
+        (g.name, g.features, c["positive"], c["negative"], g.settings_text(), g.preset or "", g.description)
+        for g, c in goals
     ]
-    print(table(rows, ["goal", "features", "positive", "negative", "preset", "description"]))
+    print(table(rows, ["goal", "features", "positive", "negative", "settings", "preset", "description"]))
     return 0
 
 
@@ -124,27 +170,35 @@ def cmd_label_auto(args: argparse.Namespace) -> int:
             lo, hi = parse_steps(args.episodes)
             last = ws.query("SELECT COALESCE(MAX(id), 0) AS n FROM episodes")[0]["n"]
             episodes = range(lo, min(hi, int(last)) + 1)
-        if args.ignore and not args.suggested:
-            raise PrimerError("--ignore is for --suggested (random frames do not depend on a model)")
-        if args.suggested:
+        if args.random and args.suggested:
+            raise PrimerError("--random and --suggested contradict each other")
+        if args.ignore and args.random:
+            raise PrimerError("--ignore is for suggested frames (random frames do not depend on a model)")
+        preset = args.preset or get_goal(ws, args.goal).preset
+        if preset is None:
+            raise PrimerError(
+                f"goal {args.goal!r} has no preset to label by; pass --preset FILE:GOAL "
+                "(e.g. lunarlander:stable)"
+            )
+        if not args.random:
             counts = label_suggested(
                 ws,
                 args.goal,
-                args.preset,
+                preset,
                 args.count,
                 args.seed,
                 start=args.start,
                 per_round=args.per_round,
-                ignore=parse_ignore(ws, args.ignore) if args.ignore else None,
+                ignore=parse_ignore(ws, args.ignore),
                 episodes=episodes,
             )
         else:
-            counts = label_auto(ws, args.goal, args.preset, args.count, seed=args.seed, episodes=episodes)
+            counts = label_auto(ws, args.goal, preset, args.count, seed=args.seed, episodes=episodes)
     if args.json:
-        emit_json({"goal": args.goal, "preset": args.preset, **counts})
+        emit_json({"goal": args.goal, "preset": preset, **counts})
     else:
         print(
-            f"{args.goal}: labelled {counts['total']} frames by {args.preset} "
+            f"{args.goal}: labelled {counts['total']} frames by {preset} "
             f"({counts['positive']} positive, {counts['negative']} negative"
             + (
                 f"; {counts['new']} were unlabelled, the rest already labelled"
@@ -152,7 +206,7 @@ def cmd_label_auto(args: argparse.Namespace) -> int:
                 else ""
             )
             + ")"
-            + (f", {counts['rounds']} rounds of suggestions" if args.suggested else "")
+            + (f", {counts['rounds']} rounds of suggestions" if not args.random else "")
         )
     return 0
 
@@ -178,17 +232,49 @@ def cmd_effort(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:  # type: ignore[type-arg]
     goal = sub.add_parser("goal", parents=[common], help="manage goals")
-    goal_sub = goal.add_subparsers(dest="goal_cmd", required=True, metavar="add")
-    p = goal_sub.add_parser("add", parents=[common], help="add a named goal state")
+    goal_sub = goal.add_subparsers(dest="goal_cmd", required=True, metavar="add|set")
+    p = goal_sub.add_parser(
+        "add",
+        parents=[common],
+        help="add a named goal state",
+        description="Add a goal. A shipped preset of the same name for this env (or --preset) gives "
+        "its features, description and settings; flags override them.",
+    )
     p.add_argument("name", metavar="NAME")
     p.add_argument(
         "--features",
-        default="obs",
+        default=None,
         choices=FEATURES,
-        help="what the goal is about: what the agent sees, or also what it does",
+        help="what the goal is about: what the agent sees, or also what it does (default: the "
+        "preset's, else obs)",
     )
     p.add_argument("--description", metavar="TEXT")
+    p.add_argument("--preset", metavar="FILE:GOAL", help="take features and settings from this preset")
+    p.add_argument(
+        "--no-preset", action="store_true", help="do not take a preset's settings even if one matches"
+    )
+    p.add_argument(
+        "--ignore",
+        metavar="I,J|none",
+        help="observation components the goal does not depend on (its discriminator leaves them out)",
+    )
+    p.add_argument(
+        "--absorbing",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="its primitive values an episode's end as staying there (for goals that end episodes)",
+    )
     p.set_defaults(func=cmd_goal_add)
+
+    p = goal_sub.add_parser("set", parents=[common], help="change a goal's settings")
+    p.add_argument("name", metavar="NAME")
+    p.add_argument("--ignore", metavar="I,J|none", help="observation components the goal does not depend on")
+    p.add_argument(
+        "--absorbing",
+        choices=("on", "off", "default"),
+        help="absorbing end of its primitive's episodes (default: only for obs+action goals)",
+    )
+    p.set_defaults(func=cmd_goal_set)
 
     p = sub.add_parser("goals", parents=[common], help="list goals with label counts")
     p.set_defaults(func=cmd_goals)
@@ -220,34 +306,39 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
 
     p = sub.add_parser("label-auto", parents=[common], help="label frames with a scripted labeller")
     p.add_argument("goal", metavar="GOAL")
-    p.add_argument("--preset", required=True, metavar="FILE:GOAL", help="e.g. lunarlander:stable")
+    p.add_argument(
+        "--preset", metavar="FILE:GOAL", help="e.g. lunarlander:stable (default: the goal's preset)"
+    )
     p.add_argument("--count", type=int, required=True, metavar="N")
     p.add_argument("--seed", type=int, default=0, help="which frames are picked (default 0)")
     p.add_argument("--episodes", metavar="FIRST:LAST", help="label only frames of these episode ids")
     p.add_argument(
         "--suggested",
         action="store_true",
-        help="label the frames `primer suggest` names, round by round, as a person following it would",
+        help="label the frames `primer suggest` names, round by round, as a person following it "
+        "would (the default)",
+    )
+    p.add_argument(
+        "--random", action="store_true", help="label balanced random frames instead of suggested ones"
     )
     p.add_argument(
         "--start",
         type=int,
         default=40,
         metavar="N",
-        help="with --suggested: random frames first (default 40)",
+        help="suggested labelling: random frames first (default 40)",
     )
     p.add_argument(
         "--per-round",
         type=int,
         default=40,
         metavar="N",
-        help="with --suggested: frames per round (default 40)",
+        help="suggested labelling: frames per round (default 40)",
     )
     p.add_argument(
         "--ignore",
         metavar="I,J",
-        help="with --suggested: observation components the suggestions ignore (default: as the goal's "
-        "latest discriminator; pass what you will train it with, e.g. 0,1)",
+        help="observation components the suggestions ignore (default: the goal's own setting)",
     )
     p.set_defaults(func=cmd_label_auto)
 

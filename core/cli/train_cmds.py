@@ -8,7 +8,6 @@ from typing import Any
 
 from core.cli.episodes_cmds import open_ws
 from core.cli.output import emit_json, table
-from core.envs import validate_env
 from core.errors import PrimerError
 from core.jobs import Job, cancel_job, get_job, list_jobs, pump, read_events, resume_job, wait_job
 from core.ppo import DEFAULT_CANDIDATES, PPOConfig
@@ -47,16 +46,20 @@ def finish(job: Job, args: argparse.Namespace) -> int:
     return 0 if job.state == "done" else 1
 
 
-def parse_ignore(ws: Workspace, text: str) -> tuple[int, ...]:
-    """`--ignore I,J`: observation indices, checked against the workspace's env."""
+def parse_ignore(ws: Workspace, text: str | None) -> tuple[int, ...] | None:
+    """`--ignore I,J` (or `none`): observation indices, checked against the workspace's env;
+    None when the option was not given (the goal's own setting applies)."""
+    from core.goals import check_ignore, obs_width
+
+    if text is None:
+        return None
+    if text.strip().lower() == "none":
+        return ()
     try:
         ignore = tuple(int(i) for i in text.split(","))
     except ValueError:
-        raise PrimerError(f"--ignore takes observation indices like 0,1, not {text!r}") from None
-    dim = validate_env(ws.env_id, ws.env_kwargs).obs_shape[0]
-    if any(not 0 <= i < dim for i in ignore):
-        raise PrimerError(f"--ignore indices must be in 0..{dim - 1}")
-    return ignore
+        raise PrimerError(f"--ignore takes observation indices like 0,1 (or none), not {text!r}") from None
+    return check_ignore(ignore, obs_width(ws))
 
 
 def cmd_train_discriminator(args: argparse.Namespace) -> int:
@@ -64,8 +67,7 @@ def cmd_train_discriminator(args: argparse.Namespace) -> int:
     from core.discriminator_job import submit_discriminator
 
     with open_ws(args) as ws:
-        ignore = parse_ignore(ws, args.ignore) if args.ignore else ()
-        job = submit_discriminator(ws, args.goal, ignore)
+        job = submit_discriminator(ws, args.goal, parse_ignore(ws, args.ignore))
         job = wait_job(ws, job.id)
         if job.state != "done":
             error = job.error.splitlines()[0] if job.error else job.state
@@ -353,7 +355,11 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         "train-discriminator", parents=[common], help="train a goal's discriminator (as a job)"
     )
     p.add_argument("goal", metavar="GOAL")
-    p.add_argument("--ignore", metavar="I,J", help="observation components the goal does not depend on")
+    p.add_argument(
+        "--ignore",
+        metavar="I,J|none",
+        help="observation components to leave out (default: the goal's own, `primer goals` shows them)",
+    )
     p.set_defaults(func=cmd_train_discriminator)
 
     p = sub.add_parser("discriminators", parents=[common], help="list discriminator versions")
@@ -425,8 +431,8 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         "--absorbing",
         action=argparse.BooleanOptionalAction,
         default=None,
-        help="value an episode's end as staying in its last state (default: only for "
-        "obs+action goals); use it for goals that end episodes, like flying off the side",
+        help="value an episode's end as staying in its last state (default: the goal's setting, "
+        "which presets give goals that end episodes, like flying off the side)",
     )
     p.set_defaults(func=cmd_train_primitive)
 

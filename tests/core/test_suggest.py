@@ -7,16 +7,14 @@ import pytest
 from core import autolabel
 from core.autolabel import label_auto, label_suggested
 from core.discriminator import (
-    DiscriminatorConfig,
     ensemble_probs,
     fit_ensemble,
     labelled_dataset,
     mask_features,
-    train_discriminator,
 )
 from core.episodes import load_rollout
 from core.errors import PrimerError
-from core.goals import get_goal
+from core.goals import get_goal, set_goal_settings
 from core.labels import list_labels
 from core.presets import load_preset
 from core.suggest import QUICK, goal_ignore, suggest, unlabelled_frames
@@ -25,12 +23,12 @@ from core.workspace import Workspace
 Run = Callable[..., tuple[int, str, str]]
 
 
-def test_suggestions_ignore_what_the_discriminator_ignores(ws: Workspace) -> None:
+def test_suggestions_ignore_what_the_goal_ignores(ws: Workspace) -> None:
     label_auto(ws, "stable", "lunarlander:stable", 60, seed=0)
     assert goal_ignore(ws, "stable") == ()
     with pytest.raises(PrimerError, match="nope"):
         goal_ignore(ws, "nope")
-    train_discriminator(ws, "stable", DiscriminatorConfig(max_epochs=20, patience=5, ignore=(0, 1)))
+    set_goal_settings(ws, "stable", ignore=(1, 0))
     assert goal_ignore(ws, "stable") == (0, 1)
     x, y, _ = labelled_dataset(ws, get_goal(ws, "stable"))
     members, _ = fit_ensemble(mask_features(x, (0, 1)), y, QUICK)
@@ -82,11 +80,11 @@ def test_suggestions_stay_in_the_episodes_asked_for(ws: Workspace) -> None:
     assert len(labs) == 40 and {lab.episode for lab in labs} <= {2, 3}
 
 
-def test_label_auto_ignore_needs_suggested(run_cli: Run) -> None:
+def test_label_auto_ignore_is_for_suggested_frames(run_cli: Run) -> None:
     code, _, err = run_cli(
-        "label-auto", "stable", "--preset", "lunarlander:stable", "--count", "4", "--ignore", "0"
+        "label-auto", "stable", "--preset", "lunarlander:stable", "--count", "4", "--ignore", "0", "--random"
     )
-    assert code == 2 and "--suggested" in err
+    assert code == 2 and "random frames do not depend on a model" in err
     code, _, err = run_cli(
         "label-auto",
         "stable",

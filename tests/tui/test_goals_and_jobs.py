@@ -90,7 +90,7 @@ async def test_train_a_primitive_from_the_dialog(make_app: Callable[..., PrimerA
         with Workspace.open(ws_path) as ws:
             [job] = list_jobs(ws)
             assert job.kind == "ppo" and job.name == "stable" and job.total == 3 * 2048  # 3 seeds by default
-            assert job.config["ppo"]["absorbing"] is None
+            assert job.config["ppo"]["absorbing"] is False  # the goal's setting, stated
             assert wait_job(ws, job.id).state == "done"
             assert [p.name for p in list_primitives(ws)] == ["stable"]
         await pilot.pause(0.6)

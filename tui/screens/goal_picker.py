@@ -2,9 +2,12 @@
 
 The name field has the focus, so typing a new name and enter creates it; with the
 field empty, up/down move through the goals and enter picks the highlighted one.
+A name that a shipped preset of this env has (`stable` for LunarLander) proposes
+the preset's features and settings, shown as it is typed, and the goal takes them.
 """
 
 import contextlib
+from typing import Any
 
 from textual import on
 from textual.app import ComposeResult
@@ -15,7 +18,7 @@ from textual.widgets import Checkbox, Input, Label, OptionList
 from textual.widgets.option_list import Option
 
 from core.errors import PrimerError
-from core.goals import add_goal, list_goals
+from core.goals import add_goal, add_goal_from_preset, list_goals
 from core.labels import label_counts
 from core.workspace import Workspace
 
@@ -50,6 +53,7 @@ class GoalPicker(ModalScreen[str | None]):
             yield OptionList(*options, id="goal-list")
             yield Input(placeholder="new goal name, then enter (empty: the highlighted goal)", id="goal-name")
             yield Checkbox("about what the agent does too (obs+action)", id="goal-action")
+            yield Label("", id="goal-preset")
 
     def on_mount(self) -> None:
         goal_list = self.query_one(OptionList)
@@ -68,6 +72,24 @@ class GoalPicker(ModalScreen[str | None]):
             now = goal_list.highlighted if goal_list.highlighted is not None else -delta
             goal_list.highlighted = max(0, min(goal_list.option_count - 1, now + delta))
 
+    def _preset(self, name: str) -> Any:
+        from core.presets import matching_preset
+
+        try:
+            return matching_preset(self.ws.env_id, name) if name else None
+        except PrimerError:  # a damaged preset file proposes nothing
+            return None
+
+    @on(Input.Changed)
+    def propose(self, event: Input.Changed) -> None:
+        preset = self._preset(event.value.strip())
+        hint = ""
+        if preset is not None:
+            ignore = f", ignores {','.join(map(str, preset.ignore))}" if preset.ignore else ""
+            end = ", absorbing end" if preset.absorbing else ""
+            hint = f"[dim]preset {preset.name}: {preset.features}{ignore}{end} (it will be used)[/dim]"
+        self.query_one("#goal-preset", Label).update(hint)
+
     @on(Input.Submitted)
     def create(self, event: Input.Submitted) -> None:
         name = event.value.strip()
@@ -77,8 +99,12 @@ class GoalPicker(ModalScreen[str | None]):
                 self.dismiss(goal_list.get_option_at_index(goal_list.highlighted).id)
             return
         features = "obs+action" if self.query_one(Checkbox).value else "obs"
+        preset = self._preset(name)
         try:
-            add_goal(self.ws, name, features)
+            if preset is not None and not any(g.name == name for g in list_goals(self.ws)):
+                add_goal_from_preset(self.ws, name, preset.name)
+            else:
+                add_goal(self.ws, name, features)
         except PrimerError as exc:
             if "already exists" not in str(exc):
                 self.notify(str(exc), severity="error")

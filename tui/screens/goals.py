@@ -34,6 +34,7 @@ class GoalsScreen(PrimerScreen[None]):
     BINDINGS = [
         Binding("d", "train_discriminator", "discriminator", tooltip="train the goal's discriminator"),
         Binding("t", "train_primitive", "primitive", tooltip="train a PPO primitive on the goal"),
+        Binding("o", "goal_settings", "goal settings: what it ignores, its absorbing end", show=False),
         Binding("e", "evaluate", "evaluate", tooltip=f"evaluate the primitive on {EVAL_EPISODES} new seeds"),
         Binding("D", "demonstrate", "demonstrate", tooltip="demonstrate with a menu of primitives"),
         Binding("J", "jobs", "jobs", tooltip="the training jobs"),
@@ -48,7 +49,10 @@ class GoalsScreen(PrimerScreen[None]):
     HELP_TITLE = "Goals & Primitives"
     HELP_NOTES = (
         "tab switches between the goals and the primitives. accuracy is the discriminator's "
-        "held-out accuracy. A primitive's evaluation: hold is its goal hold rate, the fraction "
+        "held-out accuracy. settings: the observation components the goal ignores and whether its "
+        "primitive has an absorbing end (an episode that ends counts as staying there); a preset "
+        "of the goal's name sets them, o changes them. A primitive's evaluation: hold is its goal "
+        "hold rate, the fraction "
         "of evaluation steps (after a warm-up) at which the goal's preset predicate holds; land "
         "is landing success (at rest, not crashed, between the flags); ret is the mean env return. "
         "All on unseen seeds with the most likely actions."
@@ -75,7 +79,9 @@ class GoalsScreen(PrimerScreen[None]):
         yield Footer()
 
     def on_mount(self) -> None:
-        self.query_one("#goal-table", DataTable).add_columns("goal", "features", "+", "−", "disc", "accuracy")
+        self.query_one("#goal-table", DataTable).add_columns(
+            "goal", "features", "+", "−", "disc", "accuracy", "settings"
+        )
         self.query_one("#prim-table", DataTable).add_columns(
             "primitive", "goal", "steps", "time", "evaluation"
         )
@@ -117,6 +123,7 @@ class GoalsScreen(PrimerScreen[None]):
                 str(c["negative"]),
                 f"v{d.version}" if d else "—",
                 f"{d.metrics['accuracy']:.3f}" if d else "—",
+                g.settings_text(),
                 key=g.name,
             )
         if goals.row_count:
@@ -201,6 +208,21 @@ class GoalsScreen(PrimerScreen[None]):
             return
         self.watched = job.id
         self.notify(f"job {job.id}: training the discriminator of {goal!r}")
+
+    def action_goal_settings(self) -> None:
+        goal = self.goal()
+        if goal is None:
+            self.notify("no goal yet: create one from the label screen (g)", severity="warning")
+            return
+        from core.goals import Goal
+        from tui.screens.goal_settings import GoalSettingsModal
+
+        def saved(g: Goal | None) -> None:
+            if g is not None:
+                self.refresh_tables()
+                self.notify(f"{g.name}: {g.settings_text()}; the next discriminator and primitive use it")
+
+        self.app.push_screen(GoalSettingsModal(self.ws, goal), saved)
 
     def action_train_primitive(self) -> None:
         goal = self.goal()

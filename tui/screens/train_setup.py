@@ -12,12 +12,13 @@ from textual.screen import ModalScreen
 from textual.widgets import Checkbox, Input, Label, Static
 
 from core.errors import PrimerError
+from core.goals import get_goal
 from core.ppo import DEFAULT_CANDIDATES
 from core.primitives import check_free_name, free_name
 from core.workspace import Workspace
 
-GoalJob = tuple[str, int, int, bool | None]
-"""(primitive name, PPO steps per candidate, candidate seeds, absorbing end or None for the default)."""
+GoalJob = tuple[str, int, int, bool]
+"""(primitive name, PPO steps per candidate, candidate seeds, absorbing end)."""
 
 
 class TrainPrimitiveModal(ModalScreen[GoalJob | None]):
@@ -38,8 +39,11 @@ class TrainPrimitiveModal(ModalScreen[GoalJob | None]):
             yield Input(
                 value=str(DEFAULT_CANDIDATES), placeholder="candidates", id="prim-candidates", type="integer"
             )
+            yield Label("how an episode's end is valued (from the goal's settings)")
             yield Checkbox(
-                "its goal ends episodes (absorbing end; default for obs+action goals)", id="prim-absorbing"
+                "absorbing end: an ended episode stays in its last state",
+                value=get_goal(self.ws, self.goal).absorbing_end,
+                id="prim-absorbing",
             )
             yield Static(id="train-error")
 
@@ -54,7 +58,7 @@ class TrainPrimitiveModal(ModalScreen[GoalJob | None]):
         if steps < 1 or candidates < 1:
             raise PrimerError("steps and candidates must be at least 1")
         check_free_name(self.ws, name)
-        return name, steps, candidates, True if self.query_one(Checkbox).value else None
+        return name, steps, candidates, self.query_one(Checkbox).value
 
     @on(Input.Submitted)
     def submitted(self) -> None:

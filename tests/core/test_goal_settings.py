@@ -1,0 +1,141 @@
+"""A goal keeps its own settings (what it ignores, its absorbing end), proposed by a preset of
+its name, and every path that trains on the goal uses them."""
+
+import json
+import sqlite3
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+from core.discriminator_job import submit_discriminator
+from core.errors import PrimerError
+from core.goals import add_goal, add_goal_from_preset, get_goal, set_goal_settings
+from core.jobs import cancel_job
+from core.presets import load_preset, matching_preset
+from core.workspace import Workspace
+
+Run = Callable[..., tuple[int, str, str]]
+
+
+def test_presets_carry_the_case_studys_settings() -> None:
+    stable, left, off = (load_preset(f"lunarlander:{g}") for g in ("stable", "left", "off"))
+    assert (stable.ignore, stable.absorbing) == ((0, 1), None)
+    assert (left.ignore, left.absorbing) == ((0,), True)
+    assert (off.ignore, off.absorbing, off.features) == ((), None, "obs+action")
+    assert matching_preset("LunarLander-v3", "right") == load_preset("lunarlander:right")
+    assert matching_preset("CartPole-v1", "right") is None  # a preset only for its own env
+    assert matching_preset("LunarLander-v3", "hover") is None
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [({"ignore": [-1]}, "ignore"), ({"ignore": "0"}, "ignore"), ({"absorbing": "yes"}, "absorbing")],
+)
+def test_bad_settings_in_a_preset_are_refused(tmp_path: Path, extra: dict[str, object], message: str) -> None:
+    spec = {"features": "obs", "description": "d", "all": [{"obs": 0, "lt": 1}], **extra}
+    (tmp_path / "mine.json").write_text(json.dumps({"env_id": "CartPole-v1", "goals": {"g": spec}}))
+    with pytest.raises(PrimerError, match=message):
+        load_preset("mine:g", tmp_path)
+
+
+def test_a_goal_from_a_preset_keeps_its_settings(ws: Workspace) -> None:
+    goal = add_goal_from_preset(ws, "left", "lunarlander:left")
+    assert (goal.ignore, goal.absorbing, goal.absorbing_end, goal.preset) == (
+        (0,),
+        True,
+        True,
+        "lunarlander:left",
+    )
+    assert goal.settings_text() == "ignores 0 · absorbing end"
+    assert get_goal(ws, "off").absorbing_end and get_goal(ws, "stable").settings_text() == "-"
+    goal = set_goal_settings(ws, "left", ignore=(3, 0, 3), absorbing=None)
+    assert (goal.ignore, goal.absorbing, goal.absorbing_end) == ((0, 3), None, False)
+    for bad in ((8,), (0, 1, 2, 3, 4, 5, 6, 7), (True,)):
+        with pytest.raises(PrimerError, match=r"observation|every"):
+            set_goal_settings(ws, "left", ignore=bad)
+    with pytest.raises(PrimerError, match="absorbing"):
+        set_goal_settings(ws, "left", absorbing="yes")  # type: ignore[arg-type]
+    assert get_goal(ws, "left").ignore == (0, 3)  # a refused change changes nothing
+    with pytest.raises(PrimerError, match="already exists"):
+        add_goal_from_preset(ws, "left", "lunarlander:right")
+    assert add_goal(ws, "bare").settings_text() == "-"
+
+
+def test_discriminator_and_primitive_jobs_take_the_goals_settings(trained: Workspace) -> None:
+    from core.ppo import PPOConfig
+    from core.primitive_job import submit_goal_primitive
+
+    ws = trained
+    set_goal_settings(ws, "stable", ignore=(0, 1), absorbing=True)
+    job = submit_discriminator(ws, "stable")
+    assert job.config["discriminator"]["ignore"] == [0, 1]
+    cancel_job(ws, job.id)
+    job = submit_discriminator(ws, "stable", ())  # an explicit choice wins
+    assert "discriminator" not in job.config
+    cancel_job(ws, job.id)
+    job = submit_goal_primitive(ws, "p", "stable", 64, candidates=1)
+    assert job.config["ppo"]["absorbing"] is True
+    cancel_job(ws, job.id)
+    from dataclasses import replace
+
+    job = submit_goal_primitive(ws, "q", "stable", 64, replace(PPOConfig(), absorbing=False), 1)
+    assert job.config["ppo"]["absorbing"] is False
+    cancel_job(ws, job.id)
+
+
+def test_cli_goal_add_proposes_the_preset_and_set_changes_it(run_cli: Run) -> None:
+    code, out, _ = run_cli("goal", "add", "left")
+    assert code == 0 and "preset lunarlander:left" in out and "ignores 0 · absorbing end" in out
+    code, out, _ = run_cli("goal", "add", "right", "--no-preset", "--ignore", "0,1", "--json")
+    right = json.loads(out)
+    assert code == 0 and (right["ignore"], right["absorbing"], right["preset"]) == ([0, 1], None, None)
+    code, out, _ = run_cli("goal", "add", "drop", "--preset", "lunarlander:off", "--no-absorbing", "--json")
+    drop = json.loads(out)
+    assert (drop["features"], drop["absorbing"]) == ("obs+action", False)
+    code, _, err = run_cli("goal", "add", "up", "--ignore", "0,9")
+    assert code == 2 and "0..7" in err and "Traceback" not in err
+    assert run_cli("goal", "set", "left", "--ignore", "none", "--absorbing", "default")[0] == 0
+    code, out, _ = run_cli("goals")
+    assert code == 0 and "settings" in out and "ignores 0,1" in out
+    code, out, _ = run_cli("goals", "--json")
+    assert {g["name"]: (g["ignore"], g["absorbing"]) for g in json.loads(out)}["left"] == ([], None)
+    code, _, err = run_cli("goal", "set", "left")
+    assert code == 2 and "nothing to change" in err
+
+
+def test_cli_label_auto_follows_suggestions_by_the_goals_preset(run_cli: Run) -> None:
+    code, _, err = run_cli("label-auto", "stable", "--count", "30")
+    assert code == 2 and "no preset" in err  # the template's `stable` was made bare
+    assert run_cli("goal", "add", "left")[0] == 0
+    code, out, _ = run_cli("label-auto", "left", "--count", "50", "--start", "20", "--per-round", "15")
+    assert code == 0 and "lunarlander:left" in out and "rounds of suggestions" in out
+    code, out, _ = run_cli(
+        "label-auto", "stable", "--preset", "lunarlander:stable", "--count", "30", "--random"
+    )
+    assert code == 0 and "suggestions" not in out
+    code, _, err = run_cli("label-auto", "left", "--count", "5", "--random", "--suggested")
+    assert code == 2 and "contradict" in err
+
+
+def test_a_workspace_from_before_settings_takes_its_discriminators_ignore(ws_path: Path) -> None:
+    with Workspace.open(ws_path) as ws:
+        goal_id = get_goal(ws, "stable").id
+    db = sqlite3.connect(ws_path / "primer.sqlite")
+    db.execute("ALTER TABLE goals DROP COLUMN ignored")
+    db.execute("ALTER TABLE goals DROP COLUMN absorbing")
+    db.executemany(
+        "INSERT INTO discriminators (goal_id, version, path, config, metrics, created_at)"
+        " VALUES (?,?,?,?,?,0)",
+        [(goal_id, 1, "a", '{"ignore": [0]}', "{}"), (goal_id, 2, "b", '{"ignore": [0, 1]}', "{}")],
+    )
+    db.execute("UPDATE meta SET value = '4' WHERE key = 'schema_version'")
+    db.commit()
+    db.close()
+    with Workspace.open(ws_path) as ws:
+        assert get_goal(ws, "stable").ignore == (0, 1)  # the latest version's
+        assert get_goal(ws, "off").ignore == () and get_goal(ws, "off").absorbing is None
+        with ws.transaction() as t:
+            t.execute("UPDATE goals SET ignored = '[\"x\"]' WHERE name = 'off'")
+        with pytest.raises(PrimerError, match="damaged"):
+            get_goal(ws, "off")

@@ -1,0 +1,75 @@
+"""A goal's settings in the app: proposed by a preset when the goal is made, shown and changed
+on the Goals screen, and used by the training dialog."""
+
+from collections.abc import Callable
+from pathlib import Path
+
+from textual.widgets import Checkbox, DataTable, Label, Static
+
+from core.goals import get_goal, set_goal_settings
+from core.workspace import Workspace
+from tui.app import PrimerApp
+from tui.screens.goal_settings import GoalSettingsModal
+from tui.screens.goals import GoalsScreen
+from tui.screens.label import LabelScreen
+from tui.screens.train_setup import TrainPrimitiveModal
+
+MakeApp = Callable[..., PrimerApp]
+
+
+async def test_goal_picker_proposes_a_presets_settings(make_app: MakeApp, ws_path: Path) -> None:
+    app = make_app(screen="label", goal="stable", episode=1)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.press("g")
+        await pilot.pause()
+        await pilot.press(*"left")
+        await pilot.pause()
+        hint = str(app.screen.query_one("#goal-preset", Label).render())
+        assert "lunarlander:left" in hint and "ignores 0" in hint and "absorbing end" in hint
+        await pilot.press("enter")
+        await pilot.pause()
+        assert isinstance(app.screen, LabelScreen) and app.screen.goal_name == "left"
+    with Workspace.open(ws_path) as ws:
+        left = get_goal(ws, "left")
+        assert (left.ignore, left.absorbing, left.preset) == ((0,), True, "lunarlander:left")
+
+
+async def test_goals_screen_shows_and_changes_settings(make_app: MakeApp, ws_path: Path) -> None:
+    app = make_app(screen="goals")
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.pause()
+        table = app.screen.query_one("#goal-table", DataTable)
+        assert table.get_row("stable")[-1] == "-"
+        await pilot.press("o")
+        await pilot.pause()
+        assert isinstance(app.screen, GoalSettingsModal)
+        await pilot.press(*"0,9", "enter")
+        await pilot.pause()
+        assert isinstance(app.screen, GoalSettingsModal)  # stays open with what was typed
+        assert "0..7" in str(app.screen.query_one("#train-error", Static).render())
+        await pilot.press("backspace", "1", "tab", "space")  # ignores 0,1; absorbing end on
+        await pilot.click("#goal-ignore")
+        await pilot.press("enter")
+        await pilot.pause()
+        assert isinstance(app.screen, GoalsScreen)
+        assert app.screen.query_one("#goal-table", DataTable).get_row("stable")[-1] == (
+            "ignores 0,1 · absorbing end"
+        )
+    with Workspace.open(ws_path) as ws:
+        stable = get_goal(ws, "stable")
+        assert (stable.ignore, stable.absorbing) == ((0, 1), True)
+
+
+async def test_training_dialog_starts_from_the_goals_absorbing_end(make_app: MakeApp, ws_path: Path) -> None:
+    with Workspace.open(ws_path) as ws:
+        set_goal_settings(ws, "stable", absorbing=True)
+    app = make_app(screen="goals")
+    async with app.run_test(size=(120, 40)) as pilot:
+        await pilot.pause()
+        modal = TrainPrimitiveModal(app.screen.ws, "stable")  # type: ignore[attr-defined]
+        await app.push_screen(modal)
+        await pilot.pause()
+        assert modal.query_one(Checkbox).value is True
+        assert modal.answer()[3] is True
+        modal.query_one(Checkbox).value = False
+        assert modal.answer()[3] is False

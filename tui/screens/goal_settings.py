@@ -1,0 +1,78 @@
+"""Edit a goal's settings: the observation components it ignores and its absorbing end.
+
+The next discriminator, the labelling suggestions and the next primitive trained on
+the goal use them; labels are kept. The dialog checks what was typed before it
+closes and stays open with the error.
+"""
+
+from textual import on
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Vertical
+from textual.screen import ModalScreen
+from textual.widgets import Checkbox, Input, Label, Static
+
+from core.errors import PrimerError
+from core.goals import Goal, check_ignore, get_goal, obs_width, set_goal_settings
+from core.workspace import Workspace
+
+
+def parse_components(text: str, width: int) -> tuple[int, ...]:
+    """`0,1` (or empty) as checked observation indices."""
+    text = text.strip()
+    if not text or text.lower() == "none":
+        return ()
+    try:
+        values = tuple(int(t) for t in text.replace(" ", "").split(",") if t)
+    except ValueError:
+        raise PrimerError(f"ignored components are indices like 0,1, not {text!r}") from None
+    return check_ignore(values, width)
+
+
+class GoalSettingsModal(ModalScreen[Goal | None]):
+    """Dismisses with the goal as saved, or None when cancelled."""
+
+    BINDINGS = [Binding("escape", "cancel", "cancel")]
+
+    def __init__(self, ws: Workspace, goal: str) -> None:
+        super().__init__()
+        self.ws, self.goal = ws, get_goal(ws, goal)
+
+    def compose(self) -> ComposeResult:
+        g = self.goal
+        with Vertical(id="train-modal"):
+            yield Label(f"Settings of goal [b]{g.name}[/b]  (enter: save · esc: cancel)")
+            yield Label("observation components it does not depend on (e.g. 0,1; empty: none)")
+            yield Input(value=",".join(map(str, g.ignore)), placeholder="none", id="goal-ignore")
+            yield Checkbox(
+                "absorbing end: an ended episode counts as staying in its last state",
+                value=g.absorbing_end,
+                id="goal-absorbing",
+            )
+            yield Label(
+                "[dim]Set by its preset where one matched. Use absorbing ends for goals that end "
+                "episodes (flying off the side); the default is on for obs+action goals.[/dim]"
+            )
+            yield Static(id="train-error")
+
+    def on_mount(self) -> None:
+        self.query_one(Input).focus()
+
+    def save(self) -> Goal:
+        ignore = parse_components(self.query_one(Input).value, obs_width(self.ws))
+        wanted = self.query_one(Checkbox).value
+        # Stored as "unset" when it is what the features give anyway, as for a goal made bare.
+        absorbing = None if wanted == (self.goal.features == "obs+action") else wanted
+        return set_goal_settings(self.ws, self.goal.name, ignore=ignore, absorbing=absorbing)
+
+    @on(Input.Submitted)
+    def submitted(self) -> None:
+        try:
+            goal = self.save()
+        except PrimerError as exc:
+            self.query_one("#train-error", Static).update(f"[red]{exc}[/red]")
+            return
+        self.dismiss(goal)
+
+    def action_cancel(self) -> None:
+        self.dismiss(None)
