@@ -1,0 +1,121 @@
+"""The README's commands with their defaults, as a newcomer runs them: what primitives they give.
+
+    python bench/exp_plain_path.py -w DIR [--seed K] [--labels N] [--steps N] [--out FILE]
+
+On a fresh folder DIR, through the `primer` CLI only and with no flag the case study adds:
+record 50 random episodes; make the goals `stable` and `off` by name (a preset of the name
+gives their settings), label each with `label-auto --count N` (its default: following the
+suggestions), train their discriminators and primitives `stabilize` and `drop`
+(`train-primitive --steps 300000`, the default candidates); record 30 episodes of
+`stabilize`, make `left` and `right` and label them on those episodes the same way, train
+them; then evaluate every primitive on 50 unseen seeds (`primer eval`: hold rate over steps
+50-200, most likely actions) and run 8 scripted demonstrations with the four
+(`primer demo --scripted lunarlander:land`). Writes the figures as JSON.
+"""
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parent.parent
+STEPS = 300_000
+
+
+def primer(ws: Path, *args: str) -> Any:
+    """Run one CLI command; its --json output, parsed (or None for commands that print text)."""
+    cmd = [sys.executable, "-m", "core", *args, "-w", str(ws)]
+    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise SystemExit(f"{' '.join(args)} failed ({done.returncode}): {done.stderr.strip()[-500:]}")
+    print(f"$ primer {' '.join(args)}", file=sys.stderr, flush=True)
+    return json.loads(done.stdout) if "--json" in args else done.stdout
+
+
+def goal(ws: Path, name: str, labels: int, seed: int, episodes: str | None) -> dict[str, Any]:
+    made = primer(ws, "goal", "add", name, "--json")
+    extra = ["--episodes", episodes] if episodes else []
+    counts = primer(ws, "label-auto", name, "--count", str(labels), "--seed", str(seed), *extra, "--json")
+    disc = primer(ws, "train-discriminator", name, "--json")
+    return {"settings": made, "labels": counts, "accuracy": disc["metrics"]["accuracy"]}
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("-w", "--workspace", required=True)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--labels", type=int, default=400, help="label-auto --count (the README's 400)")
+    p.add_argument("--steps", type=int, default=STEPS, help="train-primitive --steps (the README's 300000)")
+    p.add_argument("--out")
+    a = p.parse_args()
+    ws = Path(a.workspace)
+    if ws.exists():
+        raise SystemExit(f"{ws} exists; the plain path starts from a fresh folder")
+    t0 = time.monotonic()
+    out: dict[str, Any] = {"seed": a.seed, "labels_per_goal": a.labels, "steps": a.steps, "goals": {}}
+    out["primitives"] = {}
+    primer(ws, "init", "--env", "LunarLander-v3")
+    primer(ws, "record", "--episodes", "50", "--seed", str(a.seed))
+    for name, prim in (("stable", "stabilize"), ("off", "drop")):
+        out["goals"][name] = goal(ws, name, a.labels, a.seed + 1, None)
+        primer(
+            ws,
+            "train-primitive",
+            prim,
+            "--goal",
+            name,
+            "--steps",
+            str(a.steps),
+            "--wait",
+            "--seed",
+            str(a.seed),
+        )
+    first = primer(ws, "record", "--episodes", "30", "--policy", "stabilize", "--json")
+    span = f"{first[0]['id']}:{first[-1]['id']}"
+    for name in ("left", "right"):
+        out["goals"][name] = goal(ws, name, a.labels, a.seed + 1, span)
+        primer(
+            ws,
+            "train-primitive",
+            name,
+            "--goal",
+            name,
+            "--steps",
+            str(a.steps),
+            "--wait",
+            "--seed",
+            str(a.seed),
+        )
+    for prim in ("stabilize", "left", "right", "drop"):
+        report = primer(ws, "eval", prim, "--episodes", "50", "--json")
+        out["primitives"][prim] = {
+            "hold_rate": report["hold_rate"]["mean"],
+            "ci95": report["hold_rate"]["ci95"],
+        }
+    demos = primer(
+        ws,
+        "demo",
+        "--scripted",
+        "lunarlander:land",
+        "--primitives",
+        "stabilize,left,right,drop",
+        "--episodes",
+        "8",
+        "--seed",
+        str(a.seed),
+        "--json",
+    )
+    out["demonstrations"] = demos
+    out["wall_seconds"] = round(time.monotonic() - t0)
+    text = json.dumps(out, indent=2)
+    if a.out:
+        Path(a.out).write_text(text, encoding="utf-8")
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
