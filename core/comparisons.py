@@ -280,19 +280,27 @@ def store_comparisons(
 ) -> int:
     """Store (better, worse, source, who, seconds) rows: their segments in one new file named
     after `kind`, then every row in one transaction. Returns how many."""
+    return len(store_comparison_rows(ws, rows, kind))
+
+
+def store_comparison_rows(
+    ws: Workspace, rows: list[tuple[Segment, Segment, str, str, float | None]], kind: str
+) -> list[int]:
+    """`store_comparisons`, returning the new comparisons' ids."""
     if not rows:
-        return 0
+        return []
     rel = f"segments/{kind}-{uuid.uuid4().hex}.npz"
     arrays: dict[str, np.ndarray] = {}
     for i, (better, worse, *_) in enumerate(rows):
         arrays |= segment_arrays(f"c{i}b_", better) | segment_arrays(f"c{i}w_", worse)
     write_npz_atomic(ws.path(rel), arrays)
+    ids = []
     with ws.removed_on_failure(rel), ws.transaction() as db:
         for i, (better, worse, source, who, seconds) in enumerate(rows):
             b = insert_segment(db, better, rel, f"c{i}b_")
             w = insert_segment(db, worse, rel, f"c{i}w_")
-            insert_comparison(db, b, w, source, who, seconds)
-    return len(rows)
+            ids.append(insert_comparison(db, b, w, source, who, seconds))
+    return ids
 
 
 MAX_SECONDS = 86400.0

@@ -185,6 +185,12 @@ UPDATE goals SET ignored = COALESCE((
     SELECT json_extract(d.config, '$.ignore') FROM discriminators d
     WHERE d.goal_id = goals.id AND json_valid(d.config) AND json_type(d.config, '$.ignore') = 'array'
     ORDER BY d.version DESC LIMIT 1
-), '[]')
+), '[]');
+UPDATE goals SET absorbing = (
+    SELECT json_extract(p.config, '$.ppo.absorbing') FROM primitives p
+    WHERE p.goal_id = goals.id AND json_valid(p.config)
+        AND json_type(p.config, '$.ppo.absorbing') IN ('true', 'false')
+    ORDER BY p.id DESC LIMIT 1
+)
 """,
 }

@@ -73,6 +73,10 @@ class PrimerApp(App[None]):
             from tui.screens.demo import DemoScreen
 
             self.push_screen(DemoScreen(*self._demo))
+        elif screen == "judge" and self._demo[0]:
+            from tui.screens.judge import JudgeScreen
+
+            self.push_screen(JudgeScreen(self._demo[0][0]))
         elif screen == "compare":
             from tui.screens.compare import CompareScreen
 

@@ -18,7 +18,7 @@ from core.workspace import Workspace
 DEFAULT_ENV = "LunarLander-v3"
 DEFAULT_EPISODES = 20
 PROTOCOLS = ("auto", "kitty", "sixel", "halfcell", "unicode")
-SCREENS = ("episodes", "label", "goals", "jobs", "demo", "compare")
+SCREENS = ("episodes", "label", "goals", "jobs", "demo", "judge", "compare")
 
 
 def ensure_default_workspace(root: object) -> None:
@@ -61,6 +61,16 @@ def cmd_tui(args: argparse.Namespace) -> int:
                 raise PrimerError("--segment must be between 1 and 1000 steps")
             primitives = [m.label for m in parse_menu(ws, args.primitives)]
             close_stale_demos(ws)
+        if args.screen == "judge":
+            from core.primitives import get_primitive
+
+            names = [n for n in (args.primitives or "").split(",") if n]
+            if len(names) != 1:
+                raise PrimerError(
+                    "--screen judge needs the primitive whose behaviour to judge: --primitives NAME"
+                )
+            get_primitive(ws, names[0])
+            primitives = names
     finally:
         ws.close()
     launch = importlib.import_module("tui.launch")
@@ -84,7 +94,10 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument("--goal", metavar="G", help="goal to label (label screen)")
     p.add_argument("--episode", type=int, metavar="ID", help="episode to open")
     p.add_argument(
-        "--primitives", metavar="A,B,C", help="demonstration menu (demo screen; default: every primitive)"
+        "--primitives",
+        metavar="A,B,C",
+        help="demonstration menu (demo screen; default: every primitive), or the primitive to judge"
+        " (judge screen)",
     )
     p.add_argument("--segment", type=int, default=20, metavar="N", help="steps per choice (demo screen)")
     p.add_argument("--seed", type=int, help="reset seed of the demonstration (demo screen)")

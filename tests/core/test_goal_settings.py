@@ -118,7 +118,7 @@ def test_cli_label_auto_follows_suggestions_by_the_goals_preset(run_cli: Run) ->
     assert code == 2 and "contradict" in err
 
 
-def test_a_workspace_from_before_settings_takes_its_discriminators_ignore(ws_path: Path) -> None:
+def test_a_workspace_from_before_settings_takes_them_from_what_it_trained(ws_path: Path) -> None:
     with Workspace.open(ws_path) as ws:
         goal_id = get_goal(ws, "stable").id
     db = sqlite3.connect(ws_path / "primer.sqlite")
@@ -129,11 +129,17 @@ def test_a_workspace_from_before_settings_takes_its_discriminators_ignore(ws_pat
         " VALUES (?,?,?,?,?,0)",
         [(goal_id, 1, "a", '{"ignore": [0]}', "{}"), (goal_id, 2, "b", '{"ignore": [0, 1]}', "{}")],
     )
+    db.execute(
+        "INSERT INTO primitives (name, kind, goal_id, path, config, steps, seconds, created_at)"
+        " VALUES ('stabilize', 'goal', ?, 'p', '{\"ppo\": {\"absorbing\": true}}', 0, 0, 0)",
+        (goal_id,),
+    )
     db.execute("UPDATE meta SET value = '4' WHERE key = 'schema_version'")
     db.commit()
     db.close()
     with Workspace.open(ws_path) as ws:
         assert get_goal(ws, "stable").ignore == (0, 1)  # the latest version's
+        assert get_goal(ws, "stable").absorbing is True  # as its primitive was trained
         assert get_goal(ws, "off").ignore == () and get_goal(ws, "off").absorbing is None
         with ws.transaction() as t:
             t.execute("UPDATE goals SET ignored = '[\"x\"]' WHERE name = 'off'")

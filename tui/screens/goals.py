@@ -39,6 +39,7 @@ class GoalsScreen(PrimerScreen[None]):
         Binding("D", "demonstrate", "demonstrate", tooltip="demonstrate with a menu of primitives"),
         Binding("J", "jobs", "jobs", tooltip="the training jobs"),
         Binding("v", "evaluation_view", "evaluation view", show=False),
+        Binding("j", "judge", "judge pairs of the primitive's behaviour", show=False),
         Binding("R", "record", f"record {RECORD_EPISODES} episodes with the primitive", show=False),
         Binding("l", "label", "label the goal", show=False),
         Binding("W", "train_reward", "learn the reward model 'land' from the comparisons", show=False),
@@ -278,6 +279,15 @@ class GoalsScreen(PrimerScreen[None]):
             text += f" · landing {lnd['rate']:.2f} [{lnd['ci95'][0]:.2f}, {lnd['ci95'][1]:.2f}]"
         self.query_one("#eval-line", Static).update(text)
         self.refresh_tables()
+
+    def action_judge(self) -> None:
+        name = self.primitive()
+        if name is None:
+            self.notify("no primitive yet: train one (t) to judge its behaviour", severity="warning")
+            return
+        from tui.screens.judge import JudgeScreen
+
+        self.app.push_screen(JudgeScreen(name))
 
     def action_evaluation_view(self) -> None:
         name = self.primitive()

@@ -1,0 +1,50 @@
+"""A person's judged pairs: cut from a primitive's own episodes, pictured by exact replay,
+stored as `judge` comparisons with their seconds, and undone without leftovers."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from core.comparisons import list_comparisons, load_segment
+from core.errors import PrimerError
+from core.judging import judging_pairs, segment_frames, store_judgement, undo_judgement
+from core.workspace import Workspace
+
+
+def test_pairs_are_cut_from_the_primitives_episodes(demo_ws_path: Path) -> None:
+    with Workspace.open(demo_ws_path) as ws:
+        pairs = judging_pairs(ws, "p1", pairs=6, draw=0, length=20)
+        assert len(pairs) == 6
+        for a, b in pairs:
+            assert a.seed != b.seed and 1 <= len(a.actions) <= 20 and a.label == "learner"
+        assert [(a.seed, len(a.prefix)) for a, _ in pairs] == [
+            (a.seed, len(a.prefix)) for a, _ in judging_pairs(ws, "p1", pairs=6, draw=0)
+        ]  # the same draw gives the same pairs
+        again = judging_pairs(ws, "p1", pairs=6, draw=1)
+        assert {a.seed for a, _ in again}.isdisjoint({a.seed for a, _ in pairs})  # new episodes
+        with pytest.raises(PrimerError, match="no primitive"):
+            judging_pairs(ws, "nope")
+
+
+def test_frames_replay_the_segment_exactly(demo_ws_path: Path) -> None:
+    with Workspace.open(demo_ws_path) as ws:
+        seg = judging_pairs(ws, "p1", pairs=1, draw=0)[0][0]
+        frames = segment_frames(ws, seg, 120)
+        assert len(frames) == len(seg.actions) + 1 and frames[0].shape == (80, 120, 3)
+        assert not np.array_equal(frames[0], frames[-1])
+
+
+def test_a_judgement_is_stored_with_its_seconds_and_undone(demo_ws_path: Path) -> None:
+    with Workspace.open(demo_ws_path) as ws:
+        a, b = judging_pairs(ws, "p1", pairs=1, draw=0)[0]
+        j = store_judgement(ws, b, a, 3.25)
+        [c] = list_comparisons(ws, ("judge",))
+        assert (c.id, c.who, c.seconds) == (j.comparison, "person", 3.25)
+        assert np.array_equal(load_segment(ws, c.better).actions, b.actions)
+        path = ws.query("SELECT path FROM segments WHERE id = ?", (c.better,))[0]["path"]
+        undo_judgement(ws, j)
+        assert list_comparisons(ws, ("judge",)) == [] and not ws.path(path).exists()
+        assert ws.query("SELECT COUNT(*) AS n FROM segments")[0]["n"] == 0
+        with pytest.raises(PrimerError, match="not a judgement"):
+            undo_judgement(ws, j)
