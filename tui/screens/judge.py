@@ -113,7 +113,7 @@ class JudgeScreen(PrimerScreen[None]):
 
     def show_title(self) -> None:
         n = len(self.pairs)
-        at = f"pair {min(self.index + 1, n)} of {n}" if n else "…"
+        at = f"pair {self.index + 1} of {n}" if self.index < n else f"all {n} pairs shown" if n else "…"
         self.query_one("#judge-title", Static).update(
             f" [b]Judge[/b] · {self.primitive} · {at} · {len(self.answers)} judged"
             f" · {self.skipped} skipped · which clip is better?"
