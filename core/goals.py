@@ -171,6 +171,18 @@ def check_ignore(ignore: Any, width: int) -> tuple[int, ...]:
     return tuple(sorted(set(ignore)))
 
 
+def parse_ignore(text: str, width: int) -> tuple[int, ...]:
+    """`0,1` (or `none`, or empty) as checked observation indices."""
+    text = text.strip()
+    if not text or text.lower() == "none":
+        return ()
+    try:
+        values = tuple(int(t) for t in text.replace(" ", "").split(",") if t)
+    except ValueError:
+        raise PrimerError(f"ignored components are indices like 0,1 (or none), not {text!r}") from None
+    return check_ignore(values, width)
+
+
 def _check_absorbing(absorbing: Any) -> None:
     if absorbing is not None and not isinstance(absorbing, bool):
         raise PrimerError(f"absorbing must be true, false or unset, not {absorbing!r}")

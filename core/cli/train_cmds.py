@@ -49,17 +49,10 @@ def finish(job: Job, args: argparse.Namespace) -> int:
 def parse_ignore(ws: Workspace, text: str | None) -> tuple[int, ...] | None:
     """`--ignore I,J` (or `none`): observation indices, checked against the workspace's env;
     None when the option was not given (the goal's own setting applies)."""
-    from core.goals import check_ignore, obs_width
+    from core.goals import obs_width
+    from core.goals import parse_ignore as parse
 
-    if text is None:
-        return None
-    if text.strip().lower() == "none":
-        return ()
-    try:
-        ignore = tuple(int(i) for i in text.split(","))
-    except ValueError:
-        raise PrimerError(f"--ignore takes observation indices like 0,1 (or none), not {text!r}") from None
-    return check_ignore(ignore, obs_width(ws))
+    return None if text is None else parse(text, obs_width(ws))
 
 
 def cmd_train_discriminator(args: argparse.Namespace) -> int:

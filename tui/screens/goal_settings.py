@@ -13,20 +13,8 @@ from textual.screen import ModalScreen
 from textual.widgets import Checkbox, Input, Label, Static
 
 from core.errors import PrimerError
-from core.goals import Goal, check_ignore, get_goal, obs_width, set_goal_settings
+from core.goals import Goal, get_goal, obs_width, parse_ignore, set_goal_settings
 from core.workspace import Workspace
-
-
-def parse_components(text: str, width: int) -> tuple[int, ...]:
-    """`0,1` (or empty) as checked observation indices."""
-    text = text.strip()
-    if not text or text.lower() == "none":
-        return ()
-    try:
-        values = tuple(int(t) for t in text.replace(" ", "").split(",") if t)
-    except ValueError:
-        raise PrimerError(f"ignored components are indices like 0,1, not {text!r}") from None
-    return check_ignore(values, width)
 
 
 class GoalSettingsModal(ModalScreen[Goal | None]):
@@ -59,7 +47,7 @@ class GoalSettingsModal(ModalScreen[Goal | None]):
         self.query_one(Input).focus()
 
     def save(self) -> Goal:
-        ignore = parse_components(self.query_one(Input).value, obs_width(self.ws))
+        ignore = parse_ignore(self.query_one(Input).value, obs_width(self.ws))
         wanted = self.query_one(Checkbox).value
         # Stored as "unset" when it is what the features give anyway, as for a goal made bare.
         absorbing = None if wanted == (self.goal.features == "obs+action") else wanted
