@@ -65,11 +65,19 @@ async def test_label_screen_shows_probability_and_suggestions(
             await pilot.pause(0.2)
         await settle(pilot)
         assert (screen.episode_id, screen.step) != (3, 0)
-        await pilot.press("p")
+        first, left = (screen.episode_id, screen.step), len(screen.suggestions)
+        await pilot.press("p")  # labels the suggested frame and goes on to the next suggestion
+        await settle(pilot)
+        assert (screen.episode_id, screen.step) != first and len(screen.suggestions) == left - 1
+        await pilot.press("left")  # off the suggestions: labelling stays put
+        here = (screen.episode_id, screen.step)
+        await pilot.press("n")
+        await pilot.pause()
+        assert (screen.episode_id, screen.step) == here and screen.labels[here[1]] is False
     with Workspace.open(ws_path) as ws:
         from core.labels import list_labels
 
-        assert len(list_labels(ws, "stable")) == 82
+        assert len(list_labels(ws, "stable")) == 83
 
 
 async def test_train_a_primitive_from_the_dialog(make_app: Callable[..., PrimerApp], ws_path: Path) -> None:

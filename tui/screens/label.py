@@ -89,6 +89,8 @@ class LabelScreen(PrimerScreen[None]):
         self._disc: Discriminator | None = None  # loaded lazily: torch is slow to import
         self._seen: tuple[int, int, float] | None = None  # the labels on screen, to notice other writers
         self.suggestions: list[tuple[int, int]] = []
+        self.following: tuple[int, int] | None = None
+        """The suggested frame `s` went to: labelling it goes on to the next suggestion."""
         self._last_key = time.monotonic()
         self._seconds = 0.0
         self._keys = 0
@@ -378,7 +380,18 @@ class LabelScreen(PrimerScreen[None]):
         self.refresh_view()
 
     def action_label(self, positive: bool) -> None:
+        here = (self.episode_id, self.step)
+        single = self.range_start is None
         self._apply(positive)
+        # A frame reached with `s` is one of the suggestions: labelling it goes on to the next,
+        # so following the suggestions is one key a frame.
+        if (
+            single
+            and self.following == here
+            and (self.episode_id, self.step) == here
+            and here[1] in self.labels
+        ):
+            self.action_suggested()
 
     def action_unlabel(self) -> None:
         self._apply(None)
@@ -412,7 +425,12 @@ class LabelScreen(PrimerScreen[None]):
             else:
                 self.step = step
                 self.refresh_view()
-            self.notify(f"suggested: episode {episode} step {step} ({len(self.suggestions)} more)", timeout=2)
+            self.following = (episode, step)
+            self.notify(
+                f"suggested: episode {episode} step {step} ({len(self.suggestions)} more;"
+                " p/n labels it and goes on)",
+                timeout=2,
+            )
             return
         self.notify("finding the frames that would teach the discriminator most…", timeout=2)
         self._asked_at = (self.goal_name, self.episode_id, self.step)
