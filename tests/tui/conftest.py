@@ -1,3 +1,4 @@
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -30,3 +31,12 @@ async def settle(pilot: Pilot[Any]) -> None:
         if not any(w.state in (WorkerState.PENDING, WorkerState.RUNNING) for w in pilot.app.workers):
             break
     await pilot.pause()
+
+
+async def until(pilot: Pilot[Any], check: Callable[[], bool], timeout: float = 30.0) -> bool:
+    """Wait until `check()` holds (a poll, a timer or a worker updated the screen), at most
+    `timeout` seconds: on a busy machine a fixed pause is too short."""
+    deadline = time.monotonic() + timeout
+    while not check() and time.monotonic() < deadline:
+        await pilot.pause(0.05)
+    return check()

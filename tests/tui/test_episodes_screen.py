@@ -2,7 +2,7 @@ from collections.abc import Callable
 
 from core.labels import list_labels
 from core.workspace import Workspace
-from tests.tui.conftest import settle
+from tests.tui.conftest import settle, until
 from tui.app import PrimerApp
 from tui.screens.episodes import EpisodesScreen
 from tui.screens.label import LabelScreen
@@ -20,8 +20,7 @@ async def test_browse_play_and_open_label(make_app: Callable[..., PrimerApp], ws
         await pilot.press("down")
         assert screen.current.id == 2
         await pilot.press("space")
-        await pilot.pause(0.6)
-        assert screen.play_step > 0
+        assert await until(pilot, lambda: screen.play_step > 0)
         await pilot.press("space", "plus", "plus")
         assert not screen.playing
         step = screen.play_step

@@ -12,7 +12,7 @@ from textual.widgets import Input, Static
 
 from core.jobs import create_job, list_jobs, update_job
 from core.workspace import Workspace
-from tests.tui.conftest import settle
+from tests.tui.conftest import settle, until
 from tui.app import PrimerApp
 from tui.screens.confirm import Confirm
 from tui.screens.goal_picker import GoalPicker
@@ -90,11 +90,14 @@ async def test_cancel_asks_first_and_details_are_words(make_app: MakeApp, ws_pat
             assert isinstance(screen, JobsScreen)
             table = screen.query_one("#jobs-table")
             table.move_cursor(row=1)  # type: ignore[attr-defined]
-            await pilot.pause(0.6)
-            detail = str(screen.query_one("#job-detail", Static).render())
-            assert "cancelled — steps 9,280" in detail and "{" not in detail
+
+            def detail() -> str:
+                return str(screen.query_one("#job-detail", Static).render())
+
+            assert await until(pilot, lambda: "cancelled" in detail()), detail()
+            assert "cancelled — steps 9,280" in detail() and "{" not in detail()
             table.move_cursor(row=0)  # type: ignore[attr-defined]
-            await pilot.pause(0.6)
+            assert await until(pilot, lambda: "running" in detail()), detail()
             assert screen.selected() is not None and screen.selected().state == "running"  # type: ignore[union-attr]
             await pilot.press("c")
             await pilot.pause()

@@ -9,7 +9,7 @@ from core.discriminator import list_discriminators
 from core.jobs import list_jobs
 from core.labels import set_labels
 from core.workspace import Workspace
-from tests.tui.conftest import settle
+from tests.tui.conftest import settle, until
 from tui.app import PrimerApp
 from tui.screens.goals import GoalsScreen
 from tui.screens.jobs import JobsScreen
@@ -34,9 +34,8 @@ async def test_train_discriminator_with_a_key(make_app: Callable[..., PrimerApp]
             with Workspace.open(ws_path) as ws:
                 if list_discriminators(ws):
                     break
-        await pilot.pause(0.8)
         table = app.screen.query_one("#goal-table")
-        assert "v1" in str(table.get_row("stable"))  # type: ignore[attr-defined]
+        assert await until(pilot, lambda: "v1" in str(table.get_row("stable")))  # type: ignore[attr-defined]
         await pilot.press("J")
         assert isinstance(app.screen, JobsScreen)
         await pilot.press("q", "q")

@@ -7,7 +7,7 @@ from typing import Any
 from core.comparisons import list_comparisons
 from core.effort import effort_summary
 from core.workspace import Workspace
-from tests.tui.conftest import settle
+from tests.tui.conftest import settle, until
 from tui.app import PrimerApp
 from tui.screens.judge import JudgeScreen
 
@@ -18,8 +18,7 @@ async def test_judge_skip_undo_and_leave(demo_ws_path: Path, halfcell: type[Any]
         await settle(pilot)
         screen = app.screen
         assert isinstance(screen, JudgeScreen) and len(screen.pairs) == 10 and not screen.busy
-        await pilot.pause(0.3)
-        assert all(view.image is not None for view in screen.views)  # both clips are playing
+        assert await until(pilot, lambda: all(view.image is not None for view in screen.views))
         await pilot.press("2")  # the right clip is better
         await pilot.press("s")  # too close to call
         await pilot.press("left")
