@@ -5,6 +5,7 @@ from pathlib import Path
 
 from core.compare.report import write
 from core.compare.spec import CompareConfig, Feedback, Row
+from tests.tui.conftest import until
 from tui.app import PrimerApp
 from tui.screens.compare import ComparePlot, CompareScreen
 from tui.screens.goals import GoalsScreen
@@ -43,8 +44,7 @@ async def test_the_table_and_both_plots(make_app: Callable[..., PrimerApp], tmp_
     async with app.run_test(size=(120, 40)) as pilot:
         assert isinstance(app.screen, GoalsScreen)
         await pilot.press("C")
-        await pilot.pause(0.2)
-        assert isinstance(app.screen, CompareScreen)
+        assert await until(pilot, lambda: isinstance(app.screen, CompareScreen))
         assert not app.screen.query_one("#cmp-body").has_class("-narrow")  # side by side
         table = app.screen.query_one("#cmp-table")
         cells = [str(table.get_row_at(i)) for i in range(table.row_count)]  # type: ignore[attr-defined]
@@ -52,8 +52,7 @@ async def test_the_table_and_both_plots(make_app: Callable[..., PrimerApp], tmp_
         plot = app.screen.query_one(ComparePlot)
         assert plot.which == 0 and len(plot.rows) == 9
         await pilot.press("p")
-        await pilot.pause(0.1)
-        assert plot.which == 1
+        assert await until(pilot, lambda: plot.which == 1)
         await pilot.press("q")
         assert isinstance(app.screen, GoalsScreen)
 
@@ -63,8 +62,7 @@ async def test_no_comparison_yet_says_how_to_make_one(
 ) -> None:
     app = make_app(screen="compare", compare=tmp_path / "none")
     async with app.run_test(size=(80, 24)) as pilot:
-        await pilot.pause(0.2)
-        assert isinstance(app.screen, CompareScreen)
+        assert await until(pilot, lambda: isinstance(app.screen, CompareScreen))
         note = str(app.screen.query_one("#cmp-note").render())
         assert "primer compare lunarlander" in note
         assert app.screen.query_one("#cmp-body").has_class("-narrow")  # the table above the plot

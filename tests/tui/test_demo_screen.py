@@ -11,6 +11,7 @@ from core.comparisons import list_comparisons
 from core.demos import list_demos
 from core.episodes import get_episode
 from core.workspace import Workspace
+from tests.tui.conftest import until
 from tui.app import PrimerApp
 from tui.screens.demo import DemoScreen
 from tui.widgets.frame_view import FrameView
@@ -34,8 +35,9 @@ async def test_choose_resample_and_leave(demo_ws_path: Path, halfcell: type[Any]
         assert [s.label for s in screen.previews] == ["p1", "p2", "repeat:0"]
         preview = screen.query_one("#preview-1", FrameView)
         first = preview.image
-        await pilot.pause(0.3)
-        assert preview.image is not None and preview.image is not first  # it plays
+        assert await until(
+            pilot, lambda: preview.image is not None and preview.image is not first
+        )  # it plays
         assert "p2" in preview.caption
         before = [s.actions.tolist() for s in screen.previews]
         await pilot.press("r")
