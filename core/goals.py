@@ -48,7 +48,7 @@ class Goal:
     @property
     def absorbing_end(self) -> bool:
         """The absorbing end its primitive trains with when nothing else is asked for."""
-        return self.features == "obs+action" if self.absorbing is None else self.absorbing
+        return default_absorbing(self.features) if self.absorbing is None else self.absorbing
 
     def settings_text(self) -> str:
         """Its settings in a few words, for tables: `ignores 0,1 · absorbing end`, or `-`."""
@@ -56,6 +56,12 @@ class Goal:
         if self.absorbing_end:
             parts.append("absorbing end")
         return " · ".join(parts) or "-"
+
+
+def default_absorbing(features: str) -> bool:
+    """An absorbing end unless a goal says otherwise: only for goals about what the agent does
+    ("engines off" ends an episode by landing)."""
+    return features == "obs+action"
 
 
 RESERVED = ("import",)  # `primer labels import FILE` reads a file
@@ -107,9 +113,17 @@ def add_goal(
     return get_goal(ws, name)
 
 
-def add_goal_from_preset(ws: Workspace, name: str, preset_name: str, description: str | None = None) -> Goal:
-    """A goal with a preset's features, description and settings (what `primer goal add
-    --preset` and the case study make)."""
+def add_goal_from_preset(
+    ws: Workspace,
+    name: str,
+    preset_name: str,
+    features: str | None = None,
+    description: str | None = None,
+    ignore: tuple[int, ...] | None = None,
+    absorbing: bool | None = None,
+) -> Goal:
+    """A goal with a preset's features, description and settings, each unless given (what
+    `primer goal add`, the goal picker and the case study make)."""
     from core.presets import load_preset
 
     preset = load_preset(preset_name)
@@ -118,11 +132,11 @@ def add_goal_from_preset(ws: Workspace, name: str, preset_name: str, description
     return add_goal(
         ws,
         name,
-        preset.features,
+        preset.features if features is None else features,
         preset.description if description is None else description,
         preset=preset.name,
-        ignore=preset.ignore,
-        absorbing=preset.absorbing,
+        ignore=preset.ignore if ignore is None else ignore,
+        absorbing=preset.absorbing if absorbing is None else absorbing,
     )
 
 

@@ -117,7 +117,9 @@ class PPOConfig:
             raise PrimerError(f"PPO absorbing must be true, false or null, not {self.absorbing!r}")
 
     def absorbing_for(self, features: str) -> bool:
-        return features == "obs+action" if self.absorbing is None else self.absorbing
+        from core.goals import default_absorbing
+
+        return default_absorbing(features) if self.absorbing is None else self.absorbing
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)

@@ -165,15 +165,20 @@ def load_preset(name: str, directory: Path = PRESETS_DIR) -> Preset:
     )
 
 
-def matching_preset(env_id: str, goal: str, directory: Path = PRESETS_DIR) -> Preset | None:
-    """The shipped preset for `env_id` named `goal`, if there is one: what the tool proposes for a
-    new goal of that name (its features and settings)."""
+def presets_for(env_id: str, directory: Path = PRESETS_DIR) -> dict[str, Preset]:
+    """The shipped presets of `env_id` by goal name: what the tool proposes for a new goal of
+    that name (its features and settings). The first file that names a goal wins."""
+    out: dict[str, Preset] = {}
     for name in available_presets(directory):
-        if name.split(":", 1)[1] == goal:
-            preset = load_preset(name, directory)
-            if preset.env_id == env_id:
-                return preset
-    return None
+        goal = name.split(":", 1)[1]
+        if goal not in out and (preset := load_preset(name, directory)).env_id == env_id:
+            out[goal] = preset
+    return out
+
+
+def matching_preset(env_id: str, goal: str, directory: Path = PRESETS_DIR) -> Preset | None:
+    """The shipped preset for `env_id` named `goal`, if there is one."""
+    return presets_for(env_id, directory).get(goal)
 
 
 def _clause(raw: Any, where: str) -> Clause:

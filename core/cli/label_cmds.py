@@ -10,7 +10,15 @@ from core.cli.train_cmds import parse_ignore
 from core.effort import effort_summary
 from core.episodes import get_episode
 from core.errors import PrimerError
-from core.goals import FEATURES, Goal, add_goal, get_goal, list_goals, set_goal_settings
+from core.goals import (
+    FEATURES,
+    Goal,
+    add_goal,
+    add_goal_from_preset,
+    get_goal,
+    list_goals,
+    set_goal_settings,
+)
 from core.labels import (
     export_labels,
     import_labels,
@@ -22,32 +30,30 @@ from core.labels import (
 
 
 def cmd_goal_add(args: argparse.Namespace) -> int:
-    from core.presets import load_preset, matching_preset
+    from core.presets import Preset, load_preset, matching_preset
 
     with open_ws(args) as ws:
         if args.preset and args.no_preset:
             raise PrimerError("--preset and --no-preset contradict each other")
         # A shipped preset of the same name for this env proposes the settings the method needs.
-        preset = (
-            load_preset(args.preset)
-            if args.preset
-            else None
-            if args.no_preset
-            else matching_preset(ws.env_id, args.name)
-        )
-        if preset is not None and preset.env_id and preset.env_id != ws.env_id:
-            raise PrimerError(f"preset {preset.name} is for {preset.env_id}, this workspace is {ws.env_id}")
-        features = args.features or (preset.features if preset else "obs")
+        if args.preset:
+            preset: Preset | None = load_preset(args.preset)
+        else:
+            preset = None if args.no_preset else matching_preset(ws.env_id, args.name)
         ignore = parse_ignore(ws, args.ignore)
-        goal = add_goal(
-            ws,
-            args.name,
-            features,
-            args.description if args.description is not None else preset.description if preset else "",
-            preset=preset.name if preset else None,
-            ignore=ignore if ignore is not None else preset.ignore if preset else (),
-            absorbing=args.absorbing if args.absorbing is not None else preset.absorbing if preset else None,
-        )
+        if preset is not None:
+            goal = add_goal_from_preset(
+                ws, args.name, preset.name, args.features, args.description, ignore, args.absorbing
+            )
+        else:
+            goal = add_goal(
+                ws,
+                args.name,
+                args.features or "obs",
+                args.description or "",
+                ignore=ignore or (),
+                absorbing=args.absorbing,
+            )
     if args.json:
         emit_json(goal.to_json())
     else:

@@ -7,7 +7,7 @@ the preset's features and settings, shown as it is typed, and the goal takes the
 """
 
 import contextlib
-from typing import Any
+from typing import TYPE_CHECKING
 
 from textual import on
 from textual.app import ComposeResult
@@ -21,6 +21,9 @@ from core.errors import PrimerError
 from core.goals import add_goal, add_goal_from_preset, list_goals
 from core.labels import label_counts
 from core.workspace import Workspace
+
+if TYPE_CHECKING:
+    from core.presets import Preset
 
 
 class GoalPicker(ModalScreen[str | None]):
@@ -36,6 +39,7 @@ class GoalPicker(ModalScreen[str | None]):
         super().__init__()
         self.ws = ws
         self.current = current
+        self._presets: dict[str, Preset] | None = None
 
     def compose(self) -> ComposeResult:
         goals = list_goals(self.ws)
@@ -72,13 +76,17 @@ class GoalPicker(ModalScreen[str | None]):
             now = goal_list.highlighted if goal_list.highlighted is not None else -delta
             goal_list.highlighted = max(0, min(goal_list.option_count - 1, now + delta))
 
-    def _preset(self, name: str) -> Any:
-        from core.presets import matching_preset
+    def _preset(self, name: str) -> "Preset | None":
+        """The preset a new goal of this name takes; the env's presets are read once, not on
+        every key typed."""
+        if self._presets is None:
+            from core.presets import presets_for
 
-        try:
-            return matching_preset(self.ws.env_id, name) if name else None
-        except PrimerError:  # a damaged preset file proposes nothing
-            return None
+            try:
+                self._presets = presets_for(self.ws.env_id)
+            except PrimerError:  # a damaged preset file proposes nothing
+                self._presets = {}
+        return self._presets.get(name)
 
     @on(Input.Changed)
     def propose(self, event: Input.Changed) -> None:

@@ -13,7 +13,7 @@ from textual.screen import ModalScreen
 from textual.widgets import Checkbox, Input, Label, Static
 
 from core.errors import PrimerError
-from core.goals import Goal, get_goal, obs_width, parse_ignore, set_goal_settings
+from core.goals import Goal, default_absorbing, get_goal, obs_width, parse_ignore, set_goal_settings
 from core.workspace import Workspace
 
 
@@ -50,7 +50,7 @@ class GoalSettingsModal(ModalScreen[Goal | None]):
         ignore = parse_ignore(self.query_one(Input).value, obs_width(self.ws))
         wanted = self.query_one(Checkbox).value
         # Stored as "unset" when it is what the features give anyway, as for a goal made bare.
-        absorbing = None if wanted == (self.goal.features == "obs+action") else wanted
+        absorbing = None if wanted == default_absorbing(self.goal.features) else wanted
         return set_goal_settings(self.ws, self.goal.name, ignore=ignore, absorbing=absorbing)
 
     @on(Input.Submitted)

@@ -385,12 +385,7 @@ class LabelScreen(PrimerScreen[None]):
         self._apply(positive)
         # A frame reached with `s` is one of the suggestions: labelling it goes on to the next,
         # so following the suggestions is one key a frame.
-        if (
-            single
-            and self.following == here
-            and (self.episode_id, self.step) == here
-            and here[1] in self.labels
-        ):
+        if single and self.following == here and here[1] in self.labels:
             self.action_suggested()
 
     def action_unlabel(self) -> None:
