@@ -21,8 +21,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from core.envkits.lunarlander import landed
 from core.evaluate import EvalConfig, cluster_ci, hold_window
-from core.lunar import landed
 from core.policy_store import read_sb3_zip
 from core.presets import load_preset
 from core.stats import wilson

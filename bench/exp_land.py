@@ -23,7 +23,7 @@ from bench._workspace import copy_demonstrated
 from core.evaluate import EvalConfig, evaluate, run_episodes
 from core.jobs import submit, wait_job
 from core.ppo import make_vec_env, ppo_kwargs
-from core.preference_job import land_ppo_config
+from core.preference_job import task_ppo_config
 from core.reward_model import RewardConfig, train_reward_model
 from core.stats import wilson
 
@@ -52,7 +52,10 @@ def main() -> None:
     args = ap.parse_args()
     ws = copy_demonstrated(args.base, args.out)
     cfg = replace(
-        land_ppo_config(), seed=args.seed, absorbing=not args.no_absorbing, demo_starts=args.demo_starts
+        task_ppo_config(ws.env_id),
+        seed=args.seed,
+        absorbing=not args.no_absorbing,
+        demo_starts=args.demo_starts,
     )
     t0 = time.monotonic()
     if args.true_reward:

@@ -3,7 +3,8 @@
 The data are the demonstrated steps (the chosen previews' observations and
 actions, after each demonstration's start). The policy is an SB3 PPO policy
 (`MlpPolicy`, the same network as every primitive) trained by cross-entropy on
-those actions, so it exports, records and evaluates like any primitive, and a
+those actions (the log-likelihood of each: cross-entropy for discrete actions, the
+Gaussian's for continuous ones), so it exports, records and evaluates like any primitive, and a
 PPO job can start from its weights.
 """
 
@@ -35,7 +36,12 @@ def demo_dataset(ws: Workspace) -> tuple[np.ndarray, np.ndarray, int]:
         n += 1
     if not xs:
         raise PrimerError("no demonstrations to clone yet: `primer demo`")
-    return np.concatenate(xs).astype(np.float32), np.concatenate(ys).astype(np.int64), n
+    ys_all = np.concatenate(ys)
+    return (
+        np.concatenate(xs).astype(np.float32),
+        ys_all.astype(np.int64 if ys_all.dtype.kind in "iu" else np.float32),
+        n,
+    )
 
 
 def bc_model(ws: Workspace, obs: np.ndarray, actions: np.ndarray, cfg: PPOConfig, epochs: int = 30) -> PPO:
@@ -68,7 +74,10 @@ def train_bc(ws: Workspace, name: str, epochs: int = 30, seed: int = 0) -> Primi
     model = bc_model(ws, obs, actions, cfg, epochs)
     with torch.no_grad():
         dist: Any = model.policy.get_distribution(torch.as_tensor(obs)).distribution
-        acc = float((dist.probs.argmax(dim=1).numpy() == actions).mean())
+        if hasattr(dist, "probs"):
+            fit = {"train_accuracy": float((dist.probs.argmax(dim=1).numpy() == actions).mean())}
+        else:  # continuous: how far the most likely action is from the demonstrated one
+            fit = {"train_mse": float(((dist.mean.numpy() - actions) ** 2).mean())}
     return register_primitive(
         ws,
         model,
@@ -83,7 +92,7 @@ def train_bc(ws: Workspace, name: str, epochs: int = 30, seed: int = 0) -> Primi
                 "seed": seed,
                 "steps": len(obs),
                 "demonstrations": demos,
-                "train_accuracy": acc,
+                **fit,
             }
         },
         steps=0,

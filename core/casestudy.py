@@ -59,7 +59,7 @@ class CaseStudyConfig:
     judge_pairs: int = 50
     """Learner segment pairs the scripted judge compares between rounds (human effort, counted):
     200 in all over 5 rounds. With half the training episodes started along the demonstrations
-    (`land_ppo_config`) they were enough where 800 had been needed (docs/land.md J1)."""
+    (`task_ppo_config`) they were enough where 800 had been needed (docs/land.md J1)."""
     eval_episodes: int = 100
     validation_episodes: int = 20
     """Validation episodes a round of `land` is judged by (the best round is kept)."""
@@ -255,13 +255,13 @@ class CaseStudy:
             "demonstrations",
             t0,
             demonstrations=len(demos),
-            landed=sum(d.landed for d in demos),
+            succeeded=sum(d.success for d in demos),
             choices=sum(d.choices for d in demos),
             comparisons=len(list_comparisons(self.ws, ("demo",))),
         )
 
     def land(self) -> None:
-        from core.preference_job import land_ppo_config, submit_reward_primitive
+        from core.preference_job import submit_reward_primitive, task_ppo_config
         from core.reward_model import (
             RewardConfig,
             get_reward_model_info,
@@ -277,7 +277,9 @@ class CaseStudy:
             train_reward_model(self.ws, "land", rcfg)
         first = get_reward_model_info(self.ws, "land", 1)
         if "land" not in {p.name for p in list_primitives(self.ws)}:
-            ppo = PPOConfig.from_json(replace(land_ppo_config(), seed=self.cfg.seed).to_json() | self.cfg.ppo)
+            ppo = PPOConfig.from_json(
+                replace(task_ppo_config(self.ws.env_id), seed=self.cfg.seed).to_json() | self.cfg.ppo
+            )
             job = ensure_job(
                 self.ws,
                 "land",
@@ -322,8 +324,8 @@ class CaseStudy:
             self.progress(f"evaluate {name}", 0, 1)
             r = evaluate_both(self.ws, name, EvalConfig(episodes=self.cfg.eval_episodes))
             out[name] = {
-                "landing": r["landing"],
-                "landing_sampled": r["sampled"]["landing"],
+                "success": r["success"],
+                "success_sampled": r["sampled"]["success"],
                 "return": r["return"],
                 "episode_length": r["episode_length"],
             }

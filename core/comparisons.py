@@ -21,12 +21,15 @@ from pathlib import Path
 from typing import Any, TypeGuard
 
 import numpy as np
+from gymnasium import spaces
 
+from core.envs import action_space_of, as_actions
 from core.errors import PrimerError
 from core.fileio import atomic_writer, check_output
 from core.goals import check_text
 from core.jsonl import read_jsonl
 from core.previews import Segment
+from core.replay import env_action
 from core.workspace import Workspace, read_npz, write_npz_atomic
 
 SOURCES = ("demo", "judge", "rule")
@@ -65,7 +68,9 @@ class Comparison:
 
 def segment_arrays(key: str, seg: Segment) -> dict[str, np.ndarray]:
     return {
-        f"{key}prefix": np.asarray(seg.prefix, dtype=np.int64),
+        f"{key}prefix": np.asarray(
+            seg.prefix, dtype=np.float32 if seg.actions.dtype.kind == "f" else np.int64
+        ),
         f"{key}actions": np.asarray(seg.actions),
         f"{key}observations": np.asarray(seg.observations, dtype=np.float32),
         f"{key}rewards": np.asarray(seg.rewards, dtype=np.float64),
@@ -323,8 +328,9 @@ def _parse_segment(ws: Workspace, raw: Any, where: str) -> Segment:
     label = raw.get("label", "imported")
     try:
         check_text(label, "'label'", 200)
-        prefix = _ints(raw.get("prefix"), "prefix")
-        actions = _ints(raw.get("actions"), "actions")
+        space = action_space_of(ws.env_id, ws.env_kwargs)
+        prefix = _actions(raw.get("prefix"), "prefix", space)
+        actions = _actions(raw.get("actions"), "actions", space)
         obs = np.asarray(raw["observations"], dtype=np.float32)
         rewards = np.asarray(raw["rewards"], dtype=np.float64).reshape(-1)
     except PrimerError as exc:
@@ -357,10 +363,26 @@ def _is_int(x: Any) -> TypeGuard[int]:
     return isinstance(x, int) and not isinstance(x, bool)
 
 
-def _ints(raw: Any, key: str) -> np.ndarray:
+def _actions(raw: Any, key: str, space: Any) -> np.ndarray:
+    """A JSON list of actions: integers for a discrete env, rows of finite numbers of the
+    action space's shape for a continuous one (the values are checked on replay)."""
+    if not isinstance(space, spaces.Discrete):
+        if not isinstance(raw, list):
+            raise PrimerError(f"{key!r} must be a list of actions")
+        try:
+            arr = np.asarray(raw, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise PrimerError(f"{key!r} must be a list of actions of shape {space.shape}") from None
+        if arr.shape[1:] != space.shape or (len(raw) == 0 and arr.ndim != 1) or not np.isfinite(arr).all():
+            raise PrimerError(f"{key!r} must be a list of finite actions of shape {space.shape}")
+        return as_actions(arr, space)
     if not isinstance(raw, list) or not all(_is_int(a) and -(2**62) < a < 2**62 for a in raw):
         raise PrimerError(f"{key!r} must be a list of integer actions")
     return np.asarray(raw, dtype=np.int64).reshape(-1)
+
+
+def _allowed(space: Any, a: np.ndarray) -> bool:
+    return bool(space.contains(env_action(np.asarray(a, dtype=space.dtype))))
 
 
 def _replay(ws: Workspace, seg: Segment, where: str) -> Segment:
@@ -371,9 +393,9 @@ def _replay(ws: Workspace, seg: Segment, where: str) -> Segment:
     try:
         obs, _ = env.reset(seed=seg.seed)
         for t, a in enumerate(seg.prefix):
-            if not env.action_space.contains(int(a)):
-                raise PrimerError(f"{where}: prefix action {int(a)} at step {t} is not in {env.action_space}")
-            obs, _, term, trunc, _ = env.step(int(a))
+            if not _allowed(env.action_space, a):
+                raise PrimerError(f"{where}: prefix action {a} at step {t} is not in {env.action_space}")
+            obs, _, term, trunc, _ = env.step(env_action(a))
             if term or trunc:
                 raise PrimerError(f"{where}: the episode ends at step {t} of the prefix")
         observations, rewards = [np.asarray(obs, dtype=np.float32)], []
@@ -381,9 +403,9 @@ def _replay(ws: Workspace, seg: Segment, where: str) -> Segment:
         for t, a in enumerate(seg.actions):
             if term or trunc:
                 raise PrimerError(f"{where}: the episode ends before step {t} of the segment")
-            if not env.action_space.contains(int(a)):
-                raise PrimerError(f"{where}: action {int(a)} at step {t} is not in {env.action_space}")
-            obs, r, term, trunc, _ = env.step(int(a))
+            if not _allowed(env.action_space, a):
+                raise PrimerError(f"{where}: action {a} at step {t} is not in {env.action_space}")
+            obs, r, term, trunc, _ = env.step(env_action(a))
             observations.append(np.asarray(obs, dtype=np.float32))
             rewards.append(float(r))
     finally:

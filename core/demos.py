@@ -20,6 +20,7 @@ import numpy as np
 
 from core.comparisons import insert_comparison, insert_segment, load_segment, segment_arrays
 from core.effort import CHOICES, SECONDS, log_effort
+from core.envs import action_space_of, as_actions
 from core.episodes import get_episode, load_rollout, store_episode
 from core.errors import PrimerError
 from core.labels import PERSON
@@ -43,7 +44,7 @@ class DemoInfo:
     episode_id: int | None
     choices: int
     ret: float
-    landed: bool
+    success: bool
     seconds: float
     created_at: float
 
@@ -61,7 +62,7 @@ class DemoInfo:
             "episode": self.episode_id,
             "choices": self.choices,
             "return": self.ret,
-            "landed": self.landed,
+            "success": self.success,
             "seconds": self.seconds,
         }
 
@@ -81,7 +82,7 @@ def _info(r: Any) -> DemoInfo:
         episode_id=r["episode_id"],
         choices=r["choices"],
         ret=r["return"],
-        landed=bool(r["landed"]),
+        success=bool(r["success"]),
         seconds=r["seconds"],
         created_at=r["created_at"],
     )
@@ -117,7 +118,8 @@ class DemoSession:
         if not menu:
             raise PrimerError("the menu is empty")
         self.ws, self.menu, self.segment, self.who = ws, menu, segment, who
-        prefix = np.zeros(0, dtype=np.int64)
+        space = action_space_of(ws.env_id, ws.env_kwargs)
+        prefix = as_actions([], space)
         start_episode = None
         if start is not None:
             start_episode, step = start
@@ -125,7 +127,7 @@ class DemoSession:
             if not 0 <= step < info.length:
                 raise PrimerError(f"step {step} is not a state to continue from in episode {start_episode}")
             ro = load_rollout(ws, start_episode)
-            seed, prefix = ro.seed, np.asarray(ro.actions[:step], dtype=np.int64)
+            seed, prefix = ro.seed, as_actions(ro.actions[:step], space)
         if seed is None:
             from core.episodes import next_seed
 
@@ -140,7 +142,7 @@ class DemoSession:
         self.draw = 0
         self.ret = 0.0
         self.done = False
-        self.landed = False
+        self.success = False
         self.current: list[Segment] = []
         self.shown_at = 0.0
         self.seconds = 0.0
@@ -205,7 +207,7 @@ class DemoSession:
         self.ret += chosen.ret
         self.seconds += seconds
         self.done = chosen.ended
-        self.landed = chosen.landed
+        self.success = chosen.success
         with self.ws.removed_on_failure(rel), self.ws.transaction() as db:
             ids = [
                 insert_segment(db, seg, rel, f"o{i}_", self.id, self.decision, i)
@@ -217,9 +219,9 @@ class DemoSession:
                         db, ids[option], seg_id, "demo", self.who, seconds, self.id, self.decision
                     )
             db.execute(
-                "UPDATE demonstrations SET choices = choices + 1, return = ?, seconds = ?, landed = ?"
+                "UPDATE demonstrations SET choices = choices + 1, return = ?, seconds = ?, success = ?"
                 " WHERE id = ?",
-                (self.ret, self.seconds, int(self.landed), self.id),
+                (self.ret, self.seconds, int(self.success), self.id),
             )
         log_effort(self.ws, CHOICES, 1, source=self.who, context="demo")
         log_effort(self.ws, SECONDS, seconds, source=self.who, context="demo")
@@ -315,9 +317,10 @@ def demo_actions(ws: Workspace, demo_id: int) -> np.ndarray:
     chosen = _chosen(ws, demo_id)
     if not chosen:
         demo = get_demo(ws, demo_id)
+        space = action_space_of(ws.env_id, ws.env_kwargs)
         if demo.start_episode is None:
-            return np.zeros(0, dtype=np.int64)
-        return np.asarray(load_rollout(ws, demo.start_episode).actions[: demo.start_step], dtype=np.int64)
+            return as_actions([], space)
+        return as_actions(load_rollout(ws, demo.start_episode).actions[: demo.start_step], space)
     return load_segment(ws, int(chosen[-1]["id"])).end_prefix
 
 

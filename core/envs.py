@@ -85,3 +85,36 @@ def validate_env(env_id: str, kwargs: dict[str, Any] | None = None) -> EnvInfo:
         return EnvInfo(env_id, tuple(obs_space.shape), kind, n, steps)
     finally:
         env.close()
+
+
+_SPACES: dict[tuple[str, str], spaces.Space[Any]] = {}
+
+
+def action_space_of(env_id: str, kwargs: dict[str, Any] | None = None) -> spaces.Space[Any]:
+    """The env's action space (made once per id and settings)."""
+    import json
+
+    key = (env_id, json.dumps(kwargs or {}, sort_keys=True))
+    if key not in _SPACES:
+        env = make_env(env_id, kwargs)
+        _SPACES[key] = env.action_space
+        env.close()
+    return _SPACES[key]
+
+
+def as_actions(actions: Any, space: spaces.Space[Any]) -> np.ndarray:
+    """Actions as stored: one int64 per step for Discrete, float32 rows for Box (also when
+    there are none, so an empty prefix still joins with the steps after it)."""
+    if isinstance(space, spaces.Discrete):
+        return np.asarray(actions, dtype=np.int64).reshape(-1)
+    shape = space.shape or ()
+    return np.asarray(actions, dtype=np.float32).reshape(-1, *shape)
+
+
+def join_actions(first: np.ndarray, then: np.ndarray) -> np.ndarray:
+    """`first` then `then`, where either may be an empty array of the wrong shape."""
+    if len(first) == 0:
+        return np.array(then)
+    if len(then) == 0:
+        return np.array(first)
+    return np.concatenate([first, then])

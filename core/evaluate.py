@@ -12,13 +12,14 @@ from typing import Any
 import numpy as np
 
 from core.discriminator import load_discriminator
-from core.envs import make_env
+from core.envkits import kit_for
+from core.envs import action_space_of, as_actions, make_env
 from core.errors import PrimerError
 from core.goals import get_goal
-from core.lunar import is_lunar_lander, landed
 from core.ppo import EVAL_SEED_BASE
 from core.presets import load_preset
 from core.primitives import load_policy
+from core.replay import env_action
 from core.stats import mean_ci, wilson
 from core.workspace import Workspace
 
@@ -38,11 +39,14 @@ class EvalConfig:
 
 
 def run_episodes(ws: Workspace, policy: Any, cfg: EvalConfig) -> list[dict[str, Any]]:
-    """Roll out `cfg.episodes` episodes in lockstep; per episode obs, actions, return, landed."""
+    """Roll out `cfg.episodes` episodes in lockstep; per episode obs, actions, return, and
+    success (True, False, or None where the env's kit cannot tell)."""
+    kit = kit_for(ws.env_id)
+    space = action_space_of(ws.env_id, ws.env_kwargs)
     envs = [make_env(ws.env_id, ws.env_kwargs) for _ in range(cfg.episodes)]
     obs = [env.reset(seed=cfg.seed + i)[0] for i, env in enumerate(envs)]
     out: list[dict[str, Any]] = [
-        {"seed": cfg.seed + i, "obs": [o], "actions": [], "rewards": [], "return": 0.0, "landed": False}
+        {"seed": cfg.seed + i, "obs": [o], "actions": [], "rewards": [], "return": 0.0, "success": None}
         for i, o in enumerate(obs)
     ]
     active = list(range(len(envs)))
@@ -51,15 +55,16 @@ def run_episodes(ws: Workspace, policy: Any, cfg: EvalConfig) -> list[dict[str, 
         acts = policy.act_batch(np.stack([obs[i] for i in active]))
         still = []
         for i, a in zip(active, acts, strict=True):
-            o, r, term, trunc, _ = envs[i].step(int(a))
+            a = env_action(a)
+            o, r, term, trunc, info = envs[i].step(a)
             ep = out[i]
-            ep["actions"].append(int(a))
+            ep["actions"].append(a)
             ep["obs"].append(o)
             ep["rewards"].append(float(r))
             ep["return"] += float(r)
             obs[i] = o
             if term or trunc:
-                ep["landed"] = landed(envs[i], term, o)
+                ep["success"] = kit.success(envs[i], o, float(r), bool(term), info)
                 ep["terminated"] = bool(term)
                 ep["length"] = len(ep["actions"])
             else:
@@ -67,6 +72,8 @@ def run_episodes(ws: Workspace, policy: Any, cfg: EvalConfig) -> list[dict[str, 
         active = still
     for env in envs:
         env.close()
+    for ep in out:
+        ep["actions"] = as_actions(ep["actions"], space)
     return out
 
 
@@ -102,11 +109,18 @@ def _evaluate(ws: Workspace, name: str, cfg: EvalConfig) -> dict[str, Any]:
         goal = get_goal(ws, goal_name)
         report["goal"] = goal_name
         report.update(_goal_scores(ws, goal_name, goal.features, goal.preset, episodes, cfg))
-    if is_lunar_lander(ws.env_id):
-        k = sum(e["landed"] for e in episodes)
-        lo, hi = wilson(k, cfg.episodes)
-        report["landing"] = {"rate": k / cfg.episodes, "landed": k, "ci95": [lo, hi]}
+    report.update(success_report(ws.env_id, episodes))
     return report
+
+
+def success_report(env_id: str, episodes: list[dict[str, Any]]) -> dict[str, Any]:
+    """`{"success": {rate, count, ci95, name}}` where the env's kit judges success (an episode
+    it cannot judge counts as no success), else nothing."""
+    if all(e["success"] is None for e in episodes):
+        return {}
+    k, n = sum(bool(e["success"]) for e in episodes), len(episodes)
+    lo, hi = wilson(k, n)
+    return {"success": {"rate": k / n, "count": k, "ci95": [lo, hi], "name": kit_for(env_id).success_name}}
 
 
 def evaluate_both(ws: Workspace, name: str, cfg: EvalConfig | None = None) -> dict[str, Any]:
@@ -132,7 +146,9 @@ def hold_window(e: dict[str, Any], cfg: EvalConfig, with_action: bool) -> tuple[
     """Observations and actions of episode `e` at the steps a hold rate counts."""
     last = len(e["actions"]) if with_action else len(e["obs"])
     steps = np.arange(cfg.warmup, min(cfg.horizon, last))
-    return np.asarray(e["obs"])[steps], np.asarray(e["actions"] + [0])[steps]
+    acts = np.asarray(e["actions"])
+    padded = np.concatenate([acts, np.zeros((1, *acts.shape[1:]), dtype=acts.dtype)])
+    return np.asarray(e["obs"])[steps], padded[steps]
 
 
 def _goal_scores(

@@ -59,4 +59,21 @@ def _read(path: Path, primitive_id: int) -> dict[str, Any] | None:
         record: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError):
         return None  # absent, or cut short: evaluate again
-    return record if record.get("primitive_id") == primitive_id else None
+    if record.get("primitive_id") != primitive_id:
+        return None
+    return upgraded(record)
+
+
+def upgraded(report: dict[str, Any]) -> dict[str, Any]:
+    """A report stored before success had its own name (LunarLander's `landing`) in today's shape."""
+    old = report.pop("landing", None)
+    if isinstance(old, dict) and "success" not in report:
+        report["success"] = {
+            "rate": old.get("rate"),
+            "count": old.get("landed"),
+            "ci95": old.get("ci95"),
+            "name": "landing",
+        }
+    if isinstance(report.get("sampled"), dict):
+        upgraded(report["sampled"])
+    return report

@@ -5,9 +5,9 @@ little about the states PPO visits on its way (docs/method.md); each round of a
 preference job therefore rolls out the learner, cuts its episodes into
 segments, and asks a judge which of two segments is better. The scripted judge
 stands in for a person watching both clips: the one with the higher env return
-wins, a landing between the flags counts `landing_bonus` more (as the scripted
-demonstrator values it). Its comparisons have source `judge` and count as
-human effort.
+wins, and a segment that ends its episode in a success (the env kit's judgement)
+counts `success_bonus` more (as the scripted demonstrator values it). Its
+comparisons have source `judge` and count as human effort.
 """
 
 from dataclasses import dataclass
@@ -34,7 +34,7 @@ def learner_segments(
     runs = run_episodes(ws, policy, EvalConfig(episodes=episodes, seed=seed))
     segs: list[Segment] = []
     for e in runs:
-        acts = np.asarray(e["actions"], dtype=np.int64)
+        acts = np.asarray(e["actions"])
         obs = np.asarray(e["obs"], dtype=np.float32)
         rewards = np.asarray(e["rewards"], dtype=np.float64)
         for start in range(0, len(acts), length):
@@ -51,7 +51,7 @@ def learner_segments(
                     terminated=last and bool(e["terminated"]),
                     truncated=last and not bool(e["terminated"]),
                     label="learner",
-                    landed=last and bool(e["landed"]),
+                    success=last and bool(e["success"]),
                 )
             )
     return segs, runs
@@ -61,8 +61,8 @@ def learner_segments(
 class Teacher:
     """How the scripted judge answers, after B-Pref's simulated teachers (Lee et al. 2021)."""
 
-    landing_bonus: float = 200.0
-    """Value of a segment that ends in a landing between the flags, on top of its return."""
+    success_bonus: float = 200.0
+    """Value of a segment that ends its episode in a success, on top of its return."""
     mistake: float = 0.0
     """Chance of giving the wrong answer (1 inverts every answer)."""
     discount: float = 1.0
@@ -77,25 +77,25 @@ class Teacher:
     def value(self, seg: Segment) -> float:
         r = np.asarray(seg.rewards, dtype=np.float64)
         weights = self.discount ** np.arange(len(r) - 1, -1, -1)
-        return float((weights * r).sum()) + (self.landing_bonus if seg.landed else 0.0)
+        return float((weights * r).sum()) + (self.success_bonus if seg.success else 0.0)
 
 
-def judge_value(seg: Segment, landing_bonus: float) -> float:
-    return Teacher(landing_bonus).value(seg)
+def judge_value(seg: Segment, success_bonus: float) -> float:
+    return Teacher(success_bonus).value(seg)
 
 
 def judge(
     segments: list[Segment],
     pairs: int,
     rng: np.random.Generator,
-    landing_bonus: float = 200.0,
+    success_bonus: float = 200.0,
     choose: Any = None,
     teacher: Teacher | None = None,
 ) -> list[tuple[Segment, Segment]]:
     """`pairs` judged (better, worse) pairs; `choose(candidates)` orders the pairs to show
     (default: at random); pairs the teacher skips are not answered. Mistakes draw from a
     generator of their own, so a mistake rate changes answers, never which pairs are shown."""
-    teacher = teacher or Teacher(landing_bonus)
+    teacher = teacher or Teacher(success_bonus)
     candidates = [(int(i), int(j)) for i, j in rng.integers(0, len(segments), size=(pairs * 4, 2)) if i != j]
     # Drawn after the candidates, and only when needed: a perfect judge's stream stays as it was.
     mistakes = np.random.default_rng(int(rng.integers(2**62))) if teacher.mistake > 0 else None
@@ -120,8 +120,9 @@ def store_judged(ws: Workspace, judged: list[tuple[Segment, Segment]], who: str 
     return store_pairs(ws, judged, "judge", who)
 
 
-def landing_rate(runs: list[dict[str, Any]]) -> float:
-    return float(np.mean([e["landed"] for e in runs])) if runs else 0.0
+def success_rate(runs: list[dict[str, Any]]) -> float:
+    """The fraction of `runs` that ended in a success (0 where the env's kit cannot tell)."""
+    return float(np.mean([bool(e["success"]) for e in runs])) if runs else 0.0
 
 
 RULE = "rule:demonstration-over-learner"

@@ -17,7 +17,6 @@ from PIL import Image
 from core.episodes import Rollout, load_rollout
 from core.errors import PrimerError
 from core.fileio import check_output, write_with
-from core.lunar import is_lunar_lander, lander_pixel
 from core.replay import ReplayEnv
 from core.workspace import Workspace
 
@@ -66,7 +65,10 @@ class FrameService:
     """Renders steps of a workspace's episodes, through a cache."""
 
     def __init__(self, ws: Workspace, cache: FrameCache | None = None) -> None:
+        from core.envkits import kit_for
+
         self.ws = ws
+        self.kit = kit_for(ws.env_id)
         self.cache = cache or FrameCache()
         self._replay: ReplayEnv | None = None
         self._rollouts: OrderedDict[int, Rollout] = OrderedDict()
@@ -124,8 +126,10 @@ class FrameService:
             self._replay = ReplayEnv(self.ws.env_id, self.ws.env_kwargs, render=True)
         self._replay.goto(episode_id, ro.seed, ro.actions, step)
         full = Image.fromarray(np.ascontiguousarray(self._replay.frame()))
-        if size != FULL and size[0] <= THUMB_MAX_WIDTH and is_lunar_lander(self.ws.env_id):
-            full = around(full, lander_pixel(ro.observations[step]))
+        if size != FULL and size[0] <= THUMB_MAX_WIDTH:
+            centre = self.kit.focus(ro.observations[step])
+            if centre is not None:
+                full = around(full, centre)
         img = full if size == FULL else fit(full, size)
         self.cache.put((episode_id, step, size), img)
         return img
@@ -143,7 +147,7 @@ def _nbytes(img: Image.Image) -> int:
 
 THUMB_MAX_WIDTH = 160
 """Pictures at most this wide are thumbnails: for an env whose kit knows where the action is
-(LunarLander: the lander), they show the part of the frame around it, zoomed in."""
+(`EnvKit.focus`), they show the part of the frame around it, zoomed in."""
 THUMB_ZOOM = 2.0
 
 

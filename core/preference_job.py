@@ -5,7 +5,7 @@ model; then, if feedback is on, rolls out the learner, has the scripted judge
 compare `judge_pairs` pairs of its segments (`core.feedback`), refits the
 reward model on every enabled source, and swaps it into the running PPO. With
 `bc_init` PPO starts from a policy cloned from the demonstrations. Each
-round logs the reward model's held-out accuracy and the policy's landing rate
+round logs the reward model's held-out accuracy and the policy's success rate
 on validation seeds; the round whose policy did best there is the one kept
 (a person would keep the round that looked best). A resumed job continues
 after its last finished round.
@@ -35,6 +35,7 @@ from core.feedback import (
     rule_pairs,
     store_judged,
     store_pairs,
+    success_rate,
 )
 from core.jobs import Job, submit
 from core.policy_store import load_ppo, save_policy
@@ -50,11 +51,15 @@ if TYPE_CHECKING:
     from core.jobrunner import JobContext
 
 
-def land_ppo_config() -> PPOConfig:
-    """rl-zoo's LunarLander settings: a whole task, with the 1M-step budget they are tuned for;
-    half the training episodes start along the demonstrations (with 200 judged pairs in all,
-    `land` landed 100/100 with them and never left the hover without them: docs/land.md J0, J1)."""
-    return replace(PPOConfig(), n_steps=1024, absorbing=True, demo_starts=0.5)
+def task_ppo_config(env_id: str) -> PPOConfig:
+    """PPO settings of a primitive trained on a learned reward: the env kit's (`EnvKit.task_ppo`).
+    The generic ones are a whole task's: rl-zoo's 1,024-step rollouts, an absorbing end, and
+    half the training episodes started along the demonstrations (with 200 judged pairs in all,
+    LunarLander's `land` landed 100/100 with them and never left the hover without them:
+    docs/land.md J0, J1)."""
+    from core.envkits import kit_for
+
+    return PPOConfig.from_json(PPOConfig().to_json() | kit_for(env_id).task_ppo())
 
 
 def has_demonstrations(ws: Workspace) -> bool:
@@ -81,7 +86,7 @@ def submit_reward_primitive(
     if extra.get("query", "random") not in QUERIES:
         raise PrimerError(f"the judge's pairs are chosen by {' or '.join(QUERIES)}, not {extra['query']!r}")
     info = get_reward_model_info(ws, reward)
-    cfg = cfg or land_ppo_config()
+    cfg = cfg or task_ppo_config(ws.env_id)
     if (bc_init or cfg.demo_starts) and not has_demonstrations(ws):
         raise PrimerError(
             "starting from cloning or along the demonstrations needs a demonstration: `primer demo`"
@@ -116,7 +121,7 @@ def submit_true_reward_primitive(
         "true_reward": True,
         "steps": steps,
         "rounds": rounds,
-        "ppo": (cfg or land_ppo_config()).to_json(),
+        "ppo": (cfg or task_ppo_config(ws.env_id)).to_json(),
         **extra,
     }
     return submit(ws, "preference", name, conf, total=steps)
@@ -135,7 +140,7 @@ def run_preference_job(ctx: "JobContext") -> dict[str, Any]:
     val_episodes = int(conf.get("validation_episodes", 20))
     query = str(conf.get("query", "random"))
     teacher = Teacher(**conf.get("teacher", {}))
-    stop_at = conf.get("stop_at")  # stop after a round whose validation landing reaches it (None: never)
+    stop_at = conf.get("stop_at")  # stop after a round whose validation success reaches it (None: never)
     true_reward = bool(conf.get("true_reward"))
     name = str(conf.get("reward", ""))
     info = None if true_reward else get_reward_model_info(ctx.ws, name, conf.get("reward_version"))
@@ -156,6 +161,8 @@ def run_preference_job(ctx: "JobContext") -> dict[str, Any]:
     tb = str(ctx.dir / "tensorboard")
     if state_path.exists():
         state = json.loads(state_path.read_text())
+        for old in state["rounds"]:  # rounds written before success had its own name
+            old.setdefault("success", old.pop("landing", 0.0))
         if info is not None:
             info = get_reward_model_info(ctx.ws, name, state["reward_version"])
             venv.disc = load_reward_model(ctx.ws, name, info.version)
@@ -189,13 +196,13 @@ def run_preference_job(ctx: "JobContext") -> dict[str, Any]:
             "steps": int(model.num_timesteps),
             "reward_version": info.version if info else None,
             "reward_accuracy": info.metrics.get("accuracy") if info else None,
-            "landing": float(np.mean([e["landed"] for e in val])),
+            "success": success_rate(val),
             "return": float(np.mean([e["return"] for e in val])),
             "episode_length": float(np.mean([len(e["actions"]) for e in val])),
         }
         save_policy(model, ctx.dir / f"round-{r + 1}", optimizer=True)
-        # A person watching the rounds stops once the validation episodes land well enough.
-        reached = stop_at is not None and row["landing"] >= stop_at
+        # A person watching the rounds stops once the validation episodes succeed often enough.
+        reached = stop_at is not None and row["success"] >= stop_at
         if info is not None and (pairs or rules) and r < rounds - 1 and not reached:
             sampled = PrimitivePolicy(model, conf["primitive"], deterministic=False)
             sampled.reset(cfg.seed * 1000 + r)
@@ -222,7 +229,7 @@ def run_preference_job(ctx: "JobContext") -> dict[str, Any]:
             break
     if ctx.cancel_requested:
         return {"steps": int(model.num_timesteps), "rounds": state["rounds"]}
-    best = max(state["rounds"], key=lambda x: (x["landing"], x["return"]))
+    best = max(state["rounds"], key=lambda x: (x["success"], x["return"]))
     kept = load_ppo(ctx.dir / f"round-{best['round']}", env=venv)
     seconds = time.monotonic() - t0 + float(conf.get("seconds_before", 0.0))
     prim = register_primitive(

@@ -20,9 +20,9 @@ from typing import Any, Protocol
 import numpy as np
 from gymnasium import spaces
 
-from core.envs import make_env
+from core.envkits import kit_for
+from core.envs import action_space_of, as_actions, join_actions, make_env
 from core.errors import PrimerError
-from core.lunar import action_name
 from core.replay import age_decorations, env_action
 from core.thumbs import Thumbnailer, thumbnailer_for
 from core.workspace import Workspace
@@ -86,7 +86,7 @@ def parse_menu(ws: Workspace, spec: str | list[str] | None) -> list[MenuItem]:
                 raise PrimerError(f"{p!r}: repeat takes an action number, e.g. repeat:0") from None
             if not isinstance(space, spaces.Discrete) or not space.contains(a):
                 raise PrimerError(f"{p!r}: {a} is not an action of {ws.env_id} ({space})")
-            items.append(MenuItem("repeat", action=a, action_name=action_name(ws.env_id, a) or ""))
+            items.append(MenuItem("repeat", action=a, action_name=kit_for(ws.env_id).action_name(a) or ""))
         else:
             get_primitive(ws, p)  # a clear error naming the known primitives
             items.append(MenuItem("primitive", name=p))
@@ -109,7 +109,8 @@ class Segment:
     truncated: bool
     label: str
     rng_seed: int | None = None
-    landed: bool = False
+    success: bool = False
+    """Whether the segment ends its episode with a success (the env kit's judgement)."""
     frames: np.ndarray | None = field(default=None, repr=False)
 
     @property
@@ -122,7 +123,7 @@ class Segment:
 
     @property
     def end_prefix(self) -> np.ndarray:
-        return np.concatenate([self.prefix, self.actions])
+        return join_actions(self.prefix, self.actions)
 
 
 def state_key(seed: int, prefix: np.ndarray) -> tuple[int, int, str]:
@@ -220,6 +221,8 @@ class PreviewRunner:
         self._thumbs: dict[int, Thumbnailer] = {}
         render = thumbnailer_for(self.env_id).needs_render_mode
         self.pool = EnvPool(self.env_id, self.env_kwargs, render=render)
+        self.kit = kit_for(self.env_id)
+        self.action_space = action_space_of(self.env_id, self.env_kwargs)
         self._pending: list[tuple[int, np.ndarray]] = []
 
     def thumbnailer(self, width: int) -> Thumbnailer:
@@ -237,8 +240,6 @@ class PreviewRunner:
     def preview(
         self, item: int, seed: int, prefix: np.ndarray, steps: int, rng_seed: int, thumb_width: int | None
     ) -> Segment:
-        from core.lunar import landed
-
         env, obs = self.pool.take(seed, prefix)
         spec = self.menu[item]
         policy = self.policies.get(item)
@@ -247,31 +248,32 @@ class PreviewRunner:
         thumbs = self.thumbnailer(thumb_width) if thumb_width else None
         frames = [thumbs.draw(env, None)] if thumbs else []
         acts, obs_list, rews = [], [np.asarray(obs)], []
-        term = trunc = False
+        term = trunc = success = False
         for _ in range(steps):
-            a = int(policy.act_batch(np.asarray(obs)[None])[0]) if policy is not None else spec.action
+            a = policy.act_batch(np.asarray(obs)[None])[0] if policy is not None else spec.action
             if self.pool.render:
                 age_decorations(env)
-            obs, r, term, trunc, _ = env.step(a)
+            obs, r, term, trunc, info = env.step(env_action(np.asarray(a)))
             acts.append(a)
             obs_list.append(np.asarray(obs))
             rews.append(float(r))
             if thumbs:
                 frames.append(thumbs.draw(env, a))
             if term or trunc:
+                success = bool(self.kit.success(env, obs, float(r), bool(term), info))
                 break
         seg = Segment(
             env_id=self.env_id,
             seed=int(seed),
-            prefix=np.asarray(prefix, dtype=np.int64),
-            actions=np.asarray(acts, dtype=np.int64),
+            prefix=np.asarray(prefix),
+            actions=as_actions(acts, self.action_space),
             observations=np.asarray(obs_list, dtype=np.float32),
             rewards=np.asarray(rews, dtype=np.float64),
             terminated=bool(term),
             truncated=bool(trunc),
             label=spec.label,
             rng_seed=int(rng_seed) if policy is not None else None,
-            landed=landed(env, bool(term), obs),
+            success=success,
             frames=np.stack(frames) if frames else None,
         )
         if seg.ended:

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from gymnasium import spaces
 from stable_baselines3 import PPO
 
 from core.envs import make_env
@@ -145,15 +146,27 @@ class PrimitivePolicy:
     def reset(self, seed: int) -> None:
         self.rng = np.random.default_rng(seed)
 
-    def probs(self, obs: np.ndarray) -> np.ndarray:
+    def _distribution(self, obs: np.ndarray) -> Any:
         with torch.no_grad():
             t = torch.as_tensor(np.asarray(obs, dtype=np.float32).reshape(len(obs), -1))
-            dist: Any = self.model.policy.get_distribution(t).distribution
-            if not hasattr(dist, "probs"):
-                raise PrimerError(f"primitive {self.name!r} does not have discrete actions")
-            return np.asarray(dist.probs.numpy(), dtype=np.float64)
+            return self.model.policy.get_distribution(t).distribution
+
+    def probs(self, obs: np.ndarray) -> np.ndarray:
+        dist = self._distribution(obs)
+        if not hasattr(dist, "probs"):
+            raise PrimerError(f"primitive {self.name!r} does not have discrete actions")
+        return np.asarray(dist.probs.numpy(), dtype=np.float64)
 
     def act_batch(self, obs: np.ndarray) -> np.ndarray:
+        """One action per row of `obs`: the most likely, or sampled with this policy's own RNG
+        (continuous actions clipped to the action space, as SB3 does before stepping)."""
+        space = self.model.action_space
+        if isinstance(space, spaces.Box):
+            dist = self._distribution(obs)
+            mean = np.asarray(dist.mean.numpy(), dtype=np.float64)
+            if not self.deterministic:
+                mean = mean + np.asarray(dist.stddev.numpy()) * self.rng.standard_normal(mean.shape)
+            return np.clip(mean, space.low, space.high).astype(np.float32)
         p = self.probs(obs)
         if self.deterministic:
             best: np.ndarray = p.argmax(axis=1)
@@ -163,7 +176,8 @@ class PrimitivePolicy:
         return sampled
 
     def act(self, obs: np.ndarray) -> Any:
-        return int(self.act_batch(np.asarray(obs)[None])[0])
+        a = self.act_batch(np.asarray(obs)[None])[0]
+        return int(a) if np.ndim(a) == 0 else a
 
 
 def env_spaces(ws: Workspace) -> Spaces:

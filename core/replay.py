@@ -15,19 +15,12 @@ from core.episodes import Rollout
 
 
 def age_decorations(env: Any) -> None:
-    """Do the state-changing part of a render without drawing.
+    """Do the state-changing part of a render without drawing (the env kit knows what that
+    is), so a replay that renders only its last step looks exactly like playback."""
+    from core.envkits import kit_for
 
-    LunarLander's flame particles age only inside `render()`. A replay that renders
-    just its last step would otherwise draw every particle of the flight at full
-    brightness; aging them per skipped step makes a jump look exactly like playback.
-    """
-    base = env.unwrapped
-    particles = getattr(base, "particles", None)
-    if particles is None or not hasattr(base, "_clean_particles"):
-        return
-    for p in particles:
-        p.ttl -= 0.15
-    base._clean_particles(False)
+    spec = getattr(env, "spec", None)
+    kit_for(spec.id if spec is not None else "").skip_render(env)
 
 
 class ReplayEnv:

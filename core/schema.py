@@ -5,7 +5,7 @@ workspace is created at version 1 and migrated forward, so new and upgraded
 workspaces go through the same statements. A newer version is refused.
 """
 
-SCHEMA_VERSION = 5
+SCHEMA_VERSION = 6
 APP_ID = "primer-workspace"
 TABLES = (
     "meta",
@@ -192,5 +192,8 @@ UPDATE goals SET absorbing = (
         AND json_type(p.config, '$.ppo.absorbing') IN ('true', 'false')
     ORDER BY p.id DESC LIMIT 1
 )
+""",
+    6: """
+ALTER TABLE demonstrations RENAME COLUMN landed TO success
 """,
 }

@@ -1,13 +1,15 @@
 """The scripted demonstrator: a stand-in for a person who sees where each preview is heading.
 
 A plan (`FILE:PLAN` in `data/presets/FILE.json`, e.g. `lunarlander:land`) names a
-controller and a bonus. A preview's value is its env return plus an estimate of
-what is still to come from its last state: the controller flown from there to
-the episode's end, plus the bonus if that end (or the preview's own) is a
-landing. With `depth` 2 the estimate first takes the best next menu item from
+controller of the env's kit and a bonus. A preview's value is its env return plus
+an estimate of what is still to come from its last state: the controller flown
+from there to the episode's end, plus the bonus if that end (or the preview's
+own) is a success. With `depth` 2 the estimate first takes the best next menu item from
 the preview's end, then the controller (greedy on the segment's own return
 hovers to the time limit; one level of look-ahead is fooled by noisy
-primitives). The demonstrator picks the preview of highest value.
+primitives). A plan without a controller looks ahead through menu items only, so
+any env can be demonstrated by script. The demonstrator picks the preview of
+highest value.
 """
 
 import math
@@ -20,29 +22,20 @@ import numpy as np
 
 from core.comparisons import list_comparisons
 from core.demos import DemoSession
+from core.envkits import kit_for
 from core.errors import PrimerError
-from core.lunar import landed
 from core.paths import PRESETS_DIR
 from core.presets import preset_file, read_preset_file
 from core.previews import MenuItem, PreviewRunner, Segment, rng_seed_for
 from core.workspace import Workspace
 
 
-def _lunar_heuristic(env: Any, obs: np.ndarray) -> int:
-    from gymnasium.envs.box2d.lunar_lander import heuristic
-
-    return int(heuristic(env.unwrapped, obs))  # type: ignore[no-untyped-call]
-
-
-CONTROLLERS: dict[str, Callable[[Any, np.ndarray], int]] = {"lunarlander-heuristic": _lunar_heuristic}
-
-
 @dataclass(frozen=True)
 class Plan:
     name: str
     env_id: str
-    controller: str
-    landing_bonus: float
+    controller: str | None
+    success_bonus: float
     depth: int
     description: str
 
@@ -62,10 +55,20 @@ def load_plan(name: str) -> Plan:
             for k in read_preset_file(p).get("plans", {})
         ]
         raise PrimerError(f"no plan {name!r} (plans: {', '.join(known) or 'none'})")
-    if not isinstance(spec, dict) or spec.get("controller") not in CONTROLLERS:
+    env_id = str(data.get("env_id", ""))
+    controllers = kit_for(env_id).controllers()
+    # No controller: the look-ahead is menu items only (any env can be demonstrated so).
+    if not isinstance(spec, dict) or (
+        spec.get("controller") is not None and spec["controller"] not in controllers
+    ):
         controller = spec.get("controller") if isinstance(spec, dict) else spec
-        raise PrimerError(f"plan {name!r}: unknown controller {controller!r}")
-    bonus, depth, about = spec.get("landing_bonus", 0.0), spec.get("depth", 1), spec.get("description", "")
+        have = ", ".join(controllers) or "none"
+        raise PrimerError(
+            f"plan {name!r}: unknown controller {controller!r} (the {env_id or 'generic'} kit has {have})"
+        )
+    # `landing_bonus` is the key's older name.
+    bonus = spec.get("success_bonus", spec.get("landing_bonus", 0.0))
+    depth, about = spec.get("depth", 1), spec.get("description", "")
     if (
         isinstance(bonus, bool)
         or not isinstance(bonus, int | float)
@@ -75,12 +78,12 @@ def load_plan(name: str) -> Plan:
         or not 1 <= depth <= 4
         or not isinstance(about, str)
     ):
-        raise PrimerError(f"plan {name!r}: landing_bonus must be a number, depth 1 to 4, description text")
+        raise PrimerError(f"plan {name!r}: success_bonus must be a number, depth 1 to 4, description text")
     return Plan(
         name=name,
-        env_id=str(data.get("env_id", "")),
-        controller=spec["controller"],
-        landing_bonus=float(bonus),
+        env_id=env_id,
+        controller=spec.get("controller"),
+        success_bonus=float(bonus),
         depth=depth,
         description=about,
     )
@@ -106,13 +109,14 @@ class ScriptedDemonstrator:
         self.mistake = mistake
         """Chance that a choice is another item than the best, drawn uniformly (a person's slip)."""
         self._slips = np.random.default_rng([seed, 15485863])
-        self.controller = CONTROLLERS[plan.controller]
+        self.kit = kit_for(plan.env_id)
+        self.controller = self.kit.controllers()[plan.controller] if plan.controller else None
         self.seed = seed
         self._calls = 0
 
     def value(self, seg: Segment, depth: int) -> float:
         if seg.ended:
-            return seg.ret + (self.plan.landing_bonus if seg.landed else 0.0)
+            return seg.ret + (self.plan.success_bonus if seg.success else 0.0)
         if depth <= 1:
             return seg.ret + self.rollout(seg)
         self._calls += 1
@@ -121,16 +125,20 @@ class ScriptedDemonstrator:
         return seg.ret + max(self.value(n, depth - 1) for n in nexts)
 
     def rollout(self, seg: Segment) -> float:
-        """The controller from the segment's end to the episode's end: its return plus the bonus."""
+        """The controller from the segment's end to the episode's end: its return plus the bonus
+        (nothing without a controller)."""
+        if self.controller is None:
+            return 0.0
         env, obs = self.runner.pool.take(seg.seed, seg.end_prefix)
-        total, term = 0.0, False
+        total = 0.0
         try:
             while True:
-                obs, r, term, trunc, _ = env.step(self.controller(env, obs))
+                obs, r, term, trunc, info = env.step(self.controller(env, obs))
                 total += float(r)
                 if term or trunc:
                     break
-            return total + (self.plan.landing_bonus if landed(env, bool(term), obs) else 0.0)
+            success = self.kit.success(env, obs, float(r), bool(term), info)
+            return total + (self.plan.success_bonus if success else 0.0)
         finally:
             env.close()
 
@@ -188,7 +196,7 @@ def run_scripted(
         "segment": segment,
         "menu": [m.label for m in menu],
         "episodes": episodes,
-        "landed": sum(d.landed for d in demos),
+        "succeeded": sum(d.success for d in demos),
         "choices": choices,
         "comparisons": sum(len(list_comparisons(ws, demo_id=d.id)) for d in demos),
         "seconds": round(time.monotonic() - t0, 1),

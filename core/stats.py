@@ -28,3 +28,9 @@ def mean_ci(values: Sequence[float]) -> tuple[float, float, float]:
     sd = math.sqrt(sum((v - m) ** 2 for v in values) / (n - 1))
     half = Z95 * sd / math.sqrt(n)
     return (m, m - half, m + half)
+
+
+def success_title(success: dict[str, object]) -> str:
+    """How a report's success rate is titled: "success", or the env kit's word ("landing success")."""
+    name = success.get("name") or "success"
+    return "success" if name == "success" else f"{name} success"

@@ -6,6 +6,7 @@ import sys
 from core.cli.output import emit_json
 from core.paths import resolve_workspace
 from core.progress import Progress
+from core.stats import success_title
 from core.workspace import Workspace
 
 STUDIES = ("lunarlander",)
@@ -52,9 +53,9 @@ def cmd_casestudy(args: argparse.Namespace) -> int:
         extra = ", ".join(f"{k} {v}" for k, v in p.items() if k not in ("phase", "seconds", "rounds"))
         print(f"{p['phase']:>22}: {p['seconds']:.0f}s  {extra}")
     for name in ("land", "bc"):
-        lnd, smp = report[name]["landing"], report[name]["landing_sampled"]
+        lnd, smp = report[name]["success"], report[name]["success_sampled"]
         print(
-            f"{name}: landing {lnd['rate']:.2f} [{lnd['ci95'][0]:.2f}, {lnd['ci95'][1]:.2f}]"
+            f"{name}: {success_title(lnd)} {lnd['rate']:.2f} [{lnd['ci95'][0]:.2f}, {lnd['ci95'][1]:.2f}]"
             f" on 100 unseen seeds with its most likely actions, {smp['rate']:.2f} sampling them"
         )
     print(f"wall time {report['wall_seconds']}s", file=sys.stderr)

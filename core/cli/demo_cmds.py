@@ -46,7 +46,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
                 emit_json(report)
             else:
                 print(
-                    f"{report['episodes']} demonstrations, {report['landed']} landed, "
+                    f"{report['episodes']} demonstrations, {report['succeeded']} succeeded, "
                     f"{report['choices']} choices, {report['comparisons']} comparisons, {report['seconds']} s"
                 )
             return 0
@@ -88,12 +88,12 @@ def cmd_demos(args: argparse.Namespace) -> int:
                         d.state,
                         d.choices,
                         f"{d.ret:.1f}",
-                        "yes" if d.landed else "",
+                        "yes" if d.success else "",
                         d.episode_id,
                     )
                     for d in demos
                 ],
-                ["id", "seed", "who", "state", "choices", "return", "landed", "episode"],
+                ["id", "seed", "who", "state", "choices", "return", "success", "episode"],
             )
         )
     return 0

@@ -12,6 +12,7 @@ from core.errors import PrimerError
 from core.jobs import Job, cancel_job, get_job, list_jobs, pump, read_events, resume_job, wait_job
 from core.ppo import DEFAULT_CANDIDATES, PPOConfig
 from core.progress import Progress
+from core.stats import success_title
 from core.workspace import Workspace
 
 # Modules that load torch or stable-baselines3 are imported inside the commands that use
@@ -206,11 +207,11 @@ def submit_goal_job(ws: Workspace, args: argparse.Namespace) -> Job:
 
 
 def submit_reward_job(ws: Workspace, args: argparse.Namespace) -> Job:
-    from core.preference_job import land_ppo_config, submit_reward_primitive
+    from core.preference_job import submit_reward_primitive, task_ppo_config
 
     if args.candidates is not None and args.candidates != 1:
         raise PrimerError("--candidates is for goal primitives; a reward job keeps its best round")
-    cfg = _ppo_config(args, land_ppo_config())
+    cfg = _ppo_config(args, task_ppo_config(ws.env_id))
     if args.demo_starts is not None:
         if not 0.0 <= args.demo_starts <= 1.0:
             raise PrimerError(f"--demo-starts is a fraction in [0, 1], not {args.demo_starts}")
@@ -324,9 +325,9 @@ def print_eval(name: str, report: dict[str, Any], how: str) -> None:
             f"  hold rate        {h['mean']:8.3f}  [{h['ci95'][0]:.3f}, {h['ci95'][1]:.3f}]  "
             f"({h['preset']}, steps {h['window'][0]}-{h['window'][1]})"
         )
-    if "landing" in report:
-        lnd = report["landing"]
-        print(f"  landing success  {lnd['rate']:8.3f}  [{lnd['ci95'][0]:.3f}, {lnd['ci95'][1]:.3f}]")
+    if "success" in report:
+        won = report["success"]
+        print(f"  {success_title(won):<16} {won['rate']:8.3f}  [{won['ci95'][0]:.3f}, {won['ci95'][1]:.3f}]")
 
 
 def cmd_export(args: argparse.Namespace) -> int:

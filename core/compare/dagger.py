@@ -17,6 +17,7 @@ import numpy as np
 
 from core.bc import bc_model
 from core.evaluate import EvalConfig, run_episodes
+from core.feedback import success_rate
 from core.ppo import PPOConfig
 from core.previews import PreviewRunner, Segment, parse_menu, rng_seed_for
 from core.primitives import PrimitiveInfo, PrimitivePolicy, list_primitives, register_primitive
@@ -111,7 +112,7 @@ def train_dagger(
             else:
                 answers += learner_answers(ws, expert, policy, count, first, episodes=5)
             obs = np.concatenate([s.observations[:-1] for s in answers]).astype(np.float32)
-            acts = np.concatenate([s.actions for s in answers]).astype(np.int64)
+            acts = np.concatenate([s.actions for s in answers])
             model = bc_model(ws, obs, acts, replace(cfg, seed=seed * 100 + r))
             policy = PrimitivePolicy(model, name, deterministic=False)
             val = run_episodes(
@@ -119,10 +120,10 @@ def train_dagger(
                 PrimitivePolicy(model, name, deterministic=True),
                 EvalConfig(episodes=validation_episodes, seed=VALIDATION_SEED_BASE),
             )
-            landing = float(np.mean([e["landed"] for e in val]))
+            landing = success_rate(val)
             ret = float(np.mean([e["return"] for e in val]))
             history.append(
-                {"round": r + 1, "steps": 0, "decisions": len(answers), "landing": landing, "return": ret}
+                {"round": r + 1, "steps": 0, "decisions": len(answers), "success": landing, "return": ret}
             )
             if best is None or (landing, ret) > best[:2]:
                 best, kept = (landing, ret, r + 1), model

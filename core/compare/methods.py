@@ -44,9 +44,9 @@ class Unit:
         return seed_dir(self.root, self.seed) / method
 
     def ppo(self, **changes: Any) -> PPOConfig:
-        from core.preference_job import land_ppo_config
+        from core.preference_job import task_ppo_config
 
-        base = replace(land_ppo_config(), seed=self.seed, **changes).to_json()
+        base = replace(task_ppo_config(ENV_ID), seed=self.seed, **changes).to_json()
         return PPOConfig.from_json(base | self.casestudy.ppo)
 
 
@@ -66,7 +66,7 @@ def landing_row(
     det = evaluate_both(ws, name, EvalConfig(episodes=n))
     sampled = det["sampled"]
     unit.progress(f"seed {unit.seed} {method}: evaluate", 2, 2)
-    k, ks = det["landing"]["landed"], sampled["landing"]["landed"]
+    k, ks = det["success"]["count"], sampled["success"]["count"]
     return Row(
         method=method,
         seed=unit.seed,
@@ -93,7 +93,9 @@ def primitive_steps(ws: Workspace, skip: tuple[str, ...] = ()) -> int:
 
 
 def rounds_curve(prim: PrimitiveInfo, offset: int = 0) -> tuple[tuple[int, float], ...]:
-    return tuple((offset + int(r["steps"]), float(r["landing"])) for r in prim.config.get("rounds", []))
+    rounds = prim.config.get("rounds", [])
+    # Rounds stored before success had its own name call it landing.
+    return tuple((offset + int(r["steps"]), float(r.get("success", r.get("landing", 0.0)))) for r in rounds)
 
 
 # -- the methods ---------------------------------------------------------------------

@@ -60,7 +60,7 @@ def test_every_phase_and_resume(tmp_path: Path) -> None:
         assert report["labels_per_goal"] == {"stable": 60, "left": 60, "right": 60, "off": 60}
         assert len(list_demos(ws)) == 1 and report["comparisons"]["demo"] == 3 * list_demos(ws)[0].choices
         assert report["comparisons"]["judge"] == 10
-        assert 0 <= report["land"]["landing"]["rate"] <= 1 and "landing" in report["bc"]
+        assert 0 <= report["land"]["success"]["rate"] <= 1 and "success" in report["bc"]
         json.dumps(report)  # the --json output is plain JSON
 
 

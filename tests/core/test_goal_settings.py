@@ -124,6 +124,7 @@ def test_a_workspace_from_before_settings_takes_them_from_what_it_trained(ws_pat
     db = sqlite3.connect(ws_path / "primer.sqlite")
     db.execute("ALTER TABLE goals DROP COLUMN ignored")
     db.execute("ALTER TABLE goals DROP COLUMN absorbing")
+    db.execute("ALTER TABLE demonstrations RENAME COLUMN success TO landed")  # as at version 4
     db.executemany(
         "INSERT INTO discriminators (goal_id, version, path, config, metrics, created_at)"
         " VALUES (?,?,?,?,?,0)",

@@ -49,7 +49,7 @@ def test_train_eval_export_record_via_cli(trained: Workspace, run_cli: Run, tmp_
     code, out, _ = run_cli("eval", "tiny", "--episodes", "4", "--json")
     report = json.loads(out)
     assert code == 0 and report["episodes"] == 4
-    for key in ("return", "discriminator_score", "landing"):
+    for key in ("return", "discriminator_score", "success"):
         assert len(report[key]["ci95"]) == 2
     assert report["hold_rate"]["preset"] == "lunarlander:stable"
     zip_path = tmp_path / "tiny.zip"

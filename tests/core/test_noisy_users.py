@@ -15,7 +15,7 @@ from core.scripted_demo import Plan, ScriptedDemonstrator
 from core.workspace import Workspace
 
 
-def seg(rewards: list[float], landed: bool = False) -> Segment:
+def seg(rewards: list[float], success: bool = False) -> Segment:
     n = len(rewards)
     return Segment(
         env_id="LunarLander-v3",
@@ -27,7 +27,7 @@ def seg(rewards: list[float], landed: bool = False) -> Segment:
         terminated=True,
         truncated=False,
         label="x",
-        landed=landed,
+        success=success,
     )
 
 

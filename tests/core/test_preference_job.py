@@ -56,7 +56,7 @@ def test_rounds_refit_the_reward_on_judged_learner_segments(demos: Workspace) ->
     rounds = job.result["rounds"]
     assert [r["round"] for r in rounds] == [1, 2]
     assert rounds[0]["reward_version"] == info.version and rounds[1]["reward_version"] == info.version + 1
-    assert rounds[0]["judged"] == 15 and 0.0 <= rounds[1]["landing"] <= 1.0
+    assert rounds[0]["judged"] == 15 and 0.0 <= rounds[1]["success"] <= 1.0
     assert comparison_counts(demos)["judge"] == 15 and comparison_counts(demos)["rule"] == 5
     from core.effort import effort_summary
 
@@ -65,7 +65,7 @@ def test_rounds_refit_the_reward_on_judged_learner_segments(demos: Workspace) ->
     prim = get_primitive(demos, "land")
     assert prim.kind == "reward" and prim.config["kept_round"] in (1, 2)
     events = [json.loads(line) for line in (demos.root / job.log_path).parent.joinpath("events.jsonl").open()]
-    assert any("reward_accuracy" in e["metrics"] and "landing" in e["metrics"] for e in events)
+    assert any("reward_accuracy" in e["metrics"] and "success" in e["metrics"] for e in events)
 
 
 def test_behavioural_cloning(demos: Workspace, tmp_path: Path) -> None:

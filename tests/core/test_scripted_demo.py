@@ -5,10 +5,10 @@ import json
 import numpy as np
 import pytest
 
+from core.envkits.lunarlander import LunarThumbnailer
 from core.envs import make_env
 from core.previews import PreviewRunner, parse_menu
 from core.scripted_demo import ScriptedDemonstrator, load_plan
-from core.thumbs import LunarThumbnailer
 from core.workspace import Workspace
 
 
@@ -42,7 +42,7 @@ def test_scripted_demonstrations_via_cli(demo_ws: Workspace) -> None:
     )
     assert code == 0
     report = json.loads(out)
-    for key in ("episodes", "landed", "choices", "comparisons"):
+    for key in ("episodes", "succeeded", "choices", "comparisons"):
         assert key in report
     assert report["episodes"] == 2 and report["comparisons"] == 2 * report["choices"] > 0
     code, out = cli("demos", "--json")

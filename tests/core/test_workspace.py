@@ -94,3 +94,25 @@ def test_version_1_workspace_is_migrated(tmp_path: Path) -> None:
     with Workspace.open(tmp_path) as ws:
         assert ws.query("SELECT value FROM meta WHERE key = 'schema_version'")[0][0] == str(SCHEMA_VERSION)
         assert ws.query("SELECT COUNT(*) FROM jobs")[0][0] == 0
+
+
+def test_a_demonstration_that_landed_keeps_it_as_success(tmp_path: Path) -> None:
+    """Version 6 names the column `success` (any env's word); a version-5 workspace keeps its values."""
+    from core.schema import MIGRATIONS, SCHEMA
+
+    db = sqlite3.connect(tmp_path / "primer.sqlite")
+    db.executescript(SCHEMA)
+    for v in range(2, 6):
+        db.executescript(MIGRATIONS[v])
+    db.executemany(
+        "INSERT INTO meta VALUES (?, ?)",
+        [("app", "primer-workspace"), ("schema_version", "5"), ("env_id", "CartPole-v1")],
+    )
+    db.execute(
+        "INSERT INTO demonstrations (env_id, seed, start_step, segment, menu, policy_seed, who, state,"
+        " landed, created_at) VALUES ('CartPole-v1', 3, 0, 20, '[]', 1, 'x', 'ended', 1, 0)"
+    )
+    db.commit()
+    db.close()
+    with Workspace.open(tmp_path) as ws:
+        assert ws.query("SELECT success FROM demonstrations")[0][0] == 1

@@ -84,7 +84,11 @@ async def test_primitive_numbers_are_never_cut(demo_ws_path: Path, halfcell: typ
     async with app.run_test(size=SIZE) as pilot:
         screen = app.screen
         assert isinstance(screen, GoalsScreen)
-        report = {"return": {"mean": -733.6}, "hold_rate": {"mean": 0.571}, "landing": {"rate": 0.0}}
+        report = {
+            "return": {"mean": -733.6},
+            "hold_rate": {"mean": 0.571},
+            "success": {"rate": 0.0, "name": "landing"},
+        }
         for name in ("p1", "p2", "p3", "p4"):
             screen.evals[name] = report
         screen.refresh_tables()

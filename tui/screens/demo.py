@@ -17,6 +17,7 @@ from textual.containers import Grid, Horizontal
 from textual.widgets import Footer, Static
 
 from core.demos import DemoSession
+from core.envkits import EnvKit, kit_for
 from core.errors import PrimerError
 from core.labels import PERSON
 from core.previews import MenuItem, Previewer, PreviewRunner, Segment, parse_menu
@@ -69,6 +70,7 @@ class DemoScreen(PrimerScreen[None]):
         self.demos_done = 0
         self._images: dict[int, list[PILImage.Image]] = {}
         self.views: list[FrameView] = []  # the previews' boxes, looked up once, not on every tick
+        self.kit: EnvKit = kit_for("")
 
     def compose(self) -> ComposeResult:
         yield Static(id="demo-title")
@@ -79,6 +81,7 @@ class DemoScreen(PrimerScreen[None]):
         yield Footer()
 
     def on_mount(self) -> None:
+        self.kit = kit_for(self.ws.env_id)
         try:
             self.menu = parse_menu(self.ws, self.labels)
         except PrimerError as exc:
@@ -171,7 +174,7 @@ class DemoScreen(PrimerScreen[None]):
     def _caption(self, i: int, seg: Segment) -> str:
         end = ""
         if seg.ended:
-            end = " · [green]lands[/green]" if seg.landed else " · [red]ends[/red]"
+            end = f" · [green]{self.kit.success_past}[/green]" if seg.success else " · [red]ends[/red]"
         return f"[b]{i + 1}[/b] {self.menu[i].title} · {seg.ret:+.1f}{end}"
 
     def _current_caption(self) -> str:
@@ -204,7 +207,7 @@ class DemoScreen(PrimerScreen[None]):
         if self.busy:
             text = f" [yellow]⏳ {self.busy}[/yellow]"
         elif s is not None and s.done:
-            how = "[green]landed[/green]" if s.landed else "ended"
+            how = f"[green]{self.kit.success_past}[/green]" if s.success else "ended"
             text = (
                 f" episode {how} · return {s.ret:+.1f} · {s.decision} choices saved"
                 " · n: new demonstration · q: leave"
@@ -239,7 +242,8 @@ class DemoScreen(PrimerScreen[None]):
             self.demos_done += 1
             self.show_status()
             self.notify(
-                f"demonstration {s.id} ended: return {s.ret:+.1f}" + (" · landed" if chosen.landed else "")
+                f"demonstration {s.id} ended: return {s.ret:+.1f}"
+                + (f" · {self.kit.success_past}" if chosen.success else "")
             )
             return
         self.compute(resample=False)

@@ -1,4 +1,5 @@
-"""A primitive's evaluation: landing success and return with their intervals, and episodes to watch.
+"""A primitive's evaluation: success (where the env's kit judges it) and return with their
+intervals, and episodes to watch.
 
 The numbers come from `core.evaluate` on unseen seeds (the definitions of docs/method.md).
 A few of those evaluation episodes are recorded (source `eval`) so they can be
@@ -19,6 +20,7 @@ from core.episodes import EpisodeInfo, list_episodes, record
 from core.evaluate import EvalConfig, evaluate
 from core.ppo import EVAL_SEED_BASE
 from core.primitives import load_policy
+from core.stats import success_title
 from tui.screens.base import PrimerScreen
 from tui.widgets.frame_view import FrameView
 
@@ -87,12 +89,12 @@ class EvaluationScreen(PrimerScreen[None]):
             f" return {r['mean']:.1f}  [{r['ci95'][0]:.1f}, {r['ci95'][1]:.1f}]",
             f" episode length {report['episode_length']:.0f}",
         ]
-        if "landing" in report:
-            lnd = report["landing"]
+        if "success" in report:
+            won = report["success"]
             lines.insert(
                 1,
-                f" [b]landing {lnd['rate']:.0%}[/b]  [{lnd['ci95'][0]:.0%}, {lnd['ci95'][1]:.0%}]"
-                f"  ({lnd['landed']})",
+                f" [b]{success_title(won)} {won['rate']:.0%}[/b]"
+                f"  [{won['ci95'][0]:.0%}, {won['ci95'][1]:.0%}]  ({won['count']} of {report['episodes']})",
             )
         if "hold_rate" in report:
             h = report["hold_rate"]

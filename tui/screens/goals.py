@@ -23,6 +23,7 @@ from core.jobs import Job, list_jobs, pump, read_events
 from core.labels import label_counts
 from core.ppo import PPOConfig
 from core.primitives import list_primitives
+from core.stats import success_title
 from tui.screens.base import PrimerScreen
 from tui.widgets.curve import Curve
 
@@ -54,8 +55,9 @@ class GoalsScreen(PrimerScreen[None]):
         "primitive has an absorbing end (an episode that ends counts as staying there); a preset "
         "of the goal's name sets them, o changes them. A primitive's evaluation: hold is its goal "
         "hold rate, the fraction "
-        "of evaluation steps (after a warm-up) at which the goal's preset predicate holds; land "
-        "is landing success (at rest, not crashed, between the flags); ret is the mean env return. "
+        "of evaluation steps (after a warm-up) at which the goal's preset predicate holds; win "
+        "is the success rate where the env's kit judges success (LunarLander: landing at rest, not "
+        "crashed, between the flags); ret is the mean env return. "
         "All on unseen seeds with the most likely actions."
     )
 
@@ -148,8 +150,8 @@ class GoalsScreen(PrimerScreen[None]):
         parts = []
         if "hold_rate" in r:
             parts.append(f"hold {r['hold_rate']['mean']:.2f}")
-        if "landing" in r:
-            parts.append(f"land {r['landing']['rate']:.2f}")
+        if "success" in r:
+            parts.append(f"win {r['success']['rate']:.2f}")
         parts.append(f"ret {r['return']['mean']:.0f}")
         return " ".join(parts)
 
@@ -274,9 +276,9 @@ class GoalsScreen(PrimerScreen[None]):
                 f" · hold {h['mean']:.3f} [{h['ci95'][0]:.3f}, {h['ci95'][1]:.3f}]"
                 f" (share of steps {w[0]}-{w[1]} in the goal)"
             )
-        if "landing" in report:
-            lnd = report["landing"]
-            text += f" · landing {lnd['rate']:.2f} [{lnd['ci95'][0]:.2f}, {lnd['ci95'][1]:.2f}]"
+        if "success" in report:
+            won = report["success"]
+            text += f" · {success_title(won)} {won['rate']:.2f} [{won['ci95'][0]:.2f}, {won['ci95'][1]:.2f}]"
         self.query_one("#eval-line", Static).update(text)
         self.refresh_tables()
 

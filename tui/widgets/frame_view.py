@@ -4,11 +4,13 @@ The image widget class is chosen at start-up (see `tui.images`); this wrapper
 keeps a placeholder visible while a frame is still being rendered.
 """
 
+from contextlib import suppress
 from typing import Any
 
 from PIL import Image as PILImage
 from textual.app import ComposeResult
 from textual.containers import Container, Vertical
+from textual.css.query import NoMatches
 from textual.widgets import Static
 
 
@@ -41,6 +43,14 @@ class FrameView(Vertical):
         yield Static(self._caption, classes="frame-caption")
 
     def show(self, image: PILImage.Image | None, caption: str | None = None) -> None:
+        try:
+            self._show(image, caption)
+        except NoMatches:
+            # A frame rendered in a worker can arrive while the view is being taken down (its
+            # screen closed); there is nothing left to show it in.
+            self._caption = caption if caption is not None else self._caption
+
+    def _show(self, image: PILImage.Image | None, caption: str | None) -> None:
         widget = self.query_one(".frame-image")
         placeholder = self.query_one(".frame-placeholder", Static)
         if image is not self.image:
@@ -60,4 +70,5 @@ class FrameView(Vertical):
     @caption.setter
     def caption(self, text: str) -> None:
         self._caption = text
-        self.query_one(".frame-caption", Static).update(text, layout=False)
+        with suppress(NoMatches):  # not composed yet, or being taken down: compose uses _caption
+            self.query_one(".frame-caption", Static).update(text, layout=False)

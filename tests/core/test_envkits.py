@@ -1,0 +1,128 @@
+"""Env kits: found by env id, added by a user without touching core, checked when loaded."""
+
+import sys
+import types
+from typing import Any
+
+import numpy as np
+import pytest
+
+from core import envkits
+from core.envkits import GenericKit, kit_for
+from core.envkits import registry as reg
+from core.envs import make_env
+from core.errors import PrimerError
+from core.thumbs import RenderThumbnailer, thumbnailer_for
+
+
+@pytest.fixture
+def fresh_registry(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(reg, "_registered", [])
+    monkeypatch.setattr(reg, "_loaded", None)
+
+
+def test_lunarlander_has_its_kit_and_every_other_env_the_generic_one() -> None:
+    assert kit_for("LunarLander-v3").name == "lunarlander"
+    assert kit_for("LunarLander-v3").success_name == "landing"
+    assert kit_for("CartPole-v1") is envkits.GENERIC
+    assert isinstance(thumbnailer_for("CartPole-v1"), RenderThumbnailer)
+    assert not thumbnailer_for("LunarLander-v3").needs_render_mode
+
+
+def test_generic_success_follows_is_success() -> None:
+    kit = GenericKit()
+    assert kit.success(None, None, 0.0, True, {"is_success": True}) is True
+    assert kit.success(None, None, 0.0, True, {"is_success": 0}) is False
+    assert kit.success(None, None, 1.0, True, {}) is None
+
+
+def test_lunar_success_is_a_landing_between_the_flags() -> None:
+    from gymnasium.envs.box2d.lunar_lander import heuristic
+
+    kit = kit_for("LunarLander-v3")
+    env = make_env("LunarLander-v3")
+    outcomes = []
+    for seed in range(6):
+        obs, _ = env.reset(seed=seed)
+        while True:
+            obs, r, term, trunc, info = env.step(int(heuristic(env.unwrapped, obs)))
+            if term or trunc:
+                break
+        outcomes.append(kit.success(env, obs, float(r), bool(term), info))
+        expected = bool(term and not env.unwrapped.lander.awake and abs(obs[0]) <= 0.2)
+        assert outcomes[-1] == expected
+    assert any(outcomes)
+    env.close()
+
+
+class BoxKit(GenericKit):
+    name = "mybox"
+    success_name = "goal"
+    success_past = "reached"
+
+    def handles(self, env_id: str) -> bool:
+        return env_id.startswith("MountainCar")
+
+    def success(self, env: Any, obs: Any, reward: float, terminated: bool, info: dict[str, Any]) -> bool:
+        return bool(terminated)
+
+
+def test_a_user_kit_from_a_module_named_in_the_environment(
+    fresh_registry: None, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    module = types.ModuleType("my_primer_kits")
+    module.KIT = BoxKit  # type: ignore[attr-defined]  # a class is made into a kit
+    monkeypatch.setitem(sys.modules, "my_primer_kits", module)
+    monkeypatch.setenv(reg.ENV_VAR, "my_primer_kits")
+    assert kit_for("MountainCar-v0").name == "mybox"
+    assert kit_for("LunarLander-v3").name == "lunarlander"
+    assert [k.name for k in envkits.known_kits()] == ["mybox", "lunarlander", "generic"]
+
+
+def test_a_registered_kit_is_asked_first(fresh_registry: None) -> None:
+    class Mine(BoxKit):
+        name = "mine"
+
+        def handles(self, env_id: str) -> bool:
+            return env_id.startswith("LunarLander")
+
+    envkits.register_kit(Mine())
+    assert kit_for("LunarLander-v3").name == "mine"
+
+
+def test_broken_kits_are_refused_with_a_clear_message(
+    fresh_registry: None, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv(reg.ENV_VAR, "no_such_module_here")
+    with pytest.raises(PrimerError, match="cannot load the env kit 'no_such_module_here'"):
+        kit_for("CartPole-v1")
+    monkeypatch.setattr(reg, "_loaded", None)
+    module = types.ModuleType("half_kit")
+    module.KIT = object()  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "half_kit", module)
+    monkeypatch.setenv(reg.ENV_VAR, "half_kit")
+    with pytest.raises(PrimerError, match=r"is not an env kit .*subclass core\.envkits\.GenericKit"):
+        kit_for("CartPole-v1")
+
+
+def test_an_entry_point_kit(fresh_registry: None, monkeypatch: pytest.MonkeyPatch) -> None:
+    class EP:
+        name, value = "mybox", "somewhere:BoxKit"
+
+        def load(self) -> type:
+            return BoxKit
+
+    monkeypatch.setattr(reg, "entry_points", lambda group: [EP()] if group == reg.ENTRY_POINT_GROUP else [])
+    assert kit_for("MountainCar-v0").success_past == "reached"
+
+
+def test_continuous_lunarlander_draws_its_engines() -> None:
+    kit = kit_for("LunarLander-v3")
+    env = make_env("LunarLander-v3", {"continuous": True})
+    env.reset(seed=0)
+    th = kit.thumbnailer(120)
+    assert th is not None
+    quiet = th.draw(env, np.zeros(2, np.float32))
+    firing = th.draw(env, np.array([1.0, 0.0], np.float32))
+    assert quiet.shape == firing.shape and not np.array_equal(quiet, firing)
+    env.close()
