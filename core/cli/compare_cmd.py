@@ -20,9 +20,11 @@ def _seeds(text: str) -> tuple[int, ...]:
 def cmd_compare(args: argparse.Namespace) -> int:
     from core.casestudy import CaseStudyConfig
     from core.compare.run import run_compare
-    from core.compare.spec import METHODS, CompareConfig
+    from core.compare.spec import DEFAULT_METHODS, CompareConfig
 
-    methods = tuple(m.strip() for m in args.methods.split(",") if m.strip()) if args.methods else METHODS
+    methods = (
+        tuple(m.strip() for m in args.methods.split(",") if m.strip()) if args.methods else DEFAULT_METHODS
+    )
     if not 0.0 <= args.mistake <= 1.0:
         raise PrimerError(f"--mistake is a probability in [0, 1], not {args.mistake}")
     study = replace(CaseStudyConfig(), mistake=args.mistake)
@@ -62,7 +64,8 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument(
         "--methods",
         default=None,
-        help="comma-separated subset of primer,drlhp,drlhp-active,dagger,dagger-4x,bc,ppo-true (default all)",
+        help="comma-separated methods: primer, drlhp, drlhp-active, dagger, dagger-4x, bc, ppo-true "
+        "(the default: budgets matched by counts), drlhp-time, dagger-time (matched by person-time)",
     )
     p.add_argument(
         "--mistake",

@@ -20,7 +20,7 @@ from core.primitives import PrimitiveInfo, get_primitive, list_primitives
 from core.stats import wilson
 from core.workspace import Workspace
 
-from .spec import Feedback, Row, seed_dir
+from .spec import SECONDS_EACH, Feedback, Row, seed_dir
 from .workspaces import copy_demonstrated, fresh
 
 Progress = Callable[[str, int, int], None]
@@ -177,12 +177,26 @@ def run_ppo_true(unit: Unit) -> Row:
         )
 
 
-def drlhp_budget(primer: Row) -> int:
-    """All the comparisons primer learned from on that seed: its demonstrations' and the judge's."""
+def drlhp_budget(primer: Row, by_time: bool = False) -> int:
+    """All the comparisons primer learned from on that seed, its demonstrations' and the judge's;
+    `by_time`: as many judged pairs as primer's person-time buys."""
+    if by_time:
+        return int(primer.feedback.person_seconds() // SECONDS_EACH["judged_pairs"])
     return primer.feedback.demonstration_comparisons + primer.feedback.judged_pairs
 
 
-def run_drlhp(unit: Unit, query: str) -> Row:
+def dagger_budget(primer: Row, multiple: int = 1, by_time: bool = False) -> int:
+    """Expert decisions: as many as primer's demonstration choices (times `multiple`); `by_time`:
+    as many as primer's person-time buys beside the labels (DAgger's expert chooses among
+    primer's primitives, so their labels are spent on both sides)."""
+    fb = primer.feedback
+    if by_time:
+        rest = fb.person_seconds() - fb.labels * SECONDS_EACH["labels"]
+        return int(rest // SECONDS_EACH["expert_decisions"])
+    return multiple * fb.demonstration_choices
+
+
+def run_drlhp(unit: Unit, query: str, by_time: bool = False) -> Row:
     from core.envs import make_env
     from core.episodes import RandomPolicy
     from core.feedback import FEEDBACK_SEED_BASE, Teacher, judge, learner_segments, store_judged
@@ -191,9 +205,9 @@ def run_drlhp(unit: Unit, query: str) -> Row:
 
     t0 = time.monotonic()
     assert unit.primer is not None
-    method = "drlhp" if query == "random" else "drlhp-active"
+    method = "drlhp-time" if by_time else "drlhp" if query == "random" else "drlhp-active"
     cs = unit.casestudy
-    budget = drlhp_budget(unit.primer)
+    budget = drlhp_budget(unit.primer, by_time)
     per_round = budget // cs.land_rounds
     first = budget - per_round * (cs.land_rounds - 1)
     with fresh(unit.workspace(method), ENV_ID) as ws:
@@ -241,13 +255,13 @@ def run_drlhp(unit: Unit, query: str) -> Row:
         )
 
 
-def run_dagger(unit: Unit, multiple: int) -> Row:
+def run_dagger(unit: Unit, multiple: int, by_time: bool = False) -> Row:
     from .dagger import train_dagger
 
     t0 = time.monotonic()
     assert unit.primer is not None
-    method = "dagger" if multiple == 1 else f"dagger-{multiple}x"
-    decisions = multiple * unit.primer.feedback.demonstration_choices
+    method = "dagger-time" if by_time else "dagger" if multiple == 1 else f"dagger-{multiple}x"
+    decisions = dagger_budget(unit.primer, multiple, by_time)
     path = unit.workspace(method)
     if not (path / "done").exists():
         copy_demonstrated(unit.workspace("primer"), path).close()
@@ -290,6 +304,8 @@ RUNNERS: dict[str, Callable[[Unit], Row]] = {
     "drlhp-active": lambda u: run_drlhp(u, "disagreement"),
     "dagger": lambda u: run_dagger(u, 1),
     "dagger-4x": lambda u: run_dagger(u, 4),
+    "drlhp-time": lambda u: run_drlhp(u, "random", by_time=True),
+    "dagger-time": lambda u: run_dagger(u, 1, by_time=True),
     "bc": run_bc,
     "ppo-true": run_ppo_true,
 }

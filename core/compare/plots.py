@@ -9,7 +9,11 @@ from .report import feedback_items
 from .spec import METHODS, Row
 
 COLOURS = dict(
-    zip(METHODS, ["#1f77b4", "#d62728", "#ff7f0e", "#2ca02c", "#98df8a", "#9467bd", "#7f7f7f"], strict=True)
+    zip(
+        METHODS,
+        ["#1f77b4", "#d62728", "#ff7f0e", "#e377c2", "#2ca02c", "#98df8a", "#17becf", "#9467bd", "#7f7f7f"],
+        strict=True,
+    )
 )
 
 

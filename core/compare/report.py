@@ -7,7 +7,7 @@ from pathlib import Path
 from statistics import median
 from typing import Any
 
-from .spec import METHODS, CompareConfig, Row
+from .spec import METHODS, SECONDS_EACH, CompareConfig, Row
 
 FEEDBACK_KINDS = (
     ("labels", "labels"),
@@ -44,6 +44,7 @@ def summary(rows: list[Row]) -> dict[str, dict[str, Any]]:
             "landing_sampled": spread([r.landing_sampled for r in mine]),
             "mean_return": spread([r.mean_return for r in mine]),
             "feedback_items": spread([float(feedback_items(r)) for r in mine]),
+            "person_seconds": spread([r.feedback.person_seconds() for r in mine]),
             "ppo_steps": spread([float(r.ppo_steps) for r in mine]),
             "wall_seconds": spread([r.wall_seconds for r in mine]),
         }
@@ -56,6 +57,10 @@ def results(cfg: CompareConfig, rows: list[Row]) -> dict[str, Any]:
 
 def _pct(x: float) -> str:
     return f"{100 * x:.0f}%"
+
+
+def _hours(seconds: float) -> str:
+    return f"{seconds / 3600:.2f} h"
 
 
 def _with_ci(rate: float, ci: tuple[float, float]) -> str:
@@ -71,12 +76,15 @@ def markdown(cfg: CompareConfig, rows: list[Row]) -> str:
         "(at rest, not crashed, between the flags), with the policy's most likely actions and, "
         "beside it, sampled ones; 95% Wilson intervals. Feedback is what a person gave: labels, "
         "demonstration choices, judged pairs, expert decisions, and validation episodes watched to "
-        "keep the best round. PPO steps include every primitive a method was built from.",
+        "keep the best round. Person-time prices them at "
+        + ", ".join(f"{v} s per {k.replace('_', ' ').rstrip('s')}" for k, v in SECONDS_EACH.items())
+        + " (measured in the app; the episodes watched are left out, every method watches as many). "
+        "PPO steps include every primitive a method was built from.",
         "",
         "## Per method (median [min, max] over seeds)",
         "",
-        "| method | landing | sampled | return | feedback items | PPO steps |",
-        "|---|---|---|---|---|---|",
+        "| method | landing | sampled | return | feedback items | person-time | PPO steps |",
+        "|---|---|---|---|---|---|---|",
     ]
     for method, s in summary(rows).items():
         land, samp, ret = s["landing"], s["landing_sampled"], s["mean_return"]
@@ -85,7 +93,7 @@ def markdown(cfg: CompareConfig, rows: list[Row]) -> str:
             f"| {method} | {_pct(land['median'])} [{_pct(land['min'])}, {_pct(land['max'])}] "
             f"| {_pct(samp['median'])} [{_pct(samp['min'])}, {_pct(samp['max'])}] "
             f"| {ret['median']:.0f} [{ret['min']:.0f}, {ret['max']:.0f}] "
-            f"| {fb['median']:.0f} | {steps['median']:,.0f} |"
+            f"| {fb['median']:.0f} | {_hours(s['person_seconds']['median'])} | {steps['median']:,.0f} |"
         )
     lines += [
         "",
@@ -93,8 +101,8 @@ def markdown(cfg: CompareConfig, rows: list[Row]) -> str:
         "",
         "| method | seed | landing [95%] | sampled [95%] | return | "
         + " | ".join(h for _, h in FEEDBACK_KINDS)
-        + " | PPO steps | wall s |",
-        "|---|---" + "|---" * (3 + len(FEEDBACK_KINDS) + 2) + "|",
+        + " | person-time | PPO steps | wall s |",
+        "|---|---" + "|---" * (3 + len(FEEDBACK_KINDS) + 3) + "|",
     ]
     for r in rows:
         fb = asdict(r.feedback)
@@ -102,7 +110,7 @@ def markdown(cfg: CompareConfig, rows: list[Row]) -> str:
             f"| {r.method} | {r.seed} | {_with_ci(r.landing, r.landing_ci95)} "
             f"| {_with_ci(r.landing_sampled, r.landing_sampled_ci95)} | {r.mean_return:.0f} | "
             + " | ".join(str(fb[k]) for k, _ in FEEDBACK_KINDS)
-            + f" | {r.ppo_steps:,} | {r.wall_seconds:.0f} |"
+            + f" | {_hours(r.feedback.person_seconds())} | {r.ppo_steps:,} | {r.wall_seconds:.0f} |"
         )
     lines += ["", "Plots: landing-vs-ppo-steps.png, landing-vs-feedback.png.", ""]
     return "\n".join(lines)

@@ -8,15 +8,30 @@ from typing import Any
 from core.casestudy import CaseStudyConfig
 from core.errors import PrimerError
 
-METHODS = ("primer", "drlhp", "drlhp-active", "dagger", "dagger-4x", "bc", "ppo-true")
+METHODS = (
+    "primer",
+    "drlhp",
+    "drlhp-active",
+    "drlhp-time",
+    "dagger",
+    "dagger-4x",
+    "dagger-time",
+    "bc",
+    "ppo-true",
+)
 """primer: the case study. drlhp: PPO from scratch on a reward learned from a judge's answers on
 random pairs of the learner's own segments, with primer's comparison budget; drlhp-active: the
 same with the pairs the reward ensemble disagrees on most. dagger: the scripted demonstrator
 chooses a primitive at states the learner visits and the learner clones it, with as many
 decisions as primer's demonstrations made (dagger-4x: four times as many). bc: cloning primer's
-demonstrations. ppo-true: PPO on the env's own reward with land's budget, no feedback."""
+demonstrations. ppo-true: PPO on the env's own reward with land's budget, no feedback.
+drlhp-time and dagger-time: drlhp and dagger given primer's person-time instead of its counts
+(`SECONDS_EACH`)."""
 
-NEEDS_PRIMER = {"drlhp", "drlhp-active", "dagger", "dagger-4x", "bc"}
+DEFAULT_METHODS = ("primer", "drlhp", "drlhp-active", "dagger", "dagger-4x", "bc", "ppo-true")
+"""What `primer compare` runs unless told: the budgets matched by counts."""
+
+NEEDS_PRIMER = {"drlhp", "drlhp-active", "drlhp-time", "dagger", "dagger-4x", "dagger-time", "bc"}
 """Methods whose budget (or data) comes from primer's run on the same seed."""
 
 
@@ -26,7 +41,7 @@ class CompareConfig:
 
     seeds: tuple[int, ...] = (0, 1, 2)
     """Seeds of the whole pipeline: each seed is one case study and one run of every baseline."""
-    methods: tuple[str, ...] = METHODS
+    methods: tuple[str, ...] = DEFAULT_METHODS
     """Methods to run (see `METHODS`)."""
     casestudy: CaseStudyConfig = field(default_factory=CaseStudyConfig)
     """primer's settings; the baselines take their PPO budget, rounds and evaluation from it."""
@@ -53,7 +68,7 @@ class CompareConfig:
         cs = CaseStudyConfig(**{k: v for k, v in raw.get("casestudy", {}).items() if k in cs_known})
         return cls(
             seeds=tuple(raw.get("seeds", (0, 1, 2))),
-            methods=tuple(raw.get("methods", METHODS)),
+            methods=tuple(raw.get("methods", DEFAULT_METHODS)),
             casestudy=cs,
             dagger_rounds=int(raw.get("dagger_rounds", 5)),
             expert_depth=raw.get("expert_depth"),
@@ -72,6 +87,18 @@ class Feedback:
     expert_decisions: int = 0
     validation_episodes: int = 0
     """Episodes watched to keep the best round (a person judging rounds by eye)."""
+
+    def person_seconds(self) -> float:
+        """The person-time these took at `SECONDS_EACH` (validation episodes left out: every
+        method watches the same number, so they change no comparison)."""
+        return float(sum(getattr(self, kind) * seconds for kind, seconds in SECONDS_EACH.items()))
+
+
+SECONDS_EACH = {"labels": 5.2, "demonstration_choices": 3.9, "judged_pairs": 2.5, "expert_decisions": 3.9}
+"""Seconds a person spends on each kind of feedback, measured in the TUI (docs/compare.md,
+"Person-time"): the total time of a session over the items given, so reading the screen and
+waiting for it count. One operator: 8 labels in 41.4 s, 10 judged pairs (one skipped) in 25.0 s,
+12 demonstration choices in 47.0 s; an expert decision of DAgger is a choice on the same screen."""
 
 
 @dataclass(frozen=True)

@@ -8,11 +8,13 @@ from pathlib import Path
 import pytest
 
 from core.compare.run import run_compare, run_order
-from core.compare.spec import METHODS, CompareConfig, row_path
+from core.compare.spec import METHODS, SECONDS_EACH, CompareConfig, row_path
 from core.errors import PrimerError
 from tests.core.test_casestudy import TINY
 
-CFG = CompareConfig(seeds=(0,), casestudy=replace(TINY, judge_pairs=10), dagger_rounds=2, expert_depth=1)
+CFG = CompareConfig(
+    seeds=(0,), methods=METHODS, casestudy=replace(TINY, judge_pairs=10), dagger_rounds=2, expert_depth=1
+)
 
 
 class Stop(Exception):
@@ -41,6 +43,17 @@ def test_every_method_writes_its_row_and_a_stopped_run_resumes(tmp_path: Path) -
     assert rows["dagger"]["feedback"]["expert_decisions"] == primer["demonstration_choices"]
     assert rows["dagger"]["feedback"]["labels"] == primer["labels"]  # its expert uses primer's primitives
     assert rows["dagger-4x"]["feedback"]["expert_decisions"] == 4 * primer["demonstration_choices"]
+    # Matched by person-time: what primer's labels, choices and judged pairs took, at the measured rates.
+    seconds = (
+        primer["labels"] * SECONDS_EACH["labels"]
+        + primer["demonstration_choices"] * SECONDS_EACH["demonstration_choices"]
+        + primer["judged_pairs"] * SECONDS_EACH["judged_pairs"]
+    )
+    assert rows["drlhp-time"]["feedback"]["judged_pairs"] == int(seconds // SECONDS_EACH["judged_pairs"])
+    rest = seconds - primer["labels"] * SECONDS_EACH["labels"]
+    assert rows["dagger-time"]["feedback"]["expert_decisions"] == int(
+        rest // SECONDS_EACH["expert_decisions"]
+    )
     assert (
         rows["ppo-true"]["feedback"]["judged_pairs"] == 0 and rows["ppo-true"]["ppo_steps"] == TINY.land_steps
     )
