@@ -10,7 +10,10 @@ with it), four ways:
                while a person watches the previews (the screen's path)
 Prints the medians and the ratios against the local cold baseline. Goal: <= 150 ms warm.
     python bench/bench_preview_latency.py --workspace WS [--menu stabilize,left,right,drop]
-(WS: a workspace with the primitives, e.g. the one bench_primitives.py builds.)
+(WS: a workspace with the primitives, e.g. the one bench_primitives.py builds), or
+    python bench/bench_preview_latency.py --env CartPole-v1
+for any env: a new workspace with four untrained primitives (the same networks, so the same
+cost per step) and the env's own renderer where its kit has no thumbnailer.
 """
 
 import argparse
@@ -44,19 +47,51 @@ def timed(fn: object, *args: object) -> float:
     return (time.perf_counter() - t) * 1000
 
 
+def untrained(root: Path, env_id: str) -> Workspace:
+    """A workspace of `env_id` with four primitives as PPO makes them (untrained)."""
+    from stable_baselines3 import PPO
+
+    from core.ppo import PPOConfig, ppo_kwargs
+    from core.primitives import register_primitive
+
+    ws = Workspace.create(root, env_id)
+    for i in range(1, 5):
+        model = PPO("MlpPolicy", make_env(env_id), **ppo_kwargs(PPOConfig(seed=i)))
+        register_primitive(
+            ws,
+            model,
+            name=f"u{i}",
+            kind="bc",
+            goal=None,
+            disc_id=None,
+            job_id=None,
+            config={},
+            steps=0,
+            seconds=0,
+        )
+    return ws
+
+
 def main() -> None:
     import torch
 
     torch.set_num_threads(1)
     ap = argparse.ArgumentParser()
-    ap.add_argument("--workspace", required=True)
+    ap.add_argument("--workspace")
+    ap.add_argument("--env", help="instead of --workspace: this env with four untrained primitives")
     ap.add_argument("--menu", default="stabilize,left,right,drop")
     ap.add_argument("--width", type=int, default=WIDTH)
     args = ap.parse_args()
-    # A copy, so that the episode recorded here does not join the workspace.
+    if bool(args.workspace) == bool(args.env):
+        ap.error("give --workspace or --env")
     copy = Path(tempfile.mkdtemp(prefix="primer-preview-")) / "ws"
-    shutil.copytree(args.workspace, copy, ignore=shutil.ignore_patterns("jobs"))
-    ws = Workspace.open(copy)
+    if args.env:
+        ws = untrained(copy, args.env)
+        args.menu = "u1,u2,u3,u4"
+    else:
+        # A copy, so that the episode recorded here does not join the workspace.
+        shutil.copytree(args.workspace, copy, ignore=shutil.ignore_patterns("jobs"))
+        ws = Workspace.open(copy)
     menu = parse_menu(ws, args.menu)
     # A long episode flown by the first primitive gives states deep into an episode.
     [info] = record(ws, 1, seed=424242, policy=load_policy(ws, menu[0].name), source="record")
@@ -97,16 +132,17 @@ def main() -> None:
     env.reset(seed=1)
     t = time.perf_counter()
     for _ in range(40):
-        env.step(0)
+        env.step(env.action_space.sample())
         env.render()
     per_frame = (time.perf_counter() - t) * 1000 / 40
     th = thumbnailer_for(ws.env_id, args.width)
-    env2 = make_env(ws.env_id, ws.env_kwargs)
+    env2 = make_env(ws.env_id, ws.env_kwargs, render=th.needs_render_mode)
     env2.reset(seed=1)
     t = time.perf_counter()
     for _ in range(40):
-        env2.step(0)
-        th.draw(env2, 0)
+        a = env2.action_space.sample()
+        env2.step(a)
+        th.draw(env2, a)
     per_thumb = (time.perf_counter() - t) * 1000 / 40
     print(
         f"a frame: env render() + render-mode step {per_frame:.2f} ms,"

@@ -32,7 +32,10 @@ class EnvInfo:
 
 def check_env_id(env_id: Any, kwargs: Any = None) -> None:
     """Refuse an env id Gymnasium would act on beyond looking it up: `module:Env` imports
-    `module` (a workspace's stored id must never run code), and unregistered ids."""
+    `module` (a workspace's stored id must never run code), and unregistered ids. The env's kit
+    may register its ids first (a known package, chosen by the id's name)."""
+    if isinstance(env_id, str) and ":" not in env_id and env_id not in gym.envs.registry:
+        _kit(env_id).prepare()
     if not isinstance(env_id, str) or ":" in env_id or env_id not in gym.envs.registry:
         raise PrimerError(f"{env_id!r} is not a registered Gymnasium environment id")
     if kwargs is not None and (not isinstance(kwargs, dict) or not all(isinstance(k, str) for k in kwargs)):
@@ -40,16 +43,26 @@ def check_env_id(env_id: Any, kwargs: Any = None) -> None:
 
 
 def make_env(env_id: str, kwargs: dict[str, Any] | None = None, render: bool = False) -> gym.Env[Any, Any]:
-    """A fresh env; `render=True` gives an `rgb_array` one for pictures only."""
+    """A fresh env as its kit presents it; `render=True` gives an `rgb_array` one for pictures."""
     check_env_id(env_id, kwargs)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return gym.make(env_id, render_mode="rgb_array" if render else None, **(kwargs or {}))
+        env = gym.make(env_id, render_mode="rgb_array" if render else None, **(kwargs or {}))
+    wrapped: gym.Env[Any, Any] = _kit(env_id).wrap(env)
+    return wrapped
+
+
+def _kit(env_id: str) -> Any:
+    from core.envkits import kit_for
+
+    return kit_for(env_id)
 
 
 def validate_env(env_id: str, kwargs: dict[str, Any] | None = None) -> EnvInfo:
     """Check `env_id` is usable by Primer or raise a `PrimerError` that says why."""
     registry = gym.envs.registry
+    if isinstance(env_id, str) and ":" not in env_id and env_id not in registry:
+        _kit(env_id).prepare()
     if not isinstance(env_id, str) or ":" in env_id or env_id not in registry:
         close = difflib.get_close_matches(env_id, list(registry), n=3, cutoff=0.5)
         hint = f"; did you mean {', '.join(close)}?" if close else ""
@@ -68,8 +81,10 @@ def validate_env(env_id: str, kwargs: dict[str, Any] | None = None) -> EnvInfo:
         obs_space = env.observation_space
         if not isinstance(obs_space, spaces.Box) or int(np.prod(obs_space.shape)) > MAX_OBS_SIZE:
             raise PrimerError(
-                f"environment {env_id!r} has observation space {obs_space}; Primer needs a "
-                f"Box of at most {MAX_OBS_SIZE} numbers for its goal discriminators"
+                f"environment {env_id!r} has observation space {obs_space}; Primer's goal "
+                f"discriminators and policies need a Box of at most {MAX_OBS_SIZE} numbers. Give the "
+                "env a kit whose wrap() turns its observations into one (README, 'Env kits'), "
+                "e.g. with gymnasium.wrappers.FlattenObservation"
             )
         act = env.action_space
         if isinstance(act, spaces.Discrete):
@@ -82,6 +97,8 @@ def validate_env(env_id: str, kwargs: dict[str, Any] | None = None) -> EnvInfo:
                 "Discrete or one-dimensional Box actions"
             )
         steps = env.spec.max_episode_steps if env.spec else None
+        # Some envs keep their own limit instead of Gymnasium's TimeLimit (MiniGrid's max_steps).
+        steps = steps or getattr(env.unwrapped, "max_steps", None)
         return EnvInfo(env_id, tuple(obs_space.shape), kind, n, steps)
     finally:
         env.close()

@@ -31,6 +31,15 @@ class EnvKit(Protocol):
 
     def handles(self, env_id: str) -> bool: ...
 
+    def prepare(self) -> None:
+        """Make the kit's env ids known to Gymnasium (import the package that registers them);
+        a clear `PrimerError` when that package is missing."""
+        ...
+
+    def wrap(self, env: Any) -> Any:
+        """The env as Primer uses it: observations made a flat vector where they are not."""
+        ...
+
     def success(
         self, env: Any, obs: Any, reward: float, terminated: bool, info: dict[str, Any]
     ) -> bool | None:
@@ -76,6 +85,12 @@ class GenericKit:
 
     def handles(self, env_id: str) -> bool:
         return True
+
+    def prepare(self) -> None:
+        return None
+
+    def wrap(self, env: Any) -> Any:
+        return env
 
     def success(
         self, env: Any, obs: Any, reward: float, terminated: bool, info: dict[str, Any]

@@ -17,6 +17,7 @@ from core.errors import PrimerError
 
 from .base import EnvKit, GenericKit
 from .lunarlander import LunarLanderKit
+from .minigrid import MiniGridKit
 
 ENTRY_POINT_GROUP = "primer.envkits"
 ENV_VAR = "PRIMER_ENVKITS"
@@ -26,6 +27,8 @@ _REQUIRED = (
     "success_past",
     "task_name",
     "handles",
+    "prepare",
+    "wrap",
     "success",
     "thumbnailer",
     "focus",
@@ -35,7 +38,7 @@ _REQUIRED = (
     "skip_render",
 )
 
-BUILT_IN: tuple[EnvKit, ...] = (LunarLanderKit(),)
+BUILT_IN: tuple[EnvKit, ...] = (LunarLanderKit(), MiniGridKit())
 GENERIC: EnvKit = GenericKit()
 _registered: list[EnvKit] = []
 _loaded: list[EnvKit] | None = None

@@ -1,5 +1,6 @@
 """The whole loop from the CLI on envs other than LunarLander, on tiny budgets: CartPole (discrete
-actions, the generic kit) and Pendulum (continuous actions): record, label, discriminator, goal
+actions, the generic kit), Pendulum (continuous actions) and MiniGrid's DoorKey (a dict
+observation its kit flattens, success from the kit): record, label, discriminator, goal
 primitive, scripted demonstrations with previews, reward model, reward primitive, evaluation,
 cloning and export."""
 
@@ -28,6 +29,7 @@ def cli(ws: Path, capsys: pytest.CaptureFixture[str], *args: str) -> dict | list
     [
         ("CartPole-v1", "upright", "cartpole:balance", "p1,p2,repeat:0,repeat:1"),
         ("Pendulum-v1", "up", "pendulum:swing-up", "p1,p2"),  # no repeat: its actions are continuous
+        ("MiniGrid-DoorKey-5x5-v0", "key", "minigrid-doorkey:reach", "p1,p2,repeat:2,repeat:3"),
     ],
 )
 def test_the_whole_loop_from_the_cli(
@@ -99,7 +101,8 @@ def test_the_whole_loop_from_the_cli(
     assert isinstance(job, dict) and job["state"] == "done", job
     report = cli(ws, capsys, "eval", "t", "--episodes", "3")
     assert isinstance(report, dict) and report["episodes"] == 3 and "return" in report["sampled"]
-    assert "success" not in report  # neither env says what a success is
+    # CartPole and Pendulum do not say what a success is; MiniGrid's kit does (reaching the goal).
+    assert ("success" in report) == env_id.startswith("MiniGrid")
     bc = cli(ws, capsys, "train-primitive", "bc", "--bc")
     assert isinstance(bc, dict)
     out = tmp_path / "t.zip"

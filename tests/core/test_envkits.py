@@ -76,7 +76,7 @@ def test_a_user_kit_from_a_module_named_in_the_environment(
     monkeypatch.setenv(reg.ENV_VAR, "my_primer_kits")
     assert kit_for("MountainCar-v0").name == "mybox"
     assert kit_for("LunarLander-v3").name == "lunarlander"
-    assert [k.name for k in envkits.known_kits()] == ["mybox", "lunarlander", "generic"]
+    assert [k.name for k in envkits.known_kits()] == ["mybox", "lunarlander", "minigrid", "generic"]
 
 
 def test_a_registered_kit_is_asked_first(fresh_registry: None) -> None:
