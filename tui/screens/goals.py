@@ -43,7 +43,7 @@ class GoalsScreen(PrimerScreen[None]):
         Binding("j", "judge", "judge pairs of the primitive's behaviour", show=False),
         Binding("R", "record", f"record {RECORD_EPISODES} episodes with the primitive", show=False),
         Binding("l", "label", "label the goal", show=False),
-        Binding("W", "train_reward", "learn the reward model 'land' from the comparisons", show=False),
+        Binding("W", "train_reward", "learn a reward model from the comparisons", show=False),
         Binding("P", "reward_primitive", "train a primitive on the latest reward model", show=False),
         Binding("C", "compare", "the comparison of methods (primer compare)", show=False),
         Binding("q,escape", "back", "back", show=False),
@@ -347,16 +347,25 @@ class GoalsScreen(PrimerScreen[None]):
 
         self.app.push_screen(DemoSetup(names), start)
 
+    def reward_name(self) -> str:
+        """The reward model W trains: the latest one's name, else the env kit's task ("land")."""
+        from core.envkits import kit_for
+        from core.reward_model import list_reward_models
+
+        models = list_reward_models(self.ws)
+        return models[-1].name if models else kit_for(self.ws.env_id).task_name
+
     def action_train_reward(self) -> None:
-        self.query_one("#eval-line", Static).update(" training reward model 'land' from the demonstrations…")
-        self.run_train_reward()
+        name = self.reward_name()
+        self.query_one("#eval-line", Static).update(f" training reward model {name!r} from the comparisons…")
+        self.run_train_reward(name)
 
     @work(thread=True, exclusive=True, group="reward")
-    def run_train_reward(self) -> None:
+    def run_train_reward(self, name: str) -> None:
         from core.reward_model import RewardConfig, train_reward_model
 
         try:
-            info = train_reward_model(self.ws, "land", RewardConfig(sources=("demo", "judge")))
+            info = train_reward_model(self.ws, name, RewardConfig(sources=("demo", "judge")))
         except PrimerError as exc:
             self.app.call_from_thread(self.query_one("#eval-line", Static).update, f" [red]{exc}[/red]")
             return
