@@ -2,6 +2,7 @@
 
 import sys
 import types
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -126,3 +127,16 @@ def test_continuous_lunarlander_draws_its_engines() -> None:
     firing = th.draw(env, np.array([1.0, 0.0], np.float32))
     assert quiet.shape == firing.shape and not np.array_equal(quiet, firing)
     env.close()
+
+
+def test_the_readme_kit_example_works(
+    fresh_registry: None, monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
+    code = readme.split("```python\n", 1)[1].split("```", 1)[0]
+    (tmp_path / "mykits.py").write_text(code, encoding="utf-8")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setenv(reg.ENV_VAR, "mykits")
+    kit = kit_for("MountainCar-v0")
+    assert (kit.name, kit.success_name) == ("mountaincar", "summit")
+    assert kit.success(None, None, -1.0, True, {}) is True
