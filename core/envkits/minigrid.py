@@ -15,7 +15,7 @@ import numpy as np
 
 from core.errors import PrimerError
 
-from .base import GenericKit
+from .base import Controller, GenericKit
 
 ACTION_NAMES = ("left", "right", "forward", "pickup", "drop", "toggle", "done")
 """Turn left, turn right, move forward, pick up, drop, toggle (open a door), done."""
@@ -43,6 +43,68 @@ class FlatGrid(gym.ObservationWrapper):  # type: ignore[type-arg]
         out = np.concatenate([grid.reshape(-1), np.asarray(carried, dtype=np.float32)])
         flat: np.ndarray = np.clip(out, 0.0, 1.0).astype(np.float32)
         return flat
+
+
+_DIRS = ((1, 0), (0, 1), (-1, 0), (0, -1))  # MiniGrid's directions 0-3: right, down, left, up
+LEFT, RIGHT, FORWARD, PICKUP, TOGGLE = 0, 1, 2, 3, 5
+
+
+def planner(env: Any, obs: np.ndarray) -> int:
+    """A scripted controller for key-and-door grids: to the key and pick it up while the door is
+    locked, then to the door and open it, then to the goal, each by a shortest path (breadth
+    first over the cells it can enter). It reads the grid, not the observation."""
+    u = env.unwrapped
+    cells = [(i, j, u.grid.get(i, j)) for j in range(u.height) for i in range(u.width)]
+    doors = [c for c in cells if c[2] is not None and c[2].type == "door"]
+    keys = [c for c in cells if c[2] is not None and c[2].type == "key"]
+    locked = any(d[2].is_locked for d in doors)
+    shut = [d for d in doors if not d[2].is_open]
+    if locked and u.carrying is None and keys:
+        target, act = keys[0][:2], PICKUP
+    elif shut:
+        target, act = shut[0][:2], TOGGLE
+    else:
+        goals = [c for c in cells if c[2] is not None and c[2].type == "goal"]
+        if not goals:
+            return FORWARD
+        target, act = goals[0][:2], FORWARD
+    return _step_towards(u, (int(u.agent_pos[0]), int(u.agent_pos[1])), int(u.agent_dir), target, act)
+
+
+def _step_towards(u: Any, pos: tuple[int, int], facing: int, target: tuple[int, int], act: int) -> int:
+    """The action that moves along a shortest path until `target` is the cell ahead, then `act`
+    (FORWARD onto a goal)."""
+    from collections import deque
+
+    def free(c: tuple[int, int]) -> bool:
+        cell = u.grid.get(*c)
+        return cell is None or cell.can_overlap()
+
+    # Breadth first over cells the agent can stand on; stop at a cell next to the target.
+    prev: dict[tuple[int, int], tuple[int, int] | None] = {pos: None}
+    queue = deque([pos])
+    end = None
+    while queue:
+        c = queue.popleft()
+        if abs(c[0] - target[0]) + abs(c[1] - target[1]) == 1:
+            end = c
+            break
+        for dx, dy in _DIRS:
+            n = (c[0] + dx, c[1] + dy)
+            if n not in prev and 0 <= n[0] < u.width and 0 <= n[1] < u.height and free(n):
+                prev[n] = c
+                queue.append(n)
+    if end is None:
+        return LEFT  # nowhere to go: look around
+    path = [end]
+    while prev[path[-1]] is not None:
+        path.append(prev[path[-1]])  # type: ignore[arg-type]
+    path.reverse()
+    nxt = path[1] if len(path) > 1 else target
+    want = _DIRS.index((nxt[0] - pos[0], nxt[1] - pos[1]))
+    if want != facing:
+        return RIGHT if (want - facing) % 4 == 1 else LEFT
+    return act if nxt == target else FORWARD
 
 
 class MiniGridKit(GenericKit):
@@ -73,3 +135,6 @@ class MiniGridKit(GenericKit):
 
     def action_name(self, action: int) -> str | None:
         return ACTION_NAMES[action] if 0 <= action < len(ACTION_NAMES) else None
+
+    def controllers(self) -> dict[str, Controller]:
+        return {"minigrid-planner": planner}

@@ -140,3 +140,20 @@ def test_the_readme_kit_example_works(
     kit = kit_for("MountainCar-v0")
     assert (kit.name, kit.success_name) == ("mountaincar", "summit")
     assert kit.success(None, None, -1.0, True, {}) is True
+
+
+@pytest.mark.parametrize("env_id", ["MiniGrid-DoorKey-5x5-v0", "MiniGrid-DoorKey-8x8-v0"])
+def test_the_minigrid_planner_reaches_the_goal(env_id: str) -> None:
+    from core.envkits.minigrid import planner
+
+    kit, env = kit_for(env_id), make_env(env_id)
+    reached = 0
+    for seed in range(20):
+        obs, _ = env.reset(seed=seed)
+        while True:
+            obs, r, term, trunc, info = env.step(planner(env, obs))
+            if term or trunc:
+                break
+        reached += bool(kit.success(env, obs, float(r), bool(term), info))
+    assert reached == 20
+    assert obs.shape == env.observation_space.shape and env.observation_space.contains(obs)
