@@ -21,7 +21,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from core.casestudy import CaseStudy, CaseStudyConfig
+from core.casestudy import CaseStudy, CaseStudyConfig, find_study
 from core.workspace import Workspace
 
 
@@ -37,7 +37,9 @@ def main() -> None:
         raise SystemExit(f"{root} exists; remove it or pass --workspace")
     t0 = time.monotonic()
     ws = Workspace.create(root, "LunarLander-v3")
-    cs = CaseStudy(ws, CaseStudyConfig(primitive_steps=args.steps), lambda *a: None)
+    cs = CaseStudy(
+        ws, CaseStudyConfig(primitive_steps=args.steps), lambda *a: None, find_study("lunarlander")
+    )
     cs.iterations()
     print(
         json.dumps(

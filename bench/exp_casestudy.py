@@ -17,7 +17,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from core.casestudy import GOALS, CaseStudyConfig, run_casestudy
+from core.casestudy import CaseStudyConfig, find_study, run_casestudy
 from core.workspace import Workspace
 
 
@@ -35,7 +35,7 @@ def main() -> int:
     if a.labels is not None:
         cfg = replace(cfg, labels=a.labels)
     if a.suggested is not None:
-        goals = tuple(GOALS) if a.suggested == "all" else tuple(a.suggested.split(","))
+        goals = find_study("lunarlander").goals if a.suggested == "all" else tuple(a.suggested.split(","))
         cfg = replace(cfg, suggested=goals)
     if a.mistake is not None:
         cfg = replace(cfg, mistake=a.mistake)
@@ -53,7 +53,7 @@ def main() -> int:
             print(f"{phase} {done}/{total}", file=sys.stderr, flush=True)
 
     with ws:
-        report = run_casestudy(ws, cfg, progress)
+        report = run_casestudy(ws, cfg, progress, find_study("lunarlander"))
     text = json.dumps(report, indent=2)
     if a.out:
         Path(a.out).write_text(text, encoding="utf-8")

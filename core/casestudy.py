@@ -1,11 +1,15 @@
-"""The paper's LunarLander case study, headless, with scripted users; resumable phase by phase.
+"""A case study, headless, with scripted users; resumable phase by phase.
 
-random episodes -> `stable` -> `stabilize`; episodes of `stabilize` -> `left`,
-`right`; random episodes -> `off` -> `drop`; scripted demonstrations with those
-four -> reward model -> `land` (PPO in rounds with scripted judging); BC beside
-it. Every phase first looks at what the workspace already holds and does only
-what is missing, so an interrupted run picks up where it stopped (a training
-job that died is resumed from its checkpoint). Two jobs run at a time.
+An env kit declares its case study as a `Study`: stages of goals, each labelled by
+the scripted labeller on random episodes or on episodes of a primitive trained in
+an earlier stage, the goal primitives trained from them, then scripted
+demonstrations with those primitives -> reward model -> the task primitive (PPO
+in rounds with scripted judging), BC beside it. The paper's (LunarLander's kit):
+random episodes -> `stable`, `off` -> `stabilize`, `drop`; episodes of
+`stabilize` -> `left`, `right`; demonstrations -> `land`. Every phase first looks
+at what the workspace already holds and does only what is missing, so an
+interrupted run picks up where it stopped (a training job that died is resumed
+from its checkpoint). Two jobs run at a time.
 """
 
 import os
@@ -53,9 +57,12 @@ class CaseStudyConfig:
     """PPO seeds trained per primitive; the best by its own discriminator is kept (one run of
     300k steps is a coin toss for some goals: docs/primitives.md)."""
     stabilize_episodes: int = 30
+    """Episodes recorded of a stage's primitive for the goals labelled on them (`Stage.on`)."""
     demonstrations: int = 8
     land_steps: int = 1_000_000
+    """PPO steps of the task primitive (`Study.task`: LunarLander's `land`)."""
     land_rounds: int = 5
+    """Rounds of the task primitive's PPO, judged pairs between them."""
     judge_pairs: int = 50
     """Learner segment pairs the scripted judge compares between rounds (human effort, counted):
     200 in all over 5 rounds. With half the training episodes started along the demonstrations
@@ -73,19 +80,60 @@ class CaseStudyConfig:
     """Chance that a scripted label is wrong."""
 
 
-GOALS = {
-    "stable": ("obs", "lunarlander:stable"),
-    "left": ("obs", "lunarlander:left"),
-    "right": ("obs", "lunarlander:right"),
-    "off": ("obs+action", "lunarlander:off"),
-}
-PRIMITIVES = {"stabilize": "stable", "left": "left", "right": "right", "drop": "off"}
-SIDEWAYS = ("left", "right")
-"""Goals labelled on episodes of `stabilize`. Each goal's settings come from its preset, as they
-do for a person who makes the goal with `--preset`: what its discriminator ignores ("fly left"
-is the same at any x, "level, slow, in the air" at any x and height: docs/primitives.md L6, S2)
-and the absorbing end of the sideways goals, whose episodes end by flying off the side."""
-DEMO_WHO = "scripted:lunarlander:land"
+@dataclass(frozen=True)
+class Stage:
+    """Goals labelled together, and where their frames come from."""
+
+    goals: tuple[str, ...]
+    on: str | None = None
+    """Label them on episodes of this primitive (of an earlier stage, recorded first); None: on
+    the random episodes."""
+
+
+@dataclass(frozen=True)
+class Study:
+    """A case study as an env kit declares it. Each goal is made from its preset, as a person
+    who makes the goal with `--preset` would, and takes the preset's settings."""
+
+    name: str
+    env_id: str
+    presets: str
+    """The preset file (`data/presets/NAME.json`) of the goals and the plan."""
+    stages: tuple[Stage, ...]
+    primitives: dict[str, str]
+    """Primitive -> its goal, in the demonstration menu's order."""
+    plan: str
+    """The scripted demonstrator's plan, `FILE:PLAN`."""
+    task: str
+    """The name of the reward model and of the primitive trained on it."""
+    about: str = ""
+
+    @property
+    def goals(self) -> tuple[str, ...]:
+        return tuple(g for s in self.stages for g in s.goals)
+
+    def preset(self, goal: str) -> str:
+        return f"{self.presets}:{goal}"
+
+    @property
+    def demo_who(self) -> str:
+        return f"scripted:{self.plan}"
+
+
+def find_study(name: str) -> Study:
+    """The case study of that name, from the env kits."""
+    from core.envkits import known_kits
+
+    studies = {s.name: s for k in known_kits() if (s := k.case_study()) is not None}
+    if name not in studies:
+        raise PrimerError(f"no case study {name!r} (there are: {', '.join(sorted(studies)) or 'none'})")
+    return studies[name]
+
+
+def study_names() -> list[str]:
+    from core.envkits import known_kits
+
+    return sorted(s.name for k in known_kits() if (s := k.case_study()) is not None)
 
 
 def _job_for(ws: Workspace, name: str) -> Job | None:
@@ -112,8 +160,8 @@ def wait_done(ws: Workspace, job: Job, phase: str, progress: Progress) -> Job:
 
 
 class CaseStudy:
-    def __init__(self, ws: Workspace, cfg: CaseStudyConfig, progress: Progress) -> None:
-        self.ws, self.cfg, self.progress = ws, cfg, progress
+    def __init__(self, ws: Workspace, cfg: CaseStudyConfig, progress: Progress, study: Study) -> None:
+        self.ws, self.cfg, self.progress, self.study = ws, cfg, progress, study
         self.phases: list[dict[str, Any]] = []
 
     def _phase(self, name: str, t0: float, **figures: Any) -> None:
@@ -122,7 +170,7 @@ class CaseStudy:
     # -- labels and discriminators ---------------------------------------------------
 
     def labels_for(self, goal: str, episodes: range | None) -> dict[str, Any]:
-        preset = GOALS[goal][1]
+        preset = self.study.preset(goal)
         if goal not in {g.name for g in list_goals(self.ws)}:
             add_goal_from_preset(self.ws, goal, preset)
         ignore = get_goal(self.ws, goal).ignore
@@ -169,7 +217,7 @@ class CaseStudy:
             name,
             "ppo",
             lambda: submit_goal_primitive(
-                self.ws, name, PRIMITIVES[name], self.cfg.primitive_steps, ppo, self.cfg.candidates
+                self.ws, name, self.study.primitives[name], self.cfg.primitive_steps, ppo, self.cfg.candidates
             ),
         )
 
@@ -190,67 +238,76 @@ class CaseStudy:
     # -- the phases -------------------------------------------------------------------
 
     def iterations(self) -> None:
-        cfg = self.cfg
+        cfg, study = self.cfg, self.study
         t0 = time.monotonic()
         random_eps = [e for e in list_episodes(self.ws) if e.source == "record" and e.policy == "random"]
         if len(random_eps) < cfg.random_episodes:
             record(self.ws, cfg.random_episodes - len(random_eps), seed=cfg.seed + len(random_eps))
         self._phase("random episodes", t0, episodes=cfg.random_episodes)
+        jobs: dict[str, Job | None] = {}
+        finished: set[str] = set()
+        for k, stage in enumerate(study.stages):
+            t0 = time.monotonic()
+            span = self.record_for(stage, k) if stage.on else None
+            labelled = {g: self.labels_for(g, span) for g in stage.goals}
+            acc = {g: self.discriminator(g) for g in stage.goals}
+            extra: dict[str, Any] = {}
+            if stage.on:
+                extra["random_episodes_added"] = {g: s["random_episodes_added"] for g, s in labelled.items()}
+            self._phase(
+                f"labels {', '.join(stage.goals)}",
+                t0,
+                labels=sum(s["labels"] for s in labelled.values()),
+                accuracy=acc,
+                **extra,
+            )
+            t0 = time.monotonic()
+            jobs |= {n: self.start_primitive(n) for n, g in study.primitives.items() if g in stage.goals}
+            # A later stage labels on episodes of this primitive: it is needed before that stage.
+            later = [s.on for s in study.stages[k + 1 :] if s.on in jobs and s.on not in finished]
+            for name in later:
+                assert name is not None
+                self._phase(f"primitive {name}", t0, **self.finish_primitive(name, jobs[name]))
+                finished.add(name)
         t0 = time.monotonic()
-        stable = self.labels_for("stable", None)
-        off = self.labels_for("off", None)
-        acc = {"stable": self.discriminator("stable"), "off": self.discriminator("off")}
-        self._phase("labels stable, off", t0, labels=stable["labels"] + off["labels"], accuracy=acc)
-        t0 = time.monotonic()
-        jobs = {n: self.start_primitive(n) for n in ("stabilize", "drop")}
-        results = [self.finish_primitive("stabilize", jobs["stabilize"])]
-        self._phase("primitive stabilize", t0, **results[0])
-        t0 = time.monotonic()
-        mine = [e for e in list_episodes(self.ws) if e.policy == "stabilize"]
-        if len(mine) < cfg.stabilize_episodes:
+        for name in [n for n in jobs if n not in finished]:
+            self._phase(f"primitive {name}", t0, **self.finish_primitive(name, jobs[name]))
+            t0 = time.monotonic()
+
+    def record_for(self, stage: Stage, k: int) -> range:
+        """Episodes of the stage's primitive (recorded once), as a range of episode ids."""
+        assert stage.on is not None
+        mine = [e for e in list_episodes(self.ws) if e.policy == stage.on]
+        if len(mine) < self.cfg.stabilize_episodes:
             record(
                 self.ws,
-                cfg.stabilize_episodes - len(mine),
-                seed=cfg.seed + 200,
-                policy=load_policy(self.ws, "stabilize"),
+                self.cfg.stabilize_episodes - len(mine),
+                seed=self.cfg.seed + 200 * k,
+                policy=load_policy(self.ws, stage.on),
             )
-        mine = [e for e in list_episodes(self.ws) if e.policy == "stabilize"]
-        span = range(mine[0].id, mine[-1].id + 1)
-        side = {g: self.labels_for(g, span) for g in SIDEWAYS}
-        acc = {g: self.discriminator(g) for g in SIDEWAYS}
-        self._phase(
-            "labels left, right",
-            t0,
-            labels=sum(s["labels"] for s in side.values()),
-            accuracy=acc,
-            random_episodes_added={g: s["random_episodes_added"] for g, s in side.items()},
-        )
-        t0 = time.monotonic()
-        jobs |= {n: self.start_primitive(n) for n in SIDEWAYS}
-        for name in ("drop", *SIDEWAYS):
-            r = self.finish_primitive(name, jobs[name])
-            self._phase(f"primitive {name}", t0, **r)
-            t0 = time.monotonic()
+        mine = [e for e in list_episodes(self.ws) if e.policy == stage.on]
+        return range(mine[0].id, mine[-1].id + 1)
 
     def demonstrations(self) -> None:
         from core.previews import parse_menu
         from core.scripted_demo import run_scripted
 
         t0 = time.monotonic()
-        done = [d for d in list_demos(self.ws) if d.who == DEMO_WHO and d.state == "ended"]
+        who = self.study.demo_who
+        done = [d for d in list_demos(self.ws) if d.who == who and d.state == "ended"]
         need = self.cfg.demonstrations - len(done)
         if need > 0:
-            menu = parse_menu(self.ws, list(PRIMITIVES))
+            menu = parse_menu(self.ws, list(self.study.primitives))
             run_scripted(
                 self.ws,
-                "lunarlander:land",
+                self.study.plan,
                 menu,
                 need,
                 seed=10_000 + self.cfg.seed * 100 + len(done),
                 progress=lambda k, n: self.progress("demonstrations", k, n),
                 mistake=self.cfg.mistake,
             )
-        demos = [d for d in list_demos(self.ws) if d.who == DEMO_WHO and d.state == "ended"]
+        demos = [d for d in list_demos(self.ws) if d.who == who and d.state == "ended"]
         self._phase(
             "demonstrations",
             t0,
@@ -260,7 +317,7 @@ class CaseStudy:
             comparisons=len(list_comparisons(self.ws, ("demo",))),
         )
 
-    def land(self) -> None:
+    def task(self) -> None:
         from core.preference_job import submit_reward_primitive, task_ppo_config
         from core.reward_model import (
             RewardConfig,
@@ -273,21 +330,22 @@ class CaseStudy:
         rcfg = RewardConfig(
             sources=("demo", "judge") if self.cfg.judge_pairs else ("demo",), seed=self.cfg.seed
         )
-        if not any(m.name == "land" for m in list_reward_models(self.ws)):
-            train_reward_model(self.ws, "land", rcfg)
-        first = get_reward_model_info(self.ws, "land", 1)
-        if "land" not in {p.name for p in list_primitives(self.ws)}:
+        task = self.study.task
+        if not any(m.name == task for m in list_reward_models(self.ws)):
+            train_reward_model(self.ws, task, rcfg)
+        first = get_reward_model_info(self.ws, task, 1)
+        if task not in {p.name for p in list_primitives(self.ws)}:
             ppo = PPOConfig.from_json(
                 replace(task_ppo_config(self.ws.env_id), seed=self.cfg.seed).to_json() | self.cfg.ppo
             )
             job = ensure_job(
                 self.ws,
-                "land",
+                task,
                 "preference",
                 lambda: submit_reward_primitive(
                     self.ws,
-                    "land",
-                    "land",
+                    task,
+                    task,
                     self.cfg.land_steps,
                     rounds=self.cfg.land_rounds,
                     judge_pairs=self.cfg.judge_pairs,
@@ -298,10 +356,10 @@ class CaseStudy:
                     teacher={"mistake": self.cfg.mistake},
                 ),
             )
-            wait_done(self.ws, job, "primitive land", self.progress)
-        prim = get_primitive(self.ws, "land")
+            wait_done(self.ws, job, f"primitive {task}", self.progress)
+        prim = get_primitive(self.ws, task)
         self._phase(
-            "primitive land",
+            f"primitive {task}",
             t0,
             ppo_steps=prim.config["steps"],
             reward_accuracy=first.metrics["accuracy"],
@@ -320,7 +378,7 @@ class CaseStudy:
 
     def evaluate(self) -> dict[str, Any]:
         out = {}
-        for name in ("land", "bc"):
+        for name in (self.study.task, "bc"):
             self.progress(f"evaluate {name}", 0, 1)
             r = evaluate_both(self.ws, name, EvalConfig(episodes=self.cfg.eval_episodes))
             out[name] = {
@@ -333,39 +391,41 @@ class CaseStudy:
         return out
 
 
-def run_casestudy(ws: Workspace, cfg: CaseStudyConfig, progress: Progress) -> dict[str, Any]:
-    if ws.env_id != "LunarLander-v3":
-        raise PrimerError(f"the lunarlander case study needs a LunarLander-v3 workspace, not {ws.env_id}")
+def run_casestudy(ws: Workspace, cfg: CaseStudyConfig, progress: Progress, study: Study) -> dict[str, Any]:
+    if ws.env_id != study.env_id:
+        raise PrimerError(f"the {study.name} case study needs a {study.env_id} workspace, not {ws.env_id}")
     before = os.environ.get("PRIMER_MAX_JOBS")
     os.environ["PRIMER_MAX_JOBS"] = before or "2"  # two cores: two jobs at a time, unless told
     try:
-        return _run(ws, cfg, progress)
+        return _run(ws, cfg, progress, study)
     finally:
         if before is None:
             os.environ.pop("PRIMER_MAX_JOBS", None)
 
 
-def _run(ws: Workspace, cfg: CaseStudyConfig, progress: Progress) -> dict[str, Any]:
+def _run(ws: Workspace, cfg: CaseStudyConfig, progress: Progress, study: Study) -> dict[str, Any]:
     t0 = time.monotonic()
-    cs = CaseStudy(ws, cfg, progress)
+    cs = CaseStudy(ws, cfg, progress, study)
     cs.iterations()
     cs.demonstrations()
-    cs.land()
+    cs.task()
     cs.bc()
     final = cs.evaluate()
     comps = {s: len(list_comparisons(ws, (s,))) for s in ("demo", "judge", "rule")}
     return {
         "seed": cfg.seed,
         "phases": cs.phases,
-        "labels_per_goal": {g: label_counts(ws, g)["total"] for g in GOALS},
+        "study": study.name,
+        "task": study.task,
+        "labels_per_goal": {g: label_counts(ws, g)["total"] for g in study.goals},
         "demonstrations": cfg.demonstrations,
         "comparisons": comps,
         "feedback": {
-            "labels": sum(label_counts(ws, g)["total"] for g in GOALS),
-            "demonstration_choices": sum(d.choices for d in list_demos(ws) if d.who == DEMO_WHO),
+            "labels": sum(label_counts(ws, g)["total"] for g in study.goals),
+            "demonstration_choices": sum(d.choices for d in list_demos(ws) if d.who == study.demo_who),
             "judged_pairs": comps["judge"],
         },
-        "land": final["land"],
+        study.task: final[study.task],
         "bc": final["bc"],
         "wall_seconds": round(time.monotonic() - t0),
     }

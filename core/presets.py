@@ -123,7 +123,7 @@ def available_presets(directory: Path = PRESETS_DIR) -> list[str]:
 
 def load_preset(name: str, directory: Path = PRESETS_DIR) -> Preset:
     if not isinstance(name, str) or ":" not in name:
-        raise PrimerError(f"preset must be FILE:GOAL, for example lunarlander:stable, not {name!r}")
+        raise PrimerError(f"preset must be FILE:GOAL, for example cartpole:upright, not {name!r}")
     file, goal = name.split(":", 1)
     path = preset_file(file, directory)
     if not path.is_file():

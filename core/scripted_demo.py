@@ -42,7 +42,7 @@ class Plan:
 
 def load_plan(name: str) -> Plan:
     if ":" not in name:
-        raise PrimerError(f"a plan is FILE:PLAN, for example lunarlander:land, not {name!r}")
+        raise PrimerError(f"a plan is FILE:PLAN, for example cartpole:balance, not {name!r}")
     file, plan = name.split(":", 1)
     path = preset_file(file)
     data = read_preset_file(path) if path.is_file() else {}

@@ -1,4 +1,4 @@
-"""`primer casestudy lunarlander`: the paper's case study end to end, with scripted users."""
+"""`primer casestudy NAME`: an env kit's case study end to end, with scripted users."""
 
 import argparse
 import sys
@@ -8,8 +8,6 @@ from core.paths import resolve_workspace
 from core.progress import Progress
 from core.stats import success_title
 from core.workspace import Workspace
-
-STUDIES = ("lunarlander",)
 
 
 class PhaseProgress:
@@ -36,14 +34,15 @@ class PhaseProgress:
 
 
 def cmd_casestudy(args: argparse.Namespace) -> int:
-    from core.casestudy import CaseStudyConfig, run_casestudy
+    from core.casestudy import CaseStudyConfig, find_study, run_casestudy
 
+    study = find_study(args.study)
     root = resolve_workspace(args.workspace)
-    ws = Workspace.open(root) if Workspace.exists(root) else Workspace.create(root, "LunarLander-v3")
+    ws = Workspace.open(root) if Workspace.exists(root) else Workspace.create(root, study.env_id)
     bar = PhaseProgress(False if args.json else None)
     try:
         with ws:
-            report = run_casestudy(ws, CaseStudyConfig(seed=args.seed), bar)
+            report = run_casestudy(ws, CaseStudyConfig(seed=args.seed), bar, study)
     finally:
         bar.close()
     if args.json:
@@ -52,7 +51,7 @@ def cmd_casestudy(args: argparse.Namespace) -> int:
     for p in report["phases"]:
         extra = ", ".join(f"{k} {v}" for k, v in p.items() if k not in ("phase", "seconds", "rounds"))
         print(f"{p['phase']:>22}: {p['seconds']:.0f}s  {extra}")
-    for name in ("land", "bc"):
+    for name in (study.task, "bc"):
         lnd, smp = report[name]["success"], report[name]["success_sampled"]
         print(
             f"{name}: {success_title(lnd)} {lnd['rate']:.2f} [{lnd['ci95'][0]:.2f}, {lnd['ci95'][1]:.2f}]"
@@ -66,8 +65,10 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p = sub.add_parser(
         "casestudy",
         parents=[common],
-        help="run the paper's case study headlessly with scripted users (resumes if interrupted)",
+        help="run an env kit's case study headlessly with scripted users (resumes if interrupted)",
     )
-    p.add_argument("study", choices=STUDIES)
+    p.add_argument(
+        "study", metavar="NAME", help="the case study (its env kit's name; a wrong one lists them)"
+    )
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=cmd_casestudy)

@@ -1,4 +1,4 @@
-"""`primer compare lunarlander`: the method beside its baselines on the same feedback, over seeds."""
+"""`primer compare NAME`: a case study beside its baselines on the same feedback, over seeds."""
 
 import argparse
 import sys
@@ -18,7 +18,7 @@ def _seeds(text: str) -> tuple[int, ...]:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from core.casestudy import CaseStudyConfig
+    from core.casestudy import CaseStudyConfig, find_study
     from core.compare.run import run_compare
     from core.compare.spec import DEFAULT_METHODS, CompareConfig
 
@@ -27,8 +27,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
     )
     if not 0.0 <= args.mistake <= 1.0:
         raise PrimerError(f"--mistake is a probability in [0, 1], not {args.mistake}")
-    study = replace(CaseStudyConfig(), mistake=args.mistake)
-    cfg = CompareConfig(seeds=_seeds(args.seeds), methods=methods, casestudy=study)
+    find_study(args.study)  # a clear error before anything is made
+    settings = replace(CaseStudyConfig(), mistake=args.mistake)
+    cfg = CompareConfig(seeds=_seeds(args.seeds), methods=methods, casestudy=settings, study=args.study)
     bar = PhaseProgress(False if args.json else None)
     try:
         out = run_compare(Path(args.workspace or "data/compare"), cfg, bar)
@@ -41,7 +42,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         land, samp = s["landing"], s["landing_sampled"]
         spread = f"[{100 * land['min']:.0f}, {100 * land['max']:.0f}]"
         print(
-            f"{method:>13}: landing {100 * land['median']:.0f}% {spread}"
+            f"{method:>13}: success {100 * land['median']:.0f}% {spread}"
             f"  sampled {100 * samp['median']:.0f}%  feedback {s['feedback_items']['median']:.0f}"
             f"  PPO steps {s['ppo_steps']['median']:,.0f}  seeds {s['seeds']}"
         )
@@ -59,7 +60,9 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         "resumes without redoing finished methods. Methods that match primer's feedback run primer "
         "on that seed first.",
     )
-    p.add_argument("study", choices=("lunarlander",))
+    p.add_argument(
+        "study", metavar="NAME", help="the case study (its env kit's name; a wrong one lists them)"
+    )
     p.add_argument("--seeds", default="0,1,2", help="pipeline seeds (default 0,1,2)")
     p.add_argument(
         "--methods",

@@ -149,7 +149,11 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     )
     p.add_argument("--segment", type=int, default=20, metavar="N", help="steps per choice (default 20)")
     p.add_argument("--seed", type=int, help="reset seed (scripted: of the first demonstration)")
-    p.add_argument("--scripted", metavar="PLAN", help="run the scripted demonstrator, e.g. lunarlander:land")
+    p.add_argument(
+        "--scripted",
+        metavar="PLAN",
+        help="run the scripted demonstrator, e.g. pendulum:swing-up (data/presets/)",
+    )
     p.add_argument("--episodes", type=int, metavar="K", help="scripted demonstrations to run (default 1)")
     p.add_argument("--depth", type=int, metavar="D", help="scripted look-ahead depth (default: the plan's)")
     p.add_argument("--image-protocol", choices=PROTOCOLS, default="auto", help="how frames are drawn")

@@ -138,7 +138,7 @@ def cmd_show_episode(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("init", parents=[common], help="create a workspace for an environment")
-    p.add_argument("--env", required=True, metavar="ENV_ID", help="Gymnasium id, e.g. LunarLander-v3")
+    p.add_argument("--env", required=True, metavar="ENV_ID", help="Gymnasium id, e.g. CartPole-v1")
     p.set_defaults(func=cmd_init)
 
     p = sub.add_parser("record", parents=[common], help="record episodes")

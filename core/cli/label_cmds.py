@@ -184,7 +184,7 @@ def cmd_label_auto(args: argparse.Namespace) -> int:
         if preset is None:
             raise PrimerError(
                 f"goal {args.goal!r} has no preset to label by; pass --preset FILE:GOAL "
-                "(e.g. lunarlander:stable)"
+                "(e.g. cartpole:upright)"
             )
         if not args.random:
             counts = label_suggested(
@@ -312,9 +312,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
 
     p = sub.add_parser("label-auto", parents=[common], help="label frames with a scripted labeller")
     p.add_argument("goal", metavar="GOAL")
-    p.add_argument(
-        "--preset", metavar="FILE:GOAL", help="e.g. lunarlander:stable (default: the goal's preset)"
-    )
+    p.add_argument("--preset", metavar="FILE:GOAL", help="e.g. cartpole:upright (default: the goal's preset)")
     p.add_argument("--count", type=int, required=True, metavar="N")
     p.add_argument("--seed", type=int, default=0, help="which frames are picked (default 0)")
     p.add_argument("--episodes", metavar="FIRST:LAST", help="label only frames of these episode ids")

@@ -2,7 +2,8 @@
 
 The app is imported only here, lazily, so the engine and every other command
 stay free of textual. On first use the default workspace is created for
-LunarLander-v3 with 20 random episodes, so `make run` opens something to label.
+the default env (`data/defaults.json`) with 20 random episodes, so `make run` opens
+something to label.
 """
 
 import argparse
@@ -10,12 +11,12 @@ import importlib
 from pathlib import Path
 
 from core.cli.episodes_cmds import record_with_progress
+from core.defaults import default_env
 from core.envs import validate_env
 from core.errors import PrimerError
 from core.paths import DEFAULT_WORKSPACE, resolve_workspace
 from core.workspace import Workspace
 
-DEFAULT_ENV = "LunarLander-v3"
 DEFAULT_EPISODES = 20
 PROTOCOLS = ("auto", "kitty", "sixel", "halfcell", "unicode")
 SCREENS = ("episodes", "label", "goals", "jobs", "demo", "judge", "compare")
@@ -24,10 +25,9 @@ SCREENS = ("episodes", "label", "goals", "jobs", "demo", "judge", "compare")
 def ensure_default_workspace(root: object) -> None:
     if Workspace.exists(DEFAULT_WORKSPACE) or root != DEFAULT_WORKSPACE:
         return
-    print(
-        f"first run: creating {DEFAULT_WORKSPACE} for {DEFAULT_ENV} with {DEFAULT_EPISODES} random episodes"
-    )
-    info = validate_env(DEFAULT_ENV)
+    env_id = default_env()
+    print(f"first run: creating {DEFAULT_WORKSPACE} for {env_id} with {DEFAULT_EPISODES} random episodes")
+    info = validate_env(env_id)
     with Workspace.create(DEFAULT_WORKSPACE, info.env_id) as ws:
         record_with_progress(ws, DEFAULT_EPISODES, seed=0)
 

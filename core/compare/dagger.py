@@ -27,7 +27,6 @@ from core.workspace import Workspace
 
 DAGGER_SEED_BASE = 680_000
 """Reset seeds of the episodes DAgger asks its expert about (apart from every other range)."""
-PLAN = "lunarlander:land"
 SEGMENT = 20
 
 
@@ -40,10 +39,12 @@ def split(total: int, parts: int) -> list[int]:
 class Expert:
     """The scripted demonstrator answering one decision at a time."""
 
-    def __init__(self, ws: Workspace, seed: int, depth: int | None = None, mistake: float = 0.0) -> None:
+    def __init__(
+        self, ws: Workspace, plan: str, seed: int, depth: int | None = None, mistake: float = 0.0
+    ) -> None:
         menu = parse_menu(ws, [p.name for p in list_primitives(ws) if p.kind == "goal"])
         self.runner = PreviewRunner(ws, menu)
-        self.chooser = ScriptedDemonstrator(self.runner, load_plan(PLAN), depth, seed=seed, mistake=mistake)
+        self.chooser = ScriptedDemonstrator(self.runner, load_plan(plan), depth, seed=seed, mistake=mistake)
         self.seed, self.asked = seed, 0
 
     def decide(self, env_seed: int, prefix: np.ndarray) -> Segment:
@@ -96,9 +97,11 @@ def train_dagger(
     progress: Callable[[int, int], None],
     depth: int | None = None,
     mistake: float = 0.0,
+    plan: str = "",
 ) -> PrimitiveInfo:
+    """DAgger with the scripted demonstrator of `plan` (the case study's) as the expert."""
     t0 = time.monotonic()
-    expert = Expert(ws, seed, depth, mistake)
+    expert = Expert(ws, plan, seed, depth, mistake)
     answers: list[Segment] = []
     history: list[dict[str, float]] = []
     best: tuple[float, float, int] | None = None

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from core.casestudy import CaseStudyConfig, ensure_job, run_casestudy, wait_done
+from core.casestudy import CaseStudyConfig, Study, ensure_job, run_casestudy, wait_done
 from core.evaluate import EvalConfig, evaluate_both
 from core.ppo import PPOConfig
 from core.primitives import PrimitiveInfo, get_primitive, list_primitives
@@ -24,7 +24,6 @@ from .spec import SECONDS_EACH, Feedback, Row, seed_dir
 from .workspaces import copy_demonstrated, fresh
 
 Progress = Callable[[str, int, int], None]
-ENV_ID = "LunarLander-v3"
 
 
 @dataclass(frozen=True)
@@ -34,6 +33,7 @@ class Unit:
     root: Path
     seed: int
     casestudy: CaseStudyConfig
+    study: Study
     progress: Progress
     primer: Row | None = None
     """primer's row on this seed (the budget of the baselines that match it)."""
@@ -46,7 +46,7 @@ class Unit:
     def ppo(self, **changes: Any) -> PPOConfig:
         from core.preference_job import task_ppo_config
 
-        base = replace(task_ppo_config(ENV_ID), seed=self.seed, **changes).to_json()
+        base = replace(task_ppo_config(self.study.env_id), seed=self.seed, **changes).to_json()
         return PPOConfig.from_json(base | self.casestudy.ppo)
 
 
@@ -104,9 +104,11 @@ def rounds_curve(prim: PrimitiveInfo, offset: int = 0) -> tuple[tuple[int, float
 def run_primer(unit: Unit) -> Row:
     t0 = time.monotonic()
     cfg = replace(unit.casestudy, seed=unit.seed)
-    with fresh(unit.workspace("primer"), ENV_ID) as ws:
-        report = run_casestudy(ws, cfg, lambda p, d, n: unit.progress(f"seed {unit.seed} primer: {p}", d, n))
-        land = get_primitive(ws, "land")
+    with fresh(unit.workspace("primer"), unit.study.env_id) as ws:
+        report = run_casestudy(
+            ws, cfg, lambda p, d, n: unit.progress(f"seed {unit.seed} primer: {p}", d, n), unit.study
+        )
+        land = get_primitive(ws, unit.study.task)
         offset = primitive_steps(ws)
         feedback = Feedback(
             labels=report["feedback"]["labels"],
@@ -119,7 +121,7 @@ def run_primer(unit: Unit) -> Row:
             ws,
             unit,
             "primer",
-            "land",
+            unit.study.task,
             feedback,
             offset + int(land.config["steps"]),
             t0,
@@ -147,7 +149,7 @@ def run_ppo_true(unit: Unit) -> Row:
 
     t0 = time.monotonic()
     cs = unit.casestudy
-    with fresh(unit.workspace("ppo-true"), ENV_ID) as ws:
+    with fresh(unit.workspace("ppo-true"), unit.study.env_id) as ws:
         if "ppo-true" not in {p.name for p in list_primitives(ws)}:
             job = ensure_job(
                 ws,
@@ -210,7 +212,7 @@ def run_drlhp(unit: Unit, query: str, by_time: bool = False) -> Row:
     budget = drlhp_budget(unit.primer, by_time)
     per_round = budget // cs.land_rounds
     first = budget - per_round * (cs.land_rounds - 1)
-    with fresh(unit.workspace(method), ENV_ID) as ws:
+    with fresh(unit.workspace(method), unit.study.env_id) as ws:
         if "drlhp" not in {m.name for m in list_reward_models(ws)}:
             # The first answers are about the random policy PPO starts from.
             unit.progress(f"seed {unit.seed} {method}: first judged pairs", 0, 1)
@@ -264,7 +266,7 @@ def run_dagger(unit: Unit, multiple: int, by_time: bool = False) -> Row:
     decisions = dagger_budget(unit.primer, multiple, by_time)
     path = unit.workspace(method)
     if not (path / "done").exists():
-        copy_demonstrated(unit.workspace("primer"), path).close()
+        copy_demonstrated(unit.workspace("primer"), path, unit.study.task).close()
     with Workspace.open(path) as ws:
         if method not in {p.name for p in list_primitives(ws)}:
             train_dagger(
@@ -278,6 +280,7 @@ def run_dagger(unit: Unit, multiple: int, by_time: bool = False) -> Row:
                 lambda d, n: unit.progress(f"seed {unit.seed} {method}", d, n),
                 depth=unit.expert_depth,
                 mistake=unit.casestudy.mistake,
+                plan=unit.study.plan,
             )
             (path / "done").touch()
         prim = get_primitive(ws, method)

@@ -70,7 +70,7 @@ def _with_ci(rate: float, ci: tuple[float, float]) -> str:
 def markdown(cfg: CompareConfig, rows: list[Row]) -> str:
     n = rows[0].episodes if rows else cfg.casestudy.eval_episodes
     lines = [
-        "# Comparison on LunarLander-v3",
+        f"# Comparison on {cfg.study}",
         "",
         f"Seeds {', '.join(map(str, cfg.seeds))}. Landing success on {n} unseen evaluation seeds "
         "(at rest, not crashed, between the flags), with the policy's most likely actions and, "

@@ -42,6 +42,9 @@ def check_config(root: Path, cfg: CompareConfig) -> None:
 def run_compare(root: Path, cfg: CompareConfig, progress: Progress) -> dict[str, Any]:
     if root.exists() and not root.is_dir():
         raise PrimerError(f"{root} is a file; a comparison needs a folder")
+    from core.casestudy import find_study
+
+    study = find_study(cfg.study)
     check_config(root, cfg)
     before = os.environ.get("PRIMER_MAX_JOBS")
     os.environ["PRIMER_MAX_JOBS"] = before or "2"  # two cores: two jobs at a time, unless told
@@ -53,7 +56,14 @@ def run_compare(root: Path, cfg: CompareConfig, progress: Progress) -> dict[str,
                 row = load_row(root, method, seed)
                 if row is None:
                     unit = Unit(
-                        root, seed, cfg.casestudy, progress, primer, cfg.dagger_rounds, cfg.expert_depth
+                        root,
+                        seed,
+                        cfg.casestudy,
+                        study,
+                        progress,
+                        primer,
+                        cfg.dagger_rounds,
+                        cfg.expert_depth,
                     )
                     row = RUNNERS[method](unit)
                     save_row(root, row)

@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from core.casestudy import CaseStudyConfig
+from core.defaults import default_study
 from core.errors import PrimerError
 
 METHODS = (
@@ -49,6 +50,8 @@ class CompareConfig:
     """DAgger iterations: the first from the expert's own episodes, the rest at the learner's states."""
     expert_depth: int | None = None
     """Look-ahead of DAgger's expert (None: the demonstrator's plan, as in primer's demonstrations)."""
+    study: str = field(default_factory=default_study)
+    """The case study (an env kit's) that primer runs and the baselines take their settings from."""
 
     def __post_init__(self) -> None:
         bad = [m for m in self.methods if m not in METHODS]
@@ -72,6 +75,8 @@ class CompareConfig:
             casestudy=cs,
             dagger_rounds=int(raw.get("dagger_rounds", 5)),
             expert_depth=raw.get("expert_depth"),
+            # A comparison stored before there was more than one case study ran the default one.
+            study=str(raw.get("study", default_study())),
         )
 
 

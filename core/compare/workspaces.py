@@ -13,9 +13,9 @@ def fresh(root: Path, env_id: str) -> Workspace:
     return Workspace.open(root) if Workspace.exists(root) else Workspace.create(root, env_id)
 
 
-def copy_demonstrated(base: str | Path, out: str | Path) -> Workspace:
-    """`out` (replaced) as a copy of `base` as it stood after its demonstrations: without `land`
-    and `bc`, reward models, judged and rule comparisons, or jobs; opened."""
+def copy_demonstrated(base: str | Path, out: str | Path, task: str = "land") -> Workspace:
+    """`out` (replaced) as a copy of `base` as it stood after its demonstrations: without the
+    task primitive and `bc`, reward models, judged and rule comparisons, or jobs; opened."""
     shutil.rmtree(out, ignore_errors=True)
     shutil.copytree(base, out, ignore=shutil.ignore_patterns("jobs", "primer.sqlite*"))
     # SQLite's own backup: a consistent copy even while another process writes to `base`.
@@ -28,7 +28,7 @@ def copy_demonstrated(base: str | Path, out: str | Path) -> Workspace:
         src.close()
     ws = Workspace.open(Path(out))
     with ws.transaction() as db:
-        db.execute("DELETE FROM primitives WHERE name IN ('land', 'bc')")
+        db.execute("DELETE FROM primitives WHERE name IN (?, 'bc')", (task,))
         db.execute("DELETE FROM reward_models")
         db.execute("DELETE FROM comparisons WHERE source != 'demo'")
         db.execute("UPDATE primitives SET job_id = NULL")  # the jobs and their folders stay behind

@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 if TYPE_CHECKING:
+    from core.casestudy import Study
     from core.thumbs import Thumbnailer
 
 Controller = Callable[[Any, np.ndarray], Any]
@@ -68,6 +69,10 @@ class EnvKit(Protocol):
         """PPO settings of a primitive trained on a learned reward (changes to `PPOConfig`)."""
         ...
 
+    def case_study(self) -> "Study | None":
+        """The kit's case study (`primer casestudy NAME`), or None."""
+        ...
+
     def skip_render(self, env: Any) -> None:
         """Do what a render would do to the env's state without drawing (a replay that draws
         only its last frame then looks exactly like playback)."""
@@ -115,6 +120,9 @@ class GenericKit:
         # A whole task wants longer rollouts than a goal primitive (rl-zoo's 1024), and an
         # episode's end valued as its last state held (so living longer is not paid for).
         return {"n_steps": 1024, "absorbing": True, "demo_starts": 0.5}
+
+    def case_study(self) -> "Study | None":
+        return None
 
     def skip_render(self, env: Any) -> None:
         return None

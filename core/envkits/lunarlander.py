@@ -10,12 +10,15 @@ under a millisecond.
 """
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from PIL import Image, ImageDraw
 
 from .base import Controller, GenericKit
+
+if TYPE_CHECKING:
+    from core.casestudy import Study
 
 PAD_HALF_WIDTH = 0.2
 ACTION_NAMES = ("noop", "left", "main", "right")
@@ -168,6 +171,26 @@ class LunarLanderKit(GenericKit):
     def controllers(self) -> dict[str, Controller]:
         return {"lunarlander-heuristic": heuristic}
 
+    def case_study(self) -> "Study":
+        """The paper's: `stable` and `off` labelled on random episodes, `stabilize` and `drop`
+        trained on them; `left` and `right` labelled on episodes of `stabilize`; eight scripted
+        demonstrations with the four; `land` from them. Each goal's settings come from its
+        preset: what its discriminator ignores ("fly left" is the same at any x, "level, slow,
+        in the air" at any x and height: docs/primitives.md L6, S2) and the absorbing end of the
+        sideways goals, whose episodes end by flying off the side."""
+        from core.casestudy import Stage, Study
+
+        return Study(
+            name="lunarlander",
+            env_id="LunarLander-v3",
+            presets="lunarlander",
+            stages=(Stage(("stable", "off")), Stage(("left", "right"), on="stabilize")),
+            primitives={"stabilize": "stable", "left": "left", "right": "right", "drop": "off"},
+            plan="lunarlander:land",
+            task="land",
+            about="the paper's case study: stabilize, fly left, fly right, drop, then land",
+        )
+
     def skip_render(self, env: Any) -> None:
         """The flame particles age only inside `render()`; a replay that renders just its
         last step would otherwise draw every particle of the flight at full brightness."""
@@ -178,3 +201,6 @@ class LunarLanderKit(GenericKit):
         for p in particles:
             p.ttl -= 0.15
         base._clean_particles(False)
+
+
+KIT = LunarLanderKit

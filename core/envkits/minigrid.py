@@ -138,3 +138,6 @@ class MiniGridKit(GenericKit):
 
     def controllers(self) -> dict[str, Controller]:
         return {"minigrid-planner": planner}
+
+
+KIT = MiniGridKit

@@ -10,14 +10,15 @@ alone, so a workspace file never decides what code is imported.
 
 import importlib
 import os
+import pkgutil
+from functools import cache
 from importlib.metadata import entry_points
+from pathlib import Path
 from typing import Any
 
 from core.errors import PrimerError
 
 from .base import EnvKit, GenericKit
-from .lunarlander import LunarLanderKit
-from .minigrid import MiniGridKit
 
 ENTRY_POINT_GROUP = "primer.envkits"
 ENV_VAR = "PRIMER_ENVKITS"
@@ -35,10 +36,10 @@ _REQUIRED = (
     "action_name",
     "controllers",
     "task_ppo",
+    "case_study",
     "skip_render",
 )
 
-BUILT_IN: tuple[EnvKit, ...] = (LunarLanderKit(), MiniGridKit())
 GENERIC: EnvKit = GenericKit()
 _registered: list[EnvKit] = []
 _loaded: list[EnvKit] | None = None
@@ -53,7 +54,7 @@ def register_kit(kit: Any) -> EnvKit:
 
 def kit_for(env_id: str) -> EnvKit:
     """The first kit that handles `env_id`; the generic kit when none does."""
-    for kit in [*_registered, *_user_kits(), *BUILT_IN]:
+    for kit in [*_registered, *_user_kits(), *built_in()]:
         if kit.handles(env_id):
             return kit
     return GENERIC
@@ -61,7 +62,23 @@ def kit_for(env_id: str) -> EnvKit:
 
 def known_kits() -> list[EnvKit]:
     """Every kit in the order they are asked, the generic one last."""
-    return [*_registered, *_user_kits(), *BUILT_IN, GENERIC]
+    return [*_registered, *_user_kits(), *built_in(), GENERIC]
+
+
+@cache
+def built_in() -> tuple[EnvKit, ...]:
+    """The kits shipped in this package: every module beside this one that defines `KIT`."""
+    package = __name__.rsplit(".", 1)[0]
+    found = []
+    for info in sorted(pkgutil.iter_modules(_package_path()), key=lambda m: m.name):
+        module = importlib.import_module(f"{package}.{info.name}")
+        if hasattr(module, "KIT"):
+            found.append(_checked(module.KIT, f"{package}.{info.name}"))
+    return tuple(found)
+
+
+def _package_path() -> list[str]:
+    return [str(Path(__file__).resolve().parent)]
 
 
 def _user_kits() -> list[EnvKit]:

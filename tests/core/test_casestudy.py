@@ -5,7 +5,8 @@ from pathlib import Path
 
 import pytest
 
-from core.casestudy import CaseStudyConfig, run_casestudy
+from core.casestudy import CaseStudyConfig, find_study
+from core.casestudy import run_casestudy as run_any
 from core.demos import list_demos
 from core.jobs import list_jobs
 from core.primitives import list_primitives
@@ -26,6 +27,10 @@ TINY = CaseStudyConfig(
     feedback_episodes=2,
     ppo={"n_envs": 2, "n_steps": 64, "batch_size": 64, "n_epochs": 1},
 )
+
+
+def run_casestudy(ws: Workspace, cfg: CaseStudyConfig, progress: object) -> dict:
+    return run_any(ws, cfg, progress, find_study("lunarlander"))  # type: ignore[arg-type]
 
 
 class Stop(Exception):
@@ -71,6 +76,8 @@ def test_casestudy_needs_lunarlander(tmp_path: Path, capsys: pytest.CaptureFixtu
     Workspace.create(root, "CartPole-v1").close()
     assert main(["casestudy", "lunarlander", "-w", str(root)]) == 2
     assert "needs a LunarLander-v3 workspace" in capsys.readouterr().err
+    assert main(["casestudy", "nope", "-w", str(root)]) == 2
+    assert "no case study 'nope' (there are: lunarlander)" in capsys.readouterr().err
 
 
 def fingerprint(ws: Workspace, report: dict) -> dict:

@@ -157,3 +157,48 @@ def test_the_minigrid_planner_reaches_the_goal(env_id: str) -> None:
         reached += bool(kit.success(env, obs, float(r), bool(term), info))
     assert reached == 20
     assert obs.shape == env.observation_space.shape and env.observation_space.contains(obs)
+
+
+def _code_tokens(path: Path) -> list[tuple[int, str]]:
+    """(line, text) of every name and string in `path` that is code: docstrings and comments,
+    which may say where a default or a figure came from, are left out."""
+    import ast
+    import tokenize
+
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    docs = {
+        node.body[0].value.lineno
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef)
+        and node.body
+        and isinstance(node.body[0], ast.Expr)
+        and isinstance(node.body[0].value, ast.Constant)
+        and isinstance(node.body[0].value.value, str)
+    }
+    docs |= {  # attribute docstrings: a string statement after an assignment
+        node.value.lineno
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Expr)
+        and isinstance(node.value, ast.Constant)
+        and isinstance(node.value.value, str)
+    }
+    with path.open("rb") as fh:
+        return [
+            (tok.start[0], tok.string)
+            for tok in tokenize.tokenize(fh.readline)
+            if tok.type in (tokenize.NAME, tokenize.STRING) and tok.start[0] not in docs
+        ]
+
+
+def test_no_code_outside_the_lunarlander_kit_names_it() -> None:
+    root = Path(__file__).resolve().parents[2]
+    allowed = {root / "core" / "envkits" / "lunarlander.py"}
+    named = [
+        f"{p.relative_to(root).as_posix()}:{line}: {text[:60]}"
+        for folder in ("core", "tui")
+        for p in sorted((root / folder).rglob("*.py"))
+        if p not in allowed
+        for line, text in _code_tokens(p)
+        if "lunar" in text.lower()
+    ]
+    assert named == [], "\n".join(named)

@@ -19,6 +19,7 @@ from textual_plotext import PlotextPlot
 from core.compare.plots import curve_band
 from core.compare.report import feedback_items
 from core.compare.spec import METHODS, Row
+from core.defaults import default_study
 from tui.screens.base import PrimerScreen
 
 PLOTS = ("landing against PPO steps", "landing against feedback")
@@ -28,7 +29,7 @@ def load_results(folder: Path) -> tuple[list[Row], dict[str, Any]] | str:
     """The rows and summary in `folder`, or a sentence saying why there are none."""
     path = folder / "results.json"
     if not path.exists():
-        return f"no comparison in {folder} yet: run `primer compare lunarlander -w {folder}`"
+        return f"no comparison in {folder} yet: run `primer compare {default_study()} -w {folder}`"
     try:
         raw = json.loads(path.read_text(encoding="utf-8"))
         return [Row.from_json(r) for r in raw["rows"]], dict(raw["summary"])

@@ -56,8 +56,8 @@ class GoalsScreen(PrimerScreen[None]):
         "of the goal's name sets them, o changes them. A primitive's evaluation: hold is its goal "
         "hold rate, the fraction "
         "of evaluation steps (after a warm-up) at which the goal's preset predicate holds; win "
-        "is the success rate where the env's kit judges success (LunarLander: landing at rest, not "
-        "crashed, between the flags); ret is the mean env return. "
+        "is the success rate where the env's kit judges success (landing between the flags, "
+        "reaching the goal square; README: env kits); ret is the mean env return. "
         "All on unseen seeds with the most likely actions."
     )
 
