@@ -48,10 +48,10 @@ def main() -> None:
                 seed = FIRST_SEED + 100 * k
                 r = run_scripted(ws, "lunarlander:land", menu, args.episodes, seed=seed, depth=depth)
                 stored = len(list_comparisons(ws))
-                totals.setdefault(depth, []).append(r["landed"])
+                totals.setdefault(depth, []).append(r["succeeded"])
                 print(
                     f"depth {depth} seeds {seed}-{seed + args.episodes - 1}:"
-                    f" landed {r['landed']}/{args.episodes}"
+                    f" landed {r['succeeded']}/{args.episodes}"
                     f"  choices {r['choices']}  comparisons {r['comparisons']}"
                     f" (choices x {len(menu) - 1} = {r['choices'] * (len(menu) - 1)})"
                     f"  {r['seconds'] / args.episodes:.1f} s per demonstration",

@@ -74,7 +74,7 @@ def main() -> None:
                     "query": query,
                     "budget": budget,
                     "seed": seed,
-                    "landing": final["landing"]["rate"],
+                    "landing": final["success"]["rate"],
                     "kept_round": final["kept_round"],
                 }
                 with log.open("a") as f:

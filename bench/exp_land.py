@@ -66,7 +66,7 @@ def main() -> None:
         model = PPO("MlpPolicy", make_vec_env(ws.env_id, ws.env_kwargs, cfg), **ppo_kwargs(cfg))
         model.learn(args.steps)
         runs = run_episodes(ws, PrimitivePolicy(model, "true", deterministic=True), EvalConfig(episodes=100))
-        k = sum(e["landed"] for e in runs)
+        k = sum(bool(e["success"]) for e in runs)
         print(
             json.dumps(
                 {
@@ -125,7 +125,7 @@ def main() -> None:
         json.dumps(
             {
                 "kept_round": job.result["kept_round"],
-                "landing": report["landing"],
+                "success": report["success"],
                 "return": report["return"],
                 "episode_length": report["episode_length"],
                 "seconds": round(time.monotonic() - t0),

@@ -39,7 +39,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         emit_json(out)
         return 0
     for method, s in out["summary"].items():
-        land, samp = s["landing"], s["landing_sampled"]
+        land, samp = s["success"], s["success_sampled"]
         spread = f"[{100 * land['min']:.0f}, {100 * land['max']:.0f}]"
         print(
             f"{method:>13}: success {100 * land['median']:.0f}% {spread}"

@@ -123,13 +123,13 @@ def train_dagger(
                 PrimitivePolicy(model, name, deterministic=True),
                 EvalConfig(episodes=validation_episodes, seed=VALIDATION_SEED_BASE),
             )
-            landing = success_rate(val)
+            won = success_rate(val)
             ret = float(np.mean([e["return"] for e in val]))
             history.append(
-                {"round": r + 1, "steps": 0, "decisions": len(answers), "success": landing, "return": ret}
+                {"round": r + 1, "steps": 0, "decisions": len(answers), "success": won, "return": ret}
             )
-            if best is None or (landing, ret) > best[:2]:
-                best, kept = (landing, ret, r + 1), model
+            if best is None or (won, ret) > best[:2]:
+                best, kept = (won, ret, r + 1), model
             progress(len(answers), decisions)
     finally:
         expert.close()

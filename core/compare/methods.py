@@ -1,7 +1,7 @@
 """Each method of a comparison on one seed, from its workspace to its row.
 
-Every method is judged as the case study judges `land`: rounds, a validation landing rate
-after each, the best round kept (the validation episodes count as feedback), then landing
+Every method is judged as the case study judges its task primitive: rounds, a validation
+success rate after each, the best round kept (the validation episodes count as feedback), then
 success on the unseen evaluation seeds with most likely and with sampled actions.
 """
 
@@ -50,7 +50,7 @@ class Unit:
         return PPOConfig.from_json(base | self.casestudy.ppo)
 
 
-def landing_row(
+def success_row(
     ws: Workspace,
     unit: Unit,
     method: str,
@@ -70,10 +70,10 @@ def landing_row(
     return Row(
         method=method,
         seed=unit.seed,
-        landing=k / n,
-        landing_ci95=wilson(k, n),
-        landing_sampled=ks / n,
-        landing_sampled_ci95=wilson(ks, n),
+        success=k / n,
+        success_ci95=wilson(k, n),
+        success_sampled=ks / n,
+        success_sampled_ci95=wilson(ks, n),
         mean_return=float(det["return"]["mean"]),
         episodes=n,
         feedback=feedback,
@@ -94,8 +94,8 @@ def primitive_steps(ws: Workspace, skip: tuple[str, ...] = ()) -> int:
 
 def rounds_curve(prim: PrimitiveInfo, offset: int = 0) -> tuple[tuple[int, float], ...]:
     rounds = prim.config.get("rounds", [])
-    # Rounds stored before success had its own name call it landing.
-    return tuple((offset + int(r["steps"]), float(r.get("success", r.get("landing", 0.0)))) for r in rounds)
+    # Rounds stored before success had its own name call it "landing".
+    return tuple((offset + int(r["steps"]), float(r.get("success", r.get("success", 0.0)))) for r in rounds)
 
 
 # -- the methods ---------------------------------------------------------------------
@@ -117,7 +117,7 @@ def run_primer(unit: Unit) -> Row:
             judged_pairs=report["comparisons"]["judge"],
             validation_episodes=len(land.config["rounds"]) * cfg.validation_episodes,
         )
-        return landing_row(
+        return success_row(
             ws,
             unit,
             "primer",
@@ -139,7 +139,7 @@ def run_bc(unit: Unit) -> Row:
             demonstration_choices=fb.demonstration_choices,
             demonstration_comparisons=fb.demonstration_comparisons,
         )
-        return landing_row(
+        return success_row(
             ws, unit, "bc", "bc", feedback, primitive_steps(ws), t0, notes="primer's demonstrations"
         )
 
@@ -167,7 +167,7 @@ def run_ppo_true(unit: Unit) -> Row:
             wait_done(ws, job, f"seed {unit.seed} ppo-true", unit.progress)
         prim = get_primitive(ws, "ppo-true")
         feedback = Feedback(validation_episodes=len(prim.config["rounds"]) * cs.validation_episodes)
-        return landing_row(
+        return success_row(
             ws,
             unit,
             "ppo-true",
@@ -252,7 +252,7 @@ def run_drlhp(unit: Unit, query: str, by_time: bool = False) -> Row:
         feedback = Feedback(
             judged_pairs=judged, validation_episodes=len(prim.config["rounds"]) * cs.validation_episodes
         )
-        return landing_row(
+        return success_row(
             ws, unit, method, method, feedback, int(prim.config["steps"]), t0, curve=rounds_curve(prim)
         )
 
@@ -289,7 +289,7 @@ def run_dagger(unit: Unit, multiple: int, by_time: bool = False) -> Row:
             expert_decisions=int(prim.config["dagger"]["decisions"]),
             validation_episodes=len(prim.config["rounds"]) * unit.casestudy.validation_episodes,
         )
-        return landing_row(
+        return success_row(
             ws,
             unit,
             method,

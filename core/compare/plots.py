@@ -1,5 +1,5 @@
-"""The comparison's plots as PNG: landing against PPO steps (median line and min-max band over
-seeds, from each run's validation rounds) and landing against the feedback a person gave."""
+"""The comparison's plots as PNG: success against PPO steps (median line and min-max band over
+seeds, from each run's validation rounds) and success against the feedback a person gave."""
 
 from pathlib import Path
 from statistics import median
@@ -18,7 +18,7 @@ COLOURS = dict(
 
 
 def curve_band(rows: list[Row]) -> tuple[list[int], list[float], list[float], list[float]]:
-    """Over seeds, at each round: median steps, median, min and max validation landing."""
+    """Over seeds, at each round: median steps, median, min and max validation success."""
     curves = [r.curve for r in rows if r.curve]
     n = min((len(c) for c in curves), default=0)
     xs = [int(median(c[k][0] for c in curves)) for k in range(n)]
@@ -50,9 +50,9 @@ def plot_all(root: Path, rows: list[Row]) -> list[Path]:
             ax.fill_between(
                 xs, [100 * v for v in lo], [100 * v for v in hi], color=COLOURS[method], alpha=0.2
             )
-        else:  # no PPO rounds: its final landing as a level
+        else:  # no PPO rounds: its final success as a level
             ax.axhline(
-                100 * median(r.landing for r in mine),
+                100 * median(r.success for r in mine),
                 color=COLOURS[method],
                 linestyle="--",
                 label=f"{method} (no rounds, final)",
@@ -62,9 +62,9 @@ def plot_all(root: Path, rows: list[Row]) -> list[Path]:
             fig,
             ax,
             "PPO steps (primitives included)",
-            "validation landing success (%)",
+            "validation success (%)",
             "Landing against PPO steps: median and min-max over seeds",
-            root / "landing-vs-ppo-steps.png",
+            root / "success-vs-ppo-steps.png",
         )
     )
 
@@ -74,7 +74,7 @@ def plot_all(root: Path, rows: list[Row]) -> list[Path]:
         if not mine:
             continue
         x = [feedback_items(r) for r in mine]
-        y = [100 * r.landing for r in mine]
+        y = [100 * r.success for r in mine]
         ax.scatter(x, y, color=COLOURS[method], alpha=0.5)
         ym = median(y)
         ax.errorbar(
@@ -91,9 +91,9 @@ def plot_all(root: Path, rows: list[Row]) -> list[Path]:
             fig,
             ax,
             "feedback items a person gave (labels, choices, judged pairs, decisions, episodes watched)",
-            "landing success on unseen seeds (%)",
+            "success on unseen seeds (%)",
             "Landing against feedback: each seed, and median with range",
-            root / "landing-vs-feedback.png",
+            root / "success-vs-feedback.png",
         )
     )
     return paths

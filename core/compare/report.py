@@ -28,7 +28,7 @@ def feedback_items(row: Row) -> int:
 
 
 def summary(rows: list[Row]) -> dict[str, dict[str, Any]]:
-    """Per method: median, min and max over seeds of landing (both ways), return and feedback."""
+    """Per method: median, min and max over seeds of success (both ways), return and feedback."""
     out: dict[str, dict[str, Any]] = {}
     for method in METHODS:
         mine = [r for r in rows if r.method == method]
@@ -40,8 +40,8 @@ def summary(rows: list[Row]) -> dict[str, dict[str, Any]]:
 
         out[method] = {
             "seeds": [r.seed for r in mine],
-            "landing": spread([r.landing for r in mine]),
-            "landing_sampled": spread([r.landing_sampled for r in mine]),
+            "success": spread([r.success for r in mine]),
+            "success_sampled": spread([r.success_sampled for r in mine]),
             "mean_return": spread([r.mean_return for r in mine]),
             "feedback_items": spread([float(feedback_items(r)) for r in mine]),
             "person_seconds": spread([r.feedback.person_seconds() for r in mine]),
@@ -67,13 +67,21 @@ def _with_ci(rate: float, ci: tuple[float, float]) -> str:
     return f"{_pct(rate)} [{_pct(ci[0])}, {_pct(ci[1])}]"
 
 
+def success_name(cfg: CompareConfig) -> str:
+    """What the study's env kit calls a success ("landing": at rest between the flags)."""
+    from core.casestudy import find_study
+    from core.envkits import kit_for
+
+    return kit_for(find_study(cfg.study).env_id).success_name
+
+
 def markdown(cfg: CompareConfig, rows: list[Row]) -> str:
     n = rows[0].episodes if rows else cfg.casestudy.eval_episodes
     lines = [
         f"# Comparison on {cfg.study}",
         "",
-        f"Seeds {', '.join(map(str, cfg.seeds))}. Landing success on {n} unseen evaluation seeds "
-        "(at rest, not crashed, between the flags), with the policy's most likely actions and, "
+        f"Seeds {', '.join(map(str, cfg.seeds))}. Success ({success_name(cfg)}) on {n} unseen "
+        "evaluation seeds, as the env's kit judges it, with the policy's most likely actions and, "
         "beside it, sampled ones; 95% Wilson intervals. Feedback is what a person gave: labels, "
         "demonstration choices, judged pairs, expert decisions, and validation episodes watched to "
         "keep the best round. Person-time prices them at "
@@ -83,11 +91,11 @@ def markdown(cfg: CompareConfig, rows: list[Row]) -> str:
         "",
         "## Per method (median [min, max] over seeds)",
         "",
-        "| method | landing | sampled | return | feedback items | person-time | PPO steps |",
+        "| method | success | sampled | return | feedback items | person-time | PPO steps |",
         "|---|---|---|---|---|---|---|",
     ]
     for method, s in summary(rows).items():
-        land, samp, ret = s["landing"], s["landing_sampled"], s["mean_return"]
+        land, samp, ret = s["success"], s["success_sampled"], s["mean_return"]
         fb, steps = s["feedback_items"], s["ppo_steps"]
         lines.append(
             f"| {method} | {_pct(land['median'])} [{_pct(land['min'])}, {_pct(land['max'])}] "
@@ -99,7 +107,7 @@ def markdown(cfg: CompareConfig, rows: list[Row]) -> str:
         "",
         "## Every run",
         "",
-        "| method | seed | landing [95%] | sampled [95%] | return | "
+        "| method | seed | success [95%] | sampled [95%] | return | "
         + " | ".join(h for _, h in FEEDBACK_KINDS)
         + " | person-time | PPO steps | wall s |",
         "|---|---" + "|---" * (3 + len(FEEDBACK_KINDS) + 3) + "|",
@@ -107,12 +115,12 @@ def markdown(cfg: CompareConfig, rows: list[Row]) -> str:
     for r in rows:
         fb = asdict(r.feedback)
         lines.append(
-            f"| {r.method} | {r.seed} | {_with_ci(r.landing, r.landing_ci95)} "
-            f"| {_with_ci(r.landing_sampled, r.landing_sampled_ci95)} | {r.mean_return:.0f} | "
+            f"| {r.method} | {r.seed} | {_with_ci(r.success, r.success_ci95)} "
+            f"| {_with_ci(r.success_sampled, r.success_sampled_ci95)} | {r.mean_return:.0f} | "
             + " | ".join(str(fb[k]) for k, _ in FEEDBACK_KINDS)
             + f" | {_hours(r.feedback.person_seconds())} | {r.ppo_steps:,} | {r.wall_seconds:.0f} |"
         )
-    lines += ["", "Plots: landing-vs-ppo-steps.png, landing-vs-feedback.png.", ""]
+    lines += ["", "Plots: success-vs-ppo-steps.png, success-vs-feedback.png.", ""]
     return "\n".join(lines)
 
 

@@ -112,12 +112,12 @@ class Row:
 
     method: str
     seed: int
-    landing: float
-    """Landing success on the unseen evaluation seeds, most likely actions."""
-    landing_ci95: tuple[float, float]
-    landing_sampled: float
+    success: float
+    """Success (LunarLander: landing) on the unseen evaluation seeds, most likely actions."""
+    success_ci95: tuple[float, float]
+    success_sampled: float
     """The same with sampled actions."""
-    landing_sampled_ci95: tuple[float, float]
+    success_sampled_ci95: tuple[float, float]
     mean_return: float
     episodes: int
     feedback: Feedback
@@ -125,7 +125,7 @@ class Row:
     """PPO steps of the learner and of every primitive it was built from."""
     wall_seconds: float
     curve: tuple[tuple[int, float], ...] = ()
-    """(PPO steps, validation landing) after each round, for the learning-curve plot."""
+    """(PPO steps, validation success) after each round, for the learning-curve plot."""
     notes: str = ""
 
     def to_json(self) -> dict[str, Any]:
@@ -133,15 +133,17 @@ class Row:
 
     @classmethod
     def from_json(cls, raw: dict[str, Any]) -> "Row":
+        # A row stored before success had its own name calls it landing.
+        raw = {k.replace("landing", "success"): v for k, v in raw.items()}
         return cls(
             method=str(raw["method"]),
             seed=int(raw["seed"]),
-            landing=float(raw["landing"]),
-            landing_ci95=(float(raw["landing_ci95"][0]), float(raw["landing_ci95"][1])),
-            landing_sampled=float(raw["landing_sampled"]),
-            landing_sampled_ci95=(
-                float(raw["landing_sampled_ci95"][0]),
-                float(raw["landing_sampled_ci95"][1]),
+            success=float(raw["success"]),
+            success_ci95=(float(raw["success_ci95"][0]), float(raw["success_ci95"][1])),
+            success_sampled=float(raw["success_sampled"]),
+            success_sampled_ci95=(
+                float(raw["success_sampled_ci95"][0]),
+                float(raw["success_sampled_ci95"][1]),
             ),
             mean_return=float(raw["mean_return"]),
             episodes=int(raw["episodes"]),

@@ -59,7 +59,7 @@ def test_every_method_writes_its_row_and_a_stopped_run_resumes(tmp_path: Path) -
     )
     for r in rows.values():
         assert (
-            0 <= r["landing"] <= 1 and 0 <= r["landing_sampled"] <= 1 and r["episodes"] == TINY.eval_episodes
+            0 <= r["success"] <= 1 and 0 <= r["success_sampled"] <= 1 and r["episodes"] == TINY.eval_episodes
         )
     assert len(rows["primer"]["curve"]) == TINY.land_rounds
     saved = json.loads((root / "results.json").read_text())
@@ -69,7 +69,7 @@ def test_every_method_writes_its_row_and_a_stopped_run_resumes(tmp_path: Path) -
     per_method, every_run = md.split("## Every run")
     for part in (per_method, every_run):  # each table's rows, separator included, as wide as its header
         assert len({line.count("|") for line in part.splitlines() if line.startswith("|")}) == 1
-    for png in ("landing-vs-ppo-steps.png", "landing-vs-feedback.png"):
+    for png in ("success-vs-ppo-steps.png", "success-vs-feedback.png"):
         assert (root / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

@@ -2,8 +2,8 @@
 
 It reads what `primer compare` wrote (results.json in the comparison's folder) and
 draws the same plots as the PNGs beside it, as terminal plots with axes, values and
-a legend: landing against PPO steps (median over seeds, with the min and max as
-thin lines) and landing against the feedback a person gave (each seed).
+a legend: success against PPO steps (median over seeds, with the min and max as
+thin lines) and success against the feedback a person gave (each seed).
 """
 
 import json
@@ -22,7 +22,7 @@ from core.compare.spec import METHODS, Row
 from core.defaults import default_study
 from tui.screens.base import PrimerScreen
 
-PLOTS = ("landing against PPO steps", "landing against feedback")
+PLOTS = ("success against PPO steps", "success against feedback")
 
 
 def load_results(folder: Path) -> tuple[list[Row], dict[str, Any]] | str:
@@ -54,7 +54,7 @@ class ComparePlot(PlotextPlot):
         else:
             self._feedback(plt)
         plt.ylim(0, 100)
-        plt.ylabel("landing %")
+        plt.ylabel("success %")
         plt.title(PLOTS[which])
         self.refresh()
 
@@ -74,7 +74,7 @@ class ComparePlot(PlotextPlot):
         for method in METHODS:
             mine = [r for r in self.rows if r.method == method]
             if mine:
-                plt.scatter([feedback_items(r) for r in mine], [100 * r.landing for r in mine], label=method)
+                plt.scatter([feedback_items(r) for r in mine], [100 * r.success for r in mine], label=method)
         plt.xlabel("feedback items a person gave")
 
 
@@ -100,7 +100,7 @@ class CompareScreen(PrimerScreen[None]):
 
     def on_mount(self) -> None:
         table = self.query_one(DataTable)
-        table.add_columns("method", "landing", "range", "sampled", "feedback", "PPO steps", "seeds")
+        table.add_columns("method", "success", "range", "sampled", "feedback", "PPO steps", "seeds")
         self.action_reload()
 
     def on_resize(self) -> None:
@@ -118,18 +118,18 @@ class CompareScreen(PrimerScreen[None]):
             return
         rows, summary = loaded
         for method, s in summary.items():
-            land = s["landing"]
+            land = s["success"]
             table.add_row(
                 method,
                 f"{100 * land['median']:.0f}%",
                 f"{100 * land['min']:.0f}-{100 * land['max']:.0f}%",
-                f"{100 * s['landing_sampled']['median']:.0f}%",
+                f"{100 * s['success_sampled']['median']:.0f}%",
                 f"{s['feedback_items']['median']:.0f}",
                 f"{s['ppo_steps']['median']:,.0f}",
                 ",".join(map(str, s["seeds"])),
             )
         note.update(
-            " landing: median over seeds on unseen evaluation seeds, most likely actions; range: min-max"
+            " success: median over seeds on unseen evaluation seeds, most likely actions; range: min-max"
             " over seeds; sampled: with sampled actions. p: other plot"
         )
         self.query_one(ComparePlot).show(rows, self.which)

@@ -1,0 +1,70 @@
+"""PPO on an env's own reward: success on unseen seeds against PPO steps, to choose a case study
+whose own reward is hard to learn from (a sparse reward PPO rarely meets by chance).
+
+    python bench/exp_env_reward.py --env MiniGrid-DoorKey-8x8-v0 --steps 300000 --seeds 0,1,2
+
+Trains PPO with Primer's task settings (`task_ppo_config`) on the env's reward in a new
+workspace per seed and prints, after each fifth of the budget, the success rate (the env kit's
+judgement) of its most likely actions on 50 unseen seeds; then the median over seeds.
+"""
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from core.evaluate import EvalConfig, run_episodes
+from core.feedback import success_rate
+from core.ppo import make_vec_env, ppo_kwargs
+from core.preference_job import task_ppo_config
+from core.primitives import PrimitivePolicy
+from core.workspace import Workspace
+
+
+def main() -> None:
+    import torch
+    from stable_baselines3 import PPO
+
+    torch.set_num_threads(1)
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--env", required=True)
+    ap.add_argument("--steps", type=int, default=300_000)
+    ap.add_argument("--seeds", default="0,1,2")
+    ap.add_argument("--episodes", type=int, default=50)
+    args = ap.parse_args()
+    finals = []
+    for seed in [int(s) for s in args.seeds.split(",")]:
+        root = Path(tempfile.mkdtemp(prefix="primer-envreward-")) / "ws"
+        ws = Workspace.create(root, args.env)
+        cfg = replace(task_ppo_config(args.env), seed=seed, demo_starts=0.0)
+        model = PPO("MlpPolicy", make_vec_env(ws.env_id, ws.env_kwargs, cfg), **ppo_kwargs(cfg))
+        t0, rate = time.monotonic(), 0.0
+        for k in range(1, 6):
+            todo = args.steps * k // 5 - model.num_timesteps
+            if todo <= 0:
+                continue  # the last rollout already went past this point
+            model.learn(total_timesteps=todo, reset_num_timesteps=False)
+            policy = PrimitivePolicy(model, "ppo", deterministic=True)
+            runs = run_episodes(ws, policy, EvalConfig(episodes=args.episodes))
+            rate = success_rate(runs)
+            length = statistics.mean(len(e["actions"]) for e in runs)
+            print(
+                f"{args.env} seed {seed}: {model.num_timesteps:>8,} steps  success {rate:.2f}"
+                f"  episode length {length:.0f}  {time.monotonic() - t0:.0f}s",
+                flush=True,
+            )
+        finals.append(rate)
+        ws.close()
+    print(
+        f"{args.env}: success after {args.steps:,} steps, median {statistics.median(finals):.2f} "
+        f"[{min(finals):.2f}, {max(finals):.2f}] over {len(finals)} seeds"
+    )
+
+
+if __name__ == "__main__":
+    main()
