@@ -107,6 +107,14 @@ class Study:
     task: str
     """The name of the reward model and of the primitive trained on it."""
     about: str = ""
+    segment: int = 20
+    """Steps per demonstration choice (and per judged segment)."""
+    repeats: tuple[int, ...] = ()
+    """Discrete actions the demonstration menu offers besides the primitives (`repeat:A`)."""
+    judge_plan: str | None = None
+    """A plan whose controller the scripted judge looks ahead with (what is still to come
+    from each segment's end), where the env's own reward says too little of progress; None:
+    the judge values segments by their return and success alone."""
 
     @property
     def goals(self) -> tuple[str, ...]:
@@ -297,12 +305,14 @@ class CaseStudy:
         done = [d for d in list_demos(self.ws) if d.who == who and d.state == "ended"]
         need = self.cfg.demonstrations - len(done)
         if need > 0:
-            menu = parse_menu(self.ws, list(self.study.primitives))
+            items = [*self.study.primitives, *(f"repeat:{a}" for a in self.study.repeats)]
+            menu = parse_menu(self.ws, items)
             run_scripted(
                 self.ws,
                 self.study.plan,
                 menu,
                 need,
+                segment=self.study.segment,
                 seed=10_000 + self.cfg.seed * 100 + len(done),
                 progress=lambda k, n: self.progress("demonstrations", k, n),
                 mistake=self.cfg.mistake,
@@ -353,7 +363,8 @@ class CaseStudy:
                     cfg=ppo,
                     feedback_episodes=self.cfg.feedback_episodes,
                     validation_episodes=self.cfg.validation_episodes,
-                    teacher={"mistake": self.cfg.mistake},
+                    teacher=self.teacher(),
+                    segment=self.study.segment,
                 ),
             )
             wait_done(self.ws, job, f"primitive {task}", self.progress)
@@ -367,6 +378,13 @@ class CaseStudy:
             rounds=prim.config["rounds"],
             kept_round=prim.config["kept_round"],
         )
+
+    def teacher(self) -> dict[str, Any]:
+        """The scripted judge's settings (a job's `teacher`)."""
+        out: dict[str, Any] = {"mistake": self.cfg.mistake}
+        if self.study.judge_plan:
+            out["plan"] = self.study.judge_plan
+        return out
 
     def bc(self) -> None:
         from core.bc import train_bc

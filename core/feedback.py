@@ -10,7 +10,8 @@ counts `success_bonus` more (as the scripted demonstrator values it). Its
 comparisons have source `judge` and count as human effort.
 """
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -69,6 +70,9 @@ class Teacher:
     """Myopia: a step `k` steps before the segment's end counts `discount**k` (1: all alike)."""
     skip: float = 0.0
     """No answer when the two values differ by at most this much (0: only exact ties)."""
+    to_go: Callable[[Segment], float] | None = field(default=None, compare=False)
+    """What is still to come from a segment's end that has not ended its episode (`LookAhead`),
+    added to its value: a person sees progress the env's reward does not pay for yet."""
 
     def __post_init__(self) -> None:
         if not (0.0 <= self.mistake <= 1.0 and 0.0 < self.discount <= 1.0 and self.skip >= 0.0):
@@ -77,7 +81,54 @@ class Teacher:
     def value(self, seg: Segment) -> float:
         r = np.asarray(seg.rewards, dtype=np.float64)
         weights = self.discount ** np.arange(len(r) - 1, -1, -1)
-        return float((weights * r).sum()) + (self.success_bonus if seg.success else 0.0)
+        value = float((weights * r).sum()) + (self.success_bonus if seg.success else 0.0)
+        if self.to_go is not None and not seg.ended:
+            value += self.to_go(seg)
+        return value
+
+
+class LookAhead:
+    """A plan's controller flown from a segment's end to its episode's end: its return, plus the
+    plan's bonus if that end is a success (the scripted demonstrator's depth-1 estimate)."""
+
+    def __init__(self, ws: Workspace, plan_name: str) -> None:
+        from core.envkits import kit_for
+        from core.previews import EnvPool
+        from core.scripted_demo import load_plan
+
+        plan = load_plan(plan_name)
+        if plan.env_id and plan.env_id != ws.env_id:
+            raise PrimerError(f"plan {plan_name!r} is for {plan.env_id}, this workspace is {ws.env_id}")
+        if plan.controller is None:
+            raise PrimerError(f"plan {plan_name!r} has no controller to look ahead with")
+        self.kit = kit_for(ws.env_id)
+        self.controller = self.kit.controllers()[plan.controller]
+        self.bonus = plan.success_bonus
+        self.pool = EnvPool(ws.env_id, ws.env_kwargs)
+
+    def __call__(self, seg: Segment) -> float:
+        env, obs = self.pool.take(seg.seed, seg.end_prefix)
+        total = 0.0
+        try:
+            while True:
+                obs, r, term, trunc, info = env.step(self.controller(env, obs))
+                total += float(r)
+                if term or trunc:
+                    return total + (
+                        self.bonus if self.kit.success(env, obs, float(r), bool(term), info) else 0.0
+                    )
+        finally:
+            env.close()
+
+
+def make_teacher(ws: Workspace, conf: dict[str, Any]) -> Teacher:
+    """The judge a job's `teacher` settings describe (`plan`: look ahead with its controller)."""
+    settings = dict(conf)
+    plan = settings.pop("plan", None)
+    try:
+        return Teacher(**settings, to_go=LookAhead(ws, str(plan)) if plan else None)
+    except TypeError as exc:
+        raise PrimerError(f"the judge's settings are mistake, discount, skip and plan ({exc})") from None
 
 
 def judge_value(seg: Segment, success_bonus: float) -> float:

@@ -27,11 +27,11 @@ from core.feedback import (
     FEEDBACK_SEED_BASE,
     QUERIES,
     RULE,
-    Teacher,
     by_disagreement,
     demonstrated_segments,
     judge,
     learner_segments,
+    make_teacher,
     rule_pairs,
     store_judged,
     store_pairs,
@@ -139,7 +139,7 @@ def run_preference_job(ctx: "JobContext") -> dict[str, Any]:
     segment = int(conf.get("segment", 20))
     val_episodes = int(conf.get("validation_episodes", 20))
     query = str(conf.get("query", "random"))
-    teacher = Teacher(**conf.get("teacher", {}))
+    teacher = make_teacher(ctx.ws, conf.get("teacher", {}))
     stop_at = conf.get("stop_at")  # stop after a round whose validation success reaches it (None: never)
     true_reward = bool(conf.get("true_reward"))
     name = str(conf.get("reward", ""))

@@ -27,7 +27,6 @@ from core.workspace import Workspace
 
 DAGGER_SEED_BASE = 680_000
 """Reset seeds of the episodes DAgger asks its expert about (apart from every other range)."""
-SEGMENT = 20
 
 
 def split(total: int, parts: int) -> list[int]:
@@ -40,17 +39,25 @@ class Expert:
     """The scripted demonstrator answering one decision at a time."""
 
     def __init__(
-        self, ws: Workspace, plan: str, seed: int, depth: int | None = None, mistake: float = 0.0
+        self,
+        ws: Workspace,
+        plan: str,
+        seed: int,
+        depth: int | None = None,
+        mistake: float = 0.0,
+        segment: int = 20,
+        repeats: tuple[int, ...] = (),
     ) -> None:
-        menu = parse_menu(ws, [p.name for p in list_primitives(ws) if p.kind == "goal"])
+        goal_primitives = [p.name for p in list_primitives(ws) if p.kind == "goal"]
+        menu = parse_menu(ws, [*goal_primitives, *(f"repeat:{a}" for a in repeats)])
         self.runner = PreviewRunner(ws, menu)
         self.chooser = ScriptedDemonstrator(self.runner, load_plan(plan), depth, seed=seed, mistake=mistake)
-        self.seed, self.asked = seed, 0
+        self.seed, self.asked, self.segment = seed, 0, segment
 
     def decide(self, env_seed: int, prefix: np.ndarray) -> Segment:
         seeds = [rng_seed_for(self.seed, self.asked, i, 0) for i in range(len(self.runner.menu))]
         self.asked += 1
-        previews = self.runner.run(env_seed, prefix, SEGMENT, seeds)
+        previews = self.runner.run(env_seed, prefix, self.segment, seeds)
         return previews[self.chooser.choose(previews)]
 
     def close(self) -> None:
@@ -98,10 +105,12 @@ def train_dagger(
     depth: int | None = None,
     mistake: float = 0.0,
     plan: str = "",
+    segment: int = 20,
+    repeats: tuple[int, ...] = (),
 ) -> PrimitiveInfo:
     """DAgger with the scripted demonstrator of `plan` (the case study's) as the expert."""
     t0 = time.monotonic()
-    expert = Expert(ws, plan, seed, depth, mistake)
+    expert = Expert(ws, plan, seed, depth, mistake, segment, repeats)
     answers: list[Segment] = []
     history: list[dict[str, float]] = []
     best: tuple[float, float, int] | None = None

@@ -40,6 +40,13 @@ class Unit:
     dagger_rounds: int = 5
     expert_depth: int | None = None
 
+    def teacher(self) -> dict[str, Any]:
+        """The scripted judge's settings, as primer's case study has them."""
+        out: dict[str, Any] = {"mistake": self.casestudy.mistake}
+        if self.study.judge_plan:
+            out["plan"] = self.study.judge_plan
+        return out
+
     def workspace(self, method: str) -> Path:
         return seed_dir(self.root, self.seed) / method
 
@@ -201,7 +208,7 @@ def dagger_budget(primer: Row, multiple: int = 1, by_time: bool = False) -> int:
 def run_drlhp(unit: Unit, query: str, by_time: bool = False) -> Row:
     from core.envs import make_env
     from core.episodes import RandomPolicy
-    from core.feedback import FEEDBACK_SEED_BASE, Teacher, judge, learner_segments, store_judged
+    from core.feedback import FEEDBACK_SEED_BASE, judge, learner_segments, make_teacher, store_judged
     from core.preference_job import submit_reward_primitive
     from core.reward_model import RewardConfig, list_reward_models, train_reward_model
 
@@ -221,9 +228,9 @@ def run_drlhp(unit: Unit, query: str, by_time: bool = False) -> Row:
                 RandomPolicy(make_env(ws.env_id, ws.env_kwargs).action_space),
                 cs.feedback_episodes,
                 FEEDBACK_SEED_BASE + 999_000 + unit.seed,
-                20,
+                unit.study.segment,
             )
-            teacher = Teacher(mistake=cs.mistake)
+            teacher = make_teacher(ws, unit.teacher())
             store_judged(ws, judge(segs, first, np.random.default_rng(unit.seed + 5), teacher=teacher))
             train_reward_model(ws, "drlhp", RewardConfig(sources=("judge",), seed=unit.seed))
         if method not in {p.name for p in list_primitives(ws)}:
@@ -243,7 +250,8 @@ def run_drlhp(unit: Unit, query: str, by_time: bool = False) -> Row:
                     feedback_episodes=cs.feedback_episodes,
                     validation_episodes=cs.validation_episodes,
                     query=query,
-                    teacher={"mistake": cs.mistake},
+                    teacher=unit.teacher(),
+                    segment=unit.study.segment,
                 ),
             )
             wait_done(ws, job, f"seed {unit.seed} {method}", unit.progress)
@@ -281,6 +289,8 @@ def run_dagger(unit: Unit, multiple: int, by_time: bool = False) -> Row:
                 depth=unit.expert_depth,
                 mistake=unit.casestudy.mistake,
                 plan=unit.study.plan,
+                segment=unit.study.segment,
+                repeats=unit.study.repeats,
             )
             (path / "done").touch()
         prim = get_primitive(ws, method)

@@ -3,12 +3,14 @@ vector of numbers, success as reaching the goal, and the actions' names.
 
 MiniGrid observes a dict (the agent's 7x7 view as object, colour and state codes, its
 direction, a mission text), which an MLP cannot take. The kit shows the agent the whole
-grid instead (`FullyObsWrapper`: the agent's cell holds its direction) and what it
-carries (object and colour codes, 0 for nothing), each code scaled to [0, 1], flattened:
-Markov, small (77 numbers on a 5x5 grid), and replayable like any observation.
+grid instead (`FullyObsWrapper`: the agent's cell holds its direction), what it
+carries (object and colour codes, 0 for nothing) and whether a door is open (1 or 0),
+each code scaled to [0, 1], flattened: Markov, small (78 numbers on a 5x5 grid), and
+replayable like any observation. The last three say in one place what a goal such as
+"holding the key" or "the door is open" is about, wherever the key and door are.
 """
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -16,6 +18,9 @@ import numpy as np
 from core.errors import PrimerError
 
 from .base import Controller, GenericKit
+
+if TYPE_CHECKING:
+    from core.casestudy import Study
 
 ACTION_NAMES = ("left", "right", "forward", "pickup", "drop", "toggle", "done")
 """Turn left, turn right, move forward, pick up, drop, toggle (open a door), done."""
@@ -29,7 +34,7 @@ class FlatGrid(gym.ObservationWrapper):  # type: ignore[type-arg]
 
     def __init__(self, env: Any) -> None:
         super().__init__(env)
-        size = int(np.prod(env.observation_space["image"].shape)) + 2
+        size = int(np.prod(env.observation_space["image"].shape)) + 3
         self.observation_space = gym.spaces.Box(0.0, 1.0, (size,), dtype=np.float32)
 
     def observation(self, observation: Any) -> np.ndarray:
@@ -40,7 +45,10 @@ class FlatGrid(gym.ObservationWrapper):  # type: ignore[type-arg]
         carried = (
             [OBJECT_TO_IDX[held.type] / _SCALE[0], COLOR_TO_IDX[held.color] / _SCALE[1]] if held else [0, 0]
         )
-        out = np.concatenate([grid.reshape(-1), np.asarray(carried, dtype=np.float32)])
+        base: Any = self.env.unwrapped
+        grid_cells = base.grid.grid
+        door_open = float(any(c is not None and c.type == "door" and c.is_open for c in grid_cells))
+        out = np.concatenate([grid.reshape(-1), np.asarray([*carried, door_open], dtype=np.float32)])
         flat: np.ndarray = np.clip(out, 0.0, 1.0).astype(np.float32)
         return flat
 
@@ -138,6 +146,28 @@ class MiniGridKit(GenericKit):
 
     def controllers(self) -> dict[str, Controller]:
         return {"minigrid-planner": planner}
+
+    def case_study(self) -> "Study":
+        """DoorKey: `key` (holding it) labelled on random episodes, `fetch` trained on it; `open`
+        (the door open) labelled on episodes of `fetch`, `unlock` trained on it; scripted
+        demonstrations with the two and single turns and steps, five steps a choice; `reach`
+        (the goal square) learned from them. The env pays only at the goal, so the scripted
+        judge looks ahead with the planner, as a person sees progress the reward does not pay."""
+        from core.casestudy import Stage, Study
+
+        return Study(
+            name="doorkey",
+            env_id="MiniGrid-DoorKey-5x5-v0",
+            presets="minigrid-doorkey",
+            stages=(Stage(("key",)), Stage(("open",), on="fetch")),
+            primitives={"fetch": "key", "unlock": "open"},
+            plan="minigrid-doorkey:reach",
+            task="reach",
+            about="MiniGrid DoorKey: fetch the key, unlock the door, reach the goal square",
+            segment=5,
+            repeats=(0, 1, 2),
+            judge_plan="minigrid-doorkey:reach",
+        )
 
 
 KIT = MiniGridKit

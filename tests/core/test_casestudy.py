@@ -141,3 +141,29 @@ def test_a_seeded_run_is_reproduced_exactly(tmp_path: Path) -> None:
     assert prints[0].keys() == prints[1].keys()
     for key in prints[0]:
         assert prints[0][key] == prints[1][key], key
+
+
+def test_the_doorkey_case_study_runs_every_phase(tmp_path: Path) -> None:
+    """A second env's case study through the same pipeline: MiniGrid's, whose reward pays only at
+    the goal (the judge looks ahead with the kit's planner, so its pairs are not all ties)."""
+    study = find_study("doorkey")
+    with Workspace.create(tmp_path / "dk", study.env_id) as ws:
+        report = run_any(ws, TINY, lambda *a: None, study)
+    names = [p["phase"] for p in report["phases"]]
+    assert names == [
+        "random episodes",
+        "labels key",
+        "primitive fetch",
+        "labels open",
+        "primitive unlock",
+        "demonstrations",
+        "primitive reach",
+        "behavioural cloning",
+    ]
+    demos = report["phases"][5]
+    assert demos["succeeded"] == 1  # the planner's look-ahead finds the goal
+    assert report["comparisons"]["demo"] == demos["choices"] * (
+        len(study.primitives) + len(study.repeats) - 1
+    )
+    assert report["comparisons"]["judge"] == TINY.judge_pairs
+    assert report["reach"]["success"]["name"] == "goal reached"
