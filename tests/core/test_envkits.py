@@ -202,3 +202,27 @@ def test_no_code_outside_the_lunarlander_kit_names_it() -> None:
         if "lunar" in text.lower()
     ]
     assert named == [], "\n".join(named)
+
+
+def test_an_observation_no_network_can_take_says_what_to_do_and_a_kit_can_flatten_it(
+    fresh_registry: None,
+) -> None:
+    from gymnasium.wrappers import FlattenObservation
+
+    from core.envs import validate_env
+
+    with pytest.raises(PrimerError, match=r"Give the env a kit whose wrap\(\) turns its observations"):
+        validate_env("Blackjack-v1")
+
+    class Blackjack(GenericKit):
+        name = "blackjack"
+
+        def handles(self, env_id: str) -> bool:
+            return env_id.startswith("Blackjack")
+
+        def wrap(self, env: Any) -> Any:
+            return FlattenObservation(env)
+
+    envkits.register_kit(Blackjack())
+    info = validate_env("Blackjack-v1")
+    assert info.obs_shape == (45,) and info.action_kind == "discrete"
