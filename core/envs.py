@@ -83,8 +83,8 @@ def validate_env(env_id: str, kwargs: dict[str, Any] | None = None) -> EnvInfo:
             raise PrimerError(
                 f"environment {env_id!r} has observation space {obs_space}; Primer's goal "
                 f"discriminators and policies need a Box of at most {MAX_OBS_SIZE} numbers. Give the "
-                "env a kit whose wrap() turns its observations into one (README, 'Any environment: env kits'), "
-                "e.g. with gymnasium.wrappers.FlattenObservation"
+                "env a kit whose wrap() turns its observations into one (README, 'Any environment: "
+                "env kits'), e.g. with gymnasium.wrappers.FlattenObservation"
             )
         act = env.action_space
         if isinstance(act, spaces.Discrete):
