@@ -107,16 +107,11 @@ class LookAhead:
         self.pool = EnvPool(ws.env_id, ws.env_kwargs)
 
     def __call__(self, seg: Segment) -> float:
+        from core.scripted_demo import fly_to_end
+
         env, obs = self.pool.take(seg.seed, seg.end_prefix)
-        total = 0.0
         try:
-            while True:
-                obs, r, term, trunc, info = env.step(self.controller(env, obs))
-                total += float(r)
-                if term or trunc:
-                    return total + (
-                        self.bonus if self.kit.success(env, obs, float(r), bool(term), info) else 0.0
-                    )
+            return fly_to_end(env, obs, self.controller, self.kit, self.bonus)
         finally:
             env.close()
 

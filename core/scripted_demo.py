@@ -22,7 +22,7 @@ import numpy as np
 
 from core.comparisons import list_comparisons
 from core.demos import DemoSession
-from core.envkits import kit_for
+from core.envkits import Controller, EnvKit, kit_for
 from core.errors import PrimerError
 from core.paths import PRESETS_DIR
 from core.presets import preset_file, read_preset_file
@@ -89,6 +89,16 @@ def load_plan(name: str) -> Plan:
     )
 
 
+def fly_to_end(env: Any, obs: Any, controller: Controller, kit: EnvKit, bonus: float) -> float:
+    """`controller` from this state to the episode's end: its return, plus `bonus` for a success."""
+    total = 0.0
+    while True:
+        obs, r, term, trunc, info = env.step(controller(env, obs))
+        total += float(r)
+        if term or trunc:
+            return total + (bonus if kit.success(env, obs, float(r), bool(term), info) else 0.0)
+
+
 class ScriptedDemonstrator:
     """Chooses among a session's previews by look-ahead value."""
 
@@ -130,15 +140,8 @@ class ScriptedDemonstrator:
         if self.controller is None:
             return 0.0
         env, obs = self.runner.pool.take(seg.seed, seg.end_prefix)
-        total = 0.0
         try:
-            while True:
-                obs, r, term, trunc, info = env.step(self.controller(env, obs))
-                total += float(r)
-                if term or trunc:
-                    break
-            success = self.kit.success(env, obs, float(r), bool(term), info)
-            return total + (self.plan.success_bonus if success else 0.0)
+            return fly_to_end(env, obs, self.controller, self.kit, self.plan.success_bonus)
         finally:
             env.close()
 

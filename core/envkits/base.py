@@ -87,9 +87,11 @@ class GenericKit:
     success_name = "success"
     success_past = "succeeded"
     task_name = "task"
+    prefixes: tuple[str, ...] = ()
+    """The env ids a kit handles, by how they start; none: every env (the generic kit's)."""
 
     def handles(self, env_id: str) -> bool:
-        return True
+        return not self.prefixes or env_id.startswith(self.prefixes)
 
     def prepare(self) -> None:
         return None

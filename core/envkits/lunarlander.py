@@ -150,9 +150,7 @@ class LunarLanderKit(GenericKit):
     success_name = "landing"
     success_past = "landed"
     task_name = "land"
-
-    def handles(self, env_id: str) -> bool:
-        return env_id.startswith("LunarLander")
+    prefixes = ("LunarLander",)
 
     def success(
         self, env: Any, obs: Any, reward: float, terminated: bool, info: dict[str, Any]

@@ -120,9 +120,7 @@ class MiniGridKit(GenericKit):
     success_name = "goal reached"
     success_past = "reached the goal"
     task_name = "task"
-
-    def handles(self, env_id: str) -> bool:
-        return env_id.startswith("MiniGrid-")
+    prefixes = ("MiniGrid-",)
 
     def prepare(self) -> None:
         try:
