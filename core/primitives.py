@@ -191,7 +191,15 @@ def env_spaces(ws: Workspace) -> Spaces:
 def load_model(ws: Workspace, info: PrimitiveInfo) -> PPO:
     directory = ws.path(info.path)
     # A primitive saved by an older Primer has only an SB3 zip, read against the env's spaces.
-    return load_ppo(directory, spaces_=None if stored(directory) else env_spaces(ws))
+    spaces_ = env_spaces(ws)
+    model = load_ppo(directory, spaces_=None if stored(directory) else spaces_)
+    if model.observation_space.shape != spaces_[0].shape or model.action_space != spaces_[1]:
+        raise PrimerError(
+            f"primitive {info.name!r} was trained on observations {model.observation_space.shape} and "
+            f"actions {model.action_space}, but {ws.env_id} now gives {spaces_[0].shape} and "
+            f"{spaces_[1]} (its env kit changed what it shows); train it again"
+        )
+    return model
 
 
 def load_policy(ws: Workspace, name: str, deterministic: bool = False) -> PrimitivePolicy:

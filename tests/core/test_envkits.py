@@ -226,3 +226,34 @@ def test_an_observation_no_network_can_take_says_what_to_do_and_a_kit_can_flatte
     envkits.register_kit(Blackjack())
     info = validate_env("Blackjack-v1")
     assert info.obs_shape == (45,) and info.action_kind == "discrete"
+
+
+def test_a_primitive_trained_before_its_kit_changed_the_observation_is_refused(
+    fresh_registry: None, tmp_path: Path
+) -> None:
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+
+    from core.primitives import load_policy, register_primitive
+    from core.workspace import Workspace
+
+    ws = Workspace.create(tmp_path / "ws", "CartPole-v1")
+    model = PPO("MlpPolicy", make_env("CartPole-v1"), n_steps=64, batch_size=64)
+    register_primitive(ws, model, "p", "bc", None, None, None, {}, 0, 0.0)
+    load_policy(ws, "p")
+
+    class Wider(GenericKit):
+        prefixes = ("CartPole",)
+
+        def wrap(self, env: Any) -> Any:
+            space = gym.spaces.Box(-np.inf, np.inf, (5,), np.float32)
+            return gym.wrappers.TransformObservation(
+                env, lambda o: np.append(o, 0.0).astype(np.float32), space
+            )
+
+    envkits.register_kit(Wider())
+    with pytest.raises(
+        PrimerError, match=r"trained on observations \(4,\).*now gives \(5,\).*train it again"
+    ):
+        load_policy(ws, "p")
+    ws.close()

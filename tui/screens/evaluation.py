@@ -17,6 +17,7 @@ from textual.widgets.option_list import Option
 from textual.worker import get_current_worker
 
 from core.episodes import EpisodeInfo, list_episodes, record
+from core.errors import PrimerError
 from core.evaluate import EvalConfig, evaluate
 from core.ppo import EVAL_SEED_BASE
 from core.primitives import load_policy
@@ -65,6 +66,12 @@ class EvaluationScreen(PrimerScreen[None]):
 
     @work(thread=True, exclusive=True, group="evaluation")
     def run_eval(self) -> None:
+        try:
+            self.evaluate_and_record()
+        except PrimerError as exc:
+            self.app.call_from_thread(self.query_one("#eval-report", Static).update, f" [red]{exc}[/red]")
+
+    def evaluate_and_record(self) -> None:
         # A stored evaluation of this primitive version is shown, not run again, and the
         # episodes played back are recorded once per primitive.
         report = evaluate(self.ws, self.primitive, EvalConfig(episodes=self.episodes), reuse=True)
