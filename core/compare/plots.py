@@ -63,7 +63,7 @@ def plot_all(root: Path, rows: list[Row]) -> list[Path]:
             ax,
             "PPO steps (primitives included)",
             "validation success (%)",
-            "Landing against PPO steps: median and min-max over seeds",
+            "Success against PPO steps: median and min-max over seeds",
             root / "success-vs-ppo-steps.png",
         )
     )
@@ -92,7 +92,7 @@ def plot_all(root: Path, rows: list[Row]) -> list[Path]:
             ax,
             "feedback items a person gave (labels, choices, judged pairs, decisions, episodes watched)",
             "success on unseen seeds (%)",
-            "Landing against feedback: each seed, and median with range",
+            "Success against feedback: each seed, and median with range",
             root / "success-vs-feedback.png",
         )
     )
