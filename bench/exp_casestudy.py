@@ -1,12 +1,14 @@
 """The whole case study at settings other than the adopted ones, for one seed.
 
-    python bench/exp_casestudy.py -w DIR --seed K [--labels N] [--suggested all|stable,...]
-        [--mistake P] [--label-noise P] [--out FILE]
+    python bench/exp_casestudy.py -w DIR --seed K [--study NAME] [--labels N]
+        [--suggested all|stable,...] [--mistake P] [--label-noise P] [--set FIELD=VALUE ...]
+        [--out FILE]
 
-Runs `primer casestudy lunarlander` on a fresh folder DIR with `CaseStudyConfig` fields
-overridden, and writes its report (the same JSON as `primer casestudy --json`) to FILE or
-stdout. A setting is adopted only after it holds on the whole case study on three seeds;
-every attempt is recorded in docs/primitives.md or docs/land.md.
+Runs `primer casestudy NAME` (default lunarlander) on a fresh folder DIR with
+`CaseStudyConfig` fields overridden (`--set primitive_steps=100000`, any integer or number
+field), and writes its report (the same JSON as `primer casestudy --json`) to FILE or stdout.
+A setting is adopted only after it holds on the whole case study on three seeds; every attempt
+is recorded in docs/primitives.md, docs/land.md or docs/doorkey.md.
 """
 
 import argparse
@@ -30,19 +32,28 @@ def main() -> int:
     p.add_argument("--mistake", type=float, default=None)
     p.add_argument("--label-noise", type=float, default=None)
     p.add_argument("--out", default=None)
+    p.add_argument("--study", default="lunarlander")
+    p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE")
     a = p.parse_args()
+    study = find_study(a.study)
     cfg = CaseStudyConfig(seed=a.seed)
+    numbers = {k: type(v) for k, v in vars(cfg).items() if type(v) in (int, float)}
+    for item in a.set:
+        key, _, value = item.partition("=")
+        if key not in numbers:
+            p.error(f"--set takes one of {', '.join(sorted(numbers))}, not {key!r}")
+        cfg = replace(cfg, **{key: numbers[key](value)})
     if a.labels is not None:
         cfg = replace(cfg, labels=a.labels)
     if a.suggested is not None:
-        goals = find_study("lunarlander").goals if a.suggested == "all" else tuple(a.suggested.split(","))
+        goals = study.goals if a.suggested == "all" else tuple(a.suggested.split(","))
         cfg = replace(cfg, suggested=goals)
     if a.mistake is not None:
         cfg = replace(cfg, mistake=a.mistake)
     if a.label_noise is not None:
         cfg = replace(cfg, label_noise=a.label_noise)
     root = Path(a.workspace)
-    ws = Workspace.open(root) if Workspace.exists(root) else Workspace.create(root, "LunarLander-v3")
+    ws = Workspace.open(root) if Workspace.exists(root) else Workspace.create(root, study.env_id)
 
     last: dict[str, int] = {}
 
@@ -53,7 +64,7 @@ def main() -> int:
             print(f"{phase} {done}/{total}", file=sys.stderr, flush=True)
 
     with ws:
-        report = run_casestudy(ws, cfg, progress, find_study("lunarlander"))
+        report = run_casestudy(ws, cfg, progress, study)
     text = json.dumps(report, indent=2)
     if a.out:
         Path(a.out).write_text(text, encoding="utf-8")
