@@ -127,6 +127,14 @@ class Study:
     def demo_who(self) -> str:
         return f"scripted:{self.plan}"
 
+    def teacher(self, mistake: float) -> dict[str, Any]:
+        """The scripted judge's settings (a preference job's `teacher`), for primer and for the
+        baselines that are judged like it."""
+        out: dict[str, Any] = {"mistake": mistake}
+        if self.judge_plan:
+            out["plan"] = self.judge_plan
+        return out
+
 
 def find_study(name: str) -> Study:
     """The case study of that name, from the env kits."""
@@ -363,7 +371,7 @@ class CaseStudy:
                     cfg=ppo,
                     feedback_episodes=self.cfg.feedback_episodes,
                     validation_episodes=self.cfg.validation_episodes,
-                    teacher=self.teacher(),
+                    teacher=self.study.teacher(self.cfg.mistake),
                     segment=self.study.segment,
                 ),
             )
@@ -378,13 +386,6 @@ class CaseStudy:
             rounds=prim.config["rounds"],
             kept_round=prim.config["kept_round"],
         )
-
-    def teacher(self) -> dict[str, Any]:
-        """The scripted judge's settings (a job's `teacher`)."""
-        out: dict[str, Any] = {"mistake": self.cfg.mistake}
-        if self.study.judge_plan:
-            out["plan"] = self.study.judge_plan
-        return out
 
     def bc(self) -> None:
         from core.bc import train_bc

@@ -34,9 +34,7 @@ def check_env_id(env_id: Any, kwargs: Any = None) -> None:
     """Refuse an env id Gymnasium would act on beyond looking it up: `module:Env` imports
     `module` (a workspace's stored id must never run code), and unregistered ids. The env's kit
     may register its ids first (a known package, chosen by the id's name)."""
-    if isinstance(env_id, str) and ":" not in env_id and env_id not in gym.envs.registry:
-        _kit(env_id).prepare()
-    if not isinstance(env_id, str) or ":" in env_id or env_id not in gym.envs.registry:
+    if not _known(env_id):
         raise PrimerError(f"{env_id!r} is not a registered Gymnasium environment id")
     if kwargs is not None and (not isinstance(kwargs, dict) or not all(isinstance(k, str) for k in kwargs)):
         raise PrimerError(f"env settings must be a JSON object, not {kwargs!r}")
@@ -52,6 +50,15 @@ def make_env(env_id: str, kwargs: dict[str, Any] | None = None, render: bool = F
     return wrapped
 
 
+def _known(env_id: Any) -> bool:
+    """A plain registered id (no `module:` part), after its kit has had the chance to register it."""
+    if not isinstance(env_id, str) or ":" in env_id:
+        return False
+    if env_id not in gym.envs.registry:
+        _kit(env_id).prepare()
+    return env_id in gym.envs.registry
+
+
 def _kit(env_id: str) -> Any:
     from core.envkits import kit_for
 
@@ -60,11 +67,8 @@ def _kit(env_id: str) -> Any:
 
 def validate_env(env_id: str, kwargs: dict[str, Any] | None = None) -> EnvInfo:
     """Check `env_id` is usable by Primer or raise a `PrimerError` that says why."""
-    registry = gym.envs.registry
-    if isinstance(env_id, str) and ":" not in env_id and env_id not in registry:
-        _kit(env_id).prepare()
-    if not isinstance(env_id, str) or ":" in env_id or env_id not in registry:
-        close = difflib.get_close_matches(env_id, list(registry), n=3, cutoff=0.5)
+    if not _known(env_id):
+        close = difflib.get_close_matches(env_id, list(gym.envs.registry), n=3, cutoff=0.5)
         hint = f"; did you mean {', '.join(close)}?" if close else ""
         raise PrimerError(f"unknown environment {env_id!r}{hint}")
     try:

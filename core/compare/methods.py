@@ -40,13 +40,6 @@ class Unit:
     dagger_rounds: int = 5
     expert_depth: int | None = None
 
-    def teacher(self) -> dict[str, Any]:
-        """The scripted judge's settings, as primer's case study has them."""
-        out: dict[str, Any] = {"mistake": self.casestudy.mistake}
-        if self.study.judge_plan:
-            out["plan"] = self.study.judge_plan
-        return out
-
     def workspace(self, method: str) -> Path:
         return seed_dir(self.root, self.seed) / method
 
@@ -230,7 +223,7 @@ def run_drlhp(unit: Unit, query: str, by_time: bool = False) -> Row:
                 FEEDBACK_SEED_BASE + 999_000 + unit.seed,
                 unit.study.segment,
             )
-            teacher = make_teacher(ws, unit.teacher())
+            teacher = make_teacher(ws, unit.study.teacher(unit.casestudy.mistake))
             store_judged(ws, judge(segs, first, np.random.default_rng(unit.seed + 5), teacher=teacher))
             train_reward_model(ws, "drlhp", RewardConfig(sources=("judge",), seed=unit.seed))
         if method not in {p.name for p in list_primitives(ws)}:
@@ -250,7 +243,7 @@ def run_drlhp(unit: Unit, query: str, by_time: bool = False) -> Row:
                     feedback_episodes=cs.feedback_episodes,
                     validation_episodes=cs.validation_episodes,
                     query=query,
-                    teacher=unit.teacher(),
+                    teacher=unit.study.teacher(unit.casestudy.mistake),
                     segment=unit.study.segment,
                 ),
             )
