@@ -1,29 +1,48 @@
 """PPO on an env's own reward: success on unseen seeds against PPO steps, to choose a case study
 whose own reward is hard to learn from (a sparse reward PPO rarely meets by chance).
 
-    python bench/exp_env_reward.py --env MiniGrid-DoorKey-8x8-v0 --steps 300000 --seeds 0,1,2
+    python bench/exp_env_reward.py --env MiniGrid-DoorKey-8x8-v0 --steps 300000 --seeds 0,1,2 \
+        [--set FIELD=VALUE ...]
 
-Trains PPO with Primer's task settings (`task_ppo_config`) on the env's reward in a new
-workspace per seed and prints, after each fifth of the budget, the success rate (the env kit's
-judgement) of its most likely actions on 50 unseen seeds; then the median over seeds.
+Trains PPO with Primer's task settings (`task_ppo_config`; `--set n_steps=128` changes a
+`PPOConfig` field) on the env's reward in a new workspace per seed and prints, after each fifth
+of the budget, the success rate (the env kit's judgement) of its most likely actions on 50
+unseen seeds; then the median over seeds.
 """
 
 import argparse
+import json
 import statistics
 import sys
 import tempfile
 import time
-from dataclasses import replace
+from dataclasses import fields, replace
 from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from core.evaluate import EvalConfig, run_episodes
 from core.feedback import success_rate
-from core.ppo import make_vec_env, ppo_kwargs
+from core.ppo import PPOConfig, make_vec_env, ppo_kwargs
 from core.preference_job import task_ppo_config
 from core.primitives import PrimitivePolicy
 from core.workspace import Workspace
+
+
+def parse_settings(ap: argparse.ArgumentParser, items: list[str]) -> dict[str, Any]:
+    """`FIELD=VALUE` pairs as changes to `PPOConfig` (numbers, true/false, null)."""
+    known = {f.name for f in fields(PPOConfig)}
+    changes: dict[str, Any] = {}
+    for item in items:
+        key, _, raw = item.partition("=")
+        if key not in known or not raw:
+            ap.error(f"--set takes FIELD=VALUE with FIELD one of {', '.join(sorted(known))}, not {item!r}")
+        try:
+            changes[key] = json.loads(raw)
+        except json.JSONDecodeError:
+            ap.error(f"--set {key}: {raw!r} is not a number, true, false or null")
+    return changes
 
 
 def main() -> None:
@@ -36,12 +55,14 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=300_000)
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--episodes", type=int, default=50)
+    ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE")
     args = ap.parse_args()
+    changes = parse_settings(ap, args.set)
     finals = []
     for seed in [int(s) for s in args.seeds.split(",")]:
         root = Path(tempfile.mkdtemp(prefix="primer-envreward-")) / "ws"
         ws = Workspace.create(root, args.env)
-        cfg = replace(task_ppo_config(args.env), seed=seed, demo_starts=0.0)
+        cfg = replace(task_ppo_config(args.env), seed=seed, demo_starts=0.0, **changes)
         model = PPO("MlpPolicy", make_vec_env(ws.env_id, ws.env_kwargs, cfg), **ppo_kwargs(cfg))
         t0, rate = time.monotonic(), 0.0
         for k in range(1, 6):
