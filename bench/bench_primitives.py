@@ -13,7 +13,6 @@ steps 50-200, PPO steps and wall time. Usage:
 
 import argparse
 import json
-import os
 import sys
 import tempfile
 import time
@@ -22,6 +21,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from core.casestudy import CaseStudy, CaseStudyConfig, find_study
+from core.jobs.settings import override_settings
 from core.workspace import Workspace
 
 
@@ -31,7 +31,7 @@ def main() -> None:
     ap.add_argument("--workspace", help="where to build it (default: a new temporary folder, kept)")
     ap.add_argument("--jobs", type=int, default=2)
     args = ap.parse_args()
-    os.environ["PRIMER_MAX_JOBS"] = str(args.jobs)
+    override_settings(slots=args.jobs)
     root = Path(args.workspace) if args.workspace else Path(tempfile.mkdtemp(prefix="primer-bench-")) / "ws"
     if root.exists():
         raise SystemExit(f"{root} exists; remove it or pass --workspace")

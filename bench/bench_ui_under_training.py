@@ -17,7 +17,7 @@ from core.discriminator import DiscriminatorConfig, train_discriminator
 from core.episodes import record
 from core.goals import add_goal
 from core.jobs import cancel_job, get_job, wait_job
-from core.primitive_job import submit_goal_primitive
+from core.jobs.kinds.goal_primitive import submit_goal_primitive
 from core.workspace import Workspace
 from tui import tmuxprobe
 from tui.tmuxprobe import TmuxSession

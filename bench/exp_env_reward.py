@@ -24,8 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from core.evaluate import EvalConfig, run_episodes
 from core.feedback import success_rate
-from core.ppo import PPOConfig, make_vec_env, ppo_kwargs
-from core.preference_job import task_ppo_config
+from core.ppo import PPOConfig, make_vec_env, ppo_kwargs, task_ppo_config
 from core.primitives import PrimitivePolicy
 from core.workspace import Workspace
 

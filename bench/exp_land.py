@@ -21,9 +21,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench._workspace import copy_demonstrated
 from core.evaluate import EvalConfig, evaluate, run_episodes
-from core.jobs import submit, wait_job
-from core.ppo import make_vec_env, ppo_kwargs
-from core.preference_job import task_ppo_config
+from core.jobs import enqueue, wait_job
+from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec
+from core.ppo import make_vec_env, ppo_kwargs, task_ppo_config
 from core.reward_model import RewardConfig, train_reward_model
 from core.stats import wilson
 
@@ -102,20 +102,20 @@ def main() -> None:
     )
     info = train_reward_model(ws, "land", rcfg)
     print("reward model v1:", json.dumps(info.metrics), flush=True)
-    conf = {
-        "primitive": "land",
-        "reward": "land",
-        "reward_version": info.version,
-        "steps": args.steps,
-        "rounds": args.rounds,
-        "judge_pairs": args.judge_pairs if "judge" in rcfg.sources else 0,
-        "feedback_episodes": args.feedback_episodes,
-        "bc_init": args.bc_init,
-        "query": args.query,
-        "reward_config": rcfg.to_json(),
-        "ppo": cfg.to_json(),
-    }
-    job = wait_job(ws, submit(ws, "preference", "land", conf, total=args.steps).id)
+    spec = RewardPrimitiveSpec(
+        primitive="land",
+        reward="land",
+        reward_version=info.version,
+        steps=args.steps,
+        rounds=args.rounds,
+        judge_pairs=args.judge_pairs if "judge" in rcfg.sources else 0,
+        feedback_episodes=args.feedback_episodes,
+        bc_init=args.bc_init,
+        query=args.query,
+        reward_config=rcfg,
+        ppo=cfg,
+    )
+    job = wait_job(ws, enqueue(ws, spec, "land").id)
     if job.state != "done":
         raise SystemExit(f"job {job.state}: {job.error}")
     for row in job.result["rounds"]:

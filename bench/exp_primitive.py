@@ -18,7 +18,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from bench._workspace import copy_without_training
 from core.discriminator import DiscriminatorConfig, load_discriminator, train_discriminator
 from core.evaluate import EvalConfig, evaluate
-from core.jobs import submit, wait_job
+from core.jobs import enqueue, wait_job
+from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec
 from core.ppo import PPOConfig
 
 
@@ -82,14 +83,15 @@ def main() -> None:
         seed=args.seed,
         episode_steps=args.episode_steps or None,
     )
-    conf = {
-        "primitive": args.name,
-        "goal": args.goal,
-        "disc_version": info.version,
-        "steps": args.steps,
-        "ppo": cfg.to_json(),
-    }
-    job = wait_job(ws, submit(ws, "ppo", args.name, conf, total=args.steps).id)
+    spec = GoalPrimitiveSpec(
+        primitive=args.name,
+        goal=args.goal,
+        disc_version=info.version,
+        steps=args.steps,
+        candidates=1,
+        ppo=cfg,
+    )
+    job = wait_job(ws, enqueue(ws, spec, args.name).id)
     assert job.state == "done", job.error
     res = {"args": vars(args), "accuracy": info.metrics["accuracy"], "seconds": job.seconds}
     for det in (True, False):

@@ -16,7 +16,7 @@ import torch
 from stable_baselines3 import PPO
 
 from core.demos import list_demos
-from core.envs import make_env
+from core.envs import EnvSource, make_env
 from core.episodes import load_rollout
 from core.errors import PrimerError
 from core.ppo import PPOConfig, ppo_kwargs
@@ -44,7 +44,7 @@ def demo_dataset(ws: Workspace) -> tuple[np.ndarray, np.ndarray, int]:
     )
 
 
-def bc_model(ws: Workspace, obs: np.ndarray, actions: np.ndarray, cfg: PPOConfig, epochs: int = 30) -> PPO:
+def bc_model(ws: EnvSource, obs: np.ndarray, actions: np.ndarray, cfg: PPOConfig, epochs: int = 30) -> PPO:
     env = make_env(ws.env_id, ws.env_kwargs)
     model = PPO("MlpPolicy", env, **ppo_kwargs(cfg))
     policy = model.policy

@@ -12,7 +12,6 @@ interrupted run picks up where it stopped (a training job that died is resumed
 from its checkpoint). Two jobs run at a time.
 """
 
-import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -22,16 +21,17 @@ from core.autolabel import candidates, label_auto, label_suggested
 from core.comparisons import list_comparisons
 from core.demos import list_demos
 from core.discriminator import get_discriminator_info, list_discriminators
-from core.discriminator_job import submit_discriminator
 from core.episodes import list_episodes, record
 from core.errors import PrimerError
 from core.evaluate import EvalConfig, evaluate, evaluate_both
 from core.goals import add_goal_from_preset, get_goal, list_goals
 from core.jobs import Job, list_jobs, resume_job, wait_job
+from core.jobs.kinds.discriminator import submit_discriminator
+from core.jobs.kinds.goal_primitive import submit_goal_primitive
+from core.jobs.settings import overridden
 from core.labels import label_counts
 from core.ppo import DEFAULT_CANDIDATES, PPOConfig
 from core.presets import load_preset
-from core.primitive_job import submit_goal_primitive
 from core.primitives import get_primitive, list_primitives, load_policy
 from core.workspace import Workspace
 
@@ -336,7 +336,8 @@ class CaseStudy:
         )
 
     def task(self) -> None:
-        from core.preference_job import submit_reward_primitive, task_ppo_config
+        from core.jobs.kinds.reward_primitive import submit_reward_primitive
+        from core.ppo import task_ppo_config
         from core.reward_model import (
             RewardConfig,
             get_reward_model_info,
@@ -410,16 +411,14 @@ class CaseStudy:
         return out
 
 
-def run_casestudy(ws: Workspace, cfg: CaseStudyConfig, progress: Progress, study: Study) -> dict[str, Any]:
+def run_casestudy(
+    ws: Workspace, cfg: CaseStudyConfig, progress: Progress, study: Study, slots: int | None = 2
+) -> dict[str, Any]:
+    """The whole study; `slots` jobs at a time (two cores: two; None: the workspace's setting)."""
     if ws.env_id != study.env_id:
         raise PrimerError(f"the {study.name} case study needs a {study.env_id} workspace, not {ws.env_id}")
-    before = os.environ.get("PRIMER_MAX_JOBS")
-    os.environ["PRIMER_MAX_JOBS"] = before or "2"  # two cores: two jobs at a time, unless told
-    try:
+    with overridden(slots=slots):
         return _run(ws, cfg, progress, study)
-    finally:
-        if before is None:
-            os.environ.pop("PRIMER_MAX_JOBS", None)
 
 
 def _run(ws: Workspace, cfg: CaseStudyConfig, progress: Progress, study: Study) -> dict[str, Any]:

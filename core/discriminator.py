@@ -10,6 +10,7 @@ training run is saved as a new version of the goal's discriminator.
 import json
 import time
 from dataclasses import asdict, dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -214,10 +215,25 @@ def train_discriminator(
     ws: Workspace, goal_name: str, cfg: DiscriminatorConfig | None = None
 ) -> DiscriminatorInfo:
     cfg = cfg or DiscriminatorConfig()
+    goal, x, y = training_data(ws, goal_name, cfg)
+    return save_discriminator(ws, goal, cfg, *fit_discriminator(x, y, cfg))
+
+
+def training_data(
+    ws: Workspace, goal_name: str, cfg: DiscriminatorConfig
+) -> tuple[Goal, np.ndarray, np.ndarray]:
+    """The goal and its labelled features (ignored components masked), checked trainable."""
     goal = get_goal(ws, goal_name)
     x, y, _ = labelled_dataset(ws, goal)
     check_trainable(y, goal_name, cfg)
-    x = mask_features(x, cfg.ignore)
+    return goal, mask_features(x, cfg.ignore), y
+
+
+def fit_discriminator(
+    x: np.ndarray, y: np.ndarray, cfg: DiscriminatorConfig
+) -> tuple[list[MLP], dict[str, float], dict[str, list[float]]]:
+    """The ensemble fitted on a stratified split of (x, y), its held-out metrics and the
+    labelled data's support (no workspace: it runs wherever the job's work runs)."""
     t0 = time.monotonic()
     rng = np.random.default_rng(cfg.seed)
     train, held = stratified_split(y, cfg.holdout, rng)
@@ -233,17 +249,18 @@ def train_discriminator(
         epochs=float(epochs),
         seconds=time.monotonic() - t0,
     )
-    return _save(ws, goal, members, cfg, metrics, support)
+    return members, metrics, support
 
 
-def _save(
+def save_discriminator(
     ws: Workspace,
     goal: Goal,
-    members: list[MLP],
     cfg: DiscriminatorConfig,
+    members: list[MLP],
     metrics: dict[str, float],
     support: dict[str, list[float]],
 ) -> DiscriminatorInfo:
+    """Store a fitted discriminator as the goal's next version."""
     info = validate_env(ws.env_id, ws.env_kwargs)
     row = ws.query("SELECT COALESCE(MAX(version), 0) AS v FROM discriminators WHERE goal_id = ?", (goal.id,))
     version = int(row[0]["v"]) + 1
@@ -307,9 +324,14 @@ def get_discriminator_info(ws: Workspace, goal_name: str, version: int | None = 
 class Discriminator:
     """A loaded discriminator: features in, goal probability out (mean over members)."""
 
-    def __init__(self, ws: Workspace, info: DiscriminatorInfo) -> None:
+    def __init__(self, ws: Workspace | None, info: DiscriminatorInfo, directory: Path | None = None) -> None:
+        """Load `info`'s version from the workspace, or from `directory` (a copy of its folder
+        somewhere without the workspace)."""
         self.info = info
-        _, self.members, meta = load_ensemble(ws.path(info.path))
+        if directory is None:
+            assert ws is not None, "a discriminator loads from a workspace or a folder"
+            directory = ws.path(info.path)
+        _, self.members, meta = load_ensemble(directory)
         self.features: str = meta["features"]
         self.n_actions: int = meta["n_actions"]
         self.obs_dim: int = meta["obs_dim"]

@@ -8,7 +8,7 @@ them up front turns a deep stack trace later into one clear sentence now.
 import difflib
 import warnings
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import gymnasium as gym
 import numpy as np
@@ -17,6 +17,25 @@ from gymnasium import spaces
 from core.errors import PrimerError
 
 MAX_OBS_SIZE = 4096
+
+
+class EnvSource(Protocol):
+    """Anything that names an env: a workspace, or an `EnvRef` where there is none (a Ray
+    worker)."""
+
+    @property
+    def env_id(self) -> str: ...
+
+    @property
+    def env_kwargs(self) -> dict[str, Any]: ...
+
+
+@dataclass(frozen=True)
+class EnvRef:
+    """An env id and its keyword arguments, without a workspace."""
+
+    env_id: str
+    env_kwargs: dict[str, Any]
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ import numpy as np
 
 from core.discriminator import load_discriminator
 from core.envkits import kit_for
-from core.envs import action_space_of, as_actions, make_env
+from core.envs import EnvSource, action_space_of, as_actions, make_env
 from core.errors import PrimerError
 from core.goals import get_goal
 from core.ppo import EVAL_SEED_BASE
@@ -38,7 +38,7 @@ class EvalConfig:
     """Steps from here on are not counted in the hold rate."""
 
 
-def run_episodes(ws: Workspace, policy: Any, cfg: EvalConfig) -> list[dict[str, Any]]:
+def run_episodes(ws: EnvSource, policy: Any, cfg: EvalConfig) -> list[dict[str, Any]]:
     """Roll out `cfg.episodes` episodes in lockstep; per episode obs, actions, return, and
     success (True, False, or None where the env's kit cannot tell)."""
     kit = kit_for(ws.env_id)

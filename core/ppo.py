@@ -179,3 +179,14 @@ def ppo_kwargs(cfg: PPOConfig) -> dict[str, Any]:
         "device": "cpu",
         "verbose": 0,
     }
+
+
+def task_ppo_config(env_id: str) -> PPOConfig:
+    """PPO settings of a primitive trained on a learned reward: the env kit's (`EnvKit.task_ppo`).
+    The generic ones are a whole task's: rl-zoo's 1,024-step rollouts, an absorbing end, and
+    half the training episodes started along the demonstrations (with 200 judged pairs in all,
+    LunarLander's `land` landed 100/100 with them and never left the hover without them:
+    docs/land.md J0, J1)."""
+    from core.envkits import kit_for
+
+    return PPOConfig.from_json(PPOConfig().to_json() | kit_for(env_id).task_ppo())

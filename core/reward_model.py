@@ -15,6 +15,7 @@ so that a short segment ending in a crash is compared on equal terms.
 import json
 import time
 from dataclasses import asdict, dataclass, fields
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -357,7 +358,12 @@ class RewardModel:
 
 def load_reward_model(ws: Workspace, name: str, version: int | None = None) -> RewardModel:
     info = get_reward_model_info(ws, name, version)
-    _, members, meta = load_ensemble(ws.path(info.path))
+    return read_reward_model(ws.path(info.path), info)
+
+
+def read_reward_model(directory: Path, info: "RewardModelInfo") -> RewardModel:
+    """A reward model from its folder (the workspace's, or a copy elsewhere)."""
+    _, members, meta = load_ensemble(directory)
     support = Decay.from_json(meta["support"]) if meta.get("support") else None
     return RewardModel(
         members,

@@ -5,7 +5,7 @@ workspace is created at version 1 and migrated forward, so new and upgraded
 workspaces go through the same statements. A newer version is refused.
 """
 
-SCHEMA_VERSION = 6
+SCHEMA_VERSION = 7
 APP_ID = "primer-workspace"
 TABLES = (
     "meta",
@@ -195,5 +195,9 @@ UPDATE goals SET absorbing = (
 """,
     6: """
 ALTER TABLE demonstrations RENAME COLUMN landed TO success
+""",
+    7: """
+ALTER TABLE jobs ADD COLUMN backend TEXT NOT NULL DEFAULT 'local';
+ALTER TABLE jobs ADD COLUMN place TEXT NOT NULL DEFAULT ''
 """,
 }

@@ -15,15 +15,15 @@ from typing import Any
 import numpy as np
 
 from core.discriminator import Discriminator
+from core.envs import EnvSource
 from core.evaluate import EvalConfig, run_episodes
-from core.workspace import Workspace
 
 VALIDATION_SEED_BASE = 750_000
 """Reset seeds of the selection episodes: apart from training (500,000 up) and evaluation (1,000,000 up)."""
 
 
 def objective_score(
-    ws: Workspace,
+    ws: EnvSource,
     policy: Any,
     disc: Discriminator,
     with_action: bool,

@@ -14,6 +14,7 @@ from core import __version__
 from core.cli import (
     casestudy_cmd,
     compare_cmd,
+    config_cmd,
     demo_cmds,
     doctor_cmd,
     episodes_cmds,
@@ -84,6 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
     reward_cmds.register(sub, common)
     casestudy_cmd.register(sub, common)
     compare_cmd.register(sub, common)
+    config_cmd.register(sub, common)
     doctor_cmd.register(sub, common)
     tui_cmd.register(sub, common)
     return parser
@@ -97,6 +99,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return exc.code if isinstance(exc.code, int) else 2
     try:
         check_numbers(args)
+        config_cmd.apply_job_options(args)
         code: int = args.func(args)
         return code
     except PrimerError as exc:

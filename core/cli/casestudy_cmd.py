@@ -3,6 +3,7 @@
 import argparse
 import sys
 
+from core.cli.config_cmd import add_job_options
 from core.cli.output import emit_json
 from core.paths import resolve_workspace
 from core.progress import Progress
@@ -42,7 +43,7 @@ def cmd_casestudy(args: argparse.Namespace) -> int:
     bar = PhaseProgress(False if args.json else None)
     try:
         with ws:
-            report = run_casestudy(ws, CaseStudyConfig(seed=args.seed), bar, study)
+            report = run_casestudy(ws, CaseStudyConfig(seed=args.seed), bar, study, slots=args.slots or 2)
     finally:
         bar.close()
     if args.json:
@@ -71,4 +72,5 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         "study", metavar="NAME", help="the case study (its env kit's name; a wrong one lists them)"
     )
     p.add_argument("--seed", type=int, default=0)
+    add_job_options(p, default_slots=2)
     p.set_defaults(func=cmd_casestudy)

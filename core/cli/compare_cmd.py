@@ -6,6 +6,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from core.cli.casestudy_cmd import PhaseProgress
+from core.cli.config_cmd import add_job_options
 from core.cli.output import emit_json
 from core.errors import PrimerError
 
@@ -32,7 +33,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     cfg = CompareConfig(seeds=_seeds(args.seeds), methods=methods, casestudy=settings, study=args.study)
     bar = PhaseProgress(False if args.json else None)
     try:
-        out = run_compare(Path(args.workspace or "data/compare"), cfg, bar)
+        out = run_compare(Path(args.workspace or "data/compare"), cfg, bar, slots=args.slots or 2)
     finally:
         bar.close()
     if args.json:
@@ -77,4 +78,5 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         metavar="P",
         help="chance that the scripted demonstrator, judge and DAgger's expert answer wrongly (default 0)",
     )
+    add_job_options(p, default_slots=2)
     p.set_defaults(func=cmd_compare)

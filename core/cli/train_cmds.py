@@ -4,8 +4,9 @@ import argparse
 import json
 import sys
 from dataclasses import replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+from core.cli.config_cmd import add_job_options
 from core.cli.episodes_cmds import open_ws
 from core.cli.output import emit_json, table
 from core.errors import PrimerError
@@ -14,6 +15,9 @@ from core.ppo import DEFAULT_CANDIDATES, PPOConfig
 from core.progress import Progress
 from core.stats import success_title
 from core.workspace import Workspace
+
+if TYPE_CHECKING:
+    from core.jobs.settings import JobSettings
 
 # Modules that load torch or stable-baselines3 are imported inside the commands that use
 # them, so `--help` and the listings answer without paying seconds for them.
@@ -58,7 +62,7 @@ def parse_ignore(ws: Workspace, text: str | None) -> tuple[int, ...] | None:
 
 def cmd_train_discriminator(args: argparse.Namespace) -> int:
     from core.discriminator import get_discriminator_info
-    from core.discriminator_job import submit_discriminator
+    from core.jobs.kinds.discriminator import submit_discriminator
 
     with open_ws(args) as ws:
         job = submit_discriminator(ws, args.goal, parse_ignore(ws, args.ignore))
@@ -198,7 +202,7 @@ def _ppo_config(args: argparse.Namespace, base: PPOConfig) -> PPOConfig:
 
 
 def submit_goal_job(ws: Workspace, args: argparse.Namespace) -> Job:
-    from core.primitive_job import submit_goal_primitive
+    from core.jobs.kinds.goal_primitive import submit_goal_primitive
 
     cfg = _ppo_config(args, PPOConfig())
     return submit_goal_primitive(
@@ -207,7 +211,8 @@ def submit_goal_job(ws: Workspace, args: argparse.Namespace) -> Job:
 
 
 def submit_reward_job(ws: Workspace, args: argparse.Namespace) -> Job:
-    from core.preference_job import submit_reward_primitive, task_ppo_config
+    from core.jobs.kinds.reward_primitive import submit_reward_primitive
+    from core.ppo import task_ppo_config
 
     if args.candidates is not None and args.candidates != 1:
         raise PrimerError("--candidates is for goal primitives; a reward job keeps its best round")
@@ -230,21 +235,34 @@ def submit_reward_job(ws: Workspace, args: argparse.Namespace) -> Job:
 
 
 def cmd_jobs(args: argparse.Namespace) -> int:
+    from core.jobs.settings import job_settings
+
     with open_ws(args) as ws:
         pump(ws)
         jobs = list_jobs(ws)
+        settings = job_settings(ws)
     if args.json:
         emit_json([j.to_json() for j in jobs])
-    elif not jobs:
+        return 0
+    print(f"jobs run {settings_line(settings)} (`primer config` changes it)")
+    if not jobs:
         print("no jobs yet")
     else:
         print(
             table(
-                [(j.id, j.kind, j.name, j.state, f"{j.step}/{j.total}", f"{j.seconds:.0f}s") for j in jobs],
-                ["id", "kind", "name", "state", "progress", "time"],
+                [
+                    (j.id, j.kind, j.name, j.state, f"{j.step}/{j.total}", f"{j.seconds:.0f}s", j.where)
+                    for j in jobs
+                ],
+                ["id", "kind", "name", "state", "progress", "time", "where"],
             )
         )
     return 0
+
+
+def settings_line(s: "JobSettings") -> str:
+    where = "locally" if s.backend == "local" else f"on Ray ({s.ray_address or 'a local cluster'})"
+    return f"{where}, {s.slots} at a time"
 
 
 def cmd_job(args: argparse.Namespace) -> int:
@@ -354,6 +372,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         metavar="I,J|none",
         help="observation components to leave out (default: the goal's own, `primer goals` shows them)",
     )
+    add_job_options(p)
     p.set_defaults(func=cmd_train_discriminator)
 
     p = sub.add_parser("discriminators", parents=[common], help="list discriminator versions")
@@ -428,6 +447,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         help="value an episode's end as staying in its last state (default: the goal's setting, "
         "which presets give goals that end episodes, like flying off the side)",
     )
+    add_job_options(p)
     p.set_defaults(func=cmd_train_primitive)
 
     p = sub.add_parser("jobs", parents=[common], help="list jobs")
@@ -437,6 +457,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument("action", choices=("show", "logs", "cancel", "resume"))
     p.add_argument("id", type=int, metavar="ID")
     p.add_argument("--wait", action="store_true", help="with resume: block until it ends")
+    add_job_options(p)
     p.set_defaults(func=cmd_job)
 
     p = sub.add_parser("primitives", parents=[common], help="list primitives")

@@ -10,6 +10,7 @@ import argparse
 import importlib
 from pathlib import Path
 
+from core.cli.config_cmd import add_job_options
 from core.cli.episodes_cmds import record_with_progress
 from core.defaults import default_env
 from core.envs import validate_env
@@ -113,4 +114,5 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         default="auto",
         help="how frames are drawn; auto detects the terminal (halfcell under tmux/SSH)",
     )
+    add_job_options(p)
     p.set_defaults(func=cmd_tui)

@@ -44,7 +44,7 @@ class Unit:
         return seed_dir(self.root, self.seed) / method
 
     def ppo(self, **changes: Any) -> PPOConfig:
-        from core.preference_job import task_ppo_config
+        from core.ppo import task_ppo_config
 
         base = replace(task_ppo_config(self.study.env_id), seed=self.seed, **changes).to_json()
         return PPOConfig.from_json(base | self.casestudy.ppo)
@@ -145,7 +145,7 @@ def run_bc(unit: Unit) -> Row:
 
 
 def run_ppo_true(unit: Unit) -> Row:
-    from core.preference_job import submit_true_reward_primitive
+    from core.jobs.kinds.reward_primitive import submit_true_reward_primitive
 
     t0 = time.monotonic()
     cs = unit.casestudy
@@ -202,7 +202,7 @@ def run_drlhp(unit: Unit, query: str, by_time: bool = False) -> Row:
     from core.envs import make_env
     from core.episodes import RandomPolicy
     from core.feedback import FEEDBACK_SEED_BASE, judge, learner_segments, make_teacher, store_judged
-    from core.preference_job import submit_reward_primitive
+    from core.jobs.kinds.reward_primitive import submit_reward_primitive
     from core.reward_model import RewardConfig, list_reward_models, train_reward_model
 
     t0 = time.monotonic()

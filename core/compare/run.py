@@ -2,11 +2,11 @@
 row stored once finished, so a stopped comparison resumes where it stopped."""
 
 import json
-import os
 from pathlib import Path
 from typing import Any
 
 from core.errors import PrimerError
+from core.jobs.settings import overridden
 
 from .methods import RUNNERS, Progress, Unit
 from .report import write
@@ -39,16 +39,15 @@ def check_config(root: Path, cfg: CompareConfig) -> None:
     path.write_text(json.dumps(mine, indent=2), encoding="utf-8")
 
 
-def run_compare(root: Path, cfg: CompareConfig, progress: Progress) -> dict[str, Any]:
+def run_compare(root: Path, cfg: CompareConfig, progress: Progress, slots: int | None = 2) -> dict[str, Any]:
+    """Every method on every seed; `slots` jobs at a time (None: each workspace's setting)."""
     if root.exists() and not root.is_dir():
         raise PrimerError(f"{root} is a file; a comparison needs a folder")
     from core.casestudy import find_study
 
     study = find_study(cfg.study)
     check_config(root, cfg)
-    before = os.environ.get("PRIMER_MAX_JOBS")
-    os.environ["PRIMER_MAX_JOBS"] = before or "2"  # two cores: two jobs at a time, unless told
-    try:
+    with overridden(slots=slots):
         rows: list[Row] = []
         for seed in cfg.seeds:
             primer: Row | None = None
@@ -71,6 +70,3 @@ def run_compare(root: Path, cfg: CompareConfig, progress: Progress) -> dict[str,
                     primer = row
                 rows.append(row)
         return write(root, cfg, rows)
-    finally:
-        if before is None:
-            os.environ.pop("PRIMER_MAX_JOBS", None)

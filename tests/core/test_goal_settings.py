@@ -8,10 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from core.discriminator_job import submit_discriminator
 from core.errors import PrimerError
 from core.goals import add_goal, add_goal_from_preset, get_goal, set_goal_settings
 from core.jobs import cancel_job
+from core.jobs.kinds.discriminator import submit_discriminator
 from core.presets import load_preset, matching_preset
 from core.workspace import Workspace
 
@@ -63,8 +63,8 @@ def test_a_goal_from_a_preset_keeps_its_settings(ws: Workspace) -> None:
 
 
 def test_discriminator_and_primitive_jobs_take_the_goals_settings(trained: Workspace) -> None:
+    from core.jobs.kinds.goal_primitive import submit_goal_primitive
     from core.ppo import PPOConfig
-    from core.primitive_job import submit_goal_primitive
 
     ws = trained
     set_goal_settings(ws, "stable", ignore=(0, 1), absorbing=True)
@@ -72,7 +72,7 @@ def test_discriminator_and_primitive_jobs_take_the_goals_settings(trained: Works
     assert job.config["discriminator"]["ignore"] == [0, 1]
     cancel_job(ws, job.id)
     job = submit_discriminator(ws, "stable", ())  # an explicit choice wins
-    assert "discriminator" not in job.config
+    assert job.config["discriminator"]["ignore"] == []
     cancel_job(ws, job.id)
     job = submit_goal_primitive(ws, "p", "stable", 64, candidates=1)
     assert job.config["ppo"]["absorbing"] is True
@@ -125,6 +125,8 @@ def test_a_workspace_from_before_settings_takes_them_from_what_it_trained(ws_pat
     db.execute("ALTER TABLE goals DROP COLUMN ignored")
     db.execute("ALTER TABLE goals DROP COLUMN absorbing")
     db.execute("ALTER TABLE demonstrations RENAME COLUMN success TO landed")  # as at version 4
+    db.execute("ALTER TABLE jobs DROP COLUMN backend")
+    db.execute("ALTER TABLE jobs DROP COLUMN place")
     db.executemany(
         "INSERT INTO discriminators (goal_id, version, path, config, metrics, created_at)"
         " VALUES (?,?,?,?,?,0)",

@@ -13,10 +13,10 @@ from stable_baselines3 import PPO
 from core.envs import make_env
 from core.episodes import list_episodes, load_rollout
 from core.errors import PrimerError
-from core.jobs import cancel_job, get_job, pump, resume_job, submit, wait_job
+from core.jobs import cancel_job, get_job, pump, resume_job, wait_job
 from core.primitives import get_primitive, list_primitives
 from core.workspace import Workspace
-from tests.core.ppo_helpers import TINY, ppo_config, wait_until
+from tests.core.ppo_helpers import TINY, ppo_spec, start, wait_until
 
 Run = Callable[..., tuple[int, str, str]]
 
@@ -69,7 +69,7 @@ def test_train_eval_export_record_via_cli(trained: Workspace, run_cli: Run, tmp_
 
 
 def test_recording_with_a_primitive_is_repeatable(trained: Workspace, tmp_path: Path) -> None:
-    job = wait_job(trained, submit(trained, "ppo", "p", ppo_config(trained, "p", 512), total=512).id)
+    job = wait_job(trained, start(trained, ppo_spec(trained, "p", 512)).id)
     assert job.state == "done", job.error
     from core.episodes import record
     from core.primitives import load_policy
@@ -81,7 +81,7 @@ def test_recording_with_a_primitive_is_repeatable(trained: Workspace, tmp_path: 
 
 def test_kill_9_marks_failed_and_resume_reaches_the_total(trained: Workspace) -> None:
     total = 6144
-    job = submit(trained, "ppo", "k", ppo_config(trained, "k", total), total=total)
+    job = start(trained, ppo_spec(trained, "k", total))
     ckpt = trained.path(f"jobs/{job.id}/checkpoint/state.json")
     wait_until(lambda: ckpt.exists())
     os.kill(get_job(trained, job.id).pid or 0, signal.SIGKILL)
@@ -99,7 +99,7 @@ def test_kill_9_marks_failed_and_resume_reaches_the_total(trained: Workspace) ->
 
 def test_cancel_then_resume(trained: Workspace) -> None:
     total = 20000
-    job = submit(trained, "ppo", "c", ppo_config(trained, "c", total), total=total)
+    job = start(trained, ppo_spec(trained, "c", total))
     wait_until(lambda: get_job(trained, job.id).step >= 1024)
     cancel_job(trained, job.id)
     cancelled = wait_job(trained, job.id)
@@ -111,8 +111,8 @@ def test_cancel_then_resume(trained: Workspace) -> None:
 
 
 def test_queued_jobs_wait_for_a_slot(trained: Workspace) -> None:
-    a = submit(trained, "ppo", "a", ppo_config(trained, "a", 1024), total=1024)
-    b = submit(trained, "ppo", "b", ppo_config(trained, "b", 1024), total=1024)
+    a = start(trained, ppo_spec(trained, "a", 1024))
+    b = start(trained, ppo_spec(trained, "b", 1024))
     assert get_job(trained, a.id).state == "running" and get_job(trained, b.id).state == "queued"
     assert wait_job(trained, b.id).state == "done"
     assert get_job(trained, a.id).state == "done"

@@ -8,12 +8,14 @@ import pytest
 
 from core.comparisons import comparison_counts
 from core.demos import DemoSession
-from core.jobs import submit, wait_job
+from core.jobs import wait_job
+from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec
 from core.ppo import PPOConfig
 from core.previews import parse_menu
 from core.primitives import get_primitive, load_policy
 from core.reward_model import RewardConfig, train_reward_model
 from core.workspace import Workspace
+from tests.core.ppo_helpers import start
 
 TINY = PPOConfig(n_envs=2, n_steps=64, batch_size=64, n_epochs=1, absorbing=True)
 
@@ -39,19 +41,19 @@ def demos(demo_ws: Workspace) -> Workspace:
 
 def test_rounds_refit_the_reward_on_judged_learner_segments(demos: Workspace) -> None:
     info = train_reward_model(demos, "land", RewardConfig(epochs=5))
-    conf = {
-        "primitive": "land",
-        "reward": "land",
-        "steps": 512,
-        "rounds": 2,
-        "judge_pairs": 15,
-        "rule_pairs": 5,
-        "feedback_episodes": 2,
-        "validation_episodes": 2,
-        "reward_config": RewardConfig(epochs=5).to_json(),
-        "ppo": TINY.to_json(),
-    }
-    job = wait_job(demos, submit(demos, "preference", "land", conf, total=512).id)
+    spec = RewardPrimitiveSpec(
+        primitive="land",
+        reward="land",
+        steps=512,
+        rounds=2,
+        judge_pairs=15,
+        rule_pairs=5,
+        feedback_episodes=2,
+        validation_episodes=2,
+        reward_config=RewardConfig(epochs=5),
+        ppo=TINY,
+    )
+    job = wait_job(demos, start(demos, spec).id)
     assert job.state == "done", job.error
     rounds = job.result["rounds"]
     assert [r["round"] for r in rounds] == [1, 2]
@@ -92,7 +94,7 @@ def test_starts_along_demonstrations_are_refused_before_queueing_without_any(ws_
     from core.errors import PrimerError
     from core.feedback import judge, learner_segments, store_judged
     from core.jobs import list_jobs
-    from core.preference_job import submit_reward_primitive
+    from core.jobs.kinds.reward_primitive import submit_reward_primitive
 
     with Workspace.open(ws_path) as ws:
         segs, _ = learner_segments(ws, RandomPolicy(make_env(ws.env_id).action_space), 3, 123, 20)

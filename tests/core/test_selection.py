@@ -8,11 +8,11 @@ import time
 import numpy as np
 
 from core.discriminator import load_discriminator
-from core.jobs import get_job, pump, resume_job, submit, wait_job
+from core.jobs import get_job, pump, resume_job, wait_job
 from core.primitives import get_primitive, load_policy
 from core.selection import objective_score
 from core.workspace import Workspace
-from tests.core.ppo_helpers import ppo_config, wait_until
+from tests.core.ppo_helpers import ppo_spec, start, wait_until
 
 
 class Half:
@@ -51,8 +51,7 @@ def test_objective_counts_the_absorbing_tail_only_when_asked(ws: Workspace) -> N
 
 
 def test_candidates_keep_the_best_by_their_own_objective(trained: Workspace) -> None:
-    conf = ppo_config(trained, "best", 1024) | {"candidates": 2}
-    job = wait_job(trained, submit(trained, "ppo", "best", conf, total=2048).id)
+    job = wait_job(trained, start(trained, ppo_spec(trained, "best", 1024, candidates=2)).id)
     assert job.state == "done", job.error
     cands = job.result["candidates"]
     assert [c["seed"] for c in cands] == [0, 1]
@@ -75,8 +74,7 @@ def test_candidates_keep_the_best_by_their_own_objective(trained: Workspace) -> 
 
 
 def test_resume_skips_finished_candidates(trained: Workspace) -> None:
-    conf = ppo_config(trained, "r", 2048) | {"candidates": 2}
-    job = submit(trained, "ppo", "r", conf, total=4096)
+    job = start(trained, ppo_spec(trained, "r", 2048, candidates=2))
     second = trained.path(f"jobs/{job.id}/checkpoint-1/state.json")
     wait_until(lambda: second.exists())
     os.kill(get_job(trained, job.id).pid or 0, signal.SIGKILL)

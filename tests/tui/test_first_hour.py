@@ -69,10 +69,10 @@ def hold_the_job_slot(ws: Workspace) -> tuple[int, subprocess.Popen[bytes]]:
     it, and no queued job starts beside it."""
     job = create_job(ws, "ppo", "busy", {}, total=100)
     code = "import time; time.sleep(120)"
-    proc = subprocess.Popen([sys.executable, "-c", code, "core.jobrunner", str(job.id)])
+    proc = subprocess.Popen([sys.executable, "-c", code, "core.jobs.runner", str(job.id)])
     cmdline = Path(f"/proc/{proc.pid}/cmdline")
     deadline = time.monotonic() + 10
-    while b"core.jobrunner" not in cmdline.read_bytes() and time.monotonic() < deadline:
+    while b"core.jobs.runner" not in cmdline.read_bytes() and time.monotonic() < deadline:
         time.sleep(0.01)  # until the child has exec'd and looks like a runner
     update_job(ws, job.id, state="running", pid=proc.pid, started_at=time.time())
     return job.id, proc

@@ -60,7 +60,7 @@ def latency_while_ppo_trains(ws_path: Path) -> tuple[dict[str, float], str]:
     from core.autolabel import label_auto
     from core.discriminator import DiscriminatorConfig, train_discriminator
     from core.jobs import cancel_job, get_job, wait_job
-    from core.primitive_job import submit_goal_primitive
+    from core.jobs.kinds.goal_primitive import submit_goal_primitive
 
     with Workspace.open(ws_path) as ws:
         label_auto(ws, "stable", "lunarlander:stable", 80, seed=0)

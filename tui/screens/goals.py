@@ -202,7 +202,7 @@ class GoalsScreen(PrimerScreen[None]):
         if goal is None:
             self.notify("no goal yet: create one from the label screen (g)", severity="warning")
             return
-        from core.discriminator_job import submit_discriminator
+        from core.jobs.kinds.discriminator import submit_discriminator
 
         try:
             job = submit_discriminator(self.ws, goal)
@@ -243,10 +243,14 @@ class GoalsScreen(PrimerScreen[None]):
             if answer is None:
                 return
             name, steps, candidates, absorbing = answer
-            from core.primitive_job import submit_goal_primitive
+            from core.jobs.kinds.goal_primitive import submit_goal_primitive
 
             cfg = replace(PPOConfig(), absorbing=absorbing)
-            job = submit_goal_primitive(self.ws, name, goal, steps, cfg, candidates)
+            try:
+                job = submit_goal_primitive(self.ws, name, goal, steps, cfg, candidates)
+            except PrimerError as exc:  # the same checks, and words, as `primer train-primitive`
+                self.notify(str(exc), severity="warning")
+                return
             self.watched = job.id
             self.notify(f"job {job.id}: training primitive {name!r} ({job.state})")
 
@@ -378,7 +382,7 @@ class GoalsScreen(PrimerScreen[None]):
         self.app.call_from_thread(self.query_one("#eval-line", Static).update, text)
 
     def action_reward_primitive(self) -> None:
-        from core.preference_job import submit_reward_primitive
+        from core.jobs.kinds.reward_primitive import submit_reward_primitive
         from core.reward_model import list_reward_models
         from tui.screens.reward_setup import RewardJob, RewardPrimitiveModal
 
@@ -392,9 +396,13 @@ class GoalsScreen(PrimerScreen[None]):
             if answer is None:
                 return
             name, steps, rounds, pairs, bc = answer
-            job = submit_reward_primitive(
-                self.ws, name, info.name, steps, rounds=rounds, judge_pairs=pairs, bc_init=bc
-            )
+            try:
+                job = submit_reward_primitive(
+                    self.ws, name, info.name, steps, rounds=rounds, judge_pairs=pairs, bc_init=bc
+                )
+            except PrimerError as exc:
+                self.notify(str(exc), severity="warning")
+                return
             self.watched = job.id
             self.notify(f"job {job.id}: training {name!r} on reward model {info.name} v{info.version}")
 

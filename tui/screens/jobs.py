@@ -36,7 +36,7 @@ def outcome(result: dict[str, Any]) -> str:
 
 def job_detail(job: Job) -> str:
     """The selected job's line: its state, then why it ended (only once it has), then its log."""
-    text = f" job {job.id} ({job.kind} {job.name}): {job.state}"
+    text = f" job {job.id} ({job.kind} {job.name}, {job.where}): {job.state}"
     if job.state in TERMINAL:
         if job.error:
             text += f" — {job.error.splitlines()[0][:200]}"
@@ -65,17 +65,27 @@ class JobsScreen(PrimerScreen[None]):
     )
 
     def compose(self) -> ComposeResult:
-        yield Static(" [b]Jobs[/b]  ·  c cancel · r resume · L log · ? all keys", id="jobs-title")
+        yield Static(self._title(), id="jobs-title")
         yield DataTable(id="jobs-table", cursor_type="row", zebra_stripes=True)
         yield Static(id="job-detail")
         yield Footer()
 
     def on_mount(self) -> None:
         table = self.query_one(DataTable)
-        table.add_columns("id", "kind", "name", "state", "progress", "time", "latest")
+        table.add_columns("id", "kind", "name", "state", "progress", "time", "where", "latest")
         self.refresh_jobs()
         self.set_interval(0.5, self.refresh_jobs)
         table.focus()
+
+    def _title(self) -> str:
+        from core.jobs.settings import job_settings
+
+        try:
+            s = job_settings(self.ws)
+            runs = f"{'locally' if s.backend == 'local' else 'on Ray'}, {s.slots} at a time"
+        except PrimerError as exc:
+            runs = str(exc)
+        return f" [b]Jobs[/b] ({runs}: `primer config`)  ·  c cancel · r resume · L log · ? all keys"
 
     def selected(self, jobs: list[Job] | None = None) -> Job | None:
         table = self.query_one(DataTable)
@@ -109,7 +119,17 @@ class JobsScreen(PrimerScreen[None]):
     @staticmethod
     def _row(j: Job) -> tuple[str, ...]:
         latest = ", ".join(f"{k} {v:.3g}" for k, v in j.metrics.items() if isinstance(v, int | float))
-        return (str(j.id), j.kind, j.name, j.state, bar(j.step, j.total), f"{j.seconds:.0f}s", latest[:60])
+        where = j.where if len(j.where) <= 24 else j.where[:23] + "…"
+        return (
+            str(j.id),
+            j.kind,
+            j.name,
+            j.state,
+            bar(j.step, j.total),
+            f"{j.seconds:.0f}s",
+            where,
+            latest[:60],
+        )
 
     def action_cancel(self) -> None:
         job = self.selected()

@@ -1,0 +1,94 @@
+"""`primer config`: the workspace's job settings (where jobs run, how many at once), and the
+`--backend` / `--slots` / `--address` options a command that starts jobs takes to override
+them for the jobs it starts."""
+
+import argparse
+from dataclasses import replace
+from typing import Any
+
+from core.cli.output import emit_json, table
+from core.jobs.settings import (
+    BACKENDS,
+    JobSettings,
+    clear_override,
+    override_settings,
+    save_settings,
+    stored_settings,
+)
+from core.paths import resolve_workspace
+from core.workspace import Workspace
+
+
+def add_job_options(p: argparse.ArgumentParser, default_slots: int | None = None) -> None:
+    """The options of a command that starts jobs."""
+    g = p.add_argument_group("where its jobs run (default: the workspace's `primer config`)")
+    g.add_argument("--backend", choices=BACKENDS, default=None, help="run the jobs' work locally or on Ray")
+    slots = f" (default {default_slots}: two cores)" if default_slots else ""
+    g.add_argument("--slots", type=int, default=None, metavar="N", help=f"jobs at a time{slots}")
+    g.add_argument(
+        "--address",
+        default=None,
+        metavar="ADDR",
+        help="the Ray cluster to join (default: $RAY_ADDRESS, else a local cluster)",
+    )
+
+
+def apply_job_options(args: argparse.Namespace) -> None:
+    """A command's job options as this process's override (checked now, before any work);
+    an earlier command's in the same process are gone."""
+    clear_override()
+    if getattr(args, "slots", None) is not None and args.slots < 1:
+        from core.errors import PrimerError
+
+        raise PrimerError("--slots must be at least 1")
+    override_settings(
+        backend=getattr(args, "backend", None),
+        slots=getattr(args, "slots", None),
+        ray_address=getattr(args, "address", None),
+    )
+
+
+def cmd_config(args: argparse.Namespace) -> int:
+    with Workspace.open(resolve_workspace(args.workspace)) as ws:
+        # Damaged settings are an error that says to --reset.
+        settings = JobSettings() if args.reset else stored_settings(ws)
+        changes = _changes(args)
+        if changes or args.reset:
+            settings = replace(settings, **changes)
+            save_settings(ws, settings)
+    if args.json:
+        emit_json(settings.to_json())
+        return 0
+    rows = [(k, v if v != "" else "(none)", _ABOUT[k]) for k, v in settings.to_json().items()]
+    print(table(rows, ["setting", "value", "meaning"]))
+    return 0
+
+
+def _changes(args: argparse.Namespace) -> dict[str, Any]:
+    given = {
+        "backend": args.set_backend,
+        "slots": args.set_slots,
+        "ray_address": args.ray_address,
+        "ray_cpus": args.ray_cpus,
+    }
+    return {k: v for k, v in given.items() if v is not None}
+
+
+_ABOUT = {
+    "backend": "where a job's work runs: local (its own process) or ray",
+    "slots": "jobs that run at once; more wait in the queue",
+    "ray_address": "the Ray cluster to join (none: $RAY_ADDRESS, else a local one per job)",
+    "ray_cpus": "CPUs of a local Ray cluster (0: every core)",
+}
+
+
+def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "config", parents=[common], help="show or change where the workspace's jobs run and how many at once"
+    )
+    p.add_argument("--backend", dest="set_backend", choices=BACKENDS, default=None)
+    p.add_argument("--slots", dest="set_slots", type=int, default=None, metavar="N")
+    p.add_argument("--ray-address", default=None, metavar="ADDR", help="'' to clear")
+    p.add_argument("--ray-cpus", type=int, default=None, metavar="N")
+    p.add_argument("--reset", action="store_true", help="back to the defaults (local, one slot)")
+    p.set_defaults(func=cmd_config)

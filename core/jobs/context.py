@@ -1,0 +1,51 @@
+"""What a running job reports through: progress events, the cancel flag, its folder, and the
+executor its units of work run on. Below the job kinds, so they import it and not the runner."""
+
+import json
+import time
+from typing import TYPE_CHECKING, Any
+
+from core.jobs.record import Job, job_dir, update_job
+from core.workspace import Workspace
+
+if TYPE_CHECKING:
+    from core.jobs.work import Executor
+
+
+class Cancelled(Exception):
+    """Raised by job code that noticed a cancel request between two units of work."""
+
+
+class JobContext:
+    """What job code gets in the process that owns the workspace: the workspace, its job, ways
+    to report, and the executor its work runs on (`run_work`)."""
+
+    def __init__(self, ws: Workspace, job: Job, executor: "Executor | None" = None) -> None:
+        self.ws = ws
+        self.job = job
+        self.dir = job_dir(ws, job.id)
+        self.dir.mkdir(parents=True, exist_ok=True)
+        self.cancel_requested = False
+        self._events = open(self.dir / "events.jsonl", "a", encoding="utf-8")  # noqa: SIM115
+        self._last_db = 0.0
+        if executor is None:
+            from core.jobs.work import InProcess
+
+            executor = InProcess()
+        self.executor = executor
+
+    def progress(self, step: int, total: int, *, force: bool = False, **metrics: Any) -> None:
+        event = {"time": time.time(), "step": int(step), "total": int(total), "metrics": metrics}
+        self._events.write(json.dumps(event) + "\n")
+        self._events.flush()
+        now = time.monotonic()
+        if force or now - self._last_db > 0.5:
+            update_job(self.ws, self.job.id, step=int(step), total=int(total), metrics=metrics)
+            self._last_db = now
+
+    def check_cancel(self) -> None:
+        if self.cancel_requested:
+            raise Cancelled
+
+    def close(self) -> None:
+        self._events.close()

@@ -1,0 +1,40 @@
+"""The job kinds, by the name stored in a job's row: each a typed spec, the checks its submit
+function makes before anything is queued, and the code that runs it."""
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+from core.errors import PrimerError
+
+if TYPE_CHECKING:
+    from core.jobs.context import JobContext
+    from core.jobs.record import Job
+    from core.jobs.spec import JobSpec
+
+
+@dataclass(frozen=True)
+class JobKind:
+    name: str
+    spec: "type[JobSpec]"
+    run: "Callable[[JobContext, Any], dict[str, Any]]"
+    """Runs a job of this kind in the process that owns the workspace; its result for the row."""
+
+
+def kinds() -> dict[str, JobKind]:
+    # Imported on use: the kinds pull in torch and SB3, which listing jobs does not need.
+    from core.jobs.kinds import discriminator, goal_primitive, reward_primitive
+
+    return {k.name: k for k in (discriminator.KIND, goal_primitive.KIND, reward_primitive.KIND)}
+
+
+def kind_of(name: str) -> JobKind:
+    known = kinds()
+    if name not in known:
+        raise PrimerError(f"unknown job kind {name!r}; known: {', '.join(sorted(known))}")
+    return known[name]
+
+
+def spec_of(job: "Job") -> "JobSpec":
+    """A job's stored spec read back into its kind's type."""
+    return kind_of(job.kind).spec.from_json(job.config)

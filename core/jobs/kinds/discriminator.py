@@ -1,0 +1,72 @@
+"""The discriminator job: a new version of a goal's discriminator from its labels (quick, so a
+resumed one starts again from scratch)."""
+
+from dataclasses import asdict, dataclass, field
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import numpy as np
+
+from core.discriminator import (
+    DiscriminatorConfig,
+    check_trainable,
+    fit_discriminator,
+    save_discriminator,
+    training_data,
+)
+from core.goals import get_goal
+from core.jobs.kinds import JobKind
+from core.jobs.queue import enqueue
+from core.jobs.record import Job
+from core.jobs.spec import JobSpec
+from core.jobs.work import Work, WorkContext
+from core.labels import label_counts
+from core.workspace import Workspace
+
+if TYPE_CHECKING:
+    from core.jobs.context import JobContext
+
+
+@dataclass(frozen=True)
+class DiscriminatorSpec(JobSpec):
+    """Train the next version of a goal's discriminator."""
+
+    kind: ClassVar[str] = "discriminator"
+    goal: str
+    """The goal whose labels it learns from."""
+    discriminator: DiscriminatorConfig = field(default_factory=DiscriminatorConfig)
+    """How it is trained (the observation components it ignores among them)."""
+    cpus: int = 1
+
+    def total(self) -> int:
+        return 1
+
+
+def submit_discriminator(ws: Workspace, goal: str, ignore: tuple[int, ...] | None = None) -> Job:
+    """Queue a discriminator job after the checks its training makes (enough labels of each
+    class), so a goal that cannot be trained is an error now, not a failed job later. It
+    ignores the observation components the goal ignores, unless `ignore` says otherwise."""
+    settings = get_goal(ws, goal)
+    cfg = DiscriminatorConfig(ignore=settings.ignore if ignore is None else tuple(ignore))
+    c = label_counts(ws, goal)
+    check_trainable(np.array([1] * c["positive"] + [0] * c["negative"]), goal, cfg)
+    return enqueue(ws, DiscriminatorSpec(goal=goal, discriminator=cfg), goal)
+
+
+def fit_unit(w: WorkContext, x: np.ndarray, y: np.ndarray, cfg: DiscriminatorConfig) -> Any:
+    w.progress(0, force=True)
+    fitted = fit_discriminator(x, y, cfg)
+    w.progress(1, force=True)
+    return fitted
+
+
+def run(ctx: "JobContext", spec: DiscriminatorSpec) -> dict[str, Any]:
+    cfg = spec.discriminator
+    ctx.progress(0, 1, force=True)
+    goal, x, y = training_data(ctx.ws, spec.goal, cfg)
+    (fitted,) = ctx.executor.run(ctx, [Work(fit_unit, (x, y, cfg), "fit", 1, spec.cpus)])
+    info = save_discriminator(ctx.ws, goal, cfg, *fitted)
+    ctx.progress(1, 1, force=True, **{k: v for k, v in info.metrics.items() if k in ("accuracy", "brier")})
+    return {"discriminator": info.to_json(), "config": asdict(cfg)}
+
+
+KIND = JobKind("discriminator", DiscriminatorSpec, run)

@@ -1,0 +1,175 @@
+"""The PPO job that turns a goal's discriminator into a behavioral primitive (kind "ppo").
+
+Each of `candidates` PPO runs (seeds `seed`, `seed + 1`, ...) is a unit of work of its own,
+checkpointed every `checkpoint_every` steps in its own folder, so they run side by side on Ray
+and a resumed job trains only the remaining steps of each; the job keeps the run whose own
+objective is best on validation seeds (`core.selection`). A cancel stops every run at its
+next env step and checkpoints it first.
+"""
+
+import tempfile
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import numpy as np
+
+from core.discriminator import Discriminator, DiscriminatorInfo, get_discriminator_info
+from core.envs import EnvRef, validate_env
+from core.errors import PrimerError
+from core.goals import get_goal
+from core.jobs.kinds import JobKind
+from core.jobs.kinds.training import train_ppo
+from core.jobs.queue import enqueue
+from core.jobs.record import Job
+from core.jobs.spec import JobSpec
+from core.jobs.work import Work, WorkContext, pack_dir, unpack_dir
+from core.policy_store import load_ppo
+from core.ppo import DEFAULT_CANDIDATES, PPOConfig, make_vec_env
+from core.primitives import PrimitivePolicy, check_free_name, register_primitive
+from core.rewards import DiscriminatorReward
+from core.selection import objective_score
+from core.workspace import Workspace
+
+if TYPE_CHECKING:
+    from core.jobs.context import JobContext
+
+
+@dataclass(frozen=True)
+class GoalPrimitiveSpec(JobSpec):
+    """Train primitive `primitive` by PPO on the reward of goal `goal`'s discriminator."""
+
+    kind: ClassVar[str] = "ppo"
+    primitive: str
+    """The new primitive's name."""
+    goal: str
+    """The goal whose discriminator pays the reward."""
+    disc_version: int
+    """The discriminator's version (the latest when the job was submitted)."""
+    steps: int
+    """PPO env steps of each candidate."""
+    candidates: int = DEFAULT_CANDIDATES
+    """PPO runs with consecutive seeds; the best by its own objective is kept."""
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    """PPO settings (`absorbing` set from the goal when submitted)."""
+    seconds_before: float = 0.0
+    """Training time spent before this job (added to the primitive's)."""
+    cpus: int = 1
+
+    def total(self) -> int:
+        return self.steps * self.candidates
+
+
+def submit_goal_primitive(
+    ws: Workspace,
+    name: str,
+    goal: str,
+    steps: int,
+    cfg: PPOConfig | None = None,
+    candidates: int = DEFAULT_CANDIDATES,
+) -> Job:
+    """Start the job that trains primitive `name` on goal `goal`'s latest discriminator, with
+    the goal's absorbing end unless `cfg` sets one: after checking the name is free (no
+    primitive and no job training one), the budget and that the discriminator exists."""
+    if steps < 1 or candidates < 1:
+        raise PrimerError("steps and candidates must be at least 1")
+    check_free_name(ws, name)
+    cfg = cfg or PPOConfig()
+    if cfg.absorbing is None:
+        cfg = replace(cfg, absorbing=get_goal(ws, goal).absorbing)
+    version = get_discriminator_info(ws, goal).version
+    spec = GoalPrimitiveSpec(
+        primitive=name, goal=goal, disc_version=version, steps=steps, candidates=candidates, ppo=cfg
+    )
+    return enqueue(ws, spec, name)
+
+
+def candidate_unit(
+    w: WorkContext,
+    env: EnvRef,
+    disc_files: dict[str, bytes],
+    info: DiscriminatorInfo,
+    features: str,
+    cfg: PPOConfig,
+    steps: int,
+    score: bool,
+) -> dict[str, Any]:
+    """One candidate's PPO run to `steps`, then (if `score`) its objective on validation seeds."""
+    with tempfile.TemporaryDirectory(prefix="primer-disc-") as tmp:
+        unpack_dir(disc_files, Path(tmp))
+        disc = Discriminator(None, info, Path(tmp))
+    absorbing = cfg.absorbing_for(features)
+    horizon = validate_env(env.env_id, env.env_kwargs).max_episode_steps or 1000
+    venv = DiscriminatorReward(
+        make_vec_env(env.env_id, env.env_kwargs, cfg),
+        disc,
+        absorbing=absorbing,
+        gamma=cfg.gamma,
+        horizon=horizon,
+        log_floor=cfg.prob_floor if cfg.reward == "log_prob" else None,
+    )
+    model = train_ppo(w, venv, cfg, steps)
+    venv.close()
+    out: dict[str, Any] = {"steps": int(model.num_timesteps)}
+    if score and not w.cancel_requested:
+        policy = PrimitivePolicy(model, "candidate", deterministic=True)
+        out["score"] = objective_score(env, policy, disc, features == "obs+action", absorbing, horizon)
+    return out
+
+
+def run(ctx: "JobContext", spec: GoalPrimitiveSpec) -> dict[str, Any]:
+    cfg, n = spec.ppo, spec.candidates
+    info = get_discriminator_info(ctx.ws, spec.goal, spec.disc_version)
+    features = get_goal(ctx.ws, spec.goal).features
+    env = EnvRef(ctx.ws.env_id, ctx.ws.env_kwargs)
+    disc_files = pack_dir(ctx.ws.path(info.path))
+    t0 = time.monotonic()
+    # Candidate 0 keeps the plain `checkpoint` folder, so a one-candidate job looks as before.
+    works = [
+        Work(
+            candidate_unit,
+            (env, disc_files, info, features, replace(cfg, seed=cfg.seed + i), spec.steps, n > 1),
+            "checkpoint" if i == 0 else f"checkpoint-{i}",
+            spec.steps,
+            spec.cpus,
+        )
+        for i in range(n)
+    ]
+    outs = ctx.executor.run(ctx, works)
+    if ctx.cancel_requested:
+        return {"steps": sum(o["steps"] for o in outs if o)}
+    scores = [float(o["score"]) for o in outs] if n > 1 else []
+    for i, s in enumerate(scores):
+        ctx.progress(n * spec.steps, n * spec.steps, force=True, candidate=i, seed=cfg.seed + i, score=s)
+    best = int(np.argmax(scores)) if scores else 0
+    seconds = time.monotonic() - t0 + spec.seconds_before
+    config: dict[str, Any] = {
+        "ppo": replace(cfg, seed=cfg.seed + best).to_json(),
+        "steps": spec.steps,
+        "goal": spec.goal,
+        "discriminator_version": info.version,
+    }
+    if n > 1:
+        config["candidates"] = [{"seed": cfg.seed + i, "score": s} for i, s in enumerate(scores)]
+    model = load_ppo(ctx.dir / works[best].folder)
+    prim = register_primitive(
+        ctx.ws,
+        model,
+        name=spec.primitive,
+        kind="goal",
+        goal=spec.goal,
+        disc_id=info.id,
+        job_id=ctx.job.id,
+        config=config,
+        steps=int(outs[best]["steps"]),
+        seconds=seconds,
+    )
+    out: dict[str, Any] = {"primitive": prim.name, "steps": prim.steps, "seconds": round(seconds, 1)}
+    if n > 1:
+        out["candidates"] = config["candidates"]
+        out["chosen_seed"] = cfg.seed + best
+    return out
+
+
+KIND = JobKind("ppo", GoalPrimitiveSpec, run)

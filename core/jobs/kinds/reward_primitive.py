@@ -1,0 +1,377 @@
+"""The PPO job on a learned reward model, in rounds (Christiano et al. 2017; Ibarz et al. 2018)
+(kind "preference"); on the env's own reward with `true_reward`.
+
+Each round trains PPO for `steps / rounds` env steps on the current reward model; then, if
+feedback is on, rolls out the learner, has the scripted judge compare `judge_pairs` pairs of
+its segments (`core.feedback`), refits the reward model on every enabled source, and swaps it
+into the running PPO. With `bc_init` PPO starts from a policy cloned from the demonstrations.
+Each round logs the reward model's held-out accuracy and the policy's success rate on
+validation seeds; the round whose policy did best there is the one kept (a person would keep
+the round that looked best). A resumed job continues after its last finished round.
+
+The PPO learner is an actor that lives across the rounds (`RoundLearner`): in the job's
+process, or in a Ray worker; the job's process judges, refits and validates in between.
+"""
+
+import json
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import numpy as np
+from stable_baselines3 import PPO
+
+from core.demo_starts import StartState, demonstration_starts
+from core.envs import EnvRef, validate_env
+from core.errors import PrimerError
+from core.evaluate import EvalConfig, run_episodes
+from core.feedback import (
+    FEEDBACK_SEED_BASE,
+    QUERIES,
+    RULE,
+    by_disagreement,
+    demonstrated_segments,
+    judge,
+    learner_segments,
+    make_teacher,
+    rule_pairs,
+    store_judged,
+    store_pairs,
+    success_rate,
+)
+from core.jobs.kinds import JobKind
+from core.jobs.kinds.training import PPOProgress
+from core.jobs.queue import enqueue
+from core.jobs.record import Job
+from core.jobs.spec import JobSpec
+from core.jobs.work import WorkContext, keep_rng, pack_dir, replace_dir, unpack_dir
+from core.policy_store import load_ppo, save_policy
+from core.ppo import PPOConfig, make_vec_env, ppo_kwargs, task_ppo_config
+from core.primitives import PrimitivePolicy, check_free_name, register_primitive
+from core.reward_model import (
+    RewardConfig,
+    RewardModelInfo,
+    get_reward_model_info,
+    load_reward_model,
+    read_reward_model,
+    train_reward_model,
+)
+from core.rewards import LearnedReward
+from core.selection import VALIDATION_SEED_BASE
+from core.workspace import Workspace
+
+if TYPE_CHECKING:
+    from core.jobs.context import JobContext
+
+
+@dataclass(frozen=True)
+class RewardPrimitiveSpec(JobSpec):
+    """Train primitive `primitive` by PPO on reward model `reward`, in rounds of feedback."""
+
+    kind: ClassVar[str] = "preference"
+    primitive: str
+    """The new primitive's name."""
+    steps: int
+    """PPO env steps in all."""
+    reward: str = ""
+    """The reward model it learns from (empty with `true_reward`)."""
+    reward_version: int | None = None
+    """The reward model's version it starts from (the latest when submitted)."""
+    true_reward: bool = False
+    """Learn from the env's own reward instead (the reward-engineering anchor, no feedback)."""
+    rounds: int = 1
+    """Rounds of training, each ended by validation and (if any) feedback."""
+    judge_pairs: int = 0
+    """Pairs of the learner's segments the scripted judge compares after each round but the last."""
+    rule_pairs: int = 0
+    """Pairs made by rule (demonstrated against learner segments) after each round but the last."""
+    bc_init: bool = False
+    """Start PPO from a policy cloned from the demonstrations."""
+    reward_config: RewardConfig = field(default_factory=RewardConfig)
+    """How the reward model is refitted after a round (the model's own settings when submitted)."""
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    """PPO settings."""
+    feedback_episodes: int = 20
+    """Learner episodes rolled out for the judge's segments each round."""
+    segment: int = 20
+    """Steps of a judged segment."""
+    validation_episodes: int = 20
+    """Validation episodes each round (success on them picks the round kept)."""
+    query: str = "random"
+    """How the judged pairs are chosen: at random, or where the reward ensemble disagrees most."""
+    teacher: dict[str, Any] = field(default_factory=dict)
+    """The scripted judge's settings (`core.feedback.make_teacher`: mistake rate, look-ahead)."""
+    stop_at: float | None = None
+    """Stop after a round whose validation success reaches this fraction (None: never)."""
+    seconds_before: float = 0.0
+    """Training time spent before this job (added to the primitive's)."""
+    cpus: int = 1
+
+    def __post_init__(self) -> None:
+        if self.steps < 1 or self.rounds < 1 or self.judge_pairs < 0 or self.rule_pairs < 0:
+            raise PrimerError("steps and rounds must be at least 1, judged and rule pairs at least 0")
+        if self.query not in QUERIES:
+            raise PrimerError(f"the judge's pairs are chosen by {' or '.join(QUERIES)}, not {self.query!r}")
+        if min(self.feedback_episodes, self.segment, self.validation_episodes, self.cpus) < 1:
+            raise PrimerError("feedback and validation episodes, segment steps and cpus must be at least 1")
+        if self.stop_at is not None and not 0.0 <= self.stop_at <= 1.0:
+            raise PrimerError(f"stop_at is a success rate in [0, 1], not {self.stop_at}")
+        if not self.true_reward and not self.reward:
+            raise PrimerError("a reward primitive needs a reward model (or the env's own reward)")
+
+    def total(self) -> int:
+        return self.steps
+
+
+def has_demonstrations(ws: Workspace) -> bool:
+    """Whether a saved demonstration has steps of its own (to clone, or to start along)."""
+    return bool(ws.query("SELECT 1 FROM demonstrations WHERE episode_id IS NOT NULL AND choices > 0 LIMIT 1"))
+
+
+def submit_reward_primitive(
+    ws: Workspace,
+    name: str,
+    reward: str,
+    steps: int,
+    rounds: int = 1,
+    judge_pairs: int = 0,
+    rule_pairs: int = 0,
+    bc_init: bool = False,
+    cfg: PPOConfig | None = None,
+    **extra: Any,
+) -> Job:
+    """Start the job that trains primitive `name` on reward model `reward` (its latest version),
+    after checking the name is free, the reward model exists and the demonstrations that cloning
+    or starting along them need; `extra` sets the spec's other fields (feedback, validation)."""
+    check_free_name(ws, name)
+    info = get_reward_model_info(ws, reward)
+    cfg = cfg or task_ppo_config(ws.env_id)
+    spec = RewardPrimitiveSpec(
+        primitive=name,
+        steps=steps,
+        reward=reward,
+        reward_version=info.version,
+        rounds=rounds,
+        judge_pairs=judge_pairs,
+        rule_pairs=rule_pairs,
+        bc_init=bc_init,
+        reward_config=RewardConfig.from_json(info.config),
+        ppo=cfg,
+        **extra,
+    )
+    if (bc_init or cfg.demo_starts) and not has_demonstrations(ws):
+        raise PrimerError(
+            "starting from cloning or along the demonstrations needs a demonstration: `primer demo`"
+            " (or --demo-starts 0 without --bc)"
+        )
+    return enqueue(ws, spec, name)
+
+
+def submit_true_reward_primitive(
+    ws: Workspace, name: str, steps: int, rounds: int = 1, cfg: PPOConfig | None = None, **extra: Any
+) -> Job:
+    """Start the job that trains primitive `name` on the env's own reward, in rounds judged and
+    kept like a learned reward's: the reward-engineering anchor, with no feedback at all."""
+    check_free_name(ws, name)
+    cfg = cfg or task_ppo_config(ws.env_id)
+    spec = RewardPrimitiveSpec(primitive=name, steps=steps, true_reward=True, rounds=rounds, ppo=cfg, **extra)
+    if cfg.demo_starts and not has_demonstrations(ws):
+        raise PrimerError("starting along the demonstrations needs a demonstration: `primer demo`")
+    return enqueue(ws, spec, name)
+
+
+class RoundLearner:
+    """The PPO learner of a reward primitive, alive across rounds wherever it runs."""
+
+    def __init__(
+        self,
+        w: WorkContext,
+        env: EnvRef,
+        cfg: PPOConfig,
+        reward: tuple[RewardModelInfo, dict[str, bytes]] | None,
+        starts: list[StartState] | None,
+        bc: tuple[np.ndarray, np.ndarray] | None,
+        resume: dict[str, bytes] | None,
+    ) -> None:
+        self.w = w
+        horizon = validate_env(env.env_id, env.env_kwargs).max_episode_steps or 1000
+        envs = make_vec_env(env.env_id, env.env_kwargs, cfg, starts)
+        self.venv: Any = envs
+        if reward is not None:
+            self.venv = LearnedReward(
+                envs,
+                _reward_model(*reward),
+                absorbing=bool(cfg.absorbing if cfg.absorbing is not None else True),
+                gamma=cfg.gamma,
+                horizon=horizon,
+            )
+        tb = str(w.logs)
+        if resume is not None:
+            unpack_dir(resume, w.dir / "resume")
+            self.model = load_ppo(w.dir / "resume", env=self.venv, tensorboard_log=tb)
+        else:
+            self.model = PPO("MlpPolicy", self.venv, tensorboard_log=tb, **ppo_kwargs(cfg))
+            if bc is not None:
+                from core.bc import bc_model
+
+                cloned = bc_model(env, bc[0], bc[1], cfg)
+                self.model.policy.load_state_dict(cloned.policy.state_dict())
+
+    def learn(self, until: int) -> int:
+        if until > self.model.num_timesteps:
+            self.model.learn(
+                total_timesteps=until - self.model.num_timesteps,
+                callback=PPOProgress(self.w),
+                reset_num_timesteps=False,
+                tb_log_name="preference",
+            )
+        return int(self.model.num_timesteps)
+
+    def save(self) -> dict[str, bytes]:
+        """The learner as it stands, optimizer and all (a round's checkpoint)."""
+        folder = self.w.dir / "round"
+        save_policy(self.model, folder, optimizer=True)
+        return pack_dir(folder)
+
+    def swap_reward(self, info: RewardModelInfo, files: dict[str, bytes]) -> None:
+        self.venv.disc = _reward_model(info, files)
+
+    def close(self) -> None:
+        self.venv.close()
+
+
+def _reward_model(info: RewardModelInfo, files: dict[str, bytes]) -> Any:
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="primer-reward-") as tmp:
+        unpack_dir(files, Path(tmp))
+        return read_reward_model(Path(tmp), info)
+
+
+def _shipped(ws: Workspace, info: RewardModelInfo) -> tuple[RewardModelInfo, dict[str, bytes]]:
+    return info, pack_dir(ws.path(info.path))
+
+
+def run(ctx: "JobContext", spec: RewardPrimitiveSpec) -> dict[str, Any]:
+    cfg, rcfg, total, rounds = spec.ppo, spec.reward_config, spec.steps, spec.rounds
+    pairs, rules = spec.judge_pairs, spec.rule_pairs
+    teacher = make_teacher(ctx.ws, spec.teacher)
+    name = spec.reward
+    info = None if spec.true_reward else get_reward_model_info(ctx.ws, name, spec.reward_version)
+    starts = demonstration_starts(ctx.ws) if cfg.demo_starts else None
+    state_path = ctx.dir / "rounds.json"
+    state: dict[str, Any] = {"done": 0, "rounds": [], "reward_version": info.version if info else None}
+    resume = bc = None
+    if state_path.exists():
+        state = json.loads(state_path.read_text())
+        for old in state["rounds"]:  # rounds written before success had its own name
+            old.setdefault("success", old.pop("landing", 0.0))
+        if info is not None:
+            info = get_reward_model_info(ctx.ws, name, state["reward_version"])
+        resume = pack_dir(ctx.dir / f"round-{state['done']}")
+    elif spec.bc_init:
+        from core.bc import demo_dataset
+
+        obs, actions, _ = demo_dataset(ctx.ws)
+        bc = (obs, actions)
+    env = EnvRef(ctx.ws.env_id, ctx.ws.env_kwargs)
+    reward = _shipped(ctx.ws, info) if info is not None else None
+    learner = ctx.executor.actor(
+        ctx, RoundLearner, (env, cfg, reward, starts, bc, resume), "learner", total, spec.cpus
+    )
+    with keep_rng():  # building networks draws from torch: only the learner's draws count
+        disc = load_reward_model(ctx.ws, name, info.version) if info is not None else None
+    per_round = total // rounds
+    t0 = time.monotonic()
+    rng = np.random.default_rng(cfg.seed + 17)
+    steps = int(state["rounds"][-1]["steps"]) if state["rounds"] else 0
+    for r in range(state["done"], rounds):
+        goal = per_round * (r + 1) if r < rounds - 1 else total
+        steps = learner.call("learn", goal)
+        if ctx.cancel_requested:
+            break
+        folder = ctx.dir / f"round-{r + 1}"
+        replace_dir(learner.call("save"), folder)
+        with keep_rng():  # looking at the learner must not change what it draws next
+            model = load_ppo(folder)
+        policy = PrimitivePolicy(model, spec.primitive, deterministic=True)
+        val = run_episodes(
+            ctx.ws, policy, EvalConfig(episodes=spec.validation_episodes, seed=VALIDATION_SEED_BASE)
+        )
+        row: dict[str, Any] = {
+            "round": r + 1,
+            "steps": steps,
+            "reward_version": info.version if info else None,
+            "reward_accuracy": info.metrics.get("accuracy") if info else None,
+            "success": success_rate(val),
+            "return": float(np.mean([e["return"] for e in val])),
+            "episode_length": float(np.mean([len(e["actions"]) for e in val])),
+        }
+        # A person watching the rounds stops once the validation episodes succeed often enough.
+        reached = spec.stop_at is not None and row["success"] >= spec.stop_at
+        if info is not None and (pairs or rules) and r < rounds - 1 and not reached:
+            sampled = PrimitivePolicy(model, spec.primitive, deterministic=False)
+            sampled.reset(cfg.seed * 1000 + r)
+            segs, _ = learner_segments(
+                ctx.ws,
+                sampled,
+                spec.feedback_episodes,
+                FEEDBACK_SEED_BASE + 1000 * r + 100 * cfg.seed,
+                spec.segment,
+            )
+            if pairs:
+                choose = by_disagreement(disc, segs) if spec.query == "disagreement" else None
+                row["judged"] = store_judged(ctx.ws, judge(segs, pairs, rng, choose=choose, teacher=teacher))
+            if rules:
+                made = rule_pairs(demonstrated_segments(ctx.ws), segs, rules, rng)
+                row["rule_comparisons"] = store_pairs(ctx.ws, made, "rule", RULE)
+            info = train_reward_model(ctx.ws, name, replace(rcfg, seed=rcfg.seed + r + 1))
+            with keep_rng():
+                disc = load_reward_model(ctx.ws, name, info.version)
+            learner.call("swap_reward", *_shipped(ctx.ws, info))
+            row["next_reward_accuracy"] = info.metrics["accuracy"]
+        state["rounds"].append(row)
+        state["done"] = r + 1
+        state["reward_version"] = info.version if info else None
+        state_path.write_text(json.dumps(state, indent=2))
+        ctx.progress(steps, total, force=True, **{k: v for k, v in row.items() if v is not None})
+        if reached:
+            break
+    learner.call("close")
+    learner.close()
+    if ctx.cancel_requested:
+        return {"steps": steps, "rounds": state["rounds"]}
+    best = max(state["rounds"], key=lambda x: (x["success"], x["return"]))
+    with keep_rng():
+        kept = load_ppo(ctx.dir / f"round-{best['round']}")
+    seconds = time.monotonic() - t0 + spec.seconds_before
+    prim = register_primitive(
+        ctx.ws,
+        kept,
+        name=spec.primitive,
+        kind="true-reward" if spec.true_reward else "reward",
+        goal=None,
+        disc_id=None,
+        job_id=ctx.job.id,
+        config={
+            "ppo": cfg.to_json(),
+            "steps": steps,
+            "planned_steps": total,
+            "reward": name if info else "env",
+            "reward_version": best["reward_version"],
+            "rounds": state["rounds"],
+            "kept_round": best["round"],
+        },
+        steps=int(best["steps"]),
+        seconds=seconds,
+    )
+    return {
+        "primitive": prim.name,
+        "steps": prim.steps,
+        "rounds": state["rounds"],
+        "kept_round": best["round"],
+    }
+
+
+KIND = JobKind("preference", RewardPrimitiveSpec, run)

@@ -1,0 +1,82 @@
+"""PPO training shared by the kinds that train a primitive: progress reports, checkpoints,
+and a run resumed from its checkpoint to the right total."""
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
+
+from core.fileio import write_bytes_atomic
+from core.jobs.work import WorkContext
+from core.policy_store import load_ppo, save_policy
+from core.ppo import PPOConfig, ppo_kwargs
+
+
+class PPOProgress(BaseCallback):
+    """Reports PPO's steps and rollout metrics after each rollout; checkpoints every `every`
+    steps (`None`: never); stops at the next step once a cancel is requested."""
+
+    def __init__(self, w: WorkContext, every: int | None = None) -> None:
+        super().__init__()
+        self.w, self.every = w, every
+        self.rewards: list[float] = []
+        self.next_ckpt = 0
+
+    def _on_training_start(self) -> None:
+        if self.every:
+            self.next_ckpt = (self.num_timesteps // self.every + 1) * self.every
+
+    def _on_step(self) -> bool:
+        self.rewards.append(float(np.mean(self.locals["rewards"])))
+        return not self.w.cancel_requested
+
+    def _on_rollout_end(self) -> None:
+        buf: list[dict[str, float]] = list(self.model.ep_info_buffer or [])
+        metrics: dict[str, Any] = {
+            "learned_reward_per_step": float(np.mean(self.rewards)) if self.rewards else 0.0,
+            "env_return": float(np.mean([e["r"] for e in buf])) if buf else None,
+            "episode_length": float(np.mean([e["l"] for e in buf])) if buf else None,
+        }
+        self.rewards = []
+        self.w.progress(self.num_timesteps, **metrics)
+        if self.every and self.num_timesteps >= self.next_ckpt:
+            save_checkpoint(self.model, self.w.dir)  # type: ignore[arg-type]
+            self.w.saved()
+            self.next_ckpt += self.every
+
+
+def save_checkpoint(model: PPO, ckpt: Path) -> None:
+    save_policy(model, ckpt, optimizer=True)
+    write_bytes_atomic(ckpt / "state.json", json.dumps({"num_timesteps": int(model.num_timesteps)}).encode())
+
+
+def checkpoint_steps(ckpt: Path) -> int:
+    """Steps of the checkpoint in `ckpt` (0 if there is none)."""
+    state = ckpt / "state.json"
+    return int(json.loads(state.read_text())["num_timesteps"]) if state.exists() else 0
+
+
+def train_ppo(w: WorkContext, venv: Any, cfg: PPOConfig, total: int) -> PPO:
+    """One PPO run to `total` steps with its checkpoint in `w.dir`, resumed from it if it holds
+    one; a finished or cancelled run leaves its last state there."""
+    tb = str(w.logs)
+    done = checkpoint_steps(w.dir)
+    if done:
+        model = load_ppo(w.dir, env=venv, tensorboard_log=tb)
+    else:
+        model = PPO("MlpPolicy", venv, tensorboard_log=tb, **ppo_kwargs(cfg))
+    w.progress(done, force=True)
+    if total > done:
+        model.learn(
+            total_timesteps=total - done,
+            callback=PPOProgress(w, cfg.checkpoint_every),
+            reset_num_timesteps=done == 0,
+            tb_log_name=f"ppo-seed{cfg.seed}",
+        )
+        save_checkpoint(model, w.dir)  # cancelled or finished: a resumed job picks up from here
+        w.saved()
+    w.progress(int(model.num_timesteps), force=True)
+    return model

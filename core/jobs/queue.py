@@ -1,0 +1,193 @@
+"""The job queue: submit, start, cancel, resume and wait.
+
+The TUI, the CLI and the case study start jobs the same way (a kind's `submit_*` function,
+which checks everything before `enqueue`) and watch them the same way (the row, or
+`events.jsonl`). Every job runs in a process of its own (`python -m core.jobs.runner WS JOB`)
+under the workspace's number of slots; its work runs there or on Ray (the job's backend).
+Nothing runs in the background of a primer command: whoever touches the job table next
+(`pump`) notices a dead job and starts queued ones, and every finishing job pumps too.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Protocol
+
+from core.errors import PrimerError
+from core.jobs.record import TERMINAL, Job, create_job, get_job, job_dir, list_jobs, update_job
+from core.jobs.settings import job_settings
+from core.workspace import Workspace
+
+if TYPE_CHECKING:
+    from core.jobs.spec import JobSpec
+
+
+class Launcher(Protocol):
+    """Starts, watches and stops the process that runs a job."""
+
+    def start(self, ws: Workspace, job: Job) -> int: ...
+
+    def alive(self, job: Job) -> bool: ...
+
+    def cancel(self, job: Job) -> None: ...
+
+
+class ProcessLauncher:
+    """One local process per job (`python -m core.jobs.runner WS JOB`)."""
+
+    def __init__(self) -> None:
+        self._children: dict[int, subprocess.Popen[bytes]] = {}
+
+    def start(self, ws: Workspace, job: Job) -> int:
+        directory = job_dir(ws, job.id)
+        directory.mkdir(parents=True, exist_ok=True)
+        with open(directory / "stderr.log", "ab") as err:
+            proc = subprocess.Popen(
+                [sys.executable, "-m", "core.jobs.runner", str(Path(ws.root).resolve()), str(job.id)],
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.DEVNULL,
+                stderr=err,
+                start_new_session=True,
+                env={**os.environ, "PYTHONUNBUFFERED": "1"},
+            )
+        self._children[proc.pid] = proc
+        return proc.pid
+
+    def alive(self, job: Job) -> bool:
+        if job.pid is None:
+            return False
+        own = self._children.get(job.pid)
+        if own is not None:
+            return own.poll() is None  # our child: poll() also reaps it
+        try:
+            cmdline = Path(f"/proc/{job.pid}/cmdline").read_bytes().split(b"\0")
+        except OSError:
+            return _pid_exists(job.pid)
+        # A reused pid belongs to some other program: the job's process is gone.
+        return b"core.jobs.runner" in cmdline and str(job.id).encode() in cmdline
+
+    def cancel(self, job: Job) -> None:
+        if job.pid is not None and self.alive(job):
+            os.kill(job.pid, signal.SIGTERM)
+
+
+def _pid_exists(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except OSError:
+        return False
+    return True
+
+
+_LAUNCHER: Launcher | None = None
+
+
+def default_launcher() -> Launcher:
+    """One launcher per process, so it can reap the children it started."""
+    global _LAUNCHER
+    if _LAUNCHER is None:
+        _LAUNCHER = ProcessLauncher()
+    return _LAUNCHER
+
+
+def reconcile(ws: Workspace, launcher: Launcher | None = None) -> list[Job]:
+    """Mark running jobs whose process is gone (kill -9, reboot) as failed."""
+    launcher = launcher or default_launcher()
+    failed = []
+    for job in list_jobs(ws):
+        if job.state == "running" and not launcher.alive(job):
+            fresh = get_job(ws, job.id)  # it may have ended between the two reads
+            if fresh.state == "running":
+                update_job(
+                    ws,
+                    job.id,
+                    state="failed",
+                    finished_at=time.time(),
+                    error=f"the job's process ({job.pid}) died; `primer job resume {job.id}` continues "
+                    "from its last checkpoint",
+                )
+                failed.append(get_job(ws, job.id))
+    return failed
+
+
+def pump(ws: Workspace, launcher: Launcher | None = None) -> None:
+    """Reconcile, then start queued jobs while fewer than the workspace's slots run."""
+    launcher = launcher or default_launcher()
+    reconcile(ws, launcher)
+    jobs = list_jobs(ws)
+    running = sum(j.state == "running" for j in jobs)
+    slots = job_settings(ws).slots
+    for job in jobs:
+        if running >= slots:
+            break
+        if job.state != "queued":
+            continue
+        # Claim, start and record the pid in one transaction: no reader ever sees a
+        # running job without its process, and two pumps cannot start one job twice.
+        with ws.transaction() as db:
+            claimed = db.execute(
+                "UPDATE jobs SET state='running', started_at=?, error='' WHERE id=? AND state='queued'",
+                (time.time(), job.id),
+            ).rowcount
+            if not claimed:
+                continue
+            pid = launcher.start(ws, job)
+            db.execute("UPDATE jobs SET pid=? WHERE id=?", (pid, job.id))
+        running += 1
+
+
+def enqueue(ws: Workspace, spec: "JobSpec", name: str, launcher: Launcher | None = None) -> Job:
+    """Queue a checked spec on the backend of the workspace's settings (or this command's
+    override) and start it if a slot is free. Kinds' `submit_*` functions check, then call this."""
+    job = create_job(ws, spec.kind, name, spec.to_json(), spec.total(), backend=job_settings(ws).backend)
+    pump(ws, launcher)
+    return get_job(ws, job.id)
+
+
+def cancel_job(ws: Workspace, job_id: int, launcher: Launcher | None = None) -> Job:
+    launcher = launcher or default_launcher()
+    job = get_job(ws, job_id)
+    if job.state in TERMINAL:
+        raise PrimerError(f"job {job_id} is already {job.state}")
+    if job.state == "queued":
+        update_job(ws, job_id, state="cancelled", finished_at=time.time())
+    else:
+        launcher.cancel(job)  # the runner checkpoints, then marks itself cancelled
+    return get_job(ws, job_id)
+
+
+def resume_job(ws: Workspace, job_id: int, launcher: Launcher | None = None) -> Job:
+    """Queue a failed or cancelled job again, on the backend of the settings in force now."""
+    reconcile(ws, launcher)
+    job = get_job(ws, job_id)
+    if job.state not in ("failed", "cancelled"):
+        raise PrimerError(f"job {job_id} is {job.state}; only failed or cancelled jobs can be resumed")
+    update_job(
+        ws, job_id, state="queued", finished_at=None, error="", result={}, backend=job_settings(ws).backend
+    )  # no stale outcome
+    pump(ws, launcher)
+    return get_job(ws, job_id)
+
+
+def wait_job(
+    ws: Workspace,
+    job_id: int,
+    on_update: Callable[[Job], None] | None = None,
+    poll: float = 0.25,
+    launcher: Launcher | None = None,
+) -> Job:
+    """Block until the job ends, pumping the queue and reporting each change."""
+    last: tuple[str, int] | None = None
+    while True:
+        pump(ws, launcher)
+        job = get_job(ws, job_id)
+        if on_update and (job.state, job.step) != last:
+            on_update(job)
+            last = (job.state, job.step)
+        if job.state in TERMINAL:
+            return job
+        time.sleep(poll)

@@ -1,0 +1,286 @@
+"""Jobs' work as Ray tasks (`primer config --backend ray`).
+
+The job's own process stays the only one that opens the workspace: it gathers each unit's
+inputs, starts the units as Ray tasks with the CPUs they ask for, and turns what they send
+back (progress, checkpoints, results) into the job's row, events and files. A unit runs in a
+temporary folder of its worker, so a worker needs no shared filesystem. A cancel reaches the
+units through a small actor they poll; a worker or node that dies fails the job, which
+`primer job resume` continues from the last checkpoint a unit sent home.
+"""
+
+import contextlib
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from core.errors import PrimerError
+from core.jobs.work import Work, pack_dir, replace_dir, unpack_dir
+
+if TYPE_CHECKING:
+    from core.jobs.context import JobContext
+
+INSTALL = "the Ray backend needs Ray: pip install 'primer[ray]' (or pip install 'ray>=2.60')"
+
+
+def import_ray() -> Any:
+    try:
+        import ray
+    except ImportError:
+        raise PrimerError(INSTALL) from None
+    return ray
+
+
+def connect(address: str = "", cpus: int = 0) -> Any:
+    """Join the cluster at `address`, or (empty) start a local one with `cpus`."""
+    ray = import_ray()
+    if ray.is_initialized():
+        return ray
+    kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
+    try:
+        if address:
+            ray.init(address=address, **kwargs)
+        else:
+            ray.init(num_cpus=cpus or os.cpu_count() or 1, **kwargs)
+    except Exception as exc:  # Ray raises ConnectionError, RuntimeError, ValueError ...
+        where = f"the Ray cluster at {address}" if address else "a local Ray cluster"
+        raise PrimerError(f"could not start or join {where}: {exc}") from None
+    return ray
+
+
+class _Channel:
+    """Events from the units to the job's process, and the cancel flag the other way."""
+
+    def __init__(self) -> None:
+        self.events: list[tuple[int, str, Any]] = []
+        self.cancel = False
+
+    def put(self, index: int, what: str, payload: Any) -> None:
+        self.events.append((index, what, payload))
+
+    def drain(self) -> list[tuple[int, str, Any]]:
+        out, self.events = self.events, []
+        return out
+
+    def request_cancel(self) -> None:
+        self.cancel = True
+
+    def cancelled(self) -> bool:
+        return self.cancel
+
+
+class _RemoteWork:
+    """A unit's `WorkContext` in a Ray worker."""
+
+    def __init__(self, channel: Any, index: int, directory: Path, logs: Path) -> None:
+        self.channel, self.index, self.dir, self.logs = channel, index, directory, logs
+        self._cancel = False
+        self._checked = 0.0
+
+    def progress(self, step: int, *, force: bool = False, **metrics: Any) -> None:
+        self.channel.put.remote(self.index, "progress", {"step": int(step), "metrics": metrics})
+
+    @property
+    def cancel_requested(self) -> bool:
+        now = time.monotonic()
+        if not self._cancel and now - self._checked > 0.5:
+            import ray
+
+            self._cancel = bool(ray.get(self.channel.cancelled.remote()))
+            self._checked = now
+        return self._cancel
+
+    def saved(self) -> None:
+        self.channel.put.remote(self.index, "checkpoint", pack_dir(self.dir))
+
+
+def _run_unit(fn: Any, args: tuple[Any, ...], index: int, files: dict[str, bytes], channel: Any) -> Any:
+    """A unit in a Ray worker: its checkpoint unpacked in a folder of its own, then `fn`; the
+    result and the final checkpoint go back."""
+    import socket
+
+    import torch
+
+    torch.set_num_threads(1)  # as in a local job: small MLPs, and units side by side
+    root = Path(tempfile.mkdtemp(prefix="primer-work-"))
+    try:
+        unpack_dir(files, root / "work")
+        result = fn(_RemoteWork(channel, index, root / "work", root / "tensorboard"), *args)
+        return result, pack_dir(root / "work"), pack_dir(root / "tensorboard"), socket.gethostname()
+    finally:
+        shutil.rmtree(root, ignore_errors=True)
+
+
+class _ActorHost:
+    """Hosts a job's actor in a Ray worker. Each call carries the job process's random states
+    in and out, so a learner kept across rounds draws what it would draw in one process (the
+    job refits its reward model between rounds, which reseeds torch)."""
+
+    def __init__(self, channel: Any) -> None:
+        import torch
+
+        torch.set_num_threads(1)
+        self.dir = Path(tempfile.mkdtemp(prefix="primer-actor-"))
+        self.w = _RemoteWork(channel, 0, self.dir / "work", self.dir / "tensorboard")
+        self.w.dir.mkdir()
+        self.obj: Any = None
+
+    def call(self, method: str, state: Any, args: tuple[Any, ...], cls: Any = None) -> Any:
+        import socket
+
+        from core.jobs.work import rng_state, set_rng_state
+
+        set_rng_state(state)
+        result = None
+        if method == "__init__":
+            self.obj = cls(self.w, *args)
+        else:
+            result = getattr(self.obj, method)(*args)
+        return result, rng_state(), socket.gethostname()
+
+    def close(self) -> dict[str, bytes]:
+        """Its TensorBoard logs, as it goes."""
+        logs = pack_dir(self.dir / "tensorboard")
+        shutil.rmtree(self.dir, ignore_errors=True)
+        return logs
+
+
+class _RayActor:
+    def __init__(
+        self,
+        executor: "RayExecutor",
+        ctx: "JobContext",
+        cls: type,
+        args: tuple[Any, ...],
+        steps: int,
+        cpus: int,
+    ) -> None:
+        ray = executor.ray
+        self.executor, self.ctx, self.steps = executor, ctx, steps
+        self.channel = ray.remote(num_cpus=0)(_Channel).remote()
+        self.host = ray.remote(_ActorHost).options(num_cpus=cpus, max_restarts=0).remote(self.channel)
+        executor.units += 1
+        self._call("__init__", args, cls)
+
+    def call(self, method: str, *args: Any) -> Any:
+        return self._call(method, args)
+
+    def _call(self, method: str, args: tuple[Any, ...], cls: Any = None) -> Any:
+        from core.jobs.work import rng_state, set_rng_state
+
+        ray, ctx = self.executor.ray, self.ctx
+        ref = self.host.call.remote(method, rng_state(), args, cls)
+        pending, cancel_sent, steps = [ref], False, [0]
+        try:
+            while pending:
+                _, pending = ray.wait(pending, num_returns=1, timeout=0.25)
+                self._deliver(ray.get(self.channel.drain.remote()), steps)
+                if ctx.cancel_requested and not cancel_sent:
+                    self.channel.request_cancel.remote()
+                    cancel_sent = True
+            self._deliver(ray.get(self.channel.drain.remote()), steps)
+            result, state, host = ray.get(ref)
+        except ray.exceptions.RayError as exc:
+            raise PrimerError(
+                f"the Ray worker running this job died ({type(exc).__name__}); `primer job resume "
+                f"{ctx.job.id}` continues after its last finished round"
+            ) from None
+        set_rng_state(state)
+        self.executor.hosts.add(host)
+        return result
+
+    def _deliver(self, events: list[Any], steps: list[int]) -> None:
+        for _, what, payload in events:
+            if what == "progress":
+                self.ctx.progress(payload["step"], self.steps, **payload["metrics"])
+
+    def close(self) -> None:
+        with contextlib.suppress(Exception):  # a dead actor has nothing left to send
+            unpack_dir(
+                self.executor.ray.get(self.host.close.remote(), timeout=30), self.ctx.dir / "tensorboard"
+            )
+        self.executor.ray.kill(self.host)
+
+
+class RayExecutor:
+    name = "ray"
+
+    def actor(
+        self, ctx: "JobContext", cls: type, args: tuple[Any, ...], folder: str, steps: int, cpus: int
+    ) -> Any:
+        return _RayActor(self, ctx, cls, args, steps, cpus)
+
+    def __init__(self, address: str = "", cpus: int = 0) -> None:
+        self.ray = connect(address, cpus)
+        self.address = address
+        self.hosts: set[str] = set()
+        self.units = 0
+
+    def run(self, ctx: "JobContext", works: list[Work]) -> list[Any]:
+        ray = self.ray
+        channel = ray.remote(num_cpus=0)(_Channel).remote()
+        remote = ray.remote(_run_unit)
+        refs = [
+            remote.options(num_cpus=w.cpus, max_retries=0).remote(
+                w.fn, w.args, i, pack_dir(ctx.dir / w.folder), channel
+            )
+            for i, w in enumerate(works)
+        ]
+        index = {ref: i for i, ref in enumerate(refs)}
+        self.units += len(works)
+        steps = [0] * len(works)
+        total = sum(w.steps for w in works)
+        results: list[Any] = [None] * len(works)
+        pending, cancel_sent = list(refs), False
+        try:
+            while pending:
+                ready, pending = ray.wait(pending, num_returns=1, timeout=0.25)
+                self._deliver(ctx, works, ray.get(channel.drain.remote()), steps, total)
+                for ref in ready:
+                    result, files, logs, host = ray.get(ref)
+                    i = index[ref]
+                    replace_dir(files, ctx.dir / works[i].folder)
+                    unpack_dir(logs, ctx.dir / "tensorboard")
+                    results[i] = result
+                    self.hosts.add(host)
+                if ctx.cancel_requested and not cancel_sent:
+                    channel.request_cancel.remote()  # the units checkpoint and return
+                    cancel_sent = True
+            self._deliver(ctx, works, ray.get(channel.drain.remote()), steps, total)
+        except ray.exceptions.RayError as exc:
+            for ref in pending:
+                ray.cancel(ref, force=True)
+            self._deliver_quietly(ctx, works, channel, steps, total)
+            raise PrimerError(
+                f"a Ray worker running this job died ({type(exc).__name__}); `primer job resume "
+                f"{ctx.job.id}` continues from the last checkpoint it sent"
+            ) from None
+        return results
+
+    def _deliver(
+        self, ctx: "JobContext", works: list[Work], events: list[Any], steps: list[int], total: int
+    ) -> None:
+        for i, what, payload in events:
+            if what == "checkpoint":
+                replace_dir(payload, ctx.dir / works[i].folder)
+            else:
+                steps[i] = payload["step"]
+                ctx.progress(sum(steps), total, **payload["metrics"])
+
+    def _deliver_quietly(
+        self, ctx: "JobContext", works: list[Work], channel: Any, steps: list[int], total: int
+    ) -> None:
+        try:
+            self._deliver(ctx, works, self.ray.get(channel.drain.remote(), timeout=5), steps, total)
+        except Exception:  # the channel may have died with the node; what arrived is kept
+            return
+
+    def where(self) -> str:
+        if not self.hosts:
+            return f"cluster at {self.address}" if self.address else "a local cluster"
+        return f"{self.units} task{'s' * (self.units != 1)} on {', '.join(sorted(self.hosts))}"
+
+    def close(self) -> None:
+        return None

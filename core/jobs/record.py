@@ -1,0 +1,144 @@
+"""The job record: one row of the workspace's `jobs` table and its folder (`jobs/ID/`)."""
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from core.errors import PrimerError
+from core.workspace import Workspace
+
+TERMINAL = ("done", "failed", "cancelled")
+TRAINING_KINDS = ("ppo", "preference")
+"""The job kinds that train a primitive (its name is the job's name)."""
+
+
+@dataclass(frozen=True)
+class Job:
+    id: int
+    kind: str
+    name: str
+    state: str
+    config: dict[str, Any]
+    """The job's spec as stored (`core.jobs.kinds.spec_of` reads it back typed)."""
+    pid: int | None
+    step: int
+    total: int
+    metrics: dict[str, Any]
+    result: dict[str, Any]
+    error: str
+    created_at: float
+    started_at: float | None
+    finished_at: float | None
+    backend: str = "local"
+    """Where the job's work runs: "local" (its own process) or "ray" (Ray tasks)."""
+    place: str = ""
+    """Where it ran last, in words ("pid 4242", "ray: 2 tasks on 10.0.0.5")."""
+
+    @property
+    def log_path(self) -> str:
+        return f"jobs/{self.id}/events.jsonl"
+
+    @property
+    def seconds(self) -> float:
+        if self.started_at is None:
+            return 0.0
+        return (self.finished_at or time.time()) - self.started_at
+
+    @property
+    def where(self) -> str:
+        """The backend, and once started where it ran."""
+        return f"{self.backend}: {self.place}" if self.place else self.backend
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "id": self.id,
+            "kind": self.kind,
+            "name": self.name,
+            "state": self.state,
+            "config": self.config,
+            "pid": self.pid,
+            "step": self.step,
+            "total": self.total,
+            "metrics": self.metrics,
+            "result": self.result,
+            "error": self.error,
+            "created_at": self.created_at,
+            "started_at": self.started_at,
+            "finished_at": self.finished_at,
+            "seconds": self.seconds,
+            "backend": self.backend,
+            "place": self.place,
+            "log_path": self.log_path,
+        }
+
+
+def job_dir(ws: Workspace, job_id: int) -> Path:
+    return ws.path(f"jobs/{job_id}")
+
+
+def _job(row: Any) -> Job:
+    return Job(
+        id=int(row["id"]),
+        kind=row["kind"],
+        name=row["name"],
+        state=row["state"],
+        config=json.loads(row["config"]),
+        pid=row["pid"],
+        step=int(row["step"]),
+        total=int(row["total"]),
+        metrics=json.loads(row["metrics"]),
+        result=json.loads(row["result"]),
+        error=row["error"],
+        created_at=float(row["created_at"]),
+        started_at=row["started_at"],
+        finished_at=row["finished_at"],
+        backend=row["backend"],
+        place=row["place"],
+    )
+
+
+def get_job(ws: Workspace, job_id: int) -> Job:
+    rows = ws.query("SELECT * FROM jobs WHERE id = ?", (job_id,))
+    if not rows:
+        raise PrimerError(f"no job {job_id}; `primer jobs` lists them")
+    return _job(rows[0])
+
+
+def list_jobs(ws: Workspace) -> list[Job]:
+    return [_job(r) for r in ws.query("SELECT * FROM jobs ORDER BY id")]
+
+
+def update_job(ws: Workspace, job_id: int, **fields: Any) -> None:
+    cols = {k: json.dumps(v) if k in ("config", "metrics", "result") else v for k, v in fields.items()}
+    sets = ", ".join(f"{k} = ?" for k in cols)
+    with ws.transaction() as db:
+        db.execute(f"UPDATE jobs SET {sets} WHERE id = ?", (*cols.values(), job_id))
+
+
+def create_job(
+    ws: Workspace, kind: str, name: str, config: dict[str, Any], total: int, backend: str = "local"
+) -> Job:
+    with ws.transaction() as db:
+        cur = db.execute(
+            "INSERT INTO jobs (kind, name, state, config, total, created_at, backend) VALUES (?,?,?,?,?,?,?)",
+            (kind, name, "queued", json.dumps(config), total, time.time(), backend),
+        )
+        job_id = int(cur.lastrowid or 0)
+    return get_job(ws, job_id)
+
+
+def read_events(ws: Workspace, job_id: int) -> list[dict[str, Any]]:
+    path = ws.path(get_job(ws, job_id).log_path)
+    if not path.exists():
+        return []
+    events = []
+    for line in path.read_text(encoding="utf-8", errors="replace").splitlines():
+        try:
+            event = json.loads(line)
+        except (json.JSONDecodeError, RecursionError):
+            continue  # a line cut short by kill -9 (or not written by the job at all)
+        if isinstance(event, dict):
+            events.append(event)
+    return events

@@ -1,0 +1,86 @@
+"""The process that runs one job: `python -m core.jobs.runner WORKSPACE JOB_ID`.
+
+It reads the job's spec back into its kind's type, runs it with the executor of the job's
+backend (its work in this process, or as Ray tasks), reports progress as JSON lines and in the
+job row, turns SIGTERM into a clean cancel, and records how the job ended. Whatever happens,
+it pumps the queue on the way out.
+"""
+
+import signal
+import sys
+import time
+import traceback
+from pathlib import Path
+from typing import Any
+
+from core.errors import PrimerError
+from core.jobs.context import Cancelled, JobContext
+from core.jobs.kinds import kind_of
+from core.jobs.queue import pump
+from core.jobs.record import get_job, update_job
+from core.jobs.settings import ray_address, stored_settings
+from core.jobs.work import Executor, executor_for
+from core.workspace import Workspace
+
+# A cancel that arrives while the job is still starting (torch and SB3 take a second to import)
+# is kept for later instead of killing the process.
+_EARLY_CANCEL: list[int] = []
+signal.signal(signal.SIGTERM, lambda signum, frame: _EARLY_CANCEL.append(signum))
+
+
+def main(root: str, job_id: int) -> int:
+    import torch
+
+    torch.set_num_threads(1)  # small MLPs: one thread is fastest, and jobs run side by side
+    ws = Workspace.open(Path(root))
+    job = get_job(ws, job_id)
+    cancel = {"requested": bool(_EARLY_CANCEL)}
+
+    def on_term(signum: int, frame: Any) -> None:
+        cancel["requested"] = True
+        if ctx is not None:
+            ctx.cancel_requested = True
+
+    ctx: JobContext | None = None
+    signal.signal(signal.SIGTERM, on_term)
+    executor: Executor | None = None
+    try:
+        kind = kind_of(job.kind)
+        spec = kind.spec.from_json(job.config)
+        settings = stored_settings(ws)
+        executor = executor_for(job.backend, ray_address(settings), settings.ray_cpus)
+        signal.signal(signal.SIGTERM, on_term)  # again: joining Ray installs a handler that kills
+        ctx = JobContext(ws, job, executor)
+        ctx.cancel_requested = cancel["requested"]
+        update_job(ws, job_id, place=executor.where())
+        result = kind.run(ctx, spec)
+        state = "cancelled" if ctx.cancel_requested else "done"
+        update_job(ws, job_id, state=state, result=result, finished_at=time.time(), place=executor.where())
+        code = 0
+    except Cancelled:
+        update_job(ws, job_id, state="cancelled", finished_at=time.time())
+        code = 0
+    except PrimerError as exc:  # a failure the job explains itself (bad spec, a worker died)
+        update_job(ws, job_id, state="failed", finished_at=time.time(), error=str(exc))
+        code = 1
+    except Exception as exc:  # the job failed; keep its story in the row and the log
+        update_job(
+            ws,
+            job_id,
+            state="failed",
+            finished_at=time.time(),
+            error=f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}",
+        )
+        code = 1
+    finally:
+        if ctx is not None:
+            ctx.close()
+        if executor is not None:
+            executor.close()
+    pump(ws)
+    ws.close()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1], int(sys.argv[2])))

@@ -1,0 +1,197 @@
+"""The typed job layer: specs stored as JSON and read back, the settings of where jobs run,
+the schema step that records each job's backend, and submit checks that refuse bad input the
+same way wherever a job is started."""
+
+import json
+import sqlite3
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+from core.discriminator import DiscriminatorConfig
+from core.errors import PrimerError
+from core.jobs import get_job, list_jobs
+from core.jobs.kinds import kind_of, kinds, spec_of
+from core.jobs.kinds.discriminator import DiscriminatorSpec, submit_discriminator
+from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec, submit_goal_primitive
+from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec
+from core.jobs.settings import (
+    JobSettings,
+    job_settings,
+    overridden,
+    save_settings,
+    stored_settings,
+)
+from core.ppo import PPOConfig
+from core.reward_model import RewardConfig
+from core.workspace import Workspace
+
+Run = Callable[..., tuple[int, str, str]]
+
+SPECS = [
+    DiscriminatorSpec(goal="g", discriminator=DiscriminatorConfig(ignore=(0, 2), members=2)),
+    GoalPrimitiveSpec(
+        primitive="p", goal="g", disc_version=3, steps=100, candidates=2, ppo=PPOConfig(n_envs=4)
+    ),
+    RewardPrimitiveSpec(
+        primitive="t",
+        steps=1000,
+        reward="r",
+        reward_version=2,
+        rounds=3,
+        judge_pairs=7,
+        reward_config=RewardConfig(sources=("demo",), epochs=4),
+        ppo=PPOConfig(net_arch=(32,), absorbing=True),
+        teacher={"mistake": 0.1},
+        stop_at=0.9,
+    ),
+    RewardPrimitiveSpec(primitive="env", steps=10, true_reward=True),
+]
+
+
+@pytest.mark.parametrize("spec", SPECS, ids=lambda s: s.kind)
+def test_specs_round_trip_through_json(spec: object) -> None:
+    kind = kind_of(spec.kind)  # type: ignore[attr-defined]
+    stored = json.loads(json.dumps(spec.to_json()))  # type: ignore[attr-defined]
+    back = kind.spec.from_json(stored)
+    assert back == spec and type(back) is type(spec)
+    assert back.to_json() == stored
+
+
+def test_every_kind_has_a_documented_spec() -> None:
+    import dataclasses
+    import inspect
+
+    for kind in kinds().values():
+        source = inspect.getsource(kind.spec)
+        for f in dataclasses.fields(kind.spec):
+            if f.name != "cpus":
+                assert (
+                    f"{f.name}" in source and '"""' in source.split(f"    {f.name}:", 1)[1].split("\n", 2)[1]
+                )
+
+
+def test_a_stored_spec_is_checked_when_read() -> None:
+    good = SPECS[1].to_json()
+    with pytest.raises(PrimerError, match="unknown setting steeps"):
+        GoalPrimitiveSpec.from_json(good | {"steeps": 5})
+    with pytest.raises(PrimerError, match="steps must be a whole number"):
+        GoalPrimitiveSpec.from_json(good | {"steps": "100"})
+    with pytest.raises(PrimerError, match="missing goal"):
+        GoalPrimitiveSpec.from_json({k: v for k, v in good.items() if k != "goal"})
+    with pytest.raises(PrimerError, match="n_envs"):
+        GoalPrimitiveSpec.from_json(good | {"ppo": {"n_envs": 0}})
+    with pytest.raises(PrimerError, match="must be an object"):
+        GoalPrimitiveSpec.from_json([1, 2])
+    with pytest.raises(PrimerError, match="chosen by"):
+        RewardPrimitiveSpec.from_json(SPECS[2].to_json() | {"query": "loudest"})
+    # Specs stored before a field existed take its default: an old discriminator job's config.
+    assert DiscriminatorSpec.from_json({"goal": "g", "discriminator": {"ignore": [1]}}) == DiscriminatorSpec(
+        goal="g", discriminator=DiscriminatorConfig(ignore=(1,))
+    )
+
+
+def test_settings_are_stored_overridden_and_checked(ws: Workspace) -> None:
+    assert stored_settings(ws) == JobSettings() and job_settings(ws).slots == 1
+    save_settings(ws, JobSettings(backend="ray", slots=3))
+    assert stored_settings(ws) == JobSettings(backend="ray", slots=3)
+    with overridden(backend="local", slots=None):
+        assert job_settings(ws) == JobSettings(backend="local", slots=3)
+    assert job_settings(ws).backend == "ray"
+    with pytest.raises(PrimerError, match="one of local, ray"):
+        JobSettings(backend="cloud")
+    with pytest.raises(PrimerError, match="slots"):
+        JobSettings(slots=0)
+    with ws.transaction() as db:
+        db.execute("UPDATE meta SET value = '{\"slots\": ' WHERE key = 'jobs'")
+    with pytest.raises(PrimerError, match="--reset"):
+        stored_settings(ws)
+
+
+def test_the_cli_shows_and_changes_the_settings(run_cli: Run) -> None:
+    code, out, _ = run_cli("config", "--slots", "2", "--json")
+    assert code == 0 and json.loads(out) == JobSettings(slots=2).to_json()
+    code, out, _ = run_cli("jobs")
+    assert code == 0 and "jobs run locally, 2 at a time" in out
+    code, _, err = run_cli("config", "--backend", "cloud")
+    assert code == 2 and "invalid choice" in err
+    code, _, err = run_cli("config", "--slots", "0")
+    assert code == 2 and "slots must be a whole number from 1" in err
+    code, out, _ = run_cli("config", "--reset", "--json")
+    assert json.loads(out) == JobSettings().to_json()
+
+
+def test_a_job_records_the_backend_it_was_queued_on(trained: Workspace) -> None:
+    from core.jobs import cancel_job, wait_job
+
+    first = submit_goal_primitive(trained, "a", "stable", 100_000, candidates=1)
+    with overridden(backend="ray"):
+        # Queued behind the running one (one slot): its row says where it will run.
+        second = submit_goal_primitive(trained, "b", "stable", 64, candidates=1)
+    assert first.backend == "local" and first.state == "running"
+    assert second.state == "queued" and second.backend == "ray" and second.where == "ray"
+    spec = spec_of(second)
+    assert isinstance(spec, GoalPrimitiveSpec) and spec.primitive == "b" and spec.steps == 64
+    from tests.core.ppo_helpers import wait_until
+
+    wait_until(lambda: get_job(trained, first.id).step > 0)
+    for job in (second, first):
+        cancel_job(trained, job.id)
+    assert wait_job(trained, first.id).state == "cancelled"
+
+
+def test_version_6_jobs_run_locally(tmp_path: Path) -> None:
+    from core.schema import MIGRATIONS, SCHEMA
+
+    db = sqlite3.connect(tmp_path / "primer.sqlite")
+    db.executescript(SCHEMA)
+    for v in range(2, 7):
+        db.executescript(MIGRATIONS[v])
+    db.executemany(
+        "INSERT INTO meta VALUES (?, ?)",
+        [("app", "primer-workspace"), ("schema_version", "6"), ("env_id", "CartPole-v1")],
+    )
+    db.execute(
+        "INSERT INTO jobs (kind, name, state, config, created_at) VALUES ('ppo', 'x', 'done', '{}', 0)"
+    )
+    db.commit()
+    db.close()
+    with Workspace.open(tmp_path) as ws:
+        (job,) = list_jobs(ws)
+        assert job.backend == "local" and job.place == "" and job.where == "local"
+
+
+def test_submit_checks_refuse_before_anything_is_queued(trained: Workspace, run_cli: Run) -> None:
+    """The CLI and the TUI call the same submit functions: the same checks, the same words."""
+    submit_goal_primitive(trained, "busy", "stable", 100_000, candidates=1)
+    cases: list[tuple[Callable[[], object], tuple[str, ...], str]] = [
+        (
+            lambda: submit_goal_primitive(trained, "busy", "stable", 64),
+            ("train-primitive", "busy", "--goal", "stable", "--steps", "64"),
+            "a job is already training 'busy'",
+        ),
+        (
+            lambda: submit_goal_primitive(trained, "n", "nope", 64),
+            ("train-primitive", "n", "--goal", "nope", "--steps", "64"),
+            "no goal 'nope'",
+        ),
+        (
+            lambda: submit_discriminator(trained, "off"),
+            ("train-discriminator", "off"),
+            "label at least",
+        ),
+    ]
+    jobs = len(list_jobs(trained))
+    for call, argv, words in cases:
+        with pytest.raises(PrimerError) as raised:
+            call()
+        assert words in str(raised.value)
+        code, _, err = run_cli(*argv)
+        assert code == 2 and str(raised.value) in " ".join(err.split()), err
+    assert len(list_jobs(trained)) == jobs
+    from core.jobs import cancel_job
+
+    for job in list_jobs(trained):
+        if job.state in ("queued", "running"):
+            cancel_job(trained, job.id)
