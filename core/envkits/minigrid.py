@@ -145,6 +145,22 @@ class MiniGridKit(GenericKit):
     def controllers(self) -> dict[str, Controller]:
         return {"minigrid-planner": planner}
 
+    def task_ppo(self) -> dict[str, Any]:
+        # rl-zoo's MiniGrid settings (8 envs x 128 steps, 10 epochs, gamma 0.99): on the env's own
+        # reward they reach the goal of DoorKey-5x5 on 0.98 [0.90, 1.00] of unseen seeds after
+        # 200k steps, where the generic whole-task settings (16 x 1,024 steps, gamma 0.999) reach
+        # it 0 times (docs/doorkey.md). The generic absorbing end and starts along demonstrations.
+        return super().task_ppo() | {
+            "n_envs": 8,
+            "n_steps": 128,
+            "batch_size": 64,
+            "n_epochs": 10,
+            "gamma": 0.99,
+            "gae_lambda": 0.95,
+            "ent_coef": 0.0,
+            "learning_rate": 2.5e-4,
+        }
+
     def case_study(self) -> "Study":
         """DoorKey: `key` (holding it) labelled on random episodes, `fetch` trained on it; `open`
         (the door open) labelled on episodes of `fetch`, `unlock` trained on it; scripted
