@@ -96,11 +96,18 @@ class _RemoteWork:
         self.channel.put.remote(self.index, "checkpoint", pack_dir(self.dir))
 
 
+def _node() -> str:
+    """This worker's host and Ray node (two nodes may share a host)."""
+    import socket
+
+    import ray
+
+    return f"{socket.gethostname()}/{ray.get_runtime_context().get_node_id()[:6]}"
+
+
 def _run_unit(fn: Any, args: tuple[Any, ...], index: int, files: dict[str, bytes], channel: Any) -> Any:
     """A unit in a Ray worker: its checkpoint unpacked in a folder of its own, then `fn`; the
     result and the final checkpoint go back."""
-    import socket
-
     import torch
 
     torch.set_num_threads(1)  # as in a local job: small MLPs, and units side by side
@@ -108,7 +115,7 @@ def _run_unit(fn: Any, args: tuple[Any, ...], index: int, files: dict[str, bytes
     try:
         unpack_dir(files, root / "work")
         result = fn(_RemoteWork(channel, index, root / "work", root / "tensorboard"), *args)
-        return result, pack_dir(root / "work"), pack_dir(root / "tensorboard"), socket.gethostname()
+        return result, pack_dir(root / "work"), pack_dir(root / "tensorboard"), _node()
     finally:
         shutil.rmtree(root, ignore_errors=True)
 
@@ -128,8 +135,6 @@ class _ActorHost:
         self.obj: Any = None
 
     def call(self, method: str, state: Any, args: tuple[Any, ...], cls: Any = None) -> Any:
-        import socket
-
         from core.jobs.work import rng_state, set_rng_state
 
         set_rng_state(state)
@@ -138,7 +143,7 @@ class _ActorHost:
             self.obj = cls(self.w, *args)
         else:
             result = getattr(self.obj, method)(*args)
-        return result, rng_state(), socket.gethostname()
+        return result, rng_state(), _node()
 
     def close(self) -> dict[str, bytes]:
         """Its TensorBoard logs, as it goes."""
@@ -280,7 +285,8 @@ class RayExecutor:
     def where(self) -> str:
         if not self.hosts:
             return f"cluster at {self.address}" if self.address else "a local cluster"
-        return f"{self.units} task{'s' * (self.units != 1)} on {', '.join(sorted(self.hosts))}"
+        nodes = ", ".join(sorted(self.hosts))
+        return f"{self.units} task{'s' * (self.units != 1)} on {nodes}"
 
     def close(self) -> None:
         return None
