@@ -140,7 +140,7 @@ def find_study(name: str) -> Study:
     """The case study of that name, from the env kits."""
     from core.envkits import known_kits
 
-    studies = {s.name: s for k in known_kits() if (s := k.case_study()) is not None}
+    studies = {s.name: s for k in known_kits() for s in studies_of(k)}
     if name not in studies:
         raise PrimerError(f"no case study {name!r} (there are: {', '.join(sorted(studies)) or 'none'})")
     return studies[name]
@@ -149,7 +149,16 @@ def find_study(name: str) -> Study:
 def study_names() -> list[str]:
     from core.envkits import known_kits
 
-    return sorted(s.name for k in known_kits() if (s := k.case_study()) is not None)
+    return sorted(s.name for k in known_kits() for s in studies_of(k))
+
+
+def studies_of(kit: Any) -> "tuple[Study, ...]":
+    """A kit's case studies: `case_studies()` where it offers several, else its `case_study()`."""
+    several = getattr(kit, "case_studies", None)
+    if callable(several):
+        return tuple(several())
+    one = kit.case_study()
+    return (one,) if one is not None else ()
 
 
 def _job_for(ws: Workspace, name: str) -> Job | None:

@@ -167,20 +167,32 @@ class MiniGridKit(GenericKit):
         demonstrations with the two and single turns and steps, five steps a choice; `reach`
         (the goal square) learned from them. The env pays only at the goal, so the scripted
         judge looks ahead with the planner, as a person sees progress the reward does not pay."""
+        return self._doorkey("doorkey", "MiniGrid-DoorKey-5x5-v0", "minigrid-doorkey", "5x5")
+
+    def case_studies(self) -> "tuple[Study, ...]":
+        """DoorKey on the 5x5 grid (`doorkey`) and on the 8x8 grid (`doorkey-8x8`), whose own
+        reward PPO has not learned from in 400k steps (docs/doorkey.md)."""
+        return (
+            self.case_study(),
+            self._doorkey("doorkey-8x8", "MiniGrid-DoorKey-8x8-v0", "minigrid-doorkey-8x8", "8x8"),
+        )
+
+    @staticmethod
+    def _doorkey(name: str, env_id: str, presets: str, grid: str) -> "Study":
         from core.casestudy import Stage, Study
 
         return Study(
-            name="doorkey",
-            env_id="MiniGrid-DoorKey-5x5-v0",
-            presets="minigrid-doorkey",
+            name=name,
+            env_id=env_id,
+            presets=presets,
             stages=(Stage(("key",)), Stage(("open",), on="fetch")),
             primitives={"fetch": "key", "unlock": "open"},
-            plan="minigrid-doorkey:reach",
+            plan=f"{presets}:reach",
             task="reach",
-            about="MiniGrid DoorKey: fetch the key, unlock the door, reach the goal square",
+            about=f"MiniGrid DoorKey {grid}: fetch the key, unlock the door, reach the goal square",
             segment=5,
             repeats=(0, 1, 2),
-            judge_plan="minigrid-doorkey:reach",
+            judge_plan=f"{presets}:reach",
         )
 
 
