@@ -70,7 +70,8 @@ class EnvKit(Protocol):
         ...
 
     def case_study(self) -> "Study | None":
-        """The kit's case study (`primer casestudy NAME`), or None."""
+        """The kit's case study (`primer casestudy NAME`), or None. A kit with several also
+        gives `case_studies()`, a tuple of them (MiniGrid's: DoorKey on two grids)."""
         ...
 
     def skip_render(self, env: Any) -> None:

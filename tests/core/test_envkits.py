@@ -159,6 +159,31 @@ def test_the_minigrid_planner_reaches_the_goal(env_id: str) -> None:
     assert obs.shape == env.observation_space.shape and env.observation_space.contains(obs)
 
 
+@pytest.mark.parametrize("study", ["doorkey", "doorkey-8x8"])
+def test_each_doorkey_study_has_presets_that_read_its_grid(study: str) -> None:
+    """The goals' predicates hold exactly where the planner holds the key and opens the door."""
+    from core.casestudy import find_study
+    from core.envkits.minigrid import planner
+    from core.presets import load_preset
+
+    s = find_study(study)
+    key, opened = (load_preset(f"{s.presets}:{g}") for g in ("key", "open"))
+    env = make_env(s.env_id)
+    obs, _ = env.reset(seed=3)
+    seen = {"key": False, "open": False}
+    for _ in range(200):
+        u = env.unwrapped
+        door = any(c is not None and c.type == "door" and c.is_open for c in u.grid.grid)
+        holding = u.carrying is not None and u.carrying.type == "key"
+        assert bool(key.holds(obs[None])[0]) == holding and bool(opened.holds(obs[None])[0]) == door
+        seen["key"] |= holding
+        seen["open"] |= door
+        obs, _, term, trunc, _ = env.step(planner(env, obs))
+        if term or trunc:
+            break
+    assert seen == {"key": True, "open": True}
+
+
 def _code_tokens(path: Path) -> list[tuple[int, str]]:
     """(line, text) of every name and string in `path` that is code: docstrings and comments,
     which may say where a default or a figure came from, are left out."""
