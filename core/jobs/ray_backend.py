@@ -39,6 +39,8 @@ def connect(address: str = "", cpus: int = 0) -> Any:
     if ray.is_initialized():
         return ray
     kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
+    if address:
+        check_reachable(address)
     try:
         if address:
             ray.init(address=address, **kwargs)
@@ -48,6 +50,25 @@ def connect(address: str = "", cpus: int = 0) -> Any:
         where = f"the Ray cluster at {address}" if address else "a local Ray cluster"
         raise PrimerError(f"could not start or join {where}: {exc}") from None
     return ray
+
+
+def check_reachable(address: str, timeout: float = 5.0) -> None:
+    """Refuse an address nothing answers at now (Ray itself waits a minute or more)."""
+    import socket
+
+    if address == "auto":
+        return  # Ray finds a cluster started on this machine
+    hostport = address.removeprefix("ray://")
+    host, _, port = hostport.rpartition(":")
+    if not host or not port.isdigit():
+        raise PrimerError(f"a Ray address is HOST:PORT or ray://HOST:PORT, not {address!r}")
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout).close()
+    except OSError as exc:
+        raise PrimerError(
+            f"could not start or join the Ray cluster at {address}: nothing answers there"
+            f" ({exc.strerror or exc})"
+        ) from None
 
 
 class _Channel:

@@ -195,3 +195,22 @@ def test_submit_checks_refuse_before_anything_is_queued(trained: Workspace, run_
     for job in list_jobs(trained):
         if job.state in ("queued", "running"):
             cancel_job(trained, job.id)
+
+
+def test_the_ray_backend_without_ray_says_how_to_install_it(monkeypatch: pytest.MonkeyPatch) -> None:
+    import sys
+
+    from core.jobs.work import executor_for
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # as if it were not installed
+    with pytest.raises(PrimerError, match=r"pip install 'primer\[ray\]'"):
+        executor_for("ray")
+
+
+def test_a_job_whose_backend_cannot_start_fails_with_its_reason(trained: Workspace) -> None:
+    from core.jobs import wait_job
+
+    save_settings(trained, JobSettings(backend="ray", ray_address="127.0.0.1:1"))  # nothing listens
+    job = wait_job(trained, submit_discriminator(trained, "stable").id)
+    assert job.state == "failed" and "could not start or join the Ray cluster at 127.0.0.1:1" in job.error
+    assert "Traceback" not in job.error
