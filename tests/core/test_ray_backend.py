@@ -21,11 +21,20 @@ ray = pytest.importorskip("ray")
 ROLLOUT = TINY.n_envs * TINY.n_steps
 
 
+SLOW = 900.0  # seconds a wait may take: Ray runs its workers niced, slow on a loaded machine
+
+
 @pytest.fixture(scope="module")
 def cluster() -> Iterator[str]:
     info = ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
     yield info.address_info["address"]
     ray.shutdown()
+
+
+def _raylet() -> int:
+    """The pid of this test cluster's raylet (the parent of its workers)."""
+    node = ray._private.worker.global_worker.node
+    return int(node.all_processes["raylet"][0].process.pid)
 
 
 def on_ray(ws: Workspace, address: str) -> None:
@@ -63,7 +72,7 @@ def test_a_cancelled_ray_job_resumes_to_its_total(trained: Workspace, cluster: s
         ppo_spec(trained, "c", 6144), ppo=replace(ppo_spec(trained, "c", 1).ppo, checkpoint_every=512)
     )
     job = start(trained, spec)
-    wait_until(lambda: get_job(trained, job.id).step >= 1024)
+    wait_until(lambda: get_job(trained, job.id).step >= 1024, SLOW)
     cancel_job(trained, job.id)
     job = wait_job(trained, job.id)
     assert job.state == "cancelled" and 1024 <= job.step < 6144
@@ -74,14 +83,16 @@ def test_a_cancelled_ray_job_resumes_to_its_total(trained: Workspace, cluster: s
 
 
 def _ray_workers() -> list[int]:
-    pids = []
+    """The workers of this test cluster running a unit of work now (not other clusters')."""
+    raylet, pids = _raylet(), []
     for entry in Path("/proc").iterdir():
         if entry.name.isdigit():
             try:
                 cmd = (entry / "cmdline").read_bytes()
-            except OSError:
+                parent = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, ValueError, IndexError):
                 continue
-            if b"ray::_run_unit" in cmd:
+            if b"ray::_run_unit" in cmd and parent == raylet:
                 pids.append(int(entry.name))
     return pids
 
@@ -92,7 +103,9 @@ def test_a_killed_worker_fails_the_job_and_resume_finishes_it(trained: Workspace
         ppo_spec(trained, "k", 8192), ppo=replace(ppo_spec(trained, "k", 1).ppo, checkpoint_every=512)
     )
     job = start(trained, spec)
-    wait_until(lambda: trained.path(f"jobs/{job.id}/checkpoint/state.json").exists() and bool(_ray_workers()))
+    wait_until(
+        lambda: trained.path(f"jobs/{job.id}/checkpoint/state.json").exists() and bool(_ray_workers()), SLOW
+    )
     for pid in _ray_workers():
         os.kill(pid, signal.SIGKILL)
     job = wait_job(trained, job.id)
