@@ -171,7 +171,7 @@ class MiniGridKit(GenericKit):
 
     def case_studies(self) -> "tuple[Study, ...]":
         """DoorKey on the 5x5 grid (`doorkey`) and on the 8x8 grid (`doorkey-8x8`), whose own
-        reward PPO has not learned from in 400k steps (docs/doorkey.md)."""
+        reward PPO has not learned from in 1M steps (docs/doorkey.md)."""
         return (
             self.case_study(),
             self._doorkey("doorkey-8x8", "MiniGrid-DoorKey-8x8-v0", "minigrid-doorkey-8x8", "8x8"),

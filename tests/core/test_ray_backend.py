@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core.jobs import cancel_job, get_job, resume_job, wait_job
+from core.jobs import cancel_job, get_job, list_jobs, resume_job, wait_job
 from core.jobs.record import read_events
 from core.jobs.settings import JobSettings, save_settings
 from core.policy_store import load_ppo
@@ -177,3 +177,25 @@ def test_a_reward_primitive_on_ray_equals_the_local_one(
     (rounds_a, w_a), (rounds_b, w_b) = results
     assert rounds_a == rounds_b
     assert same(w_a, w_b)
+
+
+@pytest.mark.slow
+def test_a_tiny_case_study_on_ray_equals_the_local_one(tmp_path: Path, cluster: str) -> None:
+    """`primer casestudy lunarlander --backend ray` on tiny budgets: every label, primitive,
+    demonstration, reward model and figure as on the local backend."""
+    from core.jobs.settings import overridden
+    from tests.core.test_casestudy import TINY as CASE
+    from tests.core.test_casestudy import fingerprint, run_casestudy
+
+    prints = []
+    for backend in ("local", "ray"):
+        address = cluster if backend == "ray" else None
+        with (
+            overridden(backend=backend, ray_address=address),
+            Workspace.create(tmp_path / backend, "LunarLander-v3") as ws,
+        ):
+            prints.append(fingerprint(ws, run_casestudy(ws, CASE, lambda *a: None)))
+            assert {j.backend for j in list_jobs(ws)} == {backend}
+    assert prints[0].keys() == prints[1].keys()
+    for key in prints[0]:
+        assert prints[0][key] == prints[1][key], key
