@@ -1,6 +1,6 @@
 """Wall time of the same jobs on the local backend and on Ray, as ratios in one run.
 
-    python bench/bench_backends.py [--steps 40000] [--out FILE.json]
+    python bench/bench_backends.py [--steps 40000] [--parts candidates,seeds,overhead] [--out FILE.json]
     python bench/bench_backends.py --two-nodes [--steps 40000]
 
 1. A primitive's 3 candidates (one goal-primitive job): local at 1 and 2 slots (one job
@@ -107,7 +107,9 @@ def tiny_job(ws: Workspace) -> list[Job]:
     return [submit_goal_primitive(ws, "t", "stable", 2048, PPOConfig(), candidates=1)]
 
 
-def single_node(base: Path, steps: int) -> dict[str, Any]:
+def single_node(
+    base: Path, steps: int, parts: tuple[str, ...] = ("candidates", "seeds", "overhead")
+) -> dict[str, Any]:
     import ray
 
     info = ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
@@ -116,7 +118,15 @@ def single_node(base: Path, steps: int) -> dict[str, Any]:
     ray2 = JobSettings(backend="ray", slots=3, ray_address=address)
     report: dict[str, Any] = {"steps": steps}
     try:
-        for name, submit in (("3 candidates", candidates_job(steps)), ("3 seeds", seeds_jobs(steps))):
+        chosen = [
+            (n, f)
+            for k, n, f in (
+                ("candidates", "3 candidates", candidates_job(steps)),
+                ("seeds", "3 seeds", seeds_jobs(steps)),
+            )
+            if k in parts
+        ]
+        for name, submit in chosen:
             runs = {
                 label: timed(base, s, submit)
                 for label, s in (("local 1 slot", local1), ("local 2 slots", local2), ("ray 2 CPUs", ray2))
@@ -126,6 +136,8 @@ def single_node(base: Path, steps: int) -> dict[str, Any]:
                 r["ratio_to_local_1_slot"] = round(r["wall"] / ref, 3)
             report[name] = runs
             print(name, json.dumps(runs, indent=1), flush=True)
+        if "overhead" not in parts:
+            return report
         over: dict[str, list[dict[str, Any]]] = {"local": [], "ray": []}
         for _ in range(3):
             over["local"].append(timed(base, local1, tiny_job))
@@ -187,9 +199,11 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=40_000)
     ap.add_argument("--two-nodes", action="store_true")
     ap.add_argument("--out")
+    ap.add_argument("--parts", default="candidates,seeds,overhead", help="which of candidates,seeds,overhead")
     args = ap.parse_args()
     base = base_workspace(Path(tempfile.mkdtemp(prefix="primer-bb-base-")) / "ws")
-    report = two_nodes(base, args.steps) if args.two_nodes else single_node(base, args.steps)
+    parts = tuple(p for p in args.parts.split(",") if p)
+    report = two_nodes(base, args.steps) if args.two_nodes else single_node(base, args.steps, parts)
     if args.out:
         Path(args.out).write_text(json.dumps(report, indent=2))
 
