@@ -29,7 +29,7 @@ def add_job_options(p: argparse.ArgumentParser, default_slots: int | None = None
         "--address",
         default=None,
         metavar="ADDR",
-        help="the Ray cluster to join (default: $RAY_ADDRESS, else a local cluster)",
+        help="the Ray cluster to join (default: the setting, else $RAY_ADDRESS, else a local cluster)",
     )
 
 
