@@ -28,7 +28,7 @@ from core.goals import add_goal_from_preset, get_goal, list_goals
 from core.jobs import Job, list_jobs, resume_job, wait_job
 from core.jobs.kinds.discriminator import submit_discriminator
 from core.jobs.kinds.goal_primitive import submit_goal_primitive
-from core.jobs.settings import overridden
+from core.jobs.settings import job_settings, overridden
 from core.labels import label_counts
 from core.ppo import DEFAULT_CANDIDATES, PPOConfig
 from core.presets import load_preset
@@ -426,7 +426,9 @@ def run_casestudy(
     """The whole study; `slots` jobs at a time (two cores: two; None: the workspace's setting)."""
     if ws.env_id != study.env_id:
         raise PrimerError(f"the {study.name} case study needs a {study.env_id} workspace, not {ws.env_id}")
-    with overridden(slots=slots):
+    from core.jobs.ray_backend import one_cluster
+
+    with overridden(slots=slots), one_cluster(job_settings(ws)):
         return _run(ws, cfg, progress, study)
 
 

@@ -33,7 +33,13 @@ def cmd_compare(args: argparse.Namespace) -> int:
     cfg = CompareConfig(seeds=_seeds(args.seeds), methods=methods, casestudy=settings, study=args.study)
     bar = PhaseProgress(False if args.json else None)
     try:
-        out = run_compare(Path(args.workspace or "data/compare"), cfg, bar, slots=args.slots or 2)
+        out = run_compare(
+            Path(args.workspace or "data/compare"),
+            cfg,
+            bar,
+            slots=args.slots or 2,
+            seeds_at_once=args.seeds_at_once,
+        )
     finally:
         bar.close()
     if args.json:
@@ -77,6 +83,14 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         default=0.0,
         metavar="P",
         help="chance that the scripted demonstrator, judge and DAgger's expert answer wrongly (default 0)",
+    )
+    p.add_argument(
+        "--seeds-at-once",
+        type=int,
+        default=None,
+        metavar="N",
+        help="seeds run side by side, each in a process of its own (default: every seed on the Ray "
+        "backend, where Ray shares the cores out; one locally)",
     )
     add_job_options(p, default_slots=2)
     p.set_defaults(func=cmd_compare)

@@ -6,8 +6,9 @@ from pathlib import Path
 from typing import Any
 
 from core.errors import PrimerError
-from core.jobs.settings import overridden
+from core.jobs.settings import command_settings, overridden
 
+from .apart import run_seeds_apart
 from .methods import RUNNERS, Progress, Unit
 from .report import write
 from .spec import NEEDS_PRIMER, CompareConfig, Row, load_row, save_row
@@ -39,34 +40,52 @@ def check_config(root: Path, cfg: CompareConfig) -> None:
     path.write_text(json.dumps(mine, indent=2), encoding="utf-8")
 
 
-def run_compare(root: Path, cfg: CompareConfig, progress: Progress, slots: int | None = 2) -> dict[str, Any]:
-    """Every method on every seed; `slots` jobs at a time (None: each workspace's setting)."""
-    if root.exists() and not root.is_dir():
-        raise PrimerError(f"{root} is a file; a comparison needs a folder")
+def run_seed(root: Path, cfg: CompareConfig, seed: int, progress: Progress) -> list[Row]:
+    """Every method on one seed, primer first; rows stored as each finishes."""
     from core.casestudy import find_study
 
     study = find_study(cfg.study)
+    rows: list[Row] = []
+    primer: Row | None = None
+    for method in run_order(cfg.methods):
+        row = load_row(root, method, seed)
+        if row is None:
+            unit = Unit(
+                root, seed, cfg.casestudy, study, progress, primer, cfg.dagger_rounds, cfg.expert_depth
+            )
+            row = RUNNERS[method](unit)
+            save_row(root, row)
+        if method == "primer":
+            primer = row
+        rows.append(row)
+    return rows
+
+
+def run_compare(
+    root: Path,
+    cfg: CompareConfig,
+    progress: Progress,
+    slots: int | None = 2,
+    seeds_at_once: int | None = None,
+) -> dict[str, Any]:
+    """Every method on every seed; `slots` jobs at a time in each seed's workspaces (None: each
+    workspace's setting). `seeds_at_once` seeds run side by side, each in a process of its own
+    (None: every seed on the Ray backend, where Ray shares the cores out, else one)."""
+    if root.exists() and not root.is_dir():
+        raise PrimerError(f"{root} is a file; a comparison needs a folder")
+    from core.casestudy import find_study
+    from core.jobs.ray_backend import one_cluster
+
+    find_study(cfg.study)
+    if seeds_at_once is not None and seeds_at_once < 1:
+        raise PrimerError(f"seeds at once must be at least 1, not {seeds_at_once}")
     check_config(root, cfg)
     with overridden(slots=slots):
-        rows: list[Row] = []
-        for seed in cfg.seeds:
-            primer: Row | None = None
-            for method in run_order(cfg.methods):
-                row = load_row(root, method, seed)
-                if row is None:
-                    unit = Unit(
-                        root,
-                        seed,
-                        cfg.casestudy,
-                        study,
-                        progress,
-                        primer,
-                        cfg.dagger_rounds,
-                        cfg.expert_depth,
-                    )
-                    row = RUNNERS[method](unit)
-                    save_row(root, row)
-                if method == "primer":
-                    primer = row
-                rows.append(row)
+        settings = command_settings()
+        if seeds_at_once is None:
+            seeds_at_once = len(cfg.seeds) if settings.backend == "ray" else 1
+        with one_cluster(settings):
+            if min(seeds_at_once, len(cfg.seeds)) > 1:
+                run_seeds_apart(root, cfg, seeds_at_once, settings, progress)
+            rows = [row for seed in cfg.seeds for row in run_seed(root, cfg, seed, progress)]
         return write(root, cfg, rows)

@@ -42,7 +42,14 @@ class ProcessLauncher:
     def __init__(self) -> None:
         self._children: dict[int, subprocess.Popen[bytes]] = {}
 
+    def reap(self) -> None:
+        """Collect the children that have ended, so a long-lived app leaves no zombies."""
+        for pid, proc in list(self._children.items()):
+            if proc.poll() is not None:
+                del self._children[pid]
+
     def start(self, ws: Workspace, job: Job) -> int:
+        self.reap()
         directory = job_dir(ws, job.id)
         directory.mkdir(parents=True, exist_ok=True)
         with open(directory / "stderr.log", "ab") as err:
@@ -62,7 +69,10 @@ class ProcessLauncher:
             return False
         own = self._children.get(job.pid)
         if own is not None:
-            return own.poll() is None  # our child: poll() also reaps it
+            if own.poll() is None:
+                return True
+            self.reap()  # our child has ended, and poll() reaped it
+            return False
         try:
             cmdline = Path(f"/proc/{job.pid}/cmdline").read_bytes().split(b"\0")
         except OSError:

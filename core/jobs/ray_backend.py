@@ -13,10 +13,12 @@ import os
 import shutil
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from core.errors import PrimerError
+from core.jobs.settings import JobSettings, overridden, ray_address
 from core.jobs.work import Work, pack_dir, replace_dir, unpack_dir
 
 if TYPE_CHECKING:
@@ -50,6 +52,24 @@ def connect(address: str = "", cpus: int = 0) -> Any:
         where = f"the Ray cluster at {address}" if address else "a local Ray cluster"
         raise PrimerError(f"could not start or join {where}: {exc}") from None
     return ray
+
+
+@contextlib.contextmanager
+def one_cluster(settings: JobSettings) -> Iterator[None]:
+    """For a command that starts many jobs on Ray with no cluster named: one local cluster in
+    this process, which every job it starts joins, ended with the command. Without it each job
+    would start a cluster of its own (seconds each), and jobs side by side would each think
+    they own every core."""
+    if settings.backend != "ray" or ray_address(settings):
+        yield
+        return
+    ray = connect("", settings.ray_cpus)
+    try:
+        address = ray.get_runtime_context().gcs_address
+        with overridden(ray_address=address):
+            yield
+    finally:
+        ray.shutdown()
 
 
 def check_reachable(address: str, timeout: float = 5.0) -> None:

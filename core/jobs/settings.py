@@ -75,6 +75,12 @@ def job_settings(ws: Workspace) -> JobSettings:
     return replace(stored_settings(ws), **_OVERRIDE)
 
 
+def command_settings() -> JobSettings:
+    """The default settings with this process's override on top: what the fresh workspaces a
+    command makes (a comparison's) run their jobs with."""
+    return replace(JobSettings(), **_OVERRIDE)
+
+
 def save_settings(ws: Workspace, settings: JobSettings) -> None:
     with ws.transaction() as db:
         db.execute(

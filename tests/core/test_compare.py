@@ -94,3 +94,32 @@ def test_the_cli_refuses_bad_input_with_one_line(tmp_path: Path, capsys: pytest.
     assert main(["compare", "lunarlander", "-w", str(tmp_path / "x"), "--methods", "primer,magic"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and all(line.startswith("primer: error:") for line in err)
+
+
+def _rows(out: dict) -> list[dict]:
+    return [{k: v for k, v in r.items() if k != "wall_seconds"} for r in out["rows"]]
+
+
+def test_seeds_side_by_side_give_the_rows_of_seeds_one_after_another(tmp_path: Path) -> None:
+    cfg = replace(CFG, seeds=(0, 1), methods=("ppo-true",))
+    seen: list[tuple[str, int, int]] = []
+    apart = run_compare(tmp_path / "apart", cfg, lambda *a: seen.append(a), seeds_at_once=2)
+    one_by_one = run_compare(tmp_path / "seq", cfg, lambda *a: None, seeds_at_once=1)
+    assert _rows(apart) == _rows(one_by_one)
+    assert [r["seed"] for r in apart["rows"]] == [0, 1]
+    assert seen[0][0] == "2 seeds, 2 at once" and seen[-1][1] == seen[-1][2]  # its progress ends full
+    assert [d for _, d, _ in seen] == sorted(d for _, d, _ in seen)
+    assert (tmp_path / "apart/seed-1/seed.log").exists()
+
+
+def test_a_failing_seed_names_itself_and_the_others_rows_are_kept(tmp_path: Path) -> None:
+    cfg = replace(CFG, seeds=(0, 1), methods=("ppo-true",))
+    root = tmp_path / "cmp"
+    (root / "seed-1").mkdir(parents=True)
+    (root / "seed-1" / "ppo-true").write_text("not a workspace")  # where seed 1's workspace goes
+    with pytest.raises(PrimerError, match="seed 1: ") as err:
+        run_compare(root, cfg, lambda *a: None, seeds_at_once=2)
+    assert "seed 0" not in str(err.value) and "run the comparison again" in str(err.value)
+    assert row_path(root, "ppo-true", 0).exists() and not row_path(root, "ppo-true", 1).exists()
+    with pytest.raises(PrimerError, match="at least 1"):
+        run_compare(root, cfg, lambda *a: None, seeds_at_once=0)
