@@ -1,6 +1,7 @@
 """Wall time of the same jobs on the local backend and on Ray, as ratios in one run.
 
-    python bench/bench_backends.py [--steps 40000] [--parts candidates,seeds,overhead] [--out FILE.json]
+    python bench/bench_backends.py [--steps 40000] [--parts candidates,seeds,compare,overhead]
+        [--out FILE.json]
     python bench/bench_backends.py --two-nodes [--steps 40000]
 
 1. A primitive's 3 candidates (one goal-primitive job): local at 1 and 2 slots (one job
@@ -8,6 +9,9 @@
    (the candidates as tasks side by side).
 2. A 3-seed comparison's PPO runs (three PPO jobs on the env's own reward, one per seed): local
    at 1 and 2 slots, Ray with 2 CPUs and 3 slots (Ray runs two at a time on its 2 CPUs).
+   `compare`: the same through `primer compare`'s own path (`run_compare`, method ppo-true,
+   seeds 0-2, 2 rounds, 20 evaluation episodes): local with one seed at a time, local with
+   the 3 seeds side by side, and Ray with the 3 seeds side by side on its 2 CPUs.
 3. Ray's overhead per job: a tiny PPO job's wall time, time to its first progress event and
    the bytes of checkpoints it sent home, local against Ray (median of 3).
 
@@ -107,6 +111,36 @@ def tiny_job(ws: Workspace) -> list[Job]:
     return [submit_goal_primitive(ws, "t", "stable", 2048, PPOConfig(), candidates=1)]
 
 
+def compare_runs(steps: int, address: str) -> dict[str, Any]:
+    """`run_compare` with ppo-true on 3 seeds: wall time one seed at a time and side by side."""
+    from core.casestudy import CaseStudyConfig
+    from core.compare.run import run_compare
+    from core.compare.spec import CompareConfig
+    from core.jobs.settings import overridden
+
+    cs = replace(CaseStudyConfig(), land_steps=steps, land_rounds=2, eval_episodes=20, validation_episodes=5)
+    cfg = CompareConfig(seeds=(0, 1, 2), methods=("ppo-true",), casestudy=cs)
+    runs: dict[str, Any] = {}
+    for label, backend, at_once in (
+        ("local, 1 seed at a time", "local", 1),
+        ("local, 3 seeds side by side", "local", 3),
+        ("ray 2 CPUs, 3 seeds side by side", "ray", 3),
+    ):
+        root = Path(tempfile.mkdtemp(prefix="primer-bb-cmp-")) / "cmp"
+        t0 = time.monotonic()
+        with overridden(backend=backend, ray_address=address if backend == "ray" else None):
+            out = run_compare(root, cfg, lambda *a: None, slots=2, seeds_at_once=at_once)
+        runs[label] = {
+            "wall": round(time.monotonic() - t0, 2),
+            "success": [r["success"] for r in out["rows"]],
+        }
+        shutil.rmtree(root.parent, ignore_errors=True)
+    ref = runs["local, 1 seed at a time"]["wall"]
+    for r in runs.values():
+        r["ratio_to_one_at_a_time"] = round(r["wall"] / ref, 3)
+    return runs
+
+
 def single_node(
     base: Path, steps: int, parts: tuple[str, ...] = ("candidates", "seeds", "overhead")
 ) -> dict[str, Any]:
@@ -136,6 +170,9 @@ def single_node(
                 r["ratio_to_local_1_slot"] = round(r["wall"] / ref, 3)
             report[name] = runs
             print(name, json.dumps(runs, indent=1), flush=True)
+        if "compare" in parts:
+            report["compare"] = compare_runs(steps, address)
+            print("compare", json.dumps(report["compare"], indent=1), flush=True)
         if "overhead" not in parts:
             return report
         over: dict[str, list[dict[str, Any]]] = {"local": [], "ray": []}
@@ -199,7 +236,11 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=40_000)
     ap.add_argument("--two-nodes", action="store_true")
     ap.add_argument("--out")
-    ap.add_argument("--parts", default="candidates,seeds,overhead", help="which of candidates,seeds,overhead")
+    ap.add_argument(
+        "--parts",
+        default="candidates,seeds,compare,overhead",
+        help="which of candidates,seeds,compare,overhead",
+    )
     args = ap.parse_args()
     base = base_workspace(Path(tempfile.mkdtemp(prefix="primer-bb-base-")) / "ws")
     parts = tuple(p for p in args.parts.split(",") if p)

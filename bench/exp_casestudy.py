@@ -2,6 +2,7 @@
 
     python bench/exp_casestudy.py -w DIR --seed K [--study NAME] [--labels N]
         [--suggested all|stable,...] [--mistake P] [--label-noise P] [--set FIELD=VALUE ...]
+        [--ppo FIELD=VALUE ...]
         [--out FILE]
 
 Runs `primer casestudy NAME` (default lunarlander) on a fresh folder DIR with
@@ -20,6 +21,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from core.casestudy import CaseStudyConfig, find_study, run_casestudy
+from core.ppo import PPOConfig
 from core.workspace import Workspace
 
 
@@ -34,6 +36,13 @@ def main() -> int:
     p.add_argument("--out", default=None)
     p.add_argument("--study", default="lunarlander")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE")
+    p.add_argument(
+        "--ppo",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="a PPO setting of every primitive, goal and task (CaseStudyConfig.ppo), e.g. n_epochs=10",
+    )
     a = p.parse_args()
     study = find_study(a.study)
     cfg = CaseStudyConfig(seed=a.seed)
@@ -43,6 +52,12 @@ def main() -> int:
         if key not in numbers:
             p.error(f"--set takes one of {', '.join(sorted(numbers))}, not {key!r}")
         cfg = replace(cfg, **{key: numbers[key](value)})
+    ppo_fields = set(PPOConfig().to_json())
+    for item in a.ppo:
+        key, _, value = item.partition("=")
+        if key not in ppo_fields:
+            p.error(f"--ppo takes one of {', '.join(sorted(ppo_fields))}, not {key!r}")
+        cfg = replace(cfg, ppo={**cfg.ppo, key: json.loads(value)})
     if a.labels is not None:
         cfg = replace(cfg, labels=a.labels)
     if a.suggested is not None:

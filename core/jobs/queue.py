@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Protocol
 from core.errors import PrimerError
 from core.jobs.record import TERMINAL, Job, create_job, get_job, job_dir, list_jobs, update_job
 from core.jobs.settings import job_settings
+from core.jobs.zygote import is_forked_job
 from core.workspace import Workspace
 
 if TYPE_CHECKING:
@@ -40,7 +41,10 @@ class ProcessLauncher:
     """One local process per job (`python -m core.jobs.runner WS JOB`)."""
 
     def __init__(self) -> None:
+        from core.jobs.zygote import Client
+
         self._children: dict[int, subprocess.Popen[bytes]] = {}
+        self._zygote = Client()
 
     def reap(self) -> None:
         """Collect the children that have ended, so a long-lived app leaves no zombies."""
@@ -52,14 +56,18 @@ class ProcessLauncher:
         self.reap()
         directory = job_dir(ws, job.id)
         directory.mkdir(parents=True, exist_ok=True)
+        root, env = str(Path(ws.root).resolve()), {**os.environ, "PYTHONUNBUFFERED": "1"}
+        forked = self._zygote.start(root, job.id, directory / "stderr.log", env)
+        if forked is not None:
+            return forked
         with open(directory / "stderr.log", "ab") as err:
             proc = subprocess.Popen(
-                [sys.executable, "-m", "core.jobs.runner", str(Path(ws.root).resolve()), str(job.id)],
+                [sys.executable, "-m", "core.jobs.runner", root, str(job.id)],
                 stdin=subprocess.DEVNULL,
                 stdout=subprocess.DEVNULL,
                 stderr=err,
                 start_new_session=True,
-                env={**os.environ, "PYTHONUNBUFFERED": "1"},
+                env=env,
             )
         self._children[proc.pid] = proc
         return proc.pid
@@ -78,7 +86,8 @@ class ProcessLauncher:
         except OSError:
             return _pid_exists(job.pid)
         # A reused pid belongs to some other program: the job's process is gone.
-        return b"core.jobs.runner" in cmdline and str(job.id).encode() in cmdline
+        started = b"core.jobs.runner" in cmdline and str(job.id).encode() in cmdline
+        return started or is_forked_job(job.pid, job.id)
 
     def cancel(self, job: Job) -> None:
         if job.pid is not None and self.alive(job):

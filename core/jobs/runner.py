@@ -22,10 +22,17 @@ from core.jobs.settings import ray_address, stored_settings
 from core.jobs.work import Executor, executor_for
 from core.workspace import Workspace
 
-# A cancel that arrives while the job is still starting (torch and SB3 take a second to import)
-# is kept for later instead of killing the process.
 _EARLY_CANCEL: list[int] = []
-signal.signal(signal.SIGTERM, lambda signum, frame: _EARLY_CANCEL.append(signum))
+
+
+def capture_early_cancel() -> None:
+    """A cancel that arrives while the job is still starting (torch and SB3 take seconds to
+    import) is kept for later instead of killing the process."""
+    _EARLY_CANCEL.clear()
+    signal.signal(signal.SIGTERM, lambda signum, frame: _EARLY_CANCEL.append(signum))
+
+
+capture_early_cancel()
 
 
 def main(root: str, job_id: int) -> int:

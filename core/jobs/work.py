@@ -11,7 +11,7 @@ the same seeds give the same models on both.
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol, TypeVar
 
 if TYPE_CHECKING:
     from core.jobs.context import JobContext
@@ -167,6 +167,19 @@ def unpack_dir(files: dict[str, bytes], path: Path) -> None:
             raise PrimerError(f"a returned checkpoint names a file outside its folder: {rel!r}")
         target.parent.mkdir(parents=True, exist_ok=True)
         write_bytes_atomic(target, data)
+
+
+T = TypeVar("T")
+
+
+def load_shipped(files: dict[str, bytes], load: Callable[[Path], T]) -> T:
+    """A model sent with a unit as its folder's files: written to a temporary folder and
+    loaded from there by `load` (which must read everything it needs before returning)."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="primer-model-") as tmp:
+        unpack_dir(files, Path(tmp))
+        return load(Path(tmp))
 
 
 def replace_dir(files: dict[str, bytes], path: Path) -> None:

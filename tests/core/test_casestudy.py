@@ -1,53 +1,43 @@
 """The case study end to end on tiny budgets: every phase, its figures, and resuming after a stop."""
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
 
-from core.casestudy import CaseStudyConfig, find_study
+from core.casestudy import find_study
 from core.casestudy import run_casestudy as run_any
 from core.demos import list_demos
 from core.jobs import list_jobs
 from core.primitives import list_primitives
 from core.workspace import Workspace
-
-TINY = CaseStudyConfig(
-    random_episodes=20,
-    labels=60,
-    primitive_steps=256,
-    candidates=2,
-    stabilize_episodes=3,
-    demonstrations=1,
-    land_steps=512,
-    land_rounds=2,
-    judge_pairs=10,  # the judge path too, on a tiny scale
-    eval_episodes=4,
-    validation_episodes=2,
-    feedback_episodes=2,
-    ppo={"n_envs": 2, "n_steps": 64, "batch_size": 64, "n_epochs": 1},
-)
-
-
-def run_casestudy(ws: Workspace, cfg: CaseStudyConfig, progress: object) -> dict:
-    return run_any(ws, cfg, progress, find_study("lunarlander"))  # type: ignore[arg-type]
+from tests.core.casestudy_helpers import TINY, FinishedStudy, fingerprint, run_casestudy
 
 
 class Stop(Exception):
     pass
 
 
-def test_every_phase_and_resume(tmp_path: Path) -> None:
-    root = tmp_path / "cs"
-    phases: list[str] = []
-
-    def stop_at_demonstrations(phase: str, done: int, total: int) -> None:
-        phases.append(phase)
-        if phase == "demonstrations":
+def stopper(at: str) -> Callable[[str, int, int], None]:
+    def stop(phase: str, done: int, total: int) -> None:
+        if phase == at and (done > 0 or at == "demonstrations"):
             raise Stop
 
+    return stop
+
+
+def test_every_phase_and_a_stopped_run_resumes_to_the_same_models(
+    tmp_path: Path, finished_casestudy: FinishedStudy
+) -> None:
+    """Stopped in a primitive's training and again at the demonstrations, then resumed: every
+    phase, nothing finished redone, and the same labels, primitives, demonstrations, reward
+    models and figures as an uninterrupted run of the same seed."""
+    root = tmp_path / "cs"
     with Workspace.create(root, "LunarLander-v3") as ws, pytest.raises(Stop):
-        run_casestudy(ws, TINY, stop_at_demonstrations)
+        run_casestudy(ws, TINY, stopper("primitive drop"))
+    with Workspace.open(root) as ws, pytest.raises(Stop):
+        run_casestudy(ws, TINY, stopper("demonstrations"))
     with Workspace.open(root) as ws:
         before = {p.name: p.id for p in list_primitives(ws)}
         assert set(before) == {"stabilize", "left", "right", "drop"}
@@ -67,6 +57,11 @@ def test_every_phase_and_resume(tmp_path: Path) -> None:
         assert report["comparisons"]["judge"] == 10
         assert 0 <= report["land"]["success"]["rate"] <= 1 and "success" in report["bc"]
         json.dumps(report)  # the --json output is plain JSON
+        resumed = fingerprint(ws, report)
+    uninterrupted = finished_casestudy.fingerprint
+    assert resumed.keys() == uninterrupted.keys()
+    for key in resumed:
+        assert resumed[key] == uninterrupted[key], key
 
 
 def test_casestudy_needs_lunarlander(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -78,69 +73,6 @@ def test_casestudy_needs_lunarlander(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert "needs a LunarLander-v3 workspace" in capsys.readouterr().err
     assert main(["casestudy", "nope", "-w", str(root)]) == 2
     assert "no case study 'nope' (there are: doorkey, doorkey-8x8, lunarlander)" in capsys.readouterr().err
-
-
-def fingerprint(ws: Workspace, report: dict) -> dict:
-    """Everything a seeded run made: labels, primitives' weights, demonstrations, reward models
-    and the figures (not the seconds)."""
-    import hashlib
-
-    import numpy as np
-
-    from core.episodes import load_rollout
-    from core.labels import list_labels
-    from core.primitives import load_policy
-    from core.reward_model import list_reward_models, load_reward_model
-
-    def digest(arrays: list[np.ndarray]) -> str:
-        h = hashlib.sha256()
-        for a in arrays:
-            h.update(np.ascontiguousarray(a).tobytes())
-        return h.hexdigest()[:16]
-
-    def no_seconds(x: object) -> object:
-        if isinstance(x, dict):
-            return {k: no_seconds(v) for k, v in x.items() if "seconds" not in k}
-        if isinstance(x, list):
-            return [no_seconds(v) for v in x]
-        return x
-
-    out: dict = {"figures": no_seconds(report)}
-    for goal in ("stable", "left", "right", "off"):
-        out[f"labels {goal}"] = [(x.episode, x.step, x.positive) for x in list_labels(ws, goal)]
-    for p in list_primitives(ws):
-        weights = load_policy(ws, p.name).model.policy.state_dict()
-        out[f"primitive {p.name}"] = digest([t.numpy() for t in weights.values()])
-    out["demonstrations"] = [
-        digest([load_rollout(ws, d.episode_id).actions]) for d in list_demos(ws) if d.episode_id
-    ]
-    for m in list_reward_models(ws):
-        model = load_reward_model(ws, m.name, m.version)
-        out[f"reward {m.name} v{m.version}"] = digest(
-            [t.numpy() for n in model.members for t in n.state_dict().values()]
-        )
-    return out
-
-
-def test_a_seeded_run_is_reproduced_exactly(tmp_path: Path) -> None:
-    """Two runs of the same seed, one stopped and resumed: the same labels, primitives,
-    demonstrations, reward models and figures."""
-    prints = []
-    for k, stop in enumerate(("primitive drop", None)):
-        root = tmp_path / f"cs{k}"
-
-        def stopper(phase: str, done: int, total: int, stop: str | None = stop) -> None:
-            if phase == stop and done > 0:
-                raise Stop
-
-        if stop:
-            with Workspace.create(root, "LunarLander-v3") as ws, pytest.raises(Stop):
-                run_casestudy(ws, TINY, stopper)
-        with Workspace.open(root) if root.exists() else Workspace.create(root, "LunarLander-v3") as ws:
-            prints.append(fingerprint(ws, run_casestudy(ws, TINY, lambda *a: None)))
-    assert prints[0].keys() == prints[1].keys()
-    for key in prints[0]:
-        assert prints[0][key] == prints[1][key], key
 
 
 def test_the_doorkey_case_study_runs_every_phase(tmp_path: Path) -> None:

@@ -10,7 +10,7 @@ import pytest
 from core.compare.run import run_compare, run_order
 from core.compare.spec import METHODS, SECONDS_EACH, CompareConfig, row_path
 from core.errors import PrimerError
-from tests.core.test_casestudy import TINY
+from tests.core.casestudy_helpers import TINY, FinishedStudy
 
 CFG = CompareConfig(
     seeds=(0,), methods=METHODS, casestudy=replace(TINY, judge_pairs=10), dagger_rounds=2, expert_depth=1
@@ -21,8 +21,12 @@ class Stop(Exception):
     pass
 
 
-def test_every_method_writes_its_row_and_a_stopped_run_resumes(tmp_path: Path) -> None:
+def test_every_method_writes_its_row_and_a_stopped_run_resumes(
+    tmp_path: Path, finished_casestudy: FinishedStudy
+) -> None:
     root = tmp_path / "cmp"
+    # primer's case study on seed 0 with these settings, finished (its own tests run it).
+    finished_casestudy.copy_to(root / "seed-0" / "primer")
 
     def stop_at_dagger(phase: str, done: int, total: int) -> None:
         if "dagger" in phase:

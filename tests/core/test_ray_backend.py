@@ -15,6 +15,7 @@ from core.jobs.record import read_events
 from core.jobs.settings import JobSettings, save_settings
 from core.policy_store import load_ppo
 from core.workspace import Workspace
+from tests.core.casestudy_helpers import FinishedStudy
 from tests.core.ppo_helpers import TINY, ppo_spec, start, wait_until
 
 ray = pytest.importorskip("ray")
@@ -180,22 +181,22 @@ def test_a_reward_primitive_on_ray_equals_the_local_one(
 
 
 @pytest.mark.slow
-def test_a_tiny_case_study_on_ray_equals_the_local_one(tmp_path: Path, cluster: str) -> None:
+def test_a_tiny_case_study_on_ray_equals_the_local_one(
+    tmp_path: Path, cluster: str, finished_casestudy: FinishedStudy
+) -> None:
     """`primer casestudy lunarlander --backend ray` on tiny budgets: every label, primitive,
     demonstration, reward model and figure as on the local backend."""
     from core.jobs.settings import overridden
-    from tests.core.test_casestudy import TINY as CASE
-    from tests.core.test_casestudy import fingerprint, run_casestudy
+    from tests.core.casestudy_helpers import TINY as CASE
+    from tests.core.casestudy_helpers import fingerprint, run_casestudy
 
-    prints = []
-    for backend in ("local", "ray"):
-        address = cluster if backend == "ray" else None
-        with (
-            overridden(backend=backend, ray_address=address),
-            Workspace.create(tmp_path / backend, "LunarLander-v3") as ws,
-        ):
-            prints.append(fingerprint(ws, run_casestudy(ws, CASE, lambda *a: None)))
-            assert {j.backend for j in list_jobs(ws)} == {backend}
-    assert prints[0].keys() == prints[1].keys()
-    for key in prints[0]:
-        assert prints[0][key] == prints[1][key], key
+    with (
+        overridden(backend="ray", ray_address=cluster),
+        Workspace.create(tmp_path / "ray", "LunarLander-v3") as ws,
+    ):
+        on_ray = fingerprint(ws, run_casestudy(ws, CASE, lambda *a: None))
+        assert {j.backend for j in list_jobs(ws)} == {"ray"}
+    local = finished_casestudy.fingerprint
+    assert on_ray.keys() == local.keys()
+    for key in local:
+        assert on_ray[key] == local[key], key

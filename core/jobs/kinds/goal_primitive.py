@@ -7,10 +7,8 @@ objective is best on validation seeds (`core.selection`). A cancel stops every r
 next env step and checkpoints it first.
 """
 
-import tempfile
 import time
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
@@ -24,7 +22,7 @@ from core.jobs.kinds.training import train_ppo
 from core.jobs.queue import enqueue
 from core.jobs.record import Job
 from core.jobs.spec import JobSpec
-from core.jobs.work import Work, WorkContext, pack_dir, unpack_dir
+from core.jobs.work import Work, WorkContext, load_shipped, pack_dir
 from core.policy_store import load_ppo
 from core.ppo import DEFAULT_CANDIDATES, PPOConfig, make_vec_env
 from core.primitives import PrimitivePolicy, check_free_name, register_primitive
@@ -96,9 +94,7 @@ def candidate_unit(
     score: bool,
 ) -> dict[str, Any]:
     """One candidate's PPO run to `steps`, then (if `score`) its objective on validation seeds."""
-    with tempfile.TemporaryDirectory(prefix="primer-disc-") as tmp:
-        unpack_dir(disc_files, Path(tmp))
-        disc = Discriminator(None, info, Path(tmp))
+    disc = load_shipped(disc_files, lambda folder: Discriminator(None, info, folder))
     absorbing = cfg.absorbing_for(features)
     horizon = validate_env(env.env_id, env.env_kwargs).max_episode_steps or 1000
     venv = DiscriminatorReward(

@@ -16,7 +16,6 @@ process, or in a Ray worker; the job's process judges, refits and validates in b
 import json
 import time
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
@@ -45,7 +44,7 @@ from core.jobs.kinds.training import PPOProgress
 from core.jobs.queue import enqueue
 from core.jobs.record import Job
 from core.jobs.spec import JobSpec
-from core.jobs.work import WorkContext, keep_rng, pack_dir, replace_dir, unpack_dir
+from core.jobs.work import WorkContext, keep_rng, load_shipped, pack_dir, replace_dir, unpack_dir
 from core.policy_store import load_ppo, save_policy
 from core.ppo import PPOConfig, make_vec_env, ppo_kwargs, task_ppo_config
 from core.primitives import PrimitivePolicy, check_free_name, register_primitive
@@ -242,11 +241,7 @@ class RoundLearner:
 
 
 def _reward_model(info: RewardModelInfo, files: dict[str, bytes]) -> Any:
-    import tempfile
-
-    with tempfile.TemporaryDirectory(prefix="primer-reward-") as tmp:
-        unpack_dir(files, Path(tmp))
-        return read_reward_model(Path(tmp), info)
+    return load_shipped(files, lambda folder: read_reward_model(folder, info))
 
 
 def _shipped(ws: Workspace, info: RewardModelInfo) -> tuple[RewardModelInfo, dict[str, bytes]]:

@@ -1,0 +1,98 @@
+"""The tiny LunarLander case study the core tests share: its settings, a fingerprint of
+everything a run makes, and one uninterrupted run per test session."""
+
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+from core.casestudy import CaseStudyConfig, find_study
+from core.casestudy import run_casestudy as run_any
+from core.demos import list_demos
+from core.primitives import list_primitives
+from core.workspace import Workspace
+
+TINY = CaseStudyConfig(
+    random_episodes=20,
+    labels=60,
+    primitive_steps=256,
+    candidates=2,
+    stabilize_episodes=3,
+    demonstrations=1,
+    land_steps=512,
+    land_rounds=2,
+    judge_pairs=10,  # the judge path too, on a tiny scale
+    eval_episodes=4,
+    validation_episodes=2,
+    feedback_episodes=2,
+    ppo={"n_envs": 2, "n_steps": 64, "batch_size": 64, "n_epochs": 1},
+)
+
+
+def run_casestudy(ws: Workspace, cfg: CaseStudyConfig, progress: object) -> dict:
+    return run_any(ws, cfg, progress, find_study("lunarlander"))  # type: ignore[arg-type]
+
+
+def fingerprint(ws: Workspace, report: dict) -> dict:
+    """Everything a seeded run made: labels, primitives' weights, demonstrations, reward models
+    and the figures (not the seconds)."""
+    import hashlib
+
+    import numpy as np
+
+    from core.episodes import load_rollout
+    from core.labels import list_labels
+    from core.primitives import load_policy
+    from core.reward_model import list_reward_models, load_reward_model
+
+    def digest(arrays: list[np.ndarray]) -> str:
+        h = hashlib.sha256()
+        for a in arrays:
+            h.update(np.ascontiguousarray(a).tobytes())
+        return h.hexdigest()[:16]
+
+    def no_seconds(x: object) -> object:
+        if isinstance(x, dict):
+            return {k: no_seconds(v) for k, v in x.items() if "seconds" not in k}
+        if isinstance(x, list):
+            return [no_seconds(v) for v in x]
+        return x
+
+    out: dict = {"figures": no_seconds(report)}
+    for goal in ("stable", "left", "right", "off"):
+        out[f"labels {goal}"] = [(x.episode, x.step, x.positive) for x in list_labels(ws, goal)]
+    for p in list_primitives(ws):
+        weights = load_policy(ws, p.name).model.policy.state_dict()
+        out[f"primitive {p.name}"] = digest([t.numpy() for t in weights.values()])
+    out["demonstrations"] = [
+        digest([load_rollout(ws, d.episode_id).actions]) for d in list_demos(ws) if d.episode_id
+    ]
+    for m in list_reward_models(ws):
+        model = load_reward_model(ws, m.name, m.version)
+        out[f"reward {m.name} v{m.version}"] = digest(
+            [t.numpy() for n in model.members for t in n.state_dict().values()]
+        )
+    return out
+
+
+@dataclass(frozen=True)
+class FinishedStudy:
+    """A finished tiny case study (seed 0): copy its folder before changing anything in it."""
+
+    root: Path
+    report: dict
+    fingerprint: dict
+
+    def copy_to(self, dest: Path) -> Path:
+        shutil.copytree(self.root, dest)
+        return dest
+
+
+@pytest.fixture(scope="session")
+def finished_casestudy(tmp_path_factory: pytest.TempPathFactory) -> FinishedStudy:
+    """One uninterrupted run of the tiny case study, shared by the tests that need one."""
+    root = tmp_path_factory.mktemp("finished") / "cs"
+    with Workspace.create(root, "LunarLander-v3") as ws:
+        report = run_casestudy(ws, TINY, lambda *a: None)
+        return FinishedStudy(root, report, fingerprint(ws, report))
