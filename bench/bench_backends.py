@@ -194,6 +194,9 @@ def single_node(
 def two_nodes(base: Path, steps: int) -> dict[str, Any]:
     ray_bin = str(Path(sys.executable).with_name("ray"))
     port = 6391
+    # Ray 2.60 clusters started by `ray start` check a token: every node and every process that
+    # joins (the jobs' too, which inherit this process's environment) must use it.
+    os.environ["RAY_AUTH_MODE"] = "token"
     env = {**os.environ, "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "1"}
     subprocess.run(
         [ray_bin, "start", "--head", f"--port={port}", "--num-cpus=1", "--include-dashboard=false"],
