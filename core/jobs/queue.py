@@ -75,12 +75,9 @@ class ProcessLauncher:
     def alive(self, job: Job) -> bool:
         if job.pid is None:
             return False
-        own = self._children.get(job.pid)
-        if own is not None:
-            if own.poll() is None:
-                return True
-            self.reap()  # our child has ended, and poll() reaped it
-            return False
+        self.reap()  # our children that ended are collected: their pids read as gone below
+        if job.pid in self._children:
+            return True
         try:
             cmdline = Path(f"/proc/{job.pid}/cmdline").read_bytes().split(b"\0")
         except OSError:

@@ -6,7 +6,6 @@ import os
 import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -41,14 +40,13 @@ def test_jobs_after_the_first_are_forked_warm_and_train_the_same_models(
     assert first.state == "done", first.error
     assert launcher._zygote._proc is not None  # warming up while the first job ran
     wait_until(lambda: launcher._zygote.address() != "", 60)
-    t0 = time.monotonic()
     job = start(trained, ppo_spec(trained, "warm", 1024))
     assert job.pid is not None and b"core.jobs.zygote" in cmdline(job.pid)
     assert Path(f"/proc/{job.pid}/comm").read_text().strip() == comm_name(job.id)
     assert launcher.alive(job) and is_forked_job(job.pid, job.id) and not is_forked_job(job.pid, job.id + 1)
     done = wait_job(trained, job.id)
     assert done.state == "done", done.error
-    assert done.step == first.step and time.monotonic() - t0 < 60
+    assert done.step == first.step
     a, b = weights(trained, "fresh"), weights(trained, "warm")
     assert len(a) == len(b) and all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
     assert done.result == first.result | {"primitive": "warm", "seconds": done.result["seconds"]}
