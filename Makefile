@@ -23,8 +23,11 @@ setup: $(STAMP) ## create .venv and install Primer with its dev tools (quick whe
 run: setup ## start the TUI on the default workspace (created on first use)
 	$(BIN)/primer tui
 
-test: setup ## run the test suite (slow statistical tests excluded)
-	$(BIN)/python -m pytest
+# Tests run in parallel, one worker a core (most of them wait on job processes and previews).
+TEST_WORKERS ?= auto
+
+test: setup ## run the test suite (slow statistical tests excluded) on TEST_WORKERS workers
+	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadgroup
 
 test-slow: setup ## run only the slow statistical tests
 	$(BIN)/python -m pytest -m slow

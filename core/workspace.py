@@ -57,8 +57,13 @@ class Workspace:
         db = root / DB_NAME
         if db.exists():
             raise PrimerError(f"{root} is already a workspace (found {db}); use it, or pick another folder")
-        root.mkdir(parents=True, exist_ok=True)
-        (root / "episodes").mkdir(exist_ok=True)
+        if root.exists() and not root.is_dir():
+            raise PrimerError(f"{root} is a file, not a workspace folder; pick another path")
+        try:
+            root.mkdir(parents=True, exist_ok=True)
+            (root / "episodes").mkdir(exist_ok=True)
+        except OSError as exc:  # a file where a parent folder should be, no permission, ...
+            raise PrimerError(f"cannot make the workspace folder {root}: {exc.strerror or exc}") from exc
         tmp = root / f".{DB_NAME}.creating"
         tmp.unlink(missing_ok=True)
         conn = _connect(tmp)

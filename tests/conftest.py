@@ -14,6 +14,14 @@ from core.workspace import Workspace
 ENV_ID = "LunarLander-v3"
 
 
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Under `pytest -n N --dist loadgroup` (`make test`), the tests that share the tiny case
+    study run in one worker, so it is run once, not once a worker."""
+    for item in items:
+        if "finished_casestudy" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.xdist_group("casestudy"))
+
+
 @pytest.fixture(scope="session", autouse=True)
 def sb3_log_dir(tmp_path_factory: pytest.TempPathFactory) -> None:
     """A PPO run without a TensorBoard folder logs to a new SB3-* folder in /tmp; keep those here."""

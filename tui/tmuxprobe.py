@@ -5,6 +5,7 @@ the wall time from `tmux send-keys` until `capture-pane` shows the new step, so
 it includes tmux itself and the polling (a few ms); it is an upper bound.
 """
 
+import os
 import re
 import shlex
 import shutil
@@ -26,7 +27,7 @@ class TmuxSession:
     def __init__(
         self, command: Sequence[str], width: int = 120, height: int = 40, name: str | None = None
     ) -> None:
-        self.name = name or f"primer-probe-{time.monotonic_ns()}"
+        self.name = name or f"primer-probe-{os.getpid()}-{time.monotonic_ns()}"
         # Keep the pane open after the app exits so its last screen can be read.
         # COLUMNS/LINES inherited from the caller (test runners set them) would override
         # the pane's real size in the app; the pane must report its own.

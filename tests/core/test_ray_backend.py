@@ -19,6 +19,8 @@ from tests.core.casestudy_helpers import FinishedStudy
 from tests.core.ppo_helpers import TINY, ppo_spec, start, wait_until
 
 ray = pytest.importorskip("ray")
+# One worker runs this module under `pytest -n`: its fixture starts one cluster for all its tests.
+pytestmark = pytest.mark.xdist_group("ray")
 ROLLOUT = TINY.n_envs * TINY.n_steps
 
 

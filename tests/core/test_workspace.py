@@ -24,6 +24,15 @@ def test_create_refuses_existing(tmp_path: Path) -> None:
         Workspace.create(tmp_path, "CartPole-v1")
 
 
+def test_create_where_a_file_is_says_so(tmp_path: Path) -> None:
+    (tmp_path / "notes").write_text("mine")
+    with pytest.raises(PrimerError, match="is a file, not a workspace folder"):
+        Workspace.create(tmp_path / "notes", "LunarLander-v3")
+    with pytest.raises(PrimerError, match="cannot make the workspace folder"):
+        Workspace.create(tmp_path / "notes" / "ws", "LunarLander-v3")
+    assert (tmp_path / "notes").read_text() == "mine"
+
+
 def test_open_missing_says_how_to_create(tmp_path: Path) -> None:
     with pytest.raises(PrimerError, match="primer init"):
         Workspace.open(tmp_path / "nope")

@@ -44,30 +44,36 @@ async def test_training_dialog_keeps_what_was_typed_on_an_error(
     with Workspace.open(demo_ws_path) as ws:
         label_auto(ws, "stable", "lunarlander:stable", 60, seed=0)
         train_discriminator(ws, "stable", DiscriminatorConfig(max_epochs=10, patience=5))
-        create_job(ws, "ppo", "stable", {}, total=10)  # a job is already training `stable`
+        # A job is already training `stable`. (A queued job would do only until the screen
+        # starts it: its empty config fails at once, which frees the name.)
+        _, proc = hold_the_job_slot(ws, "stable")
     app = PrimerApp(demo_ws_path, halfcell, screen="goals")
-    async with app.run_test(size=(80, 24)) as pilot:
-        await pilot.press("t")
-        await pilot.pause()
-        dialog = app.screen
-        name = dialog.query_one("#prim-name", Input)
-        assert name.value == "stable-2"  # a free name, not one in use
-        name.value = "p1"  # a primitive of that name exists
-        name.focus()
-        await pilot.press("enter")
-        await pilot.pause()
-        assert app.screen is dialog  # still open, with the error in it
-        assert "already exists" in str(dialog.query_one("#train-error", Static).render())
-        assert dialog.query_one("#prim-name", Input).value == "p1"
-        await pilot.press("escape")
+    try:
+        async with app.run_test(size=(80, 24)) as pilot:
+            await pilot.press("t")
+            await pilot.pause()
+            dialog = app.screen
+            name = dialog.query_one("#prim-name", Input)
+            assert name.value == "stable-2"  # a free name, not one in use
+            name.value = "p1"  # a primitive of that name exists
+            name.focus()
+            await pilot.press("enter")
+            await pilot.pause()
+            assert app.screen is dialog  # still open, with the error in it
+            assert "already exists" in str(dialog.query_one("#train-error", Static).render())
+            assert dialog.query_one("#prim-name", Input).value == "p1"
+            await pilot.press("escape")
+    finally:
+        proc.kill()
+        proc.wait()
     with Workspace.open(demo_ws_path) as ws:
         assert len(list_jobs(ws)) == 1
 
 
-def hold_the_job_slot(ws: Workspace) -> tuple[int, subprocess.Popen[bytes]]:
+def hold_the_job_slot(ws: Workspace, name: str = "busy") -> tuple[int, subprocess.Popen[bytes]]:
     """A job `running` in a process that looks like a job runner (and sleeps): reconcile keeps
     it, and no queued job starts beside it."""
-    job = create_job(ws, "ppo", "busy", {}, total=100)
+    job = create_job(ws, "ppo", name, {}, total=100)
     code = "import time; time.sleep(120)"
     proc = subprocess.Popen([sys.executable, "-c", code, "core.jobs.runner", str(job.id)])
     cmdline = Path(f"/proc/{proc.pid}/cmdline")
