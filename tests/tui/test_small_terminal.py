@@ -127,3 +127,20 @@ async def test_demo_title_fits_at_80x24(demo_ws_path: Path, halfcell: type[Any])
         assert title.rstrip().endswith("seed 1234") and len(title) <= SIZE[0]
         footer_fits(app)
         await help_lists_every_key(pilot)
+
+
+async def test_where_a_job_runs_is_on_screen_at_80x24(make_app: MakeApp, ws_path: Path) -> None:
+    from core.jobs import create_job, update_job
+
+    with Workspace.open(ws_path) as ws:
+        job = create_job(ws, "ppo", "stabilize", {}, total=900_000, backend="ray")
+        update_job(ws, job.id, state="done", step=900_000, place="3 tasks on vm/1a5981")
+    app = make_app(screen="jobs")
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.pause()
+        table = app.screen.query_one("#jobs-table", DataTable)
+        columns = list(table.columns.values())
+        upto = next(i for i, c in enumerate(columns) if str(c.label) == "where")
+        right_edge = sum(c.get_render_width(table) for c in columns[: upto + 1])
+        assert right_edge <= SIZE[0], [(str(c.label), c.get_render_width(table)) for c in columns]
+        assert any(str(c).startswith("ray: 3 tasks on vm/1a") for c in table.get_row(str(job.id)))

@@ -85,7 +85,7 @@ class JobsScreen(PrimerScreen[None]):
             runs = f"{'locally' if s.backend == 'local' else 'on Ray'}, {s.slots} at a time"
         except PrimerError as exc:
             runs = str(exc)
-        return f" [b]Jobs[/b] ({runs}: `primer config`)  ·  c cancel · r resume · L log · ? all keys"
+        return f" [b]Jobs[/b] ({runs}: `primer config`)  ·  ? all keys"
 
     def selected(self, jobs: list[Job] | None = None) -> Job | None:
         table = self.query_one(DataTable)
@@ -105,7 +105,7 @@ class JobsScreen(PrimerScreen[None]):
             for key, cells in rows:
                 for col, value in zip(table.columns, cells, strict=True):
                     if table.get_cell(key, col) != value:
-                        table.update_cell(key, col, value)
+                        table.update_cell(key, col, value, update_width=True)
         else:
             keep = table.cursor_row
             table.clear()
@@ -116,16 +116,16 @@ class JobsScreen(PrimerScreen[None]):
         job = self.selected(jobs)
         self.query_one("#job-detail", Static).update(job_detail(job) if job else "")
 
-    @staticmethod
-    def _row(j: Job) -> tuple[str, ...]:
+    def _row(self, j: Job) -> tuple[str, ...]:
         latest = ", ".join(f"{k} {v:.3g}" for k, v in j.metrics.items() if isinstance(v, int | float))
         where = j.where if len(j.where) <= 24 else j.where[:23] + "…"
+        # A shorter bar below 100 columns leaves room for where the job runs.
         return (
             str(j.id),
             j.kind,
             j.name,
             j.state,
-            bar(j.step, j.total),
+            bar(j.step, j.total, width=20 if self.app.size.width >= 100 else 8),
             f"{j.seconds:.0f}s",
             where,
             latest[:60],
