@@ -4,4 +4,13 @@ This package never imports `textual` or `rich`, so every capability is reachable
 headlessly from the CLI, scripts and tests.
 """
 
+import os
+
 __version__ = "0.1.0"
+
+# MKL picks its kernels by CPU (AVX-512 on one machine, AVX2 on another), and they round
+# differently, so one seed trained other models on another machine. Its AVX2 branch
+# (conditional numerical reproducibility) gives the same results on every CPU that has AVX2.
+# Set before torch's first matrix product, which is when MKL reads it; MKL_CBWR=AUTO lets MKL
+# choose again.
+os.environ.setdefault("MKL_CBWR", "AVX2")
