@@ -7,14 +7,15 @@ from pathlib import Path
 
 import pytest
 
-MKL_CBWR_BRANCH = 1  # mkl_cbwr_get's query for the branch in use
+# mkl_cbwr_get(1) answers which branch MKL runs: 10 is AVX2, 3 COMPATIBLE.
 MKL_CBWR_AVX2 = 10
+MKL_CBWR_COMPATIBLE = 3
 
 # A fresh process (core first, then torch's first matrix product, as in every job) reports
 # MKL's branch; torch builds without MKL have no such symbol.
 PROBE = """
 import ctypes, glob, os, sys
-import core.nets
+import core
 import torch
 torch.ones(64, 64) @ torch.ones(64, 64)
 so = glob.glob(os.path.join(os.path.dirname(torch.__file__), "lib", "libtorch_cpu.so"))
@@ -46,4 +47,4 @@ def test_mkl_runs_its_avx2_branch_in_every_process_that_imports_core() -> None:
 
 
 def test_a_users_own_mkl_setting_is_kept() -> None:
-    assert probe({**os.environ, "MKL_CBWR": "COMPATIBLE"}) == "COMPATIBLE 3"
+    assert probe({**os.environ, "MKL_CBWR": "COMPATIBLE"}) == f"COMPATIBLE {MKL_CBWR_COMPATIBLE}"

@@ -132,9 +132,19 @@ async def test_demo_title_fits_at_80x24(demo_ws_path: Path, halfcell: type[Any])
 async def test_where_a_job_runs_is_on_screen_at_80x24(make_app: MakeApp, ws_path: Path) -> None:
     from core.jobs import create_job, update_job
 
+    # The widest row a case study makes: the longest kind, a four-digit time, a 24-character place.
     with Workspace.open(ws_path) as ws:
+        create_job(ws, "discriminator", "stable", {}, total=1, backend="ray")
         job = create_job(ws, "ppo", "stabilize", {}, total=900_000, backend="ray")
-        update_job(ws, job.id, state="done", step=900_000, place="3 tasks on vm/1a5981")
+        update_job(
+            ws,
+            job.id,
+            state="done",
+            step=900_000,
+            place="3 tasks on vm/1a5981",
+            started_at=0.0,
+            finished_at=1570.0,
+        )
     app = make_app(screen="jobs")
     async with app.run_test(size=SIZE) as pilot:
         await pilot.pause()

@@ -118,14 +118,17 @@ class JobsScreen(PrimerScreen[None]):
 
     def _row(self, j: Job) -> tuple[str, ...]:
         latest = ", ".join(f"{k} {v:.3g}" for k, v in j.metrics.items() if isinstance(v, int | float))
-        where = j.where if len(j.where) <= 24 else j.where[:23] + "…"
-        # A shorter bar below 100 columns leaves room for where the job runs.
+        # Below 100 columns the percentage alone, and a shorter place, keep where the job runs on
+        # screen (the detail line below the table has it in full).
+        wide = self.app.size.width >= 100
+        room = 24 if wide else 22
+        where = j.where if len(j.where) <= room else j.where[: room - 1] + "…"
         return (
             str(j.id),
             j.kind,
             j.name,
             j.state,
-            bar(j.step, j.total, width=20 if self.app.size.width >= 100 else 8),
+            bar(j.step, j.total, width=20 if wide else 0).strip(),
             f"{j.seconds:.0f}s",
             where,
             latest[:60],
