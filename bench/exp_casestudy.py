@@ -20,7 +20,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from core.casestudy import CaseStudyConfig, find_study, run_casestudy
+from core.casestudy import find_study, run_casestudy
 from core.ppo import PPOConfig
 from core.workspace import Workspace
 
@@ -45,7 +45,7 @@ def main() -> int:
     )
     a = p.parse_args()
     study = find_study(a.study)
-    cfg = CaseStudyConfig(seed=a.seed)
+    cfg = study.config(seed=a.seed)
     numbers = {k: type(v) for k, v in vars(cfg).items() if type(v) in (int, float)}
     for item in a.set:
         key, _, value = item.partition("=")

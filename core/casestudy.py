@@ -14,7 +14,7 @@ from its checkpoint). Two jobs run at a time.
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 from core.autolabel import candidates, label_auto, label_suggested
@@ -63,6 +63,14 @@ class CaseStudyConfig:
     """PPO steps of the task primitive (`Study.task`: LunarLander's `land`)."""
     land_rounds: int = 5
     """Rounds of the task primitive's PPO, judged pairs between them."""
+    task_candidates: int = 3
+    """Learners of the task primitive trained one after another (PPO seeds `seed`, `seed + 1`,
+    ...) while none has a round that succeeds on `enough` of its validation episodes; the later
+    ones train on the reward the first one's feedback left, without more judged pairs. One
+    learner is a draw: two of three seeds' `land` hovered in every round, and a second learner
+    on the same reward landed 80 and 100 of 100 (docs/land.md K1)."""
+    enough: float = 0.9
+    """Validation success of a task round after which no further learner is trained."""
     judge_pairs: int = 50
     """Learner segment pairs the scripted judge compares between rounds (human effort, counted):
     200 in all over 5 rounds. With half the training episodes started along the demonstrations
@@ -115,6 +123,18 @@ class Study:
     """A plan whose controller the scripted judge looks ahead with (what is still to come
     from each segment's end), where the env's own reward says too little of progress; None:
     the judge values segments by their return and success alone."""
+    settings: dict[str, Any] = field(default_factory=dict)
+    """`CaseStudyConfig` fields this study sets otherwise than the defaults (budgets sized to
+    its env); a user's own settings override them."""
+
+    def __post_init__(self) -> None:
+        known = {f.name for f in fields(CaseStudyConfig)}
+        if bad := sorted(set(self.settings) - known):
+            raise PrimerError(f"case study {self.name!r} sets unknown settings: {', '.join(bad)}")
+
+    def config(self, **overrides: Any) -> CaseStudyConfig:
+        """The settings this study runs with: the defaults, its own, then `overrides`."""
+        return CaseStudyConfig(**(self.settings | overrides))
 
     @property
     def goals(self) -> tuple[str, ...]:
@@ -383,6 +403,8 @@ class CaseStudy:
                     validation_episodes=self.cfg.validation_episodes,
                     teacher=self.study.teacher(self.cfg.mistake),
                     segment=self.study.segment,
+                    candidates=self.cfg.task_candidates,
+                    enough=self.cfg.enough,
                 ),
             )
             wait_done(self.ws, job, f"primitive {task}", self.progress)
@@ -395,6 +417,8 @@ class CaseStudy:
             judge_comparisons=len(list_comparisons(self.ws, ("judge",))),
             rounds=prim.config["rounds"],
             kept_round=prim.config["kept_round"],
+            learners=1 + max(int(r.get("candidate", 0)) for r in prim.config["rounds"]),
+            kept_learner=int(prim.config.get("kept_candidate", 0)),
         )
 
     def bc(self) -> None:

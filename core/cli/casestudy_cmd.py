@@ -35,7 +35,7 @@ class PhaseProgress:
 
 
 def cmd_casestudy(args: argparse.Namespace) -> int:
-    from core.casestudy import CaseStudyConfig, find_study, run_casestudy
+    from core.casestudy import find_study, run_casestudy
 
     study = find_study(args.study)
     root = resolve_workspace(args.workspace)
@@ -43,7 +43,7 @@ def cmd_casestudy(args: argparse.Namespace) -> int:
     bar = PhaseProgress(False if args.json else None)
     try:
         with ws:
-            report = run_casestudy(ws, CaseStudyConfig(seed=args.seed), bar, study, slots=args.slots or 2)
+            report = run_casestudy(ws, study.config(seed=args.seed), bar, study, slots=args.slots or 2)
     finally:
         bar.close()
     if args.json:

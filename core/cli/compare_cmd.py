@@ -2,7 +2,6 @@
 
 import argparse
 import sys
-from dataclasses import replace
 from pathlib import Path
 
 from core.cli.casestudy_cmd import PhaseProgress
@@ -19,7 +18,7 @@ def _seeds(text: str) -> tuple[int, ...]:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from core.casestudy import CaseStudyConfig, find_study
+    from core.casestudy import find_study
     from core.compare.run import run_compare
     from core.compare.spec import DEFAULT_METHODS, CompareConfig
 
@@ -28,8 +27,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     )
     if not 0.0 <= args.mistake <= 1.0:
         raise PrimerError(f"--mistake is a probability in [0, 1], not {args.mistake}")
-    find_study(args.study)  # a clear error before anything is made
-    settings = replace(CaseStudyConfig(), mistake=args.mistake)
+    settings = find_study(args.study).config(mistake=args.mistake)  # a clear error before anything is made
     cfg = CompareConfig(seeds=_seeds(args.seeds), methods=methods, casestudy=settings, study=args.study)
     bar = PhaseProgress(False if args.json else None)
     try:

@@ -214,8 +214,8 @@ def submit_reward_job(ws: Workspace, args: argparse.Namespace) -> Job:
     from core.jobs.kinds.reward_primitive import submit_reward_primitive
     from core.ppo import task_ppo_config
 
-    if args.candidates is not None and args.candidates != 1:
-        raise PrimerError("--candidates is for goal primitives; a reward job keeps its best round")
+    if not 0.0 <= args.enough <= 1.0:
+        raise PrimerError(f"--enough is a validation success rate in [0, 1], not {args.enough}")
     cfg = _ppo_config(args, task_ppo_config(ws.env_id))
     if args.demo_starts is not None:
         if not 0.0 <= args.demo_starts <= 1.0:
@@ -231,6 +231,8 @@ def submit_reward_job(ws: Workspace, args: argparse.Namespace) -> Job:
         args.rule_pairs,
         bool(args.bc),
         cfg,
+        candidates=args.candidates or 1,
+        enough=args.enough,
     )
 
 
@@ -436,7 +438,16 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         type=int,
         metavar="K",
         help="train K seeds of --steps each and keep the one its own discriminator scores best "
-        f"on validation seeds (default {DEFAULT_CANDIDATES}: one run can be a coin toss; 1 is quickest)",
+        f"on validation seeds (default {DEFAULT_CANDIDATES}: one run can be a coin toss; 1 is quickest);"
+        " with --reward: up to K learners one after another, a next one only while none has a round"
+        " that succeeds on --enough of the validation episodes (default 1)",
+    )
+    p.add_argument(
+        "--enough",
+        type=float,
+        default=0.9,
+        metavar="F",
+        help="with --reward and --candidates: validation success after which no further learner is trained",
     )
     p.add_argument("--n-envs", type=int, metavar="K", help="parallel envs (default 16)")
     p.add_argument("--n-steps", type=int, metavar="T", help="steps per env per rollout (default 128)")

@@ -94,8 +94,12 @@ def primitive_steps(ws: Workspace, skip: tuple[str, ...] = ()) -> int:
 
 def rounds_curve(prim: PrimitiveInfo, offset: int = 0) -> tuple[tuple[int, float], ...]:
     rounds = prim.config.get("rounds", [])
-    # Rounds stored before success had its own name call it "landing".
-    return tuple((offset + int(r["steps"]), float(r.get("success", r.get("success", 0.0)))) for r in rounds)
+    # A later learner's steps count from its own start, after every earlier learner's.
+    per_learner = int(prim.config.get("planned_steps", 0))
+    return tuple(
+        (offset + int(r.get("candidate", 0)) * per_learner + int(r["steps"]), float(r.get("success", 0.0)))
+        for r in rounds
+    )
 
 
 # -- the methods ---------------------------------------------------------------------
@@ -162,6 +166,8 @@ def run_ppo_true(unit: Unit) -> Row:
                     rounds=cs.land_rounds,
                     cfg=unit.ppo(demo_starts=0.0),
                     validation_episodes=cs.validation_episodes,
+                    candidates=cs.task_candidates,
+                    enough=cs.enough,
                 ),
             )
             wait_done(ws, job, f"seed {unit.seed} ppo-true", unit.progress)
@@ -245,6 +251,8 @@ def run_drlhp(unit: Unit, query: str, by_time: bool = False) -> Row:
                     query=query,
                     teacher=unit.study.teacher(unit.casestudy.mistake),
                     segment=unit.study.segment,
+                    candidates=cs.task_candidates,
+                    enough=cs.enough,
                 ),
             )
             wait_done(ws, job, f"seed {unit.seed} {method}", unit.progress)

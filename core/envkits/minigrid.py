@@ -193,7 +193,20 @@ class MiniGridKit(GenericKit):
             segment=5,
             repeats=(0, 1, 2),
             judge_plan=f"{presets}:reach",
+            settings=DOORKEY_SETTINGS,
         )
 
+
+DOORKEY_SETTINGS = {
+    "labels": 200,
+    "primitive_steps": 100_000,
+    "candidates": 1,
+    "land_steps": 400_000,
+    "land_rounds": 4,
+}
+"""DoorKey's budgets (docs/doorkey.md, attempt 7): 200 labels a goal, the goal primitives at one
+PPO run of 100k steps (they hold a goal on 0.2 of steps at most, yet open the menu's way to the
+door), `reach` at 400k steps in 4 rounds (200k left it at 0-43% on seeds where 400k reached
+72-100%)."""
 
 KIT = MiniGridKit

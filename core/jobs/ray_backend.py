@@ -202,9 +202,10 @@ class _RayActor:
         args: tuple[Any, ...],
         steps: int,
         cpus: int,
+        offset: int = 0,
     ) -> None:
         ray = executor.ray
-        self.executor, self.ctx, self.steps = executor, ctx, steps
+        self.executor, self.ctx, self.steps, self.offset = executor, ctx, steps, offset
         self.channel = ray.remote(num_cpus=0)(_Channel).remote()
         self.host = ray.remote(_ActorHost).options(num_cpus=cpus, max_restarts=0).remote(self.channel)
         executor.units += 1
@@ -240,7 +241,7 @@ class _RayActor:
     def _deliver(self, events: list[Any], steps: list[int]) -> None:
         for _, what, payload in events:
             if what == "progress":
-                self.ctx.progress(payload["step"], self.steps, **payload["metrics"])
+                self.ctx.progress(self.offset + payload["step"], self.steps, **payload["metrics"])
 
     def close(self) -> None:
         with contextlib.suppress(Exception):  # a dead actor has nothing left to send
@@ -254,9 +255,16 @@ class RayExecutor:
     name = "ray"
 
     def actor(
-        self, ctx: "JobContext", cls: type, args: tuple[Any, ...], folder: str, steps: int, cpus: int
+        self,
+        ctx: "JobContext",
+        cls: type,
+        args: tuple[Any, ...],
+        folder: str,
+        steps: int,
+        cpus: int,
+        offset: int = 0,
     ) -> Any:
-        return _RayActor(self, ctx, cls, args, steps, cpus)
+        return _RayActor(self, ctx, cls, args, steps, cpus, offset)
 
     def __init__(self, address: str = "", cpus: int = 0) -> None:
         self.ray = connect(address, cpus)

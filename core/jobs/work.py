@@ -65,9 +65,17 @@ class Executor(Protocol):
     name: str
 
     def actor(
-        self, ctx: "JobContext", cls: type, args: tuple[Any, ...], folder: str, steps: int, cpus: int
+        self,
+        ctx: "JobContext",
+        cls: type,
+        args: tuple[Any, ...],
+        folder: str,
+        steps: int,
+        cpus: int,
+        offset: int = 0,
     ) -> Actor:
-        """`cls(work_context, *args)` made where this executor runs work."""
+        """`cls(work_context, *args)` made where this executor runs work; its progress counts
+        from `offset` of the job's `steps` (a job's later learners go on from the earlier ones')."""
         ...
 
     def run(self, ctx: "JobContext", works: list[Work]) -> list[Any]:
@@ -115,9 +123,16 @@ class InProcess:
     name = "local"
 
     def actor(
-        self, ctx: "JobContext", cls: type, args: tuple[Any, ...], folder: str, steps: int, cpus: int
+        self,
+        ctx: "JobContext",
+        cls: type,
+        args: tuple[Any, ...],
+        folder: str,
+        steps: int,
+        cpus: int,
+        offset: int = 0,
     ) -> Actor:
-        return _LocalActor(cls(_LocalWork(ctx, folder, 0, steps), *args))
+        return _LocalActor(cls(_LocalWork(ctx, folder, offset, steps), *args))
 
     def run(self, ctx: "JobContext", works: list[Work]) -> list[Any]:
         grand_total = sum(w.steps for w in works)

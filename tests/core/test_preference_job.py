@@ -105,3 +105,82 @@ def test_starts_along_demonstrations_are_refused_before_queueing_without_any(ws_
         with pytest.raises(PrimerError, match="needs a demonstration"):
             submit_reward_primitive(ws, "p", "r", 256, bc_init=True, cfg=TINY)
         assert list_jobs(ws) == []
+
+
+def test_a_learner_that_never_gets_there_is_trained_again_from_the_next_seed(demos: Workspace) -> None:
+    train_reward_model(demos, "land", RewardConfig(epochs=5))
+    spec = RewardPrimitiveSpec(
+        primitive="land",
+        reward="land",
+        steps=256,
+        rounds=2,
+        judge_pairs=5,
+        candidates=2,
+        enough=1.0,  # a tiny learner never lands every validation episode
+        feedback_episodes=2,
+        validation_episodes=2,
+        reward_config=RewardConfig(epochs=5),
+        ppo=TINY,
+    )
+    job = wait_job(demos, start(demos, spec).id)
+    assert job.state == "done", job.error
+    rows = job.result["rounds"]
+    assert [(r["candidate"], r["round"]) for r in rows] == [(0, 1), (0, 2), (1, 1), (1, 2)]
+    assert all(r["success"] < 1.0 for r in rows)
+    # Only the first learner is judged: the second trains on the reward its feedback left.
+    assert [r.get("judged", 0) for r in rows] == [5, 0, 0, 0]
+    assert comparison_counts(demos)["judge"] == 5
+    assert rows[2]["reward_version"] == rows[1]["reward_version"] == rows[0]["reward_version"] + 1
+    prim = get_primitive(demos, "land")
+    assert prim.config["steps"] == 2 * 256 and prim.config["kept_candidate"] in (0, 1)
+    kept = max(rows, key=lambda r: (r["success"], r["return"]))
+    assert (prim.config["kept_candidate"], prim.config["kept_round"]) == (kept["candidate"], kept["round"])
+    assert prim.config["ppo"]["seed"] == TINY.seed + kept["candidate"]
+    events = [json.loads(line) for line in (demos.root / job.log_path).parent.joinpath("events.jsonl").open()]
+    assert max(e["step"] for e in events) == 2 * 256 and {e["total"] for e in events} == {2 * 256}
+
+
+def test_no_further_learner_once_one_is_good_enough(demos: Workspace) -> None:
+    train_reward_model(demos, "land", RewardConfig(epochs=5))
+    spec = RewardPrimitiveSpec(
+        primitive="land", reward="land", steps=128, rounds=2, candidates=3, enough=0.0,
+        validation_episodes=2, ppo=TINY,
+    )  # fmt: skip
+    job = wait_job(demos, start(demos, spec).id)
+    assert job.state == "done", job.error
+    assert [(r["candidate"], r["round"]) for r in job.result["rounds"]] == [(0, 1), (0, 2)]
+    assert get_primitive(demos, "land").config["steps"] == 128
+
+
+def test_candidates_and_enough_are_checked() -> None:
+    from core.errors import PrimerError
+
+    for bad in ({"candidates": 0}, {"enough": 1.5}):
+        with pytest.raises(PrimerError):
+            RewardPrimitiveSpec(primitive="land", reward="land", steps=10, **bad)  # type: ignore[arg-type]
+
+
+def test_a_job_stopped_in_its_second_learner_resumes_there(demos: Workspace) -> None:
+    from core.jobs import cancel_job, get_job, resume_job
+    from tests.core.ppo_helpers import wait_until
+
+    train_reward_model(demos, "land", RewardConfig(epochs=5))
+    spec = RewardPrimitiveSpec(
+        primitive="land", reward="land", steps=8192, rounds=2, candidates=2, enough=1.0,
+        validation_episodes=1, ppo=TINY,
+    )  # fmt: skip
+    job = start(demos, spec)
+    state = demos.path(f"jobs/{job.id}/rounds.json")
+
+    def rows() -> list[dict[str, int]]:
+        return json.loads(state.read_text())["rounds"] if state.exists() else []
+
+    wait_until(lambda: len(rows()) >= 3, timeout=300)
+    cancel_job(demos, job.id)
+    stopped = wait_job(demos, job.id)
+    assert stopped.state == "cancelled", stopped.state
+    assert [(r["candidate"], r["round"]) for r in rows()] == [(0, 1), (0, 2), (1, 1)]
+    done = wait_job(demos, resume_job(demos, job.id).id)
+    assert done.state == "done", done.error
+    assert [(r["candidate"], r["round"]) for r in done.result["rounds"]] == [(0, 1), (0, 2), (1, 1), (1, 2)]
+    assert get_primitive(demos, "land").config["steps"] == 2 * 8192 and get_job(demos, job.id).state == "done"

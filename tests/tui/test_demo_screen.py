@@ -133,11 +133,14 @@ async def test_reward_model_and_a_primitive_on_it_from_the_goals_screen(
         await pilot.pause()
         assert isinstance(app.screen, RewardPrimitiveModal)
         await pilot.click("#rw-steps")
-        await pilot.press("end", *["backspace"] * 7, *"512", "enter")
+        await pilot.press("end", *["backspace"] * 7, *"512")
+        await pilot.click("#rw-learners")
+        await pilot.press("end", *["backspace"] * 3, "2", "enter")
         await pilot.pause()
         with Workspace.open(demo_ws_path) as ws:
             [job] = list_jobs(ws)
-        assert job.kind == "preference" and job.total == 512 and job.config["bc_init"] is True
+        assert job.kind == "preference" and job.config["bc_init"] is True
+        assert job.config["steps"] == 512 and job.config["candidates"] == 2 and job.total == 2 * 512
         from core.jobs import cancel_job
 
         with Workspace.open(demo_ws_path) as ws:

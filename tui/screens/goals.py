@@ -384,7 +384,7 @@ class GoalsScreen(PrimerScreen[None]):
     def action_reward_primitive(self) -> None:
         from core.jobs.kinds.reward_primitive import submit_reward_primitive
         from core.reward_model import list_reward_models
-        from tui.screens.reward_setup import RewardJob, RewardPrimitiveModal
+        from tui.screens.reward_setup import RewardJob, RewardPrimitiveModal, task_defaults
 
         models = list_reward_models(self.ws)
         if not models:
@@ -395,10 +395,18 @@ class GoalsScreen(PrimerScreen[None]):
         def start(answer: RewardJob | None) -> None:
             if answer is None:
                 return
-            name, steps, rounds, pairs, bc = answer
+            name, steps, rounds, pairs, learners, bc = answer
             try:
                 job = submit_reward_primitive(
-                    self.ws, name, info.name, steps, rounds=rounds, judge_pairs=pairs, bc_init=bc
+                    self.ws,
+                    name,
+                    info.name,
+                    steps,
+                    rounds=rounds,
+                    judge_pairs=pairs,
+                    bc_init=bc,
+                    candidates=learners,
+                    enough=task_defaults(self.ws.env_id).enough,
                 )
             except PrimerError as exc:
                 self.notify(str(exc), severity="warning")

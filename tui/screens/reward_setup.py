@@ -1,4 +1,5 @@
-"""Train a primitive on a learned reward model: name, PPO steps, rounds of judged feedback, BC start."""
+"""Train a primitive on a learned reward model: name, PPO steps, rounds of judged feedback,
+learners, BC start. The defaults are the env's case study's, where its kit declares one."""
 
 from textual.app import ComposeResult
 from textual.binding import Binding
@@ -6,12 +7,24 @@ from textual.containers import Vertical
 from textual.screen import ModalScreen
 from textual.widgets import Checkbox, Input, Label, Static
 
+from core.casestudy import CaseStudyConfig
 from core.errors import PrimerError
 from core.primitives import check_free_name, free_name
 from core.workspace import Workspace
 
-RewardJob = tuple[str, int, int, int, bool]
-"""(primitive name, PPO steps, rounds, judged pairs per round, start from BC)."""
+RewardJob = tuple[str, int, int, int, int, bool]
+"""(primitive name, PPO steps, rounds, judged pairs per round, learners, start from BC)."""
+
+
+def task_defaults(env_id: str) -> CaseStudyConfig:
+    """The task primitive's budget of the first case study on this env, else the defaults."""
+    from core.casestudy import find_study, study_names
+
+    for name in study_names():
+        study = find_study(name)
+        if study.env_id == env_id:
+            return study.config()
+    return CaseStudyConfig()
 
 
 class RewardPrimitiveModal(ModalScreen[RewardJob | None]):
@@ -22,35 +35,38 @@ class RewardPrimitiveModal(ModalScreen[RewardJob | None]):
         self.ws, self.reward, self.accuracy = ws, reward, accuracy
 
     def compose(self) -> ComposeResult:
+        cfg = task_defaults(self.ws.env_id)
         with Vertical(id="train-modal"):
             yield Label(
                 f"Train a primitive on reward model [b]{self.reward}[/b] (held-out accuracy"
                 f" {self.accuracy:.2f})  (enter: start · esc: cancel)"
             )
             yield Label("name")
-            yield Input(free_name(self.ws, self.reward), id="rw-name")
+            yield Input(free_name(self.ws, self.reward), id="rw-name", compact=True)
             yield Label("PPO env steps")
-            yield Input("1000000", id="rw-steps", type="integer")
+            yield Input(str(cfg.land_steps), id="rw-steps", type="integer", compact=True)
             yield Label("rounds (the best one on validation seeds is kept)")
-            yield Input("5", id="rw-rounds", type="integer")
+            yield Input(str(cfg.land_rounds), id="rw-rounds", type="integer", compact=True)
             yield Label("judged learner pairs per round (scripted judge; 0: none)")
-            yield Input("50", id="rw-pairs", type="integer")
+            yield Input(str(cfg.judge_pairs), id="rw-pairs", type="integer", compact=True)
+            yield Label(f"learners (one more, new seed, while none reaches {cfg.enough:.0%} on validation)")
+            yield Input(str(cfg.task_candidates), id="rw-learners", type="integer", compact=True)
             yield Checkbox("start PPO from behavioural cloning of the demonstrations", True, id="rw-bc")
             yield Static(id="train-error")
 
     def answer(self) -> RewardJob:
         """What was typed, checked; PrimerError says what is wrong (the dialog stays open)."""
         try:
-            steps, rounds, pairs = (
-                int(self.query_one(f"#rw-{k}", Input).value) for k in ("steps", "rounds", "pairs")
+            steps, rounds, pairs, learners = (
+                int(self.query_one(f"#rw-{k}", Input).value) for k in ("steps", "rounds", "pairs", "learners")
             )
         except ValueError:
-            raise PrimerError("steps, rounds and pairs must be whole numbers") from None
+            raise PrimerError("steps, rounds, pairs and learners must be whole numbers") from None
         name = self.query_one("#rw-name", Input).value.strip()
-        if steps < 1 or rounds < 1 or pairs < 0 or rounds > steps:
-            raise PrimerError("steps and rounds must be at least 1, pairs at least 0")
+        if steps < 1 or rounds < 1 or pairs < 0 or rounds > steps or learners < 1:
+            raise PrimerError("steps, rounds and learners must be at least 1, pairs at least 0")
         check_free_name(self.ws, name)
-        return name, steps, rounds, pairs, self.query_one(Checkbox).value
+        return name, steps, rounds, pairs, learners, self.query_one(Checkbox).value
 
     def action_start(self) -> None:
         try:

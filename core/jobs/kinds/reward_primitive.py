@@ -103,6 +103,14 @@ class RewardPrimitiveSpec(JobSpec):
     """The scripted judge's settings (`core.feedback.make_teacher`: mistake rate, look-ahead)."""
     stop_at: float | None = None
     """Stop after a round whose validation success reaches this fraction (None: never)."""
+    candidates: int = 1
+    """Learners trained one after another, from PPO seeds `seed`, `seed + 1`, ..., until one
+    has a round whose validation success reaches `enough`; the best round of all is kept."""
+    enough: float = 0.9
+    """Validation success after which no further candidate is trained."""
+    judge_candidates: bool = False
+    """Whether candidates after the first are judged between their rounds too (else they train
+    on the reward model the first one's feedback left, and cost no more of the person's time)."""
     seconds_before: float = 0.0
     """Training time spent before this job (added to the primitive's)."""
     cpus: int = 1
@@ -116,11 +124,13 @@ class RewardPrimitiveSpec(JobSpec):
             raise PrimerError("feedback and validation episodes, segment steps and cpus must be at least 1")
         if self.stop_at is not None and not 0.0 <= self.stop_at <= 1.0:
             raise PrimerError(f"stop_at is a success rate in [0, 1], not {self.stop_at}")
+        if self.candidates < 1 or not 0.0 <= self.enough <= 1.0:
+            raise PrimerError(f"candidates must be at least 1 and enough a rate in [0, 1], not {self.enough}")
         if not self.true_reward and not self.reward:
             raise PrimerError("a reward primitive needs a reward model (or the env's own reward)")
 
     def total(self) -> int:
-        return self.steps
+        return self.steps * self.candidates
 
 
 def has_demonstrations(ws: Workspace) -> bool:
@@ -248,45 +258,132 @@ def _shipped(ws: Workspace, info: RewardModelInfo) -> tuple[RewardModelInfo, dic
     return info, pack_dir(ws.path(info.path))
 
 
+def _round_folder(candidate: int, r: int) -> str:
+    # Candidate 0 keeps the plain names, so a one-candidate job looks as before.
+    return f"round-{r}" if candidate == 0 else f"candidate-{candidate}-round-{r}"
+
+
 def run(ctx: "JobContext", spec: RewardPrimitiveSpec) -> dict[str, Any]:
-    cfg, rcfg, total, rounds = spec.ppo, spec.reward_config, spec.steps, spec.rounds
-    pairs, rules = spec.judge_pairs, spec.rule_pairs
+    cfg, total, rounds, name = spec.ppo, spec.steps, spec.rounds, spec.reward
     teacher = make_teacher(ctx.ws, spec.teacher)
-    name = spec.reward
     info = None if spec.true_reward else get_reward_model_info(ctx.ws, name, spec.reward_version)
     starts = demonstration_starts(ctx.ws) if cfg.demo_starts else None
     state_path = ctx.dir / "rounds.json"
-    state: dict[str, Any] = {"done": 0, "rounds": [], "reward_version": info.version if info else None}
-    resume = bc = None
+    state: dict[str, Any] = {
+        "done": 0,
+        "candidate": 0,
+        "rounds": [],
+        "reward_version": info.version if info else None,
+    }
     if state_path.exists():
         state = json.loads(state_path.read_text())
+        state.setdefault("candidate", 0)
         for old in state["rounds"]:  # rounds written before success had its own name
             old.setdefault("success", old.pop("landing", 0.0))
+            old.setdefault("candidate", 0)
         if info is not None:
             info = get_reward_model_info(ctx.ws, name, state["reward_version"])
-        resume = pack_dir(ctx.dir / f"round-{state['done']}")
+    env = EnvRef(ctx.ws.env_id, ctx.ws.env_kwargs)
+    with keep_rng():  # building networks draws from torch: only the learner's draws count
+        disc = load_reward_model(ctx.ws, name, info.version) if info is not None else None
+    t0 = time.monotonic()
+    grand_total = total * spec.candidates
+    while state["candidate"] < spec.candidates and not ctx.cancel_requested:
+        c = state["candidate"]
+        if state["done"] < rounds:
+            info, disc = _train_candidate(ctx, spec, state, c, env, starts, info, disc, teacher, grand_total)
+        if ctx.cancel_requested:
+            break
+        if max(row["success"] for row in state["rounds"]) >= spec.enough:
+            break
+        # A person whose learner never got there trains another from a new seed, on the reward
+        # model as the feedback so far has made it.
+        state.update(candidate=c + 1, done=0)
+        if c + 1 < spec.candidates:
+            state_path.write_text(json.dumps(state, indent=2))
+    spent = sum(int(row["steps"]) for row in _last_rounds(state["rounds"]))
+    if ctx.cancel_requested:
+        return {"steps": spent, "rounds": state["rounds"]}
+    best = max(state["rounds"], key=lambda x: (x["success"], x["return"]))
+    kept_candidate = int(best.get("candidate", 0))
+    with keep_rng():
+        kept = load_ppo(ctx.dir / _round_folder(kept_candidate, best["round"]))
+    seconds = time.monotonic() - t0 + spec.seconds_before
+    config: dict[str, Any] = {
+        "ppo": replace(cfg, seed=cfg.seed + kept_candidate).to_json(),
+        "steps": spent,
+        "planned_steps": total,
+        "reward": name if info else "env",
+        "reward_version": best["reward_version"],
+        "rounds": state["rounds"],
+        "kept_round": best["round"],
+    }
+    if spec.candidates > 1:
+        config["kept_candidate"] = kept_candidate
+    prim = register_primitive(
+        ctx.ws,
+        kept,
+        name=spec.primitive,
+        kind="true-reward" if spec.true_reward else "reward",
+        goal=None,
+        disc_id=None,
+        job_id=ctx.job.id,
+        config=config,
+        steps=int(best["steps"]),
+        seconds=seconds,
+    )
+    out = {"primitive": prim.name, "steps": prim.steps, "rounds": state["rounds"]}
+    out["kept_round"] = best["round"]
+    if spec.candidates > 1:
+        out["kept_candidate"] = kept_candidate
+    return out
+
+
+def _last_rounds(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Each candidate's last round (whose `steps` are all that candidate's PPO steps)."""
+    last: dict[int, dict[str, Any]] = {}
+    for row in rows:
+        last[int(row.get("candidate", 0))] = row
+    return list(last.values())
+
+
+def _train_candidate(
+    ctx: "JobContext",
+    spec: RewardPrimitiveSpec,
+    state: dict[str, Any],
+    c: int,
+    env: EnvRef,
+    starts: list[StartState] | None,
+    info: RewardModelInfo | None,
+    disc: Any,
+    teacher: Any,
+    grand_total: int,
+) -> tuple[RewardModelInfo | None, Any]:
+    """Candidate `c`'s rounds from its last finished one: PPO from seed `seed + c`, validated
+    after each round, judged and refitted in between; `state` (saved after each round) gains
+    its rows. Returns the reward model as the rounds left it."""
+    total, rounds, rcfg, name = spec.steps, spec.rounds, spec.reward_config, spec.reward
+    cfg = replace(spec.ppo, seed=spec.ppo.seed + c)
+    pairs, rules = (spec.judge_pairs, spec.rule_pairs) if c == 0 or spec.judge_candidates else (0, 0)
+    resume = bc = None
+    if state["done"]:
+        resume = pack_dir(ctx.dir / _round_folder(c, state["done"]))
     elif spec.bc_init:
         from core.bc import demo_dataset
 
         obs, actions, _ = demo_dataset(ctx.ws)
         bc = (obs, actions)
-    env = EnvRef(ctx.ws.env_id, ctx.ws.env_kwargs)
     reward = _shipped(ctx.ws, info) if info is not None else None
-    learner = ctx.executor.actor(
-        ctx, RoundLearner, (env, cfg, reward, starts, bc, resume), "learner", total, spec.cpus
-    )
-    with keep_rng():  # building networks draws from torch: only the learner's draws count
-        disc = load_reward_model(ctx.ws, name, info.version) if info is not None else None
+    args = (env, cfg, reward, starts, bc, resume)
+    learner = ctx.executor.actor(ctx, RoundLearner, args, "learner", grand_total, spec.cpus, c * total)
     per_round = total // rounds
-    t0 = time.monotonic()
     rng = np.random.default_rng(cfg.seed + 17)
-    steps = int(state["rounds"][-1]["steps"]) if state["rounds"] else 0
     for r in range(state["done"], rounds):
         goal = per_round * (r + 1) if r < rounds - 1 else total
         steps = learner.call("learn", goal)
         if ctx.cancel_requested:
             break
-        folder = ctx.dir / f"round-{r + 1}"
+        folder = ctx.dir / _round_folder(c, r + 1)
         replace_dir(learner.call("save"), folder)
         with keep_rng():  # looking at the learner must not change what it draws next
             model = load_ppo(folder)
@@ -303,6 +400,8 @@ def run(ctx: "JobContext", spec: RewardPrimitiveSpec) -> dict[str, Any]:
             "return": float(np.mean([e["return"] for e in val])),
             "episode_length": float(np.mean([len(e["actions"]) for e in val])),
         }
+        if spec.candidates > 1:
+            row["candidate"] = c
         # A person watching the rounds stops once the validation episodes succeed often enough.
         reached = spec.stop_at is not None and row["success"] >= spec.stop_at
         if info is not None and (pairs or rules) and r < rounds - 1 and not reached:
@@ -321,52 +420,22 @@ def run(ctx: "JobContext", spec: RewardPrimitiveSpec) -> dict[str, Any]:
             if rules:
                 made = rule_pairs(demonstrated_segments(ctx.ws), segs, rules, rng)
                 row["rule_comparisons"] = store_pairs(ctx.ws, made, "rule", RULE)
-            info = train_reward_model(ctx.ws, name, replace(rcfg, seed=rcfg.seed + r + 1))
+            info = train_reward_model(ctx.ws, name, replace(rcfg, seed=rcfg.seed + c * rounds + r + 1))
             with keep_rng():
                 disc = load_reward_model(ctx.ws, name, info.version)
             learner.call("swap_reward", *_shipped(ctx.ws, info))
             row["next_reward_accuracy"] = info.metrics["accuracy"]
         state["rounds"].append(row)
-        state["done"] = r + 1
+        state["done"] = rounds if reached else r + 1  # a candidate that got there is finished
         state["reward_version"] = info.version if info else None
-        state_path.write_text(json.dumps(state, indent=2))
-        ctx.progress(steps, total, force=True, **{k: v for k, v in row.items() if v is not None})
+        (ctx.dir / "rounds.json").write_text(json.dumps(state, indent=2))
+        metrics = {k: v for k, v in row.items() if v is not None}
+        ctx.progress(c * total + steps, grand_total, force=True, **metrics)
         if reached:
             break
     learner.call("close")
     learner.close()
-    if ctx.cancel_requested:
-        return {"steps": steps, "rounds": state["rounds"]}
-    best = max(state["rounds"], key=lambda x: (x["success"], x["return"]))
-    with keep_rng():
-        kept = load_ppo(ctx.dir / f"round-{best['round']}")
-    seconds = time.monotonic() - t0 + spec.seconds_before
-    prim = register_primitive(
-        ctx.ws,
-        kept,
-        name=spec.primitive,
-        kind="true-reward" if spec.true_reward else "reward",
-        goal=None,
-        disc_id=None,
-        job_id=ctx.job.id,
-        config={
-            "ppo": cfg.to_json(),
-            "steps": steps,
-            "planned_steps": total,
-            "reward": name if info else "env",
-            "reward_version": best["reward_version"],
-            "rounds": state["rounds"],
-            "kept_round": best["round"],
-        },
-        steps=int(best["steps"]),
-        seconds=seconds,
-    )
-    return {
-        "primitive": prim.name,
-        "steps": prim.steps,
-        "rounds": state["rounds"],
-        "kept_round": best["round"],
-    }
+    return info, disc
 
 
 KIND = JobKind("preference", RewardPrimitiveSpec, run)
