@@ -1,7 +1,7 @@
 """One `land` experiment: a reward model from a workspace's comparisons, PPO on it in rounds.
 
     python bench/exp_land.py --base WS --out DIR [--steps 1000000] [--rounds 5]
-        [--judge-pairs 200] [--sources demo,judge] [--true-reward]
+        [--judge-pairs 200] [--sources demo,judge] [--true-reward] [--candidates K [--enough F]]
 
 WS holds demonstrations (e.g. 8 from `primer demo --scripted lunarlander:land`).
 Prints each round (reward-model accuracy, validation landing rate) and the kept
@@ -49,6 +49,8 @@ def main() -> None:
     ap.add_argument("--demo-starts", type=float, default=0.0, help="fraction of demonstration starts")
     ap.add_argument("--query", default="random", choices=("random", "disagreement"))
     ap.add_argument("--stochastic", action="store_true", help="also report sampled actions")
+    ap.add_argument("--candidates", type=int, default=1, help="learners at most, one after another")
+    ap.add_argument("--enough", type=float, default=0.9, help="validation success: no further learner")
     args = ap.parse_args()
     ws = copy_demonstrated(args.base, args.out)
     cfg = replace(
@@ -114,6 +116,8 @@ def main() -> None:
         query=args.query,
         reward_config=rcfg,
         ppo=cfg,
+        candidates=args.candidates,
+        enough=args.enough,
     )
     job = wait_job(ws, enqueue(ws, spec, "land").id)
     if job.state != "done":
@@ -125,6 +129,7 @@ def main() -> None:
         json.dumps(
             {
                 "kept_round": job.result["kept_round"],
+                "kept_candidate": job.result.get("kept_candidate", 0),
                 "success": report["success"],
                 "return": report["return"],
                 "episode_length": report["episode_length"],
