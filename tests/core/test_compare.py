@@ -58,14 +58,17 @@ def test_every_method_writes_its_row_and_a_stopped_run_resumes(
     assert rows["dagger-time"]["feedback"]["expert_decisions"] == int(
         rest // SECONDS_EACH["expert_decisions"]
     )
-    assert (
-        rows["ppo-true"]["feedback"]["judged_pairs"] == 0 and rows["ppo-true"]["ppo_steps"] == TINY.land_steps
-    )
+    # PPO on the env's reward trains learners by primer's rule (another while none reaches
+    # `enough` on validation), every learner's steps counted; tiny ones never get there.
+    learners = len(rows["ppo-true"]["curve"]) // TINY.land_rounds
+    assert rows["ppo-true"]["feedback"]["judged_pairs"] == 0 and learners == TINY.task_candidates
+    assert rows["ppo-true"]["ppo_steps"] == learners * TINY.land_steps
     for r in rows.values():
         assert (
             0 <= r["success"] <= 1 and 0 <= r["success_sampled"] <= 1 and r["episodes"] == TINY.eval_episodes
         )
-    assert len(rows["primer"]["curve"]) == TINY.land_rounds
+    curve = rows["primer"]["curve"]
+    assert len(curve) % TINY.land_rounds == 0 and [x for x, _ in curve] == sorted(x for x, _ in curve)
     saved = json.loads((root / "results.json").read_text())
     assert set(saved["summary"]) == set(METHODS)
     md = (root / "results.md").read_text()
