@@ -1,6 +1,7 @@
 """Jobs on the Ray backend: a cluster started in this process with 2 CPUs, which the jobs'
 processes join. The same seeds give the same models as the local backend, bit for bit."""
 
+import json
 import os
 import signal
 from collections.abc import Iterator
@@ -143,8 +144,8 @@ def test_a_discriminator_on_ray_equals_the_local_one(trained: Workspace, cluster
 def test_a_reward_primitive_on_ray_equals_the_local_one(
     demo_ws_path: Path, tmp_path: Path, cluster: str
 ) -> None:
-    """Rounds with judged pairs and refits between them: the learner lives in a Ray actor and
-    draws what it would draw in the job's own process."""
+    """Rounds with judged pairs and refits between them, and a second learner after them: each
+    learner lives in a Ray actor and draws what it would draw in the job's own process."""
     import shutil
 
     from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec
@@ -168,6 +169,8 @@ def test_a_reward_primitive_on_ray_equals_the_local_one(
         reward_config=RewardConfig(epochs=5),
         ppo=PREF,
         bc_init=True,
+        candidates=2,
+        enough=1.0,  # a tiny learner never lands every validation episode: both learners train
     )
     results = []
     for root, remote in ((demo_ws_path, False), (other, True)):
@@ -177,7 +180,11 @@ def test_a_reward_primitive_on_ray_equals_the_local_one(
             job = wait_job(ws, start(ws, spec).id)
             assert job.state == "done" and job.backend == ("ray" if remote else "local"), job.error
             results.append((job.result["rounds"], weights(ws, "models/primitives/land")))
+            events = (root / job.log_path).parent / "events.jsonl"
+            steps = [json.loads(line)["step"] for line in events.open()]
+            assert max(steps) == 2 * 512  # the second learner's progress goes on from the first's
     (rounds_a, w_a), (rounds_b, w_b) = results
+    assert [r["candidate"] for r in rounds_a] == [0, 0, 1, 1]
     assert rounds_a == rounds_b
     assert same(w_a, w_b)
 
