@@ -106,3 +106,17 @@ async def test_quit_from_label_returns_to_episodes(make_app: MakeApp) -> None:
         assert type(app.screen).__name__ == "EpisodesScreen"
         await pilot.press("q")
     assert app.return_code == 0
+
+
+async def test_frames_arriving_while_the_screen_is_taken_down_are_dropped(make_app: MakeApp) -> None:
+    """A worker's frames can land after a quick `q` has begun to take the views apart."""
+    app = make_app(screen="label", goal="stable", episode=1)
+    async with app.run_test(size=(80, 24)) as pilot:
+        screen = app.screen
+        assert isinstance(screen, LabelScreen)
+        await screen.query_one("#main-frame", FrameView).query_one(".frame-image").remove()
+        screen._frames_ready(screen.episode_id)  # must neither raise nor crash the app
+        await pilot.press("q")
+        assert type(app.screen).__name__ == "EpisodesScreen"
+        await pilot.press("q")
+    assert app.return_code == 0

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
+from textual.css.query import NoMatches
 from textual.events import Key
 from textual.widgets import Footer, Static
 from textual.worker import get_current_worker
@@ -217,6 +218,14 @@ class LabelScreen(PrimerScreen[None]):
 
     def show_frames(self) -> None:
         """Put cached frames on screen now; render the missing ones in a worker."""
+        try:
+            self._show_frames()
+        except NoMatches:
+            # Frames rendered in a worker can arrive while the screen is being taken down (a
+            # quick `q`): its views have lost their parts, and there is nothing to show them in.
+            return
+
+    def _show_frames(self) -> None:
         assert self.info is not None
         missing_main: list[int] = []
         missing_thumbs: list[int] = []
