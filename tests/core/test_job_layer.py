@@ -45,6 +45,8 @@ SPECS = [
         ppo=PPOConfig(net_arch=(32,), absorbing=True),
         teacher={"mistake": 0.1},
         stop_at=0.9,
+        candidates=2,
+        enough=0.8,
     ),
     RewardPrimitiveSpec(primitive="env", steps=10, true_reward=True),
 ]

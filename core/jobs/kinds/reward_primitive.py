@@ -105,12 +105,11 @@ class RewardPrimitiveSpec(JobSpec):
     """Stop after a round whose validation success reaches this fraction (None: never)."""
     candidates: int = 1
     """Learners trained one after another, from PPO seeds `seed`, `seed + 1`, ..., until one
-    has a round whose validation success reaches `enough`; the best round of all is kept."""
+    has a round whose validation success reaches `enough`; the best round of all is kept. Only
+    the first is judged: the later ones train on the reward its feedback left, and cost no more
+    of the person's time."""
     enough: float = 0.9
     """Validation success after which no further candidate is trained."""
-    judge_candidates: bool = False
-    """Whether candidates after the first are judged between their rounds too (else they train
-    on the reward model the first one's feedback left, and cost no more of the person's time)."""
     seconds_before: float = 0.0
     """Training time spent before this job (added to the primitive's)."""
     cpus: int = 1
@@ -124,8 +123,10 @@ class RewardPrimitiveSpec(JobSpec):
             raise PrimerError("feedback and validation episodes, segment steps and cpus must be at least 1")
         if self.stop_at is not None and not 0.0 <= self.stop_at <= 1.0:
             raise PrimerError(f"stop_at is a success rate in [0, 1], not {self.stop_at}")
-        if self.candidates < 1 or not 0.0 <= self.enough <= 1.0:
-            raise PrimerError(f"candidates must be at least 1 and enough a rate in [0, 1], not {self.enough}")
+        if self.candidates < 1:
+            raise PrimerError(f"a reward job trains at least one learner, not {self.candidates}")
+        if not 0.0 <= self.enough <= 1.0:
+            raise PrimerError(f"enough is a validation success rate in [0, 1], not {self.enough}")
         if not self.true_reward and not self.reward:
             raise PrimerError("a reward primitive needs a reward model (or the env's own reward)")
 
@@ -258,6 +259,14 @@ def _shipped(ws: Workspace, info: RewardModelInfo) -> tuple[RewardModelInfo, dic
     return info, pack_dir(ws.path(info.path))
 
 
+ROUNDS_FILE = "rounds.json"
+"""The job's progress through its learners and rounds, rewritten after each round."""
+
+
+def _save_state(ctx: "JobContext", state: dict[str, Any]) -> None:
+    (ctx.dir / ROUNDS_FILE).write_text(json.dumps(state, indent=2))
+
+
 def _round_folder(candidate: int, r: int) -> str:
     # Candidate 0 keeps the plain names, so a one-candidate job looks as before.
     return f"round-{r}" if candidate == 0 else f"candidate-{candidate}-round-{r}"
@@ -268,7 +277,7 @@ def run(ctx: "JobContext", spec: RewardPrimitiveSpec) -> dict[str, Any]:
     teacher = make_teacher(ctx.ws, spec.teacher)
     info = None if spec.true_reward else get_reward_model_info(ctx.ws, name, spec.reward_version)
     starts = demonstration_starts(ctx.ws) if cfg.demo_starts else None
-    state_path = ctx.dir / "rounds.json"
+    state_path = ctx.dir / ROUNDS_FILE
     state: dict[str, Any] = {
         "done": 0,
         "candidate": 0,
@@ -300,7 +309,7 @@ def run(ctx: "JobContext", spec: RewardPrimitiveSpec) -> dict[str, Any]:
         # model as the feedback so far has made it.
         state.update(candidate=c + 1, done=0)
         if c + 1 < spec.candidates:
-            state_path.write_text(json.dumps(state, indent=2))
+            _save_state(ctx, state)
     spent = sum(int(row["steps"]) for row in _last_rounds(state["rounds"]))
     if ctx.cancel_requested:
         return {"steps": spent, "rounds": state["rounds"]}
@@ -364,7 +373,7 @@ def _train_candidate(
     its rows. Returns the reward model as the rounds left it."""
     total, rounds, rcfg, name = spec.steps, spec.rounds, spec.reward_config, spec.reward
     cfg = replace(spec.ppo, seed=spec.ppo.seed + c)
-    pairs, rules = (spec.judge_pairs, spec.rule_pairs) if c == 0 or spec.judge_candidates else (0, 0)
+    pairs, rules = (spec.judge_pairs, spec.rule_pairs) if c == 0 else (0, 0)
     resume = bc = None
     if state["done"]:
         resume = pack_dir(ctx.dir / _round_folder(c, state["done"]))
@@ -428,7 +437,7 @@ def _train_candidate(
         state["rounds"].append(row)
         state["done"] = rounds if reached else r + 1  # a candidate that got there is finished
         state["reward_version"] = info.version if info else None
-        (ctx.dir / "rounds.json").write_text(json.dumps(state, indent=2))
+        _save_state(ctx, state)
         metrics = {k: v for k, v in row.items() if v is not None}
         ctx.progress(c * total + steps, grand_total, force=True, **metrics)
         if reached:
