@@ -20,7 +20,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from core.casestudy import find_study, run_casestudy
+from core.casestudy import find_study, parse_settings, run_casestudy
+from core.errors import PrimerError
 from core.ppo import PPOConfig
 from core.workspace import Workspace
 
@@ -45,13 +46,10 @@ def main() -> int:
     )
     a = p.parse_args()
     study = find_study(a.study)
-    cfg = study.config(seed=a.seed)
-    numbers = {k: type(v) for k, v in vars(cfg).items() if type(v) in (int, float)}
-    for item in a.set:
-        key, _, value = item.partition("=")
-        if key not in numbers:
-            p.error(f"--set takes one of {', '.join(sorted(numbers))}, not {key!r}")
-        cfg = replace(cfg, **{key: numbers[key](value)})
+    try:
+        cfg = study.config(**parse_settings(a.set), seed=a.seed)
+    except PrimerError as exc:
+        p.error(str(exc))
     ppo_fields = set(PPOConfig().to_json())
     for item in a.ppo:
         key, _, value = item.partition("=")

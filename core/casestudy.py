@@ -156,6 +156,38 @@ class Study:
         return out
 
 
+def parse_settings(items: list[str]) -> dict[str, int | float]:
+    """`FIELD=VALUE` items (`--set land_steps=1000000`) as overrides of the case study's number
+    settings (the seed has its own option); a field that is not one, or a value out of its
+    range, is refused."""
+    numbers = {
+        f.name: int if f.type in (int, "int") else float
+        for f in fields(CaseStudyConfig)
+        if f.type in (int, float, "int", "float") and f.name != "seed"
+    }
+    chances = {"enough", "mistake", "label_noise"}
+    out: dict[str, int | float] = {}
+    for item in items:
+        key, eq, text = item.partition("=")
+        key = key.strip()
+        if not eq or key not in numbers:
+            raise PrimerError(
+                f"--set takes FIELD=VALUE with FIELD one of {', '.join(sorted(numbers))}; got {item!r}"
+            )
+        kind = numbers[key]
+        try:
+            value = kind(text)
+        except ValueError:
+            what = "a whole number" if kind is int else "a number"
+            raise PrimerError(f"--set {key} takes {what}, not {text!r}") from None
+        low = 0 if key in chances or key == "judge_pairs" else 1
+        if not (low <= value <= 1 if key in chances else value >= low):
+            span = "in [0, 1]" if key in chances else f"of {low} or more"
+            raise PrimerError(f"--set {key} takes a number {span}, not {text!r}")
+        out[key] = value
+    return out
+
+
 def find_study(name: str) -> Study:
     """The case study of that name, from the env kits."""
     from core.envkits import known_kits

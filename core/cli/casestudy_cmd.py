@@ -34,16 +34,28 @@ class PhaseProgress:
             self.bar = None
 
 
+def add_set_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="a budget other than the study's own, e.g. --set land_steps=1000000 (repeatable; a "
+        "wrong field lists them)",
+    )
+
+
 def cmd_casestudy(args: argparse.Namespace) -> int:
-    from core.casestudy import find_study, run_casestudy
+    from core.casestudy import find_study, parse_settings, run_casestudy
 
     study = find_study(args.study)
+    cfg = study.config(**parse_settings(args.set), seed=args.seed)
     root = resolve_workspace(args.workspace)
     ws = Workspace.open(root) if Workspace.exists(root) else Workspace.create(root, study.env_id)
     bar = PhaseProgress(False if args.json else None)
     try:
         with ws:
-            report = run_casestudy(ws, study.config(seed=args.seed), bar, study, slots=args.slots or 2)
+            report = run_casestudy(ws, cfg, bar, study, slots=args.slots or 2)
     finally:
         bar.close()
     if args.json:
@@ -71,6 +83,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument(
         "study", metavar="NAME", help="the case study (its env kit's name; a wrong one lists them)"
     )
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the whole run (default 0)")
+    add_set_option(p)
     add_job_options(p, default_slots=2)
     p.set_defaults(func=cmd_casestudy)

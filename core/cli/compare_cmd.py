@@ -4,7 +4,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from core.cli.casestudy_cmd import PhaseProgress
+from core.cli.casestudy_cmd import PhaseProgress, add_set_option
 from core.cli.config_cmd import add_job_options
 from core.cli.output import emit_json
 from core.errors import PrimerError
@@ -18,7 +18,7 @@ def _seeds(text: str) -> tuple[int, ...]:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from core.casestudy import find_study
+    from core.casestudy import find_study, parse_settings
     from core.compare.run import run_compare
     from core.compare.spec import DEFAULT_METHODS, CompareConfig
 
@@ -27,7 +27,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     )
     if not 0.0 <= args.mistake <= 1.0:
         raise PrimerError(f"--mistake is a probability in [0, 1], not {args.mistake}")
-    settings = find_study(args.study).config(mistake=args.mistake)  # a clear error before anything is made
+    overrides = parse_settings(args.set) | {"mistake": args.mistake}
+    settings = find_study(args.study).config(**overrides)  # a clear error before anything is made
     cfg = CompareConfig(seeds=_seeds(args.seeds), methods=methods, casestudy=settings, study=args.study)
     bar = PhaseProgress(False if args.json else None)
     try:
@@ -73,7 +74,8 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         "--methods",
         default=None,
         help="comma-separated methods: primer, drlhp, drlhp-active, dagger, dagger-4x, bc, ppo-true "
-        "(the default: budgets matched by counts), drlhp-time, dagger-time (matched by person-time)",
+        "(the default: budgets matched by counts), drlhp-time, dagger-time (matched by person-time), "
+        "ppo-true-steps (PPO on the env's reward with all of primer's PPO steps)",
     )
     p.add_argument(
         "--mistake",
@@ -82,6 +84,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         metavar="P",
         help="chance that the scripted demonstrator, judge and DAgger's expert answer wrongly (default 0)",
     )
+    add_set_option(p)
     p.add_argument(
         "--seeds-at-once",
         type=int,

@@ -148,36 +148,45 @@ def run_bc(unit: Unit) -> Row:
         )
 
 
-def run_ppo_true(unit: Unit) -> Row:
+def run_ppo_true(unit: Unit, matched: bool = False) -> Row:
+    """PPO from scratch on the env's own reward: with the task's budget and round rule, or
+    (`matched`) with every PPO step primer spent on that seed, goal primitives' included, in one
+    learner, so both have spent the same steps when they are evaluated."""
     from core.jobs.kinds.reward_primitive import submit_true_reward_primitive
 
     t0 = time.monotonic()
     cs = unit.casestudy
-    with fresh(unit.workspace("ppo-true"), unit.study.env_id) as ws:
-        if "ppo-true" not in {p.name for p in list_primitives(ws)}:
+    method = "ppo-true-steps" if matched else "ppo-true"
+    if matched:
+        assert unit.primer is not None
+        steps, candidates = unit.primer.ppo_steps, 1
+    else:
+        steps, candidates = cs.land_steps, cs.task_candidates
+    with fresh(unit.workspace(method), unit.study.env_id) as ws:
+        if method not in {p.name for p in list_primitives(ws)}:
             job = ensure_job(
                 ws,
-                "ppo-true",
+                method,
                 "preference",
                 lambda: submit_true_reward_primitive(
                     ws,
-                    "ppo-true",
-                    cs.land_steps,
+                    method,
+                    steps,
                     rounds=cs.land_rounds,
                     cfg=unit.ppo(demo_starts=0.0),
                     validation_episodes=cs.validation_episodes,
-                    candidates=cs.task_candidates,
+                    candidates=candidates,
                     enough=cs.enough,
                 ),
             )
-            wait_done(ws, job, f"seed {unit.seed} ppo-true", unit.progress)
-        prim = get_primitive(ws, "ppo-true")
+            wait_done(ws, job, f"seed {unit.seed} {method}", unit.progress)
+        prim = get_primitive(ws, method)
         feedback = Feedback(validation_episodes=len(prim.config["rounds"]) * cs.validation_episodes)
         return success_row(
             ws,
             unit,
-            "ppo-true",
-            "ppo-true",
+            method,
+            method,
             feedback,
             int(prim.config["steps"]),
             t0,
@@ -322,4 +331,5 @@ RUNNERS: dict[str, Callable[[Unit], Row]] = {
     "dagger-time": lambda u: run_dagger(u, 1, by_time=True),
     "bc": run_bc,
     "ppo-true": run_ppo_true,
+    "ppo-true-steps": lambda u: run_ppo_true(u, matched=True),
 }

@@ -11,7 +11,18 @@ from .spec import METHODS, Row
 COLOURS = dict(
     zip(
         METHODS,
-        ["#1f77b4", "#d62728", "#ff7f0e", "#e377c2", "#2ca02c", "#98df8a", "#17becf", "#9467bd", "#7f7f7f"],
+        [
+            "#1f77b4",
+            "#d62728",
+            "#ff7f0e",
+            "#e377c2",
+            "#2ca02c",
+            "#98df8a",
+            "#17becf",
+            "#9467bd",
+            "#7f7f7f",
+            "#bcbd22",
+        ],
         strict=True,
     )
 )

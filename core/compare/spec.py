@@ -19,20 +19,32 @@ METHODS = (
     "dagger-time",
     "bc",
     "ppo-true",
+    "ppo-true-steps",
 )
 """primer: the case study. drlhp: PPO from scratch on a reward learned from a judge's answers on
 random pairs of the learner's own segments, with primer's comparison budget; drlhp-active: the
 same with the pairs the reward ensemble disagrees on most. dagger: the scripted demonstrator
 chooses a primitive at states the learner visits and the learner clones it, with as many
 decisions as primer's demonstrations made (dagger-4x: four times as many). bc: cloning primer's
-demonstrations. ppo-true: PPO on the env's own reward with land's budget, no feedback.
+demonstrations. ppo-true: PPO on the env's own reward with land's budget, no feedback;
+ppo-true-steps: the same with every PPO step primer spent on that seed (its goal primitives'
+too) in one learner.
 drlhp-time and dagger-time: drlhp and dagger given primer's person-time instead of its counts
 (`SECONDS_EACH`)."""
 
 DEFAULT_METHODS = ("primer", "drlhp", "drlhp-active", "dagger", "dagger-4x", "bc", "ppo-true")
 """What `primer compare` runs unless told: the budgets matched by counts."""
 
-NEEDS_PRIMER = {"drlhp", "drlhp-active", "drlhp-time", "dagger", "dagger-4x", "dagger-time", "bc"}
+NEEDS_PRIMER = {
+    "drlhp",
+    "drlhp-active",
+    "drlhp-time",
+    "dagger",
+    "dagger-4x",
+    "dagger-time",
+    "bc",
+    "ppo-true-steps",
+}
 """Methods whose budget (or data) comes from primer's run on the same seed."""
 
 

@@ -9,6 +9,7 @@ import pytest
 from core.casestudy import find_study
 from core.casestudy import run_casestudy as run_any
 from core.demos import list_demos
+from core.errors import PrimerError
 from core.jobs import list_jobs
 from core.primitives import list_primitives
 from core.workspace import Workspace
@@ -99,3 +100,23 @@ def test_the_doorkey_case_study_runs_every_phase(tmp_path: Path) -> None:
     )
     assert report["comparisons"]["judge"] == TINY.judge_pairs
     assert report["reach"]["success"]["name"] == "goal reached"
+
+
+def test_settings_given_on_the_command_line_override_the_studys_own() -> None:
+    from core.casestudy import parse_settings
+
+    study = find_study("doorkey")
+    cfg = study.config(**parse_settings(["land_steps=1_000_000", "enough=0.8", "judge_pairs=0"]))
+    assert (cfg.land_steps, cfg.enough, cfg.judge_pairs) == (1_000_000, 0.8, 0)
+    assert cfg.labels == study.settings["labels"]  # the rest stay the study's
+    for bad, message in [
+        ("steps=5", "FIELD one of"),
+        ("land_steps", "FIELD one of"),
+        ("seed=3", "FIELD one of"),  # the seed has its own option
+        ("land_steps=1.5", "whole number"),
+        ("land_rounds=0", "1 or more"),
+        ("enough=1.5", r"in \[0, 1\]"),
+        ("mistake=nan", r"in \[0, 1\]"),
+    ]:
+        with pytest.raises(PrimerError, match=message):
+            parse_settings([bad])

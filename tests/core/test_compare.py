@@ -63,6 +63,10 @@ def test_every_method_writes_its_row_and_a_stopped_run_resumes(
     learners = len(rows["ppo-true"]["curve"]) // TINY.land_rounds
     assert rows["ppo-true"]["feedback"]["judged_pairs"] == 0 and learners == TINY.task_candidates
     assert rows["ppo-true"]["ppo_steps"] == learners * TINY.land_steps
+    # Matched by PPO steps: one learner with every step primer spent, goal primitives' too.
+    matched = rows["ppo-true-steps"]
+    assert len(matched["curve"]) == TINY.land_rounds and matched["feedback"]["judged_pairs"] == 0
+    assert matched["ppo_steps"] == rows["primer"]["ppo_steps"] > TINY.land_steps
     for r in rows.values():
         assert (
             0 <= r["success"] <= 1 and 0 <= r["success_sampled"] <= 1 and r["episodes"] == TINY.eval_episodes
@@ -99,8 +103,11 @@ def test_the_cli_refuses_bad_input_with_one_line(tmp_path: Path, capsys: pytest.
 
     assert main(["compare", "lunarlander", "-w", str(tmp_path / "x"), "--seeds", "a,b"]) == 2
     assert main(["compare", "lunarlander", "-w", str(tmp_path / "x"), "--methods", "primer,magic"]) == 2
+    assert main(["compare", "lunarlander", "-w", str(tmp_path / "x"), "--set", "land_steps=-5"]) == 2
+    assert main(["casestudy", "lunarlander", "-w", str(tmp_path / "y"), "--set", "steps=5"]) == 2
+    assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 2 and all(line.startswith("primer: error:") for line in err)
+    assert len(err) == 4 and all(line.startswith("primer: error:") for line in err)
 
 
 def _rows(out: dict) -> list[dict]:
