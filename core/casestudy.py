@@ -12,9 +12,10 @@ interrupted run picks up where it stopped (a training job that died is resumed
 from its checkpoint). Two jobs run at a time.
 """
 
+import json
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
 from core.autolabel import candidates, label_auto, label_suggested
@@ -484,8 +485,42 @@ def run_casestudy(
         raise PrimerError(f"the {study.name} case study needs a {study.env_id} workspace, not {ws.env_id}")
     from core.jobs.ray_backend import one_cluster
 
+    check_settings(ws, cfg, study)
     with overridden(slots=slots), one_cluster(job_settings(ws)):
         return _run(ws, cfg, progress, study)
+
+
+def check_settings(ws: Workspace, cfg: CaseStudyConfig, study: Study) -> None:
+    """A workspace holds one case study run: its name and settings are stored when it starts and
+    must match when it resumes, as a resume at other budgets would mix two runs' models."""
+    mine = {"study": study.name, "settings": json.loads(json.dumps(asdict(cfg)))}
+    rows = ws.query("SELECT value FROM meta WHERE key = 'casestudy'")
+    if not rows:
+        with ws.transaction() as conn:
+            conn.execute("INSERT INTO meta VALUES ('casestudy', ?)", (json.dumps(mine),))
+        return
+    try:
+        theirs = json.loads(rows[0]["value"])
+        their_settings = dict(theirs["settings"])
+        their_study = str(theirs["study"])
+    except (ValueError, TypeError, KeyError):
+        raise PrimerError(f"{ws.root}: the stored case study settings are damaged") from None
+    if their_study != study.name:
+        raise PrimerError(
+            f"{ws.root} holds the {their_study} case study, not {study.name}; use another folder"
+        )
+    # Settings added since the run started are not compared: it ran before they existed.
+    changed = [
+        k
+        for k in sorted(their_settings.keys() & mine["settings"].keys())
+        if their_settings[k] != mine["settings"][k]
+    ]
+    if changed:
+        what = ", ".join(f"{k} {their_settings[k]} now {mine['settings'][k]}" for k in changed)
+        raise PrimerError(
+            f"{ws.root} holds a {study.name} case study run at other settings ({what}); "
+            "resume it with its own or use another folder"
+        )
 
 
 def _run(ws: Workspace, cfg: CaseStudyConfig, progress: Progress, study: Study) -> dict[str, Any]:

@@ -120,3 +120,25 @@ def test_settings_given_on_the_command_line_override_the_studys_own() -> None:
     ]:
         with pytest.raises(PrimerError, match=message):
             parse_settings([bad])
+
+
+def test_a_workspace_resumes_only_the_case_study_it_holds(
+    tmp_path: Path, finished_casestudy: FinishedStudy
+) -> None:
+    from dataclasses import replace
+
+    root = finished_casestudy.copy_to(tmp_path / "cs")
+    with Workspace.open(root) as ws:
+        before = fingerprint(ws, finished_casestudy.report)
+        with pytest.raises(
+            PrimerError, match=r"other settings \(land_rounds 2 now 3, land_steps 512 now 1024\)"
+        ):
+            run_casestudy(ws, replace(TINY, land_steps=1024, land_rounds=3), lambda *a: None)
+        with pytest.raises(PrimerError, match=r"other settings \(seed 0 now 1\)"):
+            run_casestudy(ws, replace(TINY, seed=1), lambda *a: None)
+    with Workspace.open(root) as ws:
+        assert fingerprint(ws, finished_casestudy.report) == before  # nothing was touched
+        with ws.transaction() as conn:
+            conn.execute("UPDATE meta SET value = 'not json' WHERE key = 'casestudy'")
+        with pytest.raises(PrimerError, match="settings are damaged"):
+            run_casestudy(ws, TINY, lambda *a: None)
