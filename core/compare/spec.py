@@ -35,16 +35,7 @@ drlhp-time and dagger-time: drlhp and dagger given primer's person-time instead 
 DEFAULT_METHODS = ("primer", "drlhp", "drlhp-active", "dagger", "dagger-4x", "bc", "ppo-true")
 """What `primer compare` runs unless told: the budgets matched by counts."""
 
-NEEDS_PRIMER = {
-    "drlhp",
-    "drlhp-active",
-    "drlhp-time",
-    "dagger",
-    "dagger-4x",
-    "dagger-time",
-    "bc",
-    "ppo-true-steps",
-}
+NEEDS_PRIMER = set(METHODS) - {"primer", "ppo-true"}
 """Methods whose budget (or data) comes from primer's run on the same seed."""
 
 
