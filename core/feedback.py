@@ -89,7 +89,8 @@ class Teacher:
 
 class LookAhead:
     """A plan's controller flown from a segment's end to its episode's end: its return, plus the
-    plan's bonus if that end is a success (the scripted demonstrator's depth-1 estimate)."""
+    plan's bonus if that end is a success (the scripted demonstrator's depth-1 estimate); or,
+    where the plan looks ahead by steps, the bonus over one plus the steps it took to succeed."""
 
     def __init__(self, ws: Workspace, plan_name: str) -> None:
         from core.envkits import kit_for
@@ -104,14 +105,19 @@ class LookAhead:
         self.kit = kit_for(ws.env_id)
         self.controller = self.kit.controllers()[plan.controller]
         self.bonus = plan.success_bonus
+        self.by_steps = plan.look_ahead == "steps"
         self.pool = EnvPool(ws.env_id, ws.env_kwargs)
 
     def __call__(self, seg: Segment) -> float:
-        from core.scripted_demo import fly_to_end
+        from core.scripted_demo import fly_to_end, steps_to_success
 
         env, obs = self.pool.take(seg.seed, seg.end_prefix)
         try:
-            return fly_to_end(env, obs, self.controller, self.kit, self.bonus)
+            if not self.by_steps:
+                return fly_to_end(env, obs, self.controller, self.kit, self.bonus)
+            # Fewer steps to go is worth more, always less than the bonus a success is paid.
+            steps = steps_to_success(env, obs, self.controller, self.kit)
+            return 0.0 if steps is None else self.bonus / (1 + steps)
         finally:
             env.close()
 

@@ -38,6 +38,15 @@ class Plan:
     success_bonus: float
     depth: int
     description: str
+    look_ahead: str = "return"
+    """How the judge values what is still to come from a segment's end: "return", the plan's
+    controller's return flown from there (plus the bonus for a success); "steps", how few steps
+    the controller still needs to a success, as a person sees how far a clip ends from done
+    without knowing how long its episode has run (an env that pays less the later it is
+    reached, like MiniGrid's, makes the return depend on that)."""
+
+
+LOOK_AHEADS = ("return", "steps")
 
 
 def load_plan(name: str) -> Plan:
@@ -69,6 +78,9 @@ def load_plan(name: str) -> Plan:
     # `landing_bonus` is the key's older name.
     bonus = spec.get("success_bonus", spec.get("landing_bonus", 0.0))
     depth, about = spec.get("depth", 1), spec.get("description", "")
+    look = spec.get("look_ahead", "return")
+    if look not in LOOK_AHEADS:
+        raise PrimerError(f"plan {name!r}: look_ahead is one of {', '.join(LOOK_AHEADS)}, not {look!r}")
     if (
         isinstance(bonus, bool)
         or not isinstance(bonus, int | float)
@@ -86,6 +98,7 @@ def load_plan(name: str) -> Plan:
         success_bonus=float(bonus),
         depth=depth,
         description=about,
+        look_ahead=str(look),
     )
 
 
@@ -97,6 +110,16 @@ def fly_to_end(env: Any, obs: Any, controller: Controller, kit: EnvKit, bonus: f
         total += float(r)
         if term or trunc:
             return total + (bonus if kit.success(env, obs, float(r), bool(term), info) else 0.0)
+
+
+def steps_to_success(env: Any, obs: Any, controller: Controller, kit: EnvKit) -> int | None:
+    """Steps `controller` takes from this state to a success; None if the episode ends without one."""
+    steps = 0
+    while True:
+        obs, r, term, trunc, info = env.step(controller(env, obs))
+        steps += 1
+        if term or trunc:
+            return steps if kit.success(env, obs, float(r), bool(term), info) else None
 
 
 class ScriptedDemonstrator:

@@ -174,11 +174,13 @@ class MiniGridKit(GenericKit):
         reward PPO has not learned from in 1M steps (docs/doorkey.md)."""
         return (
             self.case_study(),
-            self._doorkey("doorkey-8x8", "MiniGrid-DoorKey-8x8-v0", "minigrid-doorkey-8x8", "8x8"),
+            self._doorkey(
+                "doorkey-8x8", "MiniGrid-DoorKey-8x8-v0", "minigrid-doorkey-8x8", "8x8", judge="judge"
+            ),
         )
 
     @staticmethod
-    def _doorkey(name: str, env_id: str, presets: str, grid: str) -> "Study":
+    def _doorkey(name: str, env_id: str, presets: str, grid: str, judge: str = "reach") -> "Study":
         from core.casestudy import Stage, Study
 
         return Study(
@@ -192,7 +194,7 @@ class MiniGridKit(GenericKit):
             about=f"MiniGrid DoorKey {grid}: fetch the key, unlock the door, reach the goal square",
             segment=5,
             repeats=(0, 1, 2),
-            judge_plan=f"{presets}:reach",
+            judge_plan=f"{presets}:{judge}",
             settings=DOORKEY_SETTINGS,
         )
 
