@@ -1,5 +1,6 @@
 """Env kits: found by env id, added by a user without touching core, checked when loaded."""
 
+import json
 import sys
 import types
 from pathlib import Path
@@ -282,3 +283,47 @@ def test_a_primitive_trained_before_its_kit_changed_the_observation_is_refused(
     ):
         load_policy(ws, "p")
     ws.close()
+
+
+def test_a_judge_that_looks_ahead_by_steps_is_blind_to_the_steps_already_taken(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """MiniGrid pays less the later the goal is reached, so the planner's return from a segment's
+    end also counts the steps before it; the 8x8 judge counts only the planner's steps to go."""
+    from core.envkits.minigrid import LEFT, planner
+    from core.feedback import make_teacher
+    from core.previews import Segment
+    from core.workspace import Workspace
+
+    env_id = "MiniGrid-DoorKey-8x8-v0"
+    env = make_env(env_id)
+    obs, _ = env.reset(seed=0)
+    path = []
+    for _ in range(10):
+        path.append(planner(env, obs))
+        obs, *_ = env.step(path[-1])
+
+    def segment(prefix: list[int], actions: list[int]) -> Segment:
+        return Segment(
+            env_id, 0, np.asarray(prefix, np.int64), np.asarray(actions, np.int64), np.zeros((6, 1)),
+            np.zeros(len(actions)), False, False, "learner",
+        )  # fmt: skip
+
+    # Four left turns waste four steps in place; then ten steps of the plan, five in this segment.
+    later_but_closer = segment([LEFT] * 4 + path[:5], path[5:10])
+    earlier = segment([], path[:5])
+    with Workspace.create(tmp_path / "ws", env_id) as ws:
+        by_return = make_teacher(ws, {"plan": "minigrid-doorkey-8x8:reach"})
+        by_steps = make_teacher(ws, {"plan": "minigrid-doorkey-8x8:judge"})
+        assert by_return.value(earlier) > by_return.value(later_but_closer)
+        assert by_steps.value(later_but_closer) > by_steps.value(earlier)
+        # The plan's bonus over one plus the steps to go: below what reaching the goal is paid.
+        assert 0 < by_steps.value(earlier) < 1.0 < by_steps.success_bonus
+    from core import scripted_demo
+
+    bad = tmp_path / "bad.json"
+    plan = {"controller": "minigrid-planner", "look_ahead": "by feel"}
+    bad.write_text(json.dumps({"env_id": env_id, "plans": {"p": plan}}))
+    monkeypatch.setattr(scripted_demo, "preset_file", lambda file: bad)
+    with pytest.raises(PrimerError, match="look_ahead is one of return, steps, not 'by feel'"):
+        scripted_demo.load_plan("bad:p")
