@@ -27,7 +27,10 @@ def cmd_compare(args: argparse.Namespace) -> int:
     )
     if not 0.0 <= args.mistake <= 1.0:
         raise PrimerError(f"--mistake is a probability in [0, 1], not {args.mistake}")
-    overrides = parse_settings(args.set) | {"mistake": args.mistake}
+    overrides = parse_settings(args.set)
+    if "mistake" in overrides:
+        raise PrimerError("the judge's mistake rate is --mistake P, not --set mistake=P")
+    overrides["mistake"] = args.mistake
     settings = find_study(args.study).config(**overrides)  # a clear error before anything is made
     cfg = CompareConfig(seeds=_seeds(args.seeds), methods=methods, casestudy=settings, study=args.study)
     bar = PhaseProgress(False if args.json else None)

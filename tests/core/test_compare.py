@@ -104,10 +104,11 @@ def test_the_cli_refuses_bad_input_with_one_line(tmp_path: Path, capsys: pytest.
     assert main(["compare", "lunarlander", "-w", str(tmp_path / "x"), "--seeds", "a,b"]) == 2
     assert main(["compare", "lunarlander", "-w", str(tmp_path / "x"), "--methods", "primer,magic"]) == 2
     assert main(["compare", "lunarlander", "-w", str(tmp_path / "x"), "--set", "land_steps=-5"]) == 2
+    assert main(["compare", "lunarlander", "-w", str(tmp_path / "x"), "--set", "mistake=0.1"]) == 2
     assert main(["casestudy", "lunarlander", "-w", str(tmp_path / "y"), "--set", "steps=5"]) == 2
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 4 and all(line.startswith("primer: error:") for line in err)
+    assert len(err) == 5 and all(line.startswith("primer: error:") for line in err)
 
 
 def _rows(out: dict) -> list[dict]:
