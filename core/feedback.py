@@ -109,15 +109,15 @@ class LookAhead:
         self.pool = EnvPool(ws.env_id, ws.env_kwargs)
 
     def __call__(self, seg: Segment) -> float:
-        from core.scripted_demo import fly_to_end, steps_to_success
+        from core.scripted_demo import fly
 
         env, obs = self.pool.take(seg.seed, seg.end_prefix)
         try:
+            total, steps, success = fly(env, obs, self.controller, self.kit)
             if not self.by_steps:
-                return fly_to_end(env, obs, self.controller, self.kit, self.bonus)
+                return total + (self.bonus if success else 0.0)
             # Fewer steps to go is worth more, always less than the bonus a success is paid.
-            steps = steps_to_success(env, obs, self.controller, self.kit)
-            return 0.0 if steps is None else self.bonus / (1 + steps)
+            return self.bonus / (1 + steps) if success else 0.0
         finally:
             env.close()
 

@@ -102,24 +102,21 @@ def load_plan(name: str) -> Plan:
     )
 
 
+def fly(env: Any, obs: Any, controller: Controller, kit: EnvKit) -> tuple[float, int, bool]:
+    """`controller` from this state to the episode's end: its return, its steps, and whether the
+    end is a success."""
+    total, steps = 0.0, 0
+    while True:
+        obs, r, term, trunc, info = env.step(controller(env, obs))
+        total, steps = total + float(r), steps + 1
+        if term or trunc:
+            return total, steps, bool(kit.success(env, obs, float(r), bool(term), info))
+
+
 def fly_to_end(env: Any, obs: Any, controller: Controller, kit: EnvKit, bonus: float) -> float:
-    """`controller` from this state to the episode's end: its return, plus `bonus` for a success."""
-    total = 0.0
-    while True:
-        obs, r, term, trunc, info = env.step(controller(env, obs))
-        total += float(r)
-        if term or trunc:
-            return total + (bonus if kit.success(env, obs, float(r), bool(term), info) else 0.0)
-
-
-def steps_to_success(env: Any, obs: Any, controller: Controller, kit: EnvKit) -> int | None:
-    """Steps `controller` takes from this state to a success; None if the episode ends without one."""
-    steps = 0
-    while True:
-        obs, r, term, trunc, info = env.step(controller(env, obs))
-        steps += 1
-        if term or trunc:
-            return steps if kit.success(env, obs, float(r), bool(term), info) else None
+    """`controller`'s return from this state to the episode's end, plus `bonus` for a success."""
+    total, _, success = fly(env, obs, controller, kit)
+    return total + (bonus if success else 0.0)
 
 
 class ScriptedDemonstrator:
