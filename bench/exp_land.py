@@ -86,13 +86,14 @@ def main() -> None:
         # No demonstration comparisons: the first reward model learns from the judge's view of the
         # starting policy (cloned from the demonstrations with --bc-init, else random).
         from core.bc import bc_model, demo_dataset
-        from core.feedback import FEEDBACK_SEED_BASE, judge, learner_segments, store_judged
+        from core.feedback import judge, learner_segments, store_judged
         from core.primitives import PrimitivePolicy
+        from core.seeds import first_feedback_seed
 
         obs, actions, _ = demo_dataset(ws)
         start = bc_model(ws, obs, actions, cfg)
         policy = PrimitivePolicy(start, "start", deterministic=False)
-        segs, _ = learner_segments(ws, policy, args.feedback_episodes, FEEDBACK_SEED_BASE + 999_000, 20)
+        segs, _ = learner_segments(ws, policy, args.feedback_episodes, first_feedback_seed(0), 20)
         import numpy as np
 
         print("judged first:", store_judged(ws, judge(segs, args.judge_pairs, np.random.default_rng(1))))

@@ -24,10 +24,8 @@ import numpy as np
 
 from core.errors import PrimerError
 from core.replay import env_action
+from core.seeds import ORDINARY_SEED_BASE
 from core.workspace import Workspace
-
-ORDINARY_SEED_BASE = 10_000_000
-"""Ordinary training resets draw seeds from here up (apart from every seed range Primer uses)."""
 
 
 @dataclass(frozen=True)

@@ -21,11 +21,12 @@ import numpy as np
 from core.comparisons import insert_comparison, insert_segment, load_segment, segment_arrays
 from core.effort import CHOICES, SECONDS, log_effort
 from core.envs import action_space_of, as_actions
-from core.episodes import get_episode, load_rollout, store_episode
+from core.episodes import get_episode, load_rollout, next_seed, store_episode
 from core.errors import PrimerError
 from core.labels import PERSON
 from core.previews import MenuItem, Previewer, PreviewRunner, Segment, rng_seed_for
 from core.replay import replay_rollout
+from core.seeds import check_data_seeds
 from core.workspace import Workspace, write_npz_atomic
 
 
@@ -124,14 +125,18 @@ class DemoSession:
         if start is not None:
             start_episode, step = start
             info = get_episode(ws, start_episode)
+            if info.is_evaluation:
+                raise PrimerError(
+                    f"episode {start_episode} is an evaluation episode; demonstrate from another"
+                )
             if not 0 <= step < info.length:
                 raise PrimerError(f"step {step} is not a state to continue from in episode {start_episode}")
             ro = load_rollout(ws, start_episode)
             seed, prefix = ro.seed, as_actions(ro.actions[:step], space)
         if seed is None:
-            from core.episodes import next_seed
-
             seed = next_seed(ws)
+        elif start is None:
+            check_data_seeds(seed)
         self.seed = int(seed)
         self.policy_seed = int(policy_seed if policy_seed is not None else (self.seed * 7919 + 13) % 2**31)
         self.actions = prefix

@@ -21,6 +21,7 @@ from core.envs import make_env
 from core.errors import PrimerError
 from core.fileio import check_output
 from core.jsonl import input_file
+from core.seeds import DATA, EVALUATION, check_data_seeds
 from core.workspace import Workspace, read_npz, write_npz_atomic
 
 
@@ -40,6 +41,12 @@ class EpisodeInfo:
     source: str
     policy: str
     created_at: float
+
+    @property
+    def is_evaluation(self) -> bool:
+        """An episode on an evaluation seed (the app's playback of an evaluation): nothing
+        labels, demonstrates or trains on it."""
+        return self.source == EVAL_SOURCE or self.seed not in DATA
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -204,31 +211,50 @@ def rollout_arrays(ro: Rollout) -> dict[str, np.ndarray]:
 
 
 MAX_SEED = 2**32 - 1
+EVAL_SOURCE = "eval"
+"""Source of the evaluation episodes the app plays back and stores: nothing labels or trains on them."""
+
+_TOP_DATA_SEED = "SELECT MAX(seed) FROM episodes WHERE seed >= ? AND seed < ?"
 
 
 def next_seed(ws: Workspace) -> int:
-    row = ws.query("SELECT MAX(seed) AS s FROM episodes WHERE seed <= ?", (MAX_SEED,))
-    top = row[0]["s"]
-    return 0 if top is None or top >= MAX_SEED else int(top) + 1
+    """The data seed after the largest one stored (evaluation episodes stored by the app lie
+    above the data range and are never followed)."""
+    top = ws.query(_TOP_DATA_SEED, (DATA.start, DATA.stop))[0][0]
+    nxt = DATA.start if top is None else int(top) + 1
+    return nxt if nxt < DATA.stop else _lowest_gap(ws, 1)
+
+
+def _lowest_gap(ws: Workspace, n: int, db: Any = None) -> int:
+    """The first of the lowest `n` consecutive data seeds no episode has (read inside the
+    transaction `db` where one is open)."""
+    query = "SELECT DISTINCT seed FROM episodes WHERE seed >= ? AND seed < ? ORDER BY seed"
+    args = (DATA.start, DATA.stop)
+    rows = db.execute(query, args).fetchall() if db is not None else ws.query(query, args)
+    used = [int(r[0]) for r in rows]
+    start = DATA.start
+    for s in used:
+        if s - start >= n:
+            break
+        start = max(start, s + 1)
+    if start + n > DATA.stop:
+        raise PrimerError(
+            f"every data seed ({DATA.start} to {DATA.stop - 1:,}) is used; "
+            "pass --seed S to record with one again"
+        )
+    return start
 
 
 def reserve_seeds(ws: Workspace, n: int) -> int:
-    """The first of `n` consecutive reset seeds no episode has, claimed in one write
+    """The first of `n` consecutive data seeds no episode has, claimed in one write
     transaction so that recordings running side by side never share a seed."""
     with ws.transaction() as db:
         row = db.execute("SELECT value FROM meta WHERE key = 'next_seed'").fetchone()
         claimed = int(row[0]) if row is not None and str(row[0]).isdigit() else 0
-        top = db.execute("SELECT MAX(seed) FROM episodes WHERE seed <= ?", (MAX_SEED,)).fetchone()[0]
-        start = max(claimed, 0 if top is None else int(top) + 1)
-        if start + n - 1 > MAX_SEED:  # past the top: the lowest gap that holds n seeds
-            used = [int(r[0]) for r in db.execute("SELECT DISTINCT seed FROM episodes ORDER BY seed")]
-            start = 0
-            for s in used:
-                if s - start >= n:
-                    break
-                start = max(start, s + 1)
-            if start + n - 1 > MAX_SEED:
-                raise PrimerError("every reset seed is used; pass --seed S to record with one again")
+        top = db.execute(_TOP_DATA_SEED, (DATA.start, DATA.stop)).fetchone()[0]
+        start = max(claimed if claimed < DATA.stop else 0, DATA.start if top is None else int(top) + 1)
+        if start + n > DATA.stop:  # past the top: the lowest gap that holds n seeds
+            start = _lowest_gap(ws, n, db)
         db.execute("INSERT OR REPLACE INTO meta (key, value) VALUES ('next_seed', ?)", (str(start + n),))
     return start
 
@@ -244,8 +270,12 @@ def record(
     """Record `episodes` rollouts with consecutive reset seeds, one transaction each."""
     if episodes < 1:
         raise PrimerError("--episodes must be at least 1")
-    if seed is not None and not 0 <= seed <= MAX_SEED - episodes + 1:
-        raise PrimerError(f"seeds must be from 0 to {MAX_SEED}; {seed}..{seed + episodes - 1} is not")
+    if source == EVAL_SOURCE:
+        # The app's evaluation view stores what it plays back, on evaluation seeds only.
+        if seed is None or seed not in EVALUATION or seed + episodes - 1 not in EVALUATION:
+            raise PrimerError("evaluation episodes are recorded on evaluation seeds only")
+    elif seed is not None:
+        check_data_seeds(seed, episodes)
     start = reserve_seeds(ws, episodes) if seed is None else seed
     if policy is None:
         env = make_env(ws.env_id, ws.env_kwargs)
@@ -342,6 +372,7 @@ def import_episode(ws: Workspace, path: Path) -> EpisodeInfo:
 
     arrays = read_npz(input_file(Path(path)))
     ro = _validated_rollout(ws, arrays, path)
+    check_data_seeds(ro.seed)
     bad = first_mismatch(ws.env_id, ws.env_kwargs, ro)
     if bad is not None:
         raise PrimerError(

@@ -16,10 +16,10 @@ from core.envkits import kit_for
 from core.envs import EnvSource, action_space_of, as_actions, make_env
 from core.errors import PrimerError
 from core.goals import get_goal
-from core.ppo import EVAL_SEED_BASE
 from core.presets import load_preset
 from core.primitives import load_policy
 from core.replay import env_action
+from core.seeds import EVAL_SEED_BASE
 from core.stats import mean_ci, wilson
 from core.workspace import Workspace
 

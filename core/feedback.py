@@ -22,8 +22,6 @@ from core.previews import Segment
 from core.workspace import Workspace
 
 JUDGE = "scripted:judge"
-FEEDBACK_SEED_BASE = 600_000
-"""Reset seeds of the learner rollouts shown to the judge (apart from training, validation, evaluation)."""
 
 
 def learner_segments(

@@ -14,16 +14,14 @@ import numpy as np
 
 from core.comparisons import store_comparison_rows
 from core.errors import PrimerError
-from core.feedback import FEEDBACK_SEED_BASE, learner_segments
+from core.feedback import learner_segments
 from core.labels import PERSON
 from core.previews import Segment
 from core.replay import ReplayEnv, age_decorations, env_action
+from core.seeds import judge_seed
 from core.thumbs import thumbnailer_for
 from core.workspace import Workspace
 
-JUDGE_SEED_BASE = FEEDBACK_SEED_BASE + 50_000
-"""Reset seeds of the rollouts a person judges: among the feedback seeds (600,000 up), apart
-from the scripted judge's, validation (750,000 up) and evaluation (1,000,000 up)."""
 EPISODES_PER_DRAW = 8
 
 
@@ -46,7 +44,7 @@ def judging_pairs(
     if pairs < 1 or length < 1:
         raise PrimerError("pairs and segment length must be at least 1")
     policy = load_policy(ws, primitive, deterministic=False)
-    seed = JUDGE_SEED_BASE + draw * EPISODES_PER_DRAW
+    seed = judge_seed(draw, EPISODES_PER_DRAW)
     segs, _ = learner_segments(ws, policy, EPISODES_PER_DRAW, seed, length)
     if len(segs) < 2:
         raise PrimerError(f"{primitive}'s episodes are too short to cut into two segments")

@@ -66,6 +66,10 @@ def parse_steps(text: str) -> tuple[int, int]:
 
 def _check_steps(ws: Workspace, goal: Goal, episode: int, steps: Sequence[int]) -> None:
     info = get_episode(ws, episode)
+    if info.is_evaluation:
+        raise PrimerError(
+            f"episode {episode} is an evaluation episode (seed {info.seed}); nothing is labelled on it"
+        )
     ok = labelable_steps(goal, info.length)
     bad = [s for s in steps if s not in ok]
     if bad:
@@ -157,7 +161,7 @@ def unlabelled_steps(
         labelled.setdefault(int(r["episode_id"]), set()).add(int(r["step"]))
     allowed = None if episodes is None else set(episodes)
     for info in list_episodes(ws):
-        if allowed is not None and info.id not in allowed:
+        if info.is_evaluation or (allowed is not None and info.id not in allowed):
             continue
         done = labelled.get(info.id, set())
         steps = np.array([s for s in labelable_steps(goal, info.length) if s not in done], dtype=np.int64)

@@ -9,6 +9,7 @@ from dataclasses import asdict, dataclass, fields
 from typing import TYPE_CHECKING, Any
 
 from core.errors import PrimerError
+from core.seeds import training_seed
 
 if TYPE_CHECKING:
     from stable_baselines3.common.monitor import Monitor
@@ -20,9 +21,6 @@ DEFAULT_CANDIDATES = 3
 """PPO seeds a goal primitive trains by default, keeping the best by its own discriminator: one
 300k-step run is a coin toss (`stabilize` held 0.00, 0.41 and 0.93 with seeds 0-2 of the same
 labels; `left` 0.68, 0.82, 0.24: docs/primitives.md), three cost three times the steps."""
-
-TRAIN_SEED_BASE = 500_000
-EVAL_SEED_BASE = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -52,7 +50,7 @@ class PPOConfig:
     net_arch: tuple[int, ...] = (64, 64)
     """Hidden layers of the policy and value networks."""
     seed: int = 0
-    """Seed of PPO and of the training envs (offset by TRAIN_SEED_BASE)."""
+    """Seed of PPO and of the training envs (`core.seeds.training_seed`)."""
     episode_steps: int | None = None
     """Cut training episodes after this many steps (SB3 bootstraps the value at the cut, as at
     any time limit); None keeps the env's own limit. Evaluation always uses the env's limit."""
@@ -160,7 +158,7 @@ def make_vec_env(
         return Monitor(TimeLimit(env, cfg.episode_steps) if cfg.episode_steps else env)
 
     venv = DummyVecEnv([one for _ in range(cfg.n_envs)])
-    venv.seed(TRAIN_SEED_BASE + 1000 * cfg.seed)
+    venv.seed(training_seed(cfg.seed))
     return venv
 
 

@@ -27,6 +27,7 @@ from core.errors import PrimerError
 from core.paths import PRESETS_DIR
 from core.presets import preset_file, read_preset_file
 from core.previews import MenuItem, PreviewRunner, Segment, rng_seed_for
+from core.seeds import check_data_seeds
 from core.workspace import Workspace
 
 
@@ -194,6 +195,7 @@ def run_scripted(
     if plan.env_id and plan.env_id != ws.env_id:
         raise PrimerError(f"plan {plan_name!r} is for {plan.env_id}, this workspace is {ws.env_id}")
     first = next_seed(ws) if seed is None else seed
+    check_data_seeds(first, episodes)
     runner = PreviewRunner(ws, menu)
     who = f"scripted:{plan_name}"
     t0 = time.monotonic()

@@ -17,9 +17,7 @@ import numpy as np
 from core.discriminator import Discriminator
 from core.envs import EnvSource
 from core.evaluate import EvalConfig, run_episodes
-
-VALIDATION_SEED_BASE = 750_000
-"""Reset seeds of the selection episodes: apart from training (500,000 up) and evaluation (1,000,000 up)."""
+from core.seeds import VALIDATION_SEED_BASE
 
 
 def objective_score(

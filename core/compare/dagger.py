@@ -22,10 +22,9 @@ from core.ppo import PPOConfig
 from core.previews import PreviewRunner, Segment, parse_menu, rng_seed_for
 from core.primitives import PrimitiveInfo, PrimitivePolicy, list_primitives, register_primitive
 from core.scripted_demo import ScriptedDemonstrator, load_plan
-from core.selection import VALIDATION_SEED_BASE
+from core.seeds import VALIDATION_SEED_BASE, dagger_seed
 from core.workspace import Workspace
 
-DAGGER_SEED_BASE = 680_000
 """Reset seeds of the episodes DAgger asks its expert about (apart from every other range)."""
 
 
@@ -118,7 +117,7 @@ def train_dagger(
     policy: PrimitivePolicy | None = None
     try:
         for r, count in enumerate(split(decisions, rounds)):
-            first = DAGGER_SEED_BASE + 1000 * seed + 100 * r
+            first = dagger_seed(seed, r)
             if policy is None:
                 answers += expert_answers(expert, count, first)
             else:

@@ -216,9 +216,10 @@ def dagger_budget(primer: Row, multiple: int = 1, by_time: bool = False) -> int:
 def run_drlhp(unit: Unit, query: str, by_time: bool = False) -> Row:
     from core.envs import make_env
     from core.episodes import RandomPolicy
-    from core.feedback import FEEDBACK_SEED_BASE, judge, learner_segments, make_teacher, store_judged
+    from core.feedback import judge, learner_segments, make_teacher, store_judged
     from core.jobs.kinds.reward_primitive import submit_reward_primitive
     from core.reward_model import RewardConfig, list_reward_models, train_reward_model
+    from core.seeds import first_feedback_seed
 
     t0 = time.monotonic()
     assert unit.primer is not None
@@ -235,7 +236,7 @@ def run_drlhp(unit: Unit, query: str, by_time: bool = False) -> Row:
                 ws,
                 RandomPolicy(make_env(ws.env_id, ws.env_kwargs).action_space),
                 cs.feedback_episodes,
-                FEEDBACK_SEED_BASE + 999_000 + unit.seed,
+                first_feedback_seed(unit.seed),
                 unit.study.segment,
             )
             teacher = make_teacher(ws, unit.study.teacher(unit.casestudy.mistake))

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from core.envs import make_env
+from core.seeds import DATA
 from core.workspace import DB_NAME, Workspace
 from tests.core.hostile import Run, assert_refused, refused_unchanged, snapshot
 
@@ -182,11 +183,11 @@ def test_bad_numbers(run_cli: Run, ws_path: Path) -> None:
     assert not Path("/tmp/never.png").exists()
 
 
-def test_the_largest_seed_leaves_record_working(run_cli: Run) -> None:
-    assert run_cli("record", "--episodes", "1", "--seed", "4294967295")[0] == 0
+def test_the_largest_data_seed_leaves_record_working(run_cli: Run) -> None:
+    assert run_cli("record", "--episodes", "1", "--seed", str(DATA.stop - 1))[0] == 0
     code, out, err = run_cli("record", "--episodes", "1", "--json")
     assert code == 0, err
-    assert json.loads(out)[0]["seed"] < 2**32
+    assert json.loads(out)[0]["seed"] in DATA
 
 
 def test_bad_ppo_settings_are_refused_before_queueing(run_cli: Run, ws_path: Path) -> None:

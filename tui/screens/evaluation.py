@@ -19,8 +19,8 @@ from textual.worker import get_current_worker
 from core.episodes import EpisodeInfo, list_episodes, record
 from core.errors import PrimerError
 from core.evaluate import EvalConfig, evaluate
-from core.ppo import EVAL_SEED_BASE
 from core.primitives import load_policy
+from core.seeds import EVAL_SEED_BASE
 from core.stats import success_title
 from tui.screens.base import PrimerScreen
 from tui.widgets.frame_view import FrameView

@@ -26,7 +26,6 @@ from core.envs import EnvRef, validate_env
 from core.errors import PrimerError
 from core.evaluate import EvalConfig, run_episodes
 from core.feedback import (
-    FEEDBACK_SEED_BASE,
     QUERIES,
     RULE,
     by_disagreement,
@@ -57,7 +56,7 @@ from core.reward_model import (
     train_reward_model,
 )
 from core.rewards import LearnedReward
-from core.selection import VALIDATION_SEED_BASE
+from core.seeds import VALIDATION_SEED_BASE, feedback_seed
 from core.workspace import Workspace
 
 if TYPE_CHECKING:
@@ -420,7 +419,7 @@ def _train_candidate(
                 ctx.ws,
                 sampled,
                 spec.feedback_episodes,
-                FEEDBACK_SEED_BASE + 1000 * r + 100 * cfg.seed,
+                feedback_seed(cfg.seed, r),
                 spec.segment,
             )
             if pairs:
