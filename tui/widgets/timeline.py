@@ -60,33 +60,47 @@ class Timeline(Widget):
 
     def _build_prob_line(self, width: int) -> Strip:
         if not self.probs:
-            return Strip([Segment("no discriminator yet (train one on the Goals screen)", _DIM)], width)
+            # Padded to the width: a strip shorter than its line leaves what was drawn there before.
+            note = Segment("no discriminator yet (train one on the Goals screen)", _DIM)
+            return Strip([note]).adjust_cell_length(width)
         cells = []
         for b in range(width):
-            lo = b * len(self.probs) // width
-            hi = max(lo + 1, (b + 1) * len(self.probs) // width)
-            cells.append(_LEVELS[min(8, round(8 * max(self.probs[lo:hi])))])
+            r = self.span(b, width)
+            cells.append(_LEVELS[min(8, round(8 * max(self.probs[r.start : r.stop] or [0.0])))])
         return Strip([Segment("".join(cells), _PROB)], width)
 
     def watch_length(self) -> None:
         self._bar = None
 
     def bucket_of(self, step: int, width: int) -> int:
+        """The cell the cursor at `step` is drawn in: the last one whose `span` holds it."""
         frames = self.length + 1
-        return min(width - 1, step * width // frames) if frames else 0
+        return max(0, min(width - 1, ((step + 1) * width - 1) // frames))
+
+    def span(self, cell: int, width: int) -> range:
+        """The steps cell `cell` stands for: every step is in one cell, and where there are
+        fewer steps than cells a step fills all the cells it spans (no gaps in a range)."""
+        frames = self.length + 1
+        lo = cell * frames // width
+        return range(lo, max(lo + 1, (cell + 1) * frames // width))
 
     def colours(self, width: int) -> list[str]:
         frames = self.length + 1
-        pos = [0] * width
-        neg = [0] * width
+        pos = [0] * (frames + 1)  # prefix counts, so each cell is two lookups
+        neg = [0] * (frames + 1)
         for step, positive in self.labels.items():
             if 0 <= step < frames:
-                b = self.bucket_of(step, width)
-                (pos if positive else neg)[b] += 1
-        return [
-            MIXED if p and n else POSITIVE if p else NEGATIVE if n else EMPTY
-            for p, n in zip(pos, neg, strict=True)
-        ]
+                (pos if positive else neg)[step + 1] += 1
+        for i in range(frames):
+            pos[i + 1] += pos[i]
+            neg[i + 1] += neg[i]
+        out = []
+        for cell in range(width):
+            r = self.span(cell, width)
+            hi = min(r.stop, frames)
+            p, n = pos[hi] - pos[r.start], neg[hi] - neg[r.start]
+            out.append(MIXED if p and n else POSITIVE if p else NEGATIVE if n else EMPTY)
+        return out
 
     def marks(self, width: int) -> str:
         cells = [" "] * width
