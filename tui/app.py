@@ -1,6 +1,8 @@
 """The Primer Textual app: owns the workspace and the frame service for its screens."""
 
+import asyncio
 import contextlib
+import signal
 from pathlib import Path
 from typing import Any
 
@@ -57,6 +59,12 @@ class PrimerApp(App[None]):
                 remember_goal(self.ws, name)
 
     def on_mount(self) -> None:
+        # A dropped SSH session (SIGHUP) or a `kill` (SIGTERM) ends the app as `q` does: the
+        # terminal is restored, and the preview workers and pollers end with it.
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGTERM, signal.SIGHUP):
+            with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
+                loop.add_signal_handler(sig, self.exit)
         self.push_screen(EpisodesScreen())
         screen, episode, step = self._start
         if screen == "label" and episode is not None:

@@ -1,8 +1,19 @@
 """Start the app from the CLI: detect the terminal's pictures first, then run."""
 
+import os
 from pathlib import Path
 
 from tui.images import image_class
+
+SIZE_VARIABLES = ("COLUMNS", "LINES")
+"""Exported by many shells and tmux setups; `shutil.get_terminal_size`, which Textual asks,
+takes them over the terminal's own size, so a 120x40 window drew at 80x24 and ignored resizes."""
+
+
+def follow_the_real_window() -> None:
+    """Let the terminal say its size (this process and the jobs it starts need neither)."""
+    for name in SIZE_VARIABLES:
+        os.environ.pop(name, None)
 
 
 def run(
@@ -16,6 +27,7 @@ def run(
     seed: int | None = None,
     compare: Path = Path("data/compare"),
 ) -> int:
+    follow_the_real_window()
     image_cls = image_class(image_protocol)  # must precede App.run()
     from tui.app import PrimerApp
 

@@ -25,13 +25,21 @@ class TmuxSession:
     """One detached tmux session running `command` at a fixed size."""
 
     def __init__(
-        self, command: Sequence[str], width: int = 120, height: int = 40, name: str | None = None
+        self,
+        command: Sequence[str],
+        width: int = 120,
+        height: int = 40,
+        name: str | None = None,
+        env: dict[str, str] | None = None,
     ) -> None:
         self.name = name or f"primer-probe-{os.getpid()}-{time.monotonic_ns()}"
-        # Keep the pane open after the app exits so its last screen can be read.
-        # COLUMNS/LINES inherited from the caller (test runners set them) would override
-        # the pane's real size in the app; the pane must report its own.
-        script = "env -u COLUMNS -u LINES " + shlex.join(command) + "; echo PRIMER-EXIT=$?; sleep 600"
+        # Keep the pane open after the app exits so its last screen can be read. COLUMNS and
+        # LINES the caller has (test runners set them) are not passed on unless `env` sets them.
+        settings = [f"{k}={v}" for k, v in (env or {}).items()]
+        script = (
+            shlex.join(["env", "-u", "COLUMNS", "-u", "LINES", *settings, *command])
+            + "; echo PRIMER-EXIT=$?; sleep 600"
+        )
         size = ["-x", str(width), "-y", str(height)]
         subprocess.run(["tmux", "new-session", "-d", "-s", self.name, *size, "sleep 600"], check=True)
         # A detached session may still get the server's default size: fix it, then start the app.
@@ -61,6 +69,20 @@ class TmuxSession:
     def step(self) -> int:
         m = STEP.search(self.capture())
         return int(m.group(1)) if m else -1
+
+    def app_pid(self) -> int:
+        """The process the pane runs the command in (the shell's child)."""
+        shell = subprocess.run(
+            ["tmux", "display-message", "-p", "-t", self.name, "#{pane_pid}"],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+        children = subprocess.run(["pgrep", "-P", shell], capture_output=True, text=True, check=False)
+        pids = [int(p) for p in children.stdout.split() if p.isdigit()]
+        if not pids:
+            raise RuntimeError(f"nothing runs in tmux session {self.name}")
+        return min(pids)
 
     def close(self) -> None:
         subprocess.run(["tmux", "kill-session", "-t", self.name], capture_output=True, check=False)

@@ -8,6 +8,7 @@ something to label.
 
 import argparse
 import importlib
+import sys
 from pathlib import Path
 
 from core.cli.config_cmd import add_job_options
@@ -21,6 +22,7 @@ from core.workspace import Workspace
 DEFAULT_EPISODES = 20
 PROTOCOLS = ("auto", "kitty", "sixel", "halfcell", "unicode")
 SCREENS = ("episodes", "label", "goals", "jobs", "demo", "judge", "compare")
+DEFAULT_COMPARE = "data/compare"
 
 
 def ensure_default_workspace(root: object) -> None:
@@ -31,6 +33,15 @@ def ensure_default_workspace(root: object) -> None:
     info = validate_env(env_id)
     with Workspace.create(DEFAULT_WORKSPACE, info.env_id) as ws:
         record_with_progress(ws, DEFAULT_EPISODES, seed=0)
+
+
+def check_terminal() -> None:
+    """The app draws on a terminal and reads keys from it; without one it would wait forever."""
+    if not (sys.stdin.isatty() and sys.stdout.isatty()):
+        raise PrimerError(
+            "primer tui needs a terminal (stdin and stdout are not one); "
+            "the headless commands (`primer --help`) work without"
+        )
 
 
 def cmd_tui(args: argparse.Namespace) -> int:
@@ -74,6 +85,10 @@ def cmd_tui(args: argparse.Namespace) -> int:
             primitives = names
     finally:
         ws.close()
+    compare = Path(args.compare).expanduser()
+    if (args.screen == "compare" or args.compare != DEFAULT_COMPARE) and not compare.is_dir():
+        raise PrimerError(f"no comparison at {compare}: run `primer compare NAME -w {compare}` first")
+    check_terminal()  # last: every mistake in the arguments is reported first
     launch = importlib.import_module("tui.launch")
     result: int = launch.run(
         root,
@@ -84,7 +99,7 @@ def cmd_tui(args: argparse.Namespace) -> int:
         primitives=primitives,
         segment=args.segment,
         seed=args.seed,
-        compare=Path(args.compare),
+        compare=compare,
     )
     return result
 
@@ -105,7 +120,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument(
         "--compare",
         metavar="DIR",
-        default="data/compare",
+        default=DEFAULT_COMPARE,
         help="folder of a `primer compare` run to show (compare screen, C on the goals screen)",
     )
     p.add_argument(

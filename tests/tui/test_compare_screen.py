@@ -3,6 +3,8 @@
 from collections.abc import Callable
 from pathlib import Path
 
+import pytest
+
 from core.compare.report import write
 from core.compare.spec import CompareConfig, Feedback, Row
 from tests.tui.conftest import until
@@ -66,3 +68,15 @@ async def test_no_comparison_yet_says_how_to_make_one(
         note = str(app.screen.query_one("#cmp-note").render())
         assert "primer compare lunarlander" in note
         assert app.screen.query_one("#cmp-body").has_class("-narrow")  # the table above the plot
+
+
+def test_a_missing_comparison_folder_is_refused_in_one_line(
+    ws_path: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from core.cli import main
+
+    missing = tmp_path / "missing"
+    for extra in (["--compare", str(missing)], ["--screen", "compare", "--compare", str(missing)]):
+        assert main(["tui", "-w", str(ws_path), *extra]) == 2
+        err = capsys.readouterr().err
+        assert "no comparison at" in err and len(err.strip().splitlines()) == 1

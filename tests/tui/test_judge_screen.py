@@ -4,6 +4,8 @@ seconds, a skip stores nothing, undo removes the last answer."""
 from pathlib import Path
 from typing import Any
 
+import pytest
+
 from core.comparisons import list_comparisons
 from core.effort import effort_summary
 from core.workspace import Workspace
@@ -45,11 +47,15 @@ async def test_judge_skip_undo_and_leave(demo_ws_path: Path, halfcell: type[Any]
         assert not isinstance(app.screen, JudgeScreen)
 
 
-async def test_judge_screen_refuses_a_primitive_that_is_not_there(demo_ws_path: Path) -> None:
+async def test_judge_screen_refuses_a_primitive_that_is_not_there(
+    demo_ws_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     from core.cli import main
 
     assert main(["tui", "-w", str(demo_ws_path), "--screen", "judge"]) == 2
+    assert "--primitives NAME" in capsys.readouterr().err
     assert main(["tui", "-w", str(demo_ws_path), "--screen", "judge", "--primitives", "nope"]) == 2
+    assert "nope" in capsys.readouterr().err
 
 
 async def test_judge_screen_at_80x24(demo_ws_path: Path, halfcell: type[Any]) -> None:

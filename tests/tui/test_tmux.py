@@ -120,3 +120,46 @@ def test_demo_screen_in_tmux(demo_ws_path: Path) -> None:
     with Workspace.open(demo_ws_path) as ws:
         [demo] = list_demos(ws)
         assert demo.choices == 3 and len(list_comparisons(ws, demo_id=demo.id)) == 9
+
+
+def last_drawn_row(screen: str) -> int:
+    rows = screen.rstrip("\n").split("\n")
+    return max(i for i, row in enumerate(rows) if row.strip())
+
+
+@pytest.mark.parametrize("exported", [("80", "24"), ("200", "60")])
+def test_the_app_follows_the_real_window_whatever_columns_and_lines_say(
+    ws_path: Path, exported: tuple[str, str]
+) -> None:
+    env = {"COLUMNS": exported[0], "LINES": exported[1]}
+    with TmuxSession(primer(ws_path), width=120, height=40, env=env) as tmux:
+        screen = tmux.wait_for(r"Primer  ·  .* episodes")
+        screen = tmux.wait_for(r"q quit", timeout=30)  # the footer, on the window's last row
+        rows = screen.rstrip("\n").split("\n")
+        assert last_drawn_row(screen) == 39, screen
+        assert max(len(r) for r in rows) <= 120 and "q quit" in rows[39]
+        tmux.send("q")
+        tmux.wait_for("PRIMER-EXIT=0", timeout=90)
+
+
+@pytest.mark.parametrize("signal_name", ["TERM", "HUP"])
+def test_a_kill_or_a_dropped_session_ends_the_app_cleanly(ws_path: Path, signal_name: str) -> None:
+    import os
+    import signal
+
+    with TmuxSession(primer(ws_path)) as tmux:
+        tmux.wait_for(r"Primer  ·  .* episodes")
+        os.kill(tmux.app_pid(), getattr(signal, f"SIG{signal_name}"))
+        screen = tmux.wait_for("PRIMER-EXIT=", timeout=30)
+        assert "PRIMER-EXIT=0" in screen
+
+
+def test_without_a_terminal_the_app_says_so_and_exits(ws_path: Path) -> None:
+    import subprocess
+
+    t0 = time.monotonic()
+    done = subprocess.run(
+        primer(ws_path), stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=60, check=False
+    )
+    assert done.returncode == 2 and "needs a terminal" in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1 and time.monotonic() - t0 < 60
