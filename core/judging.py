@@ -13,12 +13,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from core.comparisons import store_comparison_rows
+from core.envkits import kit_for
 from core.errors import PrimerError
 from core.feedback import learner_segments
 from core.labels import PERSON
 from core.previews import Segment
 from core.replay import ReplayEnv, age_decorations, env_action
-from core.seeds import judge_seed
+from core.seeds import DAGGER_SEED_BASE, JUDGE_SEED_BASE, judge_seed
 from core.thumbs import thumbnailer_for
 from core.workspace import Workspace
 
@@ -46,8 +47,14 @@ def judging_pairs(
     policy = load_policy(ws, primitive, deterministic=False)
     seed = judge_seed(draw, EPISODES_PER_DRAW)
     segs, _ = learner_segments(ws, policy, EPISODES_PER_DRAW, seed, length)
+    kit = kit_for(ws.env_id)
+    # A clip that mostly does not show what is judged (the lander above the sky) tells a person
+    # nothing: it is not offered.
+    segs = [s for s in segs if 2 * sum(kit.in_view(o) for o in s.observations) > len(s.observations)]
     if len(segs) < 2:
-        raise PrimerError(f"{primitive}'s episodes are too short to cut into two segments")
+        raise PrimerError(
+            f"{primitive}'s episodes are too short or too far out of view to cut into two segments"
+        )
     rng = np.random.default_rng(seed)
     out: list[tuple[Segment, Segment]] = []
     for _ in range(pairs * 20):
@@ -76,6 +83,18 @@ def segment_frames(ws: Workspace, seg: Segment, width: int) -> list[np.ndarray]:
         return frames
     finally:
         replay.close()
+
+
+def next_draw(ws: Workspace) -> int:
+    """The first draw of rollouts no person has judged a pair of: a judge screen opened again
+    goes on to new pairs instead of asking the answered ones again."""
+    rows = ws.query(
+        "SELECT MAX(s.seed) FROM comparisons c JOIN segments s ON s.id = c.better_id"
+        " WHERE c.source = 'judge' AND c.who = ? AND s.seed >= ? AND s.seed < ?",
+        (PERSON, JUDGE_SEED_BASE, DAGGER_SEED_BASE),
+    )
+    top = rows[0][0]
+    return 0 if top is None else (int(top) - JUDGE_SEED_BASE) // EPISODES_PER_DRAW + 1
 
 
 def store_judgement(ws: Workspace, better: Segment, worse: Segment, seconds: float) -> Judgement:

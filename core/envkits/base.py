@@ -57,6 +57,11 @@ class EnvKit(Protocol):
         so thumbnails can zoom in; None shows the whole frame."""
         ...
 
+    def in_view(self, obs: Any) -> bool:
+        """Whether the env's frame shows what a person judges (a lander above the sky does not):
+        clips that never show it are not offered to a person to judge."""
+        ...
+
     def action_name(self, action: int) -> str | None:
         """A discrete action's name for people ("main"), or None."""
         ...
@@ -112,6 +117,9 @@ class GenericKit:
 
     def focus(self, obs: Any) -> tuple[float, float] | None:
         return None
+
+    def in_view(self, obs: Any) -> bool:
+        return True
 
     def action_name(self, action: int) -> str | None:
         return None

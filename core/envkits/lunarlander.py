@@ -163,6 +163,10 @@ class LunarLanderKit(GenericKit):
     def focus(self, obs: Any) -> tuple[float, float] | None:
         return lander_pixel(obs)
 
+    def in_view(self, obs: Any) -> bool:
+        x, y = lander_pixel(obs)
+        return 0 <= x <= _VIEW_W and 0 <= y <= _VIEW_H
+
     def action_name(self, action: int) -> str | None:
         return ACTION_NAMES[action] if 0 <= action < len(ACTION_NAMES) else None
 

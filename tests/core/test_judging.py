@@ -8,7 +8,7 @@ import pytest
 
 from core.comparisons import list_comparisons, load_segment
 from core.errors import PrimerError
-from core.judging import judging_pairs, segment_frames, store_judgement, undo_judgement
+from core.judging import judging_pairs, next_draw, segment_frames, store_judgement, undo_judgement
 from core.workspace import Workspace
 
 
@@ -48,3 +48,26 @@ def test_a_judgement_is_stored_with_its_seconds_and_undone(demo_ws_path: Path) -
         assert ws.query("SELECT COUNT(*) AS n FROM segments")[0]["n"] == 0
         with pytest.raises(PrimerError, match="not a judgement"):
             undo_judgement(ws, j)
+
+
+def test_answered_draws_are_not_offered_again(demo_ws_path: Path) -> None:
+    with Workspace.open(demo_ws_path) as ws:
+        assert next_draw(ws) == 0
+        first = judging_pairs(ws, "p1", pairs=2, draw=0)
+        store_judgement(ws, *first[0], seconds=1.0)
+        assert next_draw(ws) == 1
+        again = judging_pairs(ws, "p1", pairs=2, draw=next_draw(ws))
+        seen = {s.seed for pair in first for s in pair}
+        assert not seen & {s.seed for pair in again for s in pair}
+
+
+def test_a_lander_above_the_sky_is_out_of_view() -> None:
+    from core.envkits import kit_for
+
+    kit = kit_for("LunarLander-v3")
+    level = np.zeros(8, dtype=np.float32)
+    assert kit.in_view(level)
+    high = level.copy()
+    high[1] = 2.5  # above the top of the frame
+    assert not kit.in_view(high)
+    assert kit_for("CartPole-v1").in_view(level[:4])

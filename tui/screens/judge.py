@@ -19,7 +19,14 @@ from textual.widgets import Footer, Static
 
 from core.effort import CHOICES, SECONDS, log_effort
 from core.errors import PrimerError
-from core.judging import Judgement, judging_pairs, segment_frames, store_judgement, undo_judgement
+from core.judging import (
+    Judgement,
+    judging_pairs,
+    next_draw,
+    segment_frames,
+    store_judgement,
+    undo_judgement,
+)
 from core.previews import Segment
 from tui.screens.base import PrimerScreen
 from tui.screens.demo import FPS, HOLD_TICKS, thumb_width
@@ -69,6 +76,7 @@ class JudgeScreen(PrimerScreen[None]):
         yield Footer()
 
     def on_mount(self) -> None:
+        self.draw = next_draw(self.ws)
         self.views = (self.query_one("#judge-left", FrameView), self.query_one("#judge-right", FrameView))
         self.set_interval(1 / FPS, self.play)
         self.show_title()
@@ -175,7 +183,7 @@ class JudgeScreen(PrimerScreen[None]):
     def action_more(self) -> None:
         if self.busy:
             return
-        self.draw += 1
+        self.draw = max(self.draw + 1, next_draw(self.ws))
         self.busy = "cutting new pairs…"
         self.show_title()
         self.load()
