@@ -173,11 +173,14 @@ def mask_features(x: np.ndarray, ignore: tuple[int, ...]) -> np.ndarray:
     return out
 
 
-def ensemble_probs(members: list[MLP], x: np.ndarray) -> np.ndarray:
-    """(members, rows) probabilities, in one forward pass per member."""
+def ensemble_probs(members: list[MLP], x: np.ndarray, temperature: float = 1.0) -> np.ndarray:
+    """(members, rows) probabilities, in one forward pass per member; a `temperature` above 1
+    divides each member's logit first (see `Discriminator.score`)."""
     with torch.no_grad():
         xt = torch.as_tensor(np.asarray(x, dtype=np.float32))
-        return np.stack([torch.sigmoid(m(xt)).numpy() for m in members])
+        if temperature == 1.0:
+            return np.stack([torch.sigmoid(m(xt)).numpy() for m in members])
+        return np.stack([torch.sigmoid(m(xt) / temperature).numpy() for m in members])
 
 
 def classification_metrics(p: np.ndarray, y: np.ndarray) -> dict[str, float]:
@@ -339,6 +342,8 @@ class Discriminator:
         raw = meta.get("support")
         # Older versions kept the decay beside the range; 0 without a range.
         self.support = Support.from_json(raw, float(meta.get("support_decay", 0.0))) if raw else None
+        self.temperature = 1.0
+        """Of the reward `score` pays (PPO's `reward_temperature`); `prob` stays calibrated."""
 
     def featurize(self, obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
         return mask_features(goal_features(self.features, obs, actions, self.n_actions), self.ignore)
@@ -351,8 +356,32 @@ class Discriminator:
         return p
 
     def score(self, obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
-        """The probability as a per-step reward (`core.rewards.StepScorer`)."""
-        return self.prob(obs, actions)
+        """The per-step reward (`core.rewards.StepScorer`): the probability, with each member's
+        logit divided by `temperature` first. Above 1 the reward keeps rising towards the goal's
+        middle, where the logits are largest, instead of being flat at 1 from just inside its
+        edge: a policy paid to ride the edge of a goal leaves it at the slightest push."""
+        if self.temperature == 1.0:
+            return self.prob(obs, actions)
+        x = self.featurize(obs, actions)
+        p: np.ndarray = ensemble_probs(self.members, x, self.temperature).mean(axis=0)
+        if self.support is not None:
+            p = p * self.support.keep(x)
+        return p
+
+
+def is_stale(ws: Workspace, info: DiscriminatorInfo) -> bool:
+    """Whether the goal's labels changed since `info` was trained: other counts, or a label
+    written after it (a relabelled frame keeps the counts)."""
+    row = ws.query(
+        "SELECT COALESCE(SUM(l.positive), 0) AS pos, COUNT(*) AS n, MAX(l.created_at) AS t"
+        " FROM labels l JOIN goals g ON g.id = l.goal_id WHERE g.name = ?",
+        (info.goal,),
+    )[0]
+    pos, n = int(row["pos"]), int(row["n"])
+    counted = info.metrics.get("positives"), info.metrics.get("negatives")
+    if None not in counted and (pos, n - pos) != (int(counted[0] or 0), int(counted[1] or 0)):
+        return True
+    return row["t"] is not None and float(row["t"]) > info.created_at
 
 
 def load_discriminator(ws: Workspace, goal_name: str, version: int | None = None) -> Discriminator:

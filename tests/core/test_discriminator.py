@@ -113,3 +113,37 @@ def test_ignored_components_do_not_matter(ws: Workspace, run_cli: object) -> Non
     assert np.allclose(disc.prob(obs), disc.prob(moved))
     code, _, err = run_cli("train-discriminator", "stable", "--ignore", "9")  # type: ignore[operator]
     assert code == 2 and "0..7" in err
+
+
+def test_a_discriminator_is_stale_once_its_goals_labels_change(ws: Workspace) -> None:
+    from core.discriminator import is_stale
+    from core.labels import list_labels, set_labels
+
+    label_auto(ws, "stable", "lunarlander:stable", 60, seed=0)
+    info = train_discriminator(ws, "stable", FAST)
+    assert not is_stale(ws, info)
+    lab = list_labels(ws, "stable")[0]
+    set_labels(ws, "stable", lab.episode, [lab.step], not lab.positive)  # counts change
+    assert is_stale(ws, info)
+    set_labels(ws, "stable", lab.episode, [lab.step], lab.positive)  # the counts are back
+    assert is_stale(ws, info)  # but the label was written after the training
+    assert not is_stale(ws, train_discriminator(ws, "stable", FAST))
+
+
+def test_a_reward_temperature_pays_more_deep_inside_the_goal(ws: Workspace) -> None:
+    label_auto(ws, "stable", "lunarlander:stable", 200, seed=0)
+    train_discriminator(ws, "stable", FAST)
+    disc = load_discriminator(ws, "stable")
+    obs = np.concatenate([load_rollout(ws, e).observations for e in range(1, 7)])
+    calibrated = disc.score(obs)
+    assert np.allclose(calibrated, disc.prob(obs))
+    disc.temperature = 4.0
+    soft = disc.score(obs)
+    # Pulled towards one half: less where the goal is sure, more where it is sure it is not
+    # (inside the labelled range; outside it the support decay scales both alike).
+    assert disc.support is not None
+    inside = disc.support.keep(disc.featurize(obs)) == 1.0
+    sure, unsure = inside & (calibrated > 0.9), inside & (calibrated < 0.1)
+    assert sure.any() and unsure.any()
+    assert np.all(soft[sure] < calibrated[sure]) and np.all(soft[unsure] > calibrated[unsure])
+    assert np.allclose(disc.prob(obs), calibrated)  # prob stays calibrated

@@ -14,7 +14,7 @@ from textual.binding import Binding
 from textual.containers import Vertical
 from textual.widgets import DataTable, Footer, ProgressBar, Static
 
-from core.discriminator import list_discriminators
+from core.discriminator import is_stale, list_discriminators
 from core.episodes import list_episodes
 from core.errors import PrimerError
 from core.evaluate import EvalConfig, evaluate
@@ -113,6 +113,7 @@ class GoalsScreen(PrimerScreen[None]):
 
     def refresh_tables(self) -> None:
         latest = {d.goal: d for d in list_discriminators(self.ws)}
+        jobs = {j.id: j for j in list_jobs(self.ws)}
         goals = self.query_one("#goal-table", DataTable)
         row = goals.cursor_row
         goals.clear()
@@ -124,7 +125,9 @@ class GoalsScreen(PrimerScreen[None]):
                 g.features,
                 str(c["positive"]),
                 str(c["negative"]),
-                f"v{d.version}" if d else "—",
+                (f"v{d.version} [yellow](labels changed: d)[/]" if is_stale(self.ws, d) else f"v{d.version}")
+                if d
+                else "—",
                 f"{d.metrics['accuracy']:.3f}" if d else "—",
                 g.settings_text(),
                 key=g.name,
@@ -135,8 +138,11 @@ class GoalsScreen(PrimerScreen[None]):
         row = prims.cursor_row
         prims.clear()
         for p in list_primitives(self.ws):
+            # The time a person waited: its job's, where it has one (the training alone is shorter).
+            job = jobs.get(p.job_id) if p.job_id is not None else None
+            seconds = job.seconds if job is not None and job.finished_at else p.seconds
             prims.add_row(
-                p.name, p.goal or "", str(p.steps), f"{p.seconds:.0f}s", self._eval_text(p.name), key=p.name
+                p.name, p.goal or "", str(p.steps), f"{seconds:.0f}s", self._eval_text(p.name), key=p.name
             )
         if prims.row_count:
             prims.move_cursor(row=min(row, prims.row_count - 1))
