@@ -258,7 +258,7 @@ class CaseStudy:
             candidates(self.ws, goal, load_preset(preset), episodes).truth.sum()
         ) < (self.cfg.labels // 4):
             episodes, extra_random = None, True  # the stabilize episodes lack positives: add random ones
-        if have < self.cfg.labels and goal in self.cfg.suggested and episodes is None:
+        if have < self.cfg.labels and goal in self.cfg.suggested:
             label_suggested(
                 self.ws,
                 goal,
@@ -266,6 +266,7 @@ class CaseStudy:
                 self.cfg.labels - have,
                 seed=self.cfg.seed + 1,
                 ignore=ignore,
+                episodes=episodes,
                 noise=self.cfg.label_noise,
             )
         elif have < self.cfg.labels:

@@ -66,6 +66,10 @@ class PPOConfig:
     decay, grows with the distance from labelled states), instead of a flat zero."""
     prob_floor: float = 1e-4
     """Smallest probability the log reward sees (so one step costs at most ~9.2)."""
+    reward_temperature: float = 1.0
+    """A goal's reward is P(goal) with each discriminator member's logit divided by this first
+    (`Discriminator.score`): 1 pays the calibrated probability, flat near 1 from just inside the
+    goal's edge; above 1 the reward keeps rising towards the goal's middle."""
     absorbing: bool | None = None
     """Value a terminated episode as staying in its last state until the time limit
     (see `core.rewards`); False ends the reward with the episode. None decides by the
@@ -98,6 +102,7 @@ class PPOConfig:
         number("seed", 0, 2**32 - 1, integer=True)
         number("checkpoint_every", 1, 2**62, integer=True)
         number("prob_floor", 1e-300, 0.5)
+        number("reward_temperature", 0.01, 100.0)
         if self.n_steps * self.n_envs < 2:
             raise PrimerError("PPO needs n_steps * n_envs of at least 2 (one rollout of two steps)")
         arch = self.net_arch

@@ -36,7 +36,7 @@ def objective_score(
     scores = []
     for e in runs:
         obs = np.asarray(e["obs"])
-        p = disc.prob(obs[:-1], np.asarray(e["actions"])) if with_action else disc.prob(obs[1:])
+        p = disc.score(obs[:-1], np.asarray(e["actions"])) if with_action else disc.score(obs[1:])
         total = float(p.sum())
         if absorbing and e["terminated"] and len(p):
             total += float(p[-1]) * max(horizon - len(p), 0)

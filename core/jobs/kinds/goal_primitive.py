@@ -95,6 +95,7 @@ def candidate_unit(
 ) -> dict[str, Any]:
     """One candidate's PPO run to `steps`, then (if `score`) its objective on validation seeds."""
     disc = load_shipped(disc_files, lambda folder: Discriminator(None, info, folder))
+    disc.temperature = cfg.reward_temperature
     absorbing = cfg.absorbing_for(features)
     horizon = validate_env(env.env_id, env.env_kwargs).max_episode_steps or 1000
     venv = DiscriminatorReward(
