@@ -104,6 +104,22 @@ def free_name(ws: Workspace, base: str) -> str:
     return base
 
 
+def next_ppo_seed(ws: Workspace, goal: str) -> int:
+    """A PPO seed no primitive of `goal` has used (nor any of its candidates): training again
+    with the same settings then draws a new run instead of repeating the last one exactly."""
+    used = [-1]
+    for p in list_primitives(ws):
+        if p.goal != goal:
+            continue
+        ppo = p.config.get("ppo")
+        if isinstance(ppo, dict) and isinstance(ppo.get("seed"), int):
+            used.append(int(ppo["seed"]))
+        for c in p.config.get("candidates") or []:
+            if isinstance(c, dict) and isinstance(c.get("seed"), int):
+                used.append(int(c["seed"]))
+    return max(used) + 1
+
+
 def register_primitive(
     ws: Workspace,
     model: PPO,

@@ -179,7 +179,7 @@ def clone_demonstrations(args: argparse.Namespace) -> int:
     from core.bc import train_bc
 
     with open_ws(args) as ws:
-        prim = train_bc(ws, args.name, seed=args.seed)
+        prim = train_bc(ws, args.name, seed=args.seed or 0)
     if args.json:
         emit_json(prim.to_json())
     else:
@@ -191,20 +191,23 @@ def clone_demonstrations(args: argparse.Namespace) -> int:
     return 0
 
 
-def _ppo_config(args: argparse.Namespace, base: PPOConfig) -> PPOConfig:
+def _ppo_config(args: argparse.Namespace, base: PPOConfig, seed: int | None = None) -> PPOConfig:
+    """The flags' PPO settings over `base`; the seed is `--seed`, else `seed`, else 0."""
     cfg = base
     if args.n_envs is not None:
         cfg = replace(cfg, n_envs=args.n_envs)
     if args.n_steps is not None:
         cfg = replace(cfg, n_steps=args.n_steps)
-    cfg = replace(cfg, seed=args.seed)
+    cfg = replace(cfg, seed=args.seed if args.seed is not None else seed or 0)
     return replace(cfg, absorbing=args.absorbing) if args.absorbing is not None else cfg
 
 
 def submit_goal_job(ws: Workspace, args: argparse.Namespace) -> Job:
     from core.jobs.kinds.goal_primitive import submit_goal_primitive
+    from core.primitives import next_ppo_seed
 
-    cfg = _ppo_config(args, PPOConfig())
+    # Without --seed a new seed: the same command again draws a new run, not a copy of the last.
+    cfg = _ppo_config(args, PPOConfig(), next_ppo_seed(ws, args.goal))
     return submit_goal_primitive(
         ws, args.name, args.goal, args.steps, cfg, args.candidates or DEFAULT_CANDIDATES
     )
@@ -432,7 +435,12 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument(
         "--wait", action="store_true", help="block with a progress bar; exit with the job's status"
     )
-    p.add_argument("--seed", type=int, default=0, help="PPO seed (candidates use seed, seed+1, ...)")
+    p.add_argument(
+        "--seed",
+        type=int,
+        help="PPO seed (candidates use seed, seed+1, ...; default: with --goal the first seed no "
+        "primitive of the goal used, else 0)",
+    )
     p.add_argument(
         "--candidates",
         type=int,

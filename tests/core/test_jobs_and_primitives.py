@@ -66,6 +66,12 @@ def test_train_eval_export_record_via_cli(trained: Workspace, run_cli: Run, tmp_
     assert len(list_episodes(trained)) == before + 2
     code, _, err = run_cli("train-primitive", "tiny", "--goal", "stable", "--steps", "10")
     assert code == 2 and "already exists" in err
+    # The same command again, without --seed, draws a new run (the default was seed 0 every time).
+    assert [c["seed"] for c in get_primitive(trained, "tiny").config["candidates"]] == [0, 1, 2]
+    args = ("--goal", "stable", "--steps", "256", "--n-envs", "2", "--n-steps", "128", "--candidates", "1")
+    code, _, err = run_cli("train-primitive", "tiny-2", *args, "--wait")
+    assert code == 0, err
+    assert get_primitive(trained, "tiny-2").config["ppo"]["seed"] == 3  # after tiny's 3 candidates
 
 
 def test_recording_with_a_primitive_is_repeatable(trained: Workspace, tmp_path: Path) -> None:

@@ -4,8 +4,10 @@ on the Goals screen, and used by the training dialog."""
 from collections.abc import Callable
 from pathlib import Path
 
-from textual.widgets import Checkbox, DataTable, Label, Static
+import pytest
+from textual.widgets import Checkbox, DataTable, Input, Label, Static
 
+from core.errors import PrimerError
 from core.goals import get_goal, set_goal_settings
 from core.workspace import Workspace
 from tui.app import PrimerApp
@@ -70,6 +72,30 @@ async def test_training_dialog_starts_from_the_goals_absorbing_end(make_app: Mak
         await app.push_screen(modal)
         await pilot.pause()
         assert modal.query_one(Checkbox).value is True
-        assert modal.answer()[3] is True
+        assert modal.answer()[4] is True
         modal.query_one(Checkbox).value = False
-        assert modal.answer()[3] is False
+        assert modal.answer()[4] is False
+
+
+async def test_training_dialog_offers_a_seed_no_primitive_of_the_goal_used(
+    make_app: MakeApp, ws_path: Path
+) -> None:
+    from stable_baselines3 import PPO
+
+    from core.envs import make_env
+    from core.primitives import register_primitive
+
+    with Workspace.open(ws_path) as ws:
+        model = PPO("MlpPolicy", make_env(ws.env_id), n_steps=64, batch_size=64, device="cpu")
+        config = {"ppo": {"seed": 4}, "candidates": [{"seed": 3}, {"seed": 4}, {"seed": 5}]}
+        register_primitive(ws, model, "s1", "goal", "stable", None, None, config, steps=0, seconds=0.0)
+    app = make_app(screen="goals")
+    async with app.run_test(size=(120, 40)) as pilot:
+        await pilot.pause()
+        modal = TrainPrimitiveModal(app.screen.ws, "stable")  # type: ignore[attr-defined]
+        await app.push_screen(modal)
+        await pilot.pause()
+        assert modal.answer()[3] == 6
+        modal.query_one("#prim-seed", Input).value = "-1"
+        with pytest.raises(PrimerError, match="seed"):
+            modal.answer()

@@ -248,10 +248,10 @@ class GoalsScreen(PrimerScreen[None]):
         def start(answer: GoalJob | None) -> None:
             if answer is None:
                 return
-            name, steps, candidates, absorbing = answer
+            name, steps, candidates, seed, absorbing = answer
             from core.jobs.kinds.goal_primitive import submit_goal_primitive
 
-            cfg = replace(PPOConfig(), absorbing=absorbing)
+            cfg = replace(PPOConfig(), absorbing=absorbing, seed=seed)
             try:
                 job = submit_goal_primitive(self.ws, name, goal, steps, cfg, candidates)
             except PrimerError as exc:  # the same checks, and words, as `primer train-primitive`

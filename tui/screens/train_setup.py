@@ -1,4 +1,4 @@
-"""Ask for a new goal primitive's name, PPO steps, candidate seeds and how episode ends are valued.
+"""Ask for a new goal primitive's name, PPO steps, candidates, seed and how episode ends are valued.
 
 The dialog checks what it was given before it closes (a name in use, steps below 1)
 and stays open with the error, so nothing typed is lost and no job fails later.
@@ -14,11 +14,11 @@ from textual.widgets import Checkbox, Input, Label, Static
 from core.errors import PrimerError
 from core.goals import get_goal
 from core.ppo import DEFAULT_CANDIDATES
-from core.primitives import check_free_name, free_name
+from core.primitives import check_free_name, free_name, next_ppo_seed
 from core.workspace import Workspace
 
-GoalJob = tuple[str, int, int, bool]
-"""(primitive name, PPO steps per candidate, candidate seeds, absorbing end)."""
+GoalJob = tuple[str, int, int, int, bool]
+"""(primitive name, PPO steps per candidate, candidates, first PPO seed, absorbing end)."""
 
 
 class TrainPrimitiveModal(ModalScreen[GoalJob | None]):
@@ -39,6 +39,13 @@ class TrainPrimitiveModal(ModalScreen[GoalJob | None]):
             yield Input(
                 value=str(DEFAULT_CANDIDATES), placeholder="candidates", id="prim-candidates", type="integer"
             )
+            yield Label("PPO seed of the first candidate (the rest take the next ones): a new one")
+            yield Input(
+                value=str(next_ppo_seed(self.ws, self.goal)),
+                placeholder="seed",
+                id="prim-seed",
+                type="integer",
+            )
             yield Label("how an episode's end is valued (from the goal's settings)")
             yield Checkbox(
                 "absorbing end: an ended episode stays in its last state",
@@ -53,12 +60,15 @@ class TrainPrimitiveModal(ModalScreen[GoalJob | None]):
         try:
             steps = int(self.query_one("#prim-steps", Input).value)
             candidates = int(self.query_one("#prim-candidates", Input).value)
+            seed = int(self.query_one("#prim-seed", Input).value)
         except ValueError:
-            raise PrimerError("steps and candidates must be whole numbers") from None
+            raise PrimerError("steps, candidates and the seed must be whole numbers") from None
         if steps < 1 or candidates < 1:
             raise PrimerError("steps and candidates must be at least 1")
+        if not 0 <= seed <= 2**32 - candidates:
+            raise PrimerError(f"the seed must be from 0 to {2**32 - candidates:,}")
         check_free_name(self.ws, name)
-        return name, steps, candidates, self.query_one(Checkbox).value
+        return name, steps, candidates, seed, self.query_one(Checkbox).value
 
     @on(Input.Submitted)
     def submitted(self) -> None:
