@@ -18,7 +18,7 @@ import numpy as np
 from gymnasium import spaces
 
 from core.envs import make_env
-from core.errors import PrimerError
+from core.errors import Bound, PrimerError
 from core.fileio import check_output
 from core.jsonl import input_file
 from core.seeds import DATA, EVALUATION, check_data_seeds
@@ -211,6 +211,7 @@ def rollout_arrays(ro: Rollout) -> dict[str, np.ndarray]:
 
 
 MAX_SEED = 2**32 - 1
+RECORD_EPISODES = Bound(1, 100_000, "each is stored in the workspace")
 EVAL_SOURCE = "eval"
 """Source of the evaluation episodes the app plays back and stores: nothing labels or trains on them."""
 
@@ -268,8 +269,7 @@ def record(
     on_episode: Callable[[EpisodeInfo], None] | None = None,
 ) -> list[EpisodeInfo]:
     """Record `episodes` rollouts with consecutive reset seeds, one transaction each."""
-    if episodes < 1:
-        raise PrimerError("--episodes must be at least 1")
+    RECORD_EPISODES.check("--episodes", episodes)
     if source == EVAL_SOURCE:
         # The app's evaluation view stores what it plays back, on evaluation seeds only.
         if seed is None or seed not in EVALUATION or seed + episodes - 1 not in EVALUATION:

@@ -14,7 +14,7 @@ import numpy as np
 from core.discriminator import load_discriminator
 from core.envkits import kit_for
 from core.envs import EnvSource, action_space_of, as_actions, make_env
-from core.errors import PrimerError
+from core.errors import Bound
 from core.goals import get_goal
 from core.presets import load_preset
 from core.primitives import load_policy
@@ -22,6 +22,8 @@ from core.replay import env_action
 from core.seeds import EVAL_SEED_BASE
 from core.stats import mean_ci, wilson
 from core.workspace import Workspace
+
+EVAL_EPISODES = Bound(1, 2000, "they run side by side, one env each")
 
 
 @dataclass(frozen=True)
@@ -36,6 +38,9 @@ class EvalConfig:
     """First step counted in the hold rate."""
     horizon: int = 200
     """Steps from here on are not counted in the hold rate."""
+
+    def __post_init__(self) -> None:
+        EVAL_EPISODES.check("--episodes", self.episodes)
 
 
 def run_episodes(ws: EnvSource, policy: Any, cfg: EvalConfig) -> list[dict[str, Any]]:
@@ -83,8 +88,6 @@ def evaluate(ws: Workspace, name: str, cfg: EvalConfig | None = None, reuse: boo
     from core.evaluations import store_evaluation, stored_evaluation
 
     cfg = cfg or EvalConfig()
-    if cfg.episodes < 1:
-        raise PrimerError("--episodes must be at least 1")
     if reuse and (kept := stored_evaluation(ws, name, cfg)) is not None:
         return kept
     report = _evaluate(ws, name, cfg)

@@ -8,7 +8,7 @@ range that recording and evaluation never use.
 from dataclasses import asdict, dataclass, fields
 from typing import TYPE_CHECKING, Any
 
-from core.errors import PrimerError
+from core.errors import Bound, PrimerError
 from core.seeds import training_seed
 
 if TYPE_CHECKING:
@@ -16,6 +16,11 @@ if TYPE_CHECKING:
     from stable_baselines3.common.vec_env import VecEnv
 
     from core.demo_starts import StartState
+
+PPO_STEPS = Bound(1, 10**9, "a billion env steps is over a week of PPO on one core here")
+"""PPO env steps a job may train (each candidate's or learner's)."""
+CANDIDATES = Bound(1, 32, "each is a whole PPO run")
+"""Candidates of a goal primitive, learners of a task primitive."""
 
 DEFAULT_CANDIDATES = 3
 """PPO seeds a goal primitive trains by default, keeping the best by its own discriminator: one

@@ -23,12 +23,15 @@ import numpy as np
 from core.comparisons import list_comparisons
 from core.demos import DemoSession
 from core.envkits import Controller, EnvKit, kit_for
-from core.errors import PrimerError
+from core.errors import Bound, PrimerError
 from core.paths import PRESETS_DIR
 from core.presets import preset_file, read_preset_file
 from core.previews import MenuItem, PreviewRunner, Segment, rng_seed_for
 from core.seeds import check_data_seeds
 from core.workspace import Workspace
+
+DEPTH = Bound(1, 4, "each level of look-ahead previews every menu item from every preview's end")
+DEMONSTRATIONS = Bound(1, 1000, "each one is stored with its comparisons")
 
 
 @dataclass(frozen=True)
@@ -88,7 +91,7 @@ def load_plan(name: str) -> Plan:
         or not math.isfinite(bonus)
         or isinstance(depth, bool)
         or not isinstance(depth, int)
-        or not 1 <= depth <= 4
+        or not DEPTH.lo <= depth <= DEPTH.hi
         or not isinstance(about, str)
     ):
         raise PrimerError(f"plan {name!r}: success_bonus must be a number, depth 1 to 4, description text")
@@ -132,9 +135,7 @@ class ScriptedDemonstrator:
         mistake: float = 0.0,
     ) -> None:
         self.runner, self.plan = runner, plan
-        self.depth = plan.depth if depth is None else depth
-        if self.depth < 1:
-            raise PrimerError("the look-ahead depth must be at least 1")
+        self.depth = DEPTH.check("the look-ahead depth", plan.depth if depth is None else depth)
         if not 0.0 <= mistake <= 1.0:
             raise PrimerError(f"a demonstrator's mistake rate is in [0, 1], not {mistake}")
         self.mistake = mistake
@@ -189,8 +190,7 @@ def run_scripted(
     with probability `mistake`); a summary."""
     from core.episodes import next_seed
 
-    if episodes < 1:
-        raise PrimerError("--episodes must be at least 1")
+    DEMONSTRATIONS.check("--episodes", episodes)
     plan = load_plan(plan_name)
     if plan.env_id and plan.env_id != ws.env_id:
         raise PrimerError(f"plan {plan_name!r} is for {plan.env_id}, this workspace is {ws.env_id}")

@@ -23,7 +23,9 @@ from core.cli import (
     train_cmds,
     tui_cmd,
 )
-from core.errors import PrimerError
+from core.errors import Bound, PrimerError
+from core.ppo import CANDIDATES, PPO_STEPS
+from core.scripted_demo import DEPTH
 
 MAX_INT = 2**62
 MAX_SEED = 2**32 - 1
@@ -37,16 +39,20 @@ class Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
+STORED = Bound(0, MAX_INT - 1, "the largest whole number Primer stores")
+SEEDS = Bound(0, MAX_SEED, "Gymnasium's seeds are 32-bit")
+NAMED = {"steps": PPO_STEPS, "candidates": CANDIDATES, "depth": DEPTH}
+"""Flags whose bound is the same in every command; the rest are checked by what they set."""
+
+
 def check_numbers(args: argparse.Namespace) -> None:
-    """No number on the command line is negative or past what SQLite and the envs hold;
-    seeds fit Gymnasium's 32-bit seeding."""
+    """No number on the command line is out of its range: a flag's own where it has one, else
+    no negative number and none past what SQLite holds (seeds: Gymnasium's 32 bits)."""
     for key, value in vars(args).items():
         if not isinstance(value, int) or isinstance(value, bool):
             continue
-        top = MAX_SEED if "seed" in key else MAX_INT - 1
-        if not 0 <= value <= top:
-            flag = key.replace("_", "-")
-            raise PrimerError(f"{flag} must be from 0 to {top}, not {value}")
+        bound = NAMED.get(key) or (SEEDS if "seed" in key else STORED)
+        bound.check(f"--{key.replace('_', '-')}", value)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -4,7 +4,7 @@ import argparse
 import time
 from pathlib import Path
 
-from core.cli.output import emit_json, table
+from core.cli.output import emit_json, plural, table, when
 from core.envs import validate_env
 from core.episodes import (
     EpisodeInfo,
@@ -63,9 +63,8 @@ def cmd_record(args: argparse.Namespace) -> int:
         emit_json([e.to_json() for e in infos])
     else:
         steps = sum(e.length for e in infos)
-        print(
-            f"recorded {len(infos)} episodes ({steps} steps) in {dt:.1f}s: ids {infos[0].id}..{infos[-1].id}"
-        )
+        ids = f"id {infos[0].id}" if len(infos) == 1 else f"ids {infos[0].id}..{infos[-1].id}"
+        print(f"recorded {plural(len(infos), 'episode')} ({plural(steps, 'step')}) in {dt:.1f}s: {ids}")
     return 0
 
 
@@ -131,7 +130,8 @@ def cmd_show_episode(args: argparse.Namespace) -> int:
     if args.json:
         emit_json(info.to_json())
     else:
-        for k, v in info.to_json().items():
+        shown = info.to_json() | {"return": round(info.ret, 2), "created_at": when(info.created_at)}
+        for k, v in shown.items():
             print(f"{k:>11}: {v}")
     return 0
 

@@ -1,14 +1,37 @@
 """Printing for the CLI: aligned tables for people, JSON for scripts."""
 
 import json
+import math
 import sys
+import time
 from collections.abc import Sequence
 from typing import Any
 
 
+def strict(data: Any) -> Any:
+    """`data` with every NaN or infinite number as null: strict JSON readers refuse them."""
+    if isinstance(data, float):
+        return data if math.isfinite(data) else None
+    if isinstance(data, dict):
+        return {k: strict(v) for k, v in data.items()}
+    if isinstance(data, list | tuple):
+        return [strict(v) for v in data]
+    return data
+
+
 def emit_json(data: Any) -> None:
-    json.dump(data, sys.stdout, indent=None, default=str)
+    json.dump(strict(data), sys.stdout, indent=None, default=str, allow_nan=False)
     sys.stdout.write("\n")
+
+
+def plural(n: int, word: str, many: str | None = None) -> str:
+    """`1 episode`, `3 episodes`."""
+    return f"{n:,} {word if n == 1 else many or word + 's'}"
+
+
+def when(epoch: float) -> str:
+    """A stored time as people read it (local time)."""
+    return time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(epoch))
 
 
 def table(rows: Sequence[Sequence[Any]], headers: Sequence[str]) -> str:
@@ -22,6 +45,8 @@ def table(rows: Sequence[Sequence[Any]], headers: Sequence[str]) -> str:
 
 
 def _fmt(value: Any) -> str:
+    if value is None:
+        return "—"
     if isinstance(value, float):
         return f"{value:.2f}"
     if isinstance(value, bool):

@@ -11,7 +11,7 @@ from core.cli.episodes_cmds import open_ws
 from core.cli.output import emit_json, table
 from core.errors import PrimerError
 from core.jobs import Job, cancel_job, get_job, list_jobs, pump, read_events, resume_job, wait_job
-from core.ppo import DEFAULT_CANDIDATES, PPOConfig
+from core.ppo import DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig
 from core.progress import Progress
 from core.stats import success_title
 from core.workspace import Workspace
@@ -146,10 +146,8 @@ def cmd_suggest(args: argparse.Namespace) -> int:
 
 
 def cmd_train_primitive(args: argparse.Namespace) -> int:
-    if args.steps < 1 and not (args.bc and args.reward is None):
-        raise PrimerError("--steps N is required (PPO env steps, at least 1)")
-    if args.candidates is not None and args.candidates < 1:
-        raise PrimerError("--candidates must be at least 1")
+    if args.steps is None and not (args.bc and args.reward is None):
+        raise PrimerError(f"--steps N is required (PPO env steps, {PPO_STEPS.lo:,} to {PPO_STEPS.hi:,})")
     if args.bc and args.reward is None:
         return clone_demonstrations(args)
     if (args.goal is None) == (args.reward is None):
@@ -431,7 +429,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         action="store_true",
         help="behavioural cloning of the demonstrations' actions; with --reward, start PPO from it",
     )
-    p.add_argument("--steps", type=int, default=0, metavar="N", help="PPO env steps")
+    p.add_argument("--steps", type=int, metavar="N", help="PPO env steps")
     p.add_argument(
         "--wait", action="store_true", help="block with a progress bar; exit with the job's status"
     )

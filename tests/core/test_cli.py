@@ -7,6 +7,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 Run = Callable[..., tuple[int, str, str]]
 
@@ -23,7 +24,7 @@ def test_record_json(run_cli: Run) -> None:
     rows = json.loads(out)
     assert code == 0 and [r["seed"] for r in rows] == [7, 8]
     code, out, _ = run_cli("record", "--episodes", "1")
-    assert code == 0 and "recorded 1 episodes" in out
+    assert code == 0 and "recorded 1 episode (" in out
 
 
 def test_goal_label_flow_json(run_cli: Run, tmp_path: Path) -> None:
@@ -121,3 +122,39 @@ def test_a_discriminator_without_labels_is_refused_before_a_job(run_cli: Run) ->
     assert code == 2 and "label at least" in err and len(err.strip().splitlines()) == 1
     code, out, _ = run_cli("jobs", "--json")
     assert code == 0 and json.loads(out) == []
+
+
+def test_numbers_out_of_range_name_their_bound_and_its_reason(run_cli: Run) -> None:
+    for args, words in (
+        (("train-primitive", "x", "--goal", "stable", "--steps", "-5"), "from 1 to 1,000,000,000 ("),
+        (("train-primitive", "x", "--goal", "stable", "--steps", str(2**62 - 1)), "week of PPO"),
+        (("eval", "x", "--episodes", "1000000000"), "one env each"),
+        (("record", "--episodes", "1000000"), "stored in the workspace"),
+        (("demo", "--scripted", "lunarlander:land", "--depth", "40"), "from 1 to 4 ("),
+    ):
+        code, _, err = run_cli(*args)
+        assert code == 2 and words in err and "Traceback" not in err, (args, err)
+
+
+def test_a_stored_job_spec_out_of_bounds_is_refused_when_read_back() -> None:
+    from core.errors import PrimerError
+    from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec
+
+    raw = {"primitive": "p", "goal": "stable", "disc_version": 1, "steps": 2**62, "cpus": 1}
+    with pytest.raises(PrimerError, match="PPO steps"):
+        GoalPrimitiveSpec.from_json(raw)
+
+
+def test_json_output_is_strict_and_tables_show_nothing_as_a_dash(capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+
+    from core.cli.output import emit_json, table
+
+    emit_json({"a": float("nan"), "b": [float("inf"), 1.5], "c": None})
+    out = capsys.readouterr().out
+    assert json.loads(out, parse_constant=lambda c: pytest.fail(f"non-strict {c}")) == {
+        "a": None,
+        "b": [None, 1.5],
+        "c": None,
+    }
+    assert "None" not in table([(1, None, 2.0)], ["id", "demo", "x"])

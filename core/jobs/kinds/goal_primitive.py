@@ -15,7 +15,6 @@ import numpy as np
 
 from core.discriminator import Discriminator, DiscriminatorInfo, get_discriminator_info
 from core.envs import EnvRef, validate_env
-from core.errors import PrimerError
 from core.goals import get_goal
 from core.jobs.kinds import JobKind
 from core.jobs.kinds.training import train_ppo
@@ -24,7 +23,7 @@ from core.jobs.record import Job
 from core.jobs.spec import JobSpec
 from core.jobs.work import Work, WorkContext, load_shipped, pack_dir
 from core.policy_store import load_ppo
-from core.ppo import DEFAULT_CANDIDATES, PPOConfig, make_vec_env
+from core.ppo import CANDIDATES, DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig, make_vec_env
 from core.primitives import PrimitivePolicy, check_free_name, register_primitive
 from core.rewards import DiscriminatorReward
 from core.selection import objective_score
@@ -55,6 +54,11 @@ class GoalPrimitiveSpec(JobSpec):
     """Training time spent before this job (added to the primitive's)."""
     cpus: int = 1
 
+    def __post_init__(self) -> None:
+        # Checked on every spec, a stored one that a resume reads back too.
+        PPO_STEPS.check("PPO steps", self.steps)
+        CANDIDATES.check("candidates", self.candidates)
+
     def total(self) -> int:
         return self.steps * self.candidates
 
@@ -70,8 +74,8 @@ def submit_goal_primitive(
     """Start the job that trains primitive `name` on goal `goal`'s latest discriminator, with
     the goal's absorbing end unless `cfg` sets one: after checking the name is free (no
     primitive and no job training one), the budget and that the discriminator exists."""
-    if steps < 1 or candidates < 1:
-        raise PrimerError("steps and candidates must be at least 1")
+    PPO_STEPS.check("PPO steps", steps)
+    CANDIDATES.check("candidates", candidates)
     check_free_name(ws, name)
     cfg = cfg or PPOConfig()
     if cfg.absorbing is None:

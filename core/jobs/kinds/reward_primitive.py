@@ -23,7 +23,7 @@ from stable_baselines3 import PPO
 
 from core.demo_starts import StartState, demonstration_starts
 from core.envs import EnvRef, validate_env
-from core.errors import PrimerError
+from core.errors import Bound, PrimerError
 from core.evaluate import EvalConfig, run_episodes
 from core.feedback import (
     QUERIES,
@@ -45,7 +45,7 @@ from core.jobs.record import Job
 from core.jobs.spec import JobSpec
 from core.jobs.work import WorkContext, keep_rng, load_shipped, pack_dir, replace_dir, unpack_dir
 from core.policy_store import load_ppo, save_policy
-from core.ppo import PPOConfig, make_vec_env, ppo_kwargs, task_ppo_config
+from core.ppo import CANDIDATES, PPO_STEPS, PPOConfig, make_vec_env, ppo_kwargs, task_ppo_config
 from core.primitives import PrimitivePolicy, check_free_name, register_primitive
 from core.reward_model import (
     RewardConfig,
@@ -61,6 +61,10 @@ from core.workspace import Workspace
 
 if TYPE_CHECKING:
     from core.jobs.context import JobContext
+
+
+ROUNDS = Bound(1, 1000, "each round validates the learner and refits the reward")
+PAIRS = Bound(0, 100_000, "each pair is a person's answer")
 
 
 @dataclass(frozen=True)
@@ -114,8 +118,11 @@ class RewardPrimitiveSpec(JobSpec):
     cpus: int = 1
 
     def __post_init__(self) -> None:
-        if self.steps < 1 or self.rounds < 1 or self.judge_pairs < 0 or self.rule_pairs < 0:
-            raise PrimerError("steps and rounds must be at least 1, judged and rule pairs at least 0")
+        PPO_STEPS.check("PPO steps", self.steps)
+        CANDIDATES.check("learners", self.candidates)
+        ROUNDS.check("rounds", self.rounds)
+        PAIRS.check("judged pairs a round", self.judge_pairs)
+        PAIRS.check("rule pairs a round", self.rule_pairs)
         if self.query not in QUERIES:
             raise PrimerError(f"the judge's pairs are chosen by {' or '.join(QUERIES)}, not {self.query!r}")
         if min(self.feedback_episodes, self.segment, self.validation_episodes, self.cpus) < 1:
