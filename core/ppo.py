@@ -48,6 +48,10 @@ class PPOConfig:
     """GAE lambda."""
     ent_coef: float = 0.01
     """Entropy bonus."""
+    ent_coef_final: float | None = None
+    """The entropy bonus falls linearly from `ent_coef` to this over the run's steps (None: it
+    stays). A policy that explores to the end is still random where it is used: its sampled
+    actions leave goals its most likely actions hold."""
     learning_rate: float = 3e-4
     """Adam learning rate."""
     clip_range: float = 0.2
@@ -102,6 +106,8 @@ class PPOConfig:
         number("gamma", 1e-6, 1.0)
         number("gae_lambda", 0.0, 1.0)
         number("ent_coef", 0.0, 10.0)
+        if self.ent_coef_final is not None:
+            number("ent_coef_final", 0.0, 10.0)
         number("learning_rate", 1e-12, 10.0)
         number("clip_range", 1e-6, 10.0)
         number("seed", 0, 2**32 - 1, integer=True)
@@ -170,6 +176,14 @@ def make_vec_env(
     venv = DummyVecEnv([one for _ in range(cfg.n_envs)])
     venv.seed(training_seed(cfg.seed))
     return venv
+
+
+def ent_coef_at(cfg: PPOConfig, steps: int, total: int) -> float:
+    """The entropy bonus after `steps` of a run of `total` (`PPOConfig.ent_coef_final`)."""
+    if cfg.ent_coef_final is None or total <= 0:
+        return cfg.ent_coef
+    done = min(1.0, max(0.0, steps / total))
+    return cfg.ent_coef + (cfg.ent_coef_final - cfg.ent_coef) * done
 
 
 def ppo_kwargs(cfg: PPOConfig) -> dict[str, Any]:

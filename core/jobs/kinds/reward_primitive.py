@@ -209,7 +209,9 @@ class RoundLearner:
         starts: list[StartState] | None,
         bc: tuple[np.ndarray, np.ndarray] | None,
         resume: dict[str, bytes] | None,
+        total: int,
     ) -> None:
+        """`total`: the learner's PPO steps over all its rounds (its entropy schedule's span)."""
         self.w = w
         horizon = validate_env(env.env_id, env.env_kwargs).max_episode_steps or 1000
         envs = make_vec_env(env.env_id, env.env_kwargs, cfg, starts)
@@ -223,6 +225,7 @@ class RoundLearner:
                 horizon=horizon,
             )
         tb = str(w.logs)
+        self.cfg, self.total = cfg, total
         if resume is not None:
             unpack_dir(resume, w.dir / "resume")
             self.model = load_ppo(w.dir / "resume", env=self.venv, tensorboard_log=tb)
@@ -238,7 +241,7 @@ class RoundLearner:
         if until > self.model.num_timesteps:
             self.model.learn(
                 total_timesteps=until - self.model.num_timesteps,
-                callback=PPOProgress(self.w),
+                callback=PPOProgress(self.w, entropy=(self.cfg, self.total)),
                 reset_num_timesteps=False,
                 tb_log_name="preference",
             )
@@ -389,7 +392,7 @@ def _train_candidate(
         obs, actions, _ = demo_dataset(ctx.ws)
         bc = (obs, actions)
     reward = _shipped(ctx.ws, info) if info is not None else None
-    args = (env, cfg, reward, starts, bc, resume)
+    args = (env, cfg, reward, starts, bc, resume, total)
     learner = ctx.executor.actor(ctx, RoundLearner, args, "learner", grand_total, spec.cpus, c * total)
     per_round = total // rounds
     rng = np.random.default_rng(cfg.seed + 17)

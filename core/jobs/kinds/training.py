@@ -12,16 +12,19 @@ from stable_baselines3.common.callbacks import BaseCallback
 from core.fileio import write_bytes_atomic
 from core.jobs.work import WorkContext
 from core.policy_store import load_ppo, save_policy
-from core.ppo import PPOConfig, ppo_kwargs
+from core.ppo import PPOConfig, ent_coef_at, ppo_kwargs
 
 
 class PPOProgress(BaseCallback):
     """Reports PPO's steps and rollout metrics after each rollout; checkpoints every `every`
-    steps (`None`: never); stops at the next step once a cancel is requested."""
+    steps (`None`: never); stops at the next step once a cancel is requested. With `entropy`
+    (the settings and the run's total steps) it sets the entropy bonus of each update."""
 
-    def __init__(self, w: WorkContext, every: int | None = None) -> None:
+    def __init__(
+        self, w: WorkContext, every: int | None = None, entropy: tuple[PPOConfig, int] | None = None
+    ) -> None:
         super().__init__()
-        self.w, self.every = w, every
+        self.w, self.every, self.entropy = w, every, entropy
         self.rewards: list[float] = []
         self.next_ckpt = 0
 
@@ -41,6 +44,9 @@ class PPOProgress(BaseCallback):
             "episode_length": float(np.mean([e["l"] for e in buf])) if buf else None,
         }
         self.rewards = []
+        if self.entropy is not None and isinstance(self.model, PPO):  # before this rollout's update
+            cfg, total = self.entropy
+            self.model.ent_coef = ent_coef_at(cfg, self.num_timesteps, total)
         self.w.progress(self.num_timesteps, **metrics)
         if self.every and self.num_timesteps >= self.next_ckpt:
             save_checkpoint(self.model, self.w.dir)  # type: ignore[arg-type]
@@ -72,7 +78,7 @@ def train_ppo(w: WorkContext, venv: Any, cfg: PPOConfig, total: int) -> PPO:
     if total > done:
         model.learn(
             total_timesteps=total - done,
-            callback=PPOProgress(w, cfg.checkpoint_every),
+            callback=PPOProgress(w, cfg.checkpoint_every, (cfg, total)),
             reset_num_timesteps=done == 0,
             tb_log_name=f"ppo-seed{cfg.seed}",
         )
