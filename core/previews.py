@@ -56,6 +56,22 @@ class MenuItem:
         return cls(str(raw["kind"]), str(raw.get("name", "")), int(raw.get("action", 0)))
 
 
+def repeat_items(ws: Workspace) -> list[tuple[str, str]]:
+    """The env's own actions as menu items (`repeat:A`, each with its name where the kit has
+    one), for an env with at most `MAX_MENU` discrete actions; none otherwise."""
+    env = make_env(ws.env_id, ws.env_kwargs)
+    space = env.action_space
+    env.close()
+    if not isinstance(space, spaces.Discrete) or space.n > MAX_MENU:
+        return []
+    kit = kit_for(ws.env_id)
+    out = []
+    for a in range(int(space.start), int(space.start + space.n)):
+        name = kit.action_name(a)
+        out.append((f"repeat:{a}", f"repeat:{a} ({name})" if name else f"repeat:{a}"))
+    return out
+
+
 def parse_menu(ws: Workspace, spec: str | list[str] | None) -> list[MenuItem]:
     """`"stabilize,left,repeat:0"` -> menu items, checked against the workspace; None: every
     primitive of the workspace."""

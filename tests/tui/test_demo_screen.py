@@ -33,6 +33,9 @@ async def test_choose_resample_and_leave(demo_ws_path: Path, halfcell: type[Any]
         assert isinstance(screen, DemoScreen)
         await wait_previews(pilot, screen)
         assert [s.label for s in screen.previews] == ["p1", "p2", "repeat:0"]
+        # The footer offers the menu's digits as one group, and no digit past it.
+        offered = {b.key for _, b, _, _ in screen.active_bindings.values() if b.action.startswith("choose")}
+        assert offered == {"1", "2", "3"}
         preview = screen.query_one("#preview-1", FrameView)
         first = preview.image
         assert await until(
@@ -196,3 +199,27 @@ async def test_preview_workers_start_inside_the_running_app(
             await pilot.pause()
     finally:
         fresh._stop()
+
+
+async def test_the_menu_dialog_offers_the_envs_own_actions(demo_ws_path: Path, halfcell: type[Any]) -> None:
+    from textual.widgets import SelectionList
+
+    from tui.screens.demo_setup import DemoSetup
+
+    repeats = ["repeat:0", "repeat:1", "repeat:2", "repeat:3"]
+    for keep, chosen in ((4, ["p1", "p2", "p3", "p4"]), (1, ["p1", *repeats])):
+        with Workspace.open(demo_ws_path) as ws, ws.transaction() as db:
+            for name in ["p1", "p2", "p3", "p4"][keep:]:
+                db.execute("DELETE FROM primitives WHERE name = ?", (name,))
+        app = PrimerApp(demo_ws_path, halfcell, screen="goals")
+        async with app.run_test(size=(120, 40)) as pilot:
+            await pilot.press("D")
+            await pilot.pause()
+            assert isinstance(app.screen, DemoSetup)
+            menu = app.screen.query_one(SelectionList)
+            values = [menu.get_option_at_index(i).value for i in range(menu.option_count)]
+            assert values[keep:] == repeats
+            assert "repeat:2 (main)" in str(menu.get_option_at_index(keep + 2).prompt)
+            # With one primitive the env's actions are chosen too: a menu of one compares nothing.
+            assert list(menu.selected) == chosen
+            await pilot.press("escape")

@@ -125,6 +125,8 @@ async def test_demo_title_fits_at_80x24(demo_ws_path: Path, halfcell: type[Any])
         screen.show_title()
         title = text_of(screen.query_one("#demo-title", Static))
         assert title.rstrip().endswith("seed 1234") and len(title) <= SIZE[0]
+        status = text_of(screen.query_one("#demo-status", Static))
+        assert "previews in" in status[: SIZE[0]]  # what it measured is not cut off
         footer_fits(app)
         await help_lists_every_key(pilot)
 

@@ -34,12 +34,16 @@ def thumb_width(image_cls: type[Any]) -> int:
     return 120 if image_cls is HalfcellImage else 240
 
 
+CHOOSE = Binding.Group("choose", compact=True)
+"""The footer shows the digits of the menu's items as one key group: `12 choose`."""
+
+
 class DemoScreen(PrimerScreen[None]):
     """Demonstrate a task by choosing, every `segment` steps, which menu item runs next."""
 
     BINDINGS = [
         *[
-            Binding(str(k), f"choose({k - 1})", f"choose {k}", show=k == 1, tooltip="choose that preview")
+            Binding(str(k), f"choose({k - 1})", f"choose {k}", group=CHOOSE, tooltip="choose that preview")
             for k in range(1, 10)
         ],
         Binding("r", "resample", "resample", tooltip="sample every preview again"),
@@ -72,6 +76,11 @@ class DemoScreen(PrimerScreen[None]):
         self.views: list[FrameView] = []  # the previews' boxes, looked up once, not on every tick
         self.kit: EnvKit = kit_for("")
 
+    def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
+        if action == "choose" and parameters and isinstance(parameters[0], int):
+            return parameters[0] < len(self.menu)  # keys past the menu are not offered
+        return True
+
     def compose(self) -> ComposeResult:
         yield Static(id="demo-title")
         with Horizontal(id="demo-body"):
@@ -88,6 +97,7 @@ class DemoScreen(PrimerScreen[None]):
             self.notify(str(exc), severity="error")
             self.app.pop_screen()
             return
+        self.refresh_bindings()  # the footer shows as many digits as the menu has items
         grid = self.query_one("#demo-previews", Grid)
         grid.styles.grid_size_columns = 2 if len(self.menu) <= 4 else 3
         for i, item in enumerate(self.menu):
@@ -213,22 +223,21 @@ class DemoScreen(PrimerScreen[None]):
                 " · n: new demonstration · q: leave"
             )
         else:
-            one = " · [yellow]one item: choices make no comparisons[/yellow]" if len(self.menu) == 1 else ""
-            text = f" choose 1-{len(self.menu)} · r resample · e end here · q leave{one}" + (
-                f" · {note}" if note else ""
-            )
+            # What just happened first: a narrow terminal cuts the end, and the keys are in the footer too.
+            one = "[yellow]one item: choices make no comparisons[/yellow] · " if len(self.menu) == 1 else ""
+            first = f"{note} · " if note else ""
+            text = f" {first}{one}choose 1-{len(self.menu)} · r resample · e end here · q leave"
         self.query_one("#demo-status", Static).update(text)
 
     # -- actions -------------------------------------------------------------------
 
     def action_choose(self, option: int) -> None:
         s = self.session
-        if s is None or s.done:
+        if (s is not None and s.done) or option >= len(self.menu):
             return
-        if option >= len(self.menu):
-            return
-        if not self.previews:
-            self.notify("previews are still being computed", severity="warning")
+        if s is None or not self.previews:
+            # Refused where it can be seen: the key is not kept for previews not yet shown.
+            self.notify("the previews are not shown yet: choose once they are", severity="warning")
             return
         chosen = s.choose(option)
         last = self._images.get(option)

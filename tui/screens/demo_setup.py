@@ -1,4 +1,4 @@
-"""Pick a demonstration's menu of primitives and its segment length N."""
+"""Pick a demonstration's menu of primitives and the env's own actions, and its segment length N."""
 
 from textual.app import ComposeResult
 from textual.binding import Binding
@@ -10,21 +10,30 @@ from core.previews import MAX_MENU
 
 
 class DemoSetup(ModalScreen[tuple[list[str], int] | None]):
-    """Dismisses with (menu, N), or None. Space toggles a primitive, enter starts."""
+    """Dismisses with (menu, N), or None. Space toggles an item, enter starts. The primitives
+    are chosen to start with; the env's own actions (`repeat:A`) too while there are fewer than
+    two primitives, as a menu of one item makes no comparisons."""
 
     BINDINGS = [Binding("escape", "cancel", "cancel"), Binding("enter", "start", "start", priority=True)]
 
-    def __init__(self, primitives: list[str], segment: int = 20) -> None:
+    def __init__(
+        self, primitives: list[str], segment: int = 20, repeats: list[tuple[str, str]] | None = None
+    ) -> None:
         super().__init__()
         self.primitives = primitives
+        self.repeats = repeats or []
         self.segment = segment
 
     def compose(self) -> ComposeResult:
+        few = len(self.primitives) < 2
+        items = [(p, p, i < MAX_MENU) for i, p in enumerate(self.primitives)]
+        chosen = sum(selected for _, _, selected in items)
+        for value, title in self.repeats:
+            items.append((title, value, few and chosen < MAX_MENU))
+            chosen += few
         with Vertical(id="demo-setup"):
             yield Label("Demonstrate with  (space: toggle · enter: start · esc: cancel)")
-            yield SelectionList[str](
-                *[(p, p, i < MAX_MENU) for i, p in enumerate(self.primitives)], id="demo-menu"
-            )
+            yield SelectionList[str](*items, id="demo-menu")
             yield Label("steps per choice (N)")
             yield Input(str(self.segment), id="demo-segment", type="integer")
 
@@ -39,9 +48,9 @@ class DemoSetup(ModalScreen[tuple[list[str], int] | None]):
             self.notify("N must be a whole number", severity="error")
             return
         if not menu:
-            self.notify("pick at least one primitive", severity="error")
+            self.notify("pick at least one item", severity="error")
         elif len(menu) > MAX_MENU:
-            self.notify(f"at most {MAX_MENU} primitives (keys 1-{MAX_MENU})", severity="error")
+            self.notify(f"at most {MAX_MENU} items (keys 1-{MAX_MENU})", severity="error")
         elif not 1 <= n <= 1000:
             self.notify("N must be between 1 and 1000 steps", severity="error")
         else:

@@ -344,8 +344,11 @@ class GoalsScreen(PrimerScreen[None]):
         self.app.push_screen(LabelScreen(episode, goal, step))
 
     def action_demonstrate(self) -> None:
+        from core.previews import repeat_items
+
         names = [p.name for p in list_primitives(self.ws)]
-        if not names:
+        repeats = repeat_items(self.ws)
+        if not names and not repeats:
             self.notify("no primitives yet: train one with t", severity="warning")
             return
         from tui.screens.demo import DemoScreen
@@ -355,7 +358,7 @@ class GoalsScreen(PrimerScreen[None]):
             if answer is not None:
                 self.app.push_screen(DemoScreen(answer[0], answer[1]))
 
-        self.app.push_screen(DemoSetup(names), start)
+        self.app.push_screen(DemoSetup(names, repeats=repeats), start)
 
     def reward_name(self) -> str:
         """The reward model W trains: the latest one's name, else the env kit's task ("land")."""
