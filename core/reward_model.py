@@ -32,6 +32,22 @@ from core.previews import Segment
 from core.support import Support
 from core.workspace import Workspace
 
+MIN_COMPARISONS = 10
+
+
+class TooFewComparisons(PrimerError):
+    """Fewer comparisons than a reward model needs; front ends say how to make more their way."""
+
+    def __init__(self, count: int, sources: tuple[str, ...]) -> None:
+        self.count, self.sources = count, sources
+        super().__init__(f"{self.what()} (demonstrate with `primer demo`)")
+
+    def what(self) -> str:
+        return (
+            f"{self.count} comparisons from {', '.join(self.sources)}: a reward model needs at least "
+            f"{MIN_COMPARISONS}"
+        )
+
 
 @dataclass(frozen=True)
 class RewardConfig:
@@ -228,11 +244,8 @@ def train_reward_model(
     if bad or not cfg.sources:
         raise PrimerError(f"comparison sources are {', '.join(SOURCES)}; got {', '.join(bad) or 'none'}")
     comps = comps if comps is not None else list_comparisons(ws, tuple(cfg.sources))
-    if len(comps) < 10:
-        raise PrimerError(
-            f"{len(comps)} comparisons from {', '.join(cfg.sources)}: a reward model needs at least 10"
-            " (demonstrate with `primer demo`)"
-        )
+    if len(comps) < MIN_COMPARISONS:
+        raise TooFewComparisons(len(comps), tuple(cfg.sources))
     t0 = time.monotonic()
     better, worse = comparison_data(ws, comps)
     n_actions = validate_env(ws.env_id, ws.env_kwargs).n_actions or 0

@@ -108,3 +108,20 @@ async def test_train_a_primitive_from_the_dialog(make_app: Callable[..., PrimerA
         while "stable" not in screen.evals and time.monotonic() < deadline:
             await pilot.pause(0.3)
         assert "hold_rate" in screen.evals["stable"]
+
+
+async def test_too_few_comparisons_says_how_to_make_them_in_the_app(
+    make_app: Callable[..., PrimerApp], ws_path: Path
+) -> None:
+    from textual.widgets import Static
+
+    from tests.tui.conftest import until
+
+    app = make_app(screen="goals")
+    async with app.run_test(size=(120, 40)) as pilot:
+        await pilot.pause()
+        await pilot.press("W")
+        line = app.screen.query_one("#eval-line", Static)
+        assert await until(pilot, lambda: "at least 10" in str(line.render()))
+        text = str(line.render())
+        assert "demonstrate with D" in text and "primer demo" not in text

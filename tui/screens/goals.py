@@ -188,6 +188,7 @@ class GoalsScreen(PrimerScreen[None]):
         )
         bar = self.query_one(ProgressBar)
         bar.update(total=max(job.total, 1), progress=min(job.step, job.total))
+        bar.show_eta = job.state == "running"  # an ended job has nothing left to wait for
         if job.kind in ("ppo", "preference") and self._curve_at != (job.id, job.step):
             self._curve_at = (job.id, job.step)  # the events file grows only with the step
             points = [
@@ -375,10 +376,14 @@ class GoalsScreen(PrimerScreen[None]):
 
     @work(thread=True, exclusive=True, group="reward")
     def run_train_reward(self, name: str) -> None:
-        from core.reward_model import RewardConfig, train_reward_model
+        from core.reward_model import RewardConfig, TooFewComparisons, train_reward_model
 
         try:
             info = train_reward_model(self.ws, name, RewardConfig(sources=("demo", "judge")))
+        except TooFewComparisons as exc:  # the way to more of them here is a key, not a command
+            how = f" [red]{exc.what()}[/red]: demonstrate with D, or judge a primitive with j"
+            self.app.call_from_thread(self.query_one("#eval-line", Static).update, how)
+            return
         except PrimerError as exc:
             self.app.call_from_thread(self.query_one("#eval-line", Static).update, f" [red]{exc}[/red]")
             return
