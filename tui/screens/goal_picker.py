@@ -21,6 +21,7 @@ from core.errors import PrimerError
 from core.goals import add_goal, add_goal_from_preset, list_goals
 from core.labels import label_counts
 from core.workspace import Workspace
+from tui.widgets.check import Check
 
 if TYPE_CHECKING:
     from core.presets import Preset
@@ -55,8 +56,8 @@ class GoalPicker(ModalScreen[str | None]):
                     )
                 )
             yield OptionList(*options, id="goal-list")
-            yield Input(placeholder="new goal name, then enter (empty: the highlighted goal)", id="goal-name")
-            yield Checkbox("about what the agent does too (obs+action)", id="goal-action")
+            yield Input(placeholder="new goal name (empty: the highlighted one)", id="goal-name")
+            yield Check("about what the agent does too (obs+action)", id="goal-action")
             yield Label("", id="goal-preset")
 
     def on_mount(self) -> None:

@@ -15,6 +15,7 @@ from textual.widgets import Checkbox, Input, Label, Static
 from core.errors import PrimerError
 from core.goals import Goal, default_absorbing, get_goal, obs_width, parse_ignore, set_goal_settings
 from core.workspace import Workspace
+from tui.widgets.check import Check
 
 
 class GoalSettingsModal(ModalScreen[Goal | None]):
@@ -32,7 +33,7 @@ class GoalSettingsModal(ModalScreen[Goal | None]):
             yield Label(f"Settings of goal [b]{g.name}[/b]  (enter: save · esc: cancel)")
             yield Label("observation components it does not depend on (e.g. 0,1; empty: none)")
             yield Input(value=",".join(map(str, g.ignore)), placeholder="none", id="goal-ignore")
-            yield Checkbox(
+            yield Check(
                 "absorbing end: an ended episode counts as staying in its last state",
                 value=g.absorbing_end,
                 id="goal-absorbing",

@@ -11,6 +11,7 @@ from core.casestudy import CaseStudyConfig
 from core.errors import PrimerError
 from core.primitives import check_free_name, free_name
 from core.workspace import Workspace
+from tui.widgets.check import Check
 
 RewardJob = tuple[str, int, int, int, int, bool]
 """(primitive name, PPO steps, rounds, judged pairs per round, learners, start from BC)."""
@@ -51,7 +52,7 @@ class RewardPrimitiveModal(ModalScreen[RewardJob | None]):
             yield Input(str(cfg.judge_pairs), id="rw-pairs", type="integer", compact=True)
             yield Label(f"learners (one more, new seed, while none reaches {cfg.enough:.0%} on validation)")
             yield Input(str(cfg.task_candidates), id="rw-learners", type="integer", compact=True)
-            yield Checkbox("start PPO from behavioural cloning of the demonstrations", True, id="rw-bc")
+            yield Check("start PPO from behavioural cloning of the demonstrations", True, id="rw-bc")
             yield Static(id="train-error")
 
     def answer(self) -> RewardJob:

@@ -16,6 +16,7 @@ from core.goals import get_goal
 from core.ppo import DEFAULT_CANDIDATES
 from core.primitives import check_free_name, free_name, next_ppo_seed
 from core.workspace import Workspace
+from tui.widgets.check import Check
 
 GoalJob = tuple[str, int, int, int, bool]
 """(primitive name, PPO steps per candidate, candidates, first PPO seed, absorbing end)."""
@@ -47,7 +48,7 @@ class TrainPrimitiveModal(ModalScreen[GoalJob | None]):
                 type="integer",
             )
             yield Label("how an episode's end is valued (from the goal's settings)")
-            yield Checkbox(
+            yield Check(
                 "absorbing end: an ended episode stays in its last state",
                 value=get_goal(self.ws, self.goal).absorbing_end,
                 id="prim-absorbing",
