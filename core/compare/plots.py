@@ -1,6 +1,7 @@
 """The comparison's plots as PNG: success against PPO steps (median line and min-max band over
 seeds, from each run's validation rounds) and success against the feedback a person gave."""
 
+import math
 from pathlib import Path
 from statistics import median
 from typing import Any
@@ -26,6 +27,23 @@ COLOURS = dict(
         strict=True,
     )
 )
+
+
+def round_ticks(top: float, most: int = 5) -> list[float]:
+    """Ticks from 0 to past `top` at a round step (1, 2 or 5 times a power of ten), at most
+    `most` + 1 of them, so an axis reads 0, 1,000,000, 2,000,000 rather than 212,992, 1,316,864."""
+    if top <= 0:
+        return [0.0]
+    raw = top / most
+    power = 10 ** math.floor(math.log10(raw))
+    step = next(k * power for k in (1, 2, 5, 10) if k * power >= raw)
+    n = math.ceil(top / step - 1e-9)
+    return [k * step for k in range(n + 1)]
+
+
+def count_text(value: float) -> str:
+    """A count as the comparison's table writes it: 1,015,808."""
+    return f"{value:,.0f}"
 
 
 def curve_band(rows: list[Row]) -> tuple[list[int], list[float], list[float], list[float]]:
@@ -113,12 +131,17 @@ def plot_all(root: Path, rows: list[Row]) -> list[Path]:
 def _finish(fig: Any, ax: Any, xlabel: str, ylabel: str, title: str, path: Path) -> Path:
     """Axes, legend and grid as both plots have them; the figure saved to `path` and closed."""
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter
 
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_ylim(-3, 103)
+    ax.set_yticks([0, 25, 50, 75, 100])
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:.0f}%"))
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: count_text(v)))
     ax.set_title(title)
-    ax.legend(fontsize=8, loc="best")
+    # Below the axes, so it never covers a curve.
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=3, frameon=False)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -43,7 +43,7 @@ def results(folder: Path) -> None:
 async def test_the_table_and_both_plots(make_app: Callable[..., PrimerApp], tmp_path: Path) -> None:
     results(tmp_path / "cmp")
     app = make_app(screen="goals", compare=tmp_path / "cmp")
-    async with app.run_test(size=(120, 40)) as pilot:
+    async with app.run_test(size=(160, 40)) as pilot:
         assert isinstance(app.screen, GoalsScreen)
         await pilot.press("C")
         assert await until(pilot, lambda: isinstance(app.screen, CompareScreen))
@@ -53,6 +53,9 @@ async def test_the_table_and_both_plots(make_app: Callable[..., PrimerApp], tmp_
         assert table.row_count == 3 and "primer" in cells[0] and "92%" in cells[0]  # median of 90, 92, 94
         plot = app.screen.query_one(ComparePlot)
         assert plot.which == 0 and len(plot.rows) == 9
+        # Every method is named, bc too (it has no rounds: a level, not a curve).
+        legend = str(app.screen.query_one("#cmp-legend").render())
+        assert all(m in legend for m in ("primer", "drlhp", "bc"))
         await pilot.press("p")
         assert await until(pilot, lambda: plot.which == 1)
         await pilot.press("q")
@@ -80,3 +83,28 @@ def test_a_missing_comparison_folder_is_refused_in_one_line(
         assert main(["tui", "-w", str(ws_path), *extra]) == 2
         err = capsys.readouterr().err
         assert "no comparison at" in err and len(err.strip().splitlines()) == 1
+
+
+async def test_at_both_sizes_every_column_and_every_method_shows(
+    make_app: Callable[..., PrimerApp], tmp_path: Path
+) -> None:
+    results(tmp_path / "cmp")
+    for size in ((120, 40), (80, 24)):
+        app = make_app(screen="compare", compare=tmp_path / "cmp")
+        async with app.run_test(size=size) as pilot:
+            await pilot.pause()
+            screen = app.screen
+            assert isinstance(screen, CompareScreen) and screen.query_one("#cmp-body").has_class("-narrow")
+            table = screen.query_one("#cmp-table")
+            assert table.region.width <= size[0] and table.virtual_size.width <= size[0]
+            legend = str(screen.query_one("#cmp-legend").render())
+            assert all(m in legend for m in ("primer", "drlhp", "bc"))
+            assert screen.query_one(ComparePlot).region.height >= 8
+
+
+def test_ticks_are_round_and_written_as_the_table_writes_counts() -> None:
+    from core.compare.plots import count_text, round_ticks
+
+    assert round_ticks(4_628_480, 4) == [0, 2_000_000, 4_000_000, 6_000_000]
+    assert round_ticks(3826, 4) == [0, 1000, 2000, 3000, 4000]
+    assert [count_text(t) for t in round_ticks(250, 5)] == ["0", "50", "100", "150", "200", "250"]

@@ -8,21 +8,24 @@ thin lines) and success against the feedback a person gave (each seed).
 
 import json
 from pathlib import Path
+from statistics import median
 from typing import Any
 
 from textual.app import ComposeResult
 from textual.binding import Binding
-from textual.containers import Horizontal
+from textual.containers import Horizontal, Vertical
 from textual.widgets import DataTable, Footer, Static
 from textual_plotext import PlotextPlot
 
-from core.compare.plots import curve_band
+from core.compare.plots import COLOURS, count_text, curve_band, round_ticks
 from core.compare.report import feedback_items
 from core.compare.spec import METHODS, Row
 from core.defaults import default_study
 from tui.screens.base import PrimerScreen
 
 PLOTS = ("success against PPO steps", "success against feedback")
+SIDE_BY_SIDE = 150
+"""Columns from which the table and the plot stand side by side."""
 
 
 def load_results(folder: Path) -> tuple[list[Row], dict[str, Any]] | str:
@@ -37,8 +40,20 @@ def load_results(folder: Path) -> tuple[list[Row], dict[str, Any]] | str:
         return f"{path} is not a comparison's results ({exc})"
 
 
+def rgb(colour: str) -> tuple[int, int, int]:
+    """`#1f77b4` as plotext's (r, g, b)."""
+    return int(colour[1:3], 16), int(colour[3:5], 16), int(colour[5:7], 16)
+
+
+def legend(rows: list[Row]) -> str:
+    """Every method of `rows` in its plot colour: the plot's legend, drawn beside it, never on it."""
+    shown = [m for m in METHODS if any(r.method == m for r in rows)]
+    return "  ".join(f"[{COLOURS[m]}]■[/] {m}" for m in shown)
+
+
 class ComparePlot(PlotextPlot):
-    """One of PLOTS for the rows it is given."""
+    """One of PLOTS for the rows it is given: a colour per method (its legend is `legend`),
+    success in percent on round ticks, counts written as the table writes them."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
@@ -49,33 +64,46 @@ class ComparePlot(PlotextPlot):
         self.rows, self.which = rows, which
         plt = self.plt
         plt.clear_figure()
-        if which == 0:
-            self._steps(plt)
-        else:
-            self._feedback(plt)
+        top = self._steps(plt) if which == 0 else self._feedback(plt)
+        ticks = round_ticks(top, 4)
+        plt.xticks(ticks, [count_text(t) for t in ticks])
+        plt.xlim(0, ticks[-1])
         plt.ylim(0, 100)
-        plt.ylabel("success %")
+        plt.yticks([0, 25, 50, 75, 100], ["0%", "25%", "50%", "75%", "100%"])
         plt.title(PLOTS[which])
         self.refresh()
 
-    def _steps(self, plt: Any) -> None:
+    def _steps(self, plt: Any) -> float:
+        """Each method's median validation success by PPO steps (min and max as dots); one with
+        no rounds as a level at its final success. The largest step count drawn."""
+        top = 0.0
         for method in METHODS:
             mine = [r for r in self.rows if r.method == method]
+            if not mine:
+                continue
+            colour = rgb(COLOURS[method])
             xs, mid, lo, hi = curve_band(mine)
             if not xs:
+                plt.hline(100 * median(r.success for r in mine), color=colour)
                 continue
-            plt.plot(xs, [100 * v for v in mid], label=f"{method} median", marker="braille")
+            top = max(top, *xs)
+            plt.plot(xs, [100 * v for v in mid], marker="braille", color=colour)
             if len(mine) > 1:
-                plt.plot(xs, [100 * v for v in lo], marker="dot")
-                plt.plot(xs, [100 * v for v in hi], marker="dot")
+                plt.plot(xs, [100 * v for v in lo], marker="dot", color=colour)
+                plt.plot(xs, [100 * v for v in hi], marker="dot", color=colour)
         plt.xlabel("PPO steps (primitives included)")
+        return top
 
-    def _feedback(self, plt: Any) -> None:
+    def _feedback(self, plt: Any) -> float:
+        top = 0.0
         for method in METHODS:
             mine = [r for r in self.rows if r.method == method]
             if mine:
-                plt.scatter([feedback_items(r) for r in mine], [100 * r.success for r in mine], label=method)
+                xs = [feedback_items(r) for r in mine]
+                top = max(top, *xs)
+                plt.scatter(xs, [100 * r.success for r in mine], color=rgb(COLOURS[method]), marker="●")
         plt.xlabel("feedback items a person gave")
+        return top
 
 
 class CompareScreen(PrimerScreen[None]):
@@ -94,7 +122,9 @@ class CompareScreen(PrimerScreen[None]):
         yield Static(f" [b]Comparison[/b] {self.folder}", id="cmp-title")
         with Horizontal(id="cmp-body"):
             yield DataTable(id="cmp-table", cursor_type="row", zebra_stripes=True)
-            yield ComparePlot(id="cmp-plot")
+            with Vertical(id="cmp-plots"):
+                yield ComparePlot(id="cmp-plot")
+                yield Static("", id="cmp-legend")
         yield Static("", id="cmp-note")
         yield Footer()
 
@@ -104,8 +134,12 @@ class CompareScreen(PrimerScreen[None]):
         self.action_reload()
 
     def on_resize(self) -> None:
-        # Side by side the plot needs about 110 columns; below that the table goes above it.
-        self.query_one("#cmp-body").set_class(self.size.width < 110, "-narrow")
+        # Side by side the table (every column) and a readable plot need about 150 columns;
+        # below that the table goes above the plot.
+        narrow = self.size.width < SIDE_BY_SIDE
+        self.query_one("#cmp-body").set_class(narrow, "-narrow")
+        # Stacked in a short window the table scrolls, so the plot keeps rows enough to read.
+        self.query_one(DataTable).styles.max_height = max(4, self.size.height // 4) if narrow else None
 
     def action_reload(self) -> None:
         loaded = load_results(self.folder)
@@ -115,6 +149,7 @@ class CompareScreen(PrimerScreen[None]):
         if isinstance(loaded, str):
             note.update(f" {loaded}")
             self.query_one(ComparePlot).show([], self.which)
+            self.query_one("#cmp-legend", Static).update("")
             return
         rows, summary = loaded
         for method, s in summary.items():
@@ -129,10 +164,11 @@ class CompareScreen(PrimerScreen[None]):
                 ",".join(map(str, s["seeds"])),
             )
         note.update(
-            " success: median over seeds on unseen evaluation seeds, most likely actions; range: min-max"
-            " over seeds; sampled: with sampled actions. p: other plot"
+            " success: median over seeds, unseen seeds, most likely actions · range: min-max · sampled:"
+            " sampled actions"
         )
         self.query_one(ComparePlot).show(rows, self.which)
+        self.query_one("#cmp-legend", Static).update(legend(rows))
 
     def action_next_plot(self) -> None:
         self.which = (self.which + 1) % len(PLOTS)
