@@ -2,6 +2,7 @@
 
     python bench/exp_land.py --base WS --out DIR [--steps 1000000] [--rounds 5]
         [--judge-pairs 200] [--sources demo,judge] [--true-reward] [--candidates K [--enough F]]
+        [--ppo FIELD=VALUE ...]
 
 WS holds demonstrations (e.g. 8 from `primer demo --scripted lunarlander:land`).
 Prints each round (reward-model accuracy, validation landing rate) and the kept
@@ -20,10 +21,10 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench._workspace import copy_demonstrated
-from core.evaluate import EvalConfig, evaluate, run_episodes
+from core.evaluate import EvalConfig, evaluate_both, run_episodes
 from core.jobs import enqueue, wait_job
 from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec
-from core.ppo import make_vec_env, ppo_kwargs, task_ppo_config
+from core.ppo import PPOConfig, make_vec_env, ppo_kwargs, task_ppo_config
 from core.reward_model import RewardConfig, train_reward_model
 from core.stats import wilson
 
@@ -48,7 +49,7 @@ def main() -> None:
     ap.add_argument("--features", default="obs", choices=("obs", "obs+action"))
     ap.add_argument("--demo-starts", type=float, default=0.0, help="fraction of demonstration starts")
     ap.add_argument("--query", default="random", choices=("random", "disagreement"))
-    ap.add_argument("--stochastic", action="store_true", help="also report sampled actions")
+    ap.add_argument("--ppo", action="append", default=[], metavar="FIELD=VALUE", help="a PPO setting")
     ap.add_argument("--candidates", type=int, default=1, help="learners at most, one after another")
     ap.add_argument("--enough", type=float, default=0.9, help="validation success: no further learner")
     args = ap.parse_args()
@@ -59,6 +60,11 @@ def main() -> None:
         absorbing=not args.no_absorbing,
         demo_starts=args.demo_starts,
     )
+    for item in args.ppo:
+        key, _, value = item.partition("=")
+        if key not in cfg.to_json():
+            ap.error(f"--ppo takes one of {', '.join(sorted(cfg.to_json()))}, not {key!r}")
+        cfg = PPOConfig.from_json(cfg.to_json() | {key: json.loads(value)})
     t0 = time.monotonic()
     if args.true_reward:
         from stable_baselines3 import PPO
@@ -125,13 +131,14 @@ def main() -> None:
         raise SystemExit(f"job {job.state}: {job.error}")
     for row in job.result["rounds"]:
         print(json.dumps(row))
-    report = evaluate(ws, "land", EvalConfig(episodes=100))
+    report = evaluate_both(ws, "land", EvalConfig(episodes=100))
     print(
         json.dumps(
             {
                 "kept_round": job.result["kept_round"],
                 "kept_candidate": job.result.get("kept_candidate", 0),
                 "success": report["success"],
+                "success_sampled": report["sampled"]["success"],
                 "return": report["return"],
                 "episode_length": report["episode_length"],
                 "seconds": round(time.monotonic() - t0),
