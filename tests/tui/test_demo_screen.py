@@ -166,12 +166,17 @@ async def test_evaluation_view_reports_and_plays(demo_ws_path: Path, halfcell: t
         report = str(screen.query_one("#eval-report").render())
         assert "landing" in report and "return" in report and "unseen seeds" in report
         assert screen.query_one(FrameView).image is not None
+        assert screen.query_one("#eval-episodes").option_count == 20  # type: ignore[attr-defined]
+        await pilot.press("down", "down")
+        await pilot.pause()
+        assert screen.current is screen.recorded[2]
         await pilot.press("q")
         await pilot.pause()
     with Workspace.open(demo_ws_path) as ws:
         from core.episodes import list_episodes
 
-        assert [e.source for e in list_episodes(ws)][-3:] == ["eval"] * 3
+        # Every evaluation episode of the view is listed and can be played back.
+        assert [e.source for e in list_episodes(ws)][-20:] == ["eval"] * 20
 
 
 async def test_preview_workers_start_inside_the_running_app(

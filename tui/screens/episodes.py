@@ -52,6 +52,7 @@ class EpisodesScreen(PrimerScreen[None]):
         self.episodes: list[EpisodeInfo] = []
         self.current: EpisodeInfo | None = None
         self.play_step = 0
+        self._marked: int | None = None
         self.playing = False
         self.speed_index = SPEEDS.index(1.0)
         self._timer: Timer | None = None
@@ -106,6 +107,7 @@ class EpisodesScreen(PrimerScreen[None]):
         eid = int(event.row_key.value)
         self.current = next((e for e in self.episodes if e.id == eid), None)
         self.play_step = 0
+        self._marked = None
         self.show_episode()
 
     @on(DataTable.RowSelected)
@@ -134,7 +136,18 @@ class EpisodesScreen(PrimerScreen[None]):
         img = self.frames.cached(self.current.id, self.play_step, MAIN_SIZE)
         caption = f"episode {self.current.id}  ·  step {self.play_step}/{self.current.length}"
         self.query_one("#player", FrameView).show(img, caption)
+        self.mark_strip()
         return img is not None
+
+    def mark_strip(self) -> None:
+        """Frame the strip's picture nearest the player's step, so the strip says where it is."""
+        assert self.current is not None
+        steps = self.strip_steps()
+        here = min(range(len(steps)), key=lambda i: abs(steps[i] - self.play_step))
+        if here != self._marked:
+            self._marked = here
+            for i in range(len(steps)):
+                self.query_one(f"#strip-{i}", FrameView).set_class(i == here, "here")
 
     @work(thread=True, exclusive=True, group="episode-frames")
     def render_episode(self, episode: int, strip: list[int], length: int) -> None:

@@ -26,7 +26,8 @@ from tui.screens.base import PrimerScreen
 from tui.widgets.frame_view import FrameView
 
 EPISODES = 20
-PLAYBACK = 3
+PLAYBACK = EPISODES
+"""Every evaluation episode can be played back (recorded once per primitive version's seeds)."""
 SIZE = (480, 320)
 FPS = 25.0
 
@@ -112,7 +113,7 @@ class EvaluationScreen(PrimerScreen[None]):
         self.recorded = eps
         ol = self.query_one(OptionList)
         ol.add_options(
-            [Option(f"episode {e.id} · return {e.ret:.0f} · {e.length} steps", id=str(e.id)) for e in eps]
+            [Option(f"seed {e.seed:,} · return {e.ret:+.0f} · {e.length} steps", id=str(e.id)) for e in eps]
         )
         ol.highlighted = 0
         ol.focus()
