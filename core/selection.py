@@ -6,8 +6,11 @@ seeds (docs/primitives.md). A person would train a few and keep the one that
 does best; so does a job with `candidates > 1`. The score uses only what the
 person gave (the goal's discriminator), never the preset predicate: it is the
 primitive's own reward per step of the time limit on validation seeds, with the
-same absorbing end as in training, under the most likely actions that
-evaluation and export use.
+same absorbing end as in training. A primitive is used both ways, by its most
+likely actions (evaluation, and a demonstration's previews with them) and by
+sampled ones (SB3's `predict` samples by default; previews sample), and one
+candidate can hold its goal 0.88 one way and 0.51 the other (docs/primitives.md):
+the score is the worse of the two ways, so the candidate kept is good both ways.
 """
 
 from typing import Any
@@ -31,8 +34,9 @@ def objective_score(
     seed: int = VALIDATION_SEED_BASE,
 ) -> float:
     """Mean reward per step of the horizon: sum of P(goal) over the episode, plus, if it
-    terminated and ends are absorbing, its last reward for every step left; over `horizon`."""
-    runs = run_episodes(ws, policy, EvalConfig(episodes=episodes, seed=seed, deterministic=True))
+    terminated and ends are absorbing, its last reward for every step left; over `horizon`.
+    The policy acts as it is set to (most likely or sampled actions)."""
+    runs = run_episodes(ws, policy, EvalConfig(episodes=episodes, seed=seed))
     scores = []
     for e in runs:
         obs = np.asarray(e["obs"])
@@ -42,3 +46,15 @@ def objective_score(
             total += float(p[-1]) * max(horizon - len(p), 0)
         scores.append(total / horizon)
     return float(np.mean(scores))
+
+
+def both_ways(score: Any, model: Any) -> dict[str, float]:
+    """`score(policy)` with `model`'s most likely actions and with sampled ones, and the worse
+    of the two as the candidate's score."""
+    from core.primitives import PrimitivePolicy
+
+    ways = {
+        "most_likely": score(PrimitivePolicy(model, "candidate", deterministic=True)),
+        "sampled": score(PrimitivePolicy(model, "candidate", deterministic=False)),
+    }
+    return {"score": min(ways.values()), **ways}

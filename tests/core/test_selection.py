@@ -18,7 +18,7 @@ from tests.core.ppo_helpers import ppo_spec, start, wait_until
 class Half:
     """A stand-in discriminator that calls every state half a goal."""
 
-    def prob(self, obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
+    def score(self, obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
         return np.full(len(obs), 0.5)
 
 
@@ -56,6 +56,7 @@ def test_candidates_keep_the_best_by_their_own_objective(trained: Workspace) -> 
     cands = job.result["candidates"]
     assert [c["seed"] for c in cands] == [0, 1]
     scores = [c["score"] for c in cands]
+    assert scores == [min(c["most_likely"], c["sampled"]) for c in cands]  # the worse way counts
     assert job.result["chosen_seed"] == int(np.argmax(scores))
     prim = get_primitive(trained, "best")
     assert prim.config["ppo"]["seed"] == job.result["chosen_seed"]
@@ -69,7 +70,7 @@ def test_candidates_keep_the_best_by_their_own_objective(trained: Workspace) -> 
         absorbing=False,
         horizon=1000,
     )
-    assert again == max(scores)
+    assert again == cands[job.result["chosen_seed"]]["most_likely"]
     assert job.step >= 2048
 
 
@@ -89,3 +90,20 @@ def test_resume_skips_finished_candidates(trained: Workspace) -> None:
     assert resumed.state == "done", resumed.error
     assert first.stat().st_mtime_ns == before  # candidate 0 was not trained again
     assert len(resumed.result["candidates"]) == 2
+
+
+def test_a_candidate_scores_the_worse_of_its_two_ways() -> None:
+    from stable_baselines3 import PPO
+
+    from core.envs import make_env
+    from core.selection import both_ways
+
+    model = PPO("MlpPolicy", make_env("LunarLander-v3"), n_steps=64, batch_size=64, device="cpu")
+    seen: list[bool] = []
+
+    def score(policy: object) -> float:
+        seen.append(policy.deterministic)  # type: ignore[attr-defined]
+        return 0.9 if policy.deterministic else 0.4  # type: ignore[attr-defined]
+
+    assert both_ways(score, model) == {"score": 0.4, "most_likely": 0.9, "sampled": 0.4}
+    assert sorted(seen) == [False, True]

@@ -24,9 +24,9 @@ from core.jobs.spec import JobSpec
 from core.jobs.work import Work, WorkContext, load_shipped, pack_dir
 from core.policy_store import load_ppo
 from core.ppo import CANDIDATES, DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig, make_vec_env
-from core.primitives import PrimitivePolicy, check_free_name, register_primitive
+from core.primitives import check_free_name, register_primitive
 from core.rewards import DiscriminatorReward
-from core.selection import objective_score
+from core.selection import both_ways, objective_score
 from core.workspace import Workspace
 
 if TYPE_CHECKING:
@@ -114,8 +114,10 @@ def candidate_unit(
     venv.close()
     out: dict[str, Any] = {"steps": int(model.num_timesteps)}
     if score and not w.cancel_requested:
-        policy = PrimitivePolicy(model, "candidate", deterministic=True)
-        out["score"] = objective_score(env, policy, disc, features == "obs+action", absorbing, horizon)
+        out |= both_ways(
+            lambda policy: objective_score(env, policy, disc, features == "obs+action", absorbing, horizon),
+            model,
+        )
     return out
 
 
@@ -152,7 +154,10 @@ def run(ctx: "JobContext", spec: GoalPrimitiveSpec) -> dict[str, Any]:
         "discriminator_version": info.version,
     }
     if n > 1:
-        config["candidates"] = [{"seed": cfg.seed + i, "score": s} for i, s in enumerate(scores)]
+        config["candidates"] = [
+            {"seed": cfg.seed + i, "score": s, "most_likely": o["most_likely"], "sampled": o["sampled"]}
+            for i, (s, o) in enumerate(zip(scores, outs, strict=True))
+        ]
     model = load_ppo(ctx.dir / works[best].folder)
     prim = register_primitive(
         ctx.ws,
