@@ -49,6 +49,7 @@ def main() -> None:
     ap.add_argument("--features", default="obs", choices=("obs", "obs+action"))
     ap.add_argument("--demo-starts", type=float, default=0.0, help="fraction of demonstration starts")
     ap.add_argument("--query", default="random", choices=("random", "disagreement"))
+    ap.add_argument("--progress", type=int, default=0, help="pairs per demonstration its order implies")
     ap.add_argument("--ppo", action="append", default=[], metavar="FIELD=VALUE", help="a PPO setting")
     ap.add_argument("--candidates", type=int, default=1, help="learners at most, one after another")
     ap.add_argument("--enough", type=float, default=0.9, help="validation success: no further learner")
@@ -108,6 +109,7 @@ def main() -> None:
         seed=args.seed,
         support_decay=args.support_decay,
         features=args.features,
+        progress=args.progress,
     )
     info = train_reward_model(ws, "land", rcfg)
     print("reward model v1:", json.dumps(info.metrics), flush=True)

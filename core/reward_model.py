@@ -22,6 +22,7 @@ import numpy as np
 import torch
 
 from core.comparisons import HUMAN_SOURCES, SOURCES, Comparison, list_comparisons, load_segment
+from core.demos import list_demos
 from core.envs import validate_env
 from core.errors import PrimerError
 from core.features import goal_features
@@ -80,6 +81,12 @@ class RewardConfig:
     """Outside the range of the states in the comparisons, the reward decays towards the lowest
     reward seen on the data, at this rate per feature range (0: off). States nobody compared are
     not trusted, least of all as the end of an episode, which an absorbing end multiplies."""
+    progress: int = 0
+    """Pairs per successful demonstration that its order implies, added to the training pairs: a
+    segment chosen later in it is better than one chosen earlier (0: none). A demonstration's
+    own comparisons set each choice against the other previews from the same state, never one
+    stage against another, so nothing in them says that landing beats hovering forever; the
+    person who steered to the goal says it by the order (T-REX, Brown et al. 2019)."""
     seed: int = 0
     """Seed of the split, the bootstraps and the initial weights."""
 
@@ -196,18 +203,25 @@ def comparison_data(ws: Workspace, comps: list[Comparison]) -> tuple[list[Segmen
 
 
 def fit_reward(
-    better: list[Segment], worse: list[Segment], cfg: RewardConfig, n_actions: int = 0
+    better: list[Segment],
+    worse: list[Segment],
+    cfg: RewardConfig,
+    n_actions: int = 0,
+    implied: tuple[list[Segment], list[Segment]] = ([], []),
 ) -> tuple["RewardModel", dict[str, float]]:
-    """Fit on (better, worse) pairs; the model and its held-out and training accuracy."""
+    """Fit on (better, worse) pairs, and on `implied` pairs (trained on, never held out); the
+    model and its held-out and training accuracy on the given pairs."""
     if cfg.features not in ("obs", "obs+action"):
         raise PrimerError(f"reward features are obs or obs+action, not {cfg.features!r}")
+    given = len(better)
+    better, worse = better + implied[0], worse + implied[1]
     length = max(len(s.actions) for s in better + worse)
     xb, wb = pack(better, length, cfg.absorbing, cfg.features, n_actions)
     xw, ww = pack(worse, length, cfg.absorbing, cfg.features, n_actions)
     rng = np.random.default_rng(cfg.seed)
-    order = rng.permutation(len(better))
-    n_hold = max(1, round(cfg.holdout * len(better)))
-    held, train = order[:n_hold], order[n_hold:]
+    order = rng.permutation(given)
+    n_hold = max(1, round(cfg.holdout * given))
+    held, train = order[:n_hold], np.concatenate([order[n_hold:], np.arange(given, len(better))])
     members = fit_members(xb[train], wb[train], xw[train], ww[train], cfg)
     # Normalise the ensemble's mean over the training states.
     states = np.concatenate([xb[train][wb[train] > 0], xw[train][ww[train] > 0]])
@@ -227,7 +241,7 @@ def fit_reward(
 
     metrics = {
         "accuracy": accuracy(held),
-        "train_accuracy": accuracy(train),
+        "train_accuracy": accuracy(train[train < given]),
         "n_train": float(len(train)),
         "n_holdout": float(len(held)),
     }
@@ -249,14 +263,48 @@ def train_reward_model(
     t0 = time.monotonic()
     better, worse = comparison_data(ws, comps)
     n_actions = validate_env(ws.env_id, ws.env_kwargs).n_actions or 0
-    model, metrics = fit_reward(better, worse, cfg, n_actions)
+    implied = progress_pairs(ws, cfg.progress, cfg.seed) if cfg.progress else ([], [])
+    model, metrics = fit_reward(better, worse, cfg, n_actions, implied)
     counts = {s: sum(c.source == s for c in comps) for s in SOURCES}
     metrics |= {
         "human_comparisons": float(sum(counts[s] for s in HUMAN_SOURCES)),
+        "progress_pairs": float(len(implied[0])),
         **{f"comparisons_{s}": float(n) for s, n in counts.items()},
         "seconds": time.monotonic() - t0,
     }
     return _save(ws, name, model, cfg, metrics)
+
+
+def progress_pairs(ws: Workspace, per_demo: int, seed: int) -> tuple[list[Segment], list[Segment]]:
+    """Up to `per_demo` (later, earlier) pairs of the segments chosen in each demonstration that
+    succeeded, drawn at random from all its ordered pairs."""
+    rng = np.random.default_rng(seed + 7919)
+    better: list[Segment] = []
+    worse: list[Segment] = []
+    cache: dict[int, Segment] = {}
+    for d in list_demos(ws):
+        if not d.success:
+            continue
+        chosen = [
+            int(r["better_id"])
+            for r in ws.query(
+                "SELECT decision, MIN(better_id) AS better_id FROM comparisons"
+                " WHERE source = 'demo' AND demo_id = ? GROUP BY decision ORDER BY decision",
+                (d.id,),
+            )
+        ]
+        pairs = [(j, i) for i in range(len(chosen)) for j in range(i + 1, len(chosen))]
+        if not pairs:
+            continue
+        picks = rng.choice(len(pairs), size=min(per_demo, len(pairs)), replace=False)
+        for k in sorted(int(p) for p in picks):
+            later, earlier = pairs[k]
+            for i in (chosen[later], chosen[earlier]):
+                if i not in cache:
+                    cache[i] = load_segment(ws, i)
+            better.append(cache[chosen[later]])
+            worse.append(cache[chosen[earlier]])
+    return better, worse
 
 
 def _save(
