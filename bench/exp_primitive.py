@@ -49,6 +49,7 @@ def main() -> None:
     ap.add_argument("--ent-coef", type=float, default=0.01)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--episode-steps", type=int, default=0, help="cut training episodes (0: env's limit)")
+    ap.add_argument("--ppo", action="append", default=[], metavar="FIELD=VALUE", help="a PPO setting")
     ap.add_argument("--keep-disc", action="store_true", help="use the goal's current discriminator as it is")
     args = ap.parse_args()
     ws = copy_without_training(args.base, args.out)
@@ -83,6 +84,11 @@ def main() -> None:
         seed=args.seed,
         episode_steps=args.episode_steps or None,
     )
+    for item in args.ppo:
+        key, _, value = item.partition("=")
+        if key not in cfg.to_json():
+            ap.error(f"--ppo takes one of {', '.join(sorted(cfg.to_json()))}, not {key!r}")
+        cfg = PPOConfig.from_json(cfg.to_json() | {key: json.loads(value)})
     spec = GoalPrimitiveSpec(
         primitive=args.name,
         goal=args.goal,

@@ -50,8 +50,10 @@ class PPOConfig:
     """Entropy bonus."""
     ent_coef_final: float | None = None
     """The entropy bonus falls linearly from `ent_coef` to this over the run's steps (None: it
-    stays). A policy that explores to the end is still random where it is used: its sampled
-    actions leave goals its most likely actions hold."""
+    stays); below 0 it ends as a penalty, which makes the policy commit to its actions. A policy
+    that explores to the end is still random where it is used: it can reach a goal by mixing
+    two actions (a slow descent from firing the main engine half the time), which its most
+    likely action alone does not."""
     learning_rate: float = 3e-4
     """Adam learning rate."""
     clip_range: float = 0.2
@@ -107,7 +109,7 @@ class PPOConfig:
         number("gae_lambda", 0.0, 1.0)
         number("ent_coef", 0.0, 10.0)
         if self.ent_coef_final is not None:
-            number("ent_coef_final", 0.0, 10.0)
+            number("ent_coef_final", -1.0, 10.0)
         number("learning_rate", 1e-12, 10.0)
         number("clip_range", 1e-6, 10.0)
         number("seed", 0, 2**32 - 1, integer=True)

@@ -37,10 +37,17 @@ def objective_score(
     terminated and ends are absorbing, its last reward for every step left; over `horizon`.
     The policy acts as it is set to (most likely or sampled actions)."""
     runs = run_episodes(ws, policy, EvalConfig(episodes=episodes, seed=seed))
+    return objective_of(runs, disc, with_action, absorbing, horizon)
+
+
+def objective_of(
+    runs: list[dict[str, Any]], scorer: Any, with_action: bool, absorbing: bool, horizon: int
+) -> float:
+    """`objective_score` of episodes already run, under any per-step reward (`StepScorer`)."""
     scores = []
     for e in runs:
         obs = np.asarray(e["obs"])
-        p = disc.score(obs[:-1], np.asarray(e["actions"])) if with_action else disc.score(obs[1:])
+        p = scorer.score(obs[:-1], np.asarray(e["actions"])) if with_action else scorer.score(obs[1:])
         total = float(p.sum())
         if absorbing and e["terminated"] and len(p):
             total += float(p[-1]) * max(horizon - len(p), 0)

@@ -15,8 +15,9 @@ def test_the_schedule_is_linear_and_stays_where_none_is_set() -> None:
     cfg = PPOConfig(ent_coef=0.01, ent_coef_final=0.0)
     assert [ent_coef_at(cfg, s, 100) for s in (0, 50, 100, 200)] == pytest.approx([0.01, 0.005, 0.0, 0.0])
     assert ent_coef_at(PPOConfig(ent_coef=0.02), 50, 100) == 0.02
+    assert ent_coef_at(PPOConfig(ent_coef=0.01, ent_coef_final=-0.01), 75, 100) == pytest.approx(-0.005)
     with pytest.raises(PrimerError, match="ent_coef_final"):
-        PPOConfig(ent_coef_final=-1.0)
+        PPOConfig(ent_coef_final=-2.0)
 
 
 class Work:
