@@ -107,7 +107,7 @@ class LabelScreen(PrimerScreen[None]):
 
     def on_resize(self) -> None:
         # Small terminals give the space to the main frame; the strip shrinks first.
-        self.query_one(Filmstrip).styles.height = max(4, min(8, self.size.height // 5))
+        self.query_one(Filmstrip).styles.height = max(3, min(8, self.size.height // 5 - 1))
 
     def on_mount(self) -> None:
         self.load_episode(self.episode_id, self.step)

@@ -11,10 +11,12 @@ from tui.widgets.frame_view import FrameView
 class Filmstrip(Horizontal):
     """`count` thumbnails centred on the cursor; the centre one is highlighted."""
 
+    # The current frame is marked by its caption's colour, not a border: a border takes two of a
+    # small terminal's few rows, and left the current picture a single row at 80x24.
     DEFAULT_CSS = """
     Filmstrip { height: 8; width: 100%; }
     Filmstrip > FrameView { width: 1fr; height: 100%; border: none; }
-    Filmstrip > FrameView.current { border: round $accent; }
+    Filmstrip > FrameView.current > .frame-caption { background: $accent; color: $text; text-style: bold; }
     """
 
     def __init__(self, image_cls: type[Any], count: int = 7, **kwargs: Any) -> None:
