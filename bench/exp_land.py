@@ -49,6 +49,7 @@ def main() -> None:
     ap.add_argument("--features", default="obs", choices=("obs", "obs+action"))
     ap.add_argument("--demo-starts", type=float, default=0.0, help="fraction of demonstration starts")
     ap.add_argument("--query", default="random", choices=("random", "disagreement"))
+    ap.add_argument("--select-by", default="success", choices=("success", "reward"))
     ap.add_argument("--progress", type=int, default=0, help="pairs per demonstration its order implies")
     ap.add_argument("--ppo", action="append", default=[], metavar="FIELD=VALUE", help="a PPO setting")
     ap.add_argument("--candidates", type=int, default=1, help="learners at most, one after another")
@@ -127,6 +128,7 @@ def main() -> None:
         ppo=cfg,
         candidates=args.candidates,
         enough=args.enough,
+        select_by=args.select_by,
     )
     job = wait_job(ws, enqueue(ws, spec, "land").id)
     if job.state != "done":

@@ -9,7 +9,7 @@ import pytest
 from core.comparisons import comparison_counts
 from core.demos import DemoSession
 from core.jobs import wait_job
-from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec
+from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec, good_enough
 from core.ppo import PPOConfig
 from core.previews import parse_menu
 from core.primitives import get_primitive, load_policy
@@ -184,3 +184,52 @@ def test_a_job_stopped_in_its_second_learner_resumes_there(demos: Workspace) -> 
     assert done.state == "done", done.error
     assert [(r["candidate"], r["round"]) for r in done.result["rounds"]] == [(0, 1), (0, 2), (1, 1), (1, 2)]
     assert get_primitive(demos, "land").config["steps"] == 2 * 8192 and get_job(demos, job.id).state == "done"
+
+
+def test_rounds_are_kept_by_the_reward_models_judgement_both_ways_when_nobody_watches(
+    demos: Workspace,
+) -> None:
+    from core.jobs.kinds.reward_primitive import demonstrations_value, kept_by
+    from core.reward_model import load_reward_model
+
+    with demos.transaction() as db:  # a demonstration the person saw succeed
+        db.execute("UPDATE demonstrations SET success = 1")
+    train_reward_model(demos, "land", RewardConfig(epochs=5))
+    spec = RewardPrimitiveSpec(
+        primitive="land", reward="land", steps=256, rounds=2, candidates=2, validation_episodes=2,
+        select_by="reward", enough=1.0, reward_config=RewardConfig(epochs=5), ppo=TINY,
+    )  # fmt: skip
+    job = wait_job(demos, start(demos, spec).id)
+    assert job.state == "done", job.error
+    rows = job.result["rounds"]
+    for r in rows:  # both ways validated, and valued by the reward model
+        assert {"success_sampled", "return_sampled", "learned", "learned_sampled"} <= set(r)
+    kept = max(rows, key=lambda r: min(r["learned"], r["learned_sampled"]))
+    prim = get_primitive(demos, "land")
+    assert (prim.config.get("kept_candidate", 0), prim.config["kept_round"]) == (
+        kept["candidate"],
+        kept["round"],
+    )
+    assert kept_by(spec, kept) == (min(kept["learned"], kept["learned_sampled"]), kept["learned"])
+    # Whether a second learner was trained follows the first one's worse way against the
+    # demonstrations' own value.
+    target = demonstrations_value(demos, load_reward_model(demos, "land"))
+    first = [r for r in rows if r["candidate"] == 0]
+    assert any(r["candidate"] == 1 for r in rows) == (not good_enough(first, 1.0, target))
+
+
+def test_a_round_is_good_enough_by_its_worse_way() -> None:
+    rows = [{"success": 0.95, "learned": 5.0, "learned_sampled": 1.0}]
+    assert good_enough(rows, 0.9, None)  # a person watching the most likely actions
+    assert not good_enough(rows, 0.9, 4.0)  # the sampled way falls short of the demonstrations
+    assert good_enough(rows, 0.9, 1.1) and not good_enough(rows, 0.9, 1.2)
+    assert good_enough([{"success": 0, "learned": -1.05, "learned_sampled": -1.0}], 0.9, -1.0)
+
+
+def test_keeping_rounds_by_a_reward_needs_a_reward_model() -> None:
+    from core.errors import PrimerError
+
+    with pytest.raises(PrimerError, match="success"):
+        RewardPrimitiveSpec(primitive="p", steps=10, true_reward=True, select_by="reward")
+    with pytest.raises(PrimerError, match="kept by"):
+        RewardPrimitiveSpec(primitive="p", reward="land", steps=10, select_by="eye")

@@ -16,13 +16,16 @@ process, or in a Ray worker; the job's process judges, refits and validates in b
 import json
 import time
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from stable_baselines3 import PPO
 
 from core.demo_starts import StartState, demonstration_starts
+from core.demos import list_demos
 from core.envs import EnvRef, validate_env
+from core.episodes import load_rollout
 from core.errors import Bound, PrimerError
 from core.evaluate import EvalConfig, run_episodes
 from core.feedback import (
@@ -57,13 +60,15 @@ from core.reward_model import (
 )
 from core.rewards import LearnedReward
 from core.seeds import VALIDATION_SEED_BASE, feedback_seed
-from core.workspace import Workspace
+from core.selection import objective_of
+from core.workspace import Workspace, read_npz, write_npz_atomic
 
 if TYPE_CHECKING:
     from core.jobs.context import JobContext
 
 
 ROUNDS = Bound(1, 1000, "each round validates the learner and refits the reward")
+SELECT_BY = ("success", "reward")
 PAIRS = Bound(0, 100_000, "each pair is a person's answer")
 
 
@@ -112,7 +117,15 @@ class RewardPrimitiveSpec(JobSpec):
     the first is judged: the later ones train on the reward its feedback left, and cost no more
     of the person's time."""
     enough: float = 0.9
-    """Validation success after which no further candidate is trained."""
+    """With `select_by` "success": the validation success after which no further learner is
+    trained. With "reward": the fraction of the demonstrations' own learned value (under the
+    reward model) that a round must reach, both ways, for none to be."""
+    select_by: str = "success"
+    """How the round kept (and `enough`) is judged. "success": a person watches each round's
+    validation episodes (the env kit's success with the most likely actions, then the return).
+    "reward": nobody watches; the reward model judges what the person's comparisons taught it,
+    the learned value of the validation episodes, the worse of the most likely and sampled
+    actions' (a policy that lands only one way is not kept)."""
     seconds_before: float = 0.0
     """Training time spent before this job (added to the primitive's)."""
     cpus: int = 1
@@ -133,6 +146,10 @@ class RewardPrimitiveSpec(JobSpec):
             raise PrimerError(f"a reward job trains at least one learner, not {self.candidates}")
         if not 0.0 <= self.enough <= 1.0:
             raise PrimerError(f"enough is a validation success rate in [0, 1], not {self.enough}")
+        if self.select_by not in SELECT_BY:
+            raise PrimerError(f"rounds are kept by {' or '.join(SELECT_BY)}, not {self.select_by!r}")
+        if self.select_by == "reward" and self.true_reward:
+            raise PrimerError("rounds on the env's own reward are kept by their success, not a reward model")
         if not self.true_reward and not self.reward:
             raise PrimerError("a reward primitive needs a reward model (or the env's own reward)")
 
@@ -312,7 +329,7 @@ def run(ctx: "JobContext", spec: RewardPrimitiveSpec) -> dict[str, Any]:
             info, disc = _train_candidate(ctx, spec, state, c, env, starts, info, disc, teacher, grand_total)
         if ctx.cancel_requested:
             break
-        if max(row["success"] for row in state["rounds"]) >= spec.enough:
+        if _enough(ctx, spec, state, disc):
             break
         # A person whose learner never got there trains another from a new seed, on the reward
         # model as the feedback so far has made it.
@@ -322,7 +339,9 @@ def run(ctx: "JobContext", spec: RewardPrimitiveSpec) -> dict[str, Any]:
     spent = sum(int(row["steps"]) for row in _last_rounds(state["rounds"]))
     if ctx.cancel_requested:
         return {"steps": spent, "rounds": state["rounds"]}
-    best = max(state["rounds"], key=lambda x: (x["success"], x["return"]))
+    if spec.select_by == "reward" and disc is not None:
+        _rescore(ctx, state["rounds"], disc)  # every round under the reward as the feedback left it
+    best = max(state["rounds"], key=lambda x: kept_by(spec, x))
     kept_candidate = int(best.get("candidate", 0))
     with keep_rng():
         kept = load_ppo(ctx.dir / _round_folder(kept_candidate, best["round"]))
@@ -355,6 +374,86 @@ def run(ctx: "JobContext", spec: RewardPrimitiveSpec) -> dict[str, Any]:
     if spec.candidates > 1:
         out["kept_candidate"] = kept_candidate
     return out
+
+
+def kept_by(spec: RewardPrimitiveSpec, row: dict[str, Any]) -> tuple[float, ...]:
+    """What the round kept is the best of: success then return for a person watching; else the
+    reward model's value of the worse way of acting."""
+    if spec.select_by == "reward":
+        return (min(row["learned"], row["learned_sampled"]), row["learned"])
+    return (row["success"], row["return"])
+
+
+def _enough(ctx: "JobContext", spec: RewardPrimitiveSpec, state: dict[str, Any], disc: Any) -> bool:
+    """Whether some round is good enough that no further learner is trained."""
+    by_reward = spec.select_by == "reward" and disc is not None
+    target = demonstrations_value(ctx.ws, disc) if by_reward else None
+    return good_enough(state["rounds"], spec.enough, target)
+
+
+def good_enough(rows: list[dict[str, Any]], enough: float, target: float | None) -> bool:
+    """Some round's validation success reaches `enough`; or, judged by a reward model (`target`
+    the demonstrations' value), its worse way reaches `enough` of the target."""
+    if target is None:
+        return bool(max(row["success"] for row in rows) >= enough)
+    best = max(min(row["learned"], row["learned_sampled"]) for row in rows)
+    return bool(best >= target - (1 - enough) * abs(target))
+
+
+def demonstrations_value(ws: Workspace, disc: Any) -> float:
+    """The reward model's value of the person's own demonstrations that succeeded (whole
+    episodes, as a round's validation episodes are scored)."""
+    runs = []
+    for d in list_demos(ws):
+        if d.success and d.episode_id is not None:
+            ro = load_rollout(ws, d.episode_id)
+            runs.append({"obs": ro.observations, "actions": ro.actions, "terminated": ro.terminated})
+    if not runs:
+        raise PrimerError("a reward model judges rounds against the demonstrations that succeeded: none did")
+    return objective_of(runs, disc, disc.features == "obs+action", True, _horizon(ws))
+
+
+def _horizon(ws: Workspace) -> int:
+    return validate_env(ws.env_id, ws.env_kwargs).max_episode_steps or 1000
+
+
+def _tracks_file(ctx: "JobContext", candidate: int, r: int) -> Path:
+    return ctx.dir / "validation" / f"{candidate}-{r}.npz"
+
+
+def _save_tracks(path: Path, ways: dict[str, list[dict[str, Any]]]) -> None:
+    """The validation episodes' observations and actions both ways, to score them again."""
+    arrays: dict[str, np.ndarray] = {}
+    for way, runs in ways.items():
+        arrays[f"{way}_obs"] = np.concatenate([np.asarray(e["obs"], dtype=np.float32) for e in runs])
+        arrays[f"{way}_actions"] = np.concatenate([np.asarray(e["actions"]) for e in runs])
+        arrays[f"{way}_lengths"] = np.array([len(e["actions"]) for e in runs], dtype=np.int64)
+        arrays[f"{way}_terminated"] = np.array([bool(e["terminated"]) for e in runs])
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_npz_atomic(path, arrays)
+
+
+def _load_tracks(path: Path, way: str) -> list[dict[str, Any]]:
+    a = read_npz(path)
+    runs, o, k = [], 0, 0
+    for n, term in zip(a[f"{way}_lengths"], a[f"{way}_terminated"], strict=True):
+        runs.append(
+            {
+                "obs": a[f"{way}_obs"][o : o + n + 1],
+                "actions": a[f"{way}_actions"][k : k + n],
+                "terminated": term,
+            }
+        )
+        o, k = o + int(n) + 1, k + int(n)
+    return runs
+
+
+def _rescore(ctx: "JobContext", rows: list[dict[str, Any]], disc: Any) -> None:
+    horizon, action = _horizon(ctx.ws), disc.features == "obs+action"
+    for row in rows:
+        path = _tracks_file(ctx, int(row.get("candidate", 0)), int(row["round"]))
+        for way, key in (("most_likely", "learned"), ("sampled", "learned_sampled")):
+            row[key] = objective_of(_load_tracks(path, way), disc, action, True, horizon)
 
 
 def _last_rounds(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -405,10 +504,12 @@ def _train_candidate(
         replace_dir(learner.call("save"), folder)
         with keep_rng():  # looking at the learner must not change what it draws next
             model = load_ppo(folder)
-        policy = PrimitivePolicy(model, spec.primitive, deterministic=True)
-        val = run_episodes(
-            ctx.ws, policy, EvalConfig(episodes=spec.validation_episodes, seed=VALIDATION_SEED_BASE)
-        )
+        check = EvalConfig(episodes=spec.validation_episodes, seed=VALIDATION_SEED_BASE)
+        ways = {
+            way: run_episodes(ctx.ws, PrimitivePolicy(model, spec.primitive, deterministic=det), check)
+            for way, det in (("most_likely", True), ("sampled", False))
+        }
+        val, tried = ways["most_likely"], ways["sampled"]
         row: dict[str, Any] = {
             "round": r + 1,
             "steps": steps,
@@ -417,7 +518,14 @@ def _train_candidate(
             "success": success_rate(val),
             "return": float(np.mean([e["return"] for e in val])),
             "episode_length": float(np.mean([len(e["actions"]) for e in val])),
+            "success_sampled": success_rate(tried),
+            "return_sampled": float(np.mean([e["return"] for e in tried])),
         }
+        if disc is not None:
+            action, horizon = disc.features == "obs+action", _horizon(ctx.ws)
+            row["learned"] = objective_of(val, disc, action, True, horizon)
+            row["learned_sampled"] = objective_of(tried, disc, action, True, horizon)
+            _save_tracks(_tracks_file(ctx, c, r + 1), ways)
         if spec.candidates > 1:
             row["candidate"] = c
         # A person watching the rounds stops once the validation episodes succeed often enough.
