@@ -10,13 +10,21 @@ STAMP := $(VENV)/.primer-installed
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*## "} {printf "  make %-10s %s\n", $$1, $$2}'
 
+SETUP_LOG := $(VENV)/setup.log
+EXTRAS := .[dev,ray]
+# One line a step on screen; pip's own output goes to $(SETUP_LOG), shown only if a step fails.
+step = echo "setup: $(1)"; $(2) >> $(SETUP_LOG) 2>&1 || { \
+	echo "setup failed while $(1); the end of $(SETUP_LOG):"; tail -n 25 $(SETUP_LOG); exit 1; }
+
 $(STAMP): pyproject.toml constraints.txt
-	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	# torch first: this exact pin takes the CPU build; a looser spec can pull a CUDA build.
-	$(BIN)/python -m pip install --quiet torch==2.13.0
-	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev,ray]'
-	touch $(STAMP)
+	@test -x $(BIN)/python || { echo "setup: creating $(VENV) (pip's output goes to $(SETUP_LOG))"; $(PYTHON) -m venv $(VENV); }
+	@: > $(SETUP_LOG)
+	@$(call step,upgrading pip,$(BIN)/python -m pip install --upgrade pip)
+	@# torch first: this exact pin takes the CPU build; a looser spec can pull a CUDA build.
+	@$(call step,installing torch 2.13.0 (the CPU build),$(BIN)/python -m pip install torch==2.13.0)
+	@$(call step,installing Primer and its tools,$(BIN)/python -m pip install -c constraints.txt -e '$(EXTRAS)')
+	@touch $(STAMP)
+	@echo "setup: done"
 
 setup: $(STAMP) ## create .venv and install Primer with its dev tools (quick when done)
 

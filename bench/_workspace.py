@@ -41,3 +41,32 @@ def copy_with_primitives(base: str | Path, out: str | Path) -> Workspace:
 
 
 __all__ += ["copy_with_primitives"]
+
+
+def untrained_primitives(root: Path, env_id: str) -> Workspace:
+    """A workspace of `env_id` with four primitives as PPO makes them (untrained)."""
+    from stable_baselines3 import PPO
+
+    from core.envs import make_env
+    from core.ppo import PPOConfig, ppo_kwargs
+    from core.primitives import register_primitive
+
+    ws = Workspace.create(root, env_id)
+    for i in range(1, 5):
+        model = PPO("MlpPolicy", make_env(env_id), **ppo_kwargs(PPOConfig(seed=i)))
+        register_primitive(
+            ws,
+            model,
+            name=f"u{i}",
+            kind="bc",
+            goal=None,
+            disc_id=None,
+            job_id=None,
+            config={},
+            steps=0,
+            seconds=0,
+        )
+    return ws
+
+
+__all__ += ["untrained_primitives"]

@@ -28,6 +28,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from bench._workspace import untrained_primitives
 from core.envs import make_env
 from core.episodes import load_rollout, record
 from core.preview_worker import PreviewPool
@@ -47,31 +48,6 @@ def timed(fn: object, *args: object) -> float:
     return (time.perf_counter() - t) * 1000
 
 
-def untrained(root: Path, env_id: str) -> Workspace:
-    """A workspace of `env_id` with four primitives as PPO makes them (untrained)."""
-    from stable_baselines3 import PPO
-
-    from core.ppo import PPOConfig, ppo_kwargs
-    from core.primitives import register_primitive
-
-    ws = Workspace.create(root, env_id)
-    for i in range(1, 5):
-        model = PPO("MlpPolicy", make_env(env_id), **ppo_kwargs(PPOConfig(seed=i)))
-        register_primitive(
-            ws,
-            model,
-            name=f"u{i}",
-            kind="bc",
-            goal=None,
-            disc_id=None,
-            job_id=None,
-            config={},
-            steps=0,
-            seconds=0,
-        )
-    return ws
-
-
 def main() -> None:
     import torch
 
@@ -86,7 +62,7 @@ def main() -> None:
         ap.error("give --workspace or --env")
     copy = Path(tempfile.mkdtemp(prefix="primer-preview-")) / "ws"
     if args.env:
-        ws = untrained(copy, args.env)
+        ws = untrained_primitives(copy, args.env)
         args.menu = "u1,u2,u3,u4"
     else:
         # A copy, so that the episode recorded here does not join the workspace.

@@ -12,6 +12,7 @@ from core.errors import PrimerError
 from core.frames import FrameService
 from core.goals import remember_goal, remembered_goal
 from core.workspace import Workspace
+from tui.driver import HangupSafeDriver
 from tui.screens.episodes import EpisodesScreen
 from tui.screens.label import LabelScreen
 
@@ -36,7 +37,7 @@ class PrimerApp(App[None]):
         seed: int | None = None,
         compare: Path = Path("data/compare"),
     ) -> None:
-        super().__init__()
+        super().__init__(driver_class=HangupSafeDriver)  # headless under run_test, as ever
         self.ws = Workspace.open(workspace)
         self.frames = FrameService(self.ws)
         self.image_cls = image_cls

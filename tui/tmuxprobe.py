@@ -17,6 +17,21 @@ from collections.abc import Sequence
 STEP = re.compile(r"step (\d+)/(\d+)")
 
 
+def alive(pid: int) -> bool:
+    """Whether `pid` runs (a zombie, ended but not yet reaped, does not)."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return False
+
+
+def children(pid: int) -> list[int]:
+    """The processes `pid` started that still run."""
+    found = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True, check=False)
+    return [int(p) for p in found.stdout.split() if p.isdigit() and alive(int(p))]
+
+
 def available() -> bool:
     return shutil.which("tmux") is not None
 
@@ -57,14 +72,34 @@ class TmuxSession:
     def send(self, *keys: str) -> None:
         subprocess.run(["tmux", "send-keys", "-t", self.name, *keys], check=True)
 
-    def wait_for(self, pattern: str, timeout: float = 30.0) -> str:
+    def wait_for(self, pattern: str, timeout: float = 30.0, settled: float = 0.0) -> str:
+        """The screen once `pattern` appears on it; with `settled`, once it still does that many
+        seconds later (tmux can be read while a frame is half written: its top new, its bottom
+        still the last frame's)."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             screen = self.capture()
             if re.search(pattern, screen):
-                return screen
+                if not settled:
+                    return screen
+                time.sleep(settled)
+                screen = self.capture()
+                if re.search(pattern, screen):
+                    return screen
             time.sleep(0.02)
         raise TimeoutError(f"{pattern!r} never appeared; screen was:\n{self.capture()}")
+
+    def wait_for_cells(self, cell: str, more_than: int, timeout: float = 30.0) -> str:
+        """The screen once it shows more than `more_than` of `cell` (pictures as half-block
+        cells are painted a frame or more after the status line that names them)."""
+        deadline = time.monotonic() + timeout
+        screen = self.capture()
+        while screen.count(cell) <= more_than:
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"{more_than} {cell!r} cells never appeared; screen was:\n{screen}")
+            time.sleep(0.05)
+            screen = self.capture()
+        return screen
 
     def step(self) -> int:
         m = STEP.search(self.capture())

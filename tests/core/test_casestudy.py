@@ -76,6 +76,7 @@ def test_casestudy_needs_lunarlander(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert "no case study 'nope' (there are: doorkey, doorkey-8x8, lunarlander)" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # one of the longest end-to-end runs: `make test-slow` runs it
 def test_the_doorkey_case_study_runs_every_phase(tmp_path: Path) -> None:
     """A second env's case study through the same pipeline: MiniGrid's, whose reward pays only at
     the goal (the judge looks ahead with the kit's planner, so its pairs are not all ties)."""

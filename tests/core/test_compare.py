@@ -115,6 +115,7 @@ def _rows(out: dict) -> list[dict]:
     return [{k: v for k, v in r.items() if k != "wall_seconds"} for r in out["rows"]]
 
 
+@pytest.mark.slow  # one of the longest end-to-end runs: `make test-slow` runs it
 def test_seeds_side_by_side_give_the_rows_of_seeds_one_after_another(tmp_path: Path) -> None:
     cfg = replace(CFG, seeds=(0, 1), methods=("ppo-true",))
     seen: list[tuple[str, int, int]] = []

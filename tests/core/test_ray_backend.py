@@ -70,6 +70,7 @@ def test_candidates_run_as_tasks_and_equal_the_local_job(trained: Workspace, clu
     assert any(trained.path(f"jobs/{job.id}/tensorboard").rglob("events.out.tfevents*"))
 
 
+@pytest.mark.slow  # one of the longest end-to-end runs: `make test-slow` runs it
 def test_a_cancelled_ray_job_resumes_to_its_total(trained: Workspace, cluster: str) -> None:
     on_ray(trained, cluster)
     spec = replace(
@@ -101,6 +102,7 @@ def _ray_workers() -> list[int]:
     return pids
 
 
+@pytest.mark.slow  # one of the longest end-to-end runs: `make test-slow` runs it
 def test_a_killed_worker_fails_the_job_and_resume_finishes_it(trained: Workspace, cluster: str) -> None:
     on_ray(trained, cluster)
     spec = replace(
@@ -141,6 +143,7 @@ def test_a_discriminator_on_ray_equals_the_local_one(trained: Workspace, cluster
             )
 
 
+@pytest.mark.slow  # one of the longest end-to-end runs: `make test-slow` runs it
 def test_a_reward_primitive_on_ray_equals_the_local_one(
     demo_ws_path: Path, tmp_path: Path, cluster: str
 ) -> None:

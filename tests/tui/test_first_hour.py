@@ -235,7 +235,7 @@ async def test_demonstrations_with_no_choice_leave_nothing(demo_ws_path: Path, h
 
 async def test_evaluations_are_kept_with_the_primitive(demo_ws_path: Path, halfcell: type[Any]) -> None:
     from core.episodes import list_episodes
-    from tui.screens.evaluation import EvaluationScreen
+    from tui.screens.evaluation import PLAYBACK, EvaluationScreen
 
     for _ in range(2):  # a second start shows what the first measured, and records nothing new
         app = PrimerApp(demo_ws_path, halfcell, screen="goals")
@@ -253,7 +253,7 @@ async def test_evaluations_are_kept_with_the_primitive(demo_ws_path: Path, halfc
             cells = [str(c) for c in app.screen.query_one("#prim-table").get_row("p1")]  # type: ignore[attr-defined]
             assert any("ret " in c for c in cells), cells
         with Workspace.open(demo_ws_path) as ws:
-            assert [e.source for e in list_episodes(ws)].count("eval") == 3
+            assert [e.source for e in list_episodes(ws)].count("eval") == PLAYBACK  # every one can be watched
     with Workspace.open(demo_ws_path) as ws:
         from core.evaluations import latest_evaluation
 

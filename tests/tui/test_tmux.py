@@ -39,7 +39,7 @@ def label_screen_latency(ws_path: Path) -> tuple[dict[str, float], str]:
     """25 timed Right presses on a warm label screen, and the screen after them."""
     with TmuxSession(primer(ws_path, "--screen", "label", "--goal", "stable", "--episode", "2")) as tmux:
         result = tmuxprobe.key_to_frame_latency(tmux, presses=25, warm=30)
-        return result, tmux.capture()
+        return result, tmux.wait_for_cells("▀", 500, timeout=10)
 
 
 def test_keys_step_frames_warm(ws_path: Path) -> None:
@@ -104,13 +104,11 @@ def test_demo_screen_in_tmux(demo_ws_path: Path) -> None:
         screen = tmux.wait_for(r"previews in \d+ ms", timeout=60)
         for k in range(3):
             tmux.send("1")
-            screen = tmux.wait_for(rf"decision {k + 2} (.*\n)*.*previews in \d+ ms", timeout=90)
-        # The status line can arrive a frame before the pictures are painted: wait for them.
-        deadline = time.monotonic() + 30
-        while screen.count("▀") <= 1000 and time.monotonic() < deadline:
-            time.sleep(0.2)
-            screen = tmux.capture()
-        assert screen.count("▀") > 1000  # the current frame and four previews, as half-block cells
+            # Settled: the title of a new decision can be drawn before the status that says its
+            # previews are still being computed, and a key then is (visibly) refused.
+            screen = tmux.wait_for(rf"decision {k + 2} (.*\n)*.*previews in \d+ ms", timeout=90, settled=0.3)
+        # The current frame and four previews, as half-block cells.
+        screen = tmux.wait_for_cells("▀", 1000)
         for label in ("1 p1", "2 p2", "3 p3", "4 p4"):
             assert label in screen
         tmux.send("q")
@@ -163,3 +161,18 @@ def test_without_a_terminal_the_app_says_so_and_exits(ws_path: Path) -> None:
     )
     assert done.returncode == 2 and "needs a terminal" in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1 and time.monotonic() - t0 < 60
+
+
+def test_a_terminal_that_hangs_up_ends_the_app_and_its_preview_workers(demo_ws_path: Path) -> None:
+    """`tmux kill-session` while previews play (the app writing frames as the terminal goes)."""
+    args = primer(demo_ws_path, "--screen", "demo", "--primitives", "p1,p2", "--seed", "61")
+    with TmuxSession(args) as tmux:
+        tmux.wait_for(r"previews in \d+ ms", timeout=60)
+        pid = tmux.app_pid()
+        workers = tmuxprobe.children(pid)
+        assert workers, "the previews run in worker processes"
+        time.sleep(0.5)  # the previews are playing: frames are being written
+    deadline = time.monotonic() + 30
+    while any(tmuxprobe.alive(p) for p in (pid, *workers)):
+        assert time.monotonic() < deadline, f"still running after the hang-up: {pid} {workers}"
+        time.sleep(0.2)

@@ -2,8 +2,8 @@
 intervals, and episodes to watch.
 
 The numbers come from `core.evaluate` on unseen seeds (the definitions of docs/method.md).
-A few of those evaluation episodes are recorded (source `eval`) so they can be
-played back here, and browsed and labelled like any other episode later.
+Those evaluation episodes are recorded (source `eval`) so they can be played back here and
+browsed later; nothing labels or trains on them, since their seeds are the unseen ones.
 """
 
 from typing import Any
