@@ -27,11 +27,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench._workspace import untrained_primitives
 from core.episodes import record
-from core.goals import add_goal
+from core.goals import add_goal, remember_goal
 from core.workspace import Workspace
 from tui.tmuxprobe import TmuxSession
 
 EPISODES = r"Primer  ·  .* episodes"
+LABEL = r"step \d+/\d+  ·  g (.*\n)*.*n negative"
+"""The label screen's title (step, goal) and its footer: the episodes screen has neither."""
 
 
 def primer(root: Path, *args: str) -> list[str]:
@@ -57,7 +59,7 @@ def screens(root: Path, repeats: int) -> dict[str, list[float]]:
         for _ in range(repeats):
             tmux.send("Down")  # another episode: its frames are not cached yet
             time.sleep(0.5)
-            out["label open"].append(timed(tmux, "l", r"step \d+/\d+", cells=500))
+            out["label open"].append(timed(tmux, "l", LABEL, cells=1500))
             tmux.send("q")
             tmux.wait_for(EPISODES)
             out["help open"].append(timed(tmux, "?", r"(?i)keys"))
@@ -115,6 +117,7 @@ def main() -> None:
     with untrained_primitives(root, a.env) as ws:
         record(ws, a.repeats + 2, seed=100)
         add_goal(ws, "g")
+        remember_goal(ws, "g")  # `l` opens the label screen on it, not the goal picker
     runs = {"idle": screens(root, a.repeats)}
     if not a.idle_only and a.env == "LunarLander-v3":
         from core.jobs import cancel_job, wait_job

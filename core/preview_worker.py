@@ -1,8 +1,8 @@
 """Previews spread over worker processes: each owns some menu items and their envs.
 
 Box2D stepping and the policies' forward passes hold the GIL, so threads would
-not overlap; processes do. Workers are spawned (not forked: the caller may be
-a threaded TUI), load their primitives once, and between requests build spare
+not overlap; processes do. Workers are forked from a fork server (not from the
+caller, which may be a threaded TUI), load their primitives once, and between requests build spare
 envs at the states the next decision may start from (`PreviewRunner.work`).
 
 Inside a running Textual app `sys.stderr` is the app's stand-in, whose `fileno()`
@@ -17,6 +17,7 @@ import multiprocessing as mp
 import os
 import sys
 from collections.abc import Iterator
+from multiprocessing import forkserver, resource_tracker
 from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
@@ -49,6 +50,30 @@ def _silence_stdio() -> None:
     os.dup2(fd, 1)
     os.dup2(fd, 2)
     os.close(fd)
+
+
+PRELOAD = ["torch", "torch._dynamo", "stable_baselines3", "gymnasium", "core.previews", "core.primitives"]
+"""What the fork server imports once, so that each worker it forks starts warm. torch._dynamo:
+SB3 builds an Adam optimizer for every policy it loads, and torch imports it for the first
+one, 3-4 s (measured)."""
+
+
+def _context() -> Any:
+    """Workers are forked from a fork server: a fresh process (safe to start from a threaded
+    TUI) that imports torch, SB3 and the envs once, so a demonstration's workers start in a
+    fraction of a second instead of importing all of it each (4-8 s on 2 cores)."""
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(PRELOAD)
+    return ctx
+
+
+def warm_up() -> None:
+    """Start the fork server now (it imports for a few seconds in its own process), so that
+    the next pool starts warm; it ends with this process."""
+    _context()
+    with _real_stderr():
+        resource_tracker.ensure_running()
+        forkserver.ensure_running()
 
 
 def _serve(
@@ -94,13 +119,11 @@ class PreviewPool:
         self.menu = menu
         workers = max(1, min(workers, len(menu)))
         self.assign = [list(range(w, len(menu), workers)) for w in range(workers)]
-        ctx = mp.get_context("spawn")
+        ctx = _context()
         self.conns: list[Connection] = []
         self.procs: list[Any] = []
         silent = not _has_real_stderr()  # someone else (the app) owns the terminal
         with _real_stderr():
-            from multiprocessing import resource_tracker
-
             resource_tracker.ensure_running()
             for items in self.assign:
                 parent, child = ctx.Pipe()

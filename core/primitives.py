@@ -16,6 +16,7 @@ import numpy as np
 import torch
 from gymnasium import spaces
 from stable_baselines3 import PPO
+from stable_baselines3.common.policies import BaseModel
 
 from core.envs import make_env
 from core.errors import PrimerError
@@ -168,10 +169,18 @@ class PrimitivePolicy:
             return self.model.policy.get_distribution(t).distribution
 
     def probs(self, obs: np.ndarray) -> np.ndarray:
-        dist = self._distribution(obs)
-        if not hasattr(dist, "probs"):
+        """The action probabilities, by the same torch operations as SB3's Categorical (so the
+        same numbers to the bit) without building the distribution object, which cost about a
+        quarter of a preview step (measured)."""
+        policy = self.model.policy
+        if not isinstance(self.model.action_space, spaces.Discrete):
             raise PrimerError(f"primitive {self.name!r} does not have discrete actions")
-        return np.asarray(dist.probs.numpy(), dtype=np.float64)
+        with torch.no_grad():
+            t = torch.as_tensor(np.asarray(obs, dtype=np.float32).reshape(len(obs), -1))
+            features = BaseModel.extract_features(policy, t, policy.pi_features_extractor)  # as SB3 does
+            logits = policy.action_net(policy.mlp_extractor.forward_actor(features))
+            logits = logits - logits.logsumexp(dim=-1, keepdim=True)
+            return np.asarray(torch.softmax(logits, dim=-1).numpy(), dtype=np.float64)
 
     def act_batch(self, obs: np.ndarray) -> np.ndarray:
         """One action per row of `obs`: the most likely, or sampled with this policy's own RNG

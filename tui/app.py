@@ -6,11 +6,13 @@ import signal
 from pathlib import Path
 from typing import Any
 
+from textual import work
 from textual.app import App
 
 from core.errors import PrimerError
 from core.frames import FrameService
 from core.goals import remember_goal, remembered_goal
+from core.preview_worker import warm_up
 from core.workspace import Workspace
 from tui.driver import HangupSafeDriver
 from tui.screens.episodes import EpisodesScreen
@@ -66,6 +68,8 @@ class PrimerApp(App[None]):
         for sig in (signal.SIGTERM, signal.SIGHUP):
             with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
                 loop.add_signal_handler(sig, self.exit)
+        if not self.is_headless:
+            self.set_timer(1.0, self.warm_preview_workers)
         self.push_screen(EpisodesScreen())
         screen, episode, step = self._start
         if screen == "label" and episode is not None:
@@ -90,6 +94,13 @@ class PrimerApp(App[None]):
             from tui.screens.compare import CompareScreen
 
             self.push_screen(CompareScreen(self.compare))
+
+    @work(thread=True, group="warm-up")
+    def warm_preview_workers(self) -> None:
+        """A demonstration's preview workers start warm: the server they fork from imports
+        torch and the envs now, in its own process, while the person looks at episodes."""
+        with contextlib.suppress(Exception):  # without it, the workers just start slower
+            warm_up()
 
     def on_unmount(self) -> None:
         self.frames.close()

@@ -22,6 +22,8 @@ from tui.widgets.frame_view import FrameView
 SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
 BASE_FPS = 25.0
 STRIP = 6
+PREFETCH_CHUNK = 5
+"""Frames the player renders ahead in one request to the frame service."""
 
 
 class EpisodesScreen(PrimerScreen[None]):
@@ -77,6 +79,12 @@ class EpisodesScreen(PrimerScreen[None]):
 
     def on_screen_resume(self) -> None:
         self.reload()
+        if self.current is not None:  # go on filling the cache where the suspend stopped it
+            self.render_episode(self.current.id, self.strip_steps(), self.current.length)
+
+    def on_screen_suspend(self) -> None:
+        # Another screen (the label screen) needs the frame service now.
+        self.workers.cancel_group(self, "episode-frames")
 
     def reload(self) -> None:
         table = self.query_one(DataTable)
@@ -162,10 +170,13 @@ class EpisodesScreen(PrimerScreen[None]):
         self.frames.prefetch(episode, [0], MAIN_SIZE)
         if not worker.is_cancelled:
             self.app.call_from_thread(self._ready, episode)
-        for start in range(0, length + 1, 20):
+        # In small chunks: the frame service renders one request at a time, and the label
+        # screen opened from here must not wait behind a long one (it waited 1.6 s for 20).
+        for start in range(0, length + 1, PREFETCH_CHUNK):
             if worker.is_cancelled:
                 return
-            self.frames.prefetch(episode, range(start, min(length, start + 19) + 1), MAIN_SIZE)
+            last = min(length, start + PREFETCH_CHUNK - 1)
+            self.frames.prefetch(episode, range(start, last + 1), MAIN_SIZE)
 
     def _ready(self, episode: int) -> None:
         if self.current is not None and self.current.id == episode and self.is_mounted:

@@ -6,6 +6,7 @@ rendered in a worker thread, and a window around the cursor is prefetched so
 that stepping through frames stays instant.
 """
 
+import contextlib
 import time
 from typing import TYPE_CHECKING
 
@@ -88,6 +89,8 @@ class LabelScreen(PrimerScreen[None]):
         self.info: EpisodeInfo | None = None
         self.probs: list[float] | None = None
         self._disc: Discriminator | None = None  # loaded lazily: torch is slow to import
+        self._probs_for: tuple[str, int, int | None] | None = None
+        """(goal, episode, discriminator id) of the probabilities shown."""
         self._seen: tuple[int, int, float] | None = None  # the labels on screen, to notice other writers
         self.suggestions: list[tuple[int, int]] = []
         self.following: tuple[int, int] | None = None
@@ -147,26 +150,44 @@ class LabelScreen(PrimerScreen[None]):
         self.refresh_view()
 
     def load_probs(self) -> None:
-        """The goal's latest discriminator on this episode; the model is loaded once per version."""
+        """The goal's latest discriminator on this episode, computed in a worker: torch is slow
+        to import (3-4 s the first time) and never on the UI thread; the model is loaded once
+        per version, and the probabilities once per version and episode."""
+        key = (self.goal_name, self.episode_id)
+        if self._probs_for is not None and self._probs_for[:2] != key:
+            self._show_probs(None, None)  # another episode or goal: the old row is not its
+        if self.goal_name:
+            self.compute_probs(self.goal_name, self.episode_id)
+
+    @work(thread=True, exclusive=True, group="probs")
+    def compute_probs(self, goal: str, episode: int) -> None:
         from core.discriminator import Discriminator, get_discriminator_info
 
-        probs = None
-        if self.goal_name:
-            try:
-                info = get_discriminator_info(self.ws, self.goal_name)
-            except PrimerError:
-                info = None
-            if info is not None:
-                if self._disc is None or self._disc.info.id != info.id:
-                    self._disc = Discriminator(self.ws, info)
-                ro = self.frames.rollout(self.episode_id)
-                if self._disc.features == "obs+action":
-                    p = self._disc.prob(ro.observations[:-1], ro.actions)
-                else:
-                    p = self._disc.prob(ro.observations)
-                probs = [float(v) for v in p]
-        self.probs = probs
-        self.query_one(Timeline).set_probs(probs)
+        try:
+            info = get_discriminator_info(self.ws, goal)
+        except PrimerError:
+            info = None
+        if info is None:
+            self.app.call_from_thread(self._show_probs, None, (goal, episode, None))
+            return
+        if self._probs_for == (goal, episode, info.id):
+            return
+        if self._disc is None or self._disc.info.id != info.id:
+            self._disc = Discriminator(self.ws, info)
+        ro = self.frames.rollout(episode)
+        if self._disc.features == "obs+action":
+            p = self._disc.prob(ro.observations[:-1], ro.actions)
+        else:
+            p = self._disc.prob(ro.observations)
+        self.app.call_from_thread(self._show_probs, [float(v) for v in p], (goal, episode, info.id))
+
+    def _show_probs(self, probs: list[float] | None, key: tuple[str, int, int | None] | None) -> None:
+        if key is not None and key[:2] != (self.goal_name, self.episode_id):
+            return  # computed for an episode or goal left meanwhile
+        self.probs, self._probs_for = probs, key
+        with contextlib.suppress(NoMatches):  # the screen was closed meanwhile
+            self.query_one(Timeline).set_probs(probs)
+            self.query_one("#label-status", StatusLine).show(self._status())
 
     def refresh_view(self) -> None:
         assert self.info is not None
