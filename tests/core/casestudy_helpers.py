@@ -22,6 +22,7 @@ TINY = CaseStudyConfig(
     demonstrations=1,
     land_steps=512,
     land_rounds=2,
+    task_candidates=1,  # one learner for `land` and each baseline: more are the reward job's own tests
     judge_pairs=10,  # the judge path too, on a tiny scale
     eval_episodes=4,
     validation_episodes=2,
