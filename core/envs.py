@@ -6,6 +6,7 @@ them up front turns a deep stack trace later into one clear sentence now.
 """
 
 import difflib
+import os
 import warnings
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -15,6 +16,12 @@ import numpy as np
 from gymnasium import spaces
 
 from core.errors import PrimerError
+
+# Pictures are only ever rgb_array renders. Without these, SDL (under pygame's renderers, e.g.
+# CartPole's) probes for a display and a sound server, and on a machine without them writes
+# "XDG_RUNTIME_DIR is invalid" over the app's screen.
+for _name in ("SDL_VIDEODRIVER", "SDL_AUDIODRIVER"):
+    os.environ.setdefault(_name, "dummy")
 
 MAX_OBS_SIZE = 4096
 

@@ -327,3 +327,19 @@ def test_a_judge_that_looks_ahead_by_steps_is_blind_to_the_steps_already_taken(
     monkeypatch.setattr(scripted_demo, "preset_file", lambda file: bad)
     with pytest.raises(PrimerError, match="look_ahead is one of return, steps, not 'by feel'"):
         scripted_demo.load_plan("bad:p")
+
+
+def test_rendering_writes_nothing_to_the_terminal() -> None:
+    """pygame's renderers (CartPole's) must not print SDL's display probing over the app."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "from core.envs import make_env\n"
+        "e = make_env('CartPole-v1', render=True); e.reset(seed=0); e.render(); print('drawn')"
+    )
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("SDL_", "XDG_"))}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=False)
+    assert done.returncode == 0 and done.stdout.strip() == "drawn"
+    assert done.stderr == "", done.stderr
