@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import IO
 
 from core.errors import PrimerError
+from core.paths import expand
 
 TMP_SUFFIX = ".tmp"
 # mkstemp makes owner-only files; a finished file gets the mode `open` would have given it.
@@ -72,7 +73,7 @@ def check_output(out: Path | str, force: bool = False, workspace: Path | None = 
     """`out` as a path it is safe to write a new file to, or a `PrimerError` saying why not."""
     if not str(out).strip():
         raise PrimerError("the output path is empty")
-    out = Path(out).expanduser()
+    out = expand(out, "the output path")
     if out.is_dir():
         raise PrimerError(f"{out} is a folder; name a file to write")
     parent = out.parent

@@ -9,14 +9,13 @@ something to label.
 import argparse
 import importlib
 import sys
-from pathlib import Path
 
 from core.cli.config_cmd import add_job_options
 from core.cli.episodes_cmds import record_with_progress
 from core.defaults import default_env
 from core.envs import validate_env
 from core.errors import PrimerError
-from core.paths import DEFAULT_WORKSPACE, resolve_workspace
+from core.paths import DEFAULT_WORKSPACE, expand, resolve_workspace
 from core.workspace import Workspace
 
 DEFAULT_EPISODES = 20
@@ -85,7 +84,7 @@ def cmd_tui(args: argparse.Namespace) -> int:
             primitives = names
     finally:
         ws.close()
-    compare = Path(args.compare).expanduser()
+    compare = expand(args.compare, "--compare")
     if (args.screen == "compare" or args.compare != DEFAULT_COMPARE) and not compare.is_dir():
         raise PrimerError(f"no comparison at {compare}: run `primer compare NAME -w {compare}` first")
     check_terminal()  # last: every mistake in the arguments is reported first

@@ -161,6 +161,20 @@ def test_bad_output_paths(run_cli: Run, ws_path: Path, tmp_path: Path) -> None:
     assert code == 2 and a_file.read_text() == "x"
 
 
+def test_a_home_folder_that_does_not_exist(
+    run_cli: Run, ws_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """`~user` of no user, as the workspace, in PRIMER_WORKSPACE, or as an output path."""
+    from core.cli import main
+
+    refused_unchanged(run_cli, ws_path, ("frame", "1", "0", "--out", "~nosuchuser/x.png"), "no such user")
+    assert main(["episodes", "-w", "~nosuchuser/ws"]) == 2
+    assert_refused((2, "", capsys.readouterr().err), "the workspace", "no such user")
+    monkeypatch.setenv("PRIMER_WORKSPACE", "~nosuchuser/ws")
+    assert main(["episodes"]) == 2
+    assert_refused((2, "", capsys.readouterr().err), "PRIMER_WORKSPACE", "no such user")
+
+
 # -- numbers: negative, huge, and ranges checked before they are expanded -----------------
 
 
