@@ -55,7 +55,13 @@ def register_kit(kit: Any) -> EnvKit:
 def kit_for(env_id: str) -> EnvKit:
     """The first kit that handles `env_id`; the generic kit when none does."""
     for kit in [*_registered, *_user_kits(), *built_in()]:
-        if kit.handles(env_id):
+        try:
+            handles = kit.handles(env_id)
+        except Exception as exc:  # a user's kit can fail in any way: say which, in one line
+            raise PrimerError(
+                f"the env kit {kit.name!r}: handles({env_id!r}) failed ({type(exc).__name__}: {exc})"
+            ) from None
+        if handles:
             return kit
     return GENERIC
 
@@ -89,8 +95,10 @@ def _user_kits() -> list[EnvKit]:
             module, _, attr = spec.partition(":")
             try:
                 obj = getattr(importlib.import_module(module), attr or "KIT")
-            except (ImportError, AttributeError) as exc:
-                raise PrimerError(f"{ENV_VAR}: cannot load the env kit {spec!r} ({exc})") from None
+            except Exception as exc:  # a user's module can fail to import in any way
+                raise PrimerError(
+                    f"{ENV_VAR}: cannot load the env kit {spec!r} ({type(exc).__name__}: {exc})"
+                ) from None
             found.append(_checked(obj, f"{ENV_VAR} {spec!r}"))
         for ep in entry_points(group=ENTRY_POINT_GROUP):
             try:
@@ -105,7 +113,10 @@ def _user_kits() -> list[EnvKit]:
 
 
 def _checked(obj: Any, where: str) -> EnvKit:
-    kit = obj() if isinstance(obj, type) else obj
+    try:
+        kit = obj() if isinstance(obj, type) else obj
+    except Exception as exc:  # a user's kit class can fail to construct in any way
+        raise PrimerError(f"{where}: {obj!r} fails to construct ({type(exc).__name__}: {exc})") from None
     missing = [a for a in _REQUIRED if not hasattr(kit, a)]
     if missing:
         raise PrimerError(

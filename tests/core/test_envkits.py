@@ -1,6 +1,7 @@
 """Env kits: found by env id, added by a user without touching core, checked when loaded."""
 
 import json
+import re
 import sys
 import types
 from pathlib import Path
@@ -105,6 +106,40 @@ def test_broken_kits_are_refused_with_a_clear_message(
     monkeypatch.setenv(reg.ENV_VAR, "half_kit")
     with pytest.raises(PrimerError, match=r"is not an env kit .*subclass core\.envkits\.GenericKit"):
         kit_for("CartPole-v1")
+
+
+def test_kits_that_fail_in_any_way_are_refused_in_one_line(
+    fresh_registry: None, monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    """A kit module raising at import (RuntimeError, SyntaxError), a kit class whose constructor
+    raises, and a kit whose handles() raises: each a PrimerError naming it, never a traceback."""
+    (tmp_path / "raising_kit.py").write_text("raise RuntimeError('boom at import')\n")
+    (tmp_path / "syntax_kit.py").write_text("def (:\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    for name, words in (("raising_kit", "RuntimeError: boom at import"), ("syntax_kit", "SyntaxError")):
+        monkeypatch.setattr(reg, "_loaded", None)
+        monkeypatch.setenv(reg.ENV_VAR, name)
+        with pytest.raises(PrimerError, match=re.escape(words)):
+            kit_for("CartPole-v1")
+
+    class Fails(GenericKit):
+        def __init__(self) -> None:
+            raise ValueError("no constructor today")
+
+    class Asks(GenericKit):
+        name = "asks"
+
+        def handles(self, env_id: str) -> bool:
+            raise KeyError(env_id)
+
+    for kit, words in ((Fails, "fails to construct (ValueError: no constructor today)"), (Asks, "'asks'")):
+        module = types.ModuleType("odd_kit")
+        module.KIT = kit  # type: ignore[attr-defined]
+        monkeypatch.setitem(sys.modules, "odd_kit", module)
+        monkeypatch.setattr(reg, "_loaded", None)
+        monkeypatch.setenv(reg.ENV_VAR, "odd_kit")
+        with pytest.raises(PrimerError, match=re.escape(words)):
+            kit_for("CartPole-v1")
 
 
 def test_an_entry_point_kit(fresh_registry: None, monkeypatch: pytest.MonkeyPatch) -> None:
