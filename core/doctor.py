@@ -19,6 +19,7 @@ from typing import Any
 
 from core.errors import PrimerError
 from core.fileio import TMP_SUFFIX, stale_temporaries
+from core.jobs.record import stored_object
 from core.workspace import CHECKSUM, DB_NAME, RECOVER, Workspace, check_header, read_npz
 
 ORPHAN_AGE = 600.0
@@ -125,6 +126,13 @@ def _referenced_files(ws: Workspace, report: Report) -> set[Path]:
             check(r["path"] + "/model.safetensors", f"{what} {r['id']}", lambda r=r: _ensemble(ws, r["path"]))
     for r in ws.query("SELECT name, path FROM primitives ORDER BY id"):
         _primitive(ws, r["name"], r["path"], report, seen)
+    for r in ws.query("SELECT id, config, metrics, result FROM jobs ORDER BY id"):
+        report.checked += 1
+        for column in ("config", "metrics", "result"):
+            try:
+                stored_object(r, column)
+            except PrimerError as exc:
+                report.findings.append(Finding("damaged", DB_NAME, str(exc)))
     return seen
 
 

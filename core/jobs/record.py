@@ -78,18 +78,32 @@ def job_dir(ws: Workspace, job_id: int) -> Path:
     return ws.path(f"jobs/{job_id}")
 
 
+def stored_object(row: Any, column: str) -> dict[str, Any]:
+    """A job row's JSON column as a dict, or a `PrimerError` naming the job and the column."""
+    try:
+        value = json.loads(row[column])
+    except (TypeError, ValueError) as exc:
+        raise PrimerError(
+            f"job {row['id']}: its {column} in primer.sqlite is not JSON ({exc}); the row was changed"
+            " outside Primer: remove the job or restore the workspace from a backup"
+        ) from None
+    if not isinstance(value, dict):
+        raise PrimerError(f"job {row['id']}: its {column} in primer.sqlite is not a JSON object")
+    return value
+
+
 def _job(row: Any) -> Job:
     return Job(
         id=int(row["id"]),
         kind=row["kind"],
         name=row["name"],
         state=row["state"],
-        config=json.loads(row["config"]),
+        config=stored_object(row, "config"),
         pid=row["pid"],
         step=int(row["step"]),
         total=int(row["total"]),
-        metrics=json.loads(row["metrics"]),
-        result=json.loads(row["result"]),
+        metrics=stored_object(row, "metrics"),
+        result=stored_object(row, "result"),
         error=row["error"],
         created_at=float(row["created_at"]),
         started_at=row["started_at"],

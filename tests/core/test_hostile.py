@@ -175,6 +175,21 @@ def test_a_home_folder_that_does_not_exist(
     assert_refused((2, "", capsys.readouterr().err), "PRIMER_WORKSPACE", "no such user")
 
 
+def test_a_job_row_whose_config_is_not_json(run_cli: Run, ws_path: Path) -> None:
+    """`jobs` and `job resume` say which job and column in one line; `doctor` finds it."""
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    conn.execute(
+        "INSERT INTO jobs (id, kind, name, state, config, created_at)"
+        " VALUES (7, 'ppo', 'x', 'failed', 'not json', 0)"
+    )
+    conn.commit()
+    conn.close()
+    refused_unchanged(run_cli, ws_path, ("jobs",), "job 7", "config", "not JSON")
+    refused_unchanged(run_cli, ws_path, ("job", "resume", "7"), "job 7", "not JSON")
+    _, out, _ = run_cli("doctor")
+    assert "job 7: its config" in out
+
+
 # -- numbers: negative, huge, and ranges checked before they are expanded -----------------
 
 
