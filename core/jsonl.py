@@ -1,7 +1,8 @@
 """Reading JSON from files a user hands over: every way it can be malformed is one error.
 
 Strict JSON only: `NaN` and `Infinity` (which Python's `json` accepts by
-default) are refused, as are bytes that are not UTF-8, nesting deep enough to
+default) are refused, as are integers of over 100 digits, numbers too large
+for a float, bytes that are not UTF-8, nesting deep enough to
 exhaust the parser, and lines too long to be a record. Errors name the line.
 """
 
@@ -15,14 +16,38 @@ from core.errors import PrimerError
 MAX_LINE = 64 * 2**20
 
 
+MAX_DIGITS = 100
+"""Digits an integer may have. Every count, id, seed and time Primer stores fits in 20, and the
+readers name the field of one out of range; a much longer one would break the reader first
+(a float of 400 digits overflows), so it is refused here."""
+MAX_NUMBER_TEXT = 40
+
+
 def _no_constant(name: str) -> Any:
     raise ValueError(f"{name} is not a JSON number")
+
+
+def _bounded_int(text: str) -> int:
+    if len(text.lstrip("-")) > MAX_DIGITS:
+        raise ValueError(f"an integer of {len(text.lstrip('-'))} digits (at most {MAX_DIGITS})")
+    return int(text)
+
+
+def _bounded_float(text: str) -> float:
+    if len(text) > MAX_NUMBER_TEXT:
+        raise ValueError(f"a number written with {len(text)} characters (at most {MAX_NUMBER_TEXT})")
+    value = float(text)
+    if value in (float("inf"), float("-inf")):
+        raise ValueError(f"{text[:12]}… is too large for a number")
+    return value
 
 
 def loads(text: str | bytes, where: str, bad: str = "not valid JSON") -> Any:
     """One strict JSON value, or a `PrimerError` that starts with `where`."""
     try:
-        return json.loads(text, parse_constant=_no_constant)
+        return json.loads(
+            text, parse_constant=_no_constant, parse_int=_bounded_int, parse_float=_bounded_float
+        )
     except json.JSONDecodeError as exc:
         raise PrimerError(f"{where}: {bad} ({exc.msg})") from None
     except (ValueError, UnicodeDecodeError) as exc:

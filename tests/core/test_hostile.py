@@ -190,6 +190,21 @@ def test_a_job_row_whose_config_is_not_json(run_cli: Run, ws_path: Path) -> None
     assert "job 7: its config" in out
 
 
+def test_numbers_too_long_for_their_reader(run_cli: Run, ws_path: Path, tmp_path: Path) -> None:
+    """A 400-digit integer or a float past the largest double, in a labels or comparisons file:
+    one line, before anything converts it."""
+    big = "9" * 400
+    label = '{"goal": "stable", "episode": 1, "step": 4, "positive": true, "created_at": %s}'
+    for text, words in ((label % big, "400 digits"), (label % "1e999", "too large")):
+        path = tmp_path / "labels.jsonl"
+        path.write_text(text + "\n")
+        refused_unchanged(run_cli, ws_path, ("labels", "import", str(path)), words)
+    line = json.dumps(_line()).replace('"seconds": 1.5', f'"seconds": {big}')
+    path = tmp_path / "comparisons.jsonl"
+    path.write_text(line + "\n")
+    refused_unchanged(run_cli, ws_path, ("comparisons", "import", str(path)), "400 digits")
+
+
 # -- numbers: negative, huge, and ranges checked before they are expanded -----------------
 
 
