@@ -10,7 +10,8 @@ from core.cli.config_cmd import add_job_options
 from core.cli.episodes_cmds import open_ws
 from core.cli.output import emit_json, table
 from core.errors import PrimerError
-from core.jobs import Job, cancel_job, get_job, list_jobs, pump, read_events, resume_job, wait_job
+from core.jobs import Job, cancel_job, get_job, list_jobs, pump, read_events, wait_job
+from core.jobs.kinds import resume_checked
 from core.ppo import DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig
 from core.progress import Progress
 from core.stats import success_title
@@ -276,7 +277,7 @@ def cmd_job(args: argparse.Namespace) -> int:
         elif args.action == "cancel":
             job = cancel_job(ws, args.id)
         elif args.action == "resume":
-            job = resume_job(ws, args.id)
+            job = resume_checked(ws, args.id)
             if args.wait:
                 job = wait_with_progress(ws, job, args.json)
                 return finish(job, args)

@@ -205,6 +205,22 @@ def test_numbers_too_long_for_their_reader(run_cli: Run, ws_path: Path, tmp_path
     refused_unchanged(run_cli, ws_path, ("comparisons", "import", str(path)), "400 digits")
 
 
+def test_a_stored_job_config_past_its_bounds_is_not_resumed(run_cli: Run, ws_path: Path) -> None:
+    """A row changed to 4.6e18 steps: `job resume` refuses it before anything is queued."""
+    from core.jobs import create_job, get_job, update_job
+    from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec
+    from core.ppo import PPOConfig
+
+    spec = GoalPrimitiveSpec(primitive="x", goal="stable", disc_version=1, steps=1024, ppo=PPOConfig())
+    config = spec.to_json() | {"steps": 2**62 - 1}
+    with Workspace.open(ws_path) as ws:
+        job = create_job(ws, "ppo", "x", config, 1024)
+        update_job(ws, job.id, state="failed")
+    refused_unchanged(run_cli, ws_path, ("job", "resume", str(job.id)), "steps must be from 1 to")
+    with Workspace.open(ws_path) as ws:
+        assert get_job(ws, job.id).state == "failed"
+
+
 # -- numbers: negative, huge, and ranges checked before they are expanded -----------------
 
 

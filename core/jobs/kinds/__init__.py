@@ -6,11 +6,13 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from core.errors import PrimerError
+from core.jobs.queue import resume_job
+from core.jobs.record import Job, get_job
 
 if TYPE_CHECKING:
     from core.jobs.context import JobContext
-    from core.jobs.record import Job
     from core.jobs.spec import JobSpec
+    from core.workspace import Workspace
 
 
 @dataclass(frozen=True)
@@ -38,3 +40,10 @@ def kind_of(name: str) -> JobKind:
 def spec_of(job: "Job") -> "JobSpec":
     """A job's stored spec read back into its kind's type."""
     return kind_of(job.kind).spec.from_json(job.config)
+
+
+def resume_checked(ws: "Workspace", job_id: int) -> Job:
+    """`resume_job` once the stored spec reads back as its kind's, bounds and all: a row changed
+    outside Primer (4.6e18 steps) is refused in one line before anything is queued."""
+    spec_of(get_job(ws, job_id))
+    return resume_job(ws, job_id)
