@@ -34,10 +34,10 @@ run: setup ## start the TUI on the default workspace (created on first use)
 # Tests run in parallel, one worker a core (most of them wait on job processes and previews).
 TEST_WORKERS ?= auto
 
-test: setup ## run the test suite (slow statistical tests excluded) on TEST_WORKERS workers
+test: setup ## run the test suite (the slow ones excluded) on TEST_WORKERS workers
 	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadgroup
 
-test-slow: setup ## run only the slow statistical tests
+test-slow: setup ## run only the slow tests: statistical checks and the longest end-to-end runs
 	$(BIN)/python -m pytest -m slow
 
 lint: setup ## ruff
