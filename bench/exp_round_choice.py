@@ -32,7 +32,7 @@ from core.workspace import Workspace
 HORIZON = 1000
 
 
-def both_ways(ws: Workspace, model: Any, cfg: EvalConfig) -> dict[str, list[dict[str, Any]]]:
+def episodes_both_ways(ws: Workspace, model: Any, cfg: EvalConfig) -> dict[str, list[dict[str, Any]]]:
     return {
         way: run_episodes(ws, PrimitivePolicy(model, "round", deterministic=det), cfg)
         for way, det in (("most_likely", True), ("sampled", False))
@@ -59,8 +59,8 @@ def main() -> None:
     folder = ws.root / "jobs" / str(a.job)
     for path in sorted(folder.glob("round-*"), key=lambda p: int(p.name.split("-")[1])):
         model = load_ppo(path)
-        val = both_ways(ws, model, EvalConfig(episodes=a.validation, seed=VALIDATION_SEED_BASE))
-        test = both_ways(ws, model, EvalConfig(episodes=a.unseen, seed=EVAL_SEED_BASE))
+        val = episodes_both_ways(ws, model, EvalConfig(episodes=a.validation, seed=VALIDATION_SEED_BASE))
+        test = episodes_both_ways(ws, model, EvalConfig(episodes=a.unseen, seed=EVAL_SEED_BASE))
         row: dict[str, float] = {"round": int(path.name.split("-")[1])}
         for way, runs in val.items():
             row[f"val_success_{way}"] = success_rate(runs)

@@ -113,8 +113,7 @@ class TmuxSession:
             text=True,
             check=True,
         ).stdout.strip()
-        children = subprocess.run(["pgrep", "-P", shell], capture_output=True, text=True, check=False)
-        pids = [int(p) for p in children.stdout.split() if p.isdigit()]
+        pids = children(int(shell)) if shell.isdigit() else []
         if not pids:
             raise RuntimeError(f"nothing runs in tmux session {self.name}")
         return min(pids)
