@@ -9,13 +9,17 @@ Inside a running Textual app `sys.stderr` is the app's stand-in, whose `fileno()
 is -1. multiprocessing hands that number to the resource tracker it starts on the
 first spawn, and the spawn fails ("bad value(s) in fds_to_keep"); so the pool
 starts the tracker itself with a stderr that has a real descriptor, and its
-workers write nowhere, since the terminal belongs to the app.
+workers write nowhere, since the terminal belongs to the app. `sys.stderr` is one
+for the whole process, so that swap is held only around starting the tracker and
+the fork server, under a lock: two threads swapping it at once could leave it
+pointing at a closed file.
 """
 
 import contextlib
 import multiprocessing as mp
 import os
 import sys
+import threading
 from collections.abc import Iterator
 from multiprocessing import forkserver, resource_tracker
 from multiprocessing.connection import Connection
@@ -34,14 +38,25 @@ def _has_real_stderr() -> bool:
         return False
 
 
+_STDERR_SWAP = threading.Lock()
+
+
 @contextlib.contextmanager
 def _real_stderr() -> Iterator[None]:
-    """`sys.stderr` with a valid descriptor while processes start (os.devnull if it has none)."""
-    if _has_real_stderr():
-        yield
-        return
-    with open(os.devnull, "w") as devnull, contextlib.redirect_stderr(devnull):
-        yield
+    """`sys.stderr` with a valid descriptor while the helpers start (os.devnull if it has none)."""
+    with _STDERR_SWAP:
+        if _has_real_stderr():
+            yield
+            return
+        with open(os.devnull, "w") as devnull, contextlib.redirect_stderr(devnull):
+            yield
+
+
+def _start_helpers() -> None:
+    """The resource tracker and the fork server: the two processes that read `sys.stderr`."""
+    with _real_stderr():
+        resource_tracker.ensure_running()
+        forkserver.ensure_running()
 
 
 def _silence_stdio() -> None:
@@ -71,9 +86,7 @@ def warm_up() -> None:
     """Start the fork server now (it imports for a few seconds in its own process), so that
     the next pool starts warm; it ends with this process."""
     _context()
-    with _real_stderr():
-        resource_tracker.ensure_running()
-        forkserver.ensure_running()
+    _start_helpers()
 
 
 def _serve(
@@ -123,16 +136,15 @@ class PreviewPool:
         self.conns: list[Connection] = []
         self.procs: list[Any] = []
         silent = not _has_real_stderr()  # someone else (the app) owns the terminal
-        with _real_stderr():
-            resource_tracker.ensure_running()
-            for items in self.assign:
-                parent, child = ctx.Pipe()
-                args = (str(root), [m.to_json() for m in menu], items, child, silent)
-                p = ctx.Process(target=_serve, args=args, daemon=True)
-                p.start()
-                child.close()
-                self.conns.append(parent)
-                self.procs.append(p)
+        _start_helpers()
+        for items in self.assign:
+            parent, child = ctx.Pipe()
+            args = (str(root), [m.to_json() for m in menu], items, child, silent)
+            p = ctx.Process(target=_serve, args=args, daemon=True)
+            p.start()
+            child.close()
+            self.conns.append(parent)
+            self.procs.append(p)
         for c in self.conns:
             msg = c.recv()
             if msg[0] != "ready":

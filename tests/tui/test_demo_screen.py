@@ -196,9 +196,9 @@ async def test_preview_workers_start_inside_the_running_app(
         async with app.run_test(size=(120, 40)) as pilot:
             screen = app.screen
             assert isinstance(screen, DemoScreen)
-            assert sys.stderr.fileno() == -1  # the app's stand-in, as in a real terminal
             await wait_previews(pilot, screen)
             assert isinstance(screen.previewer, PreviewPool)
+            assert sys.stderr.fileno() == -1  # still the app's stand-in once the workers are up
             assert not [n for n in app._notifications if "in-process" in n.message]
             await pilot.press("q")
             await pilot.pause()
