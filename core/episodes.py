@@ -1,4 +1,4 @@
-"""Recorded episodes: rollouts, their storage, listing, export and import.
+"""Recorded episodes: rollouts, their storage, listing and export (import: `core.episode_import`).
 
 An episode is stored as its reset seed and action sequence (enough to replay it
 exactly) plus observations and rewards (so nothing has to be replayed to train).
@@ -20,7 +20,6 @@ from gymnasium import spaces
 from core.envs import make_env
 from core.errors import Bound, PrimerError
 from core.fileio import check_output
-from core.jsonl import input_file
 from core.seeds import DATA, EVALUATION, check_data_seeds
 from core.workspace import Workspace, read_npz, write_npz_atomic
 
@@ -364,90 +363,3 @@ def export_episode(ws: Workspace, episode_id: int, out: Path | str, force: bool 
     arrays["policy"] = np.asarray(info.policy)
     write_npz_atomic(Path(out), arrays)
     return info
-
-
-def import_episode(ws: Workspace, path: Path) -> EpisodeInfo:
-    """Read an exported episode, check it is complete and replays exactly, store it."""
-    from core.replay import first_mismatch  # replay imports this module
-
-    arrays = read_npz(input_file(Path(path)))
-    ro = _validated_rollout(ws, arrays, path)
-    check_data_seeds(ro.seed)
-    bad = first_mismatch(ws.env_id, ws.env_kwargs, ro)
-    if bad is not None:
-        raise PrimerError(
-            f"{path}: observation {bad} does not match a replay of the actions from seed "
-            f"{ro.seed}; the file is not an episode of {ws.env_id} with these settings"
-        )
-    return store_episode(ws, ro, source="import", policy=_str(arrays, "policy", "imported"), policy_seed=None)
-
-
-def _check_spaces(ws: Workspace, actions: np.ndarray, obs: np.ndarray, path: Path) -> None:
-    """Shapes and action values must be the env's before anything is replayed."""
-    env = make_env(ws.env_id, ws.env_kwargs)
-    try:
-        obs_space, act_space = env.observation_space, env.action_space
-    finally:
-        env.close()
-    if obs.shape[1:] != obs_space.shape:
-        raise PrimerError(
-            f"{path}: observations have shape {obs.shape[1:]} per step, the env's {obs_space.shape}"
-        )
-    if isinstance(act_space, spaces.Discrete):
-        if actions.ndim != 1 or actions.dtype.kind not in "iu":
-            raise PrimerError(f"{path}: actions must be one integer per step")
-        lo, hi = int(act_space.start), int(act_space.start + act_space.n)
-        bad = np.flatnonzero((actions < lo) | (actions >= hi))
-        if len(bad):
-            raise PrimerError(
-                f"{path}: action {int(actions[bad[0]])} at step {int(bad[0])} is not in {act_space}"
-            )
-    elif actions.shape[1:] != act_space.shape or not np.isfinite(actions).all():
-        raise PrimerError(f"{path}: actions must be finite rows of shape {act_space.shape}")
-
-
-def _str(arrays: dict[str, np.ndarray], key: str, default: str) -> str:
-    return str(arrays[key]) if key in arrays and arrays[key].shape == () else default
-
-
-def _validated_rollout(ws: Workspace, a: dict[str, np.ndarray], path: Path) -> Rollout:
-    for key in ("env_id", "seed", "actions", "observations", "rewards"):
-        if key not in a:
-            raise PrimerError(f"{path}: missing array {key!r} (has {', '.join(sorted(a)) or 'none'})")
-    if a["env_id"].shape != () or a["env_id"].dtype.kind != "U":
-        raise PrimerError(f"{path}: 'env_id' must be one string")
-    env_id = str(a["env_id"])
-    if env_id != ws.env_id:
-        raise PrimerError(f"{path}: episode of {env_id!r}, but this workspace is for {ws.env_id!r}")
-    if a["seed"].shape != () or a["seed"].dtype.kind not in "iu":
-        raise PrimerError(f"{path}: 'seed' must be one integer")
-    if not 0 <= int(a["seed"]) < 2**32:
-        raise PrimerError(f"{path}: 'seed' must be from 0 to 2**32-1")
-    actions, obs, rewards = a["actions"], a["observations"], a["rewards"]
-    for key in ("actions", "observations", "rewards"):
-        if a[key].dtype.kind not in "iuf":
-            raise PrimerError(f"{path}: {key!r} must be numeric, not {a[key].dtype}")
-    if actions.ndim == 0 or obs.ndim == 0:
-        raise PrimerError(f"{path}: actions and observations must be arrays, one row per step")
-    n = len(actions)
-    if n < 1:
-        raise PrimerError(f"{path}: the episode has no actions")
-    if len(obs) != n + 1:
-        raise PrimerError(f"{path}: {len(obs)} observations for {n} actions (need {n + 1})")
-    if rewards.shape != (n,):
-        raise PrimerError(f"{path}: rewards have shape {rewards.shape}, expected ({n},)")
-    _check_spaces(ws, actions, obs, path)
-    for key in ("terminated", "truncated"):
-        if key in a and (a[key].shape != () or a[key].dtype.kind not in "biu"):
-            raise PrimerError(f"{path}: {key!r} must be one true/false value")
-    terminated = bool(a["terminated"]) if "terminated" in a else False
-    truncated = bool(a["truncated"]) if "truncated" in a else not terminated
-    return Rollout(
-        env_id=env_id,
-        seed=int(a["seed"]),
-        actions=actions,
-        observations=obs.astype(np.float32),
-        rewards=rewards.astype(np.float64),
-        terminated=terminated,
-        truncated=truncated,
-    )

@@ -122,3 +122,34 @@ def first_mismatch(env_id: str, env_kwargs: dict[str, Any], ro: Rollout) -> int 
         return None
     finally:
         env.close()
+
+
+def replay_difference(env_id: str, env_kwargs: dict[str, Any], ro: Rollout) -> str | None:
+    """How `ro` differs from what its actions make from `reset(seed)`, or None if it is
+    exactly that episode: every observation and reward bit for bit, no action after the env
+    ended, and its end as the env gives it (`truncated` alone if it stops before the env
+    does, which is how a step cap marks an episode)."""
+    env = make_env(env_id, env_kwargs)
+    try:
+        obs, _ = env.reset(seed=int(ro.seed))
+        if not np.array_equal(np.asarray(obs, dtype=np.float32), ro.observations[0]):
+            return "observation 0 (the start state) does not match a reset from its seed"
+        term = trunc = False
+        for t, a in enumerate(ro.actions):
+            if term or trunc:
+                left = len(ro.actions) - t
+                return f"the env ended after step {t}, but {left} more action(s) follow"
+            obs, r, term, trunc, _ = env.step(env_action(a))
+            if not np.array_equal(np.asarray(obs, dtype=np.float32), ro.observations[t + 1]):
+                return f"observation {t + 1} does not match a replay of the actions"
+            if float(r) != float(ro.rewards[t]):
+                return f"the reward at step {t} is {float(ro.rewards[t])!r}, a replay gives {float(r)!r}"
+    finally:
+        env.close()
+    expected = (bool(term), bool(trunc)) if (term or trunc) else (False, True)
+    if (ro.terminated, ro.truncated) != expected:
+        return (
+            f"it is marked terminated={ro.terminated}, truncated={ro.truncated}; a replay gives "
+            f"terminated={expected[0]}, truncated={expected[1]}"
+        )
+    return None

@@ -6,11 +6,11 @@ from pathlib import Path
 
 from core.cli.output import emit_json, plural, table, when
 from core.envs import validate_env
+from core.episode_import import import_episode
 from core.episodes import (
     EpisodeInfo,
     export_episode,
     get_episode,
-    import_episode,
     list_episodes,
     record,
 )

@@ -3,9 +3,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from core.episode_import import import_episode
 from core.episodes import (
     export_episode,
-    import_episode,
     list_episodes,
     load_rollout,
     record,

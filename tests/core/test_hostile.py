@@ -367,6 +367,53 @@ def test_malformed_episode_files(run_cli: Run, ws_path: Path, tmp_path: Path) ->
         refused_unchanged(run_cli, ws_path, ("import-episode", str(path)), words)
 
 
+def test_episode_files_that_lie(run_cli: Run, ws_path: Path, tmp_path: Path) -> None:
+    """Well-formed files whose fields are not what a replay of their actions gives."""
+    ok = tmp_path / "ok.npz"
+    assert run_cli("export-episode", "2", "--out", str(ok))[0] == 0
+    with np.load(ok) as data:
+        good = {k: data[k] for k in data.files if k != "_sha256"}
+    assert bool(good["terminated"]) and not bool(good["truncated"])
+
+    def variant(name: str, **change: np.ndarray | None) -> Path:
+        path = tmp_path / f"{name}.npz"
+        np.savez(path, **{k: v for k, v in (good | change).items() if v is not None})
+        return path
+
+    n = len(good["actions"])
+    inf, big = good["rewards"].copy(), good["rewards"].copy()
+    inf[3], big[-1] = np.inf, 1e6
+    cut = {
+        "actions": good["actions"][:5],
+        "observations": good["observations"][:6],
+        "rewards": good["rewards"][:5],
+    }
+    after = {
+        "actions": np.concatenate([good["actions"], np.zeros(300, dtype=good["actions"].dtype)]),
+        "observations": np.concatenate([good["observations"], np.repeat(good["observations"][-1:], 300, 0)]),
+        "rewards": np.concatenate([good["rewards"], np.zeros(300)]),
+    }
+    cases = [
+        (variant("inf", rewards=inf), "the reward at step 3 is inf"),
+        (variant("big", rewards=big), f"the reward at step {n - 1} is 1000000.0"),
+        (variant("neither", terminated=np.asarray(False)), "terminated=True, truncated=False"),
+        (variant("cut", **cut), "a replay gives terminated=False, truncated=True"),
+        (variant("after", **after), "300 more action(s) follow"),
+        (variant("no-flag", terminated=None), "missing array 'terminated'"),
+        (variant("escape", policy=np.asarray("ok\x1b]0;owned\x07")), "control characters"),
+        (variant("long", policy=np.asarray("p" * 5000)), "at most 200 characters"),
+        (variant("policy-array", policy=np.asarray(["a", "b"])), "'policy' must be one string"),
+    ]
+    for path, words in cases:
+        refused_unchanged(run_cli, ws_path, ("import-episode", str(path)), words)
+    # Cut short and marked so (as a step cap marks it), the episode is what it says it is.
+    code, _, err = run_cli(
+        "import-episode",
+        str(variant("capped", **cut, truncated=np.asarray(True), terminated=np.asarray(False))),
+    )
+    assert code == 0, err
+
+
 def test_malformed_label_files(run_cli: Run, ws_path: Path, tmp_path: Path) -> None:
     row = {"goal": "stable", "episode": 1, "step": 0, "positive": True}
     cases = [
