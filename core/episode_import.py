@@ -26,7 +26,7 @@ REQUIRED = ("env_id", "seed", "actions", "observations", "rewards", "terminated"
 
 def import_episode(ws: Workspace, path: Path) -> EpisodeInfo:
     """Read an exported episode, check it is complete and replays exactly, store it."""
-    arrays = read_npz(input_file(Path(path)))
+    arrays = read_npz(input_file(Path(path)), advice="give a file `primer export-episode` wrote")
     ro = _validated_rollout(ws, arrays, path)
     policy = _policy(arrays, path)
     check_data_seeds(ro.seed)

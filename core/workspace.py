@@ -258,15 +258,64 @@ def write_npz_atomic(path: Path, arrays: dict[str, np.ndarray]) -> None:
     write_with(path, lambda fh: np.savez_compressed(fh, **stored))  # type: ignore[arg-type]
 
 
-def read_npz(path: Path) -> dict[str, np.ndarray]:
-    """Read every array of an .npz without ever unpickling; its checksum, if it has one (files
-    of older versions do not), must match."""
+MAX_NPZ_BYTES = 256 * 2**20
+"""The most array data Primer reads from one .npz: 200 times its longest episodes (100k steps
+of 300 numbers), and far less than memory, so a small file that inflates to gigabytes is
+refused before it is decompressed."""
+
+
+def _declared_bytes(data: Any) -> int:
+    """The bytes the arrays of an open .npz say they hold, read from each array's header alone
+    (numpy then reads no more than that from the compressed stream)."""
+    total = 0
+    for name in data.zip.namelist():
+        with data.zip.open(name) as member:
+            version = np.lib.format.read_magic(member)
+            if version == (1, 0):
+                shape, _, dtype = np.lib.format.read_array_header_1_0(member)
+            elif version == (2, 0):
+                shape, _, dtype = np.lib.format.read_array_header_2_0(member)
+            else:
+                raise ValueError(f"array {name} has an unknown format version {version}")
+        count = 1
+        for n in shape:
+            count *= int(n)
+        total += count * dtype.itemsize
+        if total > MAX_NPZ_BYTES:
+            raise ValueError(
+                f"it declares more than the {MAX_NPZ_BYTES // 2**20} MiB of arrays Primer reads "
+                f"from one file (array {name}: shape {shape})"
+            )
+    return total
+
+
+ZIP_MAGIC = (b"PK\x03\x04", b"PK\x05\x06")
+"""An .npz is a zip archive: its first four bytes say so (an empty one starts with the second)."""
+
+
+def read_npz(path: Path, advice: str = "run `primer doctor`") -> dict[str, np.ndarray]:
+    """Read every array of an .npz without ever unpickling and within `MAX_NPZ_BYTES`; its
+    checksum, if it has one (files of older versions do not), must match. `advice` ends
+    every refusal: what to do about a workspace file differs from a file a person gave."""
     try:
+        with open(path, "rb") as fh:
+            head = fh.read(4)
+        if head not in ZIP_MAGIC:
+            raise ValueError(f"it is not an .npz archive (those start with 'PK', this with {head!r})")
         with np.load(path, allow_pickle=False) as data:
+            _declared_bytes(data)
             arrays = {k: data[k] for k in data.files}
     except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
-        raise PrimerError(f"cannot read {path}: {exc or type(exc).__name__}; run `primer doctor`") from None
+        raise PrimerError(f"cannot read {path}: {_reason(exc)}; {advice}") from None
     digest = arrays.pop(CHECKSUM, None)
     if digest is not None and str(digest) != arrays_digest(arrays):
-        raise PrimerError(f"{path} is damaged (its checksum does not match); run `primer doctor`")
+        raise PrimerError(f"{path} is damaged (its checksum does not match); {advice}")
     return arrays
+
+
+def _reason(exc: BaseException) -> str:
+    """Why numpy could not read a file, without its advice to allow pickles (never taken here)."""
+    text = str(exc) or type(exc).__name__
+    if "allow_pickle" in text or "pickled" in text:
+        return "it is not an .npz archive of plain arrays (numpy would need to unpickle it)"
+    return text

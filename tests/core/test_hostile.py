@@ -5,6 +5,8 @@ import json
 import os
 import re
 import sqlite3
+import tracemalloc
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -457,6 +459,42 @@ def test_damaged_episode_files(run_cli: Run, ws_path: Path) -> None:
     np.savez(g, **arrays)
     refused_unchanged(run_cli, ws_path, ("frame", "3", "0", "--out", "/tmp/never.png"), "does not match")
     assert code_ok(run_cli("frame", "1", "0", "--out", str(ws_path.parent / "one.png")))
+
+
+def _bomb(path: Path, gib: float = 1.0) -> Path:
+    """About 1 MiB of zip that inflates to `gib` GiB of one float32 array."""
+    n = int(gib * 2**30)
+    with (
+        zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z,
+        z.open("observations.npy", "w", force_zip64=True) as m,
+    ):
+        np.lib.format.write_array_header_1_0(m, {"descr": "<f4", "fortran_order": False, "shape": (n // 4,)})
+        for _ in range(n // 2**24):
+            m.write(bytes(2**24))
+    return path
+
+
+def test_npz_bombs_are_refused_before_they_inflate(run_cli: Run, ws_path: Path, tmp_path: Path) -> None:
+    bomb = _bomb(tmp_path / "bomb.npz")
+    assert bomb.stat().st_size < 2 * 2**20
+    tracemalloc.start()
+    try:
+        refused_unchanged(run_cli, ws_path, ("import-episode", str(bomb)), "256 MiB")
+        # The same file in place of a stored episode.
+        stored = _episode_file(ws_path, 2)
+        stored.write_bytes(bomb.read_bytes())
+        assert_refused(
+            run_cli("frame", "2", "0", "--out", str(tmp_path / "f.png")), "256 MiB", "primer doctor"
+        )
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 64 * 2**20, f"{peak / 2**20:.0f} MiB"
+    png = tmp_path / "picture.npz"
+    png.write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(100))
+    refused_unchanged(run_cli, ws_path, ("import-episode", str(png)), "not an .npz archive", "PNG")
+    _, _, err = run_cli("import-episode", str(png))
+    assert "allow_pickle" not in err and "primer doctor" not in err
 
 
 def code_ok(result: tuple[int, str, str]) -> bool:
