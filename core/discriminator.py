@@ -11,7 +11,7 @@ import json
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -21,7 +21,7 @@ from core.episodes import load_rollout
 from core.errors import PrimerError
 from core.features import goal_features
 from core.fileio import write_bytes_atomic
-from core.goals import Goal, get_goal
+from core.goals import FEATURES, Goal, get_goal
 from core.labels import list_labels
 from core.nets import MLP, EnsembleSpec, build, load_ensemble, save_ensemble
 from core.support import Support
@@ -324,6 +324,33 @@ def get_discriminator_info(ws: Workspace, goal_name: str, version: int | None = 
     return _info(rows[0])
 
 
+class Stored(NamedTuple):
+    """A discriminator's folder, read and checked."""
+
+    members: list[MLP]
+    features: str
+    n_actions: int
+    obs_dim: int
+    ignore: tuple[int, ...]
+    support: Support | None
+
+
+def read_stored(directory: Path) -> Stored:
+    """The networks and every field of `spec.json` beside them, each checked (`StoredMeta`)."""
+    spec, members, meta = load_ensemble(directory)
+    raw = meta.bounds("support")
+    # Older versions kept the decay beside the range; 0 without a range.
+    decay = meta.number("support_decay", 0.0, 1e6, 0.0)
+    return Stored(
+        members,
+        meta.choice("features", FEATURES),
+        meta.whole("n_actions", 0, 2**16),
+        meta.whole("obs_dim", 1, spec.dim),
+        meta.wholes("ignore", 0, spec.dim - 1),
+        Support.from_json(raw, decay) if raw else None,
+    )
+
+
 class Discriminator:
     """A loaded discriminator: features in, goal probability out (mean over members)."""
 
@@ -334,14 +361,14 @@ class Discriminator:
         if directory is None:
             assert ws is not None, "a discriminator loads from a workspace or a folder"
             directory = ws.path(info.path)
-        _, self.members, meta = load_ensemble(directory)
-        self.features: str = meta["features"]
-        self.n_actions: int = meta["n_actions"]
-        self.obs_dim: int = meta["obs_dim"]
-        self.ignore: tuple[int, ...] = tuple(meta.get("ignore", ()))
-        raw = meta.get("support")
-        # Older versions kept the decay beside the range; 0 without a range.
-        self.support = Support.from_json(raw, float(meta.get("support_decay", 0.0))) if raw else None
+        s = read_stored(directory)
+        self.members, self.features, self.n_actions, self.obs_dim = (
+            s.members,
+            s.features,
+            s.n_actions,
+            s.obs_dim,
+        )
+        self.ignore, self.support = s.ignore, s.support
         self.temperature = 1.0
         """Of the reward `score` pays (PPO's `reward_temperature`); `prob` stays calibrated."""
 

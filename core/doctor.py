@@ -29,7 +29,7 @@ writes its file just before the row that refers to it)."""
 
 @dataclass
 class Finding:
-    kind: str  # "database", "damaged", "missing", "orphan", "leftover", "legacy", or "note" (no problem)
+    kind: str  # "database", "damaged", "missing", "outside", "orphan", "leftover", "legacy", or "note"
     path: str
     problem: str
     repaired: bool = False
@@ -105,9 +105,11 @@ def _referenced_files(ws: Workspace, report: Report) -> set[Path]:
     seen: set[Path] = set()
 
     def check(rel: str, what: str, read: Any) -> None:
+        report.checked += 1
+        if _outside(ws, rel, what, report):
+            return
         path = ws.path(rel)
         seen.add(path.resolve())
-        report.checked += 1
         if not path.exists():
             report.findings.append(Finding("missing", rel, f"{what} refers to it, but it is gone"))
             return
@@ -122,8 +124,14 @@ def _referenced_files(ws: Workspace, report: Report) -> set[Path]:
         check(r["path"], "segments", lambda r=r: read_npz(ws.path(r["path"])))
     for table, what in (("discriminators", "discriminator"), ("reward_models", "reward model")):
         for r in ws.query(f"SELECT id, path FROM {table} ORDER BY id"):
-            seen.update(p.resolve() for p in ws.path(r["path"]).glob("*"))
-            check(r["path"] + "/model.safetensors", f"{what} {r['id']}", lambda r=r: _ensemble(ws, r["path"]))
+            if not ws.outside_reason(r["path"]):
+                seen.update(p.resolve() for p in ws.path(r["path"]).glob("*"))
+            read = _discriminator if table == "discriminators" else _reward_model
+            check(
+                r["path"] + "/model.safetensors",
+                f"{what} {r['id']}",
+                lambda r=r, f=read: f(ws.path(r["path"])),
+            )
     for r in ws.query("SELECT name, path FROM primitives ORDER BY id"):
         _primitive(ws, r["name"], r["path"], report, seen)
     for r in ws.query("SELECT id, config, metrics, result FROM jobs ORDER BY id"):
@@ -136,18 +144,35 @@ def _referenced_files(ws: Workspace, report: Report) -> set[Path]:
     return seen
 
 
-def _ensemble(ws: Workspace, rel: str) -> None:
-    from core.nets import load_ensemble
+def _outside(ws: Workspace, rel: str, what: str, report: Report) -> bool:
+    """Report a stored path or folder that could lead out of the workspace: it is neither
+    read nor repaired (whatever lies there may belong to someone else)."""
+    why = ws.outside_reason(rel)
+    if why:
+        report.findings.append(Finding("outside", rel[:200], f"{what}: {why}; left alone, not followed"))
+    return bool(why)
 
-    load_ensemble(ws.path(rel))
+
+def _discriminator(directory: Path) -> None:
+    from core.discriminator import read_stored  # torch: only when there is one to check
+
+    read_stored(directory)
+
+
+def _reward_model(directory: Path) -> None:
+    from core.reward_model import read_reward_model
+
+    read_reward_model(directory)
 
 
 def _primitive(ws: Workspace, name: str, rel: str, report: Report, seen: set[Path]) -> None:
     from core.policy_store import LEGACY_ZIP, files_of, load_ppo, stored
 
+    report.checked += 1
+    if _outside(ws, rel, f"primitive {name!r}", report):
+        return
     directory = ws.path(rel)
     seen.update(p.resolve() for p in directory.glob("*"))
-    report.checked += 1
     if stored(directory):
         try:
             load_ppo(directory)
@@ -193,6 +218,8 @@ def _leftovers(ws: Workspace, referenced: set[Path], report: Report, repair: boo
             path.unlink(missing_ok=True)
             f.repaired = True
     for folder in ("episodes", "segments", "demos"):
+        if _outside(ws, folder, "the folder", report):
+            continue
         for path in sorted(ws.path(folder).rglob("*.npz")) if ws.path(folder).exists() else []:
             if path.resolve() in referenced or path.name.endswith(TMP_SUFFIX):
                 continue
@@ -208,7 +235,7 @@ def _leftovers(ws: Workspace, referenced: set[Path], report: Report, repair: boo
             convert_legacy(ws, f)
     unchecked = [
         p
-        for p in ws.path("episodes").glob("*.npz")
+        for p in ([] if ws.outside_reason("episodes") else ws.path("episodes").glob("*.npz"))
         if p.resolve() in referenced and CHECKSUM not in _names(p, CHECKSUM)
     ]
     if unchecked:

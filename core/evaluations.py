@@ -7,11 +7,12 @@ its version: names are never reused, and a new training is a new row.
 """
 
 import json
-import os
+import math
 from dataclasses import asdict
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from core.fileio import MAX_JSON_FILE, read_bounded, write_bytes_atomic
 from core.primitives import get_primitive
 from core.workspace import Workspace
 
@@ -35,16 +36,19 @@ def store_evaluation(ws: Workspace, name: str, cfg: "EvalConfig", report: dict[s
     folder = _folder(ws, prim.id)
     folder.mkdir(parents=True, exist_ok=True)
     record = {**report, "primitive_id": prim.id, "config": asdict(cfg)}
-    path = folder / f"{_key(cfg)}.json"
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(record), encoding="utf-8")
-    os.replace(tmp, path)
+    write_bytes_atomic(folder / f"{_key(cfg)}.json", json.dumps(record).encode("utf-8"))
 
 
 def stored_evaluation(ws: Workspace, name: str, cfg: "EvalConfig") -> dict[str, Any] | None:
     """The stored report of this primitive version with these settings, if there is one."""
     prim = get_primitive(ws, name)
-    return _read(_folder(ws, prim.id) / f"{_key(cfg)}.json", prim.id)
+    report = _read(_folder(ws, prim.id) / f"{_key(cfg)}.json", prim.id)
+    if report is None:
+        return None
+    # The settings the file's name encodes must be the ones stored inside it.
+    stored, asked = report.get("config", {}), asdict(cfg)
+    keyed = ("seed", "episodes", "deterministic", "warmup", "horizon")
+    return report if all(stored.get(k) == asked[k] for k in keyed) else None
 
 
 def latest_evaluation(ws: Workspace, name: str) -> dict[str, Any] | None:
@@ -55,13 +59,40 @@ def latest_evaluation(ws: Workspace, name: str) -> dict[str, Any] | None:
 
 
 def _read(path: Path, primitive_id: int) -> dict[str, Any] | None:
+    """The report in `path`, or None (evaluate again) if it is absent, cut short, of another
+    primitive, or not in the shape the screens and commands read."""
     try:
-        record: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError):
-        return None  # absent, or cut short: evaluate again
-    if record.get("primitive_id") != primitive_id:
+        record = json.loads(read_bounded(path, MAX_JSON_FILE).decode("utf-8"))
+    except (OSError, ValueError, RecursionError):
         return None
-    return upgraded(record)
+    if not isinstance(record, dict) or record.get("primitive_id") != primitive_id:
+        return None
+    report = upgraded(record)
+    return report if _sound(report) else None
+
+
+def _sound(report: dict[str, Any], depth: int = 0) -> bool:
+    """Each figure a reader takes by key is there and is a number in its range, with a 95%
+    interval of two numbers (a mean may be NaN: no step was counted)."""
+    if not isinstance(report.get("config", {}), dict):
+        return False
+    for key, value in (("return", "mean"), ("hold_rate", "mean"), ("success", "rate")):
+        if key not in report:
+            continue
+        part = report[key]
+        if not isinstance(part, dict) or not _number(part.get(value)):
+            return False
+        ci = part.get("ci95")
+        if not (isinstance(ci, list) and len(ci) == 2 and all(_number(x) for x in ci)):
+            return False
+        if key != "return" and not (math.isnan(part[value]) or 0 <= part[value] <= 1):
+            return False
+    sampled = report.get("sampled")
+    return sampled is None or (depth == 0 and isinstance(sampled, dict) and _sound(sampled, 1))
+
+
+def _number(x: Any) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool)
 
 
 def upgraded(report: dict[str, Any]) -> dict[str, Any]:

@@ -59,6 +59,22 @@ def atomic_writer(path: Path) -> Iterator[IO[bytes]]:
         raise
 
 
+MAX_JSON_FILE = 16 * 2**20
+"""The largest settings or report file (JSON) Primer reads; its own are a few KiB."""
+MAX_WEIGHTS_FILE = 256 * 2**20
+"""The largest weights file Primer reads; its networks are a few MiB at most."""
+
+
+def read_bounded(path: Path, limit: int) -> bytes:
+    """The bytes of `path`, or OSError if it cannot be read or holds more than `limit`: memory
+    stays bounded whatever a file claims to be."""
+    with open(path, "rb") as fh:
+        data = fh.read(limit + 1)
+    if len(data) > limit:
+        raise OSError(f"{path} holds more than {limit // 2**20} MiB, more than Primer reads from such a file")
+    return data
+
+
 def write_bytes_atomic(path: Path, data: bytes) -> None:
     with atomic_writer(path) as fh:
         fh.write(data)

@@ -16,7 +16,7 @@ from safetensors.torch import load, save
 from torch import nn
 
 from core.errors import PrimerError
-from core.fileio import sha256_bytes, write_bytes_atomic
+from core.fileio import MAX_WEIGHTS_FILE, read_bounded, sha256_bytes, write_bytes_atomic
 
 WEIGHTS = "model.safetensors"
 SPEC = "spec.json"
@@ -92,13 +92,89 @@ def save_ensemble(directory: Path, spec: EnsembleSpec, members: list[MLP], extra
     write_bytes_atomic(directory / SPEC, json.dumps(meta, indent=2).encode())
 
 
-def load_ensemble(directory: Path) -> tuple[EnsembleSpec, list[MLP], dict[str, Any]]:
+MAX_SPEC_FILE = 2**20
+
+
+class StoredMeta:
+    """The fields of a `spec.json` beside an ensemble, each checked where it is read: its
+    checksum covers the weights, not these, so a damaged or crafted field must be refused
+    here with the file's name instead of failing somewhere later."""
+
+    def __init__(self, raw: dict[str, Any], where: Path, dim: int) -> None:
+        self.raw, self.where, self.dim = raw, where, dim
+
+    def bad(self, key: str, why: str) -> PrimerError:
+        return PrimerError(f"{self.where}: {key!r} {why}; run `primer doctor`")
+
+    def get(self, key: str, default: Any = None) -> Any:
+        return self.raw.get(key, default)
+
+    def __contains__(self, key: str) -> bool:
+        return key in self.raw
+
+    def whole(self, key: str, lo: int, hi: int, default: int | None = None) -> int:
+        v = self.raw.get(key, default)
+        if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+            raise self.bad(key, f"must be a whole number from {lo} to {hi}, not {str(v)[:40]}")
+        return v
+
+    def number(self, key: str, lo: float, hi: float, default: float | None = None) -> float:
+        v = self.raw.get(key, default)
+        if isinstance(v, bool) or not isinstance(v, int | float) or not lo <= float(v) <= hi:
+            raise self.bad(key, f"must be a number from {lo} to {hi}, not {str(v)[:40]}")
+        return float(v)
+
+    def choice(self, key: str, options: tuple[str, ...], default: str | None = None) -> str:
+        v = self.raw.get(key, default)
+        if v not in options:
+            raise self.bad(key, f"must be one of {', '.join(options)}, not {str(v)[:40]}")
+        return str(v)
+
+    def wholes(self, key: str, lo: int, hi: int) -> tuple[int, ...]:
+        v = self.raw.get(key, [])
+        if not isinstance(v, list) or len(v) > hi - lo + 1:
+            raise self.bad(key, "must be a list of whole numbers")
+        for x in v:
+            if isinstance(x, bool) or not isinstance(x, int) or not lo <= x <= hi:
+                raise self.bad(key, f"must hold whole numbers from {lo} to {hi}, not {str(x)[:40]}")
+        return tuple(v)
+
+    def bounds(self, key: str) -> dict[str, Any] | None:
+        """A feature range (`core.support`): `lo` and `hi`, one finite number per feature, a
+        `decay` of at least 0 and a finite `floor`; None if absent."""
+        v = self.raw.get(key)
+        if not v:
+            return None
+        if not isinstance(v, dict):
+            raise self.bad(key, "must be an object")
+        for side in ("lo", "hi"):
+            row = v.get(side)
+            if not isinstance(row, list) or len(row) != self.dim:
+                raise self.bad(key, f"needs {side!r}: {self.dim} numbers, one per feature")
+            if not all(_finite(x) for x in row):
+                raise self.bad(key, f"{side!r} must hold finite numbers")
+        for extra, lo in (("decay", 0.0), ("floor", -1e6)):
+            x = v.get(extra, 0.0)
+            if isinstance(x, bool) or not isinstance(x, int | float) or not lo <= x <= 1e6:
+                raise self.bad(key, f"{extra!r} must be a number from {lo:g} to 1e6")
+        return v
+
+
+def _finite(x: Any) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool) and bool(np.isfinite(x))
+
+
+def load_ensemble(directory: Path) -> tuple[EnsembleSpec, list[MLP], StoredMeta]:
+    where = directory / SPEC
     try:
-        meta = json.loads((directory / SPEC).read_text(encoding="utf-8"))
+        meta = json.loads(read_bounded(where, MAX_SPEC_FILE).decode("utf-8"))
         raw = meta.pop("spec")
+        hidden = raw["hidden"]
+        if not isinstance(hidden, list):
+            raise TypeError("'hidden' is not a list")
         spec = EnsembleSpec(
             int(raw["dim"]),
-            tuple(int(h) for h in raw["hidden"]),
+            tuple(int(h) for h in hidden),
             int(raw["members"]),
             float(raw.get("dropout", 0.0)),
         )
@@ -110,13 +186,15 @@ def load_ensemble(directory: Path) -> tuple[EnsembleSpec, list[MLP], dict[str, A
         KeyError,
         TypeError,
         AttributeError,
+        OverflowError,
     ) as exc:
-        raise PrimerError(f"cannot read {directory / SPEC} ({exc}); run `primer doctor`") from None
-    if not (0 < spec.dim <= 2**16 and 0 < spec.members <= 64 and all(0 < h <= 4096 for h in spec.hidden)):
-        raise PrimerError(f"{directory / SPEC}: implausible network shape {spec}")
+        raise PrimerError(f"cannot read {where} ({exc}); run `primer doctor`") from None
+    plausible = 0 < spec.dim <= 2**16 and 0 < spec.members <= 64 and 0 < len(spec.hidden) <= 8
+    if not (plausible and all(0 < h <= 4096 for h in spec.hidden) and 0 <= spec.dropout < 1):
+        raise PrimerError(f"{where}: implausible network shape {spec}; run `primer doctor`")
     expected = meta.pop("sha256", None)
     try:
-        data = (directory / WEIGHTS).read_bytes()
+        data = read_bounded(directory / WEIGHTS, MAX_WEIGHTS_FILE)
     except OSError as exc:
         raise PrimerError(f"cannot read {directory / WEIGHTS}: {exc.strerror or exc}") from None
     if expected is not None and sha256_bytes(data) != expected:
@@ -132,4 +210,4 @@ def load_ensemble(directory: Path) -> tuple[EnsembleSpec, list[MLP], dict[str, A
     except (SafetensorError, RuntimeError, ValueError) as exc:
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise PrimerError(f"{directory / WEIGHTS} does not hold this network ({first})") from None
-    return spec, members, meta
+    return spec, members, StoredMeta(meta, where, spec.dim)

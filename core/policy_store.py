@@ -23,7 +23,7 @@ from safetensors.torch import save as save_tensors
 from stable_baselines3 import PPO
 
 from core.errors import PrimerError
-from core.fileio import sha256_bytes, write_bytes_atomic
+from core.fileio import MAX_JSON_FILE, MAX_WEIGHTS_FILE, read_bounded, sha256_bytes, write_bytes_atomic
 from core.sb3zip import read_zip
 
 CONFIG = "policy.json"
@@ -242,7 +242,7 @@ def restore(
 
 def _read_config(path: Path) -> dict[str, Any]:
     try:
-        config = json.loads(path.read_text(encoding="utf-8"))
+        config = json.loads(read_bounded(path, MAX_JSON_FILE).decode("utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
         raise PrimerError(f"cannot read {path}: {exc}") from None
     if not isinstance(config, dict) or config.get("format") != FORMAT:
@@ -289,7 +289,7 @@ def _count(config: dict[str, Any], key: str, where: str) -> int:
 def _read_weights(directory: Path, config: dict[str, Any]) -> dict[str, torch.Tensor]:
     path = directory / config["weights"]
     try:
-        data = path.read_bytes()
+        data = read_bounded(path, MAX_WEIGHTS_FILE)
     except OSError as exc:
         raise PrimerError(f"cannot read {path}: {exc.strerror or exc}") from None
     if sha256_bytes(data) != config["sha256"]:

@@ -27,7 +27,7 @@ from core.envs import validate_env
 from core.errors import PrimerError
 from core.features import goal_features
 from core.fileio import write_bytes_atomic
-from core.goals import check_name
+from core.goals import FEATURES, check_name
 from core.nets import MLP, EnsembleSpec, load_ensemble, save_ensemble
 from core.previews import Segment
 from core.support import Support
@@ -422,17 +422,18 @@ def load_reward_model(ws: Workspace, name: str, version: int | None = None) -> R
     return read_reward_model(ws.path(info.path), info)
 
 
-def read_reward_model(directory: Path, info: "RewardModelInfo") -> RewardModel:
-    """A reward model from its folder (the workspace's, or a copy elsewhere)."""
+def read_reward_model(directory: Path, info: "RewardModelInfo | None" = None) -> RewardModel:
+    """A reward model from its folder (the workspace's, or a copy elsewhere), every stored
+    field checked."""
     _, members, meta = load_ensemble(directory)
-    support = Decay.from_json(meta["support"]) if meta.get("support") else None
+    raw = meta.bounds("support")
     return RewardModel(
         members,
-        float(meta["shift"]),
-        float(meta["scale"]),
-        int(meta["segment_length"]),
-        support,
+        meta.number("shift", -1e12, 1e12),
+        meta.number("scale", 1e-12, 1e12),
+        meta.whole("segment_length", 1, 1_000_000),
+        Decay.from_json(raw) if raw else None,
         info,
-        meta.get("features", "obs"),
-        int(meta.get("n_actions") or 0),
+        meta.choice("features", FEATURES, "obs"),
+        meta.whole("n_actions", 0, 2**16, 0) if meta.get("n_actions") is not None else 0,
     )

@@ -15,7 +15,7 @@ import zipfile
 import zlib
 from collections.abc import Iterator
 from contextlib import contextmanager
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from typing import Any
 
 import numpy as np
@@ -170,7 +170,33 @@ class Workspace:
             return self._conn.execute(sql, params).fetchall()
 
     def path(self, relative: str) -> Path:
+        """`relative`, a path a row stores, inside this workspace; refused (as damage) if it
+        could lead out of it, so nothing outside is ever read, written or removed through
+        a workspace's rows (`outside_reason`)."""
+        why = self.outside_reason(relative)
+        if why:
+            raise PrimerError(
+                f"{self.root / DB_NAME}: the stored path {relative[:200]!r} {why}; run `primer doctor`"
+            )
         return self.root / relative
+
+    def outside_reason(self, relative: str) -> str:
+        """Why `relative` could lead out of the workspace ('' if it cannot): it is absolute,
+        climbs with `..`, or passes through a symbolic link (a linked subfolder may be shared
+        with another workspace, whose files would then look like this one's orphans)."""
+        if not isinstance(relative, str) or "\0" in relative:
+            return "is not a path"
+        parts = PurePosixPath(relative).parts
+        if relative.startswith("/") or ".." in parts:
+            return "leads outside the workspace"
+        at = self.root
+        for part in parts:
+            at = at / part
+            if at.is_symlink():
+                return (
+                    f"passes through a symbolic link ({at}), which Primer does not follow inside a workspace"
+                )
+        return ""
 
 
 RECOVER = (

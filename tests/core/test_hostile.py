@@ -4,6 +4,7 @@ traceback, and the workspace exactly as it was."""
 import json
 import os
 import re
+import shutil
 import sqlite3
 import tracemalloc
 import zipfile
@@ -497,6 +498,87 @@ def test_npz_bombs_are_refused_before_they_inflate(run_cli: Run, ws_path: Path, 
     assert "allow_pickle" not in err and "primer doctor" not in err
 
 
+def test_stored_paths_never_lead_out_of_the_workspace(run_cli: Run, ws_path: Path, tmp_path: Path) -> None:
+    """Rows naming paths outside (`..`, absolute) and a subfolder linked elsewhere: nothing
+    outside is read, written or removed, `doctor --repair` included, and each says why."""
+    outside = tmp_path / "outside"
+    (outside / "x").mkdir(parents=True)
+    (outside / "x" / "model.zip").write_bytes(b"PK\x03\x04 not really a policy")
+    shutil.copy(_episode_file(ws_path, 2), outside / "ep.npz")
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    with conn:
+        conn.execute(
+            "INSERT INTO primitives (name, kind, path, config, steps, seconds, created_at)"
+            " VALUES ('far', 'ppo', ?, '{}', 0, 0, 0)",
+            (os.path.relpath(outside / "x", ws_path),),
+        )
+        conn.execute("UPDATE episodes SET path = ? WHERE id = 2", (str(outside / "ep.npz"),))
+        conn.execute("UPDATE episodes SET path = ? WHERE id = 3", ("episodes/../../outside/ep.npz",))
+    conn.close()
+    before = raw_snapshot(outside)
+    for episode in ("2", "3"):
+        refused_unchanged(
+            run_cli,
+            ws_path,
+            ("frame", episode, "0", "--out", str(tmp_path / "f.png")),
+            "leads outside the workspace",
+        )
+    code, out, _ = run_cli("doctor", "--repair", "--json")
+    found = {(f["kind"], f["path"]) for f in json.loads(out)["findings"]}
+    assert code != 0 and ("outside", str(outside / "ep.npz")) in found
+    assert ("outside", os.path.relpath(outside / "x", ws_path)) in found
+    assert raw_snapshot(outside) == before
+
+    # `episodes/` linked to a folder another workspace shares: its files are not this one's orphans.
+    other = tmp_path / "other-episodes"
+    shutil.copytree(ws_path / "episodes", other)
+    (other / "theirs.npz").write_bytes((other / sorted(os.listdir(other))[0]).read_bytes())
+    os.utime(other / "theirs.npz", (0, 0))
+    shutil.rmtree(ws_path / "episodes")
+    (ws_path / "episodes").symlink_to(other)
+    before = raw_snapshot(other)
+    refused_unchanged(
+        run_cli, ws_path, ("frame", "1", "0", "--out", str(tmp_path / "g.png")), "symbolic link"
+    )
+    code, out, _ = run_cli("doctor", "--repair", "--json")
+    assert code != 0 and ("outside", "episodes") in {
+        (f["kind"], f["path"]) for f in json.loads(out)["findings"]
+    }
+    assert raw_snapshot(other) == before
+
+
+def test_stored_evaluations_that_lie_are_run_again(tmp_path: Path) -> None:
+    """A stored report in a shape the screens cannot read is treated as absent, never shown."""
+    from core.evaluations import _read
+
+    good = {
+        "primitive_id": 3,
+        "config": {"seed": 1},
+        "return": {"mean": 1.0, "ci95": [0.0, 2.0]},
+        "success": {"rate": 0.5, "count": 5, "ci95": [0.4, 0.6]},
+        "hold_rate": {"mean": float("nan"), "ci95": [float("nan"), float("nan")]},
+    }
+    path = tmp_path / "r.json"
+    path.write_text(json.dumps(good))
+    assert _read(path, 3) is not None and _read(path, 4) is None
+    lies: list[object] = [
+        [good],
+        good | {"success": {"rate": 5.0, "ci95": [0, 1]}},
+        good | {"success": {"rate": "0.9", "ci95": [0, 1]}},
+        good | {"return": {"mean": 1.0, "ci95": [1.0]}},
+        good | {"hold_rate": "high"},
+        good | {"sampled": {"success": {"rate": True, "ci95": [0, 1]}}},
+        good | {"config": "all"},
+    ]
+    for lie in lies:
+        path.write_text(json.dumps(lie))
+        assert _read(path, 3) is None, lie
+    path.write_text("[" * 100_000)
+    assert _read(path, 3) is None
+    path.write_bytes(b"\xff\xfe")
+    assert _read(path, 3) is None
+
+
 def code_ok(result: tuple[int, str, str]) -> bool:
     return result[0] == 0
 
@@ -543,10 +625,31 @@ def test_damaged_discriminator_files(trained: Workspace, ws_path: Path, run_cli:
 
     d = trained.path(get_discriminator_info(trained, "stable").path)
     weights = d / "model.safetensors"
-    raw = bytearray(weights.read_bytes())
+    intact = weights.read_bytes()
+    raw = bytearray(intact)
     raw[-20:] = os.urandom(20)
     weights.write_bytes(bytes(raw))
     refused_unchanged(run_cli, ws_path, ("score", "stable", "1"), "checksum")
+    weights.write_bytes(intact)
+    good = json.loads((d / "spec.json").read_text())
+    bad_fields: list[tuple[dict, str]] = [
+        ({"features": "pixels"}, "'features' must be one of obs, obs+action"),
+        ({"n_actions": 2**62}, "'n_actions' must be a whole number"),
+        ({"obs_dim": 0}, "'obs_dim' must be a whole number"),
+        ({"ignore": [999]}, "'ignore' must hold whole numbers"),
+        ({"ignore": "01"}, "'ignore' must be a list"),
+        ({"support": {"lo": [0.0], "hi": [1.0]}}, "'support' needs 'lo'"),
+        ({"support": {**good["support"], "hi": [float("nan")] * len(good["support"]["hi"])}}, "finite"),
+        ({"support_decay": -1}, "'support_decay' must be a number"),
+        ({"spec": {**good["spec"], "dropout": 5.0}}, "implausible network shape"),
+        ({"spec": {**good["spec"], "hidden": "64"}}, "'hidden' is not a list"),
+        ({"spec": {**good["spec"], "dim": 1e400}}, "cannot read"),
+    ]
+    for change, words in bad_fields:
+        (d / "spec.json").write_text(json.dumps(good | change))
+        refused_unchanged(run_cli, ws_path, ("score", "stable", "1"), words, "spec.json")
+        code, out, _ = run_cli("doctor", "--json")
+        assert code != 0 and any(words in f["problem"] for f in json.loads(out)["findings"]), out
     (d / "spec.json").write_text('{"spec": {"dim": "many"')
     refused_unchanged(run_cli, ws_path, ("score", "stable", "1"), "cannot read")
 
