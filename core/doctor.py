@@ -20,7 +20,16 @@ from typing import Any
 from core.errors import PrimerError
 from core.fileio import TMP_SUFFIX, stale_temporaries
 from core.jobs.record import stored_object
-from core.workspace import CHECKSUM, DB_NAME, RECOVER, Workspace, check_header, read_npz
+from core.workspace import (
+    CHECKSUM,
+    DB_NAME,
+    RECOVER,
+    Workspace,
+    check_header,
+    connect_read_only,
+    explain,
+    read_npz,
+)
 
 ORPHAN_AGE = 600.0
 """Seconds an unreferenced file must be old before it counts as an orphan (a live command
@@ -74,6 +83,11 @@ def doctor(root: Path, repair: bool = False) -> Report:
         report.findings.append(Finding("database", DB_NAME, str(exc)))
         return report
     with ws:
+        if repair and ws.read_only:
+            ws.close()
+            raise PrimerError(
+                f"{root} is read-only: `primer doctor` without --repair checks it; repairs need write access"
+            )
         for path in ws.swept:
             rel = str(path.relative_to(root))
             report.findings.append(Finding("leftover", rel, "temporary file of a dead writer", repaired=True))
@@ -86,7 +100,7 @@ def _database(db: Path) -> str:
     """'' if the database is sound, else what is wrong with it."""
     try:
         check_header(db)
-        conn = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
+        conn = connect_read_only(db)
         try:
             rows = [str(r[0]) for r in conn.execute("PRAGMA integrity_check(20)").fetchall()]
         finally:
@@ -94,7 +108,7 @@ def _database(db: Path) -> str:
     except PrimerError as exc:
         return str(exc).split(";")[0]
     except sqlite3.DatabaseError as exc:
-        return f"the database cannot be read ({exc})"
+        return explain(exc, db)
     return "" if rows == ["ok"] else "integrity check: " + "; ".join(rows[:5])
 
 

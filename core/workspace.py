@@ -35,6 +35,8 @@ class Workspace:
         self.root = root
         self.swept: list[Path] = []
         """Temporary files of dead writers removed when this workspace was opened."""
+        self.read_only = False
+        """Opened without write permission: every read works, the first write says why it cannot."""
         self._conn = conn
         self._lock = threading.RLock()
         meta = dict(conn.execute("SELECT key, value FROM meta").fetchall())
@@ -55,7 +57,7 @@ class Workspace:
     def create(cls, root: Path, env_id: str, env_kwargs: dict[str, Any] | None = None) -> "Workspace":
         root = Path(root)
         db = root / DB_NAME
-        if db.exists():
+        if db.exists() or db.is_symlink():
             raise PrimerError(f"{root} is already a workspace (found {db}); use it, or pick another folder")
         if root.exists() and not root.is_dir():
             raise PrimerError(f"{root} is a file, not a workspace folder; pick another path")
@@ -90,21 +92,23 @@ class Workspace:
     def open(cls, root: Path) -> "Workspace":
         root = Path(root)
         db = root / DB_NAME
+        if db.is_symlink() and not db.exists():
+            raise PrimerError(
+                f"{db} is a symbolic link that leads nowhere (or to itself); remove it or fix it"
+            )
         if not db.exists():
             raise PrimerError(f"no workspace at {root}: create one with `primer init --env ENV_ID -w {root}`")
         check_header(db)
+        meta = read_meta(db)  # read-only: nothing is written to a file that is not Primer's
+        writable = os.access(db, os.W_OK) and os.access(root, os.W_OK | os.X_OK)
         try:
-            conn = _connect(db)
+            conn = _connect(db, writable)
             damage = quick_check(conn)
             if damage:
                 conn.close()
                 raise PrimerError(f"{db} is damaged ({damage}); {RECOVER}")
-            meta = dict(conn.execute("SELECT key, value FROM meta").fetchall())
         except sqlite3.DatabaseError as exc:
-            raise PrimerError(f"{db} is not a Primer workspace database ({exc}); {RECOVER}") from None
-        if meta.get("app") != APP_ID:
-            conn.close()
-            raise PrimerError(f"{db} is an SQLite file but not a Primer workspace")
+            raise PrimerError(explain(exc, db)) from None
         try:
             version = int(meta.get("schema_version", "0"))
         except ValueError:
@@ -118,14 +122,18 @@ class Workspace:
         if version < 1:
             conn.close()
             raise PrimerError(f"{db} has an unknown schema version {version!r}")
+        if version < SCHEMA_VERSION and not writable:
+            conn.close()
+            raise PrimerError(f"{db} needs upgrading (schema {version}), which needs write permission to it")
         _migrate(conn, version)
         missing = sorted(set(TABLES) - {r[0] for r in conn.execute("SELECT name FROM sqlite_master")})
         if missing:
             conn.close()
             raise PrimerError(f"{db} lacks the tables {', '.join(missing)}; {RECOVER}")
-        swept = sweep_temporaries(root)
+        swept = sweep_temporaries(root) if writable else []
         ws = cls(root, conn)
         ws.swept = swept
+        ws.read_only = not writable
         return ws
 
     @classmethod
@@ -251,10 +259,77 @@ def _migrate(conn: sqlite3.Connection, version: int) -> None:
         conn.execute("COMMIT")
 
 
-def _connect(path: Path) -> sqlite3.Connection:
-    conn = sqlite3.connect(path, isolation_level=None, check_same_thread=False, timeout=30.0)
+def read_meta(db: Path) -> dict[str, str]:
+    """The meta table of `db`, read through a read-only connection, or a `PrimerError` saying
+    what the file is instead: opening it for writing first would already change another
+    program's database (SQLite sets WAL mode in its header)."""
+    try:
+        conn = connect_read_only(db)
+        try:
+            rows = conn.execute("SELECT key, value FROM meta").fetchall()
+        finally:
+            conn.close()
+    except sqlite3.DatabaseError as exc:
+        if "no such table" in str(exc) or "no such column" in str(exc):
+            raise PrimerError(f"{db} is an SQLite file but not a Primer workspace") from None
+        raise PrimerError(explain(exc, db)) from None
+    meta = {str(k): str(v) for k, v in rows}
+    if meta.get("app") != APP_ID:
+        raise PrimerError(f"{db} is an SQLite file but not a Primer workspace")
+    return meta
+
+
+def explain(exc: sqlite3.DatabaseError, db: Path) -> str:
+    """What an SQLite error means for the person: a file that is not a database, a damaged
+    one, or a file system that refuses (permissions, a full disk, a lock), which is theirs to
+    fix and leaves what is stored intact."""
+    name = getattr(exc, "sqlite_errorname", "") or ""
+    text = str(exc)
+    if name.startswith("SQLITE_READONLY") or "readonly" in text:
+        return (
+            f"{db} cannot be written ({text}): it or its folder is read-only; reading commands "
+            "still work, changes need write permission"
+        )
+    if name == "SQLITE_FULL" or "disk is full" in text:
+        return (
+            f"the disk holding {db} is full ({text}); free some space and run it again (what is stored stays)"
+        )
+    if name.startswith("SQLITE_IOERR"):
+        return f"the file system failed reading or writing {db} ({text}); check the disk (`df`, `dmesg`)"
+    if name.startswith(("SQLITE_BUSY", "SQLITE_LOCKED")) or "locked" in text:
+        return f"{db} is busy ({text}): another Primer process holds it; wait for it, or end it"
+    if name.startswith("SQLITE_CANTOPEN"):
+        return f"cannot open {db} ({text}): check that it and its folder exist and can be read"
+    if name == "SQLITE_NOTADB":
+        return f"{db} is not a Primer workspace database, nor SQLite at all ({text}); {RECOVER}"
+    return f"{db} is damaged ({text}); {RECOVER}"
+
+
+def connect_read_only(db: Path, **kwargs: Any) -> sqlite3.Connection:
+    """A connection that cannot write `db`. A WAL database whose `-shm` file is gone (SQLite
+    removes it on the last close) opens read-only only if the file may be created beside it;
+    on a read-only folder it is opened as immutable, which nothing can then change anyway."""
+    uri = f"{db.resolve().as_uri()}?mode=ro"
+    conn: sqlite3.Connection = sqlite3.connect(uri, uri=True, timeout=30.0, **kwargs)
+    try:
+        conn.execute("SELECT 1 FROM sqlite_master LIMIT 1").fetchall()
+        return conn
+    except sqlite3.OperationalError as exc:
+        conn.close()
+        if "unable to open" not in str(exc) or os.access(db.parent, os.W_OK):
+            raise
+    frozen: sqlite3.Connection = sqlite3.connect(f"{uri}&immutable=1", uri=True, timeout=30.0, **kwargs)
+    return frozen
+
+
+def _connect(path: Path, writable: bool = True) -> sqlite3.Connection:
+    if writable:
+        conn = sqlite3.connect(path, isolation_level=None, check_same_thread=False, timeout=30.0)
+    else:
+        conn = connect_read_only(path, isolation_level=None, check_same_thread=False)
     conn.row_factory = sqlite3.Row
-    conn.execute("PRAGMA journal_mode=WAL")
+    if writable:
+        conn.execute("PRAGMA journal_mode=WAL")
     conn.execute("PRAGMA synchronous=NORMAL")
     conn.execute("PRAGMA foreign_keys=ON")
     return conn

@@ -5,9 +5,11 @@ and exits 2, so users never see a traceback for a mistake of theirs.
 """
 
 import argparse
+import errno
 import sqlite3
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import NoReturn
 
 from core import __version__
@@ -24,8 +26,10 @@ from core.cli import (
     tui_cmd,
 )
 from core.errors import Bound, PrimerError
+from core.paths import resolve_workspace
 from core.ppo import CANDIDATES, PPO_STEPS
 from core.scripted_demo import DEPTH
+from core.workspace import DB_NAME, explain
 
 MAX_INT = 2**62
 MAX_SEED = 2**32 - 1
@@ -113,19 +117,29 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:
         return 0
     except sqlite3.DatabaseError as exc:
-        if isinstance(exc, sqlite3.OperationalError) and ("locked" in str(exc) or "readonly" in str(exc)):
-            return _fail(f"the workspace database refused: {exc}")
-        # Damage found mid-command (the quick check on open passed): say how to recover.
-        return _fail(f"the workspace database is damaged ({exc}); run `primer doctor`")
+        # Found mid-command (the checks on open passed): a refusing file system, or damage.
+        return _fail(explain(exc, _database_of(args)))
     except OSError as exc:
         # The file system refused (permissions, a full disk): the user's to fix, not a bug.
         where = f": {exc.filename}" if exc.filename else ""
-        return _fail(f"{exc.strerror or exc}{where}")
+        advice = {
+            errno.ENOSPC: "; the disk is full: free some space and run it again (what is stored stays)",
+            errno.EROFS: "; the file system is read-only: reading commands still work",
+            errno.EACCES: "; check the permissions of the workspace and its folders",
+        }.get(exc.errno or 0, "")
+        return _fail(f"{exc.strerror or exc}{where}{advice}")
     except MemoryError:
         return _fail("out of memory")
     except KeyboardInterrupt:
         print("primer: interrupted", file=sys.stderr)
         return 130
+
+
+def _database_of(args: argparse.Namespace) -> Path:
+    try:
+        return resolve_workspace(getattr(args, "workspace", None)) / DB_NAME
+    except PrimerError:
+        return Path(DB_NAME)
 
 
 def _fail(message: str) -> int:

@@ -6,8 +6,11 @@ import os
 import re
 import shutil
 import sqlite3
+import subprocess
 import tracemalloc
 import zipfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -618,6 +621,122 @@ def test_damaged_databases(run_cli: Run, ws_path: Path, damage: str, words: str)
     for args in (("episodes",), ("record", "--episodes", "1"), ("goal", "add", "more")):
         assert_refused(run_cli(*args), words)
     assert raw_snapshot(ws_path) == before
+
+
+def test_a_foreign_database_is_never_written(run_cli: Run, tmp_path: Path) -> None:
+    """Another program's SQLite file at primer.sqlite: refused, its bytes and folder untouched."""
+    from core.cli import main
+
+    for i, schema in enumerate(
+        ("CREATE TABLE users (name TEXT)", "CREATE TABLE meta (key TEXT, value TEXT)")
+    ):
+        root = tmp_path / f"foreign{i}"
+        root.mkdir()
+        conn = sqlite3.connect(root / DB_NAME)
+        conn.execute(schema)
+        conn.commit()
+        conn.close()
+        before = raw_snapshot(root)
+        for args in (
+            ("episodes",),
+            ("record", "--episodes", "1"),
+            ("doctor", "--repair"),
+            ("init", "--env", "CartPole-v1"),
+        ):
+            code = main([*args, "-w", str(root)])
+            assert code in (1, 2), args
+            assert raw_snapshot(root) == before, args
+        assert sorted(os.listdir(root)) == [DB_NAME]
+
+
+def test_a_link_at_the_database_that_leads_nowhere(
+    run_cli: Run, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from core.cli import main
+
+    root = tmp_path / "looped"
+    root.mkdir()
+    (root / DB_NAME).symlink_to(root / DB_NAME)
+    assert main(["episodes", "-w", str(root)]) == 2
+    assert_refused((2, "", capsys.readouterr().err), "symbolic link that leads nowhere")
+    assert main(["init", "--env", "CartPole-v1", "-w", str(root)]) == 2
+    assert_refused((2, "", capsys.readouterr().err), "already a workspace")
+    assert (root / DB_NAME).is_symlink() and os.readlink(root / DB_NAME) == str(root / DB_NAME)
+
+
+def test_a_workspace_without_write_permission_still_reads(
+    run_cli: Run, ws_path: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Opened read-only (as without permission): reads work, writes say why they cannot."""
+    real = os.access
+
+    def access(path: object, mode: int, **kw: object) -> bool:
+        if mode & os.W_OK and str(path).startswith(str(ws_path)):
+            return False
+        return real(path, mode, **kw)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(os, "access", access)
+    before = snapshot(ws_path)
+    for args in (
+        ("episodes",),
+        ("labels", "stable"),
+        ("frame", "1", "0", "--out", str(tmp_path / "f.png")),
+        ("doctor",),
+    ):
+        code, _, err = run_cli(*args)
+        assert code == 0, (args, err)
+    for args in (("record", "--episodes", "1"), ("goal", "add", "more"), ("doctor", "--repair")):
+        assert_refused(run_cli(*args), "read-only")
+    assert snapshot(ws_path) == before
+
+
+@contextmanager
+def _mounted(*args: str) -> Iterator[None]:
+    """`mount ARGS` for the test's length, or a skip where this machine cannot mount."""
+    if os.geteuid() != 0 or shutil.which("mount") is None:
+        pytest.skip("mounting needs root")
+    done = subprocess.run(["mount", *args], capture_output=True, text=True)
+    if done.returncode:
+        pytest.skip(f"cannot mount here: {done.stderr.strip()}")
+    try:
+        yield
+    finally:
+        subprocess.run(["umount", "-l", args[-1]], capture_output=True)
+
+
+def test_a_read_only_file_system(
+    run_cli: Run, ws_path: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from core.cli import main
+
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    with _mounted("--bind", str(ws_path), str(ro)):
+        subprocess.run(["mount", "-o", "remount,ro,bind", str(ro)], check=True)
+        before = raw_snapshot(ro)
+        for args in (("episodes",), ("frame", "1", "0", "--out", str(tmp_path / "f.png")), ("doctor",)):
+            assert main([*args, "-w", str(ro)]) == 0, capsys.readouterr().err
+        capsys.readouterr()
+        for args in (("record", "--episodes", "1"), ("doctor", "--repair")):
+            assert main([*args, "-w", str(ro)]) == 2
+            assert_refused((2, "", capsys.readouterr().err), "read-only")
+        assert raw_snapshot(ro) == before
+
+
+def test_a_full_disk(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from core.cli import main
+
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    with _mounted("-t", "tmpfs", "-o", "size=600k", "tmpfs", str(disk)):
+        root = str(disk / "ws")
+        assert main(["init", "--env", "CartPole-v1", "-w", root]) == 0
+        codes = [main(["record", "--episodes", "20", "-w", root]) for _ in range(8)]
+        assert codes[0] == 0 and codes[-1] == 2
+        err = capsys.readouterr().err
+        assert "damaged" not in err and "full" in err.splitlines()[-1], err
+        # What was stored before the disk filled is intact.
+        assert main(["doctor", "-w", root]) == 0, capsys.readouterr().out
 
 
 def test_damaged_discriminator_files(trained: Workspace, ws_path: Path, run_cli: Run) -> None:
