@@ -42,11 +42,25 @@ def _bounded_float(text: str) -> float:
     return value
 
 
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """An object whose keys are all different: with a key twice, which one counts would be a guess."""
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(f"the key {key[:40]!r} appears twice in one object")
+        out[key] = value
+    return out
+
+
 def loads(text: str | bytes, where: str, bad: str = "not valid JSON") -> Any:
     """One strict JSON value, or a `PrimerError` that starts with `where`."""
     try:
         return json.loads(
-            text, parse_constant=_no_constant, parse_int=_bounded_int, parse_float=_bounded_float
+            text,
+            parse_constant=_no_constant,
+            parse_int=_bounded_int,
+            parse_float=_bounded_float,
+            object_pairs_hook=_unique_keys,
         )
     except json.JSONDecodeError as exc:
         raise PrimerError(f"{where}: {bad} ({exc.msg})") from None
@@ -70,10 +84,11 @@ def read_jsonl(path: Path, bad: str = "not valid JSON") -> Iterator[tuple[int, A
     path = input_file(path)
     try:
         with open(path, "rb") as fh:
-            for lineno, raw in enumerate(fh, 1):
+            # readline with a limit: a file of one endless line is never held in memory whole.
+            for lineno, raw in enumerate(iter(lambda: fh.readline(MAX_LINE + 1), b""), 1):
                 where = f"{path}:{lineno}"
                 if len(raw) > MAX_LINE:
-                    raise PrimerError(f"{where}: line too long")
+                    raise PrimerError(f"{where}: line too long (more than {MAX_LINE // 2**20} MiB)")
                 try:
                     line = raw.decode("utf-8")
                 except UnicodeDecodeError:

@@ -196,7 +196,15 @@ def import_labels(ws: Workspace, path: Path) -> int:
     rows = list(_parse_label_file(ws, Path(path)))
     goals: dict[str, Goal] = {}
     lengths: dict[int, int] = {}
+    first: dict[tuple[str, int, int], tuple[int, bool]] = {}
     for lineno, row in rows:
+        key = (row["goal"], row["episode"], row["step"])
+        if key in first and first[key][1] != row["positive"]:
+            raise PrimerError(
+                f"{path}:{lineno}: goal {row['goal']!r}, episode {row['episode']}, step {row['step']} is "
+                f"labelled again, the other way (line {first[key][0]}); keep one of the two lines"
+            )
+        first.setdefault(key, (lineno, row["positive"]))
         try:
             goal = goals.get(row["goal"]) or get_goal(ws, row["goal"])
             goals[goal.name] = goal

@@ -428,6 +428,8 @@ def test_malformed_label_files(run_cli: Run, ws_path: Path, tmp_path: Path) -> N
         (json.dumps(row | {"step": -1}), "out of range"),
         ("[" * 100_000, "nested too deeply"),
         (json.dumps(row | {"source": "me\r\nyou"}), "control characters"),
+        (json.dumps(row)[:-1] + ', "positive": false}', "appears twice"),
+        (json.dumps(row) + "\n" + json.dumps(row | {"positive": False}), "labelled again, the other way (line 1)"),
     ]
     for i, (text, words) in enumerate(cases):
         path = tmp_path / f"l{i}.jsonl"
