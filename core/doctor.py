@@ -17,6 +17,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from core.envs import make_env
 from core.errors import PrimerError
 from core.fileio import TMP_SUFFIX, stale_temporaries
 from core.jobs.record import stored_object
@@ -91,6 +92,10 @@ def doctor(root: Path, repair: bool = False) -> Report:
         for path in ws.swept:
             rel = str(path.relative_to(root))
             report.findings.append(Finding("leftover", rel, "temporary file of a dead writer", repaired=True))
+        try:
+            make_env(ws.env_id, ws.env_kwargs).close()
+        except PrimerError as exc:
+            report.findings.append(Finding("damaged", DB_NAME, f"the stored environment: {exc}"))
         referenced = _referenced_files(ws, report)
         _leftovers(ws, referenced, report, repair)
     return report

@@ -24,6 +24,9 @@ for _name in ("SDL_VIDEODRIVER", "SDL_AUDIODRIVER"):
     os.environ.setdefault(_name, "dummy")
 
 MAX_OBS_SIZE = 4096
+MAX_ACTIONS = 4096
+"""The most discrete actions Primer handles: a policy's last layer and a discriminator's one-hot
+action features grow with them, and every preview menu lists them."""
 
 
 class EnvSource(Protocol):
@@ -69,9 +72,17 @@ def check_env_id(env_id: Any, kwargs: Any = None) -> None:
 def make_env(env_id: str, kwargs: dict[str, Any] | None = None, render: bool = False) -> gym.Env[Any, Any]:
     """A fresh env as its kit presents it; `render=True` gives an `rgb_array` one for pictures."""
     check_env_id(env_id, kwargs)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        env = gym.make(env_id, render_mode="rgb_array" if render else None, **(kwargs or {}))
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            env = gym.make(env_id, render_mode="rgb_array" if render else None, **(kwargs or {}))
+    except PrimerError:
+        raise
+    except Exception as exc:  # an env's constructor can refuse its settings in any way
+        first = (str(exc).splitlines() or [type(exc).__name__])[0][:300]
+        raise PrimerError(
+            f"cannot create {env_id} with the settings {str(kwargs or {})[:200]}: {first}"
+        ) from None
     wrapped: gym.Env[Any, Any] = _kit(env_id).wrap(env)
     return wrapped
 
@@ -119,6 +130,10 @@ def validate_env(env_id: str, kwargs: dict[str, Any] | None = None) -> EnvInfo:
         act = env.action_space
         if isinstance(act, spaces.Discrete):
             kind, n = "discrete", int(act.n)
+            if not 1 <= n <= MAX_ACTIONS:
+                raise PrimerError(
+                    f"environment {env_id!r} has {n} actions; Primer handles 1 to {MAX_ACTIONS}"
+                )
         elif isinstance(act, spaces.Box) and len(act.shape) == 1:
             kind, n = "box", int(act.shape[0])
         else:

@@ -275,11 +275,11 @@ def record(
             raise PrimerError("evaluation episodes are recorded on evaluation seeds only")
     elif seed is not None:
         check_data_seeds(seed, episodes)
-    start = reserve_seeds(ws, episodes) if seed is None else seed
+    env = make_env(ws.env_id, ws.env_kwargs)  # the env's settings are checked before a seed is claimed
     if policy is None:
-        env = make_env(ws.env_id, ws.env_kwargs)
         policy = RandomPolicy(env.action_space)
-        env.close()
+    env.close()
+    start = reserve_seeds(ws, episodes) if seed is None else seed
     out = []
     for i in range(episodes):
         s = start + i

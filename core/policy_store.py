@@ -11,6 +11,7 @@ only by `read_sb3_zip`, which never deserializes an entry (see there).
 """
 
 import json
+import re
 from pathlib import Path
 from typing import IO, Any
 
@@ -22,6 +23,7 @@ from safetensors.torch import load as load_tensors
 from safetensors.torch import save as save_tensors
 from stable_baselines3 import PPO
 
+from core.envs import MAX_ACTIONS
 from core.errors import PrimerError
 from core.fileio import MAX_JSON_FILE, MAX_WEIGHTS_FILE, read_bounded, sha256_bytes, write_bytes_atomic
 from core.sb3zip import read_zip
@@ -186,7 +188,7 @@ def load_ppo(
     policy = {k.removeprefix("policy/"): v for k, v in tensors.items() if k.startswith("policy/")}
     opt = None
     if config.get("optimizer") is not None:
-        opt = {"param_groups": config["optimizer"], "state": _optimizer_state(tensors)}
+        opt = {"param_groups": config["optimizer"], "state": _optimizer_state(tensors, str(directory))}
     where = str(directory / CONFIG)
     model = build_ppo(
         (obs_space, act_space), config["ppo"], config["policy_kwargs"], env, device, tensorboard_log
@@ -235,7 +237,7 @@ def restore(
         model.policy.load_state_dict(policy, strict=True)
         if optimizer is not None:
             model.policy.optimizer.load_state_dict(optimizer)
-    except (RuntimeError, ValueError, KeyError, TypeError) as exc:
+    except (RuntimeError, ValueError, KeyError, TypeError, IndexError, AttributeError) as exc:
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise PrimerError(f"{where}: the stored weights do not fit the network ({first})") from None
 
@@ -305,8 +307,10 @@ def _space(raw: dict[str, Any], key: str, tensors: dict[str, torch.Tensor]) -> s
     try:
         if kind == "Discrete":
             n, start = raw["n"], raw.get("start", 0)
-            if not all(isinstance(v, int) and not isinstance(v, bool) for v in (n, start)) or n < 1:
-                raise ValueError(f"bad Discrete {raw}")
+            if not all(isinstance(v, int) and not isinstance(v, bool) for v in (n, start)):
+                raise ValueError(f"bad Discrete {str(raw)[:80]}")
+            if not 1 <= n <= MAX_ACTIONS or abs(start) > 2**31:
+                raise ValueError(f"{n} actions from {start} (Primer handles 1 to {MAX_ACTIONS})")
             return spaces.Discrete(n, start=start)
         if kind == "Box":
             low = tensors[f"space/{key}/low"].numpy()
@@ -320,12 +324,18 @@ def _space(raw: dict[str, Any], key: str, tensors: dict[str, torch.Tensor]) -> s
     raise PrimerError(f"the stored {key} space has an unknown type {kind!r}")
 
 
-def _optimizer_state(tensors: dict[str, torch.Tensor]) -> dict[int, dict[str, torch.Tensor]]:
+OPTIMIZER_KEY = re.compile(r"optimizer/(\d{1,6})/(step|exp_avg|exp_avg_sq|max_exp_avg_sq)")
+"""The stored Adam state: `optimizer/<parameter index>/<name>`, and nothing else."""
+
+
+def _optimizer_state(tensors: dict[str, torch.Tensor], where: str) -> dict[int, dict[str, torch.Tensor]]:
     state: dict[int, dict[str, torch.Tensor]] = {}
     for key, value in tensors.items():
         if key.startswith("optimizer/"):
-            _, idx, name = key.split("/", 2)
-            state.setdefault(int(idx), {})[name] = value
+            m = OPTIMIZER_KEY.fullmatch(key)
+            if m is None:
+                raise PrimerError(f"{where}: the weights hold an unexpected optimizer entry {key[:80]!r}")
+            state.setdefault(int(m.group(1)), {})[m.group(2)] = value
     return state
 
 

@@ -340,6 +340,23 @@ def test_stored_env_ids_are_validated(
     assert "Zen of Python" not in capsys.readouterr().out
 
 
+@pytest.mark.parametrize(
+    ("kwargs", "words"),
+    [
+        ('{"nosuch": 1}', "unexpected keyword argument 'nosuch'"),
+        ('{"gravity": "down"}', "cannot create LunarLander-v3"),
+        ('{"gravity": 1e300}', "must be between -12 and 0"),
+    ],
+)
+def test_stored_env_settings_the_env_refuses(run_cli: Run, ws_path: Path, kwargs: str, words: str) -> None:
+    """Settings that are JSON but that the env's constructor refuses: one line, doctor finds them."""
+    _set_meta(ws_path, "env_kwargs", kwargs)
+    for args in (("record", "--episodes", "1"), ("frame", "1", "0", "--out", "/tmp/never.png")):
+        refused_unchanged(run_cli, ws_path, args, words)
+    code, out, _ = run_cli("doctor", "--json")
+    assert code != 0 and any(words in f["problem"] for f in json.loads(out)["findings"]), out
+
+
 # -- malformed imports -----------------------------------------------------------------------
 
 
@@ -429,7 +446,10 @@ def test_malformed_label_files(run_cli: Run, ws_path: Path, tmp_path: Path) -> N
         ("[" * 100_000, "nested too deeply"),
         (json.dumps(row | {"source": "me\r\nyou"}), "control characters"),
         (json.dumps(row)[:-1] + ', "positive": false}', "appears twice"),
-        (json.dumps(row) + "\n" + json.dumps(row | {"positive": False}), "labelled again, the other way (line 1)"),
+        (
+            json.dumps(row) + "\n" + json.dumps(row | {"positive": False}),
+            "labelled again, the other way (line 1)",
+        ),
     ]
     for i, (text, words) in enumerate(cases):
         path = tmp_path / f"l{i}.jsonl"

@@ -1,5 +1,6 @@
 """Policies stored without pickle: round trips, resumable optimizer state, and crafted SB3 zips refused."""
 
+import json
 import shutil
 from pathlib import Path
 
@@ -135,3 +136,33 @@ def test_a_damaged_zip_is_refused(model: PPO, tmp_path: Path) -> None:
         (tmp_path / f"d{i}.zip").write_bytes(damaged)
         with pytest.raises(PrimerError):
             read_sb3_zip(tmp_path / f"d{i}.zip", (env.observation_space, env.action_space))
+
+
+def _recrafted(directory: Path, config: dict, tensors: dict[str, torch.Tensor]) -> None:
+    """Rewrite a stored policy as someone who knows the format would: checksum and all."""
+    from safetensors.torch import save as save_tensors
+
+    from core.fileio import sha256_bytes
+
+    data = save_tensors(tensors)
+    (directory / config["weights"]).write_bytes(data)
+    (directory / CONFIG).write_text(json.dumps(config | {"sha256": sha256_bytes(data)}))
+
+
+def test_crafted_policies_with_valid_checksums_are_refused(model: PPO, tmp_path: Path) -> None:
+    from safetensors.torch import load as load_tensors
+
+    save_policy(model, tmp_path / "p", optimizer=True)
+    config = json.loads((tmp_path / "p" / CONFIG).read_text())
+    tensors = load_tensors((tmp_path / "p" / config["weights"]).read_bytes())
+    cases: list[tuple[dict, dict[str, torch.Tensor], str]] = [
+        ({"action_space": {"type": "Discrete", "n": 2**62}}, {}, "Primer handles 1 to 4096"),
+        ({}, {"optimizer/x": torch.zeros(1)}, "unexpected optimizer entry"),
+        ({}, {"optimizer/0/evil": torch.zeros(1)}, "unexpected optimizer entry"),
+        ({"optimizer": [1]}, {}, "do not fit"),
+        ({"optimizer": [{"params": [10**6]}]}, {}, "do not fit"),
+    ]
+    for change, extra, words in cases:
+        _recrafted(tmp_path / "p", config | change, tensors | extra)
+        with pytest.raises(PrimerError, match=words):
+            load_ppo(tmp_path / "p")
