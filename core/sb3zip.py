@@ -7,8 +7,9 @@ spaces are the env's own (checked against the readable description SB3 writes
 beside each pickle), the settings are the plain-JSON entries, and the weights
 come from the `.pth` entries through torch's weights-only loader (which admits
 only tensors and plain containers). As a second line, each pickle's opcodes are
-scanned without running them, and a zip whose pickles import anything outside
-gymnasium's spaces, numpy and SB3's own classes is refused outright: it was
+followed on a stack of stand-ins without running them (`globals_of`), and a zip
+whose pickles import anything outside gymnasium's spaces, numpy and SB3's own
+classes, or do anything that cannot be followed, is refused outright: it was
 crafted.
 """
 
@@ -139,26 +140,87 @@ def _schedule_value(entry: Any, path: Path, key: str) -> float:
     raise PrimerError(f"{path}: {key} is not a constant Primer can read without unpickling")
 
 
+_MARK = object()
+_OTHER = object()
+_STRING_OPS = {
+    "STRING",
+    "BINSTRING",
+    "SHORT_BINSTRING",
+    "UNICODE",
+    "SHORT_BINUNICODE",
+    "BINUNICODE",
+    "BINUNICODE8",
+}
+_REFUSED_OPS = {"EXT1", "EXT2", "EXT4", "PERSID", "BINPERSID", "NEXT_BUFFER", "READONLY_BUFFER"}
+"""Opcodes that reach objects no global names (the copyreg extension registry, persistent ids,
+out-of-band buffers): SB3 never writes them, and what they would load cannot be checked."""
+
+
 def globals_of(blob: bytes) -> set[str]:
-    """`module.name` of every global a pickle would import, found by reading its opcodes
-    (never running them)."""
+    """`module.name` of every global a pickle would import, found by running its opcodes on a
+    stack of stand-ins (never on objects): strings are tracked through the stack and the memo
+    exactly as the unpickler moves them, so a name pushed, hidden in the memo or popped is the
+    name it uses. A stream that does anything this cannot follow raises ValueError."""
     found: set[str] = set()
-    strings: list[str] = []
-    memo: dict[int, str] = {}
+    stack: list[object] = []
+    memo: dict[int, object] = {}
+
+    def pop() -> object:
+        if not stack or stack[-1] is _MARK:
+            raise ValueError("the pickle pops more than it pushed")
+        return stack.pop()
+
     for op, arg, _ in pickletools.genops(blob):
-        if op.name == "GLOBAL" or op.name == "INST":
+        name = op.name
+        if name in _REFUSED_OPS:
+            raise ValueError(f"the pickle uses {name}, which Primer does not follow")
+        if name in _STRING_OPS:
+            stack.append(str(arg.decode("latin-1") if isinstance(arg, bytes) else arg))
+        elif name in ("GLOBAL", "INST"):
             found.add(str(arg).replace(" ", "."))
-        elif op.name == "STACK_GLOBAL":
-            found.add(".".join(strings[-2:]) if len(strings) >= 2 else "?")
-        elif isinstance(arg, str) and ("UNICODE" in op.name or "STRING" in op.name):
-            strings.append(str(arg))
-        elif op.name in ("BINPUT", "LONG_BINPUT", "PUT") and strings:
-            memo[int(str(arg))] = strings[-1]
-        elif op.name == "MEMOIZE" and strings:
-            memo[len(memo)] = strings[-1]
-        elif op.name in ("BINGET", "LONG_BINGET", "GET"):
-            strings.append(memo.get(int(str(arg)), "?"))
+            if name == "INST":
+                _pop_to_mark(stack)
+            stack.append(_OTHER)
+        elif name == "STACK_GLOBAL":
+            attr, module = pop(), pop()
+            if not (isinstance(module, str) and isinstance(attr, str)):
+                raise ValueError("STACK_GLOBAL with a name that is not a plain string")
+            found.add(f"{module}.{attr}")
+            stack.append(_OTHER)
+        elif name == "MEMOIZE":
+            if not stack:
+                raise ValueError("MEMOIZE on an empty stack")
+            memo[len(memo)] = stack[-1]
+        elif name in ("PUT", "BINPUT", "LONG_BINPUT"):
+            if not stack:
+                raise ValueError(f"{name} on an empty stack")
+            memo[int(str(arg))] = stack[-1]
+        elif name in ("GET", "BINGET", "LONG_BINGET"):
+            key = int(str(arg))
+            if key not in memo:
+                raise ValueError(f"{name} of memo slot {key}, which holds nothing")
+            stack.append(memo[key])
+        elif name == "DUP":
+            if not stack:
+                raise ValueError("DUP on an empty stack")
+            stack.append(stack[-1])
+        else:
+            before = [x.name for x in op.stack_before]
+            if "mark" in before:
+                _pop_to_mark(stack)
+                before = before[: before.index("mark")]
+            for _ in before:
+                pop()
+            stack.extend(_MARK if x.name == "mark" else _OTHER for x in op.stack_after)
     return found
+
+
+def _pop_to_mark(stack: list[object]) -> None:
+    while stack and stack[-1] is not _MARK:
+        stack.pop()
+    if not stack:
+        raise ValueError("the pickle pops to a mark it never set")
+    stack.pop()
 
 
 def _scan(key: str, encoded: Any, path: Path) -> None:

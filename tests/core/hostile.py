@@ -24,14 +24,17 @@ class RunsCode:
         return (os.system, (f"touch {self.marker}",))
 
 
-def craft_zip(clean: Path, out: Path, marker: Path, entry: str = "observation_space") -> Path:
-    """A copy of the SB3 zip `clean` whose `entry` is a pickle that would create `marker`."""
+def craft_zip(
+    clean: Path, out: Path, marker: Path, entry: str = "observation_space", blob: bytes | None = None
+) -> Path:
+    """A copy of the SB3 zip `clean` whose `entry` is a pickle that would create `marker` (or
+    is `blob`)."""
     import pickle
 
     with zipfile.ZipFile(clean) as src:
         parts = {name: src.read(name) for name in src.namelist()}
     data = json.loads(parts["data"])
-    payload = base64.b64encode(pickle.dumps(RunsCode(marker))).decode()
+    payload = base64.b64encode(blob if blob is not None else pickle.dumps(RunsCode(marker))).decode()
     data[entry] = {**data[entry], ":serialized:": payload}
     parts["data"] = json.dumps(data).encode()
     with zipfile.ZipFile(out, "w") as dst:

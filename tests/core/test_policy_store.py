@@ -166,3 +166,49 @@ def test_crafted_policies_with_valid_checksums_are_refused(model: PPO, tmp_path:
         _recrafted(tmp_path / "p", config | change, tensors | extra)
         with pytest.raises(PrimerError, match=words):
             load_ppo(tmp_path / "p")
+
+
+def _ops(*parts: bytes | str) -> bytes:
+    """A protocol-4 pickle from opcodes (bytes) and short strings (str)."""
+    out = b"\x80\x04"
+    for p in parts:
+        out += p if isinstance(p, bytes) else b"\x8c" + bytes([len(p)]) + p.encode()
+    return out + b"."
+
+
+MEMOIZE, POP, STACK_GLOBAL, EMPTY_TUPLE, BINGET1 = b"\x94", b"0", b"\x93", b")", b"h\x01"
+TRICKS = {
+    # Names pushed and popped again: the last two strings seen are not the two on the stack.
+    "stack": _ops("os", "system", "numpy", "ndarray", POP, POP, STACK_GLOBAL),
+    # A tuple memoized first shifts every memo slot by one: slot 1 holds "os", not "numpy".
+    "memo": _ops(
+        EMPTY_TUPLE, MEMOIZE, "os", MEMOIZE, "numpy", MEMOIZE, POP, POP, POP, BINGET1, "system", STACK_GLOBAL
+    ),
+    "extension": _ops(b"\x82\x01"),  # EXT1: an object from the copyreg registry
+}
+
+
+def test_pickle_tricks_are_followed_or_refused() -> None:
+    from core.sb3zip import globals_of
+
+    assert globals_of(TRICKS["stack"]) == {"os.system"}
+    assert globals_of(TRICKS["memo"]) == {"os.system"}
+    with pytest.raises(ValueError, match="EXT1"):
+        globals_of(TRICKS["extension"])
+    with pytest.raises(ValueError, match="pops more"):
+        globals_of(_ops(POP, POP))
+
+
+def test_tricked_zips_are_refused_and_never_converted(
+    demo_ws: Workspace, demo_ws_path: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    load_policy(demo_ws, "p2").model.save(tmp_path / "p2.zip")
+    for name, blob in TRICKS.items():
+        evil = craft_zip(tmp_path / "p2.zip", tmp_path / f"{name}.zip", tmp_path / "x", blob=blob)
+        d = _as_legacy(demo_ws, "p2", evil)
+        code = main(["eval", "p2", "--episodes", "1", "-w", str(demo_ws_path)])
+        assert_refused((code, *capsys.readouterr()), "p2")
+        before = snapshot(demo_ws_path)
+        main(["doctor", "--repair", "-w", str(demo_ws_path)])
+        assert "not converted" in capsys.readouterr().out
+        assert (d / "model.zip").read_bytes() == evil.read_bytes() and snapshot(demo_ws_path) == before
