@@ -25,10 +25,12 @@ from core.cli import (
     train_cmds,
     tui_cmd,
 )
+from core.cli.output import TerminalSafe
 from core.errors import Bound, PrimerError
 from core.paths import resolve_workspace
 from core.ppo import CANDIDATES, PPO_STEPS
 from core.scripted_demo import DEPTH
+from core.text import shown
 from core.workspace import DB_NAME, explain
 
 MAX_INT = 2**62
@@ -107,6 +109,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version, or a usage error already printed
         return exc.code if isinstance(exc.code, int) else 2
+    out = sys.stdout
+    if args.command != "tui":  # the app draws with escapes of its own
+        sys.stdout = TerminalSafe(out)  # type: ignore[assignment]
     try:
         check_numbers(args)
         config_cmd.apply_job_options(args)
@@ -133,6 +138,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("primer: interrupted", file=sys.stderr)
         return 130
+    finally:
+        sys.stdout = out
 
 
 def _database_of(args: argparse.Namespace) -> Path:
@@ -143,7 +150,7 @@ def _database_of(args: argparse.Namespace) -> Path:
 
 
 def _fail(message: str) -> int:
-    line = " ".join(message.split()) or "failed"
+    line = shown(" ".join(message.split())) or "failed"
     print(f"primer: error: {line}", file=sys.stderr)
     return 2
 

@@ -5,7 +5,9 @@ import math
 import sys
 import time
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, TextIO
+
+from core.text import shown
 
 
 def strict(data: Any) -> Any:
@@ -44,6 +46,29 @@ def table(rows: Sequence[Sequence[Any]], headers: Sequence[str]) -> str:
     return "\n".join(line.rstrip() for line in lines)
 
 
+CELL_CHARS = 80
+"""The longest text a table cell shows (the rest is `…`): a stored name never floods a table."""
+
+
+_CONTROLS = {c: f"\\x{c:02x}" for c in [*range(0, 32), *range(127, 160)] if chr(c) not in "\n\t"}
+
+
+class TerminalSafe:
+    """A text stream that writes every control character but newline and tab as its escape, so
+    nothing a workspace stores (a name, a policy, a source) can move the cursor, retitle the
+    window or clear the screen when a command prints it. JSON is unchanged by it (json escapes
+    control characters itself)."""
+
+    def __init__(self, stream: TextIO) -> None:
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        return self._stream.write(text.translate(_CONTROLS))
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
+
+
 def _fmt(value: Any) -> str:
     if value is None:
         return "—"
@@ -51,7 +76,7 @@ def _fmt(value: Any) -> str:
         return f"{value:.2f}"
     if isinstance(value, bool):
         return "yes" if value else "no"
-    return str(value)
+    return shown(str(value), CELL_CHARS)
 
 
 def _numeric(text: str) -> bool:

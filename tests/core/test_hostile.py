@@ -761,6 +761,24 @@ def test_a_full_disk(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None
         assert main(["doctor", "-w", root]) == 0, capsys.readouterr().out
 
 
+def test_stored_text_never_reaches_the_terminal_as_control_codes(run_cli: Run, ws_path: Path) -> None:
+    nasty = "\x1b]0;owned\x07\x1b[2J\r\x9b1m"
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    with conn:
+        conn.execute("UPDATE episodes SET policy = ?, source = ? WHERE id = 1", (nasty + "p" * 500, nasty))
+        conn.execute("UPDATE goals SET description = ? WHERE name = 'stable'", (nasty,))
+    conn.close()
+    for args in (("episodes",), ("goals",), ("labels", "stable")):
+        code, out, err = run_cli(*args)
+        assert code == 0, err
+        assert not any(c in out for c in "\x1b\x07\r\x9b"), (args, out)
+    code, out, _ = run_cli("episodes", "--json")
+    assert code == 0 and json.loads(out)[0]["policy"].startswith(nasty)  # JSON keeps it, escaped
+    assert "\x1b" not in out
+    assert max(len(line) for line in run_cli("episodes")[1].splitlines()) < 300
+    refused_unchanged(run_cli, ws_path, ("goal", "add", "bad\x1b[2Jname"), "goal name")
+
+
 def test_damaged_discriminator_files(trained: Workspace, ws_path: Path, run_cli: Run) -> None:
     from core.discriminator import get_discriminator_info
 

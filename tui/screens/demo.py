@@ -22,6 +22,7 @@ from core.errors import PrimerError
 from core.labels import PERSON
 from core.previews import MenuItem, Previewer, PreviewRunner, Segment, parse_menu
 from tui.images import HalfcellImage
+from tui.markup import lit
 from tui.screens.base import PrimerScreen
 from tui.widgets.frame_view import FrameView
 
@@ -118,7 +119,7 @@ class DemoScreen(PrimerScreen[None]):
         try:
             previewer: Previewer = PreviewPool(self.ws.root, self.menu, workers=2)
         except Exception as exc:  # no processes here: compute previews in this process instead
-            self.app.call_from_thread(self.notify, f"previews in-process ({exc})", severity="warning")
+            self.app.call_from_thread(self.notify, f"previews in-process ({lit(exc)})", severity="warning")
             previewer = PreviewRunner(self.ws, self.menu)
         self.app.call_from_thread(self._workers_ready, previewer)
 

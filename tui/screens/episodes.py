@@ -15,6 +15,7 @@ from textual.worker import get_current_worker
 
 from core.episodes import EpisodeInfo, list_episodes
 from core.errors import PrimerError
+from tui.markup import lit
 from tui.screens.base import PrimerScreen
 from tui.screens.label import MAIN_SIZE, THUMB_SIZE
 from tui.widgets.frame_view import FrameView
@@ -92,7 +93,9 @@ class EpisodesScreen(PrimerScreen[None]):
         self.episodes = list_episodes(self.ws)
         table.clear()
         for e in self.episodes:
-            table.add_row(str(e.id), e.source, str(e.length), f"{e.ret:.1f}", str(e.seed), key=str(e.id))
+            table.add_row(
+                str(e.id), lit(e.source, 20), str(e.length), f"{e.ret:.1f}", str(e.seed), key=str(e.id)
+            )
         if keep is not None and any(e.id == keep for e in self.episodes):
             table.move_cursor(row=[e.id for e in self.episodes].index(keep))
         self._title()
@@ -100,7 +103,7 @@ class EpisodesScreen(PrimerScreen[None]):
             self.query_one("#player", FrameView).show(None, "no episodes yet: primer record --episodes 20")
 
     def _title(self) -> None:
-        goal = self.primer.goal or "none (g to pick)"
+        goal = lit(self.primer.goal, 40) if self.primer.goal else "none (g to pick)"
         speed = SPEEDS[self.speed_index]
         state = "playing" if self.playing else "paused"
         self.query_one("#episodes-title", Static).update(

@@ -22,6 +22,7 @@ from core.evaluate import EvalConfig, evaluate
 from core.primitives import load_policy
 from core.seeds import EVAL_SEED_BASE
 from core.stats import success_title
+from tui.markup import lit
 from tui.screens.base import PrimerScreen
 from tui.widgets.frame_view import FrameView
 
@@ -70,7 +71,9 @@ class EvaluationScreen(PrimerScreen[None]):
         try:
             self.evaluate_and_record()
         except PrimerError as exc:
-            self.app.call_from_thread(self.query_one("#eval-report", Static).update, f" [red]{exc}[/red]")
+            self.app.call_from_thread(
+                self.query_one("#eval-report", Static).update, f" [red]{lit(exc)}[/red]"
+            )
 
     def evaluate_and_record(self) -> None:
         # A stored evaluation of this primitive version is shown, not run again, and the

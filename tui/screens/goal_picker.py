@@ -21,6 +21,7 @@ from core.errors import PrimerError
 from core.goals import add_goal, add_goal_from_preset, list_goals
 from core.labels import label_counts
 from core.workspace import Workspace
+from tui.markup import lit
 from tui.widgets.check import Check
 
 if TYPE_CHECKING:
@@ -51,7 +52,7 @@ class GoalPicker(ModalScreen[str | None]):
                 c = label_counts(self.ws, g.name)
                 options.append(
                     Option(
-                        f"{g.name:<16} {g.features:<10} +{c['positive']} −{c['negative']}",
+                        f"{lit(g.name, 40):<16} {lit(g.features):<10} +{c['positive']} −{c['negative']}",
                         id=g.name,
                     )
                 )

@@ -15,6 +15,7 @@ from textual.widgets import Checkbox, Input, Label, Static
 from core.errors import PrimerError
 from core.goals import Goal, default_absorbing, get_goal, obs_width, parse_ignore, set_goal_settings
 from core.workspace import Workspace
+from tui.markup import lit
 from tui.widgets.check import Check
 
 
@@ -30,7 +31,7 @@ class GoalSettingsModal(ModalScreen[Goal | None]):
     def compose(self) -> ComposeResult:
         g = self.goal
         with Vertical(id="train-modal"):
-            yield Label(f"Settings of goal [b]{g.name}[/b]  (enter: save · esc: cancel)")
+            yield Label(f"Settings of goal [b]{lit(g.name)}[/b]  (enter: save · esc: cancel)")
             yield Label("observation components it does not depend on (e.g. 0,1; empty: none)")
             yield Input(value=",".join(map(str, g.ignore)), placeholder="none", id="goal-ignore")
             yield Check(
@@ -59,7 +60,7 @@ class GoalSettingsModal(ModalScreen[Goal | None]):
         try:
             goal = self.save()
         except PrimerError as exc:
-            self.query_one("#train-error", Static).update(f"[red]{exc}[/red]")
+            self.query_one("#train-error", Static).update(f"[red]{lit(exc)}[/red]")
             return
         self.dismiss(goal)
 

@@ -24,6 +24,7 @@ from core.labels import label_counts
 from core.ppo import PPOConfig
 from core.primitives import list_primitives
 from core.stats import success_title
+from tui.markup import lit
 from tui.screens.base import PrimerScreen
 from tui.widgets.curve import Curve
 
@@ -121,15 +122,15 @@ class GoalsScreen(PrimerScreen[None]):
             c = label_counts(self.ws, g.name)
             d = latest.get(g.name)
             goals.add_row(
-                g.name,
-                g.features,
+                lit(g.name, 40),
+                lit(g.features),
                 str(c["positive"]),
                 str(c["negative"]),
                 (f"v{d.version} [yellow](labels changed: d)[/]" if is_stale(self.ws, d) else f"v{d.version}")
                 if d
                 else "—",
                 f"{d.metrics['accuracy']:.3f}" if d else "—",
-                g.settings_text(),
+                lit(g.settings_text()),
                 key=g.name,
             )
         if goals.row_count:
@@ -142,7 +143,12 @@ class GoalsScreen(PrimerScreen[None]):
             job = jobs.get(p.job_id) if p.job_id is not None else None
             seconds = job.seconds if job is not None and job.finished_at else p.seconds
             prims.add_row(
-                p.name, p.goal or "", str(p.steps), f"{seconds:.0f}s", self._eval_text(p.name), key=p.name
+                lit(p.name, 40),
+                lit(p.goal or "", 40),
+                str(p.steps),
+                f"{seconds:.0f}s",
+                self._eval_text(p.name),
+                key=p.name,
             )
         if prims.row_count:
             prims.move_cursor(row=min(row, prims.row_count - 1))
@@ -183,8 +189,9 @@ class GoalsScreen(PrimerScreen[None]):
 
     def show_job(self, job: Job) -> None:
         self.query_one("#job-line", Static).update(
-            f" job {job.id} · {job.kind} [b]{job.name}[/b] · {job.state} · {job.step}/{job.total}"
-            f" · {job.seconds:.0f}s" + (f" · {job.error.splitlines()[0]}" if job.error else "")
+            f" job {job.id} · {lit(job.kind)} [b]{lit(job.name)}[/b] · {lit(job.state)}"
+            f" · {job.step}/{job.total}"
+            f" · {job.seconds:.0f}s" + (f" · {lit(job.error.splitlines()[0])}" if job.error else "")
         )
         bar = self.query_one(ProgressBar)
         bar.update(total=max(job.total, 1), progress=min(job.step, job.total))
@@ -230,7 +237,9 @@ class GoalsScreen(PrimerScreen[None]):
         def saved(g: Goal | None) -> None:
             if g is not None:
                 self.refresh_tables()
-                self.notify(f"{g.name}: {g.settings_text()}; the next discriminator and primitive use it")
+                self.notify(
+                    f"{lit(g.name)}: {lit(g.settings_text())}; the next discriminator and primitive use it"
+                )
 
         self.app.push_screen(GoalSettingsModal(self.ws, goal), saved)
 
@@ -268,7 +277,9 @@ class GoalsScreen(PrimerScreen[None]):
         if name is None:
             self.notify("no primitive yet", severity="warning")
             return
-        self.query_one("#eval-line", Static).update(f" evaluating {name} on {EVAL_EPISODES} unseen seeds…")
+        self.query_one("#eval-line", Static).update(
+            f" evaluating {lit(name)} on {EVAL_EPISODES} unseen seeds…"
+        )
         self.run_eval(name)
 
     @work(thread=True, exclusive=True, group="eval")
@@ -279,7 +290,7 @@ class GoalsScreen(PrimerScreen[None]):
     def _eval_done(self, name: str, report: dict[str, Any]) -> None:
         self.evals[name] = report
         r = report["return"]
-        text = f" {name}: return {r['mean']:.1f} [{r['ci95'][0]:.1f}, {r['ci95'][1]:.1f}]"
+        text = f" {lit(name)}: return {r['mean']:.1f} [{r['ci95'][0]:.1f}, {r['ci95'][1]:.1f}]"
         if "hold_rate" in report:
             h = report["hold_rate"]
             w = h["window"]
@@ -316,7 +327,7 @@ class GoalsScreen(PrimerScreen[None]):
         if name is None:
             self.notify("no primitive yet", severity="warning")
             return
-        self.notify(f"recording {RECORD_EPISODES} episodes with {name}…")
+        self.notify(f"recording {RECORD_EPISODES} episodes with {lit(name)}…")
         self.run_record(name)
 
     @work(thread=True, exclusive=True, group="record")
@@ -325,7 +336,9 @@ class GoalsScreen(PrimerScreen[None]):
         from core.primitives import load_policy
 
         infos = record(self.ws, RECORD_EPISODES, policy=load_policy(self.ws, name))
-        self.app.call_from_thread(self.notify, f"recorded episodes {infos[0].id}..{infos[-1].id} with {name}")
+        self.app.call_from_thread(
+            self.notify, f"recorded episodes {infos[0].id}..{infos[-1].id} with {lit(name)}"
+        )
 
     def action_label(self) -> None:
         goal = self.goal()
@@ -385,11 +398,11 @@ class GoalsScreen(PrimerScreen[None]):
             self.app.call_from_thread(self.query_one("#eval-line", Static).update, how)
             return
         except PrimerError as exc:
-            self.app.call_from_thread(self.query_one("#eval-line", Static).update, f" [red]{exc}[/red]")
+            self.app.call_from_thread(self.query_one("#eval-line", Static).update, f" [red]{lit(exc)}[/red]")
             return
         m = info.metrics
         text = (
-            f" reward model {info.name} v{info.version}: held-out accuracy {m['accuracy']:.3f}"
+            f" reward model {lit(info.name)} v{info.version}: held-out accuracy {m['accuracy']:.3f}"
             f" on {m['n_holdout']:.0f} of {m['n_train'] + m['n_holdout']:.0f} comparisons"
             " · P trains a primitive on it"
         )
@@ -426,7 +439,9 @@ class GoalsScreen(PrimerScreen[None]):
                 self.notify(str(exc), severity="warning")
                 return
             self.watched = job.id
-            self.notify(f"job {job.id}: training {name!r} on reward model {info.name} v{info.version}")
+            self.notify(
+                f"job {job.id}: training {lit(repr(name))} on reward model {lit(info.name)} v{info.version}"
+            )
 
         self.app.push_screen(RewardPrimitiveModal(self.ws, info.name, float(info.metrics["accuracy"])), start)
 

@@ -13,6 +13,7 @@ from textual.widgets import DataTable, Footer, Static
 
 from core.errors import PrimerError
 from core.jobs import TERMINAL, Job, cancel_job, list_jobs, pump, resume_job
+from tui.markup import lit
 from tui.screens.base import PrimerScreen
 
 
@@ -36,13 +37,13 @@ def outcome(result: dict[str, Any]) -> str:
 
 def job_detail(job: Job) -> str:
     """The selected job's line: its state, then why it ended (only once it has), then its log."""
-    text = f" job {job.id} ({job.kind} {job.name}, {job.where}): {job.state}"
+    text = f" job {job.id} ({lit(job.kind)} {lit(job.name)}, {lit(job.where)}): {lit(job.state)}"
     if job.state in TERMINAL:
         if job.error:
-            text += f" — {job.error.splitlines()[0][:200]}"
+            text += f" — {lit(job.error.splitlines()[0])}"
         elif job.result:
-            text += f" — {outcome(job.result)}"
-    return text + f"  ·  log {job.log_path}"
+            text += f" — {lit(outcome(job.result))}"
+    return text + f"  ·  log {lit(job.log_path)}"
 
 
 def bar(step: int, total: int, width: int = 20) -> str:
@@ -117,7 +118,9 @@ class JobsScreen(PrimerScreen[None]):
         self.query_one("#job-detail", Static).update(job_detail(job) if job else "")
 
     def _row(self, j: Job) -> tuple[str, ...]:
-        latest = ", ".join(f"{k} {v:.3g}" for k, v in j.metrics.items() if isinstance(v, int | float))
+        latest = lit(
+            ", ".join(f"{k} {v:.3g}" for k, v in j.metrics.items() if isinstance(v, int | float)), 60
+        )
         # Below 100 columns the percentage alone, and a shorter place, keep where the job runs on
         # screen (the detail line below the table has it in full).
         wide = self.app.size.width >= 100
@@ -125,13 +128,13 @@ class JobsScreen(PrimerScreen[None]):
         where = j.where if len(j.where) <= room else j.where[: room - 1] + "…"
         return (
             str(j.id),
-            j.kind,
-            j.name,
-            j.state,
+            lit(j.kind, 20),
+            lit(j.name, 40),
+            lit(j.state, 20),
             bar(j.step, j.total, width=20 if wide else 0).strip(),
             f"{j.seconds:.0f}s",
-            where,
-            latest[:60],
+            lit(where),
+            latest,
         )
 
     def action_cancel(self) -> None:
@@ -145,7 +148,8 @@ class JobsScreen(PrimerScreen[None]):
             if yes:
                 self._act(cancel_job, "cancel requested")
 
-        question = f"Cancel job {job.id} ({job.kind} {job.name}, {job.state}, step {job.step}/{job.total})?"
+        what = f"{lit(job.kind)} {lit(job.name)}, {lit(job.state)}, step {job.step}/{job.total}"
+        question = f"Cancel job {job.id} ({what})?"
         self.app.push_screen(Confirm(question), answer)
 
     def action_log(self) -> None:

@@ -32,6 +32,7 @@ from core.labels import (
     undo_summary,
 )
 from tui.images import halfcell_lines
+from tui.markup import lit
 from tui.screens.base import PrimerScreen
 from tui.widgets.filmstrip import Filmstrip
 from tui.widgets.frame_view import FrameView
@@ -201,11 +202,11 @@ class LabelScreen(PrimerScreen[None]):
     def _title(self) -> str:
         assert self.info is not None
         goal = self.goal()
-        g = f"[b]{goal.name}[/b] ({goal.features})" if goal else "[i]no goal: press g[/i]"
+        g = f"[b]{lit(goal.name)}[/b] ({lit(goal.features)})" if goal else "[i]no goal: press g[/i]"
         # Where you are first: a narrow terminal cuts the end of the line, not the step.
         return (
             f" step {self.step}/{self.info.length}  ·  {g}  ·  episode {self.info.id}, seed {self.info.seed},"
-            f" return {self.info.ret:.1f}  ·  {self.info.source}/{self.info.policy}"
+            f" return {self.info.ret:.1f}  ·  {lit(self.info.source, 40)}/{lit(self.info.policy, 60)}"
         )
 
     def _counts(self) -> dict[str, int]:

@@ -11,6 +11,7 @@ from core.casestudy import CaseStudyConfig
 from core.errors import PrimerError
 from core.primitives import check_free_name, free_name
 from core.workspace import Workspace
+from tui.markup import lit
 from tui.widgets.check import Check
 
 RewardJob = tuple[str, int, int, int, int, bool]
@@ -73,7 +74,7 @@ class RewardPrimitiveModal(ModalScreen[RewardJob | None]):
         try:
             answer = self.answer()
         except PrimerError as exc:
-            self.query_one("#train-error", Static).update(f"[red]{exc}[/red]")
+            self.query_one("#train-error", Static).update(f"[red]{lit(exc)}[/red]")
             return
         self.dismiss(answer)
 

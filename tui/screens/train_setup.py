@@ -16,6 +16,7 @@ from core.goals import get_goal
 from core.ppo import DEFAULT_CANDIDATES
 from core.primitives import check_free_name, free_name, next_ppo_seed
 from core.workspace import Workspace
+from tui.markup import lit
 from tui.widgets.check import Check
 
 GoalJob = tuple[str, int, int, int, bool]
@@ -76,7 +77,7 @@ class TrainPrimitiveModal(ModalScreen[GoalJob | None]):
         try:
             answer = self.answer()
         except PrimerError as exc:
-            self.query_one("#train-error", Static).update(f"[red]{exc}[/red]")
+            self.query_one("#train-error", Static).update(f"[red]{lit(exc)}[/red]")
             return
         self.dismiss(answer)
 

@@ -1,0 +1,8 @@
+"""Text that came from a file or a row, made safe to show on a terminal."""
+
+
+def shown(text: str, limit: int | None = None) -> str:
+    """`text` as it is safe to print: every character the terminal would act on (escape
+    sequences, carriage returns, bells) written out as its Python escape, and cut at `limit`."""
+    out = "".join(ch if ch.isprintable() else ch.encode("unicode_escape").decode("ascii") for ch in text)
+    return out if limit is None or len(out) <= limit else out[: limit - 1] + "…"

@@ -1,0 +1,61 @@
+"""Rows holding markup and escape sequences: every screen shows them as text and goes on."""
+
+import sqlite3
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from core.workspace import DB_NAME
+from tests.tui.conftest import settle
+from tui.app import PrimerApp
+from tui.screens.episodes import EpisodesScreen
+from tui.screens.goal_picker import GoalPicker
+from tui.screens.goals import GoalsScreen
+from tui.screens.jobs import JobsScreen
+from tui.screens.label import LabelScreen
+
+NASTY = "[/b][link=http://x]\x1b]0;owned\x07\x1b[2J[/i]"
+
+
+def _craft(ws_path: Path) -> None:
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    with conn:
+        conn.execute("UPDATE episodes SET source = ?, policy = ? WHERE id = 1", (NASTY, NASTY))
+        conn.execute("UPDATE goals SET description = ? WHERE name = 'stable'", (NASTY,))
+        conn.execute(
+            "INSERT INTO goals (name, features, description, created_at) VALUES (?, 'obs', ?, 0)",
+            (NASTY, NASTY),
+        )
+        conn.execute(
+            "INSERT INTO jobs (kind, name, state, config, error, created_at)"
+            " VALUES (?, ?, 'failed', '{}', ?, ?)",
+            (NASTY, NASTY, f"ValueError: {NASTY}", time.time()),
+        )
+    conn.close()
+
+
+async def test_screens_show_crafted_rows_as_text(make_app: Callable[..., PrimerApp], ws_path: Path) -> None:
+    _craft(ws_path)
+    app = make_app(goal="stable")
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        assert isinstance(app.screen, EpisodesScreen)
+        await pilot.press("enter")
+        await settle(pilot)
+        assert isinstance(app.screen, LabelScreen)
+        await pilot.press("g")  # the goal picker lists the crafted goal too
+        await settle(pilot)
+        assert isinstance(app.screen, GoalPicker)
+        await pilot.press("escape")
+        await pilot.press("q")
+        await settle(pilot)
+        assert isinstance(app.screen, EpisodesScreen)
+        await pilot.press("G")
+        await settle(pilot)
+        assert isinstance(app.screen, GoalsScreen)
+        await pilot.press("J")
+        await settle(pilot)
+        assert isinstance(app.screen, JobsScreen)
+        await pilot.pause(0.5)
+        await pilot.press("q")
+    assert app.return_code in (0, None)
