@@ -156,7 +156,7 @@ def label_suggested(
     are the close calls (for `stable`, climbing just too fast), which a discriminator needs
     to draw the boundary where the goal has it (docs/primitives.md, S6). Each label is wrong
     with probability `noise`."""
-    from core.suggest import suggest  # suggest imports the discriminator, which is heavy
+    from core.suggest import NothingToLabel, suggest  # suggest imports the discriminator, which is heavy
 
     if count < 1 or per_round < 1:
         raise PrimerError("--count and --per-round must be at least 1")
@@ -168,9 +168,12 @@ def label_suggested(
         counts = label_auto(ws, goal_name, preset_name, first, seed=seed, episodes=episodes, noise=noise)
     n, rounds = counts["total"], 0
     while n < count:
-        picks = suggest(
-            ws, goal_name, min(per_round, count - n), seed=seed + n, ignore=ignore, episodes=episodes
-        )
+        try:
+            picks = suggest(
+                ws, goal_name, min(per_round, count - n), seed=seed + n, ignore=ignore, episodes=episodes
+            )
+        except NothingToLabel:
+            break  # what was labelled so far is stored, and the count says how many
         if not picks:
             break
         chosen = np.arange(len(picks))

@@ -85,6 +85,10 @@ def spread_pick(refs: np.ndarray, score: np.ndarray, count: int, min_gap: int = 
     return picks
 
 
+class NothingToLabel(PrimerError):
+    """Every frame (of the episodes asked about) already has a label for the goal."""
+
+
 def suggest(
     ws: Workspace,
     goal_name: str,
@@ -109,7 +113,7 @@ def suggest(
         ignore = goal_ignore(ws, goal_name)
     refs, feats = unlabelled_frames(ws, goal_name, episodes)
     if len(refs) == 0:
-        raise PrimerError(f"every frame is labelled for {goal_name!r}; record more episodes")
+        raise NothingToLabel(f"every frame is labelled for {goal_name!r}; record more episodes")
     feats = mask_features(feats, ignore)
     if members is None:
         x, y, _ = labelled_dataset(ws, get_goal(ws, goal_name))

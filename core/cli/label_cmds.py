@@ -213,6 +213,11 @@ def cmd_label_auto(args: argparse.Namespace) -> int:
             )
             + ")"
             + (f", {counts['rounds']} rounds of suggestions" if not args.random else "")
+            + (
+                f"; every frame is labelled now, {args.count - counts['total']:,} fewer than asked"
+                if counts["total"] < args.count
+                else ""
+            )
         )
     return 0
 

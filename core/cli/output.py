@@ -73,7 +73,7 @@ def _fmt(value: Any) -> str:
     if value is None:
         return "—"
     if isinstance(value, float):
-        return f"{value:.2f}"
+        return f"{value:.2f}" if math.isfinite(value) else "—"  # no model yet, or nothing counted
     if isinstance(value, bool):
         return "yes" if value else "no"
     return shown(str(value), CELL_CHARS)

@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from core.autolabel import label_auto
+from core.autolabel import label_auto, label_suggested
 from core.effort import KEYSTROKES, SECONDS, effort_summary, log_effort
-from core.episodes import load_rollout
+from core.episodes import get_episode, load_rollout
 from core.errors import PrimerError
 from core.goals import get_goal
 from core.labels import list_labels, set_labels
@@ -54,3 +54,9 @@ def test_effort_counts_people_not_presets(ws: Workspace) -> None:
     assert s["labels"]["stable"] == {"preset:lunarlander:stable": 10}
     assert s["seconds"] == {"label": 12.5} and s["keystrokes"] == {"label": 7.0}
     assert np.isclose(sum(s["seconds"].values()), 12.5)
+
+
+def test_asking_for_more_than_there_is_labels_everything_and_says_so(ws: Workspace) -> None:
+    length = get_episode(ws, 1).length
+    counts = label_suggested(ws, "stable", "lunarlander:stable", 10**9, episodes=[1], per_round=60)
+    assert counts["total"] == length and len(list_labels(ws, "stable")) == length
