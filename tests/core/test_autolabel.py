@@ -5,7 +5,7 @@ from core.autolabel import label_auto, label_suggested
 from core.effort import KEYSTROKES, SECONDS, effort_summary, log_effort
 from core.episodes import get_episode, load_rollout
 from core.errors import PrimerError
-from core.goals import get_goal
+from core.goals import get_goal, labelable_steps
 from core.labels import list_labels, set_labels
 from core.presets import load_preset
 from core.workspace import Workspace
@@ -57,6 +57,6 @@ def test_effort_counts_people_not_presets(ws: Workspace) -> None:
 
 
 def test_asking_for_more_than_there_is_labels_everything_and_says_so(ws: Workspace) -> None:
-    length = get_episode(ws, 1).length
+    frames = len(labelable_steps(get_goal(ws, "stable"), get_episode(ws, 1).length))
     counts = label_suggested(ws, "stable", "lunarlander:stable", 10**9, episodes=[1], per_round=60)
-    assert counts["total"] == length and len(list_labels(ws, "stable")) == length
+    assert counts["total"] == frames and len(list_labels(ws, "stable")) == frames
