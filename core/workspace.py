@@ -154,15 +154,34 @@ class Workspace:
 
     @contextmanager
     def transaction(self) -> Iterator[sqlite3.Connection]:
-        """An IMMEDIATE transaction: all of it commits, or none of it."""
+        """An IMMEDIATE transaction: all of it commits, or none of it. A file system that
+        refuses the write (read-only, full, busy) raises a `PrimerError` that says so."""
+        db = self.root / DB_NAME
+        if self.read_only:
+            raise PrimerError(explain(sqlite3.OperationalError("attempt to write a readonly database"), db))
         with self._lock:
-            self._conn.execute("BEGIN IMMEDIATE")
+            try:
+                self._conn.execute("BEGIN IMMEDIATE")
+            except sqlite3.OperationalError as exc:
+                raise PrimerError(explain(exc, db)) from None
             try:
                 yield self._conn
+            except sqlite3.OperationalError as exc:
+                self._rollback()
+                raise PrimerError(explain(exc, db)) from None
             except BaseException:
-                self._conn.execute("ROLLBACK")
+                self._rollback()
                 raise
-            self._conn.execute("COMMIT")
+            try:
+                self._conn.execute("COMMIT")
+            except sqlite3.OperationalError as exc:
+                self._rollback()
+                raise PrimerError(explain(exc, db)) from None
+
+    def _rollback(self) -> None:
+        # SQLite may already have rolled back (a full disk ends the transaction itself).
+        if self._conn.in_transaction:
+            self._conn.execute("ROLLBACK")
 
     @contextmanager
     def removed_on_failure(self, relative: str) -> Iterator[None]:
@@ -287,8 +306,8 @@ def explain(exc: sqlite3.DatabaseError, db: Path) -> str:
     text = str(exc)
     if name.startswith("SQLITE_READONLY") or "readonly" in text:
         return (
-            f"{db} cannot be written ({text}): it or its folder is read-only; reading commands "
-            "still work, changes need write permission"
+            f"{db} cannot be written ({text}): it or its folder is read-only; reading "
+            "still works, changes need write permission"
         )
     if name == "SQLITE_FULL" or "disk is full" in text:
         return (

@@ -3,16 +3,20 @@
 import asyncio
 import contextlib
 import signal
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from textual import work
+from textual.actions import ActionParseResult
 from textual.app import App
+from textual.dom import DOMNode
 
 from core.errors import PrimerError
 from core.frames import FrameService
 from core.goals import remember_goal, remembered_goal
 from core.preview_worker import warm_up
+from core.text import shown
 from core.workspace import Workspace
 from tui.driver import HangupSafeDriver
 from tui.screens.episodes import EpisodesScreen
@@ -60,6 +64,21 @@ class PrimerApp(App[None]):
         if name is not None:
             with contextlib.suppress(PrimerError):  # a goal removed meanwhile is simply not kept
                 remember_goal(self.ws, name)
+
+    async def run_action(
+        self,
+        action: "str | ActionParseResult",
+        default_namespace: DOMNode | None = None,
+        namespaces: Mapping[str, DOMNode] | None = None,
+    ) -> bool:
+        """Every key's action, with what the workspace refused (a write to a read-only or full
+        disk, a row gone meanwhile) said in a toast: the person can go on, and nothing that
+        was stored is lost. Anything else is a bug and still ends the app with its traceback."""
+        try:
+            return await super().run_action(action, default_namespace, namespaces)
+        except PrimerError as exc:
+            self.notify(shown(str(exc), 400), severity="error", timeout=8, markup=False)
+            return True
 
     def on_mount(self) -> None:
         # A dropped SSH session (SIGHUP) or a `kill` (SIGTERM) ends the app as `q` does: the

@@ -131,7 +131,10 @@ def reconcile(ws: Workspace, launcher: Launcher | None = None) -> list[Job]:
 
 
 def pump(ws: Workspace, launcher: Launcher | None = None) -> None:
-    """Reconcile, then start queued jobs while fewer than the workspace's slots run."""
+    """Reconcile, then start queued jobs while fewer than the workspace's slots run (nothing on
+    a workspace opened read-only: its jobs can be read, not run)."""
+    if ws.read_only:
+        return
     launcher = launcher or default_launcher()
     reconcile(ws, launcher)
     jobs = list_jobs(ws)

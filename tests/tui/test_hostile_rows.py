@@ -1,11 +1,15 @@
 """Rows holding markup and escape sequences: every screen shows them as text and goes on."""
 
+import os
 import sqlite3
 import time
 from collections.abc import Callable
 from pathlib import Path
 
-from core.workspace import DB_NAME
+import pytest
+
+from core.labels import list_labels
+from core.workspace import DB_NAME, Workspace
 from tests.tui.conftest import settle
 from tui.app import PrimerApp
 from tui.screens.episodes import EpisodesScreen
@@ -59,3 +63,39 @@ async def test_screens_show_crafted_rows_as_text(make_app: Callable[..., PrimerA
         await pilot.pause(0.5)
         await pilot.press("q")
     assert app.return_code in (0, None)
+
+
+async def test_a_read_only_workspace_is_browsed_and_refusals_are_toasts(
+    make_app: Callable[..., PrimerApp], ws_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    real = os.access
+
+    def access(path: object, mode: int, **kw: object) -> bool:
+        return False if mode & os.W_OK and str(path).startswith(str(ws_path)) else real(path, mode, **kw)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(os, "access", access)
+    app = make_app(goal="stable")
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        await pilot.press("enter")
+        await settle(pilot)
+        assert isinstance(app.screen, LabelScreen)
+        await pilot.press("p")
+        await pilot.pause(0.2)
+        assert any("read-only" in n.message for n in app._notifications)
+        await pilot.press("right", "n")  # still answering keys
+        await pilot.pause(0.2)
+        assert isinstance(app.screen, LabelScreen)
+        await pilot.press("q")
+        await settle(pilot)
+        await pilot.press("J")  # its poll starts no job on a workspace it cannot write
+        await pilot.pause(1.2)
+        assert isinstance(app.screen, JobsScreen)
+        await pilot.press("q")
+        await settle(pilot)
+        await pilot.press("G")
+        await pilot.pause(1.2)
+        assert isinstance(app.screen, GoalsScreen)
+        await pilot.press("q", "q")
+    with Workspace.open(ws_path) as ws:
+        assert list_labels(ws, "stable") == []

@@ -351,8 +351,10 @@ class LabelScreen(PrimerScreen[None]):
 
     def flush_effort(self) -> None:
         if self._seconds or self._keys:
-            log_effort(self.ws, SECONDS, self._seconds, context="label")
-            log_effort(self.ws, KEYSTROKES, self._keys, context="label")
+            # Bookkeeping: a workspace that refuses the write (read-only, full) has said so already.
+            with contextlib.suppress(PrimerError):
+                log_effort(self.ws, SECONDS, self._seconds, context="label")
+                log_effort(self.ws, KEYSTROKES, self._keys, context="label")
             self._seconds, self._keys = 0.0, 0
 
     def on_unmount(self) -> None:
