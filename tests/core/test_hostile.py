@@ -488,21 +488,21 @@ def test_damaged_episode_files(run_cli: Run, ws_path: Path) -> None:
 
 
 def _bomb(path: Path, gib: float = 1.0) -> Path:
-    """About 1 MiB of zip that inflates to `gib` GiB of one float32 array."""
+    """A small zip whose one float32 array declares `gib` GiB (16 MiB of zeros follow: a reader
+    that believes the header allocates all of it before it finds the data short)."""
     n = int(gib * 2**30)
     with (
         zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z,
         z.open("observations.npy", "w", force_zip64=True) as m,
     ):
         np.lib.format.write_array_header_1_0(m, {"descr": "<f4", "fortran_order": False, "shape": (n // 4,)})
-        for _ in range(n // 2**24):
-            m.write(bytes(2**24))
+        m.write(bytes(2**24))
     return path
 
 
 def test_npz_bombs_are_refused_before_they_inflate(run_cli: Run, ws_path: Path, tmp_path: Path) -> None:
     bomb = _bomb(tmp_path / "bomb.npz")
-    assert bomb.stat().st_size < 2 * 2**20
+    assert bomb.stat().st_size < 2**20
     tracemalloc.start()
     try:
         refused_unchanged(run_cli, ws_path, ("import-episode", str(bomb)), "256 MiB")
