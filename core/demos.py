@@ -27,7 +27,7 @@ from core.labels import PERSON
 from core.previews import MenuItem, Previewer, PreviewRunner, Segment, rng_seed_for
 from core.replay import replay_rollout
 from core.seeds import check_data_seeds
-from core.workspace import Workspace, write_npz_atomic
+from core.workspace import Workspace, stored_json, write_npz_atomic
 
 
 @dataclass(frozen=True)
@@ -76,7 +76,9 @@ def _info(r: Any) -> DemoInfo:
         start_episode=r["start_episode"],
         start_step=r["start_step"],
         segment=r["segment"],
-        menu=[MenuItem.from_json(m) for m in json.loads(r["menu"])],
+        menu=[
+            MenuItem.from_json(m) for m in stored_json(r["menu"], f"demonstration {r['id']}: its menu", list)
+        ],
         policy_seed=r["policy_seed"],
         who=r["who"],
         state=r["state"],

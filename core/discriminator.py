@@ -25,7 +25,7 @@ from core.goals import FEATURES, Goal, get_goal
 from core.labels import list_labels
 from core.nets import MLP, EnsembleSpec, build, load_ensemble, save_ensemble
 from core.support import Support
-from core.workspace import Workspace
+from core.workspace import Workspace, stored_json
 
 
 @dataclass(frozen=True)
@@ -293,14 +293,23 @@ def save_discriminator(
     return get_discriminator_info(ws, goal.name, version)
 
 
+def _metrics(metrics: dict[str, Any], disc_id: int) -> dict[str, Any]:
+    """Metrics as screens and commands format them: each held-out figure a number."""
+    for key in ("accuracy",):
+        v = metrics.get(key, 0)
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise PrimerError(f"discriminator {disc_id}: its metric {key!r} in primer.sqlite is not a number")
+    return metrics
+
+
 def _info(row: Any) -> DiscriminatorInfo:
     return DiscriminatorInfo(
         int(row["id"]),
         row["goal"],
         int(row["version"]),
         row["path"],
-        json.loads(row["config"]),
-        json.loads(row["metrics"]),
+        stored_json(row["config"], f"discriminator {row['id']}: its config"),
+        _metrics(stored_json(row["metrics"], f"discriminator {row['id']}: its metrics"), row["id"]),
         float(row["created_at"]),
     )
 

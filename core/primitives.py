@@ -23,7 +23,7 @@ from core.errors import PrimerError
 from core.fileio import check_output, write_bytes_atomic, write_with
 from core.goals import check_name, get_goal
 from core.policy_store import Spaces, export_zip, load_ppo, save_policy, stored
-from core.workspace import Workspace
+from core.workspace import Workspace, stored_json
 
 
 @dataclass(frozen=True)
@@ -53,7 +53,7 @@ def _info(row: Any) -> PrimitiveInfo:
         row["kind"],
         row["goal"],
         row["path"],
-        json.loads(row["config"]),
+        stored_json(row["config"], f"primitive {row['id']}: its config"),
         int(row["steps"]),
         float(row["seconds"]),
         row["job_id"],

@@ -31,7 +31,7 @@ from core.goals import FEATURES, check_name
 from core.nets import MLP, EnsembleSpec, load_ensemble, save_ensemble
 from core.previews import Segment
 from core.support import Support
-from core.workspace import Workspace
+from core.workspace import Workspace, stored_json
 
 MIN_COMPARISONS = 10
 
@@ -340,8 +340,8 @@ def _info(r: Any) -> RewardModelInfo:
         r["name"],
         r["version"],
         r["path"],
-        json.loads(r["config"]),
-        json.loads(r["metrics"]),
+        stored_json(r["config"], f"reward model {r['id']}: its config"),
+        stored_json(r["metrics"], f"reward model {r['id']}: its metrics"),
         r["created_at"],
     )
 

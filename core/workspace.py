@@ -103,7 +103,7 @@ class Workspace:
         writable = os.access(db, os.W_OK) and os.access(root, os.W_OK | os.X_OK)
         try:
             conn = _connect(db, writable)
-            damage = quick_check(conn)
+            damage = quick_check(conn) or check_column_types(conn)
             if damage:
                 conn.close()
                 raise PrimerError(f"{db} is damaged ({damage}); {RECOVER}")
@@ -224,6 +224,49 @@ class Workspace:
                     f"passes through a symbolic link ({at}), which Primer does not follow inside a workspace"
                 )
         return ""
+
+
+def stored_json(text: Any, where: str, kind: type = dict) -> Any:
+    """A row's JSON column as a `kind` (dict or list), or a `PrimerError` naming `where`: rows
+    can be changed outside Primer, and a column that is not what Primer wrote is damage."""
+    try:
+        value = json.loads(text)
+    except (TypeError, ValueError, RecursionError) as exc:
+        raise PrimerError(
+            f"{where} in primer.sqlite is not JSON ({str(exc)[:80]}); run `primer doctor`"
+        ) from None
+    if not isinstance(value, kind):
+        raise PrimerError(f"{where} in primer.sqlite is not a JSON {kind.__name__}; run `primer doctor`")
+    return value
+
+
+def check_column_types(conn: sqlite3.Connection) -> str:
+    """'' if every value has its column's declared type, else the first that does not. SQLite
+    stores any value in any column, so a row changed outside Primer could hold text where a
+    number belongs; this is one scan of each table, like the quick check every open runs."""
+    allowed = {"INTEGER": ("integer",), "REAL": ("real", "integer"), "TEXT": ("text",), "BLOB": ("blob",)}
+    for table in TABLES:
+        cols = conn.execute(f"PRAGMA table_info({table})").fetchall()
+        tests = []
+        for col in cols:
+            name, declared, notnull = col[1], str(col[2]).upper(), bool(col[3])
+            kinds = allowed.get(declared)
+            if kinds is None:
+                continue
+            ok = ", ".join(f"'{k}'" for k in (*kinds, *(() if notnull else ("null",))))
+            tests.append((name, f"typeof({name}) NOT IN ({ok})"))
+        if not tests:
+            continue
+        where = " OR ".join(t for _, t in tests)
+        row = conn.execute(f"SELECT rowid, * FROM {table} WHERE {where} LIMIT 1").fetchone()
+        if row is not None:
+            bad = next(
+                n
+                for n, t in tests
+                if conn.execute(f"SELECT {t} FROM {table} WHERE rowid = ?", (row[0],)).fetchone()[0]
+            )
+            return f"{table}.{bad} of row {row[0]} holds a value of the wrong type (changed outside Primer)"
+    return ""
 
 
 RECOVER = (

@@ -82,7 +82,7 @@ def stored_object(row: Any, column: str) -> dict[str, Any]:
     """A job row's JSON column as a dict, or a `PrimerError` naming the job and the column."""
     try:
         value = json.loads(row[column])
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, RecursionError) as exc:
         raise PrimerError(
             f"job {row['id']}: its {column} in primer.sqlite is not JSON ({exc}); the row was changed"
             " outside Primer: remove the job or restore the workspace from a backup"

@@ -58,5 +58,7 @@ def test_effort_counts_people_not_presets(ws: Workspace) -> None:
 
 def test_asking_for_more_than_there_is_labels_everything_and_says_so(ws: Workspace) -> None:
     frames = len(labelable_steps(get_goal(ws, "stable"), get_episode(ws, 1).length))
-    counts = label_suggested(ws, "stable", "lunarlander:stable", 10**9, episodes=[1], start=100, per_round=200)
+    counts = label_suggested(
+        ws, "stable", "lunarlander:stable", 10**9, episodes=[1], start=100, per_round=200
+    )
     assert counts["total"] == frames and len(list_labels(ws, "stable")) == frames

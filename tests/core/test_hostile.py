@@ -779,6 +779,52 @@ def test_stored_text_never_reaches_the_terminal_as_control_codes(run_cli: Run, w
     refused_unchanged(run_cli, ws_path, ("goal", "add", "bad\x1b[2Jname"), "goal name")
 
 
+@pytest.mark.parametrize(
+    ("sql", "words"),
+    [
+        ("UPDATE episodes SET length = 'long' WHERE id = 1", "episodes.length of row 1"),
+        ("UPDATE episodes SET return = 'x' WHERE id = 2", "episodes.return of row 2"),
+        ("UPDATE episodes SET seed = x'00' WHERE id = 1", "episodes.seed of row 1"),
+        ("UPDATE goals SET created_at = 'now' WHERE name = 'stable'", "goals.created_at"),
+        ("UPDATE labels SET step = 'x' WHERE rowid = (SELECT MIN(rowid) FROM labels)", "labels.step"),
+    ],
+)
+def test_rows_of_the_wrong_type_are_damage(run_cli: Run, ws_path: Path, sql: str, words: str) -> None:
+    """SQLite stores any value in any column: a number column holding text is found on open."""
+    run_cli("label-auto", "stable", "--preset", "lunarlander:stable", "--count", "4", "--random")
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    with conn:
+        conn.execute(sql)
+    conn.close()
+    for args in (("episodes",), ("labels", "stable"), ("goals",)):
+        refused_unchanged(run_cli, ws_path, args, words, "primer doctor")
+    code, out, _ = run_cli("doctor", "--json")
+    assert code != 0 and words in out
+
+
+def test_json_columns_that_are_not_what_primer_wrote(trained: Workspace, run_cli: Run, ws_path: Path) -> None:
+    deep = "[" * 100_000 + "]" * 100_000
+    for value, words in (
+        (deep, "not JSON"),
+        ("[1]", "not a JSON dict"),
+        ('{"accuracy": "high"}', "not a number"),
+    ):
+        conn = sqlite3.connect(ws_path / DB_NAME)
+        with conn:
+            conn.execute("UPDATE discriminators SET metrics = ?", (value,))
+        conn.close()
+        for args in (("discriminators",), ("score", "stable", "1")):
+            refused_unchanged(run_cli, ws_path, args, words)
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    with conn:
+        conn.execute(
+            "INSERT INTO jobs (kind, name, state, config, created_at) VALUES ('ppo', 'j', 'failed', ?, 0)",
+            (deep,),
+        )
+    conn.close()
+    refused_unchanged(run_cli, ws_path, ("jobs",), "not JSON")
+
+
 def test_damaged_discriminator_files(trained: Workspace, ws_path: Path, run_cli: Run) -> None:
     from core.discriminator import get_discriminator_info
 
