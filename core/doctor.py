@@ -19,7 +19,7 @@ from typing import Any
 
 from core.envs import make_env
 from core.errors import PrimerError
-from core.fileio import TMP_SUFFIX, stale_temporaries
+from core.fileio import TMP_SUFFIX, check_regular, stale_temporaries
 from core.jobs.record import stored_object
 from core.workspace import (
     CHECKSUM,
@@ -272,6 +272,7 @@ def _names(path: Path, default: str) -> set[str]:
     import zipfile
 
     try:
+        check_regular(path)
         with zipfile.ZipFile(path) as z:
             return {n.removesuffix(".npy") for n in z.namelist()}
     except (OSError, zipfile.BadZipFile):

@@ -12,6 +12,7 @@ missing folder, not an existing file unless `force`, never inside a workspace.
 import hashlib
 import os
 import re
+import stat
 import tempfile
 import time
 from collections.abc import Callable, Iterator
@@ -65,9 +66,17 @@ MAX_WEIGHTS_FILE = 256 * 2**20
 """The largest weights file Primer reads; its networks are a few MiB at most."""
 
 
+def check_regular(path: Path) -> None:
+    """OSError unless `path` is a regular file: reading a FIFO or a device planted where a
+    workspace file belongs would wait forever, or never end."""
+    if not stat.S_ISREG(os.stat(path).st_mode):
+        raise OSError(f"{path} is not a regular file")
+
+
 def read_bounded(path: Path, limit: int) -> bytes:
-    """The bytes of `path`, or OSError if it cannot be read or holds more than `limit`: memory
-    stays bounded whatever a file claims to be."""
+    """The bytes of `path`, or OSError if it cannot be read, is not a regular file, or holds
+    more than `limit`: memory stays bounded whatever a file claims to be."""
+    check_regular(path)
     with open(path, "rb") as fh:
         data = fh.read(limit + 1)
     if len(data) > limit:

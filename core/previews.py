@@ -53,7 +53,13 @@ class MenuItem:
 
     @classmethod
     def from_json(cls, raw: dict[str, Any]) -> "MenuItem":
-        return cls(str(raw["kind"]), str(raw.get("name", "")), int(raw.get("action", 0)))
+        """A stored item, checked: a primitive by name, or one action repeated."""
+        ok = isinstance(raw, dict) and raw.get("kind") in ("primitive", "repeat")
+        name, action = (raw.get("name", ""), raw.get("action", 0)) if ok else ("", 0)
+        ok = ok and isinstance(name, str) and len(name) <= 200 and name.isprintable()
+        if not (ok and isinstance(action, int) and not isinstance(action, bool) and 0 <= action < 2**31):
+            raise PrimerError(f"a stored menu item is malformed: {str(raw)[:80]}; run `primer doctor`")
+        return cls(raw["kind"], name, action)
 
 
 def repeat_items(ws: Workspace) -> list[tuple[str, str]]:

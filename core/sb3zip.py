@@ -27,8 +27,20 @@ import torch
 from gymnasium import spaces
 
 from core.errors import PrimerError
+from core.fileio import check_regular
 
 MAX_ENTRY = 64 * 2**20
+UNREADABLE = (
+    zipfile.BadZipFile,
+    zipfile.LargeZipFile,
+    OSError,
+    EOFError,
+    ValueError,
+    NotImplementedError,
+    RuntimeError,
+)
+"""What zipfile raises for a file that is not a zip it can read (an unknown compression
+method and encryption are NotImplementedError and RuntimeError)."""
 _SAFE_MODULES = ("gymnasium.spaces", "numpy", "stable_baselines3", "collections", "torch", "abc")
 _PLAIN = {
     "n_steps": int,
@@ -56,6 +68,7 @@ class ZipContent:
 
 def read_zip(path: Path, known: tuple[spaces.Space[Any], spaces.Space[Any]]) -> ZipContent:
     try:
+        check_regular(path)
         with zipfile.ZipFile(path) as archive:
             names = set(archive.namelist())
             if "data" not in names or "policy.pth" not in names:
@@ -67,7 +80,15 @@ def read_zip(path: Path, known: tuple[spaces.Space[Any], spaces.Space[Any]]) -> 
                 optimizer = _tensors(
                     _entry(archive, "policy.optimizer.pth", path), path, "policy.optimizer.pth"
                 )
-    except (zipfile.BadZipFile, zipfile.LargeZipFile, OSError, EOFError, ValueError) as exc:
+    except (
+        zipfile.BadZipFile,
+        zipfile.LargeZipFile,
+        OSError,
+        EOFError,
+        ValueError,
+        NotImplementedError,
+        RuntimeError,
+    ) as exc:
         raise PrimerError(f"{path} is not a readable zip ({exc})") from None
     for key, value in data.items():
         if isinstance(value, dict) and ":serialized:" in value:

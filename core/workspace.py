@@ -22,7 +22,7 @@ import numpy as np
 
 from core.envs import check_env_id
 from core.errors import PrimerError
-from core.fileio import stale_temporaries, write_with
+from core.fileio import check_regular, stale_temporaries, write_with
 from core.schema import APP_ID, MIGRATIONS, SCHEMA, SCHEMA_VERSION, TABLES
 
 DB_NAME = "primer.sqlite"
@@ -461,6 +461,7 @@ def read_npz(path: Path, advice: str = "run `primer doctor`") -> dict[str, np.nd
     checksum, if it has one (files of older versions do not), must match. `advice` ends
     every refusal: what to do about a workspace file differs from a file a person gave."""
     try:
+        check_regular(path)
         with open(path, "rb") as fh:
             head = fh.read(4)
         if head not in ZIP_MAGIC:
@@ -470,6 +471,10 @@ def read_npz(path: Path, advice: str = "run `primer doctor`") -> dict[str, np.nd
             arrays = {k: data[k] for k in data.files}
     except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
         raise PrimerError(f"cannot read {path}: {_reason(exc)}; {advice}") from None
+    except (NotImplementedError, RuntimeError) as exc:  # zipfile: an unknown compression, encryption
+        raise PrimerError(
+            f"cannot read {path}: {str(exc)[:120]} (not an archive numpy writes); {advice}"
+        ) from None
     digest = arrays.pop(CHECKSUM, None)
     if digest is not None and str(digest) != arrays_digest(arrays):
         raise PrimerError(f"{path} is damaged (its checksum does not match); {advice}")

@@ -2,6 +2,7 @@
 
 import argparse
 import json
+import math
 import sys
 from dataclasses import replace
 from typing import TYPE_CHECKING, Any
@@ -125,7 +126,7 @@ def cmd_score(args: argparse.Namespace) -> int:
         )
     else:
         for step, p in enumerate(probs):
-            print(f"{step:5d}  {p:.3f}  {'█' * round(p * 40)}")
+            print(f"{step:5d}  {p:.3f}  {'█' * round(p * 40) if math.isfinite(p) else '?'}")
     return 0
 
 

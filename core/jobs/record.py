@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from core.errors import PrimerError
+from core.fileio import read_bounded
 from core.workspace import Workspace
 
 TERMINAL = ("done", "failed", "cancelled")
@@ -143,12 +144,20 @@ def create_job(
     return get_job(ws, job_id)
 
 
+MAX_EVENTS_FILE = 64 * 2**20
+"""A job's event log: a line every few thousand steps, a few MiB for the longest run."""
+
+
 def read_events(ws: Workspace, job_id: int) -> list[dict[str, Any]]:
     path = ws.path(get_job(ws, job_id).log_path)
     if not path.exists():
         return []
+    try:
+        text = read_bounded(path, MAX_EVENTS_FILE).decode("utf-8", errors="replace")
+    except OSError as exc:
+        raise PrimerError(f"cannot read {path}: {exc}; run `primer doctor`") from None
     events = []
-    for line in path.read_text(encoding="utf-8", errors="replace").splitlines():
+    for line in text.splitlines():
         try:
             event = json.loads(line)
         except (json.JSONDecodeError, RecursionError):

@@ -7,6 +7,7 @@ import re
 import shutil
 import sqlite3
 import subprocess
+import time
 import tracemalloc
 import zipfile
 from collections.abc import Iterator
@@ -602,6 +603,61 @@ def test_stored_evaluations_that_lie_are_run_again(tmp_path: Path) -> None:
     assert _read(path, 3) is None
     path.write_bytes(b"\xff\xfe")
     assert _read(path, 3) is None
+
+
+def test_workspace_files_that_are_not_what_they_seem(run_cli: Run, ws_path: Path, tmp_path: Path) -> None:
+    """A FIFO where an episode file belongs (reading would wait forever), an archive with a
+    compression method zipfile lacks, one with the encryption flag set."""
+    f = _episode_file(ws_path, 2)
+    good = f.read_bytes()
+    method, encrypted = bytearray(good), bytearray(good)
+    at = good.index(b"PK\x01\x02")  # the first central directory entry, which zipfile believes
+    method[at + 10 : at + 12] = (99).to_bytes(2, "little")  # its compression method
+    encrypted[at + 8] |= 1  # its general-purpose flag: encrypted
+    for name, data in (("method 99", bytes(method)), ("encrypted", bytes(encrypted))):
+        f.write_bytes(data)
+        refused_unchanged(
+            run_cli, ws_path, ("frame", "2", "0", "--out", str(tmp_path / "f.png")), "cannot read"
+        )
+        code, out, _ = run_cli("doctor", "--json")
+        assert code == 1 and "damaged" in out, name
+    f.unlink()
+    os.mkfifo(f)
+    t0 = time.monotonic()
+    refused_unchanged(
+        run_cli, ws_path, ("frame", "2", "0", "--out", str(tmp_path / "f.png")), "not a regular file"
+    )
+    code, out, _ = run_cli("doctor", "--json")
+    assert code == 1 and "not a regular file" in out and time.monotonic() - t0 < 60
+
+
+def test_crafted_demonstration_rows(
+    run_cli: Run, demo_ws_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from core.cli import main
+
+    insert = (
+        "INSERT INTO demonstrations (env_id, seed, start_step, segment, menu, policy_seed, who, pid,"
+        " state, created_at) VALUES ('LunarLander-v3', 0, 0, 20, '[]', 0, 'person', ?, ?, 0)"
+    )
+    for pid, state in ((2**62, "open"), (None, "ended")):  # open with a pid no process can have
+        conn = sqlite3.connect(demo_ws_path / DB_NAME)
+        with conn:
+            conn.execute(insert, (pid, state))
+        conn.close()
+        assert main(["demos", "-w", str(demo_ws_path)]) == 0, capsys.readouterr().err
+    capsys.readouterr()
+    for column, value, words in (
+        ("menu", '["p1"]', "menu item is malformed"),
+        ("menu", '[{"kind": "shell", "name": "x"}]', "menu item is malformed"),
+        ("menu", "[" * 100_000, "not JSON"),
+    ):
+        conn = sqlite3.connect(demo_ws_path / DB_NAME)
+        with conn:
+            conn.execute(f"UPDATE demonstrations SET {column} = ?", (value,))
+        conn.close()
+        assert main(["demos", "-w", str(demo_ws_path)]) == 2
+        assert_refused((2, "", capsys.readouterr().err), words)
 
 
 def code_ok(result: tuple[int, str, str]) -> bool:

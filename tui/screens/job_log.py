@@ -9,7 +9,9 @@ from textual.containers import VerticalScroll
 from textual.screen import ModalScreen
 from textual.widgets import Static
 
+from core.fileio import read_bounded
 from core.jobs import Job, job_dir, read_events
+from core.jobs.record import MAX_EVENTS_FILE
 from core.workspace import Workspace
 
 TAIL = 40
@@ -32,7 +34,11 @@ def job_log_text(ws: Workspace, job: Job) -> Text:
     for e in events[-TAIL:]:
         out.append(event_line(e) + "\n")
     stderr = job_dir(ws, job.id) / "stderr.log"
-    lines = stderr.read_text(encoding="utf-8", errors="replace").splitlines() if stderr.exists() else []
+    try:
+        raw = read_bounded(stderr, MAX_EVENTS_FILE) if stderr.exists() else b""
+    except OSError as exc:
+        raw = f"(cannot be read: {exc})".encode()
+    lines = raw.decode("utf-8", errors="replace").splitlines()
     out.append(f"\n{stderr.name} (the last {min(TAIL, len(lines))} of {len(lines)} lines):\n", style="bold")
     for line in lines[-TAIL:]:
         out.append(line + "\n", style="dim")

@@ -41,6 +41,7 @@ from core.feedback import (
     store_pairs,
     success_rate,
 )
+from core.fileio import MAX_JSON_FILE, read_bounded
 from core.jobs.kinds import JobKind
 from core.jobs.kinds.training import PPOProgress
 from core.jobs.queue import enqueue
@@ -311,7 +312,7 @@ def run(ctx: "JobContext", spec: RewardPrimitiveSpec) -> dict[str, Any]:
         "reward_version": info.version if info else None,
     }
     if state_path.exists():
-        state = json.loads(state_path.read_text())
+        state = json.loads(read_bounded(state_path, MAX_JSON_FILE))
         state.setdefault("candidate", 0)
         for old in state["rounds"]:  # rounds written before success had its own name
             old.setdefault("success", old.pop("landing", 0.0))

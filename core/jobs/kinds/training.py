@@ -9,7 +9,7 @@ import numpy as np
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 
-from core.fileio import write_bytes_atomic
+from core.fileio import MAX_JSON_FILE, read_bounded, write_bytes_atomic
 from core.jobs.work import WorkContext
 from core.policy_store import load_ppo, save_policy
 from core.ppo import PPOConfig, ent_coef_at, ppo_kwargs
@@ -62,7 +62,7 @@ def save_checkpoint(model: PPO, ckpt: Path) -> None:
 def checkpoint_steps(ckpt: Path) -> int:
     """Steps of the checkpoint in `ckpt` (0 if there is none)."""
     state = ckpt / "state.json"
-    return int(json.loads(state.read_text())["num_timesteps"]) if state.exists() else 0
+    return int(json.loads(read_bounded(state, MAX_JSON_FILE))["num_timesteps"]) if state.exists() else 0
 
 
 def train_ppo(w: WorkContext, venv: Any, cfg: PPOConfig, total: int) -> PPO:
