@@ -73,28 +73,35 @@ class ProcessLauncher:
         return proc.pid
 
     def alive(self, job: Job) -> bool:
-        if job.pid is None:
+        # A row may hold any pid: 0 and -1 would signal a whole process group or every
+        # process, and 1 is init. Only a number a job's process could have is ever signalled.
+        pid = job.pid
+        if isinstance(pid, bool) or not isinstance(pid, int) or not 1 < pid < MAX_PID:
             return False
         self.reap()  # our children that ended are collected: their pids read as gone below
-        if job.pid in self._children:
+        if pid in self._children:
             return True
         try:
-            cmdline = Path(f"/proc/{job.pid}/cmdline").read_bytes().split(b"\0")
+            cmdline = [a for a in Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0") if a]
         except OSError:
-            return _pid_exists(job.pid)
+            return _pid_exists(pid)
         # A reused pid belongs to some other program: the job's process is gone.
         started = b"core.jobs.runner" in cmdline and str(job.id).encode() in cmdline
-        return started or is_forked_job(job.pid, job.id)
+        return started or is_forked_job(pid, job.id)
 
     def cancel(self, job: Job) -> None:
         if job.pid is not None and self.alive(job):
             os.kill(job.pid, signal.SIGTERM)
 
 
+MAX_PID = 2**22
+"""Linux's largest pid (`/proc/sys/kernel/pid_max` can be at most this)."""
+
+
 def _pid_exists(pid: int) -> bool:
     try:
         os.kill(pid, 0)
-    except OSError:
+    except (OSError, OverflowError, TypeError):
         return False
     return True
 

@@ -660,6 +660,35 @@ def test_crafted_demonstration_rows(
         assert_refused((2, "", capsys.readouterr().err), words)
 
 
+@pytest.mark.parametrize("pid", [-1, 0, 1, 2**62, None])
+def test_a_crafted_job_pid_is_never_signalled(
+    run_cli: Run, ws_path: Path, pid: int | None, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """-1 would signal every process, 0 this process group, 1 init, and this test (None) is no job."""
+    pid = os.getpid() if pid is None else pid
+    sent: list[tuple[int, int]] = []
+    real = os.kill
+
+    def kill(target: int, sig: int) -> None:
+        if sig != 0:
+            sent.append((target, sig))
+            return
+        real(target, sig)
+
+    monkeypatch.setattr(os, "kill", kill)
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    with conn:
+        conn.execute(
+            "INSERT INTO jobs (kind, name, state, config, pid, created_at)"
+            " VALUES ('ppo', 'j', 'running', '{}', ?, 0)",
+            (pid,),
+        )
+    conn.close()
+    for args in (("jobs",), ("job", "cancel", "1")):
+        run_cli(*args)
+    assert sent == []
+
+
 def code_ok(result: tuple[int, str, str]) -> bool:
     return result[0] == 0
 
