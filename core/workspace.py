@@ -96,6 +96,9 @@ class Workspace:
             raise PrimerError(
                 f"{db} is a symbolic link that leads nowhere (or to itself); remove it or fix it"
             )
+        if db.is_symlink():
+            # A workspace's files lie beside its database: through a link, its rows name another folder's.
+            raise PrimerError(f"{db} is a symbolic link; open the workspace folder it belongs to instead")
         if not db.exists():
             raise PrimerError(f"no workspace at {root}: create one with `primer init --env ENV_ID -w {root}`")
         check_header(db)

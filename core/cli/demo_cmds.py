@@ -6,6 +6,7 @@ from pathlib import Path
 
 from core.cli.episodes_cmds import open_ws
 from core.cli.output import emit_json, table
+from core.cli.tui_cmd import check_terminal
 from core.comparisons import SOURCES, export_comparisons, import_comparisons, list_comparisons
 from core.demos import close_stale_demos, list_demos, verify_demo
 from core.errors import PrimerError
@@ -50,6 +51,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
                     f"{report['choices']} choices, {report['comparisons']} comparisons, {report['seconds']} s"
                 )
             return 0
+    check_terminal()  # the demonstration screen reads keys; without a terminal it would wait forever
     launch = importlib.import_module("tui.launch")
     result: int = launch.run(
         resolve_workspace(args.workspace),

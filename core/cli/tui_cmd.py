@@ -38,7 +38,7 @@ def check_terminal() -> None:
     """The app draws on a terminal and reads keys from it; without one it would wait forever."""
     if not (sys.stdin.isatty() and sys.stdout.isatty()):
         raise PrimerError(
-            "primer tui needs a terminal (stdin and stdout are not one); "
+            "the app needs a terminal (stdin and stdout are not one); "
             "the headless commands (`primer --help`) work without"
         )
 

@@ -769,6 +769,16 @@ def test_a_link_at_the_database_that_leads_nowhere(
     assert main(["init", "--env", "CartPole-v1", "-w", str(root)]) == 2
     assert_refused((2, "", capsys.readouterr().err), "already a workspace")
     assert (root / DB_NAME).is_symlink() and os.readlink(root / DB_NAME) == str(root / DB_NAME)
+    # A link to another workspace's database: not opened, so its rows are never written here.
+    other = tmp_path / "other"
+    assert main(["init", "--env", "CartPole-v1", "-w", str(other)]) == 0
+    (root / DB_NAME).unlink()
+    (root / DB_NAME).symlink_to(other / DB_NAME)
+    capsys.readouterr()
+    before = raw_snapshot(other)
+    assert main(["goal", "add", "via-link", "-w", str(root)]) == 2
+    assert_refused((2, "", capsys.readouterr().err), "is a symbolic link")
+    assert raw_snapshot(other) == before
 
 
 def test_a_workspace_without_write_permission_still_reads(
@@ -948,3 +958,12 @@ def test_snapshot_sees_changes(ws_path: Path, run_cli: Run) -> None:
     before = snapshot(ws_path)
     assert run_cli("goal", "add", "seen")[0] == 0
     assert snapshot(ws_path) != before
+
+
+def test_the_demonstration_screen_without_a_terminal(
+    demo_ws_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from core.cli import main
+
+    assert main(["demo", "--primitives", "p1,p2", "-w", str(demo_ws_path)]) == 2
+    assert_refused((2, "", capsys.readouterr().err), "needs a terminal")
