@@ -106,14 +106,9 @@ class StoredMeta:
     def bad(self, key: str, why: str) -> PrimerError:
         return PrimerError(f"{self.where}: {key!r} {why}; run `primer doctor`")
 
-    def get(self, key: str, default: Any = None) -> Any:
-        return self.raw.get(key, default)
-
-    def __contains__(self, key: str) -> bool:
-        return key in self.raw
-
     def whole(self, key: str, lo: int, hi: int, default: int | None = None) -> int:
-        v = self.raw.get(key, default)
+        v = self.raw.get(key)
+        v = default if v is None else v  # absent, or stored as null (no such count)
         if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
             raise self.bad(key, f"must be a whole number from {lo} to {hi}, not {str(v)[:40]}")
         return v

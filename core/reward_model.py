@@ -435,5 +435,5 @@ def read_reward_model(directory: Path, info: "RewardModelInfo | None" = None) ->
         Decay.from_json(raw) if raw else None,
         info,
         meta.choice("features", FEATURES, "obs"),
-        meta.whole("n_actions", 0, 2**16, 0) if meta.get("n_actions") is not None else 0,
+        meta.whole("n_actions", 0, 2**16, 0),
     )

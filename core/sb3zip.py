@@ -80,15 +80,7 @@ def read_zip(path: Path, known: tuple[spaces.Space[Any], spaces.Space[Any]]) -> 
                 optimizer = _tensors(
                     _entry(archive, "policy.optimizer.pth", path), path, "policy.optimizer.pth"
                 )
-    except (
-        zipfile.BadZipFile,
-        zipfile.LargeZipFile,
-        OSError,
-        EOFError,
-        ValueError,
-        NotImplementedError,
-        RuntimeError,
-    ) as exc:
+    except UNREADABLE as exc:
         raise PrimerError(f"{path} is not a readable zip ({exc})") from None
     for key, value in data.items():
         if isinstance(value, dict) and ":serialized:" in value:

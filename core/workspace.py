@@ -92,13 +92,10 @@ class Workspace:
     def open(cls, root: Path) -> "Workspace":
         root = Path(root)
         db = root / DB_NAME
-        if db.is_symlink() and not db.exists():
-            raise PrimerError(
-                f"{db} is a symbolic link that leads nowhere (or to itself); remove it or fix it"
-            )
         if db.is_symlink():
             # A workspace's files lie beside its database: through a link, its rows name another folder's.
-            raise PrimerError(f"{db} is a symbolic link; open the workspace folder it belongs to instead")
+            where = "open the workspace folder it belongs to instead" if db.exists() else "it leads nowhere"
+            raise PrimerError(f"{db} is a symbolic link; {where}")
         if not db.exists():
             raise PrimerError(f"no workspace at {root}: create one with `primer init --env ENV_ID -w {root}`")
         check_header(db)
@@ -161,7 +158,7 @@ class Workspace:
         refuses the write (read-only, full, busy) raises a `PrimerError` that says so."""
         db = self.root / DB_NAME
         if self.read_only:
-            raise PrimerError(explain(sqlite3.OperationalError("attempt to write a readonly database"), db))
+            raise PrimerError(_read_only(db, "opened without write permission"))
         with self._lock:
             try:
                 self._conn.execute("BEGIN IMMEDIATE")
@@ -351,10 +348,7 @@ def explain(exc: sqlite3.DatabaseError, db: Path) -> str:
     name = getattr(exc, "sqlite_errorname", "") or ""
     text = str(exc)
     if name.startswith("SQLITE_READONLY") or "readonly" in text:
-        return (
-            f"{db} cannot be written ({text}): it or its folder is read-only; reading "
-            "still works, changes need write permission"
-        )
+        return _read_only(db, text)
     if name == "SQLITE_FULL" or "disk is full" in text:
         return (
             f"the disk holding {db} is full ({text}); free some space and run it again (what is stored stays)"
@@ -368,6 +362,13 @@ def explain(exc: sqlite3.DatabaseError, db: Path) -> str:
     if name == "SQLITE_NOTADB":
         return f"{db} is not a Primer workspace database, nor SQLite at all ({text}); {RECOVER}"
     return f"{db} is damaged ({text}); {RECOVER}"
+
+
+def _read_only(db: Path, why: str) -> str:
+    return (
+        f"{db} cannot be written ({why}): it or its folder is read-only; reading still works, "
+        "changes need write permission"
+    )
 
 
 def connect_read_only(db: Path, **kwargs: Any) -> sqlite3.Connection:
@@ -430,9 +431,9 @@ of 300 numbers), and far less than memory, so a small file that inflates to giga
 refused before it is decompressed."""
 
 
-def _declared_bytes(data: Any) -> int:
-    """The bytes the arrays of an open .npz say they hold, read from each array's header alone
-    (numpy then reads no more than that from the compressed stream)."""
+def _check_declared(data: Any) -> None:
+    """Refuse an open .npz whose arrays' headers alone declare more than `MAX_NPZ_BYTES` (numpy
+    then reads no more than they declare from the compressed stream)."""
     total = 0
     for name in data.zip.namelist():
         with data.zip.open(name) as member:
@@ -452,7 +453,6 @@ def _declared_bytes(data: Any) -> int:
                 f"it declares more than the {MAX_NPZ_BYTES // 2**20} MiB of arrays Primer reads "
                 f"from one file (array {name}: shape {shape})"
             )
-    return total
 
 
 ZIP_MAGIC = (b"PK\x03\x04", b"PK\x05\x06")
@@ -470,7 +470,7 @@ def read_npz(path: Path, advice: str = "run `primer doctor`") -> dict[str, np.nd
         if head not in ZIP_MAGIC:
             raise ValueError(f"it is not an .npz archive (those start with 'PK', this with {head!r})")
         with np.load(path, allow_pickle=False) as data:
-            _declared_bytes(data)
+            _check_declared(data)
             arrays = {k: data[k] for k in data.files}
     except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
         raise PrimerError(f"cannot read {path}: {_reason(exc)}; {advice}") from None

@@ -765,7 +765,7 @@ def test_a_link_at_the_database_that_leads_nowhere(
     root.mkdir()
     (root / DB_NAME).symlink_to(root / DB_NAME)
     assert main(["episodes", "-w", str(root)]) == 2
-    assert_refused((2, "", capsys.readouterr().err), "symbolic link that leads nowhere")
+    assert_refused((2, "", capsys.readouterr().err), "symbolic link; it leads nowhere")
     assert main(["init", "--env", "CartPole-v1", "-w", str(root)]) == 2
     assert_refused((2, "", capsys.readouterr().err), "already a workspace")
     assert (root / DB_NAME).is_symlink() and os.readlink(root / DB_NAME) == str(root / DB_NAME)
