@@ -22,18 +22,22 @@ from core.autolabel import candidates, label_auto, label_suggested
 from core.comparisons import list_comparisons
 from core.demos import list_demos
 from core.discriminator import get_discriminator_info, list_discriminators
-from core.episodes import list_episodes, record
-from core.errors import PrimerError
+from core.episodes import RECORD_EPISODES, list_episodes, record
+from core.errors import Bound, PrimerError
 from core.evaluate import EvalConfig, evaluate, evaluate_both
 from core.goals import add_goal_from_preset, get_goal, list_goals
 from core.jobs import Job, list_jobs, resume_job, wait_job
 from core.jobs.kinds.discriminator import submit_discriminator
 from core.jobs.kinds.goal_primitive import submit_goal_primitive
+from core.jobs.kinds.reward_primitive import PAIRS, ROUNDS
 from core.jobs.settings import job_settings, overridden
 from core.labels import label_counts
-from core.ppo import DEFAULT_CANDIDATES, PPOConfig
+from core.ppo import CANDIDATES, DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig
 from core.presets import load_preset
 from core.primitives import get_primitive, list_primitives, load_policy
+from core.scripted_demo import DEMONSTRATIONS
+from core.seeds import EVAL_EPISODES
+from core.text import shown
 from core.workspace import Workspace
 
 Progress = Callable[[str, int, int], None]
@@ -157,6 +161,24 @@ class Study:
         return out
 
 
+SETTING_BOUNDS = {
+    "random_episodes": RECORD_EPISODES,
+    "stabilize_episodes": RECORD_EPISODES,
+    "labels": Bound(1, 100_000, "each is a label the scripted person gives"),
+    "primitive_steps": PPO_STEPS,
+    "land_steps": PPO_STEPS,
+    "candidates": CANDIDATES,
+    "task_candidates": CANDIDATES,
+    "demonstrations": DEMONSTRATIONS,
+    "land_rounds": ROUNDS,
+    "judge_pairs": PAIRS,
+    "eval_episodes": EVAL_EPISODES,
+    "validation_episodes": EVAL_EPISODES,
+    "feedback_episodes": EVAL_EPISODES,
+}
+"""The range of each whole-number setting of `--set`, with its reason."""
+
+
 def parse_settings(items: list[str]) -> dict[str, int | float]:
     """`FIELD=VALUE` items (`--set land_steps=1000000`) as overrides of the case study's number
     settings (the seed has its own option); a field that is not one, or a value out of its
@@ -180,11 +202,12 @@ def parse_settings(items: list[str]) -> dict[str, int | float]:
             value = kind(text)
         except ValueError:
             what = "a whole number" if kind is int else "a number"
-            raise PrimerError(f"--set {key} takes {what}, not {text!r}") from None
-        low = 0 if key in chances or key == "judge_pairs" else 1
-        if not (low <= value <= 1 if key in chances else value >= low):
-            span = "in [0, 1]" if key in chances else f"of {low} or more"
-            raise PrimerError(f"--set {key} takes a number {span}, not {text!r}")
+            raise PrimerError(f"--set {key} takes {what}, not {shown(text, 40)!r}") from None
+        if key in chances:
+            if not 0 <= value <= 1:
+                raise PrimerError(f"--set {key} takes a number in [0, 1], not {shown(text, 40)!r}")
+        else:
+            SETTING_BOUNDS[key].check(f"--set {key}", value)
         out[key] = value
     return out
 

@@ -23,7 +23,7 @@ from typing import Any, TypeGuard
 import numpy as np
 from gymnasium import spaces
 
-from core.envs import action_space_of, as_actions
+from core.envs import action_space_of, as_actions, as_float32
 from core.errors import PrimerError
 from core.fileio import atomic_writer, check_output
 from core.goals import check_text
@@ -331,7 +331,7 @@ def _parse_segment(ws: Workspace, raw: Any, where: str) -> Segment:
         space = action_space_of(ws.env_id, ws.env_kwargs)
         prefix = _actions(raw.get("prefix"), "prefix", space)
         actions = _actions(raw.get("actions"), "actions", space)
-        obs = np.asarray(raw["observations"], dtype=np.float32)
+        obs = as_float32(raw["observations"], "observations")
         rewards = np.asarray(raw["rewards"], dtype=np.float64).reshape(-1)
     except PrimerError as exc:
         raise PrimerError(f"{where}: {exc}") from None

@@ -25,7 +25,7 @@ from core.goals import FEATURES, Goal, get_goal
 from core.labels import list_labels
 from core.nets import MLP, EnsembleSpec, build, load_ensemble, save_ensemble
 from core.support import Support
-from core.workspace import Workspace, stored_json
+from core.workspace import Workspace, stored_json, stored_metrics
 
 
 @dataclass(frozen=True)
@@ -293,13 +293,8 @@ def save_discriminator(
     return get_discriminator_info(ws, goal.name, version)
 
 
-def _metrics(metrics: dict[str, Any], disc_id: int) -> dict[str, Any]:
-    """Metrics as screens and commands format them: each held-out figure a number."""
-    for key in ("accuracy",):
-        v = metrics.get(key, 0)
-        if isinstance(v, bool) or not isinstance(v, int | float):
-            raise PrimerError(f"discriminator {disc_id}: its metric {key!r} in primer.sqlite is not a number")
-    return metrics
+SHOWN_METRICS = ("accuracy", "brier", "n_train", "n_holdout")
+"""What every list of discriminators shows: a stored row must have them."""
 
 
 def _info(row: Any) -> DiscriminatorInfo:
@@ -309,7 +304,7 @@ def _info(row: Any) -> DiscriminatorInfo:
         int(row["version"]),
         row["path"],
         stored_json(row["config"], f"discriminator {row['id']}: its config"),
-        _metrics(stored_json(row["metrics"], f"discriminator {row['id']}: its metrics"), row["id"]),
+        stored_metrics(row["metrics"], f"discriminator {row['id']}", SHOWN_METRICS),
         float(row["created_at"]),
     )
 

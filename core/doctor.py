@@ -76,7 +76,7 @@ def doctor(root: Path, repair: bool = False) -> Report:
     report = Report(str(root), 0, [])
     broken = _database(db)
     if broken:
-        report.findings.append(Finding("database", DB_NAME, f"{broken}; {RECOVER}"))
+        report.findings.append(Finding("database", DB_NAME, broken))
         return report
     try:
         ws = Workspace.open(root)
@@ -111,10 +111,10 @@ def _database(db: Path) -> str:
         finally:
             conn.close()
     except PrimerError as exc:
-        return str(exc).split(";")[0]
+        return str(exc)  # with its own advice
     except sqlite3.DatabaseError as exc:
-        return explain(exc, db)
-    return "" if rows == ["ok"] else "integrity check: " + "; ".join(rows[:5])
+        return explain(exc, db)  # with its own advice
+    return "" if rows == ["ok"] else "integrity check: " + "; ".join(rows[:5]) + f"; {RECOVER}"
 
 
 def _referenced_files(ws: Workspace, report: Report) -> set[Path]:

@@ -170,7 +170,19 @@ def as_actions(actions: Any, space: spaces.Space[Any]) -> np.ndarray:
     if isinstance(space, spaces.Discrete):
         return np.asarray(actions, dtype=np.int64).reshape(-1)
     shape = space.shape or ()
-    return np.asarray(actions, dtype=np.float32).reshape(-1, *shape)
+    return as_float32(actions, "actions").reshape(-1, *shape)
+
+
+F32_MAX = float(np.finfo(np.float32).max)
+
+
+def as_float32(values: Any, what: str) -> np.ndarray:
+    """`values` as float32, or a PrimerError if any is not a finite number float32 can hold (a
+    cast would make it inf, with a warning on stderr)."""
+    wide = np.asarray(values, dtype=np.float64)
+    if not np.all(np.abs(wide) <= F32_MAX):  # NaN compares false too
+        raise PrimerError(f"{what} must be finite numbers within float32's range")
+    return wide.astype(np.float32)
 
 
 def join_actions(first: np.ndarray, then: np.ndarray) -> np.ndarray:

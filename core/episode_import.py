@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 from gymnasium import spaces
 
-from core.envs import make_env
+from core.envs import as_float32, make_env
 from core.episodes import EpisodeInfo, Rollout, store_episode
 from core.errors import PrimerError
 from core.goals import check_text
@@ -101,7 +101,13 @@ def _validated_rollout(ws: Workspace, a: dict[str, np.ndarray], path: Path) -> R
         raise PrimerError(f"{path}: {len(obs)} observations for {n} actions (need {n + 1})")
     if rewards.shape != (n,):
         raise PrimerError(f"{path}: rewards have shape {rewards.shape}, expected ({n},)")
-    _check_spaces(ws, actions, obs, path)
+    try:
+        observations = as_float32(obs, "observations")
+        if actions.dtype.kind == "f":  # a Box env's (a Discrete env refuses them below)
+            actions = as_float32(actions, "actions")
+    except PrimerError as exc:
+        raise PrimerError(f"{path}: {exc}") from None
+    _check_spaces(ws, actions, observations, path)
     for key in ("terminated", "truncated"):
         if a[key].shape != () or a[key].dtype.kind not in "biu" or int(a[key]) not in (0, 1):
             raise PrimerError(f"{path}: {key!r} must be one true/false value")
@@ -109,7 +115,7 @@ def _validated_rollout(ws: Workspace, a: dict[str, np.ndarray], path: Path) -> R
         env_id=env_id,
         seed=int(a["seed"]),
         actions=actions,
-        observations=obs.astype(np.float32),
+        observations=observations,
         rewards=rewards.astype(np.float64),
         terminated=bool(a["terminated"]),
         truncated=bool(a["truncated"]),

@@ -14,16 +14,13 @@ import numpy as np
 from core.discriminator import load_discriminator
 from core.envkits import kit_for
 from core.envs import EnvSource, action_space_of, as_actions, make_env
-from core.errors import Bound
 from core.goals import get_goal
 from core.presets import load_preset
 from core.primitives import load_policy
 from core.replay import env_action
-from core.seeds import EVAL_SEED_BASE
+from core.seeds import EVAL_EPISODES, EVAL_SEED_BASE
 from core.stats import mean_ci, wilson
 from core.workspace import Workspace
-
-EVAL_EPISODES = Bound(1, 2000, "they run side by side, one env each")
 
 
 @dataclass(frozen=True)

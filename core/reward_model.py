@@ -24,14 +24,14 @@ import torch
 from core.comparisons import HUMAN_SOURCES, SOURCES, Comparison, list_comparisons, load_segment
 from core.demos import list_demos
 from core.envs import validate_env
-from core.errors import PrimerError
+from core.errors import Bound, PrimerError
 from core.features import goal_features
 from core.fileio import write_bytes_atomic
 from core.goals import FEATURES, check_name
 from core.nets import MLP, EnsembleSpec, load_ensemble, save_ensemble
 from core.previews import Segment
 from core.support import Support
-from core.workspace import Workspace, stored_json
+from core.workspace import Workspace, stored_json, stored_metrics
 
 MIN_COMPARISONS = 10
 
@@ -48,6 +48,14 @@ class TooFewComparisons(PrimerError):
             f"{self.count} comparisons from {', '.join(self.sources)}: a reward model needs at least "
             f"{MIN_COMPARISONS}"
         )
+
+
+MEMBERS = Bound(1, 32, "each member is a network fitted, stored and run on every step")
+EPOCHS = Bound(1, 100_000, "each is a pass over every comparison")
+BATCH = Bound(1, 1_000_000, "comparisons per gradient step")
+PROGRESS = Bound(0, 100_000, "pairs implied per demonstration")
+SEED = Bound(0, 2**32 - 1, "Gymnasium's and NumPy's seeds are 32-bit")
+WIDTH = Bound(1, 4096, "units of one layer")
 
 
 @dataclass(frozen=True)
@@ -90,14 +98,52 @@ class RewardConfig:
     seed: int = 0
     """Seed of the split, the bootstraps and the initial weights."""
 
+    def __post_init__(self) -> None:
+        # Every construction is checked, a stored job's config included: a crafted one must not
+        # start an ensemble of a billion networks.
+        for name, bound in (
+            ("members", MEMBERS),
+            ("epochs", EPOCHS),
+            ("batch_size", BATCH),
+            ("progress", PROGRESS),
+            ("seed", SEED),
+        ):
+            bound.check(f"the reward model's {name}", getattr(self, name))
+        if not isinstance(self.hidden, tuple) or not 1 <= len(self.hidden) <= 8:
+            raise PrimerError("the reward model's hidden layers must be a list of 1 to 8 sizes")
+        for size in self.hidden:
+            WIDTH.check("a hidden layer of the reward model", size)
+        if (
+            not isinstance(self.sources, tuple)
+            or not self.sources
+            or any(s not in SOURCES for s in self.sources)
+        ):
+            raise PrimerError(f"the reward model's sources must be among {', '.join(SOURCES)}")
+        if self.features not in FEATURES:
+            raise PrimerError(f"the reward model's features must be one of {', '.join(FEATURES)}")
+        for name, lo, hi in (("noise", 0, 0.5), ("holdout", 0, 0.9), ("lr", 0, 1), ("weight_decay", 0, 1)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float) or not lo <= value <= hi:
+                raise PrimerError(
+                    f"the reward model's {name} must be a number from {lo} to {hi}, not {value!r}"
+                )
+        if not isinstance(self.support_decay, int | float) or not 0 <= self.support_decay < float("inf"):
+            raise PrimerError("the reward model's support_decay must be a number of 0 or more")
+        if not isinstance(self.absorbing, bool):
+            raise PrimerError("the reward model's absorbing must be true or false")
+
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
 
     @classmethod
     def from_json(cls, raw: dict[str, Any]) -> "RewardConfig":
+        if not isinstance(raw, dict):
+            raise PrimerError("a stored reward model config is not a JSON object; run `primer doctor`")
         known = {f.name for f in fields(cls)}
         vals: dict[str, Any] = {
-            k: tuple(v) if k in ("sources", "hidden") else v for k, v in raw.items() if k in known
+            k: tuple(v) if k in ("sources", "hidden") and isinstance(v, list) else v
+            for k, v in raw.items()
+            if k in known
         }
         return cls(**vals)
 
@@ -341,7 +387,7 @@ def _info(r: Any) -> RewardModelInfo:
         r["version"],
         r["path"],
         stored_json(r["config"], f"reward model {r['id']}: its config"),
-        stored_json(r["metrics"], f"reward model {r['id']}: its metrics"),
+        stored_metrics(r["metrics"], f"reward model {r['id']}", ("accuracy", "n_train", "n_holdout")),
         r["created_at"],
     )
 

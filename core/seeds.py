@@ -10,7 +10,7 @@ evaluation episodes played back in the app are stored too, as `eval` episodes, a
 data seed must not follow them into the evaluation range.
 """
 
-from core.errors import PrimerError
+from core.errors import Bound, PrimerError
 
 DATA = range(0, 500_000)
 """Recordings and demonstrations."""
@@ -27,6 +27,8 @@ VALIDATION_SEED_BASE = 750_000
 EVAL_SEED_BASE = 1_000_000
 """Evaluation: every reported success and hold rate."""
 EVALUATION = range(EVAL_SEED_BASE, 10_000_000)
+EVAL_EPISODES = Bound(1, 2000, "they run side by side, one env each")
+"""Episodes of one evaluation (each on its own seed of `EVALUATION`)."""
 ORDINARY_SEED_BASE = 10_000_000
 """Ordinary resets of training envs that also start along demonstrations (drawn at random up)."""
 

@@ -7,8 +7,10 @@ shared between threads (the TUI renders frames in workers), guarded by a lock.
 
 import hashlib
 import json
+import math
 import os
 import sqlite3
+import stat
 import threading
 import time
 import zipfile
@@ -24,6 +26,7 @@ from core.envs import check_env_id
 from core.errors import PrimerError
 from core.fileio import check_regular, stale_temporaries, write_with
 from core.schema import APP_ID, MIGRATIONS, SCHEMA, SCHEMA_VERSION, TABLES
+from core.text import shown
 
 DB_NAME = "primer.sqlite"
 
@@ -240,6 +243,28 @@ def stored_json(text: Any, where: str, kind: type = dict) -> Any:
     return value
 
 
+COUNTS = ("n_train", "n_holdout", "positives", "negatives")
+"""Metrics that count something: shown and compared as whole numbers."""
+
+
+def stored_metrics(text: Any, where: str, required: tuple[str, ...]) -> dict[str, float]:
+    """A row's metrics column: a JSON object of numbers holding every key in `required`, its
+    counts whole and not negative (what Primer writes), or a `PrimerError` naming `where`."""
+    metrics: dict[str, float] = stored_json(text, f"{where}: its metrics")
+    for key, value in metrics.items():
+        number = isinstance(value, int | float) and not isinstance(value, bool)
+        whole = number and key in COUNTS and math.isfinite(value) and value >= 0 and value == int(value)
+        if not number or (key in COUNTS and not whole):
+            kind = "a count" if key in COUNTS else "a number"
+            raise PrimerError(
+                f"{where}: its metric {shown(key, 40)!r} in primer.sqlite is not {kind}; run `primer doctor`"
+            )
+    for key in required:
+        if key not in metrics:
+            raise PrimerError(f"{where}: its metrics in primer.sqlite lack {key!r}; run `primer doctor`")
+    return metrics
+
+
 def check_column_types(conn: sqlite3.Connection) -> str:
     """'' if every value has its column's declared type, else the first that does not. SQLite
     stores any value in any column, so a row changed outside Primer could hold text where a
@@ -293,9 +318,16 @@ def check_header(db: Path) -> None:
     POSIX locks of any connection this process has to it, and let writers corrupt it.
     A file that is not SQLite at all SQLite refuses itself, before writing anything."""
     try:
-        size = db.stat().st_size
+        st = db.stat()
     except OSError as exc:
         raise PrimerError(f"cannot read {db}: {exc.strerror or exc}") from None
+    if not stat.S_ISREG(st.st_mode):  # SQLite would call a folder an I/O error, a FIFO empty
+        kind = "a folder" if stat.S_ISDIR(st.st_mode) else "not a regular file"
+        raise PrimerError(
+            f"{db} is {kind}, where a workspace keeps its database file; move it away, then "
+            "restore primer.sqlite from a backup"
+        )
+    size = st.st_size
     if size == 0:
         raise PrimerError(f"{db} is empty (0 bytes), not a workspace database; {RECOVER}")
 

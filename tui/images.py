@@ -135,10 +135,24 @@ class HalfcellImage(Widget):
         return lines[y] if 0 <= y < len(lines) else Strip.blank(self.size.width, self.rich_style)
 
 
+def _detect_cell_size() -> None:
+    """Run textual-image's cell size detection, which divides by the terminal's rows and
+    columns: a terminal that reports 0x0 (a serial console, some SSH clients until the first
+    resize) would end the app with ZeroDivisionError. Then the detection's own answer for an
+    unknown terminal (VT340 cells) goes into its cache."""
+    from textual_image import _terminal
+
+    try:
+        _terminal.get_cell_size()
+    except ZeroDivisionError:
+        _terminal.get_cell_size._result = _terminal.CellSize(10, 20)  # type: ignore[attr-defined]
+
+
 def image_class(protocol: str = "auto") -> type[Any]:
     """The textual-image widget class for `protocol`; call before `App.run()`."""
     if protocol not in PROTOCOLS:
         raise ValueError(f"image protocol must be one of {', '.join(PROTOCOLS)}")
+    _detect_cell_size()
     from textual_image import widget as tiw  # importing runs the terminal detection
     from textual_image.renderable import HalfcellImage as DetectedHalfcell
     from textual_image.renderable import Image as Detected

@@ -44,6 +44,23 @@ class Parser(argparse.ArgumentParser):
         print(f"primer: error: {message} (see `{self.prog} --help`)", file=sys.stderr)
         raise SystemExit(2)
 
+    _intermixing = False
+
+    def parse_known_args(  # type: ignore[override]
+        self, args: Sequence[str] | None = None, namespace: argparse.Namespace | None = None
+    ) -> tuple[argparse.Namespace, list[str]]:
+        # Options may come between positionals (`comparisons import --no-verify FILE`): plain
+        # argparse takes all positionals at their first run and refuses the rest. Intermixed
+        # parsing cannot hold subcommands, so the top level parses as usual.
+        nested = any(a.nargs in (argparse.PARSER, argparse.REMAINDER) for a in self._actions)
+        if self._intermixing or nested:
+            return super().parse_known_args(args, namespace)
+        self._intermixing = True
+        try:
+            return self.parse_known_intermixed_args(args, namespace)
+        finally:
+            self._intermixing = False
+
 
 STORED = Bound(0, MAX_INT - 1, "the largest whole number Primer stores")
 SEEDS = Bound(0, MAX_SEED, "Gymnasium's seeds are 32-bit")
@@ -51,14 +68,58 @@ NAMED = {"steps": PPO_STEPS, "candidates": CANDIDATES, "depth": DEPTH}
 """Flags whose bound is the same in every command; the rest are checked by what they set."""
 
 
-def check_numbers(args: argparse.Namespace) -> None:
+def check_numbers(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
     """No number on the command line is out of its range: a flag's own where it has one, else
     no negative number and none past what SQLite holds (seeds: Gymnasium's 32 bits)."""
+    actions = _actions_of(parser, args.command)
     for key, value in vars(args).items():
         if not isinstance(value, int) or isinstance(value, bool):
             continue
-        bound = NAMED.get(key) or (SEEDS if "seed" in key else STORED)
-        bound.check(f"--{key.replace('_', '-')}", value)
+        action = actions.get(key)
+        bound = getattr(action, "bound", None) or NAMED.get(key) or (SEEDS if "seed" in key else STORED)
+        bound.check(_named(action, key), value)
+
+
+def _actions_of(parser: argparse.ArgumentParser, command: str) -> dict[str, argparse.Action]:
+    """The arguments of `command`'s parser, by where they are stored."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction) and command in action.choices:
+            return {a.dest: a for a in action.choices[command]._actions}
+    return {}
+
+
+def _named(action: argparse.Action | None, key: str) -> str:
+    """A flag as the user typed it (`--episodes`), a positional as its help shows it (`ID`)."""
+    if action is None:
+        return f"--{key.replace('_', '-')}"
+    if action.option_strings:
+        return max(action.option_strings, key=len)
+    shown_as = str(action.metavar or key.upper())
+    return shown_as if shown_as.lower() == key.lower() else f"{key.replace('_', ' ')} {shown_as}"
+
+
+PATHS = {"workspace", "out", "file", "export", "compare", "preset", "scripted", "comparisons", "what"}
+"""Arguments that are (or may be) file names: a file system takes any bytes there."""
+
+
+def check_text(args: argparse.Namespace) -> None:
+    """No name or other text on the command line is anything but UTF-8: a byte that is not
+    (argv's surrogate escapes) could be neither stored nor looked up. No file name is empty."""
+    for key, value in vars(args).items():
+        values = value if isinstance(value, list) else [value]
+        for text in values:
+            if key in PATHS and text == "":  # Path("") is the current folder
+                raise PrimerError(f"the {key.replace('_', ' ')} name given is empty: name a file or folder")
+            if key not in PATHS and isinstance(text, str) and not _is_utf8(text):
+                raise PrimerError(f"the {key.replace('_', ' ')} '{shown(text)}' is not valid UTF-8 text")
+
+
+def _is_utf8(text: str) -> bool:
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    return True
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -113,7 +174,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command != "tui":  # the app draws with escapes of its own
         sys.stdout = TerminalSafe(out)  # type: ignore[assignment]
     try:
-        check_numbers(args)
+        check_numbers(args, parser)
+        check_text(args)
         config_cmd.apply_job_options(args)
         code: int = args.func(args)
         return code
@@ -133,6 +195,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             errno.EACCES: "; check the permissions of the workspace and its folders",
         }.get(exc.errno or 0, "")
         return _fail(f"{exc.strerror or exc}{where}{advice}")
+    except UnicodeEncodeError as exc:  # a file name that is not UTF-8, used as text
+        text = str(exc.object[max(0, exc.start - 20) : exc.end + 20])
+        return _fail(f"'{shown(text)}' is not valid UTF-8 text")
     except MemoryError:
         return _fail("out of memory")
     except KeyboardInterrupt:

@@ -5,7 +5,7 @@ import importlib
 from pathlib import Path
 
 from core.cli.episodes_cmds import open_ws
-from core.cli.output import emit_json, table
+from core.cli.output import bounded, emit_json, table
 from core.cli.tui_cmd import check_terminal
 from core.comparisons import SOURCES, export_comparisons, import_comparisons, list_comparisons
 from core.demos import close_stale_demos, list_demos, verify_demo
@@ -13,6 +13,7 @@ from core.errors import PrimerError
 from core.paths import resolve_workspace
 from core.previews import parse_menu
 from core.progress import Progress
+from core.scripted_demo import DEMONSTRATIONS
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
@@ -156,7 +157,12 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         metavar="PLAN",
         help="run the scripted demonstrator, e.g. pendulum:swing-up (data/presets/)",
     )
-    p.add_argument("--episodes", type=int, metavar="K", help="scripted demonstrations to run (default 1)")
+    bounded(
+        p.add_argument(
+            "--episodes", type=int, metavar="K", help="scripted demonstrations to run (default 1)"
+        ),
+        DEMONSTRATIONS,
+    )
     p.add_argument("--depth", type=int, metavar="D", help="scripted look-ahead depth (default: the plan's)")
     p.add_argument("--image-protocol", choices=PROTOCOLS, default="auto", help="how frames are drawn")
     p.set_defaults(func=cmd_demo)

@@ -5,6 +5,7 @@ import argparse
 from core.cli.output import emit_json
 from core.doctor import doctor
 from core.paths import resolve_workspace
+from core.text import shown
 
 
 def cmd_doctor(args: argparse.Namespace) -> int:
@@ -14,13 +15,14 @@ def cmd_doctor(args: argparse.Namespace) -> int:
     else:
         for f in report.findings:
             state = "repaired" if f.repaired else "note" if f.kind == "note" else "problem"
-            print(f"{state:>8}  {f.kind:<8}  {f.path}: {f.problem}")
+            # One line each: a file name may hold a newline (`shown` writes it as \n).
+            print(f"{state:>8}  {f.kind:<8}  {shown(f.path)}: {shown(f.problem)}")
         left = len(report.problems)
         verdict = "no problems" if not left else f"{left} problem{'s' if left > 1 else ''} left"
         hint = (
             " (`primer doctor --repair` fixes leftovers and old formats)" if left and not args.repair else ""
         )
-        print(f"{report.workspace}: {report.checked} files checked, {verdict}{hint}")
+        print(f"{shown(str(report.workspace))}: {report.checked} files checked, {verdict}{hint}")
     return 0 if not report.problems else 1
 
 

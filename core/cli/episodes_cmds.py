@@ -4,10 +4,11 @@ import argparse
 import time
 from pathlib import Path
 
-from core.cli.output import emit_json, plural, table, when
+from core.cli.output import bounded, emit_json, plural, table, when
 from core.envs import validate_env
 from core.episode_import import import_episode
 from core.episodes import (
+    RECORD_EPISODES,
     EpisodeInfo,
     export_episode,
     get_episode,
@@ -142,7 +143,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.set_defaults(func=cmd_init)
 
     p = sub.add_parser("record", parents=[common], help="record episodes")
-    p.add_argument("--episodes", type=int, required=True, metavar="N")
+    bounded(p.add_argument("--episodes", type=int, required=True, metavar="N"), RECORD_EPISODES)
     p.add_argument("--seed", type=int, metavar="S", help="first reset seed (default: after the last used)")
     p.add_argument(
         "--policy", default="random", metavar="NAME", help="random (default) or a primitive's name"

@@ -1,5 +1,6 @@
 """Printing for the CLI: aligned tables for people, JSON for scripts."""
 
+import argparse
 import json
 import math
 import sys
@@ -7,6 +8,7 @@ import time
 from collections.abc import Sequence
 from typing import Any, TextIO
 
+from core.errors import Bound
 from core.text import shown
 
 
@@ -21,6 +23,12 @@ def strict(data: Any) -> Any:
     return data
 
 
+def bounded(action: argparse.Action, bound: Bound) -> None:
+    """Check this flag's number against `bound` before the command runs (the generic check
+    would name the range of what Primer stores instead of the flag's own)."""
+    action.bound = bound  # type: ignore[attr-defined]
+
+
 def emit_json(data: Any) -> None:
     json.dump(strict(data), sys.stdout, indent=None, default=str, allow_nan=False)
     sys.stdout.write("\n")
@@ -32,8 +40,12 @@ def plural(n: int, word: str, many: str | None = None) -> str:
 
 
 def when(epoch: float) -> str:
-    """A stored time as people read it (local time)."""
-    return time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(epoch))
+    """A stored time as people read it (local time); one no clock can show (a crafted row's
+    1e300, NaN) reads as a dash."""
+    try:
+        return time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(epoch))
+    except (OverflowError, OSError, ValueError, TypeError):
+        return "—"
 
 
 def table(rows: Sequence[Sequence[Any]], headers: Sequence[str]) -> str:

@@ -24,12 +24,11 @@ def sources_of(args: argparse.Namespace) -> tuple[str, ...]:
 
 
 def cmd_train_reward(args: argparse.Namespace) -> int:
-    from core.reward_model import RewardConfig, train_reward_model  # torch: only for this command
+    from core.reward_model import MEMBERS, RewardConfig, train_reward_model  # torch: only for this command
 
     cfg = replace(RewardConfig(), sources=sources_of(args), seed=args.seed)
     if args.members is not None:
-        if args.members < 1:
-            raise PrimerError("--members must be at least 1")
+        MEMBERS.check("--members", args.members)
         cfg = replace(cfg, members=args.members)
     with open_ws(args) as ws:
         info = train_reward_model(ws, args.name, cfg)

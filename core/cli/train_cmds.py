@@ -9,12 +9,13 @@ from typing import TYPE_CHECKING, Any
 
 from core.cli.config_cmd import add_job_options
 from core.cli.episodes_cmds import open_ws
-from core.cli.output import emit_json, table
+from core.cli.output import bounded, emit_json, table
 from core.errors import PrimerError
 from core.jobs import Job, cancel_job, get_job, list_jobs, pump, read_events, wait_job
 from core.jobs.kinds import resume_checked
 from core.ppo import DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig
 from core.progress import Progress
+from core.seeds import EVAL_EPISODES
 from core.stats import success_title
 from core.workspace import Workspace
 
@@ -34,10 +35,11 @@ def wait_with_progress(ws: Workspace, job: Job, quiet: bool) -> Job:
             bar.total = max(j.total, 1)
             bar.done = j.step
             note = j.state
-            if "env_return" in j.metrics and j.metrics["env_return"] is not None:
-                note += f"  env return {j.metrics['env_return']:.1f}"
-            if "learned_reward_per_step" in j.metrics:
-                note += f"  reward/step {j.metrics['learned_reward_per_step']:.3f}"
+            env_return, per_step = (j.metrics.get(k) for k in ("env_return", "learned_reward_per_step"))
+            if _number(env_return):
+                note += f"  env return {env_return:.1f}"
+            if _number(per_step):
+                note += f"  reward/step {per_step:.3f}"
             bar.advance(0, note=note)
 
         return wait_job(ws, job.id, update)
@@ -84,6 +86,10 @@ def cmd_train_discriminator(args: argparse.Namespace) -> int:
             f" ({int(m['n_train'])} train / {int(m['n_holdout'])} held out)"
         )
     return 0
+
+
+def _number(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
 
 
 def cmd_discriminators(args: argparse.Namespace) -> int:
@@ -484,7 +490,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
 
     p = sub.add_parser("eval", parents=[common], help="evaluate a primitive on unseen seeds")
     p.add_argument("name", metavar="NAME")
-    p.add_argument("--episodes", type=int, default=50, metavar="N")
+    bounded(p.add_argument("--episodes", type=int, default=50, metavar="N"), EVAL_EPISODES)
     p.add_argument("--seed", type=int, metavar="S", help="first seed (default: the unseen evaluation range)")
     p.add_argument("--stochastic", action="store_true", help="sample actions instead of the most likely")
     p.set_defaults(func=cmd_eval)

@@ -32,9 +32,9 @@ class Launcher(Protocol):
 
     def start(self, ws: Workspace, job: Job) -> int: ...
 
-    def alive(self, job: Job) -> bool: ...
+    def alive(self, ws: Workspace, job: Job) -> bool: ...
 
-    def cancel(self, job: Job) -> None: ...
+    def cancel(self, ws: Workspace, job: Job) -> None: ...
 
 
 class ProcessLauncher:
@@ -43,12 +43,12 @@ class ProcessLauncher:
     def __init__(self) -> None:
         from core.jobs.zygote import Client
 
-        self._children: dict[int, subprocess.Popen[bytes]] = {}
+        self._children: dict[int, tuple[str, int, subprocess.Popen[bytes]]] = {}  # pid: root, job
         self._zygote = Client()
 
     def reap(self) -> None:
         """Collect the children that have ended, so a long-lived app leaves no zombies."""
-        for pid, proc in list(self._children.items()):
+        for pid, (_, _, proc) in list(self._children.items()):
             if proc.poll() is not None:
                 del self._children[pid]
 
@@ -69,28 +69,34 @@ class ProcessLauncher:
                 start_new_session=True,
                 env=env,
             )
-        self._children[proc.pid] = proc
+        self._children[proc.pid] = (root, job.id, proc)
         return proc.pid
 
-    def alive(self, job: Job) -> bool:
+    def alive(self, ws: Workspace, job: Job) -> bool:
         # A row may hold any pid: 0 and -1 would signal a whole process group or every
         # process, and 1 is init. Only a number a job's process could have is ever signalled.
         pid = job.pid
         if isinstance(pid, bool) or not isinstance(pid, int) or not 1 < pid < MAX_PID:
             return False
         self.reap()  # our children that ended are collected: their pids read as gone below
+        root = str(Path(ws.root).resolve())
         if pid in self._children:
-            return True
+            return self._children[pid][:2] == (root, job.id)
         try:
             cmdline = [a for a in Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0") if a]
         except OSError:
             return _pid_exists(pid)
-        # A reused pid belongs to some other program: the job's process is gone.
-        started = b"core.jobs.runner" in cmdline and str(job.id).encode() in cmdline
-        return started or is_forked_job(pid, job.id)
+        # A reused pid belongs to some other program, and a job of another workspace may have
+        # the same id: only this workspace's runner for this job counts.
+        root = str(Path(ws.root).resolve())
+        started = cmdline[-3:-2] == [b"core.jobs.runner"] and cmdline[-2:] == [
+            os.fsencode(root),
+            str(job.id).encode(),
+        ]
+        return started or is_forked_job(pid, job.id, root)
 
-    def cancel(self, job: Job) -> None:
-        if job.pid is not None and self.alive(job):
+    def cancel(self, ws: Workspace, job: Job) -> None:
+        if job.pid is not None and self.alive(ws, job):
             os.kill(job.pid, signal.SIGTERM)
 
 
@@ -122,7 +128,7 @@ def reconcile(ws: Workspace, launcher: Launcher | None = None) -> list[Job]:
     launcher = launcher or default_launcher()
     failed = []
     for job in list_jobs(ws):
-        if job.state == "running" and not launcher.alive(job):
+        if job.state == "running" and not launcher.alive(ws, job):
             fresh = get_job(ws, job.id)  # it may have ended between the two reads
             if fresh.state == "running":
                 update_job(
@@ -182,7 +188,7 @@ def cancel_job(ws: Workspace, job_id: int, launcher: Launcher | None = None) -> 
     if job.state == "queued":
         update_job(ws, job_id, state="cancelled", finished_at=time.time())
     else:
-        launcher.cancel(job)  # the runner checkpoints, then marks itself cancelled
+        launcher.cancel(ws, job)  # the runner checkpoints, then marks itself cancelled
     return get_job(ws, job_id)
 
 

@@ -45,14 +45,23 @@ def comm_name(job_id: int) -> str:
     return f"primer-job-{job_id}"[:15]
 
 
-def is_forked_job(pid: int, job_id: int) -> bool:
-    """Whether `pid` is the process a zygote forked for `job_id` (not a reused pid)."""
+def is_forked_job(pid: int, job_id: int, root: str) -> bool:
+    """Whether `pid` is the process a zygote forked for job `job_id` of the workspace at `root`
+    (not a reused pid, nor the job with the same id of another workspace: a forked job holds its
+    workspace folder open from its first moment, see `_hold_workspace`)."""
     try:
         cmdline = Path(f"/proc/{pid}/cmdline").read_bytes()
         comm = Path(f"/proc/{pid}/comm").read_text().strip()
+        if b"core.jobs.zygote" not in cmdline or comm != comm_name(job_id):
+            return False
+        fds = os.listdir(f"/proc/{pid}/fd")
     except OSError:
         return False
-    return b"core.jobs.zygote" in cmdline and comm == comm_name(job_id)
+    for fd in fds:
+        with contextlib.suppress(OSError):
+            if os.readlink(f"/proc/{pid}/fd/{fd}") == root:
+                return True
+    return False
 
 
 def _import_env(env: dict[str, str]) -> dict[str, str]:
@@ -177,6 +186,7 @@ def serve(path: str) -> dict[str, Any] | None:
                 if pid == 0:
                     server.close()
                     os.close(named_r)
+                    _hold_workspace(request["root"])
                     _name_self(request["job"], named_w)
                     return request
                 os.close(named_w)
@@ -191,6 +201,17 @@ def serve(path: str) -> dict[str, Any] | None:
             with contextlib.suppress(OSError):
                 os.unlink(path)
                 os.rmdir(os.path.dirname(path))
+
+
+_HELD: list[int] = []
+
+
+def _hold_workspace(root: str) -> None:
+    """Keep the workspace folder open for the job's life: its pid and name alone do not say which
+    workspace's job it is. (The folder, not the database: closing any descriptor of the database
+    would drop SQLite's locks on it.)"""
+    with contextlib.suppress(OSError):
+        _HELD.append(os.open(root, os.O_RDONLY | os.O_DIRECTORY))
 
 
 def _name_self(job_id: int, done: int) -> None:

@@ -131,9 +131,31 @@ def test_numbers_out_of_range_name_their_bound_and_its_reason(run_cli: Run) -> N
         (("eval", "x", "--episodes", "1000000000"), "one env each"),
         (("record", "--episodes", "1000000"), "stored in the workspace"),
         (("demo", "--scripted", "lunarlander:land", "--depth", "40"), "from 1 to 4 ("),
+        (("train-reward", "r", "--members", str(2**40)), "run on every step"),
+        (("casestudy", "lunarlander", "--set", "land_steps=1000000000000"), "week of PPO"),
+        (("casestudy", "lunarlander", "--set", "demonstrations=5000"), "stored with its comparisons"),
+        (("casestudy", "lunarlander", "--set", "judge_pairs=-1"), "a person's answer"),
     ):
         code, _, err = run_cli(*args)
         assert code == 2 and words in err and "Traceback" not in err, (args, err)
+
+
+def test_a_stored_reward_config_out_of_bounds_is_refused() -> None:
+    from core.errors import PrimerError
+    from core.reward_model import RewardConfig
+
+    for raw, words in (
+        ({"members": 2**40}, "members must be from 1 to 32"),
+        ({"hidden": [64, "x"]}, "hidden layer"),
+        ({"hidden": 5}, "1 to 8 sizes"),
+        ({"sources": [["demo"]]}, "sources must be among"),
+        ({"noise": float("nan")}, "noise must be a number from 0"),
+        ({"epochs": True}, "epochs must be from 1"),
+        ([1], "not a JSON object"),
+    ):
+        with pytest.raises(PrimerError, match=words):
+            RewardConfig.from_json(raw)  # type: ignore[arg-type]
+    assert RewardConfig.from_json(RewardConfig().to_json()) == RewardConfig()
 
 
 def test_a_stored_job_spec_out_of_bounds_is_refused_when_read_back() -> None:

@@ -42,6 +42,15 @@ def test_leftovers_are_swept_and_orphans_repaired(run_cli: Run, ws_path: Path) -
     assert code == 0 and report["ok"] and not orphan.exists()
 
 
+def test_an_orphan_whose_name_holds_a_newline_is_one_line(run_cli: Run, ws_path: Path) -> None:
+    orphan = ws_path / "episodes" / "two\nlines\x1b[2J.npz"
+    orphan.write_bytes(b"x")
+    os.utime(orphan, (OLD, OLD))
+    code, out, _ = run_cli("doctor")
+    problems = [line for line in out.splitlines() if "no row refers" in line]
+    assert code == 1 and len(problems) == 1 and "two\\nlines\\x1b[2J.npz" in problems[0], out
+
+
 def test_damage_is_reported_not_guessed_at(run_cli: Run, ws_path: Path) -> None:
     with Workspace.open(ws_path) as ws:
         rel = ws.query("SELECT path FROM episodes WHERE id = 2")[0]["path"]

@@ -7,8 +7,10 @@ import re
 import shutil
 import sqlite3
 import subprocess
+import sys
 import time
 import tracemalloc
+import warnings
 import zipfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -18,6 +20,7 @@ import numpy as np
 import pytest
 
 from core.envs import make_env
+from core.jobs.record import get_job
 from core.seeds import DATA
 from core.workspace import DB_NAME, Workspace
 from tests.core.hostile import Run, assert_refused, refused_unchanged, snapshot
@@ -84,6 +87,8 @@ def test_crafted_comparison_files_are_refused(run_cli: Run, ws_path: Path, tmp_p
     neg_prefix["better"]["prefix"] = [-1]
     label = json.loads(json.dumps(good))
     label["worse"]["label"] = "p1\nfake"
+    huge = json.loads(json.dumps(good))
+    huge["worse"]["observations"][2][0] = 1e300
     cases: list[tuple[list[dict | str], str]] = [
         ([good, dup], ":2: better: step 0 does not replay"),
         ([rewards], "reward at step 0"),
@@ -96,13 +101,16 @@ def test_crafted_comparison_files_are_refused(run_cli: Run, ws_path: Path, tmp_p
         ([_line(better=_segment() | {"seed": -1})], "'seed'"),
         ([_line(better=_segment() | {"seed": 2**70})], "'seed'"),
         ([label], "control characters"),
+        ([huge], "within float32's range"),
         ([_line(who="")], "'who'"),
         (["[" * 100_000 + "]" * 100_000], "nested too deeply"),
         ([], "no comparisons"),
     ]
-    for i, (rows, words) in enumerate(cases):
-        path = _write(tmp_path / f"c{i}.jsonl", *rows)
-        refused_unchanged(run_cli, ws_path, ("comparisons", "import", str(path)), words)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a warning would be a second line on a user's stderr
+        for i, (rows, words) in enumerate(cases):
+            path = _write(tmp_path / f"c{i}.jsonl", *rows)
+            refused_unchanged(run_cli, ws_path, ("comparisons", "import", str(path)), words)
     (tmp_path / "latin1.jsonl").write_bytes(b'{"source": "judge", "who": "J\xe9r\xf4me"}\n')
     refused_unchanged(run_cli, ws_path, ("comparisons", "import", str(tmp_path / "latin1.jsonl")), "UTF-8")
     assert not list((ws_path / "segments").glob("*")) if (ws_path / "segments").exists() else True
@@ -407,6 +415,8 @@ def test_episode_files_that_lie(run_cli: Run, ws_path: Path, tmp_path: Path) -> 
     n = len(good["actions"])
     inf, big = good["rewards"].copy(), good["rewards"].copy()
     inf[3], big[-1] = np.inf, 1e6
+    huge = good["observations"].astype(np.float64)
+    huge[4, 0] = 1e300
     cut = {
         "actions": good["actions"][:5],
         "observations": good["observations"][:6],
@@ -427,9 +437,12 @@ def test_episode_files_that_lie(run_cli: Run, ws_path: Path, tmp_path: Path) -> 
         (variant("escape", policy=np.asarray("ok\x1b]0;owned\x07")), "control characters"),
         (variant("long", policy=np.asarray("p" * 5000)), "at most 200 characters"),
         (variant("policy-array", policy=np.asarray(["a", "b"])), "'policy' must be one string"),
+        (variant("huge", observations=huge), "within float32's range"),
     ]
-    for path, words in cases:
-        refused_unchanged(run_cli, ws_path, ("import-episode", str(path)), words)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a warning would be a second line on a user's stderr
+        for path, words in cases:
+            refused_unchanged(run_cli, ws_path, ("import-episode", str(path)), words)
     # Cut short and marked so (as a step cap marks it), the episode is what it says it is.
     code, _, err = run_cli(
         "import-episode",
@@ -689,6 +702,37 @@ def test_a_crafted_job_pid_is_never_signalled(
     assert sent == []
 
 
+def test_a_job_of_another_workspace_with_the_same_id_is_never_signalled(tmp_path: Path) -> None:
+    """Workspace B's row names the pid of workspace A's running job 1, as B's own job 1."""
+    from core.jobs import cancel_job, reconcile
+    from core.jobs.queue import ProcessLauncher
+
+    a, b = (Workspace.create(tmp_path / n, "LunarLander-v3") for n in "ab")
+    # A process that reads as A's runner for job 1 (its command line ends the same way).
+    code = "import time; time.sleep(60)"
+    root_a = str(a.root.resolve())
+    proc = subprocess.Popen([sys.executable, "-c", code, "-m", "core.jobs.runner", root_a, "1"])
+    try:
+        for ws in (a, b):
+            with ws.transaction() as conn:
+                conn.execute(
+                    "INSERT INTO jobs (kind, name, state, config, pid, created_at)"
+                    " VALUES ('ppo', 'j', 'running', '{}', ?, 0)",
+                    (proc.pid,),
+                )
+        launcher = ProcessLauncher()
+        job_a, job_b = (get_job(ws, 1) for ws in (a, b))
+        assert launcher.alive(a, job_a) and not launcher.alive(b, job_b)
+        cancel_job(b, 1, launcher)
+        assert [j.id for j in reconcile(b, launcher)] == [1]  # B's job is the one that is gone
+        assert proc.poll() is None and get_job(a, 1).state == "running"
+    finally:
+        proc.kill()
+        proc.wait()
+        a.close()
+        b.close()
+
+
 def code_ok(result: tuple[int, str, str]) -> bool:
     return result[0] == 0
 
@@ -903,6 +947,15 @@ def test_json_columns_that_are_not_what_primer_wrote(trained: Workspace, run_cli
         (deep, "not JSON"),
         ("[1]", "not a JSON dict"),
         ('{"accuracy": "high"}', "not a number"),
+        ('{"accuracy": 0.9}', "lack 'brier'"),  # what the list shows must be there
+        (
+            '{"accuracy": 0.9, "brier": 0.1, "n_train": 1e300, "n_holdout": 2.5}',
+            "'n_holdout' in primer.sqlite is not a count",
+        ),
+        (
+            '{"accuracy": 0.9, "brier": 0.1, "n_train": Infinity, "n_holdout": 2}',
+            "'n_train' in primer.sqlite is not a count",
+        ),
     ):
         conn = sqlite3.connect(ws_path / DB_NAME)
         with conn:
@@ -918,6 +971,28 @@ def test_json_columns_that_are_not_what_primer_wrote(trained: Workspace, run_cli
         )
     conn.close()
     refused_unchanged(run_cli, ws_path, ("jobs",), "not JSON")
+
+
+def test_times_no_clock_can_show(run_cli: Run, ws_path: Path) -> None:
+    run_cli("record", "--episodes", "1")
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    with conn:
+        conn.execute("UPDATE episodes SET created_at = 1e300")
+    conn.close()
+    code, out, err = run_cli("episode", "1")
+    assert (code, err) == (0, "") and "—" in out
+
+
+def test_text_that_is_not_utf8(run_cli: Run, ws_path: Path) -> None:
+    before = snapshot(ws_path)
+    for args in (
+        ("goal", "add", "a\udcffb"),
+        ("label-auto", "a\udcffb", "--preset", "lunarlander:stable", "--count", "9"),
+        ("labels", "a\udcffb"),  # a goal or a file name: caught where it is used as text
+    ):
+        code, _, err = run_cli(*args)
+        assert code == 2 and "not valid UTF-8 text" in err and "Traceback" not in err
+    assert snapshot(ws_path) == before
 
 
 def test_damaged_discriminator_files(trained: Workspace, ws_path: Path, run_cli: Run) -> None:
@@ -967,3 +1042,33 @@ def test_the_demonstration_screen_without_a_terminal(
 
     assert main(["demo", "--primitives", "p1,p2", "-w", str(demo_ws_path)]) == 2
     assert_refused((2, "", capsys.readouterr().err), "needs a terminal")
+
+
+# -- messages that say what is wrong -------------------------------------------------------
+
+
+@pytest.mark.parametrize("kind", ["fifo", "folder"])
+def test_a_database_that_is_not_a_file(tmp_path: Path, kind: str, capsys: pytest.CaptureFixture[str]) -> None:
+    from core.cli import main
+
+    db = tmp_path / DB_NAME
+    os.mkfifo(db) if kind == "fifo" else db.mkdir()
+    words = "not a regular file" if kind == "fifo" else "is a folder"
+    for args in (["episodes"], ["doctor"]):
+        code = main([*args, "-w", str(tmp_path)])
+        out, err = capsys.readouterr()
+        text = (err or out).strip()
+        assert code in (1, 2) and words in text and "empty" not in text and "I/O" not in text, text
+        assert "Traceback" not in err
+
+
+def test_messages_name_what_the_user_typed(run_cli: Run, tmp_path: Path) -> None:
+    for args, words in (
+        (("import-episode", ""), "the file name given is empty"),
+        (("job", "logs", "-1"), "ID must be from"),
+        (("record", "--episodes", "-1"), "--episodes must be from 1 to 100,000"),
+        (("eval", "x", "--episodes", "0"), "--episodes must be from 1 to 2,000"),
+        (("comparisons", "import", "--no-verify", str(tmp_path / "none.jsonl")), "no such file"),
+    ):
+        code, _, err = run_cli(*args)
+        assert code == 2 and words in err and "Traceback" not in err, (args, err)

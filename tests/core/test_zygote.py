@@ -43,7 +43,10 @@ def test_jobs_after_the_first_are_forked_warm_and_train_the_same_models(
     job = start(trained, ppo_spec(trained, "warm", 1024))
     assert job.pid is not None and b"core.jobs.zygote" in cmdline(job.pid)
     assert Path(f"/proc/{job.pid}/comm").read_text().strip() == comm_name(job.id)
-    assert launcher.alive(job) and is_forked_job(job.pid, job.id) and not is_forked_job(job.pid, job.id + 1)
+    root = str(trained.root.resolve())
+    assert launcher.alive(trained, job) and is_forked_job(job.pid, job.id, root)
+    assert not is_forked_job(job.pid, job.id + 1, root)
+    assert not is_forked_job(job.pid, job.id, root + "-other")  # the same id in another workspace
     done = wait_job(trained, job.id)
     assert done.state == "done", done.error
     assert done.step == first.step
