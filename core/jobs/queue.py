@@ -88,7 +88,6 @@ class ProcessLauncher:
             return _pid_exists(pid)
         # A reused pid belongs to some other program, and a job of another workspace may have
         # the same id: only this workspace's runner for this job counts.
-        root = str(Path(ws.root).resolve())
         started = cmdline[-3:-2] == [b"core.jobs.runner"] and cmdline[-2:] == [
             os.fsencode(root),
             str(job.id).encode(),
