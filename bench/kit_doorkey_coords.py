@@ -18,7 +18,7 @@ import numpy as np
 from core.envkits.minigrid import MiniGridKit
 
 
-class Coordinates(gym.ObservationWrapper):  # type: ignore[type-arg]
+class Coordinates(gym.ObservationWrapper):
     """The kit's flat observation, then where the agent, key, door and goal are."""
 
     EXTRA = 2 + 4 + 3 * 4

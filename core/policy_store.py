@@ -318,7 +318,7 @@ def _space(raw: dict[str, Any], key: str, tensors: dict[str, torch.Tensor]) -> s
             shape = tuple(raw["shape"])
             if low.shape != shape or high.shape != shape:
                 raise ValueError(f"bounds do not have shape {shape}")
-            return spaces.Box(low, high, shape=shape, dtype=np.dtype(raw["dtype"]))  # type: ignore[arg-type]
+            return spaces.Box(low, high, shape=shape, dtype=np.dtype(raw["dtype"]))
     except (KeyError, TypeError, ValueError) as exc:
         raise PrimerError(f"the stored {key} space is malformed ({exc})") from None
     raise PrimerError(f"the stored {key} space has an unknown type {kind!r}")

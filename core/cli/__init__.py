@@ -172,7 +172,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return exc.code if isinstance(exc.code, int) else 2
     out = sys.stdout
     if args.command != "tui":  # the app draws with escapes of its own
-        sys.stdout = TerminalSafe(out)  # type: ignore[assignment]
+        sys.stdout = TerminalSafe(out)
     try:
         check_numbers(args, parser)
         check_text(args)

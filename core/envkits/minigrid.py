@@ -29,7 +29,7 @@ ACTION_NAMES = ("left", "right", "forward", "pickup", "drop", "toggle", "done")
 _SCALE = np.array([10.0, 5.0, 3.0], dtype=np.float32)
 
 
-class FlatGrid(gym.ObservationWrapper):  # type: ignore[type-arg]
+class FlatGrid(gym.ObservationWrapper):
     """The fully observed grid and what the agent carries, a flat float32 vector in [0, 1]."""
 
     def __init__(self, env: Any) -> None:
