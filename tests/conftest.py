@@ -14,12 +14,32 @@ from core.workspace import Workspace
 ENV_ID = "LunarLander-v3"
 
 
+LONGEST_FIRST = (
+    # Makes the shared tiny case study (`finished_casestudy`) first, on one worker ...
+    "tests/core/test_compare.py::test_every_method_writes_its_row_and_a_stopped_run_resumes",
+    # ... while another runs its stopped and resumed twin, which asks for it only at its end.
+    "tests/core/test_casestudy.py::test_every_phase_and_a_stopped_run_resumes_to_the_same_models",
+    "tests/core/test_any_env.py::test_the_whole_loop_from_the_cli[MiniGrid",
+    "tests/core/test_any_env.py::",
+    "tests/core/test_preference_job.py::test_a_job_stopped_in_its_second_learner_resumes_there",
+    "tests/core/test_jobs_and_primitives.py::test_train_eval_export_record_via_cli",
+    "tests/tui/test_tmux.py::",
+    "tests/core/test_zygote.py::test_jobs_after_the_first_are_forked_warm_and_train_the_same_models",
+    "tests/core/test_selection.py::test_resume_skips_finished_candidates",
+    "tests/core/test_reward_model.py::test_ppo_on_the_learned_reward",
+    "tests/core/test_reward_model.py::test_without_absorbing_ends_the_same_reward_teaches_hovering",
+    "tests/core/test_jobs_and_primitives.py::test_kill_9_marks_failed_and_resume_reaches_the_total",
+    "tests/core/test_compare.py::test_a_failing_seed_names_itself_and_the_others_rows_are_kept",
+)
+"""The longest tests, started first so that under `pytest -n N --dist loadgroup` (`make test`)
+the workers end together instead of one running a long test alone at the end."""
+
+
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """Under `pytest -n N --dist loadgroup` (`make test`), the tests that share the tiny case
-    study run in one worker, so it is run once, not once a worker."""
-    for item in items:
-        if "finished_casestudy" in getattr(item, "fixturenames", ()):
-            item.add_marker(pytest.mark.xdist_group("casestudy"))
+    def rank(item: pytest.Item) -> int:
+        return next((i for i, p in enumerate(LONGEST_FIRST) if item.nodeid.startswith(p)), len(LONGEST_FIRST))
+
+    items.sort(key=rank)  # stable: the others keep their order
 
 
 @pytest.fixture(scope="session", autouse=True)

@@ -1,6 +1,8 @@
 """The tiny LunarLander case study the core tests share: its settings, a fingerprint of
 everything a run makes, and one uninterrupted run per test session."""
 
+import os
+import pickle
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
@@ -90,10 +92,28 @@ class FinishedStudy:
         return dest
 
 
-@pytest.fixture(scope="session")
-def finished_casestudy(tmp_path_factory: pytest.TempPathFactory) -> FinishedStudy:
-    """One uninterrupted run of the tiny case study, shared by the tests that need one."""
-    root = tmp_path_factory.mktemp("finished") / "cs"
+def _finish(root: Path) -> FinishedStudy:
     with Workspace.create(root, "LunarLander-v3") as ws:
         report = run_casestudy(ws, TINY, lambda *a: None)
         return FinishedStudy(root, report, fingerprint(ws, report))
+
+
+@pytest.fixture(scope="session")
+def finished_casestudy(tmp_path_factory: pytest.TempPathFactory) -> FinishedStudy:
+    """One uninterrupted run of the tiny case study, shared by the tests that need one. Under
+    `pytest -n N` the workers share it too: the first to ask runs it (in the run's own temporary
+    folder, which every worker of the run sees) and the others wait for it and read it, so the
+    tests that need it may run on any worker."""
+    if os.environ.get("PYTEST_XDIST_WORKER") is None:
+        return _finish(tmp_path_factory.mktemp("finished") / "cs")
+    from filelock import FileLock
+
+    shared = tmp_path_factory.getbasetemp().parent / "finished-casestudy"  # this run's, all workers'
+    shared.mkdir(exist_ok=True)
+    done = shared / "study.pickle"
+    with FileLock(str(shared / "lock")):
+        if done.is_file():
+            return pickle.loads(done.read_bytes())
+        study = _finish(shared / "cs")
+        done.write_bytes(pickle.dumps(study))
+        return study

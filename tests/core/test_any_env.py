@@ -27,7 +27,10 @@ def cli(ws: Path, capsys: pytest.CaptureFixture[str], *args: str) -> dict | list
 @pytest.mark.parametrize(
     ("env_id", "goal", "plan", "menu"),
     [
-        ("CartPole-v1", "upright", "cartpole:balance", "p1,p2,repeat:0,repeat:1"),
+        # The generic kit's discrete actions: LunarLander's tests go the same way; `make test-slow` runs it.
+        pytest.param(
+            "CartPole-v1", "upright", "cartpole:balance", "p1,p2,repeat:0,repeat:1", marks=pytest.mark.slow
+        ),
         ("Pendulum-v1", "up", "pendulum:swing-up", "p1,p2"),  # no repeat: its actions are continuous
         ("MiniGrid-DoorKey-5x5-v0", "key", "minigrid-doorkey:reach", "p1,p2,repeat:2,repeat:3"),
     ],

@@ -29,11 +29,12 @@ def stopper(at: str) -> Callable[[str, int, int], None]:
 
 
 def test_every_phase_and_a_stopped_run_resumes_to_the_same_models(
-    tmp_path: Path, finished_casestudy: FinishedStudy
+    tmp_path: Path, request: pytest.FixtureRequest
 ) -> None:
     """Stopped in a primitive's training and again at the demonstrations, then resumed: every
     phase, nothing finished redone, and the same labels, primitives, demonstrations, reward
-    models and figures as an uninterrupted run of the same seed."""
+    models and figures as an uninterrupted run of the same seed (`finished_casestudy`, asked for
+    only at the end: under `pytest -n N` another worker may be running it meanwhile)."""
     root = tmp_path / "cs"
     with Workspace.create(root, "LunarLander-v3") as ws, pytest.raises(Stop):
         run_casestudy(ws, TINY, stopper("primitive drop"))
@@ -59,7 +60,8 @@ def test_every_phase_and_a_stopped_run_resumes_to_the_same_models(
         assert 0 <= report["land"]["success"]["rate"] <= 1 and "success" in report["bc"]
         json.dumps(report)  # the --json output is plain JSON
         resumed = fingerprint(ws, report)
-    uninterrupted = finished_casestudy.fingerprint
+    finished: FinishedStudy = request.getfixturevalue("finished_casestudy")
+    uninterrupted = finished.fingerprint
     assert resumed.keys() == uninterrupted.keys()
     for key in resumed:
         assert resumed[key] == uninterrupted[key], key

@@ -129,7 +129,9 @@ def test_seeds_side_by_side_give_the_rows_of_seeds_one_after_another(tmp_path: P
 
 
 def test_a_failing_seed_names_itself_and_the_others_rows_are_kept(tmp_path: Path) -> None:
-    cfg = replace(CFG, seeds=(0, 1), methods=("ppo-true",))
+    # Which rows are kept, not what they hold: the least PPO and evaluation there can be.
+    least = replace(TINY, land_steps=128, land_rounds=1, validation_episodes=1, eval_episodes=1)
+    cfg = replace(CFG, seeds=(0, 1), methods=("ppo-true",), casestudy=least)
     root = tmp_path / "cmp"
     (root / "seed-1").mkdir(parents=True)
     (root / "seed-1" / "ppo-true").write_text("not a workspace")  # where seed 1's workspace goes
