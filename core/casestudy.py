@@ -527,7 +527,7 @@ def check_settings(ws: Workspace, cfg: CaseStudyConfig, study: Study) -> None:
         theirs = json.loads(rows[0]["value"])
         their_settings = dict(theirs["settings"])
         their_study = str(theirs["study"])
-    except (ValueError, TypeError, KeyError):
+    except (ValueError, TypeError, KeyError, RecursionError):
         raise PrimerError(f"{ws.root}: the stored case study settings are damaged") from None
     if their_study != study.name:
         raise PrimerError(

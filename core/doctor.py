@@ -21,6 +21,7 @@ from core.envs import make_env
 from core.errors import PrimerError
 from core.fileio import TMP_SUFFIX, check_regular, stale_temporaries
 from core.jobs.record import stored_object
+from core.text import path_text
 from core.workspace import (
     CHECKSUM,
     DB_NAME,
@@ -72,7 +73,7 @@ def doctor(root: Path, repair: bool = False) -> Report:
     root = Path(root)
     db = root / DB_NAME
     if not db.exists():
-        raise PrimerError(f"no workspace at {root}")
+        raise PrimerError(f"no workspace at {path_text(root)}")
     report = Report(str(root), 0, [])
     broken = _database(db)
     if broken:
@@ -236,17 +237,32 @@ def _leftovers(ws: Workspace, referenced: set[Path], report: Report, repair: boo
         if repair:
             path.unlink(missing_ok=True)
             f.repaired = True
+    # A row whose path leads out names no file here, so which files are unreferenced is not
+    # known: its own file could be taken for an orphan. Nothing is removed until it is fixed.
+    unsure = any(f.kind == "outside" for f in report.findings)
     for folder in ("episodes", "segments", "demos"):
         if _outside(ws, folder, "the folder", report):
             continue
         for path in sorted(ws.path(folder).rglob("*.npz")) if ws.path(folder).exists() else []:
+            rel = str(path.relative_to(ws.root))
+            if path.is_symlink():  # never followed, never removed: it may lead anywhere
+                if not any(f.path == rel for f in report.findings):  # a row's path through it said so
+                    report.findings.append(
+                        Finding("outside", rel, "a symbolic link; left alone, not followed")
+                    )
+                continue
             if path.resolve() in referenced or path.name.endswith(TMP_SUFFIX):
                 continue
-            if now - path.stat().st_mtime < ORPHAN_AGE:
-                continue
-            f = Finding("orphan", str(path.relative_to(ws.root)), "no row refers to this file")
+            try:
+                if now - path.lstat().st_mtime < ORPHAN_AGE:
+                    continue
+            except OSError:
+                continue  # gone meanwhile
+            f = Finding("orphan", rel, "no row refers to this file")
             report.findings.append(f)
-            if repair:
+            if repair and unsure:
+                f.problem += " (not removed: a stored path above leads outside the workspace; fix that first)"
+            elif repair:
                 path.unlink(missing_ok=True)
                 f.repaired = True
     for f in report.findings:

@@ -126,23 +126,37 @@ def _inside(path: Path, root: Path) -> bool:
     return True
 
 
+WORKSPACE_FOLDERS = ("episodes", "demos", "segments", "models", "jobs")
+"""The folders Primer writes in a workspace: the only places its temporary files can be."""
+
+
 def stale_temporaries(root: Path, min_age: float = 60.0) -> list[Path]:
-    """Temporary files under `root` whose writer is gone: its pid is dead, or the file is a
-    day old (a pid can be reused). Files younger than `min_age` seconds are left alone."""
+    """Primer's temporary files in the workspace at `root` whose writer is gone: its pid is
+    dead, or the file is a day old (a pid can be reused). Files younger than `min_age` seconds
+    are left alone, and so is everything else: only Primer's own folders are searched (a
+    workspace may sit in a home folder), never through a symbolic link, and only names its
+    writers give (`.NAME.PID.RANDOM.tmp`), so another program's files are never touched."""
     now = time.time()
     found = []
-    for path in Path(root).rglob(f".*{TMP_SUFFIX}"):
-        if not path.is_file() or path.is_symlink():
+    for folder in (Path(root), *(Path(root) / f for f in WORKSPACE_FOLDERS)):
+        if folder.is_symlink() or not folder.is_dir():
             continue
-        try:
-            age = now - path.stat().st_mtime
-        except OSError:
-            continue
-        if age < min_age:
-            continue
-        m = _TMP_NAME.match(path.name)
-        if age > 86400 or m is None or not _alive(int(m.group(1))):
-            found.append(path)
+        walk = os.walk(folder) if folder != Path(root) else [(str(folder), [], os.listdir(folder))]
+        for where, _, names in walk:
+            for name in names:
+                m = _TMP_NAME.match(name)
+                path = Path(where) / name
+                if m is None:
+                    continue
+                try:
+                    st = path.lstat()
+                except OSError:
+                    continue
+                age = now - st.st_mtime
+                if not stat.S_ISREG(st.st_mode) or age < min_age:
+                    continue
+                if age > 86400 or not _alive(int(m.group(1))):
+                    found.append(path)
     return found
 
 

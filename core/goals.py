@@ -210,7 +210,7 @@ def _stored_ignore(raw: Any, name: str) -> tuple[int, ...]:
     """The stored list, checked: a workspace file may have been edited."""
     try:
         value = json.loads(raw)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, RecursionError):
         value = None
     if not isinstance(value, list) or any(
         isinstance(i, bool) or not isinstance(i, int) or not 0 <= i < 4096 for i in value

@@ -49,8 +49,9 @@ class Label:
 Previous = dict[int, tuple[bool, str] | None]
 
 
-def parse_steps(text: str) -> tuple[int, int]:
-    """`STEP` or `START:END` (inclusive) into a (start, end) pair."""
+def parse_steps(text: str, what: str = "step") -> tuple[int, int]:
+    """`N` or `FIRST:LAST` (inclusive) into a (first, last) pair; `what` the range is of
+    (steps, or episode ids) names it in the message."""
     try:
         if ":" in text:
             a, b = text.split(":", 1)
@@ -58,9 +59,11 @@ def parse_steps(text: str) -> tuple[int, int]:
         else:
             start = end = int(text)
     except ValueError:
-        raise PrimerError(f"steps must be STEP or START:END with integers, not {text!r}") from None
+        raise PrimerError(
+            f"{what}s must be one {what} or FIRST:LAST, in whole numbers, not {text[:40]!r}"
+        ) from None
     if start < 0 or end < start or end >= 2**31:
-        raise PrimerError(f"bad step range {text!r}: need 0 <= START <= END < 2**31")
+        raise PrimerError(f"bad {what} range {text[:40]!r}: need 0 <= FIRST <= LAST < 2**31")
     return start, end
 
 

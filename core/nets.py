@@ -4,6 +4,7 @@ Weights live in safetensors files and shapes in JSON beside them, so loading a
 model never unpickles anything.
 """
 
+import itertools
 import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -74,6 +75,13 @@ class EnsembleSpec:
     hidden: tuple[int, ...]
     members: int
     dropout: float = 0.0
+
+
+def parameter_count(spec: EnsembleSpec) -> int:
+    """Numbers in the ensemble's layers (the normaliser's few are left out): what its weights
+    file must hold at least, 4 bytes each."""
+    sizes = (spec.dim, *spec.hidden, 1)
+    return spec.members * sum((a + 1) * b for a, b in itertools.pairwise(sizes))
 
 
 def build(spec: EnsembleSpec) -> list[MLP]:
@@ -196,13 +204,20 @@ def load_ensemble(directory: Path) -> tuple[EnsembleSpec, list[MLP], StoredMeta]
         raise PrimerError(
             f"{directory / WEIGHTS} is damaged (its checksum does not match); run `primer doctor`"
         )
-    members = build(spec)
+    # The spec is not covered by the checksum: a crafted shape must not build a network of
+    # gigabytes before the weights show it is not theirs.
+    if 4 * parameter_count(spec) > len(data):
+        raise PrimerError(
+            f"{where}: the network shape {spec} needs {4 * parameter_count(spec):,} bytes of weights,"
+            f" and {directory / WEIGHTS} holds {len(data):,}; run `primer doctor`"
+        )
     try:
+        members = build(spec)
         tensors = load(data)
         for i, m in enumerate(members):
             m.load_state_dict({k.split(".", 1)[1]: v for k, v in tensors.items() if k.startswith(f"m{i}.")})
             m.eval()
-    except (SafetensorError, RuntimeError, ValueError) as exc:
+    except (SafetensorError, RuntimeError, ValueError, MemoryError) as exc:
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise PrimerError(f"{directory / WEIGHTS} does not hold this network ({first})") from None
     return spec, members, StoredMeta(meta, where, spec.dim)

@@ -6,3 +6,10 @@ def shown(text: str, limit: int | None = None) -> str:
     sequences, carriage returns, bells) written out as its Python escape, and cut at `limit`."""
     out = "".join(ch if ch.isprintable() else ch.encode("unicode_escape").decode("ascii") for ch in text)
     return out if limit is None or len(out) <= limit else out[: limit - 1] + "…"
+
+
+def path_text(path: object) -> str:
+    """A file or folder name as a message shows it: quoted when it is empty or begins or ends
+    with a space, which would vanish from a line."""
+    text = shown(str(path))
+    return text if text and text.strip() == text else repr(text)

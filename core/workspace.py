@@ -26,7 +26,7 @@ from core.envs import check_env_id
 from core.errors import PrimerError
 from core.fileio import check_regular, stale_temporaries, write_with
 from core.schema import APP_ID, MIGRATIONS, SCHEMA, SCHEMA_VERSION, TABLES
-from core.text import shown
+from core.text import path_text, shown
 
 DB_NAME = "primer.sqlite"
 
@@ -100,7 +100,8 @@ class Workspace:
             where = "open the workspace folder it belongs to instead" if db.exists() else "it leads nowhere"
             raise PrimerError(f"{db} is a symbolic link; {where}")
         if not db.exists():
-            raise PrimerError(f"no workspace at {root}: create one with `primer init --env ENV_ID -w {root}`")
+            at = path_text(root)
+            raise PrimerError(f"no workspace at {at}: create one with `primer init --env ENV_ID -w {at}`")
         check_header(db)
         meta = read_meta(db)  # read-only: nothing is written to a file that is not Primer's
         writable = os.access(db, os.W_OK) and os.access(root, os.W_OK | os.X_OK)

@@ -9,6 +9,7 @@ areas) and never asks for a layout pass when the picture changes: stock
 half-cell rendering of a 100x33 frame took 30 ms here, this takes under 3 ms.
 """
 
+import logging
 import threading
 from collections import OrderedDict
 from typing import Any
@@ -142,6 +143,10 @@ def _detect_cell_size() -> None:
     unknown terminal (VT340 cells) goes into its cache."""
     from textual_image import _terminal
 
+    # It logs a warning with a traceback when the terminal does not answer its query for the cell
+    # size (most do not under tmux or over SSH); with no handler, Python would print it on the
+    # terminal the app is about to draw on.
+    logging.getLogger("textual_image").addHandler(logging.NullHandler())
     try:
         _terminal.get_cell_size()
     except ZeroDivisionError:

@@ -6,6 +6,7 @@ and exits 2, so users never see a traceback for a mistake of theirs.
 
 import argparse
 import errno
+import re
 import sqlite3
 import sys
 from collections.abc import Sequence
@@ -215,7 +216,8 @@ def _database_of(args: argparse.Namespace) -> Path:
 
 
 def _fail(message: str) -> int:
-    line = shown(" ".join(message.split())) or "failed"
+    # One line: line breaks fold into spaces (other runs of spaces may be part of a name).
+    line = shown(re.sub(r"\s*[\r\n]+\s*", " ", message).strip()) or "failed"
     print(f"primer: error: {line}", file=sys.stderr)
     return 2
 

@@ -173,7 +173,7 @@ def cmd_label_auto(args: argparse.Namespace) -> int:
     with open_ws(args) as ws:
         episodes = None
         if args.episodes:
-            lo, hi = parse_steps(args.episodes)
+            lo, hi = parse_steps(args.episodes, "episode")
             last = ws.query("SELECT COALESCE(MAX(id), 0) AS n FROM episodes")[0]["n"]
             episodes = range(lo, min(hi, int(last)) + 1)
         if args.random and args.suggested:

@@ -162,6 +162,9 @@ def cmd_train_primitive(args: argparse.Namespace) -> int:
         raise PrimerError(
             "give --goal GOAL (a discriminator reward) or --reward NAME (a learned reward model)"
         )
+    given = [f"--{k.replace('_', '-')}" for k in REWARD_ONLY if getattr(args, k) is not None]
+    if args.goal is not None and given:
+        raise PrimerError(f"{', '.join(given)} apply only with --reward, not with --goal")
     from core.primitives import check_free_name
 
     with open_ws(args) as ws:
@@ -219,10 +222,17 @@ def submit_goal_job(ws: Workspace, args: argparse.Namespace) -> Job:
     )
 
 
+REWARD_ONLY = {"rounds": 1, "judge_pairs": 0, "rule_pairs": 0, "enough": 0.9, "demo_starts": None}
+"""Flags of primitives on a learned reward, with their defaults (a goal's primitive takes none)."""
+
+
 def submit_reward_job(ws: Workspace, args: argparse.Namespace) -> Job:
     from core.jobs.kinds.reward_primitive import submit_reward_primitive
     from core.ppo import task_ppo_config
 
+    for key, default in REWARD_ONLY.items():
+        if getattr(args, key) is None:
+            setattr(args, key, default)
     if not 0.0 <= args.enough <= 1.0:
         raise PrimerError(f"--enough is a validation success rate in [0, 1], not {args.enough}")
     cfg = _ppo_config(args, task_ppo_config(ws.env_id))
@@ -409,13 +419,12 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument(
         "--rounds",
         type=int,
-        default=1,
         metavar="R",
         help="with --reward: rounds of PPO; between rounds the scripted judge compares the learner's"
         " segments and the reward model is refitted (default 1: no refits)",
     )
     p.add_argument(
-        "--judge-pairs", type=int, default=0, metavar="P", help="with --reward: judged pairs per round"
+        "--judge-pairs", type=int, metavar="P", help="with --reward: judged pairs per round (default 0)"
     )
     p.add_argument(
         "--demo-starts",
@@ -428,9 +437,9 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument(
         "--rule-pairs",
         type=int,
-        default=0,
         metavar="P",
-        help="with --reward: 'a demonstrated segment beats the learner's' comparisons per round (no person)",
+        help="with --reward: 'a demonstrated segment beats the learner's' comparisons per round (no"
+        " person; default 0)",
     )
     p.add_argument(
         "--bc",
@@ -459,9 +468,9 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument(
         "--enough",
         type=float,
-        default=0.9,
         metavar="F",
-        help="with --reward and --candidates: validation success after which no further learner is trained",
+        help="with --reward and --candidates: validation success after which no further learner is"
+        " trained (default 0.9)",
     )
     p.add_argument("--n-envs", type=int, metavar="K", help="parallel envs (default 16)")
     p.add_argument("--n-steps", type=int, metavar="T", help="steps per env per rollout (default 128)")

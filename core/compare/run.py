@@ -30,7 +30,7 @@ def check_config(root: Path, cfg: CompareConfig) -> None:
             theirs = json.loads(
                 json.dumps(CompareConfig.from_json(json.loads(path.read_text("utf-8"))).to_json())
             )
-        except (ValueError, TypeError, KeyError) as exc:
+        except (ValueError, TypeError, KeyError, RecursionError) as exc:
             raise PrimerError(f"{path} is not a comparison's settings ({exc})") from None
         if {k: v for k, v in theirs.items() if k not in ("seeds", "methods")} != {
             k: v for k, v in mine.items() if k not in ("seeds", "methods")

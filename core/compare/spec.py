@@ -8,6 +8,7 @@ from typing import Any
 from core.casestudy import CaseStudyConfig
 from core.defaults import default_study
 from core.errors import PrimerError
+from core.seeds import check_data_seeds
 
 METHODS = (
     "primer",
@@ -62,6 +63,8 @@ class CompareConfig:
             raise PrimerError(f"methods are {', '.join(METHODS)}; got {', '.join(bad) or 'none'}")
         if not self.seeds or any(s < 0 for s in self.seeds) or len(set(self.seeds)) != len(self.seeds):
             raise PrimerError("seeds are distinct numbers >= 0, e.g. --seeds 0,1,2")
+        for seed in self.seeds:  # its case study's first recording seed, checked before any file
+            check_data_seeds(seed)
         if self.dagger_rounds < 1:
             raise PrimerError("DAgger needs at least one round")
 
@@ -173,7 +176,7 @@ def load_row(root: Path, method: str, seed: int) -> Row | None:
         return None
     try:
         return Row.from_json(json.loads(path.read_text(encoding="utf-8")))
-    except (ValueError, KeyError, TypeError) as exc:
+    except (ValueError, KeyError, TypeError, RecursionError) as exc:
         raise PrimerError(
             f"{path} is not a comparison row ({exc}); remove it to run that method again"
         ) from None

@@ -47,7 +47,7 @@ _loaded: list[EnvKit] | None = None
 
 def register_kit(kit: Any) -> EnvKit:
     """Add a kit (it is asked before every kit found so far)."""
-    checked = _checked(kit, "register_kit")
+    checked = Guarded(_checked(kit, "register_kit"))
     _registered.insert(0, checked)
     return checked
 
@@ -57,7 +57,7 @@ def kit_for(env_id: str) -> EnvKit:
     for kit in [*_registered, *_user_kits(), *built_in()]:
         try:
             handles = kit.handles(env_id)
-        except Exception as exc:  # a user's kit can fail in any way: say which, in one line
+        except (Exception, SystemExit) as exc:  # a user's kit can fail in any way: say which
             raise PrimerError(
                 f"the env kit {kit.name!r}: handles({env_id!r}) failed ({type(exc).__name__}: {exc})"
             ) from None
@@ -95,27 +95,52 @@ def _user_kits() -> list[EnvKit]:
             module, _, attr = spec.partition(":")
             try:
                 obj = getattr(importlib.import_module(module), attr or "KIT")
-            except Exception as exc:  # a user's module can fail to import in any way
+            except (Exception, SystemExit) as exc:  # a user's module can fail to import in any way
                 raise PrimerError(
                     f"{ENV_VAR}: cannot load the env kit {spec!r} ({type(exc).__name__}: {exc})"
                 ) from None
-            found.append(_checked(obj, f"{ENV_VAR} {spec!r}"))
+            found.append(Guarded(_checked(obj, f"{ENV_VAR} {spec!r}")))
         for ep in entry_points(group=ENTRY_POINT_GROUP):
             try:
                 obj = ep.load()
-            except Exception as exc:  # a third-party package can fail to import in any way
+            except (Exception, SystemExit) as exc:  # a third-party package can fail in any way
                 raise PrimerError(
                     f"the env kit entry point {ep.name!r} ({ep.value}) fails to load: {exc}"
                 ) from None
-            found.append(_checked(obj, f"entry point {ep.name!r}"))
+            found.append(Guarded(_checked(obj, f"entry point {ep.name!r}")))
         _loaded = found
     return _loaded
+
+
+class Guarded:
+    """A user's kit whose every method failing (in any way: a bug, `sys.exit`) is a one-line
+    `PrimerError` naming the kit and the method, not a traceback from deep in Primer."""
+
+    def __init__(self, kit: EnvKit) -> None:
+        self._kit = kit
+
+    def __getattr__(self, attr: str) -> Any:
+        value = getattr(self._kit, attr)
+        if not callable(value) or attr.startswith("_"):
+            return value
+        name = getattr(self._kit, "name", "?")
+
+        def guarded(*args: Any, **kwargs: Any) -> Any:
+            try:
+                return value(*args, **kwargs)
+            except PrimerError:
+                raise
+            except (Exception, SystemExit) as exc:
+                why = f"{type(exc).__name__}: {str(exc)[:200]}"
+                raise PrimerError(f"the env kit {str(name)[:40]!r}: {attr}() failed ({why})") from None
+
+        return guarded
 
 
 def _checked(obj: Any, where: str) -> EnvKit:
     try:
         kit = obj() if isinstance(obj, type) else obj
-    except Exception as exc:  # a user's kit class can fail to construct in any way
+    except (Exception, SystemExit) as exc:  # a user's kit class can fail in any way
         raise PrimerError(f"{where}: {obj!r} fails to construct ({type(exc).__name__}: {exc})") from None
     missing = [a for a in _REQUIRED if not hasattr(kit, a)]
     if missing:

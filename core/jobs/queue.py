@@ -186,6 +186,14 @@ def cancel_job(ws: Workspace, job_id: int, launcher: Launcher | None = None) -> 
         raise PrimerError(f"job {job_id} is already {job.state}")
     if job.state == "queued":
         update_job(ws, job_id, state="cancelled", finished_at=time.time())
+    elif not launcher.alive(ws, job):  # its process is gone (kill -9, a reboot): nothing to stop
+        reconcile(ws, launcher)
+        job = get_job(ws, job_id)
+        if job.state == "failed":
+            raise PrimerError(
+                f"job {job_id} had already stopped: its process ({job.pid}) is gone, so it is now marked"
+                f" failed; `primer job resume {job_id}` continues from its last checkpoint"
+            )
     else:
         launcher.cancel(ws, job)  # the runner checkpoints, then marks itself cancelled
     return get_job(ws, job_id)

@@ -117,7 +117,8 @@ def test_settings_given_on_the_command_line_override_the_studys_own() -> None:
         ("land_steps", "FIELD one of"),
         ("seed=3", "FIELD one of"),  # the seed has its own option
         ("land_steps=1.5", "whole number"),
-        ("land_rounds=0", "1 or more"),
+        ("land_rounds=0", "from 1 to 1,000"),
+        ("land_steps=1000000000000", "week of PPO"),
         ("enough=1.5", r"in \[0, 1\]"),
         ("mistake=nan", r"in \[0, 1\]"),
     ]:

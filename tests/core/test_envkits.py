@@ -142,6 +142,33 @@ def test_kits_that_fail_in_any_way_are_refused_in_one_line(
             kit_for("CartPole-v1")
 
 
+def test_a_kit_method_that_fails_or_exits_is_one_line_naming_it(
+    fresh_registry: None, monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    """A user's kit whose success() has a bug, and one that calls sys.exit at import: a
+    PrimerError each, never a traceback nor another exit code."""
+
+    class Claims(BoxKit):
+        name = "claims"
+
+        def success(self, env: Any, obs: Any, reward: float, terminated: bool, info: dict[str, Any]) -> bool:
+            return bool(info["succ"])
+
+    envkits.register_kit(Claims())
+    kit = kit_for("MountainCar-v0")
+    with pytest.raises(
+        PrimerError, match=re.escape("the env kit 'claims': success() failed (KeyError: 'succ')")
+    ):
+        kit.success(None, None, 0.0, True, {})
+    assert kit.name == "claims" and kit.success_name == "goal"
+    (tmp_path / "exiting_kit.py").write_text("import sys\nsys.exit(5)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr(reg, "_loaded", None)
+    monkeypatch.setenv(reg.ENV_VAR, "exiting_kit")
+    with pytest.raises(PrimerError, match=re.escape("SystemExit: 5")):
+        kit_for("CartPole-v1")
+
+
 def test_an_entry_point_kit(fresh_registry: None, monkeypatch: pytest.MonkeyPatch) -> None:
     class EP:
         name, value = "mybox", "somewhere:BoxKit"

@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 from core.envs import make_env
+from core.errors import PrimerError
 from core.jobs.record import get_job
 from core.seeds import DATA
 from core.workspace import DB_NAME, Workspace
@@ -723,8 +724,10 @@ def test_a_job_of_another_workspace_with_the_same_id_is_never_signalled(tmp_path
         launcher = ProcessLauncher()
         job_a, job_b = (get_job(ws, 1) for ws in (a, b))
         assert launcher.alive(a, job_a) and not launcher.alive(b, job_b)
-        cancel_job(b, 1, launcher)
-        assert [j.id for j in reconcile(b, launcher)] == [1]  # B's job is the one that is gone
+        assert reconcile(a, launcher) == []  # A's job lives on
+        with pytest.raises(PrimerError, match="had already stopped"):
+            cancel_job(b, 1, launcher)  # B's job is the one whose process is gone
+        assert get_job(b, 1).state == "failed"
         assert proc.poll() is None and get_job(a, 1).state == "running"
     finally:
         proc.kill()
@@ -1017,6 +1020,8 @@ def test_damaged_discriminator_files(trained: Workspace, ws_path: Path, run_cli:
         ({"support": {**good["support"], "hi": [float("nan")] * len(good["support"]["hi"])}}, "finite"),
         ({"support_decay": -1}, "'support_decay' must be a number"),
         ({"spec": {**good["spec"], "dropout": 5.0}}, "implausible network shape"),
+        # Plausible on its face, but a network of gigabytes: refused before it is built.
+        ({"spec": {"dim": 65536, "hidden": [4096] * 8, "members": 64}}, "bytes of weights"),
         ({"spec": {**good["spec"], "hidden": "64"}}, "'hidden' is not a list"),
         ({"spec": {**good["spec"], "dim": 1e400}}, "cannot read"),
     ]
@@ -1072,3 +1077,110 @@ def test_messages_name_what_the_user_typed(run_cli: Run, tmp_path: Path) -> None
     ):
         code, _, err = run_cli(*args)
         assert code == 2 and words in err and "Traceback" not in err, (args, err)
+
+
+# -- the second pass: what opening and repairing a workspace may touch ----------------------
+
+OLD = time.time() - 3600
+
+
+def test_opening_a_workspace_touches_no_file_that_is_not_primers(tmp_path: Path) -> None:
+    """A workspace may sit in a home folder: another program's hidden `.tmp` files, and names
+    like Primer's own outside its folders, are left alone (and never searched for at depth)."""
+    home = tmp_path / "home"
+    foreign = [home / "otherapp" / ".settings.tmp", home / "otherapp" / ".x.npz.999999999.abc.tmp"]
+    for path in foreign:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text("theirs")
+        os.utime(path, (OLD, OLD))
+    Workspace.create(home, "CartPole-v1").close()
+    mine = home / "episodes" / ".e.npz.999999999.abc.tmp"
+    mine.write_bytes(b"half")
+    os.utime(mine, (OLD, OLD))
+    with Workspace.open(home) as ws:
+        assert ws.swept == [mine]
+    assert all(p.read_text() == "theirs" for p in foreign)
+
+
+def test_repair_removes_no_file_while_a_stored_path_leads_outside(run_cli: Run, ws_path: Path) -> None:
+    with Workspace.open(ws_path) as ws:
+        own = ws.path(ws.query("SELECT path FROM episodes WHERE id = 1")[0]["path"])
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    with conn:
+        conn.execute("UPDATE episodes SET path = '../../outside/victim.npz' WHERE id = 1")
+    conn.close()
+    os.utime(own, (OLD, OLD))
+    code, out, err = run_cli("doctor", "--repair")
+    assert code == 1 and "Traceback" not in err and own.exists(), out
+    assert "not removed" in out and "outside" in out
+
+
+def test_links_among_the_episodes_are_reported_never_followed_nor_removed(
+    run_cli: Run, ws_path: Path
+) -> None:
+    zero, dangling = ws_path / "episodes" / "zero.npz", ws_path / "episodes" / "gone.npz"
+    zero.symlink_to("/dev/zero")
+    dangling.symlink_to(ws_path / "no-such-file.npz")
+    for args in (("doctor",), ("doctor", "--repair")):
+        code, out, err = run_cli(*args)
+        assert code == 1 and "Traceback" not in err and err == "", err
+        assert out.count("a symbolic link; left alone") == 2, out
+        assert zero.is_symlink() and dangling.is_symlink()
+
+
+def test_the_second_pass_messages(run_cli: Run, ws_path: Path, tmp_path: Path) -> None:
+    for args, words in (
+        (
+            ("label-auto", "stable", "--preset", "lunarlander:stable", "--count", "5", "--episodes", "5:1"),
+            "bad episode range",
+        ),
+        (
+            ("label-auto", "stable", "--preset", "lunarlander:stable", "--count", "5", "--episodes", "a:b"),
+            "episodes must be",
+        ),
+        (
+            ("train-primitive", "x", "--goal", "stable", "--steps", "2048", "--enough", "nan"),
+            "--enough apply only with --reward",
+        ),
+        (
+            ("train-primitive", "x", "--goal", "stable", "--steps", "2048", "--rounds", "3"),
+            "--rounds apply only",
+        ),
+    ):
+        refused_unchanged(run_cli, ws_path, args, words)
+    from core.cli import main
+
+    assert main(["episodes", "-w", " "]) == 2
+    out = tmp_path / "cmp"
+    assert main(["compare", "lunarlander", "-w", str(out), "--seeds", str(2**32)]) == 2
+    assert not out.exists()  # refused before anything was written
+
+
+def test_cancelling_a_job_whose_process_is_gone_says_so(run_cli: Run, ws_path: Path) -> None:
+    other = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        conn = sqlite3.connect(ws_path / DB_NAME)
+        with conn:
+            conn.execute(
+                "INSERT INTO jobs (kind, name, state, config, pid, created_at)"
+                " VALUES ('ppo', 'j', 'running', '{}', ?, 0)",
+                (other.pid,),
+            )
+        conn.close()
+        refused = run_cli("job", "cancel", "1")
+        assert refused[0] == 2 and "had already stopped" in refused[2] and "marked failed" in refused[2]
+        assert other.poll() is None  # not the job's process: never signalled
+        with Workspace.open(ws_path) as ws:
+            assert get_job(ws, 1).state == "failed"
+    finally:
+        other.kill()
+        other.wait()
+
+
+def test_a_deeply_nested_stored_list_of_ignored_components(run_cli: Run, ws_path: Path) -> None:
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    with conn:
+        conn.execute("UPDATE goals SET ignored = ?", ("[" * 50_000 + "]" * 50_000,))
+    conn.close()
+    for args in (("goals",), ("goals", "--json")):
+        refused_unchanged(run_cli, ws_path, args, "damaged list of ignored components")

@@ -1,18 +1,27 @@
 """The app on a bare pseudo-terminal, whose window size is 0x0 until someone sets it (a serial
 console, some SSH clients before their first resize)."""
 
+import fcntl
 import os
 import select
 import signal
+import struct
 import subprocess
 import sys
+import termios
 import time
 from pathlib import Path
 
+import pytest
 
-def test_a_terminal_of_size_0x0_draws_and_ends_cleanly(ws_path: Path) -> None:
+
+@pytest.mark.parametrize("rows_cols", [(0, 0), (24, 80)])
+def test_a_bare_terminal_draws_and_ends_cleanly(ws_path: Path, rows_cols: tuple[int, int]) -> None:
+    """0x0, and 24x80 with no pixel size (the app then asks the terminal, which never answers)."""
     master, slave = os.openpty()
-    assert os.get_terminal_size(slave) == os.terminal_size((0, 0))
+    rows, cols = rows_cols
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", rows, cols, 0, 0))
+    assert os.get_terminal_size(slave) == os.terminal_size((cols, rows))
     env = {k: v for k, v in os.environ.items() if k not in ("COLUMNS", "LINES")} | {"TERM": "xterm-256color"}
     proc = subprocess.Popen(
         [sys.executable, "-m", "core", "tui", "-w", str(ws_path)],

@@ -36,7 +36,7 @@ def load_results(folder: Path) -> tuple[list[Row], dict[str, Any]] | str:
     try:
         raw = json.loads(path.read_text(encoding="utf-8"))
         return [Row.from_json(r) for r in raw["rows"]], dict(raw["summary"])
-    except (ValueError, KeyError, TypeError) as exc:
+    except (ValueError, KeyError, TypeError, RecursionError) as exc:
         return f"{path} is not a comparison's results ({exc})"
 
 
