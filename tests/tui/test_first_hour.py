@@ -71,11 +71,12 @@ async def test_training_dialog_keeps_what_was_typed_on_an_error(
 
 
 def hold_the_job_slot(ws: Workspace, name: str = "busy") -> tuple[int, subprocess.Popen[bytes]]:
-    """A job `running` in a process that looks like a job runner (and sleeps): reconcile keeps
-    it, and no queued job starts beside it."""
+    """A job `running` in a process that looks like this workspace's runner of it (and sleeps):
+    reconcile keeps it, and no queued job starts beside it."""
     job = create_job(ws, "ppo", name, {}, total=100)
     code = "import time; time.sleep(120)"
-    proc = subprocess.Popen([sys.executable, "-c", code, "core.jobs.runner", str(job.id)])
+    root = str(ws.root.resolve())
+    proc = subprocess.Popen([sys.executable, "-c", code, "-m", "core.jobs.runner", root, str(job.id)])
     cmdline = Path(f"/proc/{proc.pid}/cmdline")
     deadline = time.monotonic() + 10
     while b"core.jobs.runner" not in cmdline.read_bytes() and time.monotonic() < deadline:
