@@ -1,8 +1,8 @@
 """The tiny LunarLander case study the core tests share: its settings, a fingerprint of
 everything a run makes, and one uninterrupted run per test session."""
 
+import json
 import os
-import pickle
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
@@ -64,7 +64,7 @@ def fingerprint(ws: Workspace, report: dict) -> dict:
 
     out: dict = {"figures": no_seconds(report)}
     for goal in ("stable", "left", "right", "off"):
-        out[f"labels {goal}"] = [(x.episode, x.step, x.positive) for x in list_labels(ws, goal)]
+        out[f"labels {goal}"] = [[x.episode, x.step, x.positive] for x in list_labels(ws, goal)]
     for p in list_primitives(ws):
         weights = load_policy(ws, p.name).model.policy.state_dict()
         out[f"primitive {p.name}"] = digest([t.numpy() for t in weights.values()])
@@ -76,7 +76,7 @@ def fingerprint(ws: Workspace, report: dict) -> dict:
         out[f"reward {m.name} v{m.version}"] = digest(
             [t.numpy() for n in model.members for t in n.state_dict().values()]
         )
-    return out
+    return json.loads(json.dumps(out))  # as JSON has it (lists, not tuples): workers share it so
 
 
 @dataclass(frozen=True)
@@ -110,10 +110,12 @@ def finished_casestudy(tmp_path_factory: pytest.TempPathFactory) -> FinishedStud
 
     shared = tmp_path_factory.getbasetemp().parent / "finished-casestudy"  # this run's, all workers'
     shared.mkdir(exist_ok=True)
-    done = shared / "study.pickle"
+    done = shared / "study.json"
     with FileLock(str(shared / "lock")):
         if done.is_file():
-            return pickle.loads(done.read_bytes())
+            saved = json.loads(done.read_text())
+            return FinishedStudy(Path(saved["root"]), saved["report"], saved["fingerprint"])
         study = _finish(shared / "cs")
-        done.write_bytes(pickle.dumps(study))
-        return study
+        saved = {"root": str(study.root), "report": study.report, "fingerprint": study.fingerprint}
+        done.write_text(json.dumps(saved))
+        return FinishedStudy(study.root, json.loads(json.dumps(study.report)), study.fingerprint)
