@@ -30,6 +30,7 @@ from core.goals import check_text
 from core.jsonl import read_jsonl
 from core.previews import Segment
 from core.replay import env_action
+from core.text import shown
 from core.workspace import Workspace, read_npz, write_npz_atomic
 
 SOURCES = ("demo", "judge", "rule")
@@ -147,13 +148,21 @@ def load_segment(ws: Workspace, segment_id: int) -> Segment:
             _FILES.clear()
         _FILES[path] = arrays
     k = r["key"]
+    names = [f"{k}{part}" for part in ("prefix", "actions", "observations", "rewards")]
+    missing = [n for n in names if n not in arrays]
+    if missing:  # a row changed outside Primer, or the wrong file
+        raise PrimerError(
+            f"segment {segment_id}: {shown(r['path'], 80)} lacks {shown(missing[0], 80)!r};"
+            " run `primer doctor`"
+        )
+    prefix, actions, observations, rewards = (arrays[n] for n in names)
     return Segment(
         env_id=r["env_id"],
         seed=int(r["seed"]),
-        prefix=arrays[f"{k}prefix"],
-        actions=arrays[f"{k}actions"],
-        observations=arrays[f"{k}observations"],
-        rewards=arrays[f"{k}rewards"],
+        prefix=prefix,
+        actions=actions,
+        observations=observations,
+        rewards=rewards,
         terminated=bool(r["terminated"]),
         truncated=bool(r["truncated"]),
         label=r["label"],

@@ -45,6 +45,11 @@ class Finding:
     problem: str
     repaired: bool = False
 
+    def __post_init__(self) -> None:
+        # Readers' messages send the person here; here that advice is already taken.
+        for advice in ("; run `primer doctor`", "; `primer doctor` checks a workspace"):
+            self.problem = self.problem.replace(advice, "")
+
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
 

@@ -27,7 +27,10 @@ TMP_SUFFIX = ".tmp"
 # mkstemp makes owner-only files; a finished file gets the mode `open` would have given it.
 _UMASK = os.umask(0)
 os.umask(_UMASK)
-_TMP_NAME = re.compile(r"^\..+\.(\d+)\.[A-Za-z0-9_]+\.tmp$")
+TMP_MARK = "primer-"
+_TMP_NAME = re.compile(r"^\..+\.primer-(\d+)\.[A-Za-z0-9_]{8}\.tmp$")
+"""`.NAME.primer-PID.RANDOM.tmp`, the only names a sweep removes: the mark keeps another
+program's hidden `.tmp` files (a workspace may be a home folder) out of it."""
 
 
 def sha256_bytes(data: bytes) -> str:
@@ -47,7 +50,8 @@ def atomic_writer(path: Path) -> Iterator[IO[bytes]]:
     """A binary file that becomes `path` when the block ends without an error (and is
     removed otherwise)."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=TMP_SUFFIX, dir=path.parent)
+    prefix = f".{path.name}.{TMP_MARK}{os.getpid()}."
+    fd, tmp = tempfile.mkstemp(prefix=prefix, suffix=TMP_SUFFIX, dir=path.parent)
     try:
         os.fchmod(fd, 0o666 & ~_UMASK)
         with os.fdopen(fd, "wb") as fh:
@@ -135,7 +139,7 @@ def stale_temporaries(root: Path, min_age: float = 60.0) -> list[Path]:
     dead, or the file is a day old (a pid can be reused). Files younger than `min_age` seconds
     are left alone, and so is everything else: only Primer's own folders are searched (a
     workspace may sit in a home folder), never through a symbolic link, and only names its
-    writers give (`.NAME.PID.RANDOM.tmp`), so another program's files are never touched."""
+    writers give (`_TMP_NAME`), so another program's files are never touched."""
     now = time.time()
     found = []
     for folder in (Path(root), *(Path(root) / f for f in WORKSPACE_FOLDERS)):

@@ -10,6 +10,7 @@ complete policy, old or new. SB3 zips are written only for export; a zip is read
 only by `read_sb3_zip`, which never deserializes an entry (see there).
 """
 
+import itertools
 import json
 import re
 from pathlib import Path
@@ -131,6 +132,21 @@ def _hyper_of(model: PPO) -> dict[str, Any]:
     return out
 
 
+def _check_size(kwargs: dict[str, Any], policy: dict[str, torch.Tensor], where: str) -> None:
+    """Refuse, before anything is built, a stored network that needs more numbers than the
+    weights file holds: policy.json is not covered by the weights' checksum, and a crafted
+    `net_arch` of 40 layers of 4096 would take gigabytes to build. Only the hidden layers are
+    counted (the input and output ones depend on the spaces), so a true network always fits."""
+    arch = kwargs.get("net_arch", [64, 64])
+    nets = list(arch.values()) if isinstance(arch, dict) else [arch, arch]  # the actor's and the critic's
+    need = sum((a + 1) * b for layers in nets for a, b in itertools.pairwise(layers))
+    stored = sum(t.numel() for t in policy.values())
+    if need > stored:
+        raise PrimerError(
+            f"{where}: its net_arch needs at least {need:,} weights and the weights file holds {stored:,}"
+        )
+
+
 def _policy_kwargs(kwargs: dict[str, Any] | None) -> dict[str, Any]:
     kwargs = dict(kwargs or {})
     kwargs.pop("device", None)
@@ -190,6 +206,7 @@ def load_ppo(
     if config.get("optimizer") is not None:
         opt = {"param_groups": config["optimizer"], "state": _optimizer_state(tensors, str(directory))}
     where = str(directory / CONFIG)
+    _check_size(_policy_kwargs(config["policy_kwargs"]), policy, where)
     model = build_ppo(
         (obs_space, act_space), config["ppo"], config["policy_kwargs"], env, device, tensorboard_log
     )
@@ -245,8 +262,8 @@ def restore(
 def _read_config(path: Path) -> dict[str, Any]:
     try:
         config = json.loads(read_bounded(path, MAX_JSON_FILE).decode("utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-        raise PrimerError(f"cannot read {path}: {exc}") from None
+    except (OSError, ValueError, RecursionError) as exc:  # a 5,000-digit number is a ValueError too
+        raise PrimerError(f"cannot read {path}: {str(exc)[:200]}") from None
     if not isinstance(config, dict) or config.get("format") != FORMAT:
         raise PrimerError(f"{path} is not a Primer policy ({FORMAT})")
     weights = config.get("weights")

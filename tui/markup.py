@@ -6,10 +6,10 @@ act on (an unmatched closing tag raises, and the app ends). `lit` is how such te
 enters a markup string: brackets escaped, control characters written out, cut short.
 """
 
-from rich.markup import escape
-
 from core.text import shown
 
 
 def lit(value: object, limit: int = 200) -> str:
-    return escape(shown(str(value), limit))
+    # Every bracket escaped, not only those that look like tags (Rich's `escape`): Textual's
+    # parser reads an unclosed `[/` as a closing tag and raises.
+    return shown(str(value), limit).replace("[", "\\[")

@@ -6,6 +6,7 @@ and exits 2, so users never see a traceback for a mistake of theirs.
 
 import argparse
 import errno
+import os
 import re
 import sqlite3
 import sys
@@ -26,7 +27,7 @@ from core.cli import (
     train_cmds,
     tui_cmd,
 )
-from core.cli.output import TerminalSafe
+from core.cli.output import OutputError, TerminalSafe
 from core.errors import Bound, PrimerError
 from core.paths import resolve_workspace
 from core.ppo import CANDIDATES, PPO_STEPS
@@ -171,6 +172,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version, or a usage error already printed
         return exc.code if isinstance(exc.code, int) else 2
+    if sys.stdout is None:  # started with stdout closed (`>&-`): the output goes nowhere
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115  # for the whole process
     out = sys.stdout
     if args.command != "tui":  # the app draws with escapes of its own
         sys.stdout = TerminalSafe(out)
@@ -179,7 +182,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         check_text(args)
         config_cmd.apply_job_options(args)
         code: int = args.func(args)
+        sys.stdout.flush()  # here, so a failing write is told as one (not at exit)
         return code
+    except OutputError as exc:
+        return _fail(f"cannot write the output ({exc}); what the command did is kept")
     except PrimerError as exc:
         return _fail(str(exc))
     except BrokenPipeError:

@@ -18,6 +18,7 @@ from core.episodes import (
 from core.frames import write_frame_png
 from core.paths import resolve_workspace
 from core.progress import Progress
+from core.text import shown
 from core.workspace import Workspace
 
 
@@ -55,6 +56,17 @@ def record_with_progress(
         )
 
 
+def _spans(numbers: list[int]) -> str:
+    """`8..12, 15, 17..18`: runs of consecutive numbers."""
+    runs: list[list[int]] = []
+    for n in sorted(numbers):
+        if runs and n == runs[-1][1] + 1:
+            runs[-1][1] = n
+        else:
+            runs.append([n, n])
+    return ", ".join(f"{a}" if a == b else f"{a}..{b}" for a, b in runs)
+
+
 def cmd_record(args: argparse.Namespace) -> int:
     with open_ws(args) as ws:
         t0 = time.monotonic()
@@ -64,7 +76,8 @@ def cmd_record(args: argparse.Namespace) -> int:
         emit_json([e.to_json() for e in infos])
     else:
         steps = sum(e.length for e in infos)
-        ids = f"id {infos[0].id}" if len(infos) == 1 else f"ids {infos[0].id}..{infos[-1].id}"
+        numbers = [e.id for e in infos]  # another command recording at once may have taken some between
+        ids = f"id {numbers[0]}" if len(numbers) == 1 else f"ids {_spans(numbers)}"
         print(f"recorded {plural(len(infos), 'episode')} ({plural(steps, 'step')}) in {dt:.1f}s: {ids}")
     return 0
 
@@ -131,9 +144,9 @@ def cmd_show_episode(args: argparse.Namespace) -> int:
     if args.json:
         emit_json(info.to_json())
     else:
-        shown = info.to_json() | {"return": round(info.ret, 2), "created_at": when(info.created_at)}
-        for k, v in shown.items():
-            print(f"{k:>11}: {v}")
+        fields = info.to_json() | {"return": round(info.ret, 2), "created_at": when(info.created_at)}
+        for k, v in fields.items():
+            print(f"{k:>11}: {shown(str(v))}")  # one line each, whatever a row holds
     return 0
 
 

@@ -5,11 +5,11 @@ from pathlib import Path
 
 from core.autolabel import label_auto, label_suggested
 from core.cli.episodes_cmds import open_ws
-from core.cli.output import emit_json, table
+from core.cli.output import bounded, emit_json, table
 from core.cli.train_cmds import parse_ignore
 from core.effort import effort_summary
 from core.episodes import get_episode
-from core.errors import PrimerError
+from core.errors import Bound, PrimerError
 from core.goals import (
     FEATURES,
     Goal,
@@ -27,6 +27,7 @@ from core.labels import (
     parse_steps,
     set_labels,
 )
+from core.text import shown
 
 
 def cmd_goal_add(args: argparse.Namespace) -> int:
@@ -222,6 +223,11 @@ def cmd_label_auto(args: argparse.Namespace) -> int:
     return 0
 
 
+LABEL_COUNT = Bound(
+    1, 100_000, "each is a stored label, and every frame of a workspace is rendered to pick them"
+)
+
+
 def cmd_effort(args: argparse.Namespace) -> int:
     with open_ws(args) as ws:
         summary = effort_summary(ws)
@@ -229,11 +235,11 @@ def cmd_effort(args: argparse.Namespace) -> int:
         emit_json(summary)
         return 0
     print(f"labels by a person: {summary['human_labels']}")
-    for goal, by in summary["labels"].items():
-        print(f"  {goal}: " + ", ".join(f"{src} {n}" for src, n in by.items()))
+    for goal, by in summary["labels"].items():  # names and sources as stored: one line each
+        print(f"  {shown(goal)}: " + ", ".join(f"{shown(src)} {n}" for src, n in by.items()))
     for kind in ("seconds", "keystrokes", "choices"):
         for ctx, total in summary[kind].items():
-            print(f"{kind} ({ctx}): {total:.0f}")
+            print(f"{kind} ({shown(ctx)}): {total:.0f}")
     comps = summary["comparisons"]
     if len(comps) > 1:
         by = ", ".join(f"{s} {n}" for s, n in comps.items() if s != "human")
@@ -318,7 +324,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p = sub.add_parser("label-auto", parents=[common], help="label frames with a scripted labeller")
     p.add_argument("goal", metavar="GOAL")
     p.add_argument("--preset", metavar="FILE:GOAL", help="e.g. cartpole:upright (default: the goal's preset)")
-    p.add_argument("--count", type=int, required=True, metavar="N")
+    bounded(p.add_argument("--count", type=int, required=True, metavar="N"), LABEL_COUNT)
     p.add_argument("--seed", type=int, default=0, help="which frames are picked (default 0)")
     p.add_argument("--episodes", metavar="FIRST:LAST", help="label only frames of these episode ids")
     p.add_argument(

@@ -65,6 +65,14 @@ CELL_CHARS = 80
 _CONTROLS = {c: f"\\x{c:02x}" for c in [*range(0, 32), *range(127, 160)] if chr(c) not in "\n\t"}
 
 
+class OutputError(Exception):
+    """Writing a command's output failed (stdout is a full device, a closed file): not the
+    workspace's disk, which is what an OSError elsewhere would mean."""
+
+    def __init__(self, cause: OSError) -> None:
+        super().__init__(cause.strerror or str(cause))
+
+
 class TerminalSafe:
     """A text stream that writes every control character but newline and tab as its escape, so
     nothing a workspace stores (a name, a policy, a source) can move the cursor, retitle the
@@ -75,7 +83,20 @@ class TerminalSafe:
         self._stream = stream
 
     def write(self, text: str) -> int:
-        return self._stream.write(text.translate(_CONTROLS))
+        try:
+            return self._stream.write(text.translate(_CONTROLS))
+        except BrokenPipeError:
+            raise
+        except OSError as exc:
+            raise OutputError(exc) from None
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            raise
+        except OSError as exc:
+            raise OutputError(exc) from None
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._stream, name)

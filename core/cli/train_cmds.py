@@ -17,6 +17,7 @@ from core.ppo import DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig
 from core.progress import Progress
 from core.seeds import EVAL_EPISODES
 from core.stats import success_title
+from core.text import shown
 from core.workspace import Workspace
 
 if TYPE_CHECKING:
@@ -164,7 +165,8 @@ def cmd_train_primitive(args: argparse.Namespace) -> int:
         )
     given = [f"--{k.replace('_', '-')}" for k in REWARD_ONLY if getattr(args, k) is not None]
     if args.goal is not None and given:
-        raise PrimerError(f"{', '.join(given)} apply only with --reward, not with --goal")
+        verb = "applies" if len(given) == 1 else "apply"
+        raise PrimerError(f"{', '.join(given)} {verb} only with --reward, not with --goal")
     from core.primitives import check_free_name
 
     with open_ws(args) as ws:
@@ -310,8 +312,13 @@ def cmd_job(args: argparse.Namespace) -> int:
         emit_json(job.to_json())
     else:
         for k, v in job.to_json().items():
-            if k != "error" or v:
-                print(f"{k:>11}: {v}")
+            if k == "error" and v:  # a traceback's lines, each indented: no row can forge a field
+                lines = str(v).splitlines()
+                print(f"{k:>11}: {shown(lines[0])}")
+                for line in lines[1:]:
+                    print(f"{'':>11}  {shown(line)}")
+            elif k != "error":
+                print(f"{k:>11}: {shown(str(v))}")
     return 0
 
 

@@ -191,8 +191,9 @@ def cancel_job(ws: Workspace, job_id: int, launcher: Launcher | None = None) -> 
         job = get_job(ws, job_id)
         if job.state == "failed":
             raise PrimerError(
-                f"job {job_id} had already stopped: its process ({job.pid}) is gone, so it is now marked"
-                f" failed; `primer job resume {job_id}` continues from its last checkpoint"
+                f"job {job_id} had already stopped: no process of it is alive (pid {job.pid} has ended or"
+                f" is another program's), so it is now marked failed; `primer job resume {job_id}`"
+                " continues from its last checkpoint"
             )
     else:
         launcher.cancel(ws, job)  # the runner checkpoints, then marks itself cancelled

@@ -28,7 +28,7 @@ def test_a_sound_workspace_passes(run_cli: Run) -> None:
 
 
 def test_leftovers_are_swept_and_orphans_repaired(run_cli: Run, ws_path: Path) -> None:
-    dead = ws_path / "episodes" / ".x.npz.999999999.abc.tmp"
+    dead = ws_path / "episodes" / ".x.npz.primer-999999999.abcdefgh.tmp"
     dead.write_bytes(b"half")
     os.utime(dead, (OLD, OLD))
     orphan = ws_path / "episodes" / "orphan.npz"

@@ -1088,13 +1088,18 @@ def test_opening_a_workspace_touches_no_file_that_is_not_primers(tmp_path: Path)
     """A workspace may sit in a home folder: another program's hidden `.tmp` files, and names
     like Primer's own outside its folders, are left alone (and never searched for at depth)."""
     home = tmp_path / "home"
-    foreign = [home / "otherapp" / ".settings.tmp", home / "otherapp" / ".x.npz.999999999.abc.tmp"]
+    foreign = [
+        home / "otherapp" / ".settings.tmp",
+        home / "otherapp" / ".x.npz.primer-999999999.abcdefgh.tmp",  # Primer's own shape, elsewhere
+        home / ".report.2024.final.tmp",  # a name of the shape Primer used to give
+        home / "models" / "mine" / ".backup.1999.old.tmp",
+    ]
     for path in foreign:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text("theirs")
         os.utime(path, (OLD, OLD))
     Workspace.create(home, "CartPole-v1").close()
-    mine = home / "episodes" / ".e.npz.999999999.abc.tmp"
+    mine = home / "episodes" / ".e.npz.primer-999999999.abcdefgh.tmp"
     mine.write_bytes(b"half")
     os.utime(mine, (OLD, OLD))
     with Workspace.open(home) as ws:
@@ -1140,11 +1145,11 @@ def test_the_second_pass_messages(run_cli: Run, ws_path: Path, tmp_path: Path) -
         ),
         (
             ("train-primitive", "x", "--goal", "stable", "--steps", "2048", "--enough", "nan"),
-            "--enough apply only with --reward",
+            "--enough applies only with --reward",
         ),
         (
             ("train-primitive", "x", "--goal", "stable", "--steps", "2048", "--rounds", "3"),
-            "--rounds apply only",
+            "--rounds applies only",
         ),
     ):
         refused_unchanged(run_cli, ws_path, args, words)
@@ -1184,3 +1189,64 @@ def test_a_deeply_nested_stored_list_of_ignored_components(run_cli: Run, ws_path
     conn.close()
     for args in (("goals",), ("goals", "--json")):
         refused_unchanged(run_cli, ws_path, args, "damaged list of ignored components")
+
+
+def test_output_that_cannot_be_written(ws_path: Path) -> None:
+    """stdout closed (`>&-`) or a full device: one line, and the workspace keeps what was done."""
+    base = [sys.executable, "-m", "core", "episodes", "-w", str(ws_path)]
+    closed = subprocess.run(
+        base,
+        stdout=None,
+        stderr=subprocess.PIPE,
+        text=True,
+        close_fds=True,
+        check=False,
+        preexec_fn=lambda: os.close(1),
+    )
+    assert closed.returncode == 0 and "Traceback" not in closed.stderr, closed.stderr
+    with open("/dev/full", "w") as full:
+        done = subprocess.run(base, stdout=full, stderr=subprocess.PIPE, text=True, check=False)
+    assert done.returncode == 2 and "cannot write the output" in done.stderr and "disk" not in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1, done.stderr
+
+
+def test_stored_text_prints_one_line_a_field(run_cli: Run, ws_path: Path) -> None:
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    with conn:
+        conn.execute(
+            "INSERT INTO jobs (kind, name, state, config, error, created_at)"
+            " VALUES ('ppo', 'a\nforged: yes', 'failed', '{}', 'first\nstate: done', 0)"
+        )
+        conn.execute("UPDATE labels SET source = 'auto\nlabels by a person: 999'")
+    conn.close()
+    code, out, _ = run_cli("job", "show", "1")
+    assert code == 0 and "\nforged" not in out and "\nstate: done" not in out, out
+    code, out, _ = run_cli("effort")
+    assert code == 0 and out.count("labels by a person") == 1, out
+
+
+def test_a_segment_row_naming_arrays_its_file_lacks(run_cli: Run, demo_ws_path: Path) -> None:
+    from core.cli import main
+
+    conn = sqlite3.connect(demo_ws_path / DB_NAME)
+    with conn:
+        conn.execute("UPDATE segments SET key = '../../x\x1b'")
+    conn.close()
+    demo = sqlite3.connect(demo_ws_path / DB_NAME).execute("SELECT MIN(id) FROM demonstrations").fetchone()[0]
+    assert main(["demos", "--verify", str(demo), "-w", str(demo_ws_path)]) == 2
+
+
+def test_doctor_does_not_send_the_person_to_doctor(run_cli: Run, trained: Workspace, ws_path: Path) -> None:
+    from core.discriminator import get_discriminator_info
+
+    spec = trained.path(get_discriminator_info(trained, "stable").path) / "spec.json"
+    good = json.loads(spec.read_text())
+    spec.write_text(json.dumps(good | {"spec": {"dim": 65536, "hidden": [4096] * 8, "members": 64}}))
+    code, out, _ = run_cli("doctor")
+    assert code == 1 and "bytes of weights" in out and "primer doctor`" not in out, out
+
+
+def test_record_names_the_ids_it_took() -> None:
+    from core.cli.episodes_cmds import _spans
+
+    assert _spans([8, 9, 10, 11, 14, 16, 17]) == "8..11, 14, 16..17"

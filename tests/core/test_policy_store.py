@@ -161,11 +161,19 @@ def test_crafted_policies_with_valid_checksums_are_refused(model: PPO, tmp_path:
         ({}, {"optimizer/0/evil": torch.zeros(1)}, "unexpected optimizer entry"),
         ({"optimizer": [1]}, {}, "do not fit"),
         ({"optimizer": [{"params": [10**6]}]}, {}, "do not fit"),
+        # 40 layers of 4096: gigabytes to build, refused before anything is.
+        ({"policy_kwargs": {"net_arch": [4096] * 40}}, {}, "needs at least"),
     ]
     for change, extra, words in cases:
         _recrafted(tmp_path / "p", config | change, tensors | extra)
         with pytest.raises(PrimerError, match=words):
             load_ppo(tmp_path / "p")
+    # A 100,000-digit number: json refuses it with a ValueError of its own.
+    (tmp_path / "p" / CONFIG).write_text(
+        json.dumps(config).replace('"num_timesteps": ', '"num_timesteps": ' + "9" * 100_000 + ', "x": ', 1)
+    )
+    with pytest.raises(PrimerError, match="cannot read"):
+        load_ppo(tmp_path / "p")
 
 
 def _ops(*parts: bytes | str) -> bytes:

@@ -18,7 +18,7 @@ from tui.screens.goals import GoalsScreen
 from tui.screens.jobs import JobsScreen
 from tui.screens.label import LabelScreen
 
-NASTY = "[/b][link=http://x]\x1b]0;owned\x07\x1b[2J[/i]"
+NASTY = "[/b][link=http://x]\x1b]0;owned\x07\x1b[2J[/i] x[/"  # an unclosed [/ too
 
 
 def _craft(ws_path: Path) -> None:
@@ -34,6 +34,12 @@ def _craft(ws_path: Path) -> None:
             "INSERT INTO jobs (kind, name, state, config, error, created_at)"
             " VALUES (?, ?, 'failed', '{}', ?, ?)",
             (NASTY, NASTY, f"ValueError: {NASTY}", time.time()),
+        )
+        # A discriminator whose metrics lack what the goals table shows: a toast, not the end.
+        conn.execute(
+            "INSERT INTO discriminators (goal_id, version, path, config, metrics, created_at)"
+            " SELECT id, 1, 'models/discriminators/stable/v1', '{}', '{\"accuracy\": 0.5}', 0"
+            " FROM goals WHERE name = 'stable'"
         )
     conn.close()
 

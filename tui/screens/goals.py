@@ -24,6 +24,7 @@ from core.labels import label_counts
 from core.ppo import PPOConfig
 from core.primitives import list_primitives
 from core.stats import success_title
+from core.text import shown
 from tui.markup import lit
 from tui.screens.base import PrimerScreen
 from tui.widgets.curve import Curve
@@ -113,6 +114,14 @@ class GoalsScreen(PrimerScreen[None]):
         return self._cursor_key("#prim-table")
 
     def refresh_tables(self) -> None:
+        """The tables again; a stored row that is damaged says so in a toast (the person can
+        still reach every other screen) instead of ending the app."""
+        try:
+            self._refresh_tables()
+        except PrimerError as exc:
+            self.notify(shown(str(exc), 400), severity="error", timeout=10, markup=False)
+
+    def _refresh_tables(self) -> None:
         latest = {d.goal: d for d in list_discriminators(self.ws)}
         jobs = {j.id: j for j in list_jobs(self.ws)}
         goals = self.query_one("#goal-table", DataTable)
