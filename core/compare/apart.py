@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from core.errors import PrimerError
+from core.fileio import MAX_JSON_FILE, read_bounded
 from core.jobs.settings import JobSettings
 
 from .methods import Progress
@@ -171,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
             _emit({"phase": phase, "done": done, "total": total})
 
     try:
-        cfg = CompareConfig.from_json(json.loads((args.root / "config.json").read_text("utf-8")))
+        cfg = CompareConfig.from_json(json.loads(read_bounded(args.root / "config.json", MAX_JSON_FILE)))
         if args.seed not in cfg.seeds:
             raise PrimerError(f"seed {args.seed} is not one of the comparison's seeds")
         with overridden(backend=args.backend, slots=args.slots):

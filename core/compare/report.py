@@ -7,6 +7,8 @@ from pathlib import Path
 from statistics import median
 from typing import Any
 
+from core.fileio import write_bytes_atomic
+
 from .spec import METHODS, SECONDS_EACH, CompareConfig, Row
 
 FEEDBACK_KINDS = (
@@ -130,8 +132,6 @@ def write(root: Path, cfg: CompareConfig, rows: list[Row]) -> dict[str, Any]:
 
     out = results(cfg, rows)
     for name, text in (("results.json", json.dumps(out, indent=2)), ("results.md", markdown(cfg, rows))):
-        tmp = root / f".{name}.tmp"
-        tmp.write_text(text, encoding="utf-8")
-        tmp.replace(root / name)
+        write_bytes_atomic(root / name, text.encode())  # never through a planted link
     plot_all(root, rows)
     return out

@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from core.errors import PrimerError
+from core.fileio import MAX_JSON_FILE, read_bounded, write_bytes_atomic
 from core.jobs.settings import command_settings, overridden
 
 from .apart import run_seeds_apart
@@ -28,16 +29,16 @@ def check_config(root: Path, cfg: CompareConfig) -> None:
     if path.exists():
         try:
             theirs = json.loads(
-                json.dumps(CompareConfig.from_json(json.loads(path.read_text("utf-8"))).to_json())
+                json.dumps(CompareConfig.from_json(json.loads(read_bounded(path, MAX_JSON_FILE))).to_json())
             )
-        except (ValueError, TypeError, KeyError, RecursionError) as exc:
+        except (OSError, ValueError, TypeError, KeyError, RecursionError) as exc:  # a FIFO, a folder
             raise PrimerError(f"{path} is not a comparison's settings ({exc})") from None
         if {k: v for k, v in theirs.items() if k not in ("seeds", "methods")} != {
             k: v for k, v in mine.items() if k not in ("seeds", "methods")
         }:
             raise PrimerError(f"{root} holds a comparison with other settings; use another folder")
     root.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(mine, indent=2), encoding="utf-8")
+    write_bytes_atomic(path, json.dumps(mine, indent=2).encode())  # replaces a planted link, not its target
 
 
 def run_seed(root: Path, cfg: CompareConfig, seed: int, progress: Progress) -> list[Row]:

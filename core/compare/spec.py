@@ -8,6 +8,7 @@ from typing import Any
 from core.casestudy import CaseStudyConfig
 from core.defaults import default_study
 from core.errors import PrimerError
+from core.fileio import MAX_JSON_FILE, read_bounded, write_bytes_atomic
 from core.seeds import check_data_seeds
 
 METHODS = (
@@ -175,8 +176,8 @@ def load_row(root: Path, method: str, seed: int) -> Row | None:
     if not path.exists():
         return None
     try:
-        return Row.from_json(json.loads(path.read_text(encoding="utf-8")))
-    except (ValueError, KeyError, TypeError, RecursionError) as exc:
+        return Row.from_json(json.loads(read_bounded(path, MAX_JSON_FILE)))
+    except (OSError, ValueError, KeyError, TypeError, RecursionError) as exc:
         raise PrimerError(
             f"{path} is not a comparison row ({exc}); remove it to run that method again"
         ) from None
@@ -185,6 +186,4 @@ def load_row(root: Path, method: str, seed: int) -> Row | None:
 def save_row(root: Path, row: Row) -> None:
     path = row_path(root, row.method, row.seed)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(row.to_json(), indent=2), encoding="utf-8")
-    tmp.replace(path)
+    write_bytes_atomic(path, json.dumps(row.to_json(), indent=2).encode())  # never through a link

@@ -1250,3 +1250,29 @@ def test_record_names_the_ids_it_took() -> None:
     from core.cli.episodes_cmds import _spans
 
     assert _spans([8, 9, 10, 11, 14, 16, 17]) == "8..11, 14, 16..17"
+
+
+def test_a_comparison_folder_with_planted_files(tmp_path: Path) -> None:
+    """A link at config.json is replaced, never written through; a FIFO there is refused."""
+    from core.compare.run import check_config
+    from core.compare.spec import CompareConfig
+    from core.errors import PrimerError
+
+    cfg = CompareConfig(seeds=(0,), methods=("ppo-true",))
+    victim = tmp_path / "victim.json"
+    victim.write_text("mine")
+    linked = tmp_path / "linked"
+    linked.mkdir()
+    (linked / "config.json").symlink_to(victim)
+    with pytest.raises(PrimerError, match="not a comparison's settings"):
+        check_config(linked, cfg)  # what the link leads to is read as settings: it is not
+    (linked / "config.json").unlink()
+    (linked / "config.json").symlink_to(tmp_path / "nowhere.json")
+    check_config(linked, cfg)
+    assert not (linked / "config.json").is_symlink() and not (tmp_path / "nowhere.json").exists()
+    assert victim.read_text() == "mine"
+    fifo = tmp_path / "fifo"
+    fifo.mkdir()
+    os.mkfifo(fifo / "config.json")
+    with pytest.raises(PrimerError, match="not a comparison's settings"):
+        check_config(fifo, cfg)

@@ -21,6 +21,8 @@ from core.compare.plots import COLOURS, count_text, curve_band, round_ticks
 from core.compare.report import feedback_items
 from core.compare.spec import METHODS, Row
 from core.defaults import default_study
+from core.fileio import MAX_JSON_FILE, read_bounded
+from tui.markup import lit
 from tui.screens.base import PrimerScreen
 
 PLOTS = ("success against PPO steps", "success against feedback")
@@ -34,10 +36,18 @@ def load_results(folder: Path) -> tuple[list[Row], dict[str, Any]] | str:
     if not path.exists():
         return f"no comparison in {folder} yet: run `primer compare {default_study()} -w {folder}`"
     try:
-        raw = json.loads(path.read_text(encoding="utf-8"))
-        return [Row.from_json(r) for r in raw["rows"]], dict(raw["summary"])
-    except (ValueError, KeyError, TypeError, RecursionError) as exc:
-        return f"{path} is not a comparison's results ({exc})"
+        raw = json.loads(read_bounded(path, MAX_JSON_FILE))  # not a FIFO, a folder, nor a giant
+        rows, summary = [Row.from_json(r) for r in raw["rows"]], dict(raw["summary"])
+        for s in summary.values():  # what the table reads of each method: numbers, or refused
+            for value in (
+                *(s["success"][k] for k in ("median", "min", "max")),
+                s["success_sampled"]["median"],
+            ):
+                float(value)
+            float(s["feedback_items"]["median"]), float(s["ppo_steps"]["median"]), list(s["seeds"])
+        return rows, summary
+    except (OSError, ValueError, KeyError, TypeError, RecursionError, OverflowError) as exc:
+        return f"{path} is not a comparison's results ({str(exc)[:200]})"
 
 
 def rgb(colour: str) -> tuple[int, int, int]:
@@ -147,7 +157,7 @@ class CompareScreen(PrimerScreen[None]):
         table.clear()
         note = self.query_one("#cmp-note", Static)
         if isinstance(loaded, str):
-            note.update(f" {loaded}")
+            note.update(f" {lit(loaded, 300)}")
             self.query_one(ComparePlot).show([], self.which)
             self.query_one("#cmp-legend", Static).update("")
             return
@@ -155,13 +165,13 @@ class CompareScreen(PrimerScreen[None]):
         for method, s in summary.items():
             land = s["success"]
             table.add_row(
-                method,
-                f"{100 * land['median']:.0f}%",
-                f"{100 * land['min']:.0f}-{100 * land['max']:.0f}%",
-                f"{100 * s['success_sampled']['median']:.0f}%",
-                f"{s['feedback_items']['median']:.0f}",
-                f"{s['ppo_steps']['median']:,.0f}",
-                ",".join(map(str, s["seeds"])),
+                lit(method, 40),
+                f"{100 * float(land['median']):.0f}%",
+                f"{100 * float(land['min']):.0f}-{100 * float(land['max']):.0f}%",
+                f"{100 * float(s['success_sampled']['median']):.0f}%",
+                f"{float(s['feedback_items']['median']):.0f}",
+                f"{float(s['ppo_steps']['median']):,.0f}",
+                lit(",".join(map(str, s["seeds"])), 60),
             )
         note.update(
             " success: median over seeds, unseen seeds, most likely actions · range: min-max · sampled:"
