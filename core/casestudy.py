@@ -26,7 +26,8 @@ from core.episodes import RECORD_EPISODES, list_episodes, record
 from core.errors import Bound, PrimerError
 from core.evaluate import EvalConfig, evaluate, evaluate_both
 from core.goals import add_goal_from_preset, get_goal, list_goals
-from core.jobs import Job, list_jobs, resume_job, wait_job
+from core.jobs import Job, list_jobs, wait_job
+from core.jobs.kinds import resume_checked
 from core.jobs.kinds.discriminator import submit_discriminator
 from core.jobs.kinds.goal_primitive import submit_goal_primitive
 from core.jobs.kinds.reward_primitive import PAIRS, ROUNDS
@@ -246,7 +247,7 @@ def ensure_job(ws: Workspace, name: str, kind: str, start: Callable[[], Job]) ->
     """The job that makes primitive `name`: the running one, a resumed failed one, or `start()`."""
     job = _job_for(ws, name)
     if job is not None and job.kind == kind and job.state != "done":
-        return resume_job(ws, job.id) if job.state in ("failed", "cancelled") else job
+        return resume_checked(ws, job.id) if job.state in ("failed", "cancelled") else job
     return start()
 
 

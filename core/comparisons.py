@@ -18,7 +18,7 @@ import time
 import uuid
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, TypeGuard
+from typing import Any
 
 import numpy as np
 from gymnasium import spaces
@@ -28,6 +28,7 @@ from core.errors import PrimerError
 from core.fileio import atomic_writer, check_output
 from core.goals import check_text
 from core.jsonl import read_jsonl
+from core.numbers import is_int
 from core.previews import Segment
 from core.replay import env_action
 from core.text import shown
@@ -327,9 +328,9 @@ def _parse_segment(ws: Workspace, raw: Any, where: str) -> Segment:
     if raw.get("env_id") != ws.env_id:
         raise PrimerError(f"{where}: env {raw.get('env_id')!r} is not this workspace's {ws.env_id!r}")
     seed, rng_seed = raw.get("seed"), raw.get("rng_seed")
-    if not _is_int(seed) or not 0 <= seed < 2**32:
+    if not is_int(seed) or not 0 <= seed < 2**32:
         raise PrimerError(f"{where}: 'seed' must be an integer from 0 to 2**32-1")
-    if rng_seed is not None and (not _is_int(rng_seed) or not 0 <= rng_seed < 2**63):
+    if rng_seed is not None and (not is_int(rng_seed) or not 0 <= rng_seed < 2**63):
         raise PrimerError(f"{where}: 'rng_seed' must be a non-negative integer or null")
     for key in ("terminated", "truncated"):
         if not isinstance(raw.get(key, False), bool):
@@ -368,10 +369,6 @@ def _parse_segment(ws: Workspace, raw: Any, where: str) -> Segment:
     )
 
 
-def _is_int(x: Any) -> TypeGuard[int]:
-    return isinstance(x, int) and not isinstance(x, bool)
-
-
 def _actions(raw: Any, key: str, space: Any) -> np.ndarray:
     """A JSON list of actions: integers for a discrete env, rows of finite numbers of the
     action space's shape for a continuous one (the values are checked on replay)."""
@@ -385,7 +382,7 @@ def _actions(raw: Any, key: str, space: Any) -> np.ndarray:
         if arr.shape[1:] != space.shape or (len(raw) == 0 and arr.ndim != 1) or not np.isfinite(arr).all():
             raise PrimerError(f"{key!r} must be a list of finite actions of shape {space.shape}")
         return as_actions(arr, space)
-    if not isinstance(raw, list) or not all(_is_int(a) and -(2**62) < a < 2**62 for a in raw):
+    if not isinstance(raw, list) or not all(is_int(a) and -(2**62) < a < 2**62 for a in raw):
         raise PrimerError(f"{key!r} must be a list of integer actions")
     return np.asarray(raw, dtype=np.int64).reshape(-1)
 

@@ -25,7 +25,7 @@ from core.goals import FEATURES, Goal, get_goal
 from core.labels import list_labels
 from core.nets import MLP, EnsembleSpec, build, load_ensemble, save_ensemble
 from core.support import Support
-from core.workspace import Workspace, stored_json, stored_metrics
+from core.workspace import Workspace, checked_rows, stored_json, stored_metrics
 
 
 @dataclass(frozen=True)
@@ -312,8 +312,10 @@ def _info(row: Any) -> DiscriminatorInfo:
 _SELECT = "SELECT d.*, g.name AS goal FROM discriminators d JOIN goals g ON g.id = d.goal_id"
 
 
-def list_discriminators(ws: Workspace) -> list[DiscriminatorInfo]:
-    return [_info(r) for r in ws.query(_SELECT + " ORDER BY g.id, d.version")]
+def list_discriminators(ws: Workspace, problems: list[str] | None = None) -> list[DiscriminatorInfo]:
+    """Every discriminator, oldest first. A damaged row is an error, or with `problems` it is
+    left out and what is wrong with it appended there (one bad row hides no other)."""
+    return checked_rows(ws.query(_SELECT + " ORDER BY g.id, d.version"), _info, problems)
 
 
 def get_discriminator_info(ws: Workspace, goal_name: str, version: int | None = None) -> DiscriminatorInfo:

@@ -21,7 +21,7 @@ from core.envs import make_env
 from core.errors import PrimerError
 from core.fileio import TMP_SUFFIX, check_regular, stale_temporaries
 from core.jobs.record import stored_object
-from core.text import path_text
+from core.text import path_text, shown
 from core.workspace import (
     CHECKSUM,
     DB_NAME,
@@ -146,7 +146,7 @@ def _referenced_files(ws: Workspace, report: Report) -> set[Path]:
     for r in ws.query("SELECT id, path FROM episodes ORDER BY id"):
         check(r["path"], f"episode {r['id']}", lambda r=r: load_rollout(ws, int(r["id"])))
     for r in ws.query("SELECT DISTINCT path FROM segments ORDER BY path"):
-        check(r["path"], "segments", lambda r=r: read_npz(ws.path(r["path"])))
+        check(r["path"], "segments", lambda r=r: _segments(ws, r["path"]))
     for table, what in (("discriminators", "discriminator"), ("reward_models", "reward model")):
         for r in ws.query(f"SELECT id, path FROM {table} ORDER BY id"):
             if not ws.outside_reason(r["path"]):
@@ -157,6 +157,8 @@ def _referenced_files(ws: Workspace, report: Report) -> set[Path]:
                 f"{what} {r['id']}",
                 lambda r=r, f=read: f(ws.path(r["path"])),
             )
+    for problem in _rows_problems(ws):
+        report.findings.append(Finding("damaged", DB_NAME, problem))
     for r in ws.query("SELECT name, path FROM primitives ORDER BY id"):
         _primitive(ws, r["name"], r["path"], report, seen)
     for r in ws.query("SELECT id, config, metrics, result FROM jobs ORDER BY id"):
@@ -176,6 +178,31 @@ def _outside(ws: Workspace, rel: str, what: str, report: Report) -> bool:
     if why:
         report.findings.append(Finding("outside", rel[:200], f"{what}: {why}; left alone, not followed"))
     return bool(why)
+
+
+def _segments(ws: Workspace, rel: str) -> None:
+    """The file opens, and holds every array its rows name (as `load_segment` reads them)."""
+    arrays = read_npz(ws.path(rel))
+    for r in ws.query("SELECT id, key FROM segments WHERE path = ? ORDER BY id", (rel,)):
+        for part in ("prefix", "actions", "observations", "rewards"):
+            if f"{r['key']}{part}" not in arrays:
+                name = shown(r["key"] + part, 80)
+                raise PrimerError(f"segment {r['id']}'s row names {name!r}, which the file lacks")
+
+
+def _rows_problems(ws: Workspace) -> list[str]:
+    """What is wrong with each discriminator and reward model row as the app reads them (its
+    metrics and config); torch is imported only when there are such rows."""
+    problems: list[str] = []
+    if ws.query("SELECT 1 FROM discriminators LIMIT 1"):
+        from core.discriminator import list_discriminators
+
+        list_discriminators(ws, problems)
+    if ws.query("SELECT 1 FROM reward_models LIMIT 1"):
+        from core.reward_model import list_reward_models
+
+        list_reward_models(ws, problems)
+    return problems
 
 
 def _discriminator(directory: Path) -> None:

@@ -13,6 +13,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from core.fileio import MAX_JSON_FILE, read_bounded, write_bytes_atomic
+from core.jsonl import stored_loads
+from core.numbers import is_number
 from core.primitives import get_primitive
 from core.workspace import Workspace
 
@@ -62,7 +64,7 @@ def _read(path: Path, primitive_id: int) -> dict[str, Any] | None:
     """The report in `path`, or None (evaluate again) if it is absent, cut short, of another
     primitive, or not in the shape the screens and commands read."""
     try:
-        record = json.loads(read_bounded(path, MAX_JSON_FILE).decode("utf-8"))
+        record = stored_loads(read_bounded(path, MAX_JSON_FILE).decode("utf-8"))
     except (OSError, ValueError, RecursionError):
         return None
     if not isinstance(record, dict) or record.get("primitive_id") != primitive_id:
@@ -80,19 +82,15 @@ def _sound(report: dict[str, Any], depth: int = 0) -> bool:
         if key not in report:
             continue
         part = report[key]
-        if not isinstance(part, dict) or not _number(part.get(value)):
+        if not isinstance(part, dict) or not is_number(part.get(value)):
             return False
         ci = part.get("ci95")
-        if not (isinstance(ci, list) and len(ci) == 2 and all(_number(x) for x in ci)):
+        if not (isinstance(ci, list) and len(ci) == 2 and all(is_number(x) for x in ci)):
             return False
         if key != "return" and not (math.isnan(part[value]) or 0 <= part[value] <= 1):
             return False
     sampled = report.get("sampled")
     return sampled is None or (depth == 0 and isinstance(sampled, dict) and _sound(sampled, 1))
-
-
-def _number(x: Any) -> bool:
-    return isinstance(x, int | float) and not isinstance(x, bool)
 
 
 def upgraded(report: dict[str, Any]) -> dict[str, Any]:

@@ -70,6 +70,13 @@ def loads(text: str | bytes, where: str, bad: str = "not valid JSON") -> Any:
         raise PrimerError(f"{where}: JSON nested too deeply") from None
 
 
+def stored_loads(data: str | bytes) -> Any:
+    """JSON that Primer wrote itself and someone may have changed: `NaN` and `Infinity` are
+    allowed (a Box space's bounds are infinite), integers longer than `MAX_DIGITS` are a
+    ValueError in Primer's words, not Python's advice to raise its limit."""
+    return json.loads(data, parse_int=_bounded_int)
+
+
 def input_file(path: Path) -> Path:
     path = Path(path)
     if not path.exists():

@@ -18,6 +18,8 @@ from torch import nn
 
 from core.errors import PrimerError
 from core.fileio import MAX_WEIGHTS_FILE, read_bounded, sha256_bytes, write_bytes_atomic
+from core.jsonl import stored_loads
+from core.numbers import is_finite
 
 WEIGHTS = "model.safetensors"
 SPEC = "spec.json"
@@ -154,7 +156,7 @@ class StoredMeta:
             row = v.get(side)
             if not isinstance(row, list) or len(row) != self.dim:
                 raise self.bad(key, f"needs {side!r}: {self.dim} numbers, one per feature")
-            if not all(_finite(x) for x in row):
+            if not all(is_finite(x) for x in row):
                 raise self.bad(key, f"{side!r} must hold finite numbers")
         for extra, lo in (("decay", 0.0), ("floor", -1e6)):
             x = v.get(extra, 0.0)
@@ -163,14 +165,10 @@ class StoredMeta:
         return v
 
 
-def _finite(x: Any) -> bool:
-    return isinstance(x, int | float) and not isinstance(x, bool) and bool(np.isfinite(x))
-
-
 def load_ensemble(directory: Path) -> tuple[EnsembleSpec, list[MLP], StoredMeta]:
     where = directory / SPEC
     try:
-        meta = json.loads(read_bounded(where, MAX_SPEC_FILE).decode("utf-8"))
+        meta = stored_loads(read_bounded(where, MAX_SPEC_FILE).decode("utf-8"))
         raw = meta.pop("spec")
         hidden = raw["hidden"]
         if not isinstance(hidden, list):

@@ -27,6 +27,7 @@ from stable_baselines3 import PPO
 from core.envs import MAX_ACTIONS
 from core.errors import PrimerError
 from core.fileio import MAX_JSON_FILE, MAX_WEIGHTS_FILE, read_bounded, sha256_bytes, write_bytes_atomic
+from core.jsonl import stored_loads
 from core.sb3zip import read_zip
 
 CONFIG = "policy.json"
@@ -261,7 +262,7 @@ def restore(
 
 def _read_config(path: Path) -> dict[str, Any]:
     try:
-        config = json.loads(read_bounded(path, MAX_JSON_FILE).decode("utf-8"))
+        config = stored_loads(read_bounded(path, MAX_JSON_FILE).decode("utf-8"))
     except (OSError, ValueError, RecursionError) as exc:  # a 5,000-digit number is a ValueError too
         raise PrimerError(f"cannot read {path}: {str(exc)[:200]}") from None
     if not isinstance(config, dict) or config.get("format") != FORMAT:

@@ -133,6 +133,7 @@ def register_primitive(
     steps: int,
     seconds: float,
 ) -> PrimitiveInfo:
+    check_new_primitive(ws, name)  # before its folder is written: never over another primitive's files
     rel = f"models/primitives/{name}"
     directory = ws.path(rel)
     directory.mkdir(parents=True, exist_ok=True)

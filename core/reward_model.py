@@ -31,7 +31,7 @@ from core.goals import FEATURES, check_name
 from core.nets import MLP, EnsembleSpec, load_ensemble, save_ensemble
 from core.previews import Segment
 from core.support import Support
-from core.workspace import Workspace, stored_json, stored_metrics
+from core.workspace import Workspace, checked_rows, stored_json, stored_metrics
 
 MIN_COMPARISONS = 10
 
@@ -392,8 +392,10 @@ def _info(r: Any) -> RewardModelInfo:
     )
 
 
-def list_reward_models(ws: Workspace) -> list[RewardModelInfo]:
-    return [_info(r) for r in ws.query("SELECT * FROM reward_models ORDER BY name, version")]
+def list_reward_models(ws: Workspace, problems: list[str] | None = None) -> list[RewardModelInfo]:
+    """Every reward model by name and version. A damaged row is an error, or with `problems`
+    it is left out and what is wrong with it appended there."""
+    return checked_rows(ws.query("SELECT * FROM reward_models ORDER BY name, version"), _info, problems)
 
 
 def get_reward_model_info(ws: Workspace, name: str, version: int | None = None) -> RewardModelInfo:

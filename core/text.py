@@ -13,3 +13,10 @@ def path_text(path: object) -> str:
     with a space, which would vanish from a line."""
     text = shown(str(path))
     return text if text and text.strip() == text else repr(text)
+
+
+def number_text(x: float, places: int = 1, sign: bool = False) -> str:
+    """`x` with `places` decimals, or in three significant digits once it is too large to read
+    that way: a stored 1e308 is a short `1e+308`, never a 309-digit string a column cuts."""
+    plus = "+" if sign else ""
+    return f"{x:{plus}.{places}f}" if abs(x) < 1e7 else f"{x:{plus}.3g}"

@@ -15,18 +15,21 @@ import threading
 import time
 import zipfile
 import zlib
-from collections.abc import Iterator
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path, PurePosixPath
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
 from core.envs import check_env_id
 from core.errors import PrimerError
 from core.fileio import check_regular, stale_temporaries, write_with
+from core.jsonl import stored_loads
 from core.schema import APP_ID, MIGRATIONS, SCHEMA, SCHEMA_VERSION, TABLES
 from core.text import path_text, shown
+
+T = TypeVar("T")
 
 DB_NAME = "primer.sqlite"
 
@@ -234,7 +237,7 @@ def stored_json(text: Any, where: str, kind: type = dict) -> Any:
     """A row's JSON column as a `kind` (dict or list), or a `PrimerError` naming `where`: rows
     can be changed outside Primer, and a column that is not what Primer wrote is damage."""
     try:
-        value = json.loads(text)
+        value = stored_loads(text)
     except (TypeError, ValueError, RecursionError) as exc:
         raise PrimerError(
             f"{where} in primer.sqlite is not JSON ({str(exc)[:80]}); run `primer doctor`"
@@ -242,6 +245,21 @@ def stored_json(text: Any, where: str, kind: type = dict) -> Any:
     if not isinstance(value, kind):
         raise PrimerError(f"{where} in primer.sqlite is not a JSON {kind.__name__}; run `primer doctor`")
     return value
+
+
+def checked_rows(rows: Iterable[Any], read: Callable[[Any], T], problems: list[str] | None) -> list[T]:
+    """`read` of each row. A damaged row (`read` raises `PrimerError`) is an error, or with
+    `problems` it is left out and what is wrong with it appended there: a screen showing a
+    table shows every other row, and `primer doctor` names each damaged one."""
+    out = []
+    for r in rows:
+        try:
+            out.append(read(r))
+        except PrimerError as exc:
+            if problems is None:
+                raise
+            problems.append(str(exc))
+    return out
 
 
 COUNTS = ("n_train", "n_holdout", "positives", "negatives")

@@ -7,7 +7,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from textual import work
+from textual import events, work
 from textual.actions import ActionParseResult
 from textual.app import App
 from textual.dom import DOMNode
@@ -21,6 +21,7 @@ from core.workspace import Workspace
 from tui.driver import HangupSafeDriver
 from tui.screens.episodes import EpisodesScreen
 from tui.screens.label import LabelScreen
+from tui.window import too_large
 
 
 class PrimerApp(App[None]):
@@ -120,6 +121,13 @@ class PrimerApp(App[None]):
         torch and the envs now, in its own process, while the person looks at episodes."""
         with contextlib.suppress(Exception):  # without it, the workers just start slower
             warm_up()
+
+    def on_resize(self, event: events.Resize) -> None:
+        """A window grown past what the app can draw ends it with a sentence, before the
+        gigabytes of cells such a draw would take."""
+        why = too_large(event.size.width, event.size.height)
+        if why:
+            self.exit(return_code=2, message=why)
 
     def on_unmount(self) -> None:
         self.frames.close()

@@ -1,9 +1,12 @@
 """Start the app from the CLI: detect the terminal's pictures first, then run."""
 
 import os
+import sys
 from pathlib import Path
 
+from core.errors import PrimerError
 from tui.images import image_class
+from tui.window import too_large
 
 SIZE_VARIABLES = ("COLUMNS", "LINES")
 """Exported by many shells and tmux setups; `shutil.get_terminal_size`, which Textual asks,
@@ -14,6 +17,16 @@ def follow_the_real_window() -> None:
     """Let the terminal say its size (this process and the jobs it starts need neither)."""
     for name in SIZE_VARIABLES:
         os.environ.pop(name, None)
+
+
+def check_window() -> None:
+    try:
+        size = os.get_terminal_size(sys.stdout.fileno())
+    except OSError:
+        return  # no size to go on: Textual draws at its default
+    why = too_large(size.columns, size.lines)
+    if why:
+        raise PrimerError(why)
 
 
 def run(
@@ -28,6 +41,7 @@ def run(
     compare: Path = Path("data/compare"),
 ) -> int:
     follow_the_real_window()
+    check_window()
     image_cls = image_class(image_protocol)  # must precede App.run()
     from tui.app import PrimerApp
 

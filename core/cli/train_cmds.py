@@ -13,6 +13,7 @@ from core.cli.output import bounded, emit_json, table
 from core.errors import PrimerError
 from core.jobs import Job, cancel_job, get_job, list_jobs, pump, read_events, wait_job
 from core.jobs.kinds import resume_checked
+from core.numbers import is_number
 from core.ppo import DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig
 from core.progress import Progress
 from core.seeds import EVAL_EPISODES
@@ -37,9 +38,9 @@ def wait_with_progress(ws: Workspace, job: Job, quiet: bool) -> Job:
             bar.done = j.step
             note = j.state
             env_return, per_step = (j.metrics.get(k) for k in ("env_return", "learned_reward_per_step"))
-            if _number(env_return):
+            if is_number(env_return):
                 note += f"  env return {env_return:.1f}"
-            if _number(per_step):
+            if is_number(per_step):
                 note += f"  reward/step {per_step:.3f}"
             bar.advance(0, note=note)
 
@@ -87,10 +88,6 @@ def cmd_train_discriminator(args: argparse.Namespace) -> int:
             f" ({int(m['n_train'])} train / {int(m['n_holdout'])} held out)"
         )
     return 0
-
-
-def _number(value: object) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
 
 
 def cmd_discriminators(args: argparse.Namespace) -> int:

@@ -22,6 +22,7 @@ from typing import IO, Any
 from core.errors import PrimerError
 from core.fileio import MAX_JSON_FILE, read_bounded
 from core.jobs.settings import JobSettings
+from core.jsonl import stored_loads
 
 from .methods import Progress
 from .spec import CompareConfig, row_path, seed_dir
@@ -172,7 +173,7 @@ def main(argv: list[str] | None = None) -> int:
             _emit({"phase": phase, "done": done, "total": total})
 
     try:
-        cfg = CompareConfig.from_json(json.loads(read_bounded(args.root / "config.json", MAX_JSON_FILE)))
+        cfg = CompareConfig.from_json(stored_loads(read_bounded(args.root / "config.json", MAX_JSON_FILE)))
         if args.seed not in cfg.seeds:
             raise PrimerError(f"seed {args.seed} is not one of the comparison's seeds")
         with overridden(backend=args.backend, slots=args.slots):

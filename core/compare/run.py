@@ -8,6 +8,7 @@ from typing import Any
 from core.errors import PrimerError
 from core.fileio import MAX_JSON_FILE, read_bounded, write_bytes_atomic
 from core.jobs.settings import command_settings, overridden
+from core.jsonl import stored_loads
 
 from .apart import run_seeds_apart
 from .methods import RUNNERS, Progress, Unit
@@ -29,7 +30,7 @@ def check_config(root: Path, cfg: CompareConfig) -> None:
     if path.exists():
         try:
             theirs = json.loads(
-                json.dumps(CompareConfig.from_json(json.loads(read_bounded(path, MAX_JSON_FILE))).to_json())
+                json.dumps(CompareConfig.from_json(stored_loads(read_bounded(path, MAX_JSON_FILE))).to_json())
             )
         except (OSError, ValueError, TypeError, KeyError, RecursionError) as exc:  # a FIFO, a folder
             raise PrimerError(f"{path} is not a comparison's settings ({exc})") from None

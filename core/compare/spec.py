@@ -1,6 +1,7 @@
 """What a comparison runs: its methods, their budgets, and the row each (method, seed) gives."""
 
 import json
+import math
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -9,6 +10,8 @@ from core.casestudy import CaseStudyConfig
 from core.defaults import default_study
 from core.errors import PrimerError
 from core.fileio import MAX_JSON_FILE, read_bounded, write_bytes_atomic
+from core.jsonl import stored_loads
+from core.numbers import is_finite, is_int
 from core.seeds import check_data_seeds
 
 METHODS = (
@@ -139,27 +142,81 @@ class Row:
         return asdict(self)
 
     @classmethod
-    def from_json(cls, raw: dict[str, Any]) -> "Row":
+    def from_json(cls, raw: Any) -> "Row":
+        """A stored row, every field checked: a rate outside [0, 1], a negative count or a
+        curve longer than any run draws is refused (ValueError), never drawn as 750%."""
+        if not isinstance(raw, dict):
+            raise ValueError("a row is a JSON object")
         # A row stored before success had its own name calls it landing.
         raw = {k.replace("landing", "success"): v for k, v in raw.items()}
+        method = raw["method"]
+        if method not in METHODS:
+            raise ValueError(f"method must be one of {', '.join(METHODS)}")
+        feedback = raw["feedback"]
+        known = {f.name for f in fields(Feedback)}
+        if not isinstance(feedback, dict) or not set(feedback) <= known:
+            raise ValueError(f"feedback holds only {', '.join(sorted(known))}")
+        curve = raw.get("curve", [])
+        if not isinstance(curve, list) or len(curve) > MAX_CURVE:
+            raise ValueError(f"curve must be a list of at most {MAX_CURVE} points")
+        notes = raw.get("notes", "")
+        if not isinstance(notes, str) or len(notes) > MAX_NOTES:
+            raise ValueError(f"notes must be text of at most {MAX_NOTES} characters")
         return cls(
-            method=str(raw["method"]),
-            seed=int(raw["seed"]),
-            success=float(raw["success"]),
-            success_ci95=(float(raw["success_ci95"][0]), float(raw["success_ci95"][1])),
-            success_sampled=float(raw["success_sampled"]),
-            success_sampled_ci95=(
-                float(raw["success_sampled_ci95"][0]),
-                float(raw["success_sampled_ci95"][1]),
-            ),
-            mean_return=float(raw["mean_return"]),
-            episodes=int(raw["episodes"]),
-            feedback=Feedback(**{k: int(v) for k, v in raw["feedback"].items()}),
-            ppo_steps=int(raw["ppo_steps"]),
-            wall_seconds=float(raw["wall_seconds"]),
-            curve=tuple((int(s), float(v)) for s, v in raw.get("curve", ())),
-            notes=str(raw.get("notes", "")),
+            method=method,
+            seed=_count(raw, "seed"),
+            success=_rate(raw["success"], "success"),
+            success_ci95=_interval(raw, "success_ci95"),
+            success_sampled=_rate(raw["success_sampled"], "success_sampled"),
+            success_sampled_ci95=_interval(raw, "success_sampled_ci95"),
+            mean_return=_finite(raw["mean_return"], "mean_return"),
+            episodes=_count(raw, "episodes"),
+            feedback=Feedback(**{k: _count(feedback, k) for k in feedback}),
+            ppo_steps=_count(raw, "ppo_steps"),
+            wall_seconds=_finite(raw["wall_seconds"], "wall_seconds", 0.0),
+            curve=tuple(_point(p) for p in curve),
+            notes=notes,
         )
+
+
+MAX_CURVE = 10_000
+"""Points a row's curve may hold: one a round, and no study runs near this many rounds."""
+MAX_NOTES = 10_000
+
+
+def _count(raw: dict[str, Any], key: str) -> int:
+    value = raw[key]
+    if not is_int(value) or not 0 <= value < 2**62:
+        raise ValueError(f"{key} must be a whole number >= 0")
+    return value
+
+
+def _finite(value: Any, key: str, low: float = -math.inf) -> float:
+    if not is_finite(value) or value < low:
+        raise ValueError(f"{key} must be a finite number" + (f" >= {low:g}" if low > -math.inf else ""))
+    return float(value)
+
+
+def _rate(value: Any, key: str) -> float:
+    if not is_finite(value) or not 0 <= value <= 1:
+        raise ValueError(f"{key} must be a rate from 0 to 1")
+    return float(value)
+
+
+def _interval(raw: dict[str, Any], key: str) -> tuple[float, float]:
+    ci = raw[key]
+    if not isinstance(ci, list) or len(ci) != 2:
+        raise ValueError(f"{key} must be a pair of rates")
+    lo, hi = _rate(ci[0], key), _rate(ci[1], key)
+    if lo > hi:
+        raise ValueError(f"{key} must be a pair of rates, the lower first")
+    return lo, hi
+
+
+def _point(point: Any) -> tuple[int, float]:
+    if not isinstance(point, list) or len(point) != 2:
+        raise ValueError("each point of curve is [PPO steps, success]")
+    return _count({"curve steps": point[0]}, "curve steps"), _rate(point[1], "curve success")
 
 
 def seed_dir(root: Path, seed: int) -> Path:
@@ -176,7 +233,7 @@ def load_row(root: Path, method: str, seed: int) -> Row | None:
     if not path.exists():
         return None
     try:
-        return Row.from_json(json.loads(read_bounded(path, MAX_JSON_FILE)))
+        return Row.from_json(stored_loads(read_bounded(path, MAX_JSON_FILE)))
     except (OSError, ValueError, KeyError, TypeError, RecursionError) as exc:
         raise PrimerError(
             f"{path} is not a comparison row ({exc}); remove it to run that method again"

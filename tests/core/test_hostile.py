@@ -966,6 +966,8 @@ def test_json_columns_that_are_not_what_primer_wrote(trained: Workspace, run_cli
         conn.close()
         for args in (("discriminators",), ("score", "stable", "1")):
             refused_unchanged(run_cli, ws_path, args, words)
+        code, out, _ = run_cli("doctor")  # what the app refuses, doctor finds
+        assert code == 1 and words in out and "discriminator 1" in out, out
     conn = sqlite3.connect(ws_path / DB_NAME)
     with conn:
         conn.execute(
@@ -1225,15 +1227,29 @@ def test_stored_text_prints_one_line_a_field(run_cli: Run, ws_path: Path) -> Non
     assert code == 0 and out.count("labels by a person") == 1, out
 
 
-def test_a_segment_row_naming_arrays_its_file_lacks(run_cli: Run, demo_ws_path: Path) -> None:
+def test_a_segment_row_naming_arrays_its_file_lacks(
+    demo_ws_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     from core.cli import main
+    from core.demos import DemoSession
+    from core.previews import parse_menu
 
+    with Workspace.open(demo_ws_path) as ws:
+        s = DemoSession(ws, parse_menu(ws, "p1,p2"), segment=5, seed=21)
+        s.previews()
+        s.choose(0)
+        s.stop()
+        s.close()
     conn = sqlite3.connect(demo_ws_path / DB_NAME)
     with conn:
-        conn.execute("UPDATE segments SET key = '../../x\x1b'")
+        assert conn.execute("UPDATE segments SET key = '../../x\x1b'").rowcount == 2
     conn.close()
-    demo = sqlite3.connect(demo_ws_path / DB_NAME).execute("SELECT MIN(id) FROM demonstrations").fetchone()[0]
-    assert main(["demos", "--verify", str(demo), "-w", str(demo_ws_path)]) == 2
+    capsys.readouterr()
+    assert main(["demos", "--verify", str(s.id), "-w", str(demo_ws_path)]) == 2
+    assert "lacks" in capsys.readouterr().err
+    capsys.readouterr()
+    code, out = main(["doctor", "-w", str(demo_ws_path)]), capsys.readouterr().out
+    assert code == 1 and "which the file lacks" in out and "\\x1b" in out and "\x1b" not in out, out
 
 
 def test_doctor_does_not_send_the_person_to_doctor(run_cli: Run, trained: Workspace, ws_path: Path) -> None:
@@ -1276,3 +1292,61 @@ def test_a_comparison_folder_with_planted_files(tmp_path: Path) -> None:
     os.mkfifo(fifo / "config.json")
     with pytest.raises(PrimerError, match="not a comparison's settings"):
         check_config(fifo, cfg)
+
+
+@pytest.mark.parametrize(
+    ("change", "words"),
+    [
+        ({"success": 7.5}, "success must be a rate"),
+        ({"success_sampled_ci95": [0.9, 0.1]}, "the lower first"),
+        ({"ppo_steps": -5}, "ppo_steps must be a whole number"),
+        ({"mean_return": 1e400}, "mean_return must be a finite number"),
+        ({"wall_seconds": -1.0}, "wall_seconds must be a finite number >= 0"),
+        ({"feedback": {"labels": 10**400}}, "an integer of 401 digits"),
+        ({"feedback": {"labels": -1}}, "labels must be a whole number"),
+        ({"feedback": {"bribes": 1}}, "feedback holds only"),
+        ({"curve": [[1, 0.5]] * 300_000}, "at most 10000 points"),
+        ({"curve": [[1, 2.0]]}, "curve success must be a rate"),
+        ({"method": "oracle"}, "method must be one of"),
+        ({"notes": "x" * 20_000}, "notes must be text"),
+    ],
+)
+def test_comparison_rows_that_lie_are_refused(tmp_path: Path, change: dict, words: str) -> None:
+    """A row changed outside Primer is refused where it is read, never drawn as 750% nor as a
+    300,000-point curve."""
+    from core.compare.spec import Feedback, Row, load_row, save_row
+
+    good = Row("primer", 0, 0.75, (0.7, 0.8), 0.5, (0.4, 0.6), 120.0, 100, Feedback(labels=5), 10, 3.0)
+    save_row(tmp_path, good)
+    assert load_row(tmp_path, "primer", 0) == good
+    path = tmp_path / "seed-0" / "primer.json"
+    path.write_text(json.dumps(good.to_json() | change))
+    with pytest.raises(PrimerError, match=re.escape(words)):
+        load_row(tmp_path, "primer", 0)
+
+
+@pytest.mark.parametrize(
+    ("text", "words"),
+    [
+        ("{" * 50_000, "damaged"),
+        ("[]", "not a JSON object"),
+        ('{"done": 9, "rounds": []}', "'done' must be a whole number from 0 to 2"),
+        ('{"done": 1, "candidate": -1, "rounds": []}', "'candidate' must be"),
+        ('{"done": 1, "rounds": [{"round": 1, "steps": "9"}]}', "'steps' must be"),
+        ('{"done": 1, "rounds": [{"round": 1, "steps": 9, "success": 7.5}]}', "rate from 0 to 1"),
+        ('{"done": 1, "rounds": [{"round": 1, "steps": 9, "return": "high"}]}', "'return' must be a number"),
+        ('{"done": 1, "rounds": ' + json.dumps([{"round": 1, "steps": 1}] * 5) + "}", "at most 4 rows"),
+    ],
+)
+def test_a_preference_jobs_progress_file_that_lies(tmp_path: Path, text: str, words: str) -> None:
+    """rounds.json changed outside Primer: the resumed job fails naming the file and the field."""
+    from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec, _read_state
+
+    spec = RewardPrimitiveSpec(primitive="x", steps=1000, reward="r", rounds=2, candidates=2)
+    path = tmp_path / "rounds.json"
+    good = {"done": 1, "candidate": 1, "reward_version": 2, "rounds": [{"round": 1, "steps": 1024}]}
+    path.write_text(json.dumps(good))
+    assert _read_state(path, spec)["rounds"][0] == {"round": 1, "steps": 1024, "success": 0.0, "candidate": 0}
+    path.write_text(text)
+    with pytest.raises(PrimerError, match=re.escape(words)):
+        _read_state(path, spec)

@@ -14,7 +14,8 @@ from core.envs import make_env
 from core.episodes import list_episodes, load_rollout
 from core.errors import PrimerError
 from core.jobs import cancel_job, get_job, pump, resume_job, wait_job
-from core.primitives import get_primitive, list_primitives
+from core.jobs.kinds import resume_checked
+from core.primitives import get_primitive, list_primitives, load_policy, register_primitive
 from core.workspace import Workspace
 from tests.core.ppo_helpers import TINY, ppo_spec, start, wait_until
 
@@ -114,6 +115,47 @@ def test_cancel_then_resume(trained: Workspace) -> None:
     with pytest.raises(PrimerError, match="already cancelled"):
         cancel_job(trained, job.id)
     assert trained.path(f"jobs/{job.id}/checkpoint/policy.json").exists()
+
+
+DAMAGED_STATES = [
+    '{"num_timesteps": -5}',
+    '{"num_timesteps": 1e400}',
+    '{"num_timesteps": "9"}',
+    "[1]",
+    "{" * 50_000,
+]
+
+
+@pytest.mark.parametrize("state", DAMAGED_STATES, ids=["negative", "inf", "text", "list", "deep"])
+def test_a_damaged_checkpoint_fails_its_job_in_one_line(trained: Workspace, state: str) -> None:
+    """A checkpoint count changed outside Primer: the resumed job fails saying so, no traceback."""
+    job = start(trained, ppo_spec(trained, "d", 20000))
+    wait_until(lambda: get_job(trained, job.id).step >= 1024)
+    cancel_job(trained, job.id)
+    assert wait_job(trained, job.id).state == "cancelled"
+    trained.path(f"jobs/{job.id}/checkpoint/state.json").write_text(state)
+    failed = wait_job(trained, resume_checked(trained, job.id).id)
+    assert failed.state == "failed" and "checkpoint" in failed.error and "damaged" in failed.error
+    assert "\n" not in failed.error and "Traceback" not in failed.error
+
+
+def test_a_job_is_not_resumed_over_a_primitive_given_its_name_since(trained: Workspace) -> None:
+    """The primitive a stopped job would make was trained since by another job: resuming is
+    refused at once, and finishing such a run never writes over that primitive's files."""
+    job = start(trained, ppo_spec(trained, "n", 20000))
+    wait_until(lambda: get_job(trained, job.id).step >= 1024)
+    cancel_job(trained, job.id)
+    assert wait_job(trained, job.id).state == "cancelled"
+    other = wait_job(trained, start(trained, ppo_spec(trained, "n", 512)).id)
+    assert other.state == "done", other.error
+    files = {p: p.read_bytes() for p in trained.path("models/primitives/n").iterdir()}
+    with pytest.raises(PrimerError, match=f"job {job.id} cannot be resumed: primitive 'n' already exists"):
+        resume_checked(trained, job.id)
+    assert get_job(trained, job.id).state == "cancelled"
+    model = load_policy(trained, "n")
+    with pytest.raises(PrimerError, match="already exists"):
+        register_primitive(trained, model.model, "n", "ppo", "stable", None, job.id, {}, 1, 1.0)
+    assert {p: p.read_bytes() for p in trained.path("models/primitives/n").iterdir()} == files
 
 
 def test_queued_jobs_wait_for_a_slot(trained: Workspace) -> None:

@@ -168,12 +168,14 @@ def test_crafted_policies_with_valid_checksums_are_refused(model: PPO, tmp_path:
         _recrafted(tmp_path / "p", config | change, tensors | extra)
         with pytest.raises(PrimerError, match=words):
             load_ppo(tmp_path / "p")
-    # A 100,000-digit number: json refuses it with a ValueError of its own.
-    (tmp_path / "p" / CONFIG).write_text(
-        json.dumps(config).replace('"num_timesteps": ', '"num_timesteps": ' + "9" * 100_000 + ', "x": ', 1)
-    )
-    with pytest.raises(PrimerError, match="cannot read"):
-        load_ppo(tmp_path / "p")
+    # A 5,000- or 100,000-digit number: refused in Primer's words, not Python's advice.
+    for digits in (5_000, 100_000):
+        (tmp_path / "p" / CONFIG).write_text(
+            json.dumps(config).replace('"num_timesteps": ', '"num_timesteps": ' + "9" * digits + ', "x": ', 1)
+        )
+        with pytest.raises(PrimerError, match=f"cannot read .*an integer of {digits} digits") as caught:
+            load_ppo(tmp_path / "p")
+        assert "set_int_max_str_digits" not in str(caught.value)
 
 
 def _ops(*parts: bytes | str) -> bytes:

@@ -7,6 +7,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from textual.widgets import DataTable
 
 from core.labels import list_labels
 from core.workspace import DB_NAME, Workspace
@@ -63,6 +64,9 @@ async def test_screens_show_crafted_rows_as_text(make_app: Callable[..., PrimerA
         await pilot.press("G")
         await settle(pilot)
         assert isinstance(app.screen, GoalsScreen)
+        goals = sqlite3.connect(ws_path / DB_NAME).execute("SELECT COUNT(*) FROM goals").fetchone()[0]
+        assert app.screen.query_one("#goal-table", DataTable).row_count == goals  # every goal shown
+        assert any("discriminator" in n.message and "brier" in n.message for n in app._notifications)
         await pilot.press("J")
         await settle(pilot)
         assert isinstance(app.screen, JobsScreen)

@@ -15,6 +15,19 @@ from pathlib import Path
 import pytest
 
 
+def _app_on(tty: int, ws_path: Path) -> subprocess.Popen[bytes]:
+    """`primer tui` with `tty` as its terminal, sized by the terminal alone."""
+    env = {k: v for k, v in os.environ.items() if k not in ("COLUMNS", "LINES")} | {"TERM": "xterm-256color"}
+    return subprocess.Popen(
+        [sys.executable, "-m", "core", "tui", "-w", str(ws_path)],
+        stdin=tty,
+        stdout=tty,
+        stderr=tty,
+        env=env,
+        start_new_session=True,
+    )
+
+
 @pytest.mark.parametrize("rows_cols", [(0, 0), (24, 80)])
 def test_a_bare_terminal_draws_and_ends_cleanly(ws_path: Path, rows_cols: tuple[int, int]) -> None:
     """0x0, and 24x80 with no pixel size (the app then asks the terminal, which never answers)."""
@@ -22,15 +35,7 @@ def test_a_bare_terminal_draws_and_ends_cleanly(ws_path: Path, rows_cols: tuple[
     rows, cols = rows_cols
     fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", rows, cols, 0, 0))
     assert os.get_terminal_size(slave) == os.terminal_size((cols, rows))
-    env = {k: v for k, v in os.environ.items() if k not in ("COLUMNS", "LINES")} | {"TERM": "xterm-256color"}
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "core", "tui", "-w", str(ws_path)],
-        stdin=slave,
-        stdout=slave,
-        stderr=slave,
-        env=env,
-        start_new_session=True,
-    )
+    proc = _app_on(slave, ws_path)
     os.close(slave)
     seen = b""
     try:
@@ -57,3 +62,34 @@ def test_a_bare_terminal_draws_and_ends_cleanly(ws_path: Path, rows_cols: tuple[
             proc.wait()
         os.close(master)
     assert b"Traceback" not in seen and b"Error" not in seen, seen[-2000:]
+
+
+def test_a_window_too_large_to_draw_is_refused_and_growing_into_one_ends_the_app(ws_path: Path) -> None:
+    """5000x5000 at the start: one line and exit 2 at once. 24x80 grown to 5000x5000: the app
+    ends the same way, instead of drawing 25 million cells."""
+    for start in ((5000, 5000), (24, 80)):
+        master, slave = os.openpty()
+        fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", *start, 0, 0))
+        proc = _app_on(slave, ws_path)
+        seen = b""
+        try:
+            deadline = time.monotonic() + 60
+            while proc.poll() is None and time.monotonic() < deadline:
+                if start == (24, 80) and b"episodes" in seen:
+                    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 5000, 5000, 0, 0))
+                    os.killpg(proc.pid, signal.SIGWINCH)
+                    start = (0, 0)  # grown once
+                if select.select([master], [], [], 0.2)[0]:
+                    try:
+                        seen += os.read(master, 1 << 20)
+                    except OSError:
+                        break
+            assert proc.wait(30) == 2, seen[-2000:]
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+            os.close(slave)
+            os.close(master)
+        assert b"the terminal is 5000x5000 cells; the app draws in at most 2000x1000" in seen, seen[-2000:]
+        assert b"Traceback" not in seen

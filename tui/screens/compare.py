@@ -6,7 +6,6 @@ a legend: success against PPO steps (median over seeds, with the min and max as
 thin lines) and success against the feedback a person gave (each seed).
 """
 
-import json
 from pathlib import Path
 from statistics import median
 from typing import Any
@@ -22,6 +21,8 @@ from core.compare.report import feedback_items
 from core.compare.spec import METHODS, Row
 from core.defaults import default_study
 from core.fileio import MAX_JSON_FILE, read_bounded
+from core.jsonl import stored_loads
+from core.numbers import is_finite
 from tui.markup import lit
 from tui.screens.base import PrimerScreen
 
@@ -36,15 +37,19 @@ def load_results(folder: Path) -> tuple[list[Row], dict[str, Any]] | str:
     if not path.exists():
         return f"no comparison in {folder} yet: run `primer compare {default_study()} -w {folder}`"
     try:
-        raw = json.loads(read_bounded(path, MAX_JSON_FILE))  # not a FIFO, a folder, nor a giant
+        raw = stored_loads(read_bounded(path, MAX_JSON_FILE))  # not a FIFO, a folder, nor a giant
         rows, summary = [Row.from_json(r) for r in raw["rows"]], dict(raw["summary"])
-        for s in summary.values():  # what the table reads of each method: numbers, or refused
+        for s in summary.values():  # what the table reads of each method: rates and counts, or refused
             for value in (
                 *(s["success"][k] for k in ("median", "min", "max")),
                 s["success_sampled"]["median"],
             ):
-                float(value)
-            float(s["feedback_items"]["median"]), float(s["ppo_steps"]["median"]), list(s["seeds"])
+                if not (is_finite(value) and 0 <= value <= 1):
+                    raise ValueError(f"a success of {value!r} is not a rate from 0 to 1")
+            for value in (s["feedback_items"]["median"], s["ppo_steps"]["median"]):
+                if not (is_finite(value) and value >= 0):
+                    raise ValueError(f"a count of {value!r} is not a number >= 0")
+            list(s["seeds"])
         return rows, summary
     except (OSError, ValueError, KeyError, TypeError, RecursionError, OverflowError) as exc:
         return f"{path} is not a comparison's results ({str(exc)[:200]})"

@@ -15,6 +15,7 @@ from textual.worker import get_current_worker
 
 from core.episodes import EpisodeInfo, list_episodes
 from core.errors import PrimerError
+from core.text import number_text
 from tui.markup import lit
 from tui.screens.base import PrimerScreen
 from tui.screens.label import MAIN_SIZE, THUMB_SIZE
@@ -94,7 +95,7 @@ class EpisodesScreen(PrimerScreen[None]):
         table.clear()
         for e in self.episodes:
             table.add_row(
-                str(e.id), lit(e.source, 20), str(e.length), f"{e.ret:.1f}", str(e.seed), key=str(e.id)
+                str(e.id), lit(e.source, 20), str(e.length), number_text(e.ret), str(e.seed), key=str(e.id)
             )
         if keep is not None and any(e.id == keep for e in self.episodes):
             table.move_cursor(row=[e.id for e in self.episodes].index(keep))

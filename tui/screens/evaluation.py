@@ -22,6 +22,7 @@ from core.evaluate import EvalConfig, evaluate
 from core.primitives import load_policy
 from core.seeds import EVAL_SEED_BASE
 from core.stats import success_title
+from core.text import number_text
 from tui.markup import lit
 from tui.screens.base import PrimerScreen
 from tui.widgets.frame_view import FrameView
@@ -97,7 +98,7 @@ class EvaluationScreen(PrimerScreen[None]):
         r = report["return"]
         lines = [
             f" {report['episodes']} unseen seeds from {report['seeds'][0]:,}",
-            f" return {r['mean']:.1f}  [{r['ci95'][0]:.1f}, {r['ci95'][1]:.1f}]",
+            f" return {number_text(r['mean'])}  [{number_text(r['ci95'][0])}, {number_text(r['ci95'][1])}]",
             f" episode length {report['episode_length']:.0f}",
         ]
         if "success" in report:
@@ -115,9 +116,8 @@ class EvaluationScreen(PrimerScreen[None]):
     def show_episodes(self, eps: list[EpisodeInfo]) -> None:
         self.recorded = eps
         ol = self.query_one(OptionList)
-        ol.add_options(
-            [Option(f"seed {e.seed:,} · return {e.ret:+.0f} · {e.length} steps", id=str(e.id)) for e in eps]
-        )
+        text = [f"seed {e.seed:,} · return {number_text(e.ret, 0, True)} · {e.length} steps" for e in eps]
+        ol.add_options([Option(t, id=str(e.id)) for t, e in zip(text, eps, strict=True)])
         ol.highlighted = 0
         ol.focus()
         self.play(eps[0])

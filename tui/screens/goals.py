@@ -24,7 +24,7 @@ from core.labels import label_counts
 from core.ppo import PPOConfig
 from core.primitives import list_primitives
 from core.stats import success_title
-from core.text import shown
+from core.text import number_text, shown
 from tui.markup import lit
 from tui.screens.base import PrimerScreen
 from tui.widgets.curve import Curve
@@ -122,7 +122,10 @@ class GoalsScreen(PrimerScreen[None]):
             self.notify(shown(str(exc), 400), severity="error", timeout=10, markup=False)
 
     def _refresh_tables(self) -> None:
-        latest = {d.goal: d for d in list_discriminators(self.ws)}
+        damaged: list[str] = []  # a damaged discriminator row hides no goal: it is left out, and said
+        latest = {d.goal: d for d in list_discriminators(self.ws, damaged)}
+        for problem in damaged[:3]:
+            self.notify(shown(problem, 400), severity="error", timeout=10, markup=False)
         jobs = {j.id: j for j in list_jobs(self.ws)}
         goals = self.query_one("#goal-table", DataTable)
         row = goals.cursor_row
@@ -173,7 +176,7 @@ class GoalsScreen(PrimerScreen[None]):
             parts.append(f"hold {r['hold_rate']['mean']:.2f}")
         if "success" in r:
             parts.append(f"win {r['success']['rate']:.2f}")
-        parts.append(f"ret {r['return']['mean']:.0f}")
+        parts.append(f"ret {number_text(r['return']['mean'], 0)}")
         return " ".join(parts)
 
     def poll(self) -> None:
@@ -299,7 +302,8 @@ class GoalsScreen(PrimerScreen[None]):
     def _eval_done(self, name: str, report: dict[str, Any]) -> None:
         self.evals[name] = report
         r = report["return"]
-        text = f" {lit(name)}: return {r['mean']:.1f} [{r['ci95'][0]:.1f}, {r['ci95'][1]:.1f}]"
+        lo, hi = (number_text(x) for x in r["ci95"])
+        text = f" {lit(name)}: return {number_text(r['mean'])} [{lo}, {hi}]"
         if "hold_rate" in report:
             h = report["hold_rate"]
             w = h["window"]

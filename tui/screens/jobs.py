@@ -12,7 +12,8 @@ from textual.binding import Binding
 from textual.widgets import DataTable, Footer, Static
 
 from core.errors import PrimerError
-from core.jobs import TERMINAL, Job, cancel_job, list_jobs, pump, resume_job
+from core.jobs import TERMINAL, Job, cancel_job, list_jobs, pump
+from core.jobs.kinds import resume_checked
 from tui.markup import lit
 from tui.screens.base import PrimerScreen
 
@@ -160,7 +161,7 @@ class JobsScreen(PrimerScreen[None]):
             self.app.push_screen(JobLog(self.ws, job))
 
     def action_resume(self) -> None:
-        self._act(resume_job, "resumed")
+        self._act(resume_checked, "resumed")
 
     def _act(self, fn: Any, done: str) -> None:
         job = self.selected()

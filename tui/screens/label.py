@@ -31,6 +31,7 @@ from core.labels import (
     set_labels,
     undo_summary,
 )
+from core.text import number_text
 from tui.images import halfcell_lines
 from tui.markup import lit
 from tui.screens.base import PrimerScreen
@@ -206,7 +207,8 @@ class LabelScreen(PrimerScreen[None]):
         # Where you are first: a narrow terminal cuts the end of the line, not the step.
         return (
             f" step {self.step}/{self.info.length}  ·  {g}  ·  episode {self.info.id}, seed {self.info.seed},"
-            f" return {self.info.ret:.1f}  ·  {lit(self.info.source, 40)}/{lit(self.info.policy, 60)}"
+            f" return {number_text(self.info.ret)}  ·  "
+            f"{lit(self.info.source, 40)}/{lit(self.info.policy, 60)}"
         )
 
     def _counts(self) -> dict[str, int]:

@@ -7,7 +7,8 @@ from typing import TYPE_CHECKING, Any
 
 from core.errors import PrimerError
 from core.jobs.queue import resume_job
-from core.jobs.record import Job, get_job
+from core.jobs.record import TRAINING_KINDS, Job, get_job
+from core.primitives import check_free_name
 
 if TYPE_CHECKING:
     from core.jobs.context import JobContext
@@ -43,7 +44,15 @@ def spec_of(job: "Job") -> "JobSpec":
 
 
 def resume_checked(ws: "Workspace", job_id: int) -> Job:
-    """`resume_job` once the stored spec reads back as its kind's, bounds and all: a row changed
-    outside Primer (4.6e18 steps) is refused in one line before anything is queued."""
-    spec_of(get_job(ws, job_id))
+    """`resume_job` once the stored spec reads back as its kind's, bounds and all (a row changed
+    outside Primer to 4.6e18 steps is refused in one line before anything is queued), and once
+    the primitive a training job makes is still free: a primitive given its name since would
+    otherwise be met only at the end of the run."""
+    job = get_job(ws, job_id)
+    spec_of(job)
+    if job.kind in TRAINING_KINDS and job.state in ("failed", "cancelled"):
+        try:
+            check_free_name(ws, job.name)
+        except PrimerError as exc:
+            raise PrimerError(f"job {job_id} cannot be resumed: {exc}") from None
     return resume_job(ws, job_id)

@@ -41,13 +41,15 @@ from core.feedback import (
     store_pairs,
     success_rate,
 )
-from core.fileio import MAX_JSON_FILE, read_bounded
+from core.fileio import MAX_JSON_FILE, read_bounded, write_bytes_atomic
 from core.jobs.kinds import JobKind
 from core.jobs.kinds.training import PPOProgress
 from core.jobs.queue import enqueue
 from core.jobs.record import Job
 from core.jobs.spec import JobSpec
 from core.jobs.work import WorkContext, keep_rng, load_shipped, pack_dir, replace_dir, unpack_dir
+from core.jsonl import stored_loads
+from core.numbers import is_finite, is_int, is_number
 from core.policy_store import load_ppo, save_policy
 from core.ppo import CANDIDATES, PPO_STEPS, PPOConfig, make_vec_env, ppo_kwargs, task_ppo_config
 from core.primitives import PrimitivePolicy, check_free_name, register_primitive
@@ -62,6 +64,7 @@ from core.reward_model import (
 from core.rewards import LearnedReward
 from core.seeds import VALIDATION_SEED_BASE, feedback_seed
 from core.selection import objective_of
+from core.text import shown
 from core.workspace import Workspace, read_npz, write_npz_atomic
 
 if TYPE_CHECKING:
@@ -291,7 +294,53 @@ ROUNDS_FILE = "rounds.json"
 
 
 def _save_state(ctx: "JobContext", state: dict[str, Any]) -> None:
-    (ctx.dir / ROUNDS_FILE).write_text(json.dumps(state, indent=2))
+    write_bytes_atomic(ctx.dir / ROUNDS_FILE, json.dumps(state, indent=2).encode())
+
+
+def _read_state(path: Path, spec: "RewardPrimitiveSpec") -> dict[str, Any]:
+    """The job's progress as it saved it, every field the run goes on checked: a file changed
+    outside Primer fails the job in one line instead of somewhere in the middle of a run."""
+
+    def bad(why: str) -> PrimerError:
+        return PrimerError(f"the job's progress {shown(str(path))} is damaged: {why}")
+
+    try:
+        state = stored_loads(read_bounded(path, MAX_JSON_FILE))
+    except (OSError, ValueError, RecursionError) as exc:
+        raise bad(shown(str(exc), 200)) from None
+    if not isinstance(state, dict):
+        raise bad("not a JSON object")
+    state.setdefault("candidate", 0)
+    rows = state.get("rounds")
+    if not isinstance(rows, list) or len(rows) > spec.rounds * spec.candidates:
+        raise bad(f"'rounds' must be a list of at most {spec.rounds * spec.candidates} rows")
+
+    def whole(raw: dict[str, Any], key: str, low: int, high: int) -> None:
+        if not (is_int(raw.get(key)) and low <= raw[key] <= high):
+            raise bad(f"{key!r} must be a whole number from {low} to {high}")
+
+    whole(state, "done", 0, spec.rounds)
+    whole(state, "candidate", 0, spec.candidates - 1)
+    for key in ("reward_version",):
+        if state.get(key) is not None:
+            whole(state, key, 1, 2**62)
+    for old in rows:
+        if not isinstance(old, dict):
+            raise bad("each round is a JSON object")
+        old.setdefault("success", old.pop("landing", 0.0))  # rounds written before success had its own name
+        old.setdefault("candidate", 0)
+        whole(old, "round", 1, spec.rounds)
+        whole(old, "steps", 0, 2**62)  # a learner runs past its goal by up to a rollout
+        whole(old, "candidate", 0, spec.candidates - 1)
+        if old.get("reward_version") is not None:
+            whole(old, "reward_version", 1, 2**62)
+        for key in ("success", "success_sampled"):
+            if not (is_finite(old.get(key, 0.0)) and 0 <= old.get(key, 0.0) <= 1):
+                raise bad(f"a round's {key!r} must be a rate from 0 to 1")
+        for key in ("return", "learned", "learned_sampled"):
+            if key in old and not is_number(old[key]):
+                raise bad(f"a round's {key!r} must be a number")
+    return state
 
 
 def _round_folder(candidate: int, r: int) -> str:
@@ -312,11 +361,7 @@ def run(ctx: "JobContext", spec: RewardPrimitiveSpec) -> dict[str, Any]:
         "reward_version": info.version if info else None,
     }
     if state_path.exists():
-        state = json.loads(read_bounded(state_path, MAX_JSON_FILE))
-        state.setdefault("candidate", 0)
-        for old in state["rounds"]:  # rounds written before success had its own name
-            old.setdefault("success", old.pop("landing", 0.0))
-            old.setdefault("candidate", 0)
+        state = _read_state(state_path, spec)
         if info is not None:
             info = get_reward_model_info(ctx.ws, name, state["reward_version"])
     env = EnvRef(ctx.ws.env_id, ctx.ws.env_kwargs)

@@ -9,10 +9,14 @@ import numpy as np
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 
+from core.errors import PrimerError
 from core.fileio import MAX_JSON_FILE, read_bounded, write_bytes_atomic
 from core.jobs.work import WorkContext
+from core.jsonl import stored_loads
+from core.numbers import is_int
 from core.policy_store import load_ppo, save_policy
 from core.ppo import PPOConfig, ent_coef_at, ppo_kwargs
+from core.text import shown
 
 
 class PPOProgress(BaseCallback):
@@ -59,19 +63,35 @@ def save_checkpoint(model: PPO, ckpt: Path) -> None:
     write_bytes_atomic(ckpt / "state.json", json.dumps({"num_timesteps": int(model.num_timesteps)}).encode())
 
 
-def checkpoint_steps(ckpt: Path) -> int:
-    """Steps of the checkpoint in `ckpt` (0 if there is none)."""
+def checkpoint_steps(ckpt: Path, total: int) -> int:
+    """Steps of the checkpoint in `ckpt` (0 if there is none); a count that is not a whole
+    number from 0 to the run's `total` means the file was not written by this job."""
     state = ckpt / "state.json"
-    return int(json.loads(read_bounded(state, MAX_JSON_FILE))["num_timesteps"]) if state.exists() else 0
+    if not state.exists():
+        return 0
+    try:
+        steps = stored_loads(read_bounded(state, MAX_JSON_FILE)).get("num_timesteps")
+    except (OSError, ValueError, AttributeError, RecursionError) as exc:
+        raise PrimerError(f"the checkpoint {shown(str(state))} is damaged ({shown(str(exc), 200)})") from exc
+    if not is_int(steps) or not 0 <= steps <= total:
+        raise PrimerError(
+            f"the checkpoint {shown(str(state))} is damaged: "
+            f"num_timesteps must be a whole number from 0 to {total}"
+        )
+    return steps
 
 
 def train_ppo(w: WorkContext, venv: Any, cfg: PPOConfig, total: int) -> PPO:
     """One PPO run to `total` steps with its checkpoint in `w.dir`, resumed from it if it holds
     one; a finished or cancelled run leaves its last state there."""
     tb = str(w.logs)
-    done = checkpoint_steps(w.dir)
+    done = checkpoint_steps(w.dir, total)
     if done:
         model = load_ppo(w.dir, env=venv, tensorboard_log=tb)
+        # The weights are written before state.json, so their own count is the one to go on.
+        done = int(model.num_timesteps)
+        if done > total:
+            raise PrimerError(f"the checkpoint in {shown(str(w.dir))} is past this run's {total} steps")
     else:
         model = PPO("MlpPolicy", venv, tensorboard_log=tb, **ppo_kwargs(cfg))
     w.progress(done, force=True)

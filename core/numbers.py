@@ -1,0 +1,23 @@
+"""What counts as a number in a file Primer reads: JSON's `true` is not one."""
+
+import math
+from typing import Any, TypeGuard
+
+
+def is_number(x: Any) -> TypeGuard[int | float]:
+    """An int or float, NaN and infinities included (bool excluded)."""
+    return isinstance(x, int | float) and not isinstance(x, bool)
+
+
+def is_int(x: Any) -> TypeGuard[int]:
+    return isinstance(x, int) and not isinstance(x, bool)
+
+
+def is_finite(x: Any) -> TypeGuard[int | float]:
+    """A number that is neither NaN nor infinite (a huge int is finite only if float can hold it)."""
+    if not is_number(x):
+        return False
+    try:
+        return math.isfinite(x)
+    except OverflowError:  # an int past float's range
+        return False
