@@ -27,6 +27,7 @@ from typing import Any
 VAR = "PRIMER_ZYGOTE"
 PRELOAD = (
     "torch",
+    "torch._dynamo",
     "stable_baselines3",
     "core.jobs.runner",
     "core.jobs.kinds.discriminator",
@@ -34,7 +35,9 @@ PRELOAD = (
     "core.jobs.kinds.reward_primitive",
 )
 """What a job imports anyway (Ray is left out: it starts threads, and a process that has
-started threads cannot be forked safely)."""
+started threads cannot be forked safely). torch._dynamo: torch imports it for the first
+optimizer a process builds (every discriminator member's, every PPO policy's), 3-6 s a job
+when each forked job did so itself; it starts no thread."""
 READ_AT_IMPORT = ("PYTHON", "OMP_", "MKL_", "OPENBLAS_", "TORCH", "CUDA", "LD_")
 """Environment read when those modules load: a job asked for with other values of these starts
 fresh instead."""
