@@ -8,7 +8,6 @@ from typing import TYPE_CHECKING, Any
 from core.errors import PrimerError
 from core.jobs.queue import resume_job
 from core.jobs.record import TRAINING_KINDS, Job, get_job
-from core.primitives import check_free_name
 
 if TYPE_CHECKING:
     from core.jobs.context import JobContext
@@ -51,6 +50,8 @@ def resume_checked(ws: "Workspace", job_id: int) -> Job:
     job = get_job(ws, job_id)
     spec_of(job)
     if job.kind in TRAINING_KINDS and job.state in ("failed", "cancelled"):
+        from core.primitives import check_free_name  # SB3: not for the CLI's listings and help
+
         try:
             check_free_name(ws, job.name)
         except PrimerError as exc:
