@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 from core.fileio import MAX_JSON_FILE, read_bounded, write_bytes_atomic
 from core.jsonl import stored_loads
-from core.numbers import is_number
+from core.numbers import is_finite, is_int, is_number
 from core.primitives import get_primitive
 from core.workspace import Workspace
 
@@ -77,6 +77,20 @@ def _sound(report: dict[str, Any], depth: int = 0) -> bool:
     """Each figure a reader takes by key is there and is a number in its range, with a 95%
     interval of two numbers (a mean may be NaN: no step was counted)."""
     if not isinstance(report.get("config", {}), dict):
+        return False
+    if depth == 0:
+        episodes, seeds = report.get("episodes"), report.get("seeds")
+        if not (is_int(episodes) and 1 <= episodes <= 10**6):
+            return False
+        if not (isinstance(seeds, list) and len(seeds) == 2):
+            return False
+        if not all(is_int(x) and 0 <= x < 2**32 for x in seeds):
+            return False
+    length = report.get("episode_length", 0)
+    if not (is_finite(length) and 0 <= length <= 10**7):
+        return False
+    count = report.get("success", {}).get("count", 0) if isinstance(report.get("success"), dict) else 0
+    if not (is_int(count) and count >= 0):
         return False
     for key, value in (("return", "mean"), ("hold_rate", "mean"), ("success", "rate")):
         if key not in report:

@@ -127,7 +127,7 @@ class PrimerApp(App[None]):
         gigabytes of cells such a draw would take."""
         why = too_large(event.size.width, event.size.height)
         if why:
-            self.exit(return_code=2, message=why)
+            self.exit(return_code=2, message=f"primer: error: {why}")  # as the CLI says it
 
     def on_unmount(self) -> None:
         self.frames.close()

@@ -14,6 +14,7 @@ from core.paths import resolve_workspace
 from core.previews import parse_menu
 from core.progress import Progress
 from core.scripted_demo import DEMONSTRATIONS
+from core.text import number_text
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
@@ -90,7 +91,7 @@ def cmd_demos(args: argparse.Namespace) -> int:
                         d.who,
                         d.state,
                         d.choices,
-                        f"{d.ret:.1f}",
+                        number_text(d.ret),
                         "yes" if d.success else "",
                         d.episode_id,
                     )

@@ -9,7 +9,7 @@ from collections.abc import Sequence
 from typing import Any, TextIO
 
 from core.errors import Bound
-from core.text import shown
+from core.text import number_text, shown
 
 
 def strict(data: Any) -> Any:
@@ -106,7 +106,7 @@ def _fmt(value: Any) -> str:
     if value is None:
         return "—"
     if isinstance(value, float):
-        return f"{value:.2f}" if math.isfinite(value) else "—"  # no model yet, or nothing counted
+        return number_text(value, 2) if math.isfinite(value) else "—"  # no model yet, or nothing counted
     if isinstance(value, bool):
         return "yes" if value else "no"
     return shown(str(value), CELL_CHARS)

@@ -233,7 +233,10 @@ def load_row(root: Path, method: str, seed: int) -> Row | None:
     if not path.exists():
         return None
     try:
-        return Row.from_json(stored_loads(read_bounded(path, MAX_JSON_FILE)))
+        row = Row.from_json(stored_loads(read_bounded(path, MAX_JSON_FILE)))
+        if (row.method, row.seed) != (method, seed):  # a row copied in under another name
+            raise ValueError(f"it holds {row.method} on seed {row.seed}, not {method} on seed {seed}")
+        return row
     except (OSError, ValueError, KeyError, TypeError, RecursionError) as exc:
         raise PrimerError(
             f"{path} is not a comparison row ({exc}); remove it to run that method again"

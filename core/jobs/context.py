@@ -2,10 +2,14 @@
 executor its units of work run on. Below the job kinds, so they import it and not the runner."""
 
 import json
+import os
 import time
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from core.errors import PrimerError
 from core.jobs.record import Job, job_dir, update_job
+from core.text import shown
 from core.workspace import Workspace
 
 if TYPE_CHECKING:
@@ -16,6 +20,23 @@ class Cancelled(Exception):
     """Raised by job code that noticed a cancel request between two units of work."""
 
 
+def _check_no_links(ws: Workspace, folder: Path) -> None:
+    """A job reads and writes only its own folder's files: a symbolic link on the way to it or
+    anywhere inside it (a checkpoint folder linked elsewhere) was planted, and is not followed."""
+    rel = str(folder.relative_to(ws.root))
+    why = ws.outside_reason(rel)
+    if why:
+        raise PrimerError(f"the job's folder {shown(rel)} {why}; remove the link to run the job")
+    for top, dirs, files in os.walk(folder):
+        for name in (*dirs, *files):
+            path = Path(top) / name
+            if path.is_symlink():
+                raise PrimerError(
+                    f"the job's folder holds a symbolic link ({shown(str(path))}), which Primer does not"
+                    " follow inside a workspace; remove it to run the job"
+                )
+
+
 class JobContext:
     """What job code gets in the process that owns the workspace: the workspace, its job, ways
     to report, and the executor its work runs on (`run_work`)."""
@@ -24,6 +45,7 @@ class JobContext:
         self.ws = ws
         self.job = job
         self.dir = job_dir(ws, job.id)
+        _check_no_links(ws, self.dir)
         self.dir.mkdir(parents=True, exist_ok=True)
         self.cancel_requested = False
         self._events = open(self.dir / "events.jsonl", "a", encoding="utf-8")  # noqa: SIM115

@@ -593,6 +593,9 @@ def test_stored_evaluations_that_lie_are_run_again(tmp_path: Path) -> None:
 
     good = {
         "primitive_id": 3,
+        "episodes": 10,
+        "seeds": [1, 10],
+        "episode_length": 200.0,
         "config": {"seed": 1},
         "return": {"mean": 1.0, "ci95": [0.0, 2.0]},
         "success": {"rate": 0.5, "count": 5, "ci95": [0.4, 0.6]},
@@ -609,6 +612,10 @@ def test_stored_evaluations_that_lie_are_run_again(tmp_path: Path) -> None:
         good | {"hold_rate": "high"},
         good | {"sampled": {"success": {"rate": True, "ci95": [0, 1]}}},
         good | {"config": "all"},
+        good | {"episode_length": 1e308},
+        good | {"seeds": [10**99, 1]},
+        good | {"episodes": 0},
+        good | {"success": {"rate": 0.5, "count": -5, "ci95": [0.4, 0.6]}},
     ]
     for lie in lies:
         path.write_text(json.dumps(lie))
@@ -1309,6 +1316,8 @@ def test_a_comparison_folder_with_planted_files(tmp_path: Path) -> None:
         ({"curve": [[1, 2.0]]}, "curve success must be a rate"),
         ({"method": "oracle"}, "method must be one of"),
         ({"notes": "x" * 20_000}, "notes must be text"),
+        ({"method": "bc"}, "it holds bc on seed 0, not primer on seed 0"),
+        ({"seed": 7}, "it holds primer on seed 7, not primer on seed 0"),
     ],
 )
 def test_comparison_rows_that_lie_are_refused(tmp_path: Path, change: dict, words: str) -> None:
@@ -1325,17 +1334,29 @@ def test_comparison_rows_that_lie_are_refused(tmp_path: Path, change: dict, word
         load_row(tmp_path, "primer", 0)
 
 
+ROUND = {"round": 1, "steps": 1024, "return": 1.0, "reward_version": 2}
+GOOD_PROGRESS = {"done": 1, "candidate": 1, "reward_version": 2, "rounds": [ROUND, ROUND | {"candidate": 1}]}
+
+
+def _progress(change: dict | None = None, **rounds: object) -> str:
+    return json.dumps(GOOD_PROGRESS | (change or {}) | ({"rounds": [ROUND | rounds]} if rounds else {}))
+
+
 @pytest.mark.parametrize(
     ("text", "words"),
     [
         ("{" * 50_000, "damaged"),
         ("[]", "not a JSON object"),
-        ('{"done": 9, "rounds": []}', "'done' must be a whole number from 0 to 2"),
-        ('{"done": 1, "candidate": -1, "rounds": []}', "'candidate' must be"),
-        ('{"done": 1, "rounds": [{"round": 1, "steps": "9"}]}', "'steps' must be"),
-        ('{"done": 1, "rounds": [{"round": 1, "steps": 9, "success": 7.5}]}', "rate from 0 to 1"),
-        ('{"done": 1, "rounds": [{"round": 1, "steps": 9, "return": "high"}]}', "'return' must be a number"),
-        ('{"done": 1, "rounds": ' + json.dumps([{"round": 1, "steps": 1}] * 5) + "}", "at most 4 rows"),
+        (_progress({"done": 9}), "'done' must be a whole number from 0 to 2"),
+        (_progress({"candidate": -1}), "'candidate' must be"),
+        (_progress(steps="9"), "'steps' must be"),
+        (_progress(steps=2**62), "'steps' must be a whole number from 0 to"),
+        (_progress(success=7.5), "rate from 0 to 1"),
+        (_progress(**{"return": "high"}), "'return' must be a number"),
+        (_progress({"rounds": [{"round": 1, "steps": 9, "reward_version": None}]}), "'return' must be"),
+        (json.dumps({k: v for k, v in GOOD_PROGRESS.items() if k != "reward_version"}), "is missing"),
+        (_progress({"done": 2, "candidate": 0, "rounds": []}), "'done' is 2, but the rounds list holds"),
+        (_progress({"rounds": [ROUND] * 5}), "at most 4 rows"),
     ],
 )
 def test_a_preference_jobs_progress_file_that_lies(tmp_path: Path, text: str, words: str) -> None:
@@ -1344,9 +1365,8 @@ def test_a_preference_jobs_progress_file_that_lies(tmp_path: Path, text: str, wo
 
     spec = RewardPrimitiveSpec(primitive="x", steps=1000, reward="r", rounds=2, candidates=2)
     path = tmp_path / "rounds.json"
-    good = {"done": 1, "candidate": 1, "reward_version": 2, "rounds": [{"round": 1, "steps": 1024}]}
-    path.write_text(json.dumps(good))
-    assert _read_state(path, spec)["rounds"][0] == {"round": 1, "steps": 1024, "success": 0.0, "candidate": 0}
+    path.write_text(json.dumps(GOOD_PROGRESS))
+    assert _read_state(path, spec)["rounds"][0] == ROUND | {"success": 0.0, "candidate": 0}
     path.write_text(text)
     with pytest.raises(PrimerError, match=re.escape(words)):
         _read_state(path, spec)

@@ -175,3 +175,20 @@ def test_training_episodes_can_be_cut_short() -> None:
         _, _, dones, infos = venv.step(np.array([0]))
         assert bool(dones[0]) == (t == 4)
     assert infos[0]["TimeLimit.truncated"]
+
+
+def test_a_checkpoint_linked_out_of_the_workspace_is_not_followed(trained: Workspace, tmp_path: Path) -> None:
+    """A stopped job's checkpoint folder replaced by a link to a folder elsewhere: the resumed
+    job fails saying so, and nothing there is read, written or removed."""
+    job = start(trained, ppo_spec(trained, "l", 20000))
+    wait_until(lambda: get_job(trained, job.id).step >= 1024)
+    cancel_job(trained, job.id)
+    assert wait_job(trained, job.id).state == "cancelled"
+    ckpt = trained.path(f"jobs/{job.id}/checkpoint")
+    elsewhere = tmp_path / "elsewhere"
+    ckpt.rename(elsewhere)
+    ckpt.symlink_to(elsewhere)
+    files = {p.name: p.read_bytes() for p in elsewhere.iterdir()}
+    failed = wait_job(trained, resume_checked(trained, job.id).id)
+    assert failed.state == "failed" and "symbolic link" in failed.error and "Traceback" not in failed.error
+    assert {p.name: p.read_bytes() for p in elsewhere.iterdir()} == files

@@ -108,3 +108,23 @@ def test_ticks_are_round_and_written_as_the_table_writes_counts() -> None:
     assert round_ticks(4_628_480, 4) == [0, 2_000_000, 4_000_000, 6_000_000]
     assert round_ticks(3826, 4) == [0, 1000, 2000, 3000, 4000]
     assert [count_text(t) for t in round_ticks(250, 5)] == ["0", "50", "100", "150", "200", "250"]
+
+
+def test_the_table_is_the_rows_own_summary_whatever_the_file_says(tmp_path: Path) -> None:
+    """A stored summary changed to say bc lands always, or to name a method with no rows, is
+    not what the table shows: it is made again from the checked rows."""
+    import json
+
+    from core.compare.report import summary
+    from tui.screens.compare import load_results
+
+    folder = tmp_path / "cmp"
+    results(folder)
+    path = folder / "results.json"
+    raw = json.loads(path.read_text())
+    truth = summary([Row.from_json(r) for r in raw["rows"]])
+    raw["summary"]["bc"]["success"] = {"median": 1.0, "min": 1.0, "max": 1.0}
+    raw["summary"]["evil\x1b[31m"] = raw["summary"]["bc"]
+    path.write_text(json.dumps(raw))
+    loaded = load_results(folder)
+    assert not isinstance(loaded, str) and loaded[1] == truth

@@ -91,5 +91,6 @@ def test_a_window_too_large_to_draw_is_refused_and_growing_into_one_ends_the_app
                 proc.wait()
             os.close(slave)
             os.close(master)
-        assert b"the terminal is 5000x5000 cells; the app draws in at most 2000x1000" in seen, seen[-2000:]
+        said = b"primer: error: the terminal is 5000x5000 cells; the app draws in at most 2000x1000"
+        assert said in seen, seen[-2000:]
         assert b"Traceback" not in seen

@@ -18,11 +18,11 @@ from textual_plotext import PlotextPlot
 
 from core.compare.plots import COLOURS, count_text, curve_band, round_ticks
 from core.compare.report import feedback_items
+from core.compare.report import summary as summarise
 from core.compare.spec import METHODS, Row
 from core.defaults import default_study
 from core.fileio import MAX_JSON_FILE, read_bounded
 from core.jsonl import stored_loads
-from core.numbers import is_finite
 from tui.markup import lit
 from tui.screens.base import PrimerScreen
 
@@ -38,18 +38,9 @@ def load_results(folder: Path) -> tuple[list[Row], dict[str, Any]] | str:
         return f"no comparison in {folder} yet: run `primer compare {default_study()} -w {folder}`"
     try:
         raw = stored_loads(read_bounded(path, MAX_JSON_FILE))  # not a FIFO, a folder, nor a giant
-        rows, summary = [Row.from_json(r) for r in raw["rows"]], dict(raw["summary"])
-        for s in summary.values():  # what the table reads of each method: rates and counts, or refused
-            for value in (
-                *(s["success"][k] for k in ("median", "min", "max")),
-                s["success_sampled"]["median"],
-            ):
-                if not (is_finite(value) and 0 <= value <= 1):
-                    raise ValueError(f"a success of {value!r} is not a rate from 0 to 1")
-            for value in (s["feedback_items"]["median"], s["ppo_steps"]["median"]):
-                if not (is_finite(value) and value >= 0):
-                    raise ValueError(f"a count of {value!r} is not a number >= 0")
-            list(s["seeds"])
+        rows = [Row.from_json(r) for r in raw["rows"]]
+        # The table is the rows' own summary, made again here: a stored one could say anything.
+        summary = summarise(rows)
         return rows, summary
     except (OSError, ValueError, KeyError, TypeError, RecursionError, OverflowError) as exc:
         return f"{path} is not a comparison's results ({str(exc)[:200]})"

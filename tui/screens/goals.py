@@ -69,6 +69,7 @@ class GoalsScreen(PrimerScreen[None]):
         self.watched: int | None = None
         self._states: dict[int, str] = {}
         self._curve_at: tuple[int, int] | None = None
+        self._told: set[str] = set()  # damaged rows already said in a toast
 
     def compose(self) -> ComposeResult:
         yield Static(" [b]Goals & Primitives[/b]  ·  tab switches table  ·  ? all keys", id="goals-title")
@@ -125,7 +126,9 @@ class GoalsScreen(PrimerScreen[None]):
         damaged: list[str] = []  # a damaged discriminator row hides no goal: it is left out, and said
         latest = {d.goal: d for d in list_discriminators(self.ws, damaged)}
         for problem in damaged[:3]:
-            self.notify(shown(problem, 400), severity="error", timeout=10, markup=False)
+            if problem not in self._told:  # said once, not at every refresh
+                self._told.add(problem)
+                self.notify(shown(problem, 400), severity="error", timeout=10, markup=False)
         jobs = {j.id: j for j in list_jobs(self.ws)}
         goals = self.query_one("#goal-table", DataTable)
         row = goals.cursor_row

@@ -319,27 +319,41 @@ def _read_state(path: Path, spec: "RewardPrimitiveSpec") -> dict[str, Any]:
         if not (is_int(raw.get(key)) and low <= raw[key] <= high):
             raise bad(f"{key!r} must be a whole number from {low} to {high}")
 
+    def version(raw: dict[str, Any]) -> None:
+        if "reward_version" not in raw:
+            raise bad("'reward_version' is missing")
+        if raw["reward_version"] is not None:
+            whole(raw, "reward_version", 1, 2**62)
+
     whole(state, "done", 0, spec.rounds)
     whole(state, "candidate", 0, spec.candidates - 1)
-    for key in ("reward_version",):
-        if state.get(key) is not None:
-            whole(state, key, 1, 2**62)
+    version(state)
+    most = spec.steps + spec.ppo.n_envs * spec.ppo.n_steps  # a learner runs past its goal by up to a rollout
     for old in rows:
         if not isinstance(old, dict):
             raise bad("each round is a JSON object")
         old.setdefault("success", old.pop("landing", 0.0))  # rounds written before success had its own name
         old.setdefault("candidate", 0)
         whole(old, "round", 1, spec.rounds)
-        whole(old, "steps", 0, 2**62)  # a learner runs past its goal by up to a rollout
+        whole(old, "steps", 0, most)
         whole(old, "candidate", 0, spec.candidates - 1)
-        if old.get("reward_version") is not None:
-            whole(old, "reward_version", 1, 2**62)
+        version(old)
         for key in ("success", "success_sampled"):
             if not (is_finite(old.get(key, 0.0)) and 0 <= old.get(key, 0.0) <= 1):
                 raise bad(f"a round's {key!r} must be a rate from 0 to 1")
-        for key in ("return", "learned", "learned_sampled"):
+        if not is_number(old.get("return")):
+            raise bad("a round's 'return' must be a number")
+        for key in ("learned", "learned_sampled"):
             if key in old and not is_number(old[key]):
                 raise bad(f"a round's {key!r} must be a number")
+    # The current learner's rows end at round `done` (or earlier, if it stopped at `stop_at`
+    # and so counts as done with all of them); a learner not yet started has none.
+    done, mine = state["done"], sorted(r["round"] for r in rows if r["candidate"] == state["candidate"])
+    fits = (not mine) if done == 0 else bool(mine) and (mine[-1] == done or done == spec.rounds)
+    if not fits:
+        raise bad(f"'done' is {done}, but the rounds list holds rounds {mine} of that learner")
+    if state["candidate"] and not rows:
+        raise bad("a later learner is under way, but no round of an earlier one is listed")
     return state
 
 
