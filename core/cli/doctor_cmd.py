@@ -7,6 +7,9 @@ from core.doctor import doctor
 from core.paths import resolve_workspace
 from core.text import shown
 
+REPAIRABLE = ("leftover", "orphan", "legacy")
+"""The findings `--repair` fixes; only they are pointed to it."""
+
 
 def cmd_doctor(args: argparse.Namespace) -> int:
     report = doctor(resolve_workspace(args.workspace), repair=args.repair)
@@ -19,9 +22,10 @@ def cmd_doctor(args: argparse.Namespace) -> int:
             print(f"{state:>8}  {f.kind:<8}  {shown(f.path)}: {shown(f.problem)}")
         left = len(report.problems)
         verdict = "no problems" if not left else f"{left} problem{'s' if left > 1 else ''} left"
-        hint = (
-            " (`primer doctor --repair` fixes leftovers and old formats)" if left and not args.repair else ""
-        )
+        repairable = any(f.kind in REPAIRABLE and not f.repaired for f in report.findings)
+        hint = ""
+        if repairable and not args.repair:
+            hint = " (`primer doctor --repair` fixes leftovers and old formats)"
         print(f"{shown(str(report.workspace))}: {report.checked} files checked, {verdict}{hint}")
     return 0 if not report.problems else 1
 

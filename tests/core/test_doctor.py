@@ -47,6 +47,7 @@ def test_an_orphan_whose_name_holds_a_newline_is_one_line(run_cli: Run, ws_path:
     orphan.write_bytes(b"x")
     os.utime(orphan, (OLD, OLD))
     code, out, _ = run_cli("doctor")
+    assert "`primer doctor --repair` fixes" in out  # an orphan is what it fixes
     problems = [line for line in out.splitlines() if "no row refers" in line]
     assert code == 1 and len(problems) == 1 and "two\\nlines\\x1b[2J.npz" in problems[0], out
 

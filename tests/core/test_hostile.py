@@ -975,6 +975,7 @@ def test_json_columns_that_are_not_what_primer_wrote(trained: Workspace, run_cli
             refused_unchanged(run_cli, ws_path, args, words)
         code, out, _ = run_cli("doctor")  # what the app refuses, doctor finds
         assert code == 1 and words in out and "discriminator 1" in out, out
+        assert "--repair" not in out  # which repairs nothing of this
     conn = sqlite3.connect(ws_path / DB_NAME)
     with conn:
         conn.execute(
