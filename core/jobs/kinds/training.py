@@ -70,9 +70,10 @@ def checkpoint_steps(ckpt: Path, total: int) -> int:
     if not state.exists():
         return 0
     try:
-        steps = stored_loads(read_bounded(state, MAX_JSON_FILE)).get("num_timesteps")
-    except (OSError, ValueError, AttributeError, RecursionError) as exc:
+        raw = stored_loads(read_bounded(state, MAX_JSON_FILE))
+    except (OSError, ValueError, RecursionError) as exc:
         raise PrimerError(f"the checkpoint {shown(str(state))} is damaged ({shown(str(exc), 200)})") from exc
+    steps = raw.get("num_timesteps") if isinstance(raw, dict) else None
     if not is_int(steps) or not 0 <= steps <= total:
         raise PrimerError(
             f"the checkpoint {shown(str(state))} is damaged: "
