@@ -11,6 +11,7 @@ Damaged files and a damaged database are reported with what to do; they are
 never "repaired" by guessing.
 """
 
+import os
 import sqlite3
 import time
 from dataclasses import asdict, dataclass
@@ -163,12 +164,27 @@ def _referenced_files(ws: Workspace, report: Report) -> set[Path]:
         _primitive(ws, r["name"], r["path"], report, seen)
     for r in ws.query("SELECT id, config, metrics, result FROM jobs ORDER BY id"):
         report.checked += 1
+        _job_folder(ws, int(r["id"]), report)
         for column in ("config", "metrics", "result"):
             try:
                 stored_object(r, column)
             except PrimerError as exc:
                 report.findings.append(Finding("damaged", DB_NAME, str(exc)))
     return seen
+
+
+def _job_folder(ws: Workspace, job_id: int, report: Report) -> None:
+    """A job's folder, and everything in it, is the job's own: a symbolic link there (which a
+    job refuses to follow) is reported, and left alone."""
+    rel = f"jobs/{job_id}"
+    if _outside(ws, rel, f"job {job_id}'s folder", report) or not ws.path(rel).is_dir():
+        return
+    for top, dirs, files in os.walk(ws.path(rel)):
+        for name in sorted((*dirs, *files)):
+            path = Path(top) / name
+            if path.is_symlink():
+                where = str(path.relative_to(ws.root))
+                report.findings.append(Finding("outside", where, "a symbolic link; left alone, not followed"))
 
 
 def _outside(ws: Workspace, rel: str, what: str, report: Report) -> bool:

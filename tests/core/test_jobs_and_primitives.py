@@ -177,7 +177,9 @@ def test_training_episodes_can_be_cut_short() -> None:
     assert infos[0]["TimeLimit.truncated"]
 
 
-def test_a_checkpoint_linked_out_of_the_workspace_is_not_followed(trained: Workspace, tmp_path: Path) -> None:
+def test_a_checkpoint_linked_out_of_the_workspace_is_not_followed(
+    trained: Workspace, tmp_path: Path, run_cli: Run
+) -> None:
     """A stopped job's checkpoint folder replaced by a link to a folder elsewhere: the resumed
     job fails saying so, and nothing there is read, written or removed."""
     job = start(trained, ppo_spec(trained, "l", 20000))
@@ -192,3 +194,6 @@ def test_a_checkpoint_linked_out_of_the_workspace_is_not_followed(trained: Works
     failed = wait_job(trained, resume_checked(trained, job.id).id)
     assert failed.state == "failed" and "symbolic link" in failed.error and "Traceback" not in failed.error
     assert {p.name: p.read_bytes() for p in elsewhere.iterdir()} == files
+    code, out, _ = run_cli("doctor", "--repair")  # doctor names it, and leaves it alone
+    assert code == 1 and f"jobs/{job.id}/checkpoint: a symbolic link" in out, out
+    assert ckpt.is_symlink() and {p.name: p.read_bytes() for p in elsewhere.iterdir()} == files

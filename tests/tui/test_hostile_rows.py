@@ -109,3 +109,36 @@ async def test_a_read_only_workspace_is_browsed_and_refusals_are_toasts(
         await pilot.press("q", "q")
     with Workspace.open(ws_path) as ws:
         assert list_labels(ws, "stable") == []
+
+
+async def test_a_damaged_episode_file_on_the_label_screen_is_a_toast(
+    make_app: Callable[..., PrimerApp], ws_path: Path
+) -> None:
+    """The episode's file swapped for one declaring a gigabyte of arrays: the discriminator's
+    worker says so in a toast and the screen answers keys; the app does not end."""
+    import zipfile
+
+    import numpy as np
+
+    from core.autolabel import label_auto
+    from core.discriminator import DiscriminatorConfig, train_discriminator
+
+    with Workspace.open(ws_path) as ws:
+        label_auto(ws, "stable", "lunarlander:stable", 40, seed=0)
+        train_discriminator(ws, "stable", DiscriminatorConfig(max_epochs=5, patience=2))
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    rel = conn.execute("SELECT path FROM episodes WHERE id = 1").fetchone()[0]
+    conn.close()
+    with (
+        zipfile.ZipFile(ws_path / rel, "w", zipfile.ZIP_DEFLATED) as z,
+        z.open("observations.npy", "w", force_zip64=True) as m,
+    ):
+        np.lib.format.write_array_header_1_0(m, {"descr": "<f4", "fortran_order": False, "shape": (2**28,)})
+        m.write(bytes(2**16))
+    app = make_app(goal="stable", screen="label", episode=1)
+    async with app.run_test(size=(120, 40)) as pilot:
+        await pilot.pause(3.0)
+        assert any("256 MiB" in n.message for n in app._notifications)
+        await pilot.press("q")
+        await settle(pilot)
+    assert app.return_code in (0, None)

@@ -31,7 +31,7 @@ from core.labels import (
     set_labels,
     undo_summary,
 )
-from core.text import number_text
+from core.text import number_text, shown
 from tui.images import halfcell_lines
 from tui.markup import lit
 from tui.screens.base import PrimerScreen
@@ -174,9 +174,16 @@ class LabelScreen(PrimerScreen[None]):
             return
         if self._probs_for == (goal, episode, info.id):
             return
-        if self._disc is None or self._disc.info.id != info.id:
-            self._disc = Discriminator(self.ws, info)
-        ro = self.frames.rollout(episode)
+        try:  # a damaged episode or discriminator file: said in a toast, the screen goes on
+            if self._disc is None or self._disc.info.id != info.id:
+                self._disc = Discriminator(self.ws, info)
+            ro = self.frames.rollout(episode)
+        except PrimerError as exc:
+            self.app.call_from_thread(self._show_probs, None, (goal, episode, None))
+            self.app.call_from_thread(
+                self.notify, shown(str(exc), 400), severity="error", timeout=10, markup=False
+            )
+            return
         if self._disc.features == "obs+action":
             p = self._disc.prob(ro.observations[:-1], ro.actions)
         else:
