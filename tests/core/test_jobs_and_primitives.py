@@ -126,17 +126,17 @@ DAMAGED_STATES = [
 ]
 
 
-@pytest.mark.parametrize("state", DAMAGED_STATES, ids=["negative", "inf", "text", "list", "deep"])
-def test_a_damaged_checkpoint_fails_its_job_in_one_line(trained: Workspace, state: str) -> None:
+def test_a_damaged_checkpoint_fails_its_job_in_one_line(trained: Workspace) -> None:
     """A checkpoint count changed outside Primer: the resumed job fails saying so, no traceback."""
     job = start(trained, ppo_spec(trained, "d", 20000))
     wait_until(lambda: get_job(trained, job.id).step >= 1024)
     cancel_job(trained, job.id)
     assert wait_job(trained, job.id).state == "cancelled"
-    trained.path(f"jobs/{job.id}/checkpoint/state.json").write_text(state)
-    failed = wait_job(trained, resume_checked(trained, job.id).id)
-    assert failed.state == "failed" and "checkpoint" in failed.error and "damaged" in failed.error
-    assert "\n" not in failed.error and "Traceback" not in failed.error
+    for state in DAMAGED_STATES:  # one stopped job, resumed once with each
+        trained.path(f"jobs/{job.id}/checkpoint/state.json").write_text(state)
+        failed = wait_job(trained, resume_checked(trained, job.id).id)
+        assert failed.state == "failed" and "checkpoint" in failed.error and "damaged" in failed.error, state
+        assert "\n" not in failed.error and "Traceback" not in failed.error
 
 
 def test_a_job_is_not_resumed_over_a_primitive_given_its_name_since(trained: Workspace) -> None:
