@@ -11,7 +11,6 @@ Damaged files and a damaged database are reported with what to do; they are
 never "repaired" by guessing.
 """
 
-import os
 import sqlite3
 import time
 from dataclasses import asdict, dataclass
@@ -20,7 +19,7 @@ from typing import Any
 
 from core.envs import make_env
 from core.errors import PrimerError
-from core.fileio import TMP_SUFFIX, check_regular, stale_temporaries
+from core.fileio import TMP_SUFFIX, check_regular, links_under, stale_temporaries
 from core.jobs.record import stored_object
 from core.text import path_text, shown
 from core.workspace import (
@@ -179,12 +178,9 @@ def _job_folder(ws: Workspace, job_id: int, report: Report) -> None:
     rel = f"jobs/{job_id}"
     if _outside(ws, rel, f"job {job_id}'s folder", report) or not ws.path(rel).is_dir():
         return
-    for top, dirs, files in os.walk(ws.path(rel)):
-        for name in sorted((*dirs, *files)):
-            path = Path(top) / name
-            if path.is_symlink():
-                where = str(path.relative_to(ws.root))
-                report.findings.append(Finding("outside", where, "a symbolic link; left alone, not followed"))
+    for path in links_under(ws.path(rel)):
+        where = str(path.relative_to(ws.root))
+        report.findings.append(Finding("outside", where, "a symbolic link; left alone, not followed"))
 
 
 def _outside(ws: Workspace, rel: str, what: str, report: Report) -> bool:

@@ -70,6 +70,14 @@ MAX_WEIGHTS_FILE = 256 * 2**20
 """The largest weights file Primer reads; its networks are a few MiB at most."""
 
 
+def links_under(folder: Path) -> list[Path]:
+    """Every symbolic link inside `folder`, none of them followed."""
+    found = []
+    for top, dirs, files in os.walk(folder):
+        found += [Path(top) / name for name in sorted((*dirs, *files)) if (Path(top) / name).is_symlink()]
+    return found
+
+
 def check_regular(path: Path) -> None:
     """OSError unless `path` is a regular file: reading a FIFO or a device planted where a
     workspace file belongs would wait forever, or never end."""

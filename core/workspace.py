@@ -26,6 +26,7 @@ from core.envs import check_env_id
 from core.errors import PrimerError
 from core.fileio import check_regular, stale_temporaries, write_with
 from core.jsonl import stored_loads
+from core.numbers import is_number
 from core.schema import APP_ID, MIGRATIONS, SCHEMA, SCHEMA_VERSION, TABLES
 from core.text import path_text, shown
 
@@ -271,7 +272,7 @@ def stored_metrics(text: Any, where: str, required: tuple[str, ...]) -> dict[str
     counts whole and not negative (what Primer writes), or a `PrimerError` naming `where`."""
     metrics: dict[str, float] = stored_json(text, f"{where}: its metrics")
     for key, value in metrics.items():
-        number = isinstance(value, int | float) and not isinstance(value, bool)
+        number = is_number(value)
         whole = number and key in COUNTS and math.isfinite(value) and value >= 0 and value == int(value)
         if not number or (key in COUNTS and not whole):
             kind = "a count" if key in COUNTS else "a number"

@@ -2,12 +2,12 @@
 executor its units of work run on. Below the job kinds, so they import it and not the runner."""
 
 import json
-import os
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from core.errors import PrimerError
+from core.fileio import links_under
 from core.jobs.record import Job, job_dir, update_job
 from core.text import shown
 from core.workspace import Workspace
@@ -27,14 +27,12 @@ def _check_no_links(ws: Workspace, folder: Path) -> None:
     why = ws.outside_reason(rel)
     if why:
         raise PrimerError(f"the job's folder {shown(rel)} {why}; remove the link to run the job")
-    for top, dirs, files in os.walk(folder):
-        for name in (*dirs, *files):
-            path = Path(top) / name
-            if path.is_symlink():
-                raise PrimerError(
-                    f"the job's folder holds a symbolic link ({shown(str(path))}), which Primer does not"
-                    " follow inside a workspace; remove it to run the job"
-                )
+    links = links_under(folder)
+    if links:
+        raise PrimerError(
+            f"the job's folder holds a symbolic link ({shown(str(links[0]))}), which Primer does not"
+            " follow inside a workspace; remove it to run the job"
+        )
 
 
 class JobContext:
