@@ -37,8 +37,10 @@ SETTINGS: tuple[tuple[str, dict[str, str]], ...] = (
     ("MKL chooses (MKL_CBWR unset)", {}),
     ("an AVX2 CPU (MKL_ENABLE_INSTRUCTIONS=AVX2)", {"MKL_ENABLE_INSTRUCTIONS": "AVX2"}),
     ("an SSE4.2 CPU (MKL_ENABLE_INSTRUCTIONS=SSE4_2)", {"MKL_ENABLE_INSTRUCTIONS": "SSE4_2"}),
-    ("Primer's pin (MKL_CBWR=AVX2)", {"MKL_CBWR": "AVX2"}),
-    ("Primer's pin on an AVX2 CPU", {"MKL_CBWR": "AVX2", "MKL_ENABLE_INSTRUCTIONS": "AVX2"}),
+    ("MKL's AVX2 branch (MKL_CBWR=AVX2)", {"MKL_CBWR": "AVX2"}),
+    ("MKL's AVX2 branch on an AVX2 CPU", {"MKL_CBWR": "AVX2", "MKL_ENABLE_INSTRUCTIONS": "AVX2"}),
+    ("Primer's pin (MKL_CBWR=COMPATIBLE)", {"MKL_CBWR": "COMPATIBLE"}),
+    ("Primer's pin on an AVX2 CPU", {"MKL_CBWR": "COMPATIBLE", "MKL_ENABLE_INSTRUCTIONS": "AVX2"}),
 )
 
 

@@ -9,8 +9,9 @@ import os
 __version__ = "0.1.0"
 
 # MKL picks its kernels by CPU (AVX-512 on one machine, AVX2 on another), and they round
-# differently, so one seed trained other models on another machine. Its AVX2 branch
-# (conditional numerical reproducibility) gives the same results on every CPU that has AVX2.
-# Set before torch's first matrix product, which is when MKL reads it; MKL_CBWR=AUTO lets MKL
-# choose again.
-os.environ.setdefault("MKL_CBWR", "AVX2")
+# differently, so one seed trained other models on another machine. Its compatible branch
+# (conditional numerical reproducibility) is the one branch MKL runs on every x86 CPU, Intel's
+# and AMD's alike: on AMD it refuses the AVX2 branch and chooses by itself again. It cost 3% of
+# PPO's speed here (docs/ray.md). Set before torch's first matrix product, which is when MKL
+# reads it; MKL_CBWR=AUTO lets MKL choose again.
+os.environ.setdefault("MKL_CBWR", "COMPATIBLE")

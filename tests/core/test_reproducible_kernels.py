@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-# mkl_cbwr_get(1) answers which branch MKL runs: 10 is AVX2, 3 COMPATIBLE.
-MKL_CBWR_AVX2 = 10
+# mkl_cbwr_get(1) answers which branch MKL runs: 2 is AUTO (MKL chooses), 3 COMPATIBLE.
+MKL_CBWR_AUTO = 2
 MKL_CBWR_COMPATIBLE = 3
 
 # A fresh process (core first, then torch's first matrix product, as in every job) reports
@@ -41,10 +41,10 @@ def probe(env: dict[str, str]) -> str:
     return done.stdout.strip()
 
 
-def test_mkl_runs_its_avx2_branch_in_every_process_that_imports_core() -> None:
+def test_mkl_runs_its_compatible_branch_in_every_process_that_imports_core() -> None:
     env = {k: v for k, v in os.environ.items() if k != "MKL_CBWR"}
-    assert probe(env) == f"AVX2 {MKL_CBWR_AVX2}"
+    assert probe(env) == f"COMPATIBLE {MKL_CBWR_COMPATIBLE}"
 
 
 def test_a_users_own_mkl_setting_is_kept() -> None:
-    assert probe({**os.environ, "MKL_CBWR": "COMPATIBLE"}) == f"COMPATIBLE {MKL_CBWR_COMPATIBLE}"
+    assert probe({**os.environ, "MKL_CBWR": "AUTO"}) == f"AUTO {MKL_CBWR_AUTO}"
