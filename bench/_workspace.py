@@ -3,8 +3,8 @@
 import shutil
 from pathlib import Path
 
-from core.compare.workspaces import copy_demonstrated
-from core.workspace import Workspace
+from core.store.workspace import Workspace
+from core.study.compare.workspaces import copy_demonstrated
 
 
 def copy_without_training(base: str | Path, out: str | Path) -> Workspace:
@@ -47,9 +47,9 @@ def untrained_primitives(root: Path, env_id: str) -> Workspace:
     """A workspace of `env_id` with four primitives as PPO makes them (untrained)."""
     from stable_baselines3 import PPO
 
-    from core.envs import make_env
-    from core.ppo import PPOConfig, ppo_kwargs
-    from core.primitives import register_primitive
+    from core.envs.env import make_env
+    from core.learn.ppo import PPOConfig, ppo_kwargs
+    from core.learn.primitives import register_primitive
 
     ws = Workspace.create(root, env_id)
     for i in range(1, 5):

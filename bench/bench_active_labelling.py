@@ -19,13 +19,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import numpy as np
 
-from core.discriminator import ensemble_probs, fit_ensemble, labelled_dataset
-from core.episodes import load_rollout, record
-from core.goals import add_goal, get_goal
-from core.labels import set_labels
-from core.presets import load_preset
-from core.suggest import QUICK, suggest, unlabelled_frames
-from core.workspace import Workspace
+from core.feedback.suggest import QUICK, suggest, unlabelled_frames
+from core.learn.discriminator import ensemble_probs, fit_ensemble, labelled_dataset
+from core.store.episodes import load_rollout, record
+from core.store.goals import add_goal, get_goal
+from core.store.labels import set_labels
+from core.store.presets import load_preset
+from core.store.workspace import Workspace
 
 TARGET = 0.95
 START, STEP, LIMIT = 20, 10, 600

@@ -39,17 +39,17 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from core.autolabel import label_auto
-from core.discriminator import DiscriminatorConfig, train_discriminator
-from core.episodes import record
-from core.goals import add_goal_from_preset
+from core.feedback.autolabel import label_auto
 from core.jobs import Job, wait_job
 from core.jobs.kinds.goal_primitive import submit_goal_primitive
 from core.jobs.kinds.reward_primitive import submit_true_reward_primitive
 from core.jobs.record import read_events
 from core.jobs.settings import JobSettings, save_settings
-from core.ppo import PPOConfig, task_ppo_config
-from core.workspace import Workspace
+from core.learn.discriminator import DiscriminatorConfig, train_discriminator
+from core.learn.ppo import PPOConfig, task_ppo_config
+from core.store.episodes import record
+from core.store.goals import add_goal_from_preset
+from core.store.workspace import Workspace
 
 
 def base_workspace(root: Path) -> Path:
@@ -113,10 +113,10 @@ def tiny_job(ws: Workspace) -> list[Job]:
 
 def compare_runs(steps: int, address: str) -> dict[str, Any]:
     """`run_compare` with ppo-true on 3 seeds: wall time one seed at a time and side by side."""
-    from core.casestudy import CaseStudyConfig
-    from core.compare.run import run_compare
-    from core.compare.spec import CompareConfig
     from core.jobs.settings import overridden
+    from core.study.casestudy import CaseStudyConfig
+    from core.study.compare.run import run_compare
+    from core.study.compare.spec import CompareConfig
 
     cs = replace(CaseStudyConfig(), land_steps=steps, land_rounds=2, eval_episodes=20, validation_episodes=5)
     cfg = CompareConfig(seeds=(0, 1, 2), methods=("ppo-true",), casestudy=cs)

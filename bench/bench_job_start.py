@@ -20,16 +20,16 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from core.autolabel import label_auto
-from core.discriminator import DiscriminatorConfig, train_discriminator
-from core.episodes import record
-from core.goals import add_goal_from_preset
+from core.feedback.autolabel import label_auto
 from core.jobs import queue, wait_job
 from core.jobs.kinds.goal_primitive import submit_goal_primitive
 from core.jobs.record import read_events
-from core.jobs.zygote import VAR
-from core.ppo import PPOConfig
-from core.workspace import Workspace
+from core.jobs.zygote_client import VAR
+from core.learn.discriminator import DiscriminatorConfig, train_discriminator
+from core.learn.ppo import PPOConfig
+from core.store.episodes import record
+from core.store.goals import add_goal_from_preset
+from core.store.workspace import Workspace
 
 
 def one_job(ws: Workspace, name: str, steps: int) -> dict[str, float]:

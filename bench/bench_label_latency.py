@@ -11,9 +11,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from core.episodes import record
-from core.goals import add_goal
-from core.workspace import Workspace
+from core.store.episodes import record
+from core.store.goals import add_goal
+from core.store.workspace import Workspace
 from tui import tmuxprobe
 from tui.tmuxprobe import TmuxSession
 

@@ -29,13 +29,13 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench._workspace import untrained_primitives
-from core.envs import make_env
-from core.episodes import load_rollout, record
-from core.preview_worker import PreviewPool
-from core.previews import PreviewRunner, parse_menu
-from core.primitives import load_policy
-from core.thumbs import thumbnailer_for
-from core.workspace import Workspace
+from core.envs.env import make_env
+from core.envs.thumbs import thumbnailer_for
+from core.feedback.preview_worker import PreviewPool
+from core.feedback.previews import PreviewRunner, parse_menu
+from core.learn.primitives import load_policy
+from core.store.episodes import load_rollout, record
+from core.store.workspace import Workspace
 
 STEPS = 20
 WIDTH = 120  # half-block previews; 240 for image protocols

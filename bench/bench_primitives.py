@@ -1,4 +1,4 @@
-"""The paper's iterations 1-3, headless with the scripted labeller (`core.casestudy`'s first phases).
+"""The paper's iterations 1-3, headless with the scripted labeller (`core.study.casestudy`'s first phases).
 
 random episodes -> `stable` (400 labels following `primer suggest`, its discriminator
 blind to position) -> primitive `stabilize`;
@@ -20,9 +20,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from core.casestudy import CaseStudy, CaseStudyConfig, find_study
 from core.jobs.settings import override_settings
-from core.workspace import Workspace
+from core.store.workspace import Workspace
+from core.study.casestudy import CaseStudy, CaseStudyConfig, find_study
 
 
 def main() -> None:

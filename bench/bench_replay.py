@@ -15,11 +15,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import numpy as np
 
 from bench._policies import HoverPolicy
-from core.envs import make_env
-from core.episodes import load_rollout, record
-from core.frames import FrameService
-from core.replay import ReplayEnv, first_mismatch
-from core.workspace import Workspace
+from core.envs.env import make_env
+from core.store.episodes import load_rollout, record
+from core.store.frames import FrameService
+from core.store.replay import ReplayEnv, first_mismatch
+from core.store.workspace import Workspace
 
 ENV = "LunarLander-v3"
 

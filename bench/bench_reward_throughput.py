@@ -25,14 +25,14 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
-from core.autolabel import label_auto
-from core.discriminator import Discriminator, DiscriminatorConfig, train_discriminator
-from core.envs import make_env
-from core.episodes import record
-from core.goals import add_goal
-from core.ppo import PPOConfig, make_vec_env, ppo_kwargs
-from core.rewards import DiscriminatorReward
-from core.workspace import Workspace
+from core.envs.env import make_env
+from core.feedback.autolabel import label_auto
+from core.learn.discriminator import Discriminator, DiscriminatorConfig, train_discriminator
+from core.learn.ppo import PPOConfig, make_vec_env, ppo_kwargs
+from core.learn.reward_wrapper import DiscriminatorReward
+from core.store.episodes import record
+from core.store.goals import add_goal
+from core.store.workspace import Workspace
 
 STEPS = 65_536
 

@@ -26,9 +26,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench._workspace import untrained_primitives
-from core.episodes import record
-from core.goals import add_goal, remember_goal
-from core.workspace import Workspace
+from core.store.episodes import record
+from core.store.goals import add_goal, remember_goal
+from core.store.workspace import Workspace
 from tui.tmuxprobe import TmuxSession
 
 EPISODES = r"Primer  ·  .* episodes"
@@ -92,10 +92,10 @@ def screens(root: Path, repeats: int) -> dict[str, list[float]]:
 
 def busy_job(root: Path) -> int:
     """A PPO job that trains for longer than the measurement (cancelled after it)."""
-    from core.autolabel import label_auto
-    from core.discriminator import DiscriminatorConfig, train_discriminator
+    from core.feedback.autolabel import label_auto
     from core.jobs import get_job
     from core.jobs.kinds.goal_primitive import submit_goal_primitive
+    from core.learn.discriminator import DiscriminatorConfig, train_discriminator
 
     with Workspace.open(root) as ws:
         label_auto(ws, "g", "lunarlander:stable", 80, seed=0)

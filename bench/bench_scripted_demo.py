@@ -19,10 +19,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from core.comparisons import list_comparisons
-from core.previews import parse_menu
-from core.scripted_demo import run_scripted
-from core.workspace import Workspace
+from core.feedback.previews import parse_menu
+from core.feedback.scripted_demonstrator import run_scripted
+from core.store.comparisons import list_comparisons
+from core.store.workspace import Workspace
 
 MENU = "stabilize,left,right,drop"
 FIRST_SEED = 5000

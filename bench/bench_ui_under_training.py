@@ -12,13 +12,13 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from core.autolabel import label_auto
-from core.discriminator import DiscriminatorConfig, train_discriminator
-from core.episodes import record
-from core.goals import add_goal
+from core.feedback.autolabel import label_auto
 from core.jobs import cancel_job, get_job, wait_job
 from core.jobs.kinds.goal_primitive import submit_goal_primitive
-from core.workspace import Workspace
+from core.learn.discriminator import DiscriminatorConfig, train_discriminator
+from core.store.episodes import record
+from core.store.goals import add_goal
+from core.store.workspace import Workspace
 from tui import tmuxprobe
 from tui.tmuxprobe import TmuxSession
 

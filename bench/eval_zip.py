@@ -1,6 +1,6 @@
 """Landing success of an exported SB3 zip, as SB3 would act it: `predict` on unseen seeds.
 
-The zip is read without unpickling (`core.policy_store.read_sb3_zip`), so a zip
+The zip is read without unpickling (`core.learn.policy_store.read_sb3_zip`), so a zip
 from anywhere can be scored safely; the policy is the one `PPO.load` would give.
 
     python bench/eval_zip.py land.zip [--episodes 100] [--seed 1000000] [--stochastic]
@@ -21,11 +21,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from core.envkits.lunarlander import landed
-from core.evaluate import EvalConfig, cluster_ci, hold_window
-from core.policy_store import read_sb3_zip
-from core.presets import load_preset
-from core.stats import wilson
+from core.common.stats import wilson
+from core.envs.kits.lunarlander import landed
+from core.learn.evaluation import EvalConfig, cluster_ci, hold_window
+from core.learn.policy_store import read_sb3_zip
+from core.store.presets import load_preset
 
 
 def main() -> None:

@@ -20,10 +20,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from core.casestudy import find_study, parse_settings, run_casestudy
-from core.errors import PrimerError
-from core.ppo import PPOConfig
-from core.workspace import Workspace
+from core.common.errors import PrimerError
+from core.learn.ppo import PPOConfig
+from core.store.workspace import Workspace
+from core.study.casestudy import find_study, parse_settings, run_casestudy, study_config
 
 
 def main() -> int:
@@ -47,7 +47,7 @@ def main() -> int:
     a = p.parse_args()
     study = find_study(a.study)
     try:
-        cfg = study.config(**parse_settings(a.set), seed=a.seed)
+        cfg = study_config(study, **parse_settings(a.set), seed=a.seed)
     except PrimerError as exc:
         p.error(str(exc))
     ppo_fields = set(PPOConfig().to_json())

@@ -17,10 +17,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from core.envkits.minigrid import LEFT, planner
-from core.envs import make_env
-from core.reward_model import list_reward_models, load_reward_model
-from core.workspace import Workspace
+from core.envs.env import make_env
+from core.envs.kits.minigrid import LEFT, planner
+from core.learn.reward_model import list_reward_models, load_reward_model
+from core.store.workspace import Workspace
 
 SEED_BASE = 2_000_000
 """Reset seeds used by no training, validation or evaluation."""

@@ -22,11 +22,11 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from core.evaluate import EvalConfig, run_episodes
-from core.feedback import success_rate
-from core.ppo import PPOConfig, make_vec_env, ppo_kwargs, task_ppo_config
-from core.primitives import PrimitivePolicy
-from core.workspace import Workspace
+from core.feedback.learner_judge import success_rate
+from core.learn.evaluation import EvalConfig, run_episodes
+from core.learn.ppo import PPOConfig, make_vec_env, ppo_kwargs, task_ppo_config
+from core.learn.primitives import PrimitivePolicy
+from core.store.workspace import Workspace
 
 
 def parse_settings(ap: argparse.ArgumentParser, items: list[str]) -> dict[str, Any]:

@@ -19,13 +19,13 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from core.casestudy import CaseStudy, check_settings, find_study, parse_settings
-from core.errors import PrimerError
-from core.evaluate import EvalConfig, evaluate
+from core.common.errors import PrimerError
 from core.jobs.settings import overridden
-from core.ppo import PPOConfig
-from core.primitives import get_primitive
-from core.workspace import Workspace
+from core.learn.evaluation import EvalConfig, evaluate
+from core.learn.ppo import PPOConfig
+from core.learn.primitives import get_primitive
+from core.store.workspace import Workspace
+from core.study.casestudy import CaseStudy, check_settings, find_study, parse_settings, study_config
 
 
 def main() -> int:
@@ -54,7 +54,7 @@ def main() -> int:
         )
         study = replace(study, stages=stages, primitives=keep)
     try:
-        cfg = study.config(**parse_settings(a.set), seed=a.seed)
+        cfg = study_config(study, **parse_settings(a.set), seed=a.seed)
     except PrimerError as exc:
         p.error(str(exc))
     ppo_fields = set(PPOConfig().to_json())

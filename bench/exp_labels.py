@@ -21,11 +21,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import numpy as np
 
 from bench._workspace import copy_without_training
-from core.autolabel import label_auto, label_suggested
-from core.discriminator import DiscriminatorConfig, labelled_dataset, train_discriminator
-from core.episodes import list_episodes
-from core.goals import get_goal
-from core.presets import load_preset
+from core.feedback.autolabel import label_auto, label_suggested
+from core.learn.discriminator import DiscriminatorConfig, labelled_dataset, train_discriminator
+from core.store.episodes import list_episodes
+from core.store.goals import get_goal
+from core.store.presets import load_preset
 
 
 def main() -> None:

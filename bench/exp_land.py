@@ -21,12 +21,12 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench._workspace import copy_demonstrated
-from core.evaluate import EvalConfig, evaluate_both, run_episodes
+from core.common.stats import wilson
 from core.jobs import enqueue, wait_job
 from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec
-from core.ppo import PPOConfig, make_vec_env, ppo_kwargs, task_ppo_config
-from core.reward_model import RewardConfig, train_reward_model
-from core.stats import wilson
+from core.learn.evaluation import EvalConfig, evaluate_both, run_episodes
+from core.learn.ppo import PPOConfig, make_vec_env, ppo_kwargs, task_ppo_config
+from core.learn.reward_model import RewardConfig, train_reward_model
 
 
 def main() -> None:
@@ -71,7 +71,7 @@ def main() -> None:
     if args.true_reward:
         from stable_baselines3 import PPO
 
-        from core.primitives import PrimitivePolicy
+        from core.learn.primitives import PrimitivePolicy
 
         model = PPO("MlpPolicy", make_vec_env(ws.env_id, ws.env_kwargs, cfg), **ppo_kwargs(cfg))
         model.learn(args.steps)
@@ -93,10 +93,10 @@ def main() -> None:
     if "demo" not in args.sources.split(","):
         # No demonstration comparisons: the first reward model learns from the judge's view of the
         # starting policy (cloned from the demonstrations with --bc-init, else random).
-        from core.bc import bc_model, demo_dataset
-        from core.feedback import judge, learner_segments, store_judged
-        from core.primitives import PrimitivePolicy
-        from core.seeds import first_feedback_seed
+        from core.common.seeds import first_feedback_seed
+        from core.feedback.learner_judge import judge, learner_segments, store_judged
+        from core.learn.cloning import bc_model, demo_dataset
+        from core.learn.primitives import PrimitivePolicy
 
         obs, actions, _ = demo_dataset(ws)
         start = bc_model(ws, obs, actions, cfg)

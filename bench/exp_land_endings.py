@@ -22,13 +22,13 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from core.envs import make_env
-from core.policy_store import load_ppo
-from core.primitives import PrimitivePolicy, get_primitive, load_model
-from core.replay import env_action
-from core.reward_model import load_reward_model
-from core.seeds import EVAL_SEED_BASE
-from core.workspace import Workspace
+from core.common.seeds import EVAL_SEED_BASE
+from core.envs.env import make_env
+from core.learn.policy_store import load_ppo
+from core.learn.primitives import PrimitivePolicy, get_primitive, load_model
+from core.learn.reward_model import load_reward_model
+from core.store.replay import env_action
+from core.store.workspace import Workspace
 
 GAMMA, HORIZON = 0.999, 1000
 

@@ -16,11 +16,11 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench._workspace import copy_without_training
-from core.discriminator import DiscriminatorConfig, load_discriminator, train_discriminator
-from core.evaluate import EvalConfig, evaluate
 from core.jobs import enqueue, wait_job
 from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec
-from core.ppo import PPOConfig
+from core.learn.discriminator import DiscriminatorConfig, load_discriminator, train_discriminator
+from core.learn.evaluation import EvalConfig, evaluate
+from core.learn.ppo import PPOConfig
 
 
 def main() -> None:
@@ -54,8 +54,8 @@ def main() -> None:
     args = ap.parse_args()
     ws = copy_without_training(args.base, args.out)
     if args.relabel_all:
-        from core.autolabel import label_auto
-        from core.goals import get_goal
+        from core.feedback.autolabel import label_auto
+        from core.store.goals import get_goal
 
         with ws.transaction() as db:
             db.execute("DELETE FROM labels WHERE goal_id = ?", (get_goal(ws, args.goal).id,))

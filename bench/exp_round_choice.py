@@ -19,15 +19,15 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from core.evaluate import EvalConfig, run_episodes
-from core.feedback import success_rate
+from core.common.seeds import EVAL_SEED_BASE, VALIDATION_SEED_BASE
+from core.feedback.learner_judge import success_rate
+from core.feedback.selection import objective_of
 from core.jobs.kinds.reward_primitive import demonstrations_value
-from core.policy_store import load_ppo
-from core.primitives import PrimitivePolicy
-from core.reward_model import load_reward_model
-from core.seeds import EVAL_SEED_BASE, VALIDATION_SEED_BASE
-from core.selection import objective_of
-from core.workspace import Workspace
+from core.learn.evaluation import EvalConfig, run_episodes
+from core.learn.policy_store import load_ppo
+from core.learn.primitives import PrimitivePolicy
+from core.learn.reward_model import load_reward_model
+from core.store.workspace import Workspace
 
 HORIZON = 1000
 

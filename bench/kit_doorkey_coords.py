@@ -15,7 +15,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from core.envkits.minigrid import MiniGridKit
+from core.envs.kits.minigrid import MiniGridKit
 
 
 class Coordinates(gym.ObservationWrapper):

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from core.episodes import record
-from core.goals import add_goal
-from core.workspace import Workspace
+from core.store.episodes import record
+from core.store.goals import add_goal
+from core.store.workspace import Workspace
 
 ENV_ID = "LunarLander-v3"
 
@@ -95,8 +95,8 @@ def demo_template(template_ws: Path, tmp_path_factory: pytest.TempPathFactory) -
     stochastic discrete policies, instant to make, enough to demonstrate with."""
     from stable_baselines3 import PPO
 
-    from core.envs import make_env
-    from core.primitives import register_primitive
+    from core.envs.env import make_env
+    from core.learn.primitives import register_primitive
 
     root = tmp_path_factory.mktemp("demo-template") / "ws"
     shutil.copytree(template_ws, root)

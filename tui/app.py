@@ -12,12 +12,12 @@ from textual.actions import ActionParseResult
 from textual.app import App
 from textual.dom import DOMNode
 
-from core.errors import PrimerError
-from core.frames import FrameService
-from core.goals import remember_goal, remembered_goal
-from core.preview_worker import warm_up
-from core.text import shown
-from core.workspace import Workspace
+from core.common.errors import PrimerError
+from core.common.text import shown
+from core.feedback.preview_worker import warm_up
+from core.store.frames import FrameService
+from core.store.goals import remember_goal, remembered_goal
+from core.store.workspace import Workspace
 from tui.driver import HangupSafeDriver
 from tui.screens.episodes import EpisodesScreen
 from tui.screens.label import LabelScreen

@@ -4,7 +4,7 @@ import os
 import sys
 from pathlib import Path
 
-from core.errors import PrimerError
+from core.common.errors import PrimerError
 from tui.images import image_class
 from tui.window import too_large
 

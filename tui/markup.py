@@ -6,7 +6,7 @@ act on (an unmatched closing tag raises, and the app ends). `lit` is how such te
 enters a markup string: brackets escaped, control characters written out, cut short.
 """
 
-from core.text import shown
+from core.common.text import shown
 
 
 def lit(value: object, limit: int = 200) -> str:

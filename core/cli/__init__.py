@@ -28,12 +28,12 @@ from core.cli import (
     tui_cmd,
 )
 from core.cli.output import OutputError, TerminalSafe
-from core.errors import Bound, PrimerError
-from core.paths import resolve_workspace
-from core.ppo import CANDIDATES, PPO_STEPS
-from core.scripted_demo import DEPTH
-from core.text import shown
-from core.workspace import DB_NAME, explain
+from core.common.errors import Bound, PrimerError
+from core.common.paths import resolve_workspace
+from core.common.text import shown
+from core.feedback.scripted_demonstrator import DEPTH
+from core.learn.ppo import CANDIDATES, PPO_STEPS
+from core.store.workspace import DB_NAME, explain
 
 MAX_INT = 2**62
 MAX_SEED = 2**32 - 1

@@ -5,10 +5,10 @@ import sys
 
 from core.cli.config_cmd import add_job_options
 from core.cli.output import emit_json
-from core.paths import resolve_workspace
-from core.progress import Progress
-from core.stats import success_title
-from core.workspace import Workspace
+from core.common.paths import resolve_workspace
+from core.common.progress import Progress
+from core.common.stats import success_title
+from core.store.workspace import Workspace
 
 
 class PhaseProgress:
@@ -46,10 +46,10 @@ def add_set_option(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_casestudy(args: argparse.Namespace) -> int:
-    from core.casestudy import find_study, parse_settings, run_casestudy
+    from core.study.casestudy import find_study, parse_settings, run_casestudy, study_config
 
     study = find_study(args.study)
-    cfg = study.config(**parse_settings(args.set), seed=args.seed)
+    cfg = study_config(study, **parse_settings(args.set), seed=args.seed)
     root = resolve_workspace(args.workspace)
     ws = Workspace.open(root) if Workspace.exists(root) else Workspace.create(root, study.env_id)
     bar = PhaseProgress(False if args.json else None)

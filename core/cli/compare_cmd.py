@@ -7,7 +7,7 @@ from pathlib import Path
 from core.cli.casestudy_cmd import PhaseProgress, add_set_option
 from core.cli.config_cmd import add_job_options
 from core.cli.output import emit_json
-from core.errors import PrimerError
+from core.common.errors import PrimerError
 
 
 def _seeds(text: str) -> tuple[int, ...]:
@@ -18,9 +18,9 @@ def _seeds(text: str) -> tuple[int, ...]:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from core.casestudy import find_study, parse_settings
-    from core.compare.run import run_compare
-    from core.compare.spec import DEFAULT_METHODS, CompareConfig
+    from core.study.casestudy import find_study, parse_settings, study_config
+    from core.study.compare.run import run_compare
+    from core.study.compare.spec import DEFAULT_METHODS, CompareConfig
 
     methods = (
         tuple(m.strip() for m in args.methods.split(",") if m.strip()) if args.methods else DEFAULT_METHODS
@@ -31,7 +31,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     if "mistake" in overrides:
         raise PrimerError("the judge's mistake rate is --mistake P, not --set mistake=P")
     overrides["mistake"] = args.mistake
-    settings = find_study(args.study).config(**overrides)  # a clear error before anything is made
+    settings = study_config(find_study(args.study), **overrides)  # a clear error before anything is made
     cfg = CompareConfig(seeds=_seeds(args.seeds), methods=methods, casestudy=settings, study=args.study)
     bar = PhaseProgress(False if args.json else None)
     try:

@@ -7,6 +7,7 @@ from dataclasses import replace
 from typing import Any
 
 from core.cli.output import emit_json, table
+from core.common.paths import resolve_workspace
 from core.jobs.settings import (
     BACKENDS,
     JobSettings,
@@ -15,8 +16,7 @@ from core.jobs.settings import (
     save_settings,
     stored_settings,
 )
-from core.paths import resolve_workspace
-from core.workspace import Workspace
+from core.store.workspace import Workspace
 
 
 def add_job_options(p: argparse.ArgumentParser, default_slots: int | None = None) -> None:
@@ -38,7 +38,7 @@ def apply_job_options(args: argparse.Namespace) -> None:
     an earlier command's in the same process are gone."""
     clear_override()
     if getattr(args, "slots", None) is not None and args.slots < 1:
-        from core.errors import PrimerError
+        from core.common.errors import PrimerError
 
         raise PrimerError("--slots must be at least 1")
     override_settings(

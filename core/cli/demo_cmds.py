@@ -7,14 +7,15 @@ from pathlib import Path
 from core.cli.episodes_cmds import open_ws
 from core.cli.output import bounded, emit_json, table
 from core.cli.tui_cmd import check_terminal
-from core.comparisons import SOURCES, export_comparisons, import_comparisons, list_comparisons
-from core.demos import close_stale_demos, list_demos, verify_demo
-from core.errors import PrimerError
-from core.paths import resolve_workspace
-from core.previews import parse_menu
-from core.progress import Progress
-from core.scripted_demo import DEMONSTRATIONS
-from core.text import number_text
+from core.common.errors import PrimerError
+from core.common.paths import resolve_workspace
+from core.common.progress import Progress
+from core.common.text import number_text
+from core.feedback.demonstration import verify_demo
+from core.feedback.previews import parse_menu
+from core.feedback.scripted_demonstrator import DEMONSTRATIONS
+from core.store.comparisons import SOURCES, export_comparisons, import_comparisons, list_comparisons
+from core.store.demonstrations import close_stale_demos, list_demos
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
@@ -29,7 +30,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
                     "--episodes is for --scripted demonstrations; a person demonstrates one at a time"
                 )
         else:
-            from core.scripted_demo import run_scripted
+            from core.feedback.scripted_demonstrator import run_scripted
 
             episodes = args.episodes if args.episodes is not None else 1
             with Progress(

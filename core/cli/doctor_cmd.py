@@ -2,10 +2,10 @@
 
 import argparse
 
+from core.cli.doctor import doctor
 from core.cli.output import emit_json
-from core.doctor import doctor
-from core.paths import resolve_workspace
-from core.text import shown
+from core.common.paths import resolve_workspace
+from core.common.text import shown
 
 REPAIRABLE = ("leftover", "orphan", "legacy")
 """The findings `--repair` fixes; only they are pointed to it."""

@@ -5,9 +5,12 @@ import time
 from pathlib import Path
 
 from core.cli.output import bounded, emit_json, plural, table, when
-from core.envs import validate_env
-from core.episode_import import import_episode
-from core.episodes import (
+from core.common.paths import resolve_workspace
+from core.common.progress import Progress
+from core.common.text import shown
+from core.envs.env import validate_env
+from core.store.episode_import import import_episode
+from core.store.episodes import (
     RECORD_EPISODES,
     EpisodeInfo,
     export_episode,
@@ -15,11 +18,8 @@ from core.episodes import (
     list_episodes,
     record,
 )
-from core.frames import write_frame_png
-from core.paths import resolve_workspace
-from core.progress import Progress
-from core.text import shown
-from core.workspace import Workspace
+from core.store.frames import write_frame_png
+from core.store.workspace import Workspace
 
 
 def open_ws(args: argparse.Namespace) -> Workspace:
@@ -43,7 +43,7 @@ def record_with_progress(
 ) -> list[EpisodeInfo]:
     chosen = None
     if policy != "random":
-        from core.primitives import load_policy
+        from core.learn.primitives import load_policy
 
         chosen = load_policy(ws, policy)
     with Progress(episodes, "recording", enabled=False if quiet else None) as bar:

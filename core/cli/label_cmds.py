@@ -3,14 +3,15 @@
 import argparse
 from pathlib import Path
 
-from core.autolabel import label_auto, label_suggested
 from core.cli.episodes_cmds import open_ws
 from core.cli.output import bounded, emit_json, table
 from core.cli.train_cmds import parse_ignore
-from core.effort import effort_summary
-from core.episodes import get_episode
-from core.errors import Bound, PrimerError
-from core.goals import (
+from core.common.errors import Bound, PrimerError
+from core.common.text import shown
+from core.feedback.autolabel import label_auto, label_suggested
+from core.store.effort import effort_summary
+from core.store.episodes import get_episode
+from core.store.goals import (
     FEATURES,
     Goal,
     add_goal,
@@ -19,7 +20,7 @@ from core.goals import (
     list_goals,
     set_goal_settings,
 )
-from core.labels import (
+from core.store.labels import (
     export_labels,
     import_labels,
     label_counts,
@@ -27,11 +28,10 @@ from core.labels import (
     parse_steps,
     set_labels,
 )
-from core.text import shown
 
 
 def cmd_goal_add(args: argparse.Namespace) -> int:
-    from core.presets import Preset, load_preset, matching_preset
+    from core.store.presets import Preset, load_preset, matching_preset
 
     with open_ws(args) as ws:
         if args.preset and args.no_preset:

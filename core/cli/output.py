@@ -8,8 +8,8 @@ import time
 from collections.abc import Sequence
 from typing import Any, TextIO
 
-from core.errors import Bound
-from core.text import number_text, shown
+from core.common.errors import Bound
+from core.common.text import number_text, shown
 
 
 def strict(data: Any) -> Any:

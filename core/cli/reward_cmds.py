@@ -5,8 +5,8 @@ from dataclasses import replace
 
 from core.cli.episodes_cmds import open_ws
 from core.cli.output import emit_json, table
-from core.comparisons import SOURCES
-from core.errors import PrimerError
+from core.common.errors import PrimerError
+from core.store.comparisons import SOURCES
 
 
 def sources_of(args: argparse.Namespace) -> tuple[str, ...]:
@@ -24,7 +24,11 @@ def sources_of(args: argparse.Namespace) -> tuple[str, ...]:
 
 
 def cmd_train_reward(args: argparse.Namespace) -> int:
-    from core.reward_model import MEMBERS, RewardConfig, train_reward_model  # torch: only for this command
+    from core.learn.reward_model import (  # torch: only for this command
+        MEMBERS,
+        RewardConfig,
+        train_reward_model,
+    )
 
     cfg = replace(RewardConfig(), sources=sources_of(args), seed=args.seed)
     if args.members is not None:
@@ -45,7 +49,7 @@ def cmd_train_reward(args: argparse.Namespace) -> int:
 
 
 def cmd_reward_models(args: argparse.Namespace) -> int:
-    from core.reward_model import list_reward_models
+    from core.learn.reward_model import list_reward_models
 
     with open_ws(args) as ws:
         models = list_reward_models(ws)

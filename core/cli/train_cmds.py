@@ -10,16 +10,16 @@ from typing import TYPE_CHECKING, Any
 from core.cli.config_cmd import add_job_options
 from core.cli.episodes_cmds import open_ws
 from core.cli.output import bounded, emit_json, table
-from core.errors import PrimerError
+from core.common.errors import PrimerError
+from core.common.numbers import is_number
+from core.common.progress import Progress
+from core.common.seeds import EVAL_EPISODES
+from core.common.stats import success_title
+from core.common.text import shown
 from core.jobs import Job, cancel_job, get_job, list_jobs, pump, read_events, wait_job
-from core.jobs.kinds import resume_checked
-from core.numbers import is_number
-from core.ppo import DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig
-from core.progress import Progress
-from core.seeds import EVAL_EPISODES
-from core.stats import success_title
-from core.text import shown
-from core.workspace import Workspace
+from core.jobs.registry import resume_checked
+from core.learn.ppo import DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig
+from core.store.workspace import Workspace
 
 if TYPE_CHECKING:
     from core.jobs.settings import JobSettings
@@ -60,15 +60,15 @@ def finish(job: Job, args: argparse.Namespace) -> int:
 def parse_ignore(ws: Workspace, text: str | None) -> tuple[int, ...] | None:
     """`--ignore I,J` (or `none`): observation indices, checked against the workspace's env;
     None when the option was not given (the goal's own setting applies)."""
-    from core.goals import obs_width
-    from core.goals import parse_ignore as parse
+    from core.store.goals import obs_width
+    from core.store.goals import parse_ignore as parse
 
     return None if text is None else parse(text, obs_width(ws))
 
 
 def cmd_train_discriminator(args: argparse.Namespace) -> int:
-    from core.discriminator import get_discriminator_info
     from core.jobs.kinds.discriminator import submit_discriminator
+    from core.learn.discriminator import get_discriminator_info
 
     with open_ws(args) as ws:
         job = submit_discriminator(ws, args.goal, parse_ignore(ws, args.ignore))
@@ -91,7 +91,7 @@ def cmd_train_discriminator(args: argparse.Namespace) -> int:
 
 
 def cmd_discriminators(args: argparse.Namespace) -> int:
-    from core.discriminator import list_discriminators
+    from core.learn.discriminator import list_discriminators
 
     with open_ws(args) as ws:
         infos = list_discriminators(ws)
@@ -120,7 +120,7 @@ def cmd_discriminators(args: argparse.Namespace) -> int:
 
 
 def cmd_score(args: argparse.Namespace) -> int:
-    from core.discriminator import score_episode
+    from core.learn.discriminator import score_episode
 
     with open_ws(args) as ws:
         probs = score_episode(ws, args.goal, args.episode)
@@ -135,7 +135,7 @@ def cmd_score(args: argparse.Namespace) -> int:
 
 
 def cmd_suggest(args: argparse.Namespace) -> int:
-    from core.suggest import suggest
+    from core.feedback.suggest import suggest
 
     with open_ws(args) as ws:
         picks = suggest(ws, args.goal, args.count, seed=args.seed)
@@ -164,7 +164,7 @@ def cmd_train_primitive(args: argparse.Namespace) -> int:
     if args.goal is not None and given:
         verb = "applies" if len(given) == 1 else "apply"
         raise PrimerError(f"{', '.join(given)} {verb} only with --reward, not with --goal")
-    from core.primitives import check_free_name
+    from core.jobs.names import check_free_name
 
     with open_ws(args) as ws:
         check_free_name(ws, args.name)
@@ -184,7 +184,7 @@ def cmd_train_primitive(args: argparse.Namespace) -> int:
 def clone_demonstrations(args: argparse.Namespace) -> int:
     if args.goal is not None:
         raise PrimerError("--bc clones the demonstrations; it takes no --goal")
-    from core.bc import train_bc
+    from core.learn.cloning import train_bc
 
     with open_ws(args) as ws:
         prim = train_bc(ws, args.name, seed=args.seed or 0)
@@ -212,7 +212,7 @@ def _ppo_config(args: argparse.Namespace, base: PPOConfig, seed: int | None = No
 
 def submit_goal_job(ws: Workspace, args: argparse.Namespace) -> Job:
     from core.jobs.kinds.goal_primitive import submit_goal_primitive
-    from core.primitives import next_ppo_seed
+    from core.learn.primitives import next_ppo_seed
 
     # Without --seed a new seed: the same command again draws a new run, not a copy of the last.
     cfg = _ppo_config(args, PPOConfig(), next_ppo_seed(ws, args.goal))
@@ -227,7 +227,7 @@ REWARD_ONLY = {"rounds": 1, "judge_pairs": 0, "rule_pairs": 0, "enough": 0.9, "d
 
 def submit_reward_job(ws: Workspace, args: argparse.Namespace) -> Job:
     from core.jobs.kinds.reward_primitive import submit_reward_primitive
-    from core.ppo import task_ppo_config
+    from core.learn.ppo import task_ppo_config
 
     for key, default in REWARD_ONLY.items():
         if getattr(args, key) is None:
@@ -320,7 +320,7 @@ def cmd_job(args: argparse.Namespace) -> int:
 
 
 def cmd_primitives(args: argparse.Namespace) -> int:
-    from core.primitives import list_primitives
+    from core.learn.primitives import list_primitives
 
     with open_ws(args) as ws:
         prims = list_primitives(ws)
@@ -339,7 +339,7 @@ def cmd_primitives(args: argparse.Namespace) -> int:
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
-    from core.evaluate import EvalConfig, evaluate, evaluate_both
+    from core.learn.evaluation import EvalConfig, evaluate, evaluate_both
 
     cfg = EvalConfig(episodes=args.episodes, deterministic=not args.stochastic)
     if args.seed is not None:
@@ -374,7 +374,7 @@ def print_eval(name: str, report: dict[str, Any], how: str) -> None:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from core.primitives import export_primitive
+    from core.learn.primitives import export_primitive
 
     with open_ws(args) as ws:
         info = export_primitive(ws, args.name, args.out, force=args.force)

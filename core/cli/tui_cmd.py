@@ -12,11 +12,11 @@ import sys
 
 from core.cli.config_cmd import add_job_options
 from core.cli.episodes_cmds import record_with_progress
-from core.defaults import default_env
-from core.envs import validate_env
-from core.errors import PrimerError
-from core.paths import DEFAULT_WORKSPACE, expand, resolve_workspace
-from core.workspace import Workspace
+from core.common.errors import PrimerError
+from core.common.paths import DEFAULT_WORKSPACE, expand, resolve_workspace
+from core.envs.env import validate_env
+from core.store.defaults import default_env
+from core.store.workspace import Workspace
 
 DEFAULT_EPISODES = 20
 PROTOCOLS = ("auto", "kitty", "sixel", "halfcell", "unicode")
@@ -49,31 +49,31 @@ def cmd_tui(args: argparse.Namespace) -> int:
     ws = Workspace.open(root)  # fails clearly before the screen is taken over
     try:
         if args.screen == "label" and args.episode is None:
-            from core.episodes import list_episodes
+            from core.store.episodes import list_episodes
 
             eps = list_episodes(ws)
             if not eps:
                 raise PrimerError("no episodes to label yet: `primer record --episodes 20`")
             args.episode = eps[0].id
         if args.episode is not None:
-            from core.episodes import get_episode
+            from core.store.episodes import get_episode
 
             get_episode(ws, args.episode)
         if args.goal is not None:
-            from core.goals import get_goal
+            from core.store.goals import get_goal
 
             get_goal(ws, args.goal)
         primitives = None
         if args.screen == "demo":
-            from core.demos import close_stale_demos
-            from core.previews import parse_menu
+            from core.feedback.previews import parse_menu
+            from core.store.demonstrations import close_stale_demos
 
             if not 1 <= args.segment <= 1000:
                 raise PrimerError("--segment must be between 1 and 1000 steps")
             primitives = [m.label for m in parse_menu(ws, args.primitives)]
             close_stale_demos(ws)
         if args.screen == "judge":
-            from core.primitives import get_primitive
+            from core.learn.primitives import get_primitive
 
             names = [n for n in (args.primitives or "").split(",") if n]
             if len(names) != 1:

@@ -4,16 +4,14 @@ executor its units of work run on. Below the job kinds, so they import it and no
 import json
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-from core.errors import PrimerError
-from core.fileio import links_under
+from core.common.errors import PrimerError
+from core.common.fileio import links_under
+from core.common.text import shown
 from core.jobs.record import Job, job_dir, update_job
-from core.text import shown
-from core.workspace import Workspace
-
-if TYPE_CHECKING:
-    from core.jobs.work import Executor
+from core.jobs.work import Executor, InProcess
+from core.store.workspace import Workspace
 
 
 class Cancelled(Exception):
@@ -39,7 +37,7 @@ class JobContext:
     """What job code gets in the process that owns the workspace: the workspace, its job, ways
     to report, and the executor its work runs on (`run_work`)."""
 
-    def __init__(self, ws: Workspace, job: Job, executor: "Executor | None" = None) -> None:
+    def __init__(self, ws: Workspace, job: Job, executor: Executor | None = None) -> None:
         self.ws = ws
         self.job = job
         self.dir = job_dir(ws, job.id)
@@ -49,8 +47,6 @@ class JobContext:
         self._events = open(self.dir / "events.jsonl", "a", encoding="utf-8")  # noqa: SIM115
         self._last_db = 0.0
         if executor is None:
-            from core.jobs.work import InProcess
-
             executor = InProcess()
         self.executor = executor
 

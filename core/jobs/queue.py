@@ -17,11 +17,11 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Protocol
 
-from core.errors import PrimerError
+from core.common.errors import PrimerError
 from core.jobs.record import TERMINAL, Job, create_job, get_job, job_dir, list_jobs, update_job
 from core.jobs.settings import job_settings
-from core.jobs.zygote import is_forked_job
-from core.workspace import Workspace
+from core.jobs.zygote_client import is_forked_job
+from core.store.workspace import Workspace
 
 if TYPE_CHECKING:
     from core.jobs.spec import JobSpec
@@ -41,7 +41,7 @@ class ProcessLauncher:
     """One local process per job (`python -m core.jobs.runner WS JOB`)."""
 
     def __init__(self) -> None:
-        from core.jobs.zygote import Client
+        from core.jobs.zygote_client import Client
 
         self._children: dict[int, tuple[str, int, subprocess.Popen[bytes]]] = {}  # pid: root, job
         self._zygote = Client()

@@ -15,14 +15,11 @@ import tempfile
 import time
 from collections.abc import Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-from core.errors import PrimerError
+from core.common.errors import PrimerError
 from core.jobs.settings import JobSettings, overridden, ray_address
-from core.jobs.work import Work, pack_dir, replace_dir, unpack_dir
-
-if TYPE_CHECKING:
-    from core.jobs.context import JobContext
+from core.jobs.work import JobHandle, Work, pack_dir, replace_dir, rng_state, set_rng_state, unpack_dir
 
 INSTALL = "the Ray backend needs Ray: pip install 'primer[ray]' (or pip install 'ray>=2.60')"
 
@@ -176,7 +173,6 @@ class _ActorHost:
         self.obj: Any = None
 
     def call(self, method: str, state: Any, args: tuple[Any, ...], cls: Any = None) -> Any:
-        from core.jobs.work import rng_state, set_rng_state
 
         set_rng_state(state)
         result = None
@@ -197,7 +193,7 @@ class _RayActor:
     def __init__(
         self,
         executor: "RayExecutor",
-        ctx: "JobContext",
+        ctx: JobHandle,
         cls: type,
         args: tuple[Any, ...],
         steps: int,
@@ -215,7 +211,6 @@ class _RayActor:
         return self._call(method, args)
 
     def _call(self, method: str, args: tuple[Any, ...], cls: Any = None) -> Any:
-        from core.jobs.work import rng_state, set_rng_state
 
         ray, ctx = self.executor.ray, self.ctx
         ref = self.host.call.remote(method, rng_state(), args, cls)
@@ -256,7 +251,7 @@ class RayExecutor:
 
     def actor(
         self,
-        ctx: "JobContext",
+        ctx: JobHandle,
         cls: type,
         args: tuple[Any, ...],
         folder: str,
@@ -272,7 +267,7 @@ class RayExecutor:
         self.hosts: set[str] = set()
         self.units = 0
 
-    def run(self, ctx: "JobContext", works: list[Work]) -> list[Any]:
+    def run(self, ctx: JobHandle, works: list[Work]) -> list[Any]:
         ray = self.ray
         channel = ray.remote(num_cpus=0)(_Channel).remote()
         remote = ray.remote(_run_unit)
@@ -314,7 +309,7 @@ class RayExecutor:
         return results
 
     def _deliver(
-        self, ctx: "JobContext", works: list[Work], events: list[Any], steps: list[int], total: int
+        self, ctx: JobHandle, works: list[Work], events: list[Any], steps: list[int], total: int
     ) -> None:
         for i, what, payload in events:
             if what == "checkpoint":
@@ -324,7 +319,7 @@ class RayExecutor:
                 ctx.progress(sum(steps), total, **payload["metrics"])
 
     def _deliver_quietly(
-        self, ctx: "JobContext", works: list[Work], channel: Any, steps: list[int], total: int
+        self, ctx: JobHandle, works: list[Work], channel: Any, steps: list[int], total: int
     ) -> None:
         try:
             self._deliver(ctx, works, self.ray.get(channel.drain.remote(), timeout=5), steps, total)

@@ -6,9 +6,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from core.errors import PrimerError
-from core.fileio import read_bounded
-from core.workspace import Workspace
+from core.common.errors import PrimerError
+from core.common.fileio import read_bounded
+from core.store.workspace import Workspace
 
 TERMINAL = ("done", "failed", "cancelled")
 TRAINING_KINDS = ("ppo", "preference")

@@ -13,14 +13,15 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-from core.errors import PrimerError
+from core.common.errors import PrimerError
+from core.jobs.backends import executor_for
 from core.jobs.context import Cancelled, JobContext
-from core.jobs.kinds import kind_of
 from core.jobs.queue import pump
 from core.jobs.record import get_job, update_job
+from core.jobs.registry import kind_of
 from core.jobs.settings import ray_address, stored_settings
-from core.jobs.work import Executor, executor_for
-from core.workspace import Workspace
+from core.jobs.work import Executor
+from core.store.workspace import Workspace
 
 _EARLY_CANCEL: list[int] = []
 

@@ -8,8 +8,8 @@ from contextlib import contextmanager
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
-from core.errors import PrimerError
-from core.workspace import Workspace
+from core.common.errors import PrimerError
+from core.store.workspace import Workspace
 
 BACKENDS = ("local", "ray")
 META_KEY = "jobs"

@@ -9,9 +9,11 @@ someone wrote by hand is an error, not a default).
 import dataclasses
 import types
 import typing
+from collections.abc import Callable
 from typing import Any, ClassVar, Self
 
-from core.errors import PrimerError
+from core.common.errors import PrimerError
+from core.jobs.context import JobContext
 
 
 class JobSpec:
@@ -112,3 +114,13 @@ def _value(hint: Any, value: Any, where: str) -> Any:
     if isinstance(hint, type) and not isinstance(value, hint):
         raise PrimerError(f"{where} must be {hint.__name__}, not {value!r}")
     return value
+
+
+@dataclasses.dataclass(frozen=True)
+class JobKind:
+    """A job kind: its name in a job's row, its spec's type and its code."""
+
+    name: str
+    spec: type[JobSpec]
+    run: Callable[[JobContext, Any], dict[str, Any]]
+    """Runs a job of this kind in the process that owns the workspace; its result for the row."""

@@ -11,10 +11,20 @@ the same seeds give the same models on both.
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol, TypeVar
+from typing import Any, Protocol, TypeVar
 
-if TYPE_CHECKING:
-    from core.jobs.context import JobContext
+from core.jobs.record import Job
+
+
+class JobHandle(Protocol):
+    """What an executor needs of the job it runs work for (`core.jobs.context.JobContext`)."""
+
+    job: Job
+    dir: Path
+    """The job's folder."""
+    cancel_requested: bool
+
+    def progress(self, step: int, total: int, *, force: bool = False, **metrics: Any) -> None: ...
 
 
 class WorkContext(Protocol):
@@ -66,7 +76,7 @@ class Executor(Protocol):
 
     def actor(
         self,
-        ctx: "JobContext",
+        ctx: JobHandle,
         cls: type,
         args: tuple[Any, ...],
         folder: str,
@@ -78,7 +88,7 @@ class Executor(Protocol):
         from `offset` of the job's `steps` (a job's later learners go on from the earlier ones')."""
         ...
 
-    def run(self, ctx: "JobContext", works: list[Work]) -> list[Any]:
+    def run(self, ctx: JobHandle, works: list[Work]) -> list[Any]:
         """Run every unit; their results in order. Progress is the sum over units."""
         ...
 
@@ -90,7 +100,7 @@ class Executor(Protocol):
 
 
 class _LocalWork:
-    def __init__(self, ctx: "JobContext", folder: str, offset: int, grand_total: int) -> None:
+    def __init__(self, ctx: JobHandle, folder: str, offset: int, grand_total: int) -> None:
         self.ctx, self.offset, self.grand_total = ctx, offset, grand_total
         self.dir = ctx.dir / folder
         self.logs = ctx.dir / "tensorboard"
@@ -124,7 +134,7 @@ class InProcess:
 
     def actor(
         self,
-        ctx: "JobContext",
+        ctx: JobHandle,
         cls: type,
         args: tuple[Any, ...],
         folder: str,
@@ -134,7 +144,7 @@ class InProcess:
     ) -> Actor:
         return _LocalActor(cls(_LocalWork(ctx, folder, offset, steps), *args))
 
-    def run(self, ctx: "JobContext", works: list[Work]) -> list[Any]:
+    def run(self, ctx: JobHandle, works: list[Work]) -> list[Any]:
         grand_total = sum(w.steps for w in works)
         results, offset = [], 0
         for work in works:
@@ -155,14 +165,6 @@ class InProcess:
         return None
 
 
-def executor_for(backend: str, ray_address: str = "", ray_cpus: int = 0) -> Executor:
-    if backend == "ray":
-        from core.jobs.ray_backend import RayExecutor
-
-        return RayExecutor(ray_address, ray_cpus)
-    return InProcess()
-
-
 def pack_dir(path: Path) -> dict[str, bytes]:
     """Every file under `path` by its relative name (a checkpoint to send elsewhere)."""
     if not path.is_dir():
@@ -172,8 +174,8 @@ def pack_dir(path: Path) -> dict[str, bytes]:
 
 def unpack_dir(files: dict[str, bytes], path: Path) -> None:
     """Write `files` under `path`, each atomically; names that would leave `path` are refused."""
-    from core.errors import PrimerError
-    from core.fileio import write_bytes_atomic
+    from core.common.errors import PrimerError
+    from core.common.fileio import write_bytes_atomic
 
     root = path.resolve()
     for rel, data in files.items():

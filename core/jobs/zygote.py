@@ -17,14 +17,13 @@ import os
 import select
 import signal
 import socket
-import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
-VAR = "PRIMER_ZYGOTE"
+from core.jobs.zygote_client import comm_name, import_env
+
 PRELOAD = (
     "torch",
     "torch._dynamo",
@@ -38,102 +37,9 @@ PRELOAD = (
 started threads cannot be forked safely). torch._dynamo: torch imports it for the first
 optimizer a process builds (every discriminator member's, every PPO policy's), 3-6 s a job
 when each forked job did so itself; it starts no thread."""
-READ_AT_IMPORT = ("PYTHON", "OMP_", "MKL_", "OPENBLAS_", "TORCH", "CUDA", "LD_")
-"""Environment read when those modules load: a job asked for with other values of these starts
-fresh instead."""
-
-
-def comm_name(job_id: int) -> str:
-    """The name a forked job gives itself (`/proc/PID/comm`, at most 15 bytes)."""
-    return f"primer-job-{job_id}"[:15]
-
-
-def is_forked_job(pid: int, job_id: int, root: str) -> bool:
-    """Whether `pid` is the process a zygote forked for job `job_id` of the workspace at `root`
-    (not a reused pid, nor the job with the same id of another workspace: a forked job holds its
-    workspace folder open from its first moment, see `_hold_workspace`)."""
-    try:
-        cmdline = Path(f"/proc/{pid}/cmdline").read_bytes()
-        comm = Path(f"/proc/{pid}/comm").read_text().strip()
-        if b"core.jobs.zygote" not in cmdline or comm != comm_name(job_id):
-            return False
-        fds = os.listdir(f"/proc/{pid}/fd")
-    except OSError:
-        return False
-    for fd in fds:
-        with contextlib.suppress(OSError):
-            if os.readlink(f"/proc/{pid}/fd/{fd}") == root:
-                return True
-    return False
-
-
-def _import_env(env: dict[str, str]) -> dict[str, str]:
-    return {k: v for k, v in env.items() if k.startswith(READ_AT_IMPORT)}
 
 
 # -- the client: in a process that starts jobs -----------------------------------------
-
-
-class Client:
-    """This process's way to a zygote: the one its own job inherited, or one it starts."""
-
-    def __init__(self) -> None:
-        self._proc: subprocess.Popen[bytes] | None = None
-        self._path = ""
-        self._off = False
-
-    def address(self) -> str:
-        """The socket of a ready zygote, or "" (then the caller starts the job fresh)."""
-        given = os.environ.get(VAR, "")
-        if given == "off" or self._off or not hasattr(os, "fork"):
-            return ""
-        if given and not self._proc:
-            return given if os.path.exists(given) else ""
-        if self._proc is None:
-            self._start()
-            return ""  # warming up: this job starts fresh
-        if self._proc.poll() is not None:
-            self._off = True  # it died: fresh starts from now on
-            return ""
-        return self._path if os.path.exists(self._path) else ""
-
-    def _start(self) -> None:
-        folder = tempfile.mkdtemp(prefix="primer-zygote-")
-        self._path = os.path.join(folder, "socket")
-        try:
-            self._proc = subprocess.Popen(
-                [sys.executable, "-m", "core.jobs.zygote", self._path],
-                env={**os.environ, "PYTHONUNBUFFERED": "1"},  # as every job's
-                stdin=subprocess.PIPE,
-                stdout=subprocess.DEVNULL,
-                stderr=subprocess.DEVNULL,
-                start_new_session=True,  # a Ctrl-C meant for the command does not reach it
-            )
-        except OSError:
-            self._off = True
-
-    def start(self, root: str, job_id: int, stderr: Path, env: dict[str, str]) -> int | None:
-        """The pid of the job forked for (root, job_id), or None if no zygote could."""
-        path = self.address()
-        if not path:
-            return None
-        request = {
-            "root": root,
-            "job": job_id,
-            "stderr": str(stderr),
-            "cwd": os.getcwd(),
-            "env": {**env, VAR: path},
-        }
-        try:
-            with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
-                s.settimeout(10)
-                s.connect(path)
-                s.sendall(json.dumps(request).encode() + b"\n")
-                reply = json.loads(s.makefile("rb").readline() or b"{}")
-        except (OSError, ValueError):
-            return None
-        pid = reply.get("pid") if isinstance(reply, dict) else None
-        return pid if isinstance(pid, int) and pid > 0 else None
 
 
 # -- the zygote itself ------------------------------------------------------------------
@@ -161,7 +67,7 @@ def serve(path: str) -> dict[str, Any] | None:
         importlib.import_module(name)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # the runner's import set a handler for jobs
     signal.signal(signal.SIGCHLD, signal.SIG_IGN)  # the kernel reaps the jobs that end
-    mine = _import_env(dict(os.environ))
+    mine = import_env(dict(os.environ))
     server = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     server.bind(path + ".new")
     os.replace(path + ".new", path)  # clients see the socket only once it listens
@@ -181,7 +87,7 @@ def serve(path: str) -> dict[str, Any] | None:
                     request = _check(json.loads(conn.makefile("rb").readline()))
                 except (OSError, ValueError):
                     continue
-                if _import_env(request["env"]) != mine:
+                if import_env(request["env"]) != mine:
                     conn.sendall(b'{"error": "environment"}\n')
                     continue
                 named_r, named_w = os.pipe()

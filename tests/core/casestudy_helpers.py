@@ -9,11 +9,11 @@ from pathlib import Path
 
 import pytest
 
-from core.casestudy import CaseStudyConfig, find_study
-from core.casestudy import run_casestudy as run_any
-from core.demos import list_demos
-from core.primitives import list_primitives
-from core.workspace import Workspace
+from core.learn.primitives import list_primitives
+from core.store.demonstrations import list_demos
+from core.store.workspace import Workspace
+from core.study.casestudy import CaseStudyConfig, find_study
+from core.study.casestudy import run_casestudy as run_any
 
 TINY = CaseStudyConfig(
     random_episodes=20,
@@ -44,10 +44,10 @@ def fingerprint(ws: Workspace, report: dict) -> dict:
 
     import numpy as np
 
-    from core.episodes import load_rollout
-    from core.labels import list_labels
-    from core.primitives import load_policy
-    from core.reward_model import list_reward_models, load_reward_model
+    from core.learn.primitives import load_policy
+    from core.learn.reward_model import list_reward_models, load_reward_model
+    from core.store.episodes import load_rollout
+    from core.store.labels import list_labels
 
     def digest(arrays: list[np.ndarray]) -> str:
         h = hashlib.sha256()

@@ -2,9 +2,9 @@
 
 import pytest
 
-from core.autolabel import label_auto
-from core.discriminator import DiscriminatorConfig, train_discriminator
-from core.workspace import Workspace
+from core.feedback.autolabel import label_auto
+from core.learn.discriminator import DiscriminatorConfig, train_discriminator
+from core.store.workspace import Workspace
 from tests.core.casestudy_helpers import finished_casestudy  # noqa: F401  (a shared fixture)
 
 

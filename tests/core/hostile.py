@@ -9,7 +9,7 @@ import zipfile
 from collections.abc import Callable
 from pathlib import Path
 
-from core.workspace import DB_NAME
+from core.store.workspace import DB_NAME
 
 Run = Callable[..., tuple[int, str, str]]
 

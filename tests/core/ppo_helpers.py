@@ -3,12 +3,12 @@
 import time
 from collections.abc import Callable
 
-from core.discriminator import get_discriminator_info
 from core.jobs import Job, enqueue
 from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec
 from core.jobs.spec import JobSpec
-from core.ppo import PPOConfig
-from core.workspace import Workspace
+from core.learn.discriminator import get_discriminator_info
+from core.learn.ppo import PPOConfig
+from core.store.workspace import Workspace
 
 TINY = PPOConfig(n_envs=2, n_steps=256, batch_size=64, n_epochs=1, checkpoint_every=1024)
 

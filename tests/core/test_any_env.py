@@ -12,7 +12,7 @@ import pytest
 from stable_baselines3 import PPO
 
 from core.cli import main
-from core.envs import make_env
+from core.envs.env import make_env
 
 TINY_PPO = ("--n-envs", "2", "--n-steps", "64")
 

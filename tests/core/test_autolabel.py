@@ -1,14 +1,14 @@
 import numpy as np
 import pytest
 
-from core.autolabel import label_auto, label_suggested
-from core.effort import KEYSTROKES, SECONDS, effort_summary, log_effort
-from core.episodes import get_episode, load_rollout
-from core.errors import PrimerError
-from core.goals import get_goal, labelable_steps
-from core.labels import list_labels, set_labels
-from core.presets import load_preset
-from core.workspace import Workspace
+from core.common.errors import PrimerError
+from core.feedback.autolabel import label_auto, label_suggested
+from core.store.effort import KEYSTROKES, SECONDS, effort_summary, log_effort
+from core.store.episodes import get_episode, load_rollout
+from core.store.goals import get_goal, labelable_steps
+from core.store.labels import list_labels, set_labels
+from core.store.presets import load_preset
+from core.store.workspace import Workspace
 
 
 def test_labels_follow_the_predicate_balanced(ws: Workspace) -> None:

@@ -6,13 +6,13 @@ from pathlib import Path
 
 import pytest
 
-from core.casestudy import find_study
-from core.casestudy import run_casestudy as run_any
-from core.demos import list_demos
-from core.errors import PrimerError
+from core.common.errors import PrimerError
 from core.jobs import list_jobs
-from core.primitives import list_primitives
-from core.workspace import Workspace
+from core.learn.primitives import list_primitives
+from core.store.demonstrations import list_demos
+from core.store.workspace import Workspace
+from core.study.casestudy import find_study
+from core.study.casestudy import run_casestudy as run_any
 from tests.core.casestudy_helpers import TINY, FinishedStudy, fingerprint, run_casestudy
 
 
@@ -106,10 +106,10 @@ def test_the_doorkey_case_study_runs_every_phase(tmp_path: Path) -> None:
 
 
 def test_settings_given_on_the_command_line_override_the_studys_own() -> None:
-    from core.casestudy import parse_settings
+    from core.study.casestudy import parse_settings, study_config
 
     study = find_study("doorkey")
-    cfg = study.config(**parse_settings(["land_steps=1_000_000", "enough=0.8", "judge_pairs=0"]))
+    cfg = study_config(study, **parse_settings(["land_steps=1_000_000", "enough=0.8", "judge_pairs=0"]))
     assert (cfg.land_steps, cfg.enough, cfg.judge_pairs) == (1_000_000, 0.8, 0)
     assert cfg.labels == study.settings["labels"]  # the rest stay the study's
     for bad, message in [

@@ -141,8 +141,8 @@ def test_numbers_out_of_range_name_their_bound_and_its_reason(run_cli: Run) -> N
 
 
 def test_a_stored_reward_config_out_of_bounds_is_refused() -> None:
-    from core.errors import PrimerError
-    from core.reward_model import RewardConfig
+    from core.common.errors import PrimerError
+    from core.learn.reward_model import RewardConfig
 
     for raw, words in (
         ({"members": 2**40}, "members must be from 1 to 32"),
@@ -159,7 +159,7 @@ def test_a_stored_reward_config_out_of_bounds_is_refused() -> None:
 
 
 def test_a_stored_job_spec_out_of_bounds_is_refused_when_read_back() -> None:
-    from core.errors import PrimerError
+    from core.common.errors import PrimerError
     from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec
 
     raw = {"primitive": "p", "goal": "stable", "disc_version": 1, "steps": 2**62, "cpus": 1}

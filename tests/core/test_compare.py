@@ -7,9 +7,10 @@ from pathlib import Path
 
 import pytest
 
-from core.compare.run import run_compare, run_order
-from core.compare.spec import METHODS, SECONDS_EACH, CompareConfig, row_path
-from core.errors import PrimerError
+from core.common.errors import PrimerError
+from core.study.compare.one_seed import run_order
+from core.study.compare.run import run_compare
+from core.study.compare.spec import METHODS, SECONDS_EACH, CompareConfig, row_path
 from tests.core.casestudy_helpers import TINY, FinishedStudy
 
 CFG = CompareConfig(

@@ -7,9 +7,9 @@ import sys
 import time
 from pathlib import Path
 
-from core.episodes import list_episodes, load_rollout
-from core.labels import list_labels, set_labels
-from core.workspace import Workspace
+from core.store.episodes import list_episodes, load_rollout
+from core.store.labels import list_labels, set_labels
+from core.store.workspace import Workspace
 
 
 def test_kill_9_during_record_keeps_everything_saved(ws_path: Path) -> None:

@@ -5,12 +5,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core.demo_starts import DemoStarts, StartState, demonstration_starts
-from core.envs import make_env
-from core.errors import PrimerError
-from core.ppo import PPOConfig, make_vec_env
-from core.replay import replay_rollout
-from core.workspace import Workspace
+from core.common.errors import PrimerError
+from core.envs.env import make_env
+from core.learn.ppo import PPOConfig, make_vec_env
+from core.learn.start_states import DemoStarts, StartState, demonstration_starts
+from core.store.replay import replay_rollout
+from core.store.workspace import Workspace
 
 ENV = "LunarLander-v3"
 

@@ -7,14 +7,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core.comparisons import export_comparisons, import_comparisons, list_comparisons, load_segment
-from core.demos import DemoSession, close_stale_demos, get_demo, verify_demo
-from core.effort import effort_summary
-from core.episodes import get_episode, load_rollout
-from core.errors import PrimerError
-from core.previews import PreviewRunner, parse_menu
-from core.replay import restore
-from core.workspace import Workspace
+from core.common.errors import PrimerError
+from core.feedback.demonstration import DemoSession, verify_demo
+from core.feedback.previews import PreviewRunner, parse_menu
+from core.store.comparisons import export_comparisons, import_comparisons, list_comparisons, load_segment
+from core.store.demonstrations import close_stale_demos, get_demo
+from core.store.effort import effort_summary
+from core.store.episodes import get_episode, load_rollout
+from core.store.replay import restore
+from core.store.workspace import Workspace
 
 
 def test_menu_parsing(demo_ws: Workspace) -> None:
@@ -177,7 +178,7 @@ def test_comparisons_round_trip_as_jsonl(demo_ws: Workspace, tmp_path: Path, tem
 
 
 def test_worker_processes_give_the_same_previews(demo_ws: Workspace) -> None:
-    from core.preview_worker import PreviewPool
+    from core.feedback.preview_worker import PreviewPool
 
     menu = parse_menu(demo_ws, "p1,p2,p3,repeat:1")
     seeds = [11, 12, 13, 14]

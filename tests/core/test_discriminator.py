@@ -3,8 +3,9 @@ import json
 import numpy as np
 import pytest
 
-from core.autolabel import label_auto
-from core.discriminator import (
+from core.common.errors import PrimerError
+from core.feedback.autolabel import label_auto
+from core.learn.discriminator import (
     DiscriminatorConfig,
     classification_metrics,
     list_discriminators,
@@ -13,11 +14,10 @@ from core.discriminator import (
     stratified_split,
     train_discriminator,
 )
-from core.episodes import load_rollout
-from core.errors import PrimerError
-from core.features import goal_features
-from core.labels import set_labels
-from core.workspace import Workspace
+from core.learn.features import goal_features
+from core.store.episodes import load_rollout
+from core.store.labels import set_labels
+from core.store.workspace import Workspace
 
 FAST = DiscriminatorConfig(max_epochs=60, patience=15)
 
@@ -96,7 +96,7 @@ def test_probability_decays_outside_the_labelled_range(ws: Workspace) -> None:
 
 
 def ensemble_probs_for(disc: object, x: np.ndarray) -> float:
-    from core.discriminator import ensemble_probs
+    from core.learn.discriminator import ensemble_probs
 
     return float(ensemble_probs(disc.members, x).mean())  # type: ignore[attr-defined]
 
@@ -116,8 +116,8 @@ def test_ignored_components_do_not_matter(ws: Workspace, run_cli: object) -> Non
 
 
 def test_a_discriminator_is_stale_once_its_goals_labels_change(ws: Workspace) -> None:
-    from core.discriminator import is_stale
-    from core.labels import list_labels, set_labels
+    from core.learn.discriminator import is_stale
+    from core.store.labels import list_labels, set_labels
 
     label_auto(ws, "stable", "lunarlander:stable", 60, seed=0)
     info = train_discriminator(ws, "stable", FAST)

@@ -7,8 +7,8 @@ import time
 from pathlib import Path
 
 from core.cli import main
-from core.primitives import get_primitive, load_policy
-from core.workspace import DB_NAME, Workspace
+from core.learn.primitives import get_primitive, load_policy
+from core.store.workspace import DB_NAME, Workspace
 from tests.core.hostile import Run, craft_zip
 
 OLD = time.time() - 3600

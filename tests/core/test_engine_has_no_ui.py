@@ -1,4 +1,4 @@
-"""`core` must stay importable without textual or rich (house style rule 1)."""
+"""`core` must stay importable without textual or rich (docs/architecture.md)."""
 
 import pkgutil
 import subprocess

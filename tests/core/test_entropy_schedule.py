@@ -6,9 +6,9 @@ from typing import Any
 import pytest
 from stable_baselines3 import PPO
 
-from core.errors import PrimerError
+from core.common.errors import PrimerError
 from core.jobs.kinds.training import PPOProgress
-from core.ppo import PPOConfig, ent_coef_at, make_vec_env, ppo_kwargs
+from core.learn.ppo import PPOConfig, ent_coef_at, make_vec_env, ppo_kwargs
 
 
 def test_the_schedule_is_linear_and_stays_where_none_is_set() -> None:

@@ -10,12 +10,12 @@ from typing import Any
 import numpy as np
 import pytest
 
-from core import envkits
-from core.envkits import GenericKit, kit_for
-from core.envkits import registry as reg
-from core.envs import make_env
-from core.errors import PrimerError
-from core.thumbs import RenderThumbnailer, thumbnailer_for
+from core.common.errors import PrimerError
+from core.envs import kits as envkits
+from core.envs.env import make_env
+from core.envs.kits import GenericKit, kit_for
+from core.envs.kits import registry as reg
+from core.envs.thumbs import RenderThumbnailer, thumbnailer_for
 
 
 @pytest.fixture
@@ -104,7 +104,7 @@ def test_broken_kits_are_refused_with_a_clear_message(
     module.KIT = object()  # type: ignore[attr-defined]
     monkeypatch.setitem(sys.modules, "half_kit", module)
     monkeypatch.setenv(reg.ENV_VAR, "half_kit")
-    with pytest.raises(PrimerError, match=r"is not an env kit .*subclass core\.envkits\.GenericKit"):
+    with pytest.raises(PrimerError, match=r"is not an env kit .*subclass core\.envs\.kits\.GenericKit"):
         kit_for("CartPole-v1")
 
 
@@ -207,7 +207,7 @@ def test_the_readme_kit_example_works(
 
 @pytest.mark.parametrize("env_id", ["MiniGrid-DoorKey-5x5-v0", "MiniGrid-DoorKey-8x8-v0"])
 def test_the_minigrid_planner_reaches_the_goal(env_id: str) -> None:
-    from core.envkits.minigrid import planner
+    from core.envs.kits.minigrid import planner
 
     kit, env = kit_for(env_id), make_env(env_id)
     reached = 0
@@ -225,9 +225,9 @@ def test_the_minigrid_planner_reaches_the_goal(env_id: str) -> None:
 @pytest.mark.parametrize("study", ["doorkey", "doorkey-8x8"])
 def test_each_doorkey_study_has_presets_that_read_its_grid(study: str) -> None:
     """The goals' predicates hold exactly where the planner holds the key and opens the door."""
-    from core.casestudy import find_study
-    from core.envkits.minigrid import planner
-    from core.presets import load_preset
+    from core.envs.kits.minigrid import planner
+    from core.store.presets import load_preset
+    from core.study.casestudy import find_study
 
     s = find_study(study)
     key, opened = (load_preset(f"{s.presets}:{g}") for g in ("key", "open"))
@@ -280,7 +280,7 @@ def _code_tokens(path: Path) -> list[tuple[int, str]]:
 
 def test_no_code_outside_the_lunarlander_kit_names_it() -> None:
     root = Path(__file__).resolve().parents[2]
-    allowed = {root / "core" / "envkits" / "lunarlander.py"}
+    allowed = {root / "core" / "envs" / "kits" / "lunarlander.py"}
     named = [
         f"{p.relative_to(root).as_posix()}:{line}: {text[:60]}"
         for folder in ("core", "tui")
@@ -297,7 +297,7 @@ def test_an_observation_no_network_can_take_says_what_to_do_and_a_kit_can_flatte
 ) -> None:
     from gymnasium.wrappers import FlattenObservation
 
-    from core.envs import validate_env
+    from core.envs.env import validate_env
 
     with pytest.raises(PrimerError, match=r"Give the env a kit whose wrap\(\) turns its observations"):
         validate_env("Blackjack-v1")
@@ -322,8 +322,8 @@ def test_a_primitive_trained_before_its_kit_changed_the_observation_is_refused(
     import gymnasium as gym
     from stable_baselines3 import PPO
 
-    from core.primitives import load_policy, register_primitive
-    from core.workspace import Workspace
+    from core.learn.primitives import load_policy, register_primitive
+    from core.store.workspace import Workspace
 
     ws = Workspace.create(tmp_path / "ws", "CartPole-v1")
     model = PPO("MlpPolicy", make_env("CartPole-v1"), n_steps=64, batch_size=64)
@@ -352,10 +352,10 @@ def test_a_judge_that_looks_ahead_by_steps_is_blind_to_the_steps_already_taken(
 ) -> None:
     """MiniGrid pays less the later the goal is reached, so the planner's return from a segment's
     end also counts the steps before it; the 8x8 judge counts only the planner's steps to go."""
-    from core.envkits.minigrid import LEFT, planner
-    from core.feedback import make_teacher
-    from core.previews import Segment
-    from core.workspace import Workspace
+    from core.envs.kits.minigrid import LEFT, planner
+    from core.feedback.learner_judge import make_teacher
+    from core.store.comparisons import Segment
+    from core.store.workspace import Workspace
 
     env_id = "MiniGrid-DoorKey-8x8-v0"
     env = make_env(env_id)
@@ -381,7 +381,7 @@ def test_a_judge_that_looks_ahead_by_steps_is_blind_to_the_steps_already_taken(
         assert by_steps.value(later_but_closer) > by_steps.value(earlier)
         # The plan's bonus over one plus the steps to go: below what reaching the goal is paid.
         assert 0 < by_steps.value(earlier) < 1.0 < by_steps.success_bonus
-    from core import scripted_demo
+    from core.feedback import scripted_demonstrator as scripted_demo
 
     bad = tmp_path / "bad.json"
     plan = {"controller": "minigrid-planner", "look_ahead": "by feel"}
@@ -398,7 +398,7 @@ def test_rendering_writes_nothing_to_the_terminal() -> None:
     import sys
 
     code = (
-        "from core.envs import make_env\n"
+        "from core.envs.env import make_env\n"
         "e = make_env('CartPole-v1', render=True); e.reset(seed=0); e.render(); print('drawn')"
     )
     env = {k: v for k, v in os.environ.items() if not k.startswith(("SDL_", "XDG_"))}

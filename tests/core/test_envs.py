@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from gymnasium import spaces
 
-from core.envs import validate_env
-from core.errors import PrimerError
+from core.common.errors import PrimerError
+from core.envs.env import validate_env
 
 
 class _Env(gym.Env[np.ndarray, Any]):

@@ -3,16 +3,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core.episode_import import import_episode
-from core.episodes import (
+from core.common.errors import PrimerError
+from core.store.episode_import import import_episode
+from core.store.episodes import (
     export_episode,
     list_episodes,
     load_rollout,
     record,
     rollout_arrays,
 )
-from core.errors import PrimerError
-from core.workspace import Workspace, write_npz_atomic
+from core.store.workspace import Workspace, write_npz_atomic
 
 
 def test_recorded_episodes_are_complete(ws: Workspace) -> None:

@@ -3,9 +3,9 @@ from pathlib import Path
 import pytest
 from PIL import Image
 
-from core.errors import PrimerError
-from core.frames import FrameCache, FrameService, write_frame_png
-from core.workspace import Workspace
+from core.common.errors import PrimerError
+from core.store.frames import FrameCache, FrameService, write_frame_png
+from core.store.workspace import Workspace
 
 
 def test_frames_are_cached_and_sized(ws: Workspace) -> None:
@@ -45,7 +45,7 @@ def test_lunar_thumbnails_zoom_in_on_the_lander(ws: Workspace) -> None:
     """A filmstrip thumbnail shows the part of the frame around the lander, not the whole sky."""
     import numpy as np
 
-    from core.frames import THUMB_ZOOM, FrameService, fit
+    from core.store.frames import THUMB_ZOOM, FrameService, fit
 
     lander = np.array([128, 102, 230])  # the lander body's colour in the env's renderer
     frames = FrameService(ws)

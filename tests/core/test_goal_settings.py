@@ -8,12 +8,12 @@ from pathlib import Path
 
 import pytest
 
-from core.errors import PrimerError
-from core.goals import add_goal, add_goal_from_preset, get_goal, set_goal_settings
+from core.common.errors import PrimerError
 from core.jobs import cancel_job
 from core.jobs.kinds.discriminator import submit_discriminator
-from core.presets import load_preset, matching_preset
-from core.workspace import Workspace
+from core.store.goals import add_goal, add_goal_from_preset, get_goal, set_goal_settings
+from core.store.presets import load_preset, matching_preset
+from core.store.workspace import Workspace
 
 Run = Callable[..., tuple[int, str, str]]
 
@@ -64,7 +64,7 @@ def test_a_goal_from_a_preset_keeps_its_settings(ws: Workspace) -> None:
 
 def test_discriminator_and_primitive_jobs_take_the_goals_settings(trained: Workspace) -> None:
     from core.jobs.kinds.goal_primitive import submit_goal_primitive
-    from core.ppo import PPOConfig
+    from core.learn.ppo import PPOConfig
 
     ws = trained
     set_goal_settings(ws, "stable", ignore=(0, 1), absorbing=True)

@@ -19,11 +19,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core.envs import make_env
-from core.errors import PrimerError
+from core.common.errors import PrimerError
+from core.common.seeds import DATA
+from core.envs.env import make_env
 from core.jobs.record import get_job
-from core.seeds import DATA
-from core.workspace import DB_NAME, Workspace
+from core.store.workspace import DB_NAME, Workspace
 from tests.core.hostile import Run, assert_refused, refused_unchanged, snapshot
 
 # -- crafted comparison files -------------------------------------------------------
@@ -225,7 +225,7 @@ def test_a_stored_job_config_past_its_bounds_is_not_resumed(run_cli: Run, ws_pat
     """A row changed to 4.6e18 steps: `job resume` refuses it before anything is queued."""
     from core.jobs import create_job, get_job, update_job
     from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec
-    from core.ppo import PPOConfig
+    from core.learn.ppo import PPOConfig
 
     spec = GoalPrimitiveSpec(primitive="x", goal="stable", disc_version=1, steps=1024, ppo=PPOConfig())
     config = spec.to_json() | {"steps": 2**62 - 1}
@@ -314,8 +314,8 @@ def test_presets_are_only_shipped_files(run_cli: Run, ws_path: Path, tmp_path: P
     ],
 )
 def test_malformed_presets(goal: dict, words: str, tmp_path: Path) -> None:
-    from core.errors import PrimerError
-    from core.presets import load_preset
+    from core.common.errors import PrimerError
+    from core.store.presets import load_preset
 
     (tmp_path / "mine.json").write_text(json.dumps({"env_id": "LunarLander-v3", "goals": {"g": goal}}))
     with pytest.raises(PrimerError, match=re.escape(words)):
@@ -589,7 +589,7 @@ def test_stored_paths_never_lead_out_of_the_workspace(run_cli: Run, ws_path: Pat
 
 def test_stored_evaluations_that_lie_are_run_again(tmp_path: Path) -> None:
     """A stored report in a shape the screens cannot read is treated as absent, never shown."""
-    from core.evaluations import _read
+    from core.learn.evaluation import _read
 
     good = {
         "primitive_id": 3,
@@ -1009,7 +1009,7 @@ def test_text_that_is_not_utf8(run_cli: Run, ws_path: Path) -> None:
 
 
 def test_damaged_discriminator_files(trained: Workspace, ws_path: Path, run_cli: Run) -> None:
-    from core.discriminator import get_discriminator_info
+    from core.learn.discriminator import get_discriminator_info
 
     d = trained.path(get_discriminator_info(trained, "stable").path)
     weights = d / "model.safetensors"
@@ -1239,8 +1239,8 @@ def test_a_segment_row_naming_arrays_its_file_lacks(
     demo_ws_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     from core.cli import main
-    from core.demos import DemoSession
-    from core.previews import parse_menu
+    from core.feedback.demonstration import DemoSession
+    from core.feedback.previews import parse_menu
 
     with Workspace.open(demo_ws_path) as ws:
         s = DemoSession(ws, parse_menu(ws, "p1,p2"), segment=5, seed=21)
@@ -1261,7 +1261,7 @@ def test_a_segment_row_naming_arrays_its_file_lacks(
 
 
 def test_doctor_does_not_send_the_person_to_doctor(run_cli: Run, trained: Workspace, ws_path: Path) -> None:
-    from core.discriminator import get_discriminator_info
+    from core.learn.discriminator import get_discriminator_info
 
     spec = trained.path(get_discriminator_info(trained, "stable").path) / "spec.json"
     good = json.loads(spec.read_text())
@@ -1278,9 +1278,9 @@ def test_record_names_the_ids_it_took() -> None:
 
 def test_a_comparison_folder_with_planted_files(tmp_path: Path) -> None:
     """A link at config.json is replaced, never written through; a FIFO there is refused."""
-    from core.compare.run import check_config
-    from core.compare.spec import CompareConfig
-    from core.errors import PrimerError
+    from core.common.errors import PrimerError
+    from core.study.compare.run import check_config
+    from core.study.compare.spec import CompareConfig
 
     cfg = CompareConfig(seeds=(0,), methods=("ppo-true",))
     victim = tmp_path / "victim.json"
@@ -1324,7 +1324,7 @@ def test_a_comparison_folder_with_planted_files(tmp_path: Path) -> None:
 def test_comparison_rows_that_lie_are_refused(tmp_path: Path, change: dict, words: str) -> None:
     """A row changed outside Primer is refused where it is read, never drawn as 750% nor as a
     300,000-point curve."""
-    from core.compare.spec import Feedback, Row, load_row, save_row
+    from core.study.compare.spec import Feedback, Row, load_row, save_row
 
     good = Row("primer", 0, 0.75, (0.7, 0.8), 0.5, (0.4, 0.6), 120.0, 100, Feedback(labels=5), 10, 3.0)
     save_row(tmp_path, good)

@@ -9,13 +9,12 @@ from pathlib import Path
 
 import pytest
 
-from core.discriminator import DiscriminatorConfig
-from core.errors import PrimerError
+from core.common.errors import PrimerError
 from core.jobs import get_job, list_jobs
-from core.jobs.kinds import kind_of, kinds, spec_of
 from core.jobs.kinds.discriminator import DiscriminatorSpec, submit_discriminator
 from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec, submit_goal_primitive
 from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec
+from core.jobs.registry import kind_of, kinds, spec_of
 from core.jobs.settings import (
     JobSettings,
     job_settings,
@@ -23,9 +22,10 @@ from core.jobs.settings import (
     save_settings,
     stored_settings,
 )
-from core.ppo import PPOConfig
-from core.reward_model import RewardConfig
-from core.workspace import Workspace
+from core.learn.discriminator import DiscriminatorConfig
+from core.learn.ppo import PPOConfig
+from core.learn.reward_model import RewardConfig
+from core.store.workspace import Workspace
 
 Run = Callable[..., tuple[int, str, str]]
 
@@ -144,7 +144,7 @@ def test_a_job_records_the_backend_it_was_queued_on(trained: Workspace) -> None:
 
 
 def test_version_6_jobs_run_locally(tmp_path: Path) -> None:
-    from core.schema import MIGRATIONS, SCHEMA
+    from core.store.schema import MIGRATIONS, SCHEMA
 
     db = sqlite3.connect(tmp_path / "primer.sqlite")
     db.executescript(SCHEMA)
@@ -202,7 +202,7 @@ def test_submit_checks_refuse_before_anything_is_queued(trained: Workspace, run_
 def test_the_ray_backend_without_ray_says_how_to_install_it(monkeypatch: pytest.MonkeyPatch) -> None:
     import sys
 
-    from core.jobs.work import executor_for
+    from core.jobs.backends import executor_for
 
     monkeypatch.setitem(sys.modules, "ray", None)  # as if it were not installed
     with pytest.raises(PrimerError, match=r"pip install 'primer\[ray\]'"):

@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 from stable_baselines3 import PPO
 
-from core.envs import make_env
-from core.episodes import list_episodes, load_rollout
-from core.errors import PrimerError
+from core.common.errors import PrimerError
+from core.envs.env import make_env
 from core.jobs import cancel_job, get_job, pump, resume_job, wait_job
-from core.jobs.kinds import resume_checked
-from core.primitives import get_primitive, list_primitives, load_policy, register_primitive
-from core.workspace import Workspace
+from core.jobs.registry import resume_checked
+from core.learn.primitives import get_primitive, list_primitives, load_policy, register_primitive
+from core.store.episodes import list_episodes, load_rollout
+from core.store.workspace import Workspace
 from tests.core.ppo_helpers import TINY, ppo_spec, start, wait_until
 
 Run = Callable[..., tuple[int, str, str]]
@@ -78,8 +78,8 @@ def test_train_eval_export_record_via_cli(trained: Workspace, run_cli: Run, tmp_
 def test_recording_with_a_primitive_is_repeatable(trained: Workspace, tmp_path: Path) -> None:
     job = wait_job(trained, start(trained, ppo_spec(trained, "p", 512)).id)
     assert job.state == "done", job.error
-    from core.episodes import record
-    from core.primitives import load_policy
+    from core.learn.primitives import load_policy
+    from core.store.episodes import record
 
     a = record(trained, 1, seed=77, policy=load_policy(trained, "p"))[0]
     b = record(trained, 1, seed=77, policy=load_policy(trained, "p"))[0]
@@ -167,7 +167,7 @@ def test_queued_jobs_wait_for_a_slot(trained: Workspace) -> None:
 
 
 def test_training_episodes_can_be_cut_short() -> None:
-    from core.ppo import PPOConfig, make_vec_env
+    from core.learn.ppo import PPOConfig, make_vec_env
 
     venv = make_vec_env("LunarLander-v3", {}, PPOConfig(n_envs=1, episode_steps=5))
     venv.reset()

@@ -6,10 +6,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core.comparisons import list_comparisons, load_segment
-from core.errors import PrimerError
-from core.judging import judging_pairs, next_draw, segment_frames, store_judgement, undo_judgement
-from core.workspace import Workspace
+from core.common.errors import PrimerError
+from core.feedback.judging import judging_pairs, next_draw, segment_frames, store_judgement, undo_judgement
+from core.store.comparisons import list_comparisons, load_segment
+from core.store.workspace import Workspace
 
 
 def test_pairs_are_cut_from_the_primitives_episodes(demo_ws_path: Path) -> None:
@@ -62,7 +62,7 @@ def test_answered_draws_are_not_offered_again(demo_ws_path: Path) -> None:
 
 
 def test_a_lander_above_the_sky_is_out_of_view() -> None:
-    from core.envkits import kit_for
+    from core.envs.kits import kit_for
 
     kit = kit_for("LunarLander-v3")
     level = np.zeros(8, dtype=np.float32)

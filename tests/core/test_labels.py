@@ -3,9 +3,9 @@ from pathlib import Path
 
 import pytest
 
-from core.errors import PrimerError
-from core.goals import add_goal, list_goals
-from core.labels import (
+from core.common.errors import PrimerError
+from core.store.goals import add_goal, list_goals
+from core.store.labels import (
     export_labels,
     import_labels,
     label_counts,
@@ -14,7 +14,7 @@ from core.labels import (
     restore_labels,
     set_labels,
 )
-from core.workspace import Workspace
+from core.store.workspace import Workspace
 
 
 def test_parse_steps() -> None:

@@ -6,12 +6,11 @@ from pathlib import Path
 
 import pytest
 
-from core.comparisons import store_comparisons
-from core.envs import make_env
-from core.episodes import RandomPolicy, list_episodes, reserve_seeds, rollout, store_episode
+from core.envs.env import make_env
 from core.jobs import create_job
-from core.previews import Segment
-from core.workspace import Workspace
+from core.store.comparisons import Segment, store_comparisons
+from core.store.episodes import RandomPolicy, list_episodes, reserve_seeds, rollout, store_episode
+from core.store.workspace import Workspace
 from tests.core.hostile import Run
 
 
@@ -22,13 +21,13 @@ def test_a_failed_store_removes_its_file(ws: Workspace, monkeypatch: pytest.Monk
     def refuse(*_: object) -> None:
         raise RuntimeError("disk full")
 
-    monkeypatch.setattr("core.episodes.get_episode", refuse)
+    monkeypatch.setattr("core.store.episodes.get_episode", refuse)
     with pytest.raises(RuntimeError):
         store_episode(ws, ro, "record", "random", None)
     monkeypatch.undo()
     # The row went in (its transaction committed before the failure): the file stays with it.
     assert len(set(ws.path("episodes").iterdir())) == len(before) + 1
-    monkeypatch.setattr("core.comparisons.insert_comparison", refuse)
+    monkeypatch.setattr("core.store.comparisons.insert_comparison", refuse)
     seg = Segment(ws.env_id, 1, ro.actions[:0], ro.actions, ro.observations, ro.rewards, False, True, "x")
     with pytest.raises(RuntimeError):
         store_comparisons(ws, [(seg, seg, "judge", "person", None)], "import")

@@ -6,13 +6,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core.autolabel import label_auto
-from core.errors import PrimerError
-from core.feedback import Teacher, judge
-from core.labels import list_labels
-from core.previews import Segment
-from core.scripted_demo import Plan, ScriptedDemonstrator
-from core.workspace import Workspace
+from core.common.errors import PrimerError
+from core.feedback.autolabel import label_auto
+from core.feedback.learner_judge import Teacher, judge
+from core.feedback.scripted_demonstrator import Plan, ScriptedDemonstrator
+from core.store.comparisons import Segment
+from core.store.labels import list_labels
+from core.store.workspace import Workspace
 
 
 def seg(rewards: list[float], success: bool = False) -> Segment:

@@ -10,11 +10,11 @@ import torch
 from stable_baselines3 import PPO
 
 from core.cli import main
-from core.envs import make_env
-from core.errors import PrimerError
-from core.policy_store import CONFIG, load_ppo, read_sb3_zip, save_policy
-from core.primitives import get_primitive, load_policy
-from core.workspace import Workspace
+from core.common.errors import PrimerError
+from core.envs.env import make_env
+from core.learn.policy_store import CONFIG, load_ppo, read_sb3_zip, save_policy
+from core.learn.primitives import get_primitive, load_policy
+from core.store.workspace import Workspace
 from tests.core.hostile import assert_refused, craft_zip, snapshot
 
 OBS = np.random.default_rng(0).normal(size=(6, 8)).astype(np.float32)
@@ -142,7 +142,7 @@ def _recrafted(directory: Path, config: dict, tensors: dict[str, torch.Tensor]) 
     """Rewrite a stored policy as someone who knows the format would: checksum and all."""
     from safetensors.torch import save as save_tensors
 
-    from core.fileio import sha256_bytes
+    from core.common.fileio import sha256_bytes
 
     data = save_tensors(tensors)
     (directory / config["weights"]).write_bytes(data)
@@ -199,7 +199,7 @@ TRICKS = {
 
 
 def test_pickle_tricks_are_followed_or_refused() -> None:
-    from core.sb3zip import globals_of
+    from core.learn.sb3zip import globals_of
 
     assert globals_of(TRICKS["stack"]) == {"os.system"}
     assert globals_of(TRICKS["memo"]) == {"os.system"}

@@ -6,15 +6,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core.comparisons import comparison_counts
-from core.demos import DemoSession
+from core.feedback.demonstration import DemoSession
+from core.feedback.previews import parse_menu
 from core.jobs import wait_job
 from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec, good_enough
-from core.ppo import PPOConfig
-from core.previews import parse_menu
-from core.primitives import get_primitive, load_policy
-from core.reward_model import RewardConfig, train_reward_model
-from core.workspace import Workspace
+from core.learn.ppo import PPOConfig
+from core.learn.primitives import get_primitive, load_policy
+from core.learn.reward_model import RewardConfig, train_reward_model
+from core.store.comparisons import comparison_counts
+from core.store.workspace import Workspace
 from tests.core.ppo_helpers import start
 
 TINY = PPOConfig(n_envs=2, n_steps=64, batch_size=64, n_epochs=1, absorbing=True)
@@ -60,7 +60,7 @@ def test_rounds_refit_the_reward_on_judged_learner_segments(demos: Workspace) ->
     assert rounds[0]["reward_version"] == info.version and rounds[1]["reward_version"] == info.version + 1
     assert rounds[0]["judged"] == 15 and 0.0 <= rounds[1]["success"] <= 1.0
     assert comparison_counts(demos)["judge"] == 15 and comparison_counts(demos)["rule"] == 5
-    from core.effort import effort_summary
+    from core.store.effort import effort_summary
 
     counted = effort_summary(demos)["comparisons"]
     assert counted["human"] == counted["demo"] + 15  # rule comparisons are no one's effort
@@ -89,12 +89,12 @@ def test_cloning_needs_demonstrations(demo_ws: Workspace, capsys: pytest.Capture
 
 
 def test_starts_along_demonstrations_are_refused_before_queueing_without_any(ws_path: Path) -> None:
-    from core.envs import make_env
-    from core.episodes import RandomPolicy
-    from core.errors import PrimerError
-    from core.feedback import judge, learner_segments, store_judged
+    from core.common.errors import PrimerError
+    from core.envs.env import make_env
+    from core.feedback.learner_judge import judge, learner_segments, store_judged
     from core.jobs import list_jobs
     from core.jobs.kinds.reward_primitive import submit_reward_primitive
+    from core.store.episodes import RandomPolicy
 
     with Workspace.open(ws_path) as ws:
         segs, _ = learner_segments(ws, RandomPolicy(make_env(ws.env_id).action_space), 3, 123, 20)
@@ -153,7 +153,7 @@ def test_no_further_learner_once_one_is_good_enough(demos: Workspace) -> None:
 
 
 def test_candidates_and_enough_are_checked() -> None:
-    from core.errors import PrimerError
+    from core.common.errors import PrimerError
 
     for bad in ({"candidates": 0}, {"enough": 1.5}):
         with pytest.raises(PrimerError):
@@ -190,7 +190,7 @@ def test_rounds_are_kept_by_the_reward_models_judgement_both_ways_when_nobody_wa
     demos: Workspace,
 ) -> None:
     from core.jobs.kinds.reward_primitive import demonstrations_value, kept_by
-    from core.reward_model import load_reward_model
+    from core.learn.reward_model import load_reward_model
 
     with demos.transaction() as db:  # a demonstration the person saw succeed
         db.execute("UPDATE demonstrations SET success = 1")
@@ -227,7 +227,7 @@ def test_a_round_is_good_enough_by_its_worse_way() -> None:
 
 
 def test_keeping_rounds_by_a_reward_needs_a_reward_model() -> None:
-    from core.errors import PrimerError
+    from core.common.errors import PrimerError
 
     with pytest.raises(PrimerError, match="success"):
         RewardPrimitiveSpec(primitive="p", steps=10, true_reward=True, select_by="reward")

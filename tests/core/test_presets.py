@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from core.errors import PrimerError
-from core.presets import available_presets, load_preset
+from core.common.errors import PrimerError
+from core.store.presets import available_presets, load_preset
 
 
 def obs(**kw: float) -> np.ndarray:

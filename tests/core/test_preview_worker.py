@@ -6,7 +6,7 @@ import threading
 import time
 from typing import Any
 
-from core import preview_worker
+from core.feedback import preview_worker
 
 
 class _StandIn(io.StringIO):

@@ -14,8 +14,8 @@ import pytest
 from core.jobs import cancel_job, get_job, list_jobs, resume_job, wait_job
 from core.jobs.record import read_events
 from core.jobs.settings import JobSettings, save_settings
-from core.policy_store import load_ppo
-from core.workspace import Workspace
+from core.learn.policy_store import load_ppo
+from core.store.workspace import Workspace
 from tests.core.casestudy_helpers import FinishedStudy
 from tests.core.ppo_helpers import TINY, ppo_spec, start, wait_until
 
@@ -123,8 +123,8 @@ def test_a_killed_worker_fails_the_job_and_resume_finishes_it(trained: Workspace
 
 
 def test_a_discriminator_on_ray_equals_the_local_one(trained: Workspace, cluster: str) -> None:
-    from core.discriminator import get_discriminator_info
     from core.jobs.kinds.discriminator import submit_discriminator
+    from core.learn.discriminator import get_discriminator_info
 
     local = wait_job(trained, submit_discriminator(trained, "stable").id)
     on_ray(trained, cluster)
@@ -152,7 +152,7 @@ def test_a_reward_primitive_on_ray_equals_the_local_one(
     import shutil
 
     from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec
-    from core.reward_model import RewardConfig, train_reward_model
+    from core.learn.reward_model import RewardConfig, train_reward_model
     from tests.core.test_preference_job import TINY as PREF
     from tests.core.test_preference_job import demonstrate
 

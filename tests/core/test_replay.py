@@ -1,8 +1,8 @@
 import numpy as np
 
-from core.episodes import list_episodes, load_rollout
-from core.replay import ReplayEnv, first_mismatch, restore
-from core.workspace import Workspace
+from core.store.episodes import list_episodes, load_rollout
+from core.store.replay import ReplayEnv, first_mismatch, restore
+from core.store.workspace import Workspace
 
 
 def test_replay_is_bit_exact_for_every_step(ws: Workspace) -> None:

@@ -11,13 +11,13 @@ from gymnasium import spaces
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from core.episodes import load_rollout
-from core.errors import PrimerError
-from core.feedback import store_judged
-from core.previews import Segment
-from core.reward_model import RewardConfig, fit_reward, load_reward_model, train_reward_model
-from core.rewards import LearnedReward
-from core.workspace import Workspace
+from core.common.errors import PrimerError
+from core.feedback.learner_judge import store_judged
+from core.learn.reward_model import RewardConfig, fit_reward, load_reward_model, train_reward_model
+from core.learn.reward_wrapper import LearnedReward
+from core.store.comparisons import Segment
+from core.store.episodes import load_rollout
+from core.store.workspace import Workspace
 
 Run = Callable[..., tuple[int, str, str]]
 

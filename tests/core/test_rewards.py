@@ -8,7 +8,7 @@ import pytest
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from core.rewards import DiscriminatorReward
+from core.learn.reward_wrapper import DiscriminatorReward
 
 
 class Line(gym.Env[np.ndarray, int]):

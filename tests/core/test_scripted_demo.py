@@ -5,11 +5,11 @@ import json
 import numpy as np
 import pytest
 
-from core.envkits.lunarlander import LunarThumbnailer
-from core.envs import make_env
-from core.previews import PreviewRunner, parse_menu
-from core.scripted_demo import ScriptedDemonstrator, load_plan
-from core.workspace import Workspace
+from core.envs.env import make_env
+from core.envs.kits.lunarlander import LunarThumbnailer
+from core.feedback.previews import PreviewRunner, parse_menu
+from core.feedback.scripted_demonstrator import ScriptedDemonstrator, load_plan
+from core.store.workspace import Workspace
 
 
 def test_scripted_demonstrations_via_cli(demo_ws: Workspace) -> None:

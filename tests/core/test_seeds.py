@@ -4,13 +4,8 @@ suggests or demonstrates on an evaluation episode."""
 
 import pytest
 
-from core.demos import DemoSession
-from core.episodes import list_episodes, next_seed, record, reserve_seeds
-from core.errors import PrimerError
-from core.goals import get_goal
-from core.labels import set_labels, unlabelled_steps
-from core.previews import parse_menu
-from core.seeds import (
+from core.common.errors import PrimerError
+from core.common.seeds import (
     DATA,
     EVAL_SEED_BASE,
     EVALUATION,
@@ -24,7 +19,12 @@ from core.seeds import (
     judge_seed,
     training_seed,
 )
-from core.workspace import Workspace
+from core.feedback.demonstration import DemoSession
+from core.feedback.previews import parse_menu
+from core.store.episodes import list_episodes, next_seed, record, reserve_seeds
+from core.store.goals import get_goal
+from core.store.labels import set_labels, unlabelled_steps
+from core.store.workspace import Workspace
 from tests.core.hostile import Run
 
 

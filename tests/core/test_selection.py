@@ -7,11 +7,11 @@ import time
 
 import numpy as np
 
-from core.discriminator import load_discriminator
+from core.feedback.selection import objective_score
 from core.jobs import get_job, pump, resume_job, wait_job
-from core.primitives import get_primitive, load_policy
-from core.selection import objective_score
-from core.workspace import Workspace
+from core.learn.discriminator import load_discriminator
+from core.learn.primitives import get_primitive, load_policy
+from core.store.workspace import Workspace
 from tests.core.ppo_helpers import ppo_spec, start, wait_until
 
 
@@ -95,8 +95,8 @@ def test_resume_skips_finished_candidates(trained: Workspace) -> None:
 def test_a_candidate_scores_the_worse_of_its_two_ways() -> None:
     from stable_baselines3 import PPO
 
-    from core.envs import make_env
-    from core.selection import both_ways
+    from core.envs.env import make_env
+    from core.feedback.selection import both_ways
 
     model = PPO("MlpPolicy", make_env("LunarLander-v3"), n_steps=64, batch_size=64, device="cpu")
     seen: list[bool] = []

@@ -4,21 +4,21 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from core import autolabel
-from core.autolabel import label_auto, label_suggested
-from core.discriminator import (
+from core.common.errors import PrimerError
+from core.feedback import autolabel
+from core.feedback.autolabel import label_auto, label_suggested
+from core.feedback.suggest import QUICK, goal_ignore, suggest, unlabelled_frames
+from core.learn.discriminator import (
     ensemble_probs,
     fit_ensemble,
     labelled_dataset,
     mask_features,
 )
-from core.episodes import load_rollout
-from core.errors import PrimerError
-from core.goals import get_goal, set_goal_settings
-from core.labels import list_labels
-from core.presets import load_preset
-from core.suggest import QUICK, goal_ignore, suggest, unlabelled_frames
-from core.workspace import Workspace
+from core.store.episodes import load_rollout
+from core.store.goals import get_goal, set_goal_settings
+from core.store.labels import list_labels
+from core.store.presets import load_preset
+from core.store.workspace import Workspace
 
 Run = Callable[..., tuple[int, str, str]]
 

@@ -4,9 +4,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core.errors import PrimerError
-from core.schema import SCHEMA_VERSION
-from core.workspace import Workspace, read_npz, write_npz_atomic
+from core.common.errors import PrimerError
+from core.store.schema import SCHEMA_VERSION
+from core.store.workspace import Workspace, read_npz, write_npz_atomic
 
 
 def test_create_then_open_keeps_env(tmp_path: Path) -> None:
@@ -89,7 +89,7 @@ def test_npz_is_atomic_and_never_pickles(tmp_path: Path) -> None:
 
 
 def test_version_1_workspace_is_migrated(tmp_path: Path) -> None:
-    from core.schema import SCHEMA
+    from core.store.schema import SCHEMA
 
     tmp_path.mkdir(exist_ok=True)
     db = sqlite3.connect(tmp_path / "primer.sqlite")
@@ -107,7 +107,7 @@ def test_version_1_workspace_is_migrated(tmp_path: Path) -> None:
 
 def test_a_demonstration_that_landed_keeps_it_as_success(tmp_path: Path) -> None:
     """Version 6 names the column `success` (any env's word); a version-5 workspace keeps its values."""
-    from core.schema import MIGRATIONS, SCHEMA
+    from core.store.schema import MIGRATIONS, SCHEMA
 
     db = sqlite3.connect(tmp_path / "primer.sqlite")
     db.executescript(SCHEMA)

@@ -13,9 +13,9 @@ import pytest
 
 from core.jobs import wait_job
 from core.jobs.queue import ProcessLauncher
-from core.jobs.zygote import VAR, comm_name, is_forked_job
-from core.policy_store import load_ppo
-from core.workspace import Workspace
+from core.jobs.zygote_client import VAR, comm_name, is_forked_job
+from core.learn.policy_store import load_ppo
+from core.store.workspace import Workspace
 from tests.core.ppo_helpers import ppo_spec, start, wait_until
 
 

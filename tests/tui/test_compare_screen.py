@@ -5,8 +5,8 @@ from pathlib import Path
 
 import pytest
 
-from core.compare.report import write
-from core.compare.spec import CompareConfig, Feedback, Row
+from core.study.compare.report import write
+from core.study.compare.spec import CompareConfig, Feedback, Row
 from tests.tui.conftest import until
 from tui.app import PrimerApp
 from tui.screens.compare import ComparePlot, CompareScreen
@@ -103,7 +103,7 @@ async def test_at_both_sizes_every_column_and_every_method_shows(
 
 
 def test_ticks_are_round_and_written_as_the_table_writes_counts() -> None:
-    from core.compare.plots import count_text, round_ticks
+    from core.study.compare.plots import count_text, round_ticks
 
     assert round_ticks(4_628_480, 4) == [0, 2_000_000, 4_000_000, 6_000_000]
     assert round_ticks(3826, 4) == [0, 1000, 2000, 3000, 4000]
@@ -115,7 +115,7 @@ def test_the_table_is_the_rows_own_summary_whatever_the_file_says(tmp_path: Path
     not what the table shows: it is made again from the checked rows."""
     import json
 
-    from core.compare.report import summary
+    from core.study.compare.report import summary
     from tui.screens.compare import load_results
 
     folder = tmp_path / "cmp"

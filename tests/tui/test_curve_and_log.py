@@ -6,7 +6,7 @@ from typing import Any
 from rich.console import Console
 
 from core.jobs import create_job, job_dir, update_job
-from core.workspace import Workspace
+from core.store.workspace import Workspace
 from tui.app import PrimerApp
 from tui.screens.job_log import JobLog
 from tui.widgets.curve import plot

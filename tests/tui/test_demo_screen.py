@@ -7,10 +7,10 @@ from typing import Any
 
 from textual.pilot import Pilot
 
-from core.comparisons import list_comparisons
-from core.demos import list_demos
-from core.episodes import get_episode
-from core.workspace import Workspace
+from core.store.comparisons import list_comparisons
+from core.store.demonstrations import list_demos
+from core.store.episodes import get_episode
+from core.store.workspace import Workspace
 from tests.tui.conftest import until
 from tui.app import PrimerApp
 from tui.screens.demo import DemoScreen
@@ -109,13 +109,13 @@ async def test_reached_from_the_goals_screen(demo_ws_path: Path, halfcell: type[
 async def test_reward_model_and_a_primitive_on_it_from_the_goals_screen(
     demo_ws_path: Path, halfcell: type[Any]
 ) -> None:
+    from core.feedback.previews import parse_menu
     from core.jobs import list_jobs
-    from core.previews import parse_menu
     from tui.screens.goals import GoalsScreen
     from tui.screens.reward_setup import RewardPrimitiveModal
 
     with Workspace.open(demo_ws_path) as ws:
-        from core.demos import DemoSession
+        from core.feedback.demonstration import DemoSession
 
         s = DemoSession(ws, parse_menu(ws, "p1,p2,p3"), segment=10, seed=3)
         for k in range(6):
@@ -173,7 +173,7 @@ async def test_evaluation_view_reports_and_plays(demo_ws_path: Path, halfcell: t
         await pilot.press("q")
         await pilot.pause()
     with Workspace.open(demo_ws_path) as ws:
-        from core.episodes import list_episodes
+        from core.store.episodes import list_episodes
 
         # Every evaluation episode of the view is listed and can be played back.
         assert [e.source for e in list_episodes(ws)][-20:] == ["eval"] * 20
@@ -185,7 +185,7 @@ async def test_preview_workers_start_inside_the_running_app(
     """Inside the app sys.stderr is Textual's stand-in (fileno -1): the workers still start."""
     from multiprocessing import resource_tracker
 
-    from core.preview_worker import PreviewPool
+    from core.feedback.preview_worker import PreviewPool
 
     # A tracker that is not running yet: the pool's first spawn starts it, as in a fresh `primer tui`.
     fresh = resource_tracker.ResourceTracker()

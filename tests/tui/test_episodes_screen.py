@@ -1,7 +1,7 @@
 from collections.abc import Callable
 
-from core.labels import list_labels
-from core.workspace import Workspace
+from core.store.labels import list_labels
+from core.store.workspace import Workspace
 from tests.tui.conftest import settle, until
 from tui.app import PrimerApp
 from tui.screens.episodes import EpisodesScreen

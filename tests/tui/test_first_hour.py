@@ -11,7 +11,7 @@ from typing import Any
 from textual.widgets import Input, Static
 
 from core.jobs import create_job, list_jobs, update_job
-from core.workspace import Workspace
+from core.store.workspace import Workspace
 from tests.tui.conftest import settle, until
 from tui.app import PrimerApp
 from tui.screens.confirm import Confirm
@@ -38,8 +38,8 @@ async def test_discriminator_without_labels_is_refused_before_any_job(
 async def test_training_dialog_keeps_what_was_typed_on_an_error(
     demo_ws_path: Path, halfcell: type[Any]
 ) -> None:
-    from core.autolabel import label_auto
-    from core.discriminator import DiscriminatorConfig, train_discriminator
+    from core.feedback.autolabel import label_auto
+    from core.learn.discriminator import DiscriminatorConfig, train_discriminator
 
     with Workspace.open(demo_ws_path) as ws:
         label_auto(ws, "stable", "lunarlander:stable", 60, seed=0)
@@ -211,7 +211,7 @@ async def test_l_on_goals_labels_the_episode_selected_below(make_app: MakeApp) -
 
 
 async def test_demonstrations_with_no_choice_leave_nothing(demo_ws_path: Path, halfcell: type[Any]) -> None:
-    from core.demos import list_demos
+    from core.store.demonstrations import list_demos
     from tests.tui.test_demo_screen import wait_previews
     from tui.screens.demo import DemoScreen
 
@@ -235,7 +235,7 @@ async def test_demonstrations_with_no_choice_leave_nothing(demo_ws_path: Path, h
 
 
 async def test_evaluations_are_kept_with_the_primitive(demo_ws_path: Path, halfcell: type[Any]) -> None:
-    from core.episodes import list_episodes
+    from core.store.episodes import list_episodes
     from tui.screens.evaluation import PLAYBACK, EvaluationScreen
 
     for _ in range(2):  # a second start shows what the first measured, and records nothing new
@@ -256,14 +256,14 @@ async def test_evaluations_are_kept_with_the_primitive(demo_ws_path: Path, halfc
         with Workspace.open(demo_ws_path) as ws:
             assert [e.source for e in list_episodes(ws)].count("eval") == PLAYBACK  # every one can be watched
     with Workspace.open(demo_ws_path) as ws:
-        from core.evaluations import latest_evaluation
+        from core.learn.evaluation import latest_evaluation
 
         kept = latest_evaluation(ws, "p1")
         assert kept is not None and kept["episodes"] == 20
 
 
 async def test_labels_made_elsewhere_show_without_moving(make_app: MakeApp, ws_path: Path) -> None:
-    from core.labels import set_labels
+    from core.store.labels import set_labels
 
     app = make_app(screen="label", goal="stable", episode=1)
     async with app.run_test(size=(80, 24)) as pilot:

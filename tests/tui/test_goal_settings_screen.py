@@ -7,9 +7,9 @@ from pathlib import Path
 import pytest
 from textual.widgets import Checkbox, DataTable, Input, Label, Static
 
-from core.errors import PrimerError
-from core.goals import get_goal, set_goal_settings
-from core.workspace import Workspace
+from core.common.errors import PrimerError
+from core.store.goals import get_goal, set_goal_settings
+from core.store.workspace import Workspace
 from tui.app import PrimerApp
 from tui.screens.goal_settings import GoalSettingsModal
 from tui.screens.goals import GoalsScreen
@@ -82,8 +82,8 @@ async def test_training_dialog_offers_a_seed_no_primitive_of_the_goal_used(
 ) -> None:
     from stable_baselines3 import PPO
 
-    from core.envs import make_env
-    from core.primitives import register_primitive
+    from core.envs.env import make_env
+    from core.learn.primitives import register_primitive
 
     with Workspace.open(ws_path) as ws:
         model = PPO("MlpPolicy", make_env(ws.env_id), n_steps=64, batch_size=64, device="cpu")

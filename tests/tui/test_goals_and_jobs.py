@@ -4,11 +4,11 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from core.autolabel import label_auto
-from core.discriminator import list_discriminators
+from core.feedback.autolabel import label_auto
 from core.jobs import list_jobs
-from core.labels import set_labels
-from core.workspace import Workspace
+from core.learn.discriminator import list_discriminators
+from core.store.labels import set_labels
+from core.store.workspace import Workspace
 from tests.tui.conftest import settle, until
 from tui.app import PrimerApp
 from tui.screens.goals import GoalsScreen
@@ -48,7 +48,7 @@ async def test_label_screen_shows_probability_and_suggestions(
 ) -> None:
     label_some(ws_path)
     with Workspace.open(ws_path) as ws:
-        from core.discriminator import DiscriminatorConfig, train_discriminator
+        from core.learn.discriminator import DiscriminatorConfig, train_discriminator
 
         train_discriminator(ws, "stable", DiscriminatorConfig(max_epochs=40, patience=10))
         set_labels(ws, "stable", 3, [0], True)
@@ -74,15 +74,15 @@ async def test_label_screen_shows_probability_and_suggestions(
         await pilot.pause()
         assert (screen.episode_id, screen.step) == here and screen.labels[here[1]] is False
     with Workspace.open(ws_path) as ws:
-        from core.labels import list_labels
+        from core.store.labels import list_labels
 
         assert len(list_labels(ws, "stable")) == 83
 
 
 async def test_train_a_primitive_from_the_dialog(make_app: Callable[..., PrimerApp], ws_path: Path) -> None:
-    from core.discriminator import DiscriminatorConfig, train_discriminator
     from core.jobs import wait_job
-    from core.primitives import list_primitives
+    from core.learn.discriminator import DiscriminatorConfig, train_discriminator
+    from core.learn.primitives import list_primitives
 
     label_some(ws_path)
     with Workspace.open(ws_path) as ws:

@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 from textual.widgets import DataTable
 
-from core.labels import list_labels
-from core.workspace import DB_NAME, Workspace
+from core.store.labels import list_labels
+from core.store.workspace import DB_NAME, Workspace
 from tests.tui.conftest import settle
 from tui.app import PrimerApp
 from tui.screens.episodes import EpisodesScreen
@@ -120,8 +120,8 @@ async def test_a_damaged_episode_file_on_the_label_screen_is_a_toast(
 
     import numpy as np
 
-    from core.autolabel import label_auto
-    from core.discriminator import DiscriminatorConfig, train_discriminator
+    from core.feedback.autolabel import label_auto
+    from core.learn.discriminator import DiscriminatorConfig, train_discriminator
 
     with Workspace.open(ws_path) as ws:
         label_auto(ws, "stable", "lunarlander:stable", 40, seed=0)

@@ -6,9 +6,9 @@ from typing import Any
 
 import pytest
 
-from core.comparisons import list_comparisons
-from core.effort import effort_summary
-from core.workspace import Workspace
+from core.store.comparisons import list_comparisons
+from core.store.effort import effort_summary
+from core.store.workspace import Workspace
 from tests.tui.conftest import settle, until
 from tui.app import PrimerApp
 from tui.screens.judge import JudgeScreen

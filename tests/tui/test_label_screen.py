@@ -3,9 +3,9 @@
 from collections.abc import Callable
 from pathlib import Path
 
-from core.effort import effort_summary
-from core.labels import list_labels
-from core.workspace import Workspace
+from core.store.effort import effort_summary
+from core.store.labels import list_labels
+from core.store.workspace import Workspace
 from tests.tui.conftest import settle
 from tui.app import PrimerApp
 from tui.screens.label import LabelScreen

@@ -8,7 +8,7 @@ import pytest
 from textual.pilot import Pilot
 from textual.widgets import DataTable, Footer, Label, Static
 
-from core.workspace import Workspace
+from core.store.workspace import Workspace
 from tests.tui.conftest import settle
 from tui.app import PrimerApp
 from tui.screens.help import KeysHelp
@@ -55,8 +55,8 @@ async def test_footer_fits_and_help_lists_every_key(make_app: MakeApp, start: st
 
 
 async def test_label_screen_at_80x24(make_app: MakeApp, ws_path: Path) -> None:
-    from core.autolabel import label_auto
-    from core.discriminator import DiscriminatorConfig, train_discriminator
+    from core.feedback.autolabel import label_auto
+    from core.learn.discriminator import DiscriminatorConfig, train_discriminator
 
     with Workspace.open(ws_path) as ws:
         label_auto(ws, "stable", "lunarlander:stable", 80, seed=0)

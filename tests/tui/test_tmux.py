@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from core.labels import list_labels
-from core.workspace import Workspace
+from core.store.labels import list_labels
+from core.store.workspace import Workspace
 from tui import tmuxprobe
 from tui.tmuxprobe import TmuxSession
 
@@ -57,10 +57,10 @@ def test_key_to_frame_within_50ms_warm(ws_path: Path) -> None:
 
 def latency_while_ppo_trains(ws_path: Path) -> tuple[dict[str, float], str]:
     """The label screen's key-to-frame latency while a PPO job really steps beside it."""
-    from core.autolabel import label_auto
-    from core.discriminator import DiscriminatorConfig, train_discriminator
+    from core.feedback.autolabel import label_auto
     from core.jobs import cancel_job, get_job, wait_job
     from core.jobs.kinds.goal_primitive import submit_goal_primitive
+    from core.learn.discriminator import DiscriminatorConfig, train_discriminator
 
     with Workspace.open(ws_path) as ws:
         label_auto(ws, "stable", "lunarlander:stable", 80, seed=0)
@@ -96,8 +96,8 @@ def test_ui_responsive_while_ppo_trains(ws_path: Path) -> None:
 
 
 def test_demo_screen_in_tmux(demo_ws_path: Path) -> None:
-    from core.comparisons import list_comparisons
-    from core.demos import list_demos
+    from core.store.comparisons import list_comparisons
+    from core.store.demonstrations import list_demos
 
     args = primer(demo_ws_path, "--screen", "demo", "--primitives", "p1,p2,p3,p4", "--seed", "60")
     with TmuxSession(args) as tmux:

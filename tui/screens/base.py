@@ -5,8 +5,8 @@ from typing import TYPE_CHECKING, Any, TypeVar
 from textual.binding import Binding
 from textual.screen import Screen
 
-from core.frames import FrameService
-from core.workspace import Workspace
+from core.store.frames import FrameService
+from core.store.workspace import Workspace
 
 if TYPE_CHECKING:
     from tui.app import PrimerApp

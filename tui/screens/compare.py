@@ -16,13 +16,12 @@ from textual.containers import Horizontal, Vertical
 from textual.widgets import DataTable, Footer, Static
 from textual_plotext import PlotextPlot
 
-from core.compare.plots import COLOURS, count_text, curve_band, round_ticks
-from core.compare.report import feedback_items
-from core.compare.report import summary as summarise
-from core.compare.spec import METHODS, Row
-from core.defaults import default_study
-from core.fileio import MAX_JSON_FILE, read_bounded
-from core.jsonl import stored_loads
+from core.common.fileio import MAX_JSON_FILE, read_bounded
+from core.common.jsonl import stored_loads
+from core.store.defaults import default_study
+from core.study.compare.plots import COLOURS, count_text, curve_band, round_ticks
+from core.study.compare.report import summary as summarise
+from core.study.compare.spec import METHODS, Row, feedback_items
 from tui.markup import lit
 from tui.screens.base import PrimerScreen
 

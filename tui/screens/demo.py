@@ -1,6 +1,6 @@
 """The demonstration screen: the current frame and one looping preview per menu item.
 
-Previews are computed in worker processes (`core.preview_worker`), waited on
+Previews are computed in worker processes (`core.feedback.preview_worker`), waited on
 in a thread worker, so keys are handled while they run; the status line says
 what is being computed. `1`-`9` choose, `r` resamples, `e` ends the episode
 here (saved, and `n` starts another), `q` leaves (what was chosen is kept).
@@ -16,11 +16,13 @@ from textual.binding import Binding
 from textual.containers import Grid, Horizontal
 from textual.widgets import Footer, Static
 
-from core.demos import DemoSession
-from core.envkits import EnvKit, kit_for
-from core.errors import PrimerError
-from core.labels import PERSON
-from core.previews import MenuItem, Previewer, PreviewRunner, Segment, parse_menu
+from core.common.errors import PrimerError
+from core.envs.kits import EnvKit, kit_for
+from core.feedback.demonstration import DemoSession
+from core.feedback.previews import Previewer, PreviewRunner, parse_menu
+from core.store.comparisons import Segment
+from core.store.demonstrations import MenuItem
+from core.store.labels import PERSON
 from tui.images import HalfcellImage
 from tui.markup import lit
 from tui.screens.base import PrimerScreen
@@ -114,7 +116,7 @@ class DemoScreen(PrimerScreen[None]):
 
     @work(thread=True, exclusive=True, group="demo")
     def start_workers(self) -> None:
-        from core.preview_worker import PreviewPool
+        from core.feedback.preview_worker import PreviewPool
 
         try:
             previewer: Previewer = PreviewPool(self.ws.root, self.menu, workers=2)

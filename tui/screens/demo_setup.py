@@ -6,7 +6,7 @@ from textual.containers import Vertical
 from textual.screen import ModalScreen
 from textual.widgets import Input, Label, SelectionList
 
-from core.previews import MAX_MENU
+from core.feedback.previews import MAX_MENU
 
 
 class DemoSetup(ModalScreen[tuple[list[str], int] | None]):

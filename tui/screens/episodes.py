@@ -13,9 +13,9 @@ from textual.timer import Timer
 from textual.widgets import DataTable, Footer, Static
 from textual.worker import get_current_worker
 
-from core.episodes import EpisodeInfo, list_episodes
-from core.errors import PrimerError
-from core.text import number_text
+from core.common.errors import PrimerError
+from core.common.text import number_text
+from core.store.episodes import EpisodeInfo, list_episodes
 from tui.markup import lit
 from tui.screens.base import PrimerScreen
 from tui.screens.label import MAIN_SIZE, THUMB_SIZE

@@ -1,7 +1,7 @@
 """A primitive's evaluation: success (where the env's kit judges it) and return with their
 intervals, and episodes to watch.
 
-The numbers come from `core.evaluate` on unseen seeds (the definitions of docs/method.md).
+The numbers come from `core.learn.evaluation` on unseen seeds (the definitions of docs/method.md).
 Those evaluation episodes are recorded (source `eval`) so they can be played back here and
 browsed later; nothing labels or trains on them, since their seeds are the unseen ones.
 """
@@ -16,13 +16,13 @@ from textual.widgets import Footer, OptionList, Static
 from textual.widgets.option_list import Option
 from textual.worker import get_current_worker
 
-from core.episodes import EpisodeInfo, list_episodes, record
-from core.errors import PrimerError
-from core.evaluate import EvalConfig, evaluate
-from core.primitives import load_policy
-from core.seeds import EVAL_SEED_BASE
-from core.stats import success_title
-from core.text import number_text
+from core.common.errors import PrimerError
+from core.common.seeds import EVAL_SEED_BASE
+from core.common.stats import success_title
+from core.common.text import number_text
+from core.learn.evaluation import EvalConfig, evaluate
+from core.learn.primitives import load_policy
+from core.store.episodes import EpisodeInfo, list_episodes, record
 from tui.markup import lit
 from tui.screens.base import PrimerScreen
 from tui.widgets.frame_view import FrameView

@@ -17,15 +17,15 @@ from textual.screen import ModalScreen
 from textual.widgets import Checkbox, Input, Label, OptionList
 from textual.widgets.option_list import Option
 
-from core.errors import PrimerError
-from core.goals import add_goal, add_goal_from_preset, list_goals
-from core.labels import label_counts
-from core.workspace import Workspace
+from core.common.errors import PrimerError
+from core.store.goals import add_goal, add_goal_from_preset, list_goals
+from core.store.labels import label_counts
+from core.store.workspace import Workspace
 from tui.markup import lit
 from tui.widgets.check import Check
 
 if TYPE_CHECKING:
-    from core.presets import Preset
+    from core.store.presets import Preset
 
 
 class GoalPicker(ModalScreen[str | None]):
@@ -82,7 +82,7 @@ class GoalPicker(ModalScreen[str | None]):
         """The preset a new goal of this name takes; the env's presets are read once, not on
         every key typed."""
         if self._presets is None:
-            from core.presets import presets_for
+            from core.store.presets import presets_for
 
             try:
                 self._presets = presets_for(self.ws.env_id)

@@ -12,9 +12,9 @@ from textual.containers import Vertical
 from textual.screen import ModalScreen
 from textual.widgets import Checkbox, Input, Label, Static
 
-from core.errors import PrimerError
-from core.goals import Goal, default_absorbing, get_goal, obs_width, parse_ignore, set_goal_settings
-from core.workspace import Workspace
+from core.common.errors import PrimerError
+from core.store.goals import Goal, default_absorbing, get_goal, obs_width, parse_ignore, set_goal_settings
+from core.store.workspace import Workspace
 from tui.markup import lit
 from tui.widgets.check import Check
 

@@ -14,17 +14,17 @@ from textual.binding import Binding
 from textual.containers import Vertical
 from textual.widgets import DataTable, Footer, ProgressBar, Static
 
-from core.discriminator import is_stale, list_discriminators
-from core.episodes import list_episodes
-from core.errors import PrimerError
-from core.evaluate import EvalConfig, evaluate
-from core.goals import list_goals
+from core.common.errors import PrimerError
+from core.common.stats import success_title
+from core.common.text import number_text, shown
 from core.jobs import Job, list_jobs, pump, read_events
-from core.labels import label_counts
-from core.ppo import PPOConfig
-from core.primitives import list_primitives
-from core.stats import success_title
-from core.text import number_text, shown
+from core.learn.discriminator import is_stale, list_discriminators
+from core.learn.evaluation import EvalConfig, evaluate
+from core.learn.ppo import PPOConfig
+from core.learn.primitives import list_primitives
+from core.store.episodes import list_episodes
+from core.store.goals import list_goals
+from core.store.labels import label_counts
 from tui.markup import lit
 from tui.screens.base import PrimerScreen
 from tui.widgets.curve import Curve
@@ -169,7 +169,7 @@ class GoalsScreen(PrimerScreen[None]):
             prims.move_cursor(row=min(row, prims.row_count - 1))
 
     def _eval_text(self, name: str) -> str:
-        from core.evaluations import latest_evaluation
+        from core.learn.evaluation import latest_evaluation
 
         r = self.evals.get(name) or latest_evaluation(self.ws, name)  # kept across restarts
         if r is None:
@@ -246,7 +246,7 @@ class GoalsScreen(PrimerScreen[None]):
         if goal is None:
             self.notify("no goal yet: create one from the label screen (g)", severity="warning")
             return
-        from core.goals import Goal
+        from core.store.goals import Goal
         from tui.screens.goal_settings import GoalSettingsModal
 
         def saved(g: Goal | None) -> None:
@@ -348,8 +348,8 @@ class GoalsScreen(PrimerScreen[None]):
 
     @work(thread=True, exclusive=True, group="record")
     def run_record(self, name: str) -> None:
-        from core.episodes import record
-        from core.primitives import load_policy
+        from core.learn.primitives import load_policy
+        from core.store.episodes import record
 
         infos = record(self.ws, RECORD_EPISODES, policy=load_policy(self.ws, name))
         self.app.call_from_thread(
@@ -374,7 +374,7 @@ class GoalsScreen(PrimerScreen[None]):
         self.app.push_screen(LabelScreen(episode, goal, step))
 
     def action_demonstrate(self) -> None:
-        from core.previews import repeat_items
+        from core.feedback.previews import repeat_items
 
         names = [p.name for p in list_primitives(self.ws)]
         repeats = repeat_items(self.ws)
@@ -392,8 +392,8 @@ class GoalsScreen(PrimerScreen[None]):
 
     def reward_name(self) -> str:
         """The reward model W trains: the latest one's name, else the env kit's task ("land")."""
-        from core.envkits import kit_for
-        from core.reward_model import list_reward_models
+        from core.envs.kits import kit_for
+        from core.learn.reward_model import list_reward_models
 
         models = list_reward_models(self.ws)
         return models[-1].name if models else kit_for(self.ws.env_id).task_name
@@ -405,7 +405,7 @@ class GoalsScreen(PrimerScreen[None]):
 
     @work(thread=True, exclusive=True, group="reward")
     def run_train_reward(self, name: str) -> None:
-        from core.reward_model import RewardConfig, TooFewComparisons, train_reward_model
+        from core.learn.reward_model import RewardConfig, TooFewComparisons, train_reward_model
 
         try:
             info = train_reward_model(self.ws, name, RewardConfig(sources=("demo", "judge")))
@@ -426,7 +426,7 @@ class GoalsScreen(PrimerScreen[None]):
 
     def action_reward_primitive(self) -> None:
         from core.jobs.kinds.reward_primitive import submit_reward_primitive
-        from core.reward_model import list_reward_models
+        from core.learn.reward_model import list_reward_models
         from tui.screens.reward_setup import RewardJob, RewardPrimitiveModal, task_defaults
 
         models = list_reward_models(self.ws)

@@ -9,10 +9,10 @@ from textual.containers import VerticalScroll
 from textual.screen import ModalScreen
 from textual.widgets import Static
 
-from core.fileio import read_bounded
+from core.common.fileio import read_bounded
 from core.jobs import Job, job_dir, read_events
 from core.jobs.record import MAX_EVENTS_FILE
-from core.workspace import Workspace
+from core.store.workspace import Workspace
 
 TAIL = 40
 

@@ -11,9 +11,9 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.widgets import DataTable, Footer, Static
 
-from core.errors import PrimerError
+from core.common.errors import PrimerError
 from core.jobs import TERMINAL, Job, cancel_job, list_jobs, pump
-from core.jobs.kinds import resume_checked
+from core.jobs.registry import resume_checked
 from tui.markup import lit
 from tui.screens.base import PrimerScreen
 

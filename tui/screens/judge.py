@@ -1,6 +1,6 @@
 """Judge pairs of a primitive's behaviour: two looping clips side by side, pick the better.
 
-The pairs are cut from the primitive's own episodes (`core.judging`) in a worker
+The pairs are cut from the primitive's own episodes (`core.feedback.judging`) in a worker
 thread, with their pictures, so keys are handled meanwhile. `1`/`←` and `2`/`→`
 store "this one is better" at once (a `judge` comparison by `person`, with the
 seconds since the pair was shown); `s` skips a pair too close to call, `u`
@@ -17,9 +17,8 @@ from textual.binding import Binding
 from textual.containers import Horizontal
 from textual.widgets import Footer, Static
 
-from core.effort import CHOICES, SECONDS, log_effort
-from core.errors import PrimerError
-from core.judging import (
+from core.common.errors import PrimerError
+from core.feedback.judging import (
     Judgement,
     judging_pairs,
     next_draw,
@@ -27,7 +26,8 @@ from core.judging import (
     store_judgement,
     undo_judgement,
 )
-from core.previews import Segment
+from core.store.comparisons import Segment
+from core.store.effort import CHOICES, SECONDS, log_effort
 from tui.screens.base import PrimerScreen
 from tui.screens.demo import FPS, HOLD_TICKS, thumb_width
 from tui.widgets.frame_view import FrameView

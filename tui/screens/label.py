@@ -18,11 +18,12 @@ from textual.events import Key
 from textual.widgets import Footer, Static
 from textual.worker import get_current_worker
 
-from core.effort import KEYSTROKES, SECONDS, log_effort
-from core.episodes import EpisodeInfo, get_episode, list_episodes
-from core.errors import PrimerError
-from core.goals import Goal, get_goal, labelable_steps
-from core.labels import (
+from core.common.errors import PrimerError
+from core.common.text import number_text, shown
+from core.store.effort import KEYSTROKES, SECONDS, log_effort
+from core.store.episodes import EpisodeInfo, get_episode, list_episodes
+from core.store.goals import Goal, get_goal, labelable_steps
+from core.store.labels import (
     Previous,
     label_counts,
     labels_fingerprint,
@@ -31,7 +32,6 @@ from core.labels import (
     set_labels,
     undo_summary,
 )
-from core.text import number_text, shown
 from tui.images import halfcell_lines
 from tui.markup import lit
 from tui.screens.base import PrimerScreen
@@ -41,7 +41,7 @@ from tui.widgets.status_line import StatusLine
 from tui.widgets.timeline import Timeline
 
 if TYPE_CHECKING:
-    from core.discriminator import Discriminator
+    from core.learn.discriminator import Discriminator
 
 MAIN_SIZE = (480, 320)
 THUMB_SIZE = (120, 80)
@@ -163,7 +163,7 @@ class LabelScreen(PrimerScreen[None]):
 
     @work(thread=True, exclusive=True, group="probs")
     def compute_probs(self, goal: str, episode: int) -> None:
-        from core.discriminator import Discriminator, get_discriminator_info
+        from core.learn.discriminator import Discriminator, get_discriminator_info
 
         try:
             info = get_discriminator_info(self.ws, goal)
@@ -475,7 +475,7 @@ class LabelScreen(PrimerScreen[None]):
 
     @work(thread=True, exclusive=True, group="suggest")
     def find_suggestions(self, goal: str) -> None:
-        from core.suggest import suggest
+        from core.feedback.suggest import suggest
 
         try:
             picks = [(s.episode, s.step) for s in suggest(self.ws, goal, 20)]

@@ -7,10 +7,10 @@ from textual.containers import Vertical
 from textual.screen import ModalScreen
 from textual.widgets import Checkbox, Input, Label, Static
 
-from core.casestudy import CaseStudyConfig
-from core.errors import PrimerError
-from core.primitives import check_free_name, free_name
-from core.workspace import Workspace
+from core.common.errors import PrimerError
+from core.jobs.names import check_free_name, free_name
+from core.store.workspace import Workspace
+from core.study.casestudy import CaseStudyConfig, study_config
 from tui.markup import lit
 from tui.widgets.check import Check
 
@@ -20,12 +20,12 @@ RewardJob = tuple[str, int, int, int, int, bool]
 
 def task_defaults(env_id: str) -> CaseStudyConfig:
     """The task primitive's budget of the first case study on this env, else the defaults."""
-    from core.casestudy import find_study, study_names
+    from core.study.casestudy import find_study, study_names
 
     for name in study_names():
         study = find_study(name)
         if study.env_id == env_id:
-            return study.config()
+            return study_config(study)
     return CaseStudyConfig()
 
 

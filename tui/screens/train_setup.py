@@ -11,11 +11,12 @@ from textual.containers import Vertical
 from textual.screen import ModalScreen
 from textual.widgets import Checkbox, Input, Label, Static
 
-from core.errors import PrimerError
-from core.goals import get_goal
-from core.ppo import DEFAULT_CANDIDATES
-from core.primitives import check_free_name, free_name, next_ppo_seed
-from core.workspace import Workspace
+from core.common.errors import PrimerError
+from core.jobs.names import check_free_name, free_name
+from core.learn.ppo import DEFAULT_CANDIDATES
+from core.learn.primitives import next_ppo_seed
+from core.store.goals import get_goal
+from core.store.workspace import Workspace
 from tui.markup import lit
 from tui.widgets.check import Check
 

@@ -6,21 +6,20 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from core.discriminator import (
+from core.jobs.queue import enqueue
+from core.jobs.record import Job
+from core.jobs.spec import JobKind, JobSpec
+from core.jobs.work import Work, WorkContext
+from core.learn.discriminator import (
     DiscriminatorConfig,
     check_trainable,
     fit_discriminator,
     save_discriminator,
     training_data,
 )
-from core.goals import get_goal
-from core.jobs.kinds import JobKind
-from core.jobs.queue import enqueue
-from core.jobs.record import Job
-from core.jobs.spec import JobSpec
-from core.jobs.work import Work, WorkContext
-from core.labels import label_counts
-from core.workspace import Workspace
+from core.store.goals import get_goal
+from core.store.labels import label_counts
+from core.store.workspace import Workspace
 
 if TYPE_CHECKING:
     from core.jobs.context import JobContext

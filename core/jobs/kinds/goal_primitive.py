@@ -3,7 +3,7 @@
 Each of `candidates` PPO runs (seeds `seed`, `seed + 1`, ...) is a unit of work of its own,
 checkpointed every `checkpoint_every` steps in its own folder, so they run side by side on Ray
 and a resumed job trains only the remaining steps of each; the job keeps the run whose own
-objective is best on validation seeds (`core.selection`). A cancel stops every run at its
+objective is best on validation seeds (`core.feedback.selection`). A cancel stops every run at its
 next env step and checkpoints it first.
 """
 
@@ -13,21 +13,21 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from core.discriminator import Discriminator, DiscriminatorInfo, get_discriminator_info
-from core.envs import EnvRef, validate_env
-from core.goals import get_goal
-from core.jobs.kinds import JobKind
+from core.envs.env import EnvRef, validate_env
+from core.feedback.selection import both_ways, objective_score
 from core.jobs.kinds.training import train_ppo
+from core.jobs.names import check_free_name
 from core.jobs.queue import enqueue
 from core.jobs.record import Job
-from core.jobs.spec import JobSpec
+from core.jobs.spec import JobKind, JobSpec
 from core.jobs.work import Work, WorkContext, load_shipped, pack_dir
-from core.policy_store import load_ppo
-from core.ppo import CANDIDATES, DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig, make_vec_env
-from core.primitives import check_free_name, register_primitive
-from core.rewards import DiscriminatorReward
-from core.selection import both_ways, objective_score
-from core.workspace import Workspace
+from core.learn.discriminator import Discriminator, DiscriminatorInfo, get_discriminator_info
+from core.learn.policy_store import load_ppo
+from core.learn.ppo import CANDIDATES, DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig, make_vec_env
+from core.learn.primitives import register_primitive
+from core.learn.reward_wrapper import DiscriminatorReward
+from core.store.goals import get_goal
+from core.store.workspace import Workspace
 
 if TYPE_CHECKING:
     from core.jobs.context import JobContext

@@ -3,7 +3,7 @@
 
 Each round trains PPO for `steps / rounds` env steps on the current reward model; then, if
 feedback is on, rolls out the learner, has the scripted judge compare `judge_pairs` pairs of
-its segments (`core.feedback`), refits the reward model on every enabled source, and swaps it
+its segments (`core.feedback.learner_judge`), refits the reward model on every enabled source, and swaps it
 into the running PPO. With `bc_init` PPO starts from a policy cloned from the demonstrations.
 Each round logs the reward model's held-out accuracy and the policy's success rate on
 validation seeds; the round whose policy did best there is the one kept (a person would keep
@@ -22,13 +22,14 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 from stable_baselines3 import PPO
 
-from core.demo_starts import StartState, demonstration_starts
-from core.demos import list_demos
-from core.envs import EnvRef, validate_env
-from core.episodes import load_rollout
-from core.errors import Bound, PrimerError
-from core.evaluate import EvalConfig, run_episodes
-from core.feedback import (
+from core.common.errors import Bound, PrimerError
+from core.common.fileio import MAX_JSON_FILE, read_bounded, write_bytes_atomic
+from core.common.jsonl import stored_loads
+from core.common.numbers import is_finite, is_int, is_number
+from core.common.seeds import VALIDATION_SEED_BASE, feedback_seed
+from core.common.text import shown
+from core.envs.env import EnvRef, validate_env
+from core.feedback.learner_judge import (
     QUERIES,
     RULE,
     by_disagreement,
@@ -41,19 +42,18 @@ from core.feedback import (
     store_pairs,
     success_rate,
 )
-from core.fileio import MAX_JSON_FILE, read_bounded, write_bytes_atomic
-from core.jobs.kinds import JobKind
+from core.feedback.selection import objective_of
 from core.jobs.kinds.training import PPOProgress
+from core.jobs.names import check_free_name
 from core.jobs.queue import enqueue
 from core.jobs.record import Job
-from core.jobs.spec import JobSpec
+from core.jobs.spec import JobKind, JobSpec
 from core.jobs.work import WorkContext, keep_rng, load_shipped, pack_dir, replace_dir, unpack_dir
-from core.jsonl import stored_loads
-from core.numbers import is_finite, is_int, is_number
-from core.policy_store import load_ppo, save_policy
-from core.ppo import CANDIDATES, PPO_STEPS, PPOConfig, make_vec_env, ppo_kwargs, task_ppo_config
-from core.primitives import PrimitivePolicy, check_free_name, register_primitive
-from core.reward_model import (
+from core.learn.evaluation import EvalConfig, run_episodes
+from core.learn.policy_store import load_ppo, save_policy
+from core.learn.ppo import CANDIDATES, PPO_STEPS, PPOConfig, make_vec_env, ppo_kwargs, task_ppo_config
+from core.learn.primitives import PrimitivePolicy, register_primitive
+from core.learn.reward_model import (
     RewardConfig,
     RewardModelInfo,
     get_reward_model_info,
@@ -61,11 +61,11 @@ from core.reward_model import (
     read_reward_model,
     train_reward_model,
 )
-from core.rewards import LearnedReward
-from core.seeds import VALIDATION_SEED_BASE, feedback_seed
-from core.selection import objective_of
-from core.text import shown
-from core.workspace import Workspace, read_npz, write_npz_atomic
+from core.learn.reward_wrapper import LearnedReward
+from core.learn.start_states import StartState, demonstration_starts
+from core.store.demonstrations import list_demos
+from core.store.episodes import load_rollout
+from core.store.workspace import Workspace, read_npz, write_npz_atomic
 
 if TYPE_CHECKING:
     from core.jobs.context import JobContext
@@ -112,7 +112,8 @@ class RewardPrimitiveSpec(JobSpec):
     query: str = "random"
     """How the judged pairs are chosen: at random, or where the reward ensemble disagrees most."""
     teacher: dict[str, Any] = field(default_factory=dict)
-    """The scripted judge's settings (`core.feedback.make_teacher`: mistake rate, look-ahead)."""
+    """The scripted judge's settings (`core.feedback.learner_judge.make_teacher`: mistake rate,
+    look-ahead)."""
     stop_at: float | None = None
     """Stop after a round whose validation success reaches this fraction (None: never)."""
     candidates: int = 1
@@ -253,7 +254,7 @@ class RoundLearner:
         else:
             self.model = PPO("MlpPolicy", self.venv, tensorboard_log=tb, **ppo_kwargs(cfg))
             if bc is not None:
-                from core.bc import bc_model
+                from core.learn.cloning import bc_model
 
                 cloned = bc_model(env, bc[0], bc[1], cfg)
                 self.model.policy.load_state_dict(cloned.policy.state_dict())
@@ -546,7 +547,7 @@ def _train_candidate(
     if state["done"]:
         resume = pack_dir(ctx.dir / _round_folder(c, state["done"]))
     elif spec.bc_init:
-        from core.bc import demo_dataset
+        from core.learn.cloning import demo_dataset
 
         obs, actions, _ = demo_dataset(ctx.ws)
         bc = (obs, actions)

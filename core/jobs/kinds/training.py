@@ -9,14 +9,14 @@ import numpy as np
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 
-from core.errors import PrimerError
-from core.fileio import MAX_JSON_FILE, read_bounded, write_bytes_atomic
+from core.common.errors import PrimerError
+from core.common.fileio import MAX_JSON_FILE, read_bounded, write_bytes_atomic
+from core.common.jsonl import stored_loads
+from core.common.numbers import is_int
+from core.common.text import shown
 from core.jobs.work import WorkContext
-from core.jsonl import stored_loads
-from core.numbers import is_int
-from core.policy_store import load_ppo, save_policy
-from core.ppo import PPOConfig, ent_coef_at, ppo_kwargs
-from core.text import shown
+from core.learn.policy_store import load_ppo, save_policy
+from core.learn.ppo import PPOConfig, ent_coef_at, ppo_kwargs
 
 
 class PPOProgress(BaseCallback):

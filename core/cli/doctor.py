@@ -1,0 +1,339 @@
+"""`primer doctor`: check a whole workspace, and repair what can be repaired safely.
+
+It checks the database in full (`PRAGMA integrity_check`, not the quick check
+every open does), then every file a row refers to: that it exists, reads,
+matches its checksum and, for episodes, its row. Files no row refers to
+(orphans, from a write that failed before its row was stored) and temporary
+files of dead writers are leftovers. With `repair` it removes leftovers old
+enough that no live command can still be writing them, and converts
+primitives stored as SB3 zips by an older Primer into the pickle-free form.
+Damaged files and a damaged database are reported with what to do; they are
+never "repaired" by guessing.
+"""
+
+import sqlite3
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from core.common.errors import PrimerError
+from core.common.fileio import TMP_SUFFIX, check_regular, links_under, stale_temporaries
+from core.common.text import path_text, shown
+from core.envs.env import make_env
+from core.jobs.record import stored_object
+from core.store.workspace import (
+    CHECKSUM,
+    DB_NAME,
+    RECOVER,
+    Workspace,
+    check_header,
+    connect_read_only,
+    explain,
+    read_npz,
+)
+
+ORPHAN_AGE = 600.0
+"""Seconds an unreferenced file must be old before it counts as an orphan (a live command
+writes its file just before the row that refers to it)."""
+
+
+@dataclass
+class Finding:
+    kind: str  # "database", "damaged", "missing", "outside", "orphan", "leftover", "legacy", or "note"
+    path: str
+    problem: str
+    repaired: bool = False
+
+    def __post_init__(self) -> None:
+        # Readers' messages send the person here; here that advice is already taken.
+        for advice in ("; run `primer doctor`", "; `primer doctor` checks a workspace"):
+            self.problem = self.problem.replace(advice, "")
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass
+class Report:
+    workspace: str
+    checked: int
+    findings: list[Finding]
+
+    @property
+    def problems(self) -> list[Finding]:
+        """What is still wrong after any repair."""
+        return [f for f in self.findings if not f.repaired and f.kind != "note"]
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "workspace": self.workspace,
+            "checked": self.checked,
+            "ok": not self.problems,
+            "findings": [f.to_json() for f in self.findings],
+        }
+
+
+def doctor(root: Path, repair: bool = False) -> Report:
+    root = Path(root)
+    db = root / DB_NAME
+    if not db.exists():
+        raise PrimerError(f"no workspace at {path_text(root)}")
+    report = Report(str(root), 0, [])
+    broken = _database(db)
+    if broken:
+        report.findings.append(Finding("database", DB_NAME, broken))
+        return report
+    try:
+        ws = Workspace.open(root)
+    except PrimerError as exc:
+        report.findings.append(Finding("database", DB_NAME, str(exc)))
+        return report
+    with ws:
+        if repair and ws.read_only:
+            ws.close()
+            raise PrimerError(
+                f"{root} is read-only: `primer doctor` without --repair checks it; repairs need write access"
+            )
+        for path in ws.swept:
+            rel = str(path.relative_to(root))
+            report.findings.append(Finding("leftover", rel, "temporary file of a dead writer", repaired=True))
+        try:
+            make_env(ws.env_id, ws.env_kwargs).close()
+        except PrimerError as exc:
+            report.findings.append(Finding("damaged", DB_NAME, f"the stored environment: {exc}"))
+        referenced = _referenced_files(ws, report)
+        _leftovers(ws, referenced, report, repair)
+    return report
+
+
+def _database(db: Path) -> str:
+    """'' if the database is sound, else what is wrong with it."""
+    try:
+        check_header(db)
+        conn = connect_read_only(db)
+        try:
+            rows = [str(r[0]) for r in conn.execute("PRAGMA integrity_check(20)").fetchall()]
+        finally:
+            conn.close()
+    except PrimerError as exc:
+        return str(exc)  # with its own advice
+    except sqlite3.DatabaseError as exc:
+        return explain(exc, db)  # with its own advice
+    return "" if rows == ["ok"] else "integrity check: " + "; ".join(rows[:5]) + f"; {RECOVER}"
+
+
+def _referenced_files(ws: Workspace, report: Report) -> set[Path]:
+    """Check every file a row refers to; returns them all (resolved)."""
+    from core.store.episodes import load_rollout
+
+    seen: set[Path] = set()
+
+    def check(rel: str, what: str, read: Any) -> None:
+        report.checked += 1
+        if _outside(ws, rel, what, report):
+            return
+        path = ws.path(rel)
+        seen.add(path.resolve())
+        if not path.exists():
+            report.findings.append(Finding("missing", rel, f"{what} refers to it, but it is gone"))
+            return
+        try:
+            read()
+        except PrimerError as exc:
+            report.findings.append(Finding("damaged", rel, f"{what}: {exc}"))
+
+    for r in ws.query("SELECT id, path FROM episodes ORDER BY id"):
+        check(r["path"], f"episode {r['id']}", lambda r=r: load_rollout(ws, int(r["id"])))
+    for r in ws.query("SELECT DISTINCT path FROM segments ORDER BY path"):
+        check(r["path"], "segments", lambda r=r: _segments(ws, r["path"]))
+    for table, what in (("discriminators", "discriminator"), ("reward_models", "reward model")):
+        for r in ws.query(f"SELECT id, path FROM {table} ORDER BY id"):
+            if not ws.outside_reason(r["path"]):
+                seen.update(p.resolve() for p in ws.path(r["path"]).glob("*"))
+            read = _discriminator if table == "discriminators" else _reward_model
+            check(
+                r["path"] + "/model.safetensors",
+                f"{what} {r['id']}",
+                lambda r=r, f=read: f(ws.path(r["path"])),
+            )
+    for problem in _rows_problems(ws):
+        report.findings.append(Finding("damaged", DB_NAME, problem))
+    for r in ws.query("SELECT name, path FROM primitives ORDER BY id"):
+        _primitive(ws, r["name"], r["path"], report, seen)
+    for r in ws.query("SELECT id, config, metrics, result FROM jobs ORDER BY id"):
+        report.checked += 1
+        _job_folder(ws, int(r["id"]), report)
+        for column in ("config", "metrics", "result"):
+            try:
+                stored_object(r, column)
+            except PrimerError as exc:
+                report.findings.append(Finding("damaged", DB_NAME, str(exc)))
+    return seen
+
+
+def _job_folder(ws: Workspace, job_id: int, report: Report) -> None:
+    """A job's folder, and everything in it, is the job's own: a symbolic link there (which a
+    job refuses to follow) is reported, and left alone."""
+    rel = f"jobs/{job_id}"
+    if _outside(ws, rel, f"job {job_id}'s folder", report) or not ws.path(rel).is_dir():
+        return
+    for path in links_under(ws.path(rel)):
+        where = str(path.relative_to(ws.root))
+        report.findings.append(Finding("outside", where, "a symbolic link; left alone, not followed"))
+
+
+def _outside(ws: Workspace, rel: str, what: str, report: Report) -> bool:
+    """Report a stored path or folder that could lead out of the workspace: it is neither
+    read nor repaired (whatever lies there may belong to someone else)."""
+    why = ws.outside_reason(rel)
+    if why:
+        report.findings.append(Finding("outside", rel[:200], f"{what}: {why}; left alone, not followed"))
+    return bool(why)
+
+
+def _segments(ws: Workspace, rel: str) -> None:
+    """The file opens, and holds every array its rows name (as `load_segment` reads them)."""
+    arrays = read_npz(ws.path(rel))
+    for r in ws.query("SELECT id, key FROM segments WHERE path = ? ORDER BY id", (rel,)):
+        for part in ("prefix", "actions", "observations", "rewards"):
+            if f"{r['key']}{part}" not in arrays:
+                name = shown(r["key"] + part, 80)
+                raise PrimerError(f"segment {r['id']}'s row names {name!r}, which the file lacks")
+
+
+def _rows_problems(ws: Workspace) -> list[str]:
+    """What is wrong with each discriminator and reward model row as the app reads them (its
+    metrics and config); torch is imported only when there are such rows."""
+    problems: list[str] = []
+    if ws.query("SELECT 1 FROM discriminators LIMIT 1"):
+        from core.learn.discriminator import list_discriminators
+
+        list_discriminators(ws, problems)
+    if ws.query("SELECT 1 FROM reward_models LIMIT 1"):
+        from core.learn.reward_model import list_reward_models
+
+        list_reward_models(ws, problems)
+    return problems
+
+
+def _discriminator(directory: Path) -> None:
+    from core.learn.discriminator import read_stored  # torch: only when there is one to check
+
+    read_stored(directory)
+
+
+def _reward_model(directory: Path) -> None:
+    from core.learn.reward_model import read_reward_model
+
+    read_reward_model(directory)
+
+
+def _primitive(ws: Workspace, name: str, rel: str, report: Report, seen: set[Path]) -> None:
+    from core.learn.policy_store import LEGACY_ZIP, files_of, load_ppo, stored
+
+    report.checked += 1
+    if _outside(ws, rel, f"primitive {name!r}", report):
+        return
+    directory = ws.path(rel)
+    seen.update(p.resolve() for p in directory.glob("*"))
+    if stored(directory):
+        try:
+            load_ppo(directory)
+        except PrimerError as exc:
+            report.findings.append(Finding("damaged", rel, f"primitive {name!r}: {exc}"))
+            return
+        seen.update(p.resolve() for p in files_of(directory))
+    elif (directory / LEGACY_ZIP).exists():
+        report.findings.append(
+            Finding(
+                "legacy", f"{rel}/{LEGACY_ZIP}", f"primitive {name!r} is an SB3 zip; --repair converts it"
+            )
+        )
+    else:
+        report.findings.append(Finding("missing", rel, f"primitive {name!r} has no stored policy"))
+
+
+def convert_legacy(ws: Workspace, finding: Finding) -> None:
+    """Rewrite a primitive's SB3 zip (read without unpickling) in the pickle-free form."""
+    from core.learn.policy_store import read_sb3_zip, save_policy
+    from core.learn.primitives import env_spaces
+
+    zip_path = ws.path(finding.path)
+    try:
+        model = read_sb3_zip(zip_path, env_spaces(ws))
+    except PrimerError as exc:
+        finding.problem = f"{finding.problem}; not converted: {exc}"
+        return
+    save_policy(model, zip_path.parent)
+    zip_path.unlink()
+    finding.repaired = True
+
+
+def _leftovers(ws: Workspace, referenced: set[Path], report: Report, repair: bool) -> None:
+    now = time.time()
+    stale = {p.resolve() for p in stale_temporaries(ws.root, min_age=ORPHAN_AGE)}
+    for path in sorted(stale):
+        f = Finding(
+            "leftover", str(path.relative_to(ws.root.resolve())), "temporary file of a writer that died"
+        )
+        report.findings.append(f)
+        if repair:
+            path.unlink(missing_ok=True)
+            f.repaired = True
+    # A row whose path leads out names no file here, so which files are unreferenced is not
+    # known: its own file could be taken for an orphan. Nothing is removed until it is fixed.
+    unsure = any(f.kind == "outside" for f in report.findings)
+    for folder in ("episodes", "segments", "demos"):
+        if _outside(ws, folder, "the folder", report):
+            continue
+        for path in sorted(ws.path(folder).rglob("*.npz")) if ws.path(folder).exists() else []:
+            rel = str(path.relative_to(ws.root))
+            if path.is_symlink():  # never followed, never removed: it may lead anywhere
+                if not any(f.path == rel for f in report.findings):  # a row's path through it said so
+                    report.findings.append(
+                        Finding("outside", rel, "a symbolic link; left alone, not followed")
+                    )
+                continue
+            if path.resolve() in referenced or path.name.endswith(TMP_SUFFIX):
+                continue
+            try:
+                if now - path.lstat().st_mtime < ORPHAN_AGE:
+                    continue
+            except OSError:
+                continue  # gone meanwhile
+            f = Finding("orphan", rel, "no row refers to this file")
+            report.findings.append(f)
+            if repair and unsure:
+                f.problem += " (not removed: a stored path above leads outside the workspace; fix that first)"
+            elif repair:
+                path.unlink(missing_ok=True)
+                f.repaired = True
+    for f in report.findings:
+        if f.kind == "legacy" and repair:
+            convert_legacy(ws, f)
+    unchecked = [
+        p
+        for p in ([] if ws.outside_reason("episodes") else ws.path("episodes").glob("*.npz"))
+        if p.resolve() in referenced and CHECKSUM not in _names(p, CHECKSUM)
+    ]
+    if unchecked:
+        report.findings.append(
+            Finding(
+                "note",
+                "episodes/",
+                f"{len(unchecked)} episode files predate checksums (checked against their rows)",
+            )
+        )
+
+
+def _names(path: Path, default: str) -> set[str]:
+    """The arrays an .npz holds (`{default}` if it cannot be read: that is reported as damage)."""
+    import zipfile
+
+    try:
+        check_regular(path)
+        with zipfile.ZipFile(path) as z:
+            return {n.removesuffix(".npy") for n in z.namelist()}
+    except (OSError, zipfile.BadZipFile):
+        return {default}

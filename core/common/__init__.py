@@ -1,0 +1,1 @@
+"""What every layer uses: the error users see, number and text checks, files, seeds, intervals."""

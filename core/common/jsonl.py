@@ -1,0 +1,106 @@
+"""Reading JSON from files a user hands over: every way it can be malformed is one error.
+
+Strict JSON only: `NaN` and `Infinity` (which Python's `json` accepts by
+default) are refused, as are integers of over 100 digits, numbers too large
+for a float, bytes that are not UTF-8, nesting deep enough to
+exhaust the parser, and lines too long to be a record. Errors name the line.
+"""
+
+import json
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from core.common.errors import PrimerError
+
+MAX_LINE = 64 * 2**20
+
+
+MAX_DIGITS = 100
+"""Digits an integer may have. Every count, id, seed and time Primer stores fits in 20, and the
+readers name the field of one out of range; a much longer one would break the reader first
+(a float of 400 digits overflows), so it is refused here."""
+MAX_NUMBER_TEXT = 40
+
+
+def _no_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a JSON number")
+
+
+def _bounded_int(text: str) -> int:
+    if len(text.lstrip("-")) > MAX_DIGITS:
+        raise ValueError(f"an integer of {len(text.lstrip('-'))} digits (at most {MAX_DIGITS})")
+    return int(text)
+
+
+def _bounded_float(text: str) -> float:
+    if len(text) > MAX_NUMBER_TEXT:
+        raise ValueError(f"a number written with {len(text)} characters (at most {MAX_NUMBER_TEXT})")
+    value = float(text)
+    if value in (float("inf"), float("-inf")):
+        raise ValueError(f"{text[:12]}… is too large for a number")
+    return value
+
+
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """An object whose keys are all different: with a key twice, which one counts would be a guess."""
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(f"the key {key[:40]!r} appears twice in one object")
+        out[key] = value
+    return out
+
+
+def loads(text: str | bytes, where: str, bad: str = "not valid JSON") -> Any:
+    """One strict JSON value, or a `PrimerError` that starts with `where`."""
+    try:
+        return json.loads(
+            text,
+            parse_constant=_no_constant,
+            parse_int=_bounded_int,
+            parse_float=_bounded_float,
+            object_pairs_hook=_unique_keys,
+        )
+    except json.JSONDecodeError as exc:
+        raise PrimerError(f"{where}: {bad} ({exc.msg})") from None
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise PrimerError(f"{where}: {bad} ({exc})") from None
+    except RecursionError:
+        raise PrimerError(f"{where}: JSON nested too deeply") from None
+
+
+def stored_loads(data: str | bytes) -> Any:
+    """JSON that Primer wrote itself and someone may have changed: `NaN` and `Infinity` are
+    allowed (a Box space's bounds are infinite), integers longer than `MAX_DIGITS` are a
+    ValueError in Primer's words, not Python's advice to raise its limit."""
+    return json.loads(data, parse_int=_bounded_int)
+
+
+def input_file(path: Path) -> Path:
+    path = Path(path)
+    if not path.exists():
+        raise PrimerError(f"no such file: {path}")
+    if not path.is_file():
+        raise PrimerError(f"{path} is not a file")
+    return path
+
+
+def read_jsonl(path: Path, bad: str = "not valid JSON") -> Iterator[tuple[int, Any]]:
+    """(line number, value) for every non-blank line of a JSONL file."""
+    path = input_file(path)
+    try:
+        with open(path, "rb") as fh:
+            # readline with a limit: a file of one endless line is never held in memory whole.
+            for lineno, raw in enumerate(iter(lambda: fh.readline(MAX_LINE + 1), b""), 1):
+                where = f"{path}:{lineno}"
+                if len(raw) > MAX_LINE:
+                    raise PrimerError(f"{where}: line too long (more than {MAX_LINE // 2**20} MiB)")
+                try:
+                    line = raw.decode("utf-8")
+                except UnicodeDecodeError:
+                    raise PrimerError(f"{where}: not UTF-8 text") from None
+                if line.strip():
+                    yield lineno, loads(line, where, bad)
+    except OSError as exc:
+        raise PrimerError(f"cannot read {path}: {exc.strerror or exc}") from None

@@ -1,0 +1,4 @@
+"""Environments: building them, what Primer knows of each (env kits), thumbnails.
+
+This layer knows nothing of workspaces.
+"""

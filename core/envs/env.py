@@ -1,0 +1,194 @@
+"""Which Gymnasium environments Primer can work with, and how to make them.
+
+Primer needs three things of an env: pictures (`rgb_array`), a flat vector
+observation for goal discriminators, and an action space PPO can drive. Checking
+them up front turns a deep stack trace later into one clear sentence now.
+"""
+
+import difflib
+import os
+import warnings
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from core.common.errors import PrimerError
+
+# Pictures are only ever rgb_array renders. Without these, SDL (under pygame's renderers, e.g.
+# CartPole's) probes for a display and a sound server, and on a machine without them writes
+# "XDG_RUNTIME_DIR is invalid" over the app's screen.
+for _name in ("SDL_VIDEODRIVER", "SDL_AUDIODRIVER"):
+    os.environ.setdefault(_name, "dummy")
+
+MAX_OBS_SIZE = 4096
+MAX_ACTIONS = 4096
+"""The most discrete actions Primer handles: a policy's last layer and a discriminator's one-hot
+action features grow with them, and every preview menu lists them."""
+
+
+class EnvSource(Protocol):
+    """Anything that names an env: a workspace, or an `EnvRef` where there is none (a Ray
+    worker)."""
+
+    @property
+    def env_id(self) -> str: ...
+
+    @property
+    def env_kwargs(self) -> dict[str, Any]: ...
+
+
+@dataclass(frozen=True)
+class EnvRef:
+    """An env id and its keyword arguments, without a workspace."""
+
+    env_id: str
+    env_kwargs: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class EnvInfo:
+    """What Primer knows about a validated environment."""
+
+    env_id: str
+    obs_shape: tuple[int, ...]
+    action_kind: str  # "discrete" or "box"
+    n_actions: int  # number of discrete actions, or the Box dimension
+    max_episode_steps: int | None
+
+
+def check_env_id(env_id: Any, kwargs: Any = None) -> None:
+    """Refuse an env id Gymnasium would act on beyond looking it up: `module:Env` imports
+    `module` (a workspace's stored id must never run code), and unregistered ids. The env's kit
+    may register its ids first (a known package, chosen by the id's name)."""
+    if not _known(env_id):
+        raise PrimerError(f"{env_id!r} is not a registered Gymnasium environment id")
+    if kwargs is not None and (not isinstance(kwargs, dict) or not all(isinstance(k, str) for k in kwargs)):
+        raise PrimerError(f"env settings must be a JSON object, not {kwargs!r}")
+
+
+def make_env(env_id: str, kwargs: dict[str, Any] | None = None, render: bool = False) -> gym.Env[Any, Any]:
+    """A fresh env as its kit presents it; `render=True` gives an `rgb_array` one for pictures."""
+    check_env_id(env_id, kwargs)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            env = gym.make(env_id, render_mode="rgb_array" if render else None, **(kwargs or {}))
+    except PrimerError:
+        raise
+    except Exception as exc:  # an env's constructor can refuse its settings in any way
+        first = (str(exc).splitlines() or [type(exc).__name__])[0][:300]
+        raise PrimerError(
+            f"cannot create {env_id} with the settings {str(kwargs or {})[:200]}: {first}"
+        ) from None
+    wrapped: gym.Env[Any, Any] = _kit(env_id).wrap(env)
+    return wrapped
+
+
+def _known(env_id: Any) -> bool:
+    """A plain registered id (no `module:` part), after its kit has had the chance to register it."""
+    if not isinstance(env_id, str) or ":" in env_id:
+        return False
+    if env_id not in gym.envs.registry:
+        _kit(env_id).prepare()
+    return env_id in gym.envs.registry
+
+
+def _kit(env_id: str) -> Any:
+    from core.envs.kits import kit_for
+
+    return kit_for(env_id)
+
+
+def validate_env(env_id: str, kwargs: dict[str, Any] | None = None) -> EnvInfo:
+    """Check `env_id` is usable by Primer or raise a `PrimerError` that says why."""
+    if not _known(env_id):
+        close = difflib.get_close_matches(env_id, list(gym.envs.registry), n=3, cutoff=0.5)
+        hint = f"; did you mean {', '.join(close)}?" if close else ""
+        raise PrimerError(f"unknown environment {env_id!r}{hint}")
+    try:
+        env = make_env(env_id, kwargs)
+    except Exception as exc:  # an env's constructor can fail in many ways
+        raise PrimerError(f"cannot create environment {env_id!r}: {exc}") from None
+    try:
+        modes = env.metadata.get("render_modes", [])
+        if "rgb_array" not in modes:
+            raise PrimerError(
+                f"environment {env_id!r} has no 'rgb_array' render mode (it offers "
+                f"{modes or 'none'}), so its frames cannot be shown for labelling"
+            )
+        obs_space = env.observation_space
+        if not isinstance(obs_space, spaces.Box) or int(np.prod(obs_space.shape)) > MAX_OBS_SIZE:
+            raise PrimerError(
+                f"environment {env_id!r} has observation space {obs_space}; Primer's goal "
+                f"discriminators and policies need a Box of at most {MAX_OBS_SIZE} numbers. Give the "
+                "env a kit whose wrap() turns its observations into one (README, 'Any environment: "
+                "env kits'), e.g. with gymnasium.wrappers.FlattenObservation"
+            )
+        act = env.action_space
+        if isinstance(act, spaces.Discrete):
+            kind, n = "discrete", int(act.n)
+            if not 1 <= n <= MAX_ACTIONS:
+                raise PrimerError(
+                    f"environment {env_id!r} has {n} actions; Primer handles 1 to {MAX_ACTIONS}"
+                )
+        elif isinstance(act, spaces.Box) and len(act.shape) == 1:
+            kind, n = "box", int(act.shape[0])
+        else:
+            raise PrimerError(
+                f"environment {env_id!r} has action space {act}; Primer's PPO drives "
+                "Discrete or one-dimensional Box actions"
+            )
+        steps = env.spec.max_episode_steps if env.spec else None
+        # Some envs keep their own limit instead of Gymnasium's TimeLimit (MiniGrid's max_steps).
+        steps = steps or getattr(env.unwrapped, "max_steps", None)
+        return EnvInfo(env_id, tuple(obs_space.shape), kind, n, steps)
+    finally:
+        env.close()
+
+
+_SPACES: dict[tuple[str, str], spaces.Space[Any]] = {}
+
+
+def action_space_of(env_id: str, kwargs: dict[str, Any] | None = None) -> spaces.Space[Any]:
+    """The env's action space (made once per id and settings)."""
+    import json
+
+    key = (env_id, json.dumps(kwargs or {}, sort_keys=True))
+    if key not in _SPACES:
+        env = make_env(env_id, kwargs)
+        _SPACES[key] = env.action_space
+        env.close()
+    return _SPACES[key]
+
+
+def as_actions(actions: Any, space: spaces.Space[Any]) -> np.ndarray:
+    """Actions as stored: one int64 per step for Discrete, float32 rows for Box (also when
+    there are none, so an empty prefix still joins with the steps after it)."""
+    if isinstance(space, spaces.Discrete):
+        return np.asarray(actions, dtype=np.int64).reshape(-1)
+    shape = space.shape or ()
+    return as_float32(actions, "actions").reshape(-1, *shape)
+
+
+F32_MAX = float(np.finfo(np.float32).max)
+
+
+def as_float32(values: Any, what: str) -> np.ndarray:
+    """`values` as float32, or a PrimerError if any is not a finite number float32 can hold (a
+    cast would make it inf, with a warning on stderr)."""
+    wide = np.asarray(values, dtype=np.float64)
+    if not np.all(np.abs(wide) <= F32_MAX):  # NaN compares false too
+        raise PrimerError(f"{what} must be finite numbers within float32's range")
+    return wide.astype(np.float32)
+
+
+def join_actions(first: np.ndarray, then: np.ndarray) -> np.ndarray:
+    """`first` then `then`, where either may be an empty array of the wrong shape."""
+    if len(first) == 0:
+        return np.array(then)
+    if len(then) == 0:
+        return np.array(first)
+    return np.concatenate([first, then])

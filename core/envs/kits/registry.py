@@ -1,0 +1,151 @@
+"""Finding an env's kit by its id: a user's kits first, then Primer's, then the generic one.
+
+A user adds a kit without touching Primer, one of three ways: a Python entry point in
+the group `primer.envkits` (a package's `pyproject.toml`), a module named in
+`PRIMER_ENVKITS` (comma-separated `module` or `module:attribute`, the attribute
+`KIT` by default), or `register_kit` from their own code. A kit is an `EnvKit`
+object or a class that makes one with no arguments. Kits are chosen by the env id
+alone, so a workspace file never decides what code is imported.
+"""
+
+import importlib
+import os
+import pkgutil
+from functools import cache
+from importlib.metadata import entry_points
+from pathlib import Path
+from typing import Any
+
+from core.common.errors import PrimerError
+
+from .base import EnvKit, GenericKit
+
+ENTRY_POINT_GROUP = "primer.envkits"
+ENV_VAR = "PRIMER_ENVKITS"
+_REQUIRED = (
+    "name",
+    "success_name",
+    "success_past",
+    "task_name",
+    "handles",
+    "prepare",
+    "wrap",
+    "success",
+    "thumbnailer",
+    "focus",
+    "action_name",
+    "controllers",
+    "task_ppo",
+    "case_study",
+    "skip_render",
+)
+
+GENERIC: EnvKit = GenericKit()
+_registered: list[EnvKit] = []
+_loaded: list[EnvKit] | None = None
+
+
+def register_kit(kit: Any) -> EnvKit:
+    """Add a kit (it is asked before every kit found so far)."""
+    checked = Guarded(_checked(kit, "register_kit"))
+    _registered.insert(0, checked)
+    return checked
+
+
+def kit_for(env_id: str) -> EnvKit:
+    """The first kit that handles `env_id`; the generic kit when none does."""
+    for kit in [*_registered, *_user_kits(), *built_in()]:
+        try:
+            handles = kit.handles(env_id)
+        except (Exception, SystemExit) as exc:  # a user's kit can fail in any way: say which
+            raise PrimerError(
+                f"the env kit {kit.name!r}: handles({env_id!r}) failed ({type(exc).__name__}: {exc})"
+            ) from None
+        if handles:
+            return kit
+    return GENERIC
+
+
+def known_kits() -> list[EnvKit]:
+    """Every kit in the order they are asked, the generic one last."""
+    return [*_registered, *_user_kits(), *built_in(), GENERIC]
+
+
+@cache
+def built_in() -> tuple[EnvKit, ...]:
+    """The kits shipped in this package: every module beside this one that defines `KIT`."""
+    package = __name__.rsplit(".", 1)[0]
+    found = []
+    for info in sorted(pkgutil.iter_modules(_package_path()), key=lambda m: m.name):
+        module = importlib.import_module(f"{package}.{info.name}")
+        if hasattr(module, "KIT"):
+            found.append(_checked(module.KIT, f"{package}.{info.name}"))
+    return tuple(found)
+
+
+def _package_path() -> list[str]:
+    return [str(Path(__file__).resolve().parent)]
+
+
+def _user_kits() -> list[EnvKit]:
+    global _loaded
+    if _loaded is None:
+        found: list[EnvKit] = []
+        for spec in filter(None, (s.strip() for s in os.environ.get(ENV_VAR, "").split(","))):
+            module, _, attr = spec.partition(":")
+            try:
+                obj = getattr(importlib.import_module(module), attr or "KIT")
+            except (Exception, SystemExit) as exc:  # a user's module can fail to import in any way
+                raise PrimerError(
+                    f"{ENV_VAR}: cannot load the env kit {spec!r} ({type(exc).__name__}: {exc})"
+                ) from None
+            found.append(Guarded(_checked(obj, f"{ENV_VAR} {spec!r}")))
+        for ep in entry_points(group=ENTRY_POINT_GROUP):
+            try:
+                obj = ep.load()
+            except (Exception, SystemExit) as exc:  # a third-party package can fail in any way
+                raise PrimerError(
+                    f"the env kit entry point {ep.name!r} ({ep.value}) fails to load: {exc}"
+                ) from None
+            found.append(Guarded(_checked(obj, f"entry point {ep.name!r}")))
+        _loaded = found
+    return _loaded
+
+
+class Guarded:
+    """A user's kit whose every method failing (in any way: a bug, `sys.exit`) is a one-line
+    `PrimerError` naming the kit and the method, not a traceback from deep in Primer."""
+
+    def __init__(self, kit: EnvKit) -> None:
+        self._kit = kit
+
+    def __getattr__(self, attr: str) -> Any:
+        value = getattr(self._kit, attr)
+        if not callable(value) or attr.startswith("_"):
+            return value
+        name = getattr(self._kit, "name", "?")
+
+        def guarded(*args: Any, **kwargs: Any) -> Any:
+            try:
+                return value(*args, **kwargs)
+            except PrimerError:
+                raise
+            except (Exception, SystemExit) as exc:
+                why = f"{type(exc).__name__}: {str(exc)[:200]}"
+                raise PrimerError(f"the env kit {str(name)[:40]!r}: {attr}() failed ({why})") from None
+
+        return guarded
+
+
+def _checked(obj: Any, where: str) -> EnvKit:
+    try:
+        kit = obj() if isinstance(obj, type) else obj
+    except (Exception, SystemExit) as exc:  # a user's kit class can fail in any way
+        raise PrimerError(f"{where}: {obj!r} fails to construct ({type(exc).__name__}: {exc})") from None
+    missing = [a for a in _REQUIRED if not hasattr(kit, a)]
+    if missing:
+        raise PrimerError(
+            f"{where}: {obj!r} is not an env kit (it lacks {', '.join(missing)}); "
+            "subclass core.envs.kits.GenericKit and override what you know"
+        )
+    return kit  # type: ignore[no-any-return]

@@ -1,0 +1,1 @@
+"""What a person (or a scripted stand-in) gives: previews, suggestions, labels, judgements, demonstrations."""

@@ -1,0 +1,195 @@
+"""Previews spread over worker processes: each owns some menu items and their envs.
+
+Box2D stepping and the policies' forward passes hold the GIL, so threads would
+not overlap; processes do. Workers are forked from a fork server (not from the
+caller, which may be a threaded TUI), load their primitives once, and between requests build spare
+envs at the states the next decision may start from (`PreviewRunner.work`).
+
+Inside a running Textual app `sys.stderr` is the app's stand-in, whose `fileno()`
+is -1. multiprocessing hands that number to the resource tracker it starts on the
+first spawn, and the spawn fails ("bad value(s) in fds_to_keep"); so the pool
+starts the tracker itself with a stderr that has a real descriptor, and its
+workers write nowhere, since the terminal belongs to the app. `sys.stderr` is one
+for the whole process, so that swap is held only around starting the tracker and
+the fork server, under a lock: two threads swapping it at once could leave it
+pointing at a closed file.
+"""
+
+import contextlib
+import multiprocessing as mp
+import os
+import sys
+import threading
+from collections.abc import Iterator
+from multiprocessing import forkserver, resource_tracker
+from multiprocessing.connection import Connection
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from core.feedback.previews import PreviewRunner
+from core.store.comparisons import Segment
+from core.store.demonstrations import MenuItem
+
+
+def _has_real_stderr() -> bool:
+    try:
+        return sys.stderr is not None and sys.stderr.fileno() >= 0
+    except (AttributeError, OSError, ValueError):
+        return False
+
+
+_STDERR_SWAP = threading.Lock()
+
+
+@contextlib.contextmanager
+def _real_stderr() -> Iterator[None]:
+    """`sys.stderr` with a valid descriptor while the helpers start (os.devnull if it has none)."""
+    with _STDERR_SWAP:
+        if _has_real_stderr():
+            yield
+            return
+        with open(os.devnull, "w") as devnull, contextlib.redirect_stderr(devnull):
+            yield
+
+
+def _start_helpers() -> None:
+    """The resource tracker and the fork server: the two processes that read `sys.stderr`."""
+    with _real_stderr():
+        resource_tracker.ensure_running()
+        forkserver.ensure_running()
+
+
+def _silence_stdio() -> None:
+    """Point this process's descriptors 1 and 2 at os.devnull (errors go back through the pipe)."""
+    fd = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(fd, 1)
+    os.dup2(fd, 2)
+    os.close(fd)
+
+
+PRELOAD = [
+    "torch",
+    "torch._dynamo",
+    "stable_baselines3",
+    "gymnasium",
+    "core.feedback.previews",
+    "core.learn.primitives",
+]
+"""What the fork server imports once, so that each worker it forks starts warm. torch._dynamo:
+SB3 builds an Adam optimizer for every policy it loads, and torch imports it for the first
+one, 3-4 s (measured)."""
+
+
+def _context() -> Any:
+    """Workers are forked from a fork server: a fresh process (safe to start from a threaded
+    TUI) that imports torch, SB3 and the envs once, so a demonstration's workers start in a
+    fraction of a second instead of importing all of it each (4-8 s on 2 cores)."""
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(PRELOAD)
+    return ctx
+
+
+def warm_up() -> None:
+    """Start the fork server now (it imports for a few seconds in its own process), so that
+    the next pool starts warm; it ends with this process."""
+    _context()
+    _start_helpers()
+
+
+def _serve(
+    root: str, menu: list[dict[str, Any]], items: list[int], conn: Connection, silent: bool = False
+) -> None:
+    if silent:
+        _silence_stdio()
+    import torch
+
+    torch.set_num_threads(1)
+    from core.store.workspace import Workspace
+
+    ws = Workspace.open(Path(root))
+    runner = PreviewRunner(ws, [MenuItem.from_json(m) for m in menu], items)
+    conn.send(("ready", os.getpid()))
+    while True:
+        # Idle: build spare envs, checking for a request between each one.
+        while not conn.poll(0 if runner.has_pending else None):
+            if not runner.work():
+                break
+        try:
+            msg = conn.recv()
+        except EOFError:
+            break
+        if msg[0] == "stop":
+            break
+        if msg[0] == "prefetch":
+            runner.prefetch(msg[1])
+        elif msg[0] == "run":
+            _, seed, prefix, steps, rng_seeds, width = msg
+            try:
+                conn.send(("done", runner.run(seed, prefix, steps, rng_seeds, width)))
+            except Exception as exc:  # reported to the caller, who raises it
+                conn.send(("error", f"{type(exc).__name__}: {exc}"))
+    runner.close()
+    ws.close()
+
+
+class PreviewPool:
+    """`PreviewRunner`'s interface over `workers` processes (menu items dealt round-robin)."""
+
+    def __init__(self, root: Path, menu: list[MenuItem], workers: int = 2) -> None:
+        self.menu = menu
+        workers = max(1, min(workers, len(menu)))
+        self.assign = [list(range(w, len(menu), workers)) for w in range(workers)]
+        ctx = _context()
+        self.conns: list[Connection] = []
+        self.procs: list[Any] = []
+        silent = not _has_real_stderr()  # someone else (the app) owns the terminal
+        _start_helpers()
+        for items in self.assign:
+            parent, child = ctx.Pipe()
+            args = (str(root), [m.to_json() for m in menu], items, child, silent)
+            p = ctx.Process(target=_serve, args=args, daemon=True)
+            p.start()
+            child.close()
+            self.conns.append(parent)
+            self.procs.append(p)
+        for c in self.conns:
+            msg = c.recv()
+            if msg[0] != "ready":
+                raise RuntimeError(f"preview worker failed to start: {msg}")
+
+    def run(
+        self, seed: int, prefix: np.ndarray, steps: int, rng_seeds: list[int], thumb_width: int | None = None
+    ) -> list[Segment]:
+        for c in self.conns:
+            c.send(("run", seed, prefix, steps, rng_seeds, thumb_width))
+        out: list[Segment | None] = [None] * len(self.menu)
+        error = None
+        for c, items in zip(self.conns, self.assign, strict=True):
+            kind, payload = c.recv()
+            if kind == "error":
+                error = payload
+                continue
+            for i, seg in zip(items, payload, strict=True):
+                out[i] = seg
+        if error:
+            from core.common.errors import PrimerError
+
+            raise PrimerError(f"a preview failed: {error}")
+        return [s for s in out if s is not None]
+
+    def prefetch(self, states: list[tuple[int, np.ndarray]]) -> None:
+        for c in self.conns:
+            c.send(("prefetch", states))
+
+    def close(self) -> None:
+        for c in self.conns:
+            with contextlib.suppress(BrokenPipeError, OSError):
+                c.send(("stop",))
+        for p in self.procs:
+            p.join(timeout=5)
+            if p.is_alive():
+                p.kill()
+        for c in self.conns:
+            c.close()

@@ -1,0 +1,54 @@
+"""The job kinds by the name stored in a job's row, found in `core.jobs.kinds`, and resuming a
+job once its stored spec reads back as its kind's."""
+
+import importlib
+import pkgutil
+
+import core.jobs.kinds as kinds_package
+from core.common.errors import PrimerError
+from core.jobs.queue import resume_job
+from core.jobs.record import TRAINING_KINDS, Job, get_job
+from core.jobs.spec import JobKind, JobSpec
+from core.store.workspace import Workspace
+
+
+def kinds() -> dict[str, JobKind]:
+    """Every module of `core.jobs.kinds` that declares a `KIND`, by its name. Found on use: the
+    kinds pull in torch and SB3, which listing jobs does not need."""
+    found: dict[str, JobKind] = {}
+    for module in pkgutil.iter_modules(kinds_package.__path__, kinds_package.__name__ + "."):
+        kind = getattr(importlib.import_module(module.name), "KIND", None)
+        if isinstance(kind, JobKind):
+            if kind.name in found:
+                raise PrimerError(f"two job kinds are named {kind.name!r}")
+            found[kind.name] = kind
+    return found
+
+
+def kind_of(name: str) -> JobKind:
+    known = kinds()
+    if name not in known:
+        raise PrimerError(f"unknown job kind {name!r}; known: {', '.join(sorted(known))}")
+    return known[name]
+
+
+def spec_of(job: Job) -> JobSpec:
+    """A job's stored spec read back into its kind's type."""
+    return kind_of(job.kind).spec.from_json(job.config)
+
+
+def resume_checked(ws: Workspace, job_id: int) -> Job:
+    """`resume_job` once the stored spec reads back as its kind's, bounds and all (a row changed
+    outside Primer to 4.6e18 steps is refused in one line before anything is queued), and once
+    the primitive a training job makes is still free: a primitive given its name since would
+    otherwise be met only at the end of the run."""
+    job = get_job(ws, job_id)
+    spec_of(job)
+    if job.kind in TRAINING_KINDS and job.state in ("failed", "cancelled"):
+        from core.jobs.names import check_free_name  # SB3: not for the CLI's listings and help
+
+        try:
+            check_free_name(ws, job.name)
+        except PrimerError as exc:
+            raise PrimerError(f"job {job_id} cannot be resumed: {exc}") from None
+    return resume_job(ws, job_id)

@@ -1,0 +1,1 @@
+"""What learns: networks, discriminators, reward models, PPO, cloning, policy storage, evaluation."""

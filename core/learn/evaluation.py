@@ -1,0 +1,299 @@
+"""Evaluate a primitive on unseen seeds with the definitions of docs/method.md.
+
+Episodes run in lockstep so the policy (and the discriminator) see one batch
+per step. Seeds start at EVAL_SEED_BASE, a range recording and training never
+use. Hold rate is the fraction of steps in [warmup, horizon) at which the
+goal's preset predicate holds, averaged per episode.
+
+An evaluation is deterministic given the primitive, the seeds and the settings,
+so it is stored (one JSON file per primitive id and settings, written atomically)
+and shown again after a restart instead of being run again. A primitive's id is
+its version: names are never reused, and a new training is a new row.
+"""
+
+import json
+import math
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from core.common.fileio import MAX_JSON_FILE, read_bounded, write_bytes_atomic
+from core.common.jsonl import stored_loads
+from core.common.numbers import is_finite, is_int, is_number
+from core.common.seeds import EVAL_EPISODES, EVAL_SEED_BASE
+from core.common.stats import mean_ci, wilson
+from core.envs.env import EnvSource, action_space_of, as_actions, make_env
+from core.envs.kits import kit_for
+from core.learn.discriminator import load_discriminator
+from core.learn.primitives import get_primitive, load_policy
+from core.store.goals import get_goal
+from core.store.presets import load_preset
+from core.store.replay import env_action
+from core.store.workspace import Workspace
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    episodes: int = 50
+    """Evaluation episodes (each with its own unseen seed)."""
+    seed: int = EVAL_SEED_BASE
+    """First reset seed."""
+    deterministic: bool = True
+    """Take the most likely action instead of sampling."""
+    warmup: int = 50
+    """First step counted in the hold rate."""
+    horizon: int = 200
+    """Steps from here on are not counted in the hold rate."""
+
+    def __post_init__(self) -> None:
+        EVAL_EPISODES.check("--episodes", self.episodes)
+
+
+def run_episodes(ws: EnvSource, policy: Any, cfg: EvalConfig) -> list[dict[str, Any]]:
+    """Roll out `cfg.episodes` episodes in lockstep; per episode obs, actions, return, and
+    success (True, False, or None where the env's kit cannot tell)."""
+    kit = kit_for(ws.env_id)
+    space = action_space_of(ws.env_id, ws.env_kwargs)
+    envs = [make_env(ws.env_id, ws.env_kwargs) for _ in range(cfg.episodes)]
+    obs = [env.reset(seed=cfg.seed + i)[0] for i, env in enumerate(envs)]
+    out: list[dict[str, Any]] = [
+        {"seed": cfg.seed + i, "obs": [o], "actions": [], "rewards": [], "return": 0.0, "success": None}
+        for i, o in enumerate(obs)
+    ]
+    active = list(range(len(envs)))
+    policy.reset(cfg.seed)
+    while active:
+        acts = policy.act_batch(np.stack([obs[i] for i in active]))
+        still = []
+        for i, a in zip(active, acts, strict=True):
+            a = env_action(a)
+            o, r, term, trunc, info = envs[i].step(a)
+            ep = out[i]
+            ep["actions"].append(a)
+            ep["obs"].append(o)
+            ep["rewards"].append(float(r))
+            ep["return"] += float(r)
+            obs[i] = o
+            if term or trunc:
+                ep["success"] = kit.success(envs[i], o, float(r), bool(term), info)
+                ep["terminated"] = bool(term)
+                ep["length"] = len(ep["actions"])
+            else:
+                still.append(i)
+        active = still
+    for env in envs:
+        env.close()
+    for ep in out:
+        ep["actions"] = as_actions(ep["actions"], space)
+    return out
+
+
+def evaluate(ws: Workspace, name: str, cfg: EvalConfig | None = None, reuse: bool = False) -> dict[str, Any]:
+    """Evaluate and store the report with the primitive's version; with `reuse`, a report stored
+    for this version and these settings is returned instead of running it again."""
+    cfg = cfg or EvalConfig()
+    if reuse and (kept := stored_evaluation(ws, name, cfg)) is not None:
+        return kept
+    report = _evaluate(ws, name, cfg)
+    store_evaluation(ws, name, cfg, report)
+    return report
+
+
+def _evaluate(ws: Workspace, name: str, cfg: EvalConfig) -> dict[str, Any]:
+    policy = load_policy(ws, name, deterministic=cfg.deterministic)
+    episodes = run_episodes(ws, policy, cfg)
+    returns = [e["return"] for e in episodes]
+    m, lo, hi = mean_ci(returns)
+    report: dict[str, Any] = {
+        "primitive": name,
+        "episodes": cfg.episodes,
+        "seeds": [cfg.seed, cfg.seed + cfg.episodes - 1],
+        "return": {"mean": m, "ci95": [lo, hi]},
+        "episode_length": float(np.mean([e["length"] for e in episodes])),
+    }
+    goal_name = policy.info.goal if policy.info else None
+    if goal_name:
+        goal = get_goal(ws, goal_name)
+        report["goal"] = goal_name
+        report.update(_goal_scores(ws, goal_name, goal.features, goal.preset, episodes, cfg))
+    report.update(success_report(ws.env_id, episodes))
+    return report
+
+
+def success_report(env_id: str, episodes: list[dict[str, Any]]) -> dict[str, Any]:
+    """`{"success": {rate, count, ci95, name}}` where the env's kit judges success (an episode
+    it cannot judge counts as no success), else nothing."""
+    if all(e["success"] is None for e in episodes):
+        return {}
+    k, n = sum(bool(e["success"]) for e in episodes), len(episodes)
+    lo, hi = wilson(k, n)
+    return {"success": {"rate": k / n, "count": k, "ci95": [lo, hi], "name": kit_for(env_id).success_name}}
+
+
+def evaluate_both(ws: Workspace, name: str, cfg: EvalConfig | None = None) -> dict[str, Any]:
+    """`evaluate` with the most likely actions, and under "sampled" the same with sampled actions
+    (SB3's `predict` samples by default, and a policy can land 99% one way and 54% the other)."""
+    cfg = replace(cfg or EvalConfig(), deterministic=True)
+    report = evaluate(ws, name, cfg)
+    report["sampled"] = evaluate(ws, name, replace(cfg, deterministic=False))
+    return report
+
+
+def cluster_ci(k: np.ndarray, n: np.ndarray, resamples: int = 2000) -> tuple[float, float]:
+    """95% bootstrap interval of sum(k)/sum(n), resampling whole episodes (steps correlate)."""
+    if len(n) == 0:
+        return (float("nan"), float("nan"))
+    rng = np.random.default_rng(0)
+    idx = rng.integers(0, len(n), size=(resamples, len(n)))
+    rates = k[idx].sum(axis=1) / np.maximum(n[idx].sum(axis=1), 1)
+    return (float(np.quantile(rates, 0.025)), float(np.quantile(rates, 0.975)))
+
+
+def hold_window(e: dict[str, Any], cfg: EvalConfig, with_action: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Observations and actions of episode `e` at the steps a hold rate counts."""
+    last = len(e["actions"]) if with_action else len(e["obs"])
+    steps = np.arange(cfg.warmup, min(cfg.horizon, last))
+    acts = np.asarray(e["actions"])
+    padded = np.concatenate([acts, np.zeros((1, *acts.shape[1:]), dtype=acts.dtype)])
+    return np.asarray(e["obs"])[steps], padded[steps]
+
+
+def _goal_scores(
+    ws: Workspace,
+    goal_name: str,
+    features: str,
+    preset_name: str | None,
+    episodes: list[dict[str, Any]],
+    cfg: EvalConfig,
+) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    with_action = features == "obs+action"
+    disc = load_discriminator(ws, goal_name)
+    scores = []
+    for e in episodes:
+        obs = np.asarray(e["obs"][:-1] if with_action else e["obs"])
+        scores.append(float(disc.prob(obs, np.asarray(e["actions"]) if with_action else None).mean()))
+    m, lo, hi = mean_ci(scores)
+    out["discriminator_score"] = {"mean": m, "ci95": [lo, hi]}
+    if preset_name:
+        preset = load_preset(preset_name)
+        held, counted = [], []
+        for e in episodes:
+            obs, acts = hold_window(e, cfg, with_action)
+            if len(obs):
+                held.append(int(preset.holds(obs, acts if preset.uses_action else None).sum()))
+                counted.append(len(obs))
+        k, n = np.asarray(held), np.asarray(counted)
+        rate = float(k.sum() / n.sum()) if n.sum() else float("nan")
+        out["hold_rate"] = {
+            "mean": rate,
+            "ci95": list(cluster_ci(k, n)),
+            "preset": preset_name,
+            "window": [cfg.warmup, cfg.horizon],
+            "episodes_counted": len(n),
+            "steps_counted": int(n.sum()),
+        }
+    return out
+
+
+FOLDER = "models/evaluations"
+
+
+def _key(cfg: EvalConfig) -> str:
+    kind = "likely" if cfg.deterministic else "sampled"
+    return f"{cfg.seed}-{cfg.episodes}-{kind}-{cfg.warmup}-{cfg.horizon}"
+
+
+def _folder(ws: Workspace, primitive_id: int) -> Path:
+    return ws.path(f"{FOLDER}/{primitive_id}")
+
+
+def store_evaluation(ws: Workspace, name: str, cfg: EvalConfig, report: dict[str, Any]) -> None:
+    prim = get_primitive(ws, name)
+    folder = _folder(ws, prim.id)
+    folder.mkdir(parents=True, exist_ok=True)
+    record = {**report, "primitive_id": prim.id, "config": asdict(cfg)}
+    write_bytes_atomic(folder / f"{_key(cfg)}.json", json.dumps(record).encode("utf-8"))
+
+
+def stored_evaluation(ws: Workspace, name: str, cfg: EvalConfig) -> dict[str, Any] | None:
+    """The stored report of this primitive version with these settings, if there is one."""
+    prim = get_primitive(ws, name)
+    report = _read(_folder(ws, prim.id) / f"{_key(cfg)}.json", prim.id)
+    if report is None:
+        return None
+    # The settings the file's name encodes must be the ones stored inside it.
+    stored, asked = report.get("config", {}), asdict(cfg)
+    keyed = ("seed", "episodes", "deterministic", "warmup", "horizon")
+    return report if all(stored.get(k) == asked[k] for k in keyed) else None
+
+
+def latest_evaluation(ws: Workspace, name: str) -> dict[str, Any] | None:
+    """The most recently stored report of this primitive version (any settings)."""
+    prim = get_primitive(ws, name)
+    files = sorted(_folder(ws, prim.id).glob("*.json"), key=lambda p: p.stat().st_mtime)
+    return _read(files[-1], prim.id) if files else None
+
+
+def _read(path: Path, primitive_id: int) -> dict[str, Any] | None:
+    """The report in `path`, or None (evaluate again) if it is absent, cut short, of another
+    primitive, or not in the shape the screens and commands read."""
+    try:
+        record = stored_loads(read_bounded(path, MAX_JSON_FILE).decode("utf-8"))
+    except (OSError, ValueError, RecursionError):
+        return None
+    if not isinstance(record, dict) or record.get("primitive_id") != primitive_id:
+        return None
+    report = upgraded(record)
+    return report if _sound(report) else None
+
+
+def _sound(report: dict[str, Any], depth: int = 0) -> bool:
+    """Each figure a reader takes by key is there and is a number in its range, with a 95%
+    interval of two numbers (a mean may be NaN: no step was counted)."""
+    if not isinstance(report.get("config", {}), dict):
+        return False
+    if depth == 0:
+        episodes, seeds = report.get("episodes"), report.get("seeds")
+        if not (is_int(episodes) and 1 <= episodes <= 10**6):
+            return False
+        if not (isinstance(seeds, list) and len(seeds) == 2):
+            return False
+        if not all(is_int(x) and 0 <= x < 2**32 for x in seeds):
+            return False
+    length = report.get("episode_length", 0)
+    if not (is_finite(length) and 0 <= length <= 10**7):
+        return False
+    count = report.get("success", {}).get("count", 0) if isinstance(report.get("success"), dict) else 0
+    if not (is_int(count) and count >= 0):
+        return False
+    for key, value in (("return", "mean"), ("hold_rate", "mean"), ("success", "rate")):
+        if key not in report:
+            continue
+        part = report[key]
+        if not isinstance(part, dict) or not is_number(part.get(value)):
+            return False
+        ci = part.get("ci95")
+        if not (isinstance(ci, list) and len(ci) == 2 and all(is_number(x) for x in ci)):
+            return False
+        if key != "return" and not (math.isnan(part[value]) or 0 <= part[value] <= 1):
+            return False
+    sampled = report.get("sampled")
+    return sampled is None or (depth == 0 and isinstance(sampled, dict) and _sound(sampled, 1))
+
+
+def upgraded(report: dict[str, Any]) -> dict[str, Any]:
+    """A report stored before success had its own name (LunarLander's `landing`) in today's shape."""
+    old = report.pop("landing", None)
+    if isinstance(old, dict) and "success" not in report:
+        report["success"] = {
+            "rate": old.get("rate"),
+            "count": old.get("landed"),
+            "ci95": old.get("ci95"),
+            "name": "landing",
+        }
+    if isinstance(report.get("sampled"), dict):
+        upgraded(report["sampled"])
+    return report

@@ -1,0 +1,219 @@
+"""Behavioral primitives: trained PPO policies, their storage, use and export.
+
+A primitive acts in the env's own action space, so its exported SB3 zip is
+usable outside Primer; inside, it is kept in `core.learn.policy_store`'s pickle-free
+form. Sampling goes through a numpy generator of its own (not torch's global
+one), so a recording with a seed can be repeated exactly.
+"""
+
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from stable_baselines3 import PPO
+from stable_baselines3.common.policies import BaseModel
+
+from core.common.errors import PrimerError
+from core.common.fileio import check_output, write_bytes_atomic, write_with
+from core.envs.env import make_env
+from core.learn.policy_store import Spaces, export_zip, load_ppo, save_policy, stored
+from core.store.goals import check_name, get_goal
+from core.store.workspace import Workspace, stored_json
+
+
+@dataclass(frozen=True)
+class PrimitiveInfo:
+    id: int
+    name: str
+    kind: str
+    goal: str | None
+    path: str
+    config: dict[str, Any]
+    steps: int
+    seconds: float
+    job_id: int | None
+    created_at: float
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+_SELECT = "SELECT p.*, g.name AS goal FROM primitives p LEFT JOIN goals g ON g.id = p.goal_id"
+
+
+def _info(row: Any) -> PrimitiveInfo:
+    return PrimitiveInfo(
+        int(row["id"]),
+        row["name"],
+        row["kind"],
+        row["goal"],
+        row["path"],
+        stored_json(row["config"], f"primitive {row['id']}: its config"),
+        int(row["steps"]),
+        float(row["seconds"]),
+        row["job_id"],
+        float(row["created_at"]),
+    )
+
+
+def list_primitives(ws: Workspace) -> list[PrimitiveInfo]:
+    return [_info(r) for r in ws.query(_SELECT + " ORDER BY p.id")]
+
+
+def get_primitive(ws: Workspace, name: str) -> PrimitiveInfo:
+    rows = ws.query(_SELECT + " WHERE p.name = ?", (name,))
+    if not rows:
+        known = ", ".join(p.name for p in list_primitives(ws)) or "none yet"
+        raise PrimerError(f"no primitive {name!r} (primitives: {known})")
+    return _info(rows[0])
+
+
+def check_new_primitive(ws: Workspace, name: str) -> None:
+    check_name(name)
+    if name == "random":
+        raise PrimerError("'random' is the built-in random policy; pick another name")
+    if ws.query("SELECT 1 FROM primitives WHERE name = ?", (name,)):
+        raise PrimerError(f"primitive {name!r} already exists")
+
+
+def next_ppo_seed(ws: Workspace, goal: str) -> int:
+    """A PPO seed no primitive of `goal` has used (nor any of its candidates): training again
+    with the same settings then draws a new run instead of repeating the last one exactly."""
+    used = [-1]
+    for p in list_primitives(ws):
+        if p.goal != goal:
+            continue
+        ppo = p.config.get("ppo")
+        if isinstance(ppo, dict) and isinstance(ppo.get("seed"), int):
+            used.append(int(ppo["seed"]))
+        for c in p.config.get("candidates") or []:
+            if isinstance(c, dict) and isinstance(c.get("seed"), int):
+                used.append(int(c["seed"]))
+    return max(used) + 1
+
+
+def register_primitive(
+    ws: Workspace,
+    model: PPO,
+    name: str,
+    kind: str,
+    goal: str | None,
+    disc_id: int | None,
+    job_id: int | None,
+    config: dict[str, Any],
+    steps: int,
+    seconds: float,
+) -> PrimitiveInfo:
+    check_new_primitive(ws, name)  # before its folder is written: never over another primitive's files
+    rel = f"models/primitives/{name}"
+    directory = ws.path(rel)
+    directory.mkdir(parents=True, exist_ok=True)
+    save_policy(model, directory)
+    write_bytes_atomic(directory / "config.json", json.dumps(config, indent=2).encode())
+    goal_id = get_goal(ws, goal).id if goal else None
+    with ws.transaction() as db:
+        db.execute(
+            "INSERT INTO primitives (name, kind, goal_id, disc_id, job_id, path, config, steps, seconds,"
+            " created_at) VALUES (?,?,?,?,?,?,?,?,?,?)",
+            (name, kind, goal_id, disc_id, job_id, rel, json.dumps(config), steps, seconds, time.time()),
+        )
+    return get_primitive(ws, name)
+
+
+class PrimitivePolicy:
+    """A primitive as a `Policy`: batched, with its own sampling RNG."""
+
+    def __init__(
+        self, model: PPO, name: str, deterministic: bool = False, info: PrimitiveInfo | None = None
+    ) -> None:
+        self.info = info
+        self.name = name
+        self.model = model
+        self.deterministic = deterministic
+        self.rng = np.random.default_rng(0)
+
+    def reset(self, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def _distribution(self, obs: np.ndarray) -> Any:
+        with torch.no_grad():
+            t = torch.as_tensor(np.asarray(obs, dtype=np.float32).reshape(len(obs), -1))
+            return self.model.policy.get_distribution(t).distribution
+
+    def probs(self, obs: np.ndarray) -> np.ndarray:
+        """The action probabilities, by the same torch operations as SB3's Categorical (so the
+        same numbers to the bit) without building the distribution object, which cost about a
+        quarter of a preview step (measured)."""
+        policy = self.model.policy
+        if not isinstance(self.model.action_space, spaces.Discrete):
+            raise PrimerError(f"primitive {self.name!r} does not have discrete actions")
+        with torch.no_grad():
+            t = torch.as_tensor(np.asarray(obs, dtype=np.float32).reshape(len(obs), -1))
+            features = BaseModel.extract_features(policy, t, policy.pi_features_extractor)  # as SB3 does
+            logits = policy.action_net(policy.mlp_extractor.forward_actor(features))
+            logits = logits - logits.logsumexp(dim=-1, keepdim=True)
+            return np.asarray(torch.softmax(logits, dim=-1).numpy(), dtype=np.float64)
+
+    def act_batch(self, obs: np.ndarray) -> np.ndarray:
+        """One action per row of `obs`: the most likely, or sampled with this policy's own RNG
+        (continuous actions clipped to the action space, as SB3 does before stepping)."""
+        space = self.model.action_space
+        if isinstance(space, spaces.Box):
+            dist = self._distribution(obs)
+            mean = np.asarray(dist.mean.numpy(), dtype=np.float64)
+            if not self.deterministic:
+                mean = mean + np.asarray(dist.stddev.numpy()) * self.rng.standard_normal(mean.shape)
+            return np.clip(mean, space.low, space.high).astype(np.float32)
+        p = self.probs(obs)
+        if self.deterministic:
+            best: np.ndarray = p.argmax(axis=1)
+            return best
+        u = self.rng.random((len(p), 1))
+        sampled: np.ndarray = np.minimum((p.cumsum(axis=1) < u).sum(axis=1), p.shape[1] - 1)
+        return sampled
+
+    def act(self, obs: np.ndarray) -> Any:
+        a = self.act_batch(np.asarray(obs)[None])[0]
+        return int(a) if np.ndim(a) == 0 else a
+
+
+def env_spaces(ws: Workspace) -> Spaces:
+    env = make_env(ws.env_id, ws.env_kwargs)
+    try:
+        return env.observation_space, env.action_space
+    finally:
+        env.close()
+
+
+def load_model(ws: Workspace, info: PrimitiveInfo) -> PPO:
+    directory = ws.path(info.path)
+    # A primitive saved by an older Primer has only an SB3 zip, read against the env's spaces.
+    spaces_ = env_spaces(ws)
+    model = load_ppo(directory, spaces_=None if stored(directory) else spaces_)
+    if model.observation_space.shape != spaces_[0].shape or model.action_space != spaces_[1]:
+        raise PrimerError(
+            f"primitive {info.name!r} was trained on observations {model.observation_space.shape} and "
+            f"actions {model.action_space}, but {ws.env_id} now gives {spaces_[0].shape} and "
+            f"{spaces_[1]} (its env kit changed what it shows); train it again"
+        )
+    return model
+
+
+def load_policy(ws: Workspace, name: str, deterministic: bool = False) -> PrimitivePolicy:
+    info = get_primitive(ws, name)
+    return PrimitivePolicy(load_model(ws, info), info.name, deterministic, info)
+
+
+def export_primitive(ws: Workspace, name: str, out: Path | str, force: bool = False) -> PrimitiveInfo:
+    info = get_primitive(ws, name)
+    out = check_output(out, force, ws.root)
+    if out.suffix != ".zip":
+        raise PrimerError(f"--out must end in .zip (SB3 adds it otherwise): {out}")
+    model = load_model(ws, info)
+    write_with(out, lambda fh: export_zip(model, fh))
+    return info

@@ -1,0 +1,473 @@
+"""Segments and the comparisons between them ("better ≻ worse"), for preference learning.
+
+A segment is self-contained: its start state `(seed, action prefix)`, the
+actions taken from there, the observations (one more than the actions, the
+first being the start) and rewards, and whether it ended the episode. Its
+arrays live in an .npz file shared by the segments written together (one per
+demonstration decision, or one per import), its metadata in a row.
+
+A comparison has a source: `demo` (a demonstration choice), `judge` (a person
+or scripted person comparing two segments) or `rule` (a rule applied without a
+person). Only the first two are human effort. JSONL export/import carries
+whole segments, and an import is verified by replay and applied all or nothing.
+"""
+
+import json
+import math
+import time
+import uuid
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from core.common.errors import PrimerError
+from core.common.fileio import atomic_writer, check_output
+from core.common.jsonl import read_jsonl
+from core.common.numbers import is_int
+from core.common.text import shown
+from core.envs.env import action_space_of, as_actions, as_float32, join_actions
+from core.store.goals import check_text
+from core.store.replay import env_action
+from core.store.workspace import Workspace, read_npz, write_npz_atomic
+
+
+@dataclass
+class Segment:
+    """N steps from a state: `observations` has one more row than `actions` (the start)."""
+
+    env_id: str
+    seed: int
+    prefix: np.ndarray
+    actions: np.ndarray
+    observations: np.ndarray
+    rewards: np.ndarray
+    terminated: bool
+    truncated: bool
+    label: str
+    rng_seed: int | None = None
+    success: bool = False
+    """Whether the segment ends its episode with a success (the env kit's judgement)."""
+    frames: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def ended(self) -> bool:
+        return self.terminated or self.truncated
+
+    @property
+    def ret(self) -> float:
+        return float(self.rewards.sum())
+
+    @property
+    def end_prefix(self) -> np.ndarray:
+        return join_actions(self.prefix, self.actions)
+
+
+SOURCES = ("demo", "judge", "rule")
+HUMAN_SOURCES = ("demo", "judge")
+
+
+@dataclass(frozen=True)
+class Comparison:
+    id: int
+    better: int
+    worse: int
+    source: str
+    who: str
+    seconds: float | None
+    demo_id: int | None
+    decision: int | None
+    better_label: str
+    worse_label: str
+    created_at: float
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "id": self.id,
+            "better": self.better,
+            "worse": self.worse,
+            "better_label": self.better_label,
+            "worse_label": self.worse_label,
+            "source": self.source,
+            "who": self.who,
+            "seconds": self.seconds,
+            "demo": self.demo_id,
+            "decision": self.decision,
+            "created_at": self.created_at,
+        }
+
+
+def segment_arrays(key: str, seg: Segment) -> dict[str, np.ndarray]:
+    return {
+        f"{key}prefix": np.asarray(
+            seg.prefix, dtype=np.float32 if seg.actions.dtype.kind == "f" else np.int64
+        ),
+        f"{key}actions": np.asarray(seg.actions),
+        f"{key}observations": np.asarray(seg.observations, dtype=np.float32),
+        f"{key}rewards": np.asarray(seg.rewards, dtype=np.float64),
+    }
+
+
+def insert_segment(
+    db: Any,
+    seg: Segment,
+    path: str,
+    key: str,
+    demo_id: int | None = None,
+    decision: int | None = None,
+    option: int | None = None,
+) -> int:
+    """Insert a segment row inside an open transaction; its arrays must already be in `path`."""
+    cur = db.execute(
+        "INSERT INTO segments (env_id, seed, start_step, length, terminated, truncated, return, label,"
+        " rng_seed, demo_id, decision, option, path, key, created_at) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
+        (
+            seg.env_id,
+            seg.seed,
+            len(seg.prefix),
+            len(seg.actions),
+            int(seg.terminated),
+            int(seg.truncated),
+            seg.ret,
+            seg.label,
+            seg.rng_seed,
+            demo_id,
+            decision,
+            option,
+            path,
+            key,
+            time.time(),
+        ),
+    )
+    return int(cur.lastrowid or 0)
+
+
+def insert_comparison(
+    db: Any,
+    better: int,
+    worse: int,
+    source: str,
+    who: str,
+    seconds: float | None = None,
+    demo_id: int | None = None,
+    decision: int | None = None,
+) -> int:
+    if source not in SOURCES:
+        raise PrimerError(f"comparison source must be one of {', '.join(SOURCES)}, not {source!r}")
+    cur = db.execute(
+        "INSERT INTO comparisons (better_id, worse_id, source, who, seconds, demo_id, decision, created_at)"
+        " VALUES (?,?,?,?,?,?,?,?)",
+        (better, worse, source, who, seconds, demo_id, decision, time.time()),
+    )
+    return int(cur.lastrowid or 0)
+
+
+_FILES: dict[Path, dict[str, np.ndarray]] = {}
+
+
+def load_segment(ws: Workspace, segment_id: int) -> Segment:
+    rows = ws.query("SELECT * FROM segments WHERE id = ?", (segment_id,))
+    if not rows:
+        raise PrimerError(f"no segment {segment_id}")
+    r = rows[0]
+    path = ws.path(r["path"])
+    arrays = _FILES.get(path)
+    if arrays is None:
+        arrays = read_npz(path)
+        if len(_FILES) > 64:
+            _FILES.clear()
+        _FILES[path] = arrays
+    k = r["key"]
+    names = [f"{k}{part}" for part in ("prefix", "actions", "observations", "rewards")]
+    missing = [n for n in names if n not in arrays]
+    if missing:  # a row changed outside Primer, or the wrong file
+        raise PrimerError(
+            f"segment {segment_id}: {shown(r['path'], 80)} lacks {shown(missing[0], 80)!r};"
+            " run `primer doctor`"
+        )
+    prefix, actions, observations, rewards = (arrays[n] for n in names)
+    return Segment(
+        env_id=r["env_id"],
+        seed=int(r["seed"]),
+        prefix=prefix,
+        actions=actions,
+        observations=observations,
+        rewards=rewards,
+        terminated=bool(r["terminated"]),
+        truncated=bool(r["truncated"]),
+        label=r["label"],
+        rng_seed=r["rng_seed"],
+    )
+
+
+def list_comparisons(
+    ws: Workspace, sources: tuple[str, ...] | None = None, demo_id: int | None = None
+) -> list[Comparison]:
+    sql = (
+        "SELECT c.*, b.label AS better_label, w.label AS worse_label FROM comparisons c"
+        " JOIN segments b ON b.id = c.better_id JOIN segments w ON w.id = c.worse_id WHERE 1=1"
+    )
+    args: list[Any] = []
+    if sources is not None:
+        sql += f" AND c.source IN ({','.join('?' * len(sources))})"
+        args += list(sources)
+    if demo_id is not None:
+        sql += " AND c.demo_id = ?"
+        args.append(demo_id)
+    return [
+        Comparison(
+            id=r["id"],
+            better=r["better_id"],
+            worse=r["worse_id"],
+            source=r["source"],
+            who=r["who"],
+            seconds=r["seconds"],
+            demo_id=r["demo_id"],
+            decision=r["decision"],
+            better_label=r["better_label"],
+            worse_label=r["worse_label"],
+            created_at=r["created_at"],
+        )
+        for r in ws.query(sql + " ORDER BY c.id", tuple(args))
+    ]
+
+
+def comparison_counts(ws: Workspace) -> dict[str, int]:
+    return {
+        r["source"]: int(r["n"])
+        for r in ws.query("SELECT source, COUNT(*) AS n FROM comparisons GROUP BY source")
+    }
+
+
+# -- JSONL ---------------------------------------------------------------------
+
+
+def _segment_json(seg: Segment) -> dict[str, Any]:
+    return {
+        "env_id": seg.env_id,
+        "seed": seg.seed,
+        "prefix": seg.prefix.tolist(),
+        "actions": seg.actions.tolist(),
+        "observations": seg.observations.tolist(),
+        "rewards": seg.rewards.tolist(),
+        "terminated": seg.terminated,
+        "truncated": seg.truncated,
+        "label": seg.label,
+        "rng_seed": seg.rng_seed,
+    }
+
+
+def export_comparisons(
+    ws: Workspace, out: Path | str, sources: tuple[str, ...] | None = None, force: bool = False
+) -> int:
+    """One JSON object per line: source, who, seconds, and both whole segments."""
+    out = check_output(out, force, ws.root)
+    comps = list_comparisons(ws, sources)
+    with atomic_writer(out) as fh:
+        for c in comps:
+            row = {
+                "source": c.source,
+                "who": c.who,
+                "seconds": c.seconds,
+                "better": _segment_json(load_segment(ws, c.better)),
+                "worse": _segment_json(load_segment(ws, c.worse)),
+            }
+            fh.write((json.dumps(row) + "\n").encode())
+    return len(comps)
+
+
+def import_comparisons(ws: Workspace, path: Path, verify: bool = True) -> int:
+    """Read a JSONL file of comparisons; every line is checked (and, with `verify`, every
+    field of each segment must be what a replay from its seed and prefix gives, bit for
+    bit: observations, rewards, and how it ended) before any is stored."""
+    path = Path(path)
+    rows: list[tuple[str, str, float | None, Segment, Segment]] = []
+    replays: dict[tuple[int, bytes, bytes], Segment] = {}
+    for lineno, raw in read_jsonl(path, bad="not JSON"):
+        where = f"{path}:{lineno}"
+        if not isinstance(raw, dict):
+            raise PrimerError(f"{where}: expected an object")
+        source = raw.get("source")
+        if source not in SOURCES:
+            raise PrimerError(f"{where}: source must be one of {', '.join(SOURCES)}")
+        who, seconds = raw.get("who", "person"), raw.get("seconds")
+        if not isinstance(who, str) or not who:
+            raise PrimerError(f"{where}: 'who' must be non-empty text")
+        try:
+            check_text(who, "'who'", 200)
+        except PrimerError as exc:
+            raise PrimerError(f"{where}: {exc}") from None
+        if seconds is not None and (
+            isinstance(seconds, bool)
+            or not isinstance(seconds, int | float)
+            or not math.isfinite(seconds)
+            or not 0 <= seconds <= MAX_SECONDS
+        ):
+            raise PrimerError(f"{where}: 'seconds' must be a number from 0 to {MAX_SECONDS} (or null)")
+        segs = []
+        for side in ("better", "worse"):
+            seg = _parse_segment(ws, raw.get(side), f"{where}: {side}")
+            if verify:
+                k = (seg.seed, seg.prefix.tobytes(), seg.actions.tobytes())
+                if k not in replays:
+                    replays[k] = _replay(ws, seg, f"{where}: {side}")
+                _same(seg, replays[k], f"{where}: {side}")
+            segs.append(seg)
+        rows.append((source, who, None if seconds is None else float(seconds), segs[0], segs[1]))
+    if not rows:
+        raise PrimerError(f"{path}: no comparisons in the file")
+    return store_comparisons(ws, [(b, w, src, who, sec) for src, who, sec, b, w in rows], "import")
+
+
+def store_comparisons(
+    ws: Workspace, rows: list[tuple[Segment, Segment, str, str, float | None]], kind: str
+) -> int:
+    """Store (better, worse, source, who, seconds) rows: their segments in one new file named
+    after `kind`, then every row in one transaction. Returns how many."""
+    return len(store_comparison_rows(ws, rows, kind))
+
+
+def store_comparison_rows(
+    ws: Workspace, rows: list[tuple[Segment, Segment, str, str, float | None]], kind: str
+) -> list[int]:
+    """`store_comparisons`, returning the new comparisons' ids."""
+    if not rows:
+        return []
+    rel = f"segments/{kind}-{uuid.uuid4().hex}.npz"
+    arrays: dict[str, np.ndarray] = {}
+    for i, (better, worse, *_) in enumerate(rows):
+        arrays |= segment_arrays(f"c{i}b_", better) | segment_arrays(f"c{i}w_", worse)
+    write_npz_atomic(ws.path(rel), arrays)
+    ids = []
+    with ws.removed_on_failure(rel), ws.transaction() as db:
+        for i, (better, worse, source, who, seconds) in enumerate(rows):
+            b = insert_segment(db, better, rel, f"c{i}b_")
+            w = insert_segment(db, worse, rel, f"c{i}w_")
+            ids.append(insert_comparison(db, b, w, source, who, seconds))
+    return ids
+
+
+MAX_SECONDS = 86400.0
+MAX_STEPS = 100_000
+
+
+def _parse_segment(ws: Workspace, raw: Any, where: str) -> Segment:
+    if not isinstance(raw, dict):
+        raise PrimerError(f"{where}: expected a segment object")
+    if raw.get("env_id") != ws.env_id:
+        raise PrimerError(f"{where}: env {raw.get('env_id')!r} is not this workspace's {ws.env_id!r}")
+    seed, rng_seed = raw.get("seed"), raw.get("rng_seed")
+    if not is_int(seed) or not 0 <= seed < 2**32:
+        raise PrimerError(f"{where}: 'seed' must be an integer from 0 to 2**32-1")
+    if rng_seed is not None and (not is_int(rng_seed) or not 0 <= rng_seed < 2**63):
+        raise PrimerError(f"{where}: 'rng_seed' must be a non-negative integer or null")
+    for key in ("terminated", "truncated"):
+        if not isinstance(raw.get(key, False), bool):
+            raise PrimerError(f"{where}: {key!r} must be true or false")
+    label = raw.get("label", "imported")
+    try:
+        check_text(label, "'label'", 200)
+        space = action_space_of(ws.env_id, ws.env_kwargs)
+        prefix = _actions(raw.get("prefix"), "prefix", space)
+        actions = _actions(raw.get("actions"), "actions", space)
+        obs = as_float32(raw["observations"], "observations")
+        rewards = np.asarray(raw["rewards"], dtype=np.float64).reshape(-1)
+    except PrimerError as exc:
+        raise PrimerError(f"{where}: {exc}") from None
+    except (KeyError, TypeError, ValueError) as exc:
+        raise PrimerError(f"{where}: missing or malformed field ({exc})") from None
+    if len(prefix) + len(actions) > MAX_STEPS:
+        raise PrimerError(f"{where}: longer than {MAX_STEPS} steps")
+    if obs.ndim != 2 or len(obs) != len(actions) + 1:
+        raise PrimerError(f"{where}: observations must be one row more than actions")
+    if len(rewards) != len(actions) or len(actions) == 0:
+        raise PrimerError(f"{where}: rewards must match actions, and a segment needs at least one step")
+    if not (np.isfinite(obs).all() and np.isfinite(rewards).all()):
+        raise PrimerError(f"{where}: observations and rewards must be finite numbers")
+    return Segment(
+        env_id=ws.env_id,
+        seed=int(seed),
+        prefix=prefix,
+        actions=actions,
+        observations=obs,
+        rewards=rewards,
+        terminated=bool(raw.get("terminated", False)),
+        truncated=bool(raw.get("truncated", False)),
+        label=label,
+        rng_seed=None if rng_seed is None else int(rng_seed),
+    )
+
+
+def _actions(raw: Any, key: str, space: Any) -> np.ndarray:
+    """A JSON list of actions: integers for a discrete env, rows of finite numbers of the
+    action space's shape for a continuous one (the values are checked on replay)."""
+    if not isinstance(space, spaces.Discrete):
+        if not isinstance(raw, list):
+            raise PrimerError(f"{key!r} must be a list of actions")
+        try:
+            arr = np.asarray(raw, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise PrimerError(f"{key!r} must be a list of actions of shape {space.shape}") from None
+        if arr.shape[1:] != space.shape or (len(raw) == 0 and arr.ndim != 1) or not np.isfinite(arr).all():
+            raise PrimerError(f"{key!r} must be a list of finite actions of shape {space.shape}")
+        return as_actions(arr, space)
+    if not isinstance(raw, list) or not all(is_int(a) and -(2**62) < a < 2**62 for a in raw):
+        raise PrimerError(f"{key!r} must be a list of integer actions")
+    return np.asarray(raw, dtype=np.int64).reshape(-1)
+
+
+def _allowed(space: Any, a: np.ndarray) -> bool:
+    return bool(space.contains(env_action(np.asarray(a, dtype=space.dtype))))
+
+
+def _replay(ws: Workspace, seg: Segment, where: str) -> Segment:
+    """What the env gives for `seg`'s seed, prefix and actions."""
+    from core.envs.env import make_env
+
+    env = make_env(ws.env_id, ws.env_kwargs)
+    try:
+        obs, _ = env.reset(seed=seg.seed)
+        for t, a in enumerate(seg.prefix):
+            if not _allowed(env.action_space, a):
+                raise PrimerError(f"{where}: prefix action {a} at step {t} is not in {env.action_space}")
+            obs, _, term, trunc, _ = env.step(env_action(a))
+            if term or trunc:
+                raise PrimerError(f"{where}: the episode ends at step {t} of the prefix")
+        observations, rewards = [np.asarray(obs, dtype=np.float32)], []
+        term = trunc = False
+        for t, a in enumerate(seg.actions):
+            if term or trunc:
+                raise PrimerError(f"{where}: the episode ends before step {t} of the segment")
+            if not _allowed(env.action_space, a):
+                raise PrimerError(f"{where}: action {a} at step {t} is not in {env.action_space}")
+            obs, r, term, trunc, _ = env.step(env_action(a))
+            observations.append(np.asarray(obs, dtype=np.float32))
+            rewards.append(float(r))
+    finally:
+        env.close()
+    return replace(
+        seg,
+        observations=np.asarray(observations, dtype=np.float32),
+        rewards=np.asarray(rewards, dtype=np.float64),
+        terminated=bool(term),
+        truncated=bool(trunc),
+    )
+
+
+def _same(seg: Segment, replayed: Segment, where: str) -> None:
+    """Every field of `seg` equals the replay's."""
+    if not np.array_equal(seg.observations[0], replayed.observations[0]):
+        raise PrimerError(f"{where}: the start state does not replay from its seed and prefix")
+    for t in range(len(seg.actions)):
+        if not np.array_equal(seg.observations[t + 1], replayed.observations[t + 1]):
+            raise PrimerError(f"{where}: step {t} does not replay to its stored observation")
+    if not np.array_equal(seg.rewards, replayed.rewards):
+        t = int(np.flatnonzero(seg.rewards != replayed.rewards)[0])
+        raise PrimerError(f"{where}: the reward at step {t} is not what the replay gives")
+    if (seg.terminated, seg.truncated) != (replayed.terminated, replayed.truncated):
+        raise PrimerError(
+            f"{where}: terminated={seg.terminated}, truncated={seg.truncated}, but the replay gives "
+            f"terminated={replayed.terminated}, truncated={replayed.truncated}"
+        )

@@ -1,0 +1,201 @@
+"""Demonstrations as records: each one's menu, decisions and state, and its path as an episode.
+
+A demonstration in progress is `core.feedback.demonstration.DemoSession`. Decisions are stored as
+they happen (one file and one transaction each), so leaving or a crash keeps everything chosen so
+far. When a demonstration ends or stops, its path is saved as an episode (source `demo`), rebuilt
+by replay from the seed, so it can be browsed and labelled like any other.
+"""
+
+import os
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from core.common.errors import PrimerError
+from core.envs.env import action_space_of, as_actions
+from core.store.comparisons import load_segment
+from core.store.episodes import load_rollout, store_episode
+from core.store.replay import replay_rollout
+from core.store.workspace import Workspace, stored_json
+
+
+@dataclass(frozen=True)
+class MenuItem:
+    """One choice of a demonstration: a primitive, or one action repeated."""
+
+    kind: str
+    name: str = ""
+    action: int = 0
+    action_name: str = field(default="", compare=False)  # for people ("main" for repeat:2); not stored
+
+    @property
+    def label(self) -> str:
+        return self.name if self.kind == "primitive" else f"repeat:{self.action}"
+
+    @property
+    def title(self) -> str:
+        """The label with the repeated action's name: `repeat:2 (main)`."""
+        return f"{self.label} ({self.action_name})" if self.action_name else self.label
+
+    def to_json(self) -> dict[str, Any]:
+        return {"kind": self.kind, "name": self.name, "action": self.action}
+
+    @classmethod
+    def from_json(cls, raw: dict[str, Any]) -> "MenuItem":
+        """A stored item, checked: a primitive by name, or one action repeated."""
+        ok = isinstance(raw, dict) and raw.get("kind") in ("primitive", "repeat")
+        name, action = (raw.get("name", ""), raw.get("action", 0)) if ok else ("", 0)
+        ok = ok and isinstance(name, str) and len(name) <= 200 and name.isprintable()
+        if not (ok and isinstance(action, int) and not isinstance(action, bool) and 0 <= action < 2**31):
+            raise PrimerError(f"a stored menu item is malformed: {str(raw)[:80]}; run `primer doctor`")
+        return cls(raw["kind"], name, action)
+
+
+@dataclass(frozen=True)
+class DemoInfo:
+    id: int
+    env_id: str
+    seed: int
+    start_episode: int | None
+    start_step: int
+    segment: int
+    menu: list[MenuItem]
+    policy_seed: int
+    who: str
+    state: str
+    episode_id: int | None
+    choices: int
+    ret: float
+    success: bool
+    seconds: float
+    created_at: float
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "id": self.id,
+            "env_id": self.env_id,
+            "seed": self.seed,
+            "start_episode": self.start_episode,
+            "start_step": self.start_step,
+            "segment": self.segment,
+            "menu": [m.label for m in self.menu],
+            "who": self.who,
+            "state": self.state,
+            "episode": self.episode_id,
+            "choices": self.choices,
+            "return": self.ret,
+            "success": self.success,
+            "seconds": self.seconds,
+        }
+
+
+def _info(r: Any) -> DemoInfo:
+    return DemoInfo(
+        id=r["id"],
+        env_id=r["env_id"],
+        seed=r["seed"],
+        start_episode=r["start_episode"],
+        start_step=r["start_step"],
+        segment=r["segment"],
+        menu=[
+            MenuItem.from_json(m) for m in stored_json(r["menu"], f"demonstration {r['id']}: its menu", list)
+        ],
+        policy_seed=r["policy_seed"],
+        who=r["who"],
+        state=r["state"],
+        episode_id=r["episode_id"],
+        choices=r["choices"],
+        ret=r["return"],
+        success=bool(r["success"]),
+        seconds=r["seconds"],
+        created_at=r["created_at"],
+    )
+
+
+def list_demos(ws: Workspace) -> list[DemoInfo]:
+    return [_info(r) for r in ws.query("SELECT * FROM demonstrations ORDER BY id")]
+
+
+def get_demo(ws: Workspace, demo_id: int) -> DemoInfo:
+    rows = ws.query("SELECT * FROM demonstrations WHERE id = ?", (demo_id,))
+    if not rows:
+        raise PrimerError(f"no demonstration {demo_id}")
+    return _info(rows[0])
+
+
+def finish_demo(ws: Workspace, demo_id: int, state: str = "stopped") -> DemoInfo:
+    """Close a demonstration: save its path as an episode (rebuilt by replay) and mark it.
+
+    One in which nothing was chosen holds nothing and is removed (opening the screen and
+    leaving must not pile up empty demonstrations); its last state is returned.
+    """
+    demo = get_demo(ws, demo_id)
+    if demo.state != "open":
+        return demo
+    if demo.choices == 0:
+        with ws.transaction() as db:
+            db.execute("DELETE FROM demonstrations WHERE id = ? AND choices = 0", (demo_id,))
+        return replace(demo, state=state)
+    actions = demo_actions(ws, demo_id)
+    episode_id = None
+    if len(actions) > demo.start_step:
+        ro = replay_rollout(ws.env_id, ws.env_kwargs, demo.seed, actions)
+        episode_id = store_episode(
+            ws, ro, source="demo", policy=f"demo:{demo_id}", policy_seed=demo.policy_seed
+        ).id
+    with ws.transaction() as db:
+        db.execute(
+            "UPDATE demonstrations SET state = ?, episode_id = ?, ended_at = ? WHERE id = ?",
+            (state, episode_id, time.time(), demo_id),
+        )
+    return get_demo(ws, demo_id)
+
+
+def close_stale_demos(ws: Workspace) -> list[int]:
+    """Finish open demonstrations whose process is gone (a crash or a kill); their choices are kept."""
+    closed = []
+    for r in ws.query("SELECT id, pid FROM demonstrations WHERE state = 'open'"):
+        if r["pid"] == os.getpid() or _alive(r["pid"]):
+            continue
+        finish_demo(ws, r["id"], "stopped")
+        closed.append(int(r["id"]))
+    return closed
+
+
+def _alive(pid: int | None) -> bool:
+    if not pid:
+        return False
+    try:
+        os.kill(pid, 0)
+    except (ProcessLookupError, OverflowError):  # gone, or no process could have that pid
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _chosen(ws: Workspace, demo_id: int) -> list[Any]:
+    """Per decision, the chosen segment's row (the one that is `better` in that decision's comparisons,
+    or the only one for a one-item menu)."""
+    rows = ws.query(
+        "SELECT s.* FROM segments s WHERE s.demo_id = ? AND ("
+        " s.id IN (SELECT better_id FROM comparisons WHERE demo_id = ?)"
+        " OR (SELECT COUNT(*) FROM segments t WHERE t.demo_id = s.demo_id AND t.decision = s.decision) = 1)"
+        " ORDER BY s.decision",
+        (demo_id, demo_id),
+    )
+    return list(rows)
+
+
+def demo_actions(ws: Workspace, demo_id: int) -> np.ndarray:
+    """The demonstration's whole action sequence from the reset (start prefix included)."""
+    chosen = _chosen(ws, demo_id)
+    if not chosen:
+        demo = get_demo(ws, demo_id)
+        space = action_space_of(ws.env_id, ws.env_kwargs)
+        if demo.start_episode is None:
+            return as_actions([], space)
+        return as_actions(load_rollout(ws, demo.start_episode).actions[: demo.start_step], space)
+    return load_segment(ws, int(chosen[-1]["id"])).end_prefix

@@ -1,0 +1,365 @@
+"""Recorded episodes: rollouts, their storage, listing and export (import: `core.store.episode_import`).
+
+An episode is stored as its reset seed and action sequence (enough to replay it
+exactly) plus observations and rewards (so nothing has to be replayed to train).
+Arrays go to one compressed .npz per episode, metadata to one SQLite row; the
+row is written only after the file is complete, in its own transaction, so a
+crash loses at most the episode being recorded.
+"""
+
+import time
+import uuid
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+from gymnasium import spaces
+
+from core.common.errors import Bound, PrimerError
+from core.common.fileio import check_output
+from core.common.seeds import DATA, EVALUATION, check_data_seeds
+from core.envs.env import make_env
+from core.store.workspace import Workspace, read_npz, write_npz_atomic
+
+
+@dataclass(frozen=True)
+class EpisodeInfo:
+    """One row of the episode table."""
+
+    id: int
+    uid: str
+    env_id: str
+    seed: int
+    policy_seed: int | None
+    length: int
+    ret: float
+    terminated: bool
+    truncated: bool
+    source: str
+    policy: str
+    created_at: float
+
+    @property
+    def is_evaluation(self) -> bool:
+        """An episode on an evaluation seed (the app's playback of an evaluation): nothing
+        labels, demonstrates or trains on it."""
+        return self.source == EVAL_SOURCE or self.seed not in DATA
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "id": self.id,
+            "uid": self.uid,
+            "env_id": self.env_id,
+            "seed": self.seed,
+            "length": self.length,
+            "return": self.ret,
+            "terminated": self.terminated,
+            "truncated": self.truncated,
+            "source": self.source,
+            "policy": self.policy,
+            "created_at": self.created_at,
+        }
+
+
+@dataclass(frozen=True)
+class Rollout:
+    """The arrays of one episode: T actions, T+1 observations, T rewards."""
+
+    env_id: str
+    seed: int
+    actions: np.ndarray
+    observations: np.ndarray
+    rewards: np.ndarray
+    terminated: bool
+    truncated: bool
+
+    @property
+    def length(self) -> int:
+        return len(self.actions)
+
+
+class Policy(Protocol):
+    """Anything that picks actions; its RNG must be its own so replays stay exact."""
+
+    name: str
+
+    def reset(self, seed: int) -> None: ...
+
+    def act(self, obs: np.ndarray) -> Any: ...
+
+
+class RandomPolicy:
+    """Uniform random actions from a generator seeded per episode."""
+
+    name = "random"
+
+    def __init__(self, action_space: spaces.Space[Any]) -> None:
+        self.space = action_space
+        self.rng = np.random.default_rng(0)
+
+    def reset(self, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def act(self, obs: np.ndarray) -> Any:
+        if isinstance(self.space, spaces.Discrete):
+            return int(self.space.start + self.rng.integers(int(self.space.n)))
+        if isinstance(self.space, spaces.Box):
+            low, high = self.space.low, self.space.high
+            return self.rng.uniform(low, high).astype(self.space.dtype)
+        raise PrimerError(f"random policy cannot sample from {self.space}")
+
+    def act_batch(self, obs: np.ndarray) -> np.ndarray:
+        """One action per row of `obs`, drawn in one call (as batched evaluation asks)."""
+        n = len(obs)
+        if isinstance(self.space, spaces.Discrete):
+            return np.asarray(int(self.space.start) + self.rng.integers(int(self.space.n), size=n))
+        if isinstance(self.space, spaces.Box):
+            low, high = self.space.low, self.space.high
+            return self.rng.uniform(low, high, size=(n, *self.space.shape)).astype(self.space.dtype)
+        raise PrimerError(f"random policy cannot sample from {self.space}")
+
+
+def policy_seed_for(seed: int) -> int:
+    """The policy RNG seed paired with an env reset seed (kept apart from it)."""
+    return (seed * 2654435761 + 97) % (2**31)
+
+
+def rollout(
+    env_id: str,
+    env_kwargs: dict[str, Any],
+    policy: Policy,
+    seed: int,
+    policy_seed: int,
+    max_steps: int | None = None,
+) -> Rollout:
+    env = make_env(env_id, env_kwargs)
+    try:
+        obs, _ = env.reset(seed=seed)
+        policy.reset(policy_seed)
+        observations, actions, rewards = [obs], [], []
+        terminated = truncated = False
+        while not (terminated or truncated):
+            action = policy.act(obs)
+            obs, reward, terminated, truncated, _ = env.step(action)
+            actions.append(action)
+            observations.append(obs)
+            rewards.append(float(reward))
+            if max_steps is not None and len(actions) >= max_steps:
+                truncated = truncated or not terminated
+                break
+        act_dtype = np.int64 if isinstance(env.action_space, spaces.Discrete) else np.float32
+        return Rollout(
+            env_id=env_id,
+            seed=seed,
+            actions=np.asarray(actions, dtype=act_dtype),
+            observations=np.asarray(observations, dtype=np.float32),
+            rewards=np.asarray(rewards, dtype=np.float64),
+            terminated=bool(terminated),
+            truncated=bool(truncated),
+        )
+    finally:
+        env.close()
+
+
+def store_episode(
+    ws: Workspace,
+    ro: Rollout,
+    source: str,
+    policy: str,
+    policy_seed: int | None,
+) -> EpisodeInfo:
+    uid = uuid.uuid4().hex
+    rel = f"episodes/{uid}.npz"
+    write_npz_atomic(ws.path(rel), rollout_arrays(ro))
+    now = time.time()
+    with ws.removed_on_failure(rel), ws.transaction() as db:
+        cur = db.execute(
+            "INSERT INTO episodes (uid, env_id, seed, policy_seed, length, return, terminated,"
+            " truncated, source, policy, created_at, path) VALUES (?,?,?,?,?,?,?,?,?,?,?,?)",
+            (
+                uid,
+                ro.env_id,
+                ro.seed,
+                policy_seed,
+                ro.length,
+                float(ro.rewards.sum()),
+                int(ro.terminated),
+                int(ro.truncated),
+                source,
+                policy,
+                now,
+                rel,
+            ),
+        )
+        episode_id = int(cur.lastrowid or 0)
+    return get_episode(ws, episode_id)
+
+
+def rollout_arrays(ro: Rollout) -> dict[str, np.ndarray]:
+    return {
+        "env_id": np.asarray(ro.env_id),
+        "seed": np.asarray(ro.seed, dtype=np.int64),
+        "actions": ro.actions,
+        "observations": ro.observations,
+        "rewards": ro.rewards,
+        "terminated": np.asarray(ro.terminated),
+        "truncated": np.asarray(ro.truncated),
+    }
+
+
+MAX_SEED = 2**32 - 1
+RECORD_EPISODES = Bound(1, 100_000, "each is stored in the workspace")
+EVAL_SOURCE = "eval"
+"""Source of the evaluation episodes the app plays back and stores: nothing labels or trains on them."""
+
+_TOP_DATA_SEED = "SELECT MAX(seed) FROM episodes WHERE seed >= ? AND seed < ?"
+
+
+def next_seed(ws: Workspace) -> int:
+    """The data seed after the largest one stored (evaluation episodes stored by the app lie
+    above the data range and are never followed)."""
+    top = ws.query(_TOP_DATA_SEED, (DATA.start, DATA.stop))[0][0]
+    nxt = DATA.start if top is None else int(top) + 1
+    return nxt if nxt < DATA.stop else _lowest_gap(ws, 1)
+
+
+def _lowest_gap(ws: Workspace, n: int, db: Any = None) -> int:
+    """The first of the lowest `n` consecutive data seeds no episode has (read inside the
+    transaction `db` where one is open)."""
+    query = "SELECT DISTINCT seed FROM episodes WHERE seed >= ? AND seed < ? ORDER BY seed"
+    args = (DATA.start, DATA.stop)
+    rows = db.execute(query, args).fetchall() if db is not None else ws.query(query, args)
+    used = [int(r[0]) for r in rows]
+    start = DATA.start
+    for s in used:
+        if s - start >= n:
+            break
+        start = max(start, s + 1)
+    if start + n > DATA.stop:
+        raise PrimerError(
+            f"every data seed ({DATA.start} to {DATA.stop - 1:,}) is used; "
+            "pass --seed S to record with one again"
+        )
+    return start
+
+
+def reserve_seeds(ws: Workspace, n: int) -> int:
+    """The first of `n` consecutive data seeds no episode has, claimed in one write
+    transaction so that recordings running side by side never share a seed."""
+    with ws.transaction() as db:
+        row = db.execute("SELECT value FROM meta WHERE key = 'next_seed'").fetchone()
+        claimed = int(row[0]) if row is not None and str(row[0]).isdigit() else 0
+        top = db.execute(_TOP_DATA_SEED, (DATA.start, DATA.stop)).fetchone()[0]
+        start = max(claimed if claimed < DATA.stop else 0, DATA.start if top is None else int(top) + 1)
+        if start + n > DATA.stop:  # past the top: the lowest gap that holds n seeds
+            start = _lowest_gap(ws, n, db)
+        db.execute("INSERT OR REPLACE INTO meta (key, value) VALUES ('next_seed', ?)", (str(start + n),))
+    return start
+
+
+def record(
+    ws: Workspace,
+    episodes: int,
+    seed: int | None = None,
+    policy: Policy | None = None,
+    source: str = "record",
+    on_episode: Callable[[EpisodeInfo], None] | None = None,
+) -> list[EpisodeInfo]:
+    """Record `episodes` rollouts with consecutive reset seeds, one transaction each."""
+    RECORD_EPISODES.check("--episodes", episodes)
+    if source == EVAL_SOURCE:
+        # The app's evaluation view stores what it plays back, on evaluation seeds only.
+        if seed is None or seed not in EVALUATION or seed + episodes - 1 not in EVALUATION:
+            raise PrimerError("evaluation episodes are recorded on evaluation seeds only")
+    elif seed is not None:
+        check_data_seeds(seed, episodes)
+    env = make_env(ws.env_id, ws.env_kwargs)  # the env's settings are checked before a seed is claimed
+    if policy is None:
+        policy = RandomPolicy(env.action_space)
+    env.close()
+    start = reserve_seeds(ws, episodes) if seed is None else seed
+    out = []
+    for i in range(episodes):
+        s = start + i
+        ps = policy_seed_for(s)
+        ro = rollout(ws.env_id, ws.env_kwargs, policy, s, ps)
+        info = store_episode(ws, ro, source=source, policy=policy.name, policy_seed=ps)
+        out.append(info)
+        if on_episode:
+            on_episode(info)
+    return out
+
+
+_COLUMNS = (
+    "id, uid, env_id, seed, policy_seed, length, return, terminated, truncated, source, policy, created_at"
+)
+
+
+def _info(row: Any) -> EpisodeInfo:
+    return EpisodeInfo(
+        id=int(row["id"]),
+        uid=row["uid"],
+        env_id=row["env_id"],
+        seed=int(row["seed"]),
+        policy_seed=None if row["policy_seed"] is None else int(row["policy_seed"]),
+        length=int(row["length"]),
+        ret=float(row["return"]),
+        terminated=bool(row["terminated"]),
+        truncated=bool(row["truncated"]),
+        source=row["source"],
+        policy=row["policy"],
+        created_at=float(row["created_at"]),
+    )
+
+
+def list_episodes(ws: Workspace) -> list[EpisodeInfo]:
+    return [_info(r) for r in ws.query(f"SELECT {_COLUMNS} FROM episodes ORDER BY id")]
+
+
+def get_episode(ws: Workspace, episode_id: int) -> EpisodeInfo:
+    rows = ws.query(f"SELECT {_COLUMNS} FROM episodes WHERE id = ?", (episode_id,))
+    if not rows:
+        count = ws.query("SELECT COUNT(*) AS n, MIN(id) AS lo, MAX(id) AS hi FROM episodes")[0]
+        known = f"ids {count['lo']}..{count['hi']}" if count["n"] else "none recorded yet"
+        raise PrimerError(f"no episode {episode_id} in {ws.root} ({known})")
+    return _info(rows[0])
+
+
+def load_rollout(ws: Workspace, episode_id: int) -> Rollout:
+    info = get_episode(ws, episode_id)
+    path = ws.path(ws.query("SELECT path FROM episodes WHERE id = ?", (episode_id,))[0]["path"])
+    arrays = read_npz(path)
+    try:
+        ro = Rollout(
+            env_id=str(arrays["env_id"]),
+            seed=int(arrays["seed"]),
+            actions=arrays["actions"],
+            observations=arrays["observations"],
+            rewards=arrays["rewards"],
+            terminated=bool(arrays["terminated"]),
+            truncated=bool(arrays["truncated"]),
+        )
+        # The file must be the episode its row describes (a file cut short is not).
+        consistent = (
+            ro.seed == info.seed
+            and len(ro.actions) == info.length
+            and len(ro.observations) == info.length + 1
+            and ro.rewards.shape == (info.length,)
+        )
+    except (KeyError, TypeError, ValueError) as exc:
+        raise PrimerError(f"{path} is not a complete episode ({exc}); run `primer doctor`") from None
+    if not consistent:
+        raise PrimerError(f"{path} does not match episode {episode_id}'s record; run `primer doctor`")
+    return ro
+
+
+def export_episode(ws: Workspace, episode_id: int, out: Path | str, force: bool = False) -> EpisodeInfo:
+    out = check_output(out, force, ws.root)
+    info = get_episode(ws, episode_id)
+    arrays = rollout_arrays(load_rollout(ws, episode_id))
+    arrays["source"] = np.asarray(info.source)
+    arrays["policy"] = np.asarray(info.policy)
+    write_npz_atomic(Path(out), arrays)
+    return info

@@ -1,0 +1,275 @@
+"""Named goal states that frames are labelled against.
+
+A goal is about what the agent sees (`obs`) or also what it does
+(`obs+action`, for goals like "engines off"). For an `obs+action` goal only
+steps that have an action (all but the last frame) can be labelled.
+"""
+
+import json
+import re
+import time
+from dataclasses import dataclass
+from typing import Any
+
+from core.common.errors import PrimerError
+from core.store.workspace import Workspace
+
+FEATURES = ("obs", "obs+action")
+_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_.-]{0,63}$")
+
+
+@dataclass(frozen=True)
+class Goal:
+    id: int
+    name: str
+    features: str
+    description: str
+    preset: str | None
+    created_at: float
+    ignore: tuple[int, ...] = ()
+    """Observation components the goal does not depend on: its discriminator and the labelling
+    suggestions do not look at them ("fly left" is the same at any x)."""
+    absorbing: bool | None = None
+    """Whether the goal's primitive values an episode that ends as staying in its last state
+    (goals that end episodes, like flying off the side); None: only for obs+action goals."""
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "id": self.id,
+            "name": self.name,
+            "features": self.features,
+            "description": self.description,
+            "preset": self.preset,
+            "created_at": self.created_at,
+            "ignore": list(self.ignore),
+            "absorbing": self.absorbing,
+        }
+
+    @property
+    def absorbing_end(self) -> bool:
+        """The absorbing end its primitive trains with when nothing else is asked for."""
+        return default_absorbing(self.features) if self.absorbing is None else self.absorbing
+
+    def settings_text(self) -> str:
+        """Its settings in a few words, for tables: `ignores 0,1 · absorbing end`, or `-`."""
+        parts = [f"ignores {','.join(map(str, self.ignore))}"] if self.ignore else []
+        if self.absorbing_end:
+            parts.append("absorbing end")
+        return " · ".join(parts) or "-"
+
+
+def default_absorbing(features: str) -> bool:
+    """An absorbing end unless a goal says otherwise: only for goals about what the agent does
+    ("engines off" ends an episode by landing)."""
+    return features == "obs+action"
+
+
+RESERVED = ("import",)  # `primer labels import FILE` reads a file
+
+
+def check_name(name: str) -> str:
+    if name in RESERVED:
+        raise PrimerError(f"{name!r} is reserved; pick another goal name")
+    if not isinstance(name, str) or not _NAME.fullmatch(name):
+        raise PrimerError(
+            f"goal name {name!r} must start with a letter and use only letters, digits, "
+            "'_', '-' or '.' (at most 64)"
+        )
+    return name
+
+
+def check_text(text: str, what: str, limit: int = 1000) -> str:
+    """Free text stored in the workspace and shown in tables: printable, one line."""
+    if not isinstance(text, str) or len(text) > limit:
+        raise PrimerError(f"{what} must be text of at most {limit} characters")
+    if any(not ch.isprintable() for ch in text):
+        raise PrimerError(f"{what} must not contain newlines or control characters: {text!r}")
+    return text
+
+
+def add_goal(
+    ws: Workspace,
+    name: str,
+    features: str = "obs",
+    description: str = "",
+    preset: str | None = None,
+    ignore: tuple[int, ...] = (),
+    absorbing: bool | None = None,
+) -> Goal:
+    check_name(name)
+    check_text(description, "the description")
+    if features not in FEATURES:
+        raise PrimerError(f"--features must be one of {', '.join(FEATURES)}, not {features!r}")
+    ignore = check_ignore(ignore, obs_width(ws)) if ignore else ()
+    _check_absorbing(absorbing)
+    with ws.transaction() as db:
+        if db.execute("SELECT 1 FROM goals WHERE name = ?", (name,)).fetchone():
+            raise PrimerError(f"goal {name!r} already exists")
+        db.execute(
+            "INSERT INTO goals (name, features, description, preset, created_at, ignored, absorbing)"
+            " VALUES (?,?,?,?,?,?,?)",
+            (name, features, description, preset, time.time(), json.dumps(list(ignore)), _flag(absorbing)),
+        )
+    return get_goal(ws, name)
+
+
+def add_goal_from_preset(
+    ws: Workspace,
+    name: str,
+    preset_name: str,
+    features: str | None = None,
+    description: str | None = None,
+    ignore: tuple[int, ...] | None = None,
+    absorbing: bool | None = None,
+) -> Goal:
+    """A goal with a preset's features, description and settings, each unless given (what
+    `primer goal add`, the goal picker and the case study make)."""
+    from core.store.presets import load_preset
+
+    preset = load_preset(preset_name)
+    if preset.env_id and preset.env_id != ws.env_id:
+        raise PrimerError(f"preset {preset_name} is for {preset.env_id}, this workspace is {ws.env_id}")
+    return add_goal(
+        ws,
+        name,
+        preset.features if features is None else features,
+        preset.description if description is None else description,
+        preset=preset.name,
+        ignore=preset.ignore if ignore is None else ignore,
+        absorbing=preset.absorbing if absorbing is None else absorbing,
+    )
+
+
+_UNSET: Any = object()
+
+
+def set_goal_settings(
+    ws: Workspace, name: str, ignore: tuple[int, ...] = _UNSET, absorbing: bool | None = _UNSET
+) -> Goal:
+    """Change what a goal ignores or how its primitive values an ending; the goal's labels are
+    kept, and the next discriminator or primitive trained uses the new settings."""
+    goal = get_goal(ws, name)
+    if ignore is not _UNSET:
+        ignore = check_ignore(ignore, obs_width(ws)) if ignore else ()
+    if absorbing is not _UNSET:
+        _check_absorbing(absorbing)
+    with ws.transaction() as db:
+        if ignore is not _UNSET:
+            db.execute("UPDATE goals SET ignored = ? WHERE id = ?", (json.dumps(list(ignore)), goal.id))
+        if absorbing is not _UNSET:
+            db.execute("UPDATE goals SET absorbing = ? WHERE id = ?", (_flag(absorbing), goal.id))
+    return get_goal(ws, name)
+
+
+def obs_width(ws: Workspace) -> int:
+    from core.envs.env import validate_env
+
+    shape = validate_env(ws.env_id, ws.env_kwargs).obs_shape
+    return int(shape[0]) if len(shape) == 1 else 0
+
+
+def check_ignore(ignore: Any, width: int) -> tuple[int, ...]:
+    """Observation indices, each in 0..width-1, sorted and without repeats."""
+    if not isinstance(ignore, list | tuple) or any(
+        isinstance(i, bool) or not isinstance(i, int) for i in ignore
+    ):
+        raise PrimerError(f"ignored components must be a list of observation indices, not {ignore!r}")
+    if any(not 0 <= i < width for i in ignore):
+        raise PrimerError(
+            f"ignored components must be observation indices in 0..{width - 1}, not {list(ignore)}"
+            if width
+            else "this env's observations are not a flat vector; a goal cannot ignore components of it"
+        )
+    if ignore and len(set(ignore)) >= width:
+        raise PrimerError("a goal cannot ignore every observation component")
+    return tuple(sorted(set(ignore)))
+
+
+def parse_ignore(text: str, width: int) -> tuple[int, ...]:
+    """`0,1` (or `none`, or empty) as checked observation indices."""
+    text = text.strip()
+    if not text or text.lower() == "none":
+        return ()
+    try:
+        values = tuple(int(t) for t in text.replace(" ", "").split(",") if t)
+    except ValueError:
+        raise PrimerError(f"ignored components are indices like 0,1 (or none), not {text!r}") from None
+    return check_ignore(values, width)
+
+
+def _check_absorbing(absorbing: Any) -> None:
+    if absorbing is not None and not isinstance(absorbing, bool):
+        raise PrimerError(f"absorbing must be true, false or unset, not {absorbing!r}")
+
+
+def _flag(value: bool | None) -> int | None:
+    return None if value is None else int(value)
+
+
+def _stored_ignore(raw: Any, name: str) -> tuple[int, ...]:
+    """The stored list, checked: a workspace file may have been edited."""
+    try:
+        value = json.loads(raw)
+    except (TypeError, ValueError, RecursionError):
+        value = None
+    if not isinstance(value, list) or any(
+        isinstance(i, bool) or not isinstance(i, int) or not 0 <= i < 4096 for i in value
+    ):
+        raise PrimerError(f"goal {name!r} has a damaged list of ignored components ({str(raw)[:40]!r})")
+    return tuple(value)
+
+
+def _goal(row: Any) -> Goal:
+    return Goal(
+        id=int(row["id"]),
+        name=row["name"],
+        features=row["features"],
+        description=row["description"],
+        preset=row["preset"],
+        created_at=float(row["created_at"]),
+        ignore=_stored_ignore(row["ignored"], row["name"]),
+        absorbing=None if row["absorbing"] is None else bool(row["absorbing"]),
+    )
+
+
+def get_goal(ws: Workspace, name: str) -> Goal:
+    rows = ws.query("SELECT * FROM goals WHERE name = ?", (name,))
+    if not rows:
+        names = [g.name for g in list_goals(ws)]
+        known = ", ".join(names) if names else "none yet"
+        raise PrimerError(f"no goal {name!r} (goals: {known}); add it with `primer goal add {name}`")
+    return _goal(rows[0])
+
+
+def list_goals(ws: Workspace) -> list[Goal]:
+    return [_goal(r) for r in ws.query("SELECT * FROM goals ORDER BY id")]
+
+
+def set_preset(ws: Workspace, goal: Goal, preset: str) -> Goal:
+    with ws.transaction() as db:
+        db.execute("UPDATE goals SET preset = ? WHERE id = ?", (preset, goal.id))
+    return get_goal(ws, goal.name)
+
+
+def labelable_steps(goal: Goal, length: int) -> range:
+    """Steps of an episode of `length` actions that can carry a label for `goal`."""
+    return range(length) if goal.features == "obs+action" else range(length + 1)
+
+
+LAST_GOAL = "last_goal"  # the meta key of the goal a person last worked on
+
+
+def remember_goal(ws: Workspace, name: str) -> None:
+    """Keep the goal a person picked, so the next start opens with it."""
+    get_goal(ws, name)
+    with ws.transaction() as db:
+        db.execute("INSERT OR REPLACE INTO meta (key, value) VALUES (?, ?)", (LAST_GOAL, name))
+
+
+def remembered_goal(ws: Workspace) -> str | None:
+    """The goal last picked, if it still exists."""
+    rows = ws.query("SELECT value FROM meta WHERE key = ?", (LAST_GOAL,))
+    if not rows:
+        return None
+    name = str(rows[0]["value"])
+    return name if any(g.name == name for g in list_goals(ws)) else None

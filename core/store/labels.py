@@ -1,0 +1,292 @@
+"""Frame labels: positive or negative examples of a goal, one per (goal, episode, step).
+
+Setting a label replaces any earlier one for that frame. Every label records its
+source ("person", or the preset that produced it) so human effort can be
+counted. Imports are validated in full before anything is written.
+"""
+
+import json
+import math
+import time
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from core.common.errors import PrimerError
+from core.common.fileio import atomic_writer, check_output
+from core.common.jsonl import read_jsonl
+from core.store.episodes import Rollout, get_episode, list_episodes, load_rollout
+from core.store.goals import Goal, check_text, get_goal, labelable_steps
+from core.store.workspace import Workspace
+
+PERSON = "person"
+
+
+@dataclass(frozen=True)
+class Label:
+    goal: str
+    episode: int
+    step: int
+    positive: bool
+    source: str
+    created_at: float
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "goal": self.goal,
+            "episode": self.episode,
+            "step": self.step,
+            "positive": self.positive,
+            "source": self.source,
+            "created_at": self.created_at,
+        }
+
+
+# What a frame held before a change: None means "unlabelled". Undo replays these.
+Previous = dict[int, tuple[bool, str] | None]
+
+
+def parse_steps(text: str, what: str = "step") -> tuple[int, int]:
+    """`N` or `FIRST:LAST` (inclusive) into a (first, last) pair; `what` the range is of
+    (steps, or episode ids) names it in the message."""
+    try:
+        if ":" in text:
+            a, b = text.split(":", 1)
+            start, end = int(a), int(b)
+        else:
+            start = end = int(text)
+    except ValueError:
+        raise PrimerError(
+            f"{what}s must be one {what} or FIRST:LAST, in whole numbers, not {text[:40]!r}"
+        ) from None
+    if start < 0 or end < start or end >= 2**31:
+        raise PrimerError(f"bad {what} range {text[:40]!r}: need 0 <= FIRST <= LAST < 2**31")
+    return start, end
+
+
+def _check_steps(ws: Workspace, goal: Goal, episode: int, steps: Sequence[int]) -> None:
+    info = get_episode(ws, episode)
+    if info.is_evaluation:
+        raise PrimerError(
+            f"episode {episode} is an evaluation episode (seed {info.seed}); nothing is labelled on it"
+        )
+    ok = labelable_steps(goal, info.length)
+    bad = [s for s in steps if s not in ok]
+    if bad:
+        what = "actions" if goal.features == "obs+action" else "frames"
+        raise PrimerError(
+            f"episode {episode} has {what} at steps {ok.start}..{ok.stop - 1}; "
+            f"step {bad[0]} cannot be labelled for {goal.name!r}"
+        )
+
+
+def set_labels(
+    ws: Workspace,
+    goal_name: str,
+    episode: int,
+    steps: Sequence[int],
+    positive: bool | None,
+    source: str = PERSON,
+) -> Previous:
+    """Label (or with `positive=None`, unlabel) frames; returns what they held before."""
+    goal = get_goal(ws, goal_name)
+    _check_steps(ws, goal, episode, steps)
+    now = time.time()
+    prev: Previous = {}
+    with ws.transaction() as db:
+        for step in steps:
+            row = db.execute(
+                "SELECT positive, source FROM labels WHERE goal_id=? AND episode_id=? AND step=?",
+                (goal.id, episode, step),
+            ).fetchone()
+            prev[step] = None if row is None else (bool(row["positive"]), row["source"])
+            if positive is None:
+                db.execute(
+                    "DELETE FROM labels WHERE goal_id=? AND episode_id=? AND step=?",
+                    (goal.id, episode, step),
+                )
+            else:
+                db.execute(
+                    "INSERT OR REPLACE INTO labels VALUES (?,?,?,?,?,?)",
+                    (goal.id, episode, step, int(positive), source, now),
+                )
+    return prev
+
+
+def restore_labels(ws: Workspace, goal_name: str, episode: int, prev: Previous) -> None:
+    """Put frames back to what `set_labels` reported they held (undo)."""
+    goal = get_goal(ws, goal_name)
+    now = time.time()
+    with ws.transaction() as db:
+        for step, old in prev.items():
+            if old is None:
+                db.execute(
+                    "DELETE FROM labels WHERE goal_id=? AND episode_id=? AND step=?",
+                    (goal.id, episode, step),
+                )
+            else:
+                db.execute(
+                    "INSERT OR REPLACE INTO labels VALUES (?,?,?,?,?,?)",
+                    (goal.id, episode, step, int(old[0]), old[1], now),
+                )
+
+
+def list_labels(ws: Workspace, goal_name: str, episode: int | None = None) -> list[Label]:
+    goal = get_goal(ws, goal_name)
+    sql = "SELECT * FROM labels WHERE goal_id = ?"
+    params: tuple[Any, ...] = (goal.id,)
+    if episode is not None:
+        sql += " AND episode_id = ?"
+        params += (episode,)
+    rows = ws.query(sql + " ORDER BY episode_id, step", params)
+    return [
+        Label(
+            goal.name,
+            int(r["episode_id"]),
+            int(r["step"]),
+            bool(r["positive"]),
+            r["source"],
+            float(r["created_at"]),
+        )
+        for r in rows
+    ]
+
+
+def unlabelled_steps(
+    ws: Workspace, goal: Goal, episodes: Iterable[int] | None = None
+) -> Iterator[tuple[int, Rollout, np.ndarray]]:
+    """Per episode (of `episodes`, default all): its id, arrays, and labelable steps with no label yet."""
+    labelled: dict[int, set[int]] = {}
+    for r in ws.query("SELECT episode_id, step FROM labels WHERE goal_id = ?", (goal.id,)):
+        labelled.setdefault(int(r["episode_id"]), set()).add(int(r["step"]))
+    allowed = None if episodes is None else set(episodes)
+    for info in list_episodes(ws):
+        if info.is_evaluation or (allowed is not None and info.id not in allowed):
+            continue
+        done = labelled.get(info.id, set())
+        steps = np.array([s for s in labelable_steps(goal, info.length) if s not in done], dtype=np.int64)
+        if len(steps):
+            yield info.id, load_rollout(ws, info.id), steps
+
+
+def label_counts(ws: Workspace, goal_name: str) -> dict[str, int]:
+    goal = get_goal(ws, goal_name)
+    row = ws.query(
+        "SELECT COALESCE(SUM(positive), 0) AS pos, COUNT(*) AS n FROM labels WHERE goal_id = ?",
+        (goal.id,),
+    )[0]
+    return {
+        "positive": int(row["pos"]),
+        "negative": int(row["n"]) - int(row["pos"]),
+        "total": int(row["n"]),
+    }
+
+
+def export_labels(ws: Workspace, goal_name: str, out: Path | str, force: bool = False) -> int:
+    labels = list_labels(ws, goal_name)
+    out = check_output(out, force, ws.root)
+    with atomic_writer(out) as fh:
+        for lab in labels:
+            fh.write((json.dumps(lab.to_json()) + "\n").encode())
+    return len(labels)
+
+
+def import_labels(ws: Workspace, path: Path) -> int:
+    """Apply a JSONL label file all or nothing; errors name the line."""
+    rows = list(_parse_label_file(ws, Path(path)))
+    goals: dict[str, Goal] = {}
+    lengths: dict[int, int] = {}
+    first: dict[tuple[str, int, int], tuple[int, bool]] = {}
+    for lineno, row in rows:
+        key = (row["goal"], row["episode"], row["step"])
+        if key in first and first[key][1] != row["positive"]:
+            raise PrimerError(
+                f"{path}:{lineno}: goal {row['goal']!r}, episode {row['episode']}, step {row['step']} is "
+                f"labelled again, the other way (line {first[key][0]}); keep one of the two lines"
+            )
+        first.setdefault(key, (lineno, row["positive"]))
+        try:
+            goal = goals.get(row["goal"]) or get_goal(ws, row["goal"])
+            goals[goal.name] = goal
+            if row["episode"] not in lengths:
+                lengths[row["episode"]] = get_episode(ws, row["episode"]).length
+        except PrimerError as exc:
+            raise PrimerError(f"{path}:{lineno}: {exc}") from None
+        if row["step"] not in labelable_steps(goal, lengths[row["episode"]]):
+            raise PrimerError(
+                f"{path}:{lineno}: step {row['step']} is outside episode {row['episode']} "
+                f"for goal {goal.name!r}"
+            )
+    now = time.time()
+    with ws.transaction() as db:
+        for _, row in rows:
+            db.execute(
+                "INSERT OR REPLACE INTO labels VALUES (?,?,?,?,?,?)",
+                (
+                    goals[row["goal"]].id,
+                    row["episode"],
+                    row["step"],
+                    int(row["positive"]),
+                    row["source"],
+                    row.get("created_at", now),
+                ),
+            )
+    return len(rows)
+
+
+def _parse_label_file(ws: Workspace, path: Path) -> Iterable[tuple[int, dict[str, Any]]]:
+    for lineno, row in read_jsonl(path):
+        yield lineno, _check_row(row, f"{path}:{lineno}")
+
+
+def _check_row(row: Any, where: str) -> dict[str, Any]:
+    if not isinstance(row, dict):
+        raise PrimerError(f"{where}: expected a JSON object")
+    spec = {"goal": str, "episode": int, "step": int, "positive": bool}
+    for key, typ in spec.items():
+        if key not in row:
+            raise PrimerError(f"{where}: missing field {key!r}")
+        val = row[key]
+        if typ is int and (isinstance(val, bool) or not isinstance(val, int)):
+            raise PrimerError(f"{where}: {key!r} must be an integer, not {val!r}")
+        if not isinstance(val, typ):
+            raise PrimerError(f"{where}: {key!r} must be {typ.__name__}, not {val!r}")
+        if isinstance(val, int) and not 0 <= val < 2**62:
+            raise PrimerError(f"{where}: {key!r} is out of range: {val}")
+    source = row.get("source", PERSON)
+    if not isinstance(source, str) or not source:
+        raise PrimerError(f"{where}: 'source' must be a non-empty string")
+    try:
+        check_text(source, "'source'", 200)
+    except PrimerError as exc:
+        raise PrimerError(f"{where}: {exc}") from None
+    created = row.get("created_at", time.time())
+    if isinstance(created, bool) or not isinstance(created, int | float) or not math.isfinite(created):
+        raise PrimerError(f"{where}: 'created_at' must be a number")
+    return {**{k: row[k] for k in spec}, "source": source, "created_at": float(created)}
+
+
+def labels_fingerprint(ws: Workspace, goal_name: str, episode: int) -> tuple[int, int, float]:
+    """(count, positives, latest write) of one episode's labels for a goal: cheap to poll, and it
+    changes whenever another process labels or unlabels there."""
+    row = ws.query(
+        "SELECT COUNT(*) AS n, COALESCE(SUM(l.positive), 0) AS pos, COALESCE(MAX(l.created_at), 0) AS t"
+        " FROM labels l JOIN goals g ON g.id = l.goal_id WHERE g.name = ? AND l.episode_id = ?",
+        (goal_name, episode),
+    )[0]
+    return int(row["n"]), int(row["pos"]), float(row["t"])
+
+
+def undo_summary(prev: Previous) -> str:
+    """What an undo returned frames to: `3 frames back to unlabelled, 1 back to positive`."""
+    back = {"unlabelled": 0, "positive": 0, "negative": 0}
+    for held in prev.values():
+        back["unlabelled" if held is None else "positive" if held[0] else "negative"] += 1
+    parts = [(n, f"back to {what}") for what, n in back.items() if n]
+    frames = f"{len(prev)} frame{'s' if len(prev) != 1 else ''}"
+    if len(parts) == 1:
+        return f"{frames} {parts[0][1]}"
+    return f"{frames}: " + ", ".join(f"{n} {what}" for n, what in parts)

@@ -1,0 +1,544 @@
+"""A workspace is one folder: SQLite metadata plus array files beside it.
+
+All metadata writes go through `transaction()` so that a process killed at any
+point leaves either the old or the new state, never a mix. The connection is
+shared between threads (the TUI renders frames in workers), guarded by a lock.
+"""
+
+import hashlib
+import json
+import math
+import os
+import sqlite3
+import stat
+import threading
+import time
+import zipfile
+import zlib
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
+from pathlib import Path, PurePosixPath
+from typing import Any, TypeVar
+
+import numpy as np
+
+from core.common.errors import PrimerError
+from core.common.fileio import check_regular, stale_temporaries, write_with
+from core.common.jsonl import stored_loads
+from core.common.numbers import is_number
+from core.common.text import path_text, shown
+from core.envs.env import check_env_id
+from core.store.schema import APP_ID, MIGRATIONS, SCHEMA, SCHEMA_VERSION, TABLES
+
+T = TypeVar("T")
+
+DB_NAME = "primer.sqlite"
+
+
+class Workspace:
+    """An open workspace. Create with `Workspace.create`, open with `Workspace.open`."""
+
+    def __init__(self, root: Path, conn: sqlite3.Connection) -> None:
+        self.root = root
+        self.swept: list[Path] = []
+        """Temporary files of dead writers removed when this workspace was opened."""
+        self.read_only = False
+        """Opened without write permission: every read works, the first write says why it cannot."""
+        self._conn = conn
+        self._lock = threading.RLock()
+        meta = dict(conn.execute("SELECT key, value FROM meta").fetchall())
+        self.env_id: str = meta.get("env_id", "")
+        try:
+            try:
+                self.env_kwargs: dict[str, Any] = json.loads(meta.get("env_kwargs", "{}"))
+            except (TypeError, ValueError, RecursionError):
+                raise PrimerError("env settings are not JSON") from None
+            check_env_id(self.env_id, self.env_kwargs)
+        except PrimerError as exc:
+            conn.close()
+            raise PrimerError(f"{root / DB_NAME}: its stored environment is unusable: {exc}") from None
+
+    # -- lifecycle -----------------------------------------------------------------
+
+    @classmethod
+    def create(cls, root: Path, env_id: str, env_kwargs: dict[str, Any] | None = None) -> "Workspace":
+        root = Path(root)
+        db = root / DB_NAME
+        if db.exists() or db.is_symlink():
+            raise PrimerError(f"{root} is already a workspace (found {db}); use it, or pick another folder")
+        if root.exists() and not root.is_dir():
+            raise PrimerError(f"{root} is a file, not a workspace folder; pick another path")
+        try:
+            root.mkdir(parents=True, exist_ok=True)
+            (root / "episodes").mkdir(exist_ok=True)
+        except OSError as exc:  # a file where a parent folder should be, no permission, ...
+            raise PrimerError(f"cannot make the workspace folder {root}: {exc.strerror or exc}") from exc
+        tmp = root / f".{DB_NAME}.creating"
+        tmp.unlink(missing_ok=True)
+        conn = _connect(tmp)
+        with conn:
+            conn.executescript(SCHEMA)
+            rows = {
+                "app": APP_ID,
+                "schema_version": "1",
+                "env_id": env_id,
+                "env_kwargs": json.dumps(env_kwargs or {}, sort_keys=True),
+                "created_at": repr(time.time()),
+            }
+            conn.executemany("INSERT INTO meta VALUES (?, ?)", rows.items())
+        _migrate(conn, 1)
+        conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+        conn.close()
+        # The database appears under its real name only once complete.
+        os.replace(tmp, db)
+        for suffix in ("-wal", "-shm"):
+            Path(f"{tmp}{suffix}").unlink(missing_ok=True)
+        return cls.open(root)
+
+    @classmethod
+    def open(cls, root: Path) -> "Workspace":
+        root = Path(root)
+        db = root / DB_NAME
+        if db.is_symlink():
+            # A workspace's files lie beside its database: through a link, its rows name another folder's.
+            where = "open the workspace folder it belongs to instead" if db.exists() else "it leads nowhere"
+            raise PrimerError(f"{db} is a symbolic link; {where}")
+        if not db.exists():
+            at = path_text(root)
+            raise PrimerError(f"no workspace at {at}: create one with `primer init --env ENV_ID -w {at}`")
+        check_header(db)
+        meta = read_meta(db)  # read-only: nothing is written to a file that is not Primer's
+        writable = os.access(db, os.W_OK) and os.access(root, os.W_OK | os.X_OK)
+        try:
+            conn = _connect(db, writable)
+            damage = quick_check(conn) or check_column_types(conn)
+            if damage:
+                conn.close()
+                raise PrimerError(f"{db} is damaged ({damage}); {RECOVER}")
+        except sqlite3.DatabaseError as exc:
+            raise PrimerError(explain(exc, db)) from None
+        try:
+            version = int(meta.get("schema_version", "0"))
+        except ValueError:
+            version = 0
+        if version > SCHEMA_VERSION:
+            conn.close()
+            raise PrimerError(
+                f"{root} was written by a newer Primer (schema {version}, this one reads "
+                f"up to {SCHEMA_VERSION}); upgrade Primer to open it"
+            )
+        if version < 1:
+            conn.close()
+            raise PrimerError(f"{db} has an unknown schema version {version!r}")
+        if version < SCHEMA_VERSION and not writable:
+            conn.close()
+            raise PrimerError(f"{db} needs upgrading (schema {version}), which needs write permission to it")
+        _migrate(conn, version)
+        missing = sorted(set(TABLES) - {r[0] for r in conn.execute("SELECT name FROM sqlite_master")})
+        if missing:
+            conn.close()
+            raise PrimerError(f"{db} lacks the tables {', '.join(missing)}; {RECOVER}")
+        swept = sweep_temporaries(root) if writable else []
+        ws = cls(root, conn)
+        ws.swept = swept
+        ws.read_only = not writable
+        return ws
+
+    @classmethod
+    def exists(cls, root: Path) -> bool:
+        return (Path(root) / DB_NAME).exists()
+
+    def close(self) -> None:
+        with self._lock:
+            self._conn.close()
+
+    def __enter__(self) -> "Workspace":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- access --------------------------------------------------------------------
+
+    @contextmanager
+    def transaction(self) -> Iterator[sqlite3.Connection]:
+        """An IMMEDIATE transaction: all of it commits, or none of it. A file system that
+        refuses the write (read-only, full, busy) raises a `PrimerError` that says so."""
+        db = self.root / DB_NAME
+        if self.read_only:
+            raise PrimerError(_read_only(db, "opened without write permission"))
+        with self._lock:
+            try:
+                self._conn.execute("BEGIN IMMEDIATE")
+            except sqlite3.OperationalError as exc:
+                raise PrimerError(explain(exc, db)) from None
+            try:
+                yield self._conn
+            except sqlite3.OperationalError as exc:
+                self._rollback()
+                raise PrimerError(explain(exc, db)) from None
+            except BaseException:
+                self._rollback()
+                raise
+            try:
+                self._conn.execute("COMMIT")
+            except sqlite3.OperationalError as exc:
+                self._rollback()
+                raise PrimerError(explain(exc, db)) from None
+
+    def _rollback(self) -> None:
+        # SQLite may already have rolled back (a full disk ends the transaction itself).
+        if self._conn.in_transaction:
+            self._conn.execute("ROLLBACK")
+
+    @contextmanager
+    def removed_on_failure(self, relative: str) -> Iterator[None]:
+        """A file written for rows that fail to be stored is removed (nothing would refer to it)."""
+        try:
+            yield
+        except BaseException:
+            self.path(relative).unlink(missing_ok=True)
+            raise
+
+    def query(self, sql: str, params: tuple[Any, ...] | dict[str, Any] = ()) -> list[sqlite3.Row]:
+        with self._lock:
+            return self._conn.execute(sql, params).fetchall()
+
+    def path(self, relative: str) -> Path:
+        """`relative`, a path a row stores, inside this workspace; refused (as damage) if it
+        could lead out of it, so nothing outside is ever read, written or removed through
+        a workspace's rows (`outside_reason`)."""
+        why = self.outside_reason(relative)
+        if why:
+            raise PrimerError(
+                f"{self.root / DB_NAME}: the stored path {relative[:200]!r} {why}; run `primer doctor`"
+            )
+        return self.root / relative
+
+    def outside_reason(self, relative: str) -> str:
+        """Why `relative` could lead out of the workspace ('' if it cannot): it is absolute,
+        climbs with `..`, or passes through a symbolic link (a linked subfolder may be shared
+        with another workspace, whose files would then look like this one's orphans)."""
+        if not isinstance(relative, str) or "\0" in relative:
+            return "is not a path"
+        parts = PurePosixPath(relative).parts
+        if relative.startswith("/") or ".." in parts:
+            return "leads outside the workspace"
+        at = self.root
+        for part in parts:
+            at = at / part
+            if at.is_symlink():
+                return (
+                    f"passes through a symbolic link ({at}), which Primer does not follow inside a workspace"
+                )
+        return ""
+
+
+def stored_json(text: Any, where: str, kind: type = dict) -> Any:
+    """A row's JSON column as a `kind` (dict or list), or a `PrimerError` naming `where`: rows
+    can be changed outside Primer, and a column that is not what Primer wrote is damage."""
+    try:
+        value = stored_loads(text)
+    except (TypeError, ValueError, RecursionError) as exc:
+        raise PrimerError(
+            f"{where} in primer.sqlite is not JSON ({str(exc)[:80]}); run `primer doctor`"
+        ) from None
+    if not isinstance(value, kind):
+        raise PrimerError(f"{where} in primer.sqlite is not a JSON {kind.__name__}; run `primer doctor`")
+    return value
+
+
+def checked_rows(rows: Iterable[Any], read: Callable[[Any], T], problems: list[str] | None) -> list[T]:
+    """`read` of each row. A damaged row (`read` raises `PrimerError`) is an error, or with
+    `problems` it is left out and what is wrong with it appended there: a screen showing a
+    table shows every other row, and `primer doctor` names each damaged one."""
+    out = []
+    for r in rows:
+        try:
+            out.append(read(r))
+        except PrimerError as exc:
+            if problems is None:
+                raise
+            problems.append(str(exc))
+    return out
+
+
+COUNTS = ("n_train", "n_holdout", "positives", "negatives")
+"""Metrics that count something: shown and compared as whole numbers."""
+
+
+def stored_metrics(text: Any, where: str, required: tuple[str, ...]) -> dict[str, float]:
+    """A row's metrics column: a JSON object of numbers holding every key in `required`, its
+    counts whole and not negative (what Primer writes), or a `PrimerError` naming `where`."""
+    metrics: dict[str, float] = stored_json(text, f"{where}: its metrics")
+    for key, value in metrics.items():
+        number = is_number(value)
+        whole = number and key in COUNTS and math.isfinite(value) and value >= 0 and value == int(value)
+        if not number or (key in COUNTS and not whole):
+            kind = "a count" if key in COUNTS else "a number"
+            raise PrimerError(
+                f"{where}: its metric {shown(key, 40)!r} in primer.sqlite is not {kind}; run `primer doctor`"
+            )
+    for key in required:
+        if key not in metrics:
+            raise PrimerError(f"{where}: its metrics in primer.sqlite lack {key!r}; run `primer doctor`")
+    return metrics
+
+
+def check_column_types(conn: sqlite3.Connection) -> str:
+    """'' if every value has its column's declared type, else the first that does not. SQLite
+    stores any value in any column, so a row changed outside Primer could hold text where a
+    number belongs; this is one scan of each table, like the quick check every open runs."""
+    allowed = {"INTEGER": ("integer",), "REAL": ("real", "integer"), "TEXT": ("text",), "BLOB": ("blob",)}
+    for table in TABLES:
+        cols = conn.execute(f"PRAGMA table_info({table})").fetchall()
+        tests = []
+        for col in cols:
+            name, declared, notnull = col[1], str(col[2]).upper(), bool(col[3])
+            kinds = allowed.get(declared)
+            if kinds is None:
+                continue
+            ok = ", ".join(f"'{k}'" for k in (*kinds, *(() if notnull else ("null",))))
+            tests.append((name, f"typeof({name}) NOT IN ({ok})"))
+        if not tests:
+            continue
+        where = " OR ".join(t for _, t in tests)
+        row = conn.execute(f"SELECT rowid, * FROM {table} WHERE {where} LIMIT 1").fetchone()
+        if row is not None:
+            bad = next(
+                n
+                for n, t in tests
+                if conn.execute(f"SELECT {t} FROM {table} WHERE rowid = ?", (row[0],)).fetchone()[0]
+            )
+            return f"{table}.{bad} of row {row[0]} holds a value of the wrong type (changed outside Primer)"
+    return ""
+
+
+RECOVER = (
+    "restore primer.sqlite from a backup, or salvage what is left with "
+    "`sqlite3 primer.sqlite .recover | sqlite3 recovered.sqlite`; `primer doctor` checks a workspace"
+)
+
+
+def sweep_temporaries(root: Path) -> list[Path]:
+    """Remove the temporary files of writers that died (kill -9 mid-write); returns them."""
+    removed = []
+    for path in stale_temporaries(root):
+        try:
+            path.unlink()
+            removed.append(path)
+        except OSError:
+            pass  # a read-only workspace keeps them; `primer doctor` reports them
+    return removed
+
+
+def check_header(db: Path) -> None:
+    """Refuse, before SQLite touches it, an empty file (SQLite would silently turn it into a
+    new, empty database). Only `stat`: opening and closing the file here would drop the
+    POSIX locks of any connection this process has to it, and let writers corrupt it.
+    A file that is not SQLite at all SQLite refuses itself, before writing anything."""
+    try:
+        st = db.stat()
+    except OSError as exc:
+        raise PrimerError(f"cannot read {db}: {exc.strerror or exc}") from None
+    if not stat.S_ISREG(st.st_mode):  # SQLite would call a folder an I/O error, a FIFO empty
+        kind = "a folder" if stat.S_ISDIR(st.st_mode) else "not a regular file"
+        raise PrimerError(
+            f"{db} is {kind}, where a workspace keeps its database file; move it away, then "
+            "restore primer.sqlite from a backup"
+        )
+    size = st.st_size
+    if size == 0:
+        raise PrimerError(f"{db} is empty (0 bytes), not a workspace database; {RECOVER}")
+
+
+def quick_check(conn: sqlite3.Connection) -> str:
+    """'' if SQLite's quick check finds the database sound, else its first complaint."""
+    rows = [r[0] for r in conn.execute("PRAGMA quick_check(5)").fetchall()]
+    return "" if rows == ["ok"] else "; ".join(str(r) for r in rows)
+
+
+def _migrate(conn: sqlite3.Connection, version: int) -> None:
+    """Apply every migration after `version`, each in one transaction."""
+    for target in range(version + 1, SCHEMA_VERSION + 1):
+        conn.execute("BEGIN IMMEDIATE")
+        try:
+            for statement in MIGRATIONS[target].split(";"):
+                if statement.strip():
+                    conn.execute(statement)
+            conn.execute("UPDATE meta SET value = ? WHERE key = 'schema_version'", (str(target),))
+        except BaseException:
+            conn.execute("ROLLBACK")
+            raise
+        conn.execute("COMMIT")
+
+
+def read_meta(db: Path) -> dict[str, str]:
+    """The meta table of `db`, read through a read-only connection, or a `PrimerError` saying
+    what the file is instead: opening it for writing first would already change another
+    program's database (SQLite sets WAL mode in its header)."""
+    try:
+        conn = connect_read_only(db)
+        try:
+            rows = conn.execute("SELECT key, value FROM meta").fetchall()
+        finally:
+            conn.close()
+    except sqlite3.DatabaseError as exc:
+        if "no such table" in str(exc) or "no such column" in str(exc):
+            raise PrimerError(f"{db} is an SQLite file but not a Primer workspace") from None
+        raise PrimerError(explain(exc, db)) from None
+    meta = {str(k): str(v) for k, v in rows}
+    if meta.get("app") != APP_ID:
+        raise PrimerError(f"{db} is an SQLite file but not a Primer workspace")
+    return meta
+
+
+def explain(exc: sqlite3.DatabaseError, db: Path) -> str:
+    """What an SQLite error means for the person: a file that is not a database, a damaged
+    one, or a file system that refuses (permissions, a full disk, a lock), which is theirs to
+    fix and leaves what is stored intact."""
+    name = getattr(exc, "sqlite_errorname", "") or ""
+    text = str(exc)
+    if name.startswith("SQLITE_READONLY") or "readonly" in text:
+        return _read_only(db, text)
+    if name == "SQLITE_FULL" or "disk is full" in text:
+        return (
+            f"the disk holding {db} is full ({text}); free some space and run it again (what is stored stays)"
+        )
+    if name.startswith("SQLITE_IOERR"):
+        return f"the file system failed reading or writing {db} ({text}); check the disk (`df`, `dmesg`)"
+    if name.startswith(("SQLITE_BUSY", "SQLITE_LOCKED")) or "locked" in text:
+        return f"{db} is busy ({text}): another Primer process holds it; wait for it, or end it"
+    if name.startswith("SQLITE_CANTOPEN"):
+        return f"cannot open {db} ({text}): check that it and its folder exist and can be read"
+    if name == "SQLITE_NOTADB":
+        return f"{db} is not a Primer workspace database, nor SQLite at all ({text}); {RECOVER}"
+    return f"{db} is damaged ({text}); {RECOVER}"
+
+
+def _read_only(db: Path, why: str) -> str:
+    return (
+        f"{db} cannot be written ({why}): it or its folder is read-only; reading still works, "
+        "changes need write permission"
+    )
+
+
+def connect_read_only(db: Path, **kwargs: Any) -> sqlite3.Connection:
+    """A connection that cannot write `db`. A WAL database whose `-shm` file is gone (SQLite
+    removes it on the last close) opens read-only only if the file may be created beside it;
+    on a read-only folder it is opened as immutable, which nothing can then change anyway."""
+    uri = f"{db.resolve().as_uri()}?mode=ro"
+    conn: sqlite3.Connection = sqlite3.connect(uri, uri=True, timeout=30.0, **kwargs)
+    try:
+        conn.execute("SELECT 1 FROM sqlite_master LIMIT 1").fetchall()
+        return conn
+    except sqlite3.OperationalError as exc:
+        conn.close()
+        if "unable to open" not in str(exc) or os.access(db.parent, os.W_OK):
+            raise
+    frozen: sqlite3.Connection = sqlite3.connect(f"{uri}&immutable=1", uri=True, timeout=30.0, **kwargs)
+    return frozen
+
+
+def _connect(path: Path, writable: bool = True) -> sqlite3.Connection:
+    if writable:
+        conn = sqlite3.connect(path, isolation_level=None, check_same_thread=False, timeout=30.0)
+    else:
+        conn = connect_read_only(path, isolation_level=None, check_same_thread=False)
+    conn.row_factory = sqlite3.Row
+    if writable:
+        conn.execute("PRAGMA journal_mode=WAL")
+    conn.execute("PRAGMA synchronous=NORMAL")
+    conn.execute("PRAGMA foreign_keys=ON")
+    return conn
+
+
+CHECKSUM = "_sha256"
+
+
+def arrays_digest(arrays: dict[str, np.ndarray]) -> str:
+    """A checksum of arrays' names, types, shapes and contents (not of their compressed bytes)."""
+    h = hashlib.sha256()
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        h.update(f"{name}\0{a.dtype.str}\0{a.shape}\0".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def write_npz_atomic(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    """Write a compressed .npz, with a checksum of its arrays inside, under a temporary name,
+    fsync, then rename into place."""
+    for name, arr in arrays.items():
+        if arr.dtype == object:
+            raise ValueError(f"array {name!r} has dtype object; it would need pickling")
+    stored = {**arrays, CHECKSUM: np.asarray(arrays_digest(arrays))}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_with(path, lambda fh: np.savez_compressed(fh, **stored))  # type: ignore[arg-type]
+
+
+MAX_NPZ_BYTES = 256 * 2**20
+"""The most array data Primer reads from one .npz: 200 times its longest episodes (100k steps
+of 300 numbers), and far less than memory, so a small file that inflates to gigabytes is
+refused before it is decompressed."""
+
+
+def _check_declared(data: Any) -> None:
+    """Refuse an open .npz whose arrays' headers alone declare more than `MAX_NPZ_BYTES` (numpy
+    then reads no more than they declare from the compressed stream)."""
+    total = 0
+    for name in data.zip.namelist():
+        with data.zip.open(name) as member:
+            version = np.lib.format.read_magic(member)
+            if version == (1, 0):
+                shape, _, dtype = np.lib.format.read_array_header_1_0(member)
+            elif version == (2, 0):
+                shape, _, dtype = np.lib.format.read_array_header_2_0(member)
+            else:
+                raise ValueError(f"array {name} has an unknown format version {version}")
+        count = 1
+        for n in shape:
+            count *= int(n)
+        total += count * dtype.itemsize
+        if total > MAX_NPZ_BYTES:
+            raise ValueError(
+                f"it declares more than the {MAX_NPZ_BYTES // 2**20} MiB of arrays Primer reads "
+                f"from one file (array {name}: shape {shape})"
+            )
+
+
+ZIP_MAGIC = (b"PK\x03\x04", b"PK\x05\x06")
+"""An .npz is a zip archive: its first four bytes say so (an empty one starts with the second)."""
+
+
+def read_npz(path: Path, advice: str = "run `primer doctor`") -> dict[str, np.ndarray]:
+    """Read every array of an .npz without ever unpickling and within `MAX_NPZ_BYTES`; its
+    checksum, if it has one (files of older versions do not), must match. `advice` ends
+    every refusal: what to do about a workspace file differs from a file a person gave."""
+    try:
+        check_regular(path)
+        with open(path, "rb") as fh:
+            head = fh.read(4)
+        if head not in ZIP_MAGIC:
+            raise ValueError(f"it is not an .npz archive (those start with 'PK', this with {head!r})")
+        with np.load(path, allow_pickle=False) as data:
+            _check_declared(data)
+            arrays = {k: data[k] for k in data.files}
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+        raise PrimerError(f"cannot read {path}: {_reason(exc)}; {advice}") from None
+    except (NotImplementedError, RuntimeError) as exc:  # zipfile: an unknown compression, encryption
+        raise PrimerError(
+            f"cannot read {path}: {str(exc)[:120]} (not an archive numpy writes); {advice}"
+        ) from None
+    digest = arrays.pop(CHECKSUM, None)
+    if digest is not None and str(digest) != arrays_digest(arrays):
+        raise PrimerError(f"{path} is damaged (its checksum does not match); {advice}")
+    return arrays
+
+
+def _reason(exc: BaseException) -> str:
+    """Why numpy could not read a file, without its advice to allow pickles (never taken here)."""
+    text = str(exc) or type(exc).__name__
+    if "allow_pickle" in text or "pickled" in text:
+        return "it is not an .npz archive of plain arrays (numpy would need to unpickle it)"
+    return text

@@ -1,0 +1,1 @@
+"""Case studies, and the comparison of the method with its baselines."""

@@ -1,0 +1,521 @@
+"""A case study, headless, with scripted users; resumable phase by phase.
+
+An env kit declares its case study as a `Study`: stages of goals, each labelled by
+the scripted labeller on random episodes or on episodes of a primitive trained in
+an earlier stage, the goal primitives trained from them, then scripted
+demonstrations with those primitives -> reward model -> the task primitive (PPO
+in rounds with scripted judging), BC beside it. The paper's (LunarLander's kit):
+random episodes -> `stable`, `off` -> `stabilize`, `drop`; episodes of
+`stabilize` -> `left`, `right`; demonstrations -> `land`. Every phase first looks
+at what the workspace already holds and does only what is missing, so an
+interrupted run picks up where it stopped (a training job that died is resumed
+from its checkpoint). Two jobs run at a time.
+"""
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, fields, replace
+from typing import Any
+
+from core.common.errors import Bound, PrimerError
+from core.common.seeds import EVAL_EPISODES
+from core.common.text import shown
+from core.envs.kits.study import Stage, Study
+from core.feedback.autolabel import candidates, label_auto, label_suggested
+from core.feedback.scripted_demonstrator import DEMONSTRATIONS
+from core.jobs import Job, list_jobs, wait_job
+from core.jobs.kinds.discriminator import submit_discriminator
+from core.jobs.kinds.goal_primitive import submit_goal_primitive
+from core.jobs.kinds.reward_primitive import PAIRS, ROUNDS
+from core.jobs.registry import resume_checked
+from core.jobs.settings import job_settings, overridden
+from core.learn.discriminator import get_discriminator_info, list_discriminators
+from core.learn.evaluation import EvalConfig, evaluate, evaluate_both
+from core.learn.ppo import CANDIDATES, DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig
+from core.learn.primitives import get_primitive, list_primitives, load_policy
+from core.store.comparisons import list_comparisons
+from core.store.demonstrations import list_demos
+from core.store.episodes import RECORD_EPISODES, list_episodes, record
+from core.store.goals import add_goal_from_preset, get_goal, list_goals
+from core.store.labels import label_counts
+from core.store.presets import load_preset
+from core.store.workspace import Workspace
+
+Progress = Callable[[str, int, int], None]
+"""progress(phase, done, total)."""
+
+
+@dataclass(frozen=True)
+class CaseStudyConfig:
+    seed: int = 0
+    """Seed of the random episodes (and of everything seeded after them)."""
+    random_episodes: int = 50
+    labels: int = 400
+    """Scripted labels per goal (the paper needed about 400)."""
+    suggested: tuple[str, ...] = ("stable",)
+    """Goals whose scripted labeller follows `primer suggest` (40 random frames, then rounds
+    of 40 suggested ones) instead of labelling balanced random frames: random episodes are
+    `stable` only at the spawn point, and only suggestions find the close calls that teach
+    the discriminator "slow" rather than "high up" (the kept stabilize held 0.899 and 0.930
+    on two label draws, against 0.742 and 0.629 with random frames: docs/primitives.md S6)."""
+    primitive_steps: int = 300_000
+    candidates: int = DEFAULT_CANDIDATES
+    """PPO seeds trained per primitive; the best by its own discriminator is kept (one run of
+    300k steps is a coin toss for some goals: docs/primitives.md)."""
+    stabilize_episodes: int = 30
+    """Episodes recorded of a stage's primitive for the goals labelled on them (`Stage.on`)."""
+    demonstrations: int = 8
+    land_steps: int = 1_000_000
+    """PPO steps of the task primitive (`Study.task`: LunarLander's `land`)."""
+    land_rounds: int = 5
+    """Rounds of the task primitive's PPO, judged pairs between them."""
+    task_candidates: int = 3
+    """Learners of the task primitive trained one after another (PPO seeds `seed`, `seed + 1`,
+    ...) while none has a round that succeeds on `enough` of its validation episodes; the later
+    ones train on the reward the first one's feedback left, without more judged pairs. One
+    learner is a draw: two of three seeds' `land` hovered in every round, and a second learner
+    on the same reward landed 80 and 100 of 100 (docs/land.md K1)."""
+    enough: float = 0.9
+    """Validation success of a task round after which no further learner is trained."""
+    judge_pairs: int = 50
+    """Learner segment pairs the scripted judge compares between rounds (human effort, counted):
+    200 in all over 5 rounds. With half the training episodes started along the demonstrations
+    (`task_ppo_config`) they were enough where 800 had been needed (docs/land.md J1)."""
+    eval_episodes: int = 100
+    validation_episodes: int = 20
+    """Validation episodes a round of `land` is judged by (the best round is kept)."""
+    feedback_episodes: int = 20
+    """Learner episodes cut into segments for the judge, per round."""
+    ppo: dict[str, Any] = field(default_factory=dict)
+    """PPO settings that override the defaults of every primitive (small budgets for tests)."""
+    mistake: float = 0.0
+    """Chance that the scripted demonstrator or judge answers wrongly (B-Pref's noisy teacher)."""
+    label_noise: float = 0.0
+    """Chance that a scripted label is wrong."""
+
+
+SETTING_BOUNDS = {
+    "random_episodes": RECORD_EPISODES,
+    "stabilize_episodes": RECORD_EPISODES,
+    "labels": Bound(1, 100_000, "each is a label the scripted person gives"),
+    "primitive_steps": PPO_STEPS,
+    "land_steps": PPO_STEPS,
+    "candidates": CANDIDATES,
+    "task_candidates": CANDIDATES,
+    "demonstrations": DEMONSTRATIONS,
+    "land_rounds": ROUNDS,
+    "judge_pairs": PAIRS,
+    "eval_episodes": EVAL_EPISODES,
+    "validation_episodes": EVAL_EPISODES,
+    "feedback_episodes": EVAL_EPISODES,
+}
+"""The range of each whole-number setting of `--set`, with its reason."""
+
+
+def parse_settings(items: list[str]) -> dict[str, int | float]:
+    """`FIELD=VALUE` items (`--set land_steps=1000000`) as overrides of the case study's number
+    settings (the seed has its own option); a field that is not one, or a value out of its
+    range, is refused."""
+    numbers = {
+        f.name: int if f.type in (int, "int") else float
+        for f in fields(CaseStudyConfig)
+        if f.type in (int, float, "int", "float") and f.name != "seed"
+    }
+    chances = {"enough", "mistake", "label_noise"}
+    out: dict[str, int | float] = {}
+    for item in items:
+        key, eq, text = item.partition("=")
+        key = key.strip()
+        if not eq or key not in numbers:
+            raise PrimerError(
+                f"--set takes FIELD=VALUE with FIELD one of {', '.join(sorted(numbers))}; got {item!r}"
+            )
+        kind = numbers[key]
+        try:
+            value = kind(text)
+        except ValueError:
+            what = "a whole number" if kind is int else "a number"
+            raise PrimerError(f"--set {key} takes {what}, not {shown(text, 40)!r}") from None
+        if key in chances:
+            if not 0 <= value <= 1:
+                raise PrimerError(f"--set {key} takes a number in [0, 1], not {shown(text, 40)!r}")
+        else:
+            SETTING_BOUNDS[key].check(f"--set {key}", value)
+        out[key] = value
+    return out
+
+
+def find_study(name: str) -> Study:
+    """The case study of that name, from the env kits."""
+    from core.envs.kits import known_kits
+
+    studies = {s.name: s for k in known_kits() for s in studies_of(k)}
+    if name not in studies:
+        raise PrimerError(f"no case study {name!r} (there are: {', '.join(sorted(studies)) or 'none'})")
+    return studies[name]
+
+
+def study_names() -> list[str]:
+    from core.envs.kits import known_kits
+
+    return sorted(s.name for k in known_kits() for s in studies_of(k))
+
+
+def studies_of(kit: Any) -> tuple[Study, ...]:
+    """A kit's case studies: `case_studies()` where it offers several, else its `case_study()`;
+    one that sets a setting `CaseStudyConfig` does not have is refused."""
+    several = getattr(kit, "case_studies", None)
+    if callable(several):
+        found = tuple(several())
+    else:
+        one = kit.case_study()
+        found = (one,) if one is not None else ()
+    known = {f.name for f in fields(CaseStudyConfig)}
+    for study in found:
+        if bad := sorted(set(study.settings) - known):
+            raise PrimerError(f"case study {study.name!r} sets unknown settings: {', '.join(bad)}")
+    return found
+
+
+def study_config(study: Study, **overrides: Any) -> CaseStudyConfig:
+    """The settings a study runs with: the defaults, its own, then `overrides`."""
+    return CaseStudyConfig(**(study.settings | overrides))
+
+
+def _job_for(ws: Workspace, name: str) -> Job | None:
+    jobs = [j for j in list_jobs(ws) if j.name == name and j.kind in ("ppo", "preference", "discriminator")]
+    return jobs[-1] if jobs else None
+
+
+def ensure_job(ws: Workspace, name: str, kind: str, start: Callable[[], Job]) -> Job:
+    """The job that makes primitive `name`: the running one, a resumed failed one, or `start()`."""
+    job = _job_for(ws, name)
+    if job is not None and job.kind == kind and job.state != "done":
+        return resume_checked(ws, job.id) if job.state in ("failed", "cancelled") else job
+    return start()
+
+
+def wait_done(ws: Workspace, job: Job, phase: str, progress: Progress) -> Job:
+    """Wait for `job`, reporting its progress as `phase`; an error unless it finished."""
+    job = wait_job(ws, job.id, on_update=lambda j: progress(phase, j.step, max(j.total, 1)))
+    if job.state != "done":
+        raise PrimerError(
+            f"{phase}: job {job.id} {job.state}: {job.error.splitlines()[0] if job.error else ''}"
+        )
+    return job
+
+
+class CaseStudy:
+    def __init__(self, ws: Workspace, cfg: CaseStudyConfig, progress: Progress, study: Study) -> None:
+        self.ws, self.cfg, self.progress, self.study = ws, cfg, progress, study
+        self.phases: list[dict[str, Any]] = []
+
+    def _phase(self, name: str, t0: float, **figures: Any) -> None:
+        self.phases.append({"phase": name, "seconds": round(time.monotonic() - t0, 1), **figures})
+
+    # -- labels and discriminators ---------------------------------------------------
+
+    def labels_for(self, goal: str, episodes: range | None) -> dict[str, Any]:
+        preset = self.study.preset(goal)
+        if goal not in {g.name for g in list_goals(self.ws)}:
+            add_goal_from_preset(self.ws, goal, preset)
+        ignore = get_goal(self.ws, goal).ignore
+        have = label_counts(self.ws, goal)["total"]
+        extra_random = False
+        if episodes is not None and int(
+            candidates(self.ws, goal, load_preset(preset), episodes).truth.sum()
+        ) < (self.cfg.labels // 4):
+            episodes, extra_random = None, True  # the stabilize episodes lack positives: add random ones
+        if have < self.cfg.labels and goal in self.cfg.suggested:
+            label_suggested(
+                self.ws,
+                goal,
+                preset,
+                self.cfg.labels - have,
+                seed=self.cfg.seed + 1,
+                ignore=ignore,
+                episodes=episodes,
+                noise=self.cfg.label_noise,
+            )
+        elif have < self.cfg.labels:
+            label_auto(
+                self.ws,
+                goal,
+                preset,
+                self.cfg.labels - have,
+                seed=self.cfg.seed + 1,
+                episodes=episodes,
+                noise=self.cfg.label_noise,
+            )
+        return {"labels": label_counts(self.ws, goal)["total"], "random_episodes_added": extra_random}
+
+    def discriminator(self, goal: str) -> float:
+        if not any(d.goal == goal for d in list_discriminators(self.ws)):
+            job = submit_discriminator(self.ws, goal)  # with the goal's ignored components
+            wait_done(self.ws, job, f"discriminator {goal}", self.progress)
+        return float(get_discriminator_info(self.ws, goal).metrics["accuracy"])
+
+    def start_primitive(self, name: str) -> Job | None:
+        if name in {p.name for p in list_primitives(self.ws)}:
+            return None
+        ppo = PPOConfig.from_json(PPOConfig().to_json() | self.cfg.ppo)  # absorbing: the goal's
+        return ensure_job(
+            self.ws,
+            name,
+            "ppo",
+            lambda: submit_goal_primitive(
+                self.ws, name, self.study.primitives[name], self.cfg.primitive_steps, ppo, self.cfg.candidates
+            ),
+        )
+
+    def finish_primitive(self, name: str, job: Job | None) -> dict[str, Any]:
+        if job is not None:
+            wait_done(self.ws, job, f"primitive {name}", self.progress)
+        prim = get_primitive(self.ws, name)
+        report = evaluate(self.ws, name, EvalConfig(episodes=min(50, self.cfg.eval_episodes)))
+        n = len(prim.config.get("candidates") or [None])
+        return {
+            "primitive": name,
+            "ppo_steps": prim.steps * n,
+            "train_seconds": round(prim.seconds),
+            "hold_rate": report["hold_rate"]["mean"],
+            "hold_rate_ci95": report["hold_rate"]["ci95"],
+        }
+
+    # -- the phases -------------------------------------------------------------------
+
+    def iterations(self) -> None:
+        cfg, study = self.cfg, self.study
+        t0 = time.monotonic()
+        random_eps = [e for e in list_episodes(self.ws) if e.source == "record" and e.policy == "random"]
+        if len(random_eps) < cfg.random_episodes:
+            record(self.ws, cfg.random_episodes - len(random_eps), seed=cfg.seed + len(random_eps))
+        self._phase("random episodes", t0, episodes=cfg.random_episodes)
+        jobs: dict[str, Job | None] = {}
+        finished: set[str] = set()
+        for k, stage in enumerate(study.stages):
+            t0 = time.monotonic()
+            span = self.record_for(stage, k) if stage.on else None
+            labelled = {g: self.labels_for(g, span) for g in stage.goals}
+            acc = {g: self.discriminator(g) for g in stage.goals}
+            extra: dict[str, Any] = {}
+            if stage.on:
+                extra["random_episodes_added"] = {g: s["random_episodes_added"] for g, s in labelled.items()}
+            self._phase(
+                f"labels {', '.join(stage.goals)}",
+                t0,
+                labels=sum(s["labels"] for s in labelled.values()),
+                accuracy=acc,
+                **extra,
+            )
+            t0 = time.monotonic()
+            jobs |= {n: self.start_primitive(n) for n, g in study.primitives.items() if g in stage.goals}
+            # A later stage labels on episodes of this primitive: it is needed before that stage.
+            later = [s.on for s in study.stages[k + 1 :] if s.on in jobs and s.on not in finished]
+            for name in later:
+                assert name is not None
+                self._phase(f"primitive {name}", t0, **self.finish_primitive(name, jobs[name]))
+                finished.add(name)
+        t0 = time.monotonic()
+        for name in [n for n in jobs if n not in finished]:
+            self._phase(f"primitive {name}", t0, **self.finish_primitive(name, jobs[name]))
+            t0 = time.monotonic()
+
+    def record_for(self, stage: Stage, k: int) -> range:
+        """Episodes of the stage's primitive (recorded once), as a range of episode ids."""
+        assert stage.on is not None
+        mine = [e for e in list_episodes(self.ws) if e.policy == stage.on]
+        if len(mine) < self.cfg.stabilize_episodes:
+            record(
+                self.ws,
+                self.cfg.stabilize_episodes - len(mine),
+                seed=self.cfg.seed + 200 * k,
+                policy=load_policy(self.ws, stage.on),
+            )
+        mine = [e for e in list_episodes(self.ws) if e.policy == stage.on]
+        return range(mine[0].id, mine[-1].id + 1)
+
+    def demonstrations(self) -> None:
+        from core.feedback.previews import parse_menu
+        from core.feedback.scripted_demonstrator import run_scripted
+
+        t0 = time.monotonic()
+        who = self.study.demo_who
+        done = [d for d in list_demos(self.ws) if d.who == who and d.state == "ended"]
+        need = self.cfg.demonstrations - len(done)
+        if need > 0:
+            items = [*self.study.primitives, *(f"repeat:{a}" for a in self.study.repeats)]
+            menu = parse_menu(self.ws, items)
+            run_scripted(
+                self.ws,
+                self.study.plan,
+                menu,
+                need,
+                segment=self.study.segment,
+                seed=10_000 + self.cfg.seed * 100 + len(done),
+                progress=lambda k, n: self.progress("demonstrations", k, n),
+                mistake=self.cfg.mistake,
+            )
+        demos = [d for d in list_demos(self.ws) if d.who == who and d.state == "ended"]
+        self._phase(
+            "demonstrations",
+            t0,
+            demonstrations=len(demos),
+            succeeded=sum(d.success for d in demos),
+            choices=sum(d.choices for d in demos),
+            comparisons=len(list_comparisons(self.ws, ("demo",))),
+        )
+
+    def task(self) -> None:
+        from core.jobs.kinds.reward_primitive import submit_reward_primitive
+        from core.learn.ppo import task_ppo_config
+        from core.learn.reward_model import (
+            RewardConfig,
+            get_reward_model_info,
+            list_reward_models,
+            train_reward_model,
+        )
+
+        t0 = time.monotonic()
+        rcfg = RewardConfig(
+            sources=("demo", "judge") if self.cfg.judge_pairs else ("demo",), seed=self.cfg.seed
+        )
+        task = self.study.task
+        if not any(m.name == task for m in list_reward_models(self.ws)):
+            train_reward_model(self.ws, task, rcfg)
+        first = get_reward_model_info(self.ws, task, 1)
+        if task not in {p.name for p in list_primitives(self.ws)}:
+            ppo = PPOConfig.from_json(
+                replace(task_ppo_config(self.ws.env_id), seed=self.cfg.seed).to_json() | self.cfg.ppo
+            )
+            job = ensure_job(
+                self.ws,
+                task,
+                "preference",
+                lambda: submit_reward_primitive(
+                    self.ws,
+                    task,
+                    task,
+                    self.cfg.land_steps,
+                    rounds=self.cfg.land_rounds,
+                    judge_pairs=self.cfg.judge_pairs,
+                    bc_init=True,
+                    cfg=ppo,
+                    feedback_episodes=self.cfg.feedback_episodes,
+                    validation_episodes=self.cfg.validation_episodes,
+                    teacher=self.study.teacher(self.cfg.mistake),
+                    segment=self.study.segment,
+                    candidates=self.cfg.task_candidates,
+                    enough=self.cfg.enough,
+                ),
+            )
+            wait_done(self.ws, job, f"primitive {task}", self.progress)
+        prim = get_primitive(self.ws, task)
+        self._phase(
+            f"primitive {task}",
+            t0,
+            ppo_steps=prim.config["steps"],
+            reward_accuracy=first.metrics["accuracy"],
+            judge_comparisons=len(list_comparisons(self.ws, ("judge",))),
+            rounds=prim.config["rounds"],
+            kept_round=prim.config["kept_round"],
+            learners=1 + max(int(r.get("candidate", 0)) for r in prim.config["rounds"]),
+            kept_learner=int(prim.config.get("kept_candidate", 0)),
+        )
+
+    def bc(self) -> None:
+        from core.learn.cloning import train_bc
+
+        t0 = time.monotonic()
+        if "bc" not in {p.name for p in list_primitives(self.ws)}:
+            train_bc(self.ws, "bc", seed=self.cfg.seed)
+        self._phase("behavioural cloning", t0)
+
+    def evaluate(self) -> dict[str, Any]:
+        out = {}
+        for name in (self.study.task, "bc"):
+            self.progress(f"evaluate {name}", 0, 1)
+            r = evaluate_both(self.ws, name, EvalConfig(episodes=self.cfg.eval_episodes))
+            out[name] = {
+                "success": r["success"],
+                "success_sampled": r["sampled"]["success"],
+                "return": r["return"],
+                "episode_length": r["episode_length"],
+            }
+            self.progress(f"evaluate {name}", 1, 1)
+        return out
+
+
+def run_casestudy(
+    ws: Workspace, cfg: CaseStudyConfig, progress: Progress, study: Study, slots: int | None = 2
+) -> dict[str, Any]:
+    """The whole study; `slots` jobs at a time (two cores: two; None: the workspace's setting)."""
+    if ws.env_id != study.env_id:
+        raise PrimerError(f"the {study.name} case study needs a {study.env_id} workspace, not {ws.env_id}")
+    from core.jobs.ray_backend import one_cluster
+
+    check_settings(ws, cfg, study)
+    with overridden(slots=slots), one_cluster(job_settings(ws)):
+        return _run(ws, cfg, progress, study)
+
+
+def check_settings(ws: Workspace, cfg: CaseStudyConfig, study: Study) -> None:
+    """A workspace holds one case study run: its name and settings are stored when it starts and
+    must match when it resumes, as a resume at other budgets would mix two runs' models."""
+    mine = {"study": study.name, "settings": json.loads(json.dumps(asdict(cfg)))}
+    rows = ws.query("SELECT value FROM meta WHERE key = 'casestudy'")
+    if not rows:
+        with ws.transaction() as conn:
+            conn.execute("INSERT INTO meta VALUES ('casestudy', ?)", (json.dumps(mine),))
+        return
+    try:
+        theirs = json.loads(rows[0]["value"])
+        their_settings = dict(theirs["settings"])
+        their_study = str(theirs["study"])
+    except (ValueError, TypeError, KeyError, RecursionError):
+        raise PrimerError(f"{ws.root}: the stored case study settings are damaged") from None
+    if their_study != study.name:
+        raise PrimerError(
+            f"{ws.root} holds the {their_study} case study, not {study.name}; use another folder"
+        )
+    # Settings added since the run started are not compared: it ran before they existed.
+    changed = [
+        k
+        for k in sorted(their_settings.keys() & mine["settings"].keys())
+        if their_settings[k] != mine["settings"][k]
+    ]
+    if changed:
+        what = ", ".join(f"{k} {their_settings[k]} now {mine['settings'][k]}" for k in changed)
+        raise PrimerError(
+            f"{ws.root} holds a {study.name} case study run at other settings ({what}); "
+            "resume it with its own or use another folder"
+        )
+
+
+def _run(ws: Workspace, cfg: CaseStudyConfig, progress: Progress, study: Study) -> dict[str, Any]:
+    t0 = time.monotonic()
+    cs = CaseStudy(ws, cfg, progress, study)
+    cs.iterations()
+    cs.demonstrations()
+    cs.task()
+    cs.bc()
+    final = cs.evaluate()
+    comps = {s: len(list_comparisons(ws, (s,))) for s in ("demo", "judge", "rule")}
+    return {
+        "seed": cfg.seed,
+        "phases": cs.phases,
+        "study": study.name,
+        "task": study.task,
+        "labels_per_goal": {g: label_counts(ws, g)["total"] for g in study.goals},
+        "demonstrations": cfg.demonstrations,
+        "comparisons": comps,
+        "feedback": {
+            "labels": sum(label_counts(ws, g)["total"] for g in study.goals),
+            "demonstration_choices": sum(d.choices for d in list_demos(ws) if d.who == study.demo_who),
+            "judged_pairs": comps["judge"],
+        },
+        study.task: final[study.task],
+        "bc": final["bc"],
+        "wall_seconds": round(time.monotonic() - t0),
+    }

@@ -1,0 +1,66 @@
+"""Run a comparison: every method on every seed, primer first (the others take its budget), each
+row stored once finished, so a stopped comparison resumes where it stopped."""
+
+import json
+from pathlib import Path
+from typing import Any
+
+from core.common.errors import PrimerError
+from core.common.fileio import MAX_JSON_FILE, read_bounded, write_bytes_atomic
+from core.common.jsonl import stored_loads
+from core.jobs.settings import command_settings, overridden
+
+from .apart import run_seeds_apart
+from .methods import Progress
+from .one_seed import run_seed
+from .report import write
+from .spec import CompareConfig
+
+
+def check_config(root: Path, cfg: CompareConfig) -> None:
+    """A folder holds one comparison: its settings are written once and must match on resume."""
+    path = root / "config.json"
+    mine = json.loads(json.dumps(cfg.to_json()))
+    if path.exists():
+        try:
+            theirs = json.loads(
+                json.dumps(CompareConfig.from_json(stored_loads(read_bounded(path, MAX_JSON_FILE))).to_json())
+            )
+        except (OSError, ValueError, TypeError, KeyError, RecursionError) as exc:  # a FIFO, a folder
+            raise PrimerError(f"{path} is not a comparison's settings ({exc})") from None
+        if {k: v for k, v in theirs.items() if k not in ("seeds", "methods")} != {
+            k: v for k, v in mine.items() if k not in ("seeds", "methods")
+        }:
+            raise PrimerError(f"{root} holds a comparison with other settings; use another folder")
+    root.mkdir(parents=True, exist_ok=True)
+    write_bytes_atomic(path, json.dumps(mine, indent=2).encode())  # replaces a planted link, not its target
+
+
+def run_compare(
+    root: Path,
+    cfg: CompareConfig,
+    progress: Progress,
+    slots: int | None = 2,
+    seeds_at_once: int | None = None,
+) -> dict[str, Any]:
+    """Every method on every seed; `slots` jobs at a time in each seed's workspaces (None: each
+    workspace's setting). `seeds_at_once` seeds run side by side, each in a process of its own
+    (None: every seed on the Ray backend, where Ray shares the cores out, else one)."""
+    if root.exists() and not root.is_dir():
+        raise PrimerError(f"{root} is a file; a comparison needs a folder")
+    from core.jobs.ray_backend import one_cluster
+    from core.study.casestudy import find_study
+
+    find_study(cfg.study)
+    if seeds_at_once is not None and seeds_at_once < 1:
+        raise PrimerError(f"seeds at once must be at least 1, not {seeds_at_once}")
+    check_config(root, cfg)
+    with overridden(slots=slots):
+        settings = command_settings()
+        if seeds_at_once is None:
+            seeds_at_once = len(cfg.seeds) if settings.backend == "ray" else 1
+        with one_cluster(settings):
+            if min(seeds_at_once, len(cfg.seeds)) > 1:
+                run_seeds_apart(root, cfg, seeds_at_once, settings, progress)
+            rows = [row for seed in cfg.seeds for row in run_seed(root, cfg, seed, progress)]
+        return write(root, cfg, rows)
