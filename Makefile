@@ -34,7 +34,7 @@ run: setup ## start the TUI on the default workspace (created on first use)
 # Tests run in parallel, one worker a core (most of them wait on job processes and previews).
 TEST_WORKERS ?= auto
 
-test: setup ## run the test suite (the slow ones excluded) on TEST_WORKERS workers
+test: setup lint typecheck ## ruff and strict mypy, then the test suite (the slow ones excluded) on TEST_WORKERS workers
 	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadgroup
 
 test-slow: setup ## run only the slow tests: statistical checks and the longest end-to-end runs
@@ -47,7 +47,7 @@ lint: setup ## ruff
 typecheck: setup ## mypy
 	$(BIN)/mypy
 
-check: lint typecheck test ## ruff, mypy and the tests
+check: test ## the same as make test
 
 BENCH_WS ?= data/bench-workspace
 

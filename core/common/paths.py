@@ -1,14 +1,38 @@
-"""Where shipped data and the default workspace live, independent of the cwd."""
+"""Where shipped data and the default workspace live, independent of the cwd.
+
+The shipped data (`data/`: presets and defaults) is the package `core.shipped`: an install maps
+it to the checkout's `data/` folder (editable) or copies it (`pip install .`), and it is read
+through `importlib.resources`, so Primer runs from any folder.
+"""
 
 import os
+from importlib.resources import files
 from pathlib import Path
 
 from core.common.errors import PrimerError
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-DATA_DIR = Path(os.environ.get("PRIMER_DATA", REPO_ROOT / "data"))
+SHIPPED = "core.shipped"
+
+
+def _shipped() -> Path:
+    try:
+        return Path(str(files(SHIPPED)))
+    except ModuleNotFoundError:  # a checkout run without an install (PYTHONPATH=.)
+        return Path(__file__).resolve().parents[2] / "data"
+
+
+def _default_workspace(data: Path) -> Path:
+    """A checkout's `data/workspace` (its contents git-ignored); an installed copy's own data is
+    no place to write, so there the user's data folder (`$XDG_DATA_HOME/primer/workspace`)."""
+    if (data / "workspace").is_dir():
+        return data / "workspace"
+    home = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+    return Path(home) / "primer" / "workspace"
+
+
+DATA_DIR = Path(os.environ.get("PRIMER_DATA") or _shipped())
 PRESETS_DIR = DATA_DIR / "presets"
-DEFAULT_WORKSPACE = DATA_DIR / "workspace"
+DEFAULT_WORKSPACE = _default_workspace(DATA_DIR)
 
 
 def expand(path: str | os.PathLike[str], what: str = "the path") -> Path:
