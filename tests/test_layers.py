@@ -1,7 +1,7 @@
 """The layers of the code, lowest first, and the two rules that keep them visible.
 
-A module imports only from its own layer and the layers below it, and no modules import each
-other in a circle. Every import counts: at the top of a module, inside a function, and under
+A module imports only from its own layer and the layers below it, no modules import each other
+in a circle, and the app's screens open one another by name (`tui.app.SCREENS`). Every import counts: at the top of a module, inside a function, and under
 `TYPE_CHECKING`. docs/architecture.md says what each layer holds.
 """
 
@@ -123,10 +123,24 @@ def test_every_module_is_in_a_layer_and_imports_none_above_it() -> None:
     assert upward == [], "\n".join(upward)
 
 
-def test_no_modules_of_the_engine_import_each_other_in_a_circle() -> None:
+def test_no_modules_import_each_other_in_a_circle() -> None:
     known = modules()
-    engine = [m for m in sorted(known) if m == "core" or m.startswith("core.")]
-    assert circles(imports(known), engine) == []
+    assert circles(imports(known), sorted(known)) == []
+
+
+def test_screens_open_each_other_by_name_and_never_import_one_another() -> None:
+    from tui.app import SCREENS
+
+    known = modules()
+    graph = imports(known)
+    screens = {cls.__module__ for cls in SCREENS.values()}
+    borrowed = [
+        f"{m} imports {t}"
+        for m in sorted(known)
+        if m.startswith("tui.screens.")
+        for t in sorted(graph[m] & screens)
+    ]
+    assert borrowed == [], "\n".join(borrowed)
 
 
 def test_the_rules_see_imports_inside_functions_and_under_type_checking(tmp_path: Path) -> None:

@@ -19,9 +19,28 @@ from core.store.frames import FrameService
 from core.store.goals import remember_goal, remembered_goal
 from core.store.workspace import Workspace
 from tui.driver import HangupSafeDriver
+from tui.screens.base import PrimerScreen
+from tui.screens.compare import CompareScreen
+from tui.screens.demo import DemoScreen
 from tui.screens.episodes import EpisodesScreen
+from tui.screens.evaluation import EvaluationScreen
+from tui.screens.goals import GoalsScreen
+from tui.screens.jobs import JobsScreen
+from tui.screens.judge import JudgeScreen
 from tui.screens.label import LabelScreen
 from tui.window import too_large
+
+SCREENS: dict[str, type[PrimerScreen[Any]]] = {
+    "episodes": EpisodesScreen,
+    "label": LabelScreen,
+    "goals": GoalsScreen,
+    "jobs": JobsScreen,
+    "demo": DemoScreen,
+    "judge": JudgeScreen,
+    "evaluation": EvaluationScreen,
+    "compare": CompareScreen,
+}
+"""The app's screens by name: a screen opens another with `PrimerScreen.open(name, ...)`."""
 
 
 class PrimerApp(App[None]):
@@ -90,30 +109,21 @@ class PrimerApp(App[None]):
                 loop.add_signal_handler(sig, self.exit)
         if not self.is_headless:
             self.set_timer(1.0, self.warm_preview_workers)
-        self.push_screen(EpisodesScreen())
+        self.open_screen("episodes")
         screen, episode, step = self._start
         if screen == "label" and episode is not None:
-            self.push_screen(LabelScreen(episode, self.goal, step))
-        elif screen == "goals":
-            from tui.screens.goals import GoalsScreen
-
-            self.push_screen(GoalsScreen())
-        elif screen == "jobs":
-            from tui.screens.jobs import JobsScreen
-
-            self.push_screen(JobsScreen())
+            self.open_screen("label", episode, self.goal, step)
+        elif screen in ("goals", "jobs"):
+            self.open_screen(screen)
         elif screen == "demo":
-            from tui.screens.demo import DemoScreen
-
-            self.push_screen(DemoScreen(*self._demo))
+            self.open_screen("demo", *self._demo)
         elif screen == "judge" and self._demo[0]:
-            from tui.screens.judge import JudgeScreen
-
-            self.push_screen(JudgeScreen(self._demo[0][0]))
+            self.open_screen("judge", self._demo[0][0])
         elif screen == "compare":
-            from tui.screens.compare import CompareScreen
+            self.open_screen("compare", self.compare)
 
-            self.push_screen(CompareScreen(self.compare))
+    def open_screen(self, name: str, *args: Any) -> None:
+        self.push_screen(SCREENS[name](*args))
 
     @work(thread=True, group="warm-up")
     def warm_preview_workers(self) -> None:

@@ -1,17 +1,39 @@
-"""What every Primer screen reaches through its app: the workspace, frames, image class."""
+"""What every Primer screen reaches through its app: the workspace, frames, image class, and
+the other screens by name.
 
-from typing import TYPE_CHECKING, Any, TypeVar
+A screen opens another by its name (`self.open("label", episode, goal, step)`): the app holds
+the screens (`tui.app.SCREENS`), so no screen imports another one and each knows only this
+module and the modal dialogs it asks.
+"""
+
+from pathlib import Path
+from typing import Any, Protocol, TypeVar, runtime_checkable
 
 from textual.binding import Binding
 from textual.screen import Screen
 
 from core.store.frames import FrameService
 from core.store.workspace import Workspace
-
-if TYPE_CHECKING:
-    from tui.app import PrimerApp
+from tui.screens.help import KeysHelp, screen_keys
 
 ResultT = TypeVar("ResultT")
+
+
+@runtime_checkable
+class Host(Protocol):
+    """What a screen may use of the app it runs in (`tui.app.PrimerApp`)."""
+
+    ws: Workspace
+    frames: FrameService
+    image_cls: type[Any]
+    compare: Path
+    """Folder of the comparison the compare screen shows."""
+    goal: str | None
+    """The goal being labelled; remembered in the workspace for the next start."""
+
+    def open_screen(self, name: str, *args: Any) -> None:
+        """Push the screen of that name, made with `args`."""
+        ...
 
 
 class PrimerScreen(Screen[ResultT]):
@@ -26,16 +48,20 @@ class PrimerScreen(Screen[ResultT]):
     HELP_NOTES = ""
 
     def action_help(self) -> None:
-        from tui.screens.help import KeysHelp, screen_keys
-
         self.app.push_screen(KeysHelp(self.HELP_TITLE, screen_keys(self), self.HELP_NOTES))
 
     @property
-    def primer(self) -> "PrimerApp":
-        from tui.app import PrimerApp
-
-        assert isinstance(self.app, PrimerApp)
+    def primer(self) -> Host:
+        assert isinstance(self.app, Host)
         return self.app
+
+    def selection(self) -> tuple[int, int] | None:
+        """The episode and step the person has selected on this screen, if it selects one."""
+        return None
+
+    def open(self, name: str, *args: Any) -> None:
+        """Open the screen of that name (`tui.app.SCREENS`) on top of this one."""
+        self.primer.open_screen(name, *args)
 
     @property
     def ws(self) -> Workspace:

@@ -7,7 +7,6 @@ here (saved, and `n` starts another), `q` leaves (what was chosen is kept).
 """
 
 import time
-from typing import Any
 
 from PIL import Image as PILImage
 from textual import work
@@ -23,19 +22,10 @@ from core.feedback.previews import Previewer, PreviewRunner, parse_menu
 from core.store.comparisons import Segment
 from core.store.demonstrations import MenuItem
 from core.store.labels import PERSON
-from tui.images import HalfcellImage
 from tui.markup import lit
+from tui.pictures import HOLD_TICKS, PREVIEW_FPS, thumb_width
 from tui.screens.base import PrimerScreen
 from tui.widgets.frame_view import FrameView
-
-FPS = 12.5
-HOLD_TICKS = 6  # the last frame of a preview stays this many ticks before it loops
-
-
-def thumb_width(image_cls: type[Any]) -> int:
-    """Half-block cells show a picture at a few dozen pixels; real image protocols get more."""
-    return 120 if image_cls is HalfcellImage else 240
-
 
 CHOOSE = Binding.Group("choose", compact=True)
 """The footer shows the digits of the menu's items as one key group: `12 choose`."""
@@ -107,7 +97,7 @@ class DemoScreen(PrimerScreen[None]):
             view = FrameView(self.image_cls, f"[b]{i + 1}[/b] {item.title}", id=f"preview-{i}")
             self.views.append(view)
             grid.mount(view)
-        self.set_interval(1 / FPS, self.play_previews)
+        self.set_interval(1 / PREVIEW_FPS, self.play_previews)
         self.set_interval(1.0, self.show_title)
         self.show_title()
         self.start_workers()

@@ -17,8 +17,8 @@ from core.common.errors import PrimerError
 from core.common.text import number_text
 from core.store.episodes import EpisodeInfo, list_episodes
 from tui.markup import lit
+from tui.pictures import MAIN_SIZE, THUMB_SIZE
 from tui.screens.base import PrimerScreen
-from tui.screens.label import MAIN_SIZE, THUMB_SIZE
 from tui.widgets.frame_view import FrameView
 
 SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
@@ -234,14 +234,15 @@ class EpisodesScreen(PrimerScreen[None]):
         if self.current is not None:
             self.show_player_frame()
 
+    def selection(self) -> tuple[int, int] | None:
+        return None if self.current is None else (self.current.id, self.play_step)
+
     def action_label(self) -> None:
         if self.current is None:
             return
-        from tui.screens.label import LabelScreen
-
         self.playing = False
         self._restart_timer()
-        self.app.push_screen(LabelScreen(self.current.id, self.primer.goal, self.play_step))
+        self.open("label", self.current.id, self.primer.goal, self.play_step)
 
     def action_pick_goal(self) -> None:
         from tui.screens.goal_picker import GoalPicker
@@ -254,14 +255,10 @@ class EpisodesScreen(PrimerScreen[None]):
         self.app.push_screen(GoalPicker(self.ws, self.primer.goal), picked)
 
     def action_goals(self) -> None:
-        from tui.screens.goals import GoalsScreen
-
-        self.app.push_screen(GoalsScreen())
+        self.open("goals")
 
     def action_jobs(self) -> None:
-        from tui.screens.jobs import JobsScreen
-
-        self.app.push_screen(JobsScreen())
+        self.open("jobs")
 
     def action_quit_app(self) -> None:
         self.app.exit()

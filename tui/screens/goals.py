@@ -325,18 +325,14 @@ class GoalsScreen(PrimerScreen[None]):
         if name is None:
             self.notify("no primitive yet: train one (t) to judge its behaviour", severity="warning")
             return
-        from tui.screens.judge import JudgeScreen
-
-        self.app.push_screen(JudgeScreen(name))
+        self.open("judge", name)
 
     def action_evaluation_view(self) -> None:
         name = self.primitive()
         if name is None:
             self.notify("no primitive yet", severity="warning")
             return
-        from tui.screens.evaluation import EvaluationScreen
-
-        self.app.push_screen(EvaluationScreen(name))
+        self.open("evaluation", name)
 
     def action_record(self) -> None:
         name = self.primitive()
@@ -362,16 +358,11 @@ class GoalsScreen(PrimerScreen[None]):
         if goal is None or not episodes:
             self.notify("need a goal and an episode", severity="warning")
             return
-        from tui.screens.episodes import EpisodesScreen
-        from tui.screens.label import LabelScreen
-
         # The episode selected on the episodes screen below, where the person chose it.
-        browser = next((sc for sc in self.app.screen_stack if isinstance(sc, EpisodesScreen)), None)
-        episode, step = (episodes[-1].id, 0)
-        if browser is not None and browser.current is not None:
-            episode, step = browser.current.id, browser.play_step
+        chosen = (sc.selection() for sc in reversed(self.app.screen_stack) if isinstance(sc, PrimerScreen))
+        episode, step = next((c for c in chosen if c is not None), (episodes[-1].id, 0))
         self.primer.goal = goal
-        self.app.push_screen(LabelScreen(episode, goal, step))
+        self.open("label", episode, goal, step)
 
     def action_demonstrate(self) -> None:
         from core.feedback.previews import repeat_items
@@ -381,12 +372,11 @@ class GoalsScreen(PrimerScreen[None]):
         if not names and not repeats:
             self.notify("no primitives yet: train one with t", severity="warning")
             return
-        from tui.screens.demo import DemoScreen
         from tui.screens.demo_setup import DemoSetup
 
         def start(answer: tuple[list[str], int] | None) -> None:
             if answer is not None:
-                self.app.push_screen(DemoScreen(answer[0], answer[1]))
+                self.open("demo", answer[0], answer[1])
 
         self.app.push_screen(DemoSetup(names, repeats=repeats), start)
 
@@ -462,14 +452,10 @@ class GoalsScreen(PrimerScreen[None]):
         self.app.push_screen(RewardPrimitiveModal(self.ws, info.name, float(info.metrics["accuracy"])), start)
 
     def action_jobs(self) -> None:
-        from tui.screens.jobs import JobsScreen
-
-        self.app.push_screen(JobsScreen())
+        self.open("jobs")
 
     def action_compare(self) -> None:
-        from tui.screens.compare import CompareScreen
-
-        self.app.push_screen(CompareScreen(self.primer.compare))
+        self.open("compare", self.primer.compare)
 
     def action_back(self) -> None:
         self.app.pop_screen()

@@ -28,8 +28,8 @@ from core.feedback.judging import (
 )
 from core.store.comparisons import Segment
 from core.store.effort import CHOICES, SECONDS, log_effort
+from tui.pictures import HOLD_TICKS, PREVIEW_FPS, thumb_width
 from tui.screens.base import PrimerScreen
-from tui.screens.demo import FPS, HOLD_TICKS, thumb_width
 from tui.widgets.frame_view import FrameView
 
 PAIRS = 10
@@ -78,7 +78,7 @@ class JudgeScreen(PrimerScreen[None]):
     def on_mount(self) -> None:
         self.draw = next_draw(self.ws)
         self.views = (self.query_one("#judge-left", FrameView), self.query_one("#judge-right", FrameView))
-        self.set_interval(1 / FPS, self.play)
+        self.set_interval(1 / PREVIEW_FPS, self.play)
         self.show_title()
         self.load()
 

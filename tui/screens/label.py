@@ -34,6 +34,7 @@ from core.store.labels import (
 )
 from tui.images import halfcell_lines
 from tui.markup import lit
+from tui.pictures import MAIN_SIZE, THUMB_SIZE
 from tui.screens.base import PrimerScreen
 from tui.widgets.filmstrip import Filmstrip
 from tui.widgets.frame_view import FrameView
@@ -43,8 +44,6 @@ from tui.widgets.timeline import Timeline
 if TYPE_CHECKING:
     from core.learn.discriminator import Discriminator
 
-MAIN_SIZE = (480, 320)
-THUMB_SIZE = (120, 80)
 PREFETCH_BEHIND = 30
 PREFETCH_AHEAD = 60
 IDLE_CAP_S = 30.0  # a pause longer than this is not counted as labelling time
