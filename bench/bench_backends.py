@@ -118,7 +118,7 @@ def compare_runs(steps: int, address: str) -> dict[str, Any]:
     from core.study.compare.run import run_compare
     from core.study.compare.spec import CompareConfig
 
-    cs = replace(CaseStudyConfig(), land_steps=steps, land_rounds=2, eval_episodes=20, validation_episodes=5)
+    cs = replace(CaseStudyConfig(), task_steps=steps, task_rounds=2, eval_episodes=20, validation_episodes=5)
     cfg = CompareConfig(seeds=(0, 1, 2), methods=("ppo-true",), casestudy=cs)
     runs: dict[str, Any] = {}
     for label, backend, at_once in (

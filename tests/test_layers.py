@@ -1,8 +1,9 @@
-"""The layers of the code, lowest first, and the two rules that keep them visible.
+"""The layers of the code, lowest first, and the rules that keep them visible.
 
 A module imports only from its own layer and the layers below it, no modules import each other
-in a circle, and the app's screens open one another by name (`tui.app.SCREENS`). Every import counts: at the top of a module, inside a function, and under
-`TYPE_CHECKING`. docs/architecture.md says what each layer holds.
+in a circle, and the app's screens open one another by name (`tui.app.SCREENS`). Every import
+counts: at the top of a module, inside a function, and under `TYPE_CHECKING`.
+docs/architecture.md says what each layer holds.
 """
 
 import ast

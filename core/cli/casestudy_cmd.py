@@ -40,7 +40,7 @@ def add_set_option(p: argparse.ArgumentParser) -> None:
         action="append",
         default=[],
         metavar="FIELD=VALUE",
-        help="a budget other than the study's own, e.g. --set land_steps=1000000 (repeatable; a "
+        help="a budget other than the study's own, e.g. --set task_steps=1000000 (repeatable; a "
         "wrong field lists them)",
     )
 

@@ -53,22 +53,21 @@ class CaseStudyConfig:
     random_episodes: int = 50
     labels: int = 400
     """Scripted labels per goal (the paper needed about 400)."""
-    suggested: tuple[str, ...] = ("stable",)
+    suggested: tuple[str, ...] = ()
     """Goals whose scripted labeller follows `primer suggest` (40 random frames, then rounds
-    of 40 suggested ones) instead of labelling balanced random frames: random episodes are
-    `stable` only at the spawn point, and only suggestions find the close calls that teach
-    the discriminator "slow" rather than "high up" (the kept stabilize held 0.899 and 0.930
-    on two label draws, against 0.742 and 0.629 with random frames: docs/primitives.md S6)."""
+    of 40 suggested ones) instead of labelling balanced random frames; a kit's study names
+    the goals that need it (LunarLander's `stable`: docs/primitives.md S6)."""
     primitive_steps: int = 300_000
     candidates: int = DEFAULT_CANDIDATES
     """PPO seeds trained per primitive; the best by its own discriminator is kept (one run of
     300k steps is a coin toss for some goals: docs/primitives.md)."""
-    stabilize_episodes: int = 30
+    stage_episodes: int = 30
     """Episodes recorded of a stage's primitive for the goals labelled on them (`Stage.on`)."""
     demonstrations: int = 8
-    land_steps: int = 1_000_000
-    """PPO steps of the task primitive (`Study.task`: LunarLander's `land`)."""
-    land_rounds: int = 5
+    task_steps: int = 1_000_000
+    """PPO steps of the task primitive (`Study.task`: LunarLander's `land`); stored runs and
+    `--set` also take its old name, `land_steps` (`RENAMED`)."""
+    task_rounds: int = 5
     """Rounds of the task primitive's PPO, judged pairs between them."""
     task_candidates: int = 3
     """Learners of the task primitive trained one after another (PPO seeds `seed`, `seed + 1`,
@@ -97,14 +96,14 @@ class CaseStudyConfig:
 
 SETTING_BOUNDS = {
     "random_episodes": RECORD_EPISODES,
-    "stabilize_episodes": RECORD_EPISODES,
+    "stage_episodes": RECORD_EPISODES,
     "labels": Bound(1, 100_000, "each is a label the scripted person gives"),
     "primitive_steps": PPO_STEPS,
-    "land_steps": PPO_STEPS,
+    "task_steps": PPO_STEPS,
     "candidates": CANDIDATES,
     "task_candidates": CANDIDATES,
     "demonstrations": DEMONSTRATIONS,
-    "land_rounds": ROUNDS,
+    "task_rounds": ROUNDS,
     "judge_pairs": PAIRS,
     "eval_episodes": EVAL_EPISODES,
     "validation_episodes": EVAL_EPISODES,
@@ -113,8 +112,22 @@ SETTING_BOUNDS = {
 """The range of each whole-number setting of `--set`, with its reason."""
 
 
+RENAMED = {"land_steps": "task_steps", "land_rounds": "task_rounds", "stabilize_episodes": "stage_episodes"}
+"""Settings by their old names, which stored runs and `--set` may still use: generic settings
+speak of the task and the stages, not of one env's task."""
+
+
+def current_names(settings: dict[str, Any], where: str) -> dict[str, Any]:
+    """`settings` with old names (`RENAMED`) under their new ones; both at once is refused."""
+    out = {RENAMED.get(k, k): v for k, v in settings.items()}
+    if len(out) < len(settings):
+        both = sorted(k for k in settings if k in RENAMED and RENAMED[k] in settings)
+        raise PrimerError(f"{where} sets {both[0]} and {RENAMED[both[0]]}, one setting by two names")
+    return out
+
+
 def parse_settings(items: list[str]) -> dict[str, int | float]:
-    """`FIELD=VALUE` items (`--set land_steps=1000000`) as overrides of the case study's number
+    """`FIELD=VALUE` items (`--set task_steps=1000000`) as overrides of the case study's number
     settings (the seed has its own option); a field that is not one, or a value out of its
     range, is refused."""
     numbers = {
@@ -126,7 +139,7 @@ def parse_settings(items: list[str]) -> dict[str, int | float]:
     out: dict[str, int | float] = {}
     for item in items:
         key, eq, text = item.partition("=")
-        key = key.strip()
+        key = RENAMED.get(key.strip(), key.strip())
         if not eq or key not in numbers:
             raise PrimerError(
                 f"--set takes FIELD=VALUE with FIELD one of {', '.join(sorted(numbers))}; got {item!r}"
@@ -137,6 +150,8 @@ def parse_settings(items: list[str]) -> dict[str, int | float]:
         except ValueError:
             what = "a whole number" if kind is int else "a number"
             raise PrimerError(f"--set {key} takes {what}, not {shown(text, 40)!r}") from None
+        if key in out:
+            raise PrimerError(f"--set {key} is given twice")
         if key in chances:
             if not 0 <= value <= 1:
                 raise PrimerError(f"--set {key} takes a number in [0, 1], not {shown(text, 40)!r}")
@@ -326,10 +341,10 @@ class CaseStudy:
         """Episodes of the stage's primitive (recorded once), as a range of episode ids."""
         assert stage.on is not None
         mine = [e for e in list_episodes(self.ws) if e.policy == stage.on]
-        if len(mine) < self.cfg.stabilize_episodes:
+        if len(mine) < self.cfg.stage_episodes:
             record(
                 self.ws,
-                self.cfg.stabilize_episodes - len(mine),
+                self.cfg.stage_episodes - len(mine),
                 seed=self.cfg.seed + 200 * k,
                 policy=load_policy(self.ws, stage.on),
             )
@@ -397,8 +412,8 @@ class CaseStudy:
                     self.ws,
                     task,
                     task,
-                    self.cfg.land_steps,
-                    rounds=self.cfg.land_rounds,
+                    self.cfg.task_steps,
+                    rounds=self.cfg.task_rounds,
                     judge_pairs=self.cfg.judge_pairs,
                     bc_init=True,
                     cfg=ppo,
@@ -471,7 +486,7 @@ def check_settings(ws: Workspace, cfg: CaseStudyConfig, study: Study) -> None:
         return
     try:
         theirs = json.loads(rows[0]["value"])
-        their_settings = dict(theirs["settings"])
+        their_settings = current_names(dict(theirs["settings"]), f"{ws.root}: the stored case study")
         their_study = str(theirs["study"])
     except (ValueError, TypeError, KeyError, RecursionError):
         raise PrimerError(f"{ws.root}: the stored case study settings are damaged") from None

@@ -16,14 +16,15 @@ from core.study.casestudy import CaseStudyConfig, find_study
 from core.study.casestudy import run_casestudy as run_any
 
 TINY = CaseStudyConfig(
+    suggested=("stable",),  # as the lunarlander study sets it
     random_episodes=20,
     labels=60,
     primitive_steps=256,
     candidates=2,
-    stabilize_episodes=3,
+    stage_episodes=3,
     demonstrations=1,
-    land_steps=512,
-    land_rounds=2,
+    task_steps=512,
+    task_rounds=2,
     task_candidates=1,  # one learner for `land` and each baseline: more are the reward job's own tests
     judge_pairs=10,  # the judge path too, on a tiny scale
     eval_episodes=4,

@@ -2,6 +2,7 @@
 
 import json
 from collections.abc import Callable
+from dataclasses import asdict, fields, replace
 from pathlib import Path
 
 import pytest
@@ -11,7 +12,7 @@ from core.jobs import list_jobs
 from core.learn.primitives import list_primitives
 from core.store.demonstrations import list_demos
 from core.store.workspace import Workspace
-from core.study.casestudy import find_study
+from core.study.casestudy import CaseStudyConfig, find_study
 from core.study.casestudy import run_casestudy as run_any
 from tests.core.casestudy_helpers import TINY, FinishedStudy, fingerprint, run_casestudy
 
@@ -109,16 +110,16 @@ def test_settings_given_on_the_command_line_override_the_studys_own() -> None:
     from core.study.casestudy import parse_settings, study_config
 
     study = find_study("doorkey")
-    cfg = study_config(study, **parse_settings(["land_steps=1_000_000", "enough=0.8", "judge_pairs=0"]))
-    assert (cfg.land_steps, cfg.enough, cfg.judge_pairs) == (1_000_000, 0.8, 0)
+    cfg = study_config(study, **parse_settings(["task_steps=1_000_000", "enough=0.8", "judge_pairs=0"]))
+    assert (cfg.task_steps, cfg.enough, cfg.judge_pairs) == (1_000_000, 0.8, 0)
     assert cfg.labels == study.settings["labels"]  # the rest stay the study's
     for bad, message in [
         ("steps=5", "FIELD one of"),
-        ("land_steps", "FIELD one of"),
+        ("task_steps", "FIELD one of"),
         ("seed=3", "FIELD one of"),  # the seed has its own option
-        ("land_steps=1.5", "whole number"),
-        ("land_rounds=0", "from 1 to 1,000"),
-        ("land_steps=1000000000000", "week of PPO"),
+        ("task_steps=1.5", "whole number"),
+        ("task_rounds=0", "from 1 to 1,000"),
+        ("task_steps=1000000000000", "week of PPO"),
         ("enough=1.5", r"in \[0, 1\]"),
         ("mistake=nan", r"in \[0, 1\]"),
     ]:
@@ -135,9 +136,9 @@ def test_a_workspace_resumes_only_the_case_study_it_holds(
     with Workspace.open(root) as ws:
         before = fingerprint(ws, finished_casestudy.report)
         with pytest.raises(
-            PrimerError, match=r"other settings \(land_rounds 2 now 3, land_steps 512 now 1024\)"
+            PrimerError, match=r"other settings \(task_rounds 2 now 3, task_steps 512 now 1024\)"
         ):
-            run_casestudy(ws, replace(TINY, land_steps=1024, land_rounds=3), lambda *a: None)
+            run_casestudy(ws, replace(TINY, task_steps=1024, task_rounds=3), lambda *a: None)
         with pytest.raises(PrimerError, match=r"other settings \(seed 0 now 1\)"):
             run_casestudy(ws, replace(TINY, seed=1), lambda *a: None)
     with Workspace.open(root) as ws:
@@ -146,3 +147,27 @@ def test_a_workspace_resumes_only_the_case_study_it_holds(
             conn.execute("UPDATE meta SET value = 'not json' WHERE key = 'casestudy'")
         with pytest.raises(PrimerError, match="settings are damaged"):
             run_casestudy(ws, TINY, lambda *a: None)
+
+
+def test_settings_by_their_old_names_are_read_under_the_new_ones(tmp_path: Path) -> None:
+    from core.study.casestudy import RENAMED, check_settings, current_names, parse_settings
+
+    assert parse_settings(["land_steps=2048", "land_rounds=3"]) == {"task_steps": 2048, "task_rounds": 3}
+    with pytest.raises(PrimerError, match="given twice"):
+        parse_settings(["land_steps=2048", "task_steps=4096"])
+    with pytest.raises(PrimerError, match="one setting by two names"):
+        current_names({"land_steps": 1, "task_steps": 2}, "here")
+    assert set(RENAMED.values()) <= {f.name for f in fields(CaseStudyConfig)}
+    # A run stored before the rename resumes at its own settings and is told apart from others.
+    with Workspace.create(tmp_path / "ws", "LunarLander-v3") as ws:
+        old_name = {new: old for old, new in RENAMED.items()}
+        old = {old_name.get(k, k): v for k, v in json.loads(json.dumps(asdict(TINY))).items()}
+        assert "land_steps" in old and "task_steps" not in old
+        with ws.transaction() as conn:
+            conn.execute(
+                "INSERT INTO meta VALUES ('casestudy', ?)",
+                (json.dumps({"study": "lunarlander", "settings": old}),),
+            )
+        check_settings(ws, TINY, find_study("lunarlander"))
+        with pytest.raises(PrimerError, match=r"other settings \(task_steps 512 now 1024\)"):
+            check_settings(ws, replace(TINY, task_steps=1024), find_study("lunarlander"))

@@ -132,7 +132,7 @@ def test_numbers_out_of_range_name_their_bound_and_its_reason(run_cli: Run) -> N
         (("record", "--episodes", "1000000"), "stored in the workspace"),
         (("demo", "--scripted", "lunarlander:land", "--depth", "40"), "from 1 to 4 ("),
         (("train-reward", "r", "--members", str(2**40)), "run on every step"),
-        (("casestudy", "lunarlander", "--set", "land_steps=1000000000000"), "week of PPO"),
+        (("casestudy", "lunarlander", "--set", "task_steps=1000000000000"), "week of PPO"),
         (("casestudy", "lunarlander", "--set", "demonstrations=5000"), "stored with its comparisons"),
         (("casestudy", "lunarlander", "--set", "judge_pairs=-1"), "a person's answer"),
     ):

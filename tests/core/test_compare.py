@@ -61,19 +61,19 @@ def test_every_method_writes_its_row_and_a_stopped_run_resumes(
     )
     # PPO on the env's reward trains learners by primer's rule (another while none reaches
     # `enough` on validation), every learner's steps counted; tiny ones never get there.
-    learners = len(rows["ppo-true"]["curve"]) // TINY.land_rounds
+    learners = len(rows["ppo-true"]["curve"]) // TINY.task_rounds
     assert rows["ppo-true"]["feedback"]["judged_pairs"] == 0 and learners == TINY.task_candidates
-    assert rows["ppo-true"]["ppo_steps"] == learners * TINY.land_steps
+    assert rows["ppo-true"]["ppo_steps"] == learners * TINY.task_steps
     # Matched by PPO steps: one learner with every step primer spent, goal primitives' too.
     matched = rows["ppo-true-steps"]
-    assert len(matched["curve"]) == TINY.land_rounds and matched["feedback"]["judged_pairs"] == 0
-    assert matched["ppo_steps"] == rows["primer"]["ppo_steps"] > TINY.land_steps
+    assert len(matched["curve"]) == TINY.task_rounds and matched["feedback"]["judged_pairs"] == 0
+    assert matched["ppo_steps"] == rows["primer"]["ppo_steps"] > TINY.task_steps
     for r in rows.values():
         assert (
             0 <= r["success"] <= 1 and 0 <= r["success_sampled"] <= 1 and r["episodes"] == TINY.eval_episodes
         )
     curve = rows["primer"]["curve"]
-    assert len(curve) % TINY.land_rounds == 0 and [x for x, _ in curve] == sorted(x for x, _ in curve)
+    assert len(curve) % TINY.task_rounds == 0 and [x for x, _ in curve] == sorted(x for x, _ in curve)
     saved = json.loads((root / "results.json").read_text())
     assert set(saved["summary"]) == set(METHODS)
     md = (root / "results.md").read_text()
@@ -104,7 +104,7 @@ def test_the_cli_refuses_bad_input_with_one_line(tmp_path: Path, capsys: pytest.
 
     assert main(["compare", "lunarlander", "-w", str(tmp_path / "x"), "--seeds", "a,b"]) == 2
     assert main(["compare", "lunarlander", "-w", str(tmp_path / "x"), "--methods", "primer,magic"]) == 2
-    assert main(["compare", "lunarlander", "-w", str(tmp_path / "x"), "--set", "land_steps=-5"]) == 2
+    assert main(["compare", "lunarlander", "-w", str(tmp_path / "x"), "--set", "task_steps=-5"]) == 2
     assert main(["compare", "lunarlander", "-w", str(tmp_path / "x"), "--set", "mistake=0.1"]) == 2
     assert main(["casestudy", "lunarlander", "-w", str(tmp_path / "y"), "--set", "steps=5"]) == 2
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
@@ -131,7 +131,7 @@ def test_seeds_side_by_side_give_the_rows_of_seeds_one_after_another(tmp_path: P
 
 def test_a_failing_seed_names_itself_and_the_others_rows_are_kept(tmp_path: Path) -> None:
     # Which rows are kept, not what they hold: the least PPO and evaluation there can be.
-    least = replace(TINY, land_steps=128, land_rounds=1, validation_episodes=1, eval_episodes=1)
+    least = replace(TINY, task_steps=128, task_rounds=1, validation_episodes=1, eval_episodes=1)
     cfg = replace(CFG, seeds=(0, 1), methods=("ppo-true",), casestudy=least)
     root = tmp_path / "cmp"
     (root / "seed-1").mkdir(parents=True)

@@ -191,6 +191,11 @@ class LunarLanderKit(GenericKit):
             plan="lunarlander:land",
             task="land",
             about="the paper's case study: stabilize, fly left, fly right, drop, then land",
+            # Random episodes are `stable` only at the spawn point, and only suggestions find the
+            # close calls that teach its discriminator "slow" rather than "high up" (the kept
+            # stabilize held 0.899 and 0.930 on two label draws, against 0.742 and 0.629 with
+            # random frames: docs/primitives.md S6).
+            settings={"suggested": ("stable",)},
         )
 
     def skip_render(self, env: Any) -> None:

@@ -203,8 +203,8 @@ DOORKEY_SETTINGS = {
     "labels": 200,
     "primitive_steps": 100_000,
     "candidates": 1,
-    "land_steps": 400_000,
-    "land_rounds": 4,
+    "task_steps": 400_000,
+    "task_rounds": 4,
 }
 """DoorKey's budgets (docs/doorkey.md, attempt 7): 200 labels a goal, the goal primitives at one
 PPO run of 100k steps (they hold a goal on 0.2 of steps at most, yet open the menu's way to the

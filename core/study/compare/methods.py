@@ -162,7 +162,7 @@ def run_ppo_true(unit: Unit, matched: bool = False) -> Row:
         assert unit.primer is not None
         steps, candidates = unit.primer.ppo_steps, 1
     else:
-        steps, candidates = cs.land_steps, cs.task_candidates
+        steps, candidates = cs.task_steps, cs.task_candidates
     with fresh(unit.workspace(method), unit.study.env_id) as ws:
         if method not in {p.name for p in list_primitives(ws)}:
             job = ensure_job(
@@ -173,7 +173,7 @@ def run_ppo_true(unit: Unit, matched: bool = False) -> Row:
                     ws,
                     method,
                     steps,
-                    rounds=cs.land_rounds,
+                    rounds=cs.task_rounds,
                     cfg=unit.ppo(demo_starts=0.0),
                     validation_episodes=cs.validation_episodes,
                     candidates=candidates,
@@ -227,8 +227,8 @@ def run_drlhp(unit: Unit, query: str, by_time: bool = False) -> Row:
     method = "drlhp-time" if by_time else "drlhp" if query == "random" else "drlhp-active"
     cs = unit.casestudy
     budget = drlhp_budget(unit.primer, by_time)
-    per_round = budget // cs.land_rounds
-    first = budget - per_round * (cs.land_rounds - 1)
+    per_round = budget // cs.task_rounds
+    first = budget - per_round * (cs.task_rounds - 1)
     with fresh(unit.workspace(method), unit.study.env_id) as ws:
         if "drlhp" not in {m.name for m in list_reward_models(ws)}:
             # The first answers are about the random policy PPO starts from.
@@ -252,8 +252,8 @@ def run_drlhp(unit: Unit, query: str, by_time: bool = False) -> Row:
                     ws,
                     method,
                     "drlhp",
-                    cs.land_steps,
-                    rounds=cs.land_rounds,
+                    cs.task_steps,
+                    rounds=cs.task_rounds,
                     judge_pairs=per_round,
                     bc_init=False,
                     cfg=unit.ppo(demo_starts=0.0),

@@ -12,7 +12,7 @@ from core.common.jsonl import stored_loads
 from core.common.numbers import is_finite, is_int
 from core.common.seeds import check_data_seeds
 from core.store.defaults import default_study
-from core.study.casestudy import CaseStudyConfig
+from core.study.casestudy import CaseStudyConfig, current_names
 
 METHODS = (
     "primer",
@@ -78,7 +78,8 @@ class CompareConfig:
     @classmethod
     def from_json(cls, raw: dict[str, Any]) -> "CompareConfig":
         cs_known = {f.name for f in fields(CaseStudyConfig)}
-        cs = CaseStudyConfig(**{k: v for k, v in raw.get("casestudy", {}).items() if k in cs_known})
+        stored = current_names(dict(raw.get("casestudy", {})), "the comparison's stored config")
+        cs = CaseStudyConfig(**{k: v for k, v in stored.items() if k in cs_known})
         return cls(
             seeds=tuple(raw.get("seeds", (0, 1, 2))),
             methods=tuple(raw.get("methods", DEFAULT_METHODS)),
