@@ -130,11 +130,11 @@ def test_no_modules_import_each_other_in_a_circle() -> None:
 
 
 def test_screens_open_each_other_by_name_and_never_import_one_another() -> None:
-    from tui.app import SCREENS
+    from tui.app import SCREENS, screen_class
 
     known = modules()
     graph = imports(known)
-    screens = {cls.__module__ for cls in SCREENS.values()}
+    screens = {screen_class(name).__module__ for name in SCREENS}
     borrowed = [
         f"{m} imports {t}"
         for m in sorted(known)
@@ -164,3 +164,30 @@ def test_the_rules_see_imports_inside_functions_and_under_type_checking(tmp_path
     assert graph["core.learn.b"] == {"core.store.a"}
     assert circles(graph, sorted(known)) == [["core.learn.b", "core.store.a"]]
     assert layer_of("core.store.a") < layer_of("core.learn.b")
+
+
+def test_every_screen_opened_by_name_is_one_of_the_apps() -> None:
+    from tui.app import SCREENS
+
+    opened = {
+        (path.name, node.args[0].value)
+        for path in sorted((ROOT / "tui").rglob("*.py"))
+        for node in ast.walk(ast.parse(path.read_text()))
+        if isinstance(node, ast.Call)
+        and isinstance(node.func, ast.Attribute)
+        and node.func.attr in ("open", "open_screen")
+        and node.args
+        and isinstance(node.args[0], ast.Constant)
+    }
+    assert len(opened) >= 8  # the scan finds the calls it checks
+    assert [(f, n) for f, n in sorted(opened) if n not in SCREENS] == []
+
+
+def test_the_app_starts_without_torch() -> None:
+    """The first screen paints before the heavy screens (and torch, SB3) are imported."""
+    import subprocess
+    import sys
+
+    probe = "import sys, tui.app; print(sorted({'torch', 'stable_baselines3'} & set(sys.modules)))"
+    done = subprocess.run([sys.executable, "-c", probe], cwd=ROOT, capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "[]"

@@ -20,27 +20,50 @@ from core.store.goals import remember_goal, remembered_goal
 from core.store.workspace import Workspace
 from tui.driver import HangupSafeDriver
 from tui.screens.base import PrimerScreen
-from tui.screens.compare import CompareScreen
-from tui.screens.demo import DemoScreen
-from tui.screens.episodes import EpisodesScreen
-from tui.screens.evaluation import EvaluationScreen
-from tui.screens.goals import GoalsScreen
-from tui.screens.jobs import JobsScreen
-from tui.screens.judge import JudgeScreen
-from tui.screens.label import LabelScreen
 from tui.window import too_large
 
-SCREENS: dict[str, type[PrimerScreen[Any]]] = {
-    "episodes": EpisodesScreen,
-    "label": LabelScreen,
-    "goals": GoalsScreen,
-    "jobs": JobsScreen,
-    "demo": DemoScreen,
-    "judge": JudgeScreen,
-    "evaluation": EvaluationScreen,
-    "compare": CompareScreen,
-}
+SCREENS = ("episodes", "label", "goals", "jobs", "demo", "judge", "evaluation", "compare")
 """The app's screens by name: a screen opens another with `PrimerScreen.open(name, ...)`."""
+
+
+def screen_class(name: str) -> type[PrimerScreen[Any]]:
+    """The screen of that name, imported when first opened: the goals, demonstration and judge
+    screens pull in torch and SB3, which the first screen, the episode browser, does not need
+    (the app imported in 0.5 s without them, in 5.4 s with them)."""
+    match name:
+        case "episodes":
+            from tui.screens.episodes import EpisodesScreen
+
+            return EpisodesScreen
+        case "label":
+            from tui.screens.label import LabelScreen
+
+            return LabelScreen
+        case "goals":
+            from tui.screens.goals import GoalsScreen
+
+            return GoalsScreen
+        case "jobs":
+            from tui.screens.jobs import JobsScreen
+
+            return JobsScreen
+        case "demo":
+            from tui.screens.demo import DemoScreen
+
+            return DemoScreen
+        case "judge":
+            from tui.screens.judge import JudgeScreen
+
+            return JudgeScreen
+        case "evaluation":
+            from tui.screens.evaluation import EvaluationScreen
+
+            return EvaluationScreen
+        case "compare":
+            from tui.screens.compare import CompareScreen
+
+            return CompareScreen
+    raise ValueError(f"no screen {name!r}; the screens are {', '.join(SCREENS)}")
 
 
 class PrimerApp(App[None]):
@@ -123,7 +146,7 @@ class PrimerApp(App[None]):
             self.open_screen("compare", self.compare)
 
     def open_screen(self, name: str, *args: Any) -> None:
-        self.push_screen(SCREENS[name](*args))
+        self.push_screen(screen_class(name)(*args))
 
     @work(thread=True, group="warm-up")
     def warm_preview_workers(self) -> None:

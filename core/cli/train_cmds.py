@@ -164,7 +164,7 @@ def cmd_train_primitive(args: argparse.Namespace) -> int:
     if args.goal is not None and given:
         verb = "applies" if len(given) == 1 else "apply"
         raise PrimerError(f"{', '.join(given)} {verb} only with --reward, not with --goal")
-    from core.jobs.names import check_free_name
+    from core.jobs.registry import check_free_name
 
     with open_ws(args) as ws:
         check_free_name(ws, args.name)

@@ -23,7 +23,6 @@ from core.jobs.queue import (
 )
 from core.jobs.record import (
     TERMINAL,
-    TRAINING_KINDS,
     Job,
     create_job,
     get_job,
@@ -35,7 +34,6 @@ from core.jobs.record import (
 
 __all__ = [
     "TERMINAL",
-    "TRAINING_KINDS",
     "Job",
     "Launcher",
     "ProcessLauncher",

@@ -11,8 +11,6 @@ from core.common.fileio import read_bounded
 from core.store.workspace import Workspace
 
 TERMINAL = ("done", "failed", "cancelled")
-TRAINING_KINDS = ("ppo", "preference")
-"""The job kinds that train a primitive (its name is the job's name)."""
 
 
 @dataclass(frozen=True)

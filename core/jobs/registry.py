@@ -3,15 +3,17 @@ job once its stored spec reads back as its kind's."""
 
 import importlib
 import pkgutil
+from functools import cache
 
 import core.jobs.kinds as kinds_package
 from core.common.errors import PrimerError
 from core.jobs.queue import resume_job
-from core.jobs.record import TRAINING_KINDS, Job, get_job
+from core.jobs.record import Job, get_job, list_jobs
 from core.jobs.spec import JobKind, JobSpec
 from core.store.workspace import Workspace
 
 
+@cache
 def kinds() -> dict[str, JobKind]:
     """Every module of `core.jobs.kinds` that declares a `KIND`, by its name. Found on use: the
     kinds pull in torch and SB3, which listing jobs does not need."""
@@ -23,6 +25,11 @@ def kinds() -> dict[str, JobKind]:
                 raise PrimerError(f"two job kinds are named {kind.name!r}")
             found[kind.name] = kind
     return found
+
+
+def training_kinds() -> frozenset[str]:
+    """The kinds whose jobs make a primitive (named as the job is)."""
+    return frozenset(name for name, kind in kinds().items() if kind.makes_primitive)
 
 
 def kind_of(name: str) -> JobKind:
@@ -44,11 +51,33 @@ def resume_checked(ws: Workspace, job_id: int) -> Job:
     otherwise be met only at the end of the run."""
     job = get_job(ws, job_id)
     spec_of(job)
-    if job.kind in TRAINING_KINDS and job.state in ("failed", "cancelled"):
-        from core.jobs.names import check_free_name  # SB3: not for the CLI's listings and help
-
+    if job.kind in training_kinds() and job.state in ("failed", "cancelled"):
         try:
             check_free_name(ws, job.name)
         except PrimerError as exc:
             raise PrimerError(f"job {job_id} cannot be resumed: {exc}") from None
     return resume_job(ws, job_id)
+
+
+def check_free_name(ws: Workspace, name: str) -> None:
+    """A new primitive's name: valid, not taken, and no queued or running job is training one."""
+    from core.learn.primitives import check_new_primitive  # SB3: not for the CLI's listings
+
+    check_new_primitive(ws, name)
+    if any(
+        j.name == name and j.kind in training_kinds() and j.state in ("queued", "running")
+        for j in list_jobs(ws)
+    ):
+        raise PrimerError(f"a job is already training {name!r}")
+
+
+def free_name(ws: Workspace, base: str) -> str:
+    """`base`, or `base-2`, `base-3`, ...: the first name `check_free_name` accepts."""
+    for k in range(1, 100):
+        name = base if k == 1 else f"{base}-{k}"
+        try:
+            check_free_name(ws, name)
+        except PrimerError:
+            continue
+        return name
+    return base

@@ -118,9 +118,14 @@ def _value(hint: Any, value: Any, where: str) -> Any:
 
 @dataclasses.dataclass(frozen=True)
 class JobKind:
-    """A job kind: its name in a job's row, its spec's type and its code."""
+    """A job kind: its spec's type (whose `kind` is the name in a job's row) and its code."""
 
-    name: str
     spec: type[JobSpec]
     run: Callable[[JobContext, Any], dict[str, Any]]
     """Runs a job of this kind in the process that owns the workspace; its result for the row."""
+    makes_primitive: bool = False
+    """Its job ends by registering a primitive under the job's name."""
+
+    @property
+    def name(self) -> str:
+        return self.spec.kind

@@ -26,9 +26,9 @@ from core.feedback.autolabel import candidates, label_auto, label_suggested
 from core.feedback.scripted_demonstrator import DEMONSTRATIONS
 from core.jobs import Job, list_jobs, wait_job
 from core.jobs.kinds.discriminator import submit_discriminator
-from core.jobs.kinds.goal_primitive import submit_goal_primitive
-from core.jobs.kinds.reward_primitive import PAIRS, ROUNDS
-from core.jobs.registry import resume_checked
+from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec, submit_goal_primitive
+from core.jobs.kinds.reward_primitive import PAIRS, ROUNDS, RewardPrimitiveSpec
+from core.jobs.registry import kinds, resume_checked
 from core.jobs.settings import job_settings, overridden
 from core.learn.discriminator import get_discriminator_info, list_discriminators
 from core.learn.evaluation import EvalConfig, evaluate, evaluate_both
@@ -199,7 +199,7 @@ def study_config(study: Study, **overrides: Any) -> CaseStudyConfig:
 
 
 def _job_for(ws: Workspace, name: str) -> Job | None:
-    jobs = [j for j in list_jobs(ws) if j.name == name and j.kind in ("ppo", "preference", "discriminator")]
+    jobs = [j for j in list_jobs(ws) if j.name == name and j.kind in kinds()]
     return jobs[-1] if jobs else None
 
 
@@ -278,7 +278,7 @@ class CaseStudy:
         return ensure_job(
             self.ws,
             name,
-            "ppo",
+            GoalPrimitiveSpec.kind,
             lambda: submit_goal_primitive(
                 self.ws, name, self.study.primitives[name], self.cfg.primitive_steps, ppo, self.cfg.candidates
             ),
@@ -407,7 +407,7 @@ class CaseStudy:
             job = ensure_job(
                 self.ws,
                 task,
-                "preference",
+                RewardPrimitiveSpec.kind,
                 lambda: submit_reward_primitive(
                     self.ws,
                     task,

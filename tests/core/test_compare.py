@@ -10,11 +10,11 @@ import pytest
 from core.common.errors import PrimerError
 from core.study.compare.one_seed import run_order
 from core.study.compare.run import run_compare
-from core.study.compare.spec import METHODS, SECONDS_EACH, CompareConfig, row_path
+from core.study.compare.spec import METHOD_NAMES, SECONDS_EACH, CompareConfig, row_path
 from tests.core.casestudy_helpers import TINY, FinishedStudy
 
 CFG = CompareConfig(
-    seeds=(0,), methods=METHODS, casestudy=replace(TINY, judge_pairs=10), dagger_rounds=2, expert_depth=1
+    seeds=(0,), methods=METHOD_NAMES, casestudy=replace(TINY, judge_pairs=10), dagger_rounds=2, expert_depth=1
 )
 
 
@@ -40,7 +40,7 @@ def test_every_method_writes_its_row_and_a_stopped_run_resumes(
     out = run_compare(root, CFG, lambda *a: None)
     assert {m: row_path(root, m, 0).stat().st_mtime_ns for m in finished} == finished  # not redone
     rows = {r["method"]: r for r in out["rows"]}
-    assert set(rows) == set(METHODS)
+    assert set(rows) == set(METHOD_NAMES)
     primer = rows["primer"]["feedback"]
     budget = primer["demonstration_comparisons"] + primer["judged_pairs"]
     assert rows["drlhp"]["feedback"]["judged_pairs"] == budget  # the same comparisons as primer
@@ -75,9 +75,9 @@ def test_every_method_writes_its_row_and_a_stopped_run_resumes(
     curve = rows["primer"]["curve"]
     assert len(curve) % TINY.task_rounds == 0 and [x for x, _ in curve] == sorted(x for x, _ in curve)
     saved = json.loads((root / "results.json").read_text())
-    assert set(saved["summary"]) == set(METHODS)
+    assert set(saved["summary"]) == set(METHOD_NAMES)
     md = (root / "results.md").read_text()
-    assert all(f"| {m} |" in md for m in METHODS)
+    assert all(f"| {m} |" in md for m in METHOD_NAMES)
     per_method, every_run = md.split("## Every run")
     for part in (per_method, every_run):  # each table's rows, separator included, as wide as its header
         assert len({line.count("|") for line in part.splitlines() if line.startswith("|")}) == 1
@@ -142,3 +142,11 @@ def test_a_failing_seed_names_itself_and_the_others_rows_are_kept(tmp_path: Path
     assert row_path(root, "ppo-true", 0).exists() and not row_path(root, "ppo-true", 1).exists()
     with pytest.raises(PrimerError, match="at least 1"):
         run_compare(root, cfg, lambda *a: None, seeds_at_once=0)
+
+
+def test_every_method_has_its_runner_and_every_runner_its_method() -> None:
+    from core.study.compare.methods import RUNNERS
+    from core.study.compare.plots import COLOURS
+
+    assert set(RUNNERS) == set(METHOD_NAMES) == set(COLOURS)
+    assert len(set(COLOURS.values())) == len(COLOURS)  # told apart in every plot

@@ -56,6 +56,9 @@ async def test_label_screen_shows_probability_and_suggestions(
     async with app.run_test(size=(120, 40)) as pilot:
         screen = app.screen
         assert isinstance(screen, LabelScreen)
+        deadline = time.monotonic() + 30  # the probabilities come from a worker thread
+        while screen.query_one(Timeline).probs is None and time.monotonic() < deadline:
+            await pilot.pause(0.1)
         probs = screen.query_one(Timeline).probs
         assert probs is not None and len(probs) == screen.info.length + 1  # type: ignore[union-attr]
         await pilot.press("s")

@@ -21,7 +21,7 @@ from core.common.jsonl import stored_loads
 from core.store.defaults import default_study
 from core.study.compare.plots import COLOURS, count_text, curve_band, round_ticks
 from core.study.compare.report import summary as summarise
-from core.study.compare.spec import METHODS, Row, feedback_items
+from core.study.compare.spec import METHOD_NAMES, Row, feedback_items
 from tui.markup import lit
 from tui.screens.base import PrimerScreen
 
@@ -52,7 +52,7 @@ def rgb(colour: str) -> tuple[int, int, int]:
 
 def legend(rows: list[Row]) -> str:
     """Every method of `rows` in its plot colour: the plot's legend, drawn beside it, never on it."""
-    shown = [m for m in METHODS if any(r.method == m for r in rows)]
+    shown = [m for m in METHOD_NAMES if any(r.method == m for r in rows)]
     return "  ".join(f"[{COLOURS[m]}]■[/] {m}" for m in shown)
 
 
@@ -82,7 +82,7 @@ class ComparePlot(PlotextPlot):
         """Each method's median validation success by PPO steps (min and max as dots); one with
         no rounds as a level at its final success. The largest step count drawn."""
         top = 0.0
-        for method in METHODS:
+        for method in METHOD_NAMES:
             mine = [r for r in self.rows if r.method == method]
             if not mine:
                 continue
@@ -101,7 +101,7 @@ class ComparePlot(PlotextPlot):
 
     def _feedback(self, plt: Any) -> float:
         top = 0.0
-        for method in METHODS:
+        for method in METHOD_NAMES:
             mine = [r for r in self.rows if r.method == method]
             if mine:
                 xs = [feedback_items(r) for r in mine]

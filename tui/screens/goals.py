@@ -18,6 +18,7 @@ from core.common.errors import PrimerError
 from core.common.stats import success_title
 from core.common.text import number_text, shown
 from core.jobs import Job, list_jobs, pump, read_events
+from core.jobs.registry import training_kinds
 from core.learn.discriminator import is_stale, list_discriminators
 from core.learn.evaluation import EvalConfig, evaluate
 from core.learn.ppo import PPOConfig
@@ -211,7 +212,7 @@ class GoalsScreen(PrimerScreen[None]):
         bar = self.query_one(ProgressBar)
         bar.update(total=max(job.total, 1), progress=min(job.step, job.total))
         bar.show_eta = job.state == "running"  # an ended job has nothing left to wait for
-        if job.kind in ("ppo", "preference") and self._curve_at != (job.id, job.step):
+        if job.kind in training_kinds() and self._curve_at != (job.id, job.step):
             self._curve_at = (job.id, job.step)  # the events file grows only with the step
             points = [
                 (int(e.get("step", 0)), float(v))

@@ -8,7 +8,7 @@ from textual.screen import ModalScreen
 from textual.widgets import Checkbox, Input, Label, Static
 
 from core.common.errors import PrimerError
-from core.jobs.names import check_free_name, free_name
+from core.jobs.registry import check_free_name, free_name
 from core.store.workspace import Workspace
 from core.study.casestudy import CaseStudyConfig, study_config
 from tui.markup import lit

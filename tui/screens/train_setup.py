@@ -12,7 +12,7 @@ from textual.screen import ModalScreen
 from textual.widgets import Checkbox, Input, Label, Static
 
 from core.common.errors import PrimerError
-from core.jobs.names import check_free_name, free_name
+from core.jobs.registry import check_free_name, free_name
 from core.learn.ppo import DEFAULT_CANDIDATES
 from core.learn.primitives import next_ppo_seed
 from core.store.goals import get_goal

@@ -68,4 +68,4 @@ def run(ctx: "JobContext", spec: DiscriminatorSpec) -> dict[str, Any]:
     return {"discriminator": info.to_json(), "config": asdict(cfg)}
 
 
-KIND = JobKind("discriminator", DiscriminatorSpec, run)
+KIND = JobKind(DiscriminatorSpec, run)

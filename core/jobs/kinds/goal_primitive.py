@@ -16,9 +16,9 @@ import numpy as np
 from core.envs.env import EnvRef, validate_env
 from core.feedback.selection import both_ways, objective_score
 from core.jobs.kinds.training import train_ppo
-from core.jobs.names import check_free_name
 from core.jobs.queue import enqueue
 from core.jobs.record import Job
+from core.jobs.registry import check_free_name
 from core.jobs.spec import JobKind, JobSpec
 from core.jobs.work import Work, WorkContext, load_shipped, pack_dir
 from core.learn.discriminator import Discriminator, DiscriminatorInfo, get_discriminator_info
@@ -178,4 +178,4 @@ def run(ctx: "JobContext", spec: GoalPrimitiveSpec) -> dict[str, Any]:
     return out
 
 
-KIND = JobKind("ppo", GoalPrimitiveSpec, run)
+KIND = JobKind(GoalPrimitiveSpec, run, makes_primitive=True)

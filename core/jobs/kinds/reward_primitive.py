@@ -44,9 +44,9 @@ from core.feedback.learner_judge import (
 )
 from core.feedback.selection import objective_of
 from core.jobs.kinds.training import PPOProgress
-from core.jobs.names import check_free_name
 from core.jobs.queue import enqueue
 from core.jobs.record import Job
+from core.jobs.registry import check_free_name
 from core.jobs.spec import JobKind, JobSpec
 from core.jobs.work import WorkContext, keep_rng, load_shipped, pack_dir, replace_dir, unpack_dir
 from core.learn.evaluation import EvalConfig, run_episodes
@@ -625,4 +625,4 @@ def _train_candidate(
     return info, disc
 
 
-KIND = JobKind("preference", RewardPrimitiveSpec, run)
+KIND = JobKind(RewardPrimitiveSpec, run, makes_primitive=True)

@@ -153,7 +153,7 @@ def run_ppo_true(unit: Unit, matched: bool = False) -> Row:
     """PPO from scratch on the env's own reward: with the task's budget and round rule, or
     (`matched`) with every PPO step primer spent on that seed, goal primitives' included, in one
     learner, so both have spent the same steps when they are evaluated."""
-    from core.jobs.kinds.reward_primitive import submit_true_reward_primitive
+    from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec, submit_true_reward_primitive
 
     t0 = time.monotonic()
     cs = unit.casestudy
@@ -168,7 +168,7 @@ def run_ppo_true(unit: Unit, matched: bool = False) -> Row:
             job = ensure_job(
                 ws,
                 method,
-                "preference",
+                RewardPrimitiveSpec.kind,
                 lambda: submit_true_reward_primitive(
                     ws,
                     method,
@@ -218,7 +218,7 @@ def run_drlhp(unit: Unit, query: str, by_time: bool = False) -> Row:
     from core.common.seeds import first_feedback_seed
     from core.envs.env import make_env
     from core.feedback.learner_judge import judge, learner_segments, make_teacher, store_judged
-    from core.jobs.kinds.reward_primitive import submit_reward_primitive
+    from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec, submit_reward_primitive
     from core.learn.reward_model import RewardConfig, list_reward_models, train_reward_model
     from core.store.episodes import RandomPolicy
 
@@ -247,7 +247,7 @@ def run_drlhp(unit: Unit, query: str, by_time: bool = False) -> Row:
             job = ensure_job(
                 ws,
                 method,
-                "preference",
+                RewardPrimitiveSpec.kind,
                 lambda: submit_reward_primitive(
                     ws,
                     method,

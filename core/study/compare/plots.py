@@ -6,26 +6,10 @@ from pathlib import Path
 from statistics import median
 from typing import Any
 
-from .spec import METHODS, Row, feedback_items
+from .spec import METHOD_NAMES, METHODS, Row, feedback_items
 
-COLOURS = dict(
-    zip(
-        METHODS,
-        [
-            "#1f77b4",
-            "#d62728",
-            "#ff7f0e",
-            "#e377c2",
-            "#2ca02c",
-            "#98df8a",
-            "#17becf",
-            "#9467bd",
-            "#7f7f7f",
-            "#bcbd22",
-        ],
-        strict=True,
-    )
-)
+COLOURS = {m.name: m.colour for m in METHODS}
+"""Each method's colour, by its name."""
 
 
 def round_ticks(top: float, most: int = 5) -> list[float]:
@@ -62,7 +46,7 @@ def plot_all(root: Path, rows: list[Row]) -> list[Path]:
 
     paths = []
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    for method in METHODS:
+    for method in METHOD_NAMES:
         mine = [r for r in rows if r.method == method]
         if not mine:
             continue
@@ -97,7 +81,7 @@ def plot_all(root: Path, rows: list[Row]) -> list[Path]:
     )
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    for method in METHODS:
+    for method in METHOD_NAMES:
         mine = [r for r in rows if r.method == method]
         if not mine:
             continue

@@ -10,7 +10,7 @@ from typing import Any
 from core.common.fileio import write_bytes_atomic
 
 from .plots import plot_all
-from .spec import METHODS, SECONDS_EACH, CompareConfig, Row, feedback_items
+from .spec import METHOD_NAMES, SECONDS_EACH, CompareConfig, Row, feedback_items
 
 FEEDBACK_KINDS = (
     ("labels", "labels"),
@@ -24,7 +24,7 @@ FEEDBACK_KINDS = (
 def summary(rows: list[Row]) -> dict[str, dict[str, Any]]:
     """Per method: median, min and max over seeds of success (both ways), return and feedback."""
     out: dict[str, dict[str, Any]] = {}
-    for method in METHODS:
+    for method in METHOD_NAMES:
         mine = [r for r in rows if r.method == method]
         if not mine:
             continue

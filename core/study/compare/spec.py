@@ -14,34 +14,64 @@ from core.common.seeds import check_data_seeds
 from core.store.defaults import default_study
 from core.study.casestudy import CaseStudyConfig, current_names
 
+
+@dataclass(frozen=True)
+class Method:
+    """One method of a comparison: what it is, how it is drawn, and what it needs. Its runner is
+    `core.study.compare.methods.RUNNERS[name]` (a test holds the two in step)."""
+
+    name: str
+    about: str
+    colour: str
+    """Its colour in the plots and on the compare screen."""
+    needs_primer: bool = True
+    """Its budget (or data) comes from primer's run on the same seed."""
+    default: bool = False
+    """`primer compare` runs it unless told otherwise (the budgets matched by counts)."""
+
+
 METHODS = (
-    "primer",
-    "drlhp",
-    "drlhp-active",
-    "drlhp-time",
-    "dagger",
-    "dagger-4x",
-    "dagger-time",
-    "bc",
-    "ppo-true",
-    "ppo-true-steps",
+    Method("primer", "the case study", "#1f77b4", needs_primer=False, default=True),
+    Method(
+        "drlhp",
+        "PPO from scratch on a reward learned from a judge's answers on random pairs of the "
+        "learner's own segments, with primer's comparison budget",
+        "#d62728",
+        default=True,
+    ),
+    Method(
+        "drlhp-active", "drlhp with the pairs the reward ensemble disagrees on most", "#ff7f0e", default=True
+    ),
+    Method("drlhp-time", "drlhp given primer's person-time instead of its counts", "#e377c2"),
+    Method(
+        "dagger",
+        "the scripted demonstrator chooses a primitive at states the learner visits and the "
+        "learner clones it, with as many decisions as primer's demonstrations made",
+        "#2ca02c",
+        default=True,
+    ),
+    Method("dagger-4x", "dagger with four times as many decisions", "#98df8a", default=True),
+    Method("dagger-time", "dagger given primer's person-time instead of its counts", "#17becf"),
+    Method("bc", "cloning primer's demonstrations", "#9467bd", default=True),
+    Method(
+        "ppo-true",
+        "PPO on the env's own reward with the task's budget, no feedback",
+        "#7f7f7f",
+        needs_primer=False,
+        default=True,
+    ),
+    Method(
+        "ppo-true-steps",
+        "ppo-true with every PPO step primer spent on that seed (its goal primitives' too) in one learner",
+        "#bcbd22",
+    ),
 )
-"""primer: the case study. drlhp: PPO from scratch on a reward learned from a judge's answers on
-random pairs of the learner's own segments, with primer's comparison budget; drlhp-active: the
-same with the pairs the reward ensemble disagrees on most. dagger: the scripted demonstrator
-chooses a primitive at states the learner visits and the learner clones it, with as many
-decisions as primer's demonstrations made (dagger-4x: four times as many). bc: cloning primer's
-demonstrations. ppo-true: PPO on the env's own reward with land's budget, no feedback;
-ppo-true-steps: the same with every PPO step primer spent on that seed (its goal primitives'
-too) in one learner.
-drlhp-time and dagger-time: drlhp and dagger given primer's person-time instead of its counts
-(`SECONDS_EACH`)."""
+"""Every method, in the order reports list them. Person-time is priced at `SECONDS_EACH`."""
 
-DEFAULT_METHODS = ("primer", "drlhp", "drlhp-active", "dagger", "dagger-4x", "bc", "ppo-true")
-"""What `primer compare` runs unless told: the budgets matched by counts."""
-
-NEEDS_PRIMER = set(METHODS) - {"primer", "ppo-true"}
-"""Methods whose budget (or data) comes from primer's run on the same seed."""
+METHOD_NAMES = tuple(m.name for m in METHODS)
+BY_NAME = {m.name: m for m in METHODS}
+DEFAULT_METHODS = tuple(m.name for m in METHODS if m.default)
+NEEDS_PRIMER = {m.name for m in METHODS if m.needs_primer}
 
 
 @dataclass(frozen=True)
@@ -62,9 +92,9 @@ class CompareConfig:
     """The case study (an env kit's) that primer runs and the baselines take their settings from."""
 
     def __post_init__(self) -> None:
-        bad = [m for m in self.methods if m not in METHODS]
+        bad = [m for m in self.methods if m not in BY_NAME]
         if bad or not self.methods:
-            raise PrimerError(f"methods are {', '.join(METHODS)}; got {', '.join(bad) or 'none'}")
+            raise PrimerError(f"methods are {', '.join(METHOD_NAMES)}; got {', '.join(bad) or 'none'}")
         if not self.seeds or any(s < 0 for s in self.seeds) or len(set(self.seeds)) != len(self.seeds):
             raise PrimerError("seeds are distinct numbers >= 0, e.g. --seeds 0,1,2")
         for seed in self.seeds:  # its case study's first recording seed, checked before any file
@@ -151,8 +181,8 @@ class Row:
         # A row stored before success had its own name calls it landing.
         raw = {k.replace("landing", "success"): v for k, v in raw.items()}
         method = raw["method"]
-        if method not in METHODS:
-            raise ValueError(f"method must be one of {', '.join(METHODS)}")
+        if method not in BY_NAME:
+            raise ValueError(f"method must be one of {', '.join(METHOD_NAMES)}")
         feedback = raw["feedback"]
         known = {f.name for f in fields(Feedback)}
         if not isinstance(feedback, dict) or not set(feedback) <= known:
