@@ -9,7 +9,7 @@ from typing import Any
 from core.cli.output import emit_json, table
 from core.common.paths import resolve_workspace
 from core.jobs.settings import (
-    BACKENDS,
+    BACKEND_NAMES,
     JobSettings,
     clear_override,
     override_settings,
@@ -22,7 +22,9 @@ from core.store.workspace import Workspace
 def add_job_options(p: argparse.ArgumentParser, default_slots: int | None = None) -> None:
     """The options of a command that starts jobs."""
     g = p.add_argument_group("where its jobs run (default: the workspace's `primer config`)")
-    g.add_argument("--backend", choices=BACKENDS, default=None, help="run the jobs' work locally or on Ray")
+    g.add_argument(
+        "--backend", choices=BACKEND_NAMES, default=None, help="run the jobs' work locally or on Ray"
+    )
     slots = f" (default {default_slots}: two cores)" if default_slots else ""
     g.add_argument("--slots", type=int, default=None, metavar="N", help=f"jobs at a time{slots}")
     g.add_argument(
@@ -86,7 +88,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p = sub.add_parser(
         "config", parents=[common], help="show or change where the workspace's jobs run and how many at once"
     )
-    p.add_argument("--backend", dest="set_backend", choices=BACKENDS, default=None)
+    p.add_argument("--backend", dest="set_backend", choices=BACKEND_NAMES, default=None)
     p.add_argument("--slots", dest="set_slots", type=int, default=None, metavar="N")
     p.add_argument("--ray-address", default=None, metavar="ADDR", help="'' to clear")
     p.add_argument("--ray-cpus", type=int, default=None, metavar="N")

@@ -281,8 +281,9 @@ def cmd_jobs(args: argparse.Namespace) -> int:
 
 
 def settings_line(s: "JobSettings") -> str:
-    where = "locally" if s.backend == "local" else f"on Ray ({s.ray_address or 'a local cluster'})"
-    return f"{where}, {s.slots} at a time"
+    from core.jobs.backends import backend_for
+
+    return f"{backend_for(s).describe(s)}, {s.slots} at a time"
 
 
 def cmd_job(args: argparse.Namespace) -> int:

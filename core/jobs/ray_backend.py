@@ -334,3 +334,24 @@ class RayExecutor:
 
     def close(self) -> None:
         return None
+
+
+class RayBackend:
+    """Jobs' work as Ray tasks and actors, on a local cluster or the one at the address."""
+
+    name = "ray"
+
+    def executor(self, settings: JobSettings) -> "RayExecutor":
+        return RayExecutor(ray_address(settings), settings.ray_cpus)
+
+    def cluster(self, settings: JobSettings) -> contextlib.AbstractContextManager[None]:
+        return one_cluster(settings)
+
+    def seeds_at_once(self, settings: JobSettings, seeds: int) -> int:
+        return seeds  # Ray shares the cores out among them
+
+    def describe(self, settings: JobSettings) -> str:
+        return f"on Ray ({settings.ray_address or 'a local cluster'})"
+
+
+RAY = RayBackend()

@@ -19,7 +19,7 @@ from core.jobs.context import Cancelled, JobContext
 from core.jobs.queue import pump
 from core.jobs.record import get_job, update_job
 from core.jobs.registry import kind_of
-from core.jobs.settings import ray_address, stored_settings
+from core.jobs.settings import stored_settings
 from core.jobs.work import Executor
 from core.store.workspace import Workspace
 
@@ -56,7 +56,7 @@ def main(root: str, job_id: int) -> int:
         kind = kind_of(job.kind)
         spec = kind.spec.from_json(job.config)
         settings = stored_settings(ws)
-        executor = executor_for(job.backend, ray_address(settings), settings.ray_cpus)
+        executor = executor_for(job.backend, settings)
         signal.signal(signal.SIGTERM, on_term)  # again: joining Ray installs a handler that kills
         ctx = JobContext(ws, job, executor)
         ctx.cancel_requested = cancel["requested"]

@@ -11,7 +11,8 @@ from typing import Any
 from core.common.errors import PrimerError
 from core.store.workspace import Workspace
 
-BACKENDS = ("local", "ray")
+BACKEND_NAMES = ("local", "ray")
+"""The backends a workspace may name (`core.jobs.backends.BACKENDS` holds one object each)."""
 META_KEY = "jobs"
 
 
@@ -31,8 +32,8 @@ class JobSettings:
     """CPUs of a local cluster started for a job (0: every core of this machine)."""
 
     def __post_init__(self) -> None:
-        if self.backend not in BACKENDS:
-            raise PrimerError(f"the job backend is one of {', '.join(BACKENDS)}, not {self.backend!r}")
+        if self.backend not in BACKEND_NAMES:
+            raise PrimerError(f"the job backend is one of {', '.join(BACKEND_NAMES)}, not {self.backend!r}")
         for name, lo in (("slots", 1), ("ray_cpus", 0)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= 4096:

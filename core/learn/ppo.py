@@ -5,11 +5,12 @@ its note), on the CPU with one torch thread. Training envs run without a render 
 range that recording and evaluation never use.
 """
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, Any
 
 from core.common.errors import Bound, PrimerError
 from core.common.seeds import training_seed
+from core.common.typed_json import load
 
 if TYPE_CHECKING:
     from stable_baselines3.common.monitor import Monitor
@@ -142,15 +143,7 @@ class PPOConfig:
 
     @classmethod
     def from_json(cls, raw: dict[str, Any]) -> "PPOConfig":
-        known = {f.name for f in fields(cls)}
-        if not isinstance(raw, dict):
-            raise PrimerError(f"PPO settings must be an object, not {raw!r}")
-        values: dict[str, Any] = {
-            k: tuple(v) if k == "net_arch" and isinstance(v, list | tuple) else v
-            for k, v in raw.items()
-            if k in known
-        }
-        return cls(**values)
+        return load(cls, raw, "PPO settings")
 
 
 def make_vec_env(

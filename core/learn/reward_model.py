@@ -14,7 +14,7 @@ so that a short segment ending in a crash is compared on equal terms.
 
 import json
 import time
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +23,7 @@ import torch
 
 from core.common.errors import Bound, PrimerError
 from core.common.fileio import write_bytes_atomic
+from core.common.typed_json import load
 from core.envs.env import validate_env
 from core.learn.features import goal_features
 from core.learn.nets import MLP, EnsembleSpec, load_ensemble, save_ensemble
@@ -138,13 +139,7 @@ class RewardConfig:
     def from_json(cls, raw: dict[str, Any]) -> "RewardConfig":
         if not isinstance(raw, dict):
             raise PrimerError("a stored reward model config is not a JSON object; run `primer doctor`")
-        known = {f.name for f in fields(cls)}
-        vals: dict[str, Any] = {
-            k: tuple(v) if k in ("sources", "hidden") and isinstance(v, list) else v
-            for k, v in raw.items()
-            if k in known
-        }
-        return cls(**vals)
+        return load(cls, raw, "the reward model's config")
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,7 @@ from typing import Any
 from core.common.errors import Bound, PrimerError
 from core.common.seeds import EVAL_EPISODES
 from core.common.text import shown
+from core.common.typed_json import load
 from core.envs.kits.study import Stage, Study
 from core.feedback.autolabel import candidates, label_auto, label_suggested
 from core.feedback.scripted_demonstrator import DEMONSTRATIONS
@@ -92,6 +93,15 @@ class CaseStudyConfig:
     """Chance that the scripted demonstrator or judge answers wrongly (B-Pref's noisy teacher)."""
     label_noise: float = 0.0
     """Chance that a scripted label is wrong."""
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_json(cls, raw: dict[str, Any]) -> "CaseStudyConfig":
+        """Stored settings, under their old names too (`RENAMED`); `sideways_candidates` was
+        folded into `candidates` and is dropped."""
+        return load(cls, raw, "the case study settings", {**RENAMED, "sideways_candidates": None})
 
 
 SETTING_BOUNDS = {
@@ -468,10 +478,11 @@ def run_casestudy(
     """The whole study; `slots` jobs at a time (two cores: two; None: the workspace's setting)."""
     if ws.env_id != study.env_id:
         raise PrimerError(f"the {study.name} case study needs a {study.env_id} workspace, not {ws.env_id}")
-    from core.jobs.ray_backend import one_cluster
+    from core.jobs.backends import backend_for
 
     check_settings(ws, cfg, study)
-    with overridden(slots=slots), one_cluster(job_settings(ws)):
+    settings = job_settings(ws)
+    with overridden(slots=slots), backend_for(settings).cluster(settings):
         return _run(ws, cfg, progress, study)
 
 

@@ -146,11 +146,15 @@ def test_a_stored_reward_config_out_of_bounds_is_refused() -> None:
 
     for raw, words in (
         ({"members": 2**40}, "members must be from 1 to 32"),
-        ({"hidden": [64, "x"]}, "hidden layer"),
-        ({"hidden": 5}, "1 to 8 sizes"),
-        ({"sources": [["demo"]]}, "sources must be among"),
+        ({"hidden": [64, "x"]}, "hidden must be a whole number, not 'x'"),
+        ({"hidden": 5}, "hidden must be a list, not 5"),
+        ({"hidden": [64] * 9}, "1 to 8 sizes"),
+        ({"sources": [["demo"]]}, r"sources must be str, not \['demo'\]"),
+        ({"sources": ["nowhere"]}, "sources must be among"),
+        ({"hiden": [64]}, "unknown setting hiden"),
         ({"noise": float("nan")}, "noise must be a number from 0"),
-        ({"epochs": True}, "epochs must be from 1"),
+        ({"epochs": True}, "epochs must be a whole number, not True"),
+        ({"epochs": 0}, "epochs must be from 1"),
         ([1], "not a JSON object"),
     ):
         with pytest.raises(PrimerError, match=words):

@@ -203,10 +203,11 @@ def test_the_ray_backend_without_ray_says_how_to_install_it(monkeypatch: pytest.
     import sys
 
     from core.jobs.backends import executor_for
+    from core.jobs.settings import JobSettings
 
     monkeypatch.setitem(sys.modules, "ray", None)  # as if it were not installed
     with pytest.raises(PrimerError, match=r"pip install 'primer\[ray\]'"):
-        executor_for("ray")
+        executor_for("ray", JobSettings(backend="ray"))
 
 
 def test_a_job_whose_backend_cannot_start_fails_with_its_reason(trained: Workspace) -> None:

@@ -80,11 +80,12 @@ class JobsScreen(PrimerScreen[None]):
         table.focus()
 
     def _title(self) -> str:
+        from core.jobs.backends import backend_for
         from core.jobs.settings import job_settings
 
         try:
             s = job_settings(self.ws)
-            runs = f"{'locally' if s.backend == 'local' else 'on Ray'}, {s.slots} at a time"
+            runs = f"{backend_for(s).describe(s)}, {s.slots} at a time"
         except PrimerError as exc:
             runs = str(exc)
         return f" [b]Jobs[/b] ({runs}: `primer config`)  ·  ? all keys"

@@ -45,10 +45,10 @@ def run_compare(
 ) -> dict[str, Any]:
     """Every method on every seed; `slots` jobs at a time in each seed's workspaces (None: each
     workspace's setting). `seeds_at_once` seeds run side by side, each in a process of its own
-    (None: every seed on the Ray backend, where Ray shares the cores out, else one)."""
+    (None: as many as the backend runs side by side: every seed on Ray, one locally)."""
     if root.exists() and not root.is_dir():
         raise PrimerError(f"{root} is a file; a comparison needs a folder")
-    from core.jobs.ray_backend import one_cluster
+    from core.jobs.backends import backend_for
     from core.study.casestudy import find_study
 
     find_study(cfg.study)
@@ -57,9 +57,10 @@ def run_compare(
     check_config(root, cfg)
     with overridden(slots=slots):
         settings = command_settings()
+        backend = backend_for(settings)
         if seeds_at_once is None:
-            seeds_at_once = len(cfg.seeds) if settings.backend == "ray" else 1
-        with one_cluster(settings):
+            seeds_at_once = backend.seeds_at_once(settings, len(cfg.seeds))
+        with backend.cluster(settings):
             if min(seeds_at_once, len(cfg.seeds)) > 1:
                 run_seeds_apart(root, cfg, seeds_at_once, settings, progress)
             rows = [row for seed in cfg.seeds for row in run_seed(root, cfg, seed, progress)]

@@ -11,8 +11,9 @@ from core.common.fileio import MAX_JSON_FILE, read_bounded, write_bytes_atomic
 from core.common.jsonl import stored_loads
 from core.common.numbers import is_finite, is_int
 from core.common.seeds import check_data_seeds
+from core.common.typed_json import load
 from core.store.defaults import default_study
-from core.study.casestudy import CaseStudyConfig, current_names
+from core.study.casestudy import CaseStudyConfig
 
 
 @dataclass(frozen=True)
@@ -107,18 +108,9 @@ class CompareConfig:
 
     @classmethod
     def from_json(cls, raw: dict[str, Any]) -> "CompareConfig":
-        cs_known = {f.name for f in fields(CaseStudyConfig)}
-        stored = current_names(dict(raw.get("casestudy", {})), "the comparison's stored config")
-        cs = CaseStudyConfig(**{k: v for k, v in stored.items() if k in cs_known})
-        return cls(
-            seeds=tuple(raw.get("seeds", (0, 1, 2))),
-            methods=tuple(raw.get("methods", DEFAULT_METHODS)),
-            casestudy=cs,
-            dagger_rounds=int(raw.get("dagger_rounds", 5)),
-            expert_depth=raw.get("expert_depth"),
-            # A comparison stored before there was more than one case study ran the default one.
-            study=str(raw.get("study", default_study())),
-        )
+        # A comparison stored before there was more than one case study ran the default one
+        # (the `study` field's default).
+        return load(cls, raw, "the comparison's config")
 
 
 @dataclass(frozen=True)
