@@ -20,6 +20,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from core.common.errors import PrimerError
+from core.common.typed_json import dump
 from core.jobs.settings import overridden
 from core.learn.evaluation import EvalConfig, evaluate
 from core.learn.ppo import PPOConfig
@@ -75,7 +76,7 @@ def main() -> int:
         cs.iterations()
         for name in study.primitives:
             both = {
-                way: evaluate(ws, name, EvalConfig(episodes=a.episodes, deterministic=det))["hold_rate"]
+                way: dump(evaluate(ws, name, EvalConfig(episodes=a.episodes, deterministic=det)).hold)
                 for way, det in (("most_likely", True), ("sampled", False))
             }
             prim = get_primitive(ws, name)

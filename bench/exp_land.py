@@ -22,6 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench._workspace import copy_demonstrated
 from core.common.stats import wilson
+from core.common.typed_json import dump
 from core.jobs import enqueue, wait_job
 from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec
 from core.learn.evaluation import EvalConfig, evaluate_both, run_episodes
@@ -141,10 +142,10 @@ def main() -> None:
             {
                 "kept_round": job.result["kept_round"],
                 "kept_candidate": job.result.get("kept_candidate", 0),
-                "success": report["success"],
-                "success_sampled": report["sampled"]["success"],
-                "return": report["return"],
-                "episode_length": report["episode_length"],
+                "success": dump(report.judged),
+                "success_sampled": dump(report.both.judged),
+                "return": dump(report.ret),
+                "episode_length": report.episode_length,
                 "seconds": round(time.monotonic() - t0),
             }
         )

@@ -103,10 +103,10 @@ def main() -> None:
     for det in (True, False):
         r = evaluate(ws, args.name, EvalConfig(episodes=50, deterministic=det))
         res["deterministic" if det else "sampled"] = {
-            "hold": r["hold_rate"]["mean"],
-            "ci95": r["hold_rate"]["ci95"],
-            "return": r["return"]["mean"],
-            "length": r["episode_length"],
+            "hold": r.hold.mean,
+            "ci95": list(r.hold.ci95),
+            "return": r.ret.mean,
+            "length": r.episode_length,
         }
     print(json.dumps(res))
 

@@ -67,7 +67,8 @@ def cmd_casestudy(args: argparse.Namespace) -> int:
     for name in (study.task, "bc"):
         lnd, smp = report[name]["success"], report[name]["success_sampled"]
         print(
-            f"{name}: {success_title(lnd)} {lnd['rate']:.2f} [{lnd['ci95'][0]:.2f}, {lnd['ci95'][1]:.2f}]"
+            f"{name}: {success_title(lnd['name'])} {lnd['rate']:.2f}"
+            f" [{lnd['ci95'][0]:.2f}, {lnd['ci95'][1]:.2f}]"
             f" on 100 unseen seeds with its most likely actions, {smp['rate']:.2f} sampling them"
         )
     print(f"wall time {report['wall_seconds']}s", file=sys.stderr)

@@ -5,7 +5,7 @@ import json
 import math
 import sys
 from dataclasses import replace
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from core.cli.config_cmd import add_job_options
 from core.cli.episodes_cmds import open_ws
@@ -14,7 +14,6 @@ from core.common.errors import PrimerError
 from core.common.numbers import is_number
 from core.common.progress import Progress
 from core.common.seeds import EVAL_EPISODES
-from core.common.stats import success_title
 from core.common.text import shown
 from core.jobs import Job, cancel_job, get_job, list_jobs, pump, read_events, wait_job
 from core.jobs.registry import resume_checked
@@ -23,6 +22,7 @@ from core.store.workspace import Workspace
 
 if TYPE_CHECKING:
     from core.jobs.settings import JobSettings
+    from core.learn.evaluation import EvalReport
 
 # Modules that load torch or stable-baselines3 are imported inside the commands that use
 # them, so `--help` and the listings answer without paying seconds for them.
@@ -348,30 +348,27 @@ def cmd_eval(args: argparse.Namespace) -> int:
     with open_ws(args) as ws:
         report = evaluate(ws, args.name, cfg) if args.stochastic else evaluate_both(ws, args.name, cfg)
     if args.json:
-        emit_json(report)
+        emit_json(report.to_json())
         return 0
     print_eval(args.name, report, "most likely actions" if not args.stochastic else "sampled actions")
-    if "sampled" in report:
-        print_eval(args.name, report["sampled"], "sampled actions")
+    if report.sampled is not None:
+        print_eval(args.name, report.sampled, "sampled actions")
     return 0
 
 
-def print_eval(name: str, report: dict[str, Any], how: str) -> None:
-    r = report["return"]
-    print(f"{name}: {report['episodes']} episodes, seeds {report['seeds'][0]}..{report['seeds'][1]}, {how}")
-    print(f"  return           {r['mean']:8.1f}  [{r['ci95'][0]:.1f}, {r['ci95'][1]:.1f}]")
-    if "discriminator_score" in report:
-        d = report["discriminator_score"]
-        print(f"  {report['goal']} score       {d['mean']:8.3f}  [{d['ci95'][0]:.3f}, {d['ci95'][1]:.3f}]")
-    if "hold_rate" in report:
-        h = report["hold_rate"]
+def print_eval(name: str, report: "EvalReport", how: str) -> None:
+    r = report.ret
+    print(f"{name}: {report.episodes} episodes, seeds {report.seeds[0]}..{report.seeds[1]}, {how}")
+    print(f"  return           {r.mean:8.1f}  [{r.ci95[0]:.1f}, {r.ci95[1]:.1f}]")
+    if (d := report.discriminator_score) is not None:
+        print(f"  {report.goal} score       {d.mean:8.3f}  [{d.ci95[0]:.3f}, {d.ci95[1]:.3f}]")
+    if (h := report.hold_rate) is not None:
         print(
-            f"  hold rate        {h['mean']:8.3f}  [{h['ci95'][0]:.3f}, {h['ci95'][1]:.3f}]  "
-            f"({h['preset']}, steps {h['window'][0]}-{h['window'][1]})"
+            f"  hold rate        {h.mean:8.3f}  [{h.ci95[0]:.3f}, {h.ci95[1]:.3f}]  "
+            f"({h.preset}, steps {h.window[0]}-{h.window[1]})"
         )
-    if "success" in report:
-        won = report["success"]
-        print(f"  {success_title(won):<16} {won['rate']:8.3f}  [{won['ci95'][0]:.3f}, {won['ci95'][1]:.3f}]")
+    if (won := report.success) is not None:
+        print(f"  {won.title:<16} {won.rate:8.3f}  [{won.ci95[0]:.3f}, {won.ci95[1]:.3f}]")
 
 
 def cmd_export(args: argparse.Namespace) -> int:

@@ -30,7 +30,8 @@ def mean_ci(values: Sequence[float]) -> tuple[float, float, float]:
     return (m, m - half, m + half)
 
 
-def success_title(success: dict[str, object]) -> str:
-    """How a report's success rate is titled: "success", or the env kit's word ("landing success")."""
-    name = success.get("name") or "success"
+def success_title(name: object) -> str:
+    """How a report's success rate is titled, by its `name`: "success", or the env kit's word
+    ("landing success")."""
+    name = name or "success"
     return "success" if name == "success" else f"{name} success"

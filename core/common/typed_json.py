@@ -79,8 +79,12 @@ def _value(hint: Any, value: Any, where: str) -> Any:
     if origin is tuple:
         if not isinstance(value, list | tuple):
             raise PrimerError(f"{where} must be a list, not {value!r}")
-        (item, *_) = typing.get_args(hint) or (Any,)
-        return tuple(_value(item, v, where) for v in value)
+        args = typing.get_args(hint) or (Any, ...)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_value(args[0], v, where) for v in value)
+        if len(value) != len(args):
+            raise PrimerError(f"{where} must be a list of {len(args)}, not {len(value)}")
+        return tuple(_value(a, v, where) for a, v in zip(args, value, strict=True))
     if origin is dict:
         if not isinstance(value, dict):
             raise PrimerError(f"{where} must be an object, not {value!r}")

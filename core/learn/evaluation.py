@@ -19,11 +19,13 @@ from typing import Any
 
 import numpy as np
 
+from core.common.errors import PrimerError
 from core.common.fileio import MAX_JSON_FILE, read_bounded, write_bytes_atomic
 from core.common.jsonl import stored_loads
 from core.common.numbers import is_finite, is_int, is_number
 from core.common.seeds import EVAL_EPISODES, EVAL_SEED_BASE
-from core.common.stats import mean_ci, wilson
+from core.common.stats import mean_ci, success_title, wilson
+from core.common.typed_json import dump, load
 from core.envs.env import EnvSource, action_space_of, as_actions, make_env
 from core.envs.kits import kit_for
 from core.learn.discriminator import load_discriminator
@@ -32,6 +34,100 @@ from core.store.goals import get_goal
 from core.store.presets import load_preset
 from core.store.replay import env_action
 from core.store.workspace import Workspace
+
+
+@dataclass(frozen=True)
+class Mean:
+    """A mean over episodes and its 95% interval (NaN where nothing was counted)."""
+
+    mean: float
+    ci95: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class HoldRate:
+    """The fraction of steps in `window` at which the goal's preset holds, over the episodes."""
+
+    mean: float
+    ci95: tuple[float, float]
+    """Resampling whole episodes (steps of one episode are not independent)."""
+    preset: str
+    window: tuple[int, int]
+    episodes_counted: int
+    steps_counted: int
+
+
+@dataclass(frozen=True)
+class Success:
+    """Episodes the env's kit judged a success, of all."""
+
+    rate: float
+    count: int
+    ci95: tuple[float, float]
+    """Wilson's interval."""
+    name: str
+    """The kit's word for it ("landing"), or "success"."""
+
+    @property
+    def title(self) -> str:
+        return success_title(self.name)
+
+
+@dataclass(frozen=True)
+class EvalReport:
+    """One evaluation of a primitive on unseen seeds; with `sampled`, the same episodes' seeds
+    with sampled actions too. Stored and printed (`--json`) as `to_json` gives it."""
+
+    primitive: str
+    episodes: int
+    seeds: tuple[int, int]
+    """The first and the last seed."""
+    ret: Mean
+    """The episodes' return (`return` in JSON)."""
+    episode_length: float
+    goal: str | None = None
+    """The goal of a goal primitive, whose scores follow."""
+    discriminator_score: Mean | None = None
+    hold_rate: HoldRate | None = None
+    success: Success | None = None
+    """Where the env's kit judges success."""
+    sampled: "EvalReport | None" = None
+
+    @property
+    def judged(self) -> Success:
+        """Its success, for a task whose env's kit judges one (a clear error where none does)."""
+        if self.success is None:
+            raise PrimerError(
+                f"{self.primitive}: the env's kit judges no success, so there is no success rate"
+            )
+        return self.success
+
+    @property
+    def hold(self) -> HoldRate:
+        """Its hold rate, for a goal primitive whose goal has a preset."""
+        if self.hold_rate is None:
+            raise PrimerError(
+                f"{self.primitive}: no hold rate (not a goal primitive whose goal has a preset)"
+            )
+        return self.hold_rate
+
+    @property
+    def both(self) -> "EvalReport":
+        """Its evaluation with sampled actions (`evaluate_both`)."""
+        if self.sampled is None:
+            raise PrimerError(f"{self.primitive}: evaluated one way only")
+        return self.sampled
+
+    def to_json(self) -> dict[str, Any]:
+        out = {k: dump(v) for k, v in asdict(self).items() if v is not None}
+        out["return"] = out.pop("ret")
+        if self.sampled is not None:
+            out["sampled"] = self.sampled.to_json()
+        return out
+
+    @classmethod
+    def from_json(cls, raw: dict[str, Any]) -> "EvalReport":
+        return load(cls, raw, "an evaluation report", {"return": "ret"})
 
 
 @dataclass(frozen=True)
@@ -90,7 +186,7 @@ def run_episodes(ws: EnvSource, policy: Any, cfg: EvalConfig) -> list[dict[str, 
     return out
 
 
-def evaluate(ws: Workspace, name: str, cfg: EvalConfig | None = None, reuse: bool = False) -> dict[str, Any]:
+def evaluate(ws: Workspace, name: str, cfg: EvalConfig | None = None, reuse: bool = False) -> EvalReport:
     """Evaluate and store the report with the primitive's version; with `reuse`, a report stored
     for this version and these settings is returned instead of running it again."""
     cfg = cfg or EvalConfig()
@@ -101,44 +197,42 @@ def evaluate(ws: Workspace, name: str, cfg: EvalConfig | None = None, reuse: boo
     return report
 
 
-def _evaluate(ws: Workspace, name: str, cfg: EvalConfig) -> dict[str, Any]:
+def _evaluate(ws: Workspace, name: str, cfg: EvalConfig) -> EvalReport:
     policy = load_policy(ws, name, deterministic=cfg.deterministic)
     episodes = run_episodes(ws, policy, cfg)
-    returns = [e["return"] for e in episodes]
-    m, lo, hi = mean_ci(returns)
-    report: dict[str, Any] = {
-        "primitive": name,
-        "episodes": cfg.episodes,
-        "seeds": [cfg.seed, cfg.seed + cfg.episodes - 1],
-        "return": {"mean": m, "ci95": [lo, hi]},
-        "episode_length": float(np.mean([e["length"] for e in episodes])),
-    }
+    m, lo, hi = mean_ci([e["return"] for e in episodes])
     goal_name = policy.info.goal if policy.info else None
+    score, hold = None, None
     if goal_name:
         goal = get_goal(ws, goal_name)
-        report["goal"] = goal_name
-        report.update(_goal_scores(ws, goal_name, goal.features, goal.preset, episodes, cfg))
-    report.update(success_report(ws.env_id, episodes))
-    return report
+        score, hold = _goal_scores(ws, goal_name, goal.features, goal.preset, episodes, cfg)
+    return EvalReport(
+        primitive=name,
+        episodes=cfg.episodes,
+        seeds=(cfg.seed, cfg.seed + cfg.episodes - 1),
+        ret=Mean(m, (lo, hi)),
+        episode_length=float(np.mean([e["length"] for e in episodes])),
+        goal=goal_name or None,
+        discriminator_score=score,
+        hold_rate=hold,
+        success=success_of(ws.env_id, episodes),
+    )
 
 
-def success_report(env_id: str, episodes: list[dict[str, Any]]) -> dict[str, Any]:
-    """`{"success": {rate, count, ci95, name}}` where the env's kit judges success (an episode
-    it cannot judge counts as no success), else nothing."""
+def success_of(env_id: str, episodes: list[dict[str, Any]]) -> Success | None:
+    """Where the env's kit judges success (an episode it cannot judge counts as no success)."""
     if all(e["success"] is None for e in episodes):
-        return {}
+        return None
     k, n = sum(bool(e["success"]) for e in episodes), len(episodes)
-    lo, hi = wilson(k, n)
-    return {"success": {"rate": k / n, "count": k, "ci95": [lo, hi], "name": kit_for(env_id).success_name}}
+    return Success(k / n, k, wilson(k, n), kit_for(env_id).success_name)
 
 
-def evaluate_both(ws: Workspace, name: str, cfg: EvalConfig | None = None) -> dict[str, Any]:
-    """`evaluate` with the most likely actions, and under "sampled" the same with sampled actions
+def evaluate_both(ws: Workspace, name: str, cfg: EvalConfig | None = None) -> EvalReport:
+    """`evaluate` with the most likely actions, and as its `sampled` the same with sampled actions
     (SB3's `predict` samples by default, and a policy can land 99% one way and 54% the other)."""
     cfg = replace(cfg or EvalConfig(), deterministic=True)
     report = evaluate(ws, name, cfg)
-    report["sampled"] = evaluate(ws, name, replace(cfg, deterministic=False))
-    return report
+    return replace(report, sampled=evaluate(ws, name, replace(cfg, deterministic=False)))
 
 
 def cluster_ci(k: np.ndarray, n: np.ndarray, resamples: int = 2000) -> tuple[float, float]:
@@ -167,8 +261,8 @@ def _goal_scores(
     preset_name: str | None,
     episodes: list[dict[str, Any]],
     cfg: EvalConfig,
-) -> dict[str, Any]:
-    out: dict[str, Any] = {}
+) -> tuple[Mean, HoldRate | None]:
+    """The discriminator's mean probability over the episodes, and the preset's hold rate."""
     with_action = features == "obs+action"
     disc = load_discriminator(ws, goal_name)
     scores = []
@@ -176,26 +270,19 @@ def _goal_scores(
         obs = np.asarray(e["obs"][:-1] if with_action else e["obs"])
         scores.append(float(disc.prob(obs, np.asarray(e["actions"]) if with_action else None).mean()))
     m, lo, hi = mean_ci(scores)
-    out["discriminator_score"] = {"mean": m, "ci95": [lo, hi]}
-    if preset_name:
-        preset = load_preset(preset_name)
-        held, counted = [], []
-        for e in episodes:
-            obs, acts = hold_window(e, cfg, with_action)
-            if len(obs):
-                held.append(int(preset.holds(obs, acts if preset.uses_action else None).sum()))
-                counted.append(len(obs))
-        k, n = np.asarray(held), np.asarray(counted)
-        rate = float(k.sum() / n.sum()) if n.sum() else float("nan")
-        out["hold_rate"] = {
-            "mean": rate,
-            "ci95": list(cluster_ci(k, n)),
-            "preset": preset_name,
-            "window": [cfg.warmup, cfg.horizon],
-            "episodes_counted": len(n),
-            "steps_counted": int(n.sum()),
-        }
-    return out
+    if not preset_name:
+        return Mean(m, (lo, hi)), None
+    preset = load_preset(preset_name)
+    held, counted = [], []
+    for e in episodes:
+        obs, acts = hold_window(e, cfg, with_action)
+        if len(obs):
+            held.append(int(preset.holds(obs, acts if preset.uses_action else None).sum()))
+            counted.append(len(obs))
+    k, n = np.asarray(held), np.asarray(counted)
+    rate = float(k.sum() / n.sum()) if n.sum() else float("nan")
+    hold = HoldRate(rate, cluster_ci(k, n), preset_name, (cfg.warmup, cfg.horizon), len(n), int(n.sum()))
+    return Mean(m, (lo, hi)), hold
 
 
 FOLDER = "models/evaluations"
@@ -210,36 +297,38 @@ def _folder(ws: Workspace, primitive_id: int) -> Path:
     return ws.path(f"{FOLDER}/{primitive_id}")
 
 
-def store_evaluation(ws: Workspace, name: str, cfg: EvalConfig, report: dict[str, Any]) -> None:
+def store_evaluation(ws: Workspace, name: str, cfg: EvalConfig, report: EvalReport) -> None:
     prim = get_primitive(ws, name)
     folder = _folder(ws, prim.id)
     folder.mkdir(parents=True, exist_ok=True)
-    record = {**report, "primitive_id": prim.id, "config": asdict(cfg)}
+    record = {**report.to_json(), "primitive_id": prim.id, "config": asdict(cfg)}
     write_bytes_atomic(folder / f"{_key(cfg)}.json", json.dumps(record).encode("utf-8"))
 
 
-def stored_evaluation(ws: Workspace, name: str, cfg: EvalConfig) -> dict[str, Any] | None:
+def stored_evaluation(ws: Workspace, name: str, cfg: EvalConfig) -> EvalReport | None:
     """The stored report of this primitive version with these settings, if there is one."""
     prim = get_primitive(ws, name)
-    report = _read(_folder(ws, prim.id) / f"{_key(cfg)}.json", prim.id)
-    if report is None:
+    found = _read(_folder(ws, prim.id) / f"{_key(cfg)}.json", prim.id)
+    if found is None:
         return None
     # The settings the file's name encodes must be the ones stored inside it.
-    stored, asked = report.get("config", {}), asdict(cfg)
+    stored, report = found
+    asked = asdict(cfg)
     keyed = ("seed", "episodes", "deterministic", "warmup", "horizon")
     return report if all(stored.get(k) == asked[k] for k in keyed) else None
 
 
-def latest_evaluation(ws: Workspace, name: str) -> dict[str, Any] | None:
+def latest_evaluation(ws: Workspace, name: str) -> EvalReport | None:
     """The most recently stored report of this primitive version (any settings)."""
     prim = get_primitive(ws, name)
     files = sorted(_folder(ws, prim.id).glob("*.json"), key=lambda p: p.stat().st_mtime)
-    return _read(files[-1], prim.id) if files else None
+    found = _read(files[-1], prim.id) if files else None
+    return found[1] if found else None
 
 
-def _read(path: Path, primitive_id: int) -> dict[str, Any] | None:
-    """The report in `path`, or None (evaluate again) if it is absent, cut short, of another
-    primitive, or not in the shape the screens and commands read."""
+def _read(path: Path, primitive_id: int) -> tuple[dict[str, Any], EvalReport] | None:
+    """The settings and the report stored in `path`, or None (evaluate again) if it is absent,
+    cut short, of another primitive, or not in the shape the screens and commands read."""
     try:
         record = stored_loads(read_bounded(path, MAX_JSON_FILE).decode("utf-8"))
     except (OSError, ValueError, RecursionError):
@@ -247,7 +336,14 @@ def _read(path: Path, primitive_id: int) -> dict[str, Any] | None:
     if not isinstance(record, dict) or record.get("primitive_id") != primitive_id:
         return None
     report = upgraded(record)
-    return report if _sound(report) else None
+    if not _sound(report):
+        return None
+    config = report.pop("config", {})
+    report.pop("primitive_id")
+    try:
+        return config, EvalReport.from_json(report)
+    except PrimerError:
+        return None
 
 
 def _sound(report: dict[str, Any], depth: int = 0) -> bool:

@@ -21,7 +21,7 @@ from typing import Any
 from core.common.errors import Bound, PrimerError
 from core.common.seeds import EVAL_EPISODES
 from core.common.text import shown
-from core.common.typed_json import load
+from core.common.typed_json import dump, load
 from core.envs.kits.study import Stage, Study
 from core.feedback.autolabel import candidates, label_auto, label_suggested
 from core.feedback.scripted_demonstrator import DEMONSTRATIONS
@@ -304,8 +304,8 @@ class CaseStudy:
             "primitive": name,
             "ppo_steps": prim.steps * n,
             "train_seconds": round(prim.seconds),
-            "hold_rate": report["hold_rate"]["mean"],
-            "hold_rate_ci95": report["hold_rate"]["ci95"],
+            "hold_rate": report.hold.mean,
+            "hold_rate_ci95": list(report.hold.ci95),
         }
 
     # -- the phases -------------------------------------------------------------------
@@ -463,10 +463,10 @@ class CaseStudy:
             self.progress(f"evaluate {name}", 0, 1)
             r = evaluate_both(self.ws, name, EvalConfig(episodes=self.cfg.eval_episodes))
             out[name] = {
-                "success": r["success"],
-                "success_sampled": r["sampled"]["success"],
-                "return": r["return"],
-                "episode_length": r["episode_length"],
+                "success": dump(r.judged),
+                "success_sampled": dump(r.both.judged),
+                "return": dump(r.ret),
+                "episode_length": r.episode_length,
             }
             self.progress(f"evaluate {name}", 1, 1)
         return out

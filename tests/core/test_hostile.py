@@ -593,13 +593,21 @@ def test_stored_evaluations_that_lie_are_run_again(tmp_path: Path) -> None:
 
     good = {
         "primitive_id": 3,
+        "primitive": "p",
         "episodes": 10,
         "seeds": [1, 10],
         "episode_length": 200.0,
         "config": {"seed": 1},
         "return": {"mean": 1.0, "ci95": [0.0, 2.0]},
-        "success": {"rate": 0.5, "count": 5, "ci95": [0.4, 0.6]},
-        "hold_rate": {"mean": float("nan"), "ci95": [float("nan"), float("nan")]},
+        "success": {"rate": 0.5, "count": 5, "ci95": [0.4, 0.6], "name": "landing"},
+        "hold_rate": {
+            "mean": float("nan"),
+            "ci95": [float("nan"), float("nan")],
+            "preset": "lunarlander:stable",
+            "window": [50, 400],
+            "episodes_counted": 0,
+            "steps_counted": 0,
+        },
     }
     path = tmp_path / "r.json"
     path.write_text(json.dumps(good))
@@ -616,6 +624,10 @@ def test_stored_evaluations_that_lie_are_run_again(tmp_path: Path) -> None:
         good | {"seeds": [10**99, 1]},
         good | {"episodes": 0},
         good | {"success": {"rate": 0.5, "count": -5, "ci95": [0.4, 0.6]}},
+        {k: v for k, v in good.items() if k != "primitive"},
+        good | {"hold_rate": {"mean": 0.5, "ci95": [0.4, 0.6]}},
+        good | {"seeds": [1, 10, 20]},
+        good | {"verdict": "all good"},
     ]
     for lie in lies:
         path.write_text(json.dumps(lie))

@@ -46,3 +46,18 @@ def test_values_of_the_wrong_type_are_named() -> None:
         CompareConfig.from_json({"seeds": 3})
     with pytest.raises(PrimerError, match="case study settings labels must be a whole number"):
         CompareConfig.from_json({"casestudy": {"labels": "many"}})
+
+
+def test_an_evaluation_report_reads_back_as_written_and_pairs_have_two_numbers() -> None:
+    from core.learn.evaluation import EvalReport, Mean, Success
+
+    one = EvalReport(
+        "p", 10, (1, 10), Mean(1.0, (0.5, 1.5)), 200.0, success=Success(0.5, 5, (0.2, 0.8), "landing")
+    )
+    both = EvalReport(**{**one.__dict__, "sampled": one})
+    for report in (one, both):
+        stored = json.loads(json.dumps(report.to_json()))
+        assert "return" in stored and "ret" not in stored and "goal" not in stored
+        assert EvalReport.from_json(stored) == report
+    with pytest.raises(PrimerError, match="seeds must be a list of 2, not 3"):
+        EvalReport.from_json({**one.to_json(), "seeds": [1, 2, 3]})

@@ -259,7 +259,7 @@ async def test_evaluations_are_kept_with_the_primitive(demo_ws_path: Path, halfc
         from core.learn.evaluation import latest_evaluation
 
         kept = latest_evaluation(ws, "p1")
-        assert kept is not None and kept["episodes"] == 20
+        assert kept is not None and kept.episodes == 20
 
 
 async def test_labels_made_elsewhere_show_without_moving(make_app: MakeApp, ws_path: Path) -> None:

@@ -6,8 +6,6 @@ Those evaluation episodes are recorded (source `eval`) so they can be played bac
 browsed later; nothing labels or trains on them, since their seeds are the unseen ones.
 """
 
-from typing import Any
-
 from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
@@ -18,9 +16,8 @@ from textual.worker import get_current_worker
 
 from core.common.errors import PrimerError
 from core.common.seeds import EVAL_SEED_BASE
-from core.common.stats import success_title
 from core.common.text import number_text
-from core.learn.evaluation import EvalConfig, evaluate
+from core.learn.evaluation import EvalConfig, EvalReport, evaluate
 from core.learn.primitives import load_policy
 from core.store.episodes import EpisodeInfo, list_episodes, record
 from tui.markup import lit
@@ -94,23 +91,21 @@ class EvaluationScreen(PrimerScreen[None]):
                 eps.setdefault(e.seed, e)
         self.app.call_from_thread(self.show_episodes, [eps[s] for s in seeds])
 
-    def show_report(self, report: dict[str, Any]) -> None:
-        r = report["return"]
+    def show_report(self, report: EvalReport) -> None:
+        r = report.ret
         lines = [
-            f" {report['episodes']} unseen seeds from {report['seeds'][0]:,}",
-            f" return {number_text(r['mean'])}  [{number_text(r['ci95'][0])}, {number_text(r['ci95'][1])}]",
-            f" episode length {report['episode_length']:.0f}",
+            f" {report.episodes} unseen seeds from {report.seeds[0]:,}",
+            f" return {number_text(r.mean)}  [{number_text(r.ci95[0])}, {number_text(r.ci95[1])}]",
+            f" episode length {report.episode_length:.0f}",
         ]
-        if "success" in report:
-            won = report["success"]
+        if (won := report.success) is not None:
             lines.insert(
                 1,
-                f" [b]{success_title(won)} {won['rate']:.0%}[/b]"
-                f"  [{won['ci95'][0]:.0%}, {won['ci95'][1]:.0%}]  ({won['count']} of {report['episodes']})",
+                f" [b]{won.title} {won.rate:.0%}[/b]"
+                f"  [{won.ci95[0]:.0%}, {won.ci95[1]:.0%}]  ({won.count} of {report.episodes})",
             )
-        if "hold_rate" in report:
-            h = report["hold_rate"]
-            lines.append(f" hold {h['mean']:.3f}  [{h['ci95'][0]:.3f}, {h['ci95'][1]:.3f}]")
+        if (h := report.hold_rate) is not None:
+            lines.append(f" hold {h.mean:.3f}  [{h.ci95[0]:.3f}, {h.ci95[1]:.3f}]")
         self.query_one("#eval-report", Static).update("\n".join(lines))
 
     def show_episodes(self, eps: list[EpisodeInfo]) -> None:

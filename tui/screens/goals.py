@@ -6,7 +6,6 @@ bar and training curve. Evaluation and recording run in worker threads.
 """
 
 from dataclasses import replace
-from typing import Any
 
 from textual import work
 from textual.app import ComposeResult
@@ -15,12 +14,11 @@ from textual.containers import Vertical
 from textual.widgets import DataTable, Footer, ProgressBar, Static
 
 from core.common.errors import PrimerError
-from core.common.stats import success_title
 from core.common.text import number_text, shown
 from core.jobs import Job, list_jobs, pump, read_events
 from core.jobs.registry import training_kinds
 from core.learn.discriminator import is_stale, list_discriminators
-from core.learn.evaluation import EvalConfig, evaluate
+from core.learn.evaluation import EvalConfig, EvalReport, evaluate
 from core.learn.ppo import PPOConfig
 from core.learn.primitives import list_primitives
 from core.store.episodes import list_episodes
@@ -66,7 +64,7 @@ class GoalsScreen(PrimerScreen[None]):
 
     def __init__(self) -> None:
         super().__init__()
-        self.evals: dict[str, dict[str, Any]] = {}
+        self.evals: dict[str, EvalReport] = {}
         self.watched: int | None = None
         self._states: dict[int, str] = {}
         self._curve_at: tuple[int, int] | None = None
@@ -176,11 +174,11 @@ class GoalsScreen(PrimerScreen[None]):
         if r is None:
             return "— (e)"
         parts = []
-        if "hold_rate" in r:
-            parts.append(f"hold {r['hold_rate']['mean']:.2f}")
-        if "success" in r:
-            parts.append(f"win {r['success']['rate']:.2f}")
-        parts.append(f"ret {number_text(r['return']['mean'], 0)}")
+        if r.hold_rate is not None:
+            parts.append(f"hold {r.hold_rate.mean:.2f}")
+        if r.success is not None:
+            parts.append(f"win {r.success.rate:.2f}")
+        parts.append(f"ret {number_text(r.ret.mean, 0)}")
         return " ".join(parts)
 
     def poll(self) -> None:
@@ -303,21 +301,19 @@ class GoalsScreen(PrimerScreen[None]):
         report = evaluate(self.ws, name, EvalConfig(episodes=EVAL_EPISODES), reuse=True)
         self.app.call_from_thread(self._eval_done, name, report)
 
-    def _eval_done(self, name: str, report: dict[str, Any]) -> None:
+    def _eval_done(self, name: str, report: EvalReport) -> None:
         self.evals[name] = report
-        r = report["return"]
-        lo, hi = (number_text(x) for x in r["ci95"])
-        text = f" {lit(name)}: return {number_text(r['mean'])} [{lo}, {hi}]"
-        if "hold_rate" in report:
-            h = report["hold_rate"]
-            w = h["window"]
+        r = report.ret
+        lo, hi = (number_text(x) for x in r.ci95)
+        text = f" {lit(name)}: return {number_text(r.mean)} [{lo}, {hi}]"
+        if (h := report.hold_rate) is not None:
+            w = h.window
             text += (
-                f" · hold {h['mean']:.3f} [{h['ci95'][0]:.3f}, {h['ci95'][1]:.3f}]"
+                f" · hold {h.mean:.3f} [{h.ci95[0]:.3f}, {h.ci95[1]:.3f}]"
                 f" (share of steps {w[0]}-{w[1]} in the goal)"
             )
-        if "success" in report:
-            won = report["success"]
-            text += f" · {success_title(won)} {won['rate']:.2f} [{won['ci95'][0]:.2f}, {won['ci95'][1]:.2f}]"
+        if (won := report.success) is not None:
+            text += f" · {won.title} {won.rate:.2f} [{won.ci95[0]:.2f}, {won.ci95[1]:.2f}]"
         self.query_one("#eval-line", Static).update(text)
         self.refresh_tables()
 

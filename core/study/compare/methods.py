@@ -65,9 +65,8 @@ def success_row(
     n = unit.casestudy.eval_episodes
     unit.progress(f"seed {unit.seed} {method}: evaluate", 0, 2)
     det = evaluate_both(ws, name, EvalConfig(episodes=n))
-    sampled = det["sampled"]
     unit.progress(f"seed {unit.seed} {method}: evaluate", 2, 2)
-    k, ks = det["success"]["count"], sampled["success"]["count"]
+    k, ks = det.judged.count, det.both.judged.count
     return Row(
         method=method,
         seed=unit.seed,
@@ -75,7 +74,7 @@ def success_row(
         success_ci95=wilson(k, n),
         success_sampled=ks / n,
         success_sampled_ci95=wilson(ks, n),
-        mean_return=float(det["return"]["mean"]),
+        mean_return=float(det.ret.mean),
         episodes=n,
         feedback=feedback,
         ppo_steps=ppo_steps,
