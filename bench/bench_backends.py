@@ -42,7 +42,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from core.feedback.autolabel import label_auto
 from core.jobs import Job, wait_job
 from core.jobs.kinds.goal_primitive import submit_goal_primitive
-from core.jobs.kinds.reward_primitive import submit_true_reward_primitive
+from core.jobs.kinds.reward_primitive import submit_reward_primitive, true_reward_primitive_spec
 from core.jobs.record import read_events
 from core.jobs.settings import JobSettings, save_settings
 from core.learn.discriminator import DiscriminatorConfig, train_discriminator
@@ -98,8 +98,13 @@ def seeds_jobs(steps: int) -> Callable[[Workspace], list[Job]]:
     def submit(ws: Workspace) -> list[Job]:
         cfg = task_ppo_config(ws.env_id)
         return [
-            submit_true_reward_primitive(
-                ws, f"ppo-true-{s}", steps, cfg=replace(cfg, seed=s, demo_starts=0.0), validation_episodes=5
+            submit_reward_primitive(
+                ws,
+                replace(
+                    true_reward_primitive_spec(ws, f"ppo-true-{s}", steps),
+                    ppo=replace(cfg, seed=s, demo_starts=0.0),
+                    validation_episodes=5,
+                ),
             )
             for s in range(3)
         ]

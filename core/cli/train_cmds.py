@@ -164,10 +164,7 @@ def cmd_train_primitive(args: argparse.Namespace) -> int:
     if args.goal is not None and given:
         verb = "applies" if len(given) == 1 else "apply"
         raise PrimerError(f"{', '.join(given)} {verb} only with --reward, not with --goal")
-    from core.jobs.registry import check_free_name
-
     with open_ws(args) as ws:
-        check_free_name(ws, args.name)
         job = submit_reward_job(ws, args) if args.reward else submit_goal_job(ws, args)
         if not args.wait:
             if args.json:
@@ -221,17 +218,19 @@ def submit_goal_job(ws: Workspace, args: argparse.Namespace) -> Job:
     )
 
 
-REWARD_ONLY = {"rounds": 1, "judge_pairs": 0, "rule_pairs": 0, "enough": 0.9, "demo_starts": None}
-"""Flags of primitives on a learned reward, with their defaults (a goal's primitive takes none)."""
+REWARD_ONLY = ("rounds", "judge_pairs", "rule_pairs", "enough", "demo_starts")
+"""Flags of primitives on a learned reward (a goal's primitive takes none); each left out takes
+the spec's default (`RewardPrimitiveSpec`), and `demo_starts` the PPO settings'."""
 
 
 def submit_reward_job(ws: Workspace, args: argparse.Namespace) -> Job:
-    from core.jobs.kinds.reward_primitive import submit_reward_primitive
+    from core.jobs.kinds.reward_primitive import reward_primitive_spec, submit_reward_primitive
     from core.learn.ppo import task_ppo_config
 
-    for key, default in REWARD_ONLY.items():
-        if getattr(args, key) is None:
-            setattr(args, key, default)
+    spec = reward_primitive_spec(ws, args.name, args.reward, args.steps)
+    for key in REWARD_ONLY:
+        if getattr(args, key) is None and key != "demo_starts":
+            setattr(args, key, getattr(spec, key))
     if not 0.0 <= args.enough <= 1.0:
         raise PrimerError(f"--enough is a validation success rate in [0, 1], not {args.enough}")
     cfg = _ppo_config(args, task_ppo_config(ws.env_id))
@@ -241,16 +240,16 @@ def submit_reward_job(ws: Workspace, args: argparse.Namespace) -> Job:
         cfg = replace(cfg, demo_starts=args.demo_starts)
     return submit_reward_primitive(
         ws,
-        args.name,
-        args.reward,
-        args.steps,
-        args.rounds,
-        args.judge_pairs,
-        args.rule_pairs,
-        bool(args.bc),
-        cfg,
-        candidates=args.candidates or 1,
-        enough=args.enough,
+        replace(
+            spec,
+            rounds=args.rounds,
+            judge_pairs=args.judge_pairs,
+            rule_pairs=args.rule_pairs,
+            bc_init=bool(args.bc),
+            ppo=cfg,
+            candidates=args.candidates or spec.candidates,
+            enough=args.enough,
+        ),
     )
 
 

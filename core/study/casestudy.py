@@ -393,7 +393,7 @@ class CaseStudy:
         )
 
     def task(self) -> None:
-        from core.jobs.kinds.reward_primitive import submit_reward_primitive
+        from core.jobs.kinds.reward_primitive import reward_primitive_spec, submit_reward_primitive
         from core.learn.ppo import task_ppo_config
         from core.learn.reward_model import (
             RewardConfig,
@@ -420,19 +420,19 @@ class CaseStudy:
                 RewardPrimitiveSpec.kind,
                 lambda: submit_reward_primitive(
                     self.ws,
-                    task,
-                    task,
-                    self.cfg.task_steps,
-                    rounds=self.cfg.task_rounds,
-                    judge_pairs=self.cfg.judge_pairs,
-                    bc_init=True,
-                    cfg=ppo,
-                    feedback_episodes=self.cfg.feedback_episodes,
-                    validation_episodes=self.cfg.validation_episodes,
-                    teacher=self.study.teacher(self.cfg.mistake),
-                    segment=self.study.segment,
-                    candidates=self.cfg.task_candidates,
-                    enough=self.cfg.enough,
+                    replace(
+                        reward_primitive_spec(self.ws, task, task, self.cfg.task_steps),
+                        rounds=self.cfg.task_rounds,
+                        judge_pairs=self.cfg.judge_pairs,
+                        bc_init=True,
+                        ppo=ppo,
+                        feedback_episodes=self.cfg.feedback_episodes,
+                        validation_episodes=self.cfg.validation_episodes,
+                        teacher=self.study.teacher(self.cfg.mistake),
+                        segment=self.study.segment,
+                        candidates=self.cfg.task_candidates,
+                        enough=self.cfg.enough,
+                    ),
                 ),
             )
             wait_done(self.ws, job, f"primitive {task}", self.progress)

@@ -1,6 +1,7 @@
 """PPO on a learned reward in rounds with the scripted judge, and behavioural cloning."""
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -93,7 +94,7 @@ def test_starts_along_demonstrations_are_refused_before_queueing_without_any(ws_
     from core.envs.env import make_env
     from core.feedback.learner_judge import judge, learner_segments, store_judged
     from core.jobs import list_jobs
-    from core.jobs.kinds.reward_primitive import submit_reward_primitive
+    from core.jobs.kinds.reward_primitive import reward_primitive_spec, submit_reward_primitive
     from core.store.episodes import RandomPolicy
 
     with Workspace.open(ws_path) as ws:
@@ -101,9 +102,11 @@ def test_starts_along_demonstrations_are_refused_before_queueing_without_any(ws_
         store_judged(ws, judge(segs, 30, np.random.default_rng(0)))
         train_reward_model(ws, "r", RewardConfig(sources=("judge",), epochs=2))
         with pytest.raises(PrimerError, match="needs a demonstration"):
-            submit_reward_primitive(ws, "p", "r", 256)  # the default starts half along demonstrations
+            submit_reward_primitive(ws, reward_primitive_spec(ws, "p", "r", 256))  # starts half along them
         with pytest.raises(PrimerError, match="needs a demonstration"):
-            submit_reward_primitive(ws, "p", "r", 256, bc_init=True, cfg=TINY)
+            submit_reward_primitive(
+                ws, replace(reward_primitive_spec(ws, "p", "r", 256), bc_init=True, ppo=TINY)
+            )
         assert list_jobs(ws) == []
 
 

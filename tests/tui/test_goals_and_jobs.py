@@ -3,6 +3,9 @@
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
+
+import pytest
 
 from core.feedback.autolabel import label_auto
 from core.jobs import list_jobs
@@ -110,7 +113,7 @@ async def test_train_a_primitive_from_the_dialog(make_app: Callable[..., PrimerA
         assert isinstance(screen, GoalsScreen)
         while "stable" not in screen.evals and time.monotonic() < deadline:
             await pilot.pause(0.3)
-        assert "hold_rate" in screen.evals["stable"]
+        assert screen.evals["stable"].hold_rate is not None
 
 
 async def test_too_few_comparisons_says_how_to_make_them_in_the_app(
@@ -128,3 +131,46 @@ async def test_too_few_comparisons_says_how_to_make_them_in_the_app(
         assert await until(pilot, lambda: "at least 10" in str(line.render()))
         text = str(line.render())
         assert "demonstrate with D" in text and "primer demo" not in text
+
+
+async def test_the_screens_polls_read_the_workspace_off_the_ui_thread(
+    make_app: Callable[..., PrimerApp], ws_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Twice a second the goals and jobs screens (and every 1.5 s the label screen) look at
+    the workspace; none of those reads may hold up the UI thread."""
+    import threading
+
+    label_some(ws_path)
+    calls: list[bool] = []  # for each database access while watching: was it on the UI thread?
+    watching = False
+    query, transaction = Workspace.query, Workspace.transaction
+
+    def on_ui() -> None:
+        if watching:
+            calls.append(threading.current_thread() is threading.main_thread())
+
+    def counted_query(self: Workspace, *args: Any, **kwargs: Any) -> Any:
+        on_ui()
+        return query(self, *args, **kwargs)
+
+    def counted_transaction(self: Workspace) -> Any:
+        on_ui()
+        return transaction(self)
+
+    monkeypatch.setattr(Workspace, "query", counted_query)
+    monkeypatch.setattr(Workspace, "transaction", counted_transaction)
+    for screen, kind, wait in (
+        ("goals", GoalsScreen, 1.6),
+        ("jobs", JobsScreen, 1.6),
+        ("label", LabelScreen, 3.4),
+    ):
+        app = make_app(screen=screen, goal="stable", episode=3)
+        async with app.run_test(size=(120, 40)) as pilot:
+            assert isinstance(app.screen, kind)
+            await settle(pilot)
+            calls.clear()
+            watching = True
+            await pilot.pause(wait)  # three polls or more, nothing else happening
+            watching = False
+        assert calls, f"the {screen} screen read nothing while it was watched: the check sees no polls"
+        assert not any(calls), f"the {screen} screen read the workspace on the UI thread {sum(calls)} times"

@@ -84,11 +84,17 @@ async def test_primitive_numbers_are_never_cut(demo_ws_path: Path, halfcell: typ
     async with app.run_test(size=SIZE) as pilot:
         screen = app.screen
         assert isinstance(screen, GoalsScreen)
-        report = {
-            "return": {"mean": -733.6},
-            "hold_rate": {"mean": 0.571},
-            "success": {"rate": 0.0, "name": "landing"},
-        }
+        from core.learn.evaluation import EvalReport, HoldRate, Mean, Success
+
+        report = EvalReport(
+            "p1",
+            100,
+            (1, 100),
+            Mean(-733.6, (-800.0, -700.0)),
+            300.0,
+            hold_rate=HoldRate(0.571, (0.5, 0.6), "lunarlander:stable", (50, 400), 100, 35_000),
+            success=Success(0.0, 0, (0.0, 0.04), "landing"),
+        )
         for name in ("p1", "p2", "p3", "p4"):
             screen.evals[name] = report
         screen.refresh_tables()

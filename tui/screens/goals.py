@@ -1,8 +1,9 @@
 """Goals & Primitives: label counts, discriminators, PPO primitives, their jobs and evaluations.
 
 Every training starts a job (the same path as the CLI) and returns at once; the
-screen polls the workspace twice a second and draws the watched job's progress
-bar and training curve. Evaluation and recording run in worker threads.
+screen polls the workspace twice a second in a worker thread (the database and the
+events file are read there, never on the UI thread) and draws the watched job's
+progress bar and training curve. Evaluation and recording run in worker threads.
 """
 
 from dataclasses import replace
@@ -27,6 +28,11 @@ from core.store.labels import label_counts
 from tui.markup import lit
 from tui.screens.base import PrimerScreen
 from tui.widgets.curve import Curve
+
+Rows = list[tuple[str, list[str]]]
+"""A table's rows: each its key and its cells."""
+Tables = tuple[Rows, Rows, list[str]]
+"""Both tables' rows, and the damaged rows left out of them."""
 
 EVAL_EPISODES = 20
 RECORD_EPISODES = 10
@@ -122,50 +128,55 @@ class GoalsScreen(PrimerScreen[None]):
             self.notify(shown(str(exc), 400), severity="error", timeout=10, markup=False)
 
     def _refresh_tables(self) -> None:
+        self._fill_tables(*self._table_rows())
+
+    def _table_rows(self) -> Tables:
+        """The rows of both tables and the damaged rows left out, read from the workspace (in
+        the polling worker, or on a key press)."""
         damaged: list[str] = []  # a damaged discriminator row hides no goal: it is left out, and said
         latest = {d.goal: d for d in list_discriminators(self.ws, damaged)}
-        for problem in damaged[:3]:
-            if problem not in self._told:  # said once, not at every refresh
-                self._told.add(problem)
-                self.notify(shown(problem, 400), severity="error", timeout=10, markup=False)
         jobs = {j.id: j for j in list_jobs(self.ws)}
-        goals = self.query_one("#goal-table", DataTable)
-        row = goals.cursor_row
-        goals.clear()
+        goal_rows = []
         for g in list_goals(self.ws):
             c = label_counts(self.ws, g.name)
             d = latest.get(g.name)
-            goals.add_row(
-                lit(g.name, 40),
-                lit(g.features),
-                str(c["positive"]),
-                str(c["negative"]),
-                (f"v{d.version} [yellow](labels changed: d)[/]" if is_stale(self.ws, d) else f"v{d.version}")
-                if d
-                else "—",
-                f"{d.metrics['accuracy']:.3f}" if d else "—",
-                lit(g.settings_text()),
-                key=g.name,
-            )
-        if goals.row_count:
-            goals.move_cursor(row=min(row, goals.row_count - 1))
-        prims = self.query_one("#prim-table", DataTable)
-        row = prims.cursor_row
-        prims.clear()
+            version = "—"
+            if d:
+                version = (
+                    f"v{d.version} [yellow](labels changed: d)[/]"
+                    if is_stale(self.ws, d)
+                    else f"v{d.version}"
+                )
+            cells = [lit(g.name, 40), lit(g.features), str(c["positive"]), str(c["negative"]), version]
+            cells += [f"{d.metrics['accuracy']:.3f}" if d else "—", lit(g.settings_text())]
+            goal_rows.append((g.name, cells))
+        prim_rows = []
         for p in list_primitives(self.ws):
             # The time a person waited: its job's, where it has one (the training alone is shorter).
             job = jobs.get(p.job_id) if p.job_id is not None else None
             seconds = job.seconds if job is not None and job.finished_at else p.seconds
-            prims.add_row(
-                lit(p.name, 40),
-                lit(p.goal or "", 40),
-                str(p.steps),
-                f"{seconds:.0f}s",
-                self._eval_text(p.name),
-                key=p.name,
-            )
-        if prims.row_count:
-            prims.move_cursor(row=min(row, prims.row_count - 1))
+            cells = [lit(p.name, 40), lit(p.goal or "", 40), str(p.steps), f"{seconds:.0f}s"]
+            prim_rows.append((p.name, [*cells, self._eval_text(p.name)]))
+        return goal_rows, prim_rows, damaged
+
+    def _fill_tables(
+        self,
+        goal_rows: list[tuple[str, list[str]]],
+        prim_rows: list[tuple[str, list[str]]],
+        damaged: list[str],
+    ) -> None:
+        for problem in damaged[:3]:
+            if problem not in self._told:  # said once, not at every refresh
+                self._told.add(problem)
+                self.notify(shown(problem, 400), severity="error", timeout=10, markup=False)
+        for table_id, rows in (("#goal-table", goal_rows), ("#prim-table", prim_rows)):
+            table = self.query_one(table_id, DataTable)
+            row = table.cursor_row
+            table.clear()
+            for key, cells in rows:
+                table.add_row(*cells, key=key)
+            if table.row_count:
+                table.move_cursor(row=min(row, table.row_count - 1))
 
     def _eval_text(self, name: str) -> str:
         from core.learn.evaluation import latest_evaluation
@@ -182,26 +193,60 @@ class GoalsScreen(PrimerScreen[None]):
         return " ".join(parts)
 
     def poll(self) -> None:
-        pump(self.ws)
-        jobs = list_jobs(self.ws)
-        job = self._watched_job(jobs)
+        self._poll()
+
+    @work(thread=True, exclusive=True, group="poll", exit_on_error=False)
+    def _poll(self) -> None:
+        """Reads what the screen shows in this worker and hands it to the UI thread."""
+        try:
+            pump(self.ws)
+            jobs = list_jobs(self.ws)
+            watched = self._watched_id(jobs)
+            job = next((j for j in jobs if j.id == watched), None)
+            points = self._curve_points(job) if job is not None else None
+            # Tables change when a job ends (a new discriminator or primitive), not on every poll.
+            states = {j.id: j.state for j in jobs}
+            ended = any(s == "done" and self._states.get(i) != "done" for i, s in states.items())
+            rows = self._table_rows() if ended else None
+        except PrimerError as exc:
+            self.app.call_from_thread(self.notify, shown(str(exc), 400), severity="error", markup=False)
+            return
+        self.app.call_from_thread(self._polled, watched, job, points, states, rows)
+
+    def _polled(
+        self,
+        watched: int | None,
+        job: Job | None,
+        points: list[tuple[int, float]] | None,
+        states: dict[int, str],
+        rows: Tables | None,
+    ) -> None:
+        self.watched = watched
         if job is not None:
-            self.show_job(job)
-        # Tables change when a job ends (a new discriminator or primitive), not on every poll.
-        states = {j.id: j.state for j in jobs}
-        if any(s == "done" and self._states.get(i) != "done" for i, s in states.items()):
-            self.refresh_tables()
+            self.show_job(job, points)
+        if rows is not None:
+            self._fill_tables(*rows)
         self._states = states
 
-    def _watched_job(self, jobs: list[Job]) -> Job | None:
+    def _watched_id(self, jobs: list[Job]) -> int | None:
         running = [j for j in jobs if j.state == "running"]
         if running:
-            self.watched = running[-1].id
-        elif self.watched is None and jobs:
-            self.watched = jobs[-1].id
-        return next((j for j in jobs if j.id == self.watched), None)
+            return running[-1].id
+        if self.watched is None and jobs:
+            return jobs[-1].id
+        return self.watched
 
-    def show_job(self, job: Job) -> None:
+    def _curve_points(self, job: Job) -> list[tuple[int, float]] | None:
+        """The watched training job's learned reward by step, read again only when its step moved."""
+        if job.kind not in training_kinds() or self._curve_at == (job.id, job.step):
+            return None
+        return [
+            (int(e.get("step", 0)), float(v))
+            for e in read_events(self.ws, job.id)
+            if isinstance(v := e.get("metrics", {}).get("learned_reward_per_step"), int | float)
+        ]
+
+    def show_job(self, job: Job, points: list[tuple[int, float]] | None = None) -> None:
         self.query_one("#job-line", Static).update(
             f" job {job.id} · {lit(job.kind)} [b]{lit(job.name)}[/b] · {lit(job.state)}"
             f" · {job.step}/{job.total}"
@@ -210,13 +255,8 @@ class GoalsScreen(PrimerScreen[None]):
         bar = self.query_one(ProgressBar)
         bar.update(total=max(job.total, 1), progress=min(job.step, job.total))
         bar.show_eta = job.state == "running"  # an ended job has nothing left to wait for
-        if job.kind in training_kinds() and self._curve_at != (job.id, job.step):
+        if points is not None:
             self._curve_at = (job.id, job.step)  # the events file grows only with the step
-            points = [
-                (int(e.get("step", 0)), float(v))
-                for e in read_events(self.ws, job.id)
-                if isinstance(v := e.get("metrics", {}).get("learned_reward_per_step"), int | float)
-            ]
             self.query_one(Curve).set_points(
                 f"job {job.id}: learned reward per step, by PPO env step",
                 [p for p, _ in points],
@@ -412,9 +452,9 @@ class GoalsScreen(PrimerScreen[None]):
         self.app.call_from_thread(self.query_one("#eval-line", Static).update, text)
 
     def action_reward_primitive(self) -> None:
-        from core.jobs.kinds.reward_primitive import submit_reward_primitive
+        from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec, submit_reward_primitive
         from core.learn.reward_model import list_reward_models
-        from tui.screens.reward_setup import RewardJob, RewardPrimitiveModal, task_defaults
+        from tui.screens.reward_setup import RewardPrimitiveModal
 
         models = list_reward_models(self.ws)
         if not models:
@@ -422,22 +462,12 @@ class GoalsScreen(PrimerScreen[None]):
             return
         info = models[-1]
 
-        def start(answer: RewardJob | None) -> None:
-            if answer is None:
+        def start(spec: RewardPrimitiveSpec | None) -> None:
+            if spec is None:
                 return
-            name, steps, rounds, pairs, learners, bc = answer
+            name = spec.primitive
             try:
-                job = submit_reward_primitive(
-                    self.ws,
-                    name,
-                    info.name,
-                    steps,
-                    rounds=rounds,
-                    judge_pairs=pairs,
-                    bc_init=bc,
-                    candidates=learners,
-                    enough=task_defaults(self.ws.env_id).enough,
-                )
+                job = submit_reward_primitive(self.ws, spec)
             except PrimerError as exc:
                 self.notify(str(exc), severity="warning")
                 return

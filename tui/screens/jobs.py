@@ -2,11 +2,13 @@
 
 Refreshes twice a second from the workspace (the job processes write their
 progress there) and pumps the queue, so a job killed elsewhere shows as failed
-and queued jobs start without anyone running a command.
+and queued jobs start without anyone running a command. The refresh reads the
+workspace in a worker thread, never on the UI thread.
 """
 
 from typing import Any
 
+from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.widgets import DataTable, Footer, Static
@@ -76,7 +78,7 @@ class JobsScreen(PrimerScreen[None]):
         table = self.query_one(DataTable)
         table.add_columns("id", "kind", "name", "state", "progress", "time", "where", "latest")
         self.refresh_jobs()
-        self.set_interval(0.5, self.refresh_jobs)
+        self.set_interval(0.5, self.poll)
         table.focus()
 
     def _title(self) -> str:
@@ -97,10 +99,27 @@ class JobsScreen(PrimerScreen[None]):
         key = table.coordinate_to_cell_key(table.cursor_coordinate).row_key.value
         return next((j for j in (jobs if jobs is not None else list_jobs(self.ws)) if str(j.id) == key), None)
 
+    def poll(self) -> None:
+        self._poll()
+
+    @work(thread=True, exclusive=True, group="poll", exit_on_error=False)
+    def _poll(self) -> None:
+        try:
+            pump(self.ws)
+            jobs = list_jobs(self.ws)
+        except PrimerError as exc:
+            self.app.call_from_thread(self.notify, str(exc), severity="error", markup=False)
+            return
+        self.app.call_from_thread(self.show_jobs, jobs)
+
     def refresh_jobs(self) -> None:
+        """At once, on the UI thread: after a key that changed a job, and on opening."""
         pump(self.ws)
+        self.show_jobs(list_jobs(self.ws))
+
+    def show_jobs(self, stored: list[Job]) -> None:
         table = self.query_one(DataTable)
-        jobs = list(reversed(list_jobs(self.ws)))
+        jobs = list(reversed(stored))
         rows = [(str(j.id), self._row(j)) for j in jobs]
         if [k for k, _ in rows] == [str(k.value) for k in table.rows]:
             # The same jobs: change the cells in place (clearing redraws the table and leaves

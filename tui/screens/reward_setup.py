@@ -1,5 +1,9 @@
 """Train a primitive on a learned reward model: name, PPO steps, rounds of judged feedback,
-learners, BC start. The defaults are the env's case study's, where its kit declares one."""
+learners, BC start. The dialog's defaults are the env's case study's task budget, where its kit
+declares one; it answers with the job's spec, made by the job's own defaults function
+(`reward_primitive_spec`) with the fields typed here changed by name."""
+
+from dataclasses import replace
 
 from textual.app import ComposeResult
 from textual.binding import Binding
@@ -8,14 +12,12 @@ from textual.screen import ModalScreen
 from textual.widgets import Checkbox, Input, Label, Static
 
 from core.common.errors import PrimerError
+from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec, reward_primitive_spec
 from core.jobs.registry import check_free_name, free_name
 from core.store.workspace import Workspace
 from core.study.casestudy import CaseStudyConfig, study_config
 from tui.markup import lit
 from tui.widgets.check import Check
-
-RewardJob = tuple[str, int, int, int, int, bool]
-"""(primitive name, PPO steps, rounds, judged pairs per round, learners, start from BC)."""
 
 
 def task_defaults(env_id: str) -> CaseStudyConfig:
@@ -29,7 +31,7 @@ def task_defaults(env_id: str) -> CaseStudyConfig:
     return CaseStudyConfig()
 
 
-class RewardPrimitiveModal(ModalScreen[RewardJob | None]):
+class RewardPrimitiveModal(ModalScreen[RewardPrimitiveSpec | None]):
     BINDINGS = [Binding("escape", "cancel", "cancel"), Binding("enter", "start", "start", priority=True)]
 
     def __init__(self, ws: Workspace, reward: str, accuracy: float) -> None:
@@ -56,7 +58,7 @@ class RewardPrimitiveModal(ModalScreen[RewardJob | None]):
             yield Check("start PPO from behavioural cloning of the demonstrations", True, id="rw-bc")
             yield Static(id="train-error")
 
-    def answer(self) -> RewardJob:
+    def answer(self) -> RewardPrimitiveSpec:
         """What was typed, checked; PrimerError says what is wrong (the dialog stays open)."""
         try:
             steps, rounds, pairs, learners = (
@@ -68,7 +70,14 @@ class RewardPrimitiveModal(ModalScreen[RewardJob | None]):
         if steps < 1 or rounds < 1 or pairs < 0 or rounds > steps or learners < 1:
             raise PrimerError("steps, rounds and learners must be at least 1, pairs at least 0")
         check_free_name(self.ws, name)
-        return name, steps, rounds, pairs, learners, self.query_one(Checkbox).value
+        return replace(
+            reward_primitive_spec(self.ws, name, self.reward, steps),
+            rounds=rounds,
+            judge_pairs=pairs,
+            candidates=learners,
+            bc_init=self.query_one(Checkbox).value,
+            enough=task_defaults(self.ws.env_id).enough,
+        )
 
     def action_start(self) -> None:
         try:

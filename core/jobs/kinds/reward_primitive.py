@@ -167,56 +167,43 @@ def has_demonstrations(ws: Workspace) -> bool:
     return bool(ws.query("SELECT 1 FROM demonstrations WHERE episode_id IS NOT NULL AND choices > 0 LIMIT 1"))
 
 
-def submit_reward_primitive(
-    ws: Workspace,
-    name: str,
-    reward: str,
-    steps: int,
-    rounds: int = 1,
-    judge_pairs: int = 0,
-    rule_pairs: int = 0,
-    bc_init: bool = False,
-    cfg: PPOConfig | None = None,
-    **extra: Any,
-) -> Job:
-    """Start the job that trains primitive `name` on reward model `reward` (its latest version),
-    after checking the name is free, the reward model exists and the demonstrations that cloning
-    or starting along them need; `extra` sets the spec's other fields (feedback, validation)."""
-    check_free_name(ws, name)
+def reward_primitive_spec(ws: Workspace, name: str, reward: str, steps: int) -> RewardPrimitiveSpec:
+    """Primitive `name` trained on reward model `reward` for `steps` PPO steps, as it starts: the
+    model's latest version and its own settings for the refits, the env kit's PPO settings for a
+    task, every other field the spec's default. A front-end changes fields by name
+    (`dataclasses.replace`) and hands the spec to `submit_reward_primitive`."""
     info = get_reward_model_info(ws, reward)
-    cfg = cfg or task_ppo_config(ws.env_id)
-    spec = RewardPrimitiveSpec(
+    return RewardPrimitiveSpec(
         primitive=name,
         steps=steps,
         reward=reward,
         reward_version=info.version,
-        rounds=rounds,
-        judge_pairs=judge_pairs,
-        rule_pairs=rule_pairs,
-        bc_init=bc_init,
         reward_config=RewardConfig.from_json(info.config),
-        ppo=cfg,
-        **extra,
+        ppo=task_ppo_config(ws.env_id),
     )
-    if (bc_init or cfg.demo_starts) and not has_demonstrations(ws):
+
+
+def true_reward_primitive_spec(ws: Workspace, name: str, steps: int) -> RewardPrimitiveSpec:
+    """Primitive `name` trained on the env's own reward, in rounds judged and kept like a learned
+    reward's: the reward-engineering anchor, with no feedback at all."""
+    return RewardPrimitiveSpec(primitive=name, steps=steps, true_reward=True, ppo=task_ppo_config(ws.env_id))
+
+
+def submit_reward_primitive(ws: Workspace, spec: RewardPrimitiveSpec) -> Job:
+    """Queue the job of `spec` after the checks its run would meet too late: the primitive's name
+    is free, the reward model's version is there, and the demonstrations that cloning or
+    starting along them need are."""
+    check_free_name(ws, spec.primitive)
+    if not spec.true_reward:
+        get_reward_model_info(ws, spec.reward, spec.reward_version)
+    if spec.true_reward and spec.ppo.demo_starts and not has_demonstrations(ws):
+        raise PrimerError("starting along the demonstrations needs a demonstration: `primer demo`")
+    if (spec.bc_init or spec.ppo.demo_starts) and not has_demonstrations(ws):
         raise PrimerError(
             "starting from cloning or along the demonstrations needs a demonstration: `primer demo`"
             " (or --demo-starts 0 without --bc)"
         )
-    return enqueue(ws, spec, name)
-
-
-def submit_true_reward_primitive(
-    ws: Workspace, name: str, steps: int, rounds: int = 1, cfg: PPOConfig | None = None, **extra: Any
-) -> Job:
-    """Start the job that trains primitive `name` on the env's own reward, in rounds judged and
-    kept like a learned reward's: the reward-engineering anchor, with no feedback at all."""
-    check_free_name(ws, name)
-    cfg = cfg or task_ppo_config(ws.env_id)
-    spec = RewardPrimitiveSpec(primitive=name, steps=steps, true_reward=True, rounds=rounds, ppo=cfg, **extra)
-    if cfg.demo_starts and not has_demonstrations(ws):
-        raise PrimerError("starting along the demonstrations needs a demonstration: `primer demo`")
-    return enqueue(ws, spec, name)
+    return enqueue(ws, spec, spec.primitive)
 
 
 class RoundLearner:

@@ -152,7 +152,11 @@ def run_ppo_true(unit: Unit, matched: bool = False) -> Row:
     """PPO from scratch on the env's own reward: with the task's budget and round rule, or
     (`matched`) with every PPO step primer spent on that seed, goal primitives' included, in one
     learner, so both have spent the same steps when they are evaluated."""
-    from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec, submit_true_reward_primitive
+    from core.jobs.kinds.reward_primitive import (
+        RewardPrimitiveSpec,
+        submit_reward_primitive,
+        true_reward_primitive_spec,
+    )
 
     t0 = time.monotonic()
     cs = unit.casestudy
@@ -168,15 +172,16 @@ def run_ppo_true(unit: Unit, matched: bool = False) -> Row:
                 ws,
                 method,
                 RewardPrimitiveSpec.kind,
-                lambda: submit_true_reward_primitive(
+                lambda: submit_reward_primitive(
                     ws,
-                    method,
-                    steps,
-                    rounds=cs.task_rounds,
-                    cfg=unit.ppo(demo_starts=0.0),
-                    validation_episodes=cs.validation_episodes,
-                    candidates=candidates,
-                    enough=cs.enough,
+                    replace(
+                        true_reward_primitive_spec(ws, method, steps),
+                        rounds=cs.task_rounds,
+                        ppo=unit.ppo(demo_starts=0.0),
+                        validation_episodes=cs.validation_episodes,
+                        candidates=candidates,
+                        enough=cs.enough,
+                    ),
                 ),
             )
             wait_done(ws, job, f"seed {unit.seed} {method}", unit.progress)
@@ -217,7 +222,11 @@ def run_drlhp(unit: Unit, query: str, by_time: bool = False) -> Row:
     from core.common.seeds import first_feedback_seed
     from core.envs.env import make_env
     from core.feedback.learner_judge import judge, learner_segments, make_teacher, store_judged
-    from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec, submit_reward_primitive
+    from core.jobs.kinds.reward_primitive import (
+        RewardPrimitiveSpec,
+        reward_primitive_spec,
+        submit_reward_primitive,
+    )
     from core.learn.reward_model import RewardConfig, list_reward_models, train_reward_model
     from core.store.episodes import RandomPolicy
 
@@ -249,20 +258,20 @@ def run_drlhp(unit: Unit, query: str, by_time: bool = False) -> Row:
                 RewardPrimitiveSpec.kind,
                 lambda: submit_reward_primitive(
                     ws,
-                    method,
-                    "drlhp",
-                    cs.task_steps,
-                    rounds=cs.task_rounds,
-                    judge_pairs=per_round,
-                    bc_init=False,
-                    cfg=unit.ppo(demo_starts=0.0),
-                    feedback_episodes=cs.feedback_episodes,
-                    validation_episodes=cs.validation_episodes,
-                    query=query,
-                    teacher=unit.study.teacher(unit.casestudy.mistake),
-                    segment=unit.study.segment,
-                    candidates=cs.task_candidates,
-                    enough=cs.enough,
+                    replace(
+                        reward_primitive_spec(ws, method, "drlhp", cs.task_steps),
+                        rounds=cs.task_rounds,
+                        judge_pairs=per_round,
+                        bc_init=False,
+                        ppo=unit.ppo(demo_starts=0.0),
+                        feedback_episodes=cs.feedback_episodes,
+                        validation_episodes=cs.validation_episodes,
+                        query=query,
+                        teacher=unit.study.teacher(unit.casestudy.mistake),
+                        segment=unit.study.segment,
+                        candidates=cs.task_candidates,
+                        enough=cs.enough,
+                    ),
                 ),
             )
             wait_done(ws, job, f"seed {unit.seed} {method}", unit.progress)
