@@ -41,12 +41,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from core.feedback.autolabel import label_auto
 from core.jobs import Job, wait_job
-from core.jobs.kinds.goal_primitive import submit_goal_primitive
+from core.jobs.kinds.goal_primitive import goal_primitive_spec, submit_goal_primitive
 from core.jobs.kinds.reward_primitive import submit_reward_primitive, true_reward_primitive_spec
 from core.jobs.record import read_events
 from core.jobs.settings import JobSettings, save_settings
 from core.learn.discriminator import DiscriminatorConfig, train_discriminator
-from core.learn.ppo import PPOConfig, task_ppo_config
+from core.learn.ppo import task_ppo_config
 from core.store.episodes import record
 from core.store.goals import add_goal_from_preset
 from core.store.workspace import Workspace
@@ -91,7 +91,9 @@ def timed(base: Path, settings: JobSettings, submit: Callable[[Workspace], list[
 
 
 def candidates_job(steps: int) -> Callable[[Workspace], list[Job]]:
-    return lambda ws: [submit_goal_primitive(ws, "p", "stable", steps, PPOConfig(), candidates=3)]
+    return lambda ws: [
+        submit_goal_primitive(ws, replace(goal_primitive_spec(ws, "p", "stable", steps), candidates=3))
+    ]
 
 
 def seeds_jobs(steps: int) -> Callable[[Workspace], list[Job]]:
@@ -113,7 +115,7 @@ def seeds_jobs(steps: int) -> Callable[[Workspace], list[Job]]:
 
 
 def tiny_job(ws: Workspace) -> list[Job]:
-    return [submit_goal_primitive(ws, "t", "stable", 2048, PPOConfig(), candidates=1)]
+    return [submit_goal_primitive(ws, replace(goal_primitive_spec(ws, "t", "stable", 2048), candidates=1))]
 
 
 def compare_runs(steps: int, address: str) -> dict[str, Any]:
@@ -220,7 +222,10 @@ def two_nodes(base: Path, steps: int) -> dict[str, Any]:
         goals = ("stabilize", "left", "right", "drop")
 
         def submit(ws: Workspace) -> list[Job]:
-            return [submit_goal_primitive(ws, g, "stable", steps, PPOConfig(), candidates=3) for g in goals]
+            return [
+                submit_goal_primitive(ws, replace(goal_primitive_spec(ws, g, "stable", steps), candidates=3))
+                for g in goals
+            ]
 
         run = timed(base, settings, submit)
         local = timed(base, JobSettings(slots=2), submit)

@@ -16,26 +16,27 @@ import statistics
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from core.feedback.autolabel import label_auto
 from core.jobs import queue, wait_job
-from core.jobs.kinds.goal_primitive import submit_goal_primitive
+from core.jobs.kinds.goal_primitive import goal_primitive_spec, submit_goal_primitive
 from core.jobs.record import read_events
 from core.jobs.zygote_client import VAR
 from core.learn.discriminator import DiscriminatorConfig, train_discriminator
-from core.learn.ppo import PPOConfig
 from core.store.episodes import record
 from core.store.goals import add_goal_from_preset
 from core.store.workspace import Workspace
 
 
 def one_job(ws: Workspace, name: str, steps: int) -> dict[str, float]:
-    cfg = PPOConfig(n_envs=2, n_steps=256, batch_size=64, n_epochs=1)
+    spec = goal_primitive_spec(ws, name, "stable", steps)
+    cfg = replace(spec.ppo, n_envs=2, n_steps=256, batch_size=64, n_epochs=1)
     t0 = time.time()
-    job = submit_goal_primitive(ws, name, "stable", steps, cfg, candidates=1)
+    job = submit_goal_primitive(ws, replace(spec, ppo=cfg, candidates=1))
     done = wait_job(ws, job.id, poll=0.02)
     if done.state != "done":
         raise SystemExit(f"job {done.id} {done.state}: {done.error}")

@@ -94,13 +94,13 @@ def busy_job(root: Path) -> int:
     """A PPO job that trains for longer than the measurement (cancelled after it)."""
     from core.feedback.autolabel import label_auto
     from core.jobs import get_job
-    from core.jobs.kinds.goal_primitive import submit_goal_primitive
+    from core.jobs.kinds.goal_primitive import goal_primitive_spec, submit_goal_primitive
     from core.learn.discriminator import DiscriminatorConfig, train_discriminator
 
     with Workspace.open(root) as ws:
         label_auto(ws, "g", "lunarlander:stable", 80, seed=0)
         train_discriminator(ws, "g", DiscriminatorConfig(max_epochs=30, patience=10))
-        job = submit_goal_primitive(ws, "busy", "g", 10**7)
+        job = submit_goal_primitive(ws, goal_primitive_spec(ws, "busy", "g", 10**7))
         deadline = time.monotonic() + 60
         while get_job(ws, job.id).step == 0 and time.monotonic() < deadline:
             time.sleep(0.2)

@@ -14,7 +14,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from core.feedback.autolabel import label_auto
 from core.jobs import cancel_job, get_job, wait_job
-from core.jobs.kinds.goal_primitive import submit_goal_primitive
+from core.jobs.kinds.goal_primitive import goal_primitive_spec, submit_goal_primitive
 from core.learn.discriminator import DiscriminatorConfig, train_discriminator
 from core.store.episodes import record
 from core.store.goals import add_goal
@@ -55,7 +55,7 @@ def main() -> None:
             train_discriminator(ws, "stable", DiscriminatorConfig(max_epochs=50))
         idle = measure(root)
         with Workspace.open(root) as ws:
-            job = submit_goal_primitive(ws, "busy", "stable", 10**7)
+            job = submit_goal_primitive(ws, goal_primitive_spec(ws, "busy", "stable", 10**7))
             while get_job(ws, job.id).step == 0:
                 time.sleep(0.2)
         busy = measure(root)

@@ -67,11 +67,14 @@ def parse_ignore(ws: Workspace, text: str | None) -> tuple[int, ...] | None:
 
 
 def cmd_train_discriminator(args: argparse.Namespace) -> int:
-    from core.jobs.kinds.discriminator import submit_discriminator
+    from core.jobs.kinds.discriminator import discriminator_spec, submit_discriminator
     from core.learn.discriminator import get_discriminator_info
 
     with open_ws(args) as ws:
-        job = submit_discriminator(ws, args.goal, parse_ignore(ws, args.ignore))
+        spec = discriminator_spec(ws, args.goal)
+        if (ignore := parse_ignore(ws, args.ignore)) is not None:  # an explicit choice wins
+            spec = replace(spec, discriminator=replace(spec.discriminator, ignore=tuple(ignore)))
+        job = submit_discriminator(ws, spec)
         job = wait_job(ws, job.id)
         if job.state != "done":
             error = job.error.splitlines()[0] if job.error else job.state
@@ -208,14 +211,16 @@ def _ppo_config(args: argparse.Namespace, base: PPOConfig, seed: int | None = No
 
 
 def submit_goal_job(ws: Workspace, args: argparse.Namespace) -> Job:
-    from core.jobs.kinds.goal_primitive import submit_goal_primitive
+    from core.jobs.kinds.goal_primitive import goal_primitive_spec, submit_goal_primitive
     from core.learn.primitives import next_ppo_seed
 
     # Without --seed a new seed: the same command again draws a new run, not a copy of the last.
+    # The flags are checked before the workspace is: a wrong flag is said first.
     cfg = _ppo_config(args, PPOConfig(), next_ppo_seed(ws, args.goal))
-    return submit_goal_primitive(
-        ws, args.name, args.goal, args.steps, cfg, args.candidates or DEFAULT_CANDIDATES
-    )
+    spec = goal_primitive_spec(ws, args.name, args.goal, args.steps)
+    if cfg.absorbing is None:  # no --absorbing: the goal's end, as the spec states it
+        cfg = replace(cfg, absorbing=spec.ppo.absorbing)
+    return submit_goal_primitive(ws, replace(spec, ppo=cfg, candidates=args.candidates or spec.candidates))
 
 
 REWARD_ONLY = ("rounds", "judge_pairs", "rule_pairs", "enough", "demo_starts")

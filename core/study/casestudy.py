@@ -26,8 +26,8 @@ from core.envs.kits.study import Stage, Study
 from core.feedback.autolabel import candidates, label_auto, label_suggested
 from core.feedback.scripted_demonstrator import DEMONSTRATIONS
 from core.jobs import Job, list_jobs, wait_job
-from core.jobs.kinds.discriminator import submit_discriminator
-from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec, submit_goal_primitive
+from core.jobs.kinds.discriminator import discriminator_spec, submit_discriminator
+from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec, goal_primitive_spec, submit_goal_primitive
 from core.jobs.kinds.reward_primitive import PAIRS, ROUNDS, RewardPrimitiveSpec
 from core.jobs.registry import kinds, resume_checked
 from core.jobs.settings import job_settings, overridden
@@ -277,22 +277,20 @@ class CaseStudy:
 
     def discriminator(self, goal: str) -> float:
         if not any(d.goal == goal for d in list_discriminators(self.ws)):
-            job = submit_discriminator(self.ws, goal)  # with the goal's ignored components
+            job = submit_discriminator(self.ws, discriminator_spec(self.ws, goal))  # the goal's ignores
             wait_done(self.ws, job, f"discriminator {goal}", self.progress)
         return float(get_discriminator_info(self.ws, goal).metrics["accuracy"])
 
     def start_primitive(self, name: str) -> Job | None:
         if name in {p.name for p in list_primitives(self.ws)}:
             return None
-        ppo = PPOConfig.from_json(PPOConfig().to_json() | self.cfg.ppo)  # absorbing: the goal's
-        return ensure_job(
-            self.ws,
-            name,
-            GoalPrimitiveSpec.kind,
-            lambda: submit_goal_primitive(
-                self.ws, name, self.study.primitives[name], self.cfg.primitive_steps, ppo, self.cfg.candidates
-            ),
-        )
+
+        def submit() -> Job:
+            spec = goal_primitive_spec(self.ws, name, self.study.primitives[name], self.cfg.primitive_steps)
+            ppo = PPOConfig.from_json(spec.ppo.to_json() | self.cfg.ppo)  # absorbing: the goal's
+            return submit_goal_primitive(self.ws, replace(spec, ppo=ppo, candidates=self.cfg.candidates))
+
+        return ensure_job(self.ws, name, GoalPrimitiveSpec.kind, submit)
 
     def finish_primitive(self, name: str, job: Job | None) -> dict[str, Any]:
         if job is not None:

@@ -10,7 +10,7 @@ import pytest
 
 from core.common.errors import PrimerError
 from core.jobs import cancel_job
-from core.jobs.kinds.discriminator import submit_discriminator
+from core.jobs.kinds.discriminator import discriminator_spec, submit_discriminator
 from core.store.goals import add_goal, add_goal_from_preset, get_goal, set_goal_settings
 from core.store.presets import load_preset, matching_preset
 from core.store.workspace import Workspace
@@ -63,23 +63,24 @@ def test_a_goal_from_a_preset_keeps_its_settings(ws: Workspace) -> None:
 
 
 def test_discriminator_and_primitive_jobs_take_the_goals_settings(trained: Workspace) -> None:
-    from core.jobs.kinds.goal_primitive import submit_goal_primitive
-    from core.learn.ppo import PPOConfig
+    from dataclasses import replace
+
+    from core.jobs.kinds.goal_primitive import goal_primitive_spec, submit_goal_primitive
 
     ws = trained
     set_goal_settings(ws, "stable", ignore=(0, 1), absorbing=True)
-    job = submit_discriminator(ws, "stable")
+    job = submit_discriminator(ws, discriminator_spec(ws, "stable"))
     assert job.config["discriminator"]["ignore"] == [0, 1]
     cancel_job(ws, job.id)
-    job = submit_discriminator(ws, "stable", ())  # an explicit choice wins
+    spec = discriminator_spec(ws, "stable")
+    job = submit_discriminator(ws, replace(spec, discriminator=replace(spec.discriminator, ignore=())))
     assert job.config["discriminator"]["ignore"] == []
     cancel_job(ws, job.id)
-    job = submit_goal_primitive(ws, "p", "stable", 64, candidates=1)
+    job = submit_goal_primitive(ws, replace(goal_primitive_spec(ws, "p", "stable", 64), candidates=1))
     assert job.config["ppo"]["absorbing"] is True
     cancel_job(ws, job.id)
-    from dataclasses import replace
-
-    job = submit_goal_primitive(ws, "q", "stable", 64, replace(PPOConfig(), absorbing=False), 1)
+    q = goal_primitive_spec(ws, "q", "stable", 64)
+    job = submit_goal_primitive(ws, replace(q, ppo=replace(q.ppo, absorbing=False), candidates=1))
     assert job.config["ppo"]["absorbing"] is False
     cancel_job(ws, job.id)
 

@@ -5,14 +5,15 @@ same way wherever a job is started."""
 import json
 import sqlite3
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
 from core.common.errors import PrimerError
 from core.jobs import get_job, list_jobs
-from core.jobs.kinds.discriminator import DiscriminatorSpec, submit_discriminator
-from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec, submit_goal_primitive
+from core.jobs.kinds.discriminator import DiscriminatorSpec, discriminator_spec, submit_discriminator
+from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec, goal_primitive_spec, submit_goal_primitive
 from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec
 from core.jobs.registry import kind_of, kinds, spec_of
 from core.jobs.settings import (
@@ -127,10 +128,14 @@ def test_the_cli_shows_and_changes_the_settings(run_cli: Run) -> None:
 def test_a_job_records_the_backend_it_was_queued_on(trained: Workspace) -> None:
     from core.jobs import cancel_job, wait_job
 
-    first = submit_goal_primitive(trained, "a", "stable", 100_000, candidates=1)
+    first = submit_goal_primitive(
+        trained, replace(goal_primitive_spec(trained, "a", "stable", 100_000), candidates=1)
+    )
     with overridden(backend="ray"):
         # Queued behind the running one (one slot): its row says where it will run.
-        second = submit_goal_primitive(trained, "b", "stable", 64, candidates=1)
+        second = submit_goal_primitive(
+            trained, replace(goal_primitive_spec(trained, "b", "stable", 64), candidates=1)
+        )
     assert first.backend == "local" and first.state == "running"
     assert second.state == "queued" and second.backend == "ray" and second.where == "ray"
     spec = spec_of(second)
@@ -166,20 +171,22 @@ def test_version_6_jobs_run_locally(tmp_path: Path) -> None:
 
 def test_submit_checks_refuse_before_anything_is_queued(trained: Workspace, run_cli: Run) -> None:
     """The CLI and the TUI call the same submit functions: the same checks, the same words."""
-    submit_goal_primitive(trained, "busy", "stable", 100_000, candidates=1)
+    submit_goal_primitive(
+        trained, replace(goal_primitive_spec(trained, "busy", "stable", 100_000), candidates=1)
+    )
     cases: list[tuple[Callable[[], object], tuple[str, ...], str]] = [
         (
-            lambda: submit_goal_primitive(trained, "busy", "stable", 64),
+            lambda: submit_goal_primitive(trained, goal_primitive_spec(trained, "busy", "stable", 64)),
             ("train-primitive", "busy", "--goal", "stable", "--steps", "64"),
             "a job is already training 'busy'",
         ),
         (
-            lambda: submit_goal_primitive(trained, "n", "nope", 64),
+            lambda: submit_goal_primitive(trained, goal_primitive_spec(trained, "n", "nope", 64)),
             ("train-primitive", "n", "--goal", "nope", "--steps", "64"),
             "no goal 'nope'",
         ),
         (
-            lambda: submit_discriminator(trained, "off"),
+            lambda: submit_discriminator(trained, discriminator_spec(trained, "off")),
             ("train-discriminator", "off"),
             "label at least",
         ),
@@ -214,6 +221,6 @@ def test_a_job_whose_backend_cannot_start_fails_with_its_reason(trained: Workspa
     from core.jobs import wait_job
 
     save_settings(trained, JobSettings(backend="ray", ray_address="127.0.0.1:1"))  # nothing listens
-    job = wait_job(trained, submit_discriminator(trained, "stable").id)
+    job = wait_job(trained, submit_discriminator(trained, discriminator_spec(trained, "stable")).id)
     assert job.state == "failed" and "could not start or join the Ray cluster at 127.0.0.1:1" in job.error
     assert "Traceback" not in job.error

@@ -123,12 +123,12 @@ def test_a_killed_worker_fails_the_job_and_resume_finishes_it(trained: Workspace
 
 
 def test_a_discriminator_on_ray_equals_the_local_one(trained: Workspace, cluster: str) -> None:
-    from core.jobs.kinds.discriminator import submit_discriminator
+    from core.jobs.kinds.discriminator import discriminator_spec, submit_discriminator
     from core.learn.discriminator import get_discriminator_info
 
-    local = wait_job(trained, submit_discriminator(trained, "stable").id)
+    local = wait_job(trained, submit_discriminator(trained, discriminator_spec(trained, "stable")).id)
     on_ray(trained, cluster)
-    remote = wait_job(trained, submit_discriminator(trained, "stable").id)
+    remote = wait_job(trained, submit_discriminator(trained, discriminator_spec(trained, "stable")).id)
     assert local.state == remote.state == "done", remote.error
     a, b = (get_discriminator_info(trained, "stable", v) for v in (2, 3))
     assert {k: v for k, v in a.metrics.items() if k != "seconds"} == {

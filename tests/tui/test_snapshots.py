@@ -43,3 +43,32 @@ def test_goal_picker(make_app: MakeApp, snap_compare: Any) -> None:
         await pilot.pause()
 
     assert snap_compare(make_app(), terminal_size=(80, 24), run_before=picker)
+
+
+def test_episodes_screen_small_terminal(make_app: MakeApp, snap_compare: Any) -> None:
+    assert snap_compare(make_app(), terminal_size=(80, 24), run_before=settle)
+
+
+def test_goals_screen(make_app: MakeApp, snap_compare: Any) -> None:
+    assert snap_compare(make_app(screen="goals"), terminal_size=(120, 40), run_before=settle)
+
+
+def test_goals_screen_small_terminal(make_app: MakeApp, snap_compare: Any) -> None:
+    assert snap_compare(make_app(screen="goals"), terminal_size=(80, 24), run_before=settle)
+
+
+def test_jobs_screen(make_app: MakeApp, snap_compare: Any) -> None:
+    assert snap_compare(make_app(screen="jobs"), terminal_size=(120, 40), run_before=settle)
+
+
+def test_jobs_screen_small_terminal(make_app: MakeApp, snap_compare: Any) -> None:
+    assert snap_compare(make_app(screen="jobs"), terminal_size=(80, 24), run_before=settle)
+
+
+def test_keys_help(make_app: MakeApp, snap_compare: Any) -> None:
+    async def helped(pilot: Pilot[Any]) -> None:
+        await settle(pilot)
+        await pilot.press("question_mark")
+        await settle(pilot)
+
+    assert snap_compare(make_app(screen="goals"), terminal_size=(120, 40), run_before=helped)

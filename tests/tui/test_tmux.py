@@ -59,13 +59,13 @@ def latency_while_ppo_trains(ws_path: Path) -> tuple[dict[str, float], str]:
     """The label screen's key-to-frame latency while a PPO job really steps beside it."""
     from core.feedback.autolabel import label_auto
     from core.jobs import cancel_job, get_job, wait_job
-    from core.jobs.kinds.goal_primitive import submit_goal_primitive
+    from core.jobs.kinds.goal_primitive import goal_primitive_spec, submit_goal_primitive
     from core.learn.discriminator import DiscriminatorConfig, train_discriminator
 
     with Workspace.open(ws_path) as ws:
         label_auto(ws, "stable", "lunarlander:stable", 80, seed=0)
         train_discriminator(ws, "stable", DiscriminatorConfig(max_epochs=30, patience=10))
-        job = submit_goal_primitive(ws, "busy", "stable", 10**7)
+        job = submit_goal_primitive(ws, goal_primitive_spec(ws, "busy", "stable", 10**7))
     try:
         with Workspace.open(ws_path) as ws:
             deadline = time.monotonic() + 60

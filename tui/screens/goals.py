@@ -20,7 +20,6 @@ from core.jobs import Job, list_jobs, pump, read_events
 from core.jobs.registry import training_kinds
 from core.learn.discriminator import is_stale, list_discriminators
 from core.learn.evaluation import EvalConfig, EvalReport, evaluate
-from core.learn.ppo import PPOConfig
 from core.learn.primitives import list_primitives
 from core.store.episodes import list_episodes
 from core.store.goals import list_goals
@@ -270,10 +269,10 @@ class GoalsScreen(PrimerScreen[None]):
         if goal is None:
             self.notify("no goal yet: create one from the label screen (g)", severity="warning")
             return
-        from core.jobs.kinds.discriminator import submit_discriminator
+        from core.jobs.kinds.discriminator import discriminator_spec, submit_discriminator
 
         try:
-            job = submit_discriminator(self.ws, goal)
+            job = submit_discriminator(self.ws, discriminator_spec(self.ws, goal))
         except PrimerError as exc:
             self.notify(str(exc), severity="warning")
             return
@@ -313,11 +312,12 @@ class GoalsScreen(PrimerScreen[None]):
             if answer is None:
                 return
             name, steps, candidates, seed, absorbing = answer
-            from core.jobs.kinds.goal_primitive import submit_goal_primitive
+            from core.jobs.kinds.goal_primitive import goal_primitive_spec, submit_goal_primitive
 
-            cfg = replace(PPOConfig(), absorbing=absorbing, seed=seed)
             try:
-                job = submit_goal_primitive(self.ws, name, goal, steps, cfg, candidates)
+                spec = goal_primitive_spec(self.ws, name, goal, steps)
+                ppo = replace(spec.ppo, absorbing=absorbing, seed=seed)
+                job = submit_goal_primitive(self.ws, replace(spec, ppo=ppo, candidates=candidates))
             except PrimerError as exc:  # the same checks, and words, as `primer train-primitive`
                 self.notify(str(exc), severity="warning")
                 return

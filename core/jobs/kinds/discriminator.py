@@ -40,15 +40,18 @@ class DiscriminatorSpec(JobSpec):
         return 1
 
 
-def submit_discriminator(ws: Workspace, goal: str, ignore: tuple[int, ...] | None = None) -> Job:
+def discriminator_spec(ws: Workspace, goal: str) -> DiscriminatorSpec:
+    """The next discriminator of `goal` as it starts: ignoring the observation components the
+    goal ignores, every other setting the default. Change fields by name, then submit."""
+    return DiscriminatorSpec(goal=goal, discriminator=DiscriminatorConfig(ignore=get_goal(ws, goal).ignore))
+
+
+def submit_discriminator(ws: Workspace, spec: DiscriminatorSpec) -> Job:
     """Queue a discriminator job after the checks its training makes (enough labels of each
-    class), so a goal that cannot be trained is an error now, not a failed job later. It
-    ignores the observation components the goal ignores, unless `ignore` says otherwise."""
-    settings = get_goal(ws, goal)
-    cfg = DiscriminatorConfig(ignore=settings.ignore if ignore is None else tuple(ignore))
-    c = label_counts(ws, goal)
-    check_trainable(np.array([1] * c["positive"] + [0] * c["negative"]), goal, cfg)
-    return enqueue(ws, DiscriminatorSpec(goal=goal, discriminator=cfg), goal)
+    class), so a goal that cannot be trained is an error now, not a failed job later."""
+    c = label_counts(ws, spec.goal)
+    check_trainable(np.array([1] * c["positive"] + [0] * c["negative"]), spec.goal, spec.discriminator)
+    return enqueue(ws, spec, spec.goal)
 
 
 def fit_unit(w: WorkContext, x: np.ndarray, y: np.ndarray, cfg: DiscriminatorConfig) -> Any:

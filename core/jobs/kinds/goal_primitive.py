@@ -30,7 +30,8 @@ from core.store.goals import get_goal
 from core.store.workspace import Workspace
 
 if TYPE_CHECKING:
-    from core.jobs.context import JobContext
+    pass
+from core.jobs.context import JobContext
 
 
 @dataclass(frozen=True)
@@ -49,7 +50,7 @@ class GoalPrimitiveSpec(JobSpec):
     candidates: int = DEFAULT_CANDIDATES
     """PPO runs with consecutive seeds; the best by its own objective is kept."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
-    """PPO settings (`absorbing` set from the goal when submitted)."""
+    """PPO settings (`absorbing` the goal's, as `goal_primitive_spec` states it)."""
     seconds_before: float = 0.0
     """Training time spent before this job (added to the primitive's)."""
     cpus: int = 1
@@ -63,28 +64,23 @@ class GoalPrimitiveSpec(JobSpec):
         return self.steps * self.candidates
 
 
-def submit_goal_primitive(
-    ws: Workspace,
-    name: str,
-    goal: str,
-    steps: int,
-    cfg: PPOConfig | None = None,
-    candidates: int = DEFAULT_CANDIDATES,
-) -> Job:
-    """Start the job that trains primitive `name` on goal `goal`'s latest discriminator, with
-    the goal's absorbing end unless `cfg` sets one: after checking the name is free (no
-    primitive and no job training one), the budget and that the discriminator exists."""
-    PPO_STEPS.check("PPO steps", steps)
-    CANDIDATES.check("candidates", candidates)
-    check_free_name(ws, name)
-    cfg = cfg or PPOConfig()
-    if cfg.absorbing is None:
-        cfg = replace(cfg, absorbing=get_goal(ws, goal).absorbing)
+def goal_primitive_spec(ws: Workspace, name: str, goal: str, steps: int) -> GoalPrimitiveSpec:
+    """Primitive `name` trained on goal `goal`'s latest discriminator for `steps` PPO steps a
+    candidate, as it starts: the goal's absorbing end (None: the default for its features, decided
+    when it runs), every other field the spec's default.
+    Change fields by name (the PPO settings from `spec.ppo`, so the goal's end stays stated),
+    then `submit_goal_primitive`."""
     version = get_discriminator_info(ws, goal).version
-    spec = GoalPrimitiveSpec(
-        primitive=name, goal=goal, disc_version=version, steps=steps, candidates=candidates, ppo=cfg
-    )
-    return enqueue(ws, spec, name)
+    ppo = replace(PPOConfig(), absorbing=get_goal(ws, goal).absorbing)
+    return GoalPrimitiveSpec(primitive=name, goal=goal, disc_version=version, steps=steps, ppo=ppo)
+
+
+def submit_goal_primitive(ws: Workspace, spec: GoalPrimitiveSpec) -> Job:
+    """Queue the job of `spec` after the checks its run would meet too late: the name is free
+    (no primitive and no job training one) and the discriminator's version is there."""
+    check_free_name(ws, spec.primitive)
+    get_discriminator_info(ws, spec.goal, spec.disc_version)
+    return enqueue(ws, spec, spec.primitive)
 
 
 def candidate_unit(
