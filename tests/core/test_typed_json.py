@@ -61,3 +61,41 @@ def test_an_evaluation_report_reads_back_as_written_and_pairs_have_two_numbers()
         assert EvalReport.from_json(stored) == report
     with pytest.raises(PrimerError, match="seeds must be a list of 2, not 3"):
         EvalReport.from_json({**one.to_json(), "seeds": [1, 2, 3]})
+
+
+def test_the_defaults_the_cli_states_are_the_specs() -> None:
+    """`primer train-primitive --help` names each flag's default; each is the field's default
+    in the spec (or the settings) the flag sets, so the two cannot drift apart."""
+    import argparse
+    import dataclasses
+    import re
+
+    from core.cli import build_parser
+    from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec
+    from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec
+    from core.learn.ppo import task_ppo_config
+
+    def default(cls: type, name: str) -> object:
+        return next(f.default for f in dataclasses.fields(cls) if f.name == name)
+
+    fields_of = {
+        "rounds": [default(RewardPrimitiveSpec, "rounds")],
+        "judge_pairs": [default(RewardPrimitiveSpec, "judge_pairs")],
+        "rule_pairs": [default(RewardPrimitiveSpec, "rule_pairs")],
+        "enough": [default(RewardPrimitiveSpec, "enough")],
+        "candidates": [default(GoalPrimitiveSpec, "candidates"), default(RewardPrimitiveSpec, "candidates")],
+        "n_envs": [default(PPOConfig, "n_envs")],
+        "n_steps": [default(PPOConfig, "n_steps")],
+        "demo_starts": [task_ppo_config("LunarLander-v3").demo_starts],  # the kit's, for a task
+    }
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    train = sub.choices["train-primitive"]
+    stated = {
+        a.dest: [float(x) for x in re.findall(r"default ([\d.]+)", " ".join((a.help or "").split()))]
+        for a in train._actions
+        if a.dest in fields_of
+    }
+    assert set(stated) == set(fields_of)
+    for dest, values in fields_of.items():
+        assert stated[dest] == [float(str(v)) for v in values], dest

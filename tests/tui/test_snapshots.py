@@ -5,8 +5,10 @@ and look at the report before committing.
 """
 
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
+import pytest
 from textual.pilot import Pilot
 from textual.widgets import Input
 
@@ -72,3 +74,25 @@ def test_keys_help(make_app: MakeApp, snap_compare: Any) -> None:
         await settle(pilot)
 
     assert snap_compare(make_app(screen="goals"), terminal_size=(120, 40), run_before=helped)
+
+
+def _compare_app(make_app: MakeApp, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> PrimerApp:
+    from tests.tui.test_compare_screen import results
+
+    results(tmp_path / "cmp")
+    monkeypatch.chdir(tmp_path)  # the title names the folder: the same one in every run
+    return make_app(screen="compare", compare=Path("cmp"))
+
+
+def test_compare_screen(
+    make_app: MakeApp, snap_compare: Any, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    app = _compare_app(make_app, tmp_path, monkeypatch)
+    assert snap_compare(app, terminal_size=(120, 40), run_before=settle)
+
+
+def test_compare_screen_small_terminal(
+    make_app: MakeApp, snap_compare: Any, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    app = _compare_app(make_app, tmp_path, monkeypatch)
+    assert snap_compare(app, terminal_size=(80, 24), run_before=settle)
