@@ -99,3 +99,17 @@ def test_the_defaults_the_cli_states_are_the_specs() -> None:
     assert set(stated) == set(fields_of)
     for dest, values in fields_of.items():
         assert stated[dest] == [float(str(v)) for v in values], dest
+
+
+def test_a_stored_comparison_with_a_setting_it_does_not_know_names_the_file(tmp_path: Any) -> None:
+    from core.study.compare.run import check_config
+
+    cfg = CompareConfig(seeds=(0,), methods=("ppo-true",))
+    stored = json.loads(json.dumps(cfg.to_json()))
+    stored["casestudy"]["labelz"] = 3
+    (tmp_path / "config.json").write_text(json.dumps(stored))
+    with pytest.raises(
+        PrimerError, match=r"config.json is not a comparison's settings .*unknown setting labelz"
+    ):
+        check_config(tmp_path, cfg)
+    assert json.loads((tmp_path / "config.json").read_text()) == stored  # left as it was

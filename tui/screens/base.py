@@ -6,17 +6,22 @@ the screens (`tui.app.SCREENS`), so no screen imports another one and each knows
 module and the modal dialogs it asks.
 """
 
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 from typing import Any, Protocol, TypeVar, runtime_checkable
 
 from textual.binding import Binding
 from textual.screen import Screen
 
+from core.common.errors import PrimerError
+from core.common.text import shown
 from core.store.frames import FrameService
 from core.store.workspace import Workspace
 from tui.screens.help import KeysHelp, screen_keys
 
 ResultT = TypeVar("ResultT")
+ReadT = TypeVar("ReadT")
 
 
 @runtime_checkable
@@ -54,6 +59,28 @@ class PrimerScreen(Screen[ResultT]):
     def primer(self) -> Host:
         assert isinstance(self.app, Host)
         return self.app
+
+    def read_in_worker(
+        self,
+        read: Callable[[], ReadT],
+        show: Callable[[ReadT], None],
+        group: str = "poll",
+        quiet: bool = False,
+    ) -> None:
+        """`read()` in a worker thread, where it may take the database and the files as long as it
+        needs; what it read goes to `show` on the UI thread. A newer read of the same `group`
+        replaces one still running. What the workspace refuses is said in a toast (not with
+        `quiet`: a check the next key press repeats)."""
+        self.run_worker(partial(self._read, read, show, quiet), thread=True, exclusive=True, group=group)
+
+    def _read(self, read: Callable[[], ReadT], show: Callable[[ReadT], None], quiet: bool) -> None:
+        try:
+            value = read()
+        except PrimerError as exc:
+            if not quiet:
+                self.app.call_from_thread(self.notify, shown(str(exc), 400), severity="error", markup=False)
+            return
+        self.app.call_from_thread(show, value)
 
     def selection(self) -> tuple[int, int] | None:
         """The episode and step the person has selected on this screen, if it selects one."""

@@ -32,6 +32,9 @@ Rows = list[tuple[str, list[str]]]
 """A table's rows: each its key and its cells."""
 Tables = tuple[Rows, Rows, list[str]]
 """Both tables' rows, and the damaged rows left out of them."""
+Polled = tuple[int | None, Job | None, list[tuple[int, float]] | None, dict[int, str], Tables | None]
+"""A poll: the watched job's id and row, its curve's points where its step moved, every job's
+state, and both tables where a job has ended since the last poll."""
 
 EVAL_EPISODES = 20
 RECORD_EPISODES = 10
@@ -192,34 +195,22 @@ class GoalsScreen(PrimerScreen[None]):
         return " ".join(parts)
 
     def poll(self) -> None:
-        self._poll()
+        self.read_in_worker(self._read_poll, self._polled)
 
-    @work(thread=True, exclusive=True, group="poll", exit_on_error=False)
-    def _poll(self) -> None:
-        """Reads what the screen shows in this worker and hands it to the UI thread."""
-        try:
-            pump(self.ws)
-            jobs = list_jobs(self.ws)
-            watched = self._watched_id(jobs)
-            job = next((j for j in jobs if j.id == watched), None)
-            points = self._curve_points(job) if job is not None else None
-            # Tables change when a job ends (a new discriminator or primitive), not on every poll.
-            states = {j.id: j.state for j in jobs}
-            ended = any(s == "done" and self._states.get(i) != "done" for i, s in states.items())
-            rows = self._table_rows() if ended else None
-        except PrimerError as exc:
-            self.app.call_from_thread(self.notify, shown(str(exc), 400), severity="error", markup=False)
-            return
-        self.app.call_from_thread(self._polled, watched, job, points, states, rows)
+    def _read_poll(self) -> "Polled":
+        """What the screen shows, read in the polling worker."""
+        pump(self.ws)
+        jobs = list_jobs(self.ws)
+        watched = self._watched_id(jobs)
+        job = next((j for j in jobs if j.id == watched), None)
+        points = self._curve_points(job) if job is not None else None
+        # Tables change when a job ends (a new discriminator or primitive), not on every poll.
+        states = {j.id: j.state for j in jobs}
+        ended = any(s == "done" and self._states.get(i) != "done" for i, s in states.items())
+        return watched, job, points, states, self._table_rows() if ended else None
 
-    def _polled(
-        self,
-        watched: int | None,
-        job: Job | None,
-        points: list[tuple[int, float]] | None,
-        states: dict[int, str],
-        rows: Tables | None,
-    ) -> None:
+    def _polled(self, polled: "Polled") -> None:
+        watched, job, points, states, rows = polled
         self.watched = watched
         if job is not None:
             self.show_job(job, points)

@@ -8,7 +8,6 @@ workspace in a worker thread, never on the UI thread.
 
 from typing import Any
 
-from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.widgets import DataTable, Footer, Static
@@ -100,17 +99,11 @@ class JobsScreen(PrimerScreen[None]):
         return next((j for j in (jobs if jobs is not None else list_jobs(self.ws)) if str(j.id) == key), None)
 
     def poll(self) -> None:
-        self._poll()
+        self.read_in_worker(self._read_jobs, self.show_jobs)
 
-    @work(thread=True, exclusive=True, group="poll", exit_on_error=False)
-    def _poll(self) -> None:
-        try:
-            pump(self.ws)
-            jobs = list_jobs(self.ws)
-        except PrimerError as exc:
-            self.app.call_from_thread(self.notify, str(exc), severity="error", markup=False)
-            return
-        self.app.call_from_thread(self.show_jobs, jobs)
+    def _read_jobs(self) -> list[Job]:
+        pump(self.ws)
+        return list_jobs(self.ws)
 
     def refresh_jobs(self) -> None:
         """At once, on the UI thread: after a key that changed a job, and on opening."""

@@ -136,19 +136,17 @@ class LabelScreen(PrimerScreen[None]):
         """Labels written by another process (`primer label-auto` in another shell) show up here;
         whether there are any is read in a worker, not on the UI thread."""
         if self.goal_name:
-            self._check_outside_labels(self.goal_name, self.episode_id, self._seen)
+            goal, episode, seen = self.goal_name, self.episode_id, self._seen
+            self.read_in_worker(
+                lambda: (goal, episode, seen != labels_fingerprint(self.ws, goal, episode)),
+                self._outside_labels_seen,
+                group="outside-labels",
+                quiet=True,  # the next key press or check says what is wrong
+            )
 
-    @work(thread=True, exclusive=True, group="outside-labels", exit_on_error=False)
-    def _check_outside_labels(self, goal: str, episode: int, seen: object) -> None:
-        try:
-            changed = seen != labels_fingerprint(self.ws, goal, episode)
-        except PrimerError:
-            return  # the next key press or check says what is wrong
-        if changed:
-            self.app.call_from_thread(self._outside_labels_seen, goal, episode)
-
-    def _outside_labels_seen(self, goal: str, episode: int) -> None:
-        if (self.goal_name, self.episode_id) == (goal, episode):  # still the same goal and episode
+    def _outside_labels_seen(self, read: tuple[str, int, bool]) -> None:
+        goal, episode, changed = read
+        if changed and (self.goal_name, self.episode_id) == (goal, episode):  # still the same ones
             self.reload_labels()
 
     def reload_labels(self) -> None:

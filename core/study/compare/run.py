@@ -28,6 +28,8 @@ def check_config(root: Path, cfg: CompareConfig) -> None:
             )
         except (OSError, ValueError, TypeError, KeyError, RecursionError) as exc:  # a FIFO, a folder
             raise PrimerError(f"{path} is not a comparison's settings ({exc})") from None
+        except PrimerError as exc:  # read, but not as a comparison's settings are
+            raise PrimerError(f"{path} is not a comparison's settings ({exc})") from None
         if {k: v for k, v in theirs.items() if k not in ("seeds", "methods")} != {
             k: v for k, v in mine.items() if k not in ("seeds", "methods")
         }:
