@@ -7,6 +7,8 @@ import sys
 import tomllib
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -72,3 +74,20 @@ def test_an_installed_copy_runs_from_another_folder_with_its_shipped_data(tmp_pa
     added = primer("-w", "ws", "goal", "add", "stable", "--preset", "lunarlander:stable")
     assert "lunarlander:stable" in added
     assert "stable" in primer("-w", "ws", "goals")
+
+
+def test_an_installed_copy_keeps_its_workspace_in_the_users_data_folder(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from core.common.paths import _default_workspace
+
+    checkout = tmp_path / "checkout"
+    (checkout / "workspace").mkdir(parents=True)
+    assert _default_workspace(checkout) == checkout / "workspace"  # a checkout's own folder
+    installed = tmp_path / "site" / "core" / "shipped"
+    installed.mkdir(parents=True)
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "xdg"))
+    assert _default_workspace(installed) == tmp_path / "xdg" / "primer" / "workspace"
+    monkeypatch.setenv("XDG_DATA_HOME", "relative/data")  # ignored, as the XDG spec says
+    assert _default_workspace(installed) == tmp_path / "home" / ".local" / "share" / "primer" / "workspace"

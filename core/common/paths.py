@@ -26,8 +26,12 @@ def _default_workspace(data: Path) -> Path:
     no place to write, so there the user's data folder (`$XDG_DATA_HOME/primer/workspace`)."""
     if (data / "workspace").is_dir():
         return data / "workspace"
-    home = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
-    return Path(home) / "primer" / "workspace"
+    xdg = Path(os.environ.get("XDG_DATA_HOME", ""))
+    try:  # a relative XDG_DATA_HOME is to be ignored (the XDG spec)
+        home = xdg if xdg.is_absolute() else Path.home() / ".local" / "share"
+    except (RuntimeError, KeyError):  # no home folder at all: the folder the command runs in
+        home = Path.cwd()
+    return home / "primer" / "workspace"
 
 
 DATA_DIR = Path(os.environ.get("PRIMER_DATA") or _shipped())
