@@ -48,7 +48,7 @@ from core.jobs.queue import enqueue
 from core.jobs.record import Job
 from core.jobs.registry import check_free_name
 from core.jobs.spec import JobKind, JobSpec
-from core.jobs.work import WorkContext, keep_rng, load_shipped, pack_dir, replace_dir, unpack_dir
+from core.jobs.work import Actor, WorkContext, keep_rng, load_shipped, pack_dir, replace_dir, unpack_dir
 from core.learn.evaluation import EvalConfig, run_episodes
 from core.learn.policy_store import load_ppo, save_policy
 from core.learn.ppo import CANDIDATES, PPO_STEPS, PPOConfig, make_vec_env, ppo_kwargs, task_ppo_config
@@ -267,6 +267,29 @@ class RoundLearner:
 
     def close(self) -> None:
         self.venv.close()
+
+
+class LearnerProxy:
+    """The round learner wherever it lives (this process, or a Ray actor), its methods typed:
+    only here is the actor called by a method's name, and the names are `RoundLearner`'s own."""
+
+    def __init__(self, actor: Actor) -> None:
+        self.actor = actor
+
+    def learn(self, until: int) -> int:
+        return int(self.actor.call(RoundLearner.learn.__name__, until))
+
+    def save(self) -> dict[str, bytes]:
+        saved: dict[str, bytes] = self.actor.call(RoundLearner.save.__name__)
+        return saved
+
+    def swap_reward(self, info: RewardModelInfo, files: dict[str, bytes]) -> None:
+        self.actor.call(RoundLearner.swap_reward.__name__, info, files)
+
+    def close(self) -> None:
+        """Ends the learner, then the actor that holds it."""
+        self.actor.call(RoundLearner.close.__name__)
+        self.actor.close()
 
 
 def _reward_model(info: RewardModelInfo, files: dict[str, bytes]) -> Any:
@@ -540,16 +563,18 @@ def _train_candidate(
         bc = (obs, actions)
     reward = _shipped(ctx.ws, info) if info is not None else None
     args = (env, cfg, reward, starts, bc, resume, total)
-    learner = ctx.executor.actor(ctx, RoundLearner, args, "learner", grand_total, spec.cpus, c * total)
+    learner = LearnerProxy(
+        ctx.executor.actor(ctx, RoundLearner, args, "learner", grand_total, spec.cpus, c * total)
+    )
     per_round = total // rounds
     rng = np.random.default_rng(cfg.seed + 17)
     for r in range(state["done"], rounds):
         goal = per_round * (r + 1) if r < rounds - 1 else total
-        steps = learner.call("learn", goal)
+        steps = learner.learn(goal)
         if ctx.cancel_requested:
             break
         folder = ctx.dir / _round_folder(c, r + 1)
-        replace_dir(learner.call("save"), folder)
+        replace_dir(learner.save(), folder)
         with keep_rng():  # looking at the learner must not change what it draws next
             model = load_ppo(folder)
         check = EvalConfig(episodes=spec.validation_episodes, seed=VALIDATION_SEED_BASE)
@@ -597,7 +622,7 @@ def _train_candidate(
             info = train_reward_model(ctx.ws, name, replace(rcfg, seed=rcfg.seed + c * rounds + r + 1))
             with keep_rng():
                 disc = load_reward_model(ctx.ws, name, info.version)
-            learner.call("swap_reward", *_shipped(ctx.ws, info))
+            learner.swap_reward(*_shipped(ctx.ws, info))
             row["next_reward_accuracy"] = info.metrics["accuracy"]
         state["rounds"].append(row)
         state["done"] = rounds if reached else r + 1  # a candidate that got there is finished
@@ -607,7 +632,6 @@ def _train_candidate(
         ctx.progress(c * total + steps, grand_total, force=True, **metrics)
         if reached:
             break
-    learner.call("close")
     learner.close()
     return info, disc
 
