@@ -230,32 +230,23 @@ the spec's default (`RewardPrimitiveSpec`), and `demo_starts` the PPO settings'.
 
 def submit_reward_job(ws: Workspace, args: argparse.Namespace) -> Job:
     from core.jobs.kinds.reward_primitive import reward_primitive_spec, submit_reward_primitive
-    from core.learn.ppo import task_ppo_config
 
     spec = reward_primitive_spec(ws, args.name, args.reward, args.steps)
-    for key in REWARD_ONLY:
-        if getattr(args, key) is None and key != "demo_starts":
-            setattr(args, key, getattr(spec, key))
-    if not 0.0 <= args.enough <= 1.0:
+    if args.enough is not None and not 0.0 <= args.enough <= 1.0:
         raise PrimerError(f"--enough is a validation success rate in [0, 1], not {args.enough}")
-    cfg = _ppo_config(args, task_ppo_config(ws.env_id))
+    cfg = _ppo_config(args, spec.ppo)  # the kit's PPO settings for a task, as the spec has them
     if args.demo_starts is not None:
         if not 0.0 <= args.demo_starts <= 1.0:
             raise PrimerError(f"--demo-starts is a fraction in [0, 1], not {args.demo_starts}")
         cfg = replace(cfg, demo_starts=args.demo_starts)
-    return submit_reward_primitive(
-        ws,
-        replace(
-            spec,
-            rounds=args.rounds,
-            judge_pairs=args.judge_pairs,
-            rule_pairs=args.rule_pairs,
-            bc_init=bool(args.bc),
-            ppo=cfg,
-            candidates=args.candidates or spec.candidates,
-            enough=args.enough,
-        ),
-    )
+    given = {k: getattr(args, k) for k in REWARD_ONLY if k != "demo_starts" and getattr(args, k) is not None}
+    changes = {
+        **given,
+        "bc_init": bool(args.bc),
+        "ppo": cfg,
+        "candidates": args.candidates or spec.candidates,
+    }
+    return submit_reward_primitive(ws, replace(spec, **changes))
 
 
 def cmd_jobs(args: argparse.Namespace) -> int:

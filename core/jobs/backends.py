@@ -58,14 +58,16 @@ if tuple(BACKENDS) != BACKEND_NAMES:
     raise RuntimeError(f"the backends {tuple(BACKENDS)} are not the settings' {BACKEND_NAMES}")
 
 
+def backend_named(name: str) -> Backend:
+    if name not in BACKENDS:
+        raise PrimerError(f"unknown backend {name!r}; known: {', '.join(BACKENDS)}")
+    return BACKENDS[name]
+
+
 def backend_for(settings: JobSettings) -> Backend:
-    if settings.backend not in BACKENDS:
-        raise PrimerError(f"unknown backend {settings.backend!r}; known: {', '.join(BACKENDS)}")
-    return BACKENDS[settings.backend]
+    return backend_named(settings.backend)
 
 
 def executor_for(backend: str, settings: JobSettings) -> Executor:
     """The executor of a job stored with `backend` (the settings may have changed since)."""
-    if backend not in BACKENDS:
-        raise PrimerError(f"unknown backend {backend!r}; known: {', '.join(BACKENDS)}")
-    return BACKENDS[backend].executor(settings)
+    return backend_named(backend).executor(settings)

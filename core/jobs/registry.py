@@ -64,10 +64,8 @@ def check_free_name(ws: Workspace, name: str) -> None:
     from core.learn.primitives import check_new_primitive  # SB3: not for the CLI's listings
 
     check_new_primitive(ws, name)
-    if any(
-        j.name == name and j.kind in training_kinds() and j.state in ("queued", "running")
-        for j in list_jobs(ws)
-    ):
+    training = training_kinds()
+    if any(j.name == name and j.kind in training and j.state in ("queued", "running") for j in list_jobs(ws)):
         raise PrimerError(f"a job is already training {name!r}")
 
 

@@ -22,7 +22,6 @@ import numpy as np
 from core.common.errors import PrimerError
 from core.common.fileio import MAX_JSON_FILE, read_bounded, write_bytes_atomic
 from core.common.jsonl import stored_loads
-from core.common.numbers import is_finite, is_int, is_number
 from core.common.seeds import EVAL_EPISODES, EVAL_SEED_BASE
 from core.common.stats import mean_ci, success_title, wilson
 from core.common.typed_json import dump, load
@@ -336,48 +335,33 @@ def _read(path: Path, primitive_id: int) -> tuple[dict[str, Any], EvalReport] | 
     if not isinstance(record, dict) or record.get("primitive_id") != primitive_id:
         return None
     report = upgraded(record)
-    if not _sound(report):
-        return None
     config = report.pop("config", {})
     report.pop("primitive_id")
+    if not isinstance(config, dict):
+        return None
     try:
-        return config, EvalReport.from_json(report)
+        typed = EvalReport.from_json(report)
     except PrimerError:
         return None
+    return (config, typed) if _sound(typed) else None
 
 
-def _sound(report: dict[str, Any], depth: int = 0) -> bool:
-    """Each figure a reader takes by key is there and is a number in its range, with a 95%
-    interval of two numbers (a mean may be NaN: no step was counted)."""
-    if not isinstance(report.get("config", {}), dict):
+def _sound(report: EvalReport, nested: bool = False) -> bool:
+    """Each figure in its range; the typed reader has checked every shape and type already. A
+    rate may be NaN: no step was counted."""
+
+    def rate(x: float) -> bool:
+        return math.isnan(x) or 0 <= x <= 1
+
+    if not (1 <= report.episodes <= 10**6 and all(0 <= s < 2**32 for s in report.seeds)):
         return False
-    if depth == 0:
-        episodes, seeds = report.get("episodes"), report.get("seeds")
-        if not (is_int(episodes) and 1 <= episodes <= 10**6):
-            return False
-        if not (isinstance(seeds, list) and len(seeds) == 2):
-            return False
-        if not all(is_int(x) and 0 <= x < 2**32 for x in seeds):
-            return False
-    length = report.get("episode_length", 0)
-    if not (is_finite(length) and 0 <= length <= 10**7):
+    if not (math.isfinite(report.episode_length) and 0 <= report.episode_length <= 10**7):
         return False
-    count = report.get("success", {}).get("count", 0) if isinstance(report.get("success"), dict) else 0
-    if not (is_int(count) and count >= 0):
+    if report.success is not None and not (report.success.count >= 0 and rate(report.success.rate)):
         return False
-    for key, value in (("return", "mean"), ("hold_rate", "mean"), ("success", "rate")):
-        if key not in report:
-            continue
-        part = report[key]
-        if not isinstance(part, dict) or not is_number(part.get(value)):
-            return False
-        ci = part.get("ci95")
-        if not (isinstance(ci, list) and len(ci) == 2 and all(is_number(x) for x in ci)):
-            return False
-        if key != "return" and not (math.isnan(part[value]) or 0 <= part[value] <= 1):
-            return False
-    sampled = report.get("sampled")
-    return sampled is None or (depth == 0 and isinstance(sampled, dict) and _sound(sampled, 1))
+    if report.hold_rate is not None and not rate(report.hold_rate.mean):
+        return False
+    return report.sampled is None or (not nested and _sound(report.sampled, nested=True))
 
 
 def upgraded(report: dict[str, Any]) -> dict[str, Any]:

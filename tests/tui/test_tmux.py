@@ -155,12 +155,11 @@ def test_a_kill_or_a_dropped_session_ends_the_app_cleanly(ws_path: Path, signal_
 def test_without_a_terminal_the_app_says_so_and_exits(ws_path: Path) -> None:
     import subprocess
 
-    t0 = time.monotonic()
     done = subprocess.run(
         primer(ws_path), stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=60, check=False
     )
     assert done.returncode == 2 and "needs a terminal" in done.stderr
-    assert len(done.stderr.strip().splitlines()) == 1 and time.monotonic() - t0 < 60
+    assert len(done.stderr.strip().splitlines()) == 1  # a hang fails by the run's timeout
 
 
 def test_a_terminal_that_hangs_up_ends_the_app_and_its_preview_workers(demo_ws_path: Path) -> None:

@@ -161,12 +161,7 @@ class GoalsScreen(PrimerScreen[None]):
             prim_rows.append((p.name, [*cells, self._eval_text(p.name)]))
         return goal_rows, prim_rows, damaged
 
-    def _fill_tables(
-        self,
-        goal_rows: list[tuple[str, list[str]]],
-        prim_rows: list[tuple[str, list[str]]],
-        damaged: list[str],
-    ) -> None:
+    def _fill_tables(self, goal_rows: Rows, prim_rows: Rows, damaged: list[str]) -> None:
         for problem in damaged[:3]:
             if problem not in self._told:  # said once, not at every refresh
                 self._told.add(problem)

@@ -196,9 +196,9 @@ def submit_reward_primitive(ws: Workspace, spec: RewardPrimitiveSpec) -> Job:
     check_free_name(ws, spec.primitive)
     if not spec.true_reward:
         get_reward_model_info(ws, spec.reward, spec.reward_version)
-    if spec.true_reward and spec.ppo.demo_starts and not has_demonstrations(ws):
-        raise PrimerError("starting along the demonstrations needs a demonstration: `primer demo`")
     if (spec.bc_init or spec.ppo.demo_starts) and not has_demonstrations(ws):
+        if spec.true_reward:  # it never clones
+            raise PrimerError("starting along the demonstrations needs a demonstration: `primer demo`")
         raise PrimerError(
             "starting from cloning or along the demonstrations needs a demonstration: `primer demo`"
             " (or --demo-starts 0 without --bc)"
