@@ -156,7 +156,7 @@ def single_node(
     info = ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
     address = info.address_info["address"]  # type: ignore[attr-defined]
     local1, local2 = JobSettings(slots=1), JobSettings(slots=2)
-    ray2 = JobSettings(backend="ray", slots=3, ray_address=address)
+    ray2 = JobSettings(backend="ray", slots=3, options={"ray_address": address})
     report: dict[str, Any] = {"steps": steps}
     try:
         chosen = [
@@ -185,7 +185,9 @@ def single_node(
         over: dict[str, list[dict[str, Any]]] = {"local": [], "ray": []}
         for _ in range(3):
             over["local"].append(timed(base, local1, tiny_job))
-            over["ray"].append(timed(base, JobSettings(backend="ray", ray_address=address), tiny_job))
+            over["ray"].append(
+                timed(base, JobSettings(backend="ray", options={"ray_address": address}), tiny_job)
+            )
         summary = {
             k: {m: statistics.median(r[m] for r in v) for m in ("wall", "first_progress", "job_files_bytes")}
             for k, v in over.items()
@@ -218,7 +220,7 @@ def two_nodes(base: Path, steps: int) -> dict[str, Any]:
             env=env,
             capture_output=True,
         )
-        settings = JobSettings(backend="ray", slots=4, ray_address=f"127.0.0.1:{port}")
+        settings = JobSettings(backend="ray", slots=4, options={"ray_address": f"127.0.0.1:{port}"})
         goals = ("stabilize", "left", "right", "drop")
 
         def submit(ws: Workspace) -> list[Job]:

@@ -3,13 +3,12 @@
 them for the jobs it starts."""
 
 import argparse
-from dataclasses import replace
 from typing import Any
 
 from core.cli.output import emit_json, table
 from core.common.paths import resolve_workspace
+from core.jobs.backends import BACKEND_NAMES, BACKENDS, all_options
 from core.jobs.settings import (
-    BACKEND_NAMES,
     JobSettings,
     clear_override,
     override_settings,
@@ -22,17 +21,22 @@ from core.store.workspace import Workspace
 def add_job_options(p: argparse.ArgumentParser, default_slots: int | None = None) -> None:
     """The options of a command that starts jobs."""
     g = p.add_argument_group("where its jobs run (default: the workspace's `primer config`)")
-    g.add_argument(
-        "--backend", choices=BACKEND_NAMES, default=None, help="run the jobs' work locally or on Ray"
-    )
+    g.add_argument("--backend", choices=BACKEND_NAMES, default=None, help=_BACKEND_HELP)
     slots = f" (default {default_slots}: two cores)" if default_slots else ""
     g.add_argument("--slots", type=int, default=None, metavar="N", help=f"jobs at a time{slots}")
-    g.add_argument(
-        "--address",
-        default=None,
-        metavar="ADDR",
-        help="the Ray cluster to join (default: the setting, else $RAY_ADDRESS, else a local cluster)",
-    )
+    for key, (backend, option) in all_options().items():
+        if option.flag:
+            g.add_argument(
+                option.flag,
+                dest=key,
+                type=type(option.default),
+                default=None,
+                metavar=option.name.upper(),
+                help=f"{backend.name}: {option.about} (default: the workspace's setting)",
+            )
+
+
+_BACKEND_HELP = "where the jobs' work runs: " + "; ".join(f"{b.name}, {b.about}" for b in BACKENDS.values())
 
 
 def apply_job_options(args: argparse.Namespace) -> None:
@@ -43,10 +47,11 @@ def apply_job_options(args: argparse.Namespace) -> None:
         from core.common.errors import PrimerError
 
         raise PrimerError("--slots must be at least 1")
+    flagged = [key for key, (_, option) in all_options().items() if option.flag]
     override_settings(
         backend=getattr(args, "backend", None),
         slots=getattr(args, "slots", None),
-        ray_address=getattr(args, "address", None),
+        **{key: getattr(args, key, None) for key in flagged},
     )
 
 
@@ -56,7 +61,7 @@ def cmd_config(args: argparse.Namespace) -> int:
         settings = JobSettings() if args.reset else stored_settings(ws)
         changes = _changes(args)
         if changes or args.reset:
-            settings = replace(settings, **changes)
+            settings = settings.changed(**changes)
             save_settings(ws, settings)
     if args.json:
         emit_json(settings.to_json())
@@ -67,20 +72,15 @@ def cmd_config(args: argparse.Namespace) -> int:
 
 
 def _changes(args: argparse.Namespace) -> dict[str, Any]:
-    given = {
-        "backend": args.set_backend,
-        "slots": args.set_slots,
-        "ray_address": args.ray_address,
-        "ray_cpus": args.ray_cpus,
-    }
+    given = {"backend": args.set_backend, "slots": args.set_slots}
+    given.update({key: getattr(args, f"set_{key}") for key in all_options()})
     return {k: v for k, v in given.items() if v is not None}
 
 
 _ABOUT = {
-    "backend": "where a job's work runs: local (its own process) or ray",
+    "backend": "where a job's work runs: " + ", ".join(BACKEND_NAMES),
     "slots": "jobs that run at once; more wait in the queue",
-    "ray_address": "the Ray cluster to join (none: $RAY_ADDRESS, else a local one per job)",
-    "ray_cpus": "CPUs of a local Ray cluster (0: every core)",
+    **{key: f"{backend.name}: {option.about}" for key, (backend, option) in all_options().items()},
 }
 
 
@@ -90,7 +90,14 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     )
     p.add_argument("--backend", dest="set_backend", choices=BACKEND_NAMES, default=None)
     p.add_argument("--slots", dest="set_slots", type=int, default=None, metavar="N")
-    p.add_argument("--ray-address", default=None, metavar="ADDR", help="'' to clear")
-    p.add_argument("--ray-cpus", type=int, default=None, metavar="N")
+    for key, (_, option) in all_options().items():
+        p.add_argument(
+            "--" + key.replace("_", "-"),
+            dest=f"set_{key}",
+            type=type(option.default),
+            default=None,
+            metavar=option.name.upper(),
+            help=option.about + ("; '' clears it" if isinstance(option.default, str) else ""),
+        )
     p.add_argument("--reset", action="store_true", help="back to the defaults (local, one slot)")
     p.set_defaults(func=cmd_config)

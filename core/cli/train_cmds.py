@@ -276,9 +276,9 @@ def cmd_jobs(args: argparse.Namespace) -> int:
 
 
 def settings_line(s: "JobSettings") -> str:
-    from core.jobs.backends import backend_for
+    from core.jobs.settings import describe
 
-    return f"{backend_for(s).describe(s)}, {s.slots} at a time"
+    return describe(s)
 
 
 def cmd_job(args: argparse.Namespace) -> int:

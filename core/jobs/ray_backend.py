@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from core.common.errors import PrimerError
-from core.jobs.settings import JobSettings, overridden, ray_address
+from core.jobs.backend_protocol import BackendOption, Options
 from core.jobs.work import JobHandle, Work, pack_dir, replace_dir, rng_state, set_rng_state, unpack_dir
 
 INSTALL = "the Ray backend needs Ray: pip install 'primer[ray]' (or pip install 'ray>=2.60')"
@@ -51,20 +51,24 @@ def connect(address: str = "", cpus: int = 0) -> Any:
     return ray
 
 
+def address_of(options: Options) -> str:
+    """The cluster a job joins: the option (a command's `--address` or the workspace's setting),
+    else `RAY_ADDRESS`; empty: a local cluster."""
+    return str(options["address"]) or os.environ.get("RAY_ADDRESS", "")
+
+
 @contextlib.contextmanager
-def one_cluster(settings: JobSettings) -> Iterator[None]:
+def one_cluster(options: Options) -> Iterator[Options]:
     """For a command that starts many jobs on Ray with no cluster named: one local cluster in
-    this process, which every job it starts joins, ended with the command. Without it each job
-    would start a cluster of its own (seconds each), and jobs side by side would each think
-    they own every core."""
-    if settings.backend != "ray" or ray_address(settings):
-        yield
+    this process, which every job it starts joins (its address is what the jobs run with),
+    ended with the command. Without it each job would start a cluster of its own (seconds
+    each), and jobs side by side would each think they own every core."""
+    if address_of(options):
+        yield {}
         return
-    ray = connect("", settings.ray_cpus)
+    ray = connect("", int(options["cpus"]))
     try:
-        address = ray.get_runtime_context().gcs_address
-        with overridden(ray_address=address):
-            yield
+        yield {"address": ray.get_runtime_context().gcs_address}
     finally:
         ray.shutdown()
 
@@ -340,18 +344,29 @@ class RayBackend:
     """Jobs' work as Ray tasks and actors, on a local cluster or the one at the address."""
 
     name = "ray"
+    about = "as Ray tasks, on a local cluster or the one at the address"
+    options: tuple[BackendOption, ...] = (
+        BackendOption(
+            "address",
+            "",
+            'the Ray cluster to join ("ray://host:10001" or "host:6379"); none: $RAY_ADDRESS,'
+            " else a local cluster",
+            flag="--address",
+        ),
+        BackendOption("cpus", 0, "CPUs of a local Ray cluster (0: every core)"),
+    )
 
-    def executor(self, settings: JobSettings) -> "RayExecutor":
-        return RayExecutor(ray_address(settings), settings.ray_cpus)
+    def executor(self, options: Options) -> "RayExecutor":
+        return RayExecutor(address_of(options), int(options["cpus"]))
 
-    def cluster(self, settings: JobSettings) -> contextlib.AbstractContextManager[None]:
-        return one_cluster(settings)
+    def cluster(self, options: Options) -> contextlib.AbstractContextManager[Options]:
+        return one_cluster(options)
 
-    def seeds_at_once(self, settings: JobSettings, seeds: int) -> int:
+    def seeds_at_once(self, seeds: int) -> int:
         return seeds  # Ray shares the cores out among them
 
-    def describe(self, settings: JobSettings) -> str:
-        return f"on Ray ({settings.ray_address or 'a local cluster'})"
+    def describe(self, options: Options) -> str:
+        return f"on Ray ({options['address'] or 'a local cluster'})"
 
 
 RAY = RayBackend()

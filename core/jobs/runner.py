@@ -14,12 +14,11 @@ from pathlib import Path
 from typing import Any
 
 from core.common.errors import PrimerError
-from core.jobs.backends import executor_for
 from core.jobs.context import Cancelled, JobContext
 from core.jobs.queue import pump
 from core.jobs.record import get_job, update_job
 from core.jobs.registry import kind_of
-from core.jobs.settings import stored_settings
+from core.jobs.settings import executor_for, job_settings
 from core.jobs.work import Executor
 from core.store.workspace import Workspace
 
@@ -55,7 +54,7 @@ def main(root: str, job_id: int) -> int:
     try:
         kind = kind_of(job.kind)
         spec = kind.spec.from_json(job.config)
-        settings = stored_settings(ws)
+        settings = job_settings(ws)  # with the options its command carried
         executor = executor_for(job.backend, settings)
         signal.signal(signal.SIGTERM, on_term)  # again: joining Ray installs a handler that kills
         ctx = JobContext(ws, job, executor)

@@ -30,7 +30,7 @@ from core.jobs.kinds.discriminator import discriminator_spec, submit_discriminat
 from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec, goal_primitive_spec, submit_goal_primitive
 from core.jobs.kinds.reward_primitive import PAIRS, ROUNDS, RewardPrimitiveSpec
 from core.jobs.registry import kinds, resume_checked
-from core.jobs.settings import job_settings, overridden
+from core.jobs.settings import command_cluster, job_settings, overridden
 from core.learn.discriminator import get_discriminator_info, list_discriminators
 from core.learn.evaluation import EvalConfig, evaluate, evaluate_both
 from core.learn.ppo import CANDIDATES, DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig
@@ -476,11 +476,8 @@ def run_casestudy(
     """The whole study; `slots` jobs at a time (two cores: two; None: the workspace's setting)."""
     if ws.env_id != study.env_id:
         raise PrimerError(f"the {study.name} case study needs a {study.env_id} workspace, not {ws.env_id}")
-    from core.jobs.backends import backend_for
-
     check_settings(ws, cfg, study)
-    settings = job_settings(ws)
-    with overridden(slots=slots), backend_for(settings).cluster(settings):
+    with overridden(slots=slots), command_cluster(job_settings(ws)):
         return _run(ws, cfg, progress, study)
 
 

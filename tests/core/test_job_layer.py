@@ -3,6 +3,7 @@ the schema step that records each job's backend, and submit checks that refuse b
 same way wherever a job is started."""
 
 import json
+import os
 import sqlite3
 from collections.abc import Callable
 from dataclasses import replace
@@ -112,6 +113,39 @@ def test_settings_are_stored_overridden_and_checked(ws: Workspace) -> None:
         stored_settings(ws)
 
 
+def test_backend_options_are_stored_by_their_backends_names_and_checked(ws: Workspace) -> None:
+    from core.jobs.settings import OPTIONS_VAR, describe
+
+    # Stored flat, as the workspace always stored them, every option with its default.
+    raw = {"backend": "ray", "slots": 2, "ray_address": "head:6379", "ray_cpus": 0}
+    settings = JobSettings.from_json(raw)
+    assert settings.to_json() == raw and describe(settings) == "on Ray (head:6379), 2 at a time"
+    assert JobSettings().to_json() == {"backend": "local", "slots": 1, "ray_address": "", "ray_cpus": 0}
+    for bad, match in (
+        ({"ray_port": 1}, "unknown job setting 'ray_port'"),
+        ({"ray_cpus": -1}, "ray_cpus must be a whole number from 0"),
+        ({"ray_cpus": True}, "ray_cpus must be a whole number"),
+        ({"ray_address": "a b"}, "ray_address must be a text without spaces"),
+    ):
+        with pytest.raises(PrimerError, match=match):
+            JobSettings(options=bad)
+    with pytest.raises(PrimerError, match="unknown job settings ray_port"):
+        JobSettings.from_json({"ray_port": 1})
+    # A command's option reaches the job processes it starts through the environment, and the
+    # workspace keeps its own setting.
+    save_settings(ws, settings)
+    with overridden(ray_address="other:1"):
+        assert json.loads(os.environ[OPTIONS_VAR]) == {"ray_address": "other:1"}
+        assert job_settings(ws).options["ray_address"] == "other:1"
+    assert OPTIONS_VAR not in os.environ and stored_settings(ws) == settings
+    os.environ[OPTIONS_VAR] = "{not json"
+    try:
+        with pytest.raises(PrimerError, match="is not JSON"):
+            job_settings(ws)
+    finally:
+        del os.environ[OPTIONS_VAR]
+
+
 def test_the_cli_shows_and_changes_the_settings(run_cli: Run) -> None:
     code, out, _ = run_cli("config", "--slots", "2", "--json")
     assert code == 0 and json.loads(out) == JobSettings(slots=2).to_json()
@@ -123,6 +157,14 @@ def test_the_cli_shows_and_changes_the_settings(run_cli: Run) -> None:
     assert code == 2 and "slots must be a whole number from 1" in err
     code, out, _ = run_cli("config", "--reset", "--json")
     assert json.loads(out) == JobSettings().to_json()
+    # Every backend's options are flags of `primer config`, named as they are stored.
+    code, out, _ = run_cli("config", "--ray-address", "head:6379", "--ray-cpus", "3", "--json")
+    assert code == 0 and json.loads(out) | {"backend": "local"} == json.loads(out)
+    assert (json.loads(out)["ray_address"], json.loads(out)["ray_cpus"]) == ("head:6379", 3)
+    code, _, err = run_cli("config", "--ray-cpus", "5000")
+    assert code == 2 and "ray_cpus must be a whole number from 0 to 4096" in err
+    code, out, _ = run_cli("config", "--ray-address", "", "--json")
+    assert json.loads(out)["ray_address"] == ""
 
 
 def test_a_job_records_the_backend_it_was_queued_on(trained: Workspace) -> None:
@@ -209,8 +251,7 @@ def test_submit_checks_refuse_before_anything_is_queued(trained: Workspace, run_
 def test_the_ray_backend_without_ray_says_how_to_install_it(monkeypatch: pytest.MonkeyPatch) -> None:
     import sys
 
-    from core.jobs.backends import executor_for
-    from core.jobs.settings import JobSettings
+    from core.jobs.settings import JobSettings, executor_for
 
     monkeypatch.setitem(sys.modules, "ray", None)  # as if it were not installed
     with pytest.raises(PrimerError, match=r"pip install 'primer\[ray\]'"):
@@ -220,7 +261,9 @@ def test_the_ray_backend_without_ray_says_how_to_install_it(monkeypatch: pytest.
 def test_a_job_whose_backend_cannot_start_fails_with_its_reason(trained: Workspace) -> None:
     from core.jobs import wait_job
 
-    save_settings(trained, JobSettings(backend="ray", ray_address="127.0.0.1:1"))  # nothing listens
+    save_settings(
+        trained, JobSettings(backend="ray", options={"ray_address": "127.0.0.1:1"})
+    )  # nothing listens
     job = wait_job(trained, submit_discriminator(trained, discriminator_spec(trained, "stable")).id)
     assert job.state == "failed" and "could not start or join the Ray cluster at 127.0.0.1:1" in job.error
     assert "Traceback" not in job.error

@@ -42,7 +42,7 @@ def _raylet() -> int:
 
 
 def on_ray(ws: Workspace, address: str) -> None:
-    save_settings(ws, JobSettings(backend="ray", slots=2, ray_address=address))
+    save_settings(ws, JobSettings(backend="ray", slots=2, options={"ray_address": address}))
 
 
 def weights(ws: Workspace, folder: str) -> dict[str, np.ndarray]:

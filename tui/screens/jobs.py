@@ -81,12 +81,10 @@ class JobsScreen(PrimerScreen[None]):
         table.focus()
 
     def _title(self) -> str:
-        from core.jobs.backends import backend_for
-        from core.jobs.settings import job_settings
+        from core.jobs.settings import describe, job_settings
 
         try:
-            s = job_settings(self.ws)
-            runs = f"{backend_for(s).describe(s)}, {s.slots} at a time"
+            runs = describe(job_settings(self.ws))
         except PrimerError as exc:
             runs = str(exc)
         return f" [b]Jobs[/b] ({runs}: `primer config`)  ·  ? all keys"

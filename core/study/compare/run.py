@@ -8,7 +8,7 @@ from typing import Any
 from core.common.errors import PrimerError
 from core.common.fileio import MAX_JSON_FILE, read_bounded, write_bytes_atomic
 from core.common.jsonl import stored_loads
-from core.jobs.settings import command_settings, overridden
+from core.jobs.settings import command_cluster, command_settings, overridden, seeds_side_by_side
 
 from .apart import run_seeds_apart
 from .methods import Progress
@@ -50,7 +50,6 @@ def run_compare(
     (None: as many as the backend runs side by side: every seed on Ray, one locally)."""
     if root.exists() and not root.is_dir():
         raise PrimerError(f"{root} is a file; a comparison needs a folder")
-    from core.jobs.backends import backend_for
     from core.study.casestudy import find_study
 
     find_study(cfg.study)
@@ -59,10 +58,9 @@ def run_compare(
     check_config(root, cfg)
     with overridden(slots=slots):
         settings = command_settings()
-        backend = backend_for(settings)
         if seeds_at_once is None:
-            seeds_at_once = backend.seeds_at_once(settings, len(cfg.seeds))
-        with backend.cluster(settings):
+            seeds_at_once = seeds_side_by_side(settings, len(cfg.seeds))
+        with command_cluster(settings):
             if min(seeds_at_once, len(cfg.seeds)) > 1:
                 run_seeds_apart(root, cfg, seeds_at_once, settings, progress)
             rows = [row for seed in cfg.seeds for row in run_seed(root, cfg, seed, progress)]

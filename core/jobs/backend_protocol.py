@@ -1,0 +1,61 @@
+"""What a backend is: the `Backend` protocol and the options it declares (`BackendOption`).
+
+The registry of backends is `core.jobs.backends`; this module sits below every backend, so a
+backend's own module needs nothing but it.
+"""
+
+import contextlib
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Protocol
+
+from core.common.errors import PrimerError
+from core.jobs.work import Executor
+
+OptionValue = str | int
+Options = Mapping[str, OptionValue]
+"""A backend's own options by their short names, every one present (defaults filled in)."""
+
+
+@dataclass(frozen=True)
+class BackendOption:
+    """One setting of a backend: a text without spaces, or a whole number from 0, by its default."""
+
+    name: str
+    default: OptionValue
+    about: str
+    flag: str = ""
+    """The flag by which a command that starts jobs sets it for them ("--address"); empty: none."""
+
+    def check(self, value: object, key: str) -> OptionValue:
+        if isinstance(self.default, int):
+            if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= 4096:
+                raise PrimerError(f"{key} must be a whole number from 0 to 4096, not {value!r}")
+            return value
+        if not isinstance(value, str) or len(value) > 1000 or any(c.isspace() for c in value):
+            raise PrimerError(f"{key} must be a text without spaces, not {value!r}")
+        return value
+
+
+class Backend(Protocol):
+    name: str
+    about: str
+    """What `--backend NAME` means, in a few words."""
+    options: tuple[BackendOption, ...]
+
+    def executor(self, options: Options) -> Executor:
+        """What runs a job's units of work, in the job's process."""
+        ...
+
+    def cluster(self, options: Options) -> contextlib.AbstractContextManager[Options]:
+        """Around a command that starts many jobs: what they share while it runs. It yields the
+        options the jobs started inside it run with instead (none: as they are)."""
+        ...
+
+    def seeds_at_once(self, seeds: int) -> int:
+        """How many seeds of a comparison run side by side unless told."""
+        ...
+
+    def describe(self, options: Options) -> str:
+        """Where the work runs, in words ("locally", "on Ray (a local cluster)")."""
+        ...
