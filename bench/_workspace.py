@@ -49,6 +49,7 @@ def untrained_primitives(root: Path, env_id: str) -> Workspace:
 
     from core.envs.env import make_env
     from core.learn.ppo import PPOConfig, ppo_kwargs
+    from core.learn.primitive_config import ClonedConfig, CloningRun
     from core.learn.primitives import register_primitive
 
     ws = Workspace.create(root, env_id)
@@ -62,7 +63,7 @@ def untrained_primitives(root: Path, env_id: str) -> Workspace:
             goal=None,
             disc_id=None,
             job_id=None,
-            config={},
+            config=ClonedConfig(CloningRun(epochs=0, seed=i, steps=0, demonstrations=0)),
             steps=0,
             seconds=0,
         )

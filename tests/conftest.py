@@ -96,6 +96,8 @@ def demo_template(template_ws: Path, tmp_path_factory: pytest.TempPathFactory) -
     from stable_baselines3 import PPO
 
     from core.envs.env import make_env
+    from core.learn.ppo import PPOConfig
+    from core.learn.primitive_config import GoalConfig
     from core.learn.primitives import register_primitive
 
     root = tmp_path_factory.mktemp("demo-template") / "ws"
@@ -103,7 +105,8 @@ def demo_template(template_ws: Path, tmp_path_factory: pytest.TempPathFactory) -
     with Workspace.open(root) as ws:
         for i, name in enumerate(MENU):
             model = PPO("MlpPolicy", make_env(ENV_ID), seed=i, device="cpu", n_steps=64, batch_size=64)
-            register_primitive(ws, model, name, "goal", None, None, None, {}, steps=0, seconds=0.0)
+            made = GoalConfig(ppo=PPOConfig(seed=i), steps=0, goal="", discriminator_version=0)
+            register_primitive(ws, model, name, "goal", None, None, None, made, steps=0, seconds=0.0)
     return root
 
 

@@ -18,6 +18,7 @@ from core.common.text import shown
 from core.jobs import Job, cancel_job, get_job, list_jobs, pump, read_events, wait_job
 from core.jobs.registry import resume_checked
 from core.learn.ppo import DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig
+from core.learn.primitive_config import ClonedConfig
 from core.store.workspace import Workspace
 
 if TYPE_CHECKING:
@@ -191,10 +192,15 @@ def clone_demonstrations(args: argparse.Namespace) -> int:
     if args.json:
         emit_json(prim.to_json())
     else:
-        bc = prim.config["bc"]
+        bc = prim.config_as(ClonedConfig).bc
+        fit = (
+            f"accuracy {bc.train_accuracy:.3f}"
+            if bc.train_accuracy is not None
+            else f"mse {bc.train_mse:.3g}"
+        )
         print(
-            f"primitive {prim.name}: cloned {bc['steps']} steps of {bc['demonstrations']} demonstrations"
-            f" (training accuracy {bc['train_accuracy']:.3f}); `primer eval {prim.name}` measures it"
+            f"primitive {prim.name}: cloned {bc.steps} steps of {bc.demonstrations} demonstrations"
+            f" (training {fit}); `primer eval {prim.name}` measures it"
         )
     return 0
 

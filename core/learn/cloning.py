@@ -9,6 +9,7 @@ PPO job can start from its weights.
 """
 
 import time
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -18,6 +19,7 @@ from stable_baselines3 import PPO
 from core.common.errors import PrimerError
 from core.envs.env import EnvSource, make_env
 from core.learn.ppo import PPOConfig, ppo_kwargs
+from core.learn.primitive_config import ClonedConfig, CloningRun
 from core.learn.primitives import PrimitiveInfo, check_new_primitive, register_primitive
 from core.store.demonstrations import list_demos
 from core.store.episodes import load_rollout
@@ -74,10 +76,11 @@ def train_bc(ws: Workspace, name: str, epochs: int = 30, seed: int = 0) -> Primi
     model = bc_model(ws, obs, actions, cfg, epochs)
     with torch.no_grad():
         dist: Any = model.policy.get_distribution(torch.as_tensor(obs)).distribution
+        run = CloningRun(epochs=epochs, seed=seed, steps=len(obs), demonstrations=demos)
         if hasattr(dist, "probs"):
-            fit = {"train_accuracy": float((dist.probs.argmax(dim=1).numpy() == actions).mean())}
+            run = replace(run, train_accuracy=float((dist.probs.argmax(dim=1).numpy() == actions).mean()))
         else:  # continuous: how far the most likely action is from the demonstrated one
-            fit = {"train_mse": float(((dist.mean.numpy() - actions) ** 2).mean())}
+            run = replace(run, train_mse=float(((dist.mean.numpy() - actions) ** 2).mean()))
     return register_primitive(
         ws,
         model,
@@ -86,15 +89,7 @@ def train_bc(ws: Workspace, name: str, epochs: int = 30, seed: int = 0) -> Primi
         goal=None,
         disc_id=None,
         job_id=None,
-        config={
-            "bc": {
-                "epochs": epochs,
-                "seed": seed,
-                "steps": len(obs),
-                "demonstrations": demos,
-                **fit,
-            }
-        },
+        config=ClonedConfig(run),
         steps=0,
         seconds=time.monotonic() - t0,
     )

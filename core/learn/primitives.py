@@ -8,9 +8,9 @@ one), so a recording with a seed can be repeated exactly.
 
 import json
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import torch
@@ -20,10 +20,22 @@ from stable_baselines3.common.policies import BaseModel
 
 from core.common.errors import PrimerError
 from core.common.fileio import check_output, write_bytes_atomic, write_with
+from core.common.typed_json import dump
 from core.envs.env import make_env
 from core.learn.policy_store import Spaces, export_zip, load_ppo, save_policy, stored
+from core.learn.primitive_config import (
+    CONFIGS,
+    ClonedConfig,
+    DaggerConfig,
+    GoalConfig,
+    PrimitiveConfig,
+    TaskConfig,
+    config_of,
+)
 from core.store.goals import check_name, get_goal
 from core.store.workspace import Workspace, stored_json
+
+C = TypeVar("C", GoalConfig, TaskConfig, ClonedConfig, DaggerConfig)
 
 
 @dataclass(frozen=True)
@@ -33,14 +45,27 @@ class PrimitiveInfo:
     kind: str
     goal: str | None
     path: str
-    config: dict[str, Any]
+    config: PrimitiveConfig
+    """How its job made it (one record per kind)."""
     steps: int
     seconds: float
     job_id: int | None
     created_at: float
 
     def to_json(self) -> dict[str, Any]:
-        return asdict(self)
+        return {f.name: dump(getattr(self, f.name)) for f in fields(self)}
+
+    def config_as(self, cls: type[C]) -> C:
+        """Its config, which must be a `cls` (a task primitive's rounds, a goal primitive's
+        candidates): another kind of primitive is an error that says which it is."""
+        if not isinstance(self.config, cls):
+            raise PrimerError(f"primitive {self.name!r} is a {self.kind} primitive, not a {cls.__name__} one")
+        return self.config
+
+    @property
+    def candidates(self) -> int:
+        """How many PPO runs made it: a goal primitive's candidates, else one."""
+        return len(self.config.candidates or (None,)) if isinstance(self.config, GoalConfig) else 1
 
 
 _SELECT = "SELECT p.*, g.name AS goal FROM primitives p LEFT JOIN goals g ON g.id = p.goal_id"
@@ -53,7 +78,11 @@ def _info(row: Any) -> PrimitiveInfo:
         row["kind"],
         row["goal"],
         row["path"],
-        stored_json(row["config"], f"primitive {row['id']}: its config"),
+        config_of(
+            row["kind"],
+            stored_json(row["config"], f"primitive {row['id']}: its config"),
+            f"primitive {row['name']!r}'s config",
+        ),
         int(row["steps"]),
         float(row["seconds"]),
         row["job_id"],
@@ -88,12 +117,10 @@ def next_ppo_seed(ws: Workspace, goal: str) -> int:
     for p in list_primitives(ws):
         if p.goal != goal:
             continue
-        ppo = p.config.get("ppo")
-        if isinstance(ppo, dict) and isinstance(ppo.get("seed"), int):
-            used.append(int(ppo["seed"]))
-        for c in p.config.get("candidates") or []:
-            if isinstance(c, dict) and isinstance(c.get("seed"), int):
-                used.append(int(c["seed"]))
+        if isinstance(p.config, GoalConfig | TaskConfig):
+            used.append(p.config.ppo.seed)
+        if isinstance(p.config, GoalConfig):
+            used += [c.seed for c in p.config.candidates or ()]
     return max(used) + 1
 
 
@@ -105,22 +132,25 @@ def register_primitive(
     goal: str | None,
     disc_id: int | None,
     job_id: int | None,
-    config: dict[str, Any],
+    config: PrimitiveConfig,
     steps: int,
     seconds: float,
 ) -> PrimitiveInfo:
+    if not isinstance(config, CONFIGS.get(kind, ())):
+        raise PrimerError(f"a {kind} primitive's config is not a {type(config).__name__}")
     check_new_primitive(ws, name)  # before its folder is written: never over another primitive's files
     rel = f"models/primitives/{name}"
     directory = ws.path(rel)
     directory.mkdir(parents=True, exist_ok=True)
     save_policy(model, directory)
-    write_bytes_atomic(directory / "config.json", json.dumps(config, indent=2).encode())
+    raw = dump(config)
+    write_bytes_atomic(directory / "config.json", json.dumps(raw, indent=2).encode())
     goal_id = get_goal(ws, goal).id if goal else None
     with ws.transaction() as db:
         db.execute(
             "INSERT INTO primitives (name, kind, goal_id, disc_id, job_id, path, config, steps, seconds,"
             " created_at) VALUES (?,?,?,?,?,?,?,?,?,?)",
-            (name, kind, goal_id, disc_id, job_id, rel, json.dumps(config), steps, seconds, time.time()),
+            (name, kind, goal_id, disc_id, job_id, rel, json.dumps(raw), steps, seconds, time.time()),
         )
     return get_primitive(ws, name)
 

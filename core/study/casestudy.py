@@ -34,6 +34,7 @@ from core.jobs.settings import command_cluster, job_settings, overridden
 from core.learn.discriminator import get_discriminator_info, list_discriminators
 from core.learn.evaluation import EvalConfig, evaluate, evaluate_both
 from core.learn.ppo import CANDIDATES, DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig
+from core.learn.primitive_config import TaskConfig
 from core.learn.primitives import get_primitive, list_primitives, load_policy
 from core.store.comparisons import list_comparisons
 from core.store.demonstrations import list_demos
@@ -297,7 +298,7 @@ class CaseStudy:
             wait_done(self.ws, job, f"primitive {name}", self.progress)
         prim = get_primitive(self.ws, name)
         report = evaluate(self.ws, name, EvalConfig(episodes=min(50, self.cfg.eval_episodes)))
-        n = len(prim.config.get("candidates") or [None])
+        n = prim.candidates
         return {
             "primitive": name,
             "ppo_steps": prim.steps * n,
@@ -434,17 +435,17 @@ class CaseStudy:
                 ),
             )
             wait_done(self.ws, job, f"primitive {task}", self.progress)
-        prim = get_primitive(self.ws, task)
+        made = get_primitive(self.ws, task).config_as(TaskConfig)
         self._phase(
             f"primitive {task}",
             t0,
-            ppo_steps=prim.config["steps"],
+            ppo_steps=made.steps,
             reward_accuracy=first.metrics["accuracy"],
             judge_comparisons=len(list_comparisons(self.ws, ("judge",))),
-            rounds=prim.config["rounds"],
-            kept_round=prim.config["kept_round"],
-            learners=1 + max(int(r.get("candidate", 0)) for r in prim.config["rounds"]),
-            kept_learner=int(prim.config.get("kept_candidate", 0)),
+            rounds=[r.to_json() for r in made.rounds],
+            kept_round=made.kept_round,
+            learners=made.learners,
+            kept_learner=made.kept_candidate or 0,
         )
 
     def bc(self) -> None:

@@ -322,12 +322,14 @@ def test_a_primitive_trained_before_its_kit_changed_the_observation_is_refused(
     import gymnasium as gym
     from stable_baselines3 import PPO
 
+    from core.learn.primitive_config import ClonedConfig, CloningRun
     from core.learn.primitives import load_policy, register_primitive
     from core.store.workspace import Workspace
 
     ws = Workspace.create(tmp_path / "ws", "CartPole-v1")
     model = PPO("MlpPolicy", make_env("CartPole-v1"), n_steps=64, batch_size=64)
-    register_primitive(ws, model, "p", "bc", None, None, None, {}, 0, 0.0)
+    made = ClonedConfig(CloningRun(epochs=0, seed=0, steps=0, demonstrations=0))
+    register_primitive(ws, model, "p", "bc", None, None, None, made, 0, 0.0)
     load_policy(ws, "p")
 
     class Wider(GenericKit):

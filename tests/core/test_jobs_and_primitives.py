@@ -14,6 +14,7 @@ from core.common.errors import PrimerError
 from core.envs.env import make_env
 from core.jobs import cancel_job, get_job, pump, resume_job, wait_job
 from core.jobs.registry import resume_checked
+from core.learn.primitive_config import GoalConfig
 from core.learn.primitives import get_primitive, list_primitives, load_policy, register_primitive
 from core.store.episodes import list_episodes, load_rollout
 from core.store.workspace import Workspace
@@ -68,11 +69,12 @@ def test_train_eval_export_record_via_cli(trained: Workspace, run_cli: Run, tmp_
     code, _, err = run_cli("train-primitive", "tiny", "--goal", "stable", "--steps", "10")
     assert code == 2 and "already exists" in err
     # The same command again, without --seed, draws a new run (the default was seed 0 every time).
-    assert [c["seed"] for c in get_primitive(trained, "tiny").config["candidates"]] == [0, 1, 2]
+    made = get_primitive(trained, "tiny").config_as(GoalConfig)
+    assert [c.seed for c in made.candidates or ()] == [0, 1, 2]
     args = ("--goal", "stable", "--steps", "256", "--n-envs", "2", "--n-steps", "128", "--candidates", "1")
     code, _, err = run_cli("train-primitive", "tiny-2", *args, "--wait")
     assert code == 0, err
-    assert get_primitive(trained, "tiny-2").config["ppo"]["seed"] == 3  # after tiny's 3 candidates
+    assert get_primitive(trained, "tiny-2").config_as(GoalConfig).ppo.seed == 3  # after tiny's 3 candidates
 
 
 def test_recording_with_a_primitive_is_repeatable(trained: Workspace, tmp_path: Path) -> None:
@@ -154,7 +156,8 @@ def test_a_job_is_not_resumed_over_a_primitive_given_its_name_since(trained: Wor
     assert get_job(trained, job.id).state == "cancelled"
     model = load_policy(trained, "n")
     with pytest.raises(PrimerError, match="already exists"):
-        register_primitive(trained, model.model, "n", "ppo", "stable", None, job.id, {}, 1, 1.0)
+        made = get_primitive(trained, "n").config
+        register_primitive(trained, model.model, "n", "goal", "stable", None, job.id, made, 1, 1.0)
     assert {p: p.read_bytes() for p in trained.path("models/primitives/n").iterdir()} == files
 
 

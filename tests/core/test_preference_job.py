@@ -12,6 +12,7 @@ from core.feedback.previews import parse_menu
 from core.jobs import wait_job
 from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec, good_enough
 from core.learn.ppo import PPOConfig
+from core.learn.primitive_config import ClonedConfig, Round, TaskConfig
 from core.learn.primitives import get_primitive, load_policy
 from core.learn.reward_model import RewardConfig, train_reward_model
 from core.store.comparisons import comparison_counts
@@ -66,7 +67,7 @@ def test_rounds_refit_the_reward_on_judged_learner_segments(demos: Workspace) ->
     counted = effort_summary(demos)["comparisons"]
     assert counted["human"] == counted["demo"] + 15  # rule comparisons are no one's effort
     prim = get_primitive(demos, "land")
-    assert prim.kind == "reward" and prim.config["kept_round"] in (1, 2)
+    assert prim.kind == "reward" and prim.config_as(TaskConfig).kept_round in (1, 2)
     events = [json.loads(line) for line in (demos.root / job.log_path).parent.joinpath("events.jsonl").open()]
     assert any("reward_accuracy" in e["metrics"] and "success" in e["metrics"] for e in events)
 
@@ -76,7 +77,7 @@ def test_behavioural_cloning(demos: Workspace, tmp_path: Path) -> None:
 
     assert main(["train-primitive", "bc", "--bc", "-w", str(demos.root)]) == 0
     prim = get_primitive(demos, "bc")
-    assert prim.kind == "bc" and prim.config["bc"]["demonstrations"] == 2
+    assert prim.kind == "bc" and prim.config_as(ClonedConfig).bc.demonstrations == 2
     policy = load_policy(demos, "bc", deterministic=True)
     assert policy.act_batch(np.zeros((3, 8), dtype=np.float32)).shape == (3,)
     assert main(["export", "bc", "--out", str(tmp_path / "bc.zip"), "-w", str(demos.root)]) == 0
@@ -135,10 +136,11 @@ def test_a_learner_that_never_gets_there_is_trained_again_from_the_next_seed(dem
     assert comparison_counts(demos)["judge"] == 5
     assert rows[2]["reward_version"] == rows[1]["reward_version"] == rows[0]["reward_version"] + 1
     prim = get_primitive(demos, "land")
-    assert prim.config["steps"] == 2 * 256 and prim.config["kept_candidate"] in (0, 1)
+    made = prim.config_as(TaskConfig)
+    assert made.steps == 2 * 256 and made.kept_candidate in (0, 1)
     kept = max(rows, key=lambda r: (r["success"], r["return"]))
-    assert (prim.config["kept_candidate"], prim.config["kept_round"]) == (kept["candidate"], kept["round"])
-    assert prim.config["ppo"]["seed"] == TINY.seed + kept["candidate"]
+    assert (made.kept_candidate, made.kept_round) == (kept["candidate"], kept["round"])
+    assert made.ppo.seed == TINY.seed + kept["candidate"]
     events = [json.loads(line) for line in (demos.root / job.log_path).parent.joinpath("events.jsonl").open()]
     assert max(e["step"] for e in events) == 2 * 256 and {e["total"] for e in events} == {2 * 256}
 
@@ -152,7 +154,7 @@ def test_no_further_learner_once_one_is_good_enough(demos: Workspace) -> None:
     job = wait_job(demos, start(demos, spec).id)
     assert job.state == "done", job.error
     assert [(r["candidate"], r["round"]) for r in job.result["rounds"]] == [(0, 1), (0, 2)]
-    assert get_primitive(demos, "land").config["steps"] == 128
+    assert get_primitive(demos, "land").config_as(TaskConfig).steps == 128
 
 
 def test_candidates_and_enough_are_checked() -> None:
@@ -186,7 +188,10 @@ def test_a_job_stopped_in_its_second_learner_resumes_there(demos: Workspace) -> 
     done = wait_job(demos, resume_job(demos, job.id).id)
     assert done.state == "done", done.error
     assert [(r["candidate"], r["round"]) for r in done.result["rounds"]] == [(0, 1), (0, 2), (1, 1), (1, 2)]
-    assert get_primitive(demos, "land").config["steps"] == 2 * 8192 and get_job(demos, job.id).state == "done"
+    assert (
+        get_primitive(demos, "land").config_as(TaskConfig).steps == 2 * 8192
+        and get_job(demos, job.id).state == "done"
+    )
 
 
 def test_rounds_are_kept_by_the_reward_models_judgement_both_ways_when_nobody_watches(
@@ -208,25 +213,25 @@ def test_rounds_are_kept_by_the_reward_models_judgement_both_ways_when_nobody_wa
     for r in rows:  # both ways validated, and valued by the reward model
         assert {"success_sampled", "return_sampled", "learned", "learned_sampled"} <= set(r)
     kept = max(rows, key=lambda r: min(r["learned"], r["learned_sampled"]))
-    prim = get_primitive(demos, "land")
-    assert (prim.config.get("kept_candidate", 0), prim.config["kept_round"]) == (
-        kept["candidate"],
-        kept["round"],
-    )
-    assert kept_by(spec, kept) == (min(kept["learned"], kept["learned_sampled"]), kept["learned"])
+    made = get_primitive(demos, "land").config_as(TaskConfig)
+    assert (made.kept_candidate or 0, made.kept_round) == (kept["candidate"], kept["round"])
+    assert made.rounds == tuple(Round.from_json(r) for r in rows)  # the result's rounds, typed
+    typed = Round.from_json(kept)
+    assert kept_by(spec, typed) == (min(kept["learned"], kept["learned_sampled"]), kept["learned"])
     # Whether a second learner was trained follows the first one's worse way against the
     # demonstrations' own value.
     target = demonstrations_value(demos, load_reward_model(demos, "land"))
-    first = [r for r in rows if r["candidate"] == 0]
+    first = [Round.from_json(r) for r in rows if r["candidate"] == 0]
     assert any(r["candidate"] == 1 for r in rows) == (not good_enough(first, 1.0, target))
 
 
 def test_a_round_is_good_enough_by_its_worse_way() -> None:
-    rows = [{"success": 0.95, "learned": 5.0, "learned_sampled": 1.0}]
+    rows = [Round(1, 10, success=0.95, mean_return=0.0, learned=5.0, learned_sampled=1.0)]
     assert good_enough(rows, 0.9, None)  # a person watching the most likely actions
     assert not good_enough(rows, 0.9, 4.0)  # the sampled way falls short of the demonstrations
     assert good_enough(rows, 0.9, 1.1) and not good_enough(rows, 0.9, 1.2)
-    assert good_enough([{"success": 0, "learned": -1.05, "learned_sampled": -1.0}], 0.9, -1.0)
+    worse = Round(1, 10, success=0, mean_return=0.0, learned=-1.05, learned_sampled=-1.0)
+    assert good_enough([worse], 0.9, -1.0)
 
 
 def test_keeping_rounds_by_a_reward_needs_a_reward_model() -> None:

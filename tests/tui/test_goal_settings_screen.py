@@ -83,11 +83,19 @@ async def test_training_dialog_offers_a_seed_no_primitive_of_the_goal_used(
     from stable_baselines3 import PPO
 
     from core.envs.env import make_env
+    from core.learn.ppo import PPOConfig
+    from core.learn.primitive_config import Candidate, GoalConfig
     from core.learn.primitives import register_primitive
 
     with Workspace.open(ws_path) as ws:
         model = PPO("MlpPolicy", make_env(ws.env_id), n_steps=64, batch_size=64, device="cpu")
-        config = {"ppo": {"seed": 4}, "candidates": [{"seed": 3}, {"seed": 4}, {"seed": 5}]}
+        config = GoalConfig(
+            ppo=PPOConfig(seed=4),
+            steps=0,
+            goal="stable",
+            discriminator_version=1,
+            candidates=tuple(Candidate(seed, 0.0) for seed in (3, 4, 5)),
+        )
         register_primitive(ws, model, "s1", "goal", "stable", None, None, config, steps=0, seconds=0.0)
     app = make_app(screen="goals")
     async with app.run_test(size=(120, 40)) as pilot:

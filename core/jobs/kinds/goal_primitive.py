@@ -24,6 +24,7 @@ from core.jobs.work import Work, WorkContext, load_shipped, pack_dir
 from core.learn.discriminator import Discriminator, DiscriminatorInfo, get_discriminator_info
 from core.learn.policy_store import load_ppo
 from core.learn.ppo import CANDIDATES, DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig, make_vec_env
+from core.learn.primitive_config import Candidate, GoalConfig
 from core.learn.primitives import register_primitive
 from core.learn.reward_wrapper import DiscriminatorReward
 from core.store.goals import get_goal
@@ -143,17 +144,19 @@ def run(ctx: "JobContext", spec: GoalPrimitiveSpec) -> dict[str, Any]:
         ctx.progress(n * spec.steps, n * spec.steps, force=True, candidate=i, seed=cfg.seed + i, score=s)
     best = int(np.argmax(scores)) if scores else 0
     seconds = time.monotonic() - t0 + spec.seconds_before
-    config: dict[str, Any] = {
-        "ppo": replace(cfg, seed=cfg.seed + best).to_json(),
-        "steps": spec.steps,
-        "goal": spec.goal,
-        "discriminator_version": info.version,
-    }
+    candidates: tuple[Candidate, ...] = ()  # none for one candidate: nothing was scored
     if n > 1:
-        config["candidates"] = [
-            {"seed": cfg.seed + i, "score": s, "most_likely": o["most_likely"], "sampled": o["sampled"]}
+        candidates = tuple(
+            Candidate(cfg.seed + i, s, float(o["most_likely"]), float(o["sampled"]))
             for i, (s, o) in enumerate(zip(scores, outs, strict=True))
-        ]
+        )
+    config = GoalConfig(
+        ppo=replace(cfg, seed=cfg.seed + best),
+        steps=spec.steps,
+        goal=spec.goal,
+        discriminator_version=info.version,
+        candidates=candidates if n > 1 else None,
+    )
     model = load_ppo(ctx.dir / works[best].folder)
     prim = register_primitive(
         ctx.ws,
@@ -169,7 +172,7 @@ def run(ctx: "JobContext", spec: GoalPrimitiveSpec) -> dict[str, Any]:
     )
     out: dict[str, Any] = {"primitive": prim.name, "steps": prim.steps, "seconds": round(seconds, 1)}
     if n > 1:
-        out["candidates"] = config["candidates"]
+        out["candidates"] = [c.to_json() for c in candidates]
         out["chosen_seed"] = cfg.seed + best
     return out
 

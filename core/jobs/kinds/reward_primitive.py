@@ -15,6 +15,7 @@ process, or in a Ray worker; the job's process judges, refits and validates in b
 
 import json
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
@@ -25,9 +26,10 @@ from stable_baselines3 import PPO
 from core.common.errors import Bound, PrimerError
 from core.common.fileio import MAX_JSON_FILE, read_bounded, write_bytes_atomic
 from core.common.jsonl import stored_loads
-from core.common.numbers import is_finite, is_int, is_number
+from core.common.numbers import is_finite
 from core.common.seeds import VALIDATION_SEED_BASE, feedback_seed
 from core.common.text import shown
+from core.common.typed_json import load
 from core.envs.env import EnvRef, validate_env
 from core.feedback.learner_judge import (
     QUERIES,
@@ -52,6 +54,7 @@ from core.jobs.work import Actor, WorkContext, keep_rng, load_shipped, pack_dir,
 from core.learn.evaluation import EvalConfig, run_episodes
 from core.learn.policy_store import load_ppo, save_policy
 from core.learn.ppo import CANDIDATES, PPO_STEPS, PPOConfig, make_vec_env, ppo_kwargs, task_ppo_config
+from core.learn.primitive_config import Round, TaskConfig
 from core.learn.primitives import PrimitivePolicy, register_primitive
 from core.learn.reward_model import (
     RewardConfig,
@@ -304,11 +307,30 @@ ROUNDS_FILE = "rounds.json"
 """The job's progress through its learners and rounds, rewritten after each round."""
 
 
-def _save_state(ctx: "JobContext", state: dict[str, Any]) -> None:
-    write_bytes_atomic(ctx.dir / ROUNDS_FILE, json.dumps(state, indent=2).encode())
+@dataclass(frozen=True)
+class RoundsState:
+    """The job's progress: learner `candidate` has finished `done` rounds; `rounds` holds every
+    learner's rounds so far, `reward_version` the reward model as the feedback left it."""
+
+    done: int
+    rounds: tuple[Round, ...]
+    reward_version: int | None
+    candidate: int = 0
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "done": self.done,
+            "candidate": self.candidate,
+            "rounds": [r.to_json() for r in self.rounds],
+            "reward_version": self.reward_version,
+        }
 
 
-def _read_state(path: Path, spec: "RewardPrimitiveSpec") -> dict[str, Any]:
+def _save_state(ctx: "JobContext", state: RoundsState) -> None:
+    write_bytes_atomic(ctx.dir / ROUNDS_FILE, json.dumps(state.to_json(), indent=2).encode())
+
+
+def _read_state(path: Path, spec: "RewardPrimitiveSpec") -> RoundsState:
     """The job's progress as it saved it, every field the run goes on checked: a file changed
     outside Primer fails the job in one line instead of somewhere in the middle of a run."""
 
@@ -316,54 +338,46 @@ def _read_state(path: Path, spec: "RewardPrimitiveSpec") -> dict[str, Any]:
         return PrimerError(f"the job's progress {shown(str(path))} is damaged: {why}")
 
     try:
-        state = stored_loads(read_bounded(path, MAX_JSON_FILE))
+        raw = stored_loads(read_bounded(path, MAX_JSON_FILE))
     except (OSError, ValueError, RecursionError) as exc:
         raise bad(shown(str(exc), 200)) from None
-    if not isinstance(state, dict):
-        raise bad("not a JSON object")
-    state.setdefault("candidate", 0)
-    rows = state.get("rounds")
-    if not isinstance(rows, list) or len(rows) > spec.rounds * spec.candidates:
+    try:
+        state = load(RoundsState, raw, "the progress")
+    except PrimerError as exc:
+        raise bad(str(exc)) from None
+    rows = state.rounds
+    if len(rows) > spec.rounds * spec.candidates:
         raise bad(f"'rounds' must be a list of at most {spec.rounds * spec.candidates} rows")
 
-    def whole(raw: dict[str, Any], key: str, low: int, high: int) -> None:
-        if not (is_int(raw.get(key)) and low <= raw[key] <= high):
+    def whole(value: int | None, key: str, low: int, high: int) -> None:
+        if value is None or not low <= value <= high:
             raise bad(f"{key!r} must be a whole number from {low} to {high}")
 
-    def version(raw: dict[str, Any]) -> None:
-        if "reward_version" not in raw:
-            raise bad("'reward_version' is missing")
-        if raw["reward_version"] is not None:
-            whole(raw, "reward_version", 1, 2**62)
-
-    whole(state, "done", 0, spec.rounds)
-    whole(state, "candidate", 0, spec.candidates - 1)
-    version(state)
+    whole(state.done, "done", 0, spec.rounds)
+    whole(state.candidate, "candidate", 0, spec.candidates - 1)
+    if state.reward_version is not None:
+        whole(state.reward_version, "reward_version", 1, 2**62)
     most = spec.steps + spec.ppo.n_envs * spec.ppo.n_steps  # a learner runs past its goal by up to a rollout
     for old in rows:
-        if not isinstance(old, dict):
-            raise bad("each round is a JSON object")
-        old.setdefault("success", old.pop("landing", 0.0))  # rounds written before success had its own name
-        old.setdefault("candidate", 0)
-        whole(old, "round", 1, spec.rounds)
-        whole(old, "steps", 0, most)
-        whole(old, "candidate", 0, spec.candidates - 1)
-        version(old)
+        whole(old.round, "round", 1, spec.rounds)
+        whole(old.steps, "steps", 0, most)
+        whole(old.learner, "candidate", 0, spec.candidates - 1)
+        if old.reward_version is not None:
+            whole(old.reward_version, "reward_version", 1, 2**62)
         for key in ("success", "success_sampled"):
-            if not (is_finite(old.get(key, 0.0)) and 0 <= old.get(key, 0.0) <= 1):
+            value = getattr(old, key)
+            if value is not None and not (is_finite(value) and 0 <= value <= 1):
                 raise bad(f"a round's {key!r} must be a rate from 0 to 1")
-        if not is_number(old.get("return")):
-            raise bad("a round's 'return' must be a number")
-        for key in ("learned", "learned_sampled"):
-            if key in old and not is_number(old[key]):
+        for key in ("mean_return", "learned", "learned_sampled"):
+            if getattr(old, key) is not None and not is_finite(getattr(old, key)):
                 raise bad(f"a round's {key!r} must be a number")
     # The current learner's rows end at round `done` (or earlier, if it stopped at `stop_at`
     # and so counts as done with all of them); a learner not yet started has none.
-    done, mine = state["done"], sorted(r["round"] for r in rows if r["candidate"] == state["candidate"])
+    done, mine = state.done, sorted(r.round for r in rows if r.learner == state.candidate)
     fits = (not mine) if done == 0 else bool(mine) and (mine[-1] == done or done == spec.rounds)
     if not fits:
         raise bad(f"'done' is {done}, but the rounds list holds rounds {mine} of that learner")
-    if state["candidate"] and not rows:
+    if state.candidate and not rows:
         raise bad("a later learner is under way, but no round of an earlier one is listed")
     return state
 
@@ -379,55 +393,52 @@ def run(ctx: "JobContext", spec: RewardPrimitiveSpec) -> dict[str, Any]:
     info = None if spec.true_reward else get_reward_model_info(ctx.ws, name, spec.reward_version)
     starts = demonstration_starts(ctx.ws) if cfg.demo_starts else None
     state_path = ctx.dir / ROUNDS_FILE
-    state: dict[str, Any] = {
-        "done": 0,
-        "candidate": 0,
-        "rounds": [],
-        "reward_version": info.version if info else None,
-    }
+    state = RoundsState(done=0, rounds=(), reward_version=info.version if info else None)
     if state_path.exists():
         state = _read_state(state_path, spec)
         if info is not None:
-            info = get_reward_model_info(ctx.ws, name, state["reward_version"])
+            info = get_reward_model_info(ctx.ws, name, state.reward_version)
     env = EnvRef(ctx.ws.env_id, ctx.ws.env_kwargs)
     with keep_rng():  # building networks draws from torch: only the learner's draws count
         disc = load_reward_model(ctx.ws, name, info.version) if info is not None else None
     t0 = time.monotonic()
     grand_total = total * spec.candidates
-    while state["candidate"] < spec.candidates and not ctx.cancel_requested:
-        c = state["candidate"]
-        if state["done"] < rounds:
-            info, disc = _train_candidate(ctx, spec, state, c, env, starts, info, disc, teacher, grand_total)
+    while state.candidate < spec.candidates and not ctx.cancel_requested:
+        c = state.candidate
+        if state.done < rounds:
+            state, info, disc = _train_candidate(
+                ctx, spec, state, c, env, starts, info, disc, teacher, grand_total
+            )
         if ctx.cancel_requested:
             break
         if _enough(ctx, spec, state, disc):
             break
         # A person whose learner never got there trains another from a new seed, on the reward
         # model as the feedback so far has made it.
-        state.update(candidate=c + 1, done=0)
+        state = replace(state, candidate=c + 1, done=0)
         if c + 1 < spec.candidates:
             _save_state(ctx, state)
-    spent = sum(int(row["steps"]) for row in _last_rounds(state["rounds"]))
+    rows = state.rounds
+    spent = sum(row.steps for row in _last_rounds(rows))
     if ctx.cancel_requested:
-        return {"steps": spent, "rounds": state["rounds"]}
+        return {"steps": spent, "rounds": [r.to_json() for r in rows]}
     if spec.select_by == "reward" and disc is not None:
-        _rescore(ctx, state["rounds"], disc)  # every round under the reward as the feedback left it
-    best = max(state["rounds"], key=lambda x: kept_by(spec, x))
-    kept_candidate = int(best.get("candidate", 0))
+        rows = _rescore(ctx, rows, disc)  # every round under the reward as the feedback left it
+    best = max(rows, key=lambda x: kept_by(spec, x))
+    kept_candidate = best.learner
     with keep_rng():
-        kept = load_ppo(ctx.dir / _round_folder(kept_candidate, best["round"]))
+        kept = load_ppo(ctx.dir / _round_folder(kept_candidate, best.round))
     seconds = time.monotonic() - t0 + spec.seconds_before
-    config: dict[str, Any] = {
-        "ppo": replace(cfg, seed=cfg.seed + kept_candidate).to_json(),
-        "steps": spent,
-        "planned_steps": total,
-        "reward": name if info else "env",
-        "reward_version": best["reward_version"],
-        "rounds": state["rounds"],
-        "kept_round": best["round"],
-    }
-    if spec.candidates > 1:
-        config["kept_candidate"] = kept_candidate
+    config = TaskConfig(
+        ppo=replace(cfg, seed=cfg.seed + kept_candidate),
+        steps=spent,
+        planned_steps=total,
+        reward=name if info else "env",
+        reward_version=best.reward_version,
+        rounds=rows,
+        kept_round=best.round,
+        kept_candidate=kept_candidate if spec.candidates > 1 else None,
+    )
     prim = register_primitive(
         ctx.ws,
         kept,
@@ -437,37 +448,45 @@ def run(ctx: "JobContext", spec: RewardPrimitiveSpec) -> dict[str, Any]:
         disc_id=None,
         job_id=ctx.job.id,
         config=config,
-        steps=int(best["steps"]),
+        steps=best.steps,
         seconds=seconds,
     )
-    out = {"primitive": prim.name, "steps": prim.steps, "rounds": state["rounds"]}
-    out["kept_round"] = best["round"]
+    out: dict[str, Any] = {"primitive": prim.name, "steps": prim.steps, "rounds": [r.to_json() for r in rows]}
+    out["kept_round"] = best.round
     if spec.candidates > 1:
         out["kept_candidate"] = kept_candidate
     return out
 
 
-def kept_by(spec: RewardPrimitiveSpec, row: dict[str, Any]) -> tuple[float, ...]:
+def kept_by(spec: RewardPrimitiveSpec, row: Round) -> tuple[float, ...]:
     """What the round kept is the best of: success then return for a person watching; else the
     reward model's value of the worse way of acting."""
     if spec.select_by == "reward":
-        return (min(row["learned"], row["learned_sampled"]), row["learned"])
-    return (row["success"], row["return"])
+        both = _learned(row)
+        return (min(both), both[0])
+    return (row.success, row.mean_return)
 
 
-def _enough(ctx: "JobContext", spec: RewardPrimitiveSpec, state: dict[str, Any], disc: Any) -> bool:
+def _learned(row: Round) -> tuple[float, float]:
+    """The reward model's value of a round's validation episodes, most likely and sampled."""
+    if row.learned is None or row.learned_sampled is None:
+        raise PrimerError(f"round {row.round} was not scored by a reward model")
+    return row.learned, row.learned_sampled
+
+
+def _enough(ctx: "JobContext", spec: RewardPrimitiveSpec, state: RoundsState, disc: Any) -> bool:
     """Whether some round is good enough that no further learner is trained."""
     by_reward = spec.select_by == "reward" and disc is not None
     target = demonstrations_value(ctx.ws, disc) if by_reward else None
-    return good_enough(state["rounds"], spec.enough, target)
+    return good_enough(state.rounds, spec.enough, target)
 
 
-def good_enough(rows: list[dict[str, Any]], enough: float, target: float | None) -> bool:
+def good_enough(rows: "Sequence[Round]", enough: float, target: float | None) -> bool:
     """Some round's validation success reaches `enough`; or, judged by a reward model (`target`
     the demonstrations' value), its worse way reaches `enough` of the target."""
     if target is None:
-        return bool(max(row["success"] for row in rows) >= enough)
-    best = max(min(row["learned"], row["learned_sampled"]) for row in rows)
+        return bool(max(row.success for row in rows) >= enough)
+    best = max(min(_learned(row)) for row in rows)
     return bool(best >= target - (1 - enough) * abs(target))
 
 
@@ -519,26 +538,33 @@ def _load_tracks(path: Path, way: str) -> list[dict[str, Any]]:
     return runs
 
 
-def _rescore(ctx: "JobContext", rows: list[dict[str, Any]], disc: Any) -> None:
+def _rescore(ctx: "JobContext", rows: tuple[Round, ...], disc: Any) -> tuple[Round, ...]:
+    """Every round scored again by the reward model as it is now."""
     horizon, action = _horizon(ctx.ws), disc.features == "obs+action"
-    for row in rows:
-        path = _tracks_file(ctx, int(row.get("candidate", 0)), int(row["round"]))
-        for way, key in (("most_likely", "learned"), ("sampled", "learned_sampled")):
-            row[key] = objective_of(_load_tracks(path, way), disc, action, True, horizon)
+
+    def scored(row: Round) -> Round:
+        path = _tracks_file(ctx, row.learner, row.round)
+        learned, learned_sampled = (
+            objective_of(_load_tracks(path, way), disc, action, True, horizon)
+            for way in ("most_likely", "sampled")
+        )
+        return replace(row, learned=learned, learned_sampled=learned_sampled)
+
+    return tuple(scored(row) for row in rows)
 
 
-def _last_rounds(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+def _last_rounds(rows: "Sequence[Round]") -> list[Round]:
     """Each candidate's last round (whose `steps` are all that candidate's PPO steps)."""
-    last: dict[int, dict[str, Any]] = {}
+    last: dict[int, Round] = {}
     for row in rows:
-        last[int(row.get("candidate", 0))] = row
+        last[row.learner] = row
     return list(last.values())
 
 
 def _train_candidate(
     ctx: "JobContext",
     spec: RewardPrimitiveSpec,
-    state: dict[str, Any],
+    state: RoundsState,
     c: int,
     env: EnvRef,
     starts: list[StartState] | None,
@@ -546,16 +572,16 @@ def _train_candidate(
     disc: Any,
     teacher: Any,
     grand_total: int,
-) -> tuple[RewardModelInfo | None, Any]:
+) -> tuple[RoundsState, RewardModelInfo | None, Any]:
     """Candidate `c`'s rounds from its last finished one: PPO from seed `seed + c`, validated
     after each round, judged and refitted in between; `state` (saved after each round) gains
-    its rows. Returns the reward model as the rounds left it."""
+    its rows. Returns the state and the reward model as the rounds left them."""
     total, rounds, rcfg, name = spec.steps, spec.rounds, spec.reward_config, spec.reward
     cfg = replace(spec.ppo, seed=spec.ppo.seed + c)
     pairs, rules = (spec.judge_pairs, spec.rule_pairs) if c == 0 else (0, 0)
     resume = bc = None
-    if state["done"]:
-        resume = pack_dir(ctx.dir / _round_folder(c, state["done"]))
+    if state.done:
+        resume = pack_dir(ctx.dir / _round_folder(c, state.done))
     elif spec.bc_init:
         from core.learn.cloning import demo_dataset
 
@@ -568,7 +594,7 @@ def _train_candidate(
     )
     per_round = total // rounds
     rng = np.random.default_rng(cfg.seed + 17)
-    for r in range(state["done"], rounds):
+    for r in range(state.done, rounds):
         goal = per_round * (r + 1) if r < rounds - 1 else total
         steps = learner.learn(goal)
         if ctx.cancel_requested:
@@ -583,26 +609,28 @@ def _train_candidate(
             for way, det in (("most_likely", True), ("sampled", False))
         }
         val, tried = ways["most_likely"], ways["sampled"]
-        row: dict[str, Any] = {
-            "round": r + 1,
-            "steps": steps,
-            "reward_version": info.version if info else None,
-            "reward_accuracy": info.metrics.get("accuracy") if info else None,
-            "success": success_rate(val),
-            "return": float(np.mean([e["return"] for e in val])),
-            "episode_length": float(np.mean([len(e["actions"]) for e in val])),
-            "success_sampled": success_rate(tried),
-            "return_sampled": float(np.mean([e["return"] for e in tried])),
-        }
+        row = Round(
+            round=r + 1,
+            steps=steps,
+            reward_version=info.version if info else None,
+            reward_accuracy=info.metrics.get("accuracy") if info else None,
+            success=success_rate(val),
+            mean_return=float(np.mean([e["return"] for e in val])),
+            episode_length=float(np.mean([len(e["actions"]) for e in val])),
+            success_sampled=success_rate(tried),
+            return_sampled=float(np.mean([e["return"] for e in tried])),
+            candidate=c if spec.candidates > 1 else None,
+        )
         if disc is not None:
             action, horizon = disc.features == "obs+action", _horizon(ctx.ws)
-            row["learned"] = objective_of(val, disc, action, True, horizon)
-            row["learned_sampled"] = objective_of(tried, disc, action, True, horizon)
+            row = replace(
+                row,
+                learned=objective_of(val, disc, action, True, horizon),
+                learned_sampled=objective_of(tried, disc, action, True, horizon),
+            )
             _save_tracks(_tracks_file(ctx, c, r + 1), ways)
-        if spec.candidates > 1:
-            row["candidate"] = c
         # A person watching the rounds stops once the validation episodes succeed often enough.
-        reached = spec.stop_at is not None and row["success"] >= spec.stop_at
+        reached = spec.stop_at is not None and row.success >= spec.stop_at
         if info is not None and (pairs or rules) and r < rounds - 1 and not reached:
             sampled = PrimitivePolicy(model, spec.primitive, deterministic=False)
             sampled.reset(cfg.seed * 1000 + r)
@@ -615,25 +643,29 @@ def _train_candidate(
             )
             if pairs:
                 choose = by_disagreement(disc, segs) if spec.query == "disagreement" else None
-                row["judged"] = store_judged(ctx.ws, judge(segs, pairs, rng, choose=choose, teacher=teacher))
+                row = replace(
+                    row, judged=store_judged(ctx.ws, judge(segs, pairs, rng, choose=choose, teacher=teacher))
+                )
             if rules:
                 made = rule_pairs(demonstrated_segments(ctx.ws), segs, rules, rng)
-                row["rule_comparisons"] = store_pairs(ctx.ws, made, "rule", RULE)
+                row = replace(row, rule_comparisons=store_pairs(ctx.ws, made, "rule", RULE))
             info = train_reward_model(ctx.ws, name, replace(rcfg, seed=rcfg.seed + c * rounds + r + 1))
             with keep_rng():
                 disc = load_reward_model(ctx.ws, name, info.version)
             learner.swap_reward(*_shipped(ctx.ws, info))
-            row["next_reward_accuracy"] = info.metrics["accuracy"]
-        state["rounds"].append(row)
-        state["done"] = rounds if reached else r + 1  # a candidate that got there is finished
-        state["reward_version"] = info.version if info else None
+            row = replace(row, next_reward_accuracy=info.metrics["accuracy"])
+        state = RoundsState(
+            done=rounds if reached else r + 1,  # a candidate that got there is finished
+            rounds=(*state.rounds, row),
+            reward_version=info.version if info else None,
+            candidate=state.candidate,
+        )
         _save_state(ctx, state)
-        metrics = {k: v for k, v in row.items() if v is not None}
-        ctx.progress(c * total + steps, grand_total, force=True, **metrics)
+        ctx.progress(c * total + steps, grand_total, force=True, **row.to_json())
         if reached:
             break
     learner.close()
-    return info, disc
+    return state, info, disc
 
 
 KIND = JobKind(RewardPrimitiveSpec, run, makes_primitive=True)

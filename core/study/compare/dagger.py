@@ -22,6 +22,7 @@ from core.feedback.scripted_demonstrator import ScriptedDemonstrator, load_plan
 from core.learn.cloning import bc_model
 from core.learn.evaluation import EvalConfig, run_episodes
 from core.learn.ppo import PPOConfig
+from core.learn.primitive_config import DaggerConfig, DaggerRun, Round
 from core.learn.primitives import PrimitiveInfo, PrimitivePolicy, list_primitives, register_primitive
 from core.store.comparisons import Segment
 from core.store.workspace import Workspace
@@ -112,7 +113,7 @@ def train_dagger(
     t0 = time.monotonic()
     expert = Expert(ws, plan, seed, depth, mistake, segment, repeats)
     answers: list[Segment] = []
-    history: list[dict[str, float]] = []
+    history: list[Round] = []
     best: tuple[float, float, int] | None = None
     kept = None
     policy: PrimitivePolicy | None = None
@@ -134,9 +135,7 @@ def train_dagger(
             )
             won = success_rate(val)
             ret = float(np.mean([e["return"] for e in val]))
-            history.append(
-                {"round": r + 1, "steps": 0, "decisions": len(answers), "success": won, "return": ret}
-            )
+            history.append(Round(round=r + 1, steps=0, decisions=len(answers), success=won, mean_return=ret))
             if best is None or (won, ret) > best[:2]:
                 best, kept = (won, ret, r + 1), model
             progress(len(answers), decisions)
@@ -151,11 +150,11 @@ def train_dagger(
         goal=None,
         disc_id=None,
         job_id=None,
-        config={
-            "dagger": {"decisions": len(answers), "rounds": rounds, "seed": seed, "steps": len(acts)},
-            "rounds": history,
-            "kept_round": best[2],
-        },
+        config=DaggerConfig(
+            DaggerRun(decisions=len(answers), rounds=rounds, seed=seed, steps=len(acts)),
+            rounds=tuple(history),
+            kept_round=best[2],
+        ),
         steps=0,
         seconds=time.monotonic() - t0,
     )

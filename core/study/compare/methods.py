@@ -17,6 +17,7 @@ from core.common.stats import wilson
 from core.envs.kits.study import Study
 from core.learn.evaluation import EvalConfig, evaluate_both
 from core.learn.ppo import PPOConfig
+from core.learn.primitive_config import DaggerConfig, TaskConfig
 from core.learn.primitives import PrimitiveInfo, get_primitive, list_primitives
 from core.store.workspace import Workspace
 from core.study.casestudy import CaseStudyConfig, ensure_job, run_casestudy, wait_done
@@ -88,18 +89,21 @@ def primitive_steps(ws: Workspace, skip: tuple[str, ...] = ()) -> int:
     total = 0
     for p in list_primitives(ws):
         if p.kind == "goal" and p.name not in skip:
-            total += p.steps * len(p.config.get("candidates") or [None])
+            total += p.steps * p.candidates
     return total
 
 
 def rounds_curve(prim: PrimitiveInfo, offset: int = 0) -> tuple[tuple[int, float], ...]:
-    rounds = prim.config.get("rounds", [])
+    config = prim.config
+    if not isinstance(config, TaskConfig | DaggerConfig):
+        return ()
     # A later learner's steps count from its own start, after every earlier learner's.
-    per_learner = int(prim.config.get("planned_steps", 0))
-    return tuple(
-        (offset + int(r.get("candidate", 0)) * per_learner + int(r["steps"]), float(r.get("success", 0.0)))
-        for r in rounds
-    )
+    per_learner = config.planned_steps if isinstance(config, TaskConfig) else 0
+    return tuple((offset + r.learner * per_learner + r.steps, r.success) for r in config.rounds)
+
+
+def made_in_rounds(prim: PrimitiveInfo) -> TaskConfig:
+    return prim.config_as(TaskConfig)
 
 
 # -- the methods ---------------------------------------------------------------------
@@ -119,7 +123,7 @@ def run_primer(unit: Unit) -> Row:
             demonstration_choices=report["feedback"]["demonstration_choices"],
             demonstration_comparisons=report["comparisons"]["demo"],
             judged_pairs=report["comparisons"]["judge"],
-            validation_episodes=len(land.config["rounds"]) * cfg.validation_episodes,
+            validation_episodes=len(made_in_rounds(land).rounds) * cfg.validation_episodes,
         )
         return success_row(
             ws,
@@ -127,7 +131,7 @@ def run_primer(unit: Unit) -> Row:
             "primer",
             unit.study.task,
             feedback,
-            offset + int(land.config["steps"]),
+            offset + made_in_rounds(land).steps,
             t0,
             curve=rounds_curve(land, offset),
         )
@@ -186,14 +190,14 @@ def run_ppo_true(unit: Unit, matched: bool = False) -> Row:
             )
             wait_done(ws, job, f"seed {unit.seed} {method}", unit.progress)
         prim = get_primitive(ws, method)
-        feedback = Feedback(validation_episodes=len(prim.config["rounds"]) * cs.validation_episodes)
+        feedback = Feedback(validation_episodes=len(made_in_rounds(prim).rounds) * cs.validation_episodes)
         return success_row(
             ws,
             unit,
             method,
             method,
             feedback,
-            int(prim.config["steps"]),
+            made_in_rounds(prim).steps,
             t0,
             curve=rounds_curve(prim),
         )
@@ -278,10 +282,10 @@ def run_drlhp(unit: Unit, query: str, by_time: bool = False) -> Row:
         prim = get_primitive(ws, method)
         judged = int(ws.query("SELECT COUNT(*) AS n FROM comparisons WHERE source = 'judge'")[0]["n"])
         feedback = Feedback(
-            judged_pairs=judged, validation_episodes=len(prim.config["rounds"]) * cs.validation_episodes
+            judged_pairs=judged, validation_episodes=len(made_in_rounds(prim).rounds) * cs.validation_episodes
         )
         return success_row(
-            ws, unit, method, method, feedback, int(prim.config["steps"]), t0, curve=rounds_curve(prim)
+            ws, unit, method, method, feedback, made_in_rounds(prim).steps, t0, curve=rounds_curve(prim)
         )
 
 
@@ -316,8 +320,8 @@ def run_dagger(unit: Unit, multiple: int, by_time: bool = False) -> Row:
         prim = get_primitive(ws, method)
         feedback = Feedback(
             labels=unit.primer.feedback.labels,  # the expert's menu: primer's goal primitives
-            expert_decisions=int(prim.config["dagger"]["decisions"]),
-            validation_episodes=len(prim.config["rounds"]) * unit.casestudy.validation_episodes,
+            expert_decisions=prim.config_as(DaggerConfig).dagger.decisions,
+            validation_episodes=len(prim.config_as(DaggerConfig).rounds) * unit.casestudy.validation_episodes,
         )
         return success_row(
             ws,
