@@ -24,6 +24,7 @@ from core.common.typed_json import dump
 from core.jobs.settings import overridden
 from core.learn.evaluation import EvalConfig, evaluate
 from core.learn.ppo import PPOConfig
+from core.learn.primitive_config import GoalConfig
 from core.learn.primitives import get_primitive
 from core.store.workspace import Workspace
 from core.study.casestudy import CaseStudy, check_settings, find_study, parse_settings, study_config
@@ -87,9 +88,9 @@ def main() -> int:
                 "hold_ci95": both["most_likely"]["ci95"],
                 "hold_sampled": round(both["sampled"]["mean"], 3),
                 "hold_sampled_ci95": both["sampled"]["ci95"],
-                "ppo_steps": prim.steps * len(prim.config.get("candidates") or [None]),
+                "ppo_steps": prim.steps * prim.candidates,
                 "train_seconds": round(prim.seconds),
-                "candidates": prim.config.get("candidates"),
+                "candidates": dump(prim.config_as(GoalConfig).candidates),
             }
             print(json.dumps(row), flush=True)
         print(json.dumps({"seed": a.seed, "wall_seconds": round(time.monotonic() - t0)}), flush=True)

@@ -24,7 +24,8 @@ from bench._workspace import copy_demonstrated
 from core.common.stats import wilson
 from core.common.typed_json import dump
 from core.jobs import enqueue, wait_job
-from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec
+from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec, TaskPrimitiveResult
+from core.jobs.registry import kind_of
 from core.learn.evaluation import EvalConfig, evaluate_both, run_episodes
 from core.learn.ppo import PPOConfig, make_vec_env, ppo_kwargs, task_ppo_config
 from core.learn.reward_model import RewardConfig, train_reward_model
@@ -134,14 +135,16 @@ def main() -> None:
     job = wait_job(ws, enqueue(ws, spec, "land").id)
     if job.state != "done":
         raise SystemExit(f"job {job.state}: {job.error}")
-    for row in job.result["rounds"]:
-        print(json.dumps(row))
+    result = kind_of(job.kind).result_of(job.result)
+    assert isinstance(result, TaskPrimitiveResult)
+    for row in result.rounds:
+        print(json.dumps(row.to_json()))
     report = evaluate_both(ws, "land", EvalConfig(episodes=100))
     print(
         json.dumps(
             {
-                "kept_round": job.result["kept_round"],
-                "kept_candidate": job.result.get("kept_candidate", 0),
+                "kept_round": result.kept_round,
+                "kept_candidate": result.kept_candidate or 0,
                 "success": dump(report.judged),
                 "success_sampled": dump(report.both.judged),
                 "return": dump(report.ret),

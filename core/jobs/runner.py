@@ -60,7 +60,7 @@ def main(root: str, job_id: int) -> int:
         ctx = JobContext(ws, job, executor)
         ctx.cancel_requested = cancel["requested"]
         update_job(ws, job_id, place=executor.where())
-        result = kind.run(ctx, spec)
+        result = kind.run(ctx, spec).to_json()
         state = "cancelled" if ctx.cancel_requested else "done"
         update_job(ws, job_id, state=state, result=result, finished_at=time.time(), place=executor.where())
         code = 0

@@ -8,7 +8,7 @@ someone wrote by hand is an error, not a default).
 
 import dataclasses
 from collections.abc import Callable
-from typing import Any, ClassVar, Self
+from typing import Any, ClassVar, Protocol, Self
 
 from core.common.errors import PrimerError
 from core.common.typed_json import dump, load
@@ -40,16 +40,31 @@ class JobSpec:
         raise NotImplementedError
 
 
+class JobResult(Protocol):
+    """What a finished job reports: a frozen record of its kind, stored in the job's row."""
+
+    def to_json(self) -> dict[str, Any]: ...
+
+
 @dataclasses.dataclass(frozen=True)
 class JobKind:
-    """A job kind: its spec's type (whose `kind` is the name in a job's row) and its code."""
+    """A job kind: its spec's type (whose `kind` is the name in a job's row), its code, and the
+    type of what it reports."""
 
     spec: type[JobSpec]
-    run: Callable[[JobContext, Any], dict[str, Any]]
+    run: Callable[[JobContext, Any], JobResult]
     """Runs a job of this kind in the process that owns the workspace; its result for the row."""
+    result: type[JobResult]
+    """The record `run` returns, read back from a row by `result_of`."""
     makes_primitive: bool = False
     """Its job ends by registering a primitive under the job's name."""
 
     @property
     def name(self) -> str:
         return self.spec.kind
+
+    def result_of(self, raw: Any) -> JobResult:
+        """A finished job's stored result read back into its record (what a job stopped early
+        reports too: the fields it had no use for are None)."""
+        result: JobResult = load(self.result, raw, f"a {self.name} job's result")
+        return result

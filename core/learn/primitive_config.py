@@ -14,7 +14,7 @@ from core.common.typed_json import dump, load
 from core.learn.ppo import PPOConfig
 
 
-def _without_none(value: Any) -> dict[str, Any]:
+def without_none(value: Any) -> dict[str, Any]:
     """A record as JSON, its empty optional fields left out (as its job always wrote it)."""
     return {f.name: dump(getattr(value, f.name)) for f in fields(value) if getattr(value, f.name) is not None}
 
@@ -30,7 +30,7 @@ class Candidate:
     sampled: float | None = None
 
     def to_json(self) -> dict[str, Any]:
-        return _without_none(self)
+        return without_none(self)
 
     @classmethod
     def from_json(cls, raw: Any) -> "Candidate":
@@ -70,7 +70,7 @@ class Round:
         return self.candidate or 0
 
     def to_json(self) -> dict[str, Any]:
-        return {(k if k != "mean_return" else "return"): v for k, v in _without_none(self).items()}
+        return {(k if k != "mean_return" else "return"): v for k, v in without_none(self).items()}
 
     @classmethod
     def from_json(cls, raw: Any) -> "Round":
@@ -99,7 +99,7 @@ class GoalConfig:
     candidates: tuple[Candidate, ...] | None = None
 
     def to_json(self) -> dict[str, Any]:
-        return _without_none(self)
+        return without_none(self)
 
 
 @dataclass(frozen=True)
@@ -119,7 +119,7 @@ class TaskConfig:
     kept_candidate: int | None = None
 
     def to_json(self) -> dict[str, Any]:
-        return _without_none(self) | {"reward_version": self.reward_version}
+        return without_none(self) | {"reward_version": self.reward_version}
 
     @property
     def learners(self) -> int:
@@ -137,7 +137,7 @@ class CloningRun:
     train_mse: float | None = None
 
     def to_json(self) -> dict[str, Any]:
-        return _without_none(self)
+        return without_none(self)
 
 
 @dataclass(frozen=True)

@@ -2,6 +2,7 @@
 the schema step that records each job's backend, and submit checks that refuse bad input the
 same way wherever a job is started."""
 
+import dataclasses
 import json
 import os
 import sqlite3
@@ -267,3 +268,17 @@ def test_a_job_whose_backend_cannot_start_fails_with_its_reason(trained: Workspa
     job = wait_job(trained, submit_discriminator(trained, discriminator_spec(trained, "stable")).id)
     assert job.state == "failed" and "could not start or join the Ray cluster at 127.0.0.1:1" in job.error
     assert "Traceback" not in job.error
+
+
+def test_every_kind_reports_a_typed_result(trained: Workspace) -> None:
+    from core.jobs import wait_job
+    from core.jobs.kinds.discriminator import DiscriminatorResult
+    from core.jobs.registry import kind_of, kinds
+    from core.learn.discriminator import get_discriminator_info
+
+    assert all(dataclasses.is_dataclass(k.result) for k in kinds().values())
+    job = wait_job(trained, submit_discriminator(trained, discriminator_spec(trained, "stable")).id)
+    assert job.state == "done", job.error
+    result = kind_of(job.kind).result_of(job.result)
+    assert isinstance(result, DiscriminatorResult) and result.to_json() == job.result
+    assert result.discriminator == get_discriminator_info(trained, "stable", result.discriminator.version)

@@ -12,8 +12,9 @@ from stable_baselines3 import PPO
 
 from core.common.errors import PrimerError
 from core.envs.env import make_env
-from core.jobs import cancel_job, get_job, pump, resume_job, wait_job
-from core.jobs.registry import resume_checked
+from core.jobs import cancel_job, get_job, list_jobs, pump, resume_job, wait_job
+from core.jobs.kinds.goal_primitive import GoalPrimitiveResult
+from core.jobs.registry import kind_of, resume_checked
 from core.learn.primitive_config import GoalConfig
 from core.learn.primitives import get_primitive, list_primitives, load_policy, register_primitive
 from core.store.episodes import list_episodes, load_rollout
@@ -71,6 +72,14 @@ def test_train_eval_export_record_via_cli(trained: Workspace, run_cli: Run, tmp_
     # The same command again, without --seed, draws a new run (the default was seed 0 every time).
     made = get_primitive(trained, "tiny").config_as(GoalConfig)
     assert [c.seed for c in made.candidates or ()] == [0, 1, 2]
+    # What the job reported reads back as its kind's record, the same as the primitive's config.
+    [job] = [j for j in list_jobs(trained) if j.name == "tiny"]
+    result = kind_of(job.kind).result_of(job.result)
+    assert isinstance(result, GoalPrimitiveResult) and result.to_json() == job.result
+    assert result.primitive == "tiny" and result.candidates == made.candidates
+    assert result.chosen_seed == made.ppo.seed
+    with pytest.raises(PrimerError, match="unknown setting kept_round"):
+        kind_of(job.kind).result_of(job.result | {"kept_round": 1})
     args = ("--goal", "stable", "--steps", "256", "--n-envs", "2", "--n-steps", "128", "--candidates", "1")
     code, _, err = run_cli("train-primitive", "tiny-2", *args, "--wait")
     assert code == 0, err

@@ -10,7 +10,8 @@ import pytest
 from core.feedback.demonstration import DemoSession
 from core.feedback.previews import parse_menu
 from core.jobs import wait_job
-from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec, good_enough
+from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec, TaskPrimitiveResult, good_enough
+from core.jobs.registry import kind_of
 from core.learn.ppo import PPOConfig
 from core.learn.primitive_config import ClonedConfig, Round, TaskConfig
 from core.learn.primitives import get_primitive, load_policy
@@ -216,6 +217,9 @@ def test_rounds_are_kept_by_the_reward_models_judgement_both_ways_when_nobody_wa
     made = get_primitive(demos, "land").config_as(TaskConfig)
     assert (made.kept_candidate or 0, made.kept_round) == (kept["candidate"], kept["round"])
     assert made.rounds == tuple(Round.from_json(r) for r in rows)  # the result's rounds, typed
+    result = kind_of(job.kind).result_of(job.result)
+    assert isinstance(result, TaskPrimitiveResult) and result.to_json() == job.result
+    assert (result.rounds, result.kept_round) == (made.rounds, made.kept_round)
     typed = Round.from_json(kept)
     assert kept_by(spec, typed) == (min(kept["learned"], kept["learned_sampled"]), kept["learned"])
     # Whether a second learner was trained follows the first one's worse way against the

@@ -1,17 +1,19 @@
 """The discriminator job: a new version of a goal's discriminator from its labels (quick, so a
 resumed one starts again from scratch)."""
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
+from core.common.typed_json import dump
 from core.jobs.queue import enqueue
 from core.jobs.record import Job
 from core.jobs.spec import JobKind, JobSpec
 from core.jobs.work import Work, WorkContext
 from core.learn.discriminator import (
     DiscriminatorConfig,
+    DiscriminatorInfo,
     check_trainable,
     fit_discriminator,
     save_discriminator,
@@ -61,14 +63,25 @@ def fit_unit(w: WorkContext, x: np.ndarray, y: np.ndarray, cfg: DiscriminatorCon
     return fitted
 
 
-def run(ctx: "JobContext", spec: DiscriminatorSpec) -> dict[str, Any]:
+@dataclass(frozen=True)
+class DiscriminatorResult:
+    """The discriminator the job saved, and the settings it was fitted with."""
+
+    discriminator: DiscriminatorInfo
+    config: DiscriminatorConfig
+
+    def to_json(self) -> dict[str, Any]:
+        return {"discriminator": self.discriminator.to_json(), "config": dump(self.config)}
+
+
+def run(ctx: "JobContext", spec: DiscriminatorSpec) -> DiscriminatorResult:
     cfg = spec.discriminator
     ctx.progress(0, 1, force=True)
     goal, x, y = training_data(ctx.ws, spec.goal, cfg)
     (fitted,) = ctx.executor.run(ctx, [Work(fit_unit, (x, y, cfg), "fit", 1, spec.cpus)])
     info = save_discriminator(ctx.ws, goal, cfg, *fitted)
     ctx.progress(1, 1, force=True, **{k: v for k, v in info.metrics.items() if k in ("accuracy", "brier")})
-    return {"discriminator": info.to_json(), "config": asdict(cfg)}
+    return DiscriminatorResult(info, cfg)
 
 
-KIND = JobKind(DiscriminatorSpec, run)
+KIND = JobKind(DiscriminatorSpec, run, DiscriminatorResult)

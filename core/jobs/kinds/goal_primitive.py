@@ -24,7 +24,7 @@ from core.jobs.work import Work, WorkContext, load_shipped, pack_dir
 from core.learn.discriminator import Discriminator, DiscriminatorInfo, get_discriminator_info
 from core.learn.policy_store import load_ppo
 from core.learn.ppo import CANDIDATES, DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig, make_vec_env
-from core.learn.primitive_config import Candidate, GoalConfig
+from core.learn.primitive_config import Candidate, GoalConfig, without_none
 from core.learn.primitives import register_primitive
 from core.learn.reward_wrapper import DiscriminatorReward
 from core.store.goals import get_goal
@@ -118,7 +118,22 @@ def candidate_unit(
     return out
 
 
-def run(ctx: "JobContext", spec: GoalPrimitiveSpec) -> dict[str, Any]:
+@dataclass(frozen=True)
+class GoalPrimitiveResult:
+    """The primitive the job registered (None: it stopped first) and the PPO steps it took; with
+    candidates, each one's score and the seed kept."""
+
+    primitive: str | None
+    steps: int
+    seconds: float | None = None
+    candidates: tuple[Candidate, ...] | None = None
+    chosen_seed: int | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        return without_none(self)
+
+
+def run(ctx: "JobContext", spec: GoalPrimitiveSpec) -> GoalPrimitiveResult:
     cfg, n = spec.ppo, spec.candidates
     info = get_discriminator_info(ctx.ws, spec.goal, spec.disc_version)
     features = get_goal(ctx.ws, spec.goal).features
@@ -138,7 +153,7 @@ def run(ctx: "JobContext", spec: GoalPrimitiveSpec) -> dict[str, Any]:
     ]
     outs = ctx.executor.run(ctx, works)
     if ctx.cancel_requested:
-        return {"steps": sum(o["steps"] for o in outs if o)}
+        return GoalPrimitiveResult(None, sum(o["steps"] for o in outs if o))
     scores = [float(o["score"]) for o in outs] if n > 1 else []
     for i, s in enumerate(scores):
         ctx.progress(n * spec.steps, n * spec.steps, force=True, candidate=i, seed=cfg.seed + i, score=s)
@@ -170,11 +185,13 @@ def run(ctx: "JobContext", spec: GoalPrimitiveSpec) -> dict[str, Any]:
         steps=int(outs[best]["steps"]),
         seconds=seconds,
     )
-    out: dict[str, Any] = {"primitive": prim.name, "steps": prim.steps, "seconds": round(seconds, 1)}
-    if n > 1:
-        out["candidates"] = [c.to_json() for c in candidates]
-        out["chosen_seed"] = cfg.seed + best
-    return out
+    return GoalPrimitiveResult(
+        primitive=prim.name,
+        steps=prim.steps,
+        seconds=round(seconds, 1),
+        candidates=candidates or None,
+        chosen_seed=cfg.seed + best if n > 1 else None,
+    )
 
 
-KIND = JobKind(GoalPrimitiveSpec, run, makes_primitive=True)
+KIND = JobKind(GoalPrimitiveSpec, run, GoalPrimitiveResult, makes_primitive=True)

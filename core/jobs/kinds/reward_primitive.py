@@ -54,7 +54,7 @@ from core.jobs.work import Actor, WorkContext, keep_rng, load_shipped, pack_dir,
 from core.learn.evaluation import EvalConfig, run_episodes
 from core.learn.policy_store import load_ppo, save_policy
 from core.learn.ppo import CANDIDATES, PPO_STEPS, PPOConfig, make_vec_env, ppo_kwargs, task_ppo_config
-from core.learn.primitive_config import Round, TaskConfig
+from core.learn.primitive_config import Round, TaskConfig, without_none
 from core.learn.primitives import PrimitivePolicy, register_primitive
 from core.learn.reward_model import (
     RewardConfig,
@@ -387,7 +387,22 @@ def _round_folder(candidate: int, r: int) -> str:
     return f"round-{r}" if candidate == 0 else f"candidate-{candidate}-round-{r}"
 
 
-def run(ctx: "JobContext", spec: RewardPrimitiveSpec) -> dict[str, Any]:
+@dataclass(frozen=True)
+class TaskPrimitiveResult:
+    """The primitive the job registered (None: it stopped first), the PPO steps of all its
+    learners, every round, and the round (and learner) kept."""
+
+    primitive: str | None
+    steps: int
+    rounds: tuple[Round, ...]
+    kept_round: int | None = None
+    kept_candidate: int | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        return without_none(self)
+
+
+def run(ctx: "JobContext", spec: RewardPrimitiveSpec) -> TaskPrimitiveResult:
     cfg, total, rounds, name = spec.ppo, spec.steps, spec.rounds, spec.reward
     teacher = make_teacher(ctx.ws, spec.teacher)
     info = None if spec.true_reward else get_reward_model_info(ctx.ws, name, spec.reward_version)
@@ -421,7 +436,7 @@ def run(ctx: "JobContext", spec: RewardPrimitiveSpec) -> dict[str, Any]:
     rows = state.rounds
     spent = sum(row.steps for row in _last_rounds(rows))
     if ctx.cancel_requested:
-        return {"steps": spent, "rounds": [r.to_json() for r in rows]}
+        return TaskPrimitiveResult(None, spent, rows)
     if spec.select_by == "reward" and disc is not None:
         rows = _rescore(ctx, rows, disc)  # every round under the reward as the feedback left it
     best = max(rows, key=lambda x: kept_by(spec, x))
@@ -451,11 +466,9 @@ def run(ctx: "JobContext", spec: RewardPrimitiveSpec) -> dict[str, Any]:
         steps=best.steps,
         seconds=seconds,
     )
-    out: dict[str, Any] = {"primitive": prim.name, "steps": prim.steps, "rounds": [r.to_json() for r in rows]}
-    out["kept_round"] = best.round
-    if spec.candidates > 1:
-        out["kept_candidate"] = kept_candidate
-    return out
+    return TaskPrimitiveResult(
+        prim.name, prim.steps, rows, best.round, kept_candidate if spec.candidates > 1 else None
+    )
 
 
 def kept_by(spec: RewardPrimitiveSpec, row: Round) -> tuple[float, ...]:
@@ -668,4 +681,4 @@ def _train_candidate(
     return state, info, disc
 
 
-KIND = JobKind(RewardPrimitiveSpec, run, makes_primitive=True)
+KIND = JobKind(RewardPrimitiveSpec, run, TaskPrimitiveResult, makes_primitive=True)
