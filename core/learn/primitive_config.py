@@ -45,10 +45,10 @@ class Round:
 
     round: int
     steps: int
-    success: float
-    """The share of validation episodes that succeeded, most likely actions."""
     mean_return: float
-    """Their mean return under the env's own reward (stored as `return`)."""
+    """The validation episodes' mean return under the env's own reward (stored as `return`)."""
+    success: float = 0.0
+    """The share of them that succeeded, most likely actions (0 in rounds written before it)."""
     decisions: int | None = None
     """An expert's answers so far (a DAgger learner's rounds)."""
     reward_version: int | None = None

@@ -209,6 +209,16 @@ def study_config(study: Study, **overrides: Any) -> CaseStudyConfig:
     return CaseStudyConfig(**(study.settings | overrides))
 
 
+def env_study_config(env_id: str) -> CaseStudyConfig:
+    """The settings of the first case study on this env, else the defaults: the budgets the
+    app's training dialogs offer."""
+    for name in study_names():
+        study = find_study(name)
+        if study.env_id == env_id:
+            return study_config(study)
+    return CaseStudyConfig()
+
+
 def _job_for(ws: Workspace, name: str) -> Job | None:
     jobs = [j for j in list_jobs(ws) if j.name == name and j.kind in kinds()]
     return jobs[-1] if jobs else None

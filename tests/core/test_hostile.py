@@ -1375,11 +1375,12 @@ def _progress(change: dict | None = None, **rounds: object) -> str:
 def test_a_preference_jobs_progress_file_that_lies(tmp_path: Path, text: str, words: str) -> None:
     """rounds.json changed outside Primer: the resumed job fails naming the file and the field."""
     from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec, _read_state
+    from core.learn.primitive_config import Round
 
     spec = RewardPrimitiveSpec(primitive="x", steps=1000, reward="r", rounds=2, candidates=2)
     path = tmp_path / "rounds.json"
     path.write_text(json.dumps(GOOD_PROGRESS))
-    assert _read_state(path, spec)["rounds"][0] == ROUND | {"success": 0.0, "candidate": 0}
+    assert _read_state(path, spec).rounds[0] == Round(round=1, steps=1024, mean_return=1.0, reward_version=2)
     path.write_text(text)
     with pytest.raises(PrimerError, match=re.escape(words)):
         _read_state(path, spec)

@@ -10,6 +10,7 @@ import numpy as np
 from core.feedback.selection import objective_score
 from core.jobs import get_job, pump, resume_job, wait_job
 from core.learn.discriminator import load_discriminator
+from core.learn.primitive_config import GoalConfig
 from core.learn.primitives import get_primitive, load_policy
 from core.store.workspace import Workspace
 from tests.core.ppo_helpers import ppo_spec, start, wait_until
@@ -58,9 +59,9 @@ def test_candidates_keep_the_best_by_their_own_objective(trained: Workspace) -> 
     scores = [c["score"] for c in cands]
     assert scores == [min(c["most_likely"], c["sampled"]) for c in cands]  # the worse way counts
     assert job.result["chosen_seed"] == int(np.argmax(scores))
-    prim = get_primitive(trained, "best")
-    assert prim.config["ppo"]["seed"] == job.result["chosen_seed"]
-    assert prim.config["candidates"] == cands
+    made = get_primitive(trained, "best").config_as(GoalConfig)
+    assert made.ppo.seed == job.result["chosen_seed"]
+    assert [c.to_json() for c in made.candidates or ()] == cands
     # The kept model is the chosen one: its score, measured again, is the chosen score.
     again = objective_score(
         trained,

@@ -62,9 +62,25 @@ async def test_goals_screen_shows_and_changes_settings(make_app: MakeApp, ws_pat
         assert (stable.ignore, stable.absorbing) == ((0, 1), True)
 
 
+def with_discriminator(ws_path: Path) -> None:
+    from core.learn.discriminator import DiscriminatorConfig, train_discriminator
+    from tests.tui.test_goals_and_jobs import label_some
+
+    label_some(ws_path)
+    with Workspace.open(ws_path) as ws:
+        train_discriminator(ws, "stable", DiscriminatorConfig(max_epochs=10, patience=5))
+
+
 async def test_training_dialog_starts_from_the_goals_absorbing_end(make_app: MakeApp, ws_path: Path) -> None:
+    from core.jobs.kinds.goal_primitive import goal_primitive_spec
+    from core.study.casestudy import env_study_config
+
+    with_discriminator(ws_path)
     with Workspace.open(ws_path) as ws:
         set_goal_settings(ws, "stable", absorbing=True)
+        # The dialog's defaults are the job's own, with the env's case study's primitive budget.
+        steps = env_study_config(ws.env_id).primitive_steps
+        default = goal_primitive_spec(ws, "stable", "stable", steps)
     app = make_app(screen="goals")
     async with app.run_test(size=(120, 40)) as pilot:
         await pilot.pause()
@@ -72,9 +88,10 @@ async def test_training_dialog_starts_from_the_goals_absorbing_end(make_app: Mak
         await app.push_screen(modal)
         await pilot.pause()
         assert modal.query_one(Checkbox).value is True
-        assert modal.answer()[4] is True
+        assert modal.answer() == default
+        assert modal.answer().ppo.absorbing is True
         modal.query_one(Checkbox).value = False
-        assert modal.answer()[4] is False
+        assert modal.answer().ppo.absorbing is False
 
 
 async def test_training_dialog_offers_a_seed_no_primitive_of_the_goal_used(
@@ -87,6 +104,7 @@ async def test_training_dialog_offers_a_seed_no_primitive_of_the_goal_used(
     from core.learn.primitive_config import Candidate, GoalConfig
     from core.learn.primitives import register_primitive
 
+    with_discriminator(ws_path)
     with Workspace.open(ws_path) as ws:
         model = PPO("MlpPolicy", make_env(ws.env_id), n_steps=64, batch_size=64, device="cpu")
         config = GoalConfig(
@@ -103,7 +121,7 @@ async def test_training_dialog_offers_a_seed_no_primitive_of_the_goal_used(
         modal = TrainPrimitiveModal(app.screen.ws, "stable")  # type: ignore[attr-defined]
         await app.push_screen(modal)
         await pilot.pause()
-        assert modal.answer()[3] == 6
+        assert modal.answer().ppo.seed == 6
         modal.query_one("#prim-seed", Input).value = "-1"
         with pytest.raises(PrimerError, match="seed"):
             modal.answer()

@@ -6,8 +6,6 @@ events file are read there, never on the UI thread) and draws the watched job's
 progress bar and training curve. Evaluation and recording run in worker threads.
 """
 
-from dataclasses import replace
-
 from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
@@ -292,23 +290,19 @@ class GoalsScreen(PrimerScreen[None]):
             self.notify(f"{goal!r} has no discriminator yet: press d first", severity="warning")
             return
 
-        from tui.screens.train_setup import GoalJob, TrainPrimitiveModal
+        from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec, submit_goal_primitive
+        from tui.screens.train_setup import TrainPrimitiveModal
 
-        def start(answer: GoalJob | None) -> None:
-            if answer is None:
+        def start(spec: GoalPrimitiveSpec | None) -> None:
+            if spec is None:
                 return
-            name, steps, candidates, seed, absorbing = answer
-            from core.jobs.kinds.goal_primitive import goal_primitive_spec, submit_goal_primitive
-
             try:
-                spec = goal_primitive_spec(self.ws, name, goal, steps)
-                ppo = replace(spec.ppo, absorbing=absorbing, seed=seed)
-                job = submit_goal_primitive(self.ws, replace(spec, ppo=ppo, candidates=candidates))
+                job = submit_goal_primitive(self.ws, spec)
             except PrimerError as exc:  # the same checks, and words, as `primer train-primitive`
                 self.notify(str(exc), severity="warning")
                 return
             self.watched = job.id
-            self.notify(f"job {job.id}: training primitive {name!r} ({job.state})")
+            self.notify(f"job {job.id}: training primitive {spec.primitive!r} ({job.state})")
 
         self.app.push_screen(TrainPrimitiveModal(self.ws, goal), start)
 

@@ -15,20 +15,9 @@ from core.common.errors import PrimerError
 from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec, reward_primitive_spec
 from core.jobs.registry import check_free_name, free_name
 from core.store.workspace import Workspace
-from core.study.casestudy import CaseStudyConfig, study_config
+from core.study.casestudy import env_study_config
 from tui.markup import lit
 from tui.widgets.check import Check
-
-
-def task_defaults(env_id: str) -> CaseStudyConfig:
-    """The task primitive's budget of the first case study on this env, else the defaults."""
-    from core.study.casestudy import find_study, study_names
-
-    for name in study_names():
-        study = find_study(name)
-        if study.env_id == env_id:
-            return study_config(study)
-    return CaseStudyConfig()
 
 
 class RewardPrimitiveModal(ModalScreen[RewardPrimitiveSpec | None]):
@@ -39,7 +28,7 @@ class RewardPrimitiveModal(ModalScreen[RewardPrimitiveSpec | None]):
         self.ws, self.reward, self.accuracy = ws, reward, accuracy
 
     def compose(self) -> ComposeResult:
-        cfg = task_defaults(self.ws.env_id)
+        cfg = env_study_config(self.ws.env_id)
         with Vertical(id="train-modal"):
             yield Label(
                 f"Train a primitive on reward model [b]{self.reward}[/b] (held-out accuracy"
@@ -76,7 +65,7 @@ class RewardPrimitiveModal(ModalScreen[RewardPrimitiveSpec | None]):
             judge_pairs=pairs,
             candidates=learners,
             bc_init=self.query_one(Checkbox).value,
-            enough=task_defaults(self.ws.env_id).enough,
+            enough=env_study_config(self.ws.env_id).enough,
         )
 
     def action_start(self) -> None:

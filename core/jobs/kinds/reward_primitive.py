@@ -26,7 +26,7 @@ from stable_baselines3 import PPO
 from core.common.errors import Bound, PrimerError
 from core.common.fileio import MAX_JSON_FILE, read_bounded, write_bytes_atomic
 from core.common.jsonl import stored_loads
-from core.common.numbers import is_finite
+from core.common.numbers import is_finite, is_int, is_number
 from core.common.seeds import VALIDATION_SEED_BASE, feedback_seed
 from core.common.text import shown
 from core.common.typed_json import load
@@ -338,48 +338,58 @@ def _read_state(path: Path, spec: "RewardPrimitiveSpec") -> RoundsState:
         return PrimerError(f"the job's progress {shown(str(path))} is damaged: {why}")
 
     try:
-        raw = stored_loads(read_bounded(path, MAX_JSON_FILE))
+        state = stored_loads(read_bounded(path, MAX_JSON_FILE))
     except (OSError, ValueError, RecursionError) as exc:
         raise bad(shown(str(exc), 200)) from None
-    try:
-        state = load(RoundsState, raw, "the progress")
-    except PrimerError as exc:
-        raise bad(str(exc)) from None
-    rows = state.rounds
-    if len(rows) > spec.rounds * spec.candidates:
+    if not isinstance(state, dict):
+        raise bad("not a JSON object")
+    state.setdefault("candidate", 0)
+    rows = state.get("rounds")
+    if not isinstance(rows, list) or len(rows) > spec.rounds * spec.candidates:
         raise bad(f"'rounds' must be a list of at most {spec.rounds * spec.candidates} rows")
 
-    def whole(value: int | None, key: str, low: int, high: int) -> None:
-        if value is None or not low <= value <= high:
+    def whole(raw: dict[str, Any], key: str, low: int, high: int) -> None:
+        if not (is_int(raw.get(key)) and low <= raw[key] <= high):
             raise bad(f"{key!r} must be a whole number from {low} to {high}")
 
-    whole(state.done, "done", 0, spec.rounds)
-    whole(state.candidate, "candidate", 0, spec.candidates - 1)
-    if state.reward_version is not None:
-        whole(state.reward_version, "reward_version", 1, 2**62)
+    def version(raw: dict[str, Any]) -> None:
+        if "reward_version" not in raw:
+            raise bad("'reward_version' is missing")
+        if raw["reward_version"] is not None:
+            whole(raw, "reward_version", 1, 2**62)
+
+    whole(state, "done", 0, spec.rounds)
+    whole(state, "candidate", 0, spec.candidates - 1)
+    version(state)
     most = spec.steps + spec.ppo.n_envs * spec.ppo.n_steps  # a learner runs past its goal by up to a rollout
     for old in rows:
-        whole(old.round, "round", 1, spec.rounds)
-        whole(old.steps, "steps", 0, most)
-        whole(old.learner, "candidate", 0, spec.candidates - 1)
-        if old.reward_version is not None:
-            whole(old.reward_version, "reward_version", 1, 2**62)
-        for key in ("success", "success_sampled"):
-            value = getattr(old, key)
-            if value is not None and not (is_finite(value) and 0 <= value <= 1):
+        if not isinstance(old, dict):
+            raise bad("each round is a JSON object")
+        whole(old, "round", 1, spec.rounds)
+        whole(old, "steps", 0, most)
+        whole(old | {"candidate": old.get("candidate", 0)}, "candidate", 0, spec.candidates - 1)
+        version(old)
+        for key in ("success", "landing", "success_sampled"):  # `landing`: success's name before
+            if not (is_finite(old.get(key, 0.0)) and 0 <= old.get(key, 0.0) <= 1):
                 raise bad(f"a round's {key!r} must be a rate from 0 to 1")
-        for key in ("mean_return", "learned", "learned_sampled"):
-            if getattr(old, key) is not None and not is_finite(getattr(old, key)):
+        if not is_number(old.get("return")):
+            raise bad("a round's 'return' must be a number")
+        for key in ("learned", "learned_sampled"):
+            if key in old and not is_number(old[key]):
                 raise bad(f"a round's {key!r} must be a number")
     # The current learner's rows end at round `done` (or earlier, if it stopped at `stop_at`
     # and so counts as done with all of them); a learner not yet started has none.
-    done, mine = state.done, sorted(r.round for r in rows if r.learner == state.candidate)
+    done = state["done"]
+    mine = sorted(r["round"] for r in rows if r.get("candidate", 0) == state["candidate"])
     fits = (not mine) if done == 0 else bool(mine) and (mine[-1] == done or done == spec.rounds)
     if not fits:
         raise bad(f"'done' is {done}, but the rounds list holds rounds {mine} of that learner")
-    if state.candidate and not rows:
+    if state["candidate"] and not rows:
         raise bad("a later learner is under way, but no round of an earlier one is listed")
-    return state
+    try:
+        return load(RoundsState, state, "the progress")  # the rest: every field's type, no unknown one
+    except PrimerError as exc:
+        raise bad(str(exc)) from None
 
 
 def _round_folder(candidate: int, r: int) -> str:
