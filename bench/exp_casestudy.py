@@ -78,7 +78,7 @@ def main() -> int:
 
     with ws:
         report = run_casestudy(ws, cfg, progress, study)
-    text = json.dumps(report, indent=2)
+    text = json.dumps(report.to_json(), indent=2)
     if a.out:
         Path(a.out).write_text(text, encoding="utf-8")
     else:

@@ -59,19 +59,18 @@ def cmd_casestudy(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     if args.json:
-        emit_json(report)
+        emit_json(report.to_json())
         return 0
-    for p in report["phases"]:
+    for p in report.phases:
         extra = ", ".join(f"{k} {v}" for k, v in p.items() if k not in ("phase", "seconds", "rounds"))
         print(f"{p['phase']:>22}: {p['seconds']:.0f}s  {extra}")
     for name in (study.task, "bc"):
-        lnd, smp = report[name]["success"], report[name]["success_sampled"]
+        lnd, smp = report.final[name].success, report.final[name].success_sampled
         print(
-            f"{name}: {success_title(lnd['name'])} {lnd['rate']:.2f}"
-            f" [{lnd['ci95'][0]:.2f}, {lnd['ci95'][1]:.2f}]"
-            f" on 100 unseen seeds with its most likely actions, {smp['rate']:.2f} sampling them"
+            f"{name}: {success_title(lnd.name)} {lnd.rate:.2f} [{lnd.ci95[0]:.2f}, {lnd.ci95[1]:.2f}]"
+            f" on 100 unseen seeds with its most likely actions, {smp.rate:.2f} sampling them"
         )
-    print(f"wall time {report['wall_seconds']}s", file=sys.stderr)
+    print(f"wall time {report.wall_seconds}s", file=sys.stderr)
     return 0
 
 

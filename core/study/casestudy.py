@@ -32,7 +32,7 @@ from core.jobs.kinds.reward_primitive import PAIRS, ROUNDS, RewardPrimitiveSpec
 from core.jobs.registry import kinds, resume_checked
 from core.jobs.settings import command_cluster, job_settings, overridden
 from core.learn.discriminator import get_discriminator_info, list_discriminators
-from core.learn.evaluation import EvalConfig, evaluate, evaluate_both
+from core.learn.evaluation import EvalConfig, Mean, Success, evaluate, evaluate_both
 from core.learn.ppo import CANDIDATES, DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig
 from core.learn.primitive_config import TaskConfig
 from core.learn.primitives import get_primitive, list_primitives, load_policy
@@ -466,24 +466,75 @@ class CaseStudy:
             train_bc(self.ws, "bc", seed=self.cfg.seed)
         self._phase("behavioural cloning", t0)
 
-    def evaluate(self) -> dict[str, Any]:
+    def evaluate(self) -> dict[str, "FinalEvaluation"]:
         out = {}
         for name in (self.study.task, "bc"):
             self.progress(f"evaluate {name}", 0, 1)
             r = evaluate_both(self.ws, name, EvalConfig(episodes=self.cfg.eval_episodes))
-            out[name] = {
-                "success": dump(r.judged),
-                "success_sampled": dump(r.both.judged),
-                "return": dump(r.ret),
-                "episode_length": r.episode_length,
-            }
+            out[name] = FinalEvaluation(r.judged, r.both.judged, r.ret, r.episode_length)
             self.progress(f"evaluate {name}", 1, 1)
         return out
 
 
+@dataclass(frozen=True)
+class FinalEvaluation:
+    """A primitive at the end of a study, on unseen seeds: its most likely actions and sampled."""
+
+    success: Success
+    success_sampled: Success
+    ret: Mean
+    episode_length: float
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "success": dump(self.success),
+            "success_sampled": dump(self.success_sampled),
+            "return": dump(self.ret),
+            "episode_length": self.episode_length,
+        }
+
+
+@dataclass(frozen=True)
+class StudyFeedback:
+    """What the scripted person gave: labels, demonstration choices and judged pairs."""
+
+    labels: int
+    demonstration_choices: int
+    judged_pairs: int
+
+
+@dataclass(frozen=True)
+class CaseStudyReport:
+    """A whole case study: each phase's figures as it ran, the feedback given, and the task
+    primitive and behavioural cloning evaluated (`final`, by primitive)."""
+
+    seed: int
+    phases: tuple[dict[str, Any], ...]
+    study: str
+    task: str
+    labels_per_goal: dict[str, int]
+    demonstrations: int
+    comparisons: dict[str, int]
+    """Comparisons stored, by source (demo, judge, rule)."""
+    feedback: StudyFeedback
+    final: dict[str, FinalEvaluation]
+    wall_seconds: int
+
+    def to_json(self) -> dict[str, Any]:
+        """As `primer casestudy --json` prints it: each evaluated primitive under its name."""
+        out = {
+            f.name: dump(getattr(self, f.name))
+            for f in fields(self)
+            if f.name not in ("final", "wall_seconds")
+        }
+        return (
+            out | {name: e.to_json() for name, e in self.final.items()} | {"wall_seconds": self.wall_seconds}
+        )
+
+
 def run_casestudy(
     ws: Workspace, cfg: CaseStudyConfig, progress: Progress, study: Study, slots: int | None = 2
-) -> dict[str, Any]:
+) -> CaseStudyReport:
     """The whole study; `slots` jobs at a time (two cores: two; None: the workspace's setting)."""
     if ws.env_id != study.env_id:
         raise PrimerError(f"the {study.name} case study needs a {study.env_id} workspace, not {ws.env_id}")
@@ -525,7 +576,7 @@ def check_settings(ws: Workspace, cfg: CaseStudyConfig, study: Study) -> None:
         )
 
 
-def _run(ws: Workspace, cfg: CaseStudyConfig, progress: Progress, study: Study) -> dict[str, Any]:
+def _run(ws: Workspace, cfg: CaseStudyConfig, progress: Progress, study: Study) -> CaseStudyReport:
     t0 = time.monotonic()
     cs = CaseStudy(ws, cfg, progress, study)
     cs.iterations()
@@ -534,20 +585,20 @@ def _run(ws: Workspace, cfg: CaseStudyConfig, progress: Progress, study: Study) 
     cs.bc()
     final = cs.evaluate()
     comps = {s: len(list_comparisons(ws, (s,))) for s in ("demo", "judge", "rule")}
-    return {
-        "seed": cfg.seed,
-        "phases": cs.phases,
-        "study": study.name,
-        "task": study.task,
-        "labels_per_goal": {g: label_counts(ws, g)["total"] for g in study.goals},
-        "demonstrations": cfg.demonstrations,
-        "comparisons": comps,
-        "feedback": {
-            "labels": sum(label_counts(ws, g)["total"] for g in study.goals),
-            "demonstration_choices": sum(d.choices for d in list_demos(ws) if d.who == study.demo_who),
-            "judged_pairs": comps["judge"],
-        },
-        study.task: final[study.task],
-        "bc": final["bc"],
-        "wall_seconds": round(time.monotonic() - t0),
-    }
+    labels = {g: label_counts(ws, g)["total"] for g in study.goals}
+    return CaseStudyReport(
+        seed=cfg.seed,
+        phases=tuple(cs.phases),
+        study=study.name,
+        task=study.task,
+        labels_per_goal=labels,
+        demonstrations=cfg.demonstrations,
+        comparisons=comps,
+        feedback=StudyFeedback(
+            labels=sum(labels.values()),
+            demonstration_choices=sum(d.choices for d in list_demos(ws) if d.who == study.demo_who),
+            judged_pairs=comps["judge"],
+        ),
+        final=final,
+        wall_seconds=round(time.monotonic() - t0),
+    )

@@ -12,7 +12,7 @@ import pytest
 from core.learn.primitives import list_primitives
 from core.store.demonstrations import list_demos
 from core.store.workspace import Workspace
-from core.study.casestudy import CaseStudyConfig, find_study
+from core.study.casestudy import CaseStudyConfig, CaseStudyReport, find_study
 from core.study.casestudy import run_casestudy as run_any
 
 TINY = CaseStudyConfig(
@@ -38,7 +38,7 @@ def run_casestudy(ws: Workspace, cfg: CaseStudyConfig, progress: object) -> dict
     return run_any(ws, cfg, progress, find_study("lunarlander"))  # type: ignore[arg-type]
 
 
-def fingerprint(ws: Workspace, report: dict) -> dict:
+def fingerprint(ws: Workspace, report: dict | CaseStudyReport) -> dict:
     """Everything a seeded run made: labels, primitives' weights, demonstrations, reward models
     and the figures (not the seconds)."""
     import hashlib
@@ -63,7 +63,7 @@ def fingerprint(ws: Workspace, report: dict) -> dict:
             return [no_seconds(v) for v in x]
         return x
 
-    out: dict = {"figures": no_seconds(report)}
+    out: dict = {"figures": no_seconds(report if isinstance(report, dict) else report.to_json())}
     for goal in ("stable", "left", "right", "off"):
         out[f"labels {goal}"] = [[x.episode, x.step, x.positive] for x in list_labels(ws, goal)]
     for p in list_primitives(ws):
@@ -95,7 +95,7 @@ class FinishedStudy:
 
 def _finish(root: Path) -> FinishedStudy:
     with Workspace.create(root, "LunarLander-v3") as ws:
-        report = run_casestudy(ws, TINY, lambda *a: None)
+        report = run_casestudy(ws, TINY, lambda *a: None).to_json()
         return FinishedStudy(root, report, fingerprint(ws, report))
 
 

@@ -45,7 +45,10 @@ def test_every_phase_and_a_stopped_run_resumes_to_the_same_models(
         before = {p.name: p.id for p in list_primitives(ws)}
         assert set(before) == {"stabilize", "left", "right", "drop"}
         jobs_before = {j.id for j in list_jobs(ws)}
-        report = run_casestudy(ws, TINY, lambda *a: None)
+        typed = run_casestudy(ws, TINY, lambda *a: None)
+        assert typed.feedback.labels == sum(typed.labels_per_goal.values())
+        assert typed.feedback.judged_pairs == typed.comparisons["judge"]
+        report = typed.to_json()
         names = [p["phase"] for p in report["phases"]]
         assert names[:2] == ["random episodes", "labels stable, off"] and names[-2:] == [
             "primitive land",
@@ -85,7 +88,7 @@ def test_the_doorkey_case_study_runs_every_phase(tmp_path: Path) -> None:
     the goal (the judge looks ahead with the kit's planner, so its pairs are not all ties)."""
     study = find_study("doorkey")
     with Workspace.create(tmp_path / "dk", study.env_id) as ws:
-        report = run_any(ws, TINY, lambda *a: None, study)
+        report = run_any(ws, TINY, lambda *a: None, study).to_json()
     names = [p["phase"] for p in report["phases"]]
     assert names == [
         "random episodes",

@@ -119,10 +119,10 @@ def run_primer(unit: Unit) -> Row:
         land = get_primitive(ws, unit.study.task)
         offset = primitive_steps(ws)
         feedback = Feedback(
-            labels=report["feedback"]["labels"],
-            demonstration_choices=report["feedback"]["demonstration_choices"],
-            demonstration_comparisons=report["comparisons"]["demo"],
-            judged_pairs=report["comparisons"]["judge"],
+            labels=report.feedback.labels,
+            demonstration_choices=report.feedback.demonstration_choices,
+            demonstration_comparisons=report.comparisons["demo"],
+            judged_pairs=report.comparisons["judge"],
             validation_episodes=len(made_in_rounds(land).rounds) * cfg.validation_episodes,
         )
         return success_row(
