@@ -5,6 +5,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from textual.pilot import Pilot
 from textual.widgets import Checkbox, DataTable, Input, Label, Static
 
 from core.common.errors import PrimerError
@@ -71,6 +72,14 @@ def with_discriminator(ws_path: Path) -> None:
         train_discriminator(ws, "stable", DiscriminatorConfig(max_epochs=10, patience=5))
 
 
+async def training_dialog(pilot: Pilot[None]) -> TrainPrimitiveModal:
+    await pilot.pause()
+    modal = TrainPrimitiveModal(pilot.app.screen.ws, "stable")  # type: ignore[attr-defined]
+    await pilot.app.push_screen(modal)
+    await pilot.pause()
+    return modal
+
+
 async def test_training_dialog_starts_from_the_goals_absorbing_end(make_app: MakeApp, ws_path: Path) -> None:
     from core.jobs.kinds.goal_primitive import goal_primitive_spec
     from core.study.casestudy import env_study_config
@@ -83,10 +92,7 @@ async def test_training_dialog_starts_from_the_goals_absorbing_end(make_app: Mak
         default = goal_primitive_spec(ws, "stable", "stable", steps)
     app = make_app(screen="goals")
     async with app.run_test(size=(120, 40)) as pilot:
-        await pilot.pause()
-        modal = TrainPrimitiveModal(app.screen.ws, "stable")  # type: ignore[attr-defined]
-        await app.push_screen(modal)
-        await pilot.pause()
+        modal = await training_dialog(pilot)
         assert modal.query_one(Checkbox).value is True
         assert modal.answer() == default
         assert modal.answer().ppo.absorbing is True
@@ -117,10 +123,7 @@ async def test_training_dialog_offers_a_seed_no_primitive_of_the_goal_used(
         register_primitive(ws, model, "s1", "goal", "stable", None, None, config, steps=0, seconds=0.0)
     app = make_app(screen="goals")
     async with app.run_test(size=(120, 40)) as pilot:
-        await pilot.pause()
-        modal = TrainPrimitiveModal(app.screen.ws, "stable")  # type: ignore[attr-defined]
-        await app.push_screen(modal)
-        await pilot.pause()
+        modal = await training_dialog(pilot)
         assert modal.answer().ppo.seed == 6
         modal.query_one("#prim-seed", Input).value = "-1"
         with pytest.raises(PrimerError, match="seed"):

@@ -7,22 +7,18 @@ closes and stays open with the error.
 
 from textual import on
 from textual.app import ComposeResult
-from textual.binding import Binding
 from textual.containers import Vertical
-from textual.screen import ModalScreen
 from textual.widgets import Checkbox, Input, Label, Static
 
-from core.common.errors import PrimerError
 from core.store.goals import Goal, default_absorbing, get_goal, obs_width, parse_ignore, set_goal_settings
 from core.store.workspace import Workspace
 from tui.markup import lit
+from tui.screens.checked_dialog import CheckedDialog
 from tui.widgets.check import Check
 
 
-class GoalSettingsModal(ModalScreen[Goal | None]):
+class GoalSettingsModal(CheckedDialog[Goal]):
     """Dismisses with the goal as saved, or None when cancelled."""
-
-    BINDINGS = [Binding("escape", "cancel", "cancel")]
 
     def __init__(self, ws: Workspace, goal: str) -> None:
         super().__init__()
@@ -48,7 +44,7 @@ class GoalSettingsModal(ModalScreen[Goal | None]):
     def on_mount(self) -> None:
         self.query_one(Input).focus()
 
-    def save(self) -> Goal:
+    def answer(self) -> Goal:
         ignore = parse_ignore(self.query_one(Input).value, obs_width(self.ws))
         wanted = self.query_one(Checkbox).value
         # Stored as "unset" when it is what the features give anyway, as for a goal made bare.
@@ -57,12 +53,4 @@ class GoalSettingsModal(ModalScreen[Goal | None]):
 
     @on(Input.Submitted)
     def submitted(self) -> None:
-        try:
-            goal = self.save()
-        except PrimerError as exc:
-            self.query_one("#train-error", Static).update(f"[red]{lit(exc)}[/red]")
-            return
-        self.dismiss(goal)
-
-    def action_cancel(self) -> None:
-        self.dismiss(None)
+        self.finish()

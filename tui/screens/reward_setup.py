@@ -8,7 +8,6 @@ from dataclasses import replace
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Vertical
-from textual.screen import ModalScreen
 from textual.widgets import Checkbox, Input, Label, Static
 
 from core.common.errors import PrimerError
@@ -16,12 +15,12 @@ from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec, reward_primiti
 from core.jobs.registry import check_free_name, free_name
 from core.store.workspace import Workspace
 from core.study.casestudy import env_study_config
-from tui.markup import lit
+from tui.screens.checked_dialog import CheckedDialog
 from tui.widgets.check import Check
 
 
-class RewardPrimitiveModal(ModalScreen[RewardPrimitiveSpec | None]):
-    BINDINGS = [Binding("escape", "cancel", "cancel"), Binding("enter", "start", "start", priority=True)]
+class RewardPrimitiveModal(CheckedDialog[RewardPrimitiveSpec]):
+    BINDINGS = [Binding("enter", "start", "start", priority=True)]
 
     def __init__(self, ws: Workspace, reward: str, accuracy: float) -> None:
         super().__init__()
@@ -69,12 +68,4 @@ class RewardPrimitiveModal(ModalScreen[RewardPrimitiveSpec | None]):
         )
 
     def action_start(self) -> None:
-        try:
-            answer = self.answer()
-        except PrimerError as exc:
-            self.query_one("#train-error", Static).update(f"[red]{lit(exc)}[/red]")
-            return
-        self.dismiss(answer)
-
-    def action_cancel(self) -> None:
-        self.dismiss(None)
+        self.finish()

@@ -10,9 +10,7 @@ from dataclasses import replace
 
 from textual import on
 from textual.app import ComposeResult
-from textual.binding import Binding
 from textual.containers import Vertical
-from textual.screen import ModalScreen
 from textual.widgets import Checkbox, Input, Label, Static
 
 from core.common.errors import PrimerError
@@ -22,13 +20,11 @@ from core.learn.primitives import next_ppo_seed
 from core.store.goals import get_goal
 from core.store.workspace import Workspace
 from core.study.casestudy import env_study_config
-from tui.markup import lit
+from tui.screens.checked_dialog import CheckedDialog
 from tui.widgets.check import Check
 
 
-class TrainPrimitiveModal(ModalScreen[GoalPrimitiveSpec | None]):
-    BINDINGS = [Binding("escape", "cancel", "cancel")]
-
+class TrainPrimitiveModal(CheckedDialog[GoalPrimitiveSpec]):
     def __init__(self, ws: Workspace, goal: str) -> None:
         super().__init__()
         self.ws, self.goal = ws, goal
@@ -76,12 +72,4 @@ class TrainPrimitiveModal(ModalScreen[GoalPrimitiveSpec | None]):
 
     @on(Input.Submitted)
     def submitted(self) -> None:
-        try:
-            answer = self.answer()
-        except PrimerError as exc:
-            self.query_one("#train-error", Static).update(f"[red]{lit(exc)}[/red]")
-            return
-        self.dismiss(answer)
-
-    def action_cancel(self) -> None:
-        self.dismiss(None)
+        self.finish()

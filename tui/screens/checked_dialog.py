@@ -1,0 +1,33 @@
+"""A dialog that closes only on an answer it has checked: what is wrong stays on screen in
+its `#train-error` line, with everything typed kept, and escape closes it with None."""
+
+from typing import TypeVar
+
+from textual.binding import Binding
+from textual.screen import ModalScreen
+from textual.widgets import Static
+
+from core.common.errors import PrimerError
+from tui.markup import lit
+
+T = TypeVar("T")
+
+
+class CheckedDialog(ModalScreen[T | None]):
+    BINDINGS = [Binding("escape", "cancel", "cancel")]
+
+    def answer(self) -> T:
+        """What was typed, checked (and, for a dialog that saves, saved); PrimerError says what
+        is wrong and keeps the dialog open."""
+        raise NotImplementedError
+
+    def finish(self) -> None:
+        try:
+            answer = self.answer()
+        except PrimerError as exc:
+            self.query_one("#train-error", Static).update(f"[red]{lit(exc)}[/red]")
+            return
+        self.dismiss(answer)
+
+    def action_cancel(self) -> None:
+        self.dismiss(None)
