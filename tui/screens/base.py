@@ -7,11 +7,13 @@ module and the modal dialogs it asks.
 """
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
-from typing import Any, Protocol, TypeVar, runtime_checkable
+from typing import Any, Generic, Protocol, TypeVar, runtime_checkable
 
 from textual.binding import Binding
+from textual.message import Message
 from textual.screen import Screen
 
 from core.common.errors import PrimerError
@@ -39,6 +41,15 @@ class Host(Protocol):
     def open_screen(self, name: str, *args: Any) -> None:
         """Push the screen of that name, made with `args`."""
         ...
+
+
+@dataclass
+class WorkerRead(Message, Generic[ReadT]):
+    """What a worker read for a screen (`PrimerScreen.read_in_worker`), and what shows it there.
+    Posted to the screen, so a screen closed meanwhile simply never gets it."""
+
+    value: ReadT
+    show: Callable[[ReadT], None]
 
 
 class PrimerScreen(Screen[ResultT]):
@@ -73,6 +84,10 @@ class PrimerScreen(Screen[ResultT]):
         `quiet`: a check the next key press repeats)."""
         self.run_worker(partial(self._read, read, show, quiet), thread=True, exclusive=True, group=group)
 
+    def on_worker_read(self, message: WorkerRead[Any]) -> None:
+        message.stop()
+        message.show(message.value)
+
     def _read(self, read: Callable[[], ReadT], show: Callable[[ReadT], None], quiet: bool) -> None:
         try:
             value = read()
@@ -80,7 +95,7 @@ class PrimerScreen(Screen[ResultT]):
             if not quiet:
                 self.app.call_from_thread(self.notify, shown(str(exc), 400), severity="error", markup=False)
             return
-        self.app.call_from_thread(show, value)
+        self.post_message(WorkerRead(value, show))  # thread-safe, and dropped by a closed screen
 
     def selection(self) -> tuple[int, int] | None:
         """The episode and step the person has selected on this screen, if it selects one."""
