@@ -43,7 +43,7 @@ class Parser(argparse.ArgumentParser):
     """argparse, but a usage error is one line (its subcommands are made of this class too)."""
 
     def error(self, message: str) -> NoReturn:
-        print(f"primer: error: {message} (see `{self.prog} --help`)", file=sys.stderr)
+        print(f"primer: error: {shown(message, MAX_ERROR)} (see `{self.prog} --help`)", file=sys.stderr)
         raise SystemExit(2)
 
     _intermixing = False
@@ -221,9 +221,13 @@ def _database_of(args: argparse.Namespace) -> Path:
         return Path(DB_NAME)
 
 
+MAX_ERROR = 2000
+"""Characters of an error line: a name read from a file may be millions long."""
+
+
 def _fail(message: str) -> int:
     # One line: line breaks fold into spaces (other runs of spaces may be part of a name).
-    line = shown(re.sub(r"\s*[\r\n]+\s*", " ", message).strip()) or "failed"
+    line = shown(re.sub(r"\s*[\r\n]+\s*", " ", message).strip(), MAX_ERROR) or "failed"
     print(f"primer: error: {line}", file=sys.stderr)
     return 2
 

@@ -5,10 +5,11 @@ them for the jobs it starts."""
 import argparse
 from typing import Any
 
-from core.cli.output import emit_json, table
+from core.cli.output import bounded, emit_json, table
 from core.common.paths import resolve_workspace
 from core.jobs.backends import BACKEND_NAMES, BACKENDS, all_options
 from core.jobs.settings import (
+    SLOTS,
     JobSettings,
     clear_override,
     override_settings,
@@ -23,10 +24,12 @@ def add_job_options(p: argparse.ArgumentParser, default_slots: int | None = None
     g = p.add_argument_group("where its jobs run (default: the workspace's `primer config`)")
     g.add_argument("--backend", choices=BACKEND_NAMES, default=None, help=_BACKEND_HELP)
     slots = f" (default {default_slots}: two cores)" if default_slots else ""
-    g.add_argument("--slots", type=int, default=None, metavar="N", help=f"jobs at a time{slots}")
+    bounded(
+        g.add_argument("--slots", type=int, default=None, metavar="N", help=f"jobs at a time{slots}"), SLOTS
+    )
     for key, (backend, option) in all_options().items():
         if option.flag:
-            g.add_argument(
+            flag = g.add_argument(
                 option.flag,
                 dest=key,
                 type=type(option.default),
@@ -34,6 +37,8 @@ def add_job_options(p: argparse.ArgumentParser, default_slots: int | None = None
                 metavar=option.name.upper(),
                 help=f"{backend.name}: {option.about} (default: the workspace's setting)",
             )
+            if option.bound:
+                bounded(flag, option.bound)
 
 
 _BACKEND_HELP = "where the jobs' work runs: " + "; ".join(f"{b.name}, {b.about}" for b in BACKENDS.values())
@@ -89,9 +94,9 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         "config", parents=[common], help="show or change where the workspace's jobs run and how many at once"
     )
     p.add_argument("--backend", dest="set_backend", choices=BACKEND_NAMES, default=None)
-    p.add_argument("--slots", dest="set_slots", type=int, default=None, metavar="N")
+    bounded(p.add_argument("--slots", dest="set_slots", type=int, default=None, metavar="N"), SLOTS)
     for key, (_, option) in all_options().items():
-        p.add_argument(
+        flag = p.add_argument(
             "--" + key.replace("_", "-"),
             dest=f"set_{key}",
             type=type(option.default),
@@ -99,5 +104,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
             metavar=option.name.upper(),
             help=option.about + ("; '' clears it" if isinstance(option.default, str) else ""),
         )
+        if option.bound:
+            bounded(flag, option.bound)
     p.add_argument("--reset", action="store_true", help="back to the defaults (local, one slot)")
     p.set_defaults(func=cmd_config)

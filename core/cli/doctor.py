@@ -77,7 +77,8 @@ class Report:
 def doctor(root: Path, repair: bool = False) -> Report:
     root = Path(root)
     db = root / DB_NAME
-    if not db.exists():
+    if not db.exists():  # why there is none, as every command says it (a file, a link to nowhere)
+        Workspace.open(root).close()
         raise PrimerError(f"no workspace at {path_text(root)}")
     report = Report(str(root), 0, [])
     broken = _database(db)
@@ -151,6 +152,8 @@ def _referenced_files(ws: Workspace, report: Report) -> set[Path]:
         for r in ws.query(f"SELECT id, path FROM {table} ORDER BY id"):
             if not ws.outside_reason(r["path"]):
                 seen.update(p.resolve() for p in ws.path(r["path"]).glob("*"))
+                if _linked(ws, r["path"], report):
+                    continue
             read = _discriminator if table == "discriminators" else _reward_model
             check(
                 r["path"] + "/model.safetensors",
@@ -161,6 +164,10 @@ def _referenced_files(ws: Workspace, report: Report) -> set[Path]:
         report.findings.append(Finding("damaged", DB_NAME, problem))
     for r in ws.query("SELECT name, path FROM primitives ORDER BY id"):
         _primitive(ws, r["name"], r["path"], report, seen)
+    from core.learn.evaluation import FOLDER as EVALUATIONS
+
+    if not _outside(ws, EVALUATIONS, "the stored evaluations", report):
+        _linked(ws, EVALUATIONS, report)
     for r in ws.query("SELECT id, config, metrics, result FROM jobs ORDER BY id"):
         report.checked += 1
         _job_folder(ws, int(r["id"]), report)
@@ -178,9 +185,18 @@ def _job_folder(ws: Workspace, job_id: int, report: Report) -> None:
     rel = f"jobs/{job_id}"
     if _outside(ws, rel, f"job {job_id}'s folder", report) or not ws.path(rel).is_dir():
         return
-    for path in links_under(ws.path(rel)):
+    _linked(ws, rel, report)
+
+
+def _linked(ws: Workspace, rel: str, report: Report) -> bool:
+    """Report every symbolic link inside a stored folder (a job's, a model's): nothing is read
+    through one, and it is left alone."""
+    folder = ws.path(rel)
+    links = links_under(folder) if folder.is_dir() else []
+    for path in links:
         where = str(path.relative_to(ws.root))
         report.findings.append(Finding("outside", where, "a symbolic link; left alone, not followed"))
+    return bool(links)
 
 
 def _outside(ws: Workspace, rel: str, what: str, report: Report) -> bool:
@@ -203,9 +219,16 @@ def _segments(ws: Workspace, rel: str) -> None:
 
 
 def _rows_problems(ws: Workspace) -> list[str]:
-    """What is wrong with each discriminator and reward model row as the app reads them (its
-    metrics and config); torch is imported only when there are such rows."""
+    """What is wrong with each demonstration, primitive, discriminator and reward model row as
+    the app reads them (its menu, config, metrics); torch only when there are such rows."""
     problems: list[str] = []
+    from core.store.demonstrations import list_demos
+
+    list_demos(ws, problems)
+    if ws.query("SELECT 1 FROM primitives LIMIT 1"):
+        from core.learn.primitives import list_primitives
+
+        list_primitives(ws, problems)
     if ws.query("SELECT 1 FROM discriminators LIMIT 1"):
         from core.learn.discriminator import list_discriminators
 
@@ -237,6 +260,8 @@ def _primitive(ws: Workspace, name: str, rel: str, report: Report, seen: set[Pat
         return
     directory = ws.path(rel)
     seen.update(p.resolve() for p in directory.glob("*"))
+    if _linked(ws, rel, report):
+        return
     if stored(directory):
         try:
             load_ppo(directory)
@@ -281,9 +306,11 @@ def _leftovers(ws: Workspace, referenced: set[Path], report: Report, repair: boo
         if repair:
             path.unlink(missing_ok=True)
             f.repaired = True
-    # A row whose path leads out names no file here, so which files are unreferenced is not
-    # known: its own file could be taken for an orphan. Nothing is removed until it is fixed.
-    unsure = any(f.kind == "outside" for f in report.findings)
+    # A row whose path leads out names no file here, and a row whose file is missing may name
+    # one that is here under another name (a path changed outside Primer): which files are
+    # unreferenced is not known, and an "orphan" may be the only copy of a row's data. Nothing
+    # is removed until those are fixed.
+    unsure = [f.kind for f in report.findings if f.kind in ("outside", "missing")]
     for folder in ("episodes", "segments", "demos"):
         if _outside(ws, folder, "the folder", report):
             continue
@@ -305,7 +332,8 @@ def _leftovers(ws: Workspace, referenced: set[Path], report: Report, repair: boo
             f = Finding("orphan", rel, "no row refers to this file")
             report.findings.append(f)
             if repair and unsure:
-                f.problem += " (not removed: a stored path above leads outside the workspace; fix that first)"
+                why = "leads outside the workspace" if "outside" in unsure else "names a missing file"
+                f.problem += f" (not removed: a stored path above {why}; fix that first)"
             elif repair:
                 path.unlink(missing_ok=True)
                 f.repaired = True

@@ -9,9 +9,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Protocol
 
-from core.common.errors import PrimerError
+from core.common.errors import Bound, PrimerError
 from core.jobs.work import Executor
 
+OPTION_BOUND = Bound(0, 4096, "no cluster Primer starts has more")
 OptionValue = str | int
 Options = Mapping[str, OptionValue]
 """A backend's own options by their short names, every one present (defaults filled in)."""
@@ -27,11 +28,14 @@ class BackendOption:
     flag: str = ""
     """The flag by which a command that starts jobs sets it for them ("--address"); empty: none."""
 
+    @property
+    def bound(self) -> Bound | None:
+        """A whole-number option's range, which its flags check too."""
+        return OPTION_BOUND if isinstance(self.default, int) else None
+
     def check(self, value: object, key: str) -> OptionValue:
         if isinstance(self.default, int):
-            if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= 4096:
-                raise PrimerError(f"{key} must be a whole number from 0 to 4096, not {value!r}")
-            return value
+            return OPTION_BOUND.check(key, value)
         if not isinstance(value, str) or len(value) > 1000 or any(c.isspace() for c in value):
             raise PrimerError(f"{key} must be a text without spaces, not {value!r}")
         return value

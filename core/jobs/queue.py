@@ -18,7 +18,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Protocol
 
 from core.common.errors import PrimerError
-from core.jobs.record import TERMINAL, Job, create_job, get_job, job_dir, list_jobs, update_job
+from core.common.fileio import links_under
+from core.jobs.record import TERMINAL, Job, create_job, get_job, list_jobs, update_job
 from core.jobs.settings import job_settings
 from core.jobs.zygote_client import is_forked_job
 from core.store.workspace import Workspace
@@ -35,6 +36,22 @@ class Launcher(Protocol):
     def alive(self, ws: Workspace, job: Job) -> bool: ...
 
     def cancel(self, ws: Workspace, job: Job) -> None: ...
+
+
+LOG_FLAGS = os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW
+"""How a job's `stderr.log` is opened: appended to, and never through a link."""
+
+
+def _log_file(ws: Workspace, job_id: int) -> Path:
+    """Where the job's process writes its output: its folder's `stderr.log`; /dev/null while a
+    symbolic link leads into or lies inside that folder (nothing is written through one: the
+    job's runner then fails the job, naming the link)."""
+    rel = f"jobs/{job_id}"
+    if ws.outside_reason("jobs") or ws.outside_reason(rel):
+        return Path(os.devnull)
+    directory = ws.root / rel
+    directory.mkdir(parents=True, exist_ok=True)
+    return Path(os.devnull) if links_under(directory) else directory / "stderr.log"
 
 
 class ProcessLauncher:
@@ -54,13 +71,13 @@ class ProcessLauncher:
 
     def start(self, ws: Workspace, job: Job) -> int:
         self.reap()
-        directory = job_dir(ws, job.id)
-        directory.mkdir(parents=True, exist_ok=True)
+        log = _log_file(ws, job.id)
         root, env = str(Path(ws.root).resolve()), {**os.environ, "PYTHONUNBUFFERED": "1"}
-        forked = self._zygote.start(root, job.id, directory / "stderr.log", env)
+        forked = self._zygote.start(root, job.id, log, env)
         if forked is not None:
             return forked
-        with open(directory / "stderr.log", "ab") as err:
+        err = os.open(log, LOG_FLAGS, 0o644)
+        try:
             proc = subprocess.Popen(
                 [sys.executable, "-m", "core.jobs.runner", root, str(job.id)],
                 stdin=subprocess.DEVNULL,
@@ -69,6 +86,8 @@ class ProcessLauncher:
                 start_new_session=True,
                 env=env,
             )
+        finally:
+            os.close(err)
         self._children[proc.pid] = (root, job.id, proc)
         return proc.pid
 

@@ -8,6 +8,8 @@ from typing import Any
 
 from core.common.errors import PrimerError
 from core.common.fileio import read_bounded
+from core.common.jsonl import stored_loads
+from core.common.numbers import is_finite, is_int
 from core.store.workspace import Workspace
 
 TERMINAL = ("done", "failed", "cancelled")
@@ -157,9 +159,28 @@ def read_events(ws: Workspace, job_id: int) -> list[dict[str, Any]]:
     events = []
     for line in text.splitlines():
         try:
-            event = json.loads(line)
-        except (json.JSONDecodeError, RecursionError):
+            event = _event(stored_loads(line))
+        except (ValueError, RecursionError):  # JSONDecodeError, or an integer of 5,000 digits
             continue  # a line cut short by kill -9 (or not written by the job at all)
-        if isinstance(event, dict):
+        if event is not None:
             events.append(event)
     return events
+
+
+def _event(raw: Any) -> dict[str, Any] | None:
+    """A progress event as the job writes it, or None for a line it could not have written:
+    whole step counts, a metrics object; metrics that are neither a finite number nor a text
+    are left out (so `--json` stays strict JSON)."""
+    if not isinstance(raw, dict):
+        return None
+    step, total, metrics = raw.get("step", 0), raw.get("total", 0), raw.get("metrics", {})
+    if not (is_int(step) and is_int(total) and 0 <= step <= MAX_STEP and 0 <= total <= MAX_STEP):
+        return None
+    if not isinstance(metrics, dict) or (raw.get("time") is not None and not is_finite(raw.get("time"))):
+        return None
+    kept = {k: v for k, v in metrics.items() if isinstance(v, str) or is_finite(v)}
+    return {**raw, "metrics": kept}
+
+
+MAX_STEP = 2**62
+"""The most steps a job may count (a spec's PPO steps are bounded far below)."""

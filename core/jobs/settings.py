@@ -8,12 +8,14 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from core.common.errors import PrimerError
+from core.common.errors import Bound, PrimerError
+from core.common.jsonl import stored_loads
 from core.jobs.backend_protocol import Backend, OptionValue
 from core.jobs.backends import BACKEND_NAMES, all_options, backend_named, option_key
 from core.jobs.work import Executor
 from core.store.workspace import Workspace
 
+SLOTS = Bound(1, 4096, "jobs that run at once on one machine")
 META_KEY = "jobs"
 OPTIONS_VAR = "PRIMER_JOB_OPTIONS"
 """Carries a command's backend options (`--address`) to the job processes it starts, as JSON
@@ -36,8 +38,7 @@ class JobSettings:
     def __post_init__(self) -> None:
         if self.backend not in BACKEND_NAMES:
             raise PrimerError(f"the job backend is one of {', '.join(BACKEND_NAMES)}, not {self.backend!r}")
-        if isinstance(self.slots, bool) or not isinstance(self.slots, int) or not 1 <= self.slots <= 4096:
-            raise PrimerError(f"slots must be a whole number from 1 to 4096, not {self.slots!r}")
+        SLOTS.check("slots", self.slots)
         known = all_options()
         for key, value in self.options.items():
             if key not in known:
@@ -82,8 +83,8 @@ def stored_settings(ws: Workspace) -> JobSettings:
     if not rows:
         return JobSettings()
     try:
-        raw = json.loads(rows[0][0])
-    except (json.JSONDecodeError, RecursionError):
+        raw = stored_loads(rows[0][0])
+    except (TypeError, ValueError, RecursionError):  # not JSON, or an integer of 5,000 digits
         raise PrimerError(
             "the workspace's job settings are damaged; `primer config --reset` rewrites them"
         ) from None
@@ -105,8 +106,8 @@ def command_settings() -> JobSettings:
 def _carried() -> dict[str, Any]:
     raw = os.environ.get(OPTIONS_VAR, "")
     try:
-        given = json.loads(raw) if raw else {}
-    except json.JSONDecodeError:
+        given = stored_loads(raw) if raw else {}
+    except (ValueError, RecursionError):
         raise PrimerError(f"${OPTIONS_VAR} is not JSON: {raw[:80]!r}") from None
     if not isinstance(given, dict) or not set(given) <= set(all_options()):
         raise PrimerError(f"${OPTIONS_VAR} holds no backend options: {raw[:80]!r}")

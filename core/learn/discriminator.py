@@ -366,7 +366,7 @@ class Discriminator:
         self.info = info
         if directory is None:
             assert ws is not None, "a discriminator loads from a workspace or a folder"
-            directory = ws.path(info.path)
+            directory = ws.folder(info.path)
         s = read_stored(directory)
         self.members, self.features, self.n_actions, self.obs_dim = (
             s.members,

@@ -293,7 +293,7 @@ def _key(cfg: EvalConfig) -> str:
 
 
 def _folder(ws: Workspace, primitive_id: int) -> Path:
-    return ws.path(f"{FOLDER}/{primitive_id}")
+    return ws.folder(f"{FOLDER}/{primitive_id}")
 
 
 def store_evaluation(ws: Workspace, name: str, cfg: EvalConfig, report: EvalReport) -> None:

@@ -33,7 +33,7 @@ from core.learn.primitive_config import (
     config_of,
 )
 from core.store.goals import check_name, get_goal
-from core.store.workspace import Workspace, stored_json
+from core.store.workspace import Workspace, checked_rows, stored_json
 
 C = TypeVar("C", GoalConfig, TaskConfig, ClonedConfig, DaggerConfig)
 
@@ -90,8 +90,10 @@ def _info(row: Any) -> PrimitiveInfo:
     )
 
 
-def list_primitives(ws: Workspace) -> list[PrimitiveInfo]:
-    return [_info(r) for r in ws.query(_SELECT + " ORDER BY p.id")]
+def list_primitives(ws: Workspace, problems: list[str] | None = None) -> list[PrimitiveInfo]:
+    """Every primitive; a damaged row is an error, or with `problems` left out and described
+    there (`checked_rows`)."""
+    return checked_rows(ws.query(_SELECT + " ORDER BY p.id"), _info, problems)
 
 
 def get_primitive(ws: Workspace, name: str) -> PrimitiveInfo:
@@ -221,7 +223,7 @@ def env_spaces(ws: Workspace) -> Spaces:
 
 
 def load_model(ws: Workspace, info: PrimitiveInfo) -> PPO:
-    directory = ws.path(info.path)
+    directory = ws.folder(info.path)
     # A primitive saved by an older Primer has only an SB3 zip, read against the env's spaces.
     spaces_ = env_spaces(ws)
     model = load_ppo(directory, spaces_=None if stored(directory) else spaces_)

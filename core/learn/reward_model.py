@@ -461,7 +461,7 @@ class RewardModel:
 
 def load_reward_model(ws: Workspace, name: str, version: int | None = None) -> RewardModel:
     info = get_reward_model_info(ws, name, version)
-    return read_reward_model(ws.path(info.path), info)
+    return read_reward_model(ws.folder(info.path), info)
 
 
 def read_reward_model(directory: Path, info: "RewardModelInfo | None" = None) -> RewardModel:

@@ -28,6 +28,7 @@ from gymnasium import spaces
 
 from core.common.errors import PrimerError
 from core.common.fileio import check_regular
+from core.common.text import shown
 
 MAX_ENTRY = 64 * 2**20
 UNREADABLE = (
@@ -120,8 +121,8 @@ def _entry(archive: zipfile.ZipFile, name: str, path: Path) -> bytes:
 def _json(raw: bytes, path: Path) -> dict[str, Any]:
     try:
         data = json.loads(raw.decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-        raise PrimerError(f"{path}: its data entry is not JSON ({exc})") from None
+    except (ValueError, RecursionError) as exc:  # UnicodeDecodeError, JSONDecodeError, a 5000-digit int
+        raise PrimerError(f"{path}: its data entry is not JSON ({shown(str(exc), 200)})") from None
     if not isinstance(data, dict):
         raise PrimerError(f"{path}: its data entry is not a JSON object")
     return data

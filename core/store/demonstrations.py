@@ -18,7 +18,7 @@ from core.envs.env import action_space_of, as_actions
 from core.store.comparisons import load_segment
 from core.store.episodes import load_rollout, store_episode
 from core.store.replay import replay_rollout
-from core.store.workspace import Workspace, stored_json
+from core.store.workspace import Workspace, checked_rows, stored_json
 
 
 @dataclass(frozen=True)
@@ -114,8 +114,10 @@ def _info(r: Any) -> DemoInfo:
     )
 
 
-def list_demos(ws: Workspace) -> list[DemoInfo]:
-    return [_info(r) for r in ws.query("SELECT * FROM demonstrations ORDER BY id")]
+def list_demos(ws: Workspace, problems: list[str] | None = None) -> list[DemoInfo]:
+    """Every demonstration; a damaged row is an error, or with `problems` left out and
+    described there (`checked_rows`)."""
+    return checked_rows(ws.query("SELECT * FROM demonstrations ORDER BY id"), _info, problems)
 
 
 def get_demo(ws: Workspace, demo_id: int) -> DemoInfo:

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from core.common.errors import PrimerError
+from core.common.text import shown
 from core.store.workspace import Workspace
 
 FEATURES = ("obs", "obs+action")
@@ -237,6 +238,7 @@ def get_goal(ws: Workspace, name: str) -> Goal:
     if not rows:
         names = [g.name for g in list_goals(ws)]
         known = ", ".join(names) if names else "none yet"
+        name = shown(str(name), 80)
         raise PrimerError(f"no goal {name!r} (goals: {known}); add it with `primer goal add {name}`")
     return _goal(rows[0])
 

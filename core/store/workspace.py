@@ -13,6 +13,7 @@ import sqlite3
 import stat
 import threading
 import time
+import warnings
 import zipfile
 import zlib
 from collections.abc import Callable, Iterable, Iterator
@@ -23,7 +24,7 @@ from typing import Any, TypeVar
 import numpy as np
 
 from core.common.errors import PrimerError
-from core.common.fileio import check_regular, stale_temporaries, write_with
+from core.common.fileio import check_regular, links_under, stale_temporaries, write_with
 from core.common.jsonl import stored_loads
 from core.common.numbers import is_number
 from core.common.text import path_text, shown
@@ -99,6 +100,9 @@ class Workspace:
     def open(cls, root: Path) -> "Workspace":
         root = Path(root)
         db = root / DB_NAME
+        if root.exists() and not root.is_dir():
+            what = "the database of the workspace in its folder" if root.name == DB_NAME else "a file"
+            raise PrimerError(f"{path_text(root)} is {what}; -w takes a workspace's folder")
         if db.is_symlink():
             # A workspace's files lie beside its database: through a link, its rows name another folder's.
             where = "open the workspace folder it belongs to instead" if db.exists() else "it leads nowhere"
@@ -214,6 +218,18 @@ class Workspace:
                 f"{self.root / DB_NAME}: the stored path {relative[:200]!r} {why}; run `primer doctor`"
             )
         return self.root / relative
+
+    def folder(self, relative: str) -> Path:
+        """A stored folder (a model's, a job's) to read files from: `path`, and no symbolic link
+        inside it either, so no file in it is read through a link to somewhere else."""
+        path = self.path(relative)
+        links = links_under(path) if path.is_dir() else []
+        if links:
+            raise PrimerError(
+                f"{shown(str(links[0]))} is a symbolic link, which Primer does not follow inside a"
+                " workspace; run `primer doctor`"
+            )
+        return path
 
     def outside_reason(self, relative: str) -> str:
         """Why `relative` could lead out of the workspace ('' if it cannot): it is absolute,
@@ -488,7 +504,8 @@ def _check_declared(data: Any) -> None:
     then reads no more than they declare from the compressed stream)."""
     total = 0
     for name in data.zip.namelist():
-        with data.zip.open(name) as member:
+        with data.zip.open(name) as member, warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # numpy's advice on a header it finds odd: refused below
             version = np.lib.format.read_magic(member)
             if version == (1, 0):
                 shape, _, dtype = np.lib.format.read_array_header_1_0(member)
@@ -496,6 +513,8 @@ def _check_declared(data: Any) -> None:
                 shape, _, dtype = np.lib.format.read_array_header_2_0(member)
             else:
                 raise ValueError(f"array {name} has an unknown format version {version}")
+        if any(int(n) < 0 for n in shape):
+            raise ValueError(f"array {name} declares a negative length (shape {shape})")
         count = 1
         for n in shape:
             count *= int(n)

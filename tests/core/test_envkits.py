@@ -142,6 +142,34 @@ def test_kits_that_fail_in_any_way_are_refused_in_one_line(
             kit_for("CartPole-v1")
 
 
+def test_kits_whose_very_name_or_message_fails_are_refused_in_one_line(
+    fresh_registry: None, monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    """A kit whose `name` property raises, and a module raising an exception whose own message
+    raises: still a PrimerError that says what failed."""
+
+    class Nameless(GenericKit):
+        @property
+        def name(self) -> str:  # type: ignore[override]
+            raise RuntimeError("no name")
+
+    module = types.ModuleType("nameless_kit")
+    module.KIT = Nameless  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "nameless_kit", module)
+    monkeypatch.setattr(reg, "_loaded", None)
+    monkeypatch.setenv(reg.ENV_VAR, "nameless_kit")
+    with pytest.raises(PrimerError, match=r"is not an env kit .*fails to give.*name"):
+        kit_for("CartPole-v1")
+    (tmp_path / "mute_kit.py").write_text(
+        "class Mute(Exception):\n    def __str__(self):\n        raise RuntimeError('s')\nraise Mute()\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr(reg, "_loaded", None)
+    monkeypatch.setenv(reg.ENV_VAR, "mute_kit")
+    with pytest.raises(PrimerError, match=re.escape("Mute: its message cannot be shown")):
+        kit_for("CartPole-v1")
+
+
 def test_a_kit_method_that_fails_or_exits_is_one_line_naming_it(
     fresh_registry: None, monkeypatch: pytest.MonkeyPatch, tmp_path: Path
 ) -> None:

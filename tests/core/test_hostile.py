@@ -1384,3 +1384,177 @@ def test_a_preference_jobs_progress_file_that_lies(tmp_path: Path, text: str, wo
     path.write_text(text)
     with pytest.raises(PrimerError, match=re.escape(words)):
         _read_state(path, spec)
+
+
+# -- round three: links inside stored folders, numbers too long to read, words that act ----
+
+
+def _job_id_next(ws: Workspace) -> int:
+    return int(ws.query("SELECT COALESCE(MAX(id), 0) + 1 AS n FROM jobs")[0]["n"])
+
+
+@pytest.mark.parametrize("zygote", ["on", "off"])
+def test_a_jobs_log_planted_as_a_link_is_never_written_through(
+    trained: Workspace, run_cli: Run, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, zygote: str
+) -> None:
+    """The job's process would write its output there: it writes nowhere, and the job fails
+    saying why; the file the link leads to is unchanged, and none is created."""
+    monkeypatch.setenv("PRIMER_ZYGOTE", zygote)
+    victim, absent = tmp_path / "victim.txt", tmp_path / "absent.txt"
+    victim.write_text("precious")
+    folder = trained.root / "jobs" / str(_job_id_next(trained))
+    folder.mkdir(parents=True)
+    (folder / "stderr.log").symlink_to(victim)
+    (folder / "other.log").symlink_to(absent)
+    code, _, err = run_cli(
+        "train-primitive", "z", "--goal", "stable", "--steps", "64", "--candidates", "1", "--wait"
+    )
+    assert code == 1 and "symbolic link" in err, err
+    assert victim.read_text() == "precious" and not absent.exists()
+
+
+def test_files_inside_a_stored_folder_are_never_read_through_links(
+    demo_ws_path: Path, tmp_path: Path
+) -> None:
+    """A primitive's policy file swapped for a link to a copy outside: nothing reads it, and
+    `doctor` names the link (and leaves it)."""
+    from core.cli import main
+
+    folder = demo_ws_path / "models" / "primitives" / "p1"
+    outside = tmp_path / "copy"
+    shutil.copytree(folder, outside)
+    (folder / "policy.json").unlink()
+    (folder / "policy.json").symlink_to(outside / "policy.json")
+
+    def run(*args: str) -> int:
+        return main([*args, "-w", str(demo_ws_path)])
+
+    for args in (("eval", "p1", "--episodes", "1"), ("export", "p1", "--out", str(tmp_path / "p1.zip"))):
+        assert run(*args) == 2, args
+    assert not (tmp_path / "p1.zip").exists()
+    assert run("doctor", "--repair") == 1
+    assert (folder / "policy.json").is_symlink() and (outside / "policy.json").exists()
+
+
+def test_a_jobs_log_in_the_app_writes_out_what_would_act_on_the_terminal(ws: Workspace) -> None:
+    from core.jobs.record import create_job, job_dir
+    from tui.screens.job_log import job_log_text
+
+    job = create_job(ws, "ppo", "n\x1b[2J", {}, 1)
+    folder = job_dir(ws, job.id)
+    folder.mkdir(parents=True)
+    (folder / "stderr.log").write_bytes(b"x \x1b]0;PWNED\x07 \x1b[41mRED\x1b[0m\n")
+    events = [
+        {"step": 1, "total": 2, "metrics": {"\x1b[31mkey": 1.0, "nan": float("nan")}},
+        {"step": "9", "total": 2, "metrics": {}},  # a line no job writes: left out
+        {"step": 1, "total": 2, "metrics": [1]},
+    ]
+    (folder / "events.jsonl").write_text("\n".join(json.dumps(e) for e in events) + "\n")
+    text = job_log_text(ws, get_job(ws, job.id)).plain
+    assert "\x1b" not in text and "\x07" not in text and "PWNED" in text and "\\x1b[2J" in text
+    assert "1 events" in text
+    (folder / "stderr.log").unlink()
+    (folder / "stderr.log").symlink_to("/etc/hostname")
+    assert "(a symbolic link, not followed)" in job_log_text(ws, get_job(ws, job.id)).plain
+
+
+def test_integers_too_long_to_read_are_refused_or_skipped_in_one_line(
+    trained: Workspace, run_cli: Run, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """5,000 digits (past Python's limit for reading an integer) in the job settings, in
+    `$PRIMER_JOB_OPTIONS` and in a job's events: one line each, or the line left out."""
+    from core.jobs.record import create_job, job_dir
+
+    big = "1" * 5000
+    job = create_job(trained, "ppo", "n", {}, 1)
+    job_dir(trained, job.id).mkdir(parents=True)
+    lines = [f'{{"step": {big}, "total": 1}}', '{"step": 1, "total": 1, "metrics": {"x": NaN, "y": 2}}']
+    (job_dir(trained, job.id) / "events.jsonl").write_text("\n".join(lines) + "\n")
+    code, out, err = run_cli("job", "logs", str(job.id), "--json")  # strict JSON: no NaN
+    assert code == 0 and json.loads(out) == [{"step": 1, "total": 1, "metrics": {"y": 2}}], err
+    # What a command carries to its job processes (a command itself starts without it).
+    from core.jobs.settings import OPTIONS_VAR, job_settings
+
+    monkeypatch.setenv(OPTIONS_VAR, f'{{"ray_cpus": {big}}}')
+    with pytest.raises(PrimerError, match=f"\\${OPTIONS_VAR} is not JSON"):
+        job_settings(trained)
+    monkeypatch.delenv(OPTIONS_VAR)
+    with trained.transaction() as db:
+        db.execute("INSERT OR REPLACE INTO meta VALUES ('jobs', ?)", (f'{{"slots": {big}}}',))
+    for args in (("jobs",), ("config",), ("config", "--slots", "2")):
+        assert_refused(run_cli(*args), "job settings are damaged", "--reset")
+
+
+def test_doctor_keeps_a_file_whose_row_names_it_wrongly(run_cli: Run, ws_path: Path) -> None:
+    """An episode row whose path was changed (its file now looks unreferenced): `--repair`
+    removes no file while a row names one that is missing, as that may be its only copy."""
+    with Workspace.open(ws_path) as ws:
+        rel = ws.query("SELECT path FROM episodes WHERE id = 1")[0]["path"]
+        with ws.transaction() as db:
+            db.execute("UPDATE episodes SET path = upper(path) WHERE id = 1")
+    old = time.time() - 3600  # long past the age at which an unreferenced file is an orphan
+    os.utime(ws_path / rel, (old, old))
+    code, out, _ = run_cli("doctor", "--repair")
+    assert code == 1 and "names a missing file" in out and "not removed" in out
+    assert (ws_path / rel).exists()
+
+
+def test_doctor_names_the_rows_the_commands_send_it_for(
+    demo_ws_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A primitive whose config is not its kind's, one of an unknown kind, and a demonstration
+    whose menu is not JSON: the commands that read them say `primer doctor`, which names each."""
+    from core.cli import main
+
+    with Workspace.open(demo_ws_path) as ws, ws.transaction() as db:
+        db.execute("UPDATE primitives SET config = 'not json' WHERE name = 'p1'")
+        db.execute("UPDATE primitives SET kind = 'bogus' WHERE name = 'p2'")
+        db.execute(
+            "INSERT INTO demonstrations (env_id, seed, start_step, segment, menu, policy_seed, who, state,"
+            " created_at) VALUES ('LunarLander-v3', 0, 0, 10, 'not json', 0, 'person', 'stopped', 0)"
+        )
+    assert main(["primitives", "-w", str(demo_ws_path)]) == 2
+    assert "primer doctor" in capsys.readouterr().err
+    assert main(["doctor", "-w", str(demo_ws_path)]) == 1
+    out = capsys.readouterr().out
+    assert "primitive 'p1'" in out or "primitive 1" in out
+    assert "unknown kind 'bogus'" in out and "demonstration" in out
+
+
+def test_an_error_line_is_bounded(run_cli: Run, tmp_path: Path) -> None:
+    """A goal name of ten million characters in a labels file: the error line stays short."""
+    f = tmp_path / "labels.jsonl"
+    f.write_text(json.dumps({"goal": "g" * 10_000_000, "episode": 1, "step": 0, "positive": True}) + "\n")
+    code, _, err = run_cli("labels", "import", str(f))
+    assert code == 2 and len(err) < 2100 and err.count("\n") == 1, len(err)
+
+
+def test_a_workspace_given_as_a_file_or_a_link_to_nowhere_is_named_so(
+    tmp_path: Path, ws_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from core.cli import main
+
+    loop = tmp_path / "loop"
+    loop.mkdir()
+    (loop / DB_NAME).symlink_to(loop / DB_NAME)
+    cases = (
+        (ws_path / DB_NAME, "is the database of the workspace in its folder"),
+        (Path("/etc/hostname"), "is a file; -w takes a workspace's folder"),
+        (loop, "is a symbolic link; it leads nowhere"),
+    )
+    for root, words in cases:
+        for command in ("episodes", "doctor"):
+            assert main([command, "-w", str(root)]) == 2
+            err = capsys.readouterr().err
+            assert words in err and err.count("\n") == 1, (command, err)
+
+
+def test_an_npz_declaring_a_negative_length_is_refused_in_one_line(run_cli: Run, tmp_path: Path) -> None:
+    import io
+
+    buf = io.BytesIO()
+    np.save(buf, np.zeros(3))
+    header = buf.getvalue().replace(b"'shape': (3,)", b"'shape': (-1, 9223372036854775808)")
+    with zipfile.ZipFile(tmp_path / "neg.npz", "w") as z:
+        z.writestr("actions.npy", header)
+    assert_refused(run_cli("import-episode", str(tmp_path / "neg.npz")), "negative length")

@@ -124,8 +124,8 @@ def test_backend_options_are_stored_by_their_backends_names_and_checked(ws: Work
     assert JobSettings().to_json() == {"backend": "local", "slots": 1, "ray_address": "", "ray_cpus": 0}
     for bad, match in (
         ({"ray_port": 1}, "unknown job setting 'ray_port'"),
-        ({"ray_cpus": -1}, "ray_cpus must be a whole number from 0"),
-        ({"ray_cpus": True}, "ray_cpus must be a whole number"),
+        ({"ray_cpus": -1}, "ray_cpus must be from 0 to 4,096"),
+        ({"ray_cpus": True}, "ray_cpus must be from 0 to 4,096"),
         ({"ray_address": "a b"}, "ray_address must be a text without spaces"),
     ):
         with pytest.raises(PrimerError, match=match):
@@ -155,7 +155,7 @@ def test_the_cli_shows_and_changes_the_settings(run_cli: Run) -> None:
     code, _, err = run_cli("config", "--backend", "cloud")
     assert code == 2 and "invalid choice" in err
     code, _, err = run_cli("config", "--slots", "0")
-    assert code == 2 and "slots must be a whole number from 1" in err
+    assert code == 2 and "--slots must be from 1 to 4,096" in err
     code, out, _ = run_cli("config", "--reset", "--json")
     assert json.loads(out) == JobSettings().to_json()
     # Every backend's options are flags of `primer config`, named as they are stored.
@@ -163,7 +163,7 @@ def test_the_cli_shows_and_changes_the_settings(run_cli: Run) -> None:
     assert code == 0 and json.loads(out) | {"backend": "local"} == json.loads(out)
     assert (json.loads(out)["ray_address"], json.loads(out)["ray_cpus"]) == ("head:6379", 3)
     code, _, err = run_cli("config", "--ray-cpus", "5000")
-    assert code == 2 and "ray_cpus must be a whole number from 0 to 4096" in err
+    assert code == 2 and "--ray-cpus must be from 0 to 4,096" in err
     code, out, _ = run_cli("config", "--ray-address", "", "--json")
     assert json.loads(out)["ray_address"] == ""
 

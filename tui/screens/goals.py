@@ -151,7 +151,7 @@ class GoalsScreen(PrimerScreen[None]):
             cells += [f"{d.metrics['accuracy']:.3f}" if d else "—", lit(g.settings_text())]
             goal_rows.append((g.name, cells))
         prim_rows = []
-        for p in list_primitives(self.ws):
+        for p in list_primitives(self.ws, damaged):
             # The time a person waited: its job's, where it has one (the training alone is shorter).
             job = jobs.get(p.job_id) if p.job_id is not None else None
             seconds = job.seconds if job is not None and job.finished_at else p.seconds

@@ -10,6 +10,7 @@ from textual.screen import ModalScreen
 from textual.widgets import Static
 
 from core.common.fileio import read_bounded
+from core.common.text import shown
 from core.jobs import Job, job_dir, read_events
 from core.jobs.record import MAX_EVENTS_FILE
 from core.store.workspace import Workspace
@@ -18,30 +19,42 @@ TAIL = 40
 
 
 def event_line(e: dict[str, Any]) -> str:
+    """A progress event in words; whatever a changed events file holds is shown, never acted on."""
+    raw = e.get("metrics")
     metrics = " ".join(
-        f"{k.replace('_', ' ')} {v:.4g}"
-        for k, v in e.get("metrics", {}).items()
-        if isinstance(v, int | float)
+        f"{shown(str(k), 60).replace('_', ' ')} {v:.4g}"
+        for k, v in (raw.items() if isinstance(raw, dict) else ())
+        if isinstance(v, int | float) and not isinstance(v, bool)
     )
-    return f"step {e.get('step', 0):,}/{e.get('total', 0):,}  {metrics}".rstrip()
+    return f"step {_count(e.get('step'))}/{_count(e.get('total'))}  {metrics}".rstrip()
+
+
+def _count(value: object) -> str:
+    return f"{value:,}" if isinstance(value, int) and not isinstance(value, bool) else "?"
 
 
 def job_log_text(ws: Workspace, job: Job) -> Text:
     out = Text()
-    out.append(f"job {job.id} · {job.kind} {job.name} · {job.state}\n", style="bold")
+    out.append(
+        f"job {job.id} · {shown(job.kind, 60)} {shown(job.name, 200)} · {shown(job.state, 20)}\n",
+        style="bold",
+    )
     events = read_events(ws, job.id)
     out.append(f"\nprogress ({len(events)} events, the last {min(TAIL, len(events))}):\n", style="bold")
     for e in events[-TAIL:]:
         out.append(event_line(e) + "\n")
     stderr = job_dir(ws, job.id) / "stderr.log"
     try:
-        raw = read_bounded(stderr, MAX_EVENTS_FILE) if stderr.exists() else b""
+        if stderr.is_symlink():  # planted: what it leads to is not the job's to show
+            raw = b"(a symbolic link, not followed)"
+        else:
+            raw = read_bounded(stderr, MAX_EVENTS_FILE) if stderr.exists() else b""
     except OSError as exc:
         raw = f"(cannot be read: {exc})".encode()
     lines = raw.decode("utf-8", errors="replace").splitlines()
     out.append(f"\n{stderr.name} (the last {min(TAIL, len(lines))} of {len(lines)} lines):\n", style="bold")
     for line in lines[-TAIL:]:
-        out.append(line + "\n", style="dim")
+        out.append(shown(line, 2000) + "\n", style="dim")  # escape sequences written out, not sent
     return out
 
 

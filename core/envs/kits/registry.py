@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from core.common.errors import PrimerError
+from core.common.text import shown
 
 from .base import EnvKit, GenericKit
 
@@ -59,7 +60,7 @@ def kit_for(env_id: str) -> EnvKit:
             handles = kit.handles(env_id)
         except (Exception, SystemExit) as exc:  # a user's kit can fail in any way: say which
             raise PrimerError(
-                f"the env kit {kit.name!r}: handles({env_id!r}) failed ({type(exc).__name__}: {exc})"
+                f"the env kit {_name_of(kit)!r}: handles({shown(env_id, 80)!r}) failed ({_said(exc)})"
             ) from None
         if handles:
             return kit
@@ -97,7 +98,7 @@ def _user_kits() -> list[EnvKit]:
                 obj = getattr(importlib.import_module(module), attr or "KIT")
             except (Exception, SystemExit) as exc:  # a user's module can fail to import in any way
                 raise PrimerError(
-                    f"{ENV_VAR}: cannot load the env kit {spec!r} ({type(exc).__name__}: {exc})"
+                    f"{ENV_VAR}: cannot load the env kit {shown(spec, 100)!r} ({_said(exc)})"
                 ) from None
             found.append(Guarded(_checked(obj, f"{ENV_VAR} {spec!r}")))
         for ep in entry_points(group=ENTRY_POINT_GROUP):
@@ -105,7 +106,7 @@ def _user_kits() -> list[EnvKit]:
                 obj = ep.load()
             except (Exception, SystemExit) as exc:  # a third-party package can fail in any way
                 raise PrimerError(
-                    f"the env kit entry point {ep.name!r} ({ep.value}) fails to load: {exc}"
+                    f"the env kit entry point {ep.name!r} ({ep.value}) fails to load: {_said(exc)}"
                 ) from None
             found.append(Guarded(_checked(obj, f"entry point {ep.name!r}")))
         _loaded = found
@@ -120,10 +121,17 @@ class Guarded:
         self._kit = kit
 
     def __getattr__(self, attr: str) -> Any:
-        value = getattr(self._kit, attr)
+        try:
+            value = getattr(self._kit, attr)
+        except AttributeError:
+            raise
+        except (Exception, SystemExit) as exc:  # a property of a user's kit can fail too
+            raise PrimerError(
+                f"the env kit {_name_of(self._kit)!r}: its {attr} failed ({_said(exc)})"
+            ) from None
         if not callable(value) or attr.startswith("_"):
             return value
-        name = getattr(self._kit, "name", "?")
+        name = _name_of(self._kit)
 
         def guarded(*args: Any, **kwargs: Any) -> Any:
             try:
@@ -131,21 +139,45 @@ class Guarded:
             except PrimerError:
                 raise
             except (Exception, SystemExit) as exc:
-                why = f"{type(exc).__name__}: {str(exc)[:200]}"
-                raise PrimerError(f"the env kit {str(name)[:40]!r}: {attr}() failed ({why})") from None
+                raise PrimerError(f"the env kit {name!r}: {attr}() failed ({_said(exc)})") from None
 
         return guarded
 
 
+def _said(exc: BaseException) -> str:
+    """An exception in words, even one whose own `str` fails (a user's kit may raise anything)."""
+    try:
+        text = str(exc)
+    except (Exception, SystemExit):
+        text = "its message cannot be shown"
+    return f"{type(exc).__name__}: {shown(text, 200)}"
+
+
+def _name_of(kit: Any) -> str:
+    try:
+        return shown(str(kit.name), 40)
+    except (Exception, SystemExit):
+        return "?"
+
+
+def _has(kit: Any, attr: str) -> bool:
+    try:
+        getattr(kit, attr)
+    except (Exception, SystemExit):  # a property that fails is as good as missing
+        return False
+    return True
+
+
 def _checked(obj: Any, where: str) -> EnvKit:
+    what = getattr(obj, "__qualname__", None) or type(obj).__qualname__
     try:
         kit = obj() if isinstance(obj, type) else obj
     except (Exception, SystemExit) as exc:  # a user's kit class can fail in any way
-        raise PrimerError(f"{where}: {obj!r} fails to construct ({type(exc).__name__}: {exc})") from None
-    missing = [a for a in _REQUIRED if not hasattr(kit, a)]
+        raise PrimerError(f"{where}: {what} fails to construct ({_said(exc)})") from None
+    missing = [a for a in _REQUIRED if not _has(kit, a)]
     if missing:
         raise PrimerError(
-            f"{where}: {obj!r} is not an env kit (it lacks {', '.join(missing)}); "
+            f"{where}: {what} is not an env kit (it lacks, or fails to give, {', '.join(missing)}); "
             "subclass core.envs.kits.GenericKit and override what you know"
         )
     return kit  # type: ignore[no-any-return]

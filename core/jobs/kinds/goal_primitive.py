@@ -138,7 +138,7 @@ def run(ctx: "JobContext", spec: GoalPrimitiveSpec) -> GoalPrimitiveResult:
     info = get_discriminator_info(ctx.ws, spec.goal, spec.disc_version)
     features = get_goal(ctx.ws, spec.goal).features
     env = EnvRef(ctx.ws.env_id, ctx.ws.env_kwargs)
-    disc_files = pack_dir(ctx.ws.path(info.path))
+    disc_files = pack_dir(ctx.ws.folder(info.path))
     t0 = time.monotonic()
     # Candidate 0 keeps the plain `checkpoint` folder, so a one-candidate job looks as before.
     works = [

@@ -300,7 +300,7 @@ def _reward_model(info: RewardModelInfo, files: dict[str, bytes]) -> Any:
 
 
 def _shipped(ws: Workspace, info: RewardModelInfo) -> tuple[RewardModelInfo, dict[str, bytes]]:
-    return info, pack_dir(ws.path(info.path))
+    return info, pack_dir(ws.folder(info.path))
 
 
 ROUNDS_FILE = "rounds.json"
