@@ -28,6 +28,7 @@ from core.store.workspace import (
     RECOVER,
     Workspace,
     check_header,
+    check_sides,
     connect_read_only,
     explain,
     read_npz,
@@ -80,6 +81,7 @@ def doctor(root: Path, repair: bool = False) -> Report:
     if not db.exists():  # why there is none, as every command says it (a file, a link to nowhere)
         Workspace.open(root).close()
         raise PrimerError(f"no workspace at {path_text(root)}")
+    check_sides(db)
     report = Report(str(root), 0, [])
     broken = _database(db)
     if broken:

@@ -11,6 +11,7 @@ and shown again after a restart instead of being run again. A primitive's id is
 its version: names are never reused, and a new training is a new row.
 """
 
+import contextlib
 import json
 import math
 from dataclasses import asdict, dataclass, replace
@@ -192,7 +193,9 @@ def evaluate(ws: Workspace, name: str, cfg: EvalConfig | None = None, reuse: boo
     if reuse and (kept := stored_evaluation(ws, name, cfg)) is not None:
         return kept
     report = _evaluate(ws, name, cfg)
-    store_evaluation(ws, name, cfg, report)
+    if not ws.read_only:  # a read-only workspace is evaluated all the same, only not kept
+        with contextlib.suppress(OSError):  # nor is one whose folder cannot be written to now
+            store_evaluation(ws, name, cfg, report)
     return report
 
 

@@ -107,6 +107,7 @@ class Workspace:
             # A workspace's files lie beside its database: through a link, its rows name another folder's.
             where = "open the workspace folder it belongs to instead" if db.exists() else "it leads nowhere"
             raise PrimerError(f"{db} is a symbolic link; {where}")
+        check_sides(db)
         if not db.exists():
             at = path_text(root)
             raise PrimerError(f"no workspace at {at}: create one with `primer init --env ENV_ID -w {at}`")
@@ -437,6 +438,13 @@ def _read_only(db: Path, why: str) -> str:
         f"{db} cannot be written ({why}): it or its folder is read-only; reading still works, "
         "changes need write permission"
     )
+
+
+def check_sides(db: Path) -> None:
+    """SQLite's own files beside the database (its log and shared memory) are never links."""
+    for side in (db.with_name(DB_NAME + "-wal"), db.with_name(DB_NAME + "-shm")):
+        if side.is_symlink():
+            raise PrimerError(f"{side} is a symbolic link; remove it (SQLite keeps its own file there)")
 
 
 def connect_read_only(db: Path, **kwargs: Any) -> sqlite3.Connection:

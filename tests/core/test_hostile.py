@@ -1537,7 +1537,12 @@ def test_a_workspace_given_as_a_file_or_a_link_to_nowhere_is_named_so(
     loop = tmp_path / "loop"
     loop.mkdir()
     (loop / DB_NAME).symlink_to(loop / DB_NAME)
+    walled = tmp_path / "walled"
+    shutil.copytree(ws_path, walled)
+    (walled / f"{DB_NAME}-wal").unlink(missing_ok=True)
+    (walled / f"{DB_NAME}-wal").symlink_to(tmp_path / "elsewhere")
     cases = (
+        (walled, f"{DB_NAME}-wal is a symbolic link; remove it"),
         (ws_path / DB_NAME, "is the database of the workspace in its folder"),
         (Path("/etc/hostname"), "is a file; -w takes a workspace's folder"),
         (loop, "is a symbolic link; it leads nowhere"),
@@ -1558,3 +1563,22 @@ def test_an_npz_declaring_a_negative_length_is_refused_in_one_line(run_cli: Run,
     with zipfile.ZipFile(tmp_path / "neg.npz", "w") as z:
         z.writestr("actions.npy", header)
     assert_refused(run_cli("import-episode", str(tmp_path / "neg.npz")), "negative length")
+
+
+def test_an_evaluation_of_a_read_only_workspace_is_shown_not_kept(
+    demo_ws_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from core.cli import main
+
+    real = os.access
+
+    def access(path: object, mode: int, **kw: object) -> bool:
+        if mode & os.W_OK and str(path).startswith(str(demo_ws_path)):
+            return False
+        return real(path, mode, **kw)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(os, "access", access)
+    before = snapshot(demo_ws_path)
+    assert main(["eval", "p1", "--episodes", "2", "--json", "-w", str(demo_ws_path)]) == 0
+    assert json.loads(capsys.readouterr().out)["episodes"] == 2
+    assert snapshot(demo_ws_path) == before
