@@ -4,13 +4,16 @@ It checks the database in full (`PRAGMA integrity_check`, not the quick check
 every open does), then every file a row refers to: that it exists, reads,
 matches its checksum and, for episodes, its row. Files no row refers to
 (orphans, from a write that failed before its row was stored) and temporary
-files of dead writers are leftovers. With `repair` it removes leftovers old
-enough that no live command can still be writing them, and converts
+files of dead writers are leftovers. With `repair` it removes the temporary files
+and moves the orphans to `orphans/` (never deleting one: a row changed outside Primer may
+name its own file wrongly), once old enough that no live command can still be writing
+them, and converts
 primitives stored as SB3 zips by an older Primer into the pickle-free form.
 Damaged files and a damaged database are reported with what to do; they are
 never "repaired" by guessing.
 """
 
+import os
 import sqlite3
 import time
 from dataclasses import asdict, dataclass
@@ -22,6 +25,7 @@ from core.common.fileio import TMP_SUFFIX, check_regular, links_under, stale_tem
 from core.common.text import path_text, shown
 from core.envs.env import make_env
 from core.jobs.record import stored_object
+from core.jobs.settings import stored_settings
 from core.store.workspace import (
     CHECKSUM,
     DB_NAME,
@@ -164,6 +168,10 @@ def _referenced_files(ws: Workspace, report: Report) -> set[Path]:
             )
     for problem in _rows_problems(ws):
         report.findings.append(Finding("damaged", DB_NAME, problem))
+    try:
+        stored_settings(ws)
+    except PrimerError as exc:  # every command that starts or lists jobs would refuse them
+        report.findings.append(Finding("damaged", DB_NAME, str(exc)))
     for r in ws.query("SELECT name, path FROM primitives ORDER BY id"):
         _primitive(ws, r["name"], r["path"], report, seen)
     from core.learn.evaluation import FOLDER as EVALUATIONS
@@ -297,6 +305,24 @@ def convert_legacy(ws: Workspace, finding: Finding) -> None:
     finding.repaired = True
 
 
+ORPHANS = "orphans"
+"""Where `--repair` puts the files no row refers to: moved, never deleted, as a row changed
+outside Primer may name its own file wrongly, and that file may be its data's only copy."""
+
+
+def _set_aside(ws: Workspace, path: Path) -> str:
+    """Move `path` under `ORPHANS`, keeping its place (a name taken gets a number)."""
+    rel = path.relative_to(ws.root)
+    dest = ws.root / ORPHANS / rel
+    n = 1
+    while dest.exists() or dest.is_symlink():
+        dest = ws.root / ORPHANS / rel.with_name(f"{rel.stem}.{n}{rel.suffix}")
+        n += 1
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    os.replace(path, dest)
+    return str(dest.relative_to(ws.root))
+
+
 def _leftovers(ws: Workspace, referenced: set[Path], report: Report, repair: bool) -> None:
     now = time.time()
     stale = {p.resolve() for p in stale_temporaries(ws.root, min_age=ORPHAN_AGE)}
@@ -337,7 +363,7 @@ def _leftovers(ws: Workspace, referenced: set[Path], report: Report, repair: boo
                 why = "leads outside the workspace" if "outside" in unsure else "names a missing file"
                 f.problem += f" (not removed: a stored path above {why}; fix that first)"
             elif repair:
-                path.unlink(missing_ok=True)
+                f.problem += f" (moved to {_set_aside(ws, path)}: remove it once sure it is no row's)"
                 f.repaired = True
     for f in report.findings:
         if f.kind == "legacy" and repair:

@@ -45,13 +45,17 @@ LOG_FLAGS = os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW
 def _log_file(ws: Workspace, job_id: int) -> Path:
     """Where the job's process writes its output: its folder's `stderr.log`; /dev/null while a
     symbolic link leads into or lies inside that folder (nothing is written through one: the
-    job's runner then fails the job, naming the link)."""
+    job's runner then fails the job, naming the link), or the log is a hard link to a file
+    elsewhere too."""
     rel = f"jobs/{job_id}"
     if ws.outside_reason("jobs") or ws.outside_reason(rel):
         return Path(os.devnull)
     directory = ws.root / rel
     directory.mkdir(parents=True, exist_ok=True)
-    return Path(os.devnull) if links_under(directory) else directory / "stderr.log"
+    log = directory / "stderr.log"
+    if links_under(directory) or (log.exists() and log.stat().st_nlink > 1):  # a hard link: shared
+        return Path(os.devnull)
+    return log
 
 
 class ProcessLauncher:

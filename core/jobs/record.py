@@ -82,7 +82,7 @@ def job_dir(ws: Workspace, job_id: int) -> Path:
 def stored_object(row: Any, column: str) -> dict[str, Any]:
     """A job row's JSON column as a dict, or a `PrimerError` naming the job and the column."""
     try:
-        value = json.loads(row[column])
+        value = stored_loads(row[column])  # an integer too long to read is said in Primer's words
     except (TypeError, ValueError, RecursionError) as exc:
         raise PrimerError(
             f"job {row['id']}: its {column} in primer.sqlite is not JSON ({exc}); the row was changed"

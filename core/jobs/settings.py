@@ -88,7 +88,12 @@ def stored_settings(ws: Workspace) -> JobSettings:
         raise PrimerError(
             "the workspace's job settings are damaged; `primer config --reset` rewrites them"
         ) from None
-    return JobSettings.from_json(raw)
+    try:
+        return JobSettings.from_json(raw)
+    except PrimerError as exc:  # stored, not typed now: say where it is and how to mend it
+        raise PrimerError(
+            f"the workspace's job settings are damaged ({exc}); `primer config --reset` rewrites them"
+        ) from None
 
 
 def job_settings(ws: Workspace) -> JobSettings:

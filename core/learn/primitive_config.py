@@ -78,6 +78,14 @@ class Round:
         return load(cls, raw, "a round", legacy={"return": "mean_return", "landing": "success"})
 
 
+def _counts_checked(config: "PrimitiveConfig", where: str) -> None:
+    """Steps are counts: a negative one was written by no job."""
+    for name in ("steps", "planned_steps", "discriminator_version", "kept_round"):
+        value = getattr(config, name, None)
+        if isinstance(value, int) and value < 0:
+            raise PrimerError(f"{where}: {name} must not be negative, not {value}")
+
+
 def _rounds_checked(rounds: tuple[Round, ...], where: str) -> None:
     for r in rounds:
         for name in ("success", "success_sampled"):
@@ -181,6 +189,7 @@ def config_of(kind: str, raw: Any, where: str) -> PrimitiveConfig:
         raise PrimerError(f"{where}: unknown kind {kind!r}; run `primer doctor`")
     try:
         config = load(CONFIGS[kind], raw, where)
+        _counts_checked(config, where)
         if isinstance(config, TaskConfig | DaggerConfig):
             _rounds_checked(config.rounds, where)
     except PrimerError as exc:

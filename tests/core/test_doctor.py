@@ -40,6 +40,11 @@ def test_leftovers_are_swept_and_orphans_repaired(run_cli: Run, ws_path: Path) -
     assert not kinds["orphan"]["repaired"] and orphan.exists()
     code, report = _doctor(run_cli, "--repair")
     assert code == 0 and report["ok"] and not orphan.exists()
+    # Set aside, not deleted: it may be the only copy of a row whose path was changed.
+    assert (ws_path / "orphans" / "episodes" / "orphan.npz").read_bytes() == (
+        next(p for p in (ws_path / "episodes").glob("*.npz")).read_bytes()
+    )
+    assert _doctor(run_cli)[1]["ok"]  # what was set aside is no orphan of the folders checked
 
 
 def test_an_orphan_whose_name_holds_a_newline_is_one_line(run_cli: Run, ws_path: Path) -> None:

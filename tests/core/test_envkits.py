@@ -169,6 +169,44 @@ def test_kits_whose_very_name_or_message_fails_are_refused_in_one_line(
     with pytest.raises(PrimerError, match=re.escape("Mute: its message cannot be shown")):
         kit_for("CartPole-v1")
 
+    class NoBool:
+        def __bool__(self) -> bool:
+            raise RuntimeError("nobool")
+
+    class Vague(GenericKit):
+        name = "vague"
+
+        def handles(self, env_id: str) -> bool:
+            return NoBool()  # type: ignore[return-value]
+
+    class Loud(str):
+        def __format__(self, spec: str) -> str:
+            raise RuntimeError("loud")
+
+    class Shouts(GenericKit):
+        name = "shouts"
+        success_name = Loud("landing")
+
+        def handles(self, env_id: str) -> bool:
+            return env_id == "CartPole-v1"
+
+    module = types.ModuleType("odd_kit2")
+    monkeypatch.setitem(sys.modules, "odd_kit2", module)
+    monkeypatch.setenv(reg.ENV_VAR, "odd_kit2")
+    module.KIT = Vague  # type: ignore[attr-defined]
+    monkeypatch.setattr(reg, "_loaded", None)
+    with pytest.raises(PrimerError, match=re.escape("'vague': handles() failed (RuntimeError: nobool)")):
+        kit_for("CartPole-v1")
+    module.KIT = Shouts  # type: ignore[attr-defined]
+    monkeypatch.setattr(reg, "_loaded", None)
+    words = kit_for("CartPole-v1").success_name
+    assert type(words) is str and f"{words}" == "landing"
+    (tmp_path / "base_kit.py").write_text("class Odd(BaseException):\n    pass\nraise Odd('deep')\n")
+    monkeypatch.setattr(reg, "_loaded", None)
+    monkeypatch.setenv(reg.ENV_VAR, "base_kit")
+    with pytest.raises(PrimerError, match=re.escape("Odd: deep")):
+        kit_for("CartPole-v1")
+
 
 def test_a_kit_method_that_fails_or_exits_is_one_line_naming_it(
     fresh_registry: None, monkeypatch: pytest.MonkeyPatch, tmp_path: Path

@@ -1497,6 +1497,12 @@ def test_doctor_keeps_a_file_whose_row_names_it_wrongly(run_cli: Run, ws_path: P
     code, out, _ = run_cli("doctor", "--repair")
     assert code == 1 and "names a missing file" in out and "not removed" in out
     assert (ws_path / rel).exists()
+    # A row pointed at another row's file: its own file is kept too (set aside, not deleted).
+    with Workspace.open(ws_path) as ws, ws.transaction() as db:
+        db.execute("UPDATE episodes SET path = (SELECT path FROM episodes WHERE id = 2) WHERE id = 1")
+    data = (ws_path / rel).read_bytes()
+    run_cli("doctor", "--repair")
+    assert (ws_path / "orphans" / rel).read_bytes() == data
 
 
 def test_doctor_names_the_rows_the_commands_send_it_for(
@@ -1582,3 +1588,42 @@ def test_an_evaluation_of_a_read_only_workspace_is_shown_not_kept(
     assert main(["eval", "p1", "--episodes", "2", "--json", "-w", str(demo_ws_path)]) == 0
     assert json.loads(capsys.readouterr().out)["episodes"] == 2
     assert snapshot(demo_ws_path) == before
+
+
+def test_stored_job_settings_that_lie_are_damage_that_doctor_names(run_cli: Run, ws_path: Path) -> None:
+    with Workspace.open(ws_path) as ws, ws.transaction() as db:
+        db.execute("INSERT OR REPLACE INTO meta VALUES ('jobs', '{\"slots\": NaN}')")
+    assert_refused(run_cli("jobs"), "job settings are damaged", "--reset")
+    code, out, _ = run_cli("doctor")
+    assert code == 1 and "job settings are damaged" in out
+
+
+def test_a_primitive_config_with_negative_counts_is_refused(demo_ws_path: Path) -> None:
+    with Workspace.open(demo_ws_path) as ws:
+        with ws.transaction() as db:
+            db.execute(
+                "UPDATE primitives SET config = ? WHERE name = 'p1'",
+                (json.dumps({"ppo": {}, "steps": -1, "goal": "x", "discriminator_version": 1}),),
+            )
+        from core.learn.primitives import list_primitives
+
+        with pytest.raises(PrimerError, match="steps must not be negative"):
+            list_primitives(ws)
+
+
+def test_a_jobs_log_planted_as_a_hard_link_is_not_written_to(
+    trained: Workspace, run_cli: Run, tmp_path: Path
+) -> None:
+    shared = tmp_path / "shared.txt"
+    shared.write_text("precious")
+    folder = trained.root / "jobs" / str(_job_id_next(trained))
+    folder.mkdir(parents=True)
+    os.link(shared, folder / "stderr.log")
+    from core.jobs.queue import _log_file
+
+    assert _log_file(trained, int(folder.name)) == Path(os.devnull)  # where the job writes
+    args = ("--goal", "stable", "--steps", "64", "--candidates", "1", "--wait")
+    run_cli("train-primitive", "z", *args)
+    assert shared.read_text() == "precious"
+    (folder / "stderr.log").unlink()
+    assert _log_file(trained, int(folder.name)) == folder / "stderr.log"

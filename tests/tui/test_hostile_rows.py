@@ -142,3 +142,26 @@ async def test_a_damaged_episode_file_on_the_label_screen_is_a_toast(
         await pilot.press("q")
         await settle(pilot)
     assert app.return_code in (0, None)
+
+
+@pytest.mark.parametrize("screen", ["jobs", "goals"])
+async def test_a_damaged_job_row_is_a_toast_not_the_end(
+    make_app: Callable[..., PrimerApp], ws_path: Path, screen: str
+) -> None:
+    """A job whose config holds an integer of 6,000 digits: the screen says so and the app
+    goes on (the same refusal the CLI gives in one line)."""
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    with conn:
+        conn.execute(
+            "INSERT INTO jobs (kind, name, state, config, created_at) VALUES ('ppo', 'x', 'done', ?, 0)",
+            ('{"x": ' + "9" * 6000 + "}",),
+        )
+    conn.close()
+    app = make_app(screen=screen)
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        assert app.is_running and app.return_code is None
+        assert any("job 1" in str(n.message) for n in app._notifications), list(app._notifications)
+        await pilot.press("q")
+        await settle(pilot)
+        assert app.is_running  # back on the episodes screen

@@ -98,7 +98,10 @@ class GoalsScreen(PrimerScreen[None]):
         )
         self.refresh_tables()
         # Jobs already done are in the tables; only a job that ends from now on refreshes them.
-        self._states = {j.id: j.state for j in list_jobs(self.ws)}
+        try:
+            self._states = {j.id: j.state for j in list_jobs(self.ws)}
+        except PrimerError as exc:  # a job row changed outside Primer: said, the screen goes on
+            self.notify(shown(str(exc), 400), severity="error", timeout=10, markup=False)
         self.set_interval(0.5, self.poll)
         self.query_one("#goal-table", DataTable).focus()
 

@@ -13,6 +13,7 @@ from textual.binding import Binding
 from textual.widgets import DataTable, Footer, Static
 
 from core.common.errors import PrimerError
+from core.common.text import shown
 from core.jobs import TERMINAL, Job, cancel_job, list_jobs, pump
 from core.jobs.registry import resume_checked
 from tui.markup import lit
@@ -104,9 +105,13 @@ class JobsScreen(PrimerScreen[None]):
         return list_jobs(self.ws)
 
     def refresh_jobs(self) -> None:
-        """At once, on the UI thread: after a key that changed a job, and on opening."""
-        pump(self.ws)
-        self.show_jobs(list_jobs(self.ws))
+        """At once, on the UI thread: after a key that changed a job, and on opening. A row or
+        setting the workspace refuses (changed outside Primer) is said, and the screen goes on."""
+        try:
+            pump(self.ws)
+            self.show_jobs(list_jobs(self.ws))
+        except PrimerError as exc:
+            self.notify(shown(str(exc), 400), severity="error", timeout=10, markup=False)
 
     def show_jobs(self, stored: list[Job]) -> None:
         table = self.query_one(DataTable)

@@ -57,7 +57,9 @@ def kit_for(env_id: str) -> EnvKit:
     """The first kit that handles `env_id`; the generic kit when none does."""
     for kit in [*_registered, *_user_kits(), *built_in()]:
         try:
-            handles = kit.handles(env_id)
+            handles = bool(kit.handles(env_id))
+        except PrimerError:
+            raise  # a guarded kit said which of its methods failed
         except (Exception, SystemExit) as exc:  # a user's kit can fail in any way: say which
             raise PrimerError(
                 f"the env kit {_name_of(kit)!r}: handles({shown(env_id, 80)!r}) failed ({_said(exc)})"
@@ -96,7 +98,9 @@ def _user_kits() -> list[EnvKit]:
             module, _, attr = spec.partition(":")
             try:
                 obj = getattr(importlib.import_module(module), attr or "KIT")
-            except (Exception, SystemExit) as exc:  # a user's module can fail to import in any way
+            except BaseException as exc:  # a user's module can fail in any way, even past Exception
+                if isinstance(exc, KeyboardInterrupt | GeneratorExit):
+                    raise
                 raise PrimerError(
                     f"{ENV_VAR}: cannot load the env kit {shown(spec, 100)!r} ({_said(exc)})"
                 ) from None
@@ -104,7 +108,9 @@ def _user_kits() -> list[EnvKit]:
         for ep in entry_points(group=ENTRY_POINT_GROUP):
             try:
                 obj = ep.load()
-            except (Exception, SystemExit) as exc:  # a third-party package can fail in any way
+            except BaseException as exc:  # a third-party package can fail in any way
+                if isinstance(exc, KeyboardInterrupt | GeneratorExit):
+                    raise
                 raise PrimerError(
                     f"the env kit entry point {ep.name!r} ({ep.value}) fails to load: {_said(exc)}"
                 ) from None
@@ -129,19 +135,31 @@ class Guarded:
             raise PrimerError(
                 f"the env kit {_name_of(self._kit)!r}: its {attr} failed ({_said(exc)})"
             ) from None
+        if attr in TEXTS:  # a str subclass could act up where it is formatted: plain text only
+            if not isinstance(value, str):
+                raise PrimerError(f"the env kit {_name_of(self._kit)!r}: its {attr} is not text")
+            return shown(str.__str__(value), 80)
         if not callable(value) or attr.startswith("_"):
             return value
         name = _name_of(self._kit)
+        answer = bool if attr in YES_NO else None
 
         def guarded(*args: Any, **kwargs: Any) -> Any:
             try:
-                return value(*args, **kwargs)
+                result = value(*args, **kwargs)
+                return answer(result) if answer else result  # a yes/no taken as one here
             except PrimerError:
                 raise
             except (Exception, SystemExit) as exc:
                 raise PrimerError(f"the env kit {name!r}: {attr}() failed ({_said(exc)})") from None
 
         return guarded
+
+
+TEXTS = ("name", "success_name", "success_past", "task_name")
+"""A kit's words, which Primer prints and formats."""
+YES_NO = ("handles", "success", "in_view")
+"""A kit's methods that answer yes or no."""
 
 
 def _said(exc: BaseException) -> str:
@@ -169,7 +187,10 @@ def _has(kit: Any, attr: str) -> bool:
 
 
 def _checked(obj: Any, where: str) -> EnvKit:
-    what = getattr(obj, "__qualname__", None) or type(obj).__qualname__
+    try:
+        what = str(getattr(obj, "__qualname__", None) or type(obj).__qualname__)
+    except (Exception, SystemExit):  # an object whose every attribute fails
+        what = type(obj).__qualname__
     try:
         kit = obj() if isinstance(obj, type) else obj
     except (Exception, SystemExit) as exc:  # a user's kit class can fail in any way
