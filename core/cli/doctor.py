@@ -310,9 +310,12 @@ ORPHANS = "orphans"
 outside Primer may name its own file wrongly, and that file may be its data's only copy."""
 
 
-def _set_aside(ws: Workspace, path: Path) -> str:
-    """Move `path` under `ORPHANS`, keeping its place (a name taken gets a number)."""
+def _set_aside(ws: Workspace, path: Path) -> str | None:
+    """Move `path` under `ORPHANS`, keeping its place (a name taken gets a number); None, and
+    nothing moved, where a link lies on the way there (it could lead anywhere)."""
     rel = path.relative_to(ws.root)
+    if ws.outside_reason(str(Path(ORPHANS) / rel.parent)):
+        return None
     dest = ws.root / ORPHANS / rel
     n = 1
     while dest.exists() or dest.is_symlink():
@@ -325,8 +328,8 @@ def _set_aside(ws: Workspace, path: Path) -> str:
 
 def _leftovers(ws: Workspace, referenced: set[Path], report: Report, repair: bool) -> None:
     now = time.time()
-    stale = {p.resolve() for p in stale_temporaries(ws.root, min_age=ORPHAN_AGE)}
-    for path in sorted(stale):
+    stale = {p.resolve() for p in stale_temporaries(ws.root, min_age=ORPHAN_AGE)} - referenced
+    for path in sorted(stale):  # a file a row names is no leftover, whatever its name looks like
         f = Finding(
             "leftover", str(path.relative_to(ws.root.resolve())), "temporary file of a writer that died"
         )
@@ -363,8 +366,12 @@ def _leftovers(ws: Workspace, referenced: set[Path], report: Report, repair: boo
                 why = "leads outside the workspace" if "outside" in unsure else "names a missing file"
                 f.problem += f" (not removed: a stored path above {why}; fix that first)"
             elif repair:
-                f.problem += f" (moved to {_set_aside(ws, path)}: remove it once sure it is no row's)"
-                f.repaired = True
+                moved = _set_aside(ws, path)
+                if moved is None:
+                    f.problem += f" (not moved: {ORPHANS}/ holds a symbolic link; remove it first)"
+                else:
+                    f.problem += f" (moved to {moved}: remove it once sure it is no row's)"
+                    f.repaired = True
     for f in report.findings:
         if f.kind == "legacy" and repair:
             convert_legacy(ws, f)

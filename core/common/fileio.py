@@ -78,6 +78,21 @@ def links_under(folder: Path) -> list[Path]:
     return found
 
 
+def shared_under(folder: Path) -> list[Path]:
+    """Every file inside `folder` that is a hard link to a file elsewhere too (Primer makes none:
+    one was planted, and writing to it would write to that other file)."""
+    found = []
+    for top, _, files in os.walk(folder):
+        for name in sorted(files):
+            path = Path(top) / name
+            try:
+                if not path.is_symlink() and path.stat().st_nlink > 1:
+                    found.append(path)
+            except OSError:
+                continue
+    return found
+
+
 def check_regular(path: Path) -> None:
     """OSError unless `path` is a regular file: reading a FIFO or a device planted where a
     workspace file belongs would wait forever, or never end."""

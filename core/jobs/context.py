@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from core.common.errors import PrimerError
-from core.common.fileio import links_under
+from core.common.fileio import links_under, shared_under
 from core.common.text import shown
 from core.jobs.record import Job, job_dir, update_job
 from core.jobs.work import Executor, InProcess
@@ -30,6 +30,12 @@ def _check_no_links(ws: Workspace, folder: Path) -> None:
         raise PrimerError(
             f"the job's folder holds a symbolic link ({shown(str(links[0]))}), which Primer does not"
             " follow inside a workspace; remove it to run the job"
+        )
+    shared = shared_under(folder)
+    if shared:
+        raise PrimerError(
+            f"the job's folder holds a hard link ({shown(str(shared[0]))}), a file that is also"
+            " elsewhere; remove it to run the job"
         )
 
 

@@ -16,7 +16,7 @@ import time
 import warnings
 import zipfile
 import zlib
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Collection, Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path, PurePosixPath
 from typing import Any, TypeVar
@@ -143,7 +143,7 @@ class Workspace:
         if missing:
             conn.close()
             raise PrimerError(f"{db} lacks the tables {', '.join(missing)}; {RECOVER}")
-        swept = sweep_temporaries(root) if writable else []
+        swept = sweep_temporaries(root, _named_files(conn)) if writable else []
         ws = cls(root, conn)
         ws.swept = swept
         ws.read_only = not writable
@@ -337,16 +337,25 @@ RECOVER = (
 )
 
 
-def sweep_temporaries(root: Path) -> list[Path]:
-    """Remove the temporary files of writers that died (kill -9 mid-write); returns them."""
+def sweep_temporaries(root: Path, named: Collection[str] = ()) -> list[Path]:
+    """Remove the temporary files of writers that died (kill -9 mid-write); returns them. A
+    file a row names (`named`, relative paths) is never one, whatever its name looks like."""
     removed = []
     for path in stale_temporaries(root):
+        if str(path.relative_to(root)) in named:
+            continue
         try:
             path.unlink()
             removed.append(path)
         except OSError:
             pass  # a read-only workspace keeps them; `primer doctor` reports them
     return removed
+
+
+def _named_files(conn: sqlite3.Connection) -> set[str]:
+    """Every file a row names (episodes' and segments' files)."""
+    rows = conn.execute("SELECT path FROM episodes UNION SELECT path FROM segments").fetchall()
+    return {str(r[0]) for r in rows}
 
 
 def check_header(db: Path) -> None:

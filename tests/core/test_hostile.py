@@ -1627,3 +1627,41 @@ def test_a_jobs_log_planted_as_a_hard_link_is_not_written_to(
     assert shared.read_text() == "precious"
     (folder / "stderr.log").unlink()
     assert _log_file(trained, int(folder.name)) == folder / "stderr.log"
+
+
+def test_round_four_links_on_the_way_to_orphans_hard_links_and_temporary_looking_names(
+    run_cli: Run, ws_path: Path, trained: Workspace, tmp_path: Path
+) -> None:
+    """`orphans/` linked elsewhere: nothing moved there. A job's events file planted as a hard
+    link: the job refuses to run. A row's file named like a dead writer's temporary: kept."""
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    (ws_path / "orphans").symlink_to(outside)
+    stray = ws_path / "episodes" / "stray.npz"
+    shutil.copyfile(next((ws_path / "episodes").glob("*.npz")), stray)
+    old = time.time() - 7200
+    os.utime(stray, (old, old))
+    code, out, _ = run_cli("doctor", "--repair")
+    assert code == 1 and "not moved" in out and stray.exists() and not any(outside.iterdir())
+    # A hard link in a job's folder.
+    shared = tmp_path / "shared.txt"
+    shared.write_text("precious")
+    folder = trained.root / "jobs" / str(_job_id_next(trained))
+    folder.mkdir(parents=True)
+    os.link(shared, folder / "events.jsonl")
+    from core.jobs import wait_job
+    from core.jobs.kinds.discriminator import discriminator_spec, submit_discriminator
+
+    job = wait_job(trained, submit_discriminator(trained, discriminator_spec(trained, "stable")).id)
+    assert job.state == "failed" and "hard link" in job.error and shared.read_text() == "precious"
+    # A row's file whose name looks like a dead writer's temporary.
+    with Workspace.open(ws_path) as ws:
+        rel = ws.query("SELECT path FROM episodes WHERE id = 1")[0]["path"]
+        odd = "episodes/.ep.npz.primer-4000000.abcdefgh.tmp"
+        os.replace(ws_path / rel, ws_path / odd)
+        with ws.transaction() as db:
+            db.execute("UPDATE episodes SET path = ? WHERE id = 1", (odd,))
+    os.utime(ws_path / odd, (old, old))
+    run_cli("episodes")
+    run_cli("doctor", "--repair")
+    assert (ws_path / odd).exists()
