@@ -48,7 +48,7 @@ def _log_file(ws: Workspace, job_id: int) -> Path:
     job's runner then fails the job, naming the link), or the log is a hard link to a file
     elsewhere too."""
     rel = f"jobs/{job_id}"
-    if ws.outside_reason("jobs") or ws.outside_reason(rel):
+    if ws.outside_reason(rel):  # a link at `jobs/` or at the job's folder
         return Path(os.devnull)
     directory = ws.root / rel
     directory.mkdir(parents=True, exist_ok=True)
