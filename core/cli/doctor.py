@@ -21,10 +21,18 @@ from pathlib import Path
 from typing import Any
 
 from core.common.errors import PrimerError
-from core.common.fileio import TMP_SUFFIX, check_regular, links_under, stale_temporaries
+from core.common.fileio import (
+    TMP_SUFFIX,
+    check_regular,
+    links_under,
+    odd_under,
+    shared_under,
+    stale_temporaries,
+)
 from core.common.text import path_text, shown
 from core.envs.env import make_env
 from core.jobs.record import stored_object
+from core.jobs.registry import kind_of
 from core.jobs.settings import stored_settings
 from core.store.workspace import (
     CHECKSUM,
@@ -172,20 +180,33 @@ def _referenced_files(ws: Workspace, report: Report) -> set[Path]:
         stored_settings(ws)
     except PrimerError as exc:  # every command that starts or lists jobs would refuse them
         report.findings.append(Finding("damaged", DB_NAME, str(exc)))
+    if ws.query("SELECT 1 FROM meta WHERE key = 'casestudy'"):
+        from core.study.casestudy import stored_casestudy
+
+        try:
+            stored_casestudy(ws)
+        except PrimerError as exc:  # `primer casestudy` would refuse to resume the run
+            report.findings.append(Finding("damaged", DB_NAME, str(exc)))
     for r in ws.query("SELECT name, path FROM primitives ORDER BY id"):
         _primitive(ws, r["name"], r["path"], report, seen)
     from core.learn.evaluation import FOLDER as EVALUATIONS
 
     if not _outside(ws, EVALUATIONS, "the stored evaluations", report):
         _linked(ws, EVALUATIONS, report)
-    for r in ws.query("SELECT id, config, metrics, result FROM jobs ORDER BY id"):
+    for r in ws.query("SELECT id, kind, config, metrics, result FROM jobs ORDER BY id"):
         report.checked += 1
         _job_folder(ws, int(r["id"]), report)
         for column in ("config", "metrics", "result"):
             try:
-                stored_object(r, column)
+                value = stored_object(r, column)
             except PrimerError as exc:
                 report.findings.append(Finding("damaged", DB_NAME, str(exc)))
+                continue
+            try:
+                if column == "config":  # what `job show` prints and `job resume` would refuse
+                    kind_of(r["kind"]).spec.from_json(value)
+            except PrimerError as exc:
+                report.findings.append(Finding("damaged", DB_NAME, f"job {r['id']}: {exc}"))
     return seen
 
 
@@ -199,14 +220,22 @@ def _job_folder(ws: Workspace, job_id: int, report: Report) -> None:
 
 
 def _linked(ws: Workspace, rel: str, report: Report) -> bool:
-    """Report every symbolic link inside a stored folder (a job's, a model's): nothing is read
-    through one, and it is left alone."""
+    """Report every symbolic link, hard link to a file elsewhere, FIFO, socket or device inside a
+    stored folder (a job's, a model's): Primer makes none, reads none, and leaves them alone."""
     folder = ws.path(rel)
-    links = links_under(folder) if folder.is_dir() else []
-    for path in links:
-        where = str(path.relative_to(ws.root))
-        report.findings.append(Finding("outside", where, "a symbolic link; left alone, not followed"))
-    return bool(links)
+    if not folder.is_dir():
+        return False
+    planted = [
+        *((p, "outside", "a symbolic link; left alone, not followed") for p in links_under(folder)),
+        *((p, "outside", "a hard link to a file elsewhere too; left alone") for p in shared_under(folder)),
+        *(
+            (p, "damaged", "not a regular file (a FIFO, socket or device); left alone")
+            for p in odd_under(folder)
+        ),
+    ]
+    for path, kind, why in planted:
+        report.findings.append(Finding(kind, shown(str(path.relative_to(ws.root)), 200), why))
+    return bool(planted)
 
 
 def _outside(ws: Workspace, rel: str, what: str, report: Report) -> bool:

@@ -93,6 +93,22 @@ def shared_under(folder: Path) -> list[Path]:
     return found
 
 
+def odd_under(folder: Path) -> list[Path]:
+    """Every file inside `folder` that is neither a regular file, a folder nor a link: a FIFO, a
+    socket or a device, which Primer never makes and never reads (reading one waits forever)."""
+    found = []
+    for top, dirs, files in os.walk(folder):
+        for name in sorted((*dirs, *files)):
+            path = Path(top) / name
+            try:
+                mode = path.lstat().st_mode
+            except OSError:
+                continue
+            if not (stat.S_ISREG(mode) or stat.S_ISDIR(mode) or stat.S_ISLNK(mode)):
+                found.append(path)
+    return found
+
+
 def check_regular(path: Path) -> None:
     """OSError unless `path` is a regular file: reading a FIFO or a device planted where a
     workspace file belongs would wait forever, or never end."""
@@ -109,6 +125,16 @@ def read_bounded(path: Path, limit: int) -> bytes:
     if len(data) > limit:
         raise OSError(f"{path} holds more than {limit // 2**20} MiB, more than Primer reads from such a file")
     return data
+
+
+def read_tail(path: Path, limit: int) -> bytes:
+    """The last `limit` bytes of `path` (a log that grew long is shown by its end), or OSError
+    if it cannot be read or is not a regular file."""
+    check_regular(path)
+    with open(path, "rb") as fh:
+        size = fh.seek(0, os.SEEK_END)
+        fh.seek(max(0, size - limit))
+        return fh.read(limit)
 
 
 def write_bytes_atomic(path: Path, data: bytes) -> None:

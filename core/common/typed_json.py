@@ -5,11 +5,14 @@ know, checks each value's type, and maps the names it had before (`legacy`) the 
 """
 
 import dataclasses
+import math
 import types
 import typing
 from typing import Any, TypeVar
 
 from core.common.errors import PrimerError
+from core.common.numbers import is_finite
+from core.common.text import shown
 
 T = TypeVar("T")
 
@@ -70,15 +73,15 @@ def _value(hint: Any, value: Any, where: str) -> Any:
                 return _value(option, value, where)
             except PrimerError as exc:
                 errors.append(str(exc))
-        raise PrimerError(errors[0] if errors else f"{where}: {value!r} is not allowed")
+        raise PrimerError(errors[0] if errors else f"{where}: {_brief(value)} is not allowed")
     if dataclasses.is_dataclass(hint):
         if not isinstance(value, dict):
-            raise PrimerError(f"{where} must be an object, not {value!r}")
+            raise PrimerError(f"{where} must be an object, not {_brief(value)}")
         from_json = getattr(hint, "from_json", None)
         return from_json(value) if from_json else load(hint, value, where)  # type: ignore[arg-type]
     if origin is tuple:
         if not isinstance(value, list | tuple):
-            raise PrimerError(f"{where} must be a list, not {value!r}")
+            raise PrimerError(f"{where} must be a list, not {_brief(value)}")
         args = typing.get_args(hint) or (Any, ...)
         if len(args) == 2 and args[1] is Ellipsis:
             return tuple(_value(args[0], v, where) for v in value)
@@ -87,16 +90,25 @@ def _value(hint: Any, value: Any, where: str) -> Any:
         return tuple(_value(a, v, where) for a, v in zip(args, value, strict=True))
     if origin is dict:
         if not isinstance(value, dict):
-            raise PrimerError(f"{where} must be an object, not {value!r}")
+            raise PrimerError(f"{where} must be an object, not {_brief(value)}")
         return value
     if hint is Any:
         return value
     if hint is float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise PrimerError(f"{where} must be a number, not {value!r}")
+        # Nothing Primer stores is infinite (NaN is: a rate of no episodes); a file that says
+        # so, or gives an integer past float's range, was changed outside it.
+        if not (is_finite(value) or (isinstance(value, float) and math.isnan(value))):
+            raise PrimerError(f"{where} must be a finite number, not {_brief(value)}")
         return float(value)
     if hint is int and (isinstance(value, bool) or not isinstance(value, int)):
-        raise PrimerError(f"{where} must be a whole number, not {value!r}")
+        raise PrimerError(f"{where} must be a whole number, not {_brief(value)}")
     if isinstance(hint, type) and not isinstance(value, hint):
-        raise PrimerError(f"{where} must be {hint.__name__}, not {value!r}")
+        raise PrimerError(f"{where} must be {hint.__name__}, not {_brief(value)}")
     return value
+
+
+def _brief(value: Any) -> str:
+    """A value as a message shows it: short, and even an integer too long to print."""
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 64:
+        return "an integer out of range"
+    return shown(repr(value), 40)

@@ -178,8 +178,19 @@ def _event(raw: Any) -> dict[str, Any] | None:
         return None
     if not isinstance(metrics, dict) or (raw.get("time") is not None and not is_finite(raw.get("time"))):
         return None
-    kept = {k: v for k, v in metrics.items() if isinstance(v, str) or is_finite(v)}
-    return {**raw, "metrics": kept}
+    kept = {
+        k[:MAX_WORDS]: v[:MAX_WORDS] if isinstance(v, str) else v
+        for k, v in list(metrics.items())[:MAX_METRICS]
+        if isinstance(v, str) or is_finite(v)
+    }
+    event = {"step": step, "total": total, "metrics": kept}
+    return event | ({"time": raw["time"]} if raw.get("time") is not None else {})
+
+
+MAX_METRICS = 64
+"""Metrics kept of one event (a job reports a dozen); the rest of a planted line is left out."""
+MAX_WORDS = 200
+"""Characters kept of a metric's name or text value, so one event is one line to print."""
 
 
 MAX_STEP = 2**62

@@ -25,7 +25,7 @@ from core.learn.support import Support
 from core.store.episodes import load_rollout
 from core.store.goals import FEATURES, Goal, get_goal
 from core.store.labels import list_labels
-from core.store.workspace import Workspace, checked_rows, stored_json, stored_metrics
+from core.store.workspace import Workspace, checked_rows, stored_folder, stored_json, stored_metrics
 
 
 @dataclass(frozen=True)
@@ -267,7 +267,7 @@ def save_discriminator(
     info = validate_env(ws.env_id, ws.env_kwargs)
     row = ws.query("SELECT COALESCE(MAX(version), 0) AS v FROM discriminators WHERE goal_id = ?", (goal.id,))
     version = int(row[0]["v"]) + 1
-    rel = f"models/discriminators/{goal.name}/v{version}"
+    rel = _folder(goal.name, version)
     spec = EnsembleSpec(members[0].norm.mean.shape[0], cfg.hidden, cfg.members)
     save_ensemble(
         ws.path(rel),
@@ -297,12 +297,16 @@ SHOWN_METRICS = ("accuracy", "brier", "n_train", "n_holdout")
 """What every list of discriminators shows: a stored row must have them."""
 
 
+def _folder(goal: str, version: int) -> str:
+    return f"models/discriminators/{goal}/v{version}"
+
+
 def _info(row: Any) -> DiscriminatorInfo:
     return DiscriminatorInfo(
         int(row["id"]),
         row["goal"],
         int(row["version"]),
-        row["path"],
+        stored_folder(row["path"], _folder(row["goal"], row["version"]), f"discriminator {row['id']}"),
         stored_json(row["config"], f"discriminator {row['id']}: its config"),
         stored_metrics(row["metrics"], f"discriminator {row['id']}", SHOWN_METRICS),
         float(row["created_at"]),

@@ -133,6 +133,12 @@ class PPOConfig:
         if self.absorbing is not None and not isinstance(self.absorbing, bool):
             raise PrimerError(f"PPO absorbing must be true, false or null, not {self.absorbing!r}")
 
+    def steps_run(self, steps: int) -> int:
+        """The PPO steps a run to `steps` takes: PPO stops only after a whole rollout (n_envs x
+        n_steps), so a job's progress is counted against this, never overshooting it."""
+        rollout = self.n_envs * self.n_steps
+        return -(-steps // rollout) * rollout
+
     def absorbing_for(self, features: str) -> bool:
         from core.store.goals import default_absorbing
 

@@ -33,7 +33,7 @@ from core.learn.primitive_config import (
     config_of,
 )
 from core.store.goals import check_name, get_goal
-from core.store.workspace import Workspace, checked_rows, stored_json
+from core.store.workspace import Workspace, checked_rows, stored_folder, stored_json
 
 C = TypeVar("C", GoalConfig, TaskConfig, ClonedConfig, DaggerConfig)
 
@@ -77,7 +77,7 @@ def _info(row: Any) -> PrimitiveInfo:
         row["name"],
         row["kind"],
         row["goal"],
-        row["path"],
+        stored_folder(row["path"], f"models/primitives/{row['name']}", f"primitive {row['id']}"),
         config_of(
             row["kind"],
             stored_json(row["config"], f"primitive {row['id']}: its config"),
@@ -105,7 +105,7 @@ def get_primitive(ws: Workspace, name: str) -> PrimitiveInfo:
 
 
 def check_new_primitive(ws: Workspace, name: str) -> None:
-    check_name(name)
+    check_name(name, "primitive")
     if name == "random":
         raise PrimerError("'random' is the built-in random policy; pick another name")
     if ws.query("SELECT 1 FROM primitives WHERE name = ?", (name,)):

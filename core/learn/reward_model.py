@@ -31,7 +31,7 @@ from core.learn.support import Support
 from core.store.comparisons import HUMAN_SOURCES, SOURCES, Comparison, Segment, list_comparisons, load_segment
 from core.store.demonstrations import list_demos
 from core.store.goals import FEATURES, check_name
-from core.store.workspace import Workspace, checked_rows, stored_json, stored_metrics
+from core.store.workspace import Workspace, checked_rows, stored_folder, stored_json, stored_metrics
 
 MIN_COMPARISONS = 10
 
@@ -293,7 +293,7 @@ def train_reward_model(
 ) -> RewardModelInfo:
     """Fit a new version of reward model `name` on the workspace's comparisons of `cfg.sources`."""
     cfg = cfg or RewardConfig()
-    check_name(name)
+    check_name(name, "reward model")
     bad = [s for s in cfg.sources if s not in SOURCES]
     if bad or not cfg.sources:
         raise PrimerError(f"comparison sources are {', '.join(SOURCES)}; got {', '.join(bad) or 'none'}")
@@ -379,7 +379,7 @@ def _info(r: Any) -> RewardModelInfo:
         r["id"],
         r["name"],
         r["version"],
-        r["path"],
+        stored_folder(r["path"], f"models/rewards/{r['name']}/v{r['version']}", f"reward model {r['id']}"),
         stored_json(r["config"], f"reward model {r['id']}: its config"),
         stored_metrics(r["metrics"], f"reward model {r['id']}", ("accuracy", "n_train", "n_holdout")),
         r["created_at"],

@@ -250,7 +250,10 @@ def reserve_seeds(ws: Workspace, n: int) -> int:
     transaction so that recordings running side by side never share a seed."""
     with ws.transaction() as db:
         row = db.execute("SELECT value FROM meta WHERE key = 'next_seed'").fetchone()
-        claimed = int(row[0]) if row is not None and str(row[0]).isdigit() else 0
+        # A mark that is not a data seed's count (damaged, or hostile: 5,000 digits) is ignored;
+        # the episodes themselves say which seeds are used.
+        mark = str(row[0]) if row is not None else ""
+        claimed = int(mark) if mark.isascii() and mark.isdigit() and len(mark) <= 12 else 0
         top = db.execute(_TOP_DATA_SEED, (DATA.start, DATA.stop)).fetchone()[0]
         start = max(claimed if claimed < DATA.stop else 0, DATA.start if top is None else int(top) + 1)
         if start + n > DATA.stop:  # past the top: the lowest gap that holds n seeds

@@ -68,12 +68,13 @@ def default_absorbing(features: str) -> bool:
 RESERVED = ("import",)  # `primer labels import FILE` reads a file
 
 
-def check_name(name: str) -> str:
+def check_name(name: str, what: str = "goal") -> str:
+    """`name` as a name of a `what` (goal, primitive, reward model): it names files and folders."""
     if name in RESERVED:
-        raise PrimerError(f"{name!r} is reserved; pick another goal name")
+        raise PrimerError(f"{name!r} is reserved; pick another {what} name")
     if not isinstance(name, str) or not _NAME.fullmatch(name):
         raise PrimerError(
-            f"goal name {name!r} must start with a letter and use only letters, digits, "
+            f"{what} name {shown(repr(name), 80)} must start with a letter and use only letters, digits, "
             "'_', '-' or '.' (at most 64)"
         )
     return name

@@ -9,6 +9,7 @@ import hashlib
 import json
 import math
 import os
+import shutil
 import sqlite3
 import stat
 import threading
@@ -110,12 +111,21 @@ class Workspace:
         check_sides(db)
         if not db.exists():
             at = path_text(root)
+            if why := _no_folder_there(root):
+                raise PrimerError(f"no workspace at {at}, and none can be made there: {why}")
             raise PrimerError(f"no workspace at {at}: create one with `primer init --env ENV_ID -w {at}`")
         check_header(db)
         meta = read_meta(db)  # read-only: nothing is written to a file that is not Primer's
         writable = os.access(db, os.W_OK) and os.access(root, os.W_OK | os.X_OK)
         try:
-            conn = _connect(db, writable)
+            try:
+                conn = _connect(db, writable)
+            except sqlite3.OperationalError:
+                if not (writable and _full(db) and _log_empty(db)):
+                    raise
+                # A full disk: SQLite cannot make its shared memory, even to read. With nothing in
+                # its log the file alone is the whole database: read it as it is, write nothing.
+                conn, writable = _connect_frozen(db), False
             damage = quick_check(conn) or check_column_types(conn)
             if damage:
                 conn.close()
@@ -138,11 +148,13 @@ class Workspace:
         if version < SCHEMA_VERSION and not writable:
             conn.close()
             raise PrimerError(f"{db} needs upgrading (schema {version}), which needs write permission to it")
-        _migrate(conn, version)
+        # Every table is there from the first schema on: one missing is damage, said before
+        # any migration writes to the file.
         missing = sorted(set(TABLES) - {r[0] for r in conn.execute("SELECT name FROM sqlite_master")})
         if missing:
             conn.close()
             raise PrimerError(f"{db} lacks the tables {', '.join(missing)}; {RECOVER}")
+        _migrate(conn, version)
         swept = sweep_temporaries(root, _named_files(conn)) if writable else []
         ws = cls(root, conn)
         ws.swept = swept
@@ -171,6 +183,8 @@ class Workspace:
         refuses the write (read-only, full, busy) raises a `PrimerError` that says so."""
         db = self.root / DB_NAME
         if self.read_only:
+            if _full(db):  # opened for reading alone because the disk had no room
+                raise PrimerError(f"the disk holding {db} is full; free some space and run it again")
             raise PrimerError(_read_only(db, "opened without write permission"))
         with self._lock:
             try:
@@ -251,6 +265,20 @@ class Workspace:
         return ""
 
 
+def _no_folder_there(root: Path) -> str:
+    """Why no workspace folder can be made at `root` ('' when one can): a link on the way that
+    leads nowhere or in a loop, or a file where a folder would have to be."""
+    try:
+        for path in (root, *root.parents):
+            if path.is_symlink() and not path.exists():
+                return f"{path_text(path)} is a symbolic link that leads nowhere (or in a loop)"
+            if path.exists():
+                return "" if path.is_dir() else f"{path_text(path)} is a file, not a folder"
+    except OSError:  # not allowed to look: `init` says what it meets
+        pass
+    return ""
+
+
 def stored_json(text: Any, where: str, kind: type = dict) -> Any:
     """A row's JSON column as a `kind` (dict or list), or a `PrimerError` naming `where`: rows
     can be changed outside Primer, and a column that is not what Primer wrote is damage."""
@@ -263,6 +291,17 @@ def stored_json(text: Any, where: str, kind: type = dict) -> Any:
     if not isinstance(value, kind):
         raise PrimerError(f"{where} in primer.sqlite is not a JSON {kind.__name__}; run `primer doctor`")
     return value
+
+
+def stored_folder(path: Any, own: str, where: str) -> str:
+    """A model row's folder, which is always `own` (named by its kind, name and version): a row
+    pointing anywhere else, even at another model's files, was changed outside Primer."""
+    if path != own:
+        raise PrimerError(
+            f"{where}: its folder in primer.sqlite is {shown(str(path), 80)!r}, not its own {own!r};"
+            " run `primer doctor`"
+        )
+    return own
 
 
 def checked_rows(rows: Iterable[Any], read: Callable[[Any], T], problems: list[str] | None) -> list[T]:
@@ -425,12 +464,13 @@ def explain(exc: sqlite3.DatabaseError, db: Path) -> str:
     fix and leaves what is stored intact."""
     name = getattr(exc, "sqlite_errorname", "") or ""
     text = str(exc)
-    if name.startswith("SQLITE_READONLY") or "readonly" in text:
-        return _read_only(db, text)
-    if name == "SQLITE_FULL" or "disk is full" in text:
+    full = name.startswith(("SQLITE_IOERR", "SQLITE_READONLY")) and _full(db)
+    if name == "SQLITE_FULL" or "disk is full" in text or full:
         return (
             f"the disk holding {db} is full ({text}); free some space and run it again (what is stored stays)"
         )
+    if name.startswith("SQLITE_READONLY") or "readonly" in text:
+        return _read_only(db, text)
     if name.startswith("SQLITE_IOERR"):
         return f"the file system failed reading or writing {db} ({text}); check the disk (`df`, `dmesg`)"
     if name.startswith(("SQLITE_BUSY", "SQLITE_LOCKED")) or "locked" in text:
@@ -440,6 +480,15 @@ def explain(exc: sqlite3.DatabaseError, db: Path) -> str:
     if name == "SQLITE_NOTADB":
         return f"{db} is not a Primer workspace database, nor SQLite at all ({text}); {RECOVER}"
     return f"{db} is damaged ({text}); {RECOVER}"
+
+
+def _full(db: Path) -> bool:
+    """Whether the disk holding `db` has no room left: SQLite's shared memory then fails to grow,
+    which it reports as an I/O error even for a read."""
+    try:
+        return shutil.disk_usage(db.parent).free < 2**20
+    except OSError:
+        return False
 
 
 def _read_only(db: Path, why: str) -> str:
@@ -467,10 +516,29 @@ def connect_read_only(db: Path, **kwargs: Any) -> sqlite3.Connection:
         return conn
     except sqlite3.OperationalError as exc:
         conn.close()
-        if "unable to open" not in str(exc) or os.access(db.parent, os.W_OK):
+        # A full disk fails the same way (no room for `-shm`); with nothing in the log the file
+        # alone is the whole database.
+        stuck = "unable to open" in str(exc) and not os.access(db.parent, os.W_OK)
+        if not (stuck or (_full(db) and _log_empty(db))):
             raise
     frozen: sqlite3.Connection = sqlite3.connect(f"{uri}&immutable=1", uri=True, timeout=30.0, **kwargs)
     return frozen
+
+
+def _log_empty(db: Path) -> bool:
+    wal = db.with_name(DB_NAME + "-wal")
+    try:
+        return not wal.exists() or wal.stat().st_size == 0
+    except OSError:
+        return False
+
+
+def _connect_frozen(db: Path) -> sqlite3.Connection:
+    uri = f"{db.resolve().as_uri()}?mode=ro&immutable=1"
+    conn = sqlite3.connect(uri, uri=True, isolation_level=None, check_same_thread=False, timeout=30.0)
+    conn.row_factory = sqlite3.Row
+    conn.execute("PRAGMA foreign_keys=ON")
+    return conn
 
 
 def _connect(path: Path, writable: bool = True) -> sqlite3.Connection:

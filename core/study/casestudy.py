@@ -19,6 +19,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
 from core.common.errors import Bound, PrimerError
+from core.common.jsonl import stored_loads
 from core.common.seeds import EVAL_EPISODES
 from core.common.text import shown
 from core.common.typed_json import dump, load
@@ -543,21 +544,35 @@ def run_casestudy(
         return _run(ws, cfg, progress, study)
 
 
+def stored_casestudy(ws: Workspace) -> tuple[str, dict[str, Any]] | None:
+    """The case study run a workspace holds (its name and settings), None when it holds none, or
+    a `PrimerError` when what is stored is not what a run wrote."""
+    rows = ws.query("SELECT value FROM meta WHERE key = 'casestudy'")
+    if not rows:
+        return None
+    try:
+        theirs = stored_loads(rows[0]["value"])
+        settings = current_names(dict(theirs["settings"]), f"{ws.root}: the stored case study")
+        name = theirs["study"]
+        if not isinstance(name, str) or not all(isinstance(k, str) for k in settings):
+            raise TypeError
+    except (ValueError, TypeError, KeyError, RecursionError):
+        raise PrimerError(
+            f"{ws.root}: the stored case study settings are damaged; run the case study in another folder"
+        ) from None
+    return name, settings
+
+
 def check_settings(ws: Workspace, cfg: CaseStudyConfig, study: Study) -> None:
     """A workspace holds one case study run: its name and settings are stored when it starts and
     must match when it resumes, as a resume at other budgets would mix two runs' models."""
     mine = {"study": study.name, "settings": json.loads(json.dumps(asdict(cfg)))}
-    rows = ws.query("SELECT value FROM meta WHERE key = 'casestudy'")
-    if not rows:
+    stored = stored_casestudy(ws)
+    if stored is None:
         with ws.transaction() as conn:
             conn.execute("INSERT INTO meta VALUES ('casestudy', ?)", (json.dumps(mine),))
         return
-    try:
-        theirs = json.loads(rows[0]["value"])
-        their_settings = current_names(dict(theirs["settings"]), f"{ws.root}: the stored case study")
-        their_study = str(theirs["study"])
-    except (ValueError, TypeError, KeyError, RecursionError):
-        raise PrimerError(f"{ws.root}: the stored case study settings are damaged") from None
+    their_study, their_settings = stored
     if their_study != study.name:
         raise PrimerError(
             f"{ws.root} holds the {their_study} case study, not {study.name}; use another folder"

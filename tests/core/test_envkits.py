@@ -235,6 +235,105 @@ def test_a_kit_method_that_fails_or_exits_is_one_line_naming_it(
         kit_for("CartPole-v1")
 
 
+class Misanswers(GenericKit):
+    """A kit whose every method answers with a value of the wrong type, as `bad` says."""
+
+    name = "misanswers"
+
+    def __init__(self, bad: str) -> None:
+        self.bad = bad
+
+    def handles(self, env_id: str) -> bool:
+        return env_id == "CartPole-v1"
+
+    def focus(self, obs: Any) -> Any:
+        return {"str": "xy", "nan": (float("nan"), 1.0), "big": (10**400, 0)}.get(self.bad)
+
+    def controllers(self) -> Any:
+        fails = {"land": lambda env, obs: 1 / 0}  # callable, and failing when called
+        return {"str": "garbage", "list": [1, 2], "none": {"land": None}, "nan": fails}.get(self.bad, {})
+
+    def task_ppo(self) -> Any:
+        return {"str": "nonsense", "list": [("n_envs", 2)]}.get(self.bad, {})
+
+    def case_study(self) -> Any:
+        return {"str": "study", "list": [1]}.get(self.bad)
+
+    def thumbnailer(self, width: int) -> Any:
+        class NoDraw:
+            needs_render_mode = True
+
+        class Flat:
+            needs_render_mode = False
+
+            def draw(self, env: Any, action: Any) -> Any:
+                return np.zeros((3,), dtype=object)
+
+        return {"str": "thumb", "list": NoDraw(), "none": Flat()}.get(self.bad)
+
+    def action_name(self, action: int) -> Any:
+        return {"str": 5, "list": [1]}.get(self.bad)
+
+    def wrap(self, env: Any) -> Any:
+        return {"str": "env"}.get(self.bad, env)
+
+
+@pytest.mark.parametrize("bad", ["str", "list", "none", "nan", "big"])
+def test_a_kit_answering_out_of_its_protocol_is_refused_in_one_line(fresh_registry: None, bad: str) -> None:
+    """Each method's answer is checked against the protocol's type where the kit gives it: a
+    one-line PrimerError naming the kit and the method, never a traceback later, in Primer."""
+    envkits.register_kit(Misanswers(bad))
+    kit = kit_for("CartPole-v1")
+    calls = {
+        "focus": lambda: kit.focus(np.zeros(4)),
+        "controllers": kit.controllers,
+        "task_ppo": kit.task_ppo,
+        "case_study": kit.case_study,
+        "thumbnailer": lambda: kit.thumbnailer(240),
+        "action_name": lambda: kit.action_name(0),
+        "wrap": lambda: make_env("CartPole-v1", {}),
+    }
+    refused = []
+    for method, call in calls.items():
+        try:
+            answer = call()
+        except PrimerError as exc:
+            assert str(exc).startswith(f"the env kit 'misanswers': {method}()"), exc
+            assert "\n" not in str(exc)
+            refused.append(method)
+            continue
+        if method == "thumbnailer" and answer is not None:  # its pictures are checked as drawn
+            with pytest.raises(PrimerError, match=re.escape("thumbnailer: draw() answered out of")):
+                answer.draw(None, None)
+            refused.append(method)
+        if method == "controllers" and answer:
+            with pytest.raises(PrimerError, match=re.escape("controller 'land' failed (ZeroDivision")):
+                answer["land"](None, None)
+    expected = {
+        "str": set(calls),
+        "list": {"controllers", "task_ppo", "case_study", "thumbnailer", "action_name"},
+        "none": {"controllers", "thumbnailer"},
+        "nan": {"focus"},
+        "big": {"focus"},
+    }[bad]
+    assert set(refused) == expected
+
+
+def test_a_kit_that_cannot_tell_success_says_so(fresh_registry: None) -> None:
+    """`success()` answering None (cannot tell) stays None: no success rate, not a failure."""
+
+    class Unsure(BoxKit):
+        name = "unsure"
+
+        def success(self, env: Any, obs: Any, reward: float, terminated: bool, info: dict[str, Any]) -> Any:
+            return None if info.get("unsure") else np.bool_(True)
+
+    envkits.register_kit(Unsure())
+    kit = kit_for("MountainCar-v0")
+    assert kit.success(None, None, 0.0, True, {"unsure": 1}) is None
+    assert kit.success(None, None, 0.0, True, {}) is True
+
+
 def test_an_entry_point_kit(fresh_registry: None, monkeypatch: pytest.MonkeyPatch) -> None:
     class EP:
         name, value = "mybox", "somewhere:BoxKit"

@@ -1365,7 +1365,11 @@ def _progress(change: dict | None = None, **rounds: object) -> str:
         (_progress(steps="9"), "'steps' must be"),
         (_progress(steps=2**62), "'steps' must be a whole number from 0 to"),
         (_progress(success=7.5), "rate from 0 to 1"),
-        (_progress(**{"return": "high"}), "'return' must be a number"),
+        (_progress(**{"return": "high"}), "'return' must be a finite number"),
+        (_progress(**{"return": float("inf")}), "'return' must be a finite number"),
+        (_progress(learned=float("-inf")), "'learned' must be a finite number"),
+        (_progress({"candidate": 0}, episode_length=float("inf")), "episode_length must be a finite number"),
+        (_progress(success=float("nan")), "rate from 0 to 1"),
         (_progress({"rounds": [{"round": 1, "steps": 9, "reward_version": None}]}), "'return' must be"),
         (json.dumps({k: v for k, v in GOOD_PROGRESS.items() if k != "reward_version"}), "is missing"),
         (_progress({"done": 2, "candidate": 0, "rounds": []}), "'done' is 2, but the rounds list holds"),
@@ -1665,3 +1669,158 @@ def test_round_four_links_on_the_way_to_orphans_hard_links_and_temporary_looking
     run_cli("episodes")
     run_cli("doctor", "--repair")
     assert (ws_path / odd).exists()
+
+
+# -- round five: stored marks, folders and counts that lie, a full disk ----------------------
+
+
+def test_a_seed_mark_too_long_to_read_is_ignored(run_cli: Run, ws_path: Path) -> None:
+    """`meta.next_seed` of 5,000 digits (past what Python reads as an int): the episodes say
+    which seeds are used, and recording goes on after them."""
+    with Workspace.open(ws_path) as ws, ws.transaction() as db:
+        db.execute("INSERT OR REPLACE INTO meta VALUES ('next_seed', ?)", ("9" * 5000,))
+        top = int(db.execute("SELECT MAX(seed) FROM episodes").fetchone()[0])
+    code, _, err = run_cli("record", "--episodes", "1")
+    assert code == 0, err
+    with Workspace.open(ws_path) as ws:
+        assert int(ws.query("SELECT MAX(seed) FROM episodes")[0][0]) == top + 1
+
+
+def test_a_model_row_pointing_at_another_folder_is_refused_before_anything_is_queued(
+    demo_ws_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A reward model row whose folder is a primitive's: refused where the row is read, in one
+    line, with no job queued; doctor names it."""
+    with Workspace.open(demo_ws_path) as ws, ws.transaction() as db:
+        db.execute(
+            "INSERT INTO reward_models (name, version, path, config, metrics, created_at)"
+            " VALUES ('r', 1, 'models/primitives/p1', '{}', '{\"accuracy\": 1, \"n_train\": 1,"
+            ' "n_holdout": 1}\', 0)'
+        )
+    from core.cli import main
+
+    before = snapshot(demo_ws_path)
+    code = main(["train-primitive", "t", "--reward", "r", "--steps", "64", "-w", str(demo_ws_path)])
+    assert_refused((code, "", capsys.readouterr().err), "'models/primitives/p1', not its own")
+    assert snapshot(demo_ws_path) == before
+    assert main(["doctor", "-w", str(demo_ws_path)]) == 1
+    assert "not its own 'models/rewards/r/v1'" in capsys.readouterr().out
+
+
+def test_round_five_rows_doctor_names(
+    run_cli: Run, trained: Workspace, ws_path: Path, tmp_path: Path
+) -> None:
+    """A job config whose steps are infinite, damaged case study settings, and a FIFO planted in
+    a job's folder: `doctor` names each, and reading none of them hangs."""
+    from core.jobs import wait_job
+    from core.jobs.kinds.discriminator import discriminator_spec, submit_discriminator
+
+    job = wait_job(trained, submit_discriminator(trained, discriminator_spec(trained, "stable")).id)
+    with trained.transaction() as db:
+        config = json.loads(db.execute("SELECT config FROM jobs WHERE id = ?", (job.id,)).fetchone()[0])
+        config["discriminator"]["max_epochs"] = 1e309
+        db.execute("UPDATE jobs SET config = ? WHERE id = ?", (json.dumps(config), job.id))
+        db.execute("INSERT OR REPLACE INTO meta VALUES ('casestudy', '[1, 2]')")
+    os.mkfifo(ws_path / "jobs" / str(job.id) / "planted")
+    code, out, _ = run_cli("doctor")
+    assert code == 1, out
+    assert f"job {job.id}:" in out and "max_epochs" in out
+    assert "case study settings are damaged" in out
+    assert "planted: not a regular file" in out
+    assert_refused(run_cli("job", "resume", str(job.id)), "max_epochs")
+    assert_refused(run_cli("casestudy", "lunarlander"), "case study settings are damaged")
+
+
+def test_names_say_what_they_name(demo_ws_path: Path) -> None:
+    from core.learn.primitives import check_new_primitive
+
+    with Workspace.open(demo_ws_path) as ws, pytest.raises(PrimerError, match=r"^primitive name 'bad name'"):
+        check_new_primitive(ws, "bad name")
+
+
+def test_a_workspace_path_no_folder_can_be_made_at_says_why(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """-w through a loop of two links, or under a file: not "create one with init", which fails."""
+    from core.cli import main
+
+    (tmp_path / "a").symlink_to(tmp_path / "b")
+    (tmp_path / "b").symlink_to(tmp_path / "a")
+    (tmp_path / "file").write_text("x")
+    for where, words in ((tmp_path / "a", "leads nowhere"), (tmp_path / "file" / "sub", "is a file")):
+        assert main(["episodes", "-w", str(where)]) == 2
+        err = capsys.readouterr().err
+        assert words in err and "primer init" not in err, err
+
+
+def test_a_full_disk_still_reads_and_says_it_is_full(
+    ws_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """SQLite cannot make its shared memory on a full disk, even to read: the workspace opens
+    for reading from the file alone (its log being empty), and a write says the disk is full."""
+    import core.store.workspace as workspace
+
+    real = workspace._connect
+
+    def no_room(path: Path, writable: bool = True) -> sqlite3.Connection:
+        if writable:
+            raise sqlite3.OperationalError("disk I/O error")
+        return real(path, writable)
+
+    monkeypatch.setattr(workspace, "_connect", no_room)
+    monkeypatch.setattr(workspace, "_full", lambda db: True)
+    from core.cli import main
+
+    assert main(["episodes", "-w", str(ws_path)]) == 0
+    assert "record" in capsys.readouterr().out
+    before = snapshot(ws_path)
+    assert main(["goal", "add", "more", "-w", str(ws_path)]) == 2
+    assert "is full" in capsys.readouterr().err
+    assert snapshot(ws_path) == before
+
+
+def test_a_primer_database_lacking_tables_is_refused_before_it_is_migrated(tmp_path: Path) -> None:
+    from core.store.schema import SCHEMA_VERSION
+
+    ws = Workspace.create(tmp_path / "w", "CartPole-v1")
+    ws.close()
+    db = tmp_path / "w" / DB_NAME
+    conn = sqlite3.connect(db)
+    conn.execute("DROP TABLE segments")
+    conn.execute("UPDATE meta SET value = '1' WHERE key = 'schema_version'")
+    conn.commit()
+    conn.close()
+    assert SCHEMA_VERSION > 1
+    with pytest.raises(PrimerError, match="lacks the tables segments"):
+        Workspace.open(tmp_path / "w")
+    conn = sqlite3.connect(db)
+    assert conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "1"
+    conn.close()
+
+
+def test_a_jobs_progress_never_passes_its_total(trained: Workspace, run_cli: Run) -> None:
+    """PPO stops only after whole rollouts: a 64-step primitive runs one rollout of 16 x 128,
+    and its job counts against that, never "2048 of 64"."""
+    code, _, err = run_cli(
+        "train-primitive", "z", "--goal", "stable", "--steps", "64", "--candidates", "1", "--wait"
+    )
+    assert code == 0, err
+    job = get_job(trained, int(trained.query("SELECT MAX(id) FROM jobs")[0][0]))
+    assert job.state == "done" and job.step == job.total == 16 * 128, job
+
+
+def test_an_events_line_is_one_line_to_print(ws: Workspace) -> None:
+    """A planted events line with a metric of a million characters, and a thousand metrics:
+    what is read of it is bounded, so `job logs` prints one short line."""
+    from core.jobs.record import MAX_METRICS, MAX_WORDS, create_job, job_dir, read_events
+
+    job = create_job(ws, "ppo", "x", {}, 1)
+    folder = job_dir(ws, job.id)
+    folder.mkdir(parents=True)
+    metrics = {"big": "x" * 10**6, "k" * 10**4: 1.0} | {f"m{i}": i for i in range(1000)}
+    (folder / "events.jsonl").write_text(
+        json.dumps({"step": 1, "total": 2, "metrics": metrics, "junk": [0] * 10**5})
+    )
+    (event,) = read_events(ws, job.id)
+    assert set(event) == {"step", "total", "metrics"} and len(event["metrics"]) == MAX_METRICS
+    assert all(len(k) <= MAX_WORDS and len(str(v)) <= MAX_WORDS for k, v in event["metrics"].items())

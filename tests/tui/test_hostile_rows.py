@@ -165,3 +165,35 @@ async def test_a_damaged_job_row_is_a_toast_not_the_end(
         await pilot.press("q")
         await settle(pilot)
         assert app.is_running  # back on the episodes screen
+
+
+async def test_the_job_log_of_a_planted_or_overgrown_log_is_shown_not_the_end(
+    make_app: Callable[..., PrimerApp], ws_path: Path
+) -> None:
+    """`L` on a job whose events file is a FIFO, and whose output is past what is read of a
+    log: the log screen says the events cannot be read, shows the output's last lines, and the
+    app goes on."""
+    from core.jobs.record import create_job, job_dir
+    from tui.screens.job_log import TAIL_BYTES, job_log_text
+
+    with Workspace.open(ws_path) as ws:
+        job = create_job(ws, "ppo", "x", {}, 1)
+        folder = job_dir(ws, job.id)
+        folder.mkdir(parents=True)
+        os.mkfifo(folder / "events.jsonl")
+        with open(folder / "stderr.log", "wb") as fh:
+            fh.write(b"early line\n" + b"y" * (TAIL_BYTES + 10) + b"\nthe last line\n")
+        from core.jobs.record import get_job
+
+        text = job_log_text(ws, get_job(ws, job.id)).plain
+    assert "not a regular file" in text and "the last line" in text and "early line" not in text
+    app = make_app(screen="jobs")
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        await pilot.press("L")
+        await settle(pilot)
+        assert app.is_running and app.return_code is None
+        assert type(app.screen).__name__ == "JobLog"
+        await pilot.press("escape")
+        await settle(pilot)
+        assert isinstance(app.screen, JobsScreen)

@@ -9,13 +9,16 @@ from textual.containers import VerticalScroll
 from textual.screen import ModalScreen
 from textual.widgets import Static
 
-from core.common.fileio import read_bounded
+from core.common.errors import PrimerError
+from core.common.fileio import read_tail
 from core.common.text import shown
 from core.jobs import Job, job_dir, read_events
-from core.jobs.record import MAX_EVENTS_FILE
 from core.store.workspace import Workspace
 
 TAIL = 40
+"""Lines shown of each log."""
+TAIL_BYTES = 2**20
+"""How much of the end of a job's output is read for its last lines."""
 
 
 def event_line(e: dict[str, Any]) -> str:
@@ -39,8 +42,13 @@ def job_log_text(ws: Workspace, job: Job) -> Text:
         f"job {job.id} · {shown(job.kind, 60)} {shown(job.name, 200)} · {shown(job.state, 20)}\n",
         style="bold",
     )
-    events = read_events(ws, job.id)
-    out.append(f"\nprogress ({len(events)} events, the last {min(TAIL, len(events))}):\n", style="bold")
+    try:
+        events = read_events(ws, job.id)
+    except PrimerError as exc:  # a planted or damaged log: said here, the rest still shown
+        events = []
+        out.append(f"\nprogress: {shown(str(exc), 300)}\n", style="bold")
+    else:
+        out.append(f"\nprogress ({len(events)} events, the last {min(TAIL, len(events))}):\n", style="bold")
     for e in events[-TAIL:]:
         out.append(event_line(e) + "\n")
     stderr = job_dir(ws, job.id) / "stderr.log"
@@ -48,11 +56,14 @@ def job_log_text(ws: Workspace, job: Job) -> Text:
         if stderr.is_symlink():  # planted: what it leads to is not the job's to show
             raw = b"(a symbolic link, not followed)"
         else:
-            raw = read_bounded(stderr, MAX_EVENTS_FILE) if stderr.exists() else b""
+            raw = read_tail(stderr, TAIL_BYTES) if stderr.exists() else b""
     except OSError as exc:
         raw = f"(cannot be read: {exc})".encode()
     lines = raw.decode("utf-8", errors="replace").splitlines()
-    out.append(f"\n{stderr.name} (the last {min(TAIL, len(lines))} of {len(lines)} lines):\n", style="bold")
+    of = f"of {len(lines)} lines"
+    if len(raw) == TAIL_BYTES and lines:
+        lines, of = lines[1:], "lines"  # the first may be cut: the tail starts at a whole line
+    out.append(f"\n{stderr.name} (the last {min(TAIL, len(lines))} {of}):\n", style="bold")
     for line in lines[-TAIL:]:
         out.append(shown(line, 2000) + "\n", style="dim")  # escape sequences written out, not sent
     return out

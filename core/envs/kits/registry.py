@@ -20,6 +20,9 @@ from core.common.errors import PrimerError
 from core.common.text import shown
 
 from .base import EnvKit, GenericKit
+from .guard import Guarded
+from .guard import name_of as _name_of
+from .guard import said as _said
 
 ENTRY_POINT_GROUP = "primer.envkits"
 ENV_VAR = "PRIMER_ENVKITS"
@@ -62,7 +65,7 @@ def kit_for(env_id: str) -> EnvKit:
             raise  # a guarded kit said which of its methods failed
         except (Exception, SystemExit) as exc:  # a user's kit can fail in any way: say which
             raise PrimerError(
-                f"the env kit {_name_of(kit)!r}: handles({shown(env_id, 80)!r}) failed ({_said(exc)})"
+                f"the env kit '{_name_of(kit)}': handles({shown(env_id, 80)!r}) failed ({_said(exc)})"
             ) from None
         if handles:
             return kit
@@ -117,65 +120,6 @@ def _user_kits() -> list[EnvKit]:
             found.append(Guarded(_checked(obj, f"entry point {ep.name!r}")))
         _loaded = found
     return _loaded
-
-
-class Guarded:
-    """A user's kit whose every method failing (in any way: a bug, `sys.exit`) is a one-line
-    `PrimerError` naming the kit and the method, not a traceback from deep in Primer."""
-
-    def __init__(self, kit: EnvKit) -> None:
-        self._kit = kit
-
-    def __getattr__(self, attr: str) -> Any:
-        try:
-            value = getattr(self._kit, attr)
-        except AttributeError:
-            raise
-        except (Exception, SystemExit) as exc:  # a property of a user's kit can fail too
-            raise PrimerError(
-                f"the env kit {_name_of(self._kit)!r}: its {attr} failed ({_said(exc)})"
-            ) from None
-        if attr in TEXTS:  # a str subclass could act up where it is formatted: plain text only
-            if not isinstance(value, str):
-                raise PrimerError(f"the env kit {_name_of(self._kit)!r}: its {attr} is not text")
-            return shown(str.__str__(value), 80)
-        if not callable(value) or attr.startswith("_"):
-            return value
-        name = _name_of(self._kit)
-        answer = bool if attr in YES_NO else None
-
-        def guarded(*args: Any, **kwargs: Any) -> Any:
-            try:
-                result = value(*args, **kwargs)
-                return answer(result) if answer else result  # a yes/no taken as one here
-            except PrimerError:
-                raise
-            except (Exception, SystemExit) as exc:
-                raise PrimerError(f"the env kit {name!r}: {attr}() failed ({_said(exc)})") from None
-
-        return guarded
-
-
-TEXTS = ("name", "success_name", "success_past", "task_name")
-"""A kit's words, which Primer prints and formats."""
-YES_NO = ("handles", "success", "in_view")
-"""A kit's methods that answer yes or no."""
-
-
-def _said(exc: BaseException) -> str:
-    """An exception in words, even one whose own `str` fails (a user's kit may raise anything)."""
-    try:
-        text = str(exc)
-    except (Exception, SystemExit):
-        text = "its message cannot be shown"
-    return f"{type(exc).__name__}: {shown(text, 200)}"
-
-
-def _name_of(kit: Any) -> str:
-    try:
-        return shown(str(kit.name), 40)
-    except (Exception, SystemExit):
-        return "?"
 
 
 def _has(kit: Any, attr: str) -> bool:

@@ -62,7 +62,7 @@ class GoalPrimitiveSpec(JobSpec):
         CANDIDATES.check("candidates", self.candidates)
 
     def total(self) -> int:
-        return self.steps * self.candidates
+        return self.ppo.steps_run(self.steps) * self.candidates
 
 
 def goal_primitive_spec(ws: Workspace, name: str, goal: str, steps: int) -> GoalPrimitiveSpec:
@@ -146,7 +146,7 @@ def run(ctx: "JobContext", spec: GoalPrimitiveSpec) -> GoalPrimitiveResult:
             candidate_unit,
             (env, disc_files, info, features, replace(cfg, seed=cfg.seed + i), spec.steps, n > 1),
             "checkpoint" if i == 0 else f"checkpoint-{i}",
-            spec.steps,
+            cfg.steps_run(spec.steps),
             spec.cpus,
         )
         for i in range(n)
@@ -156,7 +156,7 @@ def run(ctx: "JobContext", spec: GoalPrimitiveSpec) -> GoalPrimitiveResult:
         return GoalPrimitiveResult(None, sum(o["steps"] for o in outs if o))
     scores = [float(o["score"]) for o in outs] if n > 1 else []
     for i, s in enumerate(scores):
-        ctx.progress(n * spec.steps, n * spec.steps, force=True, candidate=i, seed=cfg.seed + i, score=s)
+        ctx.progress(spec.total(), spec.total(), force=True, candidate=i, seed=cfg.seed + i, score=s)
     best = int(np.argmax(scores)) if scores else 0
     seconds = time.monotonic() - t0 + spec.seconds_before
     candidates: tuple[Candidate, ...] = ()  # none for one candidate: nothing was scored

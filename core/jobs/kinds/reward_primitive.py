@@ -26,7 +26,7 @@ from stable_baselines3 import PPO
 from core.common.errors import Bound, PrimerError
 from core.common.fileio import MAX_JSON_FILE, read_bounded, write_bytes_atomic
 from core.common.jsonl import stored_loads
-from core.common.numbers import is_finite, is_int, is_number
+from core.common.numbers import is_finite, is_int
 from core.common.seeds import VALIDATION_SEED_BASE, feedback_seed
 from core.common.text import shown
 from core.common.typed_json import load
@@ -162,7 +162,7 @@ class RewardPrimitiveSpec(JobSpec):
             raise PrimerError("a reward primitive needs a reward model (or the env's own reward)")
 
     def total(self) -> int:
-        return self.steps * self.candidates
+        return self.ppo.steps_run(self.steps) * self.candidates
 
 
 def has_demonstrations(ws: Workspace) -> bool:
@@ -372,11 +372,11 @@ def _read_state(path: Path, spec: "RewardPrimitiveSpec") -> RoundsState:
         for key in ("success", "landing", "success_sampled"):  # `landing`: success's name before
             if not (is_finite(old.get(key, 0.0)) and 0 <= old.get(key, 0.0) <= 1):
                 raise bad(f"a round's {key!r} must be a rate from 0 to 1")
-        if not is_number(old.get("return")):
-            raise bad("a round's 'return' must be a number")
+        if not is_finite(old.get("return")):
+            raise bad("a round's 'return' must be a finite number")
         for key in ("learned", "learned_sampled"):
-            if key in old and not is_number(old[key]):
-                raise bad(f"a round's {key!r} must be a number")
+            if key in old and not is_finite(old[key]):
+                raise bad(f"a round's {key!r} must be a finite number")
     # The current learner's rows end at round `done` (or earlier, if it stopped at `stop_at`
     # and so counts as done with all of them); a learner not yet started has none.
     done = state["done"]
@@ -427,7 +427,7 @@ def run(ctx: "JobContext", spec: RewardPrimitiveSpec) -> TaskPrimitiveResult:
     with keep_rng():  # building networks draws from torch: only the learner's draws count
         disc = load_reward_model(ctx.ws, name, info.version) if info is not None else None
     t0 = time.monotonic()
-    grand_total = total * spec.candidates
+    grand_total = spec.total()
     while state.candidate < spec.candidates and not ctx.cancel_requested:
         c = state.candidate
         if state.done < rounds:
@@ -612,8 +612,9 @@ def _train_candidate(
         bc = (obs, actions)
     reward = _shipped(ctx.ws, info) if info is not None else None
     args = (env, cfg, reward, starts, bc, resume, total)
+    band = cfg.steps_run(total)  # this learner's share of the job's progress
     learner = LearnerProxy(
-        ctx.executor.actor(ctx, RoundLearner, args, "learner", grand_total, spec.cpus, c * total)
+        ctx.executor.actor(ctx, RoundLearner, args, "learner", grand_total, spec.cpus, c * band)
     )
     per_round = total // rounds
     rng = np.random.default_rng(cfg.seed + 17)
@@ -684,7 +685,7 @@ def _train_candidate(
             candidate=state.candidate,
         )
         _save_state(ctx, state)
-        ctx.progress(c * total + steps, grand_total, force=True, **row.to_json())
+        ctx.progress(c * band + steps, grand_total, force=True, **row.to_json())
         if reached:
             break
     learner.close()

@@ -1,0 +1,221 @@
+"""A user's kit, held to the kit protocol: whatever one of its methods does (fails, exits,
+answers with the wrong type), the caller gets a one-line `PrimerError` naming the kit and the
+method, or an answer of the protocol's type; never a traceback from deep in Primer.
+"""
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from core.common.errors import PrimerError
+from core.common.text import shown
+
+from .base import EnvKit
+from .study import Stage, Study
+
+TEXTS = ("name", "success_name", "success_past", "task_name")
+"""A kit's words, which Primer prints and formats."""
+MAX_PICTURE = 4096
+"""Pixels on a side of a thumbnail a kit draws (previews are 240 wide)."""
+
+
+class Guarded:
+    """A user's kit whose every method failing (in any way: a bug, `sys.exit`) or answering out
+    of its protocol is a one-line `PrimerError` naming the kit and the method."""
+
+    def __init__(self, kit: EnvKit) -> None:
+        self._kit = kit
+
+    def __getattr__(self, attr: str) -> Any:
+        try:
+            value = getattr(self._kit, attr)
+        except AttributeError:
+            raise
+        except (Exception, SystemExit) as exc:  # a property of a user's kit can fail too
+            raise PrimerError(
+                f"the env kit '{name_of(self._kit)}': its {attr} failed ({said(exc)})"
+            ) from None
+        if attr in TEXTS:  # a str subclass could act up where it is formatted: plain text only
+            if not isinstance(value, str):
+                raise PrimerError(f"the env kit '{name_of(self._kit)}': its {attr} is not text")
+            return shown(str.__str__(value), 80)
+        if not callable(value) or attr.startswith("_"):
+            return value
+        where = f"the env kit '{name_of(self._kit)}': {attr}()"
+        return guarded_call(value, where, ANSWERS.get(attr))
+
+
+def guarded_call(
+    fn: Callable[..., Any], where: str, answer: Callable[[Any, str], Any] | None = None
+) -> Callable[..., Any]:
+    """`fn` whose failure is a `PrimerError` saying `where`, its result passed through `answer`
+    (which checks it against the protocol and gives it as Primer uses it)."""
+
+    def call(*args: Any, **kwargs: Any) -> Any:
+        try:
+            result = fn(*args, **kwargs)
+            return answer(result, where) if answer else result
+        except PrimerError:
+            raise
+        except (Exception, SystemExit) as exc:
+            raise PrimerError(f"{where} failed ({said(exc)})") from None
+
+    return call
+
+
+def _wrong(where: str, what: str) -> PrimerError:
+    return PrimerError(f"{where} answered out of the kit protocol: it must give {what}")
+
+
+def _yes_no(value: Any, where: str) -> bool:
+    return bool(value)  # its `bool` failing is a failure of the method, said as one
+
+
+def _yes_no_or_none(value: Any, where: str) -> bool | None:
+    return None if value is None else bool(value)
+
+
+def _words_or_none(value: Any, where: str) -> str | None:
+    if value is None:
+        return None
+    if not isinstance(value, str):
+        raise _wrong(where, "text or None")
+    return shown(str.__str__(value), 40)
+
+
+def _focus(value: Any, where: str) -> tuple[float, float] | None:
+    if value is None:
+        return None
+    if isinstance(value, str | bytes) or not hasattr(value, "__len__") or len(value) != 2:
+        raise _wrong(where, "a point (x, y) or None")
+    try:
+        x, y = float(value[0]), float(value[1])
+    except (TypeError, ValueError, OverflowError):
+        raise _wrong(where, "a point (x, y) of numbers or None") from None
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise _wrong(where, "a point (x, y) of finite numbers or None")
+    return x, y
+
+
+def _controllers(value: Any, where: str) -> dict[str, Callable[..., Any]]:
+    if not isinstance(value, dict):
+        raise _wrong(where, "a dict of controllers by name")
+    out = {}
+    for name, controller in value.items():
+        if not isinstance(name, str) or not callable(controller):
+            raise _wrong(where, "a dict of controllers (callables) by name (text)")
+        label = f"{where.removesuffix('()')}'s controller {shown(name, 40)!r}"
+        out[str.__str__(name)] = guarded_call(controller, label)
+    return out
+
+
+def _settings(value: Any, where: str) -> dict[str, Any]:
+    # The values are checked by `PPOConfig`'s loader, which names each field it refuses.
+    if not isinstance(value, dict) or not all(isinstance(k, str) for k in value):
+        raise _wrong(where, "a dict of PPO settings by name")
+    return {str.__str__(k): v for k, v in value.items()}
+
+
+def _env(value: Any, where: str) -> Any:
+    if not isinstance(value, gym.Env):
+        raise _wrong(where, "a Gymnasium env")
+    return value
+
+
+def _study(value: Any, where: str) -> Study:
+    if not isinstance(value, Study):
+        raise _wrong(where, "a core.envs.kits.study.Study")
+    texts = (value.name, value.env_id, value.presets, value.plan, value.task)
+    if not all(isinstance(t, str) and t for t in texts):
+        raise _wrong(where, "a Study whose name, env_id, presets, plan and task are text")
+    if not isinstance(value.stages, tuple) or not all(
+        isinstance(s, Stage) and isinstance(s.goals, tuple) and all(isinstance(g, str) for g in s.goals)
+        for s in value.stages
+    ):
+        raise _wrong(where, "a Study whose stages are a tuple of Stages of goal names")
+    prims = value.primitives
+    if not isinstance(prims, dict) or not all(_texts(*kv) for kv in prims.items()):
+        raise _wrong(where, "a Study whose primitives are a dict of goal names by primitive")
+    if not isinstance(value.settings, dict) or not all(isinstance(k, str) for k in value.settings):
+        raise _wrong(where, "a Study whose settings are a dict by name")
+    return value
+
+
+def _texts(*values: Any) -> bool:
+    return all(isinstance(v, str) for v in values)
+
+
+def _study_or_none(value: Any, where: str) -> Study | None:
+    return None if value is None else _study(value, where)
+
+
+def _studies(value: Any, where: str) -> tuple[Study, ...]:
+    if not isinstance(value, tuple | list):
+        raise _wrong(where, "a tuple of Studies")
+    return tuple(_study(s, where) for s in value)
+
+
+def _thumbnailer(value: Any, where: str) -> Any:
+    if value is None:
+        return None
+    try:
+        needs = value.needs_render_mode
+        draw = value.draw
+    except (Exception, SystemExit):
+        raise _wrong(where, "None or a thumbnailer (needs_render_mode, draw)") from None
+    if not isinstance(needs, bool) or not callable(draw):
+        raise _wrong(where, "None or a thumbnailer (needs_render_mode: bool, draw: callable)")
+    label = f"{where.removesuffix('()')}'s thumbnailer: draw()"
+    return GuardedThumbnailer(needs, guarded_call(draw, label, _picture))
+
+
+class GuardedThumbnailer:
+    """A kit's thumbnailer, its pictures checked where they are drawn."""
+
+    def __init__(self, needs_render_mode: bool, draw: Callable[[Any, Any], np.ndarray]) -> None:
+        self.needs_render_mode = needs_render_mode
+        self.draw = draw
+
+
+def _picture(value: Any, where: str) -> np.ndarray:
+    if not isinstance(value, np.ndarray) or value.dtype != np.uint8 or value.ndim != 3 or value.shape[2] != 3:
+        raise _wrong(where, "a picture: a uint8 array of shape (height, width, 3)")
+    if not (0 < value.shape[0] <= MAX_PICTURE and 0 < value.shape[1] <= MAX_PICTURE):
+        raise _wrong(where, f"a picture of 1 to {MAX_PICTURE} pixels a side")
+    return value
+
+
+ANSWERS: dict[str, Callable[[Any, str], Any]] = {
+    "handles": _yes_no,
+    "in_view": _yes_no,
+    "success": _yes_no_or_none,
+    "action_name": _words_or_none,
+    "focus": _focus,
+    "controllers": _controllers,
+    "task_ppo": _settings,
+    "wrap": _env,
+    "case_study": _study_or_none,
+    "case_studies": _studies,
+    "thumbnailer": _thumbnailer,
+}
+"""Each kit method's answer as the protocol types it, checked (`prepare` and `skip_render`
+answer nothing Primer uses)."""
+
+
+def said(exc: BaseException) -> str:
+    """An exception in words, even one whose own `str` fails (a user's kit may raise anything)."""
+    try:
+        text = str(exc)
+    except (Exception, SystemExit):
+        text = "its message cannot be shown"
+    return f"{type(exc).__name__}: {shown(text, 200)}"
+
+
+def name_of(kit: Any) -> str:
+    try:
+        return shown(str(kit.name), 40)
+    except (Exception, SystemExit):
+        return "?"
