@@ -5,6 +5,8 @@ workspace is created at version 1 and migrated forward, so new and upgraded
 workspaces go through the same statements. A newer version is refused.
 """
 
+import re
+
 SCHEMA_VERSION = 7
 APP_ID = "primer-workspace"
 TABLES = (
@@ -201,3 +203,10 @@ ALTER TABLE jobs ADD COLUMN backend TEXT NOT NULL DEFAULT 'local';
 ALTER TABLE jobs ADD COLUMN place TEXT NOT NULL DEFAULT ''
 """,
 }
+
+
+def tables_at(version: int) -> set[str]:
+    """The tables a workspace at schema `version` has: those of the first schema and of every
+    migration up to it (a later migration makes the rest)."""
+    scripts = [SCHEMA, *(MIGRATIONS[v] for v in range(2, version + 1))]
+    return {m for script in scripts for m in re.findall(r"CREATE TABLE (\w+)", script)}

@@ -30,7 +30,7 @@ from core.common.jsonl import stored_loads
 from core.common.numbers import is_number
 from core.common.text import path_text, shown
 from core.envs.env import check_env_id
-from core.store.schema import APP_ID, MIGRATIONS, SCHEMA, SCHEMA_VERSION, TABLES
+from core.store.schema import APP_ID, MIGRATIONS, SCHEMA, SCHEMA_VERSION, TABLES, tables_at
 
 T = TypeVar("T")
 
@@ -148,9 +148,8 @@ class Workspace:
         if version < SCHEMA_VERSION and not writable:
             conn.close()
             raise PrimerError(f"{db} needs upgrading (schema {version}), which needs write permission to it")
-        # Every table is there from the first schema on: one missing is damage, said before
-        # any migration writes to the file.
-        missing = sorted(set(TABLES) - {r[0] for r in conn.execute("SELECT name FROM sqlite_master")})
+        # A table its version has that is missing is damage, said before any migration writes.
+        missing = sorted(tables_at(version) - {r[0] for r in conn.execute("SELECT name FROM sqlite_master")})
         if missing:
             conn.close()
             raise PrimerError(f"{db} lacks the tables {', '.join(missing)}; {RECOVER}")

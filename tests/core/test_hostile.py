@@ -1786,15 +1786,15 @@ def test_a_primer_database_lacking_tables_is_refused_before_it_is_migrated(tmp_p
     ws.close()
     db = tmp_path / "w" / DB_NAME
     conn = sqlite3.connect(db)
-    conn.execute("DROP TABLE segments")
-    conn.execute("UPDATE meta SET value = '1' WHERE key = 'schema_version'")
+    conn.execute("DROP TABLE segments")  # made by migration 3: a version-3 workspace has it
+    conn.execute("UPDATE meta SET value = '3' WHERE key = 'schema_version'")
     conn.commit()
     conn.close()
     assert SCHEMA_VERSION > 1
     with pytest.raises(PrimerError, match="lacks the tables segments"):
         Workspace.open(tmp_path / "w")
     conn = sqlite3.connect(db)
-    assert conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "1"
+    assert conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "3"
     conn.close()
 
 
