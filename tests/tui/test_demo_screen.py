@@ -146,7 +146,7 @@ async def test_reward_model_and_a_primitive_on_it_from_the_goals_screen(
         # 512 steps each run one whole rollout of the task's PPO settings (16 envs x 1024 steps).
         assert (
             job.config["steps"] == 512 and job.config["candidates"] == 2 and job.total == 2 * 16 * 1024
-        )  # whole rollouts of the task's PPO settings
+        )
         from core.jobs import cancel_job
 
         with Workspace.open(demo_ws_path) as ws:
