@@ -11,6 +11,7 @@ from textual import events, work
 from textual.actions import ActionParseResult
 from textual.app import App
 from textual.dom import DOMNode
+from textual.notifications import SeverityLevel
 
 from core.common.errors import PrimerError
 from core.common.text import shown
@@ -107,6 +108,21 @@ class PrimerApp(App[None]):
         if name is not None:
             with contextlib.suppress(PrimerError):  # a goal removed meanwhile is simply not kept
                 remember_goal(self.ws, name)
+
+    def notify(
+        self,
+        message: str,
+        *,
+        title: str = "",
+        severity: SeverityLevel = "information",
+        timeout: float | None = None,
+        markup: bool = False,
+    ) -> None:
+        """A toast, always plain text: its words quote names, paths and refusals that may hold
+        brackets, backslashes or escapes, which are shown as they are, never acted on."""
+        super().notify(
+            shown(str(message), 600), title=shown(title, 80), severity=severity, timeout=timeout, markup=False
+        )
 
     async def run_action(
         self,

@@ -5,11 +5,26 @@ writer thread dies on the first such failure, and the app's exit then waits fore
 thread its last write: the app never ends, and its preview workers live on (seen after `tmux
 kill-session` on a demonstration). Here a failed write marks the terminal gone and later writes
 are dropped, so a hang-up ends the app as `q` does.
+
+A hang-up can also go unseen: the input thread reads end-of-file from a dead terminal at full
+speed, and an app that writes nothing meanwhile never fails a write. So a watchdog looks at the
+terminal every second; once it is gone it asks the app to end, and ends the process itself
+(and its worker processes) if the app has not ended a few seconds later.
 """
 
+import asyncio
+import multiprocessing
+import os
+import termios
+import threading
 from typing import IO, Any
 
 from textual.drivers.linux_driver import LinuxDriver
+
+GRACE = 8.0
+"""Seconds the app has to end on its own once its terminal is gone."""
+HANGUP_EXIT = 129
+"""The exit code of a process ended by SIGHUP (128 + 1), as a shell reports it."""
 
 
 class Terminal:
@@ -44,4 +59,37 @@ class Terminal:
 class HangupSafeDriver(LinuxDriver):
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
-        self._file = Terminal(self._file)  # type: ignore[arg-type,assignment]
+        self._terminal = Terminal(self._file)  # type: ignore[arg-type]
+        self._file = self._terminal  # type: ignore[assignment]
+        self._watching = threading.Event()
+
+    def start_application_mode(self) -> None:
+        super().start_application_mode()  # type: ignore[no-untyped-call]
+        if not self._watching.is_set():
+            self._watching.set()
+            loop = asyncio.get_running_loop()
+            threading.Thread(target=self._watch, args=(loop,), name="primer-hangup", daemon=True).start()
+
+    def _watch(self, loop: asyncio.AbstractEventLoop) -> None:
+        while not self._terminal_gone():
+            if loop.is_closed():
+                return
+            threading.Event().wait(1.0)
+        self._terminal.gone = True
+        try:
+            loop.call_soon_threadsafe(self._app.exit)
+        except RuntimeError:  # the loop has closed: the app is ending already
+            return
+        threading.Event().wait(GRACE)
+        for child in multiprocessing.active_children():  # the preview workers end with it
+            child.terminate()
+        os._exit(HANGUP_EXIT)
+
+    def _terminal_gone(self) -> bool:
+        if self._terminal.gone:
+            return True
+        try:
+            termios.tcgetattr(self._terminal.fileno())
+        except (termios.error, OSError, ValueError):
+            return True
+        return False

@@ -156,7 +156,7 @@ def _referenced_files(ws: Workspace, report: Report) -> set[Path]:
         try:
             read()
         except PrimerError as exc:
-            report.findings.append(Finding("damaged", rel, f"{what}: {exc}"))
+            report.findings.append(Finding("damaged", rel, f"{what}: {str(exc).removeprefix(what + ': ')}"))
 
     for r in ws.query("SELECT id, path FROM episodes ORDER BY id"):
         check(r["path"], f"episode {r['id']}", lambda r=r: load_rollout(ws, int(r["id"])))

@@ -14,6 +14,7 @@ from core.cli.config_cmd import add_job_options
 from core.cli.episodes_cmds import record_with_progress
 from core.common.errors import PrimerError
 from core.common.paths import DEFAULT_WORKSPACE, expand, resolve_workspace
+from core.common.text import path_text
 from core.envs.env import validate_env
 from core.store.defaults import default_env
 from core.store.workspace import Workspace
@@ -36,9 +37,11 @@ def ensure_default_workspace(root: object) -> None:
 
 def check_terminal() -> None:
     """The app draws on a terminal and reads keys from it; without one it would wait forever."""
-    if not (sys.stdin.isatty() and sys.stdout.isatty()):
+    missing = [name for name, f in (("stdin", sys.stdin), ("stdout", sys.stdout)) if not f.isatty()]
+    if missing:
         raise PrimerError(
-            "the app needs a terminal (stdin and stdout are not one); "
+            f"the app needs a terminal ({' and '.join(missing)} {'is' if missing[1:] == [] else 'are'}"
+            " not one); "
             "the headless commands (`primer --help`) work without"
         )
 
@@ -86,6 +89,10 @@ def cmd_tui(args: argparse.Namespace) -> int:
         ws.close()
     compare = expand(args.compare, "--compare")
     if (args.screen == "compare" or args.compare != DEFAULT_COMPARE) and not compare.is_dir():
+        if compare.exists():
+            raise PrimerError(
+                f"--compare takes the folder of a comparison, and {path_text(compare)} is not one"
+            )
         raise PrimerError(f"no comparison at {compare}: run `primer compare NAME -w {compare}` first")
     check_terminal()  # last: every mistake in the arguments is reported first
     launch = importlib.import_module("tui.launch")

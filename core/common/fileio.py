@@ -9,6 +9,7 @@ Output paths a user names are checked before any work: not a folder, not in a
 missing folder, not an existing file unless `force`, never inside a workspace.
 """
 
+import errno
 import hashlib
 import os
 import re
@@ -48,20 +49,37 @@ def sha256_file(path: Path) -> str:
 @contextmanager
 def atomic_writer(path: Path) -> Iterator[IO[bytes]]:
     """A binary file that becomes `path` when the block ends without an error (and is
-    removed otherwise)."""
+    removed otherwise). A file system that refuses (read-only, full) is a `PrimerError`
+    saying so: what was there stays, and the caller (a screen, a command) says it in words."""
     path = Path(path)
     prefix = f".{path.name}.{TMP_MARK}{os.getpid()}."
-    fd, tmp = tempfile.mkstemp(prefix=prefix, suffix=TMP_SUFFIX, dir=path.parent)
+    with refusals(path):
+        fd, tmp = tempfile.mkstemp(prefix=prefix, suffix=TMP_SUFFIX, dir=path.parent)
     try:
-        os.fchmod(fd, 0o666 & ~_UMASK)
-        with os.fdopen(fd, "wb") as fh:
-            yield fh
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)  # replaces a symlink at `path` itself, never its target
+        with refusals(path):
+            os.fchmod(fd, 0o666 & ~_UMASK)
+            with os.fdopen(fd, "wb") as fh:
+                yield fh
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)  # replaces a symlink at `path` itself, never its target
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+@contextmanager
+def refusals(path: Path) -> Iterator[None]:
+    """An OSError of the file system writing `path` as a `PrimerError` in words."""
+    try:
+        yield
+    except OSError as exc:
+        if exc.errno == errno.ENOSPC:
+            full = "the disk is full; free some space (what is stored stays)"
+            raise PrimerError(f"cannot write {path}: {full}") from None
+        if exc.errno == errno.EROFS:
+            raise PrimerError(f"cannot write {path}: the file system is read-only") from None
+        raise PrimerError(f"cannot write {path}: {exc.strerror or exc}") from None
 
 
 MAX_JSON_FILE = 16 * 2**20

@@ -14,6 +14,7 @@ from typing import Any, Protocol
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.wrappers import TimeLimit
 
 from core.common.errors import PrimerError
 
@@ -83,8 +84,21 @@ def make_env(env_id: str, kwargs: dict[str, Any] | None = None, render: bool = F
         raise PrimerError(
             f"cannot create {env_id} with the settings {str(kwargs or {})[:200]}: {first}"
         ) from None
-    wrapped: gym.Env[Any, Any] = _kit(env_id).wrap(env)
+    kit = _kit(env_id)
+    wrapped: gym.Env[Any, Any] = kit.wrap(env)
+    if not _shipped(kit):  # a user's env, or a user's kit's: held to the API where it is used
+        from core.envs.checked import MAX_EPISODE_STEPS, CheckedEnv
+
+        wrapped = CheckedEnv(wrapped, env_id)
+        if getattr(wrapped.spec, "max_episode_steps", None) is None:
+            wrapped = TimeLimit(wrapped, MAX_EPISODE_STEPS)
     return wrapped
+
+
+def _shipped(kit: Any) -> bool:
+    from core.envs.kits.registry import built_in
+
+    return any(kit is k for k in built_in())
 
 
 def _known(env_id: Any) -> bool:

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from core.common.errors import PrimerError
-from core.common.fileio import links_under, shared_under
+from core.common.fileio import links_under, odd_under, shared_under
 from core.common.text import shown
 from core.jobs.record import Job, job_dir, update_job
 from core.jobs.work import Executor, InProcess
@@ -30,6 +30,12 @@ def _check_no_links(ws: Workspace, folder: Path) -> None:
         raise PrimerError(
             f"the job's folder holds a symbolic link ({shown(str(links[0]))}), which Primer does not"
             " follow inside a workspace; remove it to run the job"
+        )
+    odd = odd_under(folder)
+    if odd:  # opening a FIFO to append waits forever
+        raise PrimerError(
+            f"the job's folder holds {shown(str(odd[0]))}, which is not a regular file (a FIFO,"
+            " socket or device); remove it to run the job"
         )
     shared = shared_under(folder)
     if shared:

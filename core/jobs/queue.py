@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Protocol
 
 from core.common.errors import PrimerError
-from core.common.fileio import links_under
+from core.common.fileio import links_under, odd_under
 from core.jobs.record import TERMINAL, Job, create_job, get_job, list_jobs, update_job
 from core.jobs.settings import job_settings
 from core.jobs.zygote_client import is_forked_job
@@ -38,8 +38,9 @@ class Launcher(Protocol):
     def cancel(self, ws: Workspace, job: Job) -> None: ...
 
 
-LOG_FLAGS = os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW
-"""How a job's `stderr.log` is opened: appended to, and never through a link."""
+LOG_FLAGS = os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK
+"""How a job's `stderr.log` is opened: appended to, never through a link, never waiting on a
+FIFO planted there."""
 
 
 def _log_file(ws: Workspace, job_id: int) -> Path:
@@ -53,8 +54,8 @@ def _log_file(ws: Workspace, job_id: int) -> Path:
     directory = ws.root / rel
     directory.mkdir(parents=True, exist_ok=True)
     log = directory / "stderr.log"
-    if links_under(directory) or (log.exists() and log.stat().st_nlink > 1):  # a hard link: shared
-        return Path(os.devnull)
+    if links_under(directory) or odd_under(directory) or (log.exists() and log.stat().st_nlink > 1):
+        return Path(os.devnull)  # a link, a FIFO (opening it waits forever), a hard link: shared
     return log
 
 

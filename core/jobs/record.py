@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from core.common.errors import PrimerError
-from core.common.fileio import read_bounded
+from core.common.fileio import read_tail
 from core.common.jsonl import stored_loads
 from core.common.numbers import is_finite, is_int
 from core.store.workspace import Workspace
@@ -153,11 +153,12 @@ def read_events(ws: Workspace, job_id: int) -> list[dict[str, Any]]:
     if not path.exists():
         return []
     try:
-        text = read_bounded(path, MAX_EVENTS_FILE).decode("utf-8", errors="replace")
+        data = read_tail(path, MAX_EVENTS_FILE)  # a log that grew past it is read by its end
     except OSError as exc:
         raise PrimerError(f"cannot read {path}: {exc}; run `primer doctor`") from None
+    lines = data.decode("utf-8", errors="replace").splitlines()
     events = []
-    for line in text.splitlines():
+    for line in lines[1:] if len(data) == MAX_EVENTS_FILE else lines:  # the first may be cut
         try:
             event = _event(stored_loads(line))
         except (ValueError, RecursionError):  # JSONDecodeError, or an integer of 5,000 digits

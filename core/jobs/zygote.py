@@ -142,7 +142,9 @@ def become_job(request: dict[str, Any]) -> int:
     signal.signal(signal.SIGCHLD, signal.SIG_DFL)
     runner.capture_early_cancel()
     null = os.open(os.devnull, os.O_RDWR)
-    err = os.open(request["stderr"], os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+    err = os.open(
+        request["stderr"], os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK, 0o644
+    )
     os.dup2(null, 0)
     os.dup2(null, 1)
     os.dup2(err, 2)

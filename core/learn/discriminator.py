@@ -93,8 +93,9 @@ def labelled_dataset(ws: Workspace, goal: Goal) -> tuple[np.ndarray, np.ndarray,
         xs.append(goal_features(goal.features, ro.observations[steps], acts, info.n_actions))
         ys.append(np.array([p for _, p in items], dtype=np.float32))
         refs.append(np.stack([np.full(len(steps), episode), steps], axis=1))
-    if not xs:
-        return np.zeros((0, 1), np.float32), np.zeros(0, np.float32), np.zeros((0, 2), np.int64)
+    if not xs:  # no labels yet: no rows, of the width labelled rows would have
+        width = int(np.prod(info.obs_shape)) + (info.n_actions if goal.features == "obs+action" else 0)
+        return np.zeros((0, width), np.float32), np.zeros(0, np.float32), np.zeros((0, 2), np.int64)
     return np.concatenate(xs), np.concatenate(ys), np.concatenate(refs)
 
 

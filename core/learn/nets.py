@@ -20,6 +20,7 @@ from core.common.errors import PrimerError
 from core.common.fileio import MAX_WEIGHTS_FILE, read_bounded, sha256_bytes, write_bytes_atomic
 from core.common.jsonl import stored_loads
 from core.common.numbers import is_finite
+from core.common.text import shown
 
 WEIGHTS = "model.safetensors"
 SPEC = "spec.json"
@@ -212,6 +213,9 @@ def load_ensemble(directory: Path) -> tuple[EnsembleSpec, list[MLP], StoredMeta]
     try:
         members = build(spec)
         tensors = load(data)
+        if bad := next((k for k, t in tensors.items() if not bool(torch.isfinite(t).all())), None):
+            what = f"{shown(bad, 60)!r} holds NaN or infinite weights"
+            raise PrimerError(f"{directory / WEIGHTS}: {what}; run `primer doctor`")
         for i, m in enumerate(members):
             m.load_state_dict({k.split(".", 1)[1]: v for k, v in tensors.items() if k.startswith(f"m{i}.")})
             m.eval()

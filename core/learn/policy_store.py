@@ -12,6 +12,7 @@ only by `read_sb3_zip`, which never deserializes an entry (see there).
 
 import itertools
 import json
+import math
 import re
 from pathlib import Path
 from typing import IO, Any
@@ -27,6 +28,8 @@ from stable_baselines3 import PPO
 from core.common.errors import PrimerError
 from core.common.fileio import MAX_JSON_FILE, MAX_WEIGHTS_FILE, read_bounded, sha256_bytes, write_bytes_atomic
 from core.common.jsonl import stored_loads
+from core.common.numbers import is_finite, is_number
+from core.common.text import shown
 from core.envs.env import MAX_ACTIONS
 from core.learn.sb3zip import read_zip
 
@@ -294,9 +297,19 @@ def _check_hyper(raw: dict[str, Any], where: str) -> dict[str, Any]:
             out[key] = None
             continue
         if not isinstance(value, types) or (isinstance(value, bool) and bool not in types):
-            raise PrimerError(f"{where}: PPO setting {key!r} is missing or malformed ({value!r})")
+            raise PrimerError(f"{where}: PPO setting {key!r} is missing or malformed")
+        low, high = _BOUNDS.get(key, (-math.inf, math.inf))
+        if is_number(value) and not (is_finite(value) and low <= value <= high):
+            raise PrimerError(f"{where}: PPO setting {key!r} must be a number from {low:g} to {high:g}")
         out[key] = value
     return out
+
+
+_BOUNDS = {"n_steps": (1, 2**20), "batch_size": (1, 2**24), "n_epochs": (1, 1000), "seed": (0, 2**32 - 1)}
+"""What a stored policy's PPO may take (`PPOConfig`'s bounds): 10^11 steps a rollout would ask
+for terabytes before anything is read."""
+BOX_DTYPES = frozenset({"float32", "float64", "uint8", "uint16", "uint32", "int8", "int16", "int32", "int64"})
+"""The number types a stored Box space may have (an env's observations, a policy's actions)."""
 
 
 def _count(config: dict[str, Any], key: str, where: str) -> int:
@@ -315,9 +328,17 @@ def _read_weights(directory: Path, config: dict[str, Any]) -> dict[str, torch.Te
     if sha256_bytes(data) != config["sha256"]:
         raise PrimerError(f"{path} is damaged (its checksum does not match); run `primer doctor`")
     try:
-        return load_tensors(data)
+        tensors = load_tensors(data)
     except (SafetensorError, ValueError, OSError) as exc:
         raise PrimerError(f"{path} is not a readable safetensors file ({exc})") from None
+    # A checksum proves only that the file is what its policy.json names: weights of NaN would
+    # act at random, and train nothing.
+    for key, t in tensors.items():
+        if t.is_floating_point() and not bool(torch.isfinite(t).all()):
+            raise PrimerError(
+                f"{path}: {shown(key, 60)!r} holds NaN or infinite weights; run `primer doctor`"
+            )
+    return tensors
 
 
 def _space(raw: dict[str, Any], key: str, tensors: dict[str, torch.Tensor]) -> spaces.Space[Any]:
@@ -336,6 +357,9 @@ def _space(raw: dict[str, Any], key: str, tensors: dict[str, torch.Tensor]) -> s
             shape = tuple(raw["shape"])
             if low.shape != shape or high.shape != shape:
                 raise ValueError(f"bounds do not have shape {shape}")
+            if raw.get("dtype") not in BOX_DTYPES:
+                dtype = shown(str(raw.get("dtype")), 20)
+                raise ValueError(f"its dtype {dtype!r} is none of {', '.join(sorted(BOX_DTYPES))}")
             return spaces.Box(low, high, shape=shape, dtype=np.dtype(raw["dtype"]))
     except (KeyError, TypeError, ValueError) as exc:
         raise PrimerError(f"the stored {key} space is malformed ({exc})") from None

@@ -289,6 +289,10 @@ def import_comparisons(ws: Workspace, path: Path, verify: bool = True) -> int:
         where = f"{path}:{lineno}"
         if not isinstance(raw, dict):
             raise PrimerError(f"{where}: expected an object")
+        if extra := sorted(set(raw) - LINE_KEYS):
+            raise PrimerError(
+                f"{where}: unknown field {shown(extra[0], 40)!r} (a line has {', '.join(sorted(LINE_KEYS))})"
+            )
         source = raw.get("source")
         if source not in SOURCES:
             raise PrimerError(f"{where}: source must be one of {', '.join(SOURCES)}")
@@ -315,10 +319,52 @@ def import_comparisons(ws: Workspace, path: Path, verify: bool = True) -> int:
                     replays[k] = _replay(ws, seg, f"{where}: {side}")
                 _same(seg, replays[k], f"{where}: {side}")
             segs.append(seg)
+        if _key(segs[0]) == _key(segs[1]):
+            raise PrimerError(f"{where}: better and worse are the same segment, which teaches nothing")
         rows.append((source, who, None if seconds is None else float(seconds), segs[0], segs[1]))
     if not rows:
         raise PrimerError(f"{path}: no comparisons in the file")
-    return store_comparisons(ws, [(b, w, src, who, sec) for src, who, sec, b, w in rows], "import")
+    # A comparison already stored (the file imported twice, or a line twice) is not counted again:
+    # it would weigh that one judgement double in every reward model.
+    seen: set[tuple[str, tuple[Any, ...], tuple[Any, ...]]] = set()
+    new = []
+    for src, who, sec, b, w in rows:
+        pair = (src, _key(b), _key(w))
+        if pair not in seen and not _stored(ws, src, b, w):
+            new.append((b, w, src, who, sec))
+        seen.add(pair)
+    return store_comparisons(ws, new, "import")
+
+
+LINE_KEYS = frozenset({"source", "who", "seconds", "better", "worse"})
+"""The fields of a line of a comparisons file (what `export` writes)."""
+
+
+def _key(seg: Segment) -> tuple[Any, ...]:
+    return (seg.env_id, seg.seed, seg.prefix.tobytes(), seg.actions.tobytes())
+
+
+def _stored(ws: Workspace, source: str, better: Segment, worse: Segment) -> bool:
+    """Whether the workspace holds this comparison from this source already."""
+    rows = ws.query(
+        "SELECT b.id AS b, w.id AS w FROM comparisons c JOIN segments b ON b.id = c.better_id"
+        " JOIN segments w ON w.id = c.worse_id WHERE c.source = ? AND b.seed = ? AND b.start_step = ?"
+        " AND b.length = ? AND w.seed = ? AND w.start_step = ? AND w.length = ?",
+        (
+            source,
+            better.seed,
+            len(better.prefix),
+            len(better.actions),
+            worse.seed,
+            len(worse.prefix),
+            len(worse.actions),
+        ),
+    )
+    return any(
+        _key(load_segment(ws, int(r["b"]))) == _key(better)
+        and _key(load_segment(ws, int(r["w"]))) == _key(worse)
+        for r in rows
+    )
 
 
 def store_comparisons(

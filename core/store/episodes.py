@@ -20,6 +20,8 @@ from gymnasium import spaces
 from core.common.errors import Bound, PrimerError
 from core.common.fileio import check_output
 from core.common.seeds import DATA, EVALUATION, check_data_seeds
+from core.common.text import shown
+from core.envs.checked import MAX_EPISODE_STEPS
 from core.envs.env import make_env
 from core.store.workspace import Workspace, read_npz, write_npz_atomic
 
@@ -300,7 +302,17 @@ _COLUMNS = (
 )
 
 
+MAX_STORED_LENGTH = 10 * MAX_EPISODE_STEPS
+"""The longest episode a row may claim: ten times what any recording now runs, so an episode
+of an older recording still reads, and a row claiming 2^63 steps is damage, not a loop."""
+
+
 def _info(row: Any) -> EpisodeInfo:
+    if not 0 <= int(row["length"]) <= MAX_STORED_LENGTH:
+        raise PrimerError(
+            f"episode {row['id']}: its length in primer.sqlite ({shown(str(row['length']), 30)}) is past"
+            f" {MAX_STORED_LENGTH:,} steps; the row was changed outside Primer: run `primer doctor`"
+        )
     return EpisodeInfo(
         id=int(row["id"]),
         uid=row["uid"],

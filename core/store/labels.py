@@ -195,7 +195,9 @@ def export_labels(ws: Workspace, goal_name: str, out: Path | str, force: bool = 
 
 
 def import_labels(ws: Workspace, path: Path) -> int:
-    """Apply a JSONL label file all or nothing; errors name the line."""
+    """Apply a JSONL label file all or nothing; errors name the line. A label the workspace
+    already has is kept as it is (the same one in the file is skipped, the other way refused).
+    Returns how many labels were added."""
     rows = list(_parse_label_file(ws, Path(path)))
     goals: dict[str, Goal] = {}
     lengths: dict[int, int] = {}
@@ -221,10 +223,24 @@ def import_labels(ws: Workspace, path: Path) -> int:
                 f"for goal {goal.name!r}"
             )
     now = time.time()
+    added = 0
     with ws.transaction() as db:
-        for _, row in rows:
+        for lineno, row in rows:
+            stored = db.execute(
+                "SELECT positive FROM labels WHERE goal_id = ? AND episode_id = ? AND step = ?",
+                (goals[row["goal"]].id, row["episode"], row["step"]),
+            ).fetchone()
+            if stored is not None:  # a label already saved is never changed by a file
+                if bool(stored[0]) != row["positive"]:
+                    raise PrimerError(
+                        f"{path}:{lineno}: goal {row['goal']!r}, episode {row['episode']}, step"
+                        f" {row['step']} is labelled the other way in the workspace; nothing was"
+                        " imported (`primer unlabel` it first to take the file's)"
+                    )
+                continue
+            added += 1
             db.execute(
-                "INSERT OR REPLACE INTO labels VALUES (?,?,?,?,?,?)",
+                "INSERT INTO labels VALUES (?,?,?,?,?,?)",
                 (
                     goals[row["goal"]].id,
                     row["episode"],
@@ -234,7 +250,7 @@ def import_labels(ws: Workspace, path: Path) -> int:
                     row.get("created_at", now),
                 ),
             )
-    return len(rows)
+    return added
 
 
 def _parse_label_file(ws: Workspace, path: Path) -> Iterable[tuple[int, dict[str, Any]]]:

@@ -25,7 +25,7 @@ from typing import Any, TypeVar
 import numpy as np
 
 from core.common.errors import PrimerError
-from core.common.fileio import check_regular, links_under, stale_temporaries, write_with
+from core.common.fileio import check_regular, links_under, refusals, stale_temporaries, write_with
 from core.common.jsonl import stored_loads
 from core.common.numbers import is_number
 from core.common.text import path_text, shown
@@ -573,7 +573,8 @@ def write_npz_atomic(path: Path, arrays: dict[str, np.ndarray]) -> None:
         if arr.dtype == object:
             raise ValueError(f"array {name!r} has dtype object; it would need pickling")
     stored = {**arrays, CHECKSUM: np.asarray(arrays_digest(arrays))}
-    path.parent.mkdir(parents=True, exist_ok=True)
+    with refusals(path.parent):
+        path.parent.mkdir(parents=True, exist_ok=True)
     write_with(path, lambda fh: np.savez_compressed(fh, **stored))  # type: ignore[arg-type]
 
 

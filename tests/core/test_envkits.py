@@ -303,11 +303,15 @@ def test_a_kit_answering_out_of_its_protocol_is_refused_in_one_line(fresh_regist
             refused.append(method)
             continue
         if method == "thumbnailer" and answer is not None:  # its pictures are checked as drawn
-            with pytest.raises(PrimerError, match=re.escape("thumbnailer: draw() answered out of")):
+            with pytest.raises(
+                PrimerError, match=re.escape("'misanswers': its thumbnailer's draw() answered out of")
+            ):
                 answer.draw(None, None)
             refused.append(method)
         if method == "controllers" and answer:
-            with pytest.raises(PrimerError, match=re.escape("controller 'land' failed (ZeroDivision")):
+            with pytest.raises(
+                PrimerError, match=re.escape("'misanswers': its controller 'land' failed (ZeroDivision")
+            ):
                 answer["land"](None, None)
     expected = {
         "str": set(calls),

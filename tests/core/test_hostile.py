@@ -16,6 +16,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -1824,3 +1825,233 @@ def test_an_events_line_is_one_line_to_print(ws: Workspace) -> None:
     (event,) = read_events(ws, job.id)
     assert set(event) == {"step", "total", "metrics"} and len(event["metrics"]) == MAX_METRICS
     assert all(len(k) <= MAX_WORDS and len(str(v)) <= MAX_WORDS for k, v in event["metrics"].items())
+
+
+# -- round six: an env that breaks its API, imports that repeat, weights and logs that lie --------
+
+
+class _Broken(gym.Env):  # type: ignore[type-arg]
+    """A Gymnasium env that answers out of the API as `how` says."""
+
+    def __init__(self, how: str) -> None:
+        self.how = how
+        self.observation_space = gym.spaces.Box(-1, 1, (2,), np.float32)
+        self.action_space = gym.spaces.Discrete(2)
+
+    def reset(self, **kwargs: object) -> object:  # type: ignore[override]
+        if self.how == "reset raises":
+            raise ValueError("boom")
+        if self.how == "reset exits":
+            raise SystemExit(3)
+        return 5 if self.how == "reset no tuple" else (np.zeros(2, np.float32), {})
+
+    def step(self, action: object) -> object:  # type: ignore[override]
+        obs, reward = np.zeros(2, np.float32), 1.0
+        if self.how == "shape":
+            obs = np.zeros(7, np.float32)
+        if self.how == "nan obs":
+            obs = np.full(2, np.nan, np.float32)
+        if self.how == "text reward":
+            reward = "abc"  # type: ignore[assignment]
+        if self.how == "inf reward":
+            reward = float("inf")
+        if self.how == "two values":
+            return obs, reward
+        return obs, reward, False, False, {}
+
+
+@pytest.mark.parametrize(
+    ("how", "words"),
+    [
+        ("reset raises", "reset() failed (ValueError: boom)"),
+        ("reset exits", "reset() failed (SystemExit: 3)"),
+        ("reset no tuple", "it must give (observation, info)"),
+        ("shape", "its observation has shape (7,)"),
+        ("nan obs", "its observation must be finite numbers"),
+        ("text reward", "its reward must be a number"),
+        ("inf reward", "its reward must be finite"),
+        ("two values", "it must give (observation, reward, terminated, truncated, info)"),
+    ],
+)
+def test_an_env_breaking_gymnasiums_api_is_one_line_naming_the_call(how: str, words: str) -> None:
+    from core.envs.checked import CheckedEnv
+
+    env = CheckedEnv(_Broken(how), "Mine-v0")
+    with pytest.raises(PrimerError, match=re.escape(words)) as caught:
+        env.reset(seed=0)
+        env.step(0)
+    assert str(caught.value).startswith("the env Mine-v0: ")
+
+
+def test_a_users_env_without_a_time_limit_still_ends(monkeypatch: pytest.MonkeyPatch) -> None:
+    """An env that never terminates (no time limit of its own): cut, as truncated, so a recording,
+    an evaluation or a preview always ends."""
+    import core.envs.checked as checked
+
+    class Endless(gym.Env):  # type: ignore[type-arg]
+        observation_space = gym.spaces.Box(-1, 1, (2,), np.float32)
+        action_space = gym.spaces.Discrete(2)
+        metadata = {"render_modes": ["rgb_array"]}
+
+        def __init__(self, render_mode: str | None = None) -> None:
+            self.render_mode = render_mode
+
+        def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple:
+            return np.zeros(2, np.float32), {}
+
+        def step(self, action: int) -> tuple:
+            return np.zeros(2, np.float32), 0.0, False, False, {}
+
+    gym.register("PrimerEndless-v0", entry_point=Endless)
+    monkeypatch.setattr(checked, "MAX_EPISODE_STEPS", 50)
+    try:
+        env = make_env("PrimerEndless-v0")
+        env.reset(seed=0)
+        steps, truncated = 0, False
+        while not truncated:
+            _, _, _, truncated, _ = env.step(0)
+            steps += 1
+        assert steps == 50
+    finally:
+        del gym.envs.registry["PrimerEndless-v0"]
+
+
+def test_a_row_claiming_an_endless_episode_is_refused_in_one_line(run_cli: Run, ws_path: Path) -> None:
+    with Workspace.open(ws_path) as ws, ws.transaction() as db:
+        db.execute("UPDATE episodes SET length = ? WHERE id = 2", (2**63 - 1,))
+    for args in (
+        ("suggest", "stable", "--count", "2"),
+        ("label-auto", "stable", "--preset", "lunarlander:stable", "--count", "5"),
+    ):
+        refused_unchanged(run_cli, ws_path, args, "episode 2", "past 1,000,000 steps")
+    code, out, _ = run_cli("doctor")
+    assert code == 1 and "past 1,000,000 steps" in out
+
+
+def test_suggestions_before_any_label_of_a_goal_that_ignores_components(run_cli: Run, ws_path: Path) -> None:
+    """A goal ignoring components 0 and 1, with no label yet: suggest picks at random."""
+    assert run_cli("goal", "add", "level", "--ignore", "0,1")[0] == 0
+    code, out, err = run_cli("suggest", "level", "--count", "2")
+    assert code == 0 and len(out.strip().splitlines()) == 3, err
+
+
+def test_a_fifo_in_a_jobs_folder_fails_the_job_never_hangs_it(trained: Workspace) -> None:
+    from core.jobs import wait_job
+    from core.jobs.kinds.discriminator import discriminator_spec, submit_discriminator
+
+    folder = trained.root / "jobs" / str(_job_id_next(trained))
+    folder.mkdir(parents=True)
+    os.mkfifo(folder / "events.jsonl")
+    started = time.monotonic()
+    job = wait_job(trained, submit_discriminator(trained, discriminator_spec(trained, "stable")).id)
+    assert job.state == "failed" and "not a regular file" in job.error, job
+    assert time.monotonic() - started < 60
+
+
+def test_a_label_already_saved_is_never_changed_by_an_import(run_cli: Run, tmp_path: Path) -> None:
+    assert run_cli("label", "stable", "1", "2", "--positive")[0] == 0
+    same = {"goal": "stable", "episode": 1, "step": 2, "positive": True, "source": "other", "created_at": 0}
+    new = same | {"step": 3}
+    path = _write(tmp_path / "l.jsonl", same, new)
+    code, out, _ = run_cli("labels", "import", str(path))
+    assert code == 0 and "imported 1 labels" in out
+    other_way = _write(tmp_path / "o.jsonl", same | {"positive": False}, same | {"step": 4})
+    code, _, err = run_cli("labels", "import", str(other_way))
+    assert code == 2 and "labelled the other way in the workspace" in err
+    code, out, _ = run_cli("--json", "labels", "stable")
+    rows = {r["step"]: r for r in json.loads(out) if r["episode"] == 1}
+    assert rows[2]["positive"] is True and rows[2]["source"] != "other" and 4 not in rows
+
+
+def test_comparisons_imported_twice_count_once_and_lines_that_say_nothing_are_refused(
+    run_cli: Run, tmp_path: Path
+) -> None:
+    path = _write(tmp_path / "c.jsonl", _line(), _line())
+    code, out, err = run_cli("comparisons", "import", str(path))
+    assert code == 0 and "imported 1" in out, err
+    code, out, _ = run_cli("comparisons", "import", str(path))
+    assert code == 0 and "imported 0" in out
+    assert_refused(
+        run_cli("comparisons", "import", str(_write(tmp_path / "s.jsonl", _line(worse=_segment())))),
+        "same segment",
+    )
+    assert_refused(
+        run_cli("comparisons", "import", str(_write(tmp_path / "x.jsonl", _line(extra=1)))),
+        "unknown field 'extra'",
+    )
+
+
+def test_weights_of_nan_are_refused_even_with_a_matching_checksum(trained: Workspace) -> None:
+    from safetensors.torch import load, save
+
+    from core.common.fileio import sha256_bytes
+    from core.learn.discriminator import get_discriminator_info, load_discriminator
+    from core.learn.nets import SPEC, WEIGHTS
+
+    folder = trained.folder(get_discriminator_info(trained, "stable").path)
+    tensors = load((folder / WEIGHTS).read_bytes())
+    first = next(iter(tensors))
+    tensors[first] = tensors[first] * float("nan")
+    data = save(tensors)
+    (folder / WEIGHTS).write_bytes(data)
+    spec = json.loads((folder / SPEC).read_text())
+    spec["sha256"] = sha256_bytes(data)
+    (folder / SPEC).write_text(json.dumps(spec))
+    with pytest.raises(PrimerError, match="NaN or infinite weights"):
+        load_discriminator(trained, "stable")
+
+
+@pytest.mark.parametrize(
+    ("change", "words"),
+    [({"dtype": "float16"}, "dtype 'float16'"), ({"n_steps": 10**11}, "'n_steps' must be")],
+)
+def test_a_policy_file_asking_for_what_no_policy_has_is_refused(
+    demo_ws_path: Path, change: dict, words: str
+) -> None:
+    from core.learn.policy_store import CONFIG, load_ppo
+
+    folder = demo_ws_path / "models" / "primitives" / "p1"
+    config = json.loads((folder / CONFIG).read_text())
+    if "dtype" in change:
+        config["observation_space"]["dtype"] = change["dtype"]
+    else:
+        config["ppo"]["n_steps"] = change["n_steps"]
+    (folder / CONFIG).write_text(json.dumps(config))
+    with pytest.raises(PrimerError, match=re.escape(words)):
+        load_ppo(folder)
+
+
+def test_a_job_log_past_what_is_read_is_read_by_its_end(
+    ws: Workspace, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import core.jobs.record as record
+
+    job = record.create_job(ws, "ppo", "x", {}, 1)
+    folder = record.job_dir(ws, job.id)
+    folder.mkdir(parents=True)
+    lines = [json.dumps({"step": i, "total": 999, "metrics": {}}) for i in range(1000)]
+    (folder / "events.jsonl").write_text("\n".join(lines) + "\n")
+    monkeypatch.setattr(record, "MAX_EVENTS_FILE", 2000)
+    events = record.read_events(ws, job.id)
+    assert events[-1]["step"] == 999 and 0 < len(events) < 1000
+
+
+def test_a_file_system_refusing_a_write_is_said_in_words(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import errno
+
+    from core.common.fileio import write_bytes_atomic
+
+    target = tmp_path / "f.bin"
+    target.write_bytes(b"kept")
+    for code, words in ((errno.ENOSPC, "the disk is full"), (errno.EROFS, "read-only")):
+
+        def refuse(src: object, dst: object, code: int = code) -> None:
+            raise OSError(code, os.strerror(code))
+
+        monkeypatch.setattr(os, "replace", refuse)
+        with pytest.raises(PrimerError, match=words):
+            write_bytes_atomic(target, b"new")
+        monkeypatch.undo()
+        assert target.read_bytes() == b"kept" and [p.name for p in tmp_path.iterdir()] == ["f.bin"]

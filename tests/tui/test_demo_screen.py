@@ -144,9 +144,7 @@ async def test_reward_model_and_a_primitive_on_it_from_the_goals_screen(
             [job] = list_jobs(ws)
         assert job.kind == "preference" and job.config["bc_init"] is True
         # 512 steps each run one whole rollout of the task's PPO settings (16 envs x 1024 steps).
-        assert (
-            job.config["steps"] == 512 and job.config["candidates"] == 2 and job.total == 2 * 16 * 1024
-        )
+        assert job.config["steps"] == 512 and job.config["candidates"] == 2 and job.total == 2 * 16 * 1024
         from core.jobs import cancel_job
 
         with Workspace.open(demo_ws_path) as ws:

@@ -43,3 +43,37 @@ def test_without_it_the_writer_dies_and_stopping_waits_forever() -> None:
     writer = WriterThread(HungUp())
     writer.start()
     assert not stops_within(writer, 3 * MAX_QUEUED_WRITES, 2.0)
+
+
+def test_a_terminal_gone_unseen_ends_the_app_then_the_process(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A hang-up no write has met (an idle app reading end-of-file): the watchdog asks the app
+    to end, and ends the process itself if the app has not ended within the grace period."""
+    import asyncio
+    import os
+    import pty
+
+    import tui.driver as driver
+
+    master, slave = pty.openpty()
+    exits: list[str] = []
+
+    class App:
+        def exit(self) -> None:
+            exits.append("app")
+
+    watcher = object.__new__(driver.HangupSafeDriver)
+    watcher._terminal = Terminal(os.fdopen(slave, "w"))  # type: ignore[arg-type]
+    watcher._app = App()  # type: ignore[assignment]
+    loop = asyncio.new_event_loop()
+    threading.Thread(target=loop.run_forever, daemon=True).start()
+    monkeypatch.setattr(driver, "GRACE", 0.2)
+    ended = threading.Event()
+    monkeypatch.setattr(driver.os, "_exit", lambda code: (exits.append(f"process {code}"), ended.set()))
+    thread = threading.Thread(target=watcher._watch, args=(loop,), daemon=True)
+    thread.start()
+    thread.join(1.5)
+    assert thread.is_alive() and exits == []  # the terminal is there: it only watches
+    os.close(master)  # the terminal hangs up
+    assert ended.wait(5.0)
+    assert exits == ["app", "process 129"]
+    loop.call_soon_threadsafe(loop.stop)

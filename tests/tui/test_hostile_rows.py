@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 from textual.widgets import DataTable
 
+from core.common.text import shown
 from core.store.labels import list_labels
 from core.store.workspace import DB_NAME, Workspace
 from tests.tui.conftest import settle
@@ -197,3 +198,51 @@ async def test_the_job_log_of_a_planted_or_overgrown_log_is_shown_not_the_end(
         await pilot.press("escape")
         await settle(pilot)
         assert isinstance(app.screen, JobsScreen)
+
+
+BACKSLASHED = "x\\[/b]y \\[b]B \\"  # a backslash of the text's own before a tag, and at its end
+
+
+def test_literal_text_reads_the_same_in_both_markup_parsers() -> None:
+    """Tables' cells are read by Rich's markup parser, other widgets by Textual's: `lit` text is
+    itself in both, backslashes before brackets included, and never a tag."""
+    from rich.text import Text
+    from textual.content import Content
+
+    from tui.markup import ZERO_WIDTH, lit
+
+    for text in (BACKSLASHED, NASTY, "a\\\\[/i]", "[", "\\"):
+        marked = f"[b]{lit(text)}[/b]"
+        expected = shown(text, 200)
+        assert Text.from_markup(marked).plain.replace(ZERO_WIDTH, "") == expected
+        assert Content.from_markup(marked).plain.replace(ZERO_WIDTH, "") == expected
+
+
+async def test_backslashed_rows_a_markup_folder_and_a_primitive_that_cannot_load(
+    make_app: Callable[..., PrimerApp], demo_ws_path: Path, halfcell: type
+) -> None:
+    """Rows whose text escapes the escape, a comparison folder named like markup, and a demo of
+    a primitive whose policy is gone: each shown as text or said in a toast, and the app goes on."""
+    conn = sqlite3.connect(demo_ws_path / DB_NAME)
+    with conn:
+        conn.execute("UPDATE episodes SET source = ?, policy = ? WHERE id = 1", (BACKSLASHED, BACKSLASHED))
+        conn.execute(
+            "INSERT INTO jobs (kind, name, state, config, created_at) VALUES ('ppo', ?, 'done', '{}', 0)",
+            (BACKSLASHED,),
+        )
+    conn.close()
+    folder = demo_ws_path.parent / "c[/b] [reverse]R"
+    folder.mkdir(parents=True)
+    (demo_ws_path / "models" / "primitives" / "p2" / "policy.json").unlink()
+    for kwargs in ({}, {"screen": "jobs"}, {"screen": "compare", "compare": folder}):
+        app = PrimerApp(demo_ws_path, halfcell, **kwargs)  # type: ignore[arg-type]
+        async with app.run_test(size=(120, 40)) as pilot:
+            await settle(pilot)
+            assert app.is_running and app.return_code is None, kwargs
+    app = PrimerApp(demo_ws_path, halfcell, screen="demo", primitives=["p1", "p2"])
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        await pilot.pause(1.0)
+        await settle(pilot)
+        assert app.is_running and app.return_code is None
+        assert any("no stored policy" in str(n.message) for n in app._notifications), list(app._notifications)

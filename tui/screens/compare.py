@@ -124,7 +124,7 @@ class CompareScreen(PrimerScreen[None]):
         self.which = 0
 
     def compose(self) -> ComposeResult:
-        yield Static(f" [b]Comparison[/b] {self.folder}", id="cmp-title")
+        yield Static(f" [b]Comparison[/b] {lit(self.folder)}", id="cmp-title")
         with Horizontal(id="cmp-body"):
             yield DataTable(id="cmp-table", cursor_type="row", zebra_stripes=True)
             with Vertical(id="cmp-plots"):

@@ -94,7 +94,7 @@ class DemoScreen(PrimerScreen[None]):
         grid = self.query_one("#demo-previews", Grid)
         grid.styles.grid_size_columns = 2 if len(self.menu) <= 4 else 3
         for i, item in enumerate(self.menu):
-            view = FrameView(self.image_cls, f"[b]{i + 1}[/b] {item.title}", id=f"preview-{i}")
+            view = FrameView(self.image_cls, f"[b]{i + 1}[/b] {lit(item.title)}", id=f"preview-{i}")
             self.views.append(view)
             grid.mount(view)
         self.set_interval(1 / PREVIEW_FPS, self.play_previews)
@@ -110,17 +110,32 @@ class DemoScreen(PrimerScreen[None]):
 
         try:
             previewer: Previewer = PreviewPool(self.ws.root, self.menu, workers=2)
+        except PrimerError as exc:  # a primitive that cannot be loaded: said, and the screen closes
+            self.app.call_from_thread(self._cannot_start, exc)
+            return
         except Exception as exc:  # no processes here: compute previews in this process instead
-            self.app.call_from_thread(self.notify, f"previews in-process ({lit(exc)})", severity="warning")
-            previewer = PreviewRunner(self.ws, self.menu)
+            self.app.call_from_thread(self.notify, f"previews in-process ({exc})", severity="warning")
+            try:
+                previewer = PreviewRunner(self.ws, self.menu)
+            except PrimerError as err:
+                self.app.call_from_thread(self._cannot_start, err)
+                return
         self.app.call_from_thread(self._workers_ready, previewer)
+
+    def _cannot_start(self, exc: PrimerError) -> None:
+        self.notify(str(exc), severity="error", timeout=10)
+        if self.is_attached and self.app.screen is self:
+            self.app.pop_screen()
 
     def _workers_ready(self, previewer: Previewer) -> None:
         if not self.is_attached:
             previewer.close()
             return
         self.previewer = previewer
-        self.new_session()
+        try:
+            self.new_session()
+        except PrimerError as exc:  # the workspace refused the new demonstration (full, read-only)
+            self._cannot_start(exc)
 
     def new_session(self) -> None:
         assert self.previewer is not None
@@ -177,8 +192,8 @@ class DemoScreen(PrimerScreen[None]):
     def _caption(self, i: int, seg: Segment) -> str:
         end = ""
         if seg.ended:
-            end = f" · [green]{self.kit.success_past}[/green]" if seg.success else " · [red]ends[/red]"
-        return f"[b]{i + 1}[/b] {self.menu[i].title} · {seg.ret:+.1f}{end}"
+            end = f" · [green]{lit(self.kit.success_past)}[/green]" if seg.success else " · [red]ends[/red]"
+        return f"[b]{i + 1}[/b] {lit(self.menu[i].title)} · {seg.ret:+.1f}{end}"
 
     def _current_caption(self) -> str:
         s = self.session

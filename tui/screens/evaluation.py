@@ -52,7 +52,7 @@ class EvaluationScreen(PrimerScreen[None]):
         self.playing = True
 
     def compose(self) -> ComposeResult:
-        yield Static(f" [b]Evaluation of {self.primitive}[/b]", id="eval-title")
+        yield Static(f" [b]Evaluation of {lit(self.primitive)}[/b]", id="eval-title")
         with Horizontal(id="eval-body"):
             with Vertical(id="eval-side"):
                 yield Static(f" evaluating on {self.episodes} unseen seeds…", id="eval-report")
@@ -101,7 +101,7 @@ class EvaluationScreen(PrimerScreen[None]):
         if (won := report.success) is not None:
             lines.insert(
                 1,
-                f" [b]{won.title} {won.rate:.0%}[/b]"
+                f" [b]{lit(won.title)} {won.rate:.0%}[/b]"
                 f"  [{won.ci95[0]:.0%}, {won.ci95[1]:.0%}]  ({won.count} of {report.episodes})",
             )
         if (h := report.hold_rate) is not None:

@@ -277,9 +277,7 @@ class GoalsScreen(PrimerScreen[None]):
         def saved(g: Goal | None) -> None:
             if g is not None:
                 self.refresh_tables()
-                self.notify(
-                    f"{lit(g.name)}: {lit(g.settings_text())}; the next discriminator and primitive use it"
-                )
+                self.notify(f"{g.name}: {g.settings_text()}; the next discriminator and primitive use it")
 
         self.app.push_screen(GoalSettingsModal(self.ws, goal), saved)
 
@@ -336,7 +334,7 @@ class GoalsScreen(PrimerScreen[None]):
                 f" (share of steps {w[0]}-{w[1]} in the goal)"
             )
         if (won := report.success) is not None:
-            text += f" · {won.title} {won.rate:.2f} [{won.ci95[0]:.2f}, {won.ci95[1]:.2f}]"
+            text += f" · {lit(won.title)} {won.rate:.2f} [{won.ci95[0]:.2f}, {won.ci95[1]:.2f}]"
         self.query_one("#eval-line", Static).update(text)
         self.refresh_tables()
 
@@ -359,7 +357,7 @@ class GoalsScreen(PrimerScreen[None]):
         if name is None:
             self.notify("no primitive yet", severity="warning")
             return
-        self.notify(f"recording {RECORD_EPISODES} episodes with {lit(name)}…")
+        self.notify(f"recording {RECORD_EPISODES} episodes with {name}…")
         self.run_record(name)
 
     @work(thread=True, exclusive=True, group="record")
@@ -368,9 +366,7 @@ class GoalsScreen(PrimerScreen[None]):
         from core.store.episodes import record
 
         infos = record(self.ws, RECORD_EPISODES, policy=load_policy(self.ws, name))
-        self.app.call_from_thread(
-            self.notify, f"recorded episodes {infos[0].id}..{infos[-1].id} with {lit(name)}"
-        )
+        self.app.call_from_thread(self.notify, f"recorded episodes {infos[0].id}..{infos[-1].id} with {name}")
 
     def action_label(self) -> None:
         goal = self.goal()
@@ -410,7 +406,9 @@ class GoalsScreen(PrimerScreen[None]):
 
     def action_train_reward(self) -> None:
         name = self.reward_name()
-        self.query_one("#eval-line", Static).update(f" training reward model {name!r} from the comparisons…")
+        self.query_one("#eval-line", Static).update(
+            f" training reward model {lit(repr(name))} from the comparisons…"
+        )
         self.run_train_reward(name)
 
     @work(thread=True, exclusive=True, group="reward")
@@ -455,9 +453,7 @@ class GoalsScreen(PrimerScreen[None]):
                 self.notify(str(exc), severity="warning")
                 return
             self.watched = job.id
-            self.notify(
-                f"job {job.id}: training {lit(repr(name))} on reward model {lit(info.name)} v{info.version}"
-            )
+            self.notify(f"job {job.id}: training {name!r} on reward model {info.name} v{info.version}")
 
         self.app.push_screen(RewardPrimitiveModal(self.ws, info.name, float(info.metrics["accuracy"])), start)
 

@@ -20,6 +20,7 @@ from core.learn.primitives import next_ppo_seed
 from core.store.goals import get_goal
 from core.store.workspace import Workspace
 from core.study.casestudy import env_study_config
+from tui.markup import lit
 from tui.screens.checked_dialog import CheckedDialog
 from tui.widgets.check import Check
 
@@ -34,7 +35,7 @@ class TrainPrimitiveModal(CheckedDialog[GoalPrimitiveSpec]):
     def compose(self) -> ComposeResult:
         d = self.default
         with Vertical(id="train-modal"):
-            yield Label(f"Train a primitive on goal [b]{self.goal}[/b]  (enter: start · esc: cancel)")
+            yield Label(f"Train a primitive on goal [b]{lit(self.goal)}[/b]  (enter: start · esc: cancel)")
             yield Label("name")
             yield Input(value=d.primitive, placeholder="primitive name", id="prim-name")
             yield Label("PPO env steps (per candidate)")

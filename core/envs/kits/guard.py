@@ -66,6 +66,11 @@ def guarded_call(
     return call
 
 
+def _kit_part(where: str) -> str:
+    """ "the env kit 'k'" of "the env kit 'k': method()"."""
+    return where.rsplit(": ", 1)[0]
+
+
 def _wrong(where: str, what: str) -> PrimerError:
     return PrimerError(f"{where} answered out of the kit protocol: it must give {what}")
 
@@ -107,7 +112,7 @@ def _controllers(value: Any, where: str) -> dict[str, Callable[..., Any]]:
     for name, controller in value.items():
         if not isinstance(name, str) or not callable(controller):
             raise _wrong(where, "a dict of controllers (callables) by name (text)")
-        label = f"{where.removesuffix('()')}'s controller {shown(name, 40)!r}"
+        label = f"{_kit_part(where)}: its controller {shown(name, 40)!r}"
         out[str.__str__(name)] = guarded_call(controller, label)
     return out
 
@@ -168,7 +173,7 @@ def _thumbnailer(value: Any, where: str) -> Any:
         raise _wrong(where, "None or a thumbnailer (needs_render_mode, draw)") from None
     if not isinstance(needs, bool) or not callable(draw):
         raise _wrong(where, "None or a thumbnailer (needs_render_mode: bool, draw: callable)")
-    label = f"{where.removesuffix('()')}'s thumbnailer: draw()"
+    label = f"{_kit_part(where)}: its thumbnailer's draw()"
     return GuardedThumbnailer(needs, guarded_call(draw, label, _picture))
 
 
