@@ -333,8 +333,12 @@ def _read_weights(directory: Path, config: dict[str, Any]) -> dict[str, torch.Te
         raise PrimerError(f"{path} is not a readable safetensors file ({exc})") from None
     # A checksum proves only that the file is what its policy.json names: weights of NaN would
     # act at random, and train nothing.
-    for key, t in tensors.items():
-        if t.is_floating_point() and not bool(torch.isfinite(t).all()):
+    for key, t in tensors.items():  # a space's bounds may be infinite, its network's weights not
+        if (
+            key.startswith(("policy/", "optimizer/"))
+            and t.is_floating_point()
+            and not bool(torch.isfinite(t).all())
+        ):
             raise PrimerError(
                 f"{path}: {shown(key, 60)!r} holds NaN or infinite weights; run `primer doctor`"
             )

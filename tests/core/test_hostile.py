@@ -2055,3 +2055,22 @@ def test_a_file_system_refusing_a_write_is_said_in_words(
             write_bytes_atomic(target, b"new")
         monkeypatch.undo()
         assert target.read_bytes() == b"kept" and [p.name for p in tmp_path.iterdir()] == ["f.bin"]
+
+
+def test_policy_weights_of_nan_are_refused_even_with_a_matching_checksum(demo_ws_path: Path) -> None:
+    from safetensors.torch import load, save
+
+    from core.common.fileio import sha256_bytes
+    from core.learn.policy_store import CONFIG, load_ppo
+
+    folder = demo_ws_path / "models" / "primitives" / "p1"
+    config = json.loads((folder / CONFIG).read_text())
+    tensors = load((folder / config["weights"]).read_bytes())
+    key = next(k for k in tensors if k.startswith("policy/"))
+    tensors[key] = tensors[key] * float("nan")
+    data = save(tensors)
+    (folder / config["weights"]).write_bytes(data)
+    config["sha256"] = sha256_bytes(data)
+    (folder / CONFIG).write_text(json.dumps(config))
+    with pytest.raises(PrimerError, match="NaN or infinite weights"):
+        load_ppo(folder)
