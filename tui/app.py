@@ -19,10 +19,12 @@ from core.feedback.preview_worker import warm_up
 from core.store.frames import FrameService
 from core.store.goals import remember_goal, remembered_goal
 from core.store.workspace import Workspace
-from tui.driver import HangupSafeDriver
+from tui.driver import HangupSafeDriver, end_within
 from tui.screens.base import PrimerScreen
 from tui.window import too_large
 
+EXIT_GRACE = 10.0
+"""Seconds a quit app has to end its own way before its process is ended (`end_within`)."""
 SCREENS = ("episodes", "label", "goals", "jobs", "demo", "judge", "evaluation", "compare")
 """The app's screens by name: a screen opens another with `PrimerScreen.open(name, ...)`."""
 
@@ -123,6 +125,12 @@ class PrimerApp(App[None]):
         super().notify(
             shown(str(message), 600), title=shown(title, 80), severity=severity, timeout=timeout, markup=False
         )
+
+    def exit(self, result: Any = None, return_code: int = 0, message: Any = None) -> None:
+        """End the app; the process ends a few seconds later in any case (`end_within`)."""
+        super().exit(result, return_code, message)
+        if not self.is_headless:
+            end_within(EXIT_GRACE, return_code)
 
     async def run_action(
         self,

@@ -13,6 +13,7 @@ terminal every second; once it is gone it asks the app to end, and ends the proc
 """
 
 import asyncio
+import contextlib
 import multiprocessing
 import os
 import termios
@@ -80,10 +81,7 @@ class HangupSafeDriver(LinuxDriver):
             loop.call_soon_threadsafe(self._app.exit)
         except RuntimeError:  # the loop has closed: the app is ending already
             return
-        threading.Event().wait(GRACE)
-        for child in multiprocessing.active_children():  # the preview workers end with it
-            child.terminate()
-        os._exit(HANGUP_EXIT)
+        end_within(GRACE, HANGUP_EXIT, wait=True)
 
     def _terminal_gone(self) -> bool:
         if self._terminal.gone:
@@ -93,3 +91,28 @@ class HangupSafeDriver(LinuxDriver):
         except (termios.error, OSError, ValueError):
             return True
         return False
+
+
+RESTORE = "\x1b[?1049l\x1b[?25h\x1b[?1000l\x1b[?1002l\x1b[?1003l\x1b[?1006l\x1b[?2004l"
+"""What gives a terminal back after a forced end: the main screen, the cursor, no mouse reports,
+no bracketed paste (Textual's own exit does this, when it gets that far)."""
+_ending = threading.Lock()
+
+
+def end_within(seconds: float, code: int, wait: bool = False) -> None:
+    """End this process `seconds` from now unless it has ended by then: a thread that never
+    returns (a user's kit hanging in a worker) must not keep a quit app alive. Its worker
+    processes end with it, and the terminal is given back. `wait`: in this thread, else in a
+    daemon thread of its own (started once)."""
+    if not wait:
+        if _ending.acquire(blocking=False):
+            threading.Thread(
+                target=end_within, args=(seconds, code, True), name="primer-end", daemon=True
+            ).start()
+        return
+    threading.Event().wait(seconds)
+    for child in multiprocessing.active_children():  # the preview workers end with it
+        child.terminate()
+    with contextlib.suppress(OSError):
+        os.write(2, RESTORE.encode())
+    os._exit(code)

@@ -160,6 +160,9 @@ def _referenced_files(ws: Workspace, report: Report) -> set[Path]:
 
     for r in ws.query("SELECT id, path FROM episodes ORDER BY id"):
         check(r["path"], f"episode {r['id']}", lambda r=r: load_rollout(ws, int(r["id"])))
+    for rel in ("episodes", "segments", "demos"):  # their links are reported where rows name them
+        if not ws.outside_reason(rel) and ws.path(rel).is_dir():
+            _shared_or_odd(ws, rel, report)
     for r in ws.query("SELECT DISTINCT path FROM segments ORDER BY path"):
         check(r["path"], "segments", lambda r=r: _segments(ws, r["path"]))
     for table, what in (("discriminators", "discriminator"), ("reward_models", "reward model")):
@@ -236,6 +239,20 @@ def _linked(ws: Workspace, rel: str, report: Report) -> bool:
     for path, kind, why in planted:
         report.findings.append(Finding(kind, shown(str(path.relative_to(ws.root)), 200), why))
     return bool(planted)
+
+
+def _shared_or_odd(ws: Workspace, rel: str, report: Report) -> None:
+    """Report hard links to files elsewhere, FIFOs, sockets and devices inside `rel`."""
+    folder = ws.path(rel)
+    found = [
+        *((p, "outside", "a hard link to a file elsewhere too; left alone") for p in shared_under(folder)),
+        *(
+            (p, "damaged", "not a regular file (a FIFO, socket or device); left alone")
+            for p in odd_under(folder)
+        ),
+    ]
+    for path, kind, why in found:
+        report.findings.append(Finding(kind, shown(str(path.relative_to(ws.root)), 200), why))
 
 
 def _outside(ws: Workspace, rel: str, what: str, report: Report) -> bool:

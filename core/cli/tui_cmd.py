@@ -37,10 +37,12 @@ def ensure_default_workspace(root: object) -> None:
 
 def check_terminal() -> None:
     """The app draws on a terminal and reads keys from it; without one it would wait forever."""
-    missing = [name for name, f in (("stdin", sys.stdin), ("stdout", sys.stdout)) if not f.isatty()]
+    # Textual draws on stderr: redirected to a file, the file would get the screen.
+    ends = (("stdin", sys.stdin), ("stdout", sys.stdout), ("stderr", sys.stderr))
+    missing = [name for name, f in ends if f is None or not f.isatty()]
     if missing:
         raise PrimerError(
-            f"the app needs a terminal ({' and '.join(missing)} {'is' if missing[1:] == [] else 'are'}"
+            f"the app needs a terminal ({', '.join(missing)} {'is' if missing[1:] == [] else 'are'}"
             " not one); "
             "the headless commands (`primer --help`) work without"
         )

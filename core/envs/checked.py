@@ -14,7 +14,7 @@ import numpy as np
 
 from core.common.errors import PrimerError
 from core.common.text import shown
-from core.envs.kits.guard import said
+from core.envs.kits.guard import MAX_PICTURE, said
 
 MAX_EPISODE_STEPS = 100_000
 """Steps an episode of an env without a time limit of its own runs before it is cut (truncated):
@@ -68,6 +68,22 @@ class CheckedEnv(gym.Wrapper[Any, Any, Any, Any]):
             raise self._failed("step()'s terminated or truncated", exc) from None
         return self._observation(obs, "step()"), value, ended[0], ended[1], info
 
+    def render(self) -> Any:
+        try:
+            frame = self.env.render()
+        except PrimerError:
+            raise
+        except (Exception, SystemExit) as exc:
+            raise self._failed("render()", exc) from None
+        if self.render_mode != "rgb_array":
+            return frame
+        arr = np.asarray(frame) if isinstance(frame, np.ndarray) else None
+        if arr is None or arr.dtype != np.uint8 or arr.ndim != 3 or arr.shape[2] != 3:
+            raise self._wrong("render()", "an rgb_array picture is a uint8 array of shape (height, width, 3)")
+        if not (0 < arr.shape[0] <= MAX_PICTURE and 0 < arr.shape[1] <= MAX_PICTURE):
+            raise self._wrong("render()", f"a picture has 1 to {MAX_PICTURE} pixels a side")
+        return arr
+
     def _observation(self, obs: Any, call: str) -> Any:
         shape = getattr(self.observation_space, "shape", None)
         try:
@@ -76,6 +92,10 @@ class CheckedEnv(gym.Wrapper[Any, Any, Any, Any]):
             raise self._wrong(call, "its observation is not an array") from None
         if shape is not None and arr.shape != shape:
             raise self._wrong(call, f"its observation has shape {arr.shape}, its space {shape}")
-        if arr.dtype.kind not in "biuf" or not np.isfinite(arr).all():
-            raise self._wrong(call, "its observation must be finite numbers")
-        return obs
+        if arr.dtype.kind not in "biuf":
+            raise self._wrong(call, "its observation must be numbers")
+        with np.errstate(over="ignore", invalid="ignore"):  # as Primer stores it: float32
+            stored = arr.astype(np.float32)
+        if not np.isfinite(stored).all():
+            raise self._wrong(call, "its observation must be finite numbers float32 can hold")
+        return np.array(obs, copy=True)  # an env may hand out its own buffer and change it later

@@ -73,24 +73,31 @@ def check_env_id(env_id: Any, kwargs: Any = None) -> None:
 def make_env(env_id: str, kwargs: dict[str, Any] | None = None, render: bool = False) -> gym.Env[Any, Any]:
     """A fresh env as its kit presents it; `render=True` gives an `rgb_array` one for pictures."""
     check_env_id(env_id, kwargs)
+    kit = _kit(env_id)
+    shipped = _shipped(kit)
+    # Gymnasium's own checker of a user's env warns in colour on the terminal; `CheckedEnv`
+    # checks what Primer relies on instead, in Primer's words.
+    checker = {} if shipped else {"disable_env_checker": True}
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            env = gym.make(env_id, render_mode="rgb_array" if render else None, **(kwargs or {}))
+            env = gym.make(
+                env_id, render_mode="rgb_array" if render else None, **{**(kwargs or {}), **checker}
+            )
     except PrimerError:
         raise
-    except Exception as exc:  # an env's constructor can refuse its settings in any way
+    except (Exception, SystemExit) as exc:  # an env's constructor can refuse its settings in any way
         first = (str(exc).splitlines() or [type(exc).__name__])[0][:300]
         raise PrimerError(
             f"cannot create {env_id} with the settings {str(kwargs or {})[:200]}: {first}"
         ) from None
-    kit = _kit(env_id)
     wrapped: gym.Env[Any, Any] = kit.wrap(env)
-    if not _shipped(kit):  # a user's env, or a user's kit's: held to the API where it is used
+    if not shipped:  # a user's env, or a user's kit's: held to the API where it is used
         from core.envs.checked import MAX_EPISODE_STEPS, CheckedEnv
 
         wrapped = CheckedEnv(wrapped, env_id)
-        if getattr(wrapped.spec, "max_episode_steps", None) is None:
+        limit = getattr(wrapped.spec, "max_episode_steps", None)
+        if not isinstance(limit, int) or limit > MAX_EPISODE_STEPS:  # none, or one set past the bound
             wrapped = TimeLimit(wrapped, MAX_EPISODE_STEPS)
     return wrapped
 
@@ -147,6 +154,12 @@ def validate_env(env_id: str, kwargs: dict[str, Any] | None = None) -> EnvInfo:
             if not 1 <= n <= MAX_ACTIONS:
                 raise PrimerError(
                     f"environment {env_id!r} has {n} actions; Primer handles 1 to {MAX_ACTIONS}"
+                )
+            if int(act.start) != 0:  # SB3's PPO acts 0..n-1, as Primer's menus and stores do
+                raise PrimerError(
+                    f"environment {env_id!r} numbers its actions from {int(act.start)}; Primer's PPO"
+                    " acts from 0: give the env a kit whose wrap() renumbers them (README, 'Any"
+                    " environment: env kits')"
                 )
         elif isinstance(act, spaces.Box) and len(act.shape) == 1:
             kind, n = "box", int(act.shape[0])

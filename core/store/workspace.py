@@ -149,7 +149,8 @@ class Workspace:
             conn.close()
             raise PrimerError(f"{db} needs upgrading (schema {version}), which needs write permission to it")
         # A table its version has that is missing is damage, said before any migration writes.
-        missing = sorted(tables_at(version) - {r[0] for r in conn.execute("SELECT name FROM sqlite_master")})
+        tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+        missing = sorted(tables_at(version) - tables)
         if missing:
             conn.close()
             raise PrimerError(f"{db} lacks the tables {', '.join(missing)}; {RECOVER}")
@@ -444,7 +445,12 @@ def read_meta(db: Path) -> dict[str, str]:
     try:
         conn = connect_read_only(db)
         try:
+            kind = conn.execute("SELECT type FROM sqlite_master WHERE name = 'meta'").fetchone()
+            if kind is None or kind[0] != "table":  # a view named meta could run anything
+                raise PrimerError(f"{db} is an SQLite file but not a Primer workspace")
             rows = conn.execute("SELECT key, value FROM meta").fetchall()
+            if dict(rows).get("app") == APP_ID:
+                _refuse_planted_sql(conn, db)
         finally:
             conn.close()
     except sqlite3.DatabaseError as exc:
@@ -455,6 +461,20 @@ def read_meta(db: Path) -> dict[str, str]:
     if meta.get("app") != APP_ID:
         raise PrimerError(f"{db} is an SQLite file but not a Primer workspace")
     return meta
+
+
+def _refuse_planted_sql(conn: sqlite3.Connection, db: Path) -> None:
+    """Primer makes no view and no trigger: either runs SQL of its own on reads or writes (a
+    recursive one never ends), so one is refused before any statement could run it."""
+    planted = conn.execute(
+        "SELECT type, name FROM sqlite_master WHERE type IN ('view', 'trigger') LIMIT 1"
+    ).fetchone()
+    if planted:
+        name = shown(str(planted[1]), 60)
+        raise PrimerError(
+            f"{db} holds a {planted[0]} ({name!r}) Primer never makes; it was changed outside Primer"
+            f" and is not run: {RECOVER}"
+        )
 
 
 def explain(exc: sqlite3.DatabaseError, db: Path) -> str:
@@ -502,6 +522,12 @@ def check_sides(db: Path) -> None:
     for side in (db.with_name(DB_NAME + "-wal"), db.with_name(DB_NAME + "-shm")):
         if side.is_symlink():
             raise PrimerError(f"{side} is a symbolic link; remove it (SQLite keeps its own file there)")
+        if side.exists() and not side.is_file():  # a FIFO or a folder: SQLite would call it a disk error
+            raise PrimerError(f"{side} is not a regular file; remove it (SQLite keeps its own file there)")
+        if side.exists() and side.stat().st_nlink > 1:  # SQLite would write to the other file too
+            raise PrimerError(
+                f"{side} is a hard link to a file elsewhere too; remove it (SQLite keeps its own there)"
+            )
 
 
 def connect_read_only(db: Path, **kwargs: Any) -> sqlite3.Connection:

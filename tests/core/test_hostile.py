@@ -2074,3 +2074,138 @@ def test_policy_weights_of_nan_are_refused_even_with_a_matching_checksum(demo_ws
     (folder / CONFIG).write_text(json.dumps(config))
     with pytest.raises(PrimerError, match="NaN or infinite weights"):
         load_ppo(folder)
+
+
+# -- round seven: SQL planted in the database, side files that are not files ----------------------
+
+
+@pytest.mark.parametrize(
+    "planted",
+    [
+        "CREATE TRIGGER hang BEFORE INSERT ON episodes BEGIN SELECT count(*) FROM"
+        " (WITH RECURSIVE r(x) AS (SELECT 1 UNION ALL SELECT x + 1 FROM r) SELECT x FROM r); END",
+        "ALTER TABLE goals RENAME TO goals_real; CREATE VIEW goals AS SELECT * FROM goals_real WHERE"
+        " (SELECT count(*) FROM (WITH RECURSIVE r(x) AS (SELECT 1 UNION ALL SELECT x + 1 FROM r)"
+        " SELECT x FROM r))",
+    ],
+)
+def test_a_view_or_trigger_planted_in_the_database_is_refused_never_run(
+    run_cli: Run, ws_path: Path, planted: str
+) -> None:
+    """A recursive trigger on inserts, or a table replaced by a recursive view: either would never
+    end; both are refused in one line before any statement runs them, by doctor too."""
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    conn.executescript(planted)
+    conn.close()
+    started = time.monotonic()
+    for args in (("episodes",), ("goals",), ("record", "--episodes", "1")):
+        refused_unchanged(run_cli, ws_path, args, "Primer never makes")
+    code, out, _ = run_cli("doctor")
+    assert code == 1 and "Primer never makes" in out
+    assert time.monotonic() - started < 60
+
+
+@pytest.mark.parametrize("side", ["-wal", "-shm"])
+def test_a_database_side_file_that_is_a_fifo_is_named(run_cli: Run, ws_path: Path, side: str) -> None:
+    os.mkfifo(ws_path / (DB_NAME + side))
+    assert_refused(run_cli("episodes"), f"{DB_NAME}{side} is not a regular file")
+
+
+def test_observations_float32_cannot_hold_and_buffers_an_env_reuses() -> None:
+    """1e300 in a float64 observation would be stored as inf: refused. An env handing out one
+    buffer it changes in place: each step's observation is Primer's own copy."""
+    from core.envs.checked import CheckedEnv
+
+    class Wide(_Broken):
+        def __init__(self) -> None:
+            super().__init__("")
+            self.observation_space = gym.spaces.Box(-np.inf, np.inf, (2,), np.float64)
+            self.buffer = np.zeros(2)
+
+        def step(self, action: object) -> object:  # type: ignore[override]
+            self.buffer += 1
+            return self.buffer, 0.0, False, False, {}
+
+    env = CheckedEnv(Wide(), "Mine-v0")
+    first = env.step(0)[0]
+    second = env.step(0)[0]
+    assert first[0] == 1 and second[0] == 2
+    env.env.buffer[:] = 1e300  # type: ignore[attr-defined]
+    env.env.buffer -= 1  # type: ignore[attr-defined]
+    with pytest.raises(PrimerError, match="finite numbers float32 can hold"):
+        env.step(0)
+
+
+def test_a_users_env_picture_that_is_not_rgb_is_one_line() -> None:
+    from core.envs.checked import CheckedEnv
+
+    class Floaty(_Broken):
+        render_mode = "rgb_array"
+
+        def render(self) -> object:
+            return np.zeros((4, 4, 3), np.float32)
+
+    with pytest.raises(
+        PrimerError, match=re.escape("the env Mine-v0: render() answered out of Gymnasium's API")
+    ):
+        CheckedEnv(Floaty(""), "Mine-v0").render()
+
+
+def test_sqlite_side_files_hard_linked_elsewhere_are_refused(
+    run_cli: Run, ws_path: Path, tmp_path: Path
+) -> None:
+    """A hard link at `primer.sqlite-wal`: SQLite would write the other file too."""
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious")
+    for side in ("-wal", "-shm"):
+        os.link(victim, ws_path / (DB_NAME + side))
+        for args in (("episodes",), ("record", "--episodes", "1"), ("doctor",)):
+            code, out, err = run_cli(*args)
+            assert code in (1, 2) and "hard link" in out + err, (args, out, err)
+        assert victim.read_text() == "precious"
+        (ws_path / (DB_NAME + side)).unlink()
+
+
+def test_a_stored_time_limit_past_the_bound_is_cut_at_it(monkeypatch: pytest.MonkeyPatch) -> None:
+    import core.envs.checked as checked
+
+    monkeypatch.setattr(checked, "MAX_EPISODE_STEPS", 30)
+    env = make_env("Pendulum-v1", {"max_episode_steps": 10**12})
+    env.reset(seed=0)
+    steps, truncated = 0, False
+    while not truncated:
+        _, _, _, truncated, _ = env.step(env.action_space.sample())
+        steps += 1
+    assert steps == 30
+
+
+def test_doctor_names_hard_links_and_fifos_among_the_episodes(
+    run_cli: Run, ws_path: Path, tmp_path: Path
+) -> None:
+    episode = next((ws_path / "episodes").glob("*.npz"))
+    shutil.copyfile(episode, tmp_path / "copy.npz")
+    os.link(tmp_path / "copy.npz", ws_path / "episodes" / "shared.npz")
+    os.mkfifo(ws_path / "episodes" / "pipe")
+    code, out, _ = run_cli("doctor")
+    assert (
+        code == 1 and "episodes/shared.npz: a hard link" in out and "episodes/pipe: not a regular file" in out
+    )
+
+
+def test_actions_numbered_from_one_are_refused_when_the_env_is_checked() -> None:
+    from core.envs.env import validate_env
+
+    class FromOne(_Broken):
+        metadata = {"render_modes": ["rgb_array"]}
+
+        def __init__(self, render_mode: str | None = None) -> None:
+            super().__init__("")
+            self.render_mode = render_mode
+            self.action_space = gym.spaces.Discrete(2, start=1)
+
+    gym.register("PrimerFromOne-v0", entry_point=FromOne)
+    try:
+        with pytest.raises(PrimerError, match="numbers its actions from 1"):
+            validate_env("PrimerFromOne-v0")
+    finally:
+        del gym.envs.registry["PrimerFromOne-v0"]

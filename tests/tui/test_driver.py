@@ -77,3 +77,18 @@ def test_a_terminal_gone_unseen_ends_the_app_then_the_process(monkeypatch: pytes
     assert ended.wait(5.0)
     assert exits == ["app", "process 129"]
     loop.call_soon_threadsafe(loop.stop)
+
+
+def test_a_quit_app_whose_thread_never_returns_still_ends(monkeypatch: pytest.MonkeyPatch) -> None:
+    """`end_within`: the process ends after the grace, giving the terminal back first."""
+    import os
+
+    import tui.driver as driver
+
+    ended: list[int] = []
+    written: list[bytes] = []
+    monkeypatch.setattr(driver.os, "_exit", ended.append)
+    monkeypatch.setattr(driver.os, "write", lambda fd, data: written.append(data) or len(data))
+    driver.end_within(0.05, 7, wait=True)
+    assert ended == [7] and written and b"\x1b[?1049l" in written[0]
+    assert os.getpid()  # still here: `_exit` was the stand-in

@@ -246,3 +246,15 @@ async def test_backslashed_rows_a_markup_folder_and_a_primitive_that_cannot_load
         await settle(pilot)
         assert app.is_running and app.return_code is None
         assert any("no stored policy" in str(n.message) for n in app._notifications), list(app._notifications)
+
+
+async def test_dialogs_show_names_that_look_like_markup_as_text(make_app: Callable[..., PrimerApp]) -> None:
+    """A reward model named like markup (its row and folder both crafted): its dialog opens."""
+    from tui.screens.reward_setup import RewardPrimitiveModal
+
+    app = make_app()
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        app.push_screen(RewardPrimitiveModal(app.ws, "[reverse]r[link=mailto:x]L[/b]\\[/i]", 0.9))
+        await settle(pilot)
+        assert app.is_running and isinstance(app.screen, RewardPrimitiveModal)

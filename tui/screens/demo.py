@@ -164,7 +164,8 @@ class DemoScreen(PrimerScreen[None]):
             segs = session.resample(width) if resample else session.previews(width)
         except (PrimerError, EOFError, OSError) as exc:  # OSError/EOF: the screen closed the workers
             if self.is_attached:
-                self.app.call_from_thread(self.notify, str(exc), severity="error")
+                said = str(exc) if isinstance(exc, PrimerError) else f"the preview workers ended ({exc})"
+                self.app.call_from_thread(self.notify, said, severity="error")
             return
         images = {
             i: [PILImage.fromarray(f) for f in s.frames] for i, s in enumerate(segs) if s.frames is not None
@@ -225,7 +226,7 @@ class DemoScreen(PrimerScreen[None]):
         if self.busy:
             text = f" [yellow]⏳ {self.busy}[/yellow]"
         elif s is not None and s.done:
-            how = f"[green]{self.kit.success_past}[/green]" if s.success else "ended"
+            how = f"[green]{lit(self.kit.success_past)}[/green]" if s.success else "ended"
             text = (
                 f" episode {how} · return {s.ret:+.1f} · {s.decision} choices saved"
                 " · n: new demonstration · q: leave"

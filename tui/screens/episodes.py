@@ -108,7 +108,7 @@ class EpisodesScreen(PrimerScreen[None]):
         speed = SPEEDS[self.speed_index]
         state = "playing" if self.playing else "paused"
         self.query_one("#episodes-title", Static).update(
-            f" [b]Primer[/b]  ·  {self.ws.env_id}  ·  {len(self.episodes)} episodes  ·  goal: {goal}"
+            f" [b]Primer[/b]  ·  {lit(self.ws.env_id, 60)}  ·  {len(self.episodes)} episodes  ·  goal: {goal}"
             f"  ·  {state} at {speed:g}×"
         )
 

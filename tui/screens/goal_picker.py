@@ -97,7 +97,9 @@ class GoalPicker(ModalScreen[str | None]):
         if preset is not None:
             ignore = f", ignores {','.join(map(str, preset.ignore))}" if preset.ignore else ""
             end = ", absorbing end" if preset.absorbing else ""
-            hint = f"[dim]preset {preset.name}: {preset.features}{ignore}{end} (it will be used)[/dim]"
+            hint = (
+                f"[dim]preset {lit(preset.name)}: {lit(preset.features)}{ignore}{end} (it will be used)[/dim]"
+            )
         self.query_one("#goal-preset", Label).update(hint)
 
     @on(Input.Submitted)

@@ -28,6 +28,7 @@ from core.feedback.judging import (
 )
 from core.store.comparisons import Segment
 from core.store.effort import CHOICES, SECONDS, log_effort
+from tui.markup import lit
 from tui.pictures import HOLD_TICKS, PREVIEW_FPS, thumb_width
 from tui.screens.base import PrimerScreen
 from tui.widgets.frame_view import FrameView
@@ -123,7 +124,7 @@ class JudgeScreen(PrimerScreen[None]):
         n = len(self.pairs)
         at = f"pair {self.index + 1} of {n}" if self.index < n else f"all {n} pairs shown" if n else "…"
         self.query_one("#judge-title", Static).update(
-            f" [b]Judge[/b] · {self.primitive} · {at} · {len(self.answers)} judged"
+            f" [b]Judge[/b] · {lit(self.primitive)} · {at} · {len(self.answers)} judged"
             f" · {self.skipped} skipped · which clip is better?"
         )
         if self.busy:

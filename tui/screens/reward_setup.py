@@ -15,6 +15,7 @@ from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec, reward_primiti
 from core.jobs.registry import check_free_name, free_name
 from core.store.workspace import Workspace
 from core.study.casestudy import env_study_config
+from tui.markup import lit
 from tui.screens.checked_dialog import CheckedDialog
 from tui.widgets.check import Check
 
@@ -30,7 +31,7 @@ class RewardPrimitiveModal(CheckedDialog[RewardPrimitiveSpec]):
         cfg = env_study_config(self.ws.env_id)
         with Vertical(id="train-modal"):
             yield Label(
-                f"Train a primitive on reward model [b]{self.reward}[/b] (held-out accuracy"
+                f"Train a primitive on reward model [b]{lit(self.reward)}[/b] (held-out accuracy"
                 f" {self.accuracy:.2f})  (enter: start · esc: cancel)"
             )
             yield Label("name")

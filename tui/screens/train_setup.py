@@ -16,6 +16,7 @@ from textual.widgets import Checkbox, Input, Label, Static
 from core.common.errors import PrimerError
 from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec, goal_primitive_spec
 from core.jobs.registry import check_free_name, free_name
+from core.learn.ppo import CANDIDATES, PPO_STEPS
 from core.learn.primitives import next_ppo_seed
 from core.store.goals import get_goal
 from core.store.workspace import Workspace
@@ -63,8 +64,8 @@ class TrainPrimitiveModal(CheckedDialog[GoalPrimitiveSpec]):
             seed = int(self.query_one("#prim-seed", Input).value)
         except ValueError:
             raise PrimerError("steps, candidates and the seed must be whole numbers") from None
-        if steps < 1 or candidates < 1:
-            raise PrimerError("steps and candidates must be at least 1")
+        PPO_STEPS.check("PPO steps", steps)
+        CANDIDATES.check("candidates", candidates)  # before the seed, whose range depends on them
         if not 0 <= seed <= 2**32 - candidates:
             raise PrimerError(f"the seed must be from 0 to {2**32 - candidates:,}")
         check_free_name(self.ws, name)
