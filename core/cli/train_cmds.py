@@ -294,6 +294,8 @@ def cmd_job(args: argparse.Namespace) -> int:
             job = get_job(ws, args.id)
         elif args.action == "cancel":
             job = cancel_job(ws, args.id)
+            if not args.json and job.state == "running":  # it ends at its next check, in seconds
+                print(f"job {job.id}: cancel asked; it stops at its next check (`primer job show {job.id}`)")
         elif args.action == "resume":
             job = resume_checked(ws, args.id)
             if args.wait:

@@ -192,11 +192,10 @@ def parse_ignore(text: str, width: int) -> tuple[int, ...]:
     text = text.strip()
     if not text or text.lower() == "none":
         return ()
-    try:
-        values = tuple(int(t) for t in text.replace(" ", "").split(",") if t)
-    except ValueError:
-        raise PrimerError(f"ignored components are indices like 0,1 (or none), not {text!r}") from None
-    return check_ignore(values, width)
+    parts = [t for t in text.replace(" ", "").split(",") if t]
+    if not all(t.isascii() and t.isdigit() and len(t) <= 6 for t in parts):  # int() takes ٣ and 1_0
+        raise PrimerError(f"ignored components are indices like 0,1 (or none), not {shown(repr(text), 80)}")
+    return check_ignore(tuple(int(t) for t in parts), width)
 
 
 def _check_absorbing(absorbing: Any) -> None:

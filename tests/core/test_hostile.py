@@ -2209,3 +2209,26 @@ def test_actions_numbered_from_one_are_refused_when_the_env_is_checked() -> None
             validate_env("PrimerFromOne-v0")
     finally:
         del gym.envs.registry["PrimerFromOne-v0"]
+
+
+def test_round_seven_small_refusals() -> None:
+    """A kit raising past Exception is said in one line; indices only in ASCII digits."""
+    from core.envs.kits import GenericKit
+    from core.envs.kits.guard import Guarded
+    from core.store.goals import parse_ignore
+
+    class Odd(BaseException):
+        pass
+
+    class Deep(GenericKit):
+        name = "deep"
+
+        def focus(self, obs: object) -> None:
+            raise Odd("down there")
+
+    with pytest.raises(PrimerError, match=re.escape("'deep': focus() failed (Odd: down there)")):
+        Guarded(Deep()).focus(None)  # type: ignore[arg-type]
+    for text in ("٣", "1_0", "9" * 40):
+        with pytest.raises(PrimerError, match="indices like 0,1"):
+            parse_ignore(text, 8)
+    assert parse_ignore(" 0, 3 ", 8) == (0, 3)

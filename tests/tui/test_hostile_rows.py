@@ -258,3 +258,24 @@ async def test_dialogs_show_names_that_look_like_markup_as_text(make_app: Callab
         app.push_screen(RewardPrimitiveModal(app.ws, "[reverse]r[link=mailto:x]L[/b]\\[/i]", 0.9))
         await settle(pilot)
         assert app.is_running and isinstance(app.screen, RewardPrimitiveModal)
+
+
+async def test_every_dialog_field_is_bounded(make_app: Callable[..., PrimerApp]) -> None:
+    """A paste of 100,000 characters into a field stops at its bound: a key re-measures a field."""
+    from textual.widgets import Input
+
+    from tui.screens.reward_setup import RewardPrimitiveModal
+    from tui.widgets.fields import MAX_FIELD
+
+    app = make_app()
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        app.push_screen(RewardPrimitiveModal(app.ws, "r", 0.9))
+        await settle(pilot)
+        fields = list(app.screen.query(Input))
+        assert fields and all(f.max_length == MAX_FIELD for f in fields)
+        fields[0].value = ""
+        fields[0].focus()
+        await pilot.pause()
+        fields[0].insert_text_at_cursor("x" * 100_000)
+        assert len(fields[0].value) <= MAX_FIELD

@@ -7,6 +7,7 @@ from textual.screen import ModalScreen
 from textual.widgets import Input, Label, SelectionList
 
 from core.feedback.previews import MAX_MENU
+from tui.widgets.fields import field
 
 
 class DemoSetup(ModalScreen[tuple[list[str], int] | None]):
@@ -35,7 +36,7 @@ class DemoSetup(ModalScreen[tuple[list[str], int] | None]):
             yield Label("Demonstrate with  (space: toggle · enter: start · esc: cancel)")
             yield SelectionList[str](*items, id="demo-menu")
             yield Label("steps per choice (N)")
-            yield Input(str(self.segment), id="demo-segment", type="integer")
+            yield field(str(self.segment), id="demo-segment", type="integer")
 
     def on_mount(self) -> None:
         self.query_one(SelectionList).focus()

@@ -23,6 +23,7 @@ from core.store.labels import label_counts
 from core.store.workspace import Workspace
 from tui.markup import lit
 from tui.widgets.check import Check
+from tui.widgets.fields import field
 
 if TYPE_CHECKING:
     from core.store.presets import Preset
@@ -57,7 +58,7 @@ class GoalPicker(ModalScreen[str | None]):
                     )
                 )
             yield OptionList(*options, id="goal-list")
-            yield Input(placeholder="new goal name (empty: the highlighted one)", id="goal-name")
+            yield field(placeholder="new goal name (empty: the highlighted one)", id="goal-name")
             yield Check("about what the agent does too (obs+action)", id="goal-action")
             yield Label("", id="goal-preset")
 

@@ -15,6 +15,7 @@ from core.store.workspace import Workspace
 from tui.markup import lit
 from tui.screens.checked_dialog import CheckedDialog
 from tui.widgets.check import Check
+from tui.widgets.fields import field
 
 
 class GoalSettingsModal(CheckedDialog[Goal]):
@@ -29,7 +30,7 @@ class GoalSettingsModal(CheckedDialog[Goal]):
         with Vertical(id="train-modal"):
             yield Label(f"Settings of goal [b]{lit(g.name)}[/b]  (enter: save · esc: cancel)")
             yield Label("observation components it does not depend on (e.g. 0,1; empty: none)")
-            yield Input(value=",".join(map(str, g.ignore)), placeholder="none", id="goal-ignore")
+            yield field(value=",".join(map(str, g.ignore)), placeholder="none", id="goal-ignore")
             yield Check(
                 "absorbing end: an ended episode counts as staying in its last state",
                 value=g.absorbing_end,

@@ -18,6 +18,7 @@ from core.study.casestudy import env_study_config
 from tui.markup import lit
 from tui.screens.checked_dialog import CheckedDialog
 from tui.widgets.check import Check
+from tui.widgets.fields import field
 
 
 class RewardPrimitiveModal(CheckedDialog[RewardPrimitiveSpec]):
@@ -35,15 +36,15 @@ class RewardPrimitiveModal(CheckedDialog[RewardPrimitiveSpec]):
                 f" {self.accuracy:.2f})  (enter: start · esc: cancel)"
             )
             yield Label("name")
-            yield Input(free_name(self.ws, self.reward), id="rw-name", compact=True)
+            yield field(free_name(self.ws, self.reward), id="rw-name", compact=True)
             yield Label("PPO env steps")
-            yield Input(str(cfg.task_steps), id="rw-steps", type="integer", compact=True)
+            yield field(str(cfg.task_steps), id="rw-steps", type="integer", compact=True)
             yield Label("rounds (the best one on validation seeds is kept)")
-            yield Input(str(cfg.task_rounds), id="rw-rounds", type="integer", compact=True)
+            yield field(str(cfg.task_rounds), id="rw-rounds", type="integer", compact=True)
             yield Label("judged learner pairs per round (scripted judge; 0: none)")
-            yield Input(str(cfg.judge_pairs), id="rw-pairs", type="integer", compact=True)
+            yield field(str(cfg.judge_pairs), id="rw-pairs", type="integer", compact=True)
             yield Label(f"learners (one more, new seed, while none reaches {cfg.enough:.0%} on validation)")
-            yield Input(str(cfg.task_candidates), id="rw-learners", type="integer", compact=True)
+            yield field(str(cfg.task_candidates), id="rw-learners", type="integer", compact=True)
             yield Check("start PPO from behavioural cloning of the demonstrations", True, id="rw-bc")
             yield Static(id="train-error")
 
@@ -56,8 +57,10 @@ class RewardPrimitiveModal(CheckedDialog[RewardPrimitiveSpec]):
         except ValueError:
             raise PrimerError("steps, rounds, pairs and learners must be whole numbers") from None
         name = self.query_one("#rw-name", Input).value.strip()
-        if steps < 1 or rounds < 1 or pairs < 0 or rounds > steps or learners < 1:
+        if steps < 1 or rounds < 1 or pairs < 0 or learners < 1:
             raise PrimerError("steps, rounds and learners must be at least 1, pairs at least 0")
+        if rounds > steps:
+            raise PrimerError(f"{rounds} rounds need at least {rounds} steps (each round trains some)")
         check_free_name(self.ws, name)
         return replace(
             reward_primitive_spec(self.ws, name, self.reward, steps),

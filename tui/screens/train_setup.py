@@ -24,6 +24,7 @@ from core.study.casestudy import env_study_config
 from tui.markup import lit
 from tui.screens.checked_dialog import CheckedDialog
 from tui.widgets.check import Check
+from tui.widgets.fields import field
 
 
 class TrainPrimitiveModal(CheckedDialog[GoalPrimitiveSpec]):
@@ -38,15 +39,15 @@ class TrainPrimitiveModal(CheckedDialog[GoalPrimitiveSpec]):
         with Vertical(id="train-modal"):
             yield Label(f"Train a primitive on goal [b]{lit(self.goal)}[/b]  (enter: start · esc: cancel)")
             yield Label("name")
-            yield Input(value=d.primitive, placeholder="primitive name", id="prim-name")
+            yield field(value=d.primitive, placeholder="primitive name", id="prim-name")
             yield Label("PPO env steps (per candidate)")
-            yield Input(value=str(d.steps), placeholder="PPO env steps", id="prim-steps", type="integer")
+            yield field(value=str(d.steps), placeholder="PPO env steps", id="prim-steps", type="integer")
             yield Label("candidate seeds (K): the one its own discriminator scores best is kept")
-            yield Input(
+            yield field(
                 value=str(d.candidates), placeholder="candidates", id="prim-candidates", type="integer"
             )
             yield Label("PPO seed of the first candidate (the rest take the next ones): a new one")
-            yield Input(value=str(d.ppo.seed), placeholder="seed", id="prim-seed", type="integer")
+            yield field(value=str(d.ppo.seed), placeholder="seed", id="prim-seed", type="integer")
             yield Label("how an episode's end is valued (from the goal's settings)")
             yield Check(
                 "absorbing end: an ended episode stays in its last state",

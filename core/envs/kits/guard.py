@@ -60,7 +60,9 @@ def guarded_call(
             return answer(result, where) if answer else result
         except PrimerError:
             raise
-        except (Exception, SystemExit) as exc:
+        except (KeyboardInterrupt, GeneratorExit):
+            raise
+        except BaseException as exc:  # a user's kit may raise anything, even past Exception
             raise PrimerError(f"{where} failed ({said(exc)})") from None
 
     return call
