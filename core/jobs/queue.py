@@ -230,9 +230,17 @@ def resume_job(ws: Workspace, job_id: int, launcher: Launcher | None = None) -> 
     job = get_job(ws, job_id)
     if job.state not in ("failed", "cancelled"):
         raise PrimerError(f"job {job_id} is {job.state}; only failed or cancelled jobs can be resumed")
-    update_job(
-        ws, job_id, state="queued", finished_at=None, error="", result={}, backend=job_settings(ws).backend
-    )  # no stale outcome
+    backend = job_settings(ws).backend
+    # Taken in one statement that only a stopped job matches: of two resumes at once, one queues
+    # it and the other is told (two runners on one job's folder would both train it).
+    with ws.transaction() as db:
+        taken = db.execute(
+            "UPDATE jobs SET state = 'queued', finished_at = NULL, error = '', result = '{}', backend = ?"
+            " WHERE id = ? AND state IN ('failed', 'cancelled')",
+            (backend, job_id),
+        ).rowcount
+    if not taken:
+        raise PrimerError(f"job {job_id} is {get_job(ws, job_id).state} already: another command resumed it")
     pump(ws, launcher)
     return get_job(ws, job_id)
 

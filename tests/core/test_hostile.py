@@ -2232,3 +2232,24 @@ def test_round_seven_small_refusals() -> None:
         with pytest.raises(PrimerError, match="indices like 0,1"):
             parse_ignore(text, 8)
     assert parse_ignore(" 0, 3 ", 8) == (0, 3)
+
+
+def test_two_resumes_of_one_job_at_once_run_it_once(ws: Workspace, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The second resume read the job as failed, but the first has queued it meanwhile: the
+    second is told, and the job is not queued again (two runners would share its folder)."""
+    import dataclasses
+
+    import core.jobs.queue as queue
+    from core.jobs.record import create_job, update_job
+
+    job = create_job(ws, "ppo", "x", {}, 1)
+    update_job(ws, job.id, state="failed")
+    stale = dataclasses.replace(get_job(ws, job.id))
+    update_job(ws, job.id, state="running")  # the other resume got there first
+    real = queue.get_job
+    calls = iter([stale])
+    monkeypatch.setattr(queue, "get_job", lambda w, i: next(calls, None) or real(w, i))
+    monkeypatch.setattr(queue, "reconcile", lambda w, launcher=None: None)
+    with pytest.raises(PrimerError, match="another command resumed it"):
+        queue.resume_job(ws, job.id)
+    assert get_job(ws, job.id).state == "running"
