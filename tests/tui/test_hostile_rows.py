@@ -279,3 +279,11 @@ async def test_every_dialog_field_is_bounded(make_app: Callable[..., PrimerApp])
         await pilot.pause()
         fields[0].insert_text_at_cursor("x" * 100_000)
         assert len(fields[0].value) <= MAX_FIELD
+
+
+def test_a_progress_bar_of_counts_out_of_range_stays_in_its_cells() -> None:
+    from tui.screens.jobs import bar
+
+    for step, total in ((2**63 - 1, -5), (-(10**12), 10), (5, 0), (3, 2)):
+        drawn = bar(step, total, width=20)
+        assert len(drawn) == len(bar(0, 1, width=20)), (step, total, drawn)

@@ -50,7 +50,8 @@ def job_detail(job: Job) -> str:
 
 
 def bar(step: int, total: int, width: int = 20) -> str:
-    frac = min(1.0, step / total) if total else 0.0
+    # A row changed outside Primer may hold any counts: the bar stays within its cells.
+    frac = min(1.0, max(0.0, step / total)) if total > 0 else 0.0
     filled = round(frac * width)
     return "█" * filled + "░" * (width - filled) + f" {100 * frac:3.0f}%"
 
