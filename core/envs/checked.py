@@ -7,6 +7,7 @@ traceback from deep in recording or training, and never a number stored that bre
 """
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
@@ -26,6 +27,15 @@ class CheckedEnv(gym.Wrapper[Any, Any, Any, Any]):
         super().__init__(env)
         self._name = shown(env_id, 80)
 
+    def _call(self, call: str, fn: Callable[[], Any]) -> Any:
+        """`fn()`, the env's failing or exiting in it said as a failure of `call`."""
+        try:
+            return fn()
+        except PrimerError:
+            raise
+        except (Exception, SystemExit) as exc:
+            raise self._failed(call, exc) from None
+
     def _failed(self, call: str, exc: BaseException) -> PrimerError:
         return PrimerError(f"the env {self._name}: {call} failed ({said(exc)})")
 
@@ -33,29 +43,19 @@ class CheckedEnv(gym.Wrapper[Any, Any, Any, Any]):
         return PrimerError(f"the env {self._name}: {call} answered out of Gymnasium's API: {what}")
 
     def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
-        try:
-            out = self.env.reset(**kwargs)
-        except PrimerError:
-            raise
-        except (Exception, SystemExit) as exc:
-            raise self._failed("reset()", exc) from None
+        out = self._call("reset()", lambda: self.env.reset(**kwargs))
         if not isinstance(out, tuple) or len(out) != 2 or not isinstance(out[1], dict):
             raise self._wrong("reset()", "it must give (observation, info)")
         return self._observation(out[0], "reset()"), out[1]
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
-        try:
-            out = self.env.step(action)
-        except PrimerError:
-            raise
-        except (Exception, SystemExit) as exc:
-            raise self._failed("step()", exc) from None
+        out = self._call("step()", lambda: self.env.step(action))
         if not isinstance(out, tuple) or len(out) != 5 or not isinstance(out[4], dict):
             raise self._wrong("step()", "it must give (observation, reward, terminated, truncated, info)")
         obs, reward, terminated, truncated, info = out
         try:  # a number, or a 0-d array of one (as some envs give)
             number = not isinstance(reward, bool | str | bytes) and np.asarray(reward).dtype.kind in "iuf"
-            value = float(reward) if number and np.ndim(reward) == 0 else math.nan  # type: ignore[arg-type]
+            value = float(reward) if number and np.ndim(reward) == 0 else math.nan
         except (Exception, SystemExit):
             number, value = False, math.nan
         if not number:
@@ -69,12 +69,7 @@ class CheckedEnv(gym.Wrapper[Any, Any, Any, Any]):
         return self._observation(obs, "step()"), value, ended[0], ended[1], info
 
     def render(self) -> Any:
-        try:
-            frame = self.env.render()
-        except PrimerError:
-            raise
-        except (Exception, SystemExit) as exc:
-            raise self._failed("render()", exc) from None
+        frame = self._call("render()", self.env.render)
         if self.render_mode != "rgb_array":
             return frame
         arr = np.asarray(frame) if isinstance(frame, np.ndarray) else None
