@@ -10,6 +10,8 @@ A hang-up can also go unseen: the input thread reads end-of-file from a dead ter
 speed, and an app that writes nothing meanwhile never fails a write. So a watchdog looks at the
 terminal every second; once it is gone it asks the app to end, and ends the process itself
 (and its worker processes) if the app has not ended a few seconds later.
+
+Its input is parsed by `PasteSafeParser`, which keeps a bracketed paste one bounded event.
 """
 
 import asyncio
@@ -20,7 +22,10 @@ import termios
 import threading
 from typing import IO, Any
 
+from textual.drivers import linux_driver
 from textual.drivers.linux_driver import LinuxDriver
+
+from tui.paste import PasteSafeParser
 
 GRACE = 8.0
 """Seconds the app has to end on its own once its terminal is gone."""
@@ -63,6 +68,11 @@ class HangupSafeDriver(LinuxDriver):
         self._terminal = Terminal(self._file)  # type: ignore[arg-type]
         self._file = self._terminal  # type: ignore[assignment]
         self._watching = threading.Event()
+
+    def run_input_thread(self) -> None:
+        # Textual's input thread builds its parser by this name; this driver's parses pastes safely.
+        setattr(linux_driver, "XTermParser", PasteSafeParser)  # noqa: B010 (not an exported name)
+        super().run_input_thread()
 
     def start_application_mode(self) -> None:
         super().start_application_mode()  # type: ignore[no-untyped-call]

@@ -13,7 +13,6 @@ Damaged files and a damaged database are reported with what to do; they are
 never "repaired" by guessing.
 """
 
-import os
 import sqlite3
 import time
 from dataclasses import asdict, dataclass
@@ -34,10 +33,13 @@ from core.envs.env import make_env
 from core.jobs.record import stored_object
 from core.jobs.registry import kind_of
 from core.jobs.settings import stored_settings
+from core.store.schema import TABLES
 from core.store.workspace import (
     CHECKSUM,
     DB_NAME,
+    ORPHANS,
     RECOVER,
+    STAGING,
     Workspace,
     check_header,
     check_sides,
@@ -117,6 +119,7 @@ def doctor(root: Path, repair: bool = False) -> Report:
             make_env(ws.env_id, ws.env_kwargs).close()
         except PrimerError as exc:
             report.findings.append(Finding("damaged", DB_NAME, f"the stored environment: {exc}"))
+        _dangling(ws, report, repair)
         referenced = _referenced_files(ws, report)
         _leftovers(ws, referenced, report, repair)
     return report
@@ -136,6 +139,33 @@ def _database(db: Path) -> str:
     except sqlite3.DatabaseError as exc:
         return explain(exc, db)  # with its own advice
     return "" if rows == ["ok"] else "integrity check: " + "; ".join(rows[:5]) + f"; {RECOVER}"
+
+
+def _dangling(ws: Workspace, report: Report, repair: bool) -> None:
+    """Rows that refer to a row no longer there (deleted outside Primer, which keeps foreign
+    keys): a new row given the old id would inherit them. With `repair`, those the schema
+    deletes with their parent (labels of a goal, comparisons of a segment) are deleted, as
+    deleting the parent would have; the rest are reported and left for a person to decide."""
+    found: dict[tuple[str, str, int], list[int]] = {}
+    for r in ws.query("PRAGMA foreign_key_check"):
+        table, rowid, parent, fkid = str(r[0]), r[1], str(r[2]), int(r[3])
+        if table in TABLES and rowid is not None:
+            found.setdefault((table, parent, fkid), []).append(int(rowid))
+    for (table, parent, fkid), rowids in sorted(found.items()):
+        keys = {int(k[0]): k for k in ws.query(f'PRAGMA foreign_key_list("{table}")')}
+        column, on_delete = (str(keys[fkid][3]), str(keys[fkid][6])) if fkid in keys else ("?", "")
+        rows = f"{len(rowids)} row{'s' if len(rowids) != 1 else ''} of {table}"
+        f = Finding("damaged", DB_NAME, f"{rows} refer through {column} to {parent} that are gone")
+        report.findings.append(f)
+        if on_delete.upper() != "CASCADE":
+            f.problem += "; left as they are (decide what they should refer to)"
+        elif repair:
+            with ws.transaction() as db:
+                db.executemany(f'DELETE FROM "{table}" WHERE rowid = ?', [(i,) for i in rowids])
+            f.problem += "; deleted, as deleting what they refer to would have"
+            f.repaired = True
+        else:
+            f.problem += "; `primer doctor --repair` deletes them"
 
 
 def _referenced_files(ws: Workspace, report: Report) -> set[Path]:
@@ -351,27 +381,6 @@ def convert_legacy(ws: Workspace, finding: Finding) -> None:
     finding.repaired = True
 
 
-ORPHANS = "orphans"
-"""Where `--repair` puts the files no row refers to: moved, never deleted, as a row changed
-outside Primer may name its own file wrongly, and that file may be its data's only copy."""
-
-
-def _set_aside(ws: Workspace, path: Path) -> str | None:
-    """Move `path` under `ORPHANS`, keeping its place (a name taken gets a number); None, and
-    nothing moved, where a link lies on the way there (it could lead anywhere)."""
-    rel = path.relative_to(ws.root)
-    if ws.outside_reason(str(Path(ORPHANS) / rel.parent)):
-        return None
-    dest = ws.root / ORPHANS / rel
-    n = 1
-    while dest.exists() or dest.is_symlink():
-        dest = ws.root / ORPHANS / rel.with_name(f"{rel.stem}.{n}{rel.suffix}")
-        n += 1
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    os.replace(path, dest)
-    return str(dest.relative_to(ws.root))
-
-
 def _leftovers(ws: Workspace, referenced: set[Path], report: Report, repair: bool) -> None:
     now = time.time()
     stale = {p.resolve() for p in stale_temporaries(ws.root, min_age=ORPHAN_AGE)} - referenced
@@ -412,12 +421,13 @@ def _leftovers(ws: Workspace, referenced: set[Path], report: Report, repair: boo
                 why = "leads outside the workspace" if "outside" in unsure else "names a missing file"
                 f.problem += f" (not removed: a stored path above {why}; fix that first)"
             elif repair:
-                moved = _set_aside(ws, path)
+                moved = ws.set_aside(path)
                 if moved is None:
                     f.problem += f" (not moved: {ORPHANS}/ holds a symbolic link; remove it first)"
                 else:
                     f.problem += f" (moved to {moved}: remove it once sure it is no row's)"
                     f.repaired = True
+    _model_folders(ws, report, repair and not unsure)
     for f in report.findings:
         if f.kind == "legacy" and repair:
             convert_legacy(ws, f)
@@ -434,6 +444,41 @@ def _leftovers(ws: Workspace, referenced: set[Path], report: Report, repair: boo
                 f"{len(unchecked)} episode files predate checksums (checked against their rows)",
             )
         )
+
+
+MODEL_FOLDERS = ("models/primitives/*", "models/discriminators/*/*", "models/rewards/*/*", f"{STAGING}/*")
+"""Where models' folders lie: each is its row's own, or one no row names."""
+
+
+def _model_folders(ws: Workspace, report: Report, repair: bool) -> None:
+    """Report model folders no row names (a write that died before its row, a row deleted
+    outside Primer); with `repair`, move them under `ORPHANS`."""
+    named: set[str] = set()
+    for table in ("primitives", "discriminators", "reward_models"):
+        named.update(str(r[0]) for r in ws.query(f"SELECT path FROM {table}"))
+    now = time.time()
+    for pattern in MODEL_FOLDERS:
+        top = pattern.split("/*")[0]
+        if ws.outside_reason(top) or not ws.path(top).is_dir():
+            continue
+        for path in sorted(ws.root.glob(pattern)):
+            rel = str(path.relative_to(ws.root))
+            if rel in named or ws.outside_reason(rel) or not path.is_dir():
+                continue  # a link here is reported where a row's path passes through it
+            try:
+                if now - path.lstat().st_mtime < ORPHAN_AGE:
+                    continue  # perhaps being written right now
+            except OSError:
+                continue
+            f = Finding("orphan", shown(rel, 200), "a model's folder no row refers to")
+            report.findings.append(f)
+            if repair:
+                moved = ws.set_aside(path)
+                if moved is None:
+                    f.problem += f" (not moved: {ORPHANS}/ holds a symbolic link; remove it first)"
+                else:
+                    f.problem += f" (moved to {moved}: remove it once sure it is no row's)"
+                    f.repaired = True
 
 
 def _names(path: Path, default: str) -> set[str]:

@@ -23,7 +23,7 @@ from core.feedback.previews import Previewer, PreviewRunner, rng_seed_for
 from core.store.comparisons import Segment, insert_comparison, insert_segment, load_segment, segment_arrays
 from core.store.demonstrations import DemoInfo, MenuItem, demo_actions, finish_demo, get_demo
 from core.store.effort import CHOICES, SECONDS, log_effort
-from core.store.episodes import get_episode, load_rollout, next_seed
+from core.store.episodes import get_episode, load_rollout, reserve_seeds
 from core.store.labels import PERSON
 from core.store.replay import replay_rollout
 from core.store.workspace import Workspace, write_npz_atomic
@@ -62,8 +62,8 @@ class DemoSession:
                 raise PrimerError(f"step {step} is not a state to continue from in episode {start_episode}")
             ro = load_rollout(ws, start_episode)
             seed, prefix = ro.seed, as_actions(ro.actions[:step], space)
-        if seed is None:
-            seed = next_seed(ws)
+        if seed is None:  # claimed, so that demonstrations side by side never share a seed
+            seed = reserve_seeds(ws, 1)
         elif start is None:
             check_data_seeds(seed)
         self.seed = int(seed)

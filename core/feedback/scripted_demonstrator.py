@@ -28,6 +28,7 @@ from core.feedback.demonstration import DemoSession
 from core.feedback.previews import PreviewRunner, rng_seed_for
 from core.store.comparisons import Segment, list_comparisons
 from core.store.demonstrations import MenuItem
+from core.store.episodes import reserve_seeds
 from core.store.presets import preset_file, read_preset_file
 from core.store.workspace import Workspace
 
@@ -189,14 +190,14 @@ def run_scripted(
 ) -> dict[str, Any]:
     """Run `episodes` scripted demonstrations from consecutive reset seeds (each choice a slip
     with probability `mistake`); a summary."""
-    from core.store.episodes import next_seed
-
     DEMONSTRATIONS.check("--episodes", episodes)
     plan = load_plan(plan_name)
     if plan.env_id and plan.env_id != ws.env_id:
         raise PrimerError(f"plan {plan_name!r} is for {plan.env_id}, this workspace is {ws.env_id}")
-    first = next_seed(ws) if seed is None else seed
-    check_data_seeds(first, episodes)
+    if seed is not None:
+        check_data_seeds(seed, episodes)
+    # Claimed, so that demonstrations run side by side never share a seed.
+    first = reserve_seeds(ws, episodes) if seed is None else seed
     runner = PreviewRunner(ws, menu)
     who = f"scripted:{plan_name}"
     t0 = time.monotonic()

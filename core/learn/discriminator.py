@@ -266,31 +266,31 @@ def save_discriminator(
 ) -> DiscriminatorInfo:
     """Store a fitted discriminator as the goal's next version."""
     info = validate_env(ws.env_id, ws.env_kwargs)
-    row = ws.query("SELECT COALESCE(MAX(version), 0) AS v FROM discriminators WHERE goal_id = ?", (goal.id,))
-    version = int(row[0]["v"]) + 1
-    rel = _folder(goal.name, version)
     spec = EnsembleSpec(members[0].norm.mean.shape[0], cfg.hidden, cfg.members)
-    save_ensemble(
-        ws.path(rel),
-        spec,
-        members,
-        {
-            "features": goal.features,
-            "obs_dim": int(np.prod(info.obs_shape)),
-            "n_actions": info.n_actions,
-            "support": support,
-            "ignore": list(cfg.ignore),
-            "support_decay": cfg.support_decay,
-        },
-    )
-    write_bytes_atomic(ws.path(rel) / "config.json", json.dumps(asdict(cfg), indent=2).encode())
-    write_bytes_atomic(ws.path(rel) / "metrics.json", json.dumps(metrics, indent=2).encode())
-    with ws.transaction() as db:
-        db.execute(
-            "INSERT INTO discriminators (goal_id, version, path, config, metrics, created_at)"
-            " VALUES (?,?,?,?,?,?)",
-            (goal.id, version, rel, json.dumps(asdict(cfg)), json.dumps(metrics), time.time()),
-        )
+    extra = {
+        "features": goal.features,
+        "obs_dim": int(np.prod(info.obs_shape)),
+        "n_actions": info.n_actions,
+        "support": support,
+        "ignore": list(cfg.ignore),
+        "support_decay": cfg.support_decay,
+    }
+    with ws.staged_folder() as staged:
+        save_ensemble(staged.path, spec, members, extra)
+        write_bytes_atomic(staged.path / "config.json", json.dumps(asdict(cfg), indent=2).encode())
+        write_bytes_atomic(staged.path / "metrics.json", json.dumps(metrics, indent=2).encode())
+        with ws.transaction() as db:  # the version is claimed where the row is stored
+            row = db.execute(
+                "SELECT COALESCE(MAX(version), 0) FROM discriminators WHERE goal_id = ?", (goal.id,)
+            ).fetchone()
+            version = int(row[0]) + 1
+            rel = _folder(goal.name, version)
+            staged.place(rel)
+            db.execute(
+                "INSERT INTO discriminators (goal_id, version, path, config, metrics, created_at)"
+                " VALUES (?,?,?,?,?,?)",
+                (goal.id, version, rel, json.dumps(asdict(cfg)), json.dumps(metrics), time.time()),
+            )
     return get_discriminator_info(ws, goal.name, version)
 
 

@@ -140,20 +140,22 @@ def register_primitive(
 ) -> PrimitiveInfo:
     if not isinstance(config, CONFIGS.get(kind, ())):
         raise PrimerError(f"a {kind} primitive's config is not a {type(config).__name__}")
-    check_new_primitive(ws, name)  # before its folder is written: never over another primitive's files
+    check_new_primitive(ws, name)  # before anything is written
     rel = f"models/primitives/{name}"
-    directory = ws.path(rel)
-    directory.mkdir(parents=True, exist_ok=True)
-    save_policy(model, directory)
     raw = dump(config)
-    write_bytes_atomic(directory / "config.json", json.dumps(raw, indent=2).encode())
     goal_id = get_goal(ws, goal).id if goal else None
-    with ws.transaction() as db:
-        db.execute(
-            "INSERT INTO primitives (name, kind, goal_id, disc_id, job_id, path, config, steps, seconds,"
-            " created_at) VALUES (?,?,?,?,?,?,?,?,?,?)",
-            (name, kind, goal_id, disc_id, job_id, rel, json.dumps(raw), steps, seconds, time.time()),
-        )
+    with ws.staged_folder() as staged:
+        save_policy(model, staged.path)
+        write_bytes_atomic(staged.path / "config.json", json.dumps(raw, indent=2).encode())
+        with ws.transaction() as db:
+            if db.execute("SELECT 1 FROM primitives WHERE name = ?", (name,)).fetchone():
+                raise PrimerError(f"primitive {name!r} already exists (stored meanwhile by another command)")
+            staged.place(rel)
+            db.execute(
+                "INSERT INTO primitives (name, kind, goal_id, disc_id, job_id, path, config, steps,"
+                " seconds, created_at) VALUES (?,?,?,?,?,?,?,?,?,?)",
+                (name, kind, goal_id, disc_id, job_id, rel, json.dumps(raw), steps, seconds, time.time()),
+            )
     return get_primitive(ws, name)
 
 

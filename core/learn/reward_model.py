@@ -350,9 +350,6 @@ def progress_pairs(ws: Workspace, per_demo: int, seed: int) -> tuple[list[Segmen
 def _save(
     ws: Workspace, name: str, model: "RewardModel", cfg: RewardConfig, metrics: dict[str, float]
 ) -> RewardModelInfo:
-    row = ws.query("SELECT COALESCE(MAX(version), 0) AS v FROM reward_models WHERE name = ?", (name,))
-    version = int(row[0]["v"]) + 1
-    rel = f"models/rewards/{name}/v{version}"
     spec = EnsembleSpec(int(model.members[0].norm.mean.shape[0]), cfg.hidden, cfg.members)
     extra = {
         "features": model.features,
@@ -362,15 +359,22 @@ def _save(
         "segment_length": model.length,
         "support": model.support.to_json() if model.support else None,
     }
-    save_ensemble(ws.path(rel), spec, model.members, extra)
-    write_bytes_atomic(ws.path(rel) / "config.json", json.dumps(cfg.to_json(), indent=2).encode())
-    write_bytes_atomic(ws.path(rel) / "metrics.json", json.dumps(metrics, indent=2).encode())
-    with ws.transaction() as db:
-        db.execute(
-            "INSERT INTO reward_models (name, version, path, config, metrics, created_at)"
-            " VALUES (?,?,?,?,?,?)",
-            (name, version, rel, json.dumps(cfg.to_json()), json.dumps(metrics), time.time()),
-        )
+    with ws.staged_folder() as staged:
+        save_ensemble(staged.path, spec, model.members, extra)
+        write_bytes_atomic(staged.path / "config.json", json.dumps(cfg.to_json(), indent=2).encode())
+        write_bytes_atomic(staged.path / "metrics.json", json.dumps(metrics, indent=2).encode())
+        with ws.transaction() as db:  # the version is claimed where the row is stored
+            row = db.execute(
+                "SELECT COALESCE(MAX(version), 0) FROM reward_models WHERE name = ?", (name,)
+            ).fetchone()
+            version = int(row[0]) + 1
+            rel = f"models/rewards/{name}/v{version}"
+            staged.place(rel)
+            db.execute(
+                "INSERT INTO reward_models (name, version, path, config, metrics, created_at)"
+                " VALUES (?,?,?,?,?,?)",
+                (name, version, rel, json.dumps(cfg.to_json()), json.dumps(metrics), time.time()),
+            )
     return get_reward_model_info(ws, name, version)
 
 

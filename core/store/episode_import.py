@@ -15,7 +15,7 @@ from core.common.errors import PrimerError
 from core.common.jsonl import input_file
 from core.common.seeds import check_data_seeds
 from core.envs.env import as_float32, make_env
-from core.store.episodes import EpisodeInfo, Rollout, store_episode
+from core.store.episodes import AlreadyStored, EpisodeInfo, Rollout, store_episode
 from core.store.goals import check_text
 from core.store.replay import replay_difference
 from core.store.workspace import Workspace, read_npz
@@ -25,7 +25,8 @@ REQUIRED = ("env_id", "seed", "actions", "observations", "rewards", "terminated"
 
 
 def import_episode(ws: Workspace, path: Path) -> EpisodeInfo:
-    """Read an exported episode, check it is complete and replays exactly, store it."""
+    """Read an exported episode, check it is complete and replays exactly, store it (unless the
+    workspace holds it already)."""
     arrays = read_npz(input_file(Path(path)), advice="give a file `primer export-episode` wrote")
     ro = _validated_rollout(ws, arrays, path)
     policy = _policy(arrays, path)
@@ -36,7 +37,10 @@ def import_episode(ws: Workspace, path: Path) -> EpisodeInfo:
             f"{path}: {difference} (seed {ro.seed}); the file is not an episode of {ws.env_id} "
             "with these settings"
         )
-    return store_episode(ws, ro, source="import", policy=policy, policy_seed=None)
+    try:
+        return store_episode(ws, ro, source="import", policy=policy, policy_seed=None, unique=True)
+    except AlreadyStored as exc:
+        raise PrimerError(f"{path}: {exc}; nothing was imported") from None
 
 
 def _policy(arrays: dict[str, np.ndarray], path: Path) -> str:

@@ -165,18 +165,36 @@ def rollout(
         env.close()
 
 
+class AlreadyStored(PrimerError):
+    """The episode is one the workspace holds already (same env, seed and actions)."""
+
+    def __init__(self, episode_id: int) -> None:
+        super().__init__(f"the episode is already stored as episode {episode_id}")
+        self.episode_id = episode_id
+
+
 def store_episode(
     ws: Workspace,
     ro: Rollout,
     source: str,
     policy: str,
     policy_seed: int | None,
+    unique: bool = False,
 ) -> EpisodeInfo:
+    """Store a rollout as a new episode; with `unique`, raise `AlreadyStored` instead if the
+    same one is stored (checked in the write transaction, so two at once store it once)."""
     uid = uuid.uuid4().hex
     rel = f"episodes/{uid}.npz"
     write_npz_atomic(ws.path(rel), rollout_arrays(ro))
     now = time.time()
     with ws.removed_on_failure(rel), ws.transaction() as db:
+        if unique:
+            for (same,) in db.execute(
+                "SELECT id FROM episodes WHERE env_id = ? AND seed = ? AND length = ?",
+                (ro.env_id, ro.seed, ro.length),
+            ).fetchall():
+                if np.array_equal(load_rollout(ws, int(same)).actions, ro.actions):
+                    raise AlreadyStored(int(same))
         cur = db.execute(
             "INSERT INTO episodes (uid, env_id, seed, policy_seed, length, return, terminated,"
             " truncated, source, policy, created_at, path) VALUES (?,?,?,?,?,?,?,?,?,?,?,?)",
@@ -217,14 +235,6 @@ EVAL_SOURCE = "eval"
 """Source of the evaluation episodes the app plays back and stores: nothing labels or trains on them."""
 
 _TOP_DATA_SEED = "SELECT MAX(seed) FROM episodes WHERE seed >= ? AND seed < ?"
-
-
-def next_seed(ws: Workspace) -> int:
-    """The data seed after the largest one stored (evaluation episodes stored by the app lie
-    above the data range and are never followed)."""
-    top = ws.query(_TOP_DATA_SEED, (DATA.start, DATA.stop))[0][0]
-    nxt = DATA.start if top is None else int(top) + 1
-    return nxt if nxt < DATA.stop else _lowest_gap(ws, 1)
 
 
 def _lowest_gap(ws: Workspace, n: int, db: Any = None) -> int:

@@ -186,11 +186,16 @@ def label_counts(ws: Workspace, goal_name: str) -> dict[str, int]:
 
 
 def export_labels(ws: Workspace, goal_name: str, out: Path | str, force: bool = False) -> int:
+    """Write a goal's labels as JSONL. Each line names its episode's env and uid as well as its
+    id, so an import into another workspace, or after episodes changed, cannot attach a label
+    to a different episode that happens to have the same id."""
     labels = list_labels(ws, goal_name)
+    uids = {int(r["id"]): str(r["uid"]) for r in ws.query("SELECT id, uid FROM episodes")}
     out = check_output(out, force, ws.root)
     with atomic_writer(out) as fh:
         for lab in labels:
-            fh.write((json.dumps(lab.to_json()) + "\n").encode())
+            row = {**lab.to_json(), "env_id": ws.env_id, "episode_uid": uids[lab.episode]}
+            fh.write((json.dumps(row) + "\n").encode())
     return len(labels)
 
 
@@ -201,6 +206,7 @@ def import_labels(ws: Workspace, path: Path) -> int:
     rows = list(_parse_label_file(ws, Path(path)))
     goals: dict[str, Goal] = {}
     lengths: dict[int, int] = {}
+    uids: dict[int, str] = {}
     first: dict[tuple[str, int, int], tuple[int, bool]] = {}
     for lineno, row in rows:
         key = (row["goal"], row["episode"], row["step"])
@@ -214,9 +220,19 @@ def import_labels(ws: Workspace, path: Path) -> int:
             goal = goals.get(row["goal"]) or get_goal(ws, row["goal"])
             goals[goal.name] = goal
             if row["episode"] not in lengths:
-                lengths[row["episode"]] = get_episode(ws, row["episode"]).length
+                info = get_episode(ws, row["episode"])
+                lengths[info.id], uids[info.id] = info.length, info.uid
         except PrimerError as exc:
             raise PrimerError(f"{path}:{lineno}: {exc}") from None
+        if row["env_id"] is not None and row["env_id"] != ws.env_id:
+            raise PrimerError(
+                f"{path}:{lineno}: the label is of env {row['env_id']!r}, not this workspace's {ws.env_id!r}"
+            )
+        if row["episode_uid"] is not None and row["episode_uid"] != uids[row["episode"]]:
+            raise PrimerError(
+                f"{path}:{lineno}: episode {row['episode']} here is not the episode the label was"
+                f" given on (uid {row['episode_uid']}); nothing was imported"
+            )
         if row["step"] not in labelable_steps(goal, lengths[row["episode"]]):
             raise PrimerError(
                 f"{path}:{lineno}: step {row['step']} is outside episode {row['episode']} "
@@ -282,7 +298,15 @@ def _check_row(row: Any, where: str) -> dict[str, Any]:
     created = row.get("created_at", time.time())
     if isinstance(created, bool) or not isinstance(created, int | float) or not math.isfinite(created):
         raise PrimerError(f"{where}: 'created_at' must be a number")
-    return {**{k: row[k] for k in spec}, "source": source, "created_at": float(created)}
+    # Written by `labels export`; a hand-written file may leave them out.
+    identity = {k: row.get(k) for k in ("env_id", "episode_uid")}
+    for key, val in identity.items():
+        if val is not None and (not isinstance(val, str) or not 0 < len(val) <= 200 or not val.isprintable()):
+            raise PrimerError(f"{where}: {key!r} must be a short printable string")
+    unknown = set(row) - {*spec, "source", "created_at", *identity}
+    if unknown:
+        raise PrimerError(f"{where}: unknown field {sorted(unknown)[0]!r}")
+    return {**{k: row[k] for k in spec}, "source": source, "created_at": float(created), **identity}
 
 
 def labels_fingerprint(ws: Workspace, goal_name: str, episode: int) -> tuple[int, int, float]:

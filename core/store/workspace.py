@@ -14,6 +14,7 @@ import sqlite3
 import stat
 import threading
 import time
+import uuid
 import warnings
 import zipfile
 import zlib
@@ -246,6 +247,35 @@ class Workspace:
             )
         return path
 
+    def set_aside(self, path: Path) -> str | None:
+        """Move `path` (a file or folder in this workspace) under `ORPHANS`, keeping its place
+        (a name taken gets a number); its new relative path, or None, and nothing moved, where a
+        link lies on the way there (it could lead anywhere)."""
+        rel = path.relative_to(self.root)
+        if self.outside_reason(str(PurePosixPath(ORPHANS) / rel.parent)):
+            return None
+        dest = self.root / ORPHANS / rel
+        n = 1
+        while dest.exists() or dest.is_symlink():
+            dest = self.root / ORPHANS / rel.with_name(f"{rel.stem}.{n}{rel.suffix}")
+            n += 1
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(path, dest)
+        return str(dest.relative_to(self.root))
+
+    @contextmanager
+    def staged_folder(self) -> Iterator["Staged"]:
+        """A new empty folder to write a model into, placed at its own path by `Staged.place`
+        inside the transaction that stores its row; removed if anything fails before that
+        commits, so a model's folder is never seen half-written nor without its row."""
+        staged = Staged(self, self.path(STAGING) / uuid.uuid4().hex)
+        staged.path.mkdir(parents=True)
+        try:
+            yield staged
+        except BaseException:
+            shutil.rmtree(staged.path, ignore_errors=True)
+            raise
+
     def outside_reason(self, relative: str) -> str:
         """Why `relative` could lead out of the workspace ('' if it cannot): it is absolute,
         climbs with `..`, or passes through a symbolic link (a linked subfolder may be shared
@@ -263,6 +293,36 @@ class Workspace:
                     f"passes through a symbolic link ({at}), which Primer does not follow inside a workspace"
                 )
         return ""
+
+
+class Staged:
+    """A model's folder being written (see `Workspace.staged_folder`)."""
+
+    def __init__(self, ws: Workspace, path: Path) -> None:
+        self.ws, self.path = ws, path
+
+    def place(self, relative: str) -> None:
+        """Move the folder to `relative`, inside the write transaction that stores the row
+        naming it. A folder already there belongs to no row (one written by an older Primer
+        that died before its row, or a row deleted outside Primer): it is set aside under
+        `ORPHANS`, never written into, so no stale file of it mixes with the model."""
+        target = self.ws.path(relative)
+        if (target.exists() or target.is_symlink()) and self.ws.set_aside(target) is None:
+            raise PrimerError(
+                f"{target} holds files no row refers to, and {self.ws.root / ORPHANS} holds a"
+                " symbolic link, so they cannot be set aside; run `primer doctor`"
+            )
+        target.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(self.path, target)
+        self.path = target
+
+
+STAGING = "models/staging"
+"""Where models are written before their rows are stored (see `Workspace.staged_folder`)."""
+
+ORPHANS = "orphans"
+"""Where files no row refers to are moved: never deleted, as a row changed outside Primer may
+name its own file wrongly, and that file may be its data's only copy."""
 
 
 def _no_folder_there(root: Path) -> str:

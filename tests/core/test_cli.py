@@ -66,8 +66,12 @@ def test_frame_and_episode_files(run_cli: Run, tmp_path: Path) -> None:
     assert run_cli("export-episode", "2", "--out", str(ep))[0] == 0
     with np.load(ep, allow_pickle=False) as data:
         assert len(data["observations"]) == len(data["actions"]) + 1
-    code, out, _ = run_cli("import-episode", str(ep), "--json")
-    assert code == 0 and json.loads(out)["id"] == 7
+    code, _, err = run_cli("import-episode", str(ep), "--json")
+    assert code == 2 and "already stored as episode 2; nothing was imported" in err
+    from core.cli import main
+
+    assert main(["init", "--env", "LunarLander-v3", "-w", str(tmp_path / "other")]) == 0
+    assert main(["import-episode", str(ep), "--json", "-w", str(tmp_path / "other")]) == 0
 
 
 def test_errors_are_one_line_exit_2(run_cli: Run, tmp_path: Path) -> None:

@@ -3,6 +3,7 @@
 import json
 import os
 import shutil
+import sqlite3
 import time
 from pathlib import Path
 
@@ -88,3 +89,33 @@ def test_old_sb3_zips_are_converted_and_crafted_ones_refused(
     assert not (demo_ws.path(get_primitive(demo_ws, "p1").path) / "model.zip").exists()
     assert (demo_ws.path(get_primitive(demo_ws, "p2").path) / "model.zip").exists()
     assert not (tmp_path / "pwned").exists()
+
+
+def test_rows_referring_to_deleted_rows_are_found_and_repaired(run_cli: Run, ws_path: Path) -> None:
+    """Labels of a goal deleted outside Primer would be inherited by the next goal given its id."""
+    assert run_cli("label", "stable", "1", "0:1", "--positive")[0] == 0
+    conn = sqlite3.connect(ws_path / DB_NAME)  # foreign keys are off unless asked for
+    conn.execute("DELETE FROM goals WHERE name = 'stable'")
+    conn.commit()
+    conn.close()
+    code, report = _doctor(run_cli)
+    (found,) = [f for f in report["findings"] if "gone" in f["problem"]]
+    assert code == 1 and found["problem"].startswith("2 rows of labels refer through goal_id to goals")
+    assert "--repair` deletes them" in found["problem"]
+    code, report = _doctor(run_cli, "--repair")
+    assert code == 0 and report["ok"]
+    assert _doctor(run_cli)[1]["findings"] == []
+
+
+def test_a_model_folder_no_row_names_is_set_aside(run_cli: Run, ws_path: Path) -> None:
+    ghost = ws_path / "models" / "primitives" / "ghost"
+    ghost.mkdir(parents=True)
+    (ghost / "policy.safetensors").write_bytes(b"x")
+    os.utime(ghost, (OLD, OLD))
+    code, report = _doctor(run_cli)
+    (found,) = report["findings"]
+    assert code == 1 and found["kind"] == "orphan" and found["path"] == "models/primitives/ghost"
+    code, report = _doctor(run_cli, "--repair")
+    assert code == 0 and not ghost.exists()
+    assert (ws_path / "orphans" / "models" / "primitives" / "ghost" / "policy.safetensors").exists()
+    assert _doctor(run_cli)[1]["ok"]

@@ -43,9 +43,21 @@ def test_export_import_roundtrip(ws: Workspace, tmp_path: Path) -> None:
     with np.load(out, allow_pickle=False) as data:
         assert {"env_id", "seed", "actions", "observations", "rewards"} <= set(data.files)
         assert len(data["observations"]) == len(data["actions"]) + 1
-    info = import_episode(ws, out)
-    assert info.source == "import"
-    assert np.array_equal(load_rollout(ws, info.id).observations, load_rollout(ws, 2).observations)
+    other = Workspace.create(tmp_path / "other", ws.env_id)
+    try:
+        info = import_episode(other, out)
+        assert info.source == "import"
+        assert np.array_equal(load_rollout(other, info.id).observations, load_rollout(ws, 2).observations)
+        with pytest.raises(PrimerError, match=f"already stored as episode {info.id}; nothing was imported"):
+            import_episode(other, out)
+        assert len(list_episodes(other)) == 1
+        assert sorted(p.name for p in (other.root / "episodes").iterdir()) == [
+            Path(other.query("SELECT path FROM episodes")[0][0]).name
+        ]
+    finally:
+        other.close()
+    with pytest.raises(PrimerError, match="already stored as episode 2"):
+        import_episode(ws, out)
 
 
 def _tampered(ws: Workspace, tmp_path: Path, **changes: np.ndarray) -> Path:

@@ -98,3 +98,29 @@ def test_import_is_all_or_nothing_with_line_numbers(ws: Workspace, tmp_path: Pat
         with pytest.raises(PrimerError, match=f"in.jsonl:3: .*{message}"):
             import_labels(ws, path)
         assert label_counts(ws, "stable")["total"] == 0
+
+
+def test_import_refuses_labels_of_another_episode_or_env(ws: Workspace, tmp_path: Path) -> None:
+    """An exported label names its episode's uid and env: a file from another workspace, whose
+    episode 1 is a different episode, attaches nothing."""
+    set_labels(ws, "stable", 1, [1], True)
+    out = tmp_path / "l.jsonl"
+    export_labels(ws, "stable", out)
+    row = json.loads(out.read_text())
+    uid = ws.query("SELECT uid FROM episodes WHERE id = 1")[0][0]
+    assert row["episode_uid"] == uid and row["env_id"] == ws.env_id
+    set_labels(ws, "stable", 1, [1], None)
+    cases = {
+        "not the episode the label was given on": {**row, "episode_uid": "0" * 32},
+        "is of env 'Other-v0'": {**row, "env_id": "Other-v0"},
+        "unknown field 'color'": {**row, "color": "red"},
+        "'episode_uid' must be a short printable string": {**row, "episode_uid": "\x1b[2J"},
+    }
+    for message, bad in cases.items():
+        out.write_text(json.dumps(bad) + "\n")
+        with pytest.raises(PrimerError, match=message):
+            import_labels(ws, out)
+        assert label_counts(ws, "stable")["total"] == 0
+    hand_written = {k: row[k] for k in ("goal", "episode", "step", "positive")}
+    out.write_text(json.dumps(hand_written) + "\n")
+    assert import_labels(ws, out) == 1

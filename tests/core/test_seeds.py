@@ -21,7 +21,7 @@ from core.common.seeds import (
 )
 from core.feedback.demonstration import DemoSession
 from core.feedback.previews import parse_menu
-from core.store.episodes import list_episodes, next_seed, record, reserve_seeds
+from core.store.episodes import list_episodes, record, reserve_seeds
 from core.store.goals import get_goal
 from core.store.labels import set_labels, unlabelled_steps
 from core.store.workspace import Workspace
@@ -31,7 +31,7 @@ from tests.core.hostile import Run
 def test_stored_evaluation_episodes_are_never_followed(ws: Workspace, run_cli: Run) -> None:
     (played,) = record(ws, 1, seed=EVAL_SEED_BASE, source="eval")
     assert played.is_evaluation
-    assert next_seed(ws) in DATA and reserve_seeds(ws, 3) in DATA
+    assert reserve_seeds(ws, 3) in DATA
     code, _, err = run_cli("record", "--episodes", "2")
     assert code == 0, err
     fresh = [e for e in list_episodes(ws) if not e.is_evaluation]
@@ -71,6 +71,19 @@ def test_nothing_labels_or_demonstrates_on_an_evaluation_episode(ws: Workspace) 
         DemoSession(ws, menu, start=(played.id, 2))
     with pytest.raises(PrimerError, match="data seed"):
         DemoSession(ws, menu, seed=EVAL_SEED_BASE + 1)
+
+
+def test_demonstrations_side_by_side_never_share_a_seed(ws: Workspace) -> None:
+    """Each demonstration claims its seed when it starts, not when its episode is saved: two
+    open at once (two apps, or two scripted runs) would otherwise demonstrate one start twice."""
+    menu = parse_menu(ws, "repeat:0,repeat:2")
+    first, second = DemoSession(ws, menu), DemoSession(ws, menu)
+    try:
+        assert first.seed != second.seed and first.seed in DATA and second.seed in DATA
+        assert reserve_seeds(ws, 1) > max(first.seed, second.seed)
+    finally:
+        first.close()
+        second.close()
 
 
 def test_the_evaluation_view_records_on_evaluation_seeds_only(ws: Workspace) -> None:

@@ -125,3 +125,24 @@ def test_a_demonstration_that_landed_keeps_it_as_success(tmp_path: Path) -> None
     db.close()
     with Workspace.open(tmp_path) as ws:
         assert ws.query("SELECT success FROM demonstrations")[0][0] == 1
+
+
+def test_a_model_folder_is_placed_whole_and_never_written_into(ws: Workspace) -> None:
+    """A model is written in a staging folder and moved to its own path where its row is
+    stored; a folder already there (no row's) is set aside, and a failure leaves nothing."""
+    stale = ws.root / "models" / "primitives" / "x"
+    stale.mkdir(parents=True)
+    (stale / "extra.bin").write_bytes(b"old")
+    with ws.staged_folder() as staged:
+        (staged.path / "model.bin").write_bytes(b"new")
+        with ws.transaction():
+            staged.place("models/primitives/x")
+    assert sorted(p.name for p in stale.iterdir()) == ["model.bin"]
+    assert (ws.root / "orphans" / "models" / "primitives" / "x" / "extra.bin").read_bytes() == b"old"
+    with pytest.raises(RuntimeError), ws.staged_folder() as staged:
+        (staged.path / "model.bin").write_bytes(b"newer")
+        with ws.transaction():
+            staged.place("models/primitives/y")
+            raise RuntimeError("the row could not be stored")
+    assert not (ws.root / "models" / "primitives" / "y").exists()
+    assert list((ws.root / "models" / "staging").iterdir()) == []

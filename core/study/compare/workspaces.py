@@ -33,4 +33,7 @@ def copy_demonstrated(base: str | Path, out: str | Path, task: str = "land") -> 
         db.execute("DELETE FROM comparisons WHERE source != 'demo'")
         db.execute("UPDATE primitives SET job_id = NULL")  # the jobs and their folders stay behind
         db.execute("DELETE FROM jobs")
+    # Their folders go with their rows: the copy is this comparison's own.
+    for rel in (f"models/primitives/{task}", "models/primitives/bc", "models/rewards"):
+        shutil.rmtree(ws.path(rel), ignore_errors=True)
     return ws

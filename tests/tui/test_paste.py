@@ -1,0 +1,55 @@
+"""A bracketed paste is one bounded `Paste` event whatever it holds, however it is read."""
+
+import time
+
+import pytest
+from textual import constants, events
+from textual.drivers import linux_driver
+
+from tui.driver import HangupSafeDriver
+from tui.paste import END, MAX_PASTE, START, PasteSafeParser
+
+
+def _events(data: str, chunk: int) -> list[object]:
+    parser = PasteSafeParser()
+    out: list[object] = []
+    for i in range(0, len(data), chunk):
+        out += list(parser.feed(data[i : i + chunk]))
+    return out
+
+
+@pytest.mark.parametrize("chunk", [1, 2, 5, 6, 7, 4096])
+def test_escape_bytes_in_a_paste_give_no_key_events(chunk: int) -> None:
+    data = "a" + START + "x\x1b[31my\x1b\x07z\nw" + END + "b"
+    got = _events(data, chunk)
+    assert [type(e) for e in got] == [events.Key, events.Paste, events.Key]
+    assert got[1].text == "x[31myz\nw"  # type: ignore[attr-defined]
+    assert [got[0].character, got[2].character] == ["a", "b"]  # type: ignore[attr-defined]
+
+
+def test_a_huge_paste_is_cut_and_quick() -> None:
+    body = ("abc\x1b[31mdef\x1bxyz" * 20_000)[:320_000]
+    t = time.perf_counter()
+    got = _events(START + body + END, 4096)
+    assert time.perf_counter() - t < 5.0  # Textual's own parser: about 300,000 key events
+    (paste,) = got
+    assert isinstance(paste, events.Paste) and len(paste.text) == MAX_PASTE
+
+
+def test_an_escape_key_outside_a_paste_is_not_held_back() -> None:
+    parser = PasteSafeParser()
+    assert list(parser.feed("\x1b")) == []  # Textual waits for what may follow, as ever
+    time.sleep(constants.ESCAPE_DELAY + 0.05)
+    assert [e.key for e in parser.tick()] == ["escape"]  # type: ignore[attr-defined]
+
+
+def test_the_driver_parses_its_input_this_way(monkeypatch: pytest.MonkeyPatch) -> None:
+    seen = []
+    monkeypatch.setattr(linux_driver, "XTermParser", getattr(linux_driver, "XTermParser"))  # noqa: B009
+    monkeypatch.setattr(
+        linux_driver.LinuxDriver,
+        "run_input_thread",
+        lambda self: seen.append(getattr(linux_driver, "XTermParser")),  # noqa: B009
+    )
+    HangupSafeDriver.run_input_thread(object.__new__(HangupSafeDriver))
+    assert seen == [PasteSafeParser]

@@ -1,0 +1,83 @@
+"""A terminal parser that keeps a bracketed paste one bounded event.
+
+Textual's parser turns every escape byte inside a bracketed paste into key events, one per
+character after it: a 320 KB paste holding escape bytes became about 300,000 key events and
+kept the app at full CPU for over a minute, growing past a gigabyte, before any field's
+length bound could apply. Here the paste's body is cut to `MAX_PASTE` characters and its
+control characters dropped before the parser sees it, so a paste is one `Paste` event whatever
+it holds. Input outside a paste is passed on at once, untouched (an Escape key press must not
+wait for more input).
+"""
+
+from collections.abc import Iterable
+
+from textual._xterm_parser import XTermParser
+from textual.message import Message
+
+START, END = "\x1b[200~", "\x1b[201~"
+MAX_PASTE = 10_000
+"""Characters of one paste kept: far more than any field of the app holds."""
+_KEPT = {"\t", "\n", "\r"}
+
+
+def _clean(text: str) -> str:
+    return "".join(c for c in text if c.isprintable() or c in _KEPT)
+
+
+def _partial(text: str, marker: str) -> int:
+    """How many characters at the end of `text` could begin `marker`."""
+    for n in range(min(len(marker) - 1, len(text)), 0, -1):
+        if marker.startswith(text[-n:]):
+            return n
+    return 0
+
+
+class PasteFilter:
+    """Stateful: feed it the terminal's input in chunks as they are read."""
+
+    def __init__(self) -> None:
+        self.in_paste = False
+        self._seen = ""  # the last characters passed on outside a paste (a start split across reads)
+        self._held = ""  # inside a paste: the end of a chunk that may begin the end marker
+        self._kept = 0
+
+    def feed(self, data: str) -> str:
+        out: list[str] = []
+        while data:
+            if not self.in_paste:
+                at = (self._seen + data).find(START)
+                if at < 0:
+                    out.append(data)
+                    self._seen = (self._seen + data)[-(len(START) - 1) :]
+                    return "".join(out)
+                cut = at + len(START) - len(self._seen)  # where the start ends, in `data`
+                out.append(data[:cut])
+                data, self._seen, self.in_paste, self._kept = data[cut:], "", True, 0
+            else:
+                text, self._held = self._held + data, ""
+                at = text.find(END)
+                body, data = (text, "") if at < 0 else (text[:at], text[at + len(END) :])
+                if at < 0:
+                    keep = _partial(body, END)
+                    body, self._held = body[: len(body) - keep], body[len(body) - keep :]
+                body = _clean(body)[: MAX_PASTE - self._kept]
+                self._kept += len(body)
+                out.append(body)
+                if at >= 0:
+                    out.append(END)
+                    self.in_paste = False
+        return "".join(out)
+
+
+class PasteSafeParser(XTermParser):
+    """Textual's parser, fed through a `PasteFilter`."""
+
+    def __init__(self, debug: bool = False) -> None:
+        super().__init__(debug)
+        self._paste_filter = PasteFilter()
+
+    def feed(self, data: str) -> Iterable[Message]:
+        if not data:  # end of input
+            return super().feed(data)
+        filtered = self._paste_filter.feed(data)
+        return super().feed(filtered) if filtered else ()
