@@ -54,6 +54,11 @@ class Parser(argparse.ArgumentParser):
         # Options may come between positionals (`comparisons import --no-verify FILE`): plain
         # argparse takes all positionals at their first run and refuses the rest. Intermixed
         # parsing cannot hold subcommands, so the top level parses as usual.
+        for arg in sys.argv[1:] if args is None else args:
+            # argparse takes `-3:-1` for an option (it is no negative number) and then reports a
+            # missing positional; no option of Primer's starts with a digit.
+            if isinstance(arg, str) and re.fullmatch(r"-\d+:-?\d+", arg):
+                self.error(f"bad range {arg!r}: steps and episode ids are never negative")
         nested = any(a.nargs in (argparse.PARSER, argparse.REMAINDER) for a in self._actions)
         if self._intermixing or nested:
             return super().parse_known_args(args, namespace)

@@ -10,7 +10,7 @@ from core.cli.tui_cmd import check_terminal
 from core.common.errors import PrimerError
 from core.common.paths import resolve_workspace
 from core.common.progress import Progress
-from core.common.text import number_text
+from core.common.text import number_text, path_text
 from core.feedback.demonstration import verify_demo
 from core.feedback.previews import parse_menu
 from core.feedback.scripted_demonstrator import DEMONSTRATIONS
@@ -119,7 +119,7 @@ def cmd_comparisons(args: argparse.Namespace) -> int:
             if not args.file:
                 raise PrimerError("usage: primer comparisons export FILE.jsonl")
             n = export_comparisons(ws, args.file, sources, force=args.force)
-            print(f"wrote {n} comparisons to {args.file}")
+            print(f"wrote {n} comparisons to {path_text(args.file)}")
             return 0
         comps = list_comparisons(ws, sources, args.demo)
     if args.json:

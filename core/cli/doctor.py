@@ -45,6 +45,7 @@ from core.store.workspace import (
     check_sides,
     connect_read_only,
     explain,
+    foreign_database,
     read_npz,
 )
 
@@ -97,7 +98,7 @@ def doctor(root: Path, repair: bool = False) -> Report:
         raise PrimerError(f"no workspace at {path_text(root)}")
     check_sides(db)
     report = Report(str(root), 0, [])
-    broken = _database(db)
+    broken = f"{db} is an SQLite file but not a Primer workspace" if foreign_database(db) else _database(db)
     if broken:
         report.findings.append(Finding("database", DB_NAME, broken))
         return report
@@ -377,7 +378,7 @@ def convert_legacy(ws: Workspace, finding: Finding) -> None:
         finding.problem = f"{finding.problem}; not converted: {exc}"
         return
     save_policy(model, zip_path.parent)
-    zip_path.unlink()
+    zip_path.unlink(missing_ok=True)  # another doctor may have converted it meanwhile
     finding.repaired = True
 
 
@@ -424,6 +425,9 @@ def _leftovers(ws: Workspace, referenced: set[Path], report: Report, repair: boo
                 moved = ws.set_aside(path)
                 if moved is None:
                     f.problem += f" (not moved: {ORPHANS}/ holds a symbolic link; remove it first)"
+                elif not moved:
+                    f.problem += " (gone meanwhile: another command moved it)"
+                    f.repaired = True
                 else:
                     f.problem += f" (moved to {moved}: remove it once sure it is no row's)"
                     f.repaired = True
@@ -476,6 +480,9 @@ def _model_folders(ws: Workspace, report: Report, repair: bool) -> None:
                 moved = ws.set_aside(path)
                 if moved is None:
                     f.problem += f" (not moved: {ORPHANS}/ holds a symbolic link; remove it first)"
+                elif not moved:
+                    f.problem += " (gone meanwhile: another command moved it)"
+                    f.repaired = True
                 else:
                     f.problem += f" (moved to {moved}: remove it once sure it is no row's)"
                     f.repaired = True

@@ -7,7 +7,7 @@ from pathlib import Path
 from core.cli.output import bounded, emit_json, plural, table, when
 from core.common.paths import resolve_workspace
 from core.common.progress import Progress
-from core.common.text import shown
+from core.common.text import path_text, shown
 from core.envs.env import validate_env
 from core.store.episode_import import import_episode
 from core.store.episodes import (
@@ -114,7 +114,7 @@ def cmd_frame(args: argparse.Namespace) -> int:
     if args.json:
         emit_json({"episode": args.episode, "step": args.step, "out": str(out)})
     else:
-        print(f"wrote {out}")
+        print(f"wrote {path_text(out)}")
     return 0
 
 
@@ -124,7 +124,7 @@ def cmd_export_episode(args: argparse.Namespace) -> int:
     if args.json:
         emit_json({"episode": info.id, "out": args.out})
     else:
-        print(f"wrote episode {info.id} ({info.length} steps) to {args.out}")
+        print(f"wrote episode {info.id} ({info.length} steps) to {path_text(args.out)}")
     return 0
 
 
@@ -134,7 +134,7 @@ def cmd_import_episode(args: argparse.Namespace) -> int:
     if args.json:
         emit_json(info.to_json())
     else:
-        print(f"imported {args.file} as episode {info.id} ({info.length} steps)")
+        print(f"imported {path_text(args.file)} as episode {info.id} ({info.length} steps)")
     return 0
 
 

@@ -7,7 +7,7 @@ from core.cli.episodes_cmds import open_ws
 from core.cli.output import bounded, emit_json, table
 from core.cli.train_cmds import parse_ignore
 from core.common.errors import Bound, PrimerError
-from core.common.text import shown
+from core.common.text import path_text, shown
 from core.feedback.autolabel import label_auto, label_suggested
 from core.store.effort import effort_summary
 from core.store.episodes import get_episode
@@ -142,7 +142,7 @@ def cmd_labels(args: argparse.Namespace) -> int:
         if args.json:
             emit_json({"imported": n})
         else:
-            print(f"imported {n} labels from {what[1]}")
+            print(f"imported {n} labels from {path_text(what[1])}")
         return 0
     if len(what) != 1:
         raise PrimerError("usage: primer labels GOAL [--json] [--export FILE] | primer labels import FILE")
@@ -153,7 +153,7 @@ def cmd_labels(args: argparse.Namespace) -> int:
             if args.json:
                 emit_json({"exported": n, "out": args.export})
             else:
-                print(f"wrote {n} labels of {goal!r} to {args.export}")
+                print(f"wrote {n} labels of {goal!r} to {path_text(args.export)}")
             return 0
         labels = list_labels(ws, goal)
     if args.json:

@@ -14,7 +14,7 @@ from core.common.errors import PrimerError
 from core.common.numbers import is_number
 from core.common.progress import Progress
 from core.common.seeds import EVAL_EPISODES
-from core.common.text import shown
+from core.common.text import path_text, shown
 from core.jobs import Job, cancel_job, get_job, list_jobs, pump, read_events, wait_job
 from core.jobs.registry import resume_checked
 from core.learn.ppo import DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig
@@ -383,7 +383,8 @@ def cmd_export(args: argparse.Namespace) -> int:
         emit_json({"primitive": info.name, "out": args.out})
     else:
         print(
-            f"wrote {args.out}: stable_baselines3.PPO.load({args.out!r}) acts in the env's own action space"
+            f"wrote {path_text(args.out)}: stable_baselines3.PPO.load({shown(repr(args.out))})"
+            " acts in the env's own action space"
         )
     return 0
 

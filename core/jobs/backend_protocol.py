@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from core.common.errors import Bound, PrimerError
+from core.common.text import shown
 from core.jobs.work import Executor
 
 OPTION_BOUND = Bound(0, 4096, "no cluster Primer starts has more")
@@ -36,8 +37,14 @@ class BackendOption:
     def check(self, value: object, key: str) -> OptionValue:
         if isinstance(self.default, int):
             return OPTION_BOUND.check(key, value)
-        if not isinstance(value, str) or len(value) > 1000 or any(c.isspace() for c in value):
-            raise PrimerError(f"{key} must be a text without spaces, not {value!r}")
+        if (
+            not isinstance(value, str)
+            or len(value) > 1000
+            or not all(c.isprintable() and not c.isspace() for c in value)
+        ):
+            raise PrimerError(
+                f"{key} must be a text without spaces or control characters, not {shown(str(value), 80)!r}"
+            )
         return value
 
 

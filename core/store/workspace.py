@@ -250,7 +250,8 @@ class Workspace:
     def set_aside(self, path: Path) -> str | None:
         """Move `path` (a file or folder in this workspace) under `ORPHANS`, keeping its place
         (a name taken gets a number); its new relative path, or None, and nothing moved, where a
-        link lies on the way there (it could lead anywhere)."""
+        link lies on the way there (it could lead anywhere); '' if it is gone meanwhile (another
+        command set it aside first)."""
         rel = path.relative_to(self.root)
         if self.outside_reason(str(PurePosixPath(ORPHANS) / rel.parent)):
             return None
@@ -260,7 +261,10 @@ class Workspace:
             dest = self.root / ORPHANS / rel.with_name(f"{rel.stem}.{n}{rel.suffix}")
             n += 1
         dest.parent.mkdir(parents=True, exist_ok=True)
-        os.replace(path, dest)
+        try:
+            os.replace(path, dest)
+        except FileNotFoundError:
+            return ""
         return str(dest.relative_to(self.root))
 
     @contextmanager
@@ -502,6 +506,8 @@ def read_meta(db: Path) -> dict[str, str]:
     """The meta table of `db`, read through a read-only connection, or a `PrimerError` saying
     what the file is instead: opening it for writing first would already change another
     program's database (SQLite sets WAL mode in its header)."""
+    if foreign_database(db):
+        raise PrimerError(f"{db} is an SQLite file but not a Primer workspace")
     try:
         conn = connect_read_only(db)
         try:
@@ -521,6 +527,27 @@ def read_meta(db: Path) -> dict[str, str]:
     if meta.get("app") != APP_ID:
         raise PrimerError(f"{db} is an SQLite file but not a Primer workspace")
     return meta
+
+
+def foreign_database(db: Path) -> bool:
+    """Whether `db` is plainly another program's SQLite file, seen without a file made beside it:
+    even a read-only connection to a WAL database leaves `-wal` and `-shm` files there. With no
+    log beside it the file alone is the whole database, and an immutable read of it is exact;
+    anything unclear (a log, an unreadable file) is left to the ordinary read-only open."""
+    if db.with_name(DB_NAME + "-wal").exists() or db.with_name(DB_NAME + "-shm").exists():
+        return False
+    try:
+        conn = _connect_frozen(db)
+        try:
+            kind = conn.execute("SELECT type FROM sqlite_master WHERE name = 'meta'").fetchone()
+            if kind is None or kind[0] != "table":
+                return True
+            app = conn.execute("SELECT value FROM meta WHERE key = 'app'").fetchone()
+        finally:
+            conn.close()
+    except sqlite3.DatabaseError:
+        return False
+    return app is None or app[0] != APP_ID
 
 
 def _refuse_planted_sql(conn: sqlite3.Connection, db: Path) -> None:

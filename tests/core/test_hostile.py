@@ -1093,6 +1093,8 @@ def test_a_database_that_is_not_a_file(tmp_path: Path, kind: str, capsys: pytest
 def test_messages_name_what_the_user_typed(run_cli: Run, tmp_path: Path) -> None:
     for args, words in (
         (("import-episode", ""), "the file name given is empty"),
+        (("label", "stable", "1", "-3:-1", "--positive"), "bad range '-3:-1': steps and episode ids"),
+        (("config", "--ray-address", "a\x1b[2Jb"), "without spaces or control characters"),
         (("job", "logs", "-1"), "ID must be from"),
         (("record", "--episodes", "-1"), "--episodes must be from 1 to 100,000"),
         (("eval", "x", "--episodes", "0"), "--episodes must be from 1 to 2,000"),

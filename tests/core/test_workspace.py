@@ -64,6 +64,23 @@ def test_foreign_sqlite_and_garbage_are_refused(tmp_path: Path) -> None:
         Workspace.open(b)
 
 
+def test_a_foreign_wal_database_is_refused_without_a_file_beside_it(tmp_path: Path) -> None:
+    """Even a read-only SQLite connection to a WAL database leaves `-wal` and `-shm` beside it."""
+    from core.cli.doctor import doctor
+
+    db = sqlite3.connect(tmp_path / "primer.sqlite")
+    db.execute("PRAGMA journal_mode=WAL")
+    db.execute("CREATE TABLE t (x)")
+    db.commit()
+    db.close()
+    before = (tmp_path / "primer.sqlite").read_bytes()
+    with pytest.raises(PrimerError, match="not a Primer workspace"):
+        Workspace.open(tmp_path)
+    assert "not a Primer workspace" in doctor(tmp_path).findings[0].problem
+    assert [p.name for p in tmp_path.iterdir()] == ["primer.sqlite"]
+    assert (tmp_path / "primer.sqlite").read_bytes() == before
+
+
 def test_transaction_rolls_back_on_error(tmp_path: Path) -> None:
     with Workspace.create(tmp_path, "CartPole-v1") as ws:
         with pytest.raises(RuntimeError), ws.transaction() as db:

@@ -29,6 +29,12 @@ def test_the_curve_shows_what_its_values_and_steps_are() -> None:
     assert all(len(line) <= 80 for line in lines)
 
 
+def test_a_flat_curve_labels_only_its_value() -> None:
+    out = rendered(plot("success", [0, 2048, 4096], [0.25, 0.25, 0.25], width=60, height=5))
+    rows = out.splitlines()[1:-1]
+    assert [row.split("│")[0].strip() for row in rows] == ["", "", "", "", "0.250"]
+
+
 def test_an_empty_curve_says_so() -> None:
     assert "no points yet" in rendered(plot("learned reward per step", [], [], width=80, height=4))
 

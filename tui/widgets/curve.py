@@ -45,6 +45,8 @@ def plot(name: str, steps: list[int], values: list[float], width: int, height: i
         label = _short(hi) if row == height - 1 else _short(lo) if row == 0 else ""
         if height > 2 and row == height // 2:
             label = _short(lo + span * (row + 0.5) / height)
+        if hi == lo:  # flat: its one value, beside the bars that show it, and no scale to read
+            label = _short(lo) if row == 0 else ""
         out.append(f"{label:>{_AXIS - 1}} │", style="dim")
         out.append("".join(_BLOCKS[max(0, min(8, lv - row * 8))] for lv in levels), style="#58a6ff")
         out.append("\n")

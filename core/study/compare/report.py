@@ -95,7 +95,7 @@ def markdown(cfg: CompareConfig, rows: list[Row]) -> str:
             f"| {method} | {_pct(land['median'])} [{_pct(land['min'])}, {_pct(land['max'])}] "
             f"| {_pct(samp['median'])} [{_pct(samp['min'])}, {_pct(samp['max'])}] "
             f"| {ret['median']:.0f} [{ret['min']:.0f}, {ret['max']:.0f}] "
-            f"| {fb['median']:.0f} | {_hours(s['person_seconds']['median'])} | {steps['median']:,.0f} |"
+            f"| {fb['median']:,.0f} | {_hours(s['person_seconds']['median'])} | {steps['median']:,.0f} |"
         )
     lines += [
         "",
@@ -111,8 +111,8 @@ def markdown(cfg: CompareConfig, rows: list[Row]) -> str:
         lines.append(
             f"| {r.method} | {r.seed} | {_with_ci(r.success, r.success_ci95)} "
             f"| {_with_ci(r.success_sampled, r.success_sampled_ci95)} | {r.mean_return:.0f} | "
-            + " | ".join(str(fb[k]) for k, _ in FEEDBACK_KINDS)
-            + f" | {_hours(r.feedback.person_seconds())} | {r.ppo_steps:,} | {r.wall_seconds:.0f} |"
+            + " | ".join(f"{fb[k]:,}" for k, _ in FEEDBACK_KINDS)
+            + f" | {_hours(r.feedback.person_seconds())} | {r.ppo_steps:,} | {r.wall_seconds:,.0f} |"
         )
     lines += ["", "Plots: success-vs-ppo-steps.png, success-vs-feedback.png.", ""]
     return "\n".join(lines)
