@@ -534,6 +534,11 @@ def foreign_database(db: Path) -> bool:
     even a read-only connection to a WAL database leaves `-wal` and `-shm` files there. With no
     log beside it the file alone is the whole database, and an immutable read of it is exact;
     anything unclear (a log, an unreadable file) is left to the ordinary read-only open."""
+    try:
+        if not stat.S_ISREG(os.stat(db).st_mode):  # a FIFO would block the open: `check_header` says
+            return False
+    except OSError:
+        return False
     if db.with_name(DB_NAME + "-wal").exists() or db.with_name(DB_NAME + "-shm").exists():
         return False
     try:
