@@ -149,11 +149,12 @@ class PrimerApp(App[None]):
 
     def on_mount(self) -> None:
         # A dropped SSH session (SIGHUP) or a `kill` (SIGTERM) ends the app as `q` does: the
-        # terminal is restored, and the preview workers and pollers end with it.
+        # terminal is restored, and the preview workers and pollers end with it. Its exit code
+        # is the signal's, as a shell reports one (128 + its number), so a supervisor can tell.
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGTERM, signal.SIGHUP):
             with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
-                loop.add_signal_handler(sig, self.exit)
+                loop.add_signal_handler(sig, self.exit, None, 128 + int(sig))
         if not self.is_headless:
             self.set_timer(1.0, self.warm_preview_workers)
         self.open_screen("episodes")

@@ -18,6 +18,7 @@ import asyncio
 import contextlib
 import multiprocessing
 import os
+import shutil
 import termios
 import threading
 from typing import IO, Any
@@ -123,6 +124,10 @@ def end_within(seconds: float, code: int, wait: bool = False) -> None:
     threading.Event().wait(seconds)
     for child in multiprocessing.active_children():  # the preview workers end with it
         child.terminate()
+    # os._exit skips multiprocessing's own clean-up, which removes its folder in /tmp.
+    tempdir = getattr(multiprocessing.current_process(), "_config", {}).get("tempdir")
+    if isinstance(tempdir, str) and os.path.basename(tempdir).startswith("pymp-"):
+        shutil.rmtree(tempdir, ignore_errors=True)
     with contextlib.suppress(OSError):
         os.write(2, RESTORE.encode())
     os._exit(code)

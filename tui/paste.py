@@ -6,10 +6,13 @@ kept the app at full CPU for over a minute, growing past a gigabyte, before any 
 length bound could apply. Here the paste's body is cut to `MAX_PASTE` characters and its
 control characters dropped before the parser sees it, so a paste is one `Paste` event whatever
 it holds. Input outside a paste is passed on at once, untouched (an Escape key press must not
-wait for more input).
+wait for more input), up to a rate no person reaches: a terminal that does not take the end
+marker out of pasted text (tmux does not) ends a paste early and sends the rest as typing, and
+a flood of typing would keep the app busy, deaf even to `q` and SIGTERM, for minutes.
 """
 
-from collections.abc import Iterable
+import time
+from collections.abc import Callable, Iterable
 
 from textual._xterm_parser import XTermParser
 from textual.message import Message
@@ -18,6 +21,11 @@ START, END = "\x1b[200~", "\x1b[201~"
 MAX_PASTE = 10_000
 """Characters of one paste kept: far more than any field of the app holds."""
 _KEPT = {"\t", "\n", "\r"}
+FLOOD_BURST = 8192
+"""Characters of input outside a paste let through at once (keys and mouse reports typed
+while the app was busy arrive together; a fast mouse sends about 1,500 a second)."""
+FLOOD_RATE = 4096.0
+"""Characters a second the allowance refills at; beyond it, input outside a paste is dropped."""
 
 
 def _clean(text: str) -> str:
@@ -35,8 +43,12 @@ def _partial(text: str, marker: str) -> int:
 class PasteFilter:
     """Stateful: feed it the terminal's input in chunks as they are read."""
 
-    def __init__(self) -> None:
+    def __init__(self, clock: Callable[[], float] = time.monotonic) -> None:
         self.in_paste = False
+        self.dropped = 0
+        """Characters of a flood dropped so far."""
+        self._clock = clock
+        self._allowance, self._at = float(FLOOD_BURST), clock()
         self._seen = ""  # the last characters passed on outside a paste (a start split across reads)
         self._held = ""  # inside a paste: the end of a chunk that may begin the end marker
         self._kept = 0
@@ -47,11 +59,12 @@ class PasteFilter:
             if not self.in_paste:
                 at = (self._seen + data).find(START)
                 if at < 0:
-                    out.append(data)
+                    out.append(self._allowed(data))
                     self._seen = (self._seen + data)[-(len(START) - 1) :]
                     return "".join(out)
                 cut = at + len(START) - len(self._seen)  # where the start ends, in `data`
-                out.append(data[:cut])
+                begins = max(0, cut - len(START))  # the marker itself always passes
+                out.append(self._allowed(data[:begins]) + data[begins:cut])
                 data, self._seen, self.in_paste, self._kept = data[cut:], "", True, 0
             else:
                 text, self._held = self._held + data, ""
@@ -67,6 +80,16 @@ class PasteFilter:
                     out.append(END)
                     self.in_paste = False
         return "".join(out)
+
+    def _allowed(self, text: str) -> str:
+        """`text`, or as much of it as the flood allowance lets through now."""
+        now = self._clock()
+        self._allowance = min(float(FLOOD_BURST), self._allowance + (now - self._at) * FLOOD_RATE)
+        self._at = now
+        keep = min(len(text), int(self._allowance))
+        self._allowance -= keep
+        self.dropped += len(text) - keep
+        return text[:keep]
 
 
 class PasteSafeParser(XTermParser):

@@ -33,7 +33,7 @@ from core.common.paths import resolve_workspace
 from core.common.text import shown
 from core.feedback.scripted_demonstrator import DEPTH
 from core.learn.ppo import CANDIDATES, PPO_STEPS
-from core.store.workspace import DB_NAME, explain
+from core.store.workspace import DB_NAME, SET_ASIDE, explain
 
 MAX_INT = 2**62
 MAX_SEED = 2**32 - 1
@@ -188,6 +188,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         config_cmd.apply_job_options(args)
         code: int = args.func(args)
         sys.stdout.flush()  # here, so a failing write is told as one (not at exit)
+        if args.command != "doctor":  # doctor says what it moved in its report
+            for moved, to in SET_ASIDE:
+                note = f"{shown(moved)} held files no row refers to: moved to {shown(to)}"
+                print(f"primer: {note}", file=sys.stderr)
         return code
     except OutputError as exc:
         return _fail(f"cannot write the output ({exc}); what the command did is kept")

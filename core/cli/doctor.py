@@ -461,14 +461,29 @@ def _model_folders(ws: Workspace, report: Report, repair: bool) -> None:
     for table in ("primitives", "discriminators", "reward_models"):
         named.update(str(r[0]) for r in ws.query(f"SELECT path FROM {table}"))
     now = time.time()
+    said = {f.path for f in report.findings}
+
+    def link(path: Path) -> None:
+        rel = str(path.relative_to(ws.root))
+        if rel not in said:  # a row's path through it may have said so already
+            said.add(rel)
+            why = "a symbolic link; left alone, not followed"
+            report.findings.append(Finding("outside", shown(rel, 200), why))
+
+    for top in ("models", *(pattern.split("/*")[0] for pattern in MODEL_FOLDERS)):
+        if (ws.root / top).is_symlink():
+            link(ws.root / top)
     for pattern in MODEL_FOLDERS:
         top = pattern.split("/*")[0]
         if ws.outside_reason(top) or not ws.path(top).is_dir():
             continue
         for path in sorted(ws.root.glob(pattern)):
             rel = str(path.relative_to(ws.root))
-            if rel in named or ws.outside_reason(rel) or not path.is_dir():
-                continue  # a link here is reported where a row's path passes through it
+            if ws.outside_reason(rel):  # the folder, or the one above it, is a link
+                link(path if path.is_symlink() else path.parent)
+                continue
+            if rel in named or not path.is_dir():
+                continue
             try:
                 if now - path.lstat().st_mtime < ORPHAN_AGE:
                     continue  # perhaps being written right now

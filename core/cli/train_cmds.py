@@ -258,15 +258,18 @@ def submit_reward_job(ws: Workspace, args: argparse.Namespace) -> Job:
 def cmd_jobs(args: argparse.Namespace) -> int:
     from core.jobs.settings import job_settings
 
+    damaged: list[str] = []  # a damaged row hides no other: the rest are listed, it is said
     with open_ws(args) as ws:
         pump(ws)
-        jobs = list_jobs(ws)
+        jobs = list_jobs(ws, damaged)
         settings = job_settings(ws)
+    for problem in damaged:
+        print(f"primer: {shown(problem, 400)}", file=sys.stderr)
     if args.json:
         emit_json([j.to_json() for j in jobs])
-        return 0
+        return 1 if damaged else 0
     print(f"jobs run {settings_line(settings)} (`primer config` changes it)")
-    if not jobs:
+    if not jobs and not damaged:
         print("no jobs yet")
     else:
         print(
@@ -278,7 +281,7 @@ def cmd_jobs(args: argparse.Namespace) -> int:
                 ["id", "kind", "name", "state", "progress", "time", "where"],
             )
         )
-    return 0
+    return 1 if damaged else 0
 
 
 def settings_line(s: "JobSettings") -> str:

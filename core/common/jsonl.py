@@ -73,8 +73,9 @@ def loads(text: str | bytes, where: str, bad: str = "not valid JSON") -> Any:
 def stored_loads(data: str | bytes) -> Any:
     """JSON that Primer wrote itself and someone may have changed: `NaN` and `Infinity` are
     allowed (a Box space's bounds are infinite), integers longer than `MAX_DIGITS` are a
-    ValueError in Primer's words, not Python's advice to raise its limit."""
-    return json.loads(data, parse_int=_bounded_int)
+    ValueError in Primer's words, not Python's advice to raise its limit; a key twice in one
+    object is a ValueError too (Primer never writes one)."""
+    return json.loads(data, parse_int=_bounded_int, object_pairs_hook=_unique_keys)
 
 
 def input_file(path: Path) -> Path:

@@ -37,11 +37,9 @@ class BackendOption:
     def check(self, value: object, key: str) -> OptionValue:
         if isinstance(self.default, int):
             return OPTION_BOUND.check(key, value)
-        if (
-            not isinstance(value, str)
-            or len(value) > 1000
-            or not all(c.isprintable() and not c.isspace() for c in value)
-        ):
+        if isinstance(value, str) and len(value) > 1000:
+            raise PrimerError(f"{key} is {len(value):,} characters long; at most 1,000")
+        if not isinstance(value, str) or not all(c.isprintable() and not c.isspace() for c in value):
             raise PrimerError(
                 f"{key} must be a text without spaces or control characters, not {shown(str(value), 80)!r}"
             )

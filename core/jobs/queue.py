@@ -150,7 +150,7 @@ def reconcile(ws: Workspace, launcher: Launcher | None = None) -> list[Job]:
     """Mark running jobs whose process is gone (kill -9, reboot) as failed."""
     launcher = launcher or default_launcher()
     failed = []
-    for job in list_jobs(ws):
+    for job in list_jobs(ws, []):  # a damaged row is never run; `primer doctor` names it
         if job.state == "running" and not launcher.alive(ws, job):
             fresh = get_job(ws, job.id)  # it may have ended between the two reads
             if fresh.state == "running":
@@ -159,11 +159,26 @@ def reconcile(ws: Workspace, launcher: Launcher | None = None) -> list[Job]:
                     job.id,
                     state="failed",
                     finished_at=time.time(),
-                    error=f"the job's process ({job.pid}) died; `primer job resume {job.id}` continues "
-                    "from its last checkpoint",
+                    error=f"{_gone(job)}; `primer job resume {job.id}` continues from its last checkpoint",
                 )
                 failed.append(get_job(ws, job.id))
     return failed
+
+
+def _gone(job: Job) -> str:
+    """Why a running job's runner is not there: its process died, or the number it had is
+    another process's now (never signalled: it is not the job's)."""
+    if isinstance(job.pid, int) and job.pid > 0:
+        try:
+            os.kill(job.pid, 0)  # signal 0: nothing is sent, the number is only looked up
+            alive = True
+        except PermissionError:  # another user's process
+            alive = True
+        except (OverflowError, OSError):
+            alive = False
+        if alive:
+            return f"the job's process ({job.pid}) is gone (that number is another process's now)"
+    return f"the job's process ({job.pid}) died"
 
 
 def pump(ws: Workspace, launcher: Launcher | None = None) -> None:
@@ -173,7 +188,7 @@ def pump(ws: Workspace, launcher: Launcher | None = None) -> None:
         return
     launcher = launcher or default_launcher()
     reconcile(ws, launcher)
-    jobs = list_jobs(ws)
+    jobs = list_jobs(ws, [])
     running = sum(j.state == "running" for j in jobs)
     slots = job_settings(ws).slots
     for job in jobs:

@@ -10,7 +10,7 @@ from core.common.errors import PrimerError
 from core.common.fileio import read_tail
 from core.common.jsonl import stored_loads
 from core.common.numbers import is_finite, is_int
-from core.store.workspace import Workspace
+from core.store.workspace import Workspace, checked_rows
 
 TERMINAL = ("done", "failed", "cancelled")
 
@@ -121,8 +121,10 @@ def get_job(ws: Workspace, job_id: int) -> Job:
     return _job(rows[0])
 
 
-def list_jobs(ws: Workspace) -> list[Job]:
-    return [_job(r) for r in ws.query("SELECT * FROM jobs ORDER BY id")]
+def list_jobs(ws: Workspace, problems: list[str] | None = None) -> list[Job]:
+    """Every job, oldest first. A damaged row is an error, or with `problems` it is left out and
+    what is wrong with it appended there (one bad row hides no other)."""
+    return checked_rows(ws.query("SELECT * FROM jobs ORDER BY id"), _job, problems)
 
 
 def update_job(ws: Workspace, job_id: int, **fields: Any) -> None:

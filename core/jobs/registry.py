@@ -65,7 +65,8 @@ def check_free_name(ws: Workspace, name: str) -> None:
 
     check_new_primitive(ws, name)
     training = training_kinds()
-    if any(j.name == name and j.kind in training and j.state in ("queued", "running") for j in list_jobs(ws)):
+    live = [j for j in list_jobs(ws, []) if j.state in ("queued", "running")]
+    if any(j.name == name and j.kind in training for j in live):
         raise PrimerError(f"a job is already training {name!r}")
 
 

@@ -20,7 +20,7 @@ from core.jobs.record import get_job, update_job
 from core.jobs.registry import kind_of
 from core.jobs.settings import executor_for, job_settings
 from core.jobs.work import Executor
-from core.store.workspace import Workspace
+from core.store.workspace import SET_ASIDE, Workspace
 
 _EARLY_CANCEL: list[int] = []
 
@@ -61,6 +61,10 @@ def main(root: str, job_id: int) -> int:
         ctx.cancel_requested = cancel["requested"]
         update_job(ws, job_id, place=executor.where())
         result = kind.run(ctx, spec).to_json()
+        if SET_ASIDE:  # folders no row named, where this job's models went: said in its row and log
+            result["set_aside"] = [f"{moved} -> {to}" for moved, to in SET_ASIDE]
+            moved_all = "; ".join(result["set_aside"])
+            print(f"moved files no row refers to under orphans/: {moved_all}", file=sys.stderr)
         state = "cancelled" if ctx.cancel_requested else "done"
         update_job(ws, job_id, state=state, result=result, finished_at=time.time(), place=executor.where())
         code = 0

@@ -352,11 +352,17 @@ def read_stored(directory: Path) -> Stored:
     raw = meta.bounds("support")
     # Older versions kept the decay beside the range; 0 without a range.
     decay = meta.number("support_decay", 0.0, 1e6, 0.0)
+    features = meta.choice("features", FEATURES)
+    n_actions, obs_dim = meta.whole("n_actions", 0, 2**16), meta.whole("obs_dim", 1, spec.dim)
+    width = obs_dim + (n_actions if features == "obs+action" else 0)
+    if width != spec.dim:  # the networks take `spec.dim` numbers: these fields must make as many
+        fit = f"({features}: {width} numbers) does not fit networks of {spec.dim} inputs"
+        raise meta.bad("features", fit)
     return Stored(
         members,
-        meta.choice("features", FEATURES),
-        meta.whole("n_actions", 0, 2**16),
-        meta.whole("obs_dim", 1, spec.dim),
+        features,
+        n_actions,
+        obs_dim,
         meta.wholes("ignore", 0, spec.dim - 1),
         Support.from_json(raw, decay) if raw else None,
     )

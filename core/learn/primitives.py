@@ -99,7 +99,7 @@ def list_primitives(ws: Workspace, problems: list[str] | None = None) -> list[Pr
 def get_primitive(ws: Workspace, name: str) -> PrimitiveInfo:
     rows = ws.query(_SELECT + " WHERE p.name = ?", (name,))
     if not rows:
-        known = ", ".join(p.name for p in list_primitives(ws)) or "none yet"
+        known = ", ".join(p.name for p in list_primitives(ws, [])) or "none yet"
         raise PrimerError(f"no primitive {name!r} (primitives: {known})")
     return _info(rows[0])
 
@@ -116,7 +116,7 @@ def next_ppo_seed(ws: Workspace, goal: str) -> int:
     """A PPO seed no primitive of `goal` has used (nor any of its candidates): training again
     with the same settings then draws a new run instead of repeating the last one exactly."""
     used = [-1]
-    for p in list_primitives(ws):
+    for p in list_primitives(ws, []):  # a damaged row (`primer doctor` names it) blocks no training
         if p.goal != goal:
             continue
         if isinstance(p.config, GoalConfig | TaskConfig):

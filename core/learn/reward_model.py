@@ -471,8 +471,11 @@ def load_reward_model(ws: Workspace, name: str, version: int | None = None) -> R
 def read_reward_model(directory: Path, info: "RewardModelInfo | None" = None) -> RewardModel:
     """A reward model from its folder (the workspace's, or a copy elsewhere), every stored
     field checked."""
-    _, members, meta = load_ensemble(directory)
+    spec, members, meta = load_ensemble(directory)
     raw = meta.bounds("support")
+    features, n_actions = meta.choice("features", FEATURES, "obs"), meta.whole("n_actions", 0, 2**16, 0)
+    if features == "obs+action" and n_actions >= spec.dim:
+        raise meta.bad("n_actions", f"({n_actions}) leaves no observation in networks of {spec.dim} inputs")
     return RewardModel(
         members,
         meta.number("shift", -1e12, 1e12),
@@ -480,6 +483,6 @@ def read_reward_model(directory: Path, info: "RewardModelInfo | None" = None) ->
         meta.whole("segment_length", 1, 1_000_000),
         Decay.from_json(raw) if raw else None,
         info,
-        meta.choice("features", FEATURES, "obs"),
-        meta.whole("n_actions", 0, 2**16, 0),
+        features,
+        n_actions,
     )

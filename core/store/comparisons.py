@@ -399,9 +399,27 @@ MAX_SECONDS = 86400.0
 MAX_STEPS = 100_000
 
 
+SEGMENT_FIELDS = {
+    "env_id",
+    "seed",
+    "prefix",
+    "actions",
+    "observations",
+    "rewards",
+    "terminated",
+    "truncated",
+    "label",
+    "rng_seed",
+}
+"""What `_segment_json` writes: a segment with any other field is not one Primer exported."""
+
+
 def _parse_segment(ws: Workspace, raw: Any, where: str) -> Segment:
     if not isinstance(raw, dict):
         raise PrimerError(f"{where}: expected a segment object")
+    unknown = set(raw) - SEGMENT_FIELDS
+    if unknown:
+        raise PrimerError(f"{where}: unknown field {shown(sorted(unknown)[0], 40)!r} in a segment")
     if raw.get("env_id") != ws.env_id:
         raise PrimerError(f"{where}: env {raw.get('env_id')!r} is not this workspace's {ws.env_id!r}")
     seed, rng_seed = raw.get("seed"), raw.get("rng_seed")

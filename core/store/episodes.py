@@ -320,8 +320,8 @@ of an older recording still reads, and a row claiming 2^63 steps is damage, not 
 def _info(row: Any) -> EpisodeInfo:
     if not 0 <= int(row["length"]) <= MAX_STORED_LENGTH:
         raise PrimerError(
-            f"episode {row['id']}: its length in primer.sqlite ({shown(str(row['length']), 30)}) is past"
-            f" {MAX_STORED_LENGTH:,} steps; the row was changed outside Primer: run `primer doctor`"
+            f"episode {row['id']}: its length in primer.sqlite ({shown(str(row['length']), 30)}) is not"
+            f" from 0 to {MAX_STORED_LENGTH:,} steps; the row was changed outside Primer: run `primer doctor`"
         )
     return EpisodeInfo(
         id=int(row["id"]),

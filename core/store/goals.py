@@ -238,8 +238,12 @@ def get_goal(ws: Workspace, name: str) -> Goal:
     if not rows:
         names = [g.name for g in list_goals(ws)]
         known = ", ".join(names) if names else "none yet"
-        name = shown(str(name), 80)
-        raise PrimerError(f"no goal {name!r} (goals: {known}); add it with `primer goal add {name}`")
+        try:  # the command to make it, where it is a name a goal can have
+            check_name(str(name))
+            advice = f"; add it with `primer goal add {name}`"
+        except PrimerError:
+            advice = ""
+        raise PrimerError(f"no goal '{shown(str(name), 80)}' (goals: {known}){advice}")
     return _goal(rows[0])
 
 

@@ -199,23 +199,24 @@ def export_labels(ws: Workspace, goal_name: str, out: Path | str, force: bool = 
     return len(labels)
 
 
+MAX_IMPORTED = 1_000_000
+"""Labels one file may hold: far more than people give, and a bound on what an import holds."""
+
+
 def import_labels(ws: Workspace, path: Path) -> int:
-    """Apply a JSONL label file all or nothing; errors name the line. A label the workspace
-    already has is kept as it is (the same one in the file is skipped, the other way refused).
-    Returns how many labels were added."""
-    rows = list(_parse_label_file(ws, Path(path)))
+    """Apply a JSONL label file all or nothing; errors name the line, and the first bad line is
+    said without reading on. A label the workspace already has is kept as it is (the same one
+    in the file is skipped, the other way refused). Returns how many labels were added."""
+    path = Path(path)
     goals: dict[str, Goal] = {}
     lengths: dict[int, int] = {}
     uids: dict[int, str] = {}
-    first: dict[tuple[str, int, int], tuple[int, bool]] = {}
-    for lineno, row in rows:
-        key = (row["goal"], row["episode"], row["step"])
-        if key in first and first[key][1] != row["positive"]:
-            raise PrimerError(
-                f"{path}:{lineno}: goal {row['goal']!r}, episode {row['episode']}, step {row['step']} is "
-                f"labelled again, the other way (line {first[key][0]}); keep one of the two lines"
-            )
-        first.setdefault(key, (lineno, row["positive"]))
+    first: dict[tuple[int, int, int], tuple[int, bool]] = {}
+    rows: list[tuple[int, Goal, int, int, bool, str, float]] = []
+    for lineno, raw in read_jsonl(path):
+        if len(rows) == MAX_IMPORTED:
+            raise PrimerError(f"{path}: more than {MAX_IMPORTED:,} labels in one file; split it")
+        row = _check_row(raw, f"{path}:{lineno}")
         try:
             goal = goals.get(row["goal"]) or get_goal(ws, row["goal"])
             goals[goal.name] = goal
@@ -224,54 +225,56 @@ def import_labels(ws: Workspace, path: Path) -> int:
                 lengths[info.id], uids[info.id] = info.length, info.uid
         except PrimerError as exc:
             raise PrimerError(f"{path}:{lineno}: {exc}") from None
-        if row["env_id"] is not None and row["env_id"] != ws.env_id:
-            raise PrimerError(
-                f"{path}:{lineno}: the label is of env {row['env_id']!r}, not this workspace's {ws.env_id!r}"
-            )
-        if row["episode_uid"] is not None and row["episode_uid"] != uids[row["episode"]]:
-            raise PrimerError(
-                f"{path}:{lineno}: episode {row['episode']} here is not the episode the label was"
-                f" given on (uid {row['episode_uid']}); nothing was imported"
-            )
+        _check_identity(ws, row, uids[row["episode"]], f"{path}:{lineno}")
         if row["step"] not in labelable_steps(goal, lengths[row["episode"]]):
             raise PrimerError(
                 f"{path}:{lineno}: step {row['step']} is outside episode {row['episode']} "
                 f"for goal {goal.name!r}"
             )
-    now = time.time()
+        key = (goal.id, row["episode"], row["step"])
+        if key in first and first[key][1] != row["positive"]:
+            raise PrimerError(
+                f"{path}:{lineno}: goal {goal.name!r}, episode {row['episode']}, step {row['step']} is "
+                f"labelled again, the other way (line {first[key][0]}); keep one of the two lines"
+            )
+        first.setdefault(key, (lineno, row["positive"]))
+        rows.append(
+            (lineno, goal, row["episode"], row["step"], row["positive"], row["source"], row["created_at"])
+        )
     added = 0
     with ws.transaction() as db:
-        for lineno, row in rows:
+        for lineno, goal, episode, step, positive, source, created_at in rows:
             stored = db.execute(
                 "SELECT positive FROM labels WHERE goal_id = ? AND episode_id = ? AND step = ?",
-                (goals[row["goal"]].id, row["episode"], row["step"]),
+                (goal.id, episode, step),
             ).fetchone()
             if stored is not None:  # a label already saved is never changed by a file
-                if bool(stored[0]) != row["positive"]:
+                if bool(stored[0]) != positive:
                     raise PrimerError(
-                        f"{path}:{lineno}: goal {row['goal']!r}, episode {row['episode']}, step"
-                        f" {row['step']} is labelled the other way in the workspace; nothing was"
-                        " imported (`primer unlabel` it first to take the file's)"
+                        f"{path}:{lineno}: goal {goal.name!r}, episode {episode}, step {step} is"
+                        " labelled the other way in the workspace; nothing was imported"
+                        " (`primer unlabel` it first to take the file's)"
                     )
                 continue
             added += 1
             db.execute(
                 "INSERT INTO labels VALUES (?,?,?,?,?,?)",
-                (
-                    goals[row["goal"]].id,
-                    row["episode"],
-                    row["step"],
-                    int(row["positive"]),
-                    row["source"],
-                    row.get("created_at", now),
-                ),
+                (goal.id, episode, step, int(positive), source, created_at),
             )
     return added
 
 
-def _parse_label_file(ws: Workspace, path: Path) -> Iterable[tuple[int, dict[str, Any]]]:
-    for lineno, row in read_jsonl(path):
-        yield lineno, _check_row(row, f"{path}:{lineno}")
+def _check_identity(ws: Workspace, row: dict[str, Any], uid: str, where: str) -> None:
+    """A label exported with its episode's env and uid is of that episode only."""
+    if row["env_id"] is not None and row["env_id"] != ws.env_id:
+        raise PrimerError(
+            f"{where}: the label is of env {row['env_id']!r}, not this workspace's {ws.env_id!r}"
+        )
+    if row["episode_uid"] is not None and row["episode_uid"] != uid:
+        raise PrimerError(
+            f"{where}: episode {row['episode']} here is not the episode the label was"
+            f" given on (uid {row['episode_uid']}); nothing was imported"
+        )
 
 
 def _check_row(row: Any, where: str) -> dict[str, Any]:

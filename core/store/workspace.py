@@ -68,6 +68,8 @@ class Workspace:
         root = Path(root)
         db = root / DB_NAME
         if db.exists() or db.is_symlink():
+            if foreign_database(db):
+                raise PrimerError(f"{db} is another program's SQLite file; pick another folder")
             raise PrimerError(f"{root} is already a workspace (found {db}); use it, or pick another folder")
         if root.exists() and not root.is_dir():
             raise PrimerError(f"{root} is a file, not a workspace folder; pick another path")
@@ -265,6 +267,7 @@ class Workspace:
             os.replace(path, dest)
         except FileNotFoundError:
             return ""
+        SET_ASIDE.append((str(rel), str(dest.relative_to(self.root))))
         return str(dest.relative_to(self.root))
 
     @contextmanager
@@ -323,6 +326,9 @@ class Staged:
 
 STAGING = "models/staging"
 """Where models are written before their rows are stored (see `Workspace.staged_folder`)."""
+
+SET_ASIDE: list[tuple[str, str]] = []
+"""What this process moved under `ORPHANS` (from, to), for the command to say."""
 
 ORPHANS = "orphans"
 """Where files no row refers to are moved: never deleted, as a row changed outside Primer may
@@ -531,22 +537,24 @@ def read_meta(db: Path) -> dict[str, str]:
 
 def foreign_database(db: Path) -> bool:
     """Whether `db` is plainly another program's SQLite file, seen without a file made beside it:
-    even a read-only connection to a WAL database leaves `-wal` and `-shm` files there. With no
-    log beside it the file alone is the whole database, and an immutable read of it is exact;
-    anything unclear (a log, an unreadable file) is left to the ordinary read-only open."""
+    even a read-only connection to a WAL database makes `-shm` (and `-wal`) there. The file is
+    read as it stands (immutable). With no log beside it, that is the whole database. With a
+    log, only a file that holds tables but no Primer `meta` is plainly foreign (Primer's first
+    transaction makes all its tables, so a checkpoint that brought any brought `meta`); one
+    without tables may be a new workspace whose log was never copied in, and anything unclear
+    (an unreadable file) is left to the ordinary read-only open."""
     try:
         if not stat.S_ISREG(os.stat(db).st_mode):  # a FIFO would block the open: `check_header` says
             return False
     except OSError:
         return False
-    if db.with_name(DB_NAME + "-wal").exists() or db.with_name(DB_NAME + "-shm").exists():
-        return False
+    logged = db.with_name(DB_NAME + "-wal").exists() or db.with_name(DB_NAME + "-shm").exists()
     try:
         conn = _connect_frozen(db)
         try:
-            kind = conn.execute("SELECT type FROM sqlite_master WHERE name = 'meta'").fetchone()
-            if kind is None or kind[0] != "table":
-                return True
+            tables = {str(r[0]) for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+            if "meta" not in tables:
+                return bool(tables) or not logged
             app = conn.execute("SELECT value FROM meta WHERE key = 'app'").fetchone()
         finally:
             conn.close()
@@ -718,6 +726,8 @@ def _check_declared(data: Any) -> None:
                 raise ValueError(f"array {name} has an unknown format version {version}")
         if any(int(n) < 0 for n in shape):
             raise ValueError(f"array {name} declares a negative length (shape {shape})")
+        if any(int(n) > MAX_NPZ_BYTES for n in shape):  # beside a 0 its total is 0, yet numpy overflows
+            raise ValueError(f"array {name} declares a length out of range (shape {str(shape)[:80]})")
         count = 1
         for n in shape:
             count *= int(n)
@@ -746,7 +756,7 @@ def read_npz(path: Path, advice: str = "run `primer doctor`") -> dict[str, np.nd
         with np.load(path, allow_pickle=False) as data:
             _check_declared(data)
             arrays = {k: data[k] for k in data.files}
-    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+    except (OSError, ValueError, OverflowError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
         raise PrimerError(f"cannot read {path}: {_reason(exc)}; {advice}") from None
     except (NotImplementedError, RuntimeError) as exc:  # zipfile: an unknown compression, encryption
         raise PrimerError(

@@ -119,3 +119,15 @@ def test_a_model_folder_no_row_names_is_set_aside(run_cli: Run, ws_path: Path) -
     assert code == 0 and not ghost.exists()
     assert (ws_path / "orphans" / "models" / "primitives" / "ghost" / "policy.safetensors").exists()
     assert _doctor(run_cli)[1]["ok"]
+
+
+def test_links_among_the_model_folders_are_named(run_cli: Run, ws_path: Path, tmp_path: Path) -> None:
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (ws_path / "models" / "discriminators" / "stable").mkdir(parents=True)
+    (ws_path / "models" / "staging").symlink_to(elsewhere)
+    (ws_path / "models" / "discriminators" / "stable" / "v9").symlink_to(elsewhere)
+    code, report = _doctor(run_cli, "--repair")
+    links = {f["path"] for f in report["findings"] if f["kind"] == "outside"}
+    assert code == 1 and links == {"models/staging", "models/discriminators/stable/v9"}
+    assert (ws_path / "models" / "staging").is_symlink() and list(elsewhere.iterdir()) == []

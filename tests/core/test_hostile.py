@@ -516,6 +516,18 @@ def _bomb(path: Path, gib: float = 1.0) -> Path:
     return path
 
 
+def test_a_huge_length_beside_a_zero_is_refused(run_cli: Run, ws_path: Path, tmp_path: Path) -> None:
+    """Shape (10**22, 0) declares no bytes, yet numpy overflows reading it."""
+    odd = tmp_path / "odd.npz"
+    with zipfile.ZipFile(odd, "w") as z, z.open("observations.npy", "w") as m:
+        header = {"descr": "<f4", "fortran_order": False, "shape": (10**22, 0)}
+        np.lib.format.write_array_header_1_0(m, header)
+    refused_unchanged(run_cli, ws_path, ("import-episode", str(odd)), "declares a length out of range")
+    _episode_file(ws_path, 2).write_bytes(odd.read_bytes())
+    code, out, err = run_cli("doctor")
+    assert code == 1 and "out of range" in out and "Traceback" not in err
+
+
 def test_npz_bombs_are_refused_before_they_inflate(run_cli: Run, ws_path: Path, tmp_path: Path) -> None:
     bomb = _bomb(tmp_path / "bomb.npz")
     assert bomb.stat().st_size < 2**20
@@ -1035,6 +1047,7 @@ def test_damaged_discriminator_files(trained: Workspace, ws_path: Path, run_cli:
     good = json.loads((d / "spec.json").read_text())
     bad_fields: list[tuple[dict, str]] = [
         ({"features": "pixels"}, "'features' must be one of obs, obs+action"),
+        ({"features": "obs+action"}, "does not fit networks of 8 inputs"),
         ({"n_actions": 2**62}, "'n_actions' must be a whole number"),
         ({"obs_dim": 0}, "'obs_dim' must be a whole number"),
         ({"ignore": [999]}, "'ignore' must hold whole numbers"),
@@ -1055,6 +1068,10 @@ def test_damaged_discriminator_files(trained: Workspace, ws_path: Path, run_cli:
         assert code != 0 and any(words in f["problem"] for f in json.loads(out)["findings"]), out
     (d / "spec.json").write_text('{"spec": {"dim": "many"')
     refused_unchanged(run_cli, ws_path, ("score", "stable", "1"), "cannot read")
+    twice = json.dumps(good).replace('"features": "obs"', '"features": "obs", "features": "obs+action"')
+    assert twice.count('"features"') == 2
+    (d / "spec.json").write_text(twice)
+    refused_unchanged(run_cli, ws_path, ("score", "stable", "1"), "appears twice")
 
 
 def test_snapshot_sees_changes(ws_path: Path, run_cli: Run) -> None:
@@ -1202,6 +1219,7 @@ def test_cancelling_a_job_whose_process_is_gone_says_so(run_cli: Run, ws_path: P
         assert other.poll() is None  # not the job's process: never signalled
         with Workspace.open(ws_path) as ws:
             assert get_job(ws, 1).state == "failed"
+            assert f"({other.pid}) is gone (that number is another process's now)" in get_job(ws, 1).error
     finally:
         other.kill()
         other.wait()
@@ -2251,3 +2269,17 @@ def test_two_resumes_of_one_job_at_once_run_it_once(ws: Workspace, monkeypatch: 
     with pytest.raises(PrimerError, match="another command resumed it"):
         queue.resume_job(ws, job.id)
     assert get_job(ws, job.id).state == "running"
+
+
+def test_a_damaged_job_row_hides_no_other_in_primer_jobs(run_cli: Run, ws_path: Path) -> None:
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    with conn:
+        for name, config in (("bad", "not json"), ("fine", "{}")):
+            conn.execute(
+                "INSERT INTO jobs (kind, name, state, config, created_at) VALUES ('ppo', ?, 'failed', ?, 0)",
+                (name, config),
+            )
+    conn.close()
+    code, out, err = run_cli("jobs")
+    assert code == 1 and "fine" in out and "bad" not in out
+    assert "job 1: its config in primer.sqlite is not JSON" in err and "Traceback" not in err

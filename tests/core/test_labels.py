@@ -124,3 +124,11 @@ def test_import_refuses_labels_of_another_episode_or_env(ws: Workspace, tmp_path
     hand_written = {k: row[k] for k in ("goal", "episode", "step", "positive")}
     out.write_text(json.dumps(hand_written) + "\n")
     assert import_labels(ws, out) == 1
+
+
+def test_an_import_stops_at_its_first_bad_line(ws: Workspace, tmp_path: Path) -> None:
+    good = {"goal": "stable", "episode": 1, "step": 1, "positive": True}
+    path = tmp_path / "in.jsonl"
+    path.write_text(json.dumps(good) + "\n" + json.dumps({**good, "goal": "ghost"}) + "\n{\n")
+    with pytest.raises(PrimerError, match=r"in.jsonl:2: .*no goal 'ghost'"):
+        import_labels(ws, path)

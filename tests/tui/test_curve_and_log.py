@@ -35,6 +35,12 @@ def test_a_flat_curve_labels_only_its_value() -> None:
     assert [row.split("│")[0].strip() for row in rows] == ["", "", "", "", "0.250"]
 
 
+def test_values_a_whole_float_range_apart_are_drawn() -> None:
+    out = rendered(plot("x", [1, 2], [1e308, -1e308], width=40, height=4))
+    assert " 1e+308 │█" in out and "-1e+308 │█▁" in out and "2.5e+307" in out
+    assert "step 2048 2048" not in rendered(plot("x", [2048], [1.0], width=40, height=4))
+
+
 def test_an_empty_curve_says_so() -> None:
     assert "no points yet" in rendered(plot("learned reward per step", [], [], width=80, height=4))
 

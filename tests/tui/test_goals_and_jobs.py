@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from textual.widgets import DataTable
 
 from core.feedback.autolabel import label_auto
 from core.jobs import list_jobs
@@ -174,3 +175,18 @@ async def test_the_screens_polls_read_the_workspace_off_the_ui_thread(
             watching = False
         assert calls, f"the {screen} screen read nothing while it was watched: the check sees no polls"
         assert not any(calls), f"the {screen} screen read the workspace on the UI thread {sum(calls)} times"
+
+
+async def test_the_goals_table_follows_labels_given_elsewhere(
+    make_app: Callable[..., PrimerApp], ws_path: Path
+) -> None:
+    app = make_app(screen="goals")
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        table = app.screen.query_one("#goal-table", DataTable)
+        before = [str(c) for c in table.get_row_at(0)]
+        with Workspace.open(ws_path) as ws:  # another shell: `primer label stable 2 30:60 --positive`
+            set_labels(ws, "stable", 2, list(range(30, 61)), True)
+        await pilot.pause(1.5)
+        after = [str(c) for c in table.get_row_at(0)]
+        assert before[2] == "0" and after[2] == "31", (before, after)

@@ -149,20 +149,28 @@ async def test_a_damaged_episode_file_on_the_label_screen_is_a_toast(
 async def test_a_damaged_job_row_is_a_toast_not_the_end(
     make_app: Callable[..., PrimerApp], ws_path: Path, screen: str
 ) -> None:
-    """A job whose config holds an integer of 6,000 digits: the screen says so and the app
-    goes on (the same refusal the CLI gives in one line)."""
+    """A job whose config holds an integer of 6,000 digits: the screen says so once, shows the
+    other jobs, and the app goes on (the CLI lists the others and says it in one line)."""
     conn = sqlite3.connect(ws_path / DB_NAME)
     with conn:
         conn.execute(
             "INSERT INTO jobs (kind, name, state, config, created_at) VALUES ('ppo', 'x', 'done', ?, 0)",
             ('{"x": ' + "9" * 6000 + "}",),
         )
+        conn.execute(
+            "INSERT INTO jobs (kind, name, state, config, created_at)"
+            " VALUES ('ppo', 'fine', 'failed', '{}', 0)"
+        )
     conn.close()
     app = make_app(screen=screen)
     async with app.run_test(size=(120, 40)) as pilot:
         await settle(pilot)
+        await pilot.pause(1.2)  # two polls more: said once all the same
         assert app.is_running and app.return_code is None
-        assert any("job 1" in str(n.message) for n in app._notifications), list(app._notifications)
+        told = [n for n in app._notifications if "job 1" in str(n.message)]
+        assert len(told) == 1, list(app._notifications)
+        if screen == "jobs":
+            assert [str(k.value) for k in app.screen.query_one(DataTable).rows] == ["2"]
         await pilot.press("q")
         await settle(pilot)
         assert app.is_running  # back on the episodes screen

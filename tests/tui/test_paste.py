@@ -7,7 +7,7 @@ from textual import constants, events
 from textual.drivers import linux_driver
 
 from tui.driver import HangupSafeDriver
-from tui.paste import END, MAX_PASTE, START, PasteSafeParser
+from tui.paste import END, FLOOD_BURST, FLOOD_RATE, MAX_PASTE, START, PasteFilter, PasteSafeParser
 
 
 def _events(data: str, chunk: int) -> list[object]:
@@ -34,6 +34,23 @@ def test_a_huge_paste_is_cut_and_quick() -> None:
     assert time.perf_counter() - t < 5.0  # Textual's own parser: about 300,000 key events
     (paste,) = got
     assert isinstance(paste, events.Paste) and len(paste.text) == MAX_PASTE
+
+
+def test_a_flood_outside_a_paste_is_cut_to_a_rate_no_person_types() -> None:
+    """tmux leaves an end marker inside pasted text: the paste ends early, the rest comes as
+    typing. A burst is let through, then input at `FLOOD_RATE`; typing at a person's pace all."""
+    now = [0.0]
+    flt = PasteFilter(clock=lambda: now[0])
+    sent = flt.feed(START + "x" + END + "a" * 100_000)
+    assert sent == START + "x" + END + "a" * FLOOD_BURST and flt.dropped == 100_000 - FLOOD_BURST
+    now[0] += 0.5
+    assert flt.feed("b" * 5000) == "b" * int(FLOOD_RATE * 0.5)
+    for _ in range(1000):  # 20 keys a second for 50 s
+        now[0] += 0.05
+        assert flt.feed("k") == "k"
+    assert flt.feed("c" + START) == "c" + START  # a paste's marker passes even in a flood
+    now[0] += 1000
+    assert flt.feed(END + "d") == END + "d"
 
 
 def test_an_escape_key_outside_a_paste_is_not_held_back() -> None:

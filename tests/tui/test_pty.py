@@ -55,7 +55,7 @@ def test_a_bare_terminal_draws_and_ends_cleanly(ws_path: Path, rows_cols: tuple[
                     seen += os.read(master, 65536)
                 except OSError:
                     break
-        assert proc.wait(5) == 0
+        assert proc.wait(5) == 128 + signal.SIGTERM  # ended cleanly, and a shell can tell why
     finally:
         if proc.poll() is None:
             proc.kill()

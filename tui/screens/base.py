@@ -62,6 +62,8 @@ class PrimerScreen(Screen[ResultT]):
     BINDINGS = [Binding("question_mark", "help", "keys", key_display="?")]
     HELP_TITLE = "Primer"
     HELP_NOTES = ""
+    _read_failure: str | None = None
+    """What the last read in a worker was refused with (said once), None once one succeeds."""
 
     def action_help(self) -> None:
         self.app.push_screen(KeysHelp(self.HELP_TITLE, screen_keys(self), self.HELP_NOTES))
@@ -92,10 +94,21 @@ class PrimerScreen(Screen[ResultT]):
         try:
             value = read()
         except PrimerError as exc:
-            if not quiet:
+            # Said once, not at every poll, until a read succeeds again.
+            if not quiet and str(exc) != self._read_failure:
                 self.app.call_from_thread(self.notify, shown(str(exc), 400), severity="error", markup=False)
+            self._read_failure = str(exc)
             return
+        self._read_failure = None
         self.post_message(WorkerRead(value, show))  # thread-safe, and dropped by a closed screen
+
+    def tell_once(self, problems: list[str]) -> None:
+        """Toast each damaged row left out of what this screen shows, once while it is open."""
+        told: set[str] = self.__dict__.setdefault("_told_problems", set())
+        for problem in problems[:3]:
+            if problem not in told:
+                told.add(problem)
+                self.notify(shown(problem, 400), severity="error", timeout=10, markup=False)
 
     def selection(self) -> tuple[int, int] | None:
         """The episode and step the person has selected on this screen, if it selects one."""

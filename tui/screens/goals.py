@@ -30,9 +30,12 @@ Rows = list[tuple[str, list[str]]]
 """A table's rows: each its key and its cells."""
 Tables = tuple[Rows, Rows, list[str]]
 """Both tables' rows, and the damaged rows left out of them."""
-Polled = tuple[int | None, Job | None, list[tuple[int, float]] | None, dict[int, str], Tables | None]
+Polled = tuple[
+    int | None, Job | None, list[tuple[int, float]] | None, dict[int, str], Tables | None, tuple[object, ...]
+]
 """A poll: the watched job's id and row, its curve's points where its step moved, every job's
-state, and both tables where a job has ended since the last poll."""
+state, both tables where a job has ended or what they show changed since the last poll, and
+the fingerprint of what they show."""
 
 EVAL_EPISODES = 20
 RECORD_EPISODES = 10
@@ -73,8 +76,8 @@ class GoalsScreen(PrimerScreen[None]):
         self.evals: dict[str, EvalReport] = {}
         self.watched: int | None = None
         self._states: dict[int, str] = {}
+        self._fingerprint: tuple[object, ...] | None = None  # of what the tables show (`_stored_fingerprint`)
         self._curve_at: tuple[int, int] | None = None
-        self._told: set[str] = set()  # damaged rows already said in a toast
 
     def compose(self) -> ComposeResult:
         yield Static(" [b]Goals & Primitives[/b]  ·  tab switches table  ·  ? all keys", id="goals-title")
@@ -98,10 +101,7 @@ class GoalsScreen(PrimerScreen[None]):
         )
         self.refresh_tables()
         # Jobs already done are in the tables; only a job that ends from now on refreshes them.
-        try:
-            self._states = {j.id: j.state for j in list_jobs(self.ws)}
-        except PrimerError as exc:  # a job row changed outside Primer: said, the screen goes on
-            self.notify(shown(str(exc), 400), severity="error", timeout=10, markup=False)
+        self._states = {j.id: j.state for j in list_jobs(self.ws, [])}  # the tables said what is damaged
         self.set_interval(0.5, self.poll)
         self.query_one("#goal-table", DataTable).focus()
 
@@ -138,7 +138,7 @@ class GoalsScreen(PrimerScreen[None]):
         the polling worker, or on a key press)."""
         damaged: list[str] = []  # a damaged discriminator row hides no goal: it is left out, and said
         latest = {d.goal: d for d in list_discriminators(self.ws, damaged)}
-        jobs = {j.id: j for j in list_jobs(self.ws)}
+        jobs = {j.id: j for j in list_jobs(self.ws, damaged)}
         goal_rows = []
         for g in list_goals(self.ws):
             c = label_counts(self.ws, g.name)
@@ -163,10 +163,7 @@ class GoalsScreen(PrimerScreen[None]):
         return goal_rows, prim_rows, damaged
 
     def _fill_tables(self, goal_rows: Rows, prim_rows: Rows, damaged: list[str]) -> None:
-        for problem in damaged[:3]:
-            if problem not in self._told:  # said once, not at every refresh
-                self._told.add(problem)
-                self.notify(shown(problem, 400), severity="error", timeout=10, markup=False)
+        self.tell_once(damaged)
         for table_id, rows in (("#goal-table", goal_rows), ("#prim-table", prim_rows)):
             table = self.query_one(table_id, DataTable)
             row = table.cursor_row
@@ -196,23 +193,35 @@ class GoalsScreen(PrimerScreen[None]):
     def _read_poll(self) -> "Polled":
         """What the screen shows, read in the polling worker."""
         pump(self.ws)
-        jobs = list_jobs(self.ws)
+        jobs = list_jobs(self.ws, [])  # a damaged row is said once, by the tables
         watched = self._watched_id(jobs)
         job = next((j for j in jobs if j.id == watched), None)
         points = self._curve_points(job) if job is not None else None
-        # Tables change when a job ends (a new discriminator or primitive), not on every poll.
+        # Tables change when a job ends (a new discriminator or primitive) or another command
+        # labels, adds a goal or trains in-process: read again then, not on every poll.
         states = {j.id: j.state for j in jobs}
         ended = any(s == "done" and self._states.get(i) != "done" for i, s in states.items())
-        return watched, job, points, states, self._table_rows() if ended else None
+        stored = self._stored_fingerprint()
+        changed = ended or stored != self._fingerprint
+        return watched, job, points, states, self._table_rows() if changed else None, stored
+
+    def _stored_fingerprint(self) -> tuple[object, ...]:
+        """Cheap to read, and different whenever what the tables show may have changed."""
+        row = self.ws.query(
+            "SELECT (SELECT COUNT(*) FROM labels), (SELECT COALESCE(SUM(positive), 0) FROM labels),"
+            " (SELECT COALESCE(MAX(created_at), 0) FROM labels), (SELECT COUNT(*) FROM goals),"
+            " (SELECT COUNT(*) FROM discriminators), (SELECT COUNT(*) FROM primitives)"
+        )[0]
+        return tuple(row)
 
     def _polled(self, polled: "Polled") -> None:
-        watched, job, points, states, rows = polled
+        watched, job, points, states, rows, stored = polled
         self.watched = watched
         if job is not None:
             self.show_job(job, points)
         if rows is not None:
             self._fill_tables(*rows)
-        self._states = states
+        self._states, self._fingerprint = states, stored
 
     def _watched_id(self, jobs: list[Job]) -> int | None:
         running = [j for j in jobs if j.state == "running"]

@@ -96,25 +96,28 @@ class JobsScreen(PrimerScreen[None]):
         if table.row_count == 0:
             return None
         key = table.coordinate_to_cell_key(table.cursor_coordinate).row_key.value
-        return next((j for j in (jobs if jobs is not None else list_jobs(self.ws)) if str(j.id) == key), None)
+        jobs = jobs if jobs is not None else list_jobs(self.ws, [])
+        return next((j for j in jobs if str(j.id) == key), None)
 
     def poll(self) -> None:
         self.read_in_worker(self._read_jobs, self.show_jobs)
 
-    def _read_jobs(self) -> list[Job]:
+    def _read_jobs(self) -> tuple[list[Job], list[str]]:
         pump(self.ws)
-        return list_jobs(self.ws)
+        damaged: list[str] = []  # a damaged row hides no other: left out, and said once
+        return list_jobs(self.ws, damaged), damaged
 
     def refresh_jobs(self) -> None:
         """At once, on the UI thread: after a key that changed a job, and on opening. A row or
         setting the workspace refuses (changed outside Primer) is said, and the screen goes on."""
         try:
-            pump(self.ws)
-            self.show_jobs(list_jobs(self.ws))
+            self.show_jobs(self._read_jobs())
         except PrimerError as exc:
             self.notify(shown(str(exc), 400), severity="error", timeout=10, markup=False)
 
-    def show_jobs(self, stored: list[Job]) -> None:
+    def show_jobs(self, read: tuple[list[Job], list[str]]) -> None:
+        stored, damaged = read
+        self.tell_once(damaged)
         table = self.query_one(DataTable)
         jobs = list(reversed(stored))
         rows = [(str(j.id), self._row(j)) for j in jobs]

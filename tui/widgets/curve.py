@@ -39,18 +39,20 @@ def plot(name: str, steps: list[int], values: list[float], width: int, height: i
     else:
         picked = [values[round(c * (len(values) - 1) / (cols - 1))] for c in range(cols)]
     lo, hi = min(values), max(values)
-    span = hi - lo or 1.0
-    levels = [round((v - lo) / span * (height * 8 - 1)) + 1 for v in picked]
+    # Halves: finite values a whole float range apart (-1e308, 1e308) overflow a difference.
+    half = (hi / 2 - lo / 2) or 0.5
+    levels = [round((v / 2 - lo / 2) / half * (height * 8 - 1)) + 1 for v in picked]
     for row in range(height - 1, -1, -1):
         label = _short(hi) if row == height - 1 else _short(lo) if row == 0 else ""
         if height > 2 and row == height // 2:
-            label = _short(lo + span * (row + 0.5) / height)
+            f = (row + 0.5) / height
+            label = _short(lo * (1 - f) + hi * f)  # between the two, whatever their size
         if hi == lo:  # flat: its one value, beside the bars that show it, and no scale to read
             label = _short(lo) if row == 0 else ""
         out.append(f"{label:>{_AXIS - 1}} │", style="dim")
         out.append("".join(_BLOCKS[max(0, min(8, lv - row * 8))] for lv in levels), style="#58a6ff")
         out.append("\n")
-    left, right = f"step {_steps(steps[0])}", _steps(steps[-1])
+    left, right = f"step {_steps(steps[0])}", _steps(steps[-1]) if steps[-1] != steps[0] else ""
     gap = max(1, min(cols, len(picked)) - len(left) - len(right))
     out.append(" " * _AXIS + "└" + left + " " * gap + right, style="dim")
     return out
