@@ -182,6 +182,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     out = sys.stdout
     if args.command != "tui":  # the app draws with escapes of its own
         sys.stdout = TerminalSafe(out)
+    SET_ASIDE.clear()  # what this command moves (an earlier `main` in this process said its own)
     try:
         check_numbers(args, parser)
         check_text(args)

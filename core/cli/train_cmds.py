@@ -269,8 +269,8 @@ def cmd_jobs(args: argparse.Namespace) -> int:
         emit_json([j.to_json() for j in jobs])
         return 1 if damaged else 0
     print(f"jobs run {settings_line(settings)} (`primer config` changes it)")
-    if not jobs and not damaged:
-        print("no jobs yet")
+    if not jobs:
+        print("no other jobs" if damaged else "no jobs yet")
     else:
         print(
             table(

@@ -201,7 +201,9 @@ def test_a_job_row_whose_config_is_not_json(run_cli: Run, ws_path: Path) -> None
     )
     conn.commit()
     conn.close()
-    refused_unchanged(run_cli, ws_path, ("jobs",), "job 7", "config", "not JSON")
+    code, out, err = run_cli("jobs")  # the other jobs are listed (none here), the damaged one said
+    assert code == 1 and "no other jobs" in out and "Traceback" not in err
+    assert err.count("\n") == 1 and all(w in err for w in ("job 7", "config", "not JSON"))
     refused_unchanged(run_cli, ws_path, ("job", "resume", "7"), "job 7", "not JSON")
     _, out, _ = run_cli("doctor")
     assert "job 7: its config" in out
@@ -1008,7 +1010,8 @@ def test_json_columns_that_are_not_what_primer_wrote(trained: Workspace, run_cli
             (deep,),
         )
     conn.close()
-    refused_unchanged(run_cli, ws_path, ("jobs",), "not JSON")
+    code, _, err = run_cli("jobs")  # the rest listed, this one said in one line
+    assert code == 1 and "not JSON" in err and err.count("\n") == 1
 
 
 def test_times_no_clock_can_show(run_cli: Run, ws_path: Path) -> None:
@@ -1943,9 +1946,9 @@ def test_a_row_claiming_an_endless_episode_is_refused_in_one_line(run_cli: Run, 
         ("suggest", "stable", "--count", "2"),
         ("label-auto", "stable", "--preset", "lunarlander:stable", "--count", "5"),
     ):
-        refused_unchanged(run_cli, ws_path, args, "episode 2", "past 1,000,000 steps")
+        refused_unchanged(run_cli, ws_path, args, "episode 2", "is not from 0 to 1,000,000 steps")
     code, out, _ = run_cli("doctor")
-    assert code == 1 and "past 1,000,000 steps" in out
+    assert code == 1 and "is not from 0 to 1,000,000 steps" in out
 
 
 def test_suggestions_before_any_label_of_a_goal_that_ignores_components(run_cli: Run, ws_path: Path) -> None:

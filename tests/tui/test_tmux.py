@@ -147,9 +147,10 @@ def test_a_kill_or_a_dropped_session_ends_the_app_cleanly(ws_path: Path, signal_
 
     with TmuxSession(primer(ws_path)) as tmux:
         tmux.wait_for(r"Primer  ·  .* episodes")
-        os.kill(tmux.app_pid(), getattr(signal, f"SIG{signal_name}"))
+        sig = getattr(signal, f"SIG{signal_name}")
+        os.kill(tmux.app_pid(), sig)
         screen = tmux.wait_for("PRIMER-EXIT=", timeout=30)
-        assert "PRIMER-EXIT=0" in screen
+        assert f"PRIMER-EXIT={128 + sig}" in screen  # ended as `q` does, with the signal's code
 
 
 def test_without_a_terminal_the_app_says_so_and_exits(ws_path: Path) -> None:
