@@ -20,6 +20,7 @@ from core.store.frames import FrameService
 from core.store.goals import remember_goal, remembered_goal
 from core.store.workspace import Workspace
 from tui.driver import HangupSafeDriver, end_within
+from tui.paste import InputDropped
 from tui.screens.base import PrimerScreen
 from tui.window import too_large
 
@@ -127,10 +128,17 @@ class PrimerApp(App[None]):
         )
 
     def exit(self, result: Any = None, return_code: int = 0, message: Any = None) -> None:
-        """End the app; the process ends a few seconds later in any case (`end_within`)."""
-        super().exit(result, return_code, message)
+        """End the app; the process ends a few seconds later in any case (`end_within`, armed
+        first: whatever happens in Textual's own exit)."""
         if not self.is_headless:
             end_within(EXIT_GRACE, return_code)
+        super().exit(result, return_code, message)
+
+    def _signalled(self, code: int) -> None:
+        """SIGTERM or SIGHUP: the forced end is armed before anything else can go wrong."""
+        if not self.is_headless:
+            end_within(EXIT_GRACE, code)
+        self.exit(None, code)
 
     async def run_action(
         self,
@@ -154,7 +162,7 @@ class PrimerApp(App[None]):
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGTERM, signal.SIGHUP):
             with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
-                loop.add_signal_handler(sig, self.exit, None, 128 + int(sig))
+                loop.add_signal_handler(sig, self._signalled, 128 + int(sig))
         if not self.is_headless:
             self.set_timer(1.0, self.warm_preview_workers)
         self.open_screen("episodes")
@@ -179,6 +187,14 @@ class PrimerApp(App[None]):
         torch and the envs now, in its own process, while the person looks at episodes."""
         with contextlib.suppress(Exception):  # without it, the workers just start slower
             warm_up()
+
+    def on_input_dropped(self, message: InputDropped) -> None:
+        self.notify(
+            f"{message.characters:,} characters of input were ignored: they came faster than anyone"
+            " types (a paste the terminal did not mark as one, or the rest of one)",
+            severity="warning",
+            timeout=8,
+        )
 
     def on_resize(self, event: events.Resize) -> None:
         """A window grown past what the app can draw ends it with a sentence, before the

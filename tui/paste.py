@@ -26,6 +26,12 @@ FLOOD_BURST = 8192
 while the app was busy arrive together; a fast mouse sends about 1,500 a second)."""
 FLOOD_RATE = 4096.0
 """Characters a second the allowance refills at; beyond it, input outside a paste is dropped."""
+AFTER_PASTE = 0.05
+"""Seconds after a paste's end in which input is dropped: a terminal that leaves an end marker
+inside pasted text (tmux does) sends the rest of the text at once, and it must not act as keys
+(`n` labels a frame); no person types within 50 ms of a paste."""
+TELL_EVERY = 5.0
+"""Seconds between two notes that input was dropped."""
 
 
 def _clean(text: str) -> str:
@@ -49,6 +55,7 @@ class PasteFilter:
         """Characters of a flood dropped so far."""
         self._clock = clock
         self._allowance, self._at = float(FLOOD_BURST), clock()
+        self._quiet_until = -1.0
         self._seen = ""  # the last characters passed on outside a paste (a start split across reads)
         self._held = ""  # inside a paste: the end of a chunk that may begin the end marker
         self._kept = 0
@@ -79,11 +86,16 @@ class PasteFilter:
                 if at >= 0:
                     out.append(END)
                     self.in_paste = False
+                    self._quiet_until = self._clock() + AFTER_PASTE
         return "".join(out)
 
     def _allowed(self, text: str) -> str:
         """`text`, or as much of it as the flood allowance lets through now."""
         now = self._clock()
+        if text and now < self._quiet_until:  # the rest of a paste that ended early: dropped
+            self._quiet_until = now + AFTER_PASTE
+            self.dropped += len(text)
+            return ""
         self._allowance = min(float(FLOOD_BURST), self._allowance + (now - self._at) * FLOOD_RATE)
         self._at = now
         keep = min(len(text), int(self._allowance))
@@ -92,15 +104,30 @@ class PasteFilter:
         return text[:keep]
 
 
-class PasteSafeParser(XTermParser):
-    """Textual's parser, fed through a `PasteFilter`."""
+class InputDropped(Message):
+    """Input was dropped as a flood or as the rest of a paste (see `PasteFilter`): the app says so."""
 
-    def __init__(self, debug: bool = False) -> None:
+    def __init__(self, characters: int) -> None:
+        super().__init__()
+        self.characters = characters
+
+
+class PasteSafeParser(XTermParser):
+    """Textual's parser, fed through a `PasteFilter`; says when input was dropped."""
+
+    def __init__(self, debug: bool = False, clock: Callable[[], float] = time.monotonic) -> None:
         super().__init__(debug)
-        self._paste_filter = PasteFilter()
+        self._paste_filter = PasteFilter(clock)
+        self._clock = clock
+        self._told, self._told_at = 0, -TELL_EVERY
 
     def feed(self, data: str) -> Iterable[Message]:
         if not data:  # end of input
             return super().feed(data)
         filtered = self._paste_filter.feed(data)
-        return super().feed(filtered) if filtered else ()
+        out: list[Message] = list(super().feed(filtered)) if filtered else []
+        dropped = self._paste_filter.dropped - self._told
+        if dropped and self._clock() - self._told_at >= TELL_EVERY:
+            self._told, self._told_at = self._paste_filter.dropped, self._clock()
+            out.append(InputDropped(dropped))
+        return out

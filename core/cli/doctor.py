@@ -96,8 +96,12 @@ def doctor(root: Path, repair: bool = False) -> Report:
     if not db.exists():  # why there is none, as every command says it (a file, a link to nowhere)
         Workspace.open(root).close()
         raise PrimerError(f"no workspace at {path_text(root)}")
-    check_sides(db)
     report = Report(str(root), 0, [])
+    try:
+        check_sides(db)
+    except PrimerError as exc:  # a link or FIFO where SQLite keeps its files: said, nothing opened
+        report.findings.append(Finding("outside", DB_NAME, str(exc)))
+        return report
     broken = f"{db} is an SQLite file but not a Primer workspace" if foreign_database(db) else _database(db)
     if broken:
         report.findings.append(Finding("database", DB_NAME, broken))
@@ -161,12 +165,16 @@ def _dangling(ws: Workspace, report: Report, repair: bool) -> None:
         if on_delete.upper() != "CASCADE":
             f.problem += "; left as they are (decide what they should refer to)"
         elif repair:
-            with ws.transaction() as db:
-                db.executemany(f'DELETE FROM "{table}" WHERE rowid = ?', [(i,) for i in rowids])
+            try:
+                with ws.transaction() as db:
+                    db.executemany(f'DELETE FROM "{table}" WHERE rowid = ?', [(i,) for i in rowids])
+            except sqlite3.IntegrityError:  # other rows refer to these (a primitive to its discriminator)
+                f.problem += "; not deleted: other rows refer to them (decide what those should refer to)"
+                continue
             f.problem += "; deleted, as deleting what they refer to would have"
             f.repaired = True
         else:
-            f.problem += "; `primer doctor --repair` deletes them"
+            f.problem += "; `primer doctor --repair` deletes them unless other rows refer to them"
 
 
 def _referenced_files(ws: Workspace, report: Report) -> set[Path]:

@@ -45,7 +45,15 @@ def wait_with_progress(ws: Workspace, job: Job, quiet: bool) -> Job:
                 note += f"  reward/step {per_step:.3f}"
             bar.advance(0, note=note)
 
-        return wait_job(ws, job.id, update)
+        return relay_set_aside(wait_job(ws, job.id, update))
+
+
+def relay_set_aside(job: Job) -> Job:
+    """Say on stderr what the job moved under orphans/ (a folder in its model's way)."""
+    moved = job.result.get("set_aside")
+    for line in moved if isinstance(moved, list) else []:
+        print(f"primer: job {job.id} moved files no row refers to: {shown(str(line), 300)}", file=sys.stderr)
+    return job
 
 
 def finish(job: Job, args: argparse.Namespace) -> int:
@@ -76,7 +84,7 @@ def cmd_train_discriminator(args: argparse.Namespace) -> int:
         if (ignore := parse_ignore(ws, args.ignore)) is not None:  # an explicit choice wins
             spec = replace(spec, discriminator=replace(spec.discriminator, ignore=tuple(ignore)))
         job = submit_discriminator(ws, spec)
-        job = wait_job(ws, job.id)
+        job = relay_set_aside(wait_job(ws, job.id))
         if job.state != "done":
             error = job.error.splitlines()[0] if job.error else job.state
             raise PrimerError(f"training the discriminator of {args.goal!r} failed: {error}")
@@ -97,12 +105,18 @@ def cmd_train_discriminator(args: argparse.Namespace) -> int:
 def cmd_discriminators(args: argparse.Namespace) -> int:
     from core.learn.discriminator import list_discriminators
 
+    damaged: list[str] = []  # a damaged row hides no other: the rest are listed, it is said
     with open_ws(args) as ws:
-        infos = list_discriminators(ws)
+        infos = list_discriminators(ws, damaged)
+    said_damaged(damaged)
     if args.json:
         emit_json([d.to_json() for d in infos])
     elif not infos:
-        print("no discriminators yet: `primer train-discriminator GOAL`")
+        print(
+            "no other discriminators"
+            if damaged
+            else "no discriminators yet: `primer train-discriminator GOAL`"
+        )
     else:
         print(
             table(
@@ -120,7 +134,7 @@ def cmd_discriminators(args: argparse.Namespace) -> int:
                 ["goal", "version", "accuracy", "brier", "train", "held out"],
             )
         )
-    return 0
+    return 1 if damaged else 0
 
 
 def cmd_score(args: argparse.Namespace) -> int:
@@ -263,8 +277,7 @@ def cmd_jobs(args: argparse.Namespace) -> int:
         pump(ws)
         jobs = list_jobs(ws, damaged)
         settings = job_settings(ws)
-    for problem in damaged:
-        print(f"primer: {shown(problem, 400)}", file=sys.stderr)
+    said_damaged(damaged)
     if args.json:
         emit_json([j.to_json() for j in jobs])
         return 1 if damaged else 0
@@ -329,12 +342,18 @@ def cmd_job(args: argparse.Namespace) -> int:
 def cmd_primitives(args: argparse.Namespace) -> int:
     from core.learn.primitives import list_primitives
 
+    damaged: list[str] = []
     with open_ws(args) as ws:
-        prims = list_primitives(ws)
+        prims = list_primitives(ws, damaged)
+    said_damaged(damaged)
     if args.json:
         emit_json([p.to_json() for p in prims])
     elif not prims:
-        print("no primitives yet: `primer train-primitive NAME --goal GOAL --steps 300000 --wait`")
+        print(
+            "no other primitives"
+            if damaged
+            else "no primitives yet: `primer train-primitive NAME --goal GOAL --steps 300000 --wait`"
+        )
     else:
         print(
             table(
@@ -342,7 +361,13 @@ def cmd_primitives(args: argparse.Namespace) -> int:
                 ["name", "kind", "goal", "PPO steps", "train time"],
             )
         )
-    return 0
+    return 1 if damaged else 0
+
+
+def said_damaged(damaged: list[str]) -> None:
+    """Each damaged row a listing left out, one line on stderr (`primer doctor` names them too)."""
+    for problem in damaged:
+        print(f"primer: {shown(problem, 400)}", file=sys.stderr)
 
 
 def cmd_eval(args: argparse.Namespace) -> int:

@@ -87,16 +87,19 @@ def input_file(path: Path) -> Path:
     return path
 
 
-def read_jsonl(path: Path, bad: str = "not valid JSON") -> Iterator[tuple[int, Any]]:
-    """(line number, value) for every non-blank line of a JSONL file."""
+def read_jsonl(
+    path: Path, bad: str = "not valid JSON", max_line: int = MAX_LINE
+) -> Iterator[tuple[int, Any]]:
+    """(line number, value) for every non-blank line of a JSONL file, each at most `max_line`
+    bytes (its parsed objects take some 25 times that in memory)."""
     path = input_file(path)
     try:
         with open(path, "rb") as fh:
             # readline with a limit: a file of one endless line is never held in memory whole.
-            for lineno, raw in enumerate(iter(lambda: fh.readline(MAX_LINE + 1), b""), 1):
+            for lineno, raw in enumerate(iter(lambda: fh.readline(max_line + 1), b""), 1):
                 where = f"{path}:{lineno}"
-                if len(raw) > MAX_LINE:
-                    raise PrimerError(f"{where}: line too long (more than {MAX_LINE // 2**20} MiB)")
+                if len(raw) > max_line:
+                    raise PrimerError(f"{where}: line too long (more than {max_line:,} bytes)")
                 try:
                     line = raw.decode("utf-8")
                 except UnicodeDecodeError:

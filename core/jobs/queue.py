@@ -178,7 +178,8 @@ def _gone(job: Job) -> str:
             alive = False
         if alive:
             return f"the job's process ({job.pid}) is gone (that number is another process's now)"
-    return f"the job's process ({job.pid}) died"
+        return f"the job's process ({job.pid}) died"
+    return "the job was marked running with no process of its own (changed outside Primer)"
 
 
 def pump(ws: Workspace, launcher: Launcher | None = None) -> None:

@@ -94,6 +94,16 @@ def stored_object(row: Any, column: str) -> dict[str, Any]:
 
 
 def _job(row: Any) -> Job:
+    try:
+        return _job_of(row)
+    except (TypeError, ValueError, OverflowError):  # a cell of another type, written outside Primer
+        raise PrimerError(
+            f"job {row['id']}: a cell of its row in primer.sqlite is not what Primer wrote; remove"
+            " the job's row or restore the workspace from a backup"
+        ) from None
+
+
+def _job_of(row: Any) -> Job:
     return Job(
         id=int(row["id"]),
         kind=row["kind"],

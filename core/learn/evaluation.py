@@ -320,6 +320,16 @@ def stored_evaluation(ws: Workspace, name: str, cfg: EvalConfig) -> EvalReport |
     return report if all(stored.get(k) == asked[k] for k in keyed) else None
 
 
+def evaluations_stamp(ws: Workspace) -> float:
+    """The latest time an evaluation was stored (0 if none): cheap to poll for a change."""
+    if ws.outside_reason(FOLDER) or not ws.path(FOLDER).is_dir():
+        return 0.0
+    try:
+        return max((f.stat().st_mtime for f in ws.path(FOLDER).glob("*/*.json")), default=0.0)
+    except OSError:  # removed meanwhile: the next poll sees it
+        return 0.0
+
+
 def latest_evaluation(ws: Workspace, name: str) -> EvalReport | None:
     """The most recently stored report of this primitive version (any settings)."""
     prim = get_primitive(ws, name)

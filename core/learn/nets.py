@@ -104,6 +104,7 @@ def save_ensemble(directory: Path, spec: EnsembleSpec, members: list[MLP], extra
 
 
 MAX_SPEC_FILE = 2**20
+FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 
 class StoredMeta:
@@ -157,13 +158,30 @@ class StoredMeta:
             row = v.get(side)
             if not isinstance(row, list) or len(row) != self.dim:
                 raise self.bad(key, f"needs {side!r}: {self.dim} numbers, one per feature")
-            if not all(is_finite(x) for x in row):
-                raise self.bad(key, f"{side!r} must hold finite numbers")
+            # Features are float32: a bound past its range overflows to infinity where it is used.
+            if not all(is_finite(x) and abs(x) <= FLOAT32_MAX for x in row):
+                raise self.bad(key, f"{side!r} must hold finite numbers within float32's range")
+        if any(a > b for a, b in zip(v["lo"], v["hi"], strict=True)):
+            raise self.bad(key, "has a feature whose 'lo' is above its 'hi'")
         for extra, lo in (("decay", 0.0), ("floor", -1e6)):
             x = v.get(extra, 0.0)
             if isinstance(x, bool) or not isinstance(x, int | float) or not lo <= x <= 1e6:
                 raise self.bad(key, f"{extra!r} must be a number from {lo:g} to 1e6")
         return v
+
+
+def check_header_keys(data: bytes, where: Path) -> None:
+    """A safetensors file's header names each tensor once: with a name twice, which one the
+    reader takes would be a guess (its JSON is read here as every stored JSON is)."""
+    if len(data) < 8:
+        raise ValueError("it is shorter than a safetensors header")
+    size = int.from_bytes(data[:8], "little")
+    if size > min(len(data) - 8, 100 * 2**20):
+        raise ValueError("its header runs past its end")
+    try:
+        stored_loads(data[8 : 8 + size])
+    except (ValueError, RecursionError, UnicodeDecodeError) as exc:
+        raise ValueError(f"its header: {str(exc)[:80]}") from None
 
 
 def load_ensemble(directory: Path) -> tuple[EnsembleSpec, list[MLP], StoredMeta]:
@@ -211,8 +229,12 @@ def load_ensemble(directory: Path) -> tuple[EnsembleSpec, list[MLP], StoredMeta]
             f" and {directory / WEIGHTS} holds {len(data):,}; run `primer doctor`"
         )
     try:
+        check_header_keys(data, directory / WEIGHTS)
         members = build(spec)
         tensors = load(data)
+        theirs = {k.split(".", 1)[0] for k in tensors}
+        if theirs != {f"m{i}" for i in range(spec.members)}:  # more members stored than the spec says
+            raise ValueError(f"it holds members {', '.join(sorted(theirs)[:8])}; {SPEC} says {spec.members}")
         if bad := next((k for k, t in tensors.items() if not bool(torch.isfinite(t).all())), None):
             what = f"{shown(bad, 60)!r} holds NaN or infinite weights"
             raise PrimerError(f"{directory / WEIGHTS}: {what}; run `primer doctor`")

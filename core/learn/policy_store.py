@@ -31,6 +31,7 @@ from core.common.jsonl import stored_loads
 from core.common.numbers import is_finite, is_number
 from core.common.text import shown
 from core.envs.env import MAX_ACTIONS
+from core.learn.nets import check_header_keys
 from core.learn.sb3zip import read_zip
 
 CONFIG = "policy.json"
@@ -328,6 +329,7 @@ def _read_weights(directory: Path, config: dict[str, Any]) -> dict[str, torch.Te
     if sha256_bytes(data) != config["sha256"]:
         raise PrimerError(f"{path} is damaged (its checksum does not match); run `primer doctor`")
     try:
+        check_header_keys(data, path)
         tensors = load_tensors(data)
     except (SafetensorError, ValueError, OSError) as exc:
         raise PrimerError(f"{path} is not a readable safetensors file ({exc})") from None

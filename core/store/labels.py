@@ -6,7 +6,6 @@ counted. Imports are validated in full before anything is written.
 """
 
 import json
-import math
 import time
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
@@ -201,6 +200,8 @@ def export_labels(ws: Workspace, goal_name: str, out: Path | str, force: bool = 
 
 MAX_IMPORTED = 1_000_000
 """Labels one file may hold: far more than people give, and a bound on what an import holds."""
+MAX_LABEL_LINE = 64 * 2**10
+"""Bytes of one label's line: an exported one takes about 200."""
 
 
 def import_labels(ws: Workspace, path: Path) -> int:
@@ -213,7 +214,7 @@ def import_labels(ws: Workspace, path: Path) -> int:
     uids: dict[int, str] = {}
     first: dict[tuple[int, int, int], tuple[int, bool]] = {}
     rows: list[tuple[int, Goal, int, int, bool, str, float]] = []
-    for lineno, raw in read_jsonl(path):
+    for lineno, raw in read_jsonl(path, max_line=MAX_LABEL_LINE):
         if len(rows) == MAX_IMPORTED:
             raise PrimerError(f"{path}: more than {MAX_IMPORTED:,} labels in one file; split it")
         row = _check_row(raw, f"{path}:{lineno}")
@@ -299,8 +300,8 @@ def _check_row(row: Any, where: str) -> dict[str, Any]:
     except PrimerError as exc:
         raise PrimerError(f"{where}: {exc}") from None
     created = row.get("created_at", time.time())
-    if isinstance(created, bool) or not isinstance(created, int | float) or not math.isfinite(created):
-        raise PrimerError(f"{where}: 'created_at' must be a number")
+    if isinstance(created, bool) or not isinstance(created, int | float) or not 0 <= created <= 1e11:
+        raise PrimerError(f"{where}: 'created_at' must be a time in seconds since 1970 (0 to 1e11)")
     # Written by `labels export`; a hand-written file may leave them out.
     identity = {k: row.get(k) for k in ("env_id", "episode_uid")}
     for key, val in identity.items():

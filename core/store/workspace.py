@@ -68,8 +68,17 @@ class Workspace:
         root = Path(root)
         db = root / DB_NAME
         if db.exists() or db.is_symlink():
-            if foreign_database(db):
-                raise PrimerError(f"{db} is another program's SQLite file; pick another folder")
+            if db.is_symlink():
+                raise PrimerError(f"{db} is a symbolic link, not a workspace's database; pick another folder")
+            try:  # what is there, in the words every command would use for it
+                check_header(db)
+                if foreign_database(db):
+                    raise PrimerError(f"{db} is another program's SQLite file")
+                read_meta(db)
+            except PrimerError as exc:
+                raise PrimerError(
+                    f"{str(exc).rstrip('.')}; nothing was made there: pick another folder"
+                ) from None
             raise PrimerError(f"{root} is already a workspace (found {db}); use it, or pick another folder")
         if root.exists() and not root.is_dir():
             raise PrimerError(f"{root} is a file, not a workspace folder; pick another path")
@@ -121,6 +130,24 @@ class Workspace:
         meta = read_meta(db)  # read-only: nothing is written to a file that is not Primer's
         writable = os.access(db, os.W_OK) and os.access(root, os.W_OK | os.X_OK)
         try:
+            version = int(meta.get("schema_version", "0"))
+        except ValueError:
+            version = 0
+        if version > SCHEMA_VERSION:
+            raise PrimerError(
+                f"{root} was written by a newer Primer (schema {version}, this one reads "
+                f"up to {SCHEMA_VERSION}); upgrade Primer to open it"
+            )
+        if version < 1:
+            raise PrimerError(f"{db} has an unknown schema version {version!r}")
+        if version < SCHEMA_VERSION and not writable:
+            raise PrimerError(f"{db} needs upgrading (schema {version}), which needs write permission to it")
+        # A table its version has that is missing is damage, said before anything is written to
+        # the file (opening it for writing sets WAL mode in its header).
+        missing = sorted(tables_at(version) - _stored_tables(db))
+        if missing:
+            raise PrimerError(f"{db} lacks the tables {', '.join(missing)}; {RECOVER}")
+        try:
             try:
                 conn = _connect(db, writable)
             except sqlite3.OperationalError:
@@ -135,28 +162,6 @@ class Workspace:
                 raise PrimerError(f"{db} is damaged ({damage}); {RECOVER}")
         except sqlite3.DatabaseError as exc:
             raise PrimerError(explain(exc, db)) from None
-        try:
-            version = int(meta.get("schema_version", "0"))
-        except ValueError:
-            version = 0
-        if version > SCHEMA_VERSION:
-            conn.close()
-            raise PrimerError(
-                f"{root} was written by a newer Primer (schema {version}, this one reads "
-                f"up to {SCHEMA_VERSION}); upgrade Primer to open it"
-            )
-        if version < 1:
-            conn.close()
-            raise PrimerError(f"{db} has an unknown schema version {version!r}")
-        if version < SCHEMA_VERSION and not writable:
-            conn.close()
-            raise PrimerError(f"{db} needs upgrading (schema {version}), which needs write permission to it")
-        # A table its version has that is missing is damage, said before any migration writes.
-        tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
-        missing = sorted(tables_at(version) - tables)
-        if missing:
-            conn.close()
-            raise PrimerError(f"{db} lacks the tables {', '.join(missing)}; {RECOVER}")
         _migrate(conn, version)
         swept = sweep_temporaries(root, _named_files(conn)) if writable else []
         ws = cls(root, conn)
@@ -313,6 +318,11 @@ class Staged:
         naming it. A folder already there belongs to no row (one written by an older Primer
         that died before its row, or a row deleted outside Primer): it is set aside under
         `ORPHANS`, never written into, so no stale file of it mixes with the model."""
+        why = self.ws.outside_reason(relative)
+        if why:  # not a stored path yet: the folder this model was to be written to
+            raise PrimerError(
+                f"{self.ws.root / relative} {why}; a model is never written through a link: remove it"
+            )
         target = self.ws.path(relative)
         if (target.exists() or target.is_symlink()) and self.ws.set_aside(target) is None:
             raise PrimerError(
@@ -485,6 +495,11 @@ def check_header(db: Path) -> None:
     size = st.st_size
     if size == 0:
         raise PrimerError(f"{db} is empty (0 bytes), not a workspace database; {RECOVER}")
+    if st.st_nlink > 1:  # the same database in two folders: each would add rows naming its own files
+        raise PrimerError(
+            f"{db} is a hard link to a database file elsewhere too, so two folders would share one"
+            " database; give this folder a copy of its own (`cp`), or open the other folder"
+        )
 
 
 def quick_check(conn: sqlite3.Connection) -> str:
@@ -533,6 +548,18 @@ def read_meta(db: Path) -> dict[str, str]:
     if meta.get("app") != APP_ID:
         raise PrimerError(f"{db} is an SQLite file but not a Primer workspace")
     return meta
+
+
+def _stored_tables(db: Path) -> set[str]:
+    """The tables of `db`, read through a read-only connection."""
+    try:
+        conn = connect_read_only(db)
+        try:
+            return {str(r[0]) for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+        finally:
+            conn.close()
+    except sqlite3.DatabaseError as exc:
+        raise PrimerError(explain(exc, db)) from None
 
 
 def foreign_database(db: Path) -> bool:

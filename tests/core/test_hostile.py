@@ -1,6 +1,7 @@
 """Hostile and broken input, by category: each is refused with one line and exit 2, no
 traceback, and the workspace exactly as it was."""
 
+import hashlib
 import json
 import os
 import re
@@ -848,7 +849,7 @@ def test_a_link_at_the_database_that_leads_nowhere(
     assert main(["episodes", "-w", str(root)]) == 2
     assert_refused((2, "", capsys.readouterr().err), "symbolic link; it leads nowhere")
     assert main(["init", "--env", "CartPole-v1", "-w", str(root)]) == 2
-    assert_refused((2, "", capsys.readouterr().err), "already a workspace")
+    assert_refused((2, "", capsys.readouterr().err), "is a symbolic link, not a workspace's database")
     assert (root / DB_NAME).is_symlink() and os.readlink(root / DB_NAME) == str(root / DB_NAME)
     # A link to another workspace's database: not opened, so its rows are never written here.
     other = tmp_path / "other"
@@ -998,8 +999,9 @@ def test_json_columns_that_are_not_what_primer_wrote(trained: Workspace, run_cli
         with conn:
             conn.execute("UPDATE discriminators SET metrics = ?", (value,))
         conn.close()
-        for args in (("discriminators",), ("score", "stable", "1")):
-            refused_unchanged(run_cli, ws_path, args, words)
+        refused_unchanged(run_cli, ws_path, ("score", "stable", "1"), words)
+        code, listed, err = run_cli("discriminators")  # the rest listed (none here), this one said
+        assert code == 1 and "no other discriminators" in listed and words in err and err.count("\n") == 1
         code, out, _ = run_cli("doctor")  # what the app refuses, doctor finds
         assert code == 1 and words in out and "discriminator 1" in out, out
         assert "--repair" not in out  # which repairs nothing of this
@@ -1058,6 +1060,12 @@ def test_damaged_discriminator_files(trained: Workspace, ws_path: Path, run_cli:
         ({"support": {"lo": [0.0], "hi": [1.0]}}, "'support' needs 'lo'"),
         ({"support": {**good["support"], "hi": [float("nan")] * len(good["support"]["hi"])}}, "finite"),
         ({"support_decay": -1}, "'support_decay' must be a number"),
+        ({"support": {**good["support"], "lo": [-1e308] * len(good["support"]["lo"])}}, "float32's range"),
+        (
+            {"support": {**good["support"], "lo": good["support"]["hi"], "hi": good["support"]["lo"]}},
+            "above its",
+        ),
+        ({"spec": {**good["spec"], "members": good["spec"]["members"] - 1}}, "holds members"),
         ({"spec": {**good["spec"], "dropout": 5.0}}, "implausible network shape"),
         # Plausible on its face, but a network of gigabytes: refused before it is built.
         ({"spec": {"dim": 65536, "hidden": [4096] * 8, "members": 64}}, "bytes of weights"),
@@ -1071,6 +1079,19 @@ def test_damaged_discriminator_files(trained: Workspace, ws_path: Path, run_cli:
         assert code != 0 and any(words in f["problem"] for f in json.loads(out)["findings"]), out
     (d / "spec.json").write_text('{"spec": {"dim": "many"')
     refused_unchanged(run_cli, ws_path, ("score", "stable", "1"), "cannot read")
+    (d / "spec.json").write_text(json.dumps(good))
+    data = weights.read_bytes()  # a tensor named twice in the weights' header (its checksum mended)
+    size = int.from_bytes(data[:8], "little")
+    header = json.loads(data[8 : 8 + size])
+    name = next(k for k in header if k != "__metadata__")
+    text = json.dumps(header)
+    doubled = text[:-1] + f", {json.dumps(name)}: {json.dumps(header[name])}}}"
+    doubled += " " * ((8 - len(doubled) % 8) % 8)
+    crafted = len(doubled).to_bytes(8, "little") + doubled.encode() + data[8 + size :]
+    weights.write_bytes(crafted)
+    (d / "spec.json").write_text(json.dumps(good | {"sha256": hashlib.sha256(crafted).hexdigest()}))
+    refused_unchanged(run_cli, ws_path, ("score", "stable", "1"), "appears twice")
+    weights.write_bytes(data)
     twice = json.dumps(good).replace('"features": "obs"', '"features": "obs", "features": "obs+action"')
     assert twice.count('"features"') == 2
     (d / "spec.json").write_text(twice)
@@ -2128,6 +2149,26 @@ def test_a_view_or_trigger_planted_in_the_database_is_refused_never_run(
 def test_a_database_side_file_that_is_a_fifo_is_named(run_cli: Run, ws_path: Path, side: str) -> None:
     os.mkfifo(ws_path / (DB_NAME + side))
     assert_refused(run_cli("episodes"), f"{DB_NAME}{side} is not a regular file")
+    code, out, err = run_cli("doctor")  # a problem doctor reports, not a refusal of it
+    assert code == 1 and f"{DB_NAME}{side} is not a regular file" in out and not err
+
+
+def test_a_database_hard_linked_from_another_folder_is_refused(
+    run_cli: Run, ws_path: Path, tmp_path: Path
+) -> None:
+    """Two folders sharing one database would each add rows naming their own files."""
+    other = tmp_path / "other"
+    other.mkdir()
+    os.link(ws_path / DB_NAME, other / DB_NAME)
+    before = (ws_path / DB_NAME).read_bytes()
+    for args in (("episodes",), ("record", "--episodes", "1")):
+        assert_refused(run_cli(*args), "hard link to a database file elsewhere")
+    from core.cli import main
+
+    assert main(["record", "--episodes", "1", "-w", str(other)]) == 2
+    assert (ws_path / DB_NAME).read_bytes() == before
+    code, out, _ = run_cli("doctor")
+    assert code == 1 and "hard link" in out
 
 
 def test_observations_float32_cannot_hold_and_buffers_an_env_reuses() -> None:

@@ -41,6 +41,14 @@ def test_values_a_whole_float_range_apart_are_drawn() -> None:
     assert "step 2048 2048" not in rendered(plot("x", [2048], [1.0], width=40, height=4))
 
 
+def test_a_curve_in_a_window_too_narrow_for_it_is_drawn() -> None:
+    for width in range(1, 14):
+        out = rendered(plot("x", [1, 2, 3], [-1.79e308, 0.0, 1e17], width=width, height=3), width=40)
+        assert "x" in out
+    labels = rendered(plot("x", [1, 10**17], [-1.79e308, 1.0], width=60, height=3))
+    assert "-2e+308 │" in labels and "1e+17" in labels
+
+
 def test_an_empty_curve_says_so() -> None:
     assert "no points yet" in rendered(plot("learned reward per step", [], [], width=80, height=4))
 

@@ -190,3 +190,9 @@ async def test_the_goals_table_follows_labels_given_elsewhere(
         await pilot.pause(1.5)
         after = [str(c) for c in table.get_row_at(0)]
         assert before[2] == "0" and after[2] == "31", (before, after)
+        with Workspace.open(ws_path) as ws:  # `primer goal set stable --ignore 0,1`
+            from core.store.goals import set_goal_settings
+
+            set_goal_settings(ws, "stable", ignore=(0, 1))
+        await pilot.pause(1.5)
+        assert "0,1" in " ".join(str(c) for c in table.get_row_at(0))

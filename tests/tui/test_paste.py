@@ -1,27 +1,41 @@
 """A bracketed paste is one bounded `Paste` event whatever it holds, however it is read."""
 
 import time
+from collections.abc import Callable
 
 import pytest
 from textual import constants, events
 from textual.drivers import linux_driver
 
+from tui.app import PrimerApp
 from tui.driver import HangupSafeDriver
-from tui.paste import END, FLOOD_BURST, FLOOD_RATE, MAX_PASTE, START, PasteFilter, PasteSafeParser
+from tui.paste import (
+    END,
+    FLOOD_BURST,
+    FLOOD_RATE,
+    MAX_PASTE,
+    START,
+    InputDropped,
+    PasteFilter,
+    PasteSafeParser,
+)
 
 
-def _events(data: str, chunk: int) -> list[object]:
-    parser = PasteSafeParser()
+def _events(data: str, chunk: int, then: str = "") -> list[object]:
+    """`data` read in chunks of `chunk` at once, then `then` typed a second later."""
+    now = [0.0]
+    parser = PasteSafeParser(clock=lambda: now[0])
     out: list[object] = []
     for i in range(0, len(data), chunk):
         out += list(parser.feed(data[i : i + chunk]))
-    return out
+    now[0] += 1.0
+    return out + (list(parser.feed(then)) if then else [])
 
 
 @pytest.mark.parametrize("chunk", [1, 2, 5, 6, 7, 4096])
 def test_escape_bytes_in_a_paste_give_no_key_events(chunk: int) -> None:
-    data = "a" + START + "x\x1b[31my\x1b\x07z\nw" + END + "b"
-    got = _events(data, chunk)
+    data = "a" + START + "x\x1b[31my\x1b\x07z\nw" + END
+    got = _events(data, chunk, then="b")
     assert [type(e) for e in got] == [events.Key, events.Paste, events.Key]
     assert got[1].text == "x[31myz\nw"  # type: ignore[attr-defined]
     assert [got[0].character, got[2].character] == ["a", "b"]  # type: ignore[attr-defined]
@@ -37,12 +51,12 @@ def test_a_huge_paste_is_cut_and_quick() -> None:
 
 
 def test_a_flood_outside_a_paste_is_cut_to_a_rate_no_person_types() -> None:
-    """tmux leaves an end marker inside pasted text: the paste ends early, the rest comes as
-    typing. A burst is let through, then input at `FLOOD_RATE`; typing at a person's pace all."""
+    """A flood of typing (a paste the terminal did not mark as one): a burst is let through,
+    then input at `FLOOD_RATE`; typing at a person's pace all of it."""
     now = [0.0]
     flt = PasteFilter(clock=lambda: now[0])
-    sent = flt.feed(START + "x" + END + "a" * 100_000)
-    assert sent == START + "x" + END + "a" * FLOOD_BURST and flt.dropped == 100_000 - FLOOD_BURST
+    sent = flt.feed("a" * 100_000)
+    assert sent == "a" * FLOOD_BURST and flt.dropped == 100_000 - FLOOD_BURST
     now[0] += 0.5
     assert flt.feed("b" * 5000) == "b" * int(FLOOD_RATE * 0.5)
     for _ in range(1000):  # 20 keys a second for 50 s
@@ -50,7 +64,43 @@ def test_a_flood_outside_a_paste_is_cut_to_a_rate_no_person_types() -> None:
         assert flt.feed("k") == "k"
     assert flt.feed("c" + START) == "c" + START  # a paste's marker passes even in a flood
     now[0] += 1000
-    assert flt.feed(END + "d") == END + "d"
+    assert flt.feed(END) == END
+    now[0] += 1
+    assert flt.feed("d") == "d"
+
+
+def test_the_rest_of_a_paste_that_ended_early_is_not_typing() -> None:
+    """`note ESC[201~ nnnnn` pasted in tmux: the n's must not label frames negative."""
+    now = [0.0]
+    flt = PasteFilter(clock=lambda: now[0])
+    assert flt.feed(START + "note" + END + "nnnnn") == START + "note" + END
+    now[0] += 0.02
+    assert flt.feed("nnnn") == ""  # still coming at once: still the paste's
+    now[0] += 0.2
+    assert flt.feed("n") == "n"  # a person's key, after a pause
+
+
+def test_dropped_input_is_said_once_in_a_while() -> None:
+    now = [0.0]
+    parser = PasteSafeParser(clock=lambda: now[0])
+    got = list(parser.feed("a" * (FLOOD_BURST + 100)))
+    notes = [e for e in got if isinstance(e, InputDropped)]
+    assert [n.characters for n in notes] == [100]
+    now[0] += 1.0
+    parser.feed("b" * (FLOOD_BURST + 100))
+    assert not [e for e in parser.feed("c" * 10_000) if isinstance(e, InputDropped)]  # not again yet
+    now[0] += 10.0
+    again = [e for e in parser.feed("d" * (2 * FLOOD_BURST)) if isinstance(e, InputDropped)]
+    assert len(again) == 1 and again[0].characters > 0
+
+
+async def test_the_app_says_input_was_dropped(make_app: Callable[..., PrimerApp]) -> None:
+    app = make_app()
+    async with app.run_test(size=(100, 30)) as pilot:
+        await pilot.pause()
+        app.post_message(InputDropped(12_345))
+        await pilot.pause(0.2)
+        assert any("12,345 characters of input were ignored" in str(n.message) for n in app._notifications)
 
 
 def test_an_escape_key_outside_a_paste_is_not_held_back() -> None:

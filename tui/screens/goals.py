@@ -17,7 +17,7 @@ from core.common.text import number_text, shown
 from core.jobs import Job, list_jobs, pump, read_events
 from core.jobs.registry import training_kinds
 from core.learn.discriminator import is_stale, list_discriminators
-from core.learn.evaluation import EvalConfig, EvalReport, evaluate
+from core.learn.evaluation import EvalConfig, EvalReport, evaluate, evaluations_stamp
 from core.learn.primitives import list_primitives
 from core.store.episodes import list_episodes
 from core.store.goals import list_goals
@@ -209,10 +209,11 @@ class GoalsScreen(PrimerScreen[None]):
         """Cheap to read, and different whenever what the tables show may have changed."""
         row = self.ws.query(
             "SELECT (SELECT COUNT(*) FROM labels), (SELECT COALESCE(SUM(positive), 0) FROM labels),"
-            " (SELECT COALESCE(MAX(created_at), 0) FROM labels), (SELECT COUNT(*) FROM goals),"
+            " (SELECT COALESCE(MAX(created_at), 0) FROM labels),"
+            " (SELECT group_concat(id || ':' || ignored || ':' || IFNULL(absorbing, '-'), ',') FROM goals),"
             " (SELECT COUNT(*) FROM discriminators), (SELECT COUNT(*) FROM primitives)"
         )[0]
-        return tuple(row)
+        return (*tuple(row), evaluations_stamp(self.ws))
 
     def _polled(self, polled: "Polled") -> None:
         watched, job, points, states, rows, stored = polled

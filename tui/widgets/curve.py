@@ -14,13 +14,15 @@ _AXIS = 9  # width of the y labels
 
 def _short(v: float) -> str:
     """A value in at most 8 characters, never cut: 0.123, -733.6, 1.2e+06."""
-    for text in (f"{v:.3f}", f"{v:.2f}", f"{v:.1f}", f"{v:.0f}", f"{v:.2g}"):
+    for text in (f"{v:.3f}", f"{v:.2f}", f"{v:.1f}", f"{v:.0f}", f"{v:.2g}", f"{v:.1e}"):
         if len(text) <= _AXIS - 1:
             return text
-    return f"{v:.1e}"
+    return f"{v:.0e}"  # -2e+308: 7 characters
 
 
 def _steps(n: int) -> str:
+    if n >= 10**9:
+        return f"{n:.2g}"
     return f"{n / 1e6:.2f}M" if n >= 1_000_000 else f"{n / 1e3:.0f}k" if n >= 10_000 else str(n)
 
 
@@ -36,6 +38,8 @@ def plot(name: str, steps: list[int], values: list[float], width: int, height: i
     # One point per column, evenly spread and always including the first and the last.
     if len(values) <= cols:
         picked = values
+    elif cols == 1:  # a window too narrow for more: the latest
+        picked = values[-1:]
     else:
         picked = [values[round(c * (len(values) - 1) / (cols - 1))] for c in range(cols)]
     lo, hi = min(values), max(values)
