@@ -530,7 +530,7 @@ def read_meta(db: Path) -> dict[str, str]:
     if foreign_database(db):
         raise PrimerError(f"{db} is an SQLite file but not a Primer workspace")
     try:
-        conn = connect_read_only(db)
+        conn = _reader(db)
         try:
             kind = conn.execute("SELECT type FROM sqlite_master WHERE name = 'meta'").fetchone()
             if kind is None or kind[0] != "table":  # a view named meta could run anything
@@ -550,10 +550,24 @@ def read_meta(db: Path) -> dict[str, str]:
     return meta
 
 
+def _reader(db: Path) -> sqlite3.Connection:
+    """A read-only connection that makes no file beside `db` where none is needed: with no log
+    beside it the file is the whole database, read as it stands (a WAL database would get
+    `-wal` and `-shm` otherwise, left behind by a refusal); with a log, SQLite's own reader."""
+    if not (db.with_name(DB_NAME + "-wal").exists() or db.with_name(DB_NAME + "-shm").exists()):
+        conn = _connect_frozen(db)
+        try:
+            conn.execute("SELECT 1 FROM sqlite_master LIMIT 1").fetchall()
+            return conn
+        except sqlite3.DatabaseError:  # written meanwhile, or damaged: the ordinary reader says
+            conn.close()
+    return connect_read_only(db)
+
+
 def _stored_tables(db: Path) -> set[str]:
     """The tables of `db`, read through a read-only connection."""
     try:
-        conn = connect_read_only(db)
+        conn = _reader(db)
         try:
             return {str(r[0]) for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
         finally:

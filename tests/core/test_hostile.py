@@ -462,7 +462,8 @@ def test_malformed_label_files(run_cli: Run, ws_path: Path, tmp_path: Path) -> N
         (json.dumps(row | {"created_at": 1.0}).replace("1.0", "NaN"), "not valid JSON"),
         (json.dumps(row | {"episode": 2**70}), "out of range"),
         (json.dumps(row | {"step": -1}), "out of range"),
-        ("[" * 100_000, "nested too deeply"),
+        ("[" * 100_000, "line too long"),  # a label's line is short
+        ("[" * 30_000, "nested too deeply"),
         (json.dumps(row | {"source": "me\r\nyou"}), "control characters"),
         (json.dumps(row)[:-1] + ', "positive": false}', "appears twice"),
         (
@@ -1568,8 +1569,9 @@ def test_doctor_names_the_rows_the_commands_send_it_for(
             "INSERT INTO demonstrations (env_id, seed, start_step, segment, menu, policy_seed, who, state,"
             " created_at) VALUES ('LunarLander-v3', 0, 0, 10, 'not json', 0, 'person', 'stopped', 0)"
         )
-    assert main(["primitives", "-w", str(demo_ws_path)]) == 2
-    assert "primer doctor" in capsys.readouterr().err
+    assert main(["primitives", "-w", str(demo_ws_path)]) == 1  # the sound ones listed, these said
+    listed = capsys.readouterr()
+    assert "primer doctor" in listed.err and "p3" in listed.out and "p1" not in listed.out
     assert main(["doctor", "-w", str(demo_ws_path)]) == 1
     out = capsys.readouterr().out
     assert "primitive 'p1'" in out or "primitive 1" in out
@@ -1604,9 +1606,12 @@ def test_a_workspace_given_as_a_file_or_a_link_to_nowhere_is_named_so(
     )
     for root, words in cases:
         for command in ("episodes", "doctor"):
-            assert main([command, "-w", str(root)]) == 2
-            err = capsys.readouterr().err
-            assert words in err and err.count("\n") == 1, (command, err)
+            code = main([command, "-w", str(root)])
+            said = capsys.readouterr()
+            if command == "doctor" and root == walled:  # a problem doctor reports, not a refusal
+                assert code == 1 and words in said.out and not said.err, said
+                continue
+            assert code == 2 and words in said.err and said.err.count("\n") == 1, (command, said.err)
 
 
 def test_an_npz_declaring_a_negative_length_is_refused_in_one_line(run_cli: Run, tmp_path: Path) -> None:
