@@ -124,10 +124,15 @@ def end_within(seconds: float, code: int, wait: bool = False) -> None:
     threading.Event().wait(seconds)
     for child in multiprocessing.active_children():  # the preview workers end with it
         child.terminate()
-    # os._exit skips multiprocessing's own clean-up, which removes its folder in /tmp.
-    tempdir = getattr(multiprocessing.current_process(), "_config", {}).get("tempdir")
-    if isinstance(tempdir, str) and os.path.basename(tempdir).startswith("pymp-"):
-        shutil.rmtree(tempdir, ignore_errors=True)
+    remove_multiprocessing_folder()
     with contextlib.suppress(OSError):
         os.write(2, RESTORE.encode())
     os._exit(code)
+
+
+def remove_multiprocessing_folder() -> None:
+    """`os._exit` skips multiprocessing's own clean-up, which removes its folder in /tmp (the
+    preview workers' forkserver socket): removed here, as the process is about to end."""
+    tempdir = getattr(multiprocessing.current_process(), "_config", {}).get("tempdir")
+    if isinstance(tempdir, str) and os.path.basename(tempdir).startswith("pymp-"):
+        shutil.rmtree(tempdir, ignore_errors=True)

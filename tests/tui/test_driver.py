@@ -1,7 +1,9 @@
 """The terminal driver survives a terminal that hangs up (writes failing with EIO)."""
 
 import io
+import os
 import threading
+from pathlib import Path
 
 import pytest
 from textual.drivers._writer_thread import MAX_QUEUED_WRITES, WriterThread
@@ -69,6 +71,7 @@ def test_a_terminal_gone_unseen_ends_the_app_then_the_process(monkeypatch: pytes
     monkeypatch.setattr(driver, "GRACE", 0.2)
     ended = threading.Event()
     monkeypatch.setattr(driver.os, "_exit", lambda code: (exits.append(f"process {code}"), ended.set()))
+    monkeypatch.setattr(driver, "remove_multiprocessing_folder", lambda: None)  # this process lives on
     thread = threading.Thread(target=watcher._watch, args=(loop,), daemon=True)
     thread.start()
     thread.join(1.5)
@@ -87,8 +90,34 @@ def test_a_quit_app_whose_thread_never_returns_still_ends(monkeypatch: pytest.Mo
 
     ended: list[int] = []
     written: list[bytes] = []
+    removed: list[bool] = []
     monkeypatch.setattr(driver.os, "_exit", ended.append)
     monkeypatch.setattr(driver.os, "write", lambda fd, data: written.append(data) or len(data))
+    monkeypatch.setattr(driver, "remove_multiprocessing_folder", lambda: removed.append(True))
     driver.end_within(0.05, 7, wait=True)
-    assert ended == [7] and written and b"\x1b[?1049l" in written[0]
+    assert ended == [7] and written and b"\x1b[?1049l" in written[0] and removed == [True]
     assert os.getpid()  # still here: `_exit` was the stand-in
+
+
+def test_a_forced_end_leaves_no_multiprocessing_folder(tmp_path: Path) -> None:
+    """Run in a process of its own: the folder removed is that process's."""
+    import subprocess
+    import sys
+
+    code = (
+        "import multiprocessing.util as u, os, sys\n"
+        "from tui.driver import remove_multiprocessing_folder\n"
+        "d = u.get_temp_dir(); assert os.path.isdir(d)\n"
+        "remove_multiprocessing_folder(); print(d, os.path.exists(d))\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+        env={**os.environ, "TMPDIR": str(tmp_path)},
+        cwd=Path(__file__).resolve().parents[2],
+    )
+    folder, exists = done.stdout.split()
+    assert folder.startswith(str(tmp_path)) and exists == "False"
