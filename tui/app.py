@@ -134,11 +134,12 @@ class PrimerApp(App[None]):
             end_within(EXIT_GRACE, return_code)
         super().exit(result, return_code, message)
 
-    def _signalled(self, code: int) -> None:
-        """SIGTERM or SIGHUP: the forced end is armed before anything else can go wrong."""
+    def _signalled(self, loop: asyncio.AbstractEventLoop, code: int) -> None:
+        """SIGTERM or SIGHUP: the forced end is armed at once; the app ends as `q` ends it."""
         if not self.is_headless:
             end_within(EXIT_GRACE, code)
-        self.exit(None, code)
+        with contextlib.suppress(RuntimeError):  # the loop has closed: the app is ending already
+            loop.call_soon_threadsafe(self.exit, None, code)
 
     async def run_action(
         self,
@@ -159,10 +160,12 @@ class PrimerApp(App[None]):
         # A dropped SSH session (SIGHUP) or a `kill` (SIGTERM) ends the app as `q` does: the
         # terminal is restored, and the preview workers and pollers end with it. Its exit code
         # is the signal's, as a shell reports one (128 + its number), so a supervisor can tell.
+        # A plain handler, not the event loop's: it runs between two bytecodes of whatever the
+        # main thread is doing, so the forced end is armed even while the loop is busy for long.
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGTERM, signal.SIGHUP):
-            with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
-                loop.add_signal_handler(sig, self._signalled, 128 + int(sig))
+            with contextlib.suppress(RuntimeError, ValueError):  # not the main thread (tests)
+                signal.signal(sig, lambda signum, _frame: self._signalled(loop, 128 + signum))
         if not self.is_headless:
             self.set_timer(1.0, self.warm_preview_workers)
         self.open_screen("episodes")

@@ -43,9 +43,9 @@ from core.store.workspace import (
     Workspace,
     check_header,
     check_sides,
-    connect_read_only,
     explain,
     foreign_database,
+    read_connection,
     read_npz,
 )
 
@@ -134,7 +134,7 @@ def _database(db: Path) -> str:
     """'' if the database is sound, else what is wrong with it."""
     try:
         check_header(db)
-        conn = connect_read_only(db)
+        conn = read_connection(db)  # makes no file beside a database it may refuse
         try:
             rows = [str(r[0]) for r in conn.execute("PRAGMA integrity_check(20)").fetchall()]
         finally:

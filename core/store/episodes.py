@@ -23,7 +23,7 @@ from core.common.seeds import DATA, EVALUATION, check_data_seeds
 from core.common.text import shown
 from core.envs.checked import MAX_EPISODE_STEPS
 from core.envs.env import make_env
-from core.store.workspace import Workspace, read_npz, write_npz_atomic
+from core.store.workspace import Workspace, checked_rows, read_npz, write_npz_atomic
 
 
 @dataclass(frozen=True)
@@ -339,8 +339,10 @@ def _info(row: Any) -> EpisodeInfo:
     )
 
 
-def list_episodes(ws: Workspace) -> list[EpisodeInfo]:
-    return [_info(r) for r in ws.query(f"SELECT {_COLUMNS} FROM episodes ORDER BY id")]
+def list_episodes(ws: Workspace, problems: list[str] | None = None) -> list[EpisodeInfo]:
+    """Every episode, oldest first. A damaged row is an error, or with `problems` it is left out
+    and what is wrong with it appended there (one bad row hides no other)."""
+    return checked_rows(ws.query(f"SELECT {_COLUMNS} FROM episodes ORDER BY id"), _info, problems)
 
 
 def get_episode(ws: Workspace, episode_id: int) -> EpisodeInfo:

@@ -13,7 +13,7 @@ from typing import Any
 
 from core.common.errors import PrimerError
 from core.common.text import shown
-from core.store.workspace import Workspace
+from core.store.workspace import Workspace, checked_rows
 
 FEATURES = ("obs", "obs+action")
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_.-]{0,63}$")
@@ -221,6 +221,16 @@ def _stored_ignore(raw: Any, name: str) -> tuple[int, ...]:
 
 
 def _goal(row: Any) -> Goal:
+    try:
+        return _goal_of(row)
+    except (TypeError, ValueError, OverflowError):  # a cell of another type, written outside Primer
+        raise PrimerError(
+            f"goal {shown(str(row['name']), 80)!r}: a cell of its row in primer.sqlite is not what"
+            " Primer wrote; run `primer doctor`"
+        ) from None
+
+
+def _goal_of(row: Any) -> Goal:
     return Goal(
         id=int(row["id"]),
         name=row["name"],
@@ -236,7 +246,7 @@ def _goal(row: Any) -> Goal:
 def get_goal(ws: Workspace, name: str) -> Goal:
     rows = ws.query("SELECT * FROM goals WHERE name = ?", (name,))
     if not rows:
-        names = [g.name for g in list_goals(ws)]
+        names = [g.name for g in list_goals(ws, [])]
         known = ", ".join(names) if names else "none yet"
         try:  # the command to make it, where it is a name a goal can have
             check_name(str(name))
@@ -247,8 +257,10 @@ def get_goal(ws: Workspace, name: str) -> Goal:
     return _goal(rows[0])
 
 
-def list_goals(ws: Workspace) -> list[Goal]:
-    return [_goal(r) for r in ws.query("SELECT * FROM goals ORDER BY id")]
+def list_goals(ws: Workspace, problems: list[str] | None = None) -> list[Goal]:
+    """Every goal, oldest first. A damaged row is an error, or with `problems` it is left out and
+    what is wrong with it appended there (one bad row hides no other)."""
+    return checked_rows(ws.query("SELECT * FROM goals ORDER BY id"), _goal, problems)
 
 
 def set_preset(ws: Workspace, goal: Goal, preset: str) -> Goal:

@@ -530,7 +530,7 @@ def read_meta(db: Path) -> dict[str, str]:
     if foreign_database(db):
         raise PrimerError(f"{db} is an SQLite file but not a Primer workspace")
     try:
-        conn = _reader(db)
+        conn = read_connection(db)
         try:
             kind = conn.execute("SELECT type FROM sqlite_master WHERE name = 'meta'").fetchone()
             if kind is None or kind[0] != "table":  # a view named meta could run anything
@@ -550,7 +550,7 @@ def read_meta(db: Path) -> dict[str, str]:
     return meta
 
 
-def _reader(db: Path) -> sqlite3.Connection:
+def read_connection(db: Path) -> sqlite3.Connection:
     """A read-only connection that makes no file beside `db` where none is needed: with no log
     beside it the file is the whole database, read as it stands (a WAL database would get
     `-wal` and `-shm` otherwise, left behind by a refusal); with a log, SQLite's own reader."""
@@ -567,7 +567,7 @@ def _reader(db: Path) -> sqlite3.Connection:
 def _stored_tables(db: Path) -> set[str]:
     """The tables of `db`, read through a read-only connection."""
     try:
-        conn = _reader(db)
+        conn = read_connection(db)
         try:
             return {str(r[0]) for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
         finally:
@@ -659,8 +659,9 @@ def _read_only(db: Path, why: str) -> str:
 
 
 def check_sides(db: Path) -> None:
-    """SQLite's own files beside the database (its log and shared memory) are never links."""
-    for side in (db.with_name(DB_NAME + "-wal"), db.with_name(DB_NAME + "-shm")):
+    """SQLite's own files beside the database (its log, shared memory and rollback journal) are
+    plain files of its own: never links, FIFOs (SQLite would block opening one) or folders."""
+    for side in (db.with_name(DB_NAME + x) for x in ("-wal", "-shm", "-journal")):
         if side.is_symlink():
             raise PrimerError(f"{side} is a symbolic link; remove it (SQLite keeps its own file there)")
         if side.exists() and not side.is_file():  # a FIFO or a folder: SQLite would call it a disk error

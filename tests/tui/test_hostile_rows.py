@@ -295,3 +295,34 @@ def test_a_progress_bar_of_counts_out_of_range_stays_in_its_cells() -> None:
     for step, total in ((2**63 - 1, -5), (-(10**12), 10), (5, 0), (3, 2)):
         drawn = bar(step, total, width=20)
         assert len(drawn) == len(bar(0, 1, width=20)), (step, total, drawn)
+
+
+@pytest.mark.parametrize("screen", ["episodes", "goals"])
+async def test_a_damaged_goal_or_episode_row_hides_no_other(
+    make_app: Callable[..., PrimerApp], ws_path: Path, screen: str
+) -> None:
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    with conn:
+        conn.execute(
+            "INSERT INTO goals (name, features, description, created_at, ignored)"
+            " VALUES ('badign', 'obs', '', 1.0, 'not json')"
+        )
+        conn.execute("UPDATE episodes SET length = 1000000000000000000 WHERE id = 2")
+    conn.close()
+    app = make_app(screen=screen)
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        await pilot.pause(1.2)
+        assert app.is_running and app.return_code is None
+        if screen == "goals":
+            names = [
+                str(r[0])
+                for r in (app.screen.query_one("#goal-table", DataTable).get_row_at(i) for i in range(2))
+            ]
+            assert names == ["stable", "off"]
+            said = [n for n in app._notifications if "badign" in str(n.message)]
+        else:
+            ids = [str(k.value) for k in app.screen.query_one(DataTable).rows]
+            assert "2" not in ids and "1" in ids
+            said = [n for n in app._notifications if "episode 2" in str(n.message)]
+        assert len(said) == 1, list(app._notifications)

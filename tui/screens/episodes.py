@@ -91,7 +91,9 @@ class EpisodesScreen(PrimerScreen[None]):
     def reload(self) -> None:
         table = self.query_one(DataTable)
         keep = self.current.id if self.current else None
-        self.episodes = list_episodes(self.ws)
+        damaged: list[str] = []  # a damaged row hides no other: left out, and said once
+        self.episodes = list_episodes(self.ws, damaged)
+        self.tell_once(damaged)
         table.clear()
         for e in self.episodes:
             table.add_row(

@@ -140,7 +140,7 @@ class GoalsScreen(PrimerScreen[None]):
         latest = {d.goal: d for d in list_discriminators(self.ws, damaged)}
         jobs = {j.id: j for j in list_jobs(self.ws, damaged)}
         goal_rows = []
-        for g in list_goals(self.ws):
+        for g in list_goals(self.ws, damaged):
             c = label_counts(self.ws, g.name)
             d = latest.get(g.name)
             version = "—"
