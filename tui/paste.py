@@ -6,11 +6,14 @@ kept the app at full CPU for over a minute, growing past a gigabyte, before any 
 length bound could apply. Here the paste's body is cut to `MAX_PASTE` characters and its
 control characters dropped before the parser sees it, so a paste is one `Paste` event whatever
 it holds. Input outside a paste is passed on at once, untouched (an Escape key press must not
-wait for more input), up to a rate no person reaches: a terminal that does not take the end
-marker out of pasted text (tmux does not) ends a paste early and sends the rest as typing, and
-a flood of typing would keep the app busy, deaf even to `q` and SIGTERM, for minutes.
+wait for more input), up to a rate of keys no person reaches: a terminal without bracketed
+paste sends pasted text as typing, and a flood of label keys (13 ms each on the label screen)
+would keep the app busy, with `q` waiting behind them, for minutes. What comes within 50 ms of
+a paste's end is dropped: a terminal that leaves an end marker inside pasted text (tmux does)
+sends the rest of the text as typing.
 """
 
+import re
 import time
 from collections.abc import Callable, Iterable
 
@@ -21,11 +24,11 @@ START, END = "\x1b[200~", "\x1b[201~"
 MAX_PASTE = 10_000
 """Characters of one paste kept: far more than any field of the app holds."""
 _KEPT = {"\t", "\n", "\r"}
-FLOOD_BURST = 8192
-"""Characters of input outside a paste let through at once (keys and mouse reports typed
-while the app was busy arrive together; a fast mouse sends about 1,500 a second)."""
-FLOOD_RATE = 4096.0
-"""Characters a second the allowance refills at; beyond it, input outside a paste is dropped."""
+KEYS_BURST = 256
+"""Keys let through at once outside a paste (what a person typed while the app was busy)."""
+KEYS_RATE = 64.0
+"""Keys a second the allowance refills at: above key repeat (30-50 a second), far below what a
+flood sends; beyond it, keys outside a paste are dropped. Mouse reports are not counted."""
 AFTER_PASTE = 0.05
 """Seconds after a paste's end in which input is dropped: a terminal that leaves an end marker
 inside pasted text (tmux does) sends the rest of the text at once, and it must not act as keys
@@ -54,7 +57,7 @@ class PasteFilter:
         self.dropped = 0
         """Characters of a flood dropped so far."""
         self._clock = clock
-        self._allowance, self._at = float(FLOOD_BURST), clock()
+        self._allowance, self._at = float(KEYS_BURST), clock()
         self._quiet_until = -1.0
         self._seen = ""  # the last characters passed on outside a paste (a start split across reads)
         self._held = ""  # inside a paste: the end of a chunk that may begin the end marker
@@ -90,18 +93,41 @@ class PasteFilter:
         return "".join(out)
 
     def _allowed(self, text: str) -> str:
-        """`text`, or as much of it as the flood allowance lets through now."""
+        """`text`, or as many of its keys as the flood allowance lets through now (its mouse
+        reports all: moving a mouse sends many, and each costs the app little)."""
         now = self._clock()
         if text and now < self._quiet_until:  # the rest of a paste that ended early: dropped
             self._quiet_until = now + AFTER_PASTE
             self.dropped += len(text)
             return ""
-        self._allowance = min(float(FLOOD_BURST), self._allowance + (now - self._at) * FLOOD_RATE)
+        self._allowance = min(float(KEYS_BURST), self._allowance + (now - self._at) * KEYS_RATE)
         self._at = now
-        keep = min(len(text), int(self._allowance))
-        self._allowance -= keep
-        self.dropped += len(text) - keep
-        return text[:keep]
+        kept: list[str] = []
+        for token in _tokens(text):
+            if _MOUSE.match(token):
+                kept.append(token)
+            elif self._allowance >= 1.0:
+                self._allowance -= 1.0
+                kept.append(token)
+            else:
+                self.dropped += len(token)
+        return "".join(kept)
+
+
+_TOKEN = re.compile(
+    r"\x1b\[<[\d;]*[Mm]"  # an SGR mouse report
+    r"|\x1b\[M[\s\S]{0,3}"  # an X10 mouse report
+    r"|\x1b\[[\x30-\x3f]*[\x20-\x2f]*[\x40-\x7e]?"  # a CSI sequence: one key (an arrow, F5)
+    r"|\x1bO.?"  # SS3: one key
+    r"|\x1b.?"  # alt and a key, or escape itself
+    r"|[\s\S]"  # one character: one key
+)
+_MOUSE = re.compile(r"\x1b\[(<|M)")
+
+
+def _tokens(text: str) -> list[str]:
+    """`text` cut into what the parser makes one event each of (near enough to count keys)."""
+    return _TOKEN.findall(text)
 
 
 class InputDropped(Message):

@@ -11,8 +11,8 @@ from tui.app import PrimerApp
 from tui.driver import HangupSafeDriver
 from tui.paste import (
     END,
-    FLOOD_BURST,
-    FLOOD_RATE,
+    KEYS_BURST,
+    KEYS_RATE,
     MAX_PASTE,
     START,
     InputDropped,
@@ -52,17 +52,26 @@ def test_a_huge_paste_is_cut_and_quick() -> None:
 
 def test_a_flood_outside_a_paste_is_cut_to_a_rate_no_person_types() -> None:
     """A flood of typing (a paste the terminal did not mark as one): a burst is let through,
-    then input at `FLOOD_RATE`; typing at a person's pace all of it."""
+    then input at `KEYS_RATE`; typing at a person's pace all of it."""
     now = [0.0]
     flt = PasteFilter(clock=lambda: now[0])
     sent = flt.feed("a" * 100_000)
-    assert sent == "a" * FLOOD_BURST and flt.dropped == 100_000 - FLOOD_BURST
+    assert sent == "a" * KEYS_BURST and flt.dropped == 100_000 - KEYS_BURST
     now[0] += 0.5
-    assert flt.feed("b" * 5000) == "b" * int(FLOOD_RATE * 0.5)
+    assert flt.feed("b" * 5000) == "b" * int(KEYS_RATE * 0.5)
     for _ in range(1000):  # 20 keys a second for 50 s
         now[0] += 0.05
         assert flt.feed("k") == "k"
     assert flt.feed("c" + START) == "c" + START  # a paste's marker passes even in a flood
+    now[0] += 1000
+    assert flt.feed(END) == END
+    now[0] += 1
+    mouse = "\x1b[<35;10;5M" * 2000  # a mouse moved for a long while: every report kept
+    assert flt.feed("x" * 10_000 + mouse) == "x" * KEYS_BURST + mouse
+    now[0] += 1000
+    assert flt.feed("\x1b[A" * 300) == "\x1b[A" * KEYS_BURST  # an arrow is one key, not three
+    now[0] += 1000
+    assert flt.feed(START) == START
     now[0] += 1000
     assert flt.feed(END) == END
     now[0] += 1
@@ -83,14 +92,14 @@ def test_the_rest_of_a_paste_that_ended_early_is_not_typing() -> None:
 def test_dropped_input_is_said_once_in_a_while() -> None:
     now = [0.0]
     parser = PasteSafeParser(clock=lambda: now[0])
-    got = list(parser.feed("a" * (FLOOD_BURST + 100)))
+    got = list(parser.feed("a" * (KEYS_BURST + 100)))
     notes = [e for e in got if isinstance(e, InputDropped)]
     assert [n.characters for n in notes] == [100]
     now[0] += 1.0
-    parser.feed("b" * (FLOOD_BURST + 100))
+    parser.feed("b" * (KEYS_BURST + 100))
     assert not [e for e in parser.feed("c" * 10_000) if isinstance(e, InputDropped)]  # not again yet
     now[0] += 10.0
-    again = [e for e in parser.feed("d" * (2 * FLOOD_BURST)) if isinstance(e, InputDropped)]
+    again = [e for e in parser.feed("d" * (2 * KEYS_BURST)) if isinstance(e, InputDropped)]
     assert len(again) == 1 and again[0].characters > 0
 
 
