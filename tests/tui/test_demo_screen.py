@@ -229,3 +229,18 @@ async def test_the_menu_dialog_offers_the_envs_own_actions(demo_ws_path: Path, h
             # With one primitive the env's actions are chosen too: a menu of one compares nothing.
             assert list(menu.selected) == chosen
             await pilot.press("escape")
+
+
+async def test_keys_before_the_previews_are_refused_with_one_note(
+    demo_ws_path: Path, halfcell: type[Any]
+) -> None:
+    app = PrimerApp(demo_ws_path, halfcell, screen="demo", primitives=["p1", "p2"], segment=10, seed=41)
+    async with app.run_test(size=(120, 40)) as pilot:
+        screen = app.screen
+        assert isinstance(screen, DemoScreen)
+        screen.previews = []  # as while they are computed
+        for _ in range(50):
+            screen.action_choose(0)
+        await pilot.pause()
+        notes = [n for n in app._notifications if "not shown yet" in str(n.message)]
+        assert len(notes) == 1 and (screen.session is None or screen.session.decision == 0)

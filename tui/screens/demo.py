@@ -60,6 +60,7 @@ class DemoScreen(PrimerScreen[None]):
         self.previewer: Previewer | None = None
         self.session: DemoSession | None = None
         self.previews: list[Segment] = []
+        self._told_not_shown = False  # that a key came before the previews (said once a wait)
         self.busy = "starting preview workers…"
         self.tick = 0
         self.started = time.monotonic()
@@ -179,6 +180,7 @@ class DemoScreen(PrimerScreen[None]):
         if session is not self.session or session.done:
             return  # a newer demonstration, or this one ended while its previews were computed
         self.previews, self._images = segs, images
+        self._told_not_shown = False
         self.busy = ""
         self.tick = 0
         session.shown_at = time.monotonic()  # a choice's time counts from when the previews are seen
@@ -245,8 +247,11 @@ class DemoScreen(PrimerScreen[None]):
         if (s is not None and s.done) or option >= len(self.menu):
             return
         if s is None or not self.previews:
-            # Refused where it can be seen: the key is not kept for previews not yet shown.
-            self.notify("the previews are not shown yet: choose once they are", severity="warning")
+            # Refused where it can be seen: the key is not kept for previews not yet shown. Said
+            # once while they are computed, not once a key (a flood of keys would pile up notes).
+            if not self._told_not_shown:
+                self._told_not_shown = True
+                self.notify("the previews are not shown yet: choose once they are", severity="warning")
             return
         chosen = s.choose(option)
         last = self._images.get(option)
