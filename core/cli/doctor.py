@@ -426,20 +426,9 @@ def _leftovers(ws: Workspace, referenced: set[Path], report: Report, repair: boo
                 continue  # gone meanwhile
             f = Finding("orphan", rel, "no row refers to this file")
             report.findings.append(f)
-            if repair and unsure:
-                why = "leads outside the workspace" if "outside" in unsure else "names a missing file"
-                f.problem += f" (not removed: a stored path above {why}; fix that first)"
-            elif repair:
-                moved = ws.set_aside(path)
-                if moved is None:
-                    f.problem += f" (not moved: {ORPHANS}/ holds a symbolic link; remove it first)"
-                elif not moved:
-                    f.problem += " (gone meanwhile: another command moved it)"
-                    f.repaired = True
-                else:
-                    f.problem += f" (moved to {moved}: remove it once sure it is no row's)"
-                    f.repaired = True
-    _model_folders(ws, report, repair and not unsure)
+            if repair:
+                _move_orphan(ws, path, f, unsure)
+    _model_folders(ws, report, repair, unsure)
     for f in report.findings:
         if f.kind == "legacy" and repair:
             convert_legacy(ws, f)
@@ -462,9 +451,9 @@ MODEL_FOLDERS = ("models/primitives/*", "models/discriminators/*/*", "models/rew
 """Where models' folders lie: each is its row's own, or one no row names."""
 
 
-def _model_folders(ws: Workspace, report: Report, repair: bool) -> None:
+def _model_folders(ws: Workspace, report: Report, repair: bool, unsure: list[str]) -> None:
     """Report model folders no row names (a write that died before its row, a row deleted
-    outside Primer); with `repair`, move them under `ORPHANS`."""
+    outside Primer); with `repair`, move them under `ORPHANS` (`_move_orphan`)."""
     named: set[str] = set()
     for table in ("primitives", "discriminators", "reward_models"):
         named.update(str(r[0]) for r in ws.query(f"SELECT path FROM {table}"))
@@ -500,15 +489,27 @@ def _model_folders(ws: Workspace, report: Report, repair: bool) -> None:
             f = Finding("orphan", shown(rel, 200), "a model's folder no row refers to")
             report.findings.append(f)
             if repair:
-                moved = ws.set_aside(path)
-                if moved is None:
-                    f.problem += f" (not moved: {ORPHANS}/ holds a symbolic link; remove it first)"
-                elif not moved:
-                    f.problem += " (gone meanwhile: another command moved it)"
-                    f.repaired = True
-                else:
-                    f.problem += f" (moved to {moved}: remove it once sure it is no row's)"
-                    f.repaired = True
+                _move_orphan(ws, path, f, unsure)
+
+
+def _move_orphan(ws: Workspace, path: Path, f: Finding, unsure: list[str]) -> None:
+    """`--repair` of an orphan: moved under `ORPHANS`, and the finding says where; none is moved
+    while a stored path leads outside or names a missing file (`unsure`: the kinds of those
+    findings), as the "orphan" may be the file such a row means."""
+    if unsure:
+        why = "leads outside the workspace" if "outside" in unsure else "names a missing file"
+        f.problem += f" (not removed: a stored path above {why}; fix that first)"
+        return
+    moved = ws.set_aside(path)
+    if moved is None:
+        f.problem += f" (not moved: {ORPHANS}/ holds a symbolic link; remove it first)"
+        return
+    f.problem += (
+        f" (moved to {moved}: remove it once sure it is no row's)"
+        if moved
+        else " (gone meanwhile: another command moved it)"
+    )
+    f.repaired = True
 
 
 def _names(path: Path, default: str) -> set[str]:

@@ -10,7 +10,7 @@ from core.common.errors import PrimerError
 from core.common.fileio import read_tail
 from core.common.jsonl import stored_loads
 from core.common.numbers import is_finite, is_int
-from core.store.workspace import Workspace, checked_rows
+from core.store.workspace import Workspace, checked_rows, typed_row
 
 TERMINAL = ("done", "failed", "cancelled")
 
@@ -94,13 +94,7 @@ def stored_object(row: Any, column: str) -> dict[str, Any]:
 
 
 def _job(row: Any) -> Job:
-    try:
-        return _job_of(row)
-    except (TypeError, ValueError, OverflowError):  # a cell of another type, written outside Primer
-        raise PrimerError(
-            f"job {row['id']}: a cell of its row in primer.sqlite is not what Primer wrote; remove"
-            " the job's row or restore the workspace from a backup"
-        ) from None
+    return typed_row(row, _job_of, f"job {row['id']}")
 
 
 def _job_of(row: Any) -> Job:

@@ -23,7 +23,7 @@ from core.common.seeds import DATA, EVALUATION, check_data_seeds
 from core.common.text import shown
 from core.envs.checked import MAX_EPISODE_STEPS
 from core.envs.env import make_env
-from core.store.workspace import Workspace, checked_rows, read_npz, write_npz_atomic
+from core.store.workspace import Workspace, checked_rows, read_npz, typed_row, write_npz_atomic
 
 
 @dataclass(frozen=True)
@@ -318,6 +318,10 @@ of an older recording still reads, and a row claiming 2^63 steps is damage, not 
 
 
 def _info(row: Any) -> EpisodeInfo:
+    return typed_row(row, _info_of, f"episode {row['id']}")
+
+
+def _info_of(row: Any) -> EpisodeInfo:
     if not 0 <= int(row["length"]) <= MAX_STORED_LENGTH:
         raise PrimerError(
             f"episode {row['id']}: its length in primer.sqlite ({shown(str(row['length']), 30)}) is not"

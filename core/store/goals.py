@@ -13,7 +13,7 @@ from typing import Any
 
 from core.common.errors import PrimerError
 from core.common.text import shown
-from core.store.workspace import Workspace, checked_rows
+from core.store.workspace import Workspace, checked_rows, typed_row
 
 FEATURES = ("obs", "obs+action")
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_.-]{0,63}$")
@@ -221,13 +221,7 @@ def _stored_ignore(raw: Any, name: str) -> tuple[int, ...]:
 
 
 def _goal(row: Any) -> Goal:
-    try:
-        return _goal_of(row)
-    except (TypeError, ValueError, OverflowError):  # a cell of another type, written outside Primer
-        raise PrimerError(
-            f"goal {shown(str(row['name']), 80)!r}: a cell of its row in primer.sqlite is not what"
-            " Primer wrote; run `primer doctor`"
-        ) from None
+    return typed_row(row, _goal_of, f"goal {shown(str(row['name']), 80)!r}")
 
 
 def _goal_of(row: Any) -> Goal:

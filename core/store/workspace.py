@@ -72,8 +72,6 @@ class Workspace:
                 raise PrimerError(f"{db} is a symbolic link, not a workspace's database; pick another folder")
             try:  # what is there, in the words every command would use for it
                 check_header(db)
-                if foreign_database(db):
-                    raise PrimerError(f"{db} is another program's SQLite file")
                 read_meta(db)
             except PrimerError as exc:
                 raise PrimerError(
@@ -127,7 +125,7 @@ class Workspace:
                 raise PrimerError(f"no workspace at {at}, and none can be made there: {why}")
             raise PrimerError(f"no workspace at {at}: create one with `primer init --env ENV_ID -w {at}`")
         check_header(db)
-        meta = read_meta(db)  # read-only: nothing is written to a file that is not Primer's
+        meta, tables = read_meta(db)  # read-only: nothing is written to a file that is not Primer's
         writable = os.access(db, os.W_OK) and os.access(root, os.W_OK | os.X_OK)
         try:
             version = int(meta.get("schema_version", "0"))
@@ -144,7 +142,7 @@ class Workspace:
             raise PrimerError(f"{db} needs upgrading (schema {version}), which needs write permission to it")
         # A table its version has that is missing is damage, said before anything is written to
         # the file (opening it for writing sets WAL mode in its header).
-        missing = sorted(tables_at(version) - _stored_tables(db))
+        missing = sorted(tables_at(version) - tables)
         if missing:
             raise PrimerError(f"{db} lacks the tables {', '.join(missing)}; {RECOVER}")
         try:
@@ -384,6 +382,18 @@ def stored_folder(path: Any, own: str, where: str) -> str:
     return own
 
 
+def typed_row(row: Any, read: Callable[[Any], T], what: str) -> T:
+    """`read(row)`; a cell of another type than Primer writes there (text in a number's column,
+    written outside Primer) is said as damage of that row, `what`, not as Python's error."""
+    try:
+        return read(row)
+    except (TypeError, ValueError, OverflowError):
+        raise PrimerError(
+            f"{what}: a cell of its row in primer.sqlite is not what Primer wrote; remove the row"
+            " or restore the workspace from a backup (`primer doctor` names it)"
+        ) from None
+
+
 def checked_rows(rows: Iterable[Any], read: Callable[[Any], T], problems: list[str] | None) -> list[T]:
     """`read` of each row. A damaged row (`read` raises `PrimerError`) is an error, or with
     `problems` it is left out and what is wrong with it appended there: a screen showing a
@@ -523,10 +533,10 @@ def _migrate(conn: sqlite3.Connection, version: int) -> None:
         conn.execute("COMMIT")
 
 
-def read_meta(db: Path) -> dict[str, str]:
-    """The meta table of `db`, read through a read-only connection, or a `PrimerError` saying
-    what the file is instead: opening it for writing first would already change another
-    program's database (SQLite sets WAL mode in its header)."""
+def read_meta(db: Path) -> tuple[dict[str, str], set[str]]:
+    """The meta table and the table names of `db`, read through a read-only connection, or a
+    `PrimerError` saying what the file is instead: opening it for writing first would already
+    change another program's database (SQLite sets WAL mode in its header)."""
     if foreign_database(db):
         raise PrimerError(f"{db} is an SQLite file but not a Primer workspace")
     try:
@@ -538,6 +548,7 @@ def read_meta(db: Path) -> dict[str, str]:
             rows = conn.execute("SELECT key, value FROM meta").fetchall()
             if dict(rows).get("app") == APP_ID:
                 _refuse_planted_sql(conn, db)
+            tables = {str(r[0]) for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
         finally:
             conn.close()
     except sqlite3.DatabaseError as exc:
@@ -547,14 +558,19 @@ def read_meta(db: Path) -> dict[str, str]:
     meta = {str(k): str(v) for k, v in rows}
     if meta.get("app") != APP_ID:
         raise PrimerError(f"{db} is an SQLite file but not a Primer workspace")
-    return meta
+    return meta, tables
+
+
+def _logged(db: Path) -> bool:
+    """Whether SQLite's log or shared memory lies beside `db` (else the file is the whole database)."""
+    return db.with_name(DB_NAME + "-wal").exists() or db.with_name(DB_NAME + "-shm").exists()
 
 
 def read_connection(db: Path) -> sqlite3.Connection:
     """A read-only connection that makes no file beside `db` where none is needed: with no log
     beside it the file is the whole database, read as it stands (a WAL database would get
     `-wal` and `-shm` otherwise, left behind by a refusal); with a log, SQLite's own reader."""
-    if not (db.with_name(DB_NAME + "-wal").exists() or db.with_name(DB_NAME + "-shm").exists()):
+    if not _logged(db):
         conn = _connect_frozen(db)
         try:
             conn.execute("SELECT 1 FROM sqlite_master LIMIT 1").fetchall()
@@ -562,18 +578,6 @@ def read_connection(db: Path) -> sqlite3.Connection:
         except sqlite3.DatabaseError:  # written meanwhile, or damaged: the ordinary reader says
             conn.close()
     return connect_read_only(db)
-
-
-def _stored_tables(db: Path) -> set[str]:
-    """The tables of `db`, read through a read-only connection."""
-    try:
-        conn = read_connection(db)
-        try:
-            return {str(r[0]) for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
-        finally:
-            conn.close()
-    except sqlite3.DatabaseError as exc:
-        raise PrimerError(explain(exc, db)) from None
 
 
 def foreign_database(db: Path) -> bool:
@@ -589,7 +593,7 @@ def foreign_database(db: Path) -> bool:
             return False
     except OSError:
         return False
-    logged = db.with_name(DB_NAME + "-wal").exists() or db.with_name(DB_NAME + "-shm").exists()
+    logged = _logged(db)
     try:
         conn = _connect_frozen(db)
         try:

@@ -187,12 +187,10 @@ async def test_the_goals_table_follows_labels_given_elsewhere(
         before = [str(c) for c in table.get_row_at(0)]
         with Workspace.open(ws_path) as ws:  # another shell: `primer label stable 2 30:60 --positive`
             set_labels(ws, "stable", 2, list(range(30, 61)), True)
-        await pilot.pause(1.5)
-        after = [str(c) for c in table.get_row_at(0)]
-        assert before[2] == "0" and after[2] == "31", (before, after)
+        assert await until(pilot, lambda: str(table.get_row_at(0)[2]) == "31"), table.get_row_at(0)
+        assert before[2] == "0"
         with Workspace.open(ws_path) as ws:  # `primer goal set stable --ignore 0,1`
             from core.store.goals import set_goal_settings
 
             set_goal_settings(ws, "stable", ignore=(0, 1))
-        await pilot.pause(1.5)
-        assert "0,1" in " ".join(str(c) for c in table.get_row_at(0))
+        assert await until(pilot, lambda: "0,1" in " ".join(str(c) for c in table.get_row_at(0)))

@@ -12,7 +12,7 @@ from textual.widgets import DataTable
 from core.common.text import shown
 from core.store.labels import list_labels
 from core.store.workspace import DB_NAME, Workspace
-from tests.tui.conftest import settle
+from tests.tui.conftest import settle, until
 from tui.app import PrimerApp
 from tui.screens.episodes import EpisodesScreen
 from tui.screens.goal_picker import GoalPicker
@@ -165,7 +165,8 @@ async def test_a_damaged_job_row_is_a_toast_not_the_end(
     app = make_app(screen=screen)
     async with app.run_test(size=(120, 40)) as pilot:
         await settle(pilot)
-        await pilot.pause(1.2)  # two polls more: said once all the same
+        assert await until(pilot, lambda: any("job 1" in str(n.message) for n in app._notifications))
+        await pilot.pause(1.2)  # polls more: said once all the same
         assert app.is_running and app.return_code is None
         told = [n for n in app._notifications if "job 1" in str(n.message)]
         assert len(told) == 1, list(app._notifications)
@@ -312,7 +313,9 @@ async def test_a_damaged_goal_or_episode_row_hides_no_other(
     app = make_app(screen=screen)
     async with app.run_test(size=(120, 40)) as pilot:
         await settle(pilot)
-        await pilot.pause(1.2)
+        word = "badign" if screen == "goals" else "episode 2"
+        assert await until(pilot, lambda: any(word in str(n.message) for n in app._notifications))
+        await pilot.pause(1.2)  # polls more: said once all the same
         assert app.is_running and app.return_code is None
         if screen == "goals":
             names = [

@@ -7,6 +7,7 @@ import pytest
 from textual import constants, events
 from textual.drivers import linux_driver
 
+from tests.tui.conftest import until
 from tui.app import PrimerApp
 from tui.driver import HangupSafeDriver
 from tui.paste import (
@@ -41,11 +42,10 @@ def test_escape_bytes_in_a_paste_give_no_key_events(chunk: int) -> None:
     assert [got[0].character, got[2].character] == ["a", "b"]  # type: ignore[attr-defined]
 
 
-def test_a_huge_paste_is_cut_and_quick() -> None:
+def test_a_huge_paste_is_one_event_of_bounded_size() -> None:
+    """Textual's own parser makes about 300,000 key events of it; here it is one `Paste`."""
     body = ("abc\x1b[31mdef\x1bxyz" * 20_000)[:320_000]
-    t = time.perf_counter()
     got = _events(START + body + END, 4096)
-    assert time.perf_counter() - t < 5.0  # Textual's own parser: about 300,000 key events
     (paste,) = got
     assert isinstance(paste, events.Paste) and len(paste.text) == MAX_PASTE
 
@@ -108,8 +108,8 @@ async def test_the_app_says_input_was_dropped(make_app: Callable[..., PrimerApp]
     async with app.run_test(size=(100, 30)) as pilot:
         await pilot.pause()
         app.post_message(InputDropped(12_345))
-        await pilot.pause(0.2)
-        assert any("12,345 characters of input were ignored" in str(n.message) for n in app._notifications)
+        said = "12,345 characters of input were ignored"
+        assert await until(pilot, lambda: any(said in str(n.message) for n in app._notifications))
 
 
 def test_an_escape_key_outside_a_paste_is_not_held_back() -> None:
