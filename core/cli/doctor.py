@@ -13,6 +13,9 @@ Damaged files and a damaged database are reported with what to do; they are
 never "repaired" by guessing.
 """
 
+import json
+import math
+import os
 import sqlite3
 import time
 from dataclasses import asdict, dataclass
@@ -37,14 +40,17 @@ from core.store.schema import TABLES
 from core.store.workspace import (
     CHECKSUM,
     DB_NAME,
+    MISTYPED_FILE,
     ORPHANS,
     RECOVER,
     STAGING,
+    Mistyped,
     Workspace,
     check_header,
     check_sides,
     explain,
     foreign_database,
+    mistyped_advice,
     read_connection,
     read_npz,
 )
@@ -107,7 +113,7 @@ def doctor(root: Path, repair: bool = False) -> Report:
         report.findings.append(Finding("database", DB_NAME, broken))
         return report
     try:
-        ws = Workspace.open(root)
+        ws = Workspace.open(root, check_types=False)
     except PrimerError as exc:
         report.findings.append(Finding("database", DB_NAME, str(exc)))
         return report
@@ -117,6 +123,8 @@ def doctor(root: Path, repair: bool = False) -> Report:
             raise PrimerError(
                 f"{root} is read-only: `primer doctor` without --repair checks it; repairs need write access"
             )
+        if not _mistyped(ws, report, repair):
+            return report  # every other check reads those rows
         for path in ws.swept:
             rel = str(path.relative_to(root))
             report.findings.append(Finding("leftover", rel, "temporary file of a dead writer", repaired=True))
@@ -175,6 +183,79 @@ def _dangling(ws: Workspace, report: Report, repair: bool) -> None:
             f.repaired = True
         else:
             f.problem += "; `primer doctor --repair` deletes them unless other rows refer to them"
+
+
+def _mistyped(ws: Workspace, report: Report, repair: bool) -> bool:
+    """Rows holding a cell of another type than Primer writes there (`mistyped_cells`); with
+    `repair`, each is copied to `ORPHANS/MISTYPED_FILE` and then deleted, unless other rows
+    refer to it (deleting it would take them along) or it is a `meta` row (the workspace's
+    own settings). True if none is left."""
+    cells = ws.mistyped()
+    rows: dict[tuple[str, int], list[Mistyped]] = {}
+    for cell in cells:
+        rows.setdefault((cell.table, cell.rowid), []).append(cell)
+    for (table, rowid), of_row in rows.items():
+        f = Finding("damaged", DB_NAME, "; ".join(str(c) for c in of_row))
+        report.findings.append(f)
+        if table == "meta":
+            f.problem += f"; {mistyped_advice(of_row[0])}"
+        elif not repair:
+            f.problem += f"; `primer doctor --repair` sets it aside in {ORPHANS}/{MISTYPED_FILE}"
+        elif referring := _referring(ws, table, rowid):
+            f.problem += f"; not set aside: {referring} refer to it (set its cell right with sqlite3)"
+        else:
+            f.problem += _set_row_aside(ws, table, rowid)
+            f.repaired = f.problem.endswith(")")
+    if len(cells) >= 1000:
+        report.findings.append(Finding("note", DB_NAME, "only the first 1,000 such cells are listed"))
+    return not any(f.kind == "damaged" and not f.repaired for f in report.findings)
+
+
+def _referring(ws: Workspace, table: str, rowid: int) -> str:
+    """The rows of other tables (and this one) whose foreign keys name this row, as words."""
+    counts = []
+    for other in TABLES:
+        for key in ws.query(f'PRAGMA foreign_key_list("{other}")'):
+            if str(key[2]) != table:
+                continue
+            to = str(key[4]) if key[4] else "rowid"
+            value = ws.query(f'SELECT "{to}" FROM "{table}" WHERE rowid = ?', (rowid,))[0][0]
+            n = ws.query(f'SELECT count(*) FROM "{other}" WHERE "{key[3]}" = ?', (value,))[0][0]
+            if n:
+                counts.append(f"{n} row{'s' if n != 1 else ''} of {other}")
+    return ", ".join(counts)
+
+
+def _set_row_aside(ws: Workspace, table: str, rowid: int) -> str:
+    """Copy the row as one JSON line to `ORPHANS/MISTYPED_FILE` (appended, synced), then delete
+    it; the words that end the finding."""
+    if ws.outside_reason(ORPHANS):
+        return f"; not set aside: {ORPHANS}/ holds a symbolic link; remove it first"
+    row = ws.query(f'SELECT * FROM "{table}" WHERE rowid = ?', (rowid,))
+    if not row:
+        return "; gone meanwhile"
+    cells = {key: _json_cell(value) for key, value in zip(row[0].keys(), tuple(row[0]), strict=True)}
+    line = json.dumps({"table": table, "rowid": rowid, "row": cells, "at": time.time()}, allow_nan=False)
+    (ws.root / ORPHANS).mkdir(exist_ok=True)
+    flags = os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW
+    fd = os.open(ws.root / ORPHANS / MISTYPED_FILE, flags, 0o644)
+    try:
+        os.write(fd, (line + "\n").encode())
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+    with ws.transaction() as db:
+        db.execute(f'DELETE FROM "{table}" WHERE rowid = ?', (rowid,))
+    return f"; set aside (copied to {ORPHANS}/{MISTYPED_FILE}, then deleted)"
+
+
+def _json_cell(value: Any) -> Any:
+    """A cell as JSON: a blob as its hex, a number JSON cannot hold as its text."""
+    if isinstance(value, bytes):
+        return {"blob_hex": value.hex()}
+    if isinstance(value, float) and not math.isfinite(value):
+        return {"real": repr(value)}
+    return value
 
 
 def _referenced_files(ws: Workspace, report: Report) -> set[Path]:

@@ -20,6 +20,7 @@ import zipfile
 import zlib
 from collections.abc import Callable, Collection, Iterable, Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 from typing import Any, TypeVar
 
@@ -108,7 +109,10 @@ class Workspace:
         return cls.open(root)
 
     @classmethod
-    def open(cls, root: Path) -> "Workspace":
+    def open(cls, root: Path, check_types: bool = True) -> "Workspace":
+        """The workspace at `root`, checked before use. A cell of another type than its column's
+        refuses it, naming the row (`check_types=False`: for `primer doctor`, which sets such
+        rows aside)."""
         root = Path(root)
         db = root / DB_NAME
         if root.exists() and not root.is_dir():
@@ -154,10 +158,15 @@ class Workspace:
                 # A full disk: SQLite cannot make its shared memory, even to read. With nothing in
                 # its log the file alone is the whole database: read it as it is, write nothing.
                 conn, writable = _connect_frozen(db), False
-            damage = quick_check(conn) or check_column_types(conn)
+            damage = quick_check(conn)
             if damage:
                 conn.close()
                 raise PrimerError(f"{db} is damaged ({damage}); {RECOVER}")
+            cells = mistyped_cells(conn, 2) if check_types else []
+            if cells:
+                conn.close()
+                more = " (and more)" if len(cells) > 1 else ""
+                raise PrimerError(f"{db}: {cells[0]}{more}; {mistyped_advice(cells[0])}")
         except sqlite3.DatabaseError as exc:
             raise PrimerError(explain(exc, db)) from None
         _migrate(conn, version)
@@ -228,6 +237,11 @@ class Workspace:
     def query(self, sql: str, params: tuple[Any, ...] | dict[str, Any] = ()) -> list[sqlite3.Row]:
         with self._lock:
             return self._conn.execute(sql, params).fetchall()
+
+    def mistyped(self, limit: int = 1000) -> "list[Mistyped]":
+        """Cells of another type than their column's (`mistyped_cells`)."""
+        with self._lock:
+            return mistyped_cells(self._conn, limit)
 
     def path(self, relative: str) -> Path:
         """`relative`, a path a row stores, inside this workspace; refused (as damage) if it
@@ -431,33 +445,56 @@ def stored_metrics(text: Any, where: str, required: tuple[str, ...]) -> dict[str
     return metrics
 
 
-def check_column_types(conn: sqlite3.Connection) -> str:
-    """'' if every value has its column's declared type, else the first that does not. SQLite
-    stores any value in any column, so a row changed outside Primer could hold text where a
-    number belongs; this is one scan of each table, like the quick check every open runs."""
+@dataclass(frozen=True)
+class Mistyped:
+    """A cell holding another type than its column's: SQLite stores any value in any column,
+    so a row changed outside Primer can hold text where a number belongs."""
+
+    table: str
+    rowid: int
+    column: str
+    holds: str  # SQLite's typeof()
+    declared: str
+
+    def __str__(self) -> str:
+        return (
+            f"row {self.rowid} of {self.table} holds {self.holds} in {self.column}, where Primer"
+            f" writes {self.declared.lower()} (changed outside Primer)"
+        )
+
+
+def mistyped_advice(cell: Mistyped) -> str:
+    if cell.table == "meta":
+        return "set that value back to text with sqlite3, or restore primer.sqlite from a backup"
+    return (
+        "`primer doctor` lists every such row, and `primer doctor --repair` sets them aside"
+        f" in {ORPHANS}/{MISTYPED_FILE}"
+    )
+
+
+MISTYPED_FILE = "rows.jsonl"
+"""Where `primer doctor --repair` keeps rows it takes out of the database, one JSON line each."""
+
+
+def mistyped_cells(conn: sqlite3.Connection, limit: int = 1000) -> list[Mistyped]:
+    """Up to `limit` cells whose value has another type than the column's declared one (NULL
+    only where the column allows it): one scan of each table, like the quick check every
+    open runs."""
     allowed = {"INTEGER": ("integer",), "REAL": ("real", "integer"), "TEXT": ("text",), "BLOB": ("blob",)}
+    found: list[Mistyped] = []
     for table in TABLES:
-        cols = conn.execute(f"PRAGMA table_info({table})").fetchall()
-        tests = []
-        for col in cols:
-            name, declared, notnull = col[1], str(col[2]).upper(), bool(col[3])
+        for col in conn.execute(f"PRAGMA table_info({table})").fetchall():
+            name, declared, notnull = str(col[1]), str(col[2]).upper(), bool(col[3])
             kinds = allowed.get(declared)
-            if kinds is None:
+            if kinds is None or len(found) >= limit:
                 continue
             ok = ", ".join(f"'{k}'" for k in (*kinds, *(() if notnull else ("null",))))
-            tests.append((name, f"typeof({name}) NOT IN ({ok})"))
-        if not tests:
-            continue
-        where = " OR ".join(t for _, t in tests)
-        row = conn.execute(f"SELECT rowid, * FROM {table} WHERE {where} LIMIT 1").fetchone()
-        if row is not None:
-            bad = next(
-                n
-                for n, t in tests
-                if conn.execute(f"SELECT {t} FROM {table} WHERE rowid = ?", (row[0],)).fetchone()[0]
-            )
-            return f"{table}.{bad} of row {row[0]} holds a value of the wrong type (changed outside Primer)"
-    return ""
+            rows = conn.execute(
+                f'SELECT rowid, typeof("{name}") FROM {table} WHERE typeof("{name}") NOT IN ({ok})'
+                f" ORDER BY rowid LIMIT {limit - len(found)}"
+            ).fetchall()
+            found.extend(Mistyped(table, int(r[0]), name, str(r[1]), declared) for r in rows)
+    return sorted(found, key=lambda c: (TABLES.index(c.table), c.rowid))[:limit]
 
 
 RECOVER = (

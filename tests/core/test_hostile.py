@@ -958,26 +958,81 @@ def test_stored_text_never_reaches_the_terminal_as_control_codes(run_cli: Run, w
 
 
 @pytest.mark.parametrize(
-    ("sql", "words"),
+    ("sql", "words", "referred"),
     [
-        ("UPDATE episodes SET length = 'long' WHERE id = 1", "episodes.length of row 1"),
-        ("UPDATE episodes SET return = 'x' WHERE id = 2", "episodes.return of row 2"),
-        ("UPDATE episodes SET seed = x'00' WHERE id = 1", "episodes.seed of row 1"),
-        ("UPDATE goals SET created_at = 'now' WHERE name = 'stable'", "goals.created_at"),
-        ("UPDATE labels SET step = 'x' WHERE rowid = (SELECT MIN(rowid) FROM labels)", "labels.step"),
+        (
+            "UPDATE episodes SET length = 'long' WHERE id = (SELECT MIN(episode_id) FROM labels)",
+            "of episodes holds text in length",
+            True,
+        ),
+        (
+            "UPDATE episodes SET return = 'x' WHERE id = (SELECT MIN(id) FROM episodes"
+            " WHERE id NOT IN (SELECT episode_id FROM labels))",
+            "of episodes holds text in return",
+            False,
+        ),
+        ("UPDATE episodes SET seed = x'00' WHERE id = 1", "row 1 of episodes holds blob in seed", None),
+        (
+            "UPDATE goals SET created_at = 'now' WHERE name = 'stable'",
+            "of goals holds text in created_at",
+            True,
+        ),
+        (
+            "UPDATE labels SET step = 'x' WHERE rowid = (SELECT MIN(rowid) FROM labels)",
+            "labels holds text",
+            False,
+        ),
     ],
 )
-def test_rows_of_the_wrong_type_are_damage(run_cli: Run, ws_path: Path, sql: str, words: str) -> None:
-    """SQLite stores any value in any column: a number column holding text is found on open."""
+def test_rows_of_the_wrong_type_are_damage(
+    run_cli: Run, ws_path: Path, sql: str, words: str, referred: bool | None
+) -> None:
+    """SQLite stores any value in any column: a number column holding text is found on open,
+    named by row; `doctor` lists it and `--repair` sets it aside unless other rows refer to it."""
     run_cli("label-auto", "stable", "--preset", "lunarlander:stable", "--count", "4", "--random")
     conn = sqlite3.connect(ws_path / DB_NAME)
     with conn:
-        conn.execute(sql)
+        n_labels = conn.execute("SELECT count(*) FROM labels").fetchone()[0]
+        n_episodes = conn.execute("SELECT count(*) FROM episodes").fetchone()[0]
+        if referred is None:
+            referred = bool(conn.execute("SELECT 1 FROM labels WHERE episode_id = 1").fetchall())
+        assert conn.execute(sql).rowcount == 1
     conn.close()
     for args in (("episodes",), ("labels", "stable"), ("goals",)):
-        refused_unchanged(run_cli, ws_path, args, words, "primer doctor")
+        refused_unchanged(run_cli, ws_path, args, words, "primer doctor --repair")
     code, out, _ = run_cli("doctor", "--json")
-    assert code != 0 and words in out
+    assert code == 1 and words in out and "--repair` sets it aside" in out
+    code, out, err = run_cli("doctor", "--repair")
+    if referred:  # deleting it would take the rows that refer to it along: left, said why
+        assert code == 1 and "not set aside" in out and "refer to it" in out, out
+        refused_unchanged(run_cli, ws_path, ("episodes",), words)
+        return
+    assert code == 0, out + err
+    assert "copied to orphans/rows.jsonl, then deleted" in out
+    kept = [json.loads(line) for line in (ws_path / "orphans" / "rows.jsonl").read_text().splitlines()]
+    table = kept[0]["table"]
+    assert (
+        len(kept) == 1
+        and table in words
+        and any(v in ("x", {"blob_hex": "00"}) for v in kept[0]["row"].values())
+    )
+    code, out, err = run_cli("labels", "stable", "--json")
+    assert code == 0 and len(json.loads(out)) == n_labels - (table == "labels"), err
+    code, out, err = run_cli("episodes", "--json")
+    assert code == 0 and len(json.loads(out)) == n_episodes - (table == "episodes"), err
+    assert run_cli("doctor")[0] == 0
+
+
+def test_a_mistyped_meta_row_is_never_deleted(run_cli: Run, ws_path: Path) -> None:
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    with conn:
+        conn.execute("UPDATE meta SET value = x'3132' WHERE key = 'created_at'")
+    conn.close()
+    refused_unchanged(
+        run_cli, ws_path, ("episodes",), "of meta holds blob in value", "set that value back"
+    )
+    code, out, _ = run_cli("doctor", "--repair")
+    assert code == 1 and "set that value back" in out and not (ws_path / "orphans").exists()
 
 
 def test_json_columns_that_are_not_what_primer_wrote(trained: Workspace, run_cli: Run, ws_path: Path) -> None:
