@@ -11,6 +11,7 @@ from textual import events, work
 from textual.actions import ActionParseResult
 from textual.app import App
 from textual.dom import DOMNode
+from textual.geometry import Size
 from textual.notifications import SeverityLevel
 
 from core.common.errors import PrimerError
@@ -22,7 +23,7 @@ from core.store.workspace import Workspace
 from tui.driver import HangupSafeDriver, end_within
 from tui.paste import InputDropped
 from tui.screens.base import PrimerScreen
-from tui.window import too_large
+from tui.window import MAX_COLUMNS, MAX_LINES, too_large
 
 EXIT_GRACE = 10.0
 """Seconds a quit app has to end its own way before its process is ended (`end_within`)."""
@@ -99,6 +100,7 @@ class PrimerApp(App[None]):
         self._demo = (primitives or [], segment, seed)
         self.compare = compare
         """Folder of the comparison the compare screen shows."""
+        self._said_too_large = False
 
     @property
     def goal(self) -> str | None:
@@ -200,11 +202,17 @@ class PrimerApp(App[None]):
         )
 
     def on_resize(self, event: events.Resize) -> None:
-        """A window grown past what the app can draw ends it with a sentence, before the
-        gigabytes of cells such a draw would take."""
+        """A window grown past what the app can draw (the launch refuses to start in one) is
+        drawn in its top-left `MAX_COLUMNS` x `MAX_LINES`, and said once: the gigabytes of cells
+        a full draw would take are never taken, and the app, a demonstration in it, goes on.
+        Textual's own handler runs after this one, with the event as it is left here."""
         why = too_large(event.size.width, event.size.height)
         if why:
-            self.exit(return_code=2, message=f"primer: error: {why}")  # as the CLI says it
+            if not self._said_too_large:
+                self._said_too_large = True
+                self.notify(f"{why}; drawn in its top-left corner", severity="warning", timeout=10)
+            size = Size(min(event.size.width, MAX_COLUMNS), min(event.size.height, MAX_LINES))
+            event.size = event.virtual_size = event.container_size = size
 
     def on_unmount(self) -> None:
         self.frames.close()

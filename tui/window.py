@@ -2,8 +2,9 @@
 
 MAX_COLUMNS, MAX_LINES = 2000, 1000
 """The largest window the app draws in. The widest real terminals (an 8K screen, a small font)
-are some 1,500 x 400; at 2000x1000 the app opens in 7.6 s and leaves 2.2 s after `q` (200x50:
-5.9 s and 1.4 s), while a 5000x5000 pseudo-terminal took 400 MB and did not leave in 90 s."""
+are some 1,500 x 400; a full frame at 2000x1000 is some 15 MB of output, while a 5000x5000
+pseudo-terminal took 400 MB and did not leave in 90 s. The app refuses to start in a larger
+window, and one grown larger while it runs is drawn in its top-left corner."""
 
 
 def too_large(columns: int, lines: int) -> str:

@@ -4,7 +4,7 @@ import argparse
 import time
 from pathlib import Path
 
-from core.cli.output import bounded, emit_json, plural, table, when
+from core.cli.output import bounded, emit_json, plural, said_damaged, table, when
 from core.common.paths import resolve_workspace
 from core.common.progress import Progress
 from core.common.text import path_text, shown
@@ -83,14 +83,16 @@ def cmd_record(args: argparse.Namespace) -> int:
 
 
 def cmd_episodes(args: argparse.Namespace) -> int:
+    damaged: list[str] = []  # a damaged row hides no other: the rest are listed, it is said
     with open_ws(args) as ws:
-        infos = list_episodes(ws)
+        infos = list_episodes(ws, damaged)
+    said_damaged(damaged)
     if args.json:
         emit_json([e.to_json() for e in infos])
-        return 0
+        return 1 if damaged else 0
     if not infos:
-        print("no episodes yet: `primer record --episodes 20`")
-        return 0
+        print("no other episodes" if damaged else "no episodes yet: `primer record --episodes 20`")
+        return 1 if damaged else 0
     rows = [
         (
             e.id,
@@ -105,7 +107,7 @@ def cmd_episodes(args: argparse.Namespace) -> int:
         for e in infos
     ]
     print(table(rows, ["id", "env_id", "seed", "length", "return", "source", "policy", "end"]))
-    return 0
+    return 1 if damaged else 0
 
 
 def cmd_frame(args: argparse.Namespace) -> int:

@@ -118,3 +118,9 @@ def _numeric(text: str) -> bool:
     except ValueError:
         return False
     return True
+
+
+def said_damaged(damaged: list[str]) -> None:
+    """Each damaged row a listing left out, one line on stderr (`primer doctor` names them too)."""
+    for problem in damaged:
+        print(f"primer: {shown(problem, 400)}", file=sys.stderr)

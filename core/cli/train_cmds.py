@@ -9,13 +9,13 @@ from typing import TYPE_CHECKING
 
 from core.cli.config_cmd import add_job_options
 from core.cli.episodes_cmds import open_ws
-from core.cli.output import bounded, emit_json, table
+from core.cli.output import bounded, emit_json, said_damaged, table
 from core.common.errors import PrimerError
 from core.common.numbers import is_number
 from core.common.progress import Progress
 from core.common.seeds import EVAL_EPISODES
 from core.common.text import path_text, shown
-from core.jobs import Job, cancel_job, get_job, list_jobs, pump, read_events, wait_job
+from core.jobs import Job, cancel_job, get_job, list_jobs, pump, read_event_log, wait_job
 from core.jobs.registry import resume_checked
 from core.learn.ppo import DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig
 from core.learn.primitive_config import ClonedConfig
@@ -318,7 +318,9 @@ def cmd_job(args: argparse.Namespace) -> int:
                 job = wait_with_progress(ws, job, args.json)
                 return finish(job, args)
         else:
-            events = read_events(ws, args.id)
+            events, left_out = read_event_log(ws, args.id)
+            if left_out:
+                print(f"job {args.id}: {left_out}", file=sys.stderr)
             if args.json:
                 emit_json(events)
             else:
@@ -362,12 +364,6 @@ def cmd_primitives(args: argparse.Namespace) -> int:
             )
         )
     return 1 if damaged else 0
-
-
-def said_damaged(damaged: list[str]) -> None:
-    """Each damaged row a listing left out, one line on stderr (`primer doctor` names them too)."""
-    for problem in damaged:
-        print(f"primer: {shown(problem, 400)}", file=sys.stderr)
 
 
 def cmd_eval(args: argparse.Namespace) -> int:

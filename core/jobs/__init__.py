@@ -28,6 +28,7 @@ from core.jobs.record import (
     get_job,
     job_dir,
     list_jobs,
+    read_event_log,
     read_events,
     update_job,
 )
@@ -45,6 +46,7 @@ __all__ = [
     "job_dir",
     "list_jobs",
     "pump",
+    "read_event_log",
     "read_events",
     "reconcile",
     "resume_job",

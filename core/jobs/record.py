@@ -10,7 +10,7 @@ from core.common.errors import PrimerError
 from core.common.fileio import read_tail
 from core.common.jsonl import stored_loads
 from core.common.numbers import is_finite, is_int
-from core.store.workspace import Workspace, checked_rows, typed_row
+from core.store.workspace import Workspace, checked_rows, stored_time, typed_row
 
 TERMINAL = ("done", "failed", "cancelled")
 
@@ -98,6 +98,13 @@ def _job(row: Any) -> Job:
 
 
 def _job_of(row: Any) -> Job:
+    where = f"job {row['id']}"
+    for column in ("step", "total"):
+        if not 0 <= int(row[column]) <= MAX_STEP:
+            raise PrimerError(
+                f"{where}: its {column} in primer.sqlite is not a count of steps; run `primer doctor`"
+            )
+    started, finished = row["started_at"], row["finished_at"]
     return Job(
         id=int(row["id"]),
         kind=row["kind"],
@@ -110,9 +117,9 @@ def _job_of(row: Any) -> Job:
         metrics=stored_object(row, "metrics"),
         result=stored_object(row, "result"),
         error=row["error"],
-        created_at=float(row["created_at"]),
-        started_at=row["started_at"],
-        finished_at=row["finished_at"],
+        created_at=stored_time(row["created_at"], f"{where}: its created_at"),
+        started_at=None if started is None else stored_time(started, f"{where}: its started_at"),
+        finished_at=None if finished is None else stored_time(finished, f"{where}: its finished_at"),
         backend=row["backend"],
         place=row["place"],
     )
@@ -155,23 +162,45 @@ MAX_EVENTS_FILE = 64 * 2**20
 
 
 def read_events(ws: Workspace, job_id: int) -> list[dict[str, Any]]:
+    return read_event_log(ws, job_id)[0]
+
+
+def read_event_log(ws: Workspace, job_id: int) -> tuple[list[dict[str, Any]], str]:
+    """A job's progress events, and what of its log was left out, in words ('' if nothing):
+    a log past `MAX_EVENTS_FILE` is read by its end; a line the job could not have written
+    (cut short by kill -9, or planted) is skipped."""
     path = ws.path(get_job(ws, job_id).log_path)
     if not path.exists():
-        return []
+        return [], ""
     try:
+        size = path.stat().st_size
         data = read_tail(path, MAX_EVENTS_FILE)  # a log that grew past it is read by its end
     except OSError as exc:
         raise PrimerError(f"cannot read {path}: {exc}; run `primer doctor`") from None
     lines = data.decode("utf-8", errors="replace").splitlines()
+    cut = len(data) == MAX_EVENTS_FILE and size > MAX_EVENTS_FILE
     events = []
-    for line in lines[1:] if len(data) == MAX_EVENTS_FILE else lines:  # the first may be cut
+    skipped = 0
+    for line in lines[1:] if cut else lines:  # the first may be cut
         try:
             event = _event(stored_loads(line))
         except (ValueError, RecursionError):  # JSONDecodeError, or an integer of 5,000 digits
-            continue  # a line cut short by kill -9 (or not written by the job at all)
-        if event is not None:
+            event = None
+        if event is None:
+            skipped += 1
+        else:
             events.append(event)
-    return events
+    said = []
+    if cut:
+        said.append(
+            f"the log is {size / 2**20:,.0f} MiB: only its last {MAX_EVENTS_FILE // 2**20} MiB are read"
+        )
+    if skipped:
+        said.append(
+            f"{skipped:,} line{'s' if skipped != 1 else ''} of it {'are' if skipped != 1 else 'is'} not a"
+            " progress event the job wrote (cut short, or written by something else) and left out"
+        )
+    return events, "; ".join(said)
 
 
 def _event(raw: Any) -> dict[str, Any] | None:

@@ -7,6 +7,7 @@ row is written only after the file is complete, in its own transaction, so a
 crash loses at most the episode being recorded.
 """
 
+import math
 import time
 import uuid
 from collections.abc import Callable
@@ -23,7 +24,7 @@ from core.common.seeds import DATA, EVALUATION, check_data_seeds
 from core.common.text import shown
 from core.envs.checked import MAX_EPISODE_STEPS
 from core.envs.env import make_env
-from core.store.workspace import Workspace, checked_rows, read_npz, typed_row, write_npz_atomic
+from core.store.workspace import Workspace, checked_rows, read_npz, stored_time, typed_row, write_npz_atomic
 
 
 @dataclass(frozen=True)
@@ -327,6 +328,16 @@ def _info_of(row: Any) -> EpisodeInfo:
             f"episode {row['id']}: its length in primer.sqlite ({shown(str(row['length']), 30)}) is not"
             f" from 0 to {MAX_STORED_LENGTH:,} steps; the row was changed outside Primer: run `primer doctor`"
         )
+    for column in ("seed", "policy_seed"):
+        if row[column] is not None and not 0 <= int(row[column]) <= MAX_SEED:
+            raise PrimerError(
+                f"episode {row['id']}: its {column} in primer.sqlite ({shown(str(row[column]), 30)}) is not"
+                " a 32-bit seed; the row was changed outside Primer: run `primer doctor`"
+            )
+    if not math.isfinite(float(row["return"])):
+        raise PrimerError(
+            f"episode {row['id']}: its return in primer.sqlite is not finite; run `primer doctor`"
+        )
     return EpisodeInfo(
         id=int(row["id"]),
         uid=row["uid"],
@@ -339,7 +350,7 @@ def _info_of(row: Any) -> EpisodeInfo:
         truncated=bool(row["truncated"]),
         source=row["source"],
         policy=row["policy"],
-        created_at=float(row["created_at"]),
+        created_at=stored_time(row["created_at"], f"episode {row['id']}: its created_at"),
     )
 
 

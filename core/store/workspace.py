@@ -408,6 +408,22 @@ def typed_row(row: Any, read: Callable[[Any], T], what: str) -> T:
         ) from None
 
 
+MAX_TIME = 1e11
+"""The latest time a row may hold, in seconds since 1970 (the year 5138): one later, or before
+1970, was written outside Primer."""
+
+
+def stored_time(value: Any, where: str) -> float:
+    """A row's time (seconds since 1970), or a `PrimerError` naming `where`: a time of -1e308
+    would show a duration of 309 digits."""
+    if not is_number(value) or not 0 <= value <= MAX_TIME:
+        raise PrimerError(
+            f"{where} in primer.sqlite is not a time from 1970 on ({shown(str(value), 30)});"
+            " the row was changed outside Primer: run `primer doctor`"
+        )
+    return float(value)
+
+
 def checked_rows(rows: Iterable[Any], read: Callable[[Any], T], problems: list[str] | None) -> list[T]:
     """`read` of each row. A damaged row (`read` raises `PrimerError`) is an error, or with
     `problems` it is left out and what is wrong with it appended there: a screen showing a

@@ -210,6 +210,41 @@ def test_a_job_row_whose_config_is_not_json(run_cli: Run, ws_path: Path) -> None
     assert "job 7: its config" in out
 
 
+@pytest.mark.parametrize(
+    ("sql", "words", "listing"),
+    [
+        (
+            "INSERT INTO jobs (id, kind, name, state, config, created_at, started_at)"
+            " VALUES (7, 'ppo', 'x', 'failed', '{}', 0, -1e308)",
+            "job 7: its started_at",
+            "jobs",
+        ),
+        (
+            "INSERT INTO jobs (id, kind, name, state, config, created_at, step) VALUES (7, 'ppo', 'x',"
+            " 'failed', '{}', 0, -5)",
+            "job 7: its step",
+            "jobs",
+        ),
+        ("UPDATE episodes SET seed = 1000000000000000000 WHERE id = 2", "episode 2: its seed", "episodes"),
+        ("UPDATE episodes SET created_at = 1e300 WHERE id = 2", "episode 2: its created_at", "episodes"),
+    ],
+)
+def test_numbers_no_row_of_primer_holds(
+    run_cli: Run, ws_path: Path, sql: str, words: str, listing: str
+) -> None:
+    """A time before 1970 or after 1e11 s, a 60-bit seed: the row is left out and named, never
+    shown as a 309-digit duration or a cut seed."""
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    with conn:
+        conn.execute(sql)
+    conn.close()
+    code, out, err = run_cli(listing)
+    assert code == 1 and words in err and err.count("\n") == 1, (out, err)
+    assert "e+308" not in out and "1000000000000000000" not in out
+    code, out, _ = run_cli("doctor")
+    assert code == 1 and words.split(":")[0] in out
+
+
 def test_numbers_too_long_for_their_reader(run_cli: Run, ws_path: Path, tmp_path: Path) -> None:
     """A 400-digit integer or a float past the largest double, in a labels or comparisons file:
     one line, before anything converts it."""
@@ -1028,9 +1063,7 @@ def test_a_mistyped_meta_row_is_never_deleted(run_cli: Run, ws_path: Path) -> No
     with conn:
         conn.execute("UPDATE meta SET value = x'3132' WHERE key = 'created_at'")
     conn.close()
-    refused_unchanged(
-        run_cli, ws_path, ("episodes",), "of meta holds blob in value", "set that value back"
-    )
+    refused_unchanged(run_cli, ws_path, ("episodes",), "of meta holds blob in value", "set that value back")
     code, out, _ = run_cli("doctor", "--repair")
     assert code == 1 and "set that value back" in out and not (ws_path / "orphans").exists()
 
@@ -1577,6 +1610,7 @@ def test_integers_too_long_to_read_are_refused_or_skipped_in_one_line(
     (job_dir(trained, job.id) / "events.jsonl").write_text("\n".join(lines) + "\n")
     code, out, err = run_cli("job", "logs", str(job.id), "--json")  # strict JSON: no NaN
     assert code == 0 and json.loads(out) == [{"step": 1, "total": 1, "metrics": {"y": 2}}], err
+    assert err.count("\n") == 1 and "1 line of it is not a progress event" in err
     # What a command carries to its job processes (a command itself starts without it).
     from core.jobs.settings import OPTIONS_VAR, job_settings
 
@@ -2134,8 +2168,9 @@ def test_a_job_log_past_what_is_read_is_read_by_its_end(
     lines = [json.dumps({"step": i, "total": 999, "metrics": {}}) for i in range(1000)]
     (folder / "events.jsonl").write_text("\n".join(lines) + "\n")
     monkeypatch.setattr(record, "MAX_EVENTS_FILE", 2000)
-    events = record.read_events(ws, job.id)
+    events, left_out = record.read_event_log(ws, job.id)
     assert events[-1]["step"] == 999 and 0 < len(events) < 1000
+    assert "only its last" in left_out and "not a progress event" not in left_out  # said, not silent
 
 
 def test_a_file_system_refusing_a_write_is_said_in_words(

@@ -1,5 +1,6 @@
 from collections.abc import Callable
 
+from core.store.episodes import record
 from core.store.labels import list_labels
 from core.store.workspace import Workspace
 from tests.tui.conftest import settle, until
@@ -38,3 +39,19 @@ async def test_browse_play_and_open_label(make_app: Callable[..., PrimerApp], ws
         assert [(lab.episode, lab.step, lab.positive) for lab in list_labels(ws, "stable")] == [
             (2, step, False)
         ]
+
+
+async def test_episodes_recorded_elsewhere_appear(
+    make_app: Callable[..., PrimerApp], ws_path: object
+) -> None:
+    """`primer record` in another terminal while the app is open: the table follows it."""
+    app = make_app()
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        screen = app.screen
+        assert isinstance(screen, EpisodesScreen)
+        before = len(screen.episodes)
+        with Workspace.open(ws_path) as ws:  # type: ignore[arg-type]
+            record(ws, 1, seed=900)
+        assert await until(pilot, lambda: len(screen.episodes) == before + 1)
+        assert screen.current is not None and screen.current.id == 1  # the cursor stays where it was

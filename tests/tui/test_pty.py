@@ -64,33 +64,44 @@ def test_a_bare_terminal_draws_and_ends_cleanly(ws_path: Path, rows_cols: tuple[
     assert b"Traceback" not in seen and b"Error" not in seen, seen[-2000:]
 
 
-def test_a_window_too_large_to_draw_is_refused_and_growing_into_one_ends_the_app(ws_path: Path) -> None:
+def test_a_window_too_large_to_draw_is_refused_and_growing_into_one_is_drawn_in_part(ws_path: Path) -> None:
     """5000x5000 at the start: one line and exit 2 at once. 24x80 grown to 5000x5000: the app
-    ends the same way, instead of drawing 25 million cells."""
+    goes on (drawn in its top-left 2000x1000: `test_small_terminal`), instead of drawing 25 million cells."""
     for start in ((5000, 5000), (24, 80)):
         master, slave = os.openpty()
         fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", *start, 0, 0))
         proc = _app_on(slave, ws_path)
         seen = b""
+        grown_at = None
         try:
             deadline = time.monotonic() + 60
             while proc.poll() is None and time.monotonic() < deadline:
-                if start == (24, 80) and b"episodes" in seen:
+                if start == (24, 80) and b"episodes" in seen and grown_at is None:
                     fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 5000, 5000, 0, 0))
                     os.killpg(proc.pid, signal.SIGWINCH)
-                    start = (0, 0)  # grown once
-                if select.select([master], [], [], 0.2)[0]:
+                    grown_at = time.monotonic()
+                if grown_at is not None and time.monotonic() - grown_at > 8:
+                    pages = int(Path(f"/proc/{proc.pid}/statm").read_text().split()[1])
+                    assert pages * os.sysconf("SC_PAGE_SIZE") < 2**30  # a full draw took 400 MB and more
+                    proc.send_signal(signal.SIGTERM)
+                    grown_at = float("inf")
+                if select.select([master], [], [], 0.05)[0]:
                     try:
                         seen += os.read(master, 1 << 20)
                     except OSError:
                         break
-            assert proc.wait(30) == 2, seen[-2000:]
+            code = proc.wait(5)
         finally:
             if proc.poll() is None:
                 proc.kill()
                 proc.wait()
             os.close(slave)
             os.close(master)
-        said = b"primer: error: the terminal is 5000x5000 cells; the app draws in at most 2000x1000"
-        assert said in seen, seen[-2000:]
+        if start == (5000, 5000):
+            said = b"primer: error: the terminal is 5000x5000 cells; the app draws in at most 2000x1000"
+            assert code == 2 and said in seen, seen[-2000:]
+        else:
+            assert code == 128 + signal.SIGTERM and grown_at == float("inf"), seen[
+                -2000:
+            ]  # ended by the signal
         assert b"Traceback" not in seen

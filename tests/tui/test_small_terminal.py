@@ -162,3 +162,18 @@ async def test_where_a_job_runs_is_on_screen_at_80x24(make_app: MakeApp, ws_path
         right_edge = sum(c.get_render_width(table) for c in columns[: upto + 1])
         assert right_edge <= SIZE[0], [(str(c.label), c.get_render_width(table)) for c in columns]
         assert any(str(c).startswith("ray: 3 tasks on vm/1a") for c in table.get_row(str(job.id)))
+
+
+async def test_a_window_grown_past_what_is_drawn_keeps_the_app(make_app: MakeApp) -> None:
+    """Grown to 5000x5000 (a pseudo-terminal set so, a font made tiny): drawn in the top-left
+    2000x1000 and said once; the app goes on."""
+    app = make_app()
+    async with app.run_test(size=SIZE) as pilot:
+        await settle(pilot)
+        for _ in range(2):
+            await pilot.resize_terminal(5000, 5000)
+        assert app.size == (2000, 1000) and app.is_running
+        said = [n.message for n in app._notifications if "top-left corner" in n.message]
+        assert len(said) == 1 and "5000x5000" in said[0]
+        await pilot.resize_terminal(*SIZE)
+        assert app.size == SIZE

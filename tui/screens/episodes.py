@@ -60,6 +60,7 @@ class EpisodesScreen(PrimerScreen[None]):
         self.playing = False
         self.speed_index = SPEEDS.index(1.0)
         self._timer: Timer | None = None
+        self._stamp: tuple[object, ...] = ()  # of the episodes the table shows (`_episodes_stamp`)
 
     def compose(self) -> ComposeResult:
         image_cls = self.image_cls
@@ -78,6 +79,19 @@ class EpisodesScreen(PrimerScreen[None]):
         table.add_columns("id", "source", "len", "return", "seed")
         self.reload()
         table.focus()
+        self.set_interval(2.0, self._poll_episodes)
+
+    def _poll_episodes(self) -> None:
+        """Episodes recorded by another command (`primer record`, a job) appear here too."""
+        if self.is_current:
+            self.read_in_worker(self._episodes_stamp, self._stamp_read, group="episodes-poll", quiet=True)
+
+    def _episodes_stamp(self) -> tuple[object, ...]:
+        return tuple(self.ws.query("SELECT COUNT(*), MAX(id) FROM episodes")[0])
+
+    def _stamp_read(self, stamp: tuple[object, ...]) -> None:
+        if stamp != self._stamp:
+            self.reload()
 
     def on_screen_resume(self) -> None:
         self.reload()
@@ -92,6 +106,7 @@ class EpisodesScreen(PrimerScreen[None]):
         table = self.query_one(DataTable)
         keep = self.current.id if self.current else None
         damaged: list[str] = []  # a damaged row hides no other: left out, and said once
+        self._stamp = self._episodes_stamp()
         self.episodes = list_episodes(self.ws, damaged)
         self.tell_once(damaged)
         table.clear()

@@ -13,7 +13,7 @@ from textual.containers import Vertical
 from textual.widgets import DataTable, Footer, ProgressBar, Static
 
 from core.common.errors import PrimerError
-from core.common.text import number_text, shown
+from core.common.text import number_text
 from core.jobs import Job, list_jobs, pump, read_events
 from core.jobs.registry import training_kinds
 from core.learn.discriminator import is_stale, list_discriminators
@@ -127,8 +127,8 @@ class GoalsScreen(PrimerScreen[None]):
         still reach every other screen) instead of ending the app."""
         try:
             self._refresh_tables()
-        except PrimerError as exc:
-            self.notify(shown(str(exc), 400), severity="error", timeout=10, markup=False)
+        except PrimerError as exc:  # said once while the screen is open, not on every return to it
+            self.tell_once([str(exc)])
 
     def _refresh_tables(self) -> None:
         self._fill_tables(*self._table_rows())

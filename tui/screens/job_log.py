@@ -12,7 +12,7 @@ from textual.widgets import Static
 from core.common.errors import PrimerError
 from core.common.fileio import read_tail
 from core.common.text import shown
-from core.jobs import Job, job_dir, read_events
+from core.jobs import Job, job_dir, read_event_log
 from core.store.workspace import Workspace
 
 TAIL = 40
@@ -43,12 +43,14 @@ def job_log_text(ws: Workspace, job: Job) -> Text:
         style="bold",
     )
     try:
-        events = read_events(ws, job.id)
+        events, left_out = read_event_log(ws, job.id)
     except PrimerError as exc:  # a planted or damaged log: said here, the rest still shown
         events = []
         out.append(f"\nprogress: {shown(str(exc), 300)}\n", style="bold")
     else:
         out.append(f"\nprogress ({len(events)} events, the last {min(TAIL, len(events))}):\n", style="bold")
+        if left_out:
+            out.append(f"({left_out})\n", style="dim")
     for e in events[-TAIL:]:
         out.append(event_line(e) + "\n")
     stderr = job_dir(ws, job.id) / "stderr.log"
