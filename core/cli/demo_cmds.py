@@ -113,7 +113,8 @@ def cmd_comparisons(args: argparse.Namespace) -> int:
             if not args.file:
                 raise PrimerError("usage: primer comparisons import FILE.jsonl")
             n = import_comparisons(ws, Path(args.file), verify=not args.no_verify)
-            print(f"imported {n} comparisons")
+            already = "" if n else ": the workspace has every comparison in it already"
+            print(f"imported {n} comparisons from {path_text(args.file)}{already}")
             return 0
         if args.action == "export":
             if not args.file:

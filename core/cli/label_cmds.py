@@ -142,7 +142,8 @@ def cmd_labels(args: argparse.Namespace) -> int:
         if args.json:
             emit_json({"imported": n})
         else:
-            print(f"imported {n} labels from {path_text(what[1])}")
+            already = "" if n else ": the workspace has every label in it already"
+            print(f"imported {n} labels from {path_text(what[1])}{already}")
         return 0
     if len(what) != 1:
         raise PrimerError("usage: primer labels GOAL [--json] [--export FILE] | primer labels import FILE")

@@ -159,7 +159,10 @@ def reconcile(ws: Workspace, launcher: Launcher | None = None) -> list[Job]:
                     job.id,
                     state="failed",
                     finished_at=time.time(),
-                    error=f"{_gone(job)}; `primer job resume {job.id}` continues from its last checkpoint",
+                    error=(
+                        f"{_gone(job)}; `primer job resume {job.id}` runs it again, from its last"
+                        " checkpoint if it made one"
+                    ),
                 )
                 failed.append(get_job(ws, job.id))
     return failed
@@ -233,7 +236,7 @@ def cancel_job(ws: Workspace, job_id: int, launcher: Launcher | None = None) -> 
             raise PrimerError(
                 f"job {job_id} had already stopped: no process of it is alive (pid {job.pid} has ended or"
                 f" is another program's), so it is now marked failed; `primer job resume {job_id}`"
-                " continues from its last checkpoint"
+                " runs it again, from its last checkpoint if it made one"
             )
     else:
         launcher.cancel(ws, job)  # the runner checkpoints, then marks itself cancelled

@@ -308,7 +308,7 @@ class RayExecutor:
             self._deliver_quietly(ctx, works, channel, steps, total)
             raise PrimerError(
                 f"a Ray worker running this job died ({type(exc).__name__}); `primer job resume "
-                f"{ctx.job.id}` continues from the last checkpoint it sent"
+                f"{ctx.job.id}` runs it again, from the last checkpoint it sent if it sent one"
             ) from None
         return results
 

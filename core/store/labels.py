@@ -242,6 +242,8 @@ def import_labels(ws: Workspace, path: Path) -> int:
         rows.append(
             (lineno, goal, row["episode"], row["step"], row["positive"], row["source"], row["created_at"])
         )
+    if not rows:
+        raise PrimerError(f"{path}: no labels in the file")
     added = 0
     with ws.transaction() as db:
         for lineno, goal, episode, step, positive, source, created_at in rows:

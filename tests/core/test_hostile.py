@@ -2106,7 +2106,7 @@ def test_comparisons_imported_twice_count_once_and_lines_that_say_nothing_are_re
     code, out, err = run_cli("comparisons", "import", str(path))
     assert code == 0 and "imported 1" in out, err
     code, out, _ = run_cli("comparisons", "import", str(path))
-    assert code == 0 and "imported 0" in out
+    assert code == 0 and "imported 0" in out and "has every comparison in it already" in out
     assert_refused(
         run_cli("comparisons", "import", str(_write(tmp_path / "s.jsonl", _line(worse=_segment())))),
         "same segment",

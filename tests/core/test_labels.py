@@ -1,5 +1,6 @@
 import json
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -132,3 +133,14 @@ def test_an_import_stops_at_its_first_bad_line(ws: Workspace, tmp_path: Path) ->
     path.write_text(json.dumps(good) + "\n" + json.dumps({**good, "goal": "ghost"}) + "\n{\n")
     with pytest.raises(PrimerError, match=r"in.jsonl:2: .*no goal 'ghost'"):
         import_labels(ws, path)
+
+
+def test_an_import_that_adds_nothing_says_why(ws: Workspace, run_cli: Any, tmp_path: Path) -> None:
+    set_labels(ws, "stable", 1, [1], True)
+    out = tmp_path / "l.jsonl"
+    export_labels(ws, "stable", out)
+    code, said, err = run_cli("labels", "import", str(out))
+    assert code == 0 and "imported 0 labels" in said and "has every label in it already" in said, err
+    (tmp_path / "empty.jsonl").write_text("\n")
+    code, said, err = run_cli("labels", "import", str(tmp_path / "empty.jsonl"))
+    assert code == 2 and "no labels in the file" in err

@@ -120,3 +120,21 @@ async def test_frames_arriving_while_the_screen_is_taken_down_are_dropped(make_a
         assert type(app.screen).__name__ == "EpisodesScreen"
         await pilot.press("q")
     assert app.return_code == 0
+
+
+async def test_the_probability_line_says_why_it_is_empty(make_app: MakeApp) -> None:
+    """No discriminator: said so once the worker looked, not while it is still looking."""
+    from tui.widgets.timeline import COMPUTING, NO_DISCRIMINATOR, Timeline
+
+    app = make_app(screen="label", goal="stable", episode=2)
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        timeline = app.screen.query_one(Timeline)
+        assert timeline.probs is None and timeline.note == NO_DISCRIMINATOR
+        screen = app.screen
+        assert isinstance(screen, LabelScreen)
+        screen._show_probs(None, None)
+        screen.load_probs()  # another episode: looked up afresh, and said so meanwhile
+        assert timeline.note == COMPUTING  # the worker answers on this thread, after the next await
+        await settle(pilot)
+        assert timeline.note == NO_DISCRIMINATOR

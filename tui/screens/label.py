@@ -39,7 +39,7 @@ from tui.screens.base import PrimerScreen
 from tui.widgets.filmstrip import Filmstrip
 from tui.widgets.frame_view import FrameView
 from tui.widgets.status_line import StatusLine
-from tui.widgets.timeline import Timeline
+from tui.widgets.timeline import COMPUTING, NO_DISCRIMINATOR, UNREADABLE, Timeline
 
 if TYPE_CHECKING:
     from core.learn.discriminator import Discriminator
@@ -170,6 +170,9 @@ class LabelScreen(PrimerScreen[None]):
         if self._probs_for is not None and self._probs_for[:2] != key:
             self._show_probs(None, None)  # another episode or goal: the old row is not its
         if self.goal_name:
+            if self._probs_for is None or self._probs_for[:2] != key:
+                with contextlib.suppress(NoMatches):
+                    self.query_one(Timeline).set_probs(None, COMPUTING)
             self.compute_probs(self.goal_name, self.episode_id)
 
     @work(thread=True, exclusive=True, group="probs")
@@ -190,7 +193,7 @@ class LabelScreen(PrimerScreen[None]):
                 self._disc = Discriminator(self.ws, info)
             ro = self.frames.rollout(episode)
         except PrimerError as exc:
-            self.app.call_from_thread(self._show_probs, None, (goal, episode, None))
+            self.app.call_from_thread(self._show_probs, None, (goal, episode, None), UNREADABLE)
             self.app.call_from_thread(
                 self.notify, shown(str(exc), 400), severity="error", timeout=10, markup=False
             )
@@ -201,12 +204,14 @@ class LabelScreen(PrimerScreen[None]):
             p = self._disc.prob(ro.observations)
         self.app.call_from_thread(self._show_probs, [float(v) for v in p], (goal, episode, info.id))
 
-    def _show_probs(self, probs: list[float] | None, key: tuple[str, int, int | None] | None) -> None:
+    def _show_probs(
+        self, probs: list[float] | None, key: tuple[str, int, int | None] | None, note: str = NO_DISCRIMINATOR
+    ) -> None:
         if key is not None and key[:2] != (self.goal_name, self.episode_id):
             return  # computed for an episode or goal left meanwhile
         self.probs, self._probs_for = probs, key
         with contextlib.suppress(NoMatches):  # the screen was closed meanwhile
-            self.query_one(Timeline).set_probs(probs)
+            self.query_one(Timeline).set_probs(probs, note)
             self.query_one("#label-status", StatusLine).show(self._status())
 
     def refresh_view(self) -> None:

@@ -22,6 +22,9 @@ _STYLE = {c: Style(color=c) for c in (POSITIVE, NEGATIVE, MIXED, EMPTY)}
 _MARK = Style(bold=True)
 _PROB = Style(color="#58a6ff")
 _DIM = Style(color="#6e7681", italic=True)
+NO_DISCRIMINATOR = "no discriminator yet (train one on the Goals screen)"
+COMPUTING = "p(goal): the discriminator is being read…"
+UNREADABLE = "p(goal): the discriminator or the episode could not be read (the toast says why)"
 _LEVELS = " ▁▂▃▄▅▆▇█"
 
 
@@ -39,6 +42,7 @@ class Timeline(Widget):
         super().__init__(**kwargs)  # type: ignore[arg-type]
         self.labels: dict[int, bool] = {}
         self.probs: list[float] | None = None
+        self.note = NO_DISCRIMINATOR
         self._bar: tuple[int, Strip] | None = None
         self._prob_strip: tuple[int, Strip] | None = None
 
@@ -47,9 +51,11 @@ class Timeline(Widget):
         self._bar = None
         self.refresh()
 
-    def set_probs(self, probs: list[float] | None) -> None:
-        """The discriminator's probability per step, drawn as a third line (None: hide)."""
+    def set_probs(self, probs: list[float] | None, note: str = NO_DISCRIMINATOR) -> None:
+        """The discriminator's probability per step, drawn as a third line; without them,
+        `note` says why (none trained yet, still being computed, unreadable)."""
         self.probs = probs
+        self.note = note
         self._prob_strip = None
         self.refresh()
 
@@ -61,7 +67,7 @@ class Timeline(Widget):
     def _build_prob_line(self, width: int) -> Strip:
         if not self.probs:
             # Padded to the width: a strip shorter than its line leaves what was drawn there before.
-            note = Segment("no discriminator yet (train one on the Goals screen)", _DIM)
+            note = Segment(self.note, _DIM)
             return Strip([note]).adjust_cell_length(width)
         cells = []
         for b in range(width):
