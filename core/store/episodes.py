@@ -24,7 +24,7 @@ from core.common.seeds import DATA, EVALUATION, check_data_seeds
 from core.common.text import shown
 from core.envs.checked import MAX_EPISODE_STEPS
 from core.envs.env import make_env
-from core.store.workspace import Workspace, checked_rows, read_npz, stored_time, typed_row, write_npz_atomic
+from core.store.workspace import Workspace, checked_rows, read_npz, typed_row, write_npz_atomic
 
 
 @dataclass(frozen=True)
@@ -350,7 +350,7 @@ def _info_of(row: Any) -> EpisodeInfo:
         truncated=bool(row["truncated"]),
         source=row["source"],
         policy=row["policy"],
-        created_at=stored_time(row["created_at"], f"episode {row['id']}: its created_at"),
+        created_at=float(row["created_at"]),  # shown as "—" where no clock can show it
     )
 
 

@@ -226,14 +226,14 @@ def test_a_job_row_whose_config_is_not_json(run_cli: Run, ws_path: Path) -> None
             "jobs",
         ),
         ("UPDATE episodes SET seed = 1000000000000000000 WHERE id = 2", "episode 2: its seed", "episodes"),
-        ("UPDATE episodes SET created_at = 1e300 WHERE id = 2", "episode 2: its created_at", "episodes"),
     ],
 )
 def test_numbers_no_row_of_primer_holds(
     run_cli: Run, ws_path: Path, sql: str, words: str, listing: str
 ) -> None:
-    """A time before 1970 or after 1e11 s, a 60-bit seed: the row is left out and named, never
-    shown as a 309-digit duration or a cut seed."""
+    """A job's time before 1970 or after 1e11 s (it makes the job's duration), a 60-bit seed:
+    the row is left out and named, never shown as a 309-digit duration or a cut seed. (An
+    episode's creation time is only shown: `test_times_no_clock_can_show`.)"""
     conn = sqlite3.connect(ws_path / DB_NAME)
     with conn:
         conn.execute(sql)
