@@ -40,7 +40,6 @@ from core.store.schema import TABLES
 from core.store.workspace import (
     CHECKSUM,
     DB_NAME,
-    MISTYPED_FILE,
     ORPHANS,
     RECOVER,
     STAGING,
@@ -185,68 +184,146 @@ def _dangling(ws: Workspace, report: Report, repair: bool) -> None:
             f.problem += "; `primer doctor --repair` deletes them unless other rows refer to them"
 
 
+MISTYPED_LISTED = 1000
+"""Rows of the wrong type listed one by one; more are counted in one line."""
+MAX_ROW_SET_ASIDE = 2**20
+"""Bytes of one row `--repair` copies out: a bigger one (a 100 MB blob) is left for a person."""
+
+
 def _mistyped(ws: Workspace, report: Report, repair: bool) -> bool:
     """Rows holding a cell of another type than Primer writes there (`mistyped_cells`); with
-    `repair`, each is copied to `ORPHANS/MISTYPED_FILE` and then deleted, unless other rows
-    refer to it (deleting it would take them along) or it is a `meta` row (the workspace's
-    own settings). True if none is left."""
-    cells = ws.mistyped()
-    rows: dict[tuple[str, int], list[Mistyped]] = {}
-    for cell in cells:
-        rows.setdefault((cell.table, cell.rowid), []).append(cell)
-    for (table, rowid), of_row in rows.items():
-        f = Finding("damaged", DB_NAME, "; ".join(str(c) for c in of_row))
-        report.findings.append(f)
-        if table == "meta":
-            f.problem += f"; {mistyped_advice(of_row[0])}"
-        elif not repair:
-            f.problem += f"; `primer doctor --repair` sets it aside in {ORPHANS}/{MISTYPED_FILE}"
-        elif referring := _referring(ws, table, rowid):
-            f.problem += f"; not set aside: {referring} refer to it (set its cell right with sqlite3)"
-        else:
-            f.problem += _set_row_aside(ws, table, rowid)
-            f.repaired = f.problem.endswith(")")
-    if len(cells) >= 1000:
-        report.findings.append(Finding("note", DB_NAME, "only the first 1,000 such cells are listed"))
+    `repair`, each is copied to a file of this run under `ORPHANS` and then deleted, unless
+    other rows refer to it (deleting it would take them along), it is a `meta` row (the
+    workspace's own settings) or too big to copy. True if none is left."""
+    left: set[tuple[str, int]] = set()  # rows said and not deleted
+    listed = {True: 0, False: 0}  # rows said, by whether they are kept
+    aside = RowsAside(ws) if repair else None
+    referrers = _referrers(ws)
+    while True:
+        rows: dict[tuple[str, int], list[Mistyped]] = {}
+        for cell in ws.mistyped(MISTYPED_LISTED + len(left)):
+            if (cell.table, cell.rowid) not in left:
+                rows.setdefault((cell.table, cell.rowid), []).append(cell)
+        if not rows:
+            break
+        batch = []
+        for (table, rowid), of_row in rows.items():
+            f = Finding("damaged", DB_NAME, "; ".join(str(c) for c in of_row))
+            if table == "meta":
+                f.problem += f"; {mistyped_advice(of_row[0])}"
+            elif aside is None:
+                f.problem += f"; `primer doctor --repair` sets it aside in {ORPHANS}/"
+            elif referring := _referring(ws, referrers.get(table, []), table, rowid):
+                f.problem += f"; not set aside: {referring} refer to it (set its cell right with sqlite3)"
+            elif (size := _row_bytes(ws, table, rowid)) > MAX_ROW_SET_ASIDE:
+                f.problem += f"; not set aside: it holds {size:,} bytes (delete it with sqlite3 if unwanted)"
+            else:
+                batch.append((table, rowid, f))
+            kept = not batch or batch[-1][2] is not f
+            if kept:
+                left.add((table, rowid))
+            # Rows left for a person are listed before those set aside, each up to the bound.
+            if listed[kept] < MISTYPED_LISTED:
+                report.findings.append(f)
+            listed[kept] += 1
+        if aside is None or not batch:
+            break
+        if not aside.move(batch):  # nowhere to copy them: they stay, and say why
+            aside = None
+            listed = {True: listed[True] + listed[False], False: 0}
+            break
+    if aside is None and sum(listed.values()) >= MISTYPED_LISTED:  # counted, not all listed
+        listed[True] = len({(c.table, c.rowid) for c in ws.mistyped(10**8)})
+    for kept, n in listed.items():
+        if n > MISTYPED_LISTED:
+            more = n - MISTYPED_LISTED
+            these = f"{more:,} more such row{'s' if more != 1 else ''}"
+            said = (
+                f"{these} left as they are"
+                if kept
+                else f"{these} set aside in {aside.rel if aside else ORPHANS}"
+            )
+            report.findings.append(Finding("damaged", DB_NAME, said, repaired=not kept))
     return not any(f.kind == "damaged" and not f.repaired for f in report.findings)
 
 
-def _referring(ws: Workspace, table: str, rowid: int) -> str:
-    """The rows of other tables (and this one) whose foreign keys name this row, as words."""
-    counts = []
+class RowsAside:
+    """Rows `--repair` takes out of the database, kept in `ORPHANS/rows-TIME.jsonl`: a file of
+    this run alone, created exclusively, so nothing in its place (a link, a FIFO, another
+    run's file) is ever written into."""
+
+    def __init__(self, ws: Workspace) -> None:
+        self.ws = ws
+        self.rel = f"{ORPHANS}/rows-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}.jsonl"
+        self.fd: int | None = None
+        self.why = ""
+
+    def _open(self) -> bool:
+        if self.fd is not None or self.why:
+            return not self.why
+        folder = self.ws.root / ORPHANS
+        if self.ws.outside_reason(ORPHANS):
+            self.why = f"{ORPHANS}/ is a symbolic link; remove it first"
+        elif folder.exists() and not folder.is_dir():
+            self.why = f"{ORPHANS} is not a folder; move it away first"
+        else:
+            try:
+                folder.mkdir(exist_ok=True)
+                flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW
+                self.fd = os.open(self.ws.root / self.rel, flags, 0o644)
+            except OSError as exc:
+                self.why = f"cannot make {self.rel}: {exc.strerror or exc}"
+        return not self.why
+
+    def move(self, batch: list[tuple[str, int, Finding]]) -> bool:
+        """Copy each row as one JSON line (synced), then delete them all in one transaction;
+        False, and each finding says why, if there is nowhere to copy them."""
+        if not self._open():
+            for _, _, f in batch:
+                f.problem += f"; not set aside: {self.why}"
+            return False
+        assert self.fd is not None
+        lines = []
+        for table, rowid, _ in batch:
+            row = self.ws.query(f'SELECT * FROM "{table}" WHERE rowid = ?', (rowid,))
+            if row:
+                cells = {k: _json_cell(v) for k, v in zip(row[0].keys(), tuple(row[0]), strict=True)}
+                lines.append(json.dumps({"table": table, "rowid": rowid, "row": cells, "at": time.time()}))
+        os.write(self.fd, "".join(line + "\n" for line in lines).encode())
+        os.fsync(self.fd)
+        with self.ws.transaction() as db:
+            for table, rowid, _ in batch:
+                db.execute(f'DELETE FROM "{table}" WHERE rowid = ?', (rowid,))
+        for _, _, f in batch:
+            f.problem += f"; set aside (copied to {self.rel}, then deleted)"
+            f.repaired = True
+        return True
+
+
+def _row_bytes(ws: Workspace, table: str, rowid: int) -> int:
+    columns = [str(c[1]) for c in ws.query(f'PRAGMA table_info("{table}")')]
+    total = " + ".join(f'IFNULL(length(CAST("{c}" AS BLOB)), 0)' for c in columns)
+    return int(ws.query(f'SELECT {total} FROM "{table}" WHERE rowid = ?', (rowid,))[0][0])
+
+
+def _referrers(ws: Workspace) -> dict[str, list[tuple[str, str, str]]]:
+    """table -> the (table, column, referred column) of every foreign key naming it."""
+    out: dict[str, list[tuple[str, str, str]]] = {}
     for other in TABLES:
         for key in ws.query(f'PRAGMA foreign_key_list("{other}")'):
-            if str(key[2]) != table:
-                continue
-            to = str(key[4]) if key[4] else "rowid"
-            value = ws.query(f'SELECT "{to}" FROM "{table}" WHERE rowid = ?', (rowid,))[0][0]
-            n = ws.query(f'SELECT count(*) FROM "{other}" WHERE "{key[3]}" = ?', (value,))[0][0]
-            if n:
-                counts.append(f"{n} row{'s' if n != 1 else ''} of {other}")
+            out.setdefault(str(key[2]), []).append((other, str(key[3]), str(key[4]) if key[4] else "rowid"))
+    return out
+
+
+def _referring(ws: Workspace, keys: list[tuple[str, str, str]], table: str, rowid: int) -> str:
+    """The rows whose foreign keys (`keys`, of `_referrers`) name this row, in words."""
+    counts = []
+    for other, column, to in keys:
+        value = ws.query(f'SELECT "{to}" FROM "{table}" WHERE rowid = ?', (rowid,))[0][0]
+        n = ws.query(f'SELECT count(*) FROM "{other}" WHERE "{column}" = ?', (value,))[0][0]
+        if n:
+            counts.append(f"{n} row{'s' if n != 1 else ''} of {other}")
     return ", ".join(counts)
-
-
-def _set_row_aside(ws: Workspace, table: str, rowid: int) -> str:
-    """Copy the row as one JSON line to `ORPHANS/MISTYPED_FILE` (appended, synced), then delete
-    it; the words that end the finding."""
-    if ws.outside_reason(ORPHANS):
-        return f"; not set aside: {ORPHANS}/ holds a symbolic link; remove it first"
-    row = ws.query(f'SELECT * FROM "{table}" WHERE rowid = ?', (rowid,))
-    if not row:
-        return "; gone meanwhile"
-    cells = {key: _json_cell(value) for key, value in zip(row[0].keys(), tuple(row[0]), strict=True)}
-    line = json.dumps({"table": table, "rowid": rowid, "row": cells, "at": time.time()}, allow_nan=False)
-    (ws.root / ORPHANS).mkdir(exist_ok=True)
-    flags = os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW
-    fd = os.open(ws.root / ORPHANS / MISTYPED_FILE, flags, 0o644)
-    try:
-        os.write(fd, (line + "\n").encode())
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-    with ws.transaction() as db:
-        db.execute(f'DELETE FROM "{table}" WHERE rowid = ?', (rowid,))
-    return f"; set aside (copied to {ORPHANS}/{MISTYPED_FILE}, then deleted)"
 
 
 def _json_cell(value: Any) -> Any:
@@ -280,6 +357,18 @@ def _referenced_files(ws: Workspace, report: Report) -> set[Path]:
 
     for r in ws.query("SELECT id, path FROM episodes ORDER BY id"):
         check(r["path"], f"episode {r['id']}", lambda r=r: load_rollout(ws, int(r["id"])))
+    for r in ws.query(
+        "SELECT env_id, COUNT(*) FROM episodes WHERE env_id != ? GROUP BY env_id", (ws.env_id,)
+    ):
+        n = int(r[1])
+        report.findings.append(
+            Finding(
+                "damaged",
+                DB_NAME,
+                f"{n:,} episode{'s' if n != 1 else ''} of {shown(str(r[0]), 80)!r}, not of the workspace's"
+                f" env {shown(ws.env_id, 80)!r} (the env in meta, or the rows, were changed outside Primer)",
+            )
+        )
     for rel in ("episodes", "segments", "demos"):  # their links are reported where rows name them
         if not ws.outside_reason(rel) and ws.path(rel).is_dir():
             _shared_or_odd(ws, rel, report)

@@ -191,7 +191,12 @@ def read_event_log(ws: Workspace, job_id: int) -> tuple[list[dict[str, Any]], st
         else:
             events.append(event)
     said = []
-    if cut:
+    if cut and len(lines) <= 1:
+        said.append(
+            f"the log is {size / 2**20:,.0f} MiB and its last {MAX_EVENTS_FILE // 2**20} MiB"
+            " hold no whole line"
+        )
+    elif cut:
         said.append(
             f"the log is {size / 2**20:,.0f} MiB: only its last {MAX_EVENTS_FILE // 2**20} MiB are read"
         )

@@ -334,6 +334,11 @@ def _info_of(row: Any) -> EpisodeInfo:
                 f"episode {row['id']}: its {column} in primer.sqlite ({shown(str(row[column]), 30)}) is not"
                 " a 32-bit seed; the row was changed outside Primer: run `primer doctor`"
             )
+    for column in ("terminated", "truncated"):
+        if row[column] not in (0, 1):
+            raise PrimerError(
+                f"episode {row['id']}: its {column} in primer.sqlite is not 0 or 1; run `primer doctor`"
+            )
     if not math.isfinite(float(row["return"])):
         raise PrimerError(
             f"episode {row['id']}: its return in primer.sqlite is not finite; run `primer doctor`"
@@ -394,6 +399,11 @@ def load_rollout(ws: Workspace, episode_id: int) -> Rollout:
         raise PrimerError(f"{path} is not a complete episode ({exc}); run `primer doctor`") from None
     if not consistent:
         raise PrimerError(f"{path} does not match episode {episode_id}'s record; run `primer doctor`")
+    if ro.env_id != ws.env_id or info.env_id != ws.env_id:  # the workspace's env changed outside Primer
+        raise PrimerError(
+            f"episode {episode_id} is of {shown(ro.env_id, 80)}, not of the workspace's env"
+            f" {shown(ws.env_id, 80)}; run `primer doctor`"
+        )
     return ro
 
 

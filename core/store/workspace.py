@@ -141,7 +141,10 @@ class Workspace:
                 f"up to {SCHEMA_VERSION}); upgrade Primer to open it"
             )
         if version < 1:
-            raise PrimerError(f"{db} has an unknown schema version {version!r}")
+            raise PrimerError(
+                f"{db} has an unknown schema version"
+                f" {shown(str(meta.get('schema_version')), 40)!r}; {RECOVER}"
+            )
         if version < SCHEMA_VERSION and not writable:
             raise PrimerError(f"{db} needs upgrading (schema {version}), which needs write permission to it")
         # A table its version has that is missing is damage, said before anything is written to
@@ -484,12 +487,8 @@ def mistyped_advice(cell: Mistyped) -> str:
         return "set that value back to text with sqlite3, or restore primer.sqlite from a backup"
     return (
         "`primer doctor` lists every such row, and `primer doctor --repair` sets them aside"
-        f" in {ORPHANS}/{MISTYPED_FILE}"
+        f" in {ORPHANS}/ (a file of JSON lines)"
     )
-
-
-MISTYPED_FILE = "rows.jsonl"
-"""Where `primer doctor --repair` keeps rows it takes out of the database, one JSON line each."""
 
 
 def mistyped_cells(conn: sqlite3.Connection, limit: int = 1000) -> list[Mistyped]:

@@ -226,6 +226,7 @@ def test_a_job_row_whose_config_is_not_json(run_cli: Run, ws_path: Path) -> None
             "jobs",
         ),
         ("UPDATE episodes SET seed = 1000000000000000000 WHERE id = 2", "episode 2: its seed", "episodes"),
+        ("UPDATE episodes SET terminated = 5 WHERE id = 2", "episode 2: its terminated", "episodes"),
     ],
 )
 def test_numbers_no_row_of_primer_holds(
@@ -243,6 +244,21 @@ def test_numbers_no_row_of_primer_holds(
     assert "e+308" not in out and "1000000000000000000" not in out
     code, out, _ = run_cli("doctor")
     assert code == 1 and words.split(":")[0] in out
+
+
+def test_the_workspace_env_changed_outside_primer(run_cli: Run, ws_path: Path) -> None:
+    """meta's env_id set to another env: its episodes are refused where read, and `doctor`
+    says how many are of which env, instead of a discriminator trained on the wrong inputs."""
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    with conn:
+        conn.execute("UPDATE meta SET value = 'CartPole-v1' WHERE key = 'env_id'")
+    conn.close()
+    assert run_cli("label", "stable", "1", "0:7", "--positive")[0] == 0  # labels need no frame
+    assert run_cli("label", "stable", "2", "0:7", "--negative")[0] == 0
+    # A job of its own, which fails saying so (its row and log are what a failed job leaves).
+    assert_refused(run_cli("train-discriminator", "stable"), "is of LunarLander-v3, not of")
+    code, out, _ = run_cli("doctor")
+    assert code == 1 and "6 episodes of 'LunarLander-v3', not of the workspace's env 'CartPole-v1'" in out
 
 
 def test_numbers_too_long_for_their_reader(run_cli: Run, ws_path: Path, tmp_path: Path) -> None:
@@ -1036,15 +1052,16 @@ def test_rows_of_the_wrong_type_are_damage(
     for args in (("episodes",), ("labels", "stable"), ("goals",)):
         refused_unchanged(run_cli, ws_path, args, words, "primer doctor --repair")
     code, out, _ = run_cli("doctor", "--json")
-    assert code == 1 and words in out and "--repair` sets it aside" in out
+    assert code == 1 and words in out and "--repair` sets it aside in orphans/" in out
     code, out, err = run_cli("doctor", "--repair")
     if referred:  # deleting it would take the rows that refer to it along: left, said why
         assert code == 1 and "not set aside" in out and "refer to it" in out, out
         refused_unchanged(run_cli, ws_path, ("episodes",), words)
         return
     assert code == 0, out + err
-    assert "copied to orphans/rows.jsonl, then deleted" in out
-    kept = [json.loads(line) for line in (ws_path / "orphans" / "rows.jsonl").read_text().splitlines()]
+    (aside,) = (ws_path / "orphans").glob("rows-*.jsonl")
+    assert f"copied to orphans/{aside.name}, then deleted" in out
+    kept = [json.loads(line) for line in aside.read_text().splitlines()]
     table = kept[0]["table"]
     assert (
         len(kept) == 1
@@ -1056,6 +1073,36 @@ def test_rows_of_the_wrong_type_are_damage(
     code, out, err = run_cli("episodes", "--json")
     assert code == 0 and len(json.loads(out)) == n_episodes - (table == "episodes"), err
     assert run_cli("doctor")[0] == 0
+
+
+def test_many_mistyped_rows_are_all_set_aside_and_a_big_one_is_left(run_cli: Run, ws_path: Path) -> None:
+    """2,500 rows: listed up to 1,000 and counted past that; one `--repair` sets all aside in a
+    file of its own. A row of 2 MB is left for a person, and `orphans` as a file is said."""
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    with conn:
+        insert = "INSERT INTO effort (kind, source, amount, context, created_at) VALUES ('l', 'h', ?, '', 1)"
+        conn.executemany(insert, [("x",)] * 2500)
+        conn.execute(insert, (b"\0" * 2_000_000,))
+    conn.close()
+    code, out, _ = run_cli("doctor")
+    assert code == 1 and out.count("holds text in amount") == 1000 and "1,501 more such rows left" in out, (
+        out[-500:]
+    )
+    (ws_path / "orphans").write_text("a file\n")
+    code, out, _ = run_cli("doctor", "--repair")
+    assert (
+        code == 1
+        and "orphans is not a folder; move it away first" in out
+        and "1,501 more such rows left" in out
+    )
+    (ws_path / "orphans").unlink()
+    code, out, _ = run_cli("doctor", "--repair")
+    assert code == 1 and "1,500 more such rows set aside" in out and "not set aside: it holds 2,000,0" in out
+    (aside,) = (ws_path / "orphans").glob("rows-*.jsonl")
+    assert len(aside.read_text().splitlines()) == 2500
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    assert conn.execute("SELECT count(*) FROM effort WHERE typeof(amount) != 'real'").fetchone()[0] == 1
+    conn.close()
 
 
 def test_a_mistyped_meta_row_is_never_deleted(run_cli: Run, ws_path: Path) -> None:
