@@ -27,6 +27,8 @@ from tui.window import MAX_COLUMNS, MAX_LINES, too_large
 
 EXIT_GRACE = 10.0
 """Seconds a quit app has to end its own way before its process is ended (`end_within`)."""
+WRITE_WAIT = 3.0
+"""Seconds a write of the app waits for another process's to end (`Workspace.wait_for_writers`)."""
 SCREENS = ("episodes", "label", "goals", "jobs", "demo", "judge", "evaluation", "compare")
 """The app's screens by name: a screen opens another with `PrimerScreen.open(name, ...)`."""
 
@@ -93,6 +95,9 @@ class PrimerApp(App[None]):
     ) -> None:
         super().__init__(driver_class=HangupSafeDriver)  # headless under run_test, as ever
         self.ws = Workspace.open(workspace)
+        # A key's write waits this long for another process's on the UI thread, where neither
+        # keys nor SIGTERM are handled meanwhile; then it is refused in a toast, nothing lost.
+        self.ws.wait_for_writers(WRITE_WAIT)
         self.frames = FrameService(self.ws)
         self.image_cls = image_cls
         self._goal = goal or remembered_goal(self.ws)

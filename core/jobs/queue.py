@@ -149,6 +149,8 @@ def default_launcher() -> Launcher:
 def reconcile(ws: Workspace, launcher: Launcher | None = None) -> list[Job]:
     """Mark running jobs whose process is gone (kill -9, reboot) as failed."""
     launcher = launcher or default_launcher()
+    if isinstance(launcher, ProcessLauncher):
+        launcher.reap()  # a job ended by another command (`primer job cancel`) leaves no zombie
     failed = []
     for job in list_jobs(ws, []):  # a damaged row is never run; `primer doctor` names it
         if job.state == "running" and not launcher.alive(ws, job):

@@ -1,13 +1,14 @@
 """The job record: one row of the workspace's `jobs` table and its folder (`jobs/ID/`)."""
 
 import json
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from core.common.errors import PrimerError
-from core.common.fileio import read_tail
+from core.common.fileio import check_regular, read_tail
 from core.common.jsonl import stored_loads
 from core.common.numbers import is_finite, is_int
 from core.store.workspace import Workspace, checked_rows, stored_time, typed_row
@@ -165,20 +166,22 @@ def read_events(ws: Workspace, job_id: int) -> list[dict[str, Any]]:
     return read_event_log(ws, job_id)[0]
 
 
-def read_event_log(ws: Workspace, job_id: int) -> tuple[list[dict[str, Any]], str]:
+def read_event_log(
+    ws: Workspace, job_id: int, limit: int = MAX_EVENTS_FILE
+) -> tuple[list[dict[str, Any]], str]:
     """A job's progress events, and what of its log was left out, in words ('' if nothing):
-    a log past `MAX_EVENTS_FILE` is read by its end; a line the job could not have written
+    a log past `limit` bytes is read by its end; a line the job could not have written
     (cut short by kill -9, or planted) is skipped."""
     path = ws.path(get_job(ws, job_id).log_path)
     if not path.exists():
         return [], ""
     try:
         size = path.stat().st_size
-        data = read_tail(path, MAX_EVENTS_FILE)  # a log that grew past it is read by its end
+        data = read_tail(path, limit)  # a log that grew past it is read by its end
     except OSError as exc:
         raise PrimerError(f"cannot read {path}: {exc}; run `primer doctor`") from None
     lines = data.decode("utf-8", errors="replace").splitlines()
-    cut = len(data) == MAX_EVENTS_FILE and size > MAX_EVENTS_FILE
+    cut = len(data) == limit and size > limit
     events = []
     skipped = 0
     for line in lines[1:] if cut else lines:  # the first may be cut
@@ -193,19 +196,64 @@ def read_event_log(ws: Workspace, job_id: int) -> tuple[list[dict[str, Any]], st
     said = []
     if cut and len(lines) <= 1:
         said.append(
-            f"the log is {size / 2**20:,.0f} MiB and its last {MAX_EVENTS_FILE // 2**20} MiB"
-            " hold no whole line"
+            f"the log is {size / 2**20:,.0f} MiB and its last {limit / 2**20:g} MiB hold no whole line"
         )
     elif cut:
-        said.append(
-            f"the log is {size / 2**20:,.0f} MiB: only its last {MAX_EVENTS_FILE // 2**20} MiB are read"
-        )
+        said.append(f"the log is {size / 2**20:,.0f} MiB: only its last {limit / 2**20:g} MiB are read")
     if skipped:
         said.append(
             f"{skipped:,} line{'s' if skipped != 1 else ''} of it {'are' if skipped != 1 else 'is'} not a"
             " progress event the job wrote (cut short, or written by something else) and left out"
         )
     return events, "; ".join(said)
+
+
+class EventFollower:
+    """A job's progress events as its log grows, for a screen that polls it: each `read` parses
+    only the lines appended since the last (a log of 40 MB is parsed once, not at every poll),
+    and at most `limit` bytes of it, its end, as `read_event_log` does."""
+
+    def __init__(self, ws: Workspace, job_id: int, limit: int = MAX_EVENTS_FILE) -> None:
+        self.ws, self.job_id, self.limit = ws, job_id, limit
+        self.offset = 0
+        self.rest = b""  # the start of a line not yet ended
+        self.events: list[dict[str, Any]] = []
+
+    def read(self) -> list[dict[str, Any]]:
+        path = self.ws.path(get_job(self.ws, self.job_id).log_path)
+        try:
+            if not path.exists():
+                return self.events
+            check_regular(path)
+            with open(path, "rb") as fh:
+                size = fh.seek(0, os.SEEK_END)
+                if size < self.offset:  # the log was replaced: start again
+                    self.offset, self.rest, self.events = 0, b"", []
+                skip = size - self.offset > self.limit  # more new than is read: its end, whole lines
+                start = size - self.limit if skip else self.offset
+                fh.seek(start)
+                data = fh.read(size - start)
+        except OSError as exc:
+            raise PrimerError(f"cannot read {path}: {exc}; run `primer doctor`") from None
+        self.offset = start + len(data)
+        if skip:
+            self.rest, self.events = b"", []
+            data = data.split(b"\n", 1)[1] if b"\n" in data else b""
+        lines = (self.rest + data).split(b"\n")
+        self.rest = lines.pop()[: self.limit]
+        for line in lines:
+            try:
+                event = _event(stored_loads(line.decode("utf-8", errors="replace")))
+            except (ValueError, RecursionError):
+                continue  # said by `read_event_log`, which `primer job logs` uses
+            if event is not None:
+                self.events.append(event)
+        del self.events[: max(0, len(self.events) - MAX_FOLLOWED)]
+        return self.events
+
+
+MAX_FOLLOWED = 100_000
+"""Events an `EventFollower` keeps (a line every few thousand steps: hours of training)."""
 
 
 def _event(raw: Any) -> dict[str, Any] | None:

@@ -9,6 +9,7 @@ import json
 import time
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -17,9 +18,10 @@ import numpy as np
 from core.common.errors import PrimerError
 from core.common.fileio import atomic_writer, check_output
 from core.common.jsonl import read_jsonl
+from core.common.text import shown
 from core.store.episodes import Rollout, get_episode, list_episodes, load_rollout
 from core.store.goals import Goal, check_text, get_goal, labelable_steps
-from core.store.workspace import Workspace
+from core.store.workspace import Workspace, checked_rows, typed_row
 
 PERSON = "person"
 
@@ -133,7 +135,11 @@ def restore_labels(ws: Workspace, goal_name: str, episode: int, prev: Previous) 
                 )
 
 
-def list_labels(ws: Workspace, goal_name: str, episode: int | None = None) -> list[Label]:
+def list_labels(
+    ws: Workspace, goal_name: str, episode: int | None = None, problems: list[str] | None = None
+) -> list[Label]:
+    """The goal's labels (of one episode), in order. A row of the wrong type (written outside
+    Primer while the workspace is open) is an error, or with `problems` left out and said there."""
     goal = get_goal(ws, goal_name)
     sql = "SELECT * FROM labels WHERE goal_id = ?"
     params: tuple[Any, ...] = (goal.id,)
@@ -141,17 +147,24 @@ def list_labels(ws: Workspace, goal_name: str, episode: int | None = None) -> li
         sql += " AND episode_id = ?"
         params += (episode,)
     rows = ws.query(sql + " ORDER BY episode_id, step", params)
-    return [
-        Label(
-            goal.name,
-            int(r["episode_id"]),
-            int(r["step"]),
-            bool(r["positive"]),
-            r["source"],
-            float(r["created_at"]),
-        )
-        for r in rows
-    ]
+    read = partial(_label_of, goal.name)
+    return checked_rows(rows, lambda r: typed_row(r, read, _label_what(goal.name, r)), problems)
+
+
+def _label_what(goal: str, row: Any) -> str:
+    episode, step = shown(str(row["episode_id"]), 20), shown(str(row["step"]), 20)
+    return f"a label of goal {shown(goal, 80)!r} (episode {episode}, step {step})"
+
+
+def _label_of(goal: str, r: Any) -> Label:
+    if not all(isinstance(r[c], int) for c in ("episode_id", "step", "positive")) or r["positive"] not in (
+        0,
+        1,
+    ):
+        raise ValueError("not a label Primer wrote")  # said by `typed_row`
+    return Label(
+        goal, r["episode_id"], r["step"], bool(r["positive"]), str(r["source"]), float(r["created_at"])
+    )
 
 
 def unlabelled_steps(

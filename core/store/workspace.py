@@ -241,6 +241,12 @@ class Workspace:
         with self._lock:
             return self._conn.execute(sql, params).fetchall()
 
+    def wait_for_writers(self, seconds: float) -> None:
+        """How long a write waits for another process's to end before it is refused as busy
+        (30 s by default; an app waits less, its keys and signals being handled meanwhile)."""
+        with self._lock:
+            self._conn.execute(f"PRAGMA busy_timeout = {int(seconds * 1000)}")
+
     def mistyped(self, limit: int = 1000) -> "list[Mistyped]":
         """Cells of another type than their column's (`mistyped_cells`)."""
         with self._lock:

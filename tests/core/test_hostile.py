@@ -2204,9 +2204,7 @@ def test_a_policy_file_asking_for_what_no_policy_has_is_refused(
         load_ppo(folder)
 
 
-def test_a_job_log_past_what_is_read_is_read_by_its_end(
-    ws: Workspace, monkeypatch: pytest.MonkeyPatch
-) -> None:
+def test_a_job_log_past_what_is_read_is_read_by_its_end(ws: Workspace) -> None:
     import core.jobs.record as record
 
     job = record.create_job(ws, "ppo", "x", {}, 1)
@@ -2214,10 +2212,36 @@ def test_a_job_log_past_what_is_read_is_read_by_its_end(
     folder.mkdir(parents=True)
     lines = [json.dumps({"step": i, "total": 999, "metrics": {}}) for i in range(1000)]
     (folder / "events.jsonl").write_text("\n".join(lines) + "\n")
-    monkeypatch.setattr(record, "MAX_EVENTS_FILE", 2000)
-    events, left_out = record.read_event_log(ws, job.id)
+    events, left_out = record.read_event_log(ws, job.id, limit=2000)
     assert events[-1]["step"] == 999 and 0 < len(events) < 1000
     assert "only its last" in left_out and "not a progress event" not in left_out  # said, not silent
+
+
+def test_a_followed_job_log_is_parsed_once_as_it_grows(ws: Workspace) -> None:
+    """A screen polling a job's log parses what was appended since its last read, at most the
+    end `limit` of it: a 40 MB line planted in it is never parsed at every poll."""
+    import core.jobs.record as record
+
+    job = record.create_job(ws, "ppo", "x", {}, 1)
+    folder = record.job_dir(ws, job.id)
+    folder.mkdir(parents=True)
+    log = folder / "events.jsonl"
+
+    def lines(steps: range) -> str:
+        return "".join(json.dumps({"step": i, "total": 999, "metrics": {}}) + "\n" for i in steps)
+
+    log.write_text(lines(range(10)) + '{"step": 10, "tot')  # a line being written
+    follower = record.EventFollower(ws, job.id, limit=5000)
+    assert [e["step"] for e in follower.read()] == list(range(10))
+    with log.open("a") as fh:
+        fh.write('al": 999, "metrics": {}}\n' + lines(range(11, 13)))
+    assert [e["step"] for e in follower.read()][-3:] == [10, 11, 12] and follower.offset == log.stat().st_size
+    with log.open("a") as fh:  # more at once than is read: its end alone, from a whole line
+        fh.write("x" * 20_000 + "\n" + lines(range(13, 200)))
+    steps = [e["step"] for e in follower.read()]
+    assert steps[-1] == 199 and steps[0] > 13 and steps == list(range(steps[0], 200))
+    log.write_text(lines(range(3)))  # replaced by a shorter one: read again from its start
+    assert [e["step"] for e in follower.read()] == [0, 1, 2]
 
 
 def test_a_file_system_refusing_a_write_is_said_in_words(

@@ -329,3 +329,57 @@ async def test_a_damaged_goal_or_episode_row_hides_no_other(
             assert "2" not in ids and "1" in ids
             said = [n for n in app._notifications if "episode 2" in str(n.message)]
         assert len(said) == 1, list(app._notifications)
+
+
+async def test_rows_changed_while_the_label_screen_shows_them(
+    make_app: Callable[..., PrimerApp], ws_path: Path
+) -> None:
+    """A label row of the wrong type, then its goal deleted, both written by another program
+    while the screen is open: each said in a toast, the app goes on."""
+    with Workspace.open(ws_path) as ws:
+        from core.store.labels import set_labels
+
+        set_labels(ws, "stable", 1, [0, 1], True)
+    app = make_app(screen="label", goal="stable", episode=1)
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        screen = app.screen
+        assert isinstance(screen, LabelScreen) and screen.labels == {0: True, 1: True}
+        conn = sqlite3.connect(ws_path / DB_NAME)
+        with conn:
+            conn.execute(
+                "INSERT INTO labels SELECT id, 1, 'abc\x1b[31m', 1, 'x', 1.0 FROM goals WHERE name = 'stable'"
+            )
+        assert await until(pilot, lambda: any("step abc" in n.message for n in app._notifications))
+        assert app.is_running and screen.labels == {0: True, 1: True}
+        with conn:
+            conn.execute("DELETE FROM labels")
+            conn.execute("DELETE FROM goals WHERE name = 'stable'")
+        conn.close()
+        assert await until(pilot, lambda: any("no goal 'stable'" in n.message for n in app._notifications))
+        assert app.is_running
+        assert not any("\x1b" in n.message for n in app._notifications)
+
+
+async def test_a_key_whose_write_waits_on_another_process_is_refused_in_seconds(
+    make_app: Callable[..., PrimerApp], ws_path: Path
+) -> None:
+    """Another program holds the write lock: `p` waits `WRITE_WAIT`, not SQLite's 30 s, then
+    says so; once the lock is let go the same key saves."""
+    from tui.app import WRITE_WAIT
+
+    app = make_app(screen="label", goal="stable", episode=1)
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        holder = sqlite3.connect(ws_path / DB_NAME, isolation_level=None)
+        holder.execute("BEGIN IMMEDIATE")
+        t0 = time.monotonic()
+        await pilot.press("p")
+        waited = time.monotonic() - t0
+        assert WRITE_WAIT - 0.5 < waited < WRITE_WAIT + 5, waited
+        assert any("busy" in n.message for n in app._notifications) and app.is_running
+        holder.execute("ROLLBACK")
+        holder.close()
+        await pilot.press("p")
+        with Workspace.open(ws_path) as ws:
+            assert [(lab.step, lab.positive) for lab in list_labels(ws, "stable", 1)] == [(0, True)]

@@ -88,7 +88,10 @@ class PrimerScreen(Screen[ResultT]):
 
     def on_worker_read(self, message: WorkerRead[Any]) -> None:
         message.stop()
-        message.show(message.value)
+        try:
+            message.show(message.value)
+        except PrimerError as exc:  # what it read next refused (a goal deleted meanwhile): said once
+            self.tell_once([str(exc)])
 
     def _read(self, read: Callable[[], ReadT], show: Callable[[ReadT], None], quiet: bool) -> None:
         try:

@@ -14,7 +14,8 @@ from textual.widgets import DataTable, Footer, ProgressBar, Static
 
 from core.common.errors import PrimerError
 from core.common.text import number_text
-from core.jobs import Job, list_jobs, pump, read_events
+from core.jobs import Job, list_jobs, pump
+from core.jobs.record import EventFollower
 from core.jobs.registry import training_kinds
 from core.learn.discriminator import is_stale, list_discriminators
 from core.learn.evaluation import EvalConfig, EvalReport, evaluate, evaluations_stamp
@@ -24,6 +25,7 @@ from core.store.goals import list_goals
 from core.store.labels import label_counts
 from tui.markup import lit
 from tui.screens.base import PrimerScreen
+from tui.screens.job_log import SCREEN_LOG_BYTES
 from tui.widgets.curve import Curve
 
 Rows = list[tuple[str, list[str]]]
@@ -78,6 +80,7 @@ class GoalsScreen(PrimerScreen[None]):
         self._states: dict[int, str] = {}
         self._fingerprint: tuple[object, ...] | None = None  # of what the tables show (`_stored_fingerprint`)
         self._curve_at: tuple[int, int] | None = None
+        self._events: EventFollower | None = None  # the watched job's log, read as it grows
 
     def compose(self) -> ComposeResult:
         yield Static(" [b]Goals & Primitives[/b]  ·  tab switches table  ·  ? all keys", id="goals-title")
@@ -236,9 +239,11 @@ class GoalsScreen(PrimerScreen[None]):
         """The watched training job's learned reward by step, read again only when its step moved."""
         if job.kind not in training_kinds() or self._curve_at == (job.id, job.step):
             return None
+        if self._events is None or self._events.job_id != job.id:
+            self._events = EventFollower(self.ws, job.id, SCREEN_LOG_BYTES)
         return [
             (int(e.get("step", 0)), float(v))
-            for e in read_events(self.ws, job.id)
+            for e in self._events.read()
             if isinstance(v := e.get("metrics", {}).get("learned_reward_per_step"), int | float)
         ]
 

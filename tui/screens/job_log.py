@@ -19,6 +19,9 @@ TAIL = 40
 """Lines shown of each log."""
 TAIL_BYTES = 2**20
 """How much of the end of a job's output is read for its last lines."""
+SCREEN_LOG_BYTES = 4 * 2**20
+"""How much of the end of a job's events log a screen reads: a few hours of training (a line
+every few thousand steps), parsed in well under a second; `primer job logs` reads more."""
 
 
 def event_line(e: dict[str, Any]) -> str:
@@ -43,7 +46,7 @@ def job_log_text(ws: Workspace, job: Job) -> Text:
         style="bold",
     )
     try:
-        events, left_out = read_event_log(ws, job.id)
+        events, left_out = read_event_log(ws, job.id, SCREEN_LOG_BYTES)
     except PrimerError as exc:  # a planted or damaged log: said here, the rest still shown
         events = []
         out.append(f"\nprogress: {shown(str(exc), 300)}\n", style="bold")

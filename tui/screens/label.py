@@ -152,9 +152,12 @@ class LabelScreen(PrimerScreen[None]):
     def reload_labels(self) -> None:
         self._seen = labels_fingerprint(self.ws, self.goal_name, self.episode_id) if self.goal_name else None
         if self.goal_name:
+            damaged: list[str] = []  # a label row of the wrong type is left out, and said once
             self.labels = {
-                lab.step: lab.positive for lab in list_labels(self.ws, self.goal_name, self.episode_id)
+                lab.step: lab.positive
+                for lab in list_labels(self.ws, self.goal_name, self.episode_id, damaged)
             }
+            self.tell_once(damaged)
         else:
             self.labels = {}
         self._goal_counts = None
