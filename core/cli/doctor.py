@@ -13,6 +13,8 @@ Damaged files and a damaged database are reported with what to do; they are
 never "repaired" by guessing.
 """
 
+import contextlib
+import errno
 import json
 import math
 import os
@@ -68,7 +70,11 @@ class Finding:
 
     def __post_init__(self) -> None:
         # Readers' messages send the person here; here that advice is already taken.
-        for advice in ("; run `primer doctor`", "; `primer doctor` checks a workspace"):
+        for advice in (
+            "; run `primer doctor`",
+            ": run `primer doctor`",
+            "; `primer doctor` checks a workspace",
+        ):
             self.problem = self.problem.replace(advice, "")
 
     def to_json(self) -> dict[str, Any]:
@@ -119,9 +125,7 @@ def doctor(root: Path, repair: bool = False) -> Report:
     with ws:
         if repair and ws.read_only:
             ws.close()
-            raise PrimerError(
-                f"{root} is read-only: `primer doctor` without --repair checks it; repairs need write access"
-            )
+            raise PrimerError(f"{ws.why_read_only()} (`primer doctor` without --repair checks it)")
         if not _mistyped(ws, report, repair):
             return report  # every other check reads those rows
         for path in ws.swept:
@@ -134,6 +138,12 @@ def doctor(root: Path, repair: bool = False) -> Report:
         _dangling(ws, report, repair)
         referenced = _referenced_files(ws, report)
         _leftovers(ws, referenced, report, repair)
+    # One row can be refused by two checks in the same words (a job's config by its listing and
+    # by its settings): said once.
+    unique: dict[tuple[str, str, str], Finding] = {}
+    for f in report.findings:
+        unique.setdefault((f.kind, f.path, f.problem), f)
+    report.findings = list(unique.values())
     return report
 
 
@@ -233,7 +243,7 @@ def _mistyped(ws: Workspace, report: Report, repair: bool) -> bool:
             listed = {True: listed[True] + listed[False], False: 0}
             break
     if aside is None and sum(listed.values()) >= MISTYPED_LISTED:  # counted, not all listed
-        listed[True] = len({(c.table, c.rowid) for c in ws.mistyped(10**8)})
+        listed[True] = ws.mistyped_rows()
     for kept, n in listed.items():
         if n > MISTYPED_LISTED:
             more = n - MISTYPED_LISTED
@@ -276,34 +286,65 @@ class RowsAside:
         return not self.why
 
     def move(self, batch: list[tuple[str, int, Finding]]) -> bool:
-        """Copy each row as one JSON line (synced), then delete them all in one transaction;
-        False, and each finding says why, if there is nowhere to copy them."""
+        """Copy each row as one JSON line, written whole and synced, then delete them, all in
+        one write transaction (another `--repair` at once waits, then finds them gone); False,
+        the rows kept and each finding saying why, if they cannot be copied."""
         if not self._open():
             for _, _, f in batch:
                 f.problem += f"; not set aside: {self.why}"
             return False
         assert self.fd is not None
-        lines = []
-        for table, rowid, _ in batch:
-            row = self.ws.query(f'SELECT * FROM "{table}" WHERE rowid = ?', (rowid,))
-            if row:
-                cells = {k: _json_cell(v) for k, v in zip(row[0].keys(), tuple(row[0]), strict=True)}
-                lines.append(json.dumps({"table": table, "rowid": rowid, "row": cells, "at": time.time()}))
-        os.write(self.fd, "".join(line + "\n" for line in lines).encode())
-        os.fsync(self.fd)
-        with self.ws.transaction() as db:
-            for table, rowid, _ in batch:
-                db.execute(f'DELETE FROM "{table}" WHERE rowid = ?', (rowid,))
+        gone = []
+        start = os.lseek(self.fd, 0, os.SEEK_CUR)
+        try:
+            with self.ws.transaction() as db:
+                lines = []
+                for table, rowid, f in batch:
+                    row = db.execute(f'SELECT * FROM "{table}" WHERE rowid = ?', (rowid,)).fetchone()
+                    if row is None:
+                        gone.append(f)
+                        continue
+                    cells = {k: _json_cell(v) for k, v in zip(row.keys(), tuple(row), strict=True)}
+                    lines.append(
+                        json.dumps({"table": table, "rowid": rowid, "row": cells, "at": time.time()})
+                    )
+                _write_all(self.fd, "".join(line + "\n" for line in lines).encode())
+                for table, rowid, _ in batch:
+                    db.execute(f'DELETE FROM "{table}" WHERE rowid = ?', (rowid,))
+        except (OSError, PrimerError) as exc:  # a full disk, a file size limit: nothing deleted
+            with contextlib.suppress(OSError):
+                os.ftruncate(self.fd, start)  # no half line left of rows that were kept
+            why = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+            for _, _, f in batch:
+                f.problem += f"; not set aside: {self.rel} could not be written ({why}); the row is kept"
+            self.why = why
+            return False
         for _, _, f in batch:
-            f.problem += f"; set aside (copied to {self.rel}, then deleted)"
+            f.problem += (
+                "; gone meanwhile (another command set it aside)"
+                if f in gone
+                else f"; set aside (copied to {self.rel}, then deleted)"
+            )
             f.repaired = True
         return True
+
+
+def _write_all(fd: int, data: bytes) -> None:
+    """All of `data`, synced: `os.write` may write less than it is given (a file size limit)."""
+    view = memoryview(data)
+    while view:
+        n = os.write(fd, view)
+        if n <= 0:
+            raise OSError(errno.ENOSPC, "nothing more could be written")
+        view = view[n:]
+    os.fsync(fd)
 
 
 def _row_bytes(ws: Workspace, table: str, rowid: int) -> int:
     columns = [str(c[1]) for c in ws.query(f'PRAGMA table_info("{table}")')]
     total = " + ".join(f'IFNULL(length(CAST("{c}" AS BLOB)), 0)' for c in columns)
-    return int(ws.query(f'SELECT {total} FROM "{table}" WHERE rowid = ?', (rowid,))[0][0])
+    rows = ws.query(f'SELECT {total} FROM "{table}" WHERE rowid = ?', (rowid,))
+    return int(rows[0][0]) if rows else 0  # gone meanwhile: `move` says so
 
 
 def _referrers(ws: Workspace) -> dict[str, list[tuple[str, str, str]]]:
@@ -319,7 +360,10 @@ def _referring(ws: Workspace, keys: list[tuple[str, str, str]], table: str, rowi
     """The rows whose foreign keys (`keys`, of `_referrers`) name this row, in words."""
     counts = []
     for other, column, to in keys:
-        value = ws.query(f'SELECT "{to}" FROM "{table}" WHERE rowid = ?', (rowid,))[0][0]
+        found = ws.query(f'SELECT "{to}" FROM "{table}" WHERE rowid = ?', (rowid,))
+        if not found:
+            return ""  # gone meanwhile: `move` says so
+        value = found[0][0]
         n = ws.query(f'SELECT count(*) FROM "{other}" WHERE "{column}" = ?', (value,))[0][0]
         if n:
             counts.append(f"{n} row{'s' if n != 1 else ''} of {other}")
@@ -487,9 +531,13 @@ def _rows_problems(ws: Workspace) -> list[str]:
     """What is wrong with each demonstration, primitive, discriminator and reward model row as
     the app reads them (its menu, config, metrics); torch only when there are such rows."""
     problems: list[str] = []
+    from core.jobs.record import list_jobs
     from core.store.demonstrations import list_demos
+    from core.store.episodes import list_episodes
+    from core.store.goals import list_goals
 
-    list_demos(ws, problems)
+    for listing in (list_episodes, list_goals, list_jobs, list_demos):
+        listing(ws, problems)
     if ws.query("SELECT 1 FROM primitives LIMIT 1"):
         from core.learn.primitives import list_primitives
 

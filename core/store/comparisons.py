@@ -287,6 +287,8 @@ def import_comparisons(ws: Workspace, path: Path, verify: bool = True) -> int:
     replays: dict[tuple[int, bytes, bytes], Segment] = {}
     for lineno, raw in read_jsonl(path, bad="not JSON"):
         where = f"{path}:{lineno}"
+        if len(rows) == MAX_IMPORTED:
+            raise PrimerError(f"{path}: more than {MAX_IMPORTED:,} comparisons in one file; split it")
         if not isinstance(raw, dict):
             raise PrimerError(f"{where}: expected an object")
         if extra := sorted(set(raw) - LINE_KEYS):
@@ -336,6 +338,9 @@ def import_comparisons(ws: Workspace, path: Path, verify: bool = True) -> int:
     return store_comparisons(ws, new, "import")
 
 
+MAX_IMPORTED = 100_000
+"""Comparisons one file may hold: each is checked, and held, before any is stored (a person
+makes some hundreds in an hour)."""
 LINE_KEYS = frozenset({"source", "who", "seconds", "better", "worse"})
 """The fields of a line of a comparisons file (what `export` writes)."""
 

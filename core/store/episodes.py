@@ -322,6 +322,17 @@ def _info(row: Any) -> EpisodeInfo:
     return typed_row(row, _info_of, f"episode {row['id']}")
 
 
+def _own(ws: Workspace, info: EpisodeInfo) -> EpisodeInfo:
+    """`info`, of an episode of the workspace's env; one of another (its row, or the env in the
+    workspace's settings, changed outside Primer) is damage: its observations fit no model here."""
+    if info.env_id != ws.env_id:
+        raise PrimerError(
+            f"episode {info.id} is of {shown(info.env_id, 80)}, not of the workspace's env"
+            f" {shown(ws.env_id, 80)}; run `primer doctor`"
+        )
+    return info
+
+
 def _info_of(row: Any) -> EpisodeInfo:
     if not 0 <= int(row["length"]) <= MAX_STORED_LENGTH:
         raise PrimerError(
@@ -362,7 +373,8 @@ def _info_of(row: Any) -> EpisodeInfo:
 def list_episodes(ws: Workspace, problems: list[str] | None = None) -> list[EpisodeInfo]:
     """Every episode, oldest first. A damaged row is an error, or with `problems` it is left out
     and what is wrong with it appended there (one bad row hides no other)."""
-    return checked_rows(ws.query(f"SELECT {_COLUMNS} FROM episodes ORDER BY id"), _info, problems)
+    rows = ws.query(f"SELECT {_COLUMNS} FROM episodes ORDER BY id")
+    return checked_rows(rows, lambda r: _own(ws, _info(r)), problems)
 
 
 def get_episode(ws: Workspace, episode_id: int) -> EpisodeInfo:
@@ -371,7 +383,7 @@ def get_episode(ws: Workspace, episode_id: int) -> EpisodeInfo:
         count = ws.query("SELECT COUNT(*) AS n, MIN(id) AS lo, MAX(id) AS hi FROM episodes")[0]
         known = f"ids {count['lo']}..{count['hi']}" if count["n"] else "none recorded yet"
         raise PrimerError(f"no episode {episode_id} in {ws.root} ({known})")
-    return _info(rows[0])
+    return _own(ws, _info(rows[0]))
 
 
 def load_rollout(ws: Workspace, episode_id: int) -> Rollout:
@@ -399,10 +411,10 @@ def load_rollout(ws: Workspace, episode_id: int) -> Rollout:
         raise PrimerError(f"{path} is not a complete episode ({exc}); run `primer doctor`") from None
     if not consistent:
         raise PrimerError(f"{path} does not match episode {episode_id}'s record; run `primer doctor`")
-    if ro.env_id != ws.env_id or info.env_id != ws.env_id:  # the workspace's env changed outside Primer
+    if ro.env_id != info.env_id:
         raise PrimerError(
-            f"episode {episode_id} is of {shown(ro.env_id, 80)}, not of the workspace's env"
-            f" {shown(ws.env_id, 80)}; run `primer doctor`"
+            f"{path} is an episode of {shown(ro.env_id, 80)}, not of {shown(info.env_id, 80)} as its row"
+            " says; run `primer doctor`"
         )
     return ro
 

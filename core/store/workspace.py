@@ -195,15 +195,20 @@ class Workspace:
 
     # -- access --------------------------------------------------------------------
 
+    def why_read_only(self) -> str:
+        """Why this workspace was opened for reading alone, in words that say what to do."""
+        db = self.root / DB_NAME
+        if _full(db):  # opened for reading alone because the disk had no room
+            return f"the disk holding {db} is full; free some space and run it again"
+        return _read_only(db, "opened without write permission")
+
     @contextmanager
     def transaction(self) -> Iterator[sqlite3.Connection]:
         """An IMMEDIATE transaction: all of it commits, or none of it. A file system that
         refuses the write (read-only, full, busy) raises a `PrimerError` that says so."""
         db = self.root / DB_NAME
         if self.read_only:
-            if _full(db):  # opened for reading alone because the disk had no room
-                raise PrimerError(f"the disk holding {db} is full; free some space and run it again")
-            raise PrimerError(_read_only(db, "opened without write permission"))
+            raise PrimerError(self.why_read_only())
         with self._lock:
             try:
                 self._conn.execute("BEGIN IMMEDIATE")
@@ -251,6 +256,11 @@ class Workspace:
         """Cells of another type than their column's (`mistyped_cells`)."""
         with self._lock:
             return mistyped_cells(self._conn, limit)
+
+    def mistyped_rows(self) -> int:
+        """How many rows hold such a cell (`mistyped_row_count`)."""
+        with self._lock:
+            return mistyped_row_count(self._conn)
 
     def path(self, relative: str) -> Path:
         """`relative`, a path a row stores, inside this workspace; refused (as damage) if it
@@ -427,7 +437,8 @@ def stored_time(value: Any, where: str) -> float:
     would show a duration of 309 digits."""
     if not is_number(value) or not 0 <= value <= MAX_TIME:
         raise PrimerError(
-            f"{where} in primer.sqlite is not a time from 1970 on ({shown(str(value), 30)});"
+            f"{where} in primer.sqlite is not a time from 1970 to {MAX_TIME:g} s after it"
+            f" ({shown(str(value), 30)});"
             " the row was changed outside Primer: run `primer doctor`"
         )
     return float(value)
@@ -497,25 +508,43 @@ def mistyped_advice(cell: Mistyped) -> str:
     )
 
 
-def mistyped_cells(conn: sqlite3.Connection, limit: int = 1000) -> list[Mistyped]:
-    """Up to `limit` cells whose value has another type than the column's declared one (NULL
-    only where the column allows it): one scan of each table, like the quick check every
-    open runs."""
+def _type_tests(conn: sqlite3.Connection, table: str) -> list[tuple[str, str, str]]:
+    """(column, declared type, SQL true where a cell is not of that type) of each typed column;
+    NULL passes only where the column allows it."""
     allowed = {"INTEGER": ("integer",), "REAL": ("real", "integer"), "TEXT": ("text",), "BLOB": ("blob",)}
+    tests = []
+    for col in conn.execute(f"PRAGMA table_info({table})").fetchall():
+        name, declared, notnull = str(col[1]), str(col[2]).upper(), bool(col[3])
+        if kinds := allowed.get(declared):
+            ok = ", ".join(f"'{k}'" for k in (*kinds, *(() if notnull else ("null",))))
+            tests.append((name, declared, f'typeof("{name}") NOT IN ({ok})'))
+    return tests
+
+
+def mistyped_cells(conn: sqlite3.Connection, limit: int = 1000) -> list[Mistyped]:
+    """Up to `limit` cells whose value has another type than the column's declared one: one
+    scan of each table, like the quick check every open runs."""
     found: list[Mistyped] = []
     for table in TABLES:
-        for col in conn.execute(f"PRAGMA table_info({table})").fetchall():
-            name, declared, notnull = str(col[1]), str(col[2]).upper(), bool(col[3])
-            kinds = allowed.get(declared)
-            if kinds is None or len(found) >= limit:
-                continue
-            ok = ", ".join(f"'{k}'" for k in (*kinds, *(() if notnull else ("null",))))
+        for name, declared, test in _type_tests(conn, table):
+            if len(found) >= limit:
+                break
             rows = conn.execute(
-                f'SELECT rowid, typeof("{name}") FROM {table} WHERE typeof("{name}") NOT IN ({ok})'
-                f" ORDER BY rowid LIMIT {limit - len(found)}"
+                f'SELECT rowid, typeof("{name}") FROM {table} WHERE {test} ORDER BY rowid LIMIT ?',
+                (limit - len(found),),
             ).fetchall()
             found.extend(Mistyped(table, int(r[0]), name, str(r[1]), declared) for r in rows)
     return sorted(found, key=lambda c: (TABLES.index(c.table), c.rowid))[:limit]
+
+
+def mistyped_row_count(conn: sqlite3.Connection) -> int:
+    """How many rows hold a cell of the wrong type (`mistyped_cells`), counted by SQLite."""
+    total = 0
+    for table in TABLES:
+        if tests := _type_tests(conn, table):
+            where = " OR ".join(t for _, _, t in tests)
+            total += int(conn.execute(f"SELECT COUNT(*) FROM {table} WHERE {where}").fetchone()[0])
+    return total
 
 
 RECOVER = (
@@ -765,9 +794,15 @@ def _log_empty(db: Path) -> bool:
 def _connect_frozen(db: Path) -> sqlite3.Connection:
     uri = f"{db.resolve().as_uri()}?mode=ro&immutable=1"
     conn = sqlite3.connect(uri, uri=True, isolation_level=None, check_same_thread=False, timeout=30.0)
-    conn.row_factory = sqlite3.Row
+    conn.row_factory, conn.text_factory = sqlite3.Row, stored_text
     conn.execute("PRAGMA foreign_keys=ON")
     return conn
+
+
+def stored_text(raw: bytes) -> str:
+    """A text cell as Python reads it: bytes that are not UTF-8 (written outside Primer) are
+    shown as U+FFFD, instead of SQLite's decoding error hiding every row of the table."""
+    return raw.decode("utf-8", errors="replace")
 
 
 def _connect(path: Path, writable: bool = True) -> sqlite3.Connection:
@@ -775,7 +810,7 @@ def _connect(path: Path, writable: bool = True) -> sqlite3.Connection:
         conn = sqlite3.connect(path, isolation_level=None, check_same_thread=False, timeout=30.0)
     else:
         conn = connect_read_only(path, isolation_level=None, check_same_thread=False)
-    conn.row_factory = sqlite3.Row
+    conn.row_factory, conn.text_factory = sqlite3.Row, stored_text
     if writable:
         conn.execute("PRAGMA journal_mode=WAL")
     conn.execute("PRAGMA synchronous=NORMAL")

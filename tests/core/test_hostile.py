@@ -1,6 +1,7 @@
 """Hostile and broken input, by category: each is refused with one line and exit 2, no
 traceback, and the workspace exactly as it was."""
 
+import errno
 import hashlib
 import json
 import os
@@ -253,10 +254,11 @@ def test_the_workspace_env_changed_outside_primer(run_cli: Run, ws_path: Path) -
     with conn:
         conn.execute("UPDATE meta SET value = 'CartPole-v1' WHERE key = 'env_id'")
     conn.close()
-    assert run_cli("label", "stable", "1", "0:7", "--positive")[0] == 0  # labels need no frame
-    assert run_cli("label", "stable", "2", "0:7", "--negative")[0] == 0
-    # A job of its own, which fails saying so (its row and log are what a failed job leaves).
-    assert_refused(run_cli("train-discriminator", "stable"), "is of LunarLander-v3, not of")
+    refused_unchanged(
+        run_cli, ws_path, ("label", "stable", "1", "0:7", "--positive"), "is of LunarLander-v3, not of"
+    )
+    code, out, err = run_cli("episodes")
+    assert code == 1 and "no other episodes" in out and err.count("\n") == 6, err
     code, out, _ = run_cli("doctor")
     assert code == 1 and "6 episodes of 'LunarLander-v3', not of the workspace's env 'CartPole-v1'" in out
 
@@ -1103,6 +1105,62 @@ def test_many_mistyped_rows_are_all_set_aside_and_a_big_one_is_left(run_cli: Run
     conn = sqlite3.connect(ws_path / DB_NAME)
     assert conn.execute("SELECT count(*) FROM effort WHERE typeof(amount) != 'real'").fetchone()[0] == 1
     conn.close()
+
+
+def test_rows_whose_copy_cannot_be_written_whole_are_kept(
+    run_cli: Run, ws_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A file size limit or a full disk cuts the copy: no row is deleted, no half line left."""
+    import core.cli.doctor as doctor
+
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    with conn:
+        insert = "INSERT INTO effort (kind, source, amount, context, created_at) VALUES ('l', 'h', ?, '', 1)"
+        conn.executemany(insert, [(b"\1" * 100_000,)] * 4)
+    conn.close()
+    real = os.write
+    calls = []
+
+    def short(fd: int, data: bytes) -> int:  # what a file size limit does: part, then an error
+        calls.append(len(data))
+        if len(calls) > 1:
+            raise OSError(errno.EFBIG, os.strerror(errno.EFBIG))
+        return real(fd, bytes(data[: len(data) // 2]))
+
+    monkeypatch.setattr(doctor.os, "write", short)
+    code, out, _ = run_cli("doctor", "--repair")
+    monkeypatch.undo()
+    assert code == 1 and out.count("could not be written (File too large); the row is kept") == 4, out
+    (aside,) = (ws_path / "orphans").glob("rows-*.jsonl")
+    assert aside.read_bytes() == b""
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    assert conn.execute("SELECT count(*) FROM effort WHERE typeof(amount) = 'blob'").fetchone()[0] == 4
+    conn.close()
+
+
+def test_text_that_is_not_utf8_in_a_row_hides_no_other(run_cli: Run, ws_path: Path) -> None:
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    with conn:
+        conn.execute("UPDATE episodes SET policy = CAST(x'1b5b33316dff41' AS TEXT) WHERE id = 2")
+    conn.close()
+    code, out, err = run_cli("episodes")
+    assert code == 0 and "\\x1b[31m\ufffdA" in out and "\x1b" not in out, err
+
+
+def test_doctor_names_every_row_a_listing_leaves_out(run_cli: Run, ws_path: Path) -> None:
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    with conn:
+        conn.execute(
+            "INSERT INTO jobs (id, kind, name, state, config, created_at, started_at)"
+            " VALUES (7, 'discriminator', 'x', 'failed', '{}', 0, 1e12)"
+        )
+        conn.execute("UPDATE episodes SET env_id = 'CartPole-v1' WHERE id = 2")
+    conn.close()
+    assert_refused(run_cli("label", "stable", "2", "0", "--positive"), "episode 2 is of CartPole-v1, not of")
+    code, out, _ = run_cli("doctor")
+    assert code == 1 and "job 7: its started_at" in out and "to 1e+11 s after it" in out, out
+    assert "episode 2 is of CartPole-v1, not of the workspace's env LunarLander-v3" in out
+    assert "run `primer doctor`" not in out
 
 
 def test_a_mistyped_meta_row_is_never_deleted(run_cli: Run, ws_path: Path) -> None:
