@@ -138,10 +138,9 @@ class DemoSession:
         for i, seg in enumerate(self.current):
             arrays |= segment_arrays(f"o{i}_", seg)
         write_npz_atomic(self.ws.path(rel), arrays)
-        self.ret += chosen.ret
-        self.seconds += seconds
-        self.done = chosen.ended
-        self.success = chosen.success
+        # What the demonstration becomes once the choice is stored; a choice the workspace
+        # refuses (busy, full) leaves it as it was.
+        ret, total = self.ret + chosen.ret, self.seconds + seconds
         with self.ws.removed_on_failure(rel), self.ws.transaction() as db:
             ids = [
                 insert_segment(db, seg, rel, f"o{i}_", self.id, self.decision, i)
@@ -155,8 +154,9 @@ class DemoSession:
             db.execute(
                 "UPDATE demonstrations SET choices = choices + 1, return = ?, seconds = ?, success = ?"
                 " WHERE id = ?",
-                (self.ret, self.seconds, int(self.success), self.id),
+                (ret, total, int(chosen.success), self.id),
             )
+        self.ret, self.seconds, self.done, self.success = ret, total, chosen.ended, chosen.success
         log_effort(self.ws, CHOICES, 1, source=self.who, context="demo")
         log_effort(self.ws, SECONDS, seconds, source=self.who, context="demo")
         self.actions = chosen.end_prefix

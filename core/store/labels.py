@@ -186,8 +186,10 @@ def unlabelled_steps(
 
 def label_counts(ws: Workspace, goal_name: str) -> dict[str, int]:
     goal = get_goal(ws, goal_name)
+    # Only rows Primer could have written count (`list_labels` names the others).
     row = ws.query(
-        "SELECT COALESCE(SUM(positive), 0) AS pos, COUNT(*) AS n FROM labels WHERE goal_id = ?",
+        "SELECT COUNT(*) FILTER (WHERE positive = 1) AS pos, COUNT(*) AS n FROM labels WHERE goal_id = ?"
+        " AND typeof(positive) = 'integer' AND positive IN (0, 1) AND typeof(step) = 'integer'",
         (goal.id,),
     )[0]
     return {

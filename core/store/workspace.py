@@ -49,6 +49,8 @@ class Workspace:
         self.read_only = False
         """Opened without write permission: every read works, the first write says why it cannot."""
         self._conn = conn
+        self._busy_wait_ms = 30_000  # as `_connect` sets it
+        self._busy_at = -math.inf  # when a write was last refused as busy
         self._lock = threading.RLock()
         meta = dict(conn.execute("SELECT key, value FROM meta").fetchall())
         self.env_id: str = meta.get("env_id", "")
@@ -210,10 +212,22 @@ class Workspace:
         if self.read_only:
             raise PrimerError(self.why_read_only())
         with self._lock:
+            # Just refused as busy: the next write asks once, without waiting again (keys
+            # pressed meanwhile are refused at once, not each after a wait of its own).
+            retry = time.monotonic() - self._busy_at < BUSY_AGAIN
             try:
-                self._conn.execute("BEGIN IMMEDIATE")
+                if retry:
+                    self._conn.execute("PRAGMA busy_timeout = 0")
+                try:
+                    self._conn.execute("BEGIN IMMEDIATE")
+                finally:
+                    if retry:
+                        self._conn.execute(f"PRAGMA busy_timeout = {self._busy_wait_ms}")
             except sqlite3.OperationalError as exc:
+                if "locked" in str(exc) or "busy" in str(exc):
+                    self._busy_at = time.monotonic()
                 raise PrimerError(explain(exc, db)) from None
+            self._busy_at = -math.inf
             try:
                 yield self._conn
             except sqlite3.OperationalError as exc:
@@ -250,7 +264,8 @@ class Workspace:
         """How long a write waits for another process's to end before it is refused as busy
         (30 s by default; an app waits less, its keys and signals being handled meanwhile)."""
         with self._lock:
-            self._conn.execute(f"PRAGMA busy_timeout = {int(seconds * 1000)}")
+            self._busy_wait_ms = int(seconds * 1000)
+            self._conn.execute(f"PRAGMA busy_timeout = {self._busy_wait_ms}")
 
     def mistyped(self, limit: int = 1000) -> "list[Mistyped]":
         """Cells of another type than their column's (`mistyped_cells`)."""
@@ -427,6 +442,8 @@ def typed_row(row: Any, read: Callable[[Any], T], what: str) -> T:
         ) from None
 
 
+BUSY_AGAIN = 5.0
+"""Seconds after a write refused as busy in which the next one does not wait again."""
 MAX_TIME = 1e11
 """The latest time a row may hold, in seconds since 1970 (the year 5138): one later, or before
 1970, was written outside Primer."""

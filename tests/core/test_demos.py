@@ -219,3 +219,22 @@ def test_previews_of_other_envs_use_their_own_renderer(tmp_path: Path) -> None:
     assert left.frames is not None and left.frames.shape == (6, 80, 120, 3)
     assert left.observations[-1][0] < right.observations[-1][0]  # pushed left vs right
     assert not np.array_equal(left.frames[-1], right.frames[-1])
+
+
+def test_a_choice_the_workspace_refuses_changes_nothing(demo_ws: Workspace, demo_ws_path: Path) -> None:
+    """Another process holds the write lock: the choice is refused, and the return, seconds and
+    end of the demonstration are as before; the same choice afterwards stores once."""
+    menu = parse_menu(demo_ws, "p1,p2")
+    s = DemoSession(demo_ws, menu, segment=10, seed=12)
+    s.previews()
+    demo_ws.wait_for_writers(0.2)
+    holder = sqlite3.connect(demo_ws_path / "primer.sqlite", isolation_level=None)
+    holder.execute("BEGIN IMMEDIATE")
+    with pytest.raises(PrimerError, match="busy"):
+        s.choose(0, seconds=3.0)
+    assert (s.ret, s.seconds, s.decision, s.done) == (0.0, 0.0, 0, False)
+    holder.execute("ROLLBACK")
+    holder.close()
+    chosen = s.choose(0, seconds=2.0)
+    demo = get_demo(demo_ws, s.id)
+    assert (demo.choices, demo.seconds) == (1, 2.0) and demo.ret == pytest.approx(chosen.ret)

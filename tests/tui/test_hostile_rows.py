@@ -378,8 +378,11 @@ async def test_a_key_whose_write_waits_on_another_process_is_refused_in_seconds(
         waited = time.monotonic() - t0
         assert WRITE_WAIT - 0.5 < waited < WRITE_WAIT + 5, waited
         assert any("busy" in n.message for n in app._notifications) and app.is_running
+        t0 = time.monotonic()
+        await pilot.press("p", "p", "p")  # refused at once now, not a wait each
+        assert time.monotonic() - t0 < WRITE_WAIT, time.monotonic() - t0
         holder.execute("ROLLBACK")
         holder.close()
-        await pilot.press("p")
+        await pilot.press("p")  # nothing holds it now: the write goes through at once
         with Workspace.open(ws_path) as ws:
             assert [(lab.step, lab.positive) for lab in list_labels(ws, "stable", 1)] == [(0, True)]
