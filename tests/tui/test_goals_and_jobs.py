@@ -194,3 +194,30 @@ async def test_the_goals_table_follows_labels_given_elsewhere(
 
             set_goal_settings(ws, "stable", ignore=(0, 1))
         assert await until(pilot, lambda: "0,1" in " ".join(str(c) for c in table.get_row_at(0)))
+
+
+async def test_a_watched_job_whose_row_is_removed_is_said_gone(
+    make_app: Callable[..., PrimerApp], ws_path: Path
+) -> None:
+    import sqlite3
+
+    from core.jobs import create_job
+
+    with Workspace.open(ws_path) as ws:
+        job = create_job(ws, "discriminator", "stable", {}, 1)
+    with sqlite3.connect(ws_path / "primer.sqlite") as conn:
+        conn.execute("UPDATE jobs SET state = 'failed' WHERE id = ?", (job.id,))
+    app = make_app(screen="goals")
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        screen = app.screen
+        assert isinstance(screen, GoalsScreen)
+        assert await until(pilot, lambda: screen.watched == job.id)
+        conn = sqlite3.connect(ws_path / "primer.sqlite")
+        with conn:
+            conn.execute("DELETE FROM jobs WHERE id = ?", (job.id,))
+        conn.close()
+        assert await until(
+            pilot, lambda: any("no longer in the workspace" in n.message for n in app._notifications)
+        )
+        assert screen.watched is None and app.is_running

@@ -220,6 +220,11 @@ class GoalsScreen(PrimerScreen[None]):
 
     def _polled(self, polled: "Polled") -> None:
         watched, job, points, states, rows, stored = polled
+        if job is None and watched is not None:  # its row deleted (or damaged) by another program
+            self.tell_once([f"job {watched} is no longer in the workspace (its row was removed or changed)"])
+            self.query_one("#job-line", Static).update(f" job {watched} · gone")
+            self.query_one("#job-progress", ProgressBar).update(total=1, progress=0)
+            watched = None
         self.watched = watched
         if job is not None:
             self.show_job(job, points)
