@@ -221,3 +221,27 @@ async def test_a_watched_job_whose_row_is_removed_is_said_gone(
             pilot, lambda: any("no longer in the workspace" in n.message for n in app._notifications)
         )
         assert screen.watched is None and app.is_running
+
+
+async def test_evaluating_a_primitive_whose_files_are_gone_is_said(demo_ws_path: Path, halfcell: Any) -> None:
+    """`e` on a primitive whose folder another program removed: a toast, the app goes on."""
+    import shutil
+
+    from core.learn.primitives import list_primitives
+
+    with Workspace.open(demo_ws_path) as ws:
+        first = list_primitives(ws)[0]
+        shutil.rmtree(ws.path(first.path))
+    app = PrimerApp(demo_ws_path, halfcell, screen="goals")
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        screen = app.screen
+        assert isinstance(screen, GoalsScreen)
+        screen.query_one("#prim-table", DataTable).focus()
+        while screen.primitive() != first.name:
+            await pilot.press("down")
+        await pilot.press("e")
+        assert await until(
+            pilot, lambda: any(f"evaluating {first.name!r}" in n.message for n in app._notifications)
+        )
+        assert app.is_running

@@ -16,7 +16,7 @@ from textual.worker import get_current_worker
 
 from core.common.errors import PrimerError
 from core.common.seeds import EVAL_SEED_BASE
-from core.common.text import number_text
+from core.common.text import number_text, shown
 from core.learn.evaluation import EvalConfig, EvalReport, evaluate
 from core.learn.primitives import load_policy
 from core.store.episodes import EpisodeInfo, list_episodes, record
@@ -132,7 +132,11 @@ class EvaluationScreen(PrimerScreen[None]):
         for start in range(0, ep.length + 1, 20):
             if worker.is_cancelled:
                 return
-            self.frames.prefetch(ep.id, range(start, min(ep.length, start + 19) + 1), SIZE)
+            try:
+                self.frames.prefetch(ep.id, range(start, min(ep.length, start + 19) + 1), SIZE)
+            except PrimerError as exc:  # the episode's file removed or damaged meanwhile
+                self.app.call_from_thread(self.notify, shown(str(exc), 400), severity="error", markup=False)
+                return
 
     def tick(self) -> None:
         ep = self.current

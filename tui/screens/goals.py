@@ -13,7 +13,7 @@ from textual.containers import Vertical
 from textual.widgets import DataTable, Footer, ProgressBar, Static
 
 from core.common.errors import PrimerError
-from core.common.text import number_text
+from core.common.text import number_text, shown
 from core.jobs import Job, list_jobs, pump
 from core.jobs.record import EventFollower
 from core.jobs.registry import training_kinds
@@ -339,8 +339,16 @@ class GoalsScreen(PrimerScreen[None]):
 
     @work(thread=True, exclusive=True, group="eval")
     def run_eval(self, name: str) -> None:
-        report = evaluate(self.ws, name, EvalConfig(episodes=EVAL_EPISODES), reuse=True)
+        try:
+            report = evaluate(self.ws, name, EvalConfig(episodes=EVAL_EPISODES), reuse=True)
+        except PrimerError as exc:  # its files removed or damaged meanwhile: said, the app goes on
+            self.app.call_from_thread(self._worker_refused, f"evaluating {name!r}: {exc}")
+            return
         self.app.call_from_thread(self._eval_done, name, report)
+
+    def _worker_refused(self, message: str) -> None:
+        self.query_one("#eval-line", Static).update("")
+        self.notify(shown(message, 400), severity="error", timeout=10, markup=False)
 
     def _eval_done(self, name: str, report: EvalReport) -> None:
         self.evals[name] = report
@@ -385,7 +393,11 @@ class GoalsScreen(PrimerScreen[None]):
         from core.learn.primitives import load_policy
         from core.store.episodes import record
 
-        infos = record(self.ws, RECORD_EPISODES, policy=load_policy(self.ws, name))
+        try:
+            infos = record(self.ws, RECORD_EPISODES, policy=load_policy(self.ws, name))
+        except PrimerError as exc:  # its files removed or damaged meanwhile, a busy workspace
+            self.app.call_from_thread(self._worker_refused, f"recording with {name!r}: {exc}")
+            return
         self.app.call_from_thread(self.notify, f"recorded episodes {infos[0].id}..{infos[-1].id} with {name}")
 
     def action_label(self) -> None:
