@@ -141,12 +141,13 @@ def list_labels(
     """The goal's labels (of one episode), in order. A row of the wrong type (written outside
     Primer while the workspace is open) is an error, or with `problems` left out and said there."""
     goal = get_goal(ws, goal_name)
-    sql = "SELECT * FROM labels WHERE goal_id = ?"
+    # With its episode's length: a step past the end (a row changed outside Primer) is no label.
+    sql = "SELECT l.*, e.length FROM labels l LEFT JOIN episodes e ON e.id = l.episode_id WHERE l.goal_id = ?"
     params: tuple[Any, ...] = (goal.id,)
     if episode is not None:
-        sql += " AND episode_id = ?"
+        sql += " AND l.episode_id = ?"
         params += (episode,)
-    rows = ws.query(sql + " ORDER BY episode_id, step", params)
+    rows = ws.query(sql + " ORDER BY l.episode_id, l.step", params)
     read = partial(_label_of, goal.name)
     return checked_rows(rows, lambda r: typed_row(r, read, _label_what(goal.name, r)), problems)
 
@@ -162,6 +163,8 @@ def _label_of(goal: str, r: Any) -> Label:
         1,
     ):
         raise ValueError("not a label Primer wrote")  # said by `typed_row`
+    if r["length"] is not None and not 0 <= r["step"] <= r["length"]:
+        raise ValueError("a step outside its episode")
     return Label(
         goal, r["episode_id"], r["step"], bool(r["positive"]), str(r["source"]), float(r["created_at"])
     )
@@ -188,8 +191,9 @@ def label_counts(ws: Workspace, goal_name: str) -> dict[str, int]:
     goal = get_goal(ws, goal_name)
     # Only rows Primer could have written count (`list_labels` names the others).
     row = ws.query(
-        "SELECT COUNT(*) FILTER (WHERE positive = 1) AS pos, COUNT(*) AS n FROM labels WHERE goal_id = ?"
-        " AND typeof(positive) = 'integer' AND positive IN (0, 1) AND typeof(step) = 'integer'",
+        "SELECT COUNT(*) FILTER (WHERE l.positive = 1) AS pos, COUNT(*) AS n FROM labels l"
+        " JOIN episodes e ON e.id = l.episode_id WHERE l.goal_id = ? AND typeof(l.positive) = 'integer'"
+        " AND l.positive IN (0, 1) AND typeof(l.step) = 'integer' AND l.step BETWEEN 0 AND e.length",
         (goal.id,),
     )[0]
     return {

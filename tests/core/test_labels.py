@@ -144,3 +144,23 @@ def test_an_import_that_adds_nothing_says_why(ws: Workspace, run_cli: Any, tmp_p
     (tmp_path / "empty.jsonl").write_text("\n")
     code, said, err = run_cli("labels", "import", str(tmp_path / "empty.jsonl"))
     assert code == 2 and "no labels in the file" in err
+
+
+def test_label_rows_no_labelling_could_make_are_named_and_not_counted(ws: Workspace, ws_path: Path) -> None:
+    import sqlite3
+
+    set_labels(ws, "stable", 1, [0, 1], True)
+    conn = sqlite3.connect(ws_path / "primer.sqlite")
+    conn.execute("PRAGMA ignore_check_constraints = 1")  # as another program may
+    with conn:
+        goal = conn.execute("SELECT id FROM goals WHERE name = 'stable'").fetchone()[0]
+        for step, positive in ((100_000, 1), (-3, 0), (5, 7), (6, "yes")):
+            conn.execute("INSERT INTO labels VALUES (?, 1, ?, ?, 'x', 1.0)", (goal, step, positive))
+    conn.close()
+    problems: list[str] = []
+    assert [(lab.step, lab.positive) for lab in list_labels(ws, "stable", 1, problems)] == [
+        (0, True),
+        (1, True),
+    ]
+    assert len(problems) == 4 and all("a label of goal 'stable'" in p for p in problems)
+    assert label_counts(ws, "stable") == {"positive": 2, "negative": 0, "total": 2}
