@@ -142,6 +142,13 @@ class DemoSession:
         # refuses (busy, full) leaves it as it was.
         ret, total = self.ret + chosen.ret, self.seconds + seconds
         with self.ws.removed_on_failure(rel), self.ws.transaction() as db:
+            if not db.execute(
+                "SELECT 1 FROM demonstrations WHERE id = ? AND state = 'open'", (self.id,)
+            ).fetchone():
+                raise PrimerError(  # its row removed or ended by another program: nothing stored
+                    f"demonstration {self.id} is no longer open in the workspace (another program"
+                    " removed or ended it); nothing of this choice was stored"
+                )
             ids = [
                 insert_segment(db, seg, rel, f"o{i}_", self.id, self.decision, i)
                 for i, seg in enumerate(self.current)

@@ -244,3 +244,26 @@ async def test_keys_before_the_previews_are_refused_with_one_note(
         await pilot.pause()
         notes = [n for n in app._notifications if "not shown yet" in str(n.message)]
         assert len(notes) == 1 and (screen.session is None or screen.session.decision == 0)
+
+
+async def test_a_demonstration_deleted_while_it_is_shown(demo_ws_path: Path, halfcell: type[Any]) -> None:
+    """Its row deleted by another program: the next choice and leaving are said, not the end."""
+    import sqlite3
+
+    app = PrimerApp(demo_ws_path, halfcell, screen="demo", primitives=["p1", "p2"], segment=10, seed=41)
+    async with app.run_test(size=(120, 40)) as pilot:
+        screen = app.screen
+        assert isinstance(screen, DemoScreen)
+        await wait_previews(pilot, screen)
+        assert screen.session is not None
+        conn = sqlite3.connect(demo_ws_path / "primer.sqlite")
+        conn.execute("PRAGMA foreign_keys = ON")
+        with conn:
+            conn.execute("DELETE FROM demonstrations WHERE id = ?", (screen.session.id,))
+        conn.close()
+        await pilot.press("1")
+        await pilot.pause(0.5)
+        assert app.is_running
+        await pilot.press("q")
+        await pilot.pause(0.5)
+        assert app.is_running

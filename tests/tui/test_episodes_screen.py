@@ -55,3 +55,23 @@ async def test_episodes_recorded_elsewhere_appear(
             record(ws, 1, seed=900)
         assert await until(pilot, lambda: len(screen.episodes) == before + 1)
         assert screen.current is not None and screen.current.id == 1  # the cursor stays where it was
+
+
+async def test_an_episode_whose_file_is_gone_is_said_once_and_not_played(
+    make_app: Callable[..., PrimerApp], ws_path: object
+) -> None:
+    with Workspace.open(ws_path) as ws:  # type: ignore[arg-type]
+        path = ws.path(ws.query("SELECT path FROM episodes WHERE id = 2")[0]["path"])
+    path.unlink()
+    app = make_app()
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        screen = app.screen
+        assert isinstance(screen, EpisodesScreen)
+        await pilot.press("down")
+        assert screen.current is not None and screen.current.id == 2
+        await pilot.press("space")
+        assert await until(pilot, lambda: not screen.playing)
+        await pilot.pause(1.0)
+        said = [n for n in app._notifications if "No such file" in n.message or "cannot read" in n.message]
+        assert len(said) == 1 and app.is_running, [n.message for n in app._notifications]

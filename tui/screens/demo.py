@@ -16,6 +16,7 @@ from textual.containers import Grid, Horizontal
 from textual.widgets import Footer, Static
 
 from core.common.errors import PrimerError
+from core.common.text import shown
 from core.envs.kits import EnvKit, kit_for
 from core.feedback.demonstration import DemoSession
 from core.feedback.previews import Previewer, PreviewRunner, parse_menu
@@ -303,7 +304,11 @@ class DemoScreen(PrimerScreen[None]):
 
     def close_session(self) -> None:
         if self.session is not None and not self.session.done:
-            self.session.stop()
+            try:
+                self.session.stop()
+            except PrimerError as exc:  # its row removed meanwhile: said, and the screen still closes
+                self.session.done = True
+                self.notify(shown(str(exc), 400), severity="error", timeout=10, markup=False)
         if self.previewer is not None:
             self.previewer.close()
             self.previewer = None

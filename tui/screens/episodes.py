@@ -182,8 +182,16 @@ class EpisodesScreen(PrimerScreen[None]):
     def render_episode(self, episode: int, strip: list[int], length: int) -> None:
         try:
             self._render_episode(episode, strip, length)
-        except PrimerError as exc:  # a damaged episode file: say so, keep the app running
-            self.app.call_from_thread(self.notify, str(exc), severity="error", timeout=10)
+        except PrimerError as exc:  # a damaged episode file: said once, playing stops, the app goes on
+            self.app.call_from_thread(self._unreadable, str(exc))
+
+    def _unreadable(self, problem: str) -> None:
+        self.tell_once([problem])
+        for view in self.query(FrameView).results(FrameView):
+            if view.image is None:  # not "rendering…" for ever
+                view.show(None, "cannot be read (see the message)")
+        if self.playing:
+            self.action_play()  # toggles: stopped, not asking for the frames again at each tick
 
     def _render_episode(self, episode: int, strip: list[int], length: int) -> None:
         worker = get_current_worker()
