@@ -95,10 +95,9 @@ def make_env(env_id: str, kwargs: dict[str, Any] | None = None, render: bool = F
     if not shipped:  # a user's env, or a user's kit's: held to the API where it is used
         from core.envs.checked import MAX_EPISODE_STEPS, CheckedEnv
 
-        wrapped = CheckedEnv(wrapped, env_id)
-        limit = getattr(wrapped.spec, "max_episode_steps", None)
-        if not isinstance(limit, int) or limit > MAX_EPISODE_STEPS:  # none, or one set past the bound
-            wrapped = TimeLimit(wrapped, MAX_EPISODE_STEPS)
+        # Cut at the bound whatever the spec says: a kit's wrapper may hide the env's own limit
+        # (its step never ends the episode), and a spec may set none or one past the bound.
+        wrapped = TimeLimit(CheckedEnv(wrapped, env_id), MAX_EPISODE_STEPS)
     return wrapped
 
 

@@ -2159,6 +2159,33 @@ def test_a_users_env_without_a_time_limit_still_ends(monkeypatch: pytest.MonkeyP
         del gym.envs.registry["PrimerEndless-v0"]
 
 
+def test_a_kit_whose_wrapper_hides_the_time_limit_is_cut_at_the_bound(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The spec says 500 steps, the kit's wrapper never ends an episode: cut at the bound."""
+    import core.envs.checked as checked
+    import core.envs.env as env_module
+
+    class Endless(gym.Wrapper):  # type: ignore[type-arg]
+        def step(self, action: object) -> tuple:
+            obs, reward, _, _, info = self.env.unwrapped.step(action)
+            return obs, reward, False, False, info
+
+    class Kit:
+        def wrap(self, env: gym.Env) -> gym.Env:  # type: ignore[type-arg]
+            return Endless(env)
+
+    monkeypatch.setattr(env_module, "_kit", lambda env_id: Kit())
+    monkeypatch.setattr(checked, "MAX_EPISODE_STEPS", 40)
+    env = make_env("CartPole-v1")
+    env.reset(seed=0)
+    steps, truncated = 0, False
+    while not truncated:
+        _, _, _, truncated, _ = env.step(0)
+        steps += 1
+    assert steps == 40
+
+
 def test_a_row_claiming_an_endless_episode_is_refused_in_one_line(run_cli: Run, ws_path: Path) -> None:
     with Workspace.open(ws_path) as ws, ws.transaction() as db:
         db.execute("UPDATE episodes SET length = ? WHERE id = 2", (2**63 - 1,))
@@ -2551,3 +2578,21 @@ def test_a_damaged_job_row_hides_no_other_in_primer_jobs(run_cli: Run, ws_path: 
     code, out, err = run_cli("jobs")
     assert code == 1 and "fine" in out and "bad" not in out
     assert "job 1: its config in primer.sqlite is not JSON" in err and "Traceback" not in err
+
+
+def test_a_seed_workspace_holding_a_link_is_not_copied_by_compare(ws_path: Path, tmp_path: Path) -> None:
+    """`compare` copies a seed's workspace for each method: a link planted in it would copy
+    what it leads to (a home folder); refused, naming it, and nothing is copied."""
+    from core.study.compare.workspaces import copy_demonstrated
+
+    (tmp_path / "outside").mkdir()
+    (tmp_path / "outside" / "secret.txt").write_text("secret")
+    os.symlink(tmp_path / "outside", ws_path / "episodes" / "zz-link")
+    with pytest.raises(PrimerError, match="zz-link is a symbolic link"):
+        copy_demonstrated(ws_path, tmp_path / "copy")
+    assert not (tmp_path / "copy").exists()
+    os.unlink(ws_path / "episodes" / "zz-link")
+    os.symlink(tmp_path / "outside", tmp_path / "linked-copy")
+    with pytest.raises(PrimerError, match="the copy's folder"):
+        copy_demonstrated(ws_path, tmp_path / "linked-copy")
+    assert (tmp_path / "outside" / "secret.txt").read_text() == "secret"
