@@ -5,7 +5,7 @@ import importlib
 from pathlib import Path
 
 from core.cli.episodes_cmds import open_ws
-from core.cli.output import bounded, emit_json, table
+from core.cli.output import bounded, emit_json, said_damaged, table
 from core.cli.tui_cmd import check_terminal
 from core.common.errors import PrimerError
 from core.common.paths import resolve_workspace
@@ -77,11 +77,17 @@ def cmd_demos(args: argparse.Namespace) -> int:
             else:
                 print("\n".join(problems) if problems else f"demonstration {args.verify} replays exactly")
             return 1 if problems else 0
-        demos = list_demos(ws)
+        damaged: list[str] = []  # a damaged row hides no other: the rest are listed, it is said
+        demos = list_demos(ws, damaged)
+    said_damaged(damaged)
     if args.json:
         emit_json([d.to_json() for d in demos])
     elif not demos:
-        print("no demonstrations yet: `primer demo --primitives a,b,c`")
+        print(
+            "no other demonstrations"
+            if damaged
+            else "no demonstrations yet: `primer demo --primitives a,b,c`"
+        )
     else:
         print(
             table(
@@ -101,7 +107,7 @@ def cmd_demos(args: argparse.Namespace) -> int:
                 ["id", "seed", "who", "state", "choices", "return", "success", "episode"],
             )
         )
-    return 0
+    return 1 if damaged else 0
 
 
 def cmd_comparisons(args: argparse.Namespace) -> int:

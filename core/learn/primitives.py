@@ -71,7 +71,19 @@ class PrimitiveInfo:
 _SELECT = "SELECT p.*, g.name AS goal FROM primitives p LEFT JOIN goals g ON g.id = p.goal_id"
 
 
+MAX_STORED_STEPS = 2**50
+"""The most PPO steps a primitive's row may claim (years of training here); more is damage."""
+
+
 def _info(row: Any) -> PrimitiveInfo:
+    steps, seconds = row["steps"], row["seconds"]
+    if not (isinstance(steps, int) and 0 <= steps <= MAX_STORED_STEPS) or not (
+        isinstance(seconds, int | float) and 0 <= seconds < 1e11
+    ):
+        raise PrimerError(
+            f"primitive {row['id']}: its steps or seconds in primer.sqlite are not what Primer writes;"
+            " run `primer doctor`"
+        )
     return PrimitiveInfo(
         int(row["id"]),
         row["name"],

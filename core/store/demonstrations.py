@@ -6,6 +6,7 @@ far. When a demonstration ends or stops, its path is saved as an episode (source
 by replay from the seed, so it can be browsed and labelled like any other.
 """
 
+import math
 import os
 import time
 from dataclasses import dataclass, field, replace
@@ -92,6 +93,15 @@ class DemoInfo:
 
 
 def _info(r: Any) -> DemoInfo:
+    where = f"demonstration {r['id']}"
+    counts = ("choices", "segment", "start_step")
+    if not all(isinstance(r[c], int) and 0 <= r[c] <= 10**9 for c in counts) or not all(
+        isinstance(r[c], int | float) and math.isfinite(r[c]) for c in ("return", "seconds")
+    ):
+        raise PrimerError(
+            f"{where}: its counts, return or seconds in primer.sqlite are not what Primer writes;"
+            " run `primer doctor`"
+        )
     return DemoInfo(
         id=r["id"],
         env_id=r["env_id"],

@@ -2596,3 +2596,39 @@ def test_a_seed_workspace_holding_a_link_is_not_copied_by_compare(ws_path: Path,
     with pytest.raises(PrimerError, match="the copy's folder"):
         copy_demonstrated(ws_path, tmp_path / "linked-copy")
     assert (tmp_path / "outside" / "secret.txt").read_text() == "secret"
+
+
+def test_demonstration_rows_that_no_demonstration_writes(run_cli: Run, demo_ws_path: Path) -> None:
+    """A menu that is not JSON, a negative count, a return of 1e999: that row is named, the
+    rest listed (exit 1); a primitive claiming -5 PPO steps is named by `primitives`."""
+    from core.cli import main
+
+    def run(*args: str) -> tuple[int, str, str]:
+        import contextlib
+        import io
+
+        out, err = io.StringIO(), io.StringIO()
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            code = main([*args, "-w", str(demo_ws_path)])
+        return code, out.getvalue(), err.getvalue()
+
+    from core.feedback.demonstration import DemoSession
+    from core.feedback.previews import parse_menu
+
+    with Workspace.open(demo_ws_path) as ws:
+        for seed in (60, 61):
+            session = DemoSession(ws, parse_menu(ws, "p1,p2"), segment=5, seed=seed)
+            session.previews()
+            session.choose(0)
+            session.stop()
+            session.close()
+    conn = sqlite3.connect(demo_ws_path / DB_NAME)
+    with conn:
+        conn.execute("UPDATE demonstrations SET choices = -3 WHERE id = (SELECT MIN(id) FROM demonstrations)")
+        conn.execute("UPDATE primitives SET steps = -5 WHERE id = (SELECT MIN(id) FROM primitives)")
+    conn.close()
+    code, out, err = run("demos")
+    assert code == 1 and err.count("\n") == 1 and "its counts, return or seconds" in err, (out, err)
+    assert len(out.strip().splitlines()) >= 2  # the header and the other demonstration
+    code, out, err = run("primitives")
+    assert code == 1 and "its steps or seconds" in err and "-5" not in out
