@@ -154,8 +154,8 @@ class PreviewPool:
             child.close()
             self.conns.append(parent)
             self.procs.append(p)
-        for c in self.conns:
-            msg = c.recv()
+        for c, p in zip(self.conns, self.procs, strict=True):
+            msg = _answer(c, p)
             if msg[0] != "ready":
                 raise RuntimeError(f"preview worker failed to start: {msg}")
 
@@ -166,8 +166,8 @@ class PreviewPool:
             c.send(("run", seed, prefix, steps, rng_seeds, thumb_width))
         out: list[Segment | None] = [None] * len(self.menu)
         error = None
-        for c, items in zip(self.conns, self.assign, strict=True):
-            kind, payload = c.recv()
+        for c, p, items in zip(self.conns, self.procs, self.assign, strict=True):
+            kind, payload = _answer(c, p)
             if kind == "error":
                 error = payload
                 continue
@@ -193,3 +193,14 @@ class PreviewPool:
                 p.kill()
         for c in self.conns:
             c.close()
+
+
+def _answer(conn: Connection, proc: Any) -> Any:
+    """The worker's next message; EOFError once it has died (a kill -9) without one: a pipe
+    whose other end another process still holds would wait for ever."""
+    from multiprocessing.connection import wait
+
+    while conn not in wait([conn, proc.sentinel]):
+        if not proc.is_alive():
+            raise EOFError(f"preview worker {proc.pid} died (exit {proc.exitcode})")
+    return conn.recv()

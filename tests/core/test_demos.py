@@ -202,6 +202,27 @@ def test_worker_processes_give_the_same_previews(demo_ws: Workspace) -> None:
         assert x.frames.shape == (len(x.actions) + 1, 80, 120, 3)
 
 
+def test_a_preview_worker_killed_is_said_not_waited_for(demo_ws: Workspace) -> None:
+    """kill -9 of a worker (the OOM killer, a person): the next previews end in EOFError at
+    once (or its pipe is reset), which the screen says, instead of waiting for an answer that never comes."""
+    import os
+    import signal
+    import time
+
+    from core.feedback.preview_worker import PreviewPool
+
+    menu = parse_menu(demo_ws, "p1,p2")
+    pool = PreviewPool(demo_ws.root, menu, workers=2)
+    try:
+        os.kill(pool.procs[1].pid, signal.SIGKILL)
+        t0 = time.monotonic()
+        with pytest.raises((EOFError, OSError)):  # its pipe reset, or its end seen
+            pool.run(101, np.zeros(0, np.int64), 5, [1, 2])
+        assert time.monotonic() - t0 < 30
+    finally:
+        pool.close()
+
+
 def test_schema_has_the_demonstration_tables(demo_ws_path: Path) -> None:
     db = sqlite3.connect(demo_ws_path / "primer.sqlite")
     names = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}

@@ -2632,3 +2632,15 @@ def test_demonstration_rows_that_no_demonstration_writes(run_cli: Run, demo_ws_p
     assert len(out.strip().splitlines()) >= 2  # the header and the other demonstration
     code, out, err = run("primitives")
     assert code == 1 and "its steps or seconds" in err and "-5" not in out
+
+
+def test_a_comparison_writes_through_no_link(tmp_path: Path) -> None:
+    """`DIR/seed-K` linked elsewhere: refused, nothing written there."""
+    from core.study.compare.spec import seed_dir
+
+    (tmp_path / "canary").mkdir()
+    (tmp_path / "cmp").mkdir()
+    os.symlink(tmp_path / "canary", tmp_path / "cmp" / "seed-0")
+    with pytest.raises(PrimerError, match="seed-0 is a symbolic link"):
+        seed_dir(tmp_path / "cmp", 0)
+    assert list((tmp_path / "canary").iterdir()) == []

@@ -106,8 +106,9 @@ class PrimerScreen(Screen[ResultT]):
         self.post_message(WorkerRead(value, show))  # thread-safe, and dropped by a closed screen
 
     def tell_once(self, problems: list[str]) -> None:
-        """Toast each damaged row left out of what this screen shows, once while it is open."""
-        told: set[str] = self.__dict__.setdefault("_told_problems", set())
+        """Toast each damaged row left out of what this screen shows, once while the app runs
+        (a screen opened again does not say it again)."""
+        told: set[str] = self.app.__dict__.setdefault("_told_problems", set())
         for problem in problems[:3]:
             if problem not in told:
                 told.add(problem)

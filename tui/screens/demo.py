@@ -167,13 +167,21 @@ class DemoScreen(PrimerScreen[None]):
         except (PrimerError, EOFError, OSError) as exc:  # OSError/EOF: the screen closed the workers
             if self.is_attached:
                 said = str(exc) if isinstance(exc, PrimerError) else f"the preview workers ended ({exc})"
-                self.app.call_from_thread(self.notify, said, severity="error")
+                self.app.call_from_thread(self._previews_failed, said, isinstance(exc, PrimerError))
             return
         images = {
             i: [PILImage.fromarray(f) for f in s.frames] for i, s in enumerate(segs) if s.frames is not None
         }
         ms = (time.perf_counter() - t0) * 1000
         self.app.call_from_thread(self._previews_ready, session, segs, images, ms)
+
+    def _previews_failed(self, said: str, again: bool) -> None:
+        """No previews this time: said, and the status no longer claims they are coming."""
+        self.busy = ""
+        self.notify(shown(said, 400), severity="error", markup=False)
+        self.show_status(
+            "no previews: r tries again" if again else "no previews: leave with q and open it again"
+        )
 
     def _previews_ready(
         self, session: DemoSession, segs: list[Segment], images: dict[int, list[PILImage.Image]], ms: float
@@ -297,6 +305,8 @@ class DemoScreen(PrimerScreen[None]):
     def action_new(self) -> None:
         if self.session is not None and self.session.done and self.previewer is not None:
             self.new_session()
+        elif self.session is not None and not self.session.done:
+            self.notify("this demonstration is still going: end it with e first, then n", severity="warning")
 
     def action_back(self) -> None:
         self.close_session()

@@ -13,7 +13,9 @@ from typing import Any
 
 import numpy as np
 
+from core.common.errors import PrimerError
 from core.common.stats import wilson
+from core.common.text import path_text
 from core.envs.kits.study import Study
 from core.learn.evaluation import EvalConfig, evaluate_both
 from core.learn.ppo import PPOConfig
@@ -43,7 +45,12 @@ class Unit:
     expert_depth: int | None = None
 
     def workspace(self, method: str) -> Path:
-        return seed_dir(self.root, self.seed) / method
+        path = seed_dir(self.root, self.seed) / method
+        if path.is_symlink():
+            raise PrimerError(
+                f"{path_text(path)} is a symbolic link; a comparison writes only into its own folders"
+            )
+        return path
 
     def ppo(self, **changes: Any) -> PPOConfig:
         from core.learn.ppo import task_ppo_config

@@ -11,6 +11,7 @@ from core.common.fileio import MAX_JSON_FILE, read_bounded, write_bytes_atomic
 from core.common.jsonl import stored_loads
 from core.common.numbers import is_finite, is_int
 from core.common.seeds import check_data_seeds
+from core.common.text import path_text
 from core.common.typed_json import load
 from core.store.defaults import default_study
 from core.study.casestudy import CaseStudyConfig
@@ -243,7 +244,12 @@ def _point(point: Any) -> tuple[int, float]:
 
 
 def seed_dir(root: Path, seed: int) -> Path:
-    return root / f"seed-{seed}"
+    """A seed's folder of a comparison; refused where it is a symbolic link, as everything
+    written there would be written wherever it leads."""
+    path = root / f"seed-{seed}"
+    if path.is_symlink():
+        raise PrimerError(f"{path_text(path)} is a symbolic link; a comparison writes in its own folders")
+    return path
 
 
 def row_path(root: Path, method: str, seed: int) -> Path:
