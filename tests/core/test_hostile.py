@@ -759,8 +759,12 @@ def test_crafted_demonstration_rows(
         with conn:
             conn.execute(f"UPDATE demonstrations SET {column} = ?", (value,))
         conn.close()
-        assert main(["demos", "-w", str(demo_ws_path)]) == 2
-        assert_refused((2, "", capsys.readouterr().err), words)
+        # Every row damaged: each named in one line, none listed, exit 1 as every listing does.
+        assert main(["demos", "-w", str(demo_ws_path)]) == 1
+        captured = capsys.readouterr()
+        assert "no other demonstrations" in captured.out and "Traceback" not in captured.err
+        lines = captured.err.strip().splitlines()
+        assert lines and all(words in line and line.startswith("primer: ") for line in lines), lines
 
 
 @pytest.mark.parametrize("pid", [-1, 0, 1, 2**62, None])
