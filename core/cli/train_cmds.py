@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 from core.cli.config_cmd import add_job_options
 from core.cli.episodes_cmds import open_ws
 from core.cli.output import bounded, emit_json, said_damaged, table
-from core.common.errors import PrimerError
+from core.common.errors import Bound, PrimerError
 from core.common.numbers import is_number
 from core.common.progress import Progress
 from core.common.seeds import EVAL_EPISODES
@@ -27,6 +27,8 @@ if TYPE_CHECKING:
 
 # Modules that load torch or stable-baselines3 are imported inside the commands that use
 # them, so `--help` and the listings answer without paying seconds for them.
+
+SUGGESTIONS = Bound(1, 10_000, "each is scored by the ensemble, and a person labels them one by one")
 
 
 def wait_with_progress(ws: Workspace, job: Job, quiet: bool) -> Job:
@@ -438,7 +440,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         "suggest", parents=[common], help="frames whose labels would teach the discriminator most"
     )
     p.add_argument("goal", metavar="GOAL")
-    p.add_argument("--count", type=int, default=10, metavar="K")
+    bounded(p.add_argument("--count", type=int, default=10, metavar="K"), SUGGESTIONS)
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=cmd_suggest)
 

@@ -478,6 +478,8 @@ def checked_rows(rows: Iterable[Any], read: Callable[[Any], T], problems: list[s
 
 COUNTS = ("n_train", "n_holdout", "positives", "negatives")
 """Metrics that count something: shown and compared as whole numbers."""
+RATES = ("accuracy", "precision", "recall", "brier", "ece")
+"""Metrics that are shares or mean squared probabilities: from 0 to 1."""
 
 
 def stored_metrics(text: Any, where: str, required: tuple[str, ...]) -> dict[str, float]:
@@ -487,8 +489,9 @@ def stored_metrics(text: Any, where: str, required: tuple[str, ...]) -> dict[str
     for key, value in metrics.items():
         number = is_number(value)
         whole = number and key in COUNTS and math.isfinite(value) and value >= 0 and value == int(value)
-        if not number or (key in COUNTS and not whole):
-            kind = "a count" if key in COUNTS else "a number"
+        rate = number and key in RATES and (math.isnan(value) or 0 <= value <= 1)  # NaN: none held out
+        if not number or (key in COUNTS and not whole) or (key in RATES and not rate):
+            kind = "a count" if key in COUNTS else "a rate from 0 to 1" if key in RATES else "a number"
             raise PrimerError(
                 f"{where}: its metric {shown(key, 40)!r} in primer.sqlite is not {kind}; run `primer doctor`"
             )

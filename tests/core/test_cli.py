@@ -134,6 +134,7 @@ def test_numbers_out_of_range_name_their_bound_and_its_reason(run_cli: Run) -> N
         (("train-primitive", "x", "--goal", "stable", "--steps", str(2**62 - 1)), "week of PPO"),
         (("eval", "x", "--episodes", "1000000000"), "one env each"),
         (("record", "--episodes", "1000000"), "stored in the workspace"),
+        (("suggest", "stable", "--count", "0"), "--count must be from 1 to 10,000 ("),
         (("demo", "--scripted", "lunarlander:land", "--depth", "40"), "from 1 to 4 ("),
         (("train-reward", "r", "--members", str(2**40)), "run on every step"),
         (("casestudy", "lunarlander", "--set", "task_steps=1000000000000"), "week of PPO"),

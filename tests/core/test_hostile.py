@@ -1182,7 +1182,7 @@ def test_json_columns_that_are_not_what_primer_wrote(trained: Workspace, run_cli
     for value, words in (
         (deep, "not JSON"),
         ("[1]", "not a JSON dict"),
-        ('{"accuracy": "high"}', "not a number"),
+        ('{"accuracy": "high"}', "not a rate from 0 to 1"),
         ('{"accuracy": 0.9}', "lack 'brier'"),  # what the list shows must be there
         (
             '{"accuracy": 0.9, "brier": 0.1, "n_train": 1e300, "n_holdout": 2.5}',
@@ -2648,3 +2648,12 @@ def test_a_comparison_writes_through_no_link(tmp_path: Path) -> None:
     with pytest.raises(PrimerError, match="seed-0 is a symbolic link"):
         seed_dir(tmp_path / "cmp", 0)
     assert list((tmp_path / "canary").iterdir()) == []
+
+
+def test_a_stored_rate_past_one_is_refused_not_drawn(trained: Workspace, run_cli: Run, ws_path: Path) -> None:
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    with conn:
+        conn.execute("UPDATE discriminators SET metrics = json_set(metrics, '$.accuracy', 7.5)")
+    conn.close()
+    code, out, err = run_cli("discriminators")
+    assert code == 1 and "7.5" not in out and "not a rate from 0 to 1" in err, (out, err)
