@@ -106,6 +106,8 @@ class PrimerApp(App[None]):
         self.compare = compare
         """Folder of the comparison the compare screen shows."""
         self._said_too_large = False
+        self.told: set[str] = set()
+        """Damaged rows already said in a toast while the app runs (`PrimerScreen.tell_once`)."""
 
     @property
     def goal(self) -> str | None:

@@ -33,7 +33,7 @@ from core.learn.primitive_config import (
     config_of,
 )
 from core.store.goals import check_name, get_goal
-from core.store.workspace import Workspace, checked_rows, stored_folder, stored_json
+from core.store.workspace import MAX_TIME, Workspace, checked_rows, stored_folder, stored_json
 
 C = TypeVar("C", GoalConfig, TaskConfig, ClonedConfig, DaggerConfig)
 
@@ -78,7 +78,7 @@ MAX_STORED_STEPS = 2**50
 def _info(row: Any) -> PrimitiveInfo:
     steps, seconds = row["steps"], row["seconds"]
     if not (isinstance(steps, int) and 0 <= steps <= MAX_STORED_STEPS) or not (
-        isinstance(seconds, int | float) and 0 <= seconds < 1e11
+        isinstance(seconds, int | float) and 0 <= seconds <= MAX_TIME
     ):
         raise PrimerError(
             f"primitive {row['id']}: its steps or seconds in primer.sqlite are not what Primer writes;"

@@ -21,7 +21,7 @@ from core.common.jsonl import read_jsonl
 from core.common.text import shown
 from core.store.episodes import Rollout, get_episode, list_episodes, load_rollout
 from core.store.goals import Goal, check_text, get_goal, labelable_steps
-from core.store.workspace import Workspace, checked_rows, typed_row
+from core.store.workspace import MAX_TIME, Workspace, checked_rows, typed_row
 
 PERSON = "person"
 
@@ -149,7 +149,7 @@ def list_labels(
         params += (episode,)
     rows = ws.query(sql + " ORDER BY l.episode_id, l.step", params)
     read = partial(_label_of, goal.name)
-    return checked_rows(rows, lambda r: typed_row(r, read, _label_what(goal.name, r)), problems)
+    return checked_rows(rows, lambda r: typed_row(r, read, partial(_label_what, goal.name, r)), problems)
 
 
 def _label_what(goal: str, row: Any) -> str:
@@ -321,7 +321,7 @@ def _check_row(row: Any, where: str) -> dict[str, Any]:
     except PrimerError as exc:
         raise PrimerError(f"{where}: {exc}") from None
     created = row.get("created_at", time.time())
-    if isinstance(created, bool) or not isinstance(created, int | float) or not 0 <= created <= 1e11:
+    if isinstance(created, bool) or not isinstance(created, int | float) or not 0 <= created <= MAX_TIME:
         raise PrimerError(f"{where}: 'created_at' must be a time in seconds since 1970 (0 to 1e11)")
     # Written by `labels export`; a hand-written file may leave them out.
     identity = {k: row.get(k) for k in ("env_id", "episode_uid")}

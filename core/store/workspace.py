@@ -430,12 +430,14 @@ def stored_folder(path: Any, own: str, where: str) -> str:
     return own
 
 
-def typed_row(row: Any, read: Callable[[Any], T], what: str) -> T:
+def typed_row(row: Any, read: Callable[[Any], T], what: str | Callable[[], str]) -> T:
     """`read(row)`; a cell of another type than Primer writes there (text in a number's column,
-    written outside Primer) is said as damage of that row, `what`, not as Python's error."""
+    written outside Primer) is said as damage of that row, `what` (or what it gives: named only
+    when needed), not as Python's error."""
     try:
         return read(row)
     except (TypeError, ValueError, OverflowError):
+        what = what if isinstance(what, str) else what()
         raise PrimerError(
             f"{what}: a cell of its row in primer.sqlite is not what Primer wrote; remove the row"
             " or restore the workspace from a backup (`primer doctor` names it)"

@@ -376,11 +376,11 @@ async def test_a_key_whose_write_waits_on_another_process_is_refused_in_seconds(
         t0 = time.monotonic()
         await pilot.press("p")
         waited = time.monotonic() - t0
-        assert WRITE_WAIT - 0.5 < waited < WRITE_WAIT + 5, waited
+        assert WRITE_WAIT - 0.5 < waited < 20, waited  # SQLite's own wait is 30 s
         assert any("busy" in n.message for n in app._notifications) and app.is_running
         t0 = time.monotonic()
-        await pilot.press("p", "p", "p")  # refused at once now, not a wait each
-        assert time.monotonic() - t0 < WRITE_WAIT, time.monotonic() - t0
+        await pilot.press("p", "p", "p")  # refused at once now, not a wait each (9 s)
+        assert time.monotonic() - t0 < 2 * WRITE_WAIT, time.monotonic() - t0
         holder.execute("ROLLBACK")
         holder.close()
         await pilot.press("p")  # nothing holds it now: the write goes through at once

@@ -37,6 +37,8 @@ class Host(Protocol):
     """Folder of the comparison the compare screen shows."""
     goal: str | None
     """The goal being labelled; remembered in the workspace for the next start."""
+    told: set[str]
+    """Damaged rows already said in a toast while the app runs (`PrimerScreen.tell_once`)."""
 
     def open_screen(self, name: str, *args: Any) -> None:
         """Push the screen of that name, made with `args`."""
@@ -108,10 +110,9 @@ class PrimerScreen(Screen[ResultT]):
     def tell_once(self, problems: list[str]) -> None:
         """Toast each damaged row left out of what this screen shows, once while the app runs
         (a screen opened again does not say it again)."""
-        told: set[str] = self.app.__dict__.setdefault("_told_problems", set())
         for problem in problems[:3]:
-            if problem not in told:
-                told.add(problem)
+            if problem not in self.primer.told:
+                self.primer.told.add(problem)
                 self.notify(shown(problem, 400), severity="error", timeout=10, markup=False)
 
     def selection(self) -> tuple[int, int] | None:
