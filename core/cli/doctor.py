@@ -34,7 +34,7 @@ from core.common.fileio import (
     stale_temporaries,
 )
 from core.common.text import path_text, shown
-from core.envs.env import make_env
+from core.envs.env import usable_env
 from core.jobs.record import stored_object
 from core.jobs.registry import kind_of
 from core.jobs.settings import stored_settings
@@ -132,7 +132,7 @@ def doctor(root: Path, repair: bool = False) -> Report:
             rel = str(path.relative_to(root))
             report.findings.append(Finding("leftover", rel, "temporary file of a dead writer", repaired=True))
         try:
-            make_env(ws.env_id, ws.env_kwargs).close()
+            usable_env(ws.env_id, ws.env_kwargs).close()
         except PrimerError as exc:
             report.findings.append(Finding("damaged", DB_NAME, f"the stored environment: {exc}"))
         _dangling(ws, report, repair)

@@ -4,7 +4,7 @@ import argparse
 from pathlib import Path
 
 from core.cli.episodes_cmds import open_ws
-from core.cli.output import bounded, emit_json, table
+from core.cli.output import bounded, emit_json, said_damaged, table
 from core.cli.train_cmds import parse_ignore
 from core.common.errors import Bound, PrimerError
 from core.common.text import path_text, shown
@@ -86,18 +86,32 @@ def cmd_goal_set(args: argparse.Namespace) -> int:
 def cmd_goals(args: argparse.Namespace) -> int:
     with open_ws(args) as ws:
         goals = [(g, label_counts(ws, g.name)) for g in list_goals(ws)]
+    damaged = [
+        f"goal {g.name!r}: {c['damaged']} label rows in primer.sqlite are not what Primer writes and"
+        f" count nowhere; `primer labels {g.name}` names them"
+        for g, c in goals
+        if c["damaged"]
+    ]
+    said_damaged(damaged)
     if args.json:
         emit_json([{**g.to_json(), "labels": c} for g, c in goals])
-        return 0
-    if not goals:
+    elif not goals:
         print("no goals yet: `primer goal add NAME`")
-        return 0
-    rows = [
-        (g.name, g.features, c["positive"], c["negative"], g.settings_text(), g.preset or "", g.description)
-        for g, c in goals
-    ]
-    print(table(rows, ["goal", "features", "positive", "negative", "settings", "preset", "description"]))
-    return 0
+    else:
+        rows = [
+            (
+                g.name,
+                g.features,
+                c["positive"],
+                c["negative"],
+                g.settings_text(),
+                g.preset or "",
+                g.description,
+            )
+            for g, c in goals
+        ]
+        print(table(rows, ["goal", "features", "positive", "negative", "settings", "preset", "description"]))
+    return 1 if damaged else 0
 
 
 def _label(args: argparse.Namespace, positive: bool | None) -> int:
@@ -156,11 +170,13 @@ def cmd_labels(args: argparse.Namespace) -> int:
             else:
                 print(f"wrote {n} labels of {goal!r} to {path_text(args.export)}")
             return 0
-        labels = list_labels(ws, goal)
+        damaged: list[str] = []  # named, and the rest listed
+        labels = list_labels(ws, goal, problems=damaged)
+    said_damaged(damaged)
     if args.json:
         emit_json([lab.to_json() for lab in labels])
     elif not labels:
-        print(f"no labels for {goal!r} yet")
+        print(f"no {'other ' if damaged else ''}labels for {goal!r} yet")
     else:
         print(
             table(
@@ -168,7 +184,7 @@ def cmd_labels(args: argparse.Namespace) -> int:
                 ["episode", "step", "label", "source"],
             )
         )
-    return 0
+    return 1 if damaged else 0
 
 
 def cmd_label_auto(args: argparse.Namespace) -> int:

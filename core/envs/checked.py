@@ -22,11 +22,36 @@ MAX_EPISODE_STEPS = 100_000
 a recording, an evaluation or a preview always ends."""
 
 
-class CheckedEnv(gym.Wrapper[Any, Any, Any, Any]):
+class GuardedEnv(gym.Wrapper[Any, Any, Any, Any]):
+    """An env Primer ships, whose code is trusted but whose settings come from a workspace's
+    stored meta: a reset or step that fails on them (a wind of 1e308) is said in one line.
+    Only failures are caught: a step costs one call more, no check."""
+
     def __init__(self, env: gym.Env[Any, Any], env_id: str) -> None:
         super().__init__(env)
         self._name = shown(env_id, 80)
 
+    def _failed(self, call: str, exc: BaseException) -> PrimerError:
+        return PrimerError(f"the env {self._name}: {call} failed ({said(exc)})")
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
+        try:
+            return self.env.reset(**kwargs)
+        except PrimerError:
+            raise
+        except (Exception, SystemExit) as exc:
+            raise self._failed("reset()", exc) from None
+
+    def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
+        try:
+            return self.env.step(action)
+        except PrimerError:
+            raise
+        except (Exception, SystemExit) as exc:
+            raise self._failed("step()", exc) from None
+
+
+class CheckedEnv(GuardedEnv):
     def _call(self, call: str, fn: Callable[[], Any]) -> Any:
         """`fn()`, the env's failing or exiting in it said as a failure of `call`."""
         try:
@@ -35,9 +60,6 @@ class CheckedEnv(gym.Wrapper[Any, Any, Any, Any]):
             raise
         except (Exception, SystemExit) as exc:
             raise self._failed(call, exc) from None
-
-    def _failed(self, call: str, exc: BaseException) -> PrimerError:
-        return PrimerError(f"the env {self._name}: {call} failed ({said(exc)})")
 
     def _wrong(self, call: str, what: str) -> PrimerError:
         return PrimerError(f"the env {self._name}: {call} answered out of Gymnasium's API: {what}")

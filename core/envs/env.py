@@ -91,14 +91,26 @@ def make_env(env_id: str, kwargs: dict[str, Any] | None = None, render: bool = F
         raise PrimerError(
             f"cannot create {env_id} with the settings {str(kwargs or {})[:200]}: {first}"
         ) from None
-    wrapped: gym.Env[Any, Any] = kit.wrap(env)
-    if not shipped:  # a user's env, or a user's kit's: held to the API where it is used
-        from core.envs.checked import MAX_EPISODE_STEPS, CheckedEnv
+    from core.envs.checked import MAX_EPISODE_STEPS, CheckedEnv, GuardedEnv
 
-        # Cut at the bound whatever the spec says: a kit's wrapper may hide the env's own limit
-        # (its step never ends the episode), and a spec may set none or one past the bound.
-        wrapped = TimeLimit(CheckedEnv(wrapped, env_id), MAX_EPISODE_STEPS)
-    return wrapped
+    # A user's env, or a user's kit's, is held to the API where it is used; a shipped one's
+    # failures on its stored settings are said. Every episode is cut at the bound whatever the
+    # spec or the settings say: a kit's wrapper may hide the env's own limit, and a stored
+    # setting (MiniGrid's max_steps of 1e9) may put it past any recording's end.
+    guard = GuardedEnv if shipped else CheckedEnv
+    return TimeLimit(guard(kit.wrap(env), env_id), MAX_EPISODE_STEPS)
+
+
+def usable_env(env_id: str, kwargs: dict[str, Any] | None = None) -> gym.Env[Any, Any]:
+    """`make_env`, reset once: some settings are refused only by the reset (LunarLander's
+    wind_power of 1e308), and a command checks them before it claims a seed or writes."""
+    env = make_env(env_id, kwargs)
+    try:
+        env.reset(seed=0)
+    except BaseException:
+        env.close()
+        raise
+    return env
 
 
 def _shipped(kit: Any) -> bool:
@@ -167,10 +179,14 @@ def validate_env(env_id: str, kwargs: dict[str, Any] | None = None) -> EnvInfo:
                 f"environment {env_id!r} has action space {act}; Primer's PPO drives "
                 "Discrete or one-dimensional Box actions"
             )
-        steps = env.spec.max_episode_steps if env.spec else None
-        # Some envs keep their own limit instead of Gymnasium's TimeLimit (MiniGrid's max_steps).
-        steps = steps or getattr(env.unwrapped, "max_steps", None)
-        return EnvInfo(env_id, tuple(obs_space.shape), kind, n, steps)
+        from core.envs.checked import MAX_EPISODE_STEPS
+
+        # The env's own limit (none: None), not the bound `make_env` cuts every episode at: its
+        # spec's, or one it keeps instead of Gymnasium's TimeLimit (MiniGrid's max_steps).
+        spec = env.env.spec if isinstance(env, TimeLimit) else env.spec  # inside `make_env`'s bound
+        steps = (spec.max_episode_steps if spec else None) or getattr(env.unwrapped, "max_steps", None)
+        limit = min(int(steps), MAX_EPISODE_STEPS) if isinstance(steps, int | float) and steps > 0 else None
+        return EnvInfo(env_id, tuple(obs_space.shape), kind, n, limit)
     finally:
         env.close()
 

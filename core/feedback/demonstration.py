@@ -197,11 +197,13 @@ def verify_demo(ws: Workspace, demo_id: int) -> list[str]:
     runner = PreviewRunner(ws, demo.menu)
     try:
         for r in ws.query("SELECT * FROM segments WHERE demo_id = ? ORDER BY decision, option", (demo_id,)):
+            option = r["option"]
+            if not (isinstance(option, int) and 0 <= option < len(demo.menu)):
+                problems.append(f"decision {r['decision']}: segment {r['id']} is of no item of the menu")
+                continue
             stored = load_segment(ws, int(r["id"]))
-            seeds = [0] * len(demo.menu)
-            seeds[r["option"]] = int(r["rng_seed"] or 0)
             again = runner.preview(
-                r["option"], stored.seed, stored.prefix, demo.segment, seeds[r["option"]], None
+                option, stored.seed, stored.prefix, demo.segment, stored.rng_seed or 0, None
             )
             if not (
                 np.array_equal(again.actions, stored.actions)

@@ -25,11 +25,9 @@ from core.envs.kits import kit_for
 from core.envs.kits.base import Thumbnailer
 from core.envs.thumbs import thumbnailer_for
 from core.store.comparisons import Segment
-from core.store.demonstrations import MenuItem
+from core.store.demonstrations import MAX_MENU, MenuItem
 from core.store.replay import age_decorations, env_action
 from core.store.workspace import Workspace
-
-MAX_MENU = 9
 
 
 def repeat_items(ws: Workspace) -> list[tuple[str, str]]:

@@ -28,10 +28,11 @@ from core.common.fileio import atomic_writer, check_output
 from core.common.jsonl import read_jsonl
 from core.common.numbers import is_int
 from core.common.text import shown
+from core.envs.checked import MAX_EPISODE_STEPS
 from core.envs.env import action_space_of, as_actions, as_float32, join_actions
 from core.store.goals import check_text
 from core.store.replay import env_action
-from core.store.workspace import Workspace, read_npz, write_npz_atomic
+from core.store.workspace import Workspace, read_npz, typed_row, write_npz_atomic
 
 
 @dataclass
@@ -171,7 +172,7 @@ def load_segment(ws: Workspace, segment_id: int) -> Segment:
     rows = ws.query("SELECT * FROM segments WHERE id = ?", (segment_id,))
     if not rows:
         raise PrimerError(f"no segment {segment_id}")
-    r = rows[0]
+    r = typed_row(rows[0], lambda row: _checked_segment_row(ws, row), f"segment {segment_id}")
     path = ws.path(r["path"])
     arrays = _FILES.get(path)
     if arrays is None:
@@ -188,6 +189,17 @@ def load_segment(ws: Workspace, segment_id: int) -> Segment:
             " run `primer doctor`"
         )
     prefix, actions, observations, rewards = (arrays[n] for n in names)
+    n = int(r["length"])
+    if not (
+        len(prefix) == int(r["start_step"])
+        and len(actions) == n
+        and len(observations) == n + 1
+        and rewards.shape == (n,)
+    ):
+        raise PrimerError(
+            f"segment {segment_id}: its arrays in {shown(r['path'], 80)} do not match its row;"
+            " run `primer doctor`"
+        )
     return Segment(
         env_id=r["env_id"],
         seed=int(r["seed"]),
@@ -200,6 +212,30 @@ def load_segment(ws: Workspace, segment_id: int) -> Segment:
         label=r["label"],
         rng_seed=r["rng_seed"],
     )
+
+
+MAX_SEGMENT_STEPS = 10 * MAX_EPISODE_STEPS
+"""The most steps a segment row may claim, in its prefix or its own (as an episode row)."""
+
+
+def _checked_segment_row(ws: Workspace, r: Any) -> Any:
+    """`r`, a segment row as Primer writes it, or a `PrimerError` naming what is not: a segment
+    of another env, or a seed no reset takes, replays into something else."""
+    where = f"segment {r['id']}"
+    if r["env_id"] != ws.env_id:
+        raise PrimerError(
+            f"{where} is of {shown(r['env_id'], 80)}, not of the workspace's env {shown(ws.env_id, 80)};"
+            " run `primer doctor`"
+        )
+    seeds_ok = 0 <= int(r["seed"]) < 2**32 and (r["rng_seed"] is None or 0 <= int(r["rng_seed"]) < 2**32)
+    counts_ok = 0 <= int(r["start_step"]) <= MAX_SEGMENT_STEPS and 0 <= int(r["length"]) <= MAX_SEGMENT_STEPS
+    flags_ok = r["terminated"] in (0, 1) and r["truncated"] in (0, 1)
+    if not (seeds_ok and counts_ok and flags_ok):
+        raise PrimerError(
+            f"{where}: its seed, steps or end flags in primer.sqlite are not what Primer writes;"
+            " run `primer doctor`"
+        )
+    return r
 
 
 def list_comparisons(

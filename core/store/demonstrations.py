@@ -13,13 +13,15 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
+from gymnasium import spaces
 
 from core.common.errors import PrimerError
+from core.common.text import shown
 from core.envs.env import action_space_of, as_actions
-from core.store.comparisons import load_segment
+from core.store.comparisons import MAX_SEGMENT_STEPS, load_segment
 from core.store.episodes import load_rollout, store_episode
 from core.store.replay import replay_rollout
-from core.store.workspace import Workspace, checked_rows, stored_json
+from core.store.workspace import Workspace, checked_rows, stored_json, typed_row
 
 
 @dataclass(frozen=True)
@@ -92,16 +94,44 @@ class DemoInfo:
         }
 
 
-def _info(r: Any) -> DemoInfo:
+MAX_MENU = 9
+"""The most items a menu holds: keys 1 to 9 choose them."""
+
+
+def _info(ws: Workspace, r: Any) -> DemoInfo:
+    return typed_row(r, lambda row: _info_of(ws, row), f"demonstration {r['id']}")
+
+
+def _info_of(ws: Workspace, r: Any) -> DemoInfo:
     where = f"demonstration {r['id']}"
-    counts = ("choices", "segment", "start_step")
-    if not all(isinstance(r[c], int) and 0 <= r[c] <= 10**9 for c in counts) or not all(
-        isinstance(r[c], int | float) and math.isfinite(r[c]) for c in ("return", "seconds")
-    ):
+    counts = ("choices", "start_step")
+    sound = (
+        all(isinstance(r[c], int) and 0 <= r[c] <= 10**9 for c in counts)
+        and isinstance(r["segment"], int)
+        and 1 <= r["segment"] <= MAX_SEGMENT_STEPS
+        and all(isinstance(r[c], int) and 0 <= r[c] < 2**32 for c in ("seed", "policy_seed"))
+        and r["success"] in (0, 1)
+        and all(isinstance(r[c], int | float) and math.isfinite(r[c]) for c in ("return", "seconds"))
+        and r["seconds"] >= 0
+    )
+    if not sound:
         raise PrimerError(
-            f"{where}: its counts, return or seconds in primer.sqlite are not what Primer writes;"
+            f"{where}: its seeds, counts, return or seconds in primer.sqlite are not what Primer"
+            " writes; run `primer doctor`"
+        )
+    if r["env_id"] != ws.env_id:
+        raise PrimerError(
+            f"{where} is of {shown(r['env_id'], 80)}, not of the workspace's env {shown(ws.env_id, 80)};"
             " run `primer doctor`"
         )
+    for column, found in (("episode_id", "episode_found"), ("start_episode", "start_found")):
+        if not r[found]:
+            raise PrimerError(
+                f"{where}: primer.sqlite has no episode {shown(str(r[column]), 30)}, which it names"
+                " as its path or its start; run `primer doctor`"
+            )
+    menu = [MenuItem.from_json(m) for m in stored_json(r["menu"], f"{where}: its menu", list)]
+    _check_menu(ws, menu, where)
     return DemoInfo(
         id=r["id"],
         env_id=r["env_id"],
@@ -109,9 +139,7 @@ def _info(r: Any) -> DemoInfo:
         start_episode=r["start_episode"],
         start_step=r["start_step"],
         segment=r["segment"],
-        menu=[
-            MenuItem.from_json(m) for m in stored_json(r["menu"], f"demonstration {r['id']}: its menu", list)
-        ],
+        menu=menu,
         policy_seed=r["policy_seed"],
         who=r["who"],
         state=r["state"],
@@ -124,17 +152,41 @@ def _info(r: Any) -> DemoInfo:
     )
 
 
+def _check_menu(ws: Workspace, menu: list[MenuItem], where: str) -> None:
+    """A stored menu is one a demonstration could have: 1 to `MAX_MENU` distinct items, each
+    repeated action one of the env's."""
+    space = action_space_of(ws.env_id, ws.env_kwargs) if any(m.kind == "repeat" for m in menu) else None
+    fits = all(
+        m.kind != "repeat" or (isinstance(space, spaces.Discrete) and space.contains(m.action)) for m in menu
+    )
+    if not (1 <= len(menu) <= MAX_MENU and len({m.label for m in menu}) == len(menu) and fits):
+        raise PrimerError(
+            f"{where}: its menu in primer.sqlite is not one a demonstration could have"
+            f" ({shown(', '.join(m.label for m in menu), 80) or 'empty'}); run `primer doctor`"
+        )
+
+
+_SELECT = (
+    "SELECT d.*,"
+    " (d.episode_id IS NULL OR d.episode_id IN (SELECT id FROM episodes)) AS episode_found,"
+    " (d.start_episode IS NULL OR d.start_episode IN (SELECT id FROM episodes)) AS start_found"
+    " FROM demonstrations d"
+)
+"""Each row, and whether the episodes it names exist (a row naming one that does not was
+changed outside Primer)."""
+
+
 def list_demos(ws: Workspace, problems: list[str] | None = None) -> list[DemoInfo]:
     """Every demonstration; a damaged row is an error, or with `problems` left out and
     described there (`checked_rows`)."""
-    return checked_rows(ws.query("SELECT * FROM demonstrations ORDER BY id"), _info, problems)
+    return checked_rows(ws.query(f"{_SELECT} ORDER BY d.id"), lambda r: _info(ws, r), problems)
 
 
 def get_demo(ws: Workspace, demo_id: int) -> DemoInfo:
-    rows = ws.query("SELECT * FROM demonstrations WHERE id = ?", (demo_id,))
+    rows = ws.query(f"{_SELECT} WHERE d.id = ?", (demo_id,))
     if not rows:
         raise PrimerError(f"no demonstration {demo_id}")
-    return _info(rows[0])
+    return _info(ws, rows[0])
 
 
 def finish_demo(ws: Workspace, demo_id: int, state: str = "stopped") -> DemoInfo:

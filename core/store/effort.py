@@ -8,7 +8,7 @@ human effort in reports.
 import time
 from typing import Any
 
-from core.store.labels import PERSON
+from core.store.labels import PERSON, SOUND_LABEL
 from core.store.workspace import Workspace
 
 SECONDS = "seconds"
@@ -30,8 +30,10 @@ def log_effort(ws: Workspace, kind: str, amount: float, source: str = PERSON, co
 def effort_summary(ws: Workspace) -> dict[str, Any]:
     labels: dict[str, dict[str, int]] = {}
     for r in ws.query(
-        "SELECT g.name AS goal, l.source AS source, COUNT(*) AS n FROM labels l "
-        "JOIN goals g ON g.id = l.goal_id GROUP BY g.name, l.source ORDER BY g.name, l.source"
+        "SELECT g.name AS goal, l.source AS source, COUNT(*) AS n FROM labels l"
+        f" JOIN goals g ON g.id = l.goal_id JOIN episodes e ON e.id = l.episode_id WHERE {SOUND_LABEL}"
+        " GROUP BY g.name, l.source ORDER BY g.name, l.source",
+        (ws.env_id,),
     ):
         labels.setdefault(r["goal"], {})[r["source"]] = int(r["n"])
     events: dict[str, dict[str, float]] = {}

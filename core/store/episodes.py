@@ -23,7 +23,7 @@ from core.common.fileio import check_output
 from core.common.seeds import DATA, EVALUATION, check_data_seeds
 from core.common.text import shown
 from core.envs.checked import MAX_EPISODE_STEPS
-from core.envs.env import make_env
+from core.envs.env import make_env, usable_env
 from core.store.workspace import Workspace, checked_rows, read_npz, typed_row, write_npz_atomic
 
 
@@ -291,7 +291,7 @@ def record(
             raise PrimerError("evaluation episodes are recorded on evaluation seeds only")
     elif seed is not None:
         check_data_seeds(seed, episodes)
-    env = make_env(ws.env_id, ws.env_kwargs)  # the env's settings are checked before a seed is claimed
+    env = usable_env(ws.env_id, ws.env_kwargs)  # the env's settings are checked before a seed is claimed
     if policy is None:
         policy = RandomPolicy(env.action_space)
     env.close()

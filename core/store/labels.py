@@ -135,20 +135,31 @@ def restore_labels(ws: Workspace, goal_name: str, episode: int, prev: Previous) 
                 )
 
 
+SOUND_LABEL = (
+    "typeof(l.positive) = 'integer' AND l.positive IN (0, 1) AND typeof(l.step) = 'integer'"
+    " AND l.step BETWEEN 0 AND e.length AND e.env_id = ?"
+)
+"""A label row as Primer writes it, joined to its episode `e` (the parameter: the workspace's
+env): the rows every count counts; `list_labels` names the others."""
+
+
 def list_labels(
     ws: Workspace, goal_name: str, episode: int | None = None, problems: list[str] | None = None
 ) -> list[Label]:
-    """The goal's labels (of one episode), in order. A row of the wrong type (written outside
-    Primer while the workspace is open) is an error, or with `problems` left out and said there."""
+    """The goal's labels (of one episode), in order. A row Primer could not have written
+    (changed outside it) is an error, or with `problems` left out and said there."""
     goal = get_goal(ws, goal_name)
-    # With its episode's length: a step past the end (a row changed outside Primer) is no label.
-    sql = "SELECT l.*, e.length FROM labels l LEFT JOIN episodes e ON e.id = l.episode_id WHERE l.goal_id = ?"
+    # With its episode: a step past the end, or an episode gone or of another env, is no label.
+    sql = (
+        "SELECT l.*, e.length, e.env_id AS episode_env FROM labels l LEFT JOIN episodes e"
+        " ON e.id = l.episode_id WHERE l.goal_id = ?"
+    )
     params: tuple[Any, ...] = (goal.id,)
     if episode is not None:
         sql += " AND l.episode_id = ?"
         params += (episode,)
     rows = ws.query(sql + " ORDER BY l.episode_id, l.step", params)
-    read = partial(_label_of, goal.name)
+    read = partial(_label_of, goal.name, ws.env_id)
     return checked_rows(rows, lambda r: typed_row(r, read, partial(_label_what, goal.name, r)), problems)
 
 
@@ -157,13 +168,16 @@ def _label_what(goal: str, row: Any) -> str:
     return f"a label of goal {shown(goal, 80)!r} (episode {episode}, step {step})"
 
 
-def _label_of(goal: str, r: Any) -> Label:
+def _label_of(goal: str, env_id: str, r: Any) -> Label:
     if not all(isinstance(r[c], int) for c in ("episode_id", "step", "positive")) or r["positive"] not in (
         0,
         1,
     ):
         raise ValueError("not a label Primer wrote")  # said by `typed_row`
-    if r["length"] is not None and not 0 <= r["step"] <= r["length"]:
+    if r["length"] is None or r["episode_env"] != env_id:
+        gone = "is not in primer.sqlite" if r["length"] is None else "is of another env"
+        raise PrimerError(f"{_label_what(goal, r)}: its episode {gone}; run `primer doctor`")
+    if not 0 <= r["step"] <= r["length"]:
         raise ValueError("a step outside its episode")
     return Label(
         goal, r["episode_id"], r["step"], bool(r["positive"]), str(r["source"]), float(r["created_at"])
@@ -188,18 +202,19 @@ def unlabelled_steps(
 
 
 def label_counts(ws: Workspace, goal_name: str) -> dict[str, int]:
+    """The goal's sound labels by kind, and `damaged`: rows left out of every count."""
     goal = get_goal(ws, goal_name)
-    # Only rows Primer could have written count (`list_labels` names the others).
     row = ws.query(
         "SELECT COUNT(*) FILTER (WHERE l.positive = 1) AS pos, COUNT(*) AS n FROM labels l"
-        " JOIN episodes e ON e.id = l.episode_id WHERE l.goal_id = ? AND typeof(l.positive) = 'integer'"
-        " AND l.positive IN (0, 1) AND typeof(l.step) = 'integer' AND l.step BETWEEN 0 AND e.length",
-        (goal.id,),
+        f" JOIN episodes e ON e.id = l.episode_id WHERE l.goal_id = ? AND {SOUND_LABEL}",
+        (goal.id, ws.env_id),
     )[0]
+    every = ws.query("SELECT COUNT(*) AS n FROM labels WHERE goal_id = ?", (goal.id,))[0]["n"]
     return {
         "positive": int(row["pos"]),
         "negative": int(row["n"]) - int(row["pos"]),
         "total": int(row["n"]),
+        "damaged": int(every) - int(row["n"]),
     }
 
 

@@ -413,6 +413,7 @@ def test_stored_env_ids_are_validated(
         ('{"nosuch": 1}', "unexpected keyword argument 'nosuch'"),
         ('{"gravity": "down"}', "cannot create LunarLander-v3"),
         ('{"gravity": 1e300}', "must be between -12 and 0"),
+        ('{"enable_wind": true, "wind_power": 1e308}', "reset() failed"),
     ],
 )
 def test_stored_env_settings_the_env_refuses(run_cli: Run, ws_path: Path, kwargs: str, words: str) -> None:
@@ -741,19 +742,35 @@ def test_crafted_demonstration_rows(
 
     insert = (
         "INSERT INTO demonstrations (env_id, seed, start_step, segment, menu, policy_seed, who, pid,"
-        " state, created_at) VALUES ('LunarLander-v3', 0, 0, 20, '[]', 0, 'person', ?, ?, 0)"
+        " state, created_at) VALUES ('LunarLander-v3', 0, 0, 20, ?, 0, 'person', ?, ?, 0)"
     )
+    menu = '[{"kind": "repeat", "name": "", "action": 0}]'
     for pid, state in ((2**62, "open"), (None, "ended")):  # open with a pid no process can have
         conn = sqlite3.connect(demo_ws_path / DB_NAME)
         with conn:
-            conn.execute(insert, (pid, state))
+            conn.execute(insert, (menu, pid, state))
         conn.close()
         assert main(["demos", "-w", str(demo_ws_path)]) == 0, capsys.readouterr().err
     capsys.readouterr()
+    conn = sqlite3.connect(demo_ws_path / DB_NAME)
+    columns = ("menu", "seed", "policy_seed", "segment", "success", "seconds", "env_id", "episode_id")
+    kept = {c: conn.execute(f"SELECT {c}, id FROM demonstrations").fetchall() for c in columns}
+    conn.close()
     for column, value, words in (
         ("menu", '["p1"]', "menu item is malformed"),
         ("menu", '[{"kind": "shell", "name": "x"}]', "menu item is malformed"),
         ("menu", "[" * 100_000, "not JSON"),
+        ("menu", "[]", "not one a demonstration could have"),
+        ("menu", '[{"kind": "repeat", "action": 7}]', "not one a demonstration could have"),
+        ("menu", json.dumps([{"kind": "repeat", "action": 0}] * 2), "not one a demonstration could have"),
+        ("menu", json.dumps([{"kind": "repeat", "action": 0}] * 10), "not one a demonstration could have"),
+        ("seed", -1, "not what Primer writes"),
+        ("policy_seed", 2**40, "not what Primer writes"),
+        ("segment", 0, "not what Primer writes"),
+        ("success", 2, "not what Primer writes"),
+        ("seconds", -5, "not what Primer writes"),
+        ("env_id", "CartPole-v1", "not of the workspace's env"),
+        ("episode_id", 999, "has no episode"),
     ):
         conn = sqlite3.connect(demo_ws_path / DB_NAME)
         with conn:
@@ -765,6 +782,10 @@ def test_crafted_demonstration_rows(
         assert "no other demonstrations" in captured.out and "Traceback" not in captured.err
         lines = captured.err.strip().splitlines()
         assert lines and all(words in line and line.startswith("primer: ") for line in lines), lines
+        conn = sqlite3.connect(demo_ws_path / DB_NAME)
+        with conn:  # each row as it was, so the next lie is the only one
+            conn.executemany(f"UPDATE demonstrations SET {column} = ? WHERE id = ?", kept[column])
+        conn.close()
 
 
 @pytest.mark.parametrize("pid", [-1, 0, 1, 2**62, None])
@@ -1515,6 +1536,45 @@ def test_a_segment_row_naming_arrays_its_file_lacks(
     assert code == 1 and "which the file lacks" in out and "\\x1b" in out and "\x1b" not in out, out
 
 
+@pytest.mark.parametrize(
+    "change, words",
+    [
+        ("option = 7", "of no item of the menu"),
+        ("option = -1", "of no item of the menu"),
+        ("env_id = 'CartPole-v1'", "not of the workspace's env"),
+        ("seed = -1", "not what Primer writes"),
+        ("rng_seed = 2e10", "not what Primer writes"),
+        ("terminated = 2", "not what Primer writes"),
+        ("length = length + 1", "do not match its row"),
+        ("start_step = 3", "do not match its row"),
+    ],
+)
+def test_crafted_segment_rows_are_said_by_verify(
+    demo_ws_path: Path, capsys: pytest.CaptureFixture[str], change: str, words: str
+) -> None:
+    """Each a one-line answer naming the segment: a problem of the replay (exit 1), or damage
+    that stops it (exit 2); never a traceback."""
+    from core.cli import main
+    from core.feedback.demonstration import DemoSession
+    from core.feedback.previews import parse_menu
+
+    with Workspace.open(demo_ws_path) as ws:
+        s = DemoSession(ws, parse_menu(ws, "p1,p2"), segment=5, seed=21)
+        s.previews()
+        s.choose(0)
+        s.stop()
+        s.close()
+    conn = sqlite3.connect(demo_ws_path / DB_NAME)
+    with conn:
+        conn.execute(f"UPDATE segments SET {change} WHERE option = 1")
+    conn.close()
+    capsys.readouterr()
+    code = main(["demos", "--verify", str(s.id), "-w", str(demo_ws_path)])
+    captured = capsys.readouterr()
+    said = captured.out + captured.err
+    assert code in (1, 2) and words in said and "Traceback" not in said, (code, said)
+
+
 def test_doctor_does_not_send_the_person_to_doctor(run_cli: Run, trained: Workspace, ws_path: Path) -> None:
     from core.learn.discriminator import get_discriminator_info
 
@@ -2190,6 +2250,24 @@ def test_a_kit_whose_wrapper_hides_the_time_limit_is_cut_at_the_bound(
     assert steps == 40
 
 
+def test_a_shipped_env_with_a_stored_endless_limit_is_cut_at_the_bound(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """MiniGrid's own limit from the workspace's stored settings (max_steps of 1e9) ends no
+    recording: the bound cuts a shipped env's episodes too."""
+    import core.envs.checked as checked
+
+    monkeypatch.setattr(checked, "MAX_EPISODE_STEPS", 30)
+    env = make_env("MiniGrid-Empty-5x5-v0", {"max_steps": 10**9})
+    env.reset(seed=0)
+    steps, truncated = 0, False
+    while not truncated:
+        _, _, terminated, truncated, _ = env.step(0)  # turning left never reaches the goal
+        assert not terminated
+        steps += 1
+    assert steps == 30
+
+
 def test_a_row_claiming_an_endless_episode_is_refused_in_one_line(run_cli: Run, ws_path: Path) -> None:
     with Workspace.open(ws_path) as ws, ws.transaction() as db:
         db.execute("UPDATE episodes SET length = ? WHERE id = 2", (2**63 - 1,))
@@ -2632,7 +2710,7 @@ def test_demonstration_rows_that_no_demonstration_writes(run_cli: Run, demo_ws_p
         conn.execute("UPDATE primitives SET steps = -5 WHERE id = (SELECT MIN(id) FROM primitives)")
     conn.close()
     code, out, err = run("demos")
-    assert code == 1 and err.count("\n") == 1 and "its counts, return or seconds" in err, (out, err)
+    assert code == 1 and err.count("\n") == 1 and "counts, return or seconds" in err, (out, err)
     assert len(out.strip().splitlines()) >= 2  # the header and the other demonstration
     code, out, err = run("primitives")
     assert code == 1 and "its steps or seconds" in err and "-5" not in out

@@ -33,7 +33,7 @@ def test_label_relabel_unlabel(ws: Workspace) -> None:
     labs = {(lab.step, lab.positive) for lab in list_labels(ws, "stable")}
     assert labs == {(3, True), (4, True), (5, False)}
     set_labels(ws, "stable", 1, [4], None)
-    assert label_counts(ws, "stable") == {"positive": 1, "negative": 1, "total": 2}
+    assert label_counts(ws, "stable") == {"positive": 1, "negative": 1, "total": 2, "damaged": 0}
 
 
 def test_undo_restores_exactly(ws: Workspace) -> None:
@@ -146,16 +146,22 @@ def test_an_import_that_adds_nothing_says_why(ws: Workspace, run_cli: Any, tmp_p
     assert code == 2 and "no labels in the file" in err
 
 
-def test_label_rows_no_labelling_could_make_are_named_and_not_counted(ws: Workspace, ws_path: Path) -> None:
+def test_label_rows_no_labelling_could_make_are_named_and_not_counted(
+    ws: Workspace, ws_path: Path, run_cli: Any
+) -> None:
     import sqlite3
 
     set_labels(ws, "stable", 1, [0, 1], True)
     conn = sqlite3.connect(ws_path / "primer.sqlite")
     conn.execute("PRAGMA ignore_check_constraints = 1")  # as another program may
+    conn.execute("PRAGMA foreign_keys = 0")
     with conn:
         goal = conn.execute("SELECT id FROM goals WHERE name = 'stable'").fetchone()[0]
         for step, positive in ((100_000, 1), (-3, 0), (5, 7), (6, "yes")):
             conn.execute("INSERT INTO labels VALUES (?, 1, ?, ?, 'x', 1.0)", (goal, step, positive))
+        conn.execute("INSERT INTO labels VALUES (?, 999, 0, 1, 'x', 1.0)", (goal,))  # no episode 999
+        conn.execute("UPDATE episodes SET env_id = 'CartPole-v1' WHERE id = 2")  # another env's
+        conn.execute("INSERT INTO labels VALUES (?, 2, 0, 1, 'x', 1.0)", (goal,))
     conn.close()
     problems: list[str] = []
     assert [(lab.step, lab.positive) for lab in list_labels(ws, "stable", 1, problems)] == [
@@ -163,4 +169,20 @@ def test_label_rows_no_labelling_could_make_are_named_and_not_counted(ws: Worksp
         (1, True),
     ]
     assert len(problems) == 4 and all("a label of goal 'stable'" in p for p in problems)
-    assert label_counts(ws, "stable") == {"positive": 2, "negative": 0, "total": 2}
+    assert label_counts(ws, "stable") == {"positive": 2, "negative": 0, "total": 2, "damaged": 6}
+    problems = []
+    assert len(list_labels(ws, "stable", problems=problems)) == 2
+    assert len(problems) == 6
+    assert any("is not in primer.sqlite" in p for p in problems) and any("another env" in p for p in problems)
+    # Every listing says them and lists the rest, exit 1; the effort counts only the sound.
+    # (The rows breaking the table's own check make the open refuse the workspace.)
+    conn = sqlite3.connect(ws_path / "primer.sqlite")
+    with conn:
+        conn.execute("DELETE FROM labels WHERE positive NOT IN (0, 1)")
+    conn.close()
+    code, out, err = run_cli("labels", "stable")
+    assert code == 1 and len(err.strip().splitlines()) == 4 and out.count("person") == 2, (out, err)
+    code, out, err = run_cli("goals")
+    assert code == 1 and "4 label rows" in err and "stable" in out, (out, err)
+    code, out, _ = run_cli("effort", "--json")
+    assert code == 0 and json.loads(out)["labels"] == {"stable": {"person": 2}}, out

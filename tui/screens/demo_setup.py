@@ -6,7 +6,7 @@ from textual.containers import Vertical
 from textual.screen import ModalScreen
 from textual.widgets import Input, Label, SelectionList
 
-from core.feedback.previews import MAX_MENU
+from core.store.demonstrations import MAX_MENU
 from tui.widgets.fields import field
 
 
