@@ -527,6 +527,10 @@ def _segments(ws: Workspace, rel: str) -> None:
                 raise PrimerError(f"segment {r['id']}'s row names {name!r}, which the file lacks")
 
 
+LABELS_LISTED = 100
+"""Damaged label rows of a goal named one by one; more are counted in one line."""
+
+
 def _rows_problems(ws: Workspace) -> list[str]:
     """What is wrong with each demonstration, primitive, discriminator and reward model row as
     the app reads them (its menu, config, metrics); torch only when there are such rows."""
@@ -535,9 +539,16 @@ def _rows_problems(ws: Workspace) -> list[str]:
     from core.store.demonstrations import list_demos
     from core.store.episodes import list_episodes
     from core.store.goals import list_goals
+    from core.store.labels import list_labels
 
     for listing in (list_episodes, list_goals, list_jobs, list_demos):
         listing(ws, problems)
+    for goal in list_goals(ws, []):
+        found: list[str] = []
+        list_labels(ws, goal.name, problems=found)
+        problems += found[:LABELS_LISTED]
+        if len(found) > LABELS_LISTED:
+            problems.append(f"goal {goal.name!r}: {len(found) - LABELS_LISTED} label rows more like these")
     if ws.query("SELECT 1 FROM primitives LIMIT 1"):
         from core.learn.primitives import list_primitives
 

@@ -24,6 +24,7 @@ from core.store.labels import (
     export_labels,
     import_labels,
     label_counts,
+    left_out_labels,
     list_labels,
     parse_steps,
     set_labels,
@@ -86,12 +87,7 @@ def cmd_goal_set(args: argparse.Namespace) -> int:
 def cmd_goals(args: argparse.Namespace) -> int:
     with open_ws(args) as ws:
         goals = [(g, label_counts(ws, g.name)) for g in list_goals(ws)]
-    damaged = [
-        f"goal {g.name!r}: {c['damaged']} label rows in primer.sqlite are not what Primer writes and"
-        f" count nowhere; `primer labels {g.name}` names them"
-        for g, c in goals
-        if c["damaged"]
-    ]
+    damaged = [left_out_labels(g.name, c["damaged"]) for g, c in goals if c["damaged"]]
     said_damaged(damaged)
     if args.json:
         emit_json([{**g.to_json(), "labels": c} for g, c in goals])

@@ -19,6 +19,7 @@ from core.jobs import Job, cancel_job, get_job, list_jobs, pump, read_event_log,
 from core.jobs.registry import resume_checked
 from core.learn.ppo import DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig
 from core.learn.primitive_config import ClonedConfig
+from core.store.labels import label_counts, left_out_labels
 from core.store.workspace import Workspace
 
 if TYPE_CHECKING:
@@ -85,6 +86,8 @@ def cmd_train_discriminator(args: argparse.Namespace) -> int:
         spec = discriminator_spec(ws, args.goal)
         if (ignore := parse_ignore(ws, args.ignore)) is not None:  # an explicit choice wins
             spec = replace(spec, discriminator=replace(spec.discriminator, ignore=tuple(ignore)))
+        if damaged := label_counts(ws, args.goal)["damaged"]:
+            said_damaged([left_out_labels(args.goal, damaged)])
         job = submit_discriminator(ws, spec)
         job = relay_set_aside(wait_job(ws, job.id))
         if job.state != "done":

@@ -80,10 +80,12 @@ class DiscriminatorInfo:
 
 
 def labelled_dataset(ws: Workspace, goal: Goal) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Features, labels (0/1) and (episode, step) of every labelled frame of `goal`."""
+    """Features, labels (0/1) and (episode, step) of every labelled frame of `goal`. A label
+    row Primer could not have written (`label_counts`' `damaged`, named by every listing of
+    labels) counts nowhere, here neither."""
     info = validate_env(ws.env_id, ws.env_kwargs)
     by_episode: dict[int, list[tuple[int, bool]]] = {}
-    for lab in list_labels(ws, goal.name):
+    for lab in list_labels(ws, goal.name, problems=[]):
         by_episode.setdefault(lab.episode, []).append((lab.step, lab.positive))
     xs, ys, refs = [], [], []
     for episode, items in by_episode.items():

@@ -20,6 +20,7 @@ from stable_baselines3.common.policies import BaseModel
 
 from core.common.errors import PrimerError
 from core.common.fileio import check_output, write_bytes_atomic, write_with
+from core.common.text import shown
 from core.common.typed_json import dump
 from core.envs.env import make_env
 from core.learn.policy_store import Spaces, export_zip, load_ppo, save_policy, stored
@@ -83,6 +84,11 @@ def _info(row: Any) -> PrimitiveInfo:
         raise PrimerError(
             f"primitive {row['id']}: its steps or seconds in primer.sqlite are not what Primer writes;"
             " run `primer doctor`"
+        )
+    if row["goal_id"] is not None and row["goal"] is None:
+        raise PrimerError(
+            f"primitive {row['id']}: primer.sqlite has no goal {shown(str(row['goal_id']), 30)}, which"
+            " it names; run `primer doctor`"
         )
     return PrimitiveInfo(
         int(row["id"]),

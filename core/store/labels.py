@@ -218,6 +218,14 @@ def label_counts(ws: Workspace, goal_name: str) -> dict[str, int]:
     }
 
 
+def left_out_labels(goal: str, count: int) -> str:
+    """What a command says of the goal's `count` damaged label rows (`label_counts`)."""
+    return (
+        f"goal {shown(goal, 80)!r}: {count} label rows in primer.sqlite are not what Primer writes and"
+        f" count nowhere; `primer labels {shown(goal, 80)}` names them"
+    )
+
+
 def export_labels(ws: Workspace, goal_name: str, out: Path | str, force: bool = False) -> int:
     """Write a goal's labels as JSONL. Each line names its episode's env and uid as well as its
     id, so an import into another workspace, or after episodes changed, cannot attach a label

@@ -1827,9 +1827,14 @@ def test_doctor_names_the_rows_the_commands_send_it_for(
             "INSERT INTO demonstrations (env_id, seed, start_step, segment, menu, policy_seed, who, state,"
             " created_at) VALUES ('LunarLander-v3', 0, 0, 10, 'not json', 0, 'person', 'stopped', 0)"
         )
+    conn = sqlite3.connect(demo_ws_path / DB_NAME)  # foreign keys unchecked, as another program may
+    with conn:
+        conn.execute("UPDATE primitives SET goal_id = 999 WHERE name = 'p4'")
+    conn.close()
     assert main(["primitives", "-w", str(demo_ws_path)]) == 1  # the sound ones listed, these said
     listed = capsys.readouterr()
     assert "primer doctor" in listed.err and "p3" in listed.out and "p1" not in listed.out
+    assert "no goal 999" in listed.err and "p4" not in listed.out
     assert main(["doctor", "-w", str(demo_ws_path)]) == 1
     out = capsys.readouterr().out
     assert "primitive 'p1'" in out or "primitive 1" in out

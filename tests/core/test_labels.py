@@ -186,3 +186,11 @@ def test_label_rows_no_labelling_could_make_are_named_and_not_counted(
     assert code == 1 and "4 label rows" in err and "stable" in out, (out, err)
     code, out, _ = run_cli("effort", "--json")
     assert code == 0 and json.loads(out)["labels"] == {"stable": {"person": 2}}, out
+    code, out, _ = run_cli("doctor")
+    assert code == 1 and "is not in primer.sqlite" in out and "another env" in out, out
+    # They count nowhere, training neither: a discriminator trains on the rest, and says so.
+    set_labels(ws, "stable", 1, range(2, 8), True)
+    set_labels(ws, "stable", 3, range(0, 8), False)
+    code, out, err = run_cli("train-discriminator", "stable", "--json")
+    assert code == 0 and "4 label rows" in err, err
+    assert json.loads(out)["metrics"]["n_train"] + json.loads(out)["metrics"]["n_holdout"] == 16, out

@@ -145,6 +145,30 @@ async def test_a_damaged_episode_file_on_the_label_screen_is_a_toast(
     assert app.return_code in (0, None)
 
 
+async def test_an_episode_whose_file_is_gone_is_said_once_and_labels_nothing(
+    make_app: Callable[..., PrimerApp], ws_path: Path
+) -> None:
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    rel = conn.execute("SELECT path FROM episodes WHERE id = 1").fetchone()[0]
+    conn.close()
+    (ws_path / rel).unlink()
+    app = make_app(goal="stable", screen="label", episode=1)
+    async with app.run_test(size=(120, 40)) as pilot:
+        assert await until(pilot, lambda: 1 in getattr(app.screen, "unreadable", {}))
+        for key in ("right", "right", "p", "space", "right", "n", "pagedown"):
+            await pilot.press(key)
+            await settle(pilot)
+        said = [n.message for n in app._notifications]
+        assert sum(m.startswith("cannot read") for m in said) == 1, said  # the file's problem, once
+        assert any("nothing there is labelled" in m for m in said), said
+        screen = app.screen
+        assert isinstance(screen, LabelScreen) and screen.episode_id == 2
+        await pilot.press("p")  # the next episode reads, and labels
+        await settle(pilot)
+    with Workspace.open(ws_path) as ws:
+        assert [lab.episode for lab in list_labels(ws, "stable")] == [2]
+
+
 @pytest.mark.parametrize("screen", ["jobs", "goals"])
 async def test_a_damaged_job_row_is_a_toast_not_the_end(
     make_app: Callable[..., PrimerApp], ws_path: Path, screen: str

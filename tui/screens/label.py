@@ -93,6 +93,8 @@ class LabelScreen(PrimerScreen[None]):
         self._probs_for: tuple[str, int, int | None] | None = None
         """(goal, episode, discriminator id) of the probabilities shown."""
         self._seen: tuple[int, int, float] | None = None  # the labels on screen, to notice other writers
+        self.unreadable: dict[int, str] = {}
+        """Episodes whose file cannot be read, and why: no frame of theirs is shown or labelled."""
         self.suggestions: list[tuple[int, int]] = []
         self.following: tuple[int, int] | None = None
         """The suggested frame `s` went to: labelling it goes on to the next suggestion."""
@@ -191,15 +193,20 @@ class LabelScreen(PrimerScreen[None]):
             return
         if self._probs_for == (goal, episode, info.id):
             return
-        try:  # a damaged episode or discriminator file: said in a toast, the screen goes on
+        try:  # a damaged discriminator or episode file: said in a toast, the screen goes on
             if self._disc is None or self._disc.info.id != info.id:
                 self._disc = Discriminator(self.ws, info)
-            ro = self.frames.rollout(episode)
         except PrimerError as exc:
             self.app.call_from_thread(self._show_probs, None, (goal, episode, None), UNREADABLE)
             self.app.call_from_thread(
                 self.notify, shown(str(exc), 400), severity="error", timeout=10, markup=False
             )
+            return
+        try:
+            ro = self.frames.rollout(episode)
+        except PrimerError as exc:  # said once, with the frames' own failure
+            self.app.call_from_thread(self._show_probs, None, (goal, episode, None), UNREADABLE)
+            self.app.call_from_thread(self._episode_unreadable, episode, str(exc))
             return
         if self._disc.features == "obs+action":
             p = self._disc.prob(ro.observations[:-1], ro.actions)
@@ -277,6 +284,9 @@ class LabelScreen(PrimerScreen[None]):
 
     def _show_frames(self) -> None:
         assert self.info is not None
+        if self.episode_id in self.unreadable:  # said once; nothing to render again on every key
+            self._show_unreadable()
+            return
         missing_main: list[int] = []
         missing_thumbs: list[int] = []
         main = self.query_one("#main-frame", FrameView)
@@ -338,7 +348,25 @@ class LabelScreen(PrimerScreen[None]):
         try:
             self._render_frames(episode, step, length, main, thumbs, fits)
         except PrimerError as exc:  # a damaged episode file: say so, keep the app running
-            self.app.call_from_thread(self.notify, str(exc), severity="error", timeout=10)
+            self.app.call_from_thread(self._episode_unreadable, episode, str(exc))
+
+    def _episode_unreadable(self, episode: int, why: str) -> None:
+        if episode in self.unreadable:  # a second render that started before the first failed
+            return
+        self.unreadable[episode] = why
+        self.tell_once([why])  # once in the app: the episodes screen may have said it
+        if episode == self.episode_id and self.is_mounted:
+            self.show_frames()
+
+    def _show_unreadable(self) -> None:
+        main = self.query_one("#main-frame", FrameView)
+        main.show(None, "")
+        main.query_one(".frame-placeholder", Static).update(
+            f"episode {self.episode_id} cannot be read: its frames are not shown, nor labelled", layout=False
+        )
+        for view in self.query_one(Filmstrip).views():
+            view.show(None, "")
+            view.query_one(".frame-placeholder", Static).update("", layout=False)
 
     def _render_frames(
         self,
@@ -412,6 +440,14 @@ class LabelScreen(PrimerScreen[None]):
         goal = self.goal()
         if goal is None or self.info is None:
             self.notify("pick a goal first (g)", severity="warning")
+            return
+        if self.episode_id in self.unreadable:  # a label of a frame nobody saw trains nothing
+            self.notify(
+                f"episode {self.episode_id} cannot be read, so nothing there is labelled:"
+                f" {shown(self.unreadable[self.episode_id], 300)}",
+                severity="warning",
+                markup=False,
+            )
             return
         lo, hi = (self.step, self.step) if self.range_start is None else sorted((self.range_start, self.step))
         allowed = labelable_steps(goal, self.info.length)
