@@ -377,8 +377,13 @@ def cmd_eval(args: argparse.Namespace) -> int:
     cfg = EvalConfig(episodes=args.episodes, deterministic=not args.stochastic)
     if args.seed is not None:
         cfg = replace(cfg, seed=args.seed)
+    unkept: list[str] = []
     with open_ws(args) as ws:
-        report = evaluate(ws, args.name, cfg) if args.stochastic else evaluate_both(ws, args.name, cfg)
+        if args.stochastic:
+            report = evaluate(ws, args.name, cfg, unkept=unkept)
+        else:
+            report = evaluate_both(ws, args.name, cfg, unkept=unkept)
+    said_damaged(unkept)  # the figures hold; only the stored copy is missing
     if args.json:
         emit_json(report.to_json())
         return 0

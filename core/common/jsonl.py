@@ -87,6 +87,22 @@ def input_file(path: Path) -> Path:
     return path
 
 
+def count_lines(path: Path, stop: int, max_line: int = MAX_LINE) -> int:
+    """Non-blank lines of a text file, counted up to `stop` (more are not read): a file too
+    long for an import is refused before its first line is checked at length."""
+    path = input_file(path)
+    n = 0
+    try:
+        with open(path, "rb") as fh:
+            for raw in iter(lambda: fh.readline(max_line + 1), b""):
+                n += bool(raw.strip())
+                if n >= stop:
+                    break
+    except OSError as exc:
+        raise PrimerError(f"cannot read {path}: {exc.strerror or exc}") from None
+    return n
+
+
 def read_jsonl(
     path: Path, bad: str = "not valid JSON", max_line: int = MAX_LINE
 ) -> Iterator[tuple[int, Any]]:

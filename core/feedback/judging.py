@@ -103,6 +103,10 @@ def store_judgement(ws: Workspace, better: Segment, worse: Segment, seconds: flo
     return Judgement(made, better, worse, seconds)
 
 
+class JudgementGone(PrimerError):
+    """The judgement to undo was removed already."""
+
+
 def undo_judgement(ws: Workspace, judgement: Judgement) -> None:
     """Remove a judgement a person made (its comparison, its two segments and their file)."""
     rows = ws.query(
@@ -111,7 +115,11 @@ def undo_judgement(ws: Workspace, judgement: Judgement) -> None:
         (judgement.comparison, PERSON),
     )
     if not rows:
-        raise PrimerError(f"comparison {judgement.comparison} is not a judgement of this session")
+        if not ws.query("SELECT 1 FROM comparisons WHERE id = ?", (judgement.comparison,)):
+            raise JudgementGone(
+                f"comparison {judgement.comparison} is gone (removed by another command): nothing to undo"
+            )
+        raise PrimerError(f"comparison {judgement.comparison} is not a person's judgement")
     better, worse, path = rows[0]["better_id"], rows[0]["worse_id"], rows[0]["path"]
     with ws.transaction() as db:
         db.execute("DELETE FROM comparisons WHERE id = ?", (judgement.comparison,))

@@ -68,7 +68,16 @@ class JobContext:
         self._events.flush()
         now = time.monotonic()
         if force or now - self._last_db > 0.5:
-            update_job(self.ws, self.job.id, step=int(step), total=int(total), metrics=metrics)
+            mine = self.job.created_at
+            if not update_job(
+                self.ws, self.job.id, created_at=mine, step=int(step), total=int(total), metrics=metrics
+            ):
+                # Its row was removed: what it would store would belong to no job (and a new job
+                # given its id would inherit it).
+                raise PrimerError(
+                    f"job {self.job.id}'s row is gone from primer.sqlite (removed outside Primer, or"
+                    " another job's now): its work stops here, and nothing more of it is stored"
+                )
             self._last_db = now
 
     def check_cancel(self) -> None:

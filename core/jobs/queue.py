@@ -19,6 +19,8 @@ from typing import TYPE_CHECKING, Protocol
 
 from core.common.errors import PrimerError
 from core.common.fileio import links_under, odd_under
+from core.common.text import shown
+from core.jobs.backends import BACKEND_NAMES
 from core.jobs.record import TERMINAL, Job, create_job, get_job, list_jobs, update_job
 from core.jobs.settings import job_settings
 from core.jobs.zygote_client import is_forked_job
@@ -201,6 +203,17 @@ def pump(ws: Workspace, launcher: Launcher | None = None) -> None:
         if running >= slots:
             break
         if job.state != "queued":
+            continue
+        if job.backend not in BACKEND_NAMES:  # a row changed outside Primer: no process for it
+            update_job(
+                ws,
+                job.id,
+                state="failed",
+                finished_at=time.time(),
+                error=f"its backend {shown(job.backend, 40)!r} is none of Primer's"
+                f" ({', '.join(BACKEND_NAMES)}); the row was changed outside Primer: `primer job"
+                f" resume {job.id}` runs it on the workspace's backend",
+            )
             continue
         # Claim, start and record the pid in one transaction: no reader ever sees a
         # running job without its process, and two pumps cannot start one job twice.

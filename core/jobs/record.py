@@ -139,11 +139,16 @@ def list_jobs(ws: Workspace, problems: list[str] | None = None) -> list[Job]:
     return checked_rows(ws.query("SELECT * FROM jobs ORDER BY id"), _job, problems)
 
 
-def update_job(ws: Workspace, job_id: int, **fields: Any) -> None:
+def update_job(ws: Workspace, job_id: int, *, created_at: float | None = None, **fields: Any) -> bool:
+    """Set the job's fields; False when its row is gone (removed outside Primer), or with
+    `created_at` is another job's (a new job may be given a removed one's id)."""
     cols = {k: json.dumps(v) if k in ("config", "metrics", "result") else v for k, v in fields.items()}
     sets = ", ".join(f"{k} = ?" for k in cols)
+    where, args = (
+        ("id = ?", (job_id,)) if created_at is None else ("id = ? AND created_at = ?", (job_id, created_at))
+    )
     with ws.transaction() as db:
-        db.execute(f"UPDATE jobs SET {sets} WHERE id = ?", (*cols.values(), job_id))
+        return db.execute(f"UPDATE jobs SET {sets} WHERE {where}", (*cols.values(), *args)).rowcount > 0
 
 
 def create_job(

@@ -59,25 +59,36 @@ def main(root: str, job_id: int) -> int:
         signal.signal(signal.SIGTERM, on_term)  # again: joining Ray installs a handler that kills
         ctx = JobContext(ws, job, executor)
         ctx.cancel_requested = cancel["requested"]
-        update_job(ws, job_id, place=executor.where())
+        update_job(ws, job_id, created_at=job.created_at, place=executor.where())
         result = kind.run(ctx, spec).to_json()
         if SET_ASIDE:  # folders no row named, where this job's models went: said in its row and log
             result["set_aside"] = [f"{moved} -> {to}" for moved, to in SET_ASIDE]
             moved_all = "; ".join(result["set_aside"])
             print(f"moved files no row refers to under orphans/: {moved_all}", file=sys.stderr)
         state = "cancelled" if ctx.cancel_requested else "done"
-        update_job(ws, job_id, state=state, result=result, finished_at=time.time(), place=executor.where())
+        update_job(
+            ws,
+            job_id,
+            created_at=job.created_at,
+            state=state,
+            result=result,
+            finished_at=time.time(),
+            place=executor.where(),
+        )
         code = 0
     except Cancelled:
-        update_job(ws, job_id, state="cancelled", finished_at=time.time())
+        update_job(ws, job_id, created_at=job.created_at, state="cancelled", finished_at=time.time())
         code = 0
     except PrimerError as exc:  # a failure the job explains itself (bad spec, a worker died)
-        update_job(ws, job_id, state="failed", finished_at=time.time(), error=str(exc))
+        update_job(
+            ws, job_id, created_at=job.created_at, state="failed", finished_at=time.time(), error=str(exc)
+        )
         code = 1
     except Exception as exc:  # the job failed; keep its story in the row and the log
         update_job(
             ws,
             job_id,
+            created_at=job.created_at,  # of this job's row: never another's given its id
             state="failed",
             finished_at=time.time(),
             error=f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}",

@@ -11,7 +11,6 @@ and shown again after a restart instead of being run again. A primitive's id is
 its version: names are never reused, and a new training is a new row.
 """
 
-import contextlib
 import json
 import math
 from dataclasses import asdict, dataclass, replace
@@ -186,16 +185,28 @@ def run_episodes(ws: EnvSource, policy: Any, cfg: EvalConfig) -> list[dict[str, 
     return out
 
 
-def evaluate(ws: Workspace, name: str, cfg: EvalConfig | None = None, reuse: bool = False) -> EvalReport:
+def evaluate(
+    ws: Workspace,
+    name: str,
+    cfg: EvalConfig | None = None,
+    reuse: bool = False,
+    unkept: list[str] | None = None,
+) -> EvalReport:
     """Evaluate and store the report with the primitive's version; with `reuse`, a report stored
-    for this version and these settings is returned instead of running it again."""
+    for this version and these settings is returned instead of running it again. A report that
+    cannot be stored is returned all the same, and why it was not is added to `unkept`."""
     cfg = cfg or EvalConfig()
     if reuse and (kept := stored_evaluation(ws, name, cfg)) is not None:
         return kept
     report = _evaluate(ws, name, cfg)
     if not ws.read_only:  # a read-only workspace is evaluated all the same, only not kept
-        with contextlib.suppress(OSError):  # nor is one whose folder cannot be written to now
+        try:
             store_evaluation(ws, name, cfg, report)
+        except (OSError, PrimerError) as exc:  # a file where its folder belongs, a full disk...
+            why = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+            said = f"the evaluation of {name!r} was not kept in {FOLDER}: {why}; `primer doctor` checks it"
+            if unkept is not None and said not in unkept:
+                unkept.append(said)
     return report
 
 
@@ -229,12 +240,14 @@ def success_of(env_id: str, episodes: list[dict[str, Any]]) -> Success | None:
     return Success(k / n, k, wilson(k, n), kit_for(env_id).success_name)
 
 
-def evaluate_both(ws: Workspace, name: str, cfg: EvalConfig | None = None) -> EvalReport:
+def evaluate_both(
+    ws: Workspace, name: str, cfg: EvalConfig | None = None, unkept: list[str] | None = None
+) -> EvalReport:
     """`evaluate` with the most likely actions, and as its `sampled` the same with sampled actions
     (SB3's `predict` samples by default, and a policy can land 99% one way and 54% the other)."""
     cfg = replace(cfg or EvalConfig(), deterministic=True)
-    report = evaluate(ws, name, cfg)
-    return replace(report, sampled=evaluate(ws, name, replace(cfg, deterministic=False)))
+    report = evaluate(ws, name, cfg, unkept=unkept)
+    return replace(report, sampled=evaluate(ws, name, replace(cfg, deterministic=False), unkept=unkept))
 
 
 def cluster_ci(k: np.ndarray, n: np.ndarray, resamples: int = 2000) -> tuple[float, float]:

@@ -25,7 +25,7 @@ from gymnasium import spaces
 
 from core.common.errors import PrimerError
 from core.common.fileio import atomic_writer, check_output
-from core.common.jsonl import read_jsonl
+from core.common.jsonl import count_lines, read_jsonl
 from core.common.numbers import is_int
 from core.common.text import shown
 from core.envs.checked import MAX_EPISODE_STEPS
@@ -319,12 +319,15 @@ def import_comparisons(ws: Workspace, path: Path, verify: bool = True) -> int:
     field of each segment must be what a replay from its seed and prefix gives, bit for
     bit: observations, rewards, and how it ended) before any is stored."""
     path = Path(path)
+    too_many = PrimerError(f"{path}: more than {MAX_IMPORTED:,} comparisons in one file; split it")
+    if verify and count_lines(path, MAX_IMPORTED + 1) > MAX_IMPORTED:  # before minutes of replays
+        raise too_many
     rows: list[tuple[str, str, float | None, Segment, Segment]] = []
     replays: dict[tuple[int, bytes, bytes], Segment] = {}
     for lineno, raw in read_jsonl(path, bad="not JSON"):
         where = f"{path}:{lineno}"
-        if len(rows) == MAX_IMPORTED:
-            raise PrimerError(f"{path}: more than {MAX_IMPORTED:,} comparisons in one file; split it")
+        if len(rows) == MAX_IMPORTED:  # the file grew since it was counted
+            raise too_many
         if not isinstance(raw, dict):
             raise PrimerError(f"{where}: expected an object")
         if extra := sorted(set(raw) - LINE_KEYS):

@@ -788,6 +788,34 @@ def test_crafted_demonstration_rows(
         conn.close()
 
 
+def test_a_queued_job_of_a_backend_primer_lacks_is_never_started(run_cli: Run, ws_path: Path) -> None:
+    from core.jobs.queue import pump
+
+    class Launcher:
+        started: list[int] = []
+
+        def start(self, ws: Workspace, job: object) -> int:
+            self.started.append(1)
+            return 0
+
+        def alive(self, ws: Workspace, job: object) -> bool:
+            return False
+
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    with conn:
+        conn.execute(
+            "INSERT INTO jobs (kind, name, state, config, created_at, backend)"
+            " VALUES ('ppo', 'j', 'queued', '{}', 0, 'slurm')"
+        )
+    conn.close()
+    launcher = Launcher()
+    with Workspace.open(ws_path) as ws:
+        pump(ws, launcher)  # type: ignore[arg-type]
+    assert launcher.started == []
+    code, out, _ = run_cli("job", "show", "1")
+    assert code == 0 and "failed" in out and "'slurm' is none of Primer's" in out, out
+
+
 @pytest.mark.parametrize("pid", [-1, 0, 1, 2**62, None])
 def test_a_crafted_job_pid_is_never_signalled(
     run_cli: Run, ws_path: Path, pid: int | None, monkeypatch: pytest.MonkeyPatch
@@ -1907,6 +1935,21 @@ def test_an_evaluation_of_a_read_only_workspace_is_shown_not_kept(
     assert snapshot(demo_ws_path) == before
 
 
+def test_an_evaluation_that_cannot_be_kept_is_shown_and_said(
+    demo_ws_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A plain file where the stored evaluations' folder belongs: the figures are printed, and
+    that they were not kept is said on stderr."""
+    from core.cli import main
+
+    (demo_ws_path / "models" / "evaluations").write_text("not a folder")
+    assert main(["eval", "p1", "--episodes", "2", "--json", "-w", str(demo_ws_path)]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["episodes"] == 2
+    assert captured.err.count("was not kept in models/evaluations") == 1, captured.err
+    assert (demo_ws_path / "models" / "evaluations").read_text() == "not a folder"
+
+
 def test_stored_job_settings_that_lie_are_damage_that_doctor_names(run_cli: Run, ws_path: Path) -> None:
     with Workspace.open(ws_path) as ws, ws.transaction() as db:
         db.execute("INSERT OR REPLACE INTO meta VALUES ('jobs', '{\"slots\": NaN}')")
@@ -2740,3 +2783,19 @@ def test_a_stored_rate_past_one_is_refused_not_drawn(trained: Workspace, run_cli
     conn.close()
     code, out, err = run_cli("discriminators")
     assert code == 1 and "7.5" not in out and "not a rate from 0 to 1" in err, (out, err)
+
+
+def test_a_comparisons_file_too_long_is_refused_before_any_replay(
+    run_cli: Run, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import core.store.comparisons as comparisons
+
+    def never(*args: object) -> None:
+        raise AssertionError("a segment was replayed")
+
+    monkeypatch.setattr(comparisons, "MAX_IMPORTED", 3)
+    monkeypatch.setattr(comparisons, "_replay", never)
+    f = tmp_path / "c.jsonl"
+    f.write_text("{}\n\n" * 4)
+    code, _, err = run_cli("comparisons", "import", str(f))
+    assert code == 2 and "more than 3 comparisons in one file" in err, err

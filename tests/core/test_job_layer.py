@@ -282,3 +282,26 @@ def test_every_kind_reports_a_typed_result(trained: Workspace) -> None:
     result = kind_of(job.kind).result_of(job.result)
     assert isinstance(result, DiscriminatorResult) and result.to_json() == job.result
     assert result.discriminator == get_discriminator_info(trained, "stable", result.discriminator.version)
+
+
+def test_a_job_whose_row_is_removed_stops_at_its_next_report(ws: Workspace) -> None:
+    """Removed outside Primer, or removed and its id given to a new job: the runner's next
+    report stops the work, and never writes over the new job's row."""
+    from core.jobs.context import JobContext
+    from core.jobs.record import create_job
+
+    job = create_job(ws, "ppo", "gone", {}, 10)
+    ctx = JobContext(ws, job)
+    ctx.progress(1, 10, force=True)
+    with ws.transaction() as db:
+        db.execute("DELETE FROM jobs WHERE id = ?", (job.id,))
+    with pytest.raises(PrimerError, match="row is gone"):
+        ctx.progress(2, 10, force=True)
+    newer = create_job(ws, "ppo", "newer", {}, 10)
+    assert newer.id == job.id  # SQLite gives the removed id to the next row
+    with ws.transaction() as db:
+        db.execute("UPDATE jobs SET created_at = created_at + 1 WHERE id = ?", (newer.id,))
+    with pytest.raises(PrimerError, match="row is gone"):
+        ctx.progress(3, 10, force=True)
+    assert get_job(ws, newer.id).step == 0
+    ctx.close()

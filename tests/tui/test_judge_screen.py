@@ -43,6 +43,12 @@ async def test_judge_skip_undo_and_leave(demo_ws_path: Path, halfcell: type[Any]
             assert len(list_comparisons(ws, ("judge",))) == 1
         title = str(screen.query_one("#judge-title").render())
         assert "pair 3 of 10" in title and "1 judged" in title
+        with Workspace.open(demo_ws_path) as ws, ws.transaction() as db:  # another command removes it
+            db.execute("DELETE FROM comparisons WHERE source = 'judge'")
+        await pilot.press("u")
+        await pilot.pause()
+        assert any("is gone (removed by another command)" in n.message for n in app._notifications)
+        assert not screen.answers
         await pilot.press("q")
         assert not isinstance(app.screen, JudgeScreen)
 

@@ -76,8 +76,13 @@ class EvaluationScreen(PrimerScreen[None]):
     def evaluate_and_record(self) -> None:
         # A stored evaluation of this primitive version is shown, not run again, and the
         # episodes played back are recorded once per primitive.
-        report = evaluate(self.ws, self.primitive, EvalConfig(episodes=self.episodes), reuse=True)
+        unkept: list[str] = []
+        report = evaluate(
+            self.ws, self.primitive, EvalConfig(episodes=self.episodes), reuse=True, unkept=unkept
+        )
         self.app.call_from_thread(self.show_report, report)
+        if unkept:
+            self.app.call_from_thread(self.tell_once, unkept)
         seeds = range(EVAL_SEED_BASE, EVAL_SEED_BASE + PLAYBACK)
         kept = [
             e

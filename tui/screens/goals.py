@@ -340,10 +340,13 @@ class GoalsScreen(PrimerScreen[None]):
     @work(thread=True, exclusive=True, group="eval")
     def run_eval(self, name: str) -> None:
         try:
-            report = evaluate(self.ws, name, EvalConfig(episodes=EVAL_EPISODES), reuse=True)
+            unkept: list[str] = []
+            report = evaluate(self.ws, name, EvalConfig(episodes=EVAL_EPISODES), reuse=True, unkept=unkept)
         except PrimerError as exc:  # its files removed or damaged meanwhile: said, the app goes on
             self.app.call_from_thread(self._worker_refused, f"evaluating {name!r}: {exc}")
             return
+        if unkept:
+            self.app.call_from_thread(self.tell_once, unkept)
         self.app.call_from_thread(self._eval_done, name, report)
 
     def _worker_refused(self, message: str) -> None:

@@ -20,6 +20,7 @@ from textual.widgets import Footer, Static
 from core.common.errors import PrimerError
 from core.feedback.judging import (
     Judgement,
+    JudgementGone,
     judging_pairs,
     next_draw,
     segment_frames,
@@ -172,8 +173,17 @@ class JudgeScreen(PrimerScreen[None]):
         if not self.answers or self.busy:
             self.notify("nothing to undo in this session")
             return
-        last = self.answers.pop()
-        undo_judgement(self.ws, last)
+        last = self.answers[-1]
+        try:
+            undo_judgement(self.ws, last)
+        except JudgementGone as exc:  # removed by another command: nothing left of it to undo
+            self.answers.pop()
+            self.notify(str(exc), severity="warning", markup=False)
+            return
+        except PrimerError as exc:  # a write refused (busy, read-only): kept, `u` tries again
+            self.notify(str(exc), severity="error", markup=False)
+            return
+        self.answers.pop()
         # Back to the pair it answered, if it is in the current batch.
         self.index = next(
             (i for i, p in enumerate(self.pairs) if p[0] is last.better or p[1] is last.better), self.index
