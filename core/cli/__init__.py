@@ -10,9 +10,10 @@ import os
 import re
 import sqlite3
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from core import __version__
 from core.cli import (
@@ -171,6 +172,16 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_COLOURS = re.compile(r"\x1b\[[0-9;]*m")
+
+
+def _said_warning(message: Warning | str, category: type[Warning], *_: Any, **__: Any) -> None:
+    """A library's warning (an env's checker on odd settings) in one line, its colours taken
+    out and every other escape written out: never raw escapes, nor a library's source line."""
+    text = " ".join(_COLOURS.sub("", str(message)).split())
+    print(f"primer: warning: {shown(text, 300)}", file=sys.stderr)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     try:
@@ -183,6 +194,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command != "tui":  # the app draws with escapes of its own
         sys.stdout = TerminalSafe(out)
     SET_ASIDE.clear()  # what this command moves (an earlier `main` in this process said its own)
+    warnings.showwarning = _said_warning
     try:
         check_numbers(args, parser)
         check_text(args)

@@ -74,6 +74,7 @@ class Finding:
             "; run `primer doctor`",
             ": run `primer doctor`",
             "; `primer doctor` checks a workspace",
+            " (`primer doctor` names it)",
         ):
             self.problem = self.problem.replace(advice, "")
 
@@ -136,6 +137,10 @@ def doctor(root: Path, repair: bool = False) -> Report:
         except PrimerError as exc:
             report.findings.append(Finding("damaged", DB_NAME, f"the stored environment: {exc}"))
         _dangling(ws, report, repair)
+        from core.learn.evaluation import FOLDER as EVALUATIONS
+
+        for rel in (*FOLDERS, EVALUATIONS):
+            _not_a_folder(ws, rel, report, repair)
         referenced = _referenced_files(ws, report)
         _leftovers(ws, referenced, report, repair)
     # One row can be refused by two checks in the same words (a job's config by its listing and
@@ -506,6 +511,38 @@ def _shared_or_odd(ws: Workspace, rel: str, report: Report) -> None:
     ]
     for path, kind, why in found:
         report.findings.append(Finding(kind, shown(str(path.relative_to(ws.root)), 200), why))
+
+
+FOLDERS = (
+    "episodes",
+    "segments",
+    "comparisons",
+    "jobs",
+    "models",
+    "models/primitives",
+    "models/discriminators",
+    "models/rewards",
+    STAGING,
+)
+"""The folders Primer keeps things in (and the stored evaluations'): a file in the place of
+one stops every write there."""
+
+
+def _not_a_folder(ws: Workspace, rel: str, report: Report, repair: bool) -> None:
+    """A file (not a link: `_outside` says those) where Primer keeps a folder; `repair` sets it
+    aside, so the folder can be made again."""
+    path = ws.root / rel
+    if ws.outside_reason(rel) or not path.exists() or path.is_dir():
+        return
+    f = Finding("damaged", rel, "is a file where Primer keeps a folder: nothing can be stored there")
+    report.findings.append(f)
+    if repair:
+        moved = ws.set_aside(path)
+        if moved:
+            f.problem += f" (moved to {moved}; the folder is made again when needed)"
+            f.repaired = True
+    else:
+        f.problem += "; `primer doctor --repair` sets it aside"
 
 
 def _outside(ws: Workspace, rel: str, what: str, report: Report) -> bool:

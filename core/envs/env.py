@@ -6,6 +6,9 @@ them up front turns a deep stack trace later into one clear sentence now.
 """
 
 import difflib
+import functools
+import inspect
+import math
 import os
 import warnings
 from dataclasses import dataclass
@@ -17,6 +20,7 @@ from gymnasium import spaces
 from gymnasium.wrappers import TimeLimit
 
 from core.common.errors import PrimerError
+from core.common.text import shown
 
 # Pictures are only ever rgb_array renders. Without these, SDL (under pygame's renderers, e.g.
 # CartPole's) probes for a display and a sound server, and on a machine without them writes
@@ -63,16 +67,77 @@ class EnvInfo:
 def check_env_id(env_id: Any, kwargs: Any = None) -> None:
     """Refuse an env id Gymnasium would act on beyond looking it up: `module:Env` imports
     `module` (a workspace's stored id must never run code), and unregistered ids. The env's kit
-    may register its ids first (a known package, chosen by the id's name)."""
+    may register its ids first (a known package, chosen by the id's name). Settings are a JSON
+    object of plain values (`_plain_setting`)."""
     if not _known(env_id):
         raise PrimerError(f"{env_id!r} is not a registered Gymnasium environment id")
     if kwargs is not None and (not isinstance(kwargs, dict) or not all(isinstance(k, str) for k in kwargs)):
-        raise PrimerError(f"env settings must be a JSON object, not {kwargs!r}")
+        raise PrimerError(f"env settings must be a JSON object, not {shown(repr(kwargs), 200)}")
+    for key, value in (kwargs or {}).items():
+        if not _plain_setting(value):
+            raise PrimerError(
+                f"env setting {shown(key, 80)!r} is {shown(repr(value), 80)}: a setting is a finite"
+                " number, true or false, printable text of at most 200 characters, null, or a short"
+                " list of those"
+            )
+
+
+def _plain_setting(value: Any, nested: bool = False) -> bool:
+    if value is None or isinstance(value, bool):
+        return True
+    if isinstance(value, int):
+        return abs(value) < 2**63
+    if isinstance(value, float):
+        return math.isfinite(value)
+    if isinstance(value, str):
+        return len(value) <= 200 and value.isprintable()
+    if isinstance(value, list) and not nested:
+        return len(value) <= 100 and all(_plain_setting(v, True) for v in value)
+    return False
+
+
+def check_setting_types(env_id: str, kwargs: dict[str, Any]) -> None:
+    """Each setting of the type of its parameter's default in the env's constructor, where it
+    has one: an env takes `"enable_wind": "no"` as true, or fails deep inside on `"size": 8.5`."""
+    if not kwargs:
+        return
+    params = _constructor_defaults(env_id)
+    for key, value in kwargs.items():
+        default = params.get(key, inspect.Parameter.empty)
+        if default is inspect.Parameter.empty or default is None:
+            continue
+        if isinstance(default, bool):
+            ok = isinstance(value, bool)
+        elif isinstance(default, int):
+            ok = isinstance(value, int) and not isinstance(value, bool)
+        elif isinstance(default, float):
+            ok = isinstance(value, int | float) and not isinstance(value, bool)
+        elif isinstance(default, str):
+            ok = isinstance(value, str)
+        else:
+            continue
+        if not ok:
+            raise PrimerError(
+                f"env setting {shown(key, 80)!r} is {shown(repr(value), 80)}, where {env_id} takes"
+                f" {type(default).__name__} (its default is {shown(repr(default), 40)})"
+            )
+
+
+@functools.cache
+def _constructor_defaults(env_id: str) -> dict[str, Any]:
+    """The env constructor's parameters with a default, by name (none known: empty)."""
+    try:
+        creator = gym.envs.registration.load_env_creator(gym.spec(env_id).entry_point)  # type: ignore[arg-type]
+        params = inspect.signature(creator).parameters.values()
+    except (Exception, SystemExit):  # a constructor that hides its signature: nothing to compare
+        return {}
+    return {p.name: p.default for p in params if p.default is not inspect.Parameter.empty}
 
 
 def make_env(env_id: str, kwargs: dict[str, Any] | None = None, render: bool = False) -> gym.Env[Any, Any]:
     """A fresh env as its kit presents it; `render=True` gives an `rgb_array` one for pictures."""
     check_env_id(env_id, kwargs)
+    check_setting_types(env_id, kwargs or {})
     kit = _kit(env_id)
     shipped = _shipped(kit)
     # Gymnasium's own checker of a user's env warns in colour on the terminal; `CheckedEnv`

@@ -18,6 +18,7 @@ import numpy as np
 
 from core.common.errors import PrimerError
 from core.common.seeds import check_data_seeds
+from core.common.text import shown
 from core.envs.env import action_space_of, as_actions
 from core.feedback.previews import Previewer, PreviewRunner, rng_seed_for
 from core.store.comparisons import Segment, insert_comparison, insert_segment, load_segment, segment_arrays
@@ -194,9 +195,19 @@ def verify_demo(ws: Workspace, demo_id: int) -> list[str]:
     episode from the seed; return what differs (empty: the demonstration replays exactly)."""
     demo = get_demo(ws, demo_id)
     problems: list[str] = []
+    rows = ws.query("SELECT * FROM segments WHERE demo_id = ? ORDER BY decision, option", (demo_id,))
+    decisions = sorted({r["decision"] for r in rows}, key=str)
+    if decisions != list(range(len(decisions))):  # the path is read decision by decision
+        problems.append(
+            f"its segments' decisions are {shown(', '.join(map(str, decisions)), 80)}, not 0 to"
+            f" {len(decisions) - 1}: segment rows were changed outside Primer"
+        )
+    for r in rows:
+        if r["decision"] == 0 and (r["seed"], r["start_step"]) != (demo.seed, demo.start_step):
+            problems.append(f"decision 0: segment {r['id']} does not start where the demonstration does")
     runner = PreviewRunner(ws, demo.menu)
     try:
-        for r in ws.query("SELECT * FROM segments WHERE demo_id = ? ORDER BY decision, option", (demo_id,)):
+        for r in rows:
             option = r["option"]
             if not (isinstance(option, int) and 0 <= option < len(demo.menu)):
                 problems.append(f"decision {r['decision']}: segment {r['id']} is of no item of the menu")

@@ -2,6 +2,7 @@
 executor its units of work run on. Below the job kinds, so they import it and not the runner."""
 
 import json
+import os
 import time
 from pathlib import Path
 from typing import Any
@@ -68,17 +69,26 @@ class JobContext:
         self._events.flush()
         now = time.monotonic()
         if force or now - self._last_db > 0.5:
-            mine = self.job.created_at
-            if not update_job(
-                self.ws, self.job.id, created_at=mine, step=int(step), total=int(total), metrics=metrics
-            ):
-                # Its row was removed: what it would store would belong to no job (and a new job
-                # given its id would inherit it).
-                raise PrimerError(
-                    f"job {self.job.id}'s row is gone from primer.sqlite (removed outside Primer, or"
-                    " another job's now): its work stops here, and nothing more of it is stored"
-                )
+            self._report(step=int(step), total=int(total), metrics=metrics)
             self._last_db = now
+
+    def _report(self, **fields: Any) -> None:
+        """Write `fields` to the job's row while it is this runner's; else stop the work. A row
+        removed (SQLite may give its id to a new job), marked failed, or naming another runner
+        (resumed meanwhile, its pid changed outside Primer) is not this runner's to write: what
+        it would store would belong to no job, or be one of two runners' on one folder."""
+        mine = update_job(self.ws, self.job.id, created_at=self.job.created_at, runner=os.getpid(), **fields)
+        if not mine:
+            raise PrimerError(
+                f"job {self.job.id}'s row no longer names this process as its runner (removed, marked"
+                " failed or resumed by another command, or changed outside Primer): its work stops"
+                " here, and nothing more of it is stored"
+            )
+
+    def check_owned(self) -> None:
+        """Raise unless the job's row is still this runner's (`_report`): asked before a result
+        is stored."""
+        self._report(error="")
 
     def check_cancel(self) -> None:
         if self.cancel_requested:

@@ -139,14 +139,21 @@ def list_jobs(ws: Workspace, problems: list[str] | None = None) -> list[Job]:
     return checked_rows(ws.query("SELECT * FROM jobs ORDER BY id"), _job, problems)
 
 
-def update_job(ws: Workspace, job_id: int, *, created_at: float | None = None, **fields: Any) -> bool:
+def update_job(
+    ws: Workspace, job_id: int, *, created_at: float | None = None, runner: int | None = None, **fields: Any
+) -> bool:
     """Set the job's fields; False when its row is gone (removed outside Primer), or with
-    `created_at` is another job's (a new job may be given a removed one's id)."""
+    `created_at` is another job's (a new job may be given a removed one's id), or with `runner`
+    (a pid) no longer names that process as its running runner (marked failed, resumed by
+    another runner, its pid changed outside Primer)."""
     cols = {k: json.dumps(v) if k in ("config", "metrics", "result") else v for k, v in fields.items()}
     sets = ", ".join(f"{k} = ?" for k in cols)
-    where, args = (
-        ("id = ?", (job_id,)) if created_at is None else ("id = ? AND created_at = ?", (job_id, created_at))
-    )
+    where = "id = ?"
+    args: list[Any] = [job_id]
+    if created_at is not None:
+        where, args = where + " AND created_at = ?", [*args, created_at]
+    if runner is not None:
+        where, args = where + " AND pid = ? AND state = 'running'", [*args, runner]
     with ws.transaction() as db:
         return db.execute(f"UPDATE jobs SET {sets} WHERE {where}", (*cols.values(), *args)).rowcount > 0
 
@@ -160,6 +167,11 @@ def create_job(
             (kind, name, "queued", json.dumps(config), total, time.time(), backend),
         )
         job_id = int(cur.lastrowid or 0)
+    # SQLite gives a removed row's id to the next one: a folder of that id is a removed job's
+    # (its log, checkpoints, events), never this one's to inherit or resume from.
+    leftover = job_dir(ws, job_id)
+    if leftover.exists() or leftover.is_symlink():
+        ws.set_aside(leftover)
     return get_job(ws, job_id)
 
 

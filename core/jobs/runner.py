@@ -6,6 +6,7 @@ job row, turns SIGTERM into a clean cancel, and records how the job ended. Whate
 it pumps the queue on the way out.
 """
 
+import os
 import signal
 import sys
 import time
@@ -49,6 +50,9 @@ def main(root: str, job_id: int) -> int:
             ctx.cancel_requested = True
 
     ctx: JobContext | None = None
+    # Its row while it is this runner's: never another job's given its id, nor one resumed by
+    # another runner or marked failed meanwhile (`JobContext._report`).
+    mine: dict[str, Any] = {"created_at": job.created_at, "runner": os.getpid()}
     signal.signal(signal.SIGTERM, on_term)
     executor: Executor | None = None
     try:
@@ -59,7 +63,7 @@ def main(root: str, job_id: int) -> int:
         signal.signal(signal.SIGTERM, on_term)  # again: joining Ray installs a handler that kills
         ctx = JobContext(ws, job, executor)
         ctx.cancel_requested = cancel["requested"]
-        update_job(ws, job_id, created_at=job.created_at, place=executor.where())
+        update_job(ws, job_id, **mine, place=executor.where())
         result = kind.run(ctx, spec).to_json()
         if SET_ASIDE:  # folders no row named, where this job's models went: said in its row and log
             result["set_aside"] = [f"{moved} -> {to}" for moved, to in SET_ASIDE]
@@ -69,7 +73,7 @@ def main(root: str, job_id: int) -> int:
         update_job(
             ws,
             job_id,
-            created_at=job.created_at,
+            **mine,
             state=state,
             result=result,
             finished_at=time.time(),
@@ -77,18 +81,29 @@ def main(root: str, job_id: int) -> int:
         )
         code = 0
     except Cancelled:
-        update_job(ws, job_id, created_at=job.created_at, state="cancelled", finished_at=time.time())
+        update_job(
+            ws,
+            job_id,
+            **mine,
+            state="cancelled",
+            finished_at=time.time(),
+        )
         code = 0
     except PrimerError as exc:  # a failure the job explains itself (bad spec, a worker died)
         update_job(
-            ws, job_id, created_at=job.created_at, state="failed", finished_at=time.time(), error=str(exc)
+            ws,
+            job_id,
+            **mine,
+            state="failed",
+            finished_at=time.time(),
+            error=str(exc),
         )
         code = 1
     except Exception as exc:  # the job failed; keep its story in the row and the log
         update_job(
             ws,
             job_id,
-            created_at=job.created_at,  # of this job's row: never another's given its id
+            **mine,
             state="failed",
             finished_at=time.time(),
             error=f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}",

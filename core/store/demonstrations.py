@@ -130,6 +130,23 @@ def _info_of(ws: Workspace, r: Any) -> DemoInfo:
                 f"{where}: primer.sqlite has no episode {shown(str(r[column]), 30)}, which it names"
                 " as its path or its start; run `primer doctor`"
             )
+    if r["episode_id"] is not None and r["episode_policy"] != f"demo:{r['id']}":
+        raise PrimerError(
+            f"{where}: episode {shown(str(r['episode_id']), 30)}, which it names as its path, is not"
+            " its own (another demonstration's, or a recording); run `primer doctor`"
+        )
+    start_ok = (
+        r["start_step"] == 0
+        if r["start_episode"] is None
+        else r["start_seed"] == r["seed"]
+        and isinstance(r["start_length"], int)
+        and r["start_step"] <= r["start_length"]
+    )
+    if not start_ok:
+        raise PrimerError(
+            f"{where}: its start (episode {shown(str(r['start_episode']), 30)}, step"
+            f" {shown(str(r['start_step']), 30)}) is not a state of that episode; run `primer doctor`"
+        )
     menu = [MenuItem.from_json(m) for m in stored_json(r["menu"], f"{where}: its menu", list)]
     _check_menu(ws, menu, where)
     return DemoInfo(
@@ -159,6 +176,12 @@ def _check_menu(ws: Workspace, menu: list[MenuItem], where: str) -> None:
     fits = all(
         m.kind != "repeat" or (isinstance(space, spaces.Discrete) and space.contains(m.action)) for m in menu
     )
+    if space is not None and not isinstance(space, spaces.Discrete):  # the settings, not the row
+        raise PrimerError(
+            f"{where}: its menu repeats actions, and the env with the workspace's stored settings"
+            f" acts in {shown(str(space), 80)}: the settings in primer.sqlite were changed outside"
+            " Primer; run `primer doctor`"
+        )
     if not (1 <= len(menu) <= MAX_MENU and len({m.label for m in menu}) == len(menu) and fits):
         raise PrimerError(
             f"{where}: its menu in primer.sqlite is not one a demonstration could have"
@@ -169,11 +192,15 @@ def _check_menu(ws: Workspace, menu: list[MenuItem], where: str) -> None:
 _SELECT = (
     "SELECT d.*,"
     " (d.episode_id IS NULL OR d.episode_id IN (SELECT id FROM episodes)) AS episode_found,"
-    " (d.start_episode IS NULL OR d.start_episode IN (SELECT id FROM episodes)) AS start_found"
+    " (d.start_episode IS NULL OR d.start_episode IN (SELECT id FROM episodes)) AS start_found,"
+    " (SELECT policy FROM episodes WHERE id = d.episode_id) AS episode_policy,"
+    " (SELECT length FROM episodes WHERE id = d.start_episode) AS start_length,"
+    " (SELECT seed FROM episodes WHERE id = d.start_episode) AS start_seed"
     " FROM demonstrations d"
 )
-"""Each row, and whether the episodes it names exist (a row naming one that does not was
-changed outside Primer)."""
+"""Each row, and what it needs of the episodes it names: that they exist, that its path is its
+own episode, that its start lies in its start episode (a row that fails was changed outside
+Primer)."""
 
 
 def list_demos(ws: Workspace, problems: list[str] | None = None) -> list[DemoInfo]:

@@ -14,9 +14,10 @@ import time
 import tracemalloc
 import warnings
 import zipfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -397,6 +398,9 @@ def _set_meta(ws_path: Path, key: str, value: str) -> None:
         ("env_id", "NoSuchEnv-v0"),
         ("env_kwargs", "[1, 2]"),
         ("env_kwargs", "{nope"),
+        ("env_kwargs", '{"enable_wind": true, "wind_power": NaN}'),
+        ("env_kwargs", '{"turbulence_power": Infinity}'),
+        ("env_kwargs", '{"enable_wind": "\\u001b]0;x\\u0007"}'),
     ],
 )
 def test_stored_env_ids_are_validated(
@@ -411,9 +415,10 @@ def test_stored_env_ids_are_validated(
     ("kwargs", "words"),
     [
         ('{"nosuch": 1}', "unexpected keyword argument 'nosuch'"),
-        ('{"gravity": "down"}', "cannot create LunarLander-v3"),
+        ('{"gravity": "down"}', "where LunarLander-v3 takes float"),
         ('{"gravity": 1e300}', "must be between -12 and 0"),
         ('{"enable_wind": true, "wind_power": 1e308}', "reset() failed"),
+        ('{"enable_wind": "no"}', "where LunarLander-v3 takes bool"),
     ],
 )
 def test_stored_env_settings_the_env_refuses(run_cli: Run, ws_path: Path, kwargs: str, words: str) -> None:
@@ -753,7 +758,18 @@ def test_crafted_demonstration_rows(
         assert main(["demos", "-w", str(demo_ws_path)]) == 0, capsys.readouterr().err
     capsys.readouterr()
     conn = sqlite3.connect(demo_ws_path / DB_NAME)
-    columns = ("menu", "seed", "policy_seed", "segment", "success", "seconds", "env_id", "episode_id")
+    columns = (
+        "menu",
+        "seed",
+        "policy_seed",
+        "segment",
+        "success",
+        "seconds",
+        "env_id",
+        "episode_id",
+        "start_step",
+        "start_episode",
+    )
     kept = {c: conn.execute(f"SELECT {c}, id FROM demonstrations").fetchall() for c in columns}
     conn.close()
     for column, value, words in (
@@ -771,6 +787,9 @@ def test_crafted_demonstration_rows(
         ("seconds", -5, "not what Primer writes"),
         ("env_id", "CartPole-v1", "not of the workspace's env"),
         ("episode_id", 999, "has no episode"),
+        ("episode_id", 1, "is not its own"),
+        ("start_step", 5, "is not a state of that episode"),
+        ("start_episode", 1, "is not a state of that episode"),
     ):
         conn = sqlite3.connect(demo_ws_path / DB_NAME)
         with conn:
@@ -1575,6 +1594,7 @@ def test_a_segment_row_naming_arrays_its_file_lacks(
         ("terminated = 2", "not what Primer writes"),
         ("length = length + 1", "do not match its row"),
         ("start_step = 3", "do not match its row"),
+        ("decision = 9", "not 0 to 1"),
     ],
 )
 def test_crafted_segment_rows_are_said_by_verify(
@@ -1724,8 +1744,22 @@ def test_a_preference_jobs_progress_file_that_lies(tmp_path: Path, text: str, wo
 # -- round three: links inside stored folders, numbers too long to read, words that act ----
 
 
-def _job_id_next(ws: Workspace) -> int:
-    return int(ws.query("SELECT COALESCE(MAX(id), 0) + 1 AS n FROM jobs")[0]["n"])
+def _plant_in_new_jobs(monkeypatch: pytest.MonkeyPatch, plant: Callable[[Path], None]) -> None:
+    """`plant(folder)` into each new job's own folder once its row exists, before it starts (a
+    folder there before the row is a removed job's, set aside at creation)."""
+    import core.jobs.queue as queue
+    from core.jobs.record import job_dir
+
+    real = queue.create_job
+
+    def create(ws: Workspace, *args: Any, **kwargs: Any) -> Any:
+        job = real(ws, *args, **kwargs)
+        folder = job_dir(ws, job.id)
+        folder.mkdir(parents=True, exist_ok=True)
+        plant(folder)
+        return job
+
+    monkeypatch.setattr(queue, "create_job", create)
 
 
 @pytest.mark.parametrize("zygote", ["on", "off"])
@@ -1737,10 +1771,12 @@ def test_a_jobs_log_planted_as_a_link_is_never_written_through(
     monkeypatch.setenv("PRIMER_ZYGOTE", zygote)
     victim, absent = tmp_path / "victim.txt", tmp_path / "absent.txt"
     victim.write_text("precious")
-    folder = trained.root / "jobs" / str(_job_id_next(trained))
-    folder.mkdir(parents=True)
-    (folder / "stderr.log").symlink_to(victim)
-    (folder / "other.log").symlink_to(absent)
+
+    def plant(folder: Path) -> None:
+        (folder / "stderr.log").symlink_to(victim)
+        (folder / "other.log").symlink_to(absent)
+
+    _plant_in_new_jobs(monkeypatch, plant)
     code, _, err = run_cli(
         "train-primitive", "z", "--goal", "stable", "--steps", "64", "--candidates", "1", "--wait"
     )
@@ -1948,6 +1984,14 @@ def test_an_evaluation_that_cannot_be_kept_is_shown_and_said(
     assert json.loads(captured.out)["episodes"] == 2
     assert captured.err.count("was not kept in models/evaluations") == 1, captured.err
     assert (demo_ws_path / "models" / "evaluations").read_text() == "not a folder"
+    # The doctor it sends the person to names the file, and --repair sets it aside.
+    assert main(["doctor", "-w", str(demo_ws_path)]) == 1
+    assert "models/evaluations: is a file where Primer keeps a folder" in capsys.readouterr().out
+    main(["doctor", "--repair", "-w", str(demo_ws_path)])
+    assert (demo_ws_path / "orphans" / "models" / "evaluations").read_text() == "not a folder"
+    capsys.readouterr()
+    assert main(["eval", "p1", "--episodes", "2", "-w", str(demo_ws_path)]) == 0
+    assert "not kept" not in capsys.readouterr().err
 
 
 def test_stored_job_settings_that_lie_are_damage_that_doctor_names(run_cli: Run, ws_path: Path) -> None:
@@ -1972,25 +2016,29 @@ def test_a_primitive_config_with_negative_counts_is_refused(demo_ws_path: Path) 
 
 
 def test_a_jobs_log_planted_as_a_hard_link_is_not_written_to(
-    trained: Workspace, run_cli: Run, tmp_path: Path
+    trained: Workspace, run_cli: Run, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    shared = tmp_path / "shared.txt"
-    shared.write_text("precious")
-    folder = trained.root / "jobs" / str(_job_id_next(trained))
-    folder.mkdir(parents=True)
-    os.link(shared, folder / "stderr.log")
     from core.jobs.queue import _log_file
 
-    assert _log_file(trained, int(folder.name)) == Path(os.devnull)  # where the job writes
+    shared = tmp_path / "shared.txt"
+    shared.write_text("precious")
+    planted: list[Path] = []
+
+    def plant(folder: Path) -> None:
+        os.link(shared, folder / "stderr.log")
+        assert _log_file(trained, int(folder.name)) == Path(os.devnull)  # where the job writes
+        planted.append(folder)
+
+    _plant_in_new_jobs(monkeypatch, plant)
     args = ("--goal", "stable", "--steps", "64", "--candidates", "1", "--wait")
     run_cli("train-primitive", "z", *args)
-    assert shared.read_text() == "precious"
-    (folder / "stderr.log").unlink()
-    assert _log_file(trained, int(folder.name)) == folder / "stderr.log"
+    assert shared.read_text() == "precious" and planted
+    (planted[0] / "stderr.log").unlink()
+    assert _log_file(trained, int(planted[0].name)) == planted[0] / "stderr.log"
 
 
 def test_round_four_links_on_the_way_to_orphans_hard_links_and_temporary_looking_names(
-    run_cli: Run, ws_path: Path, trained: Workspace, tmp_path: Path
+    run_cli: Run, ws_path: Path, trained: Workspace, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """`orphans/` linked elsewhere: nothing moved there. A job's events file planted as a hard
     link: the job refuses to run. A row's file named like a dead writer's temporary: kept."""
@@ -2006,9 +2054,7 @@ def test_round_four_links_on_the_way_to_orphans_hard_links_and_temporary_looking
     # A hard link in a job's folder.
     shared = tmp_path / "shared.txt"
     shared.write_text("precious")
-    folder = trained.root / "jobs" / str(_job_id_next(trained))
-    folder.mkdir(parents=True)
-    os.link(shared, folder / "events.jsonl")
+    _plant_in_new_jobs(monkeypatch, lambda folder: os.link(shared, folder / "events.jsonl"))
     from core.jobs import wait_job
     from core.jobs.kinds.discriminator import discriminator_spec, submit_discriminator
 
@@ -2335,13 +2381,13 @@ def test_suggestions_before_any_label_of_a_goal_that_ignores_components(run_cli:
     assert code == 0 and len(out.strip().splitlines()) == 3, err
 
 
-def test_a_fifo_in_a_jobs_folder_fails_the_job_never_hangs_it(trained: Workspace) -> None:
+def test_a_fifo_in_a_jobs_folder_fails_the_job_never_hangs_it(
+    trained: Workspace, monkeypatch: pytest.MonkeyPatch
+) -> None:
     from core.jobs import wait_job
     from core.jobs.kinds.discriminator import discriminator_spec, submit_discriminator
 
-    folder = trained.root / "jobs" / str(_job_id_next(trained))
-    folder.mkdir(parents=True)
-    os.mkfifo(folder / "events.jsonl")
+    _plant_in_new_jobs(monkeypatch, lambda folder: os.mkfifo(folder / "events.jsonl"))
     job = wait_job(trained, submit_discriminator(trained, discriminator_spec(trained, "stable")).id)
     assert job.state == "failed" and "not a regular file" in job.error, job
 
@@ -2799,3 +2845,15 @@ def test_a_comparisons_file_too_long_is_refused_before_any_replay(
     f.write_text("{}\n\n" * 4)
     code, _, err = run_cli("comparisons", "import", str(f))
     assert code == 2 and "more than 3 comparisons in one file" in err, err
+
+
+def test_a_librarys_warning_reaches_the_terminal_as_one_line_without_escapes(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from core.cli import _said_warning
+
+    _said_warning(
+        UserWarning("\x1b[33mWARN: The obs is\nnot within the space.\x1b[0m \x1b]0;t\x07"), UserWarning
+    )
+    err = capsys.readouterr().err
+    assert err == "primer: warning: WARN: The obs is not within the space. \\x1b]0;t\\x07\n", err

@@ -291,17 +291,54 @@ def test_a_job_whose_row_is_removed_stops_at_its_next_report(ws: Workspace) -> N
     from core.jobs.record import create_job
 
     job = create_job(ws, "ppo", "gone", {}, 10)
+    with ws.transaction() as db:  # as the queue starts it, with this process as its runner
+        db.execute("UPDATE jobs SET state = 'running', pid = ? WHERE id = ?", (os.getpid(), job.id))
     ctx = JobContext(ws, job)
     ctx.progress(1, 10, force=True)
     with ws.transaction() as db:
         db.execute("DELETE FROM jobs WHERE id = ?", (job.id,))
-    with pytest.raises(PrimerError, match="row is gone"):
+    with pytest.raises(PrimerError, match="no longer names this process"):
         ctx.progress(2, 10, force=True)
     newer = create_job(ws, "ppo", "newer", {}, 10)
     assert newer.id == job.id  # SQLite gives the removed id to the next row
     with ws.transaction() as db:
         db.execute("UPDATE jobs SET created_at = created_at + 1 WHERE id = ?", (newer.id,))
-    with pytest.raises(PrimerError, match="row is gone"):
+    with pytest.raises(PrimerError, match="no longer names this process"):
         ctx.progress(3, 10, force=True)
     assert get_job(ws, newer.id).step == 0
     ctx.close()
+
+
+@pytest.mark.parametrize("change", ["pid = pid + 1", "state = 'failed'"])
+def test_a_runner_whose_row_names_another_stops_and_stores_nothing(ws: Workspace, change: str) -> None:
+    """Its pid changed outside Primer (then resumed: a second runner), or marked failed: the
+    first runner's next report stops it, and it does not store its result."""
+    from core.jobs.context import JobContext
+    from core.jobs.record import create_job
+
+    job = create_job(ws, "ppo", "taken", {}, 10)
+    with ws.transaction() as db:
+        db.execute("UPDATE jobs SET state = 'running', pid = ? WHERE id = ?", (os.getpid(), job.id))
+    ctx = JobContext(ws, job)
+    ctx.progress(1, 10, force=True)
+    ctx.check_owned()
+    with ws.transaction() as db:
+        db.execute(f"UPDATE jobs SET {change} WHERE id = ?", (job.id,))
+    for call in (lambda: ctx.progress(2, 10, force=True), ctx.check_owned):
+        with pytest.raises(PrimerError, match="no longer names this process"):
+            call()
+    assert get_job(ws, job.id).step == 1
+    ctx.close()
+
+
+def test_a_new_job_given_a_removed_ones_id_starts_with_its_own_folder(ws: Workspace) -> None:
+    from core.jobs.record import create_job, job_dir
+
+    old = create_job(ws, "ppo", "old", {}, 10)
+    job_dir(ws, old.id).mkdir(parents=True)
+    (job_dir(ws, old.id) / "events.jsonl").write_text('{"step": 5}\n')
+    with ws.transaction() as db:
+        db.execute("DELETE FROM jobs WHERE id = ?", (old.id,))
+    new = create_job(ws, "ppo", "new", {}, 10)
+    assert new.id == old.id and not job_dir(ws, new.id).exists()
+    assert (ws.root / "orphans" / "jobs" / str(old.id) / "events.jsonl").read_text() == '{"step": 5}\n'

@@ -46,7 +46,7 @@ def test_a_judgement_is_stored_with_its_seconds_and_undone(demo_ws_path: Path) -
         undo_judgement(ws, j)
         assert list_comparisons(ws, ("judge",)) == [] and not ws.path(path).exists()
         assert ws.query("SELECT COUNT(*) AS n FROM segments")[0]["n"] == 0
-        with pytest.raises(PrimerError, match="not a judgement"):
+        with pytest.raises(PrimerError, match="is gone"):
             undo_judgement(ws, j)
 
 

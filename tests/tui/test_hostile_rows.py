@@ -151,6 +151,7 @@ async def test_an_episode_whose_file_is_gone_is_said_once_and_labels_nothing(
     conn = sqlite3.connect(ws_path / DB_NAME)
     rel = conn.execute("SELECT path FROM episodes WHERE id = 1").fetchone()[0]
     conn.close()
+    kept = (ws_path / rel).read_bytes()
     (ws_path / rel).unlink()
     app = make_app(goal="stable", screen="label", episode=1)
     async with app.run_test(size=(120, 40)) as pilot:
@@ -165,8 +166,35 @@ async def test_an_episode_whose_file_is_gone_is_said_once_and_labels_nothing(
         assert isinstance(screen, LabelScreen) and screen.episode_id == 2
         await pilot.press("p")  # the next episode reads, and labels
         await settle(pilot)
+        (ws_path / rel).write_bytes(kept)  # the file back: the episode is read again on return
+        await pilot.press("pageup")
+        main = screen.query_one("#main-frame")
+        assert await until(pilot, lambda: screen.episode_id == 1 and main.image is not None)
+        await pilot.press("p")
+        await settle(pilot)
     with Workspace.open(ws_path) as ws:
-        assert [lab.episode for lab in list_labels(ws, "stable")] == [2]
+        assert sorted(lab.episode for lab in list_labels(ws, "stable")) == [1, 2]
+
+
+async def test_an_episode_row_damaged_after_the_list_was_read(
+    make_app: Callable[..., PrimerApp], ws_path: Path
+) -> None:
+    """`l` on an episode whose row another program changed meanwhile: said, and the episodes
+    screen stays."""
+    app = make_app()
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        assert isinstance(app.screen, EpisodesScreen)
+        current = app.screen.current
+        assert current is not None
+        conn = sqlite3.connect(ws_path / DB_NAME)
+        with conn:
+            conn.execute("UPDATE episodes SET return = 'abc' WHERE id = ?", (current.id,))
+        conn.close()
+        await pilot.press("l")
+        await settle(pilot)
+        assert app.is_running and isinstance(app.screen, EpisodesScreen)
+        assert any(f"episode {current.id}" in str(n.message) for n in app._notifications)
 
 
 @pytest.mark.parametrize("screen", ["jobs", "goals"])

@@ -48,7 +48,7 @@ async def test_judge_skip_undo_and_leave(demo_ws_path: Path, halfcell: type[Any]
         await pilot.press("u")
         await pilot.pause()
         assert any("is gone (removed by another command)" in n.message for n in app._notifications)
-        assert not screen.answers
+        assert not screen.answers and "0 judged" in str(screen.query_one("#judge-title").render())
         await pilot.press("q")
         assert not isinstance(app.screen, JudgeScreen)
 

@@ -179,6 +179,7 @@ class JudgeScreen(PrimerScreen[None]):
         except JudgementGone as exc:  # removed by another command: nothing left of it to undo
             self.answers.pop()
             self.notify(str(exc), severity="warning", markup=False)
+            self.show_title()  # the count of answers with it
             return
         except PrimerError as exc:  # a write refused (busy, read-only): kept, `u` tries again
             self.notify(str(exc), severity="error", markup=False)

@@ -116,7 +116,14 @@ class LabelScreen(PrimerScreen[None]):
         self.query_one(Filmstrip).styles.height = max(3, min(8, self.size.height // 5 - 1))
 
     def on_mount(self) -> None:
-        self.load_episode(self.episode_id, self.step)
+        try:
+            self.load_episode(self.episode_id, self.step)
+        except PrimerError as exc:  # its row changed since the list was read: said, and back
+            self.tell_once([str(exc)])
+            # Back to the episodes (always beneath), once this screen is in place: popping it
+            # while it is still being pushed leaves the push waiting for ever.
+            self.set_timer(0.05, self._leave_unreadable)
+            return
         self.set_interval(1.5, self.notice_outside_labels)
         if self.goal_name is None:
             self.action_pick_goal()
@@ -128,6 +135,7 @@ class LabelScreen(PrimerScreen[None]):
 
     def load_episode(self, episode: int, step: int = 0) -> None:
         self.info = get_episode(self.ws, episode)
+        self.unreadable.pop(episode, None)  # its file may be back: read again, said again only if not
         self.episode_id = episode
         self.step = max(0, min(step, self.info.length))
         self.range_start = None
@@ -572,6 +580,10 @@ class LabelScreen(PrimerScreen[None]):
         j = max(0, min(len(ids) - 1, i + delta))
         if ids[j] != self.episode_id:
             self.load_episode(ids[j], 0)
+
+    def _leave_unreadable(self) -> None:
+        if self.app.screen is self:
+            self.app.pop_screen()
 
     def action_back(self) -> None:
         if len(self.app.screen_stack) > 2:

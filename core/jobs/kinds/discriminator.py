@@ -79,6 +79,7 @@ def run(ctx: "JobContext", spec: DiscriminatorSpec) -> DiscriminatorResult:
     ctx.progress(0, 1, force=True)
     goal, x, y = training_data(ctx.ws, spec.goal, cfg)
     (fitted,) = ctx.executor.run(ctx, [Work(fit_unit, (x, y, cfg), "fit", 1, spec.cpus)])
+    ctx.check_owned()  # still this runner's job: else nothing is stored
     info = save_discriminator(ctx.ws, goal, cfg, *fitted)
     ctx.progress(1, 1, force=True, **{k: v for k, v in info.metrics.items() if k in ("accuracy", "brier")})
     return DiscriminatorResult(info, cfg)

@@ -173,6 +173,7 @@ def run(ctx: "JobContext", spec: GoalPrimitiveSpec) -> GoalPrimitiveResult:
         candidates=candidates if n > 1 else None,
     )
     model = load_ppo(ctx.dir / works[best].folder)
+    ctx.check_owned()  # still this runner's job: else nothing is stored
     prim = register_primitive(
         ctx.ws,
         model,

@@ -464,6 +464,7 @@ def run(ctx: "JobContext", spec: RewardPrimitiveSpec) -> TaskPrimitiveResult:
         kept_round=best.round,
         kept_candidate=kept_candidate if spec.candidates > 1 else None,
     )
+    ctx.check_owned()  # still this runner's job: else nothing is stored
     prim = register_primitive(
         ctx.ws,
         kept,
