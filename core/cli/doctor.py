@@ -522,6 +522,7 @@ FOLDERS = (
     "models/primitives",
     "models/discriminators",
     "models/rewards",
+    "demos",
     STAGING,
 )
 """The folders Primer keeps things in (and the stored evaluations'): a file in the place of

@@ -65,7 +65,8 @@ def finish(job: Job, args: argparse.Namespace) -> int:
     elif job.state == "done":
         print(f"job {job.id} done in {job.seconds:.1f}s: {json.dumps(job.result)[:300]}")
     else:
-        print(f"job {job.id} {job.state}: {job.error.splitlines()[0] if job.error else ''}", file=sys.stderr)
+        first = job.error.splitlines()[0] if job.error else ""  # it may quote a file's text
+        print(f"job {job.id} {job.state}: {shown(first, 400)}", file=sys.stderr)
     return 0 if job.state == "done" else 1
 
 

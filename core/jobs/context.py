@@ -64,15 +64,15 @@ class JobContext:
         self.executor = executor
 
     def progress(self, step: int, total: int, *, force: bool = False, **metrics: Any) -> None:
+        now = time.monotonic()
+        if force or now - self._last_db > 0.5:  # the row first: a runner it no longer names stops
+            self.report(step=int(step), total=int(total), metrics=metrics)
+            self._last_db = now
         event = {"time": time.time(), "step": int(step), "total": int(total), "metrics": metrics}
         self._events.write(json.dumps(event) + "\n")
         self._events.flush()
-        now = time.monotonic()
-        if force or now - self._last_db > 0.5:
-            self._report(step=int(step), total=int(total), metrics=metrics)
-            self._last_db = now
 
-    def _report(self, **fields: Any) -> None:
+    def report(self, **fields: Any) -> None:
         """Write `fields` to the job's row while it is this runner's; else stop the work. A row
         removed (SQLite may give its id to a new job), marked failed, or naming another runner
         (resumed meanwhile, its pid changed outside Primer) is not this runner's to write: what
@@ -86,9 +86,9 @@ class JobContext:
             )
 
     def check_owned(self) -> None:
-        """Raise unless the job's row is still this runner's (`_report`): asked before a result
+        """Raise unless the job's row is still this runner's (`report`): asked before a result
         is stored."""
-        self._report(error="")
+        self.report(error="")
 
     def check_cancel(self) -> None:
         if self.cancel_requested:

@@ -172,6 +172,13 @@ def reconcile(ws: Workspace, launcher: Launcher | None = None) -> list[Job]:
     return failed
 
 
+def _zombie(pid: int) -> bool:
+    try:  # /proc/PID/stat: "PID (COMM) STATE ...", COMM may hold spaces and parentheses
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z"
+    except (OSError, IndexError):
+        return False
+
+
 def _gone(job: Job) -> str:
     """Why a running job's runner is not there: its process died, or the number it had is
     another process's now (never signalled: it is not the job's)."""
@@ -183,7 +190,7 @@ def _gone(job: Job) -> str:
             alive = True
         except (OverflowError, OSError):
             alive = False
-        if alive:
+        if alive and not _zombie(job.pid):  # a zombie is the job's own process, dead, not yet reaped
             return f"the job's process ({job.pid}) is gone (that number is another process's now)"
         return f"the job's process ({job.pid}) died"
     return "the job was marked running with no process of its own (changed outside Primer)"

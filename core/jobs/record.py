@@ -46,6 +46,8 @@ class Job:
     def seconds(self) -> float:
         if self.started_at is None:
             return 0.0
+        if self.finished_at is None and self.state in TERMINAL:  # ended with no time (changed outside)
+            return 0.0
         return (self.finished_at or time.time()) - self.started_at
 
     @property

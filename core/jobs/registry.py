@@ -7,7 +7,7 @@ from functools import cache
 
 import core.jobs.kinds as kinds_package
 from core.common.errors import PrimerError
-from core.jobs.queue import resume_job
+from core.jobs.queue import reconcile, resume_job
 from core.jobs.record import Job, get_job, list_jobs
 from core.jobs.spec import JobKind, JobSpec
 from core.store.workspace import Workspace
@@ -49,6 +49,7 @@ def resume_checked(ws: Workspace, job_id: int) -> Job:
     outside Primer to 4.6e18 steps is refused in one line before anything is queued), and once
     the primitive a training job makes is still free: a primitive given its name since would
     otherwise be met only at the end of the run."""
+    reconcile(ws)  # a "running" job whose process is gone is failed first, and checked as one
     job = get_job(ws, job_id)
     spec_of(job)
     if job.kind in training_kinds() and job.state in ("failed", "cancelled"):

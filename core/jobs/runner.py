@@ -51,7 +51,7 @@ def main(root: str, job_id: int) -> int:
 
     ctx: JobContext | None = None
     # Its row while it is this runner's: never another job's given its id, nor one resumed by
-    # another runner or marked failed meanwhile (`JobContext._report`).
+    # another runner or marked failed meanwhile (`JobContext.report`).
     mine: dict[str, Any] = {"created_at": job.created_at, "runner": os.getpid()}
     signal.signal(signal.SIGTERM, on_term)
     executor: Executor | None = None
@@ -63,7 +63,7 @@ def main(root: str, job_id: int) -> int:
         signal.signal(signal.SIGTERM, on_term)  # again: joining Ray installs a handler that kills
         ctx = JobContext(ws, job, executor)
         ctx.cancel_requested = cancel["requested"]
-        update_job(ws, job_id, **mine, place=executor.where())
+        ctx.report(place=executor.where())  # stops here if the row no longer names this runner
         result = kind.run(ctx, spec).to_json()
         if SET_ASIDE:  # folders no row named, where this job's models went: said in its row and log
             result["set_aside"] = [f"{moved} -> {to}" for moved, to in SET_ASIDE]

@@ -2857,3 +2857,32 @@ def test_a_librarys_warning_reaches_the_terminal_as_one_line_without_escapes(
     )
     err = capsys.readouterr().err
     assert err == "primer: warning: WARN: The obs is not within the space. \\x1b]0;t\\x07\n", err
+
+
+def test_a_jobs_error_quoting_a_files_text_reaches_the_terminal_written_out(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    import argparse
+
+    from core.cli.train_cmds import finish
+    from core.jobs.record import Job
+
+    job = Job(
+        id=1,
+        kind="ppo",
+        name="j",
+        state="failed",
+        config={},
+        pid=None,
+        step=0,
+        total=1,
+        metrics={},
+        result={},
+        error="cannot read array \x1b]0;OWNED\x07\x1b[2J.npy\nmore",
+        created_at=0.0,
+        started_at=None,
+        finished_at=None,
+    )
+    assert finish(job, argparse.Namespace(json=False)) == 1
+    err = capsys.readouterr().err
+    assert "\x1b" not in err and "\\x1b]0;OWNED\\x07" in err and "more" not in err, err

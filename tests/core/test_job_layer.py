@@ -342,3 +342,54 @@ def test_a_new_job_given_a_removed_ones_id_starts_with_its_own_folder(ws: Worksp
     new = create_job(ws, "ppo", "new", {}, 10)
     assert new.id == old.id and not job_dir(ws, new.id).exists()
     assert (ws.root / "orphans" / "jobs" / str(old.id) / "events.jsonl").read_text() == '{"step": 5}\n'
+
+
+def test_no_checkpoint_is_written_once_the_row_stops_naming_the_runner(tmp_path: Path) -> None:
+    """The row is checked before every checkpoint write, the one at a cancel's end too: a
+    runner whose row was removed (its folder may be a new job's by then) writes nothing there."""
+    from core.jobs.kinds.training import train_ppo
+    from core.learn.ppo import PPOConfig, make_vec_env
+
+    class Work:
+        dir = tmp_path / "ckpt"
+        logs = tmp_path / "tb"
+        cancel_requested = False
+        reports = 0
+
+        def progress(self, step: int, *, force: bool = False, **metrics: object) -> None:
+            if force:
+                self.reports += 1
+                if self.reports > 1:  # the first, at the start, is still the runner's
+                    raise PrimerError("no longer names this process")
+
+        def saved(self) -> None:
+            raise AssertionError("a checkpoint was written")
+
+    cfg = PPOConfig(n_steps=32, batch_size=32, n_epochs=1, checkpoint_every=64)
+    with pytest.raises(PrimerError, match="no longer names"):
+        train_ppo(Work(), make_vec_env("CartPole-v1", {}, cfg), cfg, 256)  # type: ignore[arg-type]
+    assert not (tmp_path / "ckpt" / "state.json").exists()
+
+
+def test_a_run_that_ended_past_its_steps_resumes_as_finished(tmp_path: Path) -> None:
+    """100 steps in rollouts of 32 end at 128, and so does the checkpoint: a resume takes it as
+    the run's own, finished (it said the checkpoint was damaged)."""
+    from core.jobs.kinds.training import train_ppo
+    from core.learn.ppo import PPOConfig, make_vec_env
+
+    class Work:
+        dir = tmp_path / "ckpt"
+        logs = tmp_path / "tb"
+        cancel_requested = False
+
+        def progress(self, step: int, *, force: bool = False, **metrics: object) -> None:
+            return None
+
+        def saved(self) -> None:
+            return None
+
+    cfg = PPOConfig(n_steps=32, batch_size=32, n_epochs=1, n_envs=1)
+    first = train_ppo(Work(), make_vec_env("CartPole-v1", {}, cfg), cfg, 100)  # type: ignore[arg-type]
+    assert first.num_timesteps == 128
+    again = train_ppo(Work(), make_vec_env("CartPole-v1", {}, cfg), cfg, 100)  # type: ignore[arg-type]
+    assert again.num_timesteps == 128

@@ -152,8 +152,18 @@ class JudgeScreen(PrimerScreen[None]):
         log_effort(self.ws, SECONDS, seconds, context="judge")
         return seconds
 
+    def _not_now(self) -> bool:
+        """Whether there is no pair to answer now, said (a key is never dropped silently)."""
+        if self.busy:
+            self.notify(f"{self.busy.rstrip('…')}: answer once the clips are shown", severity="warning")
+            return True
+        if self.index >= len(self.pairs):
+            self.notify("every pair of this batch is shown: n cuts new pairs", severity="warning")
+            return True
+        return False
+
     def action_judge(self, better: int) -> None:
-        if self.busy or self.index >= len(self.pairs):
+        if self._not_now():
             return
         pair = self.pairs[self.index]
         seconds = self.spent()
@@ -162,7 +172,7 @@ class JudgeScreen(PrimerScreen[None]):
         self.show_pair()
 
     def action_skip(self) -> None:
-        if self.busy or self.index >= len(self.pairs):
+        if self._not_now():
             return
         self.spent()
         self.skipped += 1
@@ -170,7 +180,10 @@ class JudgeScreen(PrimerScreen[None]):
         self.show_pair()
 
     def action_undo(self) -> None:
-        if not self.answers or self.busy:
+        if self.busy:
+            self.notify(f"{self.busy.rstrip('…')}: undo once the clips are shown", severity="warning")
+            return
+        if not self.answers:
             self.notify("nothing to undo in this session")
             return
         last = self.answers[-1]
@@ -194,6 +207,7 @@ class JudgeScreen(PrimerScreen[None]):
 
     def action_more(self) -> None:
         if self.busy:
+            self.notify(f"{self.busy.rstrip('…')}: new pairs once these are shown", severity="warning")
             return
         self.draw = max(self.draw + 1, next_draw(self.ws))
         self.busy = "cutting new pairs…"

@@ -575,7 +575,9 @@ class LabelScreen(PrimerScreen[None]):
         self.app.push_screen(GoalPicker(self.ws, self.goal_name), picked)
 
     def action_episode(self, delta: int) -> None:
-        ids = [e.id for e in list_episodes(self.ws)]
+        damaged: list[str] = []  # a damaged row is said once and stepped over, not a wall
+        ids = [e.id for e in list_episodes(self.ws, damaged)]
+        self.tell_once(damaged)
         i = ids.index(self.episode_id) if self.episode_id in ids else 0
         j = max(0, min(len(ids) - 1, i + delta))
         if ids[j] != self.episode_id:

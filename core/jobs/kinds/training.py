@@ -51,8 +51,11 @@ class PPOProgress(BaseCallback):
         if self.entropy is not None and isinstance(self.model, PPO):  # before this rollout's update
             cfg, total = self.entropy
             self.model.ent_coef = ent_coef_at(cfg, self.num_timesteps, total)
-        self.w.progress(self.num_timesteps, **metrics)
-        if self.every and self.num_timesteps >= self.next_ckpt:
+        due = self.every is not None and self.every > 0 and self.num_timesteps >= self.next_ckpt
+        # Reported to the job's row before a checkpoint is written: a row that no longer names
+        # this runner stops it here, and its folder may be another job's now.
+        self.w.progress(self.num_timesteps, force=due, **metrics)
+        if due and self.every:
             save_checkpoint(self.model, self.w.dir)  # type: ignore[arg-type]
             self.w.saved()
             self.next_ckpt += self.every
@@ -86,12 +89,15 @@ def train_ppo(w: WorkContext, venv: Any, cfg: PPOConfig, total: int) -> PPO:
     """One PPO run to `total` steps with its checkpoint in `w.dir`, resumed from it if it holds
     one; a finished or cancelled run leaves its last state there."""
     tb = str(w.logs)
-    done = checkpoint_steps(w.dir, total)
+    # PPO learns in whole rollouts: a run of 2,000 steps ends at 2,048, and so does its last
+    # checkpoint, which a resume then takes as finished.
+    most = total + cfg.n_steps * cfg.n_envs
+    done = checkpoint_steps(w.dir, most)
     if done:
         model = load_ppo(w.dir, env=venv, tensorboard_log=tb)
         # The weights are written before state.json, so their own count is the one to go on.
         done = int(model.num_timesteps)
-        if done > total:
+        if done > most:
             raise PrimerError(f"the checkpoint in {shown(str(w.dir))} is past this run's {total} steps")
     else:
         model = PPO("MlpPolicy", venv, tensorboard_log=tb, **ppo_kwargs(cfg))
@@ -103,6 +109,7 @@ def train_ppo(w: WorkContext, venv: Any, cfg: PPOConfig, total: int) -> PPO:
             reset_num_timesteps=done == 0,
             tb_log_name=f"ppo-seed{cfg.seed}",
         )
+        w.progress(int(model.num_timesteps), force=True)  # still this job's (`_on_rollout_end`)
         save_checkpoint(model, w.dir)  # cancelled or finished: a resumed job picks up from here
         w.saved()
     w.progress(int(model.num_timesteps), force=True)
