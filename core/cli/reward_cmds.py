@@ -4,7 +4,7 @@ import argparse
 from dataclasses import replace
 
 from core.cli.episodes_cmds import open_ws
-from core.cli.output import emit_json, table
+from core.cli.output import emit_json, said_damaged, table
 from core.common.errors import PrimerError
 from core.store.comparisons import SOURCES
 
@@ -48,15 +48,30 @@ def cmd_train_reward(args: argparse.Namespace) -> int:
     return 0
 
 
+NO_MODELS = "no reward models yet: `primer train-reward NAME --from-demos`"
+
+
+def _sources(config: dict[str, object]) -> str:
+    """The comparison sources a model was trained on, as its config stores them ("?" if not)."""
+    sources = config.get("sources")
+    return ",".join(map(str, sources)) if isinstance(sources, list) else "?"
+
+
 def cmd_reward_models(args: argparse.Namespace) -> int:
     from core.learn.reward_model import list_reward_models
 
+    damaged: list[str] = []  # a damaged row hides no other: the rest are listed, it is said
     with open_ws(args) as ws:
-        models = list_reward_models(ws)
+        models = list_reward_models(ws, damaged)
+    said_damaged(damaged)
     if args.json:
         emit_json([m.to_json() for m in models])
     elif not models:
-        print("no reward models yet: `primer train-reward NAME --from-demos`")
+        print(
+            "no other reward models"
+            if damaged
+            else "no reward models yet: `primer train-reward NAME --from-demos`"
+        )
     else:
         print(
             table(
@@ -66,14 +81,16 @@ def cmd_reward_models(args: argparse.Namespace) -> int:
                         f"v{m.version}",
                         f"{m.metrics['accuracy']:.3f}",
                         int(m.metrics["n_train"] + m.metrics["n_holdout"]),
-                        ",".join(m.config["sources"]),
+                        ",".join(map(str, sources))
+                        if isinstance(sources := m.config.get("sources"), list)
+                        else "?",
                     )
                     for m in models
                 ],
                 ["name", "version", "accuracy", "comparisons", "sources"],
             )
         )
-    return 0
+    return 1 if damaged else 0
 
 
 def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:  # type: ignore[type-arg]

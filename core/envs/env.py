@@ -139,6 +139,8 @@ def make_env(env_id: str, kwargs: dict[str, Any] | None = None, render: bool = F
     check_env_id(env_id, kwargs)
     check_setting_types(env_id, kwargs or {})
     kit = _kit(env_id)
+    if (check_settings := getattr(kit, "check_settings", None)) is not None:  # optional for a kit
+        check_settings(dict(kwargs or {}))
     shipped = _shipped(kit)
     # Gymnasium's own checker of a user's env warns in colour on the terminal; `CheckedEnv`
     # checks what Primer relies on instead, in Primer's words.

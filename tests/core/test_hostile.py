@@ -2107,6 +2107,10 @@ def test_a_model_row_pointing_at_another_folder_is_refused_before_anything_is_qu
     assert snapshot(demo_ws_path) == before
     assert main(["doctor", "-w", str(demo_ws_path)]) == 1
     assert "not its own 'models/rewards/r/v1'" in capsys.readouterr().out
+    # The listing names it and lists the rest (none here), exit 1: not a refusal of them all.
+    assert main(["reward-models", "-w", str(demo_ws_path)]) == 1
+    listed = capsys.readouterr()
+    assert "no other reward models" in listed.out and "not its own" in listed.err, listed
 
 
 def test_round_five_rows_doctor_names(
@@ -2886,3 +2890,11 @@ def test_a_jobs_error_quoting_a_files_text_reaches_the_terminal_written_out(
     assert finish(job, argparse.Namespace(json=False)) == 1
     err = capsys.readouterr().err
     assert "\x1b" not in err and "\\x1b]0;OWNED\\x07" in err and "more" not in err, err
+
+
+@pytest.mark.parametrize("settings", [{"size": 20000}, {"width": 5, "height": 10**6}])
+def test_a_stored_minigrid_size_too_large_is_refused_before_the_grid_is_made(settings: dict) -> None:
+    t0 = time.monotonic()
+    with pytest.raises(PrimerError, match="more than the 1,365"):
+        make_env("MiniGrid-DoorKey-5x5-v0" if "size" in settings else "MiniGrid-Empty-5x5-v0", settings)
+    assert time.monotonic() - t0 < 5  # a 20000x20000 grid took 5 s and gigabytes to make

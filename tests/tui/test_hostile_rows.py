@@ -438,3 +438,20 @@ async def test_a_key_whose_write_waits_on_another_process_is_refused_in_seconds(
         await pilot.press("p")  # nothing holds it now: the write goes through at once
         with Workspace.open(ws_path) as ws:
             assert [(lab.step, lab.positive) for lab in list_labels(ws, "stable", 1)] == [(0, True)]
+
+
+async def test_keys_on_a_goals_screen_whose_goals_are_all_damaged_say_so(
+    make_app: Callable[..., PrimerApp], ws_path: Path
+) -> None:
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    with conn:
+        conn.execute("UPDATE goals SET ignored = '[oops'")
+    conn.close()
+    app = make_app(screen="goals")
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        await pilot.press("d")
+        await settle(pilot)
+        said = [str(n.message) for n in app._notifications]
+        assert any("no goal to act on here" in m and "damaged" in m for m in said), said
+        assert not any("no goal yet" in m for m in said), said

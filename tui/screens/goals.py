@@ -271,10 +271,19 @@ class GoalsScreen(PrimerScreen[None]):
 
     # -- actions -------------------------------------------------------------------
 
+    def _no_goal(self) -> None:
+        """Why there is no goal under the cursor: none yet, or only damaged ones (left out)."""
+        damaged: list[str] = []
+        list_goals(self.ws, damaged)
+        if damaged:
+            self.notify(f"no goal to act on here: {shown(damaged[0], 300)}", severity="error", markup=False)
+        else:
+            self.notify("no goal yet: create one from the label screen (g)", severity="warning")
+
     def action_train_discriminator(self) -> None:
         goal = self.goal()
         if goal is None:
-            self.notify("no goal yet: create one from the label screen (g)", severity="warning")
+            self._no_goal()
             return
         from core.jobs.kinds.discriminator import discriminator_spec, submit_discriminator
 
@@ -289,7 +298,7 @@ class GoalsScreen(PrimerScreen[None]):
     def action_goal_settings(self) -> None:
         goal = self.goal()
         if goal is None:
-            self.notify("no goal yet: create one from the label screen (g)", severity="warning")
+            self._no_goal()
             return
         from core.store.goals import Goal
         from tui.screens.goal_settings import GoalSettingsModal

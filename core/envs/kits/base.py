@@ -99,6 +99,12 @@ class GenericKit:
 
     name = "generic"
     success_name = "success"
+
+    def check_settings(self, settings: dict[str, Any]) -> None:
+        """Refuse, before the env is made, settings that would make it too large to make (a
+        `PrimerError` saying why); any other settings are the env's own to judge."""
+        return None
+
     success_past = "succeeded"
     task_name = "task"
     prefixes: tuple[str, ...] = ()

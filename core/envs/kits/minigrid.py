@@ -16,8 +16,12 @@ import gymnasium as gym
 import numpy as np
 
 from core.common.errors import PrimerError
+from core.common.text import shown
 
 from .base import Controller, GenericKit
+
+MAX_GRID_CELLS = 4096 // 3
+"""Cells of the largest grid: three numbers each, within the 4,096 an observation may hold."""
 
 if TYPE_CHECKING:
     from core.envs.kits.study import Study
@@ -128,9 +132,29 @@ class MiniGridKit(GenericKit):
         except ImportError:
             raise PrimerError("MiniGrid envs need the minigrid package: pip install minigrid") from None
 
+    def check_settings(self, settings: dict[str, Any]) -> None:
+        # A grid is allocated when the env is made: a stored `size` of 20000 takes gigabytes.
+        size = settings.get("size")
+        width, height = (size, size) if size is not None else (settings.get("width"), settings.get("height"))
+        sides = [v for v in (width, height) if isinstance(v, int) and not isinstance(v, bool)]
+        cells = sides[0] * sides[1] if len(sides) == 2 else max((v * v for v in sides), default=0)
+        if cells > MAX_GRID_CELLS:
+            raise PrimerError(
+                f"a MiniGrid grid of {shown(str(width), 20)}x{shown(str(height), 20)} cells is more"
+                f" than the {MAX_GRID_CELLS:,} Primer's observations hold; give a smaller size"
+            )
+
     def wrap(self, env: Any) -> Any:
         from minigrid.wrappers import FullyObsWrapper
 
+        # Its observation is the whole grid: bounded before the wrapper allocates its space (a
+        # stored `size` of 20000 would take gigabytes), as Primer's observations are anyway.
+        width, height = getattr(env.unwrapped, "width", 0), getattr(env.unwrapped, "height", 0)
+        if not (isinstance(width, int) and isinstance(height, int) and width * height <= MAX_GRID_CELLS):
+            raise PrimerError(
+                f"a MiniGrid grid of {shown(str(width), 20)}x{shown(str(height), 20)} cells is more than"
+                f" the {MAX_GRID_CELLS:,} Primer's observations hold; give a smaller size"
+            )
         return FlatGrid(FullyObsWrapper(env))  # type: ignore[no-untyped-call]
 
     def success(
