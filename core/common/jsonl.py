@@ -53,15 +53,24 @@ def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
 
 
 def loads(text: str | bytes, where: str, bad: str = "not valid JSON") -> Any:
-    """One strict JSON value, or a `PrimerError` that starts with `where`."""
+    """One strict JSON value, or a `PrimerError` that starts with `where`. A `\\ud800` escape
+    alone (half of a pair) is no character: text holding one could never be stored or shown."""
     try:
-        return json.loads(
+        value = json.loads(
             text,
             parse_constant=_no_constant,
             parse_int=_bounded_int,
             parse_float=_bounded_float,
             object_pairs_hook=_unique_keys,
         )
+        escaped = b"\\u" in text if isinstance(text, bytes) else "\\u" in text  # only an escape makes one
+        if escaped:
+            json.dumps(value, ensure_ascii=False).encode("utf-8")
+        return value
+    except UnicodeEncodeError:
+        raise PrimerError(
+            f"{where}: {bad} (a \\u escape of half a surrogate pair, which is no character)"
+        ) from None
     except json.JSONDecodeError as exc:
         raise PrimerError(f"{where}: {bad} ({exc.msg})") from None
     except (ValueError, UnicodeDecodeError) as exc:

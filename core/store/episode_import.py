@@ -22,12 +22,16 @@ from core.store.workspace import Workspace, read_npz
 
 POLICY_CHARS = 200
 REQUIRED = ("env_id", "seed", "actions", "observations", "rewards", "terminated", "truncated")
+MAX_MEMBERS = 32
+"""Arrays an exported episode may hold (it has about ten): a file of 100,000 took minutes."""
 
 
 def import_episode(ws: Workspace, path: Path) -> EpisodeInfo:
     """Read an exported episode, check it is complete and replays exactly, store it (unless the
     workspace holds it already)."""
-    arrays = read_npz(input_file(Path(path)), advice="give a file `primer export-episode` wrote")
+    arrays = read_npz(
+        input_file(Path(path)), advice="give a file `primer export-episode` wrote", max_members=MAX_MEMBERS
+    )
     ro = _validated_rollout(ws, arrays, path)
     policy = _policy(arrays, path)
     check_data_seeds(ro.seed)

@@ -904,10 +904,13 @@ ZIP_MAGIC = (b"PK\x03\x04", b"PK\x05\x06")
 """An .npz is a zip archive: its first four bytes say so (an empty one starts with the second)."""
 
 
-def read_npz(path: Path, advice: str = "run `primer doctor`") -> dict[str, np.ndarray]:
+def read_npz(
+    path: Path, advice: str = "run `primer doctor`", max_members: int | None = None
+) -> dict[str, np.ndarray]:
     """Read every array of an .npz without ever unpickling and within `MAX_NPZ_BYTES`; its
     checksum, if it has one (files of older versions do not), must match. `advice` ends
-    every refusal: what to do about a workspace file differs from a file a person gave."""
+    every refusal: what to do about a workspace file differs from a file a person gave. With
+    `max_members`, a file of more arrays is refused before any is read (each costs a read)."""
     try:
         check_regular(path)
         with open(path, "rb") as fh:
@@ -915,6 +918,8 @@ def read_npz(path: Path, advice: str = "run `primer doctor`") -> dict[str, np.nd
         if head not in ZIP_MAGIC:
             raise ValueError(f"it is not an .npz archive (those start with 'PK', this with {head!r})")
         with np.load(path, allow_pickle=False) as data:
+            if max_members is not None and len(data.files) > max_members:
+                raise ValueError(f"it holds {len(data.files):,} arrays, where at most {max_members} belong")
             _check_declared(data)
             arrays = {k: data[k] for k in data.files}
     except (OSError, ValueError, OverflowError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
@@ -932,6 +937,8 @@ def read_npz(path: Path, advice: str = "run `primer doctor`") -> dict[str, np.nd
 def _reason(exc: BaseException) -> str:
     """Why numpy could not read a file, without its advice to allow pickles (never taken here)."""
     text = str(exc) or type(exc).__name__
+    if "max_header_size" in text:  # its advice names pickles too
+        return "an array's header is larger than any plain array needs"
     if "allow_pickle" in text or "pickled" in text:
         return "it is not an .npz archive of plain arrays (numpy would need to unpickle it)"
     return text

@@ -3,6 +3,7 @@ traceback, and the workspace exactly as it was."""
 
 import errno
 import hashlib
+import io
 import json
 import os
 import re
@@ -2898,3 +2899,50 @@ def test_a_stored_minigrid_size_too_large_is_refused_before_the_grid_is_made(set
     with pytest.raises(PrimerError, match="more than the 1,365"):
         make_env("MiniGrid-DoorKey-5x5-v0" if "size" in settings else "MiniGrid-Empty-5x5-v0", settings)
     assert time.monotonic() - t0 < 5  # a 20000x20000 grid took 5 s and gigabytes to make
+
+
+def test_half_a_surrogate_pair_in_an_imported_line_is_named_by_file_and_line(
+    run_cli: Run, tmp_path: Path
+) -> None:
+    f = tmp_path / "l.jsonl"
+    f.write_text('{"goal": "\\ud800", "episode": 1, "step": 0, "positive": true}\n')
+    code, _, err = run_cli("labels", "import", str(f))
+    assert code == 2 and f"{f}:1:" in err and "surrogate" in err, err
+    pair = tmp_path / "p.jsonl"  # a whole pair is one character, read as such
+    pair.write_text('{"goal": "\\ud83d\\ude00", "episode": 1, "step": 0, "positive": true}\n')
+    code, _, err = run_cli("labels", "import", str(pair))
+    assert code == 2 and "no character" not in err and "no goal" in err, err
+
+
+def test_an_array_header_too_large_is_said_as_such_not_as_a_pickle(run_cli: Run, tmp_path: Path) -> None:
+    import struct
+    import zipfile
+
+    header = "{'descr': '<f4', 'fortran_order': False, 'shape': (1,), }"
+    header = header + " " * (1_000_000 - len(header)) + "\n"
+    f = tmp_path / "big-header.npz"
+    with zipfile.ZipFile(f, "w") as z:
+        z.writestr(
+            "observations.npy",
+            b"\x93NUMPY\x02\x00" + struct.pack("<I", len(header)) + header.encode() + bytes(4),
+        )
+    code, _, err = run_cli("import-episode", str(f))
+    assert code == 2 and "larger than any plain array needs" in err and "unpickle" not in err, err
+
+
+def test_an_episode_file_of_many_arrays_is_refused_before_they_are_read(run_cli: Run, tmp_path: Path) -> None:
+    import zipfile
+
+    ok = tmp_path / "ok.npz"
+    assert run_cli("export-episode", "2", "--out", str(ok))[0] == 0
+    many = tmp_path / "many.npz"
+    with zipfile.ZipFile(ok) as src, zipfile.ZipFile(many, "w") as z:
+        for name in src.namelist():
+            z.writestr(name, src.read(name))
+        buf = io.BytesIO()
+        np.save(buf, np.zeros(1))
+        for i in range(5000):
+            z.writestr(f"x{i}.npy", buf.getvalue())
+    t0 = time.monotonic()
+    code, _, err = run_cli("import-episode", str(many))
+    assert code == 2 and "5,0" in err and "at most 32" in err and time.monotonic() - t0 < 10, err

@@ -344,6 +344,7 @@ class GoalsScreen(PrimerScreen[None]):
         self.query_one("#eval-line", Static).update(
             f" evaluating {lit(name)} on {EVAL_EPISODES} unseen seeds…"
         )
+        self._evaluating = name
         self.run_eval(name)
 
     @work(thread=True, exclusive=True, group="eval")
@@ -362,8 +363,14 @@ class GoalsScreen(PrimerScreen[None]):
         self.query_one("#eval-line", Static).update("")
         self.notify(shown(message, 400), severity="error", timeout=10, markup=False)
 
+    _evaluating: str | None = None
+    """The primitive asked for last: the line shows its result, not an earlier one's."""
+
     def _eval_done(self, name: str, report: EvalReport) -> None:
         self.evals[name] = report
+        if name != self._evaluating:  # a thread worker replaced by a newer ask still ends
+            self.refresh_tables()
+            return
         r = report.ret
         lo, hi = (number_text(x) for x in r.ci95)
         text = f" {lit(name)}: return {number_text(r.mean)} [{lo}, {hi}]"
