@@ -33,11 +33,16 @@ Rows = list[tuple[str, list[str]]]
 Tables = tuple[Rows, Rows, list[str]]
 """Both tables' rows, and the damaged rows left out of them."""
 Polled = tuple[
-    int | None, Job | None, list[tuple[int, float]] | None, dict[int, str], Tables | None, tuple[object, ...]
+    int | None,
+    Job | None,
+    list[tuple[int, float]] | None,
+    dict[int, str],
+    tuple[Tables, int] | None,
+    tuple[object, ...],
 ]
 """A poll: the watched job's id and row, its curve's points where its step moved, every job's
-state, both tables where a job has ended or what they show changed since the last poll, and
-the fingerprint of what they show."""
+state, both tables where a job has ended or what they show changed since the last poll (with
+the count of UI-thread reads when it began), and the fingerprint of what they show."""
 
 EVAL_EPISODES = 20
 RECORD_EPISODES = 10
@@ -133,7 +138,12 @@ class GoalsScreen(PrimerScreen[None]):
         except PrimerError as exc:  # said once while the screen is open, not on every return to it
             self.tell_once([str(exc)])
 
+    _refreshed = 0
+    """How many times the tables were read on the UI thread: a poll that began before the latest
+    (a primitive's figures set meanwhile) does not put its older rows over them."""
+
     def _refresh_tables(self) -> None:
+        self._refreshed += 1
         self._fill_tables(*self._table_rows())
 
     def _table_rows(self) -> Tables:
@@ -195,6 +205,7 @@ class GoalsScreen(PrimerScreen[None]):
 
     def _read_poll(self) -> "Polled":
         """What the screen shows, read in the polling worker."""
+        began = self._refreshed
         pump(self.ws)
         jobs = list_jobs(self.ws, [])  # a damaged row is said once, by the tables
         watched = self._watched_id(jobs)
@@ -206,7 +217,7 @@ class GoalsScreen(PrimerScreen[None]):
         ended = any(s == "done" and self._states.get(i) != "done" for i, s in states.items())
         stored = self._stored_fingerprint()
         changed = ended or stored != self._fingerprint
-        return watched, job, points, states, self._table_rows() if changed else None, stored
+        return watched, job, points, states, (self._table_rows(), began) if changed else None, stored
 
     def _stored_fingerprint(self) -> tuple[object, ...]:
         """Cheap to read, and different whenever what the tables show may have changed."""
@@ -228,8 +239,8 @@ class GoalsScreen(PrimerScreen[None]):
         self.watched = watched
         if job is not None:
             self.show_job(job, points)
-        if rows is not None:
-            self._fill_tables(*rows)
+        if rows is not None and rows[1] == self._refreshed:  # else the tables are newer already
+            self._fill_tables(*rows[0])
         self._states, self._fingerprint = states, stored
 
     def _watched_id(self, jobs: list[Job]) -> int | None:
