@@ -1559,25 +1559,34 @@ def test_stored_text_prints_one_line_a_field(run_cli: Run, ws_path: Path) -> Non
     assert code == 0 and out.count("labels by a person") == 1, out
 
 
+def _one_choice_demonstrated(root: Path, seed: int) -> int:
+    """A demonstration of `p1,p2` that chose once, 5 steps, stopped: its id."""
+    from core.feedback.demonstration import DemoSession
+    from core.feedback.previews import parse_menu
+
+    with Workspace.open(root) as ws:
+        session = DemoSession(ws, parse_menu(ws, "p1,p2"), segment=5, seed=seed)
+        try:
+            session.previews()
+            session.choose(0)
+            session.stop()
+        finally:
+            session.close()
+    return session.id
+
+
 def test_a_segment_row_naming_arrays_its_file_lacks(
     demo_ws_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     from core.cli import main
-    from core.feedback.demonstration import DemoSession
-    from core.feedback.previews import parse_menu
 
-    with Workspace.open(demo_ws_path) as ws:
-        s = DemoSession(ws, parse_menu(ws, "p1,p2"), segment=5, seed=21)
-        s.previews()
-        s.choose(0)
-        s.stop()
-        s.close()
+    demo = _one_choice_demonstrated(demo_ws_path, seed=21)
     conn = sqlite3.connect(demo_ws_path / DB_NAME)
     with conn:
         assert conn.execute("UPDATE segments SET key = '../../x\x1b'").rowcount == 2
     conn.close()
     capsys.readouterr()
-    assert main(["demos", "--verify", str(s.id), "-w", str(demo_ws_path)]) == 2
+    assert main(["demos", "--verify", str(demo), "-w", str(demo_ws_path)]) == 2
     assert "lacks" in capsys.readouterr().err
     capsys.readouterr()
     code, out = main(["doctor", "-w", str(demo_ws_path)]), capsys.readouterr().out
@@ -1604,21 +1613,14 @@ def test_crafted_segment_rows_are_said_by_verify(
     """Each a one-line answer naming the segment: a problem of the replay (exit 1), or damage
     that stops it (exit 2); never a traceback."""
     from core.cli import main
-    from core.feedback.demonstration import DemoSession
-    from core.feedback.previews import parse_menu
 
-    with Workspace.open(demo_ws_path) as ws:
-        s = DemoSession(ws, parse_menu(ws, "p1,p2"), segment=5, seed=21)
-        s.previews()
-        s.choose(0)
-        s.stop()
-        s.close()
+    demo = _one_choice_demonstrated(demo_ws_path, seed=21)
     conn = sqlite3.connect(demo_ws_path / DB_NAME)
     with conn:
         conn.execute(f"UPDATE segments SET {change} WHERE option = 1")
     conn.close()
     capsys.readouterr()
-    code = main(["demos", "--verify", str(s.id), "-w", str(demo_ws_path)])
+    code = main(["demos", "--verify", str(demo), "-w", str(demo_ws_path)])
     captured = capsys.readouterr()
     said = captured.out + captured.err
     assert code in (1, 2) and words in said and "Traceback" not in said, (code, said)
@@ -2793,16 +2795,8 @@ def test_demonstration_rows_that_no_demonstration_writes(run_cli: Run, demo_ws_p
             code = main([*args, "-w", str(demo_ws_path)])
         return code, out.getvalue(), err.getvalue()
 
-    from core.feedback.demonstration import DemoSession
-    from core.feedback.previews import parse_menu
-
-    with Workspace.open(demo_ws_path) as ws:
-        for seed in (60, 61):
-            session = DemoSession(ws, parse_menu(ws, "p1,p2"), segment=5, seed=seed)
-            session.previews()
-            session.choose(0)
-            session.stop()
-            session.close()
+    for seed in (60, 61):
+        _one_choice_demonstrated(demo_ws_path, seed)
     conn = sqlite3.connect(demo_ws_path / DB_NAME)
     with conn:
         conn.execute("UPDATE demonstrations SET choices = -3 WHERE id = (SELECT MIN(id) FROM demonstrations)")
@@ -2894,11 +2888,18 @@ def test_a_jobs_error_quoting_a_files_text_reaches_the_terminal_written_out(
 
 
 @pytest.mark.parametrize("settings", [{"size": 20000}, {"width": 5, "height": 10**6}])
-def test_a_stored_minigrid_size_too_large_is_refused_before_the_grid_is_made(settings: dict) -> None:
-    t0 = time.monotonic()
+def test_a_stored_minigrid_size_too_large_is_refused_before_the_grid_is_made(
+    settings: dict, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A 20000x20000 grid took 5 s and gigabytes to make: the env is never made."""
+    import core.envs.env as env_module
+
+    def never(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the env was made")
+
+    monkeypatch.setattr(env_module.gym, "make", never)
     with pytest.raises(PrimerError, match="more than the 1,365"):
         make_env("MiniGrid-DoorKey-5x5-v0" if "size" in settings else "MiniGrid-Empty-5x5-v0", settings)
-    assert time.monotonic() - t0 < 5  # a 20000x20000 grid took 5 s and gigabytes to make
 
 
 def test_half_a_surrogate_pair_in_an_imported_line_is_named_by_file_and_line(
@@ -2930,7 +2931,9 @@ def test_an_array_header_too_large_is_said_as_such_not_as_a_pickle(run_cli: Run,
     assert code == 2 and "larger than any plain array needs" in err and "unpickle" not in err, err
 
 
-def test_an_episode_file_of_many_arrays_is_refused_before_they_are_read(run_cli: Run, tmp_path: Path) -> None:
+def test_an_episode_file_of_many_arrays_is_refused_before_they_are_read(
+    run_cli: Run, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     import zipfile
 
     ok = tmp_path / "ok.npz"
@@ -2943,6 +2946,11 @@ def test_an_episode_file_of_many_arrays_is_refused_before_they_are_read(run_cli:
         np.save(buf, np.zeros(1))
         for i in range(5000):
             z.writestr(f"x{i}.npy", buf.getvalue())
-    t0 = time.monotonic()
+    import core.store.workspace as workspace
+
+    def never(data: object) -> None:
+        raise AssertionError("the arrays were looked at")
+
+    monkeypatch.setattr(workspace, "_check_declared", never)  # the first look at any array
     code, _, err = run_cli("import-episode", str(many))
-    assert code == 2 and "5,0" in err and "at most 32" in err and time.monotonic() - t0 < 10, err
+    assert code == 2 and "5,0" in err and "at most 32" in err, err

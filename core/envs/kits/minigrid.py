@@ -147,14 +147,6 @@ class MiniGridKit(GenericKit):
     def wrap(self, env: Any) -> Any:
         from minigrid.wrappers import FullyObsWrapper
 
-        # Its observation is the whole grid: bounded before the wrapper allocates its space (a
-        # stored `size` of 20000 would take gigabytes), as Primer's observations are anyway.
-        width, height = getattr(env.unwrapped, "width", 0), getattr(env.unwrapped, "height", 0)
-        if not (isinstance(width, int) and isinstance(height, int) and width * height <= MAX_GRID_CELLS):
-            raise PrimerError(
-                f"a MiniGrid grid of {shown(str(width), 20)}x{shown(str(height), 20)} cells is more than"
-                f" the {MAX_GRID_CELLS:,} Primer's observations hold; give a smaller size"
-            )
         return FlatGrid(FullyObsWrapper(env))  # type: ignore[no-untyped-call]
 
     def success(

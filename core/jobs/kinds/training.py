@@ -51,14 +51,15 @@ class PPOProgress(BaseCallback):
         if self.entropy is not None and isinstance(self.model, PPO):  # before this rollout's update
             cfg, total = self.entropy
             self.model.ent_coef = ent_coef_at(cfg, self.num_timesteps, total)
-        due = self.every is not None and self.every > 0 and self.num_timesteps >= self.next_ckpt
+        every = self.every or 0
+        due = every > 0 and self.num_timesteps >= self.next_ckpt
         # Reported to the job's row before a checkpoint is written: a row that no longer names
         # this runner stops it here, and its folder may be another job's now.
         self.w.progress(self.num_timesteps, force=due, **metrics)
-        if due and self.every:
+        if due:
             save_checkpoint(self.model, self.w.dir)  # type: ignore[arg-type]
             self.w.saved()
-            self.next_ckpt += self.every
+            self.next_ckpt += every
 
 
 def save_checkpoint(model: PPO, ckpt: Path) -> None:
