@@ -16,6 +16,7 @@ from typing import Any
 
 from core.common.errors import PrimerError
 from core.jobs.context import Cancelled, JobContext
+from core.jobs.priority import run_behind_people
 from core.jobs.queue import pump
 from core.jobs.record import get_job, update_job
 from core.jobs.registry import kind_of
@@ -37,6 +38,7 @@ capture_early_cancel()
 
 
 def main(root: str, job_id: int) -> int:
+    run_behind_people()
     import torch
 
     torch.set_num_threads(1)  # small MLPs: one thread is fastest, and jobs run side by side

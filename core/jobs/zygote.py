@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from core.jobs.priority import run_behind_people
 from core.jobs.zygote_client import comm_name, import_env
 
 PRELOAD = (
@@ -63,6 +64,7 @@ def serve(path: str) -> dict[str, Any] | None:
     request), and None in the zygote when it is time to end."""
     import importlib
 
+    run_behind_people()  # its imports, and every job it forks, run behind the app
     for name in PRELOAD:
         importlib.import_module(name)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # the runner's import set a handler for jobs

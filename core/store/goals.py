@@ -251,6 +251,16 @@ def get_goal(ws: Workspace, name: str) -> Goal:
     return _goal(rows[0])
 
 
+def has_discriminator(ws: Workspace, name: str) -> bool:
+    """Whether the goal of that name has a discriminator row (without reading it)."""
+    return bool(
+        ws.query(
+            "SELECT 1 FROM discriminators d JOIN goals g ON g.id = d.goal_id WHERE g.name = ? LIMIT 1",
+            (name,),
+        )
+    )
+
+
 def list_goals(ws: Workspace, problems: list[str] | None = None) -> list[Goal]:
     """Every goal, oldest first. A damaged row is an error, or with `problems` it is left out and
     what is wrong with it appended there (one bad row hides no other)."""

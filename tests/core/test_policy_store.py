@@ -222,3 +222,22 @@ def test_tricked_zips_are_refused_and_never_converted(
         main(["doctor", "--repair", "-w", str(demo_ws_path)])
         assert "not converted" in capsys.readouterr().out
         assert (d / "model.zip").read_bytes() == evil.read_bytes() and snapshot(demo_ws_path) == before
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"policy_kwargs": {"activation_fn": torch.nn.ReLU}}])
+def test_a_primitive_gives_sb3s_probabilities_to_the_bit(kwargs: dict[str, object]) -> None:
+    from core.learn.primitives import PrimitivePolicy
+
+    trained = PPO("MlpPolicy", make_env("LunarLander-v3"), seed=2, n_steps=64, batch_size=32, **kwargs)
+    trained.learn(64)  # weights away from their initial values
+    policy = PrimitivePolicy(trained, "p")
+    assert (policy._layers is None) == bool(kwargs)  # the plain path only for SB3's default net
+    obs = np.random.default_rng(3).normal(size=(300, 8)).astype(np.float32)
+    for batch in (obs, *obs[:20, None]):
+        assert np.array_equal(policy.probs(batch), probs_of(trained, batch))
+
+
+def probs_of(model: PPO, obs: np.ndarray) -> np.ndarray:
+    with torch.no_grad():
+        dist = model.policy.get_distribution(torch.as_tensor(obs)).distribution
+    return np.asarray(dist.probs.numpy(), dtype=np.float64)

@@ -191,14 +191,15 @@ async def test_preview_workers_start_inside_the_running_app(
     # A tracker that is not running yet: the pool's first spawn starts it, as in a fresh `primer tui`.
     fresh = resource_tracker.ResourceTracker()
     monkeypatch.setattr(resource_tracker, "_resource_tracker", fresh)
-    monkeypatch.setattr(resource_tracker, "ensure_running", fresh.ensure_running)
+    for name in ("ensure_running", "getfd", "register", "unregister"):  # all bound to the tracker
+        monkeypatch.setattr(resource_tracker, name, getattr(fresh, name))
     app = PrimerApp(demo_ws_path, halfcell, screen="demo", primitives=["p1", "p2"], segment=5, seed=70)
     try:
         async with app.run_test(size=(120, 40)) as pilot:
             screen = app.screen
             assert isinstance(screen, DemoScreen)
             await wait_previews(pilot, screen)
-            assert isinstance(screen.previewer, PreviewPool)
+            assert isinstance(screen.previewer, PreviewPool), [n.message for n in app._notifications]
             assert sys.stderr.fileno() == -1  # still the app's stand-in once the workers are up
             assert not [n for n in app._notifications if "in-process" in n.message]
             await pilot.press("q")

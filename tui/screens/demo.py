@@ -8,7 +8,6 @@ here (saved, and `n` starts another), `q` leaves (what was chosen is kept).
 
 import time
 
-from PIL import Image as PILImage
 from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
@@ -24,7 +23,7 @@ from core.store.comparisons import Segment
 from core.store.demonstrations import MenuItem
 from core.store.labels import PERSON
 from tui.markup import lit
-from tui.pictures import HOLD_TICKS, PREVIEW_FPS, thumb_width
+from tui.pictures import HOLD_TICKS, PREVIEW_FPS, Clip, thumb_width
 from tui.screens.base import PrimerScreen
 from tui.widgets.frame_view import FrameView
 
@@ -67,7 +66,7 @@ class DemoScreen(PrimerScreen[None]):
         self.started = time.monotonic()
         self.ended: float | None = None  # the clock stops when the episode ends
         self.demos_done = 0
-        self._images: dict[int, list[PILImage.Image]] = {}
+        self._images: dict[int, Clip] = {}
         self.views: list[FrameView] = []  # the previews' boxes, looked up once, not on every tick
         self.kit: EnvKit = kit_for("")
 
@@ -169,9 +168,7 @@ class DemoScreen(PrimerScreen[None]):
                 said = str(exc) if isinstance(exc, PrimerError) else f"the preview workers ended ({exc})"
                 self.app.call_from_thread(self._previews_failed, said, isinstance(exc, PrimerError))
             return
-        images = {
-            i: [PILImage.fromarray(f) for f in s.frames] for i, s in enumerate(segs) if s.frames is not None
-        }
+        images = {i: Clip(s.frames) for i, s in enumerate(segs) if s.frames is not None}
         ms = (time.perf_counter() - t0) * 1000
         self.app.call_from_thread(self._previews_ready, session, segs, images, ms)
 
@@ -184,7 +181,7 @@ class DemoScreen(PrimerScreen[None]):
         )
 
     def _previews_ready(
-        self, session: DemoSession, segs: list[Segment], images: dict[int, list[PILImage.Image]], ms: float
+        self, session: DemoSession, segs: list[Segment], images: dict[int, Clip], ms: float
     ) -> None:
         if session is not self.session or session.done:
             return  # a newer demonstration, or this one ended while its previews were computed

@@ -22,7 +22,7 @@ from core.common.errors import PrimerError
 from core.common.text import number_text, shown
 from core.store.effort import KEYSTROKES, SECONDS, log_effort
 from core.store.episodes import EpisodeInfo, get_episode, list_episodes
-from core.store.goals import Goal, get_goal, labelable_steps
+from core.store.goals import Goal, get_goal, has_discriminator, labelable_steps
 from core.store.labels import (
     Previous,
     label_counts,
@@ -93,6 +93,7 @@ class LabelScreen(PrimerScreen[None]):
         self._probs_for: tuple[str, int, int | None] | None = None
         """(goal, episode, discriminator id) of the probabilities shown."""
         self._seen: tuple[int, int, float] | None = None  # the labels on screen, to notice other writers
+        self._painted = False  # whether the screen has been painted once (`_first_painted`)
         self.unreadable: dict[int, str] = {}
         """Episodes whose file cannot be read, and why: no frame of theirs is shown or labelled."""
         self.suggestions: list[tuple[int, int]] = []
@@ -124,9 +125,18 @@ class LabelScreen(PrimerScreen[None]):
             # while it is still being pushed leaves the push waiting for ever.
             self.set_timer(0.05, self._leave_unreadable)
             return
+        self.call_after_refresh(self._first_painted)
         self.set_interval(1.5, self.notice_outside_labels)
         if self.goal_name is None:
             self.action_pick_goal()
+
+    def _first_painted(self) -> None:
+        """The workers that render frames and compute probabilities start now: started with
+        the screen, they held the interpreter while it was laid out and painted (the picture
+        came 150-500 ms later, measured), and the views' sizes are known only now."""
+        self._painted = True
+        self.load_probs()
+        self.show_frames()
 
     # -- state ---------------------------------------------------------------------
 
@@ -186,10 +196,14 @@ class LabelScreen(PrimerScreen[None]):
             if self._probs_for is None or self._probs_for[:2] != key:
                 with contextlib.suppress(NoMatches):
                     self.query_one(Timeline).set_probs(None, COMPUTING)
-            self.compute_probs(self.goal_name, self.episode_id)
+            if self._painted:
+                self.compute_probs(self.goal_name, self.episode_id)
 
     @work(thread=True, exclusive=True, group="probs")
     def compute_probs(self, goal: str, episode: int) -> None:
+        if not has_discriminator(self.ws, goal):  # torch (seconds to import) only if one is
+            self.app.call_from_thread(self._show_probs, None, (goal, episode, None))
+            return
         from core.learn.discriminator import Discriminator, get_discriminator_info
 
         try:
@@ -314,6 +328,8 @@ class LabelScreen(PrimerScreen[None]):
             if thumb is None:
                 view.query_one(".frame-placeholder", Static).update("…", layout=False)
                 missing_thumbs.append(s)
+        if not self._painted:  # the workers start once the screen is on it (`_first_painted`)
+            return
         fits = (self._fit(main), self._fit(strip.views()[0]))
         self.render_frames(self.episode_id, self.step, self.info.length, missing_main, missing_thumbs, fits)
 
