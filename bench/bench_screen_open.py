@@ -141,6 +141,7 @@ def main() -> None:
                 f"   {what:<11} {m:7.0f} ms  (max {max(out[what]):.0f})  goal {goal:.0f}: {mark}"
                 f"   x{m / base:.1f} the baseline"
             )
+            print(f"      in order: {' '.join(f'{v:.0f}' for v in out[what])}")
 
 
 if __name__ == "__main__":

@@ -22,7 +22,7 @@ from core.store.goals import remember_goal, remembered_goal
 from core.store.workspace import Workspace
 from tui.driver import HangupSafeDriver, end_within
 from tui.paste import InputDropped
-from tui.screens.base import PrimerScreen
+from tui.screens.base import PrimerScreen, ReopenedScreen
 from tui.window import MAX_COLUMNS, MAX_LINES, too_large
 
 EXIT_GRACE = 10.0
@@ -31,6 +31,9 @@ WRITE_WAIT = 3.0
 """Seconds a write of the app waits for another process's to end (`Workspace.wait_for_writers`)."""
 SCREENS = ("episodes", "label", "goals", "jobs", "demo", "judge", "evaluation", "compare")
 """The app's screens by name: a screen opens another with `PrimerScreen.open(name, ...)`."""
+KEPT = ("label",)
+"""Screens made once and kept while the app runs (`ReopenedScreen`): the label screen opened in
+0.3-0.5 s when made each time, 0.1 s kept (measured), and a person opens it hundreds of times."""
 
 
 def screen_class(name: str) -> type[PrimerScreen[Any]]:
@@ -191,7 +194,18 @@ class PrimerApp(App[None]):
             self.open_screen("compare", self.compare)
 
     def open_screen(self, name: str, *args: Any) -> None:
-        self.push_screen(screen_class(name)(*args))
+        if name not in KEPT:
+            self.push_screen(screen_class(name)(*args))
+            return
+        if not self.is_screen_installed(name):
+            self.install_screen(screen_class(name)(*args), name)
+        else:
+            screen = self.get_screen(name)
+            assert isinstance(screen, ReopenedScreen)
+            screen.reopen(*args)
+            if screen in self.screen_stack:  # already open beneath another: it shows the new place
+                return
+        self.push_screen(name)
 
     @work(thread=True, group="warm-up")
     def warm_preview_workers(self) -> None:

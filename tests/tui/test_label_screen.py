@@ -108,6 +108,32 @@ async def test_quit_from_label_returns_to_episodes(make_app: MakeApp) -> None:
     assert app.return_code == 0
 
 
+async def test_the_label_screen_is_kept_and_shows_each_new_place(make_app: MakeApp, ws_path: Path) -> None:
+    """Made once (it opens in a third of the time), yet every `l` shows the episode asked for,
+    with no range left open; its effort is logged on leaving; its undo outlives leaving."""
+    app = make_app(goal="stable")
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        await pilot.press("l")
+        await settle(pilot)
+        kept = app.screen
+        assert isinstance(kept, LabelScreen)
+        first = kept.episode_id
+        await pilot.press("space", "right", "p", "right", "space")  # two labelled, a range left open
+        assert saved(ws_path, "stable") == [(first, 0, True), (first, 1, True)]
+        await pilot.press("q")
+        assert type(app.screen).__name__ == "EpisodesScreen"
+        with Workspace.open(ws_path) as ws:
+            assert effort_summary(ws)["keystrokes"]["label"] >= 5  # logged before the app ends
+        await pilot.press("down", "l")
+        await settle(pilot)
+        assert app.screen is kept and kept.episode_id != first and kept.range_start is None
+        assert f"episode {kept.episode_id}," in str(kept.query_one("#label-title").render())
+        assert kept.query_one("#main-frame", FrameView).image is not None
+        await pilot.press("u")
+        assert saved(ws_path, "stable") == [] and kept.episode_id == first
+
+
 async def test_frames_arriving_while_the_screen_is_taken_down_are_dropped(make_app: MakeApp) -> None:
     """A worker's frames can land after a quick `q` has begun to take the views apart."""
     app = make_app(screen="label", goal="stable", episode=1)

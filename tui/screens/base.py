@@ -45,6 +45,14 @@ class Host(Protocol):
         ...
 
 
+@runtime_checkable
+class ReopenedScreen(Protocol):
+    """A screen the app makes once and keeps (`tui.app.KEPT`): opening it again by name hands it
+    the new arguments, which it shows once it is back on top."""
+
+    def reopen(self, *args: Any) -> None: ...
+
+
 @dataclass
 class WorkerRead(Message, Generic[ReadT]):
     """What a worker read for a screen (`PrimerScreen.read_in_worker`), and what shows it there.

@@ -117,6 +117,11 @@ class LabelScreen(PrimerScreen[None]):
         self.query_one(Filmstrip).styles.height = max(3, min(8, self.size.height // 5 - 1))
 
     def on_mount(self) -> None:
+        self.set_interval(1.5, self.notice_outside_labels)
+        self.show_place()
+
+    def show_place(self) -> None:
+        """The episode, goal and step given (`__init__`, `reopen`) on screen."""
         try:
             self.load_episode(self.episode_id, self.step)
         except PrimerError as exc:  # its row changed since the list was read: said, and back
@@ -126,9 +131,29 @@ class LabelScreen(PrimerScreen[None]):
             self.set_timer(0.05, self._leave_unreadable)
             return
         self.call_after_refresh(self._first_painted)
-        self.set_interval(1.5, self.notice_outside_labels)
         if self.goal_name is None:
             self.action_pick_goal()
+
+    def reopen(self, episode: int, goal: str | None, step: int = 0) -> None:
+        """Opened again from the episodes: this screen is kept (`tui.app.KEPT`), and shows the new
+        place once it is back on top (`on_screen_resume`). Its undo stack is kept too."""
+        self._reopened = (episode, goal, step)
+
+    _reopened: tuple[int, str | None, int] | None = None
+
+    def on_screen_resume(self) -> None:
+        if self._reopened is None:  # back from a dialog or the help: as it was
+            return
+        episode, goal, step = self._reopened
+        self._reopened = None
+        self.goal_name = goal
+        self.suggestions, self.following = [], None
+        self._last_key = time.monotonic()  # the time away is not labelling time
+        self.episode_id, self.step, self._painted = episode, step, False
+        self.show_place()
+
+    def on_screen_suspend(self) -> None:
+        self.flush_effort()  # the screen may stay in the app for hours: its effort is logged now
 
     def _first_painted(self) -> None:
         """The workers that render frames and compute probabilities start now: started with
@@ -155,7 +180,7 @@ class LabelScreen(PrimerScreen[None]):
     def notice_outside_labels(self) -> None:
         """Labels written by another process (`primer label-auto` in another shell) show up here;
         whether there are any is read in a worker, not on the UI thread."""
-        if self.goal_name:
+        if self.goal_name and self.info is not None and self.is_current:
             goal, episode, seen = self.goal_name, self.episode_id, self._seen
             self.read_in_worker(
                 lambda: (goal, episode, seen != labels_fingerprint(self.ws, goal, episode)),
