@@ -33,7 +33,7 @@ from core.store.comparisons import Segment
 from core.store.demonstrations import MenuItem
 
 
-def _has_real_stderr() -> bool:
+def has_real_stderr() -> bool:
     try:
         return sys.stderr is not None and sys.stderr.fileno() >= 0
     except (AttributeError, OSError, ValueError):
@@ -47,21 +47,21 @@ _STDERR_SWAP = threading.Lock()
 def _real_stderr() -> Iterator[None]:
     """`sys.stderr` with a valid descriptor while the helpers start (os.devnull if it has none)."""
     with _STDERR_SWAP:
-        if _has_real_stderr():
+        if has_real_stderr():
             yield
             return
         with open(os.devnull, "w") as devnull, contextlib.redirect_stderr(devnull):
             yield
 
 
-def _start_helpers() -> None:
+def start_helpers() -> None:
     """The resource tracker and the fork server: the two processes that read `sys.stderr`."""
     with _real_stderr():
         resource_tracker.ensure_running()
         forkserver.ensure_running()
 
 
-def _silence_stdio() -> None:
+def silence_stdio() -> None:
     """Point this process's descriptors 1 and 2 at os.devnull (errors go back through the pipe)."""
     fd = os.open(os.devnull, os.O_WRONLY)
     os.dup2(fd, 1)
@@ -75,14 +75,17 @@ PRELOAD = [
     "stable_baselines3",
     "gymnasium",
     "core.feedback.previews",
+    "core.feedback.prob_worker",
+    "core.learn.discriminator",
     "core.learn.primitives",
 ]
-"""What the fork server imports once, so that each worker it forks starts warm. torch._dynamo:
+"""What the fork server imports once, so that each worker it forks (preview workers, the label
+screen's probability worker) starts warm. torch._dynamo:
 SB3 builds an Adam optimizer for every policy it loads, and torch imports it for the first
 one, 3-4 s (measured)."""
 
 
-def _context() -> Any:
+def fork_context() -> Any:
     """Workers are forked from a fork server: a fresh process (safe to start from a threaded
     TUI) that imports torch, SB3 and the envs once, so a demonstration's workers start in a
     fraction of a second instead of importing all of it each (4-8 s on 2 cores)."""
@@ -94,15 +97,15 @@ def _context() -> Any:
 def warm_up() -> None:
     """Start the fork server now (it imports for a few seconds in its own process), so that
     the next pool starts warm; it ends with this process."""
-    _context()
-    _start_helpers()
+    fork_context()
+    start_helpers()
 
 
 def _serve(
     root: str, menu: list[dict[str, Any]], items: list[int], conn: Connection, silent: bool = False
 ) -> None:
     if silent:
-        _silence_stdio()
+        silence_stdio()
     import torch
 
     torch.set_num_threads(1)
@@ -141,11 +144,11 @@ class PreviewPool:
         self.menu = menu
         workers = max(1, min(workers, len(menu)))
         self.assign = [list(range(w, len(menu), workers)) for w in range(workers)]
-        ctx = _context()
+        ctx = fork_context()
         self.conns: list[Connection] = []
         self.procs: list[Any] = []
-        silent = not _has_real_stderr()  # someone else (the app) owns the terminal
-        _start_helpers()
+        silent = not has_real_stderr()  # someone else (the app) owns the terminal
+        start_helpers()
         for items in self.assign:
             parent, child = ctx.Pipe()
             args = (str(root), [m.to_json() for m in menu], items, child, silent)
@@ -155,7 +158,7 @@ class PreviewPool:
             self.conns.append(parent)
             self.procs.append(p)
         for c, p in zip(self.conns, self.procs, strict=True):
-            msg = _answer(c, p)
+            msg = answer(c, p)
             if msg[0] != "ready":
                 raise RuntimeError(f"preview worker failed to start: {msg}")
 
@@ -167,7 +170,7 @@ class PreviewPool:
         out: list[Segment | None] = [None] * len(self.menu)
         error = None
         for c, p, items in zip(self.conns, self.procs, self.assign, strict=True):
-            kind, payload = _answer(c, p)
+            kind, payload = answer(c, p)
             if kind == "error":
                 error = payload
                 continue
@@ -195,7 +198,7 @@ class PreviewPool:
             c.close()
 
 
-def _answer(conn: Connection, proc: Any) -> Any:
+def answer(conn: Connection, proc: Any) -> Any:
     """The worker's next message; EOFError once it has died (a kill -9) without one: a pipe
     whose other end another process still holds would wait for ever."""
     from multiprocessing.connection import wait

@@ -251,14 +251,20 @@ def get_goal(ws: Workspace, name: str) -> Goal:
     return _goal(rows[0])
 
 
-def has_discriminator(ws: Workspace, name: str) -> bool:
-    """Whether the goal of that name has a discriminator row (without reading it)."""
-    return bool(
-        ws.query(
-            "SELECT 1 FROM discriminators d JOIN goals g ON g.id = d.goal_id WHERE g.name = ? LIMIT 1",
-            (name,),
-        )
+def latest_discriminator(ws: Workspace, name: str) -> tuple[int, int] | None:
+    """The row id and version of the goal's latest discriminator (its row only, none of its
+    files), None when it has none."""
+    rows = ws.query(
+        "SELECT d.id, d.version FROM discriminators d JOIN goals g ON g.id = d.goal_id"
+        " WHERE g.name = ? ORDER BY d.version DESC LIMIT 1",
+        (name,),
     )
+    if not rows:
+        return None
+    ident, version = rows[0]["id"], rows[0]["version"]
+    if not (isinstance(ident, int) and isinstance(version, int)):
+        raise PrimerError(f"goal {name!r}'s latest discriminator row is damaged: `primer doctor` names it")
+    return ident, version
 
 
 def list_goals(ws: Workspace, problems: list[str] | None = None) -> list[Goal]:

@@ -9,8 +9,11 @@ import pytest
 from textual.widgets import DataTable
 
 from core.feedback.autolabel import label_auto
+from core.feedback.prob_worker import Probabilities
 from core.jobs import list_jobs
 from core.learn.discriminator import list_discriminators
+from core.store.episodes import load_rollout
+from core.store.goals import latest_discriminator
 from core.store.labels import set_labels
 from core.store.workspace import Workspace
 from tests.tui.conftest import settle, until
@@ -65,6 +68,12 @@ async def test_label_screen_shows_probability_and_suggestions(
             await pilot.pause(0.1)
         probs = screen.query_one(Timeline).probs
         assert probs is not None and len(probs) == screen.info.length + 1  # type: ignore[union-attr]
+        assert screen._prob_worker is not None  # computed out of the app's process, to the bit
+        with Workspace.open(ws_path) as ws:
+            ro, latest = load_rollout(ws, 3), latest_discriminator(ws, "stable")
+            assert latest is not None
+            here = Probabilities(ws).probs("stable", latest[1], ro.observations, ro.actions)
+        assert probs == [float(v) for v in here]
         await pilot.press("s")
         deadline = time.monotonic() + 30
         while not screen.suggestions and time.monotonic() < deadline:

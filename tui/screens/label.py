@@ -7,9 +7,10 @@ that stepping through frames stays instant.
 """
 
 import contextlib
+import threading
 import time
-from typing import TYPE_CHECKING
 
+import numpy as np
 from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
@@ -20,9 +21,10 @@ from textual.worker import get_current_worker
 
 from core.common.errors import PrimerError
 from core.common.text import number_text, shown
+from core.feedback.prob_worker import Probabilities, ProbabilityWorker
 from core.store.effort import KEYSTROKES, SECONDS, log_effort
 from core.store.episodes import EpisodeInfo, get_episode, list_episodes
-from core.store.goals import Goal, get_goal, has_discriminator, labelable_steps
+from core.store.goals import Goal, get_goal, labelable_steps, latest_discriminator
 from core.store.labels import (
     Previous,
     label_counts,
@@ -40,9 +42,6 @@ from tui.widgets.filmstrip import Filmstrip
 from tui.widgets.frame_view import FrameView
 from tui.widgets.status_line import StatusLine
 from tui.widgets.timeline import COMPUTING, NO_DISCRIMINATOR, UNREADABLE, Timeline
-
-if TYPE_CHECKING:
-    from core.learn.discriminator import Discriminator
 
 PREFETCH_BEHIND = 30
 PREFETCH_AHEAD = 60
@@ -89,7 +88,9 @@ class LabelScreen(PrimerScreen[None]):
         self.range_start: int | None = None
         self.info: EpisodeInfo | None = None
         self.probs: list[float] | None = None
-        self._disc: Discriminator | None = None  # loaded lazily: torch is slow to import
+        self._prob_worker: ProbabilityWorker | None = None  # p(goal) out of this process
+        self._prob_here: Probabilities | None = None
+        self._prob_lock = threading.Lock()
         self._probs_for: tuple[str, int, int | None] | None = None
         """(goal, episode, discriminator id) of the probabilities shown."""
         self._seen: tuple[int, int, float] | None = None  # the labels on screen, to notice other writers
@@ -211,9 +212,10 @@ class LabelScreen(PrimerScreen[None]):
         self.refresh_view()
 
     def load_probs(self) -> None:
-        """The goal's latest discriminator on this episode, computed in a worker: torch is slow
-        to import (3-4 s the first time) and never on the UI thread; the model is loaded once
-        per version, and the probabilities once per version and episode."""
+        """The goal's latest discriminator on this episode, computed in a worker thread that asks
+        the probability worker process (`core.feedback.prob_worker`): torch is slow to import and
+        never in this process; the model is loaded once per version, and the probabilities
+        once per version and episode."""
         key = (self.goal_name, self.episode_id)
         if self._probs_for is not None and self._probs_for[:2] != key:
             self._show_probs(None, None)  # another episode or goal: the old row is not its
@@ -226,28 +228,15 @@ class LabelScreen(PrimerScreen[None]):
 
     @work(thread=True, exclusive=True, group="probs")
     def compute_probs(self, goal: str, episode: int) -> None:
-        if not has_discriminator(self.ws, goal):  # torch (seconds to import) only if one is
-            self.app.call_from_thread(self._show_probs, None, (goal, episode, None))
-            return
-        from core.learn.discriminator import Discriminator, get_discriminator_info
-
         try:
-            info = get_discriminator_info(self.ws, goal)
+            latest = latest_discriminator(self.ws, goal)
         except PrimerError:
-            info = None
-        if info is None:
+            latest = None
+        if latest is None:
             self.app.call_from_thread(self._show_probs, None, (goal, episode, None))
             return
-        if self._probs_for == (goal, episode, info.id):
-            return
-        try:  # a damaged discriminator or episode file: said in a toast, the screen goes on
-            if self._disc is None or self._disc.info.id != info.id:
-                self._disc = Discriminator(self.ws, info)
-        except PrimerError as exc:
-            self.app.call_from_thread(self._show_probs, None, (goal, episode, None), UNREADABLE)
-            self.app.call_from_thread(
-                self.notify, shown(str(exc), 400), severity="error", timeout=10, markup=False
-            )
+        disc_id, version = latest
+        if self._probs_for == (goal, episode, disc_id):
             return
         try:
             ro = self.frames.rollout(episode)
@@ -255,11 +244,34 @@ class LabelScreen(PrimerScreen[None]):
             self.app.call_from_thread(self._show_probs, None, (goal, episode, None), UNREADABLE)
             self.app.call_from_thread(self._episode_unreadable, episode, str(exc))
             return
-        if self._disc.features == "obs+action":
-            p = self._disc.prob(ro.observations[:-1], ro.actions)
-        else:
-            p = self._disc.prob(ro.observations)
-        self.app.call_from_thread(self._show_probs, [float(v) for v in p], (goal, episode, info.id))
+        try:  # a damaged discriminator: said in a toast, the screen goes on
+            p = self._probabilities(goal, version, ro.observations, ro.actions)
+        except PrimerError as exc:
+            self.app.call_from_thread(self._show_probs, None, (goal, episode, None), UNREADABLE)
+            self.app.call_from_thread(
+                self.notify, shown(str(exc), 400), severity="error", timeout=10, markup=False
+            )
+            return
+        self.app.call_from_thread(self._show_probs, [float(v) for v in p], (goal, episode, disc_id))
+
+    def _probabilities(self, goal: str, version: int, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """In the probability worker (started on first use); in this process where it cannot start
+        or has died."""
+        with self._prob_lock:
+            if self._prob_worker is None and self._prob_here is None:
+                try:
+                    self._prob_worker = ProbabilityWorker(self.ws.root)
+                except Exception:  # no processes here: torch in this process, as before
+                    self._prob_here = Probabilities(self.ws)
+        if self._prob_worker is not None:
+            try:
+                return self._prob_worker.probs(goal, version, obs, actions)
+            except (RuntimeError, EOFError, OSError):
+                with self._prob_lock:
+                    self._prob_here = self._prob_here or Probabilities(self.ws)
+                    self._prob_worker = None
+        assert self._prob_here is not None
+        return self._prob_here.probs(goal, version, obs, actions)
 
     def _show_probs(
         self, probs: list[float] | None, key: tuple[str, int, int | None] | None, note: str = NO_DISCRIMINATOR
@@ -464,6 +476,8 @@ class LabelScreen(PrimerScreen[None]):
 
     def on_unmount(self) -> None:
         self.flush_effort()
+        if self._prob_worker is not None:
+            self._prob_worker.close()
 
     # -- actions -------------------------------------------------------------------
 
