@@ -455,3 +455,26 @@ async def test_keys_on_a_goals_screen_whose_goals_are_all_damaged_say_so(
         said = [str(n.message) for n in app._notifications]
         assert any("no goal to act on here" in m and "damaged" in m for m in said), said
         assert not any("no goal yet" in m for m in said), said
+
+
+async def test_goal_rows_changed_while_the_goals_screen_is_open_show_at_the_next_poll(
+    make_app: Callable[..., PrimerApp], ws_path: Path
+) -> None:
+    """Changes that keep every count the screen showed: a goal renamed, then one damaged."""
+    app = make_app(screen="goals")
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        table = app.screen.query_one("#goal-table", DataTable)
+
+        def names() -> list[str]:
+            return [str(table.get_row_at(i)[0]) for i in range(table.row_count)]
+
+        conn = sqlite3.connect(ws_path / DB_NAME)
+        with conn:
+            conn.execute("UPDATE goals SET name = 'renamed' WHERE name = 'off'")
+        assert await until(pilot, lambda: names() == ["stable", "renamed"], 10), names()
+        with conn:
+            conn.execute("UPDATE goals SET created_at = 'soon' WHERE name = 'renamed'")
+        conn.close()
+        assert await until(pilot, lambda: names() == ["stable"], 10), names()
+        assert any("renamed" in str(n.message) for n in app._notifications)

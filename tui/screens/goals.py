@@ -220,14 +220,21 @@ class GoalsScreen(PrimerScreen[None]):
         return watched, job, points, states, (self._table_rows(), began) if changed else None, stored
 
     def _stored_fingerprint(self) -> tuple[object, ...]:
-        """Cheap to read, and different whenever what the tables show may have changed."""
+        """Cheap to read, and different whenever what the tables show may have changed: the
+        labels by their counts, and every field of the goal, discriminator and primitive rows
+        (a row another program changed or damaged shows at the next poll, not the next key)."""
         row = self.ws.query(
             "SELECT (SELECT COUNT(*) FROM labels), (SELECT COALESCE(SUM(positive), 0) FROM labels),"
-            " (SELECT COALESCE(MAX(created_at), 0) FROM labels),"
-            " (SELECT group_concat(id || ':' || ignored || ':' || IFNULL(absorbing, '-'), ',') FROM goals),"
-            " (SELECT COUNT(*) FROM discriminators), (SELECT COUNT(*) FROM primitives)"
+            " (SELECT COALESCE(MAX(created_at), 0) FROM labels)"
         )[0]
-        return (*tuple(row), evaluations_stamp(self.ws))
+        rows = hash(
+            tuple(
+                tuple(r)
+                for table in ("goals", "discriminators", "primitives")
+                for r in self.ws.query(f"SELECT * FROM {table} ORDER BY id")  # our own table names
+            )
+        )
+        return (*tuple(row), rows, evaluations_stamp(self.ws))
 
     def _polled(self, polled: "Polled") -> None:
         watched, job, points, states, rows, stored = polled
