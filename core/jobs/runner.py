@@ -89,6 +89,7 @@ def main(root: str, job_id: int) -> int:
             **mine,
             state="cancelled",
             finished_at=time.time(),
+            place=where(executor),
         )
         code = 0
     except PrimerError as exc:  # a failure the job explains itself (bad spec, a worker died)
@@ -98,6 +99,7 @@ def main(root: str, job_id: int) -> int:
             **mine,
             state="failed",
             finished_at=time.time(),
+            place=where(executor),
             error=str(exc),
         )
         code = 1
@@ -108,6 +110,7 @@ def main(root: str, job_id: int) -> int:
             **mine,
             state="failed",
             finished_at=time.time(),
+            place=where(executor),
             error=f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}",
         )
         code = 1
@@ -119,6 +122,17 @@ def main(root: str, job_id: int) -> int:
     pump(ws)
     ws.close()
     return code
+
+
+def where(executor: Executor | None) -> str:
+    """Where the job ran, for its row: nowhere when it failed before its backend started (a
+    place left from an earlier run would say it ran there)."""
+    if executor is None:
+        return ""
+    try:
+        return executor.where()
+    except Exception:  # a backend that failed may not say where it is: the row is written anyway
+        return ""
 
 
 if __name__ == "__main__":

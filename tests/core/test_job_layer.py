@@ -393,3 +393,17 @@ def test_a_run_that_ended_past_its_steps_resumes_as_finished(tmp_path: Path) -> 
     assert first.num_timesteps == 128
     again = train_ppo(Work(), make_vec_env("CartPole-v1", {}, cfg), cfg, 100)  # type: ignore[arg-type]
     assert again.num_timesteps == 128
+
+
+def test_a_job_that_fails_before_its_backend_starts_names_no_place(ws: Workspace) -> None:
+    """A crafted kind fails at once: its row is failed, and says it ran nowhere, not where an
+    earlier run of that row did."""
+    from core.jobs import wait_job
+    from core.jobs.queue import pump
+    from core.jobs.record import create_job, update_job
+
+    job = create_job(ws, "bogus", "x", {}, 10)
+    update_job(ws, job.id, place="elsewhere")
+    pump(ws)
+    after = wait_job(ws, job.id)
+    assert after.state == "failed" and after.place == "" and "bogus" in after.error, after
