@@ -7,6 +7,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from textual import events
 from textual.widgets import DataTable
 
 from core.common.text import shown
@@ -478,3 +479,20 @@ async def test_goal_rows_changed_while_the_goals_screen_is_open_show_at_the_next
         conn.close()
         assert await until(pilot, lambda: names() == ["stable"], 10), names()
         assert any("renamed" in str(n.message) for n in app._notifications)
+
+
+@pytest.mark.parametrize("keys", [("g", "down", "enter", "enter", "enter"), ("g", "enter", "enter")])
+async def test_enter_pressed_again_as_a_dialog_closes_closes_nothing_else(
+    make_app: Callable[..., PrimerApp], keys: tuple[str, ...]
+) -> None:
+    """Keys queued before the dialog closed reach it still: the screens beneath stay."""
+    app = make_app(goal="stable")
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        for key in keys:  # all queued at once, as a fast typist's or a flood's
+            app.post_message(events.Key(key, None))
+        await settle(pilot)
+        assert app.is_running and type(app.screen).__name__ == "EpisodesScreen", app.screen_stack
+        assert len(app.screen_stack) == 2  # Textual's default screen and the episodes
+        await pilot.press("q")
+    assert app.return_code == 0

@@ -4,16 +4,16 @@ its `#train-error` line, with everything typed kept, and escape closes it with N
 from typing import TypeVar
 
 from textual.binding import Binding
-from textual.screen import ModalScreen
 from textual.widgets import Static
 
 from core.common.errors import PrimerError
 from tui.markup import lit
+from tui.screens.dialog import Dialog
 
 T = TypeVar("T")
 
 
-class CheckedDialog(ModalScreen[T | None]):
+class CheckedDialog(Dialog[T | None]):
     BINDINGS = [Binding("escape", "cancel", "cancel")]
 
     def answer(self) -> T:

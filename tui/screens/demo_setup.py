@@ -3,14 +3,14 @@
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Vertical
-from textual.screen import ModalScreen
 from textual.widgets import Input, Label, SelectionList
 
 from core.store.demonstrations import MAX_MENU
+from tui.screens.dialog import Dialog
 from tui.widgets.fields import field
 
 
-class DemoSetup(ModalScreen[tuple[list[str], int] | None]):
+class DemoSetup(Dialog[tuple[list[str], int] | None]):
     """Dismisses with (menu, N), or None. Space toggles an item, enter starts. The primitives
     are chosen to start with; the env's own actions (`repeat:A`) too while there are fewer than
     two primitives, as a menu of one item makes no comparisons."""

@@ -13,7 +13,6 @@ from textual import on
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Vertical
-from textual.screen import ModalScreen
 from textual.widgets import Checkbox, Input, Label, OptionList
 from textual.widgets.option_list import Option
 
@@ -22,6 +21,7 @@ from core.store.goals import add_goal, add_goal_from_preset, list_goals
 from core.store.labels import label_counts
 from core.store.workspace import Workspace
 from tui.markup import lit
+from tui.screens.dialog import Dialog
 from tui.widgets.check import Check
 from tui.widgets.fields import field
 
@@ -29,7 +29,7 @@ if TYPE_CHECKING:
     from core.store.presets import Preset
 
 
-class GoalPicker(ModalScreen[str | None]):
+class GoalPicker(Dialog[str | None]):
     """Dismisses with the chosen or newly created goal's name, or None."""
 
     BINDINGS = [

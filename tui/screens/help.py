@@ -11,8 +11,10 @@ from rich.text import Text
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import VerticalScroll
-from textual.screen import ModalScreen, Screen
+from textual.screen import Screen
 from textual.widgets import Static
+
+from tui.screens.dialog import Dialog
 
 
 def screen_keys(screen: Screen[Any]) -> list[tuple[str, str]]:
@@ -33,7 +35,7 @@ def screen_keys(screen: Screen[Any]) -> list[tuple[str, str]]:
     return [(" / ".join(keys), what) for what, keys in rows.items()]
 
 
-class KeysHelp(ModalScreen[None]):
+class KeysHelp(Dialog[None]):
     """Lists `keys` under `title`, with `notes` (what the screen's words mean) below them."""
 
     BINDINGS = [Binding("escape,question_mark,q", "close", "close")]

@@ -6,7 +6,6 @@ from rich.text import Text
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import VerticalScroll
-from textual.screen import ModalScreen
 from textual.widgets import Static
 
 from core.common.errors import PrimerError
@@ -14,6 +13,7 @@ from core.common.fileio import read_tail
 from core.common.text import shown
 from core.jobs import Job, job_dir, read_event_log
 from core.store.workspace import Workspace
+from tui.screens.dialog import Dialog
 
 TAIL = 40
 """Lines shown of each log."""
@@ -74,7 +74,7 @@ def job_log_text(ws: Workspace, job: Job) -> Text:
     return out
 
 
-class JobLog(ModalScreen[None]):
+class JobLog(Dialog[None]):
     BINDINGS = [Binding("escape,q,L", "close", "close")]
 
     def __init__(self, ws: Workspace, job: Job) -> None:
