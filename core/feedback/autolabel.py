@@ -113,8 +113,8 @@ def _store(ws: Workspace, goal_name: str, preset: Preset, cand: Candidates, chos
         for value in (True, False):
             steps = [int(s) for s in cand.steps[mine][cand.truth[mine] == value]]
             if steps:
-                prev = set_labels(ws, goal_name, int(episode), steps, value, source=f"preset:{preset.name}")
-                new += sum(old is None for old in prev.values())
+                change = set_labels(ws, goal_name, int(episode), steps, value, source=f"preset:{preset.name}")
+                new += sum(old is None for old in change.before.values())
     goal = get_goal(ws, goal_name)
     if goal.preset is None:
         set_preset(ws, goal, preset.name)

@@ -46,8 +46,20 @@ class Label:
         }
 
 
-# What a frame held before a change: None means "unlabelled". Undo replays these.
-Previous = dict[int, tuple[bool, str] | None]
+# What a frame held before a change (positive, source, when it was written); None means
+# "unlabelled". Undo puts these back as they were, so undoing several changes in turn works.
+Previous = dict[int, tuple[bool, str, float] | None]
+
+
+@dataclass(frozen=True)
+class Change:
+    """What `set_labels` did: what the frames held before, and what it wrote there (None:
+    removed), by which source and when; `restore_labels` undoes it where it still stands."""
+
+    before: Previous
+    positive: bool | None
+    source: str
+    at: float
 
 
 def parse_steps(text: str, what: str = "step") -> tuple[int, int]:
@@ -91,7 +103,7 @@ def set_labels(
     steps: Sequence[int],
     positive: bool | None,
     source: str = PERSON,
-) -> Previous:
+) -> Change:
     """Label (or with `positive=None`, unlabel) frames; returns what they held before."""
     goal = get_goal(ws, goal_name)
     _check_steps(ws, goal, episode, steps)
@@ -100,10 +112,10 @@ def set_labels(
     with ws.transaction() as db:
         for step in steps:
             row = db.execute(
-                "SELECT positive, source FROM labels WHERE goal_id=? AND episode_id=? AND step=?",
+                "SELECT positive, source, created_at FROM labels WHERE goal_id=? AND episode_id=? AND step=?",
                 (goal.id, episode, step),
             ).fetchone()
-            prev[step] = None if row is None else (bool(row["positive"]), row["source"])
+            prev[step] = None if row is None else (bool(row["positive"]), row["source"], row["created_at"])
             if positive is None:
                 db.execute(
                     "DELETE FROM labels WHERE goal_id=? AND episode_id=? AND step=?",
@@ -114,15 +126,25 @@ def set_labels(
                     "INSERT OR REPLACE INTO labels VALUES (?,?,?,?,?,?)",
                     (goal.id, episode, step, int(positive), source, now),
                 )
-    return prev
+    return Change(prev, positive, source, now)
 
 
-def restore_labels(ws: Workspace, goal_name: str, episode: int, prev: Previous) -> None:
-    """Put frames back to what `set_labels` reported they held (undo)."""
+def restore_labels(ws: Workspace, goal_name: str, episode: int, change: Change) -> Previous:
+    """Put frames back to what they held before `change` (undo), where they still hold what it
+    wrote: a frame another labeller (`primer label` in another shell) has labelled since keeps
+    that label. Returns what the frames put back now hold again; the rest were left."""
     goal = get_goal(ws, goal_name)
-    now = time.time()
+    restored: Previous = {}
     with ws.transaction() as db:
-        for step, old in prev.items():
+        for step, old in change.before.items():
+            row = db.execute(
+                "SELECT positive, source, created_at FROM labels WHERE goal_id=? AND episode_id=? AND step=?",
+                (goal.id, episode, step),
+            ).fetchone()
+            wrote = (int(change.positive), change.source, change.at) if change.positive is not None else None
+            if (None if row is None else tuple(row)) != wrote:
+                continue  # changed since: another labeller's, not this change's to undo
+            restored[step] = old
             if old is None:
                 db.execute(
                     "DELETE FROM labels WHERE goal_id=? AND episode_id=? AND step=?",
@@ -131,8 +153,9 @@ def restore_labels(ws: Workspace, goal_name: str, episode: int, prev: Previous) 
             else:
                 db.execute(
                     "INSERT OR REPLACE INTO labels VALUES (?,?,?,?,?,?)",
-                    (goal.id, episode, step, int(old[0]), old[1], now),
+                    (goal.id, episode, step, int(old[0]), old[1], old[2]),
                 )
+    return restored
 
 
 SOUND_LABEL = (

@@ -28,8 +28,8 @@ def test_parse_steps() -> None:
 
 def test_label_relabel_unlabel(ws: Workspace) -> None:
     set_labels(ws, "stable", 1, [3, 4, 5], True)
-    prev = set_labels(ws, "stable", 1, [5], False)
-    assert prev == {5: (True, "person")}
+    change = set_labels(ws, "stable", 1, [5], False)
+    assert {k: v[:2] for k, v in change.before.items() if v} == {5: (True, "person")}
     labs = {(lab.step, lab.positive) for lab in list_labels(ws, "stable")}
     assert labs == {(3, True), (4, True), (5, False)}
     set_labels(ws, "stable", 1, [4], None)
@@ -38,11 +38,26 @@ def test_label_relabel_unlabel(ws: Workspace) -> None:
 
 def test_undo_restores_exactly(ws: Workspace) -> None:
     set_labels(ws, "stable", 2, [1], False, source="preset:x")
-    prev = set_labels(ws, "stable", 2, [0, 1, 2], True)
-    restore_labels(ws, "stable", 2, prev)
+    change = set_labels(ws, "stable", 2, [0, 1, 2], True)
+    assert restore_labels(ws, "stable", 2, change) == change.before
     assert [(lab.step, lab.positive, lab.source) for lab in list_labels(ws, "stable")] == [
         (1, False, "preset:x")
     ]
+
+
+def test_undo_leaves_what_another_labeller_wrote_since(ws: Workspace) -> None:
+    set_labels(ws, "stable", 2, [1], False, source="preset:x")
+    change = set_labels(ws, "stable", 2, [0, 1, 2, 3], True)
+    set_labels(ws, "stable", 2, [1], False)  # another program, after the change
+    set_labels(ws, "stable", 2, [2], None)
+    assert restore_labels(ws, "stable", 2, change) == {0: None, 3: None}
+    assert [(lab.step, lab.positive, lab.source) for lab in list_labels(ws, "stable")] == [
+        (1, False, "person")
+    ]
+    removal = set_labels(ws, "stable", 2, [1], None)
+    set_labels(ws, "stable", 2, [1], True)  # labelled again since it was removed
+    assert restore_labels(ws, "stable", 2, removal) == {}
+    assert [(lab.step, lab.positive) for lab in list_labels(ws, "stable")] == [(1, True)]
 
 
 def test_steps_are_checked_against_the_episode_and_goal(ws: Workspace) -> None:

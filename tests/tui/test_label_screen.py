@@ -164,3 +164,20 @@ async def test_the_probability_line_says_why_it_is_empty(make_app: MakeApp) -> N
         assert timeline.note == COMPUTING  # the worker answers on this thread, after the next await
         await settle(pilot)
         assert timeline.note == NO_DISCRIMINATOR
+
+
+async def test_undo_leaves_a_label_another_program_wrote_since(make_app: MakeApp, ws_path: Path) -> None:
+    from core.store.labels import set_labels
+
+    app = make_app(screen="label", goal="stable", episode=1)
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        await pilot.press("space", "right", "right", "p")
+        with Workspace.open(ws_path) as ws:
+            set_labels(ws, "stable", 1, [1], False)  # `primer label` in another shell
+        await pilot.press("u")
+        assert saved(ws_path, "stable") == [(1, 1, False)]
+        said = [str(n.message) for n in app._notifications]
+        assert any("undone: 2 frames back to unlabelled" in m and "1 frame labelled since" in m for m in said)
+        screen = app.screen
+        assert isinstance(screen, LabelScreen) and screen.labels == {1: False}

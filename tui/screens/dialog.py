@@ -17,11 +17,11 @@ ResultT = TypeVar("ResultT")
 class Dialog(ModalScreen[ResultT]):
     """A modal dialog whose `dismiss` acts once, and only while it is the screen on top."""
 
-    _closed = False
+    _answered = False
 
     def dismiss(self, result: ResultT | None = None) -> AwaitComplete:
-        if self._closed or not self.is_current:
+        if self._answered or not self.is_current:
             done: AwaitComplete = AwaitComplete.nothing()  # type: ignore[no-untyped-call]
             return done
-        self._closed = True
+        self._answered = True
         return super().dismiss(result)

@@ -26,7 +26,7 @@ from core.store.effort import KEYSTROKES, SECONDS, log_effort
 from core.store.episodes import EpisodeInfo, get_episode, list_episodes
 from core.store.goals import Goal, get_goal, labelable_steps, latest_discriminator
 from core.store.labels import (
-    Previous,
+    Change,
     label_counts,
     labels_fingerprint,
     list_labels,
@@ -84,7 +84,7 @@ class LabelScreen(PrimerScreen[None]):
         self.goal_name = goal
         self.step = step
         self.labels: dict[int, bool] = {}
-        self.undo_stack: list[tuple[str, int, Previous]] = []
+        self.undo_stack: list[tuple[str, int, Change]] = []
         self.range_start: int | None = None
         self.info: EpisodeInfo | None = None
         self.probs: list[float] | None = None
@@ -522,11 +522,11 @@ class LabelScreen(PrimerScreen[None]):
             )
             return
         try:
-            prev = set_labels(self.ws, goal.name, self.episode_id, steps, positive)
+            change = set_labels(self.ws, goal.name, self.episode_id, steps, positive)
         except PrimerError as exc:
             self.notify(str(exc), severity="error")
             return
-        self.undo_stack.append((goal.name, self.episode_id, prev))
+        self.undo_stack.append((goal.name, self.episode_id, change))
         for s in steps:
             if positive is None:
                 self.labels.pop(s, None)
@@ -555,16 +555,25 @@ class LabelScreen(PrimerScreen[None]):
         if not self.undo_stack:
             self.notify("nothing to undo")
             return
-        goal, episode, prev = self.undo_stack.pop()
-        restore_labels(self.ws, goal, episode, prev)
+        goal, episode, change = self.undo_stack.pop()
+        try:
+            restored = restore_labels(self.ws, goal, episode, change)
+        except PrimerError as exc:  # the goal removed meanwhile, a busy or read-only workspace
+            self.undo_stack.append((goal, episode, change))
+            self.notify(str(exc), severity="error")
+            return
         if goal != self.goal_name:
             self.goal_name = goal
+        first = min(restored or change.before)
         if episode != self.episode_id:
-            self.load_episode(episode, min(prev))
+            self.load_episode(episode, first)
         else:
-            self.step = min(prev)
+            self.step = first
         self.reload_labels()
-        self.notify(f"undone: {undo_summary(prev)} ({goal!r}, episode {episode})")
+        kept = len(change.before) - len(restored)
+        left = f"; {kept} frame{'s' if kept != 1 else ''} labelled since by another program left as they are"
+        said = undo_summary(restored) if restored else "nothing"
+        self.notify(f"undone: {said} ({goal!r}, episode {episode}){left if kept else ''}")
 
     def action_suggested(self) -> None:
         """Jump to the next frame active labelling suggests (computed in a worker)."""
