@@ -4,7 +4,7 @@ import argparse
 import sys
 
 from core.cli.config_cmd import add_job_options
-from core.cli.output import emit_json
+from core.cli.output import emit_json, integer
 from core.common.paths import resolve_workspace
 from core.common.progress import Progress
 from core.common.stats import success_title
@@ -83,7 +83,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument(
         "study", metavar="NAME", help="the case study (its env kit's name; a wrong one lists them)"
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of the whole run (default 0)")
+    p.add_argument("--seed", type=integer, default=0, help="seed of the whole run (default 0)")
     add_set_option(p)
     add_job_options(p, default_slots=2)
     p.set_defaults(func=cmd_casestudy)

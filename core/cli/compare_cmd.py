@@ -6,7 +6,7 @@ from pathlib import Path
 
 from core.cli.casestudy_cmd import PhaseProgress, add_set_option
 from core.cli.config_cmd import add_job_options
-from core.cli.output import emit_json
+from core.cli.output import emit_json, integer
 from core.common.errors import PrimerError
 
 
@@ -90,7 +90,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     add_set_option(p)
     p.add_argument(
         "--seeds-at-once",
-        type=int,
+        type=integer,
         default=None,
         metavar="N",
         help="seeds run side by side, each in a process of its own (default: every seed on the Ray "

@@ -5,7 +5,7 @@ them for the jobs it starts."""
 import argparse
 from typing import Any
 
-from core.cli.output import bounded, emit_json, table
+from core.cli.output import bounded, emit_json, integer, table
 from core.common.paths import resolve_workspace
 from core.jobs.backends import BACKEND_NAMES, BACKENDS, all_options
 from core.jobs.settings import (
@@ -25,7 +25,8 @@ def add_job_options(p: argparse.ArgumentParser, default_slots: int | None = None
     g.add_argument("--backend", choices=BACKEND_NAMES, default=None, help=_BACKEND_HELP)
     slots = f" (default {default_slots}: two cores)" if default_slots else ""
     bounded(
-        g.add_argument("--slots", type=int, default=None, metavar="N", help=f"jobs at a time{slots}"), SLOTS
+        g.add_argument("--slots", type=integer, default=None, metavar="N", help=f"jobs at a time{slots}"),
+        SLOTS,
     )
     for key, (backend, option) in all_options().items():
         if option.flag:
@@ -94,7 +95,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         "config", parents=[common], help="show or change where the workspace's jobs run and how many at once"
     )
     p.add_argument("--backend", dest="set_backend", choices=BACKEND_NAMES, default=None)
-    bounded(p.add_argument("--slots", dest="set_slots", type=int, default=None, metavar="N"), SLOTS)
+    bounded(p.add_argument("--slots", dest="set_slots", type=integer, default=None, metavar="N"), SLOTS)
     for key, (_, option) in all_options().items():
         flag = p.add_argument(
             "--" + key.replace("_", "-"),

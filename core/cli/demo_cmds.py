@@ -5,7 +5,7 @@ import importlib
 from pathlib import Path
 
 from core.cli.episodes_cmds import open_ws
-from core.cli.output import bounded, emit_json, said_damaged, table
+from core.cli.output import bounded, emit_json, integer, said_damaged, table
 from core.cli.tui_cmd import check_terminal
 from core.common.errors import PrimerError
 from core.common.paths import resolve_workspace
@@ -159,8 +159,8 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         metavar="A,B,C",
         help="the menu: primitive names, or repeat:ACTION (default: every primitive, at most 9)",
     )
-    p.add_argument("--segment", type=int, default=20, metavar="N", help="steps per choice (default 20)")
-    p.add_argument("--seed", type=int, help="reset seed (scripted: of the first demonstration)")
+    p.add_argument("--segment", type=integer, default=20, metavar="N", help="steps per choice (default 20)")
+    p.add_argument("--seed", type=integer, help="reset seed (scripted: of the first demonstration)")
     p.add_argument(
         "--scripted",
         metavar="PLAN",
@@ -168,16 +168,20 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     )
     bounded(
         p.add_argument(
-            "--episodes", type=int, metavar="K", help="scripted demonstrations to run (default 1)"
+            "--episodes", type=integer, metavar="K", help="scripted demonstrations to run (default 1)"
         ),
         DEMONSTRATIONS,
     )
-    p.add_argument("--depth", type=int, metavar="D", help="scripted look-ahead depth (default: the plan's)")
+    p.add_argument(
+        "--depth", type=integer, metavar="D", help="scripted look-ahead depth (default: the plan's)"
+    )
     p.add_argument("--image-protocol", choices=PROTOCOLS, default="auto", help="how frames are drawn")
     p.set_defaults(func=cmd_demo)
 
     p = sub.add_parser("demos", parents=[common], help="list demonstrations, or check one replays exactly")
-    p.add_argument("--verify", type=int, metavar="ID", help="recompute demonstration ID from what is stored")
+    p.add_argument(
+        "--verify", type=integer, metavar="ID", help="recompute demonstration ID from what is stored"
+    )
     p.set_defaults(func=cmd_demos)
 
     p = sub.add_parser(
@@ -189,7 +193,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument("action", nargs="?", choices=("list", "export", "import"), default="list")
     p.add_argument("file", nargs="?", metavar="FILE.jsonl")
     p.add_argument("--source", metavar="S", help=f"only these sources ({', '.join(SOURCES)})")
-    p.add_argument("--demo", type=int, metavar="ID", help="only this demonstration's")
+    p.add_argument("--demo", type=integer, metavar="ID", help="only this demonstration's")
     p.add_argument("--no-verify", action="store_true", help="import without replaying each segment")
     p.add_argument("--force", action="store_true", help="export: overwrite FILE if it exists")
     p.set_defaults(func=cmd_comparisons)

@@ -575,12 +575,14 @@ def _rows_problems(ws: Workspace) -> list[str]:
     problems: list[str] = []
     from core.jobs.record import list_jobs
     from core.store.demonstrations import list_demos
+    from core.store.effort import damaged_effort
     from core.store.episodes import list_episodes
     from core.store.goals import list_goals
     from core.store.labels import list_labels
 
     for listing in (list_episodes, list_goals, list_jobs, list_demos):
         listing(ws, problems)
+    problems += damaged_effort(ws)
     for goal in list_goals(ws, []):
         found: list[str] = []
         list_labels(ws, goal.name, problems=found)

@@ -4,7 +4,7 @@ import argparse
 from pathlib import Path
 
 from core.cli.episodes_cmds import open_ws
-from core.cli.output import bounded, emit_json, said_damaged, table
+from core.cli.output import bounded, emit_json, integer, said_damaged, table
 from core.cli.train_cmds import parse_ignore
 from core.common.errors import Bound, PrimerError
 from core.common.text import path_text, shown
@@ -242,11 +242,13 @@ LABEL_COUNT = Bound(
 
 
 def cmd_effort(args: argparse.Namespace) -> int:
+    damaged: list[str] = []
     with open_ws(args) as ws:
-        summary = effort_summary(ws)
+        summary = effort_summary(ws, damaged)
+    said_damaged(damaged)
     if args.json:
-        emit_json(summary)
-        return 0
+        emit_json({**summary, "damaged": damaged})
+        return 1 if damaged else 0
     print(f"labels by a person: {summary['human_labels']}")
     for goal, by in summary["labels"].items():  # names and sources as stored: one line each
         print(f"  {shown(goal)}: " + ", ".join(f"{shown(src)} {n}" for src, n in by.items()))
@@ -257,7 +259,7 @@ def cmd_effort(args: argparse.Namespace) -> int:
     if len(comps) > 1:
         by = ", ".join(f"{s} {n}" for s, n in comps.items() if s != "human")
         print(f"comparisons: {by} (human effort: {comps['human']})")
-    return 0
+    return 1 if damaged else 0
 
 
 def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:  # type: ignore[type-arg]
@@ -315,7 +317,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     ):
         p = sub.add_parser(name, parents=[common], help=hlp)
         p.add_argument("goal", metavar="GOAL")
-        p.add_argument("episode", type=int, metavar="EPISODE")
+        p.add_argument("episode", type=integer, metavar="EPISODE")
         p.add_argument("steps", metavar="STEP[:END]", help="one step or an inclusive range")
         if name == "label":
             sign = p.add_mutually_exclusive_group(required=True)
@@ -337,8 +339,8 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p = sub.add_parser("label-auto", parents=[common], help="label frames with a scripted labeller")
     p.add_argument("goal", metavar="GOAL")
     p.add_argument("--preset", metavar="FILE:GOAL", help="e.g. cartpole:upright (default: the goal's preset)")
-    bounded(p.add_argument("--count", type=int, required=True, metavar="N"), LABEL_COUNT)
-    p.add_argument("--seed", type=int, default=0, help="which frames are picked (default 0)")
+    bounded(p.add_argument("--count", type=integer, required=True, metavar="N"), LABEL_COUNT)
+    p.add_argument("--seed", type=integer, default=0, help="which frames are picked (default 0)")
     p.add_argument("--episodes", metavar="FIRST:LAST", help="label only frames of these episode ids")
     p.add_argument(
         "--suggested",
@@ -351,14 +353,14 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     )
     p.add_argument(
         "--start",
-        type=int,
+        type=integer,
         default=40,
         metavar="N",
         help="suggested labelling: random frames first (default 40)",
     )
     p.add_argument(
         "--per-round",
-        type=int,
+        type=integer,
         default=40,
         metavar="N",
         help="suggested labelling: frames per round (default 40)",

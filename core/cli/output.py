@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from typing import Any, TextIO
 
 from core.common.errors import Bound
+from core.common.numbers import whole_number
 from core.common.text import number_text, shown
 
 
@@ -21,6 +22,14 @@ def strict(data: Any) -> Any:
     if isinstance(data, list | tuple):
         return [strict(v) for v in data]
     return data
+
+
+def integer(text: str) -> int:
+    """argparse's type for whole numbers: ASCII digits only (`whole_number`)."""
+    return whole_number(text)
+
+
+integer.__name__ = "whole number"  # what argparse's refusal calls it: "invalid whole number value"
 
 
 def bounded(action: argparse.Action, bound: Bound) -> None:

@@ -4,7 +4,7 @@ import argparse
 from dataclasses import replace
 
 from core.cli.episodes_cmds import open_ws
-from core.cli.output import emit_json, said_damaged, table
+from core.cli.output import emit_json, integer, said_damaged, table
 from core.common.errors import PrimerError
 from core.store.comparisons import SOURCES
 
@@ -98,8 +98,8 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument("name", metavar="NAME")
     p.add_argument("--from-demos", action="store_true", help="only comparisons from demonstration choices")
     p.add_argument("--comparisons", metavar="SOURCES", help=f"sources to learn from ({', '.join(SOURCES)})")
-    p.add_argument("--members", type=int, metavar="K", help="ensemble members (default 3)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--members", type=integer, metavar="K", help="ensemble members (default 3)")
+    p.add_argument("--seed", type=integer, default=0)
     p.set_defaults(func=cmd_train_reward)
 
     p = sub.add_parser("reward-models", parents=[common], help="list reward models")

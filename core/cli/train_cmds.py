@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 
 from core.cli.config_cmd import add_job_options
 from core.cli.episodes_cmds import open_ws
-from core.cli.output import bounded, emit_json, said_damaged, table
+from core.cli.output import bounded, emit_json, integer, said_damaged, table
 from core.common.errors import Bound, PrimerError
 from core.common.numbers import is_number
 from core.common.progress import Progress
@@ -190,6 +190,7 @@ def cmd_train_primitive(args: argparse.Namespace) -> int:
         raise PrimerError(f"{', '.join(given)} {verb} only with --reward, not with --goal")
     with open_ws(args) as ws:
         job = submit_reward_job(ws, args) if args.reward else submit_goal_job(ws, args)
+        said_rounding(job, args.steps)
         if not args.wait:
             if args.json:
                 emit_json(job.to_json())
@@ -200,6 +201,21 @@ def cmd_train_primitive(args: argparse.Namespace) -> int:
             return 0
         job = wait_with_progress(ws, job, args.json)
     return finish(job, args)
+
+
+def said_rounding(job: Job, steps: int) -> None:
+    """A line on stderr when PPO's whole rollouts make each run longer than `--steps` asked."""
+    try:
+        ppo = PPOConfig.from_json(job.config["ppo"])
+    except (KeyError, TypeError, PrimerError):
+        return
+    run = ppo.steps_run(steps)
+    if run != steps:
+        print(
+            f"primer: PPO learns in whole rollouts ({ppo.n_envs} envs x {ppo.n_steps:,} steps): each"
+            f" run trains {run:,} steps, not {steps:,}",
+            file=sys.stderr,
+        )
 
 
 def clone_demonstrations(args: argparse.Namespace) -> int:
@@ -442,15 +458,15 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
 
     p = sub.add_parser("score", parents=[common], help="the discriminator's probability at every step")
     p.add_argument("goal", metavar="GOAL")
-    p.add_argument("episode", type=int, metavar="EPISODE")
+    p.add_argument("episode", type=integer, metavar="EPISODE")
     p.set_defaults(func=cmd_score)
 
     p = sub.add_parser(
         "suggest", parents=[common], help="frames whose labels would teach the discriminator most"
     )
     p.add_argument("goal", metavar="GOAL")
-    bounded(p.add_argument("--count", type=int, default=10, metavar="K"), SUGGESTIONS)
-    p.add_argument("--seed", type=int, default=0)
+    bounded(p.add_argument("--count", type=integer, default=10, metavar="K"), SUGGESTIONS)
+    p.add_argument("--seed", type=integer, default=0)
     p.set_defaults(func=cmd_suggest)
 
     p = sub.add_parser("train-primitive", parents=[common], help="train a PPO primitive (as a job)")
@@ -459,13 +475,13 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument("--reward", metavar="NAME", help="reward = this learned reward model (train-reward)")
     p.add_argument(
         "--rounds",
-        type=int,
+        type=integer,
         metavar="R",
         help="with --reward: rounds of PPO; between rounds the scripted judge compares the learner's"
         " segments and the reward model is refitted (default 1: no refits)",
     )
     p.add_argument(
-        "--judge-pairs", type=int, metavar="P", help="with --reward: judged pairs per round (default 0)"
+        "--judge-pairs", type=integer, metavar="P", help="with --reward: judged pairs per round (default 0)"
     )
     p.add_argument(
         "--demo-starts",
@@ -477,7 +493,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     )
     p.add_argument(
         "--rule-pairs",
-        type=int,
+        type=integer,
         metavar="P",
         help="with --reward: 'a demonstrated segment beats the learner's' comparisons per round (no"
         " person; default 0)",
@@ -487,19 +503,19 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         action="store_true",
         help="behavioural cloning of the demonstrations' actions; with --reward, start PPO from it",
     )
-    p.add_argument("--steps", type=int, metavar="N", help="PPO env steps")
+    p.add_argument("--steps", type=integer, metavar="N", help="PPO env steps")
     p.add_argument(
         "--wait", action="store_true", help="block with a progress bar; exit with the job's status"
     )
     p.add_argument(
         "--seed",
-        type=int,
+        type=integer,
         help="PPO seed (candidates use seed, seed+1, ...; default: with --goal the first seed no "
         "primitive of the goal used, else 0)",
     )
     p.add_argument(
         "--candidates",
-        type=int,
+        type=integer,
         metavar="K",
         help="train K seeds of --steps each and keep the one its own discriminator scores best "
         f"on validation seeds (default {DEFAULT_CANDIDATES}: one run can be a coin toss; 1 is quickest);"
@@ -513,8 +529,8 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         help="with --reward and --candidates: validation success after which no further learner is"
         " trained (default 0.9)",
     )
-    p.add_argument("--n-envs", type=int, metavar="K", help="parallel envs (default 16)")
-    p.add_argument("--n-steps", type=int, metavar="T", help="steps per env per rollout (default 128)")
+    p.add_argument("--n-envs", type=integer, metavar="K", help="parallel envs (default 16)")
+    p.add_argument("--n-steps", type=integer, metavar="T", help="steps per env per rollout (default 128)")
     p.add_argument(
         "--absorbing",
         action=argparse.BooleanOptionalAction,
@@ -530,7 +546,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
 
     p = sub.add_parser("job", parents=[common], help="show, follow, cancel or resume a job")
     p.add_argument("action", choices=("show", "logs", "cancel", "resume"))
-    p.add_argument("id", type=int, metavar="ID")
+    p.add_argument("id", type=integer, metavar="ID")
     p.add_argument("--wait", action="store_true", help="with resume: block until it ends")
     add_job_options(p)
     p.set_defaults(func=cmd_job)
@@ -540,8 +556,10 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
 
     p = sub.add_parser("eval", parents=[common], help="evaluate a primitive on unseen seeds")
     p.add_argument("name", metavar="NAME")
-    bounded(p.add_argument("--episodes", type=int, default=50, metavar="N"), EVAL_EPISODES)
-    p.add_argument("--seed", type=int, metavar="S", help="first seed (default: the unseen evaluation range)")
+    bounded(p.add_argument("--episodes", type=integer, default=50, metavar="N"), EVAL_EPISODES)
+    p.add_argument(
+        "--seed", type=integer, metavar="S", help="first seed (default: the unseen evaluation range)"
+    )
     p.add_argument("--stochastic", action="store_true", help="sample actions instead of the most likely")
     p.set_defaults(func=cmd_eval)
 

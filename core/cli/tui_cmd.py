@@ -12,6 +12,7 @@ import sys
 
 from core.cli.config_cmd import add_job_options
 from core.cli.episodes_cmds import record_with_progress
+from core.cli.output import integer
 from core.common.errors import PrimerError
 from core.common.paths import DEFAULT_WORKSPACE, expand, resolve_workspace
 from core.common.text import path_text
@@ -116,15 +117,15 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p = sub.add_parser("tui", parents=[common], help="open the terminal app")
     p.add_argument("--screen", choices=SCREENS, default="episodes")
     p.add_argument("--goal", metavar="G", help="goal to label (label screen)")
-    p.add_argument("--episode", type=int, metavar="ID", help="episode to open")
+    p.add_argument("--episode", type=integer, metavar="ID", help="episode to open")
     p.add_argument(
         "--primitives",
         metavar="A,B,C",
         help="demonstration menu (demo screen; default: every primitive), or the primitive to judge"
         " (judge screen)",
     )
-    p.add_argument("--segment", type=int, default=20, metavar="N", help="steps per choice (demo screen)")
-    p.add_argument("--seed", type=int, help="reset seed of the demonstration (demo screen)")
+    p.add_argument("--segment", type=integer, default=20, metavar="N", help="steps per choice (demo screen)")
+    p.add_argument("--seed", type=integer, help="reset seed of the demonstration (demo screen)")
     p.add_argument(
         "--compare",
         metavar="DIR",

@@ -1,7 +1,10 @@
 """What counts as a number in a file Primer reads: JSON's `true` is not one."""
 
 import math
+import re
 from typing import Any, TypeGuard
+
+WHOLE = re.compile(r"[+-]?[0-9]+")
 
 
 def is_number(x: Any) -> TypeGuard[int | float]:
@@ -21,3 +24,11 @@ def is_finite(x: Any) -> TypeGuard[int | float]:
         return math.isfinite(x)
     except OverflowError:  # an int past float's range
         return False
+
+
+def whole_number(text: str) -> int:
+    """A whole number as typed: ASCII digits with an optional sign. Python's `int` takes other
+    scripts' digits ("١") and underscores too, which no one means on a command line."""
+    if not WHOLE.fullmatch(text.strip()):
+        raise ValueError(f"not a whole number: {text!r}")
+    return int(text)

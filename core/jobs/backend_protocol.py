@@ -5,7 +5,7 @@ backend's own module needs nothing but it.
 """
 
 import contextlib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -28,6 +28,8 @@ class BackendOption:
     about: str
     flag: str = ""
     """The flag by which a command that starts jobs sets it for them ("--address"); empty: none."""
+    form: Callable[[str], None] | None = None
+    """A text option's own check of its form (a PrimerError saying what it must look like)."""
 
     @property
     def bound(self) -> Bound | None:
@@ -43,6 +45,8 @@ class BackendOption:
             raise PrimerError(
                 f"{key} must be a text without spaces or control characters, not {shown(str(value), 80)!r}"
             )
+        if self.form is not None:
+            self.form(value)
         return value
 
 

@@ -226,7 +226,9 @@ def pump(ws: Workspace, launcher: Launcher | None = None) -> None:
         # running job without its process, and two pumps cannot start one job twice.
         with ws.transaction() as db:
             claimed = db.execute(
-                "UPDATE jobs SET state='running', started_at=?, error='' WHERE id=? AND state='queued'",
+                # A resumed job's place was its last runner's (its pid): the new one says its own.
+                "UPDATE jobs SET state='running', started_at=?, error='', place=''"
+                " WHERE id=? AND state='queued'",
                 (time.time(), job.id),
             ).rowcount
             if not claimed:

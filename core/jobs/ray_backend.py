@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from core.common.errors import PrimerError
+from core.common.text import shown
 from core.jobs.backend_protocol import BackendOption, Options
 from core.jobs.work import JobHandle, Work, pack_dir, replace_dir, rng_state, set_rng_state, unpack_dir
 
@@ -73,18 +74,32 @@ def one_cluster(options: Options) -> Iterator[Options]:
         ray.shutdown()
 
 
+def address_form(address: str) -> tuple[str, int]:
+    """HOST and PORT of `HOST:PORT` or `ray://HOST:PORT` (a port from 1 to 65535)."""
+    host, _, port = address.removeprefix("ray://").rpartition(":")
+    if not host or not (port.isascii() and port.isdigit() and 1 <= int(port) <= 65535):
+        raise PrimerError(
+            "a Ray address is HOST:PORT or ray://HOST:PORT (a port from 1 to 65535),"
+            f" not {shown(address, 80)!r}"
+        )
+    return host, int(port)
+
+
+def check_address(address: str) -> None:
+    """The form of the `address` option: empty (none), `auto`, or an address."""
+    if address not in ("", "auto"):
+        address_form(address)
+
+
 def check_reachable(address: str, timeout: float = 5.0) -> None:
     """Refuse an address nothing answers at now (Ray itself waits a minute or more)."""
     import socket
 
     if address == "auto":
         return  # Ray finds a cluster started on this machine
-    hostport = address.removeprefix("ray://")
-    host, _, port = hostport.rpartition(":")
-    if not host or not port.isdigit():
-        raise PrimerError(f"a Ray address is HOST:PORT or ray://HOST:PORT, not {address!r}")
+    host, port = address_form(address)
     try:
-        socket.create_connection((host, int(port)), timeout=timeout).close()
+        socket.create_connection((host, port), timeout=timeout).close()
     except OSError as exc:
         raise PrimerError(
             f"could not start or join the Ray cluster at {address}: nothing answers there"
@@ -352,6 +367,7 @@ class RayBackend:
             'the Ray cluster to join ("ray://host:10001" or "host:6379"); none: $RAY_ADDRESS,'
             " else a local cluster",
             flag="--address",
+            form=check_address,
         ),
         BackendOption("cpus", 0, "CPUs of a local Ray cluster (0: every core)"),
     )

@@ -27,7 +27,36 @@ def log_effort(ws: Workspace, kind: str, amount: float, source: str = PERSON, co
         )
 
 
-def effort_summary(ws: Workspace) -> dict[str, Any]:
+MAX_AMOUNT = 1e12
+"""More than any person gives (30,000 years in seconds): a larger amount is not one Primer wrote."""
+SOUND_EFFORT = (
+    "typeof(amount) IN ('integer', 'real') AND amount > 0 AND amount <= ?"
+    " AND kind IN ('seconds', 'keystrokes', 'choices') AND typeof(source) = 'text'"
+    " AND typeof(context) = 'text' AND length(context) <= 40 AND context NOT GLOB '*[^a-z_]*'"
+)
+"""An effort row as Primer writes it (the parameter: `MAX_AMOUNT`): the rows every count
+counts; `damaged_effort` names the others."""
+IDS_NAMED = 10
+
+
+def damaged_effort(ws: Workspace) -> list[str]:
+    """One line naming the effort rows Primer could not have written, if any."""
+    rows = ws.query(f"SELECT id FROM effort WHERE NOT ({SOUND_EFFORT}) ORDER BY id", (MAX_AMOUNT,))
+    if not rows:
+        return []
+    ids = ", ".join(str(r["id"]) for r in rows[:IDS_NAMED]) + (", …" if len(rows) > IDS_NAMED else "")
+    return [
+        f"{len(rows):,} effort row{'s' if len(rows) != 1 else ''} not as Primer writes them (an amount"
+        " that is not a positive finite number, or a kind or context it does not write) count"
+        f" nowhere: id {ids}"
+    ]
+
+
+def effort_summary(ws: Workspace, problems: list[str] | None = None) -> dict[str, Any]:
+    """Labels by goal and source, and a person's seconds, keystrokes and choices by context;
+    effort rows Primer could not have written count nowhere and are said in `problems`."""
+    if problems is not None:
+        problems += damaged_effort(ws)
     labels: dict[str, dict[str, int]] = {}
     for r in ws.query(
         "SELECT g.name AS goal, l.source AS source, COUNT(*) AS n FROM labels l"
@@ -38,8 +67,9 @@ def effort_summary(ws: Workspace) -> dict[str, Any]:
         labels.setdefault(r["goal"], {})[r["source"]] = int(r["n"])
     events: dict[str, dict[str, float]] = {}
     for r in ws.query(
-        "SELECT kind, context, SUM(amount) AS total FROM effort WHERE source = ? GROUP BY kind, context",
-        (PERSON,),
+        f"SELECT kind, context, SUM(amount) AS total FROM effort WHERE source = ? AND {SOUND_EFFORT}"
+        " GROUP BY kind, context",
+        (PERSON, MAX_AMOUNT),
     ):
         events.setdefault(r["kind"], {})[r["context"] or "other"] = float(r["total"])
     human_labels = sum(by.get(PERSON, 0) for by in labels.values())

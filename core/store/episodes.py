@@ -381,7 +381,13 @@ def get_episode(ws: Workspace, episode_id: int) -> EpisodeInfo:
     rows = ws.query(f"SELECT {_COLUMNS} FROM episodes WHERE id = ?", (episode_id,))
     if not rows:
         count = ws.query("SELECT COUNT(*) AS n, MIN(id) AS lo, MAX(id) AS hi FROM episodes")[0]
-        known = f"ids {count['lo']}..{count['hi']}" if count["n"] else "none recorded yet"
+        n, lo, hi = count["n"], count["lo"], count["hi"]
+        if not n:
+            known = "none recorded yet"
+        elif isinstance(lo, int) and isinstance(hi, int) and hi - lo + 1 == n:
+            known = f"ids {lo}..{hi}"
+        else:  # ids removed in between: a range would name some that are not there
+            known = f"{n:,} episodes, ids from {shown(str(lo), 20)} to {shown(str(hi), 20)} with some gone"
         raise PrimerError(f"no episode {episode_id} in {ws.root} ({known})")
     return _own(ws, _info(rows[0]))
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from core.common.errors import PrimerError
+from core.common.errors import Bound, PrimerError
 from core.common.fileio import check_output, write_with
 from core.store.episodes import Rollout, load_rollout
 from core.store.replay import ReplayEnv
@@ -168,13 +168,14 @@ def fit(img: Image.Image, size: Size) -> Image.Image:
 
 
 MAX_WIDTH = 8192
+FRAME_WIDTH = Bound(1, MAX_WIDTH, "pixels")
 
 
 def write_frame_png(
     ws: Workspace, episode_id: int, step: int, out: Path | str, width: int | None = None, force: bool = False
 ) -> Path:
-    if width is not None and not 1 <= width <= MAX_WIDTH:
-        raise PrimerError(f"--width must be from 1 to {MAX_WIDTH} pixels, not {width}")
+    if width is not None:
+        FRAME_WIDTH.check("--width", width)
     out = check_output(out, force, ws.root)
     svc = FrameService(ws)
     try:

@@ -18,6 +18,7 @@ import numpy as np
 from core.common.errors import PrimerError
 from core.common.fileio import atomic_writer, check_output
 from core.common.jsonl import read_jsonl
+from core.common.numbers import whole_number
 from core.common.text import shown
 from core.store.episodes import Rollout, get_episode, list_episodes, load_rollout
 from core.store.goals import Goal, check_text, get_goal, labelable_steps
@@ -68,9 +69,9 @@ def parse_steps(text: str, what: str = "step") -> tuple[int, int]:
     try:
         if ":" in text:
             a, b = text.split(":", 1)
-            start, end = int(a), int(b)
+            start, end = whole_number(a), whole_number(b)
         else:
-            start = end = int(text)
+            start = end = whole_number(text)
     except ValueError:
         raise PrimerError(
             f"{what}s must be one {what} or FIRST:LAST, in whole numbers, not {text[:40]!r}"
@@ -200,8 +201,16 @@ def _label_of(goal: str, env_id: str, r: Any) -> Label:
     if r["length"] is None or r["episode_env"] != env_id:
         gone = "is not in primer.sqlite" if r["length"] is None else "is of another env"
         raise PrimerError(f"{_label_what(goal, r)}: its episode {gone}; run `primer doctor`")
+    if not isinstance(r["length"], int) or r["length"] < 0:  # the episode's row, not the label's
+        raise PrimerError(
+            f"{_label_what(goal, r)}: its episode's row is damaged (its length is not one Primer"
+            " wrote), not the label; run `primer doctor`"
+        )
     if not 0 <= r["step"] <= r["length"]:
-        raise ValueError("a step outside its episode")
+        raise PrimerError(
+            f"{_label_what(goal, r)}: the step is outside its episode (steps 0..{r['length']}): this"
+            " label's row or its episode's was changed outside Primer; run `primer doctor`"
+        )
     return Label(
         goal, r["episode_id"], r["step"], bool(r["positive"]), str(r["source"]), float(r["created_at"])
     )

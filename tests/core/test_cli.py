@@ -140,6 +140,9 @@ def test_numbers_out_of_range_name_their_bound_and_its_reason(run_cli: Run) -> N
         (("casestudy", "lunarlander", "--set", "task_steps=1000000000000"), "week of PPO"),
         (("casestudy", "lunarlander", "--set", "demonstrations=5000"), "stored with its comparisons"),
         (("casestudy", "lunarlander", "--set", "judge_pairs=-1"), "a person's answer"),
+        (("frame", "1", "0", "--out", "f.png", "--width", "-3"), "--width must be from 1 to 8,192 (pixels)"),
+        (("record", "--episodes", "\u0661"), "invalid whole number value"),  # an Arabic-Indic one
+        (("label", "stable", "1", "\u0661", "--positive"), "in whole numbers"),
     ):
         code, _, err = run_cli(*args)
         assert code == 2 and words in err and "Traceback" not in err, (args, err)

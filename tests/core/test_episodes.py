@@ -94,3 +94,8 @@ def test_import_rejects_bad_files_clearly(ws: Workspace, tmp_path: Path) -> None
 def test_missing_episode_names_known_ids(ws: Workspace) -> None:
     with pytest.raises(PrimerError, match=r"no episode 99 .*ids 1\.\.6"):
         load_rollout(ws, 99)
+
+    with ws.transaction() as db:
+        db.execute("DELETE FROM episodes WHERE id IN (3, 4)")
+    with pytest.raises(PrimerError, match="4 episodes, ids from 1 to 6 with some gone"):
+        load_rollout(ws, 4)

@@ -2954,3 +2954,34 @@ def test_an_episode_file_of_many_arrays_is_refused_before_they_are_read(
     monkeypatch.setattr(workspace, "_check_declared", never)  # the first look at any array
     code, _, err = run_cli("import-episode", str(many))
     assert code == 2 and "5,0" in err and "at most 32" in err, err
+
+
+def test_effort_rows_primer_could_not_have_written_count_nowhere_and_are_named(
+    run_cli: Run, ws_path: Path
+) -> None:
+    from core.store.effort import SECONDS, log_effort
+
+    with Workspace.open(ws_path) as ws:
+        log_effort(ws, SECONDS, 12.0, context="label")
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    with conn:
+        insert = (
+            "INSERT INTO effort (kind, source, amount, context, created_at) VALUES (?, 'person', ?, ?, 1)"
+        )
+        conn.executemany(
+            insert,
+            [
+                ("seconds", 1e999, "label"),
+                ("seconds", -5.0, "label"),
+                ("\x1b[31mk", 3.0, "label"),
+                ("seconds", 3.0, "\x1b[2J"),
+            ],
+        )
+    conn.close()
+    code, out, err = run_cli("effort")
+    assert code == 1 and "seconds (label): 12" in out and "inf" not in out and "\x1b" not in out + err
+    assert "4 effort rows not as Primer writes them" in err and "id 2, 3, 4, 5" in err
+    code, out, _ = run_cli("effort", "--json")
+    assert code == 1 and json.loads(out)["seconds"] == {"label": 12.0}
+    code, out, _ = run_cli("doctor")
+    assert code == 1 and "4 effort rows not as Primer writes them" in out

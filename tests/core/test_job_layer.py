@@ -127,6 +127,8 @@ def test_backend_options_are_stored_by_their_backends_names_and_checked(ws: Work
         ({"ray_cpus": -1}, "ray_cpus must be from 0 to 4,096"),
         ({"ray_cpus": True}, "ray_cpus must be from 0 to 4,096"),
         ({"ray_address": "a b"}, "ray_address must be a text without spaces"),
+        ({"ray_address": "host:99999"}, r"a port from 1 to 65535\), not 'host:99999'"),
+        ({"ray_address": "host"}, "a Ray address is HOST:PORT"),
     ):
         with pytest.raises(PrimerError, match=match):
             JobSettings(options=bad)
@@ -407,3 +409,41 @@ def test_a_job_that_fails_before_its_backend_starts_names_no_place(ws: Workspace
     pump(ws)
     after = wait_job(ws, job.id)
     assert after.state == "failed" and after.place == "" and "bogus" in after.error, after
+
+
+def test_a_job_started_again_shows_no_place_of_its_last_runner(ws: Workspace) -> None:
+    """A resumed job's row named its last runner's pid until the new one's first report."""
+    from core.jobs.queue import pump
+    from core.jobs.record import Job, create_job, update_job
+
+    class Holds:
+        def start(self, ws: Workspace, job: Job) -> int:
+            return os.getpid()
+
+        def alive(self, ws: Workspace, job: Job) -> bool:
+            return True
+
+        def cancel(self, ws: Workspace, job: Job) -> None:
+            pass
+
+    job = create_job(ws, "discriminator", "x", {}, 10)
+    update_job(ws, job.id, place="pid 4242 on elsewhere")  # as a runner that ended left it
+    pump(ws, Holds())
+    after = get_job(ws, job.id)
+    assert after.state == "running" and after.pid == os.getpid() and after.place == ""
+
+
+def test_steps_that_are_not_whole_rollouts_are_said(trained: Workspace, run_cli: Run) -> None:
+    from core.jobs import cancel_job, wait_job
+
+    code, out, err = run_cli("train-primitive", "r", "--goal", "stable", "--steps", "1000", "--json")
+    job = json.loads(out)
+    ppo = job["config"]["ppo"]
+    rollout = ppo["n_envs"] * ppo["n_steps"]
+    cancel_job(trained, job["id"])
+    wait_job(trained, job["id"])
+    assert code == 0 and f"each run trains {rollout:,} steps, not 1,000" in err, err
+    code, out, err = run_cli("train-primitive", "s", "--goal", "stable", "--steps", str(rollout), "--json")
+    cancel_job(trained, json.loads(out)["id"])
+    wait_job(trained, json.loads(out)["id"])
+    assert code == 0 and "whole rollouts" not in err

@@ -209,3 +209,18 @@ def test_label_rows_no_labelling_could_make_are_named_and_not_counted(
     code, out, err = run_cli("train-discriminator", "stable", "--json")
     assert code == 0 and "4 label rows" in err, err
     assert json.loads(out)["metrics"]["n_train"] + json.loads(out)["metrics"]["n_holdout"] == 16, out
+
+
+def test_labels_of_a_damaged_episode_row_blame_that_row(ws: Workspace, run_cli: Any) -> None:
+    """Following the message must not remove labels that are as Primer wrote them."""
+    set_labels(ws, "stable", 2, [3, 4], True)
+    set_labels(ws, "stable", 1, [0], True)
+    with ws.transaction() as db:
+        db.execute("UPDATE episodes SET length = -5 WHERE id = 2")
+    code, out, err = run_cli("labels", "stable")
+    assert code == 1 and "      1     0  +" in out and "remove the row" not in err
+    assert err.count("its episode's row is damaged") == 2 and "not the label" in err
+    with ws.transaction() as db:
+        db.execute("UPDATE episodes SET length = 3 WHERE id = 2")
+    code, out, err = run_cli("labels", "stable")
+    assert code == 1 and "step 4" in err and "outside its episode (steps 0..3)" in err

@@ -167,7 +167,9 @@ class JobsScreen(PrimerScreen[None]):
 
         def answer(yes: bool | None) -> None:
             if yes:
-                self._act(cancel_job, "cancel requested")
+                self._act(
+                    cancel_job, "cancel asked: it stops at its next report (one still starting, once started)"
+                )
 
         what = f"{lit(job.kind)} {lit(job.name)}, {lit(job.state)}, step {job.step}/{job.total}"
         question = f"Cancel job {job.id} ({what})?"
@@ -192,7 +194,7 @@ class JobsScreen(PrimerScreen[None]):
         except PrimerError as exc:
             self.notify(str(exc), severity="warning", timeout=4)
             return
-        self.notify(f"job {job.id}: {done}", timeout=3)
+        self.notify(f"job {job.id}: {done}", timeout=6)
         self.refresh_jobs()
 
     def action_back(self) -> None:
