@@ -26,7 +26,7 @@ from gymnasium import spaces
 from core.common.errors import PrimerError
 from core.common.fileio import atomic_writer, check_output
 from core.common.jsonl import count_lines, read_jsonl
-from core.common.numbers import is_int
+from core.common.numbers import is_int, is_number
 from core.common.text import shown
 from core.envs.checked import MAX_EPISODE_STEPS
 from core.envs.env import action_space_of, as_actions, as_float32, join_actions
@@ -481,7 +481,10 @@ def _parse_segment(ws: Workspace, raw: Any, where: str) -> Segment:
         prefix = _actions(raw.get("prefix"), "prefix", space)
         actions = _actions(raw.get("actions"), "actions", space)
         obs = as_float32(raw["observations"], "observations")
-        rewards = np.asarray(raw["rewards"], dtype=np.float64).reshape(-1)
+        listed = raw["rewards"]
+        if not isinstance(listed, list) or not all(is_number(r) for r in listed):
+            raise PrimerError("'rewards' must be a list of numbers, one a step")
+        rewards = np.asarray(listed, dtype=np.float64)
     except PrimerError as exc:
         raise PrimerError(f"{where}: {exc}") from None
     except (KeyError, TypeError, ValueError) as exc:

@@ -941,4 +941,6 @@ def _reason(exc: BaseException) -> str:
         return "an array's header is larger than any plain array needs"
     if "allow_pickle" in text or "pickled" in text:
         return "it is not an .npz archive of plain arrays (numpy would need to unpickle it)"
+    if "magic string" in text:  # numpy's words for a member that is no .npy array
+        return "one of its members is not an array (.npy) numpy writes"
     return text

@@ -95,7 +95,13 @@ def test_crafted_comparison_files_are_refused(run_cli: Run, ws_path: Path, tmp_p
     label["worse"]["label"] = "p1\nfake"
     huge = json.loads(json.dumps(good))
     huge["worse"]["observations"][2][0] = 1e300
+    nested = json.loads(json.dumps(good))
+    nested["better"]["rewards"] = [[r] for r in nested["better"]["rewards"]]
+    text = json.loads(json.dumps(good))
+    text["better"]["rewards"] = "1234"
     cases: list[tuple[list[dict | str], str]] = [
+        ([nested], "'rewards' must be a list of numbers"),
+        ([text], "'rewards' must be a list of numbers"),
         ([good, dup], ":2: better: step 0 does not replay"),
         ([rewards], "reward at step 0"),
         ([ended], "terminated=True"),
@@ -2985,3 +2991,16 @@ def test_effort_rows_primer_could_not_have_written_count_nowhere_and_are_named(
     assert code == 1 and json.loads(out)["seconds"] == {"label": 12.0}
     code, out, _ = run_cli("doctor")
     assert code == 1 and "4 effort rows not as Primer writes them" in out
+
+
+@pytest.mark.parametrize("member", ["a.npy", "notes.txt"])
+def test_an_npz_member_that_is_no_array_is_said_as_such(tmp_path: Path, member: str) -> None:
+    import zipfile
+
+    from core.store.workspace import read_npz
+
+    path = tmp_path / "x.npz"
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr(member, "hi")
+    with pytest.raises(PrimerError, match="is not an array"):
+        read_npz(path)
