@@ -20,7 +20,7 @@ import multiprocessing as mp
 import os
 import sys
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from multiprocessing import forkserver, resource_tracker
 from multiprocessing.connection import Connection
 from pathlib import Path
@@ -101,6 +101,20 @@ def warm_up() -> None:
     start_helpers()
 
 
+def start_worker(target: Callable[..., None], *args: Any) -> tuple[Connection, Any]:
+    """A worker process forked from the fork server, running `target(*args, conn, silent)`:
+    the pipe's other end, and whether its output must go nowhere (someone else, the app, owns
+    the terminal). Returns this end of the pipe and the process, which says "ready" first."""
+    ctx = fork_context()
+    silent = not has_real_stderr()
+    start_helpers()
+    parent, child = ctx.Pipe()
+    proc = ctx.Process(target=target, args=(*args, child, silent), daemon=True)
+    proc.start()
+    child.close()
+    return parent, proc
+
+
 def _serve(
     root: str, menu: list[dict[str, Any]], items: list[int], conn: Connection, silent: bool = False
 ) -> None:
@@ -144,19 +158,12 @@ class PreviewPool:
         self.menu = menu
         workers = max(1, min(workers, len(menu)))
         self.assign = [list(range(w, len(menu), workers)) for w in range(workers)]
-        ctx = fork_context()
         self.conns: list[Connection] = []
         self.procs: list[Any] = []
-        silent = not has_real_stderr()  # someone else (the app) owns the terminal
-        start_helpers()
         for items in self.assign:
-            parent, child = ctx.Pipe()
-            args = (str(root), [m.to_json() for m in menu], items, child, silent)
-            p = ctx.Process(target=_serve, args=args, daemon=True)
-            p.start()
-            child.close()
-            self.conns.append(parent)
-            self.procs.append(p)
+            conn, proc = start_worker(_serve, str(root), [m.to_json() for m in menu], items)
+            self.conns.append(conn)
+            self.procs.append(proc)
         for c, p in zip(self.conns, self.procs, strict=True):
             msg = answer(c, p)
             if msg[0] != "ready":

@@ -13,12 +13,12 @@ import contextlib
 import threading
 from multiprocessing.connection import Connection
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from core.common.errors import PrimerError
-from core.feedback.preview_worker import answer, fork_context, has_real_stderr, silence_stdio, start_helpers
+from core.feedback.preview_worker import answer, silence_stdio, start_worker
 from core.store.workspace import Workspace
 
 if TYPE_CHECKING:
@@ -76,14 +76,7 @@ class ProbabilityWorker:
     """`Probabilities` in a worker process; one request at a time, from any thread."""
 
     def __init__(self, root: Path) -> None:
-        ctx = fork_context()
-        start_helpers()
-        parent, child = ctx.Pipe()
-        silent = not has_real_stderr()  # someone else (the app) owns the terminal
-        self.proc: Any = ctx.Process(target=_serve, args=(str(root), child, silent), daemon=True)
-        self.proc.start()
-        child.close()
-        self.conn = parent
+        self.conn, self.proc = start_worker(_serve, str(root))
         self._lock = threading.Lock()
         msg = answer(self.conn, self.proc)
         if msg[0] != "ready":
@@ -108,3 +101,37 @@ class ProbabilityWorker:
         if self.proc.is_alive():
             self.proc.kill()
         self.conn.close()
+
+
+class GoalProbabilities:
+    """`Probabilities` in a `ProbabilityWorker`, started on first use; in this process where no
+    worker can start, or once it has died. For any thread."""
+
+    def __init__(self, ws: Workspace) -> None:
+        self.ws = ws
+        self.worker: ProbabilityWorker | None = None
+        self._here: Probabilities | None = None
+        self._lock = threading.Lock()
+
+    def probs(self, goal: str, version: int, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        with self._lock:
+            if self.worker is None and self._here is None:
+                try:
+                    self.worker = ProbabilityWorker(self.ws.root)
+                except Exception:  # no processes here: torch in this process instead
+                    self._here = Probabilities(self.ws)
+            worker = self.worker
+        if worker is not None:
+            try:
+                return worker.probs(goal, version, obs, actions)
+            except (RuntimeError, EOFError, OSError):  # it died: this process from now on
+                with self._lock:
+                    self.worker = None
+        with self._lock:
+            self._here = self._here or Probabilities(self.ws)
+            here = self._here
+        return here.probs(goal, version, obs, actions)
+
+    def close(self) -> None:
+        if self.worker is not None:
+            self.worker.close()

@@ -97,6 +97,26 @@ def _check_steps(ws: Workspace, goal: Goal, episode: int, steps: Sequence[int]) 
         )
 
 
+def _held(db: Any, goal_id: int, episode: int, step: int) -> tuple[bool, str, float] | None:
+    """What a frame's label row holds (positive, source, when written); None: no label."""
+    row = db.execute(
+        "SELECT positive, source, created_at FROM labels WHERE goal_id=? AND episode_id=? AND step=?",
+        (goal_id, episode, step),
+    ).fetchone()
+    return None if row is None else (bool(row["positive"]), row["source"], row["created_at"])
+
+
+def _put(db: Any, goal_id: int, episode: int, step: int, held: tuple[bool, str, float] | None) -> None:
+    """Make a frame's label row hold `held` (None: no label)."""
+    if held is None:
+        db.execute("DELETE FROM labels WHERE goal_id=? AND episode_id=? AND step=?", (goal_id, episode, step))
+    else:
+        db.execute(
+            "INSERT OR REPLACE INTO labels VALUES (?,?,?,?,?,?)",
+            (goal_id, episode, step, int(held[0]), held[1], held[2]),
+        )
+
+
 def set_labels(
     ws: Workspace,
     goal_name: str,
@@ -109,24 +129,12 @@ def set_labels(
     goal = get_goal(ws, goal_name)
     _check_steps(ws, goal, episode, steps)
     now = time.time()
+    wrote = None if positive is None else (positive, source, now)
     prev: Previous = {}
     with ws.transaction() as db:
         for step in steps:
-            row = db.execute(
-                "SELECT positive, source, created_at FROM labels WHERE goal_id=? AND episode_id=? AND step=?",
-                (goal.id, episode, step),
-            ).fetchone()
-            prev[step] = None if row is None else (bool(row["positive"]), row["source"], row["created_at"])
-            if positive is None:
-                db.execute(
-                    "DELETE FROM labels WHERE goal_id=? AND episode_id=? AND step=?",
-                    (goal.id, episode, step),
-                )
-            else:
-                db.execute(
-                    "INSERT OR REPLACE INTO labels VALUES (?,?,?,?,?,?)",
-                    (goal.id, episode, step, int(positive), source, now),
-                )
+            prev[step] = _held(db, goal.id, episode, step)
+            _put(db, goal.id, episode, step, wrote)
     return Change(prev, positive, source, now)
 
 
@@ -135,27 +143,14 @@ def restore_labels(ws: Workspace, goal_name: str, episode: int, change: Change) 
     wrote: a frame another labeller (`primer label` in another shell) has labelled since keeps
     that label. Returns what the frames put back now hold again; the rest were left."""
     goal = get_goal(ws, goal_name)
+    wrote = None if change.positive is None else (change.positive, change.source, change.at)
     restored: Previous = {}
     with ws.transaction() as db:
         for step, old in change.before.items():
-            row = db.execute(
-                "SELECT positive, source, created_at FROM labels WHERE goal_id=? AND episode_id=? AND step=?",
-                (goal.id, episode, step),
-            ).fetchone()
-            wrote = (int(change.positive), change.source, change.at) if change.positive is not None else None
-            if (None if row is None else tuple(row)) != wrote:
+            if _held(db, goal.id, episode, step) != wrote:
                 continue  # changed since: another labeller's, not this change's to undo
             restored[step] = old
-            if old is None:
-                db.execute(
-                    "DELETE FROM labels WHERE goal_id=? AND episode_id=? AND step=?",
-                    (goal.id, episode, step),
-                )
-            else:
-                db.execute(
-                    "INSERT OR REPLACE INTO labels VALUES (?,?,?,?,?,?)",
-                    (goal.id, episode, step, int(old[0]), old[1], old[2]),
-                )
+            _put(db, goal.id, episode, step, old)
     return restored
 
 

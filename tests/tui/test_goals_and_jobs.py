@@ -68,7 +68,7 @@ async def test_label_screen_shows_probability_and_suggestions(
             await pilot.pause(0.1)
         probs = screen.query_one(Timeline).probs
         assert probs is not None and len(probs) == screen.info.length + 1  # type: ignore[union-attr]
-        assert screen._prob_worker is not None  # computed out of the app's process, to the bit
+        assert screen._probabilities.worker is not None  # computed out of the app's process, to the bit
         with Workspace.open(ws_path) as ws:
             ro, latest = load_rollout(ws, 3), latest_discriminator(ws, "stable")
             assert latest is not None

@@ -7,10 +7,8 @@ that stepping through frames stays instant.
 """
 
 import contextlib
-import threading
 import time
 
-import numpy as np
 from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
@@ -21,7 +19,7 @@ from textual.worker import get_current_worker
 
 from core.common.errors import PrimerError
 from core.common.text import number_text, shown
-from core.feedback.prob_worker import Probabilities, ProbabilityWorker
+from core.feedback.prob_worker import GoalProbabilities
 from core.store.effort import KEYSTROKES, SECONDS, log_effort
 from core.store.episodes import EpisodeInfo, get_episode, list_episodes
 from core.store.goals import Goal, get_goal, labelable_steps, latest_discriminator
@@ -88,9 +86,6 @@ class LabelScreen(PrimerScreen[None]):
         self.range_start: int | None = None
         self.info: EpisodeInfo | None = None
         self.probs: list[float] | None = None
-        self._prob_worker: ProbabilityWorker | None = None  # p(goal) out of this process
-        self._prob_here: Probabilities | None = None
-        self._prob_lock = threading.Lock()
         self._probs_for: tuple[str, int, int | None] | None = None
         """(goal, episode, discriminator id) of the probabilities shown."""
         self._seen: tuple[int, int, float] | None = None  # the labels on screen, to notice other writers
@@ -117,7 +112,11 @@ class LabelScreen(PrimerScreen[None]):
         # Small terminals give the space to the main frame; the strip shrinks first.
         self.query_one(Filmstrip).styles.height = max(3, min(8, self.size.height // 5 - 1))
 
+    _probabilities: GoalProbabilities
+    """p(goal) along the episode, computed out of this process."""
+
     def on_mount(self) -> None:
+        self._probabilities = GoalProbabilities(self.ws)
         self.set_interval(1.5, self.notice_outside_labels)
         self.show_place()
 
@@ -245,7 +244,7 @@ class LabelScreen(PrimerScreen[None]):
             self.app.call_from_thread(self._episode_unreadable, episode, str(exc))
             return
         try:  # a damaged discriminator: said in a toast, the screen goes on
-            p = self._probabilities(goal, version, ro.observations, ro.actions)
+            p = self._probabilities.probs(goal, version, ro.observations, ro.actions)
         except PrimerError as exc:
             self.app.call_from_thread(self._show_probs, None, (goal, episode, None), UNREADABLE)
             self.app.call_from_thread(
@@ -253,25 +252,6 @@ class LabelScreen(PrimerScreen[None]):
             )
             return
         self.app.call_from_thread(self._show_probs, [float(v) for v in p], (goal, episode, disc_id))
-
-    def _probabilities(self, goal: str, version: int, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        """In the probability worker (started on first use); in this process where it cannot start
-        or has died."""
-        with self._prob_lock:
-            if self._prob_worker is None and self._prob_here is None:
-                try:
-                    self._prob_worker = ProbabilityWorker(self.ws.root)
-                except Exception:  # no processes here: torch in this process, as before
-                    self._prob_here = Probabilities(self.ws)
-        if self._prob_worker is not None:
-            try:
-                return self._prob_worker.probs(goal, version, obs, actions)
-            except (RuntimeError, EOFError, OSError):
-                with self._prob_lock:
-                    self._prob_here = self._prob_here or Probabilities(self.ws)
-                    self._prob_worker = None
-        assert self._prob_here is not None
-        return self._prob_here.probs(goal, version, obs, actions)
 
     def _show_probs(
         self, probs: list[float] | None, key: tuple[str, int, int | None] | None, note: str = NO_DISCRIMINATOR
@@ -476,8 +456,7 @@ class LabelScreen(PrimerScreen[None]):
 
     def on_unmount(self) -> None:
         self.flush_effort()
-        if self._prob_worker is not None:
-            self._prob_worker.close()
+        self._probabilities.close()
 
     # -- actions -------------------------------------------------------------------
 
