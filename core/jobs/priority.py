@@ -16,6 +16,23 @@ JOB_NICENESS = 10
 AUTOGROUP = Path("/proc/self/autogroup")
 
 
+def session_group_niceness() -> int | None:
+    """This process's scheduling group's niceness, or None where it has none: no autogroup
+    support, or a task group that is not a session's (the kernel then shows an empty file,
+    as in containers that place processes in cgroups of their own)."""
+    try:
+        text = AUTOGROUP.read_text()
+    except OSError:
+        return None
+    head, sep, tail = text.rpartition(" nice ")
+    if not sep or not head.startswith("/autogroup-"):
+        return None
+    try:
+        return int(tail)
+    except ValueError:
+        return None
+
+
 def run_behind_people() -> None:
     """Lower this process's priority to `JOB_NICENESS`, and its session's scheduling group's
     when it leads that session alone (never another session's, never raised). Where
@@ -24,10 +41,10 @@ def run_behind_people() -> None:
         now = os.nice(0)
         if now < JOB_NICENESS:
             os.nice(JOB_NICENESS - now)
-    with contextlib.suppress(AttributeError, OSError, ValueError):
+    with contextlib.suppress(AttributeError, OSError):
         # Only a session leader: a job run inside a person's session (a test, a debugger) would
         # otherwise lower the person's shell and everything in it.
-        if os.getsid(0) == os.getpid() and AUTOGROUP.exists():
-            group_nice = int(AUTOGROUP.read_text().split("nice")[-1])
-            if group_nice < JOB_NICENESS:
+        if os.getsid(0) == os.getpid():
+            group_nice = session_group_niceness()
+            if group_nice is not None and group_nice < JOB_NICENESS:
                 AUTOGROUP.write_text(str(JOB_NICENESS))
