@@ -147,7 +147,7 @@ class PrimerApp(App[None]):
         super().exit(result, return_code, message)
 
     def _signalled(self, loop: asyncio.AbstractEventLoop, code: int) -> None:
-        """SIGTERM or SIGHUP: the forced end is armed at once; the app ends as `q` ends it."""
+        """SIGTERM, SIGHUP or SIGINT: the forced end is armed at once; the app ends as `q` ends it."""
         if not self.is_headless:
             end_within(EXIT_GRACE, code)
         with contextlib.suppress(RuntimeError):  # the loop has closed: the app is ending already
@@ -169,13 +169,14 @@ class PrimerApp(App[None]):
             return True
 
     def on_mount(self) -> None:
-        # A dropped SSH session (SIGHUP) or a `kill` (SIGTERM) ends the app as `q` does: the
+        # A dropped SSH session (SIGHUP), a `kill` (SIGTERM) or an interrupt sent to it (SIGINT:
+        # Ctrl+C in its own window is a key, not this) ends the app as `q` does: the
         # terminal is restored, and the preview workers and pollers end with it. Its exit code
         # is the signal's, as a shell reports one (128 + its number), so a supervisor can tell.
         # A plain handler, not the event loop's: it runs between two bytecodes of whatever the
         # main thread is doing, so the forced end is armed even while the loop is busy for long.
         loop = asyncio.get_running_loop()
-        for sig in (signal.SIGTERM, signal.SIGHUP):
+        for sig in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT):
             with contextlib.suppress(RuntimeError, ValueError):  # not the main thread (tests)
                 signal.signal(sig, lambda signum, _frame: self._signalled(loop, 128 + signum))
         if not self.is_headless:

@@ -28,9 +28,14 @@ def _app_on(tty: int, ws_path: Path) -> subprocess.Popen[bytes]:
     )
 
 
-@pytest.mark.parametrize("rows_cols", [(0, 0), (24, 80)])
-def test_a_bare_terminal_draws_and_ends_cleanly(ws_path: Path, rows_cols: tuple[int, int]) -> None:
-    """0x0, and 24x80 with no pixel size (the app then asks the terminal, which never answers)."""
+@pytest.mark.parametrize(
+    ("rows_cols", "sig"), [((0, 0), signal.SIGTERM), ((24, 80), signal.SIGINT)]
+)
+def test_a_bare_terminal_draws_and_ends_cleanly(
+    ws_path: Path, rows_cols: tuple[int, int], sig: signal.Signals
+) -> None:
+    """0x0, and 24x80 with no pixel size (the app then asks the terminal, which never answers);
+    ended by a `kill` and by an interrupt sent to it (`kill -INT`: its own Ctrl+C is a key)."""
     master, slave = os.openpty()
     rows, cols = rows_cols
     fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", rows, cols, 0, 0))
@@ -47,7 +52,7 @@ def test_a_bare_terminal_draws_and_ends_cleanly(ws_path: Path, rows_cols: tuple[
                 except OSError:
                     break
         assert b"episodes" in seen, seen[-2000:]
-        proc.send_signal(signal.SIGTERM)
+        proc.send_signal(sig)
         deadline = time.monotonic() + 30
         while proc.poll() is None and time.monotonic() < deadline:
             if select.select([master], [], [], 0.2)[0]:
@@ -55,7 +60,7 @@ def test_a_bare_terminal_draws_and_ends_cleanly(ws_path: Path, rows_cols: tuple[
                     seen += os.read(master, 65536)
                 except OSError:
                     break
-        assert proc.wait(5) == 128 + signal.SIGTERM  # ended cleanly, and a shell can tell why
+        assert proc.wait(5) == 128 + sig  # ended cleanly, and a shell can tell why
     finally:
         if proc.poll() is None:
             proc.kill()
