@@ -2,7 +2,8 @@
 
 It checks the database in full (`PRAGMA integrity_check`, not the quick check
 every open does), then every file a row refers to: that it exists, reads,
-matches its checksum and, for episodes, its row. Files no row refers to
+matches its checksum and, for episodes, its row and a replay from its seed under the
+workspace's env settings (`Replays`). Files no row refers to
 (orphans, from a write that failed before its row was stored) and temporary
 files of dead writers are leftovers. With `repair` it removes the temporary files
 and moves the orphans to `orphans/` (never deleting one: a row changed outside Primer may
@@ -38,6 +39,7 @@ from core.envs.env import usable_env
 from core.jobs.record import stored_object
 from core.jobs.registry import kind_of
 from core.jobs.settings import stored_settings
+from core.store.replay import replay_difference
 from core.store.schema import TABLES
 from core.store.workspace import (
     CHECKSUM,
@@ -384,6 +386,62 @@ def _json_cell(value: Any) -> Any:
     return value
 
 
+REPLAY_STEPS = 300_000
+"""Env steps `primer doctor` replays episodes for (about 15 s of LunarLander); past them the
+rest are read and checked against their rows only, and the report says how many were replayed."""
+SAID_REPLAYS = 3
+"""Episodes that do not replay named one by one; past them, counted in one finding."""
+
+
+class Replays:
+    """Each stored episode replayed from its seed under the workspace's env settings: what it
+    holds must be exactly what its actions make. The settings are one meta row, and an edit of
+    it (`continuous` set, wind turned on) leaves every stored episode a record of another env."""
+
+    def __init__(self, ws: Workspace) -> None:
+        self.ws = ws
+        self.steps = 0
+        self.replayed = self.skipped = 0
+        self.failed: list[tuple[int, str]] = []
+
+    def check(self, episode_id: int, ro: Any) -> None:
+        if self.steps + ro.length > REPLAY_STEPS:
+            self.skipped += 1
+            return
+        self.steps += ro.length
+        self.replayed += 1
+        try:
+            difference = replay_difference(self.ws.env_id, self.ws.env_kwargs, ro)
+        except PrimerError as exc:
+            difference = str(exc)
+        if difference is not None:
+            self.failed.append((episode_id, difference))
+
+    def findings(self) -> list[Finding]:
+        cause = "the env settings in meta, or the episode's file, were changed outside Primer"
+        out = [
+            Finding(
+                "damaged",
+                DB_NAME,
+                f"episode {i} does not replay under the workspace's env settings: {shown(d, 300)} ({cause})",
+            )
+            for i, d in self.failed[:SAID_REPLAYS]
+        ]
+        if len(self.failed) > SAID_REPLAYS:
+            more = len(self.failed) - SAID_REPLAYS
+            out.append(Finding("damaged", DB_NAME, f"{more:,} more episodes do not replay either"))
+        if self.skipped:
+            out.append(
+                Finding(
+                    "note",
+                    DB_NAME,
+                    f"{self.replayed:,} episodes replayed ({REPLAY_STEPS:,} env steps);"
+                    f" {self.skipped:,} more were checked against their rows only",
+                )
+            )
+        return out
+
+
 def _referenced_files(ws: Workspace, report: Report) -> set[Path]:
     """Check every file a row refers to; returns them all (resolved)."""
     from core.store.episodes import load_rollout
@@ -404,8 +462,14 @@ def _referenced_files(ws: Workspace, report: Report) -> set[Path]:
         except PrimerError as exc:
             report.findings.append(Finding("damaged", rel, f"{what}: {str(exc).removeprefix(what + ': ')}"))
 
+    replays = Replays(ws)
     for r in ws.query("SELECT id, path FROM episodes ORDER BY id"):
-        check(r["path"], f"episode {r['id']}", lambda r=r: load_rollout(ws, int(r["id"])))
+        check(
+            r["path"],
+            f"episode {r['id']}",
+            lambda r=r: replays.check(int(r["id"]), load_rollout(ws, int(r["id"]))),
+        )
+    report.findings.extend(replays.findings())
     for r in ws.query(
         "SELECT env_id, COUNT(*) FROM episodes WHERE env_id != ? GROUP BY env_id", (ws.env_id,)
     ):

@@ -271,6 +271,28 @@ def test_the_workspace_env_changed_outside_primer(run_cli: Run, ws_path: Path) -
     assert code == 1 and "6 episodes of 'LunarLander-v3', not of the workspace's env 'CartPole-v1'" in out
 
 
+@pytest.mark.parametrize(
+    ("settings", "words"),
+    [('{"continuous": true}', "step() failed"), ('{"enable_wind": true}', "does not match a reset")],
+)
+def test_the_workspace_env_settings_changed_outside_primer(
+    run_cli: Run, ws_path: Path, settings: str, words: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """meta's env settings changed to another action space, or to other dynamics: the stored
+    episodes are records of another env, and `doctor` replays them and says so (three named,
+    the rest counted; past its step budget it says how many it replayed)."""
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    with conn:
+        conn.execute("UPDATE meta SET value = ? WHERE key = 'env_kwargs'", (settings,))
+    conn.close()
+    code, out, _ = run_cli("doctor")
+    assert code == 1 and out.count("does not replay under the workspace's env settings") == 3, out
+    assert words in out and "3 more episodes do not replay either" in out, out
+    monkeypatch.setattr("core.cli.doctor.REPLAY_STEPS", 1)
+    code, out, _ = run_cli("doctor")
+    assert code == 0 and "0 episodes replayed (1 env steps); 6 more were checked" in out, out
+
+
 def test_numbers_too_long_for_their_reader(run_cli: Run, ws_path: Path, tmp_path: Path) -> None:
     """A 400-digit integer or a float past the largest double, in a labels or comparisons file:
     one line, before anything converts it."""
