@@ -21,6 +21,7 @@ import math
 import os
 import sqlite3
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -40,7 +41,7 @@ from core.jobs.record import stored_object
 from core.jobs.registry import kind_of
 from core.jobs.settings import stored_settings
 from core.store.replay import replay_difference
-from core.store.schema import TABLES
+from core.store.schema import BOOKKEEPING, TABLES
 from core.store.workspace import (
     CHECKSUM,
     DB_NAME,
@@ -211,7 +212,9 @@ def _mistyped(ws: Workspace, report: Report, repair: bool) -> bool:
     """Rows holding a cell of another type than Primer writes there (`mistyped_cells`); with
     `repair`, each is copied to a file of this run under `ORPHANS` and then deleted, unless
     other rows refer to it (deleting it would take them along), it is a `meta` row (the
-    workspace's own settings) or too big to copy. True if none is left."""
+    workspace's own settings) or too big to copy. A row others refer to whose wrong cells are
+    all `BOOKKEEPING` is copied the same way and those cells put back to a new row's values.
+    True if none is left."""
     left: set[tuple[str, int]] = set()  # rows said and not deleted
     listed = {True: 0, False: 0}  # rows said, by whether they are kept
     aside = RowsAside(ws) if repair else None
@@ -223,29 +226,37 @@ def _mistyped(ws: Workspace, report: Report, repair: bool) -> bool:
                 rows.setdefault((cell.table, cell.rowid), []).append(cell)
         if not rows:
             break
-        batch = []
+        batch, resets = [], []
         for (table, rowid), of_row in rows.items():
             f = Finding("damaged", DB_NAME, "; ".join(str(c) for c in of_row))
+            bookkeeping = all((c.table, c.column) in BOOKKEEPING for c in of_row)
             if table == "meta":
                 f.problem += f"; {mistyped_advice(of_row[0])}"
             elif aside is None:
-                f.problem += f"; `primer doctor --repair` sets it aside in {ORPHANS}/"
-            elif referring := _referring(ws, referrers.get(table, []), table, rowid):
-                f.problem += f"; not set aside: {referring} refer to it (set its cell right with sqlite3)"
+                f.problem += (
+                    f"; `primer doctor --repair` puts {_neutral(table, [c.column for c in of_row])}"
+                    f" (the row copied to {ORPHANS}/ first)"
+                    if bookkeeping
+                    else f"; `primer doctor --repair` sets it aside in {ORPHANS}/"
+                )
             elif (size := _row_bytes(ws, table, rowid)) > MAX_ROW_SET_ASIDE:
                 f.problem += f"; not set aside: it holds {size:,} bytes (delete it with sqlite3 if unwanted)"
+            elif bookkeeping:
+                resets.append((table, rowid, f, [c.column for c in of_row]))
+            elif referring := _referring(ws, referrers.get(table, []), table, rowid):
+                f.problem += f"; not set aside: {referring} refer to it (set its cell right with sqlite3)"
             else:
                 batch.append((table, rowid, f))
-            kept = not batch or batch[-1][2] is not f
+            kept = not any(f is b[2] for b in (*batch, *resets))
             if kept:
                 left.add((table, rowid))
             # Rows left for a person are listed before those set aside, each up to the bound.
             if listed[kept] < MISTYPED_LISTED:
                 report.findings.append(f)
             listed[kept] += 1
-        if aside is None or not batch:
+        if aside is None or not (batch or resets):
             break
-        if not aside.move(batch):  # nowhere to copy them: they stay, and say why
+        if not aside.move(batch) or not aside.reset(resets):  # nowhere to copy them: they stay, and say why
             aside = None
             listed = {True: listed[True] + listed[False], False: 0}
             break
@@ -262,6 +273,14 @@ def _mistyped(ws: Workspace, report: Report, repair: bool) -> bool:
             )
             report.findings.append(Finding("damaged", DB_NAME, said, repaired=not kept))
     return not any(f.kind == "damaged" and not f.repaired for f in report.findings)
+
+
+def _neutral(table: str, columns: list[str]) -> str:
+    """What `--repair` puts in bookkeeping cells, in words: "step back to 0"."""
+    values = [BOOKKEEPING[table, c] for c in columns]
+    return ", ".join(
+        f"{c} back to {'nothing' if v is None else v}" for c, v in zip(columns, values, strict=True)
+    )
 
 
 class RowsAside:
@@ -296,6 +315,36 @@ class RowsAside:
         """Copy each row as one JSON line, written whole and synced, then delete them, all in
         one write transaction (another `--repair` at once waits, then finds them gone); False,
         the rows kept and each finding saying why, if they cannot be copied."""
+        return self._copy_then(
+            batch,
+            lambda db, table, rowid, _: db.execute(f'DELETE FROM "{table}" WHERE rowid = ?', (rowid,)),
+            "set aside (copied to {}, then deleted)",
+        )
+
+    def reset(self, resets: list[tuple[str, int, Finding, list[str]]]) -> bool:
+        """As `move`, but each row is kept with its `BOOKKEEPING` cells put back."""
+        columns = {(t, r): cols for t, r, _, cols in resets}
+
+        def put_back(db: sqlite3.Connection, table: str, rowid: int, _: Finding) -> None:
+            cols = columns[table, rowid]
+            sets = ", ".join(f'"{c}" = ?' for c in cols)
+            db.execute(
+                f'UPDATE "{table}" SET {sets} WHERE rowid = ?',
+                (*(BOOKKEEPING[table, c] for c in cols), rowid),
+            )
+
+        for table, _, f, cols in resets:
+            f.problem += f"; put {_neutral(table, cols)}"
+        return self._copy_then([(t, r, f) for t, r, f, _ in resets], put_back, "the row copied to {} first")
+
+    def _copy_then(
+        self,
+        batch: list[tuple[str, int, Finding]],
+        change: Callable[[sqlite3.Connection, str, int, Finding], object],
+        done: str,
+    ) -> bool:
+        if not batch:
+            return True
         if not self._open():
             for _, _, f in batch:
                 f.problem += f"; not set aside: {self.why}"
@@ -316,8 +365,9 @@ class RowsAside:
                         json.dumps({"table": table, "rowid": rowid, "row": cells, "at": time.time()})
                     )
                 _write_all(self.fd, "".join(line + "\n" for line in lines).encode())
-                for table, rowid, _ in batch:
-                    db.execute(f'DELETE FROM "{table}" WHERE rowid = ?', (rowid,))
+                for table, rowid, f in batch:
+                    if f not in gone:
+                        change(db, table, rowid, f)
         except (OSError, PrimerError) as exc:  # a full disk, a file size limit: nothing deleted
             with contextlib.suppress(OSError):
                 os.ftruncate(self.fd, start)  # no half line left of rows that were kept
@@ -330,7 +380,7 @@ class RowsAside:
             f.problem += (
                 "; gone meanwhile (another command set it aside)"
                 if f in gone
-                else f"; set aside (copied to {self.rel}, then deleted)"
+                else f"; {done.format(self.rel)}"
             )
             f.repaired = True
         return True

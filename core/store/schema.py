@@ -74,6 +74,16 @@ CREATE TABLE effort (
 """
 
 # version -> statements that bring a workspace from version-1 to version.
+BOOKKEEPING: dict[tuple[str, str], int | None] = {
+    ("jobs", "pid"): None,
+    ("jobs", "step"): 0,
+    ("jobs", "total"): 0,
+    ("jobs", "started_at"): None,
+    ("jobs", "finished_at"): None,
+}
+"""Cells that only track a job's progress, with the value a new row holds: nothing is derived
+from them, so one changed to another type is put back to that value (the row kept first)."""
+
 MIGRATIONS: dict[int, str] = {
     2: """
 CREATE TABLE discriminators (

@@ -1111,6 +1111,47 @@ def test_stored_text_never_reaches_the_terminal_as_control_codes(run_cli: Run, w
     refused_unchanged(run_cli, ws_path, ("goal", "add", "bad\x1b[2Jname"), "goal name")
 
 
+def test_a_job_progress_cell_of_the_wrong_type_is_put_back_not_left_for_sqlite3(
+    demo_ws_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A job row a primitive refers to cannot be set aside; when its wrong cells only track
+    progress (step, times), `--repair` copies the row and puts them back, instead of leaving
+    every command refused until a person edits the database by hand."""
+    from core.cli import main
+    from core.jobs import create_job
+    from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec
+    from core.learn.ppo import PPOConfig
+
+    spec = GoalPrimitiveSpec(primitive="p1", goal="stable", disc_version=1, steps=1024, ppo=PPOConfig())
+    with Workspace.open(demo_ws_path) as ws:
+        job = create_job(ws, "ppo", "p1", spec.to_json(), total=100)
+    conn = sqlite3.connect(demo_ws_path / DB_NAME)
+    with conn:
+        conn.execute("UPDATE primitives SET job_id = ? WHERE name = 'p1'", (job.id,))
+        conn.execute("UPDATE jobs SET step = 'half', finished_at = 'later' WHERE id = ?", (job.id,))
+    conn.close()
+
+    def primer(*args: str) -> tuple[int, str, str]:
+        code = main([*args, "-w", str(demo_ws_path)])
+        return (code, *capsys.readouterr())
+
+    code, _, err = primer("primitives")
+    assert code == 2 and "holds text in step" in err
+    code, out, _ = primer("doctor")
+    assert code == 1 and "puts step back to 0, finished_at back to nothing" in out, out
+    code, out, err = primer("doctor", "--repair")
+    said = "put step back to 0, finished_at back to nothing; the row copied to"
+    assert code == 0 and said in out, out + err
+    (aside,) = (demo_ws_path / "orphans").glob("rows-*.jsonl")
+    (kept,) = [json.loads(line) for line in aside.read_text().splitlines()]
+    assert kept["row"]["step"] == "half" and kept["row"]["finished_at"] == "later"
+    code, out, err = primer("primitives")
+    assert code == 0 and "p1" in out, err
+    with Workspace.open(demo_ws_path) as ws:
+        (row,) = ws.query("SELECT step, total, finished_at FROM jobs WHERE id = ?", (job.id,))
+    assert tuple(row) == (0, 100, None)
+
+
 @pytest.mark.parametrize(
     ("sql", "words", "referred"),
     [

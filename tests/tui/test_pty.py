@@ -28,9 +28,7 @@ def _app_on(tty: int, ws_path: Path) -> subprocess.Popen[bytes]:
     )
 
 
-@pytest.mark.parametrize(
-    ("rows_cols", "sig"), [((0, 0), signal.SIGTERM), ((24, 80), signal.SIGINT)]
-)
+@pytest.mark.parametrize(("rows_cols", "sig"), [((0, 0), signal.SIGTERM), ((24, 80), signal.SIGINT)])
 def test_a_bare_terminal_draws_and_ends_cleanly(
     ws_path: Path, rows_cols: tuple[int, int], sig: signal.Signals
 ) -> None:
