@@ -10,6 +10,7 @@ half-cell rendering of a 100x33 frame took 30 ms here, this takes under 3 ms.
 """
 
 import logging
+import os
 import threading
 from collections import OrderedDict
 from typing import Any
@@ -153,10 +154,22 @@ def _detect_cell_size() -> None:
         _terminal.get_cell_size._result = _terminal.CellSize(10, 20)  # type: ignore[attr-defined]
 
 
-def image_class(protocol: str = "auto") -> type[Any]:
-    """The textual-image widget class for `protocol`; call before `App.run()`."""
+def multiplexed(env: dict[str, str] | None = None) -> bool:
+    """Inside tmux or GNU screen, here or on the far side of an SSH session (their TERM
+    travels with it). Neither passes the kitty graphics protocol on, and both take the
+    string of its detection query (an APC sequence) as the pane's title: detection there
+    only wrote `Gi=…;AAAA` over the title of the person's pane."""
+    env = dict(os.environ) if env is None else env
+    return bool(env.get("TMUX")) or env.get("TERM", "").startswith(("screen", "tmux"))
+
+
+def image_class(protocol: str = "auto", env: dict[str, str] | None = None) -> type[Any]:
+    """The textual-image widget class for `protocol`; call before `App.run()`. Under a
+    multiplexer `auto` is half-block cells, chosen without asking the terminal anything."""
     if protocol not in PROTOCOLS:
         raise ValueError(f"image protocol must be one of {', '.join(PROTOCOLS)}")
+    if protocol == "halfcell" or (protocol == "auto" and multiplexed(env)):
+        return HalfcellImage
     _detect_cell_size()
     from textual_image import widget as tiw  # importing runs the terminal detection
     from textual_image.renderable import HalfcellImage as DetectedHalfcell
@@ -167,7 +180,6 @@ def image_class(protocol: str = "auto") -> type[Any]:
     chosen: type[Any] = {
         "kitty": tiw.TGPImage,
         "sixel": tiw.SixelImage,
-        "halfcell": HalfcellImage,
         "unicode": tiw.UnicodeImage,
     }[protocol]
     return chosen

@@ -69,6 +69,15 @@ class TmuxSession:
             check=False,
         ).stdout
 
+    def title(self) -> str:
+        """The pane's title, which programs in it can set (OSC 2, and APC strings in tmux)."""
+        return subprocess.run(
+            ["tmux", "display-message", "-p", "-t", self.name, "#{pane_title}"],
+            capture_output=True,
+            text=True,
+            check=False,
+        ).stdout.strip()
+
     def send(self, *keys: str) -> None:
         subprocess.run(["tmux", "send-keys", "-t", self.name, *keys], check=True)
 

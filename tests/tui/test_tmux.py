@@ -25,6 +25,7 @@ def test_label_keys_in_tmux(ws_path: Path) -> None:
         for key in ("p", "Right", "p", "Right", "n"):
             tmux.send(key)
         tmux.wait_for(r"step 2/.*\n(.*\n)*.*negative")
+        assert "AAAA" not in tmux.title()  # no picture-protocol query written over the pane's title
         tmux.send("q")
         tmux.wait_for(r"Primer  ·  .* episodes")  # back on the episodes screen
         tmux.send("q")
