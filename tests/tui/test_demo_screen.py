@@ -268,3 +268,37 @@ async def test_a_demonstration_deleted_while_it_is_shown(demo_ws_path: Path, hal
         await pilot.press("q")
         await pilot.pause(0.5)
         assert app.is_running
+
+
+async def test_previews_that_failed_are_tried_again_with_r_and_r_while_computing_is_said(
+    demo_ws_path: Path, halfcell: type[Any]
+) -> None:
+    from core.common.errors import PrimerError
+    from core.feedback.demonstration import DemoSession
+
+    app = PrimerApp(demo_ws_path, halfcell, screen="demo", primitives=["p1", "p2"], segment=10, seed=41)
+    async with app.run_test(size=(120, 40)) as pilot:
+        screen = app.screen
+        assert isinstance(screen, DemoScreen)
+        assert await until(pilot, lambda: bool(screen.previews), timeout=60)
+        real = DemoSession.resample
+
+        def fails(self: DemoSession, width: int) -> Any:
+            raise PrimerError("a worker said no")
+
+        DemoSession.resample = fails  # type: ignore[method-assign]
+        try:
+            await pilot.press("r")
+            assert await until(
+                pilot, lambda: "r tries again" in str(screen.query_one("#demo-status").render())
+            )
+        finally:
+            DemoSession.resample = real  # type: ignore[method-assign]
+        assert not screen.previews
+        screen.action_resample()  # r: tried again
+        screen.action_resample()  # r again while they are computed: said, not kept
+        assert await until(pilot, lambda: bool(screen.previews), timeout=60)
+        notes = [str(n.message) for n in app._notifications]
+        assert any("resample once they are" in n for n in notes), notes
+        await pilot.press("1")
+        assert screen.session is not None and screen.session.decision == 1

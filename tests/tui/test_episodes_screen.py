@@ -75,3 +75,42 @@ async def test_an_episode_whose_file_is_gone_is_said_once_and_not_played(
         await pilot.pause(1.0)
         said = [n for n in app._notifications if "No such file" in n.message or "cannot read" in n.message]
         assert len(said) == 1 and app.is_running, [n.message for n in app._notifications]
+
+
+async def test_down_and_l_in_one_burst_open_the_episode_the_cursor_is_on(
+    make_app: Callable[..., PrimerApp],
+) -> None:
+    """Keys that arrive together (typed ahead, a paste, a slow link) are handled before the
+    table's highlight message: `l` still opens the episode the cursor moved to."""
+    from textual import events
+
+    app = make_app(goal="stable")
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        screen = app.screen
+        assert isinstance(screen, EpisodesScreen) and screen.current is not None
+        assert screen.current.id == 1
+        for key, char in (("down", None), ("down", None), ("l", "l")):
+            app.post_message(events.Key(key, char))
+        assert await until(pilot, lambda: isinstance(app.screen, LabelScreen))
+        label = app.screen
+        assert isinstance(label, LabelScreen) and label.episode_id == 3
+
+
+async def test_keys_typed_while_the_label_screen_opens_reach_it(
+    make_app: Callable[..., PrimerApp], ws_path: object
+) -> None:
+    """`l` then `p` and `right` `n` at once, before the label screen has painted: each is
+    handled there, in order, none dropped."""
+    from textual import events
+
+    app = make_app(goal="stable")
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        for key, char in (("l", "l"), ("p", "p"), ("right", None), ("n", "n")):
+            app.post_message(events.Key(key, char))
+        assert await until(pilot, lambda: isinstance(app.screen, LabelScreen))
+        await settle(pilot)
+    with Workspace.open(ws_path) as ws:  # type: ignore[arg-type]
+        labels = [(lab.episode, lab.step, lab.positive) for lab in list_labels(ws, "stable")]
+    assert labels == [(1, 0, True), (1, 1, False)]

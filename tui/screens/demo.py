@@ -253,11 +253,7 @@ class DemoScreen(PrimerScreen[None]):
         if (s is not None and s.done) or option >= len(self.menu):
             return
         if s is None or not self.previews:
-            # Refused where it can be seen: the key is not kept for previews not yet shown. Said
-            # once while they are computed, not once a key (a flood of keys would pile up notes).
-            if not self._told_not_shown:
-                self._told_not_shown = True
-                self.notify("the previews are not shown yet: choose once they are", severity="warning")
+            self._not_shown_yet("choose")
             return
         chosen = s.choose(option)
         last = self._images.get(option)
@@ -279,9 +275,21 @@ class DemoScreen(PrimerScreen[None]):
 
     def action_resample(self) -> None:
         # One request at a time: the worker processes answer in order.
-        if self.session is None or self.session.done or not self.previews or self.busy:
+        if self.session is None or self.session.done:
             return
-        self.compute(resample=True)
+        if self.busy:
+            self._not_shown_yet("resample")
+            return
+        # None shown and none coming: the last computation failed, and r tries it again.
+        self.compute(resample=bool(self.previews))
+
+    def _not_shown_yet(self, what: str) -> None:
+        """A key that needs the previews, before they are shown: refused where it can be seen,
+        not kept for previews the person has not seen. Said once a wait, not once a key (a
+        flood of keys would pile up notes)."""
+        if not self._told_not_shown:
+            self._told_not_shown = True
+            self.notify(f"the previews are not shown yet: {what} once they are", severity="warning")
 
     def action_end(self) -> None:
         s = self.session

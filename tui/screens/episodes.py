@@ -131,13 +131,28 @@ class EpisodesScreen(PrimerScreen[None]):
 
     @on(DataTable.RowHighlighted)
     def highlighted(self, event: DataTable.RowHighlighted) -> None:
-        if event.row_key.value is None:
+        if event.row_key.value is not None:
+            self._follow(int(event.row_key.value))
+            self.show_episode()
+
+    def _follow(self, episode_id: int) -> None:
+        """Make the episode of that id the current one, from its first step (once)."""
+        if self.current is not None and self.current.id == episode_id:
             return
-        eid = int(event.row_key.value)
-        self.current = next((e for e in self.episodes if e.id == eid), None)
+        self.current = next((e for e in self.episodes if e.id == episode_id), None)
         self.play_step = 0
         self._marked = None
-        self.show_episode()
+
+    def _at_cursor(self) -> EpisodeInfo | None:
+        """The episode under the table's cursor now. Keys that come together (typed ahead, a
+        slow link) are handled before the table's highlight message: `Down l` opened the
+        episode the cursor had just left."""
+        table = self.query_one(DataTable)
+        if table.row_count and table.is_valid_row_index(table.cursor_row):
+            row_key = table.coordinate_to_cell_key(table.cursor_coordinate).row_key
+            if row_key.value is not None:
+                self._follow(int(row_key.value))
+        return self.current
 
     @on(DataTable.RowSelected)
     def selected(self, event: DataTable.RowSelected) -> None:
@@ -227,7 +242,7 @@ class EpisodesScreen(PrimerScreen[None]):
         self.show_player_frame()
 
     def action_play(self) -> None:
-        if self.current is None:
+        if self._at_cursor() is None or self.current is None:
             return
         if not self.playing and self.play_step >= self.current.length:
             self.play_step = 0
@@ -248,7 +263,7 @@ class EpisodesScreen(PrimerScreen[None]):
         self._title()
 
     def action_seek(self, delta: int) -> None:
-        if self.current is None:
+        if self._at_cursor() is None or self.current is None:
             return
         self.play_step = max(0, min(self.current.length, self.play_step + delta))
         if not self.show_player_frame():
@@ -256,14 +271,15 @@ class EpisodesScreen(PrimerScreen[None]):
 
     def action_restart(self) -> None:
         self.play_step = 0
-        if self.current is not None:
+        if self._at_cursor() is not None:
             self.show_player_frame()
 
     def selection(self) -> tuple[int, int] | None:
-        return None if self.current is None else (self.current.id, self.play_step)
+        current = self._at_cursor()
+        return None if current is None else (current.id, self.play_step)
 
     def action_label(self) -> None:
-        if self.current is None:
+        if self._at_cursor() is None or self.current is None:
             return
         self.playing = False
         self._restart_timer()
