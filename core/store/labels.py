@@ -384,15 +384,18 @@ def _check_row(row: Any, where: str) -> dict[str, Any]:
     return {**{k: row[k] for k in spec}, "source": source, "created_at": float(created), **identity}
 
 
-def labels_fingerprint(ws: Workspace, goal_name: str, episode: int) -> tuple[int, int, float]:
-    """(count, positives, latest write) of one episode's labels for a goal: cheap to poll, and it
-    changes whenever another process labels or unlabels there."""
+def labels_fingerprint(ws: Workspace, goal_name: str, episode: int) -> tuple[int, int, int, int, float]:
+    """(count, positives) of one episode's labels for a goal, (count, positives) of all of the
+    goal's, and its latest write: cheap to poll, and it changes whenever another process labels
+    or unlabels there or in any other episode (whose counts a screen shows beside this one's)."""
     row = ws.query(
-        "SELECT COUNT(*) AS n, COALESCE(SUM(l.positive), 0) AS pos, COALESCE(MAX(l.created_at), 0) AS t"
-        " FROM labels l JOIN goals g ON g.id = l.goal_id WHERE g.name = ? AND l.episode_id = ?",
-        (goal_name, episode),
+        "SELECT COALESCE(SUM(l.episode_id = ?), 0) AS n, COALESCE(SUM(l.positive * (l.episode_id = ?)), 0)"
+        " AS pos, COUNT(*) AS goal_n, COALESCE(SUM(l.positive), 0) AS goal_pos,"
+        " COALESCE(MAX(l.created_at), 0) AS t FROM labels l JOIN goals g ON g.id = l.goal_id"
+        " WHERE g.name = ?",
+        (episode, episode, goal_name),
     )[0]
-    return int(row["n"]), int(row["pos"]), float(row["t"])
+    return int(row["n"]), int(row["pos"]), int(row["goal_n"]), int(row["goal_pos"]), float(row["t"])
 
 
 def undo_summary(prev: Previous) -> str:

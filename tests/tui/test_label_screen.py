@@ -181,3 +181,24 @@ async def test_undo_leaves_a_label_another_program_wrote_since(make_app: MakeApp
         assert any("undone: 2 frames back to unlabelled" in m and "1 frame labelled since" in m for m in said)
         screen = app.screen
         assert isinstance(screen, LabelScreen) and screen.labels == {1: False}
+
+
+async def test_labels_another_app_writes_in_other_episodes_change_the_goal_counts(
+    make_app: MakeApp, ws_path: Path
+) -> None:
+    """Two apps (or `primer label-auto`) on one workspace: the goal's counts on the status line
+    follow labels written elsewhere in any episode, not only in the one shown."""
+    from core.store.labels import set_labels
+    from tests.tui.conftest import until
+
+    app = make_app(screen="label", goal="stable", episode=1)
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        screen = app.screen
+        assert isinstance(screen, LabelScreen)
+        await pilot.press("p")
+        assert "goal +1 −0" in screen._status()
+        with Workspace.open(ws_path) as ws:
+            set_labels(ws, "stable", 3, [0, 1, 2], False)
+        assert await until(pilot, lambda: "goal +1 −3" in screen._status(), timeout=10)
+        assert "this episode +1 −0" in screen._status()

@@ -88,7 +88,9 @@ class LabelScreen(PrimerScreen[None]):
         self.probs: list[float] | None = None
         self._probs_for: tuple[str, int, int | None] | None = None
         """(goal, episode, discriminator id) of the probabilities shown."""
-        self._seen: tuple[int, int, float] | None = None  # the labels on screen, to notice other writers
+        self._seen: tuple[int, int, int, int, float] | None = (
+            None  # the labels on screen, to notice other writers
+        )
         self._painted = False  # whether the screen has been painted once (`_first_painted`)
         self.unreadable: dict[int, str] = {}
         """Episodes whose file cannot be read, and why: no frame of theirs is shown or labelled."""
