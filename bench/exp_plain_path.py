@@ -8,9 +8,11 @@ gives their settings), label each with `label-auto --count N` (its default: foll
 suggestions), train their discriminators and primitives `stabilize` and `drop`
 (`train-primitive --steps 300000`, the default candidates); record 30 episodes of
 `stabilize`, make `left` and `right` and label them on those episodes the same way, train
-them; then evaluate every primitive on 50 unseen seeds (`primer eval`: hold rate over steps
-50-200, most likely actions) and run 8 scripted demonstrations with the four
-(`primer demo --scripted lunarlander:land`). Writes the figures as JSON.
+them; then evaluate every primitive on 50 unseen seeds both ways (`primer eval`: hold rate
+over steps 50-200, with its most likely actions and with `--stochastic` sampled ones), keep
+each job's candidate scores (the seeds it trained and how its own discriminator scored each
+way), and run 8 scripted demonstrations with the four (`primer demo --scripted
+lunarlander:land`). Writes the figures as JSON.
 """
 
 import argparse
@@ -89,11 +91,17 @@ def main() -> int:
             "--seed",
             str(a.seed),
         )
+    stored = {row["name"]: row for row in primer(ws, "primitives", "--json")}
     for prim in ("stabilize", "left", "right", "drop"):
         report = primer(ws, "eval", prim, "--episodes", "50", "--json")
+        sampled = primer(ws, "eval", prim, "--episodes", "50", "--stochastic", "--json")
         out["primitives"][prim] = {
             "hold_rate": report["hold_rate"]["mean"],
             "ci95": report["hold_rate"]["ci95"],
+            "hold_rate_sampled": sampled["hold_rate"]["mean"],
+            "ci95_sampled": sampled["hold_rate"]["ci95"],
+            "kept_seed": stored[prim]["config"]["ppo"]["seed"],
+            "candidates": stored[prim]["config"].get("candidates"),
         }
     demos = primer(
         ws,
