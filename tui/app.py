@@ -146,6 +146,17 @@ class PrimerApp(App[None]):
             end_within(EXIT_GRACE, return_code)
         super().exit(result, return_code, message)
 
+    def action_help_quit(self) -> None:
+        """Ctrl+C (which Textual keeps for copying): how to quit, said in plain words (Textual's
+        own note is marked up, and toasts here are plain text)."""
+        keys = [
+            self.get_key_display(active.binding)
+            for active in self.active_bindings.values()
+            if active.binding.action in ("quit", "app.quit")
+        ]
+        how = f"press {keys[0]}" if keys else "press q on the episodes screen"
+        self.notify(f"Ctrl+C does not quit: {how} to quit the app", title="Do you want to quit?")
+
     def _signalled(self, loop: asyncio.AbstractEventLoop, code: int) -> None:
         """SIGTERM, SIGHUP or SIGINT: the forced end is armed at once; the app ends as `q` ends it."""
         if not self.is_headless:

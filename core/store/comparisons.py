@@ -374,7 +374,8 @@ def import_comparisons(ws: Workspace, path: Path, verify: bool = True) -> int:
         if pair not in seen and not _stored(ws, src, b, w):
             new.append((b, w, src, who, sec))
         seen.add(pair)
-    return store_comparisons(ws, new, "import")
+    # Checked again inside the write: two imports of one file at once each found none stored.
+    return store_comparisons(ws, new, "import", unique=True)
 
 
 MAX_IMPORTED = 100_000
@@ -412,15 +413,23 @@ def _stored(ws: Workspace, source: str, better: Segment, worse: Segment) -> bool
 
 
 def store_comparisons(
-    ws: Workspace, rows: list[tuple[Segment, Segment, str, str, float | None]], kind: str
+    ws: Workspace,
+    rows: list[tuple[Segment, Segment, str, str, float | None]],
+    kind: str,
+    unique: bool = False,
 ) -> int:
     """Store (better, worse, source, who, seconds) rows: their segments in one new file named
-    after `kind`, then every row in one transaction. Returns how many."""
-    return len(store_comparison_rows(ws, rows, kind))
+    after `kind`, then every row in one transaction. With `unique`, a row the workspace holds
+    already from the same source is left out, checked in that transaction (so two writers at
+    once store it once). Returns how many were stored."""
+    return len(store_comparison_rows(ws, rows, kind, unique))
 
 
 def store_comparison_rows(
-    ws: Workspace, rows: list[tuple[Segment, Segment, str, str, float | None]], kind: str
+    ws: Workspace,
+    rows: list[tuple[Segment, Segment, str, str, float | None]],
+    kind: str,
+    unique: bool = False,
 ) -> list[int]:
     """`store_comparisons`, returning the new comparisons' ids."""
     if not rows:
@@ -433,9 +442,13 @@ def store_comparison_rows(
     ids = []
     with ws.removed_on_failure(rel), ws.transaction() as db:
         for i, (better, worse, source, who, seconds) in enumerate(rows):
+            if unique and _stored(ws, source, better, worse):  # this connection: inside the write
+                continue
             b = insert_segment(db, better, rel, f"c{i}b_")
             w = insert_segment(db, worse, rel, f"c{i}w_")
             ids.append(insert_comparison(db, b, w, source, who, seconds))
+    if not ids:  # every row was stored meanwhile by another writer: the file is no row's
+        ws.path(rel).unlink(missing_ok=True)
     return ids
 
 

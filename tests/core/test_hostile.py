@@ -79,6 +79,44 @@ def test_a_valid_comparison_file_imports(run_cli: Run, tmp_path: Path) -> None:
     assert code == 0 and "imported 1" in out, err
 
 
+def test_one_comparisons_file_imported_three_times_at_once_is_stored_once(
+    ws_path: Path, tmp_path: Path
+) -> None:
+    """Each import found none of its lines stored before it wrote; the check inside the write
+    keeps the second and third from storing them again (one judgement would weigh triple)."""
+    path = _write(tmp_path / "c.jsonl", _line(), _line(source="demo", better=_segment(4), worse=_segment()))
+    cmd = [
+        sys.executable,
+        "-m",
+        "core",
+        "comparisons",
+        "import",
+        str(path),
+        "--no-verify",
+        "-w",
+        str(ws_path),
+    ]
+    root = Path(__file__).resolve().parents[2]
+    procs = [
+        subprocess.Popen(cmd, cwd=root, stdout=subprocess.PIPE, stderr=subprocess.PIPE) for _ in range(3)
+    ]
+    outs = [p.communicate(timeout=120) for p in procs]
+    assert all(p.returncode == 0 for p in procs), outs
+    with Workspace.open(ws_path) as ws:
+        assert ws.query("SELECT COUNT(*) FROM comparisons")[0][0] == 2
+        files = {r[0] for r in ws.query("SELECT DISTINCT path FROM segments")}
+    assert {f"segments/{f.name}" for f in (ws_path / "segments").glob("*.npz")} == files  # no file of no row
+    from core.store.comparisons import import_comparisons, load_segment, store_comparisons
+
+    with Workspace.open(ws_path) as ws:
+        assert import_comparisons(ws, path, verify=False) == 0
+        (b, w), *_ = ws.query("SELECT better_id, worse_id FROM comparisons ORDER BY id")
+        row = (load_segment(ws, int(b)), load_segment(ws, int(w)), "judge", "person", 1.5)
+        # The check inside the write alone, as when another writer stored it after this one looked.
+        assert store_comparisons(ws, [row], "import", unique=True) == 0
+        assert ws.query("SELECT COUNT(*) FROM comparisons")[0][0] == 2
+
+
 def test_crafted_comparison_files_are_refused(run_cli: Run, ws_path: Path, tmp_path: Path) -> None:
     good = _line()
     dup = json.loads(json.dumps(good))

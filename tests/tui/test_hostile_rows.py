@@ -496,3 +496,52 @@ async def test_enter_pressed_again_as_a_dialog_closes_closes_nothing_else(
         assert len(app.screen_stack) == 2  # Textual's default screen and the episodes
         await pilot.press("q")
     assert app.return_code == 0
+
+
+async def test_an_episode_file_put_back_is_labelled_without_leaving_it(
+    make_app: Callable[..., PrimerApp], ws_path: Path
+) -> None:
+    """The file of the episode shown removed, then put back while it is shown: the next label
+    key reads it again and labels, instead of refusing until the person leaves and returns."""
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    rel = conn.execute("SELECT path FROM episodes WHERE id = 1").fetchone()[0]
+    conn.close()
+    kept = (ws_path / rel).read_bytes()
+    (ws_path / rel).unlink()
+    app = make_app(goal="stable", screen="label", episode=1)
+    async with app.run_test(size=(120, 40)) as pilot:
+        assert await until(pilot, lambda: 1 in getattr(app.screen, "unreadable", {}))
+        (ws_path / rel).write_bytes(kept)
+        await pilot.press("p")
+        await settle(pilot)
+        screen = app.screen
+        assert isinstance(screen, LabelScreen) and 1 not in screen.unreadable
+        assert await until(pilot, lambda: screen.query_one("#main-frame").image is not None)
+    with Workspace.open(ws_path) as ws:
+        assert [(lab.episode, lab.step) for lab in list_labels(ws, "stable")] == [(1, 0)]
+
+
+async def test_a_goal_removed_by_another_program_is_let_go_once(
+    make_app: Callable[..., PrimerApp], ws_path: Path
+) -> None:
+    """The goal being labelled deleted from another shell: one note, the status line no longer
+    counts its labels, and a label key asks for a goal instead of failing three times."""
+    app = make_app(goal="stable", screen="label", episode=1)
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        await pilot.press("p")
+        screen = app.screen
+        assert isinstance(screen, LabelScreen) and "goal +1" in screen._status()
+        conn = sqlite3.connect(ws_path / DB_NAME)
+        with conn:
+            conn.execute("PRAGMA foreign_keys = ON")
+            conn.execute("DELETE FROM goals WHERE name = 'stable'")
+        conn.close()
+        await pilot.press("right", "p")
+        await settle(pilot)
+        assert await until(pilot, lambda: screen.goal_name is None, timeout=10)
+        said = [str(n.message) for n in app._notifications]
+        assert sum("was removed by another program" in m for m in said) == 1, said
+        assert not any(m.startswith("no goal") for m in said), said
+        assert "goal +" not in screen._status() and "this frame: unlabelled" in screen._status()
+        assert app.goal is None

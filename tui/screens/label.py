@@ -168,7 +168,32 @@ class LabelScreen(PrimerScreen[None]):
     # -- state ---------------------------------------------------------------------
 
     def goal(self) -> Goal | None:
-        return get_goal(self.ws, self.goal_name) if self.goal_name else None
+        if not self.goal_name:
+            return None
+        try:
+            return get_goal(self.ws, self.goal_name)
+        except PrimerError:
+            if self.ws.query("SELECT 1 FROM goals WHERE name = ?", (self.goal_name,)):
+                raise  # there, but its row cannot be read: said by the caller
+            self._goal_gone(self.goal_name)
+            return None
+
+    def _goal_gone(self, name: str) -> None:
+        """The goal was removed by another program: the screen lets go of it, its labels and
+        counts with it, and says so once (every part of the screen that asks no longer does)."""
+        self.goal_name = None
+        if self.primer.goal == name:
+            self.primer.goal = None
+        self.labels, self._goal_counts, self.probs, self._probs_for = {}, None, None, None
+        self._seen = None
+        with contextlib.suppress(NoMatches):
+            self.query_one(Timeline).set_labels({})
+            self.query_one(Timeline).set_probs(None, NO_DISCRIMINATOR)
+        self.notify(
+            f"the goal {shown(name, 80)!r} was removed by another program: press g to pick or make one",
+            severity="warning",
+            markup=False,
+        )
 
     def load_episode(self, episode: int, step: int = 0) -> None:
         self.info = get_episode(self.ws, episode)
@@ -194,6 +219,10 @@ class LabelScreen(PrimerScreen[None]):
     def _outside_labels_seen(self, read: tuple[str, int, bool]) -> None:
         goal, episode, changed = read
         if changed and (self.goal_name, self.episode_id) == (goal, episode):  # still the same ones
+            with contextlib.suppress(PrimerError):  # a row that cannot be read: the next key says it
+                if self.goal() is None:
+                    self.refresh_view()
+                    return
             self.reload_labels()
 
     def reload_labels(self) -> None:
@@ -401,6 +430,16 @@ class LabelScreen(PrimerScreen[None]):
         if episode == self.episode_id and self.is_mounted:
             self.show_frames()
 
+    def _readable_again(self) -> bool:
+        """Whether the unreadable episode shown reads now (its file put back): then it is no
+        longer held as unreadable, and the screen renders it again."""
+        try:
+            self.frames.rollout(self.episode_id)
+        except PrimerError:
+            return False
+        self.unreadable.pop(self.episode_id, None)
+        return True
+
     def _show_unreadable(self) -> None:
         main = self.query_one("#main-frame", FrameView)
         main.show(None, "")
@@ -485,6 +524,9 @@ class LabelScreen(PrimerScreen[None]):
         if goal is None or self.info is None:
             self.notify("pick a goal first (g)", severity="warning")
             return
+        if self.episode_id in self.unreadable and self._readable_again():
+            self.show_frames()
+            self.load_probs()
         if self.episode_id in self.unreadable:  # a label of a frame nobody saw trains nothing
             self.notify(
                 f"episode {self.episode_id} cannot be read, so nothing there is labelled:"

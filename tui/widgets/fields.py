@@ -1,18 +1,53 @@
-"""Text fields of the app's dialogs, bounded.
+"""Text fields of the app's dialogs, bounded, and editing in the order keys come.
 
 A field takes at most `MAX_FIELD` characters: every value typed into one (a name, a count, a
 list of components) is far shorter, and Textual re-measures a field on every key, so a paste
-of a hundred thousand characters into an unbounded one would take minutes of CPU.
+of a hundred thousand characters into an unbounded one would take minutes of CPU. A longer
+paste is cut to what fits, and said.
+
+Textual runs a field's editing keys (backspace, ctrl+u, the arrows) as bindings, found once the
+key has bubbled up to the app, while the next key, if it came in the same read, goes straight
+to the field: `backspace C` typed together gave an empty field, `x backspace y z` gave `yx`.
+A `Field` runs its own bindings when the key reaches it, so every key acts in its turn.
 """
 
 from typing import Any
 
+from textual import events
 from textual.widgets import Input
 
 MAX_FIELD = 200
 
 
-def field(*args: Any, **kwargs: Any) -> Input:
-    """An `Input` of at most `MAX_FIELD` characters (unless told otherwise)."""
+class Field(Input):
+    """An `Input` whose own editing keys act in order, and whose pastes are cut to fit. (Textual
+    calls each class's handler in turn, this one first, unless one prevents the default.)"""
+
+    async def _on_key(self, event: events.Key) -> None:
+        for binding in self._bindings.key_to_bindings.get(event.key, ()):
+            if not binding.priority and await self.app.run_action(binding.action, self):
+                event.stop()
+                event.prevent_default()
+                return
+
+    def _on_paste(self, event: events.Paste) -> None:
+        line = event.text.splitlines()[0] if event.text else ""
+        room = self.max_length - (len(self.value) - len(self.selected_text)) if self.max_length else None
+        if room is not None and len(line) > room:
+            event.stop()
+            event.prevent_default()
+            kept = line[: max(room, 0)]
+            if kept:
+                start, end = sorted(self.selection)
+                self.replace(kept, start, end)
+            self.notify(
+                f"the paste was cut to {len(kept):,} of its {len(line):,} characters: a field takes at"
+                f" most {self.max_length:,}",
+                severity="warning",
+            )
+
+
+def field(*args: Any, **kwargs: Any) -> Field:
+    """A `Field` of at most `MAX_FIELD` characters (unless told otherwise)."""
     kwargs.setdefault("max_length", MAX_FIELD)
-    return Input(*args, **kwargs)
+    return Field(*args, **kwargs)

@@ -1,0 +1,65 @@
+"""Dialog fields: keys that come together act in order; a paste too long is cut and said."""
+
+from typing import Any
+
+from textual import events
+from textual.app import App, ComposeResult
+
+from tui.widgets.fields import MAX_FIELD, Field, field
+
+
+class OneField(App[None]):
+    def compose(self) -> ComposeResult:
+        yield field("stable")
+
+
+async def typed_together(keys: list[tuple[str, str | None]], start: str = "stable") -> str:
+    """The field's value after `keys` arrive in one read (posted before any is handled)."""
+    app = OneField()
+    async with app.run_test() as pilot:
+        box = app.query_one(Field)
+        box.focus()
+        await pilot.pause()
+        if start != "stable":
+            box.value = start
+            box.cursor_position = len(start)
+            await pilot.pause()
+        for key, char in keys:
+            app.post_message(events.Key(key, char))
+        await pilot.pause(0.2)
+        return box.value
+
+
+async def test_an_editing_key_acts_before_the_keys_after_it() -> None:
+    assert await typed_together([("backspace", "\x7f"), ("C", "C")]) == "C"
+    assert await typed_together([("backspace", "\x7f"), ("y", "y"), ("z", "z")], start="x") == "yz"
+    assert await typed_together([("a", "a"), ("ctrl+u", "\x15"), ("c", "c"), ("d", "d")], start="b") == "cd"
+    assert await typed_together([("left", None), ("left", None), ("X", "X")], start="abc") == "aXbc"
+
+
+async def test_a_paste_too_long_is_cut_to_fit_and_said() -> None:
+    app = OneField()
+    async with app.run_test() as pilot:
+        box = app.query_one(Field)
+        box.focus()
+        await pilot.pause()
+        box.value = "ab"
+        box.cursor_position = 2
+        app.post_message(events.Paste("x" * 20_000))
+        await pilot.pause(0.2)
+        assert box.value == "ab" + "x" * (MAX_FIELD - 2)
+        notes = [str(n.message) for n in app._notifications]
+        assert any(f"cut to {MAX_FIELD - 2:,} of its 20,000 characters" in n for n in notes), notes
+        box.value = ""
+        app.post_message(events.Paste("short one"))
+        await pilot.pause(0.2)
+        assert box.value == "short one"
+
+
+async def test_ctrl_c_says_how_to_quit_in_plain_words(make_app: Any) -> None:
+    app = make_app()
+    async with app.run_test(size=(120, 40)) as pilot:
+        await pilot.press("ctrl+c")
+        await pilot.pause()
+        notes = [str(n.message) for n in app._notifications]
+        assert any("does not quit: press" in n and "[b]" not in n for n in notes), notes
