@@ -258,6 +258,19 @@ def _lowest_gap(ws: Workspace, n: int, db: Any = None) -> int:
     return start
 
 
+def claim_seeds(ws: Workspace, start: int, n: int) -> None:
+    """Mark the data seeds `start`..`start + n - 1`, chosen by the person, as taken before any
+    is recorded: a recording with seeds of its own choosing, started beside this one, reads the
+    mark and starts past them (it read "largest stored + 1" and recorded 255 of the same
+    episodes, measured)."""
+    with ws.transaction() as db:
+        row = db.execute("SELECT value FROM meta WHERE key = 'next_seed'").fetchone()
+        mark = str(row[0]) if row is not None else ""
+        claimed = int(mark) if mark.isascii() and mark.isdigit() and len(mark) <= 12 else 0
+        if start + n > claimed:
+            db.execute("INSERT OR REPLACE INTO meta (key, value) VALUES ('next_seed', ?)", (str(start + n),))
+
+
 def reserve_seeds(ws: Workspace, n: int) -> int:
     """The first of `n` consecutive data seeds no episode has, claimed in one write
     transaction so that recordings running side by side never share a seed."""
@@ -295,7 +308,12 @@ def record(
     if policy is None:
         policy = RandomPolicy(env.action_space)
     env.close()
-    start = reserve_seeds(ws, episodes) if seed is None else seed
+    if seed is None:
+        start = reserve_seeds(ws, episodes)
+    else:
+        start = seed
+        if source != EVAL_SOURCE:  # evaluation seeds are never drawn for data
+            claim_seeds(ws, seed, episodes)
     out = []
     for i in range(episodes):
         s = start + i

@@ -9,7 +9,7 @@ import pytest
 from core.envs.env import make_env
 from core.jobs import create_job
 from core.store.comparisons import Segment, store_comparisons
-from core.store.episodes import RandomPolicy, list_episodes, reserve_seeds, rollout, store_episode
+from core.store.episodes import RandomPolicy, list_episodes, record, reserve_seeds, rollout, store_episode
 from core.store.workspace import Workspace
 from tests.core.hostile import Run
 
@@ -40,6 +40,21 @@ def test_seeds_are_claimed_so_recordings_never_share_them(ws: Workspace, ws_path
     assert set(range(a, a + 300)).isdisjoint(range(b, b + 300))
     top = max(e.seed for e in list_episodes(ws))
     assert min(a, b) > top
+
+
+def test_seeds_a_person_chose_are_claimed_before_they_are_recorded(ws: Workspace, ws_path: Path) -> None:
+    """`record --seed 5000 --episodes 20` beside a plain `record`: the plain one, started
+    while the first has stored only one episode, starts past all 20 seeds."""
+    seen: list[int] = []
+
+    def beside(info: object) -> None:  # the other command starts after the first episode is stored
+        if not seen:
+            with Workspace.open(ws_path) as other:
+                seen.append(reserve_seeds(other, 3))
+
+    record(ws, 20, seed=5000, on_episode=beside)
+    assert seen and seen[0] >= 5020
+    assert reserve_seeds(ws, 1) >= seen[0] + 3
 
 
 def test_label_auto_reports_what_it_newly_stored(run_cli: Run) -> None:
