@@ -498,7 +498,9 @@ def _referenced_files(ws: Workspace, report: Report) -> set[Path]:
 
     seen: set[Path] = set()
 
-    def check(rel: str, what: str, read: Any) -> None:
+    def check(rel: str, what: str, read: Any, beside: tuple[str, ...] = ()) -> None:
+        """`beside`: other files of its folder the reader checks too; a problem naming one of
+        them is reported at that file, not at `rel`."""
         report.checked += 1
         if _outside(ws, rel, what, report):
             return
@@ -510,7 +512,9 @@ def _referenced_files(ws: Workspace, report: Report) -> set[Path]:
         try:
             read()
         except PrimerError as exc:
-            report.findings.append(Finding("damaged", rel, f"{what}: {str(exc).removeprefix(what + ': ')}"))
+            said = str(exc)
+            at = next((b for b in beside if str(path.parent / Path(b).name) in said), rel)
+            report.findings.append(Finding("damaged", at, f"{what}: {said.removeprefix(what + ': ')}"))
 
     replays = Replays(ws)
     for r in ws.query("SELECT id, path FROM episodes ORDER BY id"):
@@ -548,6 +552,7 @@ def _referenced_files(ws: Workspace, report: Report) -> set[Path]:
                 r["path"] + "/model.safetensors",
                 f"{what} {r['id']}",
                 lambda r=r, f=read: f(ws.path(r["path"])),
+                beside=(r["path"] + "/spec.json",),
             )
     for problem in _rows_problems(ws):
         report.findings.append(Finding("damaged", DB_NAME, problem))

@@ -184,34 +184,41 @@ def check_header_keys(data: bytes, where: Path) -> None:
         raise ValueError(f"its header: {str(exc)[:80]}") from None
 
 
+def _ensemble_spec(meta: Any, where: Path) -> EnsembleSpec:
+    """The network shape `spec.json` holds under "spec", each field checked by type (the
+    checksum covers the weights, not this file): what is wrong is said in its words."""
+    if not isinstance(meta, dict) or not isinstance(meta.get("spec"), dict):
+        raise PrimerError(f"{where} is not a discriminator's spec (no 'spec' object); run `primer doctor`")
+    raw = meta.pop("spec")
+
+    def whole(key: str) -> int:
+        v = raw.get(key)
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise PrimerError(
+                f"{where}: 'spec.{key}' must be a whole number, not {shown(repr(v), 40)}; run `primer doctor`"
+            )
+        return v
+
+    hidden = raw.get("hidden")
+    if not isinstance(hidden, list) or any(isinstance(h, bool) or not isinstance(h, int) for h in hidden):
+        raise PrimerError(f"{where}: 'spec.hidden' must be a list of whole numbers; run `primer doctor`")
+    dropout = raw.get("dropout", 0.0)
+    if isinstance(dropout, bool) or not isinstance(dropout, int | float):
+        raise PrimerError(f"{where}: 'spec.dropout' must be a number; run `primer doctor`")
+    return EnsembleSpec(whole("dim"), tuple(hidden), whole("members"), float(dropout))
+
+
 def load_ensemble(directory: Path) -> tuple[EnsembleSpec, list[MLP], StoredMeta]:
     where = directory / SPEC
     try:
         meta = stored_loads(read_bounded(where, MAX_SPEC_FILE).decode("utf-8"))
-        raw = meta.pop("spec")
-        hidden = raw["hidden"]
-        if not isinstance(hidden, list):
-            raise TypeError("'hidden' is not a list")
-        spec = EnsembleSpec(
-            int(raw["dim"]),
-            tuple(int(h) for h in hidden),
-            int(raw["members"]),
-            float(raw.get("dropout", 0.0)),
-        )
-    except (
-        OSError,
-        UnicodeDecodeError,
-        ValueError,
-        RecursionError,
-        KeyError,
-        TypeError,
-        AttributeError,
-        OverflowError,
-    ) as exc:
-        raise PrimerError(f"cannot read {where} ({exc}); run `primer doctor`") from None
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError, OverflowError) as exc:
+        why = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
+        raise PrimerError(f"cannot read {where} ({why}); run `primer doctor`") from None
+    spec = _ensemble_spec(meta, where)
     plausible = 0 < spec.dim <= 2**16 and 0 < spec.members <= 64 and 0 < len(spec.hidden) <= 8
     if not (plausible and all(0 < h <= 4096 for h in spec.hidden) and 0 <= spec.dropout < 1):
-        raise PrimerError(f"{where}: implausible network shape {spec}; run `primer doctor`")
+        raise PrimerError(f"{where}: implausible network shape {shown(str(spec), 200)}; run `primer doctor`")
     expected = meta.pop("sha256", None)
     try:
         data = read_bounded(directory / WEIGHTS, MAX_WEIGHTS_FILE)

@@ -1443,14 +1443,18 @@ def test_damaged_discriminator_files(trained: Workspace, ws_path: Path, run_cli:
         ({"spec": {**good["spec"], "dropout": 5.0}}, "implausible network shape"),
         # Plausible on its face, but a network of gigabytes: refused before it is built.
         ({"spec": {"dim": 65536, "hidden": [4096] * 8, "members": 64}}, "bytes of weights"),
-        ({"spec": {**good["spec"], "hidden": "64"}}, "'hidden' is not a list"),
-        ({"spec": {**good["spec"], "dim": 1e400}}, "cannot read"),
+        ({"spec": {**good["spec"], "hidden": "64"}}, "'spec.hidden' must be a list of whole numbers"),
+        ({"spec": {**good["spec"], "dim": "8"}}, "'spec.dim' must be a whole number, not '8'"),
+        ({"spec": []}, "no 'spec' object"),
+        ({"spec": {**good["spec"], "dim": 1e400}}, "'spec.dim' must be a whole number, not inf"),
     ]
-    for change, words in bad_fields:
-        (d / "spec.json").write_text(json.dumps(good | change))
+    for change, words in [*bad_fields, ([], "no 'spec' object"), ("x", "no 'spec' object")]:
+        (d / "spec.json").write_text(json.dumps(good | change if isinstance(change, dict) else change))
         refused_unchanged(run_cli, ws_path, ("score", "stable", "1"), words, "spec.json")
         code, out, _ = run_cli("doctor", "--json")
-        assert code != 0 and any(words in f["problem"] for f in json.loads(out)["findings"]), out
+        found = [f for f in json.loads(out)["findings"] if words in f["problem"]]
+        # Reported at the file the problem names (the spec, or the weights that do not fit it).
+        assert code != 0 and found and all(Path(f["path"]).name in f["problem"] for f in found), out
     (d / "spec.json").write_text('{"spec": {"dim": "many"')
     refused_unchanged(run_cli, ws_path, ("score", "stable", "1"), "cannot read")
     (d / "spec.json").write_text(json.dumps(good))
