@@ -35,7 +35,7 @@ from core.common.fileio import (
     shared_under,
     stale_temporaries,
 )
-from core.common.text import path_text, shown
+from core.common.text import path_text, quoted, shown
 from core.envs.env import usable_env
 from core.jobs.record import stored_object
 from core.jobs.registry import kind_of
@@ -532,8 +532,8 @@ def _referenced_files(ws: Workspace, report: Report) -> set[Path]:
             Finding(
                 "damaged",
                 DB_NAME,
-                f"{n:,} episode{'s' if n != 1 else ''} of {shown(str(r[0]), 80)!r}, not of the workspace's"
-                f" env {shown(ws.env_id, 80)!r} (the env in meta, or the rows, were changed outside Primer)",
+                f"{n:,} episode{'s' if n != 1 else ''} of {quoted(str(r[0]), 80)}, not of the workspace's"
+                f" env {quoted(ws.env_id, 80)} (the env in meta, or the rows, were changed outside Primer)",
             )
         )
     for rel in ("episodes", "segments", "demos"):  # their links are reported where rows name them

@@ -125,6 +125,8 @@ def read_jsonl(
                 where = f"{path}:{lineno}"
                 if len(raw) > max_line:
                     raise PrimerError(f"{where}: line too long (more than {max_line:,} bytes)")
+                if lineno == 1:  # a byte-order mark, as some editors save UTF-8: not part of the text
+                    raw = raw.removeprefix(b"\xef\xbb\xbf")
                 try:
                     line = raw.decode("utf-8")
                 except UnicodeDecodeError:

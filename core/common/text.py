@@ -8,6 +8,12 @@ def shown(text: str, limit: int | None = None) -> str:
     return out if limit is None or len(out) <= limit else out[: limit - 1] + "…"
 
 
+def quoted(text: str, limit: int | None = None) -> str:
+    """`shown(text, limit)` in single quotes, as a message quotes a name: `repr` of what
+    `shown` gives would write each escape twice (`'\\x1b[31m'`)."""
+    return f"'{shown(text, limit)}'"
+
+
 def path_text(path: object) -> str:
     """A file or folder name as a message shows it: quoted when it is empty or begins or ends
     with a space, which would vanish from a line."""

@@ -20,7 +20,7 @@ from gymnasium import spaces
 from gymnasium.wrappers import TimeLimit
 
 from core.common.errors import PrimerError
-from core.common.text import shown
+from core.common.text import quoted, shown
 
 # Pictures are only ever rgb_array renders. Without these, SDL (under pygame's renderers, e.g.
 # CartPole's) probes for a display and a sound server, and on a machine without them writes
@@ -76,7 +76,7 @@ def check_env_id(env_id: Any, kwargs: Any = None) -> None:
     for key, value in (kwargs or {}).items():
         if not _plain_setting(value):
             raise PrimerError(
-                f"env setting {shown(key, 80)!r} is {shown(repr(value), 80)}: a setting is a finite"
+                f"env setting {quoted(key, 80)} is {shown(repr(value), 80)}: a setting is a finite"
                 " number, true or false, printable text of at most 200 characters, null, or a short"
                 " list of those"
             )
@@ -118,7 +118,7 @@ def check_setting_types(env_id: str, kwargs: dict[str, Any]) -> None:
             continue
         if not ok:
             raise PrimerError(
-                f"env setting {shown(key, 80)!r} is {shown(repr(value), 80)}, where {env_id} takes"
+                f"env setting {quoted(key, 80)} is {shown(repr(value), 80)}, where {env_id} takes"
                 f" {type(default).__name__} (its default is {shown(repr(default), 40)})"
             )
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from core.common.errors import Bound, PrimerError
-from core.common.text import shown
+from core.common.text import quoted
 from core.jobs.work import Executor
 
 OPTION_BOUND = Bound(0, 4096, "no cluster Primer starts has more")
@@ -43,7 +43,7 @@ class BackendOption:
             raise PrimerError(f"{key} is {len(value):,} characters long; at most 1,000")
         if not isinstance(value, str) or not all(c.isprintable() and not c.isspace() for c in value):
             raise PrimerError(
-                f"{key} must be a text without spaces or control characters, not {shown(str(value), 80)!r}"
+                f"{key} must be a text without spaces or control characters, not {quoted(str(value), 80)}"
             )
         if self.form is not None:
             self.form(value)

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Protocol
 
 from core.common.errors import PrimerError
 from core.common.fileio import links_under, odd_under
-from core.common.text import shown
+from core.common.text import quoted
 from core.jobs.backends import BACKEND_NAMES
 from core.jobs.record import TERMINAL, Job, create_job, get_job, list_jobs, update_job
 from core.jobs.settings import job_settings
@@ -217,7 +217,7 @@ def pump(ws: Workspace, launcher: Launcher | None = None) -> None:
                 job.id,
                 state="failed",
                 finished_at=time.time(),
-                error=f"its backend {shown(job.backend, 40)!r} is none of Primer's"
+                error=f"its backend {quoted(job.backend, 40)} is none of Primer's"
                 f" ({', '.join(BACKEND_NAMES)}); the row was changed outside Primer: `primer job"
                 f" resume {job.id}` runs it on the workspace's backend",
             )

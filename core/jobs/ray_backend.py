@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from core.common.errors import PrimerError
-from core.common.text import shown
+from core.common.text import quoted
 from core.jobs.backend_protocol import BackendOption, Options
 from core.jobs.work import JobHandle, Work, pack_dir, replace_dir, rng_state, set_rng_state, unpack_dir
 
@@ -80,7 +80,7 @@ def address_form(address: str) -> tuple[str, int]:
     if not host or not (port.isascii() and port.isdigit() and 1 <= int(port) <= 65535):
         raise PrimerError(
             "a Ray address is HOST:PORT or ray://HOST:PORT (a port from 1 to 65535),"
-            f" not {shown(address, 80)!r}"
+            f" not {quoted(address, 80)}"
         )
     return host, int(port)
 

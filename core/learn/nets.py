@@ -20,7 +20,7 @@ from core.common.errors import PrimerError
 from core.common.fileio import MAX_WEIGHTS_FILE, read_bounded, sha256_bytes, write_bytes_atomic
 from core.common.jsonl import stored_loads
 from core.common.numbers import is_finite
-from core.common.text import shown
+from core.common.text import quoted, shown
 
 WEIGHTS = "model.safetensors"
 SPEC = "spec.json"
@@ -243,7 +243,7 @@ def load_ensemble(directory: Path) -> tuple[EnsembleSpec, list[MLP], StoredMeta]
         if theirs != {f"m{i}" for i in range(spec.members)}:  # more members stored than the spec says
             raise ValueError(f"it holds members {', '.join(sorted(theirs)[:8])}; {SPEC} says {spec.members}")
         if bad := next((k for k, t in tensors.items() if not bool(torch.isfinite(t).all())), None):
-            what = f"{shown(bad, 60)!r} holds NaN or infinite weights"
+            what = f"{quoted(bad, 60)} holds NaN or infinite weights"
             raise PrimerError(f"{directory / WEIGHTS}: {what}; run `primer doctor`")
         for i, m in enumerate(members):
             m.load_state_dict({k.split(".", 1)[1]: v for k, v in tensors.items() if k.startswith(f"m{i}.")})

@@ -29,7 +29,7 @@ from core.common.errors import PrimerError
 from core.common.fileio import MAX_JSON_FILE, MAX_WEIGHTS_FILE, read_bounded, sha256_bytes, write_bytes_atomic
 from core.common.jsonl import stored_loads
 from core.common.numbers import is_finite, is_number
-from core.common.text import shown
+from core.common.text import quoted, shown
 from core.envs.env import MAX_ACTIONS
 from core.learn.nets import check_header_keys
 from core.learn.sb3zip import read_zip
@@ -341,9 +341,7 @@ def _read_weights(directory: Path, config: dict[str, Any]) -> dict[str, torch.Te
             and t.is_floating_point()
             and not bool(torch.isfinite(t).all())
         ):
-            raise PrimerError(
-                f"{path}: {shown(key, 60)!r} holds NaN or infinite weights; run `primer doctor`"
-            )
+            raise PrimerError(f"{path}: {quoted(key, 60)} holds NaN or infinite weights; run `primer doctor`")
     return tensors
 
 

@@ -27,7 +27,7 @@ from core.common.errors import PrimerError
 from core.common.fileio import atomic_writer, check_output
 from core.common.jsonl import count_lines, read_jsonl
 from core.common.numbers import is_int, is_number
-from core.common.text import shown
+from core.common.text import quoted, shown
 from core.envs.checked import MAX_EPISODE_STEPS
 from core.envs.env import action_space_of, as_actions, as_float32, join_actions
 from core.store.goals import check_text
@@ -185,7 +185,7 @@ def load_segment(ws: Workspace, segment_id: int) -> Segment:
     missing = [n for n in names if n not in arrays]
     if missing:  # a row changed outside Primer, or the wrong file
         raise PrimerError(
-            f"segment {segment_id}: {shown(r['path'], 80)} lacks {shown(missing[0], 80)!r};"
+            f"segment {segment_id}: {shown(r['path'], 80)} lacks {quoted(missing[0], 80)};"
             " run `primer doctor`"
         )
     prefix, actions, observations, rewards = (arrays[n] for n in names)
@@ -332,7 +332,7 @@ def import_comparisons(ws: Workspace, path: Path, verify: bool = True) -> int:
             raise PrimerError(f"{where}: expected an object")
         if extra := sorted(set(raw) - LINE_KEYS):
             raise PrimerError(
-                f"{where}: unknown field {shown(extra[0], 40)!r} (a line has {', '.join(sorted(LINE_KEYS))})"
+                f"{where}: unknown field {quoted(extra[0], 40)} (a line has {', '.join(sorted(LINE_KEYS))})"
             )
         source = raw.get("source")
         if source not in SOURCES:
@@ -476,7 +476,7 @@ def _parse_segment(ws: Workspace, raw: Any, where: str) -> Segment:
         raise PrimerError(f"{where}: expected a segment object")
     unknown = set(raw) - SEGMENT_FIELDS
     if unknown:
-        raise PrimerError(f"{where}: unknown field {shown(sorted(unknown)[0], 40)!r} in a segment")
+        raise PrimerError(f"{where}: unknown field {quoted(sorted(unknown)[0], 40)} in a segment")
     if raw.get("env_id") != ws.env_id:
         raise PrimerError(f"{where}: env {raw.get('env_id')!r} is not this workspace's {ws.env_id!r}")
     seed, rng_seed = raw.get("seed"), raw.get("rng_seed")

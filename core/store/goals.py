@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from core.common.errors import PrimerError
-from core.common.text import shown
+from core.common.text import quoted, shown
 from core.store.workspace import Workspace, checked_rows, typed_row
 
 FEATURES = ("obs", "obs+action")
@@ -221,7 +221,7 @@ def _stored_ignore(raw: Any, name: str) -> tuple[int, ...]:
 
 
 def _goal(row: Any) -> Goal:
-    return typed_row(row, _goal_of, f"goal {shown(str(row['name']), 80)!r}")
+    return typed_row(row, _goal_of, f"goal {quoted(str(row['name']), 80)}")
 
 
 def _goal_of(row: Any) -> Goal:

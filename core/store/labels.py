@@ -19,7 +19,7 @@ from core.common.errors import PrimerError
 from core.common.fileio import atomic_writer, check_output
 from core.common.jsonl import read_jsonl
 from core.common.numbers import whole_number
-from core.common.text import shown
+from core.common.text import quoted, shown
 from core.store.episodes import Rollout, get_episode, list_episodes, load_rollout
 from core.store.goals import Goal, check_text, get_goal, labelable_steps
 from core.store.workspace import MAX_TIME, Workspace, checked_rows, typed_row
@@ -184,7 +184,7 @@ def list_labels(
 
 def _label_what(goal: str, row: Any) -> str:
     episode, step = shown(str(row["episode_id"]), 20), shown(str(row["step"]), 20)
-    return f"a label of goal {shown(goal, 80)!r} (episode {episode}, step {step})"
+    return f"a label of goal {quoted(goal, 80)} (episode {episode}, step {step})"
 
 
 def _label_of(goal: str, env_id: str, r: Any) -> Label:
@@ -248,7 +248,7 @@ def label_counts(ws: Workspace, goal_name: str) -> dict[str, int]:
 def left_out_labels(goal: str, count: int) -> str:
     """What a command says of the goal's `count` damaged label rows (`label_counts`)."""
     return (
-        f"goal {shown(goal, 80)!r}: {count} label rows in primer.sqlite are not what Primer writes and"
+        f"goal {quoted(goal, 80)}: {count} label rows in primer.sqlite are not what Primer writes and"
         f" count nowhere; `primer labels {shown(goal, 80)}` names them"
     )
 

@@ -30,7 +30,7 @@ from core.common.errors import PrimerError
 from core.common.fileio import check_regular, links_under, refusals, stale_temporaries, write_with
 from core.common.jsonl import stored_loads
 from core.common.numbers import is_number
-from core.common.text import path_text, shown
+from core.common.text import path_text, quoted, shown
 from core.envs.env import check_env_id
 from core.store.schema import APP_ID, MIGRATIONS, SCHEMA, SCHEMA_VERSION, TABLES, tables_at
 
@@ -144,8 +144,7 @@ class Workspace:
             )
         if version < 1:
             raise PrimerError(
-                f"{db} has an unknown schema version"
-                f" {shown(str(meta.get('schema_version')), 40)!r}; {RECOVER}"
+                f"{db} has an unknown schema version {quoted(str(meta.get('schema_version')), 40)}; {RECOVER}"
             )
         if version < SCHEMA_VERSION and not writable:
             raise PrimerError(f"{db} needs upgrading (schema {version}), which needs write permission to it")
@@ -283,9 +282,8 @@ class Workspace:
         a workspace's rows (`outside_reason`)."""
         why = self.outside_reason(relative)
         if why:
-            raise PrimerError(
-                f"{self.root / DB_NAME}: the stored path {relative[:200]!r} {why}; run `primer doctor`"
-            )
+            # A row's path, or one about to be written (an episode's new file in a linked folder).
+            raise PrimerError(f"{self.root}: the path {relative[:200]!r} {why}; run `primer doctor`")
         return self.root / relative
 
     def folder(self, relative: str) -> Path:
@@ -424,7 +422,7 @@ def stored_folder(path: Any, own: str, where: str) -> str:
     pointing anywhere else, even at another model's files, was changed outside Primer."""
     if path != own:
         raise PrimerError(
-            f"{where}: its folder in primer.sqlite is {shown(str(path), 80)!r}, not its own {own!r};"
+            f"{where}: its folder in primer.sqlite is {quoted(str(path), 80)}, not its own {own!r};"
             " run `primer doctor`"
         )
     return own
@@ -495,7 +493,7 @@ def stored_metrics(text: Any, where: str, required: tuple[str, ...]) -> dict[str
         if not number or (key in COUNTS and not whole) or (key in RATES and not rate):
             kind = "a count" if key in COUNTS else "a rate from 0 to 1" if key in RATES else "a number"
             raise PrimerError(
-                f"{where}: its metric {shown(key, 40)!r} in primer.sqlite is not {kind}; run `primer doctor`"
+                f"{where}: its metric {quoted(key, 40)} in primer.sqlite is not {kind}; run `primer doctor`"
             )
     for key in required:
         if key not in metrics:

@@ -21,7 +21,7 @@ from typing import Any
 from core.common.errors import Bound, PrimerError
 from core.common.jsonl import stored_loads
 from core.common.seeds import EVAL_EPISODES
-from core.common.text import shown
+from core.common.text import quoted
 from core.common.typed_json import dump, load
 from core.envs.kits.study import Stage, Study
 from core.feedback.autolabel import candidates, label_auto, label_suggested
@@ -161,12 +161,12 @@ def parse_settings(items: list[str]) -> dict[str, int | float]:
             value = kind(text)
         except ValueError:
             what = "a whole number" if kind is int else "a number"
-            raise PrimerError(f"--set {key} takes {what}, not {shown(text, 40)!r}") from None
+            raise PrimerError(f"--set {key} takes {what}, not {quoted(text, 40)}") from None
         if key in out:
             raise PrimerError(f"--set {key} is given twice")
         if key in chances:
             if not 0 <= value <= 1:
-                raise PrimerError(f"--set {key} takes a number in [0, 1], not {shown(text, 40)!r}")
+                raise PrimerError(f"--set {key} takes a number in [0, 1], not {quoted(text, 40)}")
         else:
             SETTING_BOUNDS[key].check(f"--set {key}", value)
         out[key] = value

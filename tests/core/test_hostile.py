@@ -77,6 +77,15 @@ def _write(path: Path, *rows: dict | str) -> Path:
 def test_a_valid_comparison_file_imports(run_cli: Run, tmp_path: Path) -> None:
     code, out, err = run_cli("comparisons", "import", str(_write(tmp_path / "ok.jsonl", _line())))
     assert code == 0 and "imported 1" in out, err
+    saved = tmp_path / "bom.jsonl"  # as an editor that marks UTF-8 with a byte-order mark saves it
+    saved.write_bytes(b"\xef\xbb\xbf" + json.dumps(_line(source="demo")).encode() + b"\n")
+    code, out, err = run_cli("comparisons", "import", str(saved))
+    assert code == 0 and "imported 1" in out, err
+
+
+def test_a_name_with_an_escape_is_quoted_with_its_escape_written_once(run_cli: Run) -> None:
+    code, _, err = run_cli("config", "--ray-address", "\x1b[31m:1")
+    assert code == 2 and "'\\x1b[31m:1'" in err and "\\\\x1b" not in err and "\x1b" not in err, err
 
 
 def test_one_comparisons_file_imported_three_times_at_once_is_stored_once(

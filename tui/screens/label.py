@@ -18,7 +18,7 @@ from textual.widgets import Footer, Static
 from textual.worker import get_current_worker
 
 from core.common.errors import PrimerError
-from core.common.text import number_text, shown
+from core.common.text import number_text, quoted, shown
 from core.feedback.prob_worker import GoalProbabilities
 from core.store.effort import KEYSTROKES, SECONDS, log_effort
 from core.store.episodes import EpisodeInfo, get_episode, list_episodes
@@ -190,7 +190,7 @@ class LabelScreen(PrimerScreen[None]):
             self.query_one(Timeline).set_labels({})
             self.query_one(Timeline).set_probs(None, NO_DISCRIMINATOR)
         self.notify(
-            f"the goal {shown(name, 80)!r} was removed by another program: press g to pick or make one",
+            f"the goal {quoted(name, 80)} was removed by another program: press g to pick or make one",
             severity="warning",
             markup=False,
         )

@@ -11,7 +11,7 @@ import gymnasium as gym
 import numpy as np
 
 from core.common.errors import PrimerError
-from core.common.text import shown
+from core.common.text import quoted, shown
 
 from .base import EnvKit
 from .study import Stage, Study
@@ -114,7 +114,7 @@ def _controllers(value: Any, where: str) -> dict[str, Callable[..., Any]]:
     for name, controller in value.items():
         if not isinstance(name, str) or not callable(controller):
             raise _wrong(where, "a dict of controllers (callables) by name (text)")
-        label = f"{_kit_part(where)}: its controller {shown(name, 40)!r}"
+        label = f"{_kit_part(where)}: its controller {quoted(name, 40)}"
         out[str.__str__(name)] = guarded_call(controller, label)
     return out
 

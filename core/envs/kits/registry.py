@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from core.common.errors import PrimerError
-from core.common.text import shown
+from core.common.text import quoted
 
 from .base import EnvKit, GenericKit
 from .guard import Guarded
@@ -65,7 +65,7 @@ def kit_for(env_id: str) -> EnvKit:
             raise  # a guarded kit said which of its methods failed
         except (Exception, SystemExit) as exc:  # a user's kit can fail in any way: say which
             raise PrimerError(
-                f"the env kit '{_name_of(kit)}': handles({shown(env_id, 80)!r}) failed ({_said(exc)})"
+                f"the env kit '{_name_of(kit)}': handles({quoted(env_id, 80)}) failed ({_said(exc)})"
             ) from None
         if handles:
             return kit
@@ -105,7 +105,7 @@ def _user_kits() -> list[EnvKit]:
                 if isinstance(exc, KeyboardInterrupt | GeneratorExit):
                     raise
                 raise PrimerError(
-                    f"{ENV_VAR}: cannot load the env kit {shown(spec, 100)!r} ({_said(exc)})"
+                    f"{ENV_VAR}: cannot load the env kit {quoted(spec, 100)} ({_said(exc)})"
                 ) from None
             found.append(Guarded(_checked(obj, f"{ENV_VAR} {spec!r}")))
         for ep in entry_points(group=ENTRY_POINT_GROUP):
