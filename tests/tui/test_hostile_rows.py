@@ -409,8 +409,9 @@ async def test_rows_changed_while_the_label_screen_shows_them(
             conn.execute("DELETE FROM labels")
             conn.execute("DELETE FROM goals WHERE name = 'stable'")
         conn.close()
-        assert await until(pilot, lambda: any("no goal 'stable'" in n.message for n in app._notifications))
-        assert app.is_running
+        gone = "the goal 'stable' was removed by another program"
+        assert await until(pilot, lambda: any(gone in n.message for n in app._notifications))
+        assert app.is_running and screen.goal_name is None
         assert not any("\x1b" in n.message for n in app._notifications)
 
 
@@ -478,7 +479,9 @@ async def test_goal_rows_changed_while_the_goals_screen_is_open_show_at_the_next
             conn.execute("UPDATE goals SET created_at = 'soon' WHERE name = 'renamed'")
         conn.close()
         assert await until(pilot, lambda: names() == ["stable"], 10), names()
-        assert any("renamed" in str(n.message) for n in app._notifications)
+        assert any("renamed" in str(n.message) for n in app._notifications), [
+            str(n.message) for n in app._notifications
+        ]
 
 
 @pytest.mark.parametrize("keys", [("g", "down", "enter", "enter", "enter"), ("g", "enter", "enter")])
