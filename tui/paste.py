@@ -15,8 +15,9 @@ sends the rest of the text as typing.
 
 import re
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 
+from textual import events
 from textual._xterm_parser import XTermParser
 from textual.message import Message
 
@@ -138,6 +139,19 @@ class InputDropped(Message):
         self.characters = characters
 
 
+def split_alt(messages: Iterable[Message]) -> Iterator[Message]:
+    """Each Alt+key as Escape, then the key. A terminal sends Alt+N as ESC N, and so reaches
+    Escape typed just before N when both come in one read (over SSH, under load, a fast
+    typist): Textual reads them as Alt+N, which nothing in the app is bound to, and both keys
+    were lost (a range not cancelled, a frame not labelled)."""
+    for message in messages:
+        if isinstance(message, events.Key) and message.key.startswith("alt+") and len(message.key) > 4:
+            yield events.Key("escape", "\x1b")
+            yield events.Key(message.key.removeprefix("alt+"), message.character)
+        else:
+            yield message
+
+
 class PasteSafeParser(XTermParser):
     """Textual's parser, fed through a `PasteFilter`; says when input was dropped."""
 
@@ -147,11 +161,14 @@ class PasteSafeParser(XTermParser):
         self._clock = clock
         self._told, self._told_at = 0, -TELL_EVERY
 
+    def tick(self) -> Iterable[Message]:
+        return list(split_alt(super().tick()))  # an escape held for more input comes out here
+
     def feed(self, data: str) -> Iterable[Message]:
         if not data:  # end of input
-            return super().feed(data)
+            return list(split_alt(super().feed(data)))
         filtered = self._paste_filter.feed(data)
-        out: list[Message] = list(super().feed(filtered)) if filtered else []
+        out: list[Message] = [*split_alt(super().feed(filtered))] if filtered else []
         dropped = self._paste_filter.dropped - self._told
         if dropped and self._clock() - self._told_at >= TELL_EVERY:
             self._told, self._told_at = self._paste_filter.dropped, self._clock()

@@ -155,6 +155,8 @@ def reconcile(ws: Workspace, launcher: Launcher | None = None) -> list[Job]:
         launcher.reap()  # a job ended by another command (`primer job cancel`) leaves no zombie
     failed = []
     for job in list_jobs(ws, []):  # a damaged row is never run; `primer doctor` names it
+        if job.state == "running" and isinstance(launcher, ProcessLauncher) and _starting(job):
+            continue
         if job.state == "running" and not launcher.alive(ws, job):
             fresh = get_job(ws, job.id)  # it may have ended between the two reads
             if fresh.state == "running":
@@ -170,6 +172,28 @@ def reconcile(ws: Workspace, launcher: Launcher | None = None) -> list[Job]:
                 )
                 failed.append(get_job(ws, job.id))
     return failed
+
+
+STARTING_GRACE = 30.0
+"""Seconds after its start in which a running job whose process exists counts as alive whatever
+that process looks like yet: another command's job, forked on a loaded machine, had not taken
+its name when this command looked, was marked failed, and was resumed beside itself (seen)."""
+
+
+def _starting(job: Job) -> bool:
+    """Started moments ago (by any command), its pid recorded with the claim, and that process
+    there: a pid reused within seconds is far less likely than a runner still starting."""
+    if not isinstance(job.pid, int) or isinstance(job.pid, bool) or not 1 < job.pid < MAX_PID:
+        return False
+    if job.started_at is None or not 0 <= time.time() - job.started_at < STARTING_GRACE:
+        return False
+    try:
+        os.kill(job.pid, 0)  # signal 0: nothing is sent, the number is only looked up
+    except PermissionError:
+        return False  # another user's process: never a runner of ours
+    except (OverflowError, OSError):
+        return False
+    return not _zombie(job.pid)
 
 
 def _zombie(pid: int) -> bool:
@@ -273,6 +297,12 @@ def resume_job(ws: Workspace, job_id: int, launcher: Launcher | None = None) -> 
     job = get_job(ws, job_id)
     if job.state not in ("failed", "cancelled"):
         raise PrimerError(f"job {job_id} is {job.state}; only failed or cancelled jobs can be resumed")
+    launcher = launcher or default_launcher()
+    if job.pid is not None and launcher.alive(ws, job):
+        # Cancelled: its runner has checkpointed and said so, and takes a moment to end.
+        raise PrimerError(
+            f"job {job_id}'s last runner (pid {job.pid}) is still ending; resume it in a moment"
+        )
     backend = job_settings(ws).backend
     # Taken in one statement that only a stopped job matches: of two resumes at once, one queues
     # it and the other is told (two runners on one job's folder would both train it).

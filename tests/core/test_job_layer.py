@@ -447,3 +447,53 @@ def test_steps_that_are_not_whole_rollouts_are_said(trained: Workspace, run_cli:
     cancel_job(trained, json.loads(out)["id"])
     wait_job(trained, json.loads(out)["id"])
     assert code == 0 and "whole rollouts" not in err
+
+
+def test_a_job_another_command_started_moments_ago_is_not_failed_as_gone(ws: Workspace) -> None:
+    """Another app's job, forked on a loaded machine, does not look like a runner yet: this
+    command leaves it running for `STARTING_GRACE`, and fails it once that has passed."""
+    import subprocess
+    import sys
+    import time
+
+    from core.jobs.queue import STARTING_GRACE, ProcessLauncher, reconcile
+    from core.jobs.record import create_job, update_job
+
+    other = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        job = create_job(ws, "discriminator", "x", {}, 10)
+        update_job(ws, job.id, state="running", pid=other.pid, started_at=time.time())
+        reconcile(ws, ProcessLauncher())
+        assert get_job(ws, job.id).state == "running"
+        update_job(ws, job.id, started_at=time.time() - STARTING_GRACE - 1)
+        reconcile(ws, ProcessLauncher())
+        assert get_job(ws, job.id).state == "failed"
+    finally:
+        other.kill()
+        other.wait()
+
+
+def test_a_cancelled_job_whose_runner_is_still_ending_is_not_resumed_beside_it(ws: Workspace) -> None:
+    from core.jobs.queue import resume_job
+    from core.jobs.record import Job, create_job, update_job
+
+    class Ending:
+        ended = False
+
+        def start(self, ws: Workspace, job: Job) -> int:
+            return os.getpid()
+
+        def alive(self, ws: Workspace, job: Job) -> bool:
+            return not self.ended
+
+        def cancel(self, ws: Workspace, job: Job) -> None:
+            pass
+
+    job = create_job(ws, "discriminator", "x", {}, 10)
+    update_job(ws, job.id, state="cancelled", pid=4242)
+    launcher = Ending()
+    with pytest.raises(PrimerError, match="last runner \\(pid 4242\\) is still ending"):
+        resume_job(ws, job.id, launcher)
+    assert get_job(ws, job.id).state == "cancelled"
+    launcher.ended = True
+    assert resume_job(ws, job.id, launcher).state in ("queued", "running")

@@ -114,3 +114,27 @@ async def test_keys_typed_while_the_label_screen_opens_reach_it(
     with Workspace.open(ws_path) as ws:  # type: ignore[arg-type]
         labels = [(lab.episode, lab.step, lab.positive) for lab in list_labels(ws, "stable")]
     assert labels == [(1, 0, True), (1, 1, False)]
+
+
+async def test_a_goal_removed_by_another_program_leaves_the_title(
+    make_app: Callable[..., PrimerApp], ws_path: object
+) -> None:
+    import sqlite3
+
+    from core.store.workspace import DB_NAME
+    from tests.tui.conftest import until
+
+    app = make_app(goal="off")
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        screen = app.screen
+        assert isinstance(screen, EpisodesScreen)
+        conn = sqlite3.connect(ws_path / DB_NAME)  # type: ignore[operator]
+        with conn:
+            conn.execute("UPDATE goals SET name = 'renamed' WHERE name = 'off'")
+        conn.close()
+        assert await until(pilot, lambda: app.goal is None, timeout=10)
+        title = str(screen.query_one("#episodes-title").render())
+        assert "goal: none" in title and "off" not in title.split("goal:")[1]
+        said = [str(n.message) for n in app._notifications]
+        assert sum("'off' is no longer there" in m for m in said) == 1, said

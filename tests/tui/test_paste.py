@@ -129,3 +129,21 @@ def test_the_driver_parses_its_input_this_way(monkeypatch: pytest.MonkeyPatch) -
     )
     HangupSafeDriver.run_input_thread(object.__new__(HangupSafeDriver))
     assert seen == [PasteSafeParser]
+
+
+def test_escape_and_a_key_in_one_read_are_both_keys() -> None:
+    """ESC then N in one read is how a terminal sends Alt+N; nothing in the app is bound to an
+    Alt key, so it is Escape, then N (a range cancelled, then a frame labelled)."""
+    import time
+
+    from tui.paste import PasteSafeParser
+
+    parser = PasteSafeParser()
+    got = [*parser.feed("p\x1bn")]
+    time.sleep(0.15)  # the parser holds a lone escape a moment for what may follow it
+    got += [*parser.tick(), *parser.feed("")]
+    assert [(m.key, m.character) for m in got if hasattr(m, "key")] == [
+        ("p", "p"),
+        ("escape", "\x1b"),
+        ("n", "n"),
+    ]

@@ -14,7 +14,7 @@ from textual.widgets import DataTable, Footer, Static
 from textual.worker import get_current_worker
 
 from core.common.errors import PrimerError
-from core.common.text import number_text
+from core.common.text import number_text, quoted
 from core.store.episodes import EpisodeInfo, list_episodes
 from tui.markup import lit
 from tui.pictures import MAIN_SIZE, THUMB_SIZE
@@ -87,11 +87,25 @@ class EpisodesScreen(PrimerScreen[None]):
             self.read_in_worker(self._episodes_stamp, self._stamp_read, group="episodes-poll", quiet=True)
 
     def _episodes_stamp(self) -> tuple[object, ...]:
-        return tuple(self.ws.query("SELECT COUNT(*), MAX(id) FROM episodes")[0])
+        """What the screen shows from the workspace: the episodes, and whether the goal in its
+        title is still there (another program may remove or rename it)."""
+        goal = self.primer.goal
+        there = bool(self.ws.query("SELECT 1 FROM goals WHERE name = ?", (goal,))) if goal else None
+        return (*self.ws.query("SELECT COUNT(*), MAX(id) FROM episodes")[0], goal, there)
 
     def _stamp_read(self, stamp: tuple[object, ...]) -> None:
         if stamp != self._stamp:
             self.reload()
+
+    def _let_go_of_a_removed_goal(self, stamp: tuple[object, ...]) -> None:
+        goal, there = stamp[-2:]
+        if goal is not None and there is False and self.primer.goal == goal:
+            self.primer.goal = None
+            self.notify(
+                f"the goal {quoted(str(goal), 80)} is no longer there (another program removed or"
+                " renamed it): press g to pick one",
+                severity="warning",
+            )
 
     def on_screen_resume(self) -> None:
         self.reload()
@@ -107,6 +121,7 @@ class EpisodesScreen(PrimerScreen[None]):
         keep = self.current.id if self.current else None
         damaged: list[str] = []  # a damaged row hides no other: left out, and said once
         self._stamp = self._episodes_stamp()
+        self._let_go_of_a_removed_goal(self._stamp)
         self.episodes = list_episodes(self.ws, damaged)
         self.tell_once(damaged)
         table.clear()
