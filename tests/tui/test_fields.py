@@ -63,3 +63,30 @@ async def test_ctrl_c_says_how_to_quit_in_plain_words(make_app: Any) -> None:
         await pilot.pause()
         notes = [str(n.message) for n in app._notifications]
         assert any("does not quit: press" in n and "[b]" not in n for n in notes), notes
+
+
+class TwoFields(App[None]):
+    def compose(self) -> ComposeResult:
+        from textual.widgets import Checkbox
+
+        yield field("stable", id="name")
+        yield field("300000", id="steps")
+        yield Checkbox("absorbing", id="box")
+
+
+async def test_keys_after_a_tab_in_the_same_read_go_to_the_next_field() -> None:
+    from textual.widgets import Checkbox
+
+    app = TwoFields()
+    async with app.run_test() as pilot:
+        app.query_one("#name", Field).focus()
+        await pilot.pause()
+        burst = [("ctrl+u", "\x15"), ("a", "a"), ("tab", "\t"), ("ctrl+u", "\x15"), ("5", "5")]
+        burst += [("tab", "\t"), ("space", " ")]
+        for key, char in burst:
+            app.post_message(events.Key(key, char))
+        await pilot.pause(0.3)
+        assert app.query_one("#name", Field).value == "a"
+        assert app.query_one("#steps", Field).value == "5"
+        assert app.query_one("#box", Checkbox).value is True
+        assert app.focused is app.query_one("#box", Checkbox)

@@ -8,7 +8,10 @@ paste is cut to what fits, and said.
 Textual runs a field's editing keys (backspace, ctrl+u, the arrows) as bindings, found once the
 key has bubbled up to the app, while the next key, if it came in the same read, goes straight
 to the field: `backspace C` typed together gave an empty field, `x backspace y z` gave `yx`.
-A `Field` runs its own bindings when the key reaches it, so every key acts in its turn.
+A `Field` runs its own bindings when the key reaches it, so every key acts in its turn. Tab
+moves the focus when it reaches the field too, and keys that were sent to the field before it
+moved (`C-u a Tab 5` in one read put `a5` in the name and left the steps as they were) go on to
+the widget that has the focus now.
 """
 
 from typing import Any
@@ -24,6 +27,20 @@ class Field(Input):
     calls each class's handler in turn, this one first, unless one prevents the default.)"""
 
     async def _on_key(self, event: events.Key) -> None:
+        focused = self.screen.focused
+        if focused is not None and focused is not self:  # sent here before a Tab moved the focus
+            event.stop()
+            event.prevent_default()
+            focused.post_message(events.Key(event.key, event.character))
+            return
+        if event.key in ("tab", "shift+tab"):
+            event.stop()
+            event.prevent_default()
+            if event.key == "tab":
+                self.screen.focus_next()
+            else:
+                self.screen.focus_previous()
+            return
         for binding in self._bindings.key_to_bindings.get(event.key, ()):
             if not binding.priority and await self.app.run_action(binding.action, self):
                 event.stop()
