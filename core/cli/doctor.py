@@ -174,8 +174,10 @@ def _database(db: Path) -> str:
 def _dangling(ws: Workspace, report: Report, repair: bool) -> None:
     """Rows that refer to a row no longer there (deleted outside Primer, which keeps foreign
     keys): a new row given the old id would inherit them. With `repair`, those the schema
-    deletes with their parent (labels of a goal, comparisons of a segment) are deleted, as
-    deleting the parent would have; the rest are reported and left for a person to decide."""
+    deletes with their parent (labels of a goal, comparisons of a segment) are copied to a file
+    under `ORPHANS` and deleted, as deleting the parent would have; the rest are reported and
+    left for a person to decide."""
+    aside = RowsAside(ws) if repair else None
     found: dict[tuple[str, str, int], list[int]] = {}
     for r in ws.query("PRAGMA foreign_key_check"):
         table, rowid, parent, fkid = str(r[0]), r[1], str(r[2]), int(r[3])
@@ -189,17 +191,23 @@ def _dangling(ws: Workspace, report: Report, repair: bool) -> None:
         report.findings.append(f)
         if on_delete.upper() != "CASCADE":
             f.problem += "; left as they are (decide what they should refer to)"
-        elif repair:
+        elif aside is not None:
+            batch = [(table, rowid, Finding("damaged", DB_NAME, "")) for rowid in rowids]
             try:
-                with ws.transaction() as db:
-                    db.executemany(f'DELETE FROM "{table}" WHERE rowid = ?', [(i,) for i in rowids])
+                moved = aside.move(batch)
             except sqlite3.IntegrityError:  # other rows refer to these (a primitive to its discriminator)
                 f.problem += "; not deleted: other rows refer to them (decide what those should refer to)"
                 continue
-            f.problem += "; deleted, as deleting what they refer to would have"
+            if not moved:
+                f.problem += f"; not deleted: {aside.why}"
+                continue
+            f.problem += f"; copied to {aside.rel}, then deleted, as deleting what they refer to would have"
             f.repaired = True
         else:
-            f.problem += "; `primer doctor --repair` deletes them unless other rows refer to them"
+            f.problem += (
+                f"; `primer doctor --repair` deletes them (copied to {ORPHANS}/ first) unless other"
+                " rows refer to them"
+            )
 
 
 MISTYPED_LISTED = 1000
@@ -368,9 +376,15 @@ class RowsAside:
                 for table, rowid, f in batch:
                     if f not in gone:
                         change(db, table, rowid, f)
+        except sqlite3.IntegrityError:  # other rows refer to these: kept, and so is no line of them
+            with contextlib.suppress(OSError):
+                os.ftruncate(self.fd, start)
+                os.lseek(self.fd, start, os.SEEK_SET)
+            raise
         except (OSError, PrimerError) as exc:  # a full disk, a file size limit: nothing deleted
             with contextlib.suppress(OSError):
                 os.ftruncate(self.fd, start)  # no half line left of rows that were kept
+                os.lseek(self.fd, start, os.SEEK_SET)
             why = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
             for _, _, f in batch:
                 f.problem += f"; not set aside: {self.rel} could not be written ({why}); the row is kept"

@@ -9,6 +9,7 @@ Output paths a user names are checked before any work: not a folder, not in a
 missing folder, not an existing file unless `force`, never inside a workspace.
 """
 
+import contextlib
 import errno
 import hashlib
 import os
@@ -181,12 +182,33 @@ def check_output(out: Path | str, force: bool = False, workspace: Path | None = 
         raise PrimerError(f"cannot write {out}: folder {parent} is not writable")
     if workspace is not None and _inside(out, Path(workspace)):
         raise PrimerError(f"{out} is inside the workspace {workspace}; write exports somewhere else")
+    other = workspace_holding(out)
+    if other is not None:  # another workspace's database or files: --force never writes there
+        raise PrimerError(f"{out} is inside the Primer workspace {other}; write exports somewhere else")
     if out.exists() or out.is_symlink():
         if not force:
             raise PrimerError(f"{out} exists; pass --force to overwrite it")
         if not out.is_file() and not out.is_symlink():
             raise PrimerError(f"{out} is not a regular file; refusing to overwrite it")
     return out
+
+
+WORKSPACE_DB = "primer.sqlite"
+"""The name of a workspace's database, which marks a folder as a workspace."""
+
+
+def workspace_holding(path: Path) -> Path | None:
+    """The workspace folder `path` lies in (a folder holding `WORKSPACE_DB`, the path's own or
+    one above it, links resolved), or None."""
+    try:
+        here = path.resolve()
+    except (OSError, RuntimeError):
+        return None
+    for folder in (here.parent, *here.parent.parents):
+        with contextlib.suppress(OSError):
+            if (folder / WORKSPACE_DB).exists() or (folder / WORKSPACE_DB).is_symlink():
+                return folder
+    return None
 
 
 def _inside(path: Path, root: Path) -> bool:

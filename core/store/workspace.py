@@ -27,7 +27,14 @@ from typing import Any, TypeVar
 import numpy as np
 
 from core.common.errors import PrimerError
-from core.common.fileio import check_regular, links_under, refusals, stale_temporaries, write_with
+from core.common.fileio import (
+    WORKSPACE_DB,
+    check_regular,
+    links_under,
+    refusals,
+    stale_temporaries,
+    write_with,
+)
 from core.common.jsonl import stored_loads
 from core.common.numbers import is_number
 from core.common.text import path_text, quoted, shown
@@ -36,7 +43,7 @@ from core.store.schema import APP_ID, MIGRATIONS, SCHEMA, SCHEMA_VERSION, TABLES
 
 T = TypeVar("T")
 
-DB_NAME = "primer.sqlite"
+DB_NAME = WORKSPACE_DB
 
 
 class Workspace:

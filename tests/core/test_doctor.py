@@ -104,6 +104,10 @@ def test_rows_referring_to_deleted_rows_are_found_and_repaired(run_cli: Run, ws_
     assert "--repair` deletes them" in found["problem"]
     code, report = _doctor(run_cli, "--repair")
     assert code == 0 and report["ok"]
+    (aside,) = (ws_path / "orphans").glob("rows-*.jsonl")  # deleted, and kept there: nothing is lost
+    kept = [json.loads(line) for line in aside.read_text().splitlines()]
+    assert [(k["table"], k["row"]["step"]) for k in kept] == [("labels", 0), ("labels", 1)]
+    assert any(f"copied to orphans/{aside.name}, then deleted" in f["problem"] for f in report["findings"])
     assert _doctor(run_cli)[1]["findings"] == []
 
 

@@ -74,6 +74,18 @@ def _write(path: Path, *rows: dict | str) -> Path:
     return path
 
 
+def test_force_never_writes_over_another_workspace(run_cli: Run, ws_path: Path, tmp_path: Path) -> None:
+    """`--export` with `--force` onto another workspace's database (or a new file in its folder):
+    refused, the other workspace unchanged."""
+    other = tmp_path / "other"
+    Workspace.create(other, "LunarLander-v3").close()
+    before = (other / DB_NAME).read_bytes()
+    for target in (other / DB_NAME, other / "episodes" / "labels.jsonl"):
+        code, _, err = run_cli("labels", "stable", "--export", str(target), "--force")
+        assert code == 2 and f"inside the Primer workspace {other}" in err, err
+    assert (other / DB_NAME).read_bytes() == before and not (other / "episodes" / "labels.jsonl").exists()
+
+
 def test_a_valid_comparison_file_imports(run_cli: Run, tmp_path: Path) -> None:
     code, out, err = run_cli("comparisons", "import", str(_write(tmp_path / "ok.jsonl", _line())))
     assert code == 0 and "imported 1" in out, err
