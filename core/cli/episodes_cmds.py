@@ -1,6 +1,7 @@
 """CLI commands for workspaces and episodes: init, record, episodes, frame, export, import."""
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
@@ -39,7 +40,12 @@ def cmd_init(args: argparse.Namespace) -> int:
 
 
 def record_with_progress(
-    ws: Workspace, episodes: int, seed: int | None, quiet: bool = False, policy: str = "random"
+    ws: Workspace,
+    episodes: int,
+    seed: int | None,
+    quiet: bool = False,
+    policy: str = "random",
+    already: list[int] | None = None,
 ) -> list[EpisodeInfo]:
     chosen = None
     if policy != "random":
@@ -53,6 +59,7 @@ def record_with_progress(
             seed=seed,
             policy=chosen,
             on_episode=lambda e: bar.advance(note=f"episode {e.id}: {e.length} steps"),
+            already=already,
         )
 
 
@@ -70,7 +77,10 @@ def _spans(numbers: list[int]) -> str:
 def cmd_record(args: argparse.Namespace) -> int:
     with open_ws(args) as ws:
         t0 = time.monotonic()
-        infos = record_with_progress(ws, args.episodes, args.seed, quiet=args.json, policy=args.policy)
+        already: list[int] = []
+        infos = record_with_progress(
+            ws, args.episodes, args.seed, quiet=args.json, policy=args.policy, already=already
+        )
         dt = time.monotonic() - t0
     if args.json:
         emit_json([e.to_json() for e in infos])
@@ -78,7 +88,14 @@ def cmd_record(args: argparse.Namespace) -> int:
         steps = sum(e.length for e in infos)
         numbers = [e.id for e in infos]  # another command recording at once may have taken some between
         ids = f"id {numbers[0]}" if len(numbers) == 1 else f"ids {_spans(numbers)}"
-        print(f"recorded {plural(len(infos), 'episode')} ({plural(steps, 'step')}) in {dt:.1f}s: {ids}")
+        said = f": {ids}" if numbers else ""
+        print(f"recorded {plural(len(infos), 'episode')} ({plural(steps, 'step')}) in {dt:.1f}s{said}")
+    if already:
+        print(
+            f"{plural(len(already), 'episode')} of these seeds and policy the workspace holds already"
+            f" (ids {_spans(already)}): not stored again",
+            file=sys.stderr,
+        )
     return 0
 
 

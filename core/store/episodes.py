@@ -295,8 +295,11 @@ def record(
     policy: Policy | None = None,
     source: str = "record",
     on_episode: Callable[[EpisodeInfo], None] | None = None,
+    already: list[int] | None = None,
 ) -> list[EpisodeInfo]:
-    """Record `episodes` rollouts with consecutive reset seeds, one transaction each."""
+    """Record `episodes` rollouts with consecutive reset seeds, one transaction each. With
+    seeds chosen by the caller, an episode the workspace holds already (the same seed, policy
+    seed and actions: the same episode) is not stored again; its id goes into `already`."""
     RECORD_EPISODES.check("--episodes", episodes)
     if source == EVAL_SOURCE:
         # The app's evaluation view stores what it plays back, on evaluation seeds only.
@@ -305,9 +308,13 @@ def record(
     elif seed is not None:
         check_data_seeds(seed, episodes)
     env = usable_env(ws.env_id, ws.env_kwargs)  # the env's settings are checked before a seed is claimed
+    from core.store.replay import check_settings_hold  # replay builds on this module
+
+    check_settings_hold(ws)
     if policy is None:
         policy = RandomPolicy(env.action_space)
     env.close()
+    again = seed is not None and source != EVAL_SOURCE  # seeds that may hold episodes already
     if seed is None:
         start = reserve_seeds(ws, episodes)
     else:
@@ -319,7 +326,12 @@ def record(
         s = start + i
         ps = policy_seed_for(s)
         ro = rollout(ws.env_id, ws.env_kwargs, policy, s, ps)
-        info = store_episode(ws, ro, source=source, policy=policy.name, policy_seed=ps)
+        try:
+            info = store_episode(ws, ro, source=source, policy=policy.name, policy_seed=ps, unique=again)
+        except AlreadyStored as exc:
+            if already is not None:
+                already.append(exc.episode_id)
+            continue
         out.append(info)
         if on_episode:
             on_episode(info)

@@ -110,3 +110,12 @@ def test_derived_streams_stay_in_their_ranges() -> None:
             assert s < VALIDATION_SEED_BASE or s >= OVERFLOW_SEED_BASE
             assert s not in EVALUATION
     assert judge_seed(10**6, 8) >= OVERFLOW_SEED_BASE
+
+
+def test_seeds_recorded_again_store_no_copy(ws: Workspace) -> None:
+    """`record --seed S` over seeds that hold the same episodes already: none stored twice (an
+    imported copy is refused the same way), the ids said."""
+    first = record(ws, 2, seed=4000)
+    already: list[int] = []
+    again = record(ws, 3, seed=4000, already=already)
+    assert already == [e.id for e in first] and [e.seed for e in again] == [4002]
