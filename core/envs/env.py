@@ -73,6 +73,8 @@ def check_env_id(env_id: Any, kwargs: Any = None) -> None:
         raise PrimerError(f"{env_id!r} is not a registered Gymnasium environment id")
     if kwargs is not None and (not isinstance(kwargs, dict) or not all(isinstance(k, str) for k in kwargs)):
         raise PrimerError(f"env settings must be a JSON object, not {shown(repr(kwargs), 200)}")
+    if "render_mode" in (kwargs or {}):
+        raise PrimerError("the env setting 'render_mode' is Primer's to choose (it draws each frame itself)")
     for key, value in (kwargs or {}).items():
         if not _plain_setting(value):
             raise PrimerError(
@@ -288,7 +290,10 @@ F32_MAX = float(np.finfo(np.float32).max)
 def as_float32(values: Any, what: str) -> np.ndarray:
     """`values` as float32, or a PrimerError if any is not a finite number float32 can hold (a
     cast would make it inf, with a warning on stderr)."""
-    wide = np.asarray(values, dtype=np.float64)
+    try:
+        wide = np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):  # text, objects, rows of unequal lengths
+        raise PrimerError(f"{what} must be numbers, in rows of one length each") from None
     if not np.all(np.abs(wide) <= F32_MAX):  # NaN compares false too
         raise PrimerError(f"{what} must be finite numbers within float32's range")
     return wide.astype(np.float32)

@@ -493,6 +493,9 @@ def _parse_segment(ws: Workspace, raw: Any, where: str) -> Segment:
         space = action_space_of(ws.env_id, ws.env_kwargs)
         prefix = _actions(raw.get("prefix"), "prefix", space)
         actions = _actions(raw.get("actions"), "actions", space)
+        for key in ("observations", "rewards"):
+            if key not in raw:
+                raise PrimerError(f"the segment has no {key!r}")
         obs = as_float32(raw["observations"], "observations")
         listed = raw["rewards"]
         if not isinstance(listed, list) or not all(is_number(r) for r in listed):

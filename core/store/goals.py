@@ -225,6 +225,13 @@ def _goal(row: Any) -> Goal:
 
 
 def _goal_of(row: Any) -> Goal:
+    try:  # it names folders of the workspace: a name Primer would not give could lead out of them
+        check_name(row["name"])
+    except PrimerError:
+        raise PrimerError(
+            f"goal {quoted(str(row['name']), 80)}: its name is not one Primer gives a goal, and it"
+            " names folders (changed outside Primer; `primer doctor` names it)"
+        ) from None
     return Goal(
         id=int(row["id"]),
         name=row["name"],

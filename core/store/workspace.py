@@ -372,7 +372,8 @@ class Staged:
         why = self.ws.outside_reason(relative)
         if why:  # not a stored path yet: the folder this model was to be written to
             raise PrimerError(
-                f"{self.ws.root / relative} {why}; a model is never written through a link: remove it"
+                f"{self.ws.root / relative} {why}; a model is written only inside its workspace's own"
+                " folders, never through a link"
             )
         target = self.ws.path(relative)
         if (target.exists() or target.is_symlink()) and self.ws.set_aside(target) is None:
@@ -530,8 +531,9 @@ def mistyped_advice(cell: Mistyped) -> str:
     if cell.table == "meta":
         return "set that value back to text with sqlite3, or restore primer.sqlite from a backup"
     return (
-        "`primer doctor` lists every such row, and `primer doctor --repair` sets them aside"
-        f" in {ORPHANS}/ (a file of JSON lines)"
+        "`primer doctor` lists every such row and how each is mended: `primer doctor --repair`"
+        f" sets aside in {ORPHANS}/ (a file of JSON lines) those no other row refers to, and"
+        " puts a job's progress back"
     )
 
 

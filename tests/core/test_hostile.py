@@ -86,6 +86,20 @@ def test_force_never_writes_over_another_workspace(run_cli: Run, ws_path: Path, 
     assert (other / DB_NAME).read_bytes() == before and not (other / "episodes" / "labels.jsonl").exists()
 
 
+@pytest.mark.parametrize("name", ["../../../outside/pwn", "/tmp/outside/abs"])
+def test_a_goal_name_primer_would_not_give_is_damage(run_cli: Run, ws_path: Path, name: str) -> None:
+    """It names the goal's folders: a row renamed to climb out of them is refused where read,
+    named by doctor, and nothing is trained or written for it."""
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    with conn:
+        conn.execute("UPDATE goals SET name = ? WHERE name = 'off'", (name,))
+    conn.close()
+    refused_unchanged(run_cli, ws_path, ("train-discriminator", name), "not one Primer gives a goal")
+    code, out, _ = run_cli("doctor")
+    assert code == 1 and "not one Primer gives a goal" in out, out
+    assert not (ws_path / "models" / "discriminators" / "tmp").exists()
+
+
 def test_a_valid_comparison_file_imports(run_cli: Run, tmp_path: Path) -> None:
     code, out, err = run_cli("comparisons", "import", str(_write(tmp_path / "ok.jsonl", _line())))
     assert code == 0 and "imported 1" in out, err
@@ -174,6 +188,12 @@ def test_crafted_comparison_files_are_refused(run_cli: Run, ws_path: Path, tmp_p
         ([label], "control characters"),
         ([huge], "within float32's range"),
         ([_line(who="")], "'who'"),
+        (
+            [_line(better={k: v for k, v in _segment().items() if k != "observations"})],
+            "has no 'observations'",
+        ),
+        ([_line(better=_segment() | {"observations": [[0.0] * 8, [0.0]]})], "rows of one length each"),
+        ([_line(better=_segment() | {"observations": {"a": 1}})], "rows of one length each"),
         (["[" * 100_000 + "]" * 100_000], "nested too deeply"),
         ([], "no comparisons"),
     ]
