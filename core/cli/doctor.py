@@ -145,6 +145,13 @@ def doctor(root: Path, repair: bool = False) -> Report:
         for rel in (*FOLDERS, EVALUATIONS):
             _not_a_folder(ws, rel, report, repair)
         referenced = _referenced_files(ws, report)
+        for rel in ("models", "jobs"):  # a link no row names, planted beside the models and jobs
+            if not ws.outside_reason(rel) and ws.path(rel).is_dir():
+                for link in links_under(ws.path(rel)):
+                    where = shown(str(link.relative_to(ws.root)), 200)
+                    report.findings.append(
+                        Finding("outside", where, "a symbolic link; left alone, not followed")
+                    )
         _leftovers(ws, referenced, report, repair)
     # One row can be refused by two checks in the same words (a job's config by its listing and
     # by its settings): said once.

@@ -131,7 +131,8 @@ def test_links_among_the_model_folders_are_named(run_cli: Run, ws_path: Path, tm
     (ws_path / "models" / "discriminators" / "stable").mkdir(parents=True)
     (ws_path / "models" / "staging").symlink_to(elsewhere)
     (ws_path / "models" / "discriminators" / "stable" / "v9").symlink_to(elsewhere)
+    (ws_path / "models" / "passwd").symlink_to("/etc/passwd")  # beside the model folders, no row's
     code, report = _doctor(run_cli, "--repair")
     links = {f["path"] for f in report["findings"] if f["kind"] == "outside"}
-    assert code == 1 and links == {"models/staging", "models/discriminators/stable/v9"}
+    assert code == 1 and links == {"models/staging", "models/discriminators/stable/v9", "models/passwd"}
     assert (ws_path / "models" / "staging").is_symlink() and list(elsewhere.iterdir()) == []
