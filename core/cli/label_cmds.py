@@ -85,9 +85,10 @@ def cmd_goal_set(args: argparse.Namespace) -> int:
 
 
 def cmd_goals(args: argparse.Namespace) -> int:
+    rows_damaged: list[str] = []  # a damaged goal row hides no other: left out, and said
     with open_ws(args) as ws:
-        goals = [(g, label_counts(ws, g.name)) for g in list_goals(ws)]
-    damaged = [left_out_labels(g.name, c["damaged"]) for g, c in goals if c["damaged"]]
+        goals = [(g, label_counts(ws, g.name)) for g in list_goals(ws, rows_damaged)]
+    damaged = [*rows_damaged, *(left_out_labels(g.name, c["damaged"]) for g, c in goals if c["damaged"])]
     said_damaged(damaged)
     if args.json:
         emit_json([{**g.to_json(), "labels": c} for g, c in goals])

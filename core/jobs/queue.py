@@ -174,6 +174,8 @@ def reconcile(ws: Workspace, launcher: Launcher | None = None) -> list[Job]:
     return failed
 
 
+RUNNER_END_WAIT = 15.0
+"""Seconds a resume waits for a stopped job's last runner to end before it refuses."""
 STARTING_GRACE = 30.0
 """Seconds after its start in which a running job whose process exists counts as alive whatever
 that process looks like yet: another command's job, forked on a loaded machine, had not taken
@@ -298,11 +300,15 @@ def resume_job(ws: Workspace, job_id: int, launcher: Launcher | None = None) -> 
     if job.state not in ("failed", "cancelled"):
         raise PrimerError(f"job {job_id} is {job.state}; only failed or cancelled jobs can be resumed")
     launcher = launcher or default_launcher()
-    if job.pid is not None and launcher.alive(ws, job):
-        # Cancelled: its runner has checkpointed and said so, and takes a moment to end.
-        raise PrimerError(
-            f"job {job_id}'s last runner (pid {job.pid}) is still ending; resume it in a moment"
-        )
+    # Cancelled: its runner has checkpointed and said so, and takes a moment to end; a new one
+    # started beside it would share the job's folder with it.
+    deadline = time.monotonic() + RUNNER_END_WAIT
+    while job.pid is not None and launcher.alive(ws, job):
+        if time.monotonic() > deadline:
+            raise PrimerError(
+                f"job {job_id}'s last runner (pid {job.pid}) is still ending; resume it in a moment"
+            )
+        time.sleep(0.1)
     backend = job_settings(ws).backend
     # Taken in one statement that only a stopped job matches: of two resumes at once, one queues
     # it and the other is told (two runners on one job's folder would both train it).

@@ -288,6 +288,45 @@ def reserve_seeds(ws: Workspace, n: int) -> int:
     return start
 
 
+SETTINGS_CHECK_STEPS = 100
+"""Steps of a stored episode replayed before new data is recorded (a few milliseconds)."""
+
+
+def check_settings_hold(ws: Workspace) -> None:
+    """Refuse to record into a workspace whose env settings no longer give its episodes: the
+    settings are one row of its database, and one changed by hand (`continuous` set, wind
+    turned on) would mix episodes of two envs under every label and model. The first stored
+    episode is replayed for its first steps; one that cannot be read is `primer doctor`'s."""
+    rows = ws.query("SELECT MIN(id) FROM episodes")
+    if not rows or rows[0][0] is None:
+        return
+    episode = int(rows[0][0])
+    try:
+        ro = load_rollout(ws, episode)
+    except PrimerError:
+        return
+    why = None
+    env = make_env(ws.env_id, ws.env_kwargs)
+    try:
+        obs, _ = env.reset(seed=int(ro.seed))
+        for t, a in enumerate([None, *ro.actions[:SETTINGS_CHECK_STEPS]]):
+            if a is not None:
+                obs, *_ = env.step(int(a) if a.ndim == 0 and a.dtype.kind in "iu" else a)
+            if not np.array_equal(np.asarray(obs, dtype=np.float32), ro.observations[t]):
+                why = f"its step {t} differs"
+                break
+    except PrimerError as exc:
+        why = str(exc)
+    finally:
+        env.close()
+    if why is not None:
+        raise PrimerError(
+            f"the workspace's env settings no longer give its episodes: episode {episode} does not"
+            f" replay ({why}); they were changed outside Primer: put them back, or make a new"
+            " workspace (`primer doctor` checks every episode)"
+        )
+
+
 def record(
     ws: Workspace,
     episodes: int,
@@ -308,8 +347,6 @@ def record(
     elif seed is not None:
         check_data_seeds(seed, episodes)
     env = usable_env(ws.env_id, ws.env_kwargs)  # the env's settings are checked before a seed is claimed
-    from core.store.replay import check_settings_hold  # replay builds on this module
-
     check_settings_hold(ws)
     if policy is None:
         policy = RandomPolicy(env.action_space)

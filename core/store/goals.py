@@ -307,4 +307,4 @@ def remembered_goal(ws: Workspace) -> str | None:
     if not rows:
         return None
     name = str(rows[0]["value"])
-    return name if any(g.name == name for g in list_goals(ws)) else None
+    return name if any(g.name == name for g in list_goals(ws, [])) else None

@@ -10,7 +10,6 @@ from typing import Any
 
 import numpy as np
 
-from core.common.errors import PrimerError
 from core.envs.env import make_env
 from core.store.episodes import Rollout
 
@@ -154,37 +153,3 @@ def replay_difference(env_id: str, env_kwargs: dict[str, Any], ro: Rollout) -> s
             f"terminated={expected[0]}, truncated={expected[1]}"
         )
     return None
-
-
-SETTINGS_CHECK_STEPS = 100
-"""Steps of a stored episode replayed before new data is recorded (a few milliseconds)."""
-
-
-def check_settings_hold(ws: Any) -> None:
-    """Refuse to record into a workspace whose env settings no longer give its episodes: the
-    settings are one row of its database, and one changed by hand (`continuous` set, wind
-    turned on) would mix episodes of two envs under every label and model. The first stored
-    episode is replayed for its first steps; one that cannot be read is `primer doctor`'s."""
-    from core.store.episodes import load_rollout
-
-    rows = ws.query("SELECT MIN(id) FROM episodes")
-    if not rows or rows[0][0] is None:
-        return
-    episode = int(rows[0][0])
-    try:
-        ro = load_rollout(ws, episode)
-    except PrimerError:
-        return
-    n = min(len(ro.actions), SETTINGS_CHECK_STEPS)
-    cut = Rollout(ro.env_id, ro.seed, ro.actions[:n], ro.observations[: n + 1], ro.rewards[:n], False, True)
-    try:
-        mismatch = first_mismatch(ws.env_id, ws.env_kwargs, cut)
-        why = None if mismatch is None else f"its step {mismatch} differs"
-    except PrimerError as exc:
-        why = str(exc)
-    if why is not None:
-        raise PrimerError(
-            f"the workspace's env settings no longer give its episodes: episode {episode} does not"
-            f" replay ({why}); they were changed outside Primer: put them back, or make a new"
-            " workspace (`primer doctor` checks every episode)"
-        )

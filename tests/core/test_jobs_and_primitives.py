@@ -90,11 +90,15 @@ def test_recording_with_a_primitive_is_repeatable(trained: Workspace, tmp_path: 
     job = wait_job(trained, start(trained, ppo_spec(trained, "p", 512)).id)
     assert job.state == "done", job.error
     from core.learn.primitives import load_policy
-    from core.store.episodes import record
+    from core.store.episodes import record, rollout
 
     a = record(trained, 1, seed=77, policy=load_policy(trained, "p"))[0]
-    b = record(trained, 1, seed=77, policy=load_policy(trained, "p"))[0]
-    assert np.array_equal(load_rollout(trained, a.id).actions, load_rollout(trained, b.id).actions)
+    # The same seed again makes the same episode, which is then not stored twice.
+    already: list[int] = []
+    assert record(trained, 1, seed=77, policy=load_policy(trained, "p"), already=already) == []
+    assert already == [a.id]
+    again = rollout(trained.env_id, trained.env_kwargs, load_policy(trained, "p"), 77, a.policy_seed)
+    assert np.array_equal(load_rollout(trained, a.id).actions, again.actions)
 
 
 def test_kill_9_marks_failed_and_resume_reaches_the_total(trained: Workspace) -> None:

@@ -56,9 +56,10 @@ async def test_screens_show_crafted_rows_as_text(make_app: Callable[..., PrimerA
         await pilot.press("enter")
         await settle(pilot)
         assert isinstance(app.screen, LabelScreen)
-        await pilot.press("g")  # the goal picker lists the crafted goal too
+        await pilot.press("g")  # the goal picker lists the others, and says the crafted one
         await settle(pilot)
         assert isinstance(app.screen, GoalPicker)
+        assert any("not one Primer gives a goal" in n.message for n in app._notifications)
         await pilot.press("escape")
         await pilot.press("q")
         await settle(pilot)
@@ -67,7 +68,8 @@ async def test_screens_show_crafted_rows_as_text(make_app: Callable[..., PrimerA
         await settle(pilot)
         assert isinstance(app.screen, GoalsScreen)
         goals = sqlite3.connect(ws_path / DB_NAME).execute("SELECT COUNT(*) FROM goals").fetchone()[0]
-        assert app.screen.query_one("#goal-table", DataTable).row_count == goals  # every goal shown
+        # Every goal shown but the crafted one, whose name Primer would not give (it names folders).
+        assert app.screen.query_one("#goal-table", DataTable).row_count == goals - 1
         assert any("discriminator" in n.message and "brier" in n.message for n in app._notifications)
         await pilot.press("J")
         await settle(pilot)

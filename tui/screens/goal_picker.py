@@ -17,6 +17,7 @@ from textual.widgets import Checkbox, Input, Label, OptionList
 from textual.widgets.option_list import Option
 
 from core.common.errors import PrimerError
+from core.common.text import shown
 from core.store.goals import add_goal, add_goal_from_preset, list_goals
 from core.store.labels import label_counts
 from core.store.workspace import Workspace
@@ -45,7 +46,10 @@ class GoalPicker(Dialog[str | None]):
         self._presets: dict[str, Preset] | None = None
 
     def compose(self) -> ComposeResult:
-        goals = list_goals(self.ws)
+        damaged: list[str] = []  # a damaged goal row is left out of the list, and said
+        goals = list_goals(self.ws, damaged)
+        for problem in damaged[:3]:
+            self.app.notify(shown(problem, 400), severity="error", timeout=10, markup=False)
         with Vertical(id="goal-picker"):
             yield Label("Goal to label  (↑/↓ then enter: choose · or type a new name · esc: cancel)")
             options = []
@@ -114,7 +118,7 @@ class GoalPicker(Dialog[str | None]):
         features = "obs+action" if self.query_one(Checkbox).value else "obs"
         preset = self._preset(name)
         try:
-            if preset is not None and not any(g.name == name for g in list_goals(self.ws)):
+            if preset is not None and not any(g.name == name for g in list_goals(self.ws, [])):
                 add_goal_from_preset(self.ws, name, preset.name)
             else:
                 add_goal(self.ws, name, features)

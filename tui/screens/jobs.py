@@ -8,6 +8,7 @@ workspace in a worker thread, never on the UI thread.
 
 from typing import Any
 
+from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.widgets import DataTable, Footer, Static
@@ -187,15 +188,24 @@ class JobsScreen(PrimerScreen[None]):
 
     def _act(self, fn: Any, done: str) -> None:
         job = self.selected()
-        if job is None:
-            return
+        if job is not None:
+            self._act_in_worker(fn, job.id, done)
+
+    @work(thread=True, group="job-act")
+    def _act_in_worker(self, fn: Any, job_id: int, done: str) -> None:
+        """In a thread: a resume waits (seconds at most) for a cancelled job's runner to end,
+        and the screen keeps answering keys meanwhile."""
         try:
-            fn(self.ws, job.id)
+            fn(self.ws, job_id)
         except PrimerError as exc:
-            self.notify(str(exc), severity="warning", timeout=4)
+            self.app.call_from_thread(self.notify, str(exc), severity="warning", timeout=4)
             return
-        self.notify(f"job {job.id}: {done}", timeout=6)
-        self.refresh_jobs()
+        self.app.call_from_thread(self._acted, job_id, done)
+
+    def _acted(self, job_id: int, done: str) -> None:
+        self.notify(f"job {job_id}: {done}", timeout=6)
+        if self.is_mounted:
+            self.refresh_jobs()
 
     def action_back(self) -> None:
         self.app.pop_screen()
