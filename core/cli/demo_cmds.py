@@ -11,16 +11,14 @@ from core.common.errors import PrimerError
 from core.common.paths import resolve_workspace
 from core.common.progress import Progress
 from core.common.text import number_text, path_text
-from core.feedback.demonstration import verify_demo
+from core.feedback.demonstration import SEGMENT_STEPS, verify_demo
 from core.feedback.previews import parse_menu
 from core.feedback.scripted_demonstrator import DEMONSTRATIONS
 from core.store.comparisons import SOURCES, export_comparisons, import_comparisons, list_comparisons
-from core.store.demonstrations import close_stale_demos, list_demos
+from core.store.demonstrations import close_stale_demos, get_demo, list_demos
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    if not 1 <= args.segment <= 1000:
-        raise PrimerError("--segment must be between 1 and 1000 steps")
     with open_ws(args) as ws:
         close_stale_demos(ws)
         menu = parse_menu(ws, args.primitives)
@@ -128,11 +126,19 @@ def cmd_comparisons(args: argparse.Namespace) -> int:
             n = export_comparisons(ws, args.file, sources, force=args.force)
             print(f"wrote {n} comparisons to {path_text(args.file)}")
             return 0
+        if args.demo is not None:
+            get_demo(ws, args.demo)  # an id with no demonstration is said as such
         comps = list_comparisons(ws, sources, args.demo)
     if args.json:
         emit_json([c.to_json() for c in comps])
+    elif not comps and (sources or args.demo is not None):
+        asked = [
+            f"source {', '.join(sources)}" if sources else "",
+            f"demonstration {args.demo}" if args.demo is not None else "",
+        ]
+        print(f"no comparisons of {' and '.join(a for a in asked if a)}")
     elif not comps:
-        print("no comparisons yet: they come from demonstrations (`primer demo`)")
+        print("no comparisons yet: they come from demonstrations (`primer demo`) and the judge (`j`)")
     else:
         print(
             table(
@@ -159,7 +165,12 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         metavar="A,B,C",
         help="the menu: primitive names, or repeat:ACTION (default: every primitive, at most 9)",
     )
-    p.add_argument("--segment", type=integer, default=20, metavar="N", help="steps per choice (default 20)")
+    bounded(
+        p.add_argument(
+            "--segment", type=integer, default=20, metavar="N", help="steps per choice (default 20)"
+        ),
+        SEGMENT_STEPS,
+    )
     p.add_argument("--seed", type=integer, help="reset seed (scripted: of the first demonstration)")
     p.add_argument(
         "--scripted",

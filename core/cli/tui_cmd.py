@@ -12,11 +12,12 @@ import sys
 
 from core.cli.config_cmd import add_job_options
 from core.cli.episodes_cmds import record_with_progress
-from core.cli.output import integer
+from core.cli.output import bounded, integer
 from core.common.errors import PrimerError
 from core.common.paths import DEFAULT_WORKSPACE, expand, resolve_workspace
 from core.common.text import path_text
 from core.envs.env import validate_env
+from core.feedback.demonstration import SEGMENT_STEPS
 from core.store.defaults import default_env
 from core.store.workspace import Workspace
 
@@ -74,8 +75,6 @@ def cmd_tui(args: argparse.Namespace) -> int:
             from core.feedback.previews import parse_menu
             from core.store.demonstrations import close_stale_demos
 
-            if not 1 <= args.segment <= 1000:
-                raise PrimerError("--segment must be between 1 and 1000 steps")
             primitives = [m.label for m in parse_menu(ws, args.primitives)]
             close_stale_demos(ws)
         if args.screen == "judge":
@@ -124,7 +123,12 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         help="demonstration menu (demo screen; default: every primitive), or the primitive to judge"
         " (judge screen)",
     )
-    p.add_argument("--segment", type=integer, default=20, metavar="N", help="steps per choice (demo screen)")
+    bounded(
+        p.add_argument(
+            "--segment", type=integer, default=20, metavar="N", help="steps per choice (demo screen)"
+        ),
+        SEGMENT_STEPS,
+    )
     p.add_argument("--seed", type=integer, help="reset seed of the demonstration (demo screen)")
     p.add_argument(
         "--compare",

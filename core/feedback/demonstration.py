@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from core.common.errors import PrimerError
+from core.common.errors import Bound, PrimerError
 from core.common.seeds import check_data_seeds
 from core.common.text import shown
 from core.envs.env import action_space_of, as_actions
@@ -28,6 +28,8 @@ from core.store.episodes import get_episode, load_rollout, reserve_seeds
 from core.store.labels import PERSON
 from core.store.replay import replay_rollout
 from core.store.workspace import Workspace, write_npz_atomic
+
+SEGMENT_STEPS = Bound(1, 1000, "steps a person watches per choice")
 
 
 class DemoSession:
@@ -44,8 +46,7 @@ class DemoSession:
         policy_seed: int | None = None,
         previewer: Previewer | None = None,
     ) -> None:
-        if not 1 <= segment <= 1000:
-            raise PrimerError("the segment length must be between 1 and 1000 steps")
+        SEGMENT_STEPS.check("the segment length", segment)
         if not menu:
             raise PrimerError("the menu is empty")
         self.ws, self.menu, self.segment, self.who = ws, menu, segment, who

@@ -144,6 +144,12 @@ class EvalConfig:
 
     def __post_init__(self) -> None:
         EVAL_EPISODES.check("--episodes", self.episodes)
+        last = self.seed + self.episodes - 1
+        if last >= 2**32:  # a reset seed is 32 bits: the range must end inside it
+            raise PrimerError(
+                f"--seed {self.seed:,} with {self.episodes:,} episodes runs to seed {last:,}, past"
+                f" the largest reset seed ({2**32 - 1:,})"
+            )
 
 
 def run_episodes(ws: EnvSource, policy: Any, cfg: EvalConfig) -> list[dict[str, Any]]:

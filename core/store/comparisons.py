@@ -542,6 +542,10 @@ def _actions(raw: Any, key: str, space: Any) -> np.ndarray:
         return as_actions(arr, space)
     if not isinstance(raw, list) or not all(is_int(a) and -(2**62) < a < 2**62 for a in raw):
         raise PrimerError(f"{key!r} must be a list of integer actions")
+    lo, hi = int(space.start), int(space.start + space.n)
+    for t, a in enumerate(raw):  # checked with or without a replay: the file says it alone
+        if not lo <= a < hi:
+            raise PrimerError(f"{key!r}: action {a} at step {t} is not in {space}")
     return np.asarray(raw, dtype=np.int64).reshape(-1)
 
 

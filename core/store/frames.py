@@ -16,6 +16,7 @@ from PIL import Image
 
 from core.common.errors import Bound, PrimerError
 from core.common.fileio import check_output, write_with
+from core.common.text import path_text
 from core.store.episodes import Rollout, load_rollout
 from core.store.replay import ReplayEnv
 from core.store.workspace import Workspace
@@ -177,6 +178,8 @@ def write_frame_png(
     if width is not None:
         FRAME_WIDTH.check("--width", width)
     out = check_output(out, force, ws.root)
+    if out.suffix.lower() != ".png":  # what is written is a PNG, whatever the name says
+        raise PrimerError(f"{path_text(out)}: a frame is written as PNG; name a file ending in .png")
     svc = FrameService(ws)
     try:
         img = svc.frame(episode_id, step)

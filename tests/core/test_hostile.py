@@ -181,8 +181,8 @@ def test_crafted_comparison_files_are_refused(run_cli: Run, ws_path: Path, tmp_p
         ([json.dumps(good).replace('"seconds": 1.5', '"seconds": NaN')], "not JSON"),
         ([_line(seconds=-3)], "'seconds'"),
         ([_line(seconds=1e300)], "'seconds'"),
-        ([bad_prefix], "prefix action 9"),
-        ([neg_prefix], "prefix action -1"),
+        ([bad_prefix], "'prefix': action 9"),
+        ([neg_prefix], "'prefix': action -1"),
         ([_line(better=_segment() | {"seed": -1})], "'seed'"),
         ([_line(better=_segment() | {"seed": 2**70})], "'seed'"),
         ([label], "control characters"),
@@ -194,6 +194,7 @@ def test_crafted_comparison_files_are_refused(run_cli: Run, ws_path: Path, tmp_p
         ),
         ([_line(better=_segment() | {"observations": [[0.0] * 8, [0.0]]})], "rows of one length each"),
         ([_line(better=_segment() | {"observations": {"a": 1}})], "rows of one length each"),
+        ([_line(better=_segment() | {"actions": [9] * len(_segment()["actions"])})], "action 9 at step 0"),
         (["[" * 100_000 + "]" * 100_000], "nested too deeply"),
         ([], "no comparisons"),
     ]
@@ -202,6 +203,11 @@ def test_crafted_comparison_files_are_refused(run_cli: Run, ws_path: Path, tmp_p
         for i, (rows, words) in enumerate(cases):
             path = _write(tmp_path / f"c{i}.jsonl", *rows)
             refused_unchanged(run_cli, ws_path, ("comparisons", "import", str(path)), words)
+    # What the file says alone is checked without a replay too.
+    nine = _segment() | {"actions": [9] * len(_segment()["actions"])}
+    path = _write(tmp_path / "nine.jsonl", _line(better=nine))
+    args = ("comparisons", "import", str(path), "--no-verify")
+    refused_unchanged(run_cli, ws_path, args, "action 9 at step 0")
     (tmp_path / "latin1.jsonl").write_bytes(b'{"source": "judge", "who": "J\xe9r\xf4me"}\n')
     refused_unchanged(run_cli, ws_path, ("comparisons", "import", str(tmp_path / "latin1.jsonl")), "UTF-8")
     assert not list((ws_path / "segments").glob("*")) if (ws_path / "segments").exists() else True
@@ -1673,8 +1679,13 @@ def test_a_deeply_nested_stored_list_of_ignored_components(run_cli: Run, ws_path
     with conn:
         conn.execute("UPDATE goals SET ignored = ?", ("[" * 50_000 + "]" * 50_000,))
     conn.close()
-    for args in (("goals",), ("goals", "--json")):
-        refused_unchanged(run_cli, ws_path, args, "damaged list of ignored components")
+    before = snapshot(ws_path)
+    for args in (("goals",), ("goals", "--json")):  # each damaged row left out and said, as listings do
+        code, _, err = run_cli(*args)
+        lines = err.strip().splitlines()
+        said = all("damaged list of ignored components" in line for line in lines)
+        assert code == 1 and len(lines) == 2 and said, err
+    assert snapshot(ws_path) == before
 
 
 def test_output_that_cannot_be_written(ws_path: Path) -> None:

@@ -250,7 +250,12 @@ class DemoScreen(PrimerScreen[None]):
 
     def action_choose(self, option: int) -> None:
         s = self.session
-        if (s is not None and s.done) or option >= len(self.menu):
+        if s is not None and s.done:
+            return
+        if option >= len(self.menu):  # a digit past the menu: said, so it is not taken as chosen
+            self.notify(
+                f"{option + 1} is not on the menu: choose 1-{len(self.menu)}", severity="warning", timeout=3
+            )
             return
         if s is None or not self.previews:
             self._not_shown_yet("choose")
