@@ -189,13 +189,7 @@ def _starting(job: Job) -> bool:
         return False
     if job.started_at is None or not 0 <= time.time() - job.started_at < STARTING_GRACE:
         return False
-    try:
-        os.kill(job.pid, 0)  # signal 0: nothing is sent, the number is only looked up
-    except PermissionError:
-        return False  # another user's process: never a runner of ours
-    except (OverflowError, OSError):
-        return False
-    return not _zombie(job.pid)
+    return _pid_exists(job.pid) and not _zombie(job.pid)  # another user's process counts as none
 
 
 def _zombie(pid: int) -> bool:

@@ -258,16 +258,21 @@ def _lowest_gap(ws: Workspace, n: int, db: Any = None) -> int:
     return start
 
 
+def _claimed_up_to(db: Any) -> int:
+    """The `next_seed` mark: data seeds below it are claimed. A mark that is not a data seed's
+    count (damaged, or hostile: 5,000 digits) is 0; the episodes themselves say which are used."""
+    row = db.execute("SELECT value FROM meta WHERE key = 'next_seed'").fetchone()
+    mark = str(row[0]) if row is not None else ""
+    return int(mark) if mark.isascii() and mark.isdigit() and len(mark) <= 12 else 0
+
+
 def claim_seeds(ws: Workspace, start: int, n: int) -> None:
     """Mark the data seeds `start`..`start + n - 1`, chosen by the person, as taken before any
     is recorded: a recording with seeds of its own choosing, started beside this one, reads the
     mark and starts past them (it read "largest stored + 1" and recorded 255 of the same
     episodes, measured)."""
     with ws.transaction() as db:
-        row = db.execute("SELECT value FROM meta WHERE key = 'next_seed'").fetchone()
-        mark = str(row[0]) if row is not None else ""
-        claimed = int(mark) if mark.isascii() and mark.isdigit() and len(mark) <= 12 else 0
-        if start + n > claimed:
+        if start + n > _claimed_up_to(db):
             db.execute("INSERT OR REPLACE INTO meta (key, value) VALUES ('next_seed', ?)", (str(start + n),))
 
 
@@ -275,11 +280,7 @@ def reserve_seeds(ws: Workspace, n: int) -> int:
     """The first of `n` consecutive data seeds no episode has, claimed in one write
     transaction so that recordings running side by side never share a seed."""
     with ws.transaction() as db:
-        row = db.execute("SELECT value FROM meta WHERE key = 'next_seed'").fetchone()
-        # A mark that is not a data seed's count (damaged, or hostile: 5,000 digits) is ignored;
-        # the episodes themselves say which seeds are used.
-        mark = str(row[0]) if row is not None else ""
-        claimed = int(mark) if mark.isascii() and mark.isdigit() and len(mark) <= 12 else 0
+        claimed = _claimed_up_to(db)
         top = db.execute(_TOP_DATA_SEED, (DATA.start, DATA.stop)).fetchone()[0]
         start = max(claimed if claimed < DATA.stop else 0, DATA.start if top is None else int(top) + 1)
         if start + n > DATA.stop:  # past the top: the lowest gap that holds n seeds

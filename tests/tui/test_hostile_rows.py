@@ -148,14 +148,20 @@ async def test_a_damaged_episode_file_on_the_label_screen_is_a_toast(
     assert app.return_code in (0, None)
 
 
-async def test_an_episode_whose_file_is_gone_is_said_once_and_labels_nothing(
-    make_app: Callable[..., PrimerApp], ws_path: Path
-) -> None:
+def _remove_episode_file(ws_path: Path, episode: int) -> tuple[str, bytes]:
+    """Remove the episode's file (as another program may); its stored path and bytes, to put back."""
     conn = sqlite3.connect(ws_path / DB_NAME)
-    rel = conn.execute("SELECT path FROM episodes WHERE id = 1").fetchone()[0]
+    rel = conn.execute("SELECT path FROM episodes WHERE id = ?", (episode,)).fetchone()[0]
     conn.close()
     kept = (ws_path / rel).read_bytes()
     (ws_path / rel).unlink()
+    return rel, kept
+
+
+async def test_an_episode_whose_file_is_gone_is_said_once_and_labels_nothing(
+    make_app: Callable[..., PrimerApp], ws_path: Path
+) -> None:
+    rel, kept = _remove_episode_file(ws_path, 1)
     app = make_app(goal="stable", screen="label", episode=1)
     async with app.run_test(size=(120, 40)) as pilot:
         assert await until(pilot, lambda: 1 in getattr(app.screen, "unreadable", {}))
@@ -508,11 +514,7 @@ async def test_an_episode_file_put_back_is_labelled_without_leaving_it(
 ) -> None:
     """The file of the episode shown removed, then put back while it is shown: the next label
     key reads it again and labels, instead of refusing until the person leaves and returns."""
-    conn = sqlite3.connect(ws_path / DB_NAME)
-    rel = conn.execute("SELECT path FROM episodes WHERE id = 1").fetchone()[0]
-    conn.close()
-    kept = (ws_path / rel).read_bytes()
-    (ws_path / rel).unlink()
+    rel, kept = _remove_episode_file(ws_path, 1)
     app = make_app(goal="stable", screen="label", episode=1)
     async with app.run_test(size=(120, 40)) as pilot:
         assert await until(pilot, lambda: 1 in getattr(app.screen, "unreadable", {}))
