@@ -1,18 +1,18 @@
 """The README's commands with their defaults, as a newcomer runs them: what primitives they give.
 
-    python bench/exp_plain_path.py -w DIR [--seed K] [--labels N] [--steps N] [--out FILE]
+    python bench/exp_plain_path.py -w DIR [--seed K] [--labels N] [--steps N] [--ppo F=V ...] [--out FILE]
 
-On a fresh folder DIR, through the `primer` CLI only and with no flag the case study adds:
-record 50 random episodes; make the goals `stable` and `off` by name (a preset of the name
-gives their settings), label each with `label-auto --count N` (its default: following the
-suggestions), train their discriminators and primitives `stabilize` and `drop`
-(`train-primitive --steps 300000`, the default candidates); record 30 episodes of
-`stabilize`, make `left` and `right` and label them on those episodes the same way, train
-them; then evaluate every primitive on 50 unseen seeds both ways (`primer eval`: hold rate
-over steps 50-200, with its most likely actions and with `--stochastic` sampled ones), keep
-each job's candidate scores (the seeds it trained and how its own discriminator scored each
-way), and run 8 scripted demonstrations with the four (`primer demo --scripted
-lunarlander:land`). Writes the figures as JSON.
+On a fresh folder DIR, through the `primer` CLI only and with no flag the case study adds
+(`--ppo` passes PPO settings of an attempt to every `train-primitive`): record 50 random
+episodes; make the goals `stable` and `off` by name (a preset of the name gives their
+settings), label each with `label-auto --count N` (its default: following the suggestions),
+train their discriminators and primitives `stabilize` and `drop` (`train-primitive --steps
+300000`, the default candidates); record 30 episodes of `stabilize`, make `left` and `right`
+and label them on those episodes the same way, train them; then evaluate every primitive on 50
+unseen seeds both ways (`primer eval`: hold rate over steps 50-200, with its most likely
+actions and with `--stochastic` sampled ones), keep each job's candidate scores (the seeds it
+trained and how its own discriminator scored each way), and run 8 scripted demonstrations with
+the four (`primer demo --scripted lunarlander:land`). Writes the figures as JSON.
 """
 
 import argparse
@@ -51,6 +51,9 @@ def main() -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--labels", type=int, default=400, help="label-auto --count (the README's 400)")
     p.add_argument("--steps", type=int, default=STEPS, help="train-primitive --steps (the README's 300000)")
+    p.add_argument(
+        "--ppo", action="append", default=[], metavar="FIELD=VALUE", help="train-primitive --ppo (repeatable)"
+    )
     p.add_argument("--out")
     a = p.parse_args()
     ws = Path(a.workspace)
@@ -59,38 +62,23 @@ def main() -> int:
     t0 = time.monotonic()
     out: dict[str, Any] = {"seed": a.seed, "labels_per_goal": a.labels, "steps": a.steps, "goals": {}}
     out["primitives"] = {}
+    ppo = [arg for item in a.ppo for arg in ("--ppo", item)]
+    out["ppo"] = a.ppo
+
+    def train(prim: str, goal_name: str) -> None:
+        steps = ("--steps", str(a.steps), "--seed", str(a.seed))
+        primer(ws, "train-primitive", prim, "--goal", goal_name, *steps, *ppo, "--wait")
+
     primer(ws, "init", "--env", "LunarLander-v3")
     primer(ws, "record", "--episodes", "50", "--seed", str(a.seed))
     for name, prim in (("stable", "stabilize"), ("off", "drop")):
         out["goals"][name] = goal(ws, name, a.labels, a.seed + 1, None)
-        primer(
-            ws,
-            "train-primitive",
-            prim,
-            "--goal",
-            name,
-            "--steps",
-            str(a.steps),
-            "--wait",
-            "--seed",
-            str(a.seed),
-        )
+        train(prim, name)
     first = primer(ws, "record", "--episodes", "30", "--policy", "stabilize", "--json")
     span = f"{first[0]['id']}:{first[-1]['id']}"
     for name in ("left", "right"):
         out["goals"][name] = goal(ws, name, a.labels, a.seed + 1, span)
-        primer(
-            ws,
-            "train-primitive",
-            name,
-            "--goal",
-            name,
-            "--steps",
-            str(a.steps),
-            "--wait",
-            "--seed",
-            str(a.seed),
-        )
+        train(name, name)
     stored = {row["name"]: row for row in primer(ws, "primitives", "--json")}
     for prim in ("stabilize", "left", "right", "drop"):
         report = primer(ws, "eval", prim, "--episodes", "50", "--json")

@@ -11,6 +11,7 @@ from core.cli.config_cmd import add_job_options
 from core.cli.episodes_cmds import open_ws
 from core.cli.output import bounded, emit_json, integer, said_damaged, table
 from core.common.errors import Bound, PrimerError
+from core.common.jsonl import loads
 from core.common.numbers import is_number
 from core.common.progress import Progress
 from core.common.seeds import EVAL_EPISODES
@@ -249,7 +250,25 @@ def _ppo_config(args: argparse.Namespace, base: PPOConfig, seed: int | None = No
     if args.n_steps is not None:
         cfg = replace(cfg, n_steps=args.n_steps)
     cfg = replace(cfg, seed=args.seed if args.seed is not None else seed or 0)
-    return replace(cfg, absorbing=args.absorbing) if args.absorbing is not None else cfg
+    cfg = replace(cfg, absorbing=args.absorbing) if args.absorbing is not None else cfg
+    return ppo_settings(cfg, args.ppo or [])
+
+
+def ppo_settings(cfg: PPOConfig, items: list[str]) -> PPOConfig:
+    """`cfg` with each `--ppo FIELD=VALUE` (VALUE in JSON) set, checked as stored settings are."""
+    changes: dict[str, object] = {}
+    fields = cfg.to_json()
+    settable = sorted(set(fields) - {"seed"})
+    for item in items:
+        key, eq, text = item.partition("=")
+        if key == "seed":
+            raise PrimerError("--ppo seed=...: the PPO seed is --seed")
+        if not eq or key not in fields:
+            raise PrimerError(
+                f"--ppo takes FIELD=VALUE, FIELD one of {', '.join(settable)}; not {shown(item, 80)}"
+            )
+        changes[key] = loads(text, f"--ppo {key}", "not a JSON value (a number, true, null, [64, 64])")
+    return PPOConfig.from_json({**fields, **changes}) if changes else cfg
 
 
 def submit_goal_job(ws: Workspace, args: argparse.Namespace) -> Job:
@@ -531,6 +550,13 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     )
     p.add_argument("--n-envs", type=integer, metavar="K", help="parallel envs (default 16)")
     p.add_argument("--n-steps", type=integer, metavar="T", help="steps per env per rollout (default 128)")
+    p.add_argument(
+        "--ppo",
+        action="append",
+        metavar="FIELD=VALUE",
+        help="any other PPO setting, VALUE in JSON (repeatable), e.g. --ppo ent_coef_final=0 or"
+        " --ppo net_arch=[128,128]; docs/primitives.md names them",
+    )
     p.add_argument(
         "--absorbing",
         action=argparse.BooleanOptionalAction,

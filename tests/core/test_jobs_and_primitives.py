@@ -81,9 +81,20 @@ def test_train_eval_export_record_via_cli(trained: Workspace, run_cli: Run, tmp_
     with pytest.raises(PrimerError, match="unknown setting kept_round"):
         kind_of(job.kind).result_of(job.result | {"kept_round": 1})
     args = ("--goal", "stable", "--steps", "256", "--n-envs", "2", "--n-steps", "128", "--candidates", "1")
-    code, _, err = run_cli("train-primitive", "tiny-2", *args, "--wait")
+    for bad, said in (
+        ("ent_coef=NaN", "NaN"),
+        ("seed=4", "--seed"),
+        ("n_epoch=2", "n_epochs"),
+        ("gamma=2", "gamma"),
+    ):
+        code, _, err = run_cli("train-primitive", "tiny-2", *args, "--ppo", bad)
+        assert code == 2 and said in err and "Traceback" not in err, (bad, err)
+    ppo = ("--ppo", "ent_coef_final=-0.01", "--ppo", "net_arch=[32, 32]")
+    code, _, err = run_cli("train-primitive", "tiny-2", *args, *ppo, "--wait")
     assert code == 0, err
-    assert get_primitive(trained, "tiny-2").config_as(GoalConfig).ppo.seed == 3  # after tiny's 3 candidates
+    kept = get_primitive(trained, "tiny-2").config_as(GoalConfig).ppo
+    assert kept.seed == 3  # after tiny's 3 candidates
+    assert (kept.ent_coef_final, kept.net_arch, kept.n_envs) == (-0.01, (32, 32), 2)
 
 
 def test_recording_with_a_primitive_is_repeatable(trained: Workspace, tmp_path: Path) -> None:
