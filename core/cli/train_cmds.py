@@ -18,6 +18,7 @@ from core.common.seeds import EVAL_EPISODES
 from core.common.text import path_text, shown
 from core.jobs import Job, cancel_job, get_job, list_jobs, pump, read_event_log, wait_job
 from core.jobs.registry import resume_checked
+from core.learn.options import DEFAULT_HOLD, DEFAULT_MAX_STEPS, DEFAULT_PROB, GoalEnd
 from core.learn.ppo import DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig
 from core.learn.primitive_config import ClonedConfig
 from core.store.labels import label_counts, left_out_labels
@@ -189,6 +190,11 @@ def cmd_train_primitive(args: argparse.Namespace) -> int:
     if args.goal is not None and given:
         verb = "applies" if len(given) == 1 else "apply"
         raise PrimerError(f"{', '.join(given)} {verb} only with --reward, not with --goal")
+    ending = [f"--{k.replace('_', '-')}" for k in GOAL_ONLY if getattr(args, k) not in (None, False)]
+    if args.reward is not None and ending:
+        raise PrimerError(f"{', '.join(ending)}: only a goal's primitive ends at its goal (--goal)")
+    if not args.ends_at_goal and ending:
+        raise PrimerError(f"{', '.join(ending)} set how a primitive ends at its goal: add --ends-at-goal")
     with open_ws(args) as ws:
         job = submit_reward_job(ws, args) if args.reward else submit_goal_job(ws, args)
         said_rounding(job, args.steps)
@@ -278,10 +284,23 @@ def submit_goal_job(ws: Workspace, args: argparse.Namespace) -> Job:
     # Without --seed a new seed: the same command again draws a new run, not a copy of the last.
     # The flags are checked before the workspace is: a wrong flag is said first.
     cfg = _ppo_config(args, PPOConfig(), next_ppo_seed(ws, args.goal))
+    ends = goal_end(args)
     spec = goal_primitive_spec(ws, args.name, args.goal, args.steps)
     if cfg.absorbing is None:  # no --absorbing: the goal's end, as the spec states it
         cfg = replace(cfg, absorbing=spec.ppo.absorbing)
-    return submit_goal_primitive(ws, replace(spec, ppo=cfg, candidates=args.candidates or spec.candidates))
+    spec = replace(spec, ppo=cfg, candidates=args.candidates or spec.candidates, ends=ends)
+    return submit_goal_primitive(ws, spec)
+
+
+GOAL_ONLY = ("ends_at_goal", "end_prob", "end_hold", "end_max")
+"""Flags of a goal's primitive that ends at its goal (`core.learn.options`)."""
+
+
+def goal_end(args: argparse.Namespace) -> GoalEnd | None:
+    if not args.ends_at_goal:
+        return None
+    given = {"prob": args.end_prob, "hold": args.end_hold, "max_steps": args.end_max}
+    return GoalEnd(**{k: v for k, v in given.items() if v is not None})
 
 
 REWARD_ONLY = ("rounds", "judge_pairs", "rule_pairs", "enough", "demo_starts")
@@ -442,6 +461,15 @@ def print_eval(name: str, report: "EvalReport", how: str) -> None:
         )
     if (won := report.success) is not None:
         print(f"  {won.title:<16} {won.rate:8.3f}  [{won.ci95[0]:.3f}, {won.ci95[1]:.3f}]")
+    if (e := report.ends) is not None:
+        steps = f"after {e.steps:.1f} steps on average" if math.isfinite(e.steps) else "never"
+        agrees = ""
+        if e.preset_agrees is not None and math.isfinite(e.preset_agrees):
+            agrees = f"; the preset agrees at {e.preset_agrees:.0%} of those ends"
+        print(
+            f"  ended at goal    {e.at_goal:8.3f}  [{e.ci95[0]:.3f}, {e.ci95[1]:.3f}]  "
+            f"({e.rule.text()}: {steps}{agrees})"
+        )
 
 
 def cmd_export(args: argparse.Namespace) -> int:
@@ -547,6 +575,24 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         metavar="F",
         help="with --reward and --candidates: validation success after which no further learner is"
         " trained (default 0.9)",
+    )
+    p.add_argument(
+        "--ends-at-goal",
+        action="store_true",
+        help="with --goal: run as an option, the primitive ends when its goal's discriminator holds"
+        " (--end-prob, --end-hold) or after --end-max steps, not after a fixed number",
+    )
+    p.add_argument(
+        "--end-prob", type=float, metavar="P", help=f"probability the goal holds at (default {DEFAULT_PROB})"
+    )
+    p.add_argument(
+        "--end-hold", type=integer, metavar="K", help=f"steps in a row it must hold (default {DEFAULT_HOLD})"
+    )
+    p.add_argument(
+        "--end-max",
+        type=integer,
+        metavar="N",
+        help=f"steps after which the option ends without its goal (default {DEFAULT_MAX_STEPS})",
     )
     p.add_argument("--n-envs", type=integer, metavar="K", help="parallel envs (default 16)")
     p.add_argument("--n-steps", type=integer, metavar="T", help="steps per env per rollout (default 128)")

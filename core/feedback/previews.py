@@ -14,7 +14,7 @@ exactly from what is stored.
 
 import hashlib
 from collections import OrderedDict
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from gymnasium import spaces
@@ -24,10 +24,15 @@ from core.envs.env import action_space_of, as_actions, make_env
 from core.envs.kits import kit_for
 from core.envs.kits.base import Thumbnailer
 from core.envs.thumbs import thumbnailer_for
+from core.learn.options import EndWatch, GoalEnd
 from core.store.comparisons import Segment
 from core.store.demonstrations import MAX_MENU, MenuItem
+from core.store.goals import get_goal
 from core.store.replay import age_decorations, env_action
 from core.store.workspace import Workspace
+
+if TYPE_CHECKING:
+    from core.learn.discriminator import Discriminator
 
 
 def repeat_items(ws: Workspace) -> list[tuple[str, str]]:
@@ -153,6 +158,32 @@ class EnvPool:
         self._spares.clear()
 
 
+class Option:
+    """A menu item that ends at its goal: its rule and the discriminator it was trained on."""
+
+    def __init__(self, end: GoalEnd, disc: "Discriminator", with_action: bool) -> None:
+        self.end, self.disc, self.with_action = end, disc, with_action
+
+    def prob(self, before: np.ndarray, action: Any, after: np.ndarray) -> float:
+        """The goal's probability at what a step led to (`core.learn.options`)."""
+        if self.with_action:
+            return float(self.disc.prob(np.asarray(before)[None], np.asarray(action)[None])[0])
+        return float(self.disc.prob(np.asarray(after)[None])[0])
+
+
+def option_of(ws: Workspace, name: str) -> Option | None:
+    """Primitive `name` as an option that ends at its goal, or None (it runs a fixed segment)."""
+    from core.learn.discriminator import load_discriminator
+    from core.learn.primitive_config import GoalConfig
+    from core.learn.primitives import get_primitive
+
+    config = get_primitive(ws, name).config
+    if not isinstance(config, GoalConfig) or config.ends is None:
+        return None
+    disc = load_discriminator(ws, config.goal, config.discriminator_version)
+    return Option(config.ends, disc, get_goal(ws, config.goal).features == "obs+action")
+
+
 class Previewer(Protocol):
     """Computes previews of menu items from a state; local or spread over processes."""
 
@@ -177,6 +208,7 @@ class PreviewRunner:
         self.env_id, self.env_kwargs = ws.env_id, ws.env_kwargs
         self.items = list(range(len(menu))) if items is None else items
         self.policies = {i: load_policy(ws, menu[i].name) for i in self.items if menu[i].kind == "primitive"}
+        self.options = {i: end for i in self.policies if (end := option_of(ws, menu[i].name)) is not None}
         self._thumbs: dict[int, Thumbnailer] = {}
         render = thumbnailer_for(self.env_id).needs_render_mode
         self.pool = EnvPool(self.env_id, self.env_kwargs, render=render)
@@ -208,10 +240,13 @@ class PreviewRunner:
         frames = [thumbs.draw(env, None)] if thumbs else []
         acts, obs_list, rews = [], [np.asarray(obs)], []
         term = trunc = success = False
-        for _ in range(steps):
+        option = self.options.get(item)
+        watch = EndWatch(option.end) if option else None
+        for _ in range(option.end.max_steps if option else steps):
             a = policy.act_batch(np.asarray(obs)[None])[0] if policy is not None else spec.action
             if self.pool.render:
                 age_decorations(env)
+            before = obs
             obs, r, term, trunc, info = env.step(env_action(np.asarray(a)))
             acts.append(a)
             obs_list.append(np.asarray(obs))
@@ -220,6 +255,8 @@ class PreviewRunner:
                 frames.append(thumbs.draw(env, a))
             if term or trunc:
                 success = bool(self.kit.success(env, obs, float(r), bool(term), info))
+                break
+            if option and watch and watch.step(option.prob(before, a, obs)):
                 break
         seg = Segment(
             env_id=self.env_id,
@@ -234,6 +271,7 @@ class PreviewRunner:
             rng_seed=int(rng_seed) if policy is not None else None,
             success=success,
             frames=np.stack(frames) if frames else None,
+            at_goal=watch.at_goal if watch else None,
         )
         if seg.ended:
             env.close()

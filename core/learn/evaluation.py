@@ -28,9 +28,11 @@ from core.common.typed_json import dump, load
 from core.envs.env import EnvSource, action_space_of, as_actions, make_env
 from core.envs.kits import kit_for
 from core.learn.discriminator import load_discriminator
+from core.learn.options import GoalEnd, option_end
+from core.learn.primitive_config import GoalConfig
 from core.learn.primitives import get_primitive, load_policy
 from core.store.goals import get_goal
-from core.store.presets import load_preset
+from core.store.presets import Preset, load_preset
 from core.store.replay import env_action
 from core.store.workspace import Workspace
 
@@ -73,6 +75,24 @@ class Success:
 
 
 @dataclass(frozen=True)
+class OptionEnds:
+    """How a primitive that ends at its goal ended, run as an option from each episode's start
+    (`core.learn.options`)."""
+
+    rule: GoalEnd
+    at_goal: float
+    """The share of episodes in which it ended at its goal (the rest ran to the cap or the
+    episode's end)."""
+    ci95: tuple[float, float]
+    """Wilson's interval."""
+    steps: float
+    """Mean steps it ran, of the episodes in which it ended at its goal (NaN: none did)."""
+    preset_agrees: float | None = None
+    """Of those, the share at whose last step the goal's preset holds too: how often the
+    discriminator's "reached" is true (None: the goal has no preset)."""
+
+
+@dataclass(frozen=True)
 class EvalReport:
     """One evaluation of a primitive on unseen seeds; with `sampled`, the same episodes' seeds
     with sampled actions too. Stored and printed (`--json`) as `to_json` gives it."""
@@ -90,6 +110,8 @@ class EvalReport:
     hold_rate: HoldRate | None = None
     success: Success | None = None
     """Where the env's kit judges success."""
+    ends: OptionEnds | None = None
+    """For a primitive that ends at its goal: how it ended."""
     sampled: "EvalReport | None" = None
 
     @property
@@ -221,10 +243,16 @@ def _evaluate(ws: Workspace, name: str, cfg: EvalConfig) -> EvalReport:
     episodes = run_episodes(ws, policy, cfg)
     m, lo, hi = mean_ci([e["return"] for e in episodes])
     goal_name = policy.info.goal if policy.info else None
-    score, hold = None, None
+    score, hold, ends = None, None, None
     if goal_name:
         goal = get_goal(ws, goal_name)
-        score, hold = _goal_scores(ws, goal_name, goal.features, goal.preset, episodes, cfg)
+        config = get_primitive(ws, name).config
+        rule = (
+            (config.ends, config.discriminator_version)
+            if isinstance(config, GoalConfig) and config.ends
+            else None
+        )
+        score, hold, ends = _goal_scores(ws, goal_name, goal.features, goal.preset, episodes, cfg, rule)
     return EvalReport(
         primitive=name,
         episodes=cfg.episodes,
@@ -235,6 +263,7 @@ def _evaluate(ws: Workspace, name: str, cfg: EvalConfig) -> EvalReport:
         discriminator_score=score,
         hold_rate=hold,
         success=success_of(ws.env_id, episodes),
+        ends=ends,
     )
 
 
@@ -282,18 +311,30 @@ def _goal_scores(
     preset_name: str | None,
     episodes: list[dict[str, Any]],
     cfg: EvalConfig,
-) -> tuple[Mean, HoldRate | None]:
-    """The discriminator's mean probability over the episodes, and the preset's hold rate."""
+    rule: tuple[GoalEnd, int] | None = None,
+) -> tuple[Mean, HoldRate | None, OptionEnds | None]:
+    """The discriminator's mean probability over the episodes, the preset's hold rate, and with
+    `rule` (an option's end and the discriminator version it ends by, the one it was trained
+    on) how the primitive ended as an option."""
     with_action = features == "obs+action"
     disc = load_discriminator(ws, goal_name)
-    scores = []
+    by = disc
+    if rule is not None and rule[1] != disc.info.version:
+        by = load_discriminator(ws, goal_name, rule[1])
+    scores, per_step = [], []
     for e in episodes:
         obs = np.asarray(e["obs"][:-1] if with_action else e["obs"])
-        scores.append(float(disc.prob(obs, np.asarray(e["actions"]) if with_action else None).mean()))
+        acts = np.asarray(e["actions"]) if with_action else None
+        probs = disc.prob(obs, acts)
+        scores.append(float(probs.mean()))
+        if rule is not None:
+            theirs = probs if by is disc else by.prob(obs, acts)
+            per_step.append(theirs if with_action else theirs[1:])  # what each step led to
     m, lo, hi = mean_ci(scores)
-    if not preset_name:
-        return Mean(m, (lo, hi)), None
-    preset = load_preset(preset_name)
+    preset = load_preset(preset_name) if preset_name else None
+    ends = _option_ends(rule[0], episodes, per_step, with_action, preset) if rule else None
+    if preset is None:
+        return Mean(m, (lo, hi)), None, ends
     held, counted = [], []
     for e in episodes:
         obs, acts = hold_window(e, cfg, with_action)
@@ -302,8 +343,36 @@ def _goal_scores(
             counted.append(len(obs))
     k, n = np.asarray(held), np.asarray(counted)
     rate = float(k.sum() / n.sum()) if n.sum() else float("nan")
-    hold = HoldRate(rate, cluster_ci(k, n), preset_name, (cfg.warmup, cfg.horizon), len(n), int(n.sum()))
-    return Mean(m, (lo, hi)), hold
+    hold = HoldRate(rate, cluster_ci(k, n), preset.name, (cfg.warmup, cfg.horizon), len(n), int(n.sum()))
+    return Mean(m, (lo, hi)), hold, ends
+
+
+def _option_ends(
+    rule: GoalEnd,
+    episodes: list[dict[str, Any]],
+    per_step: list[np.ndarray],
+    with_action: bool,
+    preset: "Preset | None",
+) -> OptionEnds:
+    ended, steps, agrees = 0, [], 0
+    for e, probs in zip(episodes, per_step, strict=True):
+        t, at_goal = option_end(rule, probs)
+        if not at_goal:
+            continue
+        ended += 1
+        steps.append(t)
+        if preset is not None:  # what step t led to: its observation (and the action taken at it)
+            obs = np.asarray(e["obs"][t - 1 : t] if with_action else e["obs"][t : t + 1])
+            act = np.asarray(e["actions"][t - 1 : t]) if preset.uses_action else None
+            agrees += int(preset.holds(obs, act).sum())
+    n = len(episodes)
+    return OptionEnds(
+        rule=rule,
+        at_goal=ended / n,
+        ci95=wilson(ended, n),
+        steps=float(np.mean(steps)) if steps else float("nan"),
+        preset_agrees=(agrees / ended if ended else float("nan")) if preset is not None else None,
+    )
 
 
 FOLDER = "models/evaluations"
@@ -350,9 +419,13 @@ def evaluations_stamp(ws: Workspace) -> float:
 
 
 def latest_evaluation(ws: Workspace, name: str) -> EvalReport | None:
-    """The most recently stored report of this primitive version (any settings)."""
+    """The most recently stored report of this primitive version with its most likely actions
+    (any other settings), as the screens say they show; a sampled one only where there is no
+    other (`primer eval` stores the sampled one after the most likely one)."""
     prim = get_primitive(ws, name)
-    files = sorted(_folder(ws, prim.id).glob("*.json"), key=lambda p: p.stat().st_mtime)
+    files = sorted(_folder(ws, prim.id).glob("*.json"), key=lambda p: (p.stat().st_mtime, p.name))
+    likely = [p for p in files if "-likely-" in p.name]
+    files = likely or files
     found = _read(files[-1], prim.id) if files else None
     return found[1] if found else None
 
@@ -392,6 +465,10 @@ def _sound(report: EvalReport, nested: bool = False) -> bool:
     if report.success is not None and not (report.success.count >= 0 and rate(report.success.rate)):
         return False
     if report.hold_rate is not None and not rate(report.hold_rate.mean):
+        return False
+    if report.ends is not None and not (
+        rate(report.ends.at_goal) and rate(report.ends.preset_agrees or 0.0) and not report.ends.steps < 0
+    ):
         return False
     return report.sampled is None or (not nested and _sound(report.sampled, nested=True))
 

@@ -11,6 +11,7 @@ from typing import Any
 
 from core.common.errors import PrimerError
 from core.common.typed_json import dump, load
+from core.learn.options import GoalEnd
 from core.learn.ppo import PPOConfig
 
 
@@ -105,6 +106,9 @@ class GoalConfig:
     goal: str
     discriminator_version: int
     candidates: tuple[Candidate, ...] | None = None
+    ends: GoalEnd | None = None
+    """When it runs as an option, it ends at its goal by this rule (None: after a fixed number of
+    steps, a demonstration's segment)."""
 
     def to_json(self) -> dict[str, Any]:
         return without_none(self)

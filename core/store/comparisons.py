@@ -37,7 +37,8 @@ from core.store.workspace import Workspace, read_npz, typed_row, write_npz_atomi
 
 @dataclass
 class Segment:
-    """N steps from a state: `observations` has one more row than `actions` (the start)."""
+    """Steps from a state (N, or an option's run to its end): `observations` has one more row
+    than `actions` (the start)."""
 
     env_id: str
     seed: int
@@ -52,6 +53,10 @@ class Segment:
     success: bool = False
     """Whether the segment ends its episode with a success (the env kit's judgement)."""
     frames: np.ndarray | None = field(default=None, repr=False)
+    at_goal: bool | None = None
+    """For a preview of a primitive that ends at its goal: whether it did (False: it ran to its
+    cap, or the episode ended); None for a fixed-length preview. Not stored: the primitive's rule
+    recomputes it."""
 
     @property
     def ended(self) -> bool:

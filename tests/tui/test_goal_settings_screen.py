@@ -93,11 +93,37 @@ async def test_training_dialog_starts_from_the_goals_absorbing_end(make_app: Mak
     app = make_app(screen="goals")
     async with app.run_test(size=(120, 40)) as pilot:
         modal = await training_dialog(pilot)
-        assert modal.query_one(Checkbox).value is True
+        absorbing = modal.query_one("#prim-absorbing", Checkbox)
+        assert absorbing.value is True
         assert modal.answer() == default
         assert modal.answer().ppo.absorbing is True
-        modal.query_one(Checkbox).value = False
+        absorbing.value = False
         assert modal.answer().ppo.absorbing is False
+
+
+async def test_training_dialog_sets_an_end_at_the_goal(make_app: MakeApp, ws_path: Path) -> None:
+    from core.learn.options import GoalEnd
+
+    with_discriminator(ws_path)
+    app = make_app(screen="goals")
+    async with app.run_test(size=(80, 24)) as pilot:
+        modal = await training_dialog(pilot)
+        assert modal.answer().ends is None  # a fixed segment unless asked
+        modal.query_one("#prim-ends", Checkbox).value = True
+        assert modal.answer().ends == GoalEnd()
+        rule = modal.query_one("#prim-end-rule", Input)
+        rule.value = "0.8 5 120"
+        assert modal.answer().ends == GoalEnd(0.8, 5, 120)
+        for bad, said in (
+            ("0.8, 5", "three numbers"),
+            ("1.0, 3, 200", "below 1"),
+            ("0.9, 300, 200", "cannot end"),
+        ):
+            rule.value = bad
+            with pytest.raises(PrimerError, match=said):
+                modal.answer()
+        # The whole dialog fits the smallest window it is used in: its last field is on screen.
+        assert rule.region.bottom <= 24 and rule.region.height > 0
 
 
 async def test_training_dialog_offers_a_seed_no_primitive_of_the_goal_used(

@@ -47,8 +47,10 @@ class DemoScreen(PrimerScreen[None]):
     HELP_TITLE = "Demonstration"
     HELP_NOTES = (
         "Each preview is what its menu item would do over the next N steps from the exact current "
-        "state, with its return so far. Choosing one appends its steps and stores 'chosen beats "
-        "rejected' for each other preview; choices and seconds count as human effort."
+        "state, with its return so far; a primitive trained to end at its goal runs until its goal "
+        "holds or its cap (its caption gives the steps, 'at goal' or 'not reached'). Choosing one "
+        "appends its steps and stores 'chosen beats rejected' for each other preview; choices and "
+        "seconds count as human effort."
     )
 
     def __init__(self, primitives: list[str], segment: int = 20, seed: int | None = None) -> None:
@@ -200,8 +202,12 @@ class DemoScreen(PrimerScreen[None]):
 
     def _caption(self, i: int, seg: Segment) -> str:
         end = ""
+        if seg.at_goal is not None:  # an option: how long it ran, and whether it reached its goal
+            end = f" · {len(seg.actions)} st" + (" [green]at goal[/green]" if seg.at_goal else "")
+            if not seg.at_goal and not seg.ended:
+                end += " [yellow]not reached[/yellow]"
         if seg.ended:
-            end = f" · [green]{lit(self.kit.success_past)}[/green]" if seg.success else " · [red]ends[/red]"
+            end += f" · [green]{lit(self.kit.success_past)}[/green]" if seg.success else " · [red]ends[/red]"
         return f"[b]{i + 1}[/b] {lit(self.menu[i].title)} · {seg.ret:+.1f}{end}"
 
     def _current_caption(self) -> str:

@@ -19,7 +19,8 @@ from core.jobs.record import EventFollower
 from core.jobs.registry import training_kinds
 from core.learn.discriminator import is_stale, list_discriminators
 from core.learn.evaluation import EvalConfig, EvalReport, evaluate, evaluations_stamp
-from core.learn.primitives import list_primitives
+from core.learn.primitive_config import GoalConfig
+from core.learn.primitives import PrimitiveInfo, list_primitives
 from core.store.episodes import list_episodes
 from core.store.goals import list_goals
 from core.store.labels import label_counts
@@ -48,6 +49,13 @@ EVAL_EPISODES = 20
 RECORD_EPISODES = 10
 
 
+def ends_text(p: PrimitiveInfo) -> str:
+    """How the primitive ends when it runs as an option: at its goal (within at most N steps),
+    or after a demonstration's fixed segment."""
+    ends = p.config.ends if isinstance(p.config, GoalConfig) else None
+    return f"at goal ≤{ends.max_steps}" if ends else "fixed"
+
+
 class GoalsScreen(PrimerScreen[None]):
     BINDINGS = [
         Binding("d", "train_discriminator", "discriminator", tooltip="train the goal's discriminator"),
@@ -74,8 +82,10 @@ class GoalsScreen(PrimerScreen[None]):
         "hold rate, the fraction "
         "of evaluation steps (after a warm-up) at which the goal's preset predicate holds; win "
         "is the success rate where the env's kit judges success (landing between the flags, "
-        "reaching the goal square; README: env kits); ret is the mean env return. "
-        "All on unseen seeds with the most likely actions."
+        "reaching the goal square; README: env kits); ret is the mean env return; ends, for a "
+        "primitive that ends at its goal (the ends column: at goal within at most N steps, set "
+        "when it is trained), is the share of episodes in which it reached its goal by its "
+        "discriminator. All on unseen seeds with the most likely actions."
     )
 
     def __init__(self) -> None:
@@ -105,7 +115,7 @@ class GoalsScreen(PrimerScreen[None]):
             "goal", "features", "+", "−", "disc", "accuracy", "settings"
         )
         self.query_one("#prim-table", DataTable).add_columns(
-            "primitive", "goal", "steps", "time", "evaluation"
+            "primitive", "goal", "steps", "time", "ends", "evaluation"
         )
         self.refresh_tables()
         # Jobs already done are in the tables; only a job that ends from now on refreshes them.
@@ -171,7 +181,7 @@ class GoalsScreen(PrimerScreen[None]):
             # The time a person waited: its job's, where it has one (the training alone is shorter).
             job = jobs.get(p.job_id) if p.job_id is not None else None
             seconds = job.seconds if job is not None and job.finished_at else p.seconds
-            cells = [lit(p.name, 40), lit(p.goal or "", 40), str(p.steps), f"{seconds:.0f}s"]
+            cells = [lit(p.name, 40), lit(p.goal or "", 40), str(p.steps), f"{seconds:.0f}s", ends_text(p)]
             prim_rows.append((p.name, [*cells, self._eval_text(p.name)]))
         return goal_rows, prim_rows, damaged
 
@@ -197,6 +207,8 @@ class GoalsScreen(PrimerScreen[None]):
             parts.append(f"hold {r.hold_rate.mean:.2f}")
         if r.success is not None:
             parts.append(f"win {r.success.rate:.2f}")
+        if r.ends is not None:
+            parts.append(f"ends {r.ends.at_goal:.2f}")
         parts.append(f"ret {number_text(r.ret.mean, 0)}")
         return " ".join(parts)
 

@@ -1,4 +1,5 @@
-"""Ask for a new goal primitive's name, PPO steps, candidates, seed and how episode ends are valued.
+"""Ask for a new goal primitive's name, PPO steps, candidates, seed, how episode ends are valued,
+and whether it ends at its goal when it runs as an option.
 
 The dialog checks what it was given before it closes (a name in use, steps below 1)
 and stays open with the error, so nothing typed is lost and no job fails later. Its defaults
@@ -16,6 +17,7 @@ from textual.widgets import Checkbox, Input, Label, Static
 from core.common.errors import PrimerError
 from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec, goal_primitive_spec
 from core.jobs.registry import check_free_name, free_name
+from core.learn.options import DEFAULT_HOLD, DEFAULT_MAX_STEPS, DEFAULT_PROB, GoalEnd
 from core.learn.ppo import CANDIDATES, PPO_STEPS
 from core.learn.primitives import next_ppo_seed
 from core.store.goals import get_goal
@@ -25,6 +27,23 @@ from tui.markup import lit
 from tui.screens.checked_dialog import CheckedDialog
 from tui.widgets.check import Check
 from tui.widgets.fields import field
+
+RULE_TEXT = f"{DEFAULT_PROB:g}, {DEFAULT_HOLD}, {DEFAULT_MAX_STEPS}"
+
+
+def parse_rule(text: str) -> GoalEnd:
+    """`0.9, 3, 200` (probability, steps held, longest run) as an option's end."""
+    parts = text.replace(",", " ").split()
+    try:
+        if len(parts) != 3:
+            raise ValueError
+        prob, hold, longest = float(parts[0]), int(parts[1]), int(parts[2])
+    except ValueError:
+        raise PrimerError(
+            f"the option's end takes three numbers: a probability, steps in a row and a longest run,"
+            f" e.g. {RULE_TEXT}"
+        ) from None
+    return GoalEnd(prob, hold, longest)
 
 
 class TrainPrimitiveModal(CheckedDialog[GoalPrimitiveSpec]):
@@ -39,21 +58,32 @@ class TrainPrimitiveModal(CheckedDialog[GoalPrimitiveSpec]):
         with Vertical(id="train-modal"):
             yield Label(f"Train a primitive on goal [b]{lit(self.goal)}[/b]  (enter: start · esc: cancel)")
             yield Label("name")
-            yield field(value=d.primitive, placeholder="primitive name", id="prim-name")
+            yield field(value=d.primitive, placeholder="primitive name", id="prim-name", compact=True)
             yield Label("PPO env steps (per candidate)")
-            yield field(value=str(d.steps), placeholder="PPO env steps", id="prim-steps", type="integer")
+            yield field(
+                value=str(d.steps), placeholder="PPO env steps", id="prim-steps", type="integer", compact=True
+            )
             yield Label("candidate seeds (K): the one its own discriminator scores best is kept")
             yield field(
-                value=str(d.candidates), placeholder="candidates", id="prim-candidates", type="integer"
+                value=str(d.candidates),
+                placeholder="candidates",
+                id="prim-candidates",
+                type="integer",
+                compact=True,
             )
             yield Label("PPO seed of the first candidate (the rest take the next ones): a new one")
-            yield field(value=str(d.ppo.seed), placeholder="seed", id="prim-seed", type="integer")
+            yield field(
+                value=str(d.ppo.seed), placeholder="seed", id="prim-seed", type="integer", compact=True
+            )
             yield Label("how an episode's end is valued (from the goal's settings)")
             yield Check(
                 "absorbing end: an ended episode stays in its last state",
                 value=get_goal(self.ws, self.goal).absorbing_end,
                 id="prim-absorbing",
             )
+            yield Label("as an option: probability the goal holds at, steps in a row, longest run")
+            yield Check("ends at its goal, not after a fixed segment", value=False, id="prim-ends")
+            yield field(value=RULE_TEXT, placeholder="0.9, 3, 200", id="prim-end-rule", compact=True)
             yield Static(id="train-error")
 
     def answer(self) -> GoalPrimitiveSpec:
@@ -70,8 +100,12 @@ class TrainPrimitiveModal(CheckedDialog[GoalPrimitiveSpec]):
         if not 0 <= seed <= 2**32 - candidates:
             raise PrimerError(f"the seed must be from 0 to {2**32 - candidates:,}")
         check_free_name(self.ws, name)
-        ppo = replace(self.default.ppo, seed=seed, absorbing=self.query_one(Checkbox).value)
-        return replace(self.default, primitive=name, steps=steps, candidates=candidates, ppo=ppo)
+        absorbing = self.query_one("#prim-absorbing", Checkbox).value
+        ppo = replace(self.default.ppo, seed=seed, absorbing=absorbing)
+        ends = None
+        if self.query_one("#prim-ends", Checkbox).value:
+            ends = parse_rule(self.query_one("#prim-end-rule", Input).value)
+        return replace(self.default, primitive=name, steps=steps, candidates=candidates, ppo=ppo, ends=ends)
 
     @on(Input.Submitted)
     def submitted(self) -> None:

@@ -22,6 +22,7 @@ from core.jobs.registry import check_free_name
 from core.jobs.spec import JobKind, JobSpec
 from core.jobs.work import Work, WorkContext, load_shipped, pack_dir
 from core.learn.discriminator import Discriminator, DiscriminatorInfo, get_discriminator_info
+from core.learn.options import GoalEnd
 from core.learn.policy_store import load_ppo
 from core.learn.ppo import CANDIDATES, DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig, make_vec_env
 from core.learn.primitive_config import Candidate, GoalConfig, without_none
@@ -31,8 +32,7 @@ from core.store.goals import get_goal
 from core.store.workspace import Workspace
 
 if TYPE_CHECKING:
-    pass
-from core.jobs.context import JobContext
+    from core.jobs.context import JobContext
 
 
 @dataclass(frozen=True)
@@ -55,6 +55,9 @@ class GoalPrimitiveSpec(JobSpec):
     seconds_before: float = 0.0
     """Training time spent before this job (added to the primitive's)."""
     cpus: int = 1
+    ends: GoalEnd | None = None
+    """Run as an option, the primitive ends at its goal by this rule (None: a fixed number of
+    steps); stored with it, the training is the same (`core.learn.options`)."""
 
     def __post_init__(self) -> None:
         # Checked on every spec, a stored one that a resume reads back too.
@@ -171,6 +174,7 @@ def run(ctx: "JobContext", spec: GoalPrimitiveSpec) -> GoalPrimitiveResult:
         goal=spec.goal,
         discriminator_version=info.version,
         candidates=candidates if n > 1 else None,
+        ends=spec.ends,
     )
     model = load_ppo(ctx.dir / works[best].folder)
     ctx.check_owned()  # still this runner's job: else nothing is stored
