@@ -134,6 +134,30 @@ async def test_the_label_screen_is_kept_and_shows_each_new_place(make_app: MakeA
         assert saved(ws_path, "stable") == [] and kept.episode_id == first
 
 
+async def test_keys_typed_right_after_reopening_act_on_the_new_place(
+    make_app: MakeApp, ws_path: Path
+) -> None:
+    """`q`, then `Down l p` in one burst: the `p` reaches the kept screen before its resume does,
+    and labels the new episode's first frame, never the frame it showed before."""
+    app = make_app(goal="stable")
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        await pilot.press("l")
+        await settle(pilot)
+        kept = app.screen
+        assert isinstance(kept, LabelScreen)
+        first = kept.episode_id
+        await pilot.press("right", "right", "q", "down")
+        app.screen.action_label()  # `l`, and the keys after it before the screen's resume is handled
+        kept.action_label(True)
+        kept.action_move(1)
+        kept.action_label(False)
+        await settle(pilot)
+        assert app.screen is kept and kept.episode_id != first
+        assert saved(ws_path, "stable") == [(kept.episode_id, 0, True), (kept.episode_id, 1, False)]
+        assert kept.step == 1  # the keys typed ahead moved it, and its resume left it there
+
+
 async def test_frames_arriving_while_the_screen_is_taken_down_are_dropped(make_app: MakeApp) -> None:
     """A worker's frames can land after a quick `q` has begun to take the views apart."""
     app = make_app(screen="label", goal="stable", episode=1)

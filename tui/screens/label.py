@@ -138,20 +138,30 @@ class LabelScreen(PrimerScreen[None]):
 
     def reopen(self, episode: int, goal: str | None, step: int = 0) -> None:
         """Opened again from the episodes: this screen is kept (`tui.app.KEPT`), and shows the new
-        place once it is back on top (`on_screen_resume`). Its undo stack is kept too."""
-        self._reopened = (episode, goal, step)
+        place once it is back on top (`on_screen_resume`). Its undo stack is kept too. The place
+        is taken now, before the screen is pushed: a key typed right after the one that opened
+        it reaches the screen before its resume does, and must act on the new place, never on
+        the frame it showed last time."""
+        self._reopened = True
+        self._take_place(episode, goal, step)
+        try:
+            self.load_episode(episode, step)
+        except PrimerError:  # gone meanwhile: nothing is labelled there, and it is said when shown
+            self.info = None
 
-    _reopened: tuple[int, str | None, int] | None = None
-
-    def on_screen_resume(self) -> None:
-        if self._reopened is None:  # back from a dialog or the help: as it was
-            return
-        episode, goal, step = self._reopened
-        self._reopened = None
+    def _take_place(self, episode: int, goal: str | None, step: int) -> None:
         self.goal_name = goal
         self.suggestions, self.following = [], None
         self._last_key = time.monotonic()  # the time away is not labelling time
         self.episode_id, self.step, self._painted = episode, step, False
+
+    _reopened = False
+    """Opened again and not yet back on top: its resume shows the new place."""
+
+    def on_screen_resume(self) -> None:
+        if not self._reopened:  # back from a dialog or the help: as it was
+            return
+        self._reopened = False  # its place was taken when it was reopened (keys since moved it)
         self.show_place()
 
     def on_screen_suspend(self) -> None:
@@ -521,7 +531,10 @@ class LabelScreen(PrimerScreen[None]):
 
     def _apply(self, positive: bool | None) -> None:
         goal = self.goal()
-        if goal is None or self.info is None:
+        if self.info is None or self.info.id != self.episode_id:
+            self.notify(f"episode {self.episode_id} is not shown: nothing is labelled", severity="warning")
+            return
+        if goal is None:
             self.notify("pick a goal first (g)", severity="warning")
             return
         if self.episode_id in self.unreadable and self._readable_again():
