@@ -85,7 +85,9 @@ def restore(
 
 
 def replay_rollout(env_id: str, env_kwargs: dict[str, Any], seed: int, actions: np.ndarray) -> Rollout:
-    """The whole episode that `actions` make from `reset(seed)`: observations, rewards, end."""
+    """The whole episode that `actions` make from `reset(seed)`: observations, rewards, end. One
+    whose actions stop before the env ends it is `truncated`, as a step cap marks an episode (and
+    as `replay_difference` expects it: stored unmarked, `primer doctor` would call it damaged)."""
     env = make_env(env_id, env_kwargs)
     try:
         obs, _ = env.reset(seed=int(seed))
@@ -104,7 +106,7 @@ def replay_rollout(env_id: str, env_kwargs: dict[str, Any], seed: int, actions: 
         observations=np.asarray(observations),
         rewards=np.asarray(rewards, dtype=np.float64),
         terminated=bool(term),
-        truncated=bool(trunc),
+        truncated=bool(trunc) or not term,
     )
 
 
@@ -127,8 +129,8 @@ def first_mismatch(env_id: str, env_kwargs: dict[str, Any], ro: Rollout) -> int 
 def replay_difference(env_id: str, env_kwargs: dict[str, Any], ro: Rollout) -> str | None:
     """How `ro` differs from what its actions make from `reset(seed)`, or None if it is
     exactly that episode: every observation and reward bit for bit, no action after the env
-    ended, and its end as the env gives it (`truncated` alone if it stops before the env
-    does, which is how a step cap marks an episode)."""
+    ended, and its end as the env gives it (`truncated` alone, or no end at all, if it stops
+    before the env does: a step cap marks an episode so)."""
     env = make_env(env_id, env_kwargs)
     try:
         obs, _ = env.reset(seed=int(ro.seed))
@@ -147,7 +149,10 @@ def replay_difference(env_id: str, env_kwargs: dict[str, Any], ro: Rollout) -> s
     finally:
         env.close()
     expected = (bool(term), bool(trunc)) if (term or trunc) else (False, True)
-    if (ro.terminated, ro.truncated) != expected:
+    # Stopped before the env ended it and marked neither: a demonstration left before its end was
+    # stored so, and nothing in it is wrong (every step replays; it claims no end it lacks).
+    stopped = not (term or trunc) and not (ro.terminated or ro.truncated)
+    if (ro.terminated, ro.truncated) != expected and not stopped:
         return (
             f"it is marked terminated={ro.terminated}, truncated={ro.truncated}; a replay gives "
             f"terminated={expected[0]}, truncated={expected[1]}"

@@ -2,6 +2,7 @@
 
 import json
 import sqlite3
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,7 @@ from core.store.comparisons import export_comparisons, import_comparisons, list_
 from core.store.demonstrations import close_stale_demos, get_demo
 from core.store.effort import effort_summary
 from core.store.episodes import get_episode, load_rollout
-from core.store.replay import restore
+from core.store.replay import replay_difference, restore
 from core.store.workspace import Workspace
 
 
@@ -69,6 +70,12 @@ def test_choices_store_comparisons_and_an_episode_that_replays(demo_ws: Workspac
     assert ep.source == "demo" and ep.length == sum(len(c.actions) for c in chosen)
     ro = load_rollout(demo_ws, ep.id)
     assert np.array_equal(ro.actions, np.concatenate([c.actions for c in chosen]))
+    # Left before the env ended it: stored as a step cap marks an episode, which doctor's replay
+    # accepts; so is one stored unmarked before (nothing in it is wrong), but never a false end.
+    assert ro.truncated and not ro.terminated
+    assert replay_difference(demo_ws.env_id, demo_ws.env_kwargs, ro) is None
+    assert replay_difference(demo_ws.env_id, demo_ws.env_kwargs, replace(ro, truncated=False)) is None
+    assert replay_difference(demo_ws.env_id, demo_ws.env_kwargs, replace(ro, terminated=True)) is not None
     t = 0
     for c in chosen:  # the stored segments are exactly the episode's steps
         assert np.array_equal(ro.observations[t : t + len(c.actions) + 1], c.observations)
