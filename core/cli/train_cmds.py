@@ -3,6 +3,7 @@
 import argparse
 import json
 import math
+import re
 import sys
 from dataclasses import replace
 from typing import TYPE_CHECKING
@@ -260,20 +261,38 @@ def _ppo_config(args: argparse.Namespace, base: PPOConfig, seed: int | None = No
     return ppo_settings(cfg, args.ppo or [])
 
 
+OWN_FLAGS = {
+    "seed": "--seed",
+    "n_envs": "--n-envs",
+    "n_steps": "--n-steps",
+    "absorbing": "--absorbing",
+    "demo_starts": "--demo-starts (with --reward)",
+}
+"""PPO settings with a flag of their own: `--ppo` does not set them a second way."""
+_WORD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
 def ppo_settings(cfg: PPOConfig, items: list[str]) -> PPOConfig:
-    """`cfg` with each `--ppo FIELD=VALUE` (VALUE in JSON) set, checked as stored settings are."""
+    """`cfg` with each `--ppo FIELD=VALUE` set (VALUE in JSON, or a bare word for text),
+    checked as stored settings are; a field given twice, or one with a flag of its own, is
+    refused rather than one of them silently winning."""
     changes: dict[str, object] = {}
     fields = cfg.to_json()
-    settable = sorted(set(fields) - {"seed"})
+    settable = sorted(set(fields) - set(OWN_FLAGS))
     for item in items:
         key, eq, text = item.partition("=")
-        if key == "seed":
-            raise PrimerError("--ppo seed=...: the PPO seed is --seed")
+        if key in OWN_FLAGS:
+            raise PrimerError(f"--ppo {key}=...: set it with {OWN_FLAGS[key]}")
         if not eq or key not in fields:
             raise PrimerError(
                 f"--ppo takes FIELD=VALUE, FIELD one of {', '.join(settable)}; not {shown(item, 80)}"
             )
-        changes[key] = loads(text, f"--ppo {key}", "not a JSON value (a number, true, null, [64, 64])")
+        if key in changes:
+            raise PrimerError(f"--ppo {key} is given twice; give it once")
+        word = _WORD.fullmatch(text) and text not in ("true", "false", "null")
+        changes[key] = (
+            text if word else loads(text, f"--ppo {key}", "not a JSON value (a number, true, null, [64, 64])")
+        )
     return PPOConfig.from_json({**fields, **changes}) if changes else cfg
 
 

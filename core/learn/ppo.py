@@ -5,6 +5,7 @@ its note), on the CPU with one torch thread. Training envs run without a render 
 range that recording and evaluation never use.
 """
 
+import itertools
 from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -22,6 +23,11 @@ PPO_STEPS = Bound(1, 10**9, "a billion env steps is over a week of PPO on one co
 """PPO env steps a job may train (each candidate's or learner's)."""
 CANDIDATES = Bound(1, 32, "each is a whole PPO run")
 """Candidates of a goal primitive, learners of a task primitive."""
+
+ROLLOUT_STEPS = 2**20
+"""Env steps of one PPO rollout (n_steps * n_envs) at most: the rollout buffer holds them all."""
+NET_WEIGHTS = 16_000_000
+"""Weights between the hidden layers of a policy at most (64x64 has 4,096)."""
 
 DEFAULT_CANDIDATES = 3
 """PPO seeds a goal primitive trains by default, keeping the best by its own discriminator: one
@@ -117,8 +123,14 @@ class PPOConfig:
         number("checkpoint_every", 1, 2**62, integer=True)
         number("prob_floor", 1e-300, 0.5)
         number("reward_temperature", 0.01, 100.0)
+        number("demo_starts", 0.0, 1.0)
         if self.n_steps * self.n_envs < 2:
             raise PrimerError("PPO needs n_steps * n_envs of at least 2 (one rollout of two steps)")
+        if self.n_steps * self.n_envs > ROLLOUT_STEPS:
+            raise PrimerError(
+                f"PPO's rollout, n_steps * n_envs, must be at most {ROLLOUT_STEPS:,} steps (it is held"
+                f" in memory at once), not {self.n_steps * self.n_envs:,}"
+            )
         arch = self.net_arch
         if (
             not isinstance(arch, tuple)
@@ -126,6 +138,12 @@ class PPOConfig:
             or not all(isinstance(w, int) and not isinstance(w, bool) and 1 <= w <= 4096 for w in arch)
         ):
             raise PrimerError(f"PPO net_arch must be 1 to 16 layer widths from 1 to 4096, not {arch!r}")
+        weights = sum(a * b for a, b in itertools.pairwise(arch))
+        if weights > NET_WEIGHTS:
+            raise PrimerError(
+                f"PPO net_arch {list(arch)} has {weights:,} weights between its layers; at most"
+                f" {NET_WEIGHTS:,} (a network that size trains for days on a CPU)"
+            )
         if self.episode_steps is not None:
             number("episode_steps", 1, 2**31, integer=True)
         if self.reward not in ("prob", "log_prob"):
@@ -138,6 +156,16 @@ class PPOConfig:
         n_steps), so a job's progress is counted against this, never overshooting it."""
         rollout = self.n_envs * self.n_steps
         return -(-steps // rollout) * rollout
+
+    def check_steps(self, steps: int, what: str = "PPO steps") -> None:
+        """`steps` in `PPO_STEPS`, and so is the run they make in whole rollouts."""
+        PPO_STEPS.check(what, steps)
+        run = self.steps_run(steps)
+        if run > PPO_STEPS.hi:
+            raise PrimerError(
+                f"{what} {steps:,} make a run of {run:,} in whole rollouts of {self.n_envs * self.n_steps:,},"
+                f" past the {PPO_STEPS.hi:,} a run may take ({PPO_STEPS.why})"
+            )
 
     def absorbing_for(self, features: str) -> bool:
         from core.store.goals import default_absorbing

@@ -82,19 +82,30 @@ def test_train_eval_export_record_via_cli(trained: Workspace, run_cli: Run, tmp_
         kind_of(job.kind).result_of(job.result | {"kept_round": 1})
     args = ("--goal", "stable", "--steps", "256", "--n-envs", "2", "--n-steps", "128", "--candidates", "1")
     for bad, said in (
-        ("ent_coef=NaN", "NaN"),
-        ("seed=4", "--seed"),
-        ("n_epoch=2", "n_epochs"),
-        ("gamma=2", "gamma"),
+        (("ent_coef=NaN",), "NaN"),
+        (("seed=4",), "--seed"),
+        (("n_envs=4",), "--n-envs"),  # a flag of its own: never two ways, one silently winning
+        (("demo_starts=5",), "--demo-starts"),
+        (("n_epoch=2",), "n_epochs"),
+        (("gamma=2",), "gamma"),
+        (("gamma=0.9", "gamma=0.5"), "twice"),
+        (("batch_size=64", "reward=log_probs"), "reward must be"),
+        (("net_arch=[4096, 4096, 4096]",), "weights"),
     ):
-        code, _, err = run_cli("train-primitive", "tiny-2", *args, "--ppo", bad)
+        ppo_flags = [arg for item in bad for arg in ("--ppo", item)]
+        code, _, err = run_cli("train-primitive", "tiny-2", *args, *ppo_flags)
         assert code == 2 and said in err and "Traceback" not in err, (bad, err)
-    ppo = ("--ppo", "ent_coef_final=-0.01", "--ppo", "net_arch=[32, 32]")
+    code, _, err = run_cli("train-primitive", "tiny-2", *args, "--n-envs", "1024", "--n-steps", "1025")
+    assert code == 2 and "rollout" in err, err
+    huge = ("--goal", "stable", "--steps", "999999999", "--n-envs", "1000", "--n-steps", "1048")
+    code, _, err = run_cli("train-primitive", "tiny-2", *huge)
+    assert code == 2 and "whole rollouts" in err, err
+    ppo = ("--ppo", "ent_coef_final=-0.01", "--ppo", "net_arch=[32, 32]", "--ppo", "reward=log_prob")
     code, _, err = run_cli("train-primitive", "tiny-2", *args, *ppo, "--wait")
     assert code == 0, err
     kept = get_primitive(trained, "tiny-2").config_as(GoalConfig).ppo
     assert kept.seed == 3  # after tiny's 3 candidates
-    assert (kept.ent_coef_final, kept.net_arch, kept.n_envs) == (-0.01, (32, 32), 2)
+    assert (kept.ent_coef_final, kept.net_arch, kept.n_envs, kept.reward) == (-0.01, (32, 32), 2, "log_prob")
 
 
 def test_recording_with_a_primitive_is_repeatable(trained: Workspace, tmp_path: Path) -> None:

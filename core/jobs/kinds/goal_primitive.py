@@ -24,7 +24,7 @@ from core.jobs.work import Work, WorkContext, load_shipped, pack_dir
 from core.learn.discriminator import Discriminator, DiscriminatorInfo, get_discriminator_info
 from core.learn.options import GoalEnd
 from core.learn.policy_store import load_ppo
-from core.learn.ppo import CANDIDATES, DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig, make_vec_env
+from core.learn.ppo import CANDIDATES, DEFAULT_CANDIDATES, PPOConfig, make_vec_env
 from core.learn.primitive_config import Candidate, GoalConfig, without_none
 from core.learn.primitives import register_primitive
 from core.learn.reward_wrapper import DiscriminatorReward
@@ -61,7 +61,7 @@ class GoalPrimitiveSpec(JobSpec):
 
     def __post_init__(self) -> None:
         # Checked on every spec, a stored one that a resume reads back too.
-        PPO_STEPS.check("PPO steps", self.steps)
+        self.ppo.check_steps(self.steps)
         CANDIDATES.check("candidates", self.candidates)
 
     def total(self) -> int:

@@ -53,7 +53,7 @@ from core.jobs.spec import JobKind, JobSpec
 from core.jobs.work import Actor, WorkContext, keep_rng, load_shipped, pack_dir, replace_dir, unpack_dir
 from core.learn.evaluation import EvalConfig, run_episodes
 from core.learn.policy_store import load_ppo, save_policy
-from core.learn.ppo import CANDIDATES, PPO_STEPS, PPOConfig, make_vec_env, ppo_kwargs, task_ppo_config
+from core.learn.ppo import CANDIDATES, PPOConfig, make_vec_env, ppo_kwargs, task_ppo_config
 from core.learn.primitive_config import Round, TaskConfig, without_none
 from core.learn.primitives import PrimitivePolicy, register_primitive
 from core.learn.reward_model import (
@@ -139,7 +139,7 @@ class RewardPrimitiveSpec(JobSpec):
     cpus: int = 1
 
     def __post_init__(self) -> None:
-        PPO_STEPS.check("PPO steps", self.steps)
+        self.ppo.check_steps(self.steps)
         CANDIDATES.check("learners", self.candidates)
         ROUNDS.check("rounds", self.rounds)
         PAIRS.check("judged pairs a round", self.judge_pairs)
