@@ -19,7 +19,7 @@ import warnings
 import zipfile
 import zlib
 from collections.abc import Callable, Collection, Iterable, Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 from typing import Any, TypeVar
@@ -59,6 +59,8 @@ class Workspace:
         self._busy_wait_ms = 30_000  # as `_connect` sets it
         self._busy_at = -math.inf  # when a write was last refused as busy
         self._lock = threading.RLock()
+        self._identity = _file_id(root / DB_NAME)
+        """The database file this connection has open: one moved into its place since is another."""
         meta = dict(conn.execute("SELECT key, value FROM meta").fetchall())
         self.env_id: str = meta.get("env_id", "")
         try:
@@ -215,7 +217,12 @@ class Workspace:
         """An IMMEDIATE transaction: all of it commits, or none of it. A file system that
         refuses the write (read-only, full, busy) raises a `PrimerError` that says so."""
         db = self.root / DB_NAME
-        if self.read_only:
+        if _file_id(db) != self._identity:
+            raise PrimerError(
+                f"{db} was replaced or removed by another program since it was opened here, so"
+                " nothing was written (it would have gone to the old file); open the workspace again"
+            )
+        if self.read_only and not self._writable_again():
             raise PrimerError(self.why_read_only())
         with self._lock:
             # Just refused as busy: the next write asks once, without waiting again (keys
@@ -232,6 +239,7 @@ class Workspace:
             except sqlite3.OperationalError as exc:
                 if "locked" in str(exc) or "busy" in str(exc):
                     self._busy_at = time.monotonic()
+                self._reconnect_if_read_only(exc)
                 raise PrimerError(explain(exc, db)) from None
             self._busy_at = -math.inf
             try:
@@ -246,7 +254,38 @@ class Workspace:
                 self._conn.execute("COMMIT")
             except sqlite3.OperationalError as exc:
                 self._rollback()
+                self._reconnect_if_read_only(exc)
                 raise PrimerError(explain(exc, db)) from None
+
+    def _writable_again(self) -> bool:
+        """A workspace opened for reading alone whose file can be written now (permission given
+        back, space freed): its connection is opened again for writing, and True."""
+        db = self.root / DB_NAME
+        if not (os.access(db, os.W_OK) and os.access(self.root, os.W_OK | os.X_OK)) or _full(db):
+            return False
+        with self._lock:
+            try:
+                conn = _connect(db, True)
+            except sqlite3.Error:
+                return False
+            self._replace_connection(conn)
+            self.read_only = False
+        return True
+
+    def _reconnect_if_read_only(self, exc: sqlite3.OperationalError) -> None:
+        """SQLite opens a file it may not write for reading alone, and that connection stays so
+        after the permission is back: a write refused as read-only opens it again, so the next
+        write (after the permission is given back) is not refused too."""
+        if "readonly" not in str(exc).replace("-", "").replace(" ", ""):
+            return
+        with suppress(sqlite3.Error):
+            self._replace_connection(_connect(self.root / DB_NAME, True))
+
+    def _replace_connection(self, conn: sqlite3.Connection) -> None:
+        with self._lock:
+            old, self._conn = self._conn, conn
+            conn.execute(f"PRAGMA busy_timeout = {self._busy_wait_ms}")
+            old.close()
 
     def _rollback(self) -> None:
         # SQLite may already have rolled back (a full disk ends the transaction itself).
@@ -832,6 +871,15 @@ def stored_text(raw: bytes) -> str:
     """A text cell as Python reads it: bytes that are not UTF-8 (written outside Primer) are
     shown as U+FFFD, instead of SQLite's decoding error hiding every row of the table."""
     return raw.decode("utf-8", errors="replace")
+
+
+def _file_id(path: Path) -> tuple[int, int] | None:
+    """The device and inode of `path` (None: nothing there)."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return (st.st_dev, st.st_ino)
 
 
 def _connect(path: Path, writable: bool = True) -> sqlite3.Connection:

@@ -28,6 +28,7 @@ from core.common.errors import PrimerError
 from core.common.seeds import DATA
 from core.envs.env import make_env
 from core.jobs.record import get_job
+from core.store.goals import list_goals
 from core.store.workspace import DB_NAME, Workspace
 from tests.core.hostile import Run, assert_refused, refused_unchanged, snapshot
 
@@ -1160,6 +1161,39 @@ def test_a_read_only_file_system(
             assert main([*args, "-w", str(ro)]) == 2
             assert_refused((2, "", capsys.readouterr().err), "read-only")
         assert raw_snapshot(ro) == before
+
+
+def test_a_workspace_written_again_once_its_file_system_is(ws_path: Path, tmp_path: Path) -> None:
+    """Opened on a read-only mount, refused a write; the mount made writable again, the same open
+    workspace (an app's, open for hours) writes, without being opened again."""
+    from core.store.goals import add_goal
+
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    with _mounted("--bind", str(ws_path), str(ro)):
+        subprocess.run(["mount", "-o", "remount,ro,bind", str(ro)], check=True)
+        with Workspace.open(ro) as ws:
+            with pytest.raises(PrimerError, match="read-only"):
+                add_goal(ws, "later")
+            subprocess.run(["mount", "-o", "remount,rw,bind", str(ro)], check=True)
+            add_goal(ws, "later")
+    with Workspace.open(ws_path) as ws:
+        assert "later" in [g.name for g in list_goals(ws)]
+
+
+def test_a_database_replaced_under_an_open_workspace_is_not_written(ws_path: Path, tmp_path: Path) -> None:
+    """Another file moved into `primer.sqlite`'s place: the open workspace's writes would go to
+    the old file (gone with its last handle) and its log beside the new one; refused instead."""
+    from core.store.goals import add_goal
+
+    other = tmp_path / "other"
+    shutil.copytree(ws_path, other)
+    with Workspace.open(ws_path) as ws:
+        os.replace(other / DB_NAME, ws_path / DB_NAME)
+        with pytest.raises(PrimerError, match="replaced or removed by another program"):
+            add_goal(ws, "lost")
+    with Workspace.open(ws_path) as ws:
+        assert "lost" not in [g.name for g in list_goals(ws)]
 
 
 def test_a_full_disk(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -90,3 +90,38 @@ async def test_keys_after_a_tab_in_the_same_read_go_to_the_next_field() -> None:
         assert app.query_one("#steps", Field).value == "5"
         assert app.query_one("#box", Checkbox).value is True
         assert app.focused is app.query_one("#box", Checkbox)
+
+
+class NumberField(App[None]):
+    def compose(self) -> ComposeResult:
+        yield field("", type="integer")
+
+
+async def test_a_refused_character_and_the_lines_past_a_pastes_first_are_said() -> None:
+    """`2e3x` into a number's field reads 23: the refused keys are said, once for the burst; a
+    paste of several lines keeps the first, and says so."""
+    app = NumberField()
+    async with app.run_test() as pilot:
+        box = app.query_one(Field)
+        box.focus()
+        await pilot.pause()
+        for ch in "2e3x":
+            app.post_message(events.Key(ch, ch))
+        await pilot.pause(0.2)
+        assert box.value == "23"
+        notes = [str(n.message) for n in app._notifications]
+        assert sum("takes a whole number" in n for n in notes) == 1, notes
+    app2 = OneField()
+    async with app2.run_test() as pilot:
+        box = app2.query_one(Field)
+        box.focus()
+        await pilot.pause()
+        box.value = ""
+        app2.post_message(events.Paste("p3\nrm -rf x\n"))
+        await pilot.pause(0.2)
+        assert box.value == "p3"
+        notes = [str(n.message) for n in app2._notifications]
+        assert any("only the first line of the paste was kept" in n for n in notes), notes
+        app2.post_message(events.Paste("one\n"))  # one line and its newline: nothing to say
+        await pilot.pause(0.2)
+        assert sum("first line" in str(n.message) for n in app2._notifications) == 1

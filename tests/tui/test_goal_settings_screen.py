@@ -154,3 +154,13 @@ async def test_training_dialog_offers_a_seed_no_primitive_of_the_goal_used(
         modal.query_one("#prim-seed", Input).value = "-1"
         with pytest.raises(PrimerError, match="seed"):
             modal.answer()
+
+
+def test_a_job_started_from_the_app_says_its_steps_in_whole_rollouts() -> None:
+    from core.learn.ppo import PPOConfig
+    from tui.screens.goals import rounded
+
+    assert rounded(PPOConfig(), 23) == (
+        "; PPO learns in whole rollouts (16 x 128): each run trains 2,048 steps, not 23"
+    )
+    assert rounded(PPOConfig(), 4096) == ""

@@ -2,6 +2,7 @@
 
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import pytest
 from textual import constants, events
@@ -147,3 +148,19 @@ def test_escape_and_a_key_in_one_read_are_both_keys() -> None:
         ("escape", "\x1b"),
         ("n", "n"),
     ]
+
+
+async def test_a_paste_on_a_screen_without_a_field_is_said_and_labels_nothing(
+    make_app: Callable[..., PrimerApp], ws_path: Path
+) -> None:
+    from core.store.labels import list_labels
+    from core.store.workspace import Workspace
+
+    app = make_app(screen="label", goal="stable", episode=2)
+    async with app.run_test(size=(120, 40)) as pilot:
+        await pilot.pause(0.5)
+        app.post_message(events.Paste("ppp"))
+        said = "a paste does nothing here"
+        assert await until(pilot, lambda: any(said in str(n.message) for n in app._notifications))
+    with Workspace.open(ws_path) as ws:
+        assert list_labels(ws, "stable") == []

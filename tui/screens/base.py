@@ -12,9 +12,11 @@ from functools import partial
 from pathlib import Path
 from typing import Any, Generic, Protocol, TypeVar, runtime_checkable
 
+from textual import events
 from textual.binding import Binding
 from textual.message import Message
 from textual.screen import Screen
+from textual.widgets import Input
 
 from core.common.errors import PrimerError
 from core.common.text import shown
@@ -77,6 +79,12 @@ class PrimerScreen(Screen[ResultT]):
 
     def action_help(self) -> None:
         self.app.push_screen(KeysHelp(self.HELP_TITLE, screen_keys(self), self.HELP_NOTES))
+
+    def on_paste(self, event: events.Paste) -> None:
+        """A paste that no text field took (it reaches the screen): said, not dropped unsaid.
+        Its text is never taken as keys (`n` labels a frame)."""
+        if event.text.strip() and not isinstance(self.focused, Input):
+            self.notify("a paste does nothing here: no text field has the focus", severity="warning")
 
     @property
     def primer(self) -> Host:

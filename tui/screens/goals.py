@@ -19,6 +19,7 @@ from core.jobs.record import EventFollower
 from core.jobs.registry import training_kinds
 from core.learn.discriminator import is_stale, list_discriminators
 from core.learn.evaluation import EvalConfig, EvalReport, evaluate, evaluations_stamp
+from core.learn.ppo import PPOConfig
 from core.learn.primitive_config import GoalConfig
 from core.learn.primitives import PrimitiveInfo, list_primitives
 from core.store.episodes import list_episodes
@@ -47,6 +48,16 @@ the count of UI-thread reads when it began), and the fingerprint of what they sh
 
 EVAL_EPISODES = 20
 RECORD_EPISODES = 10
+
+
+def rounded(ppo: PPOConfig, steps: int) -> str:
+    """What `primer train-primitive` says too: PPO learns in whole rollouts, so a run may take
+    more steps than were asked for."""
+    run = ppo.steps_run(steps)
+    if run == steps:
+        return ""
+    rollout = f"{ppo.n_envs} x {ppo.n_steps:,}"
+    return f"; PPO learns in whole rollouts ({rollout}): each run trains {run:,} steps, not {steps:,}"
 
 
 def ends_text(p: PrimitiveInfo) -> str:
@@ -362,7 +373,8 @@ class GoalsScreen(PrimerScreen[None]):
                 self.notify(str(exc), severity="warning")
                 return
             self.watched = job.id
-            self.notify(f"job {job.id}: training primitive {spec.primitive!r} ({job.state})")
+            said = f"job {job.id}: training primitive {spec.primitive!r} ({job.state})"
+            self.notify(said + rounded(spec.ppo, spec.steps))
 
         self.app.push_screen(TrainPrimitiveModal(self.ws, goal), start)
 
@@ -534,7 +546,8 @@ class GoalsScreen(PrimerScreen[None]):
                 self.notify(str(exc), severity="warning")
                 return
             self.watched = job.id
-            self.notify(f"job {job.id}: training {name!r} on reward model {info.name} v{info.version}")
+            said = f"job {job.id}: training {name!r} on reward model {info.name} v{info.version}"
+            self.notify(said + rounded(spec.ppo, spec.steps))
 
         self.app.push_screen(RewardPrimitiveModal(self.ws, info.name, float(info.metrics["accuracy"])), start)
 

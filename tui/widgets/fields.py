@@ -14,12 +14,15 @@ moved (`C-u a Tab 5` in one read put `a5` in the name and left the steps as they
 the widget that has the focus now.
 """
 
+import time
 from typing import Any
 
 from textual import events
 from textual.widgets import Input
 
 MAX_FIELD = 200
+REFUSED_AGAIN_S = 2.0
+"""A refused character is said at most once in this many seconds (a held key would flood)."""
 
 
 class Field(Input):
@@ -47,8 +50,29 @@ class Field(Input):
                 event.prevent_default()
                 return
 
+    _refused_at = -1e9
+
+    def restricted(self) -> None:
+        """A character the field does not take (a letter in a number's): said, not only rung, as
+        `2e3x` typed would otherwise read 23 and be taken for what was typed. Once in a while,
+        not for every key of a burst."""
+        self.app.bell()
+        now = time.monotonic()
+        if now - self._refused_at > REFUSED_AGAIN_S:
+            takes = {"integer": "a whole number (digits only)", "number": "a number"}.get(self.type)
+            self.notify(
+                f"this field takes {takes or 'other characters'}: that key was not typed", severity="warning"
+            )
+        self._refused_at = now
+
     def _on_paste(self, event: events.Paste) -> None:
-        line = event.text.splitlines()[0] if event.text else ""
+        lines = event.text.splitlines() if event.text else []
+        line = lines[0] if lines else ""
+        if any(rest.strip() for rest in lines[1:]):  # a field is one line: the rest is not typed
+            self.notify(
+                f"only the first line of the paste was kept ({len(lines):,} lines): a field is one line",
+                severity="warning",
+            )
         room = self.max_length - (len(self.value) - len(self.selected_text)) if self.max_length else None
         if room is not None and len(line) > room:
             event.stop()
