@@ -9,7 +9,11 @@ reported. The output is normalised over the states of the training data (mean
 
 A segment that ended the episode by termination is padded to the common length
 with its last state (`absorbing`), the same treatment PPO gives an absorbed end,
-so that a short segment ending in a crash is compared on equal terms.
+so that a short segment ending in a crash is compared on equal terms. A primitive
+that ends at its goal runs for as long as it takes; its segments are compared over
+their pair's longer length (at least a fixed segment's N), the shorter one padded
+with its last state: what each reaches counts, held for the same number of steps,
+not only the sum of a run that stopped sooner.
 """
 
 import json
@@ -171,21 +175,40 @@ def step_features(seg: Segment, features: str, n_actions: int) -> np.ndarray:
 
 
 def pack(
-    segments: list[Segment], length: int, absorbing: bool, features: str = "obs", n_actions: int = 0
+    segments: list[Segment],
+    length: int,
+    absorbing: bool,
+    features: str = "obs",
+    n_actions: int = 0,
+    horizons: list[int] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Each segment's step features as [n, length, d] and per-step weights [n, length]."""
+    """Each segment's step features as [n, length, d] and per-step weights [n, length]. A
+    segment shorter than its horizon (`horizons[i]`, else `length`) is padded with its last
+    state up to it when it ended by termination (`absorbing`) or is an option's run that did
+    not end the episode: it stays where it got."""
     rows = [step_features(s, features, n_actions) for s in segments]
     d = rows[0].shape[1]
     x = np.zeros((len(segments), length, d), dtype=np.float32)
     w = np.zeros((len(segments), length), dtype=np.float32)
     for i, s in enumerate(segments):
-        reached = rows[i][:length]
+        target = min(length, horizons[i]) if horizons is not None else length
+        reached = rows[i][:target]
         x[i, : len(reached)] = reached
         w[i, : len(reached)] = 1.0
-        if absorbing and s.terminated and len(reached) < length:
-            x[i, len(reached) :] = reached[-1]
-            w[i, len(reached) :] = 1.0
+        stays = (absorbing and s.terminated) or (s.at_goal is not None and not s.ended)
+        if stays and len(reached) < target:
+            x[i, len(reached) : target] = reached[-1]
+            w[i, len(reached) : target] = 1.0
     return x, w
+
+
+def pair_horizons(better: list[Segment], worse: list[Segment]) -> list[int]:
+    """The steps each pair is compared over: its longer segment's, and at least the longest
+    fixed-length segment's (a demonstration's N), so that pairs of fixed segments are compared
+    over N whatever else the data holds, and options that ran different lengths are compared by
+    where each got, held to the same horizon."""
+    fixed = max((len(s.actions) for s in better + worse if s.at_goal is None), default=0)
+    return [max(len(b.actions), len(w.actions), fixed) for b, w in zip(better, worse, strict=True)]
 
 
 def bt_loss(rb: torch.Tensor, rw: torch.Tensor, noise: float) -> torch.Tensor:
@@ -255,9 +278,10 @@ def fit_reward(
         raise PrimerError(f"reward features are obs or obs+action, not {cfg.features!r}")
     given = len(better)
     better, worse = better + implied[0], worse + implied[1]
-    length = max(len(s.actions) for s in better + worse)
-    xb, wb = pack(better, length, cfg.absorbing, cfg.features, n_actions)
-    xw, ww = pack(worse, length, cfg.absorbing, cfg.features, n_actions)
+    horizons = pair_horizons(better, worse)
+    length = max(horizons)
+    xb, wb = pack(better, length, cfg.absorbing, cfg.features, n_actions, horizons)
+    xw, ww = pack(worse, length, cfg.absorbing, cfg.features, n_actions, horizons)
     rng = np.random.default_rng(cfg.seed)
     order = rng.permutation(given)
     n_hold = max(1, round(cfg.holdout * given))

@@ -106,7 +106,7 @@ class Comparison:
 
 
 def segment_arrays(key: str, seg: Segment) -> dict[str, np.ndarray]:
-    return {
+    arrays = {
         f"{key}prefix": np.asarray(
             seg.prefix, dtype=np.float32 if seg.actions.dtype.kind == "f" else np.int64
         ),
@@ -114,6 +114,19 @@ def segment_arrays(key: str, seg: Segment) -> dict[str, np.ndarray]:
         f"{key}observations": np.asarray(seg.observations, dtype=np.float32),
         f"{key}rewards": np.asarray(seg.rewards, dtype=np.float64),
     }
+    if seg.at_goal is not None:  # an option's run: the reward model compares where it got
+        arrays[f"{key}at_goal"] = np.asarray(int(seg.at_goal), dtype=np.int8)
+    return arrays
+
+
+def _at_goal(arrays: Any, name: str, where: str) -> bool | None:
+    """A stored option's `at_goal` (None: not an option's segment)."""
+    if name not in arrays:
+        return None
+    a = arrays[name]
+    if a.shape != () or a.dtype != np.int8 or int(a) not in (0, 1):
+        raise PrimerError(f"{where}: {quoted(name, 80)} must be 0 or 1; run `primer doctor`")
+    return bool(int(a))
 
 
 def insert_segment(
@@ -194,6 +207,7 @@ def load_segment(ws: Workspace, segment_id: int) -> Segment:
             " run `primer doctor`"
         )
     prefix, actions, observations, rewards = (arrays[n] for n in names)
+    at_goal = _at_goal(arrays, f"{k}at_goal", f"segment {segment_id}")
     n = int(r["length"])
     if not (
         len(prefix) == int(r["start_step"])
@@ -216,6 +230,7 @@ def load_segment(ws: Workspace, segment_id: int) -> Segment:
         truncated=bool(r["truncated"]),
         label=r["label"],
         rng_seed=r["rng_seed"],
+        at_goal=at_goal,
     )
 
 
@@ -297,7 +312,7 @@ def _segment_json(seg: Segment) -> dict[str, Any]:
         "truncated": seg.truncated,
         "label": seg.label,
         "rng_seed": seg.rng_seed,
-    }
+    } | ({} if seg.at_goal is None else {"at_goal": seg.at_goal})
 
 
 def export_comparisons(
@@ -472,6 +487,7 @@ SEGMENT_FIELDS = {
     "truncated",
     "label",
     "rng_seed",
+    "at_goal",
 }
 """What `_segment_json` writes: a segment with any other field is not one Primer exported."""
 
@@ -492,6 +508,9 @@ def _parse_segment(ws: Workspace, raw: Any, where: str) -> Segment:
     for key in ("terminated", "truncated"):
         if not isinstance(raw.get(key, False), bool):
             raise PrimerError(f"{where}: {key!r} must be true or false")
+    at_goal = raw.get("at_goal")
+    if at_goal is not None and not isinstance(at_goal, bool):
+        raise PrimerError(f"{where}: 'at_goal' must be true, false or absent (an option's segment)")
     label = raw.get("label", "imported")
     try:
         check_text(label, "'label'", 200)
@@ -529,6 +548,7 @@ def _parse_segment(ws: Workspace, raw: Any, where: str) -> Segment:
         truncated=bool(raw.get("truncated", False)),
         label=label,
         rng_seed=None if rng_seed is None else int(rng_seed),
+        at_goal=at_goal,
     )
 
 

@@ -14,6 +14,7 @@ from core.learn.evaluation import EvalConfig, evaluate, latest_evaluation
 from core.learn.options import EndWatch, GoalEnd, option_end
 from core.learn.primitive_config import GoalConfig
 from core.learn.primitives import get_primitive
+from core.store.comparisons import Segment
 from core.store.workspace import Workspace
 from tests.core.ppo_helpers import ppo_spec, start
 
@@ -163,3 +164,95 @@ def test_previews_run_an_option_to_its_end_and_a_choice_appends_all_of_it(traine
         session.close()
     assert session.step == sum(lengths)  # each choice appended the whole option
     assert verify_demo(trained, session.id) == []
+
+
+def _seg(n: int, at_goal: bool | None, terminated: bool = False, value: float = 1.0) -> Segment:
+    obs = np.full((n + 1, 8), value, dtype=np.float32)
+    obs[-1] = value + 1  # the state it got to
+    return Segment(
+        env_id="LunarLander-v3",
+        seed=0,
+        prefix=np.zeros(0, dtype=np.int64),
+        actions=np.zeros(n, dtype=np.int64),
+        observations=obs,
+        rewards=np.zeros(n),
+        terminated=terminated,
+        truncated=False,
+        label="x",
+        at_goal=at_goal,
+    )
+
+
+def test_options_are_compared_by_where_they_got_over_their_pairs_horizon() -> None:
+    from core.learn.reward_model import pack, pair_horizons
+
+    # Fixed segments alone: every pair over the longest (a demonstration's N), as always.
+    fixed_b, fixed_w = [_seg(20, None), _seg(7, None, terminated=True)], [_seg(20, None), _seg(20, None)]
+    horizons = pair_horizons(fixed_b, fixed_w)
+    assert horizons == [20, 20]
+    x, w = pack(fixed_b, 20, True, horizons=horizons)
+    xo, wo = pack(fixed_b, 20, True)
+    assert np.array_equal(x, xo) and np.array_equal(w, wo)
+    # Options that ran 5 and 12 steps: both over 12, the shorter one held at the state it reached.
+    opt_b, opt_w = [_seg(5, True)], [_seg(12, False)]
+    assert pair_horizons(opt_b, opt_w) == [12]
+    xb, wb = pack(opt_b, 12, True, horizons=[12])
+    assert wb.sum() == 12 and np.all(xb[0, 4:] == xb[0, 4])  # steps 5-12 are its last state
+    # Beside fixed segments of N = 20, an option's pair is compared over 20 steps.
+    assert pair_horizons([_seg(5, True), _seg(20, None)], [_seg(9, True), _seg(20, None)]) == [20, 20]
+    # An option that ended its episode without termination (the time limit) is not held there.
+    cut = _seg(5, False)
+    cut.truncated = True
+    assert pack([cut], 12, True, horizons=[12])[1].sum() == 5
+
+
+def test_an_options_end_is_stored_exported_and_imported_with_its_segment(
+    trained: Workspace, tmp_path: Path
+) -> None:
+    import shutil
+
+    from core.feedback.demonstration import DemoSession
+    from core.feedback.previews import parse_menu
+    from core.learn.reward_model import RewardConfig, train_reward_model
+    from core.store.comparisons import export_comparisons, import_comparisons, list_comparisons, load_segment
+
+    _option_primitive(trained, "reach", GoalEnd(0.5, 2, 60), seed=1)
+    _option_primitive(trained, "fixed", None, seed=2)
+    copy = tmp_path / "copy"
+    shutil.copytree(trained.root, copy)  # before any comparison: the import's target
+    session = DemoSession(trained, parse_menu(trained, "reach,fixed"), segment=12, seed=5)
+    shown = []
+    try:
+        for k in (0, 1, 0, 1, 0, 1, 0, 1, 0, 1, 0, 1):
+            if session.done:
+                break
+            shown.append([seg.at_goal for seg in session.previews()])
+            session.choose(k)
+        session.stop()
+    finally:
+        session.close()
+    comps = list_comparisons(trained)
+    stored = {
+        c.id: (load_segment(trained, c.better).at_goal, load_segment(trained, c.worse).at_goal) for c in comps
+    }
+    assert [sorted(map(str, pair)) for pair in stored.values()] == [
+        sorted(map(str, s)) for s in shown[: len(comps)]
+    ]
+    out = tmp_path / "c.jsonl"
+    assert export_comparisons(trained, out) == len(comps)
+    with Workspace.open(copy) as other:
+        assert import_comparisons(other, out) == len(comps)
+        again = [
+            (load_segment(other, c.better).at_goal, load_segment(other, c.worse).at_goal)
+            for c in list_comparisons(other)
+        ]
+    assert again == list(stored.values())
+    bad = tmp_path / "bad.jsonl"
+    line = json.loads(out.read_text().splitlines()[0])
+    line["better"]["at_goal"] = 1
+    bad.write_text(json.dumps(line) + "\n")
+    with Workspace.open(copy) as other, pytest.raises(PrimerError, match="'at_goal' must be true, false"):
+        import_comparisons(other, bad)
+    if len(comps) >= 10:  # a reward model fits on them, pairs of different lengths included
+        info = train_reward_model(trained, "r", RewardConfig(epochs=2, members=2))
+        assert info.metrics["n_train"] > 0
