@@ -8,6 +8,7 @@ Nothing runs in the background of a primer command: whoever touches the job tabl
 (`pump`) notices a dead job and starts queued ones, and every finishing job pumps too.
 """
 
+import json
 import os
 import signal
 import subprocess
@@ -304,13 +305,18 @@ def resume_job(ws: Workspace, job_id: int, launcher: Launcher | None = None) -> 
             )
         time.sleep(0.1)
     backend = job_settings(ws).backend
+    # The time it ran so far stays its own: kinds whose spec keeps the time before a run add it
+    # to the primitive they make and to the job's time (the next run starts its clock again).
+    config = job.config
+    if "seconds_before" in config:
+        config = {**config, "seconds_before": job.seconds_before + job.run_seconds}
     # Taken in one statement that only a stopped job matches: of two resumes at once, one queues
     # it and the other is told (two runners on one job's folder would both train it).
     with ws.transaction() as db:
         taken = db.execute(
-            "UPDATE jobs SET state = 'queued', finished_at = NULL, error = '', result = '{}', backend = ?"
-            " WHERE id = ? AND state IN ('failed', 'cancelled')",
-            (backend, job_id),
+            "UPDATE jobs SET state = 'queued', finished_at = NULL, error = '', result = '{}', backend = ?,"
+            " config = ? WHERE id = ? AND state IN ('failed', 'cancelled')",
+            (backend, json.dumps(config), job_id),
         ).rowcount
     if not taken:
         raise PrimerError(f"job {job_id} is {get_job(ws, job_id).state} already: another command resumed it")

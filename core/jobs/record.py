@@ -43,12 +43,24 @@ class Job:
         return f"jobs/{self.id}/events.jsonl"
 
     @property
-    def seconds(self) -> float:
+    def run_seconds(self) -> float:
+        """The time of its latest run (since it was last started or resumed)."""
         if self.started_at is None:
             return 0.0
         if self.finished_at is None and self.state in TERMINAL:  # ended with no time (changed outside)
             return 0.0
-        return (self.finished_at or time.time()) - self.started_at
+        return max(0.0, (self.finished_at or time.time()) - self.started_at)
+
+    @property
+    def seconds_before(self) -> float:
+        """The time of its runs before the latest (a resumed job's), as its spec keeps it."""
+        before = self.config.get("seconds_before", 0.0)
+        return float(before) if is_finite(before) and before > 0 else 0.0
+
+    @property
+    def seconds(self) -> float:
+        """Its whole time: every run's, the latest one's so far."""
+        return self.seconds_before + self.run_seconds
 
     @property
     def where(self) -> str:

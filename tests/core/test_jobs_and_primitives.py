@@ -134,11 +134,17 @@ def test_kill_9_marks_failed_and_resume_reaches_the_total(trained: Workspace) ->
     assert "resume" in failed.error
     done_before = json.loads(ckpt.read_text())["num_timesteps"]
     assert 0 < done_before < total
+    first_run = failed.seconds
+    assert first_run > 0
     resumed = wait_job(trained, resume_job(trained, job.id).id)
     assert resumed.state == "done", resumed.error
     prim = get_primitive(trained, "k")
     rollout = TINY.n_envs * TINY.n_steps
     assert total <= prim.steps < total + rollout
+    # The time of the run before the kill stays the job's, and the primitive's.
+    assert resumed.seconds_before == pytest.approx(first_run)
+    assert resumed.seconds == pytest.approx(first_run + resumed.run_seconds)
+    assert prim.seconds > first_run
 
 
 def test_cancel_then_resume(trained: Workspace) -> None:
