@@ -14,7 +14,7 @@ exactly from what is stored.
 
 import hashlib
 from collections import OrderedDict
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from gymnasium import spaces
@@ -24,15 +24,11 @@ from core.envs.env import action_space_of, as_actions, make_env
 from core.envs.kits import kit_for
 from core.envs.kits.base import Thumbnailer
 from core.envs.thumbs import thumbnailer_for
-from core.learn.options import EndWatch, GoalEnd
+from core.learn.options import EndWatch
 from core.store.comparisons import Segment
 from core.store.demonstrations import MAX_MENU, MenuItem
-from core.store.goals import get_goal
 from core.store.replay import age_decorations, env_action
 from core.store.workspace import Workspace
-
-if TYPE_CHECKING:
-    from core.learn.discriminator import Discriminator
 
 
 def repeat_items(ws: Workspace) -> list[tuple[str, str]]:
@@ -158,32 +154,6 @@ class EnvPool:
         self._spares.clear()
 
 
-class Option:
-    """A menu item that ends at its goal: its rule and the discriminator it was trained on."""
-
-    def __init__(self, end: GoalEnd, disc: "Discriminator", with_action: bool) -> None:
-        self.end, self.disc, self.with_action = end, disc, with_action
-
-    def prob(self, before: np.ndarray, action: Any, after: np.ndarray) -> float:
-        """The goal's probability at what a step led to (`core.learn.options`)."""
-        if self.with_action:
-            return float(self.disc.prob(np.asarray(before)[None], np.asarray(action)[None])[0])
-        return float(self.disc.prob(np.asarray(after)[None])[0])
-
-
-def option_of(ws: Workspace, name: str) -> Option | None:
-    """Primitive `name` as an option that ends at its goal, or None (it runs a fixed segment)."""
-    from core.learn.discriminator import load_discriminator
-    from core.learn.primitive_config import GoalConfig
-    from core.learn.primitives import get_primitive
-
-    config = get_primitive(ws, name).config
-    if not isinstance(config, GoalConfig) or config.ends is None:
-        return None
-    disc = load_discriminator(ws, config.goal, config.discriminator_version)
-    return Option(config.ends, disc, get_goal(ws, config.goal).features == "obs+action")
-
-
 class Previewer(Protocol):
     """Computes previews of menu items from a state; local or spread over processes."""
 
@@ -202,6 +172,7 @@ class PreviewRunner:
     """Previews in this process. `items` restricts which menu items it computes."""
 
     def __init__(self, ws: Workspace, menu: list[MenuItem], items: list[int] | None = None) -> None:
+        from core.learn.goal_options import option_of
         from core.learn.primitives import load_policy
 
         self.menu = menu
