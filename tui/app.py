@@ -19,6 +19,7 @@ from core.common.text import shown
 from core.feedback.preview_worker import warm_up
 from core.store.frames import FrameService
 from core.store.goals import remember_goal, remembered_goal
+from core.store.option_ends import GoalEnd
 from core.store.workspace import Workspace
 from tui.driver import HangupSafeDriver, end_within
 from tui.paste import InputDropped
@@ -95,6 +96,7 @@ class PrimerApp(App[None]):
         segment: int = 20,
         seed: int | None = None,
         compare: Path = Path("data/compare"),
+        ends: GoalEnd | None = None,
     ) -> None:
         super().__init__(driver_class=HangupSafeDriver)  # headless under run_test, as ever
         self.ws = Workspace.open(workspace)
@@ -105,7 +107,7 @@ class PrimerApp(App[None]):
         self.image_cls = image_cls
         self._goal = goal or remembered_goal(self.ws)
         self._start = (screen, episode, step)
-        self._demo = (primitives or [], segment, seed)
+        self._demo = (primitives or [], segment, seed, ends)
         self.compare = compare
         """Folder of the comparison the compare screen shows."""
         self._said_too_large = False

@@ -5,6 +5,7 @@ import sys
 from pathlib import Path
 
 from core.common.errors import PrimerError
+from core.store.option_ends import GoalEnd
 from tui.images import image_class
 from tui.window import too_large
 
@@ -39,6 +40,7 @@ def run(
     segment: int = 20,
     seed: int | None = None,
     compare: Path = Path("data/compare"),
+    ends: GoalEnd | None = None,
 ) -> int:
     follow_the_real_window()
     check_window()
@@ -55,6 +57,7 @@ def run(
         segment=segment,
         seed=seed,
         compare=compare,
+        ends=ends,
     )
     app.run()
     return int(app.return_code or 0)

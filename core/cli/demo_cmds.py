@@ -5,6 +5,7 @@ import importlib
 from pathlib import Path
 
 from core.cli.episodes_cmds import open_ws
+from core.cli.option_flags import add_end_flags, goal_end
 from core.cli.output import bounded, emit_json, integer, said_damaged, table
 from core.cli.tui_cmd import check_terminal
 from core.common.errors import PrimerError
@@ -19,9 +20,10 @@ from core.store.demonstrations import close_stale_demos, get_demo, list_demos
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
+    ends = goal_end(args)  # the flags are said before the workspace is read
     with open_ws(args) as ws:
         close_stale_demos(ws)
-        menu = parse_menu(ws, args.primitives)
+        menu = parse_menu(ws, args.primitives, ends)
         if args.scripted is None:
             if args.episodes is not None:
                 raise PrimerError(
@@ -61,6 +63,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         segment=args.segment,
         seed=args.seed,
         image_protocol=args.image_protocol,
+        ends=ends,
     )
     return result
 
@@ -186,6 +189,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument(
         "--depth", type=integer, metavar="D", help="scripted look-ahead depth (default: the plan's)"
     )
+    add_end_flags(p, "every goal primitive on the menu runs as an option: it")
     p.add_argument("--image-protocol", choices=PROTOCOLS, default="auto", help="how frames are drawn")
     p.set_defaults(func=cmd_demo)
 

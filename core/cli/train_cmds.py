@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 
 from core.cli.config_cmd import add_job_options
 from core.cli.episodes_cmds import open_ws
+from core.cli.option_flags import add_end_flags, given_end_flags, goal_end
 from core.cli.output import bounded, emit_json, integer, said_damaged, table
 from core.common.errors import Bound, PrimerError
 from core.common.jsonl import loads
@@ -19,7 +20,6 @@ from core.common.seeds import EVAL_EPISODES
 from core.common.text import path_text, shown
 from core.jobs import Job, cancel_job, get_job, list_jobs, pump, read_event_log, wait_job
 from core.jobs.registry import resume_checked
-from core.learn.options import DEFAULT_HOLD, DEFAULT_MAX_STEPS, DEFAULT_PROB, GoalEnd
 from core.learn.ppo import DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig
 from core.learn.primitive_config import ClonedConfig
 from core.store.labels import label_counts, left_out_labels
@@ -191,11 +191,10 @@ def cmd_train_primitive(args: argparse.Namespace) -> int:
     if args.goal is not None and given:
         verb = "applies" if len(given) == 1 else "apply"
         raise PrimerError(f"{', '.join(given)} {verb} only with --reward, not with --goal")
-    ending = [f"--{k.replace('_', '-')}" for k in GOAL_ONLY if getattr(args, k) not in (None, False)]
+    ending = given_end_flags(args)
     if args.reward is not None and ending:
         raise PrimerError(f"{', '.join(ending)}: only a goal's primitive ends at its goal (--goal)")
-    if not args.ends_at_goal and ending:
-        raise PrimerError(f"{', '.join(ending)} set how a primitive ends at its goal: add --ends-at-goal")
+    goal_end(args)  # its settings without --ends-at-goal are said before anything is read
     with open_ws(args) as ws:
         job = submit_reward_job(ws, args) if args.reward else submit_goal_job(ws, args)
         said_rounding(job, args.steps)
@@ -309,17 +308,6 @@ def submit_goal_job(ws: Workspace, args: argparse.Namespace) -> Job:
         cfg = replace(cfg, absorbing=spec.ppo.absorbing)
     spec = replace(spec, ppo=cfg, candidates=args.candidates or spec.candidates, ends=ends)
     return submit_goal_primitive(ws, spec)
-
-
-GOAL_ONLY = ("ends_at_goal", "end_prob", "end_hold", "end_max")
-"""Flags of a goal's primitive that ends at its goal (`core.learn.options`)."""
-
-
-def goal_end(args: argparse.Namespace) -> GoalEnd | None:
-    if not args.ends_at_goal:
-        return None
-    given = {"prob": args.end_prob, "hold": args.end_hold, "max_steps": args.end_max}
-    return GoalEnd(**{k: v for k, v in given.items() if v is not None})
 
 
 REWARD_ONLY = ("rounds", "judge_pairs", "rule_pairs", "enough", "demo_starts")
@@ -595,24 +583,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         help="with --reward and --candidates: validation success after which no further learner is"
         " trained (default 0.9)",
     )
-    p.add_argument(
-        "--ends-at-goal",
-        action="store_true",
-        help="with --goal: run as an option, the primitive ends when its goal's discriminator holds"
-        " (--end-prob, --end-hold) or after --end-max steps, not after a fixed number",
-    )
-    p.add_argument(
-        "--end-prob", type=float, metavar="P", help=f"probability the goal holds at (default {DEFAULT_PROB})"
-    )
-    p.add_argument(
-        "--end-hold", type=integer, metavar="K", help=f"steps in a row it must hold (default {DEFAULT_HOLD})"
-    )
-    p.add_argument(
-        "--end-max",
-        type=integer,
-        metavar="N",
-        help=f"steps after which the option ends without its goal (default {DEFAULT_MAX_STEPS})",
-    )
+    add_end_flags(p, "with --goal: run as an option, the primitive")
     p.add_argument("--n-envs", type=integer, metavar="K", help="parallel envs (default 16)")
     p.add_argument("--n-steps", type=integer, metavar="T", help="steps per env per rollout (default 128)")
     p.add_argument(

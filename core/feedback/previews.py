@@ -24,9 +24,9 @@ from core.envs.env import action_space_of, as_actions, make_env
 from core.envs.kits import kit_for
 from core.envs.kits.base import Thumbnailer
 from core.envs.thumbs import thumbnailer_for
-from core.learn.options import EndWatch
 from core.store.comparisons import Segment
 from core.store.demonstrations import MAX_MENU, MenuItem
+from core.store.option_ends import EndWatch, GoalEnd
 from core.store.replay import age_decorations, env_action
 from core.store.workspace import Workspace
 
@@ -47,9 +47,11 @@ def repeat_items(ws: Workspace) -> list[tuple[str, str]]:
     return out
 
 
-def parse_menu(ws: Workspace, spec: str | list[str] | None) -> list[MenuItem]:
+def parse_menu(ws: Workspace, spec: str | list[str] | None, ends: GoalEnd | None = None) -> list[MenuItem]:
     """`"stabilize,left,repeat:0"` -> menu items, checked against the workspace; None: every
-    primitive of the workspace."""
+    primitive of the workspace. A goal primitive runs as an option by the rule it was trained
+    with, or by `ends` where given (then every primitive on the menu must be a goal's)."""
+    from core.learn.goal_options import stored_end
     from core.learn.primitives import get_primitive, list_primitives
 
     if spec is None:
@@ -79,8 +81,10 @@ def parse_menu(ws: Workspace, spec: str | list[str] | None) -> list[MenuItem]:
                 raise PrimerError(f"{p!r}: {a} is not an action of {ws.env_id} ({space})")
             items.append(MenuItem("repeat", action=a, action_name=kit_for(ws.env_id).action_name(a) or ""))
         else:
-            get_primitive(ws, p)  # a clear error naming the known primitives
-            items.append(MenuItem("primitive", name=p))
+            info = get_primitive(ws, p)  # a clear error naming the known primitives
+            if ends is not None and info.kind != "goal":
+                raise PrimerError(f"{p!r} is not a goal's primitive, so it cannot end at its goal")
+            items.append(MenuItem("primitive", name=p, ends=ends or stored_end(ws, p)))
     if len({i.label for i in items}) != len(items):
         raise PrimerError("a menu item appears twice")
     return items
@@ -172,14 +176,14 @@ class PreviewRunner:
     """Previews in this process. `items` restricts which menu items it computes."""
 
     def __init__(self, ws: Workspace, menu: list[MenuItem], items: list[int] | None = None) -> None:
-        from core.learn.goal_options import option_of
+        from core.learn.goal_options import option_for
         from core.learn.primitives import load_policy
 
         self.menu = menu
         self.env_id, self.env_kwargs = ws.env_id, ws.env_kwargs
         self.items = list(range(len(menu))) if items is None else items
         self.policies = {i: load_policy(ws, menu[i].name) for i in self.items if menu[i].kind == "primitive"}
-        self.options = {i: end for i in self.policies if (end := option_of(ws, menu[i].name)) is not None}
+        self.options = {i: option_for(ws, menu[i].name, end) for i in self.policies if (end := menu[i].ends)}
         self._thumbs: dict[int, Thumbnailer] = {}
         render = thumbnailer_for(self.env_id).needs_render_mode
         self.pool = EnvPool(self.env_id, self.env_kwargs, render=render)

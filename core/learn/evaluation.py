@@ -28,10 +28,10 @@ from core.common.typed_json import dump, load
 from core.envs.env import EnvSource, action_space_of, as_actions, make_env
 from core.envs.kits import kit_for
 from core.learn.discriminator import load_discriminator
-from core.learn.options import GoalEnd, option_end
 from core.learn.primitive_config import GoalConfig
 from core.learn.primitives import get_primitive, load_policy
 from core.store.goals import get_goal
+from core.store.option_ends import GoalEnd, option_end
 from core.store.presets import Preset, load_preset
 from core.store.replay import env_action
 from core.store.workspace import Workspace
@@ -77,7 +77,7 @@ class Success:
 @dataclass(frozen=True)
 class OptionEnds:
     """How a primitive that ends at its goal ended, run as an option from each episode's start
-    (`core.learn.options`)."""
+    (`core.store.option_ends`)."""
 
     rule: GoalEnd
     at_goal: float

@@ -1,7 +1,7 @@
 """The env a policy over primitives acts in: each of its actions runs one primitive to its end.
 
 An action picks a menu item, which runs from the current state until it ends: a primitive that
-ends at its goal (`core.learn.options`) when its goal holds or at its cap, any other primitive
+ends at its goal (`core.store.option_ends`) when its goal holds or at its cap, any other primitive
 after `segment` steps, and either when the episode ends. The action's reward is the sum of the
 rewards of the steps it ran (the env's own, or a learned per-step reward's). This is the
 options framework's semi-Markov decision process with one decision per run; PPO discounts per
@@ -21,9 +21,9 @@ from gymnasium import spaces
 from core.common.errors import PrimerError
 from core.envs.env import make_env
 from core.learn.goal_options import Option, option_of
-from core.learn.options import EndWatch
 from core.learn.primitives import PrimitivePolicy, load_policy
 from core.learn.reward_wrapper import StepScorer
+from core.store.option_ends import EndWatch
 from core.store.replay import env_action
 from core.store.workspace import Workspace
 

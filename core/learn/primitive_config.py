@@ -11,8 +11,8 @@ from typing import Any
 
 from core.common.errors import PrimerError
 from core.common.typed_json import dump, load
-from core.learn.options import GoalEnd
 from core.learn.ppo import PPOConfig
+from core.store.option_ends import GoalEnd
 
 
 def without_none(value: Any) -> dict[str, Any]:

@@ -20,6 +20,7 @@ from core.common.text import shown
 from core.envs.env import action_space_of, as_actions
 from core.store.comparisons import MAX_SEGMENT_STEPS, load_segment
 from core.store.episodes import load_rollout, store_episode
+from core.store.option_ends import GoalEnd
 from core.store.replay import replay_rollout
 from core.store.workspace import Workspace, checked_rows, stored_json, typed_row
 
@@ -32,6 +33,9 @@ class MenuItem:
     name: str = ""
     action: int = 0
     action_name: str = field(default="", compare=False)  # for people ("main" for repeat:2); not stored
+    ends: GoalEnd | None = None
+    """A goal primitive run as an option: the rule it ended by (its own, or the menu's), kept
+    with the demonstration so its previews recompute exactly whatever the primitive says later."""
 
     @property
     def label(self) -> str:
@@ -43,7 +47,8 @@ class MenuItem:
         return f"{self.label} ({self.action_name})" if self.action_name else self.label
 
     def to_json(self) -> dict[str, Any]:
-        return {"kind": self.kind, "name": self.name, "action": self.action}
+        out: dict[str, Any] = {"kind": self.kind, "name": self.name, "action": self.action}
+        return out | ({"ends": self.ends.to_json()} if self.ends else {})
 
     @classmethod
     def from_json(cls, raw: dict[str, Any]) -> "MenuItem":
@@ -53,7 +58,15 @@ class MenuItem:
         ok = ok and isinstance(name, str) and len(name) <= 200 and name.isprintable()
         if not (ok and isinstance(action, int) and not isinstance(action, bool) and 0 <= action < 2**31):
             raise PrimerError(f"a stored menu item is malformed: {str(raw)[:80]}; run `primer doctor`")
-        return cls(raw["kind"], name, action)
+        ends = None
+        if raw.get("ends") is not None:
+            try:
+                ends = GoalEnd.from_json(raw["ends"])
+            except PrimerError as exc:
+                raise PrimerError(
+                    f"a stored menu item's end is malformed ({exc}); run `primer doctor`"
+                ) from None
+        return cls(raw["kind"], name, action, ends=ends)
 
 
 @dataclass(frozen=True)

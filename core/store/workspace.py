@@ -217,11 +217,7 @@ class Workspace:
         """An IMMEDIATE transaction: all of it commits, or none of it. A file system that
         refuses the write (read-only, full, busy) raises a `PrimerError` that says so."""
         db = self.root / DB_NAME
-        if _file_id(db) != self._identity:
-            raise PrimerError(
-                f"{db} was replaced or removed by another program since it was opened here, so"
-                " nothing was written (it would have gone to the old file); open the workspace again"
-            )
+        self._check_same_file("nothing was written (it would have gone to the old file)")
         if self.read_only and not self._writable_again():
             raise PrimerError(self.why_read_only())
         with self._lock:
@@ -302,8 +298,18 @@ class Workspace:
             raise
 
     def query(self, sql: str, params: tuple[Any, ...] | dict[str, Any] = ()) -> list[sqlite3.Row]:
+        self._check_same_file("what it holds now was not read")
         with self._lock:
             return self._conn.execute(sql, params).fetchall()
+
+    def _check_same_file(self, what: str) -> None:
+        """The database file is still the one this connection opened: another moved into its place
+        (or its removal) leaves this one reading a file that is gone, beside the new one's log."""
+        if _file_id(self.root / DB_NAME) != self._identity:
+            raise PrimerError(
+                f"{self.root / DB_NAME} was replaced or removed by another program since it was opened"
+                f" here, so {what}; open the workspace again"
+            )
 
     def wait_for_writers(self, seconds: float) -> None:
         """How long a write waits for another process's to end before it is refused as busy

@@ -1192,6 +1192,8 @@ def test_a_database_replaced_under_an_open_workspace_is_not_written(ws_path: Pat
         os.replace(other / DB_NAME, ws_path / DB_NAME)
         with pytest.raises(PrimerError, match="replaced or removed by another program"):
             add_goal(ws, "lost")
+        with pytest.raises(PrimerError, match="what it holds now was not read"):
+            list_goals(ws)  # reads of the old file, beside the new one's log, are no answer either
     with Workspace.open(ws_path) as ws:
         assert "lost" not in [g.name for g in list_goals(ws)]
 

@@ -11,10 +11,10 @@ import pytest
 from core.common.errors import PrimerError
 from core.jobs import wait_job
 from core.learn.evaluation import EvalConfig, evaluate, latest_evaluation
-from core.learn.options import EndWatch, GoalEnd, option_end
 from core.learn.primitive_config import GoalConfig
 from core.learn.primitives import get_primitive
 from core.store.comparisons import Segment
+from core.store.option_ends import EndWatch, GoalEnd, option_end
 from core.store.workspace import Workspace
 from tests.core.ppo_helpers import ppo_spec, start
 
@@ -134,6 +134,19 @@ def _option_primitive(ws: Workspace, name: str, rule: GoalEnd | None, seed: int)
     model = PPO("MlpPolicy", make_env(ws.env_id), seed=seed, device="cpu", n_steps=64, batch_size=64)
     made = GoalConfig(ppo=PPOConfig(seed=seed), steps=0, goal="stable", discriminator_version=1, ends=rule)
     register_primitive(ws, model, name, "goal", "stable", None, None, made, steps=0, seconds=0.0)
+
+
+def _cloned_primitive(ws: Workspace, name: str) -> None:
+    """An untrained primitive of no goal (as cloning the demonstrations makes)."""
+    from stable_baselines3 import PPO
+
+    from core.envs.env import make_env
+    from core.learn.primitive_config import ClonedConfig, CloningRun
+    from core.learn.primitives import register_primitive
+
+    model = PPO("MlpPolicy", make_env(ws.env_id), seed=0, device="cpu", n_steps=64, batch_size=64)
+    made = ClonedConfig(bc=CloningRun(epochs=1, seed=0, steps=0, demonstrations=0))
+    register_primitive(ws, model, name, "bc", None, None, None, made, steps=0, seconds=0.0)
 
 
 def test_previews_run_an_option_to_its_end_and_a_choice_appends_all_of_it(trained: Workspace) -> None:
@@ -256,3 +269,57 @@ def test_an_options_end_is_stored_exported_and_imported_with_its_segment(
     if len(comps) >= 10:  # a reward model fits on them, pairs of different lengths included
         info = train_reward_model(trained, "r", RewardConfig(epochs=2, members=2))
         assert info.metrics["n_train"] > 0
+
+
+def test_a_menu_runs_every_goal_primitive_as_an_option_and_keeps_the_rule(
+    trained: Workspace, run_cli: Run
+) -> None:
+    from core.feedback.demonstration import DemoSession, verify_demo
+    from core.feedback.previews import parse_menu
+    from core.store.demonstrations import MenuItem, get_demo
+
+    _option_primitive(trained, "a", None, seed=1)
+    _option_primitive(trained, "b", GoalEnd(0.6, 2, 30), seed=2)
+    assert [m.ends for m in parse_menu(trained, "a,b,repeat:0")] == [None, GoalEnd(0.6, 2, 30), None]
+    rule = GoalEnd(0.5, 1, 25)
+    menu = parse_menu(trained, "a,b", rule)  # the menu's rule for both, b's own set aside
+    assert [m.ends for m in menu] == [rule, rule]
+    _cloned_primitive(trained, "c")
+    with pytest.raises(PrimerError, match="'c' is not a goal's primitive"):
+        parse_menu(trained, "a,c", rule)
+    session = DemoSession(trained, menu, segment=10, seed=9)
+    try:
+        for _ in range(3):
+            if session.done:
+                break
+            segs = session.previews()
+            assert all(s.at_goal is not None and len(s.actions) <= 25 for s in segs)
+            session.choose(0)
+        session.stop()
+    finally:
+        session.close()
+    assert [m.ends for m in get_demo(trained, session.id).menu] == [rule, rule]  # stored with it
+    assert verify_demo(trained, session.id) == []
+    with pytest.raises(PrimerError, match="end is malformed"):
+        MenuItem.from_json({"kind": "primitive", "name": "a", "action": 0, "ends": {"prob": 2}})
+    code, out, err = run_cli(
+        "demo",
+        "--scripted",
+        "lunarlander:land",
+        "--primitives",
+        "a,b",
+        "--episodes",
+        "1",
+        "--segment",
+        "10",
+        "--ends-at-goal",
+        "--end-max",
+        "25",
+        "--json",
+    )
+    assert code == 0, err
+    assert json.loads(out)["episodes"] == 1
+    code, _, err = run_cli(
+        "demo", "--scripted", "lunarlander:land", "--primitives", "a,repeat:0", "--end-max", "5"
+    )
+    assert code == 2 and "add --ends-at-goal" in err

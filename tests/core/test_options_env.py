@@ -5,8 +5,8 @@ import pytest
 
 from core.common.errors import PrimerError
 from core.learn.discriminator import load_discriminator
-from core.learn.options import GoalEnd, option_end
 from core.learn.options_env import OptionsEnv, menu_runs
+from core.store.option_ends import GoalEnd, option_end
 from core.store.workspace import Workspace
 from tests.core.test_options import _option_primitive
 

@@ -102,16 +102,19 @@ async def test_training_dialog_starts_from_the_goals_absorbing_end(make_app: Mak
 
 
 async def test_training_dialog_sets_an_end_at_the_goal(make_app: MakeApp, ws_path: Path) -> None:
-    from core.learn.options import GoalEnd
+    from core.store.option_ends import GoalEnd
 
     with_discriminator(ws_path)
     app = make_app(screen="goals")
     async with app.run_test(size=(80, 24)) as pilot:
         modal = await training_dialog(pilot)
         assert modal.answer().ends is None  # a fixed segment unless asked
-        modal.query_one("#prim-ends", Checkbox).value = True
-        assert modal.answer().ends == GoalEnd()
         rule = modal.query_one("#prim-end-rule", Input)
+        assert rule.disabled  # a rule that would not be taken cannot be typed
+        modal.query_one("#prim-ends", Checkbox).value = True
+        await pilot.pause()
+        assert not rule.disabled
+        assert modal.answer().ends == GoalEnd()
         rule.value = "0.8 5 120"
         assert modal.answer().ends == GoalEnd(0.8, 5, 120)
         for bad, said in (

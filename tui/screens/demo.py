@@ -22,6 +22,7 @@ from core.feedback.previews import Previewer, PreviewRunner, parse_menu
 from core.store.comparisons import Segment
 from core.store.demonstrations import MenuItem
 from core.store.labels import PERSON
+from core.store.option_ends import GoalEnd
 from tui.markup import lit
 from tui.pictures import HOLD_TICKS, PREVIEW_FPS, Clip, thumb_width
 from tui.screens.base import PrimerScreen
@@ -47,15 +48,19 @@ class DemoScreen(PrimerScreen[None]):
     HELP_TITLE = "Demonstration"
     HELP_NOTES = (
         "Each preview is what its menu item would do over the next N steps from the exact current "
-        "state, with its return so far; a primitive trained to end at its goal runs until its goal "
-        "holds or its cap (its caption gives the steps, 'at goal' or 'not reached'). Choosing one "
+        "state, with its return so far; a primitive that ends at its goal runs until its goal "
+        "holds or its cap ('goal in 12': it reached it in 12 steps; '200, no goal': its cap). Choosing one "
         "appends its steps and stores 'chosen beats rejected' for each other preview; choices and "
         "seconds count as human effort."
     )
 
-    def __init__(self, primitives: list[str], segment: int = 20, seed: int | None = None) -> None:
+    def __init__(
+        self, primitives: list[str], segment: int = 20, seed: int | None = None, ends: GoalEnd | None = None
+    ) -> None:
         super().__init__()
         self.labels = primitives
+        self.ends = ends
+        """The rule every goal primitive on the menu ends by (None: each its own, or fixed)."""
         self.segment = segment
         self.first_seed = seed
         self.menu: list[MenuItem] = []
@@ -88,7 +93,7 @@ class DemoScreen(PrimerScreen[None]):
     def on_mount(self) -> None:
         self.kit = kit_for(self.ws.env_id)
         try:
-            self.menu = parse_menu(self.ws, self.labels)
+            self.menu = parse_menu(self.ws, self.labels, self.ends)
         except PrimerError as exc:
             self.notify(str(exc), severity="error")
             self.app.pop_screen()
@@ -201,14 +206,16 @@ class DemoScreen(PrimerScreen[None]):
     # -- display -------------------------------------------------------------------
 
     def _caption(self, i: int, seg: Segment) -> str:
+        # An option's run first (a narrow window cuts a caption's end): its steps, and whether
+        # it reached its goal.
+        run = ""
+        if seg.at_goal is not None:
+            n = len(seg.actions)
+            run = f" · [green]goal in {n}[/green]" if seg.at_goal else f" · [yellow]{n}, no goal[/yellow]"
         end = ""
-        if seg.at_goal is not None:  # an option: how long it ran, and whether it reached its goal
-            end = f" · {len(seg.actions)} st" + (" [green]at goal[/green]" if seg.at_goal else "")
-            if not seg.at_goal and not seg.ended:
-                end += " [yellow]not reached[/yellow]"
         if seg.ended:
-            end += f" · [green]{lit(self.kit.success_past)}[/green]" if seg.success else " · [red]ends[/red]"
-        return f"[b]{i + 1}[/b] {lit(self.menu[i].title)} · {seg.ret:+.1f}{end}"
+            end = f" · [green]{lit(self.kit.success_past)}[/green]" if seg.success else " · [red]ends[/red]"
+        return f"[b]{i + 1}[/b] {lit(self.menu[i].title)}{run} · {seg.ret:+.1f}{end}"
 
     def _current_caption(self) -> str:
         s = self.session

@@ -17,10 +17,10 @@ from textual.widgets import Checkbox, Input, Label, Static
 from core.common.errors import PrimerError
 from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec, goal_primitive_spec
 from core.jobs.registry import check_free_name, free_name
-from core.learn.options import DEFAULT_HOLD, DEFAULT_MAX_STEPS, DEFAULT_PROB, GoalEnd
 from core.learn.ppo import CANDIDATES, PPO_STEPS
 from core.learn.primitives import next_ppo_seed
 from core.store.goals import get_goal
+from core.store.option_ends import DEFAULT_HOLD, DEFAULT_MAX_STEPS, DEFAULT_PROB, GoalEnd
 from core.store.workspace import Workspace
 from core.study.casestudy import env_study_config
 from tui.markup import lit
@@ -83,7 +83,9 @@ class TrainPrimitiveModal(CheckedDialog[GoalPrimitiveSpec]):
             )
             yield Label("as an option: probability the goal holds at, steps in a row, longest run")
             yield Check("ends at its goal, not after a fixed segment", value=False, id="prim-ends")
-            yield field(value=RULE_TEXT, placeholder="0.9, 3, 200", id="prim-end-rule", compact=True)
+            yield field(
+                value=RULE_TEXT, placeholder="0.9, 3, 200", id="prim-end-rule", compact=True, disabled=True
+            )
             yield Static(id="train-error")
 
     def answer(self) -> GoalPrimitiveSpec:
@@ -106,6 +108,12 @@ class TrainPrimitiveModal(CheckedDialog[GoalPrimitiveSpec]):
         if self.query_one("#prim-ends", Checkbox).value:
             ends = parse_rule(self.query_one("#prim-end-rule", Input).value)
         return replace(self.default, primitive=name, steps=steps, candidates=candidates, ppo=ppo, ends=ends)
+
+    @on(Checkbox.Changed, "#prim-ends")
+    def ends_changed(self, event: Checkbox.Changed) -> None:
+        """The rule is typed only for a primitive that ends at its goal: unticked, it is not
+        taken, so it cannot be edited either (an edit would be thrown away unsaid)."""
+        self.query_one("#prim-end-rule", Input).disabled = not event.value
 
     @on(Input.Submitted)
     def submitted(self) -> None:

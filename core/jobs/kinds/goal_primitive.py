@@ -22,13 +22,13 @@ from core.jobs.registry import check_free_name
 from core.jobs.spec import JobKind, JobSpec
 from core.jobs.work import Work, WorkContext, load_shipped, pack_dir
 from core.learn.discriminator import Discriminator, DiscriminatorInfo, get_discriminator_info
-from core.learn.options import GoalEnd
 from core.learn.policy_store import load_ppo
 from core.learn.ppo import CANDIDATES, DEFAULT_CANDIDATES, PPOConfig, make_vec_env
 from core.learn.primitive_config import Candidate, GoalConfig, without_none
 from core.learn.primitives import register_primitive
 from core.learn.reward_wrapper import DiscriminatorReward
 from core.store.goals import get_goal
+from core.store.option_ends import GoalEnd
 from core.store.workspace import Workspace
 
 if TYPE_CHECKING:
@@ -57,7 +57,7 @@ class GoalPrimitiveSpec(JobSpec):
     cpus: int = 1
     ends: GoalEnd | None = None
     """Run as an option, the primitive ends at its goal by this rule (None: a fixed number of
-    steps); stored with it, the training is the same (`core.learn.options`)."""
+    steps); stored with it, the training is the same (`core.store.option_ends`)."""
 
     def __post_init__(self) -> None:
         # Checked on every spec, a stored one that a resume reads back too.
