@@ -40,6 +40,7 @@ from core.envs.env import usable_env
 from core.jobs.record import stored_object
 from core.jobs.registry import kind_of
 from core.jobs.settings import stored_settings
+from core.store.comparisons import stored_at_goal
 from core.store.replay import replay_difference
 from core.store.schema import BOOKKEEPING, TABLES
 from core.store.workspace import (
@@ -703,6 +704,7 @@ def _segments(ws: Workspace, rel: str) -> None:
             if f"{r['key']}{part}" not in arrays:
                 name = shown(r["key"] + part, 80)
                 raise PrimerError(f"segment {r['id']}'s row names {name!r}, which the file lacks")
+        stored_at_goal(arrays, f"{r['key']}at_goal", f"segment {r['id']}")
 
 
 LABELS_LISTED = 100

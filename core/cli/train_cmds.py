@@ -257,7 +257,14 @@ def _ppo_config(args: argparse.Namespace, base: PPOConfig, seed: int | None = No
         cfg = replace(cfg, n_steps=args.n_steps)
     cfg = replace(cfg, seed=args.seed if args.seed is not None else seed or 0)
     cfg = replace(cfg, absorbing=args.absorbing) if args.absorbing is not None else cfg
-    return ppo_settings(cfg, args.ppo or [])
+    cfg = ppo_settings(cfg, args.ppo or [])
+    rollout = cfg.n_steps * cfg.n_envs
+    if cfg.batch_size > rollout:  # SB3 would take the whole rollout as one batch, unsaid
+        raise PrimerError(
+            f"PPO's batch_size ({cfg.batch_size:,}) is more than one rollout holds (n_steps x n_envs ="
+            f" {rollout:,}): give a smaller --ppo batch_size or a longer rollout"
+        )
+    return cfg
 
 
 OWN_FLAGS = {

@@ -156,7 +156,8 @@ class DemoSession:
                 for i, seg in enumerate(self.current)
             ]
             for i, seg_id in enumerate(ids):
-                if i != option:
+                # Another item that took the very same steps was not rejected: it was chosen too.
+                if i != option and not np.array_equal(self.current[i].actions, chosen.actions):
                     insert_comparison(
                         db, ids[option], seg_id, "demo", self.who, seconds, self.id, self.decision
                     )
@@ -222,6 +223,11 @@ def verify_demo(ws: Workspace, demo_id: int) -> list[str]:
                 and np.array_equal(again.observations, stored.observations)
             ):
                 problems.append(f"decision {r['decision']} option {r['option'] + 1} ({r['label']}) differs")
+            elif again.at_goal != stored.at_goal:  # how the reward model holds its end depends on it
+                problems.append(
+                    f"decision {r['decision']} option {r['option'] + 1} ({r['label']}): stored as"
+                    f" {_ended(stored.at_goal)}, but its replay is {_ended(again.at_goal)}"
+                )
     finally:
         runner.close()
     if demo.episode_id is not None:
@@ -230,3 +236,7 @@ def verify_demo(ws: Workspace, demo_id: int) -> list[str]:
         if not np.array_equal(ro.observations, again_ro.observations):
             problems.append(f"episode {demo.episode_id} does not match its replay")
     return problems
+
+
+def _ended(at_goal: bool | None) -> str:
+    return {None: "a fixed run", True: "a run that reached its goal", False: "a run that did not"}[at_goal]

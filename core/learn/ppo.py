@@ -103,10 +103,9 @@ class PPOConfig:
             v = getattr(self, name)
             kinds = (int,) if integer else (int, float)
             if isinstance(v, bool) or not isinstance(v, kinds) or not (lo <= v <= hi):
-                raise PrimerError(
-                    f"PPO setting {name} must be {'an integer' if integer else 'a number'} "
-                    f"from {lo:g} to {hi:g}, not {v!r}"
-                )
+                span = f"{lo:,} to {hi:,}" if integer else f"{lo:g} to {hi:g}"
+                what = "an integer" if integer else "a number"
+                raise PrimerError(f"PPO setting {name} must be {what} from {span}, not {v!r}")
 
         number("n_envs", 1, 1024, integer=True)
         number("n_steps", 1, 2**20, integer=True)

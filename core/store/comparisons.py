@@ -119,13 +119,13 @@ def segment_arrays(key: str, seg: Segment) -> dict[str, np.ndarray]:
     return arrays
 
 
-def _at_goal(arrays: Any, name: str, where: str) -> bool | None:
-    """A stored option's `at_goal` (None: not an option's segment)."""
+def stored_at_goal(arrays: Any, name: str, where: str) -> bool | None:
+    """A stored option's `at_goal` (None: not an option's segment), checked."""
     if name not in arrays:
         return None
     a = arrays[name]
     if a.shape != () or a.dtype != np.int8 or int(a) not in (0, 1):
-        raise PrimerError(f"{where}: {quoted(name, 80)} must be 0 or 1; run `primer doctor`")
+        raise PrimerError(f"{where}: {quoted(name, 80)} must be one int8 of 0 or 1")
     return bool(int(a))
 
 
@@ -183,7 +183,9 @@ def insert_comparison(
     return int(cur.lastrowid or 0)
 
 
-_FILES: dict[Path, dict[str, np.ndarray]] = {}
+_FILES: dict[tuple[Path, int, int, int], dict[str, np.ndarray]] = {}
+"""Segment files read lately, by path and what the file is now (inode, size, time): one written
+again since (by another program, or a repair) is read again, never answered from memory."""
 
 
 def load_segment(ws: Workspace, segment_id: int) -> Segment:
@@ -192,12 +194,17 @@ def load_segment(ws: Workspace, segment_id: int) -> Segment:
         raise PrimerError(f"no segment {segment_id}")
     r = typed_row(rows[0], lambda row: _checked_segment_row(ws, row), f"segment {segment_id}")
     path = ws.path(r["path"])
-    arrays = _FILES.get(path)
+    try:
+        st = path.stat()
+        key = (path, st.st_ino, st.st_size, st.st_mtime_ns)
+    except OSError:  # gone: read_npz says so in its words
+        key = (path, -1, -1, -1)
+    arrays = _FILES.get(key)
     if arrays is None:
         arrays = read_npz(path)
         if len(_FILES) > 64:
             _FILES.clear()
-        _FILES[path] = arrays
+        _FILES[key] = arrays
     k = r["key"]
     names = [f"{k}{part}" for part in ("prefix", "actions", "observations", "rewards")]
     missing = [n for n in names if n not in arrays]
@@ -207,7 +214,10 @@ def load_segment(ws: Workspace, segment_id: int) -> Segment:
             " run `primer doctor`"
         )
     prefix, actions, observations, rewards = (arrays[n] for n in names)
-    at_goal = _at_goal(arrays, f"{k}at_goal", f"segment {segment_id}")
+    try:
+        at_goal = stored_at_goal(arrays, f"{k}at_goal", f"segment {segment_id}")
+    except PrimerError as exc:
+        raise PrimerError(f"{exc}; run `primer doctor`") from None
     n = int(r["length"])
     if not (
         len(prefix) == int(r["start_step"])
@@ -318,20 +328,27 @@ def _segment_json(seg: Segment) -> dict[str, Any]:
 def export_comparisons(
     ws: Workspace, out: Path | str, sources: tuple[str, ...] | None = None, force: bool = False
 ) -> int:
-    """One JSON object per line: source, who, seconds, and both whole segments."""
+    """One JSON object per line: source, who, seconds, and both whole segments. A pair of one
+    segment twice (two menu items that took the same steps, stored before demonstrations left
+    them out) teaches nothing and is not written: an import refuses it."""
     out = check_output(out, force, ws.root)
     comps = list_comparisons(ws, sources)
+    written = 0
     with atomic_writer(out) as fh:
         for c in comps:
+            better, worse = load_segment(ws, c.better), load_segment(ws, c.worse)
+            if _key(better) == _key(worse):
+                continue
             row = {
                 "source": c.source,
                 "who": c.who,
                 "seconds": c.seconds,
-                "better": _segment_json(load_segment(ws, c.better)),
-                "worse": _segment_json(load_segment(ws, c.worse)),
+                "better": _segment_json(better),
+                "worse": _segment_json(worse),
             }
             fh.write((json.dumps(row) + "\n").encode())
-    return len(comps)
+            written += 1
+    return written
 
 
 def import_comparisons(ws: Workspace, path: Path, verify: bool = True) -> int:
@@ -387,13 +404,21 @@ def import_comparisons(ws: Workspace, path: Path, verify: bool = True) -> int:
         raise PrimerError(f"{path}: no comparisons in the file")
     # A comparison already stored (the file imported twice, or a line twice) is not counted again:
     # it would weigh that one judgement double in every reward model.
-    seen: set[tuple[str, tuple[Any, ...], tuple[Any, ...]]] = set()
+    # The same pair saying otherwise of how an option's run ended is not the same judgement: which
+    # one is right cannot be told from the file, so it is refused, not silently dropped.
+    seen: dict[tuple[str, tuple[Any, ...], tuple[Any, ...]], tuple[bool | None, bool | None]] = {}
     new = []
-    for src, who, sec, b, w in rows:
-        pair = (src, _key(b), _key(w))
-        if pair not in seen and not _stored(ws, src, b, w):
+    for n, (src, who, sec, b, w) in enumerate(rows, 1):
+        pair, ends = (src, _key(b), _key(w)), (b.at_goal, w.at_goal)
+        held = seen.get(pair) or _stored(ws, src, b, w)
+        if held is not None and held != ends:
+            raise PrimerError(
+                f"{path}: comparison {n:,} is one the {'file' if pair in seen else 'workspace'} holds"
+                f" already with another end of an option's run (at_goal {held}, here {ends})"
+            )
+        if held is None:
             new.append((b, w, src, who, sec))
-        seen.add(pair)
+        seen[pair] = ends
     # Checked again inside the write: two imports of one file at once each found none stored.
     return store_comparisons(ws, new, "import", unique=True)
 
@@ -409,8 +434,11 @@ def _key(seg: Segment) -> tuple[Any, ...]:
     return (seg.env_id, seg.seed, seg.prefix.tobytes(), seg.actions.tobytes())
 
 
-def _stored(ws: Workspace, source: str, better: Segment, worse: Segment) -> bool:
-    """Whether the workspace holds this comparison from this source already."""
+def _stored(
+    ws: Workspace, source: str, better: Segment, worse: Segment
+) -> tuple[bool | None, bool | None] | None:
+    """How the workspace holds this comparison from this source (its segments' `at_goal`), or
+    None where it does not."""
     rows = ws.query(
         "SELECT b.id AS b, w.id AS w FROM comparisons c JOIN segments b ON b.id = c.better_id"
         " JOIN segments w ON w.id = c.worse_id WHERE c.source = ? AND b.seed = ? AND b.start_step = ?"
@@ -425,11 +453,11 @@ def _stored(ws: Workspace, source: str, better: Segment, worse: Segment) -> bool
             len(worse.actions),
         ),
     )
-    return any(
-        _key(load_segment(ws, int(r["b"]))) == _key(better)
-        and _key(load_segment(ws, int(r["w"]))) == _key(worse)
-        for r in rows
-    )
+    for r in rows:
+        b, w = load_segment(ws, int(r["b"])), load_segment(ws, int(r["w"]))
+        if _key(b) == _key(better) and _key(w) == _key(worse):
+            return (b.at_goal, w.at_goal)
+    return None
 
 
 def store_comparisons(

@@ -64,6 +64,10 @@ class GoalEnd:
 
     @classmethod
     def from_json(cls, raw: Any) -> "GoalEnd":
+        """A stored rule gives all of it: one with a field left out was not written by Primer,
+        and a default filled in would change when the option ends, unsaid."""
+        if isinstance(raw, dict) and (missing := sorted({"prob", "hold", "max_steps"} - set(raw))):
+            raise PrimerError(f"an option's end lacks {', '.join(missing)}")
         return load(cls, raw, "an option's end")
 
 

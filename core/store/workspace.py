@@ -61,6 +61,8 @@ class Workspace:
         self._lock = threading.RLock()
         self._identity = _file_id(root / DB_NAME)
         """The database file this connection has open: one moved into its place since is another."""
+        self._gone = False
+        """Its file was replaced: its connection is closed, and every use says why."""
         meta = dict(conn.execute("SELECT key, value FROM meta").fetchall())
         self.env_id: str = meta.get("env_id", "")
         try:
@@ -217,7 +219,7 @@ class Workspace:
         """An IMMEDIATE transaction: all of it commits, or none of it. A file system that
         refuses the write (read-only, full, busy) raises a `PrimerError` that says so."""
         db = self.root / DB_NAME
-        self._check_same_file("nothing was written (it would have gone to the old file)")
+        self._check_same_file("nothing more is written")
         if self.read_only and not self._writable_again():
             raise PrimerError(self.why_read_only())
         with self._lock:
@@ -305,11 +307,25 @@ class Workspace:
     def _check_same_file(self, what: str) -> None:
         """The database file is still the one this connection opened: another moved into its place
         (or its removal) leaves this one reading a file that is gone, beside the new one's log."""
-        if _file_id(self.root / DB_NAME) != self._identity:
+        if self._gone or _file_id(self.root / DB_NAME) != self._identity:
+            self._let_go()
             raise PrimerError(
                 f"{self.root / DB_NAME} was replaced or removed by another program since it was opened"
-                f" here, so {what}; open the workspace again"
+                f" here, so {what} (what this program wrote before went to the old file); open the"
+                " workspace again"
             )
+
+    def _let_go(self) -> None:
+        """Empty the write-ahead log into the old file and close: the log lies beside the new
+        file under the name it reads its own log by, and would be applied to it when opened."""
+        with self._lock:
+            if self._gone:
+                return
+            self._gone = True
+            with suppress(sqlite3.Error):
+                self._conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+            with suppress(sqlite3.Error):
+                self._conn.close()
 
     def wait_for_writers(self, seconds: float) -> None:
         """How long a write waits for another process's to end before it is refused as busy

@@ -1189,13 +1189,20 @@ def test_a_database_replaced_under_an_open_workspace_is_not_written(ws_path: Pat
     other = tmp_path / "other"
     shutil.copytree(ws_path, other)
     with Workspace.open(ws_path) as ws:
+        for k in range(30):  # written before: in the log, which lies beside whatever file is there
+            add_goal(ws, f"before{k}")
         os.replace(other / DB_NAME, ws_path / DB_NAME)
         with pytest.raises(PrimerError, match="replaced or removed by another program"):
             add_goal(ws, "lost")
         with pytest.raises(PrimerError, match="what it holds now was not read"):
             list_goals(ws)  # reads of the old file, beside the new one's log, are no answer either
-    with Workspace.open(ws_path) as ws:
-        assert "lost" not in [g.name for g in list_goals(ws)]
+        # Its log was emptied into the old file: nothing of it is applied to the new one.
+        assert not (ws_path / f"{DB_NAME}-wal").exists() or (ws_path / f"{DB_NAME}-wal").stat().st_size == 0
+        with pytest.raises(PrimerError, match="replaced or removed"):
+            list_goals(ws)  # and it stays let go of, whatever is put back
+    with Workspace.open(ws_path) as ws:  # the new file as it was moved there, whole
+        assert ws.query("PRAGMA integrity_check")[0][0] == "ok"
+        assert not {"lost", "before0"} & {g.name for g in list_goals(ws)}
 
 
 def test_a_full_disk(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -64,6 +64,8 @@ def test_a_rule_out_of_range_is_refused(kwargs: dict[str, object], said: str) ->
 def test_a_stored_rule_is_checked_when_read() -> None:
     raw = {"prob": 0.9, "hold": 3, "max_steps": 200}
     assert GoalEnd.from_json(raw) == GoalEnd()
+    with pytest.raises(PrimerError, match="lacks hold, max_steps"):
+        GoalEnd.from_json({"prob": 0.6})  # no default filled in unsaid
     with pytest.raises(PrimerError):
         GoalEnd.from_json(raw | {"hold": 10**9})
     with pytest.raises(PrimerError, match="unknown"):
@@ -266,6 +268,13 @@ def test_an_options_end_is_stored_exported_and_imported_with_its_segment(
     bad.write_text(json.dumps(line) + "\n")
     with Workspace.open(copy) as other, pytest.raises(PrimerError, match="'at_goal' must be true, false"):
         import_comparisons(other, bad)
+    # The same pair saying otherwise of how a run ended: refused, not dropped as a copy.
+    line = json.loads(out.read_text().splitlines()[0])
+    option_side = "better" if "at_goal" in line["better"] else "worse"
+    line[option_side]["at_goal"] = not line[option_side]["at_goal"]
+    bad.write_text(json.dumps(line) + "\n")
+    with Workspace.open(copy) as other, pytest.raises(PrimerError, match="another end of an option's run"):
+        import_comparisons(other, bad)
     if len(comps) >= 10:  # a reward model fits on them, pairs of different lengths included
         info = train_reward_model(trained, "r", RewardConfig(epochs=2, members=2))
         assert info.metrics["n_train"] > 0
@@ -323,3 +332,47 @@ def test_a_menu_runs_every_goal_primitive_as_an_option_and_keeps_the_rule(
         "demo", "--scripted", "lunarlander:land", "--primitives", "a,repeat:0", "--end-max", "5"
     )
     assert code == 2 and "add --ends-at-goal" in err
+
+
+def test_items_that_took_the_same_steps_make_no_comparison(trained: Workspace, tmp_path: Path) -> None:
+    from core.feedback.demonstration import DemoSession
+    from core.feedback.previews import parse_menu
+    from core.store.comparisons import export_comparisons, list_comparisons
+
+    session = DemoSession(trained, parse_menu(trained, "repeat:0,repeat:1,repeat:2"), segment=5, seed=3)
+    try:
+        previews = session.previews()
+        previews[1] = previews[0]  # as two items that happened to take the very same steps
+        session.current = previews
+        session.choose(0)
+        session.stop()
+    finally:
+        session.close()
+    comps = list_comparisons(trained, demo_id=session.id)
+    assert [c.worse_label for c in comps] == ["repeat:2"]  # the twin was not rejected
+    assert export_comparisons(trained, tmp_path / "c.jsonl") == 1
+
+
+def test_a_changed_end_of_a_stored_run_is_found(trained: Workspace, run_cli: Run) -> None:
+    from core.feedback.demonstration import DemoSession, verify_demo
+    from core.feedback.previews import parse_menu
+    from core.store.workspace import read_npz, write_npz_atomic
+
+    _option_primitive(trained, "reach", GoalEnd(0.5, 2, 60), seed=1)
+    session = DemoSession(trained, parse_menu(trained, "reach,repeat:0"), segment=8, seed=5)
+    try:
+        session.previews()
+        session.choose(1)
+        session.stop()
+    finally:
+        session.close()
+    path = trained.path(f"demos/{session.id}/0000.npz")
+    arrays = dict(read_npz(path))
+    flipped = arrays | {"o0_at_goal": np.asarray(1 - int(arrays["o0_at_goal"]), dtype=np.int8)}
+    write_npz_atomic(path, flipped)  # its checksum made again: only a replay can tell
+    assert any("stored as" in p for p in verify_demo(trained, session.id))
+    write_npz_atomic(path, arrays | {"o1_at_goal": np.asarray(1, dtype=np.int8)})  # a fixed item's
+    assert any("a fixed run" in p for p in verify_demo(trained, session.id))
+    write_npz_atomic(path, arrays | {"o0_at_goal": np.asarray(2, dtype=np.int8)})
+    code, out, _ = run_cli("doctor")
+    assert code != 0 and "o0_at_goal" in out and "0 or 1" in out, out
