@@ -49,9 +49,9 @@ def record_with_progress(
 ) -> list[EpisodeInfo]:
     chosen = None
     if policy != "random":
-        from core.learn.primitives import load_policy
+        from core.learn.over_policy import load_any_policy
 
-        chosen = load_policy(ws, policy)
+        chosen = load_any_policy(ws, policy)
     with Progress(episodes, "recording", enabled=False if quiet else None) as bar:
         return record(
             ws,

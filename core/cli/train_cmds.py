@@ -181,12 +181,16 @@ def cmd_suggest(args: argparse.Namespace) -> int:
 def cmd_train_primitive(args: argparse.Namespace) -> int:
     if args.steps is None and not (args.bc and args.reward is None):
         raise PrimerError(f"--steps N is required (PPO env steps, {PPO_STEPS.lo:,} to {PPO_STEPS.hi:,})")
+    if args.segment is not None and args.over is None:
+        raise PrimerError("--segment is for a policy over primitives (--over)")
     if args.bc and args.reward is None:
         return clone_demonstrations(args)
     if (args.goal is None) == (args.reward is None):
         raise PrimerError(
             "give --goal GOAL (a discriminator reward) or --reward NAME (a learned reward model)"
         )
+    if args.over is not None:
+        return train_over(args)
     given = [f"--{k.replace('_', '-')}" for k in REWARD_ONLY if getattr(args, k) is not None]
     if args.goal is not None and given:
         verb = "applies" if len(given) == 1 else "apply"
@@ -197,17 +201,52 @@ def cmd_train_primitive(args: argparse.Namespace) -> int:
     goal_end(args)  # its settings without --ends-at-goal are said before anything is read
     with open_ws(args) as ws:
         job = submit_reward_job(ws, args) if args.reward else submit_goal_job(ws, args)
-        said_rounding(job, args.steps)
-        if not args.wait:
-            if args.json:
-                emit_json(job.to_json())
-            else:
-                print(
-                    f"started job {job.id} ({job.state}): `primer job show {job.id}`, or watch it in the TUI"
-                )
-            return 0
-        job = wait_with_progress(ws, job, args.json)
-    return finish(job, args)
+        return followed(ws, job, args)
+
+
+def followed(ws: Workspace, job: Job, args: argparse.Namespace) -> int:
+    """A job just started: said, or with --wait followed to its end with a progress bar."""
+    said_rounding(job, args.steps)
+    if not args.wait:
+        if args.json:
+            emit_json(job.to_json())
+        else:
+            print(f"started job {job.id} ({job.state}): `primer job show {job.id}`, or watch it in the TUI")
+        return 0
+    return finish(wait_with_progress(ws, job, args.json), args)
+
+
+def train_over(args: argparse.Namespace) -> int:
+    """A policy over the primitives of --over, paid by --goal's discriminator or --reward's model."""
+    from core.jobs.kinds.over_primitive import OVER_PPO, OverPrimitiveSpec, submit_over_primitive
+
+    other = [f"--{k.replace('_', '-')}" for k in REWARD_ONLY if getattr(args, k) is not None]
+    other += given_end_flags(args) + (["--bc"] if args.bc else [])
+    other += ["--candidates"] if args.candidates else []
+    if other:
+        raise PrimerError(f"{', '.join(other)}: not for a policy over primitives (--over)")
+    menu = tuple(n.strip() for n in args.over.split(",") if n.strip())
+    ppo = _ppo_config(args, OVER_PPO)
+    with open_ws(args) as ws:
+        if args.goal is not None:
+            from core.learn.discriminator import get_discriminator_info
+
+            version = get_discriminator_info(ws, args.goal).version
+        else:
+            from core.learn.reward_model import get_reward_model_info
+
+            version = get_reward_model_info(ws, args.reward).version
+        spec = OverPrimitiveSpec(
+            primitive=args.name,
+            menu=menu,
+            reward="goal" if args.goal is not None else "reward",
+            reward_name=args.goal if args.goal is not None else args.reward,
+            reward_version=version,
+            steps=args.steps,
+            segment=args.segment if args.segment is not None else 20,
+            ppo=ppo,
+        )
+        return followed(ws, submit_over_primitive(ws, spec), args)
 
 
 def said_rounding(job: Job, steps: int) -> None:
@@ -563,6 +602,15 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         "--bc",
         action="store_true",
         help="behavioural cloning of the demonstrations' actions; with --reward, start PPO from it",
+    )
+    p.add_argument(
+        "--over",
+        metavar="A,B,C",
+        help="a policy over these primitives: each of its actions runs one to its end (an option at"
+        " its goal, another for --segment steps), paid by --goal or --reward; --steps counts decisions",
+    )
+    p.add_argument(
+        "--segment", type=integer, metavar="N", help="with --over: steps a fixed primitive runs (default 20)"
     )
     p.add_argument("--steps", type=integer, metavar="N", help="PPO env steps")
     p.add_argument(

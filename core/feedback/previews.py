@@ -177,12 +177,14 @@ class PreviewRunner:
 
     def __init__(self, ws: Workspace, menu: list[MenuItem], items: list[int] | None = None) -> None:
         from core.learn.goal_options import option_for
-        from core.learn.primitives import load_policy
+        from core.learn.over_policy import load_any_policy
 
         self.menu = menu
         self.env_id, self.env_kwargs = ws.env_id, ws.env_kwargs
         self.items = list(range(len(menu))) if items is None else items
-        self.policies = {i: load_policy(ws, menu[i].name) for i in self.items if menu[i].kind == "primitive"}
+        self.policies = {
+            i: load_any_policy(ws, menu[i].name) for i in self.items if menu[i].kind == "primitive"
+        }
         self.options = {i: option_for(ws, menu[i].name, end) for i in self.policies if (end := menu[i].ends)}
         self._thumbs: dict[int, Thumbnailer] = {}
         render = thumbnailer_for(self.env_id).needs_render_mode

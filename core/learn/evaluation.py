@@ -28,8 +28,9 @@ from core.common.typed_json import dump, load
 from core.envs.env import EnvSource, action_space_of, as_actions, make_env
 from core.envs.kits import kit_for
 from core.learn.discriminator import load_discriminator
+from core.learn.over_policy import load_any_policy
 from core.learn.primitive_config import GoalConfig
-from core.learn.primitives import get_primitive, load_policy
+from core.learn.primitives import get_primitive
 from core.store.goals import get_goal
 from core.store.option_ends import GoalEnd, option_end
 from core.store.presets import Preset, load_preset
@@ -185,8 +186,26 @@ def run_episodes(ws: EnvSource, policy: Any, cfg: EvalConfig) -> list[dict[str, 
         {"seed": cfg.seed + i, "obs": [o], "actions": [], "rewards": [], "return": 0.0, "success": None}
         for i, o in enumerate(obs)
     ]
-    active = list(range(len(envs)))
-    policy.reset(cfg.seed)
+    # A policy that keeps state between steps (a policy over primitives) acts in one episode at a
+    # time, reset at its start; the others see every running episode at once.
+    if getattr(policy, "stateful", False):
+        for i in range(len(envs)):
+            policy.reset(cfg.seed + i)
+            _lockstep([i], envs, obs, out, policy, kit)
+    else:
+        policy.reset(cfg.seed)
+        _lockstep(list(range(len(envs))), envs, obs, out, policy, kit)
+    for env in envs:
+        env.close()
+    for ep in out:
+        ep["actions"] = as_actions(ep["actions"], space)
+    return out
+
+
+def _lockstep(
+    active: list[int], envs: list[Any], obs: list[Any], out: list[dict[str, Any]], policy: Any, kit: Any
+) -> None:
+    """Step the episodes `active` together until each has ended."""
     while active:
         acts = policy.act_batch(np.stack([obs[i] for i in active]))
         still = []
@@ -206,11 +225,6 @@ def run_episodes(ws: EnvSource, policy: Any, cfg: EvalConfig) -> list[dict[str, 
             else:
                 still.append(i)
         active = still
-    for env in envs:
-        env.close()
-    for ep in out:
-        ep["actions"] = as_actions(ep["actions"], space)
-    return out
 
 
 def evaluate(
@@ -239,7 +253,7 @@ def evaluate(
 
 
 def _evaluate(ws: Workspace, name: str, cfg: EvalConfig) -> EvalReport:
-    policy = load_policy(ws, name, deterministic=cfg.deterministic)
+    policy = load_any_policy(ws, name, deterministic=cfg.deterministic)
     episodes = run_episodes(ws, policy, cfg)
     m, lo, hi = mean_ci([e["return"] for e in episodes])
     goal_name = policy.info.goal if policy.info else None

@@ -176,7 +176,26 @@ class DaggerConfig:
     kept_round: int
 
 
-PrimitiveConfig = GoalConfig | TaskConfig | ClonedConfig | DaggerConfig
+@dataclass(frozen=True)
+class OverConfig:
+    """A policy over primitives: PPO whose actions run the primitives of `menu` to their ends."""
+
+    ppo: PPOConfig
+    steps: int
+    """PPO steps: decisions, each a whole run of a primitive."""
+    menu: tuple[str, ...]
+    segment: int
+    """Steps a primitive of the menu that does not end at its goal runs for."""
+    reward: str
+    """What pays it: "goal" (a goal's discriminator) or "reward" (a learned reward model)."""
+    reward_name: str
+    reward_version: int
+
+    def to_json(self) -> dict[str, Any]:
+        return without_none(self)
+
+
+PrimitiveConfig = GoalConfig | TaskConfig | ClonedConfig | DaggerConfig | OverConfig
 
 CONFIGS: dict[str, type[PrimitiveConfig]] = {
     "goal": GoalConfig,
@@ -184,6 +203,7 @@ CONFIGS: dict[str, type[PrimitiveConfig]] = {
     "true-reward": TaskConfig,
     "bc": ClonedConfig,
     "dagger": DaggerConfig,
+    "over": OverConfig,
 }
 """The record each kind of primitive stores."""
 

@@ -31,6 +31,7 @@ from core.learn.primitive_config import (
     ClonedConfig,
     DaggerConfig,
     GoalConfig,
+    OverConfig,
     PrimitiveConfig,
     TaskConfig,
     config_of,
@@ -38,7 +39,7 @@ from core.learn.primitive_config import (
 from core.store.goals import check_name, get_goal
 from core.store.workspace import MAX_TIME, Workspace, checked_rows, stored_folder, stored_json
 
-C = TypeVar("C", GoalConfig, TaskConfig, ClonedConfig, DaggerConfig)
+C = TypeVar("C", GoalConfig, TaskConfig, ClonedConfig, DaggerConfig, OverConfig)
 
 
 @dataclass(frozen=True)
@@ -281,6 +282,11 @@ def env_spaces(ws: Workspace) -> Spaces:
 
 
 def load_model(ws: Workspace, info: PrimitiveInfo) -> PPO:
+    if info.kind == "over":  # its actions pick primitives, not the env's actions
+        raise PrimerError(
+            f"{info.name!r} is a policy over primitives: it is evaluated, recorded and previewed as"
+            " one policy, but not yet cloned, exported, judged or put on another's menu"
+        )
     directory = ws.folder(info.path)
     # A primitive saved by an older Primer has only an SB3 zip, read against the env's spaces.
     spaces_ = env_spaces(ws)

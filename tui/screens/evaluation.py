@@ -18,7 +18,7 @@ from core.common.errors import PrimerError
 from core.common.seeds import EVAL_SEED_BASE
 from core.common.text import number_text, shown
 from core.learn.evaluation import EvalConfig, EvalReport, evaluate
-from core.learn.primitives import load_policy
+from core.learn.over_policy import load_any_policy
 from core.store.episodes import EpisodeInfo, list_episodes, record
 from tui.markup import lit
 from tui.screens.base import PrimerScreen
@@ -91,7 +91,7 @@ class EvaluationScreen(PrimerScreen[None]):
         ]
         eps = {e.seed: e for e in kept}
         if len(eps) < PLAYBACK:
-            policy = load_policy(self.ws, self.primitive, deterministic=True)
+            policy = load_any_policy(self.ws, self.primitive, deterministic=True)
             for e in record(self.ws, PLAYBACK, seed=EVAL_SEED_BASE, policy=policy, source="eval"):
                 eps.setdefault(e.seed, e)
         self.app.call_from_thread(self.show_episodes, [eps[s] for s in seeds])

@@ -20,7 +20,7 @@ from core.jobs.registry import training_kinds
 from core.learn.discriminator import is_stale, list_discriminators
 from core.learn.evaluation import EvalConfig, EvalReport, evaluate, evaluations_stamp
 from core.learn.ppo import PPOConfig
-from core.learn.primitive_config import GoalConfig
+from core.learn.primitive_config import GoalConfig, OverConfig
 from core.learn.primitives import PrimitiveInfo, list_primitives
 from core.store.episodes import list_episodes
 from core.store.goals import list_goals
@@ -63,6 +63,8 @@ def rounded(ppo: PPOConfig, steps: int) -> str:
 def ends_text(p: PrimitiveInfo) -> str:
     """How the primitive ends when it runs as an option: at its goal (within at most N steps),
     or after a demonstration's fixed segment."""
+    if isinstance(p.config, OverConfig):  # it runs its menu's primitives, each to its end
+        return f"over {len(p.config.menu)}"
     ends = p.config.ends if isinstance(p.config, GoalConfig) else None
     return f"at goal ≤{ends.max_steps}" if ends else "fixed"
 
@@ -451,11 +453,11 @@ class GoalsScreen(PrimerScreen[None]):
 
     @work(thread=True, exclusive=True, group="record")
     def run_record(self, name: str) -> None:
-        from core.learn.primitives import load_policy
+        from core.learn.over_policy import load_any_policy
         from core.store.episodes import record
 
         try:
-            infos = record(self.ws, RECORD_EPISODES, policy=load_policy(self.ws, name))
+            infos = record(self.ws, RECORD_EPISODES, policy=load_any_policy(self.ws, name))
         except PrimerError as exc:  # its files removed or damaged meanwhile, a busy workspace
             self.app.call_from_thread(self._worker_refused, f"recording with {name!r}: {exc}")
             return

@@ -1,0 +1,94 @@
+"""A policy over primitives, acting as one flat policy: it picks a primitive of its menu, runs it
+to its end (`core.learn.options_env`: an option at its goal or cap, another after its segment),
+then picks the next. It keeps which run is going and how far, so it acts in one episode at a
+time (`stateful`): reset at the start of each, then one observation a step. Its runs sample with
+seeds of the reset seed and the decision, as the env it was trained in does.
+"""
+
+from typing import Any
+
+import numpy as np
+
+from core.common.errors import PrimerError
+from core.learn.goal_options import option_of
+from core.learn.options_env import MenuRun
+from core.learn.policy_store import load_ppo
+from core.learn.primitive_config import OverConfig
+from core.learn.primitives import PrimitiveInfo, PrimitivePolicy, get_primitive, load_policy
+from core.store.option_ends import EndWatch
+from core.store.workspace import Workspace
+
+
+class OverPolicy:
+    """`top` picks runs of `runs`; see the module's note."""
+
+    stateful = True
+
+    def __init__(self, top: PrimitivePolicy, runs: list[MenuRun], segment: int, info: PrimitiveInfo) -> None:
+        self.top, self.runs, self.segment, self.info = top, runs, segment, info
+        self.name = info.name
+        self.reset(0)
+
+    def reset(self, seed: int) -> None:
+        self.top.reset(seed)
+        self._seed, self._decision = int(seed), 0
+        self._run: int | None = None
+        self._steps = 0
+        self._watch: EndWatch | None = None
+        self._last: tuple[np.ndarray, Any] | None = None
+
+    @property
+    def run_name(self) -> str | None:
+        """The primitive running now (None before the first step)."""
+        return None if self._run is None else self.runs[self._run].name
+
+    def act_batch(self, obs: np.ndarray) -> np.ndarray:
+        if len(obs) != 1:
+            raise PrimerError(f"{self.name!r} is a policy over primitives: it acts in one episode at a time")
+        o = np.asarray(obs[0])
+        if self._run is not None and self._last is not None and self._ended(o):
+            self._run = None
+        if self._run is None:
+            self._start(o)
+        assert self._run is not None
+        a = self.runs[self._run].policy.act_batch(o[None])[0]
+        self._last = (o, a)
+        return np.asarray([a])
+
+    def act(self, obs: np.ndarray) -> Any:
+        a = self.act_batch(np.asarray(obs)[None])[0]
+        return int(a) if np.ndim(a) == 0 else a
+
+    def _ended(self, o: np.ndarray) -> bool:
+        """Whether the step just taken ended the run: its goal held, or its length is done."""
+        assert self._run is not None and self._last is not None
+        run = self.runs[self._run]
+        self._steps += 1
+        if run.option is None:
+            return self._steps >= self.segment
+        assert self._watch is not None
+        return self._watch.step(run.option.prob(self._last[0], self._last[1], o))
+
+    def _start(self, o: np.ndarray) -> None:
+        self._run = int(self.top.act_batch(o[None])[0])
+        run = self.runs[self._run]
+        run.policy.reset(int(np.random.SeedSequence([self._seed, self._decision]).generate_state(1)[0]))
+        self._decision += 1
+        self._steps = 0
+        self._watch = EndWatch(run.option.end) if run.option else None
+
+
+def load_any_policy(ws: Workspace, name: str, deterministic: bool = False) -> "PrimitivePolicy | OverPolicy":
+    """Primitive `name` as a policy, whatever its kind: a policy over primitives with its menu
+    loaded (each acting the same way: its most likely actions, or sampled)."""
+    info = get_primitive(ws, name)
+    if info.kind != "over":
+        return load_policy(ws, name, deterministic)
+    config = info.config_as(OverConfig)
+    model = load_ppo(ws.folder(info.path))
+    runs = [MenuRun(n, load_policy(ws, n, deterministic), option_of(ws, n)) for n in config.menu]
+    if model.action_space.n != len(runs):  # type: ignore[attr-defined]
+        raise PrimerError(
+            f"{name!r} chooses among {model.action_space} but its menu has {len(runs)} primitives"
+        )
+    return OverPolicy(PrimitivePolicy(model, name, deterministic, info), runs, config.segment, info)

@@ -1,0 +1,79 @@
+"""A policy over primitives: trained as a job, then evaluated, recorded and previewed as one policy."""
+
+import json
+from collections.abc import Callable
+
+import numpy as np
+
+from core.learn.evaluation import EvalConfig, run_episodes
+from core.learn.options_env import OptionsEnv, menu_runs
+from core.learn.over_policy import OverPolicy, load_any_policy
+from core.learn.primitive_config import OverConfig
+from core.learn.primitives import get_primitive
+from core.store.option_ends import GoalEnd
+from core.store.workspace import Workspace
+from tests.core.test_options import _option_primitive
+
+Run = Callable[..., tuple[int, str, str]]
+TINY = ("--steps", "128", "--n-envs", "2", "--n-steps", "32", "--segment", "6")
+
+
+def test_a_policy_over_primitives_trains_and_acts_as_one_policy(trained: Workspace, run_cli: Run) -> None:
+    _option_primitive(trained, "reach", GoalEnd(0.5, 2, 30), seed=1)
+    _option_primitive(trained, "fixed", None, seed=2)
+    code, out, err = run_cli(
+        "train-primitive", "top", "--over", "reach,fixed", "--goal", "stable", *TINY, "--wait", "--json"
+    )
+    assert code == 0, err
+    job = json.loads(out)
+    assert job["state"] == "done" and job["result"]["primitive"] == "top"
+    info = get_primitive(trained, "top")
+    config = info.config_as(OverConfig)
+    assert info.kind == "over" and config.menu == ("reach", "fixed") and config.segment == 6
+    assert config.reward == "goal" and config.reward_name == "stable" and config.reward_version == 1
+    # As one policy, its most likely actions are those of its env's runs, step for step.
+    policy = load_any_policy(trained, "top", deterministic=True)
+    assert isinstance(policy, OverPolicy)
+    [episode] = run_episodes(trained, policy, EvalConfig(episodes=1, seed=1_000_003))
+    env = OptionsEnv(trained.env_id, trained.env_kwargs, menu_runs(trained, ["reach", "fixed"], True), 6)
+    obs, _ = env.reset(seed=1_000_003)
+    flat, t, done, decisions = np.asarray(episode["obs"]), 0, False, 0
+    while not done:
+        choice = int(policy.top.act_batch(np.asarray(obs)[None])[0])
+        obs, _, term, trunc, step = env.step(choice)
+        t, done, decisions = t + step["run_steps"], term or trunc, decisions + 1
+        assert np.array_equal(flat[t], obs)  # each run ends where the flat policy's does
+    env.close()
+    assert t == len(episode["actions"]) and decisions > 1
+    # primer eval, record and a scripted demonstration take it as any primitive.
+    code, out, err = run_cli("eval", "top", "--episodes", "2", "--json")
+    assert code == 0 and json.loads(out)["hold_rate"]["preset"] == "lunarlander:stable", err
+    code, out, err = run_cli("record", "--episodes", "1", "--policy", "top", "--json")
+    assert code == 0 and json.loads(out)[0]["policy"] == "top", err
+    code, out, err = run_cli(
+        "demo", "--scripted", "lunarlander:land", "--primitives", "top,fixed", "--episodes", "1", "--json"
+    )
+    assert code == 0, err
+
+
+def test_what_a_policy_over_primitives_does_not_take_is_refused(trained: Workspace, run_cli: Run) -> None:
+    _option_primitive(trained, "reach", GoalEnd(0.5, 2, 30), seed=1)
+    _option_primitive(trained, "fixed", None, seed=2)
+    for args, said in (
+        (("--over", "reach,reach", "--goal", "stable", *TINY), "different primitives"),
+        (("--over", "reach,nope", "--goal", "stable", *TINY), "no primitive 'nope'"),
+        (("--over", "reach", "--goal", "stable", *TINY, "--ends-at-goal"), "not for a policy over"),
+        (("--over", "reach", "--goal", "stable", *TINY, "--rounds", "2"), "not for a policy over"),
+        (("--goal", "stable", "--steps", "64", "--segment", "4"), "--segment is for a policy over"),
+        (("--over", "reach", "--reward", "nope", *TINY), "reward model"),
+    ):
+        code, _, err = run_cli("train-primitive", "t2", *args)
+        assert code == 2 and said in err and "Traceback" not in err, (args, err)
+    code, _, err = run_cli(
+        "train-primitive", "top", "--over", "reach,fixed", "--goal", "stable", *TINY, "--wait"
+    )
+    assert code == 0, err
+    code, _, err = run_cli("train-primitive", "t3", "--over", "top,fixed", "--goal", "stable", *TINY)
+    assert code == 2 and "is a policy over primitives itself" in err
+    code, _, err = run_cli("export", "top", "--out", str(trained.root.parent / "top.zip"))
+    assert code == 2 and "policy over primitives" in err
