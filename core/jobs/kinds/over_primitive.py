@@ -49,17 +49,23 @@ class OverPrimitiveSpec(JobSpec):
 
     kind: ClassVar[str] = "over"
     primitive: str
+    """The new primitive's name."""
     menu: tuple[str, ...]
+    """The primitives its actions run, in the order of its actions."""
     reward: str
     """"goal": the goal `reward_name`'s discriminator pays; "reward": the reward model's."""
     reward_name: str
+    """The goal or the reward model."""
     reward_version: int
+    """Its version (the latest when the job was submitted)."""
     steps: int
     """PPO steps: decisions."""
     segment: int = 20
     """Steps a menu primitive that does not end at its goal runs for."""
     ppo: PPOConfig = field(default_factory=lambda: OVER_PPO)
+    """PPO settings (decisions as steps)."""
     seconds_before: float = 0.0
+    """Training time spent before this job's latest run (a resumed job's)."""
     cpus: int = 1
 
     def __post_init__(self) -> None:
