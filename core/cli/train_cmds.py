@@ -645,8 +645,8 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         "--ppo",
         action="append",
         metavar="FIELD=VALUE",
-        help="any other PPO setting, VALUE in JSON (repeatable), e.g. --ppo ent_coef_final=0 or"
-        " --ppo net_arch=[128,128]; docs/primitives.md names them",
+        help="any other PPO setting, VALUE in JSON or a bare word (repeatable), e.g. --ppo"
+        " ent_coef_final=0 or --ppo net_arch=[128,128]; a name it does not know lists them all",
     )
     p.add_argument(
         "--absorbing",
