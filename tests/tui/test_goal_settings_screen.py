@@ -167,3 +167,22 @@ def test_a_job_started_from_the_app_says_its_steps_in_whole_rollouts() -> None:
         "; PPO learns in whole rollouts (16 x 128): each run trains 2,048 steps, not 23"
     )
     assert rounded(PPOConfig(), 4096) == ""
+
+
+def test_the_ends_column_says_how_each_primitive_ends() -> None:
+    from core.learn.ppo import PPOConfig
+    from core.learn.primitive_config import GoalConfig, OverConfig, PrimitiveConfig
+    from core.learn.primitives import PrimitiveInfo
+    from core.store.option_ends import GoalEnd
+    from tui.screens.goals import ends_text
+
+    def info(config: PrimitiveConfig) -> PrimitiveInfo:
+        return PrimitiveInfo(1, "p", "goal", "stable", "models/primitives/p", config, 0, 0.0, None, 0.0)
+
+    goal = GoalConfig(PPOConfig(), 10, "stable", 1)
+    assert ends_text(info(goal)) == "fixed"
+    assert (
+        ends_text(info(GoalConfig(PPOConfig(), 10, "stable", 1, ends=GoalEnd(0.9, 3, 150)))) == "at goal ≤150"
+    )
+    over = OverConfig(PPOConfig(), 10, ("a", "b"), 20, "goal", "stable", 1)
+    assert ends_text(info(over)) == "over 2"
