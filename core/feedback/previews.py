@@ -26,7 +26,7 @@ from core.envs.kits.base import Thumbnailer
 from core.envs.thumbs import thumbnailer_for
 from core.store.comparisons import Segment
 from core.store.demonstrations import MAX_MENU, MenuItem
-from core.store.option_ends import EndWatch, GoalEnd
+from core.store.option_ends import GoalEnd, RunEnd
 from core.store.replay import age_decorations, env_action
 from core.store.workspace import Workspace
 
@@ -217,9 +217,8 @@ class PreviewRunner:
         frames = [thumbs.draw(env, None)] if thumbs else []
         acts, obs_list, rews = [], [np.asarray(obs)], []
         term = trunc = success = False
-        option = self.options.get(item)
-        watch = EndWatch(option.end) if option else None
-        for _ in range(option.end.max_steps if option else steps):
+        end = RunEnd(self.options.get(item), steps)
+        while True:
             a = policy.act_batch(np.asarray(obs)[None])[0] if policy is not None else spec.action
             if self.pool.render:
                 age_decorations(env)
@@ -233,7 +232,7 @@ class PreviewRunner:
             if term or trunc:
                 success = bool(self.kit.success(env, obs, float(r), bool(term), info))
                 break
-            if option and watch and watch.step(option.prob(before, a, obs)):
+            if end.step(before, a, obs):
                 break
         seg = Segment(
             env_id=self.env_id,
@@ -248,7 +247,7 @@ class PreviewRunner:
             rng_seed=int(rng_seed) if policy is not None else None,
             success=success,
             frames=np.stack(frames) if frames else None,
-            at_goal=watch.at_goal if watch else None,
+            at_goal=end.at_goal,
         )
         if seg.ended:
             env.close()

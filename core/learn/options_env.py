@@ -23,7 +23,7 @@ from core.envs.env import make_env
 from core.learn.goal_options import Option, option_of
 from core.learn.primitives import PrimitivePolicy, load_policy
 from core.learn.reward_wrapper import StepScorer
-from core.store.option_ends import EndWatch
+from core.store.option_ends import RunEnd, run_seed
 from core.store.replay import env_action
 from core.store.workspace import Workspace
 
@@ -81,14 +81,14 @@ class OptionsEnv(gym.Env[np.ndarray, np.int64]):
         if self._obs is None:
             raise PrimerError("reset the env before stepping it")
         run = self.runs[int(action)]
-        run.policy.reset(int(np.random.SeedSequence([self._seed, self._decision]).generate_state(1)[0]))
+        run.policy.reset(run_seed(self._seed, self._decision))
         self._decision += 1
-        watch = EndWatch(run.option.end) if run.option else None
+        end = RunEnd(run.option, self.segment)
         obs = self._obs
         seen, acts, env_return = [obs], [], 0.0
         term = trunc = False
         info: dict[str, Any] = {}
-        for _ in range(run.option.end.max_steps if run.option else self.segment):
+        while True:
             a = run.policy.act_batch(np.asarray(obs)[None])[0]
             before = obs
             obs, r, term, trunc, info = self.env.step(env_action(np.asarray(a)))
@@ -96,16 +96,14 @@ class OptionsEnv(gym.Env[np.ndarray, np.int64]):
             seen.append(obs)
             acts.append(a)
             env_return += float(r)
-            if term or trunc:
-                break
-            if run.option and watch and watch.step(run.option.prob(before, a, obs)):
+            if term or trunc or end.step(before, a, obs):
                 break
         self._obs = obs
         reward = env_return if self.scorer is None else float(self._learned(seen, acts).sum())
         info = {
             **info,
             "run_steps": len(acts),
-            "at_goal": watch.at_goal if watch else None,
+            "at_goal": end.at_goal,
             "env_return": env_return,
         }
         return obs, reward, bool(term), bool(trunc), info

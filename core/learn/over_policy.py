@@ -15,7 +15,7 @@ from core.learn.options_env import MenuRun
 from core.learn.policy_store import load_ppo
 from core.learn.primitive_config import OverConfig
 from core.learn.primitives import PrimitiveInfo, PrimitivePolicy, get_primitive, load_policy
-from core.store.option_ends import EndWatch
+from core.store.option_ends import RunEnd, run_seed
 from core.store.workspace import Workspace
 
 
@@ -33,8 +33,7 @@ class OverPolicy:
         self.top.reset(seed)
         self._seed, self._decision = int(seed), 0
         self._run: int | None = None
-        self._steps = 0
-        self._watch: EndWatch | None = None
+        self._end: RunEnd | None = None
         self._last: tuple[np.ndarray, Any] | None = None
 
     @property
@@ -46,8 +45,8 @@ class OverPolicy:
         if len(obs) != 1:
             raise PrimerError(f"{self.name!r} is a policy over primitives: it acts in one episode at a time")
         o = np.asarray(obs[0])
-        if self._run is not None and self._last is not None and self._ended(o):
-            self._run = None
+        if self._end is not None and self._last is not None and self._end.step(*self._last, o):
+            self._run = None  # the step just taken ended the run
         if self._run is None:
             self._start(o)
         assert self._run is not None
@@ -59,23 +58,12 @@ class OverPolicy:
         a = self.act_batch(np.asarray(obs)[None])[0]
         return int(a) if np.ndim(a) == 0 else a
 
-    def _ended(self, o: np.ndarray) -> bool:
-        """Whether the step just taken ended the run: its goal held, or its length is done."""
-        assert self._run is not None and self._last is not None
-        run = self.runs[self._run]
-        self._steps += 1
-        if run.option is None:
-            return self._steps >= self.segment
-        assert self._watch is not None
-        return self._watch.step(run.option.prob(self._last[0], self._last[1], o))
-
     def _start(self, o: np.ndarray) -> None:
         self._run = int(self.top.act_batch(o[None])[0])
         run = self.runs[self._run]
-        run.policy.reset(int(np.random.SeedSequence([self._seed, self._decision]).generate_state(1)[0]))
+        run.policy.reset(run_seed(self._seed, self._decision))
         self._decision += 1
-        self._steps = 0
-        self._watch = EndWatch(run.option.end) if run.option else None
+        self._end = RunEnd(run.option, self.segment)
 
 
 def load_any_policy(ws: Workspace, name: str, deterministic: bool = False) -> "PrimitivePolicy | OverPolicy":

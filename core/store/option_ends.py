@@ -13,7 +13,7 @@ it for an `obs` goal, the observation and the action taken at it for an `obs+act
 """
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -74,16 +74,12 @@ class GoalEnd:
 def option_end(end: GoalEnd, probs: np.ndarray) -> tuple[int, bool]:
     """(steps the option runs, whether it ended at its goal) given the probability after each
     step it could take (`probs[t - 1]` after step t; fewer than `end.max_steps` when the
-    episode ends first)."""
-    p = np.asarray(probs, dtype=np.float64)[: end.max_steps]
-    ok = p >= end.prob
-    # A run of `hold` passing steps ending at t: the count of passing steps in the window is hold.
-    if len(ok) >= end.hold:
-        window = np.convolve(ok.astype(np.int64), np.ones(end.hold, dtype=np.int64), mode="valid")
-        hits = np.flatnonzero(window == end.hold)
-        if hits.size:
-            return int(hits[0]) + end.hold, True
-    return len(p), False
+    episode ends first): `EndWatch` over them, so an evaluation ends a run as a preview does."""
+    watch = EndWatch(end)
+    for p in np.asarray(probs, dtype=np.float64):
+        if watch.step(float(p)):
+            break
+    return watch.steps, watch.at_goal
 
 
 class EndWatch:
@@ -101,3 +97,41 @@ class EndWatch:
         self.run = self.run + 1 if prob >= self.end.prob else 0
         self.at_goal = self.run >= self.end.hold
         return self.at_goal or self.steps >= self.end.max_steps
+
+
+class EndsAtGoal(Protocol):
+    """A menu item that ends at its goal (`core.learn.goal_options.Option`): its rule, and its
+    goal's probability at what a step led to."""
+
+    end: GoalEnd
+
+    def prob(self, before: np.ndarray, action: Any, after: np.ndarray) -> float: ...
+
+
+class RunEnd:
+    """When one run of a menu item ends: an option when its goal holds or at its cap, any other
+    item after `length` steps (the episode's own end is the caller's). One rule for the previews,
+    the env of a policy over primitives and that policy acting, so the three end a run alike."""
+
+    def __init__(self, option: EndsAtGoal | None, length: int) -> None:
+        self.option = option
+        self.watch = EndWatch(option.end) if option else None
+        self.cap = option.end.max_steps if option else length
+        self.steps = 0
+
+    @property
+    def at_goal(self) -> bool | None:
+        """Whether the run ended at its goal so far (None: an item of fixed length)."""
+        return self.watch.at_goal if self.watch else None
+
+    def step(self, before: np.ndarray, action: Any, after: np.ndarray) -> bool:
+        """After a step of the run: True once the run is over."""
+        self.steps += 1
+        if self.option is None or self.watch is None:
+            return self.steps >= self.cap
+        return self.watch.step(self.option.prob(before, action, after))
+
+
+def run_seed(seed: int, decision: int) -> int:
+    """The sampling seed of a run: of the episode's reset seed and the run's place in it."""
+    return int(np.random.SeedSequence([seed, decision]).generate_state(1)[0])

@@ -3,6 +3,8 @@
 from collections.abc import Callable
 from pathlib import Path
 
+from textual.pilot import Pilot
+
 from core.store.effort import effort_summary
 from core.store.labels import list_labels
 from core.store.workspace import Workspace
@@ -108,16 +110,22 @@ async def test_quit_from_label_returns_to_episodes(make_app: MakeApp) -> None:
     assert app.return_code == 0
 
 
+async def opened_from_the_episodes(pilot: Pilot[None]) -> LabelScreen:
+    """The label screen, opened with `l` from the episodes screen the app starts on."""
+    await settle(pilot)
+    await pilot.press("l")
+    await settle(pilot)
+    screen = pilot.app.screen
+    assert isinstance(screen, LabelScreen)
+    return screen
+
+
 async def test_the_label_screen_is_kept_and_shows_each_new_place(make_app: MakeApp, ws_path: Path) -> None:
     """Made once (it opens in a third of the time), yet every `l` shows the episode asked for,
     with no range left open; its effort is logged on leaving; its undo outlives leaving."""
     app = make_app(goal="stable")
     async with app.run_test(size=(120, 40)) as pilot:
-        await settle(pilot)
-        await pilot.press("l")
-        await settle(pilot)
-        kept = app.screen
-        assert isinstance(kept, LabelScreen)
+        kept = await opened_from_the_episodes(pilot)
         first = kept.episode_id
         await pilot.press("space", "right", "p", "right", "space")  # two labelled, a range left open
         assert saved(ws_path, "stable") == [(first, 0, True), (first, 1, True)]
@@ -141,11 +149,7 @@ async def test_keys_typed_right_after_reopening_act_on_the_new_place(
     and labels the new episode's first frame, never the frame it showed before."""
     app = make_app(goal="stable")
     async with app.run_test(size=(120, 40)) as pilot:
-        await settle(pilot)
-        await pilot.press("l")
-        await settle(pilot)
-        kept = app.screen
-        assert isinstance(kept, LabelScreen)
+        kept = await opened_from_the_episodes(pilot)
         first = kept.episode_id
         await pilot.press("right", "right", "q", "down")
         app.screen.action_label()  # `l`, and the keys after it before the screen's resume is handled
