@@ -487,7 +487,8 @@ async def test_goal_rows_changed_while_the_goals_screen_is_open_show_at_the_next
             conn.execute("UPDATE goals SET created_at = 'soon' WHERE name = 'renamed'")
         conn.close()
         assert await until(pilot, lambda: names() == ["stable"], 10), names()
-        assert any("renamed" in str(n.message) for n in app._notifications), [
+        # The toast is a message the app handles after the table is filled: waited for too.
+        assert await until(pilot, lambda: any("renamed" in str(n.message) for n in app._notifications), 10), [
             str(n.message) for n in app._notifications
         ]
 
@@ -547,6 +548,8 @@ async def test_a_goal_removed_by_another_program_is_let_go_once(
         await pilot.press("right", "p")
         await settle(pilot)
         assert await until(pilot, lambda: screen.goal_name is None, timeout=10)
+        await until(pilot, lambda: any("was removed" in str(n.message) for n in app._notifications), 10)
+        await pilot.pause(0.2)  # a second toast, were there one, is handled by now
         said = [str(n.message) for n in app._notifications]
         assert sum("was removed by another program" in m for m in said) == 1, said
         assert not any(m.startswith("no goal") for m in said), said
