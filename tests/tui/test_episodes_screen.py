@@ -5,7 +5,8 @@ from core.store.labels import list_labels
 from core.store.workspace import Workspace
 from tests.tui.conftest import settle, until
 from tui.app import PrimerApp
-from tui.screens.episodes import EpisodesScreen
+from tui.pictures import MAIN_SIZE
+from tui.screens.episodes import PLAY_AHEAD, EpisodesScreen
 from tui.screens.label import LabelScreen
 from tui.widgets.frame_view import FrameView
 
@@ -39,6 +40,26 @@ async def test_browse_play_and_open_label(make_app: Callable[..., PrimerApp], ws
         assert [(lab.episode, lab.step, lab.positive) for lab in list_labels(ws, "stable")] == [
             (2, step, False)
         ]
+
+
+async def test_the_player_renders_ahead_of_its_step_not_the_whole_episode(
+    make_app: Callable[..., PrimerApp],
+) -> None:
+    app = make_app()
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        screen = app.screen
+        assert isinstance(screen, EpisodesScreen) and screen.current is not None
+        ep = screen.current
+        assert ep.length > 2 * PLAY_AHEAD, ep.length  # the template's random episodes are long enough
+
+        def rendered() -> list[int]:
+            return [s for s in range(ep.length + 1) if screen.frames.cached(ep.id, s, MAIN_SIZE) is not None]
+
+        assert rendered() == list(range(PLAY_AHEAD + 1))  # browsing renders what is looked at
+        await pilot.press("plus", "plus", "plus", "space")  # 8x: the renderer keeps ahead as it plays
+        assert await until(pilot, lambda: not screen.playing, 30)
+        assert screen.play_step == ep.length and rendered() == list(range(ep.length + 1))
 
 
 async def test_episodes_recorded_elsewhere_appear(

@@ -26,6 +26,10 @@ BASE_FPS = 25.0
 STRIP = 6
 PREFETCH_CHUNK = 5
 """Frames the player renders ahead in one request to the frame service."""
+PLAY_AHEAD = 50
+"""Frames rendered ahead of the player's step (2 s at 1x), and again as it plays: browsing
+episodes renders what is looked at, not every step of each (a 1,000-step episode is 3-5 s of a
+core, and its pictures a good part of the frame cache)."""
 
 
 class EpisodesScreen(PrimerScreen[None]):
@@ -61,6 +65,7 @@ class EpisodesScreen(PrimerScreen[None]):
         self.speed_index = SPEEDS.index(1.0)
         self._timer: Timer | None = None
         self._stamp: tuple[object, ...] = ()  # of the episodes the table shows (`_episodes_stamp`)
+        self._ahead_to = -1  # the last step of the current episode asked of the renderer
 
     def compose(self) -> ComposeResult:
         image_cls = self.image_cls
@@ -110,7 +115,7 @@ class EpisodesScreen(PrimerScreen[None]):
     def on_screen_resume(self) -> None:
         self.reload()
         if self.current is not None:  # go on filling the cache where the suspend stopped it
-            self.render_episode(self.current.id, self.strip_steps(), self.current.length)
+            self.render_ahead()
 
     def on_screen_suspend(self) -> None:
         # Another screen (the label screen) needs the frame service now.
@@ -157,6 +162,7 @@ class EpisodesScreen(PrimerScreen[None]):
         self.current = next((e for e in self.episodes if e.id == episode_id), None)
         self.play_step = 0
         self._marked = None
+        self._ahead_to = -1
 
     def _at_cursor(self) -> EpisodeInfo | None:
         """The episode under the table's cursor now. Keys that come together (typed ahead, a
@@ -188,7 +194,7 @@ class EpisodesScreen(PrimerScreen[None]):
             missing |= img is None
         missing |= not self.show_player_frame()
         if missing:
-            self.render_episode(self.current.id, self.strip_steps(), self.current.length)
+            self.render_ahead()
 
     def show_player_frame(self) -> bool:
         assert self.current is not None
@@ -208,10 +214,16 @@ class EpisodesScreen(PrimerScreen[None]):
             for i in range(len(steps)):
                 self.query_one(f"#strip-{i}", FrameView).set_class(i == here, "here")
 
+    def render_ahead(self) -> None:
+        """Render the strip and the frames from the player's step to `PLAY_AHEAD` past it."""
+        assert self.current is not None
+        self._ahead_to = min(self.current.length, self.play_step + PLAY_AHEAD)
+        self.render_episode(self.current.id, self.strip_steps(), self.play_step, self._ahead_to)
+
     @work(thread=True, exclusive=True, group="episode-frames")
-    def render_episode(self, episode: int, strip: list[int], length: int) -> None:
+    def render_episode(self, episode: int, strip: list[int], first: int, last: int) -> None:
         try:
-            self._render_episode(episode, strip, length)
+            self._render_episode(episode, strip, first, last)
         except PrimerError as exc:  # a damaged episode file: said once, playing stops, the app goes on
             self.app.call_from_thread(self._unreadable, str(exc))
 
@@ -223,19 +235,18 @@ class EpisodesScreen(PrimerScreen[None]):
         if self.playing:
             self.action_play()  # toggles: stopped, not asking for the frames again at each tick
 
-    def _render_episode(self, episode: int, strip: list[int], length: int) -> None:
+    def _render_episode(self, episode: int, strip: list[int], first: int, last: int) -> None:
         worker = get_current_worker()
         self.frames.prefetch(episode, strip, THUMB_SIZE)
-        self.frames.prefetch(episode, [0], MAIN_SIZE)
+        self.frames.prefetch(episode, [first], MAIN_SIZE)
         if not worker.is_cancelled:
             self.app.call_from_thread(self._ready, episode)
         # In small chunks: the frame service renders one request at a time, and the label
         # screen opened from here must not wait behind a long one (it waited 1.6 s for 20).
-        for start in range(0, length + 1, PREFETCH_CHUNK):
+        for start in range(first, last + 1, PREFETCH_CHUNK):
             if worker.is_cancelled:
                 return
-            last = min(length, start + PREFETCH_CHUNK - 1)
-            self.frames.prefetch(episode, range(start, last + 1), MAIN_SIZE)
+            self.frames.prefetch(episode, range(start, min(last, start + PREFETCH_CHUNK - 1) + 1), MAIN_SIZE)
 
     def _ready(self, episode: int) -> None:
         if self.current is not None and self.current.id == episode and self.is_mounted:
@@ -251,10 +262,12 @@ class EpisodesScreen(PrimerScreen[None]):
             return
         nxt = self.play_step + 1
         if self.frames.cached(self.current.id, nxt, MAIN_SIZE) is None:
-            self.render_episode(self.current.id, self.strip_steps(), self.current.length)
+            self.render_ahead()
             return  # wait for the renderer
         self.play_step = nxt
         self.show_player_frame()
+        if self._ahead_to < min(self.current.length, nxt + PLAY_AHEAD // 2):  # half the frames ahead shown
+            self.render_ahead()
 
     def action_play(self) -> None:
         if self._at_cursor() is None or self.current is None:
@@ -282,7 +295,7 @@ class EpisodesScreen(PrimerScreen[None]):
             return
         self.play_step = max(0, min(self.current.length, self.play_step + delta))
         if not self.show_player_frame():
-            self.render_episode(self.current.id, self.strip_steps(), self.current.length)
+            self.render_ahead()
 
     def action_restart(self) -> None:
         self.play_step = 0
