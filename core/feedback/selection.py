@@ -4,13 +4,17 @@ One PPO run of a few hundred thousand steps is a coin toss for some goals: the
 same labels and settings held `left` on 0.68, 0.82 and 0.24 of steps with three
 seeds (docs/primitives.md). A person would train a few and keep the one that
 does best; so does a job with `candidates > 1`. The score uses only what the
-person gave (the goal's discriminator), never the preset predicate: it is the
-primitive's own reward per step of the time limit on validation seeds, with the
-same absorbing end as in training. A primitive is used both ways, by its most
-likely actions (evaluation, and a demonstration's previews with them) and by
-sampled ones (SB3's `predict` samples by default; previews sample), and one
-candidate can hold its goal 0.88 one way and 0.51 the other (docs/primitives.md):
-the score is the worse of the two ways, so the candidate kept is good both ways.
+person gave (the goal's discriminator), never the preset predicate, and it is
+read as the hold rate is defined: the discriminator's mean probability over the
+steps of the hold window (from the warm-up to its end) that the episodes have,
+pooled, on validation seeds. (A score per step of the whole time limit was blind
+to a goal done well and fast: a lander flying off the side ends its episode
+early and scored 0.06-0.17 while it held its goal 0.82-0.90 of the window.) A
+primitive is used both ways, by its most likely actions (evaluation, and a
+demonstration's previews with them) and by sampled ones (SB3's `predict`
+samples by default; previews sample), and one candidate can hold its goal 0.88
+one way and 0.51 the other (docs/primitives.md): the score is the worse of the
+two ways, so the candidate kept is good both ways.
 """
 
 from typing import Any
@@ -20,30 +24,39 @@ import numpy as np
 from core.common.seeds import VALIDATION_SEED_BASE
 from core.envs.env import EnvSource
 from core.learn.discriminator import Discriminator
-from core.learn.evaluation import EvalConfig, run_episodes
+from core.learn.evaluation import EvalConfig, hold_window, run_episodes
 
 
-def objective_score(
-    ws: EnvSource,
-    policy: Any,
-    disc: Discriminator,
-    with_action: bool,
-    absorbing: bool,
-    horizon: int,
-    episodes: int = 20,
-    seed: int = VALIDATION_SEED_BASE,
+def hold_score(
+    ws: EnvSource, policy: Any, disc: Discriminator, episodes: int = 20, seed: int = VALIDATION_SEED_BASE
 ) -> float:
-    """Mean reward per step of the horizon: sum of P(goal) over the episode, plus, if it
-    terminated and ends are absorbing, its last reward for every step left; over `horizon`.
-    The policy acts as it is set to (most likely or sampled actions)."""
-    runs = run_episodes(ws, policy, EvalConfig(episodes=episodes, seed=seed))
-    return objective_of(runs, disc, with_action, absorbing, horizon)
+    """A candidate's score: `hold_score_of` its episodes on validation seeds, acting as it is
+    set to (most likely or sampled actions)."""
+    cfg = EvalConfig(episodes=episodes, seed=seed)
+    return hold_score_of(run_episodes(ws, policy, cfg), disc, cfg)
+
+
+def hold_score_of(runs: list[dict[str, Any]], disc: Discriminator, cfg: EvalConfig) -> float:
+    """The discriminator's calibrated probability (not the tempered reward PPO was paid) over
+    the steps a hold rate counts (`cfg.warmup` up to `cfg.horizon`, those the episodes have),
+    pooled over episodes as the hold rate is; 0 if no episode reaches the window."""
+    with_action = disc.features == "obs+action"
+    total, steps = 0.0, 0
+    for e in runs:
+        obs, acts = hold_window(e, cfg, with_action)
+        if len(obs):
+            total += float(np.sum(disc.prob(obs, acts if with_action else None)))
+            steps += len(obs)
+    return total / steps if steps else 0.0
 
 
 def objective_of(
     runs: list[dict[str, Any]], scorer: Any, with_action: bool, absorbing: bool, horizon: int
 ) -> float:
-    """`objective_score` of episodes already run, under any per-step reward (`StepScorer`)."""
+    """Mean reward per step of the horizon, of episodes already run under any per-step reward
+    (`StepScorer`): its sum over each episode, plus, if it terminated and ends are absorbing,
+    its last reward for every step left; over `horizon`. A task's score (a `landed` goal's
+    discriminator judging a learner's rounds), where ending early and well is paid to the end."""
     scores = []
     for e in runs:
         obs = np.asarray(e["obs"])

@@ -349,6 +349,14 @@ def _goal_scores(
     ends = _option_ends(rule[0], episodes, per_step, with_action, preset) if rule else None
     if preset is None:
         return Mean(m, (lo, hi)), None, ends
+    return Mean(m, (lo, hi)), preset_hold(preset, episodes, cfg, with_action), ends
+
+
+def preset_hold(
+    preset: Preset, episodes: list[dict[str, Any]], cfg: EvalConfig, with_action: bool
+) -> HoldRate:
+    """The hold rate of episodes already run: the fraction of the hold window's steps (pooled over
+    episodes) at which the preset's predicate holds."""
     held, counted = [], []
     for e in episodes:
         obs, acts = hold_window(e, cfg, with_action)
@@ -357,8 +365,7 @@ def _goal_scores(
             counted.append(len(obs))
     k, n = np.asarray(held), np.asarray(counted)
     rate = float(k.sum() / n.sum()) if n.sum() else float("nan")
-    hold = HoldRate(rate, cluster_ci(k, n), preset.name, (cfg.warmup, cfg.horizon), len(n), int(n.sum()))
-    return Mean(m, (lo, hi)), hold, ends
+    return HoldRate(rate, cluster_ci(k, n), preset.name, (cfg.warmup, cfg.horizon), len(n), int(n.sum()))
 
 
 def _option_ends(

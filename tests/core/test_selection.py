@@ -7,9 +7,10 @@ import time
 
 import numpy as np
 
-from core.feedback.selection import objective_score
+from core.feedback.selection import hold_score, hold_score_of, objective_of
 from core.jobs import get_job, pump, resume_job, wait_job
 from core.learn.discriminator import load_discriminator
+from core.learn.evaluation import EvalConfig, run_episodes
 from core.learn.primitive_config import GoalConfig
 from core.learn.primitives import get_primitive, load_policy
 from core.store.workspace import Workspace
@@ -19,8 +20,12 @@ from tests.core.ppo_helpers import ppo_spec, start, wait_until
 class Half:
     """A stand-in discriminator that calls every state half a goal."""
 
+    features = "obs"
+
     def score(self, obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
         return np.full(len(obs), 0.5)
+
+    prob = score
 
 
 class FullThrottle:
@@ -42,13 +47,33 @@ class EnginesOff:
 
 
 def test_objective_counts_the_absorbing_tail_only_when_asked(ws: Workspace) -> None:
-    disc = Half()
-    horizon = 1000
-    kw = {"with_action": False, "horizon": horizon, "episodes": 3}
-    crash_absorbing = objective_score(ws, EnginesOff(), disc, absorbing=True, **kw)  # type: ignore[arg-type]
-    crash_plain = objective_score(ws, EnginesOff(), disc, absorbing=False, **kw)  # type: ignore[arg-type]
-    assert crash_absorbing == 0.5  # every step of the horizon earns the last state's 0.5
-    assert 0.0 < crash_plain < 0.1  # only the ~100 steps it lived
+    disc, horizon = Half(), 1000
+    runs = run_episodes(ws, EnginesOff(), EvalConfig(episodes=3))
+    assert objective_of(runs, disc, False, True, horizon) == 0.5  # every step earns the last state's 0.5
+    assert 0.0 < objective_of(runs, disc, False, False, horizon) < 0.1  # only the ~100 steps it lived
+
+
+def test_a_candidate_that_ends_early_scores_what_its_window_holds(ws: Workspace) -> None:
+    """A goal done well and fast (the lander off the side, or down, within the window) is not
+    scored down for the steps it did not live, as a score over the whole time limit was."""
+    crash = run_episodes(ws, EnginesOff(), EvalConfig(episodes=3))
+    assert max(len(e["actions"]) for e in crash) < 200 <= 1000
+    assert hold_score_of(crash, Half(), EvalConfig()) == 0.5  # type: ignore[arg-type]
+    assert hold_score(ws, EnginesOff(), Half(), episodes=3) == 0.5  # type: ignore[arg-type]
+    # No episode reaches the window: nothing held, so nothing scored.
+    assert hold_score_of(crash, Half(), EvalConfig(warmup=500, horizon=600)) == 0.0  # type: ignore[arg-type]
+
+
+def test_a_hold_score_pools_steps_over_episodes() -> None:
+    """As the hold rate is pooled: a long episode weighs more than a short one."""
+
+    class Ramp(Half):
+        def prob(self, obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
+            return obs[:, 0]
+
+    long = {"obs": np.ones((201, 1)), "actions": np.zeros(200, dtype=np.int64)}  # 150 window steps at 1
+    short = {"obs": np.zeros((61, 1)), "actions": np.zeros(60, dtype=np.int64)}  # 11 window steps at 0
+    assert hold_score_of([long, short], Ramp(), EvalConfig()) == 150 / 161  # type: ignore[arg-type]
 
 
 def test_candidates_keep_the_best_by_their_own_objective(trained: Workspace) -> None:
@@ -63,13 +88,8 @@ def test_candidates_keep_the_best_by_their_own_objective(trained: Workspace) -> 
     assert made.ppo.seed == job.result["chosen_seed"]
     assert [c.to_json() for c in made.candidates or ()] == cands
     # The kept model is the chosen one: its score, measured again, is the chosen score.
-    again = objective_score(
-        trained,
-        load_policy(trained, "best", deterministic=True),
-        load_discriminator(trained, "stable"),
-        with_action=False,
-        absorbing=False,
-        horizon=1000,
+    again = hold_score(
+        trained, load_policy(trained, "best", deterministic=True), load_discriminator(trained, "stable")
     )
     assert again == cands[job.result["chosen_seed"]]["most_likely"]
     assert job.step >= 2048

@@ -2,9 +2,9 @@
 
 Each of `candidates` PPO runs (seeds `seed`, `seed + 1`, ...) is a unit of work of its own,
 checkpointed every `checkpoint_every` steps in its own folder, so they run side by side on Ray
-and a resumed job trains only the remaining steps of each; the job keeps the run whose own
-objective is best on validation seeds (`core.feedback.selection`). A cancel stops every run at its
-next env step and checkpoints it first.
+and a resumed job trains only the remaining steps of each; the job keeps the run its goal's
+discriminator scores best on validation seeds (`core.feedback.selection.hold_score`). A cancel
+stops every run at its next env step and checkpoints it first.
 """
 
 import time
@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from core.envs.env import EnvRef, validate_env
-from core.feedback.selection import both_ways, objective_score
+from core.feedback.selection import both_ways, hold_score
 from core.jobs.kinds.training import train_ppo
 from core.jobs.queue import enqueue
 from core.jobs.record import Job
@@ -49,7 +49,7 @@ class GoalPrimitiveSpec(JobSpec):
     steps: int
     """PPO env steps of each candidate."""
     candidates: int = DEFAULT_CANDIDATES
-    """PPO runs with consecutive seeds; the best by its own objective is kept."""
+    """PPO runs with consecutive seeds; the best by its goal's discriminator is kept."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
     """PPO settings (`absorbing` the goal's, as `goal_primitive_spec` states it)."""
     seconds_before: float = 0.0
@@ -97,7 +97,7 @@ def candidate_unit(
     steps: int,
     score: bool,
 ) -> dict[str, Any]:
-    """One candidate's PPO run to `steps`, then (if `score`) its objective on validation seeds."""
+    """One candidate's PPO run to `steps`, then (if `score`) its score on validation seeds, both ways."""
     disc = load_shipped(disc_files, lambda folder: Discriminator(None, info, folder))
     disc.temperature = cfg.reward_temperature
     absorbing = cfg.absorbing_for(features)
@@ -114,10 +114,7 @@ def candidate_unit(
     venv.close()
     out: dict[str, Any] = {"steps": int(model.num_timesteps)}
     if score and not w.cancel_requested:
-        out |= both_ways(
-            lambda policy: objective_score(env, policy, disc, features == "obs+action", absorbing, horizon),
-            model,
-        )
+        out |= both_ways(lambda policy: hold_score(env, policy, disc), model)
     return out
 
 
