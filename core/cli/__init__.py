@@ -55,7 +55,8 @@ class Parser(argparse.ArgumentParser):
         # Options may come between positionals (`comparisons import --no-verify FILE`): plain
         # argparse takes all positionals at their first run and refuses the rest. Intermixed
         # parsing cannot hold subcommands, so the top level parses as usual.
-        for arg in sys.argv[1:] if args is None else args:
+        args = _numbers_as_values(list(sys.argv[1:] if args is None else args))
+        for arg in args:
             # argparse takes `-3:-1` for an option (it is no negative number) and then reports a
             # missing positional; no option of Primer's starts with a digit.
             if isinstance(arg, str) and re.fullmatch(r"-\d+:-?\d+", arg):
@@ -68,6 +69,30 @@ class Parser(argparse.ArgumentParser):
             return self.parse_known_intermixed_args(args, namespace)
         finally:
             self._intermixing = False
+
+
+NUMBER_LIKE = re.compile(r"-(inf(inity)?|nan|(\d+\.?\d*|\.\d+)e[+-]?\d+)", re.IGNORECASE)
+"""A negative number argparse takes for an option (it knows only `-5` and `-.5`): `-inf`, `-1e5`."""
+
+
+def _numbers_as_values(args: list[Any]) -> list[Any]:
+    """`--end-prob -inf` as `--end-prob=-inf`: no option of Primer's looks like a number, so
+    such a word is the value of the option before it (which then checks its range and says
+    why it is refused), not an unknown option that leaves that one "expecting one argument"."""
+    out: list[Any] = []
+    for arg in args:
+        prev = out[-1] if out else None
+        if (
+            isinstance(arg, str)
+            and NUMBER_LIKE.fullmatch(arg)
+            and isinstance(prev, str)
+            and prev.startswith("--")
+            and "=" not in prev
+        ):
+            out[-1] = f"{prev}={arg}"
+        else:
+            out.append(arg)
+    return out
 
 
 STORED = Bound(0, MAX_INT - 1, "the largest whole number Primer stores")

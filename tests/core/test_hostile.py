@@ -1607,6 +1607,22 @@ def test_messages_name_what_the_user_typed(run_cli: Run, tmp_path: Path) -> None
         (("job", "logs", "-1"), "ID must be from"),
         (("record", "--episodes", "-1"), "--episodes must be from 1 to 100,000"),
         (("eval", "x", "--episodes", "0"), "--episodes must be from 1 to 2,000"),
+        # Negative numbers argparse would take for options: the value of the flag before them.
+        (
+            (
+                "train-primitive",
+                "x",
+                "--goal",
+                "stable",
+                "--steps",
+                "9",
+                "--ends-at-goal",
+                "--end-prob",
+                "-inf",
+            ),
+            "not -inf",
+        ),
+        (("eval", "x", "--episodes", "-1e5"), "invalid whole number value: '-1e5'"),
         (("comparisons", "import", "--no-verify", str(tmp_path / "none.jsonl")), "no such file"),
     ):
         code, _, err = run_cli(*args)
