@@ -218,7 +218,7 @@ def followed(ws: Workspace, job: Job, args: argparse.Namespace) -> int:
 
 def train_over(args: argparse.Namespace) -> int:
     """A policy over the primitives of --over, paid by --goal's discriminator or --reward's model."""
-    from core.jobs.kinds.over_primitive import OVER_PPO, OverPrimitiveSpec, submit_over_primitive
+    from core.jobs.kinds.over_primitive import OVER_PPO, over_primitive_spec, submit_over_primitive
 
     other = [f"--{k.replace('_', '-')}" for k in REWARD_ONLY if getattr(args, k) is not None]
     other += given_end_flags(args) + (["--bc"] if args.bc else [])
@@ -227,22 +227,10 @@ def train_over(args: argparse.Namespace) -> int:
         raise PrimerError(f"{', '.join(other)}: not for a policy over primitives (--over)")
     menu = tuple(n.strip() for n in args.over.split(",") if n.strip())
     ppo = _ppo_config(args, OVER_PPO)
+    reward, reward_name = ("goal", args.goal) if args.goal is not None else ("reward", args.reward)
     with open_ws(args) as ws:
-        if args.goal is not None:
-            from core.learn.discriminator import get_discriminator_info
-
-            version = get_discriminator_info(ws, args.goal).version
-        else:
-            from core.learn.reward_model import get_reward_model_info
-
-            version = get_reward_model_info(ws, args.reward).version
-        spec = OverPrimitiveSpec(
-            primitive=args.name,
-            menu=menu,
-            reward="goal" if args.goal is not None else "reward",
-            reward_name=args.goal if args.goal is not None else args.reward,
-            reward_version=version,
-            steps=args.steps,
+        spec = replace(
+            over_primitive_spec(ws, args.name, menu, reward, reward_name, args.steps),
             segment=args.segment if args.segment is not None else 20,
             ppo=ppo,
         )

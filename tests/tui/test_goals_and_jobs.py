@@ -254,3 +254,54 @@ async def test_evaluating_a_primitive_whose_files_are_gone_is_said(demo_ws_path:
             pilot, lambda: any(f"evaluating {first.name!r}" in n.message for n in app._notifications)
         )
         assert app.is_running
+
+
+async def test_a_policy_over_primitives_from_its_dialog(
+    make_app: Callable[..., PrimerApp], ws_path: Path
+) -> None:
+    from textual.widgets import Input, Static
+
+    from core.jobs import wait_job
+    from core.learn.discriminator import DiscriminatorConfig, train_discriminator
+    from core.learn.primitive_config import OverConfig
+    from core.learn.primitives import get_primitive
+    from core.store.option_ends import GoalEnd
+    from tests.core.test_options import _option_primitive
+    from tui.screens.over_setup import OverPrimitiveModal
+
+    label_some(ws_path)
+    with Workspace.open(ws_path) as ws:
+        train_discriminator(ws, "stable", DiscriminatorConfig(max_epochs=30, patience=10))
+        _option_primitive(ws, "reach", GoalEnd(0.5, 2, 30), seed=1)
+        _option_primitive(ws, "fixed", None, seed=2)
+    app = make_app(screen="goals")
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        await pilot.press("O")
+        assert await until(pilot, lambda: isinstance(app.screen, OverPrimitiveModal))
+        dialog = app.screen
+        assert dialog.query_one("#over-menu", Input).value == "reach,fixed"  # every acting primitive
+        assert dialog.query_one("#over-name", Input).value == "over"
+        dialog.query_one("#over-steps", Input).value = "128"
+        dialog.query_one("#over-segment", Input).value = "6"
+        await pilot.press("enter")
+        assert await until(pilot, lambda: not isinstance(app.screen, OverPrimitiveModal))
+        with Workspace.open(ws_path) as ws:
+            [job] = list_jobs(ws)
+            assert job.kind == "over" and wait_job(ws, job.id).state == "done"
+            config = get_primitive(ws, "over").config_as(OverConfig)
+            assert (config.menu, config.segment, config.reward, config.reward_name) == (
+                ("reach", "fixed"),
+                6,
+                "goal",
+                "stable",
+            )
+        # A menu that holds a policy over primitives is refused, and the dialog stays open.
+        await pilot.press("O")
+        assert await until(pilot, lambda: isinstance(app.screen, OverPrimitiveModal))
+        dialog = app.screen
+        dialog.query_one("#over-menu", Input).value = "reach,over"
+        await pilot.press("enter")
+        error = dialog.query_one("#train-error", Static)
+        assert await until(pilot, lambda: "is a policy over primitives itself" in str(error.render()))
+        assert app.screen is dialog

@@ -83,6 +83,7 @@ class GoalsScreen(PrimerScreen[None]):
         Binding("l", "label", "label the goal", show=False),
         Binding("W", "train_reward", "learn a reward model from the comparisons", show=False),
         Binding("P", "reward_primitive", "train a primitive on the latest reward model", show=False),
+        Binding("O", "over_primitive", "train a policy over primitives (each action runs one)", show=False),
         Binding("C", "compare", "the comparison of methods (primer compare)", show=False),
         Binding("q,escape", "back", "back", show=False),
     ]
@@ -552,6 +553,31 @@ class GoalsScreen(PrimerScreen[None]):
             self.notify(said + rounded(spec.ppo, spec.steps))
 
         self.app.push_screen(RewardPrimitiveModal(self.ws, info.name, float(info.metrics["accuracy"])), start)
+
+    def action_over_primitive(self) -> None:
+        from core.jobs.kinds.over_primitive import OverPrimitiveSpec, submit_over_primitive
+        from tui.screens.over_setup import OverPrimitiveModal, acting_primitives
+
+        if not acting_primitives(self.ws):
+            self.notify("no primitive yet: train one with t", severity="warning")
+            return
+        goal = self.goal()
+        if goal is not None and goal not in {d.goal for d in list_discriminators(self.ws)}:
+            goal = None  # nothing to pay it yet: the dialog offers the reward model
+
+        def start(spec: OverPrimitiveSpec | None) -> None:
+            if spec is None:
+                return
+            try:
+                job = submit_over_primitive(self.ws, spec)
+            except PrimerError as exc:
+                self.notify(str(exc), severity="warning")
+                return
+            self.watched = job.id
+            said = f"job {job.id}: training {spec.primitive!r} over {', '.join(spec.menu)}"
+            self.notify(said + rounded(spec.ppo, spec.steps))
+
+        self.app.push_screen(OverPrimitiveModal(self.ws, goal), start)
 
     def action_jobs(self) -> None:
         self.open("jobs")

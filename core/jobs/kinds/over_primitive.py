@@ -80,6 +80,28 @@ class OverPrimitiveSpec(JobSpec):
         return self.ppo.steps_run(self.steps)
 
 
+DEFAULT_DECISIONS = 20_480
+"""80 rollouts of 256 decisions: at 10-20 env steps a run, about the env steps of a goal
+primitive's 300,000."""
+
+
+def over_primitive_spec(
+    ws: Workspace, name: str, menu: tuple[str, ...], reward: str, reward_name: str, steps: int
+) -> OverPrimitiveSpec:
+    """A policy over `menu` paid by goal or reward model `reward_name` at its latest version,
+    every other field the spec's default; change fields by name, then `submit_over_primitive`."""
+    if reward not in REWARDS:
+        raise PrimerError(f"a policy over primitives is paid by a goal or a reward, not {reward!r}")
+    version = (
+        get_discriminator_info(ws, reward_name).version
+        if reward == "goal"
+        else get_reward_model_info(ws, reward_name).version
+    )
+    return OverPrimitiveSpec(
+        primitive=name, menu=menu, reward=reward, reward_name=reward_name, reward_version=version, steps=steps
+    )
+
+
 def submit_over_primitive(ws: Workspace, spec: OverPrimitiveSpec) -> Job:
     """Queue the job after the checks its run would meet too late: the name is free, every menu
     primitive is there and acts in the env (not over primitives itself), and the reward is there."""
