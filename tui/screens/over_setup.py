@@ -54,9 +54,7 @@ class OverPrimitiveModal(CheckedDialog[OverPrimitiveSpec]):
             )
             yield Label(f"menu: up to {MAX_MENU} primitives, comma-separated, in the order of its actions")
             yield field(menu, placeholder="stabilize,left,right", id="over-menu", compact=True)
-            goal = f"the goal {lit(self.goal)}'s discriminator" if self.goal else "no goal picked"
-            reward = f"the reward model {lit(self.reward)}" if self.reward else "no reward model yet"
-            yield Label(f"paid by {goal}, or, ticked, by {reward}")
+            yield Label(self._paid_text())
             yield Check(
                 "paid by the latest reward model",
                 value=self.goal is None and self.reward is not None,
@@ -71,6 +69,17 @@ class OverPrimitiveModal(CheckedDialog[OverPrimitiveSpec]):
             )
             yield field("20", id="over-segment", type="integer", compact=True)
             yield Static(id="train-error")
+
+    def _paid_text(self) -> str:
+        goal = f"the goal {lit(self.goal)}'s discriminator" if self.goal else None
+        reward = f"the reward model {lit(self.reward)}" if self.reward else None
+        if goal and reward:
+            return f"paid by {goal}, or, ticked, by {reward}"
+        if goal:
+            return f"paid by {goal} (no reward model yet)"
+        if reward:
+            return f"paid by {reward} (the goal under the cursor has no discriminator)"
+        return "nothing can pay it yet: a goal's discriminator (d) or a reward model (W)"
 
     def answer(self) -> OverPrimitiveSpec:
         """What was typed, checked; PrimerError says what is wrong (the dialog stays open)."""
