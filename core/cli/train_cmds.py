@@ -514,10 +514,10 @@ def print_eval(name: str, report: "EvalReport", how: str) -> None:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from core.learn.primitives import export_primitive
+    from core.learn.over_export import export_any_primitive
 
     with open_ws(args) as ws:
-        info = export_primitive(ws, args.name, args.out, force=args.force)
+        info = export_any_primitive(ws, args.name, args.out, force=args.force)
     if args.json:
         emit_json({"primitive": info.name, "out": args.out})
     else:
@@ -668,7 +668,11 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument("--stochastic", action="store_true", help="sample actions instead of the most likely")
     p.set_defaults(func=cmd_eval)
 
-    p = sub.add_parser("export", parents=[common], help="write a primitive as an SB3 zip")
+    p = sub.add_parser(
+        "export",
+        parents=[common],
+        help="write a primitive as an SB3 zip (a policy over primitives: a bundle that runs without Primer)",
+    )
     p.add_argument("name", metavar="NAME")
     p.add_argument("--out", required=True, metavar="FILE.zip")
     p.add_argument("--force", action="store_true", help="overwrite FILE if it exists")

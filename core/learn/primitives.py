@@ -284,8 +284,8 @@ def env_spaces(ws: Workspace) -> Spaces:
 def load_model(ws: Workspace, info: PrimitiveInfo) -> PPO:
     if info.kind == "over":  # its actions pick primitives, not the env's actions
         raise PrimerError(
-            f"{info.name!r} is a policy over primitives: it is evaluated, recorded and previewed as"
-            " one policy, but not yet cloned, exported, judged or put on another's menu"
+            f"{info.name!r} is a policy over primitives: it is evaluated, recorded, previewed and"
+            " exported as one policy, but not yet cloned, judged or put on another's menu"
         )
     directory = ws.folder(info.path)
     # A primitive saved by an older Primer has only an SB3 zip, read against the env's spaces.

@@ -1,10 +1,16 @@
 """A policy over primitives: trained as a job, then evaluated, recorded and previewed as one policy."""
 
+import importlib.util
 import json
+import subprocess
+import sys
+import zipfile
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
+from core.learn.discriminator import load_discriminator
 from core.learn.evaluation import EvalConfig, run_episodes
 from core.learn.options_env import OptionsEnv, menu_runs
 from core.learn.over_policy import OverPolicy, load_any_policy
@@ -75,5 +81,53 @@ def test_what_a_policy_over_primitives_does_not_take_is_refused(trained: Workspa
     assert code == 0, err
     code, _, err = run_cli("train-primitive", "t3", "--over", "top,fixed", "--goal", "stable", *TINY)
     assert code == 2 and "is a policy over primitives itself" in err
-    code, _, err = run_cli("export", "top", "--out", str(trained.root.parent / "top.zip"))
-    assert code == 2 and "policy over primitives" in err
+    code, _, err = run_cli("export", "top", "--out", str(trained.root.parent / "top.npz"))
+    assert code == 2 and "must end in .zip" in err
+
+
+def test_an_exported_policy_over_primitives_runs_without_primer_as_primer_runs_it(
+    trained: Workspace, run_cli: Run, tmp_path: Path
+) -> None:
+    _option_primitive(trained, "reach", GoalEnd(0.5, 2, 30), seed=1)
+    _option_primitive(trained, "fixed", None, seed=2)
+    code, _, err = run_cli(
+        "train-primitive", "top", "--over", "reach,fixed", "--goal", "stable", *TINY, "--wait"
+    )
+    assert code == 0, err
+    out = tmp_path / "top.zip"
+    code, _, err = run_cli("export", "top", "--out", str(out))
+    assert code == 0, err
+    with zipfile.ZipFile(out) as bundle:
+        names = set(bundle.namelist())
+        manifest = json.loads(bundle.read("manifest.json"))
+        runner = bundle.read("run_over.py")
+    assert names == {"manifest.json", "top.zip", "menu/0.zip", "menu/1.zip", "ends/0.npz", "run_over.py"}
+    assert [(m["name"], m["end"] is None) for m in manifest["menu"]] == [("reach", False), ("fixed", True)]
+    assert manifest["segment"] == 6 and manifest["menu"][0]["end"]["hold"] == 2
+    (tmp_path / "run_over.py").write_bytes(runner)
+    # It imports nothing of Primer's: numpy and Stable-Baselines3 run it.
+    check = (
+        "import sys, run_over; p = run_over.load('top.zip'); p.reset(); p.act([0.0] * 8);"
+        " print(sorted(m for m in sys.modules if m == 'core' or m.startswith(('core.', 'tui'))))"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", check], cwd=tmp_path, capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 0 and done.stdout.strip() == "[]", done.stderr[-2000:]
+    # Its most likely actions are Primer's, step for step, runs ending where Primer's end.
+    spec = importlib.util.spec_from_file_location("run_over", tmp_path / "run_over.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    exported = module.load(out)
+    ours = load_any_policy(trained, "top", deterministic=True)
+    for seed in (1_000_003, 1_000_004):
+        [episode] = run_episodes(trained, ours, EvalConfig(episodes=1, seed=seed))
+        exported.reset()
+        acts = [exported.act(o) for o in np.asarray(episode["obs"])[:-1]]
+        assert acts == [int(a) for a in episode["actions"]]
+    # Its goal's probability is the discriminator's, state for state.
+    disc = load_discriminator(trained, "stable")
+    states = np.asarray(episode["obs"])
+    theirs = [exported.menu[0][2](o, None) for o in states]
+    assert np.allclose(theirs, disc.prob(states), atol=1e-5) and max(theirs) > 0
