@@ -3,9 +3,16 @@ primitive is trained (its own rule), or for every goal primitive of a demonstrat
 
 import argparse
 
-from core.cli.output import integer
+from core.cli.output import bounded, integer
 from core.common.errors import PrimerError
-from core.store.option_ends import DEFAULT_HOLD, DEFAULT_MAX_STEPS, DEFAULT_PROB, GoalEnd
+from core.store.option_ends import (
+    DEFAULT_HOLD,
+    DEFAULT_MAX_STEPS,
+    DEFAULT_PROB,
+    HOLD_STEPS,
+    OPTION_STEPS,
+    GoalEnd,
+)
 
 END_FLAGS = ("ends_at_goal", "end_prob", "end_hold", "end_max")
 
@@ -20,14 +27,23 @@ def add_end_flags(p: argparse.ArgumentParser, what: str) -> None:
     p.add_argument(
         "--end-prob", type=float, metavar="P", help=f"probability the goal holds at (default {DEFAULT_PROB})"
     )
-    p.add_argument(
-        "--end-hold", type=integer, metavar="K", help=f"steps in a row it must hold (default {DEFAULT_HOLD})"
+    bounded(
+        p.add_argument(
+            "--end-hold",
+            type=integer,
+            metavar="K",
+            help=f"steps in a row it must hold (default {DEFAULT_HOLD})",
+        ),
+        HOLD_STEPS,
     )
-    p.add_argument(
-        "--end-max",
-        type=integer,
-        metavar="N",
-        help=f"steps after which it ends without its goal (default {DEFAULT_MAX_STEPS})",
+    bounded(
+        p.add_argument(
+            "--end-max",
+            type=integer,
+            metavar="N",
+            help=f"steps after which it ends without its goal (default {DEFAULT_MAX_STEPS})",
+        ),
+        OPTION_STEPS,
     )
 
 

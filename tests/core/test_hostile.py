@@ -1623,6 +1623,25 @@ def test_messages_name_what_the_user_typed(run_cli: Run, tmp_path: Path) -> None
             "not -inf",
         ),
         (("eval", "x", "--episodes", "-1e5"), "invalid whole number value: '-1e5'"),
+        # An option's flags name their own ranges, not the range of what Primer stores.
+        (
+            (
+                "train-primitive",
+                "x",
+                "--goal",
+                "stable",
+                "--steps",
+                "9",
+                "--ends-at-goal",
+                "--end-hold",
+                "-1",
+            ),
+            "--end-hold must be from 1 to 1,000",
+        ),
+        (
+            ("demo", "--primitives", "x", "--ends-at-goal", "--end-max", "99999999999999999999"),
+            "--end-max must be from 1 to 10,000",
+        ),
         (("comparisons", "import", "--no-verify", str(tmp_path / "none.jsonl")), "no such file"),
     ):
         code, _, err = run_cli(*args)

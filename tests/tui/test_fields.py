@@ -2,10 +2,12 @@
 
 from typing import Any
 
+import pytest
 from textual import events
 from textual.app import App, ComposeResult
 
-from tui.widgets.fields import MAX_FIELD, Field, field
+from core.common.errors import PrimerError
+from tui.widgets.fields import MAX_FIELD, Field, field, whole_number
 
 
 class OneField(App[None]):
@@ -97,20 +99,26 @@ class NumberField(App[None]):
         yield field("", type="integer")
 
 
-async def test_a_refused_character_and_the_lines_past_a_pastes_first_are_said() -> None:
-    """`2e3x` into a number's field reads 23: the refused keys are said, once for the burst; a
-    paste of several lines keeps the first, and says so."""
+async def test_a_whole_numbers_field_keeps_what_was_typed_and_the_lines_past_a_pastes_first_are_said() -> (
+    None
+):
+    """`2048.0` into a whole number's field is kept as typed (a field that dropped the keys it
+    does not take read 20480) and shown invalid, and refused by what reads it, quoted; a paste
+    of several lines keeps the first, and says so."""
     app = NumberField()
     async with app.run_test() as pilot:
         box = app.query_one(Field)
         box.focus()
         await pilot.pause()
-        for ch in "2e3x":
+        for ch in "2048.0":
             app.post_message(events.Key(ch, ch))
         await pilot.pause(0.2)
-        assert box.value == "23"
-        notes = [str(n.message) for n in app._notifications]
-        assert sum("takes a whole number" in n for n in notes) == 1, notes
+        assert box.value == "2048.0" and box.has_class("-invalid")
+        with pytest.raises(PrimerError, match=r"PPO steps must be a whole number, not '2048.0'"):
+            whole_number(box.value, "PPO steps")
+        box.value = "2048"
+        await pilot.pause()
+        assert not box.has_class("-invalid") and whole_number(box.value, "PPO steps") == 2048
     app2 = OneField()
     async with app2.run_test() as pilot:
         box = app2.query_one(Field)

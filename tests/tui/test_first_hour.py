@@ -62,6 +62,17 @@ async def test_training_dialog_keeps_what_was_typed_on_an_error(
             assert app.screen is dialog  # still open, with the error in it
             assert "already exists" in str(dialog.query_one("#train-error", Static).render())
             assert dialog.query_one("#prim-name", Input).value == "p1"
+            # A number typed with a point is kept as typed and refused, quoted, not read as
+            # the digits alone (2048.0 as 20480).
+            name.value = "p9"
+            steps = dialog.query_one("#prim-steps", Input)
+            steps.value = ""
+            steps.focus()
+            await pilot.press(*"2048.0", "enter")
+            await pilot.pause()
+            assert app.screen is dialog and steps.value == "2048.0"
+            said = str(dialog.query_one("#train-error", Static).render())
+            assert "PPO steps must be a whole number, not '2048.0'" in said, said
             await pilot.press("escape")
     finally:
         proc.kill()

@@ -34,7 +34,15 @@ async def test_train_discriminator_with_a_key(make_app: Callable[..., PrimerApp]
     app = make_app(screen="goals")
     async with app.run_test(size=(120, 40)) as pilot:
         assert isinstance(app.screen, GoalsScreen)
-        await pilot.press("d")
+        await pilot.press("d", "d", "d")  # one discriminator, not three identical jobs
+
+        def refused() -> int:
+            return sum(
+                "is already training the discriminator of 'stable'" in str(n.message)
+                for n in app._notifications
+            )
+
+        assert await until(pilot, lambda: refused() >= 2, 10) and refused() == 2
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
             await pilot.pause(0.3)

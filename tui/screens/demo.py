@@ -51,7 +51,8 @@ class DemoScreen(PrimerScreen[None]):
         "state, with its return so far; a primitive that ends at its goal runs until its goal "
         "holds or its cap ('goal in 12': it reached it in 12 steps; '200, no goal': its cap). Choosing one "
         "appends its steps and stores 'chosen beats rejected' for each other preview; choices and "
-        "seconds count as human effort."
+        "seconds count as human effort. A choice waits for the next state's previews: keys pressed "
+        "before they are shown are refused, and said, not kept for later."
     )
 
     def __init__(

@@ -5,9 +5,10 @@ from textual.binding import Binding
 from textual.containers import Vertical
 from textual.widgets import Input, Label, SelectionList
 
+from core.common.errors import PrimerError
 from core.store.demonstrations import MAX_MENU
 from tui.screens.dialog import Dialog
-from tui.widgets.fields import field
+from tui.widgets.fields import field, whole_number
 
 
 class DemoSetup(Dialog[tuple[list[str], int] | None]):
@@ -44,9 +45,9 @@ class DemoSetup(Dialog[tuple[list[str], int] | None]):
     def action_start(self) -> None:
         menu = list(self.query_one(SelectionList).selected)
         try:
-            n = int(self.query_one(Input).value)
-        except ValueError:
-            self.notify("N must be a whole number", severity="error")
+            n = whole_number(self.query_one(Input).value, "N")
+        except PrimerError as exc:
+            self.notify(str(exc), severity="error", markup=False)
             return
         if not menu:
             self.notify("pick at least one item", severity="error")

@@ -331,6 +331,15 @@ class GoalsScreen(PrimerScreen[None]):
             return
         from core.jobs.kinds.discriminator import discriminator_spec, submit_discriminator
 
+        # `d d d` is one discriminator, not three identical jobs one after another.
+        live = [j for j in list_jobs(self.ws, []) if j.state in ("queued", "running")]
+        if going := next((j for j in live if j.kind == "discriminator" and j.name == goal), None):
+            self.notify(
+                f"job {going.id} is already training the discriminator of {goal!r} (J shows it):"
+                " another can start once it ends",
+                severity="warning",
+            )
+            return
         try:
             job = submit_discriminator(self.ws, discriminator_spec(self.ws, goal))
         except PrimerError as exc:

@@ -26,7 +26,7 @@ from core.store.workspace import Workspace
 from tui.markup import lit
 from tui.screens.checked_dialog import CheckedDialog
 from tui.widgets.check import Check
-from tui.widgets.fields import field
+from tui.widgets.fields import field, whole_number
 
 
 def acting_primitives(ws: Workspace) -> list[str]:
@@ -85,11 +85,8 @@ class OverPrimitiveModal(CheckedDialog[OverPrimitiveSpec]):
         """What was typed, checked; PrimerError says what is wrong (the dialog stays open)."""
         name = self.query_one("#over-name", Input).value.strip()
         menu = tuple(n.strip() for n in self.query_one("#over-menu", Input).value.split(",") if n.strip())
-        try:
-            steps = int(self.query_one("#over-steps", Input).value)
-            segment = int(self.query_one("#over-segment", Input).value)
-        except ValueError:
-            raise PrimerError("decisions and the segment must be whole numbers") from None
+        steps = whole_number(self.query_one("#over-steps", Input).value, "decisions")
+        segment = whole_number(self.query_one("#over-segment", Input).value, "the segment")
         check_free_name(self.ws, name)
         for item in menu:
             if get_primitive(self.ws, item).kind == "over":

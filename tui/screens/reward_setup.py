@@ -18,7 +18,7 @@ from core.study.casestudy import env_study_config
 from tui.markup import lit
 from tui.screens.checked_dialog import CheckedDialog
 from tui.widgets.check import Check
-from tui.widgets.fields import field
+from tui.widgets.fields import field, whole_number
 
 
 class RewardPrimitiveModal(CheckedDialog[RewardPrimitiveSpec]):
@@ -50,12 +50,10 @@ class RewardPrimitiveModal(CheckedDialog[RewardPrimitiveSpec]):
 
     def answer(self) -> RewardPrimitiveSpec:
         """What was typed, checked; PrimerError says what is wrong (the dialog stays open)."""
-        try:
-            steps, rounds, pairs, learners = (
-                int(self.query_one(f"#rw-{k}", Input).value) for k in ("steps", "rounds", "pairs", "learners")
-            )
-        except ValueError:
-            raise PrimerError("steps, rounds, pairs and learners must be whole numbers") from None
+        steps, rounds, pairs, learners = (
+            whole_number(self.query_one(f"#rw-{k}", Input).value, k)
+            for k in ("steps", "rounds", "pairs", "learners")
+        )
         name = self.query_one("#rw-name", Input).value.strip()
         if steps < 1 or rounds < 1 or pairs < 0 or learners < 1:
             raise PrimerError("steps, rounds and learners must be at least 1, pairs at least 0")

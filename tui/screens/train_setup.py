@@ -26,7 +26,7 @@ from core.study.casestudy import env_study_config
 from tui.markup import lit
 from tui.screens.checked_dialog import CheckedDialog
 from tui.widgets.check import Check
-from tui.widgets.fields import field
+from tui.widgets.fields import field, whole_number
 
 RULE_TEXT = f"{DEFAULT_PROB:g}, {DEFAULT_HOLD}, {DEFAULT_MAX_STEPS}"
 
@@ -91,12 +91,9 @@ class TrainPrimitiveModal(CheckedDialog[GoalPrimitiveSpec]):
     def answer(self) -> GoalPrimitiveSpec:
         """What was typed, checked; PrimerError says what is wrong."""
         name = self.query_one("#prim-name", Input).value.strip()
-        try:
-            steps = int(self.query_one("#prim-steps", Input).value)
-            candidates = int(self.query_one("#prim-candidates", Input).value)
-            seed = int(self.query_one("#prim-seed", Input).value)
-        except ValueError:
-            raise PrimerError("steps, candidates and the seed must be whole numbers") from None
+        steps = whole_number(self.query_one("#prim-steps", Input).value, "PPO steps")
+        candidates = whole_number(self.query_one("#prim-candidates", Input).value, "candidates")
+        seed = whole_number(self.query_one("#prim-seed", Input).value, "the seed")
         PPO_STEPS.check("PPO steps", steps)
         CANDIDATES.check("candidates", candidates)  # before the seed, whose range depends on them
         if not 0 <= seed <= 2**32 - candidates:

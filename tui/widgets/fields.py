@@ -18,7 +18,11 @@ import time
 from typing import Any
 
 from textual import events
+from textual.validation import Integer
 from textual.widgets import Input
+
+from core.common.errors import PrimerError
+from core.common.text import shown
 
 MAX_FIELD = 200
 REFUSED_AGAIN_S = 2.0
@@ -89,6 +93,20 @@ class Field(Input):
 
 
 def field(*args: Any, **kwargs: Any) -> Field:
-    """A `Field` of at most `MAX_FIELD` characters (unless told otherwise)."""
+    """A `Field` of at most `MAX_FIELD` characters (unless told otherwise). A whole number's
+    field (`type="integer"`) keeps every key typed, shown invalid until it is one, and its
+    dialog refuses it by `whole_number`: Textual's own integer field drops the keys it does not
+    take, so `2048.0` typed read 20480 and `1e3` read 13, and were taken for what was typed."""
     kwargs.setdefault("max_length", MAX_FIELD)
+    if kwargs.get("type") == "integer":
+        kwargs["type"] = "text"
+        kwargs.setdefault("validators", [Integer()])
     return Field(*args, **kwargs)
+
+
+def whole_number(text: str, name: str) -> int:
+    """The whole number typed in field `name`, or a PrimerError that quotes what was typed."""
+    try:
+        return int(text.strip())
+    except ValueError:
+        raise PrimerError(f"{name} must be a whole number, not {shown(text, 40)!r}") from None
