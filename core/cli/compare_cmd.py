@@ -8,11 +8,13 @@ from core.cli.casestudy_cmd import PhaseProgress, add_set_option
 from core.cli.config_cmd import add_job_options
 from core.cli.output import emit_json, integer
 from core.common.errors import PrimerError
+from core.common.lists import comma_list
+from core.common.numbers import whole_number
 
 
 def _seeds(text: str) -> tuple[int, ...]:
     try:
-        return tuple(int(s) for s in text.split(",") if s.strip())
+        return tuple(whole_number(s) for s in comma_list(text, "--seeds"))
     except ValueError:
         raise PrimerError(f"--seeds takes numbers separated by commas, e.g. 0,1,2, not {text!r}") from None
 
@@ -22,9 +24,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from core.study.compare.run import run_compare
     from core.study.compare.spec import DEFAULT_METHODS, CompareConfig
 
-    methods = (
-        tuple(m.strip() for m in args.methods.split(",") if m.strip()) if args.methods else DEFAULT_METHODS
-    )
+    methods = comma_list(args.methods, "--methods") if args.methods else DEFAULT_METHODS
     if not 0.0 <= args.mistake <= 1.0:
         raise PrimerError(f"--mistake is a probability in [0, 1], not {args.mistake}")
     overrides = parse_settings(args.set)

@@ -12,11 +12,11 @@ from core.common.errors import PrimerError
 from core.common.paths import resolve_workspace
 from core.common.progress import Progress
 from core.common.text import number_text, path_text
-from core.feedback.demonstration import SEGMENT_STEPS, verify_demo
+from core.feedback.demonstration import verify_demo
 from core.feedback.previews import parse_menu
 from core.feedback.scripted_demonstrator import DEMONSTRATIONS
 from core.store.comparisons import SOURCES, export_comparisons, import_comparisons, list_comparisons
-from core.store.demonstrations import close_stale_demos, get_demo, list_demos
+from core.store.demonstrations import SEGMENT_STEPS, close_stale_demos, get_demo, list_demos
 
 
 def cmd_demo(args: argparse.Namespace) -> int:

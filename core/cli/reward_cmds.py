@@ -6,6 +6,7 @@ from dataclasses import replace
 from core.cli.episodes_cmds import open_ws
 from core.cli.output import emit_json, integer, said_damaged, table
 from core.common.errors import PrimerError
+from core.common.lists import comma_list
 from core.store.comparisons import SOURCES
 
 
@@ -15,7 +16,7 @@ def sources_of(args: argparse.Namespace) -> tuple[str, ...]:
     if args.from_demos:
         return ("demo",)
     if args.comparisons:
-        chosen = tuple(s.strip() for s in args.comparisons.split(",") if s.strip())
+        chosen = comma_list(args.comparisons, "--comparisons")
         bad = [s for s in chosen if s not in SOURCES]
         if bad or not chosen:
             raise PrimerError(f"--comparisons takes sources among {', '.join(SOURCES)}, e.g. demo,judge")

@@ -14,6 +14,7 @@ from core.cli.option_flags import add_end_flags, given_end_flags, goal_end
 from core.cli.output import bounded, emit_json, integer, said_damaged, table
 from core.common.errors import Bound, PrimerError
 from core.common.jsonl import loads
+from core.common.lists import comma_list
 from core.common.numbers import is_number
 from core.common.progress import Progress
 from core.common.seeds import EVAL_EPISODES
@@ -22,6 +23,7 @@ from core.jobs import Job, cancel_job, get_job, list_jobs, pump, read_event_log,
 from core.jobs.registry import resume_checked
 from core.learn.ppo import DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig
 from core.learn.primitive_config import ClonedConfig
+from core.store.demonstrations import SEGMENT_STEPS
 from core.store.labels import label_counts, left_out_labels
 from core.store.workspace import Workspace
 
@@ -225,7 +227,7 @@ def train_over(args: argparse.Namespace) -> int:
     other += ["--candidates"] if args.candidates else []
     if other:
         raise PrimerError(f"{', '.join(other)}: not for a policy over primitives (--over)")
-    menu = tuple(n.strip() for n in args.over.split(",") if n.strip())
+    menu = comma_list(args.over, "--over")
     ppo = _ppo_config(args, OVER_PPO)
     reward, reward_name = ("goal", args.goal) if args.goal is not None else ("reward", args.reward)
     with open_ws(args) as ws:
@@ -495,7 +497,9 @@ def print_eval(name: str, report: "EvalReport", how: str) -> None:
     print(f"  return           {r.mean:8.1f}  [{r.ci95[0]:.1f}, {r.ci95[1]:.1f}]")
     if (d := report.discriminator_score) is not None:
         print(f"  {report.goal} score       {d.mean:8.3f}  [{d.ci95[0]:.3f}, {d.ci95[1]:.3f}]")
-    if (h := report.hold_rate) is not None:
+    if (h := report.hold_rate) is not None and not h.steps_counted:
+        print(f"  hold rate        none: every episode ended before step {h.window[0]} ({h.preset})")
+    elif h is not None:
         print(
             f"  hold rate        {h.mean:8.3f}  [{h.ci95[0]:.3f}, {h.ci95[1]:.3f}]  "
             f"({h.preset}, steps {h.window[0]}-{h.window[1]})"
@@ -520,6 +524,11 @@ def cmd_export(args: argparse.Namespace) -> int:
         info = export_any_primitive(ws, args.name, args.out, force=args.force)
     if args.json:
         emit_json({"primitive": info.name, "out": args.out})
+    elif info.kind == "over":
+        print(
+            f"wrote {path_text(args.out)}: a policy over primitives' bundle; with numpy and SB3 alone,"
+            f" run_over.load({shown(repr(args.out))}) acts in the env (its run_over.py; docs/method.md)"
+        )
     else:
         print(
             f"wrote {path_text(args.out)}: stable_baselines3.PPO.load({shown(repr(args.out))})"
@@ -597,8 +606,14 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         help="a policy over these primitives: each of its actions runs one to its end (an option at"
         " its goal, another for --segment steps), paid by --goal or --reward; --steps counts decisions",
     )
-    p.add_argument(
-        "--segment", type=integer, metavar="N", help="with --over: steps a fixed primitive runs (default 20)"
+    bounded(
+        p.add_argument(
+            "--segment",
+            type=integer,
+            metavar="N",
+            help="with --over: steps a fixed primitive runs (default 20)",
+        ),
+        SEGMENT_STEPS,
     )
     p.add_argument("--steps", type=integer, metavar="N", help="PPO env steps")
     p.add_argument(

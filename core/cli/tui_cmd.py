@@ -17,8 +17,8 @@ from core.common.errors import PrimerError
 from core.common.paths import DEFAULT_WORKSPACE, expand, resolve_workspace
 from core.common.text import path_text
 from core.envs.env import validate_env
-from core.feedback.demonstration import SEGMENT_STEPS
 from core.store.defaults import default_env
+from core.store.demonstrations import SEGMENT_STEPS
 from core.store.workspace import Workspace
 
 DEFAULT_EPISODES = 20

@@ -16,20 +16,18 @@ import time
 
 import numpy as np
 
-from core.common.errors import Bound, PrimerError
+from core.common.errors import PrimerError
 from core.common.seeds import check_data_seeds
 from core.common.text import shown
 from core.envs.env import action_space_of, as_actions
 from core.feedback.previews import Previewer, PreviewRunner, rng_seed_for
 from core.store.comparisons import Segment, insert_comparison, insert_segment, load_segment, segment_arrays
-from core.store.demonstrations import DemoInfo, MenuItem, demo_actions, finish_demo, get_demo
+from core.store.demonstrations import SEGMENT_STEPS, DemoInfo, MenuItem, demo_actions, finish_demo, get_demo
 from core.store.effort import CHOICES, SECONDS, log_effort
 from core.store.episodes import get_episode, load_rollout, reserve_seeds
 from core.store.labels import PERSON
 from core.store.replay import replay_rollout
 from core.store.workspace import Workspace, write_npz_atomic
-
-SEGMENT_STEPS = Bound(1, 1000, "steps a person watches per choice")
 
 
 class DemoSession:

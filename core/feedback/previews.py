@@ -20,6 +20,7 @@ import numpy as np
 from gymnasium import spaces
 
 from core.common.errors import PrimerError
+from core.common.lists import comma_list
 from core.envs.env import action_space_of, as_actions, make_env
 from core.envs.kits import kit_for
 from core.envs.kits.base import Thumbnailer
@@ -62,7 +63,11 @@ def parse_menu(ws: Workspace, spec: str | list[str] | None, ends: GoalEnd | None
             raise PrimerError(
                 f"the workspace has {len(spec)} primitives; pick at most {MAX_MENU} with --primitives"
             )
-    parts = [p.strip() for p in (spec.split(",") if isinstance(spec, str) else spec) if p.strip()]
+    parts = (
+        list(comma_list(spec, "the menu"))
+        if isinstance(spec, str)
+        else [p.strip() for p in spec if p.strip()]
+    )
     if not parts:
         raise PrimerError("the menu is empty: name primitives, e.g. --primitives stabilize,left,right,drop")
     if len(parts) > MAX_MENU:

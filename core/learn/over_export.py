@@ -17,9 +17,9 @@ from core.common.fileio import check_output, write_with
 from core.learn.discriminator import Discriminator
 from core.learn.goal_options import option_of
 from core.learn.nets import MLP
+from core.learn.over_policy import load_top
 from core.learn.over_runner import FORMAT, VERSION
-from core.learn.policy_store import export_zip, load_ppo
-from core.learn.primitive_config import OverConfig
+from core.learn.policy_store import export_zip
 from core.learn.primitives import PrimitiveInfo, env_spaces, export_primitive, get_primitive, load_model
 from core.store.workspace import Workspace
 
@@ -46,11 +46,11 @@ def export_any_primitive(ws: Workspace, name: str, out: Path | str, force: bool 
 
 def over_bundle(ws: Workspace, info: PrimitiveInfo) -> bytes:
     """The bundle's bytes: manifest.json, top.zip, menu/<i>.zip, ends/<i>.npz, run_over.py."""
-    config = info.config_as(OverConfig)
+    config, top = load_top(ws, info)
     menu: list[dict[str, Any]] = []
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
-        z.writestr("top.zip", _sb3(load_ppo(ws.folder(info.path))))
+        z.writestr("top.zip", _sb3(top))
         for i, name in enumerate(config.menu):
             item: dict[str, Any] = {"name": name, "policy": f"menu/{i}.zip", "end": None}
             z.writestr(item["policy"], _sb3(load_model(ws, get_primitive(ws, name))))

@@ -72,11 +72,19 @@ def load_any_policy(ws: Workspace, name: str, deterministic: bool = False) -> "P
     info = get_primitive(ws, name)
     if info.kind != "over":
         return load_policy(ws, name, deterministic)
+    config, model = load_top(ws, info)
+    runs = [MenuRun(n, load_policy(ws, n, deterministic), option_of(ws, n)) for n in config.menu]
+    return OverPolicy(PrimitivePolicy(model, name, deterministic, info), runs, config.segment, info)
+
+
+def load_top(ws: Workspace, info: PrimitiveInfo) -> tuple[OverConfig, Any]:
+    """A policy over primitives' record and its top policy, which must choose among as many
+    actions as its menu has primitives (a row changed underneath may say otherwise)."""
     config = info.config_as(OverConfig)
     model = load_ppo(ws.folder(info.path))
-    runs = [MenuRun(n, load_policy(ws, n, deterministic), option_of(ws, n)) for n in config.menu]
-    if model.action_space.n != len(runs):  # type: ignore[attr-defined]
+    if getattr(model.action_space, "n", None) != len(config.menu):
         raise PrimerError(
-            f"{name!r} chooses among {model.action_space} but its menu has {len(runs)} primitives"
+            f"{info.name!r} chooses among {model.action_space} but its menu has {len(config.menu)}"
+            " primitives (in primer.sqlite; run `primer doctor`)"
         )
-    return OverPolicy(PrimitivePolicy(model, name, deterministic, info), runs, config.segment, info)
+    return config, model

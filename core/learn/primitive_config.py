@@ -12,6 +12,7 @@ from typing import Any
 from core.common.errors import PrimerError
 from core.common.typed_json import dump, load
 from core.learn.ppo import PPOConfig
+from core.store.demonstrations import SEGMENT_STEPS
 from core.store.option_ends import GoalEnd
 
 
@@ -190,6 +191,10 @@ class OverConfig:
     """What pays it: "goal" (a goal's discriminator) or "reward" (a learned reward model)."""
     reward_name: str
     reward_version: int
+
+    def __post_init__(self) -> None:
+        # Read back from a row as well: a segment of 0 would end every fixed run at once.
+        SEGMENT_STEPS.check("its segment", self.segment)
 
     def to_json(self) -> dict[str, Any]:
         return without_none(self)

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from core.common.errors import PrimerError
+from core.common.errors import Bound, PrimerError
 from core.common.text import shown
 from core.envs.env import action_space_of, as_actions
 from core.store.comparisons import MAX_SEGMENT_STEPS, load_segment
@@ -107,6 +107,9 @@ class DemoInfo:
         }
 
 
+SEGMENT_STEPS = Bound(1, 1000, "steps a person watches per choice")
+"""A demonstration's segment: the steps a menu item runs for a choice (one that does not end
+at its goal), and a policy over primitives' fixed run."""
 MAX_MENU = 9
 """The most items a menu holds: keys 1 to 9 choose them."""
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from core.common.errors import PrimerError
+from core.common.lists import comma_list
 from core.common.text import quoted, shown
 from core.store.workspace import Workspace, checked_rows, typed_row
 
@@ -192,7 +193,7 @@ def parse_ignore(text: str, width: int) -> tuple[int, ...]:
     text = text.strip()
     if not text or text.lower() == "none":
         return ()
-    parts = [t for t in text.replace(" ", "").split(",") if t]
+    parts = list(comma_list(text, "the ignored components"))
     if not all(t.isascii() and t.isdigit() and len(t) <= 6 for t in parts):  # int() takes ٣ and 1_0
         raise PrimerError(f"ignored components are indices like 0,1 (or none), not {shown(repr(text), 80)}")
     return check_ignore(tuple(int(t) for t in parts), width)

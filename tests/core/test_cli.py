@@ -192,3 +192,14 @@ def test_json_output_is_strict_and_tables_show_nothing_as_a_dash(capsys: pytest.
         "c": None,
     }
     assert "None" not in table([(1, None, 2.0)], ["id", "demo", "x"])
+
+
+def test_eval_says_when_no_step_of_the_hold_window_was_counted(capsys: pytest.CaptureFixture[str]) -> None:
+    from core.cli.train_cmds import print_eval
+    from core.learn.evaluation import EvalReport, HoldRate, Mean
+
+    none = HoldRate(float("nan"), (float("nan"), float("nan")), "lunarlander:stable", (50, 200), 0, 0)
+    report = EvalReport("p", 2, (1, 2), Mean(-100.0, (-120.0, -80.0)), 40.0, "stable", None, none)
+    print_eval("p", report, "most likely actions")
+    out = capsys.readouterr().out
+    assert "none: every episode ended before step 50" in out and "nan" not in out, out

@@ -1623,7 +1623,25 @@ def test_messages_name_what_the_user_typed(run_cli: Run, tmp_path: Path) -> None
             "not -inf",
         ),
         (("eval", "x", "--episodes", "-1e5"), "invalid whole number value: '-1e5'"),
+        # A list with an empty entry is refused, not run without it.
+        (
+            ("train-primitive", "t", "--over", "a,,b", "--goal", "stable", "--steps", "9"),
+            "--over 'a,,b' has an empty entry",
+        ),
+        (
+            ("demo", "--primitives", "a,b,", "--scripted", "lunarlander:land"),
+            "the menu 'a,b,' has an empty entry",
+        ),
+        (
+            ("compare", "lunarlander", "-w", str(tmp_path / "c"), "--seeds", "0,,1"),
+            "--seeds '0,,1' has an empty entry",
+        ),
+        (("goal", "add", "g2", "--ignore", "0,,1"), "the ignored components '0,,1' has an empty entry"),
         # An option's flags name their own ranges, not the range of what Primer stores.
+        (
+            ("train-primitive", "t", "--over", "a", "--goal", "stable", "--steps", "9", "--segment", "-5"),
+            "--segment must be from 1 to 1,000",
+        ),
         (
             (
                 "train-primitive",

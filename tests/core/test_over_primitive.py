@@ -2,6 +2,7 @@
 
 import importlib.util
 import json
+import sqlite3
 import subprocess
 import sys
 import zipfile
@@ -17,7 +18,7 @@ from core.learn.over_policy import OverPolicy, load_any_policy
 from core.learn.primitive_config import OverConfig
 from core.learn.primitives import get_primitive
 from core.store.option_ends import GoalEnd
-from core.store.workspace import Workspace
+from core.store.workspace import DB_NAME, Workspace
 from tests.core.test_options import _option_primitive
 
 Run = Callable[..., tuple[int, str, str]]
@@ -83,6 +84,22 @@ def test_what_a_policy_over_primitives_does_not_take_is_refused(trained: Workspa
     assert code == 2 and "is a policy over primitives itself" in err
     code, _, err = run_cli("export", "top", "--out", str(trained.root.parent / "top.npz"))
     assert code == 2 and "must end in .zip" in err
+    # Its stored record changed underneath is refused where it is read, by eval and export alike.
+    out = str(trained.root.parent / "top.zip")
+    for change, said in (
+        ("json_set(config, '$.segment', 0)", "its segment must be from 1 to 1,000"),
+        ("json_set(config, '$.menu', json('[]'))", "but its menu has 0 primitives"),
+    ):
+        conn = sqlite3.connect(trained.root / DB_NAME)
+        with conn:
+            before = conn.execute("SELECT config FROM primitives WHERE name = 'top'").fetchone()[0]
+            conn.execute(f"UPDATE primitives SET config = {change} WHERE name = 'top'")
+        for args in (("eval", "top", "--episodes", "1"), ("export", "top", "--out", out)):
+            code, _, err = run_cli(*args)
+            assert code == 2 and said in err and "Traceback" not in err, (change, args, err)
+        with conn:
+            conn.execute("UPDATE primitives SET config = ? WHERE name = 'top'", (before,))
+        conn.close()
 
 
 def test_an_exported_policy_over_primitives_runs_without_primer_as_primer_runs_it(
@@ -95,8 +112,8 @@ def test_an_exported_policy_over_primitives_runs_without_primer_as_primer_runs_i
     )
     assert code == 0, err
     out = tmp_path / "top.zip"
-    code, _, err = run_cli("export", "top", "--out", str(out))
-    assert code == 0, err
+    code, said, err = run_cli("export", "top", "--out", str(out))
+    assert code == 0 and "run_over.load(" in said and "PPO.load" not in said, (said, err)
     with zipfile.ZipFile(out) as bundle:
         names = set(bundle.namelist())
         manifest = json.loads(bundle.read("manifest.json"))

@@ -313,3 +313,13 @@ async def test_a_policy_over_primitives_from_its_dialog(
         error = dialog.query_one("#train-error", Static)
         assert await until(pilot, lambda: "is a policy over primitives itself" in str(error.render()))
         assert app.screen is dialog
+        # On a goal with no discriminator the dialog says that is why nothing pays it.
+        await pilot.press("escape")
+        await pilot.press("down", "O")
+        assert await until(pilot, lambda: isinstance(app.screen, OverPrimitiveModal))
+        dialog = app.screen
+        dialog.query_one("#over-name", Input).value = "over-2"
+        await pilot.press("enter")
+        error = dialog.query_one("#train-error", Static)
+        said = "the goal 'off' has no discriminator yet: press d"
+        assert await until(pilot, lambda: said in str(error.render())), str(error.render())

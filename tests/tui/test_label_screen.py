@@ -8,7 +8,7 @@ from textual.pilot import Pilot
 from core.store.effort import effort_summary
 from core.store.labels import list_labels
 from core.store.workspace import Workspace
-from tests.tui.conftest import settle
+from tests.tui.conftest import settle, until
 from tui.app import PrimerApp
 from tui.screens.label import LabelScreen
 from tui.widgets.frame_view import FrameView
@@ -99,6 +99,24 @@ async def test_goal_picker_creates_and_switches(make_app: MakeApp, ws_path: Path
         await pilot.press("p")
     assert saved(ws_path, "hover") == [(1, 0, True)]
     assert saved(ws_path, "stable") == []
+
+
+async def test_down_and_enter_in_one_read_pick_the_goal_below(make_app: MakeApp, ws_path: Path) -> None:
+    """Keys that arrive together act in order: ↓ moves the picker's list before ⏎ picks."""
+    from textual import events
+
+    from tui.screens.goal_picker import GoalPicker
+
+    app = make_app(screen="label", goal="stable", episode=1)
+    async with app.run_test(size=(120, 40)) as pilot:
+        await pilot.press("g")
+        assert await until(pilot, lambda: isinstance(app.screen, GoalPicker))
+        for key in ("down", "enter"):  # one burst, as a terminal delivers them
+            app.post_message(events.Key(key, None))
+        assert await until(pilot, lambda: isinstance(app.screen, LabelScreen))
+        assert app.screen.goal_name == "off", app.screen.goal_name  # type: ignore[attr-defined]
+        await pilot.press("p")
+    assert saved(ws_path, "off") == [(1, 0, True)] and saved(ws_path, "stable") == []
 
 
 async def test_quit_from_label_returns_to_episodes(make_app: MakeApp) -> None:

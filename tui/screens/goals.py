@@ -571,8 +571,7 @@ class GoalsScreen(PrimerScreen[None]):
             self.notify("no primitive yet: train one with t", severity="warning")
             return
         goal = self.goal()
-        if goal is not None and goal not in {d.goal for d in list_discriminators(self.ws)}:
-            goal = None  # nothing to pay it yet: the dialog offers the reward model
+        pays = goal is not None and goal in {d.goal for d in list_discriminators(self.ws)}
 
         def start(spec: OverPrimitiveSpec | None) -> None:
             if spec is None:
@@ -586,7 +585,7 @@ class GoalsScreen(PrimerScreen[None]):
             said = f"job {job.id}: training {spec.primitive!r} over {', '.join(spec.menu)}"
             self.notify(said + rounded(spec.ppo, spec.steps))
 
-        self.app.push_screen(OverPrimitiveModal(self.ws, goal), start)
+        self.app.push_screen(OverPrimitiveModal(self.ws, goal, pays), start)
 
     def action_jobs(self) -> None:
         self.open("jobs")

@@ -16,12 +16,12 @@ from textual.containers import Vertical
 from textual.widgets import Checkbox, Input, Label, Static
 
 from core.common.errors import PrimerError
-from core.feedback.demonstration import SEGMENT_STEPS
+from core.common.lists import comma_list
 from core.jobs.kinds.over_primitive import DEFAULT_DECISIONS, OverPrimitiveSpec, over_primitive_spec
 from core.jobs.registry import check_free_name, free_name
 from core.learn.primitives import get_primitive, list_primitives
 from core.learn.reward_model import list_reward_models
-from core.store.demonstrations import MAX_MENU
+from core.store.demonstrations import MAX_MENU, SEGMENT_STEPS
 from core.store.workspace import Workspace
 from tui.markup import lit
 from tui.screens.checked_dialog import CheckedDialog
@@ -35,9 +35,10 @@ def acting_primitives(ws: Workspace) -> list[str]:
 
 
 class OverPrimitiveModal(CheckedDialog[OverPrimitiveSpec]):
-    def __init__(self, ws: Workspace, goal: str | None) -> None:
+    def __init__(self, ws: Workspace, goal: str | None, goal_pays: bool) -> None:
+        """`goal`: the goal under the Goals screen's cursor; `goal_pays`: it has a discriminator."""
         super().__init__()
-        self.ws, self.goal = ws, goal
+        self.ws, self.goal, self.goal_pays = ws, goal, goal_pays
         models = list_reward_models(ws)
         self.reward = models[-1].name if models else None
 
@@ -57,7 +58,7 @@ class OverPrimitiveModal(CheckedDialog[OverPrimitiveSpec]):
             yield Label(self._paid_text())
             yield Check(
                 "paid by the latest reward model",
-                value=self.goal is None and self.reward is not None,
+                value=not self.goal_pays and self.reward is not None,
                 id="over-by-reward",
                 disabled=self.reward is None,
             )
@@ -71,20 +72,25 @@ class OverPrimitiveModal(CheckedDialog[OverPrimitiveSpec]):
             yield Static(id="train-error")
 
     def _paid_text(self) -> str:
-        goal = f"the goal {lit(self.goal)}'s discriminator" if self.goal else None
+        goal = f"the goal {lit(self.goal)}'s discriminator" if self.goal and self.goal_pays else None
         reward = f"the reward model {lit(self.reward)}" if self.reward else None
         if goal and reward:
             return f"paid by {goal}, or, ticked, by {reward}"
         if goal:
             return f"paid by {goal} (no reward model yet)"
         if reward:
-            return f"paid by {reward} (the goal under the cursor has no discriminator)"
-        return "nothing can pay it yet: a goal's discriminator (d) or a reward model (W)"
+            return f"paid by {reward} ({self._no_goal()})"
+        return f"nothing can pay it yet: {self._no_goal()}, and no reward model (W)"
+
+    def _no_goal(self) -> str:
+        if self.goal is None:
+            return "no goal picked"
+        return f"the goal {lit(self.goal)} has no discriminator yet (d)"
 
     def answer(self) -> OverPrimitiveSpec:
         """What was typed, checked; PrimerError says what is wrong (the dialog stays open)."""
         name = self.query_one("#over-name", Input).value.strip()
-        menu = tuple(n.strip() for n in self.query_one("#over-menu", Input).value.split(",") if n.strip())
+        menu = comma_list(self.query_one("#over-menu", Input).value, "the menu")
         steps = whole_number(self.query_one("#over-steps", Input).value, "decisions")
         segment = whole_number(self.query_one("#over-segment", Input).value, "the segment")
         check_free_name(self.ws, name)
@@ -97,8 +103,13 @@ class OverPrimitiveModal(CheckedDialog[OverPrimitiveSpec]):
             if self.reward is None:
                 raise PrimerError("no reward model yet: demonstrate (D), then W")
             reward, reward_name = "reward", self.reward
-        elif self.goal is None:
-            raise PrimerError("no goal picked to pay it: pick one, or tick the reward model")
+        elif self.goal is None or not self.goal_pays:
+            why = (
+                "no goal picked"
+                if self.goal is None
+                else f"the goal {self.goal!r} has no discriminator yet: press d"
+            )
+            raise PrimerError(f"{why}; or tick the reward model" if self.reward else why)
         else:
             reward, reward_name = "goal", self.goal
         return replace(over_primitive_spec(self.ws, name, menu, reward, reward_name, steps), segment=segment)

@@ -22,6 +22,7 @@ from textual.validation import Integer
 from textual.widgets import Input
 
 from core.common.errors import PrimerError
+from core.common.numbers import whole_number as parse_whole
 from core.common.text import shown
 
 MAX_FIELD = 200
@@ -53,6 +54,17 @@ class Field(Input):
                 event.stop()
                 event.prevent_default()
                 return
+        if event.is_printable:
+            return  # typed into the field
+        # A key the field does not take (↓ in the goal picker moves its list) is its dialog's
+        # or screen's binding: run it now too, or `Down Enter` in one read submits before the
+        # list has moved, and picks what was highlighted before.
+        for node in self.ancestors:
+            for binding in node._bindings.key_to_bindings.get(event.key, ()):
+                if not binding.priority and await self.app.run_action(binding.action, node):
+                    event.stop()
+                    event.prevent_default()
+                    return
 
     _refused_at = -1e9
 
@@ -107,6 +119,6 @@ def field(*args: Any, **kwargs: Any) -> Field:
 def whole_number(text: str, name: str) -> int:
     """The whole number typed in field `name`, or a PrimerError that quotes what was typed."""
     try:
-        return int(text.strip())
+        return parse_whole(text)  # ASCII digits, as on the command line: not "١" or "1_0"
     except ValueError:
         raise PrimerError(f"{name} must be a whole number, not {shown(text, 40)!r}") from None

@@ -14,7 +14,6 @@ from typing import TYPE_CHECKING, Any, ClassVar
 from core.common.errors import PrimerError
 from core.common.seeds import training_seed
 from core.envs.env import EnvRef
-from core.feedback.demonstration import SEGMENT_STEPS
 from core.jobs.kinds.training import train_ppo
 from core.jobs.queue import enqueue
 from core.jobs.record import Job
@@ -29,7 +28,7 @@ from core.learn.ppo import PPOConfig
 from core.learn.primitive_config import GoalConfig, OverConfig, without_none
 from core.learn.primitives import PrimitivePolicy, get_primitive, register_primitive
 from core.learn.reward_model import RewardModelInfo, get_reward_model_info, read_reward_model
-from core.store.demonstrations import MAX_MENU
+from core.store.demonstrations import MAX_MENU, SEGMENT_STEPS
 from core.store.goals import get_goal
 from core.store.option_ends import GoalEnd
 from core.store.workspace import Workspace
