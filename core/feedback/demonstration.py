@@ -17,6 +17,7 @@ import time
 import numpy as np
 
 from core.common.errors import PrimerError
+from core.common.numbers import is_int
 from core.common.seeds import check_data_seeds
 from core.common.text import shown
 from core.envs.env import action_space_of, as_actions
@@ -196,7 +197,10 @@ def verify_demo(ws: Workspace, demo_id: int) -> list[str]:
     demo = get_demo(ws, demo_id)
     problems: list[str] = []
     rows = ws.query("SELECT * FROM segments WHERE demo_id = ? ORDER BY decision, option", (demo_id,))
-    decisions = sorted({r["decision"] for r in rows}, key=str)
+    # Numbers in order (10 after 9), and any crafted cell that is no number after them.
+    decisions = sorted(
+        {r["decision"] for r in rows}, key=lambda d: (0, d, "") if is_int(d) else (1, 0, str(d))
+    )
     if decisions != list(range(len(decisions))):  # the path is read decision by decision
         problems.append(
             f"its segments' decisions are {shown(', '.join(map(str, decisions)), 80)}, not 0 to"

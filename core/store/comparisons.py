@@ -590,7 +590,9 @@ def _actions(raw: Any, key: str, space: Any) -> np.ndarray:
             arr = np.asarray(raw, dtype=np.float64)
         except (TypeError, ValueError):
             raise PrimerError(f"{key!r} must be a list of actions of shape {space.shape}") from None
-        if arr.shape[1:] != space.shape or (len(raw) == 0 and arr.ndim != 1) or not np.isfinite(arr).all():
+        if len(raw) == 0:  # no actions (a segment from the episode's start): np.asarray gives (0,)
+            arr = np.zeros((0, *space.shape), dtype=np.float64)
+        if arr.shape[1:] != space.shape or not np.isfinite(arr).all():
             raise PrimerError(f"{key!r} must be a list of finite actions of shape {space.shape}")
         return as_actions(arr, space)
     if not isinstance(raw, list) or not all(is_int(a) and -(2**62) < a < 2**62 for a in raw):

@@ -96,6 +96,17 @@ def test_verify_catches_a_changed_segment(demo_ws: Workspace) -> None:
     assert any("option 1" in p for p in verify_demo(demo_ws, s.id))
 
 
+def test_a_demonstration_of_more_than_ten_choices_verifies(demo_ws: Workspace) -> None:
+    """Its decisions in order are 0 to 10, not 0, 1, 10, 2, ... (sorted as text they were, and
+    every long demonstration was called changed outside Primer)."""
+    s = DemoSession(demo_ws, parse_menu(demo_ws, "p1,p2"), segment=2, seed=5)
+    for _ in range(11):
+        s.previews()
+        s.choose(0)
+    s.stop()
+    assert verify_demo(demo_ws, s.id) == []
+
+
 def test_sampling_is_seeded_per_preview(demo_ws: Workspace) -> None:
     menu = parse_menu(demo_ws, "p1,p2")
     a = DemoSession(demo_ws, menu, segment=30, seed=3, policy_seed=99)

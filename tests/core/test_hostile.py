@@ -3257,3 +3257,18 @@ def test_an_npz_member_that_is_no_array_is_said_as_such(tmp_path: Path, member: 
         z.writestr(member, "hi")
     with pytest.raises(PrimerError, match="is not an array"):
         read_npz(path)
+
+
+def test_an_exported_segment_from_an_episodes_start_imports_in_a_continuous_env() -> None:
+    """A demonstration's first decision starts at step 0: its prefix is an empty list, which
+    numpy reads as shape (0,), and a continuous env's import refused Primer's own export."""
+    from gymnasium import spaces
+
+    from core.store.comparisons import _actions
+
+    box = spaces.Box(-2.0, 2.0, shape=(1,), dtype=np.float32)
+    assert _actions([], "prefix", box).shape == (0, 1)
+    assert _actions([[0.5], [-1.0]], "prefix", box).shape == (2, 1)
+    for bad in ([0.5], [[0.5, 1.0]], [[float("nan")]], [[]]):
+        with pytest.raises(PrimerError, match="must be a list of finite actions"):
+            _actions(bad, "prefix", box)

@@ -133,3 +133,43 @@ async def test_a_whole_numbers_field_keeps_what_was_typed_and_the_lines_past_a_p
         app2.post_message(events.Paste("one\n"))  # one line and its newline: nothing to say
         await pilot.pause(0.2)
         assert sum("first line" in str(n.message) for n in app2._notifications) == 1
+
+
+async def _burst(app: App[Any], keys: tuple[str, ...]) -> None:
+    """Keys that arrive in one read, as a fast typist's or a pasted line's do."""
+    for key in keys:
+        char = key if len(key) == 1 else None
+        app.post_message(events.Key(key, char))
+
+
+async def test_a_dialogs_enter_acts_on_the_keys_typed_before_it_in_one_read(make_app: Any) -> None:
+    """Enter starts these dialogs from any of their widgets (a priority binding), and ran as it
+    arrived: `Tab C-u 7 Enter` in one read started with the defaults, not N 7, and the reward
+    dialog started a 3-million-step job where its rounds were refused when typed slowly."""
+    from textual.widgets import Static
+
+    from tui.screens.demo_setup import DemoSetup
+    from tui.screens.reward_setup import RewardPrimitiveModal
+
+    app = make_app(screen="goals")
+    async with app.run_test(size=(120, 40)) as pilot:
+        answers: list[Any] = []
+        app.push_screen(DemoSetup(["a", "b"], segment=20), answers.append)
+        await pilot.pause()
+        await _burst(app, ("tab", "ctrl+u", "7", "enter"))
+        for _ in range(100):
+            if answers:
+                break
+            await pilot.pause(0.02)
+        assert answers == [(["a", "b"], 7)]
+        dialog = RewardPrimitiveModal(app.ws, "land", 0.9)
+        app.push_screen(dialog, answers.append)
+        await pilot.pause()
+        await _burst(app, ("tab", "ctrl+u", "3", "enter"))  # 3 steps for its 5 rounds
+        error = dialog.query_one("#train-error", Static)
+        for _ in range(100):
+            if "rounds need at least" in str(error.render()):
+                break
+            await pilot.pause(0.02)
+        assert "5 rounds need at least 5 steps" in str(error.render()) and app.screen is dialog
+        assert len(answers) == 1

@@ -1,5 +1,6 @@
 """Pick a demonstration's menu of primitives and the env's own actions, and its segment length N."""
 
+from textual import events
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Vertical
@@ -8,7 +9,14 @@ from textual.widgets import Input, Label, SelectionList
 from core.common.errors import PrimerError
 from core.store.demonstrations import MAX_MENU
 from tui.screens.dialog import Dialog
-from tui.widgets.fields import field, whole_number
+from tui.widgets.fields import field, keys_in_order, whole_number
+
+
+class MenuList(SelectionList[str]):
+    """The menu's list, taking keys in order as the dialog's fields do (`keys_in_order`)."""
+
+    async def _on_key(self, event: events.Key) -> None:
+        keys_in_order(self, event)
 
 
 class DemoSetup(Dialog[tuple[list[str], int] | None]):
@@ -35,7 +43,7 @@ class DemoSetup(Dialog[tuple[list[str], int] | None]):
             chosen += few
         with Vertical(id="demo-setup"):
             yield Label("Demonstrate with  (space: toggle · enter: start · esc: cancel)")
-            yield SelectionList[str](*items, id="demo-menu")
+            yield MenuList(*items, id="demo-menu")
             yield Label("steps per choice (N)")
             yield field(str(self.segment), id="demo-segment", type="integer")
 
@@ -43,6 +51,9 @@ class DemoSetup(Dialog[tuple[list[str], int] | None]):
         self.query_one(SelectionList).focus()
 
     def action_start(self) -> None:
+        self.in_order(self._start)
+
+    def _start(self) -> None:
         menu = list(self.query_one(SelectionList).selected)
         try:
             n = whole_number(self.query_one(Input).value, "N")

@@ -70,4 +70,4 @@ class RewardPrimitiveModal(CheckedDialog[RewardPrimitiveSpec]):
         )
 
     def action_start(self) -> None:
-        self.finish()
+        self.in_order(self.finish)

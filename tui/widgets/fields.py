@@ -19,6 +19,7 @@ from typing import Any
 
 from textual import events
 from textual.validation import Integer
+from textual.widget import Widget
 from textual.widgets import Input
 
 from core.common.errors import PrimerError
@@ -30,24 +31,33 @@ REFUSED_AGAIN_S = 2.0
 """A refused character is said at most once in this many seconds (a held key would flood)."""
 
 
+def keys_in_order(widget: Widget, event: events.Key) -> bool:
+    """Whether `event` was handled here the way keys typed together need: one sent to `widget`
+    before a Tab moved the focus goes on to the widget that has it now, and Tab moves the focus
+    at once (as a binding it would run after the keys behind it had gone to the old widget)."""
+    focused = widget.screen.focused
+    if focused is not None and focused is not widget:  # sent here before a Tab moved the focus
+        event.stop()
+        event.prevent_default()
+        focused.post_message(events.Key(event.key, event.character))
+        return True
+    if event.key in ("tab", "shift+tab"):
+        event.stop()
+        event.prevent_default()
+        if event.key == "tab":
+            widget.screen.focus_next()
+        else:
+            widget.screen.focus_previous()
+        return True
+    return False
+
+
 class Field(Input):
     """An `Input` whose own editing keys act in order, and whose pastes are cut to fit. (Textual
     calls each class's handler in turn, this one first, unless one prevents the default.)"""
 
     async def _on_key(self, event: events.Key) -> None:
-        focused = self.screen.focused
-        if focused is not None and focused is not self:  # sent here before a Tab moved the focus
-            event.stop()
-            event.prevent_default()
-            focused.post_message(events.Key(event.key, event.character))
-            return
-        if event.key in ("tab", "shift+tab"):
-            event.stop()
-            event.prevent_default()
-            if event.key == "tab":
-                self.screen.focus_next()
-            else:
-                self.screen.focus_previous()
+        if keys_in_order(self, event):
             return
         for binding in self._bindings.key_to_bindings.get(event.key, ()):
             if not binding.priority and await self.app.run_action(binding.action, self):
