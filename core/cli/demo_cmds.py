@@ -9,6 +9,7 @@ from core.cli.option_flags import add_end_flags, goal_end
 from core.cli.output import bounded, emit_json, integer, said_damaged, table
 from core.cli.tui_cmd import check_terminal
 from core.common.errors import PrimerError
+from core.common.lists import comma_list
 from core.common.paths import resolve_workspace
 from core.common.progress import Progress
 from core.common.text import number_text, path_text
@@ -111,8 +112,20 @@ def cmd_demos(args: argparse.Namespace) -> int:
     return 1 if damaged else 0
 
 
+NOT_FOR = {
+    "list": ("file", "no_verify", "force"),
+    "export": ("demo", "no_verify"),
+    "import": ("source", "demo", "force"),
+}
+"""What each action of `primer comparisons` does not take: given, it is refused, not ignored."""
+
+
 def cmd_comparisons(args: argparse.Namespace) -> int:
-    sources = tuple(args.source.split(",")) if args.source else None
+    given = [k for k in NOT_FOR[args.action] if getattr(args, k) not in (None, False)]
+    if given:
+        flags = ", ".join("FILE" if k == "file" else f"--{k.replace('_', '-')}" for k in given)
+        raise PrimerError(f"{flags}: not for `primer comparisons {args.action}`")
+    sources = comma_list(args.source, "--source") if args.source else None
     if sources and any(s not in SOURCES for s in sources):
         raise PrimerError(f"--source takes {', '.join(SOURCES)} (comma-separated)")
     with open_ws(args) as ws:

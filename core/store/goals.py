@@ -196,7 +196,12 @@ def parse_ignore(text: str, width: int) -> tuple[int, ...]:
     parts = list(comma_list(text, "the ignored components"))
     if not all(t.isascii() and t.isdigit() and len(t) <= 6 for t in parts):  # int() takes ٣ and 1_0
         raise PrimerError(f"ignored components are indices like 0,1 (or none), not {shown(repr(text), 80)}")
-    return check_ignore(tuple(int(t) for t in parts), width)
+    indices = [int(t) for t in parts]
+    if twice := sorted({i for i in indices if indices.count(i) > 1}):
+        raise PrimerError(
+            f"the ignored components {quoted(text, 80)} name {', '.join(map(str, twice))} twice"
+        )
+    return check_ignore(tuple(indices), width)
 
 
 def _check_absorbing(absorbing: Any) -> None:

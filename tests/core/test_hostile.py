@@ -1623,6 +1623,19 @@ def test_messages_name_what_the_user_typed(run_cli: Run, tmp_path: Path) -> None
             "not -inf",
         ),
         (("eval", "x", "--episodes", "-1e5"), "invalid whole number value: '-1e5'"),
+        # An option an action of `comparisons` does not take is refused, not ignored.
+        (
+            ("comparisons", "export", str(tmp_path / "c.jsonl"), "--demo", "2"),
+            "--demo: not for `primer comparisons export`",
+        ),
+        (
+            ("comparisons", "import", str(tmp_path / "c.jsonl"), "--source", "demo"),
+            "--source: not for `primer comparisons import`",
+        ),
+        (
+            ("comparisons", "list", "extra.jsonl", "--force"),
+            "FILE, --force: not for `primer comparisons list`",
+        ),
         # A list with an empty entry is refused, not run without it.
         (
             ("train-primitive", "t", "--over", "a,,b", "--goal", "stable", "--steps", "9"),
@@ -1637,6 +1650,7 @@ def test_messages_name_what_the_user_typed(run_cli: Run, tmp_path: Path) -> None
             "--seeds '0,,1' has an empty entry",
         ),
         (("goal", "add", "g2", "--ignore", "0,,1"), "the ignored components '0,,1' has an empty entry"),
+        (("goal", "add", "g2", "--ignore", "0,0"), "the ignored components '0,0' name 0 twice"),
         # An option's flags name their own ranges, not the range of what Primer stores.
         (
             ("train-primitive", "t", "--over", "a", "--goal", "stable", "--steps", "9", "--segment", "-5"),
