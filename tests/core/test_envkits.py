@@ -195,7 +195,7 @@ def test_kits_whose_very_name_or_message_fails_are_refused_in_one_line(
     monkeypatch.setenv(reg.ENV_VAR, "odd_kit2")
     module.KIT = Vague  # type: ignore[attr-defined]
     monkeypatch.setattr(reg, "_loaded", None)
-    with pytest.raises(PrimerError, match=re.escape("'vague': handles() failed (RuntimeError: nobool)")):
+    with pytest.raises(PrimerError, match=re.escape("'vague': handles() answered out of the kit protocol")):
         kit_for("CartPole-v1")
     module.KIT = Shouts  # type: ignore[attr-defined]
     monkeypatch.setattr(reg, "_loaded", None)
@@ -336,6 +336,21 @@ def test_a_kit_that_cannot_tell_success_says_so(fresh_registry: None) -> None:
     kit = kit_for("MountainCar-v0")
     assert kit.success(None, None, 0.0, True, {"unsure": 1}) is None
     assert kit.success(None, None, 0.0, True, {}) is True
+
+
+@pytest.mark.parametrize("answer", ["no", float("nan"), 2, [], "False"])
+def test_a_success_that_is_no_yes_or_no_is_refused_not_counted(fresh_registry: None, answer: Any) -> None:
+    """`bool("no")` is True: an answer of another type would count as a success."""
+
+    class Says(BoxKit):
+        name = "says"
+
+        def success(self, env: Any, obs: Any, reward: float, terminated: bool, info: dict[str, Any]) -> Any:
+            return answer
+
+    envkits.register_kit(Says())
+    with pytest.raises(PrimerError, match=re.escape("'says': success() answered out of the kit protocol")):
+        kit_for("MountainCar-v0").success(None, None, 0.0, True, {})
 
 
 def test_an_entry_point_kit(fresh_registry: None, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -78,11 +78,18 @@ def _wrong(where: str, what: str) -> PrimerError:
 
 
 def _yes_no(value: Any, where: str) -> bool:
-    return bool(value)  # its `bool` failing is a failure of the method, said as one
+    """True or False (numpy's too, or 0 and 1): `"no"` or NaN would read as yes."""
+    if isinstance(value, bool | np.bool_) or (type(value) is int and value in (0, 1)):
+        return bool(value)
+    raise _wrong(where, "True or False")
 
 
 def _yes_no_or_none(value: Any, where: str) -> bool | None:
-    return None if value is None else bool(value)
+    if value is None:
+        return None
+    if isinstance(value, bool | np.bool_) or (type(value) is int and value in (0, 1)):
+        return bool(value)
+    raise _wrong(where, "True, False or None")
 
 
 def _words_or_none(value: Any, where: str) -> str | None:
