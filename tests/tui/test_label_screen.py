@@ -101,8 +101,11 @@ async def test_goal_picker_creates_and_switches(make_app: MakeApp, ws_path: Path
     assert saved(ws_path, "stable") == []
 
 
-async def test_down_and_enter_in_one_read_pick_the_goal_below(make_app: MakeApp, ws_path: Path) -> None:
-    """Keys that arrive together act in order: ↓ moves the picker's list before ⏎ picks."""
+async def test_down_enter_and_a_label_in_one_read_label_for_the_goal_below(
+    make_app: MakeApp, ws_path: Path
+) -> None:
+    """Keys that arrive together act in order: ↓ moves the picker's list before ⏎ picks, and
+    the label key after them reaches the label screen once the picker has closed."""
     from textual import events
 
     from tui.screens.goal_picker import GoalPicker
@@ -111,12 +114,13 @@ async def test_down_and_enter_in_one_read_pick_the_goal_below(make_app: MakeApp,
     async with app.run_test(size=(120, 40)) as pilot:
         await pilot.press("g")
         assert await until(pilot, lambda: isinstance(app.screen, GoalPicker))
-        for key in ("down", "enter"):  # one burst, as a terminal delivers them
-            app.post_message(events.Key(key, None))
+        for key in ("down", "enter", "p"):  # one burst, as a terminal delivers them
+            app.post_message(events.Key(key, "p" if key == "p" else None))
         assert await until(pilot, lambda: isinstance(app.screen, LabelScreen))
         assert app.screen.goal_name == "off", app.screen.goal_name  # type: ignore[attr-defined]
-        await pilot.press("p")
-    assert saved(ws_path, "off") == [(1, 0, True)] and saved(ws_path, "stable") == []
+        # The `p` sent to the picker's field before it closed labels the frame, for the new goal.
+        assert await until(pilot, lambda: saved(ws_path, "off") == [(1, 0, True)], 10), saved(ws_path, "off")
+    assert saved(ws_path, "stable") == []
 
 
 async def test_quit_from_label_returns_to_episodes(make_app: MakeApp) -> None:

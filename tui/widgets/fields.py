@@ -35,7 +35,16 @@ def keys_in_order(widget: Widget, event: events.Key) -> bool:
     """Whether `event` was handled here the way keys typed together need: one sent to `widget`
     before a Tab moved the focus goes on to the widget that has it now, and Tab moves the focus
     at once (as a binding it would run after the keys behind it had gone to the old widget)."""
-    focused = widget.screen.focused
+    app, screen = widget.app, widget.screen
+    if screen is not app.screen or getattr(screen, "_answered", False):
+        # Sent here before the dialog closed (`g Down Enter p` on the label screen: the `p`):
+        # the screen beneath takes it, once the dialog is gone.
+        event.stop()
+        event.prevent_default()
+        again = events.Key(event.key, event.character)
+        app.call_after_refresh(app.post_message, again)
+        return True
+    focused = screen.focused
     if focused is not None and focused is not widget:  # sent here before a Tab moved the focus
         event.stop()
         event.prevent_default()
@@ -56,13 +65,30 @@ class Field(Input):
     """An `Input` whose own editing keys act in order, and whose pastes are cut to fit. (Textual
     calls each class's handler in turn, this one first, unless one prevents the default.)"""
 
+    _submitted = False
+    """Enter was just run here: its dialog may close on it, and keys behind it wait until then."""
+
     async def _on_key(self, event: events.Key) -> None:
+        if self._submitted:
+            # Keys sent with the Enter (`g Down Enter p`): delivered again once the dialog has
+            # answered, to the screen beneath if it closed, or here if it stayed open.
+            event.stop()
+            event.prevent_default()
+            again = events.Key(event.key, event.character)
+
+            def deliver() -> None:
+                self._submitted = False
+                self.app.post_message(again)
+
+            self.app.call_after_refresh(deliver)
+            return
         if keys_in_order(self, event):
             return
         for binding in self._bindings.key_to_bindings.get(event.key, ()):
             if not binding.priority and await self.app.run_action(binding.action, self):
                 event.stop()
                 event.prevent_default()
+                self._submitted = binding.action == "submit"
                 return
         if event.is_printable:
             return  # typed into the field
