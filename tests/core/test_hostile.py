@@ -1599,6 +1599,10 @@ def test_a_database_that_is_not_a_file(tmp_path: Path, kind: str, capsys: pytest
         assert "Traceback" not in err
 
 
+OPTION = ("train-primitive", "x", "--goal", "stable", "--steps", "9", "--ends-at-goal")
+"""A goal primitive that ends at its goal, its rule's flags to come."""
+
+
 def test_messages_name_what_the_user_typed(run_cli: Run, tmp_path: Path) -> None:
     for args, words in (
         (("import-episode", ""), "the file name given is empty"),
@@ -1608,20 +1612,7 @@ def test_messages_name_what_the_user_typed(run_cli: Run, tmp_path: Path) -> None
         (("record", "--episodes", "-1"), "--episodes must be from 1 to 100,000"),
         (("eval", "x", "--episodes", "0"), "--episodes must be from 1 to 2,000"),
         # Negative numbers argparse would take for options: the value of the flag before them.
-        (
-            (
-                "train-primitive",
-                "x",
-                "--goal",
-                "stable",
-                "--steps",
-                "9",
-                "--ends-at-goal",
-                "--end-prob",
-                "-inf",
-            ),
-            "not -inf",
-        ),
+        ((*OPTION, "--end-prob", "-inf"), "not -inf"),
         (("eval", "x", "--episodes", "-1e5"), "invalid whole number value: '-1e5'"),
         # An option an action of `comparisons` does not take is refused, not ignored.
         (
@@ -1656,20 +1647,7 @@ def test_messages_name_what_the_user_typed(run_cli: Run, tmp_path: Path) -> None
             ("train-primitive", "t", "--over", "a", "--goal", "stable", "--steps", "9", "--segment", "-5"),
             "--segment must be from 1 to 1,000",
         ),
-        (
-            (
-                "train-primitive",
-                "x",
-                "--goal",
-                "stable",
-                "--steps",
-                "9",
-                "--ends-at-goal",
-                "--end-hold",
-                "-1",
-            ),
-            "--end-hold must be from 1 to 1,000",
-        ),
+        ((*OPTION, "--end-hold", "-1"), "--end-hold must be from 1 to 1,000"),
         (
             ("demo", "--primitives", "x", "--ends-at-goal", "--end-max", "99999999999999999999"),
             "--end-max must be from 1 to 10,000",

@@ -37,6 +37,12 @@ class Dialog(ModalScreen[ResultT]):
 
     _answered = False
 
+    @property
+    def answered(self) -> bool:
+        """It has dismissed itself (and is closing, or gone): keys that reach it now are meant
+        for the screen beneath."""
+        return self._answered
+
     def dismiss(self, result: ResultT | None = None) -> AwaitComplete:
         if self._answered or not self.is_current:
             done: AwaitComplete = AwaitComplete.nothing()  # type: ignore[no-untyped-call]

@@ -6,6 +6,9 @@ events file are read there, never on the UI thread) and draws the watched job's
 progress bar and training curve. Evaluation and recording run in worker threads.
 """
 
+from collections.abc import Callable
+from typing import Protocol, TypeVar
+
 from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
@@ -25,6 +28,7 @@ from core.learn.primitives import PrimitiveInfo, list_primitives
 from core.store.episodes import list_episodes
 from core.store.goals import list_goals
 from core.store.labels import label_counts
+from core.store.workspace import Workspace
 from tui.markup import lit
 from tui.screens.base import PrimerScreen
 from tui.screens.job_log import SCREEN_LOG_BYTES
@@ -48,6 +52,20 @@ the count of UI-thread reads when it began), and the fingerprint of what they sh
 
 EVAL_EPISODES = 20
 RECORD_EPISODES = 10
+
+
+class TrainingSpec(Protocol):
+    """What the training dialogs answer with: a job's spec that trains a primitive by PPO."""
+
+    @property
+    def primitive(self) -> str: ...
+    @property
+    def ppo(self) -> PPOConfig: ...
+    @property
+    def steps(self) -> int: ...
+
+
+S = TypeVar("S", bound=TrainingSpec)
 
 
 def rounded(ppo: PPOConfig, steps: int) -> str:
@@ -377,18 +395,28 @@ class GoalsScreen(PrimerScreen[None]):
         from tui.screens.train_setup import TrainPrimitiveModal
 
         def start(spec: GoalPrimitiveSpec | None) -> None:
-            if spec is None:
-                return
-            try:
-                job = submit_goal_primitive(self.ws, spec)
-            except PrimerError as exc:  # the same checks, and words, as `primer train-primitive`
-                self.notify(str(exc), severity="warning")
-                return
-            self.watched = job.id
-            said = f"job {job.id}: training primitive {spec.primitive!r} ({job.state})"
-            self.notify(said + rounded(spec.ppo, spec.steps))
+            self._start_job(
+                spec,
+                submit_goal_primitive,
+                lambda s, job: f"training primitive {s.primitive!r} ({job.state})",
+            )
 
         self.app.push_screen(TrainPrimitiveModal(self.ws, goal), start)
+
+    def _start_job(
+        self, spec: S | None, submit: Callable[[Workspace, S], Job], said: Callable[[S, Job], str]
+    ) -> None:
+        """Queue the job a training dialog answered with (None: it was cancelled), with the same
+        checks and words as the CLI's; watch it, and say so, with PPO's rounding of its steps."""
+        if spec is None:
+            return
+        try:
+            job = submit(self.ws, spec)
+        except PrimerError as exc:
+            self.notify(str(exc), severity="warning")
+            return
+        self.watched = job.id
+        self.notify(f"job {job.id}: {said(spec, job)}" + rounded(spec.ppo, spec.steps))
 
     def action_evaluate(self) -> None:
         name = self.primitive()
@@ -549,17 +577,8 @@ class GoalsScreen(PrimerScreen[None]):
         info = models[-1]
 
         def start(spec: RewardPrimitiveSpec | None) -> None:
-            if spec is None:
-                return
-            name = spec.primitive
-            try:
-                job = submit_reward_primitive(self.ws, spec)
-            except PrimerError as exc:
-                self.notify(str(exc), severity="warning")
-                return
-            self.watched = job.id
-            said = f"job {job.id}: training {name!r} on reward model {info.name} v{info.version}"
-            self.notify(said + rounded(spec.ppo, spec.steps))
+            said = f"on reward model {info.name} v{info.version}"
+            self._start_job(spec, submit_reward_primitive, lambda s, job: f"training {s.primitive!r} {said}")
 
         self.app.push_screen(RewardPrimitiveModal(self.ws, info.name, float(info.metrics["accuracy"])), start)
 
@@ -574,16 +593,11 @@ class GoalsScreen(PrimerScreen[None]):
         pays = goal is not None and goal in {d.goal for d in list_discriminators(self.ws)}
 
         def start(spec: OverPrimitiveSpec | None) -> None:
-            if spec is None:
-                return
-            try:
-                job = submit_over_primitive(self.ws, spec)
-            except PrimerError as exc:
-                self.notify(str(exc), severity="warning")
-                return
-            self.watched = job.id
-            said = f"job {job.id}: training {spec.primitive!r} over {', '.join(spec.menu)}"
-            self.notify(said + rounded(spec.ppo, spec.steps))
+            self._start_job(
+                spec,
+                submit_over_primitive,
+                lambda s, job: f"training {s.primitive!r} over {', '.join(s.menu)}",
+            )
 
         self.app.push_screen(OverPrimitiveModal(self.ws, goal, pays), start)
 

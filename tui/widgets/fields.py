@@ -15,6 +15,7 @@ the widget that has the focus now.
 """
 
 import time
+from collections.abc import Callable
 from typing import Any
 
 from textual import events
@@ -25,24 +26,37 @@ from textual.widgets import Input
 from core.common.errors import PrimerError
 from core.common.numbers import whole_number as parse_whole
 from core.common.text import shown
+from tui.screens.dialog import Dialog
 
 MAX_FIELD = 200
 REFUSED_AGAIN_S = 2.0
 """A refused character is said at most once in this many seconds (a held key would flood)."""
 
 
+def redeliver(widget: Widget, event: events.Key, then: Callable[[], None] | None = None) -> None:
+    """Take `event` from `widget` and hand it to the app again after the next refresh, as if it
+    arrived then (`then` first): by then a dialog that was answering has closed, and the key
+    goes to whatever has the focus."""
+    event.stop()
+    event.prevent_default()
+    again = events.Key(event.key, event.character)
+
+    def deliver() -> None:
+        if then is not None:
+            then()
+        widget.app.post_message(again)
+
+    widget.app.call_after_refresh(deliver)
+
+
 def keys_in_order(widget: Widget, event: events.Key) -> bool:
     """Whether `event` was handled here the way keys typed together need: one sent to `widget`
-    before a Tab moved the focus goes on to the widget that has it now, and Tab moves the focus
-    at once (as a binding it would run after the keys behind it had gone to the old widget)."""
-    app, screen = widget.app, widget.screen
-    if screen is not app.screen or getattr(screen, "_answered", False):
-        # Sent here before the dialog closed (`g Down Enter p` on the label screen: the `p`):
-        # the screen beneath takes it, once the dialog is gone.
-        event.stop()
-        event.prevent_default()
-        again = events.Key(event.key, event.character)
-        app.call_after_refresh(app.post_message, again)
+    before its dialog closed goes to the screen beneath, one sent before a Tab moved the focus
+    goes on to the widget that has it now, and Tab moves the focus at once (as a binding it
+    would run after the keys behind it had gone to the old widget)."""
+    screen = widget.screen
+    if screen is not widget.app.screen or (isinstance(screen, Dialog) and screen.answered):
+        redeliver(widget, event)  # `g Down Enter p` on the label screen: the `p`
         return True
     focused = screen.focused
     if focused is not None and focused is not widget:  # sent here before a Tab moved the focus
@@ -54,9 +68,9 @@ def keys_in_order(widget: Widget, event: events.Key) -> bool:
         event.stop()
         event.prevent_default()
         if event.key == "tab":
-            widget.screen.focus_next()
+            screen.focus_next()
         else:
-            widget.screen.focus_previous()
+            screen.focus_previous()
         return True
     return False
 
@@ -72,15 +86,7 @@ class Field(Input):
         if self._submitted:
             # Keys sent with the Enter (`g Down Enter p`): delivered again once the dialog has
             # answered, to the screen beneath if it closed, or here if it stayed open.
-            event.stop()
-            event.prevent_default()
-            again = events.Key(event.key, event.character)
-
-            def deliver() -> None:
-                self._submitted = False
-                self.app.post_message(again)
-
-            self.app.call_after_refresh(deliver)
+            redeliver(self, event, then=self._typed_on)
             return
         if keys_in_order(self, event):
             return
@@ -101,6 +107,9 @@ class Field(Input):
                     event.stop()
                     event.prevent_default()
                     return
+
+    def _typed_on(self) -> None:
+        self._submitted = False
 
     _refused_at = -1e9
 
