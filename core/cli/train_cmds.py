@@ -23,6 +23,7 @@ from core.jobs import Job, cancel_job, get_job, list_jobs, pump, read_event_log,
 from core.jobs.registry import resume_checked
 from core.learn.ppo import DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig
 from core.learn.primitive_config import ClonedConfig
+from core.learn.temperature import GOAL_TEMPERATURE
 from core.store.demonstrations import SEGMENT_STEPS
 from core.store.labels import label_counts, left_out_labels
 from core.store.workspace import Workspace
@@ -198,6 +199,8 @@ def cmd_train_primitive(args: argparse.Namespace) -> int:
         verb = "applies" if len(given) == 1 else "apply"
         raise PrimerError(f"{', '.join(given)} {verb} only with --reward, not with --goal")
     ending = given_end_flags(args)
+    if args.reward is not None and args.temperature is not None:
+        raise PrimerError("--temperature: only a goal's primitive is sharpened after training (--goal)")
     if args.reward is not None and ending:
         raise PrimerError(f"{', '.join(ending)}: only a goal's primitive ends at its goal (--goal)")
     goal_end(args)  # its settings without --ends-at-goal are said before anything is read
@@ -225,6 +228,7 @@ def train_over(args: argparse.Namespace) -> int:
     other = [f"--{k.replace('_', '-')}" for k in REWARD_ONLY if getattr(args, k) is not None]
     other += given_end_flags(args) + (["--bc"] if args.bc else [])
     other += ["--candidates"] if args.candidates else []
+    other += ["--temperature"] if args.temperature is not None else []
     if other:
         raise PrimerError(f"{', '.join(other)}: not for a policy over primitives (--over)")
     menu = comma_list(args.over, "--over")
@@ -343,6 +347,8 @@ def submit_goal_job(ws: Workspace, args: argparse.Namespace) -> Job:
     if cfg.absorbing is None:  # no --absorbing: the goal's end, as the spec states it
         cfg = replace(cfg, absorbing=spec.ppo.absorbing)
     spec = replace(spec, ppo=cfg, candidates=args.candidates or spec.candidates, ends=ends)
+    if args.temperature is not None:
+        spec = replace(spec, temperature=args.temperature)
     return submit_goal_primitive(ws, spec)
 
 
@@ -640,6 +646,14 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         metavar="F",
         help="with --reward and --candidates: validation success after which no further learner is"
         " trained (default 0.9)",
+    )
+    p.add_argument(
+        "--temperature",
+        type=float,
+        metavar="T",
+        help="with --goal: sharpen each candidate's action distribution by T after training, so"
+        f" sampled actions come closer to the most likely (default {GOAL_TEMPERATURE:g}; 1 keeps it"
+        " as PPO left it)",
     )
     add_end_flags(p, "with --goal: run as an option, the primitive")
     p.add_argument("--n-envs", type=integer, metavar="K", help="parallel envs (default 16)")

@@ -12,6 +12,7 @@ from typing import Any
 from core.common.errors import PrimerError
 from core.common.typed_json import dump, load
 from core.learn.ppo import PPOConfig
+from core.learn.temperature import check_temperature
 from core.store.demonstrations import SEGMENT_STEPS
 from core.store.option_ends import GoalEnd
 
@@ -110,6 +111,12 @@ class GoalConfig:
     ends: GoalEnd | None = None
     """When it runs as an option, it ends at its goal by this rule (None: after a fixed number of
     steps, a demonstration's segment)."""
+    temperature: float = 1.0
+    """The kept policy's action distribution was sharpened by this after training
+    (`core.learn.temperature`; 1: as PPO left it, as every primitive stored before it was)."""
+
+    def __post_init__(self) -> None:
+        check_temperature("a goal primitive's temperature", self.temperature)
 
     def to_json(self) -> dict[str, Any]:
         return without_none(self)

@@ -3,8 +3,10 @@
 Each of `candidates` PPO runs (seeds `seed`, `seed + 1`, ...) is a unit of work of its own,
 checkpointed every `checkpoint_every` steps in its own folder, so they run side by side on Ray
 and a resumed job trains only the remaining steps of each; the job keeps the run its goal's
-discriminator scores best on validation seeds (`core.feedback.selection.hold_score`). A cancel
-stops every run at its next env step and checkpoints it first.
+discriminator scores best on validation seeds (`core.feedback.selection.hold_score`). Each is
+scored, and the kept one stored, with its action distribution sharpened by the spec's
+temperature (`core.learn.temperature`). A cancel stops every run at its next env step and
+checkpoints it first.
 """
 
 import time
@@ -27,6 +29,7 @@ from core.learn.ppo import CANDIDATES, DEFAULT_CANDIDATES, PPOConfig, make_vec_e
 from core.learn.primitive_config import Candidate, GoalConfig, without_none
 from core.learn.primitives import register_primitive
 from core.learn.reward_wrapper import DiscriminatorReward
+from core.learn.temperature import GOAL_TEMPERATURE, check_temperature, sharpen
 from core.store.goals import get_goal
 from core.store.option_ends import GoalEnd
 from core.store.workspace import Workspace
@@ -58,11 +61,15 @@ class GoalPrimitiveSpec(JobSpec):
     ends: GoalEnd | None = None
     """Run as an option, the primitive ends at its goal by this rule (None: a fixed number of
     steps); stored with it, the training is the same (`core.store.option_ends`)."""
+    temperature: float = GOAL_TEMPERATURE
+    """Each candidate's action distribution is sharpened by this after its PPO run, before it is
+    scored and kept (`core.learn.temperature`; 1 keeps it as PPO left it)."""
 
     def __post_init__(self) -> None:
         # Checked on every spec, a stored one that a resume reads back too.
         self.ppo.check_steps(self.steps)
         CANDIDATES.check("candidates", self.candidates)
+        check_temperature("temperature", self.temperature)
 
     def total(self) -> int:
         return self.ppo.steps_run(self.steps) * self.candidates
@@ -96,8 +103,11 @@ def candidate_unit(
     cfg: PPOConfig,
     steps: int,
     score: bool,
+    temperature: float = 1.0,
 ) -> dict[str, Any]:
-    """One candidate's PPO run to `steps`, then (if `score`) its score on validation seeds, both ways."""
+    """One candidate's PPO run to `steps`, then (if `score`) its score on validation seeds, both
+    ways, sharpened by `temperature` as it would be kept (its checkpoint stays as PPO left it, so
+    a resumed run goes on from PPO's own policy)."""
     disc = load_shipped(disc_files, lambda folder: Discriminator(None, info, folder))
     disc.temperature = cfg.reward_temperature
     absorbing = cfg.absorbing_for(features)
@@ -114,7 +124,7 @@ def candidate_unit(
     venv.close()
     out: dict[str, Any] = {"steps": int(model.num_timesteps)}
     if score and not w.cancel_requested:
-        out |= both_ways(lambda policy: hold_score(env, policy, disc), model)
+        out |= both_ways(lambda policy: hold_score(env, policy, disc), sharpen(model, temperature))
     return out
 
 
@@ -141,10 +151,11 @@ def run(ctx: "JobContext", spec: GoalPrimitiveSpec) -> GoalPrimitiveResult:
     disc_files = pack_dir(ctx.ws.folder(info.path))
     t0 = time.monotonic()
     # Candidate 0 keeps the plain `checkpoint` folder, so a one-candidate job looks as before.
+    t = spec.temperature
     works = [
         Work(
             candidate_unit,
-            (env, disc_files, info, features, replace(cfg, seed=cfg.seed + i), spec.steps, n > 1),
+            (env, disc_files, info, features, replace(cfg, seed=cfg.seed + i), spec.steps, n > 1, t),
             "checkpoint" if i == 0 else f"checkpoint-{i}",
             cfg.steps_run(spec.steps),
             spec.cpus,
@@ -172,8 +183,9 @@ def run(ctx: "JobContext", spec: GoalPrimitiveSpec) -> GoalPrimitiveResult:
         discriminator_version=info.version,
         candidates=candidates if n > 1 else None,
         ends=spec.ends,
+        temperature=spec.temperature,
     )
-    model = load_ppo(ctx.dir / works[best].folder)
+    model = sharpen(load_ppo(ctx.dir / works[best].folder), spec.temperature)
     ctx.check_owned()  # still this runner's job: else nothing is stored
     prim = register_primitive(
         ctx.ws,
