@@ -1,13 +1,13 @@
 """A trained policy's action distribution sharpened by a temperature.
 
-PPO ends with a policy still spread over its actions by the entropy bonus, and a goal
-primitive's sampled actions held its goal 0.52-0.84 where its most likely actions held
-0.88-0.94 (docs/primitives.md, T1). Dividing the logits by a temperature T < 1 (for a
-Gaussian policy: its density raised to 1/T, the standard deviation times sqrt(T)) keeps every
-most likely action and moves sampled ones toward them: T = 0.5 raised the kept primitives'
-sampled hold to 0.88-1.00 with their most likely actions unchanged. The change is made in the
-policy's own weights, so every reader of the stored policy, SB3's `predict` of an exported zip
-included, samples from the sharpened distribution.
+PPO ends with a policy still spread over its actions by the entropy bonus: on the plain path
+six of eight kept goal primitives held their goal 0.67-0.84 with sampled actions, all eight
+0.88-1.00 with their most likely ones (docs/primitives.md, T1). Dividing the logits by a
+temperature T < 1 (for a Gaussian policy: its density raised to 1/T, the standard deviation
+times sqrt(T)) keeps every most likely action and moves sampled ones toward them: T = 0.5
+raised the kept primitives' sampled hold to 0.88-1.00 with their most likely actions
+unchanged. The change is made in the policy's own weights, so every reader of the stored
+policy, SB3's `predict` of an exported zip included, samples from the sharpened distribution.
 """
 
 import math
