@@ -2,6 +2,7 @@
 
 import argparse
 import importlib
+import sys
 from pathlib import Path
 
 from core.cli.episodes_cmds import open_ws
@@ -139,8 +140,15 @@ def cmd_comparisons(args: argparse.Namespace) -> int:
         if args.action == "export":
             if not args.file:
                 raise PrimerError("usage: primer comparisons export FILE.jsonl")
-            n = export_comparisons(ws, args.file, sources, force=args.force)
+            n, left_out = export_comparisons(ws, args.file, sources, force=args.force)
             print(f"wrote {n} comparisons to {path_text(args.file)}")
+            if left_out:
+                pairs = "pair" if left_out == 1 else "pairs"
+                print(
+                    f"left out {left_out} {pairs} of one segment twice (two menu items took the same"
+                    " steps): such a pair teaches nothing, and an import refuses it",
+                    file=sys.stderr,
+                )
             return 0
         if args.demo is not None:
             get_demo(ws, args.demo)  # an id with no demonstration is said as such

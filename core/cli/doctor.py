@@ -35,12 +35,13 @@ from core.common.fileio import (
     shared_under,
     stale_temporaries,
 )
+from core.common.numbers import is_finite
 from core.common.text import path_text, quoted, shown
 from core.envs.env import usable_env
 from core.jobs.record import stored_object
 from core.jobs.registry import kind_of
 from core.jobs.settings import stored_settings
-from core.store.comparisons import stored_at_goal
+from core.store.comparisons import load_segment, replay_problem
 from core.store.replay import replay_difference
 from core.store.schema import BOOKKEEPING, TABLES
 from core.store.workspace import (
@@ -57,7 +58,6 @@ from core.store.workspace import (
     foreign_database,
     mistyped_advice,
     read_connection,
-    read_npz,
 )
 
 ORPHAN_AGE = 600.0
@@ -475,6 +475,8 @@ class Replays:
         self.steps = 0
         self.replayed = self.skipped = 0
         self.failed: list[tuple[int, str]] = []
+        self.segments_replayed = self.segments_skipped = 0
+        self.segments_failed: list[str] = []
 
     def check(self, episode_id: int, ro: Any) -> None:
         if self.steps + ro.length > REPLAY_STEPS:
@@ -489,6 +491,19 @@ class Replays:
         if difference is not None:
             self.failed.append((episode_id, difference))
 
+    def check_segment(self, ws: Workspace, segment_id: int, seg: Any) -> None:
+        """A stored segment replayed from its seed and prefix, on the same budget of env steps:
+        its start, every observation and reward, and its end flags."""
+        steps = len(seg.prefix) + len(seg.actions)
+        if self.steps + steps > REPLAY_STEPS:
+            self.segments_skipped += 1
+            return
+        self.steps += steps
+        self.segments_replayed += 1
+        problem = replay_problem(ws, seg, f"segment {segment_id}")
+        if problem is not None:
+            self.segments_failed.append(problem)
+
     def findings(self) -> list[Finding]:
         cause = "the env settings in meta, or the episode's file, were changed outside Primer"
         out = [
@@ -502,13 +517,22 @@ class Replays:
         if len(self.failed) > SAID_REPLAYS:
             more = len(self.failed) - SAID_REPLAYS
             out.append(Finding("damaged", DB_NAME, f"{more:,} more episodes do not replay either"))
-        if self.skipped:
+        why = "(the env settings in meta, or the segments' file, were changed outside Primer)"
+        out += [
+            Finding("damaged", DB_NAME, f"{shown(d, 300)}: it does not replay {why}")
+            for d in self.segments_failed[:SAID_REPLAYS]
+        ]
+        if len(self.segments_failed) > SAID_REPLAYS:
+            more = len(self.segments_failed) - SAID_REPLAYS
+            out.append(Finding("damaged", DB_NAME, f"{more:,} more segments do not replay either"))
+        if self.skipped or self.segments_skipped:
             out.append(
                 Finding(
                     "note",
                     DB_NAME,
-                    f"{self.replayed:,} episodes replayed ({REPLAY_STEPS:,} env steps);"
-                    f" {self.skipped:,} more were checked against their rows only",
+                    f"{self.replayed:,} episodes and {self.segments_replayed:,} segments replayed"
+                    f" ({REPLAY_STEPS:,} env steps); {self.skipped:,} more episodes and"
+                    f" {self.segments_skipped:,} more segments were checked against their rows only",
                 )
             )
         return out
@@ -545,7 +569,6 @@ def _referenced_files(ws: Workspace, report: Report) -> set[Path]:
             f"episode {r['id']}",
             lambda r=r: replays.check(int(r["id"]), load_rollout(ws, int(r["id"]))),
         )
-    report.findings.extend(replays.findings())
     for r in ws.query(
         "SELECT env_id, COUNT(*) FROM episodes WHERE env_id != ? GROUP BY env_id", (ws.env_id,)
     ):
@@ -562,7 +585,8 @@ def _referenced_files(ws: Workspace, report: Report) -> set[Path]:
         if not ws.outside_reason(rel) and ws.path(rel).is_dir():
             _shared_or_odd(ws, rel, report)
     for r in ws.query("SELECT DISTINCT path FROM segments ORDER BY path"):
-        check(r["path"], "segments", lambda r=r: _segments(ws, r["path"]))
+        check(r["path"], "segments", lambda r=r: _segments(ws, r["path"], replays))
+    report.findings.extend(replays.findings())
     for table, what in (("discriminators", "discriminator"), ("reward_models", "reward model")):
         for r in ws.query(f"SELECT id, path FROM {table} ORDER BY id"):
             if not ws.outside_reason(r["path"]):
@@ -696,15 +720,23 @@ def _outside(ws: Workspace, rel: str, what: str, report: Report) -> bool:
     return bool(why)
 
 
-def _segments(ws: Workspace, rel: str) -> None:
-    """The file opens, and holds every array its rows name (as `load_segment` reads them)."""
-    arrays = read_npz(ws.path(rel))
-    for r in ws.query("SELECT id, key FROM segments WHERE path = ? ORDER BY id", (rel,)):
-        for part in ("prefix", "actions", "observations", "rewards"):
-            if f"{r['key']}{part}" not in arrays:
-                name = shown(r["key"] + part, 80)
-                raise PrimerError(f"segment {r['id']}'s row names {name!r}, which the file lacks")
-        stored_at_goal(arrays, f"{r['key']}at_goal", f"segment {r['id']}")
+def _segments(ws: Workspace, rel: str, replays: "Replays") -> None:
+    """Every segment row of file `rel` reads as `load_segment` reads it (its arrays there and
+    their lengths its row's), its stored return is its rewards' sum, and (within the replay
+    budget) it replays exactly: a file swapped for another one whose keys match, or rows edited,
+    are found."""
+    for r in ws.query('SELECT id, "return" FROM segments WHERE path = ? ORDER BY id', (rel,)):
+        try:
+            seg = load_segment(ws, int(r["id"]))
+        except PrimerError as exc:  # said by the doctor itself: not "run `primer doctor`"
+            raise PrimerError(str(exc).removesuffix("; run `primer doctor`")) from None
+        stored = r["return"]
+        if not is_finite(stored) or not math.isclose(float(stored), seg.ret, rel_tol=1e-9, abs_tol=1e-9):
+            raise PrimerError(
+                f"segment {r['id']}'s return in {DB_NAME} is {shown(repr(stored), 40)}, its rewards in"
+                f" the file sum to {seg.ret!r} (the row or the file was changed outside Primer)"
+            )
+        replays.check_segment(ws, int(r["id"]), seg)
 
 
 LABELS_LISTED = 100
@@ -820,13 +852,17 @@ def _leftovers(ws: Workspace, referenced: set[Path], report: Report, repair: boo
     for folder in ("episodes", "segments", "demos"):
         if _outside(ws, folder, "the folder", report):
             continue
-        for path in sorted(ws.path(folder).rglob("*.npz")) if ws.path(folder).exists() else []:
+        if not ws.path(folder).is_dir():
+            continue
+        # Every link inside, to a file or a folder, whatever its name: never followed, never
+        # removed (it may lead anywhere), and said unless a row's path through it said so.
+        for path in links_under(ws.path(folder)):
+            rel = shown(str(path.relative_to(ws.root)), 200)
+            if not any(f.path == rel or f.path.startswith(rel + "/") for f in report.findings):
+                report.findings.append(Finding("outside", rel, "a symbolic link; left alone, not followed"))
+        for path in sorted(ws.path(folder).rglob("*.npz")):
             rel = str(path.relative_to(ws.root))
-            if path.is_symlink():  # never followed, never removed: it may lead anywhere
-                if not any(f.path == rel for f in report.findings):  # a row's path through it said so
-                    report.findings.append(
-                        Finding("outside", rel, "a symbolic link; left alone, not followed")
-                    )
+            if path.is_symlink():
                 continue
             if path.resolve() in referenced or path.name.endswith(TMP_SUFFIX):
                 continue

@@ -225,6 +225,17 @@ def verify_demo(ws: Workspace, demo_id: int) -> list[str]:
                 and np.array_equal(again.observations, stored.observations)
             ):
                 problems.append(f"decision {r['decision']} option {r['option'] + 1} ({r['label']}) differs")
+            elif not np.array_equal(again.rewards, stored.rewards):  # what a reward model's baseline reads
+                problems.append(
+                    f"decision {r['decision']} option {r['option'] + 1} ({r['label']}): its rewards are"
+                    " not what its replay gives"
+                )
+            elif (again.terminated, again.truncated) != (stored.terminated, stored.truncated):
+                problems.append(
+                    f"decision {r['decision']} option {r['option'] + 1} ({r['label']}): stored as"
+                    f" terminated={stored.terminated}, truncated={stored.truncated}, its replay gives"
+                    f" terminated={again.terminated}, truncated={again.truncated}"
+                )
             elif again.at_goal != stored.at_goal:  # how the reward model holds its end depends on it
                 problems.append(
                     f"decision {r['decision']} option {r['option'] + 1} ({r['label']}): stored as"
@@ -235,7 +246,10 @@ def verify_demo(ws: Workspace, demo_id: int) -> list[str]:
     if demo.episode_id is not None:
         ro = load_rollout(ws, demo.episode_id)
         again_ro = replay_rollout(ws.env_id, ws.env_kwargs, demo.seed, demo_actions(ws, demo_id))
-        if not np.array_equal(ro.observations, again_ro.observations):
+        if not (
+            np.array_equal(ro.observations, again_ro.observations)
+            and np.array_equal(ro.rewards, again_ro.rewards)
+        ):
             problems.append(f"episode {demo.episode_id} does not match its replay")
     return problems
 

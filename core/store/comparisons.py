@@ -327,17 +327,19 @@ def _segment_json(seg: Segment) -> dict[str, Any]:
 
 def export_comparisons(
     ws: Workspace, out: Path | str, sources: tuple[str, ...] | None = None, force: bool = False
-) -> int:
-    """One JSON object per line: source, who, seconds, and both whole segments. A pair of one
-    segment twice (two menu items that took the same steps, stored before demonstrations left
-    them out) teaches nothing and is not written: an import refuses it."""
+) -> tuple[int, int]:
+    """One JSON object per line: source, who, seconds, and both whole segments; the lines
+    written and the pairs left out. A pair of one segment twice (two menu items that took the
+    same steps, stored before demonstrations left them out) teaches nothing and is left out: an
+    import refuses it."""
     out = check_output(out, force, ws.root)
     comps = list_comparisons(ws, sources)
-    written = 0
+    written = left_out = 0
     with atomic_writer(out) as fh:
         for c in comps:
             better, worse = load_segment(ws, c.better), load_segment(ws, c.worse)
             if _key(better) == _key(worse):
+                left_out += 1
                 continue
             row = {
                 "source": c.source,
@@ -348,7 +350,7 @@ def export_comparisons(
             }
             fh.write((json.dumps(row) + "\n").encode())
             written += 1
-    return written
+    return written, left_out
 
 
 def import_comparisons(ws: Workspace, path: Path, verify: bool = True) -> int:
@@ -640,6 +642,16 @@ def _replay(ws: Workspace, seg: Segment, where: str) -> Segment:
         terminated=bool(term),
         truncated=bool(trunc),
     )
+
+
+def replay_problem(ws: Workspace, seg: Segment, where: str) -> str | None:
+    """How stored `seg` differs from what the env gives for its seed, prefix and actions (every
+    field, as an import is checked), or None if it is exactly that."""
+    try:
+        _same(seg, _replay(ws, seg, where), where)
+    except PrimerError as exc:
+        return str(exc)
+    return None
 
 
 def _same(seg: Segment, replayed: Segment, where: str) -> None:

@@ -171,7 +171,7 @@ def test_comparisons_round_trip_as_jsonl(demo_ws: Workspace, tmp_path: Path, tem
         s.choose(k)
     s.stop()
     out = tmp_path / "c.jsonl"
-    assert export_comparisons(demo_ws, out) == 4
+    assert export_comparisons(demo_ws, out) == (4, 0)
     other_root = tmp_path / "other"
     shutil.copytree(template_ws, other_root)
     with Workspace.open(other_root) as other:

@@ -1841,7 +1841,7 @@ def test_a_segment_row_naming_arrays_its_file_lacks(
     assert "lacks" in capsys.readouterr().err
     capsys.readouterr()
     code, out = main(["doctor", "-w", str(demo_ws_path)]), capsys.readouterr().out
-    assert code == 1 and "which the file lacks" in out and "\\x1b" in out and "\x1b" not in out, out
+    assert code == 1 and "lacks" in out and "\\x1b" in out and "\x1b" not in out, out
 
 
 @pytest.mark.parametrize(
@@ -1875,6 +1875,105 @@ def test_crafted_segment_rows_are_said_by_verify(
     captured = capsys.readouterr()
     said = captured.out + captured.err
     assert code in (1, 2) and words in said and "Traceback" not in said, (code, said)
+
+
+def _rewrite_segments(root: Path, change: Callable[[dict[str, np.ndarray]], None]) -> None:
+    """Rewrite the one segments file of `root` (a demonstration's first decision) as Primer
+    writes one (checksum and all), after `change`: a file consistent in itself that is not what
+    its rows were made from."""
+    from core.store.workspace import read_npz, write_npz_atomic
+
+    (path,) = (root / "demos").glob("*/*.npz")
+    arrays = read_npz(path)
+    change(arrays)
+    write_npz_atomic(path, arrays)
+
+
+def _option_two_rewards(arrays: dict[str, np.ndarray]) -> np.ndarray:
+    (key,) = [k for k in arrays if k.endswith("rewards")][1:2]
+    return arrays[key]
+
+
+@pytest.mark.parametrize(
+    "change, doctor_says, verify_says",
+    [
+        ("sum", "its rewards in the file sum to", "its rewards are not what its replay gives"),
+        ("swap", "is not what the replay gives", "its rewards are not what its replay gives"),
+        ("row", "not what Primer writes", "not what Primer writes"),
+    ],
+)
+def test_a_segment_file_or_row_that_lies_is_found_by_doctor_and_verify(
+    demo_ws_path: Path, capsys: pytest.CaptureFixture[str], change: str, doctor_says: str, verify_says: str
+) -> None:
+    """Rewards changed in a file written as Primer writes one (its checksum matches): their sum
+    no longer the row's return, or two steps swapped so it still is (only a replay shows it); a
+    row claiming a length of -5."""
+    from core.cli import main
+
+    demo = _one_choice_demonstrated(demo_ws_path, seed=21)
+    if change == "sum":
+        _rewrite_segments(demo_ws_path, lambda a: _option_two_rewards(a).__setitem__(0, 1e3))
+    elif change == "swap":
+
+        def swap(a: dict[str, np.ndarray]) -> None:
+            r = _option_two_rewards(a)
+            r[[0, 1]] = r[[1, 0]]
+            assert r[0] != r[1]
+
+        _rewrite_segments(demo_ws_path, swap)
+    else:
+        conn = sqlite3.connect(demo_ws_path / DB_NAME)
+        with conn:
+            conn.execute("UPDATE segments SET length = -5 WHERE option = 1")
+        conn.close()
+    capsys.readouterr()
+    code, out = main(["doctor", "-w", str(demo_ws_path)]), capsys.readouterr().out
+    assert code == 1 and doctor_says in out and "Traceback" not in out, out
+    assert "run `primer doctor`" not in out, out
+    code = main(["demos", "--verify", str(demo), "-w", str(demo_ws_path)])
+    captured = capsys.readouterr()
+    said = captured.out + captured.err
+    assert code in (1, 2) and verify_says in said and "Traceback" not in said, (code, said)
+
+
+def test_doctor_names_a_folder_linked_under_the_data_folders(
+    demo_ws_path: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A symbolic link to a folder under demos/, episodes/ or segments/ (no row names it) is
+    said, and nothing is read, moved or removed through it."""
+    from core.cli import main
+
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "keep.npz").write_bytes(b"someone else's")
+    for folder in ("demos", "episodes", "segments"):
+        (demo_ws_path / folder).mkdir(exist_ok=True)
+        (demo_ws_path / folder / "linked").symlink_to(elsewhere, target_is_directory=True)
+    before = snapshot(elsewhere)
+    capsys.readouterr()
+    for args in (["doctor"], ["doctor", "--repair"]):
+        code, out = main([*args, "-w", str(demo_ws_path)]), capsys.readouterr().out
+        for folder in ("demos", "episodes", "segments"):
+            assert f"{folder}/linked" in out and "a symbolic link; left alone" in out, out
+        assert code == 1
+    assert snapshot(elsewhere) == before
+
+
+def test_an_export_says_the_pairs_of_one_segment_twice_it_leaves_out(
+    demo_ws_path: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from core.cli import main
+
+    _one_choice_demonstrated(demo_ws_path, seed=21)
+    conn = sqlite3.connect(demo_ws_path / DB_NAME)
+    with conn:  # as two menu items that took the same steps were stored before they were left out
+        assert conn.execute("UPDATE comparisons SET worse_id = better_id").rowcount == 1
+    conn.close()
+    capsys.readouterr()
+    code = main(["comparisons", "export", str(tmp_path / "c.jsonl"), "-w", str(demo_ws_path)])
+    captured = capsys.readouterr()
+    assert code == 0 and "wrote 0 comparisons" in captured.out, captured
+    assert "left out 1 pair of one segment twice" in captured.err, captured.err
 
 
 def test_doctor_does_not_send_the_person_to_doctor(run_cli: Run, trained: Workspace, ws_path: Path) -> None:

@@ -254,7 +254,7 @@ def test_an_options_end_is_stored_exported_and_imported_with_its_segment(
         sorted(map(str, s)) for s in shown[: len(comps)]
     ]
     out = tmp_path / "c.jsonl"
-    assert export_comparisons(trained, out) == len(comps)
+    assert export_comparisons(trained, out) == (len(comps), 0)
     with Workspace.open(copy) as other:
         assert import_comparisons(other, out) == len(comps)
         again = [
@@ -350,7 +350,7 @@ def test_items_that_took_the_same_steps_make_no_comparison(trained: Workspace, t
         session.close()
     comps = list_comparisons(trained, demo_id=session.id)
     assert [c.worse_label for c in comps] == ["repeat:2"]  # the twin was not rejected
-    assert export_comparisons(trained, tmp_path / "c.jsonl") == 1
+    assert export_comparisons(trained, tmp_path / "c.jsonl") == (1, 0)
 
 
 def test_a_changed_end_of_a_stored_run_is_found(trained: Workspace, run_cli: Run) -> None:
