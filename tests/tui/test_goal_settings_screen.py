@@ -5,6 +5,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from textual import events
 from textual.pilot import Pilot
 from textual.widgets import Checkbox, DataTable, Input, Label, Static
 
@@ -127,6 +128,23 @@ async def test_training_dialog_sets_an_end_at_the_goal(make_app: MakeApp, ws_pat
                 modal.answer()
         # The whole dialog fits the smallest window it is used in: its last field is on screen.
         assert rule.region.bottom <= 24 and rule.region.height > 0
+
+
+async def test_a_tab_typed_right_after_ticking_the_end_reaches_the_rule(
+    make_app: MakeApp, ws_path: Path
+) -> None:
+    """Space then Tab in one read: the rule field is enabled by the tick before the Tab moves on,
+    so the Tab lands on it (it skipped it while the tick was a message handled later)."""
+    with_discriminator(ws_path)
+    app = make_app(screen="goals")
+    async with app.run_test(size=(80, 24)) as pilot:
+        modal = await training_dialog(pilot)
+        modal.query_one("#prim-ends", Checkbox).focus()
+        await pilot.pause()
+        for key, char in (("space", " "), ("tab", None)):  # posted before either is handled
+            app.post_message(events.Key(key, char))
+        await pilot.pause(0.2)
+        assert app.focused is modal.query_one("#prim-end-rule", Input)
 
 
 async def test_training_dialog_offers_a_seed_no_primitive_of_the_goal_used(

@@ -106,11 +106,15 @@ class TrainPrimitiveModal(CheckedDialog[GoalPrimitiveSpec]):
             ends = parse_rule(self.query_one("#prim-end-rule", Input).value)
         return replace(self.default, primitive=name, steps=steps, candidates=candidates, ppo=ppo, ends=ends)
 
-    @on(Checkbox.Changed, "#prim-ends")
-    def ends_changed(self, event: Checkbox.Changed) -> None:
+    def on_mount(self) -> None:
+        # A watcher, not the Changed message: it runs as the box is ticked, so a Tab typed right
+        # after the tick (in the same read) already finds the rule field enabled.
+        self.watch(self.query_one("#prim-ends", Checkbox), "value", self._ends_ticked, init=False)
+
+    def _ends_ticked(self, ticked: bool) -> None:
         """The rule is typed only for a primitive that ends at its goal: unticked, it is not
         taken, so it cannot be edited either (an edit would be thrown away unsaid)."""
-        self.query_one("#prim-end-rule", Input).disabled = not event.value
+        self.query_one("#prim-end-rule", Input).disabled = not ticked
 
     @on(Input.Submitted)
     def submitted(self) -> None:
