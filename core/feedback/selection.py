@@ -33,7 +33,8 @@ def hold_score(
     """A candidate's score: `hold_score_of` its episodes on validation seeds, acting as it is
     set to (most likely or sampled actions)."""
     cfg = EvalConfig(episodes=episodes, seed=seed)
-    return hold_score_of(run_episodes(ws, policy, cfg), disc, cfg)
+    # No step past the window counts: episodes stop there (the steps before are the same).
+    return hold_score_of(run_episodes(ws, policy, cfg, max_steps=cfg.horizon), disc, cfg)
 
 
 def hold_score_of(runs: list[dict[str, Any]], disc: Discriminator, cfg: EvalConfig) -> float:

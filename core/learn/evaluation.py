@@ -175,9 +175,13 @@ class EvalConfig:
             )
 
 
-def run_episodes(ws: EnvSource, policy: Any, cfg: EvalConfig) -> list[dict[str, Any]]:
+def run_episodes(
+    ws: EnvSource, policy: Any, cfg: EvalConfig, max_steps: int | None = None
+) -> list[dict[str, Any]]:
     """Roll out `cfg.episodes` episodes in lockstep; per episode obs, actions, return, and
-    success (True, False, or None where the env's kit cannot tell)."""
+    success (True, False, or None where the env's kit cannot tell). With `max_steps`, each stops
+    after that many steps (`cut` True, success None, its return so far): a score of the hold
+    window needs no step past it, and the steps before are the same as in a whole episode."""
     kit = kit_for(ws.env_id)
     space = action_space_of(ws.env_id, ws.env_kwargs)
     envs = [make_env(ws.env_id, ws.env_kwargs) for _ in range(cfg.episodes)]
@@ -191,10 +195,10 @@ def run_episodes(ws: EnvSource, policy: Any, cfg: EvalConfig) -> list[dict[str, 
     if getattr(policy, "stateful", False):
         for i in range(len(envs)):
             policy.reset(cfg.seed + i)
-            _lockstep([i], envs, obs, out, policy, kit)
+            _lockstep([i], envs, obs, out, policy, kit, max_steps)
     else:
         policy.reset(cfg.seed)
-        _lockstep(list(range(len(envs))), envs, obs, out, policy, kit)
+        _lockstep(list(range(len(envs))), envs, obs, out, policy, kit, max_steps)
     for env in envs:
         env.close()
     for ep in out:
@@ -203,9 +207,15 @@ def run_episodes(ws: EnvSource, policy: Any, cfg: EvalConfig) -> list[dict[str, 
 
 
 def _lockstep(
-    active: list[int], envs: list[Any], obs: list[Any], out: list[dict[str, Any]], policy: Any, kit: Any
+    active: list[int],
+    envs: list[Any],
+    obs: list[Any],
+    out: list[dict[str, Any]],
+    policy: Any,
+    kit: Any,
+    max_steps: int | None = None,
 ) -> None:
-    """Step the episodes `active` together until each has ended."""
+    """Step the episodes `active` together until each has ended (or run `max_steps`)."""
     while active:
         acts = policy.act_batch(np.stack([obs[i] for i in active]))
         still = []
@@ -221,6 +231,9 @@ def _lockstep(
             if term or trunc:
                 ep["success"] = kit.success(envs[i], o, float(r), bool(term), info)
                 ep["terminated"] = bool(term)
+                ep["length"] = len(ep["actions"])
+            elif max_steps is not None and len(ep["actions"]) >= max_steps:
+                ep["terminated"], ep["cut"] = False, True
                 ep["length"] = len(ep["actions"])
             else:
                 still.append(i)

@@ -76,6 +76,42 @@ def test_a_hold_score_pools_steps_over_episodes() -> None:
     assert hold_score_of([long, short], Ramp(), EvalConfig()) == 150 / 161  # type: ignore[arg-type]
 
 
+class MostlyUp:
+    """Samples: the main engine 60% of the time, else nothing."""
+
+    def reset(self, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def act_batch(self, obs: np.ndarray) -> np.ndarray:
+        return np.where(self.rng.random(len(obs)) < 0.6, 2, 0)
+
+
+class Height(Half):
+    def prob(self, obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
+        return 1 / (1 + np.exp(-obs[:, 1]))
+
+
+def test_a_hold_score_stops_episodes_at_its_window_and_scores_as_whole_ones(ws: Workspace) -> None:
+    """A candidate's episodes stop at the window's end: the same score, to the bit, for a policy
+    that samples (one generator draws for every running episode, and no draw before the
+    window's end changes), with no step past it run."""
+    short = EvalConfig(episodes=6, seed=750_000, warmup=10, horizon=60)
+    whole = run_episodes(ws, MostlyUp(), short)
+    cut = run_episodes(ws, MostlyUp(), short, max_steps=short.horizon)
+    assert min(len(e["actions"]) for e in whole) > short.horizon  # all run past this window
+    assert [len(e["actions"]) for e in cut] == [short.horizon] * 6 and all(e["cut"] for e in cut)
+    for a, b in zip(whole, cut, strict=True):
+        assert np.array_equal(np.asarray(a["actions"])[: short.horizon], b["actions"])
+    assert hold_score_of(cut, Height(), short) == hold_score_of(whole, Height(), short)  # type: ignore[arg-type]
+    # The candidates' own window, where some episodes end inside it and some run past it.
+    cfg = EvalConfig(episodes=6, seed=750_000)
+    whole = run_episodes(ws, MostlyUp(), cfg)
+    lengths = [len(e["actions"]) for e in whole]
+    assert min(lengths) < cfg.horizon < max(lengths), lengths
+    score = hold_score(ws, MostlyUp(), Height(), episodes=6)  # type: ignore[arg-type]
+    assert score == hold_score_of(whole, Height(), cfg) and 0.5 < score < 1  # type: ignore[arg-type]
+
+
 def test_candidates_keep_the_best_by_their_own_objective(trained: Workspace) -> None:
     job = wait_job(trained, start(trained, ppo_spec(trained, "best", 1024, candidates=2)).id)
     assert job.state == "done", job.error
