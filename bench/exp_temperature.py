@@ -1,6 +1,7 @@
 """Goal primitives' candidates with their action distribution sharpened by a temperature.
 
     python bench/exp_temperature.py -w WS [--temperatures 1,0.5,0.25] [--unseen 50] [--out FILE]
+    python bench/exp_temperature.py -w WS --task land [--temperatures ...] [--unseen 100]
 
 Hypothesis: a primitive's sampled actions hold its goal less than its most likely ones because
 its action distribution is still spread where the most likely action is right. Dividing the
@@ -10,7 +11,10 @@ primitive trained with candidates in WS (the job's `checkpoint`, `checkpoint-1`,
 and every T: the hold rate on `--unseen` unseen seeds by the goal's preset, most likely and
 sampled, and the window score (`core.feedback.selection.hold_score_of`, the goal's own
 discriminator on 20 validation seeds) of its sampled actions, which a rule choosing T could use.
-Every figure is recorded in docs/primitives.md.
+With `--task NAME`, a task primitive (one trained on a learned reward, like `land`) instead: its
+success rate (the env kit's, as `primer eval` reports it) on `--unseen` unseen seeds, most
+likely and sampled, at every T. Every figure is recorded in docs/primitives.md (goal primitives)
+or docs/land.md (tasks).
 """
 
 import argparse
@@ -29,7 +33,7 @@ from core.learn.discriminator import load_discriminator
 from core.learn.evaluation import EvalConfig, preset_hold, run_episodes
 from core.learn.policy_store import load_ppo
 from core.learn.primitive_config import GoalConfig
-from core.learn.primitives import PrimitivePolicy, list_primitives
+from core.learn.primitives import PrimitivePolicy, get_primitive, list_primitives, load_model
 from core.learn.temperature import sharpen
 from core.store.goals import get_goal
 from core.store.presets import load_preset
@@ -42,10 +46,13 @@ def main() -> int:
     ap.add_argument("-w", "--workspace", required=True)
     ap.add_argument("--temperatures", default="1,0.5,0.25")
     ap.add_argument("--unseen", type=int, default=50)
+    ap.add_argument("--task", metavar="NAME", help="a task primitive's success instead of goal primitives")
     ap.add_argument("--out", help="write the figures as JSON lines here too")
     a = ap.parse_args()
     ws = Workspace.open(Path(a.workspace))
     temps = [float(t) for t in a.temperatures.split(",")]
+    if a.task:
+        return task(ws, a.task, temps, a.unseen, a.out)
     val_cfg = EvalConfig(episodes=20, seed=VALIDATION_SEED_BASE)
     test_cfg = EvalConfig(episodes=a.unseen, seed=EVAL_SEED_BASE)
     lines: list[str] = []
@@ -81,6 +88,23 @@ def main() -> int:
                 print(lines[-1], flush=True)
     if a.out:
         Path(a.out).write_text("".join(line + "\n" for line in lines))
+    return 0
+
+
+def task(ws: Workspace, name: str, temps: list[float], unseen: int, out: str | None) -> int:
+    info = get_primitive(ws, name)
+    cfg = EvalConfig(episodes=unseen, seed=EVAL_SEED_BASE)
+    lines = []
+    for t in temps:
+        row: dict[str, Any] = {"primitive": name, "T": t}
+        for way, det in (("most_likely", True), ("sampled", False)):
+            policy = PrimitivePolicy(sharpen(load_model(ws, info), t), name, deterministic=det)
+            runs = run_episodes(ws, policy, cfg)
+            row[f"success_{way}"] = round(sum(bool(e["success"]) for e in runs) / len(runs), 3)
+        lines.append(json.dumps(row))
+        print(lines[-1], flush=True)
+    if out:
+        Path(out).write_text("".join(line + "\n" for line in lines))
     return 0
 
 
