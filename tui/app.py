@@ -9,7 +9,6 @@ from typing import Any
 
 from textual import events, work
 from textual.actions import ActionParseResult
-from textual.app import App
 from textual.dom import DOMNode
 from textual.geometry import Size
 from textual.notifications import SeverityLevel
@@ -22,6 +21,7 @@ from core.store.goals import remember_goal, remembered_goal
 from core.store.option_ends import GoalEnd
 from core.store.workspace import Workspace
 from tui.driver import HangupSafeDriver, end_within
+from tui.keys import OrderedKeysApp
 from tui.paste import InputDropped
 from tui.screens.base import PrimerScreen, ReopenedScreen
 from tui.window import MAX_COLUMNS, MAX_LINES, too_large
@@ -77,7 +77,7 @@ def screen_class(name: str) -> type[PrimerScreen[Any]]:
     raise ValueError(f"no screen {name!r}; the screens are {', '.join(SCREENS)}")
 
 
-class PrimerApp(App[None]):
+class PrimerApp(OrderedKeysApp[None]):
     """Browse episodes and label goal states; `screen="label"` opens straight to labelling."""
 
     CSS_PATH = "primer.tcss"

@@ -35,7 +35,6 @@ from core.common.fileio import (
     shared_under,
     stale_temporaries,
 )
-from core.common.numbers import is_finite
 from core.common.text import path_text, quoted, shown
 from core.envs.env import usable_env
 from core.jobs.record import stored_object
@@ -721,21 +720,15 @@ def _outside(ws: Workspace, rel: str, what: str, report: Report) -> bool:
 
 
 def _segments(ws: Workspace, rel: str, replays: "Replays") -> None:
-    """Every segment row of file `rel` reads as `load_segment` reads it (its arrays there and
-    their lengths its row's), its stored return is its rewards' sum, and (within the replay
+    """Every segment row of file `rel` reads as `load_segment` reads it (its arrays there, of its
+    row's lengths, finite, and its stored return their rewards' sum), and (within the replay
     budget) it replays exactly: a file swapped for another one whose keys match, or rows edited,
     are found."""
-    for r in ws.query('SELECT id, "return" FROM segments WHERE path = ? ORDER BY id', (rel,)):
+    for r in ws.query("SELECT id FROM segments WHERE path = ? ORDER BY id", (rel,)):
         try:
             seg = load_segment(ws, int(r["id"]))
         except PrimerError as exc:  # said by the doctor itself: not "run `primer doctor`"
             raise PrimerError(str(exc).removesuffix("; run `primer doctor`")) from None
-        stored = r["return"]
-        if not is_finite(stored) or not math.isclose(float(stored), seg.ret, rel_tol=1e-9, abs_tol=1e-9):
-            raise PrimerError(
-                f"segment {r['id']}'s return in {DB_NAME} is {shown(repr(stored), 40)}, its rewards in"
-                f" the file sum to {seg.ret!r} (the row or the file was changed outside Primer)"
-            )
         replays.check_segment(ws, int(r["id"]), seg)
 
 

@@ -23,7 +23,7 @@ from core.jobs import Job, cancel_job, get_job, list_jobs, pump, read_event_log,
 from core.jobs.registry import resume_checked
 from core.learn.ppo import DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig
 from core.learn.primitive_config import ClonedConfig
-from core.learn.temperature import GOAL_TEMPERATURE
+from core.learn.temperature import GOAL_TEMPERATURE, temperature_typed
 from core.store.demonstrations import SEGMENT_STEPS
 from core.store.labels import label_counts, left_out_labels
 from core.store.workspace import Workspace
@@ -348,7 +348,7 @@ def submit_goal_job(ws: Workspace, args: argparse.Namespace) -> Job:
         cfg = replace(cfg, absorbing=spec.ppo.absorbing)
     spec = replace(spec, ppo=cfg, candidates=args.candidates or spec.candidates, ends=ends)
     if args.temperature is not None:
-        spec = replace(spec, temperature=args.temperature)
+        spec = replace(spec, temperature=temperature_typed("--temperature", args.temperature))
     return submit_goal_primitive(ws, spec)
 
 
@@ -649,7 +649,6 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     )
     p.add_argument(
         "--temperature",
-        type=float,
         metavar="T",
         help="with --goal: sharpen each candidate's action distribution by T after training, so"
         f" sampled actions come closer to the most likely (default {GOAL_TEMPERATURE:g}; 1 keeps it"

@@ -26,14 +26,25 @@ GOAL_TEMPERATURE = 0.5
 likely ones unchanged; the eight kept held at least 0.876 both ways (docs/primitives.md, T1)."""
 
 
-def check_temperature(name: str, value: object) -> float:
-    """`value` as a temperature, or a PrimerError naming `name` and the range."""
+def check_temperature(name: str, value: object, typed: str | None = None) -> float:
+    """`value` as a temperature, or a PrimerError naming `name`, the range and what was given
+    (`typed`, the text it was read from, if it came from text)."""
     if not is_number(value) or not LOWEST <= float(value) <= HIGHEST:
+        given = repr(value) if typed is None else typed
         raise PrimerError(
             f"{name} must be a number from {LOWEST:g} to {HIGHEST:g} (1 keeps the policy as PPO"
-            f" left it; lower makes sampled actions closer to the most likely), not {value!r}"
+            f" left it; lower makes sampled actions closer to the most likely), not {given}"
         )
     return float(value)
+
+
+def temperature_typed(name: str, text: str) -> float:
+    """The temperature written as `text` (a flag's value), refused in its own words."""
+    try:
+        value = float(text) if text.strip().isascii() and "_" not in text else None
+    except ValueError:
+        value = None
+    return check_temperature(name, value, typed=repr(text))
 
 
 def sharpen(model: Any, temperature: float) -> Any:

@@ -26,13 +26,13 @@ from gymnasium import spaces
 from core.common.errors import PrimerError
 from core.common.fileio import atomic_writer, check_output
 from core.common.jsonl import count_lines, read_jsonl
-from core.common.numbers import is_int, is_number
+from core.common.numbers import is_finite, is_int, is_number
 from core.common.text import quoted, shown
 from core.envs.checked import MAX_EPISODE_STEPS
 from core.envs.env import action_space_of, as_actions, as_float32, join_actions
 from core.store.goals import check_text
 from core.store.replay import env_action
-from core.store.workspace import Workspace, read_npz, typed_row, write_npz_atomic
+from core.store.workspace import DB_NAME, Workspace, read_npz, typed_row, write_npz_atomic
 
 
 @dataclass
@@ -228,6 +228,21 @@ def load_segment(ws: Workspace, segment_id: int) -> Segment:
         raise PrimerError(
             f"segment {segment_id}: its arrays in {shown(r['path'], 80)} do not match its row;"
             " run `primer doctor`"
+        )
+    numbers = (observations, rewards, *((prefix, actions) if prefix.dtype.kind == "f" else ()))
+    if not all(np.issubdtype(a.dtype, np.number) and np.isfinite(a).all() for a in numbers):
+        raise PrimerError(
+            f"segment {segment_id}: its arrays in {shown(r['path'], 80)} hold NaN, infinite or"
+            " non-numeric values; run `primer doctor`"
+        )
+    # A row pointed at other arrays of the right lengths (another option's, another file's):
+    # its return, stored when it was made, is not theirs.
+    total = float(np.sum(rewards))
+    if not (is_finite(r["return"]) and math.isclose(float(r["return"]), total, rel_tol=1e-9, abs_tol=1e-9)):
+        raise PrimerError(
+            f"segment {segment_id}'s return in {DB_NAME} is {shown(repr(r['return']), 40)}, its rewards"
+            f" in {shown(r['path'], 80)} sum to {total!r} (the row or the file was changed outside"
+            " Primer); run `primer doctor`"
         )
     return Segment(
         env_id=r["env_id"],

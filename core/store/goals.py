@@ -76,7 +76,7 @@ def check_name(name: str, what: str = "goal") -> str:
     if not isinstance(name, str) or not _NAME.fullmatch(name):
         raise PrimerError(
             f"{what} name {shown(repr(name), 80)} must start with a letter and use only letters, digits, "
-            "'_', '-' or '.' (at most 64)"
+            "'_', '-' or '.' (at most 64; letters a-z and A-Z: a name is a folder's on every system)"
         )
     return name
 

@@ -1897,7 +1897,7 @@ def _option_two_rewards(arrays: dict[str, np.ndarray]) -> np.ndarray:
 @pytest.mark.parametrize(
     "change, doctor_says, verify_says",
     [
-        ("sum", "its rewards in the file sum to", "its rewards are not what its replay gives"),
+        ("sum", "sum to", "sum to"),
         ("swap", "is not what the replay gives", "its rewards are not what its replay gives"),
         ("row", "not what Primer writes", "not what Primer writes"),
     ],
@@ -1934,6 +1934,45 @@ def test_a_segment_file_or_row_that_lies_is_found_by_doctor_and_verify(
     captured = capsys.readouterr()
     said = captured.out + captured.err
     assert code in (1, 2) and verify_says in said and "Traceback" not in said, (code, said)
+
+
+@pytest.mark.parametrize("change", ["other-arrays", "nan"])
+def test_a_reward_model_is_not_trained_on_segments_that_lie(
+    demo_ws_path: Path, capsys: pytest.CaptureFixture[str], change: str
+) -> None:
+    """A row pointed at the other option's arrays (same lengths), or observations of NaN in a
+    file re-saved with its checksum: every reader refuses the segment, `train-reward` too,
+    before a model is trained or stored."""
+    from core.cli import main
+    from core.feedback.demonstration import DemoSession
+    from core.feedback.previews import parse_menu
+    from core.store.workspace import read_npz, write_npz_atomic
+
+    with Workspace.open(demo_ws_path) as ws:  # ten choices: the ten comparisons a model needs
+        session = DemoSession(ws, parse_menu(ws, "p1,p2"), segment=2, seed=21)
+        try:
+            for _ in range(10):
+                session.previews()
+                session.choose(0)
+            session.stop()
+        finally:
+            session.close()
+    if change == "other-arrays":  # one row only: the others are sound
+        conn = sqlite3.connect(demo_ws_path / DB_NAME)
+        with conn:
+            conn.execute("UPDATE segments SET key = 'o1_' WHERE option = 0 AND decision = 3")
+        conn.close()
+    else:
+        path = sorted((demo_ws_path / "demos").glob("*/*.npz"))[3]
+        arrays = read_npz(path)
+        arrays["o0_observations"][:] = np.nan
+        write_npz_atomic(path, arrays)
+    capsys.readouterr()
+    code = main(["train-reward", "r", "-w", str(demo_ws_path)])
+    err = capsys.readouterr().err
+    said = "sum to" if change == "other-arrays" else "NaN, infinite"
+    assert code == 2 and said in err and "Traceback" not in err, err
+    assert not (demo_ws_path / "models" / "rewards" / "r").exists()
 
 
 def test_doctor_names_a_folder_linked_under_the_data_folders(

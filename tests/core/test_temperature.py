@@ -124,3 +124,12 @@ def test_the_cli_sets_the_temperature_for_a_goal_and_refuses_it_elsewhere(
         "train-primitive", "t", "--over", "a,b", "--goal", "stable", "--steps", "64", "--temperature", "0.5"
     )
     assert code == 2 and "--temperature" in err, err
+
+
+def test_a_job_stored_before_the_temperature_resumes_as_ppo_left_its_policy(trained: Workspace) -> None:
+    from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec
+
+    raw = ppo_spec(trained, "old", 512).to_json()
+    assert raw.pop("temperature") == GOAL_TEMPERATURE
+    assert GoalPrimitiveSpec.from_json(raw).temperature == 1.0
+    assert GoalPrimitiveSpec.from_json(raw | {"temperature": 0.25}).temperature == 0.25

@@ -497,15 +497,19 @@ async def test_goal_rows_changed_while_the_goals_screen_is_open_show_at_the_next
 async def test_enter_pressed_again_as_a_dialog_closes_closes_nothing_else(
     make_app: Callable[..., PrimerApp], keys: tuple[str, ...]
 ) -> None:
-    """Keys queued before the dialog closed reach it still: the screens beneath stay."""
+    """Enter pressed again as the goal picker closes closes no screen beneath it (a second
+    dismiss popped the episodes screen and left a blank app): the keys after the picking Enter
+    act on the episodes screen, in order, as typed there (Enter opens the label screen)."""
     app = make_app(goal="stable")
     async with app.run_test(size=(120, 40)) as pilot:
         await settle(pilot)
         for key in keys:  # all queued at once, as a fast typist's or a flood's
             app.post_message(events.Key(key, None))
         await settle(pilot)
-        assert app.is_running and type(app.screen).__name__ == "EpisodesScreen", app.screen_stack
-        assert len(app.screen_stack) == 2  # Textual's default screen and the episodes
+        names = [type(s).__name__ for s in app.screen_stack]
+        assert app.is_running and names == ["Screen", "EpisodesScreen", "LabelScreen"], names
+        await pilot.press("q")
+        assert type(app.screen).__name__ == "EpisodesScreen"
         await pilot.press("q")
     assert app.return_code == 0
 

@@ -14,7 +14,11 @@ T = TypeVar("T")
 
 
 class CheckedDialog(Dialog[T | None]):
-    BINDINGS = [Binding("escape", "cancel", "cancel")]
+    # Enter on a field submits it (each dialog's `Input.Submitted`); on a checkbox it comes here.
+    BINDINGS = [Binding("escape", "cancel", "cancel"), Binding("enter", "finish", show=False)]
+
+    def action_finish(self) -> None:
+        self.finish()
 
     def answer(self) -> T:
         """What was typed, checked (and, for a dialog that saves, saved); PrimerError says what

@@ -1,10 +1,13 @@
 """Pick a demonstration's menu of primitives and the env's own actions, and its segment length N."""
 
+from rich.segment import Segment
 from textual import events
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Vertical
+from textual.strip import Strip
 from textual.widgets import Input, Label, SelectionList
+from textual.widgets._toggle_button import ToggleButton
 
 from core.common.errors import PrimerError
 from core.store.demonstrations import MAX_MENU
@@ -13,10 +16,23 @@ from tui.widgets.fields import field, keys_in_order, whole_number
 
 
 class MenuList(SelectionList[str]):
-    """The menu's list, taking keys in order as the dialog's fields do (`keys_in_order`)."""
+    """The menu's list, taking keys in order as the dialog's fields do (`keys_in_order`), and
+    marking a chosen item by its X alone: Textual's list draws an X on every item and tells them
+    apart by colour, which a 256-colour terminal (tmux, many SSH sessions) renders alike (as
+    `Check` does for a checkbox)."""
 
     async def _on_key(self, event: events.Key) -> None:
         keys_in_order(self, event)
+
+    def render_line(self, y: int) -> Strip:
+        strip = super().render_line(y)
+        index = self.scroll_offset.y + y
+        if index >= self.option_count or self.get_option_at_index(index).value in self._selected:
+            return strip
+        segments = list(strip)
+        if len(segments) > 1 and segments[1].text == ToggleButton.BUTTON_INNER:
+            segments[1] = Segment(" " * len(ToggleButton.BUTTON_INNER), segments[1].style)
+        return Strip(segments, strip.cell_length)
 
 
 class DemoSetup(Dialog[tuple[list[str], int] | None]):

@@ -37,6 +37,7 @@ class GoalPicker(Dialog[str | None]):
         Binding("escape", "cancel", "cancel"),
         Binding("up", "highlight(-1)", "previous goal", show=False),
         Binding("down", "highlight(1)", "next goal", show=False),
+        Binding("enter", "choose", show=False),  # from the checkbox: as from the name field
     ]
 
     def __init__(self, ws: Workspace, current: str | None = None) -> None:
@@ -109,7 +110,10 @@ class GoalPicker(Dialog[str | None]):
 
     @on(Input.Submitted)
     def create(self, event: Input.Submitted) -> None:
-        name = event.value.strip()
+        self.action_choose()
+
+    def action_choose(self) -> None:
+        name = self.query_one("#goal-name", Input).value.strip()
         if not name:
             goal_list = self.query_one(OptionList)
             if goal_list.highlighted is not None:

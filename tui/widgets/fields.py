@@ -26,6 +26,7 @@ from textual.widgets import Input
 from core.common.errors import PrimerError
 from core.common.numbers import whole_number as parse_whole
 from core.common.text import shown
+from tui.keys import OrderedKeysApp
 from tui.screens.dialog import Dialog
 
 MAX_FIELD = 200
@@ -44,7 +45,11 @@ def redeliver(widget: Widget, event: events.Key, then: Callable[[], None] | None
     def deliver() -> None:
         if then is not None:
             then()
-        widget.app.post_message(again)
+        app = widget.app
+        if isinstance(app, OrderedKeysApp):  # before the keys that came after it
+            app.key_first(again)
+        else:
+            app.post_message(again)
 
     widget.app.call_after_refresh(deliver)
 

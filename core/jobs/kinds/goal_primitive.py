@@ -74,6 +74,14 @@ class GoalPrimitiveSpec(JobSpec):
     def total(self) -> int:
         return self.ppo.steps_run(self.steps) * self.candidates
 
+    @classmethod
+    def from_json(cls, raw: Any) -> "GoalPrimitiveSpec":
+        """A stored spec; one stored before the temperature existed ran, and resumes, as PPO left
+        its policy (1), not with today's default."""
+        if isinstance(raw, dict) and "temperature" not in raw:
+            raw = {**raw, "temperature": 1.0}
+        return super().from_json(raw)
+
 
 def goal_primitive_spec(ws: Workspace, name: str, goal: str, steps: int) -> GoalPrimitiveSpec:
     """Primitive `name` trained on goal `goal`'s latest discriminator for `steps` PPO steps a

@@ -1,0 +1,87 @@
+"""Keys act one at a time, in the order they came.
+
+A terminal delivers keys typed fast, or sent by tmux in one call, in one read, and Textual hands
+each to the widget focused when the app takes it from its queue, while the key before it may
+still be on its way: Tab, `g` or a checkbox's space are bindings that run only once their key
+has bubbled back up to the app, so the keys behind them went to the widget focused before the
+Tab moved on, or to the screen beneath the dialog `g` opens, and were lost (`Tab C-u 7` after a
+checkbox left the field as it was, `g Down Enter p` on the label screen labelled nothing).
+
+Here the app takes the next key only once the last one has been handled: a marker posted right
+behind the key, to the widget it was sent to, bubbles up to the app after it (each widget's
+queue keeps its order, and the key bubbles first), and the next key goes after the screen's next
+refresh, by when a screen the key opened is mounted and has its focus. A marker lost with a
+widget the key closed is waited for at most `KEY_WAIT`.
+"""
+
+from collections import deque
+from functools import partial
+from typing import Generic, TypeVar
+
+from textual import events
+from textual.app import App
+from textual.message import Message
+from textual.timer import Timer
+
+ReturnT = TypeVar("ReturnT")
+
+KEY_WAIT = 0.5
+"""Seconds the next key waits at most for the last one's marker."""
+
+
+class KeyHandled(Message):
+    """Behind a key, in the queue of the widget it was sent to; it reaches the app after the key."""
+
+    def __init__(self, token: int) -> None:
+        super().__init__()
+        self.token = token
+
+
+class OrderedKeysApp(App[ReturnT], Generic[ReturnT]):
+    """An app that hands its widgets one key at a time (see the module's note)."""
+
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+        self._keys: deque[events.Key] = deque()
+        self._key_serial = 0
+        self._key_in_flight = 0
+        """The number of the key being handled; 0 while none is."""
+        self._key_timer: Timer | None = None
+
+    async def on_event(self, event: events.Event) -> None:
+        if isinstance(event, events.Key) and not event.is_forwarded:
+            self._keys.append(event)
+            await self._next_key()
+            return
+        await super().on_event(event)
+
+    def key_first(self, event: events.Key) -> None:
+        """Hand `event` (a key taken back from a widget that was closing) on before the keys that
+        came after it."""
+        self._keys.appendleft(events.Key(event.key, event.character))
+        self.call_next(self._next_key)
+
+    async def _next_key(self) -> None:
+        if self._key_in_flight or not self._keys:
+            return
+        event = self._keys.popleft()
+        self._key_serial += 1
+        token = self._key_in_flight = self._key_serial
+        target = self.focused or self.screen
+        self._key_timer = self.set_timer(KEY_WAIT, partial(self._key_done, token))
+        await super().on_event(event)  # a priority binding runs here; else the key is forwarded
+        if not target.post_message(KeyHandled(token)):  # the widget is closing: nothing follows
+            self.call_after_refresh(self._key_done, token)
+
+    def on_key_handled(self, message: KeyHandled) -> None:
+        message.stop()
+        self.call_after_refresh(self._key_done, message.token)
+
+    def _key_done(self, token: int) -> None:
+        if token != self._key_in_flight:  # a late marker, or the timer of a key already done
+            return
+        self._key_in_flight = 0
+        if self._key_timer is not None:
+            self._key_timer.stop()
+            self._key_timer = None
+        self.call_next(self._next_key)
