@@ -133,9 +133,12 @@ def cmd_comparisons(args: argparse.Namespace) -> int:
         if args.action == "import":
             if not args.file:
                 raise PrimerError("usage: primer comparisons import FILE.jsonl")
-            n = import_comparisons(ws, Path(args.file), verify=not args.no_verify)
+            notes: list[str] = []
+            n = import_comparisons(ws, Path(args.file), verify=not args.no_verify, notes=notes)
             already = "" if n else ": the workspace has every comparison in it already"
             print(f"imported {n} comparisons from {path_text(args.file)}{already}")
+            for note in notes:
+                print(f"primer: {note}", file=sys.stderr)
             return 0
         if args.action == "export":
             if not args.file:

@@ -368,10 +368,11 @@ def export_comparisons(
     return written, left_out
 
 
-def import_comparisons(ws: Workspace, path: Path, verify: bool = True) -> int:
+def import_comparisons(ws: Workspace, path: Path, verify: bool = True, notes: list[str] | None = None) -> int:
     """Read a JSONL file of comparisons; every line is checked (and, with `verify`, every
     field of each segment must be what a replay from its seed and prefix gives, bit for
-    bit: observations, rewards, and how it ended) before any is stored."""
+    bit: observations, rewards, and how it ended) before any is stored. `notes` gets what the
+    person should know of what was stored (comparisons that say the opposite of one held)."""
     path = Path(path)
     too_many = PrimerError(f"{path}: more than {MAX_IMPORTED:,} comparisons in one file; split it")
     if verify and count_lines(path, MAX_IMPORTED + 1) > MAX_IMPORTED:  # before minutes of replays
@@ -425,6 +426,7 @@ def import_comparisons(ws: Workspace, path: Path, verify: bool = True) -> int:
     # one is right cannot be told from the file, so it is refused, not silently dropped.
     seen: dict[tuple[str, tuple[Any, ...], tuple[Any, ...]], tuple[bool | None, bool | None]] = {}
     new = []
+    opposed = 0
     for n, (src, who, sec, b, w) in enumerate(rows, 1):
         pair, ends = (src, _key(b), _key(w)), (b.at_goal, w.at_goal)
         held = seen.get(pair) or _stored(ws, src, b, w)
@@ -435,7 +437,17 @@ def import_comparisons(ws: Workspace, path: Path, verify: bool = True) -> int:
             )
         if held is None:
             new.append((b, w, src, who, sec))
+            # The opposite judgement held too is kept (a person may change their mind, and the
+            # reward model reads answers as noisy), but said: it may be a file's mistake.
+            if (src, _key(w), _key(b)) in seen or _stored(ws, src, w, b) is not None:
+                opposed += 1
         seen[pair] = ends
+    if opposed and notes is not None:
+        notes.append(
+            f"{opposed:,} of the comparisons imported say the opposite of one the file or the workspace"
+            " holds (the same two segments, the other way round); both are kept, and the reward"
+            " model reads them as answers that disagree"
+        )
     # Checked again inside the write: two imports of one file at once each found none stored.
     return store_comparisons(ws, new, "import", unique=True)
 

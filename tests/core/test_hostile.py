@@ -2821,6 +2821,16 @@ def test_comparisons_imported_twice_count_once_and_lines_that_say_nothing_are_re
     )
 
 
+def test_an_import_says_the_comparisons_that_oppose_one_held(run_cli: Run, tmp_path: Path) -> None:
+    first = _write(tmp_path / "a.jsonl", _line())
+    assert run_cli("comparisons", "import", str(first))[0] == 0
+    flipped = _line(better=_segment(4), worse=_segment())
+    code, out, err = run_cli("comparisons", "import", str(_write(tmp_path / "b.jsonl", flipped)))
+    assert code == 0 and "imported 1" in out and "1 of the comparisons imported say the opposite" in err, err
+    code, out, err = run_cli("comparisons", "import", str(_write(tmp_path / "c.jsonl", _line(source="demo"))))
+    assert code == 0 and "imported 1" in out and "opposite" not in err, err  # agreeing, another source
+
+
 def test_weights_of_nan_are_refused_even_with_a_matching_checksum(trained: Workspace) -> None:
     from safetensors.torch import load, save
 
