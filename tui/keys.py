@@ -9,9 +9,10 @@ checkbox left the field as it was, `g Down Enter p` on the label screen labelled
 
 Here the app takes the next key only once the last one has been handled: a marker posted right
 behind the key, to the widget it was sent to, bubbles up to the app after it (each widget's
-queue keeps its order, and the key bubbles first), and the next key goes after the screen's next
-refresh, by when a screen the key opened is mounted and has its focus. A marker lost with a
-widget the key closed is waited for at most `KEY_WAIT`.
+queue keeps its order, and the key bubbles first). The next key goes at once if the key left
+the same screen on top, else after the screen's next refresh, by when a screen the key opened
+is mounted and has its focus; while a dialog that answered is still closing, the key waits for
+the screen beneath. A marker lost with a widget the key closed is waited for at most `KEY_WAIT`.
 """
 
 from collections import deque
@@ -23,10 +24,15 @@ from textual.app import App
 from textual.message import Message
 from textual.timer import Timer
 
+from tui.screens.dialog import Dialog
+
 ReturnT = TypeVar("ReturnT")
 
 KEY_WAIT = 0.5
 """Seconds the next key waits at most for the last one's marker."""
+CLOSING_WAITS = 50
+"""Checks, 20 ms apart, that a key waits for a closing dialog to be gone or the screen on top
+to be mounted (then it goes anyway)."""
 
 
 class KeyHandled(Message):
@@ -47,6 +53,9 @@ class OrderedKeysApp(App[ReturnT], Generic[ReturnT]):
         self._key_in_flight = 0
         """The number of the key being handled; 0 while none is."""
         self._key_timer: Timer | None = None
+        self._closing_waits = 0
+        self._key_screen: object = None
+        """The screen on top when the key in flight was sent."""
 
     async def on_event(self, event: events.Event) -> None:
         if isinstance(event, events.Key) and not event.is_forwarded:
@@ -64,10 +73,20 @@ class OrderedKeysApp(App[ReturnT], Generic[ReturnT]):
     async def _next_key(self) -> None:
         if self._key_in_flight or not self._keys:
             return
+        screen = self.screen
+        # A dialog that answered is closing (its keys are for the screen beneath); a screen not
+        # yet mounted has no widgets to take a key.
+        waiting = (isinstance(screen, Dialog) and screen.answered) or not screen.is_mounted
+        if waiting and self._closing_waits < CLOSING_WAITS:
+            self._closing_waits += 1
+            self.set_timer(0.02, self._next_key)
+            return
+        self._closing_waits = 0
         event = self._keys.popleft()
         self._key_serial += 1
         token = self._key_in_flight = self._key_serial
         target = self.focused or self.screen
+        self._key_screen = self.screen
         self._key_timer = self.set_timer(KEY_WAIT, partial(self._key_done, token))
         await super().on_event(event)  # a priority binding runs here; else the key is forwarded
         if not target.post_message(KeyHandled(token)):  # the widget is closing: nothing follows
@@ -75,7 +94,10 @@ class OrderedKeysApp(App[ReturnT], Generic[ReturnT]):
 
     def on_key_handled(self, message: KeyHandled) -> None:
         message.stop()
-        self.call_after_refresh(self._key_done, message.token)
+        if self.screen is self._key_screen:  # held keys (an arrow) go on without a refresh each
+            self._key_done(message.token)
+        else:
+            self.call_after_refresh(self._key_done, message.token)
 
     def _key_done(self, token: int) -> None:
         if token != self._key_in_flight:  # a late marker, or the timer of a key already done

@@ -148,12 +148,40 @@ def split_alt(messages: Iterable[Message]) -> Iterator[Message]:
         if isinstance(message, events.Key) and message.key.startswith("alt+") and len(message.key) > 4:
             yield events.Key("escape", "\x1b")
             yield events.Key(message.key.removeprefix("alt+"), message.character)
+        elif isinstance(message, events.Key) and message.key == "escape" and message.character is None:
+            yield events.Key("escape", "\x1b")  # `ESCAPE_KEY`, as a lone ESC reads
         else:
             yield message
 
 
+INTRODUCERS = frozenset("[O]P_\\^X\x1b")
+"""What follows ESC in an escape sequence a terminal sends (CSI, SS3, OSC, DCS, APC, ST, PM, SOS),
+or a second ESC."""
+ESCAPE_KEY = "\x1b[27u"
+"""The Escape key written so that no character after it can join it (the kitty keyboard
+protocol's form, which Textual's parser reads as Escape)."""
+
+
+def escapes_apart(data: str) -> str:
+    """Every ESC in `data` followed by a character that starts no escape sequence (Escape typed
+    just before a key, in one read) written as the Escape key alone. Textual reads ESC p as
+    Alt+p (`split_alt` parts those), but ESC p followed by another ESC (an arrow key: `Escape p
+    Right` sent together) as the keys `^` and `p`, and ESC ? as `?` alone: the Escape was lost,
+    a range not cancelled and a dialog left open, with the keys after it typed into the dialog."""
+    if "\x1b" not in data:
+        return data
+    out = []
+    for i, ch in enumerate(data):
+        if ch == "\x1b" and i + 1 < len(data) and data[i + 1] not in INTRODUCERS:
+            out.append(ESCAPE_KEY)
+        else:
+            out.append(ch)
+    return "".join(out)
+
+
 class PasteSafeParser(XTermParser):
-    """Textual's parser, fed through a `PasteFilter`; says when input was dropped."""
+    """Textual's parser, fed through a `PasteFilter` and `escapes_apart`; says when input was
+    dropped."""
 
     def __init__(self, debug: bool = False, clock: Callable[[], float] = time.monotonic) -> None:
         super().__init__(debug)
@@ -167,7 +195,7 @@ class PasteSafeParser(XTermParser):
     def feed(self, data: str) -> Iterable[Message]:
         if not data:  # end of input
             return list(split_alt(super().feed(data)))
-        filtered = self._paste_filter.feed(data)
+        filtered = escapes_apart(self._paste_filter.feed(data))
         out: list[Message] = [*split_alt(super().feed(filtered))] if filtered else []
         dropped = self._paste_filter.dropped - self._told
         if dropped and self._clock() - self._told_at >= TELL_EVERY:

@@ -150,6 +150,29 @@ def test_escape_and_a_key_in_one_read_are_both_keys() -> None:
     ]
 
 
+def test_escape_a_key_and_an_arrow_in_one_read_are_the_three_keys() -> None:
+    """`Escape p Right` sent together: Textual read ESC p before another ESC as `^` and `p`, and
+    ESC ? as `?` alone, so the Escape was lost (a range not cancelled: it was labelled; a dialog
+    left open, and the keys after it typed into it)."""
+    import time
+
+    from tui.paste import PasteSafeParser
+
+    for data, keys in (
+        ("\x1bp\x1b[C", ["escape", "p", "right"]),
+        ("?\x1bp\x1b[C", ["question_mark", "escape", "p", "right"]),
+        ("\x1b?p", ["escape", "question_mark", "p"]),
+        ("\x1bJ", ["escape", "J"]),  # as J typed alone, which is what the app binds
+        ("\x1b[C\x1bOP\x1b", ["right", "f1", "escape"]),  # sequences stay whole
+    ):
+        parser = PasteSafeParser()
+        got = [*parser.feed(data)]
+        time.sleep(0.15)
+        got += [*parser.tick(), *parser.feed("")]
+        assert [m.key for m in got if hasattr(m, "key")] == keys, data
+        assert all(m.character == "\x1b" for m in got if getattr(m, "key", "") == "escape")
+
+
 async def test_a_paste_on_a_screen_without_a_field_is_said_and_labels_nothing(
     make_app: Callable[..., PrimerApp], ws_path: Path
 ) -> None:

@@ -168,7 +168,10 @@ class EpisodesScreen(PrimerScreen[None]):
         """The episode under the table's cursor now. Keys that come together (typed ahead, a
         slow link) are handled before the table's highlight message: `Down l` opened the
         episode the cursor had just left."""
-        table = self.query_one(DataTable)
+        tables = self.query(DataTable)
+        if not tables:  # not composed yet: no cursor to be under
+            return None
+        table = tables.first()
         if table.row_count and table.is_valid_row_index(table.cursor_row):
             row_key = table.coordinate_to_cell_key(table.cursor_coordinate).row_key
             if row_key.value is not None:
