@@ -131,7 +131,7 @@ def _named(action: argparse.Action | None, key: str) -> str:
     return shown_as if shown_as.lower() == key.lower() else f"{key.replace('_', ' ')} {shown_as}"
 
 
-PATHS = {"workspace", "out", "file", "export", "compare", "preset", "scripted", "comparisons", "what"}
+PATHS = {"workspace", "out", "file", "export", "compare", "preset", "scripted", "what"}
 """Arguments that are (or may be) file names: a file system takes any bytes there."""
 
 

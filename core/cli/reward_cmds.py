@@ -4,36 +4,37 @@ import argparse
 from dataclasses import replace
 
 from core.cli.episodes_cmds import open_ws
-from core.cli.output import emit_json, integer, said_damaged, table
+from core.cli.output import bounded, emit_json, integer, said_damaged, table
 from core.common.errors import PrimerError
 from core.common.lists import comma_list
+from core.learn.limits import MEMBERS
 from core.store.comparisons import SOURCES
 
 
 def sources_of(args: argparse.Namespace) -> tuple[str, ...]:
-    if args.from_demos and args.comparisons:
+    if args.from_demos and args.comparisons is not None:
         raise PrimerError("--from-demos and --comparisons exclude each other")
     if args.from_demos:
         return ("demo",)
-    if args.comparisons:
+    if args.comparisons is not None:  # "" too: said, not taken for every source
+        takes = f"--comparisons takes sources among {', '.join(SOURCES)}, e.g. demo,judge"
+        if not args.comparisons.strip():
+            raise PrimerError(takes)
         chosen = comma_list(args.comparisons, "--comparisons")
         bad = [s for s in chosen if s not in SOURCES]
         if bad or not chosen:
-            raise PrimerError(f"--comparisons takes sources among {', '.join(SOURCES)}, e.g. demo,judge")
+            raise PrimerError(takes)
+        if len(set(chosen)) < len(chosen):
+            raise PrimerError(f"--comparisons names each source once, not {args.comparisons!r}")
         return chosen
     return SOURCES
 
 
 def cmd_train_reward(args: argparse.Namespace) -> int:
-    from core.learn.reward_model import (  # torch: only for this command
-        MEMBERS,
-        RewardConfig,
-        train_reward_model,
-    )
+    from core.learn.reward_model import RewardConfig, train_reward_model  # torch: only for this command
 
     cfg = replace(RewardConfig(), sources=sources_of(args), seed=args.seed)
     if args.members is not None:
-        MEMBERS.check("--members", args.members)
         cfg = replace(cfg, members=args.members)
     with open_ws(args) as ws:
         info = train_reward_model(ws, args.name, cfg)
@@ -99,7 +100,9 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument("name", metavar="NAME")
     p.add_argument("--from-demos", action="store_true", help="only comparisons from demonstration choices")
     p.add_argument("--comparisons", metavar="SOURCES", help=f"sources to learn from ({', '.join(SOURCES)})")
-    p.add_argument("--members", type=integer, metavar="K", help="ensemble members (default 3)")
+    bounded(
+        p.add_argument("--members", type=integer, metavar="K", help="ensemble members (default 3)"), MEMBERS
+    )
     p.add_argument("--seed", type=integer, default=0)
     p.set_defaults(func=cmd_train_reward)
 

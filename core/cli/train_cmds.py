@@ -21,6 +21,7 @@ from core.common.seeds import EVAL_EPISODES
 from core.common.text import path_text, shown
 from core.jobs import Job, cancel_job, get_job, list_jobs, pump, read_event_log, wait_job
 from core.jobs.registry import resume_checked
+from core.learn.limits import PAIRS, ROUNDS
 from core.learn.ppo import DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig
 from core.learn.primitive_config import ClonedConfig
 from core.learn.temperature import GOAL_TEMPERATURE, temperature_typed
@@ -375,7 +376,11 @@ def submit_reward_job(ws: Workspace, args: argparse.Namespace) -> Job:
         "ppo": cfg,
         "candidates": args.candidates or spec.candidates,
     }
-    return submit_reward_primitive(ws, replace(spec, **changes))
+    spec = replace(spec, **changes)
+    asked = [f"--{k.replace('_', '-')}" for k in ("judge_pairs", "rule_pairs") if given.get(k)]
+    if asked and spec.rounds < 2:  # they are made between rounds: with one, never
+        raise PrimerError(f"{', '.join(asked)}: pairs are made between rounds; give --rounds 2 or more")
+    return submit_reward_primitive(ws, spec)
 
 
 def cmd_jobs(args: argparse.Namespace) -> int:
@@ -576,15 +581,24 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument("name", metavar="NAME")
     p.add_argument("--goal", metavar="GOAL", help="reward = this goal's discriminator probability")
     p.add_argument("--reward", metavar="NAME", help="reward = this learned reward model (train-reward)")
-    p.add_argument(
-        "--rounds",
-        type=integer,
-        metavar="R",
-        help="with --reward: rounds of PPO; between rounds the scripted judge compares the learner's"
-        " segments and the reward model is refitted (default 1: no refits)",
+    bounded(
+        p.add_argument(
+            "--rounds",
+            type=integer,
+            metavar="R",
+            help="with --reward: rounds of PPO; between rounds the scripted judge compares the learner's"
+            " segments and the reward model is refitted (default 1: no refits)",
+        ),
+        ROUNDS,
     )
-    p.add_argument(
-        "--judge-pairs", type=integer, metavar="P", help="with --reward: judged pairs per round (default 0)"
+    bounded(
+        p.add_argument(
+            "--judge-pairs",
+            type=integer,
+            metavar="P",
+            help="with --reward: judged pairs per round (default 0)",
+        ),
+        PAIRS,
     )
     p.add_argument(
         "--demo-starts",
@@ -594,12 +608,15 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         help="with --reward: fraction of training episodes that start at a random state along the"
         " demonstrations (default 0.5)",
     )
-    p.add_argument(
-        "--rule-pairs",
-        type=integer,
-        metavar="P",
-        help="with --reward: 'a demonstrated segment beats the learner's' comparisons per round (no"
-        " person; default 0)",
+    bounded(
+        p.add_argument(
+            "--rule-pairs",
+            type=integer,
+            metavar="P",
+            help="with --reward: 'a demonstrated segment beats the learner's' comparisons per round (no"
+            " person; default 0)",
+        ),
+        PAIRS,
     )
     p.add_argument(
         "--bc",

@@ -7,6 +7,7 @@ from functools import cache
 
 import core.jobs.kinds as kinds_package
 from core.common.errors import PrimerError
+from core.common.text import shown
 from core.jobs.queue import reconcile, resume_job
 from core.jobs.record import Job, get_job, list_jobs
 from core.jobs.spec import JobKind, JobSpec
@@ -51,10 +52,18 @@ def resume_checked(ws: Workspace, job_id: int) -> Job:
     otherwise be met only at the end of the run."""
     reconcile(ws)  # a "running" job whose process is gone is failed first, and checked as one
     job = get_job(ws, job_id)
-    spec_of(job)
-    if job.kind in training_kinds() and job.state in ("failed", "cancelled"):
+    spec = spec_of(job)
+    if job.state in ("failed", "cancelled"):
         try:
-            check_free_name(ws, job.name)
+            made = getattr(spec, "primitive", None)
+            if made is not None and made != job.name:
+                raise PrimerError(
+                    f"its stored settings name the primitive {shown(repr(made), 80)}, its row"
+                    f" {shown(repr(job.name), 80)} (changed outside Primer)"
+                )
+            if job.kind in training_kinds():
+                check_free_name(ws, job.name)
+            spec.check_inputs(ws)  # what it reads is still there (a reward model removed since)
         except PrimerError as exc:
             raise PrimerError(f"job {job_id} cannot be resumed: {exc}") from None
     return resume_job(ws, job_id)

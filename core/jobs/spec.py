@@ -13,6 +13,7 @@ from typing import Any, ClassVar, Protocol, Self
 from core.common.errors import PrimerError
 from core.common.typed_json import dump, load
 from core.jobs.context import JobContext
+from core.store.workspace import Workspace
 
 
 class JobSpec:
@@ -27,6 +28,11 @@ class JobSpec:
 
     def to_json(self) -> dict[str, Any]:
         return {f.name: dump(getattr(self, f.name)) for f in dataclasses.fields(self)}  # type: ignore[arg-type]
+
+    def check_inputs(self, ws: Workspace) -> None:
+        """What the job reads from the workspace is there (a model's version, a menu's
+        primitives), checked before it is queued or resumed rather than met after its training
+        ran; a PrimerError says what is not. The default: nothing to check."""
 
     @classmethod
     def from_json(cls, raw: Any) -> Self:

@@ -30,6 +30,7 @@ from core.common.fileio import write_bytes_atomic
 from core.common.typed_json import load
 from core.envs.env import validate_env
 from core.learn.features import goal_features
+from core.learn.limits import MEMBERS
 from core.learn.nets import MLP, EnsembleSpec, load_ensemble, save_ensemble
 from core.learn.support import Support
 from core.store.comparisons import HUMAN_SOURCES, SOURCES, Comparison, Segment, list_comparisons, load_segment
@@ -54,7 +55,6 @@ class TooFewComparisons(PrimerError):
         )
 
 
-MEMBERS = Bound(1, 32, "each member is a network fitted, stored and run on every step")
 EPOCHS = Bound(1, 100_000, "each is a pass over every comparison")
 BATCH = Bound(1, 1_000_000, "comparisons per gradient step")
 PROGRESS = Bound(0, 100_000, "pairs implied per demonstration")

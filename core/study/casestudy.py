@@ -29,11 +29,12 @@ from core.feedback.scripted_demonstrator import DEMONSTRATIONS
 from core.jobs import Job, list_jobs, wait_job
 from core.jobs.kinds.discriminator import discriminator_spec, submit_discriminator
 from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec, goal_primitive_spec, submit_goal_primitive
-from core.jobs.kinds.reward_primitive import PAIRS, ROUNDS, RewardPrimitiveSpec
+from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec
 from core.jobs.registry import kinds, resume_checked
 from core.jobs.settings import command_cluster, job_settings, overridden
 from core.learn.discriminator import get_discriminator_info, list_discriminators
 from core.learn.evaluation import EvalConfig, Mean, Success, evaluate, evaluate_both
+from core.learn.limits import PAIRS, ROUNDS
 from core.learn.ppo import CANDIDATES, DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig
 from core.learn.primitive_config import TaskConfig
 from core.learn.primitives import get_primitive, list_primitives, load_policy

@@ -3412,3 +3412,58 @@ def test_an_exported_segment_from_an_episodes_start_imports_in_a_continuous_env(
     for bad in ([0.5], [[0.5, 1.0]], [[float("nan")]], [[]]):
         with pytest.raises(PrimerError, match="must be a list of finite actions"):
             _actions(bad, "prefix", box)
+
+
+def test_flags_that_would_be_dropped_doubled_or_misnamed_are_refused(
+    run_cli: Run, ws_path: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Each in one line, exit 2, naming the flag's own range or why; nothing started."""
+    from core.cli import main
+
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    link = tmp_path / "link"
+    link.symlink_to(empty, target_is_directory=True)
+    for folder, methods, said in (
+        (ws_path, "bc", "is a workspace"),
+        (link, "bc", "symbolic link"),
+        (tmp_path / "c", "bc,bc", "twice"),
+    ):
+        code = main(["compare", "lunarlander", "-w", str(folder), "--seeds", "0", "--methods", methods])
+        assert_refused((code, *capsys.readouterr()), said)
+    assert not any(empty.iterdir()) and not (tmp_path / "c").exists() and not (ws_path / "seed-0").exists()
+    for args, said in (
+        (("train-reward", "r", "--comparisons", ""), "takes sources among"),
+        (("train-reward", "r", "--comparisons", "demo,demo"), "each source once"),
+        (("train-reward", "r", "--members", "-1"), "from 1 to 32"),
+        (("train-primitive", "t", "--reward", "r", "--steps", "64", "--rounds", "-1"), "from 1 to 1,000"),
+        (
+            ("train-primitive", "t", "--reward", "r", "--steps", "64", "--judge-pairs", "-1"),
+            "from 0 to 100,000",
+        ),
+    ):
+        assert_refused(run_cli(*args), said)
+
+
+def test_judged_pairs_with_one_round_are_refused(run_cli: Run, demo_ws_path: Path) -> None:
+    from core.cli import main
+
+    assert main(["train-reward", "r", "--from-demos", "-w", str(demo_ws_path)]) in (0, 2)
+    for flag in ("--judge-pairs", "--rule-pairs"):
+        code = main(
+            [
+                "train-primitive",
+                "t",
+                "--reward",
+                "r",
+                "--steps",
+                "64",
+                "--rounds",
+                "1",
+                flag,
+                "5",
+                "-w",
+                str(demo_ws_path),
+            ]
+        )
+        assert code == 2

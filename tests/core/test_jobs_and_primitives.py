@@ -241,3 +241,31 @@ def test_a_checkpoint_linked_out_of_the_workspace_is_not_followed(
     code, out, _ = run_cli("doctor", "--repair")  # doctor names it, and leaves it alone
     assert code == 1 and f"jobs/{job.id}/checkpoint: a symbolic link" in out, out
     assert ckpt.is_symlink() and {p.name: p.read_bytes() for p in elsewhere.iterdir()} == files
+
+
+def test_a_stopped_job_whose_stored_inputs_changed_is_not_resumed(trained: Workspace) -> None:
+    """Its settings edited to name another primitive than its row, or a discriminator version
+    that is not there: refused in one line before it is queued (it ran its whole training
+    before failing at the end)."""
+    import sqlite3
+
+    from core.store.workspace import DB_NAME
+
+    job = start(trained, ppo_spec(trained, "s", 20000))
+    wait_until(lambda: get_job(trained, job.id).step >= 1024)
+    cancel_job(trained, job.id)
+    stopped = wait_job(trained, job.id)
+    assert stopped.state == "cancelled", stopped.error
+    good = get_job(trained, job.id).config
+    for change, said in (
+        ({"primitive": "../../evil"}, "its stored settings name the primitive"),
+        ({"disc_version": 99}, "no discriminator version 99"),
+    ):
+        conn = sqlite3.connect(trained.root / DB_NAME)
+        with conn:
+            conn.execute("UPDATE jobs SET config = ? WHERE id = ?", (json.dumps(good | change), job.id))
+        conn.close()
+        with pytest.raises(PrimerError, match=f"job {job.id} cannot be resumed") as refused:
+            resume_checked(trained, job.id)
+        assert said in str(refused.value), refused.value
+        assert get_job(trained, job.id).state == "cancelled"

@@ -74,6 +74,9 @@ class GoalPrimitiveSpec(JobSpec):
     def total(self) -> int:
         return self.ppo.steps_run(self.steps) * self.candidates
 
+    def check_inputs(self, ws: Workspace) -> None:
+        get_discriminator_info(ws, self.goal, self.disc_version)
+
     @classmethod
     def from_json(cls, raw: Any) -> "GoalPrimitiveSpec":
         """A stored spec; one stored before the temperature existed ran, and resumes, as PPO left
@@ -98,7 +101,7 @@ def submit_goal_primitive(ws: Workspace, spec: GoalPrimitiveSpec) -> Job:
     """Queue the job of `spec` after the checks its run would meet too late: the name is free
     (no primitive and no job training one) and the discriminator's version is there."""
     check_free_name(ws, spec.primitive)
-    get_discriminator_info(ws, spec.goal, spec.disc_version)
+    spec.check_inputs(ws)
     return enqueue(ws, spec, spec.primitive)
 
 

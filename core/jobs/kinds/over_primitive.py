@@ -78,6 +78,16 @@ class OverPrimitiveSpec(JobSpec):
     def total(self) -> int:
         return self.ppo.steps_run(self.steps)
 
+    def check_inputs(self, ws: Workspace) -> None:
+        """Every menu primitive is there and acts in the env (not over primitives itself), and
+        the reward is there."""
+        for name in self.menu:
+            if get_primitive(ws, name).kind == "over":
+                raise PrimerError(
+                    f"{name!r} is a policy over primitives itself; its menu takes primitives that act"
+                )
+        _reward_info(ws, self)
+
 
 DEFAULT_DECISIONS = 20_480
 """80 rollouts of 256 decisions: at 10-20 env steps a run, about the env steps of a goal
@@ -105,12 +115,7 @@ def submit_over_primitive(ws: Workspace, spec: OverPrimitiveSpec) -> Job:
     """Queue the job after the checks its run would meet too late: the name is free, every menu
     primitive is there and acts in the env (not over primitives itself), and the reward is there."""
     check_free_name(ws, spec.primitive)
-    for name in spec.menu:
-        if get_primitive(ws, name).kind == "over":
-            raise PrimerError(
-                f"{name!r} is a policy over primitives itself; its menu takes primitives that act"
-            )
-    _reward_info(ws, spec)
+    spec.check_inputs(ws)
     return enqueue(ws, spec, spec.primitive)
 
 

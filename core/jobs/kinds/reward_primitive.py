@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 from stable_baselines3 import PPO
 
-from core.common.errors import Bound, PrimerError
+from core.common.errors import PrimerError
 from core.common.fileio import MAX_JSON_FILE, read_bounded, write_bytes_atomic
 from core.common.jsonl import stored_loads
 from core.common.numbers import is_finite, is_int
@@ -52,6 +52,7 @@ from core.jobs.registry import check_free_name
 from core.jobs.spec import JobKind, JobSpec
 from core.jobs.work import Actor, WorkContext, keep_rng, load_shipped, pack_dir, replace_dir, unpack_dir
 from core.learn.evaluation import EvalConfig, run_episodes
+from core.learn.limits import PAIRS, ROUNDS
 from core.learn.policy_store import load_ppo, save_policy
 from core.learn.ppo import CANDIDATES, PPOConfig, make_vec_env, ppo_kwargs, task_ppo_config
 from core.learn.primitive_config import Round, TaskConfig, without_none
@@ -74,9 +75,7 @@ if TYPE_CHECKING:
     from core.jobs.context import JobContext
 
 
-ROUNDS = Bound(1, 1000, "each round validates the learner and refits the reward")
 SELECT_BY = ("success", "reward")
-PAIRS = Bound(0, 100_000, "each pair is a person's answer")
 
 
 @dataclass(frozen=True)
@@ -164,6 +163,19 @@ class RewardPrimitiveSpec(JobSpec):
     def total(self) -> int:
         return self.ppo.steps_run(self.steps) * self.candidates
 
+    def check_inputs(self, ws: Workspace) -> None:
+        """The reward model's version, and the demonstrations that cloning or starting along
+        them need."""
+        if not self.true_reward:
+            get_reward_model_info(ws, self.reward, self.reward_version)
+        if (self.bc_init or self.ppo.demo_starts) and not has_demonstrations(ws):
+            if self.true_reward:  # it never clones
+                raise PrimerError("starting along the demonstrations needs a demonstration: `primer demo`")
+            raise PrimerError(
+                "starting from cloning or along the demonstrations needs a demonstration: `primer demo`"
+                " (or --demo-starts 0 without --bc)"
+            )
+
 
 def has_demonstrations(ws: Workspace) -> bool:
     """Whether a saved demonstration has steps of its own (to clone, or to start along)."""
@@ -197,15 +209,7 @@ def submit_reward_primitive(ws: Workspace, spec: RewardPrimitiveSpec) -> Job:
     is free, the reward model's version is there, and the demonstrations that cloning or
     starting along them need are."""
     check_free_name(ws, spec.primitive)
-    if not spec.true_reward:
-        get_reward_model_info(ws, spec.reward, spec.reward_version)
-    if (spec.bc_init or spec.ppo.demo_starts) and not has_demonstrations(ws):
-        if spec.true_reward:  # it never clones
-            raise PrimerError("starting along the demonstrations needs a demonstration: `primer demo`")
-        raise PrimerError(
-            "starting from cloning or along the demonstrations needs a demonstration: `primer demo`"
-            " (or --demo-starts 0 without --bc)"
-        )
+    spec.check_inputs(ws)
     return enqueue(ws, spec, spec.primitive)
 
 

@@ -9,6 +9,7 @@ from core.common.errors import PrimerError
 from core.common.fileio import MAX_JSON_FILE, read_bounded, write_bytes_atomic
 from core.common.jsonl import stored_loads
 from core.jobs.settings import command_cluster, command_settings, overridden, seeds_side_by_side
+from core.store.workspace import DB_NAME
 
 from .apart import run_seeds_apart
 from .methods import Progress
@@ -48,8 +49,15 @@ def run_compare(
     """Every method on every seed; `slots` jobs at a time in each seed's workspaces (None: each
     workspace's setting). `seeds_at_once` seeds run side by side, each in a process of its own
     (None: as many as the backend runs side by side: every seed on Ray, one locally)."""
+    if root.is_symlink():  # its workspaces would be made wherever it leads
+        raise PrimerError(f"{root} is a symbolic link; give the comparison's own folder")
     if root.exists() and not root.is_dir():
         raise PrimerError(f"{root} is a file; a comparison needs a folder")
+    if (root / DB_NAME).exists() or (root / DB_NAME).is_symlink():
+        raise PrimerError(
+            f"{root} is a workspace (it holds {DB_NAME}); a comparison makes workspaces of its own in"
+            " its folder: give another one"
+        )
     from core.study.casestudy import find_study
 
     find_study(cfg.study)

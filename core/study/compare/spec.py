@@ -97,6 +97,9 @@ class CompareConfig:
         bad = [m for m in self.methods if m not in BY_NAME]
         if bad or not self.methods:
             raise PrimerError(f"methods are {', '.join(METHOD_NAMES)}; got {', '.join(bad) or 'none'}")
+        twice = sorted({m for m in self.methods if self.methods.count(m) > 1})
+        if twice:
+            raise PrimerError(f"methods are distinct names; {', '.join(twice)} is given twice")
         if not self.seeds or any(s < 0 for s in self.seeds) or len(set(self.seeds)) != len(self.seeds):
             raise PrimerError("seeds are distinct numbers >= 0, e.g. --seeds 0,1,2")
         for seed in self.seeds:  # its case study's first recording seed, checked before any file
