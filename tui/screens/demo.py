@@ -207,8 +207,9 @@ class DemoScreen(PrimerScreen[None]):
     # -- display -------------------------------------------------------------------
 
     def _caption(self, i: int, seg: Segment) -> str:
-        # An option's run first (a narrow window cuts a caption's end): its steps, and whether
-        # it reached its goal.
+        # The numbers first, the name last: a narrow window cuts a caption's end, and the item's
+        # number names it already (at 80x24 `3 repeat:1 (left) ·` lost its return). An option's
+        # run: its steps, and whether it reached its goal.
         run = ""
         if seg.at_goal is not None:
             n = len(seg.actions)
@@ -216,7 +217,7 @@ class DemoScreen(PrimerScreen[None]):
         end = ""
         if seg.ended:
             end = f" · [green]{lit(self.kit.success_past)}[/green]" if seg.success else " · [red]ends[/red]"
-        return f"[b]{i + 1}[/b] {lit(self.menu[i].title)}{run} · {seg.ret:+.1f}{end}"
+        return f"[b]{i + 1}[/b] {seg.ret:+.1f}{run}{end} · {lit(self.menu[i].title)}"
 
     def _current_caption(self) -> str:
         s = self.session
