@@ -525,13 +525,16 @@ class Replays:
             more = len(self.segments_failed) - SAID_REPLAYS
             out.append(Finding("damaged", DB_NAME, f"{more:,} more segments do not replay either"))
         if self.skipped or self.segments_skipped:
+            done, more = f"{self.replayed:,} episodes", f"{self.skipped:,} more"
+            if self.segments_replayed or self.segments_skipped:
+                done += f" and {self.segments_replayed:,} segments"
+                more += f" episodes and {self.segments_skipped:,} more segments"
             out.append(
                 Finding(
                     "note",
                     DB_NAME,
-                    f"{self.replayed:,} episodes and {self.segments_replayed:,} segments replayed"
-                    f" ({REPLAY_STEPS:,} env steps); {self.skipped:,} more episodes and"
-                    f" {self.segments_skipped:,} more segments were checked against their rows only",
+                    f"{done} replayed ({REPLAY_STEPS:,} env steps); {more} were checked against their"
+                    " rows only",
                 )
             )
         return out
