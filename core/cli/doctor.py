@@ -525,15 +525,15 @@ class Replays:
             more = len(self.segments_failed) - SAID_REPLAYS
             out.append(Finding("damaged", DB_NAME, f"{more:,} more segments do not replay either"))
         if self.skipped or self.segments_skipped:
-            done, more = f"{self.replayed:,} episodes", f"{self.skipped:,} more"
+            done, rest = f"{self.replayed:,} episodes", f"{self.skipped:,} more"
             if self.segments_replayed or self.segments_skipped:
                 done += f" and {self.segments_replayed:,} segments"
-                more += f" episodes and {self.segments_skipped:,} more segments"
+                rest += f" episodes and {self.segments_skipped:,} more segments"
             out.append(
                 Finding(
                     "note",
                     DB_NAME,
-                    f"{done} replayed ({REPLAY_STEPS:,} env steps); {more} were checked against their"
+                    f"{done} replayed ({REPLAY_STEPS:,} env steps); {rest} were checked against their"
                     " rows only",
                 )
             )
