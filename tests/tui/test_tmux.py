@@ -1,5 +1,6 @@
 """The app in a real terminal (tmux, 120x40): pictures, keys, saved labels; latency in the slow tests."""
 
+import re
 import sys
 import time
 from pathlib import Path
@@ -110,8 +111,8 @@ def test_demo_screen_in_tmux(demo_ws_path: Path) -> None:
             screen = tmux.wait_for(rf"decision {k + 2} (.*\n)*.*previews in \d+ ms", timeout=90, settled=0.3)
         # The current frame and four previews, as half-block cells.
         screen = tmux.wait_for_cells("▀", 1000)
-        for label in ("1 p1", "2 p2", "3 p3", "4 p4"):
-            assert label in screen
+        for i in range(1, 5):  # each preview's number, its return, then its name
+            assert re.search(rf"{i} [+-]\d+\.\d · p{i}", screen), screen
         tmux.send("q")
         tmux.wait_for(r"Primer  ·  .* episodes")  # back on the episodes screen
         tmux.send("q")
