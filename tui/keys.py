@@ -7,9 +7,10 @@ has bubbled back up to the app, so the keys behind them went to the widget focus
 Tab moved on, or to the screen beneath the dialog `g` opens, and were lost (`Tab C-u 7` after a
 checkbox left the field as it was, `g Down Enter p` on the label screen labelled nothing).
 
-Here the app takes the next key only once the last one has been handled: a marker posted right
-behind the key, to the widget it was sent to, bubbles up to the app after it (each widget's
-queue keeps its order, and the key bubbles first). The next key goes at once if the key left
+Here the app takes the next key only once the last one has been handled: a marker posted
+behind the key, to the widget it was sent to, and behind what the key made that widget post to
+itself, bubbles up to the app after them (each widget's queue keeps its order, and they bubble
+first). The next key goes at once if the key left
 the same screen on top, else after the screen's next refresh, by when a screen the key opened
 is mounted and has its focus; while a dialog that answered is still closing, the key waits for
 the screen beneath. A marker lost with a widget the key closed is waited for at most `KEY_WAIT`.
@@ -22,6 +23,7 @@ from typing import Generic, TypeVar
 from textual import events
 from textual.app import App
 from textual.message import Message
+from textual.message_pump import MessagePump
 from textual.timer import Timer
 
 from tui.screens.dialog import Dialog
@@ -54,6 +56,7 @@ class OrderedKeysApp(App[ReturnT], Generic[ReturnT]):
         """The number of the key being handled; 0 while none is."""
         self._key_timer: Timer | None = None
         self._closing_waits = 0
+        self._key_retry: Timer | None = None
         self._key_screen: object = None
         """The screen on top when the key in flight was sent."""
 
@@ -78,8 +81,13 @@ class OrderedKeysApp(App[ReturnT], Generic[ReturnT]):
         # yet mounted has no widgets to take a key.
         waiting = (isinstance(screen, Dialog) and screen.answered) or not screen.is_mounted
         if waiting and self._closing_waits < CLOSING_WAITS:
-            self._closing_waits += 1
-            self.set_timer(0.02, self._next_key)
+            if self._key_retry is None:  # one wait at a time, whatever keys come meanwhile
+                self._closing_waits += 1
+                self._key_retry = self.set_timer(0.02, self._retry_key)
+            return
+        if self._closing_waits and not waiting:  # the dialog is gone: once its screen beneath
+            self._closing_waits = 0  # has refreshed, its focus is back where the key goes
+            self.call_after_refresh(self._retry_key)
             return
         self._closing_waits = 0
         event = self._keys.popleft()
@@ -89,8 +97,25 @@ class OrderedKeysApp(App[ReturnT], Generic[ReturnT]):
         self._key_screen = self.screen
         self._key_timer = self.set_timer(KEY_WAIT, partial(self._key_done, token))
         await super().on_event(event)  # a priority binding runs here; else the key is forwarded
-        if not target.post_message(KeyHandled(token)):  # the widget is closing: nothing follows
+        # The marker is posted from the widget's own queue once the key is handled there, so it
+        # goes behind what the key made the widget post to itself (a table's RowSelected, a
+        # field's Submitted), which the screen acts on.
+        if not target.call_later(self._mark, target, token):  # the widget is closing
             self.call_after_refresh(self._key_done, token)
+
+    def _mark(self, target: MessagePump, token: int) -> None:
+        if not target.post_message(KeyHandled(token)):
+            self.call_after_refresh(self._key_done, token)
+
+    def dialog_answered(self, dialog: "Dialog[object]") -> None:
+        """`dialog` dismissed itself on the key in flight: its widgets go with it, and the
+        marker behind the key with them, so the key is done (the next waits for it to close)."""
+        if self._key_in_flight and self._key_screen is dialog:
+            self.call_after_refresh(self._key_done, self._key_in_flight)
+
+    def _retry_key(self) -> None:
+        self._key_retry = None
+        self.call_next(self._next_key)
 
     def on_key_handled(self, message: KeyHandled) -> None:
         message.stop()

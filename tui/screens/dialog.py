@@ -48,6 +48,9 @@ class Dialog(ModalScreen[ResultT]):
             done: AwaitComplete = AwaitComplete.nothing()  # type: ignore[no-untyped-call]
             return done
         self._answered = True
+        answered = getattr(self.app, "dialog_answered", None)  # `OrderedKeysApp`: the key is done
+        if answered is not None:
+            answered(self)
         return super().dismiss(result)
 
     def in_order(self, then: Callable[[], None]) -> None:
