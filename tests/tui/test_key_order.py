@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from textual import events
+from textual.pilot import Pilot
 from textual.widgets import Input, SelectionList
 
 from core.store.goals import get_goal
@@ -39,6 +40,18 @@ async def test_a_key_that_opens_a_dialog_and_the_keys_behind_it(make_app: MakeAp
     assert saved(ws_path, "stable") == []
 
 
+async def settings_on_its_checkbox(app: PrimerApp, pilot: Pilot[None]) -> list[Any]:
+    """Goal `stable`'s settings dialog open with its checkbox focused; the list its answer goes to."""
+    await pilot.pause()
+    answers: list[Any] = []
+    modal = GoalSettingsModal(app.ws, "stable")
+    app.push_screen(modal, answers.append)
+    await pilot.pause()
+    modal.query_one("#goal-absorbing").focus()
+    await pilot.pause()
+    return answers
+
+
 async def test_keys_behind_a_tab_off_a_checkbox_reach_the_field_it_moved_to(
     make_app: MakeApp, ws_path: Path
 ) -> None:
@@ -47,13 +60,7 @@ async def test_keys_behind_a_tab_off_a_checkbox_reach_the_field_it_moved_to(
     (it saved with the `0` dropped)."""
     app = make_app(screen="goals")
     async with app.run_test(size=(80, 24)) as pilot:
-        await pilot.pause()
-        modal = GoalSettingsModal(app.ws, "stable")
-        answers: list[Any] = []
-        app.push_screen(modal, answers.append)
-        await pilot.pause()
-        modal.query_one("#goal-absorbing").focus()
-        await pilot.pause()
+        answers = await settings_on_its_checkbox(app, pilot)
         burst(app, "space", "tab", "ctrl+u", "0", "enter")
         assert await until(pilot, lambda: bool(answers), 10)
     with Workspace.open(ws_path) as ws:
@@ -65,13 +72,7 @@ async def test_enter_on_a_checkbox_answers_its_dialog(make_app: MakeApp, ws_path
     """Every dialog says "enter: save" (or start): on a checkbox Enter toggled it instead."""
     app = make_app(screen="goals")
     async with app.run_test(size=(80, 24)) as pilot:
-        await pilot.pause()
-        modal = GoalSettingsModal(app.ws, "stable")
-        answers: list[Any] = []
-        app.push_screen(modal, answers.append)
-        await pilot.pause()
-        box = modal.query_one("#goal-absorbing")
-        box.focus()
+        answers = await settings_on_its_checkbox(app, pilot)
         await pilot.press("space", "enter")
         assert await until(pilot, lambda: bool(answers), 10)
         assert answers[0] is not None and answers[0].absorbing is True
