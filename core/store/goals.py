@@ -30,7 +30,7 @@ class Goal:
     created_at: float
     ignore: tuple[int, ...] = ()
     """Observation components the goal does not depend on: its discriminator and the labelling
-    suggestions do not look at them ("fly left" is the same at any x)."""
+    suggestions do not look at them ("fly left" is the same at any x and height)."""
     absorbing: bool | None = None
     """Whether the goal's primitive values an episode that ends as staying in its last state
     (goals that end episodes, like flying off the side); None: only for obs+action goals."""

@@ -177,8 +177,8 @@ class LunarLanderKit(GenericKit):
         """The paper's: `stable` and `off` labelled on random episodes, `stabilize` and `drop`
         trained on them; `left` and `right` labelled on episodes of `stabilize`; eight scripted
         demonstrations with the four; `land` from them. Each goal's settings come from its
-        preset: what its discriminator ignores ("fly left" is the same at any x, "level, slow,
-        in the air" at any x and height: docs/primitives.md L6, S2) and the absorbing end of the
+        preset: what its discriminator ignores ("fly left" and "level, slow, in the air" are the
+        same at any x and height: docs/primitives.md L6, S2, D1) and the absorbing end of the
         sideways goals, whose episodes end by flying off the side."""
         from core.envs.kits.study import Stage, Study
 
