@@ -37,8 +37,10 @@ def primer(ws: Path, *args: str) -> Any:
     return json.loads(done.stdout) if "--json" in args else done.stdout
 
 
-def goal(ws: Path, name: str, labels: int, seed: int, episodes: str | None) -> dict[str, Any]:
-    made = primer(ws, "goal", "add", name, "--json")
+def goal(
+    ws: Path, name: str, labels: int, seed: int, episodes: str | None, preset: str | None = None
+) -> dict[str, Any]:
+    made = primer(ws, "goal", "add", name, *(("--preset", preset) if preset else ()), "--json")
     extra = ["--episodes", episodes] if episodes else []
     counts = primer(ws, "label-auto", name, "--count", str(labels), "--seed", str(seed), *extra, "--json")
     disc = primer(ws, "train-discriminator", name, "--json")

@@ -1,0 +1,80 @@
+"""The plain path's sideways half again, on a finished plain path's `stabilize` episodes.
+
+    python bench/exp_sideways.py -w DIR --from PLAIN_DIR --seed K [--labels N] [--out FILE]
+
+A change to the `left` and `right` goals alone (their presets' settings) leaves the first half
+of `bench/exp_plain_path.py` as it was: `stable`, `off`, `stabilize`, `drop` and the 30 episodes
+of `stabilize` that the sideways goals are labelled on. So on a copy DIR of the finished
+workspace PLAIN_DIR (run with the same --seed), through the `primer` CLI only: make the goals
+`sideleft` and `sideright` from the presets `lunarlander:left` and `lunarlander:right` (as the
+plain path makes `left` and `right`, under new names since the old ones stay), label each on the
+same episodes with the same `label-auto` seed and count, train their discriminators and
+primitives as the plain path does, evaluate them on 50 unseen seeds both ways, and run the same
+8 scripted demonstrations with `stabilize`, the two new primitives and `drop`. Writes the
+figures as JSON in the plain path's shape (so its `stabilize` and `drop` rows are PLAIN_DIR's).
+"""
+
+import argparse
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from bench.exp_plain_path import STEPS, goal, primer
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("-w", "--workspace", required=True)
+    p.add_argument("--from", dest="source", required=True, help="a finished exp_plain_path.py workspace")
+    p.add_argument("--seed", type=int, required=True, help="the --seed the plain path ran with")
+    p.add_argument("--labels", type=int, default=400)
+    p.add_argument("--steps", type=int, default=STEPS)
+    p.add_argument("--out")
+    a = p.parse_args()
+    ws, source = Path(a.workspace), Path(a.source)
+    if ws.exists():
+        raise SystemExit(f"{ws} exists; the copy starts from a fresh folder")
+    shutil.copytree(source, ws)
+    t0 = time.monotonic()
+    stabilize = [e for e in primer(ws, "episodes", "--json") if e.get("policy") == "stabilize"]
+    if len(stabilize) != 30:
+        raise SystemExit(f"{source} has {len(stabilize)} episodes of stabilize, not the plain path's 30")
+    span = f"{stabilize[0]['id']}:{stabilize[-1]['id']}"
+    out: dict[str, Any] = {"seed": a.seed, "from": str(source), "goals": {}, "primitives": {}}
+    names = {"left": "sideleft", "right": "sideright"}
+    for side, name in names.items():
+        out["goals"][side] = goal(ws, name, a.labels, a.seed + 1, span, preset=f"lunarlander:{side}")
+        steps = ("--steps", str(a.steps), "--seed", str(a.seed))
+        primer(ws, "train-primitive", name, "--goal", name, *steps, "--wait")
+    stored = {row["name"]: row for row in primer(ws, "primitives", "--json")}
+    for side, name in (("stabilize", "stabilize"), *names.items(), ("drop", "drop")):
+        report = primer(ws, "eval", name, "--episodes", "50", "--json")
+        sampled = primer(ws, "eval", name, "--episodes", "50", "--stochastic", "--json")
+        out["primitives"][side] = {
+            "hold_rate": report["hold_rate"]["mean"],
+            "ci95": report["hold_rate"]["ci95"],
+            "hold_rate_sampled": sampled["hold_rate"]["mean"],
+            "ci95_sampled": sampled["hold_rate"]["ci95"],
+            "kept_seed": stored[name]["config"]["ppo"]["seed"],
+            "candidates": stored[name]["config"].get("candidates"),
+        }
+    menu = ",".join(("stabilize", names["left"], names["right"], "drop"))
+    out["demonstrations"] = primer(
+        ws, "demo", "--scripted", "lunarlander:land", "--primitives", menu, "--episodes", "8",
+        "--seed", str(a.seed), "--json",
+    )  # fmt: skip
+    out["wall_seconds"] = round(time.monotonic() - t0)
+    text = json.dumps(out, indent=2)
+    if a.out:
+        Path(a.out).write_text(text, encoding="utf-8")
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
