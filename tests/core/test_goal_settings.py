@@ -21,7 +21,7 @@ Run = Callable[..., tuple[int, str, str]]
 def test_presets_carry_the_case_studys_settings() -> None:
     stable, left, off = (load_preset(f"lunarlander:{g}") for g in ("stable", "left", "off"))
     assert (stable.ignore, stable.absorbing) == ((0, 1), None)
-    assert (left.ignore, left.absorbing) == ((0,), True)
+    assert (left.ignore, left.absorbing) == ((0, 1), True)
     assert (off.ignore, off.absorbing, off.features) == ((), None, "obs+action")
     assert matching_preset("LunarLander-v3", "right") == load_preset("lunarlander:right")
     assert matching_preset("CartPole-v1", "right") is None  # a preset only for its own env
@@ -42,12 +42,12 @@ def test_bad_settings_in_a_preset_are_refused(tmp_path: Path, extra: dict[str, o
 def test_a_goal_from_a_preset_keeps_its_settings(ws: Workspace) -> None:
     goal = add_goal_from_preset(ws, "left", "lunarlander:left")
     assert (goal.ignore, goal.absorbing, goal.absorbing_end, goal.preset) == (
-        (0,),
+        (0, 1),
         True,
         True,
         "lunarlander:left",
     )
-    assert goal.settings_text() == "ignores 0 · absorbing end"
+    assert goal.settings_text() == "ignores 0,1 · absorbing end"
     assert get_goal(ws, "off").absorbing_end and get_goal(ws, "stable").settings_text() == "-"
     goal = set_goal_settings(ws, "left", ignore=(3, 0, 3), absorbing=None)
     assert (goal.ignore, goal.absorbing, goal.absorbing_end) == ((0, 3), None, False)
@@ -87,7 +87,7 @@ def test_discriminator_and_primitive_jobs_take_the_goals_settings(trained: Works
 
 def test_cli_goal_add_proposes_the_preset_and_set_changes_it(run_cli: Run) -> None:
     code, out, _ = run_cli("goal", "add", "left")
-    assert code == 0 and "preset lunarlander:left" in out and "ignores 0 · absorbing end" in out
+    assert code == 0 and "preset lunarlander:left" in out and "ignores 0,1 · absorbing end" in out
     code, out, _ = run_cli("goal", "add", "right", "--no-preset", "--ignore", "0,1", "--json")
     right = json.loads(out)
     assert code == 0 and (right["ignore"], right["absorbing"], right["preset"]) == ([0, 1], None, None)

@@ -29,13 +29,13 @@ async def test_goal_picker_proposes_a_presets_settings(make_app: MakeApp, ws_pat
         await pilot.press(*"left")
         await pilot.pause()
         hint = str(app.screen.query_one("#goal-preset", Label).render())
-        assert "lunarlander:left" in hint and "ignores 0" in hint and "absorbing end" in hint
+        assert "lunarlander:left" in hint and "ignores 0,1" in hint and "absorbing end" in hint
         await pilot.press("enter")
         await pilot.pause()
         assert isinstance(app.screen, LabelScreen) and app.screen.goal_name == "left"
     with Workspace.open(ws_path) as ws:
         left = get_goal(ws, "left")
-        assert (left.ignore, left.absorbing, left.preset) == ((0,), True, "lunarlander:left")
+        assert (left.ignore, left.absorbing, left.preset) == ((0, 1), True, "lunarlander:left")
 
 
 async def test_goals_screen_shows_and_changes_settings(make_app: MakeApp, ws_path: Path) -> None:
