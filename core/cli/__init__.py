@@ -254,8 +254,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _fail(f"'{shown(text)}' is not valid UTF-8 text")
     except MemoryError:
         return _fail("out of memory")
-    except KeyboardInterrupt:
-        print("primer: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        # A command that was following jobs says what became of them (they run on).
+        note = f"; {shown(str(exc), MAX_ERROR)}" if str(exc) else ""
+        print(f"primer: interrupted{note}", file=sys.stderr)
         return 130
     finally:
         sys.stdout = out

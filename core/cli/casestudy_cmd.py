@@ -1,13 +1,17 @@
 """`primer casestudy NAME`: an env kit's case study end to end, with scripted users."""
 
 import argparse
+import contextlib
 import sys
+from pathlib import Path
 
 from core.cli.config_cmd import add_job_options
 from core.cli.output import emit_json, integer
+from core.common.errors import PrimerError
 from core.common.paths import resolve_workspace
 from core.common.progress import Progress
 from core.common.stats import success_title
+from core.common.text import path_text
 from core.store.workspace import Workspace
 
 
@@ -34,6 +38,25 @@ class PhaseProgress:
             self.bar = None
 
 
+def jobs_run_on(workspaces: list[Path], again: str) -> KeyboardInterrupt:
+    """The interruption of a command that waited on jobs in `workspaces`, saying what became of
+    them: they run on (each in its own process), and running the command `again` picks them up."""
+    from core.jobs import TERMINAL, list_jobs
+
+    live = []
+    for root in workspaces:
+        with contextlib.suppress(PrimerError), Workspace.open(root) as ws:
+            if any(j.state not in TERMINAL for j in list_jobs(ws, [])):
+                live.append(root)
+    if not live:
+        return KeyboardInterrupt(f"`{again}` picks up where it stopped")
+    where = " ".join(f"-w {path_text(p)}" for p in live[:3]) + (" ..." if len(live) > 3 else "")
+    return KeyboardInterrupt(
+        f"the jobs it started run on (`primer jobs {where}` lists them, `primer job cancel ID` stops"
+        f" one); `{again}` picks them up"
+    )
+
+
 def add_set_option(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--set",
@@ -56,6 +79,8 @@ def cmd_casestudy(args: argparse.Namespace) -> int:
     try:
         with ws:
             report = run_casestudy(ws, cfg, bar, study, slots=args.slots or 2)
+    except KeyboardInterrupt:
+        raise jobs_run_on([root], f"primer casestudy {args.study} -w {path_text(root)}") from None
     finally:
         bar.close()
     if args.json:

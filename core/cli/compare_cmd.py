@@ -4,12 +4,13 @@ import argparse
 import sys
 from pathlib import Path
 
-from core.cli.casestudy_cmd import PhaseProgress, add_set_option
+from core.cli.casestudy_cmd import PhaseProgress, add_set_option, jobs_run_on
 from core.cli.config_cmd import add_job_options
 from core.cli.output import emit_json, integer
 from core.common.errors import PrimerError
 from core.common.lists import comma_list
 from core.common.numbers import whole_number
+from core.common.text import path_text
 
 
 def _seeds(text: str) -> tuple[int, ...]:
@@ -34,14 +35,13 @@ def cmd_compare(args: argparse.Namespace) -> int:
     settings = study_config(find_study(args.study), **overrides)  # a clear error before anything is made
     cfg = CompareConfig(seeds=_seeds(args.seeds), methods=methods, casestudy=settings, study=args.study)
     bar = PhaseProgress(False if args.json else None)
+    root = Path(args.workspace or "data/compare")
     try:
-        out = run_compare(
-            Path(args.workspace or "data/compare"),
-            cfg,
-            bar,
-            slots=args.slots or 2,
-            seeds_at_once=args.seeds_at_once,
-        )
+        out = run_compare(root, cfg, bar, slots=args.slots or 2, seeds_at_once=args.seeds_at_once)
+    except KeyboardInterrupt:
+        # Each seed's methods keep a workspace of their own under the comparison's folder.
+        seeds = sorted(p.parent for p in root.glob("seed-*/*/primer.sqlite") if not p.parent.is_symlink())
+        raise jobs_run_on(seeds, f"primer compare {args.study} -w {path_text(root)}") from None
     finally:
         bar.close()
     if args.json:

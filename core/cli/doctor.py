@@ -59,6 +59,10 @@ from core.store.workspace import (
     read_connection,
 )
 
+EPISODE_TODO = (
+    "; its actions are kept only in this file, so nothing can rebuild it: put the file back from a"
+    " backup (an `export-episode` copy of it will do)"
+)
 ORPHAN_AGE = 600.0
 """Seconds an unreferenced file must be old before it counts as an orphan (a live command
 writes its file just before the row that refers to it)."""
@@ -546,23 +550,23 @@ def _referenced_files(ws: Workspace, report: Report) -> set[Path]:
 
     seen: set[Path] = set()
 
-    def check(rel: str, what: str, read: Any, beside: tuple[str, ...] = ()) -> None:
+    def check(rel: str, what: str, read: Any, beside: tuple[str, ...] = (), todo: str = "") -> None:
         """`beside`: other files of its folder the reader checks too; a problem naming one of
-        them is reported at that file, not at `rel`."""
+        them is reported at that file, not at `rel`. `todo`: what to do if it is gone or damaged."""
         report.checked += 1
         if _outside(ws, rel, what, report):
             return
         path = ws.path(rel)
         seen.add(path.resolve())
         if not path.exists():
-            report.findings.append(Finding("missing", rel, f"{what} refers to it, but it is gone"))
+            report.findings.append(Finding("missing", rel, f"{what} refers to it, but it is gone{todo}"))
             return
         try:
             read()
         except PrimerError as exc:
             said = str(exc)
             at = next((b for b in beside if str(path.parent / Path(b).name) in said), rel)
-            report.findings.append(Finding("damaged", at, f"{what}: {said.removeprefix(what + ': ')}"))
+            report.findings.append(Finding("damaged", at, f"{what}: {said.removeprefix(what + ': ')}{todo}"))
 
     replays = Replays(ws)
     for r in ws.query("SELECT id, path FROM episodes ORDER BY id"):
@@ -570,6 +574,7 @@ def _referenced_files(ws: Workspace, report: Report) -> set[Path]:
             r["path"],
             f"episode {r['id']}",
             lambda r=r: replays.check(int(r["id"]), load_rollout(ws, int(r["id"]))),
+            todo=EPISODE_TODO,
         )
     for r in ws.query(
         "SELECT env_id, COUNT(*) FROM episodes WHERE env_id != ? GROUP BY env_id", (ws.env_id,)

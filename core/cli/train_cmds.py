@@ -55,7 +55,13 @@ def wait_with_progress(ws: Workspace, job: Job, quiet: bool) -> Job:
                 note += f"  reward/step {per_step:.3f}"
             bar.advance(0, note=note)
 
-        return relay_set_aside(wait_job(ws, job.id, update))
+        try:
+            return relay_set_aside(wait_job(ws, job.id, update))
+        except KeyboardInterrupt:
+            raise KeyboardInterrupt(
+                f"job {job.id} runs on: `primer job show {job.id} --wait` follows it again,"
+                f" `primer job cancel {job.id}` stops it"
+            ) from None
 
 
 def relay_set_aside(job: Job) -> Job:
@@ -418,10 +424,14 @@ def settings_line(s: "JobSettings") -> str:
 
 
 def cmd_job(args: argparse.Namespace) -> int:
+    if args.wait and args.action not in ("show", "resume"):
+        raise PrimerError(f"--wait follows a job with `job show` or `job resume`, not `job {args.action}`")
     with open_ws(args) as ws:
         if args.action == "show":
             pump(ws)
             job = get_job(ws, args.id)
+            if args.wait:  # a job's follower that was interrupted follows it again
+                return finish(wait_with_progress(ws, job, args.json), args)
         elif args.action == "cancel":
             job = cancel_job(ws, args.id)
             if not args.json and job.state == "running":  # it ends at its next check, in seconds
@@ -697,7 +707,9 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p = sub.add_parser("job", parents=[common], help="show, follow, cancel or resume a job")
     p.add_argument("action", choices=("show", "logs", "cancel", "resume"))
     p.add_argument("id", type=integer, metavar="ID")
-    p.add_argument("--wait", action="store_true", help="with resume: block until it ends")
+    p.add_argument(
+        "--wait", action="store_true", help="with show or resume: follow it with a progress bar until it ends"
+    )
     add_job_options(p)
     p.set_defaults(func=cmd_job)
 

@@ -22,6 +22,8 @@ from core.store.workspace import Workspace, read_npz
 
 POLICY_CHARS = 200
 REQUIRED = ("env_id", "seed", "actions", "observations", "rewards", "terminated", "truncated")
+OPTIONAL = ("source", "policy")
+"""What `primer export-episode` adds: where the episode came from, which policy acted."""
 MAX_MEMBERS = 32
 """Arrays an exported episode may hold (it has about ten): a file of 100,000 took minutes."""
 
@@ -87,6 +89,13 @@ def _validated_rollout(ws: Workspace, a: dict[str, np.ndarray], path: Path) -> R
     for key in REQUIRED:
         if key not in a:
             raise PrimerError(f"{path}: missing array {key!r} (has {', '.join(sorted(a)) or 'none'})")
+    # An array the format has no place for would be dropped unseen: the file is something else.
+    extra = sorted(set(a) - set(REQUIRED) - set(OPTIONAL))
+    if extra:
+        named = ", ".join(repr(k[:40]) for k in extra[:5]) + (
+            f" and {len(extra) - 5} more" if len(extra) > 5 else ""
+        )
+        raise PrimerError(f"{path}: arrays an exported episode does not have: {named}")
     if a["env_id"].shape != () or a["env_id"].dtype.kind != "U":
         raise PrimerError(f"{path}: 'env_id' must be one string")
     env_id = str(a["env_id"])

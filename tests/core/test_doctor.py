@@ -136,3 +136,27 @@ def test_links_among_the_model_folders_are_named(run_cli: Run, ws_path: Path, tm
     links = {f["path"] for f in report["findings"] if f["kind"] == "outside"}
     assert code == 1 and links == {"models/staging", "models/discriminators/stable/v9", "models/passwd"}
     assert (ws_path / "models" / "staging").is_symlink() and list(elsewhere.iterdir()) == []
+
+
+def test_an_episode_file_gone_or_replaced_by_a_folder_is_reported_with_what_to_do(
+    run_cli: Run, ws_path: Path, tmp_path: Path
+) -> None:
+    """Nothing can rebuild an episode (its actions are only in its file): the report says so and
+    how to put it back, and an `export-episode` copy put back passes."""
+    copy = tmp_path / "copy.npz"
+    assert run_cli("export-episode", "1", "--out", str(copy))[0] == 0
+    with Workspace.open(ws_path) as ws:
+        rel = ws.query("SELECT path FROM episodes WHERE id = 1")[0]["path"]
+    file = ws_path / rel
+    file.unlink()
+    for kind in ("missing", "damaged"):
+        for repair in ((), ("--repair",)):
+            code, report = _doctor(run_cli, *repair)
+            (found,) = [f for f in report["findings"] if f["path"] == rel]
+            assert code == 1 and found["kind"] == kind and not found["repaired"], found
+            assert "nothing can rebuild it" in found["problem"] and "export-episode" in found["problem"]
+        if kind == "missing":
+            file.mkdir()  # the second round: a folder where the file was
+    file.rmdir()
+    shutil.copyfile(copy, file)
+    assert _doctor(run_cli)[0] == 0

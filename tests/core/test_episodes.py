@@ -80,6 +80,7 @@ def test_import_rejects_bad_files_clearly(ws: Workspace, tmp_path: Path) -> None
         "missing array 'seed'": {"seed": None},
         "but this workspace is for": {"env_id": np.asarray("CartPole-v1")},
         "rewards have shape": {"rewards": ro.rewards[:-1]},
+        "does not have: 'labels'": {"labels": np.ones(3)},
     }
     before = len(list_episodes(ws))
     for message, change in cases.items():
