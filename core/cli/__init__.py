@@ -142,7 +142,7 @@ def check_text(args: argparse.Namespace) -> None:
         values = value if isinstance(value, list) else [value]
         for text in values:
             if key in PATHS and text == "":  # Path("") is the current folder
-                raise PrimerError(f"the {key.replace('_', ' ')} name given is empty: name a file or folder")
+                raise PrimerError(f"the {key.replace('_', ' ')} name given is empty")
             if key not in PATHS and isinstance(text, str) and not _is_utf8(text):
                 raise PrimerError(f"the {key.replace('_', ' ')} '{shown(text)}' is not valid UTF-8 text")
 

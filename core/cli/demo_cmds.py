@@ -136,7 +136,7 @@ def cmd_comparisons(args: argparse.Namespace) -> int:
             notes: list[str] = []
             n = import_comparisons(ws, Path(args.file), verify=not args.no_verify, notes=notes)
             already = "" if n else ": the workspace has every comparison in it already"
-            print(f"imported {n} comparisons from {path_text(args.file)}{already}")
+            print(f"imported {n} comparison{'' if n == 1 else 's'} from {path_text(args.file)}{already}")
             for note in notes:
                 print(f"primer: {note}", file=sys.stderr)
             return 0
@@ -144,7 +144,7 @@ def cmd_comparisons(args: argparse.Namespace) -> int:
             if not args.file:
                 raise PrimerError("usage: primer comparisons export FILE.jsonl")
             n, left_out = export_comparisons(ws, args.file, sources, force=args.force)
-            print(f"wrote {n} comparisons to {path_text(args.file)}")
+            print(f"wrote {n} comparison{'' if n == 1 else 's'} to {path_text(args.file)}")
             if left_out:
                 pairs = "pair" if left_out == 1 else "pairs"
                 print(

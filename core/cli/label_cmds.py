@@ -154,7 +154,7 @@ def cmd_labels(args: argparse.Namespace) -> int:
             emit_json({"imported": n})
         else:
             already = "" if n else ": the workspace has every label in it already"
-            print(f"imported {n} labels from {path_text(what[1])}{already}")
+            print(f"imported {n} label{'' if n == 1 else 's'} from {path_text(what[1])}{already}")
         return 0
     if len(what) != 1:
         raise PrimerError("usage: primer labels GOAL [--json] [--export FILE] | primer labels import FILE")

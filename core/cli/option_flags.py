@@ -56,7 +56,10 @@ def goal_end(args: argparse.Namespace) -> GoalEnd | None:
     if not args.ends_at_goal:
         ending = given_end_flags(args)
         if ending:
-            raise PrimerError(f"{', '.join(ending)} set how a primitive ends at its goal: add --ends-at-goal")
+            verb = "sets" if len(ending) == 1 else "set"
+            raise PrimerError(
+                f"{', '.join(ending)} {verb} how a primitive ends at its goal: add --ends-at-goal"
+            )
         return None
     given = {"prob": args.end_prob, "hold": args.end_hold, "max_steps": args.end_max}
     return GoalEnd(**{k: v for k, v in given.items() if v is not None})

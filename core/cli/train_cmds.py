@@ -89,6 +89,8 @@ def parse_ignore(ws: Workspace, text: str | None) -> tuple[int, ...] | None:
     from core.store.goals import obs_width
     from core.store.goals import parse_ignore as parse
 
+    if text is not None and not text.strip():  # an unset shell variable, not a choice
+        raise PrimerError("--ignore takes observation indices like 0,1, or none for none")
     return None if text is None else parse(text, obs_width(ws))
 
 
@@ -514,7 +516,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
 def print_eval(name: str, report: "EvalReport", how: str) -> None:
     r = report.ret
-    print(f"{name}: {report.episodes} episodes, seeds {report.seeds[0]}..{report.seeds[1]}, {how}")
+    episodes = f"{report.episodes} episode{'s' if report.episodes != 1 else ''}"
+    print(f"{name}: {episodes}, seeds {report.seeds[0]}..{report.seeds[1]}, {how}")
     print(f"  return           {r.mean:8.1f}  [{r.ci95[0]:.1f}, {r.ci95[1]:.1f}]")
     if (d := report.discriminator_score) is not None:
         print(f"  {report.goal} score       {d.mean:8.3f}  [{d.ci95[0]:.3f}, {d.ci95[1]:.3f}]")
@@ -722,7 +725,12 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument(
         "--seed", type=integer, metavar="S", help="first seed (default: the unseen evaluation range)"
     )
-    p.add_argument("--stochastic", action="store_true", help="sample actions instead of the most likely")
+    p.add_argument(
+        "--stochastic",
+        action="store_true",
+        help="only sampled actions (without it: most likely actions, then sampled ones; --json has"
+        " the sampled report under 'sampled')",
+    )
     p.set_defaults(func=cmd_eval)
 
     p = sub.add_parser(

@@ -41,12 +41,20 @@ from core.store.workspace import Workspace, checked_rows, stored_folder, stored_
 MIN_COMPARISONS = 10
 
 
+MORE_OF = {
+    "demo": "demonstrate with `primer demo`",
+    "judge": "judge a learner's pairs on the Judge screen, or train with `--judge-pairs`",
+    "rule": "train with `--rule-pairs`, which compare the demonstrations with the learner",
+}
+"""Where more comparisons of each source come from (`comparisons import` brings any)."""
+
+
 class TooFewComparisons(PrimerError):
     """Fewer comparisons than a reward model needs; front ends say how to make more their way."""
 
     def __init__(self, count: int, sources: tuple[str, ...]) -> None:
         self.count, self.sources = count, sources
-        super().__init__(f"{self.what()} (demonstrate with `primer demo`)")
+        super().__init__(f"{self.what()} ({'; '.join(MORE_OF[s] for s in sources if s in MORE_OF)})")
 
     def what(self) -> str:
         return (

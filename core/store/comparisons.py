@@ -365,6 +365,10 @@ def export_comparisons(
             }
             fh.write((json.dumps(row) + "\n").encode())
             written += 1
+        if not written:  # an import refuses an empty file: it is not written (nor replaced)
+            which = f" from {', '.join(sources)}" if sources else ""
+            kept = f" ({left_out:,} of one segment twice, which teach nothing)" if left_out else ""
+            raise PrimerError(f"no comparisons{which} to export{kept}: nothing was written")
     return written, left_out
 
 
@@ -426,7 +430,7 @@ def import_comparisons(ws: Workspace, path: Path, verify: bool = True, notes: li
     # one is right cannot be told from the file, so it is refused, not silently dropped.
     seen: dict[tuple[str, tuple[Any, ...], tuple[Any, ...]], tuple[bool | None, bool | None]] = {}
     new = []
-    opposed = 0
+    opposed = differ = 0
     for n, (src, who, sec, b, w) in enumerate(rows, 1):
         pair, ends = (src, _key(b), _key(w)), (b.at_goal, w.at_goal)
         held = seen.get(pair) or _stored(ws, src, b, w)
@@ -435,6 +439,10 @@ def import_comparisons(ws: Workspace, path: Path, verify: bool = True, notes: li
                 f"{path}: comparison {n:,} is one the {'file' if pair in seen else 'workspace'} holds"
                 f" already with another end of an option's run (at_goal {held}, here {ends})"
             )
+        if held is not None and pair not in seen and (stored := _stored_pair(ws, src, b, w)):
+            # Segments are told apart by their seed and actions; what a replay of them gives is
+            # one thing, so a stored copy that holds another was stored unchecked, or changed.
+            differ += not (_same_data(stored[0], b) and _same_data(stored[1], w))
         if held is None:
             new.append((b, w, src, who, sec))
             # The opposite judgement held too is kept (a person may change their mind, and the
@@ -447,6 +455,12 @@ def import_comparisons(ws: Workspace, path: Path, verify: bool = True, notes: li
             f"{opposed:,} of the comparisons imported say the opposite of one the file or the workspace"
             " holds (the same two segments, the other way round); both are kept, and the reward"
             " model reads them as answers that disagree"
+        )
+    if differ and notes is not None:
+        notes.append(
+            f"{differ:,} of the comparisons the workspace holds already (the same segments, by their"
+            " seeds and actions) hold other states, rewards or ends there than in this file, so the"
+            " file's were not imported: `primer doctor` replays the stored ones"
         )
     # Checked again inside the write: two imports of one file at once each found none stored.
     return store_comparisons(ws, new, "import", unique=True)
@@ -468,6 +482,23 @@ def _stored(
 ) -> tuple[bool | None, bool | None] | None:
     """How the workspace holds this comparison from this source (its segments' `at_goal`), or
     None where it does not."""
+    held = _stored_pair(ws, source, better, worse)
+    return None if held is None else (held[0].at_goal, held[1].at_goal)
+
+
+def _same_data(a: Segment, b: Segment) -> bool:
+    """Whether two segments of the same actions hold the same states, rewards and end."""
+    return (
+        np.array_equal(a.observations, b.observations)
+        and np.array_equal(a.rewards, b.rewards)
+        and (a.terminated, a.truncated) == (b.terminated, b.truncated)
+    )
+
+
+def _stored_pair(
+    ws: Workspace, source: str, better: Segment, worse: Segment
+) -> tuple[Segment, Segment] | None:
+    """The stored segments of this comparison from this source, or None where it is not held."""
     rows = ws.query(
         "SELECT b.id AS b, w.id AS w FROM comparisons c JOIN segments b ON b.id = c.better_id"
         " JOIN segments w ON w.id = c.worse_id WHERE c.source = ? AND b.seed = ? AND b.start_step = ?"
@@ -485,7 +516,7 @@ def _stored(
     for r in rows:
         b, w = load_segment(ws, int(r["b"])), load_segment(ws, int(r["w"]))
         if _key(b) == _key(better) and _key(w) == _key(worse):
-            return (b.at_goal, w.at_goal)
+            return b, w
     return None
 
 
@@ -561,7 +592,7 @@ def _parse_segment(ws: Workspace, raw: Any, where: str) -> Segment:
     if not is_int(seed) or not 0 <= seed < 2**32:
         raise PrimerError(f"{where}: 'seed' must be an integer from 0 to 2**32-1")
     if rng_seed is not None and (not is_int(rng_seed) or not 0 <= rng_seed < 2**63):
-        raise PrimerError(f"{where}: 'rng_seed' must be a non-negative integer or null")
+        raise PrimerError(f"{where}: 'rng_seed' must be an integer from 0 to 2**63-1, or null")
     for key in ("terminated", "truncated"):
         if not isinstance(raw.get(key, False), bool):
             raise PrimerError(f"{where}: {key!r} must be true or false")

@@ -110,6 +110,24 @@ def test_a_valid_comparison_file_imports(run_cli: Run, tmp_path: Path) -> None:
     assert code == 0 and "imported 1" in out, err
 
 
+def test_a_comparison_stored_unchecked_with_other_states_is_said_when_the_true_one_comes(
+    run_cli: Run, tmp_path: Path
+) -> None:
+    """Segments are matched by seed and actions; a copy stored with `--no-verify` that holds other
+    states keeps out the one that replays, and the import says so instead of 'already held'."""
+    tampered = _line()
+    tampered["better"]["observations"][2][1] += 0.5
+    code, out, err = run_cli(
+        "comparisons", "import", str(_write(tmp_path / "t.jsonl", tampered)), "--no-verify"
+    )
+    assert code == 0 and "imported 1 comparison from" in out, err
+    code, out, err = run_cli("comparisons", "import", str(_write(tmp_path / "ok.jsonl", _line())))
+    assert code == 0 and "imported 0 comparisons" in out, err
+    assert "1 of the comparisons the workspace holds already" in err and "`primer doctor`" in err, err
+    code, out, err = run_cli("comparisons", "import", str(tmp_path / "t.jsonl"), "--no-verify")
+    assert code == 0 and "imported 0" in out and "hold other states" not in err, err  # the same copy
+
+
 def test_a_name_with_an_escape_is_quoted_with_its_escape_written_once(run_cli: Run) -> None:
     code, _, err = run_cli("config", "--ray-address", "\x1b[31m:1")
     assert code == 2 and "'\\x1b[31m:1'" in err and "\\\\x1b" not in err and "\x1b" not in err, err
@@ -186,6 +204,7 @@ def test_crafted_comparison_files_are_refused(run_cli: Run, ws_path: Path, tmp_p
         ([neg_prefix], "'prefix': action -1"),
         ([_line(better=_segment() | {"seed": -1})], "'seed'"),
         ([_line(better=_segment() | {"seed": 2**70})], "'seed'"),
+        ([_line(worse=_segment(4) | {"rng_seed": 2**80})], "'rng_seed' must be an integer from 0 to 2**63-1"),
         ([label], "control characters"),
         ([huge], "within float32's range"),
         ([_line(who="")], "'who'"),
@@ -1606,6 +1625,12 @@ OPTION = ("train-primitive", "x", "--goal", "stable", "--steps", "9", "--ends-at
 def test_messages_name_what_the_user_typed(run_cli: Run, tmp_path: Path) -> None:
     for args, words in (
         (("import-episode", ""), "the file name given is empty"),
+        (("export", "x", "--out", ""), "the out name given is empty"),
+        (("goal", "set", "stable", "--ignore", ""), "--ignore takes observation indices like 0,1, or none"),
+        (
+            ("train-primitive", "x", "--goal", "stable", "--steps", "9", "--end-prob", "0.5"),
+            "--end-prob sets how",
+        ),
         (("label", "stable", "1", "-3:-1", "--positive"), "bad range '-3:-1': steps and episode ids"),
         (("config", "--ray-address", "a\x1b[2Jb"), "without spaces or control characters"),
         (("job", "logs", "-1"), "ID must be from"),
@@ -1998,7 +2023,7 @@ def test_doctor_names_a_folder_linked_under_the_data_folders(
     assert snapshot(elsewhere) == before
 
 
-def test_an_export_says_the_pairs_of_one_segment_twice_it_leaves_out(
+def test_an_export_of_nothing_says_why_and_writes_nothing(
     demo_ws_path: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     from core.cli import main
@@ -2011,7 +2036,20 @@ def test_an_export_says_the_pairs_of_one_segment_twice_it_leaves_out(
     capsys.readouterr()
     code = main(["comparisons", "export", str(tmp_path / "c.jsonl"), "-w", str(demo_ws_path)])
     captured = capsys.readouterr()
-    assert code == 0 and "wrote 0 comparisons" in captured.out, captured
+    # Nothing is left to write, and an import would refuse an empty file: none is written.
+    assert code == 2 and "no comparisons to export (1 of one segment twice" in captured.err, captured
+    assert not (tmp_path / "c.jsonl").exists()
+    code = main(
+        ["comparisons", "export", str(tmp_path / "j.jsonl"), "--source", "judge", "-w", str(demo_ws_path)]
+    )
+    captured = capsys.readouterr()
+    assert code == 2 and "no comparisons from judge to export: nothing was written" in captured.err, captured
+    assert not (tmp_path / "j.jsonl").exists()
+    _one_choice_demonstrated(demo_ws_path, seed=22)  # one that teaches something beside it
+    capsys.readouterr()
+    code = main(["comparisons", "export", str(tmp_path / "c.jsonl"), "-w", str(demo_ws_path)])
+    captured = capsys.readouterr()
+    assert code == 0 and "wrote 1 comparison to" in captured.out, captured
     assert "left out 1 pair of one segment twice" in captured.err, captured.err
 
 
@@ -2794,7 +2832,7 @@ def test_a_label_already_saved_is_never_changed_by_an_import(run_cli: Run, tmp_p
     new = same | {"step": 3}
     path = _write(tmp_path / "l.jsonl", same, new)
     code, out, _ = run_cli("labels", "import", str(path))
-    assert code == 0 and "imported 1 labels" in out
+    assert code == 0 and "imported 1 label from" in out
     other_way = _write(tmp_path / "o.jsonl", same | {"positive": False}, same | {"step": 4})
     code, _, err = run_cli("labels", "import", str(other_way))
     assert code == 2 and "labelled the other way in the workspace" in err

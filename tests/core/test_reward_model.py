@@ -91,9 +91,14 @@ def test_train_store_load_and_the_cli(ws: Workspace, run_cli: Run) -> None:
     assert code == 2 and "no reward model 'nope'" in err
 
 
-def test_too_few_comparisons(ws: Workspace) -> None:
-    with pytest.raises(PrimerError, match="at least 10"):
+def test_too_few_comparisons_say_where_more_of_each_source_come_from(ws: Workspace) -> None:
+    with pytest.raises(PrimerError, match="at least 10") as exc:
         train_reward_model(ws, "r")
+    assert "`primer demo`" in str(exc.value)
+    for sources, hint in (("rule", "--rule-pairs"), ("judge", "Judge screen")):
+        with pytest.raises(PrimerError, match="at least 10") as exc:
+            train_reward_model(ws, "r", RewardConfig(sources=(sources,)))
+        assert hint in str(exc.value) and "primer demo" not in str(exc.value), exc.value
 
 
 class Corridor(gym.Env[np.ndarray, int]):

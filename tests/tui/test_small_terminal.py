@@ -102,7 +102,7 @@ async def test_primitive_numbers_are_never_cut(demo_ws_path: Path, halfcell: typ
         for table in screen.query(DataTable):
             assert table.virtual_size.width <= table.size.width, table.id  # nothing off the edge
         cells = [str(c) for c in screen.query_one("#prim-table", DataTable).get_row("p1")]
-        assert any("ret -734" in c for c in cells), cells
+        assert any("ret -734 · 100 ep @1" in c for c in cells), cells
 
 
 async def test_dialog_titles_wrap_at_80x24(make_app: MakeApp) -> None:

@@ -16,6 +16,7 @@ from textual.containers import Vertical
 from textual.widgets import DataTable, Footer, ProgressBar, Static
 
 from core.common.errors import PrimerError
+from core.common.seeds import EVAL_SEED_BASE
 from core.common.text import number_text, shown
 from core.jobs import Job, list_jobs, pump
 from core.jobs.record import EventFollower
@@ -242,6 +243,9 @@ class GoalsScreen(PrimerScreen[None]):
         if r.ends is not None:
             parts.append(f"ends {r.ends.at_goal:.2f}")
         parts.append(f"ret {number_text(r.ret.mean, 0)}")
+        # What it rests on: a one-episode evaluation reads as confidently as a hundred.
+        seeds = f" @{r.seeds[0]}" if r.seeds[0] < EVAL_SEED_BASE else ""  # maybe seen seeds
+        parts.append(f"· {r.episodes} ep{seeds}")
         return " ".join(parts)
 
     def poll(self) -> None:
