@@ -191,9 +191,10 @@ def cmd_label_auto(args: argparse.Namespace) -> int:
             lo, hi = parse_steps(args.episodes, "episode")
             last = ws.query("SELECT COALESCE(MAX(id), 0) AS n FROM episodes")[0]["n"]
             episodes = range(lo, min(hi, int(last)) + 1)
-        if args.random and args.suggested:
-            raise PrimerError("--random and --suggested contradict each other")
-        if args.ignore and args.random:
+        if sum((args.random, args.suggested, args.uniform)) > 1:
+            raise PrimerError("--suggested, --random and --uniform are three ways to pick frames: give one")
+        random = args.random or args.uniform
+        if args.ignore and random:
             raise PrimerError("--ignore is for suggested frames (random frames do not depend on a model)")
         preset = args.preset or get_goal(ws, args.goal).preset
         if preset is None:
@@ -201,7 +202,7 @@ def cmd_label_auto(args: argparse.Namespace) -> int:
                 f"goal {args.goal!r} has no preset to label by; pass --preset FILE:GOAL "
                 "(e.g. cartpole:upright)"
             )
-        if not args.random:
+        if not random:
             counts = label_suggested(
                 ws,
                 args.goal,
@@ -214,7 +215,15 @@ def cmd_label_auto(args: argparse.Namespace) -> int:
                 episodes=episodes,
             )
         else:
-            counts = label_auto(ws, args.goal, preset, args.count, seed=args.seed, episodes=episodes)
+            counts = label_auto(
+                ws,
+                args.goal,
+                preset,
+                args.count,
+                seed=args.seed,
+                episodes=episodes,
+                balanced=not args.uniform,
+            )
     if args.json:
         emit_json({"goal": args.goal, "preset": preset, **counts})
     else:
@@ -227,7 +236,7 @@ def cmd_label_auto(args: argparse.Namespace) -> int:
                 else ""
             )
             + ")"
-            + (f", {counts['rounds']} rounds of suggestions" if not args.random else "")
+            + (f", {counts['rounds']} rounds of suggestions" if not random else "")
             + (
                 f"; every frame is labelled now, {args.count - counts['total']:,} fewer than asked"
                 if counts["total"] < args.count
@@ -351,6 +360,12 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     )
     p.add_argument(
         "--random", action="store_true", help="label balanced random frames instead of suggested ones"
+    )
+    p.add_argument(
+        "--uniform",
+        action="store_true",
+        help="label random frames as they come, not balanced between the classes (a random sample"
+        " of a primitive's own frames shows what it does wrong, even where the discriminator is sure)",
     )
     p.add_argument(
         "--start",

@@ -51,9 +51,13 @@ def label_auto(
     seed: int = 0,
     episodes: Iterable[int] | None = None,
     noise: float = 0.0,
+    balanced: bool = True,
 ) -> dict[str, int]:
     """Label `count` unlabelled frames of `goal_name` (from `episodes`, default all) by a preset;
-    each label is wrong with probability `noise` (a labeller's slips)."""
+    each label is wrong with probability `noise` (a labeller's slips). `balanced`: as many of
+    each class as the frames allow; else frames as they come, drawn alike from all (what a
+    person labelling a random sample sees: where a primitive exploits its reward, mostly the
+    exploit, which suggestions skip when the discriminator is sure of it)."""
     if count < 1:
         raise PrimerError("--count must be at least 1")
     _check_noise(noise)
@@ -62,12 +66,28 @@ def label_auto(
     if len(cand.steps) == 0:
         raise PrimerError(f"no unlabelled frames left for goal {goal_name!r}; record more episodes")
     rng = np.random.default_rng(seed)
+    if not balanced:
+        chosen = rng.choice(len(cand.steps), min(count, len(cand.steps)), replace=False)
+        return _stored_counts(ws, goal_name, preset, cand, chosen, noise, seed)
     pos = np.flatnonzero(cand.truth)
     neg = np.flatnonzero(~cand.truth)
     n_pos = min(len(pos), count // 2 + count % 2)
     n_neg = min(len(neg), count - n_pos)
     n_pos = min(len(pos), count - n_neg)  # top up from positives when negatives ran short
     chosen = np.concatenate([rng.choice(pos, n_pos, replace=False), rng.choice(neg, n_neg, replace=False)])
+    return _stored_counts(ws, goal_name, preset, cand, chosen, noise, seed)
+
+
+def _stored_counts(
+    ws: Workspace,
+    goal_name: str,
+    preset: Preset,
+    cand: Candidates,
+    chosen: np.ndarray,
+    noise: float,
+    seed: int,
+) -> dict[str, int]:
+    """Label the `chosen` frames (with the labeller's slips) and count what was labelled."""
     judged = _slips(cand, chosen, noise, seed)
     new = _store(ws, goal_name, preset, judged, chosen)
     positive = int(judged.truth[chosen].sum())

@@ -22,6 +22,21 @@ def test_labels_follow_the_predicate_balanced(ws: Workspace) -> None:
     assert get_goal(ws, "stable").preset == "lunarlander:stable"
 
 
+def test_unbalanced_frames_come_as_the_classes_are_found(ws: Workspace) -> None:
+    """A uniform sample keeps each class's share of the frames (`stable` is rare in random
+    episodes), where a balanced one makes it half."""
+    pred = load_preset("lunarlander:stable")
+    frames = np.concatenate(
+        [load_rollout(ws, int(r[0])).observations for r in ws.query("SELECT id FROM episodes")]
+    )
+    share = float(pred.holds(frames).mean())
+    assert share < 0.3  # the test needs a rare class
+    counts = label_auto(ws, "stable", "lunarlander:stable", 200, seed=3, balanced=False)
+    assert counts["total"] == 200 and counts["positive"] < 200 * (share + 0.1), (counts, share)
+    for lab in list_labels(ws, "stable"):
+        assert bool(pred.holds(load_rollout(ws, lab.episode).observations[lab.step])[0]) == lab.positive
+
+
 def test_never_relabels_and_tops_up_the_rarer_class(ws: Workspace) -> None:
     set_labels(ws, "stable", 1, [0, 1, 2], True)
     label_auto(ws, "stable", "lunarlander:stable", 50)

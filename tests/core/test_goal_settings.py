@@ -116,7 +116,11 @@ def test_cli_label_auto_follows_suggestions_by_the_goals_preset(run_cli: Run) ->
     )
     assert code == 0 and "suggestions" not in out
     code, _, err = run_cli("label-auto", "left", "--count", "5", "--random", "--suggested")
-    assert code == 2 and "contradict" in err
+    assert code == 2 and "give one" in err
+    code, _, err = run_cli("label-auto", "left", "--count", "5", "--uniform", "--random")
+    assert code == 2 and "give one" in err
+    code, out, _ = run_cli("label-auto", "left", "--count", "5", "--uniform", "--json")
+    assert code == 0 and json.loads(out)["total"] == 5 and "rounds" not in json.loads(out)
 
 
 def test_a_workspace_from_before_settings_takes_them_from_what_it_trained(ws_path: Path) -> None:
