@@ -433,13 +433,14 @@ def import_comparisons(ws: Workspace, path: Path, verify: bool = True, notes: li
     opposed = differ = 0
     for n, (src, who, sec, b, w) in enumerate(rows, 1):
         pair, ends = (src, _key(b), _key(w)), (b.at_goal, w.at_goal)
-        held = seen.get(pair) or _stored(ws, src, b, w)
+        stored = None if pair in seen else _stored_pair(ws, src, b, w)  # read once, for both uses
+        held = seen.get(pair) or (None if stored is None else (stored[0].at_goal, stored[1].at_goal))
         if held is not None and held != ends:
             raise PrimerError(
                 f"{path}: comparison {n:,} is one the {'file' if pair in seen else 'workspace'} holds"
                 f" already with another end of an option's run (at_goal {held}, here {ends})"
             )
-        if held is not None and pair not in seen and (stored := _stored_pair(ws, src, b, w)):
+        if stored is not None:
             # Segments are told apart by their seed and actions; what a replay of them gives is
             # one thing, so a stored copy that holds another was stored unchecked, or changed.
             differ += not (_same_data(stored[0], b) and _same_data(stored[1], w))
