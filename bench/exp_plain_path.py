@@ -17,6 +17,7 @@ the four (`primer demo --scripted lunarlander:land`). Writes the figures as JSON
 
 import argparse
 import json
+import shutil
 import subprocess
 import sys
 import time
@@ -81,38 +82,51 @@ def main() -> int:
     for name in ("left", "right"):
         out["goals"][name] = goal(ws, name, a.labels, a.seed + 1, span)
         train(name, name)
-    stored = {row["name"]: row for row in primer(ws, "primitives", "--json")}
     for prim in ("stabilize", "left", "right", "drop"):
-        report = primer(ws, "eval", prim, "--episodes", "50", "--json")
-        sampled = primer(ws, "eval", prim, "--episodes", "50", "--stochastic", "--json")
-        out["primitives"][prim] = {
-            "hold_rate": report["hold_rate"]["mean"],
-            "ci95": report["hold_rate"]["ci95"],
-            "hold_rate_sampled": sampled["hold_rate"]["mean"],
-            "ci95_sampled": sampled["hold_rate"]["ci95"],
-            "kept_seed": stored[prim]["config"]["ppo"]["seed"],
-            "candidates": stored[prim]["config"].get("candidates"),
-        }
-    demos = primer(
-        ws,
-        "demo",
-        "--scripted",
-        "lunarlander:land",
-        "--primitives",
-        "stabilize,left,right,drop",
-        "--episodes",
-        "8",
-        "--seed",
-        str(a.seed),
-        "--json",
-    )
-    out["demonstrations"] = demos
+        out["primitives"][prim] = evaluated(ws, prim)
+    out["demonstrations"] = demonstrated(ws, "stabilize,left,right,drop", a.seed)
     out["wall_seconds"] = round(time.monotonic() - t0)
-    text = json.dumps(out, indent=2)
-    if a.out:
-        Path(a.out).write_text(text, encoding="utf-8")
-    print(text)
+    write_out(out, a.out)
     return 0
+
+
+def evaluated(ws: Path, name: str) -> dict[str, Any]:
+    """Primitive `name`'s hold rate on 50 unseen seeds both ways (`primer eval`), and the PPO
+    seed and candidate scores its job kept."""
+    report = primer(ws, "eval", name, "--episodes", "50", "--json")
+    sampled = primer(ws, "eval", name, "--episodes", "50", "--stochastic", "--json")
+    config = next(row for row in primer(ws, "primitives", "--json") if row["name"] == name)["config"]
+    return {
+        "hold_rate": report["hold_rate"]["mean"],
+        "ci95": report["hold_rate"]["ci95"],
+        "hold_rate_sampled": sampled["hold_rate"]["mean"],
+        "ci95_sampled": sampled["hold_rate"]["ci95"],
+        "kept_seed": config["ppo"]["seed"],
+        "candidates": config.get("candidates"),
+    }
+
+
+def demonstrated(ws: Path, menu: str, seed: int) -> Any:
+    """The 8 scripted demonstrations of a landing with the primitives of `menu`."""
+    return primer(
+        ws, "demo", "--scripted", "lunarlander:land", "--primitives", menu, "--episodes", "8",
+        "--seed", str(seed), "--json",
+    )  # fmt: skip
+
+
+def copied(source: Path, ws: Path) -> None:
+    """A copy of a finished workspace to work on, in a folder that must not exist yet."""
+    if ws.exists():
+        raise SystemExit(f"{ws} exists; the copy starts from a fresh folder")
+    shutil.copytree(source, ws)
+
+
+def write_out(out: dict[str, Any], path: str | None) -> None:
+    """The figures as JSON, printed and, with a path, written there."""
+    text = json.dumps(out, indent=2)
+    if path:
+        Path(path).write_text(text, encoding="utf-8")
+    print(text)
 
 
 if __name__ == "__main__":

@@ -15,8 +15,6 @@ Writes the figures as JSON.
 """
 
 import argparse
-import json
-import shutil
 import sys
 import time
 from pathlib import Path
@@ -24,7 +22,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from bench.exp_plain_path import STEPS, primer
+from bench.exp_plain_path import STEPS, copied, evaluated, primer, write_out
 
 
 def main() -> int:
@@ -39,9 +37,7 @@ def main() -> int:
     p.add_argument("--out")
     a = p.parse_args()
     ws = Path(a.workspace)
-    if ws.exists():
-        raise SystemExit(f"{ws} exists; the copy starts from a fresh folder")
-    shutil.copytree(a.source, ws)
+    copied(Path(a.source), ws)
     t0 = time.monotonic()
     out: dict[str, Any] = {"seed": a.seed, "from": a.source, "episodes": a.episodes, "labels": a.labels}
     for g in a.goals.split(","):
@@ -73,23 +69,10 @@ def main() -> int:
             str(a.seed),
             "--wait",
         )
-        ways = {}
-        for how, extra in (("most_likely", ()), ("sampled", ("--stochastic",))):
-            report = primer(ws, "eval", again, "--episodes", "50", *extra, "--json")
-            ways[how] = {"hold_rate": report["hold_rate"]["mean"], "ci95": report["hold_rate"]["ci95"]}
-        stored = {row["name"]: row for row in primer(ws, "primitives", "--json")}
-        out[g] = {
-            "labels": counts,
-            "accuracy": disc["metrics"]["accuracy"],
-            "primitive": again,
-            **ways,
-            "candidates": stored[again]["config"].get("candidates"),
-        }
+        out[g] = {"labels": counts, "accuracy": disc["metrics"]["accuracy"], "primitive": again}
+        out[g] |= evaluated(ws, again)
     out["wall_seconds"] = round(time.monotonic() - t0)
-    text = json.dumps(out, indent=2)
-    if a.out:
-        Path(a.out).write_text(text, encoding="utf-8")
-    print(text)
+    write_out(out, a.out)
     return 0
 
 

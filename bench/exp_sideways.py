@@ -15,8 +15,6 @@ figures as JSON in the plain path's shape (so its `stabilize` and `drop` rows ar
 """
 
 import argparse
-import json
-import shutil
 import sys
 import time
 from pathlib import Path
@@ -24,7 +22,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from bench.exp_plain_path import STEPS, goal, primer
+from bench.exp_plain_path import STEPS, copied, demonstrated, evaluated, goal, primer, write_out
 
 
 def main() -> int:
@@ -37,9 +35,7 @@ def main() -> int:
     p.add_argument("--out")
     a = p.parse_args()
     ws, source = Path(a.workspace), Path(a.source)
-    if ws.exists():
-        raise SystemExit(f"{ws} exists; the copy starts from a fresh folder")
-    shutil.copytree(source, ws)
+    copied(source, ws)
     t0 = time.monotonic()
     stabilize = [e for e in primer(ws, "episodes", "--json") if e.get("policy") == "stabilize"]
     if len(stabilize) != 30:
@@ -51,28 +47,11 @@ def main() -> int:
         out["goals"][side] = goal(ws, name, a.labels, a.seed + 1, span, preset=f"lunarlander:{side}")
         steps = ("--steps", str(a.steps), "--seed", str(a.seed))
         primer(ws, "train-primitive", name, "--goal", name, *steps, "--wait")
-    stored = {row["name"]: row for row in primer(ws, "primitives", "--json")}
     for side, name in (("stabilize", "stabilize"), *names.items(), ("drop", "drop")):
-        report = primer(ws, "eval", name, "--episodes", "50", "--json")
-        sampled = primer(ws, "eval", name, "--episodes", "50", "--stochastic", "--json")
-        out["primitives"][side] = {
-            "hold_rate": report["hold_rate"]["mean"],
-            "ci95": report["hold_rate"]["ci95"],
-            "hold_rate_sampled": sampled["hold_rate"]["mean"],
-            "ci95_sampled": sampled["hold_rate"]["ci95"],
-            "kept_seed": stored[name]["config"]["ppo"]["seed"],
-            "candidates": stored[name]["config"].get("candidates"),
-        }
-    menu = ",".join(("stabilize", names["left"], names["right"], "drop"))
-    out["demonstrations"] = primer(
-        ws, "demo", "--scripted", "lunarlander:land", "--primitives", menu, "--episodes", "8",
-        "--seed", str(a.seed), "--json",
-    )  # fmt: skip
+        out["primitives"][side] = evaluated(ws, name)
+    out["demonstrations"] = demonstrated(ws, ",".join(("stabilize", *names.values(), "drop")), a.seed)
     out["wall_seconds"] = round(time.monotonic() - t0)
-    text = json.dumps(out, indent=2)
-    if a.out:
-        Path(a.out).write_text(text, encoding="utf-8")
-    print(text)
+    write_out(out, a.out)
     return 0
 
 
