@@ -39,12 +39,18 @@ def primer(ws: Path, *args: str) -> Any:
 
 
 def goal(
-    ws: Path, name: str, labels: int, seed: int, episodes: str | None, preset: str | None = None
+    ws: Path,
+    name: str,
+    labels: int,
+    seed: int,
+    episodes: str | None,
+    preset: str | None = None,
+    disc_flags: tuple[str, ...] = (),
 ) -> dict[str, Any]:
     made = primer(ws, "goal", "add", name, *(("--preset", preset) if preset else ()), "--json")
     extra = ["--episodes", episodes] if episodes else []
     counts = primer(ws, "label-auto", name, "--count", str(labels), "--seed", str(seed), *extra, "--json")
-    disc = primer(ws, "train-discriminator", name, "--json")
+    disc = primer(ws, "train-discriminator", name, *disc_flags, "--json")
     return {"settings": made, "labels": counts, "accuracy": disc["metrics"]["accuracy"]}
 
 

@@ -32,6 +32,7 @@ def main() -> int:
     p.add_argument("--seed", type=int, required=True, help="the --seed the plain path ran with")
     p.add_argument("--labels", type=int, default=400)
     p.add_argument("--steps", type=int, default=STEPS)
+    p.add_argument("--support-of", choices=("labels", "positives"), help="train-discriminator --support-of")
     p.add_argument("--out")
     a = p.parse_args()
     ws, source = Path(a.workspace), Path(a.source)
@@ -42,9 +43,11 @@ def main() -> int:
         raise SystemExit(f"{source} has {len(stabilize)} episodes of stabilize, not the plain path's 30")
     span = f"{stabilize[0]['id']}:{stabilize[-1]['id']}"
     out: dict[str, Any] = {"seed": a.seed, "from": str(source), "goals": {}, "primitives": {}}
+    out["support_of"] = a.support_of or "labels"
     names = {"left": "sideleft", "right": "sideright"}
     for side, name in names.items():
-        out["goals"][side] = goal(ws, name, a.labels, a.seed + 1, span, preset=f"lunarlander:{side}")
+        disc = ("--support-of", a.support_of) if a.support_of else ()
+        out["goals"][side] = goal(ws, name, a.labels, a.seed + 1, span, f"lunarlander:{side}", disc)
         steps = ("--steps", str(a.steps), "--seed", str(a.seed))
         primer(ws, "train-primitive", name, "--goal", name, *steps, "--wait")
     for side, name in (("stabilize", "stabilize"), *names.items(), ("drop", "drop")):

@@ -24,6 +24,7 @@ from core.jobs.registry import resume_checked
 from core.learn.limits import PAIRS, ROUNDS
 from core.learn.ppo import DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig
 from core.learn.primitive_config import ClonedConfig
+from core.learn.support import SUPPORT_OF
 from core.learn.temperature import GOAL_TEMPERATURE, temperature_typed
 from core.store.demonstrations import SEGMENT_STEPS
 from core.store.labels import label_counts, left_out_labels
@@ -102,6 +103,8 @@ def cmd_train_discriminator(args: argparse.Namespace) -> int:
         spec = discriminator_spec(ws, args.goal)
         if (ignore := parse_ignore(ws, args.ignore)) is not None:  # an explicit choice wins
             spec = replace(spec, discriminator=replace(spec.discriminator, ignore=tuple(ignore)))
+        if args.support_of is not None:
+            spec = replace(spec, discriminator=replace(spec.discriminator, support_of=args.support_of))
         if damaged := label_counts(ws, args.goal)["damaged"]:
             said_damaged([left_out_labels(args.goal, damaged)])
         job = submit_discriminator(ws, spec)
@@ -570,6 +573,12 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         "--ignore",
         metavar="I,J|none",
         help="observation components to leave out (default: the goal's own, `primer goals` shows them)",
+    )
+    p.add_argument(
+        "--support-of",
+        choices=SUPPORT_OF,
+        help="its probability decays outside the range of every labelled frame (labels, the default)"
+        " or of the frames labelled yes (positives): then a state past every example is not paid",
     )
     add_job_options(p)
     p.set_defaults(func=cmd_train_discriminator)

@@ -21,7 +21,7 @@ from core.common.fileio import write_bytes_atomic
 from core.envs.env import validate_env
 from core.learn.features import goal_features
 from core.learn.nets import MLP, EnsembleSpec, build, load_ensemble, save_ensemble
-from core.learn.support import Support
+from core.learn.support import SUPPORT_OF, Support
 from core.store.episodes import load_rollout
 from core.store.goals import FEATURES, Goal, get_goal
 from core.store.labels import list_labels
@@ -63,6 +63,9 @@ class DiscriminatorConfig:
     """Outside the labelled data's range a network's output is a guess; the probability is
     multiplied by exp(-support_decay * distance outside, in units of each feature's range),
     so PPO cannot farm states nobody labelled. 0 turns this off."""
+    support_of: str = "labels"
+    """Whose range the support is: "labels", every labelled frame; "positives", the frames
+    labelled yes, so a state past every example of the goal is not paid either."""
 
 
 @dataclass(frozen=True)
@@ -244,7 +247,10 @@ def fit_discriminator(
     rng = np.random.default_rng(cfg.seed)
     train, held = stratified_split(y, cfg.holdout, rng)
     members, epochs = fit_ensemble(x[train], y[train], cfg)
-    support = Support.of(x, cfg.support_decay, cfg.support_margin).to_json()
+    if cfg.support_of not in SUPPORT_OF:
+        raise PrimerError(f"support_of is {cfg.support_of!r}: one of {', '.join(SUPPORT_OF)}")
+    ranged = x[y == 1] if cfg.support_of == "positives" else x
+    support = Support.of(ranged, cfg.support_decay, cfg.support_margin).to_json()
     p = ensemble_probs(members, x[held]).mean(axis=0)
     metrics = classification_metrics(p, y[held])
     metrics.update(
