@@ -95,6 +95,28 @@ def test_probability_decays_outside_the_labelled_range(ws: Workspace) -> None:
     assert disc.prob(level)[0] == pytest.approx(raw)
 
 
+def test_support_of_positives_is_the_range_of_the_frames_labelled_yes(ws: Workspace, run_cli: object) -> None:
+    from core.learn.discriminator import labelled_dataset
+    from core.store.goals import get_goal
+
+    label_auto(ws, "stable", "lunarlander:stable", 200, seed=0)
+    code, _out, err = run_cli("train-discriminator", "stable", "--support-of", "positives", "--json")  # type: ignore[operator]
+    assert code == 0, err
+    disc = load_discriminator(ws, "stable")
+    x, y, _ = labelled_dataset(ws, get_goal(ws, "stable"))
+    x = disc.featurize(x)  # labelled rows are observations here: the goal's features are obs
+    assert disc.support is not None and 0 < y.sum() < len(y)
+    assert np.allclose(disc.support.lo, x[y == 1].min(0)) and np.allclose(disc.support.hi, x[y == 1].max(0))
+    everything = x.max(0) - x.min(0)
+    assert (disc.support.hi - disc.support.lo <= everything + 1e-6).all()
+    assert ((disc.support.hi - disc.support.lo) < everything - 1e-3).any()  # narrower somewhere
+    assert json.loads(_out)["config"]["support_of"] == "positives"
+    code, _, err = run_cli("train-discriminator", "stable", "--support-of", "negatives")  # type: ignore[operator]
+    assert code == 2 and "labels" in err and "positives" in err
+    with pytest.raises(PrimerError, match="support_of"):
+        train_discriminator(ws, "stable", DiscriminatorConfig(max_epochs=5, support_of="all"))
+
+
 def ensemble_probs_for(disc: object, x: np.ndarray) -> float:
     from core.learn.discriminator import ensemble_probs
 
