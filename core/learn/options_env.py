@@ -12,7 +12,7 @@ seed, so a run is exact given the seed and the choices: the same as a demonstrat
 """
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import gymnasium as gym
 import numpy as np
@@ -21,11 +21,19 @@ from gymnasium import spaces
 from core.common.errors import PrimerError
 from core.envs.env import make_env
 from core.learn.goal_options import Option, option_of
-from core.learn.primitives import PrimitivePolicy, load_policy
+from core.learn.primitives import load_policy
 from core.learn.reward_wrapper import StepScorer
 from core.store.option_ends import RunEnd, run_seed
 from core.store.replay import env_action
 from core.store.workspace import Workspace
+
+
+class Acting(Protocol):
+    """What a menu item runs: a primitive, or a policy over primitives (`core.learn.over_policy`)."""
+
+    def reset(self, seed: int) -> None: ...
+
+    def act_batch(self, obs: np.ndarray) -> np.ndarray: ...
 
 
 @dataclass
@@ -33,7 +41,7 @@ class MenuRun:
     """One action of the policy over primitives: a primitive (and its end, if it is an option)."""
 
     name: str
-    policy: PrimitivePolicy
+    policy: Acting
     option: Option | None = None
 
 

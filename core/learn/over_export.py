@@ -17,7 +17,7 @@ from core.common.fileio import check_output, write_with
 from core.learn.discriminator import Discriminator
 from core.learn.goal_options import option_of
 from core.learn.nets import MLP
-from core.learn.over_policy import load_top
+from core.learn.over_policy import level_of, load_top
 from core.learn.over_runner import FORMAT, VERSION
 from core.learn.policy_store import export_zip
 from core.learn.primitives import PrimitiveInfo, env_spaces, export_primitive, get_primitive, load_model
@@ -45,15 +45,19 @@ def export_any_primitive(ws: Workspace, name: str, out: Path | str, force: bool 
 
 
 def over_bundle(ws: Workspace, info: PrimitiveInfo) -> bytes:
-    """The bundle's bytes: manifest.json, top.zip, menu/<i>.zip, ends/<i>.npz, run_over.py."""
+    """The bundle's bytes: manifest.json, top.zip, menu/<i>.zip, ends/<i>.npz, run_over.py; a
+    menu item that is a policy over primitives is such a bundle itself."""
+    level_of(ws, info.name)  # a stored menu too deep, or naming itself, is refused first
     config, top = load_top(ws, info)
     menu: list[dict[str, Any]] = []
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("top.zip", _sb3(top))
         for i, name in enumerate(config.menu):
-            item: dict[str, Any] = {"name": name, "policy": f"menu/{i}.zip", "end": None}
-            z.writestr(item["policy"], _sb3(load_model(ws, get_primitive(ws, name))))
+            sub = get_primitive(ws, name)
+            kind = "over" if sub.kind == "over" else "primitive"
+            item: dict[str, Any] = {"name": name, "kind": kind, "policy": f"menu/{i}.zip", "end": None}
+            z.writestr(item["policy"], over_bundle(ws, sub) if kind == "over" else _sb3(load_model(ws, sub)))
             option = option_of(ws, name)
             if option is not None:
                 arrays, spec = goal_prob_arrays(option.disc, env_spaces(ws)[1])

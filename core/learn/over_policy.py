@@ -3,6 +3,11 @@ to its end (`core.learn.options_env`: an option at its goal or cap, another afte
 then picks the next. It keeps which run is going and how far, so it acts in one episode at a
 time (`stateful`): reset at the start of each, then one observation a step. Its runs sample with
 seeds of the reset seed and the decision, as the env it was trained in does.
+
+Its menu may hold policies over primitives too, so demonstrations and policies compose level by
+level: such an item runs a fixed segment, picking its own primitives inside it, and starts
+afresh at its next choice. A policy whose menu's primitives act in the env is level 1; each
+level of nesting adds one, up to `MAX_LEVEL`.
 """
 
 from typing import Any
@@ -18,15 +23,26 @@ from core.learn.primitives import PrimitiveInfo, PrimitivePolicy, get_primitive,
 from core.store.option_ends import RunEnd, run_seed
 from core.store.workspace import Workspace
 
+MAX_LEVEL = 3
+"""Levels of policies over primitives: every level multiplies the env steps of a decision, and a
+stored menu edited to name its own policy must end in an error, not recurse forever."""
+
 
 class OverPolicy:
     """`top` picks runs of `runs`; see the module's note."""
 
     stateful = True
 
-    def __init__(self, top: PrimitivePolicy, runs: list[MenuRun], segment: int, info: PrimitiveInfo) -> None:
+    def __init__(
+        self,
+        top: PrimitivePolicy,
+        runs: list[MenuRun],
+        segment: int,
+        name: str,
+        info: PrimitiveInfo | None = None,
+    ) -> None:
         self.top, self.runs, self.segment, self.info = top, runs, segment, info
-        self.name = info.name
+        self.name = name
         self.reset(0)
 
     def reset(self, seed: int) -> None:
@@ -68,13 +84,45 @@ class OverPolicy:
 
 def load_any_policy(ws: Workspace, name: str, deterministic: bool = False) -> "PrimitivePolicy | OverPolicy":
     """Primitive `name` as a policy, whatever its kind: a policy over primitives with its menu
-    loaded (each acting the same way: its most likely actions, or sampled)."""
+    loaded, level by level (each acting the same way: its most likely actions, or sampled)."""
+    level_of(ws, name)  # a stored menu too deep, or naming itself, is refused before loading any
+    return _load(ws, name, deterministic)
+
+
+def _load(ws: Workspace, name: str, deterministic: bool) -> "PrimitivePolicy | OverPolicy":
     info = get_primitive(ws, name)
     if info.kind != "over":
         return load_policy(ws, name, deterministic)
     config, model = load_top(ws, info)
-    runs = [MenuRun(n, load_policy(ws, n, deterministic), option_of(ws, n)) for n in config.menu]
-    return OverPolicy(PrimitivePolicy(model, name, deterministic, info), runs, config.segment, info)
+    runs = [MenuRun(n, _load(ws, n, deterministic), option_of(ws, n)) for n in config.menu]
+    return OverPolicy(PrimitivePolicy(model, name, deterministic, info), runs, config.segment, name, info)
+
+
+def level_of(ws: Workspace, name: str, _depth: int = 0) -> int:
+    """0 for a primitive that acts in the env; for a policy over primitives one more than the
+    highest level of its menu. Deeper than `MAX_LEVEL` (a stored menu that names its own policy
+    among them) is an error."""
+    info = get_primitive(ws, name)
+    if info.kind != "over":
+        return 0
+    if _depth >= MAX_LEVEL:
+        raise PrimerError(
+            f"{name!r} nests policies over primitives more than {MAX_LEVEL} levels deep"
+            " (in primer.sqlite; run `primer doctor`)"
+        )
+    menu = info.config_as(OverConfig).menu  # empty only if edited: `load_top` says so
+    return 1 + max((level_of(ws, n, _depth + 1) for n in menu), default=0)
+
+
+def check_menu(ws: Workspace, menu: tuple[str, ...] | list[str]) -> None:
+    """A new policy over `menu` would be at most `MAX_LEVEL` levels: each item is there, and a
+    policy over primitives among them is below the top level."""
+    for name in menu:
+        if level_of(ws, name) >= MAX_LEVEL:
+            raise PrimerError(
+                f"{name!r} is a policy over primitives {MAX_LEVEL} levels deep: a menu takes"
+                f" policies over primitives up to {MAX_LEVEL - 1} levels"
+            )
 
 
 def load_top(ws: Workspace, info: PrimitiveInfo) -> tuple[OverConfig, Any]:

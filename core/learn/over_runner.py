@@ -19,6 +19,10 @@ what the step led to: the observation after it (or, for an `obs+action` goal, th
 and the action taken at it). `manifest.json` says all of it; each discriminator is an ensemble
 of small networks in `ends/<i>.npz` (`GoalProb` reads it).
 
+A menu item may be a policy over primitives itself (`"kind": "over"`): its `menu/<i>.zip` is
+such a bundle in turn, which runs `segment` steps of the outer policy and starts afresh at each
+choice of it (reset, then its own top policy picks its first primitive).
+
 Primer samples a run's actions with seeds of the episode's seed and the run's place in it; this
 runner samples with SB3's own generator, so its sampled episodes differ from Primer's, while
 its most likely ones are the same step for step.
@@ -34,7 +38,10 @@ import numpy as np
 from stable_baselines3 import PPO
 
 FORMAT = "primer-over-policy"
-VERSION = 1
+VERSION = 2
+"""2: menu items may be policies over primitives (`kind`); 1 (no `kind`) is read as well."""
+READS = (1, 2)
+MAX_LEVEL = 3
 
 
 class GoalProb:
@@ -77,18 +84,40 @@ class GoalProb:
         return p
 
 
+class Flat:
+    """A menu primitive that acts in the env: an SB3 PPO."""
+
+    def __init__(self, model: PPO, deterministic: bool) -> None:
+        self.model, self.deterministic = model, deterministic
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, obs: np.ndarray) -> Any:
+        action, _ = self.model.predict(obs, deterministic=self.deterministic)
+        return action
+
+
 class OverPolicy:
     """The exported policy over primitives; see the module's note."""
 
-    def __init__(self, bundle: zipfile.ZipFile, deterministic: bool = True) -> None:
+    def __init__(self, bundle: zipfile.ZipFile, deterministic: bool = True, level: int = 1) -> None:
         self.manifest = json.loads(bundle.read("manifest.json"))
-        if self.manifest.get("format") != FORMAT or self.manifest.get("version") != VERSION:
-            raise ValueError(f"not a {FORMAT} bundle of version {VERSION}")
+        if self.manifest.get("format") != FORMAT or self.manifest.get("version") not in READS:
+            raise ValueError(f"not a {FORMAT} bundle of version {' or '.join(map(str, READS))}")
+        if level > MAX_LEVEL:
+            raise ValueError(f"policies over primitives nested more than {MAX_LEVEL} levels deep")
         self.deterministic, self.segment = deterministic, int(self.manifest["segment"])
         self.top = PPO.load(io.BytesIO(bundle.read(self.manifest["top"])), device="cpu")
-        self.menu: list[tuple[PPO, dict[str, Any] | None, GoalProb | None]] = []
+        self.menu: list[tuple[Flat | OverPolicy, dict[str, Any] | None, GoalProb | None]] = []
         for item in self.manifest["menu"]:
-            policy = PPO.load(io.BytesIO(bundle.read(item["policy"])), device="cpu")
+            data = io.BytesIO(bundle.read(item["policy"]))
+            policy: Flat | OverPolicy
+            if item.get("kind", "primitive") == "over":
+                with zipfile.ZipFile(data) as inner:
+                    policy = OverPolicy(inner, deterministic, level + 1)
+            else:
+                policy = Flat(PPO.load(data, device="cpu"), deterministic)
             end, prob = item["end"], None
             if end is not None:
                 with np.load(io.BytesIO(bundle.read(end["discriminator"])), allow_pickle=False) as z:
@@ -122,7 +151,8 @@ class OverPolicy:
         if self.running is None:
             choice, _ = self.top.predict(obs, deterministic=self.deterministic)
             self.running, self.steps, self.held = int(choice), 0, 0
-        action, _ = self.menu[self.running][0].predict(obs, deterministic=self.deterministic)
+            self.menu[self.running][0].reset()
+        action = self.menu[self.running][0].act(obs)
         self.last = (obs, action)
         return int(action) if np.ndim(action) == 0 else action
 

@@ -57,7 +57,7 @@ def test_a_policy_over_primitives_trains_and_acts_as_one_policy(trained: Workspa
     assert code == 0 and json.loads(out)["hold_rate"]["preset"] == "lunarlander:stable", err
     code, out, err = run_cli("record", "--episodes", "1", "--policy", "top", "--json")
     assert code == 0 and json.loads(out)[0]["policy"] == "top", err
-    code, out, err = run_cli(
+    code, _, err = run_cli(
         "demo", "--scripted", "lunarlander:land", "--primitives", "top,fixed", "--episodes", "1", "--json"
     )
     assert code == 0, err
@@ -80,8 +80,8 @@ def test_what_a_policy_over_primitives_does_not_take_is_refused(trained: Workspa
         "train-primitive", "top", "--over", "reach,fixed", "--goal", "stable", *TINY, "--wait"
     )
     assert code == 0, err
-    code, _, err = run_cli("train-primitive", "t3", "--over", "top,fixed", "--goal", "stable", *TINY)
-    assert code == 2 and "is a policy over primitives itself" in err
+    code, _, err = run_cli("train-primitive", "t3", "--over", "top,nope", "--goal", "stable", *TINY)
+    assert code == 2 and "no primitive 'nope'" in err
     code, _, err = run_cli("export", "top", "--out", str(trained.root.parent / "top.npz"))
     assert code == 2 and "must end in .zip" in err
     # Its stored record changed underneath is refused where it is read, by eval and export alike.
@@ -148,3 +148,86 @@ def test_an_exported_policy_over_primitives_runs_without_primer_as_primer_runs_i
     states = np.asarray(episode["obs"])
     theirs = [exported.menu[0][2](o, None) for o in states]
     assert np.allclose(theirs, disc.prob(states), atol=1e-5) and max(theirs) > 0
+
+
+def test_policies_over_primitives_compose_level_by_level(
+    trained: Workspace, run_cli: Run, tmp_path: Path
+) -> None:
+    from core.learn.options_env import MenuRun
+    from core.learn.over_policy import MAX_LEVEL, level_of
+
+    _option_primitive(trained, "reach", GoalEnd(0.5, 2, 30), seed=1)
+    _option_primitive(trained, "fixed", None, seed=2)
+    menus = {"one": "reach,fixed", "two": "one,fixed", "three": "two,reach"}
+    for name, menu in menus.items():
+        code, _, err = run_cli("train-primitive", name, "--over", menu, "--goal", "stable", *TINY, "--wait")
+        assert code == 0, (name, err)
+    assert [level_of(trained, n) for n in ("fixed", "one", "two", "three")] == [0, 1, 2, 3] and MAX_LEVEL == 3
+    code, _, err = run_cli("train-primitive", "four", "--over", "three,fixed", "--goal", "stable", *TINY)
+    assert code == 2 and "3 levels deep" in err and "Traceback" not in err
+    # Level 2 acts as its env of runs does, each run of `one` a fixed segment of its own choices.
+    two = load_any_policy(trained, "two", deterministic=True)
+    assert isinstance(two, OverPolicy)
+    runs = [
+        MenuRun("one", load_any_policy(trained, "one", deterministic=True)),
+        *menu_runs(trained, ["fixed"], True),
+    ]
+    [episode] = run_episodes(trained, two, EvalConfig(episodes=1, seed=1_000_005))
+    env = OptionsEnv(trained.env_id, trained.env_kwargs, runs, 6)
+    obs, _ = env.reset(seed=1_000_005)
+    flat, t, done = np.asarray(episode["obs"]), 0, False
+    while not done:
+        choice = int(two.top.act_batch(np.asarray(obs)[None])[0])
+        obs, _, term, trunc, step = env.step(choice)
+        t, done = t + step["run_steps"], term or trunc
+        assert np.array_equal(flat[t], obs)
+    env.close()
+    assert t == len(episode["actions"])
+    # eval, a demonstration's menu and export take the top level as any primitive.
+    code, out, err = run_cli("eval", "three", "--episodes", "1", "--json")
+    assert code == 0 and json.loads(out)["hold_rate"]["preset"] == "lunarlander:stable", err
+    code, _, err = run_cli(
+        "demo",
+        "--scripted",
+        "lunarlander:land",
+        "--primitives",
+        "three,one,fixed",
+        "--episodes",
+        "1",
+        "--json",
+    )
+    assert code == 0, err
+    out_zip = tmp_path / "three.zip"
+    code, _, err = run_cli("export", "three", "--out", str(out_zip))
+    assert code == 0, err
+    with zipfile.ZipFile(out_zip) as bundle:
+        manifest = json.loads(bundle.read("manifest.json"))
+        (tmp_path / "run_over.py").write_bytes(bundle.read("run_over.py"))
+    assert manifest["version"] == 2 and [(m["name"], m["kind"]) for m in manifest["menu"]] == [
+        ("two", "over"),
+        ("reach", "primitive"),
+    ]
+    spec = importlib.util.spec_from_file_location("run_over_nested", tmp_path / "run_over.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    exported = module.load(out_zip)
+    ours = load_any_policy(trained, "three", deterministic=True)
+    for seed in (1_000_006, 1_000_007):
+        [episode] = run_episodes(trained, ours, EvalConfig(episodes=1, seed=seed))
+        exported.reset()
+        acts = [exported.act(o) for o in np.asarray(episode["obs"])[:-1]]
+        assert acts == [int(a) for a in episode["actions"]]
+    # A stored menu edited to name its own top level is refused where it is read, not recursed.
+    conn = sqlite3.connect(trained.root / DB_NAME)
+    with conn:
+        cycle = """json_set(config, '$.menu', json('["three", "fixed"]'))"""
+        conn.execute(f"UPDATE primitives SET config = {cycle} WHERE name = 'one'")
+    conn.close()
+    for args in (
+        ("eval", "three", "--episodes", "1"),
+        ("export", "three", "--out", str(tmp_path / "again.zip"), "--force"),
+        ("train-primitive", "five", "--over", "one", "--goal", "stable", *TINY),
+    ):
+        code, _, err = run_cli(*args)
+        assert code == 2 and "levels deep" in err and "Traceback" not in err, (args, err)

@@ -304,17 +304,25 @@ async def test_a_policy_over_primitives_from_its_dialog(
                 "goal",
                 "stable",
             )
-        # A menu that holds a policy over primitives is refused, and the dialog stays open.
+        # A menu primitive that is not there is refused, and the dialog stays open.
         await pilot.press("O")
         assert await until(pilot, lambda: isinstance(app.screen, OverPrimitiveModal))
         dialog = app.screen
-        dialog.query_one("#over-menu", Input).value = "reach,over"
+        dialog.query_one("#over-menu", Input).value = "reach,nope"
         await pilot.press("enter")
         error = dialog.query_one("#train-error", Static)
-        assert await until(pilot, lambda: "is a policy over primitives itself" in str(error.render()))
+        assert await until(pilot, lambda: "no primitive 'nope'" in str(error.render()))
         assert app.screen is dialog
+        # The policy just trained goes in the menu of the next level.
+        dialog.query_one("#over-menu", Input).value = "over,fixed"
+        dialog.query_one("#over-name", Input).value = "over-up"
+        await pilot.press("enter")
+        assert await until(pilot, lambda: not isinstance(app.screen, OverPrimitiveModal))
+        with Workspace.open(ws_path) as ws:
+            job = list_jobs(ws)[-1]
+            assert job.kind == "over" and wait_job(ws, job.id).state == "done"
+            assert get_primitive(ws, "over-up").config_as(OverConfig).menu == ("over", "fixed")
         # On a goal with no discriminator the dialog says that is why nothing pays it.
-        await pilot.press("escape")
         await pilot.press("down", "O")
         assert await until(pilot, lambda: isinstance(app.screen, OverPrimitiveModal))
         dialog = app.screen

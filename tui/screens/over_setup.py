@@ -3,7 +3,7 @@ discriminator, or the latest reward model), PPO decisions and the segment a prim
 not end at its goal runs for.
 
 As the other training dialogs, it checks what it was given before it closes (a name in use, a
-menu primitive that is not there or is itself a policy over primitives, numbers out of range)
+menu primitive that is not there or a policy over primitives nested too deep, numbers out of range)
 and stays open with the error; it answers with the job's spec (`over_primitive_spec`), the
 fields typed here changed by name.
 """
@@ -19,7 +19,8 @@ from core.common.errors import PrimerError
 from core.common.lists import comma_list
 from core.jobs.kinds.over_primitive import DEFAULT_DECISIONS, OverPrimitiveSpec, over_primitive_spec
 from core.jobs.registry import check_free_name, free_name
-from core.learn.primitives import get_primitive, list_primitives
+from core.learn.over_policy import check_menu
+from core.learn.primitives import list_primitives
 from core.learn.reward_model import list_reward_models
 from core.store.demonstrations import MAX_MENU, SEGMENT_STEPS
 from core.store.workspace import Workspace
@@ -30,7 +31,8 @@ from tui.widgets.fields import field, whole_number
 
 
 def acting_primitives(ws: Workspace) -> list[str]:
-    """The primitives a menu can hold (those that act in the env), oldest first."""
+    """The menu offered first: the primitives that act in the env, oldest first (a policy over
+    primitives may be typed in too, for the next level)."""
     return [p.name for p in list_primitives(ws, []) if p.kind != "over"]
 
 
@@ -94,11 +96,7 @@ class OverPrimitiveModal(CheckedDialog[OverPrimitiveSpec]):
         steps = whole_number(self.query_one("#over-steps", Input).value, "decisions")
         segment = whole_number(self.query_one("#over-segment", Input).value, "the segment")
         check_free_name(self.ws, name)
-        for item in menu:
-            if get_primitive(self.ws, item).kind == "over":
-                raise PrimerError(
-                    f"{item!r} is a policy over primitives itself; the menu takes primitives that act"
-                )
+        check_menu(self.ws, menu)
         if self.query_one("#over-by-reward", Checkbox).value:
             if self.reward is None:
                 raise PrimerError("no reward model yet: demonstrate (D), then W")

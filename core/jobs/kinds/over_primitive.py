@@ -23,6 +23,7 @@ from core.jobs.work import Work, WorkContext, load_shipped, pack_dir
 from core.learn.discriminator import Discriminator, DiscriminatorInfo, get_discriminator_info
 from core.learn.goal_options import Option
 from core.learn.options_env import MenuRun, OptionsEnv
+from core.learn.over_policy import OverPolicy, check_menu
 from core.learn.policy_store import load_ppo
 from core.learn.ppo import PPOConfig
 from core.learn.primitive_config import GoalConfig, OverConfig, without_none
@@ -79,13 +80,9 @@ class OverPrimitiveSpec(JobSpec):
         return self.ppo.steps_run(self.steps)
 
     def check_inputs(self, ws: Workspace) -> None:
-        """Every menu primitive is there and acts in the env (not over primitives itself), and
-        the reward is there."""
-        for name in self.menu:
-            if get_primitive(ws, name).kind == "over":
-                raise PrimerError(
-                    f"{name!r} is a policy over primitives itself; its menu takes primitives that act"
-                )
+        """Every menu primitive is there, a policy over primitives among them below the top
+        level (`core.learn.over_policy.MAX_LEVEL`), and the reward is there."""
+        check_menu(ws, self.menu)
         _reward_info(ws, self)
 
 
@@ -113,7 +110,7 @@ def over_primitive_spec(
 
 def submit_over_primitive(ws: Workspace, spec: OverPrimitiveSpec) -> Job:
     """Queue the job after the checks its run would meet too late: the name is free, every menu
-    primitive is there and acts in the env (not over primitives itself), and the reward is there."""
+    primitive is there (a policy over primitives among them not too deep), and the reward is there."""
     check_free_name(ws, spec.primitive)
     spec.check_inputs(ws)
     return enqueue(ws, spec, spec.primitive)
@@ -128,7 +125,7 @@ def _reward_info(ws: Workspace, spec: OverPrimitiveSpec) -> DiscriminatorInfo | 
 @dataclass(frozen=True)
 class Shipped:
     """A menu primitive as files: its model, and where it ends at its goal, its rule with its
-    goal's discriminator."""
+    goal's discriminator; for a policy over primitives, its segment and its own menu."""
 
     name: str
     model: dict[str, bytes]
@@ -136,12 +133,17 @@ class Shipped:
     disc: dict[str, bytes] | None = None
     disc_info: DiscriminatorInfo | None = None
     with_action: bool = False
+    segment: int = 0
+    menu: "tuple[Shipped, ...]" = ()
 
 
 def ship(ws: Workspace, name: str) -> Shipped:
+    """Menu item `name` as files (the menu's depth checked by `check_inputs` first)."""
     info = get_primitive(ws, name)
     model = pack_dir(ws.folder(info.path))
     config = info.config
+    if isinstance(config, OverConfig):
+        return Shipped(name, model, segment=config.segment, menu=tuple(ship(ws, n) for n in config.menu))
     if not isinstance(config, GoalConfig) or config.ends is None:
         return Shipped(name, model)
     disc = get_discriminator_info(ws, config.goal, config.discriminator_version)
@@ -151,10 +153,14 @@ def ship(ws: Workspace, name: str) -> Shipped:
     )
 
 
-def _runs(menu: list[Shipped]) -> list[MenuRun]:
+def _runs(menu: "list[Shipped] | tuple[Shipped, ...]") -> list[MenuRun]:
     runs = []
     for item in menu:
         model = load_shipped(item.model, load_ppo)
+        if item.menu:
+            top = PrimitivePolicy(model, item.name)
+            runs.append(MenuRun(item.name, OverPolicy(top, _runs(item.menu), item.segment, item.name)))
+            continue
         option = None
         if item.end is not None and item.disc is not None and item.disc_info is not None:
             info = item.disc_info
@@ -206,6 +212,7 @@ class OverPrimitiveResult:
 
 def run(ctx: "JobContext", spec: OverPrimitiveSpec) -> OverPrimitiveResult:
     ws = ctx.ws
+    check_menu(ws, spec.menu)  # the menu's rows as they are now: a stored menu may have changed
     info = _reward_info(ws, spec)
     menu = [ship(ws, n) for n in spec.menu]
     reward = (spec.reward, info, pack_dir(ws.folder(info.path)))
