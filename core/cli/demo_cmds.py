@@ -10,14 +10,19 @@ from core.cli.option_flags import add_end_flags, goal_end
 from core.cli.output import bounded, emit_json, integer, said_damaged, table
 from core.cli.tui_cmd import check_terminal
 from core.common.errors import PrimerError
-from core.common.lists import comma_list
 from core.common.paths import resolve_workspace
 from core.common.progress import Progress
 from core.common.text import number_text, path_text
 from core.feedback.demonstration import verify_demo
 from core.feedback.previews import parse_menu
 from core.feedback.scripted_demonstrator import DEMONSTRATIONS
-from core.store.comparisons import SOURCES, export_comparisons, import_comparisons, list_comparisons
+from core.store.comparisons import (
+    SOURCES,
+    export_comparisons,
+    import_comparisons,
+    list_comparisons,
+    parse_sources,
+)
 from core.store.demonstrations import SEGMENT_STEPS, close_stale_demos, get_demo, list_demos
 
 
@@ -126,9 +131,7 @@ def cmd_comparisons(args: argparse.Namespace) -> int:
     if given:
         flags = ", ".join("FILE" if k == "file" else f"--{k.replace('_', '-')}" for k in given)
         raise PrimerError(f"{flags}: not for `primer comparisons {args.action}`")
-    sources = comma_list(args.source, "--source") if args.source else None
-    if sources and any(s not in SOURCES for s in sources):
-        raise PrimerError(f"--source takes {', '.join(SOURCES)} (comma-separated)")
+    sources = parse_sources(args.source, "--source") if args.source is not None else None
     with open_ws(args) as ws:
         if args.action == "import":
             if not args.file:

@@ -520,7 +520,10 @@ class Replays:
         if len(self.failed) > SAID_REPLAYS:
             more = len(self.failed) - SAID_REPLAYS
             out.append(Finding("damaged", DB_NAME, f"{more:,} more episodes do not replay either"))
-        why = "(the env settings in meta, or the segments' file, were changed outside Primer)"
+        why = (
+            "(imported with `comparisons import --no-verify`, or the env settings in meta or the"
+            " segments' file were changed outside Primer)"
+        )
         out += [
             Finding("damaged", DB_NAME, f"{shown(d, 300)}: it does not replay {why}")
             for d in self.segments_failed[:SAID_REPLAYS]

@@ -8,7 +8,7 @@ from core.cli.output import bounded, emit_json, integer, said_damaged, table
 from core.cli.train_cmds import parse_ignore
 from core.common.errors import Bound, PrimerError
 from core.common.text import path_text, shown
-from core.feedback.autolabel import label_auto, label_suggested
+from core.feedback.autolabel import SUGGEST_ROUND, SUGGEST_START, label_auto, label_suggested
 from core.store.effort import effort_summary
 from core.store.episodes import get_episode
 from core.store.goals import (
@@ -191,11 +191,17 @@ def cmd_label_auto(args: argparse.Namespace) -> int:
             lo, hi = parse_steps(args.episodes, "episode")
             last = ws.query("SELECT COALESCE(MAX(id), 0) AS n FROM episodes")[0]["n"]
             episodes = range(lo, min(hi, int(last)) + 1)
+            if not ws.query("SELECT 1 FROM episodes WHERE id BETWEEN ? AND ? LIMIT 1", (lo, hi)):
+                raise PrimerError(
+                    f"no episodes {args.episodes} in this workspace: `primer episodes` lists them"
+                )
         if sum((args.random, args.suggested, args.uniform)) > 1:
             raise PrimerError("--suggested, --random and --uniform are three ways to pick frames: give one")
         random = args.random or args.uniform
-        if args.ignore and random:
-            raise PrimerError("--ignore is for suggested frames (random frames do not depend on a model)")
+        only_suggested = (("--ignore", args.ignore), ("--start", args.start), ("--per-round", args.per_round))
+        for flag, given in only_suggested:
+            if given is not None and random:
+                raise PrimerError(f"{flag} is for suggested frames (random frames do not depend on a model)")
         preset = args.preset or get_goal(ws, args.goal).preset
         if preset is None:
             raise PrimerError(
@@ -209,8 +215,8 @@ def cmd_label_auto(args: argparse.Namespace) -> int:
                 preset,
                 args.count,
                 args.seed,
-                start=args.start,
-                per_round=args.per_round,
+                start=SUGGEST_START if args.start is None else args.start,
+                per_round=SUGGEST_ROUND if args.per_round is None else args.per_round,
                 ignore=parse_ignore(ws, args.ignore),
                 episodes=episodes,
             )
@@ -367,19 +373,23 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         help="label random frames as they come, not balanced between the classes (a random sample"
         " of a primitive's own frames shows what it does wrong, even where the discriminator is sure)",
     )
-    p.add_argument(
-        "--start",
-        type=integer,
-        default=40,
-        metavar="N",
-        help="suggested labelling: random frames first (default 40)",
+    bounded(
+        p.add_argument(
+            "--start",
+            type=integer,
+            metavar="N",
+            help=f"suggested labelling: random frames first (default {SUGGEST_START})",
+        ),
+        Bound(0, LABEL_COUNT.hi, "at most the labels asked for"),
     )
-    p.add_argument(
-        "--per-round",
-        type=integer,
-        default=40,
-        metavar="N",
-        help="suggested labelling: frames per round (default 40)",
+    bounded(
+        p.add_argument(
+            "--per-round",
+            type=integer,
+            metavar="N",
+            help=f"suggested labelling: frames per round (default {SUGGEST_ROUND})",
+        ),
+        Bound(1, LABEL_COUNT.hi, "a round trains the discriminator once, then picks this many"),
     )
     p.add_argument(
         "--ignore",

@@ -6,9 +6,8 @@ from dataclasses import replace
 from core.cli.episodes_cmds import open_ws
 from core.cli.output import bounded, emit_json, integer, said_damaged, table
 from core.common.errors import PrimerError
-from core.common.lists import comma_list
 from core.learn.limits import MEMBERS
-from core.store.comparisons import SOURCES
+from core.store.comparisons import SOURCES, parse_sources
 
 
 def sources_of(args: argparse.Namespace) -> tuple[str, ...]:
@@ -17,16 +16,7 @@ def sources_of(args: argparse.Namespace) -> tuple[str, ...]:
     if args.from_demos:
         return ("demo",)
     if args.comparisons is not None:  # "" too: said, not taken for every source
-        takes = f"--comparisons takes sources among {', '.join(SOURCES)}, e.g. demo,judge"
-        if not args.comparisons.strip():
-            raise PrimerError(takes)
-        chosen = comma_list(args.comparisons, "--comparisons")
-        bad = [s for s in chosen if s not in SOURCES]
-        if bad or not chosen:
-            raise PrimerError(takes)
-        if len(set(chosen)) < len(chosen):
-            raise PrimerError(f"--comparisons names each source once, not {args.comparisons!r}")
-        return chosen
+        return parse_sources(args.comparisons, "--comparisons")
     return SOURCES
 
 

@@ -17,8 +17,9 @@ def wilson(successes: int, n: int) -> tuple[float, float]:
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
-def mean_ci(values: Sequence[float]) -> tuple[float, float, float]:
-    """Mean and its 95% normal-approximation interval."""
+def mean_ci(values: Sequence[float], within: tuple[float, float] | None = None) -> tuple[float, float, float]:
+    """Mean and its 95% normal-approximation interval, cut to `within` where the values cannot
+    leave it (a mean of probabilities is never below 0)."""
     n = len(values)
     if n == 0:
         return (float("nan"), float("nan"), float("nan"))
@@ -27,6 +28,8 @@ def mean_ci(values: Sequence[float]) -> tuple[float, float, float]:
         return (m, m, m)
     sd = math.sqrt(sum((v - m) ** 2 for v in values) / (n - 1))
     half = Z95 * sd / math.sqrt(n)
+    if within is not None:
+        return (m, max(within[0], m - half), min(within[1], m + half))
     return (m, m - half, m + half)
 
 

@@ -154,14 +154,19 @@ def _judged(ws: Workspace, preset: Preset, refs: list[tuple[int, int]]) -> Candi
     return Candidates(eps, steps, truth)
 
 
+SUGGEST_START = SUGGEST_ROUND = 40
+"""Suggested labelling's random frames first (nothing to be unsure about before), and its
+frames per round."""
+
+
 def label_suggested(
     ws: Workspace,
     goal_name: str,
     preset_name: str,
     count: int,
     seed: int = 0,
-    start: int = 40,
-    per_round: int = 40,
+    start: int = SUGGEST_START,
+    per_round: int = SUGGEST_ROUND,
     ignore: tuple[int, ...] | None = None,
     episodes: Iterable[int] | None = None,
     noise: float = 0.0,

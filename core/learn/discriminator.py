@@ -67,6 +67,46 @@ class DiscriminatorConfig:
     """Whose range the support is: "labels", every labelled frame; "positives", the frames
     labelled yes, so a state past every example of the goal is not paid either."""
 
+    def __post_init__(self) -> None:
+        """Settings the fit would fail on, or spend its whole run before failing on, are refused
+        when they are made: a stored job's too, as a resume reads it back."""
+
+        def number(name: str, lo: float, hi: float, integer: bool = False) -> None:
+            v = getattr(self, name)
+            kinds = (int,) if integer else (int, float)
+            if isinstance(v, bool) or not isinstance(v, kinds) or not (lo <= v <= hi):
+                span = f"{lo:,} to {hi:,}" if integer else f"{lo:g} to {hi:g}"
+                what = "an integer" if integer else "a number"
+                raise PrimerError(f"discriminator setting {name} must be {what} from {span}, not {v!r}")
+
+        widths = self.hidden
+        if not 1 <= len(widths) <= 8 or any(
+            isinstance(w, bool) or not isinstance(w, int) or not 1 <= w <= 4096 for w in widths
+        ):
+            raise PrimerError(
+                f"discriminator setting hidden must be 1 to 8 widths from 1 to 4,096, not {widths!r}"
+            )
+        number("members", 1, 32, integer=True)
+        number("lr", 1e-9, 1.0)
+        number("weight_decay", 0.0, 1.0)
+        number("max_epochs", 1, 100_000, integer=True)
+        number("patience", 1, 100_000, integer=True)
+        number("holdout", 0.01, 0.5)
+        number("val", 0.01, 0.5)
+        number("min_labels", 2, 10**6, integer=True)
+        number("seed", 0, 2**32 - 1, integer=True)
+        number("support_margin", 0.0, 10.0)
+        number("support_decay", 0.0, 1e6)
+        if any(isinstance(i, bool) or not isinstance(i, int) or not 0 <= i < 2**16 for i in self.ignore):
+            raise PrimerError(
+                f"discriminator setting ignore must hold observation indices, not {self.ignore!r}"
+            )
+        if self.support_of not in SUPPORT_OF:
+            raise PrimerError(
+                f"discriminator setting support_of must be one of {', '.join(SUPPORT_OF)},"
+                f" not {self.support_of!r}"
+            )
+
 
 @dataclass(frozen=True)
 class DiscriminatorInfo:
@@ -247,8 +287,6 @@ def fit_discriminator(
     rng = np.random.default_rng(cfg.seed)
     train, held = stratified_split(y, cfg.holdout, rng)
     members, epochs = fit_ensemble(x[train], y[train], cfg)
-    if cfg.support_of not in SUPPORT_OF:
-        raise PrimerError(f"support_of is {cfg.support_of!r}: one of {', '.join(SUPPORT_OF)}")
     ranged = x[y == 1] if cfg.support_of == "positives" else x
     support = Support.of(ranged, cfg.support_decay, cfg.support_margin).to_json()
     p = ensemble_probs(members, x[held]).mean(axis=0)

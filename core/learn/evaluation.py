@@ -357,7 +357,7 @@ def _goal_scores(
         if rule is not None:
             theirs = probs if by is disc else by.prob(obs, acts)
             per_step.append(theirs if with_action else theirs[1:])  # what each step led to
-    m, lo, hi = mean_ci(scores)
+    m, lo, hi = mean_ci(scores, within=(0.0, 1.0))  # means of probabilities
     preset = load_preset(preset_name) if preset_name else None
     ends = _option_ends(rule[0], episodes, per_step, with_action, preset) if rule else None
     if preset is None:

@@ -26,6 +26,7 @@ from gymnasium import spaces
 from core.common.errors import PrimerError
 from core.common.fileio import atomic_writer, check_output
 from core.common.jsonl import count_lines, read_jsonl
+from core.common.lists import comma_list
 from core.common.numbers import is_finite, is_int, is_number
 from core.common.text import quoted, shown
 from core.envs.checked import MAX_EPISODE_STEPS
@@ -73,6 +74,20 @@ class Segment:
 
 SOURCES = ("demo", "judge", "rule")
 HUMAN_SOURCES = ("demo", "judge")
+
+
+def parse_sources(text: str, flag: str) -> tuple[str, ...]:
+    """Comparison sources typed as `demo,judge`: each known, each once ("" is a mistake, not
+    every source)."""
+    takes = f"{flag} takes sources among {', '.join(SOURCES)}, e.g. demo,judge"
+    if not text.strip():
+        raise PrimerError(takes)
+    chosen = comma_list(text, flag)
+    if not chosen or any(s not in SOURCES for s in chosen):
+        raise PrimerError(takes)
+    if len(set(chosen)) < len(chosen):
+        raise PrimerError(f"{flag} names each source once, not {shown(repr(text), 60)}")
+    return chosen
 
 
 @dataclass(frozen=True)

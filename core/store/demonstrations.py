@@ -228,7 +228,7 @@ def list_demos(ws: Workspace, problems: list[str] | None = None) -> list[DemoInf
 def get_demo(ws: Workspace, demo_id: int) -> DemoInfo:
     rows = ws.query(f"{_SELECT} WHERE d.id = ?", (demo_id,))
     if not rows:
-        raise PrimerError(f"no demonstration {demo_id}")
+        raise PrimerError(f"no demonstration {demo_id}: `primer demos` lists them")
     return _info(ws, rows[0])
 
 

@@ -260,6 +260,8 @@ def export_labels(ws: Workspace, goal_name: str, out: Path | str, force: bool = 
     labels = list_labels(ws, goal_name)
     uids = {int(r["id"]): str(r["uid"]) for r in ws.query("SELECT id, uid FROM episodes")}
     out = check_output(out, force, ws.root)
+    if not labels:  # an import refuses an empty file: it is not written (nor replaced)
+        raise PrimerError(f"goal {goal_name!r} has no labels to export: nothing was written")
     with atomic_writer(out) as fh:
         for lab in labels:
             row = {**lab.to_json(), "env_id": ws.env_id, "episode_uid": uids[lab.episode]}

@@ -153,6 +153,12 @@ def replay_difference(env_id: str, env_kwargs: dict[str, Any], ro: Rollout) -> s
     # stored so, and nothing in it is wrong (every step replays; it claims no end it lacks).
     stopped = not (term or trunc) and not (ro.terminated or ro.truncated)
     if (ro.terminated, ro.truncated) != expected and not stopped:
+        if not (term or trunc):
+            return (
+                f"it is marked terminated={ro.terminated}, truncated={ro.truncated}, but the env has not"
+                f" ended after its {len(ro.actions)} actions: an episode stopped before its end is"
+                " marked truncated alone, or neither"
+            )
         return (
             f"it is marked terminated={ro.terminated}, truncated={ro.truncated}; a replay gives "
             f"terminated={expected[0]}, truncated={expected[1]}"

@@ -107,9 +107,13 @@ def test_the_cli_refuses_bad_input_with_one_line(tmp_path: Path, capsys: pytest.
     assert main(["compare", "lunarlander", "-w", str(tmp_path / "x"), "--set", "task_steps=-5"]) == 2
     assert main(["compare", "lunarlander", "-w", str(tmp_path / "x"), "--set", "mistake=0.1"]) == 2
     assert main(["casestudy", "lunarlander", "-w", str(tmp_path / "y"), "--set", "steps=5"]) == 2
+    many = ",".join(map(str, range(101)))  # each seed is a whole study: a bound, not days of PPO
+    assert main(["compare", "lunarlander", "-w", str(tmp_path / "x"), "--seeds", many]) == 2
+    assert main(["compare", "lunarlander", "-w", str(tmp_path / "x"), "--seeds-at-once", "101"]) == 2
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 5 and all(line.startswith("primer: error:") for line in err)
+    assert len(err) == 7 and all(line.startswith("primer: error:") for line in err), err
+    assert "the number of seeds must be from 1 to 100" in err[5] and "seeds at once" in err[6]
 
 
 def _rows(out: dict) -> list[dict]:
@@ -140,7 +144,7 @@ def test_a_failing_seed_names_itself_and_the_others_rows_are_kept(tmp_path: Path
         run_compare(root, cfg, lambda *a: None, seeds_at_once=2)
     assert "seed 0" not in str(err.value) and "run the comparison again" in str(err.value)
     assert row_path(root, "ppo-true", 0).exists() and not row_path(root, "ppo-true", 1).exists()
-    with pytest.raises(PrimerError, match="at least 1"):
+    with pytest.raises(PrimerError, match="seeds at once must be from 1 to 100"):
         run_compare(root, cfg, lambda *a: None, seeds_at_once=0)
 
 

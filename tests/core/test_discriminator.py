@@ -114,7 +114,7 @@ def test_support_of_positives_is_the_range_of_the_frames_labelled_yes(ws: Worksp
     code, _, err = run_cli("train-discriminator", "stable", "--support-of", "negatives")  # type: ignore[operator]
     assert code == 2 and "labels" in err and "positives" in err
     with pytest.raises(PrimerError, match="support_of"):
-        train_discriminator(ws, "stable", DiscriminatorConfig(max_epochs=5, support_of="all"))
+        DiscriminatorConfig(max_epochs=5, support_of="all")
 
 
 def ensemble_probs_for(disc: object, x: np.ndarray) -> float:

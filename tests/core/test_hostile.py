@@ -429,6 +429,36 @@ def test_a_stored_job_config_past_its_bounds_is_not_resumed(run_cli: Run, ws_pat
         assert get_job(ws, job.id).state == "failed"
 
 
+@pytest.mark.parametrize(
+    ("field", "value", "said"),
+    [
+        ("support_of", "foo", "support_of must be one of labels, positives"),
+        ("support_of", 5, "support_of must be str"),
+        ("members", 0, "members must be an integer from 1 to 32"),
+        ("hidden", [64, 0], "hidden must be 1 to 8 widths"),
+        ("holdout", 0.9, "holdout must be a number from 0.01 to 0.5"),
+        ("max_epochs", 10**12, "max_epochs must be an integer from 1 to 100,000"),
+    ],
+)
+def test_a_stored_discriminator_job_out_of_range_is_not_resumed(
+    run_cli: Run, ws_path: Path, field: str, value: object, said: str
+) -> None:
+    """Refused before anything is queued, not met at the end of its fit; `doctor` names the row."""
+    from core.jobs import create_job, get_job, update_job
+    from core.jobs.kinds.discriminator import DiscriminatorSpec
+
+    config = DiscriminatorSpec(goal="stable").to_json()
+    config["discriminator"][field] = value
+    with Workspace.open(ws_path) as ws:
+        job = create_job(ws, "discriminator", "stable", config, 1)
+        update_job(ws, job.id, state="failed")
+    refused_unchanged(run_cli, ws_path, ("job", "resume", str(job.id)), said)
+    code, out, _ = run_cli("doctor")
+    assert code == 1 and f"job {job.id}" in out and said in out, out
+    with Workspace.open(ws_path) as ws:
+        assert get_job(ws, job.id).state == "failed"
+
+
 # -- numbers: negative, huge, and ranges checked before they are expanded -----------------
 
 
@@ -629,7 +659,7 @@ def test_episode_files_that_lie(run_cli: Run, ws_path: Path, tmp_path: Path) -> 
         (variant("inf", rewards=inf), "the reward at step 3 is inf"),
         (variant("big", rewards=big), f"the reward at step {n - 1} is 1000000.0"),
         (variant("neither", terminated=np.asarray(False)), "terminated=True, truncated=False"),
-        (variant("cut", **cut), "a replay gives terminated=False, truncated=True"),
+        (variant("cut", **cut), "but the env has not ended after its 5 actions"),
         (variant("after", **after), "300 more action(s) follow"),
         (variant("no-flag", terminated=None), "missing array 'terminated'"),
         (variant("escape", policy=np.asarray("ok\x1b]0;owned\x07")), "control characters"),
@@ -1560,6 +1590,9 @@ def test_damaged_discriminator_files(trained: Workspace, ws_path: Path, run_cli:
     for change, words in [*bad_fields, ([], "no 'spec' object"), ("x", "no 'spec' object")]:
         (d / "spec.json").write_text(json.dumps(good | change if isinstance(change, dict) else change))
         refused_unchanged(run_cli, ws_path, ("score", "stable", "1"), words, "spec.json")
+        # A job that would read it is refused before it is queued, naming the workspace's file.
+        train = ("train-primitive", "p", "--goal", "stable", "--steps", "2048", "--candidates", "1")
+        refused_unchanged(run_cli, ws_path, train, words, str(d.relative_to(trained.root)))
         code, out, _ = run_cli("doctor", "--json")
         found = [f for f in json.loads(out)["findings"] if words in f["problem"]]
         # Reported at the file the problem names (the spec, or the weights that do not fit it).
@@ -2045,6 +2078,12 @@ def test_an_export_of_nothing_says_why_and_writes_nothing(
     captured = capsys.readouterr()
     assert code == 2 and "no comparisons from judge to export: nothing was written" in captured.err, captured
     assert not (tmp_path / "j.jsonl").exists()
+    code = main(["goal", "add", "empty", "--no-preset", "-w", str(demo_ws_path)])
+    assert code == 0
+    code = main(["labels", "empty", "--export", str(tmp_path / "l.jsonl"), "-w", str(demo_ws_path)])
+    captured = capsys.readouterr()  # labels alike: an import refuses an empty file
+    assert code == 2 and "no labels to export: nothing was written" in captured.err, captured
+    assert not (tmp_path / "l.jsonl").exists()
     _one_choice_demonstrated(demo_ws_path, seed=22)  # one that teaches something beside it
     capsys.readouterr()
     code = main(["comparisons", "export", str(tmp_path / "c.jsonl"), "-w", str(demo_ws_path)])
@@ -3505,3 +3544,18 @@ def test_judged_pairs_with_one_round_are_refused(run_cli: Run, demo_ws_path: Pat
             ]
         )
         assert code == 2
+
+
+def test_flags_that_do_not_apply_or_name_nothing_are_refused(run_cli: Run, ws_path: Path) -> None:
+    """Each says what is wrong in one line; nothing is labelled or stored."""
+    for args, said in (
+        (("label-auto", "stable", "--count", "5", "--uniform", "--start", "3"), "--start is for suggested"),
+        (("label-auto", "stable", "--count", "5", "--random", "--per-round", "4"), "--per-round is for suggested"),
+        (("label-auto", "stable", "--count", "5", "--uniform", "--ignore", ""), "--ignore is for suggested"),
+        (("label-auto", "stable", "--count", "5", "--per-round", "0"), "--per-round must be from 1"),
+        (("label-auto", "stable", "--count", "5", "--episodes", "100:200"), "no episodes 100:200"),
+        (("comparisons", "--source", ""), "--source takes sources among demo, judge, rule"),
+        (("comparisons", "--source", "demo,demo"), "--source names each source once"),
+        (("comparisons", "--demo", "99"), "no demonstration 99: `primer demos` lists them"),
+    ):
+        refused_unchanged(run_cli, ws_path, args, said)

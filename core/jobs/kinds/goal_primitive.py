@@ -23,7 +23,12 @@ from core.jobs.record import Job
 from core.jobs.registry import check_free_name
 from core.jobs.spec import JobKind, JobSpec
 from core.jobs.work import Work, WorkContext, load_shipped, pack_dir
-from core.learn.discriminator import Discriminator, DiscriminatorInfo, get_discriminator_info
+from core.learn.discriminator import (
+    Discriminator,
+    DiscriminatorInfo,
+    get_discriminator_info,
+    load_discriminator,
+)
 from core.learn.policy_store import load_ppo
 from core.learn.ppo import CANDIDATES, DEFAULT_CANDIDATES, PPOConfig, make_vec_env
 from core.learn.primitive_config import Candidate, GoalConfig, without_none
@@ -75,7 +80,9 @@ class GoalPrimitiveSpec(JobSpec):
         return self.ppo.steps_run(self.steps) * self.candidates
 
     def check_inputs(self, ws: Workspace) -> None:
-        get_discriminator_info(ws, self.goal, self.disc_version)
+        """Its discriminator is there and its files read back checked: a damaged `spec.json` is
+        named in the workspace now, not in a job's copy after it started."""
+        load_discriminator(ws, self.goal, self.disc_version)
 
     @classmethod
     def from_json(cls, raw: Any) -> "GoalPrimitiveSpec":

@@ -20,15 +20,25 @@ from core.jobs.record import Job
 from core.jobs.registry import check_free_name
 from core.jobs.spec import JobKind, JobSpec
 from core.jobs.work import Work, WorkContext, load_shipped, pack_dir
-from core.learn.discriminator import Discriminator, DiscriminatorInfo, get_discriminator_info
-from core.learn.goal_options import Option
+from core.learn.discriminator import (
+    Discriminator,
+    DiscriminatorInfo,
+    get_discriminator_info,
+    load_discriminator,
+)
+from core.learn.goal_options import Option, option_of
 from core.learn.options_env import MenuRun, OptionsEnv
 from core.learn.over_policy import OverPolicy, check_menu
 from core.learn.policy_store import load_ppo
 from core.learn.ppo import PPOConfig
 from core.learn.primitive_config import GoalConfig, OverConfig, without_none
 from core.learn.primitives import PrimitivePolicy, get_primitive, register_primitive
-from core.learn.reward_model import RewardModelInfo, get_reward_model_info, read_reward_model
+from core.learn.reward_model import (
+    RewardModelInfo,
+    get_reward_model_info,
+    load_reward_model,
+    read_reward_model,
+)
 from core.store.demonstrations import MAX_MENU, SEGMENT_STEPS
 from core.store.goals import get_goal
 from core.store.option_ends import GoalEnd
@@ -83,7 +93,12 @@ class OverPrimitiveSpec(JobSpec):
         """Every menu primitive is there, a policy over primitives among them below the top
         level (`core.learn.over_policy.MAX_LEVEL`), and the reward is there."""
         check_menu(ws, self.menu)
-        _reward_info(ws, self)
+        for name in self.menu:  # an option's discriminator read back checked, as the job reads it
+            option_of(ws, name)
+        if self.reward == "goal":
+            load_discriminator(ws, self.reward_name, self.reward_version)
+        else:
+            load_reward_model(ws, self.reward_name, self.reward_version)
 
 
 DEFAULT_DECISIONS = 20_480

@@ -166,8 +166,8 @@ class RewardPrimitiveSpec(JobSpec):
     def check_inputs(self, ws: Workspace) -> None:
         """The reward model's version, and the demonstrations that cloning or starting along
         them need."""
-        if not self.true_reward:
-            get_reward_model_info(ws, self.reward, self.reward_version)
+        if not self.true_reward:  # its files read back checked, as the job will read them
+            load_reward_model(ws, self.reward, self.reward_version)
         if (self.bc_init or self.ppo.demo_starts) and not has_demonstrations(ws):
             if self.true_reward:  # it never clones
                 raise PrimerError("starting along the demonstrations needs a demonstration: `primer demo`")

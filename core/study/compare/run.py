@@ -15,7 +15,7 @@ from .apart import run_seeds_apart
 from .methods import Progress
 from .one_seed import run_seed
 from .report import write
-from .spec import CompareConfig
+from .spec import COMPARE_SEEDS, CompareConfig
 
 
 def check_config(root: Path, cfg: CompareConfig) -> None:
@@ -61,8 +61,8 @@ def run_compare(
     from core.study.casestudy import find_study
 
     find_study(cfg.study)
-    if seeds_at_once is not None and seeds_at_once < 1:
-        raise PrimerError(f"seeds at once must be at least 1, not {seeds_at_once}")
+    if seeds_at_once is not None:
+        COMPARE_SEEDS.check("seeds at once", seeds_at_once)
     check_config(root, cfg)
     with overridden(slots=slots):
         settings = command_settings()

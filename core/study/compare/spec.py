@@ -6,7 +6,7 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from core.common.errors import PrimerError
+from core.common.errors import Bound, PrimerError
 from core.common.fileio import MAX_JSON_FILE, read_bounded, write_bytes_atomic
 from core.common.jsonl import stored_loads
 from core.common.numbers import is_finite, is_int
@@ -15,6 +15,8 @@ from core.common.text import path_text
 from core.common.typed_json import load
 from core.store.defaults import default_study
 from core.study.casestudy import CaseStudyConfig
+
+COMPARE_SEEDS = Bound(1, 100, "each seed is a whole case study and its baselines: hours of PPO")
 
 
 @dataclass(frozen=True)
@@ -102,6 +104,7 @@ class CompareConfig:
             raise PrimerError(f"methods are distinct names; {', '.join(twice)} is given twice")
         if not self.seeds or any(s < 0 for s in self.seeds) or len(set(self.seeds)) != len(self.seeds):
             raise PrimerError("seeds are distinct numbers >= 0, e.g. --seeds 0,1,2")
+        COMPARE_SEEDS.check("the number of seeds", len(self.seeds))
         for seed in self.seeds:  # its case study's first recording seed, checked before any file
             check_data_seeds(seed)
         if self.dagger_rounds < 1:
