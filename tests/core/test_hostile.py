@@ -3550,7 +3550,10 @@ def test_flags_that_do_not_apply_or_name_nothing_are_refused(run_cli: Run, ws_pa
     """Each says what is wrong in one line; nothing is labelled or stored."""
     for args, said in (
         (("label-auto", "stable", "--count", "5", "--uniform", "--start", "3"), "--start is for suggested"),
-        (("label-auto", "stable", "--count", "5", "--random", "--per-round", "4"), "--per-round is for suggested"),
+        (
+            ("label-auto", "stable", "--count", "5", "--random", "--per-round", "4"),
+            "--per-round is for suggested",
+        ),
         (("label-auto", "stable", "--count", "5", "--uniform", "--ignore", ""), "--ignore is for suggested"),
         (("label-auto", "stable", "--count", "5", "--per-round", "0"), "--per-round must be from 1"),
         (("label-auto", "stable", "--count", "5", "--episodes", "100:200"), "no episodes 100:200"),

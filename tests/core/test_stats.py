@@ -14,6 +14,7 @@ def test_a_mean_of_probabilities_has_its_interval_inside_0_and_1() -> None:
 
 
 def test_wilson_stays_inside_0_and_1() -> None:
-    assert wilson(0, 10)[0] == 0.0 and wilson(10, 10)[1] == 1.0
+    assert wilson(0, 10)[0] == pytest.approx(0.0, abs=1e-12) and wilson(10, 10)[1] == pytest.approx(1.0)
+    assert wilson(0, 10)[0] >= 0.0 and wilson(10, 10)[1] <= 1.0
     lo, hi = wilson(5, 10)
     assert lo == pytest.approx(1 - hi)
