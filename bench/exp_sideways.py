@@ -33,6 +33,7 @@ def main() -> int:
     p.add_argument("--labels", type=int, default=400)
     p.add_argument("--steps", type=int, default=STEPS)
     p.add_argument("--support-of", choices=("labels", "positives"), help="train-discriminator --support-of")
+    p.add_argument("--support-margin", help="train-discriminator --support-margin")
     p.add_argument("--out")
     a = p.parse_args()
     ws, source = Path(a.workspace), Path(a.source)
@@ -44,9 +45,11 @@ def main() -> int:
     span = f"{stabilize[0]['id']}:{stabilize[-1]['id']}"
     out: dict[str, Any] = {"seed": a.seed, "from": str(source), "goals": {}, "primitives": {}}
     out["support_of"] = a.support_of or "labels"
+    out["support_margin"] = float(a.support_margin or 0)
     names = {"left": "sideleft", "right": "sideright"}
     for side, name in names.items():
-        disc = ("--support-of", a.support_of) if a.support_of else ()
+        disc: tuple[str, ...] = ("--support-of", a.support_of) if a.support_of else ()
+        disc += ("--support-margin", a.support_margin) if a.support_margin else ()
         out["goals"][side] = goal(ws, name, a.labels, a.seed + 1, span, f"lunarlander:{side}", disc)
         steps = ("--steps", str(a.steps), "--seed", str(a.seed))
         primer(ws, "train-primitive", name, "--goal", name, *steps, "--wait")

@@ -105,6 +105,10 @@ def cmd_train_discriminator(args: argparse.Namespace) -> int:
             spec = replace(spec, discriminator=replace(spec.discriminator, ignore=tuple(ignore)))
         if args.support_of is not None:
             spec = replace(spec, discriminator=replace(spec.discriminator, support_of=args.support_of))
+        if args.support_margin is not None:
+            spec = replace(
+                spec, discriminator=replace(spec.discriminator, support_margin=args.support_margin)
+            )
         if damaged := label_counts(ws, args.goal)["damaged"]:
             said_damaged([left_out_labels(args.goal, damaged)])
         job = submit_discriminator(ws, spec)
@@ -579,6 +583,12 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         choices=SUPPORT_OF,
         help="its probability decays outside the range of every labelled frame (labels, the default)"
         " or of the frames labelled yes (positives): then a state past every example is not paid",
+    )
+    p.add_argument(
+        "--support-margin",
+        type=float,
+        metavar="F",
+        help="the decay starts this fraction of each component's range beyond it (default 0, up to 10)",
     )
     add_job_options(p)
     p.set_defaults(func=cmd_train_discriminator)
