@@ -255,7 +255,10 @@ def test_outputs_never_overwrite_without_force_nor_the_workspace(
         refused_unchanged(run_cli, ws_path, args, words)
     assert keep.read_text() == "mine"
     code, _, err = run_cli("labels", "stable", "--export", str(keep), "--force")
-    assert code == 0 and keep.read_text() == "", err
+    assert code == 2 and "no labels to export" in err and keep.read_text() == "mine", err  # none to write
+    assert run_cli("label", "stable", "1", "0", "--positive")[0] == 0
+    code, _, err = run_cli("labels", "stable", "--export", str(keep), "--force")
+    assert code == 0 and json.loads(keep.read_text())["positive"] is True, err
 
 
 def test_planted_symlinks_are_never_written_through(run_cli: Run, tmp_path: Path) -> None:
