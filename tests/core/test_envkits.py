@@ -109,18 +109,26 @@ def test_broken_kits_are_refused_with_a_clear_message(
 
 
 def test_kits_that_fail_in_any_way_are_refused_in_one_line(
-    fresh_registry: None, monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+    fresh_registry: None, monkeypatch: pytest.MonkeyPatch, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     """A kit module raising at import (RuntimeError, SyntaxError), a kit class whose constructor
     raises, and a kit whose handles() raises: each a PrimerError naming it, never a traceback."""
     (tmp_path / "raising_kit.py").write_text("raise RuntimeError('boom at import')\n")
     (tmp_path / "syntax_kit.py").write_text("def (:\n")
+    (tmp_path / "closing_kit.py").write_text("raise GeneratorExit('gen')\n")  # past Exception
+    (tmp_path / "chatty_kit.py").write_text("print('hello from a kit')\nraise RuntimeError('then boom')\n")
     monkeypatch.syspath_prepend(str(tmp_path))
-    for name, words in (("raising_kit", "RuntimeError: boom at import"), ("syntax_kit", "SyntaxError")):
+    for name, words in (
+        ("raising_kit", "RuntimeError: boom at import"),
+        ("syntax_kit", "SyntaxError"),
+        ("closing_kit", "GeneratorExit: gen"),
+        ("chatty_kit", "RuntimeError: then boom"),
+    ):
         monkeypatch.setattr(reg, "_loaded", None)
         monkeypatch.setenv(reg.ENV_VAR, name)
         with pytest.raises(PrimerError, match=re.escape(words)):
             kit_for("CartPole-v1")
+    assert "hello from a kit" in capsys.readouterr().err  # never on stdout, where JSON goes
 
     class Fails(GenericKit):
         def __init__(self) -> None:
@@ -132,7 +140,15 @@ def test_kits_that_fail_in_any_way_are_refused_in_one_line(
         def handles(self, env_id: str) -> bool:
             raise KeyError(env_id)
 
-    for kit, words in ((Fails, "fails to construct (ValueError: no constructor today)"), (Asks, "'asks'")):
+    class Closes(GenericKit):  # a subclass of a built-in kit is named by its own class too
+        def handles(self, env_id: str) -> bool:
+            raise GeneratorExit(env_id)
+
+    for kit, words in (
+        (Fails, "fails to construct (ValueError: no constructor today)"),
+        (Asks, "'asks"),
+        (Closes, "generic (tests.core.test_envkits."),
+    ):
         module = types.ModuleType("odd_kit")
         module.KIT = kit  # type: ignore[attr-defined]
         monkeypatch.setitem(sys.modules, "odd_kit", module)

@@ -60,7 +60,7 @@ def guarded_call(
             return answer(result, where) if answer else result
         except PrimerError:
             raise
-        except (KeyboardInterrupt, GeneratorExit):
+        except KeyboardInterrupt:
             raise
         except BaseException as exc:  # a user's kit may raise anything, even past Exception
             raise PrimerError(f"{where} failed ({said(exc)})") from None
@@ -229,7 +229,13 @@ def said(exc: BaseException) -> str:
 
 
 def name_of(kit: Any) -> str:
+    """The kit's name, and for a kit of a user's module that module's class too (a subclass of
+    a built-in kit keeps its name)."""
     try:
-        return shown(str(kit.name), 40)
+        name = shown(str(kit.name), 40)
     except (Exception, SystemExit):
-        return "?"
+        name = "?"
+    cls = type(kit)
+    if not cls.__module__.startswith("core."):
+        name += f" ({shown(cls.__module__, 60)}.{shown(cls.__qualname__, 40)})"
+    return name

@@ -8,9 +8,11 @@ object or a class that makes one with no arguments. Kits are chosen by the env i
 alone, so a workspace file never decides what code is imported.
 """
 
+import contextlib
 import importlib
 import os
 import pkgutil
+import sys
 from functools import cache
 from importlib.metadata import entry_points
 from pathlib import Path
@@ -100,9 +102,11 @@ def _user_kits() -> list[EnvKit]:
         for spec in filter(None, (s.strip() for s in os.environ.get(ENV_VAR, "").split(","))):
             module, _, attr = spec.partition(":")
             try:
-                obj = getattr(importlib.import_module(module), attr or "KIT")
+                # What a module prints as it loads goes to stderr: stdout may be a command's JSON.
+                with contextlib.redirect_stdout(sys.stderr):
+                    obj = getattr(importlib.import_module(module), attr or "KIT")
             except BaseException as exc:  # a user's module can fail in any way, even past Exception
-                if isinstance(exc, KeyboardInterrupt | GeneratorExit):
+                if isinstance(exc, KeyboardInterrupt):
                     raise
                 raise PrimerError(
                     f"{ENV_VAR}: cannot load the env kit {quoted(spec, 100)} ({_said(exc)})"
@@ -110,9 +114,10 @@ def _user_kits() -> list[EnvKit]:
             found.append(Guarded(_checked(obj, f"{ENV_VAR} {spec!r}")))
         for ep in entry_points(group=ENTRY_POINT_GROUP):
             try:
-                obj = ep.load()
+                with contextlib.redirect_stdout(sys.stderr):
+                    obj = ep.load()
             except BaseException as exc:  # a third-party package can fail in any way
-                if isinstance(exc, KeyboardInterrupt | GeneratorExit):
+                if isinstance(exc, KeyboardInterrupt):
                     raise
                 raise PrimerError(
                     f"the env kit entry point {ep.name!r} ({ep.value}) fails to load: {_said(exc)}"
