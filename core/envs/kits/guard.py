@@ -236,6 +236,7 @@ def name_of(kit: Any) -> str:
     except (Exception, SystemExit):
         name = "?"
     cls = type(kit)
-    if not cls.__module__.startswith("core."):
-        name += f" ({shown(cls.__module__, 60)}.{shown(cls.__qualname__, 40)})"
+    named_by = next((c for c in cls.__mro__ if "name" in vars(c)), cls)
+    if named_by.__module__.startswith("core.") and not cls.__module__.startswith("core."):
+        name += f" ({shown(cls.__module__, 60)}.{shown(cls.__qualname__, 40)})"  # not its own name
     return name
