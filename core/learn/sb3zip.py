@@ -42,7 +42,36 @@ UNREADABLE = (
 )
 """What zipfile raises for a file that is not a zip it can read (an unknown compression
 method and encryption are NotImplementedError and RuntimeError)."""
-_SAFE_MODULES = ("gymnasium.spaces", "numpy", "stable_baselines3", "collections", "torch", "abc")
+_SAFE_GLOBALS = frozenset(
+    {
+        # the spaces and what their pickles rebuild (arrays, dtypes, a seeded space's generator)
+        "gymnasium.spaces.box.Box",  # the two kinds `_check_space` reads
+        "gymnasium.spaces.discrete.Discrete",
+        *(
+            f"numpy.{core}.{name}"
+            for core in ("core", "_core")
+            for name in ("multiarray.scalar", "multiarray._reconstruct", "numeric._frombuffer")
+        ),
+        "numpy.dtype",
+        "numpy.ndarray",
+        "numpy.random._pcg64.PCG64",
+        "numpy.random._pickle.__bit_generator_ctor",
+        "numpy.random._pickle.__generator_ctor",
+        "numpy.random.bit_generator.SeedSequence",
+        "numpy.random.bit_generator.__pyx_unpickle_SeedSequence",
+        # SB3's own classes its PPO zips name
+        "stable_baselines3.common.buffers.RolloutBuffer",
+        "stable_baselines3.common.policies.ActorCriticPolicy",
+        "stable_baselines3.common.policies.ActorCriticCnnPolicy",
+        "stable_baselines3.common.utils.ConstantSchedule",
+        "stable_baselines3.common.utils.FloatSchedule",
+        "stable_baselines3.common.utils.LinearSchedule",
+        "collections.OrderedDict",
+    }
+)
+"""Every global an SB3 PPO zip's pickles name, exactly (found by saving models of the space kinds
+read here, seeded and not): a module prefix would admit functions that run code
+(`numpy.testing`'s exec, `torch.hub.load`), so any other name refuses the zip."""
 _PLAIN = {
     "n_steps": int,
     "batch_size": int,
@@ -81,6 +110,8 @@ def read_zip(path: Path, known: tuple[spaces.Space[Any], spaces.Space[Any]]) -> 
                 optimizer = _tensors(
                     _entry(archive, "policy.optimizer.pth", path), path, "policy.optimizer.pth"
                 )
+            if "pytorch_variables.pth" in names:  # never used, but a zip that lies there is refused
+                _tensors(_entry(archive, "pytorch_variables.pth", path), path, "pytorch_variables.pth")
     except UNREADABLE as exc:
         raise PrimerError(f"{path} is not a readable zip ({exc})") from None
     for key, value in data.items():
@@ -129,11 +160,25 @@ def _json(raw: bytes, path: Path) -> dict[str, Any]:
 
 
 def _tensors(raw: bytes, path: Path, name: str) -> Any:
+    _bounded_archive(raw, path, name)
     try:
         return torch.load(io.BytesIO(raw), map_location="cpu", weights_only=True)
     except Exception as exc:  # the weights-only unpickler refuses anything but tensors, in many ways
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        # torch's message goes on to advise turning the check off: what it refused is enough.
+        first = first.split(" In PyTorch", 1)[0].split(" Re-running", 1)[0].rstrip(" .:")
         raise PrimerError(f"{path}: {name} holds more than tensors ({first[:200]})") from None
+
+
+def _bounded_archive(raw: bytes, path: Path, name: str) -> None:
+    """A `.pth` is a zip of its own: what its records declare they inflate to is bounded before
+    torch reads any, as the entry itself was (a 1 MB record can hold a GB of zeros)."""
+    if not zipfile.is_zipfile(io.BytesIO(raw)):
+        return  # an older format: read as it is, bounded by the entry's own size
+    with zipfile.ZipFile(io.BytesIO(raw)) as inner:
+        members = inner.infolist()
+        if len(members) > 10_000 or sum(m.file_size for m in members) > MAX_ENTRY:
+            raise PrimerError(f"{path}: {name} inflates past {MAX_ENTRY // 2**20} MiB; refusing this zip")
 
 
 def _int(value: Any) -> int:
@@ -243,7 +288,7 @@ def _scan(key: str, encoded: Any, path: Path) -> None:
         names = globals_of(blob)
     except (binascii.Error, ValueError) as exc:
         raise PrimerError(f"{path}: entry {key!r} is not a well-formed pickle ({exc})") from None
-    bad = sorted(n for n in names if not any(n.startswith(m + ".") for m in _SAFE_MODULES))
+    bad = sorted(n for n in names if n not in _SAFE_GLOBALS)
     if bad:
         raise PrimerError(f"{path}: entry {key!r} would import {', '.join(bad)}; refusing this zip")
 

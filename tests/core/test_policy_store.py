@@ -195,6 +195,9 @@ TRICKS = {
         EMPTY_TUPLE, MEMOIZE, "os", MEMOIZE, "numpy", MEMOIZE, POP, POP, POP, BINGET1, "system", STACK_GLOBAL
     ),
     "extension": _ops(b"\x82\x01"),  # EXT1: an object from the copyreg registry
+    # Names inside modules whose classes a zip may name, that run code themselves.
+    "exec": _ops("numpy.testing._private.utils", "runstring", STACK_GLOBAL),
+    "hub": _ops("torch.hub", "load", STACK_GLOBAL),
 }
 
 
@@ -207,6 +210,68 @@ def test_pickle_tricks_are_followed_or_refused() -> None:
         globals_of(TRICKS["extension"])
     with pytest.raises(ValueError, match="pops more"):
         globals_of(_ops(POP, POP))
+
+
+def test_only_the_exact_names_sb3_writes_pass(tmp_path: Path) -> None:
+    """Every space kind's zip Primer reads, seeded or not, passes the names' check (and the
+    names beside them in the same modules do not: `TRICKS`)."""
+    import gymnasium as gym
+    from gymnasium import spaces
+
+    from core.learn.sb3zip import read_zip
+
+    class Env(gym.Env):  # type: ignore[type-arg]
+        def __init__(self, o: spaces.Space, a: spaces.Space) -> None:  # type: ignore[type-arg]
+            self.observation_space, self.action_space = o, a
+
+    for obs, act in (
+        (spaces.Box(-1, 1, (3,), np.float32), spaces.Discrete(4)),
+        (spaces.Box(-1, 1, (3,), np.float32), spaces.Box(-1, 1, (2,), np.float32)),
+    ):
+        for seeded in (False, True):
+            if seeded:
+                obs.seed(1)
+                act.seed(2)
+            PPO("MlpPolicy", Env(obs, act), n_steps=64, batch_size=64, device="cpu").save(tmp_path / "m.zip")
+            assert read_zip(tmp_path / "m.zip", (obs, act)).hyper["n_steps"] == 64
+
+
+def test_a_weights_record_that_inflates_past_the_bound_is_refused_before_it_is_read(
+    model: PPO, tmp_path: Path
+) -> None:
+    import io
+    import tracemalloc
+    import zipfile
+
+    from core.learn.sb3zip import read_zip
+
+    model.save(tmp_path / "m.zip")
+    with zipfile.ZipFile(tmp_path / "m.zip") as src:
+        parts = {n: src.read(n) for n in src.namelist()}
+    bomb = io.BytesIO()
+    torch.save({"w": torch.zeros(2**25)}, bomb)  # 128 MiB of zeros
+    with (
+        zipfile.ZipFile(io.BytesIO(bomb.getvalue())) as plain,
+        zipfile.ZipFile(squeezed := io.BytesIO(), "w", zipfile.ZIP_DEFLATED) as out,
+    ):
+        for info in plain.infolist():
+            out.writestr(info.filename, plain.read(info.filename))
+    lies = io.BytesIO()
+    torch.save({"x": torch.zeros(1)}, lies)
+    env = make_env("LunarLander-v3")
+    for name, blob, said in (
+        ("policy.pth", squeezed.getvalue(), "inflates past 64 MiB"),
+        ("pytorch_variables.pth", b"not a tensor file", "pytorch_variables.pth holds more than tensors"),
+    ):
+        with zipfile.ZipFile(tmp_path / "evil.zip", "w", zipfile.ZIP_DEFLATED) as dst:
+            for n, b in {**parts, name: blob}.items():
+                dst.writestr(n, b)
+        tracemalloc.start()
+        with pytest.raises(PrimerError, match=said) as err:
+            read_zip(tmp_path / "evil.zip", (env.observation_space, env.action_space))
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        assert peak < 80 * 2**20 and "weights_only" not in str(err.value) and "PyTorch" not in str(err.value)
 
 
 def test_tricked_zips_are_refused_and_never_converted(
