@@ -262,6 +262,7 @@ def pump(ws: Workspace, launcher: Launcher | None = None) -> None:
 def enqueue(ws: Workspace, spec: "JobSpec", name: str, launcher: Launcher | None = None) -> Job:
     """Queue a checked spec on the backend of the workspace's settings (or this command's
     override) and start it if a slot is free. Kinds' `submit_*` functions check, then call this."""
+    ws.path("jobs/0")  # the jobs folder a run writes in is the workspace's own: checked before a row exists
     job = create_job(ws, spec.kind, name, spec.to_json(), spec.total(), backend=job_settings(ws).backend)
     pump(ws, launcher)
     return get_job(ws, job.id)

@@ -3565,3 +3565,23 @@ def test_flags_that_do_not_apply_or_name_nothing_are_refused(run_cli: Run, ws_pa
         (("comparisons", "--demo", "99"), "no demonstration 99: `primer demos` lists them"),
     ):
         refused_unchanged(run_cli, ws_path, args, said)
+
+
+def test_a_job_refused_for_a_linked_jobs_folder_leaves_no_job_behind(
+    trained: Workspace, run_cli: Run, ws_path: Path, tmp_path: Path
+) -> None:
+    """Refused before its row is made: restoring the folder later starts nothing on its own."""
+    outside = tmp_path / "outside-jobs"
+    if (ws_path / "jobs").exists():
+        (ws_path / "jobs").rename(outside)
+    outside.mkdir(exist_ok=True)
+    (ws_path / "jobs").symlink_to(outside, target_is_directory=True)
+    for args in (
+        ("train-discriminator", "stable"),
+        ("train-primitive", "q", "--goal", "stable", "--steps", "2048", "--candidates", "1"),
+    ):
+        refused_unchanged(run_cli, ws_path, args, "symbolic link")
+    (ws_path / "jobs").unlink()
+    outside.rename(ws_path / "jobs")
+    code, out, _ = run_cli("jobs", "--json")
+    assert code == 0 and json.loads(out) == [], out
