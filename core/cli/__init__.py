@@ -30,7 +30,7 @@ from core.cli import (
 )
 from core.cli.output import OutputError, TerminalSafe
 from core.common.errors import Bound, PrimerError
-from core.common.paths import resolve_workspace
+from core.common.paths import DEFAULT_WORKSPACE, resolve_workspace
 from core.common.text import shown
 from core.feedback.scripted_demonstrator import DEPTH
 from core.learn.ppo import CANDIDATES, PPO_STEPS
@@ -38,6 +38,8 @@ from core.store.workspace import DB_NAME, SET_ASIDE, explain
 
 MAX_INT = 2**62
 MAX_SEED = 2**32 - 1
+
+WORKSPACE_HELP = f"workspace folder (default: $PRIMER_WORKSPACE, else {DEFAULT_WORKSPACE})".replace("%", "%%")
 
 
 class Parser(argparse.ArgumentParser):
@@ -163,7 +165,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--workspace",
         metavar="DIR",
         default=argparse.SUPPRESS,
-        help="workspace folder (default: $PRIMER_WORKSPACE, else data/workspace)",
+        help=WORKSPACE_HELP,
     )
     common.add_argument(
         "--json", action="store_true", default=argparse.SUPPRESS, help="print machine-readable JSON"
@@ -180,7 +182,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--workspace",
         metavar="DIR",
         default=None,
-        help="workspace folder (default: $PRIMER_WORKSPACE, else data/workspace)",
+        help=WORKSPACE_HELP,
     )
     parser.add_argument("--json", action="store_true", default=False, help="print machine-readable JSON")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)

@@ -54,6 +54,11 @@ def resolve_workspace(arg: str | os.PathLike[str] | None) -> Path:
     if arg:
         return expand(arg, "the workspace")
     env = os.environ.get("PRIMER_WORKSPACE")
+    if env is not None and not env.strip():  # set to nothing: a slip, as `-w ''` is, not the default
+        raise PrimerError(
+            "PRIMER_WORKSPACE is set but empty: name a folder, or unset it for the default"
+            f" ({DEFAULT_WORKSPACE})"
+        )
     if env:
         return expand(env, "PRIMER_WORKSPACE")
     return DEFAULT_WORKSPACE

@@ -308,6 +308,9 @@ def test_a_home_folder_that_does_not_exist(
     monkeypatch.setenv("PRIMER_WORKSPACE", "~nosuchuser/ws")
     assert main(["episodes"]) == 2
     assert_refused((2, "", capsys.readouterr().err), "PRIMER_WORKSPACE", "no such user")
+    monkeypatch.setenv("PRIMER_WORKSPACE", "")  # a slip, as `-w ''` is: never the default workspace
+    assert main(["init", "--env", "CartPole-v1"]) == 2
+    assert_refused((2, "", capsys.readouterr().err), "PRIMER_WORKSPACE is set but empty")
 
 
 def test_a_job_row_whose_config_is_not_json(run_cli: Run, ws_path: Path) -> None:
