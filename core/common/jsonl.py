@@ -96,17 +96,27 @@ def input_file(path: Path) -> Path:
     return path
 
 
+MAX_BLANK = 100_000
+"""Blank lines a JSONL file may hold: Primer writes none, a person's edits a few."""
+
+
 def count_lines(path: Path, stop: int, max_line: int = MAX_LINE) -> int:
     """Non-blank lines of a text file, counted up to `stop` (more are not read): a file too
-    long for an import is refused before its first line is checked at length."""
+    long for an import is refused before its first line is checked at length. Blank lines are
+    bounded as well, by `stop` of them: a file of nothing but newlines is read no further."""
     path = input_file(path)
-    n = 0
+    n = blank = 0
     try:
         with open(path, "rb") as fh:
             for raw in iter(lambda: fh.readline(max_line + 1), b""):
-                n += bool(raw.strip())
+                if raw.strip():
+                    n += 1
+                else:
+                    blank += 1
                 if n >= stop:
                     break
+                if blank > stop:
+                    raise PrimerError(f"{path} holds more than {stop:,} blank lines: not a file Primer reads")
     except OSError as exc:
         raise PrimerError(f"cannot read {path}: {exc.strerror or exc}") from None
     return n
@@ -116,8 +126,10 @@ def read_jsonl(
     path: Path, bad: str = "not valid JSON", max_line: int = MAX_LINE
 ) -> Iterator[tuple[int, Any]]:
     """(line number, value) for every non-blank line of a JSONL file, each at most `max_line`
-    bytes (its parsed objects take some 25 times that in memory)."""
+    bytes (its parsed objects take some 25 times that in memory), and at most `MAX_BLANK` blank
+    lines in all (a file of newlines alone would otherwise be read to its end, minutes of it)."""
     path = input_file(path)
+    blank = 0
     try:
         with open(path, "rb") as fh:
             # readline with a limit: a file of one endless line is never held in memory whole.
@@ -133,5 +145,11 @@ def read_jsonl(
                     raise PrimerError(f"{where}: not UTF-8 text") from None
                 if line.strip():
                     yield lineno, loads(line, where, bad)
+                else:
+                    blank += 1
+                    if blank > MAX_BLANK:
+                        raise PrimerError(
+                            f"{path} holds more than {MAX_BLANK:,} blank lines: not a file Primer reads"
+                        )
     except OSError as exc:
         raise PrimerError(f"cannot read {path}: {exc.strerror or exc}") from None

@@ -3588,3 +3588,16 @@ def test_a_job_refused_for_a_linked_jobs_folder_leaves_no_job_behind(
     outside.rename(ws_path / "jobs")
     code, out, _ = run_cli("jobs", "--json")
     assert code == 0 and json.loads(out) == [], out
+
+
+def test_files_of_blank_lines_are_refused_without_reading_them_to_the_end(
+    run_cli: Run, ws_path: Path, tmp_path: Path
+) -> None:
+    """A 40 MiB file of newlines: refused in about a second, not read for half a minute."""
+    nothing = tmp_path / "blank.jsonl"
+    with open(nothing, "wb") as fh:
+        fh.write(b"\n" * (40 * 2**20))
+    for args in (("labels", "import", str(nothing)), ("comparisons", "import", str(nothing))):
+        t0 = time.monotonic()
+        refused_unchanged(run_cli, ws_path, args, "blank lines")
+        assert time.monotonic() - t0 < 10, args
