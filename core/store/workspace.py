@@ -164,6 +164,8 @@ class Workspace:
         missing = sorted(tables_at(version) - tables)
         if missing:
             raise PrimerError(f"{db} lacks the tables {', '.join(missing)}; {RECOVER}")
+        if not _logged(db):  # the file is the whole database: checked as it stands before any
+            _check_frozen(db)  # connection that would make `-wal` and `-shm` beside a damaged one
         try:
             try:
                 conn = _connect(db, writable)
@@ -738,6 +740,25 @@ def read_meta(db: Path) -> tuple[dict[str, str], set[str]]:
     return meta, tables
 
 
+def _check_frozen(db: Path) -> None:
+    """`db`, read as it stands (no log beside it), is not damaged: else the refusal, with no file
+    made beside it."""
+    refusal = ""
+    try:
+        frozen = _connect_frozen(db)
+        try:
+            if damage := quick_check(frozen):
+                refusal = f"{db} is damaged ({damage}); {RECOVER}"
+        finally:
+            frozen.close()
+    except sqlite3.DatabaseError as exc:
+        refusal = explain(exc, db)
+    # Another process that opened it meanwhile may have been writing under the read: then the
+    # ordinary connection, which sees its log, decides.
+    if refusal and not _logged(db):
+        raise PrimerError(refusal)
+
+
 def _logged(db: Path) -> bool:
     """Whether SQLite's log or shared memory lies beside `db` (else the file is the whole database)."""
     return db.with_name(DB_NAME + "-wal").exists() or db.with_name(DB_NAME + "-shm").exists()
@@ -752,8 +773,11 @@ def read_connection(db: Path) -> sqlite3.Connection:
         try:
             conn.execute("SELECT 1 FROM sqlite_master LIMIT 1").fetchall()
             return conn
-        except sqlite3.DatabaseError:  # written meanwhile, or damaged: the ordinary reader says
+        except sqlite3.DatabaseError:
             conn.close()
+            if not _logged(db):  # still the whole database: damaged, said with no file made beside it
+                raise
+            # written meanwhile by a process that opened it: the ordinary reader sees its log
     return connect_read_only(db)
 
 

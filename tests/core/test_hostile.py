@@ -3601,3 +3601,17 @@ def test_files_of_blank_lines_are_refused_without_reading_them_to_the_end(
         t0 = time.monotonic()
         refused_unchanged(run_cli, ws_path, args, "blank lines")
         assert time.monotonic() - t0 < 10, args
+
+
+@pytest.mark.parametrize("keep", [100, 40_000])
+def test_a_truncated_database_is_refused_with_no_file_made_beside_it(
+    run_cli: Run, ws_path: Path, keep: int
+) -> None:
+    db = ws_path / DB_NAME
+    db.write_bytes(db.read_bytes()[:keep])
+    before = hashlib.sha256(db.read_bytes()).hexdigest()
+    for args in (("episodes",), ("goals",), ("jobs",), ("doctor",), ("record", "--episodes", "1")):
+        code, _, err = run_cli(*args)
+        assert code != 0 and "Traceback" not in err, (args, err)
+        assert sorted(p.name for p in ws_path.iterdir() if p.name.startswith(DB_NAME)) == [DB_NAME], args
+    assert hashlib.sha256(db.read_bytes()).hexdigest() == before
