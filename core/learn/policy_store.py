@@ -260,8 +260,12 @@ def restore(
         if optimizer is not None:
             model.policy.optimizer.load_state_dict(optimizer)
     except (RuntimeError, ValueError, KeyError, TypeError, IndexError, AttributeError) as exc:
-        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise PrimerError(f"{where}: the stored weights do not fit the network ({first})") from None
+        # torch heads its list of mismatches with a line ending in ':': the first of them says it
+        lines = [line.strip() for line in str(exc).splitlines() if line.strip()] or [type(exc).__name__]
+        first = " ".join(lines[:2]) if lines[0].endswith(":") else lines[0]
+        raise PrimerError(
+            f"{where}: the stored weights do not fit the network ({shown(first, 300)})"
+        ) from None
 
 
 def _read_config(path: Path) -> dict[str, Any]:
