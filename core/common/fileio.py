@@ -212,11 +212,16 @@ def workspace_holding(path: Path) -> Path | None:
 
 
 def _inside(path: Path, root: Path) -> bool:
-    try:
-        path.resolve().relative_to(root.resolve())
-    except ValueError:
-        return False
-    return True
+    """Whether `path` lies in `root`, resolved, or as written: through a folder of the workspace
+    that is a link elsewhere (perhaps into another workspace) it is still the workspace's path."""
+    written = Path(os.path.abspath(path))
+    for where, base in ((path.resolve(), root.resolve()), (written, Path(os.path.abspath(root)))):
+        try:
+            where.relative_to(base)
+        except ValueError:
+            continue
+        return True
+    return False
 
 
 WORKSPACE_FOLDERS = ("episodes", "demos", "segments", "models", "jobs")

@@ -259,6 +259,17 @@ def test_outputs_never_overwrite_without_force_nor_the_workspace(
     assert run_cli("label", "stable", "1", "0", "--positive")[0] == 0
     code, _, err = run_cli("labels", "stable", "--export", str(keep), "--force")
     assert code == 0 and json.loads(keep.read_text())["positive"] is True, err
+    # Through a folder of the workspace linked elsewhere, the path is still the workspace's.
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (ws_path / "models").symlink_to(elsewhere, target_is_directory=True)
+    for args in (
+        ("frame", "1", "0", "--out", str(ws_path / "models" / "f.png")),
+        ("export-episode", "1", "--out", str(ws_path / "models" / "e.npz")),
+    ):
+        code, _, err = run_cli(*args)
+        assert code == 2 and "inside the workspace" in err, (args, err)
+    assert not any(elsewhere.iterdir())
 
 
 def test_planted_symlinks_are_never_written_through(run_cli: Run, tmp_path: Path) -> None:
