@@ -4,6 +4,8 @@ import math
 import re
 from typing import Any, TypeGuard
 
+from core.common.errors import PrimerError
+
 WHOLE = re.compile(r"[+-]?[0-9]+")
 
 
@@ -32,3 +34,13 @@ def whole_number(text: str) -> int:
     if not WHOLE.fullmatch(text.strip()):
         raise ValueError(f"not a whole number: {text!r}")
     return int(text)
+
+
+def check_setting(kind: str, name: str, value: Any, lo: float, hi: float, integer: bool = False) -> None:
+    """A setting of a dataclass of settings (`kind`: "PPO", "discriminator") in [lo, hi], a
+    whole number if `integer`, or a `PrimerError` naming it, its range and what it was."""
+    kinds = (int,) if integer else (int, float)
+    if isinstance(value, bool) or not isinstance(value, kinds) or not (lo <= value <= hi):
+        span = f"{lo:,} to {hi:,}" if integer else f"{lo:g} to {hi:g}"
+        what = "an integer" if integer else "a number"
+        raise PrimerError(f"{kind} setting {name} must be {what} from {span}, not {value!r}")

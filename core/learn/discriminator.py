@@ -18,6 +18,7 @@ import torch
 
 from core.common.errors import PrimerError
 from core.common.fileio import write_bytes_atomic
+from core.common.numbers import check_setting
 from core.envs.env import validate_env
 from core.learn.features import goal_features
 from core.learn.nets import MLP, EnsembleSpec, build, load_ensemble, save_ensemble
@@ -72,12 +73,7 @@ class DiscriminatorConfig:
         when they are made: a stored job's too, as a resume reads it back."""
 
         def number(name: str, lo: float, hi: float, integer: bool = False) -> None:
-            v = getattr(self, name)
-            kinds = (int,) if integer else (int, float)
-            if isinstance(v, bool) or not isinstance(v, kinds) or not (lo <= v <= hi):
-                span = f"{lo:,} to {hi:,}" if integer else f"{lo:g} to {hi:g}"
-                what = "an integer" if integer else "a number"
-                raise PrimerError(f"discriminator setting {name} must be {what} from {span}, not {v!r}")
+            check_setting("discriminator", name, getattr(self, name), lo, hi, integer)
 
         widths = self.hidden
         if not 1 <= len(widths) <= 8 or any(

@@ -10,6 +10,7 @@ from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, Any
 
 from core.common.errors import Bound, PrimerError
+from core.common.numbers import check_setting
 from core.common.seeds import training_seed
 from core.common.typed_json import load
 
@@ -100,12 +101,7 @@ class PPOConfig:
         """Settings PPO would fail on deep inside a job are refused when they are made."""
 
         def number(name: str, lo: float, hi: float, integer: bool = False) -> None:
-            v = getattr(self, name)
-            kinds = (int,) if integer else (int, float)
-            if isinstance(v, bool) or not isinstance(v, kinds) or not (lo <= v <= hi):
-                span = f"{lo:,} to {hi:,}" if integer else f"{lo:g} to {hi:g}"
-                what = "an integer" if integer else "a number"
-                raise PrimerError(f"PPO setting {name} must be {what} from {span}, not {v!r}")
+            check_setting("PPO", name, getattr(self, name), lo, hi, integer)
 
         number("n_envs", 1, 1024, integer=True)
         number("n_steps", 1, 2**20, integer=True)
