@@ -34,6 +34,9 @@ def main() -> int:
     p.add_argument("--steps", type=int, default=STEPS)
     p.add_argument("--support-of", choices=("labels", "positives"), help="train-discriminator --support-of")
     p.add_argument("--support-margin", help="train-discriminator --support-margin")
+    p.add_argument(
+        "--ppo", action="append", default=[], metavar="FIELD=VALUE", help="train-primitive --ppo (repeatable)"
+    )
     p.add_argument("--out")
     a = p.parse_args()
     ws, source = Path(a.workspace), Path(a.source)
@@ -46,13 +49,15 @@ def main() -> int:
     out: dict[str, Any] = {"seed": a.seed, "from": str(source), "goals": {}, "primitives": {}}
     out["support_of"] = a.support_of or "labels"
     out["support_margin"] = float(a.support_margin or 0)
+    out["ppo"] = a.ppo
     names = {"left": "sideleft", "right": "sideright"}
     for side, name in names.items():
         disc: tuple[str, ...] = ("--support-of", a.support_of) if a.support_of else ()
         disc += ("--support-margin", a.support_margin) if a.support_margin else ()
         out["goals"][side] = goal(ws, name, a.labels, a.seed + 1, span, f"lunarlander:{side}", disc)
         steps = ("--steps", str(a.steps), "--seed", str(a.seed))
-        primer(ws, "train-primitive", name, "--goal", name, *steps, "--wait")
+        ppo = [arg for item in a.ppo for arg in ("--ppo", item)]
+        primer(ws, "train-primitive", name, "--goal", name, *steps, *ppo, "--wait")
     for side, name in (("stabilize", "stabilize"), *names.items(), ("drop", "drop")):
         out["primitives"][side] = evaluated(ws, name)
     out["demonstrations"] = demonstrated(ws, ",".join(("stabilize", *names.values(), "drop")), a.seed)
