@@ -100,10 +100,14 @@ MAX_BLANK = 100_000
 """Blank lines a JSONL file may hold: Primer writes none, a person's edits a few."""
 
 
+def _too_blank(path: Path) -> PrimerError:
+    return PrimerError(f"{path} holds more than {MAX_BLANK:,} blank lines: not a file Primer reads")
+
+
 def count_lines(path: Path, stop: int, max_line: int = MAX_LINE) -> int:
     """Non-blank lines of a text file, counted up to `stop` (more are not read): a file too
     long for an import is refused before its first line is checked at length. Blank lines are
-    bounded as well, by `stop` of them: a file of nothing but newlines is read no further."""
+    bounded as `read_jsonl` bounds them."""
     path = input_file(path)
     n = blank = 0
     try:
@@ -115,8 +119,8 @@ def count_lines(path: Path, stop: int, max_line: int = MAX_LINE) -> int:
                     blank += 1
                 if n >= stop:
                     break
-                if blank > stop:
-                    raise PrimerError(f"{path} holds more than {stop:,} blank lines: not a file Primer reads")
+                if blank > MAX_BLANK:
+                    raise _too_blank(path)
     except OSError as exc:
         raise PrimerError(f"cannot read {path}: {exc.strerror or exc}") from None
     return n
@@ -148,8 +152,6 @@ def read_jsonl(
                 else:
                     blank += 1
                     if blank > MAX_BLANK:
-                        raise PrimerError(
-                            f"{path} holds more than {MAX_BLANK:,} blank lines: not a file Primer reads"
-                        )
+                        raise _too_blank(path)
     except OSError as exc:
         raise PrimerError(f"cannot read {path}: {exc.strerror or exc}") from None

@@ -17,15 +17,12 @@ import numpy as np
 from core.common.errors import PrimerError
 from core.learn.goal_options import option_of
 from core.learn.options_env import MenuRun
+from core.learn.over_runner import MAX_LEVEL
 from core.learn.policy_store import load_ppo
 from core.learn.primitive_config import OverConfig
 from core.learn.primitives import PrimitiveInfo, PrimitivePolicy, get_primitive, load_policy
 from core.store.option_ends import RunEnd, run_seed
 from core.store.workspace import Workspace
-
-MAX_LEVEL = 3
-"""Levels of policies over primitives: every level multiplies the env steps of a decision, and a
-stored menu edited to name its own policy must end in an error, not recurse forever."""
 
 
 class OverPolicy:

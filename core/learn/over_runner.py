@@ -42,6 +42,8 @@ VERSION = 2
 """2: menu items may be policies over primitives (`kind`); 1 (no `kind`) is read as well."""
 READS = (1, 2)
 MAX_LEVEL = 3
+"""Levels of policies over primitives (Primer's too): every level multiplies the env steps of a
+decision, and a menu that names its own policy must end in an error, not recurse forever."""
 
 
 class GoalProb:

@@ -164,8 +164,9 @@ class Workspace:
         missing = sorted(tables_at(version) - tables)
         if missing:
             raise PrimerError(f"{db} lacks the tables {', '.join(missing)}; {RECOVER}")
-        if not _logged(db):  # the file is the whole database: checked as it stands before any
-            _check_frozen(db)  # connection that would make `-wal` and `-shm` beside a damaged one
+        # With no log beside it the file is the whole database: checked as it stands, before any
+        # connection that would make `-wal` and `-shm` beside a damaged one, and only once.
+        checked = not _logged(db) and _check_frozen(db)
         try:
             try:
                 conn = _connect(db, writable)
@@ -175,7 +176,7 @@ class Workspace:
                 # A full disk: SQLite cannot make its shared memory, even to read. With nothing in
                 # its log the file alone is the whole database: read it as it is, write nothing.
                 conn, writable = _connect_frozen(db), False
-            damage = quick_check(conn)
+            damage = "" if checked else quick_check(conn)
             if damage:
                 conn.close()
                 raise PrimerError(f"{db} is damaged ({damage}); {RECOVER}")
@@ -740,9 +741,10 @@ def read_meta(db: Path) -> tuple[dict[str, str], set[str]]:
     return meta, tables
 
 
-def _check_frozen(db: Path) -> None:
-    """`db`, read as it stands (no log beside it), is not damaged: else the refusal, with no file
-    made beside it."""
+def _check_frozen(db: Path) -> bool:
+    """Whether `db`, read as it stands (no log beside it), was found sound; damaged, the refusal,
+    with no file made beside it. False: another process opened it meanwhile, so the check is the
+    ordinary connection's."""
     refusal = ""
     try:
         frozen = _connect_frozen(db)
@@ -755,8 +757,11 @@ def _check_frozen(db: Path) -> None:
         refusal = explain(exc, db)
     # Another process that opened it meanwhile may have been writing under the read: then the
     # ordinary connection, which sees its log, decides.
-    if refusal and not _logged(db):
+    if not refusal:
+        return True
+    if not _logged(db):
         raise PrimerError(refusal)
+    return False
 
 
 def _logged(db: Path) -> bool:

@@ -3604,14 +3604,13 @@ def test_a_job_refused_for_a_linked_jobs_folder_leaves_no_job_behind(
 def test_files_of_blank_lines_are_refused_without_reading_them_to_the_end(
     run_cli: Run, ws_path: Path, tmp_path: Path
 ) -> None:
-    """A 40 MiB file of newlines: refused in about a second, not read for half a minute."""
+    """A 40 MiB file of newlines is refused once it has more blank lines than a person's edits
+    leave, not read to its end (which would then say the file holds nothing)."""
     nothing = tmp_path / "blank.jsonl"
     with open(nothing, "wb") as fh:
         fh.write(b"\n" * (40 * 2**20))
     for args in (("labels", "import", str(nothing)), ("comparisons", "import", str(nothing))):
-        t0 = time.monotonic()
-        refused_unchanged(run_cli, ws_path, args, "blank lines")
-        assert time.monotonic() - t0 < 10, args
+        refused_unchanged(run_cli, ws_path, args, "more than 100,000 blank lines")
 
 
 @pytest.mark.parametrize("keep", [100, 40_000])
