@@ -506,8 +506,14 @@ async def test_enter_pressed_again_as_a_dialog_closes_closes_nothing_else(
         for key in keys:  # all queued at once, as a fast typist's or a flood's
             app.post_message(events.Key(key, None))
         await settle(pilot)
-        names = [type(s).__name__ for s in app.screen_stack]
-        assert app.is_running and names == ["Screen", "EpisodesScreen", "LabelScreen"], names
+
+        def names() -> list[str]:
+            return [type(s).__name__ for s in app.screen_stack]
+
+        # The queued keys are handed on one at a time: on a busy machine the last is still
+        # waiting when the workers are done, so wait for the stack, not a fixed pause.
+        expected = ["Screen", "EpisodesScreen", "LabelScreen"]
+        assert await until(pilot, lambda: names() == expected) and app.is_running, names()
         await pilot.press("q")
         assert type(app.screen).__name__ == "EpisodesScreen"
         await pilot.press("q")
