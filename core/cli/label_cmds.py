@@ -13,11 +13,13 @@ from core.store.effort import effort_summary
 from core.store.episodes import get_episode
 from core.store.goals import (
     FEATURES,
+    SUPPORT_OF,
     Goal,
     add_goal,
     add_goal_from_preset,
     get_goal,
     list_goals,
+    parse_gamma,
     set_goal_settings,
 )
 from core.store.labels import (
@@ -43,18 +45,15 @@ def cmd_goal_add(args: argparse.Namespace) -> int:
         else:
             preset = None if args.no_preset else matching_preset(ws.env_id, args.name)
         ignore = parse_ignore(ws, args.ignore)
+        gamma = None if args.gamma is None else parse_gamma(args.gamma)
+        given = {"absorbing": args.absorbing, "support_of": args.support_of, "gamma": gamma}
         if preset is not None:
             goal = add_goal_from_preset(
-                ws, args.name, preset.name, args.features, args.description, ignore, args.absorbing
+                ws, args.name, preset.name, args.features, args.description, ignore, **given
             )
         else:
             goal = add_goal(
-                ws,
-                args.name,
-                args.features or "obs",
-                args.description or "",
-                ignore=ignore or (),
-                absorbing=args.absorbing,
+                ws, args.name, args.features or "obs", args.description or "", ignore=ignore or (), **given
             )
     if args.json:
         emit_json(goal.to_json())
@@ -74,8 +73,15 @@ def cmd_goal_set(args: argparse.Namespace) -> int:
             changes["ignore"] = ignore
         if args.absorbing is not None:
             changes["absorbing"] = None if args.absorbing == "default" else args.absorbing == "on"
+        if args.support_of is not None:
+            changes["support_of"] = None if args.support_of == "default" else args.support_of
+        if args.gamma is not None:
+            changes["gamma"] = None if args.gamma == "default" else parse_gamma(args.gamma)
         if not changes:
-            raise PrimerError("nothing to change: give --ignore I,J|none or --absorbing on|off|default")
+            raise PrimerError(
+                "nothing to change: give --ignore I,J|none, --absorbing on|off|default,"
+                f" --support-of {'|'.join(SUPPORT_OF)}|default or --gamma G|default"
+            )
         goal: Goal = set_goal_settings(ws, args.name, **changes)  # type: ignore[arg-type]
     if args.json:
         emit_json(goal.to_json())
@@ -312,6 +318,17 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         default=None,
         help="its primitive values an episode's end as staying there (for goals that end episodes)",
     )
+    p.add_argument(
+        "--support-of",
+        choices=SUPPORT_OF,
+        help="whose range its discriminator trusts: every labelled frame's (labels, the default) or"
+        " the frames labelled yes (positives)",
+    )
+    p.add_argument(
+        "--gamma",
+        metavar="G",
+        help="the discount its primitive's PPO uses, in (0, 1] (default: PPO's, 0.999)",
+    )
     p.set_defaults(func=cmd_goal_add)
 
     p = goal_sub.add_parser("set", parents=[common], help="change a goal's settings")
@@ -321,6 +338,14 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         "--absorbing",
         choices=("on", "off", "default"),
         help="absorbing end of its primitive's episodes (default: only for obs+action goals)",
+    )
+    p.add_argument(
+        "--support-of",
+        choices=(*SUPPORT_OF, "default"),
+        help="whose range its discriminator trusts (default: every labelled frame's)",
+    )
+    p.add_argument(
+        "--gamma", metavar="G|default", help="the discount its primitive's PPO uses (default: PPO's, 0.999)"
     )
     p.set_defaults(func=cmd_goal_set)
 

@@ -24,9 +24,9 @@ from core.jobs.registry import resume_checked
 from core.learn.limits import PAIRS, ROUNDS
 from core.learn.ppo import DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig
 from core.learn.primitive_config import ClonedConfig
-from core.learn.support import SUPPORT_OF
 from core.learn.temperature import GOAL_TEMPERATURE, temperature_typed
 from core.store.demonstrations import SEGMENT_STEPS
+from core.store.goals import SUPPORT_OF
 from core.store.labels import label_counts, left_out_labels
 from core.store.workspace import Workspace
 
@@ -355,13 +355,12 @@ def submit_goal_job(ws: Workspace, args: argparse.Namespace) -> Job:
     from core.jobs.kinds.goal_primitive import goal_primitive_spec, submit_goal_primitive
     from core.learn.primitives import next_ppo_seed
 
-    # Without --seed a new seed: the same command again draws a new run, not a copy of the last.
-    # The flags are checked before the workspace is: a wrong flag is said first.
-    cfg = _ppo_config(args, PPOConfig(), next_ppo_seed(ws, args.goal))
+    _ppo_config(args, PPOConfig())  # the flags are checked before the goal is read: said first
     ends = goal_end(args)
     spec = goal_primitive_spec(ws, args.name, args.goal, args.steps)
-    if cfg.absorbing is None:  # no --absorbing: the goal's end, as the spec states it
-        cfg = replace(cfg, absorbing=spec.ppo.absorbing)
+    # The flags over the goal's own settings (its absorbing end and discount, as the spec states
+    # them); without --seed a new seed: the same command again draws a new run, not a copy.
+    cfg = _ppo_config(args, spec.ppo, next_ppo_seed(ws, args.goal))
     spec = replace(spec, ppo=cfg, candidates=args.candidates or spec.candidates, ends=ends)
     if args.temperature is not None:
         spec = replace(spec, temperature=temperature_typed("--temperature", args.temperature))
@@ -581,8 +580,9 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument(
         "--support-of",
         choices=SUPPORT_OF,
-        help="its probability decays outside the range of every labelled frame (labels, the default)"
-        " or of the frames labelled yes (positives): then a state past every example is not paid",
+        help="its probability decays outside the range of every labelled frame (labels) or of the"
+        " frames labelled yes (positives: a state past every example is not paid); default: the"
+        " goal's (`primer goals` shows it, `primer goal set --support-of` sets it)",
     )
     p.add_argument(
         "--support-margin",
@@ -711,7 +711,8 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         action="append",
         metavar="FIELD=VALUE",
         help="any other PPO setting, VALUE in JSON or a bare word (repeatable), e.g. --ppo"
-        " ent_coef_final=0 or --ppo net_arch=[128,128]; a name it does not know lists them all",
+        " ent_coef_final=0 or --ppo net_arch=[128,128], over the goal's own (its gamma, if set);"
+        " a name it does not know lists them all",
     )
     p.add_argument(
         "--absorbing",

@@ -12,9 +12,6 @@ from typing import Any
 
 import numpy as np
 
-SUPPORT_OF = ("labels", "positives")
-"""Whose range a discriminator's support is: every labelled frame, or those labelled yes."""
-
 
 @dataclass(frozen=True)
 class Support:

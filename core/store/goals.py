@@ -13,10 +13,15 @@ from typing import Any
 
 from core.common.errors import PrimerError
 from core.common.lists import comma_list
+from core.common.numbers import check_setting
 from core.common.text import quoted, shown
 from core.store.workspace import Workspace, checked_rows, typed_row
 
 FEATURES = ("obs", "obs+action")
+SUPPORT_OF = ("labels", "positives")
+"""Whose range a goal's discriminator trusts (`core.learn.support`): every frame labelled for it,
+or only those labelled yes."""
+GAMMA_RANGE = (1e-6, 1.0)
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_.-]{0,63}$")
 
 
@@ -34,6 +39,13 @@ class Goal:
     absorbing: bool | None = None
     """Whether the goal's primitive values an episode that ends as staying in its last state
     (goals that end episodes, like flying off the side); None: only for obs+action goals."""
+    support_of: str | None = None
+    """Whose range its discriminator trusts, one of `SUPPORT_OF`; None: every labelled frame's.
+    "positives" keeps PPO from frames past the goal's edges that were labelled only as no
+    (the sideways goals, labelled on episodes of a primitive that hovers: docs/primitives.md D7)."""
+    gamma: float | None = None
+    """The discount its primitive's PPO uses; None: PPO's default (0.999). A shorter horizon
+    pays for reaching the goal soon (a sideways flight that starts late: docs/primitives.md D7)."""
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -45,6 +57,8 @@ class Goal:
             "created_at": self.created_at,
             "ignore": list(self.ignore),
             "absorbing": self.absorbing,
+            "support_of": self.support_of,
+            "gamma": self.gamma,
         }
 
     @property
@@ -57,6 +71,10 @@ class Goal:
         parts = [f"ignores {','.join(map(str, self.ignore))}"] if self.ignore else []
         if self.absorbing_end:
             parts.append("absorbing end")
+        if self.support_of is not None and self.support_of != SUPPORT_OF[0]:
+            parts.append(f"support: {self.support_of}")
+        if self.gamma is not None:
+            parts.append(f"gamma {self.gamma:g}")
         return " · ".join(parts) or "-"
 
 
@@ -98,6 +116,8 @@ def add_goal(
     preset: str | None = None,
     ignore: tuple[int, ...] = (),
     absorbing: bool | None = None,
+    support_of: str | None = None,
+    gamma: float | None = None,
 ) -> Goal:
     check_name(name)
     check_text(description, "the description")
@@ -105,13 +125,25 @@ def add_goal(
         raise PrimerError(f"--features must be one of {', '.join(FEATURES)}, not {features!r}")
     ignore = check_ignore(ignore, obs_width(ws)) if ignore else ()
     _check_absorbing(absorbing)
+    check_support_of(support_of)
+    check_gamma(gamma)
     with ws.transaction() as db:
         if db.execute("SELECT 1 FROM goals WHERE name = ?", (name,)).fetchone():
             raise PrimerError(f"goal {name!r} already exists")
         db.execute(
-            "INSERT INTO goals (name, features, description, preset, created_at, ignored, absorbing)"
-            " VALUES (?,?,?,?,?,?,?)",
-            (name, features, description, preset, time.time(), json.dumps(list(ignore)), _flag(absorbing)),
+            "INSERT INTO goals (name, features, description, preset, created_at, ignored, absorbing,"
+            " support_of, gamma) VALUES (?,?,?,?,?,?,?,?,?)",
+            (
+                name,
+                features,
+                description,
+                preset,
+                time.time(),
+                json.dumps(list(ignore)),
+                _flag(absorbing),
+                support_of,
+                gamma,
+            ),
         )
     return get_goal(ws, name)
 
@@ -124,6 +156,8 @@ def add_goal_from_preset(
     description: str | None = None,
     ignore: tuple[int, ...] | None = None,
     absorbing: bool | None = None,
+    support_of: str | None = None,
+    gamma: float | None = None,
 ) -> Goal:
     """A goal with a preset's features, description and settings, each unless given (what
     `primer goal add`, the goal picker and the case study make)."""
@@ -140,6 +174,8 @@ def add_goal_from_preset(
         preset=preset.name,
         ignore=preset.ignore if ignore is None else ignore,
         absorbing=preset.absorbing if absorbing is None else absorbing,
+        support_of=preset.support_of if support_of is None else support_of,
+        gamma=preset.gamma if gamma is None else gamma,
     )
 
 
@@ -147,20 +183,34 @@ _UNSET: Any = object()
 
 
 def set_goal_settings(
-    ws: Workspace, name: str, ignore: tuple[int, ...] = _UNSET, absorbing: bool | None = _UNSET
+    ws: Workspace,
+    name: str,
+    ignore: tuple[int, ...] = _UNSET,
+    absorbing: bool | None = _UNSET,
+    support_of: str | None = _UNSET,
+    gamma: float | None = _UNSET,
 ) -> Goal:
-    """Change what a goal ignores or how its primitive values an ending; the goal's labels are
-    kept, and the next discriminator or primitive trained uses the new settings."""
+    """Change what a goal ignores, whose range its discriminator trusts, or how its primitive
+    values an ending and discounts; the goal's labels are kept, and the next discriminator or
+    primitive trained uses the new settings (None: the default)."""
     goal = get_goal(ws, name)
     if ignore is not _UNSET:
         ignore = check_ignore(ignore, obs_width(ws)) if ignore else ()
     if absorbing is not _UNSET:
         _check_absorbing(absorbing)
+    if support_of is not _UNSET:
+        check_support_of(support_of)
+    if gamma is not _UNSET:
+        check_gamma(gamma)
     with ws.transaction() as db:
         if ignore is not _UNSET:
             db.execute("UPDATE goals SET ignored = ? WHERE id = ?", (json.dumps(list(ignore)), goal.id))
         if absorbing is not _UNSET:
             db.execute("UPDATE goals SET absorbing = ? WHERE id = ?", (_flag(absorbing), goal.id))
+        if support_of is not _UNSET:
+            db.execute("UPDATE goals SET support_of = ? WHERE id = ?", (support_of, goal.id))
+        if gamma is not _UNSET:
+            db.execute("UPDATE goals SET gamma = ? WHERE id = ?", (gamma, goal.id))
     return get_goal(ws, name)
 
 
@@ -204,9 +254,36 @@ def parse_ignore(text: str, width: int) -> tuple[int, ...]:
     return check_ignore(tuple(indices), width)
 
 
+def parse_gamma(text: str) -> float:
+    """A discount written as `text` (a flag's or a field's value), checked."""
+    t = text.strip()
+    try:  # float() takes "nan", "1_0" and digits of other scripts: only plain decimals here
+        value = float(t) if t.isascii() and re.fullmatch(r"[0-9.eE+-]+", t) else None
+    except ValueError:
+        value = None
+    if value is None:
+        raise PrimerError(f"gamma must be a number in (0, 1], like 0.99, not {shown(repr(text), 80)}")
+    check_gamma(value)
+    return value
+
+
 def _check_absorbing(absorbing: Any) -> None:
     if absorbing is not None and not isinstance(absorbing, bool):
         raise PrimerError(f"absorbing must be true, false or unset, not {absorbing!r}")
+
+
+def check_support_of(support_of: Any) -> None:
+    if support_of is not None and support_of not in SUPPORT_OF:
+        raise PrimerError(
+            f"a goal's support must be one of {', '.join(SUPPORT_OF)} or unset,"
+            f" not {shown(repr(support_of), 80)}"
+        )
+
+
+def check_gamma(gamma: Any) -> None:
+    """A discount in (0, 1], or None for PPO's default."""
+    if gamma is not None:
+        check_setting("goal", "gamma", gamma, *GAMMA_RANGE)
 
 
 def _flag(value: bool | None) -> int | None:
@@ -247,7 +324,23 @@ def _goal_of(row: Any) -> Goal:
         created_at=float(row["created_at"]),
         ignore=_stored_ignore(row["ignored"], row["name"]),
         absorbing=None if row["absorbing"] is None else bool(row["absorbing"]),
+        support_of=_stored_support(row["support_of"], row["name"]),
+        gamma=_stored_gamma(row["gamma"], row["name"]),
     )
+
+
+def _stored_support(raw: Any, name: str) -> str | None:
+    if raw is not None and raw not in SUPPORT_OF:
+        raise PrimerError(f"goal {name!r} has a damaged support setting ({shown(repr(raw), 40)})")
+    return raw if raw is None else str(raw)
+
+
+def _stored_gamma(raw: Any, name: str) -> float | None:
+    try:
+        check_gamma(raw)
+    except PrimerError:
+        raise PrimerError(f"goal {name!r} has a damaged gamma ({shown(repr(raw), 40)})") from None
+    return None if raw is None else float(raw)
 
 
 def get_goal(ws: Workspace, name: str) -> Goal:

@@ -17,6 +17,7 @@ import numpy as np
 
 from core.common.errors import PrimerError
 from core.common.paths import PRESETS_DIR
+from core.store.goals import check_gamma, check_support_of
 
 _OPS = ("lt", "gt", "le", "ge", "eq", "abs_lt", "abs_gt", "abs_le", "abs_ge")
 
@@ -69,6 +70,10 @@ class Preset:
     """Observation components a goal made from this preset does not depend on."""
     absorbing: bool | None = None
     """Whether its primitive values an episode's end as staying there (None: by features)."""
+    support_of: str | None = None
+    """Whose range its discriminator trusts (`core.store.goals.SUPPORT_OF`; None: the labels')."""
+    gamma: float | None = None
+    """The discount its primitive's PPO uses (None: PPO's default)."""
 
     @property
     def uses_action(self) -> bool:
@@ -88,6 +93,7 @@ class Preset:
 
 _FILE = re.compile(r"[a-z0-9][a-z0-9_-]{0,63}")
 _FEATURES = ("obs", "obs+action")
+_SETTINGS = ("ignore", "absorbing", "support_of", "gamma")
 MAX_INDEX = 4096
 
 
@@ -135,9 +141,9 @@ def load_preset(name: str, directory: Path = PRESETS_DIR) -> Preset:
         known = ", ".join(available_presets(directory)) or "none"
         raise PrimerError(f"no preset {name!r} (presets: {known})")
     where = f"{path}: goal {goal!r}"
-    if not isinstance(spec, dict) or set(spec) - {"features", "description", "all", "ignore", "absorbing"}:
+    if not isinstance(spec, dict) or set(spec) - {"features", "description", "all", *_SETTINGS}:
         raise PrimerError(
-            f"{where} must be an object with features, description, all and optionally ignore, absorbing"
+            f"{where} must be an object with features, description, all and optionally {', '.join(_SETTINGS)}"
         )
     features, description, clauses = spec.get("features", "obs"), spec.get("description", ""), spec.get("all")
     if features not in _FEATURES or not isinstance(description, str):
@@ -154,6 +160,12 @@ def load_preset(name: str, directory: Path = PRESETS_DIR) -> Preset:
         raise PrimerError(f"{where}: ignore must be a list of component indices from 0 to {MAX_INDEX - 1}")
     if absorbing is not None and not isinstance(absorbing, bool):
         raise PrimerError(f"{where}: absorbing must be true, false or absent")
+    support_of, gamma = spec.get("support_of"), spec.get("gamma")
+    try:
+        check_support_of(support_of)
+        check_gamma(gamma)
+    except PrimerError as exc:
+        raise PrimerError(f"{where}: {exc}") from None
     return Preset(
         name=name,
         env_id=data.get("env_id", ""),
@@ -162,6 +174,8 @@ def load_preset(name: str, directory: Path = PRESETS_DIR) -> Preset:
         clauses=parsed,
         ignore=tuple(sorted(set(ignore))),
         absorbing=absorbing,
+        support_of=support_of,
+        gamma=None if gamma is None else float(gamma),
     )
 
 

@@ -7,7 +7,7 @@ workspaces go through the same statements. A newer version is refused.
 
 import re
 
-SCHEMA_VERSION = 7
+SCHEMA_VERSION = 8
 APP_ID = "primer-workspace"
 TABLES = (
     "meta",
@@ -211,6 +211,10 @@ ALTER TABLE demonstrations RENAME COLUMN landed TO success
     7: """
 ALTER TABLE jobs ADD COLUMN backend TEXT NOT NULL DEFAULT 'local';
 ALTER TABLE jobs ADD COLUMN place TEXT NOT NULL DEFAULT ''
+""",
+    8: """
+ALTER TABLE goals ADD COLUMN support_of TEXT CHECK (support_of IN ('labels', 'positives'));
+ALTER TABLE goals ADD COLUMN gamma REAL CHECK (gamma > 0 AND gamma <= 1)
 """,
 }
 

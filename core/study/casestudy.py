@@ -290,7 +290,8 @@ class CaseStudy:
 
     def discriminator(self, goal: str) -> float:
         if not any(d.goal == goal for d in list_discriminators(self.ws)):
-            job = submit_discriminator(self.ws, discriminator_spec(self.ws, goal))  # the goal's ignores
+            # The goal's own settings: what it ignores, whose range it trusts.
+            job = submit_discriminator(self.ws, discriminator_spec(self.ws, goal))
             wait_done(self.ws, job, f"discriminator {goal}", self.progress)
         return float(get_discriminator_info(self.ws, goal).metrics["accuracy"])
 
@@ -300,7 +301,7 @@ class CaseStudy:
 
         def submit() -> Job:
             spec = goal_primitive_spec(self.ws, name, self.study.primitives[name], self.cfg.primitive_steps)
-            ppo = PPOConfig.from_json(spec.ppo.to_json() | self.cfg.ppo)  # absorbing: the goal's
+            ppo = PPOConfig.from_json(spec.ppo.to_json() | self.cfg.ppo)  # absorbing, gamma: the goal's
             return submit_goal_primitive(self.ws, replace(spec, ppo=ppo, candidates=self.cfg.candidates))
 
         return ensure_job(self.ws, name, GoalPrimitiveSpec.kind, submit)

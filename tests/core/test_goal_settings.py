@@ -1,5 +1,6 @@
-"""A goal keeps its own settings (what it ignores, its absorbing end), proposed by a preset of
-its name, and every path that trains on the goal uses them."""
+"""A goal keeps its own settings (what it ignores, whose range its discriminator trusts, its
+primitive's absorbing end and discount), proposed by a preset of its name, and every path that
+trains on the goal uses them."""
 
 import json
 import sqlite3
@@ -21,7 +22,8 @@ Run = Callable[..., tuple[int, str, str]]
 def test_presets_carry_the_case_studys_settings() -> None:
     stable, left, off = (load_preset(f"lunarlander:{g}") for g in ("stable", "left", "off"))
     assert (stable.ignore, stable.absorbing) == ((0, 1), None)
-    assert (left.ignore, left.absorbing) == ((0, 1), True)
+    assert (left.ignore, left.absorbing, left.support_of, left.gamma) == ((0, 1), True, "positives", 0.99)
+    assert (stable.support_of, stable.gamma, off.support_of, off.gamma) == (None, None, None, None)
     assert (off.ignore, off.absorbing, off.features) == ((), None, "obs+action")
     assert matching_preset("LunarLander-v3", "right") == load_preset("lunarlander:right")
     assert matching_preset("CartPole-v1", "right") is None  # a preset only for its own env
@@ -30,7 +32,16 @@ def test_presets_carry_the_case_studys_settings() -> None:
 
 @pytest.mark.parametrize(
     "extra, message",
-    [({"ignore": [-1]}, "ignore"), ({"ignore": "0"}, "ignore"), ({"absorbing": "yes"}, "absorbing")],
+    [
+        ({"ignore": [-1]}, "ignore"),
+        ({"ignore": "0"}, "ignore"),
+        ({"absorbing": "yes"}, "absorbing"),
+        ({"support_of": "everything"}, "support"),
+        ({"gamma": 0}, "gamma"),
+        ({"gamma": "0.99"}, "gamma"),
+        ({"gamma": 1.5}, "gamma"),
+        ({"horizon": 10}, "optionally"),
+    ],
 )
 def test_bad_settings_in_a_preset_are_refused(tmp_path: Path, extra: dict[str, object], message: str) -> None:
     spec = {"features": "obs", "description": "d", "all": [{"obs": 0, "lt": 1}], **extra}
@@ -47,7 +58,7 @@ def test_a_goal_from_a_preset_keeps_its_settings(ws: Workspace) -> None:
         True,
         "lunarlander:left",
     )
-    assert goal.settings_text() == "ignores 0,1 · absorbing end"
+    assert goal.settings_text() == "ignores 0,1 · absorbing end · support: positives · gamma 0.99"
     assert get_goal(ws, "off").absorbing_end and get_goal(ws, "stable").settings_text() == "-"
     goal = set_goal_settings(ws, "left", ignore=(3, 0, 3), absorbing=None)
     assert (goal.ignore, goal.absorbing, goal.absorbing_end) == ((0, 3), None, False)
@@ -60,6 +71,17 @@ def test_a_goal_from_a_preset_keeps_its_settings(ws: Workspace) -> None:
     with pytest.raises(PrimerError, match="already exists"):
         add_goal_from_preset(ws, "left", "lunarlander:right")
     assert add_goal(ws, "bare").settings_text() == "-"
+    goal = set_goal_settings(ws, "bare", support_of="positives", gamma=0.95)
+    assert (goal.support_of, goal.gamma, goal.settings_text()) == (
+        "positives",
+        0.95,
+        "support: positives · gamma 0.95",
+    )
+    for field, bad in (("support_of", "all"), ("gamma", 0.0), ("gamma", float("nan")), ("gamma", True)):
+        with pytest.raises(PrimerError, match=field.split("_")[0]):
+            set_goal_settings(ws, "bare", **{field: bad})
+    goal = set_goal_settings(ws, "bare", support_of=None, gamma=None)
+    assert (goal.support_of, goal.gamma, goal.settings_text()) == (None, None, "-")
 
 
 def test_discriminator_and_primitive_jobs_take_the_goals_settings(trained: Workspace) -> None:
@@ -83,11 +105,37 @@ def test_discriminator_and_primitive_jobs_take_the_goals_settings(trained: Works
     job = submit_goal_primitive(ws, replace(q, ppo=replace(q.ppo, absorbing=False), candidates=1))
     assert job.config["ppo"]["absorbing"] is False
     cancel_job(ws, job.id)
+    assert discriminator_spec(ws, "stable").discriminator.support_of == "labels"
+    assert goal_primitive_spec(ws, "q", "stable", 64).ppo.gamma == 0.999  # PPO's own
+    set_goal_settings(ws, "stable", support_of="positives", gamma=0.99)
+    job = submit_discriminator(ws, discriminator_spec(ws, "stable"))
+    assert job.config["discriminator"]["support_of"] == "positives"
+    cancel_job(ws, job.id)
+    job = submit_goal_primitive(ws, replace(goal_primitive_spec(ws, "r", "stable", 64), candidates=1))
+    assert job.config["ppo"]["gamma"] == 0.99
+    cancel_job(ws, job.id)
+
+
+def test_cli_training_takes_the_goals_support_and_gamma_unless_a_flag_says(
+    trained: Workspace, run_cli: Run
+) -> None:
+    set_goal_settings(trained, "stable", support_of="positives", gamma=0.99)
+    code, out, _ = run_cli("train-discriminator", "stable", "--json")
+    assert code == 0 and json.loads(out)["config"]["support_of"] == "positives"
+    code, out, _ = run_cli("train-discriminator", "stable", "--support-of", "labels", "--json")
+    assert code == 0 and json.loads(out)["config"]["support_of"] == "labels"
+    args = ("train-primitive", "p", "--goal", "stable", "--steps", "64", "--json")
+    code, out, _ = run_cli(*args)
+    assert code == 0 and json.loads(out)["config"]["ppo"]["gamma"] == 0.99
+    run_cli("job", "cancel", str(json.loads(out)["id"]))
+    code, out, _ = run_cli(*args[:1], "q", *args[2:], "--ppo", "gamma=0.9")
+    assert code == 0 and json.loads(out)["config"]["ppo"]["gamma"] == 0.9
 
 
 def test_cli_goal_add_proposes_the_preset_and_set_changes_it(run_cli: Run) -> None:
     code, out, _ = run_cli("goal", "add", "left")
-    assert code == 0 and "preset lunarlander:left" in out and "ignores 0,1 · absorbing end" in out
+    assert code == 0 and "preset lunarlander:left" in out
+    assert "ignores 0,1 · absorbing end · support: positives · gamma 0.99" in out
     code, out, _ = run_cli("goal", "add", "right", "--no-preset", "--ignore", "0,1", "--json")
     right = json.loads(out)
     assert code == 0 and (right["ignore"], right["absorbing"], right["preset"]) == ([0, 1], None, None)
@@ -103,6 +151,19 @@ def test_cli_goal_add_proposes_the_preset_and_set_changes_it(run_cli: Run) -> No
     assert {g["name"]: (g["ignore"], g["absorbing"]) for g in json.loads(out)}["left"] == ([], None)
     code, _, err = run_cli("goal", "set", "left")
     assert code == 2 and "nothing to change" in err
+    code, out, _ = run_cli("goal", "set", "left", "--support-of", "default", "--gamma", "default", "--json")
+    assert code == 0 and (json.loads(out)["support_of"], json.loads(out)["gamma"]) == (None, None)
+    code, out, _ = run_cli("goal", "add", "up", "--gamma", "0.95", "--support-of", "positives", "--json")
+    assert code == 0 and (json.loads(out)["support_of"], json.loads(out)["gamma"]) == ("positives", 0.95)
+    for bad in ("nan", "1.5", "0", "0x1", "١"):
+        code, _, err = run_cli("goal", "set", "up", "--gamma", bad)
+        assert code == 2 and "gamma" in err and "Traceback" not in err
+    assert get_goal_json(run_cli, "up")["gamma"] == 0.95  # a refused change changes nothing
+
+
+def get_goal_json(run_cli: Run, name: str) -> dict[str, object]:
+    goals: list[dict[str, object]] = json.loads(run_cli("goals", "--json")[1])
+    return next(g for g in goals if g["name"] == name)
 
 
 def test_cli_label_auto_follows_suggestions_by_the_goals_preset(run_cli: Run) -> None:
@@ -129,6 +190,8 @@ def test_a_workspace_from_before_settings_takes_them_from_what_it_trained(ws_pat
     db = sqlite3.connect(ws_path / "primer.sqlite")
     db.execute("ALTER TABLE goals DROP COLUMN ignored")
     db.execute("ALTER TABLE goals DROP COLUMN absorbing")
+    db.execute("ALTER TABLE goals DROP COLUMN support_of")
+    db.execute("ALTER TABLE goals DROP COLUMN gamma")
     db.execute("ALTER TABLE demonstrations RENAME COLUMN success TO landed")  # as at version 4
     db.execute("ALTER TABLE jobs DROP COLUMN backend")
     db.execute("ALTER TABLE jobs DROP COLUMN place")
@@ -149,7 +212,16 @@ def test_a_workspace_from_before_settings_takes_them_from_what_it_trained(ws_pat
         assert get_goal(ws, "stable").ignore == (0, 1)  # the latest version's
         assert get_goal(ws, "stable").absorbing is True  # as its primitive was trained
         assert get_goal(ws, "off").ignore == () and get_goal(ws, "off").absorbing is None
+        assert (get_goal(ws, "off").support_of, get_goal(ws, "off").gamma) == (None, None)
         with ws.transaction() as t:
             t.execute("UPDATE goals SET ignored = '[\"x\"]' WHERE name = 'off'")
         with pytest.raises(PrimerError, match="damaged"):
             get_goal(ws, "off")
+        for column, bad in (("support_of", "'all'"), ("gamma", "'x'"), ("gamma", "2.0")):
+            with ws.transaction() as t:  # the columns' checks hold new rows: edited past them
+                t.execute("PRAGMA ignore_check_constraints = 1")
+                t.execute(f"UPDATE goals SET {column} = {bad} WHERE name = 'stable'")
+            with pytest.raises(PrimerError, match=f"stable.*damaged {column.split('_')[0]}"):
+                get_goal(ws, "stable")
+            with ws.transaction() as t:
+                t.execute(f"UPDATE goals SET {column} = NULL WHERE name = 'stable'")

@@ -64,6 +64,32 @@ async def test_goals_screen_shows_and_changes_settings(make_app: MakeApp, ws_pat
         assert (stable.ignore, stable.absorbing) == ((0, 1), True)
 
 
+async def test_goal_settings_set_the_support_and_the_discount(make_app: MakeApp, ws_path: Path) -> None:
+    app = make_app(screen="goals")
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.pause()
+        await pilot.press("o")
+        await pilot.pause()
+        modal = app.screen
+        assert isinstance(modal, GoalSettingsModal)
+        assert modal.query_one("#goal-gamma", Input).value == ""  # unset: PPO's own
+        modal.query_one("#goal-support", Checkbox).value = True
+        modal.query_one("#goal-gamma", Input).value = "1.5"
+        await pilot.press("enter")
+        await pilot.pause()
+        assert app.screen is modal and "gamma" in str(modal.query_one("#train-error", Static).render())
+        modal.query_one("#goal-gamma", Input).value = "0.99"
+        await pilot.click("#goal-ignore")
+        await pilot.press("enter")
+        await pilot.pause()
+        assert isinstance(app.screen, GoalsScreen)
+        row = app.screen.query_one("#goal-table", DataTable).get_row("stable")
+        assert row[-1] == "support: positives · gamma 0.99"
+    with Workspace.open(ws_path) as ws:
+        stable = get_goal(ws, "stable")
+        assert (stable.support_of, stable.gamma) == ("positives", 0.99)
+
+
 def with_discriminator(ws_path: Path) -> None:
     from core.learn.discriminator import DiscriminatorConfig, train_discriminator
     from tests.tui.test_goals_and_jobs import label_some
@@ -100,6 +126,22 @@ async def test_training_dialog_starts_from_the_goals_absorbing_end(make_app: Mak
         assert modal.answer().ppo.absorbing is True
         absorbing.value = False
         assert modal.answer().ppo.absorbing is False
+
+
+async def test_training_dialog_starts_from_the_goals_discount(make_app: MakeApp, ws_path: Path) -> None:
+    with_discriminator(ws_path)
+    with Workspace.open(ws_path) as ws:
+        set_goal_settings(ws, "stable", gamma=0.99)
+    app = make_app(screen="goals")
+    async with app.run_test(size=(80, 24)) as pilot:
+        modal = await training_dialog(pilot)
+        gamma = modal.query_one("#prim-gamma", Input)
+        assert gamma.value == "0.99" and modal.answer().ppo.gamma == 0.99
+        gamma.value = "0.95"
+        assert modal.answer().ppo.gamma == 0.95
+        gamma.value = "often"
+        with pytest.raises(PrimerError, match="gamma"):
+            modal.answer()
 
 
 async def test_training_dialog_sets_an_end_at_the_goal(make_app: MakeApp, ws_path: Path) -> None:

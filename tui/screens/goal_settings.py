@@ -1,4 +1,5 @@
-"""Edit a goal's settings: the observation components it ignores and its absorbing end.
+"""Edit a goal's settings: the observation components it ignores, whose range its discriminator
+trusts, its primitive's absorbing end and discount.
 
 The next discriminator, the labelling suggestions and the next primitive trained on
 the goal use them; labels are kept. The dialog checks what was typed before it
@@ -10,7 +11,16 @@ from textual.app import ComposeResult
 from textual.containers import Vertical
 from textual.widgets import Checkbox, Input, Label, Static
 
-from core.store.goals import Goal, default_absorbing, get_goal, obs_width, parse_ignore, set_goal_settings
+from core.store.goals import (
+    SUPPORT_OF,
+    Goal,
+    default_absorbing,
+    get_goal,
+    obs_width,
+    parse_gamma,
+    parse_ignore,
+    set_goal_settings,
+)
 from core.store.workspace import Workspace
 from tui.markup import lit
 from tui.screens.checked_dialog import CheckedDialog
@@ -36,6 +46,13 @@ class GoalSettingsModal(CheckedDialog[Goal]):
                 value=g.absorbing_end,
                 id="goal-absorbing",
             )
+            yield Check(
+                "its discriminator trusts only the range of the frames labelled yes",
+                value=g.support_of == "positives",
+                id="goal-support",
+            )
+            yield Label("its primitive's PPO discount gamma (empty: PPO's default, 0.999)")
+            yield field(value="" if g.gamma is None else f"{g.gamma:g}", placeholder="0.999", id="goal-gamma")
             yield Label(
                 "[dim]Set by its preset where one matched. Use absorbing ends for goals that end "
                 "episodes (flying off the side); the default is on for obs+action goals.[/dim]"
@@ -43,14 +60,20 @@ class GoalSettingsModal(CheckedDialog[Goal]):
             yield Static(id="train-error")
 
     def on_mount(self) -> None:
-        self.query_one(Input).focus()
+        self.query_one("#goal-ignore", Input).focus()
 
     def answer(self) -> Goal:
-        ignore = parse_ignore(self.query_one(Input).value, obs_width(self.ws))
-        wanted = self.query_one(Checkbox).value
+        ignore = parse_ignore(self.query_one("#goal-ignore", Input).value, obs_width(self.ws))
+        gamma_text = self.query_one("#goal-gamma", Input).value.strip()
+        gamma = parse_gamma(gamma_text) if gamma_text else None
+        wanted = self.query_one("#goal-absorbing", Checkbox).value
         # Stored as "unset" when it is what the features give anyway, as for a goal made bare.
         absorbing = None if wanted == default_absorbing(self.goal.features) else wanted
-        return set_goal_settings(self.ws, self.goal.name, ignore=ignore, absorbing=absorbing)
+        positives = self.query_one("#goal-support", Checkbox).value
+        support_of = SUPPORT_OF[1] if positives else None
+        return set_goal_settings(
+            self.ws, self.goal.name, ignore=ignore, absorbing=absorbing, support_of=support_of, gamma=gamma
+        )
 
     @on(Input.Submitted)
     def submitted(self) -> None:

@@ -19,7 +19,7 @@ from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec, goal_primitive_spe
 from core.jobs.registry import check_free_name, free_name
 from core.learn.ppo import CANDIDATES, PPO_STEPS
 from core.learn.primitives import next_ppo_seed
-from core.store.goals import get_goal
+from core.store.goals import get_goal, parse_gamma
 from core.store.option_ends import DEFAULT_HOLD, DEFAULT_MAX_STEPS, DEFAULT_PROB, GoalEnd
 from core.store.workspace import Workspace
 from core.study.casestudy import env_study_config
@@ -81,6 +81,8 @@ class TrainPrimitiveModal(CheckedDialog[GoalPrimitiveSpec]):
                 value=get_goal(self.ws, self.goal).absorbing_end,
                 id="prim-absorbing",
             )
+            yield Label("PPO discount gamma (from the goal's settings)")
+            yield field(value=f"{d.ppo.gamma:g}", placeholder="0.999", id="prim-gamma", compact=True)
             yield Label("as an option: probability the goal holds at, steps in a row, longest run")
             yield Check("ends at its goal, not after a fixed segment", value=False, id="prim-ends")
             yield field(
@@ -100,7 +102,8 @@ class TrainPrimitiveModal(CheckedDialog[GoalPrimitiveSpec]):
             raise PrimerError(f"the seed must be from 0 to {2**32 - candidates:,}")
         check_free_name(self.ws, name)
         absorbing = self.query_one("#prim-absorbing", Checkbox).value
-        ppo = replace(self.default.ppo, seed=seed, absorbing=absorbing)
+        gamma = parse_gamma(self.query_one("#prim-gamma", Input).value)
+        ppo = replace(self.default.ppo, seed=seed, absorbing=absorbing, gamma=gamma)
         ends = None
         if self.query_one("#prim-ends", Checkbox).value:
             ends = parse_rule(self.query_one("#prim-end-rule", Input).value)

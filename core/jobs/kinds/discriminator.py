@@ -1,7 +1,7 @@
 """The discriminator job: a new version of a goal's discriminator from its labels (quick, so a
 resumed one starts again from scratch)."""
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
@@ -44,8 +44,11 @@ class DiscriminatorSpec(JobSpec):
 
 def discriminator_spec(ws: Workspace, goal: str) -> DiscriminatorSpec:
     """The next discriminator of `goal` as it starts: ignoring the observation components the
-    goal ignores, every other setting the default. Change fields by name, then submit."""
-    return DiscriminatorSpec(goal=goal, discriminator=DiscriminatorConfig(ignore=get_goal(ws, goal).ignore))
+    goal ignores and trusting the range the goal says (its labels' unless set), every other
+    setting the default. Change fields by name, then submit."""
+    g = get_goal(ws, goal)
+    cfg = DiscriminatorConfig(ignore=g.ignore)
+    return DiscriminatorSpec(goal=goal, discriminator=replace(cfg, support_of=g.support_of or cfg.support_of))
 
 
 def submit_discriminator(ws: Workspace, spec: DiscriminatorSpec) -> Job:

@@ -96,11 +96,13 @@ class GoalPrimitiveSpec(JobSpec):
 def goal_primitive_spec(ws: Workspace, name: str, goal: str, steps: int) -> GoalPrimitiveSpec:
     """Primitive `name` trained on goal `goal`'s latest discriminator for `steps` PPO steps a
     candidate, as it starts: the goal's absorbing end (None: the default for its features, decided
-    when it runs), every other field the spec's default.
+    when it runs) and discount (unset: PPO's), every other field the spec's default.
     Change fields by name (the PPO settings from `spec.ppo`, so the goal's end stays stated),
     then `submit_goal_primitive`."""
     version = get_discriminator_info(ws, goal).version
-    ppo = replace(PPOConfig(), absorbing=get_goal(ws, goal).absorbing)
+    g = get_goal(ws, goal)
+    ppo = replace(PPOConfig(), absorbing=g.absorbing)
+    ppo = ppo if g.gamma is None else replace(ppo, gamma=g.gamma)
     return GoalPrimitiveSpec(primitive=name, goal=goal, disc_version=version, steps=steps, ppo=ppo)
 
 
