@@ -11,15 +11,14 @@ from core.common.text import path_text, shown
 from core.feedback.autolabel import SUGGEST_ROUND, SUGGEST_START, label_auto, label_suggested
 from core.store.effort import effort_summary
 from core.store.episodes import get_episode
+from core.store.goal_settings import SUPPORT_OF, parse_gamma
 from core.store.goals import (
     FEATURES,
-    SUPPORT_OF,
     Goal,
     add_goal,
     add_goal_from_preset,
     get_goal,
     list_goals,
-    parse_gamma,
     set_goal_settings,
 )
 from core.store.labels import (

@@ -26,7 +26,7 @@ from core.learn.ppo import DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig
 from core.learn.primitive_config import ClonedConfig
 from core.learn.temperature import GOAL_TEMPERATURE, temperature_typed
 from core.store.demonstrations import SEGMENT_STEPS
-from core.store.goals import SUPPORT_OF
+from core.store.goal_settings import SUPPORT_OF
 from core.store.labels import label_counts, left_out_labels
 from core.store.workspace import Workspace
 

@@ -24,7 +24,8 @@ from core.learn.features import goal_features
 from core.learn.nets import MLP, EnsembleSpec, build, load_ensemble, save_ensemble
 from core.learn.support import Support
 from core.store.episodes import load_rollout
-from core.store.goals import FEATURES, SUPPORT_OF, Goal, get_goal
+from core.store.goal_settings import SUPPORT_OF
+from core.store.goals import FEATURES, Goal, get_goal
 from core.store.labels import list_labels
 from core.store.workspace import Workspace, checked_rows, stored_folder, stored_json, stored_metrics
 

@@ -13,15 +13,11 @@ from typing import Any
 
 from core.common.errors import PrimerError
 from core.common.lists import comma_list
-from core.common.numbers import check_setting
 from core.common.text import quoted, shown
+from core.store.goal_settings import SUPPORT_OF, check_gamma, check_support_of
 from core.store.workspace import Workspace, checked_rows, typed_row
 
 FEATURES = ("obs", "obs+action")
-SUPPORT_OF = ("labels", "positives")
-"""Whose range a goal's discriminator trusts (`core.learn.support`): every frame labelled for it,
-or only those labelled yes."""
-GAMMA_RANGE = (1e-6, 1.0)
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_.-]{0,63}$")
 
 
@@ -254,36 +250,9 @@ def parse_ignore(text: str, width: int) -> tuple[int, ...]:
     return check_ignore(tuple(indices), width)
 
 
-def parse_gamma(text: str) -> float:
-    """A discount written as `text` (a flag's or a field's value), checked."""
-    t = text.strip()
-    try:  # float() takes "nan", "1_0" and digits of other scripts: only plain decimals here
-        value = float(t) if t.isascii() and re.fullmatch(r"[0-9.eE+-]+", t) else None
-    except ValueError:
-        value = None
-    if value is None:
-        raise PrimerError(f"gamma must be a number in (0, 1], like 0.99, not {shown(repr(text), 80)}")
-    check_gamma(value)
-    return value
-
-
 def _check_absorbing(absorbing: Any) -> None:
     if absorbing is not None and not isinstance(absorbing, bool):
         raise PrimerError(f"absorbing must be true, false or unset, not {absorbing!r}")
-
-
-def check_support_of(support_of: Any) -> None:
-    if support_of is not None and support_of not in SUPPORT_OF:
-        raise PrimerError(
-            f"a goal's support must be one of {', '.join(SUPPORT_OF)} or unset,"
-            f" not {shown(repr(support_of), 80)}"
-        )
-
-
-def check_gamma(gamma: Any) -> None:
-    """A discount in (0, 1], or None for PPO's default."""
-    if gamma is not None:
-        check_setting("goal", "gamma", gamma, *GAMMA_RANGE)
 
 
 def _flag(value: bool | None) -> int | None:

@@ -17,7 +17,7 @@ import numpy as np
 
 from core.common.errors import PrimerError
 from core.common.paths import PRESETS_DIR
-from core.store.goals import check_gamma, check_support_of
+from core.store.goal_settings import check_gamma, check_support_of
 
 _OPS = ("lt", "gt", "le", "ge", "eq", "abs_lt", "abs_gt", "abs_le", "abs_ge")
 

@@ -11,13 +11,12 @@ from textual.app import ComposeResult
 from textual.containers import Vertical
 from textual.widgets import Checkbox, Input, Label, Static
 
+from core.store.goal_settings import SUPPORT_OF, parse_gamma
 from core.store.goals import (
-    SUPPORT_OF,
     Goal,
     default_absorbing,
     get_goal,
     obs_width,
-    parse_gamma,
     parse_ignore,
     set_goal_settings,
 )

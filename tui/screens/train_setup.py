@@ -19,7 +19,8 @@ from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec, goal_primitive_spe
 from core.jobs.registry import check_free_name, free_name
 from core.learn.ppo import CANDIDATES, PPO_STEPS
 from core.learn.primitives import next_ppo_seed
-from core.store.goals import get_goal, parse_gamma
+from core.store.goal_settings import parse_gamma
+from core.store.goals import get_goal
 from core.store.option_ends import DEFAULT_HOLD, DEFAULT_MAX_STEPS, DEFAULT_PROB, GoalEnd
 from core.store.workspace import Workspace
 from core.study.casestudy import env_study_config
