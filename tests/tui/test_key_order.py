@@ -40,14 +40,16 @@ async def test_a_key_that_opens_a_dialog_and_the_keys_behind_it(make_app: MakeAp
     assert saved(ws_path, "stable") == []
 
 
-async def settings_on_its_checkbox(app: PrimerApp, pilot: Pilot[None]) -> list[Any]:
-    """Goal `stable`'s settings dialog open with its checkbox focused; the list its answer goes to."""
+async def settings_on_its_checkbox(
+    app: PrimerApp, pilot: Pilot[None], box: str = "#goal-absorbing"
+) -> list[Any]:
+    """Goal `stable`'s settings dialog open with checkbox `box` focused; the list its answer goes to."""
     await pilot.pause()
     answers: list[Any] = []
     modal = GoalSettingsModal(app.ws, "stable")
     app.push_screen(modal, answers.append)
     await pilot.pause()
-    modal.query_one("#goal-absorbing").focus()
+    modal.query_one(box).focus()
     await pilot.pause()
     return answers
 
@@ -55,17 +57,17 @@ async def settings_on_its_checkbox(app: PrimerApp, pilot: Pilot[None]) -> list[A
 async def test_keys_behind_a_tab_off_a_checkbox_reach_the_field_it_moved_to(
     make_app: MakeApp, ws_path: Path
 ) -> None:
-    """`space Tab C-u 0 Enter` from the goal settings' checkbox: the box toggled, the field
-    beneath it (here the first, after a wrap) cleared and typed, and Enter saves what was typed
-    (it saved with the `0` dropped)."""
+    """`space Tab C-u 0 . 9 Enter` from the goal settings' support checkbox: the box toggled,
+    the field beneath it (the discount) cleared and typed, and Enter saves what was typed (it
+    saved with the first key dropped)."""
     app = make_app(screen="goals")
     async with app.run_test(size=(80, 24)) as pilot:
-        answers = await settings_on_its_checkbox(app, pilot)
-        burst(app, "space", "tab", "ctrl+u", "0", "enter")
+        answers = await settings_on_its_checkbox(app, pilot, "#goal-support")
+        burst(app, "space", "tab", "ctrl+u", "0", ".", "9", "enter")
         assert await until(pilot, lambda: bool(answers), 10)
     with Workspace.open(ws_path) as ws:
         goal = get_goal(ws, "stable")
-    assert goal.ignore == (0,) and goal.absorbing is True, goal
+    assert goal.support_of == "positives" and goal.gamma == 0.9, goal
 
 
 async def test_enter_on_a_checkbox_answers_its_dialog(make_app: MakeApp, ws_path: Path) -> None:
