@@ -121,7 +121,13 @@ def doctor(root: Path, repair: bool = False) -> Report:
     except PrimerError as exc:  # a link or FIFO where SQLite keeps its files: said, nothing opened
         report.findings.append(Finding("outside", DB_NAME, str(exc)))
         return report
-    broken = f"{db} is an SQLite file but not a Primer workspace" if foreign_database(db) else _database(db)
+    try:  # an empty file is said as empty, before SQLite would take it for a database
+        check_header(db)
+        foreign = foreign_database(db)
+    except PrimerError as exc:
+        foreign, broken = False, str(exc)
+    else:
+        broken = f"{db} is an SQLite file but not a Primer workspace" if foreign else _database(db)
     if broken:
         report.findings.append(Finding("database", DB_NAME, broken))
         return report

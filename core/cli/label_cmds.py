@@ -98,7 +98,7 @@ def cmd_goals(args: argparse.Namespace) -> int:
     if args.json:
         emit_json([{**g.to_json(), "labels": c} for g, c in goals])
     elif not goals:
-        print("no goals yet: `primer goal add NAME`")
+        print("no other goals" if damaged else "no goals yet: `primer goal add NAME`")
     else:
         rows = [
             (
@@ -326,7 +326,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument(
         "--gamma",
         metavar="G",
-        help="the discount its primitive's PPO uses, in (0, 1] (default: PPO's, 0.999)",
+        help="the discount its primitive's PPO uses, from 1e-06 to 1 (default: PPO's, 0.999)",
     )
     p.set_defaults(func=cmd_goal_add)
 

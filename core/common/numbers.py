@@ -36,11 +36,15 @@ def whole_number(text: str) -> int:
     return int(text)
 
 
-def check_setting(kind: str, name: str, value: Any, lo: float, hi: float, integer: bool = False) -> None:
+def check_setting(
+    kind: str, name: str, value: Any, lo: float, hi: float, integer: bool = False, why: str = ""
+) -> None:
     """A setting of a dataclass of settings (`kind`: "PPO", "discriminator") in [lo, hi], a
-    whole number if `integer`, or a `PrimerError` naming it, its range and what it was."""
+    whole number if `integer`, or a `PrimerError` naming it, its range (and `why`, the reason
+    for it) and what it was."""
     kinds = (int,) if integer else (int, float)
     if isinstance(value, bool) or not isinstance(value, kinds) or not (lo <= value <= hi):
         span = f"{lo:,} to {hi:,}" if integer else f"{lo:g} to {hi:g}"
         what = "an integer" if integer else "a number"
-        raise PrimerError(f"{kind} setting {name} must be {what} from {span}, not {value!r}")
+        reason = f" ({why})" if why else ""
+        raise PrimerError(f"{kind} setting {name} must be {what} from {span}{reason}, not {value!r}")

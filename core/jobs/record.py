@@ -1,6 +1,7 @@
 """The job record: one row of the workspace's `jobs` table and its folder (`jobs/ID/`)."""
 
 import json
+import math
 import os
 import time
 from dataclasses import dataclass
@@ -95,7 +96,9 @@ def job_dir(ws: Workspace, job_id: int) -> Path:
 
 
 def stored_object(row: Any, column: str) -> dict[str, Any]:
-    """A job row's JSON column as a dict, or a `PrimerError` naming the job and the column."""
+    """A job row's JSON column as a dict, or a `PrimerError` naming the job and the column. Its
+    config is a spec, whose numbers are all finite: a `NaN` there was written outside Primer,
+    and shown as `null` it would read as a default."""
     try:
         value = stored_loads(row[column])  # an integer too long to read is said in Primer's words
     except (TypeError, ValueError, RecursionError) as exc:
@@ -105,7 +108,27 @@ def stored_object(row: Any, column: str) -> dict[str, Any]:
         ) from None
     if not isinstance(value, dict):
         raise PrimerError(f"job {row['id']}: its {column} in primer.sqlite is not a JSON object")
+    try:
+        where = _not_finite(value, "") if column == "config" else ""
+    except RecursionError:
+        where = "numbers nested too deeply to read"
+    if where:
+        raise PrimerError(
+            f"job {row['id']}: its config in primer.sqlite gives {where}, which no setting is; the row"
+            " was changed outside Primer: remove the job or restore the workspace from a backup"
+        )
     return value
+
+
+def _not_finite(value: Any, path: str) -> str:
+    """`path = value` of the first number in `value` that is not finite, '' if there is none."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return f"{path or 'a number'} = {value}"
+    items = value.items() if isinstance(value, dict) else enumerate(value) if isinstance(value, list) else ()
+    for key, inner in items:
+        if found := _not_finite(inner, f"{path}.{key}" if path else str(key)):
+            return found
+    return ""
 
 
 def _job(row: Any) -> Job:

@@ -15,6 +15,8 @@ SUPPORT_OF = ("labels", "positives")
 """Whose range a goal's discriminator trusts (`core.learn.support`): every frame labelled for it,
 or only those labelled yes."""
 GAMMA_RANGE = (1e-6, 1.0)
+"""A discount: 1 counts every later step as much as this one, 1e-6 as good as none (PPO's own
+bound)."""
 
 
 def check_support_of(support_of: Any) -> None:
@@ -25,13 +27,14 @@ def check_support_of(support_of: Any) -> None:
         )
 
 
-def check_gamma(gamma: Any) -> None:
-    """A discount in (0, 1], or None for PPO's default."""
+def check_gamma(gamma: Any, kind: str = "goal") -> None:
+    """A discount from 1e-6 to 1 (`GAMMA_RANGE`), or None for PPO's default; `kind` names whose
+    setting it is in the refusal ("goal", "PPO")."""
     if gamma is not None:
-        check_setting("goal", "gamma", gamma, *GAMMA_RANGE)
+        check_setting(kind, "gamma", gamma, *GAMMA_RANGE, why="a discount: 1 counts every later step fully")
 
 
-def parse_gamma(text: str) -> float:
+def parse_gamma(text: str, kind: str = "goal") -> float:
     """A discount written as `text` (a flag's or a field's value), checked."""
     t = text.strip()
     try:  # float() takes "nan", "1_0" and digits of other scripts: only plain decimals here
@@ -39,6 +42,9 @@ def parse_gamma(text: str) -> float:
     except ValueError:
         value = None
     if value is None:
-        raise PrimerError(f"gamma must be a number in (0, 1], like 0.99, not {shown(repr(text), 80)}")
-    check_gamma(value)
+        raise PrimerError(
+            f"{kind} setting gamma must be a number from 1e-06 to 1 (a discount), like 0.99,"
+            f" not {shown(repr(text), 80)}"
+        )
+    check_gamma(value, kind)
     return value

@@ -188,8 +188,9 @@ def set_goal_settings(
 ) -> Goal:
     """Change what a goal ignores, whose range its discriminator trusts, or how its primitive
     values an ending and discounts; the goal's labels are kept, and the next discriminator or
-    primitive trained uses the new settings (None: the default)."""
-    goal = get_goal(ws, name)
+    primitive trained uses the new settings (None: the default). A setting stored damaged is
+    set too: the goal is read back only after the change."""
+    goal_id = _goal_id(ws, name)
     if ignore is not _UNSET:
         ignore = check_ignore(ignore, obs_width(ws)) if ignore else ()
     if absorbing is not _UNSET:
@@ -200,14 +201,22 @@ def set_goal_settings(
         check_gamma(gamma)
     with ws.transaction() as db:
         if ignore is not _UNSET:
-            db.execute("UPDATE goals SET ignored = ? WHERE id = ?", (json.dumps(list(ignore)), goal.id))
+            db.execute("UPDATE goals SET ignored = ? WHERE id = ?", (json.dumps(list(ignore)), goal_id))
         if absorbing is not _UNSET:
-            db.execute("UPDATE goals SET absorbing = ? WHERE id = ?", (_flag(absorbing), goal.id))
+            db.execute("UPDATE goals SET absorbing = ? WHERE id = ?", (_flag(absorbing), goal_id))
         if support_of is not _UNSET:
-            db.execute("UPDATE goals SET support_of = ? WHERE id = ?", (support_of, goal.id))
+            db.execute("UPDATE goals SET support_of = ? WHERE id = ?", (support_of, goal_id))
         if gamma is not _UNSET:
-            db.execute("UPDATE goals SET gamma = ? WHERE id = ?", (gamma, goal.id))
+            db.execute("UPDATE goals SET gamma = ? WHERE id = ?", (gamma, goal_id))
     return get_goal(ws, name)
+
+
+def _goal_id(ws: Workspace, name: str) -> int:
+    """The row id of goal `name` (its other cells unread: they may be what is being mended)."""
+    rows = ws.query("SELECT id FROM goals WHERE name = ?", (name,))
+    if not rows or not isinstance(rows[0]["id"], int):
+        return get_goal(ws, name).id  # says what there is instead
+    return int(rows[0]["id"])
 
 
 def obs_width(ws: Workspace) -> int:
@@ -300,7 +309,7 @@ def _goal_of(row: Any) -> Goal:
 
 def _stored_support(raw: Any, name: str) -> str | None:
     if raw is not None and raw not in SUPPORT_OF:
-        raise PrimerError(f"goal {name!r} has a damaged support setting ({shown(repr(raw), 40)})")
+        raise PrimerError(_damaged_setting(name, "support", raw, "--support-of default"))
     return raw if raw is None else str(raw)
 
 
@@ -308,8 +317,15 @@ def _stored_gamma(raw: Any, name: str) -> float | None:
     try:
         check_gamma(raw)
     except PrimerError:
-        raise PrimerError(f"goal {name!r} has a damaged gamma ({shown(repr(raw), 40)})") from None
+        raise PrimerError(_damaged_setting(name, "gamma", raw, "--gamma default")) from None
     return None if raw is None else float(raw)
+
+
+def _damaged_setting(name: str, what: str, raw: Any, reset: str) -> str:
+    return (
+        f"goal {name!r} has a damaged {what} in primer.sqlite ({shown(repr(raw), 40)}): set it with"
+        f" `primer goal set {name} {reset}` (`primer doctor` checks the workspace)"
+    )
 
 
 def get_goal(ws: Workspace, name: str) -> Goal:

@@ -6,7 +6,6 @@ components, so presets are data that can be read and extended without code, and
 loading one never executes anything.
 """
 
-import json
 import math
 import re
 from dataclasses import dataclass
@@ -16,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from core.common.errors import PrimerError
+from core.common.jsonl import loads
 from core.common.paths import PRESETS_DIR
 from core.store.goal_settings import check_gamma, check_support_of
 
@@ -106,18 +106,16 @@ def preset_file(file: str, directory: Path = PRESETS_DIR) -> Path:
 
 def read_preset_file(path: Path) -> dict[str, Any]:
     try:
-        data = json.loads(path.read_text(encoding="utf-8"), parse_constant=_no_constant)
-    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
-        raise PrimerError(f"{path} is not valid JSON: {exc}") from None
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise PrimerError(f"{path} cannot be read: {exc}") from None
+    # Strict: no NaN, no integer of thousands of digits, no key twice (which would win is a guess).
+    data = loads(text, str(path), "is not valid JSON")
     if not isinstance(data, dict) or not isinstance(data.get("goals", {}), dict):
         raise PrimerError(f"{path}: expected an object with a 'goals' object")
     if not isinstance(data.get("env_id", ""), str):
         raise PrimerError(f"{path}: 'env_id' must be text")
     return data
-
-
-def _no_constant(name: str) -> Any:
-    raise ValueError(f"{name} is not a JSON number")
 
 
 def available_presets(directory: Path = PRESETS_DIR) -> list[str]:

@@ -6,6 +6,8 @@ workspaces go through the same statements. A newer version is refused.
 """
 
 import re
+import sqlite3
+from functools import cache
 
 SCHEMA_VERSION = 8
 APP_ID = "primer-workspace"
@@ -212,9 +214,11 @@ ALTER TABLE demonstrations RENAME COLUMN landed TO success
 ALTER TABLE jobs ADD COLUMN backend TEXT NOT NULL DEFAULT 'local';
 ALTER TABLE jobs ADD COLUMN place TEXT NOT NULL DEFAULT ''
 """,
+    # No CHECK on these: a value edited out of range is one goal's damaged setting, which
+    # `primer goal set` mends; a failing CHECK makes SQLite's own check call the whole file damaged.
     8: """
-ALTER TABLE goals ADD COLUMN support_of TEXT CHECK (support_of IN ('labels', 'positives'));
-ALTER TABLE goals ADD COLUMN gamma REAL CHECK (gamma > 0 AND gamma <= 1)
+ALTER TABLE goals ADD COLUMN support_of TEXT;
+ALTER TABLE goals ADD COLUMN gamma REAL
 """,
 }
 
@@ -224,3 +228,26 @@ def tables_at(version: int) -> set[str]:
     migration up to it (a later migration makes the rest)."""
     scripts = [SCHEMA, *(MIGRATIONS[v] for v in range(2, version + 1))]
     return {m for script in scripts for m in re.findall(r"CREATE TABLE (\w+)", script)}
+
+
+_ADD_COLUMN = re.compile(r"^\s*ALTER TABLE (\w+) ADD COLUMN (\w+)", re.IGNORECASE)
+
+
+def added_column(statement: str) -> tuple[str, str] | None:
+    """(table, column) of a migration's `ALTER TABLE t ADD COLUMN c`, else None."""
+    m = _ADD_COLUMN.match(statement)
+    return (m.group(1), m.group(2)) if m else None
+
+
+@cache
+def columns_at(version: int) -> dict[str, frozenset[str]]:
+    """Every table's columns at schema `version`: the statements run on an empty database."""
+    conn = sqlite3.connect(":memory:")
+    try:
+        conn.executescript(SCHEMA)
+        for v in range(2, version + 1):
+            conn.executescript(MIGRATIONS[v])
+        tables = [r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")]
+        return {t: frozenset(r[1] for r in conn.execute(f"PRAGMA table_info({t})")) for t in tables}
+    finally:
+        conn.close()

@@ -39,7 +39,16 @@ from core.common.jsonl import stored_loads
 from core.common.numbers import is_number
 from core.common.text import path_text, quoted, shown
 from core.envs.env import check_env_id
-from core.store.schema import APP_ID, MIGRATIONS, SCHEMA, SCHEMA_VERSION, TABLES, tables_at
+from core.store.schema import (
+    APP_ID,
+    MIGRATIONS,
+    SCHEMA,
+    SCHEMA_VERSION,
+    TABLES,
+    added_column,
+    columns_at,
+    tables_at,
+)
 
 T = TypeVar("T")
 
@@ -188,6 +197,11 @@ class Workspace:
         except sqlite3.DatabaseError as exc:
             raise PrimerError(explain(exc, db)) from None
         _migrate(conn, version)
+        try:
+            check_columns(conn, db)
+        except PrimerError:
+            conn.close()
+            raise
         swept = sweep_temporaries(root, _named_files(conn)) if writable else []
         ws = cls(root, conn)
         ws.swept = swept
@@ -704,6 +718,9 @@ def _migrate(conn: sqlite3.Connection, version: int) -> None:
         conn.execute("BEGIN IMMEDIATE")
         try:
             for statement in MIGRATIONS[target].split(";"):
+                added = added_column(statement)
+                if added and added[1] in _columns(conn, added[0]):
+                    continue  # there already (added by hand): the rest of the step still runs
                 if statement.strip():
                     conn.execute(statement)
             conn.execute("UPDATE meta SET value = ? WHERE key = 'schema_version'", (str(target),))
@@ -711,6 +728,27 @@ def _migrate(conn: sqlite3.Connection, version: int) -> None:
             conn.execute("ROLLBACK")
             raise
         conn.execute("COMMIT")
+
+
+def _columns(conn: sqlite3.Connection, table: str) -> set[str]:
+    return {str(r[1]) for r in conn.execute(f"PRAGMA table_info({table})")}
+
+
+def check_columns(conn: sqlite3.Connection, db: Path) -> None:
+    """Every column the schema's version has is there: a row read without one would fail deep
+    in a command (a column dropped by hand, with the version left as it was)."""
+    missing = [
+        f"{table}.{column}"
+        for table, columns in sorted(columns_at(SCHEMA_VERSION).items())
+        for column in sorted(columns - _columns(conn, table))
+    ]
+    if missing:
+        more = f" (and {len(missing) - 4} more)" if len(missing) > 4 else ""
+        raise PrimerError(
+            f"{db} lacks the columns {', '.join(missing[:4])}{more} of its schema version"
+            f" ({SCHEMA_VERSION}), removed outside Primer: restore primer.sqlite from a backup, or"
+            " add them back with sqlite3 as Primer's schema makes them (`primer doctor` checks a workspace)"
+        )
 
 
 def read_meta(db: Path) -> tuple[dict[str, str], set[str]]:

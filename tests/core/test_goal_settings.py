@@ -218,8 +218,7 @@ def test_a_workspace_from_before_settings_takes_them_from_what_it_trained(ws_pat
         with pytest.raises(PrimerError, match="damaged"):
             get_goal(ws, "off")
         for column, bad in (("support_of", "'all'"), ("gamma", "'x'"), ("gamma", "2.0")):
-            with ws.transaction() as t:  # the columns' checks hold new rows: edited past them
-                t.execute("PRAGMA ignore_check_constraints = 1")
+            with ws.transaction() as t:  # edited by hand
                 t.execute(f"UPDATE goals SET {column} = {bad} WHERE name = 'stable'")
             with pytest.raises(PrimerError, match=f"stable.*damaged {column.split('_')[0]}"):
                 get_goal(ws, "stable")
