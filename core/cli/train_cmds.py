@@ -202,6 +202,14 @@ def cmd_train_primitive(args: argparse.Namespace) -> int:
         raise PrimerError(f"--steps N is required (PPO env steps, {PPO_STEPS.lo:,} to {PPO_STEPS.hi:,})")
     if args.segment is not None and args.over is None:
         raise PrimerError("--segment is for a policy over primitives (--over)")
+    if args.after_share is not None and args.after is None:
+        raise PrimerError(
+            "--after-share is the share of episodes that start --after a primitive: give --after"
+        )
+    if args.after is not None and (args.goal is None or args.over is not None or args.bc):
+        raise PrimerError(
+            "--after: only a goal's primitive (--goal, without --over or --bc) starts where another ends"
+        )
     if args.bc and args.reward is None:
         return clone_demonstrations(args)
     if (args.goal is None) == (args.reward is None):
@@ -210,6 +218,12 @@ def cmd_train_primitive(args: argparse.Namespace) -> int:
         )
     if args.over is not None:
         return train_over(args)
+    if args.after_share is not None and args.after is None:
+        raise PrimerError(
+            "--after-share is the share of episodes that start --after a primitive: give --after"
+        )
+    if args.goal is None and args.after is not None:
+        raise PrimerError("--after: only a goal's primitive starts where another ends (--goal)")
     given = [f"--{k.replace('_', '-')}" for k in REWARD_ONLY if getattr(args, k) is not None]
     if args.goal is not None and given:
         verb = "applies" if len(given) == 1 else "apply"
@@ -361,7 +375,9 @@ def submit_goal_job(ws: Workspace, args: argparse.Namespace) -> Job:
     # The flags over the goal's own settings (its absorbing end and discount, as the spec states
     # them); without --seed a new seed: the same command again draws a new run, not a copy.
     cfg = _ppo_config(args, spec.ppo, next_ppo_seed(ws, args.goal))
-    spec = replace(spec, ppo=cfg, candidates=args.candidates or spec.candidates, ends=ends)
+    spec = replace(spec, ppo=cfg, candidates=args.candidates or spec.candidates, ends=ends, after=args.after)
+    if args.after_share is not None:
+        spec = replace(spec, after_share=args.after_share)
     if args.temperature is not None:
         spec = replace(spec, temperature=temperature_typed("--temperature", args.temperature))
     return submit_goal_primitive(ws, spec)
@@ -704,6 +720,19 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         " as PPO left it)",
     )
     add_end_flags(p, "with --goal: run as an option, the primitive")
+    p.add_argument(
+        "--after",
+        metavar="PRIMITIVE",
+        help="with --goal: train from the states where PRIMITIVE, run as its option, ends at its"
+        " goal (a curriculum: the door opened where the key is held), not from the env's start",
+    )
+    p.add_argument(
+        "--after-share",
+        type=float,
+        metavar="F",
+        help="with --after: the share of training episodes that start there (default 1; the rest"
+        " start as the env does)",
+    )
     p.add_argument("--n-envs", type=integer, metavar="K", help="parallel envs (default 16)")
     p.add_argument("--n-steps", type=integer, metavar="T", help="steps per env per rollout (default 128)")
     p.add_argument(

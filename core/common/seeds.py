@@ -66,6 +66,12 @@ def training_seed(seed: int) -> int:
     return derived(TRAIN_SEED_BASE, 1000 * seed, FEEDBACK_SEED_BASE)
 
 
+def option_start_seed(seed: int) -> int:
+    """First reset seed of the runs of an earlier option whose ends PPO seed `seed` starts from
+    (`core.learn.option_starts`): training data, apart from the training envs' own first resets."""
+    return derived(TRAIN_SEED_BASE, 1000 * seed + 500, FEEDBACK_SEED_BASE)
+
+
 def feedback_seed(seed: int, round_: int) -> int:
     """First reset seed of the learner episodes the judge sees after round `round_`."""
     return derived(FEEDBACK_SEED_BASE, 1000 * round_ + 100 * seed, JUDGE_SEED_BASE)

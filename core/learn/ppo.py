@@ -176,9 +176,14 @@ class PPOConfig:
 
 
 def make_vec_env(
-    env_id: str, env_kwargs: dict[str, Any], cfg: PPOConfig, starts: "list[StartState] | None" = None
+    env_id: str,
+    env_kwargs: dict[str, Any],
+    cfg: PPOConfig,
+    starts: "list[StartState] | None" = None,
+    fraction: float | None = None,
 ) -> "VecEnv":
-    """`cfg.n_envs` training envs; with `cfg.demo_starts` some episodes start from `starts`."""
+    """`cfg.n_envs` training envs; `fraction` of their episodes (None: `cfg.demo_starts`) start
+    from `starts` (states along the demonstrations, or where an earlier option ended)."""
     # Imported here so the settings above load without torch (the CLI's help and listings use them).
     import gymnasium as gym
     from gymnasium.wrappers import TimeLimit
@@ -188,13 +193,14 @@ def make_vec_env(
     from core.envs.env import make_env
     from core.learn.start_states import DemoStarts
 
-    if cfg.demo_starts and not starts:
+    share = cfg.demo_starts if fraction is None else fraction
+    if share and not starts:
         raise PrimerError("demonstration starts need demonstrations: `primer demo`")
 
     def one() -> "Monitor":
         env: gym.Env[Any, Any] = make_env(env_id, env_kwargs)
-        if cfg.demo_starts and starts:
-            env = DemoStarts(env, starts, cfg.demo_starts)
+        if share and starts:
+            env = DemoStarts(env, starts, share)
         return Monitor(TimeLimit(env, cfg.episode_steps) if cfg.episode_steps else env)
 
     venv = DummyVecEnv([one for _ in range(cfg.n_envs)])

@@ -114,6 +114,11 @@ class GoalConfig:
     temperature: float = 1.0
     """The kept policy's action distribution was sharpened by this after training
     (`core.learn.temperature`; 1: as PPO left it, as every primitive stored before it was)."""
+    after: str | None = None
+    """It was trained from the states where this primitive, run as its option, ends at its goal
+    (`core.learn.option_starts`); None: from the env's own start."""
+    after_share: float | None = None
+    """The share of its training episodes that started there (the rest as the env starts)."""
 
     def __post_init__(self) -> None:
         check_temperature("a goal primitive's temperature", self.temperature)

@@ -142,6 +142,12 @@ async def test_training_dialog_starts_from_the_goals_discount(make_app: MakeApp,
         gamma.value = "often"
         with pytest.raises(PrimerError, match="gamma"):
             modal.answer()
+        gamma.value = "0.99"
+        after = modal.query_one("#prim-after", Input)
+        assert after.value == "" and modal.answer().after is None  # the env's start
+        after.value = "nope"
+        with pytest.raises(PrimerError, match="no primitive"):
+            modal.answer()
 
 
 async def test_training_dialog_sets_an_end_at_the_goal(make_app: MakeApp, ws_path: Path) -> None:

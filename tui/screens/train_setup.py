@@ -89,6 +89,8 @@ class TrainPrimitiveModal(CheckedDialog[GoalPrimitiveSpec]):
             yield field(
                 value=RULE_TEXT, placeholder="0.9, 3, 200", id="prim-end-rule", compact=True, disabled=True
             )
+            yield Label("start where this option ends (a curriculum; empty: the env's start)")
+            yield field(value="", placeholder="the env's start", id="prim-after", compact=True)
             yield Static(id="train-error")
 
     def answer(self) -> GoalPrimitiveSpec:
@@ -103,17 +105,24 @@ class TrainPrimitiveModal(CheckedDialog[GoalPrimitiveSpec]):
             raise PrimerError(f"the seed must be from 0 to {2**32 - candidates:,}")
         check_free_name(self.ws, name)
         absorbing = self.query_one("#prim-absorbing", Checkbox).value
-        gamma = parse_gamma(self.query_one("#prim-gamma", Input).value)
+        gamma = parse_gamma(self.query_one("#prim-gamma", Input).value, "PPO")
         ppo = replace(self.default.ppo, seed=seed, absorbing=absorbing, gamma=gamma)
         ends = None
         if self.query_one("#prim-ends", Checkbox).value:
             ends = parse_rule(self.query_one("#prim-end-rule", Input).value)
-        return replace(self.default, primitive=name, steps=steps, candidates=candidates, ppo=ppo, ends=ends)
+        after = self.query_one("#prim-after", Input).value.strip() or None
+        spec = replace(
+            self.default, primitive=name, steps=steps, candidates=candidates, ppo=ppo, ends=ends, after=after
+        )
+        spec.check_inputs(self.ws)  # the primitive it starts after ends at its goal: said here
+        return spec
 
     def on_mount(self) -> None:
         # A watcher, not the Changed message: it runs as the box is ticked, so a Tab typed right
         # after the tick (in the same read) already finds the rule field enabled.
         self.watch(self.query_one("#prim-ends", Checkbox), "value", self._ends_ticked, init=False)
+        # Taller than 24 rows, the dialog scrolls: it opens at its top, its title in view.
+        self.call_after_refresh(self.query_one("#train-modal").scroll_home, animate=False)
 
     def _ends_ticked(self, ticked: bool) -> None:
         """The rule is typed only for a primitive that ends at its goal: unticked, it is not

@@ -15,6 +15,9 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
+from core.common.errors import PrimerError
+from core.common.numbers import check_setting
+from core.common.seeds import option_start_seed
 from core.envs.env import EnvRef, validate_env
 from core.feedback.selection import both_ways, hold_score
 from core.jobs.kinds.training import train_ppo
@@ -29,13 +32,16 @@ from core.learn.discriminator import (
     get_discriminator_info,
     load_discriminator,
 )
+from core.learn.goal_options import option_of
+from core.learn.option_starts import DEFAULT_START_RUNS, option_end_starts
 from core.learn.policy_store import load_ppo
 from core.learn.ppo import CANDIDATES, DEFAULT_CANDIDATES, PPOConfig, make_vec_env
 from core.learn.primitive_config import Candidate, GoalConfig, without_none
 from core.learn.primitives import register_primitive
 from core.learn.reward_wrapper import DiscriminatorReward
+from core.learn.start_states import StartState
 from core.learn.temperature import GOAL_TEMPERATURE, check_temperature, sharpen
-from core.store.goals import get_goal
+from core.store.goals import check_name, get_goal
 from core.store.option_ends import GoalEnd
 from core.store.workspace import Workspace
 
@@ -69,20 +75,37 @@ class GoalPrimitiveSpec(JobSpec):
     temperature: float = GOAL_TEMPERATURE
     """Each candidate's action distribution is sharpened by this after its PPO run, before it is
     scored and kept (`core.learn.temperature`; 1 keeps it as PPO left it)."""
+    after: str | None = None
+    """Train from the states where this primitive, run as its option, ends at its goal (a
+    curriculum: `core.learn.option_starts`); None: from the env's own start."""
+    after_share: float = 1.0
+    """With `after`: the share of training episodes that start there; the rest start as the env
+    does."""
 
     def __post_init__(self) -> None:
         # Checked on every spec, a stored one that a resume reads back too.
         self.ppo.check_steps(self.steps)
         CANDIDATES.check("candidates", self.candidates)
         check_temperature("temperature", self.temperature)
+        check_setting("the primitive's", "after_share", self.after_share, 0.0, 1.0)
+        if self.after is not None:
+            check_name(self.after, "primitive")
+            if self.after == self.primitive:
+                raise PrimerError(f"{self.after!r} cannot start where it ends itself")
 
     def total(self) -> int:
         return self.ppo.steps_run(self.steps) * self.candidates
 
     def check_inputs(self, ws: Workspace) -> None:
         """Its discriminator is there and its files read back checked: a damaged `spec.json` is
-        named in the workspace now, not in a job's copy after it started."""
+        named in the workspace now, not in a job's copy after it started; the primitive it
+        starts after ends at its goal."""
         load_discriminator(ws, self.goal, self.disc_version)
+        if self.after is not None and option_of(ws, self.after) is None:
+            raise PrimerError(
+                f"{self.after!r} runs a fixed number of steps: to start where it ends at its goal"
+                " it must end there (train it with `--ends-at-goal`)"
+            )
 
     @classmethod
     def from_json(cls, raw: Any) -> "GoalPrimitiveSpec":
@@ -124,16 +147,18 @@ def candidate_unit(
     steps: int,
     score: bool,
     temperature: float = 1.0,
+    starts: list[StartState] | None = None,
+    share: float = 0.0,
 ) -> dict[str, Any]:
-    """One candidate's PPO run to `steps`, then (if `score`) its score on validation seeds, both
-    ways, sharpened by `temperature` as it would be kept (its checkpoint stays as PPO left it, so
-    a resumed run goes on from PPO's own policy)."""
+    """One candidate's PPO run to `steps`, `share` of its episodes from `starts`, then (if
+    `score`) its score on validation seeds, both ways, sharpened by `temperature` as it would be
+    kept (its checkpoint stays as PPO left it, so a resumed run goes on from PPO's own policy)."""
     disc = load_shipped(disc_files, lambda folder: Discriminator(None, info, folder))
     disc.temperature = cfg.reward_temperature
     absorbing = cfg.absorbing_for(features)
     horizon = validate_env(env.env_id, env.env_kwargs).max_episode_steps or 1000
     venv = DiscriminatorReward(
-        make_vec_env(env.env_id, env.env_kwargs, cfg),
+        make_vec_env(env.env_id, env.env_kwargs, cfg, starts, share if starts else None),
         disc,
         absorbing=absorbing,
         gamma=cfg.gamma,
@@ -170,12 +195,26 @@ def run(ctx: "JobContext", spec: GoalPrimitiveSpec) -> GoalPrimitiveResult:
     env = EnvRef(ctx.ws.env_id, ctx.ws.env_kwargs)
     disc_files = pack_dir(ctx.ws.folder(info.path))
     t0 = time.monotonic()
+    starts = None  # the same states for every candidate: where the earlier option ends
+    if spec.after is not None:
+        starts = option_end_starts(ctx.ws, spec.after, DEFAULT_START_RUNS, option_start_seed(cfg.seed))
     # Candidate 0 keeps the plain `checkpoint` folder, so a one-candidate job looks as before.
-    t = spec.temperature
+    t, share = spec.temperature, spec.after_share
     works = [
         Work(
             candidate_unit,
-            (env, disc_files, info, features, replace(cfg, seed=cfg.seed + i), spec.steps, n > 1, t),
+            (
+                env,
+                disc_files,
+                info,
+                features,
+                replace(cfg, seed=cfg.seed + i),
+                spec.steps,
+                n > 1,
+                t,
+                starts,
+                share,
+            ),
             "checkpoint" if i == 0 else f"checkpoint-{i}",
             cfg.steps_run(spec.steps),
             spec.cpus,
@@ -204,6 +243,8 @@ def run(ctx: "JobContext", spec: GoalPrimitiveSpec) -> GoalPrimitiveResult:
         candidates=candidates if n > 1 else None,
         ends=spec.ends,
         temperature=spec.temperature,
+        after=spec.after,
+        after_share=spec.after_share if spec.after else None,
     )
     model = sharpen(load_ppo(ctx.dir / works[best].folder), spec.temperature)
     ctx.check_owned()  # still this runner's job: else nothing is stored

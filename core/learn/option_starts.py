@@ -1,0 +1,67 @@
+"""Where an option ends at its goal, as states another primitive's training starts from.
+
+A curriculum of goals trains each primitive where the one before it leaves off: "open the
+door" from the states where "fetch the key" has the key, not from the env's start, where
+opening the door means fetching the key first (docs/doorkey.md). The earlier primitive, run as
+its option (`core.store.option_ends`) from fresh resets, ends at its goal on some of them;
+each such end is a start state (`core.learn.start_states`): the reset seed and the action
+prefix that reaches it, replayed exactly. A run that ends at its cap, or whose episode ends,
+is not a start.
+"""
+
+from typing import Any
+
+import numpy as np
+
+from core.common.errors import Bound, PrimerError
+from core.envs.env import make_env
+from core.learn.options_env import menu_runs
+from core.learn.start_states import StartState
+from core.store.option_ends import RunEnd, run_seed
+from core.store.replay import env_action
+from core.store.workspace import Workspace
+
+START_RUNS = Bound(1, 2000, "each is a run of the option before training starts")
+DEFAULT_START_RUNS = 100
+"""Runs of the earlier option that make the start states: enough different layouts that PPO
+does not learn one, few enough to take seconds."""
+
+
+def option_end_starts(ws: Workspace, name: str, runs: int, first_seed: int) -> list[StartState]:
+    """The states where primitive `name`, run as its option from `runs` resets (`first_seed`,
+    `first_seed + 1`, ...), ended at its goal: at most one a run, none from a run that did not."""
+    START_RUNS.check("runs of the option before", runs)
+    (run,) = menu_runs(ws, [name])
+    if run.option is None:
+        raise PrimerError(
+            f"{name!r} runs a fixed number of steps: to start where it ends at its goal it must end"
+            " there (train it with `--ends-at-goal`)"
+        )
+    env: Any = make_env(ws.env_id, ws.env_kwargs)
+    out: list[StartState] = []
+    try:
+        for seed in range(first_seed, first_seed + runs):
+            obs, _ = env.reset(seed=seed)
+            obs = np.asarray(obs)
+            run.policy.reset(run_seed(seed, 0))
+            end, actions = RunEnd(run.option, 1), []
+            while True:
+                a = run.policy.act_batch(obs[None])[0]
+                before = obs
+                obs, _, term, trunc, _ = env.step(env_action(np.asarray(a)))
+                obs = np.asarray(obs)
+                actions.append(a)
+                if term or trunc:  # the episode is over: nothing to start from
+                    break
+                if end.step(before, a, obs):
+                    if end.at_goal:
+                        out.append(StartState(seed, np.asarray(actions)))
+                    break
+    finally:
+        env.close()
+    if not out:
+        raise PrimerError(
+            f"{name!r} did not end at its goal in any of {runs} runs from the env's start: there is"
+            " nowhere to start from (train it further, or start from the env's own start)"
+        )
+    return out
