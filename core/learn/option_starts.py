@@ -15,7 +15,8 @@ import numpy as np
 
 from core.common.errors import Bound, PrimerError
 from core.envs.env import make_env
-from core.learn.options_env import menu_runs
+from core.learn.option_chain import chain_of
+from core.learn.options_env import MenuRun, menu_runs
 from core.learn.start_states import StartState
 from core.store.option_ends import RunEnd, run_seed
 from core.store.replay import env_action
@@ -29,39 +30,53 @@ does not learn one, few enough to take seconds."""
 
 def option_end_starts(ws: Workspace, name: str, runs: int, first_seed: int) -> list[StartState]:
     """The states where primitive `name`, run as its option from `runs` resets (`first_seed`,
-    `first_seed + 1`, ...), ended at its goal: at most one a run, none from a run that did not."""
+    `first_seed + 1`, ...), ended at its goal: at most one a run, none from a run that did not.
+    A primitive itself trained after another runs after its chain (`core.learn.option_chain`),
+    each option of it from where the one before ended; a run whose chain stops short is none."""
     START_RUNS.check("runs of the option before", runs)
-    (run,) = menu_runs(ws, [name])
-    if run.option is None:
-        raise PrimerError(
-            f"{name!r} runs a fixed number of steps: to start where it ends at its goal it must end"
-            " there (train it with `--ends-at-goal`)"
-        )
+    names = chain_of(ws, name)
+    chain = menu_runs(ws, names)
+    for run in chain:
+        if run.option is None:
+            raise PrimerError(
+                f"{run.name!r} runs a fixed number of steps: to start where it ends at its goal it"
+                " must end there (train it with `--ends-at-goal`)"
+            )
     env: Any = make_env(ws.env_id, ws.env_kwargs)
     out: list[StartState] = []
     try:
         for seed in range(first_seed, first_seed + runs):
             obs, _ = env.reset(seed=seed)
-            obs = np.asarray(obs)
-            run.policy.reset(run_seed(seed, 0))
-            end, actions = RunEnd(run.option, 1), []
-            while True:
-                a = run.policy.act_batch(obs[None])[0]
-                before = obs
-                obs, _, term, trunc, _ = env.step(env_action(np.asarray(a)))
-                obs = np.asarray(obs)
-                actions.append(a)
-                if term or trunc:  # the episode is over: nothing to start from
+            actions: list[Any] = []
+            for k, run in enumerate(chain):
+                obs, reached = _run_option(env, run, np.asarray(obs), run_seed(seed, k), actions)
+                if not reached:
                     break
-                if end.step(before, a, obs):
-                    if end.at_goal:
-                        out.append(StartState(seed, np.asarray(actions)))
-                    break
+            else:
+                out.append(StartState(seed, np.asarray(actions)))
     finally:
         env.close()
     if not out:
+        how = f"after {' then '.join(names[:-1])}" if len(names) > 1 else "from the env's start"
         raise PrimerError(
-            f"{name!r} did not end at its goal in any of {runs} runs from the env's start: there is"
-            " nowhere to start from (train it further, or start from the env's own start)"
+            f"{name!r} did not end at its goal in any of {runs} runs {how}: there is nowhere to"
+            " start from (train it further, or start from the env's own start)"
         )
     return out
+
+
+def _run_option(env: Any, run: MenuRun, obs: np.ndarray, seed: int, actions: list[Any]) -> tuple[Any, bool]:
+    """Run `run`'s option from `obs` until it ends, its actions appended to `actions`: the last
+    observation, and whether it ended at its goal (not at its cap, nor with the episode)."""
+    run.policy.reset(seed)
+    end = RunEnd(run.option, 1)
+    while True:
+        a = run.policy.act_batch(obs[None])[0]
+        before = obs
+        obs, _, term, trunc, _ = env.step(env_action(np.asarray(a)))
+        obs = np.asarray(obs)
+        actions.append(a)
+        if term or trunc:  # the episode is over: nothing to start from
+            return obs, False
+        if end.step(before, a, obs):
+            return obs, bool(end.at_goal)

@@ -102,3 +102,22 @@ def test_the_cli_trains_after_an_option_and_refuses_what_does_not_apply(
     ):
         code, _, err = run_cli("train-primitive", "third", *flags, "--steps", "512")
         assert code == 2 and said in err and "Traceback" not in err
+
+
+def test_a_chain_runs_each_option_from_where_the_one_before_ended(trained: Workspace) -> None:
+    from core.learn.option_chain import ChainPolicy, chain_of, chain_runs
+    from core.store.episodes import list_episodes, record
+
+    option(trained)
+    spec = dataclasses.replace(ppo_spec(trained, "second", 512), after="first", ends=EASY)
+    assert wait_job(trained, submit_goal_primitive(trained, spec).id).state == "done"
+    assert chain_of(trained, "second") == ["first", "second"]
+    starts = option_end_starts(trained, "second", 8, 500_500)  # first, then second, each to its goal
+    alone = option_end_starts(trained, "first", 8, 500_500)
+    by_seed = {s.seed: len(s.actions) for s in alone}
+    assert starts and all(len(s.actions) > by_seed[s.seed] for s in starts)
+    policy = ChainPolicy(chain_runs(trained, ["first", "second"]))
+    (ep,) = record(trained, 1, seed=42, policy=policy)
+    assert ep.policy == "first+second" == policy.name
+    assert policy.stage == 1  # the first ended at its goal, the second ran to the episode's end
+    assert [e.id for e in list_episodes(trained) if e.policy == "first+second"] == [ep.id]

@@ -33,6 +33,7 @@ from core.learn.discriminator import (
     load_discriminator,
 )
 from core.learn.goal_options import option_of
+from core.learn.option_chain import chain_of
 from core.learn.option_starts import DEFAULT_START_RUNS, option_end_starts
 from core.learn.policy_store import load_ppo
 from core.learn.ppo import CANDIDATES, DEFAULT_CANDIDATES, PPOConfig, make_vec_env
@@ -101,11 +102,12 @@ class GoalPrimitiveSpec(JobSpec):
         named in the workspace now, not in a job's copy after it started; the primitive it
         starts after ends at its goal."""
         load_discriminator(ws, self.goal, self.disc_version)
-        if self.after is not None and option_of(ws, self.after) is None:
-            raise PrimerError(
-                f"{self.after!r} runs a fixed number of steps: to start where it ends at its goal"
-                " it must end there (train it with `--ends-at-goal`)"
-            )
+        for name in chain_of(ws, self.after) if self.after is not None else []:
+            if option_of(ws, name) is None:
+                raise PrimerError(
+                    f"{name!r} runs a fixed number of steps: to start where it ends at its goal"
+                    " it must end there (train it with `--ends-at-goal`)"
+                )
 
     @classmethod
     def from_json(cls, raw: Any) -> "GoalPrimitiveSpec":
