@@ -35,6 +35,7 @@ from core.jobs.settings import command_cluster, job_settings, overridden
 from core.learn.discriminator import get_discriminator_info, list_discriminators
 from core.learn.evaluation import EvalConfig, Mean, Success, evaluate, evaluate_both
 from core.learn.limits import PAIRS, ROUNDS
+from core.learn.option_chain import ChainPolicy, chain_of, chain_runs
 from core.learn.ppo import CANDIDATES, DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig
 from core.learn.primitive_config import TaskConfig
 from core.learn.primitives import get_primitive, list_primitives, load_policy
@@ -43,6 +44,7 @@ from core.store.demonstrations import list_demos
 from core.store.episodes import RECORD_EPISODES, list_episodes, record
 from core.store.goals import add_goal_from_preset, get_goal, list_goals
 from core.store.labels import label_counts
+from core.store.option_ends import GoalEnd
 from core.store.presets import load_preset
 from core.store.workspace import Workspace
 
@@ -302,7 +304,10 @@ class CaseStudy:
         def submit() -> Job:
             spec = goal_primitive_spec(self.ws, name, self.study.primitives[name], self.cfg.primitive_steps)
             ppo = PPOConfig.from_json(spec.ppo.to_json() | self.cfg.ppo)  # absorbing, gamma: the goal's
-            return submit_goal_primitive(self.ws, replace(spec, ppo=ppo, candidates=self.cfg.candidates))
+            spec = replace(spec, ppo=ppo, candidates=self.cfg.candidates)
+            if self.study.ends_at_goal:  # an option, trained from where the one before it ends
+                spec = replace(spec, ends=GoalEnd(), after=self.study.after.get(name))
+            return submit_goal_primitive(self.ws, spec)
 
         return ensure_job(self.ws, name, GoalPrimitiveSpec.kind, submit)
 
@@ -347,7 +352,13 @@ class CaseStudy:
                 **extra,
             )
             t0 = time.monotonic()
-            jobs |= {n: self.start_primitive(n) for n, g in study.primitives.items() if g in stage.goals}
+            for n in [n for n, g in study.primitives.items() if g in stage.goals]:
+                before = study.after.get(n)  # its starts are where that one ends: it is needed first
+                if before is not None and before in jobs and before not in finished:
+                    self._phase(f"primitive {before}", t0, **self.finish_primitive(before, jobs[before]))
+                    finished.add(before)
+                    t0 = time.monotonic()
+                jobs[n] = self.start_primitive(n)
             # A later stage labels on episodes of this primitive: it is needed before that stage.
             later = [s.on for s in study.stages[k + 1 :] if s.on in jobs and s.on not in finished]
             for name in later:
@@ -360,17 +371,18 @@ class CaseStudy:
             t0 = time.monotonic()
 
     def record_for(self, stage: Stage, k: int) -> range:
-        """Episodes of the stage's primitive (recorded once), as a range of episode ids."""
+        """Episodes of the stage's primitive (recorded once), as a range of episode ids: after
+        its chain where it was trained after another (each option of it to its goal, then it to
+        the episode's end), else from the env's start."""
         assert stage.on is not None
-        mine = [e for e in list_episodes(self.ws) if e.policy == stage.on]
+        chain = chain_of(self.ws, stage.on)
+        policy: Any = (
+            ChainPolicy(chain_runs(self.ws, chain)) if len(chain) > 1 else load_policy(self.ws, stage.on)
+        )
+        mine = [e for e in list_episodes(self.ws) if e.policy == policy.name]
         if len(mine) < self.cfg.stage_episodes:
-            record(
-                self.ws,
-                self.cfg.stage_episodes - len(mine),
-                seed=self.cfg.seed + 200 * k,
-                policy=load_policy(self.ws, stage.on),
-            )
-        mine = [e for e in list_episodes(self.ws) if e.policy == stage.on]
+            record(self.ws, self.cfg.stage_episodes - len(mine), seed=self.cfg.seed + 200 * k, policy=policy)
+        mine = [e for e in list_episodes(self.ws) if e.policy == policy.name]
         return range(mine[0].id, mine[-1].id + 1)
 
     def demonstrations(self) -> None:

@@ -6,6 +6,8 @@ settings `CaseStudyConfig` holds (`study_config`).
 from dataclasses import dataclass, field
 from typing import Any
 
+from core.common.errors import PrimerError
+
 
 @dataclass(frozen=True)
 class Stage:
@@ -45,6 +47,28 @@ class Study:
     settings: dict[str, Any] = field(default_factory=dict)
     """`CaseStudyConfig` fields this study sets otherwise than the defaults (budgets sized to
     its env); a user's own settings override them."""
+    ends_at_goal: bool = False
+    """The goal primitives are options that end at their goal (by the default rule), wherever
+    they run: in previews, the chains of `after` and a policy over them."""
+    after: dict[str, str] = field(default_factory=dict)
+    """Primitive -> the primitive it is trained after (a curriculum: from where that one, run
+    as its option after its own chain, ends at its goal). Those primitives end at their goal."""
+    task_over: tuple[str, ...] = ()
+    """The task is a policy over these primitives, trained on the reward learned from the
+    demonstrations; empty: a primitive acting in the env, trained in rounds with judged pairs."""
+
+    def __post_init__(self) -> None:
+        """A kit's study that names a primitive it does not make is said when the kit loads."""
+        names = set(self.primitives)
+        wrong = sorted({*self.after, *self.after.values(), *self.task_over} - names)
+        if wrong:
+            raise PrimerError(
+                f"case study {self.name!r} names primitives it does not make: {', '.join(wrong)}"
+            )
+        if self.after and not self.ends_at_goal:
+            raise PrimerError(
+                f"case study {self.name!r} trains after options: its primitives must end at their goal"
+            )
 
     @property
     def goals(self) -> tuple[str, ...]:
