@@ -203,6 +203,9 @@ class OverConfig:
     """What pays it: "goal" (a goal's discriminator) or "reward" (a learned reward model)."""
     reward_name: str
     reward_version: int
+    env_steps: int | None = None
+    """The env steps its training took, every step of every decision's run (None: trained
+    before they were counted)."""
 
     def __post_init__(self) -> None:
         # Read back from a row as well: a segment of 0 would end every fixed run at once.

@@ -10,6 +10,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from core.learn.discriminator import load_discriminator
 from core.learn.evaluation import EvalConfig, run_episodes
@@ -38,6 +39,9 @@ def test_a_policy_over_primitives_trains_and_acts_as_one_policy(trained: Workspa
     config = info.config_as(OverConfig)
     assert info.kind == "over" and config.menu == ("reach", "fixed") and config.segment == 6
     assert config.reward == "goal" and config.reward_name == "stable" and config.reward_version == 1
+    # Its env steps are every step of every run: more than its decisions, each a run of 1-30.
+    assert config.env_steps is not None and config.steps < config.env_steps <= 30 * job["step"]
+    assert job["result"]["env_steps"] == config.env_steps
     # As one policy, its most likely actions are those of its env's runs, step for step.
     policy = load_any_policy(trained, "top", deterministic=True)
     assert isinstance(policy, OverPolicy)
@@ -231,3 +235,19 @@ def test_policies_over_primitives_compose_level_by_level(
     ):
         code, _, err = run_cli(*args)
         assert code == 2 and "levels deep" in err and "Traceback" not in err, (args, err)
+
+
+def test_a_checkpoints_env_steps_are_read_back_checked(tmp_path: Path) -> None:
+    from core.common.errors import PrimerError
+    from core.jobs.kinds.training import checkpoint_env_steps
+
+    state = tmp_path / "state.json"
+    assert checkpoint_env_steps(tmp_path, 0) == 0  # no checkpoint yet
+    state.write_text(json.dumps({"num_timesteps": 256}))
+    assert checkpoint_env_steps(tmp_path, 256) == 256  # written before they were counted: one a step
+    state.write_text(json.dumps({"num_timesteps": 256, "env_steps": 4100}))
+    assert checkpoint_env_steps(tmp_path, 256) == 4100
+    for bad in (-1, 1.5, "many", 2**70):
+        state.write_text(json.dumps({"num_timesteps": 256, "env_steps": bad}))
+        with pytest.raises(PrimerError, match="env_steps must be a whole number"):
+            checkpoint_env_steps(tmp_path, 256)

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 from core.common.errors import PrimerError
 from core.common.seeds import training_seed
 from core.envs.env import EnvRef
-from core.jobs.kinds.training import train_ppo
+from core.jobs.kinds.training import train_ppo_counted
 from core.jobs.queue import enqueue
 from core.jobs.record import Job
 from core.jobs.registry import check_free_name
@@ -210,9 +210,9 @@ def over_unit(
 
     venv = DummyVecEnv([one for _ in range(cfg.n_envs)])
     venv.seed(training_seed(cfg.seed))
-    model = train_ppo(w, venv, cfg, steps)
+    model, env_steps = train_ppo_counted(w, venv, cfg, steps)
     venv.close()
-    return {"steps": int(model.num_timesteps)}
+    return {"steps": int(model.num_timesteps), "env_steps": env_steps}
 
 
 @dataclass(frozen=True)
@@ -220,6 +220,7 @@ class OverPrimitiveResult:
     primitive: str | None
     steps: int
     seconds: float | None = None
+    env_steps: int | None = None
 
     def to_json(self) -> dict[str, Any]:
         return without_none(self)
@@ -252,6 +253,7 @@ def run(ctx: "JobContext", spec: OverPrimitiveSpec) -> OverPrimitiveResult:
         reward=spec.reward,
         reward_name=spec.reward_name,
         reward_version=spec.reward_version,
+        env_steps=int(out["env_steps"]),
     )
     model = load_ppo(ctx.dir / work.folder)
     ctx.check_owned()
@@ -268,7 +270,7 @@ def run(ctx: "JobContext", spec: OverPrimitiveSpec) -> OverPrimitiveResult:
         steps=int(out["steps"]),
         seconds=seconds,
     )
-    return OverPrimitiveResult(prim.name, prim.steps, round(seconds, 1))
+    return OverPrimitiveResult(prim.name, prim.steps, round(seconds, 1), config.env_steps)
 
 
 KIND = JobKind(OverPrimitiveSpec, run, OverPrimitiveResult, makes_primitive=True)

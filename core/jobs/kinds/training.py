@@ -25,12 +25,18 @@ class PPOProgress(BaseCallback):
     (the settings and the run's total steps) it sets the entropy bonus of each update."""
 
     def __init__(
-        self, w: WorkContext, every: int | None = None, entropy: tuple[PPOConfig, int] | None = None
+        self,
+        w: WorkContext,
+        every: int | None = None,
+        entropy: tuple[PPOConfig, int] | None = None,
+        env_steps: int = 0,
     ) -> None:
         super().__init__()
         self.w, self.every, self.entropy = w, every, entropy
         self.rewards: list[float] = []
         self.next_ckpt = 0
+        self.env_steps = env_steps
+        """Env steps so far: one a PPO step, or a policy over primitives' whole run (`run_steps`)."""
 
     def _on_training_start(self) -> None:
         if self.every:
@@ -38,6 +44,7 @@ class PPOProgress(BaseCallback):
 
     def _on_step(self) -> bool:
         self.rewards.append(float(np.mean(self.locals["rewards"])))
+        self.env_steps += sum(int(info.get("run_steps", 1)) for info in self.locals.get("infos") or ())
         return not self.w.cancel_requested
 
     def _on_rollout_end(self) -> None:
@@ -57,14 +64,34 @@ class PPOProgress(BaseCallback):
         # this runner stops it here, and its folder may be another job's now.
         self.w.progress(self.num_timesteps, force=due, **metrics)
         if due:
-            save_checkpoint(self.model, self.w.dir)  # type: ignore[arg-type]
+            save_checkpoint(self.model, self.w.dir, self.env_steps)  # type: ignore[arg-type]
             self.w.saved()
             self.next_ckpt += every
 
 
-def save_checkpoint(model: PPO, ckpt: Path) -> None:
+def save_checkpoint(model: PPO, ckpt: Path, env_steps: int | None = None) -> None:
     save_policy(model, ckpt, optimizer=True)
-    write_bytes_atomic(ckpt / "state.json", json.dumps({"num_timesteps": int(model.num_timesteps)}).encode())
+    state = {"num_timesteps": int(model.num_timesteps)}
+    if env_steps is not None:
+        state["env_steps"] = int(env_steps)
+    write_bytes_atomic(ckpt / "state.json", json.dumps(state).encode())
+
+
+def checkpoint_env_steps(ckpt: Path, steps: int) -> int:
+    """The env steps a checkpoint of `steps` PPO steps took (written since they were counted;
+    before, one a step). Its weights are written first, so a run stopped between the two files
+    counts the steps of its checkpoint before: close, not exact."""
+    state = ckpt / "state.json"
+    if not state.exists():
+        return 0
+    try:
+        raw = stored_loads(read_bounded(state, MAX_JSON_FILE))
+    except (OSError, ValueError, RecursionError) as exc:
+        raise PrimerError(f"the checkpoint {shown(str(state))} is damaged ({shown(str(exc), 200)})") from exc
+    count = raw.get("env_steps", steps) if isinstance(raw, dict) else None
+    if not is_int(count) or not 0 <= count <= 2**62:
+        raise PrimerError(f"the checkpoint {shown(str(state))} is damaged: env_steps must be a whole number")
+    return int(count)
 
 
 def checkpoint_steps(ckpt: Path, total: int) -> int:
@@ -89,6 +116,12 @@ def checkpoint_steps(ckpt: Path, total: int) -> int:
 def train_ppo(w: WorkContext, venv: Any, cfg: PPOConfig, total: int) -> PPO:
     """One PPO run to `total` steps with its checkpoint in `w.dir`, resumed from it if it holds
     one; a finished or cancelled run leaves its last state there."""
+    return train_ppo_counted(w, venv, cfg, total)[0]
+
+
+def train_ppo_counted(w: WorkContext, venv: Any, cfg: PPOConfig, total: int) -> tuple[PPO, int]:
+    """`train_ppo`, and the env steps the run took in all, a resumed one's before it included:
+    one a PPO step, or for a policy over primitives each decision's whole run."""
     tb = str(w.logs)
     # PPO learns in whole rollouts: a run of 2,000 steps ends at 2,048, and so does its last
     # checkpoint, which a resume then takes as finished.
@@ -103,15 +136,19 @@ def train_ppo(w: WorkContext, venv: Any, cfg: PPOConfig, total: int) -> PPO:
     else:
         model = PPO("MlpPolicy", venv, tensorboard_log=tb, **ppo_kwargs(cfg))
     w.progress(done, force=True)
+    progress = PPOProgress(
+        w, cfg.checkpoint_every, (cfg, total), checkpoint_env_steps(w.dir, done) if done else 0
+    )
     if total > done:
         model.learn(
             total_timesteps=total - done,
-            callback=PPOProgress(w, cfg.checkpoint_every, (cfg, total)),
+            callback=progress,
             reset_num_timesteps=done == 0,
             tb_log_name=f"ppo-seed{cfg.seed}",
         )
         w.progress(int(model.num_timesteps), force=True)  # still this job's (`_on_rollout_end`)
-        save_checkpoint(model, w.dir)  # cancelled or finished: a resumed job picks up from here
+        # Cancelled or finished: a resumed job picks up from here.
+        save_checkpoint(model, w.dir, progress.env_steps)
         w.saved()
     w.progress(int(model.num_timesteps), force=True)
-    return model
+    return model, progress.env_steps
