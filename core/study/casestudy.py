@@ -29,6 +29,13 @@ from core.feedback.scripted_demonstrator import DEMONSTRATIONS
 from core.jobs import Job, list_jobs, wait_job
 from core.jobs.kinds.discriminator import discriminator_spec, submit_discriminator
 from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec, goal_primitive_spec, submit_goal_primitive
+from core.jobs.kinds.over_primitive import (
+    DEFAULT_DECISIONS,
+    OVER_PPO,
+    OverPrimitiveSpec,
+    over_primitive_spec,
+    submit_over_primitive,
+)
 from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec
 from core.jobs.registry import kinds, resume_checked
 from core.jobs.settings import command_cluster, job_settings, overridden
@@ -37,7 +44,7 @@ from core.learn.evaluation import EvalConfig, Mean, Success, evaluate, evaluate_
 from core.learn.limits import PAIRS, ROUNDS
 from core.learn.option_chain import ChainPolicy, chain_of, chain_runs
 from core.learn.ppo import CANDIDATES, DEFAULT_CANDIDATES, PPO_STEPS, PPOConfig
-from core.learn.primitive_config import TaskConfig
+from core.learn.primitive_config import OverConfig, TaskConfig
 from core.learn.primitives import get_primitive, list_primitives, load_policy
 from core.store.comparisons import list_comparisons
 from core.store.demonstrations import list_demos
@@ -75,6 +82,9 @@ class CaseStudyConfig:
     `--set` also take its old name, `land_steps` (`RENAMED`)."""
     task_rounds: int = 5
     """Rounds of the task primitive's PPO, judged pairs between them."""
+    task_decisions: int = DEFAULT_DECISIONS
+    """PPO steps, in decisions, of a task that is a policy over primitives (`Study.task_over`):
+    each decision runs a primitive to its end."""
     task_candidates: int = 3
     """Learners of the task primitive trained one after another (PPO seeds `seed`, `seed + 1`,
     ...) while none has a round that succeeds on `enough` of its validation episodes; the later
@@ -115,6 +125,7 @@ SETTING_BOUNDS = {
     "labels": Bound(1, 100_000, "each is a label the scripted person gives"),
     "primitive_steps": PPO_STEPS,
     "task_steps": PPO_STEPS,
+    "task_decisions": PPO_STEPS,
     "candidates": CANDIDATES,
     "task_candidates": CANDIDATES,
     "demonstrations": DEMONSTRATIONS,
@@ -417,6 +428,9 @@ class CaseStudy:
         )
 
     def task(self) -> None:
+        if self.study.task_over:
+            self.task_over()
+            return
         from core.jobs.kinds.reward_primitive import reward_primitive_spec, submit_reward_primitive
         from core.learn.ppo import task_ppo_config
         from core.learn.reward_model import (
@@ -471,6 +485,42 @@ class CaseStudy:
             kept_round=made.kept_round,
             learners=made.learners,
             kept_learner=made.kept_candidate or 0,
+        )
+
+    def task_over(self) -> None:
+        """The task as a policy over the study's primitives, on the reward learned from the
+        demonstrations' comparisons (one PPO run: its decisions are whole runs of them)."""
+        from core.learn.reward_model import (
+            RewardConfig,
+            get_reward_model_info,
+            list_reward_models,
+            train_reward_model,
+        )
+
+        t0 = time.monotonic()
+        task = self.study.task
+        if not any(m.name == task for m in list_reward_models(self.ws)):
+            train_reward_model(self.ws, task, RewardConfig(sources=("demo",), seed=self.cfg.seed))
+        first = get_reward_model_info(self.ws, task, 1)
+        if task not in {p.name for p in list_primitives(self.ws)}:
+            ppo = PPOConfig.from_json(replace(OVER_PPO, seed=self.cfg.seed).to_json() | self.cfg.ppo)
+
+            def submit() -> Job:
+                spec = over_primitive_spec(
+                    self.ws, task, self.study.task_over, "reward", task, self.cfg.task_decisions
+                )
+                return submit_over_primitive(self.ws, replace(spec, segment=self.study.segment, ppo=ppo))
+
+            job = ensure_job(self.ws, task, OverPrimitiveSpec.kind, submit)
+            wait_done(self.ws, job, f"primitive {task}", self.progress)
+        made = get_primitive(self.ws, task).config_as(OverConfig)
+        self._phase(
+            f"primitive {task}",
+            t0,
+            ppo_steps=made.env_steps,
+            decisions=made.steps,
+            menu=list(made.menu),
+            reward_accuracy=first.metrics["accuracy"],
         )
 
     def bc(self) -> None:

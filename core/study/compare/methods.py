@@ -19,7 +19,7 @@ from core.common.text import path_text
 from core.envs.kits.study import Study
 from core.learn.evaluation import EvalConfig, evaluate_both
 from core.learn.ppo import PPOConfig
-from core.learn.primitive_config import DaggerConfig, TaskConfig
+from core.learn.primitive_config import DaggerConfig, OverConfig, TaskConfig
 from core.learn.primitives import PrimitiveInfo, get_primitive, list_primitives
 from core.store.workspace import Workspace
 from core.study.casestudy import CaseStudyConfig, ensure_job, run_casestudy, wait_done
@@ -125,23 +125,20 @@ def run_primer(unit: Unit) -> Row:
         )
         land = get_primitive(ws, unit.study.task)
         offset = primitive_steps(ws)
+        over = land.config if isinstance(land.config, OverConfig) else None
+        # A policy over primitives is one run, kept as it ends: no rounds, none watched to pick one.
+        watched = 0 if over else len(made_in_rounds(land).rounds) * cfg.validation_episodes
         feedback = Feedback(
             labels=report.feedback.labels,
             demonstration_choices=report.feedback.demonstration_choices,
             demonstration_comparisons=report.comparisons["demo"],
             judged_pairs=report.comparisons["judge"],
-            validation_episodes=len(made_in_rounds(land).rounds) * cfg.validation_episodes,
+            validation_episodes=watched,
         )
-        return success_row(
-            ws,
-            unit,
-            "primer",
-            unit.study.task,
-            feedback,
-            offset + made_in_rounds(land).steps,
-            t0,
-            curve=rounds_curve(land, offset),
-        )
+        # Its env steps are every step of every decision's run.
+        steps = (over.env_steps or 0) if over else made_in_rounds(land).steps
+        curve = () if over else rounds_curve(land, offset)
+        return success_row(ws, unit, "primer", unit.study.task, feedback, offset + steps, t0, curve=curve)
 
 
 def run_bc(unit: Unit) -> Row:
