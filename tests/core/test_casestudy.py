@@ -79,7 +79,10 @@ def test_casestudy_needs_lunarlander(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert main(["casestudy", "lunarlander", "-w", str(root)]) == 2
     assert "needs a LunarLander-v3 workspace" in capsys.readouterr().err
     assert main(["casestudy", "nope", "-w", str(root)]) == 2
-    assert "no case study 'nope' (there are: doorkey, doorkey-8x8, lunarlander)" in capsys.readouterr().err
+    assert (
+        "no case study 'nope' (there are: doorkey, doorkey-8x8, doorkey-8x8-curriculum, lunarlander)"
+        in capsys.readouterr().err
+    )
 
 
 @pytest.mark.slow  # one of the longest end-to-end runs: `make test-slow` runs it

@@ -422,29 +422,36 @@ def test_the_minigrid_planner_reaches_the_goal(env_id: str) -> None:
     assert obs.shape == env.observation_space.shape and env.observation_space.contains(obs)
 
 
-@pytest.mark.parametrize("study", ["doorkey", "doorkey-8x8"])
+@pytest.mark.parametrize("study", ["doorkey", "doorkey-8x8", "doorkey-8x8-curriculum"])
 def test_each_doorkey_study_has_presets_that_read_its_grid(study: str) -> None:
-    """The goals' predicates hold exactly where the planner holds the key and opens the door."""
+    """The goals' predicates hold exactly where the planner holds the key, opens the door and
+    stands on the goal square."""
     from core.envs.kits.minigrid import planner
     from core.store.presets import load_preset
     from core.study.casestudy import find_study
 
     s = find_study(study)
-    key, opened = (load_preset(f"{s.presets}:{g}") for g in ("key", "open"))
+    key, opened, goal = (load_preset(f"{s.presets}:{g}") for g in ("key", "open", "goal"))
+    assert set(s.goals) <= {"key", "open", "goal"}
     env = make_env(s.env_id)
     obs, _ = env.reset(seed=3)
-    seen = {"key": False, "open": False}
+    seen = {"key": False, "open": False, "goal": False}
     for _ in range(200):
         u = env.unwrapped
         door = any(c is not None and c.type == "door" and c.is_open for c in u.grid.grid)
         holding = u.carrying is not None and u.carrying.type == "key"
+        there = u.grid.get(*u.agent_pos) is not None and u.grid.get(*u.agent_pos).type == "goal"
         assert bool(key.holds(obs[None])[0]) == holding and bool(opened.holds(obs[None])[0]) == door
+        assert bool(goal.holds(obs[None])[0]) == there
         seen["key"] |= holding
         seen["open"] |= door
+        seen["goal"] |= there
         obs, _, term, trunc, _ = env.step(planner(env, obs))
         if term or trunc:
+            u = env.unwrapped
+            seen["goal"] |= bool(goal.holds(obs[None])[0]) and u.grid.get(*u.agent_pos).type == "goal"
             break
-    assert seen == {"key": True, "open": True}
+    assert seen == {"key": True, "open": True, "goal": True}
 
 
 def _code_tokens(path: Path) -> list[tuple[int, str]]:

@@ -166,16 +166,7 @@ class MiniGridKit(GenericKit):
         # reward they reach the goal of DoorKey-5x5 on 0.98 [0.90, 1.00] of unseen seeds after
         # 200k steps, where the generic whole-task settings (16 x 1,024 steps, gamma 0.999) reach
         # it 0 times (docs/doorkey.md). The generic absorbing end and starts along demonstrations.
-        return super().task_ppo() | {
-            "n_envs": 8,
-            "n_steps": 128,
-            "batch_size": 64,
-            "n_epochs": 10,
-            "gamma": 0.99,
-            "gae_lambda": 0.95,
-            "ent_coef": 0.0,
-            "learning_rate": 2.5e-4,
-        }
+        return super().task_ppo() | MINIGRID_PPO
 
     def case_study(self) -> "Study":
         """DoorKey: `key` (holding it) labelled on random episodes, `fetch` trained on it; `open`
@@ -187,12 +178,38 @@ class MiniGridKit(GenericKit):
 
     def case_studies(self) -> "tuple[Study, ...]":
         """DoorKey on the 5x5 grid (`doorkey`) and on the 8x8 grid (`doorkey-8x8`), whose own
-        reward PPO has not learned from in 1M steps (docs/doorkey.md)."""
+        reward PPO has not learned from in 1M steps (docs/doorkey.md), and on the 8x8 grid as a
+        curriculum of goals (`doorkey-8x8-curriculum`)."""
         return (
             self.case_study(),
             self._doorkey(
                 "doorkey-8x8", "MiniGrid-DoorKey-8x8-v0", "minigrid-doorkey-8x8", "8x8", judge="judge"
             ),
+            self._curriculum(
+                "doorkey-8x8-curriculum", "MiniGrid-DoorKey-8x8-v0", "minigrid-doorkey-8x8", "8x8"
+            ),
+        )
+
+    def _curriculum(self, name: str, env_id: str, presets: str, grid: str) -> "Study":
+        """DoorKey as a curriculum of goals, each primitive an option that ends at its goal and
+        trained from where the one before ends: `key` labelled on random episodes, `fetch` on
+        it; `open` labelled on episodes of `fetch`, `unlock` trained after it; `goal` (the goal
+        square) labelled on episodes of `fetch` then `unlock`, `finish` trained after them; the
+        task a policy over the three on the reward learned from the demonstrations."""
+        from dataclasses import replace
+
+        from core.envs.kits.study import Stage
+
+        return replace(
+            self._doorkey(name, env_id, presets, grid, judge="judge"),
+            stages=(Stage(("key",)), Stage(("open",), on="fetch"), Stage(("goal",), on="unlock")),
+            primitives={"fetch": "key", "unlock": "open", "finish": "goal"},
+            about=f"MiniGrid DoorKey {grid} as a curriculum: fetch, unlock and finish as options, the task"
+            " over them",
+            ends_at_goal=True,
+            after={"unlock": "fetch", "finish": "unlock"},
+            task_over=("fetch", "unlock", "finish"),
+            settings=DOORKEY_SETTINGS | {"primitive_steps": 300_000, "ppo": dict(MINIGRID_PPO)},
         )
 
     @staticmethod
@@ -214,6 +231,18 @@ class MiniGridKit(GenericKit):
             settings=DOORKEY_SETTINGS,
         )
 
+
+MINIGRID_PPO = {
+    "n_envs": 8,
+    "n_steps": 128,
+    "batch_size": 64,
+    "n_epochs": 10,
+    "gamma": 0.99,
+    "gae_lambda": 0.95,
+    "ent_coef": 0.0,
+    "learning_rate": 2.5e-4,
+}
+"""rl-zoo's PPO settings for MiniGrid."""
 
 DOORKEY_SETTINGS = {
     "labels": 200,
