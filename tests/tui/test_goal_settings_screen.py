@@ -250,5 +250,9 @@ def test_the_ends_column_says_how_each_primitive_ends() -> None:
     assert (
         ends_text(info(GoalConfig(PPOConfig(), 10, "stable", 1, ends=GoalEnd(0.9, 3, 150)))) == "at goal ≤150"
     )
+    after = GoalConfig(
+        PPOConfig(), 10, "stable", 1, ends=GoalEnd(0.9, 3, 150), after="fetch", after_share=1.0
+    )
+    assert ends_text(info(after)) == "at goal ≤150, after fetch"
     over = OverConfig(PPOConfig(), 10, ("a", "b"), 20, "goal", "stable", 1)
     assert ends_text(info(over)) == "over 2"

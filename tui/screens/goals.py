@@ -81,11 +81,13 @@ def rounded(ppo: PPOConfig, steps: int) -> str:
 
 def ends_text(p: PrimitiveInfo) -> str:
     """How the primitive ends when it runs as an option: at its goal (within at most N steps),
-    or after a demonstration's fixed segment."""
+    or after a demonstration's fixed segment; and the option it was trained after, if any."""
     if isinstance(p.config, OverConfig):  # it runs its menu's primitives, each to its end
         return f"over {len(p.config.menu)}"
-    ends = p.config.ends if isinstance(p.config, GoalConfig) else None
-    return f"at goal ≤{ends.max_steps}" if ends else "fixed"
+    config = p.config if isinstance(p.config, GoalConfig) else None
+    ends = config.ends if config else None
+    after = f", after {config.after}" if config and config.after else ""  # trained where that one ends
+    return (f"at goal ≤{ends.max_steps}" if ends else "fixed") + after
 
 
 class GoalsScreen(PrimerScreen[None]):
