@@ -81,29 +81,35 @@ def checkpoint_env_steps(ckpt: Path, steps: int) -> int:
     """The env steps a checkpoint of `steps` PPO steps took (written since they were counted;
     before, one a step). Its weights are written first, so a run stopped between the two files
     counts the steps of its checkpoint before: close, not exact."""
-    state = ckpt / "state.json"
-    if not state.exists():
+    raw = _state(ckpt)
+    if raw is None:
         return 0
-    try:
-        raw = stored_loads(read_bounded(state, MAX_JSON_FILE))
-    except (OSError, ValueError, RecursionError) as exc:
-        raise PrimerError(f"the checkpoint {shown(str(state))} is damaged ({shown(str(exc), 200)})") from exc
     count = raw.get("env_steps", steps) if isinstance(raw, dict) else None
     if not is_int(count) or not 0 <= count <= 2**62:
-        raise PrimerError(f"the checkpoint {shown(str(state))} is damaged: env_steps must be a whole number")
+        raise PrimerError(
+            f"the checkpoint {shown(str(ckpt / 'state.json'))} is damaged: env_steps must be a whole number"
+        )
     return int(count)
+
+
+def _state(ckpt: Path) -> Any:
+    """The checkpoint's `state.json` as JSON (None: there is none yet), or a `PrimerError`."""
+    state = ckpt / "state.json"
+    if not state.exists():
+        return None
+    try:
+        return stored_loads(read_bounded(state, MAX_JSON_FILE))
+    except (OSError, ValueError, RecursionError) as exc:
+        raise PrimerError(f"the checkpoint {shown(str(state))} is damaged ({shown(str(exc), 200)})") from exc
 
 
 def checkpoint_steps(ckpt: Path, total: int) -> int:
     """Steps of the checkpoint in `ckpt` (0 if there is none); a count that is not a whole
     number from 0 to the run's `total` means the file was not written by this job."""
-    state = ckpt / "state.json"
-    if not state.exists():
+    raw = _state(ckpt)
+    if raw is None:
         return 0
-    try:
-        raw = stored_loads(read_bounded(state, MAX_JSON_FILE))
-    except (OSError, ValueError, RecursionError) as exc:
-        raise PrimerError(f"the checkpoint {shown(str(state))} is damaged ({shown(str(exc), 200)})") from exc
+    state = ckpt / "state.json"
     steps = raw.get("num_timesteps") if isinstance(raw, dict) else None
     if not is_int(steps) or not 0 <= steps <= total:
         raise PrimerError(
