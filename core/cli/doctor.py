@@ -774,9 +774,16 @@ def _rows_problems(ws: Workspace) -> list[str]:
         if len(found) > LABELS_LISTED:
             problems.append(f"goal {goal.name!r}: {len(found) - LABELS_LISTED} label rows more like these")
     if ws.query("SELECT 1 FROM primitives LIMIT 1"):
+        from core.learn.option_chain import chain_of
+        from core.learn.primitive_config import GoalConfig
         from core.learn.primitives import list_primitives
 
-        list_primitives(ws, problems)
+        for p in list_primitives(ws, problems):
+            if isinstance(p.config, GoalConfig) and p.config.after is not None:
+                try:  # the primitives it was trained after are there, and lead back to none of them
+                    chain_of(ws, p.name)
+                except PrimerError as exc:
+                    problems.append(f"primitive {p.name!r}: trained after {p.config.after!r}, but {exc}")
     if ws.query("SELECT 1 FROM discriminators LIMIT 1"):
         from core.learn.discriminator import list_discriminators
 

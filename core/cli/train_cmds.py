@@ -730,8 +730,8 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         "--after-share",
         type=float,
         metavar="F",
-        help="with --after: the share of training episodes that start there (default 1; the rest"
-        " start as the env does)",
+        help="with --after: the share of training episodes that start there, from 0.01 to 1"
+        " (default 1; the rest start as the env does)",
     )
     p.add_argument("--n-envs", type=integer, metavar="K", help="parallel envs (default 16)")
     p.add_argument("--n-steps", type=integer, metavar="T", help="steps per env per rollout (default 128)")

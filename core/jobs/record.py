@@ -95,12 +95,23 @@ def job_dir(ws: Workspace, job_id: int) -> Path:
     return ws.path(f"jobs/{job_id}")
 
 
+MAX_JOB_JSON = 1_000_000
+"""Characters of a job row's JSON column: a spec, its metrics and result are a few KiB."""
+
+
 def stored_object(row: Any, column: str) -> dict[str, Any]:
     """A job row's JSON column as a dict, or a `PrimerError` naming the job and the column. Its
     config is a spec, whose numbers are all finite: a `NaN` there was written outside Primer,
-    and shown as `null` it would read as a default."""
+    and shown as `null` it would read as a default. Primer's own are a few KiB."""
+    raw = row[column]
+    if isinstance(raw, str | bytes) and len(raw) > MAX_JOB_JSON:
+        raise PrimerError(
+            f"job {row['id']}: its {column} in primer.sqlite holds {len(raw):,} characters, more than"
+            f" Primer writes ({MAX_JOB_JSON:,} at most): remove the job or restore the workspace from"
+            " a backup"
+        )
     try:
-        value = stored_loads(row[column])  # an integer too long to read is said in Primer's words
+        value = stored_loads(raw)  # an integer too long to read is said in Primer's words
     except (TypeError, ValueError, RecursionError) as exc:
         raise PrimerError(
             f"job {row['id']}: its {column} in primer.sqlite is not JSON ({exc}); the row was changed"

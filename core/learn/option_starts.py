@@ -9,6 +9,7 @@ prefix that reaches it, replayed exactly. A run that ends at its cap, or whose e
 is not a start.
 """
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -28,11 +29,14 @@ DEFAULT_START_RUNS = 100
 does not learn one, few enough to take seconds."""
 
 
-def option_end_starts(ws: Workspace, name: str, runs: int, first_seed: int) -> list[StartState]:
+def option_end_starts(
+    ws: Workspace, name: str, runs: int, first_seed: int, stop: Callable[[], bool] | None = None
+) -> list[StartState] | None:
     """The states where primitive `name`, run as its option from `runs` resets (`first_seed`,
     `first_seed + 1`, ...), ended at its goal: at most one a run, none from a run that did not.
     A primitive itself trained after another runs after its chain (`core.learn.option_chain`),
-    each option of it from where the one before ended; a run whose chain stops short is none."""
+    each option of it from where the one before ended; a run whose chain stops short is none.
+    None once `stop()` says so (a cancelled job), checked before each run."""
     START_RUNS.check("runs of the option before", runs)
     names = chain_of(ws, name)
     chain = menu_runs(ws, names)
@@ -46,6 +50,8 @@ def option_end_starts(ws: Workspace, name: str, runs: int, first_seed: int) -> l
     out: list[StartState] = []
     try:
         for seed in range(first_seed, first_seed + runs):
+            if stop is not None and stop():
+                return None
             obs, _ = env.reset(seed=seed)
             actions: list[Any] = []
             for k, run in enumerate(chain):

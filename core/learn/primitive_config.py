@@ -10,10 +10,12 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from core.common.errors import PrimerError
+from core.common.numbers import check_setting
 from core.common.typed_json import dump, load
 from core.learn.ppo import PPOConfig
 from core.learn.temperature import check_temperature
 from core.store.demonstrations import SEGMENT_STEPS
+from core.store.goals import check_name
 from core.store.option_ends import GoalEnd
 
 
@@ -122,6 +124,10 @@ class GoalConfig:
 
     def __post_init__(self) -> None:
         check_temperature("a goal primitive's temperature", self.temperature)
+        if self.after is not None:  # it names a primitive, read back from a row as well
+            check_name(self.after, "primitive")
+        if self.after_share is not None:
+            check_setting("a goal primitive's", "after_share", self.after_share, 0.0, 1.0)
 
     def to_json(self) -> dict[str, Any]:
         return without_none(self)

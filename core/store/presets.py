@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from core.common.errors import PrimerError
+from core.common.fileio import MAX_JSON_FILE, read_bounded
 from core.common.jsonl import loads
 from core.common.paths import PRESETS_DIR
 from core.store.goal_settings import check_gamma, check_support_of
@@ -105,10 +106,10 @@ def preset_file(file: str, directory: Path = PRESETS_DIR) -> Path:
 
 
 def read_preset_file(path: Path) -> dict[str, Any]:
-    try:
-        text = path.read_text(encoding="utf-8")
+    try:  # a FIFO or a device there would never end; a huge file is not one Primer ships
+        text = read_bounded(path, MAX_JSON_FILE).decode("utf-8")
     except (OSError, UnicodeDecodeError) as exc:
-        raise PrimerError(f"{path} cannot be read: {exc}") from None
+        raise PrimerError(f"{path} cannot be read as a preset file: {exc}") from None
     # Strict: no NaN, no integer of thousands of digits, no key twice (which would win is a guess).
     data = loads(text, str(path), "is not valid JSON")
     if not isinstance(data, dict) or not isinstance(data.get("goals", {}), dict):

@@ -82,9 +82,13 @@ BOOKKEEPING: dict[tuple[str, str], int | None] = {
     ("jobs", "total"): 0,
     ("jobs", "started_at"): None,
     ("jobs", "finished_at"): None,
+    ("goals", "support_of"): None,
+    ("goals", "gamma"): None,
 }
-"""Cells that only track a job's progress, with the value a new row holds: nothing is derived
-from them, so one changed to another type is put back to that value (the row kept first)."""
+"""Cells with the value a new row holds when nothing is said: a job's progress, which nothing is
+derived from, and a goal's optional settings (NULL: the default). One changed to another type
+is put back to that value (the row copied aside first) rather than the row set aside: a goal
+that labels and discriminators refer to keeps them."""
 
 MIGRATIONS: dict[int, str] = {
     2: """

@@ -611,7 +611,7 @@ def mistyped_advice(cell: Mistyped) -> str:
     return (
         "`primer doctor` lists every such row and how each is mended: `primer doctor --repair`"
         f" sets aside in {ORPHANS}/ (a file of JSON lines) those no other row refers to, and"
-        " puts a job's progress back"
+        " puts a job's progress and a goal's optional settings back"
     )
 
 

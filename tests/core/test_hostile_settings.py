@@ -124,3 +124,50 @@ def test_a_preset_file_is_read_strictly(tmp_path: Path, text: str, said: str) ->
     with pytest.raises(PrimerError, match=said) as caught:
         read_preset_file(tmp_path / "mine.json")
     assert "sys.set_int_max_str_digits" not in str(caught.value)
+
+
+@pytest.mark.parametrize("kind", ["device", "fifo", "huge"])
+def test_a_preset_file_that_is_no_file_or_too_big_is_refused_at_once(tmp_path: Path, kind: str) -> None:
+    import os
+
+    from core.common.errors import PrimerError
+    from core.store.presets import available_presets
+
+    path = tmp_path / "mine.json"
+    if kind == "device":
+        path.symlink_to("/dev/zero")  # read whole, it never ends
+    elif kind == "fifo":
+        os.mkfifo(path)  # opened, it waits for a writer forever
+    else:
+        path.write_bytes(b" " * (17 * 2**20) + b"{}")
+    with pytest.raises(PrimerError, match="cannot be read as a preset file"):
+        available_presets(tmp_path)
+
+
+def test_doctor_repair_puts_a_mistyped_goal_setting_back_to_its_default(run_cli: Run, ws_path: Path) -> None:
+    sql(ws_path, "UPDATE goals SET gamma = 'NaN', support_of = x'00ff' WHERE name = 'stable'")
+    assert_refused(run_cli("goals"), "row 1 of goals holds", "goal's optional settings back")
+    code, out, _ = run_cli("doctor", "--repair")
+    assert code == 0 and "gamma back to nothing" in out and "support_of back to nothing" in out, out
+    code, out, err = run_cli("goals", "--json")
+    assert code == 0, err
+    stable = next(g for g in json.loads(out) if g["name"] == "stable")
+    assert (stable["gamma"], stable["support_of"]) == (None, None)
+    assert list((ws_path / "orphans").glob("rows-*.jsonl"))  # the row as it was, kept aside
+
+
+def test_a_job_config_too_long_to_be_primers_is_said(run_cli: Run, ws_path: Path) -> None:
+    from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec
+    from core.jobs.record import create_job
+    from core.store.workspace import Workspace
+
+    spec = GoalPrimitiveSpec(primitive="p", goal="stable", disc_version=1, steps=64)
+    with Workspace.open(ws_path) as ws:
+        job = create_job(ws, spec.kind, "p", spec.to_json(), spec.total())
+        with ws.transaction() as db:
+            db.execute("UPDATE jobs SET state = 'cancelled' WHERE id = ?", (job.id,))
+    big = json.dumps({**spec.to_json(), "big": "x" * 2_000_000})
+    sql(ws_path, f"UPDATE jobs SET config = '{big}' WHERE id = {job.id}")
+    code, out, err = run_cli("jobs", "--json")
+    assert code == 1 and json.loads(out) == [] and "2,000" in err and len(err) < 1000
+    assert_refused(run_cli("job", "show", str(job.id)), "more than Primer writes")

@@ -121,3 +121,44 @@ def test_a_chain_runs_each_option_from_where_the_one_before_ended(trained: Works
     assert ep.policy == "first+second" == policy.name
     assert policy.stage == 1  # the first ended at its goal, the second ran to the episode's end
     assert [e.id for e in list_episodes(trained) if e.policy == "first+second"] == [ep.id]
+
+
+def test_a_stored_after_is_checked_where_it_is_read(trained: Workspace, run_cli: Run) -> None:
+    """A name no primitive could have, a chain that leads back to itself: said by the listing
+    and by `primer doctor`, not only when a primitive is trained after it."""
+    option(trained)
+    spec = dataclasses.replace(ppo_spec(trained, "second", 256), after="first", ends=EASY)
+    assert wait_job(trained, submit_goal_primitive(trained, spec).id).state == "done"
+    with trained.transaction() as db:
+        db.execute(
+            "UPDATE primitives SET config = json_set(config, '$.after', 'second') WHERE name = 'first'"
+        )
+    code, out, _ = run_cli("doctor")
+    assert code == 1 and "comes back to itself" in out, out
+    with trained.transaction() as db:
+        db.execute(
+            "UPDATE primitives SET config = json_set(config, '$.after', ?) WHERE name = 'first'",
+            ("../" + "x" * 9000,),
+        )
+    code, out, err = run_cli("primitives")
+    assert code == 1 and [line.split()[0] for line in out.splitlines()[1:]] == ["second"]  # the rest listed
+    assert "must start with a letter" in err and len(err) < 600  # the name cut short, not echoed whole
+
+
+def test_a_share_of_none_and_a_chain_too_long_are_refused(
+    trained: Workspace, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import core.jobs.kinds.goal_primitive as kind
+
+    with pytest.raises(PrimerError, match="at 0 none would start there"):
+        dataclasses.replace(ppo_spec(trained, "n", 256), after="first", after_share=0.0)
+    option(trained)
+    monkeypatch.setattr(kind, "MAX_CHAIN", 1)
+    with pytest.raises(PrimerError, match="a curriculum holds at most 1"):
+        submit_goal_primitive(trained, dataclasses.replace(ppo_spec(trained, "n", 256), after="first"))
+
+
+def test_collecting_the_starts_stops_when_asked(trained: Workspace) -> None:
+    option(trained)
+    asked = iter([False, False, True])
+    assert option_end_starts(trained, "first", 50, 500_500, stop=lambda: next(asked)) is None

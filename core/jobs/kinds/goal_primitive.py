@@ -33,7 +33,7 @@ from core.learn.discriminator import (
     load_discriminator,
 )
 from core.learn.goal_options import option_of
-from core.learn.option_chain import chain_of
+from core.learn.option_chain import MAX_CHAIN, chain_of
 from core.learn.option_starts import DEFAULT_START_RUNS, option_end_starts
 from core.learn.policy_store import load_ppo
 from core.learn.ppo import CANDIDATES, DEFAULT_CANDIDATES, PPOConfig, make_vec_env
@@ -88,7 +88,9 @@ class GoalPrimitiveSpec(JobSpec):
         self.ppo.check_steps(self.steps)
         CANDIDATES.check("candidates", self.candidates)
         check_temperature("temperature", self.temperature)
-        check_setting("the primitive's", "after_share", self.after_share, 0.0, 1.0)
+        check_setting(
+            "the primitive's", "after_share", self.after_share, 0.01, 1.0, why="at 0 none would start there"
+        )
         if self.after is not None:
             check_name(self.after, "primitive")
             if self.after == self.primitive:
@@ -102,7 +104,13 @@ class GoalPrimitiveSpec(JobSpec):
         named in the workspace now, not in a job's copy after it started; the primitive it
         starts after ends at its goal."""
         load_discriminator(ws, self.goal, self.disc_version)
-        for name in chain_of(ws, self.after) if self.after is not None else []:
+        chain = chain_of(ws, self.after) if self.after is not None else []
+        if len(chain) >= MAX_CHAIN:
+            raise PrimerError(
+                f"{self.after!r} ends a chain of {len(chain)} primitives already: a curriculum holds"
+                f" at most {MAX_CHAIN}"
+            )
+        for name in chain:
             if option_of(ws, name) is None:
                 raise PrimerError(
                     f"{name!r} runs a fixed number of steps: to start where it ends at its goal"
@@ -199,7 +207,12 @@ def run(ctx: "JobContext", spec: GoalPrimitiveSpec) -> GoalPrimitiveResult:
     t0 = time.monotonic()
     starts = None  # the same states for every candidate: where the earlier option ends
     if spec.after is not None:
-        starts = option_end_starts(ctx.ws, spec.after, DEFAULT_START_RUNS, option_start_seed(cfg.seed))
+        first = option_start_seed(cfg.seed)
+        starts = option_end_starts(
+            ctx.ws, spec.after, DEFAULT_START_RUNS, first, stop=lambda: ctx.cancel_requested
+        )
+        if starts is None:  # cancelled while it ran the option: nothing was trained
+            return GoalPrimitiveResult(None, 0)
     # Candidate 0 keeps the plain `checkpoint` folder, so a one-candidate job looks as before.
     t, share = spec.temperature, spec.after_share
     works = [

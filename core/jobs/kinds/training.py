@@ -88,6 +88,7 @@ def checkpoint_env_steps(ckpt: Path, steps: int) -> int:
     if not is_int(count) or not 0 <= count <= 2**62:
         raise PrimerError(
             f"the checkpoint {shown(str(ckpt / 'state.json'))} is damaged: env_steps must be a whole number"
+            " from 0 to 2^62"
         )
     return int(count)
 
