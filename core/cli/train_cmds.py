@@ -218,12 +218,6 @@ def cmd_train_primitive(args: argparse.Namespace) -> int:
         )
     if args.over is not None:
         return train_over(args)
-    if args.after_share is not None and args.after is None:
-        raise PrimerError(
-            "--after-share is the share of episodes that start --after a primitive: give --after"
-        )
-    if args.goal is None and args.after is not None:
-        raise PrimerError("--after: only a goal's primitive starts where another ends (--goal)")
     given = [f"--{k.replace('_', '-')}" for k in REWARD_ONLY if getattr(args, k) is not None]
     if args.goal is not None and given:
         verb = "applies" if len(given) == 1 else "apply"

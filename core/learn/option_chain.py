@@ -39,15 +39,21 @@ def chain_of(ws: Workspace, name: str) -> list[str]:
         chain.insert(0, after)
 
 
-def chain_runs(ws: Workspace, names: list[str], deterministic: bool = False) -> list[MenuRun]:
-    """The primitives of a chain to run, each before the last one an option that ends at its goal."""
-    runs = menu_runs(ws, names, deterministic)
-    for run in runs[:-1]:
+def not_an_option(name: str) -> PrimerError:
+    """The refusal of a primitive that runs a fixed N where one must end at its goal."""
+    return PrimerError(
+        f"{name!r} runs a fixed number of steps: to start where it ends at its goal it must end"
+        " there (train it with `--ends-at-goal`)"
+    )
+
+
+def chain_runs(ws: Workspace, names: list[str], last_too: bool = False) -> list[MenuRun]:
+    """The primitives of a chain to run, sampling their actions: each before the last one (and
+    with `last_too` the last as well) an option that ends at its goal."""
+    runs = menu_runs(ws, names)
+    for run in runs if last_too else runs[:-1]:
         if run.option is None:
-            raise PrimerError(
-                f"{run.name!r} runs a fixed number of steps: to start where it ends at its goal it"
-                " must end there (train it with `--ends-at-goal`)"
-            )
+            raise not_an_option(run.name)
     return runs
 
 

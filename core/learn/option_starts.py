@@ -16,8 +16,8 @@ import numpy as np
 
 from core.common.errors import Bound, PrimerError
 from core.envs.env import make_env
-from core.learn.option_chain import chain_of
-from core.learn.options_env import MenuRun, menu_runs
+from core.learn.option_chain import chain_of, chain_runs
+from core.learn.options_env import MenuRun
 from core.learn.start_states import StartState
 from core.store.option_ends import RunEnd, run_seed
 from core.store.replay import env_action
@@ -39,13 +39,7 @@ def option_end_starts(
     None once `stop()` says so (a cancelled job), checked before each run."""
     START_RUNS.check("runs of the option before", runs)
     names = chain_of(ws, name)
-    chain = menu_runs(ws, names)
-    for run in chain:
-        if run.option is None:
-            raise PrimerError(
-                f"{run.name!r} runs a fixed number of steps: to start where it ends at its goal it"
-                " must end there (train it with `--ends-at-goal`)"
-            )
+    chain = chain_runs(ws, names, last_too=True)
     env: Any = make_env(ws.env_id, ws.env_kwargs)
     out: list[StartState] = []
     try:

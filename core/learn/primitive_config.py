@@ -101,6 +101,14 @@ def _rounds_checked(rounds: tuple[Round, ...], where: str) -> None:
             raise PrimerError(f"{where}: a round must be numbered from 1 and count steps from 0")
 
 
+def check_after(after: str | None, share: float) -> None:
+    """A primitive to start after (None, or a name a primitive can have) and the share of
+    training episodes that start where it ends, refused in their own words."""
+    if after is not None:
+        check_name(after, "primitive")
+    check_setting("a goal primitive's", "after_share", share, 0.01, 1.0, why="at 0 none would start there")
+
+
 @dataclass(frozen=True)
 class GoalConfig:
     """A goal primitive: PPO on its goal's discriminator, the best of its candidates kept."""
@@ -124,10 +132,8 @@ class GoalConfig:
 
     def __post_init__(self) -> None:
         check_temperature("a goal primitive's temperature", self.temperature)
-        if self.after is not None:  # it names a primitive, read back from a row as well
-            check_name(self.after, "primitive")
-        if self.after_share is not None:
-            check_setting("a goal primitive's", "after_share", self.after_share, 0.0, 1.0)
+        # Read back from a row as well; a primitive trained from the env's start has no share.
+        check_after(self.after, 1.0 if self.after_share is None else self.after_share)
 
     def to_json(self) -> dict[str, Any]:
         return without_none(self)

@@ -43,7 +43,8 @@ def parse_gamma(text: str, kind: str = "goal") -> float:
         value = None
     if value is None:
         raise PrimerError(
-            f"{kind} setting gamma must be a number from 1e-06 to 1 (a discount), like 0.99,"
+            f"{kind} setting gamma must be a number from {GAMMA_RANGE[0]:g} to {GAMMA_RANGE[1]:g}"
+            " (a discount), like 0.99,"
             f" not {shown(repr(text), 80)}"
         )
     check_gamma(value, kind)

@@ -72,7 +72,7 @@ class Preset:
     absorbing: bool | None = None
     """Whether its primitive values an episode's end as staying there (None: by features)."""
     support_of: str | None = None
-    """Whose range its discriminator trusts (`core.store.goals.SUPPORT_OF`; None: the labels')."""
+    """Whose range its discriminator trusts (`core.store.goal_settings.SUPPORT_OF`; None: the labels')."""
     gamma: float | None = None
     """The discount its primitive's PPO uses (None: PPO's default)."""
 

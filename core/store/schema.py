@@ -230,8 +230,7 @@ ALTER TABLE goals ADD COLUMN gamma REAL
 def tables_at(version: int) -> set[str]:
     """The tables a workspace at schema `version` has: those of the first schema and of every
     migration up to it (a later migration makes the rest)."""
-    scripts = [SCHEMA, *(MIGRATIONS[v] for v in range(2, version + 1))]
-    return {m for script in scripts for m in re.findall(r"CREATE TABLE (\w+)", script)}
+    return set(columns_at(version))
 
 
 _ADD_COLUMN = re.compile(r"^\s*ALTER TABLE (\w+) ADD COLUMN (\w+)", re.IGNORECASE)
@@ -251,7 +250,11 @@ def columns_at(version: int) -> dict[str, frozenset[str]]:
         conn.executescript(SCHEMA)
         for v in range(2, version + 1):
             conn.executescript(MIGRATIONS[v])
-        tables = [r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")]
+        tables = [
+            r[0]
+            for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")
+            if not r[0].startswith("sqlite_")  # SQLite's own
+        ]
         return {t: frozenset(r[1] for r in conn.execute(f"PRAGMA table_info({t})")) for t in tables}
     finally:
         conn.close()

@@ -16,7 +16,7 @@ import json
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from core.common.errors import Bound, PrimerError
 from core.common.jsonl import stored_loads
@@ -54,6 +54,9 @@ from core.store.labels import label_counts
 from core.store.option_ends import GoalEnd
 from core.store.presets import load_preset
 from core.store.workspace import Workspace
+
+if TYPE_CHECKING:
+    from core.learn.reward_model import RewardModelInfo
 
 Progress = Callable[[str, int, int], None]
 """progress(phase, done, total)."""
@@ -433,21 +436,10 @@ class CaseStudy:
             return
         from core.jobs.kinds.reward_primitive import reward_primitive_spec, submit_reward_primitive
         from core.learn.ppo import task_ppo_config
-        from core.learn.reward_model import (
-            RewardConfig,
-            get_reward_model_info,
-            list_reward_models,
-            train_reward_model,
-        )
 
         t0 = time.monotonic()
-        rcfg = RewardConfig(
-            sources=("demo", "judge") if self.cfg.judge_pairs else ("demo",), seed=self.cfg.seed
-        )
         task = self.study.task
-        if not any(m.name == task for m in list_reward_models(self.ws)):
-            train_reward_model(self.ws, task, rcfg)
-        first = get_reward_model_info(self.ws, task, 1)
+        first = self.first_reward(("demo", "judge") if self.cfg.judge_pairs else ("demo",))
         if task not in {p.name for p in list_primitives(self.ws)}:
             ppo = PPOConfig.from_json(
                 replace(task_ppo_config(self.ws.env_id), seed=self.cfg.seed).to_json() | self.cfg.ppo
@@ -487,9 +479,9 @@ class CaseStudy:
             kept_learner=made.kept_candidate or 0,
         )
 
-    def task_over(self) -> None:
-        """The task as a policy over the study's primitives, on the reward learned from the
-        demonstrations' comparisons (one PPO run: its decisions are whole runs of them)."""
+    def first_reward(self, sources: tuple[str, ...]) -> "RewardModelInfo":
+        """The task's reward model as first learned from the comparisons of `sources` (learned
+        now unless a run before this one did)."""
         from core.learn.reward_model import (
             RewardConfig,
             get_reward_model_info,
@@ -497,11 +489,17 @@ class CaseStudy:
             train_reward_model,
         )
 
-        t0 = time.monotonic()
         task = self.study.task
         if not any(m.name == task for m in list_reward_models(self.ws)):
-            train_reward_model(self.ws, task, RewardConfig(sources=("demo",), seed=self.cfg.seed))
-        first = get_reward_model_info(self.ws, task, 1)
+            train_reward_model(self.ws, task, RewardConfig(sources=sources, seed=self.cfg.seed))
+        return get_reward_model_info(self.ws, task, 1)
+
+    def task_over(self) -> None:
+        """The task as a policy over the study's primitives, on the reward learned from the
+        demonstrations' comparisons (one PPO run: its decisions are whole runs of them)."""
+        t0 = time.monotonic()
+        task = self.study.task
+        first = self.first_reward(("demo",))
         if task not in {p.name for p in list_primitives(self.ws)}:
             ppo = PPOConfig.from_json(replace(OVER_PPO, seed=self.cfg.seed).to_json() | self.cfg.ppo)
 

@@ -16,7 +16,6 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from core.common.errors import PrimerError
-from core.common.numbers import check_setting
 from core.common.seeds import option_start_seed
 from core.envs.env import EnvRef, validate_env
 from core.feedback.selection import both_ways, hold_score
@@ -33,16 +32,16 @@ from core.learn.discriminator import (
     load_discriminator,
 )
 from core.learn.goal_options import option_of
-from core.learn.option_chain import MAX_CHAIN, chain_of
+from core.learn.option_chain import MAX_CHAIN, chain_of, not_an_option
 from core.learn.option_starts import DEFAULT_START_RUNS, option_end_starts
 from core.learn.policy_store import load_ppo
 from core.learn.ppo import CANDIDATES, DEFAULT_CANDIDATES, PPOConfig, make_vec_env
-from core.learn.primitive_config import Candidate, GoalConfig, without_none
+from core.learn.primitive_config import Candidate, GoalConfig, check_after, without_none
 from core.learn.primitives import register_primitive
 from core.learn.reward_wrapper import DiscriminatorReward
 from core.learn.start_states import StartState
 from core.learn.temperature import GOAL_TEMPERATURE, check_temperature, sharpen
-from core.store.goals import check_name, get_goal
+from core.store.goals import get_goal
 from core.store.option_ends import GoalEnd
 from core.store.workspace import Workspace
 
@@ -88,13 +87,9 @@ class GoalPrimitiveSpec(JobSpec):
         self.ppo.check_steps(self.steps)
         CANDIDATES.check("candidates", self.candidates)
         check_temperature("temperature", self.temperature)
-        check_setting(
-            "the primitive's", "after_share", self.after_share, 0.01, 1.0, why="at 0 none would start there"
-        )
-        if self.after is not None:
-            check_name(self.after, "primitive")
-            if self.after == self.primitive:
-                raise PrimerError(f"{self.after!r} cannot start where it ends itself")
+        check_after(self.after, self.after_share)
+        if self.after == self.primitive:
+            raise PrimerError(f"{self.after!r} cannot start where it ends itself")
 
     def total(self) -> int:
         return self.ppo.steps_run(self.steps) * self.candidates
@@ -112,10 +107,7 @@ class GoalPrimitiveSpec(JobSpec):
             )
         for name in chain:
             if option_of(ws, name) is None:
-                raise PrimerError(
-                    f"{name!r} runs a fixed number of steps: to start where it ends at its goal"
-                    " it must end there (train it with `--ends-at-goal`)"
-                )
+                raise not_an_option(name)
 
     @classmethod
     def from_json(cls, raw: Any) -> "GoalPrimitiveSpec":
