@@ -153,10 +153,7 @@ class Workspace:
         check_header(db)
         meta, tables = read_meta(db)  # read-only: nothing is written to a file that is not Primer's
         writable = os.access(db, os.W_OK) and os.access(root, os.W_OK | os.X_OK)
-        try:
-            version = int(meta.get("schema_version", "0"))
-        except ValueError:
-            version = 0
+        version = schema_version(meta.get("schema_version", ""))
         if version > SCHEMA_VERSION:
             raise PrimerError(
                 f"{root} was written by a newer Primer (schema {version}, this one reads "
@@ -749,6 +746,14 @@ def check_columns(conn: sqlite3.Connection, db: Path) -> None:
             f" ({SCHEMA_VERSION}), removed outside Primer: restore primer.sqlite from a backup, or"
             " add them back with sqlite3 as Primer's schema makes them (`primer doctor` checks a workspace)"
         )
+
+
+def schema_version(text: str) -> int:
+    """The schema version `text` spells as Primer writes it (plain ASCII digits, no sign, space or
+    leading zero), or 0: `int()` would also take ' 8', '+8' and other scripts' digits."""
+    if text.isascii() and text.isdigit() and (text == "0" or not text.startswith("0")) and len(text) < 10:
+        return int(text)
+    return 0
 
 
 def read_meta(db: Path) -> tuple[dict[str, str], set[str]]:

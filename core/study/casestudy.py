@@ -603,7 +603,14 @@ def run_casestudy(
         raise PrimerError(f"the {study.name} case study needs a {study.env_id} workspace, not {ws.env_id}")
     check_settings(ws, cfg, study)
     with overridden(slots=slots), command_cluster(job_settings(ws)):
-        return _run(ws, cfg, progress, study)
+        try:
+            return _run(ws, cfg, progress, study)
+        except PrimerError as exc:
+            # What the run made before it stopped is stored; a user should know it is not lost.
+            raise PrimerError(
+                f"{exc} (the case study stopped there; what it made is kept in {ws.root}, and "
+                "running it again on that folder resumes from there)"
+            ) from None
 
 
 def stored_casestudy(ws: Workspace) -> tuple[str, dict[str, Any]] | None:

@@ -71,6 +71,24 @@ def test_every_phase_and_a_stopped_run_resumes_to_the_same_models(
         assert resumed[key] == uninterrupted[key], key
 
 
+def test_a_run_that_fails_says_what_it_made_is_kept(tmp_path: Path) -> None:
+    """A refusal from inside the run (a job failing, a disk filling) names the folder that keeps
+    what the run made, and that running it again there resumes."""
+
+    def fail(phase: str, done: int, total: int) -> None:
+        if phase == "primitive stabilize":
+            raise PrimerError("the disk is full")
+
+    root = tmp_path / "cs"
+    with Workspace.create(root, "LunarLander-v3") as ws, pytest.raises(PrimerError) as err:
+        run_casestudy(ws, TINY, fail)
+    said = str(err.value)
+    assert said.startswith("the disk is full") and f"kept in {root}" in said and "resumes" in said
+    with Workspace.open(root) as ws:
+        assert {j.kind for j in list_jobs(ws) if j.state == "done"} == {"discriminator"}
+        assert ws.query("SELECT COUNT(*) AS n FROM labels")[0]["n"] > 0
+
+
 def test_casestudy_needs_lunarlander(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from core.cli import main
 

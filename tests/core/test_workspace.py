@@ -48,6 +48,17 @@ def test_newer_schema_is_refused(tmp_path: Path) -> None:
         Workspace.open(tmp_path)
 
 
+@pytest.mark.parametrize("text", [" 8", "8 ", "+8", "08", "\u0668", "8.0", "", "99999999999999999999"])
+def test_a_schema_version_not_as_primer_writes_it_is_refused(tmp_path: Path, text: str) -> None:
+    Workspace.create(tmp_path, "CartPole-v1").close()
+    db = sqlite3.connect(tmp_path / "primer.sqlite")
+    db.execute("UPDATE meta SET value = ? WHERE key = 'schema_version'", (text,))
+    db.commit()
+    db.close()
+    with pytest.raises(PrimerError, match="unknown schema version"):
+        Workspace.open(tmp_path)
+
+
 def test_foreign_sqlite_and_garbage_are_refused(tmp_path: Path) -> None:
     a = tmp_path / "a"
     a.mkdir()
