@@ -2,8 +2,9 @@
 
 A preset is `FILE:GOAL` (for example `lunarlander:stable`) naming
 `data/presets/FILE.json`. Predicates are plain clauses on observation or action
-components, so presets are data that can be read and extended without code, and
-loading one never executes anything.
+components, or on a quantity of the observation the env's kit names (a measure, such as
+MiniGrid's `key_distance`), so presets are data that can be read and extended without code,
+and loading one never executes anything a kit does not ship.
 """
 
 import math
@@ -18,6 +19,9 @@ from core.common.errors import PrimerError
 from core.common.fileio import MAX_JSON_FILE, read_bounded
 from core.common.jsonl import loads
 from core.common.paths import PRESETS_DIR
+from core.common.text import quoted, shown
+from core.envs.kits.base import Measure
+from core.envs.kits.registry import measures_of
 from core.store.goal_settings import check_gamma, check_support_of
 
 _OPS = ("lt", "gt", "le", "ge", "eq", "abs_lt", "abs_gt", "abs_le", "abs_ge")
@@ -25,19 +29,25 @@ _OPS = ("lt", "gt", "le", "ge", "eq", "abs_lt", "abs_gt", "abs_le", "abs_ge")
 
 @dataclass(frozen=True)
 class Clause:
-    source: str  # "obs" or "action"
-    index: int
+    source: str  # "obs", "action" or "measure" (a quantity of the observation its env kit gives)
+    index: int  # the component; for a measure, 0
     op: str
     value: float
+    measure: Measure | None = None
 
     def holds(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        if self.measure is not None:
+            return self._compare(self.measure(obs))
         width = obs.shape[1] if self.source == "obs" else 1 if actions.ndim == 1 else actions.shape[1]
         if self.index >= width:
             raise PrimerError(
                 f"a preset clause reads {self.source} component {self.index}, but there are {width}"
             )
         x = obs[:, self.index] if self.source == "obs" else _action_component(actions, self.index)
-        x = x.astype(np.float64)
+        return self._compare(x)
+
+    def _compare(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x).astype(np.float64)
         v = self.value
         if self.op.startswith("abs_"):
             x = np.abs(x)
@@ -149,7 +159,8 @@ def load_preset(name: str, directory: Path = PRESETS_DIR) -> Preset:
         raise PrimerError(f"{where}: features must be one of {', '.join(_FEATURES)}, description text")
     if not isinstance(clauses, list) or not clauses:
         raise PrimerError(f"{where}: 'all' must be a non-empty list of clauses")
-    parsed = tuple(_clause(c, where) for c in clauses)
+    env_id = data.get("env_id", "")
+    parsed = tuple(_clause(c, where, env_id) for c in clauses)
     if features == "obs" and any(c.source == "action" for c in parsed):
         raise PrimerError(f"{where}: a clause judges the action, so features must be obs+action")
     ignore, absorbing = spec.get("ignore", []), spec.get("absorbing")
@@ -167,7 +178,7 @@ def load_preset(name: str, directory: Path = PRESETS_DIR) -> Preset:
         raise PrimerError(f"{where}: {exc}") from None
     return Preset(
         name=name,
-        env_id=data.get("env_id", ""),
+        env_id=env_id,
         features=features,
         description=description,
         clauses=parsed,
@@ -194,16 +205,31 @@ def matching_preset(env_id: str, goal: str, directory: Path = PRESETS_DIR) -> Pr
     return presets_for(env_id, directory).get(goal)
 
 
-def _clause(raw: Any, where: str) -> Clause:
+def _clause(raw: Any, where: str, env_id: str) -> Clause:
     if not isinstance(raw, dict):
-        raise PrimerError(f"{where} has a malformed clause {raw!r}")
-    sources = [k for k in raw if k in ("obs", "action")]
+        raise PrimerError(f"{where} has a malformed clause {shown(repr(raw), 200)}")
+    sources = [k for k in raw if k in ("obs", "action", "measure")]
     ops = [k for k in raw if k in _OPS]
     if len(sources) != 1 or len(ops) != 1 or len(raw) != 2:
-        raise PrimerError(f"{where} has a malformed clause {raw}")
+        raise PrimerError(f"{where} has a malformed clause {shown(repr(raw), 200)}")
     index, value = raw[sources[0]], raw[ops[0]]
-    if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < MAX_INDEX:
-        raise PrimerError(f"{where}: clause {raw} needs a component index from 0 to {MAX_INDEX - 1}")
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise PrimerError(f"{where}: clause {raw} needs a finite number")
+        raise PrimerError(f"{where}: clause {shown(repr(raw), 200)} needs a finite number")
+    if sources[0] == "measure":
+        return Clause("measure", 0, ops[0], float(value), _measure(index, where, env_id))
+    if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < MAX_INDEX:
+        raise PrimerError(
+            f"{where}: clause {shown(repr(raw), 200)} needs a component index from 0 to {MAX_INDEX - 1}"
+        )
     return Clause(sources[0], index, ops[0], float(value))
+
+
+def _measure(name: Any, where: str, env_id: str) -> Measure:
+    given = measures_of(env_id) if env_id else {}
+    if not isinstance(name, str) or name not in given:
+        there = f"it gives {', '.join(sorted(given))}" if given else "it gives none"
+        raise PrimerError(
+            f"{where}: a clause measures {quoted(str(name), 40)}, which the env kit of"
+            f" {quoted(env_id, 80) if env_id else 'no env_id'} does not give ({there})"
+        )
+    return given[name]

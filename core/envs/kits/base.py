@@ -25,6 +25,9 @@ class Thumbnailer(Protocol):
 Controller = Callable[[Any, np.ndarray], Any]
 """A scripted controller: (env, observation) -> the action it takes."""
 
+Measure = Callable[[np.ndarray], np.ndarray]
+"""A quantity of observations: rows of observations -> one number a row."""
+
 
 class EnvKit(Protocol):
     """What Primer knows about the envs whose ids a kit `handles`."""
@@ -80,6 +83,12 @@ class EnvKit(Protocol):
 
     def task_ppo(self) -> dict[str, Any]:
         """PPO settings of a primitive trained on a learned reward (changes to `PPOConfig`)."""
+        ...
+
+    def measures(self) -> dict[str, Measure]:
+        """Named quantities of observations a preset's clause may test (`{"measure": NAME,
+        "le": 1}`): for goals a person sees at a glance but no one component says, such as
+        "next to the key" on a grid. Optional: a kit without it gives none."""
         ...
 
     def case_study(self) -> "Study | None":
@@ -139,6 +148,9 @@ class GenericKit:
         return None
 
     def controllers(self) -> dict[str, Controller]:
+        return {}
+
+    def measures(self) -> dict[str, Measure]:
         return {}
 
     def task_ppo(self) -> dict[str, Any]:

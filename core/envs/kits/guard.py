@@ -126,6 +126,34 @@ def _controllers(value: Any, where: str) -> dict[str, Callable[..., Any]]:
     return out
 
 
+def _measures(value: Any, where: str) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
+    if not isinstance(value, dict):
+        raise _wrong(where, "a dict of measures by name")
+    out = {}
+    for name, measure in value.items():
+        if not isinstance(name, str) or not callable(measure):
+            raise _wrong(where, "a dict of measures (callables) by name (text)")
+        label = f"{_kit_part(where)}: its measure {quoted(name, 40)}"
+        out[str.__str__(name)] = _checked_measure(guarded_call(measure, label), label)
+    return out
+
+
+def _checked_measure(measure: Callable[[np.ndarray], Any], where: str) -> Callable[[np.ndarray], np.ndarray]:
+    """`measure` whose answer must be one finite number for each row it was given."""
+
+    def call(obs: np.ndarray) -> np.ndarray:
+        value = measure(obs)
+        try:
+            out = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError, OverflowError):
+            raise _wrong(where, "one number a row") from None
+        if out.shape != (len(obs),) or not np.isfinite(out).all():
+            raise _wrong(where, f"{len(obs)} finite numbers, one a row, not an array of shape {out.shape}")
+        return out
+
+    return call
+
+
 def _settings(value: Any, where: str) -> dict[str, Any]:
     # The values are checked by `PPOConfig`'s loader, which names each field it refuses.
     if not isinstance(value, dict) or not all(isinstance(k, str) for k in value):
@@ -209,6 +237,7 @@ ANSWERS: dict[str, Callable[[Any, str], Any]] = {
     "action_name": _words_or_none,
     "focus": _focus,
     "controllers": _controllers,
+    "measures": _measures,
     "task_ppo": _settings,
     "wrap": _env,
     "case_study": _study_or_none,

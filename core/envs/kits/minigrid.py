@@ -18,7 +18,7 @@ import numpy as np
 from core.common.errors import PrimerError
 from core.common.text import shown
 
-from .base import Controller, GenericKit
+from .base import Controller, GenericKit, Measure
 
 MAX_GRID_CELLS = 4096 // 3
 """Cells of the largest grid: three numbers each, within the 4,096 an observation may hold."""
@@ -55,6 +55,30 @@ class FlatGrid(gym.ObservationWrapper):
         out = np.concatenate([grid.reshape(-1), np.asarray([*carried, door_open], dtype=np.float32)])
         flat: np.ndarray = np.clip(out, 0.0, 1.0).astype(np.float32)
         return flat
+
+
+# Object codes (minigrid.core.constants.OBJECT_TO_IDX) as the flat grid scales them.
+_AGENT, _KEY, _DOOR, _GOAL = (code / _SCALE[0] for code in (10, 5, 4, 8))
+
+
+def distance_to(code: float) -> Measure:
+    """Cells the agent is from the object of `code` (Manhattan, on the flat grid of a square
+    DoorKey-like grid): 0 when it stands on it or carries it, so that none is on the grid."""
+
+    def measure(obs: np.ndarray) -> np.ndarray:
+        obs = np.atleast_2d(obs)
+        side = round(float(np.sqrt((obs.shape[1] - 3) / 3)))
+        if side * side * 3 + 3 != obs.shape[1]:
+            raise PrimerError(f"a distance on the grid needs a square grid, not {obs.shape[1]} numbers")
+        kinds = obs[:, : side * side * 3 : 3].reshape(len(obs), side, side)  # [x, y] as the grid encodes it
+        out = np.zeros(len(obs), dtype=np.float64)
+        for n, cells in enumerate(kinds):
+            agent, there = np.argwhere(cells == _AGENT), np.argwhere(cells == code)
+            if len(agent) and len(there):
+                out[n] = float(np.abs(there - agent[0]).sum(axis=1).min())
+        return out
+
+    return measure
 
 
 _DIRS = ((1, 0), (0, 1), (-1, 0), (0, -1))  # MiniGrid's directions 0-3: right, down, left, up
@@ -160,6 +184,13 @@ class MiniGridKit(GenericKit):
 
     def controllers(self) -> dict[str, Controller]:
         return {"minigrid-planner": planner}
+
+    def measures(self) -> dict[str, Measure]:
+        return {
+            "key_distance": distance_to(_KEY),
+            "door_distance": distance_to(_DOOR),
+            "goal_distance": distance_to(_GOAL),
+        }
 
     def task_ppo(self) -> dict[str, Any]:
         # rl-zoo's MiniGrid settings (8 envs x 128 steps, 10 epochs, gamma 0.99): on the env's own

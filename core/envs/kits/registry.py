@@ -21,7 +21,7 @@ from typing import Any
 from core.common.errors import PrimerError
 from core.common.text import quoted
 
-from .base import EnvKit, GenericKit
+from .base import EnvKit, GenericKit, Measure
 from .guard import Guarded
 from .guard import name_of as _name_of
 from .guard import said as _said
@@ -72,6 +72,16 @@ def kit_for(env_id: str) -> EnvKit:
         if handles:
             return kit
     return GENERIC
+
+
+def measures_of(env_id: str) -> dict[str, Measure]:
+    """The measures `env_id`'s kit gives presets (none from a kit written before they were)."""
+    kit = kit_for(env_id)
+    try:
+        give = kit.measures
+    except AttributeError:
+        return {}
+    return give()
 
 
 def known_kits() -> list[EnvKit]:
