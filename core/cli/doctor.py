@@ -637,7 +637,7 @@ def _referenced_files(ws: Workspace, report: Report) -> set[Path]:
         _linked(ws, EVALUATIONS, report)
     for r in ws.query("SELECT id, kind, state, config, metrics, result FROM jobs ORDER BY id"):
         report.checked += 1
-        _job_folder(ws, int(r["id"]), r["state"] != "done", report)
+        _job_folder(ws, r, report)
         for column in ("config", "metrics", "result"):
             try:
                 value = stored_object(r, column)
@@ -652,37 +652,34 @@ def _referenced_files(ws: Workspace, report: Report) -> set[Path]:
     return seen
 
 
-def _job_folder(ws: Workspace, job_id: int, resumable: bool, report: Report) -> None:
+def _job_folder(ws: Workspace, row: Any, report: Report) -> None:
     """A job's folder, and everything in it, is the job's own: a symbolic link there (which a
-    job refuses to follow) is reported, and left alone. Its checkpoints are read as `job resume`
-    reads them, weights too while the job may still resume."""
+    job refuses to follow) is reported, and left alone. The checkpoints of a job that may still
+    resume are read as `job resume` reads them, weights and all."""
+    job_id = int(row["id"])
     rel = f"jobs/{job_id}"
     if _outside(ws, rel, f"job {job_id}'s folder", report) or not ws.path(rel).is_dir():
         return
-    if _linked(ws, rel, report):
+    if _linked(ws, rel, report) or row["state"] not in ("failed", "cancelled"):
         return
-    for state in sorted(ws.path(rel).glob("*/state.json")):
-        _checkpoint(ws, job_id, state.parent, resumable, report)
+    from core.jobs.kinds.training import check_checkpoints
 
-
-def _checkpoint(ws: Workspace, job_id: int, directory: Path, weights: bool, report: Report) -> None:
-    from core.jobs.kinds.training import checkpoint_env_steps, checkpoint_steps
-    from core.learn.policy_store import load_ppo, stored
-
-    rel = f"jobs/{job_id}/{directory.name}"
     try:
-        checkpoint_env_steps(directory, checkpoint_steps(directory, 2**62))
-        if weights and stored(directory):
-            load_ppo(directory)
-    except PrimerError as exc:
-        report.findings.append(
-            Finding(
-                "damaged",
-                rel,
-                f"job {job_id}'s checkpoint: {exc}; `primer job resume {job_id}` refuses it (remove"
-                " that folder to run its training again from the start)",
+        spec = kind_of(row["kind"]).spec.from_json(stored_object(row, "config"))
+    except PrimerError:
+        return  # its row's damage is reported with the row
+    for name, most in spec.checkpoints().items():
+        try:
+            check_checkpoints(ws.path(rel), {name: most}, weights=True)
+        except PrimerError as exc:
+            report.findings.append(
+                Finding(
+                    "damaged",
+                    f"{rel}/{name}",
+                    f"job {job_id}'s checkpoint: {exc}; `primer job resume {job_id}` refuses it"
+                    " (remove that folder to run its training again from the start)",
+                )
             )
-        )
 
 
 def _linked(ws: Workspace, rel: str, report: Report) -> bool:

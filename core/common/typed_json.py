@@ -56,7 +56,10 @@ def load(cls: type[T], raw: Any, where: str, legacy: dict[str, str | None] | Non
     ]
     if missing:
         raise PrimerError(f"{where}: missing {', '.join(missing)}")
-    return cls(**values)
+    try:
+        return cls(**values)
+    except PrimerError as exc:  # the record's own check of its values: said where they were read
+        raise PrimerError(f"{where}: {exc}") from None
 
 
 def _value(hint: Any, value: Any, where: str) -> Any:

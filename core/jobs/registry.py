@@ -9,7 +9,7 @@ import core.jobs.kinds as kinds_package
 from core.common.errors import PrimerError
 from core.common.text import shown
 from core.jobs.queue import reconcile, resume_job
-from core.jobs.record import Job, get_job, list_jobs
+from core.jobs.record import Job, get_job, job_dir, list_jobs
 from core.jobs.spec import JobKind, JobSpec
 from core.store.workspace import Workspace
 
@@ -64,6 +64,10 @@ def resume_checked(ws: Workspace, job_id: int) -> Job:
             if job.kind in training_kinds():
                 check_free_name(ws, job.name)
             spec.check_inputs(ws)  # what it reads is still there (a reward model removed since)
+            if spec.checkpoints():  # what it goes on from, read as its runs will read it
+                from core.jobs.kinds.training import check_checkpoints  # SB3: only when resuming
+
+                check_checkpoints(job_dir(ws, job_id), spec.checkpoints())
         except PrimerError as exc:
             raise PrimerError(f"job {job_id} cannot be resumed: {exc}") from None
     return resume_job(ws, job_id)

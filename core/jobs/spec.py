@@ -45,6 +45,11 @@ class JobSpec:
         """The job's steps in all (its progress bar's length)."""
         raise NotImplementedError
 
+    def checkpoints(self) -> dict[str, int]:
+        """The folders of the job's folder where its PPO runs keep a checkpoint that a resume
+        goes on from, each with the most PPO steps its run can have taken. The default: none."""
+        return {}
+
 
 class JobResult(Protocol):
     """What a finished job reports: a frozen record of its kind, stored in the job's row."""

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from core.common.errors import PrimerError
+from core.common.text import quoted
 from core.learn.options_env import MenuRun, menu_runs
 from core.learn.primitive_config import GoalConfig
 from core.learn.primitives import get_primitive
@@ -27,7 +28,17 @@ def chain_of(ws: Workspace, name: str) -> list[str]:
     """The primitives `name` was trained after, first to last, ending with `name` itself."""
     chain = [name]
     while True:
-        config = get_primitive(ws, chain[0]).config
+        try:
+            config = get_primitive(ws, chain[0]).config
+        except PrimerError as exc:
+            if len(chain) == 1:
+                raise
+            # The name came from the row of the primitive after it, not from the person.
+            said = str(exc)
+            doctor = "" if "doctor" in said else " (changed outside Primer: `primer doctor` names it)"
+            raise PrimerError(
+                f"{chain[1]!r} is stored as trained after {quoted(chain[0], 80)}, and {said}{doctor}"
+            ) from None
         after = config.after if isinstance(config, GoalConfig) else None
         if after is None:
             return chain

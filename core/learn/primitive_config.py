@@ -105,7 +105,10 @@ def check_after(after: str | None, share: float) -> None:
     """A primitive to start after (None, or a name a primitive can have) and the share of
     training episodes that start where it ends, refused in their own words."""
     if after is not None:
-        check_name(after, "primitive")
+        try:
+            check_name(after, "primitive")
+        except PrimerError as exc:
+            raise PrimerError(f"after: {exc}") from None
     check_setting("a goal primitive's", "after_share", share, 0.01, 1.0, why="at 0 none would start there")
 
 

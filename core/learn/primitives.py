@@ -102,7 +102,7 @@ def _info(row: Any) -> PrimitiveInfo:
         config_of(
             row["kind"],
             stored_json(row["config"], f"primitive {row['id']}: its config"),
-            f"primitive {row['name']!r}'s config",
+            f"primitive {row['name']!r}: its config",
         ),
         int(row["steps"]),
         float(row["seconds"]),

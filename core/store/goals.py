@@ -189,7 +189,7 @@ def set_goal_settings(
     """Change what a goal ignores, whose range its discriminator trusts, or how its primitive
     values an ending and discounts; the goal's labels are kept, and the next discriminator or
     primitive trained uses the new settings (None: the default). A setting stored damaged is
-    set too: the goal is read back only after the change."""
+    set too; one it leaves as it is must read back sound, or nothing is written."""
     goal_id = _goal_id(ws, name)
     if ignore is not _UNSET:
         ignore = check_ignore(ignore, obs_width(ws)) if ignore else ()
@@ -199,6 +199,7 @@ def set_goal_settings(
         check_support_of(support_of)
     if gamma is not _UNSET:
         check_gamma(gamma)
+    _check_the_rest(ws, goal_id, ignore is _UNSET, support_of is _UNSET, gamma is _UNSET)
     with ws.transaction() as db:
         if ignore is not _UNSET:
             db.execute("UPDATE goals SET ignored = ? WHERE id = ?", (json.dumps(list(ignore)), goal_id))
@@ -209,6 +210,20 @@ def set_goal_settings(
         if gamma is not _UNSET:
             db.execute("UPDATE goals SET gamma = ? WHERE id = ?", (gamma, goal_id))
     return get_goal(ws, name)
+
+
+def _check_the_rest(ws: Workspace, goal_id: int, ignore: bool, support_of: bool, gamma: bool) -> None:
+    """The stored settings a change leaves as they are (True: left) read back sound, before
+    anything is written: a change saved and then refused for another setting's damage would
+    say it failed when it did not."""
+    row = ws.query("SELECT name, ignored, support_of, gamma FROM goals WHERE id = ?", (goal_id,))[0]
+    name = str(row["name"])
+    if ignore:
+        _stored_ignore(row["ignored"], name)
+    if support_of:
+        _stored_support(row["support_of"], name)
+    if gamma:
+        _stored_gamma(row["gamma"], name)
 
 
 def _goal_id(ws: Workspace, name: str) -> int:
@@ -277,7 +292,7 @@ def _stored_ignore(raw: Any, name: str) -> tuple[int, ...]:
     if not isinstance(value, list) or any(
         isinstance(i, bool) or not isinstance(i, int) or not 0 <= i < 4096 for i in value
     ):
-        raise PrimerError(f"goal {name!r} has a damaged list of ignored components ({str(raw)[:40]!r})")
+        raise PrimerError(_damaged_setting(name, "list of ignored components", raw, "--ignore none"))
     return tuple(value)
 
 

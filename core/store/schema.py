@@ -5,7 +5,6 @@ workspace is created at version 1 and migrated forward, so new and upgraded
 workspaces go through the same statements. A newer version is refused.
 """
 
-import re
 import sqlite3
 from functools import cache
 
@@ -231,15 +230,6 @@ def tables_at(version: int) -> set[str]:
     """The tables a workspace at schema `version` has: those of the first schema and of every
     migration up to it (a later migration makes the rest)."""
     return set(columns_at(version))
-
-
-_ADD_COLUMN = re.compile(r"^\s*ALTER TABLE (\w+) ADD COLUMN (\w+)", re.IGNORECASE)
-
-
-def added_column(statement: str) -> tuple[str, str] | None:
-    """(table, column) of a migration's `ALTER TABLE t ADD COLUMN c`, else None."""
-    m = _ADD_COLUMN.match(statement)
-    return (m.group(1), m.group(2)) if m else None
 
 
 @cache

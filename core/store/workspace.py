@@ -45,7 +45,6 @@ from core.store.schema import (
     SCHEMA,
     SCHEMA_VERSION,
     TABLES,
-    added_column,
     columns_at,
     tables_at,
 )
@@ -193,8 +192,9 @@ class Workspace:
                 raise PrimerError(f"{db}: {cells[0]}{more}; {mistyped_advice(cells[0])}")
         except sqlite3.DatabaseError as exc:
             raise PrimerError(explain(exc, db)) from None
-        _migrate(conn, version)
         try:
+            check_not_later(conn, db, version)  # before a step runs again over what it made
+            _migrate(conn, version)
             check_columns(conn, db)
         except PrimerError:
             conn.close()
@@ -715,9 +715,6 @@ def _migrate(conn: sqlite3.Connection, version: int) -> None:
         conn.execute("BEGIN IMMEDIATE")
         try:
             for statement in MIGRATIONS[target].split(";"):
-                added = added_column(statement)
-                if added and added[1] in _columns(conn, added[0]):
-                    continue  # there already (added by hand): the rest of the step still runs
                 if statement.strip():
                     conn.execute(statement)
             conn.execute("UPDATE meta SET value = ? WHERE key = 'schema_version'", (str(target),))
@@ -729,6 +726,49 @@ def _migrate(conn: sqlite3.Connection, version: int) -> None:
 
 def _columns(conn: sqlite3.Connection, table: str) -> set[str]:
     return {str(r[1]) for r in conn.execute(f"PRAGMA table_info({table})")}
+
+
+def _later_parts(conn: sqlite3.Connection, version: int) -> list[str]:
+    """The tables and columns of Primer's schema that `conn` holds but a workspace at `version`
+    would not have yet."""
+    at, found = columns_at(version), []
+    for table, columns in sorted(columns_at(SCHEMA_VERSION).items()):
+        have = _columns(conn, table)
+        if have and table not in at:
+            found.append(table)
+        elif have:
+            found += [f"{table}.{c}" for c in sorted((have & columns) - at[table])]
+    return found
+
+
+def check_not_later(conn: sqlite3.Connection, db: Path, version: int) -> None:
+    """A version lower than what the tables already hold is refused before any step runs: a step
+    run again over what it made rewrites rows (step 5 fills the goals' settings from their
+    models) or fails halfway. Said with the version the tables are at, where one fits."""
+    found = _later_parts(conn, version)
+    if not found:
+        return
+    fits = next(
+        (
+            v
+            for v in range(version + 1, SCHEMA_VERSION + 1)
+            if not _later_parts(conn, v)
+            and all(columns <= _columns(conn, t) for t, columns in columns_at(v).items())
+        ),
+        None,
+    )
+    more = f" (and {len(found) - 4} more)" if len(found) > 4 else ""
+    fix = (
+        f"if nothing else was changed, set it back with sqlite3: UPDATE meta SET value = '{fits}'"
+        " WHERE key = 'schema_version'"
+        if fits
+        else "restore primer.sqlite from a backup"
+    )
+    raise PrimerError(
+        f"{db}: its schema version reads {version}, but it holds {', '.join(found[:4])}{more} of a"
+        f" later one (the version or the tables were changed outside Primer); nothing was changed."
+        f" {fix[0].upper()}{fix[1:]} (`primer doctor` checks a workspace)"
+    )
 
 
 def check_columns(conn: sqlite3.Connection, db: Path) -> None:

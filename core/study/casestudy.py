@@ -608,8 +608,8 @@ def run_casestudy(
         except PrimerError as exc:
             # What the run made before it stopped is stored; a user should know it is not lost.
             raise PrimerError(
-                f"{exc} (the case study stopped there; what it made is kept in {ws.root}, and "
-                "running it again on that folder resumes from there)"
+                f"{exc} (the case study stopped there; what it made is kept in {ws.root}, and once"
+                " that is mended, running it again on that folder resumes from there)"
             ) from None
 
 

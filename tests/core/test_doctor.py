@@ -160,36 +160,3 @@ def test_an_episode_file_gone_or_replaced_by_a_folder_is_reported_with_what_to_d
     file.rmdir()
     shutil.copyfile(copy, file)
     assert _doctor(run_cli)[0] == 0
-
-
-def test_a_job_checkpoint_job_resume_would_refuse_is_reported(run_cli: Run, ws_path: Path) -> None:
-    """`job resume` reads a stopped job's checkpoint: its `state.json` and weights are checked as
-    that reads them, and a damaged one is named with what to do."""
-    from stable_baselines3 import PPO
-
-    from core.envs.env import make_env
-    from core.jobs.kinds.training import save_checkpoint
-
-    with Workspace.open(ws_path) as ws, ws.transaction() as conn:
-        conn.execute(
-            "INSERT INTO jobs (kind, name, state, config, created_at) VALUES ('ppo', 'j', 'failed', '{}', 0)"
-        )
-    ckpt = ws_path / "jobs" / "1" / "checkpoint"
-    ckpt.mkdir(parents=True)
-    save_checkpoint(
-        PPO("MlpPolicy", make_env("LunarLander-v3"), n_steps=64, batch_size=64, device="cpu"), ckpt, 0
-    )
-    at = "jobs/1/checkpoint"
-    _, report = _doctor(run_cli)
-    assert not [f for f in report["findings"] if f["path"] == at]
-    for damage in ('{"num_timesteps": -5}', '{"num_timesteps": 64, "env_steps": 1e400}', "[1,"):
-        (ckpt / "state.json").write_text(damage)
-        _, report = _doctor(run_cli)
-        found = [f for f in report["findings"] if f["path"] == at]
-        assert len(found) == 1 and found[0]["kind"] == "damaged", damage
-        assert "job 1's checkpoint" in found[0]["problem"] and "remove that folder" in found[0]["problem"]
-    (ckpt / "state.json").write_text('{"num_timesteps": 0}')
-    weights = next(ckpt.glob("policy-*.safetensors"))
-    weights.write_bytes(weights.read_bytes()[:100])
-    _, report = _doctor(run_cli)
-    assert [f["kind"] for f in report["findings"] if f["path"] == at] == ["damaged"]

@@ -3625,3 +3625,49 @@ def test_a_truncated_database_is_refused_with_no_file_made_beside_it(
         assert code != 0 and "Traceback" not in err, (args, err)
         assert sorted(p.name for p in ws_path.iterdir() if p.name.startswith(DB_NAME)) == [DB_NAME], args
     assert hashlib.sha256(db.read_bytes()).hexdigest() == before
+
+
+@pytest.mark.parametrize(
+    "damage",
+    [
+        '{"num_timesteps": 5000}',
+        '{"num_timesteps": -5}',
+        '{"num_timesteps": 64, "env_steps": 1e400}',
+        "[1,",
+        "weights",
+    ],
+)
+def test_a_checkpoint_a_resume_cannot_go_on_from_is_refused_and_doctor_names_it(
+    trained: Workspace, run_cli: Run, ws_path: Path, damage: str
+) -> None:
+    """`job resume` reads the stopped job's checkpoints before it queues anything, bounded by
+    that job's own steps, and `doctor` reads them the same way and says so (exit 2, job kept)."""
+    from stable_baselines3 import PPO
+
+    from core.envs.env import make_env
+    from core.jobs import create_job, get_job, update_job
+    from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec
+    from core.jobs.kinds.training import save_checkpoint
+    from core.learn.ppo import PPOConfig
+
+    spec = GoalPrimitiveSpec(
+        primitive="x", goal="stable", disc_version=1, steps=2048, ppo=PPOConfig(n_envs=1, n_steps=64)
+    )
+    job = create_job(trained, "ppo", "x", spec.to_json(), spec.total())
+    update_job(trained, job.id, state="failed")
+    ckpt = ws_path / "jobs" / str(job.id) / "checkpoint"
+    ckpt.mkdir(parents=True)
+    model = PPO("MlpPolicy", make_env("LunarLander-v3"), n_steps=64, batch_size=64, device="cpu")
+    save_checkpoint(model, ckpt, 0)
+    code, out, _ = run_cli("doctor")
+    assert code == 0 and "no problems" in out, out  # a sound one passes
+    if damage == "weights":
+        weights = next(ckpt.glob("policy-*.safetensors"))
+        weights.write_bytes(weights.read_bytes()[:100])
+    else:
+        (ckpt / "state.json").write_text(damage)
+    code, out, _ = run_cli("doctor")
+    assert code == 1 and f"jobs/{job.id}/checkpoint" in out and "job resume" in out, out
+    if damage != "weights":  # the weights are read by the run itself, as doctor reads them
+        refused_unchanged(run_cli, ws_path, ("job", "resume", str(job.id)), "checkpoint")
+        assert get_job(trained, job.id).state == "failed"

@@ -10,7 +10,7 @@ import pytest
 
 from core.cli.doctor import doctor
 from core.store.workspace import DB_NAME
-from tests.core.hostile import Run, assert_refused, refused_unchanged
+from tests.core.hostile import Run, assert_refused, refused_unchanged, snapshot
 
 
 def sql(root: Path, *statements: str) -> None:
@@ -37,20 +37,36 @@ def test_a_column_of_its_schema_version_missing_is_said_by_every_command(run_cli
     assert "goals.gamma" in report.findings[0].problem
 
 
-def test_an_upgrade_adds_only_the_columns_not_there_yet(run_cli: Run, ws_path: Path) -> None:
-    """A version 7 database that already has one of version 8's columns (added by hand) is
-    upgraded, not called damaged by a `duplicate column` of the step that adds it."""
+def test_a_version_lower_than_its_tables_is_refused_before_any_step_runs(run_cli: Run, ws_path: Path) -> None:
+    """A version edited down (to 4 under a version 8 database, or to 7 under one that has one of
+    8's columns added by hand) is refused with nothing written: a step run again over what it
+    made would rewrite the goals' settings (step 5) or fail halfway (step 6)."""
+    run_cli("goal", "set", "stable", "--ignore", "0,1", "--absorbing", "off", "--gamma", "0.9")
+    db = ws_path / DB_NAME
+    for version, fits in (("4", "8"), ("1", "8"), ("5", "8")):
+        sql(ws_path, f"UPDATE meta SET value = '{version}' WHERE key = 'schema_version'")
+        before = snapshot(ws_path)
+        for args, refused in ((("goals",), 2), (("doctor",), 1)):  # doctor reports it as a finding
+            code, out, err = run_cli(*args)
+            said = out + err
+            assert code == refused and f"its schema version reads {version}, but it holds" in said, said
+            assert f"UPDATE meta SET value = '{fits}'" in said and "nothing was changed" in said
+        assert snapshot(ws_path) == before
     sql(
         ws_path,
-        "ALTER TABLE goals DROP COLUMN gamma",
         "UPDATE meta SET value = '7' WHERE key = 'schema_version'",
+        "ALTER TABLE goals DROP COLUMN gamma",
     )
-    code, out, err = run_cli("goals", "--json")
+    code, _, err = run_cli("goals")
+    assert code == 2 and "holds goals.support_of of a later one" in err and "from a backup" in err, err
+    sql(ws_path, "ALTER TABLE goals DROP COLUMN support_of")  # a true version 7: it upgrades
+    code, _, err = run_cli("goals", "--json")
     assert code == 0, err
-    assert {g["name"]: g["gamma"] for g in json.loads(out)} == {"stable": None, "off": None}
-    db = sqlite3.connect(ws_path / DB_NAME)
-    assert db.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "8"
-    db.close()
+    conn = sqlite3.connect(db)
+    kept = conn.execute("SELECT ignored, absorbing FROM goals WHERE name = 'stable'").fetchone()
+    assert kept == ("[0, 1]", 0)
+    assert conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "8"
+    conn.close()
 
 
 @pytest.mark.parametrize(
@@ -171,3 +187,31 @@ def test_a_job_config_too_long_to_be_primers_is_said(run_cli: Run, ws_path: Path
     code, out, err = run_cli("jobs", "--json")
     assert code == 1 and json.loads(out) == [] and "2,000" in err and len(err) < 1000
     assert_refused(run_cli("job", "show", str(job.id)), "more than Primer writes")
+
+
+def test_goal_set_writes_nothing_while_a_setting_it_leaves_is_damaged(run_cli: Run, ws_path: Path) -> None:
+    """Two settings damaged, one mended: refused before anything is written, naming the other and
+    how to set it; both mended in one command, it is saved."""
+    sql(ws_path, "UPDATE goals SET support_of = 'weird', ignored = 'zz' WHERE name = 'stable'")
+    refused_unchanged(
+        run_cli,
+        ws_path,
+        ("goal", "set", "stable", "--support-of", "default"),
+        "damaged list of ignored components",
+        "primer goal set stable --ignore none",
+    )
+    refused_unchanged(
+        run_cli,
+        ws_path,
+        ("goal", "set", "stable", "--ignore", "2"),
+        "damaged support",
+        "--support-of default",
+    )
+    code, _, err = run_cli("goal", "set", "stable", "--support-of", "default", "--ignore", "none")
+    assert code == 0, err
+    conn = sqlite3.connect(ws_path / DB_NAME)
+    assert conn.execute("SELECT ignored, support_of FROM goals WHERE name = 'stable'").fetchone() == (
+        "[]",
+        None,
+    )
+    conn.close()

@@ -12,6 +12,7 @@ from core.envs.env import make_env
 from core.jobs import wait_job
 from core.jobs.kinds.goal_primitive import submit_goal_primitive
 from core.learn.goal_options import option_of
+from core.learn.option_chain import chain_of
 from core.learn.option_starts import option_end_starts
 from core.learn.primitive_config import GoalConfig
 from core.learn.primitives import get_primitive
@@ -162,3 +163,21 @@ def test_collecting_the_starts_stops_when_asked(trained: Workspace) -> None:
     option(trained)
     asked = iter([False, False, True])
     assert option_end_starts(trained, "first", 50, 500_500, stop=lambda: next(asked)) is None
+
+
+def test_a_broken_stored_chain_names_the_primitive_and_field_it_came_from(demo_ws: Workspace) -> None:
+    """The name of a missing or impossible link came from a row, not from the person: the
+    refusal says whose `after` it is."""
+    with demo_ws.transaction() as db:
+        for name, after in (("p2", "nope"), ("p1", "../../etc"), ("p3", "p1")):
+            db.execute(
+                "UPDATE primitives SET config = json_set(config, '$.after', ?) WHERE name = ?", (after, name)
+            )
+    for name, said in (
+        ("p2", "'p2' is stored as trained after 'nope', and no primitive 'nope'"),
+        ("p1", "primitive 'p1': its config: after: primitive name '../../etc'"),
+        ("p3", "'p3' is stored as trained after 'p1', and primitive 'p1': its config: after:"),
+    ):
+        with pytest.raises(PrimerError) as err:
+            chain_of(demo_ws, name)
+        assert str(err.value).startswith(said), err.value

@@ -19,7 +19,7 @@ from core.common.errors import PrimerError
 from core.common.seeds import option_start_seed
 from core.envs.env import EnvRef, validate_env
 from core.feedback.selection import both_ways, hold_score
-from core.jobs.kinds.training import train_ppo
+from core.jobs.kinds.training import most_steps, train_ppo
 from core.jobs.queue import enqueue
 from core.jobs.record import Job
 from core.jobs.registry import check_free_name
@@ -93,6 +93,9 @@ class GoalPrimitiveSpec(JobSpec):
 
     def total(self) -> int:
         return self.ppo.steps_run(self.steps) * self.candidates
+
+    def checkpoints(self) -> dict[str, int]:
+        return {candidate_folder(i): most_steps(self.ppo, self.steps) for i in range(self.candidates)}
 
     def check_inputs(self, ws: Workspace) -> None:
         """Its discriminator is there and its files read back checked: a damaged `spec.json` is
@@ -175,6 +178,11 @@ def candidate_unit(
     return out
 
 
+def candidate_folder(i: int) -> str:
+    # Candidate 0 keeps the plain `checkpoint` folder, so a one-candidate job looks as before.
+    return "checkpoint" if i == 0 else f"checkpoint-{i}"
+
+
 @dataclass(frozen=True)
 class GoalPrimitiveResult:
     """The primitive the job registered (None: it stopped first) and the PPO steps it took; with
@@ -205,7 +213,6 @@ def run(ctx: "JobContext", spec: GoalPrimitiveSpec) -> GoalPrimitiveResult:
         )
         if starts is None:  # cancelled while it ran the option: nothing was trained
             return GoalPrimitiveResult(None, 0)
-    # Candidate 0 keeps the plain `checkpoint` folder, so a one-candidate job looks as before.
     t, share = spec.temperature, spec.after_share
     works = [
         Work(
@@ -222,7 +229,7 @@ def run(ctx: "JobContext", spec: GoalPrimitiveSpec) -> GoalPrimitiveResult:
                 starts,
                 share,
             ),
-            "checkpoint" if i == 0 else f"checkpoint-{i}",
+            candidate_folder(i),
             cfg.steps_run(spec.steps),
             spec.cpus,
         )

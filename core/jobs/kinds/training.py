@@ -15,7 +15,7 @@ from core.common.jsonl import stored_loads
 from core.common.numbers import is_int
 from core.common.text import shown
 from core.jobs.work import WorkContext
-from core.learn.policy_store import load_ppo, save_policy
+from core.learn.policy_store import load_ppo, save_policy, stored
 from core.learn.ppo import PPOConfig, ent_coef_at, ppo_kwargs
 
 
@@ -120,6 +120,22 @@ def checkpoint_steps(ckpt: Path, total: int) -> int:
     return steps
 
 
+def most_steps(cfg: PPOConfig, total: int) -> int:
+    """The PPO steps a run to `total` can end at: PPO learns in whole rollouts, so a run of 2,000
+    steps ends at 2,048, and so does its last checkpoint, which a resume then takes as finished."""
+    return total + cfg.n_steps * cfg.n_envs
+
+
+def check_checkpoints(folder: Path, checkpoints: dict[str, int], weights: bool = False) -> None:
+    """A job's checkpoints (`JobSpec.checkpoints`) as a resume reads them, the weights too with
+    `weights` (slower: the network is built); a `PrimerError` names the first that is not."""
+    for name, most in checkpoints.items():
+        ckpt = folder / name
+        checkpoint_env_steps(ckpt, checkpoint_steps(ckpt, most))
+        if weights and stored(ckpt):
+            load_ppo(ckpt)
+
+
 def train_ppo(w: WorkContext, venv: Any, cfg: PPOConfig, total: int) -> PPO:
     """One PPO run to `total` steps with its checkpoint in `w.dir`, resumed from it if it holds
     one; a finished or cancelled run leaves its last state there."""
@@ -130,9 +146,7 @@ def train_ppo_counted(w: WorkContext, venv: Any, cfg: PPOConfig, total: int) -> 
     """`train_ppo`, and the env steps the run took in all, a resumed one's before it included:
     one a PPO step, or for a policy over primitives each decision's whole run."""
     tb = str(w.logs)
-    # PPO learns in whole rollouts: a run of 2,000 steps ends at 2,048, and so does its last
-    # checkpoint, which a resume then takes as finished.
-    most = total + cfg.n_steps * cfg.n_envs
+    most = most_steps(cfg, total)
     done = checkpoint_steps(w.dir, most)
     if done:
         model = load_ppo(w.dir, env=venv, tensorboard_log=tb)
