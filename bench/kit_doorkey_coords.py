@@ -15,6 +15,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from core.envs.kits.base import Measure
 from core.envs.kits.minigrid import MiniGridKit
 
 
@@ -53,6 +54,17 @@ class CoordinatesKit(MiniGridKit):
 
     def wrap(self, env: Any) -> Any:
         return Coordinates(super().wrap(env))
+
+    def measures(self) -> dict[str, Measure]:
+        # The grid's measures read the grid numbers, which come first and unchanged.
+        return {name: _on_grid(m) for name, m in super().measures().items()}
+
+
+def _on_grid(measure: Measure) -> Measure:
+    def on_grid(obs: np.ndarray) -> np.ndarray:
+        return measure(np.atleast_2d(obs)[:, : -Coordinates.EXTRA])
+
+    return on_grid
 
 
 KIT = CoordinatesKit
