@@ -170,14 +170,23 @@ DAMAGED_STATES = [
 
 
 def test_a_damaged_checkpoint_fails_its_job_in_one_line(trained: Workspace) -> None:
-    """A checkpoint count changed outside Primer: the resumed job fails saying so, no traceback."""
+    """A checkpoint count changed outside Primer: `job resume` refuses it before anything is
+    queued; and a run that meets one all the same (changed after it was queued) fails saying so,
+    no traceback."""
+    from core.jobs.queue import resume_job
+
     job = start(trained, ppo_spec(trained, "d", 20000))
     wait_until(lambda: get_job(trained, job.id).step >= 1024)
     cancel_job(trained, job.id)
     assert wait_job(trained, job.id).state == "cancelled"
     for state in DAMAGED_STATES:  # one stopped job, resumed once with each
         trained.path(f"jobs/{job.id}/checkpoint/state.json").write_text(state)
-        failed = wait_job(trained, resume_checked(trained, job.id).id)
+        with pytest.raises(
+            PrimerError, match=f"job {job.id} cannot be resumed: the checkpoint .* is damaged"
+        ):
+            resume_checked(trained, job.id)
+        assert get_job(trained, job.id).state in ("cancelled", "failed")
+        failed = wait_job(trained, resume_job(trained, job.id).id)  # past the check, as a race would be
         assert failed.state == "failed" and "checkpoint" in failed.error and "damaged" in failed.error, state
         assert "\n" not in failed.error and "Traceback" not in failed.error
 
