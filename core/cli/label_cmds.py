@@ -309,7 +309,8 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument(
         "--ignore",
         metavar="I,J|none",
-        help="observation components the goal does not depend on (its discriminator leaves them out)",
+        help="observation components the goal does not depend on (its discriminator leaves them"
+        " out), e.g. 0,1 or 0-191,193",
     )
     p.add_argument(
         "--absorbing",
@@ -332,7 +333,11 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
 
     p = goal_sub.add_parser("set", parents=[common], help="change a goal's settings")
     p.add_argument("name", metavar="NAME")
-    p.add_argument("--ignore", metavar="I,J|none", help="observation components the goal does not depend on")
+    p.add_argument(
+        "--ignore",
+        metavar="I,J|none",
+        help="observation components the goal does not depend on, e.g. 0,1 or 0-191",
+    )
     p.add_argument(
         "--absorbing",
         choices=("on", "off", "default"),

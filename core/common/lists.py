@@ -14,3 +14,33 @@ def comma_list(text: str, what: str) -> tuple[str, ...]:
     if not all(parts):
         raise PrimerError(f"{what} {quoted(text, 80)} has an empty entry: give each one, separated by commas")
     return parts
+
+
+def index_ranges(indices: tuple[int, ...] | list[int]) -> str:
+    """Sorted whole numbers as a person reads them: runs of three or more as `a-b`, the rest
+    between commas (`0-191,193,194`); what `index_items` reads back."""
+    out: list[str] = []
+    run: list[int] = []
+    for i in [*sorted(indices), None]:
+        if run and (i is None or i != run[-1] + 1):
+            out += [f"{run[0]}-{run[-1]}"] if len(run) >= 3 else [str(n) for n in run]
+            run = []
+        if i is not None:
+            run.append(i)
+    return ",".join(out)
+
+
+def index_items(parts: tuple[str, ...] | list[str], limit: int) -> list[int] | None:
+    """The whole numbers of items `3` and `0-191` (ASCII digits, each below `limit`), in order;
+    None when an item is neither or a range runs backwards. `int()` alone would take ٣ and 1_0."""
+    out: list[int] = []
+    for part in parts:
+        lo, dash, hi = part.partition("-")
+        ends = [lo, hi] if dash else [lo]
+        if not all(e.strip().isascii() and e.strip().isdigit() and len(e.strip()) <= 6 for e in ends):
+            return None
+        a, b = int(ends[0]), int(ends[-1])
+        if a > b or b >= limit:
+            return None
+        out += range(a, b + 1)
+    return out

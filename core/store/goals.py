@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from core.common.errors import PrimerError
-from core.common.lists import comma_list
+from core.common.lists import comma_list, index_items, index_ranges
 from core.common.text import quoted, shown
 from core.store.goal_settings import SUPPORT_OF, check_gamma, check_support_of
 from core.store.workspace import Workspace, checked_rows, typed_row
@@ -64,7 +64,7 @@ class Goal:
 
     def settings_text(self) -> str:
         """Its settings in a few words, for tables: `ignores 0,1 · absorbing end`, or `-`."""
-        parts = [f"ignores {','.join(map(str, self.ignore))}"] if self.ignore else []
+        parts = [f"ignores {index_ranges(self.ignore)}"] if self.ignore else []
         if self.absorbing_end:
             parts.append("absorbing end")
         if self.support_of is not None and self.support_of != SUPPORT_OF[0]:
@@ -249,7 +249,8 @@ def check_ignore(ignore: Any, width: int) -> tuple[int, ...]:
         raise PrimerError(f"ignored components must be a list of observation indices, not {ignore!r}")
     if any(not 0 <= i < width for i in ignore):
         raise PrimerError(
-            f"ignored components must be observation indices in 0..{width - 1}, not {list(ignore)}"
+            f"ignored components must be observation indices in 0..{width - 1}, not"
+            f" {shown(index_ranges(list(ignore)), 80)}"
             if width
             else "this env's observations are not a flat vector; a goal cannot ignore components of it"
         )
@@ -259,14 +260,15 @@ def check_ignore(ignore: Any, width: int) -> tuple[int, ...]:
 
 
 def parse_ignore(text: str, width: int) -> tuple[int, ...]:
-    """`0,1` (or `none`, or empty) as checked observation indices."""
+    """`0,1` or `0-191,193` (or `none`, or empty) as checked observation indices."""
     text = text.strip()
     if not text or text.lower() == "none":
         return ()
-    parts = list(comma_list(text, "the ignored components"))
-    if not all(t.isascii() and t.isdigit() and len(t) <= 6 for t in parts):  # int() takes ٣ and 1_0
-        raise PrimerError(f"ignored components are indices like 0,1 (or none), not {shown(repr(text), 80)}")
-    indices = [int(t) for t in parts]
+    indices = index_items(comma_list(text, "the ignored components"), 4096)
+    if indices is None:
+        raise PrimerError(
+            f"ignored components are indices like 0,1 or 0-191 (or none), not {shown(repr(text), 80)}"
+        )
     if twice := sorted({i for i in indices if indices.count(i) > 1}):
         raise PrimerError(
             f"the ignored components {quoted(text, 80)} name {', '.join(map(str, twice))} twice"

@@ -224,3 +224,22 @@ def test_a_workspace_from_before_settings_takes_them_from_what_it_trained(ws_pat
                 get_goal(ws, "stable")
             with ws.transaction() as t:
                 t.execute(f"UPDATE goals SET {column} = NULL WHERE name = 'stable'")
+
+
+def test_ignored_components_are_read_and_shown_as_ranges(ws: Workspace) -> None:
+    """A goal of a large observation that depends on a few components: typed and shown as ranges,
+    which read back as the same list."""
+    from core.common.lists import index_items, index_ranges
+    from core.store.goals import parse_ignore
+
+    assert parse_ignore("0-2, 5,6", 8) == (0, 1, 2, 5, 6)
+    assert index_ranges([0, 1, 2, 5, 6]) == "0-2,5,6" and index_ranges([0, 1]) == "0,1"
+    for text in ("0-191,193,194,196-212", "7", "0,2-4"):
+        assert index_ranges(index_items(text.split(","), 4096) or []) == text
+    for bad in ("3-1", "0-", "-2", "0-٣", "1_0", "0-5000"):
+        with pytest.raises(PrimerError, match="indices like 0,1 or 0-191"):
+            parse_ignore(bad, 8)
+    with pytest.raises(PrimerError, match=r"in 0\.\.7, not 0-9"):
+        parse_ignore("0-9", 8)
+    set_goal_settings(ws, "stable", ignore=parse_ignore("0-3", 8))
+    assert get_goal(ws, "stable").settings_text().startswith("ignores 0-3")

@@ -17,6 +17,7 @@ from textual.widgets import Checkbox, Input, Label, OptionList
 from textual.widgets.option_list import Option
 
 from core.common.errors import PrimerError
+from core.common.lists import index_ranges
 from core.common.text import shown
 from core.store.goals import add_goal, add_goal_from_preset, list_goals
 from core.store.labels import label_counts
@@ -101,7 +102,7 @@ class GoalPicker(Dialog[str | None]):
         preset = self._preset(event.value.strip())
         hint = ""
         if preset is not None:
-            ignore = f", ignores {','.join(map(str, preset.ignore))}" if preset.ignore else ""
+            ignore = f", ignores {index_ranges(preset.ignore)}" if preset.ignore else ""
             end = ", absorbing end" if preset.absorbing else ""
             hint = (
                 f"[dim]preset {lit(preset.name)}: {lit(preset.features)}{ignore}{end} (it will be used)[/dim]"

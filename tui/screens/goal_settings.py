@@ -11,6 +11,7 @@ from textual.app import ComposeResult
 from textual.containers import Vertical
 from textual.widgets import Checkbox, Input, Label, Static
 
+from core.common.lists import index_ranges
 from core.store.goal_settings import SUPPORT_OF, parse_gamma
 from core.store.goals import (
     Goal,
@@ -39,7 +40,7 @@ class GoalSettingsModal(CheckedDialog[Goal]):
         with Vertical(id="train-modal"):
             yield Label(f"Settings of goal [b]{lit(g.name)}[/b]  (enter: save · esc: cancel)")
             yield Label("observation components it does not depend on (e.g. 0,1; empty: none)")
-            yield field(value=",".join(map(str, g.ignore)), placeholder="none", id="goal-ignore")
+            yield field(value=index_ranges(g.ignore), placeholder="none", id="goal-ignore")
             yield Check(
                 "absorbing end: an ended episode counts as staying in its last state",
                 value=g.absorbing_end,
