@@ -67,7 +67,7 @@ def resume_checked(ws: Workspace, job_id: int) -> Job:
             if spec.checkpoints():  # what it goes on from, read as its runs will read it
                 from core.jobs.kinds.training import check_checkpoints  # SB3: only when resuming
 
-                check_checkpoints(job_dir(ws, job_id), spec.checkpoints())
+                check_checkpoints(job_dir(ws, job_id), spec.checkpoints(), weights=True)
         except PrimerError as exc:
             raise PrimerError(f"job {job_id} cannot be resumed: {exc}") from None
     return resume_job(ws, job_id)

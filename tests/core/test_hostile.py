@@ -3668,6 +3668,5 @@ def test_a_checkpoint_a_resume_cannot_go_on_from_is_refused_and_doctor_names_it(
         (ckpt / "state.json").write_text(damage)
     code, out, _ = run_cli("doctor")
     assert code == 1 and f"jobs/{job.id}/checkpoint" in out and "job resume" in out, out
-    if damage != "weights":  # the weights are read by the run itself, as doctor reads them
-        refused_unchanged(run_cli, ws_path, ("job", "resume", str(job.id)), "checkpoint")
-        assert get_job(trained, job.id).state == "failed"
+    refused_unchanged(run_cli, ws_path, ("job", "resume", str(job.id)), "checkpoint")
+    assert get_job(trained, job.id).state == "failed"
