@@ -782,13 +782,17 @@ def _rows_problems(ws: Workspace) -> list[str]:
     from core.store.demonstrations import list_demos
     from core.store.effort import damaged_effort
     from core.store.episodes import list_episodes
-    from core.store.goals import list_goals
+    from core.store.goals import goal_ignore, list_goals
     from core.store.labels import list_labels
 
     for listing in (list_episodes, list_goals, list_jobs, list_demos):
         listing(ws, problems)
     problems += damaged_effort(ws)
     for goal in list_goals(ws, []):
+        try:  # as its next discriminator reads it: within the env's observation
+            goal_ignore(ws, goal.name)
+        except PrimerError as exc:
+            problems.append(str(exc))
         found: list[str] = []
         list_labels(ws, goal.name, problems=found)
         problems += found[:LABELS_LISTED]
@@ -803,8 +807,11 @@ def _rows_problems(ws: Workspace) -> list[str]:
             if isinstance(p.config, GoalConfig) and p.config.after is not None:
                 try:  # the primitives it was trained after are there, and lead back to none of them
                     chain_of(ws, p.name)
-                except PrimerError as exc:
-                    problems.append(f"primitive {p.name!r}: trained after {p.config.after!r}, but {exc}")
+                except PrimerError as exc:  # it names the primitive and the link it came from
+                    said = str(exc).removesuffix(" (changed outside Primer: `primer doctor` names it)")
+                    problems.append(
+                        said if "changed outside Primer" in said else f"{said} (changed outside Primer)"
+                    )
     if ws.query("SELECT 1 FROM discriminators LIMIT 1"):
         from core.learn.discriminator import list_discriminators
 

@@ -30,17 +30,28 @@ def index_ranges(indices: tuple[int, ...] | list[int]) -> str:
     return ",".join(out)
 
 
-def index_items(parts: tuple[str, ...] | list[str], limit: int) -> list[int] | None:
-    """The whole numbers of items `3` and `0-191` (ASCII digits, each below `limit`), in order;
-    None when an item is neither or a range runs backwards. `int()` alone would take ٣ and 1_0."""
+def index_items(parts: tuple[str, ...] | list[str], limit: int, what: str) -> list[int]:
+    """The whole numbers of items `3` and `0-191` (ASCII digits, `int()` alone would take ٣ and
+    1_0), in order, each below `limit` and none twice; at most `limit` of them in all, so a list
+    of ranges typed over and over is refused before it is counted. A `PrimerError` names `what`."""
     out: list[int] = []
     for part in parts:
-        lo, dash, hi = part.partition("-")
+        lo, dash, hi = (e.strip() for e in part.partition("-"))
         ends = [lo, hi] if dash else [lo]
-        if not all(e.strip().isascii() and e.strip().isdigit() and len(e.strip()) <= 6 for e in ends):
-            return None
+        if not all(e.isascii() and e.isdigit() and len(e) <= 9 for e in ends):
+            raise PrimerError(f"{what} are indices like 0,1 or 0-191, not {quoted(part, 40)}")
         a, b = int(ends[0]), int(ends[-1])
-        if a > b or b >= limit:
-            return None
+        if a > b:
+            raise PrimerError(f"{what}: the range {quoted(part, 40)} runs backwards (write {b}-{a})")
+        if b >= limit:
+            raise PrimerError(f"{what}: {b} is past the last one (they run 0..{limit - 1})")
+        if len(out) + b - a + 1 > limit:
+            raise PrimerError(f"{what} name more than the {limit} there can be")
         out += range(a, b + 1)
+    seen: set[int] = set()
+    twice: set[int] = set()
+    for i in out:
+        (twice if i in seen else seen).add(i)
+    if twice:
+        raise PrimerError(f"{what} name {index_ranges(sorted(twice))[:60]} twice")
     return out

@@ -26,7 +26,7 @@ from core.learn.discriminator import (
 )
 from core.learn.features import goal_features
 from core.learn.nets import MLP
-from core.store.goals import get_goal
+from core.store.goals import get_goal, goal_ignore
 from core.store.labels import unlabelled_steps
 from core.store.workspace import Workspace
 
@@ -43,12 +43,6 @@ class Suggestion:
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
-
-
-def goal_ignore(ws: Workspace, goal_name: str) -> tuple[int, ...]:
-    """Observation components the goal ignores (its own setting, which its discriminators train
-    with; a workspace made before goals had settings took its latest discriminator's)."""
-    return get_goal(ws, goal_name).ignore
 
 
 def unlabelled_frames(

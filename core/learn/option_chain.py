@@ -45,7 +45,7 @@ def chain_of(ws: Workspace, name: str) -> list[str]:
         if after in chain or len(chain) >= MAX_CHAIN:
             raise PrimerError(
                 f"{name!r} is trained after a chain of more than {MAX_CHAIN} primitives, or one that"
-                f" comes back to itself ({' after '.join(reversed(chain))}): changed outside Primer"
+                f" comes back to itself ({' after '.join([*reversed(chain), after])}): changed outside Primer"
             )
         chain.insert(0, after)
 

@@ -219,7 +219,7 @@ def _check_the_rest(ws: Workspace, goal_id: int, ignore: bool, support_of: bool,
     row = ws.query("SELECT name, ignored, support_of, gamma FROM goals WHERE id = ?", (goal_id,))[0]
     name = str(row["name"])
     if ignore:
-        _stored_ignore(row["ignored"], name)
+        _ignore_in_env(ws, name, _stored_ignore(row["ignored"], name))
     if support_of:
         _stored_support(row["support_of"], name)
     if gamma:
@@ -259,21 +259,35 @@ def check_ignore(ignore: Any, width: int) -> tuple[int, ...]:
     return tuple(sorted(set(ignore)))
 
 
+MAX_COMPONENTS = 4096
+"""Components of the largest observation Primer takes."""
+
+
 def parse_ignore(text: str, width: int) -> tuple[int, ...]:
     """`0,1` or `0-191,193` (or `none`, or empty) as checked observation indices."""
     text = text.strip()
     if not text or text.lower() == "none":
         return ()
-    indices = index_items(comma_list(text, "the ignored components"), 4096)
-    if indices is None:
-        raise PrimerError(
-            f"ignored components are indices like 0,1 or 0-191 (or none), not {shown(repr(text), 80)}"
-        )
-    if twice := sorted({i for i in indices if indices.count(i) > 1}):
-        raise PrimerError(
-            f"the ignored components {quoted(text, 80)} name {', '.join(map(str, twice))} twice"
-        )
+    what = "the ignored components"
+    indices = index_items(comma_list(text, what), width or MAX_COMPONENTS, what)
     return check_ignore(tuple(indices), width)
+
+
+def goal_ignore(ws: Workspace, goal_name: str) -> tuple[int, ...]:
+    """Observation components the goal ignores (its own setting, which its discriminators train
+    with; a workspace made before goals had settings took its latest discriminator's), checked
+    against the env's observation: a list edited in the database may name components it lacks
+    or every one of them."""
+    return _ignore_in_env(ws, goal_name, get_goal(ws, goal_name).ignore)
+
+
+def _ignore_in_env(ws: Workspace, goal_name: str, ignore: tuple[int, ...]) -> tuple[int, ...]:
+    try:
+        return check_ignore(ignore, obs_width(ws)) if ignore else ()
+    except PrimerError:
+        raise PrimerError(
+            _damaged_setting(goal_name, "list of ignored components", index_ranges(ignore), "--ignore none")
+        ) from None
 
 
 def _check_absorbing(absorbing: Any) -> None:
@@ -291,8 +305,10 @@ def _stored_ignore(raw: Any, name: str) -> tuple[int, ...]:
         value = json.loads(raw)
     except (TypeError, ValueError, RecursionError):
         value = None
-    if not isinstance(value, list) or any(
-        isinstance(i, bool) or not isinstance(i, int) or not 0 <= i < 4096 for i in value
+    if (
+        not isinstance(value, list)
+        or any(isinstance(i, bool) or not isinstance(i, int) or not 0 <= i < MAX_COMPONENTS for i in value)
+        or len(set(value)) != len(value)
     ):
         raise PrimerError(_damaged_setting(name, "list of ignored components", raw, "--ignore none"))
     return tuple(value)

@@ -159,9 +159,11 @@ class Workspace:
                 f"up to {SCHEMA_VERSION}); upgrade Primer to open it"
             )
         if version < 1:
-            raise PrimerError(
-                f"{db} has an unknown schema version {quoted(str(meta.get('schema_version')), 40)}; {RECOVER}"
-            )
+            said = meta.get("schema_version")
+            what = "no schema version" if said is None else f"an unknown schema version {quoted(said, 40)}"
+            fits = _reading(db, lambda conn: version_of_tables(conn, 1))
+            fix = f"if nothing else was changed, {set_version(fits)}" if fits else RECOVER
+            raise PrimerError(f"{db} has {what}; {fix}")
         if version < SCHEMA_VERSION and not writable:
             raise PrimerError(f"{db} needs upgrading (schema {version}), which needs write permission to it")
         # A table its version has that is missing is damage, said before anything is written to
@@ -748,27 +750,48 @@ def check_not_later(conn: sqlite3.Connection, db: Path, version: int) -> None:
     found = _later_parts(conn, version)
     if not found:
         return
-    fits = next(
-        (
-            v
-            for v in range(version + 1, SCHEMA_VERSION + 1)
-            if not _later_parts(conn, v)
-            and all(columns <= _columns(conn, t) for t, columns in columns_at(v).items())
-        ),
-        None,
-    )
+    fits = version_of_tables(conn, version + 1)
     more = f" (and {len(found) - 4} more)" if len(found) > 4 else ""
     fix = (
-        f"if nothing else was changed, set it back with sqlite3: UPDATE meta SET value = '{fits}'"
-        " WHERE key = 'schema_version'"
-        if fits
-        else "restore primer.sqlite from a backup"
+        f"if nothing else was changed, {set_version(fits)}" if fits else "restore primer.sqlite from a backup"
     )
     raise PrimerError(
         f"{db}: its schema version reads {version}, but it holds {', '.join(found[:4])}{more} of a"
         f" later one (the version or the tables were changed outside Primer); nothing was changed."
         f" {fix[0].upper()}{fix[1:]} (`primer doctor` checks a workspace)"
     )
+
+
+def version_of_tables(conn: sqlite3.Connection, lowest: int) -> int | None:
+    """The schema version from `lowest` up whose tables and columns `conn` holds exactly (of
+    Primer's own), or None when none does."""
+    return next(
+        (
+            v
+            for v in range(max(lowest, 1), SCHEMA_VERSION + 1)
+            if not _later_parts(conn, v)
+            and all(columns <= _columns(conn, t) for t, columns in columns_at(v).items())
+        ),
+        None,
+    )
+
+
+def set_version(version: int) -> str:
+    return f"set it with sqlite3: UPDATE meta SET value = '{version}' WHERE key = 'schema_version'"
+
+
+def _reading(db: Path, read: Callable[[sqlite3.Connection], T]) -> T | None:
+    """What `read` finds through a read-only connection to `db`, or None if it cannot be read."""
+    try:
+        conn = read_connection(db)
+    except sqlite3.Error:
+        return None
+    try:
+        return read(conn)
+    except sqlite3.Error:
+        return None
+    finally:
+        conn.close()
 
 
 def check_columns(conn: sqlite3.Connection, db: Path) -> None:

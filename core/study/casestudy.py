@@ -49,7 +49,7 @@ from core.learn.primitives import get_primitive, list_primitives, load_policy
 from core.store.comparisons import list_comparisons
 from core.store.demonstrations import list_demos
 from core.store.episodes import RECORD_EPISODES, list_episodes, record
-from core.store.goals import add_goal_from_preset, get_goal, list_goals
+from core.store.goals import add_goal_from_preset, goal_ignore, list_goals
 from core.store.labels import label_counts
 from core.store.option_ends import GoalEnd
 from core.store.presets import load_preset
@@ -274,7 +274,7 @@ class CaseStudy:
         preset = self.study.preset(goal)
         if goal not in {g.name for g in list_goals(self.ws)}:
             add_goal_from_preset(self.ws, goal, preset)
-        ignore = get_goal(self.ws, goal).ignore
+        ignore = goal_ignore(self.ws, goal)
         have = label_counts(self.ws, goal)["total"]
         extra_random = False
         if episodes is not None and int(

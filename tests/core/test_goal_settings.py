@@ -4,6 +4,7 @@ trains on the goal uses them."""
 
 import json
 import sqlite3
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -235,11 +236,39 @@ def test_ignored_components_are_read_and_shown_as_ranges(ws: Workspace) -> None:
     assert parse_ignore("0-2, 5,6", 8) == (0, 1, 2, 5, 6)
     assert index_ranges([0, 1, 2, 5, 6]) == "0-2,5,6" and index_ranges([0, 1]) == "0,1"
     for text in ("0-191,193,194,196-212", "7", "0,2-4"):
-        assert index_ranges(index_items(text.split(","), 4096) or []) == text
-    for bad in ("3-1", "0-", "-2", "0-٣", "1_0", "0-5000"):
+        assert index_ranges(index_items(text.split(","), 4096, "components")) == text
+    for bad in ("0-", "-2", "0-٣", "1_0"):
         with pytest.raises(PrimerError, match="indices like 0,1 or 0-191"):
             parse_ignore(bad, 8)
-    with pytest.raises(PrimerError, match=r"in 0\.\.7, not 0-9"):
+    with pytest.raises(PrimerError, match=r"the range '3-1' runs backwards \(write 1-3\)"):
+        parse_ignore("3-1", 8)
+    with pytest.raises(PrimerError, match="name 2 twice"):
+        parse_ignore("0-3,2", 8)
+    started = time.monotonic()  # a range typed over and over is refused before it is counted
+    with pytest.raises(PrimerError, match="more than the 4096 there can be"):
+        parse_ignore(",".join(["0-4095"] * 100), 0)
+    assert time.monotonic() - started < 1
+    with pytest.raises(PrimerError, match=r"9 is past the last one \(they run 0\.\.7\)"):
         parse_ignore("0-9", 8)
     set_goal_settings(ws, "stable", ignore=parse_ignore("0-3", 8))
     assert get_goal(ws, "stable").settings_text().startswith("ignores 0-3")
+
+
+def test_a_stored_ignore_list_outside_the_observation_is_named_where_it_would_be_used(
+    run_cli: Callable[..., tuple[int, str, str]], ws_path: Path
+) -> None:
+    """A list edited to name components the env lacks, every component, or one twice: named by
+    doctor and by every command that would use it, with how to mend it; goal set writes nothing
+    until it is mended."""
+    for stored in ("[9, 4000]", "[0, 1, 2, 3, 4, 5, 6, 7]", "[0, 0]"):
+        db = sqlite3.connect(ws_path / "primer.sqlite")
+        db.execute("UPDATE goals SET ignored = ? WHERE name = 'stable'", (stored,))
+        db.commit()
+        db.close()
+        code, out, _ = run_cli("doctor")
+        assert code == 1 and "goal 'stable' has a damaged list of ignored components" in out, out
+        for args in (("goal", "set", "stable", "--absorbing", "on"), ("train-discriminator", "stable")):
+            code, _, err = run_cli(*args)
+            assert code == 2 and "primer goal set stable --ignore none" in err and "Traceback" not in err, err
+        code, _, err = run_cli("goal", "set", "stable", "--ignore", "none")
+        assert code == 0, err

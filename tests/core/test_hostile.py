@@ -3635,10 +3635,14 @@ def test_a_truncated_database_is_refused_with_no_file_made_beside_it(
         '{"num_timesteps": 64, "env_steps": 1e400}',
         "[1,",
         "weights",
+        "no policy",
+        "linked state",
+        "linked folder",
+        "a file",
     ],
 )
 def test_a_checkpoint_a_resume_cannot_go_on_from_is_refused_and_doctor_names_it(
-    trained: Workspace, run_cli: Run, ws_path: Path, damage: str
+    trained: Workspace, run_cli: Run, ws_path: Path, tmp_path: Path, damage: str
 ) -> None:
     """`job resume` reads the stopped job's checkpoints before it queues anything, bounded by
     that job's own steps, and `doctor` reads them the same way and says so (exit 2, job kept)."""
@@ -3661,12 +3665,27 @@ def test_a_checkpoint_a_resume_cannot_go_on_from_is_refused_and_doctor_names_it(
     save_checkpoint(model, ckpt, 0)
     code, out, _ = run_cli("doctor")
     assert code == 0 and "no problems" in out, out  # a sound one passes
+    outside = tmp_path / "outside"
     if damage == "weights":
         weights = next(ckpt.glob("policy-*.safetensors"))
         weights.write_bytes(weights.read_bytes()[:100])
+    elif damage == "no policy":
+        (ckpt / "policy.json").unlink()
+        (ckpt / "state.json").write_text('{"num_timesteps": 64}')
+    elif damage == "linked state":
+        outside.write_text("not json")
+        (ckpt / "state.json").unlink()
+        (ckpt / "state.json").symlink_to(outside)
+    elif damage == "linked folder":
+        shutil.move(ckpt, outside)
+        ckpt.symlink_to(outside)
+    elif damage == "a file":
+        shutil.rmtree(ckpt)
+        ckpt.write_text("x")
     else:
         (ckpt / "state.json").write_text(damage)
     code, out, _ = run_cli("doctor")
-    assert code == 1 and f"jobs/{job.id}/checkpoint" in out and "job resume" in out, out
+    assert code == 1 and f"jobs/{job.id}/checkpoint" in out, out
+    assert "linked" in damage or "job resume" in out, out  # a link is named as one, left alone
     refused_unchanged(run_cli, ws_path, ("job", "resume", str(job.id)), "checkpoint")
     assert get_job(trained, job.id).state == "failed"

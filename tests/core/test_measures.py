@@ -78,6 +78,11 @@ def test_a_clause_on_a_measure_its_kit_does_not_give_is_refused(tmp_path: Path) 
             load_preset("mine:g", tmp_path)
 
 
+class Unmade:
+    def __float__(self) -> float:
+        raise RuntimeError("no number")
+
+
 class Measuring(GenericKit):
     name = "measuring"
 
@@ -99,12 +104,13 @@ class Measuring(GenericKit):
                 "short": obs[:1, 0],
                 "nan": obs[:, 0] * np.nan,
                 "text": ["a"] * len(obs),
+                "objects": [Unmade()] * len(obs),
             }[self.answer]
 
         return {"height": height}
 
 
-@pytest.mark.parametrize("answer", ["good", "short", "nan", "text", "fails", "not a dict"])
+@pytest.mark.parametrize("answer", ["good", "short", "nan", "text", "objects", "fails", "not a dict"])
 def test_a_user_kits_measure_answering_out_of_its_protocol_is_one_line(
     fresh_registry: None, answer: str
 ) -> None:
@@ -115,6 +121,7 @@ def test_a_user_kits_measure_answering_out_of_its_protocol_is_one_line(
     except PrimerError as exc:
         assert answer != "good" and "'measuring'" in str(exc) and "\n" not in str(exc)
         assert ("measures()" if answer == "not a dict" else "its measure 'height'") in str(exc)
+        assert answer != "nan" or "finite numbers (it gave NaN" in str(exc)
         return
     assert answer == "good" and got.tolist() == [1.0, 1.0, 1.0]
 

@@ -7,7 +7,7 @@ import pytest
 from core.common.errors import PrimerError
 from core.feedback import autolabel
 from core.feedback.autolabel import label_auto, label_suggested
-from core.feedback.suggest import QUICK, goal_ignore, suggest, unlabelled_frames
+from core.feedback.suggest import QUICK, suggest, unlabelled_frames
 from core.learn.discriminator import (
     ensemble_probs,
     fit_ensemble,
@@ -15,7 +15,7 @@ from core.learn.discriminator import (
     mask_features,
 )
 from core.store.episodes import load_rollout
-from core.store.goals import get_goal, set_goal_settings
+from core.store.goals import get_goal, goal_ignore, set_goal_settings
 from core.store.labels import list_labels
 from core.store.presets import load_preset
 from core.store.workspace import Workspace

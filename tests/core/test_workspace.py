@@ -55,7 +55,18 @@ def test_a_schema_version_not_as_primer_writes_it_is_refused(tmp_path: Path, tex
     db.execute("UPDATE meta SET value = ? WHERE key = 'schema_version'", (text,))
     db.commit()
     db.close()
-    with pytest.raises(PrimerError, match="unknown schema version"):
+    with pytest.raises(PrimerError, match="unknown schema version") as err:
+        Workspace.open(tmp_path)
+    assert "UPDATE meta SET value = '8' WHERE key = 'schema_version'" in str(err.value)  # its tables' version
+
+
+def test_a_schema_version_missing_is_said_so_with_the_version_its_tables_are_at(tmp_path: Path) -> None:
+    Workspace.create(tmp_path, "CartPole-v1").close()
+    db = sqlite3.connect(tmp_path / "primer.sqlite")
+    db.execute("DELETE FROM meta WHERE key = 'schema_version'")
+    db.commit()
+    db.close()
+    with pytest.raises(PrimerError, match="has no schema version; if nothing else was changed, set it with"):
         Workspace.open(tmp_path)
 
 

@@ -143,12 +143,14 @@ def _checked_measure(measure: Callable[[np.ndarray], Any], where: str) -> Callab
 
     def call(obs: np.ndarray) -> np.ndarray:
         value = measure(obs)
-        try:
+        try:  # a user's objects may fail in any way as they are made numbers
             out = np.asarray(value, dtype=np.float64)
-        except (TypeError, ValueError, OverflowError):
+        except (Exception, SystemExit):
             raise _wrong(where, "one number a row") from None
-        if out.shape != (len(obs),) or not np.isfinite(out).all():
-            raise _wrong(where, f"{len(obs)} finite numbers, one a row, not an array of shape {out.shape}")
+        if out.shape != (len(obs),):
+            raise _wrong(where, f"{len(obs)} numbers, one a row, not an array of shape {out.shape}")
+        if not np.isfinite(out).all():
+            raise _wrong(where, "finite numbers (it gave NaN or an infinity)")
         return out
 
     return call

@@ -19,7 +19,7 @@ from core.learn.discriminator import (
     save_discriminator,
     training_data,
 )
-from core.store.goals import get_goal
+from core.store.goals import get_goal, goal_ignore
 from core.store.labels import label_counts
 from core.store.workspace import Workspace
 
@@ -47,7 +47,7 @@ def discriminator_spec(ws: Workspace, goal: str) -> DiscriminatorSpec:
     goal ignores and trusting the range the goal says (its labels' unless set), every other
     setting the default. Change fields by name, then submit."""
     g = get_goal(ws, goal)
-    cfg = DiscriminatorConfig(ignore=g.ignore)
+    cfg = DiscriminatorConfig(ignore=goal_ignore(ws, goal))
     return DiscriminatorSpec(goal=goal, discriminator=replace(cfg, support_of=g.support_of or cfg.support_of))
 
 

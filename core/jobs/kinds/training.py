@@ -10,7 +10,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 
 from core.common.errors import PrimerError
-from core.common.fileio import MAX_JSON_FILE, read_bounded, write_bytes_atomic
+from core.common.fileio import MAX_JSON_FILE, links_under, odd_under, read_bounded, write_bytes_atomic
 from core.common.jsonl import stored_loads
 from core.common.numbers import is_int
 from core.common.text import shown
@@ -131,7 +131,21 @@ def check_checkpoints(folder: Path, checkpoints: dict[str, int], weights: bool =
     `weights` (slower: the network is built); a `PrimerError` names the first that is not."""
     for name, most in checkpoints.items():
         ckpt = folder / name
-        checkpoint_env_steps(ckpt, checkpoint_steps(ckpt, most))
+        if not ckpt.exists() and not ckpt.is_symlink():
+            continue  # that run had not checkpointed yet
+        # Nothing is read through a link or from a FIFO: the run itself refuses them too.
+        odd = [ckpt] if ckpt.is_symlink() or not ckpt.is_dir() else links_under(ckpt) + odd_under(ckpt)
+        if odd:
+            raise PrimerError(
+                f"the checkpoint {shown(str(ckpt))} is damaged: {shown(str(odd[0]))} is not what Primer"
+                " writes there (a link, a FIFO, a device, or a file where its folder belongs)"
+            )
+        steps = checkpoint_steps(ckpt, most)
+        checkpoint_env_steps(ckpt, steps)
+        if steps and not stored(ckpt):
+            raise PrimerError(
+                f"the checkpoint {shown(str(ckpt))} is damaged: it counts {steps} steps but holds no policy"
+            )
         if weights and stored(ckpt):
             load_ppo(ckpt)
 
