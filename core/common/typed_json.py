@@ -81,7 +81,12 @@ def _value(hint: Any, value: Any, where: str) -> Any:
         if not isinstance(value, dict):
             raise PrimerError(f"{where} must be an object, not {_brief(value)}")
         from_json = getattr(hint, "from_json", None)
-        return from_json(value) if from_json else load(hint, value, where)  # type: ignore[arg-type]
+        if not from_json:
+            return load(hint, value, where)  # type: ignore[arg-type]
+        try:
+            return from_json(value)
+        except PrimerError as exc:  # its own reader says what is wrong; this says where
+            raise PrimerError(f"{where}: {exc}") from None
     if origin is tuple:
         if not isinstance(value, list | tuple):
             raise PrimerError(f"{where} must be a list, not {_brief(value)}")
