@@ -39,7 +39,7 @@ class GoalSettingsModal(CheckedDialog[Goal]):
         g = self.goal
         with Vertical(id="train-modal"):
             yield Label(f"Settings of goal [b]{lit(g.name)}[/b]  (enter: save · esc: cancel)")
-            yield Label("observation components it does not depend on (e.g. 0,1; empty: none)")
+            yield Label("observation components it does not depend on (e.g. 0,1 or 0-191; empty: none)")
             yield field(value=index_ranges(g.ignore), placeholder="none", id="goal-ignore")
             yield Check(
                 "absorbing end: an ended episode counts as staying in its last state",
