@@ -53,5 +53,6 @@ def index_items(parts: tuple[str, ...] | list[str], limit: int, what: str) -> li
     for i in out:
         (twice if i in seen else seen).add(i)
     if twice:
-        raise PrimerError(f"{what} {quoted(','.join(parts), 80)} name {index_ranges(sorted(twice))[:60]} twice")
+        typed = quoted(",".join(parts), 80)
+        raise PrimerError(f"{what} {typed} name {index_ranges(sorted(twice))[:60]} twice")
     return out
