@@ -233,8 +233,8 @@ def test_training_episodes_can_be_cut_short() -> None:
 def test_a_checkpoint_linked_out_of_the_workspace_is_not_followed(
     trained: Workspace, tmp_path: Path, run_cli: Run
 ) -> None:
-    """A stopped job's checkpoint folder replaced by a link to a folder elsewhere: the resumed
-    job fails saying so, and nothing there is read, written or removed."""
+    """A stopped job's checkpoint folder replaced by a link to a folder elsewhere: `job resume`
+    refuses it before anything is queued, and nothing there is read, written or removed."""
     job = start(trained, ppo_spec(trained, "l", 20000))
     wait_until(lambda: get_job(trained, job.id).step >= 1024)
     cancel_job(trained, job.id)
@@ -244,8 +244,9 @@ def test_a_checkpoint_linked_out_of_the_workspace_is_not_followed(
     ckpt.rename(elsewhere)
     ckpt.symlink_to(elsewhere)
     files = {p.name: p.read_bytes() for p in elsewhere.iterdir()}
-    failed = wait_job(trained, resume_checked(trained, job.id).id)
-    assert failed.state == "failed" and "symbolic link" in failed.error and "Traceback" not in failed.error
+    with pytest.raises(PrimerError, match=r"cannot be resumed: the checkpoint .* is not what Primer writes"):
+        resume_checked(trained, job.id)
+    assert get_job(trained, job.id).state == "cancelled"
     assert {p.name: p.read_bytes() for p in elsewhere.iterdir()} == files
     code, out, _ = run_cli("doctor", "--repair")  # doctor names it, and leaves it alone
     assert code == 1 and f"jobs/{job.id}/checkpoint: a symbolic link" in out, out
