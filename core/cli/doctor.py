@@ -670,7 +670,7 @@ def _job_folder(ws: Workspace, row: Any, report: Report) -> None:
         return  # its row's damage is reported with the row
     for name, most in spec.checkpoints().items():
         try:
-            check_checkpoints(ws.path(rel), {name: most}, weights=True)
+            check_checkpoints(ws.path(rel), {name: most})
         except PrimerError as exc:
             report.findings.append(
                 Finding(
@@ -808,10 +808,7 @@ def _rows_problems(ws: Workspace) -> list[str]:
                 try:  # the primitives it was trained after are there, and lead back to none of them
                     chain_of(ws, p.name)
                 except PrimerError as exc:  # it names the primitive and the link it came from
-                    said = str(exc).removesuffix(" (changed outside Primer: `primer doctor` names it)")
-                    problems.append(
-                        said if "changed outside Primer" in said else f"{said} (changed outside Primer)"
-                    )
+                    problems.append(str(exc))
     if ws.query("SELECT 1 FROM discriminators LIMIT 1"):
         from core.learn.discriminator import list_discriminators
 

@@ -64,10 +64,10 @@ def resume_checked(ws: Workspace, job_id: int) -> Job:
             if job.kind in training_kinds():
                 check_free_name(ws, job.name)
             spec.check_inputs(ws)  # what it reads is still there (a reward model removed since)
-            if spec.checkpoints():  # what it goes on from, read as its runs will read it
+            if checkpoints := spec.checkpoints():  # what it goes on from, read as its runs will
                 from core.jobs.kinds.training import check_checkpoints  # SB3: only when resuming
 
-                check_checkpoints(job_dir(ws, job_id), spec.checkpoints(), weights=True)
+                check_checkpoints(job_dir(ws, job_id), checkpoints)
         except PrimerError as exc:
             raise PrimerError(f"job {job_id} cannot be resumed: {exc}") from None
     return resume_job(ws, job_id)

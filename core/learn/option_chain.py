@@ -35,9 +35,9 @@ def chain_of(ws: Workspace, name: str) -> list[str]:
                 raise
             # The name came from the row of the primitive after it, not from the person.
             said = str(exc)
-            doctor = "" if "doctor" in said else " (changed outside Primer: `primer doctor` names it)"
+            outside = "" if "doctor" in said else " (changed outside Primer)"
             raise PrimerError(
-                f"{chain[1]!r} is stored as trained after {quoted(chain[0], 80)}, and {said}{doctor}"
+                f"{chain[1]!r} is stored as trained after {quoted(chain[0], 80)}, and {said}{outside}"
             ) from None
         after = config.after if isinstance(config, GoalConfig) else None
         if after is None:

@@ -747,6 +747,8 @@ def check_not_later(conn: sqlite3.Connection, db: Path, version: int) -> None:
     """A version lower than what the tables already hold is refused before any step runs: a step
     run again over what it made rewrites rows (step 5 fills the goals' settings from their
     models) or fails halfway. Said with the version the tables are at, where one fits."""
+    if version >= SCHEMA_VERSION:
+        return  # nothing is later than the newest: every open skips the tables' read
     found = _later_parts(conn, version)
     if not found:
         return

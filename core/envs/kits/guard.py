@@ -115,26 +115,26 @@ def _focus(value: Any, where: str) -> tuple[float, float] | None:
 
 
 def _controllers(value: Any, where: str) -> dict[str, Callable[..., Any]]:
-    if not isinstance(value, dict):
-        raise _wrong(where, "a dict of controllers by name")
-    out = {}
-    for name, controller in value.items():
-        if not isinstance(name, str) or not callable(controller):
-            raise _wrong(where, "a dict of controllers (callables) by name (text)")
-        label = f"{_kit_part(where)}: its controller {quoted(name, 40)}"
-        out[str.__str__(name)] = guarded_call(controller, label)
-    return out
+    return _by_name(value, where, "controller", lambda fn, label: fn)
 
 
 def _measures(value: Any, where: str) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
+    return _by_name(value, where, "measure", _checked_measure)
+
+
+def _by_name(
+    value: Any, where: str, kind: str, checked: Callable[[Callable[..., Any], str], Callable[..., Any]]
+) -> dict[str, Callable[..., Any]]:
+    """A kit's dict of callables by name, each guarded where it is called (and its answer
+    `checked`, given the label that names it)."""
     if not isinstance(value, dict):
-        raise _wrong(where, "a dict of measures by name")
+        raise _wrong(where, f"a dict of {kind}s by name")
     out = {}
-    for name, measure in value.items():
-        if not isinstance(name, str) or not callable(measure):
-            raise _wrong(where, "a dict of measures (callables) by name (text)")
-        label = f"{_kit_part(where)}: its measure {quoted(name, 40)}"
-        out[str.__str__(name)] = _checked_measure(guarded_call(measure, label), label)
+    for name, fn in value.items():
+        if not isinstance(name, str) or not callable(fn):
+            raise _wrong(where, f"a dict of {kind}s (callables) by name (text)")
+        label = f"{_kit_part(where)}: its {kind} {quoted(name, 40)}"
+        out[str.__str__(name)] = checked(guarded_call(fn, label), label)
     return out
 
 

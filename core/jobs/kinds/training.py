@@ -126,9 +126,9 @@ def most_steps(cfg: PPOConfig, total: int) -> int:
     return total + cfg.n_steps * cfg.n_envs
 
 
-def check_checkpoints(folder: Path, checkpoints: dict[str, int], weights: bool = False) -> None:
-    """A job's checkpoints (`JobSpec.checkpoints`) as a resume reads them, the weights too with
-    `weights` (slower: the network is built); a `PrimerError` names the first that is not."""
+def check_checkpoints(folder: Path, checkpoints: dict[str, int]) -> None:
+    """A job's checkpoints (`JobSpec.checkpoints`) as a resume reads them, weights and all; a
+    `PrimerError` names the first that does not read back."""
     for name, most in checkpoints.items():
         ckpt = folder / name
         if not ckpt.exists() and not ckpt.is_symlink():
@@ -146,7 +146,7 @@ def check_checkpoints(folder: Path, checkpoints: dict[str, int], weights: bool =
             raise PrimerError(
                 f"the checkpoint {shown(str(ckpt))} is damaged: it counts {steps} steps but holds no policy"
             )
-        if weights and stored(ckpt):
+        if stored(ckpt):
             load_ppo(ckpt)
 
 
