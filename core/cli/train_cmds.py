@@ -19,6 +19,7 @@ from core.common.numbers import is_number
 from core.common.progress import Progress
 from core.common.seeds import EVAL_EPISODES
 from core.common.text import path_text, shown
+from core.common.typed_json import dump, load
 from core.jobs import Job, cancel_job, get_job, list_jobs, pump, read_event_log, wait_job
 from core.jobs.registry import resume_checked
 from core.learn.limits import PAIRS, ROUNDS
@@ -32,6 +33,7 @@ from core.store.workspace import Workspace
 
 if TYPE_CHECKING:
     from core.jobs.settings import JobSettings
+    from core.learn.discriminator import DiscriminatorConfig
     from core.learn.evaluation import EvalReport
 
 # Modules that load torch or stable-baselines3 are imported inside the commands that use
@@ -109,6 +111,7 @@ def cmd_train_discriminator(args: argparse.Namespace) -> int:
             spec = replace(
                 spec, discriminator=replace(spec.discriminator, support_margin=args.support_margin)
             )
+        spec = replace(spec, discriminator=fit_settings(spec.discriminator, args.fit or []))
         if damaged := label_counts(ws, args.goal)["damaged"]:
             said_damaged([left_out_labels(args.goal, damaged)])
         job = submit_discriminator(ws, spec)
@@ -335,28 +338,55 @@ OWN_FLAGS = {
 _WORD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
-def ppo_settings(cfg: PPOConfig, items: list[str]) -> PPOConfig:
-    """`cfg` with each `--ppo FIELD=VALUE` set (VALUE in JSON, or a bare word for text),
-    checked as stored settings are; a field given twice, or one with a flag of its own, is
-    refused rather than one of them silently winning."""
+def setting_changes(
+    flag: str, fields: dict[str, object], own: dict[str, str], items: list[str]
+) -> dict[str, object]:
+    """Each `FIELD=VALUE` of a repeatable settings flag (VALUE in JSON, or a bare word for
+    text), by field; a field given twice, one the settings lack, or one with a flag of its own
+    (`own`) is refused rather than one of them silently winning."""
     changes: dict[str, object] = {}
-    fields = cfg.to_json()
-    settable = sorted(set(fields) - set(OWN_FLAGS))
+    settable = sorted(set(fields) - set(own))
     for item in items:
         key, eq, text = item.partition("=")
-        if key in OWN_FLAGS:
-            raise PrimerError(f"--ppo {key}=...: set it with {OWN_FLAGS[key]}")
+        if key in own:
+            raise PrimerError(f"{flag} {key}=...: set it with {own[key]}")
         if not eq or key not in fields:
             raise PrimerError(
-                f"--ppo takes FIELD=VALUE, FIELD one of {', '.join(settable)}; not {shown(item, 80)}"
+                f"{flag} takes FIELD=VALUE, FIELD one of {', '.join(settable)}; not {shown(item, 80)}"
             )
         if key in changes:
-            raise PrimerError(f"--ppo {key} is given twice; give it once")
+            raise PrimerError(f"{flag} {key} is given twice; give it once")
         word = _WORD.fullmatch(text) and text not in ("true", "false", "null")
         changes[key] = (
-            text if word else loads(text, f"--ppo {key}", "not a JSON value (a number, true, null, [64, 64])")
+            text
+            if word
+            else loads(text, f"{flag} {key}", "not a JSON value (a number, true, null, [64, 64])")
         )
+    return changes
+
+
+def ppo_settings(cfg: PPOConfig, items: list[str]) -> PPOConfig:
+    """`cfg` with each `--ppo FIELD=VALUE` set, checked as stored settings are."""
+    fields = cfg.to_json()
+    changes = setting_changes("--ppo", fields, OWN_FLAGS, items)
     return PPOConfig.from_json({**fields, **changes}) if changes else cfg
+
+
+FIT_OWN_FLAGS = {
+    "ignore": "--ignore",
+    "support_of": "--support-of",
+    "support_margin": "--support-margin",
+}
+"""Discriminator settings with a flag of their own: `--fit` does not set them a second way."""
+
+
+def fit_settings(cfg: "DiscriminatorConfig", items: list[str]) -> "DiscriminatorConfig":
+    """`cfg` with each `--fit FIELD=VALUE` set, checked as a stored discriminator's are."""
+    from core.learn.discriminator import DiscriminatorConfig
+
+    fields = dump(cfg)
+    changes = setting_changes("--fit", fields, FIT_OWN_FLAGS, items)
+    return load(DiscriminatorConfig, {**fields, **changes}, "--fit") if changes else cfg
 
 
 def submit_goal_job(ws: Workspace, args: argparse.Namespace) -> Job:
@@ -599,6 +629,13 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         type=float,
         metavar="F",
         help="the decay starts this fraction of each component's range beyond it (default 0, up to 10)",
+    )
+    p.add_argument(
+        "--fit",
+        action="append",
+        metavar="FIELD=VALUE",
+        help="any other setting of the fit, VALUE in JSON (repeatable), e.g. --fit patience=400"
+        " --fit max_epochs=4000 or --fit hidden=[128,128]; a name it does not know lists them all",
     )
     add_job_options(p)
     p.set_defaults(func=cmd_train_discriminator)

@@ -203,3 +203,24 @@ def test_eval_says_when_no_step_of_the_hold_window_was_counted(capsys: pytest.Ca
     print_eval("p", report, "most likely actions")
     out = capsys.readouterr().out
     assert "none: every episode ended before step 50" in out and "nan" not in out, out
+
+
+def test_fit_settings_reach_the_stored_discriminator_and_bad_ones_are_refused(
+    trained: object, run_cli: Run, ws_path: Path
+) -> None:
+    from tests.core.hostile import refused_unchanged
+
+    base = ("train-discriminator", "stable")
+    for extra, words in (
+        (("--fit", "nope=1"), "patience"),
+        (("--fit", "ignore=[0]"), "--ignore"),
+        (("--fit", "patience=0"), "patience"),
+        (("--fit", "patience=2", "--fit", "patience=3"), "twice"),
+        (("--fit", "hidden=[0]"), "hidden"),
+    ):
+        refused_unchanged(run_cli, ws_path, (*base, *extra), words)
+    code, out, err = run_cli(*base, "--fit", "patience=3", "--fit", "max_epochs=5", "--json")
+    assert code == 0, err
+    info = json.loads(out)
+    assert (info["config"]["patience"], info["config"]["max_epochs"]) == (3, 5)
+    assert info["metrics"]["epochs"] <= 5
