@@ -668,9 +668,9 @@ def _job_folder(ws: Workspace, row: Any, report: Report) -> None:
         spec = kind_of(row["kind"]).spec.from_json(stored_object(row, "config"))
     except PrimerError:
         return  # its row's damage is reported with the row
-    for name, most in spec.checkpoints().items():
+    for name, run in spec.checkpoints().items():
         try:
-            check_checkpoints(ws.path(rel), {name: most})
+            check_checkpoints(ws.path(rel), {name: run})
         except PrimerError as exc:
             report.findings.append(
                 Finding(

@@ -18,6 +18,7 @@ from core.store.goals import (
     add_goal,
     add_goal_from_preset,
     get_goal,
+    goal_ignore,
     list_goals,
     set_goal_settings,
 )
@@ -93,6 +94,11 @@ def cmd_goals(args: argparse.Namespace) -> int:
     rows_damaged: list[str] = []  # a damaged goal row hides no other: left out, and said
     with open_ws(args) as ws:
         goals = [(g, label_counts(ws, g.name)) for g in list_goals(ws, rows_damaged)]
+        for g, _ in goals:  # a list edited in the database may name components the env lacks
+            try:
+                goal_ignore(ws, g.name)
+            except PrimerError as exc:
+                rows_damaged.append(str(exc))
     damaged = [*rows_damaged, *(left_out_labels(g.name, c["damaged"]) for g, c in goals if c["damaged"])]
     said_damaged(damaged)
     if args.json:

@@ -64,6 +64,7 @@ class JobContext:
         self.executor = executor
 
     def progress(self, step: int, total: int, *, force: bool = False, **metrics: Any) -> None:
+        step = min(int(step), int(total))  # a run that ended part of a rollout past its steps
         now = time.monotonic()
         if force or now - self._last_db > 0.5:  # the row first: a runner it no longer names stops
             self.report(step=int(step), total=int(total), metrics=metrics)

@@ -325,9 +325,9 @@ def _event(raw: Any) -> dict[str, Any] | None:
     """A progress event as the job writes it, or None for a line it could not have written:
     whole step counts, a metrics object; metrics that are neither a finite number nor a text
     are left out (so `--json` stays strict JSON)."""
-    if not isinstance(raw, dict):
+    if not isinstance(raw, dict) or "step" not in raw or "total" not in raw:  # the job writes both
         return None
-    step, total, metrics = raw.get("step", 0), raw.get("total", 0), raw.get("metrics", {})
+    step, total, metrics = raw["step"], raw["total"], raw.get("metrics", {})
     if not (is_int(step) and is_int(total) and 0 <= step <= MAX_STEP and 0 <= total <= MAX_STEP):
         return None
     if not isinstance(metrics, dict) or (raw.get("time") is not None and not is_finite(raw.get("time"))):

@@ -8,12 +8,15 @@ someone wrote by hand is an error, not a default).
 
 import dataclasses
 from collections.abc import Callable
-from typing import Any, ClassVar, Protocol, Self
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol, Self
 
 from core.common.errors import PrimerError
 from core.common.typed_json import dump, load
 from core.jobs.context import JobContext
 from core.store.workspace import Workspace
+
+if TYPE_CHECKING:
+    from core.learn.ppo import PPORun
 
 
 class JobSpec:
@@ -45,9 +48,9 @@ class JobSpec:
         """The job's steps in all (its progress bar's length)."""
         raise NotImplementedError
 
-    def checkpoints(self) -> dict[str, int]:
+    def checkpoints(self) -> dict[str, "PPORun"]:
         """The folders of the job's folder where its PPO runs keep a checkpoint that a resume
-        goes on from, each with the most PPO steps its run can have taken. The default: none."""
+        goes on from, each with its run (settings and steps). The default: none."""
         return {}
 
 

@@ -175,6 +175,21 @@ class PPOConfig:
         return load(cls, raw, "PPO settings")
 
 
+@dataclass(frozen=True)
+class PPORun:
+    """One PPO run of a job: its settings (its own seed) and the steps it is asked for."""
+
+    cfg: PPOConfig
+    steps: int
+
+    @property
+    def most(self) -> int:
+        """The PPO steps the run can end at: PPO learns in whole rollouts, so a run of 2,000
+        steps ends at 2,048, and so does its last checkpoint, which a resume then takes as
+        finished (a rollout more for a checkpoint written part way through one)."""
+        return self.steps + self.cfg.n_steps * self.cfg.n_envs
+
+
 def make_vec_env(
     env_id: str,
     env_kwargs: dict[str, Any],

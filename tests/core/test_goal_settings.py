@@ -268,5 +268,7 @@ def test_a_stored_ignore_list_outside_the_observation_is_named_where_it_would_be
         for args in (("goal", "set", "stable", "--absorbing", "on"), ("train-discriminator", "stable")):
             code, _, err = run_cli(*args)
             assert code == 2 and "primer goal set stable --ignore none" in err and "Traceback" not in err, err
+        code, out, err = run_cli("goals")  # said to be damaged, the other goals listed
+        assert code == 1 and "off" in out and "primer goal set stable --ignore none" in err, err
         code, _, err = run_cli("goal", "set", "stable", "--ignore", "none")
         assert code == 0, err

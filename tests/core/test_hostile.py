@@ -17,6 +17,7 @@ import warnings
 import zipfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -2305,6 +2306,8 @@ def test_a_jobs_log_in_the_app_writes_out_what_would_act_on_the_terminal(ws: Wor
         {"step": 1, "total": 2, "metrics": {"\x1b[31mkey": 1.0, "nan": float("nan")}},
         {"step": "9", "total": 2, "metrics": {}},  # a line no job writes: left out
         {"step": 1, "total": 2, "metrics": [1]},
+        {},  # nor these: a job writes its step and total in every line
+        {"event": "\x1b[2J", "time": 1},
     ]
     (folder / "events.jsonl").write_text("\n".join(json.dumps(e) for e in events) + "\n")
     text = job_log_text(ws, get_job(ws, job.id)).plain
@@ -3639,6 +3642,8 @@ def test_a_truncated_database_is_refused_with_no_file_made_beside_it(
         "linked state",
         "linked folder",
         "a file",
+        "another run's",
+        "a forged count",
     ],
 )
 def test_a_checkpoint_a_resume_cannot_go_on_from_is_refused_and_doctor_names_it(
@@ -3652,17 +3657,23 @@ def test_a_checkpoint_a_resume_cannot_go_on_from_is_refused_and_doctor_names_it(
     from core.jobs import create_job, get_job, update_job
     from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec
     from core.jobs.kinds.training import save_checkpoint
-    from core.learn.ppo import PPOConfig
+    from core.learn.policy_store import CONFIG
+    from core.learn.ppo import PPOConfig, ppo_kwargs
 
-    spec = GoalPrimitiveSpec(
-        primitive="x", goal="stable", disc_version=1, steps=2048, ppo=PPOConfig(n_envs=1, n_steps=64)
-    )
+    cfg = PPOConfig(n_envs=1, n_steps=64, batch_size=64)
+    spec = GoalPrimitiveSpec(primitive="x", goal="stable", disc_version=1, steps=2048, ppo=cfg)
     job = create_job(trained, "ppo", "x", spec.to_json(), spec.total())
     update_job(trained, job.id, state="failed")
     ckpt = ws_path / "jobs" / str(job.id) / "checkpoint"
     ckpt.mkdir(parents=True)
-    model = PPO("MlpPolicy", make_env("LunarLander-v3"), n_steps=64, batch_size=64, device="cpu")
+    seed = cfg.seed + 1 if damage == "another run's" else cfg.seed  # the seed of another candidate
+    model = PPO("MlpPolicy", make_env("LunarLander-v3"), **ppo_kwargs(replace(cfg, seed=seed)))
     save_checkpoint(model, ckpt, 0)
+    if damage == "another run's":
+        code, out, _ = run_cli("doctor")
+        assert code == 1 and "not this run's: it was trained with seed 1, the run has 0" in out, out
+        refused_unchanged(run_cli, ws_path, ("job", "resume", str(job.id)), "seed")
+        return
     code, out, _ = run_cli("doctor")
     assert code == 0 and "no problems" in out, out  # a sound one passes
     outside = tmp_path / "outside"
@@ -3682,6 +3693,10 @@ def test_a_checkpoint_a_resume_cannot_go_on_from_is_refused_and_doctor_names_it(
     elif damage == "a file":
         shutil.rmtree(ckpt)
         ckpt.write_text("x")
+    elif damage == "a forged count":  # both counts say a finished run; no update was made
+        config = json.loads((ckpt / CONFIG).read_text())
+        (ckpt / CONFIG).write_text(json.dumps({**config, "num_timesteps": 2048}))
+        (ckpt / "state.json").write_text('{"num_timesteps": 2048}')
     else:
         (ckpt / "state.json").write_text(damage)
     code, out, _ = run_cli("doctor")

@@ -397,6 +397,44 @@ def test_a_run_that_ended_past_its_steps_resumes_as_finished(tmp_path: Path) -> 
     assert again.num_timesteps == 128
 
 
+def test_a_run_cancelled_part_way_through_a_rollout_resumes_to_the_steps_one_run_takes(
+    tmp_path: Path,
+) -> None:
+    """A cancel in the middle of a rollout: the steps of that rollout were never learned from,
+    so its checkpoint counts the whole rollouts before it, and the resumed run ends at the steps
+    one run takes (it ended a part rollout past them)."""
+    import json
+
+    from core.jobs.kinds.training import train_ppo
+    from core.learn.ppo import PPOConfig, make_vec_env
+
+    class Work:
+        dir = tmp_path / "ckpt"
+        logs = tmp_path / "tb"
+        steps = 0
+        stop_at: int | None = 70
+
+        @property
+        def cancel_requested(self) -> bool:
+            self.steps += 1
+            return self.stop_at is not None and self.steps >= self.stop_at
+
+        def progress(self, step: int, *, force: bool = False, **metrics: object) -> None:
+            return None
+
+        def saved(self) -> None:
+            return None
+
+    cfg = PPOConfig(n_steps=32, batch_size=32, n_epochs=1, n_envs=1)
+    work = Work()
+    cut = train_ppo(work, make_vec_env("CartPole-v1", {}, cfg), cfg, 256)  # type: ignore[arg-type]
+    assert cut.num_timesteps == 64  # two rollouts learned, the third's 6 steps not
+    assert json.loads((work.dir / "state.json").read_text())["num_timesteps"] == 64
+    work.stop_at = None
+    again = train_ppo(work, make_vec_env("CartPole-v1", {}, cfg), cfg, 256)  # type: ignore[arg-type]
+    assert again.num_timesteps == cfg.steps_run(256) == 256
+
+
 def test_a_job_that_fails_before_its_backend_starts_names_no_place(ws: Workspace) -> None:
     """A crafted kind fails at once: its row is failed, and says it ran nowhere, not where an
     earlier run of that row did."""

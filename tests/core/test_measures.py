@@ -83,6 +83,15 @@ class Unmade:
         raise RuntimeError("no number")
 
 
+class PastException(BaseException):
+    pass
+
+
+class UnmadeBeyond:
+    def __float__(self) -> float:
+        raise PastException("no number, past Exception")
+
+
 class Measuring(GenericKit):
     name = "measuring"
 
@@ -99,18 +108,24 @@ class Measuring(GenericKit):
         def height(obs: np.ndarray) -> Any:
             if self.answer == "fails":
                 return 1 / 0
+            if self.answer == "writes":
+                obs[:, 0] = 0.0
             return {
                 "good": obs[:, 0],
                 "short": obs[:1, 0],
                 "nan": obs[:, 0] * np.nan,
                 "text": ["a"] * len(obs),
                 "objects": [Unmade()] * len(obs),
+                "objects beyond": [UnmadeBeyond()] * len(obs),
+                "writes": obs[:, 0],
             }[self.answer]
 
         return {"height": height}
 
 
-@pytest.mark.parametrize("answer", ["good", "short", "nan", "text", "objects", "fails", "not a dict"])
+@pytest.mark.parametrize(
+    "answer", ["good", "short", "nan", "text", "objects", "objects beyond", "writes", "fails", "not a dict"]
+)
 def test_a_user_kits_measure_answering_out_of_its_protocol_is_one_line(
     fresh_registry: None, answer: str
 ) -> None:
@@ -119,6 +134,7 @@ def test_a_user_kits_measure_answering_out_of_its_protocol_is_one_line(
     try:
         got = measures_of("CartPole-v1")["height"](rows)
     except PrimerError as exc:
+        assert rows.tolist() == np.ones((3, 4)).tolist()  # what it was given is never written
         assert answer != "good" and "'measuring'" in str(exc) and "\n" not in str(exc)
         assert ("measures()" if answer == "not a dict" else "its measure 'height'") in str(exc)
         assert answer != "nan" or "finite numbers (it gave NaN" in str(exc)

@@ -139,13 +139,18 @@ def _by_name(
 
 
 def _checked_measure(measure: Callable[[np.ndarray], Any], where: str) -> Callable[[np.ndarray], np.ndarray]:
-    """`measure` whose answer must be one finite number for each row it was given."""
+    """`measure` whose answer must be one finite number for each row it was given; it reads a
+    read-only copy, so a measure that writes to what it is given changes nothing it is asked."""
 
     def call(obs: np.ndarray) -> np.ndarray:
-        value = measure(obs)
+        given = np.array(obs, copy=True)
+        given.flags.writeable = False
+        value = measure(given)
         try:  # a user's objects may fail in any way as they are made numbers
             out = np.asarray(value, dtype=np.float64)
-        except (Exception, SystemExit):
+        except KeyboardInterrupt:
+            raise
+        except BaseException:
             raise _wrong(where, "one number a row") from None
         if out.shape != (len(obs),):
             raise _wrong(where, f"{len(obs)} numbers, one a row, not an array of shape {out.shape}")

@@ -19,7 +19,7 @@ from core.common.errors import PrimerError
 from core.common.seeds import option_start_seed
 from core.envs.env import EnvRef, validate_env
 from core.feedback.selection import both_ways, hold_score
-from core.jobs.kinds.training import most_steps, train_ppo
+from core.jobs.kinds.training import train_ppo
 from core.jobs.queue import enqueue
 from core.jobs.record import Job
 from core.jobs.registry import check_free_name
@@ -35,7 +35,7 @@ from core.learn.goal_options import option_of
 from core.learn.option_chain import MAX_CHAIN, chain_of, not_an_option
 from core.learn.option_starts import DEFAULT_START_RUNS, option_end_starts
 from core.learn.policy_store import load_ppo
-from core.learn.ppo import CANDIDATES, DEFAULT_CANDIDATES, PPOConfig, make_vec_env
+from core.learn.ppo import CANDIDATES, DEFAULT_CANDIDATES, PPOConfig, PPORun, make_vec_env
 from core.learn.primitive_config import Candidate, GoalConfig, check_after, without_none
 from core.learn.primitives import register_primitive
 from core.learn.reward_wrapper import DiscriminatorReward
@@ -94,8 +94,11 @@ class GoalPrimitiveSpec(JobSpec):
     def total(self) -> int:
         return self.ppo.steps_run(self.steps) * self.candidates
 
-    def checkpoints(self) -> dict[str, int]:
-        return {candidate_folder(i): most_steps(self.ppo, self.steps) for i in range(self.candidates)}
+    def checkpoints(self) -> dict[str, PPORun]:
+        return {
+            candidate_folder(i): PPORun(replace(self.ppo, seed=self.ppo.seed + i), self.steps)
+            for i in range(self.candidates)
+        }
 
     def check_inputs(self, ws: Workspace) -> None:
         """Its discriminator is there and its files read back checked: a damaged `spec.json` is

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 from core.common.errors import PrimerError
 from core.common.seeds import training_seed
 from core.envs.env import EnvRef
-from core.jobs.kinds.training import most_steps, train_ppo_counted
+from core.jobs.kinds.training import train_ppo_counted
 from core.jobs.queue import enqueue
 from core.jobs.record import Job
 from core.jobs.registry import check_free_name
@@ -30,7 +30,7 @@ from core.learn.goal_options import Option, option_of
 from core.learn.options_env import MenuRun, OptionsEnv
 from core.learn.over_policy import OverPolicy, check_menu
 from core.learn.policy_store import load_ppo
-from core.learn.ppo import PPOConfig
+from core.learn.ppo import PPOConfig, PPORun
 from core.learn.primitive_config import GoalConfig, OverConfig, without_none
 from core.learn.primitives import PrimitivePolicy, get_primitive, register_primitive
 from core.learn.reward_model import (
@@ -89,8 +89,8 @@ class OverPrimitiveSpec(JobSpec):
     def total(self) -> int:
         return self.ppo.steps_run(self.steps)
 
-    def checkpoints(self) -> dict[str, int]:
-        return {"checkpoint": most_steps(self.ppo, self.steps)}
+    def checkpoints(self) -> dict[str, PPORun]:
+        return {"checkpoint": PPORun(self.ppo, self.steps)}
 
     def check_inputs(self, ws: Workspace) -> None:
         """Every menu primitive is there, a policy over primitives among them below the top

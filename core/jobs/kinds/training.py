@@ -16,7 +16,7 @@ from core.common.numbers import is_int
 from core.common.text import shown
 from core.jobs.work import WorkContext
 from core.learn.policy_store import load_ppo, save_policy, stored
-from core.learn.ppo import PPOConfig, ent_coef_at, ppo_kwargs
+from core.learn.ppo import PPOConfig, PPORun, ent_coef_at, ppo_kwargs
 
 
 class PPOProgress(BaseCallback):
@@ -35,10 +35,13 @@ class PPOProgress(BaseCallback):
         self.w, self.every, self.entropy = w, every, entropy
         self.rewards: list[float] = []
         self.next_ckpt = 0
+        self.learned = 0
+        """PPO steps of the rollouts learned from (a cancelled rollout's are not)."""
         self.env_steps = env_steps
         """Env steps so far: one a PPO step, or a policy over primitives' whole run (`run_steps`)."""
 
     def _on_training_start(self) -> None:
+        self.learned = self.num_timesteps
         if self.every:
             self.next_ckpt = (self.num_timesteps // self.every + 1) * self.every
 
@@ -55,15 +58,19 @@ class PPOProgress(BaseCallback):
             "episode_length": float(np.mean([e["l"] for e in buf])) if buf else None,
         }
         self.rewards = []
+        self.learned = self.num_timesteps  # PPO's update of this rollout follows at once
         if self.entropy is not None and isinstance(self.model, PPO):  # before this rollout's update
             cfg, total = self.entropy
             self.model.ent_coef = ent_coef_at(cfg, self.num_timesteps, total)
+        self.w.progress(self.num_timesteps, **metrics)
+
+    def _on_rollout_start(self) -> None:
+        # After the update of the rollout before: a checkpoint counts only steps it learned from.
         every = self.every or 0
-        due = every > 0 and self.num_timesteps >= self.next_ckpt
-        # Reported to the job's row before a checkpoint is written: a row that no longer names
-        # this runner stops it here, and its folder may be another job's now.
-        self.w.progress(self.num_timesteps, force=due, **metrics)
-        if due:
+        if every > 0 and self.num_timesteps >= self.next_ckpt:
+            # Reported to the job's row before a checkpoint is written: a row that no longer
+            # names this runner stops it here, and its folder may be another job's now.
+            self.w.progress(self.num_timesteps, force=True)
             save_checkpoint(self.model, self.w.dir, self.env_steps)  # type: ignore[arg-type]
             self.w.saved()
             self.next_ckpt += every
@@ -120,16 +127,10 @@ def checkpoint_steps(ckpt: Path, total: int) -> int:
     return steps
 
 
-def most_steps(cfg: PPOConfig, total: int) -> int:
-    """The PPO steps a run to `total` can end at: PPO learns in whole rollouts, so a run of 2,000
-    steps ends at 2,048, and so does its last checkpoint, which a resume then takes as finished."""
-    return total + cfg.n_steps * cfg.n_envs
-
-
-def check_checkpoints(folder: Path, checkpoints: dict[str, int]) -> None:
-    """A job's checkpoints (`JobSpec.checkpoints`) as a resume reads them, weights and all; a
-    `PrimerError` names the first that does not read back."""
-    for name, most in checkpoints.items():
+def check_checkpoints(folder: Path, runs: dict[str, PPORun]) -> None:
+    """A job's checkpoints (`JobSpec.checkpoints`) as a resume reads them, weights and all, each
+    checked to be its own run's; a `PrimerError` names the first that does not read back."""
+    for name, run in runs.items():
         ckpt = folder / name
         if not ckpt.exists() and not ckpt.is_symlink():
             continue  # that run had not checkpointed yet
@@ -140,14 +141,41 @@ def check_checkpoints(folder: Path, checkpoints: dict[str, int]) -> None:
                 f"the checkpoint {shown(str(ckpt))} is damaged: {shown(str(odd[0]))} is not what Primer"
                 " writes there (a link, a FIFO, a device, or a file where its folder belongs)"
             )
-        steps = checkpoint_steps(ckpt, most)
+        steps = checkpoint_steps(ckpt, run.most)
         checkpoint_env_steps(ckpt, steps)
         if steps and not stored(ckpt):
             raise PrimerError(
                 f"the checkpoint {shown(str(ckpt))} is damaged: it counts {steps} steps but holds no policy"
             )
         if stored(ckpt):
-            load_ppo(ckpt)
+            check_run_of(load_ppo(ckpt), run, ckpt)
+
+
+RUN_SETTINGS = ("seed", "n_steps", "batch_size", "n_epochs", "gamma", "gae_lambda")
+"""The settings a checkpoint's policy keeps that its run fixed for good (the entropy bonus and
+the learning rate may change along a run)."""
+
+
+def check_run_of(model: PPO, run: PPORun, ckpt: Path) -> None:
+    """`model`, read from `ckpt`, is a checkpoint of `run`: trained with its settings, and with
+    as many updates as its steps make (the count is not covered by the weights' checksum)."""
+    where = f"the checkpoint {shown(str(ckpt))}"
+    want = ppo_kwargs(run.cfg)
+    for key in RUN_SETTINGS:
+        got = getattr(model, key)
+        if got != want[key]:
+            raise PrimerError(
+                f"{where} is not this run's: it was trained with {key} {shown(repr(got), 40)}, the run"
+                f" has {want[key]!r} (another run's policy, copied there)"
+            )
+    rollouts = int(model.num_timesteps) // (run.cfg.n_steps * run.cfg.n_envs)
+    updates = int(model._n_updates)
+    # One rollout fewer: a checkpoint written before its last rollout's update, as they were.
+    if not rollouts - 1 <= updates <= rollouts * run.cfg.n_epochs:
+        raise PrimerError(
+            f"{where} is damaged: it counts {int(model.num_timesteps):,} steps ({rollouts:,} rollouts) and"
+            f" {updates:,} updates, where each rollout makes 1 to {run.cfg.n_epochs}"
+        )
 
 
 def train_ppo(w: WorkContext, venv: Any, cfg: PPOConfig, total: int) -> PPO:
@@ -160,13 +188,14 @@ def train_ppo_counted(w: WorkContext, venv: Any, cfg: PPOConfig, total: int) -> 
     """`train_ppo`, and the env steps the run took in all, a resumed one's before it included:
     one a PPO step, or for a policy over primitives each decision's whole run."""
     tb = str(w.logs)
-    most = most_steps(cfg, total)
-    done = checkpoint_steps(w.dir, most)
+    run = PPORun(cfg, total)
+    done = checkpoint_steps(w.dir, run.most)
     if done:
         model = load_ppo(w.dir, env=venv, tensorboard_log=tb)
+        check_run_of(model, run, w.dir)
         # The weights are written before state.json, so their own count is the one to go on.
         done = int(model.num_timesteps)
-        if done > most:
+        if done > run.most:
             raise PrimerError(f"the checkpoint in {shown(str(w.dir))} is past this run's {total} steps")
     else:
         model = PPO("MlpPolicy", venv, tensorboard_log=tb, **ppo_kwargs(cfg))
@@ -181,6 +210,9 @@ def train_ppo_counted(w: WorkContext, venv: Any, cfg: PPOConfig, total: int) -> 
             reset_num_timesteps=done == 0,
             tb_log_name=f"ppo-seed{cfg.seed}",
         )
+        # A cancel part way through a rollout: its steps were never learned from, so the
+        # checkpoint counts the rollouts learned, and a resume ends where one run would.
+        model.num_timesteps = progress.learned
         w.progress(int(model.num_timesteps), force=True)  # still this job's (`_on_rollout_end`)
         # Cancelled or finished: a resumed job picks up from here.
         save_checkpoint(model, w.dir, progress.env_steps)
