@@ -784,6 +784,7 @@ def _rows_problems(ws: Workspace) -> list[str]:
     from core.store.episodes import list_episodes
     from core.store.goals import goal_ignore, list_goals
     from core.store.labels import list_labels
+    from core.store.presets import load_preset
 
     for listing in (list_episodes, list_goals, list_jobs, list_demos):
         listing(ws, problems)
@@ -793,6 +794,11 @@ def _rows_problems(ws: Workspace) -> list[str]:
             goal_ignore(ws, goal.name)
         except PrimerError as exc:
             problems.append(str(exc))
+        if goal.preset:  # as `label-auto` reads it, where no --preset is given
+            try:
+                load_preset(goal.preset)
+            except PrimerError as exc:
+                problems.append(f"goal {goal.name!r}: its preset cannot be read ({exc})")
         found: list[str] = []
         list_labels(ws, goal.name, problems=found)
         problems += found[:LABELS_LISTED]

@@ -9,7 +9,7 @@ training run is saved as a new version of the goal's discriminator.
 
 import json
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -19,7 +19,9 @@ import torch
 from core.common.errors import PrimerError
 from core.common.fileio import write_bytes_atomic
 from core.common.numbers import check_setting
+from core.common.typed_json import dump, load
 from core.envs.env import validate_env
+from core.envs.kits.registry import discriminator_fit_of
 from core.learn.features import goal_features
 from core.learn.nets import MLP, EnsembleSpec, build, load_ensemble, save_ensemble
 from core.learn.support import Support
@@ -103,6 +105,17 @@ class DiscriminatorConfig:
                 f"discriminator setting support_of must be one of {', '.join(SUPPORT_OF)},"
                 f" not {self.support_of!r}"
             )
+
+
+def discriminator_config(env_id: str, ignore: tuple[int, ...] = ()) -> DiscriminatorConfig:
+    """The default settings with `env_id`'s kit's changes (`EnvKit.discriminator_fit`), checked
+    as stored settings are, and ignoring `ignore`."""
+    changes = discriminator_fit_of(env_id)
+    if not changes:
+        return DiscriminatorConfig(ignore=ignore)
+    where = f"the env kit's discriminator_fit() for {env_id}"
+    cfg = load(DiscriminatorConfig, dump(DiscriminatorConfig()) | changes, where)
+    return replace(cfg, ignore=ignore)
 
 
 @dataclass(frozen=True)

@@ -2376,6 +2376,7 @@ def test_doctor_names_the_rows_the_commands_send_it_for(
     with Workspace.open(demo_ws_path) as ws, ws.transaction() as db:
         db.execute("UPDATE primitives SET config = 'not json' WHERE name = 'p1'")
         db.execute("UPDATE primitives SET kind = 'bogus' WHERE name = 'p2'")
+        db.execute("UPDATE goals SET preset = 'nope:nope' WHERE id = (SELECT MIN(id) FROM goals)")
         db.execute(
             "INSERT INTO demonstrations (env_id, seed, start_step, segment, menu, policy_seed, who, state,"
             " created_at) VALUES ('LunarLander-v3', 0, 0, 10, 'not json', 0, 'person', 'stopped', 0)"
@@ -2392,6 +2393,7 @@ def test_doctor_names_the_rows_the_commands_send_it_for(
     out = capsys.readouterr().out
     assert "primitive 'p1'" in out or "primitive 1" in out
     assert "unknown kind 'bogus'" in out and "demonstration" in out
+    assert "its preset cannot be read (no preset file" in out and "nope.json" in out
 
 
 def test_an_error_line_is_bounded(run_cli: Run, tmp_path: Path) -> None:

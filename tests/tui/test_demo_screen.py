@@ -95,7 +95,14 @@ async def test_reached_from_the_goals_screen(demo_ws_path: Path, halfcell: type[
         assert isinstance(app.screen, DemoSetup)
         await pilot.press("down", "space")  # drop p2 from the menu
         await pilot.click("#demo-segment")
-        await pilot.press("end", "backspace", "backspace", *"15", "enter")
+        await pilot.press("end", "backspace", "backspace", *"1001", "enter")  # kept, and refused
+        await pilot.pause()
+        assert isinstance(app.screen, DemoSetup)
+        assert any(
+            "N must be from 1 to 1,000" in str(n.message) and "not 1001" in str(n.message)
+            for n in app._notifications
+        )
+        await pilot.press(*["backspace"] * 4, *"15", "enter")
         await pilot.pause()
         screen = app.screen
         assert isinstance(screen, DemoScreen)

@@ -240,6 +240,33 @@ async def test_a_watched_job_whose_row_is_removed_is_said_gone(
         assert screen.watched is None and app.is_running
 
 
+async def test_resume_on_a_job_removed_since_the_table_was_drawn_is_said(
+    make_app: Callable[..., PrimerApp], ws_path: Path
+) -> None:
+    """`r` on a job another program removed says so, and the table is drawn again (it did
+    nothing, unsaid)."""
+    import sqlite3
+
+    from core.jobs import create_job
+
+    with Workspace.open(ws_path) as ws:
+        gone = create_job(ws, "discriminator", "stable", {}, 1)
+    with sqlite3.connect(ws_path / "primer.sqlite") as conn:
+        conn.execute("UPDATE jobs SET state = 'failed' WHERE id = ?", (gone.id,))
+    app = make_app(screen="jobs")
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        screen = app.screen
+        assert isinstance(screen, JobsScreen)
+        assert (job := screen.selected()) is not None and job.id == gone.id
+        with sqlite3.connect(ws_path / "primer.sqlite") as conn:
+            conn.execute("DELETE FROM jobs WHERE id = ?", (gone.id,))
+        await pilot.press("r")
+        said = f"job {gone.id} is no longer in the workspace"
+        assert await until(pilot, lambda: any(said in n.message for n in app._notifications))
+        assert await until(pilot, lambda: screen.query_one(DataTable).row_count == 0)
+
+
 async def test_evaluating_a_primitive_whose_files_are_gone_is_said(demo_ws_path: Path, halfcell: Any) -> None:
     """`e` on a primitive whose folder another program removed: a toast, the app goes on."""
     import shutil

@@ -10,7 +10,7 @@ from textual.widgets import Input, Label, SelectionList
 from textual.widgets._toggle_button import ToggleButton
 
 from core.common.errors import PrimerError
-from core.store.demonstrations import MAX_MENU
+from core.store.demonstrations import MAX_MENU, SEGMENT_STEPS
 from tui.screens.dialog import Dialog
 from tui.widgets.fields import field, keys_in_order, whole_number
 
@@ -72,7 +72,7 @@ class DemoSetup(Dialog[tuple[list[str], int] | None]):
     def _start(self) -> None:
         menu = list(self.query_one(SelectionList).selected)
         try:
-            n = whole_number(self.query_one(Input).value, "N")
+            n = SEGMENT_STEPS.check("N", whole_number(self.query_one(Input).value, "N"))
         except PrimerError as exc:
             self.notify(str(exc), severity="error", markup=False)
             return
@@ -80,8 +80,6 @@ class DemoSetup(Dialog[tuple[list[str], int] | None]):
             self.notify("pick at least one item", severity="error")
         elif len(menu) > MAX_MENU:
             self.notify(f"at most {MAX_MENU} items (keys 1-{MAX_MENU})", severity="error")
-        elif not 1 <= n <= 1000:
-            self.notify("N must be between 1 and 1000 steps", severity="error")
         else:
             self.dismiss((menu, n))
 

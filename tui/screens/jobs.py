@@ -159,17 +159,34 @@ class JobsScreen(PrimerScreen[None]):
             latest,
         )
 
-    def action_cancel(self) -> None:
+    def selected_or_said(self, verb: str) -> Job | None:
+        """The selected job; None, said, when there is none or its row was removed since the
+        table was drawn (by another program: the table is drawn again)."""
         job = self.selected()
+        if job is None:
+            table = self.query_one(DataTable)
+            if table.row_count == 0:
+                self.notify(f"no job to {verb} here")
+            else:
+                key = table.coordinate_to_cell_key(table.cursor_coordinate).row_key.value
+                self.notify(f"job {lit(str(key), 20)} is no longer in the workspace (removed outside Primer)")
+                self.refresh_jobs()
+        return job
+
+    def action_cancel(self) -> None:
+        job = self.selected_or_said("cancel")
         if job is None or job.state in TERMINAL:
-            self.notify("no job to cancel here" if job is None else f"job {job.id} is already {job.state}")
+            if job is not None:
+                self.notify(f"job {job.id} is already {job.state}")
             return
         from tui.screens.confirm import Confirm
 
         def answer(yes: bool | None) -> None:
-            if yes:
-                self._act(
-                    cancel_job, "cancel asked: it stops at its next report (one still starting, once started)"
+            if yes:  # the job asked about, wherever the cursor is now
+                self._act_in_worker(
+                    cancel_job,
+                    job.id,
+                    "cancel asked: it stops at its next report (one still starting, once started)",
                 )
 
         what = f"{lit(job.kind)} {lit(job.name)}, {lit(job.state)}, step {job.step}/{job.total}"
@@ -184,12 +201,9 @@ class JobsScreen(PrimerScreen[None]):
             self.app.push_screen(JobLog(self.ws, job))
 
     def action_resume(self) -> None:
-        self._act(resume_checked, "resumed")
-
-    def _act(self, fn: Any, done: str) -> None:
-        job = self.selected()
+        job = self.selected_or_said("resume")
         if job is not None:
-            self._act_in_worker(fn, job.id, done)
+            self._act_in_worker(resume_checked, job.id, "resumed")
 
     @work(thread=True, group="job-act")
     def _act_in_worker(self, fn: Any, job_id: int, done: str) -> None:

@@ -85,6 +85,12 @@ class EnvKit(Protocol):
         """PPO settings of a primitive trained on a learned reward (changes to `PPOConfig`)."""
         ...
 
+    def discriminator_fit(self) -> dict[str, Any]:
+        """Settings of a goal discriminator's fit for this env (changes to
+        `DiscriminatorConfig`: `patience`, `max_epochs`, ...). Optional: a kit without it takes
+        the method's own."""
+        ...
+
     def measures(self) -> dict[str, Measure]:
         """Named quantities of observations a preset's clause may test (`{"measure": NAME,
         "le": 1}`): for goals a person sees at a glance but no one component says, such as
@@ -151,6 +157,9 @@ class GenericKit:
         return {}
 
     def measures(self) -> dict[str, Measure]:
+        return {}
+
+    def discriminator_fit(self) -> dict[str, Any]:
         return {}
 
     def task_ppo(self) -> dict[str, Any]:

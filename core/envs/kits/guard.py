@@ -163,8 +163,17 @@ def _checked_measure(measure: Callable[[np.ndarray], Any], where: str) -> Callab
 
 def _settings(value: Any, where: str) -> dict[str, Any]:
     # The values are checked by `PPOConfig`'s loader, which names each field it refuses.
+    return _named_settings(value, where, "PPO")
+
+
+def _fit_settings(value: Any, where: str) -> dict[str, Any]:
+    # The values are checked by the discriminator settings' loader, as `--fit` is.
+    return _named_settings(value, where, "discriminator")
+
+
+def _named_settings(value: Any, where: str, what: str) -> dict[str, Any]:
     if not isinstance(value, dict) or not all(isinstance(k, str) for k in value):
-        raise _wrong(where, "a dict of PPO settings by name")
+        raise _wrong(where, f"a dict of {what} settings by name")
     return {str.__str__(k): v for k, v in value.items()}
 
 
@@ -246,6 +255,7 @@ ANSWERS: dict[str, Callable[[Any, str], Any]] = {
     "controllers": _controllers,
     "measures": _measures,
     "task_ppo": _settings,
+    "discriminator_fit": _fit_settings,
     "wrap": _env,
     "case_study": _study_or_none,
     "case_studies": _studies,

@@ -192,6 +192,13 @@ class MiniGridKit(GenericKit):
             "goal_distance": distance_to(_GOAL),
         }
 
+    def discriminator_fit(self) -> dict[str, Any]:
+        # A grid's goal is a relation between cells ("next to the key"): fitted on 200 labels
+        # (one gradient step an epoch) it sits on a plateau for more than the default's 40
+        # epochs, and stopped there it knows only the phase (`near`: held-out accuracy 0.97, ECE
+        # 0.23; `key` 0.83). Run on, both reach 0.99-1.00 (docs/doorkey.md, attempt 20).
+        return {"patience": 400, "max_epochs": 4000}
+
     def task_ppo(self) -> dict[str, Any]:
         # rl-zoo's MiniGrid settings (8 envs x 128 steps, 10 epochs, gamma 0.99): on the env's own
         # reward they reach the goal of DoorKey-5x5 on 0.98 [0.90, 1.00] of unseen seeds after

@@ -84,6 +84,17 @@ def measures_of(env_id: str) -> dict[str, Measure]:
     return give()
 
 
+def discriminator_fit_of(env_id: str) -> dict[str, Any]:
+    """The discriminator settings `env_id`'s kit gives (none from a kit written before they
+    were): checked by the discriminator's own loader where they are used."""
+    kit = kit_for(env_id)
+    try:
+        give = kit.discriminator_fit
+    except AttributeError:
+        return {}
+    return give()
+
+
 def known_kits() -> list[EnvKit]:
     """Every kit in the order they are asked, the generic one last."""
     return [*_registered, *_user_kits(), *built_in(), GENERIC]

@@ -15,6 +15,7 @@ from core.learn.discriminator import (
     DiscriminatorConfig,
     DiscriminatorInfo,
     check_trainable,
+    discriminator_config,
     fit_discriminator,
     save_discriminator,
     training_data,
@@ -45,9 +46,10 @@ class DiscriminatorSpec(JobSpec):
 def discriminator_spec(ws: Workspace, goal: str) -> DiscriminatorSpec:
     """The next discriminator of `goal` as it starts: ignoring the observation components the
     goal ignores and trusting the range the goal says (its labels' unless set), every other
-    setting the default. Change fields by name, then submit."""
+    setting its env kit's (`EnvKit.discriminator_fit`), else the default. Change fields by
+    name, then submit."""
     g = get_goal(ws, goal)
-    cfg = DiscriminatorConfig(ignore=goal_ignore(ws, goal))
+    cfg = discriminator_config(ws.env_id, goal_ignore(ws, goal))
     return DiscriminatorSpec(goal=goal, discriminator=replace(cfg, support_of=g.support_of or cfg.support_of))
 
 
