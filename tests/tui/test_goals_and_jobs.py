@@ -343,6 +343,7 @@ async def test_a_policy_over_primitives_from_its_dialog(
         # The policy just trained goes in the menu of the next level.
         dialog.query_one("#over-menu", Input).value = "over,fixed"
         dialog.query_one("#over-name", Input).value = "over-up"
+        dialog.query_one("#over-steps", Input).value = "128"  # the dialog's default is a real run's
         await pilot.press("enter")
         assert await until(pilot, lambda: not isinstance(app.screen, OverPrimitiveModal))
         with Workspace.open(ws_path) as ws:
