@@ -924,6 +924,7 @@ def _leftovers(ws: Workspace, referenced: set[Path], report: Report, repair: boo
             if repair:
                 _move_orphan(ws, path, f, unsure)
     _model_folders(ws, report, repair, unsure)
+    _job_folders(ws, report, repair, unsure)
     for f in report.findings:
         if f.kind == "legacy" and repair:
             convert_legacy(ws, f)
@@ -985,6 +986,33 @@ def _model_folders(ws: Workspace, report: Report, repair: bool, unsure: list[str
             report.findings.append(f)
             if repair:
                 _move_orphan(ws, path, f, unsure)
+
+
+def _job_folders(ws: Workspace, report: Report, repair: bool, unsure: list[str]) -> None:
+    """Report job folders no row names (a row removed outside Primer: the next job given its id
+    sets the folder aside, `create_job`); with `repair`, move them under `ORPHANS`. Links are
+    reported where the job rows' folders are read (`_job_folder`)."""
+    if ws.outside_reason("jobs") or not ws.path("jobs").is_dir():
+        return
+    ids = {str(r[0]) for r in ws.query("SELECT id FROM jobs")}
+    now = time.time()
+    for path in sorted(ws.path("jobs").iterdir()):
+        if (
+            path.name in ids
+            or path.is_symlink()
+            or not path.is_dir()
+            or not (path.name.isascii() and path.name.isdigit())
+        ):
+            continue
+        try:
+            if now - path.lstat().st_mtime < ORPHAN_AGE:
+                continue  # perhaps the folder of a job being queued right now
+        except OSError:
+            continue
+        f = Finding("orphan", shown(str(path.relative_to(ws.root)), 200), "a job's folder no row refers to")
+        report.findings.append(f)
+        if repair:
+            _move_orphan(ws, path, f, unsure)
 
 
 def _move_orphan(ws: Workspace, path: Path, f: Finding, unsure: list[str]) -> None:

@@ -36,6 +36,23 @@ def whole_number(text: str) -> int:
     return int(text)
 
 
+DECIMAL = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?")
+
+
+def decimal_number(text: str) -> float:
+    """A finite number as typed: ASCII digits, a point, an exponent. Python's `float` takes
+    other scripts' digits, underscores, "nan" and "inf" too, and reads 1e-400 as 0 and 1e400
+    as infinity without a word."""
+    t = text.strip()
+    if not DECIMAL.fullmatch(t):
+        raise ValueError(f"not a number: {text!r}")
+    value = float(t)
+    mantissa = re.split("[eE]", t)[0]
+    if not math.isfinite(value) or (value == 0 and any(c in "123456789" for c in mantissa)):
+        raise ValueError(f"not a number a float holds: {text!r}")  # past its range, or below it
+    return value
+
+
 def check_setting(
     kind: str, name: str, value: Any, lo: float, hi: float, integer: bool = False, why: str = ""
 ) -> None:

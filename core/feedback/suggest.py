@@ -18,6 +18,7 @@ from core.common.errors import PrimerError
 from core.envs.env import validate_env
 from core.learn.discriminator import (
     DiscriminatorConfig,
+    check_fitted,
     check_trainable,
     ensemble_probs,
     fit_ensemble,
@@ -113,7 +114,7 @@ def suggest(
         x, y, _ = labelled_dataset(ws, get_goal(ws, goal_name))
         x = mask_features(x, ignore)
         try:
-            check_trainable(y, goal_name, QUICK)
+            check_trainable(y, goal_name, QUICK, held_out=False)
         except PrimerError:
             rng = np.random.default_rng(seed)
             picks = spread_pick(refs, rng.random(len(refs)), count)
@@ -121,6 +122,7 @@ def suggest(
                 Suggestion(int(refs[i, 0]), int(refs[i, 1]), float("nan"), float("nan"), 0.0) for i in picks
             ]
         members, _ = fit_ensemble(x, y, QUICK)
+        check_fitted(members)
     probs = ensemble_probs(members, feats)
     p, spread = probs.mean(axis=0), probs.std(axis=0)
     score = (1.0 - np.abs(2.0 * p - 1.0)) + 2.0 * spread

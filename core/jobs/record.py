@@ -217,9 +217,14 @@ def create_job(
         job_id = int(cur.lastrowid or 0)
     # SQLite gives a removed row's id to the next one: a folder of that id is a removed job's
     # (its log, checkpoints, events), never this one's to inherit or resume from.
-    leftover = job_dir(ws, job_id)
-    if leftover.exists() or leftover.is_symlink():
-        ws.set_aside(leftover)
+    try:
+        leftover = job_dir(ws, job_id)
+        if leftover.exists() or leftover.is_symlink():
+            ws.set_aside(leftover)
+    except BaseException:  # refused (a link planted there): no queued row is left to run later
+        with ws.transaction() as db:
+            db.execute("DELETE FROM jobs WHERE id = ? AND state = 'queued'", (job_id,))
+        raise
     return get_job(ws, job_id)
 
 
@@ -328,8 +333,8 @@ def _event(raw: Any) -> dict[str, Any] | None:
     if not isinstance(raw, dict) or "step" not in raw or "total" not in raw:  # the job writes both
         return None
     step, total, metrics = raw["step"], raw["total"], raw.get("metrics", {})
-    if not (is_int(step) and is_int(total) and 0 <= step <= MAX_STEP and 0 <= total <= MAX_STEP):
-        return None
+    if not (is_int(step) and is_int(total) and 0 <= step <= total <= MAX_STEP):
+        return None  # a job never reports past its total (`JobContext.progress`)
     if not isinstance(metrics, dict) or (raw.get("time") is not None and not is_finite(raw.get("time"))):
         return None
     kept = {

@@ -8,6 +8,7 @@ it pumps the queue on the way out.
 
 import os
 import signal
+import sqlite3
 import sys
 import time
 import traceback
@@ -42,8 +43,11 @@ def main(root: str, job_id: int) -> int:
     import torch
 
     torch.set_num_threads(1)  # small MLPs: one thread is fastest, and jobs run side by side
-    ws = Workspace.open(Path(root))
-    job = get_job(ws, job_id)
+    try:
+        ws = Workspace.open(Path(root))
+        job = get_job(ws, job_id)
+    except PrimerError as exc:
+        return failed_at_start(Path(root), job_id, exc)
     cancel = {"requested": bool(_EARLY_CANCEL)}
 
     def on_term(signum: int, frame: Any) -> None:
@@ -122,6 +126,20 @@ def main(root: str, job_id: int) -> int:
     pump(ws)
     ws.close()
     return code
+
+
+def failed_at_start(root: Path, job_id: int, exc: PrimerError) -> int:
+    """The workspace refused as the runner opened it (a row another program damaged, say): the
+    reason goes in the log and, as far as the row can be written, in this job's own row, where
+    it would otherwise read as a process that died."""
+    print(f"primer: {exc}", file=sys.stderr)
+    try:
+        with Workspace.open(root, check_types=False) as ws:
+            now = time.time()
+            update_job(ws, job_id, runner=os.getpid(), state="failed", finished_at=now, error=str(exc))
+    except (PrimerError, OSError, sqlite3.Error):
+        pass  # the log above keeps the reason; the row says its process ended
+    return 1
 
 
 def where(executor: Executor | None) -> str:

@@ -114,6 +114,8 @@ def discriminator_config(env_id: str, ignore: tuple[int, ...] = ()) -> Discrimin
     if not changes:
         return DiscriminatorConfig(ignore=ignore)
     where = f"the env kit's discriminator_fit() for {env_id}"
+    if "ignore" in changes:  # what a goal is about is the goal's to say, not the env's
+        raise PrimerError(f"{where}: ignore is each goal's own setting (`primer goal set GOAL --ignore`)")
     cfg = load(DiscriminatorConfig, dump(DiscriminatorConfig()) | changes, where)
     return replace(cfg, ignore=ignore)
 
@@ -259,7 +261,8 @@ def classification_metrics(p: np.ndarray, y: np.ndarray) -> dict[str, float]:
     return metrics
 
 
-def check_trainable(y: np.ndarray, goal: str, cfg: DiscriminatorConfig) -> None:
+def check_trainable(y: np.ndarray, goal: str, cfg: DiscriminatorConfig, held_out: bool = True) -> None:
+    """Enough labels of each class for `cfg`'s fit (`held_out`: with its held-out split)."""
     n_pos, n = int(y.sum()), len(y)
     if n < cfg.min_labels:
         raise PrimerError(f"goal {goal!r} has {n} labels; label at least {cfg.min_labels} frames first")
@@ -268,6 +271,26 @@ def check_trainable(y: np.ndarray, goal: str, cfg: DiscriminatorConfig) -> None:
             f"goal {goal!r} has {n_pos} positive and {n - n_pos} negative labels; "
             "a discriminator needs at least 3 of each"
         )
+    for what, count in (("positive", n_pos), ("negative", n - n_pos)):
+        # As `stratified_split` takes them: the held-out labels, then each member's validation.
+        rest = count - max(1, round(cfg.holdout * count)) if held_out else count
+        if rest - max(1, round(cfg.val * rest)) < 1:
+            raise PrimerError(
+                f"goal {goal!r}: its {count} {what} labels, less the held-out share ({cfg.holdout:g})"
+                f" and the validation share ({cfg.val:g}), leave none to fit on; label more frames"
+                " or give smaller shares"
+            )
+
+
+def check_fitted(members: list[MLP]) -> None:
+    """Every member's weights finite: a fit that diverged (too few labels for its settings, a
+    learning rate too high) is refused, never stored or used."""
+    for member in members:
+        if not all(bool(torch.isfinite(t).all()) for t in member.state_dict().values()):
+            raise PrimerError(
+                "the fit diverged (weights that are not numbers): label more frames of each class,"
+                " or fit with a smaller lr (--fit lr=...)"
+            )
 
 
 def train_discriminator(
@@ -297,6 +320,7 @@ def fit_discriminator(
     rng = np.random.default_rng(cfg.seed)
     train, held = stratified_split(y, cfg.holdout, rng)
     members, epochs = fit_ensemble(x[train], y[train], cfg)
+    check_fitted(members)
     ranged = x[y == 1] if cfg.support_of == "positives" else x
     support = Support.of(ranged, cfg.support_decay, cfg.support_margin).to_json()
     p = ensemble_probs(members, x[held]).mean(axis=0)

@@ -58,6 +58,9 @@ _OPTIONAL: dict[str, tuple[type, ...]] = {
     "clip_range_vf": (float, int),
 }
 
+HYPER_KEYS = (*_HYPER, *_OPTIONAL)
+"""The PPO settings a stored policy keeps (`hyper_of`)."""
+
 Spaces = tuple[spaces.Space[Any], spaces.Space[Any]]
 
 
@@ -126,6 +129,11 @@ def _space_json(space: spaces.Space[Any], key: str, tensors: dict[str, torch.Ten
         tensors[f"space/{key}/high"] = torch.from_numpy(np.ascontiguousarray(space.high))
         return {"type": "Box", "shape": list(space.shape), "dtype": str(space.dtype)}
     raise PrimerError(f"cannot store a policy whose {key} space is {space}")
+
+
+def hyper_of(model: PPO) -> dict[str, Any]:
+    """The PPO settings a stored policy keeps, as they are stored (a schedule by its start)."""
+    return _hyper_of(model)
 
 
 def _hyper_of(model: PPO) -> dict[str, Any]:

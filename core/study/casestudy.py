@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 from core.common.errors import Bound, PrimerError
 from core.common.jsonl import stored_loads
+from core.common.numbers import decimal_number, whole_number
 from core.common.seeds import EVAL_EPISODES
 from core.common.text import quoted
 from core.common.typed_json import dump, load
@@ -175,7 +176,7 @@ def parse_settings(items: list[str]) -> dict[str, int | float]:
             )
         kind = numbers[key]
         try:
-            value = kind(text)
+            value = whole_number(text) if kind is int else decimal_number(text)
         except ValueError:
             what = "a whole number" if kind is int else "a number"
             raise PrimerError(f"--set {key} takes {what}, not {quoted(text, 40)}") from None

@@ -134,7 +134,7 @@ def test_settings_given_on_the_command_line_override_the_studys_own() -> None:
     from core.study.casestudy import parse_settings, study_config
 
     study = find_study("doorkey")
-    cfg = study_config(study, **parse_settings(["task_steps=1_000_000", "enough=0.8", "judge_pairs=0"]))
+    cfg = study_config(study, **parse_settings(["task_steps=1000000", "enough=0.8", "judge_pairs=0"]))
     assert (cfg.task_steps, cfg.enough, cfg.judge_pairs) == (1_000_000, 0.8, 0)
     assert cfg.labels == study.settings["labels"]  # the rest stay the study's
     for bad, message in [
@@ -145,7 +145,10 @@ def test_settings_given_on_the_command_line_override_the_studys_own() -> None:
         ("task_rounds=0", "from 1 to 1,000"),
         ("task_steps=1000000000000", "week of PPO"),
         ("enough=1.5", r"in \[0, 1\]"),
-        ("mistake=nan", r"in \[0, 1\]"),
+        ("mistake=nan", "takes a number, not 'nan'"),
+        ("task_steps=1_000", "whole number"),  # as typed: no underscores, no other scripts' digits
+        ("task_steps=\u0661\u0660", "whole number"),
+        ("enough=1e-400", "takes a number"),  # not read as 0 without a word
     ]:
         with pytest.raises(PrimerError, match=message):
             parse_settings([bad])

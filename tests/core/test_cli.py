@@ -224,3 +224,25 @@ def test_fit_settings_reach_the_stored_discriminator_and_bad_ones_are_refused(
     info = json.loads(out)
     assert (info["config"]["patience"], info["config"]["max_epochs"]) == (3, 5)
     assert info["metrics"]["epochs"] <= 5
+    # Shares that leave a class nothing to fit on are refused before a job, not fitted on nothing.
+    assert run_cli("label", "off", "1", "0:2", "--positive")[0] == 0
+    assert run_cli("label", "off", "2", "0:2", "--negative")[0] == 0
+    few = ("train-discriminator", "off", "--fit", "holdout=0.5", "--fit", "val=0.5", "--fit", "min_labels=2")
+    refused_unchanged(run_cli, ws_path, few, "leave none to fit on")
+    code, out, err = run_cli("suggest", "off", "--count", "3")  # too few to score by: said
+    assert code == 0 and "frames spread at random" in err and len(out.splitlines()) == 4, (out, err)
+
+
+def test_a_fit_whose_weights_are_not_numbers_is_refused() -> None:
+    import torch
+
+    from core.common.errors import PrimerError
+    from core.learn.discriminator import check_fitted
+    from core.learn.nets import EnsembleSpec, build
+
+    members = build(EnsembleSpec(4, (8,), 2))
+    check_fitted(members)
+    with torch.no_grad():
+        next(members[1].parameters())[0, 0] = float("nan")
+    with pytest.raises(PrimerError, match="diverged"):
+        check_fitted(members)

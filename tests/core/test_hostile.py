@@ -2271,6 +2271,26 @@ def test_a_jobs_log_planted_as_a_link_is_never_written_through(
     assert victim.read_text() == "precious" and not absent.exists()
 
 
+def test_a_job_refused_for_a_link_at_its_folder_leaves_no_queued_row(
+    trained: Workspace, run_cli: Run, ws_path: Path, tmp_path: Path
+) -> None:
+    """A link planted where the next job's folder goes: the command that would queue the job is
+    refused, and no row is left for a later listing or the app to start."""
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    (ws_path / "jobs").mkdir(exist_ok=True)
+    next_id = int(trained.query("SELECT COALESCE(MAX(id), 0) + 1 AS n FROM jobs")[0]["n"])
+    (ws_path / "jobs" / str(next_id)).symlink_to(outside)
+    for args in (
+        ("train-discriminator", "stable"),
+        ("train-primitive", "z", "--goal", "stable", "--steps", "64", "--candidates", "1"),
+    ):
+        code, _, err = run_cli(*args)
+        assert code == 2 and "symbolic link" in err, err
+        assert trained.query("SELECT id FROM jobs") == [], args
+    assert list(outside.iterdir()) == []
+
+
 def test_files_inside_a_stored_folder_are_never_read_through_links(
     demo_ws_path: Path, tmp_path: Path
 ) -> None:
@@ -2306,8 +2326,9 @@ def test_a_jobs_log_in_the_app_writes_out_what_would_act_on_the_terminal(ws: Wor
         {"step": 1, "total": 2, "metrics": {"\x1b[31mkey": 1.0, "nan": float("nan")}},
         {"step": "9", "total": 2, "metrics": {}},  # a line no job writes: left out
         {"step": 1, "total": 2, "metrics": [1]},
-        {},  # nor these: a job writes its step and total in every line
+        {},  # nor these: a job writes its step and total in every line, never past its total
         {"event": "\x1b[2J", "time": 1},
+        {"step": 999999, "total": 2, "metrics": {"x": 1e308}},
     ]
     (folder / "events.jsonl").write_text("\n".join(json.dumps(e) for e in events) + "\n")
     text = job_log_text(ws, get_job(ws, job.id)).plain
@@ -3646,6 +3667,7 @@ def test_a_truncated_database_is_refused_with_no_file_made_beside_it(
         "a file",
         "another run's",
         "a forged count",
+        "its settings edited",
     ],
 )
 def test_a_checkpoint_a_resume_cannot_go_on_from_is_refused_and_doctor_names_it(
@@ -3695,6 +3717,9 @@ def test_a_checkpoint_a_resume_cannot_go_on_from_is_refused_and_doctor_names_it(
     elif damage == "a file":
         shutil.rmtree(ckpt)
         ckpt.write_text("x")
+    elif damage == "its settings edited":  # a resume would go on with them, the records not
+        config = json.loads((ckpt / CONFIG).read_text())
+        (ckpt / CONFIG).write_text(json.dumps({**config, "ppo": {**config["ppo"], "learning_rate": 0.9}}))
     elif damage == "a forged count":  # both counts say a finished run; no update was made
         config = json.loads((ckpt / CONFIG).read_text())
         (ckpt / CONFIG).write_text(json.dumps({**config, "num_timesteps": 2048}))
@@ -3706,3 +3731,20 @@ def test_a_checkpoint_a_resume_cannot_go_on_from_is_refused_and_doctor_names_it(
     assert "linked" in damage or "job resume" in out, out  # a link is named as one, left alone
     refused_unchanged(run_cli, ws_path, ("job", "resume", str(job.id)), "checkpoint")
     assert get_job(trained, job.id).state == "failed"
+
+
+def test_doctor_names_a_job_folder_no_row_names_and_repair_sets_it_aside(run_cli: Run, ws_path: Path) -> None:
+    """A job's row removed outside Primer leaves its folder: doctor names it (it said "no
+    problems"), and --repair moves it under orphans/, never deleting it."""
+    folder = ws_path / "jobs" / "77"
+    folder.mkdir(parents=True)
+    (folder / "events.jsonl").write_text('{"step": 1, "total": 2}\n')
+    for path in (folder / "events.jsonl", folder):
+        os.utime(path, (0, 0))
+    code, out, _ = run_cli("doctor")
+    assert code == 1 and "jobs/77" in out and "a job's folder no row refers to" in out, out
+    code, out, _ = run_cli("doctor", "--repair")
+    assert "moved to" in out and not folder.exists(), out
+    assert [p.read_text() for p in (ws_path / "orphans").rglob("events.jsonl")] == [
+        '{"step": 1, "total": 2}\n'
+    ]

@@ -535,3 +535,28 @@ def test_a_cancelled_job_whose_runner_is_still_ending_is_not_resumed_beside_it(w
     assert get_job(ws, job.id).state == "cancelled"
     launcher.ended = True
     assert resume_job(ws, job.id, launcher).state in ("queued", "running")
+
+
+def test_a_runner_the_workspace_refuses_at_open_says_why_in_its_own_row(
+    ws: Workspace, ws_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Another job's row damaged outside Primer: the runner cannot open the workspace, and its
+    own row says so (it read as a process that died, the reason only in a traceback)."""
+    import os
+    import sqlite3
+
+    from core.jobs import create_job, get_job
+    from core.jobs import runner as runner_module
+
+    damaged = create_job(ws, "discriminator", "stable", {}, 1)
+    job = create_job(ws, "discriminator", "stable", {}, 1)
+    with sqlite3.connect(ws_path / "primer.sqlite") as conn:
+        conn.execute("UPDATE jobs SET state = 'running', pid = ? WHERE id = ?", (os.getpid(), job.id))
+        conn.execute("UPDATE jobs SET step = 'abc' WHERE id = ?", (damaged.id,))
+    monkeypatch.setattr(runner_module, "run_behind_people", lambda: None)
+    assert runner_module.main(str(ws_path), job.id) == 1
+    assert "holds text in step" in capsys.readouterr().err
+    with sqlite3.connect(ws_path / "primer.sqlite") as conn:
+        conn.execute("UPDATE jobs SET step = 0 WHERE id = ?", (damaged.id,))
+    after = get_job(ws, job.id)
+    assert after.state == "failed" and "holds text in step" in (after.error or "")

@@ -43,6 +43,7 @@ class Fitting(GenericKit):
         ({"epochs": 5}, "unknown setting epochs"),
         ([("patience", 5)], "a dict of discriminator settings by name"),
         ({"hidden": "wide"}, "hidden"),
+        ({"ignore": [0, 1]}, "ignore is each goal's own setting"),
     ],
 )
 def test_a_user_kits_fit_settings_out_of_range_are_one_line(

@@ -7,6 +7,7 @@ from textual import events
 from textual.app import App, ComposeResult
 
 from core.common.errors import PrimerError
+from tui.paste import MAX_PASTE
 from tui.widgets.fields import MAX_FIELD, Field, field, whole_number
 
 
@@ -52,6 +53,11 @@ async def test_a_paste_too_long_is_cut_to_fit_and_said() -> None:
         assert box.value == "ab" + "x" * (MAX_FIELD - 2)
         notes = [str(n.message) for n in app._notifications]
         assert any(f"cut to {MAX_FIELD - 2:,} of its 20,000 characters" in n for n in notes), notes
+        box.value = ""  # as long as the terminal's reader lets a paste be: it may have been longer
+        app.post_message(events.Paste("y" * MAX_PASTE))
+        await pilot.pause(0.2)
+        notes = [str(n.message) for n in app._notifications]
+        assert any(f"of its {MAX_PASTE:,} or more characters" in n for n in notes), notes
         box.value = ""
         app.post_message(events.Paste("short one"))
         await pilot.pause(0.2)

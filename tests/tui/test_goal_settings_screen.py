@@ -170,6 +170,9 @@ async def test_training_dialog_sets_an_end_at_the_goal(make_app: MakeApp, ws_pat
             ("0.8, 5", "three numbers"),
             ("1.0, 3, 200", "below 1"),
             ("0.9, 300, 200", "cannot end"),
+            ("0.9, 3, 1e9", "its longest run is a whole number, not '1e9'"),
+            ("nan, 3, 200", "its probability is a number, not 'nan'"),
+            ("0.9, 1_0, 200", "its steps in a row is a whole number, not '1_0'"),
         ):
             rule.value = bad
             with pytest.raises(PrimerError, match=said):

@@ -15,6 +15,9 @@ from textual.containers import Vertical
 from textual.widgets import Checkbox, Input, Label, Static
 
 from core.common.errors import PrimerError
+from core.common.numbers import decimal_number
+from core.common.numbers import whole_number as core_whole_number
+from core.common.text import quoted
 from core.jobs.kinds.goal_primitive import GoalPrimitiveSpec, goal_primitive_spec
 from core.jobs.registry import check_free_name, free_name
 from core.learn.ppo import CANDIDATES, PPO_STEPS
@@ -35,16 +38,24 @@ RULE_TEXT = f"{DEFAULT_PROB:g}, {DEFAULT_HOLD}, {DEFAULT_MAX_STEPS}"
 def parse_rule(text: str) -> GoalEnd:
     """`0.9, 3, 200` (probability, steps held, longest run) as an option's end."""
     parts = text.replace(",", " ").split()
-    try:
-        if len(parts) != 3:
-            raise ValueError
-        prob, hold, longest = float(parts[0]), int(parts[1]), int(parts[2])
-    except ValueError:
+    if len(parts) != 3:
         raise PrimerError(
             f"the option's end takes three numbers: a probability, steps in a row and a longest run,"
-            f" e.g. {RULE_TEXT}"
-        ) from None
-    return GoalEnd(prob, hold, longest)
+            f" e.g. {RULE_TEXT}; not {quoted(text, 40)}"
+        )
+    try:
+        prob = decimal_number(parts[0])
+    except ValueError:
+        said = quoted(parts[0], 40)
+        raise PrimerError(f"the option's end: its probability is a number, not {said}") from None
+    counts = []
+    for what, part in (("steps in a row", parts[1]), ("longest run", parts[2])):
+        try:
+            counts.append(core_whole_number(part))
+        except ValueError:
+            said = quoted(part, 40)
+            raise PrimerError(f"the option's end: its {what} is a whole number, not {said}") from None
+    return GoalEnd(prob, counts[0], counts[1])
 
 
 class TrainPrimitiveModal(CheckedDialog[GoalPrimitiveSpec]):

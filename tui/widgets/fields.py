@@ -27,6 +27,7 @@ from core.common.errors import PrimerError
 from core.common.numbers import whole_number as parse_whole
 from core.common.text import shown
 from tui.keys import OrderedKeysApp
+from tui.paste import MAX_PASTE
 from tui.screens.dialog import Dialog
 
 MAX_FIELD = 200
@@ -147,8 +148,10 @@ class Field(Input):
             if kept:
                 start, end = sorted(self.selection)
                 self.replace(kept, start, end)
+            # The terminal's reader cuts a paste at MAX_PASTE: one that long may have been longer.
+            total = f"{MAX_PASTE:,} or more" if len(line) == MAX_PASTE else f"{len(line):,}"
             self.notify(
-                f"the paste was cut to {len(kept):,} of its {len(line):,} characters: a field takes at"
+                f"the paste was cut to {len(kept):,} of its {total} characters: a field takes at"
                 f" most {self.max_length:,}",
                 severity="warning",
             )

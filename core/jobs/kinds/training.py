@@ -1,6 +1,7 @@
 """PPO training shared by the kinds that train a primitive: progress reports, checkpoints,
 and a run resumed from its checkpoint to the right total."""
 
+import inspect
 import json
 from pathlib import Path
 from typing import Any
@@ -15,7 +16,7 @@ from core.common.jsonl import stored_loads
 from core.common.numbers import is_int
 from core.common.text import shown
 from core.jobs.work import WorkContext
-from core.learn.policy_store import load_ppo, save_policy, stored
+from core.learn.policy_store import HYPER_KEYS, hyper_of, load_ppo, save_policy, stored
 from core.learn.ppo import PPOConfig, PPORun, ent_coef_at, ppo_kwargs
 
 
@@ -151,22 +152,32 @@ def check_checkpoints(folder: Path, runs: dict[str, PPORun]) -> None:
             check_run_of(load_ppo(ckpt), run, ckpt)
 
 
-RUN_SETTINGS = ("seed", "n_steps", "batch_size", "n_epochs", "gamma", "gae_lambda")
-"""The settings a checkpoint's policy keeps that its run fixed for good (the entropy bonus and
-the learning rate may change along a run)."""
+def run_settings(cfg: PPOConfig) -> dict[str, Any]:
+    """The settings a checkpoint of a run of `cfg` keeps (`hyper_of`), as PPO is made with them:
+    the run's own, SB3's defaults for the rest; the entropy bonus is left out, as it changes
+    along a run that anneals it."""
+    defaults = {
+        name: p.default
+        for name, p in inspect.signature(PPO.__init__).parameters.items()
+        if p.default is not inspect.Parameter.empty
+    }
+    given = ppo_kwargs(cfg)
+    return {key: given.get(key, defaults.get(key)) for key in HYPER_KEYS if key != "ent_coef"}
 
 
 def check_run_of(model: PPO, run: PPORun, ckpt: Path) -> None:
-    """`model`, read from `ckpt`, is a checkpoint of `run`: trained with its settings, and with
-    as many updates as its steps make (the count is not covered by the weights' checksum)."""
+    """`model`, read from `ckpt`, is a checkpoint of `run`: trained with its settings (a resume
+    goes on with what the checkpoint holds), and with as many updates as its steps make (the
+    count is not covered by the weights' checksum)."""
     where = f"the checkpoint {shown(str(ckpt))}"
-    want = ppo_kwargs(run.cfg)
-    for key in RUN_SETTINGS:
-        got = getattr(model, key)
-        if got != want[key]:
+    want = run_settings(run.cfg)
+    stored = hyper_of(model)
+    for key, value in want.items():
+        got = stored.get(key)
+        if got != value:
             raise PrimerError(
                 f"{where} is not this run's: it was trained with {key} {shown(repr(got), 40)}, the run"
-                f" has {want[key]!r} (another run's policy, copied there)"
+                f" has {value!r} (another run's policy copied there, or its settings edited)"
             )
     rollouts = int(model.num_timesteps) // (run.cfg.n_steps * run.cfg.n_envs)
     updates = int(model._n_updates)
