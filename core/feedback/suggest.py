@@ -20,6 +20,7 @@ from core.learn.discriminator import (
     DiscriminatorConfig,
     check_fitted,
     check_trainable,
+    discriminator_config,
     ensemble_probs,
     fit_ensemble,
     labelled_dataset,
@@ -32,6 +33,14 @@ from core.store.labels import unlabelled_steps
 from core.store.workspace import Workspace
 
 QUICK = DiscriminatorConfig(max_epochs=150, patience=20)
+"""The quick fit that scores frames for suggestions, where the env kit says nothing of its fit."""
+
+
+def quick_fit(env_id: str) -> DiscriminatorConfig:
+    """The fit that scores frames for suggestions: `QUICK`, with the kit's changes where it
+    gives some (a grid's goals stop on a plateau far past `QUICK`'s epochs, and an ensemble
+    stopped there scores frames by the phase alone: docs/doorkey.md, attempt 23)."""
+    return discriminator_config(env_id, base=QUICK)
 
 
 @dataclass(frozen=True)
@@ -111,17 +120,18 @@ def suggest(
         raise NothingToLabel(f"every frame is labelled for {goal_name!r}; record more episodes")
     feats = mask_features(feats, ignore)
     if members is None:
+        quick = quick_fit(ws.env_id)
         x, y, _ = labelled_dataset(ws, get_goal(ws, goal_name))
         x = mask_features(x, ignore)
         try:
-            check_trainable(y, goal_name, QUICK, held_out=False)
+            check_trainable(y, goal_name, quick, held_out=False)
         except PrimerError:
             rng = np.random.default_rng(seed)
             picks = spread_pick(refs, rng.random(len(refs)), count)
             return [
                 Suggestion(int(refs[i, 0]), int(refs[i, 1]), float("nan"), float("nan"), 0.0) for i in picks
             ]
-        members, _ = fit_ensemble(x, y, QUICK)
+        members, _ = fit_ensemble(x, y, quick)
         check_fitted(members)
     probs = ensemble_probs(members, feats)
     p, spread = probs.mean(axis=0), probs.std(axis=0)

@@ -107,16 +107,19 @@ class DiscriminatorConfig:
             )
 
 
-def discriminator_config(env_id: str, ignore: tuple[int, ...] = ()) -> DiscriminatorConfig:
-    """The default settings with `env_id`'s kit's changes (`EnvKit.discriminator_fit`), checked
-    as stored settings are, and ignoring `ignore`."""
+def discriminator_config(
+    env_id: str, ignore: tuple[int, ...] = (), base: DiscriminatorConfig | None = None
+) -> DiscriminatorConfig:
+    """`base` (the default settings) with `env_id`'s kit's changes (`EnvKit.discriminator_fit`),
+    checked as stored settings are, and ignoring `ignore`."""
+    base = base or DiscriminatorConfig()
     changes = discriminator_fit_of(env_id)
     if not changes:
-        return DiscriminatorConfig(ignore=ignore)
+        return replace(base, ignore=ignore)
     where = f"the env kit's discriminator_fit() for {env_id}"
     if "ignore" in changes:  # what a goal is about is the goal's to say, not the env's
         raise PrimerError(f"{where}: ignore is each goal's own setting (`primer goal set GOAL --ignore`)")
-    cfg = load(DiscriminatorConfig, dump(DiscriminatorConfig()) | changes, where)
+    cfg = load(DiscriminatorConfig, dump(base) | changes, where)
     return replace(cfg, ignore=ignore)
 
 

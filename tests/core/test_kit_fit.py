@@ -62,3 +62,11 @@ def test_a_kit_written_before_fit_settings_takes_the_default(fresh_registry: Non
     assert discriminator_config("CartPole-v1", (0,)) == DiscriminatorConfig(ignore=(0,))
     envkits.register_kit(Fitting({"patience": 7}))
     assert discriminator_config("CartPole-v1").patience == 7
+
+
+def test_suggestions_score_frames_with_the_kits_fit_where_it_gives_one() -> None:
+    from core.feedback.suggest import QUICK, quick_fit
+
+    assert quick_fit("LunarLander-v3") == QUICK
+    grid = quick_fit("MiniGrid-DoorKey-8x8-v0")
+    assert (grid.patience, grid.max_epochs) == (400, 4000) and grid.members == QUICK.members
