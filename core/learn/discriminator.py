@@ -70,6 +70,11 @@ class DiscriminatorConfig:
     support_of: str = "labels"
     """Whose range the support is: "labels", every labelled frame; "positives", the frames
     labelled yes, so a state past every example of the goal is not paid either."""
+    normalize: bool = True
+    """Each component scaled by its labelled mean and spread. Off for observations already in
+    [0, 1] with rare cells, as a grid's: a cell that is set in one frame of a hundred is
+    scaled tenfold, and the network fits those instead of the component the goal is about
+    (DoorKey's `key`, one component: held-out accuracy 0.87 scaled, 1.000 not; docs/doorkey.md)."""
 
     def __post_init__(self) -> None:
         """Settings the fit would fail on, or spend its whole run before failing on, are refused
@@ -100,6 +105,9 @@ class DiscriminatorConfig:
             raise PrimerError(
                 f"discriminator setting ignore must hold observation indices, not {self.ignore!r}"
             )
+        if not isinstance(self.normalize, bool):
+            said = repr(self.normalize)
+            raise PrimerError(f"discriminator setting normalize must be true or false, not {said}")
         if self.support_of not in SUPPORT_OF:
             raise PrimerError(
                 f"discriminator setting support_of must be one of {', '.join(SUPPORT_OF)},"
@@ -174,7 +182,8 @@ def _fit_member(
     model: MLP, x: np.ndarray, y: np.ndarray, cfg: DiscriminatorConfig, rng: np.random.Generator
 ) -> int:
     train, val = stratified_split(y, cfg.val, rng)
-    model.norm.fit(x[train])
+    if cfg.normalize:  # else the identity (mean 0, spread 1), stored as such
+        model.norm.fit(x[train])
     xt, yt = torch.as_tensor(x[train]), torch.as_tensor(y[train])
     xv, yv = torch.as_tensor(x[val]), torch.as_tensor(y[val])
     n_pos = float(yt.sum())

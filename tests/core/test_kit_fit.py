@@ -19,7 +19,7 @@ def fresh_registry(monkeypatch: pytest.MonkeyPatch) -> None:
 
 def test_minigrid_fits_its_goals_longer_and_other_envs_take_the_default() -> None:
     grid = discriminator_config("MiniGrid-DoorKey-8x8-v0", (1, 2))
-    assert (grid.patience, grid.max_epochs, grid.ignore) == (400, 4000, (1, 2))
+    assert (grid.patience, grid.max_epochs, grid.normalize, grid.ignore) == (400, 4000, False, (1, 2))
     assert discriminator_config("LunarLander-v3") == DiscriminatorConfig()
 
 
@@ -43,6 +43,7 @@ class Fitting(GenericKit):
         ({"epochs": 5}, "unknown setting epochs"),
         ([("patience", 5)], "a dict of discriminator settings by name"),
         ({"hidden": "wide"}, "hidden"),
+        ({"normalize": "no"}, "normalize"),
         ({"ignore": [0, 1]}, "ignore is each goal's own setting"),
     ],
 )
@@ -70,3 +71,19 @@ def test_suggestions_score_frames_with_the_kits_fit_where_it_gives_one() -> None
     assert quick_fit("LunarLander-v3") == QUICK
     grid = quick_fit("MiniGrid-DoorKey-8x8-v0")
     assert (grid.patience, grid.max_epochs) == (400, 4000) and grid.members == QUICK.members
+
+
+def test_a_fit_without_normalizing_stores_the_identity_and_scores_as_it_was_fitted() -> None:
+    import numpy as np
+
+    from core.learn.discriminator import ensemble_probs, fit_discriminator
+
+    rng = np.random.default_rng(0)
+    x = rng.random((60, 6)).astype(np.float32) * 0.01
+    y = (np.arange(60) % 2).astype(np.float32)
+    x[:, 2] = y * 0.5  # the one component the goal is about
+    cfg = DiscriminatorConfig(normalize=False, max_epochs=300, patience=300)
+    members, metrics, _ = fit_discriminator(x, y, cfg)
+    assert all(float(m.norm.std.min()) == 1.0 and float(m.norm.mean.abs().max()) == 0.0 for m in members)
+    assert metrics["accuracy"] == 1.0
+    assert (ensemble_probs(members, x).mean(axis=0) > 0.5).tolist() == (y > 0.5).tolist()

@@ -197,7 +197,9 @@ class MiniGridKit(GenericKit):
         # (one gradient step an epoch) it sits on a plateau for more than the default's 40
         # epochs, and stopped there it knows only the phase (`near`: held-out accuracy 0.97, ECE
         # 0.23; `key` 0.83). Run on, both reach 0.99-1.00 (docs/doorkey.md, attempt 20).
-        return {"patience": 400, "max_epochs": 4000}
+        # Its observation is already in [0, 1], and a cell set in few frames would be scaled
+        # up past the one component a goal is about (attempt 24).
+        return {"patience": 400, "max_epochs": 4000, "normalize": False}
 
     def task_ppo(self) -> dict[str, Any]:
         # rl-zoo's MiniGrid settings (8 envs x 128 steps, 10 epochs, gamma 0.99): on the env's own
