@@ -198,7 +198,7 @@ class MiniGridKit(GenericKit):
         # epochs, and stopped there it knows only the phase (`near`: held-out accuracy 0.97, ECE
         # 0.23; `key` 0.83). Run on, both reach 0.99-1.00 (docs/doorkey.md, attempt 20).
         # Its observation is already in [0, 1], and a cell set in few frames would be scaled
-        # up past the one component a goal is about (attempt 24).
+        # up past the one component a goal is about (docs/doorkey.md, attempts 22-24).
         return {"patience": 400, "max_epochs": 4000, "normalize": False}
 
     def task_ppo(self) -> dict[str, Any]:
