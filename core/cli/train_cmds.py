@@ -184,16 +184,12 @@ def cmd_score(args: argparse.Namespace) -> int:
 
 
 def cmd_suggest(args: argparse.Namespace) -> int:
-    from core.feedback.suggest import suggest
+    from core.feedback.suggest import spread_at_random, suggest
 
     with open_ws(args) as ws:
         picks = suggest(ws, args.goal, args.count, seed=args.seed)
-    if picks and all(math.isnan(s.probability) for s in picks):  # said: not what the table implies
-        print(
-            f"primer: frames spread at random: {args.goal!r} has too few labels to score frames by"
-            " (at least 3 of each class and 10 in all)",
-            file=sys.stderr,
-        )
+    if note := spread_at_random(args.goal, picks):  # said: not what the table implies
+        print(f"primer: {note}", file=sys.stderr)
     if args.json:
         emit_json([s.to_json() for s in picks])
     else:

@@ -156,6 +156,9 @@ class PreviewPool:
 
     def __init__(self, root: Path, menu: list[MenuItem], workers: int = 2) -> None:
         self.menu = menu
+        # One exchange on the pipes at a time: two threads asking at once (keys in a burst each
+        # start previews) would read each other's answers, out of step.
+        self._lock = threading.Lock()
         workers = max(1, min(workers, len(menu)))
         self.assign = [list(range(w, len(menu), workers)) for w in range(workers)]
         self.conns: list[Connection] = []
@@ -172,17 +175,18 @@ class PreviewPool:
     def run(
         self, seed: int, prefix: np.ndarray, steps: int, rng_seeds: list[int], thumb_width: int | None = None
     ) -> list[Segment]:
-        for c in self.conns:
-            c.send(("run", seed, prefix, steps, rng_seeds, thumb_width))
         out: list[Segment | None] = [None] * len(self.menu)
         error = None
-        for c, p, items in zip(self.conns, self.procs, self.assign, strict=True):
-            kind, payload = answer(c, p)
-            if kind == "error":
-                error = payload
-                continue
-            for i, seg in zip(items, payload, strict=True):
-                out[i] = seg
+        with self._lock:
+            for c in self.conns:
+                c.send(("run", seed, prefix, steps, rng_seeds, thumb_width))
+            for c, p, items in zip(self.conns, self.procs, self.assign, strict=True):
+                kind, payload = answer(c, p)
+                if kind == "error":
+                    error = payload
+                    continue
+                for i, seg in zip(items, payload, strict=True):
+                    out[i] = seg
         if error:
             from core.common.errors import PrimerError
 
@@ -190,13 +194,21 @@ class PreviewPool:
         return [s for s in out if s is not None]
 
     def prefetch(self, states: list[tuple[int, np.ndarray]]) -> None:
-        for c in self.conns:
-            c.send(("prefetch", states))
+        with self._lock:
+            for c in self.conns:
+                c.send(("prefetch", states))
 
     def close(self) -> None:
-        for c in self.conns:
-            with contextlib.suppress(BrokenPipeError, OSError):
-                c.send(("stop",))
+        # After an exchange under way (a stop sent in its middle is read as its answer), but
+        # never waiting on one for long: the workers are killed below if they do not stop.
+        held = self._lock.acquire(timeout=5)
+        try:
+            for c in self.conns:
+                with contextlib.suppress(BrokenPipeError, OSError):
+                    c.send(("stop",))
+        finally:
+            if held:
+                self._lock.release()
         for p in self.procs:
             p.join(timeout=5)
             if p.is_alive():

@@ -43,6 +43,17 @@ def quick_fit(env_id: str) -> DiscriminatorConfig:
     return discriminator_config(env_id, base=QUICK)
 
 
+def spread_at_random(goal: str, picks: "list[Suggestion]") -> str | None:
+    """What to say of `picks` that are random frames (too few labels to score frames by), else
+    None: a list of them reads as the frames that would teach most."""
+    if not picks or not all(math.isnan(s.probability) for s in picks):
+        return None
+    return (
+        f"frames spread at random: {goal!r} has too few labels to score frames by"
+        f" (at least 3 of each class and {QUICK.min_labels} in all)"
+    )
+
+
 @dataclass(frozen=True)
 class Suggestion:
     episode: int

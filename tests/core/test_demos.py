@@ -10,7 +10,7 @@ import pytest
 
 from core.common.errors import PrimerError
 from core.feedback.demonstration import DemoSession, verify_demo
-from core.feedback.previews import PreviewRunner, parse_menu
+from core.feedback.previews import PreviewRunner, Segment, parse_menu
 from core.store.comparisons import export_comparisons, import_comparisons, list_comparisons, load_segment
 from core.store.demonstrations import close_stale_demos, get_demo
 from core.store.effort import effort_summary
@@ -218,6 +218,38 @@ def test_worker_processes_give_the_same_previews(demo_ws: Workspace) -> None:
         )
         assert x.frames is not None and y.frames is not None and np.array_equal(x.frames, y.frames)
         assert x.frames.shape == (len(x.actions) + 1, 80, 120, 3)
+
+
+def test_previews_asked_from_threads_at_once_each_get_their_own(demo_ws: Workspace) -> None:
+    """Keys in a burst start previews from several threads at once: each gets the previews it
+    asked for (the threads read each other's answers from the pipes, out of step, and the app
+    died unpickling them)."""
+    import threading
+
+    from core.feedback.preview_worker import PreviewPool
+
+    menu = parse_menu(demo_ws, "p1,p2,repeat:1")
+    prefix = np.asarray(load_rollout(demo_ws, 1).actions[:10])
+    pool = PreviewPool(demo_ws.root, menu, workers=2)
+    got: dict[int, list[Segment]] = {}
+    errors: list[BaseException] = []
+
+    def ask(k: int) -> None:
+        try:
+            got[k] = pool.run(101 + k, prefix, 5 + k, [1, 2, 3])
+        except BaseException as exc:  # said by the assertion below
+            errors.append(exc)
+
+    try:
+        threads = [threading.Thread(target=ask, args=(k,)) for k in range(6)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(timeout=120)
+    finally:
+        pool.close()
+    assert not errors and sorted(got) == list(range(6)), errors
+    assert all(len(s.actions) == 5 + k for k, segs in got.items() for s in segs)
 
 
 def test_a_preview_worker_killed_is_said_not_waited_for(demo_ws: Workspace) -> None:

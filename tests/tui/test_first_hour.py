@@ -288,3 +288,14 @@ async def test_labels_made_elsewhere_show_without_moving(make_app: MakeApp, ws_p
             assert time.monotonic() < deadline, screen.labels
             await pilot.pause(0.2)
         assert screen.step == 0
+
+
+async def test_suggestions_on_too_few_labels_say_they_are_random(make_app: MakeApp) -> None:
+    """`s` on a goal with no labels yet: the frames are spread at random, and the screen says so
+    (it read as the frames that would teach most), as `primer suggest` does."""
+    app = make_app(screen="label", goal="stable", episode=1)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.press("s")
+        await settle(pilot)
+        said = "frames spread at random: 'stable' has too few labels"
+        assert await until(pilot, lambda: any(said in str(n.message) for n in app._notifications))

@@ -267,6 +267,37 @@ async def test_resume_on_a_job_removed_since_the_table_was_drawn_is_said(
         assert await until(pilot, lambda: screen.query_one(DataTable).row_count == 0)
 
 
+async def test_the_cursor_stays_on_its_job_when_another_process_adds_one(
+    make_app: Callable[..., PrimerApp], ws_path: Path
+) -> None:
+    """A job queued elsewhere shifts the rows: the cursor follows the job it was on, so `r` acts
+    on the job the person chose (it stayed at its row and resumed another)."""
+    import sqlite3
+
+    from core.jobs import create_job
+
+    with Workspace.open(ws_path) as ws:
+        older = create_job(ws, "discriminator", "stable", {}, 1)
+        newer = create_job(ws, "discriminator", "stable", {}, 1)
+    with sqlite3.connect(ws_path / "primer.sqlite") as conn:
+        conn.execute("UPDATE jobs SET state = 'failed'")
+    app = make_app(screen="jobs")
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        screen = app.screen
+        assert isinstance(screen, JobsScreen)
+        await pilot.press("down")  # newest first: down is the older job
+        assert (job := screen.selected()) is not None and job.id == older.id
+        with Workspace.open(ws_path) as ws:
+            added = create_job(ws, "discriminator", "stable", {}, 1)
+        with sqlite3.connect(ws_path / "primer.sqlite") as conn:
+            conn.execute("UPDATE jobs SET state = 'failed' WHERE id = ?", (added.id,))
+        screen.refresh_jobs()
+        await pilot.pause()
+        assert screen.query_one(DataTable).row_count == 3
+        assert (job := screen.selected()) is not None and job.id == older.id, newer.id
+
+
 async def test_evaluating_a_primitive_whose_files_are_gone_is_said(demo_ws_path: Path, halfcell: Any) -> None:
     """`e` on a primitive whose folder another program removed: a toast, the app goes on."""
     import shutil

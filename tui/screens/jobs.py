@@ -131,11 +131,17 @@ class JobsScreen(PrimerScreen[None]):
                         table.update_cell(key, col, value, update_width=True)
         else:
             keep = table.cursor_row
+            was = (
+                None
+                if table.row_count == 0
+                else table.coordinate_to_cell_key(table.cursor_coordinate).row_key.value
+            )
             table.clear()
             for key, cells in rows:
                 table.add_row(*cells, key=key)
-            if jobs:
-                table.move_cursor(row=min(keep, len(jobs) - 1))
+            keys = [k for k, _ in rows]
+            if jobs:  # the cursor stays on its job when rows come or go; else at its place
+                table.move_cursor(row=keys.index(was) if was in keys else min(keep, len(jobs) - 1))
         job = self.selected(jobs)
         self.query_one("#job-detail", Static).update(job_detail(job) if job else "")
 

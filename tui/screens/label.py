@@ -638,14 +638,16 @@ class LabelScreen(PrimerScreen[None]):
 
     @work(thread=True, exclusive=True, group="suggest")
     def find_suggestions(self, goal: str) -> None:
-        from core.feedback.suggest import suggest
+        from core.feedback.suggest import spread_at_random, suggest
 
         try:
-            picks = [(s.episode, s.step) for s in suggest(self.ws, goal, 20)]
+            found = suggest(self.ws, goal, 20)
         except PrimerError as exc:
             self.app.call_from_thread(self.notify, str(exc), severity="warning")
             return
-        self.app.call_from_thread(self._suggested, picks)
+        if note := spread_at_random(goal, found):  # not the frames that would teach most: said
+            self.app.call_from_thread(self.notify, note, timeout=6)
+        self.app.call_from_thread(self._suggested, [(s.episode, s.step) for s in found])
 
     _asked_at: tuple[str, int, int] | None = None
 
