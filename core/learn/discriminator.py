@@ -9,6 +9,7 @@ training run is saved as a new version of the goal's discriminator.
 
 import json
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -178,8 +179,17 @@ def stratified_split(y: np.ndarray, frac: float, rng: np.random.Generator) -> tu
     return rng.permutation(rest), held_idx
 
 
+class FitStopped(PrimerError):
+    """A fit stopped part way by its caller's `stop` (a job cancelled): nothing was fitted."""
+
+
 def _fit_member(
-    model: MLP, x: np.ndarray, y: np.ndarray, cfg: DiscriminatorConfig, rng: np.random.Generator
+    model: MLP,
+    x: np.ndarray,
+    y: np.ndarray,
+    cfg: DiscriminatorConfig,
+    rng: np.random.Generator,
+    stop: Callable[[], bool] | None = None,
 ) -> int:
     train, val = stratified_split(y, cfg.val, rng)
     if cfg.normalize:  # else the identity (mean 0, spread 1), stored as such
@@ -192,7 +202,9 @@ def _fit_member(
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     best, best_state, since, epoch = float("inf"), None, 0, 0
     batch = 512
-    for epoch in range(cfg.max_epochs):  # noqa: B007 - the last epoch is reported
+    for epoch in range(cfg.max_epochs):
+        if stop is not None and epoch % 10 == 0 and stop():  # a large fit runs for minutes
+            raise FitStopped("the discriminator's fit was stopped")
         model.train()
         order = torch.as_tensor(rng.permutation(len(xt)))
         for i in range(0, len(xt), batch):
@@ -216,15 +228,18 @@ def _fit_member(
     return epoch + 1
 
 
-def fit_ensemble(x: np.ndarray, y: np.ndarray, cfg: DiscriminatorConfig) -> tuple[list[MLP], int]:
-    """Members fitted on bootstrap samples; returns them and the mean epochs used."""
+def fit_ensemble(
+    x: np.ndarray, y: np.ndarray, cfg: DiscriminatorConfig, stop: Callable[[], bool] | None = None
+) -> tuple[list[MLP], int]:
+    """Members fitted on bootstrap samples; returns them and the mean epochs used (`stop`, asked
+    every few epochs, ends the fit with `FitStopped`)."""
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     members = build(EnsembleSpec(x.shape[1], cfg.hidden, cfg.members))
     epochs = []
     for m in members:
         boot = _balanced_bootstrap(y, rng)
-        epochs.append(_fit_member(m, x[boot], y[boot], cfg, rng))
+        epochs.append(_fit_member(m, x[boot], y[boot], cfg, rng, stop))
     return members, int(np.mean(epochs))
 
 
@@ -324,14 +339,14 @@ def training_data(
 
 
 def fit_discriminator(
-    x: np.ndarray, y: np.ndarray, cfg: DiscriminatorConfig
+    x: np.ndarray, y: np.ndarray, cfg: DiscriminatorConfig, stop: Callable[[], bool] | None = None
 ) -> tuple[list[MLP], dict[str, float], dict[str, list[float]]]:
     """The ensemble fitted on a stratified split of (x, y), its held-out metrics and the
     labelled data's support (no workspace: it runs wherever the job's work runs)."""
     t0 = time.monotonic()
     rng = np.random.default_rng(cfg.seed)
     train, held = stratified_split(y, cfg.holdout, rng)
-    members, epochs = fit_ensemble(x[train], y[train], cfg)
+    members, epochs = fit_ensemble(x[train], y[train], cfg, stop)
     check_fitted(members)
     ranged = x[y == 1] if cfg.support_of == "positives" else x
     support = Support.of(ranged, cfg.support_decay, cfg.support_margin).to_json()

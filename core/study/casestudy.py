@@ -40,7 +40,7 @@ from core.jobs.kinds.over_primitive import (
 from core.jobs.kinds.reward_primitive import RewardPrimitiveSpec
 from core.jobs.registry import kinds, resume_checked
 from core.jobs.settings import command_cluster, job_settings, overridden
-from core.learn.discriminator import get_discriminator_info, list_discriminators
+from core.learn.discriminator import DiscriminatorConfig, get_discriminator_info, list_discriminators
 from core.learn.evaluation import EvalConfig, Mean, Success, evaluate, evaluate_both
 from core.learn.limits import PAIRS, ROUNDS
 from core.learn.option_chain import ChainPolicy, chain_of, chain_runs
@@ -126,7 +126,11 @@ class CaseStudyConfig:
 SETTING_BOUNDS = {
     "random_episodes": RECORD_EPISODES,
     "stage_episodes": RECORD_EPISODES,
-    "labels": Bound(1, 100_000, "each is a label the scripted person gives"),
+    "labels": Bound(
+        DiscriminatorConfig().min_labels,
+        100_000,
+        "a discriminator is fitted on them; each is a label the scripted person gives",
+    ),
     "primitive_steps": PPO_STEPS,
     "task_steps": PPO_STEPS,
     "task_decisions": PPO_STEPS,

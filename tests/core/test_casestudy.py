@@ -143,6 +143,7 @@ def test_settings_given_on_the_command_line_override_the_studys_own() -> None:
         ("seed=3", "FIELD one of"),  # the seed has its own option
         ("task_steps=1.5", "whole number"),
         ("task_rounds=0", "from 1 to 1,000"),
+        ("labels=5", "from 10 to 100,000 \\(a discriminator is fitted on them"),  # never trainable
         ("task_steps=1000000000000", "week of PPO"),
         ("enough=1.5", r"in \[0, 1\]"),
         ("mistake=nan", "takes a number, not 'nan'"),

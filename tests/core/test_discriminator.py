@@ -1,4 +1,5 @@
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -174,3 +175,37 @@ def test_a_reward_temperature_pays_more_deep_inside_the_goal(ws: Workspace) -> N
     assert sure.any() and unsure.any()
     assert np.all(soft[sure] < calibrated[sure]) and np.all(soft[unsure] > calibrated[unsure])
     assert np.allclose(disc.prob(obs), calibrated)  # prob stays calibrated
+
+
+def test_a_fit_asked_to_stop_stops_and_a_cancelled_job_stores_nothing(trained: Workspace) -> None:
+    """A fit of minutes (a large network) is cancelled within seconds, as a PPO run is: the
+    runner ignored its cancel and SIGTERM until the whole fit ended."""
+    import time
+
+    from core.jobs import cancel_job, get_job, wait_job
+    from core.jobs.kinds.discriminator import discriminator_spec, submit_discriminator
+    from core.learn.discriminator import (
+        DiscriminatorConfig,
+        FitStopped,
+        fit_discriminator,
+        list_discriminators,
+    )
+
+    x = np.random.default_rng(0).random((40, 3)).astype(np.float32)
+    y = (np.arange(40) % 2).astype(np.float32)
+    asked = []
+    with pytest.raises(FitStopped):
+        fit_discriminator(x, y, DiscriminatorConfig(), stop=lambda: asked.append(1) or len(asked) > 2)
+    before = len(list_discriminators(trained))
+    spec = discriminator_spec(trained, "stable")
+    big = replace(spec.discriminator, hidden=(2048, 2048), max_epochs=100_000, patience=100_000)
+    job = submit_discriminator(trained, replace(spec, discriminator=big))
+    deadline = time.monotonic() + 60
+    while get_job(trained, job.id).state != "running" and time.monotonic() < deadline:
+        time.sleep(0.2)
+    time.sleep(2)  # into the fit
+    t0 = time.monotonic()
+    cancel_job(trained, job.id)
+    done = wait_job(trained, job.id)
+    assert done.state == "cancelled" and time.monotonic() - t0 < 30, (done.state, done.error)
+    assert len(list_discriminators(trained)) == before

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from core.common.typed_json import dump
+from core.jobs.context import Cancelled
 from core.jobs.queue import enqueue
 from core.jobs.record import Job
 from core.jobs.spec import JobKind, JobSpec
@@ -14,6 +15,7 @@ from core.jobs.work import Work, WorkContext
 from core.learn.discriminator import (
     DiscriminatorConfig,
     DiscriminatorInfo,
+    FitStopped,
     check_trainable,
     discriminator_config,
     fit_discriminator,
@@ -63,7 +65,10 @@ def submit_discriminator(ws: Workspace, spec: DiscriminatorSpec) -> Job:
 
 def fit_unit(w: WorkContext, x: np.ndarray, y: np.ndarray, cfg: DiscriminatorConfig) -> Any:
     w.progress(0, force=True)
-    fitted = fit_discriminator(x, y, cfg)
+    try:
+        fitted = fit_discriminator(x, y, cfg, stop=lambda: w.cancel_requested)
+    except FitStopped:
+        raise Cancelled("cancelled while fitting: nothing stored") from None
     w.progress(1, force=True)
     return fitted
 
