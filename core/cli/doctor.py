@@ -953,7 +953,6 @@ def _model_folders(ws: Workspace, report: Report, repair: bool, unsure: list[str
     named: set[str] = set()
     for table in ("primitives", "discriminators", "reward_models"):
         named.update(str(r[0]) for r in ws.query(f"SELECT path FROM {table}"))
-    now = time.time()
     said = {f.path for f in report.findings}
 
     def link(path: Path) -> None:
@@ -977,15 +976,7 @@ def _model_folders(ws: Workspace, report: Report, repair: bool, unsure: list[str
                 continue
             if rel in named or not path.is_dir():
                 continue
-            try:
-                if now - path.lstat().st_mtime < ORPHAN_AGE:
-                    continue  # perhaps being written right now
-            except OSError:
-                continue
-            f = Finding("orphan", shown(rel, 200), "a model's folder no row refers to")
-            report.findings.append(f)
-            if repair:
-                _move_orphan(ws, path, f, unsure)
+            _orphan_folder(ws, path, "a model's folder", report, repair, unsure)
 
 
 def _job_folders(ws: Workspace, report: Report, repair: bool, unsure: list[str]) -> None:
@@ -995,7 +986,6 @@ def _job_folders(ws: Workspace, report: Report, repair: bool, unsure: list[str])
     if ws.outside_reason("jobs") or not ws.path("jobs").is_dir():
         return
     ids = {str(r[0]) for r in ws.query("SELECT id FROM jobs")}
-    now = time.time()
     for path in sorted(ws.path("jobs").iterdir()):
         if (
             path.name in ids
@@ -1004,15 +994,23 @@ def _job_folders(ws: Workspace, report: Report, repair: bool, unsure: list[str])
             or not (path.name.isascii() and path.name.isdigit())
         ):
             continue
-        try:
-            if now - path.lstat().st_mtime < ORPHAN_AGE:
-                continue  # perhaps the folder of a job being queued right now
-        except OSError:
-            continue
-        f = Finding("orphan", shown(str(path.relative_to(ws.root)), 200), "a job's folder no row refers to")
-        report.findings.append(f)
-        if repair:
-            _move_orphan(ws, path, f, unsure)
+        _orphan_folder(ws, path, "a job's folder", report, repair, unsure)
+
+
+def _orphan_folder(
+    ws: Workspace, path: Path, what: str, report: Report, repair: bool, unsure: list[str]
+) -> None:
+    """A folder no row names, reported (and with `repair` set aside) once it is older than
+    `ORPHAN_AGE`: a younger one may be a write or a job under way."""
+    try:
+        if time.time() - path.lstat().st_mtime < ORPHAN_AGE:
+            return
+    except OSError:
+        return
+    f = Finding("orphan", shown(str(path.relative_to(ws.root)), 200), f"{what} no row refers to")
+    report.findings.append(f)
+    if repair:
+        _move_orphan(ws, path, f, unsure)
 
 
 def _move_orphan(ws: Workspace, path: Path, f: Finding, unsure: list[str]) -> None:

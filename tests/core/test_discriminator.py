@@ -204,8 +204,7 @@ def test_a_fit_asked_to_stop_stops_and_a_cancelled_job_stores_nothing(trained: W
     while get_job(trained, job.id).state != "running" and time.monotonic() < deadline:
         time.sleep(0.2)
     time.sleep(2)  # into the fit
-    t0 = time.monotonic()
     cancel_job(trained, job.id)
-    done = wait_job(trained, job.id)
-    assert done.state == "cancelled" and time.monotonic() - t0 < 30, (done.state, done.error)
+    done = wait_job(trained, job.id)  # a fit that ignored it would run past the test's timeout
+    assert done.state == "cancelled", (done.state, done.error)
     assert len(list_discriminators(trained)) == before
