@@ -6,7 +6,7 @@ from pathlib import Path
 
 from core.cli.casestudy_cmd import PhaseProgress, add_set_option, jobs_run_on
 from core.cli.config_cmd import add_job_options
-from core.cli.output import emit_json, integer
+from core.cli.output import decimal, emit_json, integer
 from core.common.errors import PrimerError
 from core.common.lists import comma_list
 from core.common.numbers import whole_number
@@ -82,7 +82,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     )
     p.add_argument(
         "--mistake",
-        type=float,
+        type=decimal,
         default=0.0,
         metavar="P",
         help="chance that the scripted demonstrator, judge and DAgger's expert answer wrongly (default 0)",

@@ -5,7 +5,7 @@ them for the jobs it starts."""
 import argparse
 from typing import Any
 
-from core.cli.output import bounded, emit_json, integer, table
+from core.cli.output import bounded, emit_json, integer, table, typed
 from core.common.paths import resolve_workspace
 from core.jobs.backends import BACKEND_NAMES, BACKENDS, all_options
 from core.jobs.settings import (
@@ -33,7 +33,7 @@ def add_job_options(p: argparse.ArgumentParser, default_slots: int | None = None
             flag = g.add_argument(
                 option.flag,
                 dest=key,
-                type=integer if type(option.default) is int else type(option.default),
+                type=typed(option.default),
                 default=None,
                 metavar=option.name.upper(),
                 help=f"{backend.name}: {option.about} (default: the workspace's setting)",
@@ -100,7 +100,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         flag = p.add_argument(
             "--" + key.replace("_", "-"),
             dest=f"set_{key}",
-            type=integer if type(option.default) is int else type(option.default),
+            type=typed(option.default),
             default=None,
             metavar=option.name.upper(),
             help=option.about + ("; '' clears it" if isinstance(option.default, str) else ""),

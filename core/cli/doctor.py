@@ -159,9 +159,7 @@ def doctor(root: Path, repair: bool = False) -> Report:
             if not ws.outside_reason(rel) and ws.path(rel).is_dir():
                 for link in links_under(ws.path(rel)):
                     where = shown(str(link.relative_to(ws.root)), 200)
-                    report.findings.append(
-                        Finding("outside", where, "a symbolic link; left alone, not followed")
-                    )
+                    report.findings.append(Finding("outside", where, LINK_LEFT))
         _leftovers(ws, referenced, report, repair)
     # One row can be refused by two checks in the same words (a job's config by its listing and
     # by its settings): said once.
@@ -682,6 +680,12 @@ def _job_folder(ws: Workspace, row: Any, report: Report) -> None:
             )
 
 
+LINK_LEFT = "a symbolic link; left alone, not followed"
+HARD_LINK_LEFT = "a hard link to a file elsewhere too; left alone"
+PLANTED = (LINK_LEFT, HARD_LINK_LEFT)
+"""What doctor says of a link it finds in a folder (not one a stored path leads through)."""
+
+
 def _linked(ws: Workspace, rel: str, report: Report) -> bool:
     """Report every symbolic link, hard link to a file elsewhere, FIFO, socket or device inside a
     stored folder (a job's, a model's): Primer makes none, reads none, and leaves them alone."""
@@ -689,8 +693,8 @@ def _linked(ws: Workspace, rel: str, report: Report) -> bool:
     if not folder.is_dir():
         return False
     planted = [
-        *((p, "outside", "a symbolic link; left alone, not followed") for p in links_under(folder)),
-        *((p, "outside", "a hard link to a file elsewhere too; left alone") for p in shared_under(folder)),
+        *((p, "outside", LINK_LEFT) for p in links_under(folder)),
+        *((p, "outside", HARD_LINK_LEFT) for p in shared_under(folder)),
         *(
             (p, "damaged", "not a regular file (a FIFO, socket or device); left alone")
             for p in odd_under(folder)
@@ -705,7 +709,7 @@ def _shared_or_odd(ws: Workspace, rel: str, report: Report) -> None:
     """Report hard links to files elsewhere, FIFOs, sockets and devices inside `rel`."""
     folder = ws.path(rel)
     found = [
-        *((p, "outside", "a hard link to a file elsewhere too; left alone") for p in shared_under(folder)),
+        *((p, "outside", HARD_LINK_LEFT) for p in shared_under(folder)),
         *(
             (p, "damaged", "not a regular file (a FIFO, socket or device); left alone")
             for p in odd_under(folder)
@@ -896,7 +900,11 @@ def _leftovers(ws: Workspace, referenced: set[Path], report: Report, repair: boo
     # one that is here under another name (a path changed outside Primer): which files are
     # unreferenced is not known, and an "orphan" may be the only copy of a row's data. Nothing
     # is removed until those are fixed.
-    unsure = [f.kind for f in report.findings if f.kind in ("outside", "missing")]
+    # A link or a hard link found in a folder, that no row's path goes through, hides no row's
+    # file: only a stored path that leads out, or names what is not there, makes orphans unsure.
+    unsure = [
+        f.kind for f in report.findings if f.kind in ("outside", "missing") and f.problem not in PLANTED
+    ]
     for folder in ("episodes", "segments", "demos"):
         if _outside(ws, folder, "the folder", report):
             continue
@@ -907,7 +915,7 @@ def _leftovers(ws: Workspace, referenced: set[Path], report: Report, repair: boo
         for path in links_under(ws.path(folder)):
             rel = shown(str(path.relative_to(ws.root)), 200)
             if not any(f.path == rel or f.path.startswith(rel + "/") for f in report.findings):
-                report.findings.append(Finding("outside", rel, "a symbolic link; left alone, not followed"))
+                report.findings.append(Finding("outside", rel, LINK_LEFT))
         for path in sorted(ws.path(folder).rglob("*.npz")):
             rel = str(path.relative_to(ws.root))
             if path.is_symlink():
@@ -959,8 +967,7 @@ def _model_folders(ws: Workspace, report: Report, repair: bool, unsure: list[str
         rel = str(path.relative_to(ws.root))
         if rel not in said:  # a row's path through it may have said so already
             said.add(rel)
-            why = "a symbolic link; left alone, not followed"
-            report.findings.append(Finding("outside", shown(rel, 200), why))
+            report.findings.append(Finding("outside", shown(rel, 200), LINK_LEFT))
 
     for top in ("models", *(pattern.split("/*")[0] for pattern in MODEL_FOLDERS)):
         if (ws.root / top).is_symlink():
@@ -977,6 +984,16 @@ def _model_folders(ws: Workspace, report: Report, repair: bool, unsure: list[str
             if rel in named or not path.is_dir():
                 continue
             _orphan_folder(ws, path, "a model's folder", report, repair, unsure)
+    # A goal's folder of versions left empty (its versions set aside, or made by hand).
+    for top in ("models/discriminators", "models/rewards"):
+        if ws.outside_reason(top) or not ws.path(top).is_dir():
+            continue
+        for path in sorted(ws.path(top).iterdir()):
+            rel = str(path.relative_to(ws.root))
+            if path.is_symlink() or not path.is_dir() or any(n.startswith(rel + "/") for n in named):
+                continue
+            if not any(path.iterdir()):
+                _orphan_folder(ws, path, "an empty folder", report, repair, unsure)
 
 
 def _job_folders(ws: Workspace, report: Report, repair: bool, unsure: list[str]) -> None:
@@ -987,14 +1004,10 @@ def _job_folders(ws: Workspace, report: Report, repair: bool, unsure: list[str])
         return
     ids = {str(r[0]) for r in ws.query("SELECT id FROM jobs")}
     for path in sorted(ws.path("jobs").iterdir()):
-        if (
-            path.name in ids
-            or path.is_symlink()
-            or not path.is_dir()
-            or not (path.name.isascii() and path.name.isdigit())
-        ):
+        if path.name in ids or path.is_symlink() or not (path.name.isascii() and path.name.isdigit()):
             continue
-        _orphan_folder(ws, path, "a job's folder", report, repair, unsure)
+        what = "a job's folder" if path.is_dir() else "a file where a job's folder belongs, which"
+        _orphan_folder(ws, path, what, report, repair, unsure)
 
 
 def _orphan_folder(

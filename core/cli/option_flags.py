@@ -3,7 +3,7 @@ primitive is trained (its own rule), or for every goal primitive of a demonstrat
 
 import argparse
 
-from core.cli.output import bounded, integer
+from core.cli.output import bounded, decimal, integer
 from core.common.errors import PrimerError
 from core.store.option_ends import (
     DEFAULT_HOLD,
@@ -25,7 +25,10 @@ def add_end_flags(p: argparse.ArgumentParser, what: str) -> None:
         " --end-max steps, not after a fixed number",
     )
     p.add_argument(
-        "--end-prob", type=float, metavar="P", help=f"probability the goal holds at (default {DEFAULT_PROB})"
+        "--end-prob",
+        type=decimal,
+        metavar="P",
+        help=f"probability the goal holds at (default {DEFAULT_PROB})",
     )
     bounded(
         p.add_argument(

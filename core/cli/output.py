@@ -9,7 +9,7 @@ from collections.abc import Sequence
 from typing import Any, TextIO
 
 from core.common.errors import Bound
-from core.common.numbers import whole_number
+from core.common.numbers import decimal_number, whole_number
 from core.common.text import number_text, shown
 
 
@@ -30,6 +30,20 @@ def integer(text: str) -> int:
 
 
 integer.__name__ = "whole number"  # what argparse's refusal calls it: "invalid whole number value"
+
+
+def decimal(text: str) -> float:
+    """argparse's type for numbers with a point: ASCII digits, a point, an exponent, finite
+    (`decimal_number`: Python's `float` takes "0_5" as 5 and "1e-400" as 0)."""
+    return decimal_number(text)
+
+
+decimal.__name__ = "number"  # "invalid number value: '0_5'"
+
+
+def typed(default: object) -> Any:
+    """argparse's type for a flag whose default is `default`: `integer`, `decimal`, or its own."""
+    return integer if type(default) is int else decimal if type(default) is float else type(default)
 
 
 def bounded(action: argparse.Action, bound: Bound) -> None:

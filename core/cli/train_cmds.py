@@ -5,13 +5,14 @@ import json
 import math
 import re
 import sys
+from collections.abc import Callable
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
 from core.cli.config_cmd import add_job_options
 from core.cli.episodes_cmds import open_ws
 from core.cli.option_flags import add_end_flags, given_end_flags, goal_end
-from core.cli.output import bounded, emit_json, integer, said_damaged, table
+from core.cli.output import bounded, decimal, emit_json, integer, said_damaged, table
 from core.common.errors import Bound, PrimerError
 from core.common.jsonl import loads
 from core.common.lists import comma_list
@@ -58,13 +59,18 @@ def wait_with_progress(ws: Workspace, job: Job, quiet: bool) -> Job:
                 note += f"  reward/step {per_step:.3f}"
             bar.advance(0, note=note)
 
-        try:
-            return relay_set_aside(wait_job(ws, job.id, update))
-        except KeyboardInterrupt:
-            raise KeyboardInterrupt(
-                f"job {job.id} runs on: `primer job show {job.id} --wait` follows it again,"
-                f" `primer job cancel {job.id}` stops it"
-            ) from None
+        return waited(ws, job, update)
+
+
+def waited(ws: Workspace, job: Job, update: Callable[[Job], None] | None = None) -> Job:
+    """The job once it ends; a Ctrl-C stops the waiting, not the job, and says so."""
+    try:
+        return relay_set_aside(wait_job(ws, job.id, update))
+    except KeyboardInterrupt:
+        raise KeyboardInterrupt(
+            f"job {job.id} runs on: `primer job show {job.id} --wait` follows it again,"
+            f" `primer job cancel {job.id}` stops it"
+        ) from None
 
 
 def relay_set_aside(job: Job) -> Job:
@@ -115,7 +121,7 @@ def cmd_train_discriminator(args: argparse.Namespace) -> int:
         if damaged := label_counts(ws, args.goal)["damaged"]:
             said_damaged([left_out_labels(args.goal, damaged)])
         job = submit_discriminator(ws, spec)
-        job = relay_set_aside(wait_job(ws, job.id))
+        job = waited(ws, job)
         if job.state != "done":
             error = job.error.splitlines()[0] if job.error else job.state
             raise PrimerError(f"training the discriminator of {args.goal!r} failed: {error}")
@@ -628,7 +634,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     )
     p.add_argument(
         "--support-margin",
-        type=float,
+        type=decimal,
         metavar="F",
         help="the decay starts this fraction of each component's range beyond it (default 0, up to 10)",
     )
@@ -683,7 +689,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     )
     p.add_argument(
         "--demo-starts",
-        type=float,
+        type=decimal,
         default=None,
         metavar="F",
         help="with --reward: fraction of training episodes that start at a random state along the"
@@ -740,7 +746,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     )
     p.add_argument(
         "--enough",
-        type=float,
+        type=decimal,
         metavar="F",
         help="with --reward and --candidates: validation success after which no further learner is"
         " trained (default 0.9)",
@@ -761,7 +767,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     )
     p.add_argument(
         "--after-share",
-        type=float,
+        type=decimal,
         metavar="F",
         help="with --after: the share of training episodes that start there, from 0.01 to 1"
         " (default 1; the rest start as the env does)",

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Protocol
 
 from core.common.errors import PrimerError
 from core.common.fileio import links_under, odd_under
-from core.common.text import quoted
+from core.common.text import quoted, shown
 from core.jobs.backends import BACKEND_NAMES
 from core.jobs.record import TERMINAL, Job, create_job, get_job, list_jobs, update_job
 from core.jobs.settings import job_settings
@@ -268,9 +268,25 @@ def enqueue(ws: Workspace, spec: "JobSpec", name: str, launcher: Launcher | None
     return get_job(ws, job.id)
 
 
-def cancel_job(ws: Workspace, job_id: int, launcher: Launcher | None = None) -> Job:
-    launcher = launcher or default_launcher()
+def the_job_seen(ws: Workspace, job_id: int, created_at: float | None, verb: str) -> Job:
+    """Job `job_id`, which must be the one created at `created_at` when that is given (the job a
+    screen showed and asked about): a job removed outside Primer frees its id for the next one,
+    which a cancel or resume meant for the first would otherwise reach."""
     job = get_job(ws, job_id)
+    if created_at is not None and job.created_at != created_at:
+        raise PrimerError(
+            f"job {job_id} is no longer the job asked about: it was removed outside Primer and job"
+            f" {job_id} is now {shown(job.kind, 20)} {quoted(job.name, 80)}; nothing is {verb}"
+        )
+    return job
+
+
+def cancel_job(
+    ws: Workspace, job_id: int, launcher: Launcher | None = None, created_at: float | None = None
+) -> Job:
+    """Cancel job `job_id` (with `created_at`: only if it is still the job of that time)."""
+    launcher = launcher or default_launcher()
+    job = the_job_seen(ws, job_id, created_at, "cancelled")
     if job.state in TERMINAL:
         raise PrimerError(f"job {job_id} is already {job.state}")
     if job.state == "queued":

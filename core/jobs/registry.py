@@ -8,8 +8,8 @@ from functools import cache
 import core.jobs.kinds as kinds_package
 from core.common.errors import PrimerError
 from core.common.text import shown
-from core.jobs.queue import reconcile, resume_job
-from core.jobs.record import Job, get_job, job_dir, list_jobs
+from core.jobs.queue import reconcile, resume_job, the_job_seen
+from core.jobs.record import Job, job_dir, list_jobs
 from core.jobs.spec import JobKind, JobSpec
 from core.store.workspace import Workspace
 
@@ -45,13 +45,13 @@ def spec_of(job: Job) -> JobSpec:
     return kind_of(job.kind).spec.from_json(job.config)
 
 
-def resume_checked(ws: Workspace, job_id: int) -> Job:
+def resume_checked(ws: Workspace, job_id: int, created_at: float | None = None) -> Job:
     """`resume_job` once the stored spec reads back as its kind's, bounds and all (a row changed
     outside Primer to 4.6e18 steps is refused in one line before anything is queued), and once
     the primitive a training job makes is still free: a primitive given its name since would
     otherwise be met only at the end of the run."""
     reconcile(ws)  # a "running" job whose process is gone is failed first, and checked as one
-    job = get_job(ws, job_id)
+    job = the_job_seen(ws, job_id, created_at, "resumed")
     spec = spec_of(job)
     if job.state in ("failed", "cancelled"):
         try:

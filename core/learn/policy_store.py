@@ -212,8 +212,8 @@ def load_ppo(
         raise PrimerError(f"no stored policy in {directory}")
     config = _read_config(directory / CONFIG)
     tensors = _read_weights(directory, config)
-    obs_space = _space(config["observation_space"], "observation", tensors)
-    act_space = _space(config["action_space"], "action", tensors)
+    obs_space = _space(config["observation_space"], "observation", tensors, directory / CONFIG)
+    act_space = _space(config["action_space"], "action", tensors, directory / CONFIG)
     policy = {k.removeprefix("policy/"): v for k, v in tensors.items() if k.startswith("policy/")}
     opt = None
     if config.get("optimizer") is not None:
@@ -357,7 +357,7 @@ def _read_weights(directory: Path, config: dict[str, Any]) -> dict[str, torch.Te
     return tensors
 
 
-def _space(raw: dict[str, Any], key: str, tensors: dict[str, torch.Tensor]) -> spaces.Space[Any]:
+def _space(raw: dict[str, Any], key: str, tensors: dict[str, torch.Tensor], path: Path) -> spaces.Space[Any]:
     kind = raw.get("type")
     try:
         if kind == "Discrete":
@@ -378,8 +378,9 @@ def _space(raw: dict[str, Any], key: str, tensors: dict[str, torch.Tensor]) -> s
                 raise ValueError(f"its dtype {dtype!r} is none of {', '.join(sorted(BOX_DTYPES))}")
             return spaces.Box(low, high, shape=shape, dtype=np.dtype(raw["dtype"]))
     except (KeyError, TypeError, ValueError) as exc:
-        raise PrimerError(f"the stored {key} space is malformed ({exc})") from None
-    raise PrimerError(f"the stored {key} space has an unknown type {kind!r}")
+        raise PrimerError(f"{shown(str(path))}: the stored {key} space is malformed ({exc})") from None
+    unknown = shown(repr(kind), 40)
+    raise PrimerError(f"{shown(str(path))}: the stored {key} space has an unknown type {unknown}")
 
 
 OPTIMIZER_KEY = re.compile(r"optimizer/(\d{1,6})/(step|exp_avg|exp_avg_sq|max_exp_avg_sq)")

@@ -61,6 +61,8 @@ class Change:
     positive: bool | None
     source: str
     at: float
+    episode_uid: str = ""
+    """The episode labelled: undo puts nothing back on another episode recorded under its id."""
 
 
 def parse_steps(text: str, what: str = "step") -> tuple[int, int]:
@@ -124,18 +126,36 @@ def set_labels(
     steps: Sequence[int],
     positive: bool | None,
     source: str = PERSON,
+    uid: str | None = None,
 ) -> Change:
-    """Label (or with `positive=None`, unlabel) frames; returns what they held before."""
+    """Label (or with `positive=None`, unlabel) frames; returns what they held before. With
+    `uid`, only if episode `episode` is still the one of that uid (the one a screen shows)."""
     goal = get_goal(ws, goal_name)
     _check_steps(ws, goal, episode, steps)
     now = time.time()
     wrote = None if positive is None else (positive, source, now)
     prev: Previous = {}
     with ws.transaction() as db:
+        held = _check_uid(db, episode, uid)
         for step in steps:
             prev[step] = _held(db, goal.id, episode, step)
             _put(db, goal.id, episode, step, wrote)
-    return Change(prev, positive, source, now)
+    return Change(prev, positive, source, now, held)
+
+
+def _check_uid(db: Any, episode: int, uid: str | None, seen: str = "shown", outcome: str = "labelled") -> str:
+    """The uid of episode `episode`, which must be `uid` when given: an episode removed by
+    another program frees its id, and the next one recorded takes it (a label or an undo meant
+    for the one shown would land on frames nobody saw)."""
+    row = db.execute("SELECT uid FROM episodes WHERE id=?", (episode,)).fetchone()
+    held = "" if row is None else str(row["uid"])
+    if uid is not None and held != uid:
+        raise PrimerError(
+            f"episode {episode} is no longer the episode {seen}: another program removed it"
+            + (" and recorded another under its id" if held else "")
+            + f"; nothing is {outcome}"
+        )
+    return held
 
 
 def restore_labels(ws: Workspace, goal_name: str, episode: int, change: Change) -> Previous:
@@ -146,6 +166,7 @@ def restore_labels(ws: Workspace, goal_name: str, episode: int, change: Change) 
     wrote = None if change.positive is None else (change.positive, change.source, change.at)
     restored: Previous = {}
     with ws.transaction() as db:
+        _check_uid(db, episode, change.episode_uid or None, "labelled", "undone")
         for step, old in change.before.items():
             if _held(db, goal.id, episode, step) != wrote:
                 continue  # changed since: another labeller's, not this change's to undo

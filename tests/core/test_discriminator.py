@@ -116,9 +116,11 @@ def test_support_of_positives_is_the_range_of_the_frames_labelled_yes(ws: Worksp
     assert code == 2 and "labels" in err and "positives" in err
     code, out, err = run_cli("train-discriminator", "stable", "--support-margin", "0.25", "--json")  # type: ignore[operator]
     assert code == 0 and json.loads(out)["config"]["support_margin"] == 0.25, err
-    for bad in ("nan", "-1", "11"):
+    for bad in ("-1", "11"):
         code, _, err = run_cli("train-discriminator", "stable", "--support-margin", bad)  # type: ignore[operator]
         assert code == 2 and "support_margin must be a number from 0 to 10" in err, err
+    code, _, err = run_cli("train-discriminator", "stable", "--support-margin", "nan")  # type: ignore[operator]
+    assert code == 2 and "invalid number value: 'nan'" in err, err
     with pytest.raises(PrimerError, match="support_of"):
         DiscriminatorConfig(max_epochs=5, support_of="all")
 

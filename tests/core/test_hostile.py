@@ -1688,7 +1688,7 @@ def test_messages_name_what_the_user_typed(run_cli: Run, tmp_path: Path) -> None
         (("record", "--episodes", "-1"), "--episodes must be from 1 to 100,000"),
         (("eval", "x", "--episodes", "0"), "--episodes must be from 1 to 2,000"),
         # Negative numbers argparse would take for options: the value of the flag before them.
-        ((*OPTION, "--end-prob", "-inf"), "not -inf"),
+        ((*OPTION, "--end-prob", "-inf"), "invalid number value: '-inf'"),
         (("eval", "x", "--episodes", "-1e5"), "invalid whole number value: '-1e5'"),
         # An option an action of `comparisons` does not take is refused, not ignored.
         (
@@ -1799,7 +1799,7 @@ def test_the_second_pass_messages(run_cli: Run, ws_path: Path, tmp_path: Path) -
             "episodes must be",
         ),
         (
-            ("train-primitive", "x", "--goal", "stable", "--steps", "2048", "--enough", "nan"),
+            ("train-primitive", "x", "--goal", "stable", "--steps", "2048", "--enough", "0.5"),
             "--enough applies only with --reward",
         ),
         (
@@ -3667,6 +3667,7 @@ def test_a_truncated_database_is_refused_with_no_file_made_beside_it(
         "a file",
         "another run's",
         "a forged count",
+        "more steps than its updates",
         "its settings edited",
     ],
 )
@@ -3720,6 +3721,10 @@ def test_a_checkpoint_a_resume_cannot_go_on_from_is_refused_and_doctor_names_it(
     elif damage == "its settings edited":  # a resume would go on with them, the records not
         config = json.loads((ckpt / CONFIG).read_text())
         (ckpt / CONFIG).write_text(json.dumps({**config, "ppo": {**config["ppo"], "learning_rate": 0.9}}))
+    elif damage == "more steps than its updates":  # ten rollouts counted, one epoch of each made
+        config = json.loads((ckpt / CONFIG).read_text())
+        (ckpt / CONFIG).write_text(json.dumps({**config, "num_timesteps": 640, "n_updates": 10}))
+        (ckpt / "state.json").write_text('{"num_timesteps": 640}')
     elif damage == "a forged count":  # both counts say a finished run; no update was made
         config = json.loads((ckpt / CONFIG).read_text())
         (ckpt / CONFIG).write_text(json.dumps({**config, "num_timesteps": 2048}))
@@ -3748,3 +3753,25 @@ def test_doctor_names_a_job_folder_no_row_names_and_repair_sets_it_aside(run_cli
     assert [p.read_text() for p in (ws_path / "orphans").rglob("events.jsonl")] == [
         '{"step": 1, "total": 2}\n'
     ]
+
+
+def test_doctor_names_a_file_in_a_job_folders_place_and_an_empty_goal_folder_and_a_link_blocks_nothing(
+    run_cli: Run, ws_path: Path, tmp_path: Path
+) -> None:
+    """A file where a job's folder would be, and a goal's models folder left empty, are named
+    and set aside by --repair; a link planted beside them (no stored path goes through it) is
+    named and left alone, and does not stop the repair of the others."""
+    planted = [ws_path / "jobs" / "96", ws_path / "models" / "discriminators" / "zzz"]
+    planted[0].parent.mkdir(parents=True, exist_ok=True)
+    planted[0].write_text("x")
+    planted[1].mkdir(parents=True)
+    (tmp_path / "elsewhere").mkdir()
+    (ws_path / "jobs" / "link").symlink_to(tmp_path / "elsewhere")
+    for path in planted:
+        os.utime(path, (0, 0))
+    code, out, _ = run_cli("doctor")
+    assert code == 1 and "jobs/96" in out and "a file where a job's folder belongs" in out, out
+    assert "models/discriminators/zzz" in out and "an empty folder no row refers to" in out, out
+    code, out, _ = run_cli("doctor", "--repair")
+    assert "not removed" not in out and not any(p.exists() for p in planted), out
+    assert (ws_path / "jobs" / "link").is_symlink() and "jobs/link" in out

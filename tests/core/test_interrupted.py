@@ -36,6 +36,11 @@ def test_an_interrupted_follower_says_the_job_runs_on_and_follows_it_again(
     assert code == 0 and json.loads(out)["state"] == "done", err
     code, _, err = run_cli("job", "cancel", str(job), "--wait")
     assert code == 2 and "`job show` or `job resume`" in err
+    with monkeypatch.context() as m:  # a discriminator's fit, followed without a flag, says it too
+        m.setattr("core.cli.train_cmds.wait_job", _interrupt)
+        code, _, err = run_cli("train-discriminator", "stable")
+    assert code == 130 and "Traceback" not in err
+    assert "runs on: `primer job show" in err and "stops it" in err, err
 
 
 def test_an_interrupted_casestudy_names_the_jobs_that_run_on(

@@ -420,18 +420,23 @@ def test_a_run_cancelled_part_way_through_a_rollout_resumes_to_the_steps_one_run
             return self.stop_at is not None and self.steps >= self.stop_at
 
         def progress(self, step: int, *, force: bool = False, **metrics: object) -> None:
-            return None
+            reported.append(step)
 
         def saved(self) -> None:
             return None
 
+    reported: list[int] = []
     cfg = PPOConfig(n_steps=32, batch_size=32, n_epochs=1, n_envs=1)
     work = Work()
     cut = train_ppo(work, make_vec_env("CartPole-v1", {}, cfg), cfg, 256)  # type: ignore[arg-type]
     assert cut.num_timesteps == 64  # two rollouts learned, the third's 6 steps not
     assert json.loads((work.dir / "state.json").read_text())["num_timesteps"] == 64
-    work.stop_at = None
+    # Stopped between its two files (or the count removed outside Primer): the weights' own
+    # count is gone on from, not a fresh start over them.
+    (work.dir / "state.json").unlink()
+    work.stop_at, reported[:] = None, []
     again = train_ppo(work, make_vec_env("CartPole-v1", {}, cfg), cfg, 256)  # type: ignore[arg-type]
+    assert reported[0] == 64
     assert again.num_timesteps == cfg.steps_run(256) == 256
 
 
@@ -560,3 +565,18 @@ def test_a_runner_the_workspace_refuses_at_open_says_why_in_its_own_row(
         conn.execute("UPDATE jobs SET step = 0 WHERE id = ?", (damaged.id,))
     after = get_job(ws, job.id)
     assert after.state == "failed" and "holds text in step" in (after.error or "")
+
+
+def test_a_cancel_or_resume_for_a_job_shown_is_refused_once_another_took_its_id(ws: Workspace) -> None:
+    from core.jobs.queue import cancel_job
+    from core.jobs.record import create_job, update_job
+    from core.jobs.registry import resume_checked
+
+    shown = create_job(ws, "discriminator", "stable", {"goal": "stable"}, total=1)
+    update_job(ws, shown.id, state="cancelled")
+    with ws.transaction() as db:  # removed outside Primer; the next job is given its id
+        db.execute("UPDATE jobs SET created_at = created_at + 1, state = 'queued' WHERE id = ?", (shown.id,))
+    for act, verb in ((cancel_job, "cancelled"), (resume_checked, "resumed")):
+        with pytest.raises(PrimerError, match=f"no longer the job asked about.*nothing is {verb}"):
+            act(ws, shown.id, created_at=shown.created_at)
+    assert get_job(ws, shown.id).state == "queued"

@@ -60,6 +60,19 @@ def test_undo_leaves_what_another_labeller_wrote_since(ws: Workspace) -> None:
     assert [(lab.step, lab.positive) for lab in list_labels(ws, "stable")] == [(1, True)]
 
 
+def test_an_episode_recorded_under_the_id_of_a_removed_one_gets_no_label_nor_undo(ws: Workspace) -> None:
+    uid = ws.query("SELECT uid FROM episodes WHERE id = 2")[0][0]
+    change = set_labels(ws, "stable", 2, [0, 1], True, uid=uid)
+    assert change.episode_uid == uid
+    with ws.transaction() as db:  # removed by another program, and another recorded as id 2
+        db.execute("UPDATE episodes SET uid = 'f' || uid WHERE id = 2")
+    with pytest.raises(PrimerError, match=r"episode 2 is no longer the episode shown.*nothing is labelled"):
+        set_labels(ws, "stable", 2, [3], True, uid=uid)
+    with pytest.raises(PrimerError, match=r"episode 2 is no longer the episode labelled.*nothing is undone"):
+        restore_labels(ws, "stable", 2, change)
+    assert [(lab.step, lab.positive) for lab in list_labels(ws, "stable")] == [(0, True), (1, True)]
+
+
 def test_steps_are_checked_against_the_episode_and_goal(ws: Workspace) -> None:
     length = ws.query("SELECT length FROM episodes WHERE id = 1")[0][0]
     set_labels(ws, "stable", 1, [length], True)  # the last frame has an observation

@@ -113,3 +113,24 @@ def test_a_stored_comparison_with_a_setting_it_does_not_know_names_the_file(tmp_
     ):
         check_config(tmp_path, cfg)
     assert json.loads((tmp_path / "config.json").read_text()) == stored  # left as it was
+
+
+def test_every_number_flag_reads_numbers_as_typed(run_cli: Any) -> None:
+    """No flag takes Python's own `float` or `int`, which read "0_5" as 5, "١" as 1 and
+    "1e-400" as 0: each takes `integer` or `decimal`, refused in one line (exit 2)."""
+    import argparse
+
+    from core.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    loose = [
+        f"{name} {a.option_strings[0]}"
+        for name, p in sub.choices.items()
+        for a in p._actions
+        if a.type in (float, int)
+    ]
+    assert loose == []
+    for text in ("0_5", "1e-400", "٠.٥"):
+        code, _, err = run_cli("train-discriminator", "stable", "--support-margin", text)
+        assert code == 2 and "invalid number value" in err and "Traceback" not in err, err

@@ -123,13 +123,21 @@ async def test_cancel_asks_first_and_details_are_words(make_app: MakeApp, ws_pat
             await pilot.press("n")
             await pilot.pause()
             assert app.screen is screen
+            # Asked again; meanwhile the job is removed outside Primer and another takes its id.
+            await pilot.press("c")
+            await pilot.pause()
+            with Workspace.open(ws_path) as ws, ws.transaction() as db:
+                db.execute("UPDATE jobs SET created_at = created_at + 1 WHERE id = ?", (busy,))
+            await pilot.press("y")
+            said = lambda: [str(n.message) for n in app._notifications]  # noqa: E731
+            assert await until(pilot, lambda: any("no longer the job asked" in m for m in said())), said()
     finally:
         with Workspace.open(ws_path) as ws:
             states = {j.id: j.state for j in list_jobs(ws)}
             update_job(ws, busy, state="cancelled")
         proc.kill()
         proc.wait()
-    assert states[busy] == "running"  # n kept it
+    assert states[busy] == "running"  # n kept it, and y was not for the job of its id now
 
 
 def test_a_resumed_job_shows_no_stale_outcome(ws_path: Path) -> None:

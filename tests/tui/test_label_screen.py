@@ -233,6 +233,24 @@ async def test_undo_leaves_a_label_another_program_wrote_since(make_app: MakeApp
         assert isinstance(screen, LabelScreen) and screen.labels == {1: False}
 
 
+async def test_a_key_on_an_episode_another_program_replaced_labels_nothing(
+    make_app: MakeApp, ws_path: Path
+) -> None:
+    """Another program removes the episode shown and records another under its id: the screen's
+    label (and undo) would land on frames nobody saw, so it is refused."""
+    app = make_app(screen="label", goal="stable", episode=1)
+    async with app.run_test(size=(120, 40)) as pilot:
+        await settle(pilot)
+        await pilot.press("p")
+        with Workspace.open(ws_path) as ws, ws.transaction() as db:
+            db.execute("UPDATE episodes SET uid = 'f' || uid WHERE id = 1")
+        await pilot.press("right", "p", "u")
+        assert saved(ws_path, "stable") == [(1, 0, True)]
+        said = [str(n.message) for n in app._notifications]
+        assert any("episode 1 is no longer the episode shown" in m for m in said)
+        assert any("episode 1 is no longer the episode labelled" in m for m in said)
+
+
 async def test_labels_another_app_writes_in_other_episodes_change_the_goal_counts(
     make_app: MakeApp, ws_path: Path
 ) -> None:

@@ -191,7 +191,7 @@ class JobsScreen(PrimerScreen[None]):
             if yes:  # the job asked about, wherever the cursor is now
                 self._act_in_worker(
                     cancel_job,
-                    job.id,
+                    job,
                     "cancel asked: it stops at its next report (one still starting, once started)",
                 )
 
@@ -209,18 +209,19 @@ class JobsScreen(PrimerScreen[None]):
     def action_resume(self) -> None:
         job = self.selected_or_said("resume")
         if job is not None:
-            self._act_in_worker(resume_checked, job.id, "resumed")
+            self._act_in_worker(resume_checked, job, "resumed")
 
     @work(thread=True, group="job-act")
-    def _act_in_worker(self, fn: Any, job_id: int, done: str) -> None:
+    def _act_in_worker(self, fn: Any, job: Job, done: str) -> None:
         """In a thread: a resume waits (seconds at most) for a cancelled job's runner to end,
-        and the screen keeps answering keys meanwhile."""
+        and the screen keeps answering keys meanwhile. Only on the job shown: one given its id
+        since (the first removed outside Primer) is refused."""
         try:
-            fn(self.ws, job_id)
+            fn(self.ws, job.id, created_at=job.created_at)
         except PrimerError as exc:
             self.app.call_from_thread(self.notify, str(exc), severity="warning", timeout=4)
             return
-        self.app.call_from_thread(self._acted, job_id, done)
+        self.app.call_from_thread(self._acted, job.id, done)
 
     def _acted(self, job_id: int, done: str) -> None:
         self.notify(f"job {job_id}: {done}", timeout=6)

@@ -558,7 +558,7 @@ class LabelScreen(PrimerScreen[None]):
             )
             return
         try:
-            change = set_labels(self.ws, goal.name, self.episode_id, steps, positive)
+            change = set_labels(self.ws, goal.name, self.episode_id, steps, positive, uid=self.info.uid)
         except PrimerError as exc:
             self.notify(str(exc), severity="error")
             return

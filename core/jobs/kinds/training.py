@@ -90,8 +90,8 @@ def checkpoint_env_steps(ckpt: Path, steps: int) -> int:
     before, one a step). Its weights are written first, so a run stopped between the two files
     counts the steps of its checkpoint before: close, not exact."""
     raw = _state(ckpt)
-    if raw is None:
-        return 0
+    if raw is None:  # none, or weights without it: one a step, as they were counted before
+        return steps
     count = raw.get("env_steps", steps) if isinstance(raw, dict) else None
     if not is_int(count) or not 0 <= count <= 2**62:
         raise PrimerError(
@@ -165,10 +165,11 @@ def run_settings(cfg: PPOConfig) -> dict[str, Any]:
     return {key: given.get(key, defaults.get(key)) for key in HYPER_KEYS if key != "ent_coef"}
 
 
-def check_run_of(model: PPO, run: PPORun, ckpt: Path) -> None:
+def check_run_of(model: PPO, run: PPORun, ckpt: Path) -> int:
     """`model`, read from `ckpt`, is a checkpoint of `run`: trained with its settings (a resume
     goes on with what the checkpoint holds), and with as many updates as its steps make (the
-    count is not covered by the weights' checksum)."""
+    count is not covered by the weights' checksum). Returns the steps it learned from: whole
+    rollouts (one cancelled part way through, as they were once saved, counted its part)."""
     where = f"the checkpoint {shown(str(ckpt))}"
     want = run_settings(run.cfg)
     stored = hyper_of(model)
@@ -179,14 +180,18 @@ def check_run_of(model: PPO, run: PPORun, ckpt: Path) -> None:
                 f"{where} is not this run's: it was trained with {key} {shown(repr(got), 40)}, the run"
                 f" has {value!r} (another run's policy copied there, or its settings edited)"
             )
-    rollouts = int(model.num_timesteps) // (run.cfg.n_steps * run.cfg.n_envs)
+    rollout = run.cfg.n_steps * run.cfg.n_envs
+    rollouts = int(model.num_timesteps) // rollout
     updates = int(model._n_updates)
-    # One rollout fewer: a checkpoint written before its last rollout's update, as they were.
-    if not rollouts - 1 <= updates <= rollouts * run.cfg.n_epochs:
+    # PPO without a KL target (Primer sets none) makes one update an epoch of every rollout; one
+    # rollout fewer: a checkpoint written before its last rollout's update, as they once were.
+    if updates not in (rollouts * run.cfg.n_epochs, (rollouts - 1) * run.cfg.n_epochs):
         raise PrimerError(
-            f"{where} is damaged: it counts {int(model.num_timesteps):,} steps ({rollouts:,} rollouts) and"
-            f" {updates:,} updates, where each rollout makes 1 to {run.cfg.n_epochs}"
+            f"{where} is damaged: it counts {int(model.num_timesteps):,} steps ({rollouts:,} rollouts of"
+            f" {rollout:,}) and {updates:,} updates, where each rollout makes {run.cfg.n_epochs}"
+            " (its counts edited, or another run's)"
         )
+    return rollouts * rollout
 
 
 def train_ppo(w: WorkContext, venv: Any, cfg: PPOConfig, total: int) -> PPO:
@@ -201,11 +206,12 @@ def train_ppo_counted(w: WorkContext, venv: Any, cfg: PPOConfig, total: int) -> 
     tb = str(w.logs)
     run = PPORun(cfg, total)
     done = checkpoint_steps(w.dir, run.most)
-    if done:
+    # The weights are written before state.json, so their own count is the one to go on, and
+    # weights without a state.json (a run stopped between the two files) are gone on from too.
+    if done or stored(w.dir):
         model = load_ppo(w.dir, env=venv, tensorboard_log=tb)
-        check_run_of(model, run, w.dir)
-        # The weights are written before state.json, so their own count is the one to go on.
-        done = int(model.num_timesteps)
+        done = check_run_of(model, run, w.dir)
+        model.num_timesteps = done
         if done > run.most:
             raise PrimerError(f"the checkpoint in {shown(str(w.dir))} is past this run's {total} steps")
     else:
