@@ -233,12 +233,14 @@ def cmd_train_primitive(args: argparse.Namespace) -> int:
     if args.goal is not None and given:
         verb = "applies" if len(given) == 1 else "apply"
         raise PrimerError(f"{', '.join(given)} {verb} only with --reward, not with --goal")
-    ending = given_end_flags(args)
+    ending = given_end_flags(args) + (["--whole-episodes"] if args.whole_episodes else [])
     if args.reward is not None and args.temperature is not None:
         raise PrimerError("--temperature: only a goal's primitive is sharpened after training (--goal)")
     if args.reward is not None and ending:
         raise PrimerError(f"{', '.join(ending)}: only a goal's primitive ends at its goal (--goal)")
     goal_end(args)  # its settings without --ends-at-goal are said before anything is read
+    if args.whole_episodes and not args.ends_at_goal:
+        raise PrimerError("--whole-episodes is how an option trains: add --ends-at-goal")
     with open_ws(args) as ws:
         job = submit_reward_job(ws, args) if args.reward else submit_goal_job(ws, args)
         return followed(ws, job, args)
@@ -262,6 +264,7 @@ def train_over(args: argparse.Namespace) -> int:
 
     other = [f"--{k.replace('_', '-')}" for k in REWARD_ONLY if getattr(args, k) is not None]
     other += given_end_flags(args) + (["--bc"] if args.bc else [])
+    other += ["--whole-episodes"] if args.whole_episodes else []
     other += ["--candidates"] if args.candidates else []
     other += ["--temperature"] if args.temperature is not None else []
     if other:
@@ -407,7 +410,14 @@ def submit_goal_job(ws: Workspace, args: argparse.Namespace) -> Job:
     # The flags over the goal's own settings (its absorbing end and discount, as the spec states
     # them); without --seed a new seed: the same command again draws a new run, not a copy.
     cfg = _ppo_config(args, spec.ppo, next_ppo_seed(ws, args.goal))
-    spec = replace(spec, ppo=cfg, candidates=args.candidates or spec.candidates, ends=ends, after=args.after)
+    spec = replace(
+        spec,
+        ppo=cfg,
+        candidates=args.candidates or spec.candidates,
+        ends=ends,
+        as_option=not args.whole_episodes,
+        after=args.after,
+    )
     if args.after_share is not None:
         spec = replace(spec, after_share=args.after_share)
     if args.temperature is not None:
@@ -759,6 +769,12 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
         " as PPO left it)",
     )
     add_end_flags(p, "with --goal: run as an option, the primitive")
+    p.add_argument(
+        "--whole-episodes",
+        action="store_true",
+        help="with --ends-at-goal: train on the env's whole episodes, as a primitive of fixed"
+        " length trains, not on episodes that end where the option ends (at its goal or --end-max)",
+    )
     p.add_argument(
         "--after",
         metavar="PRIMITIVE",

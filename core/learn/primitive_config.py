@@ -124,6 +124,9 @@ class GoalConfig:
     ends: GoalEnd | None = None
     """When it runs as an option, it ends at its goal by this rule (None: after a fixed number of
     steps, a demonstration's segment)."""
+    as_option: bool | None = None
+    """With `ends`: True if its training episodes ended where the option ends, False if they were
+    whole (None: stored before the two were told apart, whole)."""
     temperature: float = 1.0
     """The kept policy's action distribution was sharpened by this after training
     (`core.learn.temperature`; 1: as PPO left it, as every primitive stored before it was)."""

@@ -13,7 +13,10 @@ just to live longer. With `absorbing=True` a terminated episode is treated as
 staying in its last state until the time limit: the final step also earns the
 discounted sum of that state's reward over the steps left. A crash that is not
 the goal is then worth what it is (nothing), and a goal that ends the episode
-is not punished for ending it. Truncation (the time limit) adds nothing.
+is not punished for ending it. Truncation (the time limit) adds nothing. An episode
+that an option's run ended at its goal (`core.learn.option_training`, which marks
+its last step's info with `OPTION_AT_GOAL`) is absorbed whatever the goal's setting:
+reaching the goal is what the option is for.
 """
 
 from typing import Any, Protocol
@@ -21,6 +24,9 @@ from typing import Any, Protocol
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
+
+OPTION_AT_GOAL = "option_at_goal"
+"""The info key of a step at which an option's run ended at its goal."""
 
 
 class StepScorer(Protocol):
@@ -80,7 +86,8 @@ class LearnedReward(VecEnvWrapper):
         for i, info in enumerate(infos):
             info["env_reward"] = float(env_reward[i])
             if dones[i]:
-                if self.absorbing and not info.get("TimeLimit.truncated", False):
+                absorbed = self.absorbing or info.get(OPTION_AT_GOAL, False)
+                if absorbed and not info.get("TimeLimit.truncated", False):
                     # An episode started along a demonstration had spent part of its limit.
                     elapsed = int(self._t[i]) + int(info.get("start_step", 0))
                     reward[i] += reward[i] * self.tail(elapsed)

@@ -4,9 +4,8 @@ A primitive runs for a fixed number of steps by default (a demonstration's segme
 primitive may instead end when its goal's discriminator holds: its probability is at least
 `prob` at `hold` steps in a row, or after `max_steps` when it does not (or when the episode
 ends). This is the options framework's termination, with the learned discriminator as the
-termination condition; training is the same either way (PPO on the discriminator's reward
-learns to reach the goal and stay), so the rule is stored with the primitive and applies
-wherever it runs as an option.
+termination condition. The rule is stored with the primitive and applies wherever it runs as
+an option, in its training too (`core.learn.option_training`).
 
 The probability at step t is the discriminator's of what step t led to: the observation after
 it for an `obs` goal, the observation and the action taken at it for an `obs+action` goal.

@@ -34,6 +34,7 @@ from core.learn.discriminator import (
 from core.learn.goal_options import option_of
 from core.learn.option_chain import MAX_CHAIN, chain_of, not_an_option
 from core.learn.option_starts import DEFAULT_START_RUNS, option_end_starts
+from core.learn.option_training import EndsAsOption
 from core.learn.policy_store import load_ppo
 from core.learn.ppo import CANDIDATES, DEFAULT_CANDIDATES, PPOConfig, PPORun, make_vec_env
 from core.learn.primitive_config import Candidate, GoalConfig, check_after, without_none
@@ -71,7 +72,10 @@ class GoalPrimitiveSpec(JobSpec):
     cpus: int = 1
     ends: GoalEnd | None = None
     """Run as an option, the primitive ends at its goal by this rule (None: a fixed number of
-    steps); stored with it, the training is the same (`core.store.option_ends`)."""
+    steps); stored with it (`core.store.option_ends`)."""
+    as_option: bool = True
+    """With `ends`: each training episode ends where the option would, at its goal or its cap
+    (`core.learn.option_training`); False: whole episodes, as a fixed-length primitive trains."""
     temperature: float = GOAL_TEMPERATURE
     """Each candidate's action distribution is sharpened by this after its PPO run, before it is
     scored and kept (`core.learn.temperature`; 1 keeps it as PPO left it)."""
@@ -121,6 +125,8 @@ class GoalPrimitiveSpec(JobSpec):
         its policy (1), not with today's default."""
         if isinstance(raw, dict) and "temperature" not in raw:
             raw = {**raw, "temperature": 1.0}
+        if isinstance(raw, dict) and "as_option" not in raw:  # stored before: whole episodes
+            raw = {**raw, "as_option": False}
         return super().from_json(raw)
 
 
@@ -157,16 +163,21 @@ def candidate_unit(
     temperature: float = 1.0,
     starts: list[StartState] | None = None,
     share: float = 0.0,
+    end: GoalEnd | None = None,
 ) -> dict[str, Any]:
     """One candidate's PPO run to `steps`, `share` of its episodes from `starts`, then (if
     `score`) its score on validation seeds, both ways, sharpened by `temperature` as it would be
-    kept (its checkpoint stays as PPO left it, so a resumed run goes on from PPO's own policy)."""
+    kept (its checkpoint stays as PPO left it, so a resumed run goes on from PPO's own policy).
+    With `end`, each training episode ends where the option would (`EndsAsOption`)."""
     disc = load_shipped(disc_files, lambda folder: Discriminator(None, info, folder))
     disc.temperature = cfg.reward_temperature
     absorbing = cfg.absorbing_for(features)
     horizon = validate_env(env.env_id, env.env_kwargs).max_episode_steps or 1000
+    envs: Any = make_vec_env(env.env_id, env.env_kwargs, cfg, starts, share if starts else None)
+    if end is not None:
+        envs = EndsAsOption(envs, end, disc, features == "obs+action")
     venv = DiscriminatorReward(
-        make_vec_env(env.env_id, env.env_kwargs, cfg, starts, share if starts else None),
+        envs,
         disc,
         absorbing=absorbing,
         gamma=cfg.gamma,
@@ -231,6 +242,7 @@ def run(ctx: "JobContext", spec: GoalPrimitiveSpec) -> GoalPrimitiveResult:
                 t,
                 starts,
                 share,
+                spec.ends if spec.as_option else None,
             ),
             candidate_folder(i),
             cfg.steps_run(spec.steps),
@@ -259,6 +271,7 @@ def run(ctx: "JobContext", spec: GoalPrimitiveSpec) -> GoalPrimitiveResult:
         discriminator_version=info.version,
         candidates=candidates if n > 1 else None,
         ends=spec.ends,
+        as_option=spec.as_option if spec.ends else None,
         temperature=spec.temperature,
         after=spec.after,
         after_share=spec.after_share if spec.after else None,
