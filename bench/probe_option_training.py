@@ -34,7 +34,6 @@ from core.store.option_ends import EndWatch, GoalEnd
 from core.store.presets import load_preset
 from core.store.workspace import Workspace
 
-
 PROBE_SEEDS = 10_000_000
 """The first of the 50 evaluation seeds: beyond any seed the probe trains on (12,345 on)."""
 
