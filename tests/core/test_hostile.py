@@ -3417,7 +3417,7 @@ def test_a_stored_minigrid_size_too_large_is_refused_before_the_grid_is_made(
         raise AssertionError("the env was made")
 
     monkeypatch.setattr(env_module.gym, "make", never)
-    with pytest.raises(PrimerError, match="more than the 1,365"):
+    with pytest.raises(PrimerError, match="more than the 1,315"):
         make_env("MiniGrid-DoorKey-5x5-v0" if "size" in settings else "MiniGrid-Empty-5x5-v0", settings)
 
 

@@ -60,7 +60,7 @@ def test_a_clause_on_a_measure_its_kit_does_not_give_is_refused(tmp_path: Path) 
         (tmp_path / "mine.json").write_text(json.dumps({"env_id": env_id, "goals": goals}))
 
     write(DOORKEY, {"measure": "key_distance", "le": 1})
-    assert load_preset("mine:g", tmp_path).holds(np.zeros((2, 195), dtype=np.float32)).tolist() == [
+    assert load_preset("mine:g", tmp_path).holds(np.zeros((2, 342), dtype=np.float32)).tolist() == [
         True,
         True,
     ]

@@ -1,13 +1,18 @@
-"""MiniGrid's kit (`minigrid` package): its envs registered on demand, the whole grid as a flat
-vector of numbers, success as reaching the goal, and the actions' names.
+"""MiniGrid's kit (`minigrid` package): its envs registered on demand, the whole grid and the
+agent's own view as a flat vector of numbers, success as reaching the goal, and the actions'
+names.
 
 MiniGrid observes a dict (the agent's 7x7 view as object, colour and state codes, its
-direction, a mission text), which an MLP cannot take. The kit shows the agent the whole
-grid instead (`FullyObsWrapper`: the agent's cell holds its direction), what it
-carries (object and colour codes, 0 for nothing) and whether a door is open (1 or 0),
-each code scaled to [0, 1], flattened: Markov, small (78 numbers on a 5x5 grid), and
-replayable like any observation. The last three say in one place what a goal such as
-"holding the key" or "the door is open" is about, wherever the key and door are.
+direction, a mission text), which an MLP cannot take. The kit shows the whole grid from above
+(as `FullyObsWrapper` encodes it: the agent's cell holds its direction), what the agent
+carries (object and colour codes, 0 for nothing), whether a door is open (1 or 0), then the
+agent's 7x7 view (the cells ahead of it, turned so that ahead is always up), each code scaled
+to [0, 1], flattened: Markov, small (225 numbers on a 5x5 grid), and replayable like any
+observation. The carried object and the open door say in one place what a goal such as
+"holding the key" or "the door is open" is about, wherever the key and door are. The view
+says what is ahead in the same numbers wherever the agent stands: from the grid alone a
+policy learned no way to the key on the 8x8 grid (its most likely action was the same in
+every state), with the view it walks to it (docs/doorkey.md, attempt 27).
 """
 
 from typing import TYPE_CHECKING, Any
@@ -20,8 +25,12 @@ from core.common.text import shown
 
 from .base import Controller, GenericKit, Measure
 
-MAX_GRID_CELLS = 4096 // 3
-"""Cells of the largest grid: three numbers each, within the 4,096 an observation may hold."""
+VIEW = 7
+"""The side of the agent's view (MiniGrid's default `agent_view_size`)."""
+VIEW_NUMBERS = VIEW * VIEW * 3
+MAX_GRID_CELLS = (4096 - 3 - VIEW_NUMBERS) // 3
+"""Cells of the largest grid: three numbers each, beside the carried object, the door and the
+view, within the 4,096 an observation may hold."""
 
 if TYPE_CHECKING:
     from core.envs.kits.study import Study
@@ -34,25 +43,38 @@ _SCALE = np.array([10.0, 5.0, 3.0], dtype=np.float32)
 
 
 class FlatGrid(gym.ObservationWrapper):
-    """The fully observed grid and what the agent carries, a flat float32 vector in [0, 1]."""
+    """The fully observed grid, what the agent carries, whether a door is open, and the agent's
+    own view: a flat float32 vector in [0, 1]. It wraps the env as MiniGrid makes it, whose
+    observation's image is the agent's view, and encodes the whole grid as `FullyObsWrapper`
+    does."""
 
     def __init__(self, env: Any) -> None:
         super().__init__(env)
-        size = int(np.prod(env.observation_space["image"].shape)) + 3
+        u: Any = env.unwrapped
+        view = env.observation_space["image"].shape
+        if tuple(view) != (VIEW, VIEW, 3):
+            raise PrimerError(f"Primer's MiniGrid kit shows a {VIEW}x{VIEW} view, not {view}")
+        size = u.width * u.height * 3 + 3 + VIEW_NUMBERS
         self.observation_space = gym.spaces.Box(0.0, 1.0, (size,), dtype=np.float32)
 
     def observation(self, observation: Any) -> np.ndarray:
         from minigrid.core.constants import COLOR_TO_IDX, OBJECT_TO_IDX
 
-        grid = np.asarray(observation["image"], dtype=np.float32) / _SCALE
-        held = getattr(self.env.unwrapped, "carrying", None)
+        u: Any = self.env.unwrapped
+        full = u.grid.encode()
+        full[u.agent_pos[0]][u.agent_pos[1]] = np.array(
+            [OBJECT_TO_IDX["agent"], COLOR_TO_IDX["red"], u.agent_dir]
+        )
+        grid = np.asarray(full, dtype=np.float32) / _SCALE
+        held = getattr(u, "carrying", None)
         carried = (
             [OBJECT_TO_IDX[held.type] / _SCALE[0], COLOR_TO_IDX[held.color] / _SCALE[1]] if held else [0, 0]
         )
-        base: Any = self.env.unwrapped
-        grid_cells = base.grid.grid
-        door_open = float(any(c is not None and c.type == "door" and c.is_open for c in grid_cells))
-        out = np.concatenate([grid.reshape(-1), np.asarray([*carried, door_open], dtype=np.float32)])
+        door_open = float(any(c is not None and c.type == "door" and c.is_open for c in u.grid.grid))
+        view = np.asarray(observation["image"], dtype=np.float32) / _SCALE
+        out = np.concatenate(
+            [grid.reshape(-1), np.asarray([*carried, door_open], dtype=np.float32), view.reshape(-1)]
+        )
         flat: np.ndarray = np.clip(out, 0.0, 1.0).astype(np.float32)
         return flat
 
@@ -67,9 +89,12 @@ def distance_to(code: float) -> Measure:
 
     def measure(obs: np.ndarray) -> np.ndarray:
         obs = np.atleast_2d(obs)
-        side = round(float(np.sqrt((obs.shape[1] - 3) / 3)))
-        if side * side * 3 + 3 != obs.shape[1]:
-            raise PrimerError(f"a distance on the grid needs a square grid, not {obs.shape[1]} numbers")
+        side = round(float(np.sqrt(max(0, obs.shape[1] - 3 - VIEW_NUMBERS) / 3)))
+        if side * side * 3 + 3 + VIEW_NUMBERS != obs.shape[1]:
+            raise PrimerError(
+                f"a distance on the grid needs a square grid and a {VIEW}x{VIEW} view, not"
+                f" {obs.shape[1]} numbers"
+            )
         kinds = obs[:, : side * side * 3 : 3].reshape(len(obs), side, side)  # [x, y] as the grid encodes it
         out = np.zeros(len(obs), dtype=np.float64)
         for n, cells in enumerate(kinds):
@@ -169,9 +194,7 @@ class MiniGridKit(GenericKit):
             )
 
     def wrap(self, env: Any) -> Any:
-        from minigrid.wrappers import FullyObsWrapper
-
-        return FlatGrid(FullyObsWrapper(env))  # type: ignore[no-untyped-call]
+        return FlatGrid(env)
 
     def success(
         self, env: Any, obs: Any, reward: float, terminated: bool, info: dict[str, Any]
