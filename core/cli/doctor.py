@@ -41,6 +41,7 @@ from core.jobs.record import stored_object
 from core.jobs.registry import kind_of
 from core.jobs.settings import stored_settings
 from core.store.comparisons import load_segment, replay_problem
+from core.store.episodes import KIT_CHANGED
 from core.store.replay import replay_difference
 from core.store.schema import BOOKKEEPING, TABLES
 from core.store.workspace import (
@@ -517,7 +518,8 @@ class Replays:
             Finding(
                 "damaged",
                 DB_NAME,
-                f"episode {i} does not replay under the workspace's env settings: {shown(d, 300)} ({cause})",
+                f"episode {i} does not replay under the workspace's env settings: {shown(d, 400)}"
+                + ("" if KIT_CHANGED in d else f" ({cause})"),
             )
             for i, d in self.failed[:SAID_REPLAYS]
         ]

@@ -26,7 +26,7 @@ from core.envs.kits.registry import discriminator_fit_of
 from core.learn.features import goal_features
 from core.learn.nets import MLP, EnsembleSpec, build, load_ensemble, save_ensemble
 from core.learn.support import Support
-from core.store.episodes import load_rollout
+from core.store.episodes import kit_changed, load_rollout
 from core.store.goal_settings import SUPPORT_OF
 from core.store.goals import FEATURES, Goal, get_goal
 from core.store.labels import list_labels
@@ -157,6 +157,8 @@ def labelled_dataset(ws: Workspace, goal: Goal) -> tuple[np.ndarray, np.ndarray,
     xs, ys, refs = [], [], []
     for episode, items in by_episode.items():
         ro = load_rollout(ws, episode)
+        if changed := kit_changed(f"episode {episode}", ro.observations.shape[1:], ws.env_id, info.obs_shape):
+            raise changed
         steps = np.array([s for s, _ in items])
         acts = ro.actions[steps] if goal.features == "obs+action" else None
         xs.append(goal_features(goal.features, ro.observations[steps], acts, info.n_actions))

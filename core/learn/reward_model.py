@@ -35,6 +35,7 @@ from core.learn.nets import MLP, EnsembleSpec, load_ensemble, save_ensemble
 from core.learn.support import Support
 from core.store.comparisons import HUMAN_SOURCES, SOURCES, Comparison, Segment, list_comparisons, load_segment
 from core.store.demonstrations import list_demos
+from core.store.episodes import kit_changed
 from core.store.goals import FEATURES, check_name
 from core.store.workspace import Workspace, checked_rows, stored_folder, stored_json, stored_metrics
 
@@ -262,12 +263,22 @@ def member_rewards(members: list[MLP], x: np.ndarray) -> np.ndarray:
         return np.stack([m(t).numpy() for m in members])
 
 
+def checked_segment(ws: Workspace, segment: int, shape: tuple[int, ...]) -> Segment:
+    """Segment `segment`, whose observations are of the `shape` the env gives now."""
+    seg = load_segment(ws, segment)
+    stored = np.asarray(seg.observations).shape[1:]
+    if changed := kit_changed(f"segment {segment}", stored, ws.env_id, shape):
+        raise changed
+    return seg
+
+
 def comparison_data(ws: Workspace, comps: list[Comparison]) -> tuple[list[Segment], list[Segment]]:
     cache: dict[int, Segment] = {}
+    shape = validate_env(ws.env_id, ws.env_kwargs).obs_shape
 
     def seg(i: int) -> Segment:
         if i not in cache:
-            cache[i] = load_segment(ws, i)
+            cache[i] = checked_segment(ws, i, shape)
         return cache[i]
 
     return [seg(c.better) for c in comps], [seg(c.worse) for c in comps]
@@ -351,6 +362,7 @@ def progress_pairs(ws: Workspace, per_demo: int, seed: int) -> tuple[list[Segmen
     """Up to `per_demo` (later, earlier) pairs of the segments chosen in each demonstration that
     succeeded, drawn at random from all its ordered pairs."""
     rng = np.random.default_rng(seed + 7919)
+    shape = validate_env(ws.env_id, ws.env_kwargs).obs_shape
     better: list[Segment] = []
     worse: list[Segment] = []
     cache: dict[int, Segment] = {}
@@ -373,7 +385,7 @@ def progress_pairs(ws: Workspace, per_demo: int, seed: int) -> tuple[list[Segmen
             later, earlier = pairs[k]
             for i in (chosen[later], chosen[earlier]):
                 if i not in cache:
-                    cache[i] = load_segment(ws, i)
+                    cache[i] = checked_segment(ws, i, shape)
             better.append(cache[chosen[later]])
             worse.append(cache[chosen[earlier]])
     return better, worse

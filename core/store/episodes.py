@@ -289,6 +289,22 @@ def reserve_seeds(ws: Workspace, n: int) -> int:
     return start
 
 
+def kit_changed(what: str, stored: tuple[int, ...], env_id: str, now: tuple[int, ...]) -> PrimerError | None:
+    """The error for observations stored of another shape than the env gives now (None: the
+    same shape): its env kit changed what it shows, and nothing recorded before can be used with
+    what is recorded, trained or labelled now."""
+    if tuple(stored) == tuple(now):
+        return None
+    return PrimerError(
+        f"{what} holds observations of {int(np.prod(stored))} numbers, but {env_id} now gives"
+        f" {int(np.prod(now))}: {KIT_CHANGED} (an update of Primer or of the kit), so what this"
+        " workspace recorded is of another observation; make a new workspace for this env"
+    )
+
+
+KIT_CHANGED = "its env kit changed what it shows"
+
+
 SETTINGS_CHECK_STEPS = 100
 """Steps of a stored episode replayed before new data is recorded (a few milliseconds)."""
 
@@ -308,6 +324,12 @@ def check_settings_hold(ws: Workspace) -> None:
         return
     why = None
     env = make_env(ws.env_id, ws.env_kwargs)
+    changed = kit_changed(
+        f"episode {episode}", ro.observations.shape[1:], ws.env_id, tuple(env.observation_space.shape or ())
+    )
+    if changed is not None:
+        env.close()
+        raise changed
     try:
         obs, _ = env.reset(seed=int(ro.seed))
         for t, a in enumerate([None, *ro.actions[:SETTINGS_CHECK_STEPS]]):

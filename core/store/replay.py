@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from core.envs.env import make_env
-from core.store.episodes import Rollout
+from core.store.episodes import Rollout, kit_changed
 
 
 def age_decorations(env: Any) -> None:
@@ -134,6 +134,9 @@ def replay_difference(env_id: str, env_kwargs: dict[str, Any], ro: Rollout) -> s
     env = make_env(env_id, env_kwargs)
     try:
         obs, _ = env.reset(seed=int(ro.seed))
+        changed = kit_changed("it", ro.observations.shape[1:], env_id, np.asarray(obs).shape)
+        if changed is not None:
+            return str(changed)
         if not np.array_equal(np.asarray(obs, dtype=np.float32), ro.observations[0]):
             return "observation 0 (the start state) does not match a reset from its seed"
         term = trunc = False

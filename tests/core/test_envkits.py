@@ -556,6 +556,48 @@ def test_a_primitive_trained_before_its_kit_changed_the_observation_is_refused(
     ws.close()
 
 
+def test_episodes_recorded_before_their_kit_changed_the_observation_are_named_not_used(
+    fresh_registry: None, tmp_path: Path
+) -> None:
+    """A kit that shows more than it did: recording more, fitting a discriminator on the old
+    labelled frames, and `doctor` each say the kit changed what it shows, in one line."""
+    import gymnasium as gym
+
+    from core.cli.doctor import doctor
+    from core.learn.discriminator import DiscriminatorConfig, train_discriminator
+    from core.store.episodes import check_settings_hold, record
+    from core.store.goals import add_goal
+    from core.store.labels import set_labels
+    from core.store.workspace import Workspace
+
+    ws = Workspace.create(tmp_path / "ws", "CartPole-v1")
+    record(ws, 2, seed=0)
+    add_goal(ws, "up", "obs")
+    set_labels(ws, "up", 1, list(range(0, 10)), True)
+    set_labels(ws, "up", 2, list(range(0, 10)), False)
+
+    class Wider(GenericKit):
+        prefixes = ("CartPole",)
+
+        def wrap(self, env: Any) -> Any:
+            space = gym.spaces.Box(-np.inf, np.inf, (5,), np.float32)
+            return gym.wrappers.TransformObservation(
+                env, lambda o: np.append(o, 0.0).astype(np.float32), space
+            )
+
+    envkits.register_kit(Wider())
+    said = r"episode 1 holds observations of 4 numbers, but CartPole-v1 now gives 5: its env kit changed"
+    with pytest.raises(PrimerError, match=said):
+        check_settings_hold(ws)
+    with pytest.raises(PrimerError, match=said):
+        train_discriminator(ws, "up", DiscriminatorConfig(max_epochs=2))
+    ws.close()
+    problems = [f.problem for f in doctor(tmp_path / "ws").problems]
+    assert any("its env kit changed what it shows" in p and "outside Primer" not in p for p in problems), (
+        problems
+    )
+
+
 def test_a_judge_that_looks_ahead_by_steps_is_blind_to_the_steps_already_taken(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
