@@ -21,10 +21,10 @@ import time
 from typing import Any, Protocol
 
 import numpy as np
-from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
-from core.learn.reward_wrapper import OPTION_AT_GOAL
+from core.learn.reward_wrapper import OPTION_AT_GOAL, StepsSeen
 from core.store.option_ends import EndWatch, GoalEnd
 
 
@@ -34,7 +34,7 @@ class GoalProb(Protocol):
     def prob(self, obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray: ...
 
 
-class EndsAsOption(VecEnvWrapper):
+class EndsAsOption(StepsSeen):
     """Ends each env's episode where a run of the option would end (goal held, or its cap)."""
 
     def __init__(self, venv: VecEnv, end: GoalEnd, goal: GoalProb, with_action: bool) -> None:
@@ -42,36 +42,25 @@ class EndsAsOption(VecEnvWrapper):
         self.end, self.goal, self.with_action = end, goal, with_action
         n = venv.num_envs
         self._watches = [EndWatch(end) for _ in range(n)]
-        self._obs: np.ndarray | None = None
-        self._actions: np.ndarray | None = None
         self._return = np.zeros(n)
         self._start = [time.time()] * n
         self.ended_at_goal = 0
         """Training episodes that ended at the goal (the option's end), for the record."""
 
     def reset(self) -> Any:
-        obs = self.venv.reset()
         self._watches = [EndWatch(self.end) for _ in range(self.num_envs)]
         self._return[:] = 0
         self._start = [time.time()] * self.num_envs
-        self._obs = np.asarray(obs)
-        return obs
-
-    def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions)
-        self.venv.step_async(actions)
+        return super().reset()
 
     def step_wait(self) -> VecEnvStepReturn:
         obs, rewards, dones, infos = self.venv.step_wait()
         obs = np.array(obs, copy=True)
-        reached = obs.copy()
-        for i in np.flatnonzero(dones).tolist():
-            reached[i] = infos[i]["terminal_observation"]
-        if self.with_action:
-            assert self._obs is not None and self._actions is not None
-            probs = self.goal.prob(self._obs, self._actions)
-        else:
-            probs = self.goal.prob(reached)
+        probs = (
+            self.goal.prob(*self.seen())
+            if self.with_action
+            else self.goal.prob(self.reached(obs, dones, infos))
+        )
         self._return += rewards
         for i in range(self.num_envs):
             watch = self._watches[i]

@@ -37,7 +37,43 @@ class StepScorer(Protocol):
     def score(self, obs: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray: ...
 
 
-class LearnedReward(VecEnvWrapper):
+class StepsSeen(VecEnvWrapper):
+    """A wrapper that scores steps: it keeps the observations the last actions were taken in and
+    those actions, and gives what each step reached (the true terminal observation where an
+    episode ended, as SB3 keeps it in `infos`)."""
+
+    def __init__(self, venv: VecEnv) -> None:
+        super().__init__(venv)
+        self._obs: np.ndarray | None = None
+        self._actions: np.ndarray | None = None
+
+    def reset(self) -> Any:
+        obs = self.venv.reset()
+        self._obs = np.asarray(obs)
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+        self.venv.step_async(actions)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        return self.venv.step_wait()
+
+    def seen(self) -> tuple[np.ndarray, np.ndarray]:
+        """The observations the last actions were taken in, and those actions."""
+        assert self._obs is not None and self._actions is not None
+        return self._obs, self._actions
+
+    @staticmethod
+    def reached(obs: Any, dones: np.ndarray, infos: list[dict[str, Any]]) -> np.ndarray:
+        """What each env's last step led to: `obs`, with an ended episode's terminal observation."""
+        out = np.array(obs, copy=True)
+        for i in np.flatnonzero(dones).tolist():
+            out[i] = infos[i]["terminal_observation"]
+        return out
+
+
+class LearnedReward(StepsSeen):
     """reward_t = score(s_{t+1}) for `obs` features, score(s_t, a_t) for `obs+action` ones, or
     its log (floored at `log_floor`) when `log_floor` is set (for probabilities)."""
 
@@ -56,30 +92,18 @@ class LearnedReward(VecEnvWrapper):
         self.absorbing = absorbing
         self.gamma = gamma
         self.horizon = horizon
-        self._obs: np.ndarray | None = None
-        self._actions: np.ndarray | None = None
         self._t = np.zeros(venv.num_envs, dtype=np.int64)
 
     def reset(self) -> Any:
-        obs = self.venv.reset()
         self._t[:] = 0
-        self._obs = np.asarray(obs)
-        return obs
-
-    def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions)
-        self.venv.step_async(actions)
+        return super().reset()
 
     def step_wait(self) -> VecEnvStepReturn:
         obs, env_reward, dones, infos = self.venv.step_wait()
         if self.disc.features == "obs+action":
-            assert self._obs is not None and self._actions is not None
-            reward = self.disc.score(self._obs, self._actions)
+            reward = self.disc.score(*self.seen())
         else:
-            reached = np.array(obs, copy=True)
-            for i in np.flatnonzero(dones).tolist():
-                reached[i] = infos[i]["terminal_observation"]
-            reward = self.disc.score(reached)
+            reward = self.disc.score(self.reached(obs, dones, infos))
         if self.log_floor is not None:
             reward = np.log(np.maximum(reward, self.log_floor))
         self._t += 1

@@ -523,10 +523,21 @@ def test_an_observation_no_network_can_take_says_what_to_do_and_a_kit_can_flatte
     assert info.obs_shape == (45,) and info.action_kind == "discrete"
 
 
+class Wider(GenericKit):
+    """CartPole's kit changed to show one number more."""
+
+    prefixes = ("CartPole",)
+
+    def wrap(self, env: Any) -> Any:
+        import gymnasium as gym
+
+        space = gym.spaces.Box(-np.inf, np.inf, (5,), np.float32)
+        return gym.wrappers.TransformObservation(env, lambda o: np.append(o, 0.0).astype(np.float32), space)
+
+
 def test_a_primitive_trained_before_its_kit_changed_the_observation_is_refused(
     fresh_registry: None, tmp_path: Path
 ) -> None:
-    import gymnasium as gym
     from stable_baselines3 import PPO
 
     from core.learn.primitive_config import ClonedConfig, CloningRun
@@ -538,15 +549,6 @@ def test_a_primitive_trained_before_its_kit_changed_the_observation_is_refused(
     made = ClonedConfig(CloningRun(epochs=0, seed=0, steps=0, demonstrations=0))
     register_primitive(ws, model, "p", "bc", None, None, None, made, 0, 0.0)
     load_policy(ws, "p")
-
-    class Wider(GenericKit):
-        prefixes = ("CartPole",)
-
-        def wrap(self, env: Any) -> Any:
-            space = gym.spaces.Box(-np.inf, np.inf, (5,), np.float32)
-            return gym.wrappers.TransformObservation(
-                env, lambda o: np.append(o, 0.0).astype(np.float32), space
-            )
 
     envkits.register_kit(Wider())
     with pytest.raises(
@@ -561,7 +563,6 @@ def test_episodes_recorded_before_their_kit_changed_the_observation_are_named_no
 ) -> None:
     """A kit that shows more than it did: recording more, fitting a discriminator on the old
     labelled frames, and `doctor` each say the kit changed what it shows, in one line."""
-    import gymnasium as gym
 
     from core.cli.doctor import doctor
     from core.learn.discriminator import DiscriminatorConfig, train_discriminator
@@ -575,15 +576,6 @@ def test_episodes_recorded_before_their_kit_changed_the_observation_are_named_no
     add_goal(ws, "up", "obs")
     set_labels(ws, "up", 1, list(range(0, 10)), True)
     set_labels(ws, "up", 2, list(range(0, 10)), False)
-
-    class Wider(GenericKit):
-        prefixes = ("CartPole",)
-
-        def wrap(self, env: Any) -> Any:
-            space = gym.spaces.Box(-np.inf, np.inf, (5,), np.float32)
-            return gym.wrappers.TransformObservation(
-                env, lambda o: np.append(o, 0.0).astype(np.float32), space
-            )
 
     envkits.register_kit(Wider())
     said = r"episode 1 holds observations of 4 numbers, but CartPole-v1 now gives 5: its env kit changed"
