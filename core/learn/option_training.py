@@ -43,14 +43,11 @@ class EndsAsOption(StepsSeen):
         n = venv.num_envs
         self._watches = [EndWatch(end) for _ in range(n)]
         self._return = np.zeros(n)
-        self._start = [time.time()] * n
-        self.ended_at_goal = 0
-        """Training episodes that ended at the goal (the option's end), for the record."""
+        self._t0 = time.time()  # `Monitor`'s "t": seconds since it began
 
     def reset(self) -> Any:
         self._watches = [EndWatch(self.end) for _ in range(self.num_envs)]
         self._return[:] = 0
-        self._start = [time.time()] * self.num_envs
         return super().reset()
 
     def step_wait(self) -> VecEnvStepReturn:
@@ -69,10 +66,8 @@ class EndsAsOption(StepsSeen):
                 self._end_here(i, obs, infos, at_goal=watch.at_goal)
                 dones[i] = True
             if dones[i]:
-                self.ended_at_goal += int(watch.at_goal)
                 self._watches[i] = EndWatch(self.end)
                 self._return[i] = 0
-                self._start[i] = time.time()
         self._obs = obs
         return obs, rewards, dones, infos
 
@@ -84,7 +79,7 @@ class EndsAsOption(StepsSeen):
             info[OPTION_AT_GOAL] = True
         else:
             info["TimeLimit.truncated"] = True
-        took = round(time.time() - self._start[i], 6)
-        info["episode"] = {"r": float(self._return[i]), "l": self._watches[i].steps, "t": took}
+        since = round(time.time() - self._t0, 6)
+        info["episode"] = {"r": float(self._return[i]), "l": self._watches[i].steps, "t": since}
         fresh, _ = self.venv.env_method("reset", indices=[i])[0]
         obs[i] = fresh

@@ -23,7 +23,7 @@ from core.common.fileio import check_output
 from core.common.seeds import DATA, EVALUATION, check_data_seeds
 from core.common.text import shown
 from core.envs.checked import MAX_EPISODE_STEPS
-from core.envs.env import make_env, usable_env
+from core.envs.env import make_env, usable_env, validate_env
 from core.store.workspace import Workspace, checked_rows, read_npz, typed_row, write_npz_atomic
 
 
@@ -322,14 +322,11 @@ def check_settings_hold(ws: Workspace) -> None:
         ro = load_rollout(ws, episode)
     except PrimerError:
         return
+    shape = validate_env(ws.env_id, ws.env_kwargs).obs_shape
+    if changed := kit_changed(f"episode {episode}", ro.observations.shape[1:], ws.env_id, shape):
+        raise changed
     why = None
     env = make_env(ws.env_id, ws.env_kwargs)
-    changed = kit_changed(
-        f"episode {episode}", ro.observations.shape[1:], ws.env_id, tuple(env.observation_space.shape or ())
-    )
-    if changed is not None:
-        env.close()
-        raise changed
     try:
         obs, _ = env.reset(seed=int(ro.seed))
         for t, a in enumerate([None, *ro.actions[:SETTINGS_CHECK_STEPS]]):
